@@ -1,0 +1,1 @@
+"""One module per ``trajsig`` sub-command; each exposes ``register(subparsers)``."""
