@@ -1,0 +1,150 @@
+"""Automatic hand detection from motion and skin colour over the first frames of one view.
+
+Given the first K frames (K ≈ 8–30) of a static camera:
+
+1. the per-pixel median of the K frames is the background (a hand that moves more than its own
+   size in half of the frames is absent from it); each frame's global gain against it (lighting
+   flicker, auto-gain) is divided out;
+2. the last frame's difference to the background, thresholded, gives foreground blobs: the hand
+   where it is now and, possibly, a "ghost" where it rested during the first frames;
+3. each blob is scored by recent motion (the difference between the last two frames around it:
+   a ghost is static), compactness and — for colour frames — the fraction of skin-coloured pixels
+   (a broad hue–saturation skin model); static skin-coloured objects have no motion, moving
+   non-skin objects no skin.
+
+:func:`detect_candidates` returns the scored blobs of the *last* frame (with their pixel masks);
+the stereo tracker picks the pair of candidates that best satisfies the epipolar constraint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from capture.errors import CaptureError
+
+
+@dataclass(frozen=True)
+class DetectConfig:
+    """Detection parameters.
+
+    Attributes:
+        diff_threshold: foreground threshold on the gain-corrected difference to the background
+            (grey levels, max over colour channels).
+        min_area_px, max_area_frac: plausible hand area (px², fraction of the frame).
+        min_motion: minimum mean frame-to-frame difference (grey levels) around a moving blob.
+        skin_hue: (low, high) skin hue range in OpenCV units (0..180, wrapping through 0).
+        skin_sat: (low, high) skin saturation range (0..255); skin_val_min: minimum value.
+        max_candidates: blobs returned per view.
+    """
+
+    diff_threshold: float = 18.0
+    min_area_px: int = 60
+    max_area_frac: float = 0.05
+    min_motion: float = 1.5
+    skin_hue: tuple[int, int] = (165, 30)
+    skin_sat: tuple[int, int] = (35, 200)
+    skin_val_min: int = 50
+    max_candidates: int = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """A detected moving blob in the last frame of the detection window.
+
+    Attributes:
+        roi: (x, y, w, h) bounding box (px); centre: (2,) area centroid (px); area: px².
+        mask: (h, w) uint8 0/255 blob pixels inside ``roi``.
+        score: detection score (higher is better); motion, skin, compactness: its factors.
+    """
+
+    roi: tuple[int, int, int, int]
+    centre: np.ndarray
+    area: float
+    mask: np.ndarray
+    score: float
+    motion: float
+    skin: float
+    compactness: float
+
+
+def skin_mask(bgr: np.ndarray, config: DetectConfig | None = None) -> np.ndarray:
+    """(H, W) uint8 0/255 mask of skin-coloured pixels of a BGR image (broad HSV model)."""
+    c = config or DetectConfig()
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    lo, hi = c.skin_hue
+    m1 = cv2.inRange(hsv, (lo if lo <= hi else 0, c.skin_sat[0], c.skin_val_min), (hi, c.skin_sat[1], 255))
+    if lo > hi:
+        m2 = cv2.inRange(hsv, (lo, c.skin_sat[0], c.skin_val_min), (180, c.skin_sat[1], 255))
+        m1 = m1 | m2
+    return m1
+
+
+def _as_float(img: np.ndarray) -> np.ndarray:
+    return img.astype(np.float32)
+
+
+def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None) -> list[Candidate]:
+    """Scored moving-hand candidates in the last frame of ``frames`` (one view, oldest first).
+
+    Args:
+        frames: K >= 3 frames, (H, W) grey or (H, W, 3) BGR uint8; ``None`` entries are skipped
+            (the last one must be readable).
+        config: detection parameters.
+
+    Returns:
+        candidates sorted by decreasing score (possibly empty).
+    """
+    c = config or DetectConfig()
+    good = [f for f in frames if f is not None]
+    if len(good) < 3 or frames[-1] is None:
+        raise CaptureError("automatic initialisation needs at least 3 readable frames ending in a readable one")
+    last, prev = good[-1], good[-2]
+    colour = last.ndim == 3
+    stack = np.stack(good[:: max(1, len(good) // 15)] + [last] if len(good) > 15 else good)
+    bg = np.median(stack, axis=0).astype(np.float32)
+    H, W = last.shape[:2]
+
+    def gain(img: np.ndarray) -> float:
+        a = _as_float(img[::8, ::8]).reshape(-1)
+        b = bg[::8, ::8].reshape(-1)
+        ok = b > 10
+        return float(np.median(a[ok] / b[ok])) if np.any(ok) else 1.0
+
+    fl = _as_float(last) / gain(last)
+    fp = _as_float(prev) / gain(prev)
+    d = np.abs(fl - bg)
+    motion = np.abs(fl - fp)
+    if colour:
+        d = d.max(axis=2)
+        motion = motion.max(axis=2)
+    fg = (d > c.diff_threshold).astype(np.uint8)
+    k3 = np.ones((3, 3), np.uint8)
+    fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, k3)
+    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k3, iterations=2)
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    skin = skin_mask(last, c) if colour else None
+    out: list[Candidate] = []
+    max_area = c.max_area_frac * H * W
+    for i in range(1, n):
+        x, y, w, h, a = (int(v) for v in stats[i])
+        if a < c.min_area_px or a > max_area:
+            continue
+        pad = max(2, int(0.3 * max(w, h)))
+        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + w + pad, W), min(y + h + pad, H)
+        mot = float(motion[y0:y1, x0:x1].mean())
+        if mot < c.min_motion:
+            continue
+        comp = labels[y:y + h, x:x + w] == i
+        sk = float(np.count_nonzero(skin[y:y + h, x:x + w][comp]) / a) if skin is not None else 1.0
+        compact = float(a / (np.pi / 4 * w * h))
+        score = mot * sk * min(compact, 1.0) * np.sqrt(a)
+        if colour and sk < 0.3:
+            continue
+        out.append(Candidate((x, y, w, h), cents[i].astype(np.float64), float(a),
+                             comp.astype(np.uint8) * 255, score, mot, sk, compact))
+    out.sort(key=lambda cd: -cd.score)
+    return out[: c.max_candidates]

@@ -1,0 +1,468 @@
+"""CamShift hand tracker for one view, with a sub-pixel blob centre, confidence and re-acquisition.
+
+Per frame, inside a search region around the prediction (constant velocity):
+
+1. back-project a *discriminative* histogram — hue–saturation (colour) or intensity (monochrome)
+   — learnt at initialisation as p(hand | colour) = h_hand / (h_hand + h_background), masked by
+   saturation/value limits as in OpenCV's ``camshift.py`` sample;
+2. segment: threshold the back-projection at 1/2, clean it morphologically and take the
+   connected components whose area is plausible for the hand (relative to a running reference);
+   the component nearest the prediction wins;
+3. run ``cv2.CamShift`` from that component's box (the tracked window and its rotated box);
+4. sub-pixel centre: the area centroid of the segmented component (holes filled), with a soft
+   boundary (partial back-projection values on the one-pixel rim), so shading inside the hand
+   does not move it; CamShift's own window centroid is kept as ``camshift_centre`` (it is biased
+   towards the lit side of a shaded hand);
+5. confidence from the back-projection mass, the area against its running reference and the
+   box aspect ratio; below threshold the frame is *lost* (centre NaN), the search region widens
+   frame by frame (to the whole image) until the hand is re-detected.
+
+Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right, y down.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from capture.errors import CaptureError
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker parameters.
+
+    Attributes:
+        hue_bins, sat_bins: hue–saturation histogram size (colour); grey_bins: intensity bins (mono).
+        s_min, v_min, v_max: saturation/value mask (0..255) for colour frames.
+        bp_threshold: back-projection threshold (0..255) for segmentation (128 = p(hand) > 1/2).
+        search_margin: search region = window grown by this many window sizes on each side.
+        lost_growth: window sizes added to the margin per lost frame.
+        redetect_after: after this many lost frames the whole frame is searched.
+        area_min_ratio, area_max_ratio: plausible component area relative to the reference.
+        min_confidence: frames with lower confidence are lost.
+        min_area_px: smallest component accepted as a hand (px²).
+        camshift_iters: CamShift iterations (criteria count, eps 0.1 px).
+        background: use a static-camera background model (difference to a per-pixel background
+            learnt where the hand is not) for segmentation where that background is known;
+            None = automatic (on for monochrome frames, where an intensity histogram alone cannot
+            separate the hand from a grey background of the same brightness).
+        bg_threshold: grey-level difference (0..255, after flicker compensation) that counts as
+            foreground; bg_rate: background update rate per frame (0..1].
+    """
+
+    hue_bins: int = 30
+    sat_bins: int = 32
+    grey_bins: int = 64
+    s_min: int = 30
+    v_min: int = 25
+    v_max: int = 255
+    bp_threshold: int = 128
+    search_margin: float = 1.0
+    lost_growth: float = 0.75
+    redetect_after: int = 8
+    area_min_ratio: float = 0.6
+    area_max_ratio: float = 1.6
+    min_confidence: float = 0.35
+    min_area_px: int = 40
+    camshift_iters: int = 10
+    background: bool | None = None
+    bg_threshold: float = 16.0
+    bg_rate: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0 < self.bp_threshold < 255:
+            raise CaptureError("bp_threshold must be in 1..254")
+        if not 0 < self.area_min_ratio < 1 < self.area_max_ratio:
+            raise CaptureError("need 0 < area_min_ratio < 1 < area_max_ratio")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """The tracker's result for one frame of one view.
+
+    Attributes:
+        centre: (2,) sub-pixel hand centre (px), NaN when lost.
+        camshift_centre: (2,) CamShift rotated-box centre (px), NaN when lost.
+        window: (x, y, w, h) CamShift window (px) or None.
+        box: CamShift rotated box ((cx, cy), (w, h), angle_deg) or None.
+        confidence: 0..1; area: segmented hand area (px²); lost: no usable measurement.
+        search: (x, y, w, h) search region used.
+    """
+
+    centre: np.ndarray
+    camshift_centre: np.ndarray
+    window: tuple[int, int, int, int] | None
+    box: tuple[tuple[float, float], tuple[float, float], float] | None
+    confidence: float
+    area: float
+    lost: bool
+    search: tuple[int, int, int, int]
+
+
+def _clip_rect(x0: float, y0: float, x1: float, y1: float, w: int, h: int) -> tuple[int, int, int, int]:
+    a, b = max(int(np.floor(x0)), 0), max(int(np.floor(y0)), 0)
+    c, d = min(int(np.ceil(x1)), w), min(int(np.ceil(y1)), h)
+    return a, b, max(c - a, 0), max(d - b, 0)
+
+
+def check_roi(roi: tuple[float, float, float, float], image_size: tuple[int, int], name: str = "ROI"
+              ) -> tuple[int, int, int, int]:
+    """Validate an (x, y, w, h) ROI against (width, height); raises :class:`CaptureError`."""
+    if len(roi) != 4:
+        raise CaptureError(f"{name} must be x,y,w,h")
+    x, y, w, h = (int(round(v)) for v in roi)
+    W, H = image_size
+    if w < 4 or h < 4:
+        raise CaptureError(f"{name} {x},{y},{w},{h} is smaller than 4x4 pixels")
+    if x < 0 or y < 0 or x + w > W or y + h > H:
+        raise CaptureError(f"{name} {x},{y},{w},{h} lies outside the {W}x{H} frame")
+    return x, y, w, h
+
+
+class ViewTracker:
+    """CamShift tracker of one hand in one view (colour or monochrome frames)."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self._lut: np.ndarray | None = None
+        self.mono = False
+        self._window: tuple[int, int, int, int] | None = None
+        self._areas: deque[float] = deque(maxlen=15)
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=3)
+        self._frame_no = 0
+        self._n_lost = 0
+        self._size: tuple[int, int] | None = None
+        self._kernel = np.ones((3, 3), np.uint8)
+        self._bg: np.ndarray | None = None          # (H, W) float32 background grey levels
+        self._known: np.ndarray | None = None       # (H, W) bool: background observed there
+
+    # --- features -------------------------------------------------------------------------
+    def _features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(feature image for calcBackProject, validity mask or None)."""
+        c = self.config
+        if self.mono:
+            g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            return g, None
+        hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
+        mask = cv2.inRange(hsv, (0, c.s_min, c.v_min), (180, 255, c.v_max))
+        return hsv, mask
+
+    def _hist(self, feat: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+        c = self.config
+        if self.mono:
+            h = cv2.calcHist([feat], [0], mask, [c.grey_bins], [0, 256])
+        else:
+            h = cv2.calcHist([feat], [0, 1], mask, [c.hue_bins, c.sat_bins], [0, 180, 0, 256])
+        return h.astype(np.float64)
+
+    def _backproject(self, feat: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+        c = self.config
+        if self.mono:
+            bp = cv2.calcBackProject([feat], [0], self._lut, [0, 256], 1)
+        else:
+            bp = cv2.calcBackProject([feat], [0, 1], self._lut, [0, 180, 0, 256], 1)
+            bp &= mask
+        return bp
+
+    # --- initialisation -------------------------------------------------------------------
+    def initialise(self, img: np.ndarray, roi: tuple[float, float, float, float],
+                   hand_mask: np.ndarray | None = None) -> Observation:
+        """Learn the hand's histogram from ``roi`` = (x, y, w, h) in ``img`` and observe it.
+
+        ``hand_mask`` (same size as the ROI, uint8) optionally selects the hand pixels inside
+        the ROI; otherwise the central ellipse of the ROI is used. The background histogram
+        is the rest of the frame.
+        """
+        c = self.config
+        if img is None or img.ndim not in (2, 3):
+            raise CaptureError("cannot initialise the tracker on an empty frame")
+        H, W = img.shape[:2]
+        self._size = (W, H)
+        x, y, w, h = check_roi(roi, (W, H))
+        self.mono = img.ndim == 2 or (img.shape[2] == 3 and _is_grey(img))
+        feat, valid = self._features(img)
+        fg = np.zeros((H, W), np.uint8)
+        if hand_mask is not None:
+            fg[y:y + h, x:x + w] = (np.asarray(hand_mask) > 0).astype(np.uint8) * 255
+        else:
+            cv2.ellipse(fg, (x + w // 2, y + h // 2), (max(w // 2 - 1, 1), max(h // 2 - 1, 1)), 0, 0, 360, 255, -1)
+        bg = np.full((H, W), 255, np.uint8)
+        pad = max(w, h) // 4 + 2
+        bg[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = 0
+        if valid is not None:
+            fg &= valid
+            bg &= valid
+        hf = self._hist(feat, fg)
+        hb = self._hist(feat, bg)
+        if hf.sum() < 10:
+            raise CaptureError(f"ROI {x},{y},{w},{h} holds no usable hand pixels (too dark or grey)")
+        # Smooth both histograms a little (noise, small appearance changes), then Bayes ratio.
+        k = (3, 3) if not self.mono else (5, 1)
+        hf = cv2.GaussianBlur(hf.reshape(hf.shape[0], -1) if not self.mono else hf.reshape(1, -1), k, 0)
+        hb = cv2.GaussianBlur(hb.reshape(hb.shape[0], -1) if not self.mono else hb.reshape(1, -1), k, 0)
+        pf = hf / hf.sum()
+        pb = hb / max(hb.sum(), 1.0)
+        # Bayes ratio with a background prior weight of 2: a colour must be at least twice as
+        # typical of the hand as of the scene to count as hand.
+        ratio = pf / (pf + 2.0 * pb + 1e-12)
+        ratio[pf < 0.02 * pf.max()] = 0.0
+        lut = (255.0 * ratio).astype(np.float32)
+        self._lut = lut.reshape(-1, 1) if self.mono else lut
+        self._reset_state(img, (x, y, w, h))
+        return self._observe(img, init=True)
+
+    def _init_area_ok(self, a: float) -> bool:
+        x, y, w, h = self._window
+        return a <= 2.0 * w * h
+
+    def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int]) -> None:
+        c = self.config
+        H, W = img.shape[:2]
+        x, y, w, h = window
+        pad = max(w, h) // 4 + 2
+        self._window = (x, y, w, h)
+        use_bg = self.mono if c.background is None else c.background
+        if use_bg:
+            g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            self._bg = g.astype(np.float32)
+            self._known = np.ones((H, W), bool)
+            self._known[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = False
+        else:
+            self._bg = self._known = None
+        self._areas.clear()
+        self._history.clear()
+        self._n_lost = 0
+        self._frame_no = 0
+
+    def restart(self, img: np.ndarray, window: tuple[float, float, float, float]) -> Observation:
+        """Keep the learnt histogram; restart tracking at ``window`` (x, y, w, h) in ``img``."""
+        if self._lut is None:
+            raise CaptureError("tracker used before initialise()")
+        if (img.shape[1], img.shape[0]) != self._size:
+            raise CaptureError(f"frame size {img.shape[1]}x{img.shape[0]} differs from {self._size}")
+        self._reset_state(img, check_roi(window, self._size))
+        return self._observe(img, init=True)
+
+    @property
+    def initialised(self) -> bool:
+        return self._lut is not None
+
+    @property
+    def window(self) -> tuple[int, int, int, int] | None:
+        """Current CamShift window (x, y, w, h) in pixels."""
+        return self._window
+
+    @property
+    def reference_area(self) -> float:
+        return float(np.median(self._areas)) if self._areas else float("nan")
+
+    def reset_motion(self) -> None:
+        """Forget the motion history (after a time reversal, e.g. a backward pass)."""
+        self._history.clear()
+
+    # --- tracking -------------------------------------------------------------------------
+    def predict(self) -> np.ndarray | None:
+        """(2,) predicted centre for the current frame (constant velocity), or None."""
+        if not self._history:
+            return None
+        k1, p1 = self._history[-1]
+        if len(self._history) >= 2:
+            k0, p0 = self._history[-2]
+            if k1 > k0:
+                ahead = min(self._frame_no - k1, 8)     # do not extrapolate a loss for long
+                return p1 + (p1 - p0) / (k1 - k0) * ahead
+        return p1
+
+    def update(self, img: np.ndarray | None, accept: Callable[[np.ndarray], bool] | None = None
+               ) -> Observation:
+        """Track in the next frame; ``None`` (an unreadable frame) counts as a lost frame.
+
+        ``accept`` optionally filters candidate blobs by their (2,) centroid (px), e.g. to
+        those near the epipolar line of the other view's centre.
+        """
+        if self._lut is None or self._window is None:
+            raise CaptureError("tracker used before initialise()")
+        self._frame_no += 1
+        if img is None:
+            return self._lost(self._search_rect())
+        if (img.shape[1], img.shape[0]) != self._size:
+            raise CaptureError(f"frame size {img.shape[1]}x{img.shape[0]} differs from {self._size}")
+        return self._observe(img, accept=accept)
+
+    @property
+    def n_lost(self) -> int:
+        """Consecutive lost frames so far (0 while tracking)."""
+        return self._n_lost
+
+    def propose(self, img: np.ndarray | None) -> list[tuple[np.ndarray, float]]:
+        """Candidate blobs ``(centroid (2,) px, distance to prediction px)`` for the *next* frame
+        ``img``, nearest first, without changing the tracker's state."""
+        if img is None or self._lut is None:
+            return []
+        self._frame_no += 1
+        try:
+            m = self._measure(img, False)
+        finally:
+            self._frame_no -= 1
+        if m is None:
+            return []
+        return [(cent, d) for _, cent, d in m[-1]]
+
+    def mark_lost(self) -> None:
+        """Declare the current target wrong (e.g. it broke the stereo constraint): re-acquire."""
+        self._n_lost = max(self._n_lost, 1)
+        self._history.clear()
+
+    def _search_rect(self) -> tuple[int, int, int, int]:
+        c = self.config
+        W, H = self._size
+        x, y, w, h = self._window
+        pred = self.predict()
+        cx, cy = (x + w / 2, y + h / 2) if pred is None else (pred[0], pred[1])
+        s = max(w, h)
+        # Widen linearly while lost (the hand moves on), then to the whole frame (re-detection).
+        margin = s * (0.5 + c.search_margin + c.lost_growth * self._n_lost)
+        if self._n_lost > c.redetect_after:
+            margin = float(max(W, H))
+        return _clip_rect(cx - margin, cy - margin, cx + margin, cy + margin, W, H)
+
+    def _lost(self, search: tuple[int, int, int, int], conf: float = 0.0, area: float = 0.0) -> Observation:
+        self._n_lost += 1
+        nan = np.full(2, np.nan)
+        return Observation(nan, nan.copy(), None, None, conf, area, True, search)
+
+    def _measure(self, img: np.ndarray, init: bool):
+        """Search region, back-projection, labels, stats, and gated candidates (nearest first)."""
+        c = self.config
+        sx, sy, sw, sh = search = self._search_rect()
+        if sw < 4 or sh < 4:
+            return None
+        crop = img[sy:sy + sh, sx:sx + sw]
+        feat, valid = self._features(crop)
+        bp = self._backproject(feat, valid)
+        gain, g = 1.0, None
+        if self._bg is not None:
+            g = (crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)).astype(np.float32)
+            bgc = self._bg[sy:sy + sh, sx:sx + sw]
+            kn = self._known[sy:sy + sh, sx:sx + sw]
+            if np.count_nonzero(kn) > 50:
+                r = g[kn][::3] / np.maximum(bgc[kn][::3], 8.0)
+                gain = float(np.median(r))
+            d = np.abs(g - gain * bgc)
+            soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
+            bp = np.where(kn, soft_bg, bp).astype(np.uint8)
+        seg = (bp >= c.bp_threshold).astype(np.uint8)
+        seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
+        ref = self.reference_area
+        pred = self.predict()
+        if pred is None:
+            x, y, w, h = self._window
+            pred = np.array([x + w / 2, y + h / 2])
+        cands = []
+        for i in range(1, n):
+            a = float(stats[i, cv2.CC_STAT_AREA])
+            if a < c.min_area_px:
+                continue
+            if np.isfinite(ref) and not (c.area_min_ratio * ref <= a <= c.area_max_ratio * ref):
+                continue
+            if not np.isfinite(ref) and not self._init_area_ok(a):
+                continue
+            cent = cents[i] + (sx, sy)
+            dist = float(np.hypot(cent[0] - pred[0], cent[1] - pred[1]))
+            # Gate the jump: the hand cannot be far from the prediction (wider after losses).
+            if not init and np.isfinite(ref) and dist > (3.0 + 3.0 * self._n_lost) * np.sqrt(ref):
+                continue
+            cands.append((i, cent, dist))
+        cands.sort(key=lambda cd: cd[2])
+        return search, crop, bp, g, gain, labels, stats, cands
+
+    def _observe(self, img: np.ndarray, init: bool = False,
+                 accept: Callable[[np.ndarray], bool] | None = None) -> Observation:
+        c = self.config
+        m = self._measure(img, init)
+        if m is None:
+            return self._lost(self._search_rect())
+        search, crop, bp, g, gain, labels, stats, cands = m
+        sx, sy, sw, sh = search
+        ref = self.reference_area
+        if accept is not None:
+            cands = [cd for cd in cands if accept(cd[1])]
+        if not cands:
+            return self._lost(search)
+        best = cands[0][0]
+        bw, bh = stats[best, cv2.CC_STAT_WIDTH], stats[best, cv2.CC_STAT_HEIGHT]
+        bx, by = stats[best, cv2.CC_STAT_LEFT], stats[best, cv2.CC_STAT_TOP]
+        # CamShift from the component's box (the tracked window, as in the paper).
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, c.camshift_iters, 0.1)
+        bpm = bp.copy()
+        bpm[labels != best] = bpm[labels != best] // 4     # de-emphasise other components
+        box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
+        # Sub-pixel centre from the segmented component: filled interior = 1, rim = bp / 255.
+        comp = (labels[by:by + bh, bx:bx + bw] == best).astype(np.uint8)
+        pad = 2
+        comp = cv2.copyMakeBorder(comp, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+        comp = cv2.morphologyEx(comp, cv2.MORPH_CLOSE, self._kernel)
+        filled = _fill_holes(comp)
+        ox, oy = bx - pad, by - pad
+        x0, y0 = max(ox, 0), max(oy, 0)
+        x1, y1 = min(ox + filled.shape[1], sw), min(oy + filled.shape[0], sh)
+        filled = filled[y0 - oy:y1 - oy, x0 - ox:x1 - ox]
+        inner = cv2.erode(filled, self._kernel)
+        rim = cv2.dilate(filled, self._kernel) - inner
+        bps = bp[y0:y1, x0:x1].astype(np.float64) / 255.0
+        soft = np.clip((bps - 0.1) / 0.8, 0.0, 1.0)
+        wgt = inner.astype(np.float64) + (rim > 0) * soft
+        m = wgt.sum()
+        if m <= 0:
+            return self._lost(search)
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        cx = float((wgt * xx).sum() / m) + sx
+        cy = float((wgt * yy).sum() / m) + sy
+        area = float(m)
+        # Confidence: back-projection mass in the component, area sanity, aspect sanity.
+        mass = float(bps[filled > 0].mean()) if np.any(filled) else 0.0
+        area_q = 1.0 if not np.isfinite(ref) else float(np.exp(-abs(np.log(area / ref)) / 0.4))
+        (bw_, bh_) = box[1]
+        aspect = min(bw_, bh_) / max(bw_, bh_, 1e-6)
+        aspect_q = float(np.clip(aspect / 0.3, 0.0, 1.0))
+        conf = mass * area_q * aspect_q
+        if conf < c.min_confidence:
+            return self._lost(search, conf, area)
+        self._n_lost = 0
+        if self._bg is not None:
+            hand = np.zeros((sh, sw), np.uint8)
+            hand[y0:y1, x0:x1] = filled
+            hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
+            upd = hand == 0
+            bgc = self._bg[sy:sy + sh, sx:sx + sw]
+            bgc[upd] += c.bg_rate * (g[upd] / gain - bgc[upd])
+            self._known[sy:sy + sh, sx:sx + sw] |= upd
+        self._areas.append(area)
+        centre = np.array([cx, cy])
+        self._history.append((self._frame_no, centre))
+        wx, wy, ww, wh = win
+        self._window = (int(wx + sx), int(wy + sy), max(int(ww), 4), max(int(wh), 4))
+        gbox = ((float(box[0][0] + sx), float(box[0][1] + sy)), (float(box[1][0]), float(box[1][1])),
+                float(box[2]))
+        return Observation(centre, np.array(gbox[0]), self._window, gbox, conf, area, False, search)
+
+
+def _fill_holes(mask: np.ndarray) -> np.ndarray:
+    """Binary mask (uint8 0/1, zero border) with interior holes filled."""
+    h, w = mask.shape
+    ff = mask.copy() * 255
+    m2 = np.zeros((h + 2, w + 2), np.uint8)
+    cv2.floodFill(ff, m2, (0, 0), 128)
+    return (ff != 128).astype(np.uint8)
+
+
+def _is_grey(img: np.ndarray) -> bool:
+    """True when a 3-channel frame has (nearly) equal channels (a monochrome video)."""
+    s = img[::16, ::16].astype(np.int16)
+    return bool(np.abs(s[..., 0] - s[..., 1]).max() <= 2 and np.abs(s[..., 1] - s[..., 2]).max() <= 2)

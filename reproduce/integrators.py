@@ -1,0 +1,194 @@
+"""Moving-frame integrators: positions and Frenet frames from κ, τ and step lengths.
+
+* ``euler`` — Wu & Li (2010) Section 3.1 as printed: frame update Eq. 7, per-vector
+  normalisation Eq. 9, position update Eq. 12 with its 1/‖T(t₂)‖ factor. First order; the frames
+  drift from orthonormality. Kept as the reference.
+* ``darboux`` — exact piecewise-helix steps with per-step κ̄, τ̄ (second order): endpoint
+  averages, refined to the cubic-Hermite midpoint value where κ_s, τ_s are given; a rotation about
+  the Darboux vector (Rodrigues / quaternions) and the exact helix chord.
+* ``magnus4`` — fourth-order Magnus step with Gauss nodes, κ and τ at the nodes by cubic Hermite
+  interpolation from the κ_s, τ_s channels; position by Simpson's rule with a half-step frame.
+
+All take per-sample channels (M,), per-step arc lengths h (M − 1,) in L, a start point (3,) and
+an initial frame (3, 3) [T N B] and return positions (M, 3) and frames (M, 3, 3). ``gain``
+(M − 1,) multiplies each step's displacement only (the paper's speed control, Eq. 13), never
+the frame rotation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from reproduce.frames import (
+    accumulate_frames,
+    darboux_vector,
+    helix_chord,
+    quat_to_matrix,
+    rotvec_to_quat,
+)
+
+INTEGRATORS = ("euler", "darboux", "magnus4")
+
+_GAUSS = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)
+
+
+def _gain(gain: np.ndarray | None, n: int) -> np.ndarray:
+    if gain is None:
+        return np.ones(n)
+    g = np.asarray(gain, dtype=np.float64).reshape(-1)
+    return np.full(n, g[0]) if g.size == 1 else g
+
+
+def step_means(c: np.ndarray, cs: np.ndarray | None, h: np.ndarray) -> np.ndarray:
+    """Per-step value of a channel for the Darboux step: (M,) -> (M − 1,).
+
+    Endpoint average (c_k + c_{k+1})/2, plus the cubic-Hermite midpoint correction
+    h(c_s,k − c_s,k+1)/8 where the derivative channel ``cs`` is finite at both ends (the value of
+    the Hermite interpolant at the step midpoint; both are second-order choices, the Hermite
+    midpoint has a ~4× smaller error constant on the test curves).
+    """
+    mean = 0.5 * (c[:-1] + c[1:])
+    if cs is None:
+        return mean
+    corr = h * (cs[:-1] - cs[1:]) / 8.0
+    return np.where(np.isfinite(corr), mean + corr, mean)
+
+
+def integrate_darboux(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray, start: np.ndarray,
+                      frame: np.ndarray, gain: np.ndarray | None = None,
+                      kappa_s: np.ndarray | None = None,
+                      tau_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-helix integration with per-step κ̄, τ̄ (second order, :func:`step_means`).
+
+    F_{k+1} = F_k exp(h_k K̄_k), r_{k+1} = r_k + g_k F_k d_k with d_k the exact helix chord.
+    Exact (to rounding) for constant κ, τ. Without ``kappa_s``/``tau_s`` κ̄, τ̄ are the endpoint
+    averages; with them, the cubic-Hermite midpoint values.
+    """
+    kappa = np.asarray(kappa, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    h = np.asarray(h, dtype=np.float64)
+    kb = step_means(kappa, None if kappa_s is None else np.asarray(kappa_s, dtype=np.float64), h)
+    tb = step_means(tau, None if tau_s is None else np.asarray(tau_s, dtype=np.float64), h)
+    q = rotvec_to_quat(darboux_vector(kb, tb) * h[:, None])
+    frames = accumulate_frames(frame, q)
+    chord = helix_chord(kb, tb, h) * _gain(gain, h.shape[0])[:, None]
+    steps = np.einsum("nij,nj->ni", frames[:-1], chord)
+    xyz = np.empty((kappa.shape[0], 3))
+    xyz[0] = start
+    xyz[1:] = np.asarray(start, dtype=np.float64) + np.cumsum(steps, axis=0)
+    return xyz, frames
+
+
+def _hermite(c: float, y0: np.ndarray, y1: np.ndarray, d0: np.ndarray, d1: np.ndarray,
+             h: np.ndarray) -> np.ndarray:
+    """Cubic Hermite value at fraction c of steps of length h (values y, slopes d per length)."""
+    c2, c3 = c * c, c * c * c
+    return ((2 * c3 - 3 * c2 + 1) * y0 + (c3 - 2 * c2 + c) * h * d0 + (-2 * c3 + 3 * c2) * y1
+            + (c3 - c2) * h * d1)
+
+
+def _magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, frac: float) -> np.ndarray:
+    """Magnus-4 rotation vectors (n, 3) over the first ``frac`` of each step."""
+    k0, k1, ks0, ks1 = kappa[:-1], kappa[1:], kappa_s[:-1], kappa_s[1:]
+    t0, t1, ts0, ts1 = tau[:-1], tau[1:], tau_s[:-1], tau_s[1:]
+    hs = h * frac
+    w = []
+    for c in _GAUSS:
+        cc = c * frac
+        w.append(darboux_vector(_hermite(cc, k0, k1, ks0, ks1, h), _hermite(cc, t0, t1, ts0, ts1, h)))
+    return (0.5 * hs)[:, None] * (w[0] + w[1]) + (np.sqrt(3.0) / 12.0 * hs * hs)[:, None] * np.cross(w[0], w[1])
+
+
+def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, tau_s: np.ndarray,
+                      h: np.ndarray, start: np.ndarray, frame: np.ndarray,
+                      gain: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Fourth-order Magnus integration (Gauss nodes c = ½ ∓ √3/6).
+
+    Ω = (h/2)(w₁ + w₂) + (√3/12) h² (w₁ × w₂) with w = (τ, 0, κ) at the nodes from cubic Hermite
+    data (κ, κ_s), (τ, τ_s); F_{k+1} = F_k exp(Ω). Positions by Simpson's rule
+    r_{k+1} = r_k + g_k (h/6)(T_k + 4 T_{k+½} + T_{k+1}), T_{k+½} from a half-step Magnus-4 frame.
+    """
+    kappa, kappa_s, tau, tau_s, h = (np.asarray(a, dtype=np.float64) for a in (kappa, kappa_s, tau, tau_s, h))
+    q_full = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 1.0))
+    q_half = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 0.5))
+    frames = accumulate_frames(frame, q_full)
+    # Tangent of the half-step frame: first column of F_k R(q_half).
+    t_mid = np.einsum("nij,nj->ni", frames[:-1], quat_to_matrix(q_half)[:, :, 0])
+    tang = frames[:, :, 0]
+    steps = (h * _gain(gain, h.shape[0]) / 6.0)[:, None] * (tang[:-1] + 4 * t_mid + tang[1:])
+    xyz = np.empty((kappa.shape[0], 3))
+    xyz[0] = start
+    xyz[1:] = np.asarray(start, dtype=np.float64) + np.cumsum(steps, axis=0)
+    return xyz, frames
+
+
+@njit(cache=True)
+def _euler_loop(kappa, tau, a, b, start, frame):  # pragma: no cover - compiled
+    m = kappa.shape[0]
+    xyz = np.empty((m, 3))
+    frames = np.empty((m, 3, 3))
+    tv = frame[:, 0].copy()
+    nv = frame[:, 1].copy()
+    bv = frame[:, 2].copy()
+    r = start.copy()
+    xyz[0] = r
+    frames[0, :, 0] = tv
+    frames[0, :, 1] = nv
+    frames[0, :, 2] = bv
+    for k in range(m - 1):
+        vk = a[k] * kappa[k]
+        vt = a[k] * tau[k]
+        t2 = tv + vk * nv                      # Eq. 7
+        n2 = nv - vk * tv + vt * bv
+        b2 = bv - vt * nv
+        nt = np.sqrt(t2[0] ** 2 + t2[1] ** 2 + t2[2] ** 2)
+        nn = np.sqrt(n2[0] ** 2 + n2[1] ** 2 + n2[2] ** 2)
+        nb = np.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
+        tv = t2 / nt                           # Eq. 9
+        nv = n2 / nn
+        bv = b2 / nb
+        r = r + tv * (b[k] / nt)               # Eq. 12: T̂(t2) v(t2)/‖T(t2)‖
+        xyz[k + 1] = r
+        frames[k + 1, :, 0] = tv
+        frames[k + 1, :, 1] = nv
+        frames[k + 1, :, 2] = bv
+    return xyz, frames
+
+
+def integrate_euler(kappa: np.ndarray, tau: np.ndarray, frame_steps: np.ndarray, position_steps: np.ndarray,
+                    start: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Wu & Li's reproduction (Eqs. 7, 9, 12) as printed.
+
+    ``frame_steps`` (M − 1,): v(t₁)·Δt, the arc length the frame update of Eq. 7 uses (left
+    value). ``position_steps`` (M − 1,): Δ(t₂)·v(t₂)·Δt, the length of Eq. 12 (speed control Δ of
+    Eq. 13 included). The returned frames are the normalised but non-orthogonal vectors of Eq. 9.
+    """
+    return _euler_loop(np.ascontiguousarray(kappa, dtype=np.float64), np.ascontiguousarray(tau, dtype=np.float64),
+                       np.ascontiguousarray(frame_steps, dtype=np.float64),
+                       np.ascontiguousarray(position_steps, dtype=np.float64),
+                       np.ascontiguousarray(start, dtype=np.float64), np.ascontiguousarray(frame, dtype=np.float64))
+
+
+def euler_python(kappa: np.ndarray, tau: np.ndarray, frame_steps: np.ndarray, position_steps: np.ndarray,
+                 start: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """Plain-Python loop of the paper's method (positions only): the benchmark's baseline."""
+    tv, nv, bv = (list(map(float, frame[:, j])) for j in range(3))
+    r = list(map(float, start))
+    out = [tuple(r)]
+    for k in range(len(kappa) - 1):
+        vk = frame_steps[k] * kappa[k]
+        vt = frame_steps[k] * tau[k]
+        t2 = [tv[i] + vk * nv[i] for i in range(3)]
+        n2 = [nv[i] - vk * tv[i] + vt * bv[i] for i in range(3)]
+        b2 = [bv[i] - vt * nv[i] for i in range(3)]
+        nt = sum(x * x for x in t2) ** 0.5
+        nn = sum(x * x for x in n2) ** 0.5
+        nb = sum(x * x for x in b2) ** 0.5
+        tv = [x / nt for x in t2]
+        nv = [x / nn for x in n2]
+        bv = [x / nb for x in b2]
+        r = [r[i] + tv[i] * position_steps[k] / nt for i in range(3)]
+        out.append(tuple(r))
+    return np.array(out)
+

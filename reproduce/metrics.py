@@ -1,0 +1,114 @@
+"""Reproduction quality (Wu & Li 2010, Section 5): ū (Eq. 15) between the reproduction's own
+signature and the reference signature, positional errors after rigid alignment, arc-length ratio
+and frame orthonormality.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from signature.alignment import align
+from signature.compare import compare_signatures, position_pairs
+from signature.errors import InputError
+from signature.signature_type import Signature
+from signature.trajectory import Trajectory
+
+ESTIMATORS = ("polyfit", "joint")
+
+
+def _span_length(traj: Trajectory, t0: float, t1: float) -> float:
+    """Polyline length of ``traj`` between times t0 and t1 (inclusive sample range)."""
+    keep = (traj.t >= t0 - 1e-9) & (traj.t <= t1 + 1e-9)
+    idx = np.flatnonzero(keep)
+    if idx.size < 2:
+        return float("nan")
+    return traj.slice(int(idx[0]), int(idx[-1]) + 1).arc_length()
+
+
+def _sample_pairs(reference_sig: Signature, reproduction: Trajectory,
+                  original: Trajectory) -> np.ndarray | None:
+    """(K, 2) rows (original, reproduction) reproducing the same signature sample, from the
+    reproduction's ``sig_index`` column (integral values only, so resampled rows in between are
+    skipped); None when the column is absent or the original lacks the signature's times."""
+    col = reproduction.columns.get("sig_index")
+    if col is None:
+        return None
+    idx = np.rint(col)
+    ok = (np.abs(col - idx) < 1e-9) & (idx >= 0) & (idx < len(reference_sig))
+    rows = np.flatnonzero(ok)
+    if rows.size < 3:
+        return None
+    t_ref = reference_sig.t[idx[ok].astype(np.int64)]
+    k = np.clip(np.searchsorted(original.t, t_ref), 1, max(len(original) - 1, 1))
+    k = np.where(np.abs(original.t[k - 1] - t_ref) <= np.abs(original.t[np.minimum(k, len(original) - 1)] - t_ref),
+                 k - 1, np.minimum(k, len(original) - 1))
+    dt = np.diff(original.t)
+    tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
+    if not np.all(np.abs(original.t[k] - t_ref) <= tol):
+        return None
+    return np.column_stack([k, rows])
+
+
+def reference_length(reference_sig: Signature, original: Trajectory | None = None) -> float:
+    """Arc length (L) of the described stretch: from the original's samples within the
+    signature's time span when given, else ∫ speed dt of the signature (NaN if neither)."""
+    if original is not None:
+        return _span_length(original, float(reference_sig.t[0]), float(reference_sig.t[-1]))
+    if reference_sig.speed is not None and len(reference_sig) >= 2:
+        v = np.asarray(reference_sig.speed)
+        return float(np.sum(0.5 * np.diff(reference_sig.t) * (v[:-1] + v[1:])))
+    return float("nan")
+
+
+def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
+                         original: Trajectory | None = None, *, estimator: str | None = None,
+                         describe_options: Mapping[str, Any] | None = None,
+                         step: str = "symmetric2", window: int | float | None = None,
+                         open_ends: bool = False, align_scale: bool = False) -> dict[str, Any]:
+    """Quality of a reproduction against its reference signature (and original trajectory).
+
+    The reproduction is described with ``estimator`` (default: the reference's own estimator if
+    it is ``polyfit`` or ``joint``, else ``polyfit``) and matched to ``reference_sig`` by DTW
+    (:func:`signature.compare.compare_signatures`).
+
+    Returns a dict with ``u``, ``ubar`` (Eq. 15, 2u/(P+Q) with the default symmetric2 step: see
+    signature.dtw), ``normalized``, ``path_length``; ``rms``, ``max`` (L) and ``n_pairs`` of the
+    positions after the best rigid motion (``original`` given; rows paired through the
+    reproduction's ``sig_index`` column — the original's row at that signature sample's time — or
+    else by :func:`signature.compare.position_pairs`), otherwise None; ``align_scale`` fits a
+    similarity instead (for scaled variants); ``open_ends`` matches a partial reproduction as a
+    subsequence of the reference (open-begin/open-end DTW; the paper uses plain DTW);
+    ``arc_length_ratio`` (reproduction / described stretch of the original, or / ∫ speed dt);
+    ``frame_orth_err`` (max |FᵀF − I| from the reproduction's ``frame_orth_err`` column, NaN if
+    absent); ``n_reference``, ``n_reproduction``, ``estimator``.
+    """
+    from signature.describe import describe  # lazy: estimator stack
+
+    if estimator is None:
+        estimator = reference_sig.estimator if reference_sig.estimator in ESTIMATORS else "polyfit"
+    if reproduction.n_valid < 7:
+        raise InputError(f"reproduction has {reproduction.n_valid} valid samples; metrics need at least 7")
+    rep_sig = describe(reproduction, estimator=estimator, **dict(describe_options or {}))
+    cmp = compare_signatures(rep_sig, reference_sig, step=step, window=window, open_begin=open_ends,
+                             open_end=open_ends)
+    out: dict[str, Any] = {
+        "u": float(cmp.u), "ubar": float(cmp.ubar), "normalized": float(cmp.normalized),
+        "path_length": int(cmp.path_length), "rms": None, "max": None, "n_pairs": None,
+        "n_reference": len(reference_sig), "n_reproduction": len(reproduction), "estimator": estimator,
+    }
+    if original is not None:
+        pairs, mode = _sample_pairs(reference_sig, reproduction, original), "signature_index"
+        if pairs is None:
+            times = None if cmp.path_times is None else cmp.path_times[:, ::-1]
+            pairs, mode = position_pairs(original, reproduction, "auto", times)
+        al = align(original.xyz[pairs[:, 0]], reproduction.xyz[pairs[:, 1]], scale=align_scale)
+        out.update(rms=float(al.rms), max=float(al.max), n_pairs=int(al.n_pairs), correspondence=mode)
+    l_ref = reference_length(reference_sig, original)
+    out["arc_length_ratio"] = float(reproduction.arc_length() / l_ref) if np.isfinite(l_ref) and l_ref > 0 \
+        else float("nan")
+    col = reproduction.columns.get("frame_orth_err")
+    out["frame_orth_err"] = float(np.nanmax(col)) if col is not None and np.isfinite(col).any() else float("nan")
+    return out

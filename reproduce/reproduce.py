@@ -1,0 +1,216 @@
+"""Public entry point: a trajectory instance from a signature (Wu & Li 2010, Sections 3.1 and 4).
+
+    >>> rep = reproduce(sig)                                  # own pose: gives back the original
+    >>> rep = reproduce(sig, start=[10, 20, 30], frame=np.eye(3), scale=1.7, integrator="darboux")
+
+Order of operations: the speed profile is resolved on the whole signature (channel, recovery or
+Eq. 8); then the partial piece is cut (``skip_first``/``skip_last``), scaled by δ, reversed if
+asked, integrated from the pose with the speed gain Δ(t) in the position update only, and finally
+re-interpolated with ``resample_step``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from reproduce.frames import orthonormality_error
+from reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
+from reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
+from reproduce.variants import (
+    check_gain,
+    check_resample_step,
+    check_scale,
+    gain_at,
+    resample,
+    reverse_signature,
+    reversed_pose,
+    scale_signature,
+    skip_signature,
+    validate_frame,
+    validate_start,
+)
+from signature.errors import InputError
+from signature.signature_type import Signature
+from signature.trajectory import Trajectory
+
+
+@dataclass(frozen=True, eq=False)
+class Reproduction:
+    """A reproduction with its integration by-products.
+
+    Attributes:
+        trajectory: the output (after resampling), columns ``s`` (arc length from the start, L),
+            ``frame_orth_err`` (max |FᵀF − I| of the frame at each sample) and ``sig_index``
+            (the index of the input signature's sample each row reproduces; fractional between
+            samples after resampling).
+        frames: (M, 3, 3) Frenet frames [T N B] at the integrated samples (before resampling).
+        s: (M,) cumulative step length in L.
+        speed: (M,) speed ds/dt in L/s that drove the frame (scale applied, gain not).
+        speed_source: ``channel``, ``recovered`` or ``paper``.
+        integrator: integrator name.
+        signature: the signature actually integrated (after skip, scale and reversal).
+    """
+
+    trajectory: Trajectory
+    frames: np.ndarray
+    s: np.ndarray
+    speed: np.ndarray
+    speed_source: str
+    integrator: str
+    signature: Signature
+
+
+def _fill_channels(sig: Signature) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """κ, κ_s, τ, τ_s with NaNs handled for integration.
+
+    NaN κ is interpolated from its finite neighbours (error if none); NaN τ is 0 (straight
+    stretch, brief §3); NaN κ_s, τ_s are left for the caller (see :func:`_fill_derivatives`).
+    """
+    idx = np.arange(len(sig))
+    k = np.array(sig.kappa, dtype=np.float64)
+    ok = np.isfinite(k)
+    if not ok.any():
+        raise InputError("the signature has no finite curvature values")
+    if not ok.all():
+        k = np.interp(idx, idx[ok], k[ok])
+    tau = np.nan_to_num(np.array(sig.tau, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    return k, np.array(sig.kappa_s, dtype=np.float64), tau, np.array(sig.tau_s, dtype=np.float64)
+
+
+def _fill_derivatives(c: np.ndarray, cs: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Derivative channel with NaNs replaced by differences of ``c`` against arc length s."""
+    bad = ~np.isfinite(cs)
+    if not bad.any():
+        return cs
+    out = cs.copy()
+    if c.shape[0] >= 2 and np.all(np.diff(s) > 0):
+        out[bad] = np.gradient(c, s)[bad]
+    else:
+        out[bad] = 0.0
+    return out
+
+
+def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: str,
+               start: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = np.asarray(sig.t, dtype=np.float64)
+    kappa, kappa_s, tau, tau_s = _fill_channels(sig)
+    dt = np.diff(t)
+    if integrator == "euler":
+        frame_steps = speed[:-1] * dt
+        xyz, frames = integrate_euler(kappa, tau, frame_steps, gain_t[1:] * speed[1:] * dt, start, frame)
+        s = np.concatenate([[0.0], np.cumsum(frame_steps)])
+        return xyz, frames, s
+    h = step_lengths(t, speed, order=4)
+    if np.any(h < 0):
+        raise InputError("the speed profile gives negative step lengths")
+    if np.all(gain_t == gain_t[0]):
+        g = np.full(h.shape, gain_t[0])
+    else:
+        hg = step_lengths(t, gain_t * speed, order=4)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.where(h > 0, hg / h, 0.5 * (gain_t[:-1] + gain_t[1:]))
+    s = np.concatenate([[0.0], np.cumsum(h)])
+    if integrator == "darboux":
+        # NaN derivative samples fall back to endpoint averages inside integrate_darboux.
+        xyz, frames = integrate_darboux(kappa, tau, h, start, frame, g, kappa_s=kappa_s,
+                                        tau_s=np.where(np.isfinite(np.asarray(sig.tau)), tau_s, np.nan))
+    else:
+        kappa_s = _fill_derivatives(kappa, kappa_s, s)
+        tau_s = _fill_derivatives(tau, tau_s, s)
+        xyz, frames = integrate_magnus4(kappa, kappa_s, tau, tau_s, h, start, frame, g)
+    return xyz, frames, s
+
+
+def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = None,
+                   frame: np.ndarray | list[float] | None = None, scale: float = 1.0,
+                   speed_gain: float | None = None,
+                   speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
+                   resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
+                   reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
+                   length: float | None = None) -> Reproduction:
+    """Like :func:`reproduce`, returning the frames, arc lengths and speed used as well."""
+    if integrator not in INTEGRATORS:
+        raise InputError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    if speed_from not in SPEED_SOURCES:
+        raise InputError(f"speed source must be one of {', '.join(SPEED_SOURCES)}, got {speed_from!r}")
+    if len(sig) < 2:
+        raise InputError(f"a signature needs at least 2 samples to reproduce, got {len(sig)}")
+    start_v = validate_start(start)
+    frame_m = validate_frame(frame)
+    delta = check_scale(scale)
+    if speed_gain is not None and speed_profile is not None:
+        raise InputError("give a constant speed gain or a speed profile, not both")
+    if speed_gain is not None:
+        check_gain(speed_gain)
+    if resample_step is not None:
+        check_resample_step(resample_step)
+    piece = skip_signature(sig, skip_first, skip_last)
+    speed_all, source = resolve_speed(sig, speed_from, length)
+    speed = speed_all[int(skip_first): len(sig) - int(skip_last)] * delta
+    piece = scale_signature(piece, delta)
+    own_start = np.zeros(3) if piece.start is None else np.asarray(piece.start)
+    own_frame = np.eye(3) if piece.frame is None else validate_frame(piece.frame)
+    if reverse:
+        if start_v is None or frame_m is None:
+            # Default pose of the reversed traversal: the far end of the forward reproduction.
+            g1 = np.ones(len(piece))
+            xyz_f, frames_f, _ = _integrate(piece, speed, g1, integrator, own_start, own_frame)
+            end_p, end_f = reversed_pose(xyz_f[-1], frames_f[-1])
+            if integrator == "euler":  # Eq. 9 frames are not exactly orthonormal
+                end_f = validate_frame(end_f, tol=np.inf)
+            start_v = end_p if start_v is None else start_v
+            frame_m = end_f if frame_m is None else frame_m
+        piece = reverse_signature(piece)
+        speed = speed[::-1].copy()
+    start_v = own_start if start_v is None else start_v
+    frame_m = own_frame if frame_m is None else frame_m
+    gain_t = gain_at(piece.t, speed_gain, speed_profile)
+    xyz, frames, s = _integrate(piece, speed, gain_t, integrator, start_v, frame_m)
+    orth = orthonormality_error(frames)
+    sig_index = np.arange(int(skip_first), len(sig) - int(skip_last), dtype=np.float64)
+    if reverse:
+        sig_index = sig_index[::-1].copy()
+    traj = Trajectory(piece.t, xyz, {"s": s, "frame_orth_err": orth, "sig_index": sig_index})
+    if resample_step is not None:
+        traj = resample(traj, resample_step)
+    return Reproduction(traj, frames, s, speed, source, integrator, piece)
+
+
+def reproduce(sig: Signature, *, start: np.ndarray | list[float] | None = None,
+              frame: np.ndarray | list[float] | None = None, scale: float = 1.0,
+              speed_gain: float | None = None, speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
+              resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
+              reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
+              length: float | None = None) -> Trajectory:
+    """Reproduce a trajectory from a signature (Wu & Li 2010, Section 3.1, with Section 4 variants).
+
+    Args:
+        sig: the signature (M samples). Its ``t`` values become the output times.
+        start: (3,) first point; default the signature's own start (origin if none).
+        frame: initial frame, (3, 3) columns [T N B] or 6 numbers T, N (B = T × N); default the
+            signature's own frame (identity if none). Orthonormality is validated.
+        scale: δ > 0, the curve scaled by δ about its start (Section 4.2).
+        speed_gain: constant Δ > 0 applied to the position update only (Eq. 13; ≡ scale Δ).
+        speed_profile: (t (P,), gain (P,)) Δ(t), linear in between; must cover the signature's t.
+        resample_step: S > 0 samples, arc-length-preserving speed control (S = 0.5 halves the
+            speed, 2M − 1 samples).
+        skip_first, skip_last: samples not reproduced at each end (Section 4.3).
+        reverse: reproduce the reversed traversal; by default it starts at the far end of the
+            forward reproduction, so it is the forward one backwards.
+        integrator: ``darboux`` (default, exact piecewise helix, 2nd order), ``magnus4`` (4th
+            order) or ``euler`` (the paper's Eqs. 7–12).
+        speed_from: ``auto`` (speed channel, else recovery), ``channel``, ``recover`` or ``paper``
+            (Eq. 8 as printed).
+        length: total arc length in L, for signatures without speed information (e.g. a helix).
+
+    Returns:
+        A :class:`Trajectory` (positions in the signature's length unit) with columns ``s``,
+        ``frame_orth_err`` and ``sig_index`` (see :class:`Reproduction`).
+    """
+    return reproduce_full(
+        sig, start=start, frame=frame, scale=scale, speed_gain=speed_gain, speed_profile=speed_profile,
+        resample_step=resample_step, skip_first=skip_first, skip_last=skip_last, reverse=reverse,
+        integrator=integrator, speed_from=speed_from, length=length,
+    ).trajectory

@@ -1,0 +1,254 @@
+"""Speed for reproduction: the signature's speed channel, arc-length steps at a matching order,
+the paper's Eq. 8, and regularised IRLS recovery from κ̇/κ_s and τ̇/τ_s (SIGNATURE_MATH.md §4).
+
+Units: t in s, speed v = ds/dt in L/s, step lengths in L.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from signature.errors import InputError
+from signature.signature_type import Signature
+
+SPEED_SOURCES = ("auto", "channel", "recover", "paper")
+
+
+def fd_weights_derivative(t: np.ndarray, width: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """First-derivative finite-difference weights on non-uniform nodes.
+
+    For every sample i a stencil of ``width`` consecutive samples (centred, shifted inwards at
+    the ends) is used; the weights are exact for polynomials of degree ``width − 1``.
+    Returns ``idx (M, width)`` and ``w (M, width)`` with y'(t_i) ≈ Σ_j w[i, j] y[idx[i, j]].
+    """
+    t = np.asarray(t, dtype=np.float64)
+    m = t.shape[0]
+    width = min(width, m)
+    half = width // 2
+    first = np.clip(np.arange(m) - half, 0, m - width)
+    idx = first[:, None] + np.arange(width)[None, :]
+    # Scaled offsets keep the Vandermonde systems well conditioned.
+    dt = t[idx] - t[:, None]
+    scale = np.maximum(np.abs(dt).max(axis=1), np.finfo(float).tiny)
+    x = dt / scale[:, None]
+    powers = np.arange(width)
+    v = x[:, None, :] ** powers[None, :, None]  # (M, p, j): x_j^p
+    rhs = np.zeros((m, width))
+    rhs[:, 1] = 1.0
+    w = np.linalg.solve(v, rhs[..., None])[..., 0] / scale[:, None]
+    return idx, w
+
+
+def time_derivative(t: np.ndarray, y: np.ndarray, width: int = 5) -> np.ndarray:
+    """dy/dt on non-uniform samples with a ``width``-point stencil (order width − 1): (M,)."""
+    idx, w = fd_weights_derivative(t, width)
+    return np.einsum("ij,ij->i", w, np.asarray(y, dtype=np.float64)[idx])
+
+
+def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray:
+    """Arc length of each step, ∫ v dt over [t_k, t_{k+1}]: (M,) -> (M − 1,).
+
+    ``order=2``: trapezoid rule. ``order=4``: cubic Hermite (corrected trapezoid)
+    Δt(v_k + v_{k+1})/2 + Δt²(v'_k − v'_{k+1})/12 with v' from 5-point non-uniform differences,
+    so each step is exact for cubic speed profiles.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    v = np.asarray(speed, dtype=np.float64)
+    dt = np.diff(t)
+    h = 0.5 * dt * (v[:-1] + v[1:])
+    if order >= 4 and t.shape[0] >= 3:
+        dv = time_derivative(t, v, width=min(5, t.shape[0]))
+        h = h + dt * dt * (dv[:-1] - dv[1:]) / 12.0
+    elif order not in (2, 4):
+        raise InputError(f"step-length order must be 2 or 4, got {order}")
+    return h
+
+
+def paper_speed(sig: Signature) -> np.ndarray:
+    """Wu & Li's Eq. 8, v = (dκ/dt)/κ_s with a central difference of κ, in L/s: (M,).
+
+    On non-uniform times the central difference is (κ_{i+1} − κ_{i−1})/(t_{i+1} − t_{i−1})
+    (one-sided at the two ends). Singular wherever κ_s = 0 — raises :class:`InputError` then.
+    """
+    if len(sig) < 2:
+        raise InputError("speed from Eq. 8 needs at least 2 signature samples")
+    dk = np.gradient(np.asarray(sig.kappa), np.asarray(sig.t))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = dk / sig.kappa_s
+    bad = ~np.isfinite(v)
+    if np.any(bad):
+        raise InputError(
+            f"--speed-from paper: Eq. 8 v = (dκ/dt)/κ_s is undefined at {int(bad.sum())} of "
+            f"{v.size} samples (κ_s = 0 or NaN); use the speed channel or --speed-from recover"
+        )
+    return v
+
+
+@dataclass(frozen=True)
+class SpeedEstimate:
+    """A recovered speed profile.
+
+    Attributes:
+        speed: (M,) ds/dt in L/s.
+        informative: (M,) bool, True where the data term was used (else interpolated).
+        weights: (w_κ, w_τ) final IRLS channel weights.
+        prior: the prior speed v̄ in L/s.
+    """
+
+    speed: np.ndarray
+    informative: np.ndarray
+    weights: tuple[float, float]
+    prior: float
+
+
+def _mad(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+def recover_speed(sig: Signature, length: float | None = None, *, smooth: float = 0.3,
+                  ridge: float = 1e-6, max_rel_se: float = 0.3, passes: int = 3) -> SpeedEstimate:
+    """Recover ds/dt from the signature alone (SIGNATURE_MATH.md §4).
+
+    Solves min Σ w_κ(κ̇_k − v_k κ_s,k)² + w_τ(τ̇_k − v_k τ_s,k)² + λ(v_k − v̄)² + μ Σ(v_{k+1} − v_k)²
+    (a tridiagonal SPD system) with IRLS weights w_c = 1/MAD(ċ − v c_s)², dropping the data term
+    where its predicted relative standard error exceeds ``max_rel_se`` and clipping at v̄/1000.
+    ``smooth`` (μ) and ``ridge`` (λ) are relative to the median data weight. With ``length`` L
+    the prior is v̄ = L/(t_end − t_0) and the result is rescaled to total length L.
+
+    Raises :class:`InputError` when the signature carries no speed information (constant κ, τ —
+    a helix) and no length is given.
+    """
+    t = np.asarray(sig.t, dtype=np.float64)
+    m = t.shape[0]
+    if m < 3:
+        raise InputError(f"speed recovery needs at least 3 signature samples, got {m}")
+    if length is not None and not (np.isfinite(length) and length > 0):
+        raise InputError(f"length must be a positive number, got {length}")
+    duration = t[-1] - t[0]
+    width = min(5, m)
+    chans = []
+    for c, cs in ((sig.kappa, sig.kappa_s), (sig.tau, sig.tau_s)):
+        c = np.asarray(c, dtype=np.float64)
+        cs = np.asarray(cs, dtype=np.float64)
+        ok = np.isfinite(c) & np.isfinite(cs)
+        if ok.sum() < width:
+            continue
+        cdot = np.full(m, np.nan)
+        cdot[ok] = time_derivative(t[ok], c[ok], width)
+        chans.append((np.where(ok, cdot, 0.0), np.where(ok, cs, 0.0), ok))
+    # Dimensionless significance of c_s: |c_s| against κ² + τ² (both 1/L²).
+    scale2 = np.nanmedian(np.asarray(sig.kappa) ** 2 + np.nan_to_num(np.asarray(sig.tau)) ** 2)
+    scale2 = scale2 if np.isfinite(scale2) and scale2 > 0 else 1.0
+    signif = [np.abs(cs) > 1e-7 * scale2 for _, cs, _ in chans]
+    # Prior speed v̄.
+    if length is not None:
+        vbar = float(length) / duration
+    else:
+        ratios, wts = [], []
+        for (cdot, cs, ok), sg in zip(chans, signif, strict=True):
+            use = ok & sg
+            ratios.append(cdot[use] / cs[use])
+            wts.append(np.abs(cs[use]))
+        r = np.concatenate(ratios) if ratios else np.empty(0)
+        w = np.concatenate(wts) if wts else np.empty(0)
+        good = np.isfinite(r) & (r > 0)
+        if good.sum() < max(3, m // 10):
+            raise InputError(
+                "the signature carries no usable speed information (no speed channel, and "
+                "κ_s, τ_s ≈ 0 as on a helix); give the trajectory length (--length) or a "
+                "signature with a speed channel"
+            )
+        order = np.argsort(r[good])
+        cw = np.cumsum(w[good][order])
+        vbar = float(r[good][order][np.searchsorted(cw, 0.5 * cw[-1])])
+    # IRLS.
+    v = np.full(m, vbar)
+    weights = [1.0] * len(chans)
+    informative = np.zeros(m, dtype=bool)
+    for _ in range(max(1, passes)):
+        for j, (cdot, cs, ok) in enumerate(chans):
+            res = (cdot - v * cs)[ok & signif[j]]
+            sig_c = _mad(res)
+            floor = 1e-9 * (np.nanmedian(np.abs(cdot[ok])) + vbar * np.nanmedian(np.abs(cs[ok]))) + 1e-300
+            weights[j] = 1.0 / max(sig_c, floor) ** 2
+        a = np.zeros(m)
+        b = np.zeros(m)
+        for j, (cdot, cs, ok) in enumerate(chans):
+            use = ok & signif[j]
+            a += np.where(use, weights[j] * cs * cs, 0.0)
+            b += np.where(use, weights[j] * cdot * cs, 0.0)
+        with np.errstate(divide="ignore"):
+            rel_se = 1.0 / (vbar * np.sqrt(a))
+        informative = rel_se <= max_rel_se
+        if not informative.any():
+            if length is None:
+                raise InputError(
+                    "the signature carries no usable speed information (κ_s, τ_s too weak "
+                    "against their noise); give the trajectory length (--length) or a "
+                    "signature with a speed channel"
+                )
+            v = np.full(m, vbar)
+            break
+        a = np.where(informative, a, 0.0)
+        b = np.where(informative, b, 0.0)
+        ref = float(np.median(a[informative]))
+        lam = ridge * ref
+        mu = smooth * ref
+        diag = a + lam
+        diag[:-1] += mu
+        diag[1:] += mu
+        ab = np.zeros((3, m))
+        ab[0, 1:] = -mu
+        ab[1] = diag
+        ab[2, :-1] = -mu
+        v = solve_banded((1, 1), ab, b + lam * vbar)
+        v = np.maximum(v, vbar * 1e-3)
+    if length is not None:
+        total = float(np.sum(step_lengths(t, v, order=4)))
+        v = v * (float(length) / total)
+    return SpeedEstimate(v, informative, (float(weights[0]) if weights else 0.0,
+                                          float(weights[1]) if len(weights) > 1 else 0.0), vbar)
+
+
+def resolve_speed(sig: Signature, speed_from: str = "auto", length: float | None = None) -> tuple[np.ndarray, str]:
+    """The speed profile (M,) in L/s used for reproduction, and where it came from.
+
+    ``auto``: the speed channel when present (rescaled to ``length`` if given), else
+    :func:`recover_speed`; ``channel``: require the channel; ``recover``: always recover;
+    ``paper``: Eq. 8 as printed.
+    """
+    if speed_from not in SPEED_SOURCES:
+        raise InputError(f"speed source must be one of {', '.join(SPEED_SOURCES)}, got {speed_from!r}")
+    if speed_from in ("auto", "channel") and sig.speed is not None:
+        v = np.asarray(sig.speed, dtype=np.float64)
+        if not np.all(np.isfinite(v)):
+            bad = int((~np.isfinite(v)).sum())
+            if speed_from == "channel":
+                raise InputError(f"the signature's speed channel has {bad} non-finite values")
+            ok = np.isfinite(v)
+            if ok.sum() < 2:
+                raise InputError("the signature's speed channel has no finite values")
+            v = np.interp(sig.t, np.asarray(sig.t)[ok], v[ok])
+        if np.any(v < 0):
+            raise InputError("the signature's speed channel has negative values")
+        if length is not None:
+            total = float(np.sum(step_lengths(sig.t, v, order=4)))
+            if total <= 0:
+                raise InputError("the signature's speed channel integrates to zero length")
+            v = v * (float(length) / total)
+        return v, "channel"
+    if speed_from == "channel":
+        raise InputError("the signature has no speed channel (use --speed-from recover or paper)")
+    if speed_from == "paper":
+        v = paper_speed(sig)
+        if length is not None:
+            total = float(np.sum(step_lengths(sig.t, v, order=4)))
+            v = v * (float(length) / total)
+        return v, "paper"
+    return recover_speed(sig, length).speed, "recovered"

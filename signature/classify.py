@@ -1,0 +1,212 @@
+"""Recognition of a motion by its signature: DTW nearest neighbours and class-model likelihood.
+
+* **DTW k-NN** (:class:`DTWClassifier`): the query's DTW features (``signature.dtw_cost``:
+  arc-length-normalised, signed-sqrt derivatives, per-channel robust scales fitted over the
+  *training* templates) are matched against every template with ``signature.dtw_search.knn``
+  (LB_Keogh-style lower bounds + early abandoning, exact), symmetric2 steps, a Sakoe–Chiba
+  window of ``window`` × the query length (default 10 %), ranked by ū = 2u/(P+Q). With k = 1
+  the label is the nearest template's; with k > 1 the majority, ties to the nearest. The score
+  is the nearest template's ū (lower = closer).
+* **Likelihood** (:func:`classify_likelihood`): the class whose GMM gives the query's prepared
+  rows the highest mean log-density (``ClassModel.log_likelihood``; all models of a set share
+  one channel scaling, so the densities are comparable). The score is that mean log-density
+  per row (higher = more typical).
+
+Samples whose four channels are all undefined (the estimator's lost ends) are dropped before
+DTW; NaN τ channels stay NaN and are handled by the DTW kernel (dropped, weights renormalised).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from signature.class_model import ClassModelSet, prepare_instance
+from signature.dtw_cost import ChannelScaling, fit_channel_scaling, signature_features
+from signature.dtw_search import TemplateSet, build_templates, knn
+from signature.errors import InputError
+from signature.signature_type import Signature
+from signature.trajectory import Trajectory
+
+METHODS = ("dtw", "likelihood")
+DEFAULT_WINDOW = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """A classification.
+
+    Attributes:
+        label: the predicted class.
+        score: DTW: ū to the nearest template (lower = closer); likelihood: mean log-density
+            per row under the predicted class (higher = more typical).
+        method: ``"dtw"`` or ``"likelihood"``.
+        neighbour: DTW: the nearest template's name; likelihood: None.
+        scores: DTW: ū of the k nearest templates' classes (best per class); likelihood: the
+            mean log-density of every class.
+    """
+
+    label: str
+    score: float
+    method: str
+    neighbour: str | None = None
+    scores: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scores", MappingProxyType(dict(self.scores)))
+
+
+def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WINDOW, k: int = 1,
+                base: ChannelScaling | None = None) -> dict[str, Any]:
+    """DTW matching options for a template set: the channel scaling fitted over ``signatures``
+    (``fit_channel_scaling``, arc-length normalised), the window fraction and k (JSON)."""
+    if not 0.0 < window <= 1.0:
+        raise InputError(f"DTW window must be a fraction of the query length in (0, 1], got {window}")
+    if k < 1:
+        raise InputError(f"k must be at least 1, got {k}")
+    sc = fit_channel_scaling(signatures, base=base or ChannelScaling(length="arc"))
+    return {"scaling": sc.to_dict(), "window": float(window), "k": int(k), "step": "symmetric2"}
+
+
+def _rows(feats: np.ndarray) -> np.ndarray:
+    keep = ~np.isnan(feats).all(axis=1)
+    return feats[keep]
+
+
+@dataclass(frozen=True, eq=False)
+class DTWClassifier:
+    """DTW k-NN over packed template features (build with :meth:`from_models`)."""
+
+    templates: TemplateSet
+    names: tuple[str, ...]
+    scaling: ChannelScaling
+    window: float = DEFAULT_WINDOW
+    k: int = 1
+    step: str = "symmetric2"
+
+    @classmethod
+    def from_models(cls, models: ClassModelSet, *, window: float | None = None, k: int | None = None
+                    ) -> DTWClassifier:
+        """Templates and DTW options of a :class:`ClassModelSet` (``window``/``k`` override)."""
+        if not models.templates:
+            raise InputError("the model holds no DTW templates (learn with templates kept)")
+        opts = dict(models.dtw_options)
+        sigs = [t.signature for t in models.templates]
+        sc = (ChannelScaling.from_dict(opts["scaling"]) if "scaling" in opts
+              else fit_channel_scaling(sigs, base=ChannelScaling(length="arc")))
+        win = float(opts.get("window", DEFAULT_WINDOW)) if window is None else window
+        return cls.from_signatures(sigs, [t.label for t in models.templates],
+                                   [t.name for t in models.templates], scaling=sc, window=win,
+                                   k=int(opts.get("k", 1)) if k is None else k,
+                                   step=str(opts.get("step", "symmetric2")))
+
+    @classmethod
+    def from_signatures(cls, signatures: Sequence[Signature], labels: Sequence[str],
+                        names: Sequence[str] | None = None, *, scaling: ChannelScaling | None = None,
+                        window: float = DEFAULT_WINDOW, k: int = 1, step: str = "symmetric2"
+                        ) -> DTWClassifier:
+        """Templates from labelled signatures (scaling fitted over them unless given)."""
+        if len(signatures) != len(labels):
+            raise InputError(f"{len(signatures)} templates but {len(labels)} labels")
+        if not 0.0 < window <= 1.0:
+            raise InputError(f"DTW window must be a fraction in (0, 1], got {window}")
+        sc = scaling or fit_channel_scaling(signatures, base=ChannelScaling(length="arc"))
+        feats = []
+        for i, s in enumerate(signatures):
+            f = _rows(signature_features(s, sc))
+            if f.shape[0] < 2:
+                raise InputError(f"template {names[i] if names else i} has fewer than 2 described samples")
+            feats.append(f)
+        ts = build_templates(feats, [str(x) for x in labels])
+        return cls(ts, tuple(names) if names is not None else tuple(str(i) for i in range(len(feats))),
+                   sc, float(window), int(k), step)
+
+    def features(self, sig: Signature) -> np.ndarray:
+        """(P, 4) DTW features of a query (all-NaN samples dropped)."""
+        f = _rows(signature_features(sig, self.scaling))
+        if f.shape[0] < 2:
+            raise InputError("the query signature has fewer than 2 described samples")
+        return f
+
+    def classify(self, sig: Signature) -> Prediction:
+        """Label of the k nearest templates (module doc)."""
+        q = self.features(sig)
+        win = max(1, round(self.window * q.shape[0])) if self.window < 1.0 else None
+        k = min(self.k, len(self.templates))
+        res = knn(q, self.templates, k, step=self.step, window=win,
+                  weights=np.asarray(self.scaling.weights))
+        labels = res.labels or ()
+        best: dict[str, float] = {}
+        votes: dict[str, int] = {}
+        for lab, d in zip(labels, res.distances, strict=True):
+            best.setdefault(lab, float(d))
+            votes[lab] = votes.get(lab, 0) + 1
+        top = max(votes.values())
+        label = min((lab for lab, v in votes.items() if v == top), key=lambda lab: best[lab])
+        return Prediction(label=label, score=float(res.distances[0]), method="dtw",
+                          neighbour=self.names[int(res.indices[0])], scores=best)
+
+
+def class_log_likelihoods(sig: Signature, models: ClassModelSet) -> dict[str, float]:
+    """Mean log-density per row of ``sig`` under every class model of the set."""
+    out: dict[str, float] = {}
+    cache: dict[tuple[int, str, int], np.ndarray] = {}
+    for label, m in models.models.items():
+        key = (m.n_points, m.normalise, id(m.scaling))
+        if m.aligned:
+            rows = m.features(sig)
+        else:
+            if key not in cache:
+                inst = prepare_instance(sig, normalise=m.normalise, n_points=m.n_points)
+                y = m.scaling.forward(inst.values)
+                cache[key] = np.column_stack([np.linspace(0.0, 1.0, y.shape[0]), y])
+            rows = cache[key]
+        out[label] = float(np.mean(m.log_density(rows)))
+    return out
+
+
+def classify_likelihood(sig: Signature, models: ClassModelSet) -> Prediction:
+    """The class whose model gives ``sig`` the highest mean log-density per row."""
+    scores = class_log_likelihoods(sig, models)
+    label = max(scores, key=lambda lab: scores[lab])
+    return Prediction(label=label, score=scores[label], method="likelihood", scores=scores)
+
+
+DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise")
+
+
+def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = None) -> Signature:
+    """Describe a trajectory for class modelling / recognition (``signature.describe``).
+
+    ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`). A
+    trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
+    gap-free segment. Raises ``InputError``/``TooShortError`` if nothing can be described.
+    """
+    from signature.describe import describe_segments
+
+    opts = dict(options or {})
+    unknown = set(opts) - set(DESCRIBE_KEYS)
+    if unknown:
+        raise InputError(f"unknown describe option(s): {', '.join(sorted(unknown))}")
+    segs = describe_segments(traj, **opts)
+    return max(segs, key=len)
+
+
+def describe_like(traj: Trajectory, models: ClassModelSet) -> Signature:
+    """Describe a query trajectory with the estimator and options the models were learnt with."""
+    return describe_for_class(traj, models.describe_options)
+
+
+def classify(sig: Signature, models: ClassModelSet, method: str = "dtw",
+             dtw_classifier: DTWClassifier | None = None) -> Prediction:
+    """Classify a signature by ``method`` (``"dtw"`` or ``"likelihood"``); pass a prebuilt
+    ``dtw_classifier`` when classifying many queries."""
+    if method == "likelihood":
+        return classify_likelihood(sig, models)
+    if method == "dtw":
+        return (dtw_classifier or DTWClassifier.from_models(models)).classify(sig)
+    raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")

@@ -1,0 +1,299 @@
+"""Public entry point: trajectory → generalized signature S = [κ, κ_s, τ, τ_s] (+ speed).
+
+:func:`describe` handles one trajectory without long gaps (short gaps are filled by PCHIP and
+flagged ``filled``; lost samples at either end are trimmed); :func:`describe_segments` applies
+the whole gap policy (split at long gaps) and describes each segment.
+
+Estimators:
+
+- ``polyfit`` (default): local polynomial fits against the real timestamps, window and degree
+  per derivative order chosen from the estimated noise level (:func:`signature.noise.choose_windows`)
+  unless given. Every sample is described (``lost_start = lost_end = 0``); the first and last m
+  samples come from shifted windows and are flagged ``edge``. ``start`` is the fitted position
+  at the first sample, ``speed`` = |r'| of the fit.
+- ``joint``: the joint-invariant stencils of SIGNATURE_MATH.md §1 on the raw samples, after
+  merging stationary/duplicate samples; 3 (merged) samples are lost at each end.
+
+Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ is not above the
+curvature noise alone produces; ``stop`` samples (speed below the noise-level speed) have all
+four channels NaN (their arc length is ≈ 0, so a reproduction can step over them); ``corner``
+flags a turn of more than 0.5 rad per sample. ``sign_continuous=True`` gives a signed κ through
+inflections. If the Frenet frame is undefined at the first sample (κ ≈ 0 there), ``frame`` uses
+the tangent there and the normal of the first sample where it is defined, made orthogonal to
+that tangent; on an entirely straight trajectory N is the world axis least aligned with T,
+made orthogonal to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from signature import degenerate as dg
+from signature.errors import InputError, TooShortError
+from signature.estimate_joint import LOST as JOINT_LOST
+from signature.estimate_joint import joint_signature
+from signature.estimate_polyfit import MAX_DERIV, fit_derivatives, invariants, is_uniform, uniform_weights
+from signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
+from signature.noise import choose_windows, extent, noise_sigma
+from signature.signature_type import Signature
+from signature.trajectory import Trajectory
+
+MIN_SAMPLES = 7
+ESTIMATORS = ("polyfit", "joint")
+KAPPA_FLOOR_FACTOR = 3.0
+"""τ is undefined where κ < this × the curvature noise level."""
+STOP_FACTOR = 3.0
+"""A stop is a speed below this × the speed noise level."""
+
+
+def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
+    """Fill short gaps, trim lost ends; error on a long gap. Returns (traj, trimmed start, end)."""
+    if len(traj) == 0 or traj.n_valid == 0:
+        raise InputError("trajectory has no valid samples (all positions are NaN)")
+    filled = fill_short_gaps(traj, max_gap)
+    valid = filled.valid
+    first = int(np.argmax(valid))
+    last = len(valid) - int(np.argmax(valid[::-1]))
+    inner = filled.slice(first, last)
+    runs = nan_runs(inner.valid)
+    if runs.size:
+        a, b = (int(v) for v in runs[0])
+        raise InputError(
+            f"trajectory has a gap of {b - a} lost samples at t = {inner.t[a]:g} s (longer than "
+            f"max_gap = {max_gap}); describe its segments separately (describe_segments)"
+        )
+    if len(inner) < MIN_SAMPLES:
+        raise TooShortError(
+            f"trajectory has {len(inner)} valid samples; a signature needs at least {MIN_SAMPLES}"
+        )
+    return inner, first, len(traj) - last
+
+
+def _window_arg(window: int | Sequence[int] | None, degree: int | Sequence[int] | None,
+                n: int) -> tuple[tuple[int, ...] | None, tuple[int, ...] | None]:
+    def per(v: int | Sequence[int] | None, name: str) -> tuple[int, ...] | None:
+        if v is None:
+            return None
+        vals = (int(v),) * (MAX_DERIV + 1) if np.isscalar(v) else tuple(int(x) for x in v)
+        if len(vals) != MAX_DERIV + 1:
+            raise InputError(f"{name} needs 1 or {MAX_DERIV + 1} values, got {len(vals)}")
+        return vals
+
+    w = per(window, "window")
+    p = per(degree, "degree")
+    if w is not None:
+        for x in w:
+            if x % 2 == 0 or x < 3:
+                raise InputError(f"window must be an odd number of samples >= 3, got {x}")
+            if x > n:
+                raise TooShortError(f"window of {x} samples is longer than the {n}-sample trajectory")
+    if p is not None:
+        for x in p:
+            if x < MAX_DERIV:
+                raise InputError(f"degree must be >= {MAX_DERIV} (τ_s needs 4th derivatives), got {x}")
+    return w, p
+
+
+def _first_frame(frames: np.ndarray, defined: np.ndarray) -> np.ndarray:
+    """[T N B] at sample 0 (module docstring for the κ ≈ 0 rule)."""
+    T = frames[0][:, 0]
+    if defined[0]:
+        f = frames[0]
+    else:
+        idx = np.flatnonzero(defined)
+        nv = frames[idx[0]][:, 1] if idx.size else np.eye(3)[int(np.argmin(np.abs(T)))]
+        nv = nv - np.dot(nv, T) * T
+        nv /= np.linalg.norm(nv)
+        f = np.column_stack([T, nv, np.cross(T, nv)])
+    # re-orthonormalise against rounding (polar factor)
+    u, _, vt = np.linalg.svd(f)
+    return u @ vt
+
+
+def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
+                      sigma: float | None) -> dict[str, Any]:
+    t, xyz = traj.t, traj.xyz
+    n = len(traj)
+    w, p = _window_arg(window, degree, n)
+    if sigma is None:
+        sigma = noise_sigma(xyz)
+    if w is None:
+        if p is not None:  # the requested degree per order, windows chosen for it
+            by_p = {pp: choose_windows(t, xyz, sigma, degrees=(pp,)).half_widths for pp in set(p)}
+            ms_t, ps_t = tuple(by_p[pp][j] for j, pp in enumerate(p)), p
+        else:
+            choice = choose_windows(t, xyz, sigma)
+            ms_t, ps_t = choice.half_widths, choice.degrees
+    else:
+        ms_t = tuple((x - 1) // 2 for x in w)
+        ps_t = p if p is not None else tuple(min(6, x - 1) for x in w)
+        for x, pp in zip(w, ps_t, strict=True):
+            if x < pp + 1:
+                raise InputError(f"window of {x} samples is too short for degree {pp}")
+    d = fit_derivatives(t, xyz, ms_t, ps_t)
+    inv = invariants(d)
+    dt = float(np.median(np.diff(t)))
+    gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
+                      for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
+    speed = inv.speed
+    ext = extent(xyz)
+    v_floor = max(STOP_FACTOR * sigma * gains[1], 1e-12 * ext / max(t[-1] - t[0], 1e-300))
+    stop = dg.stop_flags(speed, v_floor)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa_floor = KAPPA_FLOOR_FACTOR * np.sqrt(2.0) * sigma * gains[2] / speed**2
+    kappa_floor = np.maximum(np.nan_to_num(kappa_floor, nan=np.inf), 1e-9 / max(ext, 1e-300))
+    undefined = dg.tau_undefined(inv.kappa, kappa_floor) | stop
+    kappa, kappa_s = inv.kappa, inv.kappa_s
+    sign = np.ones(n)
+    if sign_cont:
+        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, inv.frames[:, :, 2], ~undefined)
+    tau, tau_s = dg.mask_torsion(inv.tau, inv.tau_s, undefined)
+    kappa = np.where(stop, np.nan, kappa)
+    kappa_s = np.where(stop, np.nan, kappa_s)
+    frame = _first_frame(inv.frames * np.array([1.0, sign[0], sign[0]])[None, None, :], ~undefined)
+    ds = dg.sample_spacing(t, speed)
+    mbig = max(ms_t)
+    edge = np.zeros(n, dtype=bool)
+    edge[:mbig] = True
+    edge[n - mbig:] = True
+    params = {
+        "half_widths": list(ms_t), "degrees": list(ps_t), "window": 2 * ms_t[2] + 1,
+        "degree": int(ps_t[2]), "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
+        "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
+    }
+    return {
+        "t": t, "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s, "speed": speed,
+        "start": d[0, 0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params,
+        "flags": {"edge": edge, "tau_undefined": undefined, "stop": stop,
+                  "corner": dg.corner_flags(kappa, ds)},
+        "extras": {"turning_angle": dg.turning_angles(xyz)}, "keep": np.arange(n),
+    }
+
+
+def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> dict[str, Any]:
+    xyz = traj.xyz
+    if sigma is None:
+        sigma = noise_sigma(xyz)
+    ext = extent(xyz)
+    eps = max(3.0 * sigma, 1e-9 * ext)
+    merged = merge_stationary(traj, eps)
+    mt = merged.traj
+    if len(mt) < MIN_SAMPLES:
+        raise TooShortError(
+            f"trajectory has {len(mt)} distinct samples after merging stationary ones "
+            f"(closer than {eps:.3g}); the joint estimator needs at least {MIN_SAMPLES}"
+        )
+    r = joint_signature(mt.t, mt.xyz)
+    keep = np.arange(JOINT_LOST, len(mt) - JOINT_LOST)
+    h = np.diff(mt.xyz, axis=0)
+    hn = np.linalg.norm(h, axis=1)
+    hbar = np.concatenate([[hn[0]], 0.5 * (hn[:-1] + hn[1:]), [hn[-1]]])[keep]
+    # curvature noise of the Menger stencil ≈ σ/h² (§3)
+    kappa_floor = np.maximum(KAPPA_FLOOR_FACTOR * sigma / hbar**2, 1e-9 / max(ext, 1e-300))
+    undefined = dg.tau_undefined(r.kappa, kappa_floor)
+    kappa, kappa_s = r.kappa, r.kappa_s
+    sign = np.ones(keep.size)
+    if sign_cont:
+        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, r.binormal, ~undefined)
+    tau, tau_s = dg.mask_torsion(r.tau, r.tau_s, undefined)
+    t0 = r.frame[:, 0]
+    if np.all(np.isfinite(r.frame)) and not undefined[0]:
+        frame = _first_frame((r.frame * np.array([1.0, sign[0], sign[0]]))[None], np.array([True]))
+    else:  # circle frame undefined at the start: normal from the first defined binormal
+        cand = np.zeros((keep.size, 3, 3))
+        cand[:, :, 0] = t0
+        cand[:, :, 1] = np.nan_to_num(np.cross(r.binormal, t0))
+        ok = ~undefined & np.all(np.isfinite(r.binormal), axis=1)
+        ok[0] = False
+        frame = _first_frame(cand, ok)
+    first_src = merged.first
+    n_src = len(traj)
+    lost_start = int(first_src[keep[0]])
+    lost_end = int(n_src - first_src[keep[-1] + 1])
+    params = {"noise_sigma": float(sigma), "merge_eps": float(eps), "merged_samples": int(n_src - len(mt)),
+              "kappa_floor_factor": KAPPA_FLOOR_FACTOR}
+    extras = {"turning_angle": dg.turning_angles(mt.xyz)[keep], "ds": r.ds,
+              "source_index": first_src[keep].astype(np.int64), "dwell": merged.dwell[keep]}
+    ds_samp = dg.sample_spacing(mt.t[keep], r.speed)
+    return {
+        "t": mt.t[keep], "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s,
+        "speed": r.speed, "start": mt.xyz[keep[0]], "frame": frame, "lost_start": lost_start,
+        "lost_end": lost_end, "params": params,
+        "flags": {"tau_undefined": undefined, "corner": dg.corner_flags(kappa, ds_samp),
+                  "stop": merged.dwell[keep] > 0},
+        "extras": extras, "keep": first_src[keep],
+    }
+
+
+def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequence[int] | None = None,
+             degree: int | Sequence[int] | None = None, sign_continuous: bool = False,
+             max_gap: int = 3, noise: float | None = None, units: str = "m") -> Signature:
+    """Signature of a trajectory without long gaps.
+
+    Args:
+        traj: N samples; gaps of up to ``max_gap`` lost samples are filled (PCHIP in time, flag
+            ``filled``), lost samples at the ends are trimmed (``params['trimmed_start']``...).
+        estimator: ``polyfit`` (default) or ``joint``.
+        window: polyfit window length in samples (odd, 2m+1), one value or one per derivative
+            order 0..4; None chooses it from the noise level.
+        degree: polyfit degree (≥ 4), one value or one per order; None chooses it with the
+            window (or 6, capped at window − 1, when only the window is given).
+        sign_continuous: signed κ continuous through inflections (§3).
+        max_gap: longest run of lost samples filled instead of raising.
+        noise: position-noise σ_p (L) if known; estimated otherwise.
+
+    Raises:
+        InputError: all NaN, a gap longer than ``max_gap``, bad parameters.
+        TooShortError: fewer than 7 valid samples.
+    """
+    if estimator not in ESTIMATORS:
+        raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(ESTIMATORS)})")
+    if noise is not None and not (np.isfinite(noise) and noise >= 0):
+        raise InputError(f"noise must be a non-negative number, got {noise}")
+    inner, trim0, trim1 = _prepare(traj, max_gap)
+    if estimator == "polyfit":
+        out = _describe_polyfit(inner, window, degree, sign_continuous, noise)
+    else:
+        if window is not None or degree is not None:
+            raise InputError("window and degree apply to the polyfit estimator only")
+        out = _describe_joint(inner, sign_continuous, noise)
+    keep = out.pop("keep")
+    filled = inner.columns.get(FILLED)
+    flags = dict(out.pop("flags"))
+    if filled is not None:
+        flags["filled"] = filled[keep] > 0.5
+    params = dict(out.pop("params"))
+    params.update({"estimator": estimator, "sign_continuous": bool(sign_continuous),
+                   "max_gap": int(max_gap), "trimmed_start": int(trim0), "trimmed_end": int(trim1),
+                   "source_start": int(trim0), "n_source": len(traj),
+                   "n_filled": int(np.count_nonzero(filled)) if filled is not None else 0})
+    return Signature(estimator=estimator, params=params, flags=flags, units=units, **out)
+
+
+def describe_segments(traj: Trajectory, estimator: str = "polyfit", *, max_gap: int = 3,
+                      min_samples: int = MIN_SAMPLES, **kwargs: Any) -> list[Signature]:
+    """Apply the gap policy and describe each segment (in time order).
+
+    Segments with fewer than ``min_samples`` valid samples are skipped; each signature's
+    ``params['source_start']`` is the index of its first sample in ``traj``. Raises
+    :class:`TooShortError` if no segment is long enough, InputError if all samples are NaN.
+    """
+    if len(traj) == 0 or traj.n_valid == 0:
+        raise InputError("trajectory has no valid samples (all positions are NaN)")
+    segs = split_segments(traj, max_gap, min_samples=max(min_samples, MIN_SAMPLES))
+    if not segs:
+        raise TooShortError(
+            f"no segment of the trajectory has {max(min_samples, MIN_SAMPLES)} valid samples "
+            f"between gaps longer than max_gap = {max_gap}"
+        )
+    out = []
+    for k, seg in enumerate(segs):
+        sig = describe(seg.traj, estimator, max_gap=max_gap, **kwargs)
+        params = dict(sig.params)
+        params.update({"source_start": seg.start, "source_stop": seg.stop, "segment": k,
+                       "n_segments": len(segs), "n_source": len(traj)})
+        out.append(sig.replace(params=params))
+    return out

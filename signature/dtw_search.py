@@ -1,0 +1,327 @@
+"""k-nearest-neighbour DTW search over many templates, with lower bounds and early abandoning.
+
+Templates of any lengths are packed once (:func:`build_templates`). A query is ranked against
+them by ū = 2u/(P+Q) (default; comparable across template lengths) or by u. The search
+
+1. computes for every template a lower bound of u in O((P+Q)·C): an LB_Keogh-style bound with
+   the Sakoe–Chiba envelope of the template over each query row *and* of the query over each
+   template column (full-range boxes without a window). For symmetric2 the two add up (each
+   row and each column is entered once along any path, at a cost no smaller than its bound; the
+   entry weights sum to the path's P+Q); for symmetric1 the larger one is used. Channels with a
+   NaN inside an envelope contribute nothing, which keeps the bound valid under the kernel's NaN
+   renormalisation (:mod:`signature.dtw`);
+2. visits templates in increasing bound order, stops as soon as a bound exceeds the current
+   k-th best, and runs the DTW with early abandoning (a row whose every cell is already above
+   the k-th best ends that template).
+
+The result is exact: the same neighbours and distances as running :func:`signature.dtw.dtw`
+against every template. Subsequence (open-end) search is not supported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from signature.dtw import _codes, _dtw_kernel, _weights, as_sequence, band_nb
+from signature.errors import InputError
+
+RANKS = ("ubar", "u")
+
+
+@dataclass(frozen=True, eq=False)
+class TemplateSet:
+    """Packed templates: ``data[offsets[k]:offsets[k+1]]`` is template k ((M_k, C) float64).
+
+    Attributes:
+        data: (Σ M_k, C) float64, read-only.
+        offsets: (K+1,) int64.
+        labels: optional label per template.
+    """
+
+    data: np.ndarray
+    offsets: np.ndarray
+    labels: tuple[str, ...] | None = None
+    _buf: np.ndarray | None = field(default=None, repr=False)  # writeable owner of ``data``
+
+    @property
+    def buffer(self) -> np.ndarray:
+        """The packed data as the (writeable-typed) array handed to the compiled kernels."""
+        return self.data if self._buf is None else self._buf
+
+    def __len__(self) -> int:
+        return int(self.offsets.shape[0] - 1)
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.data.shape[1])
+
+    def template(self, k: int) -> np.ndarray:
+        """Template k, (M_k, C)."""
+        return self.data[self.offsets[k]:self.offsets[k + 1]]
+
+
+def build_templates(sequences: Sequence[np.ndarray], labels: Sequence[str] | None = None) -> TemplateSet:
+    """Validate and pack (M_k, C) feature arrays (e.g. ``signature_features`` of each template)."""
+    if len(sequences) == 0:
+        raise InputError("no templates given")
+    seqs = [as_sequence(s, f"template {k}") for k, s in enumerate(sequences)]
+    c_n = seqs[0].shape[1]
+    for k, s in enumerate(seqs):
+        if s.shape[1] != c_n:
+            raise InputError(f"template {k} has {s.shape[1]} channels, template 0 has {c_n}")
+    if labels is not None and len(labels) != len(seqs):
+        raise InputError(f"{len(labels)} labels for {len(seqs)} templates")
+    offsets = np.zeros(len(seqs) + 1, np.int64)
+    np.cumsum([s.shape[0] for s in seqs], out=offsets[1:])
+    buf = np.ascontiguousarray(np.concatenate(seqs, axis=0))
+    data = buf.view()
+    data.setflags(write=False)
+    return TemplateSet(data, offsets, None if labels is None else tuple(str(x) for x in labels), buf)
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """k nearest templates, best first.
+
+    Attributes:
+        indices: (k,) int64 template indices.
+        distances: (k,) the ranking distance (ū or u).
+        u: (k,) accumulated DTW cost u of each.
+        labels: their labels, or None.
+        n_templates: templates searched; n_lb_pruned: skipped by the lower bound;
+        n_abandoned: DTW runs ended early; n_full: DTW runs completed.
+    """
+
+    indices: np.ndarray
+    distances: np.ndarray
+    u: np.ndarray
+    labels: tuple[str, ...] | None
+    n_templates: int
+    n_lb_pruned: int
+    n_abandoned: int
+    n_full: int
+
+
+@nb.njit(cache=True)
+def _env_bound(q, t, lo, hi, w, metric, out_rows, nan_pref, dq_min, dq_max):  # pragma: no cover
+    """Σ_i over rows of q of the cost from q_i to the envelope of t over columns lo[i]..hi[i].
+
+    ``out_rows`` (≥P, C), ``nan_pref`` (≥Q+1), ``dq_min``, ``dq_max`` (≥Q) are scratch.
+    Channels with a NaN in the window (or in q_i) are skipped.
+    """
+    p_n, c_n = q.shape
+    q_n = t.shape[0]
+    nan_pref[0] = 0
+    for c in range(c_n):
+        for j in range(q_n):
+            nan_pref[j + 1] = nan_pref[j] + (1 if math.isnan(t[j, c]) else 0)
+        h0 = 0
+        t0 = 0
+        h1 = 0
+        t1 = 0
+        nxt = 0
+        for i in range(p_n):
+            while nxt <= hi[i]:
+                v = t[nxt, c]
+                if not math.isnan(v):
+                    while t0 > h0 and t[dq_min[t0 - 1], c] >= v:
+                        t0 -= 1
+                    dq_min[t0] = nxt
+                    t0 += 1
+                    while t1 > h1 and t[dq_max[t1 - 1], c] <= v:
+                        t1 -= 1
+                    dq_max[t1] = nxt
+                    t1 += 1
+                nxt += 1
+            while h0 < t0 and dq_min[h0] < lo[i]:
+                h0 += 1
+            while h1 < t1 and dq_max[h1] < lo[i]:
+                h1 += 1
+            x = q[i, c]
+            if math.isnan(x) or nan_pref[hi[i] + 1] - nan_pref[lo[i]] > 0 or h0 >= t0:
+                out_rows[i, c] = 0.0
+                continue
+            e_lo = t[dq_min[h0], c]
+            e_hi = t[dq_max[h1], c]
+            d = 0.0
+            if x < e_lo:
+                d = e_lo - x
+            elif x > e_hi:
+                d = x - e_hi
+            out_rows[i, c] = w[c] * (d if metric == 1 else d * d)
+    total = 0.0
+    for i in range(p_n):
+        acc = 0.0
+        for c in range(c_n):
+            acc += out_rows[i, c]
+        total += math.sqrt(acc) if metric == 0 else acc
+    return total
+
+
+@nb.njit(cache=True)
+def _transpose_band(lo, hi, q_n, ilo, ihi):  # pragma: no cover - compiled
+    """Row range [ilo[j], ihi[j]] of each column j of a monotone band."""
+    p_n = lo.shape[0]
+    a = 0
+    b = 0
+    for j in range(q_n):
+        while hi[a] < j:
+            a += 1
+        while b + 1 < p_n and lo[b + 1] <= j:
+            b += 1
+        ilo[j] = a
+        ihi[j] = b
+
+
+@nb.njit(cache=True)
+def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - compiled
+    """Lower bound of u for the query against every template."""
+    n_t = offsets.shape[0] - 1
+    p_n, c_n = q.shape
+    out = np.empty(n_t)
+    m = p_n
+    for k in range(n_t):
+        m = max(m, offsets[k + 1] - offsets[k])
+    lo = np.empty(p_n, np.int64)
+    hi = np.empty(p_n, np.int64)
+    ilo = np.empty(m, np.int64)
+    ihi = np.empty(m, np.int64)
+    rows = np.empty((m, c_n))
+    nan_pref = np.empty(m + 1, np.int64)
+    dq_min = np.empty(m, np.int64)
+    dq_max = np.empty(m, np.int64)
+    for k in range(n_t):
+        t = data[offsets[k]:offsets[k + 1]]
+        q_n = t.shape[0]
+        band_nb(p_n, q_n, r, lo, hi)
+        lb_rows = _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max)
+        _transpose_band(lo, hi, q_n, ilo, ihi)
+        lb_cols = _env_bound(t, q, ilo, ihi, w, metric, rows, nan_pref, dq_min, dq_max)
+        out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
+    return out
+
+
+@nb.njit(cache=True)
+def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_ubar,
+                out_idx, out_dist, out_u):  # pragma: no cover - compiled
+    """Visit templates in ``order``; keep the k best (sorted) in out_*; return counters."""
+    p_n = q.shape[0]
+    dummy8 = np.zeros(1, np.int8)
+    dummy64 = np.zeros(1, np.int64)
+    n_found = 0
+    pruned = 0
+    abandoned = 0
+    full = 0
+    for m in range(order.shape[0]):
+        k = order[m]
+        t = data[offsets[k]:offsets[k + 1]]
+        q_n = t.shape[0]
+        denom = 0.5 * (p_n + q_n) if by_ubar else 1.0
+        worst = out_dist[k_best - 1] if n_found == k_best else np.inf
+        if lbs[k] / denom > worst:
+            pruned += order.shape[0] - m  # bounds are sorted: nothing later can enter
+            break
+        lo = np.empty(p_n, np.int64)
+        hi = np.empty(p_n, np.int64)
+        band_nb(p_n, q_n, r, lo, hi)
+        cutoff = worst * denom
+        if cutoff < np.inf:
+            cutoff = cutoff * (1.0 + 1e-12) + 1e-300
+        u, _, _, _ = _dtw_kernel(q, t, w, metric, sym2, lo, hi, False, False, cutoff, False,
+                                 dummy8, dummy64, False)
+        if u == np.inf:
+            abandoned += 1
+            continue
+        full += 1
+        dist = u / denom
+        if n_found == k_best and dist >= worst:
+            continue
+        # insert into the sorted k-best list
+        pos = n_found if n_found < k_best else k_best - 1
+        while pos > 0 and out_dist[pos - 1] > dist:
+            if pos < k_best:
+                out_dist[pos] = out_dist[pos - 1]
+                out_idx[pos] = out_idx[pos - 1]
+                out_u[pos] = out_u[pos - 1]
+            pos -= 1
+        out_dist[pos] = dist
+        out_idx[pos] = k
+        out_u[pos] = u
+        if n_found < k_best:
+            n_found += 1
+    return n_found, pruned, abandoned, full
+
+
+def lower_bounds(query: np.ndarray, templates: TemplateSet, *, step: str = "symmetric2",
+                 window: int | None = None, metric: str = "l2", weights: np.ndarray | None = None) -> np.ndarray:
+    """(K,) lower bounds of u (not ū) of ``query`` against each template (module docstring)."""
+    q = as_sequence(query, "query")
+    sym2, mcode = _codes(step, metric)
+    _check(q, templates, window)
+    w = _weights(weights, q.shape[1])
+    return _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2,
+                         -1.0 if window is None else float(window))
+
+
+def _check(q: np.ndarray, templates: TemplateSet, window: int | None) -> None:
+    if q.shape[1] != templates.n_channels:
+        raise InputError(f"query has {q.shape[1]} channels, templates have {templates.n_channels}")
+    if window is not None and (int(window) != window or window < 0):
+        raise InputError(f"window must be a non-negative integer number of samples, got {window!r}")
+
+
+def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "symmetric2",
+        window: int | None = None, metric: str = "l2", weights: np.ndarray | None = None,
+        rank_by: str = "ubar", use_bounds: bool = True) -> SearchResult:
+    """The ``k`` templates nearest to ``query`` (P, C) by DTW.
+
+    Args:
+        query: (P, C) features (same channels as the templates).
+        templates: from :func:`build_templates`.
+        k: number of neighbours (≤ number of templates).
+        step, window, metric, weights: as :func:`signature.dtw.dtw` (window in samples of each
+            template, around the rescaled diagonal).
+        rank_by: ``"ubar"`` (2u/(P+Q), default) or ``"u"``.
+        use_bounds: False runs a plain DTW against every template (for checks).
+    """
+    q = as_sequence(query, "query")
+    sym2, mcode = _codes(step, metric)
+    _check(q, templates, window)
+    if rank_by not in RANKS:
+        raise InputError(f"rank_by must be one of {', '.join(RANKS)}, got {rank_by!r}")
+    n_t = len(templates)
+    if not 1 <= int(k) <= n_t:
+        raise InputError(f"k must be between 1 and the number of templates ({n_t}), got {k!r}")
+    k = int(k)
+    w = _weights(weights, q.shape[1])
+    r = -1.0 if window is None else float(window)
+    if use_bounds:
+        lbs = _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r)
+        lens = np.diff(templates.offsets)
+        key = lbs / (0.5 * (q.shape[0] + lens)) if rank_by == "ubar" else lbs
+        order = np.argsort(key, kind="stable").astype(np.int64)
+    else:
+        lbs = np.zeros(n_t)
+        order = np.arange(n_t, dtype=np.int64)
+    idx = np.full(k, -1, np.int64)
+    dist = np.full(k, np.inf)
+    us = np.full(k, np.inf)
+    n_found, pruned, abandoned, full = _knn_kernel(
+        q, templates.buffer, templates.offsets, order, lbs, w, mcode, sym2, r, k, rank_by == "ubar",
+        idx, dist, us)
+    if n_found < k:
+        raise InputError("no finite-cost DTW alignment with enough templates (no shared finite channel)")
+    labels = None if templates.labels is None else tuple(templates.labels[i] for i in idx)
+    return SearchResult(indices=idx, distances=dist, u=us, labels=labels, n_templates=n_t,
+                        n_lb_pruned=int(pruned), n_abandoned=int(abandoned), n_full=int(full))
+
+
+def nearest(query: np.ndarray, templates: TemplateSet, **kwargs) -> tuple[int, float]:
+    """(index, distance) of the single nearest template (keyword arguments as :func:`knn`)."""
+    res = knn(query, templates, 1, **kwargs)
+    return int(res.indices[0]), float(res.distances[0])

@@ -1,0 +1,254 @@
+"""Local polynomial (Savitzky–Golay-type) derivatives and the Frenet invariants they give.
+
+Each coordinate is fitted by least squares with a polynomial of degree ``p`` over the 2m+1
+samples around sample i, against the real timestamps (u = (t_j − t_i)/h, h the window's
+half-width in seconds), in a Legendre basis for conditioning (SIGNATURE_MATH.md §2). The first
+and last m samples use the nearest full window (shifted, same degree) evaluated off-centre; they
+are extrapolation-prone and the caller flags them ``edge``.
+
+Uniform (to rounding) timestamps use constant weights and a blocked matrix product; non-uniform
+ones solve the small normal equations of every window in bulk. Memory is linear in N.
+
+Units: t in s, positions in L; the j-th derivative in L/s^j; κ, τ in 1/L; κ_s, τ_s in 1/L².
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.polynomial import legendre as L
+
+from signature.errors import InputError
+
+MAX_DERIV = 4
+UNIFORM_RTOL = 1e-6
+"""Timestamps whose spacing deviates from the median by less than this (relative) are uniform."""
+_BLOCK = 32768
+
+
+def _basis_derivs(u0: np.ndarray, degree: int, max_deriv: int) -> np.ndarray:
+    """(len(u0), max_deriv+1, degree+1): d^j/du^j of the Legendre polynomials P_l at u0."""
+    u0 = np.atleast_1d(np.asarray(u0, dtype=np.float64))
+    out = np.zeros((u0.size, max_deriv + 1, degree + 1))
+    for ell in range(degree + 1):
+        c = np.zeros(degree + 1)
+        c[ell] = 1.0
+        for j in range(max_deriv + 1):
+            out[:, j, ell] = L.legval(u0, L.legder(c, j)) if j <= ell else 0.0
+    return out
+
+
+@lru_cache(maxsize=256)
+def uniform_weights(half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:
+    """Weights for uniform spacing, (m+1+m... ) = (2m+1 offsets, max_deriv+1, 2m+1 taps).
+
+    ``W[e, j, k]`` gives the j-th derivative (in units of the window half-width, i.e. to be
+    divided by (m·Δt)^j) at sample offset e − m from the window centre, from the window's
+    samples k = 0..2m. Row e = m is the centred (interior) filter; the others serve the edges.
+    """
+    m = half_width
+    u = np.arange(-m, m + 1, dtype=np.float64) / m
+    phi = _basis_derivs(u, degree, 0)[:, 0, :]  # (w, p+1)
+    pinv = np.linalg.pinv(phi)  # (p+1, w)
+    d = _basis_derivs(u, degree, max_deriv)  # (w offsets, J+1, p+1)
+    w = np.einsum("ejl,lk->ejk", d, pinv)
+    w.setflags(write=False)
+    return w
+
+
+def is_uniform(t: np.ndarray, rtol: float = UNIFORM_RTOL) -> bool:
+    """True when the sample spacing equals its median to relative tolerance ``rtol``."""
+    dt = np.diff(t)
+    if dt.size == 0:
+        return True
+    med = float(np.median(dt))
+    return bool(np.max(np.abs(dt - med)) <= rtol * med)
+
+
+def _as_per_deriv(value: int | Sequence[int], jmax: int, name: str) -> tuple[int, ...]:
+    if isinstance(value, (int, np.integer)):
+        return (int(value),) * (jmax + 1)
+    vals = tuple(int(v) for v in value)
+    if len(vals) != jmax + 1:
+        raise InputError(f"polyfit {name} needs one value per derivative 0..{jmax}, got {len(vals)}")
+    return vals
+
+
+def _check(n: int, half_width: int, degree: int) -> None:
+    if degree < MAX_DERIV:
+        raise InputError(f"polyfit degree must be >= {MAX_DERIV} (τ_s needs 4th derivatives), got {degree}")
+    if half_width < 1 or 2 * half_width + 1 < degree + 1:
+        raise InputError(
+            f"polyfit window 2m+1 = {2 * half_width + 1} is too short for degree {degree}"
+        )
+    if 2 * half_width + 1 > n:
+        raise InputError(f"polyfit window 2m+1 = {2 * half_width + 1} exceeds the {n} samples")
+
+
+def fit_derivatives(t: np.ndarray, xyz: np.ndarray, half_width: int | Sequence[int],
+                    degree: int | Sequence[int], max_deriv: int = MAX_DERIV) -> np.ndarray:
+    """Local-polynomial position and derivatives at every sample.
+
+    Args:
+        t: (N,) strictly increasing times, s.
+        xyz: (N, 3) finite positions, L.
+        half_width: m, the window has 2m+1 samples; or one m per derivative 0..max_deriv.
+        degree: polynomial degree p (≥ 4, ≤ 2m); or one p per derivative.
+
+    Returns:
+        (N, max_deriv+1, 3): position and derivatives 1..max_deriv at each sample (L/s^j).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    xyz = np.asarray(xyz, dtype=np.float64)
+    n = t.shape[0]
+    if xyz.shape != (n, 3):
+        raise InputError(f"positions must have shape ({n}, 3), got {xyz.shape}")
+    ms = _as_per_deriv(half_width, max_deriv, "half_width")
+    ps = _as_per_deriv(degree, max_deriv, "degree")
+    for m, p in zip(ms, ps, strict=True):
+        _check(n, m, p)
+    if not np.all(np.isfinite(xyz)):
+        raise InputError("polyfit needs finite positions (fill or split gaps first)")
+    origin = xyz[0].copy()
+    x = xyz - origin  # local origin against rounding
+    out = np.empty((n, max_deriv + 1, 3))
+    if is_uniform(t):
+        _fit_uniform(t, x, ms, ps, out)
+    else:
+        groups: dict[tuple[int, int], list[int]] = {}
+        for j, mp in enumerate(zip(ms, ps, strict=True)):
+            groups.setdefault(mp, []).append(j)
+        for (m, p), js in groups.items():
+            der = _fit_general(t, x, m, p, max(js))
+            out[:, js, :] = der[:, js, :]
+    out[:, 0, :] += origin
+    return out
+
+
+def _fit_uniform(t: np.ndarray, x: np.ndarray, ms: tuple[int, ...], ps: tuple[int, ...],
+                 out: np.ndarray) -> None:
+    """Constant weights; one blocked matrix product for all derivatives (zero-padded taps)."""
+    n = t.shape[0]
+    jmax = len(ms) - 1
+    dt = (t[-1] - t[0]) / (n - 1)
+    big = max(ms)
+    wbig = 2 * big + 1
+    taps = np.zeros((wbig, jmax + 1))
+    per_j = []
+    for j, (m, p) in enumerate(zip(ms, ps, strict=True)):
+        wj = uniform_weights(m, p, jmax)[:, j, :] / (m * dt) ** j  # (2m+1 offsets, 2m+1 taps)
+        per_j.append(wj)
+        taps[big - m:big + m + 1, j] = wj[m]
+    xt = np.ascontiguousarray(x.T)
+    for c in range(3):
+        v = sliding_window_view(xt[c], wbig)  # (n-wbig+1, wbig)
+        for s in range(0, v.shape[0], _BLOCK):
+            blk = np.ascontiguousarray(v[s:s + _BLOCK])
+            out[big + s:big + s + blk.shape[0], :, c] = blk @ taps
+    # the first and last `big` samples, derivative by derivative
+    for j, (m, wj) in enumerate(zip(ms, per_j, strict=True)):
+        w = 2 * m + 1
+        for i in range(big):
+            k = n - 1 - i
+            if i < m:
+                out[i, j] = wj[i] @ x[:w]
+                out[k, j] = wj[w - 1 - i] @ x[n - w:]
+            else:
+                out[i, j] = wj[m] @ x[i - m:i + m + 1]
+                out[k, j] = wj[m] @ x[k - m:k + m + 1]
+
+
+def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:
+    """Non-uniform timestamps: per-window normal equations in a Legendre basis, in blocks."""
+    n = t.shape[0]
+    w = 2 * m + 1
+    out = np.empty((n, jmax + 1, 3))
+    centres = np.clip(np.arange(n), m, n - 1 - m)  # window centre index per sample
+    tw_all = sliding_window_view(t, w)  # (n-w+1, w), row r has centre r+m
+    xw_all = sliding_window_view(x, w, axis=0)  # (n-w+1, 3, w)
+    powers = np.arange(jmax + 1)
+    for s in range(0, n, _BLOCK):
+        idx = np.arange(s, min(n, s + _BLOCK))
+        rows = centres[idx] - m
+        tw = tw_all[rows]  # (b, w)
+        tc = t[centres[idx]]
+        h = np.maximum(tw[:, -1] - tc, tc - tw[:, 0])  # half-width in s
+        u = (tw - tc[:, None]) / h[:, None]
+        u0 = (t[idx] - tc) / h
+        phi = np.empty((idx.size, w, p + 1))  # Legendre basis by recurrence
+        phi[..., 0] = 1.0
+        phi[..., 1] = u
+        for ell in range(1, p):
+            phi[..., ell + 1] = ((2 * ell + 1) * u * phi[..., ell] - ell * phi[..., ell - 1]) / (ell + 1)
+        gram = np.einsum("bkl,bkq->blq", phi, phi)
+        rhs = np.einsum("bkl,bck->blc", phi, xw_all[rows])
+        coef = np.linalg.solve(gram, rhs)  # (b, p+1, 3) Legendre coefficients
+        d = _basis_derivs_batch(u0, p, jmax)  # (b, J+1, p+1)
+        der = np.einsum("bjl,blc->bjc", d, coef)
+        der /= h[:, None, None] ** powers[None, :, None]
+        out[idx] = der
+    return out
+
+
+def _basis_derivs_batch(u0: np.ndarray, p: int, jmax: int) -> np.ndarray:
+    """Legendre basis derivatives at many points, grouping equal u0 (0 in the interior)."""
+    uniq, inv = np.unique(np.round(u0, 15), return_inverse=True)
+    if uniq.size <= 64:
+        return _basis_derivs(uniq, p, jmax)[inv]
+    return _basis_derivs(u0, p, jmax)
+
+
+@dataclass(frozen=True, eq=False)
+class Invariants:
+    """Frenet invariants per sample, all (N,) except ``frames`` (N, 3, 3) columns [T N B]."""
+
+    kappa: np.ndarray
+    kappa_s: np.ndarray
+    tau: np.ndarray
+    tau_s: np.ndarray
+    speed: np.ndarray
+    frames: np.ndarray
+    binormal_norm: np.ndarray
+    """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
+
+
+def invariants(derivs: np.ndarray) -> Invariants:
+    """κ, κ_s, τ, τ_s, speed and frames from [r, r', r'', r''', r''''] (N, 5, 3) (§2 formulas).
+
+    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
+    """
+    d1, d2, d3, d4 = derivs[:, 1], derivs[:, 2], derivs[:, 3], derivs[:, 4]
+    c = np.cross(d1, d2)
+    cn2 = np.einsum("ij,ij->i", c, c)
+    cn = np.sqrt(cn2)
+    v2 = np.einsum("ij,ij->i", d1, d1)
+    v = np.sqrt(v2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v3 = v2 * v
+        q = np.einsum("ij,ij->i", c, np.cross(d1, d3))
+        det3 = np.einsum("ij,ij->i", c, d3)
+        det4 = np.einsum("ij,ij->i", c, d4)
+        kappa = cn / v3
+        tau = det3 / cn2
+        dk = q / (cn * v3) - 3.0 * cn * np.einsum("ij,ij->i", d1, d2) / (v3 * v2)
+        dtau = det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)
+        kappa_s = dk / v
+        tau_s = dtau / v
+        T = d1 / v[:, None]
+        B = c / cn[:, None]
+    Nn = np.cross(B, T)
+    frames = np.stack([T, Nn, B], axis=2)
+    return Invariants(kappa, kappa_s, tau, tau_s, v, frames, cn)
+
+
+def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:
+    """(max_deriv+1,) interior noise gains g_j: std of the j-th derivative = σ·g_j for white
+    position noise σ (uniform-spacing approximation with the median spacing)."""
+    dt = float(np.median(np.diff(t)))
+    w = uniform_weights(half_width, degree, max_deriv)[half_width]
+    h = half_width * dt
+    return np.linalg.norm(w, axis=1) / h ** np.arange(max_deriv + 1)

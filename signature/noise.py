@@ -1,0 +1,163 @@
+"""Position-noise level, sample spacing, and the polyfit window chosen from them.
+
+σ_p is estimated robustly from finite differences (SIGNATURE_MATH.md §3): for white noise of
+standard deviation σ per coordinate the k-th difference has standard deviation σ·√C(2k, k)
+(√6 for k = 2), and MAD/0.6745 estimates it. On a smooth, densely sampled curve second
+differences also carry the curve's own curvature (κ·h²), which would read as noise; higher
+differences suppress it by further factors of (κh)². :func:`noise_sigma` therefore takes the
+smallest of the estimates for k = 2..10 unless an order is given (``order=2`` is the brief's
+formula exactly).
+
+The window rule (:func:`choose_windows`) picks, per derivative order, the local-fit window and
+degree of least estimated mean squared error: the noise part is exact (σ² times the fit's noise
+gain), the squared bias is measured on the data against a fit of two degrees higher.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from signature.errors import InputError
+from signature.estimate_polyfit import MAX_DERIV, uniform_weights
+
+MAD_TO_SIGMA = 1.0 / 0.6745
+
+
+def extent(xyz: np.ndarray) -> float:
+    """Diagonal of the bounding box of the finite samples (L)."""
+    ok = np.all(np.isfinite(xyz), axis=1)
+    if not np.any(ok):
+        return 0.0
+    p = xyz[ok]
+    return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+
+
+def _mad_sigma(d: np.ndarray, k: int) -> float:
+    """Per-coordinate σ from k-th differences d (n, 3): RMS over coordinates of MAD estimates."""
+    if d.shape[0] < 3:
+        return float("nan")
+    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
+    s = mad * MAD_TO_SIGMA / np.sqrt(comb(2 * k, k))
+    return float(np.sqrt(np.mean(s**2)))
+
+
+def noise_sigma(xyz: np.ndarray, order: int | None = None) -> float:
+    """Robust per-coordinate position-noise standard deviation σ_p (L).
+
+    Args:
+        xyz: (N, 3) positions; NaN rows are skipped (differences never bridge a NaN).
+        order: difference order k (2 = MAD(second differences)/(0.6745·√6)); None takes the
+            minimum over k = 2..6 so that the curve's own shape is not read as noise.
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    orders = range(2, 11) if order is None else (int(order),)
+    best = float("inf")
+    for k in orders:
+        if k < 1:
+            raise InputError(f"noise difference order must be >= 1, got {k}")
+        d = np.diff(xyz, n=k, axis=0)
+        d = d[np.all(np.isfinite(d), axis=1)]
+        s = _mad_sigma(d, k)
+        if np.isfinite(s):
+            best = min(best, s)
+    if not np.isfinite(best):
+        raise InputError(f"too few valid samples to estimate the noise level (need {max(orders) + 3})")
+    return best
+
+
+def median_spacing(t: np.ndarray, xyz: np.ndarray) -> tuple[float, float]:
+    """(median Δt in s, median chord length between consecutive valid samples in L)."""
+    dt = float(np.median(np.diff(t)))
+    ch = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    ch = ch[np.isfinite(ch)]
+    return dt, float(np.median(ch)) if ch.size else float("nan")
+
+
+@dataclass(frozen=True)
+class WindowChoice:
+    """Half-widths m_j and degrees p_j for derivatives j = 0..4, and the noise level used."""
+
+    half_widths: tuple[int, ...]
+    degrees: tuple[int, ...]
+    sigma: float
+
+
+def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
+    """(len(centres), 2m+1, 3) samples around each centre."""
+    return x[centres[:, None] + np.arange(-m, m + 1)[None, :]]
+
+
+def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
+                   degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
+                   max_centres: int = 800) -> WindowChoice:
+    """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
+
+    For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
+    data as mean |D(m,p) − D(m', p+2)|² − 3σ²‖w − w'‖² (the reference fit of degree p + 2 has
+    a bias of higher order, and the noise part of the difference is known exactly); the noise
+    part of the error is 3σ²‖w‖². Centred fits are evaluated at up to ``max_centres`` interior
+    samples with the uniform-spacing weights of the median Δt (only the choice uses this
+    approximation).
+
+    Args:
+        t: (N,) times, s; xyz: (N, 3) finite positions, L.
+        sigma: position-noise σ_p (L); estimated with :func:`noise_sigma` when None.
+        degrees: candidate polynomial degrees (each ≥ 4).
+        max_half_width: cap on m (default min(40, (N−1)//4)).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    xyz = np.asarray(xyz, dtype=np.float64)
+    n = t.shape[0]
+    if n < 7:
+        raise InputError(f"need at least 7 samples to choose a polyfit window, got {n}")
+    if not np.all(np.isfinite(xyz)):
+        raise InputError("window choice needs finite positions (fill or split gaps first)")
+    if sigma is None:
+        sigma = noise_sigma(xyz)
+    if any(p < MAX_DERIV for p in degrees):
+        raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
+    dt = float(np.median(np.diff(t)))
+    mmax = min(40, max(3, (n - 1) // 4)) if max_half_width is None else int(max_half_width)
+    mmax = max(1, min(mmax, (n - 1) // 2))
+    cands = [(m, p) for p in degrees for m in range(1, mmax + 1) if 2 * m >= p]
+    if not cands:
+        raise InputError(f"no polyfit window of degree {min(degrees)} fits {n} samples")
+    x = xyz - xyz[0]
+    mref_max = max(max(m, (p + 3) // 2) for m, p in cands)
+    lo, hi = mref_max, n - 1 - mref_max
+    if hi < lo:  # short trajectory: centres where the candidate windows fit
+        lo, hi = (n - 1) // 2, (n - 1) // 2
+    centres = np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(int))
+    powers = np.arange(MAX_DERIV + 1)
+    cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def weights(m: int, p: int) -> np.ndarray:
+        if (m, p) not in cache:
+            cache[(m, p)] = uniform_weights(m, p, MAX_DERIV)[m] / (m * dt) ** powers[:, None]
+        return cache[(m, p)]
+
+    s2 = 3.0 * float(sigma) ** 2
+    best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
+    for m, p in cands:
+        mr = max(m, (p + 3) // 2)
+        if mr > (n - 1) // 2:
+            continue
+        w = weights(m, p)  # (J+1, 2m+1)
+        wr = weights(mr, p + 2)  # (J+1, 2mr+1)
+        wpad = np.zeros_like(wr)
+        wpad[:, mr - m:mr + m + 1] = w
+        win = _windows_at(x, centres, mr)  # (c, 2mr+1, 3)
+        diff = np.einsum("jk,ckd->cjd", wpad - wr, win)
+        bias2 = np.mean(np.einsum("cjd,cjd->cj", diff, diff), axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
+        mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
+        for j in range(MAX_DERIV + 1):
+            if mse[j] < best[j][0] * (1 - 1e-9):
+                best[j] = (float(mse[j]), m, p)
+    if best[MAX_DERIV][1] == 0:
+        raise InputError(f"no polyfit window fits {n} samples")
+    ms = tuple(b[1] for b in best)
+    ps = tuple(b[2] for b in best)
+    return WindowChoice(ms, ps, float(sigma))

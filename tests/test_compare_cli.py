@@ -1,0 +1,165 @@
+"""``trajsig compare``: JSON contract, trajectories vs signatures, atomic path output, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from signature import curves
+from signature.signature_io import save_signature
+from signature.trajectory import Trajectory
+from signature.trajectory_io import save_trajectory
+from trajsig.cli import main
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+MSR = DATA / "trajectories" / "msr_action3d_real3d"
+
+
+def run(capsys, *argv):
+    code = main(["compare", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def rotation(seed: int) -> np.ndarray:
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+@pytest.fixture(scope="module")
+def sigs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sigs")
+    ref = curves.conical_helix(n=150, beta=0.0).signature()
+    save_signature(ref, d / "ref.npz")
+    save_signature(curves.conical_helix(n=110, beta=0.9).signature(), d / "warped.csv")
+    save_signature(curves.viviani(n=150).signature(), d / "other.npz")
+    return d
+
+
+def test_signatures_json(sigs, capsys):
+    code, out, _ = run(capsys, sigs / "ref.npz", sigs / "warped.csv", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["kind"] == "signature"
+    assert d["ubar"] == pytest.approx(2 * d["u"] / (150 + 110))
+    assert d["path_length"] >= 150 and d["ubar"] < 0.3
+    code, out, _ = run(capsys, sigs / "ref.npz", sigs / "other.npz", "--json", "--step", "symmetric1")
+    assert json.loads(out)["ubar"] > 5.0
+    code, out, _ = run(capsys, sigs / "ref.npz", sigs / "ref.npz", "--json", "--window", "10%")
+    assert json.loads(out)["u"] == 0.0 and json.loads(out)["window"] == 15
+
+
+def test_text_output_and_path_file(sigs, capsys, tmp_path):
+    out_csv = tmp_path / "path.csv"
+    code, out, _ = run(capsys, sigs / "ref.npz", sigs / "warped.csv", "--path-out", out_csv)
+    assert code == 0 and "ubar" in out
+    rows = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    assert rows[0, :2].tolist() == [0, 0] and rows[-1, :2].tolist() == [149, 109]
+    assert np.all(np.diff(rows[:, :2], axis=0) >= 0)
+    code, _, err = run(capsys, sigs / "ref.npz", sigs / "warped.csv", "--path-out", out_csv)
+    assert code == 1 and "exists" in err and "--force" in err
+    code, _, _ = run(capsys, sigs / "ref.npz", sigs / "warped.csv", "--path-out", out_csv, "--force")
+    assert code == 0
+    code, _, err = run(capsys, sigs / "ref.npz", sigs / "warped.csv", "--path-out", sigs / "ref.npz",
+                       "--force")
+    assert code == 1 and "also an input" in err
+
+
+def test_trajectories_rms_after_rigid_motion(capsys, tmp_path):
+    c = curves.trefoil(n=160, beta=0.5)
+    save_trajectory(c.trajectory, tmp_path / "a.csv")
+    moved = c.trajectory.transformed(rotation(3), [0.5, -1.0, 2.0])
+    save_trajectory(moved, tmp_path / "b.npz")
+    code, out, _ = run(capsys, tmp_path / "a.csv", tmp_path / "b.npz", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["kind"] == "trajectory" and d["correspondence"] == "index"
+    assert d["rms"] < 1e-9 and d["max"] < 1e-9
+    assert d["ubar"] < 1e-6  # same curve, same sampling: identical signatures up to rounding
+    # a noisy copy: rms reflects the noise (σ = 1e-3 per axis → ≈ 1.7e-3)
+    noisy = c.xyz + np.random.default_rng(0).normal(scale=1e-3, size=c.xyz.shape)
+    save_trajectory(Trajectory(c.t, noisy), tmp_path / "n.csv")
+    d = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "n.csv", "--json")[1])
+    assert d["rms"] == pytest.approx(1e-3 * np.sqrt(3), rel=0.15)
+
+
+def test_trajectories_of_different_length(capsys, tmp_path):
+    c = curves.viviani(n=150, beta=0.3)
+    save_trajectory(c.trajectory, tmp_path / "a.csv")
+    part = c.trajectory.slice(10, 140).transformed(rotation(5), [1.0, 2.0, 3.0])
+    save_trajectory(part, tmp_path / "b.csv")
+    d = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "b.csv", "--json",
+                       "--correspondence", "time")[1])
+    assert d["correspondence"] == "time" and d["n_pairs"] == 130 and d["rms"] < 1e-9
+    d = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "b.csv", "--json")[1])
+    assert d["correspondence"] == "dtw" and d["rms"] < 0.1 * c.length / 150 * 10
+
+
+@pytest.mark.skipif(not MSR.is_dir(), reason="shared real data not present")
+def test_real_kinect_hand_trajectories(capsys, tmp_path):
+    """MSR Action3D right hand (joint 12): the same recording against a moved copy, and two
+    different recordings; the DTW and alignment numbers come out finite and ordered."""
+    xyz = np.loadtxt(MSR / "a09_s01_e01_skeleton3D.txt").reshape(-1, 20, 4)[:, 11, :3]
+    other = np.loadtxt(MSR / "a01_s02_e01_skeleton3D.txt").reshape(-1, 20, 4)[:, 11, :3]
+    a = Trajectory.from_positions(xyz, 15.0)
+    save_trajectory(a, tmp_path / "a.csv")
+    save_trajectory(a.transformed(rotation(1), [0.1, 0.2, 0.3]), tmp_path / "moved.csv")
+    save_trajectory(Trajectory.from_positions(other, 15.0), tmp_path / "o.csv")
+    same = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "moved.csv", "--json")[1])
+    diff = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "o.csv", "--json")[1])
+    assert same["rms"] < 1e-9 and same["ubar"] < 1e-3
+    assert diff["rms"] > 0.01 and diff["ubar"] > 100 * same["ubar"]
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+BAD = {
+    "nonnumeric.csv": "t,x,y,z\n0,1,2,3\n0.1,abc,2,3\n",
+    "headerless.csv": "0,1,2,3\n0.1,1,2,3\n",
+    "missing.csv": "t,x,y\n0,1,2\n0.1,1,2\n",
+    "nonincreasing.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},1\n" for t in [0, 1, 2, 2, 3, 4, 5, 6]),
+    "allnan.csv": "t,x,y,z\n" + "".join(f"{t},,,\n" for t in range(10)),
+    "short.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" for t in range(6)),
+    "broken.npz": "PK\x03\x04 this is not a zip archive",
+    "sig_nonnumeric.csv": "t,kappa,kappa_s,tau,tau_s\n0,1,0,x,0\n",
+    "sig_missing.csv": "t,kappa,tau\n0,1,0\n",
+    "sig_allnan.csv": "t,kappa,kappa_s,tau,tau_s\n0,,,,\n1,,,,\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_input_one_line_error_no_output(name, capsys, tmp_path):
+    good = tmp_path / "good.csv"
+    if name.startswith("sig"):
+        save_signature(curves.helix(n=30).signature(), good)
+    else:
+        save_trajectory(curves.helix(n=30).trajectory, good)
+    bad = _write(tmp_path / name, BAD[name])
+    out = tmp_path / "path.csv"
+    for argv in ((bad, good), (good, bad)):
+        code, stdout, err = run(capsys, *argv, "--json", "--path-out", out)
+        assert code == 1, (name, stdout, err)
+        assert err.startswith("trajsig compare: error: ") and err.count("\n") == 1
+        assert name in err
+        assert not out.exists()
+
+
+def test_mixed_kinds_and_missing_file(sigs, capsys, tmp_path):
+    save_trajectory(curves.helix(n=30).trajectory, tmp_path / "t.csv")
+    code, _, err = run(capsys, sigs / "ref.npz", tmp_path / "t.csv")
+    assert code == 1 and "same kind" in err
+    code, _, err = run(capsys, tmp_path / "nope.csv", tmp_path / "t.csv")
+    assert code == 1 and "no such file" in err
+
+
+def test_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["compare", "--help"])
+    assert e.value.code == 0
+    assert "ubar" in capsys.readouterr().out

@@ -1,0 +1,79 @@
+"""k-NN DTW search: exact against brute force, valid lower bounds, pruning, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from signature.dtw import dtw_distance
+from signature.dtw_search import build_templates, knn, lower_bounds, nearest
+from signature.errors import InputError
+
+
+def _set(seed: int, n: int, c_n: int = 3, nan_p: float = 0.0, lens=(5, 30)):
+    rng = np.random.default_rng(seed)
+    seqs = []
+    for _ in range(n):
+        m = int(rng.integers(*lens))
+        x = np.cumsum(rng.normal(size=(m, c_n)), axis=0) / np.sqrt(m)
+        if nan_p:
+            mask = rng.random(x.shape) < nan_p
+            mask[:, 0] = False
+            x[mask] = np.nan
+        seqs.append(x)
+    return seqs, rng
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from(["symmetric1", "symmetric2"]),
+       st.sampled_from(["l2", "l1", "sqeuclidean"]), st.sampled_from([None, 0, 2, 5]),
+       st.sampled_from([0.0, 0.25]), st.sampled_from(["ubar", "u"]), st.integers(1, 4))
+def test_knn_is_exact_and_bounds_are_valid(seed, step, metric, window, nan_p, rank_by, k):
+    seqs, rng = _set(seed, 25, nan_p=nan_p)
+    templates = build_templates(seqs, labels=[f"c{i % 4}" for i in range(25)])
+    q = seqs[int(rng.integers(25))][::2] + rng.normal(scale=0.1, size=(1, 3))
+    us = np.array([dtw_distance(q, s, step=step, window=window, metric=metric) for s in seqs])
+    lb = lower_bounds(q, templates, step=step, window=window, metric=metric)
+    assert np.all(lb <= us * (1 + 1e-12) + 1e-12)
+    lens = np.array([len(s) for s in seqs])
+    dist = 2 * us / (len(q) + lens) if rank_by == "ubar" else us
+    want = np.argsort(dist, kind="stable")[:k]
+    res = knn(q, templates, k, step=step, window=window, metric=metric, rank_by=rank_by)
+    np.testing.assert_allclose(res.distances, dist[want], rtol=1e-12)
+    np.testing.assert_array_equal(res.indices, want)
+    np.testing.assert_allclose(res.u, us[want], rtol=1e-12)
+    assert res.labels == tuple(f"c{i % 4}" for i in want)
+    assert res.n_lb_pruned + res.n_abandoned + res.n_full == 25
+
+
+def test_pruning_does_work_on_clustered_templates():
+    seqs, rng = _set(1, 400, c_n=4, lens=(60, 100))
+    templates = build_templates(seqs)
+    q = seqs[123] + rng.normal(scale=0.02, size=seqs[123].shape)
+    res = knn(q, templates, 1, window=8)
+    assert res.indices[0] == 123
+    assert res.n_full < 40  # the bounds and early abandoning skip most of the DTW work
+    idx, d = nearest(q, templates, window=8)
+    assert idx == 123 and d == pytest.approx(res.distances[0])
+    brute = knn(q, templates, 1, window=8, use_bounds=False)
+    assert brute.indices[0] == 123 and brute.distances[0] == pytest.approx(res.distances[0])
+
+
+def test_errors():
+    seqs, _ = _set(0, 5)
+    templates = build_templates(seqs)
+    with pytest.raises(InputError, match="channels"):
+        knn(np.zeros((5, 2)), templates)
+    with pytest.raises(InputError, match="k must"):
+        knn(seqs[0], templates, 6)
+    with pytest.raises(InputError, match="rank_by"):
+        knn(seqs[0], templates, rank_by="median")
+    with pytest.raises(InputError, match="no templates"):
+        build_templates([])
+    with pytest.raises(InputError, match="channels"):
+        build_templates([np.zeros((4, 3)), np.zeros((4, 2))])
+    with pytest.raises(InputError, match="labels"):
+        build_templates(seqs, labels=["a"])
+    assert not templates.data.flags.writeable

@@ -1,0 +1,127 @@
+"""describe → reproduce on clean curves gives back the original, through files too; metrics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reproduce.metrics import reproduction_metrics
+from reproduce.reproduce import reproduce
+from signature import curves
+from signature.describe import describe
+from signature.signature_io import load_signature, save_signature
+from signature.trajectory import Trajectory
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def _described_part(c, sig):
+    k0 = sig.lost_start
+    return c.xyz[k0:k0 + len(sig)], c.t[k0:k0 + len(sig)]
+
+
+@pytest.mark.parametrize(("name", "make"), [
+    ("brief", lambda: curves.brief_curve(n=120)),
+    ("trefoil", lambda: curves.trefoil(n=100)),
+    ("viviani", lambda: curves.viviani(n=100)),
+    ("conical", lambda: curves.conical_helix(n=150)),
+    ("helix", lambda: curves.helix(n=100)),
+])
+def test_polyfit_round_trip(name, make):
+    c = make()
+    sig = describe(c.trajectory)
+    ref, t = _described_part(c, sig)
+    for integ in ("darboux", "magnus4"):
+        rep = reproduce(sig, integrator=integ)
+        assert np.array_equal(rep.t, sig.t)
+        np.testing.assert_allclose(rep.t, t, rtol=0, atol=1e-12)
+        assert np.abs(rep.xyz - ref).max() <= 5e-3 * c.length, (name, integ)
+
+
+@pytest.mark.parametrize("make", [lambda: curves.brief_curve(n=200), lambda: curves.viviani(n=150)])
+def test_joint_round_trip(make):
+    c = make()
+    sig = describe(c.trajectory, estimator="joint")
+    ref, _ = _described_part(c, sig)
+    rep = reproduce(sig)
+    assert np.abs(rep.xyz - ref).max() <= 5e-3 * c.length
+
+
+def test_round_trip_through_npz(tmp_path):
+    c = curves.trefoil(n=120)
+    sig = describe(c.trajectory)
+    save_signature(sig, tmp_path / "s.npz")
+    back = load_signature(tmp_path / "s.npz")
+    a, b = reproduce(sig), reproduce(back)
+    assert np.array_equal(a.xyz, b.xyz)
+    assert np.abs(a.xyz - c.xyz).max() <= 5e-3 * c.length
+
+
+def test_csv_signature_starts_at_origin(tmp_path):
+    c = curves.brief_curve(n=100)
+    save_signature(c.signature(), tmp_path / "s.csv")
+    rep = reproduce(load_signature(tmp_path / "s.csv"))
+    assert np.array_equal(rep.xyz[0], np.zeros(3))
+    moved = c.trajectory.transformed(c.frames()[0].T, -c.frames()[0].T @ c.xyz[0])
+    assert np.abs(rep.xyz - moved.xyz).max() < 1e-3 * c.length
+
+
+def test_metrics_rank_integrators():
+    c = curves.brief_curve(n=150)
+    sig = describe(c.trajectory)
+    m_d = reproduction_metrics(sig, reproduce(sig), c.trajectory)
+    m_e = reproduction_metrics(sig, reproduce(sig, integrator="euler"), c.trajectory)
+    assert m_d["correspondence"] == "signature_index" and m_d["n_pairs"] == len(sig)
+    assert m_d["max"] < 1e-3 * c.length
+    assert m_e["rms"] > 20 * m_d["rms"]
+    assert m_e["ubar"] > 5 * m_d["ubar"]
+    assert abs(m_d["arc_length_ratio"] - 1) < 1e-4
+    assert m_d["frame_orth_err"] < 1e-12 < 1e-3 < m_e["frame_orth_err"]
+    # ū of Eq. 15 is 2u/(P+Q)
+    assert abs(m_d["ubar"] - 2 * m_d["u"] / (m_d["n_reference"] + m_d["n_reproduction"])) < 1e-12
+
+
+def test_metrics_on_variants():
+    c = curves.brief_curve(n=150)
+    sig = describe(c.trajectory)
+    half = reproduce(sig, resample_step=0.5)
+    m = reproduction_metrics(sig, half, c.trajectory)
+    assert m["n_pairs"] == len(sig)  # the original samples are every second row
+    assert m["max"] < 1e-3 * c.length
+    assert abs(m["arc_length_ratio"] - 1) < 1e-4
+    big = reproduce(sig, scale=1.7, start=[10, 20, 30])
+    m = reproduction_metrics(sig, big, c.trajectory, align_scale=True)
+    assert abs(m["arc_length_ratio"] - 1.7) < 1e-3
+    assert m["max"] < 2e-3 * c.length
+    rev = reproduce(sig, reverse=True)
+    m = reproduction_metrics(sig, rev, c.trajectory)
+    assert m["max"] < 1e-3 * c.length
+
+
+def _msr_right_hand(path: Path) -> Trajectory:
+    rows = np.loadtxt(path)
+    hand = rows.reshape(-1, 20, 4)[:, 12, :3]  # right hand (SOURCE.txt)
+    return Trajectory.from_positions(hand, rate_hz=15.0)
+
+
+def test_real_data_round_trip():
+    """A real Kinect hand trajectory (MSR Action3D, 'draw circle'): describe → reproduce."""
+    folder = DATA / "trajectories" / "msr_action3d_real3d"
+    if not folder.is_dir():
+        pytest.skip("shared data folder absent")
+    files = sorted(folder.rglob("a09_s01_e01_skeleton3D.txt"))
+    if not files:
+        pytest.skip("MSR sample a09_s01_e01 absent")
+    traj = _msr_right_hand(files[0])
+    sig = describe(traj)
+    rep = reproduce(sig)
+    k0 = int(sig.params.get("source_start", 0)) + sig.lost_start
+    ref = traj.xyz[k0:k0 + len(sig)]
+    m = reproduction_metrics(sig, rep, traj)
+    length = Trajectory(sig.t, ref).arc_length()
+    # the reproduction follows the smoothed fit of the noisy recording
+    assert m["max"] < 0.1 * length
+    assert 0.5 < m["arc_length_ratio"] < 1.5
+    assert np.isfinite(m["ubar"])

@@ -1,0 +1,116 @@
+"""``trajsig reproduce``: a trajectory from a signature, with the paper's Section-4 variants.
+
+Also provides :func:`add_variant_arguments` and :func:`variant_kwargs`, shared by the commands
+that reproduce trajectories (``run``, ``generate``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from reproduce.integrators import INTEGRATORS
+from reproduce.reproduce import reproduce
+from reproduce.speed import SPEED_SOURCES
+from reproduce.variants import load_gain_profile
+from signature.signature_io import load_signature
+from signature.trajectory_io import save_trajectory
+from trajsig.cli_common import CommandError, add_force, check_outputs, float_list, positive_float
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the reproduction options (pose, scale, speed control, resampling, skip, reverse,
+    integrator, speed source, length) to ``parser``; read them back with :func:`variant_kwargs`."""
+    g = parser.add_argument_group("reproduction (Wu & Li 2010, Sections 3-4)")
+    g.add_argument("--start", type=float_list(3, "--start"), metavar="X,Y,Z",
+                   help="first point (default: the described trajectory's own start, else the origin)")
+    g.add_argument("--frame", type=float_list(6, "--frame"), metavar="Tx,Ty,Tz,Nx,Ny,Nz",
+                   help="initial Frenet frame T and N (B = T x N; must be orthonormal); default: the "
+                   "described trajectory's own frame, else the identity")
+    g.add_argument("--scale", type=float, default=1.0, metavar="D",
+                   help="scale factor delta > 0 about the start point (Section 4.2; default 1)")
+    sp = g.add_mutually_exclusive_group()
+    sp.add_argument("--speed-gain", type=float, default=None, metavar="D",
+                    help="constant speed control Delta(t) = D in the position update (Eq. 13; equals --scale D)")
+    sp.add_argument("--speed-profile", default=None, metavar="GAIN.CSV",
+                    help="speed control Delta(t) from a CSV with columns t,gain covering the signature's times")
+    g.add_argument("--resample-step", type=float, default=None, metavar="S",
+                   help="arc-length-preserving speed control: re-interpolate with a step of S samples "
+                   "(0.5 halves the speed, 2 doubles it)")
+    g.add_argument("--skip-first", type=_non_negative_int, default=0, metavar="K",
+                   help="do not reproduce the first K samples (Section 4.3)")
+    g.add_argument("--skip-last", type=_non_negative_int, default=0, metavar="K",
+                   help="do not reproduce the last K samples (Section 4.3)")
+    g.add_argument("--reverse", action="store_true",
+                   help="reproduce the reversed traversal (default start: the far end)")
+    g.add_argument("--integrator", choices=INTEGRATORS, default="darboux",
+                   help="darboux: exact piecewise helix, 2nd order (default); magnus4: 4th order; "
+                   "euler: the paper's Eqs. 7-12")
+    g.add_argument("--speed-from", choices=SPEED_SOURCES, default="auto",
+                   help="speed source: auto (speed channel, else recovered from kappa/tau), channel, "
+                   "recover, or paper (Eq. 8 as printed)")
+    g.add_argument("--length", type=positive_float, default=None, metavar="L",
+                   help="total arc length, for a signature without speed information (e.g. a helix)")
+
+
+def variant_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """Keyword arguments for :func:`reproduce.reproduce.reproduce` from parsed arguments.
+
+    Reads the ``--speed-profile`` CSV (raises ``InputError`` naming the file on bad content).
+    """
+    profile = None
+    if getattr(args, "speed_profile", None):
+        profile = load_gain_profile(args.speed_profile)
+    return {
+        "start": args.start,
+        "frame": args.frame,
+        "scale": args.scale,
+        "speed_gain": args.speed_gain,
+        "speed_profile": profile,
+        "resample_step": args.resample_step,
+        "skip_first": args.skip_first,
+        "skip_last": args.skip_last,
+        "reverse": bool(args.reverse),
+        "integrator": args.integrator,
+        "speed_from": args.speed_from,
+        "length": args.length,
+    }
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "reproduce", help="reproduce a trajectory from a signature (with invariant variants)",
+        description="Reproduce a 3-D trajectory from a signature CSV/NPZ (Wu & Li 2010, Section 3.1) "
+        "with the Section-4 variants. Without --start/--frame an NPZ signature starts from the "
+        "described trajectory's own pose, so describe -> reproduce gives back the original. The "
+        "output has the signature's t values (resampling aside) and columns s (arc length) and "
+        "frame_orth_err.",
+    )
+    p.add_argument("signature", help="signature file (.csv or .npz)")
+    p.add_argument("-o", "--output", required=True, help="output trajectory (.csv or .npz)")
+    add_variant_arguments(p)
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    inputs = [args.signature] + ([args.speed_profile] if args.speed_profile else [])
+    check_outputs([args.output], inputs, args.force)
+    sig = load_signature(args.signature)
+    kwargs = variant_kwargs(args)
+    try:
+        traj = reproduce(sig, **kwargs)
+    except ValueError as e:
+        raise CommandError(f"{args.signature}: {e}") from None
+    save_trajectory(traj, args.output)
+    return 0

@@ -1,0 +1,159 @@
+"""``trajsig run``: the whole chain on a stereo recording — track → smooth → describe →
+reproduce → compare — with a report and a Rerun recording."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from trajsig.cli_common import CommandError, add_force, float_list, positive_float
+
+HELP = "track, smooth, describe, reproduce and compare a stereo recording (with a Rerun recording)"
+
+
+def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the post-tracking stages and of the recording (shared with ``demo``)."""
+    g = parser.add_argument_group("processing")
+    g.add_argument("--smooth", dest="smoothing", choices=("moving-average", "wavelet", "none"),
+                   default="moving-average",
+                   help="smoother before describing (default: moving-average, the paper's adaptive one)")
+    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+                   help="signature estimator (default: polyfit)")
+    g.add_argument("--max-gap", type=int, default=3, metavar="N",
+                   help="runs of up to N lost samples are bridged (PCHIP, flagged 'filled') when "
+                   "describing; a longer gap is an error (default 3)")
+    r = parser.add_argument_group("Rerun recording")
+    r.add_argument("--no-rerun", dest="rerun", action="store_false", help="do not write a recording")
+    r.add_argument("--image-scale", type=positive_float, default=0.5, metavar="S",
+                   help="resize factor of the camera images in the recording, (0, 1] (default 0.5)")
+    r.add_argument("--jpeg-quality", type=int, default=80, metavar="Q",
+                   help="JPEG quality of the images in the recording, 1-100 (default 80)")
+
+
+def variant_name(kwargs: dict[str, Any]) -> str:
+    """A short file/entity name describing the non-default reproduction options."""
+    parts = []
+    if kwargs.get("start") is not None or kwargs.get("frame") is not None:
+        parts.append("posed")
+    if kwargs.get("scale", 1.0) != 1.0:
+        parts.append(f"scale{kwargs['scale']:g}")
+    if kwargs.get("speed_gain") is not None:
+        parts.append(f"gain{kwargs['speed_gain']:g}")
+    if kwargs.get("speed_profile") is not None:
+        parts.append("profile")
+    if kwargs.get("resample_step") is not None:
+        parts.append(f"resample{kwargs['resample_step']:g}")
+    if kwargs.get("skip_first") or kwargs.get("skip_last"):
+        parts.append(f"skip{kwargs.get('skip_first', 0)}-{kwargs.get('skip_last', 0)}")
+    if kwargs.get("reverse"):
+        parts.append("reversed")
+    if kwargs.get("integrator", "darboux") != "darboux":
+        parts.append(kwargs["integrator"])
+    if kwargs.get("speed_from", "auto") != "auto":
+        parts.append(f"speed-{kwargs['speed_from']}")
+    if kwargs.get("length") is not None:
+        parts.append(f"length{kwargs['length']:g}")
+    return "_".join(parts).replace(".", "p") or "faithful"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from trajsig.commands.reproduce import add_variant_arguments
+
+    p = subparsers.add_parser(
+        "run", help=HELP,
+        description="Run the whole chain on two synchronised recordings (video files, image folders "
+        "or globs) of a calibrated stereo rig: CamShift tracking and triangulation, smoothing, the "
+        "generalized signature, a reproduction (with any Section-4 variant flags) and its DTW "
+        "comparison with the original. Writes DIR/traj.csv, smooth.csv, sig.npz, rep.csv, "
+        "report.json and run.rrd (open it with `trajsig view DIR/run.rrd`). With variant flags, "
+        "the faithful reproduction is added as rep_faithful.csv for comparison.",
+    )
+    p.add_argument("--left", required=True, metavar="SRC", help="left recording: video, image folder or glob")
+    p.add_argument("--right", required=True, metavar="SRC", help="right recording: video, image folder or glob")
+    p.add_argument("--rig", required=True, help="calibrated rig (.yaml/.json from `trajsig calibrate`)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (must be new or empty)")
+    p.add_argument("--rrd", default=None, metavar="FILE.rrd", help="recording path (default DIR/run.rrd)")
+    t = p.add_argument_group("tracking")
+    t.add_argument("--sync", choices=("strict", "truncate", "timestamps"), default="strict",
+                   help="pairing of streams with different lengths or rates (default: strict = refuse)")
+    t.add_argument("--fps", type=positive_float, default=None,
+                   help="frame rate of image folders (default 25) or override of the videos' rate")
+    t.add_argument("--roi-left", type=float_list(4, "--roi-left"), default=None, metavar="X,Y,W,H",
+                   help="initial hand box in the left view (default: found automatically)")
+    t.add_argument("--roi-right", type=float_list(4, "--roi-right"), default=None, metavar="X,Y,W,H",
+                   help="initial hand box in the right view")
+    t.add_argument("--max-frames", type=int, default=None, metavar="N", help="process at most N frame pairs")
+    add_processing_arguments(p)
+    add_variant_arguments(p)
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from calibration.rig_io import load_rig
+    from trajsig.commands.reproduce import variant_kwargs
+    from trajsig.pipeline import PipelineConfig, run_pipeline
+
+    if (args.roi_left is None) != (args.roi_right is None):
+        raise CommandError("give both --roi-left and --roi-right, or neither")
+    if not 1 <= args.jpeg_quality <= 100:
+        raise CommandError(f"--jpeg-quality must be in 1..100, got {args.jpeg_quality}")
+    if args.image_scale > 1:
+        raise CommandError(f"--image-scale must be in (0, 1], got {args.image_scale:g}")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise CommandError(f"--max-frames must be positive, got {args.max_frames}")
+    for name in ("left", "right", "rig"):
+        if not (Path(getattr(args, name)).exists() or any(c in getattr(args, name) for c in "*?[")):
+            raise CommandError(f"--{name} {getattr(args, name)}: no such file or directory")
+    rig = load_rig(args.rig)
+    kwargs = variant_kwargs(args)
+    name = variant_name(kwargs)
+    variants: dict[str, dict[str, Any]] = {name: kwargs}
+    if name != "faithful":
+        variants["faithful"] = {"integrator": kwargs.get("integrator", "darboux")}
+    track_options: dict[str, Any] = {}
+    if args.roi_left is not None:
+        track_options.update(roi_left=tuple(args.roi_left), roi_right=tuple(args.roi_right))
+    if args.max_gap < 0:
+        raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
+    config = PipelineConfig(smoothing=args.smoothing, estimator=args.estimator, variants=variants,
+                            describe_options={"max_gap": args.max_gap},
+                            track_options=track_options, rerun=args.rerun, image_scale=args.image_scale,
+                            jpeg_quality=args.jpeg_quality, max_frames=args.max_frames)
+    inputs = {"rig": args.rig}
+    if getattr(args, "speed_profile", None):
+        inputs["speed_profile"] = args.speed_profile
+
+    def say(msg: str) -> None:
+        print(f"trajsig run: {msg}", file=sys.stderr)
+
+    res = run_pipeline(args.left, args.right, rig, args.out, config, force=args.force, rrd=args.rrd,
+                       sync=args.sync, fps=args.fps, inputs=inputs, progress=sys.stderr.isatty(), say=say)
+    print_summary(res)
+    return 0
+
+
+def print_summary(res: Any) -> None:
+    """A few lines: tracked frames, errors, ū of each variant, where the files are."""
+    rep = res.report
+    tr = rep["tracking"]
+    frac = tr.get("tracked_fraction")
+    print(f"tracked {tr['frames_tracked']} of {tr['frames_total']} frames"
+          + (f" ({100 * frac:.1f} %)" if frac is not None else ""))
+    for col in ("reproj_err_px", "epipolar_err_px"):
+        st = tr.get(col) or {}
+        if st.get("median") is not None:
+            print(f"  {col}: median {st['median']:.3f} px, max {st['max']:.3f} px")
+    for name, figs in rep["reproduction"].items():
+        bits = [f"ubar {figs['ubar']:.4g}"] if figs.get("ubar") is not None else []
+        if figs.get("rms") is not None:
+            bits.append(f"rms {figs['rms']:.4g} {rep['signature'].get('units', '')}".rstrip())
+        if figs.get("aligned_rms") is not None:
+            bits.append(f"aligned rms {figs['aligned_rms']:.4g}")
+        print(f"  reproduction {name}: " + ", ".join(bits))
+    for key, path in res.files.items():
+        print(f"  {key:<24} {path}")
+    if "recording" in res.files:
+        print(f"open the recording: trajsig view {res.files['recording']}")

@@ -1,0 +1,351 @@
+"""The built-in demo: a synthetic stereo rig, calibration views, a signing hand, the pipeline.
+
+Everything is rendered from a seed (deterministic) and checked against its ground truth:
+
+1. a TM-765-like stereo rig (768×576, distortion, toe-in, baseline 0.2 m) — the truth;
+2. checkerboard views rendered through it (two partly outside one camera, which calibration
+   must reject), written as ``calibration/left|right/NN.png``, then calibrated → ``rig.yaml``;
+3. a skin-coloured hand signing a figure-eight about 1 m away (minimum-jerk strokes, clutter,
+   skin-like distractors, flicker, noise, an occluder for a few frames), written as
+   ``left.avi``/``right.avi`` (MJPG) with its truth ``truth/hand.csv``;
+4. :func:`trajsig.pipeline.run_into` on those videos with the *calibrated* rig, reproductions in
+   several Section-4 variants, and ``demo.rrd``;
+5. report.json gains ``calibration`` and ``ground_truth`` sections: calibration errors against
+   the true rig, 3-D tracking error, signature error and reproduction error against the truth.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from calibration.rig import StereoRig
+from signature.signature_type import Signature
+from signature.trajectory import Trajectory
+from trajsig.pipeline import (
+    PipelineConfig,
+    PipelineResult,
+    Processed,
+    Tracked,
+    describe_stage,
+    error_stats,
+    run_into,
+    staged_output_dir,
+)
+
+DEFAULT_OUT = "trajsig-demo"
+
+
+def default_variants() -> dict[str, dict[str, Any]]:
+    """The reproduction variants the demo shows (paper Section 4)."""
+    return {
+        "faithful": {},
+        "scaled": {"scale": 0.5},                                       # Section 4.2
+        "reversed": {"reverse": True},                                  # Section 4.3
+        "partial": {"skip_first": 20, "skip_last": 20},                 # Section 4.3
+        "slow": {"resample_step": 0.5},                                 # Section 4.4
+        "moved": {"start": [0.45, -0.05, 1.2], "frame": np.eye(3)},     # Section 4.1
+    }
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Size and content of the demo (defaults: the full demo; :meth:`quick` for tests).
+
+    Attributes:
+        seed: everything random derives from it.
+        n_frames, fps: the signing recording.
+        shape, extent, duration: the hand path (capture.paths.HandPath), metres and seconds.
+        occlusion: (first frame, count) hidden by an occluder, or None.
+        board_views, board_partial: calibration pairs, of which this many are partly outside one
+            camera; board: inner corners (cols, rows); square: square size (m).
+        baseline: rig baseline (m).
+        variants: reproduction variants (name → reproduce() keyword arguments).
+        image_scale: camera images in the recording are resized by this factor.
+        board_supersample: anti-aliasing of the board renders.
+    """
+
+    seed: int = 7
+    n_frames: int = 150
+    fps: float = 25.0
+    shape: str = "figure8"
+    extent: float = 0.25
+    duration: float = 5.6
+    occlusion: tuple[int, int] | None = (88, 6)
+    board_views: int = 14
+    board_partial: int = 2
+    board: tuple[int, int] = (9, 6)
+    square: float = 0.04
+    baseline: float = 0.2
+    variants: Mapping[str, Mapping[str, Any]] = field(default_factory=default_variants)
+    image_scale: float = 0.5
+    board_supersample: int = 3
+
+    @classmethod
+    def quick(cls, **changes: Any) -> DemoConfig:
+        """A smaller demo through the same code path (tests): fewer frames and views."""
+        base = cls(n_frames=80, duration=3.0, occlusion=(50, 6), board_views=8, board_partial=1,
+                   board_supersample=2)
+        return replace(base, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class DemoResult:
+    """The demo's pipeline result plus its truth."""
+
+    pipeline: PipelineResult
+    true_rig: StereoRig
+    calibrated_rig: StereoRig
+    truth_xyz: np.ndarray
+    truth_t: np.ndarray
+    hidden: np.ndarray
+    seconds: float
+
+
+# --------------------------------------------------------------------------------------------
+# Scene generation
+# --------------------------------------------------------------------------------------------
+
+def make_rig(cfg: DemoConfig) -> StereoRig:
+    """The true rig."""
+    from calibration.synthetic import make_tm765_rig
+
+    return make_tm765_rig(seed=cfg.seed, baseline=cfg.baseline, square_size=cfg.square)
+
+
+def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path, Path, Any]:
+    """Render the checkerboard views and write them as ``out/left|right/NN.png`` (+ truth.json)."""
+    from calibration.board import Board
+    from calibration.synthetic import render_board_views, write_board_views
+
+    board = Board(cfg.board[0], cfg.board[1], cfg.square)
+    views = render_board_views(rig, board, cfg.board_views, seed=cfg.seed, monochrome=True,
+                               n_partial=cfg.board_partial, supersample=cfg.board_supersample)
+    left, right = write_board_views(views, out, rig=rig, board=board)
+    return left, right, board
+
+
+def calibrate_folders(left: Path, right: Path, board: Any) -> Any:
+    """Calibrate the rig from the two image folders (what ``trajsig calibrate`` does)."""
+    from calibration.calibrate import calibrate_images
+    from calibration.image_io import expand_source, read_grey
+
+    def items(folder: Path) -> list[tuple[str, np.ndarray]]:
+        files = expand_source(folder)
+        return [(p.name, read_grey(p)) for p in files]  # type: ignore[union-attr]
+
+    return calibrate_images(items(left), items(right), board)
+
+
+def calibration_figures(result: Any, truth: StereoRig) -> dict[str, Any]:
+    """Calibrated rig against the true one: focal lengths (%), principal points (px), baseline
+    (%), relative rotation (deg), RMS (px), views used / rejected (with reasons)."""
+    rig = result.rig
+    out: dict[str, Any] = {"rms_stereo_px": result.rms_stereo, "epipolar_mean_px": result.epipolar_mean_px,
+                           "views_total": len(result.views), "views_used": result.n_used,
+                           "rejected": {v.left: v.reason for v in result.views if not v.used}}
+    for name, cal, tru in (("left", rig.left, truth.left), ("right", rig.right, truth.right)):
+        out[f"focal_err_pct_{name}"] = float(100 * np.max(np.abs(np.array([cal.fx, cal.fy])
+                                                                 / np.array([tru.fx, tru.fy]) - 1)))
+        out[f"principal_err_px_{name}"] = float(np.linalg.norm(cal.principal_point - tru.principal_point))
+    out["baseline_err_pct"] = float(100 * abs(rig.baseline / truth.baseline - 1))
+    dR = rig.R @ truth.R.T
+    out["rotation_err_deg"] = float(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
+    return out
+
+
+def hand_scene(rig: StereoRig, cfg: DemoConfig) -> Any:
+    """The synthetic signing-hand scene rendered through the true rig."""
+    from capture.hand_scene import HandScene, SceneConfig
+    from capture.paths import HandPath
+
+    path = HandPath(shape=cfg.shape, extent=cfg.extent, duration=cfg.duration)
+    scene_cfg = SceneConfig(path=path, n_frames=cfg.n_frames, fps=cfg.fps, occlusion=cfg.occlusion,
+                            seed=cfg.seed)
+    return HandScene(rig, scene_cfg)
+
+
+def write_videos(scene: Any, out: Path, fps: float, progress: Callable[[int], None] | None = None
+                 ) -> tuple[Path, Path]:
+    """Render the scene frame by frame into ``out/left.avi`` and ``out/right.avi`` (MJPG)."""
+    paths = (out / "left.avi", out / "right.avi")
+    w, h = scene.cameras[0].image_size
+    writers = []
+    for p in paths:
+        wr = cv2.VideoWriter(str(p), cv2.CAP_OPENCV_MJPEG, cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+        if not wr.isOpened():
+            wr = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+        if not wr.isOpened():
+            raise OSError(f"cannot write the video {p} (no MJPG encoder in this OpenCV)")
+        writers.append(wr)
+    try:
+        for _k, _t, left, right in scene.frames():
+            writers[0].write(left)
+            writers[1].write(right)
+            if progress is not None:
+                progress(1)
+    finally:
+        for wr in writers:
+            wr.release()
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# Ground truth figures
+# --------------------------------------------------------------------------------------------
+
+def _rows_at_frames(traj: Trajectory, n: int) -> np.ndarray:
+    """Truth row (frame index) of each trajectory row."""
+    f = traj.columns.get("frame")
+    k = np.rint(f).astype(np.int64) if f is not None else np.arange(len(traj))
+    if k.min() < 0 or k.max() >= n:
+        raise ValueError("trajectory frames outside the truth's frames")
+    return k
+
+
+def _match_times(t_a: np.ndarray, t_b: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs of equal times (within tol)."""
+    k = np.clip(np.searchsorted(t_b, t_a), 0, max(len(t_b) - 1, 0))
+    k0 = np.clip(k - 1, 0, max(len(t_b) - 1, 0))
+    k = np.where(np.abs(t_b[k0] - t_a) < np.abs(t_b[k] - t_a), k0, k)
+    ok = np.abs(t_b[k] - t_a) <= tol
+    return np.flatnonzero(ok), k[ok]
+
+
+def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> dict[str, Any]:
+    """Measured signature against the truth's, sample by sample (equal times) and by DTW."""
+    from signature.compare import compare_signatures
+
+    ia, ib = _match_times(sig.t, sig_true.t, 0.25 / fps)
+    out: dict[str, Any] = {"samples_matched": int(ia.size)}
+    kt = np.asarray(sig_true.kappa)[ib]
+    scale = float(np.nanmedian(np.abs(kt))) if ia.size else float("nan")
+    for ch in ("kappa", "tau"):
+        a = np.asarray(getattr(sig, ch))[ia]
+        b = np.asarray(getattr(sig_true, ch))[ib]
+        d = np.abs(a - b)
+        out[f"{ch}_abs_err_median"] = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else None
+        out[f"{ch}_rel_err_median"] = float(np.nanmedian(d) / scale) if np.any(np.isfinite(d)) else None
+    if sig.speed is not None and sig_true.speed is not None:
+        d = np.abs(np.asarray(sig.speed)[ia] - np.asarray(sig_true.speed)[ib])
+        out["speed_rel_err_median"] = float(np.nanmedian(d) / np.nanmedian(np.asarray(sig_true.speed)[ib]))
+    cmp = compare_signatures(sig_true, sig)
+    out["ubar_vs_truth"] = cmp.ubar
+    return out
+
+
+def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray, tracked: Tracked,
+                  processed: Processed, config: PipelineConfig, fps: float) -> dict[str, Any]:
+    """Every stage against the scene's ground truth (lengths in metres)."""
+    traj = tracked.trajectory
+    n = truth_xyz.shape[0]
+    rows = _rows_at_frames(traj, n)
+    err = np.linalg.norm(traj.xyz - truth_xyz[rows], axis=1)
+    visible = ~hidden[rows]
+    valid = traj.valid
+    out: dict[str, Any] = {
+        "tracking_3d_err_m": error_stats(err[valid]),
+        "visible_frames": int(np.count_nonzero(visible)),
+        "visible_tracked_fraction": float(np.count_nonzero(valid & visible) / max(np.count_nonzero(visible), 1)),
+        "hidden_frames": int(np.count_nonzero(~visible)),
+        "hidden_frames_lost": bool(np.all(~valid[~visible])),
+    }
+    sm = processed.smoothed
+    rows_s = _rows_at_frames(sm, n) if "frame" in sm.columns else rows
+    out["smoothed_3d_err_m"] = error_stats(np.linalg.norm(sm.xyz - truth_xyz[rows_s], axis=1)[sm.valid])
+    truth_traj = Trajectory(truth_t, truth_xyz)
+    sig_true = describe_stage(truth_traj, config.estimator, config.describe_options)
+    out["signature"] = signature_truth_figures(processed.signature, sig_true, fps)
+    reps: dict[str, Any] = {}
+    for name, v in processed.variants.items():
+        kw = config.variants[name]
+        if kw:  # only the faithful reproduction retraces the truth point by point
+            continue
+        rep = v.trajectory
+        ia, ib = _match_times(rep.t, truth_t, 0.25 / fps)
+        d = np.linalg.norm(rep.xyz[ia] - truth_xyz[ib], axis=1)
+        reps[name] = {"rep_3d_err_m": error_stats(d)}
+    out["reproduction"] = reps
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The demo
+# --------------------------------------------------------------------------------------------
+
+def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | None = None, *,
+             force: bool = False, say: Callable[[str], None] | None = None,
+             progress: bool = False) -> DemoResult:
+    """Render, calibrate, track, describe, reproduce and compare; everything into ``out``."""
+    from calibration.rig_io import save_rig
+
+    cfg = config or DemoConfig()
+    say = say or (lambda _m: None)
+    t_start = time.perf_counter()
+    out_p = Path(out)
+    with staged_output_dir(out_p, force=force) as tmp:
+        timings: dict[str, float] = {}
+        true_rig = make_rig(cfg)
+        (tmp / "truth").mkdir()
+        save_rig(true_rig, tmp / "truth" / "rig_true.yaml")
+
+        t0 = time.perf_counter()
+        say(f"rendering {cfg.board_views} calibration views ({cfg.board[0]}x{cfg.board[1]} board)")
+        cal_l, cal_r, board = render_calibration(true_rig, cfg, tmp / "calibration")
+        timings["render_calibration"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        say("calibrating the stereo rig")
+        cal = calibrate_folders(cal_l, cal_r, board)
+        save_rig(cal.rig, tmp / "rig.yaml")
+        timings["calibrate"] = time.perf_counter() - t0
+        cal_figs = calibration_figures(cal, true_rig)
+        say(f"calibrated: stereo RMS {cal.rms_stereo:.3f} px, {cal.n_used} of {len(cal.views)} views used, "
+            f"baseline error {cal_figs['baseline_err_pct']:.3f} %")
+
+        t0 = time.perf_counter()
+        scene = hand_scene(true_rig, cfg)
+        say(f"rendering the signing hand ({cfg.n_frames} stereo frames)")
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=cfg.n_frames, unit="pair", desc="rendering", leave=False, dynamic_ncols=True)
+        try:
+            left, right = write_videos(scene, tmp, cfg.fps, None if bar is None else bar.update)
+        finally:
+            if bar is not None:
+                bar.close()
+        truth = scene.truth
+        (tmp / "truth" / "hand.csv").write_text(truth.csv_text(), encoding="utf-8")
+        timings["render_hand"] = time.perf_counter() - t0
+
+        gap = cfg.occlusion[1] + 2 if cfg.occlusion else 3
+        pcfg = PipelineConfig(variants={k: dict(v) for k, v in cfg.variants.items()},
+                              describe_options={"max_gap": max(gap, 3)}, image_scale=cfg.image_scale)
+
+        def extra(tracked: Tracked, processed: Processed) -> dict[str, Any]:
+            return {
+                "demo": {"seed": cfg.seed, "frames": cfg.n_frames, "shape": cfg.shape,
+                         "occlusion": list(cfg.occlusion) if cfg.occlusion else None,
+                         "board_views": cfg.board_views, "timings_s": dict(timings)},
+                "calibration": cal_figs,
+                "ground_truth": truth_figures(truth.t, truth.xyz, truth.hidden, tracked, processed,
+                                              pcfg, cfg.fps),
+            }
+
+        res = run_into(tmp, left, right, cal.rig, pcfg, rrd=tmp / "demo.rrd",
+                       inputs={"rig": tmp / "rig.yaml"}, extra_report=extra, progress=progress, say=say)
+        truth_xyz, truth_t, hidden = truth.xyz, truth.t, truth.hidden
+    files = {k: out_p / p.relative_to(tmp) for k, p in res.files.items()}
+    files.update(calibration=out_p / "calibration", rig=out_p / "rig.yaml", left=out_p / "left.avi",
+                 right=out_p / "right.avi", truth=out_p / "truth")
+    pres = PipelineResult(out_p, files, res.report, res.trajectory, res.smoothed, res.signature, res.variants)
+    return DemoResult(pres, true_rig, cal.rig, truth_xyz, truth_t, hidden, time.perf_counter() - t_start)
