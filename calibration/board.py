@@ -194,3 +194,47 @@ def align_ordering(ref: np.ndarray, other: np.ndarray, board: Board) -> np.ndarr
         if cost < best_cost:
             best, best_cost = cand, cost
     return np.ascontiguousarray(best)
+
+
+def _xcorner_scores(img: np.ndarray, p: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Checker X-corner evidence at points p (n, 2) with local grid steps u, v (n, 2) (px).
+
+    Samples the four quadrant centres p + 0.3 (+-u +-v) (3x3 box-averaged) and returns
+    (contrast, inconsistency): contrast = |(q1 + q3) - (q2 + q4)| / 2 (large at an X-corner),
+    inconsistency = |q1 - q3| + |q2 - q4| (small at an X-corner, large on a board edge).
+    """
+    sm = cv2.blur(img, (3, 3)).astype(np.float32)
+    offs = [(1, 1), (1, -1), (-1, -1), (-1, 1)]
+    q = []
+    for a, b in offs:
+        pts = (p + 0.3 * (a * u + b * v)).astype(np.float32)
+        q.append(cv2.remap(sm, pts[:, 0].reshape(-1, 1), pts[:, 1].reshape(-1, 1), cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan).ravel())
+    q1, q2, q3, q4 = q
+    return np.abs((q1 + q3) - (q2 + q4)) / 2, np.abs(q1 - q3) + np.abs(q2 - q4)
+
+
+def pattern_continues(img: np.ndarray, corners: np.ndarray, board: Board, min_fraction: float = 0.6) -> list[str]:
+    """Sides ("top", "bottom", "left", "right" of the grid) beyond which the checker pattern goes on
+    with another row/column of X-corners: the physical board is larger than ``board`` says (the
+    detectors also accept a sub-grid of a larger board). Empty for a correctly sized board."""
+    g = np.asarray(corners, dtype=np.float64).reshape(board.rows, board.cols, 2)
+    # reference contrast at the detected inner corners
+    du = np.gradient(g, axis=1).reshape(-1, 2)
+    dv = np.gradient(g, axis=0).reshape(-1, 2)
+    c_ref, _ = _xcorner_scores(img, g.reshape(-1, 2), du, dv)
+    ref = float(np.nanmedian(c_ref))
+    if not np.isfinite(ref) or ref <= 0:
+        return []
+    sides = {"left": g, "right": g[:, ::-1], "top": g.transpose(1, 0, 2), "bottom": g[::-1].transpose(1, 0, 2)}
+    out = []
+    for name, a in sides.items():
+        # quadratic extrapolation one step beyond the first column of a (rows of a run outwards)
+        p = 3 * a[:, 0] - 3 * a[:, 1] + a[:, 2]
+        u = a[:, 0] - a[:, 1]
+        v = np.gradient(a[:, 0], axis=0)
+        c, inc = _xcorner_scores(img, p, u, v)
+        ok = (c > 0.6 * ref) & (inc < 0.4 * c)
+        if np.mean(ok) >= min_fraction:
+            out.append(name)
+    return out

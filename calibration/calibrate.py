@@ -400,6 +400,7 @@ def format_report(result: CalibrationResult) -> str:
     lines.append(f"views: {result.n_used} of {len(result.views)} pairs used ({result.iterations} solve(s))")
     names = {v.index: f"{_short(v.left)} | {_short(v.right)}" for v in result.views}
     w = max([len("pair")] + [len(t) for t in names.values()])
+    lines.append(f"{'':>3}  {'':<{w}}  {'RMS px':^20}")
     lines.append(f"{'#':>3}  {'pair':<{w}}  {'left':>6} {'right':>6} {'stereo':>6}  status")
 
     def f(x: float) -> str:

@@ -97,9 +97,12 @@ _RAY_CACHE: dict[tuple, np.ndarray] = {}
 
 def undistorted_ray_grid(camera: Camera, supersample: int = 1) -> np.ndarray:
     """(H*s, W*s, 2) float32 ideal normalised coordinates (x/z, y/z) of the ray through every
-    (sub)pixel centre of the *distorted* image (iterative undistortion, converged to 1e-9 px).
+    (sub)pixel centre of the *distorted* image.
 
-    Cached per camera (the most recent 4 cameras/supersample factors).
+    The rays are computed exactly (iterative undistortion converged to 1e-9 px) on a one-pixel
+    grid covering the image plus a one-pixel border, and bilinearly interpolated at the sub-pixel
+    centres: the lens mapping is smooth, so the interpolation error is below 1e-4 px for
+    realistic lenses. Cached per camera (the 4 most recent camera/supersample pairs).
     """
     from calibration.projection import UNDISTORT_CRITERIA
 
@@ -111,12 +114,26 @@ def undistorted_ray_grid(camera: Camera, supersample: int = 1) -> np.ndarray:
     if hit is not None:
         return hit
     w, h = camera.image_size
-    u = (np.arange(w * s) + 0.5) / s - 0.5
-    v = (np.arange(h * s) + 0.5) / s - 0.5
-    uu, vv = np.meshgrid(u, v)
-    pts = np.stack([uu, vv], axis=-1).reshape(-1, 1, 2)
-    rays = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=UNDISTORT_CRITERIA)
-    rays = rays.reshape(h * s, w * s, 2).astype(np.float32)
+    gu, gv = np.meshgrid(np.arange(-1, w + 1, dtype=np.float64), np.arange(-1, h + 1, dtype=np.float64))
+    pts = np.stack([gu, gv], axis=-1).reshape(-1, 1, 2)
+    grid = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=UNDISTORT_CRITERIA)
+    grid = grid.reshape(h + 2, w + 2, 2)
+    if s == 1:
+        rays = grid[1:-1, 1:-1].astype(np.float32)
+    else:
+        # sub-pixel centre (i + 0.5) / s - 0.5 in pixel units; +1 for the border of the grid
+        su = ((np.arange(w * s) + 0.5) / s - 0.5 + 1).astype(np.float32)
+        sv = ((np.arange(h * s) + 0.5) / s - 0.5 + 1).astype(np.float32)
+        mx, my = np.meshgrid(su, sv)
+        # float64 grid -> remap needs float32 images; subtract the pixel-grid rays' linear part
+        # first so float32 keeps ~1e-9 relative precision on the small remainder
+        lin_x = (gu - camera.K[0, 2]) / camera.K[0, 0]
+        lin_y = (gv - camera.K[1, 2]) / camera.K[1, 1]
+        rem = np.stack([grid[..., 0] - lin_x, grid[..., 1] - lin_y], axis=-1).astype(np.float32)
+        rem_s = cv2.remap(rem, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        ux = (mx.astype(np.float64) - 1 - camera.K[0, 2]) / camera.K[0, 0]
+        uy = (my.astype(np.float64) - 1 - camera.K[1, 2]) / camera.K[1, 1]
+        rays = np.stack([ux + rem_s[..., 0], uy + rem_s[..., 1]], axis=-1).astype(np.float32)
     rays.setflags(write=False)
     if len(_RAY_CACHE) >= 4:
         _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
@@ -200,18 +217,22 @@ class BoardView:
 
 def board_reflectance(board: Board, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Reflectance (0 black .. 1 white; NaN off the board) at board-plane points (u, v)."""
-    inv = np.float32(1.0 / board.square)
-    x0, y0, x1, y1 = (np.float32(e) for e in board.extent)
-    on_board = (u >= x0) & (u <= x1) & (v >= y0) & (v <= y1)        # False for NaN
-    uu = np.where(on_board, u, np.float32(0)) * inv
-    vv = np.where(on_board, v, np.float32(0)) * inv
-    i = np.floor(uu).astype(np.int32)
-    j = np.floor(vv).astype(np.int32)
-    inside_sq = (i >= -1) & (i <= board.cols - 1) & (j >= -1) & (j <= board.rows - 1)
-    black = inside_sq & (((i + j) & 1) == 0)
-    refl = np.ones(u.shape, dtype=np.float32)
-    refl[black] = 0.0
-    refl[~on_board] = np.nan
+    uv = np.stack([np.asarray(u, np.float32), np.asarray(v, np.float32)], axis=-1) / np.float32(board.square)
+    refl = _reflectance_squares(board, np.nan_to_num(uv, nan=-1e6, posinf=1e6, neginf=-1e6))
+    return np.where(refl < 0, np.float32(np.nan), refl)
+
+
+def _reflectance_squares(board: Board, uv: np.ndarray) -> np.ndarray:
+    """Reflectance from (..., 2) float32 board coordinates in square units; -1 off the board."""
+    x0, y0, x1, y1 = (e / board.square for e in board.extent)
+    shape = uv.shape[:-1]
+    flat = np.ascontiguousarray(uv.reshape(-1, 1, 2), dtype=np.float32)
+    on = cv2.inRange(flat, (x0, y0), (x1, y1)).reshape(shape) > 0
+    fl = np.floor(np.clip(flat, -4.0, max(board.cols, board.rows) + 4.0))
+    insq = cv2.inRange(fl, (-1.0, -1.0), (board.cols - 1.0, board.rows - 1.0)).reshape(shape) > 0
+    parity = (fl[..., 0] + fl[..., 1]).astype(np.int32).reshape(shape) & 1
+    refl = np.where(insq & (parity == 0), np.float32(0.0), np.float32(1.0))
+    refl[~on] = -1.0
     return refl
 
 
@@ -228,23 +249,18 @@ def render_board_image(camera: Camera, board: Board, R_cb: np.ndarray, t_cb: np.
     rays = undistorted_ray_grid(camera, s)
     Hm = np.column_stack([R_cb[:, 0], R_cb[:, 1], np.asarray(t_cb, float).reshape(3)])
     Hi = np.linalg.inv(Hm)
-    # Normalise so that the homogeneous scale c is ~1 near the board (better float32 rounding).
-    Hi = (Hi / np.abs(Hi[2]).max()).astype(np.float32)
-    x = rays[..., 0]
-    y = rays[..., 1]
-    c = Hi[2, 0] * x + Hi[2, 1] * y + Hi[2, 2]
-    front = c > 0
-    ic = np.where(front, np.float32(1) / np.where(front, c, np.float32(1)), np.float32(np.nan))
-    u = (Hi[0, 0] * x + Hi[0, 1] * y + Hi[0, 2]) * ic
-    v = (Hi[1, 0] * x + Hi[1, 1] * y + Hi[1, 2]) * ic
-    refl = board_reflectance(board, u, v)
+    Hi[:2] /= board.square                      # board coordinates in square units
+    Hi /= np.abs(Hi[2]).max()
     w, h = camera.image_size
+    c = Hi[2, 0] * rays[..., 0] + Hi[2, 1] * rays[..., 1] + np.float32(Hi[2, 2])
+    uv = cv2.perspectiveTransform(rays.reshape(-1, 1, 2), Hi).reshape(h * s, w * s, 2)
+    refl = _reflectance_squares(board, uv)
+    refl[c <= 0] = -1.0                          # behind the camera: not the board
     bg = (background * (0.85 + 0.3 * np.linspace(0, 1, w * s, dtype=np.float32)))[None, :]
-    off = np.isnan(refl)
-    refl[off] = np.broadcast_to(bg, refl.shape)[off]
+    img = np.where(refl < 0, bg, refl).astype(np.float32)
     if s > 1:
-        refl = cv2.resize(refl, (w, h), interpolation=cv2.INTER_AREA)
-    return refl
+        img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+    return img
 
 
 def expose(refl: np.ndarray, black: float, white: float, vignetting: float = 0.2) -> np.ndarray:

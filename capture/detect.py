@@ -148,3 +148,25 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
                              comp.astype(np.uint8) * 255, score, mot, sk, compact))
     out.sort(key=lambda cd: -cd.score)
     return out[: c.max_candidates]
+
+
+def clean_background(frames: Sequence[np.ndarray | None], cand: Candidate) -> np.ndarray:
+    """(H, W) float32 grey background behind the hand, from the detection frames.
+
+    The last frame shows the background everywhere except under the hand (``cand``), where
+    the median of the frames does (the hand has moved away from there); the median alone would
+    still show the hand where it rested at the start.
+    """
+    good = [f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames if f is not None]
+    last = good[-1].astype(np.float32)
+    med = np.median(np.stack(good[:: max(1, len(good) // 15)]), axis=0).astype(np.float32)
+    a, b = last[::8, ::8].reshape(-1), med[::8, ::8].reshape(-1)
+    ok = b > 10
+    gain = float(np.median(a[ok] / b[ok])) if np.any(ok) else 1.0
+    x, y, w, h = cand.roi
+    pad = max(4, max(w, h) // 2)
+    H, W = last.shape
+    out = last.copy()
+    ys, xs = slice(max(y - pad, 0), min(y + h + pad, H)), slice(max(x - pad, 0), min(x + w + pad, W))
+    out[ys, xs] = med[ys, xs] * gain
+    return out

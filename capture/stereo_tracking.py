@@ -23,7 +23,7 @@ import numpy as np
 from calibration.projection import undistort_pixels
 from calibration.rig import StereoRig
 from calibration.triangulate import epipolar_errors, triangulate
-from capture.detect import Candidate, DetectConfig, detect_candidates, skin_mask
+from capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, skin_mask
 from capture.errors import CaptureError
 from capture.sources import StereoFrame, StereoSource
 from capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
@@ -207,7 +207,7 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
             raise CaptureError("no readable stereo pair in the streams")
     else:
         buf: list[StereoFrame] = []
-        found = None
+        found = prev = None
         for fr in it:
             check(fr)
             buf.append(fr)
@@ -216,10 +216,13 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
                     n % 2 == 0 or n == cfg.init_frames):
                 cl = detect_candidates([b.left for b in buf], cfg.detect)
                 cr = detect_candidates([b.right for b in buf], cfg.detect)
-                found = choose_pair(rig, cl, cr, cfg.epipolar_tol_px)
-                if found is not None:
+                pair = choose_pair(rig, cl, cr, cfg.epipolar_tol_px)
+                if pair is not None and (n >= cfg.init_frames or _stable(prev, pair)):
+                    found = pair
                     break
+                prev = pair
             if n >= cfg.init_frames:
+                found = prev
                 break
         if not buf:
             raise CaptureError("the streams contain no frames")
@@ -230,8 +233,10 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
         last = buf[-1]
         init_frame = last.index
         rois = (a.roi, b.roi)
-        tl.initialise(last.left, a.roi, _hand_pixels(last.left, a, cfg.detect))
-        tr.initialise(last.right, b.roi, _hand_pixels(last.right, b, cfg.detect))
+        tl.initialise(last.left, a.roi, _hand_pixels(last.left, a, cfg.detect),
+                      background=clean_background([bf.left for bf in buf], a))
+        tr.initialise(last.right, b.roi, _hand_pixels(last.right, b, cfg.detect),
+                      background=clean_background([bf.right for bf in buf], b))
         # Backward pass through the buffer to find the hand in the first frame.
         w_first = [tl.window, tr.window]
         for bf in reversed(buf[:-1]):
@@ -293,6 +298,20 @@ def _update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFra
     cl, cr = best
     return (tl.update(fr.left, accept=lambda c: bool(np.hypot(*(c - cl)) < 0.5)),
             tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5)))
+
+
+def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate]) -> bool:
+    """A detection is trusted when, in both views, the blob two frames earlier had a similar area
+    (a hand that has left its resting place, not still merged with its "ghost" in the median
+    background) and it has moved, but by less than a few blob sizes (the same object)."""
+    if prev is None:
+        return False
+    for a, b in zip(prev, cur):
+        size = np.sqrt(b.area)
+        d = float(np.hypot(*(b.centre - a.centre)))
+        if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
+            return False
+    return True
 
 
 def _hand_pixels(img: np.ndarray, cand: Candidate, dcfg: DetectConfig) -> np.ndarray:

@@ -71,7 +71,7 @@ class TrackerConfig:
     min_area_px: int = 40
     camshift_iters: int = 10
     background: bool | None = None
-    bg_threshold: float = 16.0
+    bg_threshold: float = 8.0
     bg_rate: float = 0.5
 
     def __post_init__(self) -> None:
@@ -171,12 +171,13 @@ class ViewTracker:
 
     # --- initialisation -------------------------------------------------------------------
     def initialise(self, img: np.ndarray, roi: tuple[float, float, float, float],
-                   hand_mask: np.ndarray | None = None) -> Observation:
+                   hand_mask: np.ndarray | None = None, background: np.ndarray | None = None) -> Observation:
         """Learn the hand's histogram from ``roi`` = (x, y, w, h) in ``img`` and observe it.
 
         ``hand_mask`` (same size as the ROI, uint8) optionally selects the hand pixels inside
         the ROI; otherwise the central ellipse of the ROI is used. The background histogram
-        is the rest of the frame.
+        is the rest of the frame. ``background`` optionally gives the (H, W) grey background
+        (e.g. from :func:`capture.detect.clean_background`) for the background model.
         """
         c = self.config
         if img is None or img.ndim not in (2, 3):
@@ -214,20 +215,27 @@ class ViewTracker:
         lut = (255.0 * ratio).astype(np.float32)
         self._lut = lut.reshape(-1, 1) if self.mono else lut
         self._reset_state(img, (x, y, w, h))
+        if self._bg is not None and background is not None:
+            if background.shape != (H, W):
+                raise CaptureError("background image size differs from the frame")
+            self._bg = np.asarray(background, dtype=np.float32).copy()
+            self._known[:] = True
         return self._observe(img, init=True)
 
     def _init_area_ok(self, a: float) -> bool:
         x, y, w, h = self._window
         return a <= 2.0 * w * h
 
-    def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int]) -> None:
+    def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False) -> None:
         c = self.config
         H, W = img.shape[:2]
         x, y, w, h = window
         pad = max(w, h) // 4 + 2
         self._window = (x, y, w, h)
         use_bg = self.mono if c.background is None else c.background
-        if use_bg:
+        if keep_bg and self._bg is not None:
+            pass
+        elif use_bg:
             g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             self._bg = g.astype(np.float32)
             self._known = np.ones((H, W), bool)
@@ -245,7 +253,7 @@ class ViewTracker:
             raise CaptureError("tracker used before initialise()")
         if (img.shape[1], img.shape[0]) != self._size:
             raise CaptureError(f"frame size {img.shape[1]}x{img.shape[0]} differs from {self._size}")
-        self._reset_state(img, check_roi(window, self._size))
+        self._reset_state(img, check_roi(window, self._size), keep_bg=True)
         return self._observe(img, init=True)
 
     @property
@@ -336,74 +344,13 @@ class ViewTracker:
         nan = np.full(2, np.nan)
         return Observation(nan, nan.copy(), None, None, conf, area, True, search)
 
-    def _measure(self, img: np.ndarray, init: bool):
-        """Search region, back-projection, labels, stats, and gated candidates (nearest first)."""
-        c = self.config
-        sx, sy, sw, sh = search = self._search_rect()
-        if sw < 4 or sh < 4:
-            return None
-        crop = img[sy:sy + sh, sx:sx + sw]
-        feat, valid = self._features(crop)
-        bp = self._backproject(feat, valid)
-        gain, g = 1.0, None
-        if self._bg is not None:
-            g = (crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)).astype(np.float32)
-            bgc = self._bg[sy:sy + sh, sx:sx + sw]
-            kn = self._known[sy:sy + sh, sx:sx + sw]
-            if np.count_nonzero(kn) > 50:
-                r = g[kn][::3] / np.maximum(bgc[kn][::3], 8.0)
-                gain = float(np.median(r))
-            d = np.abs(g - gain * bgc)
-            soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
-            bp = np.where(kn, soft_bg, bp).astype(np.uint8)
-        seg = (bp >= c.bp_threshold).astype(np.uint8)
-        seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
-        ref = self.reference_area
-        pred = self.predict()
-        if pred is None:
-            x, y, w, h = self._window
-            pred = np.array([x + w / 2, y + h / 2])
-        cands = []
-        for i in range(1, n):
-            a = float(stats[i, cv2.CC_STAT_AREA])
-            if a < c.min_area_px:
-                continue
-            if np.isfinite(ref) and not (c.area_min_ratio * ref <= a <= c.area_max_ratio * ref):
-                continue
-            if not np.isfinite(ref) and not self._init_area_ok(a):
-                continue
-            cent = cents[i] + (sx, sy)
-            dist = float(np.hypot(cent[0] - pred[0], cent[1] - pred[1]))
-            # Gate the jump: the hand cannot be far from the prediction (wider after losses).
-            if not init and np.isfinite(ref) and dist > (3.0 + 3.0 * self._n_lost) * np.sqrt(ref):
-                continue
-            cands.append((i, cent, dist))
-        cands.sort(key=lambda cd: cd[2])
-        return search, crop, bp, g, gain, labels, stats, cands
-
-    def _observe(self, img: np.ndarray, init: bool = False,
-                 accept: Callable[[np.ndarray], bool] | None = None) -> Observation:
-        c = self.config
-        m = self._measure(img, init)
-        if m is None:
-            return self._lost(self._search_rect())
-        search, crop, bp, g, gain, labels, stats, cands = m
-        sx, sy, sw, sh = search
-        ref = self.reference_area
-        if accept is not None:
-            cands = [cd for cd in cands if accept(cd[1])]
-        if not cands:
-            return self._lost(search)
-        best = cands[0][0]
-        bw, bh = stats[best, cv2.CC_STAT_WIDTH], stats[best, cv2.CC_STAT_HEIGHT]
+    def _moments_centre(self, bp: np.ndarray, labels: np.ndarray, stats: np.ndarray, best: int):
+        """Area centroid of component ``best`` with holes filled; interior weight 1, one-pixel rim
+        weighted by its back-projection (anti-aliased edge). Returns (cx, cy) in crop pixels,
+        area (px²), the box (x0, y0, x1, y1), the filled mask and the box's back-projection / 255."""
+        sh, sw = bp.shape
         bx, by = stats[best, cv2.CC_STAT_LEFT], stats[best, cv2.CC_STAT_TOP]
-        # CamShift from the component's box (the tracked window, as in the paper).
-        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, c.camshift_iters, 0.1)
-        bpm = bp.copy()
-        bpm[labels != best] = bpm[labels != best] // 4     # de-emphasise other components
-        box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
-        # Sub-pixel centre from the segmented component: filled interior = 1, rim = bp / 255.
+        bw, bh = stats[best, cv2.CC_STAT_WIDTH], stats[best, cv2.CC_STAT_HEIGHT]
         comp = (labels[by:by + bh, bx:bx + bw] == best).astype(np.uint8)
         pad = 2
         comp = cv2.copyMakeBorder(comp, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
@@ -418,13 +365,98 @@ class ViewTracker:
         bps = bp[y0:y1, x0:x1].astype(np.float64) / 255.0
         soft = np.clip((bps - 0.1) / 0.8, 0.0, 1.0)
         wgt = inner.astype(np.float64) + (rim > 0) * soft
-        m = wgt.sum()
+        m = float(wgt.sum())
         if m <= 0:
-            return self._lost(search)
+            return np.nan, np.nan, 0.0, (x0, y0, x1, y1), filled, bps
         yy, xx = np.mgrid[y0:y1, x0:x1]
-        cx = float((wgt * xx).sum() / m) + sx
-        cy = float((wgt * yy).sum() / m) + sy
-        area = float(m)
+        return float((wgt * xx).sum() / m), float((wgt * yy).sum() / m), m, (x0, y0, x1, y1), filled, bps
+
+    def _measure(self, img: np.ndarray, init: bool):
+        """Search region, back-projection, labels, stats, and gated candidates (nearest first)."""
+        c = self.config
+        sx, sy, sw, sh = search = self._search_rect()
+        if sw < 4 or sh < 4:
+            return None
+        crop = img[sy:sy + sh, sx:sx + sw]
+        feat, valid = self._features(crop)
+        bp = self._backproject(feat, valid)
+        gain, g, dimg = 1.0, None, None
+        if self._bg is not None:
+            g = (crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)).astype(np.float32)
+            bgc = self._bg[sy:sy + sh, sx:sx + sw]
+            kn = self._known[sy:sy + sh, sx:sx + sw]
+            if np.count_nonzero(kn) > 50:
+                r = g[kn][::3] / np.maximum(bgc[kn][::3], 8.0)
+                gain = float(np.median(r))
+            d = np.abs(g - gain * bgc)
+            soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
+            bp = np.where(kn, soft_bg, bp).astype(np.uint8)
+            dimg = np.where(kn, d, 0.0).astype(np.float32)
+        seg = (bp >= c.bp_threshold).astype(np.uint8)
+        seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
+        ref = self.reference_area
+        pred = self.predict()
+        if pred is None:
+            x, y, w, h = self._window
+            pred = np.array([x + w / 2, y + h / 2])
+        cands = []
+        # With the background model a shaded hand may come in pieces (joined by a convex hull
+        # later): accept smaller pieces here; the hull's area is checked by the confidence.
+        lo = c.area_min_ratio if self._bg is None else 0.2
+        for i in range(1, n):
+            a = float(stats[i, cv2.CC_STAT_AREA])
+            if a < c.min_area_px:
+                continue
+            if np.isfinite(ref) and not (lo * ref <= a <= c.area_max_ratio * ref):
+                continue
+            if not np.isfinite(ref) and not self._init_area_ok(a):
+                continue
+            cent = cents[i] + (sx, sy)
+            dist = float(np.hypot(cent[0] - pred[0], cent[1] - pred[1]))
+            # Gate the jump: the hand cannot be far from the prediction (wider after losses).
+            if not init and np.isfinite(ref) and dist > (3.0 + 3.0 * self._n_lost) * np.sqrt(ref):
+                continue
+            cands.append((i, cent, dist))
+        cands.sort(key=lambda cd: cd[2])
+        return search, crop, bp, g, gain, dimg, labels, stats, cents, cands
+
+    def _observe(self, img: np.ndarray, init: bool = False,
+                 accept: Callable[[np.ndarray], bool] | None = None) -> Observation:
+        c = self.config
+        m = self._measure(img, init)
+        if m is None:
+            return self._lost(self._search_rect())
+        search, crop, bp, g, gain, dimg, labels, stats, cents, cands = m
+        sx, sy, sw, sh = search
+        ref = self.reference_area
+        if accept is not None:
+            cands = [cd for cd in cands if accept(cd[1])]
+        if not cands:
+            return self._lost(search)
+        best = cands[0][0]
+        bw, bh = stats[best, cv2.CC_STAT_WIDTH], stats[best, cv2.CC_STAT_HEIGHT]
+        bx, by = stats[best, cv2.CC_STAT_LEFT], stats[best, cv2.CC_STAT_TOP]
+        # CamShift from the component's box (the tracked window, as in the paper).
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, c.camshift_iters, 0.1)
+        bpm = bp.copy()
+        bpm[labels != best] = bpm[labels != best] // 4     # de-emphasise other components
+        box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
+        if dimg is not None:
+            hull = _hull_blob(labels, stats, cents, best, ref)
+            if hull is None:
+                return self._lost(search)
+            (cx, cy), area, (x0, y0, x1, y1), filled = hull
+            ell = _edge_ellipse(filled, dimg[y0:y1, x0:x1], (cx - x0, cy - y0), c.bg_threshold, ref)
+            if ell is not None:
+                cx, cy = ell[0] + x0, ell[1] + y0
+            cx, cy = cx + sx, cy + sy
+            bps = bp[y0:y1, x0:x1].astype(np.float64) / 255.0
+        else:
+            cx, cy, area, (x0, y0, x1, y1), filled, bps = self._moments_centre(bp, labels, stats, best)
+            if area <= 0:
+                return self._lost(search)
+            cx, cy = cx + sx, cy + sy
         # Confidence: back-projection mass in the component, area sanity, aspect sanity.
         mass = float(bps[filled > 0].mean()) if np.any(filled) else 0.0
         area_q = 1.0 if not np.isfinite(ref) else float(np.exp(-abs(np.log(area / ref)) / 0.4))
@@ -432,6 +464,8 @@ class ViewTracker:
         aspect = min(bw_, bh_) / max(bw_, bh_, 1e-6)
         aspect_q = float(np.clip(aspect / 0.3, 0.0, 1.0))
         conf = mass * area_q * aspect_q
+        if np.isfinite(ref) and not (c.area_min_ratio * ref <= area <= c.area_max_ratio * ref):
+            conf = min(conf, 0.5 * c.min_confidence)
         if conf < c.min_confidence:
             return self._lost(search, conf, area)
         self._n_lost = 0
@@ -451,6 +485,85 @@ class ViewTracker:
         gbox = ((float(box[0][0] + sx), float(box[0][1] + sy)), (float(box[1][0]), float(box[1][1])),
                 float(box[2]))
         return Observation(centre, np.array(gbox[0]), self._window, gbox, conf, area, False, search)
+
+
+def _hull_blob(labels: np.ndarray, stats: np.ndarray, cents: np.ndarray, best: int, ref: float):
+    """The hand as the convex hull of component ``best`` and the nearby pieces it was split into.
+
+    With a background model, the band of the shaded hand whose brightness matches the background
+    is missed, cutting the blob into pieces or nibbling its outline; the silhouette of a hand
+    (an ellipsoid) is convex, so the convex hull of the pieces recovers it. Returns the hull's
+    centroid (x, y) in crop pixels, its area (px²), the box (x0, y0, x1, y1), the hull mask in that
+    box, or None.
+    """
+    h, w = labels.shape
+    a_best = float(stats[best, cv2.CC_STAT_AREA])
+    r = np.sqrt((ref if np.isfinite(ref) else a_best) / np.pi)
+    c0 = cents[best]
+    near = [i for i in range(1, len(stats)) if np.hypot(*(cents[i] - c0)) < 1.6 * r
+            and stats[i, cv2.CC_STAT_AREA] >= 4]
+    x0 = max(int(np.floor(c0[0] - 1.5 * r)) - 2, 0)
+    y0 = max(int(np.floor(c0[1] - 1.5 * r)) - 2, 0)
+    x1 = min(int(np.ceil(c0[0] + 1.5 * r)) + 3, w)
+    y1 = min(int(np.ceil(c0[1] + 1.5 * r)) + 3, h)
+    sub = np.isin(labels[y0:y1, x0:x1], near)
+    ys, xs = np.nonzero(sub)
+    if xs.size < 5:
+        return None
+    pts = np.column_stack([xs, ys]).astype(np.int32)
+    hull = cv2.convexHull(pts)
+    mom = cv2.moments(hull.astype(np.float32))
+    if mom["m00"] <= 0:
+        return None
+    # The hull runs through the centres of the boundary pixels: grow its area by half a pixel
+    # along the perimeter for the silhouette area (the centroid is unaffected).
+    area = float(mom["m00"] + 0.5 * cv2.arcLength(hull, True) + np.pi * 0.25)
+    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillConvexPoly(mask, hull, 1)
+    return (mom["m10"] / mom["m00"] + x0, mom["m01"] / mom["m00"] + y0), area, (x0, y0, x1, y1), mask
+
+
+def _edge_ellipse(mask: np.ndarray, d: np.ndarray, centre: tuple[float, float], thr: float, ref: float
+                  ) -> tuple[float, float] | None:
+    """Centre (x, y) of an ellipse fitted to the *reliable* part of a blob's outline, or None.
+
+    An outline point is a true silhouette edge when the background difference ``d`` 2–3 px inside
+    it is a clear step (>= 3 ``thr`` and >= half the typical edge contrast); where the hand's shade meets a background of the same
+    brightness the outline is a cut through the shading instead (a slow fade), which would pull
+    the centroid towards the lit side. When the whole outline is reliable, None (the area
+    centroid is then the better estimate).
+    """
+    cnts, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not cnts:
+        return None
+    pts = max(cnts, key=len)[:, 0, :].astype(np.float64)
+    if len(pts) < 20:
+        return None
+    n = np.asarray(centre) - pts
+    n /= np.linalg.norm(n, axis=1, keepdims=True) + 1e-9
+    h, w = d.shape
+    inside = np.zeros(len(pts))
+    for step in (2.0, 3.0):
+        q = np.round(pts + step * n).astype(int)
+        q[:, 0] = np.clip(q[:, 0], 0, w - 1)
+        q[:, 1] = np.clip(q[:, 1], 0, h - 1)
+        inside = np.maximum(inside, d[q[:, 1], q[:, 0]])
+    strong = inside >= max(3.0 * thr, 0.5 * float(np.percentile(inside, 80)))
+    frac = float(strong.mean())
+    if frac >= 0.95 or strong.sum() < 20 or frac < 0.4:
+        return None
+    (ex, ey), (a, b), _ = cv2.fitEllipseDirect(pts[strong].astype(np.float32))
+    if not (np.isfinite(ex) and np.isfinite(ey)) or min(a, b) <= 0 or max(a, b) > 2.5 * min(a, b):
+        return None
+    area_e = np.pi / 4 * (a + 1) * (b + 1)
+    area_m = float(np.count_nonzero(mask))
+    if not (0.9 * area_m <= area_e <= 2.0 * area_m):
+        return None
+    if np.isfinite(ref) and not (0.7 * ref <= area_e <= 1.5 * ref):
+        return None
+    if np.hypot(ex - centre[0], ey - centre[1]) > 0.5 * np.sqrt(area_m):
+        return None
+    return float(ex), float(ey)
 
 
 def _fill_holes(mask: np.ndarray) -> np.ndarray:

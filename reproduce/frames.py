@@ -11,6 +11,7 @@ q_a ⊗ q_b represents R(q_a) R(q_b).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 _SMALL = 1e-2
 
@@ -33,16 +34,16 @@ def darboux_vector(kappa: np.ndarray, tau: np.ndarray) -> np.ndarray:
 def rotvec_to_quat(phi: np.ndarray) -> np.ndarray:
     """Unit quaternions of rotation vectors (axis · angle, radians): (n, 3) -> (n, 4)."""
     phi = np.asarray(phi, dtype=np.float64)
-    theta = np.linalg.norm(phi, axis=-1)
+    px, py, pz = phi[..., 0], phi[..., 1], phi[..., 2]
+    theta = np.sqrt(px * px + py * py + pz * pz)
     half = 0.5 * theta
-    small = theta < _SMALL
-    safe = np.where(small, 1.0, theta)
     # sin(θ/2)/θ, with its Taylor series for small angles.
-    h2 = half * half
-    s_over = np.where(small, 0.5 * (1 - h2 / 6 + h2 * h2 / 120), np.sin(half) / safe)
+    s_over = 0.5 * np.sinc(half / np.pi)
     q = np.empty((*phi.shape[:-1], 4))
     q[..., 0] = np.cos(half)
-    q[..., 1:] = phi * s_over[..., None]
+    q[..., 1] = px * s_over
+    q[..., 2] = py * s_over
+    q[..., 3] = pz * s_over
     return q
 
 
@@ -157,14 +158,46 @@ def helix_chord(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray) -> np.ndarray
     return np.stack([h - kappa * kappa * h2 * h * f, kappa * h2 * g, kappa * tau * h2 * h * f], axis=-1)
 
 
-def accumulate_frames(frame0: np.ndarray, q_steps: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def _cumulative_frames(q0: np.ndarray, q: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    n = q.shape[0]
+    out = np.empty((n + 1, 3, 3))
+    w, x, y, z = q0[0], q0[1], q0[2], q0[3]
+    for k in range(n + 1):
+        if k > 0:
+            bw, bx, by, bz = q[k - 1, 0], q[k - 1, 1], q[k - 1, 2], q[k - 1, 3]
+            w, x, y, z = (w * bw - x * bx - y * by - z * bz, w * bx + x * bw + y * bz - z * by,
+                          w * by - x * bz + y * bw + z * bx, w * bz + x * by - y * bx + z * bw)
+            nrm = 1.0 / np.sqrt(w * w + x * x + y * y + z * z)
+            w, x, y, z = w * nrm, x * nrm, y * nrm, z * nrm
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        out[k, 0, 0] = 1 - 2 * (yy + zz)
+        out[k, 0, 1] = 2 * (xy - wz)
+        out[k, 0, 2] = 2 * (xz + wy)
+        out[k, 1, 0] = 2 * (xy + wz)
+        out[k, 1, 1] = 1 - 2 * (xx + zz)
+        out[k, 1, 2] = 2 * (yz - wx)
+        out[k, 2, 0] = 2 * (xz - wy)
+        out[k, 2, 1] = 2 * (yz + wx)
+        out[k, 2, 2] = 1 - 2 * (xx + yy)
+    return out
+
+
+def accumulate_frames(frame0: np.ndarray, q_steps: np.ndarray, method: str = "loop") -> np.ndarray:
     """Frames F_0 … F_n from F_0 (3, 3) and n body-step quaternions (n, 4): (n + 1, 3, 3).
 
-    F_{k+1} = F_k R(q_k); the cumulative product is a log-depth quaternion scan, so every frame
-    is an exact rotation of F_0 (orthonormal to rounding).
+    F_{k+1} = F_k R(q_k), accumulated as unit quaternions (renormalised every step), so every
+    frame is an exact rotation of F_0 (orthonormal to rounding). ``method``: ``loop`` (compiled
+    sequential product, the fastest) or ``scan`` (log-depth Hillis–Steele scan in numpy).
     """
     f0 = np.asarray(frame0, dtype=np.float64)
     q0 = matrix_to_quat(f0)
+    q_steps = np.ascontiguousarray(q_steps, dtype=np.float64)
+    if method == "loop":
+        return _cumulative_frames(q0, q_steps)
+    if method != "scan":
+        raise ValueError(f"method must be 'loop' or 'scan', got {method!r}")
     n = q_steps.shape[0]
     qs = np.empty((n + 1, 4))
     qs[0] = q0

@@ -7,7 +7,8 @@
   averages, refined to the cubic-Hermite midpoint value where κ_s, τ_s are given; a rotation about
   the Darboux vector (Rodrigues / quaternions) and the exact helix chord.
 * ``magnus4`` — fourth-order Magnus step with Gauss nodes, κ and τ at the nodes by cubic Hermite
-  interpolation from the κ_s, τ_s channels; position by Simpson's rule with a half-step frame.
+  interpolation from the κ_s, τ_s channels; position by a derivative-corrected Simpson rule with
+  a half-step frame.
 
 All take per-sample channels (M,), per-step arc lengths h (M − 1,) in L, a start point (3,) and
 an initial frame (3, 3) [T N B] and return positions (M, 3) and frames (M, 3, 3). ``gain``
@@ -97,7 +98,8 @@ def _magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, frac: float) -> np.ndarray:
     for c in _GAUSS:
         cc = c * frac
         w.append(darboux_vector(_hermite(cc, k0, k1, ks0, ks1, h), _hermite(cc, t0, t1, ts0, ts1, h)))
-    return (0.5 * hs)[:, None] * (w[0] + w[1]) + (np.sqrt(3.0) / 12.0 * hs * hs)[:, None] * np.cross(w[0], w[1])
+    comm = (np.sqrt(3.0) / 12.0 * hs * hs)[:, None] * np.cross(w[0], w[1])
+    return (0.5 * hs)[:, None] * (w[0] + w[1]) + comm
 
 
 def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, tau_s: np.ndarray,
@@ -106,8 +108,10 @@ def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, t
     """Fourth-order Magnus integration (Gauss nodes c = ½ ∓ √3/6).
 
     Ω = (h/2)(w₁ + w₂) + (√3/12) h² (w₁ × w₂) with w = (τ, 0, κ) at the nodes from cubic Hermite
-    data (κ, κ_s), (τ, τ_s); F_{k+1} = F_k exp(Ω). Positions by Simpson's rule
-    r_{k+1} = r_k + g_k (h/6)(T_k + 4 T_{k+½} + T_{k+1}), T_{k+½} from a half-step Magnus-4 frame.
+    data (κ, κ_s), (τ, τ_s); F_{k+1} = F_k exp(Ω). Positions by Simpson's rule with endpoint
+    derivative correction (exact for quintic T(s); T' = κN):
+    r_{k+1} = r_k + g_k [h(7T_k + 16T_{k+½} + 7T_{k+1})/30 + h²(κ_k N_k − κ_{k+1} N_{k+1})/60],
+    T_{k+½} from a half-step Magnus-4 frame. Exact to rounding on a helix (constant κ, τ).
     """
     kappa, kappa_s, tau, tau_s, h = (np.asarray(a, dtype=np.float64) for a in (kappa, kappa_s, tau, tau_s, h))
     q_full = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 1.0))
@@ -116,7 +120,10 @@ def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, t
     # Tangent of the half-step frame: first column of F_k R(q_half).
     t_mid = np.einsum("nij,nj->ni", frames[:-1], quat_to_matrix(q_half)[:, :, 0])
     tang = frames[:, :, 0]
-    steps = (h * _gain(gain, h.shape[0]) / 6.0)[:, None] * (tang[:-1] + 4 * t_mid + tang[1:])
+    dtang = kappa[:, None] * frames[:, :, 1]  # T' = κN
+    g = _gain(gain, h.shape[0])[:, None]
+    steps = g * ((h / 30.0)[:, None] * (7 * tang[:-1] + 16 * t_mid + 7 * tang[1:])
+                 + (h * h / 60.0)[:, None] * (dtang[:-1] - dtang[1:]))
     xyz = np.empty((kappa.shape[0], 3))
     xyz[0] = start
     xyz[1:] = np.asarray(start, dtype=np.float64) + np.cumsum(steps, axis=0)
@@ -164,10 +171,9 @@ def integrate_euler(kappa: np.ndarray, tau: np.ndarray, frame_steps: np.ndarray,
     value). ``position_steps`` (M − 1,): Δ(t₂)·v(t₂)·Δt, the length of Eq. 12 (speed control Δ of
     Eq. 13 included). The returned frames are the normalised but non-orthogonal vectors of Eq. 9.
     """
-    return _euler_loop(np.ascontiguousarray(kappa, dtype=np.float64), np.ascontiguousarray(tau, dtype=np.float64),
-                       np.ascontiguousarray(frame_steps, dtype=np.float64),
-                       np.ascontiguousarray(position_steps, dtype=np.float64),
-                       np.ascontiguousarray(start, dtype=np.float64), np.ascontiguousarray(frame, dtype=np.float64))
+    arrs = (np.ascontiguousarray(a, dtype=np.float64)
+            for a in (kappa, tau, frame_steps, position_steps, start, frame))
+    return _euler_loop(*arrs)
 
 
 def euler_python(kappa: np.ndarray, tau: np.ndarray, frame_steps: np.ndarray, position_steps: np.ndarray,

@@ -42,9 +42,10 @@ def _sample_pairs(reference_sig: Signature, reproduction: Trajectory,
     if rows.size < 3:
         return None
     t_ref = reference_sig.t[idx[ok].astype(np.int64)]
-    k = np.clip(np.searchsorted(original.t, t_ref), 1, max(len(original) - 1, 1))
-    k = np.where(np.abs(original.t[k - 1] - t_ref) <= np.abs(original.t[np.minimum(k, len(original) - 1)] - t_ref),
-                 k - 1, np.minimum(k, len(original) - 1))
+    last = max(len(original) - 1, 0)
+    k = np.clip(np.searchsorted(original.t, t_ref), 1, max(last, 1))
+    k_hi = np.minimum(k, last)
+    k = np.where(np.abs(original.t[k - 1] - t_ref) <= np.abs(original.t[k_hi] - t_ref), k - 1, k_hi)
     dt = np.diff(original.t)
     tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
     if not np.all(np.abs(original.t[k] - t_ref) <= tol):
@@ -110,5 +111,6 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
     out["arc_length_ratio"] = float(reproduction.arc_length() / l_ref) if np.isfinite(l_ref) and l_ref > 0 \
         else float("nan")
     col = reproduction.columns.get("frame_orth_err")
-    out["frame_orth_err"] = float(np.nanmax(col)) if col is not None and np.isfinite(col).any() else float("nan")
+    has = col is not None and bool(np.isfinite(col).any())
+    out["frame_orth_err"] = float(np.nanmax(col)) if has else float("nan")
     return out

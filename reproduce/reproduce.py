@@ -19,6 +19,7 @@ from reproduce.frames import orthonormality_error
 from reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
 from reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
 from reproduce.variants import (
+    RESAMPLE_METHODS,
     check_gain,
     check_resample_step,
     check_scale,
@@ -129,7 +130,7 @@ def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = N
                    speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
                    resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
                    reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
-                   length: float | None = None) -> Reproduction:
+                   length: float | None = None, resample_method: str = "linear") -> Reproduction:
     """Like :func:`reproduce`, returning the frames, arc lengths and speed used as well."""
     if integrator not in INTEGRATORS:
         raise InputError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
@@ -146,6 +147,9 @@ def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = N
         check_gain(speed_gain)
     if resample_step is not None:
         check_resample_step(resample_step)
+    if resample_method not in RESAMPLE_METHODS:
+        raise InputError(f"resample method must be one of {', '.join(RESAMPLE_METHODS)}, "
+                         f"got {resample_method!r}")
     piece = skip_signature(sig, skip_first, skip_last)
     speed_all, source = resolve_speed(sig, speed_from, length)
     speed = speed_all[int(skip_first): len(sig) - int(skip_last)] * delta
@@ -174,7 +178,12 @@ def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = N
         sig_index = sig_index[::-1].copy()
     traj = Trajectory(piece.t, xyz, {"s": s, "frame_orth_err": orth, "sig_index": sig_index})
     if resample_step is not None:
-        traj = resample(traj, resample_step)
+        kappa = _fill_channels(piece)[0]
+        chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+        kb = 0.5 * np.abs(kappa[:-1] + kappa[1:])
+        arc = chord * (1.0 + (kb * chord) ** 2 / 24.0)  # arc length of a circular step from its chord
+        traj = resample(traj, resample_step, resample_method, frames[:, :, 0], arc,
+                        kappa[:, None] * frames[:, :, 1])
     return Reproduction(traj, frames, s, speed, source, integrator, piece)
 
 
@@ -183,7 +192,7 @@ def reproduce(sig: Signature, *, start: np.ndarray | list[float] | None = None,
               speed_gain: float | None = None, speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
               resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
               reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
-              length: float | None = None) -> Trajectory:
+              length: float | None = None, resample_method: str = "linear") -> Trajectory:
     """Reproduce a trajectory from a signature (Wu & Li 2010, Section 3.1, with Section 4 variants).
 
     Args:
@@ -204,6 +213,8 @@ def reproduce(sig: Signature, *, start: np.ndarray | list[float] | None = None,
         speed_from: ``auto`` (speed channel, else recovery), ``channel``, ``recover`` or ``paper``
             (Eq. 8 as printed).
         length: total arc length in L, for signatures without speed information (e.g. a helix).
+        resample_method: ``linear`` (the paper's linear interpolation, default) or ``hermite``
+            (cubic Hermite along the reproduced curve; keeps the curve smooth).
 
     Returns:
         A :class:`Trajectory` (positions in the signature's length unit) with columns ``s``,
@@ -212,5 +223,5 @@ def reproduce(sig: Signature, *, start: np.ndarray | list[float] | None = None,
     return reproduce_full(
         sig, start=start, frame=frame, scale=scale, speed_gain=speed_gain, speed_profile=speed_profile,
         resample_step=resample_step, skip_first=skip_first, skip_last=skip_last, reverse=reverse,
-        integrator=integrator, speed_from=speed_from, length=length,
+        integrator=integrator, speed_from=speed_from, length=length, resample_method=resample_method,
     ).trajectory

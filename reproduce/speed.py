@@ -216,7 +216,8 @@ def recover_speed(sig: Signature, length: float | None = None, *, smooth: float 
                                           float(weights[1]) if len(weights) > 1 else 0.0), vbar)
 
 
-def resolve_speed(sig: Signature, speed_from: str = "auto", length: float | None = None) -> tuple[np.ndarray, str]:
+def resolve_speed(sig: Signature, speed_from: str = "auto",
+                  length: float | None = None) -> tuple[np.ndarray, str]:
     """The speed profile (M,) in L/s used for reproduction, and where it came from.
 
     ``auto``: the speed channel when present (rescaled to ``length`` if given), else

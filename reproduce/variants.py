@@ -13,6 +13,7 @@ of the reproduction, whichever is faithful to the paper:
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from signature.errors import InputError
 from signature.signature_type import Signature
@@ -41,7 +42,8 @@ def frame_from_tn(t_vec: np.ndarray, n_vec: np.ndarray, tol: float = FRAME_TOL) 
     """
     t_vec = np.asarray(t_vec, dtype=np.float64).reshape(-1)
     n_vec = np.asarray(n_vec, dtype=np.float64).reshape(-1)
-    if t_vec.shape != (3,) or n_vec.shape != (3,) or not (np.all(np.isfinite(t_vec)) and np.all(np.isfinite(n_vec))):
+    finite = bool(np.all(np.isfinite(t_vec)) and np.all(np.isfinite(n_vec)))
+    if t_vec.shape != (3,) or n_vec.shape != (3,) or not finite:
         raise InputError("initial frame needs 6 finite numbers Tx,Ty,Tz,Nx,Ny,Nz")
     nt, nn = np.linalg.norm(t_vec), np.linalg.norm(n_vec)
     if nt == 0 or nn == 0 or np.linalg.norm(np.cross(t_vec, n_vec)) < 1e-6 * nt * nn:
@@ -219,16 +221,30 @@ def check_resample_step(step: float) -> float:
     return s
 
 
-def resample(traj: Trajectory, step: float) -> Trajectory:
+RESAMPLE_METHODS = ("linear", "hermite")
+
+
+def resample(traj: Trajectory, step: float, method: str = "linear", tangents: np.ndarray | None = None,
+             step_lengths: np.ndarray | None = None, curvatures: np.ndarray | None = None) -> Trajectory:
     """Arc-length-preserving speed control (Section 4.4, Figs. 21–22).
 
-    Linear interpolation of the reproduction at fractional sample indices u_j = j·S ≤ M − 1
-    (S = 0.5 gives 2M − 1 samples; S = 2 about M/2). The points stay on the reproduced polyline,
-    so the arc length is unchanged (up to the chords cut by S > 1). Played at the original
-    timing, speed scales by S: sample j gets time t_0 + (t(u_j) − t_0)/S, with t(u) the original
-    times interpolated at u. Extra columns are interpolated linearly.
+    Re-interpolation of the reproduction at fractional sample indices u_j = j·S ≤ M − 1
+    (S = 0.5 gives 2M − 1 samples; S = 2 about M/2). Played at the original timing, speed scales
+    by S: sample j gets time t_0 + (t(u_j) − t_0)/S, with t(u) the original times interpolated
+    at u. Extra columns are interpolated linearly.
+
+    ``method``: ``linear`` — the paper's linear interpolation (points on the reproduced
+    polyline, so its length is unchanged up to the chords cut by S > 1, but the new points sit on
+    chords, which puts kinks into the curve); ``hermite`` — quintic Hermite interpolation along
+    the reproduced curve from the unit tangents T (M, 3), the curvature vectors κN (M, 3) and the
+    arc length h of each step (M − 1,): value, first (hT) and second (h²κN) derivatives match at
+    every sample, so the result is C² and stays on the smooth curve (error O(h⁶)); the fraction
+    of each step follows a cubic spline of the cumulative arc length over the sample index, so
+    the speed profile stays smooth too.
     """
     s = check_resample_step(step)
+    if method not in RESAMPLE_METHODS:
+        raise InputError(f"resample method must be one of {', '.join(RESAMPLE_METHODS)}, got {method!r}")
     m = len(traj)
     if m < 2:
         raise InputError("resampling needs at least 2 samples")
@@ -237,6 +253,30 @@ def resample(traj: Trajectory, step: float) -> Trajectory:
     idx = np.arange(m)
     t_u = np.interp(u, idx, traj.t)
     t_new = traj.t[0] + (t_u - traj.t[0]) / s
-    xyz = np.column_stack([np.interp(u, idx, traj.xyz[:, j]) for j in range(3)])
-    cols = {k: np.interp(u, idx, v) for k, v in traj.columns.items()}
+    if method == "linear":
+        xyz = np.column_stack([np.interp(u, idx, traj.xyz[:, j]) for j in range(3)])
+    else:
+        if tangents is None or step_lengths is None or curvatures is None:
+            raise InputError("hermite resampling needs the tangents, curvatures and step lengths")
+        tg = np.asarray(tangents, dtype=np.float64)
+        kn = np.asarray(curvatures, dtype=np.float64)
+        ln = np.asarray(step_lengths, dtype=np.float64)
+        k = np.minimum(np.floor(u).astype(np.int64), m - 2)
+        # Position along each step from a smooth (cubic) arc length s(u) over the sample index,
+        # so the sample spacing varies smoothly instead of in per-step stairs.
+        s_cum = np.concatenate([[0.0], np.cumsum(ln)])
+        s_u = CubicSpline(idx, s_cum)(u) if m >= 4 else np.interp(u, idx, s_cum)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(ln[k] > 0, (s_u - s_cum[k]) / ln[k], u - k)
+        c = np.clip(frac, 0.0, 1.0)[:, None]
+        c2, c3 = c * c, c * c * c
+        c4, c5 = c3 * c, c3 * c2
+        h = ln[k][:, None]
+        xyz = ((1 - 10 * c3 + 15 * c4 - 6 * c5) * traj.xyz[k]
+               + (c - 6 * c3 + 8 * c4 - 3 * c5) * h * tg[k]
+               + 0.5 * (c2 - 3 * c3 + 3 * c4 - c5) * h * h * kn[k]
+               + 0.5 * (c3 - 2 * c4 + c5) * h * h * kn[k + 1]
+               + (-4 * c3 + 7 * c4 - 3 * c5) * h * tg[k + 1]
+               + (10 * c3 - 15 * c4 + 6 * c5) * traj.xyz[k + 1])
+    cols = {k_: np.interp(u, idx, v) for k_, v in traj.columns.items()}
     return Trajectory(t_new, xyz, cols)

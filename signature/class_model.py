@@ -377,6 +377,7 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
         InputError: fewer instances than the minimum number of components, bad options.
     """
     from sklearn.mixture import GaussianMixture
+    from threadpoolctl import threadpool_limits
 
     k_min, k_max = _component_range(components)
     n_inst = len(signatures)
@@ -410,7 +411,10 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
     for k in range(k_min, k_hi + 1):
         gm = GaussianMixture(n_components=k, covariance_type="full", reg_covar=reg_covar,
                              n_init=n_init, random_state=random_state, max_iter=500)
-        gm.fit(x)
+        # small matrices: multi-threaded BLAS only adds contention (measured 0.3 s → 20 s per
+        # class on a loaded 2-core machine)
+        with threadpool_limits(limits=1, user_api="blas"):
+            gm.fit(x)
         b = float(gm.bic(x))
         ks.append(k)
         bics.append(b)

@@ -15,10 +15,11 @@ best rigid motion (Kabsch; similarity with ``align_scale``). Correspondence (``c
 - ``"dtw"``: along the signature DTW path, each signature sample mapped to the trajectory row
   nearest its time; every path cell is one pair (a sample matched several times counts several
   times);
-- ``"auto"`` (default): ``index`` when the lengths are equal, else ``dtw``. For a trajectory
-  against its own reproduction (same time stamps, possibly fewer samples) ``time`` is exact; for
-  two independent recordings of equal length ``dtw`` pairs positions by shape rather than by
-  sample number.
+- ``"auto"`` (default): ``index`` when the lengths are equal, else ``time`` when the times nest,
+  else ``dtw``. This assumes sample-to-sample correspondence whenever the time stamps allow it —
+  right for a trajectory against its own reproduction (same time stamps, possibly fewer
+  samples). For two *independent* recordings pass ``"dtw"``, which pairs positions by shape
+  rather than by sample number or time.
 
 Lost (NaN) rows never enter the alignment.
 """
@@ -33,7 +34,13 @@ import numpy as np
 
 from signature.alignment import align
 from signature.dtw import dtw
-from signature.dtw_cost import DEFAULT_SCALING, ChannelScaling, resolve_length, signature_features
+from signature.dtw_cost import (
+    DEFAULT_SCALING,
+    ChannelScaling,
+    resample_arc_length,
+    resolve_length,
+    signature_features,
+)
 from signature.errors import InputError, TooShortError
 from signature.signature_type import Signature
 from signature.trajectory import Trajectory
@@ -129,17 +136,26 @@ def _joint_scaling(a: Signature, b: Signature, scaling: ChannelScaling) -> Chann
 def compare_signatures(a: Signature, b: Signature, *, scaling: ChannelScaling | None = None,
                        step: str = "symmetric2", window: int | float | None = None,
                        open_begin: bool = False, open_end: bool = False, metric: str = "l2",
-                       return_path: bool = True) -> ComparisonResult:
+                       return_path: bool = True, arc_resample: bool = False) -> ComparisonResult:
     """DTW between two signatures' features (``a`` is the query in open-end modes).
 
     The default scaling (``DEFAULT_SCALING``) normalises by each signature's arc length when
     both carry ``speed`` (similarity-invariant), else compares in 1/L units; see
-    :mod:`signature.dtw_cost`. ``window``: samples of b, or a fraction of max(P, Q) if a float
-    in (0, 1).
+    :mod:`signature.dtw_cost`. In open-end (subsequence) modes an arc-length normalisation uses
+    b's length for both, since a is only part of b. ``window``: samples of b, or a fraction of
+    max(P, Q) if a float in (0, 1). ``arc_resample`` first resamples each signature uniformly in
+    arc length (same sample count; :func:`signature.dtw_cost.resample_arc_length`) — the path and
+    ``n_a``/``n_b`` then refer to the resampled samples, ``path_times`` to interpolated times.
     """
+    if arc_resample:
+        a, b = resample_arc_length(a), resample_arc_length(b)
     sc = _joint_scaling(a, b, DEFAULT_SCALING if scaling is None else scaling)
-    fa = signature_features(a, sc)
-    fb = signature_features(b, sc)
+    len_a = resolve_length(a, sc)
+    len_b = resolve_length(b, sc)
+    if (open_begin or open_end) and sc.length == "arc":
+        len_a = len_b  # subsequence: a is part of b, so both are normalised by b's length
+    fa = signature_features(a, sc, length=len_a)
+    fb = signature_features(b, sc, length=len_b)
     ia = np.flatnonzero(~np.isnan(fa).all(axis=1))
     ib = np.flatnonzero(~np.isnan(fb).all(axis=1))
     if ia.size == 0:
@@ -158,7 +174,7 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: ChannelScaling | 
         kind="signature", u=res.u, ubar=res.ubar, normalized=res.normalized,
         path_length=res.path_length, path=path, path_times=path_times, n_a=len(a), n_b=len(b),
         b_start=int(ib[res.b_start]), b_end=int(ib[res.b_end]), step=step, metric=metric,
-        window=win, length_a=resolve_length(a, sc), length_b=resolve_length(b, sc),
+        window=win, length_a=len_a, length_b=len_b,
         scaling=sc.to_dict(),
     )
 
@@ -198,10 +214,16 @@ def position_pairs(a: Trajectory, b: Trajectory, correspondence: str,
                    sig_path_times: np.ndarray | None) -> tuple[np.ndarray, str]:
     """(K, 2) row pairs between ``a`` and ``b`` under ``correspondence`` and the name used."""
     if correspondence not in CORRESPONDENCES:
-        raise InputError(f"correspondence must be one of {', '.join(CORRESPONDENCES)}, got {correspondence!r}")
+        raise InputError(f"correspondence must be one of {', '.join(CORRESPONDENCES)}, "
+                         f"got {correspondence!r}")
     mode = correspondence
     if mode == "auto":
-        mode = "index" if len(a) == len(b) else "dtw"
+        if len(a) == len(b):
+            mode = "index"
+        elif _time_pairs(a, b) is not None:
+            mode = "time"
+        else:
+            mode = "dtw"
     if mode == "index":
         if len(a) != len(b):
             raise InputError(f"correspondence 'index' needs equal lengths, got {len(a)} and {len(b)} samples")
@@ -225,7 +247,9 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
                          scaling: ChannelScaling | None = None, step: str = "symmetric2",
                          window: int | float | None = None, metric: str = "l2",
                          correspondence: str = "auto", align_scale: bool = False,
-                         return_path: bool = True) -> ComparisonResult:
+                         open_begin: bool = False, open_end: bool = False, arc_resample: bool = False,
+                         return_path: bool = True,
+                         names: tuple[str, str] = ("a", "b")) -> ComparisonResult:
     """Describe both trajectories, DTW their signatures, and measure positions after alignment.
 
     Args:
@@ -234,21 +258,34 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
         scaling, step, window, metric: as :func:`compare_signatures`.
         correspondence: ``auto``/``index``/``time``/``dtw`` (module docstring).
         align_scale: fit a similarity (uniform scale) instead of a rigid motion.
+        open_begin, open_end: subsequence DTW (``a`` a part of ``b``); with ``auto``
+            correspondence the positions are then paired along the DTW path.
+        arc_resample: DTW on signatures resampled uniformly in arc length.
+        names: how error messages name the two trajectories (e.g. their file names).
 
     Returns a ComparisonResult with ``rms`` and ``max`` in the trajectories' length unit.
     """
     from signature.describe import describe  # lazy: the estimator stack is heavier
 
-    _check_trajectory(a, "a")
-    _check_trajectory(b, "b")
+    _check_trajectory(a, names[0])
+    _check_trajectory(b, names[1])
     if correspondence not in CORRESPONDENCES:
-        raise InputError(f"correspondence must be one of {', '.join(CORRESPONDENCES)}, got {correspondence!r}")
+        raise InputError(f"correspondence must be one of {', '.join(CORRESPONDENCES)}, "
+                         f"got {correspondence!r}")
     opts = dict(describe_options or {})
-    sa = describe(a, estimator=estimator, **opts)
-    sb = describe(b, estimator=estimator, **opts)
+    sigs = []
+    for traj, name in ((a, names[0]), (b, names[1])):
+        try:
+            sigs.append(describe(traj, estimator=estimator, **opts))
+        except InputError as e:
+            raise type(e)(f"trajectory {name}: {e}") from None
+    sa, sb = sigs
     need_path = return_path or correspondence in ("auto", "dtw")
     sig = compare_signatures(sa, sb, scaling=scaling, step=step, window=window, metric=metric,
-                             return_path=need_path)
+                             open_begin=open_begin, open_end=open_end, return_path=need_path,
+                             arc_resample=arc_resample)
+    if correspondence == "auto" and (open_begin or open_end):
+        correspondence = "dtw"
     pairs, mode = position_pairs(a, b, correspondence, sig.path_times)
     al = align(a.xyz[pairs[:, 0]], b.xyz[pairs[:, 1]], scale=align_scale)
     return ComparisonResult(

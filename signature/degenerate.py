@@ -66,14 +66,16 @@ def sign_continuous(kappa: np.ndarray, kappa_s: np.ndarray, binormal: np.ndarray
 def turning_angles(xyz: np.ndarray) -> np.ndarray:
     """(N,) discrete turning angle (rad) between consecutive chords; NaN at the two ends and
     where a chord has zero length."""
-    d = np.diff(xyz, axis=0)
-    a, b = d[:-1], d[1:]
-    na = np.linalg.norm(a, axis=1)
-    nb = np.linalg.norm(b, axis=1)
+    d = np.ascontiguousarray(np.diff(xyz, axis=0).T)  # (3, N-1)
+    a, b = d[:, :-1], d[:, 1:]
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    cx = a[1] * b[2] - a[2] * b[1]
+    cy = a[2] * b[0] - a[0] * b[2]
+    cz = a[0] * b[1] - a[1] * b[0]
     with np.errstate(invalid="ignore", divide="ignore"):
-        cosang = np.einsum("ij,ij->i", a, b) / (na * nb)
-        sinang = np.linalg.norm(np.cross(a, b), axis=1) / (na * nb)
-        ang = np.arctan2(sinang, cosang)
+        ang = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
+    zero = ((a[0] == 0) & (a[1] == 0) & (a[2] == 0)) | ((b[0] == 0) & (b[1] == 0) & (b[2] == 0))
+    ang[zero] = np.nan
     return np.concatenate([[np.nan], ang, [np.nan]])
 
 

@@ -46,7 +46,9 @@ ESTIMATORS = ("polyfit", "joint")
 KAPPA_FLOOR_FACTOR = 3.0
 """τ is undefined where κ < this × the curvature noise level."""
 STOP_FACTOR = 3.0
-"""A stop is a speed below this × the speed noise level."""
+"""A stop is a speed below this × the speed noise level ..."""
+STOP_RELATIVE = 1e-3
+"""... or below this × the median speed."""
 
 
 def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
@@ -119,7 +121,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     n = len(traj)
     w, p = _window_arg(window, degree, n)
     if sigma is None:
-        sigma = noise_sigma(xyz)
+        sigma = noise_sigma(xyz, t=t)
     if w is None:
         if p is not None:  # the requested degree per order, windows chosen for it
             by_p = {pp: choose_windows(t, xyz, sigma, degrees=(pp,)).half_widths for pp in set(p)}
@@ -140,7 +142,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
     speed = inv.speed
     ext = extent(xyz)
-    v_floor = max(STOP_FACTOR * sigma * gains[1], 1e-12 * ext / max(t[-1] - t[0], 1e-300))
+    v_floor = max(STOP_FACTOR * sigma * gains[1], STOP_RELATIVE * float(np.median(speed)))
     stop = dg.stop_flags(speed, v_floor)
     with np.errstate(divide="ignore", invalid="ignore"):
         kappa_floor = KAPPA_FLOOR_FACTOR * np.sqrt(2.0) * sigma * gains[2] / speed**2
@@ -176,7 +178,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
 def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> dict[str, Any]:
     xyz = traj.xyz
     if sigma is None:
-        sigma = noise_sigma(xyz)
+        sigma = noise_sigma(xyz, t=traj.t)
     ext = extent(xyz)
     eps = max(3.0 * sigma, 1e-9 * ext)
     merged = merge_stationary(traj, eps)

@@ -439,7 +439,8 @@ def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", wind
     """Accumulated DTW cost u only (the fast path: two rows of memory, no path).
 
     Args are as in :func:`dtw`; ``cutoff`` abandons early and returns ``inf`` as soon as u
-    cannot stay below it (used by nearest-neighbour search).
+    cannot stay below it (used by nearest-neighbour search). Also ``inf`` (no error) when no
+    finite-cost alignment exists.
     """
     a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     track = bool(open_begin and open_end)

@@ -78,7 +78,8 @@ class ChannelScaling:
         object.__setattr__(self, "scale", sc)
         w = tuple(float(x) for x in self.weights)
         if len(w) != 4 or not all(math.isfinite(x) and x >= 0 for x in w) or sum(w) <= 0:
-            raise InputError(f"scaling weights must be 4 non-negative numbers, not all 0, got {self.weights!r}")
+            raise InputError(f"scaling weights must be 4 non-negative numbers, not all 0, "
+                             f"got {self.weights!r}")
         object.__setattr__(self, "weights", w)
         if self.bound is not None:
             b = float(self.bound)
@@ -190,6 +191,49 @@ def signature_features(sig: Signature, scaling: ChannelScaling | None = None, *,
     return x
 
 
+def resample_arc_length(sig: Signature, n: int | None = None) -> Signature:
+    """``sig`` at ``n`` samples (default: as many as it has) uniformly spaced in arc length.
+
+    Arc length is s = ∫ speed dt (trapezoid); samples where s does not advance (stops) are
+    merged. Channels, speed and t are interpolated linearly in s; a value next to a NaN stays
+    NaN. Start and frame are kept (s = 0 is unchanged); flags and extras are dropped. Uniform
+    arc-length sampling removes the timing from the sample index, so DTW paths between shapes
+    that differ only in timing stay near the diagonal (SIGNATURE_MATH §8).
+    """
+    if sig.speed is None:
+        raise InputError("arc-length resampling needs the signature's speed channel")
+    sp = np.asarray(sig.speed, dtype=np.float64)
+    if not np.all(np.isfinite(sp)):
+        raise InputError("arc-length resampling needs a finite speed at every sample")
+    m = len(sig)
+    n = m if n is None else int(n)
+    if n < 2 or m < 2:
+        raise InputError(f"arc-length resampling needs at least 2 samples (have {m}, asked for {n})")
+    s = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(sig.t) * (sp[:-1] + sp[1:]))])
+    keep = np.concatenate([[True], np.diff(s) > 1e-12 * max(s[-1], 1e-300)])
+    if keep.sum() < 2:
+        raise InputError("arc-length resampling: the signature does not advance (zero arc length)")
+    s = s[keep]
+    s_new = np.linspace(0.0, s[-1], n)
+    k = np.clip(np.searchsorted(s, s_new, side="right"), 1, s.size - 1)
+    frac = ((s_new - s[k - 1]) / (s[k] - s[k - 1]))
+
+    def interp(v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, dtype=np.float64)[keep]
+        out = (1.0 - frac) * v[k - 1] + frac * v[k]
+        out[frac == 0.0] = v[k - 1][frac == 0.0]
+        out[frac == 1.0] = v[k][frac == 1.0]
+        return out
+
+    t_new = interp(sig.t)
+    t_new[0], t_new[-1] = sig.t[keep][0], sig.t[keep][-1]
+    params = {**dict(sig.params), "arc_resampled": n}
+    return Signature(t=t_new, kappa=interp(sig.kappa), kappa_s=interp(sig.kappa_s), tau=interp(sig.tau),
+                     tau_s=interp(sig.tau_s), speed=interp(sp), start=sig.start, frame=sig.frame,
+                     estimator=sig.estimator, params=params, lost_start=sig.lost_start,
+                     lost_end=sig.lost_end, units=sig.units)
+
+
 def fit_channel_scaling(signatures: Sequence[Signature], base: ChannelScaling | None = None,
                         bound: float | None = None) -> ChannelScaling:
     """Fit per-channel robust scales over a training set of signatures.
@@ -219,5 +263,5 @@ def fit_channel_scaling(signatures: Sequence[Signature], base: ChannelScaling | 
 
 __all__ = [
     "CHANNELS", "DEFAULT_SCALING", "ChannelScaling", "arc_length", "fit_channel_scaling",
-    "raw_features", "resolve_length", "signature_features",
+    "raw_features", "resample_arc_length", "resolve_length", "signature_features",
 ]

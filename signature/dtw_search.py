@@ -3,7 +3,9 @@
 Templates of any lengths are packed once (:func:`build_templates`). A query is ranked against
 them by ū = 2u/(P+Q) (default; comparable across template lengths) or by u. The search
 
-1. computes for every template a lower bound of u in O((P+Q)·C): an LB_Keogh-style bound with
+1. computes for every template a lower bound of u: an endpoint (LB_Kim-style) bound in O(C),
+   w₀ d(0,0) + d(P−1,Q−1), and — when the DTW band is wide enough for it to pay off
+   (``bounds="auto"``) — in O((P+Q)·C) an LB_Keogh-style bound with
    the Sakoe–Chiba envelope of the template over each query row *and* of the query over each
    template column (full-range boxes without a window). For symmetric2 the two add up (each
    row and each column is entered once along any path, at a cost no smaller than its bound; the
@@ -27,7 +29,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from signature.dtw import _codes, _dtw_kernel, _weights, as_sequence, band_nb
+from signature.dtw import _codes, _dtw_kernel, _row_costs, _weights, as_sequence, band_nb
 from signature.errors import InputError
 
 RANKS = ("ubar", "u")
@@ -179,8 +181,33 @@ def _transpose_band(lo, hi, q_n, ilo, ihi):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
+def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - compiled
+    """LB_Kim-style bound: w₀ d(0, 0) + d(P−1, Q−1), both cells being on every path."""
+    n_t = offsets.shape[0] - 1
+    p_n = q.shape[0]
+    wsum = 0.0
+    for c in range(w.shape[0]):
+        wsum += w[c]
+    has_nan = True  # the NaN-aware cost is exact for finite inputs too
+    wd = 2.0 if sym2 else 1.0
+    buf = np.empty(1)
+    out = np.empty(n_t)
+    for k in range(n_t):
+        t = data[offsets[k]:offsets[k + 1]]
+        q_n = t.shape[0]
+        _row_costs(q, t, 0, 0, 0, w, wsum, metric, has_nan, buf)
+        v = wd * buf[0]
+        if p_n > 1 or q_n > 1:
+            t_last = data[offsets[k + 1] - 1:offsets[k + 1]]
+            _row_costs(q, t_last, p_n - 1, 0, 0, w, wsum, metric, has_nan, buf)
+            v += buf[0]
+        out[k] = v
+    return out
+
+
+@nb.njit(cache=True)
 def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - compiled
-    """Lower bound of u for the query against every template."""
+    """Envelope (LB_Keogh-style, both directions) bound of u against every template."""
     n_t = offsets.shape[0] - 1
     p_n, c_n = q.shape
     out = np.empty(n_t)
@@ -204,6 +231,27 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
         lb_cols = _env_bound(t, q, ilo, ihi, w, metric, rows, nan_pref, dq_min, dq_max)
         out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
     return out
+
+
+BOUNDS = ("auto", "envelope", "endpoints", "none")
+ENVELOPE_WORTH = 8.0
+"""``bounds="auto"`` uses the envelope bound when a template's DTW band has more than this many
+cells per (P+Q)·C bound operations; otherwise the O(1) endpoint bound only orders the search."""
+
+
+def _bounds_for(q: np.ndarray, templates: TemplateSet, w: np.ndarray, mcode: int, sym2: bool,
+                r: float, bounds: str) -> np.ndarray:
+    ends = _endpoint_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2)
+    if bounds == "endpoints":
+        return ends
+    p_n = q.shape[0]
+    if bounds == "auto":
+        lens = np.diff(templates.offsets)
+        cells = lens * p_n if r < 0 else np.minimum(lens, 2 * r + 1) * p_n
+        if np.median(cells / ((p_n + lens) * q.shape[1])) <= ENVELOPE_WORTH:
+            return ends
+    env = _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r)
+    return np.maximum(env, ends)
 
 
 @nb.njit(cache=True)
@@ -258,14 +306,16 @@ def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_uba
 
 
 def lower_bounds(query: np.ndarray, templates: TemplateSet, *, step: str = "symmetric2",
-                 window: int | None = None, metric: str = "l2", weights: np.ndarray | None = None) -> np.ndarray:
-    """(K,) lower bounds of u (not ū) of ``query`` against each template (module docstring)."""
+                 window: int | None = None, metric: str = "l2",
+                 weights: np.ndarray | None = None) -> np.ndarray:
+    """(K,) lower bounds of u (not ū) of ``query`` against each template: the larger of the
+    envelope and endpoint bounds (module docstring)."""
     q = as_sequence(query, "query")
     sym2, mcode = _codes(step, metric)
     _check(q, templates, window)
     w = _weights(weights, q.shape[1])
-    return _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2,
-                         -1.0 if window is None else float(window))
+    return _bounds_for(q, templates, w, mcode, sym2, -1.0 if window is None else float(window),
+                       "envelope")
 
 
 def _check(q: np.ndarray, templates: TemplateSet, window: int | None) -> None:
@@ -277,7 +327,7 @@ def _check(q: np.ndarray, templates: TemplateSet, window: int | None) -> None:
 
 def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "symmetric2",
         window: int | None = None, metric: str = "l2", weights: np.ndarray | None = None,
-        rank_by: str = "ubar", use_bounds: bool = True) -> SearchResult:
+        rank_by: str = "ubar", bounds: str = "auto") -> SearchResult:
     """The ``k`` templates nearest to ``query`` (P, C) by DTW.
 
     Args:
@@ -287,7 +337,10 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
         step, window, metric, weights: as :func:`signature.dtw.dtw` (window in samples of each
             template, around the rescaled diagonal).
         rank_by: ``"ubar"`` (2u/(P+Q), default) or ``"u"``.
-        use_bounds: False runs a plain DTW against every template (for checks).
+        bounds: ``"envelope"`` (envelope + endpoint bounds), ``"endpoints"`` (O(1) endpoint
+            bound only), ``"none"`` (plain DTW with early abandoning, templates in order), or
+            ``"auto"`` (default: envelope when the DTW band is wide compared with the bound's
+            cost — no window or a wide one — else endpoints).
     """
     q = as_sequence(query, "query")
     sym2, mcode = _codes(step, metric)
@@ -300,8 +353,10 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
     k = int(k)
     w = _weights(weights, q.shape[1])
     r = -1.0 if window is None else float(window)
-    if use_bounds:
-        lbs = _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r)
+    if bounds not in BOUNDS:
+        raise InputError(f"bounds must be one of {', '.join(BOUNDS)}, got {bounds!r}")
+    if bounds != "none":
+        lbs = _bounds_for(q, templates, w, mcode, sym2, r, bounds)
         lens = np.diff(templates.offsets)
         key = lbs / (0.5 * (q.shape[0] + lens)) if rank_by == "ubar" else lbs
         order = np.argsort(key, kind="stable").astype(np.int64)

@@ -165,33 +165,38 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, ms: tuple[int, ...], ps: tuple[in
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:
     """Non-uniform timestamps: per-window normal equations in a Legendre basis, in blocks."""
     n = t.shape[0]
-    w = 2 * m + 1
     out = np.empty((n, jmax + 1, 3))
     centres = np.clip(np.arange(n), m, n - 1 - m)  # window centre index per sample
-    tw_all = sliding_window_view(t, w)  # (n-w+1, w), row r has centre r+m
-    xw_all = sliding_window_view(x, w, axis=0)  # (n-w+1, 3, w)
-    powers = np.arange(jmax + 1)
     for s in range(0, n, _BLOCK):
         idx = np.arange(s, min(n, s + _BLOCK))
-        rows = centres[idx] - m
-        tw = tw_all[rows]  # (b, w)
-        tc = t[centres[idx]]
-        h = np.maximum(tw[:, -1] - tc, tc - tw[:, 0])  # half-width in s
-        u = (tw - tc[:, None]) / h[:, None]
-        u0 = (t[idx] - tc) / h
-        phi = np.empty((idx.size, w, p + 1))  # Legendre basis by recurrence
-        phi[..., 0] = 1.0
-        phi[..., 1] = u
-        for ell in range(1, p):
-            phi[..., ell + 1] = ((2 * ell + 1) * u * phi[..., ell] - ell * phi[..., ell - 1]) / (ell + 1)
-        gram = np.einsum("bkl,bkq->blq", phi, phi)
-        rhs = np.einsum("bkl,bck->blc", phi, xw_all[rows])
-        coef = np.linalg.solve(gram, rhs)  # (b, p+1, 3) Legendre coefficients
-        d = _basis_derivs_batch(u0, p, jmax)  # (b, J+1, p+1)
-        der = np.einsum("bjl,blc->bjc", d, coef)
-        der /= h[:, None, None] ** powers[None, :, None]
-        out[idx] = der
+        out[idx] = fit_at(t, x, centres[idx], idx, m, p, jmax)
     return out
+
+
+def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
+           jmax: int = MAX_DERIV) -> np.ndarray:
+    """Derivatives 0..jmax (b, jmax+1, 3) at samples ``at`` from the degree-p LS fits over the
+    windows of 2m+1 samples centred at ``centres`` (both (b,) int), against the real times."""
+    w = 2 * m + 1
+    rows = centres - m
+    tw = sliding_window_view(t, w)[rows]  # (b, w)
+    xw = sliding_window_view(x, w, axis=0)[rows]  # (b, 3, w)
+    tc = t[centres]
+    h = np.maximum(tw[:, -1] - tc, tc - tw[:, 0])  # half-width in s
+    u = (tw - tc[:, None]) / h[:, None]
+    u0 = (t[at] - tc) / h
+    phi = np.empty((centres.size, w, p + 1))  # Legendre basis by recurrence
+    phi[..., 0] = 1.0
+    phi[..., 1] = u
+    for ell in range(1, p):
+        phi[..., ell + 1] = ((2 * ell + 1) * u * phi[..., ell] - ell * phi[..., ell - 1]) / (ell + 1)
+    gram = np.einsum("bkl,bkq->blq", phi, phi)
+    rhs = np.einsum("bkl,bck->blc", phi, xw)
+    coef = np.linalg.solve(gram, rhs)  # (b, p+1, 3) Legendre coefficients
+    d = _basis_derivs_batch(u0, p, jmax)  # (b, J+1, p+1)
+    der = np.einsum("bjl,blc->bjc", d, coef)
+    der /= h[:, None, None] ** np.arange(jmax + 1)[None, :, None]
+    return der
 
 
 def _basis_derivs_batch(u0: np.ndarray, p: int, jmax: int) -> np.ndarray:
@@ -217,31 +222,43 @@ class Invariants:
 
 
 def invariants(derivs: np.ndarray) -> Invariants:
-    """κ, κ_s, τ, τ_s, speed and frames from [r, r', r'', r''', r''''] (N, 5, 3) (§2 formulas).
+    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (§2 formulas).
 
     Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
+    Works on contiguous per-component rows (one transposed copy) for speed.
     """
-    d1, d2, d3, d4 = derivs[:, 1], derivs[:, 2], derivs[:, 3], derivs[:, 4]
-    c = np.cross(d1, d2)
-    cn2 = np.einsum("ij,ij->i", c, c)
-    cn = np.sqrt(cn2)
-    v2 = np.einsum("ij,ij->i", d1, d1)
-    v = np.sqrt(v2)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    d = np.ascontiguousarray(np.asarray(derivs, dtype=np.float64)[:, 1:5, :].transpose(1, 2, 0))
+    (x1, y1, z1), (x2, y2, z2), (x3, y3, z3), (x4, y4, z4) = d
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        cx = y1 * z2 - z1 * y2
+        cy = z1 * x2 - x1 * z2
+        cz = x1 * y2 - y1 * x2
+        cn2 = cx * cx + cy * cy + cz * cz
+        cn = np.sqrt(cn2)
+        v2 = x1 * x1 + y1 * y1 + z1 * z1
+        v = np.sqrt(v2)
         v3 = v2 * v
-        q = np.einsum("ij,ij->i", c, np.cross(d1, d3))
-        det3 = np.einsum("ij,ij->i", c, d3)
-        det4 = np.einsum("ij,ij->i", c, d4)
+        ex = y1 * z3 - z1 * y3  # e = r' x r'''
+        ey = z1 * x3 - x1 * z3
+        ez = x1 * y3 - y1 * x3
+        q = cx * ex + cy * ey + cz * ez
+        det3 = cx * x3 + cy * y3 + cz * z3
+        det4 = cx * x4 + cy * y4 + cz * z4
+        dot12 = x1 * x2 + y1 * y2 + z1 * z2
         kappa = cn / v3
         tau = det3 / cn2
-        dk = q / (cn * v3) - 3.0 * cn * np.einsum("ij,ij->i", d1, d2) / (v3 * v2)
+        dk = q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)
         dtau = det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)
         kappa_s = dk / v
         tau_s = dtau / v
-        T = d1 / v[:, None]
-        B = c / cn[:, None]
-    Nn = np.cross(B, T)
-    frames = np.stack([T, Nn, B], axis=2)
+        frames = np.empty((v.size, 3, 3))
+        tx, ty, tz = x1 / v, y1 / v, z1 / v
+        bx, by, bz = cx / cn, cy / cn, cz / cn
+        frames[:, 0, 0], frames[:, 1, 0], frames[:, 2, 0] = tx, ty, tz
+        frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2] = bx, by, bz
+        frames[:, 0, 1] = by * tz - bz * ty
+        frames[:, 1, 1] = bz * tx - bx * tz
+        frames[:, 2, 1] = bx * ty - by * tx
     return Invariants(kappa, kappa_s, tau, tau_s, v, frames, cn)
 
 

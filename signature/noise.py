@@ -21,7 +21,7 @@ from math import comb
 import numpy as np
 
 from signature.errors import InputError
-from signature.estimate_polyfit import MAX_DERIV, uniform_weights
+from signature.estimate_polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
 
 MAD_TO_SIGMA = 1.0 / 0.6745
 
@@ -35,34 +35,71 @@ def extent(xyz: np.ndarray) -> float:
     return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
 
 
-def _mad_sigma(d: np.ndarray, k: int) -> float:
-    """Per-coordinate σ from k-th differences d (n, 3): RMS over coordinates of MAD estimates."""
-    if d.shape[0] < 3:
+MAX_NOISE_WINDOWS = 50_000
+"""Noise estimates use at most this many (evenly spread) difference stencils."""
+
+
+def _mad_sigma(e: np.ndarray) -> float:
+    """Per-coordinate σ from unit-gain noise combinations e (n, 3): RMS of per-axis MAD/0.6745."""
+    if e.shape[0] < 3:
         return float("nan")
-    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
-    s = mad * MAD_TO_SIGMA / np.sqrt(comb(2 * k, k))
-    return float(np.sqrt(np.mean(s**2)))
+    mad = np.median(np.abs(e - np.median(e, axis=0)), axis=0)
+    return float(np.sqrt(np.mean((mad * MAD_TO_SIGMA) ** 2)))
 
 
-def noise_sigma(xyz: np.ndarray, order: int | None = None) -> float:
+def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.ndarray:
+    """(n−k, 3) k-th divided differences of consecutive samples, scaled to unit noise gain.
+
+    With uniform times this is the k-th difference / √C(2k, k); with non-uniform times the
+    divided-difference weights annihilate every polynomial of degree < k in the real time.
+    """
+    n = xyz.shape[0]
+    if n <= k:
+        return np.empty((0, 3))
+    starts = np.arange(n - k)
+    if starts.size > MAX_NOISE_WINDOWS:
+        starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
+    idx = starts[:, None] + np.arange(k + 1)[None, :]
+    xw = xyz[idx]  # (s, k+1, 3)
+    if t is None:
+        c = np.array([(-1.0) ** (k - j) * comb(k, j) for j in range(k + 1)])
+        return np.einsum("j,sjd->sd", c, xw) / np.sqrt(comb(2 * k, k))
+    tw = t[idx]
+    u = (tw - tw[:, :1]) / np.maximum(tw[:, -1:] - tw[:, :1], 1e-300)
+    dif = u[:, :, None] - u[:, None, :]
+    dif[:, np.arange(k + 1), np.arange(k + 1)] = 1.0
+    c = 1.0 / np.prod(dif, axis=2)  # (s, k+1) divided-difference weights
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    return np.einsum("sj,sjd->sd", c, xw)
+
+
+def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:
     """Robust per-coordinate position-noise standard deviation σ_p (L).
 
     Args:
-        xyz: (N, 3) positions; NaN rows are skipped (differences never bridge a NaN).
+        xyz: (N, 3) positions; stencils touching a NaN row are skipped.
         order: difference order k (2 = MAD(second differences)/(0.6745·√6)); None takes the
-            minimum over k = 2..6 so that the curve's own shape is not read as noise.
+            minimum over k = 2..10 so that the curve's own shape is not read as noise.
+        t: (N,) sample times; when given and not uniform, divided differences in time are
+            used (jittered timing would otherwise read as noise).
     """
     xyz = np.asarray(xyz, dtype=np.float64)
+    if t is not None:
+        t = np.asarray(t, dtype=np.float64)
+        if t.shape[0] != xyz.shape[0]:
+            raise InputError(f"noise_sigma: {t.shape[0]} times for {xyz.shape[0]} positions")
+        if is_uniform(t):
+            t = None
     orders = range(2, 11) if order is None else (int(order),)
     best = float("inf")
     for k in orders:
         if k < 1:
             raise InputError(f"noise difference order must be >= 1, got {k}")
-        d = np.diff(xyz, n=k, axis=0)
-        d = d[np.all(np.isfinite(d), axis=1)]
-        s = _mad_sigma(d, k)
-        if np.isfinite(s):
-            best = min(best, s)
+        e = _difference_stencils(t, xyz, k)
+        e = e[np.all(np.isfinite(e), axis=1)]
+        s_k = _mad_sigma(e)
+        if np.isfinite(s_k):
+            best = min(best, s_k)
     if not np.isfinite(best):
         raise InputError(f"too few valid samples to estimate the noise level (need {max(orders) + 3})")
     return best
@@ -116,7 +153,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if not np.all(np.isfinite(xyz)):
         raise InputError("window choice needs finite positions (fill or split gaps first)")
     if sigma is None:
-        sigma = noise_sigma(xyz)
+        sigma = noise_sigma(xyz, t=t)
     if any(p < MAX_DERIV for p in degrees):
         raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
     dt = float(np.median(np.diff(t)))
@@ -132,6 +169,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         lo, hi = (n - 1) // 2, (n - 1) // 2
     centres = np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(int))
     powers = np.arange(MAX_DERIV + 1)
+    uniform = is_uniform(t)
     cache: dict[tuple[int, int], np.ndarray] = {}
 
     def weights(m: int, p: int) -> np.ndarray:
@@ -149,8 +187,11 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         wr = weights(mr, p + 2)  # (J+1, 2mr+1)
         wpad = np.zeros_like(wr)
         wpad[:, mr - m:mr + m + 1] = w
-        win = _windows_at(x, centres, mr)  # (c, 2mr+1, 3)
-        diff = np.einsum("jk,ckd->cjd", wpad - wr, win)
+        if uniform:
+            win = _windows_at(x, centres, mr)  # (c, 2mr+1, 3)
+            diff = np.einsum("jk,ckd->cjd", wpad - wr, win)
+        else:
+            diff = fit_at(t, x, centres, centres, m, p) - fit_at(t, x, centres, centres, mr, p + 2)
         bias2 = np.mean(np.einsum("cjd,cjd->cj", diff, diff), axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
         mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
         for j in range(MAX_DERIV + 1):

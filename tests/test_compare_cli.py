@@ -91,11 +91,18 @@ def test_trajectories_of_different_length(capsys, tmp_path):
     save_trajectory(c.trajectory, tmp_path / "a.csv")
     part = c.trajectory.slice(10, 140).transformed(rotation(5), [1.0, 2.0, 3.0])
     save_trajectory(part, tmp_path / "b.csv")
-    d = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "b.csv", "--json",
-                       "--correspondence", "time")[1])
-    assert d["correspondence"] == "time" and d["n_pairs"] == 130 and d["rms"] < 1e-9
     d = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "b.csv", "--json")[1])
-    assert d["correspondence"] == "dtw" and d["rms"] < 0.1 * c.length / 150 * 10
+    assert d["correspondence"] == "time" and d["n_pairs"] == 130 and d["rms"] < 1e-9
+    full = json.loads(run(capsys, tmp_path / "a.csv", tmp_path / "b.csv", "--json",
+                          "--correspondence", "dtw")[1])
+    assert full["correspondence"] == "dtw"
+    # b is part of a: subsequence DTW finds where, and the path pairs match positions closely
+    sub = json.loads(run(capsys, tmp_path / "b.csv", tmp_path / "a.csv", "--json", "--open-begin",
+                         "--open-end")[1])
+    assert sub["correspondence"] == "dtw"
+    assert abs(sub["b_start"] - 10) <= 2 and abs(sub["b_end"] - 139) <= 2
+    assert sub["ubar"] < 0.2 * full["ubar"]
+    assert sub["rms"] < 0.2 * full["rms"] and sub["rms"] < 0.005 * c.length
 
 
 @pytest.mark.skipif(not MSR.is_dir(), reason="shared real data not present")
@@ -126,6 +133,8 @@ BAD = {
     "nonincreasing.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},1\n" for t in [0, 1, 2, 2, 3, 4, 5, 6]),
     "allnan.csv": "t,x,y,z\n" + "".join(f"{t},,,\n" for t in range(10)),
     "short.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" for t in range(6)),
+    "longgap.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" if not 5 <= t < 15 else f"{t},,,\n"
+                                          for t in range(30)),
     "broken.npz": "PK\x03\x04 this is not a zip archive",
     "sig_nonnumeric.csv": "t,kappa,kappa_s,tau,tau_s\n0,1,0,x,0\n",
     "sig_missing.csv": "t,kappa,tau\n0,1,0\n",

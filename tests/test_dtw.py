@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -68,7 +69,7 @@ def path_cost(a, b, path, step, metric="l2", w=None):
     w = np.ones(a.shape[1]) if w is None else w
     wd = 2.0 if step == "symmetric2" else 1.0
     total = wd * _ref_cost(a[path[0, 0]], b[path[0, 1]], w, metric)
-    for (i0, j0), (i1, j1) in zip(path[:-1], path[1:], strict=True):
+    for (i0, j0), (i1, j1) in itertools.pairwise(path):
         d = _ref_cost(a[i1], b[j1], w, metric)
         total += wd * d if (i1 - i0 == 1 and j1 - j0 == 1) else d
     return total
@@ -249,3 +250,35 @@ def test_time_warped_copy_small_different_shape_large():
         assert same.ubar < 0.3
         assert diff > 5.0
         assert diff > 30 * same.ubar
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(2, 40), st.integers(2, 40))
+def test_symmetries(seed, p_n, q_n):
+    """Swapping the inputs never changes u; reversing both keeps u for symmetric1 (unit cell
+    weights) — for symmetric2 the diagonal weight sits on the step's end cell, so it may not."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=(p_n, 3)), rng.normal(size=(q_n, 3))
+    for step in ("symmetric1", "symmetric2"):
+        assert dtw_distance(a, b, step=step) == pytest.approx(dtw_distance(b, a, step=step), rel=1e-12)
+    assert dtw_distance(a[::-1], b[::-1], step="symmetric1") == pytest.approx(
+        dtw_distance(a, b, step="symmetric1"), rel=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.6, 1.7))
+def test_warped_resampling_is_cheap(seed, power):
+    """A smooth sequence against a monotonically re-timed copy of itself costs far less than
+    against an unrelated smooth sequence (ū of the copy → 0 as the sampling gets denser)."""
+    rng = np.random.default_rng(seed)
+    freq = rng.uniform(0.5, 2.0, size=3)
+    phase = rng.uniform(0, 2 * np.pi, size=3)
+    def curve(s):
+        return np.sin(2 * np.pi * freq * s[:, None] + phase)
+    s = np.linspace(0, 1, 120)
+    warped = curve(np.linspace(0, 1, 90) ** power)
+    other = np.sin(2 * np.pi * rng.uniform(0.5, 2.0, size=3) * s[:, None] + rng.uniform(0, 6, 3))
+    same = dtw(curve(s), warped)
+    diff = dtw(curve(s), other)
+    assert same.ubar < 0.12  # measured ≤ 0.094 over 600 cases
+    assert diff.ubar > 8 * same.ubar  # measured ratio ≥ 15.7

@@ -14,6 +14,7 @@ from signature.dtw_cost import (
     ChannelScaling,
     arc_length,
     fit_channel_scaling,
+    resample_arc_length,
     signature_features,
 )
 from signature.errors import InputError
@@ -109,3 +110,34 @@ def test_bound_caps_spikes():
 def test_bad_scaling(kw):
     with pytest.raises(InputError):
         ChannelScaling(**kw)
+
+
+def test_arc_length_resampling_removes_timing():
+    uniform = curves.conical_helix(n=150, beta=0.0).signature()   # constant speed: uniform in s
+    graded = curves.conical_helix(n=150, beta=0.9).signature()    # same curve, other timing
+    res = resample_arc_length(graded)
+    assert len(res) == 150 and res.t[0] == graded.t[0] and res.t[-1] == graded.t[-1]
+    assert np.all(np.diff(res.t) > 0)
+    # same geometric points as the uniform sampling → same values up to interpolation error
+    np.testing.assert_allclose(res.kappa, uniform.kappa, rtol=2e-3)
+    np.testing.assert_allclose(res.tau, uniform.tau, rtol=2e-3)
+    c = curves.conical_helix(n=150, beta=0.9)
+    s_at = np.interp(res.t, c.t, c.s - c.s[0])  # the true arc length at the resampled times
+    np.testing.assert_allclose(s_at, np.linspace(0, c.length, 150), atol=2e-3 * c.length)
+    plain = compare_signatures(uniform, graded)
+    resampled = compare_signatures(uniform, graded, arc_resample=True)
+    assert resampled.ubar < 0.2 * plain.ubar
+    assert np.abs(resampled.path[:, 0] - resampled.path[:, 1]).max() <= 1  # diagonal
+    with pytest.raises(InputError, match="speed"):
+        resample_arc_length(graded.replace(speed=None))
+
+
+def test_arc_resampling_keeps_nan():
+    sig = curves.helix(n=60, beta=0.5).signature()
+    tau = sig.tau.copy()
+    tau[20:30] = np.nan
+    res = resample_arc_length(sig.replace(tau=tau), n=120)
+    assert len(res) == 120
+    bad = np.isnan(res.tau)
+    assert bad.any() and not bad[:30].all() and np.isfinite(res.kappa).all()
+    assert np.isfinite(res.tau[res.t < sig.t[19]]).all() and np.isfinite(res.tau[res.t > sig.t[30]]).all()

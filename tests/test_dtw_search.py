@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -29,8 +31,9 @@ def _set(seed: int, n: int, c_n: int = 3, nan_p: float = 0.0, lens=(5, 30)):
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["symmetric1", "symmetric2"]),
        st.sampled_from(["l2", "l1", "sqeuclidean"]), st.sampled_from([None, 0, 2, 5]),
-       st.sampled_from([0.0, 0.25]), st.sampled_from(["ubar", "u"]), st.integers(1, 4))
-def test_knn_is_exact_and_bounds_are_valid(seed, step, metric, window, nan_p, rank_by, k):
+       st.sampled_from([0.0, 0.25]), st.sampled_from(["ubar", "u"]), st.integers(1, 4),
+       st.sampled_from(["auto", "envelope", "endpoints", "none"]))
+def test_knn_is_exact_and_bounds_are_valid(seed, step, metric, window, nan_p, rank_by, k, bounds):
     seqs, rng = _set(seed, 25, nan_p=nan_p)
     templates = build_templates(seqs, labels=[f"c{i % 4}" for i in range(25)])
     q = seqs[int(rng.integers(25))][::2] + rng.normal(scale=0.1, size=(1, 3))
@@ -40,7 +43,8 @@ def test_knn_is_exact_and_bounds_are_valid(seed, step, metric, window, nan_p, ra
     lens = np.array([len(s) for s in seqs])
     dist = 2 * us / (len(q) + lens) if rank_by == "ubar" else us
     want = np.argsort(dist, kind="stable")[:k]
-    res = knn(q, templates, k, step=step, window=window, metric=metric, rank_by=rank_by)
+    res = knn(q, templates, k, step=step, window=window, metric=metric, rank_by=rank_by,
+              bounds=bounds)
     np.testing.assert_allclose(res.distances, dist[want], rtol=1e-12)
     np.testing.assert_array_equal(res.indices, want)
     np.testing.assert_allclose(res.u, us[want], rtol=1e-12)
@@ -52,12 +56,12 @@ def test_pruning_does_work_on_clustered_templates():
     seqs, rng = _set(1, 400, c_n=4, lens=(60, 100))
     templates = build_templates(seqs)
     q = seqs[123] + rng.normal(scale=0.02, size=seqs[123].shape)
-    res = knn(q, templates, 1, window=8)
+    res = knn(q, templates, 1, window=8, bounds="envelope")
     assert res.indices[0] == 123
-    assert res.n_full < 40  # the bounds and early abandoning skip most of the DTW work
+    assert res.n_lb_pruned > 300 and res.n_full < 40  # most DTW work is skipped
     idx, d = nearest(q, templates, window=8)
     assert idx == 123 and d == pytest.approx(res.distances[0])
-    brute = knn(q, templates, 1, window=8, use_bounds=False)
+    brute = knn(q, templates, 1, window=8, bounds="none")
     assert brute.indices[0] == 123 and brute.distances[0] == pytest.approx(res.distances[0])
 
 
@@ -68,6 +72,8 @@ def test_errors():
         knn(np.zeros((5, 2)), templates)
     with pytest.raises(InputError, match="k must"):
         knn(seqs[0], templates, 6)
+    with pytest.raises(InputError, match="bounds"):
+        knn(seqs[0], templates, bounds="LB_Improved")
     with pytest.raises(InputError, match="rank_by"):
         knn(seqs[0], templates, rank_by="median")
     with pytest.raises(InputError, match="no templates"):
@@ -77,3 +83,32 @@ def test_errors():
     with pytest.raises(InputError, match="labels"):
         build_templates(seqs, labels=["a"])
     assert not templates.data.flags.writeable
+
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+MSR = DATA / "trajectories" / "msr_action3d_real3d"
+
+
+@pytest.mark.skipif(not MSR.is_dir(), reason="shared real data not present")
+def test_real_kinect_hands_search_matches_brute_force():
+    """MSR Action3D right hand (joint 12), actions 1–6, subjects 1–3, repetitions 1–2, centred
+    positions: the pruned search returns the brute-force neighbours, and leave-one-out 1-NN is
+    well above chance (1/6; measured 22/36 = 0.61)."""
+    seqs, labels = [], []
+    for f in sorted(MSR.glob("a0[1-6]_s0[1-3]_e0[12]_skeleton3D.txt")):
+        x = np.loadtxt(f).reshape(-1, 20, 4)[:, 11, :3]
+        if not np.any(x):
+            continue
+        seqs.append(x - x.mean(axis=0))
+        labels.append(f.name[:3])
+    assert len(seqs) >= 30
+    hits = 0
+    for i, q in enumerate(seqs):
+        rest = [s for j, s in enumerate(seqs) if j != i]
+        rest_labels = [lab for j, lab in enumerate(labels) if j != i]
+        ts = build_templates(rest, rest_labels)
+        res = knn(q, ts, 3, bounds="envelope")
+        ub = np.array([2 * dtw_distance(q, s) / (len(q) + len(s)) for s in rest])
+        np.testing.assert_allclose(res.distances, np.sort(ub)[:3], rtol=1e-12)
+        hits += res.labels[0] == labels[i]
+    assert hits / len(seqs) > 2 / 6

@@ -146,11 +146,8 @@ def test_convergence_orders():
 def test_helix_constant_speed_is_exact(n):
     c = curves.helix(a=2.0, b=0.5, turns=2.0, n=n, beta=0.0)
     for integ in ("darboux", "magnus4"):
-        e, rep = _errors(c, integ)
-        if integ == "darboux":
-            assert e <= 1e-9
-        else:
-            assert e <= 1e-7  # Simpson's position rule is not exact on a helix
+        e, _ = _errors(c, integ)
+        assert e <= 1e-9, integ
     e_euler, _ = _errors(c, "euler")
     assert e_euler > 1e-3
 

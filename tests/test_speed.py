@@ -45,7 +45,7 @@ def test_paper_eq8_on_linear_kappa():
 
 def test_paper_eq8_is_singular_on_helix():
     c = curves.helix(n=80)
-    with pytest.raises(InputError, match="Eq. 8"):
+    with pytest.raises(InputError, match=r"Eq\. 8"):
         paper_speed(c.signature())
 
 

@@ -17,10 +17,14 @@ from trajsig import __version__
 # Sub-command modules, in the order --help lists them. Each defines register(subparsers),
 # which adds its parser and sets ``func`` (a callable taking the parsed args, returning int).
 COMMAND_MODULES: tuple[str, ...] = (
+    "calibrate",
+    "track",
     "smooth",
     "describe",
     "reproduce",
     "compare",
+    "run",
+    "demo",
     "view",
 )
 

@@ -5,7 +5,7 @@ Everything is rendered from a seed (deterministic) and checked against its groun
 1. a TM-765-like stereo rig (768×576, distortion, toe-in, baseline 0.2 m) — the truth;
 2. checkerboard views rendered through it (two partly outside one camera, which calibration
    must reject), written as ``calibration/left|right/NN.png``, then calibrated → ``rig.yaml``;
-3. a skin-coloured hand signing a figure-eight about 1 m away (minimum-jerk strokes, clutter,
+3. a skin-coloured hand signing a 3-D spiral about 1 m away (minimum-jerk timing, clutter,
    skin-like distractors, flicker, noise, an occluder for a few frames), written as
    ``left.avi``/``right.avi`` (MJPG) with its truth ``truth/hand.csv``;
 4. :func:`trajsig.pipeline.run_into` on those videos with the *calibrated* rig, reproductions in
@@ -62,7 +62,11 @@ class DemoConfig:
     Attributes:
         seed: everything random derives from it.
         n_frames, fps: the signing recording.
-        shape, extent, duration: the hand path (capture.paths.HandPath), metres and seconds.
+        shape, extent, duration, strokes: the hand path (capture.paths.HandPath: shape, size in
+            metres, duration in seconds, number of minimum-jerk strokes).
+        lead_in: seconds of rest before the stroke (negative: the recording starts that far into
+            the stroke; with ``duration`` longer than the recording the hand never stops, so
+            the curvature is defined everywhere).
         occlusion: (first frame, count) hidden by an occluder, or None.
         board_views, board_partial: calibration pairs, of which this many are partly outside one
             camera; board: inner corners (cols, rows); square: square size (m).
@@ -75,10 +79,12 @@ class DemoConfig:
     seed: int = 7
     n_frames: int = 150
     fps: float = 25.0
-    shape: str = "figure8"
+    shape: str = "spiral"
     extent: float = 0.25
-    duration: float = 5.6
-    occlusion: tuple[int, int] | None = (88, 6)
+    duration: float = 8.0
+    strokes: int = 1
+    lead_in: float = -1.0
+    occlusion: tuple[int, int] | None = (118, 6)
     board_views: int = 14
     board_partial: int = 2
     board: tuple[int, int] = (9, 6)
@@ -91,8 +97,8 @@ class DemoConfig:
     @classmethod
     def quick(cls, **changes: Any) -> DemoConfig:
         """A smaller demo through the same code path (tests): fewer frames and views."""
-        base = cls(n_frames=80, duration=3.0, occlusion=(50, 6), board_views=8, board_partial=1,
-                   board_supersample=2)
+        base = cls(n_frames=80, duration=4.0, lead_in=-0.5, occlusion=(62, 6), board_views=8,
+                   board_partial=1, board_supersample=2)
         return replace(base, **changes)
 
 
@@ -166,9 +172,9 @@ def hand_scene(rig: StereoRig, cfg: DemoConfig) -> Any:
     from capture.hand_scene import HandScene, SceneConfig
     from capture.paths import HandPath
 
-    path = HandPath(shape=cfg.shape, extent=cfg.extent, duration=cfg.duration)
-    scene_cfg = SceneConfig(path=path, n_frames=cfg.n_frames, fps=cfg.fps, occlusion=cfg.occlusion,
-                            seed=cfg.seed)
+    path = HandPath(shape=cfg.shape, extent=cfg.extent, duration=cfg.duration, n_strokes=cfg.strokes)
+    scene_cfg = SceneConfig(path=path, n_frames=cfg.n_frames, fps=cfg.fps, lead_in=cfg.lead_in,
+                            occlusion=cfg.occlusion, seed=cfg.seed)
     return HandScene(rig, scene_cfg)
 
 
@@ -253,14 +259,18 @@ def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray
     out: dict[str, Any] = {
         "tracking_3d_err_m": error_stats(err[valid]),
         "visible_frames": int(np.count_nonzero(visible)),
-        "visible_tracked_fraction": float(np.count_nonzero(valid & visible) / max(np.count_nonzero(visible), 1)),
+        "visible_tracked_fraction": float(np.count_nonzero(valid & visible)
+                                          / max(np.count_nonzero(visible), 1)),
         "hidden_frames": int(np.count_nonzero(~visible)),
         "hidden_frames_lost": bool(np.all(~valid[~visible])),
     }
     sm = processed.smoothed
     rows_s = _rows_at_frames(sm, n) if "frame" in sm.columns else rows
     out["smoothed_3d_err_m"] = error_stats(np.linalg.norm(sm.xyz - truth_xyz[rows_s], axis=1)[sm.valid])
-    truth_traj = Trajectory(truth_t, truth_xyz)
+    # The truth described by the same estimator over the same span as the measured signature.
+    sig = processed.signature
+    span = (truth_t >= sig.t[0] - 0.25 / fps) & (truth_t <= sig.t[-1] + 0.25 / fps)
+    truth_traj = Trajectory(truth_t[span], truth_xyz[span])
     sig_true = describe_stage(truth_traj, config.estimator, config.describe_options)
     out["signature"] = signature_truth_figures(processed.signature, sig_true, fps)
     reps: dict[str, Any] = {}
@@ -327,9 +337,8 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
         (tmp / "truth" / "hand.csv").write_text(truth.csv_text(), encoding="utf-8")
         timings["render_hand"] = time.perf_counter() - t0
 
-        gap = cfg.occlusion[1] + 2 if cfg.occlusion else 3
-        pcfg = PipelineConfig(variants={k: dict(v) for k, v in cfg.variants.items()},
-                              describe_options={"max_gap": max(gap, 3)}, image_scale=cfg.image_scale)
+        pcfg = PipelineConfig(variants={k: dict(v) for k, v in cfg.variants.items()}, gaps="longest",
+                              image_scale=cfg.image_scale)
 
         def extra(tracked: Tracked, processed: Processed) -> dict[str, Any]:
             return {

@@ -39,6 +39,7 @@ from trajsig import __version__
 
 REPORT_SCHEMA = "trajsig.report/1"
 SMOOTHING_METHODS = ("moving-average", "wavelet", "none")
+GAP_POLICIES = ("fill", "longest")
 
 
 # --------------------------------------------------------------------------------------------
@@ -52,7 +53,9 @@ class PipelineConfig:
     Attributes:
         smoothing: ``moving-average`` (adaptive, the paper's), ``wavelet`` or ``none``.
         smoothing_options: keyword options of the smoother.
-        estimator, describe_options: signature estimator and its options.
+        estimator, describe_options: signature estimator and its options (``max_gap``...).
+        gaps: ``longest`` (default: describe the longest segment between gaps longer than
+            ``max_gap``) or ``fill`` (a longer gap is an error); see :func:`describe_stage`.
         variants: reproduction variants, name → keyword arguments of
             :func:`reproduce.reproduce.reproduce`; the first one is written to ``rep.csv``,
             the others to ``rep_<name>.csv``.
@@ -67,6 +70,7 @@ class PipelineConfig:
     smoothing_options: Mapping[str, Any] = field(default_factory=dict)
     estimator: str = "polyfit"
     describe_options: Mapping[str, Any] = field(default_factory=dict)
+    gaps: str = "longest"
     variants: Mapping[str, Mapping[str, Any]] = field(default_factory=lambda: {"faithful": {}})
     track_options: Mapping[str, Any] = field(default_factory=dict)
     rerun: bool = True
@@ -82,6 +86,8 @@ class PipelineConfig:
                              f"got {self.smoothing!r}")
         if not self.variants:
             raise InputError("at least one reproduction variant is needed")
+        if self.gaps not in GAP_POLICIES:
+            raise InputError(f"gap policy must be one of {', '.join(GAP_POLICIES)}, got {self.gaps!r}")
         for name in self.variants:
             if not name or not all(c.isalnum() or c in "-_" for c in name):
                 raise InputError(f"variant name {name!r} must be letters, digits, '-' or '_'")
@@ -162,6 +168,9 @@ def staged_output_dir(out: str | os.PathLike[str], force: bool = False,
     out_p = check_output_dir(out, inputs, force)
     out_p.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_p.name}.", suffix=".partial", dir=out_p.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary directory
     try:
         yield tmp
         check_output_dir(out_p, inputs, force)  # still safe after the (long) run?
@@ -260,24 +269,39 @@ def smooth_stage(traj: Trajectory, method: str = "moving-average",
 
 
 def describe_stage(traj: Trajectory, estimator: str = "polyfit",
-                   options: Mapping[str, Any] | None = None) -> Signature:
-    """The generalized signature S = [κ, κ_s, τ, τ_s] (+ speed) of ``traj``."""
-    from signature.describe import describe
+                   options: Mapping[str, Any] | None = None, gaps: str = "fill") -> Signature:
+    """The generalized signature S = [κ, κ_s, τ, τ_s] (+ speed) of ``traj``.
 
-    return describe(traj, estimator=estimator, **dict(options or {}))
+    ``gaps``: ``fill`` bridges runs of up to ``options['max_gap']`` lost samples (default 3) and
+    fails on a longer gap; ``longest`` does the same but, when longer gaps split the trajectory,
+    describes the longest segment between them (``params['source_start']``/``source_stop``).
+    """
+    from signature.describe import describe, describe_segments
+
+    if gaps not in GAP_POLICIES:
+        raise InputError(f"gap policy must be one of {', '.join(GAP_POLICIES)}, got {gaps!r}")
+    opts = dict(options or {})
+    if gaps == "fill":
+        return describe(traj, estimator=estimator, **opts)
+    segments = describe_segments(traj, estimator, **opts)
+    return max(segments, key=len)
 
 
 def reproduce_stage(sig: Signature, variants: Mapping[str, Mapping[str, Any]]
-                    ) -> dict[str, tuple[Trajectory, np.ndarray | None]]:
-    """Each variant's reproduction and its moving frames (M, 3, 3), or None if not resampled 1:1."""
+                    ) -> dict[str, tuple[Trajectory, np.ndarray | None] | str]:
+    """Each variant's reproduction and its moving frames (M, 3, 3) (None if resampled), or the
+    error message of a variant that could not be reproduced (the first, primary one raises)."""
     from reproduce.reproduce import reproduce_full
 
-    out: dict[str, tuple[Trajectory, np.ndarray | None]] = {}
-    for name, kwargs in variants.items():
+    out: dict[str, tuple[Trajectory, np.ndarray | None] | str] = {}
+    for i, (name, kwargs) in enumerate(variants.items()):
         try:
             r = reproduce_full(sig, **dict(kwargs))
         except ValueError as e:
-            raise InputError(f"reproduction variant {name!r}: {e}") from None
+            if i == 0:
+                raise InputError(f"reproduction variant {name!r}: {e}") from None
+            out[name] = " ".join(str(e).split())
+            continue
         frames = r.frames if r.frames.shape[0] == len(r.trajectory) else None
         out[name] = (r.trajectory, frames)
     return out
@@ -292,52 +316,86 @@ def _pose_preserving(kwargs: Mapping[str, Any]) -> bool:
             and kwargs.get("resample_step") in (None, 1.0))
 
 
+def expected_signature(sig: Signature, kwargs: Mapping[str, Any]) -> Signature:
+    """The signature a variant asks for: ``sig`` cut (skip), scaled (scale or constant speed
+    gain, which scales the geometry) and reversed as :func:`reproduce.reproduce.reproduce` does."""
+    from reproduce.variants import reverse_signature, scale_signature, skip_signature
+
+    out = skip_signature(sig, int(kwargs.get("skip_first") or 0), int(kwargs.get("skip_last") or 0))
+    delta = float(kwargs.get("scale", 1.0) or 1.0) * float(kwargs.get("speed_gain") or 1.0)
+    out = scale_signature(out, delta)
+    return reverse_signature(out) if kwargs.get("reverse") else out
+
+
 def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
                   kwargs: Mapping[str, Any], estimator: str = "polyfit",
                   describe_options: Mapping[str, Any] | None = None
                   ) -> tuple[dict[str, Any], Signature | None, np.ndarray | None]:
-    """Compare a reproduction with the described trajectory.
+    """Compare a reproduction with what its variant asked for.
 
-    Returns the figures, the reproduction's signature and the DTW path. Figures:
+    Returns the figures, the reproduction's re-described signature and the DTW path (pairs of
+    samples of the reference signature and of the reproduction's). Figures:
 
-    - ``ubar``, ``u``, ``path_length``: DTW between the reference signature and the
-      reproduction's re-described signature (the paper's Eq. 15);
-    - ``aligned_rms``/``aligned_max``: positions after the best rigid motion (similarity when
-      the variant scales), paired by time when the variant keeps the timing, else along the
-      DTW path;
-    - for pose-preserving variants, ``rms``/``max``/``end``: plain distances at equal times
-      (no alignment: the reproduction starts from the described pose).
+    - ``ubar``, ``u``, ``path_length``: DTW (the paper's Eq. 15) between the reproduction's
+      re-described signature and the *expected* one (:func:`expected_signature`: the reference
+      signature cut, scaled and reversed as the variant asks);
+    - ``aligned_rms``/``aligned_max`` (L): the expected positions (the reference at the signature
+      samples, cut and reversed likewise) against the reproduction, sample by sample when the
+      counts agree, else along the DTW path, after the best rigid motion (similarity when the
+      variant scales; ``align_scale`` = fitted reference/reproduction size ratio);
+    - ``rms``/``max``/``end`` (L): plain distances at equal times, without alignment, for a
+      pose-preserving variant (faithful: it starts from the described pose).
     """
     from signature.alignment import align
-    from signature.compare import compare_signatures, position_pairs
+    from signature.compare import compare_signatures
 
     figs: dict[str, Any] = {"samples": len(rep), "arc_length": rep.arc_length()}
     try:
         rep_sig = describe_stage(rep, estimator, describe_options)
     except ValueError as e:
-        figs["error"] = f"could not describe the reproduction: {e}"
+        figs["error"] = f"could not describe the reproduction: {' '.join(str(e).split())}"
         return figs, None, None
-    cmp = compare_signatures(ref_sig, rep_sig)
+    want = expected_signature(ref_sig, kwargs)
+    cmp = compare_signatures(want, rep_sig)
     figs.update(u=cmp.u, ubar=cmp.ubar, path_length=cmp.path_length)
-    timed = _pose_preserving(kwargs) or (not kwargs.get("reverse") and kwargs.get("resample_step") is None
-                                          and kwargs.get("speed_profile") is None
-                                          and kwargs.get("speed_gain") is None)
-    mode = "auto" if timed else "dtw"
-    try:
-        pairs, used = position_pairs(reference, rep, mode, cmp.path_times)
-    except ValueError:
-        pairs, used = position_pairs(reference, rep, "dtw", cmp.path_times)
-    scale = float(kwargs.get("scale", 1.0) or 1.0) != 1.0 or kwargs.get("speed_gain") not in (None, 1.0)
-    ok = reference.valid[pairs[:, 0]] & rep.valid[pairs[:, 1]]
+    # expected positions, in the order the reproduction should visit them
+    first, last = int(kwargs.get("skip_first") or 0), int(kwargs.get("skip_last") or 0)
+    exp_xyz = signature_positions(ref_sig, reference)[first: len(ref_sig) - last]
+    if kwargs.get("reverse"):
+        exp_xyz = exp_xyz[::-1]
+    rep_xyz = signature_positions(rep_sig, rep)
+    if exp_xyz.shape[0] == rep_xyz.shape[0]:
+        pa, pb, used = exp_xyz, rep_xyz, "index"
+    else:
+        path = cmp.path if cmp.path is not None else np.zeros((0, 2), np.int64)
+        pa, pb, used = exp_xyz[path[:, 0]], rep_xyz[path[:, 1]], "dtw"
+    ok = np.all(np.isfinite(pa), axis=1) & np.all(np.isfinite(pb), axis=1)
+    scaled = float(kwargs.get("scale", 1.0) or 1.0) != 1.0 or kwargs.get("speed_gain") not in (None, 1.0) \
+        or kwargs.get("speed_profile") is not None
     if np.count_nonzero(ok) >= 3:
-        al = align(reference.xyz[pairs[ok, 0]], rep.xyz[pairs[ok, 1]], scale=scale)
+        al = align(pa[ok], pb[ok], scale=scaled)
         figs.update(aligned_rms=al.rms, aligned_max=al.max, align_scale=al.scale, correspondence=used,
                     pairs=int(al.n_pairs))
-    if _pose_preserving(kwargs) and used in ("index", "time"):
-        d = np.linalg.norm(reference.xyz[pairs[ok, 0]] - rep.xyz[pairs[ok, 1]], axis=1)
+    if _pose_preserving(kwargs):
+        ia, ib = _equal_times(reference.t, rep.t)
+        d = np.linalg.norm(reference.xyz[ia] - rep.xyz[ib], axis=1)
+        d = d[np.isfinite(d)]
         if d.size:
             figs.update(rms=float(np.sqrt(np.mean(d**2))), max=float(d.max()), end=float(d[-1]))
     return figs, rep_sig, cmp.path
+
+
+def _equal_times(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (into ta, tb) of equal times (to 1e-6 of a sample interval)."""
+    if len(ta) == 0 or len(tb) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    dt = np.diff(ta)
+    tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
+    k = np.clip(np.searchsorted(ta, tb), 0, len(ta) - 1)
+    k0 = np.clip(k - 1, 0, len(ta) - 1)
+    k = np.where(np.abs(ta[k0] - tb) < np.abs(ta[k] - tb), k0, k)
+    ok = np.abs(ta[k] - tb) <= tol
+    return k[ok], np.flatnonzero(ok)
 
 
 def signature_positions(sig: Signature, traj: Trajectory) -> np.ndarray:
@@ -360,6 +418,7 @@ class Processed:
     signature: Signature
     variants: Mapping[str, VariantResult]
     timings: Mapping[str, float]
+    failed: Mapping[str, str] = field(default_factory=dict)
 
 
 def process_trajectory(traj: Trajectory, config: PipelineConfig,
@@ -373,7 +432,7 @@ def process_trajectory(traj: Trajectory, config: PipelineConfig,
     timings["smooth"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     say(f"describing ({config.estimator})")
-    sig = describe_stage(smoothed, config.estimator, config.describe_options)
+    sig = describe_stage(smoothed, config.estimator, config.describe_options, config.gaps)
     timings["describe"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     say(f"reproducing {len(config.variants)} variant(s)")
@@ -382,13 +441,19 @@ def process_trajectory(traj: Trajectory, config: PipelineConfig,
     t0 = time.perf_counter()
     say("comparing")
     results: dict[str, VariantResult] = {}
-    for name, (rep, frames) in reps.items():
+    failed: dict[str, str] = {}
+    for name, item in reps.items():
+        if isinstance(item, str):
+            say(f"variant {name} could not be reproduced: {item}")
+            failed[name] = item
+            continue
+        rep, frames = item
         figs, rep_sig, path = compare_stage(smoothed, sig, rep, config.variants[name], config.estimator,
                                             config.describe_options)
         figs = {"parameters": _variant_parameters(config.variants[name]), **figs}
         results[name] = VariantResult(rep, frames, rep_sig, figs, path)
     timings["compare"] = time.perf_counter() - t0
-    return Processed(smoothed, sig, results, timings)
+    return Processed(smoothed, sig, results, timings, failed)
 
 
 def _variant_parameters(kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -440,6 +505,7 @@ def log_results(logger: Any, traj: Trajectory, processed: Processed, config: Pip
             logger.log_dtw(name, sig_xyz, rep_xyz, v.dtw_path, max_lines=config.dtw_lines,
                            color=rl.variant_color(i))
     logger.log_error_series(traj)
+    logger.send_blueprint(rl.blueprint_for(sig, traj, list(processed.variants)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -491,6 +557,7 @@ def base_report(inputs: Mapping[str, Any], config: PipelineConfig) -> dict[str, 
         "inputs": {k: str(v) for k, v in inputs.items() if v is not None},
         "settings": {"smoothing": config.smoothing, "smoothing_options": dict(config.smoothing_options),
                      "estimator": config.estimator, "describe_options": dict(config.describe_options),
+                     "gaps": config.gaps,
                      "primary_variant": config.primary,
                      "track_options": {k: str(v) for k, v in config.track_options.items()}},
     }
@@ -587,8 +654,7 @@ def run_into(out: Path, left: str | os.PathLike[str], right: str | os.PathLike[s
     rrd_path = (out / "run.rrd") if rrd is None else rrd
     logger = None
     if config.rerun:
-        logger = rl.RunLogger(rrd_path, blueprint=rl.default_blueprint(list(config.variants)),
-                              image_scale=config.image_scale, jpeg_quality=config.jpeg_quality,
+        logger = rl.RunLogger(rrd_path, image_scale=config.image_scale, jpeg_quality=config.jpeg_quality,
                               recording_name=f"trajsig run {Path(left).name} / {Path(right).name}")
         logger.log_rig(rig)
     bar = None
@@ -617,6 +683,8 @@ def run_into(out: Path, left: str | os.PathLike[str], right: str | os.PathLike[s
                               "pairs_per_second": tracked.n_frames / max(tracked.seconds, 1e-9)}
         report["signature"] = signature_figures(processed.signature, processed.smoothed)
         report["reproduction"] = {n: dict(v.figures) for n, v in processed.variants.items()}
+        for n, msg in processed.failed.items():
+            report["reproduction"][n] = {"parameters": _variant_parameters(config.variants[n]), "error": msg}
         if extra_report is not None:
             report.update(extra_report(tracked, processed))
         if logger is not None:

@@ -249,21 +249,59 @@ def _arrow_length(xyz: np.ndarray, fraction: float) -> float:
 # Blueprint
 # --------------------------------------------------------------------------------------------
 
-def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SIGNATURE_CHANNELS,
+def robust_range(values: np.ndarray, lo_pct: float = 2.0, hi_pct: float = 98.0,
+                 pad: float = 0.15) -> tuple[float, float] | None:
+    """A plot range covering the bulk of ``values`` (percentiles, padded), or None."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size < 2:
+        return None
+    lo, hi = np.percentile(v, [lo_pct, hi_pct])
+    span = hi - lo
+    if not span > 0:
+        span = max(abs(hi), 1e-12)
+    return float(lo - pad * span), float(hi + pad * span)
+
+
+def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SIGNATURE_CHANNELS, *,
+                      ranges: Mapping[str, tuple[float, float] | None] | None = None,
+                      eye: tuple[Sequence[float], Sequence[float]] | None = None,
                       with_cameras: bool = True) -> rrb.Blueprint:
-    """The saved layout: both camera views on top; 3-D view and the signature plots below."""
+    """The saved layout: both camera views on top; the 3-D view (tabs: trajectories, DTW
+    warping of the primary variant) and the signature plots (tabs: signature, tracking errors,
+    report) below.
+
+    ``variants``: reproduction variant names, the first is the primary one (its re-described
+    signature is plotted with the tracked one). ``ranges``: y range per channel (robust, so
+    that a few huge values near stops do not flatten the plots). ``eye``: (position, target) of
+    the 3-D camera in the world frame.
+    """
+    primary = variants[0] if variants else None
     images = [camera_entity(v) + "/image/**" for v in VIEWS]
+    eye_ctl = None
+    if eye is not None:
+        eye_ctl = rrb.EyeControls3D(position=list(eye[0]), look_target=list(eye[1]), eye_up=[0.0, -1.0, 0.0])
     view3d = rrb.Spatial3DView(
         origin="world", name="3-D trajectory",
-        contents=["+ /world/**", *[f"- /{p}" for p in images]],
+        contents=["+ /world/**", *[f"- /{p}" for p in images], "- /world/dtw/**"],
+        eye_controls=eye_ctl,
     )
-    legend = rrb.PlotLegend(rrb.Corner2D.RightTop, visible=len(variants) > 0)
-    plots = [rrb.TimeSeriesView(origin=f"signature/{c}", name=CHANNEL_LABELS.get(c, c), plot_legend=legend)
-             for c in channels]
+    tabs3d: list[Any] = [view3d]
+    if primary is not None:
+        tabs3d.append(rrb.Spatial3DView(origin="world", name=f"DTW warping ({primary})",
+                                        contents=[f"+ /world/dtw/{primary}/**"], eye_controls=eye_ctl))
+    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop, visible=primary is not None)
+    plots = []
+    for c in channels:
+        rng = None if ranges is None else ranges.get(c)
+        contents = [f"+ /signature/{c}/tracked"] + ([f"+ /signature/{c}/{primary}"] if primary else [])
+        plots.append(rrb.TimeSeriesView(
+            origin=f"signature/{c}", name=CHANNEL_LABELS.get(c, c), contents=contents, plot_legend=legend,
+            axis_y=None if rng is None else rrb.ScalarAxis(range=rng, zoom_lock=False)))
     errors = rrb.TimeSeriesView(origin="errors", name="tracking errors (px)")
     report = rrb.TextDocumentView(origin="report", name="report")
     lower = rrb.Horizontal(
-        view3d,
+        rrb.Tabs(*tabs3d, active_tab=0),
         rrb.Tabs(rrb.Vertical(*plots, name="signature"), errors, report, active_tab=0),
         column_shares=[3, 2],
     )
@@ -278,6 +316,18 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
     return rrb.Blueprint(*parts, rrb.TimePanel(timeline="frame", state="collapsed", play_state="following"),
                          rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"),
                          collapse_panels=False)
+
+
+def blueprint_for(sig: Signature, traj: Trajectory, variants: Sequence[str]) -> rrb.Blueprint:
+    """The default blueprint with plot ranges from ``sig`` and a 3-D eye framing ``traj``."""
+    ranges = {ch: robust_range(getattr(sig, ch)) for ch in SIGNATURE_CHANNELS if getattr(sig, ch) is not None}
+    eye = None
+    ok = traj.valid
+    if np.any(ok):
+        c = np.asarray(traj.xyz)[ok].mean(axis=0)
+        d = max(float(np.linalg.norm(c)), 1e-3)
+        eye = ((c + d * np.array([-0.2, -0.3, -0.6])).tolist(), c.tolist())
+    return default_blueprint(variants, ranges=ranges, eye=eye)
 
 
 # --------------------------------------------------------------------------------------------
@@ -308,7 +358,8 @@ class RunLogger:
         self.rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
-        self.rec.save(str(self.path), default_blueprint=self.blueprint or default_blueprint())
+        # Without a blueprint here, send one later (send_blueprint) once the data ranges are known.
+        self.rec.save(str(self.path), default_blueprint=self.blueprint)
         if self.recording_name:
             self.rec.send_recording_name(self.recording_name)
         self.rec.log("world", rr.ViewCoordinates.RDF, static=True)
@@ -539,6 +590,10 @@ class RunLogger:
             self._columns(ent, fr, traj.t, rr.Scalars.columns(scalars=np.asarray(traj.columns[col])))
             done.append(col)
         return done
+
+    def send_blueprint(self, blueprint: rrb.Blueprint) -> None:
+        """Replace the recording's default (and active) blueprint, e.g. with data-dependent ranges."""
+        self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
 
     def log_report(self, report: Mapping[str, Any]) -> None:
         """The run's figures as a markdown document at ``report``."""

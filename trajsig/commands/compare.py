@@ -41,7 +41,8 @@ def _length(text: str) -> str | float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected auto, arc, none or a positive length, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected auto, arc, none or a positive length, got {text!r}") from None
     if not (np.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"expected a positive length, got {text!r}")
     return v
@@ -65,6 +66,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--open-begin", action="store_true",
                    help="subsequence DTW: A (partial) may start anywhere in B")
     p.add_argument("--open-end", action="store_true", help="subsequence DTW: A may end anywhere in B")
+    p.add_argument("--arc-resample", action="store_true",
+                   help="resample both signatures uniformly in arc length before DTW (needs speed)")
     p.add_argument("--metric", choices=("l2", "l1"), default="l2", help="local cost (default l2)")
     p.add_argument("--length", type=_length, default="auto", metavar="auto|arc|none|L",
                    help="length normalisation of the channels: arc = described arc length (auto: when "
@@ -77,7 +80,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--correspondence", choices=("auto", "index", "time", "dtw"), default="auto",
                    help="position pairing for rms/max of trajectories: index (row k with row k), time (equal "
                    "time stamps), dtw (along the signature DTW path); default auto = index for equal "
-                   "lengths, else dtw")
+                   "lengths, else time if the time stamps nest, else dtw. Use dtw for two independent "
+                   "recordings")
     p.add_argument("--align-scale", action="store_true",
                    help="fit a similarity (with uniform scale) instead of a rigid motion")
     p.add_argument("--path-out", metavar="FILE.csv", default=None,
@@ -171,10 +175,9 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"{name}: signature has no sample with a finite value")
         res = compare_signatures(sa, sb, scaling=scaling, step=args.step, window=args.window,
                                  open_begin=args.open_begin, open_end=args.open_end,
-                                 metric=args.metric, return_path=need_path)
+                                 metric=args.metric, return_path=need_path,
+                                 arc_resample=args.arc_resample)
     else:
-        if args.open_begin or args.open_end:
-            raise InputError("--open-begin/--open-end apply to signatures; describe the trajectories first")
         from signature.compare import MIN_VALID_SAMPLES
         from signature.errors import TooShortError
         from signature.trajectory_io import load_trajectory
@@ -189,7 +192,9 @@ def run(args: argparse.Namespace) -> int:
         res = compare_trajectories(ta, tb, estimator=args.estimator, scaling=scaling, step=args.step,
                                    window=args.window, metric=args.metric,
                                    correspondence=args.correspondence, align_scale=args.align_scale,
-                                   return_path=need_path)
+                                   open_begin=args.open_begin, open_end=args.open_end,
+                                   arc_resample=args.arc_resample, return_path=need_path,
+                                   names=(args.a, args.b))
     if args.path_out is not None:
         atomic_write_text(args.path_out, _path_csv(res))
     if args.json:

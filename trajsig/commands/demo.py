@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "demo", help=HELP,
         description="Render a synthetic TM-765-like stereo rig, checkerboard calibration views and a "
-        "hand signing a figure-eight about 1 m away; calibrate the rig from the views; track, smooth, "
+        "hand signing a 3-D spiral about 1 m away; calibrate the rig from the views; track, smooth, "
         "describe, reproduce (faithful, scaled, reversed, partial, slow, moved) and compare; check "
         "every stage against the ground truth. Everything goes into DIR (default ./trajsig-demo), "
         "including demo.rrd for the Rerun viewer. Takes 1-3 minutes on 2 cores.",
@@ -29,8 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="frames of the signing recording at 25 fps (default 150)")
     p.add_argument("--views", type=int, default=14, metavar="N",
                    help="calibration view pairs, two of them partly outside one camera (default 14)")
-    p.add_argument("--shape", choices=("figure8", "loop", "s", "w", "spiral"), default="figure8",
-                   help="the signed path (default figure8)")
+    p.add_argument("--shape", choices=("spiral", "loop", "figure8", "s", "w"), default="spiral",
+                   help="the signed path (default spiral)")
     p.add_argument("--quick", action="store_true",
                    help="a smaller demo (80 frames, 8 views) through the same code path")
     add_force(p)
@@ -47,9 +47,10 @@ def run(args: argparse.Namespace) -> int:
     if args.quick:
         cfg = DemoConfig.quick(seed=args.seed, shape=args.shape)
     else:
-        duration = 5.6 * args.frames / 150
-        occ = (int(args.frames * 0.59), 6)
-        cfg = DemoConfig(seed=args.seed, n_frames=args.frames, duration=duration, occlusion=occ,
+        duration = 8.0 * args.frames / 150
+        occ = (int(args.frames * 0.79), 6)
+        cfg = DemoConfig(seed=args.seed, n_frames=args.frames, duration=duration, lead_in=-duration / 8,
+                         occlusion=occ,
                          board_views=args.views, board_partial=2 if args.views >= 10 else 1, shape=args.shape)
 
     def say(msg: str) -> None:
@@ -73,7 +74,9 @@ def print_demo_summary(res, out: Path) -> None:  # type: ignore[no-untyped-def]
           f"({gt['hidden_frames']} hidden by the occluder), 3-D error RMS "
           f"{1000 * (e3['rms'] or float('nan')):.2f} mm vs truth")
     sig = gt["signature"]
-    print(f"  signature    kappa median relative error {100 * (sig['kappa_rel_err_median'] or float('nan')):.1f} %, "
+    rel = sig["kappa_rel_err_median"]
+    rel = float("nan") if rel is None else rel
+    print(f"  signature    kappa median relative error {100 * rel:.1f} %, "
           f"ubar vs truth {sig['ubar_vs_truth']:.4f}")
     for name, figs in rep["reproduction"].items():
         bits = []
@@ -99,4 +102,4 @@ def print_demo_summary(res, out: Path) -> None:  # type: ignore[no-untyped-def]
     print(f"  trajsig view {out}/demo.rrd")
     print("Run the pipeline again on the recording:")
     print(f"  trajsig run --left {out}/left.avi --right {out}/right.avi --rig {out}/rig.yaml "
-          f"--out {out}-run --max-gap 8")
+          f"--out {out}-run")

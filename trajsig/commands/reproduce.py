@@ -41,9 +41,11 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
                    help="scale factor delta > 0 about the start point (Section 4.2; default 1)")
     sp = g.add_mutually_exclusive_group()
     sp.add_argument("--speed-gain", type=float, default=None, metavar="D",
-                    help="constant speed control Delta(t) = D in the position update (Eq. 13; equals --scale D)")
+                    help="constant speed control Delta(t) = D in the position update "
+                    "(Eq. 13; equals --scale D)")
     sp.add_argument("--speed-profile", default=None, metavar="GAIN.CSV",
-                    help="speed control Delta(t) from a CSV with columns t,gain covering the signature's times")
+                    help="speed control Delta(t) from a CSV with columns t,gain covering the "
+                    "signature's times")
     g.add_argument("--resample-step", type=float, default=None, metavar="S",
                    help="arc-length-preserving speed control: re-interpolate with a step of S samples "
                    "(0.5 halves the speed, 2 doubles it)")

@@ -23,7 +23,10 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
                    help="signature estimator (default: polyfit)")
     g.add_argument("--max-gap", type=int, default=3, metavar="N",
                    help="runs of up to N lost samples are bridged (PCHIP, flagged 'filled') when "
-                   "describing; a longer gap is an error (default 3)")
+                   "describing (default 3)")
+    g.add_argument("--gaps", choices=("longest", "fill"), default="longest",
+                   help="longer gaps: describe the longest segment between them (longest, default) "
+                   "or fail (fill)")
     r = parser.add_argument_group("Rerun recording")
     r.add_argument("--no-rerun", dest="rerun", action="store_false", help="do not write a recording")
     r.add_argument("--image-scale", type=positive_float, default=0.5, metavar="S",
@@ -70,8 +73,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "report.json and run.rrd (open it with `trajsig view DIR/run.rrd`). With variant flags, "
         "the faithful reproduction is added as rep_faithful.csv for comparison.",
     )
-    p.add_argument("--left", required=True, metavar="SRC", help="left recording: video, image folder or glob")
-    p.add_argument("--right", required=True, metavar="SRC", help="right recording: video, image folder or glob")
+    p.add_argument("--left", required=True, metavar="SRC",
+                   help="left recording: video, image folder or glob")
+    p.add_argument("--right", required=True, metavar="SRC",
+                   help="right recording: video, image folder or glob")
     p.add_argument("--rig", required=True, help="calibrated rig (.yaml/.json from `trajsig calibrate`)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (must be new or empty)")
     p.add_argument("--rrd", default=None, metavar="FILE.rrd", help="recording path (default DIR/run.rrd)")
@@ -119,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     if args.max_gap < 0:
         raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
     config = PipelineConfig(smoothing=args.smoothing, estimator=args.estimator, variants=variants,
-                            describe_options={"max_gap": args.max_gap},
+                            describe_options={"max_gap": args.max_gap}, gaps=args.gaps,
                             track_options=track_options, rerun=args.rerun, image_scale=args.image_scale,
                             jpeg_quality=args.jpeg_quality, max_frames=args.max_frames)
     inputs = {"rig": args.rig}

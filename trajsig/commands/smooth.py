@@ -11,7 +11,7 @@ from typing import Any
 
 from signature.smoothing import SMOOTHERS, chain
 from signature.trajectory_io import load_trajectory, save_trajectory
-from trajsig.cli_common import add_force, check_outputs
+from trajsig.cli_common import CommandError, add_force, check_outputs
 
 HELP = "smooth a trajectory (adaptive moving average and/or wavelet smoother, paper Sec. 6.1)"
 
@@ -93,6 +93,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [args.input], args.force)
     traj = load_trajectory(args.input)
+    if traj.n_valid == 0:
+        raise CommandError(f"{args.input}: no valid samples (all positions are empty or NaN)")
     out = chain(traj, smoothing_steps(args))
     save_trajectory(out, args.output)
     names = " + ".join(n for n, _ in smoothing_steps(args))

@@ -97,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
                 raise CommandError("no display available (DISPLAY/WAYLAND_DISPLAY unset) and xvfb-run "
                                    "is not installed; install xvfb or run on a machine with a display")
             w, _, h = args.window_size.partition("x")
-            cmd = [xvfb, "-a", "-s", f"-screen 0 {int(w) + 64}x{int(h) + 64}x24", *cmd]
+            # screen twice the window so that the pointer (centre of the screen) is off the window
+            cmd = [xvfb, "-a", "-s", f"-screen 0 {2 * int(w) + 64}x{2 * int(h) + 64}x24", *cmd]
         rc = subprocess.call(cmd, stdin=subprocess.DEVNULL)
         if rc != 0 or not out.is_file():
             raise CommandError(f"the viewer could not render {out} (exit status {rc})")

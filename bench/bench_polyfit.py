@@ -1,0 +1,109 @@
+"""Benchmark: polyfit signature estimation throughput and memory (target ≥ 2 M samples/s, one core).
+
+Measures, on a long smooth curve with noise:
+  - ``fit+invariants``: local fits of all derivative orders + the §2 formulas (fixed windows);
+  - ``describe (fixed window)``: the full public entry point with an explicit window;
+  - ``describe (auto window)``: the default, including noise estimation and window choice;
+  - the non-uniform-timestamp path (batched normal equations);
+and the peak traced memory per sample (tracemalloc), at two sizes to show it is linear in N.
+Writes bench/results/polyfit.md. Run: python bench/bench_polyfit.py
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+import tracemalloc
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from signature.describe import describe  # noqa: E402
+from signature.estimate_polyfit import fit_derivatives, invariants  # noqa: E402
+from signature.trajectory import Trajectory  # noqa: E402
+
+
+def curve(n: int, jitter: bool = False) -> Trajectory:
+    t = np.arange(n) / 100.0
+    if jitter:
+        t = t + np.random.default_rng(1).uniform(-0.2, 0.2, n) / 100.0
+        t[0], t[-1] = 0.0, (n - 1) / 100.0
+    s = 0.3 * t
+    x = np.column_stack([np.cos(s) * (1 + 0.2 * np.sin(0.7 * s)), np.sin(s), 0.1 * s + 0.05 * np.cos(1.3 * s)])
+    x += np.random.default_rng(0).normal(0, 1e-4, x.shape)
+    return Trajectory(t, x)
+
+
+def best_of(fn, repeat: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def peak_mem(fn) -> int:
+    tracemalloc.start()
+    fn()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak
+
+
+def main() -> None:
+    rows = []
+    n = 1_000_000
+    tr = curve(n)
+    tj = curve(200_000, jitter=True)
+    cases = [
+        ("fit+invariants, w=9, p=6", n, lambda: invariants(fit_derivatives(tr.t, tr.xyz, 4, 6))),
+        ("fit+invariants, w=41, p=6", n, lambda: invariants(fit_derivatives(tr.t, tr.xyz, 20, 6))),
+        ("describe, window=9 degree=6", n, lambda: describe(tr, window=9, degree=6)),
+        ("describe, window=41 degree=6", n, lambda: describe(tr, window=41, degree=6)),
+        ("describe, default (auto window)", n, lambda: describe(tr)),
+        ("describe, window=9, non-uniform t", tj.t.size, lambda: describe(tj, window=9, degree=6)),
+    ]
+    for name, size, fn in cases:
+        fn()  # warm-up (caches, page faults)
+        dt = best_of(fn)
+        rows.append((name, size, dt, size / dt / 1e6))
+        print(f"{name:40s} N={size:>9d} {dt:7.3f} s {size / dt / 1e6:6.2f} M samples/s", flush=True)
+    mem = []
+    for size in (100_000, 400_000):
+        t2 = curve(size)
+        peak = peak_mem(lambda t2=t2: describe(t2, window=9, degree=6))
+        mem.append((size, peak))
+        print(f"peak memory N={size}: {peak / 1e6:.1f} MB ({peak / size:.0f} B/sample)", flush=True)
+    lines = [
+        "# polyfit signature estimation benchmark",
+        "",
+        f"`python bench/bench_polyfit.py` on {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, one thread "
+        "(OMP/OPENBLAS/MKL_NUM_THREADS=1), best of 3 after a warm-up. "
+        "Curve: smooth 3-D curve, 100 Hz, noise 1e-4.",
+        "",
+        "Target: ≥ 2 M samples/s on one core; memory linear in N.",
+        "",
+        "| case | N | time (s) | M samples/s |",
+        "| --- | ---: | ---: | ---: |",
+        *[f"| {a} | {b} | {c:.3f} | {d:.2f} |" for a, b, c, d in rows],
+        "",
+        "| N | peak traced memory (MB) | bytes / sample |",
+        "| ---: | ---: | ---: |",
+        *[f"| {s} | {p / 1e6:.1f} | {p / s:.0f} |" for s, p in mem],
+        "",
+    ]
+    out = Path(__file__).resolve().parent / "results" / "polyfit.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines), encoding="utf-8")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,147 @@
+"""Benchmark: reproduction integrators — throughput (steps/s), accuracy against exact curves,
+frame orthonormality. Writes bench/results/reproduce.md.
+
+    python bench/bench_reproduce.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from reproduce.frames import accumulate_frames, orthonormality_error, rotvec_to_quat
+from reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
+from reproduce.reproduce import reproduce
+from signature import curves
+
+OUT = Path(__file__).resolve().parent / "results" / "reproduce.md"
+
+
+def _best(fn, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _channels(n: int):
+    s = np.arange(n + 1) * 0.01
+    k = 1 + 0.3 * np.sin(s)
+    ks = 0.3 * np.cos(s)
+    t = 0.5 + 0.2 * np.cos(0.7 * s)
+    ts = -0.14 * np.sin(0.7 * s)
+    return k, ks, t, ts, np.full(n, 0.01)
+
+
+def throughput(n: int, repeats: int, python_n: int) -> list[tuple[str, int, float]]:
+    k, ks, t, ts, h = _channels(n)
+    z, eye = np.zeros(3), np.eye(3)
+    integrate_darboux(k[:10], t[:10], h[:9], z, eye)  # compile the cumulative-product kernel
+    integrate_euler(k[:10], t[:10], h[:9], h[:9], z, eye)
+    rows = [
+        ("darboux (numpy bulk + compiled quaternion product)", n,
+         _best(lambda: integrate_darboux(k, t, h, z, eye, kappa_s=ks, tau_s=ts), repeats)),
+        ("magnus4", n, _best(lambda: integrate_magnus4(k, ks, t, ts, h, z, eye), repeats)),
+        ("euler, paper Eqs. 7-12 (numba loop)", n, _best(lambda: integrate_euler(k, t, h, h, z, eye), repeats)),
+    ]
+    q = rotvec_to_quat(np.stack([t[:-1], np.zeros(n), k[:-1]], axis=1) * h[:, None])
+    rows.append(("cumulative product only: compiled loop", n,
+                 _best(lambda: accumulate_frames(eye, q, "loop"), repeats)))
+    rows.append(("cumulative product only: Hillis-Steele scan (numpy)", n,
+                 _best(lambda: accumulate_frames(eye, q, "scan"), repeats)))
+    kp, tp, hp = k[:python_n + 1], t[:python_n + 1], h[:python_n]
+    rows.append(("euler, plain Python loop (baseline)", python_n,
+                 _best(lambda: euler_python(kp, tp, hp, hp, z, eye), 1)))
+    return rows
+
+
+def accuracy() -> list[tuple[str, int, float, float, float]]:
+    out = []
+    makers = {
+        "brief κ=1+0.3 sin s, τ=0.5+0.2 cos 0.7s (L=12)": curves.brief_curve,
+        "trefoil": curves.trefoil,
+        "viviani": curves.viviani,
+        "conical helix": curves.conical_helix,
+    }
+    for name, make in makers.items():
+        for n in (100, 150, 200):
+            c = make(n=n)
+            errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
+                    for i in ("euler", "darboux", "magnus4")]
+            out.append((name, n, *errs))
+    c = curves.helix(n=150, beta=0.0)
+    errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
+            for i in ("euler", "darboux", "magnus4")]
+    out.append(("helix, constant speed", 150, *errs))
+    return out
+
+
+def orthonormality(n: int) -> tuple[float, float]:
+    k, ks, t, ts, h = _channels(n)
+    _, f_d = integrate_darboux(k, t, h * 5, np.zeros(3), np.eye(3))
+    _, f_e = integrate_euler(k, t, h * 5, h * 5, np.zeros(3), np.eye(3))
+    return float(orthonormality_error(f_d).max()), float(orthonormality_error(f_e).max())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (smoke run)")
+    args = ap.parse_args()
+    n = 100_000 if args.quick else 1_000_000
+    rows = throughput(n, 2 if args.quick else 3, 20_000 if args.quick else 100_000)
+    acc = accuracy()
+    orth_d, orth_e = orthonormality(100_000)
+    py_rate = [r for r in rows if "plain Python" in r[0]][0]
+    py_rate = py_rate[1] / py_rate[2]
+    lines = [
+        "# Reproduction integrators: throughput and accuracy",
+        "",
+        f"`python bench/bench_reproduce.py{' --quick' if args.quick else ''}` — "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} logical CPUs shared with other jobs (timings are best of several runs and "
+        "noisy). numpy " + np.__version__ + ".",
+        "",
+        "## Throughput",
+        "",
+        "| integrator | steps | time (s) | steps/s | vs Python-loop Euler |",
+        "|---|---|---|---|---|",
+    ]
+    for name, steps, sec in rows:
+        rate = steps / sec
+        lines.append(f"| {name} | {steps:,} | {sec:.3f} | {rate:,.0f} | {rate / py_rate:,.0f}× |")
+    lines += [
+        "",
+        "Target: `darboux` ≥ 1 million steps per second.",
+        "",
+        "## Accuracy (max position error / arc length, exact signatures with speed channel, "
+        "blended minimum-jerk timing β = 0.7)",
+        "",
+        "| curve | samples | euler (paper) | darboux | magnus4 |",
+        "|---|---|---|---|---|",
+    ]
+    for name, m, e, d, g in acc:
+        lines.append(f"| {name} | {m} | {e:.2e} | {d:.2e} | {g:.2e} |")
+    lines += [
+        "",
+        "Targets: darboux ≤ 1e-3, magnus4 ≤ 1e-5, constant-speed helix (darboux) ≤ 1e-9.",
+        "",
+        "## Frame orthonormality after 100,000 steps (max |FᵀF − I|)",
+        "",
+        f"- darboux: {orth_d:.1e}",
+        f"- euler (paper, per-vector normalisation Eq. 9): {orth_e:.1e}",
+        "",
+    ]
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text("\n".join(lines), encoding="utf-8")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,117 @@
+"""Debug video of stereo tracking: both views side by side with the search regions, CamShift
+windows and boxes, sub-pixel centres and the epipolar curve of each centre in the other view.
+
+The file is written to a temporary name and renamed when closed without error (atomic).
+Colours (BGR): search region grey, CamShift box yellow, centre green (tracked) or red (the pair
+was rejected), epipolar curve of the other view's centre cyan.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+from types import TracebackType
+
+import cv2
+import numpy as np
+
+from calibration.projection import project, to_right, undistort_normalized
+from calibration.rig import StereoRig
+from capture.errors import CaptureError
+from capture.sources import StereoFrame
+from capture.tracker import Observation
+from signature.atomic import atomic_path
+
+_STATUS_TEXT = {0: "tracked", 1: "lost L", 2: "lost R", 3: "lost", 4: "epipolar", 5: "unreadable"}
+
+
+def epipolar_curve(rig: StereoRig, uv: np.ndarray, from_left: bool, depths: np.ndarray | None = None
+                   ) -> np.ndarray:
+    """(M, 2) distorted pixels in the *other* view of the ray through pixel ``uv``.
+
+    The ray is sampled at ``depths`` (length units along the source camera's z, default
+    0.2..6 in 60 steps); points outside the other image come back NaN-free but may lie off-image.
+    """
+    d = np.geomspace(0.2, 6.0, 60) if depths is None else np.asarray(depths, dtype=np.float64)
+    src = rig.left if from_left else rig.right
+    xy = undistort_normalized(src, np.asarray(uv, dtype=np.float64).reshape(1, 2))[0]
+    ray = np.array([xy[0], xy[1], 1.0])
+    pts = d[:, None] * ray[None, :]
+    if from_left:
+        out = project(rig.right, to_right(rig, pts))
+    else:
+        world = (pts - rig.T) @ rig.R            # R^T (x_r - T), row-wise
+        out = project(rig.left, world)
+    return out[np.all(np.isfinite(out), axis=1)]
+
+
+def _bgr(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
+    if img is None:
+        out = np.zeros((size[1], size[0], 3), np.uint8)
+        cv2.putText(out, "unreadable frame", (20, size[1] // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (0, 0, 255), 2)
+        return out
+    return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+
+
+class DebugVideo:
+    """Context manager writing the debug video; call :meth:`add` once per stereo pair."""
+
+    def __init__(self, path: str | os.PathLike[str], rig: StereoRig, fps: float = 25.0) -> None:
+        self.path = Path(path)
+        self.rig = rig
+        self.fps = float(fps)
+        self._stack = contextlib.ExitStack()
+        self._writer: cv2.VideoWriter | None = None
+        self._tmp: Path | None = None
+
+    def __enter__(self) -> DebugVideo:
+        self._tmp = self._stack.enter_context(atomic_path(self.path))
+        w = self.rig.left.image_size[0] + self.rig.right.image_size[0]
+        h = max(self.rig.left.image_size[1], self.rig.right.image_size[1])
+        ext = self.path.suffix.lower()
+        fourcc = cv2.VideoWriter_fourcc(*("MJPG" if ext == ".avi" else "mp4v"))
+        self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, (w, h))
+        if not self._writer.isOpened():
+            self._stack.close()
+            raise CaptureError(f"{self.path}: cannot write a video here (use .mp4 or .avi)")
+        return self
+
+    def add(self, fr: StereoFrame, ol: Observation, orr: Observation, status: int) -> None:
+        """Draw one stereo pair with its observations."""
+        if self._writer is None:
+            raise CaptureError("DebugVideo.add outside its with-block")
+        sl, sr = self.rig.left.image_size, self.rig.right.image_size
+        views = [_bgr(fr.left, sl), _bgr(fr.right, sr)]
+        ok = status == 0
+        for v, (img, o) in enumerate(zip(views, (ol, orr))):
+            x, y, w, h = o.search
+            if w > 0 and h > 0:
+                cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), (128, 128, 128), 1)
+            if o.box is not None:
+                pts = cv2.boxPoints(o.box).astype(np.int32)
+                cv2.polylines(img, [pts], True, (0, 255, 255), 1, cv2.LINE_AA)
+            if np.all(np.isfinite(o.centre)):
+                c = (int(round(o.centre[0] * 16)), int(round(o.centre[1] * 16)))
+                col = (0, 255, 0) if ok else (0, 0, 255)
+                cv2.drawMarker(img, (c[0] // 16, c[1] // 16), col, cv2.MARKER_CROSS, 12, 1)
+                cv2.circle(img, c, 3 * 16, col, 1, cv2.LINE_AA, shift=4)
+                other = views[1 - v]
+                curve = epipolar_curve(self.rig, o.centre, from_left=(v == 0))
+                if len(curve) >= 2:
+                    cv2.polylines(other, [np.round(curve * 16).astype(np.int32)], False, (255, 255, 0), 1,
+                                  cv2.LINE_AA, shift=4)
+        h = max(sl[1], sr[1])
+        canvas = np.zeros((h, sl[0] + sr[0], 3), np.uint8)
+        canvas[:sl[1], :sl[0]] = views[0]
+        canvas[:sr[1], sl[0]:] = views[1]
+        text = f"frame {fr.index}  t={fr.t:.3f}s  {_STATUS_TEXT.get(status, str(status))}"
+        cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
+        self._writer.write(canvas)
+
+    def __exit__(self, et: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None) -> None:
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        self._stack.__exit__(et, e, tb)

@@ -1,0 +1,194 @@
+"""Signature estimators against curves with exact signatures (SIGNATURE_MATH.md §1, §2, §6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from signature import curves
+from signature.describe import describe
+from signature.errors import InputError, TooShortError
+from signature.estimate_joint import joint_signature
+from signature.estimate_polyfit import fit_derivatives, invariants
+from signature.noise import extent, noise_sigma
+from signature.trajectory import Trajectory
+
+
+def made_up_curve(n: int = 150) -> curves.CurveTruth:
+    """A curve that is not in signature.curves: κ = 0.9 + 0.4 cos(0.6 s), τ = −0.3 + 0.25 sin(0.9 s)."""
+    return curves.frenet_serret_curve(
+        lambda s: (0.9 + 0.4 * np.cos(0.6 * s), -0.24 * np.sin(0.6 * s)),
+        lambda s: (-0.3 + 0.25 * np.sin(0.9 * s), 0.225 * np.cos(0.9 * s)),
+        length=11.0, n=n, beta=0.6,
+    )
+
+
+CURVES = {
+    "helix": curves.helix, "conical_helix": curves.conical_helix, "viviani": curves.viviani,
+    "trefoil": curves.trefoil, "brief": curves.brief_curve, "linear_kappa": curves.linear_kappa_curve,
+    "made_up": made_up_curve,
+}
+
+
+def _errors(sig, c, sl=slice(None)):
+    scale = max(np.abs(c.kappa).max(), np.abs(c.tau).max())
+    med = lambda a, b: float(np.nanmedian(np.abs(a - b[sl])))  # noqa: E731
+    return (med(sig.kappa, c.kappa) / scale, med(sig.tau, c.tau) / scale,
+            med(sig.kappa_s, c.kappa_s) / scale**2, med(sig.tau_s, c.tau_s) / scale**2)
+
+
+@pytest.mark.parametrize("n", [100, 200])
+@pytest.mark.parametrize("name", sorted(CURVES))
+def test_polyfit_clean_accuracy(name: str, n: int) -> None:
+    c = CURVES[name](n=n)
+    sig = describe(c.trajectory)
+    ek, et, eks, ets = _errors(sig, c)
+    assert ek <= 1e-3 and et <= 1e-3
+    assert eks <= 1e-2 and ets <= 1e-2
+    rel = np.abs(sig.speed / c.speed - 1)
+    assert np.median(rel) <= 1e-5 and rel.max() <= 1e-3
+    np.testing.assert_allclose(sig.start, c.xyz[0], atol=1e-6 * extent(c.xyz))
+    np.testing.assert_allclose(sig.frame, c.frames()[0], atol=1e-3)
+    assert sig.lost_start == 0 and sig.lost_end == 0 and len(sig) == n
+
+
+@pytest.mark.parametrize("name", ["helix", "conical_helix", "linear_kappa", "made_up"])
+def test_polyfit_noisy_accuracy(name: str) -> None:
+    """Gaussian noise of 5e-4 × extent, default settings (median over 3 noise draws)."""
+    c = CURVES[name](n=150)
+    rng = np.random.default_rng(7)
+    sigma = 5e-4 * extent(c.xyz)
+    errs = []
+    for _ in range(3):
+        tr = Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape))
+        errs.append(_errors(describe(tr), c))
+    ek, et, _, _ = np.median(errs, axis=0)
+    assert ek <= 1.5e-2
+    assert et <= 3e-2
+
+
+def test_polyfit_nonuniform_timestamps() -> None:
+    """A helix sampled at jittered times (±30 % of Δt): the batched non-uniform path."""
+    a, b, w = 2.0, 0.5, 1.3
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 6, 150)
+    t[1:-1] += rng.uniform(-0.3, 0.3, 148) * (t[1] - t[0])
+    x = np.column_stack([a * np.cos(w * t), a * np.sin(w * t), b * w * t])
+    sig = describe(Trajectory(t, x))
+    assert sig.params["uniform_time"] is False
+    k, tau, v = a / (a * a + b * b), b / (a * a + b * b), w * np.hypot(a, b)
+    assert np.median(np.abs(sig.kappa - k)) < 1e-6 and np.median(np.abs(sig.tau - tau)) < 1e-5
+    assert np.median(np.abs(sig.speed / v - 1)) < 1e-6
+    assert np.median(np.abs(sig.kappa_s)) < 1e-4 and np.median(np.abs(sig.tau_s)) < 1e-3
+
+
+def test_polyfit_orders_of_accuracy() -> None:
+    """Doubling the sampling reduces the κ error by about 2^(p+1-2) for a fixed window."""
+    errs = []
+    for n in (100, 200):
+        c = curves.brief_curve(n=n, beta=0.0)
+        inv = invariants(fit_derivatives(c.t, c.xyz, 4, 6))
+        errs.append(np.median(np.abs(inv.kappa - c.kappa)[10:-10]))
+    order = np.log2(errs[0] / errs[1])
+    assert order > 4.0
+
+
+@pytest.mark.parametrize("name", ["helix", "brief", "conical_helix", "made_up"])
+def test_joint_clean_accuracy(name: str) -> None:
+    c = CURVES[name](n=200, beta=0.0) if name != "made_up" else made_up_curve(200)
+    sig = describe(c.trajectory, "joint")
+    assert sig.lost_start == 3 and sig.lost_end == 3 and len(sig) == len(c.t) - 6
+    ek, et, eks, ets = _errors(sig, c, slice(3, -3))
+    assert ek <= 1e-3 and et <= 5e-3 and eks <= 1e-2 and ets <= 1e-2
+    np.testing.assert_allclose(sig.speed, c.speed[3:-3], rtol=1e-3)
+    np.testing.assert_allclose(sig.frame, c.frames()[3], atol=5e-3)
+    np.testing.assert_allclose(sig.extras["ds"].sum(), c.s[-4] - c.s[3], rtol=1e-6)
+
+
+def test_joint_second_order_torsion() -> None:
+    """Centred torsion is second order on a curve with κ_s ≠ 0 (the O(h) biases cancel)."""
+    errs = []
+    for n in (150, 600):
+        c = curves.brief_curve(n=n, beta=0.0)
+        r = joint_signature(c.t, c.xyz)
+        errs.append(np.median(np.abs(r.tau - c.tau[3:-3])))
+    assert np.log2(errs[0] / errs[1]) / 2 > 1.7
+
+
+def test_helix_joint_exact_constants() -> None:
+    c = curves.helix(n=200, beta=0.0)
+    r = joint_signature(c.t, c.xyz)
+    assert np.max(np.abs(r.kappa_s)) < 1e-9 and np.max(np.abs(r.tau_s)) < 1e-8
+
+
+def test_straight_stretch_gives_nan_torsion() -> None:
+    t = np.linspace(0, 4, 120)
+    x = np.column_stack([t, np.where(t > 2, (t - 2) ** 3, 0.0), np.where(t > 2, 0.5 * (t - 2) ** 4, 0.0)])
+    for est in ("polyfit", "joint"):
+        sig = describe(Trajectory(t, x), est)
+        straight = sig.t < 1.5
+        assert np.all(np.isnan(sig.tau[straight])) and np.all(np.isnan(sig.tau_s[straight]))
+        assert np.all(sig.flags["tau_undefined"][straight])
+        assert np.all(np.isfinite(sig.tau[sig.t > 2.8]))
+        np.testing.assert_allclose(sig.frame[:, 0], [1, 0, 0], atol=1e-6)
+        np.testing.assert_allclose(sig.frame.T @ sig.frame, np.eye(3), atol=1e-9)
+
+
+def test_sign_continuous_kappa_through_inflection() -> None:
+    t = np.linspace(0, 2 * np.pi, 200)
+    x = np.column_stack([t, np.sin(t), np.zeros_like(t)])
+    sig = describe(Trajectory(t, x), sign_continuous=True)
+    exact = -np.sin(t) / (1 + np.cos(t) ** 2) ** 1.5  # signed planar curvature of y = sin x
+    ok = np.isfinite(sig.kappa) & (np.abs(exact) > 0.05)
+    exact *= np.sign(np.median(sig.kappa[ok] * exact[ok]))  # global sign is a convention
+    np.testing.assert_allclose(sig.kappa[ok], exact[ok], atol=1e-4)
+    assert np.any(sig.kappa < -0.5) and np.any(sig.kappa > 0.5)
+    unsigned = describe(Trajectory(t, x))
+    assert np.nanmin(unsigned.kappa) >= 0
+
+
+def test_corner_and_stop_flags() -> None:
+    s = np.linspace(0, 1, 40)
+    x = np.concatenate([np.column_stack([s, 0 * s, 0 * s]), np.column_stack([1 + 0 * s[1:], s[1:], 0 * s[1:]])])
+    sig = describe(Trajectory(np.arange(len(x)) / 20.0, x), "joint")
+    k = 39 - sig.lost_start
+    assert sig.flags["corner"][k] and np.sum(sig.flags["corner"]) <= 3
+    c = curves.helix(n=150, beta=1.0)  # zero speed at both ends
+    sig = describe(c.trajectory)
+    assert sig.flags["stop"][0] and sig.flags["stop"][-1] and not sig.flags["stop"][75]
+    assert np.isnan(sig.kappa[0])
+
+
+def test_noise_sigma_estimate() -> None:
+    c = curves.viviani(n=2000)
+    rng = np.random.default_rng(0)
+    for sigma in (1e-3, 1e-2):
+        x = c.xyz + rng.normal(0, sigma, c.xyz.shape)
+        assert noise_sigma(x) == pytest.approx(sigma, rel=0.1)
+        assert noise_sigma(x, order=2) == pytest.approx(sigma, rel=0.1)
+    assert noise_sigma(c.xyz) < 1e-6 * extent(c.xyz)
+
+
+def test_bad_inputs() -> None:
+    c = curves.helix(n=50)
+    with pytest.raises(TooShortError):
+        describe(c.trajectory.slice(0, 6))
+    with pytest.raises(InputError, match="no valid samples"):
+        describe(Trajectory(c.t, np.full((50, 3), np.nan)))
+    xyz = np.array(c.xyz)
+    xyz[20:30] = np.nan
+    with pytest.raises(InputError, match="gap of 10"):
+        describe(Trajectory(c.t, xyz))
+    with pytest.raises(InputError, match="unknown estimator"):
+        describe(c.trajectory, "spline")
+    with pytest.raises(InputError, match="odd"):
+        describe(c.trajectory, window=8)
+    with pytest.raises(InputError, match="degree"):
+        describe(c.trajectory, degree=3)
+
+
+def test_explicit_window_and_degree_recorded() -> None:
+    c = curves.brief_curve(n=150)
+    sig = describe(c.trajectory, window=11, degree=6)
+    assert sig.params["half_widths"] == [5] * 5 and sig.params["degrees"] == [6] * 5
+    assert np.sum(sig.flags["edge"]) == 10
