@@ -38,6 +38,26 @@ def best_time(fn, repeats: int) -> float:
     return min(ts)
 
 
+def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
+    """Interleaved timing of ``ref`` and ``fn``: (min ref, min fn, median of per-pair ratios).
+
+    Alternating the two within each pair makes the ratio robust to the load of a shared machine.
+    """
+    ref()
+    fn()
+    tr, tf, ratios = [], [], []
+    for _ in range(pairs):
+        t0 = time.perf_counter()
+        ref()
+        t1 = time.perf_counter()
+        fn()
+        t2 = time.perf_counter()
+        tr.append(t1 - t0)
+        tf.append(t2 - t1)
+        ratios.append((t2 - t1) / (t1 - t0))
+    return min(tr), min(tf), float(np.median(ratios))
+
+
 def first_call_seconds() -> float:
     """Import + first DTW call in a fresh interpreter (numba cache warm after the first run)."""
     code = ("import time; t=time.perf_counter(); import numpy as np; from signature.dtw import dtw; "
@@ -56,34 +76,34 @@ def main() -> None:
     from dtaidistance import dtw_ndim
 
     a, b = walk(rng, 1000), walk(rng, 1000)
-    rows = []
-    t_ref = best_time(lambda: dtw_ndim.distance_fast(a, b), reps)
+    pairs = 7 if args.quick else 21
     ref_val = dtw_ndim.distance_fast(a, b)
     ours_val = float(np.sqrt(dtw_distance(a, b, step="symmetric1", metric="sqeuclidean")))
-    rows.append(("dtaidistance `dtw_ndim.distance_fast` (C; sqrt of summed squared L2, symmetric1)", t_ref))
-    cases = [
-        ("`dtw_distance` symmetric1, sqeuclidean (same quantity)",
-         dict(step="symmetric1", metric="sqeuclidean")),
-        ("`dtw_distance` symmetric1, l2", dict(step="symmetric1", metric="l2")),
-        ("`dtw_distance` symmetric2, l2 (default)", dict(step="symmetric2", metric="l2")),
-        ("`dtw_distance` symmetric2, l1", dict(step="symmetric2", metric="l1")),
-    ]
-    for name, kw in cases:
-        rows.append((name, best_time(lambda kw=kw: dtw_distance(a, b, **kw), reps)))
+
+    def ref():
+        return dtw_ndim.distance_fast(a, b)
+
+    def ref_w():
+        return dtw_ndim.distance_fast(a, b, window=100)
+
     an = a.copy()
     an[::7, 2:] = np.nan
-    rows.append(("`dtw_distance` symmetric2, l2, 1/7 of samples with NaN τ channels",
-                 best_time(lambda: dtw_distance(an, b), reps)))
-    rows.append(("`dtw` with path (symmetric2, l2)", best_time(lambda: dtw(a, b), reps)))
-    rows.append(("`dtw` no path, with path length (symmetric2, l2)",
-                 best_time(lambda: dtw(a, b, return_path=False), reps)))
-    t_ref_w = best_time(lambda: dtw_ndim.distance_fast(a, b, window=100), reps)
-    rows.append(("dtaidistance `distance_fast`, window=100", t_ref_w))
-    rows.append(("`dtw_distance` symmetric1 sqeuclidean, window=100",
-                 best_time(lambda: dtw_distance(a, b, step="symmetric1", metric="sqeuclidean", window=100),
-                           reps)))
-    rows.append(("`dtw_distance` symmetric2 l2, window=100",
-                 best_time(lambda: dtw_distance(a, b, window=100), reps)))
+    cases = [
+        ("`dtw_distance` symmetric1, sqeuclidean (same quantity)", ref,
+         lambda: dtw_distance(a, b, step="symmetric1", metric="sqeuclidean")),
+        ("`dtw_distance` symmetric1, l2", ref, lambda: dtw_distance(a, b, step="symmetric1")),
+        ("`dtw_distance` symmetric2, l2 (default)", ref, lambda: dtw_distance(a, b)),
+        ("`dtw_distance` symmetric2, l1", ref, lambda: dtw_distance(a, b, metric="l1")),
+        ("`dtw_distance` symmetric2, l2, 1/7 of samples with NaN τ channels", ref,
+         lambda: dtw_distance(an, b)),
+        ("`dtw` with path (symmetric2, l2)", ref, lambda: dtw(a, b)),
+        ("`dtw` no path, with path length (symmetric2, l2)", ref, lambda: dtw(a, b, return_path=False)),
+        ("`dtw_distance` symmetric1 sqeuclidean, window=100 (vs dtaidistance window=100)", ref_w,
+         lambda: dtw_distance(a, b, step="symmetric1", metric="sqeuclidean", window=100)),
+        ("`dtw_distance` symmetric2 l2, window=100 (vs dtaidistance window=100)", ref_w,
+         lambda: dtw_distance(a, b, window=100)),
+    ]
+    rows = [(name, *paired(r, f, pairs)) for name, r, f in cases]
 
     # k-NN search
     search_rows = []
@@ -107,33 +127,36 @@ def main() -> None:
                                     float(np.median(times)), float(np.max(times)), stats / len(queries)))
 
     first = first_call_seconds()
-    ratio = rows[1][1] / t_ref
-    ratio_l2 = rows[3][1] / t_ref
     out = [
         "# DTW benchmark",
         "",
         f"`python bench/bench_dtw.py{' --quick' if args.quick else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, dtaidistance {dtai_version}. Minimum of {reps} runs; the 2-core machine "
-        "was shared with other jobs, so absolute times are noisy.",
+        f"numpy {np.__version__}, dtaidistance {dtai_version}. The 2-core machine was shared with "
+        "other jobs, so absolute times are noisy (ratios of interleaved runs much less so); search "
+        f"times are the best of {max(1, reps // 3) + 1} runs per query.",
         "",
-        "## 1000 × 1000, 4 channels, distance only",
+        "## 1000 × 1000, 4 channels",
         "",
-        "| implementation | time (ms) | × dtaidistance |",
-        "| --- | ---: | ---: |",
+        f"{pairs} interleaved pairs (dtaidistance, ours) per row; the ratio is the median of the "
+        "per-pair ratios, the times are the minima.",
+        "",
+        "| implementation | dtaidistance (ms) | ours (ms) | ratio |",
+        "| --- | ---: | ---: | ---: |",
     ]
-    for name, t in rows:
-        base = t_ref_w if "window=100" in name else t_ref
-        out.append(f"| {name} | {t * 1e3:.2f} | {t / base:.2f} |")
+    for name, tr, tf, ratio in rows:
+        out.append(f"| {name} | {tr * 1e3:.2f} | {tf * 1e3:.2f} | {ratio:.2f} |")
+    r_same, r_def = rows[0][3], rows[2][3]
     out += [
         "",
         f"Same quantity: dtaidistance {ref_val:.10f}, ours {ours_val:.10f} "
-        f"(relative difference {abs(ours_val - ref_val) / ref_val:.1e}).",
-        f"Target (≤ 2× dtaidistance): symmetric1/sqeuclidean {ratio:.2f}×, default symmetric2/l2 "
-        f"{ratio_l2:.2f}× — {'met' if max(ratio, ratio_l2) <= 2 else 'NOT met'}.",
-        "The `window=100` rows are relative to dtaidistance with the same window (its band is |i − j| "
-        "< 100 on equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
+        f"(relative difference {abs(ours_val - ref_val) / ref_val:.1e}). dtaidistance is "
+        "`dtw_ndim.distance_fast` (C; sqrt of the summed squared L2 along a symmetric1 path).",
+        f"Target (distance-only ≤ 2× dtaidistance): same quantity {r_same:.2f}×, default "
+        f"symmetric2/l2 {r_def:.2f}× — {'met' if max(r_same, r_def) <= 2 else 'NOT met'}.",
+        "The window rows compare with dtaidistance's own window=100 (its band is |i − j| < 100 on "
+        "equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
         "",
         f"Import + first call in a fresh interpreter (numba on-disk cache warm): {first:.2f} s.",
         "",

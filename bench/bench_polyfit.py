@@ -21,11 +21,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from signature.describe import describe  # noqa: E402
-from signature.estimate_polyfit import fit_derivatives, invariants  # noqa: E402
-from signature.trajectory import Trajectory  # noqa: E402
+from signature.describe import describe
+from signature.estimate_polyfit import fit_derivatives, invariants
+from signature.trajectory import Trajectory
 
 
 def curve(n: int, jitter: bool = False) -> Trajectory:
@@ -34,18 +34,22 @@ def curve(n: int, jitter: bool = False) -> Trajectory:
         t = t + np.random.default_rng(1).uniform(-0.2, 0.2, n) / 100.0
         t[0], t[-1] = 0.0, (n - 1) / 100.0
     s = 0.3 * t
-    x = np.column_stack([np.cos(s) * (1 + 0.2 * np.sin(0.7 * s)), np.sin(s), 0.1 * s + 0.05 * np.cos(1.3 * s)])
+    x = np.column_stack([np.cos(s) * (1 + 0.2 * np.sin(0.7 * s)), np.sin(s),
+                         0.1 * s + 0.05 * np.cos(1.3 * s)])
     x += np.random.default_rng(0).normal(0, 1e-4, x.shape)
     return Trajectory(t, x)
 
 
-def best_of(fn, repeat: int = 3) -> float:
-    best = float("inf")
+def best_of(fn, repeat: int = 3) -> tuple[float, float]:
+    """Best wall-clock and best CPU (process) time in s; CPU time is what one core spends,
+    robust to other processes sharing the machine."""
+    wall = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def peak_mem(fn) -> int:
@@ -71,9 +75,10 @@ def main() -> None:
     ]
     for name, size, fn in cases:
         fn()  # warm-up (caches, page faults)
-        dt = best_of(fn)
-        rows.append((name, size, dt, size / dt / 1e6))
-        print(f"{name:40s} N={size:>9d} {dt:7.3f} s {size / dt / 1e6:6.2f} M samples/s", flush=True)
+        wall, cpu = best_of(fn)
+        rows.append((name, size, wall, cpu, size / cpu / 1e6))
+        print(f"{name:40s} N={size:>9d} wall {wall:7.3f} s cpu {cpu:7.3f} s "
+              f"{size / cpu / 1e6:6.2f} M samples/s (cpu)", flush=True)
     mem = []
     for size in (100_000, 400_000):
         t2 = curve(size)
@@ -90,9 +95,12 @@ def main() -> None:
         "",
         "Target: ≥ 2 M samples/s on one core; memory linear in N.",
         "",
-        "| case | N | time (s) | M samples/s |",
-        "| --- | ---: | ---: | ---: |",
-        *[f"| {a} | {b} | {c:.3f} | {d:.2f} |" for a, b, c, d in rows],
+        f"Machine load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
+        "(shared); throughput is computed from the process CPU time.",
+        "",
+        "| case | N | wall (s) | CPU (s) | M samples/s (CPU) |",
+        "| --- | ---: | ---: | ---: | ---: |",
+        *[f"| {a} | {b} | {c:.3f} | {d:.3f} | {e:.2f} |" for a, b, c, d, e in rows],
         "",
         "| N | peak traced memory (MB) | bytes / sample |",
         "| ---: | ---: | ---: |",

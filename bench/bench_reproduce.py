@@ -49,7 +49,8 @@ def throughput(n: int, repeats: int, python_n: int) -> list[tuple[str, int, floa
         ("darboux (numpy bulk + compiled quaternion product)", n,
          _best(lambda: integrate_darboux(k, t, h, z, eye, kappa_s=ks, tau_s=ts), repeats)),
         ("magnus4", n, _best(lambda: integrate_magnus4(k, ks, t, ts, h, z, eye), repeats)),
-        ("euler, paper Eqs. 7-12 (numba loop)", n, _best(lambda: integrate_euler(k, t, h, h, z, eye), repeats)),
+        ("euler, paper Eqs. 7-12 (numba loop)", n,
+         _best(lambda: integrate_euler(k, t, h, h, z, eye), repeats)),
     ]
     q = rotvec_to_quat(np.stack([t[:-1], np.zeros(n), k[:-1]], axis=1) * h[:, None])
     rows.append(("cumulative product only: compiled loop", n,
@@ -84,7 +85,7 @@ def accuracy() -> list[tuple[str, int, float, float, float]]:
 
 
 def orthonormality(n: int) -> tuple[float, float]:
-    k, ks, t, ts, h = _channels(n)
+    k, _, t, _, h = _channels(n)
     _, f_d = integrate_darboux(k, t, h * 5, np.zeros(3), np.eye(3))
     _, f_e = integrate_euler(k, t, h * 5, h * 5, np.zeros(3), np.eye(3))
     return float(orthonormality_error(f_d).max()), float(orthonormality_error(f_e).max())
@@ -98,13 +99,14 @@ def main() -> None:
     rows = throughput(n, 2 if args.quick else 3, 20_000 if args.quick else 100_000)
     acc = accuracy()
     orth_d, orth_e = orthonormality(100_000)
-    py_rate = [r for r in rows if "plain Python" in r[0]][0]
+    py_rate = next(r for r in rows if "plain Python" in r[0])
     py_rate = py_rate[1] / py_rate[2]
     lines = [
         "# Reproduction integrators: throughput and accuracy",
         "",
         f"`python bench/bench_reproduce.py{' --quick' if args.quick else ''}` — "
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+        f"{platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} logical CPUs shared with other jobs (timings are best of several runs and "
         "noisy). numpy " + np.__version__ + ".",
         "",

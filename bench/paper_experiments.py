@@ -114,10 +114,10 @@ def basic_table(trajs: list[Trajectory], estimators: tuple[str, ...]) -> tuple[l
     rows = []
     stats: dict = {}
     for est in estimators:
+        sigs = [describe(traj, estimator=est) for traj in trajs]
         for integ, speed_from in (("euler", "auto"), ("darboux", "auto"), ("euler", "paper")):
             ub, rms, mx, fails = [], [], [], 0
-            for traj in trajs:
-                sig = describe(traj, estimator=est)
+            for traj, sig in zip(trajs, sigs, strict=True):
                 try:
                     rep = reproduce(sig, integrator=integ, speed_from=speed_from)
                     m = reproduction_metrics(sig, rep, traj)
@@ -133,7 +133,8 @@ def basic_table(trajs: list[Trajectory], estimators: tuple[str, ...]) -> tuple[l
                 mx.append(_rel(m["max"], ref))
             label = f"{integ}" + (" + Eq. 8 speed (paper as printed)" if speed_from == "paper" else
                                   " + speed channel")
-            stats[(est, integ, speed_from)] = (np.mean(ub) if ub else np.nan)
+            stats[(est, integ, speed_from)] = ((np.mean(ub), np.median(ub), np.mean(mx)) if ub
+                                               else (np.nan, np.nan, np.nan))
             if ub:
                 rows.append(f"| {est} | {label} | {len(ub)} | {np.mean(ub):.4f} | {np.median(ub):.4f} | "
                             f"{np.mean(rms):.2e} | {np.mean(mx):.2e} | {np.max(mx):.2e} | {fails} |")
@@ -178,14 +179,18 @@ def _variant_specs() -> list[tuple[str, dict, Callable]]:
     return [
         ("Fig. 14 start [10 20 30]", {"start": [10, 20, 30]}, moved([10, 20, 30], None)),
         ("Fig. 15 frame T=[1 0 0], N=[0 1 0]", {"frame": FRAME_15}, moved(None, FRAME_15)),
-        ("Fig. 16 frame T=[-0.119 0.588 0.8], N=[-0.98 -0.199 0]", {"frame": FRAME_16}, moved(None, FRAME_16)),
+        ("Fig. 16 frame T=[-0.119 0.588 0.8], N=[-0.98 -0.199 0]", {"frame": FRAME_16},
+         moved(None, FRAME_16)),
         ("Fig. 17 start [10 20 30] + frame I", {"start": [10, 20, 30], "frame": FRAME_15},
          moved([10, 20, 30], FRAME_15)),
         ("Fig. 18 scale 0.58, start [-50 30 -160]", {"scale": 0.58, "start": s18}, scaled(0.58, s18)),
         ("Fig. 19 scale 1.7, start [-50 30 -160]", {"scale": 1.7, "start": s18}, scaled(1.7, s18)),
-        ("Fig. 20 speed gain Δ = 3.2 (frame of Fig. 16)", {"speed_gain": 3.2, "frame": FRAME_16}, gained(3.2)),
+        ("Fig. 20 speed gain Δ = 3.2 (frame of Fig. 16)", {"speed_gain": 3.2, "frame": FRAME_16},
+         gained(3.2)),
         ("Fig. 21 resample step 0.5", {"resample_step": 0.5}, resampled(0.5)),
         ("Fig. 22 resample step 2", {"resample_step": 2.0}, resampled(2.0)),
+        ("Fig. 21 step 0.5, hermite resampling", {"resample_step": 0.5, "resample_method": "hermite"},
+         resampled(0.5)),
         ("Fig. 23 skip last 12", {"skip_last": 12}, skipped(0, 12)),
         ("Fig. 24 skip first 9", {"skip_first": 9}, skipped(9, 0)),
         ("reverse (Section 4.3)", {"reverse": True},
@@ -266,11 +271,14 @@ def main() -> None:
     ]
     for est in ("joint", "polyfit"):
         e, d = stats[(est, "euler", "auto")], stats[(est, "darboux", "auto")]
-        lines.append(f"- {est}: mean ū euler / darboux = {e / d:.1f}×.")
+        lines.append(f"- {est}: euler / darboux — mean ū {e[0] / d[0]:.1f}×, median ū {e[1] / d[1]:.1f}×, "
+                     f"mean max position error {e[2] / d[2]:.0f}×.")
     lines += [
         "",
-        "'Eq. 8 speed' recovers v = κ̇/κ_s as printed; it fails (non-finite) or blows up where "
-        "κ_s ≈ 0, which is why the signature carries a speed channel.",
+        "The mean ū is dominated by a few trajectories whose re-described κ_s, τ_s spike (ū weights "
+        "them by ℓ, ℓ²); the median is the robust summary. 'Eq. 8 speed' recovers v = κ̇/κ_s as "
+        "printed; it is non-finite or blows up where κ_s ≈ 0, which is why the signature carries a "
+        "speed channel.",
         "",
         "## Section-4 variants (Figs. 14–24 parameters), polyfit signatures, darboux",
         "",

@@ -162,6 +162,18 @@ def detect_board(img: np.ndarray, board: Board, *, max_sharpness_px: float = 6.0
     if not (np.all(np.isfinite(corners)) and corners[:, 0].min() >= 0 and corners[:, 1].min() >= 0
             and corners[:, 0].max() <= w - 1 and corners[:, 1].max() <= h - 1):
         return Detection(found=False, corners=None, method=method, reason="board not found")
+    # Both detectors also accept sub-grids of a larger board and, rarely, grids of non-corners:
+    # verify that every corner is a checker X-corner and that the pattern stops at the grid edge.
+    is_board, n_fail = grid_is_checkerboard(img, corners, board)
+    if not is_board:
+        return Detection(found=False, corners=None, method=method,
+                         reason=f"board not found ({n_fail} of {board.n_corners} grid points are not "
+                                "checker corners)")
+    sides = pattern_continues(img, corners, board)
+    if sides:
+        return Detection(found=False, corners=None, method=method,
+                         reason=f"board larger than {board.cols}x{board.rows} "
+                                f"(the pattern continues at the {'/'.join(sides)} edge)")
     try:
         est = cv2.estimateChessboardSharpness(img, pat, corners.reshape(-1, 1, 2).astype(np.float32))
         sharp = float(est[0][0])
@@ -196,7 +208,8 @@ def align_ordering(ref: np.ndarray, other: np.ndarray, board: Board) -> np.ndarr
     return np.ascontiguousarray(best)
 
 
-def _xcorner_scores(img: np.ndarray, p: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _xcorner_scores(img: np.ndarray, p: np.ndarray, u: np.ndarray, v: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """Checker X-corner evidence at points p (n, 2) with local grid steps u, v (n, 2) (px).
 
     Samples the four quadrant centres p + 0.3 (+-u +-v) (3x3 box-averaged) and returns
@@ -214,7 +227,31 @@ def _xcorner_scores(img: np.ndarray, p: np.ndarray, u: np.ndarray, v: np.ndarray
     return np.abs((q1 + q3) - (q2 + q4)) / 2, np.abs(q1 - q3) + np.abs(q2 - q4)
 
 
-def pattern_continues(img: np.ndarray, corners: np.ndarray, board: Board, min_fraction: float = 0.6) -> list[str]:
+def xcorner_mask(img: np.ndarray, corners: np.ndarray, board: Board) -> np.ndarray:
+    """(rows, cols) bool: which detected corners look like checker X-corners (opposite quadrants
+    alike: inconsistency < 0.5 x contrast). On the OpenCV set and on renders every correct corner
+    passes (worst inconsistency/contrast 0.19); a row of board-edge points taken for corners fails."""
+    g = np.asarray(corners, dtype=np.float64).reshape(board.rows, board.cols, 2)
+    du = np.gradient(g, axis=1).reshape(-1, 2)
+    dv = np.gradient(g, axis=0).reshape(-1, 2)
+    c, inc = _xcorner_scores(img, g.reshape(-1, 2), du, dv)
+    with np.errstate(invalid="ignore"):
+        return (inc < 0.5 * c).reshape(board.rows, board.cols)
+
+
+def grid_is_checkerboard(img: np.ndarray, corners: np.ndarray, board: Board) -> tuple[bool, int]:
+    """Whether a detected grid is made of checker X-corners: at most max(1, 2 %) corners fail and
+    no outer row or column is half made of failures (a shifted grid that took the board edge for a
+    row of corners). Returns (ok, number of failing corners)."""
+    ok = xcorner_mask(img, corners, board)
+    n_fail = int(np.sum(~ok))
+    edges = (ok[0], ok[-1], ok[:, 0], ok[:, -1])
+    edge_bad = any(np.mean(~e) >= 0.5 for e in edges)
+    return (n_fail <= max(1, int(0.02 * ok.size)) and not edge_bad), n_fail
+
+
+def pattern_continues(img: np.ndarray, corners: np.ndarray, board: Board,
+                      min_fraction: float = 0.6) -> list[str]:
     """Sides ("top", "bottom", "left", "right" of the grid) beyond which the checker pattern goes on
     with another row/column of X-corners: the physical board is larger than ``board`` says (the
     detectors also accept a sub-grid of a larger board). Empty for a correctly sized board."""
@@ -226,7 +263,8 @@ def pattern_continues(img: np.ndarray, corners: np.ndarray, board: Board, min_fr
     ref = float(np.nanmedian(c_ref))
     if not np.isfinite(ref) or ref <= 0:
         return []
-    sides = {"left": g, "right": g[:, ::-1], "top": g.transpose(1, 0, 2), "bottom": g[::-1].transpose(1, 0, 2)}
+    sides = {"left": g, "right": g[:, ::-1], "top": g.transpose(1, 0, 2),
+             "bottom": g[::-1].transpose(1, 0, 2)}
     out = []
     for name, a in sides.items():
         # quadratic extrapolation one step beyond the first column of a (rows of a run outwards)
@@ -234,7 +272,8 @@ def pattern_continues(img: np.ndarray, corners: np.ndarray, board: Board, min_fr
         u = a[:, 0] - a[:, 1]
         v = np.gradient(a[:, 0], axis=0)
         c, inc = _xcorner_scores(img, p, u, v)
-        ok = (c > 0.6 * ref) & (inc < 0.4 * c)
+        with np.errstate(invalid="ignore"):
+            ok = (c > 0.6 * ref) & (inc < 0.4 * c)
         if np.mean(ok) >= min_fraction:
             out.append(name)
     return out

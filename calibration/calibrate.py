@@ -208,12 +208,16 @@ def _stereo(obj: list[np.ndarray], pl: list[np.ndarray], pr: list[np.ndarray], m
 
 
 def _pair_reason(dl: Detection, dr: Detection) -> str:
+    plain = "board not found"
     if not dl.found and not dr.found:
-        return "board not found in either view"
-    if not dl.found:
-        return "board not found in left view"
-    if not dr.found:
-        return "board not found in right view"
+        if dl.reason == dr.reason == plain:
+            return "board not found in either view"
+        return f"left view: {dl.reason or plain}; right view: {dr.reason or plain}"
+    for side, d in (("left", dl), ("right", dr)):
+        if not d.found:
+            if d.reason in ("", plain):
+                return f"board not found in {side} view"
+            return f"{side} view: {d.reason}"
     if dl.reason:
         return f"left view {dl.reason}"
     if dr.reason:
@@ -367,6 +371,11 @@ def detect_pairs(left: Iterable[ImageItem], right: Iterable[ImageItem], board: B
     if count == 0 or size is None:
         raise CalibrationError("no images to calibrate from")
     if not any(d.found for d in dl) and not any(d.found for d in dr):
+        if any("larger" in d.reason for d in dl + dr):
+            raise CalibrationError(
+                f"board {board.cols}x{board.rows} not found in any of the {count} image pairs, but a larger "
+                f"checkerboard is visible (first: {nl[0] if nl else first}); "
+                "count its inner corners for --board")
         raise CalibrationError(f"board {board.cols}x{board.rows} (inner corners) not found in any of the "
                                f"{count} image pairs (first: {nl[0] if nl else first}); wrong --board size?")
     return nl, nr, dl, dr, size

@@ -283,16 +283,26 @@ def _inside(px: np.ndarray, size: tuple[int, int], margin: float) -> bool:
                 and np.all(px[:, 1] >= margin) and np.all(px[:, 1] <= h - 1 - margin))
 
 
+def default_board_distance(rig: StereoRig, board: Board) -> tuple[float, float]:
+    """Distances (length units) at which the board spans 80 % and 45 % of the image width."""
+    x0, _, x1, _ = board.extent
+    f = 0.5 * (rig.left.fx + rig.right.fx)
+    w = rig.left.image_size[0]
+    return (f * (x1 - x0) / (0.8 * w), f * (x1 - x0) / (0.45 * w))
+
+
 def sample_board_poses(rig: StereoRig, board: Board, n_views: int, rng: np.random.Generator,
-                       n_partial: int = 0, distance: tuple[float, float] = (0.75, 1.3),
+                       n_partial: int = 0, distance: tuple[float, float] | None = None,
                        max_tilt_deg: float = 40.0, max_roll_deg: float = 20.0
                        ) -> list[tuple[np.ndarray, np.ndarray, bool]]:
     """Random board poses (R_board, t_board, partial) in the world frame.
 
     Full views keep the whole board outline inside both images (10 px margin); the last
     ``n_partial`` views put the board partly outside one camera (alternately right and left)
-    while keeping it inside the other.
+    while keeping it inside the other. ``distance`` (length units) defaults to the range in which
+    the board spans 45-80 % of the image width (0.72-1.27 m for a 9x6 board of 40 mm squares).
     """
+    distance = distance or default_board_distance(rig, board)
     C_r = rig.right_center
     mid = 0.5 * C_r
     centre_local = np.array([(board.cols - 1) / 2, (board.rows - 1) / 2, 0.0]) * board.square
@@ -302,7 +312,8 @@ def sample_board_poses(rig: StereoRig, board: Board, n_views: int, rng: np.rando
     while len(out) < n_views:
         tries += 1
         if tries > 5000 * max(n_views, 1):
-            raise RuntimeError("could not place the board; make it smaller or the distance larger")
+            raise ValueError(f"could not place the {board.cols}x{board.rows} board (square {board.square:g}) "
+                             f"at distances {distance[0]:.3g}-{distance[1]:.3g} in both cameras")
         partial = len(out) >= n_views - n_partial
         d = rng.uniform(*distance)
         spread = 0.35 if not partial else 0.8
@@ -340,7 +351,7 @@ def sample_board_poses(rig: StereoRig, board: Board, n_views: int, rng: np.rando
 def render_board_views(rig: StereoRig, board: Board, n_views: int, seed: int = 0, monochrome: bool = True,
                        *, n_partial: int = 2, sigma_grey: float = 2.0, supersample: int = 3,
                        blur_sigma: tuple[float, float] = (0.3, 0.7), n_blurred: int = 0,
-                       distance: tuple[float, float] = (0.75, 1.3)) -> list[BoardView]:
+                       distance: tuple[float, float] | None = None) -> list[BoardView]:
     """Render ``n_views`` stereo views of ``board`` through ``rig`` with known truth.
 
     Args:
@@ -354,7 +365,8 @@ def render_board_views(rig: StereoRig, board: Board, n_views: int, seed: int = 0
         sigma_grey: sensor noise standard deviation in grey levels.
         supersample: anti-aliasing sub-pixels per pixel side.
         blur_sigma: range of the Gaussian optical blur (px) of normal views.
-        distance: range of board distances from the rig (length units).
+        distance: range of board distances from the rig (length units); default: where the
+            board spans 45-80 % of the image width (:func:`default_board_distance`).
 
     Returns:
         the views, in order; the partial and blurred ones are at the end, shuffled in.

@@ -39,6 +39,8 @@ class DetectConfig:
         skin_hue: (low, high) skin hue range in OpenCV units (0..180, wrapping through 0).
         skin_sat: (low, high) skin saturation range (0..255); skin_val_min: minimum value.
         max_candidates: blobs returned per view.
+        scale: detection runs on frames resized by this factor (speed); results are in
+            full-resolution pixels.
     """
 
     diff_threshold: float = 18.0
@@ -49,6 +51,7 @@ class DetectConfig:
     skin_sat: tuple[int, int] = (35, 200)
     skin_val_min: int = 50
     max_candidates: int = 4
+    scale: float = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +86,12 @@ def skin_mask(bgr: np.ndarray, config: DetectConfig | None = None) -> np.ndarray
     return m1
 
 
+def _looks_grey(img: np.ndarray) -> bool:
+    """A 3-channel frame whose channels (nearly) agree: a monochrome camera stored as BGR."""
+    s = img[::16, ::16].astype(np.int16)
+    return bool(np.percentile(np.abs(s[..., 0] - s[..., 1]) + np.abs(s[..., 1] - s[..., 2]), 99) <= 6)
+
+
 def _as_float(img: np.ndarray) -> np.ndarray:
     return img.astype(np.float32)
 
@@ -102,9 +111,24 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
     good = [f for f in frames if f is not None]
     if len(good) < 3 or frames[-1] is None:
         raise CaptureError("automatic initialisation needs at least 3 readable frames ending in a readable one")
+    if c.scale != 1.0:
+        # Detect on downscaled frames (speed), report in full-resolution pixels.
+        H0, W0 = good[-1].shape[:2]
+        small = [cv2.resize(f, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA) for f in good]
+        sub = DetectConfig(**{**c.__dict__, "scale": 1.0, "min_area_px": max(4, int(c.min_area_px * c.scale**2))})
+        out = []
+        for cd in detect_candidates(small, sub):
+            x, y, w, h = cd.roi
+            k = 1.0 / c.scale
+            x0, y0 = int(np.floor(x * k)), int(np.floor(y * k))
+            x1, y1 = min(int(np.ceil((x + w) * k)), W0), min(int(np.ceil((y + h) * k)), H0)
+            mask = cv2.resize(cd.mask, (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
+            out.append(Candidate((x0, y0, x1 - x0, y1 - y0), (cd.centre + 0.5) * k - 0.5, cd.area * k * k,
+                                 mask, cd.score, cd.motion, cd.skin, cd.compactness))
+        return out
     last, prev = good[-1], good[-2]
-    colour = last.ndim == 3
-    stack = np.stack(good[:: max(1, len(good) // 15)] + [last] if len(good) > 15 else good)
+    colour = last.ndim == 3 and not _looks_grey(last)
+    stack = np.stack(good[:: max(1, len(good) // 9)][:9])
     bg = np.median(stack, axis=0).astype(np.float32)
     H, W = last.shape[:2]
 

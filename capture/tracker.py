@@ -539,16 +539,15 @@ def _edge_ellipse(mask: np.ndarray, d: np.ndarray, centre: tuple[float, float], 
     pts = max(cnts, key=len)[:, 0, :].astype(np.float64)
     if len(pts) < 20:
         return None
-    n = np.asarray(centre) - pts
-    n /= np.linalg.norm(n, axis=1, keepdims=True) + 1e-9
-    h, w = d.shape
-    inside = np.zeros(len(pts))
-    for step in (2.0, 3.0):
-        q = np.round(pts + step * n).astype(int)
-        q[:, 0] = np.clip(q[:, 0], 0, w - 1)
-        q[:, 1] = np.clip(q[:, 1], 0, h - 1)
-        inside = np.maximum(inside, d[q[:, 1], q[:, 0]])
-    strong = inside >= max(3.0 * thr, 0.5 * float(np.percentile(inside, 80)))
+    # Edge strength: the background difference's gradient across the outline. A silhouette edge
+    # is a step (|grad d| of the order of the contrast per pixel); a cut through the shading is a
+    # slow fade (|grad d| = the shading gradient, a few grey levels per pixel).
+    gx = cv2.Sobel(d, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(d, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    gm = cv2.dilate(np.hypot(gx, gy), np.ones((3, 3), np.uint8))
+    q = pts.astype(int)
+    g = gm[q[:, 1], q[:, 0]]
+    strong = g >= max(thr, 0.4 * float(np.percentile(g, 80)))
     frac = float(strong.mean())
     if frac >= 0.95 or strong.sum() < 20 or frac < 0.4:
         return None

@@ -6,7 +6,7 @@
 * ``darboux`` — exact piecewise-helix steps with per-step κ̄, τ̄ (second order): endpoint
   averages, refined to the cubic-Hermite midpoint value where κ_s, τ_s are given; a rotation about
   the Darboux vector (Rodrigues / quaternions) and the exact helix chord.
-* ``magnus4`` — fourth-order Magnus step with Gauss nodes, κ and τ at the nodes by cubic Hermite
+* ``magnus4`` — fourth-order Magnus step with Gauss nodes, κ and τ at the nodes by Hermite
   interpolation from the κ_s, τ_s channels; position by a derivative-corrected Simpson rule with
   a half-step frame.
 
@@ -28,6 +28,7 @@ from reproduce.frames import (
     quat_to_matrix,
     rotvec_to_quat,
 )
+from reproduce.speed import time_derivative
 
 INTEGRATORS = ("euler", "darboux", "magnus4")
 
@@ -82,22 +83,50 @@ def integrate_darboux(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray, start: 
 
 
 def _hermite(c: float, y0: np.ndarray, y1: np.ndarray, d0: np.ndarray, d1: np.ndarray,
-             h: np.ndarray) -> np.ndarray:
-    """Cubic Hermite value at fraction c of steps of length h (values y, slopes d per length)."""
+             h: np.ndarray, a0: np.ndarray | None = None, a1: np.ndarray | None = None) -> np.ndarray:
+    """Hermite value at fraction c of steps of length h: cubic from values y and slopes d (per
+    length), quintic when the second derivatives a0, a1 (per length²) are given too."""
     c2, c3 = c * c, c * c * c
-    return ((2 * c3 - 3 * c2 + 1) * y0 + (c3 - 2 * c2 + c) * h * d0 + (-2 * c3 + 3 * c2) * y1
-            + (c3 - c2) * h * d1)
+    if a0 is None or a1 is None:
+        return ((2 * c3 - 3 * c2 + 1) * y0 + (c3 - 2 * c2 + c) * h * d0 + (-2 * c3 + 3 * c2) * y1
+                + (c3 - c2) * h * d1)
+    c4, c5 = c3 * c, c3 * c2
+    return ((1 - 10 * c3 + 15 * c4 - 6 * c5) * y0 + (c - 6 * c3 + 8 * c4 - 3 * c5) * h * d0
+            + 0.5 * (c2 - 3 * c3 + 3 * c4 - c5) * h * h * a0 + 0.5 * (c3 - 2 * c4 + c5) * h * h * a1
+            + (-4 * c3 + 7 * c4 - 3 * c5) * h * d1 + (10 * c3 - 15 * c4 + 6 * c5) * y1)
 
 
-def _magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, frac: float) -> np.ndarray:
+def _second_derivatives(y: np.ndarray, d: np.ndarray,
+                        h: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-step end second derivatives (a0, a1) (M − 1,) of a channel: 5-point differences of the
+    derivative channel d over arc length, replaced by those of the cubic Hermite interpolant
+    where not finite (then the quintic reduces to the cubic). None if some step has h ≤ 0."""
+    if y.shape[0] < 5 or not np.all(h > 0):
+        return None
+    s = np.concatenate([[0.0], np.cumsum(h)])
+    dd = time_derivative(s, d, width=5)
+    a0, a1 = dd[:-1].copy(), dd[1:].copy()
+    with np.errstate(invalid="ignore"):
+        cub0 = (6 * (y[1:] - y[:-1]) - h * (4 * d[:-1] + 2 * d[1:])) / (h * h)
+        cub1 = (-6 * (y[1:] - y[:-1]) + h * (2 * d[:-1] + 4 * d[1:])) / (h * h)
+    bad = ~(np.isfinite(a0) & np.isfinite(a1))
+    a0[bad] = cub0[bad]
+    a1[bad] = cub1[bad]
+    return a0, a1
+
+
+def _magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, frac: float, k2=None, t2=None) -> np.ndarray:
     """Magnus-4 rotation vectors (n, 3) over the first ``frac`` of each step."""
     k0, k1, ks0, ks1 = kappa[:-1], kappa[1:], kappa_s[:-1], kappa_s[1:]
     t0, t1, ts0, ts1 = tau[:-1], tau[1:], tau_s[:-1], tau_s[1:]
+    ka0, ka1 = (None, None) if k2 is None else k2
+    ta0, ta1 = (None, None) if t2 is None else t2
     hs = h * frac
     w = []
     for c in _GAUSS:
         cc = c * frac
-        w.append(darboux_vector(_hermite(cc, k0, k1, ks0, ks1, h), _hermite(cc, t0, t1, ts0, ts1, h)))
+        w.append(darboux_vector(_hermite(cc, k0, k1, ks0, ks1, h, ka0, ka1),
+                                _hermite(cc, t0, t1, ts0, ts1, h, ta0, ta1)))
     comm = (np.sqrt(3.0) / 12.0 * hs * hs)[:, None] * np.cross(w[0], w[1])
     return (0.5 * hs)[:, None] * (w[0] + w[1]) + comm
 
@@ -107,15 +136,19 @@ def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, t
                       gain: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Fourth-order Magnus integration (Gauss nodes c = ½ ∓ √3/6).
 
-    Ω = (h/2)(w₁ + w₂) + (√3/12) h² (w₁ × w₂) with w = (τ, 0, κ) at the nodes from cubic Hermite
-    data (κ, κ_s), (τ, τ_s); F_{k+1} = F_k exp(Ω). Positions by Simpson's rule with endpoint
-    derivative correction (exact for quintic T(s); T' = κN):
+    Ω = (h/2)(w₁ + w₂) + (√3/12) h² (w₁ × w₂) with w = (τ, 0, κ) at the nodes from Hermite data
+    (κ, κ_s), (τ, τ_s) — quintic, with the second derivatives from 5-point differences of κ_s, τ_s
+    over arc length (cubic where those are unavailable); F_{k+1} = F_k exp(Ω). Positions by
+    Simpson's rule with endpoint derivative correction (exact for quintic T(s); T' = κN):
     r_{k+1} = r_k + g_k [h(7T_k + 16T_{k+½} + 7T_{k+1})/30 + h²(κ_k N_k − κ_{k+1} N_{k+1})/60],
     T_{k+½} from a half-step Magnus-4 frame. Exact to rounding on a helix (constant κ, τ).
     """
-    kappa, kappa_s, tau, tau_s, h = (np.asarray(a, dtype=np.float64) for a in (kappa, kappa_s, tau, tau_s, h))
-    q_full = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 1.0))
-    q_half = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 0.5))
+    kappa, kappa_s, tau, tau_s, h = (np.asarray(a, dtype=np.float64)
+                                     for a in (kappa, kappa_s, tau, tau_s, h))
+    k2 = _second_derivatives(kappa, kappa_s, h)
+    t2 = _second_derivatives(tau, tau_s, h)
+    q_full = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 1.0, k2, t2))
+    q_half = rotvec_to_quat(_magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, 0.5, k2, t2))
     frames = accumulate_frames(frame, q_full)
     # Tangent of the half-step frame: first column of F_k R(q_half).
     t_mid = np.einsum("nij,nj->ni", frames[:-1], quat_to_matrix(q_half)[:, :, 0])

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from reproduce.variants import reverse_signature
 from signature.alignment import align
 from signature.compare import compare_signatures, position_pairs
 from signature.errors import InputError
@@ -73,7 +74,8 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
 
     The reproduction is described with ``estimator`` (default: the reference's own estimator if
     it is ``polyfit`` or ``joint``, else ``polyfit``) and matched to ``reference_sig`` by DTW
-    (:func:`signature.compare.compare_signatures`).
+    (:func:`signature.compare.compare_signatures`) — to the reversed reference when the
+    reproduction's ``sig_index`` column runs backwards (a ``reverse=True`` reproduction).
 
     Returns a dict with ``u``, ``ubar`` (Eq. 15, 2u/(P+Q) with the default symmetric2 step: see
     signature.dtw), ``normalized``, ``path_length``; ``rms``, ``max`` (L) and ``n_pairs`` of the
@@ -93,7 +95,10 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
     if reproduction.n_valid < 7:
         raise InputError(f"reproduction has {reproduction.n_valid} valid samples; metrics need at least 7")
     rep_sig = describe(reproduction, estimator=estimator, **dict(describe_options or {}))
-    cmp = compare_signatures(rep_sig, reference_sig, step=step, window=window, open_begin=open_ends,
+    col = reproduction.columns.get("sig_index")
+    reversed_rep = col is not None and col.size > 1 and bool(col[-1] < col[0])
+    target = reverse_signature(reference_sig) if reversed_rep else reference_sig
+    cmp = compare_signatures(rep_sig, target, step=step, window=window, open_begin=open_ends,
                              open_end=open_ends)
     out: dict[str, Any] = {
         "u": float(cmp.u), "ubar": float(cmp.ubar), "normalized": float(cmp.normalized),

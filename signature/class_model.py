@@ -411,9 +411,9 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
     for k in range(k_min, k_hi + 1):
         gm = GaussianMixture(n_components=k, covariance_type="full", reg_covar=reg_covar,
                              n_init=n_init, random_state=random_state, max_iter=500)
-        # small matrices: multi-threaded BLAS only adds contention (measured 0.3 s → 20 s per
-        # class on a loaded 2-core machine)
-        with threadpool_limits(limits=1, user_api="blas"):
+        # small problems: multi-threaded BLAS/OpenMP (k-means init) only add contention (measured
+        # 0.3 s → 20 s per class on a loaded 2-core machine)
+        with threadpool_limits(limits=1):
             gm.fit(x)
         b = float(gm.bic(x))
         ks.append(k)

@@ -28,7 +28,7 @@ import numpy as np
 from signature.class_model import ClassModelSet, prepare_instance
 from signature.dtw_cost import ChannelScaling, fit_channel_scaling, signature_features
 from signature.dtw_search import TemplateSet, build_templates, knn
-from signature.errors import InputError
+from signature.errors import InputError, TooShortError
 from signature.signature_type import Signature
 from signature.trajectory import Trajectory
 
@@ -184,16 +184,30 @@ def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = Non
 
     ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`). A
     trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
-    gap-free segment. Raises ``InputError``/``TooShortError`` if nothing can be described.
+    gap-free segment. A fixed polyfit ``window`` longer than that segment is shortened to the
+    longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
+    ``InputError``/``TooShortError`` if nothing can be described.
     """
-    from signature.describe import describe_segments
+    from signature.describe import MIN_SAMPLES, describe
+    from signature.gaps import split_segments
 
     opts = dict(options or {})
     unknown = set(opts) - set(DESCRIBE_KEYS)
     if unknown:
         raise InputError(f"unknown describe option(s): {', '.join(sorted(unknown))}")
-    segs = describe_segments(traj, **opts)
-    return max(segs, key=len)
+    max_gap = int(opts.get("max_gap", 3))
+    segs = split_segments(traj, max_gap, min_samples=MIN_SAMPLES)
+    if not segs:
+        raise TooShortError(f"no segment of the trajectory has {MIN_SAMPLES} valid samples between "
+                            f"gaps longer than max_gap = {max_gap}")
+    seg = max(segs, key=lambda s: s.traj.n_valid).traj
+    w = opts.get("window")
+    if isinstance(w, int) and w > len(seg):
+        n = len(seg) if len(seg) % 2 else len(seg) - 1
+        opts["window"] = max(n, MIN_SAMPLES)
+        if "degree" in opts and int(opts["degree"]) > opts["window"] - 1:
+            opts["degree"] = opts["window"] - 1
+    return describe(seg, **opts)
 
 
 def describe_like(traj: Trajectory, models: ClassModelSet) -> Signature:

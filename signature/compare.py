@@ -68,6 +68,8 @@ class ComparisonResult:
         correspondence: how positions were paired (trajectories only).
         align_scale: fitted similarity scale (1.0 for rigid; trajectories only).
         pairs: (K, 2) int64 trajectory row pairs used for rms/max (trajectories only).
+        p, q: the lengths P, Q in ū = 2u/(P+Q): samples that entered the DTW (those with a
+            finite feature; with open ends q is the matched span of b).
     """
 
     kind: str
@@ -93,6 +95,8 @@ class ComparisonResult:
     correspondence: str | None = None
     align_scale: float | None = None
     pairs: np.ndarray | None = None
+    p: int = 0
+    q: int = 0
 
     def to_dict(self, include_path: bool = False) -> dict[str, Any]:
         """JSON-serialisable dict: ``u``, ``ubar``, ``path_length`` ... (``path`` on request)."""
@@ -101,7 +105,7 @@ class ComparisonResult:
             "path_length": self.path_length, "n_a": self.n_a, "n_b": self.n_b,
             "b_start": self.b_start, "b_end": self.b_end, "step": self.step, "metric": self.metric,
             "window": self.window, "length_a": self.length_a, "length_b": self.length_b,
-            "scaling": dict(self.scaling),
+            "scaling": dict(self.scaling), "P": self.p, "Q": self.q,
         }
         if self.kind == "trajectory":
             d.update(rms=self.rms, max=self.max, n_pairs=self.n_pairs,
@@ -174,8 +178,8 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: ChannelScaling | 
         kind="signature", u=res.u, ubar=res.ubar, normalized=res.normalized,
         path_length=res.path_length, path=path, path_times=path_times, n_a=len(a), n_b=len(b),
         b_start=int(ib[res.b_start]), b_end=int(ib[res.b_end]), step=step, metric=metric,
-        window=win, length_a=len_a, length_b=len_b,
-        scaling=sc.to_dict(),
+        window=win, length_a=len_a, length_b=len_b, scaling=sc.to_dict(), p=int(ia.size),
+        q=int(res.b_end - res.b_start + 1) if (open_begin or open_end) else int(ib.size),
     )
 
 
@@ -294,5 +298,5 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
         path_times=sig.path_times if return_path else None, n_a=sig.n_a, n_b=sig.n_b,
         b_start=sig.b_start, b_end=sig.b_end, step=sig.step, metric=sig.metric, window=sig.window,
         length_a=sig.length_a, length_b=sig.length_b, scaling=sig.scaling, rms=al.rms, max=al.max,
-        n_pairs=al.n_pairs, correspondence=mode, align_scale=al.scale, pairs=pairs,
+        n_pairs=al.n_pairs, correspondence=mode, align_scale=al.scale, pairs=pairs, p=sig.p, q=sig.q,
     )

@@ -55,6 +55,12 @@ def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
     """Fill short gaps, trim lost ends; error on a long gap. Returns (traj, trimmed start, end)."""
     if len(traj) == 0 or traj.n_valid == 0:
         raise InputError("trajectory has no valid samples (all positions are NaN)")
+    if traj.n_valid == len(traj):  # nothing lost: no copies
+        if len(traj) < MIN_SAMPLES:
+            raise TooShortError(
+                f"trajectory has {len(traj)} valid samples; a signature needs at least {MIN_SAMPLES}"
+            )
+        return traj, 0, 0
     filled = fill_short_gaps(traj, max_gap)
     valid = filled.valid
     first = int(np.argmax(valid))

@@ -105,12 +105,27 @@ def _row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
     """out[j] = d(i, j) for j in j0..j1 (see module docstring); metric 0 = l2, 1 = l1, 2 = sq."""
     c_n = a.shape[1]
     if not has_nan:
-        if metric == 1:
+        if metric == 1 and c_n == 4:
+            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
+            for j in range(j0, j1 + 1):
+                out[j] = (w0 * abs(a0 - b[j, 0]) + w1 * abs(a1 - b[j, 1]) + w2 * abs(a2 - b[j, 2])
+                          + w3 * abs(a3 - b[j, 3]))
+        elif metric == 1:
             for j in range(j0, j1 + 1):
                 acc = 0.0
                 for c in range(c_n):
                     acc += w[c] * abs(a[i, c] - b[j, c])
                 out[j] = acc
+        elif c_n == 4:  # the signature case, unrolled so that the loop over j vectorises
+            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
+            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
+            for j in range(j0, j1 + 1):
+                d0 = a0 - b[j, 0]
+                d1 = a1 - b[j, 1]
+                d2 = a2 - b[j, 2]
+                d3 = a3 - b[j, 3]
+                out[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2 + w3 * d3 * d3
         else:
             for j in range(j0, j1 + 1):
                 acc = 0.0
@@ -118,9 +133,9 @@ def _row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
                     diff = a[i, c] - b[j, c]
                     acc += w[c] * diff * diff
                 out[j] = acc
-            if metric == 0:
-                for j in range(j0, j1 + 1):
-                    out[j] = math.sqrt(out[j])
+        if metric == 0:
+            for j in range(j0, j1 + 1):
+                out[j] = math.sqrt(out[j])
         return
     for j in range(j0, j1 + 1):
         acc = 0.0

@@ -15,6 +15,7 @@ gain), the squared bias is measured on the data against a fit of two degrees hig
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from math import comb
 
@@ -28,14 +29,13 @@ MAD_TO_SIGMA = 1.0 / 0.6745
 
 def extent(xyz: np.ndarray) -> float:
     """Diagonal of the bounding box of the finite samples (L)."""
-    ok = np.all(np.isfinite(xyz), axis=1)
-    if not np.any(ok):
-        return 0.0
-    p = xyz[ok]
-    return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN input
+        lo, hi = np.nanmin(xyz, axis=0), np.nanmax(xyz, axis=0)
+    return float(np.linalg.norm(hi - lo)) if np.all(np.isfinite(lo)) else 0.0
 
 
-MAX_NOISE_WINDOWS = 50_000
+MAX_NOISE_WINDOWS = 20_000
 """Noise estimates use at most this many (evenly spread) difference stencils."""
 
 
@@ -129,7 +129,8 @@ def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
 
 def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                    degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
-                   max_centres: int = 800) -> WindowChoice:
+                   max_centres: int = 800, pilot: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                   weighted: bool = True) -> WindowChoice:
     """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
 
     For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
@@ -177,7 +178,27 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
             cache[(m, p)] = uniform_weights(m, p, MAX_DERIV)[m] / (m * dt) ** powers[:, None]
         return cache[(m, p)]
 
-    s2 = 3.0 * float(sigma) ** 2
+    s2 = np.full(MAX_DERIV + 1, 3.0 * float(sigma) ** 2)
+    proj: list[np.ndarray | None] | None = None
+    wts: list[np.ndarray] | None = None
+    if pilot is not None:
+        # project each derivative's error on the frame axis its channel depends on, and weight
+        # centres by the channel's sensitivity: speed <- T.r1, kappa <- N.r2 / v^2,
+        # tau <- B.r3 / (kappa v^3), tau_s <- B.r4 / (kappa v^4)
+        frames, kap, spd = (np.asarray(a)[centres] for a in pilot)
+        axis = (None, 0, 1, 2, 2)
+        proj = [None if a is None else frames[:, :, a] for a in axis]
+        s2[1:] = float(sigma) ** 2
+        if weighted:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                raw = [np.ones_like(spd), np.ones_like(spd), spd**-4.0, (kap * spd**3) ** -2.0,
+                       (kap * spd**4) ** -2.0]
+            wts = []
+            for r in raw:
+                r = np.where(np.isfinite(r), r, 0.0)
+                cap = np.percentile(r, 90) if np.any(r > 0) else 1.0
+                r = np.minimum(r, cap)
+                wts.append(r / max(float(r.mean()), 1e-300))
     best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
     for m, p in cands:
         mr = max(m, (p + 3) // 2)
@@ -192,7 +213,15 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
             diff = np.einsum("jk,ckd->cjd", wpad - wr, win)
         else:
             diff = fit_at(t, x, centres, centres, m, p) - fit_at(t, x, centres, centres, mr, p + 2)
-        bias2 = np.mean(np.einsum("cjd,cjd->cj", diff, diff), axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
+        if proj is None:
+            sq = np.einsum("cjd,cjd->cj", diff, diff)
+        else:
+            sq = np.stack([np.einsum("cd,cd->c", diff[:, j], proj[j]) ** 2 if proj[j] is not None
+                           else np.einsum("cd,cd->c", diff[:, j], diff[:, j]) for j in range(MAX_DERIV + 1)],
+                          axis=1)
+        if wts is not None:
+            sq = sq * np.stack(wts, axis=1)
+        bias2 = np.mean(sq, axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
         mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
         for j in range(MAX_DERIV + 1):
             if mse[j] < best[j][0] * (1 - 1e-9):

@@ -45,6 +45,7 @@ def test_signatures_json(sigs, capsys):
     d = json.loads(out)
     assert d["kind"] == "signature"
     assert d["ubar"] == pytest.approx(2 * d["u"] / (150 + 110))
+    assert (d["P"], d["Q"], d["n_a"], d["n_b"]) == (150, 110, 150, 110)
     assert d["path_length"] >= 150 and d["ubar"] < 0.3
     code, out, _ = run(capsys, sigs / "ref.npz", sigs / "other.npz", "--json", "--step", "symmetric1")
     assert json.loads(out)["ubar"] > 5.0
@@ -172,3 +173,20 @@ def test_help(capsys):
         main(["compare", "--help"])
     assert e.value.code == 0
     assert "ubar" in capsys.readouterr().out
+
+
+def test_stop_samples_are_left_out_of_the_dtw():
+    """Samples with all four channels NaN (stops) do not enter the DTW; P, Q count the rest and
+    the path still indexes the original samples."""
+    from signature.compare import compare_signatures
+
+    sig = curves.helix(n=60).signature()
+    vals = {c: getattr(sig, c).copy() for c in ("kappa", "kappa_s", "tau", "tau_s")}
+    for v in vals.values():
+        v[20:25] = np.nan
+    holed = sig.replace(**vals)
+    res = compare_signatures(holed, sig)
+    assert (res.p, res.q, res.n_a, res.n_b) == (55, 60, 60, 60)
+    assert res.ubar == pytest.approx(2 * res.u / 115)
+    assert not np.isin(res.path[:, 0], np.arange(20, 25)).any()
+    assert res.u == pytest.approx(0.0, abs=1e-9)  # the rest matches exactly

@@ -89,7 +89,7 @@ def check_path(res, p_n, q_n, lo, hi):
 def dtw_case(draw):
     p_n = draw(st.integers(1, 11))
     q_n = draw(st.integers(1, 11))
-    c_n = draw(st.integers(1, 3))
+    c_n = draw(st.integers(1, 5))  # 4 = the unrolled signature path
     seed = draw(st.integers(0, 2**31 - 1))
     nan_p = draw(st.sampled_from([0.0, 0.0, 0.3]))
     rng = np.random.default_rng(seed)

@@ -96,8 +96,14 @@ def test_metrics_on_variants():
     assert abs(m["arc_length_ratio"] - 1.7) < 1e-3
     assert m["max"] < 2e-3 * c.length
     rev = reproduce(sig, reverse=True)
-    m = reproduction_metrics(sig, rev, c.trajectory)
-    assert m["max"] < 1e-3 * c.length
+    m_rev = reproduction_metrics(sig, rev, c.trajectory)
+    assert m_rev["max"] < 1e-3 * c.length
+    base = reproduction_metrics(sig, reproduce(sig), c.trajectory)
+    assert m_rev["ubar"] < 3 * base["ubar"]  # compared with the reversed reference
+    lin = reproduction_metrics(sig, half, c.trajectory)
+    herm = reproduction_metrics(sig, reproduce(sig, resample_step=0.5, resample_method="hermite"),
+                                c.trajectory)
+    assert herm["ubar"] < 0.2 * lin["ubar"]
 
 
 def _msr_right_hand(path: Path) -> Trajectory:

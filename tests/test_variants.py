@@ -230,3 +230,33 @@ def test_variant_properties(sig, delta, step, k):
     b = resample(reproduce(sig, skip_first=k), step)
     assert np.abs(a.xyz - _scale_ref(b.xyz, delta)).max() < 1e-10 * delta * 20
     assert len(a) == int(np.floor((len(sig) - k - 1) / step + 1e-9)) + 1
+
+
+def test_hermite_resampling_stays_on_the_curve():
+    """Quintic-Hermite resampling of a constant-speed helix: every new point is on the helix."""
+    a, b = 2.0, 0.5
+    c = curves.helix(a=a, b=b, n=100, beta=0.0)
+    base = reproduce(c.signature())
+    rep = reproduce(c.signature(), resample_step=0.5, resample_method="hermite")
+    assert len(rep) == 2 * len(base) - 1
+    assert np.abs(rep.xyz[::2] - base.xyz).max() < 1e-12
+    radius = np.hypot(rep.xyz[:, 0], rep.xyz[:, 1])
+    phase = np.unwrap(np.arctan2(rep.xyz[:, 1], rep.xyz[:, 0]))
+    assert np.abs(radius - a).max() < 1e-8
+    assert np.abs(phase - rep.xyz[:, 2] / b).max() < 1e-8
+    # midpoints halve each step's arc length: uniform spacing at constant speed
+    seg = np.linalg.norm(np.diff(rep.xyz, axis=0), axis=1)
+    assert np.ptp(seg) < 1e-9
+    lin = reproduce(c.signature(), resample_step=0.5)
+    assert np.abs(np.hypot(lin.xyz[:, 0], lin.xyz[:, 1]) - a).max() > 1e-4  # chords cut inside
+
+
+def test_hermite_resampling_smooth_spacing(sig):
+    rep = reproduce(sig, resample_step=0.5, resample_method="hermite")
+    base = reproduce(sig)
+    assert abs(rep.arc_length() / base.arc_length() - 1) < 1e-3
+    seg = np.linalg.norm(np.diff(rep.xyz, axis=0), axis=1)
+    # no per-step stairs: spacing changes smoothly (second differences ≪ first differences)
+    assert np.abs(np.diff(seg, 2)).max() < 0.05 * np.abs(np.diff(seg)).max()
+    with pytest.raises(InputError, match="resample method"):
+        reproduce(sig, resample_step=0.5, resample_method="spline")

@@ -26,6 +26,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "demo",
     "view",
+    "import_data",
+    "learn",
+    "generate",
+    "classify",
 )
 
 

@@ -226,19 +226,29 @@ def _match_times(t_a: np.ndarray, t_b: np.ndarray, tol: float) -> tuple[np.ndarr
 
 
 def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> dict[str, Any]:
-    """Measured signature against the truth's, sample by sample (equal times) and by DTW."""
+    """Measured signature against the truth's (the noise-free path described by the same
+    estimator over the same span), sample by sample at equal times — over the interior samples
+    (not flagged ``edge``/``stop``) and over all (``_all``) — and by DTW (``ubar_vs_truth``).
+    Relative errors are divided by the truth's median |value|."""
     from signature.compare import compare_signatures
 
     ia, ib = _match_times(sig.t, sig_true.t, 0.25 / fps)
     out: dict[str, Any] = {"samples_matched": int(ia.size)}
-    kt = np.asarray(sig_true.kappa)[ib]
-    scale = float(np.nanmedian(np.abs(kt))) if ia.size else float("nan")
+    inner = np.ones(ia.size, dtype=bool)
+    for flag in ("edge", "stop"):
+        if flag in sig.flags:
+            inner &= ~np.asarray(sig.flags[flag])[ia]
+    out["samples_interior"] = int(np.count_nonzero(inner))
     for ch in ("kappa", "tau"):
         a = np.asarray(getattr(sig, ch))[ia]
         b = np.asarray(getattr(sig_true, ch))[ib]
         d = np.abs(a - b)
-        out[f"{ch}_abs_err_median"] = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else None
-        out[f"{ch}_rel_err_median"] = float(np.nanmedian(d) / scale) if np.any(np.isfinite(d)) else None
+        scale = float(np.nanmedian(np.abs(b))) if np.any(np.isfinite(b)) else float("nan")
+        for suffix, sel in (("", inner), ("_all", np.ones_like(inner))):
+            dd = d[sel]
+            ok = np.any(np.isfinite(dd))
+            out[f"{ch}_abs_err_median{suffix}"] = float(np.nanmedian(dd)) if ok else None
+            out[f"{ch}_rel_err_median{suffix}"] = float(np.nanmedian(dd) / scale) if ok else None
     if sig.speed is not None and sig_true.speed is not None:
         d = np.abs(np.asarray(sig.speed)[ia] - np.asarray(sig_true.speed)[ib])
         out["speed_rel_err_median"] = float(np.nanmedian(d) / np.nanmedian(np.asarray(sig_true.speed)[ib]))

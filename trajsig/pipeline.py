@@ -40,6 +40,8 @@ from trajsig import __version__
 REPORT_SCHEMA = "trajsig.report/1"
 SMOOTHING_METHODS = ("moving-average", "wavelet", "none")
 GAP_POLICIES = ("fill", "longest")
+SMOOTHING_DEFAULTS: dict[str, dict[str, Any]] = {"wavelet": {"levels": (1,)}, "moving-average": {"span": 3},
+                                                 "none": {}}
 
 
 # --------------------------------------------------------------------------------------------
@@ -51,8 +53,12 @@ class PipelineConfig:
     """What the pipeline does after tracking.
 
     Attributes:
-        smoothing: ``moving-average`` (adaptive, the paper's), ``wavelet`` or ``none``.
-        smoothing_options: keyword options of the smoother.
+        smoothing: ``wavelet`` (default), ``moving-average`` (adaptive, the paper's) or ``none``.
+        smoothing_options: keyword options of the smoother; None = :data:`SMOOTHING_DEFAULTS`
+            (wavelet thresholding of the finest detail level only; moving average over 3
+            samples). Light on purpose: the polyfit estimator already fits over windows chosen
+            from the noise level, and heavier pre-smoothing flattens the curve (on the demo a
+            span-7 moving average makes the 3-D error 4× the tracking error; see README).
         estimator, describe_options: signature estimator and its options (``max_gap``...).
         gaps: ``longest`` (default: describe the longest segment between gaps longer than
             ``max_gap``) or ``fill`` (a longer gap is an error); see :func:`describe_stage`.
@@ -66,8 +72,8 @@ class PipelineConfig:
         frenet_max: most Frenet frames drawn along the path; dtw_lines: most DTW warping lines.
     """
 
-    smoothing: str = "moving-average"
-    smoothing_options: Mapping[str, Any] = field(default_factory=dict)
+    smoothing: str = "wavelet"
+    smoothing_options: Mapping[str, Any] | None = None
     estimator: str = "polyfit"
     describe_options: Mapping[str, Any] = field(default_factory=dict)
     gaps: str = "longest"
@@ -98,7 +104,15 @@ class PipelineConfig:
 
     @property
     def primary(self) -> str:
+        """Name of the primary variant (written to rep.csv)."""
         return next(iter(self.variants))
+
+    @property
+    def smoother_options(self) -> dict[str, Any]:
+        """The smoother's options (given, or the defaults for the method)."""
+        if self.smoothing_options is None:
+            return dict(SMOOTHING_DEFAULTS[self.smoothing])
+        return dict(self.smoothing_options)
 
 
 @dataclass(frozen=True, eq=False)
@@ -428,7 +442,7 @@ def process_trajectory(traj: Trajectory, config: PipelineConfig,
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     say(f"smoothing ({config.smoothing})")
-    smoothed = smooth_stage(traj, config.smoothing, config.smoothing_options)
+    smoothed = smooth_stage(traj, config.smoothing, config.smoother_options)
     timings["smooth"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     say(f"describing ({config.estimator})")
@@ -457,12 +471,18 @@ def process_trajectory(traj: Trajectory, config: PipelineConfig,
 
 
 def _variant_parameters(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The variant's non-default reproduce() arguments, JSON-ready."""
+    import inspect
+
+    from reproduce.reproduce import reproduce_full
+
+    defaults = {k: p.default for k, p in inspect.signature(reproduce_full).parameters.items()
+                if p.default is not inspect.Parameter.empty}
     out: dict[str, Any] = {}
     for k, v in kwargs.items():
-        default = v is None or v is False or (k == "scale" and v == 1.0) or \
-            (k in ("skip_first", "skip_last") and v == 0) or (k == "integrator" and v == "darboux") or \
-            (k == "speed_from" and v == "auto")
-        if default:
+        d = defaults.get(k, inspect.Parameter.empty)
+        if v is None or (d is not inspect.Parameter.empty and not isinstance(v, np.ndarray | list | tuple)
+                         and v == d):
             continue
         if k == "speed_profile":
             out[k] = f"{len(v[0])} knots"
@@ -555,7 +575,7 @@ def base_report(inputs: Mapping[str, Any], config: PipelineConfig) -> dict[str, 
         "host": {"python": platform.python_version(), "machine": platform.machine(),
                  "cpus": os.cpu_count()},
         "inputs": {k: str(v) for k, v in inputs.items() if v is not None},
-        "settings": {"smoothing": config.smoothing, "smoothing_options": dict(config.smoothing_options),
+        "settings": {"smoothing": config.smoothing, "smoothing_options": config.smoother_options,
                      "estimator": config.estimator, "describe_options": dict(config.describe_options),
                      "gaps": config.gaps,
                      "primary_variant": config.primary,

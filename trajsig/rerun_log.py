@@ -290,7 +290,7 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
     if primary is not None:
         tabs3d.append(rrb.Spatial3DView(origin="world", name=f"DTW warping ({primary})",
                                         contents=[f"+ /world/dtw/{primary}/**"], eye_controls=eye_ctl))
-    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop, visible=primary is not None)
+    legend = rrb.PlotLegend(rrb.Corner2D.RightBottom, visible=primary is not None)
     plots = []
     for c in channels:
         rng = None if ranges is None else ranges.get(c)
@@ -320,13 +320,21 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
 
 def blueprint_for(sig: Signature, traj: Trajectory, variants: Sequence[str]) -> rrb.Blueprint:
     """The default blueprint with plot ranges from ``sig`` and a 3-D eye framing ``traj``."""
-    ranges = {ch: robust_range(getattr(sig, ch)) for ch in SIGNATURE_CHANNELS if getattr(sig, ch) is not None}
+    # Ranges from the interior samples: edge (shifted-window) and stop samples are the noisy ones.
+    inner = np.ones(len(sig), dtype=bool)
+    for flag in ("edge", "stop"):
+        if flag in sig.flags:
+            inner &= ~np.asarray(sig.flags[flag])
+    if np.count_nonzero(inner) < 5:
+        inner[:] = True
+    ranges = {ch: robust_range(np.asarray(getattr(sig, ch))[inner]) for ch in SIGNATURE_CHANNELS
+              if getattr(sig, ch) is not None}
     eye = None
     ok = traj.valid
     if np.any(ok):
         c = np.asarray(traj.xyz)[ok].mean(axis=0)
         d = max(float(np.linalg.norm(c)), 1e-3)
-        eye = ((c + d * np.array([-0.2, -0.3, -0.6])).tolist(), c.tolist())
+        eye = ((c + d * np.array([-0.12, -0.2, -0.38])).tolist(), c.tolist())
     return default_blueprint(variants, ranges=ranges, eye=eye)
 
 

@@ -12,7 +12,7 @@ from typing import Any
 from reproduce.integrators import INTEGRATORS
 from reproduce.reproduce import reproduce
 from reproduce.speed import SPEED_SOURCES
-from reproduce.variants import load_gain_profile
+from reproduce.variants import RESAMPLE_METHODS, load_gain_profile
 from signature.signature_io import load_signature
 from signature.trajectory_io import save_trajectory
 from trajsig.cli_common import CommandError, add_force, check_outputs, float_list, positive_float
@@ -49,6 +49,9 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--resample-step", type=float, default=None, metavar="S",
                    help="arc-length-preserving speed control: re-interpolate with a step of S samples "
                    "(0.5 halves the speed, 2 doubles it)")
+    g.add_argument("--resample-method", choices=RESAMPLE_METHODS, default="linear",
+                   help="linear: the paper's linear interpolation (default); hermite: C2 quintic Hermite "
+                   "along the reproduced curve (keeps it smooth)")
     g.add_argument("--skip-first", type=_non_negative_int, default=0, metavar="K",
                    help="do not reproduce the first K samples (Section 4.3)")
     g.add_argument("--skip-last", type=_non_negative_int, default=0, metavar="K",
@@ -80,6 +83,7 @@ def variant_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "speed_gain": args.speed_gain,
         "speed_profile": profile,
         "resample_step": args.resample_step,
+        "resample_method": getattr(args, "resample_method", "linear"),
         "skip_first": args.skip_first,
         "skip_last": args.skip_last,
         "reverse": bool(args.reverse),

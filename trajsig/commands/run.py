@@ -16,9 +16,13 @@ HELP = "track, smooth, describe, reproduce and compare a stereo recording (with 
 def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the post-tracking stages and of the recording (shared with ``demo``)."""
     g = parser.add_argument_group("processing")
-    g.add_argument("--smooth", dest="smoothing", choices=("moving-average", "wavelet", "none"),
-                   default="moving-average",
-                   help="smoother before describing (default: moving-average, the paper's adaptive one)")
+    g.add_argument("--smooth", dest="smoothing", choices=("wavelet", "moving-average", "none"),
+                   default="wavelet",
+                   help="smoother before describing (default: wavelet, finest level only)")
+    g.add_argument("--smooth-span", type=int, default=3, metavar="N",
+                   help="moving-average window in samples, odd (default 3)")
+    g.add_argument("--wavelet-levels", default="1", metavar="L[,L...]",
+                   help="wavelet detail levels to threshold, 1 = finest (default 1)")
     g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
                    help="signature estimator (default: polyfit)")
     g.add_argument("--max-gap", type=int, default=3, metavar="N",
@@ -33,6 +37,24 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
                    help="resize factor of the camera images in the recording, (0, 1] (default 0.5)")
     r.add_argument("--jpeg-quality", type=int, default=80, metavar="Q",
                    help="JPEG quality of the images in the recording, 1-100 (default 80)")
+
+
+def smoothing_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Options of the chosen smoother from ``--smooth-span`` / ``--wavelet-levels``."""
+    if args.smoothing == "moving-average":
+        if args.smooth_span < 1 or args.smooth_span % 2 == 0:
+            raise CommandError(f"--smooth-span must be an odd number >= 1, got {args.smooth_span}")
+        return {"span": args.smooth_span}
+    if args.smoothing == "wavelet":
+        try:
+            levels = tuple(int(v) for v in args.wavelet_levels.split(",") if v.strip())
+        except ValueError:
+            raise CommandError(f"--wavelet-levels: expected integers like 1 or 1,2, got "
+                               f"{args.wavelet_levels!r}") from None
+        if not levels or min(levels) < 1:
+            raise CommandError(f"--wavelet-levels must be integers >= 1, got {args.wavelet_levels!r}")
+        return {"levels": levels}
+    return {}
 
 
 def variant_name(kwargs: dict[str, Any]) -> str:
@@ -58,7 +80,19 @@ def variant_name(kwargs: dict[str, Any]) -> str:
         parts.append(f"speed-{kwargs['speed_from']}")
     if kwargs.get("length") is not None:
         parts.append(f"length{kwargs['length']:g}")
-    return "_".join(parts).replace(".", "p") or "faithful"
+    known = {"start", "frame", "scale", "speed_gain", "speed_profile", "resample_step", "skip_first",
+             "skip_last", "reverse", "integrator", "speed_from", "length"}
+    import inspect
+
+    from reproduce.reproduce import reproduce_full
+
+    defaults = {k: p.default for k, p in inspect.signature(reproduce_full).parameters.items()}
+    for k, v in kwargs.items():  # options added to reproduce() later
+        if k not in known and v is not None and k in defaults and v != defaults[k] \
+                and isinstance(v, str | int | float | bool):
+            parts.append(f"{k.replace('_', '-')}-{v}")
+    name = "_".join(parts).replace(".", "p") or "faithful"
+    return "".join(c if c.isalnum() or c in "-_" else "-" for c in name)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -123,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
         track_options.update(roi_left=tuple(args.roi_left), roi_right=tuple(args.roi_right))
     if args.max_gap < 0:
         raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
-    config = PipelineConfig(smoothing=args.smoothing, estimator=args.estimator, variants=variants,
+    config = PipelineConfig(smoothing=args.smoothing, smoothing_options=smoothing_options(args),
+                            estimator=args.estimator, variants=variants,
                             describe_options={"max_gap": args.max_gap}, gaps=args.gaps,
                             track_options=track_options, rerun=args.rerun, image_scale=args.image_scale,
                             jpeg_quality=args.jpeg_quality, max_frames=args.max_frames)

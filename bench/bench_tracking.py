@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Tracking throughput benchmark: stereo pairs per second at 768x576, decoding included.
+
+Renders synthetic hand scenes (colour and monochrome) once into two MJPG AVI files each, then
+times ``track_stereo`` over the two video files (FFmpeg decoding, CamShift in both views, epipolar
+check, triangulation). Also reports decode-only throughput, the accuracy on the decoded (JPEG
+compressed) frames, and the peak resident memory for a short and a 3x longer stream (streaming:
+memory must not grow with the length). Writes ``bench/results/tracking.md``.
+
+Usage: ``python bench/bench_tracking.py [--frames 150] [--repeats 3]``. Target: >= 100 pairs/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from calibration.synthetic import make_tm765_rig
+from capture.hand_scene import HandScene, SceneConfig
+from capture.paths import HandPath
+from capture.sources import StereoSource, open_source
+from capture.stereo_tracking import track_stereo
+from signature.atomic import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write_videos(scene: HandScene, folder: Path, loops: int = 1) -> tuple[Path, Path]:
+    """Both views as MJPG AVI files (quality 95), the scene repeated ``loops`` times."""
+    paths = (folder / "left.avi", folder / "right.avi")
+    w, h = scene.cameras[0].image_size
+    colour = not scene.config.monochrome
+    wrs = [cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), scene.config.fps, (w, h), colour)
+           for p in paths]
+    for wr in wrs:
+        wr.set(cv2.VIDEOWRITER_PROP_QUALITY, 95)
+    frames = [scene.render(k) for k in range(scene.config.n_frames)]
+    for _ in range(loops):
+        for left, right in frames:
+            wrs[0].write(left)
+            wrs[1].write(right)
+    for wr in wrs:
+        wr.release()
+    return paths
+
+
+def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[float, float, object]:
+    best, best_dec, res = np.inf, np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
+        best_dec = min(best_dec, (time.perf_counter() - t0) / n)
+        t0 = time.perf_counter()
+        res = track_stereo(StereoSource(open_source(left), open_source(right)), rig)
+        best = min(best, (time.perf_counter() - t0) / res.n_frames)
+    return 1.0 / best, 1.0 / best_dec, res
+
+
+def peak_rss_mb(left: Path, right: Path, rig_seed: int) -> float:
+    """Peak RSS (MB) of a fresh process tracking the two videos."""
+    code = (
+        "import resource;from calibration.synthetic import make_tm765_rig;"
+        "from capture.sources import StereoSource, open_source;from capture.stereo_tracking import track_stereo;"
+        f"r=track_stereo(StereoSource(open_source({str(left)!r}),open_source({str(right)!r})),"
+        f"make_tm765_rig(seed={rig_seed}));"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024, r.n_frames)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[0])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=150)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    rows, mem_rows = [], []
+    for name, mono in (("colour", False), ("monochrome", True)):
+        rig = make_tm765_rig(seed=0)
+        sc = HandScene(rig, SceneConfig(path=HandPath(shape="figure8", duration=args.frames / 25.0),
+                                        n_frames=args.frames, monochrome=mono, seed=7))
+        with tempfile.TemporaryDirectory() as tmp:
+            left, right = write_videos(sc, Path(tmp))
+            pps, dps, res = time_tracking(left, right, rig, args.repeats)
+            tj = res.trajectory
+            e = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
+            rms = 1000 * float(np.sqrt(np.nanmean(e[tj.valid] ** 2)))
+            rows.append((name, args.frames, pps, dps, 100 * tj.n_valid / len(tj), rms))
+            m1 = peak_rss_mb(left, right, 0)
+        with tempfile.TemporaryDirectory() as tmp:
+            left3, right3 = write_videos(sc, Path(tmp), loops=3)
+            m3 = peak_rss_mb(left3, right3, 0)
+        mem_rows.append((name, args.frames, m1, 3 * args.frames, m3))
+        print(f"{name}: {pps:.0f} pairs/s tracking (decode only {dps:.0f} pairs/s), "
+              f"{rows[-1][4]:.1f}% tracked, RMS {rms:.2f} mm; peak RSS {m1:.0f} MB / {m3:.0f} MB")
+    lines = [
+        "# Tracking throughput (`bench/bench_tracking.py`)",
+        "",
+        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}, "
+        f"OpenCV {cv2.__version__}; shared 2-core machine (other jobs running), best of {args.repeats}.",
+        "Input: synthetic 768x576 hand scenes (figure-eight sign, hand ~1 m, baseline 0.2 m, "
+        "cluttered background, 2 skin-coloured distractors, flicker, noise) written as two MJPG AVI "
+        "files (quality 95). Timing includes FFmpeg decoding of both streams, automatic "
+        "initialisation, CamShift in both views, epipolar check and triangulation.",
+        "",
+        "| scene | pairs | tracking (pairs/s) | decoding only (pairs/s) | tracked | 3-D RMS on decoded frames (mm) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, n, pps, dps, trk, rms in rows:
+        lines.append(f"| {name} | {n} | {pps:.0f} | {dps:.0f} | {trk:.1f} % | {rms:.2f} |")
+    lines += ["", "Target: >= 100 pairs/s (4x the 25 fps source rate).", "",
+              "Peak resident memory of a fresh process (streaming: no per-video buffers):", "",
+              "| scene | pairs | peak RSS (MB) | pairs | peak RSS (MB) |", "| --- | --- | --- | --- | --- |"]
+    for name, n1, m1, n3, m3 in mem_rows:
+        lines.append(f"| {name} | {n1} | {m1:.0f} | {n3} | {m3:.0f} |")
+    lines.append("")
+    atomic_write_text(ROOT / "bench" / "results" / "tracking.md", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    sys.exit(main())

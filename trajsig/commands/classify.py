@@ -1,0 +1,82 @@
+"""``trajsig classify --model model.npz --manifest test.csv -o predictions.csv``: recognise each
+trajectory by DTW nearest neighbour over signatures or by class-model likelihood."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+from pathlib import Path
+
+from signature.atomic import atomic_write_text
+from signature.class_model import load_models
+from signature.classify import METHODS, DTWClassifier, classify
+from trajsig.cli_common import CommandError, add_force, check_outputs
+from trajsig.commands.learn import _fraction, _positive_int, describe_entries
+from trajsig.importers import read_manifest
+
+HELP = "classify trajectories by signature DTW nearest neighbour or class-model likelihood"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "classify", help=HELP,
+        description=HELP + ". Each trajectory of the manifest is described like the training "
+        "data. Output CSV columns: path,label,predicted,score then method,neighbour (score: "
+        "dtw = average DTW distance ubar to the nearest template, lower is closer; likelihood = "
+        "mean log-density per row, higher is more typical). Prints the accuracy when the "
+        "manifest has labels. A trajectory that cannot be described gets an empty prediction.",
+    )
+    p.add_argument("--model", required=True, help="class-model file from 'trajsig learn' (.npz)")
+    p.add_argument("--manifest", required=True, help="CSV with a path column (label optional)")
+    p.add_argument("-o", "--output", required=True, help="predictions CSV")
+    p.add_argument("--method", choices=METHODS, default="dtw", help="dtw (default) or likelihood")
+    p.add_argument("--k", type=_positive_int, default=None,
+                   help="dtw: neighbours voting (default: the model's)")
+    p.add_argument("--dtw-window", type=_fraction, default=None, metavar="F",
+                   help="dtw: window as a fraction of the query length (default: the model's)")
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    check_outputs([args.output], [args.model, args.manifest], args.force)
+    models = load_models(args.model)
+    entries = read_manifest(args.manifest, require_label=False)
+    clf = None
+    if args.method == "dtw":
+        try:
+            clf = DTWClassifier.from_models(models, window=args.dtw_window, k=args.k)
+        except ValueError as e:
+            raise CommandError(f"{args.model}: {e}") from None
+    sigs, skipped = describe_entries(entries, models.describe_options, what="classify: describe")
+    for path, why in skipped[:10]:
+        print(f"trajsig classify: warning: cannot describe {path}: {why}", file=sys.stderr)
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(["path", "label", "predicted", "score", "method", "neighbour"])
+    n_lab = n_ok = 0
+    for e, sig in zip(entries, sigs, strict=True):
+        pred = None
+        if sig is not None:
+            try:
+                pred = classify(sig, models, args.method, dtw_classifier=clf)
+            except ValueError as ex:
+                print(f"trajsig classify: warning: {e.path}: {ex}", file=sys.stderr)
+        score = "" if pred is None or not math.isfinite(pred.score) else repr(float(pred.score))
+        w.writerow([e.path, e.label, "" if pred is None else pred.label, score, args.method,
+                    "" if pred is None or pred.neighbour is None else pred.neighbour])
+        if e.label:
+            n_lab += 1
+            n_ok += int(pred is not None and pred.label == e.label)
+    atomic_write_text(Path(args.output), out.getvalue())
+    msg = f"classified {len(entries)} trajectories ({args.method}) -> {args.output}"
+    if n_lab:
+        msg += f"; accuracy {n_ok}/{n_lab} = {n_ok / n_lab:.3f}"
+        unknown = {e.label for e in entries if e.label} - set(models.labels)
+        if unknown:
+            msg += f" ({len(unknown)} test label(s) not in the model)"
+    print(msg)
+    return 0

@@ -1,0 +1,172 @@
+"""``trajsig learn --manifest train.csv -o model.npz``: one GMM class model per label (Wu & Li
+2010, Sections 2.3 and 3.2) plus the training signatures as DTW templates.
+
+Also provides :func:`describe_entries` (manifest rows → signatures, with the skip policy), shared
+with ``trajsig classify``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from signature.class_model import DEFAULT_COMPONENTS, NORMALISATIONS, fit_class_models, save_models
+from signature.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from signature.dtw_cost import ChannelScaling
+from signature.signature_type import Signature
+from signature.trajectory_io import load_trajectory
+from trajsig import __version__
+from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.importers import ManifestEntry, read_manifest
+
+HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
+
+
+def components_arg(text: str) -> tuple[int, int]:
+    """``K`` or ``MIN-MAX`` (also ``MIN..MAX``) → (min, max)."""
+    s = text.replace("..", "-").strip()
+    try:
+        parts = [int(x) for x in s.split("-")] if "-" in s else [int(s)] * 2
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected K or MIN-MAX, got {text!r}") from None
+    if len(parts) != 2 or parts[0] < 1 or parts[1] < parts[0]:
+        raise argparse.ArgumentTypeError(f"expected 1 <= MIN <= MAX, got {text!r}")
+    return parts[0], parts[1]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], got {text!r}") from None
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], got {text!r}")
+    return v
+
+
+def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
+    """Signature-estimator options (``signature.describe``) stored in the model."""
+    g = parser.add_argument_group("description (signature.describe)")
+    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+                   help="signature estimator (default polyfit)")
+    g.add_argument("--window", type=int, default=None, metavar="W",
+                   help="polyfit window in samples (odd; default chosen from the noise level)")
+    g.add_argument("--degree", type=int, default=None, metavar="P", help="polyfit degree (>= 4)")
+    g.add_argument("--max-gap", type=int, default=3, metavar="G",
+                   help="fill gaps of up to G lost samples; longer gaps: the longest segment is used")
+
+
+def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
+    opts: dict[str, Any] = {"estimator": args.estimator, "max_gap": int(args.max_gap)}
+    if args.window is not None:
+        opts["window"] = int(args.window)
+    if args.degree is not None:
+        opts["degree"] = int(args.degree)
+    return opts
+
+
+def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any], *, strict: bool = False,
+                     what: str = "describe") -> tuple[list[Signature | None], list[tuple[str, str]]]:
+    """Load and describe every manifest row. A trajectory that cannot be described (too short,
+    degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
+    ``strict``, raises a one-line error naming the file. A missing/malformed file always raises."""
+    from tqdm import tqdm
+
+    sigs: list[Signature | None] = []
+    skipped: list[tuple[str, str]] = []
+    for e in tqdm(entries, desc=what, unit="traj", file=sys.stderr, disable=not sys.stderr.isatty()):
+        traj = load_trajectory(e.resolve())
+        try:
+            sigs.append(describe_for_class(traj, options))
+        except ValueError as ex:
+            if strict:
+                raise CommandError(f"{e.resolve()}: {ex}") from None
+            sigs.append(None)
+            skipped.append((e.path, " ".join(str(ex).split()) or type(ex).__name__))
+    return sigs, skipped
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "learn", help=HELP,
+        description=HELP + ". Each trajectory is described (signature.describe); per label a "
+        "Gaussian mixture over [time, kappa, kappa_s, tau, tau_s, speed] rows (time-normalised, "
+        "length-normalised, asinh-scaled; optionally DTW-aligned to the class medoid) is fitted "
+        "with the number of components chosen by BIC. The model file (NPZ, no pickles) also holds "
+        "the training signatures as templates for 'trajsig classify --method dtw'.",
+    )
+    p.add_argument("--manifest", required=True, help="CSV with columns path,label[,subject,...]")
+    p.add_argument("-o", "--output", required=True, help="model file (.npz)")
+    g = p.add_argument_group("class models (GMM)")
+    g.add_argument("--components", type=components_arg, default=DEFAULT_COMPONENTS, metavar="MIN-MAX",
+                   help=f"mixture components searched by BIC (default {DEFAULT_COMPONENTS[0]}-"
+                   f"{DEFAULT_COMPONENTS[1]}; capped at the class's number of instances)")
+    g.add_argument("--align", action="store_true",
+                   help="DTW-align each class's instances to its medoid first")
+    g.add_argument("--normalise", choices=NORMALISATIONS, default="length",
+                   help="length: dimensionless, scale-invariant rows (default); none: absolute units")
+    g.add_argument("--n-points", type=_positive_int, default=None, metavar="N",
+                   help="rows per instance (default: median described length)")
+    g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
+    d = p.add_argument_group("DTW templates")
+    d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
+                   help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
+    d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
+                   help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
+                   "(default 1, in robust-scale units)")
+    d.add_argument("--k", type=_positive_int, default=1, help="neighbours for the DTW vote (default 1)")
+    d.add_argument("--no-templates", action="store_true", help="do not store DTW templates")
+    add_describe_arguments(p)
+    p.add_argument("--strict", action="store_true",
+                   help="fail on a trajectory that cannot be described (default: skip it with a warning)")
+    add_force(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if Path(args.output).suffix.lower() != ".npz":
+        raise CommandError(f"-o {args.output}: the model file must end in .npz")
+    check_outputs([args.output], [args.manifest], args.force)
+    entries = read_manifest(args.manifest)
+    opts = describe_options_from(args)
+    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
+    keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
+    if not keep:
+        raise CommandError(f"{args.manifest}: no trajectory could be described "
+                           f"(first problem: {skipped[0][0]}: {skipped[0][1]})")
+    for path, why in skipped[:10]:
+        print(f"trajsig learn: warning: skipped {path}: {why}", file=sys.stderr)
+    if len(skipped) > 10:
+        print(f"trajsig learn: warning: skipped {len(skipped) - 10} more", file=sys.stderr)
+    s_list = [s for _, s in keep]
+    labels = [e.label for e, _ in keep]
+    names = [e.path for e, _ in keep]
+    dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k,
+                           base=ChannelScaling(length="arc", bound=args.dtw_bound))
+    try:
+        models = fit_class_models(
+            s_list, labels, names=names, keep_templates=not args.no_templates, describe_options=opts,
+            dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
+            align=args.align, n_points=args.n_points, random_state=args.seed,
+            metadata={"trajsig_version": __version__, "manifest": str(args.manifest),
+                      "n_trajectories": len(keep), "n_skipped": len(skipped)})
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    save_models(models, args.output)
+    ks = [m.n_components for m in models.models.values()]
+    print(f"learnt {len(models.models)} class models from {len(keep)} trajectories "
+          f"({len(skipped)} skipped; components {min(ks)}-{max(ks)}) -> {args.output}")
+    return 0
