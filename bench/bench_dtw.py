@@ -3,7 +3,8 @@
 Writes ``bench/results/dtw.md``. Run: ``python bench/bench_dtw.py [--quick]``.
 
 Inputs are random-walk (N, 4) float64 sequences (signature-feature-like: smooth, correlated).
-Times are the minimum over repeats (the machine is shared; the minimum is the least disturbed).
+Times are CPU time of this process (``time.process_time``), the minimum over repeats: the
+machine is shared, and CPU time is far less disturbed by other jobs than wall time.
 """
 
 from __future__ import annotations
@@ -32,9 +33,9 @@ def best_time(fn, repeats: int) -> float:
     fn()
     ts = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(time.process_time() - t0)
     return min(ts)
 
 
@@ -47,11 +48,11 @@ def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
     fn()
     tr, tf, ratios = [], [], []
     for _ in range(pairs):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ref()
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         fn()
-        t2 = time.perf_counter()
+        t2 = time.process_time()
         tr.append(t1 - t0)
         tf.append(t2 - t1)
         ratios.append((t2 - t1) / (t1 - t0))
@@ -133,9 +134,9 @@ def main() -> None:
         f"`python bench/bench_dtw.py{' --quick' if args.quick else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, dtaidistance {dtai_version}. The 2-core machine was shared with "
-        "other jobs, so absolute times are noisy (ratios of interleaved runs much less so); search "
-        f"times are the best of {max(1, reps // 3) + 1} runs per query.",
+        f"numpy {np.__version__}, dtaidistance {dtai_version}. Times are CPU time of this process "
+        "(`time.process_time`): the 2-core machine was shared with other jobs, which disturbs wall "
+        f"time far more. Search times are the best of {max(1, reps // 3)} runs per query.",
         "",
         "## 1000 × 1000, 4 channels",
         "",
@@ -158,7 +159,7 @@ def main() -> None:
         "The window rows compare with dtaidistance's own window=100 (its band is |i − j| < 100 on "
         "equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
         "",
-        f"Import + first call in a fresh interpreter (numba on-disk cache warm): {first:.2f} s.",
+        f"Import + first call in a fresh interpreter (wall time; numba on-disk cache warm): {first:.2f} s.",
         "",
         "## 1-NN search over 1000 templates (symmetric2, l2, rank by ū)",
         "",

@@ -53,23 +53,26 @@ def write_videos(scene: HandScene, folder: Path, loops: int = 1) -> tuple[Path, 
     return paths
 
 
-def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[float, float, object]:
-    best, best_dec, res = np.inf, np.inf, None
+def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[float, float, float, object]:
+    """(tracking pairs/s wall-clock, decode-only pairs/s, tracking pairs per CPU-second, result)."""
+    best, best_dec, best_cpu, res = np.inf, np.inf, np.inf, None
     for _ in range(repeats):
         t0 = time.perf_counter()
         n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
         best_dec = min(best_dec, (time.perf_counter() - t0) / n)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = track_stereo(StereoSource(open_source(left), open_source(right)), rig)
         best = min(best, (time.perf_counter() - t0) / res.n_frames)
-    return 1.0 / best, 1.0 / best_dec, res
+        best_cpu = min(best_cpu, (time.process_time() - c0) / res.n_frames)
+    return 1.0 / best, 1.0 / best_dec, 1.0 / best_cpu, res
 
 
 def peak_rss_mb(left: Path, right: Path, rig_seed: int) -> float:
     """Peak RSS (MB) of a fresh process tracking the two videos."""
     code = (
         "import resource;from calibration.synthetic import make_tm765_rig;"
-        "from capture.sources import StereoSource, open_source;from capture.stereo_tracking import track_stereo;"
+        "from capture.sources import StereoSource, open_source;"
+        "from capture.stereo_tracking import track_stereo;"
         f"r=track_stereo(StereoSource(open_source({str(left)!r}),open_source({str(right)!r})),"
         f"make_tm765_rig(seed={rig_seed}));"
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024, r.n_frames)")
@@ -89,34 +92,41 @@ def main() -> int:
                                         n_frames=args.frames, monochrome=mono, seed=7))
         with tempfile.TemporaryDirectory() as tmp:
             left, right = write_videos(sc, Path(tmp))
-            pps, dps, res = time_tracking(left, right, rig, args.repeats)
+            pps, dps, cps, res = time_tracking(left, right, rig, args.repeats)
             tj = res.trajectory
             e = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
             rms = 1000 * float(np.sqrt(np.nanmean(e[tj.valid] ** 2)))
-            rows.append((name, args.frames, pps, dps, 100 * tj.n_valid / len(tj), rms))
+            rows.append((name, args.frames, pps, dps, cps, 100 * tj.n_valid / len(tj), rms))
             m1 = peak_rss_mb(left, right, 0)
         with tempfile.TemporaryDirectory() as tmp:
             left3, right3 = write_videos(sc, Path(tmp), loops=3)
             m3 = peak_rss_mb(left3, right3, 0)
         mem_rows.append((name, args.frames, m1, 3 * args.frames, m3))
         print(f"{name}: {pps:.0f} pairs/s tracking (decode only {dps:.0f} pairs/s), "
-              f"{rows[-1][4]:.1f}% tracked, RMS {rms:.2f} mm; peak RSS {m1:.0f} MB / {m3:.0f} MB")
+              f"{cps:.0f} pairs per CPU-s, {rows[-1][5]:.1f}% tracked, RMS {rms:.2f} mm; "
+              f"peak RSS {m1:.0f} MB / {m3:.0f} MB")
     lines = [
         "# Tracking throughput (`bench/bench_tracking.py`)",
         "",
-        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}, "
+        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
+        f"Python {platform.python_version()}, "
         f"OpenCV {cv2.__version__}; shared 2-core machine (other jobs running), best of {args.repeats}.",
         "Input: synthetic 768x576 hand scenes (figure-eight sign, hand ~1 m, baseline 0.2 m, "
         "cluttered background, 2 skin-coloured distractors, flicker, noise) written as two MJPG AVI "
         "files (quality 95). Timing includes FFmpeg decoding of both streams, automatic "
         "initialisation, CamShift in both views, epipolar check and triangulation.",
         "",
-        "| scene | pairs | tracking (pairs/s) | decoding only (pairs/s) | tracked | 3-D RMS on decoded frames (mm) |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| scene | pairs | tracking, wall clock (pairs/s) | decoding only (pairs/s) | "
+        "tracking per CPU-second "
+        "(pairs) | tracked | 3-D RMS on decoded frames (mm) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, n, pps, dps, trk, rms in rows:
-        lines.append(f"| {name} | {n} | {pps:.0f} | {dps:.0f} | {trk:.1f} % | {rms:.2f} |")
-    lines += ["", "Target: >= 100 pairs/s (4x the 25 fps source rate).", "",
+    for name, n, pps, dps, cps, trk, rms in rows:
+        lines.append(f"| {name} | {n} | {pps:.0f} | {dps:.0f} | {cps:.0f} | {trk:.1f} % | {rms:.2f} |")
+    lines += ["", "Target: >= 100 pairs/s (4x the 25 fps source rate). Decoding runs in one prefetch thread "
+              "per stream (OpenCV releases the GIL), so wall-clock throughput can exceed the "
+              "per-CPU-second figure on an idle multi-core machine; on a loaded shared machine it "
+              "falls below it.", "",
               "Peak resident memory of a fresh process (streaming: no per-video buffers):", "",
               "| scene | pairs | peak RSS (MB) | pairs | peak RSS (MB) |", "| --- | --- | --- | --- | --- |"]
     for name, n1, m1, n3, m3 in mem_rows:

@@ -25,8 +25,10 @@ import cv2
 import numpy as np
 
 from calibration.board import Board, Detection, align_ordering, detect_board
+from calibration.projection import undistort_pixels
 from calibration.rectify import rectification_products
 from calibration.rig import Camera, StereoRig
+from calibration.triangulate import epipolar_errors
 
 #: Distortion models: name -> (OpenCV flags, number of coefficients kept).
 MODELS: dict[str, tuple[int, int]] = {
@@ -283,8 +285,6 @@ def calibrate_detections(det_left: Sequence[Detection], det_right: Sequence[Dete
     rig0 = StereoRig(st.left, st.right, st.R, st.T, square_size=board.square, rms=st.rms)
     rig = StereoRig(st.left, st.right, st.R, st.T, square_size=board.square, rms=st.rms,
                     rectification=rectification_products(rig0))
-    from calibration.projection import undistort_pixels
-    from calibration.triangulate import epipolar_errors
 
     ul = np.vstack([undistort_pixels(rig.left, pts_l[i]) for i in active])
     ur = np.vstack([undistort_pixels(rig.right, pts_r[i]) for i in active])

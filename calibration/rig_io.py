@@ -98,8 +98,10 @@ def rig_from_dict(d: dict, source: str) -> StereoRig:
 
 def rig_to_yaml_text(rig: StereoRig) -> str:
     """The rig as OpenCV FileStorage YAML text."""
-    fs = cv2.FileStorage("rig.yaml", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY
-                         | cv2.FILE_STORAGE_FORMAT_YAML)
+    # The classic "%YAML:1.0" header of stereo_calib's files (OpenCV >= 5 writes "%YAML 1.2" by
+    # default, which older OpenCV versions may not read).
+    fmt = getattr(cv2, "FILE_STORAGE_FORMAT_YAML_1_0", cv2.FILE_STORAGE_FORMAT_YAML)
+    fs = cv2.FileStorage("rig.yaml", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY | fmt)
     for k, v in rig_to_dict(rig).items():
         if isinstance(v, np.ndarray):
             fs.write(k, np.ascontiguousarray(v, dtype=np.float64))

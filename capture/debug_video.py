@@ -49,7 +49,8 @@ def epipolar_curve(rig: StereoRig, uv: np.ndarray, from_left: bool, depths: np.n
 def _bgr(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
     if img is None:
         out = np.zeros((size[1], size[0], 3), np.uint8)
-        cv2.putText(out, "unreadable frame", (20, size[1] // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (0, 0, 255), 2)
+        cv2.putText(out, "unreadable frame", (20, size[1] // 2), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
+                    (0, 0, 255), 2)
         return out
     return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
 
@@ -84,7 +85,7 @@ class DebugVideo:
         sl, sr = self.rig.left.image_size, self.rig.right.image_size
         views = [_bgr(fr.left, sl), _bgr(fr.right, sr)]
         ok = status == 0
-        for v, (img, o) in enumerate(zip(views, (ol, orr))):
+        for v, (img, o) in enumerate(zip(views, (ol, orr), strict=True)):
             x, y, w, h = o.search
             if w > 0 and h > 0:
                 cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), (128, 128, 128), 1)
@@ -92,7 +93,7 @@ class DebugVideo:
                 pts = cv2.boxPoints(o.box).astype(np.int32)
                 cv2.polylines(img, [pts], True, (0, 255, 255), 1, cv2.LINE_AA)
             if np.all(np.isfinite(o.centre)):
-                c = (int(round(o.centre[0] * 16)), int(round(o.centre[1] * 16)))
+                c = (round(o.centre[0] * 16), round(o.centre[1] * 16))
                 col = (0, 255, 0) if ok else (0, 0, 255)
                 cv2.drawMarker(img, (c[0] // 16, c[1] // 16), col, cv2.MARKER_CROSS, 12, 1)
                 cv2.circle(img, c, 3 * 16, col, 1, cv2.LINE_AA, shift=4)
@@ -110,7 +111,8 @@ class DebugVideo:
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
         self._writer.write(canvas)
 
-    def __exit__(self, et: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(self, et: type[BaseException] | None, e: BaseException | None,
+                 tb: TracebackType | None) -> None:
         if self._writer is not None:
             self._writer.release()
             self._writer = None

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from capture.errors import CaptureError
+from capture.sources import looks_grey
 
 
 @dataclass(frozen=True)
@@ -86,17 +87,12 @@ def skin_mask(bgr: np.ndarray, config: DetectConfig | None = None) -> np.ndarray
     return m1
 
 
-def _looks_grey(img: np.ndarray) -> bool:
-    """A 3-channel frame whose channels (nearly) agree: a monochrome camera stored as BGR."""
-    s = img[::16, ::16].astype(np.int16)
-    return bool(np.percentile(np.abs(s[..., 0] - s[..., 1]) + np.abs(s[..., 1] - s[..., 2]), 99) <= 6)
-
-
 def _as_float(img: np.ndarray) -> np.ndarray:
     return img.astype(np.float32)
 
 
-def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None) -> list[Candidate]:
+def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None
+                      ) -> list[Candidate]:
     """Scored moving-hand candidates in the last frame of ``frames`` (one view, oldest first).
 
     Args:
@@ -110,12 +106,14 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
     c = config or DetectConfig()
     good = [f for f in frames if f is not None]
     if len(good) < 3 or frames[-1] is None:
-        raise CaptureError("automatic initialisation needs at least 3 readable frames ending in a readable one")
+        raise CaptureError("automatic initialisation needs at least 3 readable frames, the last one "
+                           "readable")
     if c.scale != 1.0:
         # Detect on downscaled frames (speed), report in full-resolution pixels.
         H0, W0 = good[-1].shape[:2]
         small = [cv2.resize(f, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA) for f in good]
-        sub = DetectConfig(**{**c.__dict__, "scale": 1.0, "min_area_px": max(4, int(c.min_area_px * c.scale**2))})
+        sub = DetectConfig(**{**c.__dict__, "scale": 1.0,
+                              "min_area_px": max(4, int(c.min_area_px * c.scale**2))})
         out = []
         for cd in detect_candidates(small, sub):
             x, y, w, h = cd.roi
@@ -127,7 +125,7 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
                                  mask, cd.score, cd.motion, cd.skin, cd.compactness))
         return out
     last, prev = good[-1], good[-2]
-    colour = last.ndim == 3 and not _looks_grey(last)
+    colour = not looks_grey(last)
     stack = np.stack(good[:: max(1, len(good) // 9)][:9])
     bg = np.median(stack, axis=0).astype(np.float32)
     H, W = last.shape[:2]

@@ -250,12 +250,14 @@ class HandScene:
                         cv2.LINE_AA)
             shade = (0.7 + 0.3 * np.clip(1 - ((xx - cx + sx / 2) ** 2 + (yy - cy + sy / 2) ** 2)
                                          / (2 * max(sx, sy)) ** 2, 0, 1)).astype(np.float32)
-            img = img * (1 - blob[..., None]) + (blob * shade)[..., None] * col[None, None, :].astype(np.float32)
+            img = (img * (1 - blob[..., None])
+                   + (blob * shade)[..., None] * col[None, None, :].astype(np.float32))
             placed += 1
         return np.ascontiguousarray(img, dtype=np.float32)
 
     # --- rendering ------------------------------------------------------------------------
-    def _hand_layer(self, view: int, t: float) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray] | None:
+    def _hand_layer(self, view: int, t: float
+                    ) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray] | None:
         """Coverage alpha (h, w) and premultiplied colour (h, w, 3) in a bounding box at time t."""
         cfg = self.config
         cam = self.cameras[view]
@@ -295,7 +297,7 @@ class HandScene:
         m10 = sub[iy + 1][:, ix]
         m11 = sub[iy + 1][:, ix + 1]
         xy = (m00 * (1 - ax) + m01 * ax) * (1 - ay) + (m10 * (1 - ax) + m11 * ax) * ay
-        d = np.concatenate([xy, np.ones(xy.shape[:2] + (1,))], axis=2)        # rays (ny, nx, 3)
+        d = np.concatenate([xy, np.ones((*xy.shape[:2], 1))], axis=2)        # rays (ny, nx, 3)
         Md = d @ M.T
         a = np.einsum("ijk,ijk->ij", d, Md)
         b = Md @ c
@@ -397,4 +399,5 @@ def silhouette_bias_px(scene: HandScene, frames: np.ndarray | None = None) -> np
     """(n, 2) distance (px) between silhouette centroid and projected centre, per frame and view."""
     ks = np.arange(scene.config.n_frames) if frames is None else np.asarray(frames)
     uv = (scene.truth.uv_left, scene.truth.uv_right)
-    return np.array([[np.hypot(*(scene.silhouette_centroid(v, int(k)) - uv[v][k])) for v in (0, 1)] for k in ks])
+    return np.array([[np.hypot(*(scene.silhouette_centroid(v, int(k)) - uv[v][k])) for v in (0, 1)]
+                     for k in ks])

@@ -13,6 +13,8 @@ shorter stream; ``sync="timestamps"`` pairs each left frame with the right frame
 from __future__ import annotations
 
 import os
+import queue
+import threading
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -58,6 +60,69 @@ class FrameSource(Protocol):
     def __iter__(self) -> Iterator[tuple[int, float, np.ndarray | None]]: ...
 
 
+_END = object()
+
+
+class _Failed:
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
+
+def prefetched(items: Iterator, depth: int) -> Iterator:
+    """Iterate ``items`` in a background thread, at most ``depth`` items ahead (bounded memory).
+
+    OpenCV releases the GIL while decoding, so two prefetched streams decode in parallel with
+    each other and with the tracking. Exceptions are re-raised in the consumer; closing the
+    consumer stops the thread.
+    """
+    if depth <= 0:
+        yield from items
+        return
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(item: object) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def work() -> None:
+        try:
+            for item in items:
+                if not put(item):
+                    return
+            put(_END)
+        except BaseException as e:
+            put(_Failed(e))
+
+    th = threading.Thread(target=work, name="frame-prefetch", daemon=True)
+    th.start()
+    try:
+        while True:
+            item = q.get()
+            if item is _END:
+                return
+            if isinstance(item, _Failed):
+                raise item.exc
+            yield item
+    finally:
+        stop.set()
+        th.join(timeout=5.0)
+
+
+def looks_grey(img: np.ndarray) -> bool:
+    """True for a 2-D frame, or a 3-channel frame whose channels (nearly) agree (a monochrome
+    camera stored as BGR, also after JPEG/MPEG compression)."""
+    if img.ndim == 2:
+        return True
+    s = img[::16, ::16].astype(np.int16)
+    return bool(np.percentile(np.abs(s[..., 0] - s[..., 1]) + np.abs(s[..., 1] - s[..., 2]), 99) <= 6)
+
+
 def _normalise(img: np.ndarray) -> np.ndarray:
     """uint8 (H, W) grey or (H, W, 3) BGR from any decoded image."""
     if img.dtype == np.uint16:
@@ -74,8 +139,10 @@ def _normalise(img: np.ndarray) -> np.ndarray:
 class VideoFileSource:
     """Frames of a video file (any format OpenCV's FFmpeg backend reads), decoded one at a time."""
 
-    def __init__(self, spec: VideoSpec, fps: float | None = None, max_bad: int = 25) -> None:
+    def __init__(self, spec: VideoSpec, fps: float | None = None, max_bad: int = 25,
+                 prefetch: int = 4) -> None:
         self.spec = spec
+        self.prefetch = prefetch
         self.name = str(spec.path)
         self.fps = float(fps or spec.fps or 25.0)
         self.n_frames = spec.n_frames or None
@@ -83,18 +150,27 @@ class VideoFileSource:
         self.max_bad = max_bad
 
     def __iter__(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
+        return prefetched(self._frames(), self.prefetch)
+
+    def _frames(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
         cap = cv2.VideoCapture(str(self.spec.path))
         if not cap.isOpened():
             raise CaptureError(f"{self.spec.path}: cannot open as a video")
         try:
             idx, bad = 0, 0
+            grey: bool | None = None
             while True:
                 ok, frame = cap.read()
                 if ok and frame is not None:
+                    frame = _normalise(frame)
+                    if grey is None:
+                        grey = looks_grey(frame)
+                    if grey and frame.ndim == 3:
+                        frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
                     for j in range(bad):   # frames that failed to decode before this one
                         yield idx - bad + j, (idx - bad + j) / self.fps, None
                     bad = 0
-                    yield idx, idx / self.fps, _normalise(frame)
+                    yield idx, idx / self.fps, frame
                     idx += 1
                     continue
                 # A failed read: the end, or a corrupt frame if the container says there is more.
@@ -111,7 +187,9 @@ class VideoFileSource:
 class ImageFolderSource:
     """Frames from a sorted list of image files; an unreadable image is yielded as ``None``."""
 
-    def __init__(self, files: list[Path], fps: float | None = None, name: str = "") -> None:
+    def __init__(self, files: list[Path], fps: float | None = None, name: str = "",
+                 prefetch: int = 4) -> None:
+        self.prefetch = prefetch
         if not files:
             raise CaptureError(f"{name or 'image source'}: no image files")
         self.files = list(files)
@@ -128,6 +206,9 @@ class ImageFolderSource:
         self.size = (int(first.shape[1]), int(first.shape[0]))
 
     def __iter__(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
+        return prefetched(self._frames(), self.prefetch)
+
+    def _frames(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
         for i, f in enumerate(self.files):
             img = cv2.imread(os.fspath(f), cv2.IMREAD_UNCHANGED)
             if img is None or (img.shape[1], img.shape[0]) != self.size:

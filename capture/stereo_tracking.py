@@ -306,7 +306,7 @@ def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Cand
     background) and it has moved, but by less than a few blob sizes (the same object)."""
     if prev is None:
         return False
-    for a, b in zip(prev, cur):
+    for a, b in zip(prev, cur, strict=True):
         size = np.sqrt(b.area)
         d = float(np.hypot(*(b.centre - a.centre)))
         if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):

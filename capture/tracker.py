@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from capture.errors import CaptureError
+from capture.sources import looks_grey
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,8 @@ class TrackerConfig:
         hue_bins, sat_bins: hue–saturation histogram size (colour); grey_bins: intensity bins (mono).
         s_min, v_min, v_max: saturation/value mask (0..255) for colour frames.
         bp_threshold: back-projection threshold (0..255) for segmentation (128 = p(hand) > 1/2).
+        bp_blur: Gaussian sigma (px) applied to the back-projection before segmentation; evens
+            out colour noise and the blocky chroma of JPEG/MPEG-compressed video (0 = off).
         search_margin: search region = window grown by this many window sizes on each side.
         lost_growth: window sizes added to the margin per lost frame.
         redetect_after: after this many lost frames the whole frame is searched.
@@ -62,6 +65,7 @@ class TrackerConfig:
     v_min: int = 25
     v_max: int = 255
     bp_threshold: int = 128
+    bp_blur: float = 1.0
     search_margin: float = 1.0
     lost_growth: float = 0.75
     redetect_after: int = 8
@@ -115,7 +119,7 @@ def check_roi(roi: tuple[float, float, float, float], image_size: tuple[int, int
     """Validate an (x, y, w, h) ROI against (width, height); raises :class:`CaptureError`."""
     if len(roi) != 4:
         raise CaptureError(f"{name} must be x,y,w,h")
-    x, y, w, h = (int(round(v)) for v in roi)
+    x, y, w, h = (round(v) for v in roi)
     W, H = image_size
     if w < 4 or h < 4:
         raise CaptureError(f"{name} {x},{y},{w},{h} is smaller than 4x4 pixels")
@@ -161,7 +165,6 @@ class ViewTracker:
         return h.astype(np.float64)
 
     def _backproject(self, feat: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
-        c = self.config
         if self.mono:
             bp = cv2.calcBackProject([feat], [0], self._lut, [0, 256], 1)
         else:
@@ -179,19 +182,19 @@ class ViewTracker:
         is the rest of the frame. ``background`` optionally gives the (H, W) grey background
         (e.g. from :func:`capture.detect.clean_background`) for the background model.
         """
-        c = self.config
         if img is None or img.ndim not in (2, 3):
             raise CaptureError("cannot initialise the tracker on an empty frame")
         H, W = img.shape[:2]
         self._size = (W, H)
         x, y, w, h = check_roi(roi, (W, H))
-        self.mono = img.ndim == 2 or (img.shape[2] == 3 and _is_grey(img))
+        self.mono = looks_grey(img)
         feat, valid = self._features(img)
         fg = np.zeros((H, W), np.uint8)
         if hand_mask is not None:
             fg[y:y + h, x:x + w] = (np.asarray(hand_mask) > 0).astype(np.uint8) * 255
         else:
-            cv2.ellipse(fg, (x + w // 2, y + h // 2), (max(w // 2 - 1, 1), max(h // 2 - 1, 1)), 0, 0, 360, 255, -1)
+            cv2.ellipse(fg, (x + w // 2, y + h // 2), (max(w // 2 - 1, 1), max(h // 2 - 1, 1)), 0, 0, 360,
+                        255, -1)
         bg = np.full((H, W), 255, np.uint8)
         pad = max(w, h) // 4 + 2
         bg[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = 0
@@ -223,10 +226,11 @@ class ViewTracker:
         return self._observe(img, init=True)
 
     def _init_area_ok(self, a: float) -> bool:
-        x, y, w, h = self._window
+        _, _, w, h = self._window
         return a <= 2.0 * w * h
 
-    def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False) -> None:
+    def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False
+                     ) -> None:
         c = self.config
         H, W = img.shape[:2]
         x, y, w, h = window
@@ -380,6 +384,8 @@ class ViewTracker:
         crop = img[sy:sy + sh, sx:sx + sw]
         feat, valid = self._features(crop)
         bp = self._backproject(feat, valid)
+        if c.bp_blur > 0:
+            bp = cv2.GaussianBlur(bp, (0, 0), c.bp_blur)
         gain, g, dimg = 1.0, None, None
         if self._bg is not None:
             g = (crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)).astype(np.float32)
@@ -427,7 +433,7 @@ class ViewTracker:
         m = self._measure(img, init)
         if m is None:
             return self._lost(self._search_rect())
-        search, crop, bp, g, gain, dimg, labels, stats, cents, cands = m
+        search, _crop, bp, g, gain, dimg, labels, stats, cents, cands = m
         sx, sy, sw, sh = search
         ref = self.reference_area
         if accept is not None:
@@ -527,11 +533,12 @@ def _edge_ellipse(mask: np.ndarray, d: np.ndarray, centre: tuple[float, float], 
                   ) -> tuple[float, float] | None:
     """Centre (x, y) of an ellipse fitted to the *reliable* part of a blob's outline, or None.
 
-    An outline point is a true silhouette edge when the background difference ``d`` 2–3 px inside
-    it is a clear step (>= 3 ``thr`` and >= half the typical edge contrast); where the hand's shade meets a background of the same
-    brightness the outline is a cut through the shading instead (a slow fade), which would pull
-    the centroid towards the lit side. When the whole outline is reliable, None (the area
-    centroid is then the better estimate).
+    An outline point is a true silhouette edge when the background difference ``d`` changes there
+    as a step (gradient >= ``thr`` per px and >= 0.4 x the typical outline gradient); where the
+    hand's shade meets a background of the same brightness the outline is a cut through the
+    shading instead (a slow fade), which would pull the centroid towards the lit side. None when
+    the whole outline is reliable (the area centroid is then the better estimate) or when too
+    little of it is.
     """
     cnts, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not cnts:
@@ -572,9 +579,3 @@ def _fill_holes(mask: np.ndarray) -> np.ndarray:
     m2 = np.zeros((h + 2, w + 2), np.uint8)
     cv2.floodFill(ff, m2, (0, 0), 128)
     return (ff != 128).astype(np.uint8)
-
-
-def _is_grey(img: np.ndarray) -> bool:
-    """True when a 3-channel frame has (nearly) equal channels (a monochrome video)."""
-    s = img[::16, ::16].astype(np.int16)
-    return bool(np.abs(s[..., 0] - s[..., 1]).max() <= 2 and np.abs(s[..., 1] - s[..., 2]).max() <= 2)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solve_banded
 
 from signature.errors import InputError
@@ -30,16 +31,39 @@ def fd_weights_derivative(t: np.ndarray, width: int = 5) -> tuple[np.ndarray, np
     half = width // 2
     first = np.clip(np.arange(m) - half, 0, m - width)
     idx = first[:, None] + np.arange(width)[None, :]
-    # Scaled offsets keep the Vandermonde systems well conditioned.
-    dt = t[idx] - t[:, None]
-    scale = np.maximum(np.abs(dt).max(axis=1), np.finfo(float).tiny)
-    x = dt / scale[:, None]
-    powers = np.arange(width)
-    v = x[:, None, :] ** powers[None, :, None]  # (M, p, j): x_j^p
-    rhs = np.zeros((m, width))
-    rhs[:, 1] = 1.0
-    w = np.linalg.solve(v, rhs[..., None])[..., 0] / scale[:, None]
-    return idx, w
+    return idx, _lagrange_weights(t, idx)
+
+
+@njit(cache=True)
+def _lagrange_weights(t: np.ndarray, idx: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Derivative at t_i of the Lagrange basis on the stencil idx[i]: w_j = Σ_{m≠j} 1/(x_j − x_m)
+    Π_{l≠j,m} (x_0 − x_l)/(x_j − x_l), offsets x = t − t_i scaled to [−1, 1] for conditioning."""
+    m, width = idx.shape
+    w = np.zeros((m, width))
+    x = np.empty(width)
+    for i in range(m):
+        sc = 0.0
+        for j in range(width):
+            x[j] = t[idx[i, j]] - t[i]
+            sc = max(sc, abs(x[j]))
+        if sc == 0.0:
+            sc = 1.0
+        for j in range(width):
+            x[j] /= sc
+        for j in range(width):
+            den = 1.0
+            acc = 0.0
+            for mm in range(width):
+                if mm == j:
+                    continue
+                den *= x[j] - x[mm]
+                num = 1.0
+                for ll in range(width):
+                    if ll != j and ll != mm:
+                        num *= -x[ll]
+                acc += num
+            w[i, j] = acc / (den * sc)
+    return w
 
 
 def time_derivative(t: np.ndarray, y: np.ndarray, width: int = 5) -> np.ndarray:

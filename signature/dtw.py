@@ -160,13 +160,15 @@ def _row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
 
 @nb.njit(cache=True, fastmath=False)
 def _dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
-                store, dirs, offs, track):  # pragma: no cover - compiled
+                store, dirs, offs, track, tail):  # pragma: no cover - compiled
     """Accumulated-cost recursion over the band rows ``lo[i]..hi[i]``.
 
-    Returns (u, j_end, j_start, path_length); u = inf when abandoned (every cell of a row
-    ≥ ``cutoff``) or when no finite path exists. When ``store``, ``dirs[offs[i] + j - lo[i]]``
-    receives the step into (i, j). When ``track``, start column and path length are tracked
-    per cell (needed for open ends, and for the path length without a stored path).
+    Returns (u, j_end, j_start, path_length); u = inf when abandoned (the smallest cell of row
+    i plus ``tail[i + 1]`` ≥ ``cutoff``, where ``tail`` (P+1,) holds lower bounds of the cost
+    still to come after each row — or has length 1 to mean zeros) or when no finite path
+    exists. When ``store``, ``dirs[offs[i] + j - lo[i]]`` receives the step into (i, j).
+    When ``track``, start column and path length are tracked per cell (needed for open ends,
+    and for the path length without a stored path).
     """
     p_n = a.shape[0]
     q_n = b.shape[0]
@@ -215,7 +217,8 @@ def _dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
         cur[j] = v
         if v < rmin:
             rmin = v
-    if rmin >= cutoff or rmin == inf:
+    use_tail = tail.shape[0] > p_n
+    if rmin == inf or rmin + (tail[1] if use_tail else 0.0) >= cutoff:
         return inf, -1, -1, 0
 
     for i in range(1, p_n):
@@ -299,7 +302,7 @@ def _dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
                     elif k == 2:
                         cur_st[j] = cur_st[j - 1]
                         cur_ln[j] = cur_ln[j - 1] + 1
-        if rmin >= cutoff or rmin == inf:
+        if rmin == inf or rmin + (tail[i + 1] if use_tail else 0.0) >= cutoff:
             return inf, -1, -1, 0
 
     if not open_end:
@@ -446,6 +449,7 @@ def _prepare(a, b, step, metric, window, open_begin, open_end, weights):
 
 _DUMMY_I8 = np.zeros(1, np.int8)
 _DUMMY_I64 = np.zeros(1, np.int64)
+_NO_TAIL = np.zeros(1)
 
 
 def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int | None = None,
@@ -460,7 +464,7 @@ def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", wind
     a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     track = bool(open_begin and open_end)
     u, _, _, _ = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end),
-                             float(cutoff), False, _DUMMY_I8, _DUMMY_I64, track)
+                             float(cutoff), False, _DUMMY_I8, _DUMMY_I64, track, _NO_TAIL)
     return float(u)
 
 
@@ -491,11 +495,12 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
         dirs = np.empty(int(widths.sum()), np.int8)
         track = bool(open_begin and open_end)
         u, j_end, j_start, length = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
-                                                bool(open_end), np.inf, True, dirs, offs, track)
+                                                bool(open_end), np.inf, True, dirs, offs, track,
+                                                _NO_TAIL)
     else:
         u, j_end, j_start, length = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
                                                 bool(open_end), np.inf, False, _DUMMY_I8, _DUMMY_I64,
-                                                True)
+                                                True, _NO_TAIL)
     if not np.isfinite(u):
         raise InputError("no finite-cost DTW alignment (samples share no finite channel)")
     path = None

@@ -13,8 +13,9 @@ them by ū = 2u/(P+Q) (default; comparable across template lengths) or by u. The
    NaN inside an envelope contribute nothing, which keeps the bound valid under the kernel's NaN
    renormalisation (:mod:`signature.dtw`);
 2. visits templates in increasing bound order, stops as soon as a bound exceeds the current
-   k-th best, and runs the DTW with early abandoning (a row whose every cell is already above
-   the k-th best ends that template).
+   k-th best, and runs the DTW with early abandoning: a template is dropped at the first row
+   whose smallest accumulated cost — plus, when the envelope bound is in use, the row bounds of
+   all rows still to come (the UCR-suite cumulative bound) — reaches the k-th best.
 
 The result is exact: the same neighbours and distances as running :func:`signature.dtw.dtw`
 against every template. Subsequence (open-end) search is not supported.
@@ -110,11 +111,12 @@ class SearchResult:
 
 
 @nb.njit(cache=True)
-def _env_bound(q, t, lo, hi, w, metric, out_rows, nan_pref, dq_min, dq_max):  # pragma: no cover
+def _env_bound(q, t, lo, hi, w, metric, out_rows, nan_pref, dq_min, dq_max, row_lb):  # pragma: no cover
     """Σ_i over rows of q of the cost from q_i to the envelope of t over columns lo[i]..hi[i].
 
-    ``out_rows`` (≥P, C), ``nan_pref`` (≥Q+1), ``dq_min``, ``dq_max`` (≥Q) are scratch.
-    Channels with a NaN in the window (or in q_i) are skipped.
+    ``out_rows`` (≥P, C), ``nan_pref`` (≥Q+1), ``dq_min``, ``dq_max`` (≥Q) are scratch;
+    ``row_lb`` (≥P) receives the bound of each row. Channels with a NaN in the window (or in
+    q_i) are skipped.
     """
     p_n, c_n = q.shape
     q_n = t.shape[0]
@@ -161,7 +163,9 @@ def _env_bound(q, t, lo, hi, w, metric, out_rows, nan_pref, dq_min, dq_max):  # 
         acc = 0.0
         for c in range(c_n):
             acc += out_rows[i, c]
-        total += math.sqrt(acc) if metric == 0 else acc
+        v = math.sqrt(acc) if metric == 0 else acc
+        row_lb[i] = v
+        total += v
     return total
 
 
@@ -222,13 +226,14 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
     nan_pref = np.empty(m + 1, np.int64)
     dq_min = np.empty(m, np.int64)
     dq_max = np.empty(m, np.int64)
+    row_lb = np.empty(m)
     for k in range(n_t):
         t = data[offsets[k]:offsets[k + 1]]
         q_n = t.shape[0]
         band_nb(p_n, q_n, r, lo, hi)
-        lb_rows = _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max)
+        lb_rows = _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
         _transpose_band(lo, hi, q_n, ilo, ihi)
-        lb_cols = _env_bound(t, q, ilo, ihi, w, metric, rows, nan_pref, dq_min, dq_max)
+        lb_cols = _env_bound(t, q, ilo, ihi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
         out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
     return out
 
@@ -240,27 +245,41 @@ cells per (P+Q)·C bound operations; otherwise the O(1) endpoint bound only orde
 
 
 def _bounds_for(q: np.ndarray, templates: TemplateSet, w: np.ndarray, mcode: int, sym2: bool,
-                r: float, bounds: str) -> np.ndarray:
+                r: float, bounds: str) -> tuple[np.ndarray, bool]:
+    """(lower bounds of u per template, whether the envelope bound was used)."""
     ends = _endpoint_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2)
     if bounds == "endpoints":
-        return ends
+        return ends, False
     p_n = q.shape[0]
     if bounds == "auto":
         lens = np.diff(templates.offsets)
         cells = lens * p_n if r < 0 else np.minimum(lens, 2 * r + 1) * p_n
         if np.median(cells / ((p_n + lens) * q.shape[1])) <= ENVELOPE_WORTH:
-            return ends
+            return ends, False
     env = _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r)
-    return np.maximum(env, ends)
+    return np.maximum(env, ends), True
 
 
 @nb.njit(cache=True)
-def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_ubar,
+def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_ubar, use_tail,
                 out_idx, out_dist, out_u):  # pragma: no cover - compiled
-    """Visit templates in ``order``; keep the k best (sorted) in out_*; return counters."""
-    p_n = q.shape[0]
+    """Visit templates in ``order``; keep the k best (sorted) in out_*; return counters.
+
+    With ``use_tail`` the DTW abandons as soon as a row's minimum plus the envelope bounds of the
+    rows still to come reaches the k-th best (UCR-suite style cumulative bound).
+    """
+    p_n, c_n = q.shape
     dummy8 = np.zeros(1, np.int8)
     dummy64 = np.zeros(1, np.int64)
+    m = p_n
+    for kk in range(offsets.shape[0] - 1):
+        m = max(m, offsets[kk + 1] - offsets[kk])
+    rows = np.empty((p_n, c_n))
+    nan_pref = np.empty(m + 1, np.int64)
+    dq_min = np.empty(m, np.int64)
+    dq_max = np.empty(m, np.int64)
+    row_lb = np.empty(p_n)
+    tail = np.zeros(p_n + 1 if use_tail else 1)
     n_found = 0
     pruned = 0
     abandoned = 0
@@ -279,9 +298,16 @@ def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_uba
         band_nb(p_n, q_n, r, lo, hi)
         cutoff = worst * denom
         if cutoff < np.inf:
-            cutoff = cutoff * (1.0 + 1e-12) + 1e-300
+            cutoff = cutoff * (1.0 + 1e-9) + 1e-300
+            if use_tail:
+                _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
+                tail[p_n] = 0.0
+                for i in range(p_n - 1, -1, -1):
+                    tail[i] = tail[i + 1] + row_lb[i]
+        elif use_tail:
+            tail[:] = 0.0
         u, _, _, _ = _dtw_kernel(q, t, w, metric, sym2, lo, hi, False, False, cutoff, False,
-                                 dummy8, dummy64, False)
+                                 dummy8, dummy64, False, tail)
         if u == np.inf:
             abandoned += 1
             continue
@@ -315,7 +341,7 @@ def lower_bounds(query: np.ndarray, templates: TemplateSet, *, step: str = "symm
     _check(q, templates, window)
     w = _weights(weights, q.shape[1])
     return _bounds_for(q, templates, w, mcode, sym2, -1.0 if window is None else float(window),
-                       "envelope")
+                       "envelope")[0]
 
 
 def _check(q: np.ndarray, templates: TemplateSet, window: int | None) -> None:
@@ -356,19 +382,20 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
     if bounds not in BOUNDS:
         raise InputError(f"bounds must be one of {', '.join(BOUNDS)}, got {bounds!r}")
     if bounds != "none":
-        lbs = _bounds_for(q, templates, w, mcode, sym2, r, bounds)
+        lbs, use_tail = _bounds_for(q, templates, w, mcode, sym2, r, bounds)
         lens = np.diff(templates.offsets)
         key = lbs / (0.5 * (q.shape[0] + lens)) if rank_by == "ubar" else lbs
         order = np.argsort(key, kind="stable").astype(np.int64)
     else:
         lbs = np.zeros(n_t)
+        use_tail = False
         order = np.arange(n_t, dtype=np.int64)
     idx = np.full(k, -1, np.int64)
     dist = np.full(k, np.inf)
     us = np.full(k, np.inf)
     n_found, pruned, abandoned, full = _knn_kernel(
         q, templates.buffer, templates.offsets, order, lbs, w, mcode, sym2, r, k, rank_by == "ubar",
-        idx, dist, us)
+        use_tail, idx, dist, us)
     if n_found < k:
         raise InputError("no finite-cost DTW alignment with enough templates (no shared finite channel)")
     labels = None if templates.labels is None else tuple(templates.labels[i] for i in idx)

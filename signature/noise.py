@@ -129,16 +129,17 @@ def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
 
 def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                    degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
-                   max_centres: int = 800, pilot: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                   weighted: bool = True) -> WindowChoice:
+                   max_centres: int = 800, project: bool = True) -> WindowChoice:
     """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
 
     For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
     data as mean |D(m,p) − D(m', p+2)|² − 3σ²‖w − w'‖² (the reference fit of degree p + 2 has
     a bias of higher order, and the noise part of the difference is known exactly); the noise
-    part of the error is 3σ²‖w‖². Centred fits are evaluated at up to ``max_centres`` interior
-    samples with the uniform-spacing weights of the median Δt (only the choice uses this
-    approximation).
+    part of the error is 3σ²‖w‖². With ``project`` a second pass measures each derivative's
+    error only along the Frenet axes its channels depend on (from the first pass's fits):
+    r' along T (speed), r'' along N (κ), r''' across T (N for κ_s, B for τ); r'''' (τ_s) keeps
+    the full vector; the noise part is then σ² per axis times ‖w‖². Fits are evaluated at up to ``max_centres`` interior samples (uniform-spacing
+    weights of the median Δt when the timestamps are uniform, per-window fits otherwise).
 
     Args:
         t: (N,) times, s; xyz: (N, 3) finite positions, L.
@@ -161,6 +162,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     mmax = min(40, max(3, (n - 1) // 4)) if max_half_width is None else int(max_half_width)
     mmax = max(1, min(mmax, (n - 1) // 2))
     cands = [(m, p) for p in degrees for m in range(1, mmax + 1) if 2 * m >= p]
+    cands = [(m, p) for m, p in cands if 2 * max(m, (p + 3) // 2) + 1 <= n]
     if not cands:
         raise InputError(f"no polyfit window of degree {min(degrees)} fits {n} samples")
     x = xyz - xyz[0]
@@ -172,62 +174,59 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     powers = np.arange(MAX_DERIV + 1)
     uniform = is_uniform(t)
     cache: dict[tuple[int, int], np.ndarray] = {}
+    win_cache: dict[int, np.ndarray] = {}
 
     def weights(m: int, p: int) -> np.ndarray:
         if (m, p) not in cache:
             cache[(m, p)] = uniform_weights(m, p, MAX_DERIV)[m] / (m * dt) ** powers[:, None]
         return cache[(m, p)]
 
-    s2 = np.full(MAX_DERIV + 1, 3.0 * float(sigma) ** 2)
-    proj: list[np.ndarray | None] | None = None
-    wts: list[np.ndarray] | None = None
-    if pilot is not None:
-        # project each derivative's error on the frame axis its channel depends on, and weight
-        # centres by the channel's sensitivity: speed <- T.r1, kappa <- N.r2 / v^2,
-        # tau <- B.r3 / (kappa v^3), tau_s <- B.r4 / (kappa v^4)
-        frames, kap, spd = (np.asarray(a)[centres] for a in pilot)
-        axis = (None, 0, 1, 2, 2)
-        proj = [None if a is None else frames[:, :, a] for a in axis]
-        s2[1:] = float(sigma) ** 2
-        if weighted:
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                raw = [np.ones_like(spd), np.ones_like(spd), spd**-4.0, (kap * spd**3) ** -2.0,
-                       (kap * spd**4) ** -2.0]
-            wts = []
-            for r in raw:
-                r = np.where(np.isfinite(r), r, 0.0)
-                cap = np.percentile(r, 90) if np.any(r > 0) else 1.0
-                r = np.minimum(r, cap)
-                wts.append(r / max(float(r.mean()), 1e-300))
-    best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
-    for m, p in cands:
-        mr = max(m, (p + 3) // 2)
-        if mr > (n - 1) // 2:
-            continue
-        w = weights(m, p)  # (J+1, 2m+1)
-        wr = weights(mr, p + 2)  # (J+1, 2mr+1)
-        wpad = np.zeros_like(wr)
-        wpad[:, mr - m:mr + m + 1] = w
-        if uniform:
-            win = _windows_at(x, centres, mr)  # (c, 2mr+1, 3)
-            diff = np.einsum("jk,ckd->cjd", wpad - wr, win)
-        else:
-            diff = fit_at(t, x, centres, centres, m, p) - fit_at(t, x, centres, centres, mr, p + 2)
-        if proj is None:
-            sq = np.einsum("cjd,cjd->cj", diff, diff)
-        else:
-            sq = np.stack([np.einsum("cd,cd->c", diff[:, j], proj[j]) ** 2 if proj[j] is not None
-                           else np.einsum("cd,cd->c", diff[:, j], diff[:, j]) for j in range(MAX_DERIV + 1)],
-                          axis=1)
-        if wts is not None:
-            sq = sq * np.stack(wts, axis=1)
-        bias2 = np.mean(sq, axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
-        mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
-        for j in range(MAX_DERIV + 1):
-            if mse[j] < best[j][0] * (1 - 1e-9):
-                best[j] = (float(mse[j]), m, p)
-    if best[MAX_DERIV][1] == 0:
-        raise InputError(f"no polyfit window fits {n} samples")
-    ms = tuple(b[1] for b in best)
-    ps = tuple(b[2] for b in best)
+    def fits(m: int, p: int, mr: int) -> np.ndarray:
+        """(c, J+1, 3) centred fits (m, p) at the centres."""
+        if not uniform:
+            return fit_at(t, x, centres, centres, m, p)
+        if mr not in win_cache:
+            win_cache[mr] = _windows_at(x, centres, mr)
+        wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
+        wpad[:, mr - m:mr + m + 1] = weights(m, p)
+        return np.einsum("jk,ckd->cjd", wpad, win_cache[mr])
+
+    def select(axes: list[np.ndarray | None] | None) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        s2 = np.full(MAX_DERIV + 1, 3.0 * float(sigma) ** 2)
+        if axes is not None:
+            for j, a in enumerate(axes):
+                if a is not None:
+                    s2[j] = a.shape[1] * float(sigma) ** 2
+        best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
+        for m, p in cands:
+            mr = max(m, (p + 3) // 2)
+            w = weights(m, p)
+            wr = weights(mr, p + 2)
+            wpad = np.zeros_like(wr)
+            wpad[:, mr - m:mr + m + 1] = w
+            diff = fits(m, p, mr) - fits(mr, p + 2, mr)
+            if axes is None:
+                sq = np.einsum("cjd,cjd->cj", diff, diff)
+            else:  # squared error in the subspace spanned by each order's axes (c, k, 3)
+                sq = np.stack([np.einsum("cd,cd->c", diff[:, j], diff[:, j]) if a is None
+                               else np.sum(np.einsum("cd,ckd->ck", diff[:, j], a) ** 2, axis=1)
+                               for j, a in enumerate(axes)], axis=1)
+            bias2 = np.mean(sq, axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
+            mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
+            for j in range(MAX_DERIV + 1):
+                if mse[j] < best[j][0] * (1 - 1e-9):
+                    best[j] = (float(mse[j]), m, p)
+        return tuple(b[1] for b in best), tuple(b[2] for b in best)
+
+    ms, ps = select(None)
+    if project:
+        d1 = fits(ms[1], ps[1], max(ms[1], ms[2]))[:, 1]
+        d2 = fits(ms[2], ps[2], max(ms[1], ms[2]))[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tan = d1 / np.linalg.norm(d1, axis=1, keepdims=True)
+            bn = np.cross(d1, d2)
+            bn /= np.linalg.norm(bn, axis=1, keepdims=True)
+            nn = np.cross(bn, tan)
+        if np.all(np.isfinite(bn)) and np.all(np.isfinite(tan)):
+            ms, ps = select([None, tan[:, None], nn[:, None], np.stack([nn, bn], axis=1), None])
     return WindowChoice(ms, ps, float(sigma))

@@ -40,6 +40,8 @@ def test_round_trip(tmp_path, rig, suffix) -> None:
 def test_yaml_has_stereo_calib_keys_readable_by_opencv(tmp_path, rig) -> None:
     p = tmp_path / "rig.yaml"
     save_rig(rig, p)
+    if hasattr(cv2, "FILE_STORAGE_FORMAT_YAML_1_0"):
+        assert p.read_text().startswith("%YAML:1.0\n")  # the header stereo_calib's files have
     fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
     for k in ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q"):
         assert not fs.getNode(k).empty(), k
@@ -157,7 +159,7 @@ def test_image_sources(tmp_path) -> None:
     files = expand_source(d)
     assert [f.name for f in files] == ["img1.png", "img2.png", "img10.png"]
     assert [f.name for f in expand_source(str(d / "img1*.png"))] == ["img1.png", "img10.png"]
-    names, frames = zip(*iter_grey_frames(files), strict=True)
+    _names, frames = zip(*iter_grey_frames(files), strict=True)
     assert frames[0].shape == (8, 10) and frames[0].dtype == np.uint8
     with pytest.raises(SourceError, match="no such file"):
         expand_source(tmp_path / "nothing")
@@ -168,7 +170,7 @@ def test_image_sources(tmp_path) -> None:
         expand_source(tmp_path / "empty")
     bad = d / "broken.png"
     bad.write_bytes(b"not a png")
-    with pytest.raises(SourceError, match="broken.png"):
+    with pytest.raises(SourceError, match=r"broken\.png"):
         read_grey(bad)
 
 

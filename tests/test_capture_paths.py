@@ -17,7 +17,8 @@ def test_minimum_jerk_profile_values_and_rest_at_ends() -> None:
     h = 1e-4
     for t0 in (0.0, 1.0):
         # velocity and acceleration vanish at both ends (one-sided differences)
-        x = minimum_jerk(np.array([t0, t0 + h, t0 + 2 * h]) if t0 == 0 else np.array([t0 - 2 * h, t0 - h, t0]))
+        q = np.array([t0, t0 + h, t0 + 2 * h]) if t0 == 0 else np.array([t0 - 2 * h, t0 - h, t0])
+        x = minimum_jerk(q)
         assert abs(x[1] - x[0]) / h < 1e-6
         assert abs(x[2] - 2 * x[1] + x[0]) / h**2 < 1e-2
     # peak speed of the normalised profile is 15/8 at tau = 1/2
@@ -39,7 +40,7 @@ def test_via_points_are_reached_at_segment_ends() -> None:
 @pytest.mark.parametrize("shape", sorted(SHAPES))
 def test_paths_are_sign_sized_about_a_metre_away_and_smooth(shape: str) -> None:
     path = HandPath(shape=shape, extent=0.25, duration=4.0)
-    t, xyz = path.sample(100, fps=25.0)
+    _, xyz = path.sample(100, fps=25.0)
     ext = np.ptp(xyz, axis=0)
     assert 0.1 <= max(ext[:2]) <= 0.3
     assert np.all(np.abs(xyz[:, 2] - 1.0) < 0.1)
@@ -50,7 +51,7 @@ def test_paths_are_sign_sized_about_a_metre_away_and_smooth(shape: str) -> None:
 
 @settings(max_examples=15, deadline=None)
 @given(st.floats(0.1, 0.3), st.floats(2.0, 6.0), st.integers(1, 4))
-def test_arc_length_is_traversed_monotonically_start_to_end(extent: float, duration: float, strokes: int) -> None:
+def test_arc_length_is_traversed_start_to_end(extent: float, duration: float, strokes: int) -> None:
     path = HandPath(shape="figure8", extent=extent, duration=duration, n_strokes=strokes)
     t = np.linspace(0, duration, 400)
     p = path.positions(t)

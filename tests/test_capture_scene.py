@@ -17,7 +17,7 @@ def test_truth_is_the_projection_of_the_3d_centre() -> None:
     np.testing.assert_allclose(sc.truth.uv_left, left, atol=1e-9)
     np.testing.assert_allclose(sc.truth.uv_right, right, atol=1e-9)
     assert np.all(np.abs(sc.truth.xyz[:, 2] - 1.0) < 0.1)          # about 1 m from the rig
-    assert 12 <= sc.truth.radius_px.min() and sc.truth.radius_px.max() <= 20   # ~30 px blob
+    assert sc.truth.radius_px.min() >= 12 and sc.truth.radius_px.max() <= 20   # ~30 px blob
 
 
 def test_rendered_silhouette_is_centred_on_the_projected_centre() -> None:

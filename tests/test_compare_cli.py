@@ -190,3 +190,19 @@ def test_stop_samples_are_left_out_of_the_dtw():
     assert res.ubar == pytest.approx(2 * res.u / 115)
     assert not np.isin(res.path[:, 0], np.arange(20, 25)).any()
     assert res.u == pytest.approx(0.0, abs=1e-9)  # the rest matches exactly
+
+
+def test_scaled_copy_matches_with_similarity_alignment(capsys, tmp_path):
+    """A copy 2.5× larger, rotated and moved: the arc-length-normalised signatures match (ū ≈ 0)
+    and a similarity alignment recovers the scale exactly; a rigid one cannot."""
+    c = curves.conical_helix(n=140, beta=0.4)
+    save_trajectory(c.trajectory, tmp_path / "a.csv")
+    big = Trajectory(c.t, 2.5 * c.xyz @ rotation(9).T + [3.0, 0.0, -1.0])
+    save_trajectory(big, tmp_path / "big.csv")
+    sim = json.loads(run(capsys, tmp_path / "big.csv", tmp_path / "a.csv", "--json", "--align-scale")[1])
+    rigid = json.loads(run(capsys, tmp_path / "big.csv", tmp_path / "a.csv", "--json")[1])
+    assert sim["align_scale"] == pytest.approx(2.5, rel=1e-9) and sim["rms"] < 1e-9
+    assert rigid["align_scale"] == 1.0 and rigid["rms"] > 0.1
+    assert sim["ubar"] < 1e-3 and sim["ubar"] == rigid["ubar"]
+    fixed = json.loads(run(capsys, tmp_path / "big.csv", tmp_path / "a.csv", "--json", "--length", "none")[1])
+    assert fixed["ubar"] > 100 * sim["ubar"]  # without length normalisation size matters

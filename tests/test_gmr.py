@@ -99,7 +99,7 @@ def test_class_signature_restores_length_duration_and_helix(helix_model) -> None
 def test_reproduce_class_matches_the_helix(helix_model) -> None:
     from signature.alignment import aligned_errors
 
-    cs, m = helix_model
+    _, m = helix_model
     rep = reproduce_class(m, n_points=120)
     traj = rep.trajectory
     assert traj.arc_length() == pytest.approx(m.length_mean, rel=0.01)

@@ -316,3 +316,35 @@ def test_view_summary_and_no_display(run_out: dict, capsys: pytest.CaptureFixtur
     assert "not a Rerun recording" in capsys.readouterr().err
     assert main(["view", str(tmp_path / "none.rrd")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def test_view_web_serves_and_stops_cleanly(run_out: dict) -> None:
+    """--web serves the viewer on 127.0.0.1; SIGTERM to trajsig stops the viewer processes too."""
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    exe = Path(sys.executable).parent / "trajsig"
+    proc = subprocess.Popen([str(exe), "view", str(run_out["out"] / "run.rrd"), "--web", "--web-port",
+                             str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        status = None
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and status is None:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+                    status = r.status
+            except OSError:
+                time.sleep(0.5)
+        assert status == 200
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=20)
+    time.sleep(0.5)
+    with socket.socket() as s:  # nothing listens on the port any more: no viewer left behind
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # TIME_WAIT is fine, a listener is not
+        s.bind(("127.0.0.1", port))

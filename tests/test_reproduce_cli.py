@@ -140,3 +140,31 @@ def test_usage_errors_exit_2(files):
         main(["reproduce", str(files / "sig.npz"), "-o", str(files / "x.csv"), "--speed-gain", "2",
               "--speed-profile", str(files / "gain.csv")])
     assert e.value.code == 2
+
+
+def test_negative_values_in_lists(files, curve, capsys):
+    """The paper's Fig. 18 start [-50 30 -160] and Fig. 16 frame, written without '='."""
+    out = files / "neg.csv"
+    code, err = _run(capsys, files / "sig.npz", "-o", out, "--start", "-50,30,-160",
+                     "--frame", "-0.119,0.588,0.8,-0.98,-0.199,0", "--scale", "0.58")
+    assert code == 0, err
+    rep = load_trajectory(out)
+    assert np.array_equal(rep.xyz[0], [-50.0, 30.0, -160.0])
+    expect = reproduce(curve.signature(), start=[-50, 30, -160], frame=[-0.119, 0.588, 0.8, -0.98, -0.199, 0],
+                       scale=0.58)
+    assert np.abs(rep.xyz - expect.xyz).max() < 1e-12
+
+
+def test_describe_then_reproduce_cli(tmp_path, capsys):
+    """describe → reproduce on the command line gives back the original (CONTRACTS.md)."""
+    from signature.trajectory_io import save_trajectory
+
+    c = curves.viviani(n=120)
+    save_trajectory(c.trajectory, tmp_path / "traj.csv")
+    assert main(["describe", str(tmp_path / "traj.csv"), "-o", str(tmp_path / "sig.npz")]) == 0
+    code, err = _run(capsys, tmp_path / "sig.npz", "-o", tmp_path / "rep.csv")
+    assert code == 0, err
+    rep = load_trajectory(tmp_path / "rep.csv")
+    k = np.searchsorted(c.t, rep.t)
+    assert np.allclose(c.t[k], rep.t)
+    assert np.abs(rep.xyz - c.xyz[k]).max() < 5e-3 * c.length

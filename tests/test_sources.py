@@ -30,9 +30,9 @@ class _Fake:
 
 
 def test_strict_sync_refuses_mismatched_streams_truncate_and_timestamps_pair_them() -> None:
-    with pytest.raises(CaptureError, match="10 frames.*12.*--sync truncate"):
+    with pytest.raises(CaptureError, match=r"10 frames.*12.*--sync truncate"):
         StereoSource(_Fake(10, 25), _Fake(12, 25))
-    with pytest.raises(CaptureError, match="25 fps.*30 fps"):
+    with pytest.raises(CaptureError, match=r"25 fps.*30 fps"):
         StereoSource(_Fake(10, 25), _Fake(10, 30))
     pairs = list(StereoSource(_Fake(10, 25), _Fake(12, 25), sync="truncate"))
     assert [p.index for p in pairs] == list(range(10))
@@ -69,7 +69,8 @@ def test_image_folders_with_a_corrupt_frame_give_a_warning_and_a_nan_row(tmp_pat
     assert isinstance(src, ImageFolderSource) and src.n_frames == 16 and src.size == (768, 576)
     sc = scene("short")
     rois = [(uv[0] - r, uv[1] - r, 2 * r, 2 * r) for uv, r in
-            ((sc.truth.uv_left[0], sc.truth.radius_px[0, 0]), (sc.truth.uv_right[0], sc.truth.radius_px[0, 1]))]
+            ((sc.truth.uv_left[0], sc.truth.radius_px[0, 0]),
+             (sc.truth.uv_right[0], sc.truth.radius_px[0, 1]))]
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
         res = track_stereo(StereoSource(open_source(dl), open_source(dr)), sc.rig, roi_left=rois[0],
@@ -97,7 +98,7 @@ def test_video_files_roundtrip_and_unreadable_video(tmp_path: Path) -> None:
     assert [f[0] for f in frames] == list(range(5)) and frames[4][2].shape == (576, 768, 3)
     bad = tmp_path / "broken.mp4"
     bad.write_bytes(b"\x00" * 1000)
-    with pytest.raises(ValueError, match="broken.mp4"):
+    with pytest.raises(ValueError, match=r"broken\.mp4"):
         open_source(bad)
 
 

@@ -135,12 +135,16 @@ def test_linear_triangulation_matches_opencv(rig: StereoRig) -> None:
     np.testing.assert_allclose(linear_triangulation(rig.R, rig.T, xl, xr), (h[:3] / h[3]).T, atol=1e-9)
 
 
-def test_points_behind_a_camera_are_nan(rig: StereoRig) -> None:
-    X = _cloud(3, 8)
-    pl, pr = project_stereo(rig, X)
-    # swap the views: the rays then meet behind the cameras (or not at all in front)
-    res = triangulate(rig, pr + [300, 0], pl - [300, 0])
-    assert np.all(np.isnan(res.xyz) | (res.xyz[:, 2:3] > 0))
+def test_points_behind_a_camera_are_nan() -> None:
+    cam = Camera(np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]]), np.zeros(5), (640, 480))
+    rig = StereoRig(cam, cam, np.eye(3), np.array([-0.2, 0.0, 0.0]))
+    # disparity x_left - x_right = +20 px: in front (z = f b / d = 8 m); -20 px: behind both cameras
+    pl = np.array([[400.0, 240.0], [400.0, 240.0]])
+    pr = np.array([[380.0, 240.0], [420.0, 240.0]])
+    res = triangulate(rig, pl, pr)
+    np.testing.assert_allclose(res.xyz[0], [0.8, 0.0, 8.0], atol=1e-9)
+    assert np.all(np.isnan(res.xyz[1])) and np.isnan(res.reproj_err_px[1])
+    assert res.epipolar_err_px[1] == pytest.approx(0.0, abs=1e-9)  # on the epipolar line all the same
 
 
 @settings(max_examples=15, deadline=None)

@@ -7,6 +7,7 @@ that reproduce trajectories (``run``, ``generate``).
 from __future__ import annotations
 
 import argparse
+import re
 from typing import Any
 
 from reproduce.integrators import INTEGRATORS
@@ -30,7 +31,14 @@ def _non_negative_int(text: str) -> int:
 
 def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the reproduction options (pose, scale, speed control, resampling, skip, reverse,
-    integrator, speed source, length) to ``parser``; read them back with :func:`variant_kwargs`."""
+    integrator, speed source, length) to ``parser``; read them back with :func:`variant_kwargs`.
+
+    Also lets ``parser`` take comma lists that start with a minus sign as values
+    (``--start -50,30,-160``), which argparse would otherwise read as an unknown option.
+    """
+    # argparse treats "-50,30,-160" as an option string because its negative-number pattern
+    # does not allow commas; widen it for this parser (it has no options that look like numbers).
+    parser._negative_number_matcher = re.compile(r"^-\.?\d")
     g = parser.add_argument_group("reproduction (Wu & Li 2010, Sections 3-4)")
     g.add_argument("--start", type=float_list(3, "--start"), metavar="X,Y,Z",
                    help="first point (default: the described trajectory's own start, else the origin)")

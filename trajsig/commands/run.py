@@ -186,12 +186,20 @@ def print_summary(res: Any) -> None:
         st = tr.get(col) or {}
         if st.get("median") is not None:
             print(f"  {col}: median {st['median']:.3f} px, max {st['max']:.3f} px")
+    unit = rep["signature"].get("units", "")
+
+    def length(v: float) -> str:
+        return f"{1000 * v:.2f} mm" if unit == "m" else f"{v:.4g} {unit}".rstrip()
+
     for name, figs in rep["reproduction"].items():
+        if figs.get("error"):
+            print(f"  reproduction {name}: failed: {figs['error']}")
+            continue
         bits = [f"ubar {figs['ubar']:.4g}"] if figs.get("ubar") is not None else []
         if figs.get("rms") is not None:
-            bits.append(f"rms {figs['rms']:.4g} {rep['signature'].get('units', '')}".rstrip())
+            bits.append(f"rms {length(figs['rms'])}")
         if figs.get("aligned_rms") is not None:
-            bits.append(f"aligned rms {figs['aligned_rms']:.4g}")
+            bits.append(f"shape rms {length(figs['aligned_rms'])} (after alignment)")
         print(f"  reproduction {name}: " + ", ".join(bits))
     for key, path in res.files.items():
         print(f"  {key:<24} {path}")

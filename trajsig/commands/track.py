@@ -1,4 +1,4 @@
-"""``trajsig track --left SRC --right SRC --rig rig.yaml -o traj.csv [--roi-left x,y,w,h --roi-right x,y,w,h]``.
+"""``trajsig track --left SRC --right SRC --rig RIG -o traj.csv [--roi-left X,Y,W,H --roi-right X,Y,W,H]``
 
 CamShift hand tracking in both views of a calibrated stereo pair, epipolar check and
 triangulation into a 3-D trajectory CSV (``t,x,y,z`` + ``frame``, per-view centres, confidences,
@@ -56,7 +56,8 @@ def register(subparsers: Any) -> None:
 
 
 def _warn_to_stderr(bar: Any) -> Any:
-    def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
+             line: Any = None) -> None:
         text = f"trajsig track: warning: {message}"
         if bar is not None:
             bar.write(text, file=sys.stderr)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -43,6 +44,37 @@ def rerun_command() -> list[str]:
     if found:
         return [found]
     return [sys.executable, "-m", "rerun"]
+
+
+def run_viewer(cmd: list[str]) -> int:
+    """Run the viewer and wait; Ctrl-C or SIGTERM stop it (with its helper processes) too."""
+    posix = hasattr(os, "killpg")
+    proc = subprocess.Popen(cmd, start_new_session=posix)
+
+    def stop(sig: int = signal.SIGTERM) -> None:
+        if proc.poll() is None:
+            if posix:
+                os.killpg(proc.pid, sig)
+            else:  # pragma: no cover - Windows
+                proc.terminate()
+
+    def on_term(signum: int, frame: object) -> None:
+        stop()
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        stop(signal.SIGINT)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        stop()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:  # pragma: no cover
+            stop(signal.SIGKILL)
 
 
 def has_display(env: dict[str, str] | None = None) -> bool:
@@ -86,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port), str(path)]
         print(f"trajsig view: serving the web viewer for {path} at http://127.0.0.1:{args.web_port} "
               "(Ctrl-C stops)", file=sys.stderr)
-        return subprocess.call(cmd)
+        return run_viewer(cmd)
     if args.screenshot:
         out = Path(args.screenshot)
         check_outputs([out], [path], force=args.force)
@@ -110,4 +142,4 @@ def run(args: argparse.Namespace) -> int:
             f"copy {path} to a machine with a display and run `rerun {path.name}` there, or use "
             f"`trajsig view {path} --web` (browser), or `--summary` for a text listing")
     print(f"trajsig view: opening {path} in the Rerun viewer", file=sys.stderr)
-    return subprocess.call([*cmd, str(path)])
+    return run_viewer([*cmd, str(path)])

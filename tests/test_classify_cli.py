@@ -1,0 +1,147 @@
+"""``trajsig import | learn | generate | classify`` end to end on real MSR Action3D data, and
+their one-line errors on bad input."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from signature.class_model import MODEL_FORMAT_VERSION, load_models
+from signature.signature_io import load_signature
+from signature.trajectory_io import load_trajectory
+from trajsig.cli import main
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
+MSR = DATA / "msr_action3d_real3d"
+pytestmark = pytest.mark.skipif(not MSR.is_dir(), reason="../shared/data not present")
+CLASSES = ("a01", "a07", "a09", "a14")   # high arm wave, draw x, draw circle, forward kick
+
+
+def one_line_error(capsys, command: str) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err, "expected an error message"
+    last = err[-1]
+    assert last.startswith(f"trajsig {command}: error: "), last
+    assert "Traceback" not in "\n".join(err)
+    return last
+
+
+def subset(manifest: Path, out: Path, subjects: tuple[str, ...]) -> Path:
+    rows = list(csv.DictReader(manifest.open()))
+    keep = [r for r in rows if r["label"] in CLASSES and r["subject"] in subjects]
+    with out.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(keep)
+    return out
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cls_cli")
+    assert main(["import", "msr", str(MSR), "--out", str(d / "msr")]) == 0
+    man = d / "msr" / "manifest.csv"
+    train = subset(man, d / "msr" / "train.csv", ("s01", "s02", "s03"))
+    test = subset(man, d / "msr" / "test.csv", ("s04", "s05", "s06"))
+    model = d / "model.npz"
+    assert main(["learn", "--manifest", str(train), "-o", str(model), "--window", "11", "--degree", "4",
+                 "--components", "1-4"]) == 0
+    return d, train, test, model
+
+
+def test_import_writes_manifest_and_refuses_overwrite(workdir, capsys) -> None:
+    d, *_ = workdir
+    rows = list(csv.DictReader((d / "msr" / "manifest.csv").open()))
+    assert len(rows) == 328 and list(rows[0])[:3] == ["path", "label", "subject"]
+    tr = load_trajectory(d / "msr" / rows[0]["path"])
+    assert len(tr) == int(rows[0]["frames"])
+    capsys.readouterr()
+    assert main(["import", "msr", str(MSR), "--out", str(d / "msr")]) == 1
+    assert "exists; pass --force" in one_line_error(capsys, "import")
+
+
+def test_learn_model_contents(workdir) -> None:
+    _, train, _, model = workdir
+    ms = load_models(model)
+    assert set(ms.labels) == set(CLASSES)
+    n_train = len(list(csv.DictReader(train.open())))
+    assert len(ms.templates) == n_train
+    assert dict(ms.describe_options)["window"] == 11
+    assert all(1 <= m.n_components <= 4 for m in ms.models.values())
+
+
+@pytest.mark.parametrize("method", ["dtw", "likelihood"])
+def test_classify_writes_predictions_and_accuracy(workdir, capsys, method) -> None:
+    d, _, test, model = workdir
+    out = d / f"pred_{method}.csv"
+    capsys.readouterr()
+    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
+                 "--method", method]) == 0
+    msg = capsys.readouterr().out
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0])[:4] == ["path", "label", "predicted", "score"]
+    n_test = len(list(csv.DictReader(test.open())))
+    assert len(rows) == n_test
+    acc = np.mean([r["label"] == r["predicted"] for r in rows])
+    assert f"accuracy {sum(r['label'] == r['predicted'] for r in rows)}/{n_test}" in msg
+    assert acc > 0.25 + 0.1           # four classes: clearly above chance (measured 0.49/0.69)
+    assert all(r["predicted"] in CLASSES for r in rows if r["predicted"])
+
+
+def test_generate_trajectory_signature_and_samples(workdir) -> None:
+    d, _, _, model = workdir
+    ms = load_models(model)
+    m = ms.model("a09")
+    traj_out = d / "circle.csv"
+    assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(traj_out), "--sample", "2",
+                 "--seed", "3"]) == 0
+    tr = load_trajectory(traj_out)
+    assert tr.columns["s"][-1] == pytest.approx(m.length_mean, rel=0.02)    # integrated arc length
+    assert tr.t[-1] == pytest.approx(m.duration_mean, rel=1e-9)
+    for k in (1, 2):
+        assert load_trajectory(d / f"circle_sample{k}.csv").n_valid == len(tr)
+    sig_out = d / "circle.npz"
+    assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(sig_out)]) == 0
+    sig = load_signature(sig_out)
+    assert sig.speed is not None and len(sig) == m.n_points
+    big = d / "circle_big.csv"
+    assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(big), "--scale", "2"]) == 0
+    assert load_trajectory(big).arc_length() == pytest.approx(2 * tr.arc_length(), rel=1e-6)
+
+
+def test_bad_input_one_line_errors(workdir, capsys, tmp_path) -> None:
+    _, train, test, model = workdir
+    capsys.readouterr()
+    # unknown label
+    assert main(["generate", "--model", str(model), "--label", "nope", "-o", str(tmp_path / "x.csv")]) == 1
+    assert "unknown label 'nope'" in one_line_error(capsys, "generate")
+    assert not (tmp_path / "x.csv").exists()
+    # manifest pointing at a missing file
+    bad = tmp_path / "bad.csv"
+    bad.write_text(train.read_text().replace("a01_s01_e01.csv", "missing_file.csv"))
+    (tmp_path / "ok.csv").write_text("")
+    assert main(["learn", "--manifest", str(bad), "-o", str(tmp_path / "m.npz")]) == 1
+    assert "missing file" in one_line_error(capsys, "learn")
+    assert not (tmp_path / "m.npz").exists()
+    # a class with fewer instances than components
+    assert main(["learn", "--manifest", str(train), "-o", str(tmp_path / "m.npz"), "--window", "11",
+                 "--components", "20-25"]) == 1
+    assert "fewer than the 20 mixture component(s)" in one_line_error(capsys, "learn")
+    # a model file from another version
+    with np.load(model, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["format_version"] = np.array(MODEL_FORMAT_VERSION + 1)
+    newer = tmp_path / "newer.npz"
+    np.savez(newer, **arrays)
+    assert main(["classify", "--model", str(newer), "--manifest", str(test), "-o",
+                 str(tmp_path / "p.csv")]) == 1
+    assert f"format version {MODEL_FORMAT_VERSION + 1}" in one_line_error(capsys, "classify")
+    # not a model at all
+    assert main(["generate", "--model", str(test), "--label", "a01", "-o", str(tmp_path / "y.csv")]) == 1
+    assert "not a" in one_line_error(capsys, "generate")
+    # existing output without --force
+    assert main(["learn", "--manifest", str(train), "-o", str(model)]) == 1
+    assert "exists; pass --force" in one_line_error(capsys, "learn")
