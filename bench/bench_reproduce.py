@@ -107,8 +107,9 @@ def main() -> None:
         f"`python bench/bench_reproduce.py{' --quick' if args.quick else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
         f"{platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} logical CPUs shared with other jobs (timings are best of several runs and "
-        "noisy). numpy " + np.__version__ + ".",
+        f"{os.cpu_count()} logical CPUs shared with other jobs (load average "
+        f"{os.getloadavg()[0]:.1f} at the end; timings are best of several runs and noisy). "
+        "numpy " + np.__version__ + ".",
         "",
         "## Throughput",
         "",

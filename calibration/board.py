@@ -79,6 +79,11 @@ class Board:
 #: calibration): 0.15 -> 0.224 px, 0.25 -> 0.202, 0.30 -> 0.197, 0.35 -> 0.194, 0.40 -> 0.342
 #: (the window starts to reach neighbouring corners), 0.5 -> 1.31. 0.30 keeps a safety margin.
 SUBPIX_WINDOW_FRACTION = 0.30
+#: A board is "blurred" when its mean edge width (``estimateChessboardSharpness``) exceeds both
+#: ``max_sharpness_px`` and this fraction of the smallest corner spacing. Measured edge widths:
+#: OpenCV 9x6 set 2.5-3.6 px (spacing 19-37 px, 8-19 %); renders 1.9-2.6 px (6-11 %); renders
+#: defocused by sigma 4.7 px: 12 px (36 %); the OpenCV set blurred by sigma 2 / 3 px: 6.2 / 8.5 px.
+BLUR_SPACING_FRACTION = 0.25
 #: Images at least this wide are first searched at half resolution (a failed full-resolution
 #: search of a 768x576 image costs 0.6-0.8 s, at half resolution 0.07 s).
 HALF_SCALE_MIN_WIDTH = 700
@@ -128,7 +133,8 @@ def detect_board(img: np.ndarray, board: Board, *, max_sharpness_px: float = 6.0
     ``use_sb``, ``findChessboardCornersSB`` (exhaustive, accuracy flags). The corners are then refined
     with ``cornerSubPix`` using a half-window of :data:`SUBPIX_WINDOW_FRACTION` x the smallest
     corner spacing (3..15 px).
-    A found board whose edges are wider than ``max_sharpness_px`` (defocus / motion blur) is
+    A found board whose edges are wider than ``max_sharpness_px`` and than
+    :data:`BLUR_SPACING_FRACTION` x the corner spacing (defocus / motion blur) is
     returned with ``reason="blurred ..."``.
     """
     if img.ndim != 2 or img.dtype != np.uint8:
@@ -180,8 +186,10 @@ def detect_board(img: np.ndarray, board: Board, *, max_sharpness_px: float = 6.0
     except cv2.error:
         sharp = float("nan")
     reason = ""
-    if np.isfinite(sharp) and sharp > max_sharpness_px:
-        reason = f"blurred (edge width {sharp:.1f} px > {max_sharpness_px:g})"
+    spacing = grid_spacing(corners, board)
+    if np.isfinite(sharp) and sharp > max_sharpness_px and sharp > BLUR_SPACING_FRACTION * spacing:
+        reason = (f"blurred (edge width {sharp:.1f} px > {max_sharpness_px:g} px and > "
+                  f"{BLUR_SPACING_FRACTION:g} x the {spacing:.0f} px corner spacing)")
     return Detection(found=True, corners=corners, method=method, sharpness_px=sharp, window=window,
                      reason=reason)
 

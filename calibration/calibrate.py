@@ -270,8 +270,15 @@ def calibrate_detections(det_left: Sequence[Detection], det_right: Sequence[Dete
             side = "left" if ml.per_view_rms[worst] >= mr.per_view_rms[worst] else "right"
             reasons[i] = f"outlier ({side} mono RMS {e_mono[worst]:.2f} px > {thr:.2f})"
             continue
-        st = _stereo(objs, [pts_l[i] for i in active], [pts_r[i] for i in active], ml.camera, mr.camera,
-                     image_size, opt.model, opt.stereo_intrinsics)
+        args = (objs, [pts_l[i] for i in active], [pts_r[i] for i in active], ml.camera, mr.camera,
+                image_size, opt.model)
+        st = _stereo(*args, opt.stereo_intrinsics)
+        plausible = np.isfinite(st.rms) and st.rms <= 2 * max(ml.rms, mr.rms) + 0.1
+        if opt.stereo_intrinsics == "refine" and not plausible:
+            # the joint refinement wandered off (rare, with weak views): keep the mono intrinsics
+            fixed = _stereo(*args, "fix")
+            if not np.isfinite(st.rms) or fixed.rms < st.rms:
+                st = fixed
         e_st = np.sqrt(0.5 * np.sum(st.per_view ** 2, axis=1))
         for k, i in enumerate(active):
             stereo_rms[i] = float(e_st[k])

@@ -91,14 +91,24 @@ def _as_float(img: np.ndarray) -> np.ndarray:
     return img.astype(np.float32)
 
 
-def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None
-                      ) -> list[Candidate]:
+def downscaled(frame: np.ndarray | None, config: DetectConfig | None = None) -> np.ndarray | None:
+    """``frame`` resized by ``config.scale`` (area averaging), as :func:`detect_candidates` uses it."""
+    c = config or DetectConfig()
+    if frame is None or c.scale == 1.0:
+        return frame
+    return cv2.resize(frame, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA)
+
+
+def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None,
+                      full_size: tuple[int, int] | None = None) -> list[Candidate]:
     """Scored moving-hand candidates in the last frame of ``frames`` (one view, oldest first).
 
     Args:
         frames: K >= 3 frames, (H, W) grey or (H, W, 3) BGR uint8; ``None`` entries are skipped
             (the last one must be readable).
         config: detection parameters.
+        full_size: when given, ``frames`` are already :func:`downscaled` from frames of this
+            (width, height) (a caller that keeps a buffer avoids resizing it at every attempt).
 
     Returns:
         candidates sorted by decreasing score (possibly empty).
@@ -110,8 +120,11 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
                            "readable")
     if c.scale != 1.0:
         # Detect on downscaled frames (speed), report in full-resolution pixels.
-        H0, W0 = good[-1].shape[:2]
-        small = [cv2.resize(f, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA) for f in good]
+        if full_size is None:
+            H0, W0 = good[-1].shape[:2]
+            small = [downscaled(f, c) for f in good]
+        else:
+            (W0, H0), small = full_size, good
         sub = DetectConfig(**{**c.__dict__, "scale": 1.0,
                               "min_area_px": max(4, int(c.min_area_px * c.scale**2))})
         out = []
@@ -126,7 +139,7 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
         return out
     last, prev = good[-1], good[-2]
     colour = not looks_grey(last)
-    stack = np.stack(good[:: max(1, len(good) // 9)][:9])
+    stack = np.stack(good[:: max(1, len(good) // 5)][:5])
     bg = np.median(stack, axis=0).astype(np.float32)
     H, W = last.shape[:2]
 

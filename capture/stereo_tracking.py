@@ -23,7 +23,7 @@ import numpy as np
 from calibration.projection import undistort_pixels
 from calibration.rig import StereoRig
 from calibration.triangulate import epipolar_errors, triangulate
-from capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, skin_mask
+from capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled, skin_mask
 from capture.errors import CaptureError
 from capture.sources import StereoFrame, StereoSource
 from capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
@@ -50,7 +50,7 @@ class StereoTrackingConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     detect: DetectConfig = field(default_factory=DetectConfig)
     epipolar_tol_px: float = 3.0
-    init_frames: int = 30
+    init_frames: int = 40
     init_min_frames: int = 6
     refine: bool = True
 
@@ -207,39 +207,48 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
             raise CaptureError("no readable stereo pair in the streams")
     else:
         buf: list[StereoFrame] = []
-        found = prev = None
+        small: list[tuple[np.ndarray | None, np.ndarray | None]] = []
+        found = prev = prev2 = None
+        found_i = prev_i = -1
         for fr in it:
             check(fr)
             buf.append(fr)
+            small.append((downscaled(fr.left, cfg.detect), downscaled(fr.right, cfg.detect)))
             n = len(buf)
             if n >= cfg.init_min_frames and fr.left is not None and fr.right is not None and (
-                    n % 2 == 0 or n == cfg.init_frames):
-                cl = detect_candidates([b.left for b in buf], cfg.detect)
-                cr = detect_candidates([b.right for b in buf], cfg.detect)
+                    n % 3 == 0 or n == cfg.init_frames):
+                cl = detect_candidates([s[0] for s in small], cfg.detect, rig.left.image_size)
+                cr = detect_candidates([s[1] for s in small], cfg.detect, rig.right.image_size)
                 pair = choose_pair(rig, cl, cr, cfg.epipolar_tol_px)
-                if pair is not None and (n >= cfg.init_frames or _stable(prev, pair)):
-                    found = pair
+                confirmed = _stable(prev, pair) and _stable(prev2, prev)
+                if pair is not None and (n >= cfg.init_frames or confirmed):
+                    found, found_i = pair, n - 1
                     break
-                prev = pair
+                if pair is not None:
+                    prev2, prev, prev_i = prev, pair, n - 1
+                else:
+                    prev2 = prev = None
             if n >= cfg.init_frames:
-                found = prev
                 break
         if not buf:
             raise CaptureError("the streams contain no frames")
+        if found is None and prev is not None:
+            # buffer full or stream ended: the last detection, even if not yet confirmed
+            found, found_i = prev, prev_i
         if found is None:
             raise CaptureError(f"could not find a moving hand in the first {len(buf)} frames of both views; "
                                "give --roi-left and --roi-right")
         a, b = found
-        last = buf[-1]
-        init_frame = last.index
+        det = buf[found_i]
+        init_frame = det.index
         rois = (a.roi, b.roi)
-        tl.initialise(last.left, a.roi, _hand_pixels(last.left, a, cfg.detect),
-                      background=clean_background([bf.left for bf in buf], a))
-        tr.initialise(last.right, b.roi, _hand_pixels(last.right, b, cfg.detect),
-                      background=clean_background([bf.right for bf in buf], b))
+        tl.initialise(det.left, a.roi, _hand_pixels(det.left, a, cfg.detect),
+                      background=clean_background([bf.left for bf in buf[:found_i + 1]], a))
+        tr.initialise(det.right, b.roi, _hand_pixels(det.right, b, cfg.detect),
+                      background=clean_background([bf.right for bf in buf[:found_i + 1]], b))
         # Backward pass through the buffer to find the hand in the first frame.
         w_first = [tl.window, tr.window]
-        for bf in reversed(buf[:-1]):
+        for bf in reversed(buf[:found_i]):
             ol, orr = tl.update(bf.left), tr.update(bf.right)
             if not ol.lost:
                 w_first[0] = ol.window
@@ -252,7 +261,7 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
         step(buf[start], first=True, windows=(w_first[0], w_first[1]))
         for bf in buf[start + 1:]:
             step(bf)
-        del buf
+        del buf, small
     for fr in it:
         check(fr)
         step(fr)
@@ -300,16 +309,19 @@ def _update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFra
             tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5)))
 
 
-def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate]) -> bool:
-    """A detection is trusted when, in both views, the blob two frames earlier had a similar area
-    (a hand that has left its resting place, not still merged with its "ghost" in the median
-    background) and it has moved, but by less than a few blob sizes (the same object)."""
-    if prev is None:
+def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate] | None) -> bool:
+    """Two successive detections agree: in both views a compact blob of similar area that has
+    moved, but by less than a few blob sizes (the same object). A hand still merged with its
+    "ghost" in the median background (where it rested at the start) grows from one detection to
+    the next and is not compact; the tracker waits until three detections agree."""
+    if prev is None or cur is None:
         return False
     for a, b in zip(prev, cur, strict=True):
         size = np.sqrt(b.area)
         d = float(np.hypot(*(b.centre - a.centre)))
         if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
+            return False
+        if min(a.compactness, b.compactness) < 0.8:
             return False
     return True
 

@@ -93,6 +93,28 @@ def _fill_derivatives(c: np.ndarray, cs: np.ndarray, s: np.ndarray) -> np.ndarra
     return out
 
 
+FLAT_TURN = 1e-8
+"""Turning per step (rad) below which κ counts as zero and τ as undefined (0/0 estimates)."""
+
+
+def _mask_flat_torsion(kappa: np.ndarray, tau: np.ndarray, tau_s: np.ndarray,
+                       steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """τ → 0 and τ_s → NaN where the turning per step |κ|·h is below :data:`FLAT_TURN`.
+
+    There the osculating plane, and so τ, is undefined: estimators return 0/0 spikes (for
+    example |τ| ~ 1e5 at an inflection at the end of a clean curve) that would spin the frame.
+    Returns (τ, τ_s, undefined mask).
+    """
+    if steps.size == 0:
+        return tau, tau_s, np.zeros(kappa.shape, dtype=bool)
+    hloc = np.concatenate([[steps[0]], 0.5 * (steps[:-1] + steps[1:]), [steps[-1]]])
+    flat = np.abs(kappa) * hloc < FLAT_TURN
+    if flat.any():
+        tau = np.where(flat, 0.0, tau)
+        tau_s = np.where(flat, np.nan, tau_s)
+    return tau, tau_s, flat
+
+
 def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: str,
                start: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t = np.asarray(sig.t, dtype=np.float64)
@@ -100,6 +122,7 @@ def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator
     dt = np.diff(t)
     if integrator == "euler":
         frame_steps = speed[:-1] * dt
+        tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, frame_steps)
         xyz, frames = integrate_euler(kappa, tau, frame_steps, gain_t[1:] * speed[1:] * dt, start, frame)
         s = np.concatenate([[0.0], np.cumsum(frame_steps)])
         return xyz, frames, s
@@ -113,6 +136,7 @@ def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator
         with np.errstate(divide="ignore", invalid="ignore"):
             g = np.where(h > 0, hg / h, 0.5 * (gain_t[:-1] + gain_t[1:]))
     s = np.concatenate([[0.0], np.cumsum(h)])
+    tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, h)
     if integrator == "darboux":
         # NaN derivative samples fall back to endpoint averages inside integrate_darboux.
         xyz, frames = integrate_darboux(kappa, tau, h, start, frame, g, kappa_s=kappa_s,

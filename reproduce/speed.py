@@ -136,13 +136,15 @@ def _mad(x: np.ndarray) -> float:
 
 
 def recover_speed(sig: Signature, length: float | None = None, *, smooth: float = 0.3,
-                  ridge: float = 1e-6, max_rel_se: float = 0.3, passes: int = 3) -> SpeedEstimate:
+                  ridge: float = 1e-6, max_rel_se: float = 1.0, passes: int = 3) -> SpeedEstimate:
     """Recover ds/dt from the signature alone (SIGNATURE_MATH.md §4).
 
     Solves min Σ w_κ(κ̇_k − v_k κ_s,k)² + w_τ(τ̇_k − v_k τ_s,k)² + λ(v_k − v̄)² + μ Σ(v_{k+1} − v_k)²
     (a tridiagonal SPD system) with IRLS weights w_c = 1/MAD(ċ − v c_s)², dropping the data term
     where its predicted relative standard error exceeds ``max_rel_se`` and clipping at v̄/1000.
-    ``smooth`` (μ) and ``ridge`` (λ) are relative to the median data weight. With ``length`` L
+    ``smooth`` (μ) and ``ridge`` (λ) are relative to the median data weight. The brief suggests a
+    gate of about 0.3; with one MAD weight per channel that dropped good exact data where κ_s, τ_s
+    are small (conical helix tail: speed off by 2.9×), so the default gate is 1.0. With ``length`` L
     the prior is v̄ = L/(t_end − t_0) and the result is rescaled to total length L.
 
     Raises :class:`InputError` when the signature carries no speed information (constant κ, τ —

@@ -31,6 +31,10 @@ How an instance's signature becomes GMM rows (:func:`prepare_instance`, :meth:`C
    [0, 1]. All class models of a :class:`ClassModelSet` share one scaling, so their likelihoods
    are comparable.
 
+The mixture is fitted with ``reg_covar = 1e-3`` added to every covariance diagonal (a floor of
+≈ 0.03 on each scaled channel's standard deviation): without it, a class whose signature is nearly
+constant (a helix) gets so tight a model that unseen instances of it score below a broad class.
+
 A model's likelihood of a new signature (:meth:`ClassModel.log_likelihood`) is the mean
 log-density per row of its prepared rows (aligned to the model's reference first when the model
 was fitted with ``align=True``).
@@ -359,7 +363,7 @@ def _component_range(components: tuple[int, int] | int) -> tuple[int, int]:
 def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
                     components: tuple[int, int] | int = DEFAULT_COMPONENTS,
                     normalise: str = "length", align: bool = False, n_points: int | None = None,
-                    scaling: ChannelScaling | None = None, reg_covar: float = 1e-4, n_init: int = 2,
+                    scaling: ChannelScaling | None = None, reg_covar: float = 1e-3, n_init: int = 2,
                     random_state: int = 0) -> ClassModel:
     """Fit the GMM cluster signature of one class from its instances' signatures.
 

@@ -26,6 +26,7 @@ made orthogonal to it.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -35,7 +36,7 @@ from signature import degenerate as dg
 from signature.errors import InputError, TooShortError
 from signature.estimate_joint import LOST as JOINT_LOST
 from signature.estimate_joint import joint_signature
-from signature.estimate_polyfit import MAX_DERIV, fit_derivatives, invariants, is_uniform, uniform_weights
+from signature.estimate_polyfit import MAX_DERIV, fit_columns, invariants, is_uniform, uniform_weights
 from signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
 from signature.noise import choose_windows, extent, noise_sigma
 from signature.signature_type import Signature
@@ -128,6 +129,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     w, p = _window_arg(window, degree, n)
     if sigma is None:
         sigma = noise_sigma(xyz, t=t)
+    tau_mp: tuple[int, int] | None = None
     if w is None:
         if p is not None:  # the requested degree per order, windows chosen for it
             by_p = {pp: choose_windows(t, xyz, sigma, degrees=(pp,)).half_widths for pp in set(p)}
@@ -135,14 +137,29 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         else:
             choice = choose_windows(t, xyz, sigma)
             ms_t, ps_t = choice.half_widths, choice.degrees
+            if choice.tau_half_width:
+                tau_mp = (choice.tau_half_width, choice.tau_degree)
     else:
         ms_t = tuple((x - 1) // 2 for x in w)
         ps_t = p if p is not None else tuple(min(6, x - 1) for x in w)
         for x, pp in zip(w, ps_t, strict=True):
             if x < pp + 1:
                 raise InputError(f"window of {x} samples is too short for degree {pp}")
-    d = fit_derivatives(t, xyz, ms_t, ps_t)
+    specs = [(m, pp, j) for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))]
+    separate_tau = tau_mp is not None and tau_mp != (ms_t[3], ps_t[3])
+    if separate_tau:
+        specs.append((tau_mp[0], tau_mp[1], 3))
+    cols = fit_columns(t, xyz, specs)
+    d = cols[:, :MAX_DERIV + 1]
     inv = invariants(d)
+    if separate_tau:
+        # τ from its own third-derivative estimate (window chosen along B): τ = (c·r''')/|c|²
+        d3 = cols[:, MAX_DERIV + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau_sep = np.einsum("ij,ij->i", inv.frames[:, :, 2], d3) / inv.binormal_norm
+        inv = dataclasses.replace(inv, tau=tau_sep)
+    else:
+        tau_mp = (ms_t[3], ps_t[3])
     dt = float(np.median(np.diff(t)))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
@@ -169,7 +186,8 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     edge[n - mbig:] = True
     params = {
         "half_widths": list(ms_t), "degrees": list(ps_t), "window": 2 * ms_t[2] + 1,
-        "degree": int(ps_t[2]), "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
+        "degree": int(ps_t[2]), "tau_half_width": int(tau_mp[0]), "tau_degree": int(tau_mp[1]),
+        "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
     }
     return {

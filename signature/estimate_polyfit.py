@@ -102,64 +102,74 @@ def fit_derivatives(t: np.ndarray, xyz: np.ndarray, half_width: int | Sequence[i
     Returns:
         (N, max_deriv+1, 3): position and derivatives 1..max_deriv at each sample (L/s^j).
     """
+    ms = _as_per_deriv(half_width, max_deriv, "half_width")
+    ps = _as_per_deriv(degree, max_deriv, "degree")
+    return fit_columns(t, xyz, [(m, p, j) for j, (m, p) in enumerate(zip(ms, ps, strict=True))])
+
+
+def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[tuple[int, int, int]]) -> np.ndarray:
+    """Several local-fit derivative estimates in one pass: ``specs`` = [(m, p, j), ...] gives
+    column k = the j-th derivative from the degree-p fit over 2m+1 samples; (N, K, 3)."""
     t = np.asarray(t, dtype=np.float64)
     xyz = np.asarray(xyz, dtype=np.float64)
     n = t.shape[0]
     if xyz.shape != (n, 3):
         raise InputError(f"positions must have shape ({n}, 3), got {xyz.shape}")
-    ms = _as_per_deriv(half_width, max_deriv, "half_width")
-    ps = _as_per_deriv(degree, max_deriv, "degree")
-    for m, p in zip(ms, ps, strict=True):
+    for m, p, j in specs:
         _check(n, m, p)
+        if not 0 <= j <= MAX_DERIV:
+            raise InputError(f"derivative order must be in 0..{MAX_DERIV}, got {j}")
     if not np.all(np.isfinite(xyz)):
         raise InputError("polyfit needs finite positions (fill or split gaps first)")
     origin = xyz[0].copy()
     x = xyz - origin  # local origin against rounding
-    out = np.empty((n, max_deriv + 1, 3))
+    out = np.empty((n, len(specs), 3))
     if is_uniform(t):
-        _fit_uniform(t, x, ms, ps, out)
+        _fit_uniform(t, x, specs, out)
     else:
         groups: dict[tuple[int, int], list[int]] = {}
-        for j, mp in enumerate(zip(ms, ps, strict=True)):
-            groups.setdefault(mp, []).append(j)
-        for (m, p), js in groups.items():
+        for k, (m, p, _) in enumerate(specs):
+            groups.setdefault((m, p), []).append(k)
+        for (m, p), ks in groups.items():
+            js = [specs[k][2] for k in ks]
             der = _fit_general(t, x, m, p, max(js))
-            out[:, js, :] = der[:, js, :]
-    out[:, 0, :] += origin
+            out[:, ks, :] = der[:, js, :]
+    for k, (_, _, j) in enumerate(specs):
+        if j == 0:
+            out[:, k, :] += origin
     return out
 
 
-def _fit_uniform(t: np.ndarray, x: np.ndarray, ms: tuple[int, ...], ps: tuple[int, ...],
+def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[tuple[int, int, int]],
                  out: np.ndarray) -> None:
-    """Constant weights; one blocked matrix product for all derivatives (zero-padded taps)."""
+    """Constant weights; one blocked matrix product for all columns (zero-padded taps)."""
     n = t.shape[0]
-    jmax = len(ms) - 1
     dt = (t[-1] - t[0]) / (n - 1)
-    big = max(ms)
+    big = max(m for m, _, _ in specs)
     wbig = 2 * big + 1
-    taps = np.zeros((wbig, jmax + 1))
-    per_j = []
-    for j, (m, p) in enumerate(zip(ms, ps, strict=True)):
-        wj = uniform_weights(m, p, jmax)[:, j, :] / (m * dt) ** j  # (2m+1 offsets, 2m+1 taps)
-        per_j.append(wj)
-        taps[big - m:big + m + 1, j] = wj[m]
+    taps = np.zeros((wbig, len(specs)))
+    per_k = []
+    for k, (m, p, j) in enumerate(specs):
+        wk = uniform_weights(m, p, MAX_DERIV)[:, j, :] / (m * dt) ** j  # (2m+1 offsets, 2m+1 taps)
+        per_k.append(wk)
+        taps[big - m:big + m + 1, k] = wk[m]
     xt = np.ascontiguousarray(x.T)
     for c in range(3):
         v = sliding_window_view(xt[c], wbig)  # (n-wbig+1, wbig)
         for s in range(0, v.shape[0], _BLOCK):
             blk = np.ascontiguousarray(v[s:s + _BLOCK])
             out[big + s:big + s + blk.shape[0], :, c] = blk @ taps
-    # the first and last `big` samples, derivative by derivative
-    for j, (m, wj) in enumerate(zip(ms, per_j, strict=True)):
+    # the first and last `big` samples, column by column
+    for k, ((m, _, _), wk) in enumerate(zip(specs, per_k, strict=True)):
         w = 2 * m + 1
         for i in range(big):
-            k = n - 1 - i
+            r = n - 1 - i
             if i < m:
-                out[i, j] = wj[i] @ x[:w]
-                out[k, j] = wj[w - 1 - i] @ x[n - w:]
+                out[i, k] = wk[i] @ x[:w]
+                out[r, k] = wk[w - 1 - i] @ x[n - w:]
             else:
-                out[i, j] = wj[m] @ x[i - m:i + m + 1]
-                out[k, j] = wj[m] @ x[k - m:k + m + 1]
+                out[i, k] = wk[m] @ x[i - m:i + m + 1]
+                out[r, k] = wk[m] @ x[r - m:r + m + 1]
 
 
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:

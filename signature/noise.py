@@ -120,6 +120,9 @@ class WindowChoice:
     half_widths: tuple[int, ...]
     degrees: tuple[int, ...]
     sigma: float
+    tau_half_width: int = 0
+    """Window of the separate r''' estimate used for τ (0: use ``half_widths[3]``)."""
+    tau_degree: int = 0
 
 
 def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
@@ -129,17 +132,18 @@ def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
 
 def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                    degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
-                   max_centres: int = 800, project: bool = True) -> WindowChoice:
+                   max_centres: int = 500, project: bool = True) -> WindowChoice:
     """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
 
     For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
     data as mean |D(m,p) − D(m', p+2)|² − 3σ²‖w − w'‖² (the reference fit of degree p + 2 has
     a bias of higher order, and the noise part of the difference is known exactly); the noise
-    part of the error is 3σ²‖w‖². With ``project`` a second pass measures each derivative's
-    error only along the Frenet axes its channels depend on (from the first pass's fits):
-    r' along T (speed), r'' along N (κ), r''' across T (N for κ_s, B for τ); r'''' (τ_s) keeps
-    the full vector; the noise part is then σ² per axis times ‖w‖². Fits are evaluated at up to ``max_centres`` interior samples (uniform-spacing
-    weights of the median Δt when the timestamps are uniform, per-window fits otherwise).
+    part of the error is 3σ²‖w‖². With ``project`` a second pass chooses a separate window for
+    the r''' that τ uses, measuring its error only along the binormal B of the first pass's
+    fits (τ = B·r'''/(κ|r'|³) sees nothing else; noise part σ²‖w‖²): ``tau_half_width``,
+    ``tau_degree``. Fits are evaluated at up to ``max_centres`` interior samples
+    (uniform-spacing weights of the median Δt when the timestamps are uniform, per-window fits
+    otherwise).
 
     Args:
         t: (N,) times, s; xyz: (N, 3) finite positions, L.
@@ -181,15 +185,19 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
             cache[(m, p)] = uniform_weights(m, p, MAX_DERIV)[m] / (m * dt) ** powers[:, None]
         return cache[(m, p)]
 
-    def fits(m: int, p: int, mr: int) -> np.ndarray:
-        """(c, J+1, 3) centred fits (m, p) at the centres."""
-        if not uniform:
-            return fit_at(t, x, centres, centres, m, p)
-        if mr not in win_cache:
-            win_cache[mr] = _windows_at(x, centres, mr)
-        wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
-        wpad[:, mr - m:mr + m + 1] = weights(m, p)
-        return np.einsum("jk,ckd->cjd", wpad, win_cache[mr])
+    fit_cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def fits(m: int, p: int, mr: int = 0) -> np.ndarray:
+        """(c, J+1, 3) centred fits (m, p) at the centres (cached; ``mr`` is unused)."""
+        key = (m, p)
+        if key not in fit_cache:
+            if not uniform:
+                fit_cache[key] = fit_at(t, x, centres, centres, m, p)
+            else:
+                if m not in win_cache:
+                    win_cache[m] = _windows_at(x, centres, m)
+                fit_cache[key] = np.einsum("jk,ckd->cjd", weights(m, p), win_cache[m])
+        return fit_cache[key]
 
     def select(axes: list[np.ndarray | None] | None) -> tuple[tuple[int, ...], tuple[int, ...]]:
         s2 = np.full(MAX_DERIV + 1, 3.0 * float(sigma) ** 2)
@@ -219,14 +227,14 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         return tuple(b[1] for b in best), tuple(b[2] for b in best)
 
     ms, ps = select(None)
+    tau_mp = (ms[3], ps[3])
     if project:
         d1 = fits(ms[1], ps[1], max(ms[1], ms[2]))[:, 1]
         d2 = fits(ms[2], ps[2], max(ms[1], ms[2]))[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            tan = d1 / np.linalg.norm(d1, axis=1, keepdims=True)
             bn = np.cross(d1, d2)
             bn /= np.linalg.norm(bn, axis=1, keepdims=True)
-            nn = np.cross(bn, tan)
-        if np.all(np.isfinite(bn)) and np.all(np.isfinite(tan)):
-            ms, ps = select([None, tan[:, None], nn[:, None], np.stack([nn, bn], axis=1), None])
-    return WindowChoice(ms, ps, float(sigma))
+        if np.all(np.isfinite(bn)):
+            m3, p3 = select([None, None, None, bn[:, None], None])
+            tau_mp = (m3[3], p3[3])
+    return WindowChoice(ms, ps, float(sigma), tau_mp[0], tau_mp[1])

@@ -161,3 +161,16 @@ def test_real_set_intrinsics_agree_between_models(real) -> None:
     assert rat.rig.left.dist.size == 8 and rat.n_used == 13
     assert rat.rms_stereo <= 0.5
     assert abs(rat.rig.baseline - real.rig.baseline) < 0.02
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="shared data folder absent")
+def test_detection_rejects_blur_and_wrong_board_size() -> None:
+    img = cv2.imread(str(REAL / "left" / "left02.jpg"), cv2.IMREAD_GRAYSCALE)
+    sharp = detect_board(img, Board(9, 6))
+    assert sharp.usable and 2.0 < sharp.sharpness_px < 4.0 and sharp.window == 7
+    blurred = detect_board(cv2.GaussianBlur(img, (0, 0), 3.0), Board(9, 6))
+    assert blurred.found and not blurred.usable and blurred.reason.startswith("blurred")
+    assert blurred.sharpness_px > 6
+    # a sub-grid of the real 9x6 board: found by OpenCV's detector, refused here
+    sub = detect_board(img, Board(8, 6))
+    assert not sub.found and "larger than 8x6" in sub.reason

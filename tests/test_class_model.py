@@ -121,7 +121,8 @@ def test_length_normalised_rows_are_scale_and_tempo_invariant(delta: float, time
 def test_fit_recovers_profile_and_selects_by_bic() -> None:
     rng = np.random.default_rng(2)
     sigs = bump_class(rng, n_inst=8, noise=0.01)
-    m = fit_class_model(sigs, "bump", components=(1, 6), n_points=60)
+    # a small covariance floor (the default 1e-3 favours recognition over fidelity)
+    m = fit_class_model(sigs, "bump", components=(1, 6), n_points=60, reg_covar=1e-4)
     assert m.n_instances == 8
     # BIC: the chosen K has the smallest recorded BIC, and BIC decreases from K = 1
     assert m.n_components == int(m.k_values[np.argmin(m.bic)])

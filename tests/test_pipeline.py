@@ -98,8 +98,14 @@ def test_process_clean_helix_faithful_and_variants() -> None:
     assert s.trajectory.arc_length() == pytest.approx(0.5 * f.trajectory.arc_length(), rel=1e-3)
     assert s.figures["align_scale"] == pytest.approx(2.0, rel=1e-2)  # the original is twice the copy
     assert s.figures["aligned_rms"] < 1e-3
+    slow = pl.process_trajectory(traj, pl.PipelineConfig(smoothing="none",
+                                                         variants={"slow": {"resample_step": 0.5}}))
+    sv = slow.variants["slow"]
+    assert len(sv.trajectory) == 2 * len(traj) - 1 and sv.figures["correspondence"] == "resampled index"
+    assert sv.figures["aligned_rms"] < 1e-3  # linear re-interpolation of an exact reproduction
     r = res.variants["reversed"]
     np.testing.assert_allclose(r.trajectory.xyz[0], f.trajectory.xyz[-1], atol=1e-6)
+    assert r.dtw_path is not None and r.dtw_path[0, 0] == len(traj) - 1 and r.dtw_path[-1, 0] == 0
     # compared with the original traversed backwards, sample by sample
     assert r.figures["correspondence"] == "index" and "rms" not in r.figures
     assert r.figures["aligned_rms"] < 1e-3 and r.figures["ubar"] < 0.1
@@ -293,6 +299,22 @@ def test_run_bad_rig_file(scene: dict, tmp_path: Path, capsys: pytest.CaptureFix
     rc = main(["run", "--left", str(tmp_path / "missing.avi"), "--right", str(scene["right"]), "--rig",
                str(scene["rig"]), "--out", str(tmp_path / "o")])
     assert rc == 1 and "missing.avi" in capsys.readouterr().err
+
+
+def test_run_recording_elsewhere_and_no_rerun(scene: dict, tmp_path: Path) -> None:
+    rrd = tmp_path / "recs" / "take1.rrd"
+    base = ["run", "--left", str(scene["left"]), "--right", str(scene["right"]), "--rig", str(scene["rig"]),
+            "--max-frames", "30"]
+    assert main([*base, "--out", str(tmp_path / "a"), "--rrd", str(rrd)]) == 0
+    assert rrd.is_file() and not (tmp_path / "a" / "run.rrd").exists()
+    assert [p.name for p in rrd.parent.iterdir()] == ["take1.rrd"]  # no temporary file left
+    assert rl.summarize_rrd(rrd)["world/cam_left/image"].rows == 30
+    rep = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert rep["outputs"]["recording"] == str(rrd) and rep["tracking"]["frames_total"] == 30
+    assert main([*base, "--out", str(tmp_path / "b"), "--rrd", str(rrd)]) == 1  # exists: needs --force
+    assert not (tmp_path / "b").exists()
+    assert main([*base, "--out", str(tmp_path / "c"), "--no-rerun"]) == 0
+    assert not any(p.suffix == ".rrd" for p in (tmp_path / "c").iterdir())
 
 
 # --- trajsig view ------------------------------------------------------------------------------

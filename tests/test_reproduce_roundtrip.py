@@ -138,3 +138,32 @@ def test_real_data_invariance():
     assert np.abs(rep_m.xyz - expect).max() < 1e-6
     # Eq. 14 on real data: a gain of 3.2 is a scaling by 3.2
     assert np.abs(reproduce(sig, speed_gain=3.2).xyz - reproduce(sig, scale=3.2).xyz).max() < 1e-10
+
+
+@pytest.mark.parametrize("estimator", ["polyfit", "joint"])
+def test_inflections_round_trip_with_signed_curvature(estimator):
+    """A planar S-curve with inflections (two at its ends, κ = 0 there): with sign-continuous κ
+    the reproduction follows it; the 0/0 torsion spike at κ = 0 (|τ| ~ 1e5) is ignored."""
+    x = np.linspace(0, 2 * np.pi, 150)
+    xyz = np.column_stack([x, np.sin(x), 0.1 * x])
+    traj = Trajectory(np.linspace(0, 6, 150), xyz)
+    sig = describe(traj, estimator=estimator, sign_continuous=True)
+    k0 = sig.lost_start
+    for integ in ("darboux", "magnus4"):
+        rep = reproduce(sig, integrator=integ)
+        assert np.abs(rep.xyz - xyz[k0:k0 + len(sig)]).max() < 5e-4 * traj.arc_length()
+
+
+def test_torsion_ignored_where_curvature_vanishes():
+    c = curves.brief_curve(n=100)
+    sig = c.signature()
+    kappa = sig.kappa.copy()
+    kappa[0] = 0.0
+    tau = sig.tau.copy()
+    a = reproduce(sig.replace(kappa=kappa, tau=tau))
+    tau[0] = 1e5  # an estimator's 0/0 at an inflection
+    b = reproduce(sig.replace(kappa=kappa, tau=tau))
+    tau[0] = 0.0
+    z = reproduce(sig.replace(kappa=kappa, tau=tau))
+    assert np.abs(b.xyz - z.xyz).max() < 1e-12
+    assert np.abs(a.xyz - c.xyz).max() < 1e-2 * c.length

@@ -264,6 +264,20 @@ def test_bad_arguments() -> None:
         rl.ViewTrack(np.arange(3), np.zeros((2, 2)), np.zeros((3, 4)))
 
 
+def test_unreadable_frame_clears_image(tmp_path: Path) -> None:
+    path = tmp_path / "u.rrd"
+    img = np.zeros((20, 30), np.uint8)
+    with rl.RunLogger(path) as log:
+        log.log_frame(0, 0.0, {"left": img, "right": img})
+        log.log_frame(1, 0.04, {"left": None, "right": img})
+    t, _ = rl.read_component(path, "world/cam_left/image", "Clear:is_recursive")
+    assert list(t) == [1]
+    t, blobs = rl.read_component(path, "world/cam_right/image", "EncodedImage:blob")
+    assert list(t) == [0, 1]
+    grey = cv2.imdecode(np.frombuffer(bytes(blobs[0][0]), np.uint8), cv2.IMREAD_UNCHANGED)
+    assert grey.shape == (20, 30)  # monochrome frames stay single-channel JPEGs
+
+
 def test_dtw_path_out_of_range(tmp_path: Path) -> None:
     with rl.RunLogger(tmp_path / "x.rrd") as log, pytest.raises(ValueError, match="DTW path"):
         log.log_dtw("bad", np.zeros((3, 3)), np.zeros((3, 3)), np.array([[0, 0], [3, 1]]))

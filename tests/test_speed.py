@@ -111,3 +111,15 @@ def test_bad_speed_source():
         reproduce(c.signature(), speed_from="magic")
     with pytest.raises(InputError, match="length"):
         recover_speed(c.signature(), length=-1.0)
+
+
+@pytest.mark.parametrize("make", [lambda: curves.conical_helix(n=150),
+                                  lambda: curves.linear_kappa_curve(n=150),
+                                  lambda: curves.viviani(n=150)])
+def test_recovery_on_more_curves(make):
+    """Exact signatures without speed: recovered to < 1e-3 median and 5 % worst."""
+    c = make()
+    est = recover_speed(c.signature().replace(speed=None))
+    rel = np.abs(est.speed / c.speed - 1)
+    assert np.median(rel) < 1e-3
+    assert rel.max() < 0.05

@@ -347,16 +347,18 @@ def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
                   ) -> tuple[dict[str, Any], Signature | None, np.ndarray | None]:
     """Compare a reproduction with what its variant asked for.
 
-    Returns the figures, the reproduction's re-described signature and the DTW path (pairs of
-    samples of the reference signature and of the reproduction's). Figures:
+    Returns the figures, the reproduction's re-described signature and the DTW path (L, 2):
+    pairs (sample of the reference signature, sample of the reproduction's signature), so that
+    a reversed or partial reproduction is matched with the right part of the original. Figures:
 
     - ``ubar``, ``u``, ``path_length``: DTW (the paper's Eq. 15) between the reproduction's
       re-described signature and the *expected* one (:func:`expected_signature`: the reference
       signature cut, scaled and reversed as the variant asks);
     - ``aligned_rms``/``aligned_max`` (L): the expected positions (the reference at the signature
-      samples, cut and reversed likewise) against the reproduction, sample by sample when the
-      counts agree, else along the DTW path, after the best rigid motion (similarity when the
-      variant scales; ``align_scale`` = fitted reference/reproduction size ratio);
+      samples, cut and reversed likewise; interpolated at j·S for ``resample_step`` S) against
+      the reproduction, sample by sample when the counts agree, else along the DTW path, after
+      the best rigid motion (similarity when the variant scales; ``align_scale`` = fitted
+      reference/reproduction size ratio);
     - ``rms``/``max``/``end`` (L): plain distances at equal times, without alignment, for a
       pose-preserving variant (faithful: it starts from the described pose).
     """
@@ -377,10 +379,18 @@ def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
     exp_xyz = signature_positions(ref_sig, reference)[first: len(ref_sig) - last]
     if kwargs.get("reverse"):
         exp_xyz = exp_xyz[::-1]
-    rep_xyz = signature_positions(rep_sig, rep)
-    if exp_xyz.shape[0] == rep_xyz.shape[0]:
+    rep_xyz = np.asarray(rep.xyz)
+    step = kwargs.get("resample_step")
+    if step is not None and kwargs.get("speed_profile") is None and exp_xyz.shape[0] >= 2:
+        # sample j of a resampled reproduction lies at fractional index j*S of the original
+        u = np.minimum(np.arange(rep_xyz.shape[0]) * float(step), exp_xyz.shape[0] - 1)
+        idx = np.arange(exp_xyz.shape[0])
+        interp = np.column_stack([np.interp(u, idx, exp_xyz[:, j]) for j in range(3)])
+        pa, pb, used = interp, rep_xyz, "resampled index"
+    elif exp_xyz.shape[0] == rep_xyz.shape[0]:
         pa, pb, used = exp_xyz, rep_xyz, "index"
     else:
+        rep_xyz = signature_positions(rep_sig, rep)
         path = cmp.path if cmp.path is not None else np.zeros((0, 2), np.int64)
         pa, pb, used = exp_xyz[path[:, 0]], rep_xyz[path[:, 1]], "dtw"
     ok = np.all(np.isfinite(pa), axis=1) & np.all(np.isfinite(pb), axis=1)
@@ -396,7 +406,13 @@ def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
         d = d[np.isfinite(d)]
         if d.size:
             figs.update(rms=float(np.sqrt(np.mean(d**2))), max=float(d.max()), end=float(d[-1]))
-    return figs, rep_sig, cmp.path
+    path = None
+    if cmp.path is not None:  # expected-signature samples -> samples of the reference signature
+        orig = np.arange(first, len(ref_sig) - last)
+        if kwargs.get("reverse"):
+            orig = orig[::-1]
+        path = np.column_stack([orig[cmp.path[:, 0]], cmp.path[:, 1]])
+    return figs, rep_sig, path
 
 
 def _equal_times(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -566,6 +582,19 @@ def _relative_to(paths: Mapping[str, Any], out: Path) -> dict[str, Any]:
     return res
 
 
+def _jsonable(v: Any) -> Any:
+    """Dataclasses as dicts, tuples as lists, anything else not JSON-native as its repr."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _jsonable(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, str | int | float | bool) or v is None:
+        return v
+    return repr(v)
+
+
 def base_report(inputs: Mapping[str, Any], config: PipelineConfig) -> dict[str, Any]:
     """The report's header: schema, version, time, inputs and settings."""
     return {
@@ -579,7 +608,7 @@ def base_report(inputs: Mapping[str, Any], config: PipelineConfig) -> dict[str, 
                      "estimator": config.estimator, "describe_options": dict(config.describe_options),
                      "gaps": config.gaps,
                      "primary_variant": config.primary,
-                     "track_options": {k: str(v) for k, v in config.track_options.items()}},
+                     "track_options": {k: _jsonable(v) for k, v in config.track_options.items()}},
     }
 
 
@@ -662,10 +691,12 @@ def run_into(out: Path, left: str | os.PathLike[str], right: str | os.PathLike[s
              config: PipelineConfig, *, rrd: Path | None = None, sync: str = "strict",
              fps: float | None = None, inputs: Mapping[str, Any] | None = None,
              extra_report: Callable[[Tracked, Processed], Mapping[str, Any]] | None = None,
-             progress: bool = False, say: Callable[[str], None] | None = None) -> PipelineResult:
+             progress: bool = False, say: Callable[[str], None] | None = None,
+             rrd_final: Path | None = None) -> PipelineResult:
     """Run every stage, writing into the existing directory ``out`` (no staging; see
-    :func:`run_pipeline`). ``rrd`` defaults to ``out/run.rrd``; ``extra_report`` adds sections
-    to report.json (the demo's ground truth)."""
+    :func:`run_pipeline`). ``rrd`` defaults to ``out/run.rrd`` (``rrd_final``: where it will be
+    once renamed, for the report); ``extra_report`` adds sections to report.json (the demo's
+    ground truth)."""
     from trajsig import rerun_log as rl
 
     say = say or (lambda _m: None)
@@ -717,7 +748,8 @@ def run_into(out: Path, left: str | os.PathLike[str], right: str | os.PathLike[s
         names = {k: v.name for k, v in files.items()}
         names["report"] = "report.json"
         if logger is not None:
-            names["recording"] = rrd_path.name if rrd_path.parent == out else str(rrd_path)
+            shown = rrd_final or rrd_path
+            names["recording"] = shown.name if shown.parent == out else str(shown)
         report["outputs"] = names
         if logger is not None:
             logger.log_report(_finite(report))
@@ -767,7 +799,7 @@ def run_pipeline(left: str | os.PathLike[str], right: str | os.PathLike[str], ri
 
             with atomic_path(rrd_p) as tmp_rrd:
                 res = run_into(tmp, left, right, rig, cfg, rrd=tmp_rrd, sync=sync, fps=fps, inputs=inputs,
-                               progress=progress, say=say)
+                               progress=progress, say=say, rrd_final=rrd_p)
     files = {k: (out_p / p.relative_to(tmp)) if tmp in p.parents else p for k, p in res.files.items()}
     if rrd_p is not None and not inside and cfg.rerun:
         files["recording"] = rrd_p

@@ -433,6 +433,8 @@ class RunLogger:
             if img is not None:
                 self.rec.log(ent, rr.EncodedImage(contents=encode_jpeg(img, self.jpeg_quality, s),
                                                   media_type="image/jpeg"))
+            elif view in images:  # an unreadable frame: show nothing rather than the previous one
+                self.rec.log(ent, rr.Clear(recursive=False))
             if overlays is not None and view in overlays:
                 c, w = overlays[view]
             elif tracks is not None and view in tracks:

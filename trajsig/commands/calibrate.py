@@ -64,7 +64,8 @@ def register(sub: Any) -> None:
     p.add_argument("--outlier-min", type=positive_float, default=0.5, metavar="PX",
                    help="never call a view an outlier below this RMS (px, default 0.5)")
     p.add_argument("--max-edge-width", type=positive_float, default=6.0, metavar="PX",
-                   help="reject blurred boards whose mean edge width exceeds this (px, default 6)")
+                   help="reject blurred boards whose mean edge width exceeds this (px, default 6) "
+                        "and a quarter of the corner spacing")
     p.add_argument("--min-views", type=_int_ge1, default=4, metavar="N",
                    help="fewest usable pairs to accept (default 4)")
     p.add_argument("--camera-info", metavar="PREFIX",
@@ -122,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     opts = CalibrationOptions(model=args.model, stereo_intrinsics="fix" if args.fix_intrinsics else "refine",
                               outlier_factor=args.outlier_factor, outlier_min_px=args.outlier_min,
                               max_sharpness_px=args.max_edge_width, min_views=args.min_views,
-                              fast_check=video)
+                              fast_check=video, use_sb=not video)  # video: many frames, keep it quick
     total = source_length(left, 1)
     bar = None
     if not args.quiet:

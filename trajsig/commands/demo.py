@@ -84,8 +84,8 @@ def print_demo_summary(res, out: Path) -> None:  # type: ignore[no-untyped-def]
             bits.append(f"ubar {figs['ubar']:.4f}")
         if figs.get("rms") is not None:
             bits.append(f"rms {1000 * figs['rms']:.2f} mm")
-        elif figs.get("aligned_rms") is not None:
-            bits.append(f"aligned rms {1000 * figs['aligned_rms']:.2f} mm")
+        if figs.get("aligned_rms") is not None:
+            bits.append(f"shape rms {1000 * figs['aligned_rms']:.2f} mm")
         print(f"  reproduction {name:<9} " + ", ".join(bits))
     print("Files:")
     rows = [("calibration/left, right", "checkerboard views (PNG); truth.json"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,17 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
                    help="resize factor of the camera images in the recording, (0, 1] (default 0.5)")
     r.add_argument("--jpeg-quality", type=int, default=80, metavar="Q",
                    help="JPEG quality of the images in the recording, 1-100 (default 80)")
+
+
+def tracking_config(args: argparse.Namespace) -> Any:
+    """The stereo tracker's configuration from the tracking options (as ``trajsig track``)."""
+    from capture.stereo_tracking import StereoTrackingConfig
+    from capture.tracker import TrackerConfig
+
+    bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
+    tracker = TrackerConfig(background=bg) if args.min_confidence is None else \
+        TrackerConfig(min_confidence=args.min_confidence, background=bg)
+    return StereoTrackingConfig(tracker=tracker, epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
 
 
 def smoothing_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -124,6 +136,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--roi-right", type=float_list(4, "--roi-right"), default=None, metavar="X,Y,W,H",
                    help="initial hand box in the right view")
     t.add_argument("--max-frames", type=int, default=None, metavar="N", help="process at most N frame pairs")
+    t.add_argument("--epipolar-tol", type=positive_float, default=3.0, metavar="PX",
+                   help="pairs farther than this from the epipolar constraint are lost (default 3 px)")
+    t.add_argument("--min-confidence", type=float, default=None, metavar="C",
+                   help="per-view tracking confidence below which a frame is lost (default: the tracker's)")
+    t.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
+                   help="static-background model for segmentation (auto: on for grey streams)")
+    t.add_argument("--no-refine", action="store_true",
+                   help="linear triangulation only (no reprojection-error refinement)")
     add_processing_arguments(p)
     add_variant_arguments(p)
     add_force(p)
@@ -152,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
     variants: dict[str, dict[str, Any]] = {name: kwargs}
     if name != "faithful":
         variants["faithful"] = {"integrator": kwargs.get("integrator", "darboux")}
-    track_options: dict[str, Any] = {}
+    track_options: dict[str, Any] = {"config": tracking_config(args)}
     if args.roi_left is not None:
         track_options.update(roi_left=tuple(args.roi_left), roi_right=tuple(args.roi_right))
     if args.max_gap < 0:
@@ -169,8 +189,16 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"trajsig run: {msg}", file=sys.stderr)
 
-    res = run_pipeline(args.left, args.right, rig, args.out, config, force=args.force, rrd=args.rrd,
-                       sync=args.sync, fps=args.fps, inputs=inputs, progress=sys.stderr.isatty(), say=say)
+    def warn(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
+             line: Any = None) -> None:
+        print(f"trajsig run: warning: {message}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = warn
+        res = run_pipeline(args.left, args.right, rig, args.out, config, force=args.force, rrd=args.rrd,
+                           sync=args.sync, fps=args.fps, inputs=inputs, progress=sys.stderr.isatty(),
+                           say=say)
     print_summary(res)
     return 0
 
