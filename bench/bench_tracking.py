@@ -13,6 +13,7 @@ Usage: ``python bench/bench_tracking.py [--frames 150] [--repeats 3]``. Target: 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import resource
 import subprocess
@@ -68,14 +69,16 @@ def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[float, fl
 
 
 def peak_rss_mb(left: Path, right: Path, rig_seed: int) -> float:
-    """Peak RSS (MB) of a fresh process tracking the two videos."""
+    """Peak RSS (MB, VmHWM of /proc; ru_maxrss would include the parent's peak across exec) of a
+    fresh process tracking the two videos."""
     code = (
-        "import resource;from calibration.synthetic import make_tm765_rig;"
+        "from calibration.synthetic import make_tm765_rig;"
         "from capture.sources import StereoSource, open_source;"
         "from capture.stereo_tracking import track_stereo;"
         f"r=track_stereo(StereoSource(open_source({str(left)!r}),open_source({str(right)!r})),"
         f"make_tm765_rig(seed={rig_seed}));"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss/1024, r.n_frames)")
+        "hwm=[l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1];"
+        "print(int(hwm)/1024, r.n_frames)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.split()[0])
 
@@ -110,7 +113,8 @@ def main() -> int:
         "",
         f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
         f"Python {platform.python_version()}, "
-        f"OpenCV {cv2.__version__}; shared 2-core machine (other jobs running), best of {args.repeats}.",
+        f"OpenCV {cv2.__version__}; {os.cpu_count()} cores shared with other jobs (load average "
+        f"{os.getloadavg()[0]:.1f} at the end of the run), best of {args.repeats}.",
         "Input: synthetic 768x576 hand scenes (figure-eight sign, hand ~1 m, baseline 0.2 m, "
         "cluttered background, 2 skin-coloured distractors, flicker, noise) written as two MJPG AVI "
         "files (quality 95). Timing includes FFmpeg decoding of both streams, automatic "

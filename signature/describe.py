@@ -8,11 +8,15 @@ Estimators:
 
 - ``polyfit`` (default): local polynomial fits against the real timestamps, window and degree
   per derivative order chosen from the estimated noise level (:func:`signature.noise.choose_windows`)
-  unless given. Every sample is described (``lost_start = lost_end = 0``); the first and last m
-  samples come from shifted windows and are flagged ``edge``. ``start`` is the fitted position
-  at the first sample, ``speed`` = |r'| of the fit.
+  unless given (τ then uses its own third-derivative window, chosen along the binormal;
+  ``params['tau_half_width']``). Every sample is described (``lost_start = lost_end = 0``); the
+  first and last m samples come from shifted windows and are flagged ``edge``. ``start`` is the
+  fitted position at the first sample, ``speed`` = |r'| of the fit.
 - ``joint``: the joint-invariant stencils of SIGNATURE_MATH.md §1 on the raw samples, after
-  merging stationary/duplicate samples; 3 (merged) samples are lost at each end.
+  merging stationary/duplicate samples (closer than min(max(3σ_p, 1e-9·extent), 0.1 × median
+  chord)); 3 (merged)
+  samples are lost at each end; ``extras['ds']`` holds the curvature-corrected arc length
+  between consecutive described samples, ``extras['source_index']`` their source indices.
 
 Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ is not above the
 curvature noise alone produces; ``stop`` samples (speed below the noise-level speed) have all
@@ -204,7 +208,10 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
     if sigma is None:
         sigma = noise_sigma(xyz, t=traj.t)
     ext = extent(xyz)
-    eps = max(3.0 * sigma, 1e-9 * ext)
+    chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    # merge only samples much closer than the typical spacing (σ may be overestimated on short,
+    # coarse trajectories, where the curve itself reads as noise)
+    eps = min(max(3.0 * sigma, 1e-9 * ext), 0.1 * float(np.median(chord)))
     merged = merge_stationary(traj, eps)
     mt = merged.traj
     if len(mt) < MIN_SAMPLES:

@@ -231,7 +231,7 @@ class Invariants:
     """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
 
 
-def invariants(derivs: np.ndarray) -> Invariants:
+def _invariants_block(derivs: np.ndarray) -> Invariants:
     """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (§2 formulas).
 
     Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
@@ -270,6 +270,32 @@ def invariants(derivs: np.ndarray) -> Invariants:
         frames[:, 1, 1] = bz * tx - bx * tz
         frames[:, 2, 1] = bx * ty - by * tx
     return Invariants(kappa, kappa_s, tau, tau_s, v, frames, cn)
+
+
+_INV_BLOCK = 16384
+"""Samples per block in :func:`invariants` (keeps the element-wise temporaries in cache)."""
+
+
+def invariants(derivs: np.ndarray) -> Invariants:
+    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (SIGNATURE_MATH §2).
+
+    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
+    Computed block by block so that the element-wise temporaries stay in cache.
+    """
+    derivs = np.asarray(derivs, dtype=np.float64)
+    n = derivs.shape[0]
+    if n <= _INV_BLOCK:
+        return _invariants_block(derivs)
+    names = ("kappa", "kappa_s", "tau", "tau_s", "speed", "binormal_norm")
+    out = {k: np.empty(n) for k in names}
+    frames = np.empty((n, 3, 3))
+    for s in range(0, n, _INV_BLOCK):
+        blk = _invariants_block(derivs[s:s + _INV_BLOCK])
+        for k in names:
+            out[k][s:s + _INV_BLOCK] = getattr(blk, k)
+        frames[s:s + _INV_BLOCK] = blk.frames
+    return Invariants(out["kappa"], out["kappa_s"], out["tau"], out["tau_s"], out["speed"], frames,
+                      out["binormal_norm"])
 
 
 def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:

@@ -67,6 +67,21 @@ def test_polyfit_noisy_accuracy(name: str) -> None:
     assert et <= 3e-2
 
 
+@pytest.mark.parametrize(("name", "k_max", "t_max"), [("trefoil", 3e-2, 6e-2), ("viviani", 1.5e-2, 4.5e-2),
+                                                     ("brief", 1.5e-2, 6e-2)])
+def test_polyfit_noisy_accuracy_hard_curves(name: str, k_max: float, t_max: float) -> None:
+    """Same noise as above on the curves where the issue's targets (κ 1.5e-2, τ 3e-2) are NOT
+    met yet (measured medians at n = 150: trefoil 2.2e-2 / 4.3e-2, viviani 7.9e-3 / 3.3e-2,
+    brief 1.2e-2 / 4.4e-2): a regression guard at the level reached, not the target."""
+    c = CURVES[name](n=150)
+    rng = np.random.default_rng(7)
+    sigma = 5e-4 * extent(c.xyz)
+    errs = [_errors(describe(Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape))), c)
+            for _ in range(3)]
+    ek, et, _, _ = np.median(errs, axis=0)
+    assert ek <= k_max and et <= t_max
+
+
 def test_polyfit_nonuniform_timestamps() -> None:
     """A helix sampled at jittered times (±30 % of Δt): the batched non-uniform path."""
     a, b, w = 2.0, 0.5, 1.3
@@ -149,7 +164,8 @@ def test_sign_continuous_kappa_through_inflection() -> None:
 
 def test_corner_and_stop_flags() -> None:
     s = np.linspace(0, 1, 40)
-    x = np.concatenate([np.column_stack([s, 0 * s, 0 * s]), np.column_stack([1 + 0 * s[1:], s[1:], 0 * s[1:]])])
+    z = 0 * s
+    x = np.concatenate([np.column_stack([s, z, z]), np.column_stack([1 + z[1:], s[1:], z[1:]])])
     sig = describe(Trajectory(np.arange(len(x)) / 20.0, x), "joint")
     k = 39 - sig.lost_start
     assert sig.flags["corner"][k] and np.sum(sig.flags["corner"]) <= 3

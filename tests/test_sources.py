@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from capture_scenes import scene
+from test_capture_common import scene
 
 from calibration.rig_io import save_rig
 from capture.errors import CaptureError
@@ -96,6 +96,19 @@ def test_video_files_roundtrip_and_unreadable_video(tmp_path: Path) -> None:
     assert isinstance(src, VideoFileSource) and src.fps == pytest.approx(25.0)
     frames = list(src)
     assert [f[0] for f in frames] == list(range(5)) and frames[4][2].shape == (576, 768, 3)
+    # a corrupt frame mid-stream: a warning and a lost (None) frame, the stream goes on
+    data = bytearray(p.read_bytes())
+    soi = [i for i in range(len(data) - 1) if data[i] == 0xFF and data[i + 1] == 0xD8]
+    assert len(soi) == 5
+    data[soi[2]:soi[2] + 400] = bytes(400)
+    broken = tmp_path / "corrupt.avi"
+    broken.write_bytes(bytes(data))
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        frames = list(open_source(broken))
+    assert [f[0] for f in frames] == list(range(5)) and frames[2][2] is None
+    assert frames[3][2] is not None
+    assert any("frame 2 cannot be decoded" in str(w.message) for w in rec)
     bad = tmp_path / "broken.mp4"
     bad.write_bytes(b"\x00" * 1000)
     with pytest.raises(ValueError, match=r"broken\.mp4"):

@@ -1,4 +1,4 @@
-"""Shared synthetic scenes for the capture tests (rendered once per test process)."""
+"""Shared synthetic scenes for the capture tests (rendered once per test process; no tests here)."""
 
 from __future__ import annotations
 
