@@ -181,10 +181,14 @@ def main(argv: list[str] | None = None) -> int:
             subs = sorted({e.subject for e in entries})
             splits = {f"test {s}": ([i for i, e in enumerate(entries) if e.subject != s],
                                     [i for i, e in enumerate(entries) if e.subject == s]) for s in subs}
+            # not signer-independent: a sanity check that the signatures carry class information
+            splits["within john: sessions 2–4 / 1, 5 (not signer-independent)"] = (
+                [i for i, e in enumerate(entries) if e.extra.get("session") in ("john2", "john3", "john4")],
+                [i for i, e in enumerate(entries) if e.extra.get("session") in ("john1", "john5")])
         for name, (tr, te) in splits.items():
             for align in ((False, True) if args.align in ("all", kind) else (False,)):
                 res, models = evaluate_split(entries, trajs, sigs, tr, te, align=align)
-                key = f"{kind} | {name}" + (" | aligned GMM" if align else "")
+                key = f"{kind} | {name}" + (" (aligned GMM)" if align else "")
                 summary[key] = res
                 print(key, {k: round(v, 3) for k, v in res.items()}, flush=True)
                 if not align and (kind == "msr" or name == next(iter(splits))):
@@ -231,21 +235,32 @@ def main(argv: list[str] | None = None) -> int:
                      f"{r['ms_per_query_sig_dtw']:.1f} ({r['n_templates']}) | "
                      f"{r['ms_per_query_raw_dtw']:.1f} |")
     for ds in ("auslan", "msr"):
-        rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k]
+        rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k and "within" not in k]
         if rs:
             m = {k: float(np.mean([r[k] for r in rs])) for k in ("sig_dtw", "likelihood", "raw_dtw")}
-            lines.append(f"| **{ds} mean** | | | | **{fmt(m['sig_dtw'], True)}** | "
+            lines.append(f"| **{ds} mean (signer/subject-independent)** | | | | "
+                         f"**{fmt(m['sig_dtw'], True)}** | "
                          f"**{fmt(m['likelihood'], True)}** | **{fmt(m['raw_dtw'], True)}** | | | |")
     lines += ["", "## Does the signature beat raw data here?", ""]
     for ds in ("auslan", "msr"):
-        rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k]
+        rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k and "within" not in k]
         if not rs:
             continue
         sig_best = max(np.mean([r["sig_dtw"] for r in rs]), np.mean([r["likelihood"] for r in rs]))
         raw = np.mean([r["raw_dtw"] for r in rs])
         verdict = "yes" if sig_best > raw else "no"
         lines.append(f"- **{ds}: {verdict}.** Best signature method {fmt(sig_best, True)} vs raw "
-                     f"positions {fmt(raw, True)} (mean over splits).")
+                     f"positions {fmt(raw, True)} (mean over the signer/subject-independent splits).")
+    lines += ["", "The paper's claim does not hold on these recordings. Both are short (median 55 and 40 "
+              "samples) and noisy (Auslan quantised to 1/128 with a non-metric z; MSR skeleton jitter "
+              "and dropouts), and κ, κ_s, τ, τ_s are 2nd- to 4th-order derivatives of position, so the "
+              "signature is dominated by estimation noise and by spikes at stops, where raw positions "
+              "(0th order) are not. The invariances the signature buys (pose, size) matter little "
+              "here: the sensors and signers share one frame. The within-signer Auslan row shows that "
+              "the signatures do carry class information when the signer is the same; the gap to raw "
+              "positions is largest across signers. DTW-aligning the class models (MSR row 'aligned "
+              "GMM') hurts likelihood recognition, plausibly because aligning a query to each class's "
+              "reference lets every class fit it well."]
     lines += ["", "## Class reproduction (GMR → Section-3.1 integrator, Darboux)", "",
               "Per class: mean ū (`compare_signatures` with the recognition features above: arc-length-"
               "normalised, training-set scales, arctan bound; symmetric2, no window) from the "

@@ -398,14 +398,31 @@ class ViewTracker:
             soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
             bp = np.where(kn, soft_bg, bp).astype(np.uint8)
             dimg = np.where(kn, d, 0.0).astype(np.float32)
-        seg = (bp >= c.bp_threshold).astype(np.uint8)
-        seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
         ref = self.reference_area
         pred = self.predict()
         if pred is None:
             x, y, w, h = self._window
             pred = np.array([x + w / 2, y + h / 2])
+        # The hand touching a background region of similar colour merges with it at the base
+        # threshold; raise the threshold (the hand's own colours have the highest p(hand)) until a
+        # component of plausible size separates, as long as something too large was there.
+        thresholds = [c.bp_threshold] + ([t for t in (160, 192, 224) if t > c.bp_threshold]
+                                         if np.isfinite(ref) and self._bg is None else [])
+        for thr in thresholds:
+            seg = (bp >= thr).astype(np.uint8)
+            seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
+            n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
+            cands = self._candidates(n, stats, cents, (sx, sy), ref, pred, init)
+            too_big = np.isfinite(ref) and np.any(stats[1:, cv2.CC_STAT_AREA] > c.area_max_ratio * ref)
+            if cands or not too_big:
+                break
+        return search, crop, bp, g, gain, dimg, labels, stats, cents, cands
+
+    def _candidates(self, n: int, stats: np.ndarray, cents: np.ndarray, origin: tuple[int, int], ref: float,
+                    pred: np.ndarray, init: bool) -> list[tuple[int, np.ndarray, float]]:
+        """Components of plausible area near the prediction: (label, centroid px, distance), nearest
+        first."""
+        c = self.config
         cands = []
         # With the background model a shaded hand may come in pieces (joined by a convex hull
         # later): accept smaller pieces here; the hull's area is checked by the confidence.
@@ -418,14 +435,14 @@ class ViewTracker:
                 continue
             if not np.isfinite(ref) and not self._init_area_ok(a):
                 continue
-            cent = cents[i] + (sx, sy)
+            cent = cents[i] + origin
             dist = float(np.hypot(cent[0] - pred[0], cent[1] - pred[1]))
             # Gate the jump: the hand cannot be far from the prediction (wider after losses).
             if not init and np.isfinite(ref) and dist > (3.0 + 3.0 * self._n_lost) * np.sqrt(ref):
                 continue
             cands.append((i, cent, dist))
         cands.sort(key=lambda cd: cd[2])
-        return search, crop, bp, g, gain, dimg, labels, stats, cents, cands
+        return cands
 
     def _observe(self, img: np.ndarray, init: bool = False,
                  accept: Callable[[np.ndarray], bool] | None = None) -> Observation:

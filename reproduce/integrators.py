@@ -3,9 +3,10 @@
 * ``euler`` — Wu & Li (2010) Section 3.1 as printed: frame update Eq. 7, per-vector
   normalisation Eq. 9, position update Eq. 12 with its 1/‖T(t₂)‖ factor. First order; the frames
   drift from orthonormality. Kept as the reference.
-* ``darboux`` — exact piecewise-helix steps with per-step κ̄, τ̄ (second order): endpoint
-  averages, refined to the cubic-Hermite midpoint value where κ_s, τ_s are given; a rotation about
-  the Darboux vector (Rodrigues / quaternions) and the exact helix chord.
+* ``darboux`` — exact piecewise-helix steps (second order), :data:`DARBOUX_SUBSTEPS` helix pieces
+  per sample step, each with constant κ̄, τ̄: the linear interpolant at the piece midpoint (the
+  endpoint average for one piece), refined to the cubic-Hermite value where κ_s, τ_s are given; a
+  rotation about the Darboux vector (unit quaternions) and the exact helix chord.
 * ``magnus4`` — fourth-order Magnus step with Gauss nodes, κ and τ at the nodes by Hermite
   interpolation from the κ_s, τ_s channels; position by a derivative-corrected Simpson rule with
   a half-step frame.
@@ -22,9 +23,10 @@ import numpy as np
 from numba import njit
 
 from reproduce.frames import (
+    _SMALL,
     accumulate_frames,
     darboux_vector,
-    helix_chord,
+    matrix_to_quat,
     quat_to_matrix,
     rotvec_to_quat,
 )
@@ -42,44 +44,109 @@ def _gain(gain: np.ndarray | None, n: int) -> np.ndarray:
     return np.full(n, g[0]) if g.size == 1 else g
 
 
-def step_means(c: np.ndarray, cs: np.ndarray | None, h: np.ndarray) -> np.ndarray:
-    """Per-step value of a channel for the Darboux step: (M,) -> (M − 1,).
+DARBOUX_SUBSTEPS = 2
+"""Helix pieces per sample step in :func:`integrate_darboux`. Still second order, but the error
+constant falls as 1/substeps² (measured 4.0× smaller with 2 pieces on the curves of
+``signature.curves``, minimum-jerk timing, 100–200 samples), for the price of one more helix
+step per sample."""
 
-    Endpoint average (c_k + c_{k+1})/2, plus the cubic-Hermite midpoint correction
-    h(c_s,k − c_s,k+1)/8 where the derivative channel ``cs`` is finite at both ends (the value of
-    the Hermite interpolant at the step midpoint; both are second-order choices, the Hermite
-    midpoint has a ~4× smaller error constant on the test curves).
-    """
-    mean = 0.5 * (c[:-1] + c[1:])
-    if cs is None:
-        return mean
-    corr = h * (cs[:-1] - cs[1:]) / 8.0
-    return np.where(np.isfinite(corr), mean + corr, mean)
+
+@njit(cache=True)
+def _piece_value(c, y0, y1, d0, d1, h):  # pragma: no cover - compiled
+    """Channel value at fraction c of a step of length h: cubic Hermite of (y, d = dy/ds) when
+    both slopes are finite, else linear."""
+    if np.isfinite(d0) and np.isfinite(d1):
+        c2 = c * c
+        c3 = c2 * c
+        return ((2 * c3 - 3 * c2 + 1) * y0 + (c3 - 2 * c2 + c) * h * d0 + (-2 * c3 + 3 * c2) * y1
+                + (c3 - c2) * h * d1)
+    return y0 + c * (y1 - y0)
+
+
+@njit(cache=True)
+def _darboux_loop(kappa, kappa_s, tau, tau_s, h, gain, q0, start, m):  # pragma: no cover - compiled
+    """Sequential piecewise-helix integration, m pieces per sample step (see integrate_darboux).
+    Returns positions (M, 3) and frames (M, 3, 3) at the samples."""
+    n = h.shape[0]
+    xyz = np.empty((n + 1, 3))
+    frames = np.empty((n + 1, 3, 3))
+    w, x, y, z = q0[0], q0[1], q0[2], q0[3]
+    r = start.copy()
+    rm = np.empty((3, 3))
+    for i in range(n * m + 1):
+        # Frame matrix of the current quaternion.
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        rm[0, 0] = 1 - 2 * (yy + zz)
+        rm[0, 1] = 2 * (xy - wz)
+        rm[0, 2] = 2 * (xz + wy)
+        rm[1, 0] = 2 * (xy + wz)
+        rm[1, 1] = 1 - 2 * (xx + zz)
+        rm[1, 2] = 2 * (yz - wx)
+        rm[2, 0] = 2 * (xz - wy)
+        rm[2, 1] = 2 * (yz + wx)
+        rm[2, 2] = 1 - 2 * (xx + yy)
+        s, j = i // m, i % m
+        if j == 0:
+            xyz[s] = r
+            frames[s] = rm
+        if i == n * m:
+            break
+        c = (j + 0.5) / m
+        hs = h[s]
+        k = _piece_value(c, kappa[s], kappa[s + 1], kappa_s[s], kappa_s[s + 1], hs)
+        t = _piece_value(c, tau[s], tau[s + 1], tau_s[s], tau_s[s + 1], hs)
+        hp = hs / m
+        theta = hp * np.sqrt(k * k + t * t)
+        t2 = theta * theta
+        if theta < _SMALL:  # series of (x − sin x)/x³, (1 − cos x)/x², sin(x/2)/x
+            f = 1.0 / 6 - t2 / 120 + t2 * t2 / 5040
+            g = 0.5 - t2 / 24 + t2 * t2 / 720
+            so = 0.5 - t2 / 48 + t2 * t2 / 3840
+        else:
+            f = (theta - np.sin(theta)) / (theta * t2)
+            g = (1 - np.cos(theta)) / t2
+            so = np.sin(0.5 * theta) / theta
+        h2 = hp * hp
+        d0 = hp - k * k * h2 * hp * f     # exact helix chord in the body frame
+        d1 = k * h2 * g
+        d2 = k * t * h2 * hp * f
+        gs = gain[s]
+        for a in range(3):
+            r[a] += gs * (rm[a, 0] * d0 + rm[a, 1] * d1 + rm[a, 2] * d2)
+        # q ← q ⊗ (cos θ/2, sin(θ/2) (τ, 0, κ)/|w|): the body rotation exp(h K̄)
+        bw, bx, bz = np.cos(0.5 * theta), t * hp * so, k * hp * so
+        w, x, y, z = (w * bw - x * bx - z * bz, w * bx + x * bw + y * bz,
+                      y * bw + z * bx - x * bz, w * bz - y * bx + z * bw)
+        nrm = 1.0 / np.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w * nrm, x * nrm, y * nrm, z * nrm
+    return xyz, frames
 
 
 def integrate_darboux(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray, start: np.ndarray,
                       frame: np.ndarray, gain: np.ndarray | None = None,
-                      kappa_s: np.ndarray | None = None,
-                      tau_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise-helix integration with per-step κ̄, τ̄ (second order, :func:`step_means`).
+                      kappa_s: np.ndarray | None = None, tau_s: np.ndarray | None = None,
+                      substeps: int = DARBOUX_SUBSTEPS) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-helix integration, ``substeps`` helix pieces per sample step (second order).
 
-    F_{k+1} = F_k exp(h_k K̄_k), r_{k+1} = r_k + g_k F_k d_k with d_k the exact helix chord.
-    Exact (to rounding) for constant κ, τ. Without ``kappa_s``/``tau_s`` κ̄, τ̄ are the endpoint
-    averages; with them, the cubic-Hermite midpoint values.
+    Each piece (length h_k/substeps) has constant κ̄, τ̄: the channel's value at the piece
+    midpoint, cubic Hermite from (κ, κ_s), (τ, τ_s) where both end slopes are finite, else linear
+    (with one piece: the endpoint average, or the Hermite midpoint value
+    (c_k + c_{k+1})/2 + h(c_s,k − c_s,k+1)/8). The frame turns about the Darboux vector,
+    F ← F exp(h K̄) (unit quaternions, renormalised every piece) and the point moves by the exact
+    helix chord, r ← r + g_k F d(κ̄, τ̄, h). Exact (to rounding) for constant κ, τ.
+    Returns positions (M, 3) and frames (M, 3, 3) at the samples.
     """
-    kappa = np.asarray(kappa, dtype=np.float64)
-    tau = np.asarray(tau, dtype=np.float64)
-    h = np.asarray(h, dtype=np.float64)
-    kb = step_means(kappa, None if kappa_s is None else np.asarray(kappa_s, dtype=np.float64), h)
-    tb = step_means(tau, None if tau_s is None else np.asarray(tau_s, dtype=np.float64), h)
-    q = rotvec_to_quat(darboux_vector(kb, tb) * h[:, None])
-    frames = accumulate_frames(frame, q)
-    chord = helix_chord(kb, tb, h) * _gain(gain, h.shape[0])[:, None]
-    steps = np.einsum("nij,nj->ni", frames[:-1], chord)
-    xyz = np.empty((kappa.shape[0], 3))
-    xyz[0] = start
-    xyz[1:] = np.asarray(start, dtype=np.float64) + np.cumsum(steps, axis=0)
-    return xyz, frames
+    m = int(substeps)
+    if m < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps}")
+    kappa, tau, h = (np.ascontiguousarray(a, dtype=np.float64) for a in (kappa, tau, h))
+    nan = np.full(kappa.shape, np.nan)
+    ks = nan if kappa_s is None else np.ascontiguousarray(kappa_s, dtype=np.float64)
+    ts = nan if tau_s is None else np.ascontiguousarray(tau_s, dtype=np.float64)
+    q0 = matrix_to_quat(np.asarray(frame, dtype=np.float64))
+    return _darboux_loop(kappa, ks, tau, ts, h, np.ascontiguousarray(_gain(gain, h.shape[0])), q0,
+                         np.asarray(start, dtype=np.float64).reshape(3).copy(), m)
 
 
 def _hermite(c: float, y0: np.ndarray, y1: np.ndarray, d0: np.ndarray, d1: np.ndarray,

@@ -54,6 +54,27 @@ def _sample_pairs(reference_sig: Signature, reproduction: Trajectory,
     return np.column_stack([k, rows])
 
 
+def arc_length_ratio(reference: Trajectory, other: Trajectory,
+                     span: tuple[float, float] | None = None) -> float:
+    """Arc length of ``other`` over that of ``reference`` (dimensionless; 1 for a faithful
+    reproduction). With ``span`` = (t0, t1) in s the reference is measured over its samples in
+    that time span only (the stretch that ``other`` reproduces). NaN if the reference length is
+    not positive."""
+    l_ref = reference.arc_length() if span is None else _span_length(reference, *span)
+    if not (np.isfinite(l_ref) and l_ref > 0):
+        return float("nan")
+    return float(other.arc_length() / l_ref)
+
+
+def frame_orth_error(traj: Trajectory) -> float | None:
+    """max |FᵀF − I| over the trajectory's ``frame_orth_err`` column (written by
+    :func:`reproduce.reproduce.reproduce`); None when the column is absent or all NaN."""
+    col = traj.columns.get("frame_orth_err")
+    if col is None or not bool(np.isfinite(col).any()):
+        return None
+    return float(np.nanmax(col))
+
+
 def reference_length(reference_sig: Signature, original: Trajectory | None = None) -> float:
     """Arc length (L) of the described stretch: from the original's samples within the
     signature's time span when given, else ∫ speed dt of the signature (NaN if neither)."""
@@ -115,7 +136,6 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
     l_ref = reference_length(reference_sig, original)
     out["arc_length_ratio"] = float(reproduction.arc_length() / l_ref) if np.isfinite(l_ref) and l_ref > 0 \
         else float("nan")
-    col = reproduction.columns.get("frame_orth_err")
-    has = col is not None and bool(np.isfinite(col).any())
-    out["frame_orth_err"] = float(np.nanmax(col)) if has else float("nan")
+    orth = frame_orth_error(reproduction)
+    out["frame_orth_err"] = float("nan") if orth is None else orth
     return out

@@ -110,14 +110,16 @@ def _window_arg(window: int | Sequence[int] | None, degree: int | Sequence[int] 
     return w, p
 
 
-def _first_frame(frames: np.ndarray, defined: np.ndarray) -> np.ndarray:
-    """[T N B] at sample 0 (module docstring for the κ ≈ 0 rule)."""
+def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | None = None) -> np.ndarray:
+    """[T N B] at sample 0 (module docstring for the κ ≈ 0 rule); ``sign`` (N,) of a signed κ
+    flips N and B of each sample's frame."""
+    s = np.ones(frames.shape[0]) if sign is None else sign
     T = frames[0][:, 0]
     if defined[0]:
-        f = frames[0]
+        f = frames[0] * np.array([1.0, s[0], s[0]])
     else:
         idx = np.flatnonzero(defined)
-        nv = frames[idx[0]][:, 1] if idx.size else np.eye(3)[int(np.argmin(np.abs(T)))]
+        nv = frames[idx[0]][:, 1] * s[idx[0]] if idx.size else np.eye(3)[int(np.argmin(np.abs(T)))]
         nv = nv - np.dot(nv, T) * T
         nv /= np.linalg.norm(nv)
         f = np.column_stack([T, nv, np.cross(T, nv)])
@@ -182,7 +184,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     tau, tau_s = dg.mask_torsion(inv.tau, inv.tau_s, undefined)
     kappa = np.where(stop, np.nan, kappa)
     kappa_s = np.where(stop, np.nan, kappa_s)
-    frame = _first_frame(inv.frames * np.array([1.0, sign[0], sign[0]])[None, None, :], ~undefined)
+    frame = _first_frame(inv.frames, ~undefined, sign)
     ds = dg.sample_spacing(t, speed)
     mbig = max(ms_t)
     edge = np.zeros(n, dtype=bool)

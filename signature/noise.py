@@ -35,7 +35,7 @@ def extent(xyz: np.ndarray) -> float:
     return float(np.linalg.norm(hi - lo)) if np.all(np.isfinite(lo)) else 0.0
 
 
-MAX_NOISE_WINDOWS = 20_000
+MAX_NOISE_WINDOWS = 10_000
 """Noise estimates use at most this many (evenly spread) difference stencils."""
 
 
@@ -229,8 +229,8 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     ms, ps = select(None)
     tau_mp = (ms[3], ps[3])
     if project:
-        d1 = fits(ms[1], ps[1], max(ms[1], ms[2]))[:, 1]
-        d2 = fits(ms[2], ps[2], max(ms[1], ms[2]))[:, 2]
+        d1 = fits(ms[1], ps[1])[:, 1]
+        d2 = fits(ms[2], ps[2])[:, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
             bn = np.cross(d1, d2)
             bn /= np.linalg.norm(bn, axis=1, keepdims=True)

@@ -206,3 +206,46 @@ def test_scaled_copy_matches_with_similarity_alignment(capsys, tmp_path):
     assert sim["ubar"] < 1e-3 and sim["ubar"] == rigid["ubar"]
     fixed = json.loads(run(capsys, tmp_path / "big.csv", tmp_path / "a.csv", "--json", "--length", "none")[1])
     assert fixed["ubar"] > 100 * sim["ubar"]  # without length normalisation size matters
+
+
+def _reproduce(tmp_path, sig_file, out_name, *extra):
+    out = tmp_path / out_name
+    assert main(["reproduce", str(sig_file), "-o", str(out), *map(str, extra)]) == 0
+    return out
+
+
+def test_reproduction_metrics_through_compare(capsys, tmp_path):
+    """Issue 3 metrics via ``trajsig compare``: arc_length_ratio (B over A) and, for a
+    ``trajsig reproduce`` output, frame_orth_err from its column (reproduce.metrics)."""
+    c = curves.brief_curve(n=150, beta=0.7)
+    save_trajectory(c.trajectory, tmp_path / "orig.csv")
+    save_signature(c.signature(), tmp_path / "sig.npz")
+    rep = _reproduce(tmp_path, tmp_path / "sig.npz", "rep.csv")
+    d = json.loads(run(capsys, tmp_path / "orig.csv", rep, "--json")[1])
+    assert d["correspondence"] == "index" and d["max"] < 2e-4 * c.length
+    assert d["arc_length_ratio"] == pytest.approx(1.0, abs=1e-6)
+    assert 0 <= d["frame_orth_err"] < 1e-12  # darboux frames are exact rotations
+    # the paper's Euler keeps only per-vector normalised frames (Eq. 9): visibly non-orthogonal
+    eul = _reproduce(tmp_path, tmp_path / "sig.npz", "eul.csv", "--integrator", "euler")
+    d_e = json.loads(run(capsys, tmp_path / "orig.csv", eul, "--json")[1])
+    assert d_e["frame_orth_err"] > 1e-4 and d_e["max"] > 10 * d["max"]
+    # scaled by 1.7 about the start: the arc length scales by 1.7
+    big = _reproduce(tmp_path, tmp_path / "sig.npz", "big.csv", "--scale", "1.7")
+    d_b = json.loads(run(capsys, tmp_path / "orig.csv", big, "--json")[1])
+    assert d_b["arc_length_ratio"] == pytest.approx(1.7, rel=1e-6)
+    # skip the first 30 samples: B is measured against the stretch of A it reproduces (time
+    # pairing), not against all of A
+    part = _reproduce(tmp_path, tmp_path / "sig.npz", "part.csv", "--skip-first", "30")
+    d_p = json.loads(run(capsys, tmp_path / "orig.csv", part, "--json")[1])
+    assert d_p["correspondence"] == "time" and d_p["n_pairs"] == 120
+    assert d_p["arc_length_ratio"] == pytest.approx(1.0, abs=1e-6)
+    whole = c.trajectory.slice(30, 150).arc_length() / c.trajectory.arc_length()
+    assert whole < 0.95  # so a plain length ratio would have been visibly off
+    # text output shows both; two plain trajectories carry no frame_orth_err
+    text = run(capsys, tmp_path / "orig.csv", rep)[1]
+    assert "arc_length_ratio 1" in text and "frame_orth_err" in text
+    plain = json.loads(run(capsys, tmp_path / "orig.csv", tmp_path / "orig.csv", "--json")[1])
+    assert plain["arc_length_ratio"] == 1.0 and "frame_orth_err" not in plain
+    # signatures have no positions: neither key appears
+    sig_d = json.loads(run(capsys, tmp_path / "sig.npz", tmp_path / "sig.npz", "--json")[1])
+    assert "arc_length_ratio" not in sig_d and "frame_orth_err" not in sig_d

@@ -221,6 +221,16 @@ def test_run_writes_every_output(run_out: dict, scene: dict) -> None:
     assert rep.arc_length() == pytest.approx(0.5 * faithful.arc_length(), rel=1e-3)  # --scale 0.5
 
 
+def test_run_outputs_have_ordinary_permissions(run_out: dict) -> None:
+    from signature.atomic import current_umask
+
+    mask = current_umask()
+    out = run_out["out"]
+    assert out.stat().st_mode & 0o777 == 0o777 & ~mask
+    for name in ("traj.csv", "sig.npz", "rep.csv", "report.json"):
+        assert (out / name).stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
 def test_run_report_figures(run_out: dict, scene: dict) -> None:
     rep = json.loads((run_out["out"] / "report.json").read_text())
     assert rep["schema"] == pl.REPORT_SCHEMA

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -74,6 +74,7 @@ class DemoConfig:
         variants: reproduction variants (name → reproduce() keyword arguments).
         image_scale: camera images in the recording are resized by this factor.
         board_supersample: anti-aliasing of the board renders.
+        monochrome: render the hand scene in grey levels, like the paper's TM-765 cameras.
     """
 
     seed: int = 7
@@ -93,6 +94,7 @@ class DemoConfig:
     variants: Mapping[str, Mapping[str, Any]] = field(default_factory=default_variants)
     image_scale: float = 0.5
     board_supersample: int = 3
+    monochrome: bool = False
 
     @classmethod
     def quick(cls, **changes: Any) -> DemoConfig:
@@ -143,9 +145,9 @@ def calibrate_folders(left: Path, right: Path, board: Any) -> Any:
     from calibration.calibrate import calibrate_images
     from calibration.image_io import expand_source, read_grey
 
-    def items(folder: Path) -> list[tuple[str, np.ndarray]]:
-        files = expand_source(folder)
-        return [(p.name, read_grey(p)) for p in files]  # type: ignore[union-attr]
+    def items(folder: Path) -> Iterator[tuple[str, np.ndarray]]:  # one image at a time
+        for p in expand_source(folder):  # type: ignore[union-attr]
+            yield p.name, read_grey(p)
 
     return calibrate_images(items(left), items(right), board)
 
@@ -174,32 +176,42 @@ def hand_scene(rig: StereoRig, cfg: DemoConfig) -> Any:
 
     path = HandPath(shape=cfg.shape, extent=cfg.extent, duration=cfg.duration, n_strokes=cfg.strokes)
     scene_cfg = SceneConfig(path=path, n_frames=cfg.n_frames, fps=cfg.fps, lead_in=cfg.lead_in,
-                            occlusion=cfg.occlusion, seed=cfg.seed)
+                            occlusion=cfg.occlusion, monochrome=cfg.monochrome, seed=cfg.seed)
     return HandScene(rig, scene_cfg)
+
+
+def _open_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoWriter:
+    fourcc = cv2.VideoWriter_fourcc(*"MJPG")
+    wr = cv2.VideoWriter(str(path), cv2.CAP_OPENCV_MJPEG, fourcc, fps, size)
+    if not wr.isOpened():
+        wr = cv2.VideoWriter(str(path), fourcc, fps, size)
+    if not wr.isOpened():
+        raise OSError(f"cannot write the video {path} (no MJPG encoder in this OpenCV)")
+    return wr
 
 
 def write_videos(scene: Any, out: Path, fps: float, progress: Callable[[int], None] | None = None
                  ) -> tuple[Path, Path]:
-    """Render the scene frame by frame into ``out/left.avi`` and ``out/right.avi`` (MJPG)."""
+    """Render the scene frame by frame into ``out/left.avi`` and ``out/right.avi`` (MJPG), one
+    frame in memory at a time."""
     paths = (out / "left.avi", out / "right.avi")
-    w, h = scene.cameras[0].image_size
-    writers = []
-    for p in paths:
-        wr = cv2.VideoWriter(str(p), cv2.CAP_OPENCV_MJPEG, cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
-        if not wr.isOpened():
-            wr = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
-        if not wr.isOpened():
-            raise OSError(f"cannot write the video {p} (no MJPG encoder in this OpenCV)")
-        writers.append(wr)
+    writers: list[cv2.VideoWriter] = []
     try:
         for _k, _t, left, right in scene.frames():
-            writers[0].write(left)
-            writers[1].write(right)
+            if not writers:
+                size = (int(left.shape[1]), int(left.shape[0]))
+                writers = [_open_writer(p, fps, size) for p in paths]
+            # grey frames are written as 3 equal channels (OpenCV's grey MJPEG streams do not
+            # decode cleanly with FFmpeg); the tracker recognises them as monochrome
+            writers[0].write(left if left.ndim == 3 else cv2.cvtColor(left, cv2.COLOR_GRAY2BGR))
+            writers[1].write(right if right.ndim == 3 else cv2.cvtColor(right, cv2.COLOR_GRAY2BGR))
             if progress is not None:
                 progress(1)
     finally:
         for wr in writers:
             wr.release()
+    if not writers:
+        raise ValueError("the scene has no frames")
     return paths
 
 
@@ -353,6 +365,7 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
         def extra(tracked: Tracked, processed: Processed) -> dict[str, Any]:
             return {
                 "demo": {"seed": cfg.seed, "frames": cfg.n_frames, "shape": cfg.shape,
+                         "monochrome": cfg.monochrome,
                          "occlusion": list(cfg.occlusion) if cfg.occlusion else None,
                          "board_views": cfg.board_views, "timings_s": dict(timings)},
                 "calibration": cal_figs,

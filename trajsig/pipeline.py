@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from calibration.rig import StereoRig
+from signature.atomic import current_umask
 from signature.errors import InputError
 from signature.signature_io import save_signature
 from signature.signature_type import Signature
@@ -182,9 +183,7 @@ def staged_output_dir(out: str | os.PathLike[str], force: bool = False,
     out_p = check_output_dir(out, inputs, force)
     out_p.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_p.name}.", suffix=".partial", dir=out_p.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary directory
+    os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp makes it private; the result is an ordinary one
     try:
         yield tmp
         check_output_dir(out_p, inputs, force)  # still safe after the (long) run?

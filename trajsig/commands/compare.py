@@ -54,7 +54,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "t,kappa,kappa_s,tau,tau_s or NPZ) or a trajectory (CSV with t,x,y,z or NPZ); both must be "
         "of the same kind. Trajectories are described first (signature.describe).",
         epilog="JSON keys: u, ubar, normalized, path_length, n_a, n_b, ... and for trajectories rms, "
-        "max (length unit of the input), n_pairs, correspondence.",
+        "max (length unit of the input), n_pairs, correspondence, arc_length_ratio (B over A; A "
+        "measured over the stretch paired with B when pairing by index or time; null if A has no "
+        "length) and, when B carries the frame_orth_err column written by trajsig reproduce, "
+        "frame_orth_err (max |F^T F - I| of B's frames).",
     )
     p.add_argument("a", metavar="A", help="reference signature or trajectory (.csv or .npz)")
     p.add_argument("b", metavar="B", help="signature or trajectory to compare with A")
@@ -136,7 +139,25 @@ def _path_csv(res) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _text(res) -> str:
+def reproduction_extras(a, b, res) -> dict[str, float | None]:
+    """``arc_length_ratio`` (B over A) and, when B has the column, ``frame_orth_err`` for two
+    trajectories (:mod:`reproduce.metrics`). With index/time pairing, A is measured over the time
+    span of its rows paired with B (a reproduction may cover only the described stretch)."""
+    from reproduce.metrics import arc_length_ratio, frame_orth_error
+
+    span = None
+    if res.correspondence in ("index", "time") and res.pairs is not None and len(res.pairs):
+        rows = res.pairs[:, 0]
+        span = (float(a.t[rows.min()]), float(a.t[rows.max()]))
+    ratio = arc_length_ratio(a, b, span)
+    out: dict[str, float | None] = {"arc_length_ratio": ratio if np.isfinite(ratio) else None}
+    orth = frame_orth_error(b)
+    if orth is not None:
+        out["frame_orth_err"] = orth
+    return out
+
+
+def _text(res, extras: dict[str, float | None]) -> str:
     out = [
         f"kind         {res.kind}",
         f"u            {res.u:.6g}",
@@ -150,6 +171,12 @@ def _text(res) -> str:
             f"alignment, {res.n_pairs} pairs by {res.correspondence})",
             f"max          {res.max:.6g}",
         ]
+    ratio = extras.get("arc_length_ratio")
+    if "arc_length_ratio" in extras:
+        out.append("arc_length_ratio " + ("n/a (A has no length)" if ratio is None else f"{ratio:.6g}")
+                   + "   (B over A)")
+    if extras.get("frame_orth_err") is not None:
+        out.append(f"frame_orth_err {extras['frame_orth_err']:.3g}   (max |F^T F - I| of B's frames)")
     return "\n".join(out)
 
 
@@ -166,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.a} is a {kind_a} but {args.b} is a {kind_b}; give two of the same kind")
     scaling = ChannelScaling(length=args.length, derivative=args.derivative, bound=args.bound)
     need_path = args.path_out is not None
+    extras: dict[str, float | None] = {}
     if kind_a == "signature":
         from signature.signature_io import load_signature
 
@@ -195,10 +223,11 @@ def run(args: argparse.Namespace) -> int:
                                    open_begin=args.open_begin, open_end=args.open_end,
                                    arc_resample=args.arc_resample, return_path=need_path,
                                    names=(args.a, args.b))
+        extras = reproduction_extras(ta, tb, res)
     if args.path_out is not None:
         atomic_write_text(args.path_out, _path_csv(res))
     if args.json:
-        print(json.dumps(res.to_dict(), allow_nan=False))
+        print(json.dumps({**res.to_dict(), **extras}, allow_nan=False))
     else:
-        print(_text(res))
+        print(_text(res, extras))
     return 0

@@ -31,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="calibration view pairs, two of them partly outside one camera (default 14)")
     p.add_argument("--shape", choices=("spiral", "loop", "figure8", "s", "w"), default="spiral",
                    help="the signed path (default spiral)")
+    p.add_argument("--monochrome", action="store_true",
+                   help="grey-level cameras like the paper's TM-765 (default: colour)")
     p.add_argument("--quick", action="store_true",
                    help="a smaller demo (80 frames, 8 views) through the same code path")
     add_force(p)
@@ -45,13 +47,14 @@ def run(args: argparse.Namespace) -> int:
     if args.views < 6:
         raise CommandError(f"--views must be at least 6, got {args.views}")
     if args.quick:
-        cfg = DemoConfig.quick(seed=args.seed, shape=args.shape)
+        cfg = DemoConfig.quick(seed=args.seed, shape=args.shape, monochrome=args.monochrome)
     else:
         duration = 8.0 * args.frames / 150
         occ = (int(args.frames * 0.79), 6)
         cfg = DemoConfig(seed=args.seed, n_frames=args.frames, duration=duration, lead_in=-duration / 8,
                          occlusion=occ,
-                         board_views=args.views, board_partial=2 if args.views >= 10 else 1, shape=args.shape)
+                         board_views=args.views, board_partial=2 if args.views >= 10 else 1, shape=args.shape,
+                         monochrome=args.monochrome)
 
     def say(msg: str) -> None:
         print(f"trajsig demo: {msg}", file=sys.stderr, flush=True)

@@ -115,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     cmd = rerun_command()
     if args.web:
-        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port), str(path)]
+        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port),
+                "--port", "auto", str(path)]
         print(f"trajsig view: serving the web viewer for {path} at http://127.0.0.1:{args.web_port} "
               "(Ctrl-C stops)", file=sys.stderr)
         return run_viewer(cmd)
