@@ -17,6 +17,7 @@ import numpy as np
 from reproduce.frames import accumulate_frames, orthonormality_error, rotvec_to_quat
 from reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
 from reproduce.reproduce import reproduce
+from reproduce.speed import step_lengths
 from signature import curves
 
 OUT = Path(__file__).resolve().parent / "results" / "reproduce.md"
@@ -46,7 +47,7 @@ def throughput(n: int, repeats: int, python_n: int) -> list[tuple[str, int, floa
     integrate_darboux(k[:10], t[:10], h[:9], z, eye)  # compile the cumulative-product kernel
     integrate_euler(k[:10], t[:10], h[:9], h[:9], z, eye)
     rows = [
-        ("darboux (numpy bulk + compiled quaternion product)", n,
+        ("darboux (compiled loop, 2 helix pieces per step)", n,
          _best(lambda: integrate_darboux(k, t, h, z, eye, kappa_s=ks, tau_s=ts), repeats)),
         ("magnus4", n, _best(lambda: integrate_magnus4(k, ks, t, ts, h, z, eye), repeats)),
         ("euler, paper Eqs. 7-12 (numba loop)", n,
@@ -63,7 +64,15 @@ def throughput(n: int, repeats: int, python_n: int) -> list[tuple[str, int, floa
     return rows
 
 
-def accuracy() -> list[tuple[str, int, float, float, float]]:
+def _darboux_one_piece(c) -> float:
+    """Error / L of darboux with one helix piece per step (the pre-substep default)."""
+    h = step_lengths(c.t, c.speed, order=4)
+    xyz, _ = integrate_darboux(c.kappa, c.tau, h, c.xyz[0], c.frames()[0], kappa_s=c.kappa_s,
+                               tau_s=c.tau_s, substeps=1)
+    return float(np.abs(xyz - c.xyz).max() / c.length)
+
+
+def accuracy() -> list[tuple[str, float, int, float, float, float, float]]:
     out = []
     makers = {
         "brief κ=1+0.3 sin s, τ=0.5+0.2 cos 0.7s (L=12)": curves.brief_curve,
@@ -72,15 +81,16 @@ def accuracy() -> list[tuple[str, int, float, float, float]]:
         "conical helix": curves.conical_helix,
     }
     for name, make in makers.items():
-        for n in (100, 150, 200):
-            c = make(n=n)
-            errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
-                    for i in ("euler", "darboux", "magnus4")]
-            out.append((name, n, *errs))
+        for beta in (0.7, 1.0):
+            for n in (100, 150, 200):
+                c = make(n=n, beta=beta)
+                errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
+                        for i in ("euler", "darboux", "magnus4")]
+                out.append((name, beta, n, errs[0], _darboux_one_piece(c), *errs[1:]))
     c = curves.helix(n=150, beta=0.0)
     errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
             for i in ("euler", "darboux", "magnus4")]
-    out.append(("helix, constant speed", 150, *errs))
+    out.append(("helix, constant speed", 0.0, 150, errs[0], _darboux_one_piece(c), *errs[1:]))
     return out
 
 
@@ -124,13 +134,16 @@ def main() -> None:
         "Target: `darboux` ≥ 1 million steps per second.",
         "",
         "## Accuracy (max position error / arc length, exact signatures with speed channel, "
-        "blended minimum-jerk timing β = 0.7)",
+        "blended minimum-jerk timing β; β = 1 is pure minimum jerk, zero speed at both ends)",
         "",
-        "| curve | samples | euler (paper) | darboux | magnus4 |",
-        "|---|---|---|---|---|",
+        "`darboux` integrates 2 helix pieces per sample step (`DARBOUX_SUBSTEPS`); the column "
+        "'darboux, 1 piece' is the same method with one piece per step, for comparison.",
+        "",
+        "| curve | β | samples | euler (paper) | darboux, 1 piece | darboux | magnus4 |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for name, m, e, d, g in acc:
-        lines.append(f"| {name} | {m} | {e:.2e} | {d:.2e} | {g:.2e} |")
+    for name, beta, m, e, d1, d, g in acc:
+        lines.append(f"| {name} | {beta:g} | {m} | {e:.2e} | {d1:.2e} | {d:.2e} | {g:.2e} |")
     lines += [
         "",
         "Targets: darboux ≤ 1e-3, magnus4 ≤ 1e-5, constant-speed helix (darboux) ≤ 1e-9.",

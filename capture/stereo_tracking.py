@@ -321,7 +321,7 @@ def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Cand
         d = float(np.hypot(*(b.centre - a.centre)))
         if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
             return False
-        if min(a.compactness, b.compactness) < 0.8:
+        if min(a.compactness, b.compactness) < 0.7:
             return False
     return True
 

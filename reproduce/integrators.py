@@ -149,10 +149,11 @@ def integrate_darboux(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray, start: 
                          np.asarray(start, dtype=np.float64).reshape(3).copy(), m)
 
 
-def _hermite(c: float, y0: np.ndarray, y1: np.ndarray, d0: np.ndarray, d1: np.ndarray,
-             h: np.ndarray, a0: np.ndarray | None = None, a1: np.ndarray | None = None) -> np.ndarray:
-    """Hermite value at fraction c of steps of length h: cubic from values y and slopes d (per
-    length), quintic when the second derivatives a0, a1 (per length²) are given too."""
+def hermite_interp(c: float | np.ndarray, y0: np.ndarray, y1: np.ndarray, d0: np.ndarray, d1: np.ndarray,
+                   h: np.ndarray, a0: np.ndarray | None = None, a1: np.ndarray | None = None) -> np.ndarray:
+    """Hermite value at fraction c ∈ [0, 1] of steps of length h: cubic from values y and slopes
+    d (per length), quintic when the second derivatives a0, a1 (per length²) are given too.
+    All arguments broadcast (e.g. c (n, 1) with y (n, 3))."""
     c2, c3 = c * c, c * c * c
     if a0 is None or a1 is None:
         return ((2 * c3 - 3 * c2 + 1) * y0 + (c3 - 2 * c2 + c) * h * d0 + (-2 * c3 + 3 * c2) * y1
@@ -192,8 +193,8 @@ def _magnus4_rotvec(kappa, kappa_s, tau, tau_s, h, frac: float, k2=None, t2=None
     w = []
     for c in _GAUSS:
         cc = c * frac
-        w.append(darboux_vector(_hermite(cc, k0, k1, ks0, ks1, h, ka0, ka1),
-                                _hermite(cc, t0, t1, ts0, ts1, h, ta0, ta1)))
+        w.append(darboux_vector(hermite_interp(cc, k0, k1, ks0, ks1, h, ka0, ka1),
+                                hermite_interp(cc, t0, t1, ts0, ts1, h, ta0, ta1)))
     comm = (np.sqrt(3.0) / 12.0 * hs * hs)[:, None] * np.cross(w[0], w[1])
     return (0.5 * hs)[:, None] * (w[0] + w[1]) + comm
 

@@ -12,7 +12,8 @@ import numpy as np
 
 from reproduce.variants import reverse_signature
 from signature.alignment import align
-from signature.compare import compare_signatures, position_pairs
+from signature.compare import compare_signatures, matching_rows, position_pairs
+from signature.dtw_cost import arc_length
 from signature.errors import InputError
 from signature.signature_type import Signature
 from signature.trajectory import Trajectory
@@ -42,16 +43,8 @@ def _sample_pairs(reference_sig: Signature, reproduction: Trajectory,
     rows = np.flatnonzero(ok)
     if rows.size < 3:
         return None
-    t_ref = reference_sig.t[idx[ok].astype(np.int64)]
-    last = max(len(original) - 1, 0)
-    k = np.clip(np.searchsorted(original.t, t_ref), 1, max(last, 1))
-    k_hi = np.minimum(k, last)
-    k = np.where(np.abs(original.t[k - 1] - t_ref) <= np.abs(original.t[k_hi] - t_ref), k - 1, k_hi)
-    dt = np.diff(original.t)
-    tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
-    if not np.all(np.abs(original.t[k] - t_ref) <= tol):
-        return None
-    return np.column_stack([k, rows])
+    k = matching_rows(original.t, reference_sig.t[idx[ok].astype(np.int64)])
+    return None if k is None else np.column_stack([k, rows])
 
 
 def arc_length_ratio(reference: Trajectory, other: Trajectory,
@@ -80,10 +73,10 @@ def reference_length(reference_sig: Signature, original: Trajectory | None = Non
     signature's time span when given, else ∫ speed dt of the signature (NaN if neither)."""
     if original is not None:
         return _span_length(original, float(reference_sig.t[0]), float(reference_sig.t[-1]))
-    if reference_sig.speed is not None and len(reference_sig) >= 2:
-        v = np.asarray(reference_sig.speed)
-        return float(np.sum(0.5 * np.diff(reference_sig.t) * (v[:-1] + v[1:])))
-    return float("nan")
+    try:
+        return arc_length(reference_sig)
+    except InputError:  # no (usable) speed channel
+        return float("nan")
 
 
 def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,

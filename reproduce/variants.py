@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from reproduce.integrators import hermite_interp
 from signature.errors import InputError
 from signature.signature_type import Signature
 from signature.trajectory import Trajectory
@@ -269,14 +270,7 @@ def resample(traj: Trajectory, step: float, method: str = "linear", tangents: np
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = np.where(ln[k] > 0, (s_u - s_cum[k]) / ln[k], u - k)
         c = np.clip(frac, 0.0, 1.0)[:, None]
-        c2, c3 = c * c, c * c * c
-        c4, c5 = c3 * c, c3 * c2
-        h = ln[k][:, None]
-        xyz = ((1 - 10 * c3 + 15 * c4 - 6 * c5) * traj.xyz[k]
-               + (c - 6 * c3 + 8 * c4 - 3 * c5) * h * tg[k]
-               + 0.5 * (c2 - 3 * c3 + 3 * c4 - c5) * h * h * kn[k]
-               + 0.5 * (c3 - 2 * c4 + c5) * h * h * kn[k + 1]
-               + (-4 * c3 + 7 * c4 - 3 * c5) * h * tg[k + 1]
-               + (10 * c3 - 15 * c4 + 6 * c5) * traj.xyz[k + 1])
+        xyz = hermite_interp(c, traj.xyz[k], traj.xyz[k + 1], tg[k], tg[k + 1], ln[k][:, None],
+                             kn[k], kn[k + 1])
     cols = {k_: np.interp(u, idx, v) for k_, v in traj.columns.items()}
     return Trajectory(t_new, xyz, cols)

@@ -202,13 +202,22 @@ def _nearest_rows(t_traj: np.ndarray, t_query: np.ndarray) -> np.ndarray:
     return np.where(np.abs(t_query - left) <= np.abs(right - t_query), k - 1, k).astype(np.int64)
 
 
+def matching_rows(t_traj: np.ndarray, t_query: np.ndarray) -> np.ndarray | None:
+    """Index of the sample of ``t_traj`` (s, increasing) at each query time, or None unless every
+    query time occurs in ``t_traj`` (within 1e-6 of its median sampling interval)."""
+    dt = np.diff(t_traj)
+    tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
+    k = _nearest_rows(t_traj, t_query)
+    if not np.all(np.abs(t_traj[k] - t_query) <= tol):
+        return None
+    return k
+
+
 def _time_pairs(a: Trajectory, b: Trajectory) -> np.ndarray | None:
     """Row pairs with equal times if the shorter trajectory's times all occur in the longer."""
     short, long_, swap = (a, b, False) if len(a) <= len(b) else (b, a, True)
-    dt = np.diff(long_.t)
-    tol = 1e-6 * (float(np.median(dt)) if dt.size else 1.0)
-    k = _nearest_rows(long_.t, short.t)
-    if not np.all(np.abs(long_.t[k] - short.t) <= tol):
+    k = matching_rows(long_.t, short.t)
+    if k is None:
         return None
     rows = np.arange(len(short))
     return np.column_stack([k, rows]) if swap else np.column_stack([rows, k])

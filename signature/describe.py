@@ -18,6 +18,13 @@ Estimators:
   samples are lost at each end; ``extras['ds']`` holds the curvature-corrected arc length
   between consecutive described samples, ``extras['source_index']`` their source indices.
 
+Both put the described positions in ``extras['xyz']`` (M, 3) (polyfit: the fitted positions;
+joint: the merged samples) and the discrete turning angle of the samples in
+``extras['turning_angle']`` (rad). Under noise the first and last m polyfit samples are
+extrapolations (flag ``edge``): their κ, τ and the start frame are much noisier than the interior;
+a reproduction that must match the original closely should take its pose from a rigid alignment
+to ``extras['xyz']`` rather than from ``frame``.
+
 Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ is not above the
 curvature noise alone produces; ``stop`` samples (speed below the noise-level speed) have all
 four channels NaN (their arc length is ≈ 0, so a reproduction can step over them); ``corner``
@@ -136,6 +143,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     if sigma is None:
         sigma = noise_sigma(xyz, t=t)
     tau_mp: tuple[int, int] | None = None
+    edge_mp: list[tuple[int, int]] | None = None
     if w is None:
         if p is not None:  # the requested degree per order, windows chosen for it
             by_p = {pp: choose_windows(t, xyz, sigma, degrees=(pp,)).half_widths for pp in set(p)}
@@ -145,16 +153,21 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
             ms_t, ps_t = choice.half_widths, choice.degrees
             if choice.tau_half_width:
                 tau_mp = (choice.tau_half_width, choice.tau_degree)
+            if choice.edge_half_widths:
+                edge_mp = list(zip(choice.edge_half_widths, choice.edge_degrees, strict=True))
     else:
         ms_t = tuple((x - 1) // 2 for x in w)
         ps_t = p if p is not None else tuple(min(6, x - 1) for x in w)
         for x, pp in zip(w, ps_t, strict=True):
             if x < pp + 1:
                 raise InputError(f"window of {x} samples is too short for degree {pp}")
-    specs = [(m, pp, j) for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))]
+    if edge_mp is None:
+        edge_mp = list(zip(ms_t, ps_t, strict=True))
+    specs: list[tuple[int, ...]] = [(m, pp, j, *edge_mp[j])
+                                   for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))]
     separate_tau = tau_mp is not None and tau_mp != (ms_t[3], ps_t[3])
     if separate_tau:
-        specs.append((tau_mp[0], tau_mp[1], 3))
+        specs.append((tau_mp[0], tau_mp[1], 3, *edge_mp[3]))
     cols = fit_columns(t, xyz, specs)
     d = cols[:, :MAX_DERIV + 1]
     inv = invariants(d)
@@ -195,13 +208,14 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         "degree": int(ps_t[2]), "tau_half_width": int(tau_mp[0]), "tau_degree": int(tau_mp[1]),
         "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
+        "edge_half_widths": [int(a) for a, _ in edge_mp], "edge_degrees": [int(b) for _, b in edge_mp],
     }
     return {
         "t": t, "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s, "speed": speed,
         "start": d[0, 0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params,
         "flags": {"edge": edge, "tau_undefined": undefined, "stop": stop,
                   "corner": dg.corner_flags(kappa, ds)},
-        "extras": {"turning_angle": dg.turning_angles(xyz)}, "keep": np.arange(n),
+        "extras": {"turning_angle": dg.turning_angles(xyz), "xyz": d[:, 0]}, "keep": np.arange(n),
     }
 
 
@@ -251,7 +265,8 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
     params = {"noise_sigma": float(sigma), "merge_eps": float(eps), "merged_samples": int(n_src - len(mt)),
               "kappa_floor_factor": KAPPA_FLOOR_FACTOR}
     extras = {"turning_angle": dg.turning_angles(mt.xyz)[keep], "ds": r.ds,
-              "source_index": first_src[keep].astype(np.int64), "dwell": merged.dwell[keep]}
+              "source_index": first_src[keep].astype(np.int64), "dwell": merged.dwell[keep],
+              "xyz": mt.xyz[keep]}
     ds_samp = dg.sample_spacing(mt.t[keep], r.speed)
     return {
         "t": mt.t[keep], "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s,

@@ -107,16 +107,27 @@ def fit_derivatives(t: np.ndarray, xyz: np.ndarray, half_width: int | Sequence[i
     return fit_columns(t, xyz, [(m, p, j) for j, (m, p) in enumerate(zip(ms, ps, strict=True))])
 
 
-def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[tuple[int, int, int]]) -> np.ndarray:
-    """Several local-fit derivative estimates in one pass: ``specs`` = [(m, p, j), ...] gives
-    column k = the j-th derivative from the degree-p fit over 2m+1 samples; (N, K, 3)."""
+Spec = tuple[int, ...]
+"""(m, p, j) or (m, p, j, m_e, p_e): j-th derivative of the degree-p fit over 2m+1 samples, and
+optionally a different (m_e, p_e) for the samples closer than m to either end."""
+
+
+def _edge_of(spec: Spec) -> tuple[int, int]:
+    return (int(spec[3]), int(spec[4])) if len(spec) >= 5 else (int(spec[0]), int(spec[1]))
+
+
+def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
+    """Several local-fit derivative estimates in one pass; column k follows ``specs[k]``
+    (:data:`Spec`); returns (N, K, 3)."""
     t = np.asarray(t, dtype=np.float64)
     xyz = np.asarray(xyz, dtype=np.float64)
     n = t.shape[0]
     if xyz.shape != (n, 3):
         raise InputError(f"positions must have shape ({n}, 3), got {xyz.shape}")
-    for m, p, j in specs:
+    for spec in specs:
+        m, p, j = spec[:3]
         _check(n, m, p)
+        _check(n, *_edge_of(spec))
         if not 0 <= j <= MAX_DERIV:
             raise InputError(f"derivative order must be in 0..{MAX_DERIV}, got {j}")
     if not np.all(np.isfinite(xyz)):
@@ -128,28 +139,37 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[tuple[int, int, 
         _fit_uniform(t, x, specs, out)
     else:
         groups: dict[tuple[int, int], list[int]] = {}
-        for k, (m, p, _) in enumerate(specs):
-            groups.setdefault((m, p), []).append(k)
+        for k, spec in enumerate(specs):
+            groups.setdefault((int(spec[0]), int(spec[1])), []).append(k)
         for (m, p), ks in groups.items():
             js = [specs[k][2] for k in ks]
             der = _fit_general(t, x, m, p, max(js))
             out[:, ks, :] = der[:, js, :]
-    for k, (_, _, j) in enumerate(specs):
-        if j == 0:
+        for k, spec in enumerate(specs):
+            m, j = int(spec[0]), int(spec[2])
+            me, pe = _edge_of(spec)
+            if (me, pe) == (m, int(spec[1])):
+                continue
+            at = np.concatenate([np.arange(min(m, n)), np.arange(max(n - m, m), n)])
+            centres = np.clip(at, me, n - 1 - me)
+            out[at, k, :] = fit_at(t, x, centres, at, me, pe, j)[:, j, :]
+    for k, spec in enumerate(specs):
+        if spec[2] == 0:
             out[:, k, :] += origin
     return out
 
 
-def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[tuple[int, int, int]],
+def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
                  out: np.ndarray) -> None:
     """Constant weights; one blocked matrix product for all columns (zero-padded taps)."""
     n = t.shape[0]
     dt = (t[-1] - t[0]) / (n - 1)
-    big = max(m for m, _, _ in specs)
+    big = max(s[0] for s in specs)
     wbig = 2 * big + 1
     taps = np.zeros((wbig, len(specs)))
     per_k = []
-    for k, (m, p, j) in enumerate(specs):
+    for k, spec in enumerate(specs):
+        m, p, j = spec[:3]
         wk = uniform_weights(m, p, MAX_DERIV)[:, j, :] / (m * dt) ** j  # (2m+1 offsets, 2m+1 taps)
         per_k.append(wk)
         taps[big - m:big + m + 1, k] = wk[m]
@@ -159,17 +179,26 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[tuple[int, int, i
         for s in range(0, v.shape[0], _BLOCK):
             blk = np.ascontiguousarray(v[s:s + _BLOCK])
             out[big + s:big + s + blk.shape[0], :, c] = blk @ taps
-    # the first and last `big` samples, column by column
-    for k, ((m, _, _), wk) in enumerate(zip(specs, per_k, strict=True)):
-        w = 2 * m + 1
+    # the first and last `big` samples, column by column; samples closer to an end than the
+    # column's own m use its edge fit (m_e, p_e): shifted window within m_e of the end,
+    # centred m_e-window beyond
+    for k, (spec, wk) in enumerate(zip(specs, per_k, strict=True)):
+        m, _, j = spec[:3]
+        me, pe = _edge_of(spec)
+        we = uniform_weights(me, pe, MAX_DERIV)[:, j, :] / (me * dt) ** j
+        wle = 2 * me + 1
         for i in range(big):
             r = n - 1 - i
-            if i < m:
-                out[i, k] = wk[i] @ x[:w]
-                out[r, k] = wk[w - 1 - i] @ x[n - w:]
+            if i < min(m, me):
+                out[i, k] = we[i] @ x[:wle]
+                out[r, k] = we[wle - 1 - i] @ x[n - wle:]
+            elif i < m:
+                out[i, k] = we[me] @ x[i - me:i + me + 1]
+                out[r, k] = we[me] @ x[r - me:r + me + 1]
             else:
                 out[i, k] = wk[m] @ x[i - m:i + m + 1]
                 out[r, k] = wk[m] @ x[r - m:r + m + 1]
+
 
 
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:

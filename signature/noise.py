@@ -123,6 +123,9 @@ class WindowChoice:
     tau_half_width: int = 0
     """Window of the separate r''' estimate used for τ (0: use ``half_widths[3]``)."""
     tau_degree: int = 0
+    edge_half_widths: tuple[int, ...] = ()
+    """(m, p) per order for the first and last samples, where the fit is an extrapolation."""
+    edge_degrees: tuple[int, ...] = ()
 
 
 def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
@@ -141,7 +144,11 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     part of the error is 3σ²‖w‖². With ``project`` a second pass chooses a separate window for
     the r''' that τ uses, measuring its error only along the binormal B of the first pass's
     fits (τ = B·r'''/(κ|r'|³) sees nothing else; noise part σ²‖w‖²): ``tau_half_width``,
-    ``tau_degree``. Fits are evaluated at up to ``max_centres`` interior samples
+    ``tau_degree``. The first and last samples are extrapolations of their window's polynomial,
+    whose noise (and, to leading order, bias) is the centred value times the end-point
+    amplification a = ‖w_end‖/‖w_centre‖ of that (m, p); ``edge_half_widths``/``edge_degrees``
+    minimise a²·MSE over the same candidates (high degrees amplify 20-60×, so under noise the
+    ends get a lower degree). Fits are evaluated at up to ``max_centres`` interior samples
     (uniform-spacing weights of the median Δt when the timestamps are uniform, per-window fits
     otherwise).
 
@@ -221,12 +228,19 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                                for j, a in enumerate(axes)], axis=1)
             bias2 = np.mean(sq, axis=0) - s2 * np.sum((wpad - wr) ** 2, axis=1)
             mse = np.maximum(bias2, 0.0) + s2 * np.sum(w**2, axis=1)
+            full = uniform_weights(m, p, MAX_DERIV)
+            amp2 = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
+            edge_mse = amp2 * mse  # end-point noise and bias grow alike (see docstring)
             for j in range(MAX_DERIV + 1):
                 if mse[j] < best[j][0] * (1 - 1e-9):
                     best[j] = (float(mse[j]), m, p)
+                if edge_mse[j] < edge_best[j][0] * (1 - 1e-9):
+                    edge_best[j] = (float(edge_mse[j]), m, p)
         return tuple(b[1] for b in best), tuple(b[2] for b in best)
 
+    edge_best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
     ms, ps = select(None)
+    edge_ms, edge_ps = tuple(b[1] for b in edge_best), tuple(b[2] for b in edge_best)
     tau_mp = (ms[3], ps[3])
     if project:
         d1 = fits(ms[1], ps[1])[:, 1]
@@ -237,4 +251,4 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         if np.all(np.isfinite(bn)):
             m3, p3 = select([None, None, None, bn[:, None], None])
             tau_mp = (m3[3], p3[3])
-    return WindowChoice(ms, ps, float(sigma), tau_mp[0], tau_mp[1])
+    return WindowChoice(ms, ps, float(sigma), tau_mp[0], tau_mp[1], edge_ms, edge_ps)

@@ -203,3 +203,64 @@ def test_accumulate_frames_keeps_initial_frame():
     r = quat_to_matrix(rotvec_to_quat(np.array([[0.3, -0.2, 1.1]]))[0])
     f = accumulate_frames(r, rotvec_to_quat(np.zeros((3, 3))))
     assert np.abs(f - r).max() < 1e-15
+
+
+def _darboux_reference(kappa, kappa_s, tau, tau_s, h, start, frame, gain, m):
+    """The darboux step written with the bulk numpy pieces (quaternions, scan, helix chord) and
+    the piece values by their formulas, for checking the compiled loop."""
+    c = ((np.arange(m) + 0.5) / m)[None, :]
+
+    def piece(y, d):
+        y0, y1, d0, d1, hh = y[:-1, None], y[1:, None], d[:-1, None], d[1:, None], h[:, None]
+        herm = ((2 * c**3 - 3 * c**2 + 1) * y0 + (c**3 - 2 * c**2 + c) * hh * d0
+                + (-2 * c**3 + 3 * c**2) * y1 + (c**3 - c**2) * hh * d1)
+        ok = np.isfinite(d0) & np.isfinite(d1)
+        return np.where(ok, herm, y0 + c * (y1 - y0)).ravel()
+
+    kb, tb, hp = piece(kappa, kappa_s), piece(tau, tau_s), np.repeat(h / m, m)
+    q = rotvec_to_quat(np.column_stack([tb * hp, 0 * hp, kb * hp]))
+    frames = quat_to_matrix(quat_scan(np.vstack([matrix_to_quat(frame), q])))
+    steps = np.einsum("nij,nj->ni", frames[:-1], helix_chord(kb, tb, hp) * np.repeat(gain, m)[:, None])
+    xyz = start + np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+    return xyz[::m], frames[::m]
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_darboux_loop_matches_bulk_reference(m):
+    """The compiled darboux loop equals the same method built from the vectorised rotation and
+    chord functions (which are checked against expm and quadrature above), with missing slopes
+    falling back to linear piece values and a per-step gain."""
+    c = curves.trefoil(n=90, beta=0.8)
+    h = step_lengths(c.t, c.speed, 4)
+    ks, ts = c.kappa_s.copy(), c.tau_s.copy()
+    ks[[5, 40]] = np.nan
+    ts[60:63] = np.nan
+    gain = np.linspace(0.5, 2.0, h.size)
+    start, frame = c.xyz[0], c.frames()[0]
+    xyz, frames = integrate_darboux(c.kappa, c.tau, h, start, frame, gain, kappa_s=ks, tau_s=ts, substeps=m)
+    ref_xyz, ref_frames = _darboux_reference(c.kappa, ks, c.tau, ts, h, start, frame, gain, m)
+    assert np.abs(xyz - ref_xyz).max() < 1e-11 * c.length
+    assert np.abs(frames - ref_frames).max() < 1e-12
+    # without derivative channels: endpoint averages (m = 1)
+    xyz0, _ = integrate_darboux(c.kappa, c.tau, h, start, frame, substeps=m)
+    nan = np.full(c.kappa.shape, np.nan)
+    ref0, _ = _darboux_reference(c.kappa, nan, c.tau, nan, h, start, frame, np.ones(h.size), m)
+    assert np.abs(xyz0 - ref0).max() < 1e-11 * c.length
+
+
+@pytest.mark.parametrize("name", sorted(CURVES))
+def test_darboux_target_pure_minimum_jerk(name):
+    """β = 1 (zero speed at both ends), 100 samples: the hardest timing of the targets. One helix
+    piece per step reached 1.07e-3 × L on the trefoil; two pieces cut every curve's error by ≈ 4
+    (the method stays second order, test_convergence_orders)."""
+    c = CURVES[name](100, 1.0)
+    h = step_lengths(c.t, c.speed, 4)
+    errs = []
+    for m in (1, 2):
+        xyz, _ = integrate_darboux(c.kappa, c.tau, h, c.xyz[0], c.frames()[0], kappa_s=c.kappa_s,
+                                   tau_s=c.tau_s, substeps=m)
+        errs.append(float(np.abs(xyz - c.xyz).max() / c.length))
+    assert errs[1] <= 3e-4, errs
+    assert 3.5 < errs[0] / errs[1] < 4.5, errs
+    e_default, _ = _errors(c, "darboux")
+    assert e_default == pytest.approx(errs[1], rel=1e-6)
