@@ -257,8 +257,8 @@ def main(argv: list[str] | None = None) -> int:
               "signature is dominated by estimation noise and by spikes at stops, where raw positions "
               "(0th order) are not. The invariances the signature buys (pose, size) matter little "
               "here: the sensors and signers share one frame. The within-signer Auslan row shows that "
-              "the signatures do carry class information when the signer is the same; the gap to raw "
-              "positions is largest across signers. DTW-aligning the class models (MSR row 'aligned "
+              "the signatures do carry class information when the signer is the same, but they stay "
+              "well below raw positions there too. DTW-aligning the class models (MSR row 'aligned "
               "GMM') hurts likelihood recognition, plausibly because aligning a query to each class's "
               "reference lets every class fit it well."]
     lines += ["", "## Class reproduction (GMR → Section-3.1 integrator, Darboux)", "",
@@ -274,9 +274,11 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {lab} | {n} | {k} | {fmt(ur)} | {fmt(ug)} | {fmt(up)} | {fmt(upm)} |")
         arr = np.array([[r[3], r[4], r[5]] for r in rows], dtype=float)
         better = int(np.sum(arr[:, 0] < arr[:, 2]))
+        m_rep, m_pair = float(np.nanmean(arr[:, 0])), float(np.nanmean(arr[:, 2]))
         lines += ["", f"Reproduction closer to the instances than they are to each other in {better} of "
-                  f"{len(rows)} classes (mean ū {np.nanmean(arr[:, 0]):.3g} vs {np.nanmean(arr[:, 2]):.3g}).",
-                  ""]
+                  f"{len(rows)} classes (mean ū {m_rep:.3g} vs {m_pair:.3g}): on average the GMR "
+                  f"reproduction is {'closer to' if m_rep < m_pair else 'further from'} the training "
+                  f"instances than they are to each other ({100 * (m_rep / m_pair - 1):+.0f} %).", ""]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out} in {total:.0f} s")

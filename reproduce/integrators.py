@@ -31,6 +31,7 @@ from reproduce.frames import (
     rotvec_to_quat,
 )
 from reproduce.speed import time_derivative
+from signature.errors import InputError
 
 INTEGRATORS = ("euler", "darboux", "magnus4")
 
@@ -139,7 +140,7 @@ def integrate_darboux(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray, start: 
     """
     m = int(substeps)
     if m < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps}")
+        raise InputError(f"substeps must be a positive integer, got {substeps}")
     kappa, tau, h = (np.ascontiguousarray(a, dtype=np.float64) for a in (kappa, tau, h))
     nan = np.full(kappa.shape, np.nan)
     ks = nan if kappa_s is None else np.ascontiguousarray(kappa_s, dtype=np.float64)

@@ -135,6 +135,55 @@ def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | Non
     return u @ vt
 
 
+POSE_SAMPLES = 2000
+"""Samples used for the start-pose alignment (the first ones)."""
+
+
+def _unit_reproduction(t: np.ndarray, kappa: np.ndarray, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """(M, 3) positions rebuilt from κ, τ, speed with start 0 and frame I (exact helix step with
+    interval-averaged κ, τ, Δs by the trapezoid rule, SIGNATURE_MATH.md §5); NaN κ, τ count as 0."""
+    k = np.nan_to_num(kappa)
+    ta = np.nan_to_num(tau)
+    v = np.nan_to_num(speed)
+    h = 0.5 * (v[1:] + v[:-1]) * np.diff(t)
+    kb, tb = 0.5 * (k[1:] + k[:-1]), 0.5 * (ta[1:] + ta[:-1])
+    th = np.hypot(kb, tb) * h
+    small = th < 1e-2
+    th2 = np.where(small, 1.0, th)
+    f = np.where(small, 1 / 6 - th**2 / 120 + th**4 / 5040, (th2 - np.sin(th2)) / th2**3)
+    g = np.where(small, 0.5 - th**2 / 24 + th**4 / 720, (1 - np.cos(th2)) / th2**2)
+    sa = np.where(small, 1 - th**2 / 6 + th**4 / 120, np.sin(th2) / th2)
+    chord = np.column_stack([h - kb**2 * h**3 * f, kb * h**2 * g, kb * tb * h**3 * f])
+    hk = np.zeros((h.size, 3, 3))
+    hk[:, 1, 0], hk[:, 0, 1] = kb * h, -kb * h
+    hk[:, 2, 1], hk[:, 1, 2] = tb * h, -tb * h
+    rot = np.eye(3) + sa[:, None, None] * hk + g[:, None, None] * (hk @ hk)
+    pos = np.zeros((t.size, 3))
+    frame = np.eye(3)
+    for i in range(h.size):
+        pos[i + 1] = pos[i] + frame @ chord[i]
+        frame = frame @ rot[i]
+    return pos
+
+
+def _aligned_pose(t: np.ndarray, kappa: np.ndarray, tau: np.ndarray, speed: np.ndarray,
+                  target: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Start point and frame [T N B] whose reproduction best fits ``target`` (M, 3) in least
+    squares (proper rigid motion, Kabsch), from the first :data:`POSE_SAMPLES` samples."""
+    n = min(t.size, POSE_SAMPLES)
+    if n < 3 or not np.all(np.isfinite(speed[:n])):
+        return None
+    p = _unit_reproduction(t[:n], kappa[:n], tau[:n], speed[:n])
+    y = target[:n]
+    cp, cy = p.mean(axis=0), y.mean(axis=0)
+    u, _, vt = np.linalg.svd((p - cp).T @ (y - cy))
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rot = (u @ np.diag([1.0, 1.0, d]) @ vt).T  # y ≈ rot p + c
+    if not np.all(np.isfinite(rot)):
+        return None
+    return cy - rot @ cp, rot
+
+
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                       sigma: float | None) -> dict[str, Any]:
     t, xyz = traj.t, traj.xyz
@@ -280,7 +329,8 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
 
 def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequence[int] | None = None,
              degree: int | Sequence[int] | None = None, sign_continuous: bool = False,
-             max_gap: int = 3, noise: float | None = None, units: str = "m") -> Signature:
+             max_gap: int = 3, noise: float | None = None, units: str = "m",
+             pose: str = "frenet") -> Signature:
     """Signature of a trajectory without long gaps.
 
     Args:
@@ -294,6 +344,13 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         sign_continuous: signed κ continuous through inflections (§3).
         max_gap: longest run of lost samples filled instead of raising.
         noise: position-noise σ_p (L) if known; estimated otherwise.
+        pose: ``frenet`` (default): ``start``/``frame`` are the estimated position and Frenet
+            frame at the first sample (exact on clean data; under noise the end-of-window frame
+            is noisy). ``aligned``: the rigid pose whose exact helix-step reproduction of the
+            signature (interval-averaged κ, τ, trapezoid Δs) best fits the described positions
+            ``extras['xyz']`` (least squares over the first 2000 samples); the Frenet values are
+            kept in ``extras['frenet_start']``, ``extras['frenet_frame']``. Rounding-level
+            differences on clean data (second-order integrator), much better on noisy data.
 
     Raises:
         InputError: all NaN, a gap longer than ``max_gap``, bad parameters.
@@ -301,6 +358,8 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
     """
     if estimator not in ESTIMATORS:
         raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(ESTIMATORS)})")
+    if pose not in ("aligned", "frenet"):
+        raise InputError(f"pose must be 'aligned' or 'frenet', got {pose!r}")
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise InputError(f"noise must be a non-negative number, got {noise}")
     inner, trim0, trim1 = _prepare(traj, max_gap)
@@ -311,12 +370,19 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
             raise InputError("window and degree apply to the polyfit estimator only")
         out = _describe_joint(inner, sign_continuous, noise)
     keep = out.pop("keep")
+    if pose == "aligned":
+        fitted = _aligned_pose(out["t"], out["kappa"], out["tau"], out["speed"], out["extras"]["xyz"])
+        if fitted is not None:
+            out["extras"] = {**out["extras"], "frenet_start": out["start"], "frenet_frame": out["frame"]}
+            out["start"], out["frame"] = fitted
+        else:
+            pose = "frenet"
     filled = inner.columns.get(FILLED)
     flags = dict(out.pop("flags"))
     if filled is not None:
         flags["filled"] = filled[keep] > 0.5
     params = dict(out.pop("params"))
-    params.update({"estimator": estimator, "sign_continuous": bool(sign_continuous),
+    params.update({"estimator": estimator, "sign_continuous": bool(sign_continuous), "pose": pose,
                    "max_gap": int(max_gap), "trimmed_start": int(trim0), "trimmed_end": int(trim1),
                    "source_start": int(trim0), "n_source": len(traj),
                    "n_filled": int(np.count_nonzero(filled)) if filled is not None else 0})

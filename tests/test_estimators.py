@@ -208,3 +208,27 @@ def test_explicit_window_and_degree_recorded() -> None:
     sig = describe(c.trajectory, window=11, degree=6)
     assert sig.params["half_widths"] == [5] * 5 and sig.params["degrees"] == [6] * 5
     assert np.sum(sig.flags["edge"]) == 10
+
+
+def test_aligned_pose_beats_noisy_end_frame() -> None:
+    """Under noise the Frenet frame at the first sample is an extrapolation; with the aligned pose
+    the signature's own reproduction (exact helix steps) retraces the TRUE curve closely, with the
+    Frenet pose it does not. Clean data: both poses agree with the truth."""
+    from signature.describe import _unit_reproduction
+
+    c = curves.helix(n=150)
+    clean = describe(c.trajectory, pose="aligned")
+    np.testing.assert_allclose(clean.frame, c.frames()[0], atol=5e-3)
+    np.testing.assert_allclose(clean.extras["frenet_frame"], c.frames()[0], atol=1e-3)
+    for curve in (curves.helix(n=150), curves.brief_curve(n=150)):
+        rng = np.random.default_rng(5)
+        ext = extent(curve.xyz)
+        aligned, frenet = [], []
+        for _ in range(3):
+            tr = Trajectory(curve.t, curve.xyz + rng.normal(0, 5e-4 * ext, curve.xyz.shape))
+            s = describe(tr, pose="aligned")
+            p = _unit_reproduction(s.t, s.kappa, s.tau, s.speed)
+            for pts, out in ((p @ s.frame.T + s.start, aligned),
+                             (p @ s.extras["frenet_frame"].T + s.extras["frenet_start"], frenet)):
+                out.append(np.sqrt(np.mean(np.sum((pts - curve.xyz) ** 2, axis=1))) / ext)
+        assert np.median(aligned) < 6e-3 and np.median(aligned) < 0.5 * np.median(frenet)

@@ -48,6 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--degree", type=int, default=None, help="polyfit degree (>= 4; default: chosen)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="position noise standard deviation in length units (default: estimated)")
+    p.add_argument("--pose", choices=("frenet", "aligned"), default="frenet",
+                   help="start pose stored in the NPZ: frenet = estimated Frenet frame at the first sample "
+                   "(default); aligned = the pose whose reproduction best fits the described positions "
+                   "(recommended for noisy data)")
     p.add_argument("--sign-continuous", action="store_true",
                    help="signed curvature, continuous through inflections")
     p.add_argument("--max-gap", type=int, default=3,
@@ -69,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if steps:
         traj = chain(traj, steps)
     kw = {"window": args.window, "degree": args.degree, "sign_continuous": args.sign_continuous,
-          "noise": args.noise}
+          "noise": args.noise, "pose": args.pose}
     sigs = describe_segments(traj, args.estimator, max_gap=args.max_gap, **kw)
     if len(sigs) == 1 or args.segments == "longest":
         pairs = [(max(sigs, key=len), out)]
