@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_capture_common import scene, tracked
+from capture_scenes import scene, tracked
 
 from calibration.synthetic import make_tm765_rig
 from capture.errors import CaptureError

@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from test_capture_common import scene
+from capture_scenes import scene
 
 from calibration.rig_io import save_rig
 from capture.errors import CaptureError

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_capture_common import scene
+from capture_scenes import scene
 
 from capture.errors import CaptureError
 from capture.tracker import ViewTracker, check_roi
