@@ -102,6 +102,10 @@ def main() -> None:
         "| --- | ---: | ---: | ---: | ---: |",
         *[f"| {a} | {b} | {c:.3f} | {d:.3f} | {e:.2f} |" for a, b, c, d, e in rows],
         "",
+        "≥ 2 M samples/s (CPU) reached by: "
+        + (", ".join(r[0] for r in rows if r[4] >= 2.0) or "none")
+        + "; not reached by: " + (", ".join(r[0] for r in rows if r[4] < 2.0) or "none") + ".",
+        "",
         "| N | peak traced memory (MB) | bytes / sample |",
         "| ---: | ---: | ---: |",
         *[f"| {s} | {p / 1e6:.1f} | {p / s:.0f} |" for s, p in mem],

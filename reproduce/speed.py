@@ -73,21 +73,32 @@ def time_derivative(t: np.ndarray, y: np.ndarray, width: int = 5) -> np.ndarray:
 
 
 def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray:
-    """Arc length of each step, ∫ v dt over [t_k, t_{k+1}]: (M,) -> (M − 1,).
+    """Arc length of each step, ∫ v dt over [t_k, t_{k+1}]: (M,) -> (M − 1,), never negative
+    for v ≥ 0.
 
     ``order=2``: trapezoid rule. ``order=4``: cubic Hermite (corrected trapezoid)
     Δt(v_k + v_{k+1})/2 + Δt²(v'_k − v'_{k+1})/12 with v' from 5-point non-uniform differences,
-    so each step is exact for cubic speed profiles.
+    so each step is exact for cubic speed profiles. Positivity-preserving: the end slopes are
+    limited to v'_k ≥ −3v_k/Δt and v'_{k+1} ≤ 3v_{k+1}/Δt, which keeps the Bernstein coefficients
+    of the Hermite cubic, and so the cubic and its integral, non-negative (the step is then at
+    least Δt(v_k + v_{k+1})/4). The limiter is inactive on resolved smooth profiles (exactness and
+    order are kept) and acts only where the speed falls to 0 within a step or the 5-point
+    slopes are noise, e.g. a hand at rest at the ends of a minimum-jerk stroke.
     """
+    if order not in (2, 4):
+        raise InputError(f"step-length order must be 2 or 4, got {order}")
     t = np.asarray(t, dtype=np.float64)
     v = np.asarray(speed, dtype=np.float64)
     dt = np.diff(t)
     h = 0.5 * dt * (v[:-1] + v[1:])
-    if order >= 4 and t.shape[0] >= 3:
+    if order == 4 and t.shape[0] >= 3:
         dv = time_derivative(t, v, width=min(5, t.shape[0]))
-        h = h + dt * dt * (dv[:-1] - dv[1:]) / 12.0
-    elif order not in (2, 4):
-        raise InputError(f"step-length order must be 2 or 4, got {order}")
+        v0 = np.maximum(v[:-1], 0.0)
+        v1 = np.maximum(v[1:], 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d0 = np.where(dt > 0, np.maximum(dv[:-1], -3.0 * v0 / dt), 0.0)
+            d1 = np.where(dt > 0, np.minimum(dv[1:], 3.0 * v1 / dt), 0.0)
+        h = h + dt * dt * (d0 - d1) / 12.0
     return h
 
 
