@@ -4,7 +4,8 @@
     >>> rep = reproduce(sig, start=[10, 20, 30], frame=np.eye(3), scale=1.7, integrator="darboux")
 
 Order of operations: the speed profile is resolved on the whole signature (channel, recovery or
-Eq. 8); then the partial piece is cut (``skip_first``/``skip_last``), scaled by δ, reversed if
+Eq. 8; resting samples get speed 0), the channels are conditioned on the whole signature (NaN τ
+filled, inconsistent κ_s/τ_s dropped: :mod:`reproduce.channels`); then the partial piece is cut (``skip_first``/``skip_last``), scaled by δ, reversed if
 asked, integrated from the pose with the speed gain Δ(t) in the position update only, and finally
 re-interpolated with ``resample_step``.
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reproduce.channels import condition_signature
 from reproduce.frames import orthonormality_error
 from reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
 from reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
@@ -174,8 +176,11 @@ def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = N
     if resample_method not in RESAMPLE_METHODS:
         raise InputError(f"resample method must be one of {', '.join(RESAMPLE_METHODS)}, "
                          f"got {resample_method!r}")
-    piece = skip_signature(sig, skip_first, skip_last)
+    skip_signature(sig, skip_first, skip_last)  # validate K before the speed work
     speed_all, source = resolve_speed(sig, speed_from, length)
+    # τ filled, κ_s/τ_s gated on the whole signature, before skip/scale/reverse (channels.py)
+    sig = condition_signature(sig, speed_all)
+    piece = skip_signature(sig, skip_first, skip_last)
     speed = speed_all[int(skip_first): len(sig) - int(skip_last)] * delta
     piece = scale_signature(piece, delta)
     own_start = np.zeros(3) if piece.start is None else np.asarray(piece.start)

@@ -253,11 +253,46 @@ def recover_speed(sig: Signature, length: float | None = None, *, smooth: float 
                                           float(weights[1]) if len(weights) > 1 else 0.0), vbar)
 
 
+def rest_mask(sig: Signature, speed: np.ndarray) -> np.ndarray:
+    """(M,) bool: samples where the measured speed is within noise of 0.
+
+    With ``params['stop_speed']`` (the polyfit estimator's noise-level speed, L/s): speed below it.
+    Otherwise samples flagged ``stop`` whose four channels are NaN (the polyfit stop convention;
+    the joint estimator's ``stop`` flag marks merged dwell samples with a real speed and is not
+    used). None of these: no sample.
+    """
+    v = np.asarray(speed, dtype=np.float64)
+    floor = sig.params.get("stop_speed") if isinstance(sig.params, dict) else None
+    if floor is not None and np.isfinite(float(floor)) and float(floor) > 0:
+        return v < float(floor)
+    stop = sig.flags.get("stop")
+    if stop is None:
+        return np.zeros(v.shape, dtype=bool)
+    undefined = ~np.isfinite(np.asarray(sig.kappa, dtype=np.float64))
+    return np.asarray(stop, dtype=bool) & undefined
+
+
+def clip_rest_speed(sig: Signature, speed: np.ndarray) -> np.ndarray:
+    """Speed (M,) L/s with the samples of :func:`rest_mask` set to 0, and negative values within
+    noise of 0 (above −``params['stop_speed']``, else above −1e-9 × max |v|) clipped to 0; larger
+    negative values are kept (the caller rejects them)."""
+    v = np.asarray(speed, dtype=np.float64).copy()
+    floor = sig.params.get("stop_speed") if isinstance(sig.params, dict) else None
+    fin = np.isfinite(v)
+    tiny = 1e-9 * float(np.abs(v[fin]).max()) if fin.any() else 0.0
+    if floor is not None and np.isfinite(float(floor)) and float(floor) > 0:
+        tiny = max(tiny, float(floor))
+    v[(v < 0) & (v >= -tiny)] = 0.0
+    v[rest_mask(sig, v)] = 0.0
+    return v
+
+
 def resolve_speed(sig: Signature, speed_from: str = "auto",
                   length: float | None = None) -> tuple[np.ndarray, str]:
     """The speed profile (M,) in L/s used for reproduction, and where it came from.
 
-    ``auto``: the speed channel when present (rescaled to ``length`` if given), else
+    ``auto``: the speed channel when present (NaN samples interpolated, samples at rest set to 0
+    by :func:`clip_rest_speed`, rescaled to ``length`` if given), else
     :func:`recover_speed`; ``channel``: require the channel; ``recover``: always recover;
     ``paper``: Eq. 8 as printed.
     """
@@ -273,6 +308,7 @@ def resolve_speed(sig: Signature, speed_from: str = "auto",
             if ok.sum() < 2:
                 raise InputError("the signature's speed channel has no finite values")
             v = np.interp(sig.t, np.asarray(sig.t)[ok], v[ok])
+        v = clip_rest_speed(sig, v)
         if np.any(v < 0):
             raise InputError("the signature's speed channel has negative values")
         if length is not None:
