@@ -23,9 +23,69 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np
 
+from signature import curves
 from signature.describe import describe
 from signature.estimate_polyfit import fit_derivatives, invariants
+from signature.noise import extent, noise_sigma
 from signature.trajectory import Trajectory
+
+
+def _fs_made_up(n: int = 150) -> curves.CurveTruth:
+    """Not in signature.curves: κ = 0.9 + 0.4 cos 0.6s, τ = −0.3 + 0.25 sin 0.9s (as in the tests)."""
+    return curves.frenet_serret_curve(
+        lambda s: (0.9 + 0.4 * np.cos(0.6 * s), -0.24 * np.sin(0.6 * s)),
+        lambda s: (-0.3 + 0.25 * np.sin(0.9 * s), 0.225 * np.cos(0.9 * s)), length=11.0, n=n, beta=0.6)
+
+
+def _fs_sign_changing(n: int = 150) -> curves.CurveTruth:
+    """Not in signature.curves: κ = 0.6 + 0.5 sin²(0.4s), τ = 0.8 cos 0.5s (torsion changes sign)."""
+    return curves.frenet_serret_curve(
+        lambda s: (0.6 + 0.5 * np.sin(0.4 * s) ** 2, 0.2 * np.sin(0.8 * s)),
+        lambda s: (0.8 * np.cos(0.5 * s), -0.4 * np.sin(0.5 * s)), length=14.0, n=n, beta=0.8)
+
+
+def _wobbly_loop(n: int = 150) -> curves.CurveTruth:
+    """Not in signature.curves: (cos p + 0.3 cos 3p, sin p − 0.3 sin 3p, 0.6 sin 2p), p ∈ [0.2, 2π−0.2]."""
+    def d(p: np.ndarray):
+        c1, s1, c3, s3 = np.cos(p), np.sin(p), np.cos(3 * p), np.sin(3 * p)
+        c2, s2 = np.cos(2 * p), np.sin(2 * p)
+        st = np.column_stack
+        return (st([c1 + 0.3 * c3, s1 - 0.3 * s3, 0.6 * s2]), st([-s1 - 0.9 * s3, c1 - 0.9 * c3, 1.2 * c2]),
+                st([-c1 - 2.7 * c3, -s1 + 2.7 * s3, -2.4 * s2]),
+                st([s1 + 8.1 * s3, -c1 + 8.1 * c3, -4.8 * c2]),
+                st([c1 + 24.3 * c3, s1 - 24.3 * s3, 9.6 * s2]))
+    return curves.parametric_curve(d, 0.2, 2 * np.pi - 0.2, n=n)
+
+
+ACCURACY_CURVES = {
+    "helix": curves.helix, "conical_helix": curves.conical_helix, "viviani": curves.viviani,
+    "trefoil": curves.trefoil, "brief": curves.brief_curve, "linear_kappa": curves.linear_kappa_curve,
+    "made_up (tests)": _fs_made_up, "sign-changing τ (new)": _fs_sign_changing,
+    "wobbly loop (new)": _wobbly_loop,
+}
+
+
+def accuracy(seeds: int = 20) -> list[tuple]:
+    """Median (over seeds) of the per-curve median |error| / max(|κ|, |τ|) (κ_s, τ_s: / max²),
+    noise 5e-4 × extent, n = 150, default describe; and the median σ̂/σ."""
+    rows = []
+    for name, make in ACCURACY_CURVES.items():
+        c = make(n=150)
+        sigma = 5e-4 * extent(c.xyz)
+        scale = max(np.abs(c.kappa).max(), np.abs(c.tau).max())
+        errs, ratio = [], []
+        for seed in range(seeds):
+            x = c.xyz + np.random.default_rng(1000 + seed).normal(0.0, sigma, c.xyz.shape)
+            sig = describe(Trajectory(c.t, x))
+            med = [float(np.nanmedian(np.abs(getattr(sig, ch) - getattr(c, ch)))) for ch in
+                   ("kappa", "tau", "kappa_s", "tau_s")]
+            errs.append([med[0] / scale, med[1] / scale, med[2] / scale**2, med[3] / scale**2])
+            ratio.append(noise_sigma(x, t=c.t) / sigma)
+        e = np.median(errs, axis=0)
+        rows.append((name, *e, float(np.median(ratio))))
+        print(f"{name:24s} κ {e[0]:.2e} τ {e[1]:.2e} κ_s {e[2]:.2e} τ_s {e[3]:.2e} "
+              f"σ̂/σ {np.median(ratio):.3f}", flush=True)
+    return rows
 
 
 def curve(n: int, jitter: bool = False) -> Trajectory:
@@ -85,6 +145,7 @@ def main() -> None:
         peak = peak_mem(lambda t2=t2: describe(t2, window=9, degree=6))
         mem.append((size, peak))
         print(f"peak memory N={size}: {peak / 1e6:.1f} MB ({peak / size:.0f} B/sample)", flush=True)
+    acc = accuracy()
     lines = [
         "# polyfit signature estimation benchmark",
         "",
@@ -109,6 +170,17 @@ def main() -> None:
         "| N | peak traced memory (MB) | bytes / sample |",
         "| ---: | ---: | ---: |",
         *[f"| {s} | {p / 1e6:.1f} | {p / s:.0f} |" for s, p in mem],
+        "",
+        "## Accuracy under noise",
+        "",
+        "Gaussian position noise 5e-4 × extent, n = 150, blended minimum-jerk timing, default "
+        "`describe`; median over 20 seeds of the median |error| relative to max(|κ|, |τ|) "
+        "(κ_s, τ_s: relative to its square). Targets (issue 2): κ ≤ 1.5e-2, τ ≤ 3e-2.",
+        "",
+        "| curve | κ | τ | κ_s | τ_s | σ̂/σ (median) | κ, τ targets |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
+        *[f"| {r[0]} | {r[1]:.2e} | {r[2]:.2e} | {r[3]:.2e} | {r[4]:.2e} | {r[5]:.3f} | "
+          f"{'met' if r[1] <= 1.5e-2 else 'MISSED'}, {'met' if r[2] <= 3e-2 else 'MISSED'} |" for r in acc],
         "",
     ]
     out = Path(__file__).resolve().parent / "results" / "polyfit.md"

@@ -7,8 +7,10 @@ Datasets (``../shared/data/trajectories``, see ``../shared/data/README.md``):
 - MSR Action3D Real3D (Li, Zhang, Liu 2010): train on subjects 1–3, test on 4–6.
 
 Methods: signature DTW 1-NN (``signature.classify.DTWClassifier``), class-model likelihood
-(``signature.classify.classify_likelihood``), and a raw-position DTW 1-NN baseline (centred
-x, y, z; same DTW, window and search). Run: ``python bench/class_experiments.py [--classes N]``.
+(``signature.classify.classify_likelihood``), and two raw-position DTW 1-NN baselines (centred
+x, y, z with a 10 % window; and the raw variant chosen by cross-validation). The description and
+DTW settings per dataset (``DESCRIBE``, ``SIG_DTW``, ``RAW``) were chosen on the training
+subjects only by ``bench/recog_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
 """
 
 from __future__ import annotations
@@ -27,14 +29,49 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "trajectories"
 OUT = ROOT / "bench" / "results" / "class_experiments.md"
 
-# Description settings per dataset. Auslan: chosen by leave-one-out DTW 1-NN within one signer
-# (john, 20 signs) among windows 11/21/25/31 and degrees 4/6 (see the results file).
+# Settings per dataset, chosen by cross-validation on the training subjects only
+# (bench/recog_tuning.py → bench/results/recog_tuning.md). SIG_DTW: signature DTW 1-NN channel
+# weights [κ, κ_s, τ, τ_s], arctan bound, arc-length resampling, Sakoe–Chiba window (fraction).
+# RAW: the raw-position baseline's CV-chosen variant (size-normalised, arc resampling, window).
 DESCRIBE = {
-    "auslan": {"estimator": "polyfit", "window": 31, "degree": 4, "max_gap": 3},
-    "msr": {"estimator": "polyfit", "window": 11, "degree": 4, "max_gap": 3},
+    "auslan": {"estimator": "polyfit", "window": 21, "degree": 4, "max_gap": 3,
+               "smooth": [["wavelet", {}]]},
+    "msr": {"estimator": "polyfit", "window": 15, "degree": 4, "max_gap": 3,
+            "smooth": [["wavelet", {}]]},
 }
-DTW_WINDOW = 0.1
-DTW_BOUND = 1.0
+SIG_DTW = {
+    "auslan": {"weights": (1.0, 1.0, 1.0, 1.0), "bound": 2.0, "arc_resample": True, "window": 0.2},
+    "msr": {"weights": (1.0, 0.0, 0.0, 0.0), "bound": 2.0, "arc_resample": True, "window": 0.1},
+}
+RAW = {
+    "auslan": {"size": False, "arc": False, "window": 0.1},
+    "msr": {"size": False, "arc": True, "window": 0.2},
+}
+DTW_WINDOW = 0.1          # the plain centred raw baseline (as before tuning)
+# The previous run of this script (all four channels, bound 1, no resampling, window 10 %; polyfit
+# window 31 (Auslan) / 11 (MSR), no smoothing), kept as the "before" record.
+DISCUSSION = (
+    "What the tuning found (`bench/results/recog_tuning.md`): the largest single gain is resampling "
+    "the signatures to uniform arc length before DTW (CV on the training subjects: MSR 14 % → 25–34 %, "
+    "Auslan 6 % → 12–13 %), with a narrow band; without it the band forces the curvature profiles "
+    "of instances performed at different speeds out of register. On MSR, κ alone beats any use of "
+    "τ, κ_s, τ_s: torsion of a 15-fps skeleton joint and the 3rd/4th-derivative channels are "
+    "estimation noise. On Auslan all four channels (with a wider arctan bound) were marginally best, "
+    "but κ-only settings are within a fold's noise. Wavelet smoothing before describing helps a "
+    "little on MSR (CV 30 % → 34 %) and not measurably on Auslan. "
+    "The gains are real but bounded: the signature of these short (median 40–55 "
+    "samples), noisy recordings is a 2nd- to 4th-order derivative of position, dominated by "
+    "estimation noise and by spikes at stops, while raw positions (0th order) are not; and the "
+    "invariances the signature buys (pose, size) matter little here, since sensors and signers "
+    "share one frame — size normalisation even *hurts* the raw baseline. CV accuracies are "
+    "optimistic (best of 96 settings on few folds); the test accuracies above are the honest ones. "
+    "The within-signer Auslan row shows the signatures do carry class information when the signer "
+    "is the same."
+)
+BEFORE = {
+    "msr": {"sig_dtw": 0.144, "likelihood": 0.288, "raw_dtw": 0.575},
+    "auslan": {"sig_dtw": 0.029, "likelihood": 0.032, "raw_dtw": 0.093},
+}
 
 
 def load(kind: str, n_classes: int | None, seed: int = 0):
@@ -73,8 +110,28 @@ def centred(tr) -> np.ndarray:
     return x - x.mean(axis=0)
 
 
-def evaluate_split(entries, trajs, sigs, train_idx, test_idx, *, align: bool = False):
-    """Accuracies (and timings) of the three methods on one split."""
+def raw_features(tr, *, size: bool = False, arc: bool = False) -> np.ndarray:
+    """Raw-position baseline features (n, 3): the valid positions centred on their mean; with
+    ``size`` divided by their RMS radius (size-normalised); with ``arc`` resampled (same count)
+    uniformly in cumulative chord length (linear interpolation)."""
+    x = centred(tr)
+    if arc and x.shape[0] >= 2:
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+        keep = np.concatenate([[True], np.diff(s) > 1e-12 * max(s[-1], 1e-300)])
+        if keep.sum() >= 2:
+            s, xk = s[keep], x[keep]
+            grid = np.linspace(0.0, s[-1], x.shape[0])
+            x = np.column_stack([np.interp(grid, s, xk[:, c]) for c in range(3)])
+            x -= x.mean(axis=0)
+    if size:
+        r = float(np.sqrt(np.mean(np.sum(x * x, axis=1))))
+        if r > 0:
+            x = x / r
+    return x
+
+
+def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bool = False):
+    """Accuracies (and timings) of the methods on one split."""
     from signature.class_model import fit_class_models
     from signature.classify import DTWClassifier, classify_likelihood, dtw_options
     from signature.dtw_cost import ChannelScaling
@@ -85,13 +142,18 @@ def evaluate_split(entries, trajs, sigs, train_idx, test_idx, *, align: bool = F
     s_tr = [sigs[i] for i in tr]
     l_tr = [entries[i].label for i in tr]
     t0 = time.perf_counter()
-    opts = dtw_options(s_tr, window=DTW_WINDOW, base=ChannelScaling(length="arc", bound=DTW_BOUND))
+    cfg = SIG_DTW[kind]
+    opts = dtw_options(s_tr, window=cfg["window"], arc_resample=cfg["arc_resample"],
+                       base=ChannelScaling(length="arc", bound=cfg["bound"], weights=cfg["weights"]))
     models = fit_class_models(s_tr, l_tr, names=[entries[i].path for i in tr], dtw_options=opts,
                               components=(1, 6), align=align)
     res["fit_s"] = time.perf_counter() - t0
     clf = DTWClassifier.from_models(models)
     raw_ts = build_templates([centred(trajs[i]) for i in train_idx], [entries[i].label for i in train_idx])
-    ok = {"sig_dtw": 0, "likelihood": 0, "raw_dtw": 0}
+    rcfg = RAW[kind]
+    raw2_ts = build_templates([raw_features(trajs[i], size=rcfg["size"], arc=rcfg["arc"]) for i in train_idx],
+                              [entries[i].label for i in train_idx])
+    ok = {"sig_dtw": 0, "likelihood": 0, "raw_dtw": 0, "raw_cv": 0}
     t_dtw = t_lik = t_raw = 0.0
     for i in test_idx:
         lab = entries[i].label
@@ -107,6 +169,9 @@ def evaluate_split(entries, trajs, sigs, train_idx, test_idx, *, align: bool = F
         r = knn(q, raw_ts, 1, window=max(1, round(DTW_WINDOW * q.shape[0])))
         t_raw += time.perf_counter() - t
         ok["raw_dtw"] += r.labels[0] == lab
+        q2 = raw_features(trajs[i], size=rcfg["size"], arc=rcfg["arc"])
+        r2 = knn(q2, raw2_ts, 1, window=max(1, round(rcfg["window"] * q2.shape[0])))
+        ok["raw_cv"] += r2.labels[0] == lab
     n = len(test_idx)
     res.update({k: v / n for k, v in ok.items()})
     res.update({"n_train": len(tr), "n_test": n, "n_templates": len(clf.templates),
@@ -187,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
                 [i for i, e in enumerate(entries) if e.extra.get("session") in ("john1", "john5")])
         for name, (tr, te) in splits.items():
             for align in ((False, True) if args.align in ("all", kind) else (False,)):
-                res, models = evaluate_split(entries, trajs, sigs, tr, te, align=align)
+                res, models = evaluate_split(kind, entries, trajs, sigs, tr, te, align=align)
                 key = f"{kind} | {name}" + (" (aligned GMM)" if align else "")
                 summary[key] = res
                 print(key, {k: round(v, 3) for k, v in res.items()}, flush=True)
@@ -208,59 +273,72 @@ def main(argv: list[str] | None = None) -> int:
               "- **MSR Action3D** (Real3D skeletons): W. Li, Z. Zhang, Z. Liu, *Action recognition based on "
               "a bag of 3D points*, CVPR Workshops 2010; right hand = joint 12, 15 fps, (0,0,0) frames "
               f"lost. {meta.get('msr', '')}.", "",
-              "## Settings", "",
-              f"- Description (`signature.describe`, polyfit): Auslan {DESCRIBE['auslan']}, MSR "
-              f"{DESCRIBE['msr']}; a window longer than a recording is shortened to fit; the longest "
-              "gap-free segment is used. The Auslan window/degree were chosen by leave-one-out "
-              "signature DTW 1-NN within one signer (john, 20 signs; window 21 → 48.9 %, 25 → 58.1 %, "
-              "31 → 61.9 %, 31 with degree 4 → 68.1 %; without the arctan bound 14.2 %), i.e. on "
-              "data that is the test signer of one rotation — a mild selection bias for that rotation.",
-              f"- Signature DTW 1-NN: arc-length-normalised features, signed-sqrt derivatives, robust "
-              f"per-channel scales fitted on the training set, arctan bound x0 = {DTW_BOUND}, "
-              f"symmetric2, Sakoe–Chiba window {DTW_WINDOW:.0%} of the query length, exact LB-pruned "
-              "search (`signature.dtw_search`).",
+              "## Settings (chosen by cross-validation on the training subjects only)", "",
+              "All settings below were chosen by `bench/recog_tuning.py` (results in "
+              "`bench/results/recog_tuning.md`): MSR by leave-one-subject-out over s01–s03 (the test "
+              "subjects s04–s06 never enter); Auslan on 20 classes by andrew → john and john → andrew, "
+              "the training signers of the 'test adam' rotation — clean for that rotation, but the "
+              "test signers of the other two rotations took part in the selection (a mild bias there).",
+              "",
+              "- Description (`signature.classify.describe_for_class`, polyfit): Auslan "
+              f"{DESCRIBE['auslan']}, "
+              f"MSR {DESCRIBE['msr']}; `smooth` = smoothers applied before describing "
+              "(`signature.smoothing`); a window longer than a recording is shortened to fit; the longest "
+              "gap-free segment is used.",
+              f"- Signature DTW 1-NN: Auslan {SIG_DTW['auslan']}, MSR {SIG_DTW['msr']} — channel weights "
+              "over [κ, κ_s, τ, τ_s], arc-length-normalised features, signed-sqrt derivatives, robust "
+              "per-channel scales fitted on the training set, arctan bound x0, signatures resampled to "
+              "uniform arc length (`arc_resample`), symmetric2, Sakoe–Chiba window as a fraction of the "
+              "query length, exact LB-pruned search (`signature.dtw_search`).",
               "- Class-model likelihood: per class a full-covariance GMM over [time, κ, κ_s, τ, τ_s, "
               "ds/dτ] rows (time- and length-normalised, asinh-scaled, 1–6 components by BIC, capped "
-              "at the number of instances), mean log-density per row.",
-              "- Raw-position baseline: DTW 1-NN on centred x, y, z (same DTW, window, search).",
+              "at the number of instances), mean log-density per row; it uses the description above "
+              "(its own options were not tuned).",
+              f"- Raw-position baselines (same DTW and search): *centred* — centred x, y, z, window "
+              f"{DTW_WINDOW:.0%} (the baseline before tuning); *CV-chosen* — Auslan {RAW['auslan']}, "
+              f"MSR {RAW['msr']} (`size`: divided by the RMS radius; `arc`: resampled uniformly in chord "
+              "length). The baseline got the same tuning budget as the signature, so the comparison "
+              "stays fair.",
               "- Queries that cannot be described count as errors for the two signature methods.", "",
               "## Recognition accuracy", "",
-              "| dataset | split | train | test | signature DTW 1-NN | class-model likelihood | raw-position "
-              "DTW 1-NN | fit s | ms/query sig DTW (templates) | ms/query raw DTW |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "| dataset | split | train | test | signature DTW 1-NN | class-model likelihood | raw centred "
+              "DTW 1-NN | raw CV-chosen DTW 1-NN | fit s | ms/query sig DTW (templates) | ms/query raw DTW |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in summary.items():
         ds, split = key.split(" | ", 1)
         lines.append(f"| {ds} | {split} | {r['n_train']} | {r['n_test']} | {fmt(r['sig_dtw'], True)} | "
-                     f"{fmt(r['likelihood'], True)} | {fmt(r['raw_dtw'], True)} | {r['fit_s']:.0f} | "
-                     f"{r['ms_per_query_sig_dtw']:.1f} ({r['n_templates']}) | "
+                     f"{fmt(r['likelihood'], True)} | {fmt(r['raw_dtw'], True)} | {fmt(r['raw_cv'], True)} | "
+                     f"{r['fit_s']:.0f} | {r['ms_per_query_sig_dtw']:.1f} ({r['n_templates']}) | "
                      f"{r['ms_per_query_raw_dtw']:.1f} |")
+    means: dict[str, dict[str, float]] = {}
     for ds in ("auslan", "msr"):
         rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k and "within" not in k]
         if rs:
-            m = {k: float(np.mean([r[k] for r in rs])) for k in ("sig_dtw", "likelihood", "raw_dtw")}
+            m = {k: float(np.mean([r[k] for r in rs]))
+                 for k in ("sig_dtw", "likelihood", "raw_dtw", "raw_cv")}
+            means[ds] = m
             lines.append(f"| **{ds} mean (signer/subject-independent)** | | | | "
-                         f"**{fmt(m['sig_dtw'], True)}** | "
-                         f"**{fmt(m['likelihood'], True)}** | **{fmt(m['raw_dtw'], True)}** | | | |")
+                         f"**{fmt(m['sig_dtw'], True)}** | **{fmt(m['likelihood'], True)}** | "
+                         f"**{fmt(m['raw_dtw'], True)}** | **{fmt(m['raw_cv'], True)}** | | | |")
+    lines += ["", "## Before and after tuning (mean over the signer/subject-independent splits)", "",
+              "'Before' is the previous run of this script (all four channels, bound 1, no resampling, "
+              "10 % window; MSR polyfit window 11, no smoothing).", "",
+              "| dataset | signature DTW 1-NN before → after | class-model likelihood before → after | "
+              "raw centred | raw CV-chosen |", "|---|---|---|---|---|"]
+    for ds, m in means.items():
+        b = BEFORE[ds]
+        lines.append(f"| {ds} | {fmt(b['sig_dtw'], True)} → {fmt(m['sig_dtw'], True)} | "
+                     f"{fmt(b['likelihood'], True)} → {fmt(m['likelihood'], True)} | "
+                     f"{fmt(m['raw_dtw'], True)} | {fmt(m['raw_cv'], True)} |")
     lines += ["", "## Does the signature beat raw data here?", ""]
-    for ds in ("auslan", "msr"):
-        rs = [r for k, r in summary.items() if k.startswith(ds) and "aligned" not in k and "within" not in k]
-        if not rs:
-            continue
-        sig_best = max(np.mean([r["sig_dtw"] for r in rs]), np.mean([r["likelihood"] for r in rs]))
-        raw = np.mean([r["raw_dtw"] for r in rs])
+    for ds, m in means.items():
+        sig_best = max(m["sig_dtw"], m["likelihood"])
+        raw = max(m["raw_dtw"], m["raw_cv"])
         verdict = "yes" if sig_best > raw else "no"
-        lines.append(f"- **{ds}: {verdict}.** Best signature method {fmt(sig_best, True)} vs raw "
-                     f"positions {fmt(raw, True)} (mean over the signer/subject-independent splits).")
-    lines += ["", "The paper's claim does not hold on these recordings. Both are short (median 55 and 40 "
-              "samples) and noisy (Auslan quantised to 1/128 with a non-metric z; MSR skeleton jitter "
-              "and dropouts), and κ, κ_s, τ, τ_s are 2nd- to 4th-order derivatives of position, so the "
-              "signature is dominated by estimation noise and by spikes at stops, where raw positions "
-              "(0th order) are not. The invariances the signature buys (pose, size) matter little "
-              "here: the sensors and signers share one frame. The within-signer Auslan row shows that "
-              "the signatures do carry class information when the signer is the same, but they stay "
-              "well below raw positions there too. DTW-aligning the class models (MSR row 'aligned "
-              "GMM') hurts likelihood recognition, plausibly because aligning a query to each class's "
-              "reference lets every class fit it well."]
+        lines.append(f"- **{ds}: {verdict}.** Best signature method {fmt(sig_best, True)} vs best "
+                     f"raw-position baseline {fmt(raw, True)} (mean over the signer/subject-independent "
+                     "splits).")
+    lines += ["", DISCUSSION]
     lines += ["", "## Class reproduction (GMR → Section-3.1 integrator, Darboux)", "",
               "Per class: mean ū (`compare_signatures` with the recognition features above: arc-length-"
               "normalised, training-set scales, arctan bound; symmetric2, no window) from the "

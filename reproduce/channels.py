@@ -8,8 +8,10 @@ meaningless in places; the integrators need finite, consistent values:
   normal from the first sample where the frame is defined), linear in arc length between defined
   samples, the last defined value after the last one;
 * :func:`gate_derivative` — κ_s, τ_s samples that disagree grossly with the change of κ, τ
-  themselves (κ_s = κ̇/v blows up where the speed v → 0) become NaN, so the integrators fall back
-  to their derivative-free rule there.
+  themselves (h·|c_s| far beyond the local range of c; κ_s = κ̇/v blows up where the speed
+  v → 0) become NaN, so the integrators fall back to their derivative-free rule there (darboux:
+  linear κ, τ within the step; magnus4: slopes from differences of κ, τ). τ_s, a fourth-derivative
+  estimate, must also agree with the 5-point difference of τ (:data:`TAU_FD_TOL`).
 
 Resting samples get speed 0 in :func:`reproduce.speed.clip_rest_speed`.
 
@@ -23,11 +25,11 @@ import numpy as np
 from reproduce.speed import time_derivative
 from signature.signature_type import Signature
 
-DERIVATIVE_TOL = 0.5
-"""A derivative sample c_s is dropped where h·|c_s − D| exceeds this × (the range of c over the
-5-sample stencil + |c|·1e-6), D being the 5-point difference of c over arc length and h the
-local step: there the Hermite slope term would move the mid-step value by more than about
-1/16 of the channel's local variation, far beyond a consistent derivative's O(h⁵) disagreement."""
+DERIVATIVE_TOL = 3.0
+"""A derivative sample c_s is dropped where its step h·|c_s| exceeds this × the range of c over
+the 5 samples around it. A consistent derivative changes c by about h·|c_s| per step, within that
+range (up to ~2× at the foot of a peak narrower than the sample spacing); κ_s = κ̇/v where the
+speed v → 0 gives ratios of 10²–10⁸ (measured on minimum-jerk hand paths)."""
 
 
 def fill_torsion(tau: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -52,31 +54,36 @@ def fill_torsion(tau: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
+TAU_FD_TOL: float | None = 0.25
+"""τ_s samples are also dropped where h·|τ_s − D| exceeds this × the local range of τ, D the
+5-point difference of τ over arc length (None: no such check). Polyfit τ_s near κ peaks was off
+by 3–5× on clean minimum-jerk hand paths; exact τ_s of the analytic test curves passes."""
+
+
 def gate_derivative(c: np.ndarray, cs: np.ndarray, s: np.ndarray,
-                    tol: float = DERIVATIVE_TOL) -> np.ndarray:
-    """Derivative channel cs (M,) with samples inconsistent with c (M,) over arc length s (M,) set
-    to NaN (see :data:`DERIVATIVE_TOL`). Needs 5 samples with finite c and increasing s around
-    each checked sample; others are left as they are."""
+                    tol: float | None = None, fd_tol: float | None = None) -> np.ndarray:
+    """Derivative channel cs (M,) with implausible samples set to NaN: where h·|c_s| exceeds
+    ``tol`` (default :data:`DERIVATIVE_TOL`) × the range of c (M,) over the 5 samples around it
+    (+ 1e-9 |c|), h being the local step of the arc length s (M,); with ``fd_tol`` also where
+    h·|c_s − D| > fd_tol × that range, D the 5-point difference of c over s. Samples with NaN c
+    are not checked."""
+    tol = DERIVATIVE_TOL if tol is None else float(tol)
     c = np.asarray(c, dtype=np.float64)
     cs = np.asarray(cs, dtype=np.float64).copy()
     s = np.asarray(s, dtype=np.float64)
-    m = c.shape[0]
-    if m < 5:
+    idx = np.flatnonzero(np.isfinite(c))
+    if idx.size < 3:
         return cs
-    ok = np.isfinite(c) & np.concatenate([[True], np.diff(s) > 0])
-    idx = np.flatnonzero(ok)
-    if idx.size < 5:
-        return cs
-    d = time_derivative(s[idx], c[idx], width=5)
     cw = c[idx]
-    # local range of c and local step over the 5-sample stencil
-    pad = np.pad(cw, 2, mode="edge")
-    win = np.lib.stride_tricks.sliding_window_view(pad, 5)
+    half = min(2, (idx.size - 1) // 2)
+    pad = np.pad(cw, half, mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
     rng = win.max(axis=1) - win.min(axis=1)
-    sw = s[idx]
-    hl = np.gradient(sw) if sw.size > 1 else np.zeros(1)
-    dev = hl * np.abs(cs[idx] - d)
-    bad = np.isfinite(cs[idx]) & (dev > tol * (rng + 1e-6 * np.abs(cw)))
+    hl = np.abs(np.gradient(s[idx]))
+    bad = np.isfinite(cs[idx]) & (hl * np.abs(cs[idx]) > tol * rng + 1e-9 * np.abs(cw))
+    if fd_tol is not None and idx.size >= 5 and np.all(np.diff(s[idx]) > 0):
+        d = time_derivative(s[idx], cw, width=5)
+        bad |= np.isfinite(cs[idx]) & (hl * np.abs(cs[idx] - d) > fd_tol * rng + 1e-9 * np.abs(cw))
     cs[idx[bad]] = np.nan
     return cs
 
@@ -99,5 +106,5 @@ def condition_signature(sig: Signature, speed: np.ndarray) -> Signature:
     return sig.replace(
         tau=fill_torsion(np.where(np.isinf(tau), np.nan, tau), s),
         kappa_s=gate_derivative(kappa, np.asarray(sig.kappa_s, dtype=np.float64), s),
-        tau_s=gate_derivative(np.where(tau_def, tau, np.nan), tau_s, s),
+        tau_s=gate_derivative(np.where(tau_def, tau, np.nan), tau_s, s, fd_tol=TAU_FD_TOL),
     )

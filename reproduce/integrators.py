@@ -169,10 +169,13 @@ def _second_derivatives(y: np.ndarray, d: np.ndarray,
                         h: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Per-step end second derivatives (a0, a1) (M − 1,) of a channel: 5-point differences of the
     derivative channel d over arc length, replaced by those of the cubic Hermite interpolant
-    where not finite (then the quintic reduces to the cubic). None if some step has h ≤ 0."""
+    where not finite (then the quintic reduces to the cubic). None if some step has h ≤ 0 or
+    does not advance the cumulative arc length in floating point (the hand at rest)."""
     if y.shape[0] < 5 or not np.all(h > 0):
         return None
     s = np.concatenate([[0.0], np.cumsum(h)])
+    if not np.all(np.diff(s) > 0):
+        return None
     dd = time_derivative(s, d, width=5)
     a0, a1 = dd[:-1].copy(), dd[1:].copy()
     with np.errstate(invalid="ignore"):

@@ -5,9 +5,9 @@
 
 Order of operations: the speed profile is resolved on the whole signature (channel, recovery or
 Eq. 8; resting samples get speed 0), the channels are conditioned on the whole signature (NaN τ
-filled, inconsistent κ_s/τ_s dropped: :mod:`reproduce.channels`); then the partial piece is cut (``skip_first``/``skip_last``), scaled by δ, reversed if
-asked, integrated from the pose with the speed gain Δ(t) in the position update only, and finally
-re-interpolated with ``resample_step``.
+filled, inconsistent κ_s/τ_s dropped: :mod:`reproduce.channels`); then the partial piece is cut
+(``skip_first``/``skip_last``), scaled by δ, reversed if asked, integrated from the pose with the
+speed gain Δ(t) in the position update only, and finally re-interpolated with ``resample_step``.
 """
 
 from __future__ import annotations
@@ -68,8 +68,9 @@ class Reproduction:
 def _fill_channels(sig: Signature) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """κ, κ_s, τ, τ_s with NaNs handled for integration.
 
-    NaN κ is interpolated from its finite neighbours (error if none); NaN τ is 0 (straight
-    stretch, brief §3); NaN κ_s, τ_s are left for the caller (see :func:`_fill_derivatives`).
+    NaN κ is interpolated from its finite neighbours (error if none); NaN τ left after
+    :func:`reproduce.channels.condition_signature` (none) is 0; NaN κ_s, τ_s are left for the
+    caller (see :func:`_fill_derivatives`).
     """
     idx = np.arange(len(sig))
     k = np.array(sig.kappa, dtype=np.float64)

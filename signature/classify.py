@@ -4,7 +4,11 @@
   arc-length-normalised, signed-sqrt derivatives, per-channel robust scales fitted over the
   *training* templates) are matched against every template with ``signature.dtw_search.knn``
   (LB_Keogh-style lower bounds + early abandoning, exact), symmetric2 steps, a Sakoe–Chiba
-  window of ``window`` × the query length (default 10 %), ranked by ū = 2u/(P+Q). With k = 1
+  window of ``window`` × the query length (default 10 %), ranked by ū = 2u/(P+Q). Optionally
+  (``arc_resample=True``) every signature is first resampled to uniform arc length
+  (``signature.dtw_cost.resample_arc_length``, same sample count), so the band follows shape
+  rather than timing; per-channel ``weights`` (for example (1, 0, 0, 0): κ only) come from the
+  channel scaling. Both are off by default (all four channels, time samples). With k = 1
   the label is the nearest template's; with k > 1 the majority, ties to the nearest. The score
   is the nearest template's ū (lower = closer).
 * **Likelihood** (:func:`classify_likelihood`): the class whose GMM gives the query's prepared
@@ -26,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from signature.class_model import ClassModelSet, prepare_instance
-from signature.dtw_cost import ChannelScaling, fit_channel_scaling, signature_features
+from signature.dtw_cost import ChannelScaling, fit_channel_scaling, resample_arc_length, signature_features
 from signature.dtw_search import TemplateSet, build_templates, knn
 from signature.errors import InputError, TooShortError
 from signature.signature_type import Signature
@@ -61,15 +65,28 @@ class Prediction:
 
 
 def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WINDOW, k: int = 1,
-                base: ChannelScaling | None = None) -> dict[str, Any]:
+                base: ChannelScaling | None = None, arc_resample: bool = False) -> dict[str, Any]:
     """DTW matching options for a template set: the channel scaling fitted over ``signatures``
-    (``fit_channel_scaling``, arc-length normalised), the window fraction and k (JSON)."""
+    (``fit_channel_scaling``, arc-length normalised; ``base`` sets derivative treatment, bound
+    and channel weights), the window fraction, k and ``arc_resample`` (JSON). With
+    ``arc_resample`` the scales are fitted on the arc-length-resampled signatures."""
     if not 0.0 < window <= 1.0:
         raise InputError(f"DTW window must be a fraction of the query length in (0, 1], got {window}")
     if k < 1:
         raise InputError(f"k must be at least 1, got {k}")
-    sc = fit_channel_scaling(signatures, base=base or ChannelScaling(length="arc"))
-    return {"scaling": sc.to_dict(), "window": float(window), "k": int(k), "step": "symmetric2"}
+    sigs = [_resampled(s) for s in signatures] if arc_resample else list(signatures)
+    sc = fit_channel_scaling(sigs, base=base or ChannelScaling(length="arc"))
+    return {"scaling": sc.to_dict(), "window": float(window), "k": int(k), "step": "symmetric2",
+            "arc_resample": bool(arc_resample)}
+
+
+def _resampled(sig: Signature) -> Signature:
+    """``sig`` uniformly resampled in arc length; ``sig`` itself when it cannot be (no finite
+    speed at every sample, or zero length)."""
+    try:
+        return resample_arc_length(sig)
+    except InputError:
+        return sig
 
 
 def _rows(feats: np.ndarray) -> np.ndarray:
@@ -87,6 +104,7 @@ class DTWClassifier:
     window: float = DEFAULT_WINDOW
     k: int = 1
     step: str = "symmetric2"
+    arc_resample: bool = False
 
     @classmethod
     def from_models(cls, models: ClassModelSet, *, window: float | None = None, k: int | None = None
@@ -102,18 +120,22 @@ class DTWClassifier:
         return cls.from_signatures(sigs, [t.label for t in models.templates],
                                    [t.name for t in models.templates], scaling=sc, window=win,
                                    k=int(opts.get("k", 1)) if k is None else k,
-                                   step=str(opts.get("step", "symmetric2")))
+                                   step=str(opts.get("step", "symmetric2")),
+                                   arc_resample=bool(opts.get("arc_resample", False)))
 
     @classmethod
     def from_signatures(cls, signatures: Sequence[Signature], labels: Sequence[str],
                         names: Sequence[str] | None = None, *, scaling: ChannelScaling | None = None,
-                        window: float = DEFAULT_WINDOW, k: int = 1, step: str = "symmetric2"
-                        ) -> DTWClassifier:
-        """Templates from labelled signatures (scaling fitted over them unless given)."""
+                        window: float = DEFAULT_WINDOW, k: int = 1, step: str = "symmetric2",
+                        arc_resample: bool = False) -> DTWClassifier:
+        """Templates from labelled signatures (scaling fitted over them unless given; with
+        ``arc_resample`` each is first resampled to uniform arc length)."""
         if len(signatures) != len(labels):
             raise InputError(f"{len(signatures)} templates but {len(labels)} labels")
         if not 0.0 < window <= 1.0:
             raise InputError(f"DTW window must be a fraction in (0, 1], got {window}")
+        if arc_resample:
+            signatures = [_resampled(s) for s in signatures]
         sc = scaling or fit_channel_scaling(signatures, base=ChannelScaling(length="arc"))
         feats = []
         for i, s in enumerate(signatures):
@@ -123,11 +145,12 @@ class DTWClassifier:
             feats.append(f)
         ts = build_templates(feats, [str(x) for x in labels])
         return cls(ts, tuple(names) if names is not None else tuple(str(i) for i in range(len(feats))),
-                   sc, float(window), int(k), step)
+                   sc, float(window), int(k), step, bool(arc_resample))
 
     def features(self, sig: Signature) -> np.ndarray:
-        """(P, 4) DTW features of a query (all-NaN samples dropped)."""
-        f = _rows(signature_features(sig, self.scaling))
+        """(P, 4) DTW features of a query (all-NaN samples dropped; arc-length resampled first
+        when the classifier is)."""
+        f = _rows(signature_features(_resampled(sig) if self.arc_resample else sig, self.scaling))
         if f.shape[0] < 2:
             raise InputError("the query signature has fewer than 2 described samples")
         return f
@@ -176,13 +199,15 @@ def classify_likelihood(sig: Signature, models: ClassModelSet) -> Prediction:
     return Prediction(label=label, score=scores[label], method="likelihood", scores=scores)
 
 
-DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise")
+DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise", "smooth")
 
 
 def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = None) -> Signature:
     """Describe a trajectory for class modelling / recognition (``signature.describe``).
 
-    ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`). A
+    ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
+    ``smooth``: smoothers applied to the trajectory first, ``[[name, {options}], ...]`` as for
+    :func:`signature.smoothing.chain` (JSON-serialisable; default none). A
     trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
     gap-free segment. A fixed polyfit ``window`` longer than that segment is shortened to the
     longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
@@ -190,11 +215,20 @@ def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = Non
     """
     from signature.describe import MIN_SAMPLES, describe
     from signature.gaps import split_segments
+    from signature.smoothing import chain
 
     opts = dict(options or {})
     unknown = set(opts) - set(DESCRIBE_KEYS)
     if unknown:
         raise InputError(f"unknown describe option(s): {', '.join(sorted(unknown))}")
+    smooth = opts.pop("smooth", None) or ()
+    try:
+        steps = [(str(name), dict(o)) for name, o in smooth]
+    except (TypeError, ValueError):
+        raise InputError(f"describe option 'smooth' must be a list of [name, options] pairs, "
+                         f"got {smooth!r}") from None
+    if steps:
+        traj = chain(traj, steps)
     max_gap = int(opts.get("max_gap", 3))
     segs = split_segments(traj, max_gap, min_samples=MIN_SAMPLES)
     if not segs:

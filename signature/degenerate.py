@@ -4,6 +4,7 @@ sharp corners and stops. Pure functions on per-sample arrays.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 CORNER_ANGLE = 0.5
@@ -25,12 +26,23 @@ def mask_torsion(tau: np.ndarray, tau_s: np.ndarray, undefined: np.ndarray) -> t
 
     τ_s also becomes NaN next to an undefined sample (its stencil/derivative touches it).
     """
-    tau = np.where(undefined, np.nan, tau)
-    near = undefined.copy()
-    near[1:] |= undefined[:-1]
-    near[:-1] |= undefined[1:]
-    tau_s = np.where(near, np.nan, tau_s)
-    return tau, tau_s
+    tau_out = np.array(tau, dtype=np.float64)
+    tau_s_out = np.array(tau_s, dtype=np.float64)
+    _mask_kernel(tau_out, tau_s_out, np.ascontiguousarray(undefined, dtype=np.bool_))
+    return tau_out, tau_s_out
+
+
+@nb.njit(cache=True, nogil=True)
+def _mask_kernel(tau: np.ndarray, tau_s: np.ndarray, undefined: np.ndarray) -> None:  # pragma: no cover
+    n = tau.size
+    for i in range(n):
+        if undefined[i]:
+            tau[i] = np.nan
+            tau_s[i] = np.nan
+            if i > 0:
+                tau_s[i - 1] = np.nan
+            if i + 1 < n:
+                tau_s[i + 1] = np.nan
 
 
 def sign_continuous(kappa: np.ndarray, kappa_s: np.ndarray, binormal: np.ndarray,
@@ -66,17 +78,29 @@ def sign_continuous(kappa: np.ndarray, kappa_s: np.ndarray, binormal: np.ndarray
 def turning_angles(xyz: np.ndarray) -> np.ndarray:
     """(N,) discrete turning angle (rad) between consecutive chords; NaN at the two ends and
     where a chord has zero length."""
-    d = np.ascontiguousarray(np.diff(xyz, axis=0).T)  # (3, N-1)
-    a, b = d[:, :-1], d[:, 1:]
-    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    cx = a[1] * b[2] - a[2] * b[1]
-    cy = a[2] * b[0] - a[0] * b[2]
-    cz = a[0] * b[1] - a[1] * b[0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ang = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
-    zero = ((a[0] == 0) & (a[1] == 0) & (a[2] == 0)) | ((b[0] == 0) & (b[1] == 0) & (b[2] == 0))
-    ang[zero] = np.nan
-    return np.concatenate([[np.nan], ang, [np.nan]])
+    x = np.ascontiguousarray(xyz, dtype=np.float64)
+    out = np.empty(x.shape[0])
+    if x.shape[0]:
+        _turning_kernel(x, out)
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _turning_kernel(x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    n = x.shape[0]
+    out[0] = np.nan
+    out[n - 1] = np.nan
+    for i in range(1, n - 1):
+        a0, a1, a2 = x[i, 0] - x[i - 1, 0], x[i, 1] - x[i - 1, 1], x[i, 2] - x[i - 1, 2]
+        b0, b1, b2 = x[i + 1, 0] - x[i, 0], x[i + 1, 1] - x[i, 1], x[i + 1, 2] - x[i, 2]
+        if (a0 == 0 and a1 == 0 and a2 == 0) or (b0 == 0 and b1 == 0 and b2 == 0):
+            out[i] = np.nan
+            continue
+        dot = a0 * b0 + a1 * b1 + a2 * b2
+        cx = a1 * b2 - a2 * b1
+        cy = a2 * b0 - a0 * b2
+        cz = a0 * b1 - a1 * b0
+        out[i] = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
 
 
 def corner_flags(kappa: np.ndarray, ds: np.ndarray, angle: float = CORNER_ANGLE) -> np.ndarray:
@@ -93,5 +117,12 @@ def stop_flags(speed: np.ndarray, v_min: float) -> np.ndarray:
 
 def sample_spacing(t: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """(N,) arc length per sample ≈ speed × local Δt (centred, one-sided at the ends), L."""
-    dt = np.gradient(t) if t.size > 1 else np.ones_like(t)
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if t.size < 2:
+        return np.asarray(speed, dtype=np.float64) * 1.0
+    dt = np.empty_like(t)
+    dt[0] = t[1] - t[0]
+    dt[-1] = t[-1] - t[-2]
+    np.subtract(t[2:], t[:-2], out=dt[1:-1])
+    dt[1:-1] *= 0.5
     return speed * dt

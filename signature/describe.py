@@ -21,9 +21,14 @@ Estimators:
 Both put the described positions in ``extras['xyz']`` (M, 3) (polyfit: the fitted positions;
 joint: the merged samples) and the discrete turning angle of the samples in
 ``extras['turning_angle']`` (rad). Under noise the first and last m polyfit samples are
-extrapolations (flag ``edge``): their κ, τ and the start frame are much noisier than the interior;
-a reproduction that must match the original closely should take its pose from a rigid alignment
-to ``extras['xyz']`` rather than from ``frame``.
+extrapolations (flag ``edge``): their κ, τ and the start frame are much noisier than the interior.
+
+Pose: ``start``/``frame`` are the estimated position and Frenet frame [T N B] at the first
+described sample (``params['pose'] = 'frenet'``) — what a pure estimator can say. Exact on clean
+data, but under noise the frame is an end-of-window extrapolation and can be badly off (N, B
+flipped), so a reproduction from it has the right shape in the wrong orientation. For a faithful
+describe → reproduce use :func:`reproduce.pose.with_fitted_pose`, which fits the pose whose
+reproduction best retraces ``extras['xyz']`` (the ``trajsig describe`` and pipeline default).
 
 Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ is not above the
 curvature noise alone produces; ``stop`` samples (speed below the noise-level speed) have all
@@ -133,55 +138,6 @@ def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | Non
     # re-orthonormalise against rounding (polar factor)
     u, _, vt = np.linalg.svd(f)
     return u @ vt
-
-
-POSE_SAMPLES = 2000
-"""Samples used for the start-pose alignment (the first ones)."""
-
-
-def _unit_reproduction(t: np.ndarray, kappa: np.ndarray, tau: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """(M, 3) positions rebuilt from κ, τ, speed with start 0 and frame I (exact helix step with
-    interval-averaged κ, τ, Δs by the trapezoid rule, SIGNATURE_MATH.md §5); NaN κ, τ count as 0."""
-    k = np.nan_to_num(kappa)
-    ta = np.nan_to_num(tau)
-    v = np.nan_to_num(speed)
-    h = 0.5 * (v[1:] + v[:-1]) * np.diff(t)
-    kb, tb = 0.5 * (k[1:] + k[:-1]), 0.5 * (ta[1:] + ta[:-1])
-    th = np.hypot(kb, tb) * h
-    small = th < 1e-2
-    th2 = np.where(small, 1.0, th)
-    f = np.where(small, 1 / 6 - th**2 / 120 + th**4 / 5040, (th2 - np.sin(th2)) / th2**3)
-    g = np.where(small, 0.5 - th**2 / 24 + th**4 / 720, (1 - np.cos(th2)) / th2**2)
-    sa = np.where(small, 1 - th**2 / 6 + th**4 / 120, np.sin(th2) / th2)
-    chord = np.column_stack([h - kb**2 * h**3 * f, kb * h**2 * g, kb * tb * h**3 * f])
-    hk = np.zeros((h.size, 3, 3))
-    hk[:, 1, 0], hk[:, 0, 1] = kb * h, -kb * h
-    hk[:, 2, 1], hk[:, 1, 2] = tb * h, -tb * h
-    rot = np.eye(3) + sa[:, None, None] * hk + g[:, None, None] * (hk @ hk)
-    pos = np.zeros((t.size, 3))
-    frame = np.eye(3)
-    for i in range(h.size):
-        pos[i + 1] = pos[i] + frame @ chord[i]
-        frame = frame @ rot[i]
-    return pos
-
-
-def _aligned_pose(t: np.ndarray, kappa: np.ndarray, tau: np.ndarray, speed: np.ndarray,
-                  target: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Start point and frame [T N B] whose reproduction best fits ``target`` (M, 3) in least
-    squares (proper rigid motion, Kabsch), from the first :data:`POSE_SAMPLES` samples."""
-    n = min(t.size, POSE_SAMPLES)
-    if n < 3 or not np.all(np.isfinite(speed[:n])):
-        return None
-    p = _unit_reproduction(t[:n], kappa[:n], tau[:n], speed[:n])
-    y = target[:n]
-    cp, cy = p.mean(axis=0), y.mean(axis=0)
-    u, _, vt = np.linalg.svd((p - cp).T @ (y - cy))
-    d = np.sign(np.linalg.det(u @ vt)) or 1.0
-    rot = (u @ np.diag([1.0, 1.0, d]) @ vt).T  # y ≈ rot p + c
-    if not np.all(np.isfinite(rot)):
-        return None
-    return cy - rot @ cp, rot
 
 
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
@@ -329,9 +285,11 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
 
 def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequence[int] | None = None,
              degree: int | Sequence[int] | None = None, sign_continuous: bool = False,
-             max_gap: int = 3, noise: float | None = None, units: str = "m",
-             pose: str = "frenet") -> Signature:
+             max_gap: int = 3, noise: float | None = None, units: str = "m") -> Signature:
     """Signature of a trajectory without long gaps.
+
+    ``start``/``frame`` are the Frenet pose at the first sample (module docstring);
+    :func:`reproduce.pose.with_fitted_pose` gives the faithful pose.
 
     Args:
         traj: N samples; gaps of up to ``max_gap`` lost samples are filled (PCHIP in time, flag
@@ -344,13 +302,6 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         sign_continuous: signed κ continuous through inflections (§3).
         max_gap: longest run of lost samples filled instead of raising.
         noise: position-noise σ_p (L) if known; estimated otherwise.
-        pose: ``frenet`` (default): ``start``/``frame`` are the estimated position and Frenet
-            frame at the first sample (exact on clean data; under noise the end-of-window frame
-            is noisy). ``aligned``: the rigid pose whose exact helix-step reproduction of the
-            signature (interval-averaged κ, τ, trapezoid Δs) best fits the described positions
-            ``extras['xyz']`` (least squares over the first 2000 samples); the Frenet values are
-            kept in ``extras['frenet_start']``, ``extras['frenet_frame']``. Rounding-level
-            differences on clean data (second-order integrator), much better on noisy data.
 
     Raises:
         InputError: all NaN, a gap longer than ``max_gap``, bad parameters.
@@ -358,8 +309,6 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
     """
     if estimator not in ESTIMATORS:
         raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(ESTIMATORS)})")
-    if pose not in ("aligned", "frenet"):
-        raise InputError(f"pose must be 'aligned' or 'frenet', got {pose!r}")
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise InputError(f"noise must be a non-negative number, got {noise}")
     inner, trim0, trim1 = _prepare(traj, max_gap)
@@ -370,19 +319,12 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
             raise InputError("window and degree apply to the polyfit estimator only")
         out = _describe_joint(inner, sign_continuous, noise)
     keep = out.pop("keep")
-    if pose == "aligned":
-        fitted = _aligned_pose(out["t"], out["kappa"], out["tau"], out["speed"], out["extras"]["xyz"])
-        if fitted is not None:
-            out["extras"] = {**out["extras"], "frenet_start": out["start"], "frenet_frame": out["frame"]}
-            out["start"], out["frame"] = fitted
-        else:
-            pose = "frenet"
     filled = inner.columns.get(FILLED)
     flags = dict(out.pop("flags"))
     if filled is not None:
         flags["filled"] = filled[keep] > 0.5
     params = dict(out.pop("params"))
-    params.update({"estimator": estimator, "sign_continuous": bool(sign_continuous), "pose": pose,
+    params.update({"estimator": estimator, "sign_continuous": bool(sign_continuous), "pose": "frenet",
                    "max_gap": int(max_gap), "trimmed_start": int(trim0), "trimmed_end": int(trim1),
                    "source_start": int(trim0), "n_source": len(traj),
                    "n_filled": int(np.count_nonzero(filled)) if filled is not None else 0})

@@ -6,7 +6,8 @@ half-width in seconds), in a Legendre basis for conditioning (SIGNATURE_MATH.md 
 and last m samples use the nearest full window (shifted, same degree) evaluated off-centre; they
 are extrapolation-prone and the caller flags them ``edge``.
 
-Uniform (to rounding) timestamps use constant weights and a blocked matrix product; non-uniform
+Uniform (to rounding) timestamps use constant weights and a blocked Toeplitz matrix product
+(:func:`correlate_columns`); non-uniform
 ones solve the small normal equations of every window in bulk. Memory is linear in N.
 
 Units: t in s, positions in L; the j-th derivative in L/s^j; κ, τ in 1/L; κ_s, τ_s in 1/L².
@@ -18,31 +19,43 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numba as nb
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 
 from signature.errors import InputError
 
 MAX_DERIV = 4
 UNIFORM_RTOL = 1e-6
-"""Timestamps whose spacing deviates from the median by less than this (relative) are uniform."""
+"""Timestamps whose spacing deviates from the mean by less than this (relative) are uniform."""
 _BLOCK = 32768
+_UNIFORM_BLOCK = 512
+"""Rows per matrix product in the uniform path (the strided rows copied by BLAS stay in cache)."""
+
+
+@lru_cache(maxsize=64)
+def _legder_matrices(degree: int, max_deriv: int) -> np.ndarray:
+    """(max_deriv+1, degree+1, degree+1): column l of slice j holds the Legendre coefficients of
+    d^j P_l / du^j."""
+    out = np.zeros((max_deriv + 1, degree + 1, degree + 1))
+    eye = np.eye(degree + 1)
+    for j in range(max_deriv + 1):
+        for ell in range(j, degree + 1):
+            c = L.legder(eye[ell], j)
+            out[j, :c.size, ell] = c
+    out.setflags(write=False)
+    return out
 
 
 def _basis_derivs(u0: np.ndarray, degree: int, max_deriv: int) -> np.ndarray:
     """(len(u0), max_deriv+1, degree+1): d^j/du^j of the Legendre polynomials P_l at u0."""
     u0 = np.atleast_1d(np.asarray(u0, dtype=np.float64))
-    out = np.zeros((u0.size, max_deriv + 1, degree + 1))
-    for ell in range(degree + 1):
-        c = np.zeros(degree + 1)
-        c[ell] = 1.0
-        for j in range(max_deriv + 1):
-            out[:, j, ell] = L.legval(u0, L.legder(c, j)) if j <= ell else 0.0
-    return out
+    vander = L.legvander(u0, degree)  # (n, p+1)
+    return np.einsum("nk,jkl->njl", vander, _legder_matrices(degree, max_deriv))
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=4096)
 def uniform_weights(half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:
     """Weights for uniform spacing, (m+1+m... ) = (2m+1 offsets, max_deriv+1, 2m+1 taps).
 
@@ -60,13 +73,24 @@ def uniform_weights(half_width: int, degree: int, max_deriv: int = MAX_DERIV) ->
     return w
 
 
+@nb.njit(cache=True, nogil=True)
+def _max_spacing_deviation(t: np.ndarray) -> float:  # pragma: no cover - compiled
+    mean = (t[-1] - t[0]) / (t.size - 1)
+    worst = 0.0
+    for i in range(t.size - 1):
+        dev = abs((t[i + 1] - t[i]) - mean)
+        if dev > worst or dev != dev:
+            worst = dev
+    return worst / mean
+
+
 def is_uniform(t: np.ndarray, rtol: float = UNIFORM_RTOL) -> bool:
-    """True when the sample spacing equals its median to relative tolerance ``rtol``."""
-    dt = np.diff(t)
-    if dt.size == 0:
+    """True when every sample spacing equals the mean spacing to relative tolerance ``rtol``."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if t.size < 3:
         return True
-    med = float(np.median(dt))
-    return bool(np.max(np.abs(dt - med)) <= rtol * med)
+    dev = _max_spacing_deviation(t)
+    return bool(dev <= rtol)
 
 
 def _as_per_deriv(value: int | Sequence[int], jmax: int, name: str) -> tuple[int, ...]:
@@ -118,7 +142,7 @@ def _edge_of(spec: Spec) -> tuple[int, int]:
 
 def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
     """Several local-fit derivative estimates in one pass; column k follows ``specs[k]``
-    (:data:`Spec`); returns (N, K, 3)."""
+    (:data:`Spec`); returns (N, K, 3) (a transposed view of an (N, 3, K) array)."""
     t = np.asarray(t, dtype=np.float64)
     xyz = np.asarray(xyz, dtype=np.float64)
     n = t.shape[0]
@@ -134,7 +158,7 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.nda
         raise InputError("polyfit needs finite positions (fill or split gaps first)")
     origin = xyz[0].copy()
     x = xyz - origin  # local origin against rounding
-    out = np.empty((n, len(specs), 3))
+    out = np.empty((n, 3, len(specs))).transpose(0, 2, 1)  # (N, K, 3) view; rows of K contiguous
     if is_uniform(t):
         _fit_uniform(t, x, specs, out)
     else:
@@ -159,6 +183,43 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.nda
     return out
 
 
+_FIT_BLOCK = 65536
+"""Output samples per block of the uniform path."""
+_TOEPLITZ_OUT = 32
+"""Outputs per row of the blocked Toeplitz product in :func:`correlate_columns`."""
+
+
+def correlate_columns(x: np.ndarray, taps: np.ndarray) -> np.ndarray:
+    """y[i, k] = Σ_j x[i + j] taps[j, k] for i = 0..n−w, as dense matrix products.
+
+    x (n,) is cut into rows of B + w − 1 samples starting every B samples (a strided view);
+    each row times the (B + w − 1, B·K) matrix of shifted taps gives B consecutive outputs of
+    all K filters. Cost ≈ n·K·(B + w) multiply-adds in BLAS-3, memory O(n·K) (no (n, w)
+    window copy). Returns (n − w + 1, K).
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    n = x.size
+    w, k = taps.shape
+    nout = n - w + 1
+    if nout <= 0:
+        return np.empty((0, k))
+    b = _TOEPLITZ_OUT
+    nb = -(-nout // b)
+    xp = np.zeros(nb * b + w - 1)
+    xp[:n] = x
+    row = b + w - 1
+    rows = as_strided(xp, (nb, row), (b * xp.itemsize, xp.itemsize), writeable=False)
+    shifted = np.zeros((row, b, k))
+    for r in range(b):
+        shifted[r:r + w, r, :] = taps
+    shifted = shifted.reshape(row, b * k)
+    out = np.empty((nb * b, k))
+    o2 = out.reshape(nb, b * k)
+    for s in range(0, nb, _UNIFORM_BLOCK):
+        np.matmul(rows[s:s + _UNIFORM_BLOCK], shifted, out=o2[s:s + _UNIFORM_BLOCK])
+    return out[:nout]
+
+
 def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
                  out: np.ndarray) -> None:
     """Constant weights; one blocked matrix product for all columns (zero-padded taps)."""
@@ -174,11 +235,10 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
         per_k.append(wk)
         taps[big - m:big + m + 1, k] = wk[m]
     xt = np.ascontiguousarray(x.T)
-    for c in range(3):
-        v = sliding_window_view(xt[c], wbig)  # (n-wbig+1, wbig)
-        for s in range(0, v.shape[0], _BLOCK):
-            blk = np.ascontiguousarray(v[s:s + _BLOCK])
-            out[big + s:big + s + blk.shape[0], :, c] = blk @ taps
+    for s in range(big, n - big, _FIT_BLOCK):  # blocks keep the temporaries small and reused
+        e = min(s + _FIT_BLOCK, n - big)
+        for c in range(3):
+            out[s:e, :, c] = correlate_columns(xt[c, s - big:e + big], taps)
     # the first and last `big` samples, column by column; samples closer to an end than the
     # column's own m use its edge fit (m_e, p_e): shifted window within m_e of the end,
     # centred m_e-window beyond
@@ -301,30 +361,62 @@ def _invariants_block(derivs: np.ndarray) -> Invariants:
     return Invariants(kappa, kappa_s, tau, tau_s, v, frames, cn)
 
 
-_INV_BLOCK = 16384
-"""Samples per block in :func:`invariants` (keeps the element-wise temporaries in cache)."""
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _invariants_kernel(d: np.ndarray, kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray,
+                       tau_s: np.ndarray, speed: np.ndarray, frames: np.ndarray,
+                       cnorm: np.ndarray) -> None:  # pragma: no cover - compiled
+    """The §2 formulas sample by sample (same operations as :func:`_invariants_block`)."""
+    for i in range(d.shape[0]):
+        x1, y1, z1 = d[i, 1, 0], d[i, 1, 1], d[i, 1, 2]
+        x2, y2, z2 = d[i, 2, 0], d[i, 2, 1], d[i, 2, 2]
+        x3, y3, z3 = d[i, 3, 0], d[i, 3, 1], d[i, 3, 2]
+        x4, y4, z4 = d[i, 4, 0], d[i, 4, 1], d[i, 4, 2]
+        cx = y1 * z2 - z1 * y2
+        cy = z1 * x2 - x1 * z2
+        cz = x1 * y2 - y1 * x2
+        cn2 = cx * cx + cy * cy + cz * cz
+        cn = np.sqrt(cn2)
+        v2 = x1 * x1 + y1 * y1 + z1 * z1
+        v = np.sqrt(v2)
+        v3 = v2 * v
+        ex = y1 * z3 - z1 * y3
+        ey = z1 * x3 - x1 * z3
+        ez = x1 * y3 - y1 * x3
+        q = cx * ex + cy * ey + cz * ez
+        det3 = cx * x3 + cy * y3 + cz * z3
+        det4 = cx * x4 + cy * y4 + cz * z4
+        dot12 = x1 * x2 + y1 * y2 + z1 * z2
+        kappa[i] = cn / v3
+        tau[i] = det3 / cn2
+        dk = q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)
+        dtau = det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)
+        kappa_s[i] = dk / v
+        tau_s[i] = dtau / v
+        speed[i] = v
+        cnorm[i] = cn
+        tx, ty, tz = x1 / v, y1 / v, z1 / v
+        bx, by, bz = cx / cn, cy / cn, cz / cn
+        frames[i, 0, 0], frames[i, 1, 0], frames[i, 2, 0] = tx, ty, tz
+        frames[i, 0, 2], frames[i, 1, 2], frames[i, 2, 2] = bx, by, bz
+        frames[i, 0, 1] = by * tz - bz * ty
+        frames[i, 1, 1] = bz * tx - bx * tz
+        frames[i, 2, 1] = bx * ty - by * tx
 
 
 def invariants(derivs: np.ndarray) -> Invariants:
     """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (SIGNATURE_MATH §2).
 
     Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
-    Computed block by block so that the element-wise temporaries stay in cache.
+    One compiled pass over the samples (numba); :func:`_invariants_block` is the numpy reference.
     """
     derivs = np.asarray(derivs, dtype=np.float64)
+    if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:
+        raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
     n = derivs.shape[0]
-    if n <= _INV_BLOCK:
-        return _invariants_block(derivs)
-    names = ("kappa", "kappa_s", "tau", "tau_s", "speed", "binormal_norm")
-    out = {k: np.empty(n) for k in names}
+    out = [np.empty(n) for _ in range(6)]
     frames = np.empty((n, 3, 3))
-    for s in range(0, n, _INV_BLOCK):
-        blk = _invariants_block(derivs[s:s + _INV_BLOCK])
-        for k in names:
-            out[k][s:s + _INV_BLOCK] = getattr(blk, k)
-        frames[s:s + _INV_BLOCK] = blk.frames
-    return Invariants(out["kappa"], out["kappa_s"], out["tau"], out["tau_s"], out["speed"], frames,
-                      out["binormal_norm"])
+    _invariants_kernel(derivs, out[0], out[1], out[2], out[3], out[4], frames, out[5])
+    return Invariants(out[0], out[1], out[2], out[3], out[4], frames, out[5])
 
 
 def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:

@@ -2,11 +2,12 @@
 
 σ_p is estimated robustly from finite differences (SIGNATURE_MATH.md §3): for white noise of
 standard deviation σ per coordinate the k-th difference has standard deviation σ·√C(2k, k)
-(√6 for k = 2), and MAD/0.6745 estimates it. On a smooth, densely sampled curve second
-differences also carry the curve's own curvature (κ·h²), which would read as noise; higher
-differences suppress it by further factors of (κh)². :func:`noise_sigma` therefore takes the
-smallest of the estimates for k = 2..10 unless an order is given (``order=2`` is the brief's
-formula exactly).
+(√6 for k = 2); the median of the squared length of the 3-vector of unit-gain differences,
+divided by the median of χ²₃ (2.366), estimates σ² rotation-invariantly. On a smooth, densely
+sampled curve second differences also carry the curve's own curvature (κ·h²), which would read
+as noise; higher differences suppress it by further factors of (κh)². :func:`noise_sigma`
+therefore computes the estimates for k = 2..10 and takes the lowest order within 5 % of their
+minimum (the minimum itself is biased low), unless an order is given.
 
 The window rule (:func:`choose_windows`) picks, per derivative order, the local-fit window and
 degree of least estimated mean squared error: the noise part is exact (σ² times the fit's noise
@@ -35,16 +36,31 @@ def extent(xyz: np.ndarray) -> float:
     return float(np.linalg.norm(hi - lo)) if np.all(np.isfinite(lo)) else 0.0
 
 
+PLATEAU_TOL = 1.05
+""":func:`noise_sigma` takes the lowest difference order whose estimate is within this factor of
+the smallest over the orders."""
+LONG_INPUT = 5000
+"""Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
 MAX_NOISE_WINDOWS = 10_000
 """Noise estimates use at most this many (evenly spread) difference stencils."""
 
 
+CHI2_3_MEDIAN = 2.3659738843753377
+"""Median of the χ² distribution with 3 degrees of freedom (scipy.stats.chi2(3).median())."""
+
+
 def _mad_sigma(e: np.ndarray) -> float:
-    """Per-coordinate σ from unit-gain noise combinations e (n, 3): RMS of per-axis MAD/0.6745."""
+    """Per-coordinate σ from unit-gain noise combinations e (n, 3), rotation-invariant.
+
+    For isotropic white noise of per-coordinate standard deviation σ, |e|²/σ² follows χ²₃, so
+    σ̂ = √(median |e|² / 2.366). Only the lengths |e| enter, so σ̂ does not change when the
+    trajectory is rotated (a per-axis MAD does). The stencils annihilate constants, so no
+    centring is needed.
+    """
     if e.shape[0] < 3:
         return float("nan")
-    mad = np.median(np.abs(e - np.median(e, axis=0)), axis=0)
-    return float(np.sqrt(np.mean((mad * MAD_TO_SIGMA) ** 2)))
+    r2 = np.einsum("ij,ij->i", e, e)
+    return float(np.sqrt(np.median(r2) / CHI2_3_MEDIAN))
 
 
 def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.ndarray:
@@ -78,8 +94,10 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
 
     Args:
         xyz: (N, 3) positions; stencils touching a NaN row are skipped.
-        order: difference order k (2 = MAD(second differences)/(0.6745·√6)); None takes the
-            minimum over k = 2..10 so that the curve's own shape is not read as noise.
+        order: difference order k (2: second differences, the rotation-invariant form of
+            MAD(second differences)/(0.6745·√6)); None takes the
+            lowest k in 2..10 whose estimate is within 5 % of the smallest, so that the curve's
+            own shape is not read as noise.
         t: (N,) sample times; when given and not uniform, divided differences in time are
             used (jittered timing would otherwise read as noise).
     """
@@ -91,7 +109,7 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
         if is_uniform(t):
             t = None
     orders = range(2, 11) if order is None else (int(order),)
-    best = float("inf")
+    est: list[float] = []
     for k in orders:
         if k < 1:
             raise InputError(f"noise difference order must be >= 1, got {k}")
@@ -99,10 +117,13 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
         e = e[np.all(np.isfinite(e), axis=1)]
         s_k = _mad_sigma(e)
         if np.isfinite(s_k):
-            best = min(best, s_k)
-    if not np.isfinite(best):
+            est.append(s_k)
+    if not est:
         raise InputError(f"too few valid samples to estimate the noise level (need {max(orders) + 3})")
-    return best
+    floor = min(est)
+    # the lowest order on the noise plateau: the minimum itself is biased low (a minimum of
+    # noisy estimates, -4 % at N = 150), the low orders are biased high by the curve's shape
+    return next(s_k for s_k in est if s_k <= PLATEAU_TOL * floor)
 
 
 def median_spacing(t: np.ndarray, xyz: np.ndarray) -> tuple[float, float]:
@@ -156,7 +177,8 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         t: (N,) times, s; xyz: (N, 3) finite positions, L.
         sigma: position-noise σ_p (L); estimated with :func:`noise_sigma` when None.
         degrees: candidate polynomial degrees (each ≥ 4).
-        max_half_width: cap on m (default min(40, (N−1)//4)).
+        max_half_width: cap on m (default min(40, (N−1)//4)); candidates are every m up to the cap;
+            above :data:`LONG_INPUT` samples every m ≤ 12, then a 10 % geometric grid and the cap.
     """
     t = np.asarray(t, dtype=np.float64)
     xyz = np.asarray(xyz, dtype=np.float64)
@@ -172,7 +194,10 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     dt = float(np.median(np.diff(t)))
     mmax = min(40, max(3, (n - 1) // 4)) if max_half_width is None else int(max_half_width)
     mmax = max(1, min(mmax, (n - 1) // 2))
-    cands = [(m, p) for p in degrees for m in range(1, mmax + 1) if 2 * m >= p]
+    ms_grid = list(range(1, mmax + 1)) if n <= LONG_INPUT else sorted(
+        {m for m in range(1, mmax + 1) if m <= 12 or m == mmax}
+                     | {round(12 * 1.1 ** k) for k in range(1, 40) if 12 * 1.1 ** k <= mmax})
+    cands = [(m, p) for p in degrees for m in ms_grid if 2 * m >= p]
     cands = [(m, p) for m, p in cands if 2 * max(m, (p + 3) // 2) + 1 <= n]
     if not cands:
         raise InputError(f"no polyfit window of degree {min(degrees)} fits {n} samples")
@@ -201,9 +226,11 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
             if not uniform:
                 fit_cache[key] = fit_at(t, x, centres, centres, m, p)
             else:
-                if m not in win_cache:
-                    win_cache[m] = _windows_at(x, centres, m)
-                fit_cache[key] = np.einsum("jk,ckd->cjd", weights(m, p), win_cache[m])
+                if m not in win_cache:  # (2m+1, c·3): one matrix product per candidate
+                    win = _windows_at(x, centres, m)
+                    win_cache[m] = np.ascontiguousarray(win.transpose(1, 0, 2).reshape(2 * m + 1, -1))
+                prod = weights(m, p) @ win_cache[m]  # (J+1, c·3)
+                fit_cache[key] = prod.reshape(MAX_DERIV + 1, centres.size, 3).transpose(1, 0, 2)
         return fit_cache[key]
 
     def select(axes: list[np.ndarray | None] | None) -> tuple[tuple[int, ...], tuple[int, ...]]:

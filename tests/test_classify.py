@@ -130,3 +130,106 @@ def test_real_auslan_within_signer() -> None:
     acc_lik = np.mean([classify_likelihood(s, models).label == lab for lab, s in test])
     assert len(test) == 18
     assert acc_dtw >= 0.6 and acc_lik >= 0.6
+
+
+def _conical(beta: float) -> Trajectory:
+    c = curves.conical_helix(p0=1.0, p1=6.0, n=120, beta=beta, grid=4001)
+    return Trajectory(c.t, c.xyz)
+
+
+def test_arc_resample_removes_timing_under_a_narrow_band() -> None:
+    """A conical helix (curvature varies along it) at uniform speed vs a strongly non-uniform
+    speed profile: in a 2 % band the time-sampled features cannot align (ū measured 2.26), the
+    arc-length-resampled ones nearly coincide (0.028), below even the full-window time-sampled
+    ū (0.095)."""
+    sa, sb = describe_for_class(_conical(0.0)), describe_for_class(_conical(0.9))
+    sc = ChannelScaling(length="arc", weights=(1.0, 0.0, 1.0, 0.0))
+
+    def score(arc: bool, window: float) -> float:
+        clf = DTWClassifier.from_signatures([sa], ["c"], scaling=sc, window=window, arc_resample=arc)
+        return clf.classify(sb).score
+
+    assert score(False, 0.02) > 1.0
+    assert score(True, 0.02) < 0.05
+    assert score(True, 0.02) < 0.5 * score(False, 1.0)
+
+
+def test_channel_weights_select_channels(synthetic) -> None:
+    """Weights (1, 0, 0, 0) match on κ alone: the search equals brute-force DTW on column 0."""
+    _, train, test = synthetic
+    sigs = [s for _, s in train]
+    opts = dtw_options(sigs, window=1.0, base=ChannelScaling(length="arc", bound=1.0, weights=(1, 0, 0, 0)))
+    assert opts["scaling"]["weights"] == [1.0, 0.0, 0.0, 0.0] and opts["arc_resample"] is False
+    clf = DTWClassifier.from_signatures(sigs, [lab for lab, _ in train],
+                                        scaling=ChannelScaling.from_dict(opts["scaling"]), window=1.0)
+    for _, sig in test[::4]:
+        q = clf.features(sig)
+        brute = [dtw(q[:, :1], clf.templates.template(k)[:, :1], return_path=False).ubar
+                 for k in range(len(clf.templates))]
+        assert clf.classify(sig).score == pytest.approx(min(brute), rel=1e-12)
+
+
+def test_arc_resample_option_survives_the_model_file(synthetic, tmp_path) -> None:
+    from signature.class_model import load_models, save_models
+
+    _, train, test = synthetic
+    sigs = [s for _, s in train]
+    opts = dtw_options(sigs, arc_resample=True, base=ChannelScaling(length="arc", bound=1.0))
+    m = fit_class_models(sigs, [lab for lab, _ in train], components=(1, 1), n_init=1, dtw_options=opts)
+    save_models(m, tmp_path / "m.npz")
+    back = DTWClassifier.from_models(load_models(tmp_path / "m.npz"))
+    here = DTWClassifier.from_models(m)
+    assert back.arc_resample and here.arc_resample
+    for label, sig in test[::3]:
+        p, q = here.classify(sig), back.classify(sig)
+        assert p.label == q.label == label and p.score == pytest.approx(q.score, rel=1e-12)
+
+
+def test_describe_for_class_smoothing_option() -> None:
+    from signature.describe import describe
+    from signature.smoothing import moving_average
+
+    rng = np.random.default_rng(2)
+    tr = instance("viviani", rng)
+    sig = describe_for_class(tr, {"smooth": [["moving-average", {"span": 5}]], "window": 15, "degree": 4})
+    ref = describe(moving_average(tr, 5), window=15, degree=4)
+    np.testing.assert_array_equal(sig.kappa, ref.kappa)
+    assert not np.array_equal(sig.kappa, describe_for_class(tr, {"window": 15, "degree": 4}).kappa)
+    with pytest.raises(InputError, match="smooth"):
+        describe_for_class(tr, {"smooth": 5})
+    with pytest.raises(InputError, match="unknown smoother"):
+        describe_for_class(tr, {"smooth": [["median", {}]]})
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")
+def test_real_msr_subject_independent_tuned_vs_default() -> None:
+    """MSR Action3D right hand, train s01–s03 / test s04–s06 (153 queries, 20 classes, chance
+    5 %). The settings chosen by cross-validation on s01–s03 (bench/recog_tuning.py: wavelet
+    smoothing, window 15, κ only, bound 2, arc resampling) beat the old default (all channels,
+    bound 1, no resampling, window 11) on the unseen subjects: measured 16.3 % → 23.5 %."""
+    from trajsig.importers import EmptyRecordingError, iter_msr, read_msr_skeleton
+
+    data = []
+    for f, label, subject, _ in iter_msr(DATA / "msr_action3d_real3d"):
+        try:
+            data.append((label, subject, read_msr_skeleton(f)))
+        except EmptyRecordingError:
+            continue
+
+    def accuracy(describe_opts: dict, base: ChannelScaling, arc: bool) -> float:
+        sigs = [(lab, sub, describe_for_class(tr, describe_opts)) for lab, sub, tr in data]
+        train = [(lab, s) for lab, sub, s in sigs if sub in ("s01", "s02", "s03")]
+        test = [(lab, s) for lab, sub, s in sigs if sub not in ("s01", "s02", "s03")]
+        s_tr = [s for _, s in train]
+        opts = dtw_options(s_tr, base=base, arc_resample=arc)
+        clf = DTWClassifier.from_signatures(s_tr, [lab for lab, _ in train],
+                                            scaling=ChannelScaling.from_dict(opts["scaling"]),
+                                            arc_resample=arc)
+        return float(np.mean([clf.classify(s).label == lab for lab, s in test]))
+
+    old = accuracy({"window": 11, "degree": 4}, ChannelScaling(length="arc", bound=1.0), False)
+    new = accuracy({"window": 15, "degree": 4, "smooth": [["wavelet", {}]]},
+                   ChannelScaling(length="arc", bound=2.0, weights=(1, 0, 0, 0)), True)
+    print(f"MSR signature DTW 1-NN: default {old:.3f}, tuned {new:.3f}")
+    assert old == pytest.approx(0.163, abs=0.02)
+    assert new > old + 0.05

@@ -132,19 +132,22 @@ def test_reproductions_against_requests(demo: dict) -> None:
 
 
 def test_faithful_reproduction_retraces_truth(demo: dict) -> None:
-    """describe -> reproduce from the described pose retraces the path without any alignment."""
+    """describe -> reproduce from the described (fitted) pose retraces the path without any
+    alignment: the raw error is the shape error (measured 4.8 mm raw vs smooth.csv, 4.7 mm vs the
+    truth; 148 mm from the estimator's Frenet pose)."""
     out = demo["out"]
     sig = load_signature(out / "sig.npz")
+    assert sig.params["pose"] == "fitted"
     smooth = load_trajectory(out / "smooth.csv")
     faithful = load_trajectory(out / "rep.csv")
     d = np.linalg.norm(faithful.xyz - smooth.xyz[: len(sig)], axis=1)
     rms = float(np.sqrt(np.mean(d**2)))
-    assert demo["report"]["reproduction"]["faithful"]["rms"] == pytest.approx(rms, rel=1e-9)
+    figs = demo["report"]["reproduction"]["faithful"]
+    assert figs["rms"] == pytest.approx(rms, rel=1e-9)
+    assert rms < 0.008 and figs["max"] < 0.012
+    assert rms < 1.05 * figs["aligned_rms"] + 1e-4  # no rotation left for an alignment to remove
     truth_rms = demo["report"]["ground_truth"]["reproduction"]["faithful"]["rep_3d_err_m"]["rms"]
-    if rms > 0.02 and demo["report"]["reproduction"]["faithful"]["aligned_rms"] < 0.008:
-        pytest.xfail(f"start frame of the described signature is off (raw {1000 * rms:.0f} mm, shape "
-                     "within 8 mm after a rigid motion): signature.describe edge-fit frame, see report")
-    assert rms < 0.02 and truth_rms < 0.02
+    assert truth_rms < 0.008
 
 
 def test_demo_recording(demo: dict) -> None:

@@ -30,9 +30,17 @@ def test_describe_npz_round_trip(traj_csv: Path, tmp_path: Path) -> None:
     c = curves.viviani(n=150)
     assert sig.estimator == "polyfit" and len(sig) == 150
     assert np.median(np.abs(sig.kappa - c.kappa)) < 1e-5
-    np.testing.assert_allclose(sig.start, c.xyz[0], atol=1e-8)
+    # default pose: fitted to the whole curve (absorbs the integrator's ~1e-6 L error)
+    assert sig.params["pose"] == "fitted" and sig.params["pose_rms"] < 1e-5 * c.length
+    np.testing.assert_allclose(sig.start, c.xyz[0], atol=1e-5 * c.length)
     np.testing.assert_allclose(sig.frame, c.frames()[0], atol=1e-4)
+    np.testing.assert_allclose(sig.extras["frenet_start"], c.xyz[0], atol=1e-8)
     assert main(["describe", str(traj_csv), "-o", str(out)]) == 1  # exists, no --force
+    assert main(["describe", str(traj_csv), "-o", str(out), "--force", "--pose", "frenet"]) == 0
+    raw = load_signature(out)
+    assert raw.params["pose"] == "frenet" and "frenet_frame" not in raw.extras
+    np.testing.assert_allclose(raw.start, c.xyz[0], atol=1e-8)
+    np.testing.assert_allclose(raw.frame, c.frames()[0], atol=1e-4)
     assert main(["describe", str(traj_csv), "-o", str(out), "--force", "--estimator", "joint"]) == 0
     assert load_signature(out).lost_start == 3
 
@@ -119,3 +127,21 @@ def test_real_msr_hand_trajectory() -> None:
     assert np.all(np.isfinite(sig.speed)) and np.nanmedian(sig.speed) < 5.0  # a hand, not a jet
     # a circle drawn in the air: median curvature of the order of 1 / (hand-circle radius ≈ 0.1-0.5 m)
     assert 0.5 < np.nanmedian(sig.kappa) < 50
+
+
+def test_describe_then_reproduce_gives_back_noisy_original(tmp_path: Path) -> None:
+    """The CLI default (fitted pose) retraces a noisy recording without alignment; the Frenet
+    pose does not (measured rms / L: 9.2e-4 fitted vs 0.30 Frenet on this helix)."""
+    c = curves.helix(n=150)
+    rng = np.random.default_rng(1)
+    noisy = c.xyz + rng.normal(0, 1e-3 * np.ptp(c.xyz, axis=0).max(), c.xyz.shape)
+    src = tmp_path / "noisy.csv"
+    save_trajectory(Trajectory(c.t, noisy), src)
+    errs = {}
+    for pose in ("fitted", "frenet"):
+        sig, rep = tmp_path / f"{pose}.npz", tmp_path / f"{pose}.csv"
+        assert main(["describe", str(src), "-o", str(sig), "--pose", pose]) == 0
+        assert main(["reproduce", str(sig), "-o", str(rep)]) == 0
+        back = load_trajectory(rep)
+        errs[pose] = float(np.sqrt(np.mean(np.sum((back.xyz - c.xyz) ** 2, axis=1)))) / c.length
+    assert errs["fitted"] < 5e-3 and errs["fitted"] < 0.1 * errs["frenet"]

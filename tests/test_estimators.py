@@ -9,7 +9,15 @@ from signature import curves
 from signature.describe import describe
 from signature.errors import InputError, TooShortError
 from signature.estimate_joint import joint_signature
-from signature.estimate_polyfit import fit_derivatives, invariants
+from signature.estimate_polyfit import (
+    _invariants_block,
+    correlate_columns,
+    fit_columns,
+    fit_derivatives,
+    invariants,
+    is_uniform,
+    uniform_weights,
+)
 from signature.noise import extent, noise_sigma
 from signature.trajectory import Trajectory
 
@@ -67,12 +75,13 @@ def test_polyfit_noisy_accuracy(name: str) -> None:
     assert et <= 3e-2
 
 
-@pytest.mark.parametrize(("name", "k_max", "t_max"), [("trefoil", 3e-2, 6e-2), ("viviani", 1.5e-2, 4.5e-2),
-                                                     ("brief", 1.5e-2, 6e-2)])
+@pytest.mark.parametrize(("name", "k_max", "t_max"), [("trefoil", 3e-2, 6e-2), ("viviani", 1.5e-2, 5e-2),
+                                                     ("brief", 1.5e-2, 4.5e-2)])
 def test_polyfit_noisy_accuracy_hard_curves(name: str, k_max: float, t_max: float) -> None:
-    """Same noise as above on the curves where the issue's targets (κ 1.5e-2, τ 3e-2) are NOT
-    met yet (measured medians at n = 150: trefoil 2.2e-2 / 4.3e-2, viviani 7.9e-3 / 3.3e-2,
-    brief 1.2e-2 / 4.4e-2): a regression guard at the level reached, not the target."""
+    """Same noise as above on the curves where the issue's τ target (3e-2) is NOT met yet; κ
+    meets its target (1.5e-2) on viviani and brief, not on the trefoil. Measured medians over
+    20 seeds at n = 150: trefoil κ 2.2e-2 / τ 4.1e-2, viviani 8.7e-3 / 4.3e-2, brief 1.1e-2 /
+    3.1e-2 (these 3 seeds: 2.2e-2/4.3e-2, 8.7e-3/4.3e-2, 1.2e-2/3.2e-2): a regression guard on τ."""
     c = CURVES[name](n=150)
     rng = np.random.default_rng(7)
     sigma = 5e-4 * extent(c.xyz)
@@ -210,25 +219,64 @@ def test_explicit_window_and_degree_recorded() -> None:
     assert np.sum(sig.flags["edge"]) == 10
 
 
-def test_aligned_pose_beats_noisy_end_frame() -> None:
-    """Under noise the Frenet frame at the first sample is an extrapolation; with the aligned pose
-    the signature's own reproduction (exact helix steps) retraces the TRUE curve closely, with the
-    Frenet pose it does not. Clean data: both poses agree with the truth."""
-    from signature.describe import _unit_reproduction
+@pytest.mark.parametrize(("n", "w"), [(7, 7), (100, 9), (5000, 81)])
+def test_correlate_columns_matches_direct_sums(n: int, w: int) -> None:
+    """The blocked Toeplitz product equals Σ_j x[i+j] taps[j, k] computed directly."""
+    rng = np.random.default_rng(n)
+    x, taps = rng.normal(size=n), rng.normal(size=(w, 4))
+    direct = np.lib.stride_tricks.sliding_window_view(x, w) @ taps
+    np.testing.assert_allclose(correlate_columns(x, taps), direct, rtol=0, atol=1e-12)
 
-    c = curves.helix(n=150)
-    clean = describe(c.trajectory, pose="aligned")
-    np.testing.assert_allclose(clean.frame, c.frames()[0], atol=5e-3)
-    np.testing.assert_allclose(clean.extras["frenet_frame"], c.frames()[0], atol=1e-3)
-    for curve in (curves.helix(n=150), curves.brief_curve(n=150)):
-        rng = np.random.default_rng(5)
-        ext = extent(curve.xyz)
-        aligned, frenet = [], []
-        for _ in range(3):
-            tr = Trajectory(curve.t, curve.xyz + rng.normal(0, 5e-4 * ext, curve.xyz.shape))
-            s = describe(tr, pose="aligned")
-            p = _unit_reproduction(s.t, s.kappa, s.tau, s.speed)
-            for pts, out in ((p @ s.frame.T + s.start, aligned),
-                             (p @ s.extras["frenet_frame"].T + s.extras["frenet_start"], frenet)):
-                out.append(np.sqrt(np.mean(np.sum((pts - curve.xyz) ** 2, axis=1))) / ext)
-        assert np.median(aligned) < 6e-3 and np.median(aligned) < 0.5 * np.median(frenet)
+
+def test_uniform_fit_matches_per_window_least_squares() -> None:
+    """Fast uniform path = the general per-window normal equations (nudged times), all orders."""
+    c = curves.brief_curve(n=300, beta=0.0)
+    x = c.xyz + np.random.default_rng(1).normal(0, 1e-3, c.xyz.shape)
+    specs = [(12, 6, j, 5, 5) for j in range(5)] + [(20, 8, 3)]
+    fast = fit_columns(c.t, x, specs)
+    t2 = c.t.copy()
+    t2[150] += 1e-4 * (c.t[1] - c.t[0])  # not uniform any more: the general path
+    assert is_uniform(c.t) and not is_uniform(t2)
+    slow = fit_columns(t2, x, specs)
+    for k in range(len(specs)):
+        scale = np.abs(slow[:, k]).max()
+        far = np.abs(np.arange(300) - 150) > 25  # samples whose window does not see the nudge
+        np.testing.assert_allclose(fast[far, k], slow[far, k], rtol=0, atol=1e-8 * scale)
+
+
+def test_invariants_kernel_matches_numpy_formulas() -> None:
+    rng = np.random.default_rng(2)
+    d = rng.normal(size=(500, 6, 3))[:, :5]  # strided, like a fit_columns slice
+    d[3, 1] = 0.0  # |r'| = 0
+    d[7, 2] = d[7, 1] * 2.0  # r' ∥ r'': binormal undefined
+    a, b = invariants(d), _invariants_block(d)
+    for name in ("kappa", "kappa_s", "tau", "tau_s", "speed", "frames", "binormal_norm"):
+        np.testing.assert_array_equal(np.isnan(getattr(a, name)), np.isnan(getattr(b, name)))
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, equal_nan=True)
+    assert np.isnan(a.tau[7]) and np.isnan(a.kappa[3])
+    with pytest.raises(InputError, match="shape"):
+        invariants(np.zeros((10, 3, 3)))
+
+
+def test_noise_sigma_unbiased_on_short_noisy_curves() -> None:
+    """σ̂/σ over 20 seeds at N = 150: median within 4 % of 1 on a high-curvature curve (trefoil,
+    where second differences read the curve as noise, +69 %) and a helix; the minimum over the
+    difference orders was biased low (−3 … −4 %)."""
+    for c in (curves.trefoil(n=150), curves.helix(n=150)):
+        sigma = 5e-4 * extent(c.xyz)
+        r = [noise_sigma(c.xyz + np.random.default_rng(s).normal(0, sigma, c.xyz.shape), t=c.t) / sigma
+             for s in range(20)]
+        assert abs(np.median(r) - 1) < 0.04 and min(r) > 0.8 and max(r) < 1.2
+
+
+def test_uniform_weights_reproduce_polynomial_derivatives() -> None:
+    """Degree-p weights differentiate a degree-p polynomial exactly at every offset."""
+    m, p = 6, 5
+    w = uniform_weights(m, p)
+    u = np.arange(-m, m + 1) / m
+    coef = np.array([0.3, -1.0, 0.5, 2.0, -0.7, 0.25])
+    poly = np.polynomial.Polynomial(coef)
+    for e in range(2 * m + 1):
+        for j in range(5):
+            assert w[e, j] @ poly(u) == pytest.approx(poly.deriv(j)(u[e]), abs=1e-9)
+

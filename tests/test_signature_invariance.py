@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from signature import curves
 from signature.describe import describe
+from signature.noise import choose_windows, noise_sigma
 from signature.trajectory import Trajectory
 
 BASE = curves.brief_curve(n=120)
@@ -110,3 +112,22 @@ def test_partial_trajectory_is_a_restriction(lo, length) -> None:
             sl = slice(0, len(s))
         for ch in ("kappa", "kappa_s", "tau", "tau_s", "speed"):
             np.testing.assert_allclose(getattr(s, ch)[sl], getattr(ref, ch)[sl_ref], rtol=1e-7, atol=1e-9)
+
+
+NOISY = curves.viviani(n=23)
+NOISY_XYZ = NOISY.xyz + np.random.default_rng(4).normal(0, 2e-3, NOISY.xyz.shape)
+NOISY_REF = (noise_sigma(NOISY_XYZ, t=NOISY.t), choose_windows(NOISY.t, NOISY_XYZ))
+
+
+@settings(max_examples=10, deadline=None)
+@given(q=quat, d=shift)
+def test_noise_estimate_and_window_rotation_invariant(q, d) -> None:
+    """σ̂ uses only the lengths of the difference 3-vectors, so a rigid motion leaves it (and the
+    window chosen from it) unchanged (a per-axis MAD gave 8.6e-6 vs 1.2e-5 on a case like this)."""
+    x = NOISY_XYZ @ _rotation(np.array(q)).T + np.array(d)
+    s = noise_sigma(x, t=NOISY.t)
+    assert s == pytest.approx(NOISY_REF[0], rel=1e-9)
+    ch = choose_windows(NOISY.t, x)
+    assert ch.half_widths == NOISY_REF[1].half_widths and ch.degrees == NOISY_REF[1].degrees
+    assert ch.tau_half_width == NOISY_REF[1].tau_half_width
+

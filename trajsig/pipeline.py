@@ -41,6 +41,7 @@ from trajsig import __version__
 REPORT_SCHEMA = "trajsig.report/1"
 SMOOTHING_METHODS = ("moving-average", "wavelet", "none")
 GAP_POLICIES = ("fill", "longest")
+POSES = ("fitted", "frenet")
 SMOOTHING_DEFAULTS: dict[str, dict[str, Any]] = {"wavelet": {"levels": (1,)}, "moving-average": {"span": 3},
                                                  "none": {}}
 
@@ -282,22 +283,31 @@ def smooth_stage(traj: Trajectory, method: str = "moving-average",
 
 
 def describe_stage(traj: Trajectory, estimator: str = "polyfit",
-                   options: Mapping[str, Any] | None = None, gaps: str = "fill") -> Signature:
+                   options: Mapping[str, Any] | None = None, gaps: str = "fill",
+                   pose: str = "fitted") -> Signature:
     """The generalized signature S = [κ, κ_s, τ, τ_s] (+ speed) of ``traj``.
 
     ``gaps``: ``fill`` bridges runs of up to ``options['max_gap']`` lost samples (default 3) and
     fails on a longer gap; ``longest`` does the same but, when longer gaps split the trajectory,
     describes the longest segment between them (``params['source_start']``/``source_stop``).
+    ``pose``: ``fitted`` (default) stores the pose whose reproduction retraces the described
+    positions (:func:`reproduce.pose.with_fitted_pose`), so the faithful variant gives back the
+    original; ``frenet`` keeps the estimator's Frenet pose (cheaper, e.g. when only the
+    channels are compared).
     """
+    from reproduce.pose import with_fitted_pose
     from signature.describe import describe, describe_segments
 
     if gaps not in GAP_POLICIES:
         raise InputError(f"gap policy must be one of {', '.join(GAP_POLICIES)}, got {gaps!r}")
+    if pose not in POSES:
+        raise InputError(f"pose must be one of {', '.join(POSES)}, got {pose!r}")
     opts = dict(options or {})
     if gaps == "fill":
-        return describe(traj, estimator=estimator, **opts)
-    segments = describe_segments(traj, estimator, **opts)
-    return max(segments, key=len)
+        sig = describe(traj, estimator=estimator, **opts)
+    else:
+        sig = max(describe_segments(traj, estimator, **opts), key=len)
+    return with_fitted_pose(sig) if pose == "fitted" else sig
 
 
 def reproduce_stage(sig: Signature, variants: Mapping[str, Mapping[str, Any]]
@@ -366,7 +376,7 @@ def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
 
     figs: dict[str, Any] = {"samples": len(rep), "arc_length": rep.arc_length()}
     try:
-        rep_sig = describe_stage(rep, estimator, describe_options)
+        rep_sig = describe_stage(rep, estimator, describe_options, pose="frenet")  # channels only
     except ValueError as e:
         figs["error"] = f"could not describe the reproduction: {' '.join(str(e).split())}"
         return figs, None, None

@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from reproduce.pose import with_fitted_pose
 from signature.describe import ESTIMATORS, describe_segments
 from signature.signature_io import save_signature
 from signature.smoothing import chain
@@ -18,6 +19,7 @@ from signature.trajectory_io import load_trajectory
 from trajsig.cli_common import CommandError, add_force, check_outputs
 from trajsig.commands.smooth import add_smoothing_options, smoothing_steps
 
+POSES = ("fitted", "frenet")
 HELP = "compute the generalized signature [kappa, kappa_s, tau, tau_s] (+ speed) of a trajectory"
 
 
@@ -35,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "describe", help=HELP,
         description=HELP + ". Output format by extension: .csv (t,kappa,kappa_s,tau,tau_s,speed and "
-        "flag columns) or .npz (plus estimator, parameters, start point, initial Frenet frame and lost "
+        "flag columns) or .npz (plus estimator, parameters, start point, initial frame and lost "
         "end samples, so that 'trajsig reproduce' gives back the original).",
     )
     p.add_argument("input", metavar="traj.csv", help="trajectory (.csv with t,x,y,z or .npz)")
@@ -48,10 +50,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--degree", type=int, default=None, help="polyfit degree (>= 4; default: chosen)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="position noise standard deviation in length units (default: estimated)")
-    p.add_argument("--pose", choices=("frenet", "aligned"), default="frenet",
-                   help="start pose stored in the NPZ: frenet = estimated Frenet frame at the first sample "
-                   "(default); aligned = the pose whose reproduction best fits the described positions "
-                   "(recommended for noisy data)")
+    p.add_argument("--pose", choices=POSES, default="fitted",
+                   help="start pose stored in the NPZ: fitted = the rigid pose whose reproduction best "
+                   "retraces the described positions, so 'trajsig reproduce' gives back the original "
+                   "(default); frenet = the estimator's Frenet frame at the first sample (exact on clean "
+                   "data, noisy under noise)")
     p.add_argument("--sign-continuous", action="store_true",
                    help="signed curvature, continuous through inflections")
     p.add_argument("--max-gap", type=int, default=3,
@@ -73,8 +76,10 @@ def run(args: argparse.Namespace) -> int:
     if steps:
         traj = chain(traj, steps)
     kw = {"window": args.window, "degree": args.degree, "sign_continuous": args.sign_continuous,
-          "noise": args.noise, "pose": args.pose}
+          "noise": args.noise}
     sigs = describe_segments(traj, args.estimator, max_gap=args.max_gap, **kw)
+    if args.pose == "fitted":
+        sigs = [with_fitted_pose(s) for s in sigs]
     if len(sigs) == 1 or args.segments == "longest":
         pairs = [(max(sigs, key=len), out)]
     else:
