@@ -66,6 +66,8 @@ STOP_FACTOR = 3.0
 """A stop is a speed below this × the speed noise level ..."""
 STOP_RELATIVE = 1e-3
 """... or below this × the median speed."""
+FRAME_MIN_RELATIVE_SPEED = 0.1
+"""The stored Frenet frame is that of the first sample moving at least this × the median speed."""
 
 
 def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
@@ -122,15 +124,25 @@ def _window_arg(window: int | Sequence[int] | None, degree: int | Sequence[int] 
     return w, p
 
 
-def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | None = None) -> np.ndarray:
+def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | None = None,
+                 moving: np.ndarray | None = None) -> np.ndarray:
     """[T N B] at sample 0 (module docstring for the κ ≈ 0 rule); ``sign`` (N,) of a signed κ
-    flips N and B of each sample's frame."""
+    flips N and B of each sample's frame. ``moving`` (N,) marks samples that are not at rest: a
+    trajectory that starts at a stop takes its tangent from the first moving sample (at rest the
+    tangent is undefined, or only noise)."""
     s = np.ones(frames.shape[0]) if sign is None else sign
-    T = frames[0][:, 0]
-    if defined[0]:
-        f = frames[0] * np.array([1.0, s[0], s[0]])
+    ok_t = np.all(np.isfinite(frames[:, :, 0]), axis=1)
+    if moving is not None:
+        ok_t &= moving
+    first = np.flatnonzero(ok_t)
+    if first.size == 0:
+        raise InputError("the trajectory never moves: its tangent direction is undefined everywhere")
+    k0 = int(first[0])
+    T = frames[k0][:, 0]
+    if defined[k0]:
+        f = frames[k0] * np.array([1.0, s[k0], s[k0]])
     else:
-        idx = np.flatnonzero(defined)
+        idx = np.flatnonzero(defined[k0:]) + k0
         nv = frames[idx[0]][:, 1] * s[idx[0]] if idx.size else np.eye(3)[int(np.argmin(np.abs(T)))]
         nv = nv - np.dot(nv, T) * T
         nv /= np.linalg.norm(nv)
@@ -202,7 +214,10 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     tau, tau_s = dg.mask_torsion(inv.tau, inv.tau_s, undefined)
     kappa = np.where(stop, np.nan, kappa)
     kappa_s = np.where(stop, np.nan, kappa_s)
-    frame = _first_frame(inv.frames, ~undefined, sign)
+    # the frame's tangent is taken where the hand clearly moves: at rest or while it only
+    # creeps off, the fitted tangent is dominated by noise and by the window reaching past the stop
+    moving = ~stop & (speed >= FRAME_MIN_RELATIVE_SPEED * float(np.nanmedian(speed)))
+    frame = _first_frame(inv.frames, ~undefined & moving, sign, moving=moving)
     ds = dg.sample_spacing(t, speed)
     mbig = max(ms_t)
     edge = np.zeros(n, dtype=bool)
