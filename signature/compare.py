@@ -267,7 +267,8 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
 
     Args:
         a, b: trajectories (b is aligned onto a); each needs ≥ 7 valid samples.
-        estimator, describe_options: passed to ``signature.describe.describe``.
+        estimator, describe_options: passed to ``signature.describe.describe_segments``; a
+            trajectory with gaps longer than ``max_gap`` is described on its longest stretch.
         scaling, step, window, metric: as :func:`compare_signatures`.
         correspondence: ``auto``/``index``/``time``/``dtw`` (module docstring).
         align_scale: fit a similarity (uniform scale) instead of a rigid motion.
@@ -278,7 +279,7 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
 
     Returns a ComparisonResult with ``rms`` and ``max`` in the trajectories' length unit.
     """
-    from signature.describe import describe  # lazy: the estimator stack is heavier
+    from signature.describe import describe_segments  # lazy: the estimator stack is heavier
 
     _check_trajectory(a, names[0])
     _check_trajectory(b, names[1])
@@ -289,7 +290,10 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
     sigs = []
     for traj, name in ((a, names[0]), (b, names[1])):
         try:
-            sigs.append(describe(traj, estimator=estimator, **opts))
+            # lost tracking splits a trajectory at gaps longer than max_gap: its signature is that
+            # of the longest stretch (the whole trajectory when there is no long gap)
+            segs = describe_segments(traj, estimator=estimator, **opts)
+            sigs.append(max(segs, key=len))
         except InputError as e:
             raise type(e)(f"trajectory {name}: {e}") from None
     sa, sb = sigs

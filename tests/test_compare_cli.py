@@ -134,7 +134,8 @@ BAD = {
     "nonincreasing.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},1\n" for t in [0, 1, 2, 2, 3, 4, 5, 6]),
     "allnan.csv": "t,x,y,z\n" + "".join(f"{t},,,\n" for t in range(10)),
     "short.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" for t in range(6)),
-    "longgap.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" if not 5 <= t < 15 else f"{t},,,\n"
+    # no stretch between long gaps has the 7 samples a signature needs
+    "longgap.csv": "t,x,y,z\n" + "".join(f"{t},{t},{t * t},{t ** 3}\n" if t % 10 < 5 else f"{t},,,\n"
                                           for t in range(30)),
     "broken.npz": "PK\x03\x04 this is not a zip archive",
     "sig_nonnumeric.csv": "t,kappa,kappa_s,tau,tau_s\n0,1,0,x,0\n",
@@ -249,3 +250,19 @@ def test_reproduction_metrics_through_compare(capsys, tmp_path):
     # signatures have no positions: neither key appears
     sig_d = json.loads(run(capsys, tmp_path / "sig.npz", tmp_path / "sig.npz", "--json")[1])
     assert "arc_length_ratio" not in sig_d and "frame_orth_err" not in sig_d
+
+
+def test_trajectory_with_a_long_tracking_gap_is_compared_on_its_longest_stretch(tmp_path, capsys):
+    c = curves.conical_helix(n=160)
+    lost = c.xyz.copy()
+    lost[120:130] = np.nan  # 10 lost frames: longer than max_gap, the tail is a separate stretch
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    save_trajectory(c.trajectory, a)
+    save_trajectory(Trajectory(c.t, lost), b)
+    code, out, err = run(capsys, a, b, "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["rms"] < 1e-9          # the samples both have are the same points
+    # the gapped one is described on samples 0..119 only: the DTW matches 120 against 160
+    assert res["path_length"] >= 160
+    assert res["ubar"] > 0
