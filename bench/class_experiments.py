@@ -51,22 +51,31 @@ DTW_WINDOW = 0.1          # the plain centred raw baseline (as before tuning)
 # The previous run of this script (all four channels, bound 1, no resampling, window 10 %; polyfit
 # window 31 (Auslan) / 11 (MSR), no smoothing), kept as the "before" record.
 DISCUSSION = (
-    "What the tuning found (`bench/results/recog_tuning.md`): the largest single gain is resampling "
-    "the signatures to uniform arc length before DTW (CV on the training subjects: MSR 14 % → 25–34 %, "
-    "Auslan 6 % → 12–13 %), with a narrow band; without it the band forces the curvature profiles "
-    "of instances performed at different speeds out of register. On MSR, κ alone beats any use of "
-    "τ, κ_s, τ_s: torsion of a 15-fps skeleton joint and the 3rd/4th-derivative channels are "
-    "estimation noise. On Auslan all four channels (with a wider arctan bound) were marginally best, "
-    "but κ-only settings are within a fold's noise. Wavelet smoothing before describing helps a "
-    "little on MSR (CV 30 % → 34 %) and not measurably on Auslan. "
-    "The gains are real but bounded: the signature of these short (median 40–55 "
-    "samples), noisy recordings is a 2nd- to 4th-order derivative of position, dominated by "
-    "estimation noise and by spikes at stops, while raw positions (0th order) are not; and the "
-    "invariances the signature buys (pose, size) matter little here, since sensors and signers "
-    "share one frame — size normalisation even *hurts* the raw baseline. CV accuracies are "
-    "optimistic (best of 96 settings on few folds); the test accuracies above are the honest ones. "
-    "The within-signer Auslan row shows the signatures do carry class information when the signer "
-    "is the same."
+    'What the tuning found (`bench/results/recog_tuning.md`): the largest single gain is '
+    'resampling the signatures to uniform arc length before DTW (CV on the training subjects: MSR'
+    ' 14 % → 25–34 %, Auslan 6 % → 12–13 %), with a narrow band; without it the band forces the '
+    'curvature profiles of instances performed at different speeds out of register. On MSR, κ '
+    'alone beats any use of τ, κ_s, τ_s: torsion of a 15-fps skeleton joint and the 3rd/4th-'
+    'derivative channels are estimation noise. On Auslan all four channels (with a wider arctan '
+    "bound) were marginally best, but κ-only settings are within a fold's noise. Wavelet "
+    'smoothing before describing helps a little on MSR (CV 30 % → 34 %) and not measurably on '
+    'Auslan. The gains are real but bounded: the signature of these short (median 40–55 samples),'
+    ' noisy recordings is a 2nd- to 4th-order derivative of position, dominated by estimation '
+    'noise and by spikes at stops, while raw positions (0th order) are not; and the invariances '
+    'the signature buys (pose, size) matter little here, since sensors and signers share one '
+    'frame — size normalisation even *hurts* the raw baseline. CV accuracies are optimistic (best'
+    ' of 96 settings on few folds); the test accuracies above are the honest ones. The within-'
+    'signer Auslan row shows the signatures do carry class information when the signer is the '
+    "same. Caveats: (1) 'before' was measured with the estimator code of the previous commit, "
+    'which colleagues have since changed: the old settings with the current code give 16.3 % '
+    'signature DTW on MSR (`tests/test_classify.py`) and 23.5 % likelihood (measured once for '
+    'this note, not used for selection), so the MSR likelihood drop (28.8 % → 22.9 %) comes from '
+    'that change, not from the tuning; (2) the description was tuned for signature DTW across '
+    'subjects, not for the GMMs nor within a signer: the within-signer Auslan row dropped '
+    '(signature DTW 29.5 % → 25.3 %, likelihood 33.3 % → 26.0 %); (3) 17 Auslan recordings were '
+    'not describable in this run because the wavelet smoother returns NaN for a coordinate whose '
+    'finest details are all zero — `describe_for_class` now keeps such values unsmoothed (fixed '
+    'after this run); here they counted as errors (≤ 0.6 % of queries).'
 )
 BEFORE = {
     "msr": {"sig_dtw": 0.144, "likelihood": 0.288, "raw_dtw": 0.575},
@@ -322,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
                          f"**{fmt(m['raw_dtw'], True)}** | **{fmt(m['raw_cv'], True)}** | | | |")
     lines += ["", "## Before and after tuning (mean over the signer/subject-independent splits)", "",
               "'Before' is the previous run of this script (all four channels, bound 1, no resampling, "
-              "10 % window; MSR polyfit window 11, no smoothing).", "",
+              "10 % window; polyfit window 31 (Auslan) / 11 (MSR), no smoothing).", "",
               "| dataset | signature DTW 1-NN before → after | class-model likelihood before → after | "
               "raw centred | raw CV-chosen |", "|---|---|---|---|---|"]
     for ds, m in means.items():

@@ -207,7 +207,8 @@ def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = Non
 
     ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
     ``smooth``: smoothers applied to the trajectory first, ``[[name, {options}], ...]`` as for
-    :func:`signature.smoothing.chain` (JSON-serialisable; default none). A
+    :func:`signature.smoothing.chain` (JSON-serialisable; default none; a value the smoother
+    returns as NaN at a valid sample keeps its unsmoothed value). A
     trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
     gap-free segment. A fixed polyfit ``window`` longer than that segment is shortened to the
     longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
@@ -228,7 +229,12 @@ def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = Non
         raise InputError(f"describe option 'smooth' must be a list of [name, options] pairs, "
                          f"got {smooth!r}") from None
     if steps:
-        traj = chain(traj, steps)
+        sm = chain(traj, steps)
+        # a smoother may return NaN where it cannot act (the wavelet smoother on a coordinate whose
+        # finest details are all zero, e.g. a constant quantised channel: threshold 0, 0/0); such
+        # values keep their unsmoothed value rather than losing the sample
+        bad = np.isnan(sm.xyz) & ~np.isnan(traj.xyz)
+        traj = sm.with_xyz(np.where(bad, traj.xyz, sm.xyz)) if bad.any() else sm
     max_gap = int(opts.get("max_gap", 3))
     segs = split_segments(traj, max_gap, min_samples=MIN_SAMPLES)
     if not segs:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -72,9 +73,10 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
     n = xyz.shape[0]
     if n <= k:
         return np.empty((0, 3))
-    starts = np.arange(n - k)
-    if starts.size > MAX_NOISE_WINDOWS:
+    if n - k > MAX_NOISE_WINDOWS:
         starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
+    else:
+        starts = np.arange(n - k)
     idx = starts[:, None] + np.arange(k + 1)[None, :]
     xw = xyz[idx]  # (s, k+1, 3)
     if t is None:
@@ -154,9 +156,61 @@ def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
     return x[centres[:, None] + np.arange(-m, m + 1)[None, :]]
 
 
+@lru_cache(maxsize=2048)
+def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
+    """(J+1, k, L) weights (per unit half-width, divide by (me·Δt)^j) of derivative j at the first
+    k samples as fit_columns computes them with edge fit (me, pe): rows of the shifted window
+    for i < me, the centred me-window beyond; L = max(2me+1, k+me)."""
+    w = uniform_weights(me, pe, MAX_DERIV).transpose(1, 0, 2)  # (J+1, offsets, taps)
+    out = np.zeros((MAX_DERIV + 1, k, max(2 * me + 1, k + me)))
+    r = min(k, me)
+    out[:, :r, :2 * me + 1] = w[:, :r]
+    for i in range(r, k):
+        out[:, i, i - me:i + me + 1] = w[:, me]
+    out.setflags(write=False)
+    return out
+
+
+def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
+                 cands: list[tuple[int, int]]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
+    bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
+    3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.)"""
+    n = x.shape[0]
+    kmax = max(ms)
+    ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
+    best = [(float("inf"), m, 4) for m in ms]
+    powers = np.arange(MAX_DERIV + 1)[:, None, None]
+    kk = np.array(ms, dtype=np.float64)
+    kidx = np.array(ms) - 1
+    for me, pe in cands:
+        mr = max(me, (pe + 3) // 2)
+        length = max(2 * mr + 1, kmax + mr)
+        if length > n:
+            continue
+        we = np.zeros((MAX_DERIV + 1, kmax, length))
+        wr = np.zeros_like(we)
+        a, b = _edge_weights(me, pe, kmax), _edge_weights(mr, pe + 2, kmax)
+        we[:, :, :a.shape[2]] = a / (me * dt) ** powers
+        wr[:, :, :b.shape[2]] = b / (mr * dt) ** powers
+        wd = we - wr
+        diff = wd @ ends[:length]  # (J+1, k, 6): both ends, 3 coordinates
+        sq = np.sum(diff**2, axis=2)
+        rows = (np.arange(MAX_DERIV + 1), kidx)
+        sq_k = np.cumsum(sq, axis=1)[rows] / (2 * kk)  # mean over the first k_j samples of each end
+        nd_k = np.cumsum(np.sum(wd**2, axis=2), axis=1)[rows] / kk
+        nw_k = np.cumsum(np.sum(we**2, axis=2), axis=1)[rows] / kk
+        mse = np.maximum(sq_k - 3 * sigma**2 * nd_k, 0.0) + 3 * sigma**2 * nw_k
+        for j in range(MAX_DERIV + 1):
+            if mse[j] < best[j][0] * (1 - 1e-9):
+                best[j] = (float(mse[j]), me, pe)
+    return tuple(b[1] for b in best), tuple(b[2] for b in best)
+
+
 def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                    degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
-                   max_centres: int = 500, project: bool = True) -> WindowChoice:
+                   max_centres: int = 500, project: bool = True,
+                   edge_rule: str = "amplification") -> WindowChoice:
     """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
 
     For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
@@ -165,18 +219,22 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     part of the error is 3σ²‖w‖². With ``project`` a second pass chooses a separate window for
     the r''' that τ uses, measuring its error only along the binormal B of the first pass's
     fits (τ = B·r'''/(κ|r'|³) sees nothing else; noise part σ²‖w‖²): ``tau_half_width``,
-    ``tau_degree``. The first and last samples are extrapolations of their window's polynomial,
-    whose noise (and, to leading order, bias) is the centred value times the end-point
-    amplification a = ‖w_end‖/‖w_centre‖ of that (m, p); ``edge_half_widths``/``edge_degrees``
-    minimise a²·MSE over the same candidates (high degrees amplify 20-60×, so under noise the
-    ends get a lower degree). Fits are evaluated at up to ``max_centres`` interior samples
-    (uniform-spacing weights of the median Δt when the timestamps are uniform, per-window fits
-    otherwise).
+    ``tau_degree``. The first and last m_j samples are extrapolations of their window's
+    polynomial (high degrees amplify noise 20-60× at the end point). ``edge_half_widths``/
+    ``edge_degrees`` minimise a²·MSE with the end-point amplification a = ‖w_end‖/‖w_centre‖
+    of that (m, p) (``edge_rule='amplification'``, the default), or, with
+    ``edge_rule='measured'`` and uniform timestamps, the MSE measured on the edge samples
+    themselves (:func:`_edge_choice`; under noise slightly better on 6 of 9 test curves, but
+    it averages over the edge samples and can give a worse end-point frame on clean, coarse
+    data: 3.9e-2 vs 2.9e-4 on a 100-sample trefoil). Fits are evaluated at up to
+    ``max_centres`` interior samples (uniform-spacing weights of the median Δt when the
+    timestamps are uniform, per-window fits otherwise).
 
     Args:
         t: (N,) times, s; xyz: (N, 3) finite positions, L.
         sigma: position-noise σ_p (L); estimated with :func:`noise_sigma` when None.
         degrees: candidate polynomial degrees (each ≥ 4).
+        edge_rule: ``amplification`` or ``measured`` (see above).
         max_half_width: cap on m (default min(40, (N−1)//4)); candidates are every m up to the cap;
             above :data:`LONG_INPUT` samples every m ≤ 12, then a 10 % geometric grid and the cap.
     """
@@ -268,6 +326,10 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     edge_best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
     ms, ps = select(None)
     edge_ms, edge_ps = tuple(b[1] for b in edge_best), tuple(b[2] for b in edge_best)
+    if edge_rule not in ("amplification", "measured"):
+        raise InputError(f"edge_rule must be 'amplification' or 'measured', got {edge_rule!r}")
+    if uniform and edge_rule == "measured":
+        edge_ms, edge_ps = _edge_choice(x, dt, float(sigma), ms, cands)
     tau_mp = (ms[3], ps[3])
     if project:
         d1 = fits(ms[1], ps[1])[:, 1]

@@ -233,3 +233,24 @@ def test_real_msr_subject_independent_tuned_vs_default() -> None:
     print(f"MSR signature DTW 1-NN: default {old:.3f}, tuned {new:.3f}")
     assert old == pytest.approx(0.163, abs=0.02)
     assert new > old + 0.05
+
+
+def test_smoothing_never_loses_valid_samples() -> None:
+    """A quantised planar trajectory (z ≡ 0): the wavelet smoother alone returns NaN
+    for it (finest details all 0, threshold 0); describe_for_class keeps those values unsmoothed
+    and still describes all 40 samples."""
+    import warnings
+
+    from signature.smoothing import wavelet
+
+    t = np.arange(40) / 25.0
+    u = np.linspace(0.0, 1.0, 40)
+    xyz = np.column_stack([np.round(np.cos(2 * u) * 64) / 64, np.round(np.sin(2 * u) * 64) / 64,
+                           np.zeros(40)])
+    tr = Trajectory(t, xyz)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        raw_smoothed = wavelet(tr)
+        sig = describe_for_class(tr, {"smooth": [["wavelet", {}]], "window": 15, "degree": 4})
+    assert raw_smoothed.n_valid < 40          # the smoother's own behaviour (if fixed, this may change)
+    assert len(sig) == 40 and np.isfinite(sig.kappa).all()

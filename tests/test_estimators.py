@@ -280,3 +280,18 @@ def test_uniform_weights_reproduce_polynomial_derivatives() -> None:
         for j in range(5):
             assert w[e, j] @ poly(u) == pytest.approx(poly.deriv(j)(u[e]), abs=1e-9)
 
+
+
+def test_edge_rule_option() -> None:
+    """The measured edge rule picks from the same candidates; an unknown rule is an InputError."""
+    from signature.noise import choose_windows
+
+    c = curves.trefoil(n=150)
+    x = c.xyz + np.random.default_rng(3).normal(0, 5e-4 * extent(c.xyz), c.xyz.shape)
+    a = choose_windows(c.t, x)
+    b = choose_windows(c.t, x, edge_rule="measured")
+    assert a.half_widths == b.half_widths and len(b.edge_half_widths) == 5
+    pairs = zip(b.edge_half_widths, b.edge_degrees, strict=True)
+    assert all(2 * m >= p and 2 * m + 1 <= 150 for m, p in pairs)
+    with pytest.raises(InputError, match="edge_rule"):
+        choose_windows(c.t, x, edge_rule="mirror")
