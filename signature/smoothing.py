@@ -128,7 +128,8 @@ def _wavelet_run(x: np.ndarray, wav: pywt.Wavelet, levels: tuple[int, ...], fine
         for lv in range(1, top + 1):
             idx = top - lv + 1
             if lv in use:
-                coeffs[idx] = pywt.threshold(coeffs[idx], lam, mode=mode)
+                if lam > 0:  # a zero threshold is the identity (pywt's soft rule gives 0/0 there)
+                    coeffs[idx] = pywt.threshold(coeffs[idx], lam, mode=mode)
             elif lv < min(use) and finest == "zero":
                 coeffs[idx] = np.zeros_like(coeffs[idx])
         out[:, c] = pywt.waverec(coeffs, wav, mode="antireflect")[:n]
