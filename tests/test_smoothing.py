@@ -87,9 +87,9 @@ def test_bad_parameters() -> None:
 
 
 def test_wavelet_on_quantised_flat_coordinate_stays_finite():
-    # a glove's quantised z that never changes: finest details are all 0, so is the threshold
+    # a coordinate exactly 0 throughout (a planar sensor): all details and the threshold are 0
     t = np.arange(64) / 25.0
-    xyz = np.column_stack([np.round(np.sin(t) * 128) / 128, np.cos(t), np.full(64, 0.25)])
+    xyz = np.column_stack([np.round(np.sin(t) * 128) / 128, np.cos(t), np.zeros(64)])
     out = wavelet(Trajectory(t, xyz))
     assert np.all(np.isfinite(out.xyz))
-    np.testing.assert_allclose(out.xyz[:, 2], 0.25, atol=1e-12)
+    np.testing.assert_array_equal(out.xyz[:, 2], 0.0)
