@@ -148,3 +148,29 @@ def test_bad_input_one_line_errors(workdir, capsys, tmp_path) -> None:
     # existing output without --force
     assert main(["learn", "--manifest", str(train), "-o", str(model)]) == 1
     assert "exists; pass --force" in one_line_error(capsys, "learn")
+
+
+def test_learn_with_tuned_dtw_options(workdir, capsys, tmp_path) -> None:
+    """The cross-validated MSR settings (bench/results/recog_tuning.md) reach the CLI: arc-length
+    resampling, curvature-only DTW, wavelet smoothing, window 15."""
+    _, train, test, _ = workdir
+    model = tmp_path / "tuned.npz"
+    assert main(["learn", "--manifest", str(train), "-o", str(model), "--window", "15", "--degree", "4",
+                 "--smooth", "wavelet", "--arc-resample", "--dtw-weights", "1,0,0,0", "--dtw-bound", "2",
+                 "--components", "1-4"]) == 0
+    ms = load_models(model)
+    assert dict(ms.describe_options)["smooth"] == [["wavelet", {}]]
+    opts = dict(ms.dtw_options)
+    assert opts["arc_resample"] is True
+    assert list(opts["scaling"]["weights"]) == [1.0, 0.0, 0.0, 0.0] and opts["scaling"]["bound"] == 2.0
+    out = tmp_path / "pred.csv"
+    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
+                 "--method", "dtw"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    acc = np.mean([r["label"] == r["predicted"] for r in rows])
+    print(f"tuned dtw: accuracy {acc:.3f} on {len(rows)}")
+    assert acc > 0.3   # measured 0.34 on these 32 (defaults 0.31; chance 0.25)
+    capsys.readouterr()
+    assert main(["learn", "--manifest", str(train), "-o", str(tmp_path / "x.npz"),
+                 "--dtw-weights", "0,0,0,0"]) == 1
+    assert "dtw-weights" in one_line_error(capsys, "learn")

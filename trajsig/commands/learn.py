@@ -19,7 +19,7 @@ from signature.dtw_cost import ChannelScaling
 from signature.signature_type import Signature
 from signature.trajectory_io import load_trajectory
 from trajsig import __version__
-from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.cli_common import CommandError, add_force, check_outputs, float_list, positive_float
 from trajsig.importers import ManifestEntry, read_manifest
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
@@ -67,6 +67,9 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--degree", type=int, default=None, metavar="P", help="polyfit degree (>= 4)")
     g.add_argument("--max-gap", type=int, default=3, metavar="G",
                    help="fill gaps of up to G lost samples; longer gaps: the longest segment is used")
+    g.add_argument("--smooth", choices=("none", "wavelet", "moving-average"), default="none",
+                   help="smooth each trajectory before describing it (signature.smoothing defaults; "
+                   "default none)")
 
 
 def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
@@ -75,6 +78,8 @@ def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
         opts["window"] = int(args.window)
     if args.degree is not None:
         opts["degree"] = int(args.degree)
+    if getattr(args, "smooth", "none") != "none":
+        opts["smooth"] = [[args.smooth, {}]]
     return opts
 
 
@@ -127,6 +132,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
                    help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
                    "(default 1, in robust-scale units)")
+    d.add_argument("--arc-resample", action="store_true",
+                   help="resample signatures uniformly in arc length before DTW (removes timing "
+                   "differences; bench/results/recog_tuning.md)")
+    d.add_argument("--dtw-weights", type=float_list(4, "--dtw-weights"), default=None,
+                   metavar="WK,WKS,WT,WTS", help="channel weights of kappa, kappa_s, tau, tau_s in the DTW "
+                   "cost (default 1,1,1,1; 1,0,0,0 matches on curvature alone)")
     d.add_argument("--k", type=_positive_int, default=1, help="neighbours for the DTW vote (default 1)")
     d.add_argument("--no-templates", action="store_true", help="do not store DTW templates")
     add_describe_arguments(p)
@@ -154,8 +165,13 @@ def run(args: argparse.Namespace) -> int:
     s_list = [s for _, s in keep]
     labels = [e.label for e, _ in keep]
     names = [e.path for e, _ in keep]
-    dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k,
-                           base=ChannelScaling(length="arc", bound=args.dtw_bound))
+    base = ChannelScaling(length="arc", bound=args.dtw_bound)
+    if args.dtw_weights is not None:
+        if min(args.dtw_weights) < 0 or sum(args.dtw_weights) <= 0:
+            raise CommandError("--dtw-weights must be non-negative and not all 0")
+        base = ChannelScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
+    dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k, base=base,
+                           arc_resample=args.arc_resample)
     try:
         models = fit_class_models(
             s_list, labels, names=names, keep_templates=not args.no_templates, describe_options=opts,
