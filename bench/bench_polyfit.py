@@ -159,6 +159,11 @@ def main() -> None:
         f"Machine load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores "
         "(shared); throughput is computed from the process CPU time.",
         "",
+        "Previously committed results (before the Toeplitz-product fits, the compiled invariants/"
+        "degenerate kernels and the cheaper window choice): fit+invariants w=9 3.07, w=41 1.92; "
+        "describe window=9 1.33, window=41 1.38, default 0.62, non-uniform 0.21 M samples/s.",
+        "Timings vary ±30 % with the load of the shared machine.",
+        "",
         "| case | N | wall (s) | CPU (s) | M samples/s (CPU) |",
         "| --- | ---: | ---: | ---: | ---: |",
         *[f"| {a} | {b} | {c:.3f} | {d:.3f} | {e:.2f} |" for a, b, c, d, e in rows],

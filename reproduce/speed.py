@@ -83,7 +83,8 @@ def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray
     of the Hermite cubic, and so the cubic and its integral, non-negative (the step is then at
     least Δt(v_k + v_{k+1})/4). The limiter is inactive on resolved smooth profiles (exactness and
     order are kept) and acts only where the speed falls to 0 within a step or the 5-point
-    slopes are noise, e.g. a hand at rest at the ends of a minimum-jerk stroke.
+    slopes are noise, e.g. a hand at rest at the ends of a minimum-jerk stroke. A step with zero
+    speed at both ends has length 0 (the slopes there only see the neighbouring motion).
     """
     if order not in (2, 4):
         raise InputError(f"step-length order must be 2 or 4, got {order}")
@@ -99,6 +100,7 @@ def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray
             d0 = np.where(dt > 0, np.maximum(dv[:-1], -3.0 * v0 / dt), 0.0)
             d1 = np.where(dt > 0, np.minimum(dv[1:], 3.0 * v1 / dt), 0.0)
         h = h + dt * dt * (d0 - d1) / 12.0
+        h = np.where((v0 == 0.0) & (v1 == 0.0), 0.0, h)  # at rest at both ends (clip_rest_speed)
     return h
 
 
