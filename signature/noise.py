@@ -149,6 +149,9 @@ class WindowChoice:
     edge_half_widths: tuple[int, ...] = ()
     """(m, p) per order for the first and last samples, where the fit is an extrapolation."""
     edge_degrees: tuple[int, ...] = ()
+    curvature_edge: tuple[int, int] = (0, 0)
+    """(m, p) of the r'' fit used for κ and τ (not the frame) at the edge samples; (0, 0): use
+    ``edge_half_widths[2]``/``edge_degrees[2]``."""
 
 
 def _windows_at(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
@@ -210,7 +213,7 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
 def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
                    degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
                    max_centres: int = 500, project: bool = True,
-                   edge_rule: str = "amplification") -> WindowChoice:
+                   edge_rule: str = "split") -> WindowChoice:
     """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
 
     For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
@@ -224,9 +227,14 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     ``edge_degrees`` minimise a²·MSE with the end-point amplification a = ‖w_end‖/‖w_centre‖
     of that (m, p) (``edge_rule='amplification'``, the default), or, with
     ``edge_rule='measured'`` and uniform timestamps, the MSE measured on the edge samples
-    themselves (:func:`_edge_choice`; under noise slightly better on 6 of 9 test curves, but
+    themselves (:func:`_edge_choice`; under noise better on 6 of 8 test curves, but
     it averages over the edge samples and can give a worse end-point frame on clean, coarse
-    data: 3.9e-2 vs 2.9e-4 on a 100-sample trefoil). Fits are evaluated at up to
+    data: 3.9e-2 vs 2.9e-4 on a 100-sample trefoil, from its r'' fit). ``edge_rule='split'``
+    (the default; uniform timestamps, else as 'amplification') takes orders 0–2 from the
+    amplification rule and orders 3–4 from the measured one, and returns the measured order-2
+    choice as ``curvature_edge`` for the κ/τ of the edge samples only (the frame keeps the
+    amplification fit): edge-sample τ errors under noise drop 2–5× on most curves (bench
+    numbers in the report of that change). Fits are evaluated at up to
     ``max_centres`` interior samples (uniform-spacing weights of the median Δt when the
     timestamps are uniform, per-window fits otherwise).
 
@@ -234,7 +242,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         t: (N,) times, s; xyz: (N, 3) finite positions, L.
         sigma: position-noise σ_p (L); estimated with :func:`noise_sigma` when None.
         degrees: candidate polynomial degrees (each ≥ 4).
-        edge_rule: ``amplification`` or ``measured`` (see above).
+        edge_rule: ``split``, ``amplification`` or ``measured`` (see above).
         max_half_width: cap on m (default min(40, (N−1)//4)); candidates are every m up to the cap;
             above :data:`LONG_INPUT` samples every m ≤ 12, then a 10 % geometric grid and the cap.
     """
@@ -326,10 +334,17 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     edge_best: list[tuple[float, int, int]] = [(float("inf"), 0, 0)] * (MAX_DERIV + 1)
     ms, ps = select(None)
     edge_ms, edge_ps = tuple(b[1] for b in edge_best), tuple(b[2] for b in edge_best)
-    if edge_rule not in ("amplification", "measured"):
-        raise InputError(f"edge_rule must be 'amplification' or 'measured', got {edge_rule!r}")
+    if edge_rule not in ("split", "amplification", "measured"):
+        raise InputError(f"edge_rule must be 'split', 'amplification' or 'measured', got {edge_rule!r}")
+    curv_edge = (0, 0)
     if uniform and edge_rule == "measured":
         edge_ms, edge_ps = _edge_choice(x, dt, float(sigma), ms, cands)
+    elif uniform and edge_rule == "split":
+        meas_ms, meas_ps = _edge_choice(x, dt, float(sigma), ms, cands)
+        edge_ms = edge_ms[:3] + meas_ms[3:]
+        edge_ps = edge_ps[:3] + meas_ps[3:]
+        if (meas_ms[2], meas_ps[2]) != (edge_ms[2], edge_ps[2]):
+            curv_edge = (meas_ms[2], meas_ps[2])
     tau_mp = (ms[3], ps[3])
     if project:
         d1 = fits(ms[1], ps[1])[:, 1]
@@ -340,4 +355,4 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         if np.all(np.isfinite(bn)):
             m3, p3 = select([None, None, None, bn[:, None], None])
             tau_mp = (m3[3], p3[3])
-    return WindowChoice(ms, ps, float(sigma), tau_mp[0], tau_mp[1], edge_ms, edge_ps)
+    return WindowChoice(ms, ps, float(sigma), tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
