@@ -52,7 +52,15 @@ from signature import degenerate as dg
 from signature.errors import InputError, TooShortError
 from signature.estimate_joint import LOST as JOINT_LOST
 from signature.estimate_joint import joint_signature
-from signature.estimate_polyfit import MAX_DERIV, fit_columns, invariants, is_uniform, uniform_weights
+from signature.estimate_polyfit import (
+    MAX_DERIV,
+    Invariants,
+    fit_at,
+    fit_columns,
+    invariants,
+    is_uniform,
+    uniform_weights,
+)
 from signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
 from signature.noise import choose_windows, extent, noise_sigma
 from signature.signature_type import Signature
@@ -152,6 +160,31 @@ def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | Non
     return u @ vt
 
 
+def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.ndarray | None,
+                    inv: Invariants, m2: int, edge: tuple[int, int]) -> Invariants:
+    """κ, κ_s, τ, τ_s (and |r′×r″|) of the first and last ``m2`` samples recomputed with the
+    r″ of the edge fit ``edge`` = (m_e, p_e) (:attr:`WindowChoice.curvature_edge`); the frames
+    keep the main fit. ``d`` (N, 5, 3) derivatives, ``d3_tau`` (N, 3) the separate r‴ for τ."""
+    n = t.shape[0]
+    me, pe = edge
+    at = np.unique(np.concatenate([np.arange(min(m2, n)), np.arange(max(n - m2, 0), n)]))
+    centres = np.clip(at, me, n - 1 - me)
+    de = np.array(d[at])
+    de[:, 2] = fit_at(t, xyz - xyz[0], centres, at, me, pe, 2)[:, 2]
+    ie = invariants(de)
+    tau_e = ie.tau
+    if d3_tau is not None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau_e = np.einsum("ij,ij->i", ie.frames[:, :, 2], d3_tau[at]) / ie.binormal_norm
+    out = {}
+    for name, val in (("kappa", ie.kappa), ("kappa_s", ie.kappa_s), ("tau", tau_e), ("tau_s", ie.tau_s),
+                      ("binormal_norm", ie.binormal_norm)):
+        a = np.array(getattr(inv, name))
+        a[at] = val
+        out[name] = a
+    return dataclasses.replace(inv, **out)
+
+
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                       sigma: float | None) -> dict[str, Any]:
     t, xyz = traj.t, traj.xyz
@@ -161,6 +194,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         sigma = noise_sigma(xyz, t=t)
     tau_mp: tuple[int, int] | None = None
     edge_mp: list[tuple[int, int]] | None = None
+    curv_edge = (0, 0)
     if w is None:
         if p is not None:  # the requested degree per order, windows chosen for it
             by_p = {pp: choose_windows(t, xyz, sigma, degrees=(pp,)).half_widths for pp in set(p)}
@@ -172,6 +206,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                 tau_mp = (choice.tau_half_width, choice.tau_degree)
             if choice.edge_half_widths:
                 edge_mp = list(zip(choice.edge_half_widths, choice.edge_degrees, strict=True))
+            curv_edge = choice.curvature_edge
     else:
         ms_t = tuple((x - 1) // 2 for x in w)
         ps_t = p if p is not None else tuple(min(6, x - 1) for x in w)
@@ -196,6 +231,9 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         inv = dataclasses.replace(inv, tau=tau_sep)
     else:
         tau_mp = (ms_t[3], ps_t[3])
+    if curv_edge[0]:
+        inv = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None, inv,
+                              ms_t[2], curv_edge)
     dt = float(np.median(np.diff(t)))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
@@ -229,6 +267,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
         "edge_half_widths": [int(a) for a, _ in edge_mp], "edge_degrees": [int(b) for _, b in edge_mp],
+        "curvature_edge": [int(curv_edge[0]), int(curv_edge[1])],
     }
     return {
         "t": t, "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s, "speed": speed,

@@ -68,3 +68,21 @@ def positive_float(text: str) -> float:
 def first_existing(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
     """Paths among ``paths`` that exist (for messages)."""
     return [Path(p) for p in paths if Path(p).exists()]
+
+
+def _int_at_least(low: int, what: str) -> Callable[[str], int]:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        return v
+    return conv
+
+
+non_negative_int = _int_at_least(0, "non-negative")
+"""An argparse ``type=`` for an integer ≥ 0."""
+positive_int = _int_at_least(1, "positive")
+"""An argparse ``type=`` for an integer ≥ 1."""

@@ -13,8 +13,8 @@ from pathlib import Path
 from signature.atomic import atomic_write_text
 from signature.class_model import load_models
 from signature.classify import METHODS, DTWClassifier, classify
-from trajsig.cli_common import CommandError, add_force, check_outputs
-from trajsig.commands.learn import _fraction, _positive_int, describe_entries
+from trajsig.cli_common import CommandError, add_force, check_outputs, positive_int
+from trajsig.commands.learn import _fraction, describe_entries
 from trajsig.importers import read_manifest
 
 HELP = "classify trajectories by signature DTW nearest neighbour or class-model likelihood"
@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--manifest", required=True, help="CSV with a path column (label optional)")
     p.add_argument("-o", "--output", required=True, help="predictions CSV")
     p.add_argument("--method", choices=METHODS, default="dtw", help="dtw (default) or likelihood")
-    p.add_argument("--k", type=_positive_int, default=None,
+    p.add_argument("--k", type=positive_int, default=None,
                    help="dtw: neighbours voting (default: the model's)")
     p.add_argument("--dtw-window", type=_fraction, default=None, metavar="F",
                    help="dtw: window as a fraction of the query length (default: the model's)")

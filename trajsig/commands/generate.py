@@ -11,20 +11,10 @@ from pathlib import Path
 from signature.class_model import load_models
 from signature.signature_io import save_signature
 from signature.trajectory_io import save_trajectory
-from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
 from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
 
 HELP = "generate a signature or trajectory of a motion class by GMR (optionally sampled variants)"
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
 
 
 def _correlation(text: str) -> float:
@@ -53,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="duration in s (default: the class's mean)")
     p.add_argument("--target-length", type=positive_float, default=None, metavar="L",
                    help="arc length (default: the class's mean; length-normalised models only)")
-    p.add_argument("--sample", type=_non_negative_int, default=0, metavar="N",
+    p.add_argument("--sample", type=non_negative_int, default=0, metavar="N",
                    help="also write N variants sampled from the GMR conditional covariance")
     p.add_argument("--correlation", type=_correlation, default=0.1, metavar="C",
                    help="correlation length of sampled variants in normalised time (default 0.1; inf = "

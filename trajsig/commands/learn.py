@@ -19,7 +19,14 @@ from signature.dtw_cost import ChannelScaling
 from signature.signature_type import Signature
 from signature.trajectory_io import load_trajectory
 from trajsig import __version__
-from trajsig.cli_common import CommandError, add_force, check_outputs, float_list, positive_float
+from trajsig.cli_common import (
+    CommandError,
+    add_force,
+    check_outputs,
+    float_list,
+    positive_float,
+    positive_int,
+)
 from trajsig.importers import ManifestEntry, read_manifest
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
@@ -35,16 +42,6 @@ def components_arg(text: str) -> tuple[int, int]:
     if len(parts) != 2 or parts[0] < 1 or parts[1] < parts[0]:
         raise argparse.ArgumentTypeError(f"expected 1 <= MIN <= MAX, got {text!r}")
     return parts[0], parts[1]
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
 def _fraction(text: str) -> float:
@@ -123,7 +120,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="DTW-align each class's instances to its medoid first")
     g.add_argument("--normalise", choices=NORMALISATIONS, default="length",
                    help="length: dimensionless, scale-invariant rows (default); none: absolute units")
-    g.add_argument("--n-points", type=_positive_int, default=None, metavar="N",
+    g.add_argument("--n-points", type=positive_int, default=None, metavar="N",
                    help="rows per instance (default: median described length)")
     g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
@@ -138,7 +135,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--dtw-weights", type=float_list(4, "--dtw-weights"), default=None,
                    metavar="WK,WKS,WT,WTS", help="channel weights of kappa, kappa_s, tau, tau_s in the DTW "
                    "cost (default 1,1,1,1; 1,0,0,0 matches on curvature alone)")
-    d.add_argument("--k", type=_positive_int, default=1, help="neighbours for the DTW vote (default 1)")
+    d.add_argument("--k", type=positive_int, default=1, help="neighbours for the DTW vote (default 1)")
     d.add_argument("--no-templates", action="store_true", help="do not store DTW templates")
     add_describe_arguments(p)
     p.add_argument("--strict", action="store_true",

@@ -16,17 +16,14 @@ from reproduce.speed import SPEED_SOURCES
 from reproduce.variants import RESAMPLE_METHODS, load_gain_profile
 from signature.signature_io import load_signature
 from signature.trajectory_io import save_trajectory
-from trajsig.cli_common import CommandError, add_force, check_outputs, float_list, positive_float
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return v
+from trajsig.cli_common import (
+    CommandError,
+    add_force,
+    check_outputs,
+    float_list,
+    non_negative_int,
+    positive_float,
+)
 
 
 def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,9 +57,9 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--resample-method", choices=RESAMPLE_METHODS, default="linear",
                    help="linear: the paper's linear interpolation (default); hermite: C2 quintic Hermite "
                    "along the reproduced curve (keeps it smooth)")
-    g.add_argument("--skip-first", type=_non_negative_int, default=0, metavar="K",
+    g.add_argument("--skip-first", type=non_negative_int, default=0, metavar="K",
                    help="do not reproduce the first K samples (Section 4.3)")
-    g.add_argument("--skip-last", type=_non_negative_int, default=0, metavar="K",
+    g.add_argument("--skip-last", type=non_negative_int, default=0, metavar="K",
                    help="do not reproduce the last K samples (Section 4.3)")
     g.add_argument("--reverse", action="store_true",
                    help="reproduce the reversed traversal (default start: the far end)")
