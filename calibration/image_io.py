@@ -105,12 +105,18 @@ def read_grey(path: str | os.PathLike[str]) -> np.ndarray:
     return to_grey(img)
 
 
+def to_uint8(img: np.ndarray) -> np.ndarray:
+    """The image in uint8 (uint16 scaled by 1/257, anything else clipped to 0..255 and rounded)."""
+    if img.dtype == np.uint16:
+        return (img / 257.0).round().astype(np.uint8)
+    if img.dtype != np.uint8:
+        return np.clip(np.asarray(img, dtype=np.float64), 0, 255).round().astype(np.uint8)
+    return img
+
+
 def to_grey(img: np.ndarray) -> np.ndarray:
     """(H, W) uint8 grey version of an (H, W[, 3|4]) image of dtype uint8/uint16/float."""
-    if img.dtype == np.uint16:
-        img = (img / 257.0).round().astype(np.uint8)
-    elif img.dtype != np.uint8:
-        img = np.clip(np.asarray(img, dtype=np.float64), 0, 255).round().astype(np.uint8)
+    img = to_uint8(img)
     if img.ndim == 3 and img.shape[2] == 4:
         return cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY)
     if img.ndim == 3 and img.shape[2] == 3:

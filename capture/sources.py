@@ -24,7 +24,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from calibration.image_io import VideoSpec, expand_source
+from calibration.image_io import VideoSpec, expand_source, to_uint8
 from capture.errors import CaptureError
 
 SYNC_POLICIES = ("strict", "truncate", "timestamps")
@@ -125,10 +125,7 @@ def looks_grey(img: np.ndarray) -> bool:
 
 def _normalise(img: np.ndarray) -> np.ndarray:
     """uint8 (H, W) grey or (H, W, 3) BGR from any decoded image."""
-    if img.dtype == np.uint16:
-        img = (img / 257.0).round().astype(np.uint8)
-    elif img.dtype != np.uint8:
-        img = np.clip(np.asarray(img, dtype=np.float64), 0, 255).round().astype(np.uint8)
+    img = to_uint8(img)
     if img.ndim == 3 and img.shape[2] == 4:
         return cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
     if img.ndim == 3 and img.shape[2] == 1:
