@@ -174,20 +174,28 @@ def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
     return out
 
 
+EDGE_REF_EXTRA = 2
+"""The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
+each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
+
+
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
-                 cands: list[tuple[int, int]]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+                 cands: list[tuple[int, int]], noise_bound: bool = False,
+                 cap_to_interior: bool = False) -> tuple[tuple, ...]:
     """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
     bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
-    3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.)"""
+    3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
+    third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
+    part, on average and at the end sample itself (where the bias estimate is trusted)."""
     n = x.shape[0]
     kmax = max(ms)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
-    best = [(float("inf"), m, 4) for m in ms]
+    best = [(float("inf"), m, 4, False) for m in ms]
     powers = np.arange(MAX_DERIV + 1)[:, None, None]
     kk = np.array(ms, dtype=np.float64)
     kidx = np.array(ms) - 1
     for me, pe in cands:
-        mr = max(me, (pe + 3) // 2)
+        mr = max(me + EDGE_REF_EXTRA, pe + 2)
         length = max(2 * mr + 1, kmax + mr)
         if length > n:
             continue
@@ -203,10 +211,18 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
         sq_k = np.cumsum(sq, axis=1)[rows] / (2 * kk)  # mean over the first k_j samples of each end
         nd_k = np.cumsum(np.sum(wd**2, axis=2), axis=1)[rows] / kk
         nw_k = np.cumsum(np.sum(we**2, axis=2), axis=1)[rows] / kk
-        mse = np.maximum(sq_k - 3 * sigma**2 * nd_k, 0.0) + 3 * sigma**2 * nw_k
+        bias2 = np.maximum(sq_k - 3 * sigma**2 * nd_k, 0.0)
+        mse = bias2 + 3 * sigma**2 * nw_k
+        end_b2 = np.maximum(sq[:, 0] / 2 - 3 * sigma**2 * np.sum(wd[:, 0] ** 2, axis=1), 0.0)
+        end_nw = np.sum(we[:, 0] ** 2, axis=1)
+        if cap_to_interior:
+            mse = np.where(me > kk, np.inf, mse)
         for j in range(MAX_DERIV + 1):
             if mse[j] < best[j][0] * (1 - 1e-9):
-                best[j] = (float(mse[j]), me, pe)
+                best[j] = (float(mse[j]), me, pe, bool(bias2[j] <= 3 * sigma**2 * nw_k[j]
+                                                       and end_b2[j] <= 3 * sigma**2 * end_nw[j]))
+    if noise_bound:
+        return tuple(b[1] for b in best), tuple(b[2] for b in best), tuple(b[3] for b in best)
     return tuple(b[1] for b in best), tuple(b[2] for b in best)
 
 
@@ -340,10 +356,11 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if uniform and edge_rule == "measured":
         edge_ms, edge_ps = _edge_choice(x, dt, float(sigma), ms, cands)
     elif uniform and edge_rule == "split":
-        meas_ms, meas_ps = _edge_choice(x, dt, float(sigma), ms, cands)
-        edge_ms = edge_ms[:3] + meas_ms[3:]
-        edge_ps = edge_ps[:3] + meas_ps[3:]
-        if (meas_ms[2], meas_ps[2]) != (edge_ms[2], edge_ps[2]):
+        meas_ms, meas_ps, ok = _edge_choice(x, dt, float(sigma), ms, cands, noise_bound=True,
+                                              cap_to_interior=True)
+        edge_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
+        edge_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
+        if ok[2] and (meas_ms[2], meas_ps[2]) != (edge_ms[2], edge_ps[2]):
             curv_edge = (meas_ms[2], meas_ps[2])
     tau_mp = (ms[3], ps[3])
     if project:

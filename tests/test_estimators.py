@@ -75,13 +75,14 @@ def test_polyfit_noisy_accuracy(name: str) -> None:
     assert et <= 3e-2
 
 
-@pytest.mark.parametrize(("name", "k_max", "t_max"), [("trefoil", 3e-2, 6e-2), ("viviani", 1.5e-2, 5e-2),
-                                                     ("brief", 1.5e-2, 4.5e-2)])
+@pytest.mark.parametrize(("name", "k_max", "t_max"), [("trefoil", 2.5e-2, 4.5e-2), ("viviani", 1.5e-2, 4e-2),
+                                                     ("brief", 1.5e-2, 3.5e-2)])
 def test_polyfit_noisy_accuracy_hard_curves(name: str, k_max: float, t_max: float) -> None:
     """Same noise as above on the curves where the issue's τ target (3e-2) is NOT met yet; κ
     meets its target (1.5e-2) on viviani and brief, not on the trefoil. Measured medians over
-    20 seeds at n = 150: trefoil κ 2.2e-2 / τ 4.1e-2, viviani 8.7e-3 / 4.3e-2, brief 1.1e-2 /
-    3.1e-2 (these 3 seeds: 2.2e-2/4.3e-2, 8.7e-3/4.3e-2, 1.2e-2/3.2e-2): a regression guard on τ."""
+    20 seeds at n = 150 (edge_rule 'split'): trefoil κ 2.1e-2 / τ 4.2e-2, viviani 7.6e-3 /
+    4.3e-2, brief 1.0e-2 / 3.2e-2 (these 3 seeds: 2.2e-2/3.9e-2, 7.7e-3/3.6e-2, 1.2e-2/3.1e-2):
+    κ held to the target where met, τ a regression guard."""
     c = CURVES[name](n=150)
     rng = np.random.default_rng(7)
     sigma = 5e-4 * extent(c.xyz)
@@ -89,6 +90,34 @@ def test_polyfit_noisy_accuracy_hard_curves(name: str, k_max: float, t_max: floa
             for _ in range(3)]
     ek, et, _, _ = np.median(errs, axis=0)
     assert ek <= k_max and et <= t_max
+
+
+@pytest.mark.parametrize("name", ["brief", "made_up"])
+def test_split_edge_rule_improves_noisy_edge_torsion(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default edge rule ('split': measured-MSE edge fits for the 2nd-4th derivatives of κ/τ)
+    against the end-point-amplification rule on the samples flagged ``edge``, noise 5e-4 ×
+    extent, n = 150. Measured (20 seeds) median edge τ error / scale: brief 0.36 vs 0.84,
+    made_up 0.039 vs 0.059."""
+    import signature.describe as desc_mod
+    from signature.noise import choose_windows
+
+    c = CURVES[name](n=150)
+    scale = max(np.abs(c.kappa).max(), np.abs(c.tau).max())
+    rng = np.random.default_rng(11)
+    sigma = 5e-4 * extent(c.xyz)
+    errs: dict[str, list[np.ndarray]] = {"split": [], "amplification": []}
+    for _ in range(5):
+        tr = Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape))
+        for rule in errs:
+            monkeypatch.setattr(desc_mod, "choose_windows",
+                                lambda t, x, s=None, r=rule, **kw: choose_windows(t, x, s, edge_rule=r, **kw))
+            sig = describe(tr)
+            e = sig.flags["edge"]
+            errs[rule].append(np.abs(sig.tau - c.tau)[e] / scale)
+            if rule == "amplification":
+                assert sig.params["curvature_edge"] == [0, 0]
+    med = {r: float(np.nanmedian(np.concatenate(v))) for r, v in errs.items()}
+    assert med["split"] <= 0.8 * med["amplification"]
 
 
 def test_polyfit_nonuniform_timestamps() -> None:
@@ -293,5 +322,10 @@ def test_edge_rule_option() -> None:
     assert a.half_widths == b.half_widths and len(b.edge_half_widths) == 5
     pairs = zip(b.edge_half_widths, b.edge_degrees, strict=True)
     assert all(2 * m >= p and 2 * m + 1 <= 150 for m, p in pairs)
+    d = choose_windows(c.t, x, edge_rule="amplification")
+    assert a.edge_half_widths[:3] == d.edge_half_widths[:3] and a.edge_degrees[:3] == d.edge_degrees[:3]
+    assert d.curvature_edge == (0, 0)
+    me, pe = a.curvature_edge
+    assert me == 0 or (2 * me >= pe and 2 * me + 1 <= 150 and me <= a.half_widths[2])
     with pytest.raises(InputError, match="edge_rule"):
         choose_windows(c.t, x, edge_rule="mirror")

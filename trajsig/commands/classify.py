@@ -78,5 +78,7 @@ def run(args: argparse.Namespace) -> int:
         unknown = {e.label for e in entries if e.label} - set(models.labels)
         if unknown:
             msg += f" ({len(unknown)} test label(s) not in the model)"
+    else:
+        msg += "; no labels in the manifest (no 'label' column or all empty): accuracy not computed"
     print(msg)
     return 0
