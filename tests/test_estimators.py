@@ -97,7 +97,7 @@ def test_split_edge_rule_improves_noisy_edge_torsion(name: str, monkeypatch: pyt
     """The default edge rule ('split': measured-MSE edge fits for the 2nd-4th derivatives of κ/τ)
     against the end-point-amplification rule on the samples flagged ``edge``, noise 5e-4 ×
     extent, n = 150. Measured (20 seeds) median edge τ error / scale: brief 0.36 vs 0.84,
-    made_up 0.039 vs 0.059."""
+    made_up 0.039 vs 0.059 (these 5 seeds: 0.47 vs 0.89, 0.054 vs 0.10)."""
     import signature.describe as desc_mod
     from signature.noise import choose_windows
 

@@ -124,4 +124,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise CommandError(f"{args.signature}: {e}") from None
     save_trajectory(traj, args.output)
+    length = float(traj.columns["s"][-1] - traj.columns["s"][0]) if "s" in traj.columns else traj.arc_length()
+    print(f"reproduced {len(traj)} samples ({kwargs.get('integrator', 'darboux')}), arc length "
+          f"{length:.6g} {sig.units} -> {args.output}")
     return 0
