@@ -10,7 +10,10 @@ Estimators:
   per derivative order chosen from the estimated noise level (:func:`signature.noise.choose_windows`)
   unless given (τ then uses its own third-derivative window, chosen along the binormal;
   ``params['tau_half_width']``). Every sample is described (``lost_start = lost_end = 0``); the
-  first and last m samples come from shifted windows and are flagged ``edge``. ``start`` is the
+  first and last m samples come from shifted windows and are flagged ``edge``; with the default
+  window choice their κ, τ (and κ_s, τ_s) use the measured-MSE edge fits of the 2nd–4th
+  derivatives (``params['curvature_edge']``, ``edge_half_widths``), their frame the main fit's.
+  ``start`` is the
   fitted position at the first sample, ``speed`` = |r'| of the fit.
 - ``joint``: the joint-invariant stencils of SIGNATURE_MATH.md §1 on the raw samples, after
   merging stationary/duplicate samples (closer than min(max(3σ_p, 1e-9·extent), 0.1 × median
