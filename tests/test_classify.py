@@ -236,9 +236,8 @@ def test_real_msr_subject_independent_tuned_vs_default() -> None:
 
 
 def test_smoothing_never_loses_valid_samples() -> None:
-    """A quantised planar trajectory (z ≡ 0): the wavelet smoother alone returns NaN
-    for it (finest details all 0, threshold 0); describe_for_class keeps those values unsmoothed
-    and still describes all 40 samples."""
+    """A quantised planar trajectory (z ≡ 0; finest details all 0, threshold 0): the wavelet
+    smoother keeps every sample and describe_for_class describes all 40."""
     import warnings
 
     from signature.smoothing import wavelet
@@ -252,5 +251,5 @@ def test_smoothing_never_loses_valid_samples() -> None:
         warnings.simplefilter("ignore", RuntimeWarning)
         raw_smoothed = wavelet(tr)
         sig = describe_for_class(tr, {"smooth": [["wavelet", {}]], "window": 15, "degree": 4})
-    assert raw_smoothed.n_valid < 40          # the smoother's own behaviour (if fixed, this may change)
+    assert raw_smoothed.n_valid == 40
     assert len(sig) == 40 and np.isfinite(sig.kappa).all()

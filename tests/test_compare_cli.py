@@ -19,6 +19,7 @@ MSR = DATA / "trajectories" / "msr_action3d_real3d"
 
 
 def run(capsys, *argv):
+    capsys.readouterr()  # drop what earlier commands (e.g. trajsig reproduce) printed
     code = main(["compare", *map(str, argv)])
     out, err = capsys.readouterr()
     return code, out, err
