@@ -320,52 +320,12 @@ class Invariants:
     """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
 
 
-def _invariants_block(derivs: np.ndarray) -> Invariants:
-    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (§2 formulas).
-
-    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
-    Works on contiguous per-component rows (one transposed copy) for speed.
-    """
-    d = np.ascontiguousarray(np.asarray(derivs, dtype=np.float64)[:, 1:5, :].transpose(1, 2, 0))
-    (x1, y1, z1), (x2, y2, z2), (x3, y3, z3), (x4, y4, z4) = d
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        cx = y1 * z2 - z1 * y2
-        cy = z1 * x2 - x1 * z2
-        cz = x1 * y2 - y1 * x2
-        cn2 = cx * cx + cy * cy + cz * cz
-        cn = np.sqrt(cn2)
-        v2 = x1 * x1 + y1 * y1 + z1 * z1
-        v = np.sqrt(v2)
-        v3 = v2 * v
-        ex = y1 * z3 - z1 * y3  # e = r' x r'''
-        ey = z1 * x3 - x1 * z3
-        ez = x1 * y3 - y1 * x3
-        q = cx * ex + cy * ey + cz * ez
-        det3 = cx * x3 + cy * y3 + cz * z3
-        det4 = cx * x4 + cy * y4 + cz * z4
-        dot12 = x1 * x2 + y1 * y2 + z1 * z2
-        kappa = cn / v3
-        tau = det3 / cn2
-        dk = q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)
-        dtau = det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)
-        kappa_s = dk / v
-        tau_s = dtau / v
-        frames = np.empty((v.size, 3, 3))
-        tx, ty, tz = x1 / v, y1 / v, z1 / v
-        bx, by, bz = cx / cn, cy / cn, cz / cn
-        frames[:, 0, 0], frames[:, 1, 0], frames[:, 2, 0] = tx, ty, tz
-        frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2] = bx, by, bz
-        frames[:, 0, 1] = by * tz - bz * ty
-        frames[:, 1, 1] = bz * tx - bx * tz
-        frames[:, 2, 1] = bx * ty - by * tx
-    return Invariants(kappa, kappa_s, tau, tau_s, v, frames, cn)
-
-
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def _invariants_kernel(d: np.ndarray, kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray,
                        tau_s: np.ndarray, speed: np.ndarray, frames: np.ndarray,
                        cnorm: np.ndarray) -> None:  # pragma: no cover - compiled
-    """The §2 formulas sample by sample (same operations as :func:`_invariants_block`)."""
+    """The §2 formulas sample by sample (SIGNATURE_MATH.md §2; the vectorised reference is
+    ``signature.curves``)."""
     for i in range(d.shape[0]):
         x1, y1, z1 = d[i, 1, 0], d[i, 1, 1], d[i, 1, 2]
         x2, y2, z2 = d[i, 2, 0], d[i, 2, 1], d[i, 2, 2]
@@ -407,7 +367,7 @@ def invariants(derivs: np.ndarray) -> Invariants:
     """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (SIGNATURE_MATH §2).
 
     Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
-    One compiled pass over the samples (numba); :func:`_invariants_block` is the numpy reference.
+    One compiled pass over the samples (numba).
     """
     derivs = np.asarray(derivs, dtype=np.float64)
     if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:

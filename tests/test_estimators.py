@@ -10,7 +10,6 @@ from signature.describe import describe
 from signature.errors import InputError, TooShortError
 from signature.estimate_joint import joint_signature
 from signature.estimate_polyfit import (
-    _invariants_block,
     correlate_columns,
     fit_columns,
     fit_derivatives,
@@ -274,14 +273,24 @@ def test_uniform_fit_matches_per_window_least_squares() -> None:
 
 
 def test_invariants_kernel_matches_numpy_formulas() -> None:
+    """The compiled kernel against the independent vectorised §2 formulas of ``signature.curves``
+    (np.cross / einsum), including the degenerate samples."""
+    from signature.curves import _invariants as reference
+
     rng = np.random.default_rng(2)
     d = rng.normal(size=(500, 6, 3))[:, :5]  # strided, like a fit_columns slice
     d[3, 1] = 0.0  # |r'| = 0
     d[7, 2] = d[7, 1] * 2.0  # r' ∥ r'': binormal undefined
-    a, b = invariants(d), _invariants_block(d)
-    for name in ("kappa", "kappa_s", "tau", "tau_s", "speed", "frames", "binormal_norm"):
-        np.testing.assert_array_equal(np.isnan(getattr(a, name)), np.isnan(getattr(b, name)))
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, equal_nan=True)
+    a = invariants(d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k, ks, tau, ts, T, N, B = reference(d[:, 1], d[:, 2], d[:, 3], d[:, 4])
+    frames = np.stack([T, N, B], axis=2)
+    for got, want in ((a.kappa, k), (a.kappa_s, ks), (a.tau, tau), (a.tau_s, ts), (a.frames, frames),
+                      (a.speed, np.linalg.norm(d[:, 1], axis=1)),
+                      (a.binormal_norm, np.linalg.norm(np.cross(d[:, 1], d[:, 2]), axis=1))):
+        ok = np.isfinite(want)
+        np.testing.assert_array_equal(np.isnan(got), ~ok)
+        np.testing.assert_allclose(got[ok], want[ok], rtol=1e-10, atol=1e-12)
     assert np.isnan(a.tau[7]) and np.isnan(a.kappa[3])
     with pytest.raises(InputError, match="shape"):
         invariants(np.zeros((10, 3, 3)))
