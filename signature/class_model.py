@@ -360,6 +360,27 @@ def _component_range(components: tuple[int, int] | int) -> tuple[int, int]:
     return k_min, k_max
 
 
+def _prepare_instances(signatures: Sequence[Signature], normalise: str, n_points: int | None,
+                       who: Sequence[str]) -> tuple[list, int]:
+    """Every instance resampled for fitting (``prepare_instance``); ``n_points`` defaults to the
+    median number of described samples (at least 10). Errors name the instance (``who``)."""
+    if n_points is None:
+        n_points = max(10, int(np.median([np.count_nonzero(np.isfinite(s.kappa)) for s in signatures])))
+    insts = []
+    for s, name in zip(signatures, who, strict=True):
+        try:
+            insts.append(prepare_instance(s, normalise=normalise, n_points=n_points))
+        except InputError as e:
+            raise InputError(f"{name}: {e}") from None
+    return insts, n_points
+
+
+def _fit_scaling(insts: Sequence) -> ChannelScaling:
+    """The channel scaling fitted over the prepared instances' rows."""
+    return ChannelScaling.fit(np.vstack([x.values for x in insts]),
+                              np.concatenate([x.imputed for x in insts]))
+
+
 def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
                     components: tuple[int, int] | int = DEFAULT_COMPONENTS,
                     normalise: str = "length", align: bool = False, n_points: int | None = None,
@@ -388,17 +409,10 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
     if n_inst < k_min:
         raise InputError(f"class {label!r} has {n_inst} instance(s), fewer than the {k_min} "
                          f"mixture component(s) asked for")
-    if n_points is None:
-        n_points = max(10, int(np.median([np.count_nonzero(np.isfinite(s.kappa)) for s in signatures])))
-    insts = []
-    for i, s in enumerate(signatures):
-        try:
-            insts.append(prepare_instance(s, normalise=normalise, n_points=n_points))
-        except InputError as e:
-            raise InputError(f"class {label!r}, instance {i}: {e}") from None
+    insts, n_points = _prepare_instances(signatures, normalise, n_points,
+                                         [f"class {label!r}, instance {i}" for i in range(n_inst)])
     if scaling is None:
-        scaling = ChannelScaling.fit(np.vstack([x.values for x in insts]),
-                                     np.concatenate([x.imputed for x in insts]))
+        scaling = _fit_scaling(insts)
     scaled = [scaling.forward(x.values) for x in insts]
     ref_idx = 0
     reference = np.zeros((0, len(SIG_CHANNELS)))
@@ -516,17 +530,10 @@ def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
         raise InputError("no training signatures")
     normalise = fit_options.get("normalise", "length")
     n_points = fit_options.pop("n_points", None)
-    if n_points is None:
-        n_points = max(10, int(np.median([np.count_nonzero(np.isfinite(s.kappa)) for s in signatures])))
-    insts = []
-    for i, s in enumerate(signatures):
-        try:
-            insts.append(prepare_instance(s, normalise=normalise, n_points=n_points))
-        except InputError as e:
-            who = names[i] if names is not None else f"instance {i}"
-            raise InputError(f"{who}: {e}") from None
-    scaling = ChannelScaling.fit(np.vstack([x.values for x in insts]),
-                                 np.concatenate([x.imputed for x in insts]))
+    insts, n_points = _prepare_instances(
+        signatures, normalise, n_points,
+        list(names) if names is not None else [f"instance {i}" for i in range(len(signatures))])
+    scaling = _fit_scaling(insts)
     order: dict[str, list[int]] = {}
     for i, lab in enumerate(labels):
         order.setdefault(str(lab), []).append(i)
