@@ -90,8 +90,8 @@ def test_classify_writes_predictions_and_accuracy(workdir, capsys, method) -> No
     print(f"{method}: accuracy {acc:.3f} on {n_test}")
     # four classes, chance 0.25. Measured 0.31 (dtw) / 0.56 (likelihood) with the default
     # all-channel DTW features after this cycle's estimator changes (0.49 / 0.69 before).
-    assert acc > {"dtw": 0.25, "likelihood": 0.45}[method]
-    assert all(r["predicted"] in CLASSES for r in rows if r["predicted"])
+    assert acc >= {"dtw": 0.30, "likelihood": 0.45}[method]
+    assert all(r["predicted"] in CLASSES for r in rows)
 
 
 def test_generate_trajectory_signature_and_samples(workdir) -> None:

@@ -48,3 +48,15 @@ def test_signature_of_truth_has_pose():
     s = c.signature()
     np.testing.assert_array_equal(s.start, c.xyz[0])
     assert s.speed is not None and len(s) == 80
+
+
+def test_derivative_channels_match_finite_differences_of_the_closed_forms():
+    """κ_s, τ_s of the parametric curves (the reference for the estimator tests) against an
+    independent check: centred differences of κ(s), τ(s) along the exact arc length."""
+    for c in (curves.conical_helix(n=2001, beta=0.0), curves.viviani(n=2001, beta=0.0),
+              curves.trefoil(n=2001, beta=0.0)):
+        inner = slice(5, -5)
+        scale = np.abs(c.kappa).max() + np.abs(c.tau).max()
+        for val, der in ((c.kappa, c.kappa_s), (c.tau, c.tau_s)):
+            fd = np.gradient(val, c.s)
+            np.testing.assert_allclose(fd[inner], der[inner], rtol=0, atol=2e-4 * scale**2)

@@ -118,7 +118,7 @@ def test_reproductions_against_requests(demo: dict) -> None:
     assert rep["faithful"]["aligned_rms"] < 0.008  # 8 mm on a 25 cm sign, tracked to ~1.3 mm
     for name in VARIANTS:
         assert rep[name]["aligned_rms"] < 0.008, name
-        assert rep[name]["ubar"] < 10 * max(rep["faithful"]["ubar"], 0.1), name
+        assert rep[name]["ubar"] < 1.5 * rep["faithful"]["ubar"] + 1e-3, name
     assert rep["partial"]["ubar"] < rep["faithful"]["ubar"]  # the noisy ends are skipped
     scaled = load_trajectory(out / "rep_scaled.csv")
     assert scaled.arc_length() == pytest.approx(0.5 * faithful.arc_length(), rel=1e-3)

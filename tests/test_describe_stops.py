@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from signature import Trajectory
 from signature.curves import helix
@@ -32,9 +33,6 @@ def test_start_at_rest_gives_the_tangent_of_the_first_motion():
 def test_never_moving_is_a_clear_error():
     t = np.arange(30) / 25.0
     traj = Trajectory(t, np.zeros((30, 3)))
-    try:
+    with pytest.raises(ValueError) as e:
         describe(traj)
-    except ValueError as e:
-        assert "move" in str(e) or "stationary" in str(e) or "length" in str(e)
-    else:  # pragma: no cover - must not succeed
-        raise AssertionError("a trajectory that never moves has no signature")
+    assert "never moves" in str(e.value) or "stationary" in str(e.value), str(e.value)

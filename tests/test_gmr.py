@@ -85,7 +85,7 @@ def test_fitted_class_model_against_gmr_package(helix_model) -> None:
 
 
 def test_class_signature_restores_length_duration_and_helix(helix_model) -> None:
-    cs, m = helix_model
+    _, m = helix_model
     sig = class_signature(m, n_points=80)
     assert sig.t[-1] == pytest.approx(m.duration_mean, rel=1e-12)
     assert np.trapezoid(sig.speed, sig.t) == pytest.approx(m.length_mean, rel=1e-9)
@@ -93,7 +93,8 @@ def test_class_signature_restores_length_duration_and_helix(helix_model) -> None
     mid = slice(10, 70)
     np.testing.assert_allclose(sig.kappa[mid], 2.0 / 4.25, rtol=0.02)
     np.testing.assert_allclose(sig.tau[mid], 0.5 / 4.25, rtol=0.03)
-    np.testing.assert_array_equal(sig.start, cs[0].xyz[0]) if m.start is not None else None
+    assert m.start is not None
+    np.testing.assert_array_equal(sig.start, m.start)
 
 
 def test_reproduce_class_matches_the_helix(helix_model) -> None:

@@ -244,8 +244,11 @@ def test_run_report_figures(run_out: dict, scene: dict) -> None:
     assert list(rep["reproduction"]) == ["scale0p5", "faithful"]
     assert rep["reproduction"]["scale0p5"]["parameters"] == {"scale": 0.5}
     for v in rep["reproduction"].values():
-        assert v["ubar"] is not None and v["ubar"] >= 0 and v["aligned_rms"] is not None
-    assert rep["reproduction"]["faithful"]["rms"] is not None
+        assert v["ubar"] is not None and v["ubar"] >= 0
+        assert v["aligned_rms"] < 0.008   # the shape, to the tracking-noise level (mm on a ~25 cm sign)
+    faithful = rep["reproduction"]["faithful"]
+    assert faithful["rms"] < 1.2 * faithful["aligned_rms"] + 1e-3   # the fitted pose: no alignment needed
+    assert rep["reproduction"]["scale0p5"]["align_scale"] == pytest.approx(2.0, rel=0.02)
     assert set(rep["timings_s"]) >= {"track", "smooth", "describe", "reproduce", "compare", "total"}
     assert rep["outputs"]["recording"] == "run.rrd"
     from calibration.rig_io import load_rig

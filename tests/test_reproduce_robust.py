@@ -140,7 +140,7 @@ def test_noisy_hand_at_rest_succeeds():
     t, xyz, obs = _hand("figure8", 1, 80, 25.0, noise=1e-3)
     rep = reproduce(describe(Trajectory(t, obs)))
     assert np.all(np.isfinite(rep.xyz))
-    assert _kabsch_err(rep.xyz, xyz) < 0.15 * _arc(xyz)
+    assert _kabsch_err(rep.xyz, xyz) < 0.11 * _arc(xyz)   # τ = 0 gives 0.139
 
 
 # --- channel conditioning ----------------------------------------------------------------------
@@ -247,4 +247,4 @@ def test_cli_noisy_gapped_round_trip(noisy_sigs):
     i0 = int(sig.params["source_start"])
     ref = xyz[i0:i0 + len(sig)]
     rep = reproduce_full(sig).trajectory
-    assert _kabsch_err(rep.xyz, ref) < 0.3 * _arc(ref)
+    assert _kabsch_err(rep.xyz, ref) < 0.2 * _arc(ref)

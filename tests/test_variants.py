@@ -176,6 +176,9 @@ def test_reversed_signature_channels(sig):
     assert np.array_equal(r.kappa, sig.kappa[::-1])
     assert np.array_equal(r.kappa_s, -sig.kappa_s[::-1])
     assert np.array_equal(r.tau_s, -sig.tau_s[::-1])
+    assert np.array_equal(r.tau, sig.tau[::-1], equal_nan=True)
+    if sig.speed is not None:
+        assert np.array_equal(r.speed, sig.speed[::-1])
 
 
 def test_translation_and_rotation_variants(curve, sig):
