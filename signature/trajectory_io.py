@@ -34,6 +34,19 @@ def _parse_float(text: str, path: Path, line: int, name: str) -> float:
         ) from None
 
 
+def read_text_file(path: str | os.PathLike[str], what: str = "file") -> str:
+    """The UTF-8 text of ``path``; :class:`FileFormatError` naming it (and ``what`` it should be)
+    when it is missing or unreadable."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FileFormatError(f"{p}: no such {what}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        sep = "" if what == "file" else f" {what}"
+        raise FileFormatError(f"{p}: cannot read{sep}: {e}") from None
+
+
 def read_csv_table(path: str | os.PathLike[str], required: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Read a numeric CSV with a header into ``{column: (N,) float64}``.
 
@@ -41,12 +54,7 @@ def read_csv_table(path: str | os.PathLike[str], required: tuple[str, ...]) -> d
     missing header, missing required columns, ragged rows or non-numeric cells.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise FileFormatError(f"{p}: cannot read: {e}") from None
+    text = read_text_file(p)
     rows = list(csv.reader(io.StringIO(text)))
     rows = [r for r in rows if any(c.strip() for c in r)]
     if not rows:

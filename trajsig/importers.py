@@ -39,7 +39,7 @@ from scipy.ndimage import median_filter
 from signature.atomic import atomic_write_text
 from signature.errors import FileFormatError, InputError
 from signature.trajectory import Trajectory
-from signature.trajectory_io import save_trajectory
+from signature.trajectory_io import read_text_file, save_trajectory
 
 AUSLAN_RATE_HZ = 25.0
 MSR_RATE_HZ = 15.0
@@ -105,12 +105,7 @@ def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
     manifest, or (``check_files``) rows whose trajectory file does not exist.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such manifest file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise FileFormatError(f"{p}: cannot read manifest: {e}") from None
+    text = read_text_file(p, "manifest file")
     rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
     if not rows:
         raise FileFormatError(f"{p}: empty manifest (expected a header path,label,subject)")
