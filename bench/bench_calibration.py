@@ -29,11 +29,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from calibration.board import Board, align_ordering, detect_board  # noqa: E402
-from calibration.calibrate import CalibrationOptions, calibrate_detections, calibrate_images  # noqa: E402
-from calibration.image_io import expand_source, iter_grey_frames  # noqa: E402
-from calibration.synthetic import make_tm765_rig, render_board_views, write_board_views  # noqa: E402
-from calibration.triangulate import triangulate  # noqa: E402
+from trajsig.calibration.board import Board, align_ordering, detect_board  # noqa: E402
+from trajsig.calibration.calibrate import CalibrationOptions, calibrate_detections, calibrate_images  # noqa: E402
+from trajsig.calibration.image_io import expand_source, iter_grey_frames  # noqa: E402
+from trajsig.calibration.synthetic import make_tm765_rig, render_board_views, write_board_views  # noqa: E402
+from trajsig.calibration.triangulate import triangulate  # noqa: E402
+
 from trajsig.cli import main as cli_main  # noqa: E402
 
 REAL = ROOT.parent / "shared" / "data" / "stereo" / "opencv_9x6"

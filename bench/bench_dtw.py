@@ -21,8 +21,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from signature.dtw import dtw, dtw_distance  # noqa: E402
-from signature.dtw_search import build_templates, knn  # noqa: E402
+from trajsig.signature.matching.dtw import dtw, dtw_distance  # noqa: E402
+from trajsig.signature.matching.dtw_search import build_templates, knn  # noqa: E402
 
 
 def walk(rng: np.random.Generator, n: int, c: int = 4) -> np.ndarray:
@@ -61,7 +61,7 @@ def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
 
 def first_call_seconds() -> float:
     """Import + first DTW call in a fresh interpreter (numba cache warm after the first run)."""
-    code = ("import time; t=time.perf_counter(); import numpy as np; from signature.dtw import dtw; "
+    code = ("import time; t=time.perf_counter(); import numpy as np; from signature.matching.dtw import dtw; "
             "dtw(np.ones((5,4)), np.zeros((6,4))); print(time.perf_counter()-t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     return float(out.stdout.strip())

@@ -22,12 +22,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np
-
-from signature import curves
-from signature.describe import describe
-from signature.estimate_polyfit import fit_derivatives, invariants
-from signature.noise import extent, noise_sigma
-from signature.trajectory import Trajectory
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent, noise_sigma
+from trajsig.signature.estimation.polyfit import fit_derivatives, invariants
+from trajsig.signature.trajectory import Trajectory
 
 
 def _fs_made_up(n: int = 150) -> curves.CurveTruth:

@@ -14,15 +14,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from reproduce.pose import with_fitted_pose
-from reproduce.reproduce import reproduce
-from signature import curves
-from signature.alignment import aligned_errors
-from signature.atomic import atomic_write_text
-from signature.describe import describe
-from signature.noise import extent
-from signature.trajectory import Trajectory
+from trajsig.reproduce.pose import with_fitted_pose
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.signature import curves
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.matching.alignment import aligned_errors
+from trajsig.signature.trajectory import Trajectory
 
 OUT = Path(__file__).resolve().parent / "results" / "pose.md"
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories" / "msr_action3d_real3d"

@@ -13,12 +13,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-from reproduce.frames import accumulate_frames, orthonormality_error, rotvec_to_quat
-from reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
-from reproduce.reproduce import reproduce
-from reproduce.speed import step_lengths
-from signature import curves
+from trajsig.reproduce.frames import accumulate_frames, orthonormality_error, rotvec_to_quat
+from trajsig.reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.speed import step_lengths
+from trajsig.signature import curves
 
 OUT = Path(__file__).resolve().parent / "results" / "reproduce.md"
 

@@ -24,13 +24,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
-from calibration.synthetic import make_tm765_rig
-from capture.hand_scene import HandScene, SceneConfig
-from capture.paths import HandPath
-from capture.sources import StereoSource, open_source
-from capture.stereo_tracking import track_stereo
-from signature.atomic import atomic_write_text
+from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.hand_scene import HandScene, SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.capture.sources import StereoSource, open_source
+from trajsig.capture.stereo_tracking import track_stereo
+from trajsig.signature.atomic import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 

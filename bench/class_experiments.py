@@ -6,8 +6,8 @@ Datasets (``../shared/data/trajectories``, see ``../shared/data/README.md``):
   three rotations.
 - MSR Action3D Real3D (Li, Zhang, Liu 2010): train on subjects 1–3, test on 4–6.
 
-Methods: signature DTW 1-NN (``signature.classify.DTWClassifier``), class-model likelihood
-(``signature.classify.classify_likelihood``), and two raw-position DTW 1-NN baselines (centred
+Methods: signature DTW 1-NN (``signature.classes.classify.DTWClassifier``), class-model likelihood
+(``signature.classes.classify.classify_likelihood``), and two raw-position DTW 1-NN baselines (centred
 x, y, z with a 10 % window; and the raw variant chosen by cross-validation). The description and
 DTW settings per dataset (``DESCRIBE``, ``SIG_DTW``, ``RAW``) were chosen on the training
 subjects only by ``bench/recog_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
@@ -85,7 +85,8 @@ BEFORE = {
 
 def load(kind: str, n_classes: int | None, seed: int = 0):
     """Import a dataset into a temporary folder; returns (entries, trajectories)."""
-    from signature.trajectory_io import load_trajectory
+    from trajsig.signature.trajectory_io import load_trajectory
+
     from trajsig.importers import import_dataset
 
     src = DATA / ("auslan_powerglove" if kind == "auslan" else "msr_action3d_real3d")
@@ -102,7 +103,7 @@ def load(kind: str, n_classes: int | None, seed: int = 0):
 
 
 def describe_all(trajs, opts):
-    from signature.classify import describe_for_class
+    from trajsig.signature.classes.classify import describe_for_class
 
     sigs, fails = [], 0
     for tr in trajs:
@@ -141,10 +142,10 @@ def raw_features(tr, *, size: bool = False, arc: bool = False) -> np.ndarray:
 
 def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bool = False):
     """Accuracies (and timings) of the methods on one split."""
-    from signature.class_model import fit_class_models
-    from signature.classify import DTWClassifier, classify_likelihood, dtw_options
-    from signature.dtw_cost import ChannelScaling
-    from signature.dtw_search import build_templates, knn
+    from trajsig.signature.classes.class_model import fit_class_models
+    from trajsig.signature.classes.classify import DTWClassifier, classify_likelihood, dtw_options
+    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_search import build_templates, knn
 
     tr = [i for i in train_idx if sigs[i] is not None]
     res: dict[str, float] = {}
@@ -192,10 +193,10 @@ def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bo
 def class_reproduction(models, entries, sigs, train_idx, opts, max_classes: int = 20):
     """Per class: mean ū of the GMR reproduction (re-described) to each training instance, and the
     instances' mean pairwise ū."""
-    from reproduce.gmr import reproduce_class
-    from signature.classify import describe_for_class
-    from signature.compare import compare_signatures
-    from signature.dtw_cost import ChannelScaling
+    from trajsig.reproduce.gmr import reproduce_class
+    from trajsig.signature.classes.classify import describe_for_class
+    from trajsig.signature.matching.compare import compare_signatures
+    from trajsig.signature.matching.dtw_cost import ChannelScaling
 
     sc = ChannelScaling.from_dict(models.dtw_options["scaling"])   # the recognition features
 
@@ -289,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
               "the training signers of the 'test adam' rotation — clean for that rotation, but the "
               "test signers of the other two rotations took part in the selection (a mild bias there).",
               "",
-              "- Description (`signature.classify.describe_for_class`, polyfit): Auslan "
+              "- Description (`signature.classes.classify.describe_for_class`, polyfit): Auslan "
               f"{DESCRIBE['auslan']}, "
               f"MSR {DESCRIBE['msr']}; `smooth` = smoothers applied before describing "
               "(`signature.smoothing`); a window longer than a recording is shortened to fit; the longest "
@@ -298,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
               "over [κ, κ_s, τ, τ_s], arc-length-normalised features, signed-sqrt derivatives, robust "
               "per-channel scales fitted on the training set, arctan bound x0, signatures resampled to "
               "uniform arc length (`arc_resample`), symmetric2, Sakoe–Chiba window as a fraction of the "
-              "query length, exact LB-pruned search (`signature.dtw_search`).",
+              "query length, exact LB-pruned search (`signature.matching.dtw_search`).",
               "- Class-model likelihood: per class a full-covariance GMM over [time, κ, κ_s, τ, τ_s, "
               "ds/dτ] rows (time- and length-normalised, asinh-scaled, 1–6 components by BIC, capped "
               "at the number of instances), mean log-density per row; it uses the description above "

@@ -20,13 +20,12 @@ from pathlib import Path
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
-
-from reproduce.metrics import reproduction_metrics
-from reproduce.reproduce import reproduce
-from reproduce.variants import validate_frame
-from signature.alignment import align
-from signature.describe import describe
-from signature.trajectory import Trajectory
+from trajsig.reproduce.metrics import reproduction_metrics
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variants import validate_frame
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.matching.alignment import align
+from trajsig.signature.trajectory import Trajectory
 
 OUT = Path(__file__).resolve().parent / "results" / "paper_experiments.md"
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories" / "msr_action3d_real3d"
@@ -256,7 +255,7 @@ def main() -> None:
         "β = 0.7 along the path; clean). ū is Eq. 15, 2u/(P+Q), between the "
         "signature of the reproduction (described with the same estimator) and the reference "
         "signature, DTW with the project's default features (arc-length-normalised channels, "
-        "symmetric2 step; `signature.compare`). Positional errors are after the best rigid motion, "
+        "symmetric2 step; `signature.matching.compare`). Positional errors are after the best rigid motion, "
         "relative to the arc length of the described stretch. The paper reports ū = 0.0149 for 50 "
         "reproductions of real signs (23–187 points, unstated units and DTW settings); only the "
         "ratios below are comparable.",

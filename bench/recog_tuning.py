@@ -46,7 +46,7 @@ def folds_for(kind, entries):
 
 
 def nn_accuracy(tr_feats, tr_labels, te_feats, te_labels, window, weights=None):
-    from signature.dtw_search import build_templates, knn
+    from trajsig.signature.matching.dtw_search import build_templates, knn
 
     ts = build_templates(tr_feats, tr_labels)
     ok = 0
@@ -59,8 +59,8 @@ def nn_accuracy(tr_feats, tr_labels, te_feats, te_labels, window, weights=None):
 
 
 def sig_cv(entries, sigs, folds, weights, bound, arc, window):
-    from signature.classify import DTWClassifier, dtw_options
-    from signature.dtw_cost import ChannelScaling
+    from trajsig.signature.classes.classify import DTWClassifier, dtw_options
+    from trajsig.signature.matching.dtw_cost import ChannelScaling
 
     accs = []
     for tr, te in folds:

@@ -23,12 +23,11 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-
-from calibration.board import Board, Detection, align_ordering, detect_board
-from calibration.projection import undistort_pixels
-from calibration.rectify import rectification_products
-from calibration.rig import Camera, StereoRig
-from calibration.triangulate import epipolar_errors
+from trajsig.calibration.board import Board, Detection, align_ordering, detect_board
+from trajsig.calibration.projection import undistort_pixels
+from trajsig.calibration.rectify import rectification_products
+from trajsig.calibration.rig import Camera, StereoRig
+from trajsig.calibration.triangulate import epipolar_errors
 
 #: Distortion models: name -> (OpenCV flags, number of coefficients kept).
 MODELS: dict[str, tuple[int, int]] = {

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-
-from calibration.rig import Camera, RigError, StereoRig
+from trajsig.calibration.rig import Camera, RigError, StereoRig
 
 #: Termination criteria for iterative undistortion: the EPS test is on the reprojection error in
 #: pixels (OpenCV >= 4.x), so 1e-9 px / 100 iterations is converged for any realistic lens.

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
-from calibration.rig import StereoRig
+from trajsig.calibration.rig import StereoRig
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,9 +17,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
-from calibration.rectify import rectification_products
-from calibration.rig import Camera, RigError, StereoRig
+from trajsig.calibration.rectify import rectification_products
+from trajsig.calibration.rig import Camera, RigError, StereoRig
 
 MATRIX_KEYS = ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q")
 RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
-from calibration.board import Board
-from calibration.projection import project
-from calibration.rig import Camera, StereoRig
+from trajsig.calibration.board import Board
+from trajsig.calibration.projection import project
+from trajsig.calibration.rig import Camera, StereoRig
 
 #: CCIR frame size of the paper's TM-765 cameras (width, height) and frame rate.
 TM765_SIZE = (768, 576)
@@ -104,7 +103,7 @@ def undistorted_ray_grid(camera: Camera, supersample: int = 1) -> np.ndarray:
     centres: the lens mapping is smooth, so the interpolation error is below 1e-4 px for
     realistic lenses. Cached per camera (the 4 most recent camera/supersample pairs).
     """
-    from calibration.projection import UNDISTORT_CRITERIA
+    from trajsig.calibration.projection import UNDISTORT_CRITERIA
 
     s = int(supersample)
     if s < 1:
@@ -433,7 +432,7 @@ def write_board_views(views: list[BoardView], out_dir: str | os.PathLike[str],
     if board is not None:
         truth["board"] = {"cols": board.cols, "rows": board.rows, "square": board.square}
     if rig is not None:
-        from calibration.rig_io import save_rig
+        from trajsig.calibration.rig_io import save_rig
 
         save_rig(rig, out / "rig_truth.yaml")
         truth["rig"] = "rig_truth.yaml"

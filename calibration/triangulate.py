@@ -11,9 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from calibration.projection import as_points, project, to_right, undistort_normalized
-from calibration.rig import RigError, StereoRig
+from trajsig.calibration.projection import as_points, project, to_right, undistort_normalized
+from trajsig.calibration.rig import RigError, StereoRig
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,13 +15,12 @@ from types import TracebackType
 
 import cv2
 import numpy as np
-
-from calibration.projection import project, to_right, undistort_normalized
-from calibration.rig import StereoRig
-from capture.errors import CaptureError
-from capture.sources import StereoFrame
-from capture.tracker import Observation
-from signature.atomic import atomic_path
+from trajsig.calibration.projection import project, to_right, undistort_normalized
+from trajsig.calibration.rig import StereoRig
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.sources import StereoFrame
+from trajsig.capture.tracker import Observation
+from trajsig.signature.atomic import atomic_path
 
 _STATUS_TEXT = {0: "tracked", 1: "lost L", 2: "lost R", 3: "lost", 4: "epipolar", 5: "unreadable"}
 

@@ -23,9 +23,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
-from capture.errors import CaptureError
-from capture.sources import looks_grey
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.sources import looks_grey
 
 
 @dataclass(frozen=True)

@@ -25,11 +25,10 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-
-from calibration.projection import project, to_right, undistort_normalized
-from calibration.rig import Camera, StereoRig
-from capture.errors import CaptureError
-from capture.paths import HandPath
+from trajsig.calibration.projection import project, to_right, undistort_normalized
+from trajsig.calibration.rig import Camera, StereoRig
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.paths import HandPath
 
 #: Mean skin albedo (linear RGB in [0, 1]) of the synthetic hand.
 SKIN_RGB = (0.86, 0.62, 0.50)

@@ -11,8 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from capture.errors import CaptureError
+from trajsig.capture.errors import CaptureError
 
 
 def minimum_jerk(tau: np.ndarray) -> np.ndarray:

@@ -23,9 +23,8 @@ from typing import Protocol
 
 import cv2
 import numpy as np
-
-from calibration.image_io import VideoSpec, expand_source, to_uint8
-from capture.errors import CaptureError
+from trajsig.calibration.image_io import VideoSpec, expand_source, to_uint8
+from trajsig.capture.errors import CaptureError
 
 SYNC_POLICIES = ("strict", "truncate", "timestamps")
 

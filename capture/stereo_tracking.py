@@ -19,15 +19,21 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from calibration.projection import undistort_pixels
-from calibration.rig import StereoRig
-from calibration.triangulate import epipolar_errors, triangulate
-from capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled, skin_mask
-from capture.errors import CaptureError
-from capture.sources import StereoFrame, StereoSource
-from capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
-from signature.trajectory import Trajectory
+from trajsig.calibration.projection import undistort_pixels
+from trajsig.calibration.rig import StereoRig
+from trajsig.calibration.triangulate import epipolar_errors, triangulate
+from trajsig.capture.detect import (
+    Candidate,
+    DetectConfig,
+    clean_background,
+    detect_candidates,
+    downscaled,
+    skin_mask,
+)
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.sources import StereoFrame, StereoSource
+from trajsig.capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
+from trajsig.signature.trajectory import Trajectory
 
 #: ``status`` column codes.
 STATUS = {0: "tracked", 1: "lost in left view", 2: "lost in right view", 3: "lost in both views",

@@ -22,12 +22,11 @@ import sys
 from pathlib import Path
 
 import cv2
-
-from calibration.rig_io import save_rig
-from calibration.synthetic import make_tm765_rig
-from capture.hand_scene import HandScene, SceneConfig
-from capture.paths import HandPath
-from signature.atomic import atomic_write_text
+from trajsig.calibration.rig_io import save_rig
+from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.hand_scene import HandScene, SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.signature.atomic import atomic_write_text
 
 HERE = Path(__file__).resolve().parent
 

@@ -21,9 +21,8 @@ Units: arc length s in L, κ, τ in 1/L, κ_s, τ_s in 1/L².
 from __future__ import annotations
 
 import numpy as np
-
-from reproduce.speed import time_derivative
-from signature.signature_type import Signature
+from trajsig.reproduce.speed import time_derivative
+from trajsig.signature.signature_type import Signature
 
 DERIVATIVE_TOL = 3.0
 """A derivative sample c_s is dropped where its step h·|c_s| exceeds this × the range of c over

@@ -12,7 +12,7 @@ and its moments (law of total covariance)
     E[y | x]   = Σ_k h_k μ_k^{y|x}
     Cov[y | x] = Σ_k h_k (Σ_k^{y|x} + μ_k^{y|x} μ_k^{y|x}ᵀ) − E[y|x] E[y|x]ᵀ.
 
-For a class model (``signature.class_model``) x is the normalised time τ and y the five scaled
+For a class model (``signature.classes.class_model``) x is the normalised time τ and y the five scaled
 signature channels; :func:`class_signature` maps the conditional mean back to a
 :class:`~signature.Signature` (t = τ·T̄, channel scaling inverted, the class's mean length ℓ̄
 restored) and :func:`reproduce_class` integrates it with the Section-3.1/4 reproduction
@@ -34,11 +34,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from signature.class_model import FEATURES, ClassModel
-from signature.errors import InputError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.classes.class_model import FEATURES, ClassModel
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,7 +225,7 @@ def reproduce_class(model: ClassModel, *, n_points: int | None = None, duration:
     ``skip_last``, ``reverse``, ``integrator``). ``samples`` > 0 also draws that many variants
     from the conditional covariance (:func:`sample_gmr`) and reproduces each the same way.
     """
-    from reproduce.reproduce import reproduce
+    from trajsig.reproduce.reproduce import reproduce
 
     pred = predict_class(model, n_points)
     sig = class_signature(model, duration=duration, target_length=target_length, scaled_rows=pred.mean)

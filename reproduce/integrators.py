@@ -21,8 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-from reproduce.frames import (
+from trajsig.reproduce.frames import (
     _SMALL,
     accumulate_frames,
     darboux_vector,
@@ -30,8 +29,8 @@ from reproduce.frames import (
     quat_to_matrix,
     rotvec_to_quat,
 )
-from reproduce.speed import time_derivative
-from signature.errors import InputError
+from trajsig.reproduce.speed import time_derivative
+from trajsig.signature.errors import InputError
 
 INTEGRATORS = ("euler", "darboux", "magnus4")
 

@@ -9,14 +9,13 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-
-from reproduce.variants import reverse_signature
-from signature.alignment import align
-from signature.compare import compare_signatures, matching_rows, position_pairs
-from signature.dtw_cost import arc_length
-from signature.errors import InputError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.reproduce.variants import reverse_signature
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.alignment import align
+from trajsig.signature.matching.compare import compare_signatures, matching_rows, position_pairs
+from trajsig.signature.matching.dtw_cost import arc_length
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 ESTIMATORS = ("polyfit", "joint")
 
@@ -88,21 +87,21 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
 
     The reproduction is described with ``estimator`` (default: the reference's own estimator if
     it is ``polyfit`` or ``joint``, else ``polyfit``) and matched to ``reference_sig`` by DTW
-    (:func:`signature.compare.compare_signatures`) — to the reversed reference when the
+    (:func:`signature.matching.compare.compare_signatures`) — to the reversed reference when the
     reproduction's ``sig_index`` column runs backwards (a ``reverse=True`` reproduction).
 
     Returns a dict with ``u``, ``ubar`` (Eq. 15, 2u/(P+Q) with the default symmetric2 step: see
-    signature.dtw), ``normalized``, ``path_length``; ``rms``, ``max`` (L) and ``n_pairs`` of the
+    signature.matching.dtw), ``normalized``, ``path_length``; ``rms``, ``max`` (L) and ``n_pairs`` of the
     positions after the best rigid motion (``original`` given; rows paired through the
     reproduction's ``sig_index`` column — the original's row at that signature sample's time — or
-    else by :func:`signature.compare.position_pairs`), otherwise None; ``align_scale`` fits a
+    else by :func:`signature.matching.compare.position_pairs`), otherwise None; ``align_scale`` fits a
     similarity instead (for scaled variants); ``open_ends`` matches a partial reproduction as a
     subsequence of the reference (open-begin/open-end DTW; the paper uses plain DTW);
     ``arc_length_ratio`` (reproduction / described stretch of the original, or / ∫ speed dt);
     ``frame_orth_err`` (max |FᵀF − I| from the reproduction's ``frame_orth_err`` column, NaN if
     absent); ``n_reference``, ``n_reproduction``, ``estimator``.
     """
-    from signature.describe import describe  # lazy: estimator stack
+    from trajsig.signature.estimation.describe import describe  # lazy: estimator stack
 
     if estimator is None:
         estimator = reference_sig.estimator if reference_sig.estimator in ESTIMATORS else "polyfit"

@@ -6,7 +6,7 @@ far off (N, B flipped by ~170° on the demo), so a reproduction from it is the r
 wrong orientation. :func:`fit_pose` instead reproduces the signature from the identity pose with
 the real integrator (:func:`reproduce.reproduce.reproduce_full`), giving points p_k, and finds the
 proper rigid motion (R, c) minimising Σ_k w_k ‖y_k − (R p_k + c)‖² over all samples (Kabsch,
-:func:`signature.alignment.kabsch`), where y_k are the described positions. Since a reproduction
+:func:`signature.matching.alignment.kabsch`), where y_k are the described positions. Since a reproduction
 from start x₀ and frame F is x₀ + F p_k (the integrators are rigid-motion equivariant), the pose
 (x₀, F) = (R p₀ + c, R) reproduces exactly that best fit.
 
@@ -19,12 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from reproduce.reproduce import reproduce_full
-from signature.alignment import MIN_PAIRS, kabsch
-from signature.errors import InputError, TooShortError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.reproduce.reproduce import reproduce_full
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.matching.alignment import MIN_PAIRS, kabsch
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +114,7 @@ def rigid_fit(target: np.ndarray, points: np.ndarray, weights: np.ndarray | None
     """Proper rigid motion (R (3, 3), c (3,)) minimising Σ w_k ‖target_k − (R points_k + c)‖².
 
     Rows with NaN or zero weight are skipped; needs 3 such rows. Unequal weights use
-    :func:`signature.alignment.kabsch` on the weighted, weighted-centred rows mirrored (±): the
+    :func:`signature.matching.alignment.kabsch` on the weighted, weighted-centred rows mirrored (±): the
     mirrored set has zero mean, so its cross-covariance is 2 Σ w_k (p_k − p̄_w)(y_k − ȳ_w)ᵀ and
     its rotation is the weighted one.
     """

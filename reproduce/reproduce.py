@@ -15,12 +15,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from reproduce.channels import condition_signature
-from reproduce.frames import orthonormality_error
-from reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
-from reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
-from reproduce.variants import (
+from trajsig.reproduce.channels import condition_signature
+from trajsig.reproduce.frames import orthonormality_error
+from trajsig.reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
+from trajsig.reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
+from trajsig.reproduce.variants import (
     RESAMPLE_METHODS,
     check_gain,
     check_resample_step,
@@ -34,9 +33,9 @@ from reproduce.variants import (
     validate_frame,
     validate_start,
 )
-from signature.errors import InputError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 from scipy.linalg import solve_banded
-
-from signature.errors import InputError
-from signature.signature_type import Signature
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import Signature
 
 SPEED_SOURCES = ("auto", "channel", "recover", "paper")
 

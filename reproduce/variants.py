@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-
-from reproduce.integrators import hermite_interp
-from signature.errors import InputError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import read_csv_table
+from trajsig.reproduce.integrators import hermite_interp
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import read_csv_table
 
 FRAME_TOL = 5e-3
 """Tolerance on ‖T‖, ‖N‖ − 1 and T·N of a user frame (the paper prints 3 decimals)."""

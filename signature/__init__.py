@@ -4,11 +4,11 @@ class signatures.
 Pure numerics: numpy, scipy, PyWavelets, scikit-learn. Never imports OpenCV or Rerun.
 """
 
-from signature.errors import FileFormatError, InputError, TooShortError
-from signature.signature_io import load_signature, save_signature
-from signature.signature_type import CHANNELS, Signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import load_trajectory, save_trajectory
+from trajsig.signature.errors import FileFormatError, InputError, TooShortError
+from trajsig.signature.signature_io import load_signature, save_signature
+from trajsig.signature.signature_type import CHANNELS, Signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
 __all__ = [
     "CHANNELS",

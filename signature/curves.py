@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import cumulative_simpson, solve_ivp
-
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 Derivs = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 """p ↦ (r, r', r'', r''', r''''), each (n, 3), derivatives with respect to the parameter p."""

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
-
-from signature.errors import InputError
-from signature.trajectory import Trajectory
+from trajsig.signature.errors import InputError
+from trajsig.signature.trajectory import Trajectory
 
 FILLED = "filled"
 

@@ -15,11 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from signature.atomic import atomic_path, atomic_write_text
-from signature.errors import FileFormatError
-from signature.signature_type import CHANNELS, Signature
-from signature.trajectory_io import read_csv_table
+from trajsig.signature.atomic import atomic_path, atomic_write_text
+from trajsig.signature.errors import FileFormatError
+from trajsig.signature.signature_type import CHANNELS, Signature
+from trajsig.signature.trajectory_io import read_csv_table
 
 FORMAT_VERSION = 1
 _FLAG_PREFIX = "flag_"

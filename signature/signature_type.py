@@ -14,8 +14,7 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
 
 CHANNELS = ("kappa", "kappa_s", "tau", "tau_s")
 

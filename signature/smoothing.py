@@ -29,10 +29,9 @@ from typing import Any
 import numpy as np
 import pywt
 from scipy.ndimage import maximum_filter1d
-
-from signature.errors import InputError
-from signature.gaps import nan_runs
-from signature.trajectory import Trajectory
+from trajsig.signature.errors import InputError
+from trajsig.signature.gaps import nan_runs
+from trajsig.signature.trajectory import Trajectory
 
 DEFAULT_MAX_TURN = np.pi / 4
 

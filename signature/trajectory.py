@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
-
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -14,10 +14,9 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-
-from signature.atomic import atomic_path, atomic_write_text
-from signature.errors import FileFormatError
-from signature.trajectory import Trajectory
+from trajsig.signature.atomic import atomic_path, atomic_write_text
+from trajsig.signature.errors import FileFormatError
+from trajsig.signature.trajectory import Trajectory
 
 REQUIRED = ("t", "x", "y", "z")
 

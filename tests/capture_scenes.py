@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import functools
 
-from calibration.synthetic import make_tm765_rig
-from capture.hand_scene import HandScene, SceneConfig
-from capture.paths import HandPath
-from capture.sources import scene_stereo_source
-from capture.stereo_tracking import TrackingResult, track_stereo
+from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.hand_scene import HandScene, SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.stereo_tracking import TrackingResult, track_stereo
 
 
 @functools.cache

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature.alignment import align, aligned_errors, kabsch
-from signature.errors import InputError, TooShortError
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.matching.alignment import align, aligned_errors, kabsch
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:

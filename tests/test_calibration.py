@@ -9,18 +9,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from calibration.board import Board, Detection, align_ordering, detect_board, grid_orderings
-from calibration.calibrate import (
+from trajsig.calibration.board import Board, Detection, align_ordering, detect_board, grid_orderings
+from trajsig.calibration.calibrate import (
     CalibrationError,
     CalibrationOptions,
     calibrate_detections,
     calibrate_images,
     format_report,
 )
-from calibration.image_io import expand_source, iter_grey_frames
-from calibration.synthetic import make_tm765_rig, render_board_views
-from calibration.triangulate import triangulate
+from trajsig.calibration.image_io import expand_source, iter_grey_frames
+from trajsig.calibration.synthetic import make_tm765_rig, render_board_views
+from trajsig.calibration.triangulate import triangulate
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 REAL = DATA / "stereo" / "opencv_9x6"

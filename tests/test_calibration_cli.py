@@ -9,10 +9,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from trajsig.calibration.board import Board
+from trajsig.calibration.rig_io import load_rig
+from trajsig.calibration.synthetic import make_tm765_rig, render_board_views
 
-from calibration.board import Board
-from calibration.rig_io import load_rig
-from calibration.synthetic import make_tm765_rig, render_board_views
 from trajsig.cli import main
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"

@@ -7,12 +7,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-
-from calibration.image_io import SourceError, VideoSpec, expand_source, iter_grey_frames, read_grey
-from calibration.rectify import rectification_products, rectify
-from calibration.rig import RigError, StereoRig
-from calibration.rig_io import camera_info_yaml, load_rig, save_camera_info, save_rig
-from calibration.synthetic import make_tm765_rig
+from trajsig.calibration.image_io import SourceError, VideoSpec, expand_source, iter_grey_frames, read_grey
+from trajsig.calibration.rectify import rectification_products, rectify
+from trajsig.calibration.rig import RigError, StereoRig
+from trajsig.calibration.rig_io import camera_info_yaml, load_rig, save_camera_info, save_rig
+from trajsig.calibration.synthetic import make_tm765_rig
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +126,7 @@ def test_camera_info(tmp_path, rig) -> None:
 
 
 def test_rectification_makes_epipolar_lines_rows(rig) -> None:
-    from calibration.projection import project_stereo
+    from trajsig.calibration.projection import project_stereo
 
     rect = rectify(rig, alpha=0)
     prods = rectification_products(rig, alpha=0)

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from capture.errors import CaptureError
-from capture.paths import SHAPES, HandPath, minimum_jerk, minimum_jerk_via_points
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.paths import SHAPES, HandPath, minimum_jerk, minimum_jerk_via_points
 
 
 def test_minimum_jerk_profile_values_and_rest_at_ends() -> None:

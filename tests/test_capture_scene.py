@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from capture_scenes import scene
-
-from calibration.projection import project_stereo
-from capture.errors import CaptureError
-from capture.hand_scene import HandScene, SceneConfig, silhouette_bias_px
+from trajsig.calibration.projection import project_stereo
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.hand_scene import HandScene, SceneConfig, silhouette_bias_px
 
 
 def test_truth_is_the_projection_of_the_3d_centre() -> None:

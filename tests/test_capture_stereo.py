@@ -10,11 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from capture_scenes import scene, tracked
-
-from calibration.synthetic import make_tm765_rig
-from capture.errors import CaptureError
-from capture.sources import scene_stereo_source
-from capture.stereo_tracking import StereoTrackingConfig, track_stereo
+from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 
 
 def _errors(kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

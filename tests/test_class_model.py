@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature.class_model import (
+from trajsig.signature.classes.class_model import (
     FEATURES,
     MODEL_FORMAT_VERSION,
     ChannelScaling,
@@ -21,8 +20,8 @@ from signature.class_model import (
     prepare_instance,
     save_models,
 )
-from signature.errors import FileFormatError, InputError, TooShortError
-from signature.signature_type import Signature
+from trajsig.signature.errors import FileFormatError, InputError, TooShortError
+from trajsig.signature.signature_type import Signature
 
 
 def profile_sig(kappa_fn, tau_fn, *, n: int = 60, duration: float = 2.0, length: float = 1.5,
@@ -130,7 +129,7 @@ def test_fit_recovers_profile_and_selects_by_bic() -> None:
     assert m.means.shape == (m.n_components, len(FEATURES))
     np.testing.assert_allclose(m.weights.sum(), 1.0)
     # the GMR mean of κ (de-normalised) follows the true profile
-    from reproduce.gmr import class_signature
+    from trajsig.reproduce.gmr import class_signature
 
     sig = class_signature(m)
     u = sig.t / sig.t[-1]
@@ -142,7 +141,7 @@ def test_fit_recovers_profile_and_selects_by_bic() -> None:
 
 def test_alignment_sharpens_a_jittered_class() -> None:
     """Bumps at jittered times: aligned to the medoid, the class keeps the peak height."""
-    from reproduce.gmr import class_signature
+    from trajsig.reproduce.gmr import class_signature
 
     rng = np.random.default_rng(3)
     sigs = bump_class(rng, n_inst=8, spread=0.15, noise=0.0)

@@ -7,20 +7,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
-from signature import curves
-from signature.class_model import fit_class_models
-from signature.classify import (
+from trajsig.signature import curves
+from trajsig.signature.classes.class_model import fit_class_models
+from trajsig.signature.classes.classify import (
     DTWClassifier,
     classify,
     classify_likelihood,
     describe_for_class,
     dtw_options,
 )
-from signature.dtw import dtw
-from signature.dtw_cost import ChannelScaling
-from signature.errors import InputError
-from signature.trajectory import Trajectory
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.dtw import dtw
+from trajsig.signature.matching.dtw_cost import ChannelScaling
+from trajsig.signature.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
 
@@ -170,7 +169,7 @@ def test_channel_weights_select_channels(synthetic) -> None:
 
 
 def test_arc_resample_option_survives_the_model_file(synthetic, tmp_path) -> None:
-    from signature.class_model import load_models, save_models
+    from trajsig.signature.classes.class_model import load_models, save_models
 
     _, train, test = synthetic
     sigs = [s for _, s in train]
@@ -186,8 +185,8 @@ def test_arc_resample_option_survives_the_model_file(synthetic, tmp_path) -> Non
 
 
 def test_describe_for_class_smoothing_option() -> None:
-    from signature.describe import describe
-    from signature.smoothing import moving_average
+    from trajsig.signature.estimation.describe import describe
+    from trajsig.signature.smoothing import moving_average
 
     rng = np.random.default_rng(2)
     tr = instance("viviani", rng)
@@ -240,7 +239,7 @@ def test_smoothing_never_loses_valid_samples() -> None:
     smoother keeps every sample and describe_for_class describes all 40."""
     import warnings
 
-    from signature.smoothing import wavelet
+    from trajsig.signature.smoothing import wavelet
 
     t = np.arange(40) / 25.0
     u = np.linspace(0.0, 1.0, 40)

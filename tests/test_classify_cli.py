@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.signature.classes.class_model import MODEL_FORMAT_VERSION, load_models
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory_io import load_trajectory
 
-from signature.class_model import MODEL_FORMAT_VERSION, load_models
-from signature.signature_io import load_signature
-from signature.trajectory_io import load_trajectory
 from trajsig.cli import main
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"

@@ -37,8 +37,8 @@ def test_usage_errors_are_one_line(capsys, argv, needle):
 def test_broken_pipe_is_quiet(tmp_path):
     """Output piped into a reader that has gone (``trajsig compare a b | head -0``): exit 0, no
     traceback, no error line."""
-    from signature.curves import helix
-    from signature.trajectory_io import save_trajectory
+    from trajsig.signature.curves import helix
+    from trajsig.signature.trajectory_io import save_trajectory
 
     for name in ("a.csv", "b.csv"):
         save_trajectory(helix(n=60).trajectory, tmp_path / name)

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.signature import curves
+from trajsig.signature.signature_io import save_signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import save_trajectory
 
-from signature import curves
-from signature.signature_io import save_signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import save_trajectory
 from trajsig.cli import main
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -180,7 +180,7 @@ def test_help(capsys):
 def test_stop_samples_are_left_out_of_the_dtw():
     """Samples with all four channels NaN (stops) do not enter the DTW; P, Q count the rest and
     the path still indexes the original samples."""
-    from signature.compare import compare_signatures
+    from trajsig.signature.matching.compare import compare_signatures
 
     sig = curves.helix(n=60).signature()
     vals = {c: getattr(sig, c).copy() for c in ("kappa", "kappa_s", "tau", "tau_s")}

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from signature import curves
+from trajsig.signature import curves
 
 
 def test_helix_closed_form():

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.calibration.rig_io import load_rig
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory_io import load_trajectory
 
-from calibration.rig_io import load_rig
-from signature.signature_io import load_signature
-from signature.trajectory_io import load_trajectory
 from trajsig import rerun_log as rl
 from trajsig.cli import main
 from trajsig.demo import DemoConfig

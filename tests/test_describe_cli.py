@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.signature import curves
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
-from signature import curves
-from signature.signature_io import load_signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import load_trajectory, save_trajectory
 from trajsig.cli import main
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -111,7 +111,7 @@ def test_help(capsys) -> None:
 @pytest.mark.skipif(not (DATA / "trajectories" / "msr_action3d_real3d").is_dir(), reason="no shared data")
 def test_real_msr_hand_trajectory() -> None:
     """MSR Action3D 'draw circle' right hand (row 11 of each 20-row frame), 15 fps, metres."""
-    from signature.describe import describe
+    from trajsig.signature.estimation.describe import describe
 
     files = sorted((DATA / "trajectories" / "msr_action3d_real3d").glob("a09_s0*_e0*_skeleton3D.txt"))
     files = [f for f in files if f.stat().st_size > 0]

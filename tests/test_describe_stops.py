@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from signature import Trajectory
-from signature.curves import helix
-from signature.describe import describe
+from trajsig.signature import Trajectory
+from trajsig.signature.curves import helix
+from trajsig.signature.estimation.describe import describe
 
 
 def _dwelling_helix(noise: float, seed: int = 0) -> tuple[Trajectory, np.ndarray]:

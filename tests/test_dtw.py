@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature import curves
-from signature.compare import compare_signatures
-from signature.dtw import band, dtw, dtw_distance
-from signature.errors import InputError
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.compare import compare_signatures
+from trajsig.signature.matching.dtw import band, dtw, dtw_distance
 
 
 def _ref_cost(x: np.ndarray, y: np.ndarray, w: np.ndarray, metric: str) -> float:

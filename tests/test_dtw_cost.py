@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature import curves
-from signature.compare import compare_signatures
-from signature.dtw_cost import (
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.compare import compare_signatures
+from trajsig.signature.matching.dtw_cost import (
     DEFAULT_SCALING,
     ChannelScaling,
     arc_length,
@@ -17,7 +17,6 @@ from signature.dtw_cost import (
     resample_arc_length,
     signature_features,
 )
-from signature.errors import InputError
 
 
 def scaled(sig, d):

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature.dtw import dtw_distance
-from signature.dtw_search import build_templates, knn, lower_bounds, nearest
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.dtw import dtw_distance
+from trajsig.signature.matching.dtw_search import build_templates, knn, lower_bounds, nearest
 
 
 def _set(seed: int, n: int, c_n: int = 3, nan_p: float = 0.0, lens=(5, 30)):

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from signature import curves
-from signature.describe import describe
-from signature.errors import InputError, TooShortError
-from signature.estimate_joint import joint_signature
-from signature.estimate_polyfit import (
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.joint import joint_signature
+from trajsig.signature.estimation.noise import extent, noise_sigma
+from trajsig.signature.estimation.polyfit import (
     correlate_columns,
     fit_columns,
     fit_derivatives,
@@ -17,8 +17,7 @@ from signature.estimate_polyfit import (
     is_uniform,
     uniform_weights,
 )
-from signature.noise import extent, noise_sigma
-from signature.trajectory import Trajectory
+from trajsig.signature.trajectory import Trajectory
 
 
 def made_up_curve(n: int = 150) -> curves.CurveTruth:
@@ -97,8 +96,8 @@ def test_split_edge_rule_improves_noisy_edge_torsion(name: str, monkeypatch: pyt
     against the end-point-amplification rule on the samples flagged ``edge``, noise 5e-4 ×
     extent, n = 150. Measured (20 seeds) median edge τ error / scale: brief 0.36 vs 0.84,
     made_up 0.039 vs 0.059 (these 5 seeds: 0.47 vs 0.89, 0.054 vs 0.10)."""
-    import signature.describe as desc_mod
-    from signature.noise import choose_windows
+    import trajsig.signature.estimation.describe as desc_mod
+    from trajsig.signature.estimation.noise import choose_windows
 
     c = CURVES[name](n=150)
     scale = max(np.abs(c.kappa).max(), np.abs(c.tau).max())
@@ -275,7 +274,7 @@ def test_uniform_fit_matches_per_window_least_squares() -> None:
 def test_invariants_kernel_matches_numpy_formulas() -> None:
     """The compiled kernel against the independent vectorised §2 formulas of ``signature.curves``
     (np.cross / einsum), including the degenerate samples."""
-    from signature.curves import _invariants as reference
+    from trajsig.signature.curves import _invariants as reference
 
     rng = np.random.default_rng(2)
     d = rng.normal(size=(500, 6, 3))[:, :5]  # strided, like a fit_columns slice
@@ -322,7 +321,7 @@ def test_uniform_weights_reproduce_polynomial_derivatives() -> None:
 
 def test_edge_rule_option() -> None:
     """The measured edge rule picks from the same candidates; an unknown rule is an InputError."""
-    from signature.noise import choose_windows
+    from trajsig.signature.estimation.noise import choose_windows
 
     c = curves.trefoil(n=150)
     x = c.xyz + np.random.default_rng(3).normal(0, 5e-4 * extent(c.xyz), c.xyz.shape)

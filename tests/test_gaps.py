@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from signature import curves
-from signature.describe import describe, describe_segments
-from signature.errors import InputError, TooShortError
-from signature.gaps import fill_short_gaps, merge_stationary, split_segments
-from signature.trajectory import Trajectory
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.estimation.describe import describe, describe_segments
+from trajsig.signature.gaps import fill_short_gaps, merge_stationary, split_segments
+from trajsig.signature.trajectory import Trajectory
 
 C = curves.helix(n=150)
 

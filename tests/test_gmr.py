@@ -5,17 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from reproduce.gmr import (
+from trajsig.reproduce.gmr import (
     class_signature,
     gmr,
     predict_class,
     reproduce_class,
     sample_gmr,
 )
-from signature import curves
-from signature.class_model import fit_class_model
-from signature.errors import InputError
+from trajsig.signature import curves
+from trajsig.signature.classes.class_model import fit_class_model
+from trajsig.signature.errors import InputError
 
 
 def random_mixture(rng: np.random.Generator, k: int = 3, d: int = 4):
@@ -98,7 +97,7 @@ def test_class_signature_restores_length_duration_and_helix(helix_model) -> None
 
 
 def test_reproduce_class_matches_the_helix(helix_model) -> None:
-    from signature.alignment import aligned_errors
+    from trajsig.signature.matching.alignment import aligned_errors
 
     _, m = helix_model
     rep = reproduce_class(m, n_points=120)

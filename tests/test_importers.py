@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.signature.errors import FileFormatError, InputError
+from trajsig.signature.trajectory_io import load_trajectory
 
-from signature.errors import FileFormatError, InputError
-from signature.trajectory_io import load_trajectory
 from trajsig.importers import (
     EmptyRecordingError,
     ManifestEntry,

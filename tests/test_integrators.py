@@ -9,8 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.linalg import expm
-
-from reproduce.frames import (
+from trajsig.reproduce.frames import (
     accumulate_frames,
     darboux_rotation,
     hat,
@@ -22,10 +21,10 @@ from reproduce.frames import (
     quat_to_matrix,
     rotvec_to_quat,
 )
-from reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
-from reproduce.reproduce import reproduce
-from reproduce.speed import step_lengths
-from signature import curves
+from trajsig.reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.speed import step_lengths
+from trajsig.signature import curves
 
 CURVES = {
     "brief": lambda n, beta: curves.brief_curve(n=n, beta=beta),

@@ -24,14 +24,22 @@ FORBIDDEN_THIRD_PARTY = {
 }
 
 
+def _stage(module: str) -> str:
+    """The layer a dotted module name belongs to: ``trajsig.signature.x`` -> ``signature``."""
+    parts = module.split(".")
+    if parts[0] == "trajsig" and len(parts) > 1 and parts[1] in OURS:
+        return parts[1]
+    return parts[0]
+
+
 def _imports(path: Path) -> set[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     names: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            names.update(a.name.split(".")[0] for a in node.names)
+            names.update(_stage(a.name) for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
+            names.add(_stage(node.module))
     return names
 
 
@@ -45,3 +53,42 @@ def test_import_directions(package: str) -> None:
         bad_3rd = imported & FORBIDDEN_THIRD_PARTY.get(package, set())
         assert not bad_ours, f"{f.relative_to(ROOT)} imports {sorted(bad_ours)}"
         assert not bad_3rd, f"{f.relative_to(ROOT)} imports {sorted(bad_3rd)}"
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_stages_are_imported_through_trajsig() -> None:
+    """No file imports a stage by a bare top-level name (``import capture``): only ``trajsig``
+    is installed, and the bare names belong to other packages on the index."""
+    bare = OURS - {"trajsig"}
+    for f in sorted(ROOT.rglob("*.py")):
+        if ".venv" in f.parts or "build" in f.parts:
+            continue
+        found = _top_level_imports(f) & bare
+        assert not found, f"{f.relative_to(ROOT)} imports {sorted(found)} (use trajsig.<stage>)"
+
+
+def test_only_trajsig_is_installed(tmp_path: Path) -> None:
+    """Outside the repository, the stages import as ``trajsig.X`` and the bare names do not."""
+    import subprocess
+    import sys
+
+    code = (
+        "import importlib, importlib.util\n"
+        "import trajsig.calibration, trajsig.capture, trajsig.signature, trajsig.reproduce\n"
+        "import trajsig.signature.estimation, trajsig.signature.matching, trajsig.signature.classes\n"
+        "print(sorted(n for n in ('calibration', 'capture', 'signature', 'reproduce')\n"
+        "             if importlib.util.find_spec(n) is not None))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                         env={"PATH": "/usr/bin:/bin", "PYTHONNOUSERSITE": "1"}, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

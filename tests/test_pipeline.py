@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.signature.curves import helix
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import load_trajectory
 
-from signature.curves import helix
-from signature.signature_io import load_signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import load_trajectory
 from trajsig import pipeline as pl
 from trajsig import rerun_log as rl
 from trajsig.cli import main
@@ -176,10 +176,11 @@ N_FRAMES = 40
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    from calibration.rig_io import save_rig
-    from calibration.synthetic import make_tm765_rig
-    from capture.hand_scene import HandScene, SceneConfig
-    from capture.paths import HandPath
+    from trajsig.calibration.rig_io import save_rig
+    from trajsig.calibration.synthetic import make_tm765_rig
+    from trajsig.capture.hand_scene import HandScene, SceneConfig
+    from trajsig.capture.paths import HandPath
+
     from trajsig.demo import write_videos
 
     d = tmp_path_factory.mktemp("scene")
@@ -222,7 +223,7 @@ def test_run_writes_every_output(run_out: dict, scene: dict) -> None:
 
 
 def test_run_outputs_have_ordinary_permissions(run_out: dict) -> None:
-    from signature.atomic import current_umask
+    from trajsig.signature.atomic import current_umask
 
     mask = current_umask()
     out = run_out["out"]
@@ -251,7 +252,7 @@ def test_run_report_figures(run_out: dict, scene: dict) -> None:
     assert rep["reproduction"]["scale0p5"]["align_scale"] == pytest.approx(2.0, rel=0.02)
     assert set(rep["timings_s"]) >= {"track", "smooth", "describe", "reproduce", "compare", "total"}
     assert rep["outputs"]["recording"] == "run.rrd"
-    from calibration.rig_io import load_rig
+    from trajsig.calibration.rig_io import load_rig
 
     assert rep["rig"]["baseline"] == pytest.approx(load_rig(scene["rig"]).baseline, rel=1e-9)
 

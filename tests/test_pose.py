@@ -10,16 +10,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from reproduce.pose import fit_pose, fit_pose_full, pose_target, rigid_fit, with_fitted_pose
-from reproduce.reproduce import reproduce
-from signature import curves
-from signature.alignment import aligned_errors, kabsch
-from signature.describe import describe
-from signature.errors import InputError, TooShortError
-from signature.noise import extent
-from signature.signature_io import load_signature, save_signature
-from signature.trajectory import Trajectory
+from trajsig.reproduce.pose import fit_pose, fit_pose_full, pose_target, rigid_fit, with_fitted_pose
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.matching.alignment import aligned_errors, kabsch
+from trajsig.signature.signature_io import load_signature, save_signature
+from trajsig.signature.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

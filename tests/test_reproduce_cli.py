@@ -6,11 +6,11 @@ import argparse
 
 import numpy as np
 import pytest
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.signature import curves
+from trajsig.signature.signature_io import save_signature
+from trajsig.signature.trajectory_io import load_trajectory
 
-from reproduce.reproduce import reproduce
-from signature import curves
-from signature.signature_io import save_signature
-from signature.trajectory_io import load_trajectory
 from trajsig.cli import main
 from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
 
@@ -157,7 +157,7 @@ def test_negative_values_in_lists(files, curve, capsys):
 
 def test_describe_then_reproduce_cli(tmp_path, capsys):
     """describe → reproduce on the command line gives back the original (CONTRACTS.md)."""
-    from signature.trajectory_io import save_trajectory
+    from trajsig.signature.trajectory_io import save_trajectory
 
     c = curves.viviani(n=120)
     save_trajectory(c.trajectory, tmp_path / "traj.csv")

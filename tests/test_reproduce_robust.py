@@ -6,16 +6,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from trajsig.capture.paths import HandPath
+from trajsig.reproduce.channels import fill_torsion, gate_derivative
+from trajsig.reproduce.reproduce import reproduce, reproduce_full
+from trajsig.reproduce.speed import clip_rest_speed, step_lengths
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
-from capture.paths import HandPath
-from reproduce.channels import fill_torsion, gate_derivative
-from reproduce.reproduce import reproduce, reproduce_full
-from reproduce.speed import clip_rest_speed, step_lengths
-from signature import curves
-from signature.describe import describe
-from signature.signature_io import load_signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import load_trajectory, save_trajectory
 from trajsig.cli import main
 
 

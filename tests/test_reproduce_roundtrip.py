@@ -6,13 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from reproduce.metrics import reproduction_metrics
-from reproduce.reproduce import reproduce
-from signature import curves
-from signature.describe import describe
-from signature.signature_io import load_signature, save_signature
-from signature.trajectory import Trajectory
+from trajsig.reproduce.metrics import reproduction_metrics
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.signature_io import load_signature, save_signature
+from trajsig.signature.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from trajsig.calibration.rig import Camera, StereoRig
+from trajsig.signature.curves import helix
+from trajsig.signature.trajectory import Trajectory
 
-from calibration.rig import Camera, StereoRig
-from signature.curves import helix
-from signature.trajectory import Trajectory
 from trajsig import rerun_log as rl
 
 N = 60

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from signature import curves
-from signature.describe import describe
-from signature.noise import choose_windows, noise_sigma
-from signature.trajectory import Trajectory
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import choose_windows, noise_sigma
+from trajsig.signature.trajectory import Trajectory
 
 BASE = curves.brief_curve(n=120)
 TRAJ = BASE.trajectory

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from signature import curves
-from signature.errors import InputError
-from signature.smoothing import adaptive_half_widths, chain, moving_average, wavelet
-from signature.trajectory import Trajectory
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError
+from trajsig.signature.smoothing import adaptive_half_widths, chain, moving_average, wavelet
+from trajsig.signature.trajectory import Trajectory
 
 C = curves.helix(n=400)
 RNG = np.random.default_rng(0)

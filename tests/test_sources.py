@@ -9,12 +9,18 @@ import cv2
 import numpy as np
 import pytest
 from capture_scenes import scene
+from trajsig.calibration.rig_io import save_rig
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.sources import (
+    CaptureWarning,
+    ImageFolderSource,
+    StereoSource,
+    VideoFileSource,
+    open_source,
+)
+from trajsig.capture.stereo_tracking import track_stereo
+from trajsig.signature.trajectory_io import load_trajectory
 
-from calibration.rig_io import save_rig
-from capture.errors import CaptureError
-from capture.sources import CaptureWarning, ImageFolderSource, StereoSource, VideoFileSource, open_source
-from capture.stereo_tracking import track_stereo
-from signature.trajectory_io import load_trajectory
 from trajsig.cli import main
 
 
@@ -140,7 +146,7 @@ def test_track_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert not out2.exists()
     # a rig whose image size does not match the streams
     small = tmp_path / "small.yaml"
-    from calibration.synthetic import make_tm765_rig
+    from trajsig.calibration.synthetic import make_tm765_rig
     save_rig(make_tm765_rig(seed=0, image_size=(640, 480)), small)
     assert main(["track", "--left", str(dl), "--right", str(dr), "--rig", str(small), "-o", str(out2)]) == 1
     assert "640x480" in capsys.readouterr().err and not out2.exists()

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from reproduce.reproduce import reproduce, reproduce_full
-from reproduce.speed import paper_speed, recover_speed, resolve_speed, step_lengths, time_derivative
-from signature import curves
-from signature.errors import InputError
+from trajsig.reproduce.reproduce import reproduce, reproduce_full
+from trajsig.reproduce.speed import paper_speed, recover_speed, resolve_speed, step_lengths, time_derivative
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError
 
 
 def test_time_derivative_exact_for_quartics():

@@ -7,12 +7,11 @@ import json
 import cv2
 import numpy as np
 import pytest
-
-from calibration.board import Board, detect_board
-from calibration.image_io import expand_source, read_grey
-from calibration.projection import project
-from calibration.rig_io import load_rig
-from calibration.synthetic import (
+from trajsig.calibration.board import Board, detect_board
+from trajsig.calibration.image_io import expand_source, read_grey
+from trajsig.calibration.projection import project
+from trajsig.calibration.rig_io import load_rig
+from trajsig.calibration.synthetic import (
     TM765_SIZE,
     add_sensor_noise,
     distort_ideal_image,

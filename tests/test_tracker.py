@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from capture_scenes import scene
-
-from capture.errors import CaptureError
-from capture.tracker import ViewTracker, check_roi
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.tracker import ViewTracker, check_roi
 
 
 def _track_view(kind: str, view: int, n: int) -> tuple[np.ndarray, np.ndarray]:

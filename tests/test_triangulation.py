@@ -7,11 +7,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from calibration.projection import project, project_stereo, to_right, undistort_normalized, undistort_pixels
-from calibration.rig import Camera, RigError, StereoRig
-from calibration.synthetic import make_tm765_rig, rotation_xyz
-from calibration.triangulate import linear_triangulation, triangulate
+from trajsig.calibration.projection import (
+    project,
+    project_stereo,
+    to_right,
+    undistort_normalized,
+    undistort_pixels,
+)
+from trajsig.calibration.rig import Camera, RigError, StereoRig
+from trajsig.calibration.synthetic import make_tm765_rig, rotation_xyz
+from trajsig.calibration.triangulate import linear_triangulation, triangulate
 
 
 @pytest.fixture(scope="module")

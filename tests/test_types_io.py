@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from signature import (
+from trajsig.signature import (
     FileFormatError,
     InputError,
     Signature,
@@ -112,7 +111,7 @@ def test_signature_rejects_non_orthonormal_frame():
 
 
 def test_atomic_write_leaves_nothing_on_error(tmp_path):
-    from signature.atomic import atomic_path
+    from trajsig.signature.atomic import atomic_path
 
     target = tmp_path / "out.csv"
     with pytest.raises(RuntimeError), atomic_path(target) as tmp:

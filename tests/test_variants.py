@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from reproduce.reproduce import reproduce
-from reproduce.variants import (
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variants import (
     frame_from_tn,
     gain_at,
     resample,
@@ -16,9 +15,9 @@ from reproduce.variants import (
     scale_signature,
     validate_frame,
 )
-from signature import curves
-from signature.alignment import align
-from signature.errors import InputError
+from trajsig.signature import curves
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.alignment import align
 
 PAPER_FRAME_16 = [-0.119, 0.588, 0.8, -0.98, -0.199, 0.0]  # Fig. 16 (T, N; three decimals)
 

@@ -7,7 +7,7 @@ import os
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
 
 
 class CommandError(InputError):

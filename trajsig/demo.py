@@ -26,9 +26,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from calibration.rig import StereoRig
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.calibration.rig import StereoRig
 from trajsig.pipeline import (
     PipelineConfig,
     PipelineResult,
@@ -39,6 +37,8 @@ from trajsig.pipeline import (
     run_into,
     staged_output_dir,
 )
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 DEFAULT_OUT = "trajsig-demo"
 
@@ -123,15 +123,15 @@ class DemoResult:
 
 def make_rig(cfg: DemoConfig) -> StereoRig:
     """The true rig."""
-    from calibration.synthetic import make_tm765_rig
+    from trajsig.calibration.synthetic import make_tm765_rig
 
     return make_tm765_rig(seed=cfg.seed, baseline=cfg.baseline, square_size=cfg.square)
 
 
 def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path, Path, Any]:
     """Render the checkerboard views and write them as ``out/left|right/NN.png`` (+ truth.json)."""
-    from calibration.board import Board
-    from calibration.synthetic import render_board_views, write_board_views
+    from trajsig.calibration.board import Board
+    from trajsig.calibration.synthetic import render_board_views, write_board_views
 
     board = Board(cfg.board[0], cfg.board[1], cfg.square)
     views = render_board_views(rig, board, cfg.board_views, seed=cfg.seed, monochrome=True,
@@ -142,8 +142,8 @@ def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path
 
 def calibrate_folders(left: Path, right: Path, board: Any) -> Any:
     """Calibrate the rig from the two image folders (what ``trajsig calibrate`` does)."""
-    from calibration.calibrate import calibrate_images
-    from calibration.image_io import expand_source, read_grey
+    from trajsig.calibration.calibrate import calibrate_images
+    from trajsig.calibration.image_io import expand_source, read_grey
 
     def items(folder: Path) -> Iterator[tuple[str, np.ndarray]]:  # one image at a time
         for p in expand_source(folder):  # type: ignore[union-attr]
@@ -171,8 +171,8 @@ def calibration_figures(result: Any, truth: StereoRig) -> dict[str, Any]:
 
 def hand_scene(rig: StereoRig, cfg: DemoConfig) -> Any:
     """The synthetic signing-hand scene rendered through the true rig."""
-    from capture.hand_scene import HandScene, SceneConfig
-    from capture.paths import HandPath
+    from trajsig.capture.hand_scene import HandScene, SceneConfig
+    from trajsig.capture.paths import HandPath
 
     path = HandPath(shape=cfg.shape, extent=cfg.extent, duration=cfg.duration, n_strokes=cfg.strokes)
     scene_cfg = SceneConfig(path=path, n_frames=cfg.n_frames, fps=cfg.fps, lead_in=cfg.lead_in,
@@ -242,7 +242,7 @@ def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> 
     estimator over the same span), sample by sample at equal times — over the interior samples
     (not flagged ``edge``/``stop``) and over all (``_all``) — and by DTW (``ubar_vs_truth``).
     Relative errors are divided by the truth's median |value|."""
-    from signature.compare import compare_signatures
+    from trajsig.signature.matching.compare import compare_signatures
 
     ia, ib = _match_times(sig.t, sig_true.t, 0.25 / fps)
     out: dict[str, Any] = {"samples_matched": int(ia.size)}
@@ -316,7 +316,7 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
              force: bool = False, say: Callable[[str], None] | None = None,
              progress: bool = False) -> DemoResult:
     """Render, calibrate, track, describe, reproduce and compare; everything into ``out``."""
-    from calibration.rig_io import save_rig
+    from trajsig.calibration.rig_io import save_rig
 
     cfg = config or DemoConfig()
     say = say or (lambda _m: None)

@@ -36,10 +36,10 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import median_filter
 
-from signature.atomic import atomic_write_text
-from signature.errors import FileFormatError, InputError
-from signature.trajectory import Trajectory
-from signature.trajectory_io import read_text_file, save_trajectory
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.errors import FileFormatError, InputError
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import read_text_file, save_trajectory
 
 AUSLAN_RATE_HZ = 25.0
 MSR_RATE_HZ = 15.0

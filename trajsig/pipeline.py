@@ -29,14 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from calibration.rig import StereoRig
-from signature.atomic import current_umask
-from signature.errors import InputError
-from signature.signature_io import save_signature
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
-from signature.trajectory_io import save_trajectory
 from trajsig import __version__
+from trajsig.calibration.rig import StereoRig
+from trajsig.signature.atomic import current_umask
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_io import save_signature
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
+from trajsig.signature.trajectory_io import save_trajectory
 
 REPORT_SCHEMA = "trajsig.report/1"
 SMOOTHING_METHODS = ("moving-average", "wavelet", "none")
@@ -275,7 +275,7 @@ def smooth_stage(traj: Trajectory, method: str = "moving-average",
     """Smooth the tracked trajectory (lost samples stay lost)."""
     if method == "none":
         return traj
-    from signature.smoothing import SMOOTHERS
+    from trajsig.signature.smoothing import SMOOTHERS
 
     if method not in SMOOTHERS:
         raise InputError(f"unknown smoother {method!r} (choose from {', '.join(SMOOTHERS)}, none)")
@@ -295,8 +295,8 @@ def describe_stage(traj: Trajectory, estimator: str = "polyfit",
     original; ``frenet`` keeps the estimator's Frenet pose (cheaper, e.g. when only the
     channels are compared).
     """
-    from reproduce.pose import with_fitted_pose
-    from signature.describe import describe, describe_segments
+    from trajsig.reproduce.pose import with_fitted_pose
+    from trajsig.signature.estimation.describe import describe, describe_segments
 
     if gaps not in GAP_POLICIES:
         raise InputError(f"gap policy must be one of {', '.join(GAP_POLICIES)}, got {gaps!r}")
@@ -314,7 +314,7 @@ def reproduce_stage(sig: Signature, variants: Mapping[str, Mapping[str, Any]]
                     ) -> dict[str, tuple[Trajectory, np.ndarray | None] | str]:
     """Each variant's reproduction and its moving frames (M, 3, 3) (None if resampled), or the
     error message of a variant that could not be reproduced (the first, primary one raises)."""
-    from reproduce.reproduce import reproduce_full
+    from trajsig.reproduce.reproduce import reproduce_full
 
     out: dict[str, tuple[Trajectory, np.ndarray | None] | str] = {}
     for i, (name, kwargs) in enumerate(variants.items()):
@@ -342,7 +342,7 @@ def _pose_preserving(kwargs: Mapping[str, Any]) -> bool:
 def expected_signature(sig: Signature, kwargs: Mapping[str, Any]) -> Signature:
     """The signature a variant asks for: ``sig`` cut (skip), scaled (scale or constant speed
     gain, which scales the geometry) and reversed as :func:`reproduce.reproduce.reproduce` does."""
-    from reproduce.variants import reverse_signature, scale_signature, skip_signature
+    from trajsig.reproduce.variants import reverse_signature, scale_signature, skip_signature
 
     out = skip_signature(sig, int(kwargs.get("skip_first") or 0), int(kwargs.get("skip_last") or 0))
     delta = float(kwargs.get("scale", 1.0) or 1.0) * float(kwargs.get("speed_gain") or 1.0)
@@ -371,8 +371,8 @@ def compare_stage(reference: Trajectory, ref_sig: Signature, rep: Trajectory,
     - ``rms``/``max``/``end`` (L): plain distances at equal times, without alignment, for a
       pose-preserving variant (faithful: it starts from the described pose).
     """
-    from signature.alignment import align
-    from signature.compare import compare_signatures
+    from trajsig.signature.matching.alignment import align
+    from trajsig.signature.matching.compare import compare_signatures
 
     figs: dict[str, Any] = {"samples": len(rep), "arc_length": rep.arc_length()}
     try:
@@ -499,7 +499,7 @@ def _variant_parameters(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The variant's non-default reproduce() arguments, JSON-ready."""
     import inspect
 
-    from reproduce.reproduce import reproduce_full
+    from trajsig.reproduce.reproduce import reproduce_full
 
     defaults = {k: p.default for k, p in inspect.signature(reproduce_full).parameters.items()
                 if p.default is not inspect.Parameter.empty}
@@ -559,7 +559,7 @@ def log_results(logger: Any, traj: Trajectory, processed: Processed, config: Pip
 
 def write_report(report: Mapping[str, Any], path: str | os.PathLike[str]) -> None:
     """report.json (NaN → null), atomically."""
-    from signature.atomic import atomic_write_text
+    from trajsig.signature.atomic import atomic_write_text
 
     atomic_write_text(path, json.dumps(_finite(report), indent=2, sort_keys=False) + "\n")
 
@@ -640,7 +640,7 @@ class Tracked:
 def open_stereo(left: str | os.PathLike[str], right: str | os.PathLike[str], sync: str = "strict",
                 fps: float | None = None, max_frames: int | None = None) -> Any:
     """A :class:`capture.sources.StereoSource` for two SRC arguments (video, folder or glob)."""
-    from capture.sources import StereoSource, open_source
+    from trajsig.capture.sources import StereoSource, open_source
 
     src = StereoSource(open_source(left, fps), open_source(right, fps), sync=sync)
     return src if max_frames is None else _Limited(src, max_frames)
@@ -677,7 +677,7 @@ def track_stage(source: Any, rig: StereoRig, options: Mapping[str, Any] | None =
     ``logger`` every frame pair is logged as it is tracked (images + window + centre), so the
     video is decoded once and never buffered.
     """
-    from capture.stereo_tracking import track_stereo
+    from trajsig.capture.stereo_tracking import track_stereo
 
     opts = dict(options or {})
     on_frame = None
@@ -804,7 +804,7 @@ def run_pipeline(left: str | os.PathLike[str], right: str | os.PathLike[str], ri
             res = run_into(tmp, left, right, rig, cfg, rrd=target, sync=sync, fps=fps, inputs=inputs,
                            progress=progress, say=say)
         else:
-            from signature.atomic import atomic_path
+            from trajsig.signature.atomic import atomic_path
 
             with atomic_path(rrd_p) as tmp_rrd:
                 res = run_into(tmp, left, right, rig, cfg, rrd=tmp_rrd, sync=sync, fps=fps, inputs=inputs,

@@ -41,9 +41,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from calibration.rig import Camera, StereoRig
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.calibration.rig import Camera, StereoRig
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 APP_ID = "trajsig"
 VIEWS = ("left", "right")

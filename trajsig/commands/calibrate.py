@@ -13,12 +13,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from calibration.board import Board, BoardError
-from calibration.calibrate import MODELS, CalibrationOptions, calibrate_images, format_report
-from calibration.image_io import VideoSpec, expand_source, iter_grey_frames, source_length
-from calibration.rig_io import save_camera_info, save_rig
-from signature.atomic import atomic_write_text
+from trajsig.calibration.board import Board, BoardError
+from trajsig.calibration.calibrate import MODELS, CalibrationOptions, calibrate_images, format_report
+from trajsig.calibration.image_io import VideoSpec, expand_source, iter_grey_frames, source_length
+from trajsig.calibration.rig_io import save_camera_info, save_rig
 from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.signature.atomic import atomic_write_text
 
 HELP = "calibrate a stereo pair from checkerboard images or videos (writes the rig YAML/JSON)"
 

@@ -10,12 +10,12 @@ import math
 import sys
 from pathlib import Path
 
-from signature.atomic import atomic_write_text
-from signature.class_model import load_models
-from signature.classify import METHODS, DTWClassifier, classify
 from trajsig.cli_common import CommandError, add_force, check_outputs, positive_int
 from trajsig.commands.learn import _fraction, describe_entries
 from trajsig.importers import read_manifest
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.classes.classify import METHODS, DTWClassifier, classify
 
 HELP = "classify trajectories by signature DTW nearest neighbour or class-model likelihood"
 

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from signature.atomic import atomic_write_text
-from signature.errors import FileFormatError, InputError
-from signature.signature_type import CHANNELS
 from trajsig.cli_common import add_force, check_outputs
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.errors import FileFormatError, InputError
+from trajsig.signature.signature_type import CHANNELS
 
 HELP = "compare two signatures or two trajectories (DTW, ū = 2u/(P+Q), rigid-alignment errors)"
 
@@ -52,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "compare", help=HELP, description=HELP + ". Each input is a signature (CSV with "
         "t,kappa,kappa_s,tau,tau_s or NPZ) or a trajectory (CSV with t,x,y,z or NPZ); both must be "
-        "of the same kind. Trajectories are described first (signature.describe).",
+        "of the same kind. Trajectories are described first (signature.estimation.describe).",
         epilog="JSON keys: u, ubar, normalized, path_length, n_a, n_b, ... and for trajectories rms, "
         "max (length unit of the input), n_pairs, correspondence, arc_length_ratio (B over A; A "
         "measured over the stretch paired with B when pairing by index or time; null if A has no "
@@ -143,7 +143,7 @@ def reproduction_extras(a, b, res) -> dict[str, float | None]:
     """``arc_length_ratio`` (B over A) and, when B has the column, ``frame_orth_err`` for two
     trajectories (:mod:`reproduce.metrics`). With index/time pairing, A is measured over the time
     span of its rows paired with B (a reproduction may cover only the described stretch)."""
-    from reproduce.metrics import arc_length_ratio, frame_orth_error
+    from trajsig.reproduce.metrics import arc_length_ratio, frame_orth_error
 
     span = None
     if res.correspondence in ("index", "time") and res.pairs is not None and len(res.pairs):
@@ -181,8 +181,8 @@ def _text(res, extras: dict[str, float | None]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from signature.compare import compare_signatures, compare_trajectories
-    from signature.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.compare import compare_signatures, compare_trajectories
+    from trajsig.signature.matching.dtw_cost import ChannelScaling
 
     if args.path_out is not None:
         check_outputs([args.path_out], [args.a, args.b], args.force)
@@ -195,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
     need_path = args.path_out is not None
     extras: dict[str, float | None] = {}
     if kind_a == "signature":
-        from signature.signature_io import load_signature
+        from trajsig.signature.signature_io import load_signature
 
         sa, sb = load_signature(args.a), load_signature(args.b)
         for name, s in ((args.a, sa), (args.b, sb)):
@@ -206,9 +206,9 @@ def run(args: argparse.Namespace) -> int:
                                  metric=args.metric, return_path=need_path,
                                  arc_resample=args.arc_resample)
     else:
-        from signature.compare import MIN_VALID_SAMPLES
-        from signature.errors import TooShortError
-        from signature.trajectory_io import load_trajectory
+        from trajsig.signature.errors import TooShortError
+        from trajsig.signature.matching.compare import MIN_VALID_SAMPLES
+        from trajsig.signature.trajectory_io import load_trajectory
 
         ta, tb = load_trajectory(args.a), load_trajectory(args.b)
         for name, t in ((args.a, ta), (args.b, tb)):

@@ -11,13 +11,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from reproduce.pose import with_fitted_pose
-from signature.describe import ESTIMATORS, describe_segments
-from signature.signature_io import save_signature
-from signature.smoothing import chain
-from signature.trajectory_io import load_trajectory
 from trajsig.cli_common import CommandError, add_force, check_outputs
 from trajsig.commands.smooth import add_smoothing_options, smoothing_steps
+from trajsig.reproduce.pose import with_fitted_pose
+from trajsig.signature.estimation.describe import ESTIMATORS, describe_segments
+from trajsig.signature.signature_io import save_signature
+from trajsig.signature.smoothing import chain
+from trajsig.signature.trajectory_io import load_trajectory
 
 POSES = ("fitted", "frenet")
 HELP = "compute the generalized signature [kappa, kappa_s, tau, tau_s] (+ speed) of a trajectory"

@@ -8,11 +8,11 @@ import argparse
 import math
 from pathlib import Path
 
-from signature.class_model import load_models
-from signature.signature_io import save_signature
-from signature.trajectory_io import save_trajectory
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
 from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
+from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.signature_io import save_signature
+from trajsig.signature.trajectory_io import save_trajectory
 
 HELP = "generate a signature or trajectory of a motion class by GMR (optionally sampled variants)"
 
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([out, *extra], inputs, args.force)
     models = load_models(args.model)
     model = models.model(args.label)
-    from reproduce.gmr import reproduce_class
+    from trajsig.reproduce.gmr import reproduce_class
 
     try:
         rep = reproduce_class(model, n_points=args.n_points, duration=args.duration,

@@ -13,11 +13,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from signature.class_model import DEFAULT_COMPONENTS, NORMALISATIONS, fit_class_models, save_models
-from signature.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from signature.dtw_cost import ChannelScaling
-from signature.signature_type import Signature
-from signature.trajectory_io import load_trajectory
 from trajsig import __version__
 from trajsig.cli_common import (
     CommandError,
@@ -28,6 +23,16 @@ from trajsig.cli_common import (
     positive_int,
 )
 from trajsig.importers import ManifestEntry, read_manifest
+from trajsig.signature.classes.class_model import (
+    DEFAULT_COMPONENTS,
+    NORMALISATIONS,
+    fit_class_models,
+    save_models,
+)
+from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from trajsig.signature.matching.dtw_cost import ChannelScaling
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory_io import load_trajectory
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
 
@@ -55,8 +60,8 @@ def _fraction(text: str) -> float:
 
 
 def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
-    """Signature-estimator options (``signature.describe``) stored in the model."""
-    g = parser.add_argument_group("description (signature.describe)")
+    """Signature-estimator options (``signature.estimation.describe``) stored in the model."""
+    g = parser.add_argument_group("description (signature.estimation.describe)")
     g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
                    help="signature estimator (default polyfit)")
     g.add_argument("--window", type=int, default=None, metavar="W",
@@ -104,7 +109,7 @@ def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "learn", help=HELP,
-        description=HELP + ". Each trajectory is described (signature.describe); per label a "
+        description=HELP + ". Each trajectory is described (signature.estimation.describe); per label a "
         "Gaussian mixture over [time, kappa, kappa_s, tau, tau_s, speed] rows (time-normalised, "
         "length-normalised, asinh-scaled; optionally DTW-aligned to the class medoid) is fitted "
         "with the number of components chosen by BIC. The model file (NPZ, no pickles) also holds "

@@ -10,12 +10,6 @@ import argparse
 import re
 from typing import Any
 
-from reproduce.integrators import INTEGRATORS
-from reproduce.reproduce import reproduce
-from reproduce.speed import SPEED_SOURCES
-from reproduce.variants import RESAMPLE_METHODS, load_gain_profile
-from signature.signature_io import load_signature
-from signature.trajectory_io import save_trajectory
 from trajsig.cli_common import (
     CommandError,
     add_force,
@@ -24,6 +18,12 @@ from trajsig.cli_common import (
     non_negative_int,
     positive_float,
 )
+from trajsig.reproduce.integrators import INTEGRATORS
+from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.speed import SPEED_SOURCES
+from trajsig.reproduce.variants import RESAMPLE_METHODS, load_gain_profile
+from trajsig.signature.signature_io import load_signature
+from trajsig.signature.trajectory_io import save_trajectory
 
 
 def add_variant_arguments(parser: argparse.ArgumentParser) -> None:

@@ -42,8 +42,8 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
 
 def tracking_config(args: argparse.Namespace) -> Any:
     """The stereo tracker's configuration from the tracking options (as ``trajsig track``)."""
-    from capture.stereo_tracking import StereoTrackingConfig
-    from capture.tracker import TrackerConfig
+    from trajsig.capture.stereo_tracking import StereoTrackingConfig
+    from trajsig.capture.tracker import TrackerConfig
 
     bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
     tracker = TrackerConfig(background=bg) if args.min_confidence is None else \
@@ -96,7 +96,7 @@ def variant_name(kwargs: dict[str, Any]) -> str:
              "skip_last", "reverse", "integrator", "speed_from", "length"}
     import inspect
 
-    from reproduce.reproduce import reproduce_full
+    from trajsig.reproduce.reproduce import reproduce_full
 
     defaults = {k: p.default for k, p in inspect.signature(reproduce_full).parameters.items()}
     for k, v in kwargs.items():  # options added to reproduce() later
@@ -151,7 +151,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from calibration.rig_io import load_rig
+    from trajsig.calibration.rig_io import load_rig
     from trajsig.commands.reproduce import variant_kwargs
     from trajsig.pipeline import PipelineConfig, run_pipeline
 

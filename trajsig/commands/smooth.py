@@ -9,9 +9,9 @@ import argparse
 import sys
 from typing import Any
 
-from signature.smoothing import SMOOTHERS, chain
-from signature.trajectory_io import load_trajectory, save_trajectory
 from trajsig.cli_common import CommandError, add_force, check_outputs
+from trajsig.signature.smoothing import SMOOTHERS, chain
+from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
 HELP = "smooth a trajectory (adaptive moving average and/or wavelet smoother, paper Sec. 6.1)"
 

@@ -12,13 +12,13 @@ import sys
 import warnings
 from typing import Any
 
-from calibration.rig_io import load_rig
-from capture.debug_video import DebugVideo
-from capture.sources import SYNC_POLICIES, StereoSource, open_source
-from capture.stereo_tracking import StereoTrackingConfig, track_stereo
-from capture.tracker import TrackerConfig
-from signature.trajectory_io import save_trajectory
+from trajsig.calibration.rig_io import load_rig
+from trajsig.capture.debug_video import DebugVideo
+from trajsig.capture.sources import SYNC_POLICIES, StereoSource, open_source
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+from trajsig.capture.tracker import TrackerConfig
 from trajsig.cli_common import add_force, check_outputs, float_list, positive_float
+from trajsig.signature.trajectory_io import save_trajectory
 
 HELP = "track the hand in a stereo pair of streams (CamShift) and triangulate a 3-D trajectory"
 

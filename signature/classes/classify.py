@@ -1,12 +1,12 @@
 """Recognition of a motion by its signature: DTW nearest neighbours and class-model likelihood.
 
-* **DTW k-NN** (:class:`DTWClassifier`): the query's DTW features (``signature.dtw_cost``:
+* **DTW k-NN** (:class:`DTWClassifier`): the query's DTW features (``signature.matching.dtw_cost``:
   arc-length-normalised, signed-sqrt derivatives, per-channel robust scales fitted over the
-  *training* templates) are matched against every template with ``signature.dtw_search.knn``
+  *training* templates) are matched against every template with ``signature.matching.dtw_search.knn``
   (LB_Keogh-style lower bounds + early abandoning, exact), symmetric2 steps, a Sakoe–Chiba
   window of ``window`` × the query length (default 10 %), ranked by ū = 2u/(P+Q). Optionally
   (``arc_resample=True``) every signature is first resampled to uniform arc length
-  (``signature.dtw_cost.resample_arc_length``, same sample count), so the band follows shape
+  (``signature.matching.dtw_cost.resample_arc_length``, same sample count), so the band follows shape
   rather than timing; per-channel ``weights`` (for example (1, 0, 0, 0): κ only) come from the
   channel scaling. Both are off by default (all four channels, time samples). With k = 1
   the label is the nearest template's; with k > 1 the majority, ties to the nearest. The score
@@ -28,13 +28,17 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-
-from signature.class_model import ClassModelSet, prepare_instance
-from signature.dtw_cost import ChannelScaling, fit_channel_scaling, resample_arc_length, signature_features
-from signature.dtw_search import TemplateSet, build_templates, knn
-from signature.errors import InputError, TooShortError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.classes.class_model import ClassModelSet, prepare_instance
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.matching.dtw_cost import (
+    ChannelScaling,
+    fit_channel_scaling,
+    resample_arc_length,
+    signature_features,
+)
+from trajsig.signature.matching.dtw_search import TemplateSet, build_templates, knn
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 METHODS = ("dtw", "likelihood")
 DEFAULT_WINDOW = 0.1
@@ -203,9 +207,9 @@ DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", 
 
 
 def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = None) -> Signature:
-    """Describe a trajectory for class modelling / recognition (``signature.describe``).
+    """Describe a trajectory for class modelling / recognition (``signature.estimation.describe``).
 
-    ``options`` are :func:`signature.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
+    ``options`` are :func:`signature.estimation.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
     ``smooth``: smoothers applied to the trajectory first, ``[[name, {options}], ...]`` as for
     :func:`signature.smoothing.chain` (JSON-serialisable; default none; a value the smoother
     returns as NaN at a valid sample keeps its unsmoothed value). A
@@ -214,9 +218,9 @@ def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = Non
     longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
     ``InputError``/``TooShortError`` if nothing can be described.
     """
-    from signature.describe import MIN_SAMPLES, describe
-    from signature.gaps import split_segments
-    from signature.smoothing import chain
+    from trajsig.signature.estimation.describe import MIN_SAMPLES, describe
+    from trajsig.signature.gaps import split_segments
+    from trajsig.signature.smoothing import chain
 
     opts = dict(options or {})
     unknown = set(opts) - set(DESCRIBE_KEYS)

@@ -11,13 +11,13 @@ them by ū = 2u/(P+Q) (default; comparable across template lengths) or by u. The
    row and each column is entered once along any path, at a cost no smaller than its bound; the
    entry weights sum to the path's P+Q); for symmetric1 the larger one is used. Channels with a
    NaN inside an envelope contribute nothing, which keeps the bound valid under the kernel's NaN
-   renormalisation (:mod:`signature.dtw`);
+   renormalisation (:mod:`signature.matching.dtw`);
 2. visits templates in increasing bound order, stops as soon as a bound exceeds the current
    k-th best, and runs the DTW with early abandoning: a template is dropped at the first row
    whose smallest accumulated cost — plus, when the envelope bound is in use, the row bounds of
    all rows still to come (the UCR-suite cumulative bound) — reaches the k-th best.
 
-The result is exact: the same neighbours and distances as running :func:`signature.dtw.dtw`
+The result is exact: the same neighbours and distances as running :func:`signature.matching.dtw.dtw`
 against every template. Subsequence (open-end) search is not supported.
 """
 
@@ -29,9 +29,8 @@ from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
-
-from signature.dtw import _codes, _dtw_kernel, _row_costs, _weights, as_sequence, band_nb
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
+from trajsig.signature.matching.dtw import _codes, _dtw_kernel, _row_costs, _weights, as_sequence, band_nb
 
 RANKS = ("ubar", "u")
 
@@ -360,7 +359,7 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
         query: (P, C) features (same channels as the templates).
         templates: from :func:`build_templates`.
         k: number of neighbours (≤ number of templates).
-        step, window, metric, weights: as :func:`signature.dtw.dtw` (window in samples of each
+        step, window, metric, weights: as :func:`signature.matching.dtw.dtw` (window in samples of each
             template, around the rescaled diagonal).
         rank_by: ``"ubar"`` (2u/(P+Q), default) or ``"u"``.
         bounds: ``"envelope"`` (envelope + endpoint bounds), ``"endpoints"`` (O(1) endpoint

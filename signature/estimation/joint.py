@@ -5,7 +5,7 @@ Menger curvature (3 points), κ_s (5 points), centred torsion (5 points, mean of
 backward first-order tetrahedron estimates, second order at P_i) and τ_s (7 points). Full
 four-channel values exist at samples 3..N−4: three samples are lost at each end, like Wu & Li's
 robust signature. These stencils amplify noise like h^−k (k = 2, 3, 3, 4); use them on clean or
-pre-smoothed, low-rate data — :mod:`signature.estimate_polyfit` is the default.
+pre-smoothed, low-rate data — :mod:`signature.estimation.polyfit` is the default.
 
 Speed: the arc length of each interval is the chord corrected for the mean Menger curvature of
 its ends, Δs = c·(1 + κ̄²c²/24) (exact to O(c⁵) on a circle), and the speed at P_i is
@@ -17,8 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from signature.errors import TooShortError
+from trajsig.signature.errors import TooShortError
 
 LOST = 3
 """Samples lost at each end."""

@@ -23,8 +23,7 @@ import numba as nb
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
-
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
 
 MAX_DERIV = 4
 UNIFORM_RTOL = 1e-6

@@ -22,7 +22,7 @@ motion. :func:`signature_features` maps a :class:`~signature.signature_type.Sign
    capped at ±x₀ π/2; it limits the singular spikes near κ → 0 and at corners. Off by default.
 
 NaN (for example τ where κ ≈ 0) stays NaN: the DTW kernel drops such channels per sample pair
-and renormalises the weights (:mod:`signature.dtw`). ``weights`` are the per-channel DTW weights.
+and renormalises the weights (:mod:`signature.matching.dtw`). ``weights`` are the per-channel DTW weights.
 """
 
 from __future__ import annotations
@@ -33,9 +33,8 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
-
-from signature.errors import InputError
-from signature.signature_type import CHANNELS, Signature
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import CHANNELS, Signature
 
 DERIVATIVE_MODES = ("signed_sqrt", "linear")
 LENGTH_MODES = ("auto", "arc", "none")

@@ -11,8 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from signature.errors import InputError, TooShortError
+from trajsig.signature.errors import InputError, TooShortError
 
 MIN_PAIRS = 3
 

@@ -1,11 +1,11 @@
 """Compare two signatures (DTW, Wu & Li 2010 Eq. 15) or two trajectories (DTW on their
 signatures plus positional errors after rigid alignment).
 
-``compare_signatures`` turns both signatures into DTW features (:mod:`signature.dtw_cost`) and
-runs :func:`signature.dtw.dtw`. Samples whose features are all NaN are left out of the DTW; the
+``compare_signatures`` turns both signatures into DTW features (:mod:`signature.matching.dtw_cost`) and
+runs :func:`signature.matching.dtw.dtw`. Samples whose features are all NaN are left out of the DTW; the
 returned path indexes the *signature samples* (0..M−1) either way.
 
-``compare_trajectories`` describes each trajectory (``signature.describe.describe``), compares the
+``compare_trajectories`` describes each trajectory (``signature.estimation.describe.describe``), compares the
 signatures, and reports the RMS and maximum distance between corresponding positions after the
 best rigid motion (Kabsch; similarity with ``align_scale``). Correspondence (``correspondence``):
 
@@ -31,19 +31,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from signature.alignment import align
-from signature.dtw import dtw
-from signature.dtw_cost import (
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.matching.alignment import align
+from trajsig.signature.matching.dtw import dtw
+from trajsig.signature.matching.dtw_cost import (
     DEFAULT_SCALING,
     ChannelScaling,
     resample_arc_length,
     resolve_length,
     signature_features,
 )
-from signature.errors import InputError, TooShortError
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 MIN_VALID_SAMPLES = 7
 CORRESPONDENCES = ("auto", "index", "time", "dtw")
@@ -55,7 +54,7 @@ class ComparisonResult:
 
     Attributes:
         kind: ``"signature"`` or ``"trajectory"``.
-        u, ubar, normalized, path_length: as :class:`signature.dtw.DTWResult` (feature units;
+        u, ubar, normalized, path_length: as :class:`signature.matching.dtw.DTWResult` (feature units;
             dimensionless with the default arc-length normalisation).
         path: (L, 2) int64 signature-sample indices (i in a, j in b), or None.
         path_times: (L, 2) float64 times in s of the path's samples, or None.
@@ -145,10 +144,10 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: ChannelScaling | 
 
     The default scaling (``DEFAULT_SCALING``) normalises by each signature's arc length when
     both carry ``speed`` (similarity-invariant), else compares in 1/L units; see
-    :mod:`signature.dtw_cost`. In open-end (subsequence) modes an arc-length normalisation uses
+    :mod:`signature.matching.dtw_cost`. In open-end (subsequence) modes an arc-length normalisation uses
     b's length for both, since a is only part of b. ``window``: samples of b, or a fraction of
     max(P, Q) if a float in (0, 1). ``arc_resample`` first resamples each signature uniformly in
-    arc length (same sample count; :func:`signature.dtw_cost.resample_arc_length`) — the path and
+    arc length (same sample count; :func:`signature.matching.dtw_cost.resample_arc_length`) — the path and
     ``n_a``/``n_b`` then refer to the resampled samples, ``path_times`` to interpolated times.
     """
     if arc_resample:
@@ -267,7 +266,7 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
 
     Args:
         a, b: trajectories (b is aligned onto a); each needs ≥ 7 valid samples.
-        estimator, describe_options: passed to ``signature.describe.describe_segments``; a
+        estimator, describe_options: passed to ``signature.estimation.describe.describe_segments``; a
             trajectory with gaps longer than ``max_gap`` is described on its longest stretch.
         scaling, step, window, metric: as :func:`compare_signatures`.
         correspondence: ``auto``/``index``/``time``/``dtw`` (module docstring).
@@ -279,7 +278,9 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
 
     Returns a ComparisonResult with ``rms`` and ``max`` in the trajectories' length unit.
     """
-    from signature.describe import describe_segments  # lazy: the estimator stack is heavier
+    from trajsig.signature.estimation.describe import (
+        describe_segments,  # lazy: the estimator stack is heavier
+    )
 
     _check_trajectory(a, names[0])
     _check_trajectory(b, names[1])

@@ -44,8 +44,7 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-
-from signature.errors import InputError
+from trajsig.signature.errors import InputError
 
 STEPS = ("symmetric1", "symmetric2")
 METRICS = ("l2", "l1", "sqeuclidean")

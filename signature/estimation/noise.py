@@ -22,9 +22,8 @@ from functools import lru_cache
 from math import comb
 
 import numpy as np
-
-from signature.errors import InputError
-from signature.estimate_polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
+from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
 
 MAD_TO_SIGMA = 1.0 / 0.6745
 

@@ -7,9 +7,10 @@ the whole gap policy (split at long gaps) and describes each segment.
 Estimators:
 
 - ``polyfit`` (default): local polynomial fits against the real timestamps, window and degree
-  per derivative order chosen from the estimated noise level (:func:`signature.noise.choose_windows`)
-  unless given (τ then uses its own third-derivative window, chosen along the binormal;
-  ``params['tau_half_width']``). Every sample is described (``lost_start = lost_end = 0``); the
+  per derivative order chosen from the estimated noise level
+  (:func:`signature.estimation.noise.choose_windows`) unless given (τ then uses its own
+  third-derivative window, chosen along the binormal; ``params['tau_half_width']``). Every
+  sample is described (``lost_start = lost_end = 0``); the
   first and last m samples come from shifted windows and are flagged ``edge``; with the default
   window choice their κ, τ (and κ_s, τ_s) use the measured-MSE edge fits of the 2nd–4th
   derivatives (``params['curvature_edge']``, ``edge_half_widths``), their frame the main fit's.
@@ -50,12 +51,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-
-from signature import degenerate as dg
-from signature.errors import InputError, TooShortError
-from signature.estimate_joint import LOST as JOINT_LOST
-from signature.estimate_joint import joint_signature
-from signature.estimate_polyfit import (
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.estimation import degenerate as dg
+from trajsig.signature.estimation.joint import LOST as JOINT_LOST
+from trajsig.signature.estimation.joint import joint_signature
+from trajsig.signature.estimation.noise import choose_windows, extent, noise_sigma
+from trajsig.signature.estimation.polyfit import (
     MAX_DERIV,
     Invariants,
     fit_at,
@@ -64,10 +65,9 @@ from signature.estimate_polyfit import (
     is_uniform,
     uniform_weights,
 )
-from signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
-from signature.noise import choose_windows, extent, noise_sigma
-from signature.signature_type import Signature
-from signature.trajectory import Trajectory
+from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
+from trajsig.signature.signature_type import Signature
+from trajsig.signature.trajectory import Trajectory
 
 MIN_SAMPLES = 7
 ESTIMATORS = ("polyfit", "joint")

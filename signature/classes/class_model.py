@@ -57,10 +57,9 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-
-from signature.atomic import atomic_path
-from signature.errors import FileFormatError, InputError, TooShortError
-from signature.signature_type import CHANNELS, Signature
+from trajsig.signature.atomic import atomic_path
+from trajsig.signature.errors import FileFormatError, InputError, TooShortError
+from trajsig.signature.signature_type import CHANNELS, Signature
 
 SIG_CHANNELS = (*CHANNELS, "speed")
 """The five modelled signature channels, in row order after ``time``."""
@@ -206,7 +205,7 @@ def prepare_instance(sig: Signature, *, normalise: str = "length", n_points: int
 def align_rows(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """DTW-align scaled rows ``values`` (n, C) to ``reference`` (m, C): returns (m, C), the mean
     of the rows matched to each reference sample (symmetric2, full window)."""
-    from signature.dtw import dtw
+    from trajsig.signature.matching.dtw import dtw
 
     res = dtw(reference, values, step="symmetric2", return_path=True)
     path = res.path
@@ -221,7 +220,7 @@ def align_rows(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 def medoid(sequences: Sequence[np.ndarray]) -> int:
     """Index of the sequence with the smallest summed DTW distance (symmetric2 ū) to the others."""
-    from signature.dtw import dtw_distance
+    from trajsig.signature.matching.dtw import dtw_distance
 
     n = len(sequences)
     d = np.zeros((n, n))
@@ -477,7 +476,7 @@ class ClassModelSet:
         templates: the training signatures with their labels (for DTW 1-NN).
         describe_options: how trajectories were described (estimator and options, JSON), so a
             query trajectory is described the same way.
-        dtw_options: DTW matching options for the templates (JSON; read by ``signature.classify``).
+        dtw_options: DTW matching options for the templates (JSON; read by ``signature.classes.classify``).
         metadata: free JSON (trajsig version, manifest, ...).
     """
 

@@ -1,0 +1,1 @@
+"""Motion classes: GMM cluster signatures (Section 3.2) and 1-NN/GMM classification."""

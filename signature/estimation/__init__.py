@@ -1,0 +1,1 @@
+"""Signature estimation: the polyfit and joint estimators, noise and window choice, degeneracy flags."""
