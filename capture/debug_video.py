@@ -19,10 +19,9 @@ from trajsig.calibration.projection import project, to_right, undistort_normaliz
 from trajsig.calibration.rig import StereoRig
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.sources import StereoFrame
+from trajsig.capture.status import TrackStatus
 from trajsig.capture.tracker import Observation
 from trajsig.signature.atomic import atomic_path
-
-_STATUS_TEXT = {0: "tracked", 1: "lost L", 2: "lost R", 3: "lost", 4: "epipolar", 5: "unreadable"}
 
 
 def epipolar_curve(rig: StereoRig, uv: np.ndarray, from_left: bool, depths: np.ndarray | None = None
@@ -83,7 +82,7 @@ class DebugVideo:
             raise CaptureError("DebugVideo.add outside its with-block")
         sl, sr = self.rig.left.image_size, self.rig.right.image_size
         views = [_bgr(fr.left, sl), _bgr(fr.right, sr)]
-        ok = status == 0
+        ok = status == TrackStatus.TRACKED
         for v, (img, o) in enumerate(zip(views, (ol, orr), strict=True)):
             x, y, w, h = o.search
             if w > 0 and h > 0:
@@ -105,7 +104,7 @@ class DebugVideo:
         canvas = np.zeros((h, sl[0] + sr[0], 3), np.uint8)
         canvas[:sl[1], :sl[0]] = views[0]
         canvas[:sr[1], sl[0]:] = views[1]
-        text = f"frame {fr.index}  t={fr.t:.3f}s  {_STATUS_TEXT.get(status, str(status))}"
+        text = f"frame {fr.index}  t={fr.t:.3f}s  {TrackStatus(status).short}"
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
         self._writer.write(canvas)

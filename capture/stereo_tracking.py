@@ -1,43 +1,49 @@
-"""Stereo hand tracking: two CamShift trackers → epipolar check → triangulation → Trajectory.
+"""Stereo hand tracking: two view trackers → epipolar check → triangulation → Trajectory.
 
 Streaming: frames are processed one pair at a time; only the first ``init_frames`` pairs are
 held while the hand is found automatically (motion + skin colour, :mod:`capture.detect`), after
 which the trackers are run backwards through those frames to the first one and then forwards
-over the whole stream. Per-frame results are a few numbers, so memory does not grow with the
-video beyond O(N) scalars.
+over the whole stream. Per-frame results are a few numbers (:class:`capture.records.FrameRecord`),
+so memory does not grow with the video beyond O(N) scalars.
+
+The work is done by a :class:`StereoTrackingSession` with named steps (size check, ROI or
+automatic initialisation, one step per pair, the result); :func:`track_stereo` runs one.
 
 Output :class:`signature.Trajectory` (world = left camera frame, rig length units): one row per
 frame; lost frames keep their row with NaN coordinates. Columns: ``frame``, ``u_left``,
 ``v_left``, ``u_right``, ``v_right`` (sub-pixel centres, distorted px), ``conf_left``,
 ``conf_right`` (0..1), ``area_left``, ``area_right`` (px²), ``reproj_err_px``,
-``epipolar_err_px``, ``status`` (see :data:`STATUS`).
+``epipolar_err_px``, ``status`` (:class:`capture.status.TrackStatus`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 from trajsig.calibration.projection import undistort_pixels
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors, triangulate
-from trajsig.capture.detect import (
-    Candidate,
-    DetectConfig,
-    clean_background,
-    detect_candidates,
-    downscaled,
-    skin_mask,
-)
+from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.pairing import (
+    choose_pair,
+    detections_agree,
+    epipolar_error_px,
+    hand_pixels,
+    update_pair,
+)
+from trajsig.capture.records import FrameRecord, RecordTable
 from trajsig.capture.sources import StereoFrame, StereoSource
+from trajsig.capture.status import TrackStatus
 from trajsig.capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
 from trajsig.signature.trajectory import Trajectory
 
-#: ``status`` column codes.
-STATUS = {0: "tracked", 1: "lost in left view", 2: "lost in right view", 3: "lost in both views",
-          4: "epipolar constraint broken", 5: "frame unreadable"}
+__all__ = ["StereoTrackingConfig", "StereoTrackingSession", "TrackingResult", "choose_pair",
+           "epipolar_error_px", "track_stereo"]
+
+Roi = tuple[int, int, int, int]
 
 
 @dataclass(frozen=True)
@@ -80,51 +86,237 @@ class TrackingResult:
 
     trajectory: Trajectory
     init_frame: int
-    init_rois: tuple[tuple[int, int, int, int], tuple[int, int, int, int]]
+    init_rois: tuple[Roi, Roi]
     n_frames: int
     n_unreadable: int
 
 
 FrameCallback = Callable[[StereoFrame, Observation, Observation, int], None]
 
-
-def _check_size(img: np.ndarray, rig_size: tuple[int, int], view: str, name: str) -> None:
-    if (img.shape[1], img.shape[0]) != tuple(rig_size):
-        raise CaptureError(f"{view} stream {name} has {img.shape[1]}x{img.shape[0]} frames but the rig's "
-                           f"{view} camera is {rig_size[0]}x{rig_size[1]}")
+_NAN2 = np.full(2, np.nan)
+_NO_OBS = Observation(_NAN2, _NAN2, None, None, 0.0, 0.0, True, (0, 0, 0, 0))
 
 
-def epipolar_error_px(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray) -> float:
-    """Epipolar distance (undistorted px) of one pair of distorted pixel points."""
-    ul = undistort_pixels(rig.left, np.asarray(uv_left, dtype=np.float64).reshape(1, 2))
-    ur = undistort_pixels(rig.right, np.asarray(uv_right, dtype=np.float64).reshape(1, 2))
-    return float(epipolar_errors(rig, ul, ur)[0])
+class StereoTrackingSession:
+    """One stereo tracking run over a :class:`StereoSource`, in named steps.
+
+    Parameters
+    ----------
+    source : StereoSource
+        Synchronised stereo frames.
+    rig : StereoRig
+        The calibrated rig (its image sizes must match the streams).
+    config : StereoTrackingConfig, optional
+    progress : callable, optional
+        Called with 1 after each processed pair.
+    on_frame : callable, optional
+        Called per processed pair with ``(frame, left obs, right obs, status)`` (debug video).
+    """
+
+    def __init__(self, source: StereoSource, rig: StereoRig, config: StereoTrackingConfig | None = None,
+                 progress: Callable[[int], None] | None = None,
+                 on_frame: FrameCallback | None = None) -> None:
+        self.source, self.rig = source, rig
+        self.cfg = config or StereoTrackingConfig()
+        self.progress, self.on_frame = progress, on_frame
+        self.left, self.right = ViewTracker(self.cfg.tracker), ViewTracker(self.cfg.tracker)
+        self.records = RecordTable()
+        self.n_unreadable = 0
+        self.init_frame = 0
+        self.init_rois: tuple[Roi, Roi] = ((0, 0, 0, 0), (0, 0, 0, 0))
+        self._checked = [False, False]
+        self._n_epi_fail = 0
+
+    # --- steps ----------------------------------------------------------------------------------
+    def check_sizes(self, fr: StereoFrame) -> None:
+        """Raise :class:`CaptureError` when a view's frame size differs from its rig camera."""
+        for v, img in enumerate((fr.left, fr.right)):
+            if img is None or self._checked[v]:
+                continue
+            cam = self.rig.left if v == 0 else self.rig.right
+            name = self.source.left.name if v == 0 else self.source.right.name
+            view = "left" if v == 0 else "right"
+            if (img.shape[1], img.shape[0]) != tuple(cam.image_size):
+                raise CaptureError(f"{view} stream {name} has {img.shape[1]}x{img.shape[0]} frames but the "
+                                   f"rig's {view} camera is {cam.image_size[0]}x{cam.image_size[1]}")
+            self._checked[v] = True
+
+    def frames(self) -> Iterator[StereoFrame]:
+        """The source's pairs, each size-checked."""
+        for fr in self.source:
+            self.check_sizes(fr)
+            yield fr
+
+    def status_of(self, fr: StereoFrame, ol: Observation, orr: Observation) -> TrackStatus:
+        """The pair's :class:`TrackStatus` (the only place it is computed)."""
+        if fr.left is None or fr.right is None:
+            return TrackStatus.UNREADABLE
+        st = TrackStatus.of_views(ol.lost, orr.lost)
+        if st == TrackStatus.TRACKED and epipolar_error_px(self.rig, ol.centre, orr.centre) > \
+                self.cfg.epipolar_tol_px:
+            return TrackStatus.EPIPOLAR
+        return st
+
+    def record(self, fr: StereoFrame, ol: Observation, orr: Observation, status: TrackStatus) -> None:
+        """Store one pair's result and notify the callbacks."""
+        if status == TrackStatus.UNREADABLE:
+            self.n_unreadable += 1
+        self.records.add(FrameRecord(
+            t=fr.t, frame=fr.index, u_left=ol.centre[0], v_left=ol.centre[1], u_right=orr.centre[0],
+            v_right=orr.centre[1], conf_left=ol.confidence, conf_right=orr.confidence, area_left=ol.area,
+            area_right=orr.area, radius_left=ol.radius, radius_right=orr.radius, status=status))
+        if self.on_frame is not None:
+            self.on_frame(fr, ol, orr, int(status))
+        if self.progress is not None:
+            self.progress(1)
+
+    def record_unreadable(self, fr: StereoFrame) -> None:
+        """Record a pair before the first readable one (no observation)."""
+        self.record(fr, _NO_OBS, _NO_OBS, TrackStatus.UNREADABLE)
+
+    def step(self, fr: StereoFrame, windows: tuple[Roi, Roi] | None = None) -> TrackStatus:
+        """Track one pair (restart both views at ``windows`` when given) and record it."""
+        if windows is not None and fr.left is not None and fr.right is not None:
+            ol, orr = self.left.restart(fr.left, windows[0]), self.right.restart(fr.right, windows[1])
+        else:
+            ol, orr = update_pair(self.rig, self.left, self.right, fr, self.cfg.epipolar_tol_px)
+        status = self.status_of(fr, ol, orr)
+        self._n_epi_fail = self._n_epi_fail + 1 if status == TrackStatus.EPIPOLAR else 0
+        if self._n_epi_fail >= 2:
+            # One view follows something else: re-acquire both under the stereo constraint.
+            self.left.mark_lost()
+            self.right.mark_lost()
+        self.record(fr, ol, orr, status)
+        return status
+
+    def initialise_from_rois(self, frames: Iterator[StereoFrame], roi_left: tuple[float, ...],
+                             roi_right: tuple[float, ...]) -> None:
+        """Initialise both views from given boxes in the first readable pair of ``frames``."""
+        pending: list[StereoFrame] = []
+        for fr in frames:
+            if fr.left is not None and fr.right is not None:
+                rl = check_roi(roi_left, self.rig.left.image_size, "--roi-left")
+                rr = check_roi(roi_right, self.rig.right.image_size, "--roi-right")
+                for p in pending:
+                    self.record_unreadable(p)
+                ol, orr = self.left.initialise(fr.left, rl), self.right.initialise(fr.right, rr)
+                self.init_frame, self.init_rois = fr.index, (rl, rr)
+                self.record(fr, ol, orr, self.status_of(fr, ol, orr))
+                return
+            pending.append(fr)
+        raise CaptureError("no readable stereo pair in the streams")
+
+    def detect(self, frames: Iterator[StereoFrame]
+               ) -> tuple[list[StereoFrame], tuple[Candidate, Candidate], int]:
+        """Buffer up to ``init_frames`` pairs until a moving hand is found in both views.
+
+        Returns
+        -------
+        (buffer, (left candidate, right candidate), index in the buffer of the detection)
+        """
+        cfg = self.cfg
+        buf: list[StereoFrame] = []
+        small: list[tuple[np.ndarray | None, np.ndarray | None]] = []
+        prev = prev2 = None
+        prev_i = -1
+        for fr in frames:
+            buf.append(fr)
+            small.append((downscaled(fr.left, cfg.detect), downscaled(fr.right, cfg.detect)))
+            n = len(buf)
+            if n >= cfg.init_min_frames and fr.left is not None and fr.right is not None and (
+                    n % 3 == 0 or n == cfg.init_frames):
+                cl = detect_candidates([s[0] for s in small], cfg.detect, self.rig.left.image_size)
+                cr = detect_candidates([s[1] for s in small], cfg.detect, self.rig.right.image_size)
+                pair = choose_pair(self.rig, cl, cr, cfg.epipolar_tol_px)
+                confirmed = detections_agree(prev, pair) and detections_agree(prev2, prev)
+                if pair is not None and (n >= cfg.init_frames or confirmed):
+                    return buf, pair, n - 1
+                if pair is not None:
+                    prev2, prev, prev_i = prev, pair, n - 1
+                else:
+                    prev2 = prev = None
+            if n >= cfg.init_frames:
+                break
+        if not buf:
+            raise CaptureError("the streams contain no frames")
+        if prev is None:
+            raise CaptureError(f"could not find a moving hand in the first {len(buf)} frames of both views; "
+                               "give --roi-left and --roi-right")
+        # buffer full or stream ended: the last detection, even if not yet confirmed
+        return buf, prev, prev_i
+
+    def initialise_automatic(self, frames: Iterator[StereoFrame]) -> None:
+        """Find the hand, learn its model, run back to the first frame and track the buffer."""
+        buf, (a, b), k = self.detect(frames)
+        det, dcfg = buf[k], self.cfg.detect
+        self.init_frame, self.init_rois = det.index, (a.roi, b.roi)
+        self.left.initialise(det.left, a.roi, hand_pixels(det.left, a, dcfg),
+                             background=clean_background([bf.left for bf in buf[:k + 1]], a))
+        self.right.initialise(det.right, b.roi, hand_pixels(det.right, b, dcfg),
+                              background=clean_background([bf.right for bf in buf[:k + 1]], b))
+        # Backward pass through the buffer to find the hand in the first frame.
+        w_first = [self.left.window, self.right.window]
+        for bf in reversed(buf[:k]):
+            ol, orr = self.left.update(bf.left), self.right.update(bf.right)
+            if not ol.lost:
+                w_first[0] = ol.window
+            if not orr.lost:
+                w_first[1] = orr.window
+        start = next(i for i, bf in enumerate(buf) if bf.left is not None and bf.right is not None)
+        for bf in buf[:start]:
+            self.record_unreadable(bf)
+        self.step(buf[start], windows=(w_first[0], w_first[1]))
+        for bf in buf[start + 1:]:
+            self.step(bf)
+
+    def run(self, roi_left: tuple[float, ...] | None = None, roi_right: tuple[float, ...] | None = None
+            ) -> TrackingResult:
+        """Initialise (from ROIs or automatically), track every remaining pair, return the result."""
+        if (roi_left is None) != (roi_right is None):
+            raise CaptureError("give both --roi-left and --roi-right, or neither")
+        frames = self.frames()
+        if roi_left is not None:
+            self.initialise_from_rois(frames, roi_left, roi_right)
+        else:
+            self.initialise_automatic(frames)
+        for fr in frames:
+            self.step(fr)
+        return self.result()
+
+    def result(self) -> TrackingResult:
+        """Triangulate the tracked pairs and build the :class:`TrackingResult`."""
+        traj = records_to_trajectory(self.records, self.rig, self.cfg.refine)
+        rl, rr = self.init_rois
+        return TrackingResult(trajectory=traj, init_frame=int(self.init_frame),
+                              init_rois=(tuple(int(v) for v in rl), tuple(int(v) for v in rr)),
+                              n_frames=len(self.records), n_unreadable=int(self.n_unreadable))
 
 
-def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], tol_px: float
-                ) -> tuple[Candidate, Candidate] | None:
-    """The left/right candidate pair with the best score among epipolar-consistent pairs."""
-    best, best_s = None, -np.inf
-    for a in left:
-        for b in right:
-            e = epipolar_error_px(rig, a.centre, b.centre)
-            # blob centroids at detection are rough (motion blur, partial masks): allow 4x tol
-            if e <= 4 * tol_px:
-                s = a.score * b.score / (1.0 + e)
-                if s > best_s:
-                    best, best_s = (a, b), s
-    return best
+def records_to_trajectory(rec: RecordTable, rig: StereoRig, refine: bool = True) -> Trajectory:
+    """Triangulate the ``TRACKED`` rows of ``rec`` into a :class:`Trajectory` with all columns.
 
-
-class _Recorder:
-    """Per-frame results, appended as scalars (O(N) floats)."""
-
-    def __init__(self) -> None:
-        self.rows: list[tuple[float, ...]] = []
-
-    def add(self, fr: StereoFrame, ol: Observation, orr: Observation, status: int) -> None:
-        self.rows.append((fr.t, fr.index, *ol.centre, *orr.centre, ol.confidence, orr.confidence,
-                          ol.area, orr.area, status))
+    The epipolar error is reported for every pair measured in both views (rejected ones too);
+    the reprojection error only for triangulated ones.
+    """
+    t, status = rec.column("t"), rec.column("status")
+    uvl, uvr = rec.uv("left"), rec.uv("right")
+    use = status == TrackStatus.TRACKED
+    xyz = np.full((t.size, 3), np.nan)
+    rep = np.full(t.size, np.nan)
+    epi = np.full(t.size, np.nan)
+    if np.any(use):
+        tri = triangulate(rig, np.where(use[:, None], uvl, np.nan), np.where(use[:, None], uvr, np.nan),
+                          refine=refine)
+        xyz, rep, epi = tri.xyz.copy(), tri.reproj_err_px.copy(), tri.epipolar_err_px.copy()
+    both = np.all(np.isfinite(uvl), axis=1) & np.all(np.isfinite(uvr), axis=1) & ~use
+    if np.any(both):
+        epi[both] = epipolar_errors(rig, undistort_pixels(rig.left, uvl[both]),
+                                    undistort_pixels(rig.right, uvr[both]))
+    cols = {"frame": rec.column("frame"), "u_left": uvl[:, 0], "v_left": uvl[:, 1], "u_right": uvr[:, 0],
+            "v_right": uvr[:, 1], **{k: rec.column(k) for k in ("conf_left", "conf_right", "area_left",
+                                                                 "area_right")},
+            "reproj_err_px": rep, "epipolar_err_px": epi, "status": status}
+    return Trajectory(t, xyz, cols)
 
 
 def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingConfig | None = None,
@@ -134,265 +326,28 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
                  on_frame: FrameCallback | None = None) -> TrackingResult:
     """Track the hand in both views of ``source`` and triangulate it.
 
-    Args:
-        source: synchronised stereo frames.
-        rig: the calibrated rig (its image sizes must match the streams).
-        config: parameters.
-        roi_left, roi_right: initial hand boxes (x, y, w, h) in the first readable frame; both
-            or neither (then the hand is found automatically).
-        progress: called with 1 after each processed pair.
-        on_frame: called per processed pair with the observations and status (debug video).
+    Parameters
+    ----------
+    source : StereoSource
+        Synchronised stereo frames.
+    rig : StereoRig
+        The calibrated rig (its image sizes must match the streams).
+    config : StereoTrackingConfig, optional
+    roi_left, roi_right : (x, y, w, h), optional
+        Initial hand boxes (px) in the first readable frame; both or neither (then the hand is
+        found automatically).
+    progress : callable, optional
+        Called with 1 after each processed pair.
+    on_frame : callable, optional
+        Called per processed pair with the observations and status (debug video).
 
-    Returns:
-        :class:`TrackingResult`.
+    Returns
+    -------
+    TrackingResult
+
+    Raises
+    ------
+    CaptureError
+        Frame sizes differing from the rig, bad ROIs, no hand found, no readable pair.
     """
-    cfg = config or StereoTrackingConfig()
-    if (roi_left is None) != (roi_right is None):
-        raise CaptureError("give both --roi-left and --roi-right, or neither")
-    tl, tr = ViewTracker(cfg.tracker), ViewTracker(cfg.tracker)
-    rec = _Recorder()
-    n_bad = 0
-    checked = [False, False]
-
-    def check(fr: StereoFrame) -> None:
-        for v, img in enumerate((fr.left, fr.right)):
-            if img is not None and not checked[v]:
-                cam = rig.left if v == 0 else rig.right
-                name = source.left.name if v == 0 else source.right.name
-                _check_size(img, cam.image_size, "left" if v == 0 else "right", name)
-                checked[v] = True
-
-    n_epi_fail = 0
-
-    def step(fr: StereoFrame, first: bool = False, windows: tuple | None = None) -> None:
-        nonlocal n_bad, n_epi_fail
-        if fr.left is None or fr.right is None:
-            n_bad += 1
-        if first and windows is not None and fr.left is not None and fr.right is not None:
-            ol, orr = tl.restart(fr.left, windows[0]), tr.restart(fr.right, windows[1])
-        else:
-            ol, orr = _update_pair(rig, tl, tr, fr, cfg.epipolar_tol_px)
-        status = 0
-        if fr.left is None or fr.right is None:
-            status = 5
-        elif ol.lost or orr.lost:
-            status = 3 if (ol.lost and orr.lost) else (1 if ol.lost else 2)
-        elif epipolar_error_px(rig, ol.centre, orr.centre) > cfg.epipolar_tol_px:
-            status = 4
-        n_epi_fail = n_epi_fail + 1 if status == 4 else 0
-        if n_epi_fail >= 2:
-            # One view follows something else: re-acquire both under the stereo constraint.
-            tl.mark_lost()
-            tr.mark_lost()
-        rec.add(fr, ol, orr, status)
-        if on_frame is not None:
-            on_frame(fr, ol, orr, status)
-        if progress is not None:
-            progress(1)
-
-    it = iter(source)
-    init_frame = 0
-    if roi_left is not None:
-        # Frames before the first readable pair are lost; initialise on the first readable one.
-        pending: list[StereoFrame] = []
-        for fr in it:
-            check(fr)
-            if fr.left is not None and fr.right is not None:
-                rl = check_roi(roi_left, rig.left.image_size, "--roi-left")
-                rr = check_roi(roi_right, rig.right.image_size, "--roi-right")
-                for p in pending:
-                    _record_unreadable(rec, p, on_frame, progress)
-                    n_bad += 1
-                ol, orr = tl.initialise(fr.left, rl), tr.initialise(fr.right, rr)
-                init_frame = fr.index
-                rois = (rl, rr)
-                _finish_first(rec, fr, ol, orr, rig, cfg, on_frame, progress)
-                break
-            pending.append(fr)
-        else:
-            raise CaptureError("no readable stereo pair in the streams")
-    else:
-        buf: list[StereoFrame] = []
-        small: list[tuple[np.ndarray | None, np.ndarray | None]] = []
-        found = prev = prev2 = None
-        found_i = prev_i = -1
-        for fr in it:
-            check(fr)
-            buf.append(fr)
-            small.append((downscaled(fr.left, cfg.detect), downscaled(fr.right, cfg.detect)))
-            n = len(buf)
-            if n >= cfg.init_min_frames and fr.left is not None and fr.right is not None and (
-                    n % 3 == 0 or n == cfg.init_frames):
-                cl = detect_candidates([s[0] for s in small], cfg.detect, rig.left.image_size)
-                cr = detect_candidates([s[1] for s in small], cfg.detect, rig.right.image_size)
-                pair = choose_pair(rig, cl, cr, cfg.epipolar_tol_px)
-                confirmed = _stable(prev, pair) and _stable(prev2, prev)
-                if pair is not None and (n >= cfg.init_frames or confirmed):
-                    found, found_i = pair, n - 1
-                    break
-                if pair is not None:
-                    prev2, prev, prev_i = prev, pair, n - 1
-                else:
-                    prev2 = prev = None
-            if n >= cfg.init_frames:
-                break
-        if not buf:
-            raise CaptureError("the streams contain no frames")
-        if found is None and prev is not None:
-            # buffer full or stream ended: the last detection, even if not yet confirmed
-            found, found_i = prev, prev_i
-        if found is None:
-            raise CaptureError(f"could not find a moving hand in the first {len(buf)} frames of both views; "
-                               "give --roi-left and --roi-right")
-        a, b = found
-        det = buf[found_i]
-        init_frame = det.index
-        rois = (a.roi, b.roi)
-        tl.initialise(det.left, a.roi, _hand_pixels(det.left, a, cfg.detect),
-                      background=clean_background([bf.left for bf in buf[:found_i + 1]], a))
-        tr.initialise(det.right, b.roi, _hand_pixels(det.right, b, cfg.detect),
-                      background=clean_background([bf.right for bf in buf[:found_i + 1]], b))
-        # Backward pass through the buffer to find the hand in the first frame.
-        w_first = [tl.window, tr.window]
-        for bf in reversed(buf[:found_i]):
-            ol, orr = tl.update(bf.left), tr.update(bf.right)
-            if not ol.lost:
-                w_first[0] = ol.window
-            if not orr.lost:
-                w_first[1] = orr.window
-        start = next((i for i, bf in enumerate(buf) if bf.left is not None and bf.right is not None), None)
-        for bf in buf[:start]:
-            _record_unreadable(rec, bf, on_frame, progress)
-            n_bad += 1
-        step(buf[start], first=True, windows=(w_first[0], w_first[1]))
-        for bf in buf[start + 1:]:
-            step(bf)
-        del buf, small
-    for fr in it:
-        check(fr)
-        step(fr)
-    return _result(rec, rig, cfg, init_frame, rois, n_bad)
-
-
-def _update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFrame, tol: float
-                 ) -> tuple[Observation, Observation]:
-    """Update both trackers; a view that is re-acquiring is constrained by the other view.
-
-    A lost view only accepts blobs near the epipolar line of the other view's centre; when both
-    are lost, the pair of candidate blobs that satisfies the epipolar constraint and lies
-    nearest to both predictions is taken.
-    """
-    if fr.left is None or fr.right is None:
-        return tl.update(fr.left), tr.update(fr.right)
-    lost_l, lost_r = tl.n_lost > 0, tr.n_lost > 0
-    gate = 2.0 * tol
-
-    def near_line(other: np.ndarray, other_is_left: bool):
-        if other_is_left:
-            return lambda c: epipolar_error_px(rig, other, c) <= gate
-        return lambda c: epipolar_error_px(rig, c, other) <= gate
-
-    if not lost_l and not lost_r:
-        return tl.update(fr.left), tr.update(fr.right)
-    if lost_l and not lost_r:
-        orr = tr.update(fr.right)
-        ol = tl.update(fr.left, accept=None if orr.lost else near_line(orr.centre, False))
-        return ol, orr
-    if lost_r and not lost_l:
-        ol = tl.update(fr.left)
-        orr = tr.update(fr.right, accept=None if ol.lost else near_line(ol.centre, True))
-        return ol, orr
-    pl, pr = tl.propose(fr.left), tr.propose(fr.right)
-    best, best_d = None, np.inf
-    for cl, dl in pl[:6]:
-        for cr, dr in pr[:6]:
-            if dl + dr < best_d and epipolar_error_px(rig, cl, cr) <= gate:
-                best, best_d = (cl, cr), dl + dr
-    if best is None:
-        return tl.update(fr.left, accept=lambda c: False), tr.update(fr.right, accept=lambda c: False)
-    cl, cr = best
-    return (tl.update(fr.left, accept=lambda c: bool(np.hypot(*(c - cl)) < 0.5)),
-            tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5)))
-
-
-def _stable(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate] | None) -> bool:
-    """Two successive detections agree: in both views a compact blob of similar area that has
-    moved, but by less than a few blob sizes (the same object). A hand still merged with its
-    "ghost" in the median background (where it rested at the start) grows from one detection to
-    the next and is not compact; the tracker waits until three detections agree."""
-    if prev is None or cur is None:
-        return False
-    for a, b in zip(prev, cur, strict=True):
-        size = np.sqrt(b.area)
-        d = float(np.hypot(*(b.centre - a.centre)))
-        if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
-            return False
-        if min(a.compactness, b.compactness) < 0.7:
-            return False
-    return True
-
-
-def _hand_pixels(img: np.ndarray, cand: Candidate, dcfg: DetectConfig) -> np.ndarray:
-    """The candidate's mask restricted to skin-coloured pixels (colour frames), for the histogram."""
-    if img.ndim != 3:
-        return cand.mask
-    x, y, w, h = cand.roi
-    m = cand.mask & skin_mask(img[y:y + h, x:x + w], dcfg)
-    return m if np.count_nonzero(m) >= 20 else cand.mask
-
-
-def _record_unreadable(rec: _Recorder, fr: StereoFrame, on_frame: FrameCallback | None,
-                       progress: Callable[[int], None] | None) -> None:
-    nan = np.full(2, np.nan)
-    o = Observation(nan, nan, None, None, 0.0, 0.0, True, (0, 0, 0, 0))
-    rec.add(fr, o, o, 5)
-    if on_frame is not None:
-        on_frame(fr, o, o, 5)
-    if progress is not None:
-        progress(1)
-
-
-def _finish_first(rec: _Recorder, fr: StereoFrame, ol: Observation, orr: Observation, rig: StereoRig,
-                  cfg: StereoTrackingConfig, on_frame: FrameCallback | None,
-                  progress: Callable[[int], None] | None) -> None:
-    status = 0
-    if ol.lost or orr.lost:
-        status = 3 if (ol.lost and orr.lost) else (1 if ol.lost else 2)
-    elif epipolar_error_px(rig, ol.centre, orr.centre) > cfg.epipolar_tol_px:
-        status = 4
-    rec.add(fr, ol, orr, status)
-    if on_frame is not None:
-        on_frame(fr, ol, orr, status)
-    if progress is not None:
-        progress(1)
-
-
-def _result(rec: _Recorder, rig: StereoRig, cfg: StereoTrackingConfig, init_frame: int,
-            rois: tuple, n_bad: int) -> TrackingResult:
-    a = np.array(rec.rows, dtype=np.float64).reshape(-1, 11)
-    t, frame = a[:, 0], a[:, 1]
-    uvl, uvr = a[:, 2:4].copy(), a[:, 4:6].copy()
-    status = a[:, 10]
-    use = status == 0
-    pl = np.where(use[:, None], uvl, np.nan)
-    pr = np.where(use[:, None], uvr, np.nan)
-    if np.any(use):
-        tri = triangulate(rig, pl, pr, refine=cfg.refine)
-        xyz, rep, epi = tri.xyz.copy(), tri.reproj_err_px.copy(), tri.epipolar_err_px.copy()
-    else:
-        xyz = np.full((t.size, 3), np.nan)
-        rep = np.full(t.size, np.nan)
-        epi = np.full(t.size, np.nan)
-    # The epipolar error of rejected pairs is informative too: report it for every measured pair.
-    both = np.all(np.isfinite(uvl), axis=1) & np.all(np.isfinite(uvr), axis=1) & ~use
-    if np.any(both):
-        ul = undistort_pixels(rig.left, uvl[both])
-        ur = undistort_pixels(rig.right, uvr[both])
-        epi[both] = epipolar_errors(rig, ul, ur)
-    cols = {"frame": frame, "u_left": uvl[:, 0], "v_left": uvl[:, 1], "u_right": uvr[:, 0],
-            "v_right": uvr[:, 1], "conf_left": a[:, 6], "conf_right": a[:, 7], "area_left": a[:, 8],
-            "area_right": a[:, 9], "reproj_err_px": rep, "epipolar_err_px": epi, "status": status}
-    traj = Trajectory(t, xyz, cols)
-    return TrackingResult(trajectory=traj, init_frame=int(init_frame),
-                          init_rois=(tuple(int(v) for v in rois[0]), tuple(int(v) for v in rois[1])),
-                          n_frames=int(t.size), n_unreadable=int(n_bad))
+    return StereoTrackingSession(source, rig, config, progress, on_frame).run(roi_left, roi_right)

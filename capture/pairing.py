@@ -1,0 +1,149 @@
+"""Stereo correspondence of per-view hand measurements: epipolar distances, the choice of a
+detection pair, and the joint update of two view trackers when one or both re-acquire.
+
+All distances are in undistorted pixels; a tolerance ``tol_px`` comes from
+:func:`capture.gating.epipolar_gate_px` (rig accuracy + blob size) or the user.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from trajsig.calibration.projection import undistort_pixels
+from trajsig.calibration.rig import StereoRig
+from trajsig.calibration.triangulate import epipolar_errors
+from trajsig.capture.detect import Candidate, DetectConfig, skin_mask
+from trajsig.capture.sources import StereoFrame
+from trajsig.capture.tracker import Observation, ViewTracker
+
+
+def epipolar_error_px(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray) -> float:
+    """Epipolar distance of one pair of distorted pixel points.
+
+    Parameters
+    ----------
+    rig : StereoRig
+        The calibrated rig.
+    uv_left, uv_right : ndarray, shape (2,)
+        Distorted pixel coordinates in each view (px).
+
+    Returns
+    -------
+    float
+        Mean of the two point-to-epipolar-line distances (undistorted px).
+    """
+    ul = undistort_pixels(rig.left, np.asarray(uv_left, dtype=np.float64).reshape(1, 2))
+    ur = undistort_pixels(rig.right, np.asarray(uv_right, dtype=np.float64).reshape(1, 2))
+    return float(epipolar_errors(rig, ul, ur)[0])
+
+
+def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], tol_px: float
+                ) -> tuple[Candidate, Candidate] | None:
+    """The left/right detection pair with the best score among epipolar-consistent pairs.
+
+    Parameters
+    ----------
+    rig : StereoRig
+    left, right : list of Candidate
+        Scored detections of each view.
+    tol_px : float
+        Epipolar tolerance (undistorted px); blob centroids at detection are rough (motion
+        blur, partial masks), so pairs up to 4 x ``tol_px`` are accepted.
+
+    Returns
+    -------
+    (Candidate, Candidate) or None
+    """
+    best, best_s = None, -np.inf
+    for a in left:
+        for b in right:
+            e = epipolar_error_px(rig, a.centre, b.centre)
+            if e <= 4 * tol_px:
+                s = a.score * b.score / (1.0 + e)
+                if s > best_s:
+                    best, best_s = (a, b), s
+    return best
+
+
+def _near_line(rig: StereoRig, other: np.ndarray, other_is_left: bool, gate: float
+               ) -> Callable[[np.ndarray], bool]:
+    if other_is_left:
+        return lambda c: epipolar_error_px(rig, other, c) <= gate
+    return lambda c: epipolar_error_px(rig, c, other) <= gate
+
+
+def update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFrame, tol: float
+                ) -> tuple[Observation, Observation]:
+    """Update both trackers; a view that is re-acquiring is constrained by the other view.
+
+    A lost view only accepts blobs within 2 x ``tol`` of the epipolar line of the other view's
+    centre; when both are lost, the pair of candidate blobs that satisfies the epipolar
+    constraint and lies nearest to both predictions is taken.
+
+    Returns
+    -------
+    (Observation, Observation)
+        Left and right observations of frame ``fr``.
+    """
+    if fr.left is None or fr.right is None:
+        return tl.update(fr.left), tr.update(fr.right)
+    lost_l, lost_r = tl.n_lost > 0, tr.n_lost > 0
+    gate = 2.0 * tol
+    if not lost_l and not lost_r:
+        return tl.update(fr.left), tr.update(fr.right)
+    if lost_l and not lost_r:
+        orr = tr.update(fr.right)
+        ol = tl.update(fr.left, accept=None if orr.lost else _near_line(rig, orr.centre, False, gate))
+        return ol, orr
+    if lost_r and not lost_l:
+        ol = tl.update(fr.left)
+        orr = tr.update(fr.right, accept=None if ol.lost else _near_line(rig, ol.centre, True, gate))
+        return ol, orr
+    pl, pr = tl.propose(fr.left), tr.propose(fr.right)
+    best, best_d = None, np.inf
+    for cl, dl in pl[:6]:
+        for cr, dr in pr[:6]:
+            if dl + dr < best_d and epipolar_error_px(rig, cl, cr) <= gate:
+                best, best_d = (cl, cr), dl + dr
+    if best is None:
+        return tl.update(fr.left, accept=lambda c: False), tr.update(fr.right, accept=lambda c: False)
+    cl, cr = best
+    return (tl.update(fr.left, accept=lambda c: bool(np.hypot(*(c - cl)) < 0.5)),
+            tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5)))
+
+
+def detections_agree(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate] | None
+                     ) -> bool:
+    """Two successive detections agree: the same compact moving blob in both views.
+
+    In both views the blob has a similar area and has moved, but by less than a few blob sizes.
+    A hand still merged with its "ghost" in the median background (where it rested at the start)
+    grows from one detection to the next and is not compact; the tracker waits until three
+    detections agree.
+    """
+    if prev is None or cur is None:
+        return False
+    for a, b in zip(prev, cur, strict=True):
+        size = np.sqrt(b.area)
+        d = float(np.hypot(*(b.centre - a.centre)))
+        if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
+            return False
+        if min(a.compactness, b.compactness) < 0.7:
+            return False
+    return True
+
+
+def hand_pixels(img: np.ndarray, cand: Candidate, dcfg: DetectConfig) -> np.ndarray:
+    """The candidate's mask restricted to skin-coloured pixels (colour frames), for the histogram.
+
+    Returns
+    -------
+    ndarray, shape (h, w) of ``cand.roi``
+        uint8 mask; the whole candidate mask when fewer than 20 skin pixels remain or for grey frames.
+    """
+    if img.ndim != 3:
+        return cand.mask
+    x, y, w, h = cand.roi
+    m = cand.mask & skin_mask(img[y:y + h, x:x + w], dcfg)
+    return m if np.count_nonzero(m) >= 20 else cand.mask
