@@ -15,23 +15,38 @@ from typing import NoReturn
 
 from trajsig import __version__
 
-# Sub-command modules, in the order --help lists them. Each defines register(subparsers),
-# which adds its parser and sets ``func`` (a callable taking the parsed args, returning int).
-COMMAND_MODULES: tuple[str, ...] = (
-    "calibrate",
-    "track",
-    "smooth",
-    "describe",
-    "reproduce",
-    "compare",
-    "run",
-    "demo",
-    "view",
-    "import_data",
-    "learn",
-    "generate",
-    "classify",
-)
+# Command name -> (module in trajsig.commands, one-line help), in the order --help lists them.
+# Each module defines register(subparsers), which adds its parser and sets ``func`` (a callable
+# taking the parsed args, returning int). The table lets ``trajsig --help``/``--version`` and
+# every command import only the module they run (importing all of them pulls in scipy, numba, cv2:
+# seconds). tests/test_cli_lazy.py checks this table against the modules' own parsers.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "calibrate": ("calibrate", "calibrate a stereo pair from checkerboard images or videos (writes the "
+                  "rig YAML/JSON)"),
+    "track": ("track", "track the hand in a stereo pair of streams (CamShift) and triangulate a 3-D "
+              "trajectory"),
+    "smooth": ("smooth", "smooth a trajectory (adaptive moving average and/or wavelet smoother, paper "
+               "Sec. 6.1)"),
+    "describe": ("describe", "compute the generalized signature [kappa, kappa_s, tau, tau_s] (+ speed) "
+                 "of a trajectory"),
+    "reproduce": ("reproduce", "reproduce a trajectory from a signature (with invariant variants)"),
+    "compare": ("compare", "compare two signatures or two trajectories (DTW, ū = 2u/(P+Q), "
+                "rigid-alignment errors)"),
+    "run": ("run", "track, smooth, describe, reproduce and compare a stereo recording (with a Rerun "
+            "recording)"),
+    "demo": ("demo", "render a synthetic stereo rig and signing hand, calibrate, run the pipeline "
+             "(writes demo.rrd)"),
+    "view": ("view", "open a .rrd recording in the Rerun viewer"),
+    "import": ("import_data", "import Auslan PowerGlove or MSR Action3D recordings as trajectory CSVs "
+               "plus a manifest"),
+    "learn": ("learn", "learn GMM class models (+ DTW templates) from a manifest of labelled "
+              "trajectories"),
+    "generate": ("generate", "generate a signature or trajectory of a motion class by GMR (optionally "
+                 "sampled variants)"),
+    "classify": ("classify", "classify trajectories by signature DTW nearest neighbour or class-model "
+                 "likelihood"),
+}
+COMMAND_MODULES: tuple[str, ...] = tuple(module for module, _ in COMMANDS.values())
 
 
 class _Parser(argparse.ArgumentParser):
@@ -42,7 +57,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {msg} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The sub-command named in ``argv``: its first argument that is not an option (the top-level
+    parser has only -h/--help and --version, which take no value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``argv``, only the sub-command it names is imported and fully registered
+    (the others get a help-only stub); without, every sub-command is."""
     parser = _Parser(
         prog="trajsig",
         description="Stereo hand-trajectory capture, generalized signatures (Wu & Li 2010), "
@@ -50,8 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"trajsig {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"trajsig.commands.{name}").register(sub)
+    wanted = None if argv is None else _command_in(argv)
+    for name, (module, help_text) in COMMANDS.items():
+        if argv is None or name == wanted:
+            importlib.import_module(f"trajsig.commands.{module}").register(sub)
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
     return parser
 
 
@@ -67,7 +94,8 @@ def _error_types() -> tuple[type[BaseException], ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
         parser.print_help()
