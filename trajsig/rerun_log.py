@@ -313,7 +313,7 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
         parts.append(rrb.Vertical(rrb.Horizontal(*cams), lower, row_shares=[2, 3]))
     else:
         parts.append(lower)
-    return rrb.Blueprint(*parts, rrb.TimePanel(timeline="frame", state="collapsed", play_state="following"),
+    return rrb.Blueprint(*parts, rrb.TimePanel(timeline="frame", state="collapsed"),
                          rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"),
                          collapse_panels=False)
 
