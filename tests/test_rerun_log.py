@@ -101,6 +101,7 @@ def test_entities_component_types_and_rows(recording: dict) -> None:
         "world/trajectory/smoothed": ({"LineStrips3D"}, N),
         "world/reproduction/faithful": ({"LineStrips3D"}, 0),
         "world/reproduction/mirror": ({"LineStrips3D"}, 0),
+        "world/reproduction/faithful/label": ({"Points3D"}, 0),
         "world/frenet/T": ({"Arrows3D"}, 0),
         "world/frenet/head/B": ({"Arrows3D"}, N),
         "world/dtw/faithful/warping": ({"LineStrips3D"}, 0),
@@ -195,6 +196,25 @@ def test_frenet_and_dtw_counts(recording: dict) -> None:
     d = segs[:, 1] - segs[:, 0]
     np.testing.assert_allclose(d, np.tile(d[0], (30, 1)), atol=1e-6)
     assert d[0][0] > 0 and abs(d[0][1]) < 1e-9 and abs(d[0][2]) < 1e-9
+
+
+def test_variant_labels_apart(recording: dict) -> None:
+    """Each variant's name sits at its own sample: (i + 0.5)/n along its path."""
+    xyz = recording["xyz"]
+    for i, (name, pts) in enumerate((("faithful", xyz), ("mirror", xyz * [-1, 1, 1]))):
+        ent = f"world/reproduction/{name}/label"
+        _, lab = rl.read_component(recording["path"], ent, "Points3D:labels")
+        _, pos = rl.read_component(recording["path"], ent, "Points3D:positions")
+        assert lab[0] == [name]
+        np.testing.assert_allclose(pos[0][0], pts[int((i + 0.5) / 2 * N)], atol=1e-6)
+    _, strip_labels = rl.read_component(recording["path"], "world/reproduction/faithful",
+                                        "LineStrips3D:labels")
+    assert strip_labels == []  # no label on the strip itself (it was drawn on top of the others)
+
+
+def test_last_frame(recording: dict) -> None:
+    assert rl.last_frame(recording["path"], "world/cam_left/image") == int(recording["frames"][-1])
+    assert rl.last_frame(recording["path"], "report") is None
 
 
 def test_report_document(recording: dict) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 
 from trajsig import __version__
 from trajsig.calibration.rig import StereoRig
+from trajsig.progress import Progress
 from trajsig.signature.atomic import current_umask
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_io import save_signature
@@ -550,7 +551,9 @@ def log_results(logger: Any, traj: Trajectory, processed: Processed, config: Pip
             logger.log_dtw(name, sig_xyz, rep_xyz, v.dtw_path, max_lines=config.dtw_lines,
                            color=rl.variant_color(i))
     logger.log_error_series(traj)
-    logger.send_blueprint(rl.blueprint_for(sig, traj, list(processed.variants)))
+    logger.send_blueprint(rl.blueprint_for(sig, traj, list(processed.variants),
+                                           cameras=getattr(logger, "camera_centres", ()),
+                                           fps=round(rl._rate_of(traj.t), 3)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -719,16 +722,11 @@ def run_into(out: Path, left: str | os.PathLike[str], right: str | os.PathLike[s
         logger.log_rig(rig)
     bar = None
     try:
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=source.n_frames, unit="pair", desc="tracking", leave=False, dynamic_ncols=True)
         say(f"tracking {source.n_frames or '?'} stereo pairs")
-        tracked = track_stage(source, rig, config.track_options, logger=logger,
-                              progress=None if bar is None else bar.update)
-        if bar is not None:
-            bar.close()
-            bar = None
+        bar = Progress(source.n_frames, "tracking", "pairs", enabled=progress)
+        tracked = track_stage(source, rig, config.track_options, logger=logger, progress=bar.update)
+        bar.close()
+        bar = None
         traj = tracked.trajectory
         say(f"tracked {traj.n_valid} of {len(traj)} frames in {tracked.seconds:.1f} s")
         processed = process_trajectory(traj, config, progress=say)

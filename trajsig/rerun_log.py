@@ -1,4 +1,4 @@
-"""All Rerun logging of a trajsig run (rerun-sdk ≥ 0.41).
+"""All Rerun logging of a trajsig run (rerun-sdk 0.46.x; recordings open in rerun 0.46).
 
 One :class:`RunLogger` writes one ``.rrd`` recording. The entity layout is a contract that the
 tests and the default blueprint rely on (world frame = left camera frame, OpenCV RDF axes):
@@ -15,6 +15,7 @@ entity                            content
 ``world/trajectory/tracked/head`` ``Points3D`` current sample per frame (cleared when lost)
 ``world/trajectory/smoothed``     ``LineStrips3D`` growing over time
 ``world/reproduction/<name>``     ``LineStrips3D`` one entity per reproduction variant (static)
+``world/reproduction/<name>/label`` ``Points3D`` the variant's name at its own point of the path
 ``world/frenet/{T,N,B}``          ``Arrows3D`` sub-sampled Frenet frames along the path (static)
 ``world/frenet/head/{T,N,B}``     ``Arrows3D`` moving Frenet frame at the current sample
 ``world/dtw/<name>/…``            ``LineStrips3D`` original, offset reproduction and warping lines
@@ -49,7 +50,7 @@ APP_ID = "trajsig"
 VIEWS = ("left", "right")
 SIGNATURE_CHANNELS = ("kappa", "kappa_s", "tau", "tau_s", "speed")
 CHANNEL_LABELS = {"kappa": "κ (1/L)", "kappa_s": "κ_s (1/L²)", "tau": "τ (1/L)",
-                  "tau_s": "τ_s (1/L²)", "speed": "speed ds/dt (L/s)"}
+                  "tau_s": "τ_s (1/L²)", "speed": "speed (L/s)"}
 ERROR_COLUMNS = ("reproj_err_px", "epipolar_err_px")
 
 # Colours (RGB): tracked, smoothed, then a palette for reproduction variants (Tableau 10).
@@ -58,6 +59,7 @@ SMOOTHED_COLOR = (255, 160, 40)
 FRAME_COLORS = {"T": (230, 60, 60), "N": (60, 200, 60), "B": (70, 110, 255)}
 PALETTE = ((31, 119, 180), (44, 160, 44), (214, 39, 40), (148, 103, 189), (23, 190, 207),
            (227, 119, 194), (188, 189, 34), (140, 86, 75), (127, 127, 127))
+PALETTE_NAMES = ("blue", "green", "red", "purple", "cyan", "pink", "olive", "brown", "grey")
 
 
 def camera_entity(view: str) -> str:
@@ -251,30 +253,49 @@ def _arrow_length(xyz: np.ndarray, fraction: float) -> float:
 
 def robust_range(values: np.ndarray, lo_pct: float = 2.0, hi_pct: float = 98.0,
                  pad: float = 0.15) -> tuple[float, float] | None:
-    """A plot range covering the bulk of ``values`` (percentiles, padded), or None."""
+    """A plot range covering the bulk of ``values`` (percentiles, padded), or None.
+
+    The range is then widened, if needed, to hold at least two multiples of the decade step
+    ``10**floor(log10(span))`` (the y-axis labels of the viewer's plots), so that every plot has
+    at least two labelled ticks.
+    """
     v = np.asarray(values, dtype=np.float64)
     v = v[np.isfinite(v)]
     if v.size < 2:
         return None
-    lo, hi = np.percentile(v, [lo_pct, hi_pct])
+    lo, hi = (float(x) for x in np.percentile(v, [lo_pct, hi_pct]))
     span = hi - lo
     if not span > 0:
         span = max(abs(hi), 1e-12)
-    return float(lo - pad * span), float(hi + pad * span)
+    lo, hi = lo - pad * span, hi + pad * span
+    step = 10.0 ** math.floor(math.log10(hi - lo))
+    ticks = math.floor(hi / step) - math.ceil(lo / step) + 1
+    if ticks < 2:
+        down = lo - (math.ceil(lo / step) - 1) * step   # widen downwards to the next tick below
+        up = (math.floor(hi / step) + 1) * step - hi     # or upwards to the next tick above
+        margin = 0.03 * (hi - lo + min(down, up))
+        if ticks == 0:
+            lo, hi = lo - down - margin, hi + up + margin
+        elif down <= up:
+            lo -= down + margin
+        else:
+            hi += up + margin
+    return float(lo), float(hi)
 
 
 def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SIGNATURE_CHANNELS, *,
                       ranges: Mapping[str, tuple[float, float] | None] | None = None,
                       eye: tuple[Sequence[float], Sequence[float]] | None = None,
-                      with_cameras: bool = True) -> rrb.Blueprint:
-    """The saved layout: both camera views on top; the 3-D view (tabs: trajectories, DTW
-    warping of the primary variant) and the signature plots (tabs: signature, tracking errors,
-    report) below.
+                      with_cameras: bool = True, fps: float | None = None) -> rrb.Blueprint:
+    """The saved layout, legible in a 1600×1000 window: on the left both camera views above the
+    3-D view (tabs: trajectories, DTW warping of the primary variant); on the right the signature
+    plots and the per-frame tracking errors in a two-column grid (another tab: the report).
 
     ``variants``: reproduction variant names, the first is the primary one (its re-described
     signature is plotted with the tracked one). ``ranges``: y range per channel (robust, so
     that a few huge values near stops do not flatten the plots). ``eye``: (position, target) of
-    the 3-D camera in the world frame.
+    the 3-D camera in the world frame. ``fps``: playback rate of the ``frame`` timeline. The
+    plots have no legend over the data: their titles say which colour is which.
     """
     primary = variants[0] if variants else None
     images = [camera_entity(v) + "/image/**" for v in VIEWS]
@@ -282,7 +303,7 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
     if eye is not None:
         eye_ctl = rrb.EyeControls3D(position=list(eye[0]), look_target=list(eye[1]), eye_up=[0.0, -1.0, 0.0])
     view3d = rrb.Spatial3DView(
-        origin="world", name="3-D trajectory",
+        origin="world", name="3-D trajectory (left-camera frame)",
         contents=["+ /world/**", *[f"- /{p}" for p in images], "- /world/dtw/**"],
         eye_controls=eye_ctl,
     )
@@ -290,36 +311,76 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
     if primary is not None:
         tabs3d.append(rrb.Spatial3DView(origin="world", name=f"DTW warping ({primary})",
                                         contents=[f"+ /world/dtw/{primary}/**"], eye_controls=eye_ctl))
-    legend = rrb.PlotLegend(rrb.Corner2D.RightBottom, visible=primary is not None)
+    legend = rrb.PlotLegend(visible=False)
+    key = f" · orange tracked, {PALETTE_NAMES[0]} {primary}" if primary else ""
     plots = []
     for c in channels:
         rng = None if ranges is None else ranges.get(c)
         contents = [f"+ /signature/{c}/tracked"] + ([f"+ /signature/{c}/{primary}"] if primary else [])
         plots.append(rrb.TimeSeriesView(
-            origin=f"signature/{c}", name=CHANNEL_LABELS.get(c, c), contents=contents, plot_legend=legend,
+            origin=f"signature/{c}", name=CHANNEL_LABELS.get(c, c) + key, contents=contents,
+            plot_legend=legend,
             axis_y=None if rng is None else rrb.ScalarAxis(range=rng, zoom_lock=False)))
-    errors = rrb.TimeSeriesView(origin="errors", name="tracking errors (px)")
+    errors = rrb.TimeSeriesView(origin="errors", plot_legend=legend,
+                                name="error (px) · blue reproj., green epipolar")
     report = rrb.TextDocumentView(origin="report", name="report")
-    lower = rrb.Horizontal(
-        rrb.Tabs(*tabs3d, active_tab=0),
-        rrb.Tabs(rrb.Vertical(*plots, name="signature"), errors, report, active_tab=0),
-        column_shares=[3, 2],
-    )
-    parts: list[Any] = []
+    # two columns of plots: each tall enough for several labelled y ticks
+    right = rrb.Tabs(rrb.Grid(*plots, errors, grid_columns=2, name="signature and tracking errors"),
+                     report, active_tab=0)
     if with_cameras:
         cams = [rrb.Spatial2DView(origin=camera_entity(v), name=f"{v} camera",
                                   contents=["$origin/**", "+ /world/trajectory/tracked"])
                 for v in VIEWS]
-        parts.append(rrb.Vertical(rrb.Horizontal(*cams), lower, row_shares=[2, 3]))
+        left: Any = rrb.Vertical(rrb.Horizontal(*cams), rrb.Tabs(*tabs3d, active_tab=0), row_shares=[2, 3])
     else:
-        parts.append(lower)
-    return rrb.Blueprint(*parts, rrb.TimePanel(timeline="frame", state="collapsed"),
+        left = rrb.Tabs(*tabs3d, active_tab=0)
+    root = rrb.Horizontal(left, right, column_shares=[11, 9])
+    return rrb.Blueprint(root, rrb.TimePanel(timeline="frame", state="collapsed", fps=fps),
                          rrb.SelectionPanel(state="collapsed"), rrb.BlueprintPanel(state="collapsed"),
                          collapse_panels=False)
 
 
-def blueprint_for(sig: Signature, traj: Trajectory, variants: Sequence[str]) -> rrb.Blueprint:
-    """The default blueprint with plot ranges from ``sig`` and a 3-D eye framing ``traj``."""
+HALF_FOV_DEG = 30.0
+
+
+def eye_for(traj: Trajectory,
+            cameras: Sequence[Sequence[float]] = ()) -> tuple[list[float], list[float]] | None:
+    """(position, target) of a 3-D eye that frames the trajectory and the cameras together.
+
+    The eye looks at the path's centre from behind the cameras, above and to the left (world
+    frame = left camera, x right, y down, z forward), as close as it can while both camera
+    centres and the whole path stay in view. None without valid samples.
+    """
+    ok = traj.valid
+    if not np.any(ok):
+        return None
+    pts = np.asarray(traj.xyz)[ok]
+    c = pts.mean(axis=0)
+    cams = np.asarray(cameras, dtype=np.float64).reshape(-1, 3)
+    if cams.shape[0] == 0:
+        cams = np.zeros((1, 3))
+    direction = np.array([-0.25, -0.4, -1.0])  # behind the cameras, above and to the left
+    direction /= np.linalg.norm(direction)
+    # The closest eye on that line from the path's centre that has every camera centre and path
+    # sample within HALF_FOV_DEG of its axis (the viewer's field of view is about 2 × 30°).
+    target = c
+    pts_all = np.vstack([pts, cams])
+    span = max(float(np.linalg.norm(np.ptp(pts_all, axis=0))), 1e-3)
+    position = target + 3.0 * span * direction
+    for dist in np.linspace(0.3, 3.0, 55) * span:
+        eye = target + dist * direction
+        v = pts_all - eye
+        cosang = (v @ -direction) / np.maximum(np.linalg.norm(v, axis=1), 1e-12)
+        if np.all(cosang >= math.cos(math.radians(HALF_FOV_DEG))):
+            position = eye
+            break
+    return position.tolist(), target.tolist()
+
+
+def blueprint_for(sig: Signature, traj: Trajectory, variants: Sequence[str],
+                  cameras: Sequence[Sequence[float]] = (), fps: float | None = None) -> rrb.Blueprint:
+    """The default blueprint with plot ranges from ``sig`` and a 3-D eye framing ``traj`` and the
+    ``cameras`` (their centres in the world frame, e.g. :attr:`RunLogger.camera_centres`)."""
     # Ranges from the interior samples: edge (shifted-window) and stop samples are the noisy ones.
     inner = np.ones(len(sig), dtype=bool)
     for flag in ("edge", "stop"):
@@ -329,13 +390,7 @@ def blueprint_for(sig: Signature, traj: Trajectory, variants: Sequence[str]) -> 
         inner[:] = True
     ranges = {ch: robust_range(np.asarray(getattr(sig, ch))[inner]) for ch in SIGNATURE_CHANNELS
               if getattr(sig, ch) is not None}
-    eye = None
-    ok = traj.valid
-    if np.any(ok):
-        c = np.asarray(traj.xyz)[ok].mean(axis=0)
-        d = max(float(np.linalg.norm(c)), 1e-3)
-        eye = ((c + d * np.array([-0.12, -0.2, -0.38])).tolist(), c.tolist())
-    return default_blueprint(variants, ranges=ranges, eye=eye)
+    return default_blueprint(variants, ranges=ranges, eye=eye_for(traj, cameras), fps=fps)
 
 
 # --------------------------------------------------------------------------------------------
@@ -357,6 +412,7 @@ class RunLogger:
     jpeg_quality: int = 80
     recording_name: str | None = None
     rec: rr.RecordingStream = field(init=False, repr=False)
+    camera_centres: list[list[float]] = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
         if not (0 < self.image_scale <= 1.0):
@@ -401,8 +457,12 @@ class RunLogger:
 
     # -- rig and images -------------------------------------------------------------------
     def log_rig(self, rig: StereoRig) -> None:
-        """Both cameras (pinholes with their poses in the left-camera world frame)."""
-        depth = max(0.25 * rig.baseline, 1e-3)
+        """Both cameras (pinholes with their poses in the left-camera world frame); their centres
+        are kept in :attr:`camera_centres` (for :func:`blueprint_for`'s eye)."""
+        depth = max(0.6 * rig.baseline, 1e-3)  # frusta big enough to see from the eye of eye_for
+        R = np.asarray(rig.R, dtype=np.float64)
+        right_centre = -R.T @ np.asarray(rig.T, dtype=np.float64).reshape(3)
+        self.camera_centres = [[0.0, 0.0, 0.0], right_centre.tolist()]
         for view, cam in (("left", rig.left), ("right", rig.right)):
             ent = camera_entity(view)
             if view == "left":
@@ -497,9 +557,20 @@ class RunLogger:
                                              labels=None if label is None else [label]), static=True)
 
     def log_reproductions(self, reproductions: Mapping[str, Trajectory]) -> None:
-        """Each reproduction variant as its own colour-coded static entity."""
+        """Each reproduction variant as its own colour-coded static entity, and its name as a label
+        at ``<entity>/label``: variant i of n at the sample (i + 0.5)/n along its path, so that
+        variants retracing the same path (faithful, slow, reversed) have their names apart."""
+        n = max(len(reproductions), 1)
         for i, (name, rep) in enumerate(reproductions.items()):
-            self.log_static_trajectory(f"world/reproduction/{name}", rep, variant_color(i), label=name)
+            ent = f"world/reproduction/{name}"
+            self.log_static_trajectory(ent, rep, variant_color(i))
+            xyz = np.asarray(rep.xyz, dtype=np.float64)
+            ok = np.flatnonzero(np.all(np.isfinite(xyz), axis=1))
+            if ok.size:
+                k = ok[min(int((i + 0.5) / n * ok.size), ok.size - 1)]
+                self.rec.log(ent + "/label", rr.Points3D([xyz[k]], colors=[variant_color(i)],
+                                                         radii=[max(_arrow_length(xyz, 0.006), 1e-4)],
+                                                         labels=[name], show_labels=True), static=True)
 
     def log_frenet(self, traj: Trajectory, frames: np.ndarray | None = None, max_frames: int = 40,
                    length_fraction: float = 0.04, moving: bool = True) -> int:
@@ -584,7 +655,9 @@ class RunLogger:
             if v is None:
                 continue
             ent = f"signature/{ch}/{name}"
-            self.rec.log(ent, rr.SeriesLines(colors=[color], names=[f"{ch} {name}"], widths=[1.5]),
+            # the tracked curve wide and translucent, so that a reproduction on top of it shows
+            style = ([(*color[:3], 120)], [4.0]) if name == "tracked" else ([tuple(color[:3])], [1.5])
+            self.rec.log(ent, rr.SeriesLines(colors=style[0], names=[f"{ch} {name}"], widths=style[1]),
                          static=True)
             self._columns(ent, fr, sig.t, rr.Scalars.columns(scalars=np.asarray(v, dtype=np.float64)))
 
@@ -718,3 +791,23 @@ def blueprint_count(path: str | os.PathLike[str]) -> int:
     from rerun.chunk import RrdReader
 
     return len(RrdReader(Path(path)).blueprints())
+
+
+def last_frame(path: str | os.PathLike[str], entity: str | None = None,
+               timeline: str = "frame") -> int | None:
+    """The last time on ``timeline`` of ``entity`` (default: of any entity) in the recording, or
+    None when nothing is on that timeline."""
+    from rerun.chunk import RrdReader
+
+    want = None if entity is None else "/" + entity.lstrip("/")
+    last: int | None = None
+    for chunk in RrdReader(Path(path)).stream():
+        if chunk.is_static or (want is not None and chunk.entity_path != want):
+            continue
+        if timeline not in chunk.timeline_names:
+            continue
+        col = chunk.to_record_batch().column(timeline).cast("int64").to_pylist()
+        vals = [v for v in col if v is not None]
+        if vals:
+            last = max(vals) if last is None else max(last, max(vals))
+    return last
