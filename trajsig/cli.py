@@ -100,6 +100,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
+    from trajsig.progress import set_command
+
+    set_command(f"trajsig {args.command}")
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly

@@ -37,6 +37,7 @@ from trajsig.pipeline import (
     run_into,
     staged_output_dir,
 )
+from trajsig.progress import Progress
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 
@@ -345,16 +346,8 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
         t0 = time.perf_counter()
         scene = hand_scene(true_rig, cfg)
         say(f"rendering the signing hand ({cfg.n_frames} stereo frames)")
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=cfg.n_frames, unit="pair", desc="rendering", leave=False, dynamic_ncols=True)
-        try:
-            left, right = write_videos(scene, tmp, cfg.fps, None if bar is None else bar.update)
-        finally:
-            if bar is not None:
-                bar.close()
+        with Progress(cfg.n_frames, "rendering", "pairs", enabled=progress) as bar:
+            left, right = write_videos(scene, tmp, cfg.fps, bar.update)
         truth = scene.truth
         (tmp / "truth" / "hand.csv").write_text(truth.csv_text(), encoding="utf-8")
         timings["render_hand"] = time.perf_counter() - t0

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +17,7 @@ from trajsig.calibration.calibrate import MODELS, CalibrationOptions, calibrate_
 from trajsig.calibration.image_io import VideoSpec, expand_source, iter_grey_frames, source_length
 from trajsig.calibration.rig_io import save_camera_info, save_rig
 from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.progress import Progress
 from trajsig.signature.atomic import atomic_write_text
 
 HELP = "calibrate a stereo pair from checkerboard images or videos (writes the rig YAML/JSON)"
@@ -125,17 +125,9 @@ def run(args: argparse.Namespace) -> int:
                               max_sharpness_px=args.max_edge_width, min_views=args.min_views,
                               fast_check=video, use_sb=not video)  # video: many frames, keep it quick
     total = source_length(left, 1)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, unit="pair", desc="detecting board", file=sys.stderr, leave=False)
-    try:
+    with Progress(total, "detecting the board", "pairs", enabled=not args.quiet) as bar:
         result = calibrate_images(iter_grey_frames(left, 1), iter_grey_frames(right, 1), board, opts,
-                                  every=every if video else 1, progress=bar.update if bar else None)
-    finally:
-        if bar is not None:
-            bar.close()
+                                  every=every if video else 1, progress=bar.update)
     save_rig(result.rig, out)
     if args.camera_info:
         save_camera_info(result.rig, outputs[1], outputs[2])

@@ -13,6 +13,7 @@ from pathlib import Path
 from trajsig.cli_common import CommandError, add_force, check_outputs, positive_int
 from trajsig.commands.learn import _fraction, describe_entries
 from trajsig.importers import read_manifest
+from trajsig.progress import track
 from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.classes.class_model import load_models
 from trajsig.signature.classes.classify import METHODS, DTWClassifier, classify
@@ -51,14 +52,15 @@ def run(args: argparse.Namespace) -> int:
             clf = DTWClassifier.from_models(models, window=args.dtw_window, k=args.k)
         except ValueError as e:
             raise CommandError(f"{args.model}: {e}") from None
-    sigs, skipped = describe_entries(entries, models.describe_options, what="classify: describe")
+    sigs, skipped = describe_entries(entries, models.describe_options, what="describing")
     for path, why in skipped[:10]:
         print(f"trajsig classify: warning: cannot describe {path}: {why}", file=sys.stderr)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(["path", "label", "predicted", "score", "method", "neighbour"])
     n_lab = n_ok = 0
-    for e, sig in zip(entries, sigs, strict=True):
+    for e, sig in track(zip(entries, sigs, strict=True), f"matching ({args.method})", "trajectories",
+                        total=len(entries)):
         pred = None
         if sig is not None:
             try:

@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "hand signing a 3-D spiral about 1 m away; calibrate the rig from the views; track, smooth, "
         "describe, reproduce (faithful, scaled, reversed, partial, slow, moved) and compare; check "
         "every stage against the ground truth. Everything goes into DIR (default ./trajsig-demo), "
-        "including demo.rrd for the Rerun viewer. Takes 1-3 minutes on 2 cores.",
+        "including demo.rrd for the Rerun viewer. Takes about 20 s on an idle 2-core machine "
+        "(bench/results/demo.md), longer when the machine is busy.",
     )
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
                    help=f"output directory, must be new or empty (default ./{DEFAULT_OUT})")
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"trajsig demo: {msg}", file=sys.stderr, flush=True)
 
-    res = run_demo(args.out, cfg, force=args.force, say=say, progress=sys.stderr.isatty())
+    res = run_demo(args.out, cfg, force=args.force, say=say, progress=True)
     print_demo_summary(res, Path(args.out))
     return 0
 
@@ -81,6 +82,9 @@ def print_demo_summary(res, out: Path) -> None:  # type: ignore[no-untyped-def]
     rel = float("nan") if rel is None else rel
     print(f"  signature    kappa median relative error {100 * rel:.1f} %, "
           f"ubar vs truth {sig['ubar_vs_truth']:.4f}")
+    print("  reproduction (ubar: DTW against the signature asked for; RMS against the smoothed track it "
+          "was described from, 'shape' after a rigid/similarity alignment; 'truth': against the true path)")
+    truth_rep = gt.get("reproduction", {})
     for name, figs in rep["reproduction"].items():
         bits = []
         if figs.get("ubar") is not None:
@@ -89,7 +93,10 @@ def print_demo_summary(res, out: Path) -> None:  # type: ignore[no-untyped-def]
             bits.append(f"rms {1000 * figs['rms']:.2f} mm")
         if figs.get("aligned_rms") is not None:
             bits.append(f"shape rms {1000 * figs['aligned_rms']:.2f} mm")
-        print(f"  reproduction {name:<9} " + ", ".join(bits))
+        t_rms = truth_rep.get(name, {}).get("rep_3d_err_m", {}).get("rms")
+        if t_rms is not None:
+            bits.append(f"truth rms {1000 * t_rms:.2f} mm")
+        print(f"    {name:<9} " + ", ".join(bits))
     print("Files:")
     rows = [("calibration/left, right", "checkerboard views (PNG); truth.json"),
             ("rig.yaml", "calibrated rig (truth/rig_true.yaml is the true one)"),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs
 from trajsig.importers import AUSLAN_RATE_HZ, MSR_RATE_HZ, MSR_RIGHT_HAND, import_dataset, planned_outputs
+from trajsig.progress import track
 
 HELP = "import Auslan PowerGlove or MSR Action3D recordings as trajectory CSVs plus a manifest"
 
@@ -62,14 +63,9 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError("--out must differ from the source folder")
     outputs = planned_outputs(args.kind, src, out, include_calibration=args.include_calibration)
     check_outputs(outputs, [], args.force)
-    try:
-        from tqdm import tqdm
+    def progress(items):  # type: ignore[no-untyped-def]
+        return track(items, f"importing {args.kind}", "files")
 
-        def progress(items):  # type: ignore[no-untyped-def]
-            return tqdm(items, desc=f"import {args.kind}", unit="file", file=sys.stderr,
-                        disable=not sys.stderr.isatty())
-    except ImportError:  # pragma: no cover
-        progress = None
     rep = import_dataset(args.kind, src, out, rate_hz=args.rate, median_kernel=args.median,
                          joint=args.joint, include_calibration=args.include_calibration,
                          progress=progress)

@@ -90,11 +90,11 @@ def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any
     """Load and describe every manifest row. A trajectory that cannot be described (too short,
     degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
     ``strict``, raises a one-line error naming the file. A missing/malformed file always raises."""
-    from tqdm import tqdm
+    from trajsig.progress import track
 
     sigs: list[Signature | None] = []
     skipped: list[tuple[str, str]] = []
-    for e in tqdm(entries, desc=what, unit="traj", file=sys.stderr, disable=not sys.stderr.isatty()):
+    for e in track(entries, what, "trajectories"):
         traj = load_trajectory(e.resolve())
         try:
             sigs.append(describe_for_class(traj, options))
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [args.manifest], args.force)
     entries = read_manifest(args.manifest)
     opts = describe_options_from(args)
-    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
+    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="describing")
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
     if not keep:
         raise CommandError(f"{args.manifest}: no trajectory could be described "

@@ -197,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("always")
         warnings.showwarning = warn
         res = run_pipeline(args.left, args.right, rig, args.out, config, force=args.force, rrd=args.rrd,
-                           sync=args.sync, fps=args.fps, inputs=inputs, progress=sys.stderr.isatty(),
+                           sync=args.sync, fps=args.fps, inputs=inputs, progress=True,
                            say=say)
     print_summary(res)
     return 0

@@ -18,6 +18,7 @@ from trajsig.capture.sources import SYNC_POLICIES, StereoSource, open_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 from trajsig.capture.tracker import TrackerConfig
 from trajsig.cli_common import add_force, check_outputs, float_list, positive_float
+from trajsig.progress import Progress
 from trajsig.signature.trajectory_io import save_trajectory
 
 HELP = "track the hand in a stereo pair of streams (CamShift) and triangulate a 3-D trajectory"
@@ -50,7 +51,8 @@ def register(subparsers: Any) -> None:
                    help="linear triangulation only (no reprojection-error refinement)")
     p.add_argument("--debug-video", metavar="OUT.mp4",
                    help="write both views side by side with windows, centres and epipolar lines")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress (default: a bar on a terminal, else a status line every 10 s)")
     add_force(p)
     p.set_defaults(func=run)
 
@@ -60,7 +62,7 @@ def _warn_to_stderr(bar: Any) -> Any:
              line: Any = None) -> None:
         text = f"trajsig track: warning: {message}"
         if bar is not None:
-            bar.write(text, file=sys.stderr)
+            bar.write(text)
         else:
             print(text, file=sys.stderr)
     return show
@@ -75,12 +77,8 @@ def run(args: argparse.Namespace) -> int:
     bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
     cfg = StereoTrackingConfig(tracker=TrackerConfig(min_confidence=args.min_confidence, background=bg),
                                epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
-    bar = None
-    if not args.no_progress and sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=source.n_frames, unit="pair", desc="tracking", dynamic_ncols=True, leave=False)
-    progress = bar.update if bar is not None else None
+    bar = Progress(source.n_frames, "tracking", "pairs", enabled=not args.no_progress)
+    progress = bar.update
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = _warn_to_stderr(bar)
@@ -92,8 +90,7 @@ def run(args: argparse.Namespace) -> int:
             else:
                 res = track_stereo(source, rig, cfg, args.roi_left, args.roi_right, progress=progress)
         finally:
-            if bar is not None:
-                bar.close()
+            bar.close()
     save_trajectory(res.trajectory, args.output)
     tj = res.trajectory
     print(f"tracked {tj.n_valid} of {len(tj)} frames (hand found at frame {res.init_frame}; "
