@@ -51,8 +51,27 @@ def _is_image(p: Path) -> bool:
     return p.is_file() and p.suffix.lower() in IMAGE_EXTENSIONS
 
 
+def _is_text(path: Path, n: int = 4096) -> bool:
+    """True if the file starts with UTF-8 text and no NUL byte (every video container has binary
+    headers with NUL bytes in their first kilobytes)."""
+    try:
+        with Path(path).open("rb") as f:
+            head = f.read(n)
+    except OSError:
+        return False
+    if not head or b"\0" in head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return e.start >= len(head) - 4  # only a character cut at the end of the block
+    return True
+
+
 def probe_video(path: Path) -> VideoSpec:
     """Open ``path`` as a video and read its properties; :class:`SourceError` if it cannot be read."""
+    if _is_text(path):  # FFmpeg would open it as raw video of some made-up frame size
+        raise SourceError(f"{path}: is not a video (it is a text file)")
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():

@@ -19,6 +19,8 @@ from trajsig.signature.errors import FileFormatError
 from trajsig.signature.trajectory import Trajectory
 
 REQUIRED = ("t", "x", "y", "z")
+INTEGER_COLUMNS = ("frame", "status")
+"""Columns written as integers in CSV (source frame index, tracking status code)."""
 
 
 def _parse_float(text: str, path: Path, line: int, name: str) -> float:
@@ -100,16 +102,24 @@ def _fmt(v: float) -> str:
     return "" if not np.isfinite(v) else repr(float(v))
 
 
+def _fmt_int(v: float) -> str:
+    """An integer-valued number as an integer (``118``, not ``118.0``); others as :func:`_fmt`."""
+    f = float(v)
+    return str(int(f)) if np.isfinite(f) and f == int(f) else _fmt(f)
+
+
 def trajectory_csv_text(traj: Trajectory) -> str:
-    """The CSV text of a trajectory (full float precision, empty cells for NaN)."""
+    """The CSV text of a trajectory (full float precision, empty cells for NaN; the
+    :data:`INTEGER_COLUMNS` as integers)."""
     names = ["t", "x", "y", "z", *[c for c in traj.columns if c != "valid"], "valid"]
     cols = [traj.t, traj.xyz[:, 0], traj.xyz[:, 1], traj.xyz[:, 2]]
     cols += [traj.columns[c] for c in names[4:-1]]
     cols.append(traj.valid.astype(np.float64))
+    fmts = [_fmt_int if n in INTEGER_COLUMNS else _fmt for n in names[:-1]]
     out = io.StringIO()
     out.write(",".join(names) + "\n")
     for i in range(len(traj)):
-        vals = [_fmt(c[i]) for c in cols[:-1]]
+        vals = [f(c[i]) for f, c in zip(fmts, cols[:-1], strict=True)]
         vals.append("1" if cols[-1][i] > 0 else "0")
         out.write(",".join(vals) + "\n")
     return out.getvalue()
@@ -148,11 +158,34 @@ def read_trajectory_npz(path: str | os.PathLike[str]) -> Trajectory:
         raise FileFormatError(f"{path}: {e}") from None
 
 
+def _is_binary(path: Path, n: int = 4096) -> bool:
+    """True if the first ``n`` bytes of an existing file hold a NUL byte or are not UTF-8 text."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(n)
+    except OSError:
+        return False
+    if b"\0" in head:
+        return True
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return e.start < len(head) - 4  # not just a character cut at the end of the block
+    return False
+
+
 def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
-    """Read a trajectory from ``.csv`` or ``.npz`` (chosen by extension)."""
-    if Path(path).suffix.lower() == ".npz":
-        return read_trajectory_npz(path)
-    return read_trajectory_csv(path)
+    """Read a trajectory from ``.csv`` or ``.npz`` (chosen by extension); a binary file that is
+    not an NPZ (a video, an image) is reported as not a trajectory CSV/NPZ."""
+    p = Path(path)
+    if p.suffix.lower() == ".npz":
+        return read_trajectory_npz(p)
+    if p.is_file() and _is_binary(p):
+        if zipfile.is_zipfile(p):
+            return read_trajectory_npz(p)
+        raise FileFormatError(f"{p}: not a trajectory CSV/NPZ (binary content"
+                              f"{'' if p.suffix.lower() == '.csv' else ', e.g. a video or an image'})")
+    return read_trajectory_csv(p)
 
 
 def save_trajectory(traj: Trajectory, path: str | os.PathLike[str]) -> None:
