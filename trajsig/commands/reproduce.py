@@ -46,8 +46,10 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
                    help="scale factor delta > 0 about the start point (Section 4.2; default 1)")
     sp = g.add_mutually_exclusive_group()
     sp.add_argument("--speed-gain", type=float, default=None, metavar="D",
-                    help="constant speed control Delta(t) = D in the position update "
-                    "(Eq. 13; equals --scale D)")
+                    help="constant speed control Delta(t) = D in the position update (Eq. 13). The "
+                    "frames are unchanged, so the path is the same shape D times as long about its "
+                    "start (the same as --scale D) at the same times: D times the speed. For the same "
+                    "path at another speed use --resample-step")
     sp.add_argument("--speed-profile", default=None, metavar="GAIN.CSV",
                     help="speed control Delta(t) from a CSV with columns t,gain covering the "
                     "signature's times")
@@ -124,7 +126,9 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise CommandError(f"{args.signature}: {e}") from None
     save_trajectory(traj, args.output)
-    length = float(traj.columns["s"][-1] - traj.columns["s"][0]) if "s" in traj.columns else traj.arc_length()
-    print(f"reproduced {len(traj)} samples ({kwargs.get('integrator', 'darboux')}), arc length "
-          f"{length:.6g} {sig.units} -> {args.output}")
+    length = traj.arc_length()  # of what was produced (scale and speed gain included)
+    factor = float(kwargs.get("scale", 1.0) or 1.0) * float(kwargs.get("speed_gain") or 1.0)
+    note = f" ({factor:g} x the signature's)" if factor != 1.0 else ""
+    print(f"reproduced {len(traj)} samples ({kwargs.get('integrator', 'darboux')}), path length "
+          f"{length:.6g} {sig.units}{note} -> {args.output}")
     return 0
