@@ -17,6 +17,7 @@ from trajsig.reproduce.frames import accumulate_frames, orthonormality_error, ro
 from trajsig.reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
 from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.speed import step_lengths
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 
 OUT = Path(__file__).resolve().parent / "results" / "reproduce.md"
@@ -83,11 +84,11 @@ def accuracy() -> list[tuple[str, float, int, float, float, float, float]]:
         for beta in (0.7, 1.0):
             for n in (100, 150, 200):
                 c = make(n=n, beta=beta)
-                errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
-                        for i in ("euler", "darboux", "magnus4")]
+                errs = [float(np.abs(reproduce(c.signature(), Variant(integrator=i)).xyz - c.xyz).max()
+                              / c.length) for i in ("euler", "darboux", "magnus4")]
                 out.append((name, beta, n, errs[0], _darboux_one_piece(c), *errs[1:]))
     c = curves.helix(n=150, beta=0.0)
-    errs = [float(np.abs(reproduce(c.signature(), integrator=i).xyz - c.xyz).max() / c.length)
+    errs = [float(np.abs(reproduce(c.signature(), Variant(integrator=i)).xyz - c.xyz).max() / c.length)
             for i in ("euler", "darboux", "magnus4")]
     out.append(("helix, constant speed", 0.0, 150, errs[0], _darboux_one_piece(c), *errs[1:]))
     return out

@@ -104,11 +104,12 @@ def load(kind: str, n_classes: int | None, seed: int = 0):
 
 def describe_all(trajs, opts):
     from trajsig.signature.classes.classify import describe_for_class
+    from trajsig.signature.estimation.options import DescribeOptions
 
     sigs, fails = [], 0
     for tr in trajs:
         try:
-            sigs.append(describe_for_class(tr, opts))
+            sigs.append(describe_for_class(tr, DescribeOptions.from_json(opts)))
         except ValueError:
             sigs.append(None)
             fails += 1
@@ -195,6 +196,7 @@ def class_reproduction(models, entries, sigs, train_idx, opts, max_classes: int 
     instances' mean pairwise ū."""
     from trajsig.reproduce.gmr import reproduce_class
     from trajsig.signature.classes.classify import describe_for_class
+    from trajsig.signature.estimation.options import DescribeOptions
     from trajsig.signature.matching.compare import compare_signatures
     from trajsig.signature.matching.dtw_cost import ChannelScaling
 
@@ -208,7 +210,7 @@ def class_reproduction(models, entries, sigs, train_idx, opts, max_classes: int 
         inst = [sigs[i] for i in train_idx if sigs[i] is not None and entries[i].label == label]
         rep = reproduce_class(models.model(label))
         try:
-            rep_sig = describe_for_class(rep.trajectory, opts)
+            rep_sig = describe_for_class(rep.trajectory, DescribeOptions.from_json(opts))
         except ValueError:
             rep_sig = None
         u_rep = [ubar(rep_sig, s) for s in inst] if rep_sig else []

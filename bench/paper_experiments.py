@@ -22,6 +22,7 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from trajsig.reproduce.metrics import reproduction_metrics
 from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variant import Variant
 from trajsig.reproduce.variants import validate_frame
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.matching.alignment import align
@@ -118,7 +119,7 @@ def basic_table(trajs: list[Trajectory], estimators: tuple[str, ...]) -> tuple[l
             ub, rms, mx, fails = [], [], [], 0
             for traj, sig in zip(trajs, sigs, strict=True):
                 try:
-                    rep = reproduce(sig, integrator=integ, speed_from=speed_from)
+                    rep = reproduce(sig, Variant(integrator=integ, speed_from=speed_from))
                     m = reproduction_metrics(sig, rep, traj)
                 except ValueError:
                     fails += 1
@@ -159,7 +160,7 @@ def _variant_specs() -> list[tuple[str, dict, Callable]]:
 
     def gained(delta):
         def check(base, rep, sig):
-            ref = reproduce(sig, scale=delta, frame=FRAME_16)
+            ref = reproduce(sig, Variant(scale=delta, frame=FRAME_16))
             return float(np.abs(rep.xyz - ref.xyz).max())
         return check
 
@@ -176,23 +177,23 @@ def _variant_specs() -> list[tuple[str, dict, Callable]]:
 
     s18 = [-50.0, 30.0, -160.0]
     return [
-        ("Fig. 14 start [10 20 30]", {"start": [10, 20, 30]}, moved([10, 20, 30], None)),
-        ("Fig. 15 frame T=[1 0 0], N=[0 1 0]", {"frame": FRAME_15}, moved(None, FRAME_15)),
-        ("Fig. 16 frame T=[-0.119 0.588 0.8], N=[-0.98 -0.199 0]", {"frame": FRAME_16},
+        ("Fig. 14 start [10 20 30]", Variant(start=[10, 20, 30]), moved([10, 20, 30], None)),
+        ("Fig. 15 frame T=[1 0 0], N=[0 1 0]", Variant(frame=FRAME_15), moved(None, FRAME_15)),
+        ("Fig. 16 frame T=[-0.119 0.588 0.8], N=[-0.98 -0.199 0]", Variant(frame=FRAME_16),
          moved(None, FRAME_16)),
-        ("Fig. 17 start [10 20 30] + frame I", {"start": [10, 20, 30], "frame": FRAME_15},
+        ("Fig. 17 start [10 20 30] + frame I", Variant(start=[10, 20, 30], frame=FRAME_15),
          moved([10, 20, 30], FRAME_15)),
-        ("Fig. 18 scale 0.58, start [-50 30 -160]", {"scale": 0.58, "start": s18}, scaled(0.58, s18)),
-        ("Fig. 19 scale 1.7, start [-50 30 -160]", {"scale": 1.7, "start": s18}, scaled(1.7, s18)),
-        ("Fig. 20 speed gain Δ = 3.2 (frame of Fig. 16)", {"speed_gain": 3.2, "frame": FRAME_16},
+        ("Fig. 18 scale 0.58, start [-50 30 -160]", Variant(scale=0.58, start=s18), scaled(0.58, s18)),
+        ("Fig. 19 scale 1.7, start [-50 30 -160]", Variant(scale=1.7, start=s18), scaled(1.7, s18)),
+        ("Fig. 20 speed gain Δ = 3.2 (frame of Fig. 16)", Variant(speed_gain=3.2, frame=FRAME_16),
          gained(3.2)),
-        ("Fig. 21 resample step 0.5", {"resample_step": 0.5}, resampled(0.5)),
-        ("Fig. 22 resample step 2", {"resample_step": 2.0}, resampled(2.0)),
-        ("Fig. 21 step 0.5, hermite resampling", {"resample_step": 0.5, "resample_method": "hermite"},
+        ("Fig. 21 resample step 0.5", Variant(resample_step=0.5), resampled(0.5)),
+        ("Fig. 22 resample step 2", Variant(resample_step=2.0), resampled(2.0)),
+        ("Fig. 21 step 0.5, hermite resampling", Variant(resample_step=0.5, resample_method="hermite"),
          resampled(0.5)),
-        ("Fig. 23 skip last 12", {"skip_last": 12}, skipped(0, 12)),
-        ("Fig. 24 skip first 9", {"skip_first": 9}, skipped(9, 0)),
-        ("reverse (Section 4.3)", {"reverse": True},
+        ("Fig. 23 skip last 12", Variant(skip_last=12), skipped(0, 12)),
+        ("Fig. 24 skip first 9", Variant(skip_first=9), skipped(9, 0)),
+        ("reverse (Section 4.3)", Variant(reverse=True),
          lambda base, rep, sig: float(np.abs(rep.xyz - base.xyz[::-1]).max())),
     ]
 
@@ -204,8 +205,8 @@ def variant_table(trajs: list[Trajectory], estimator: str) -> list[str]:
     for label, kw, check in _variant_specs():
         ub, geo, lratio = [], [], []
         for traj, sig, base in zip(trajs, sigs, bases, strict=True):
-            rep = reproduce(sig, **kw)
-            align_scale = "scale" in kw or "speed_gain" in kw
+            rep = reproduce(sig, kw)
+            align_scale = kw.scales_geometry
             m = reproduction_metrics(sig, rep, traj, align_scale=align_scale)
             ub.append(m["ubar"])
             geo.append(check(base, rep, sig) / base.arc_length())
@@ -222,7 +223,7 @@ def real_table(items: list[tuple[str, Trajectory]]) -> list[str]:
         ref = _described(traj, sig)
         cells = []
         for integ in ("euler", "darboux"):
-            m = reproduction_metrics(sig, reproduce(sig, integrator=integ), traj)
+            m = reproduction_metrics(sig, reproduce(sig, Variant(integrator=integ)), traj)
             cells.append(f"{m['ubar']:.3f} | {_rel(m['rms'], ref):.3f} | {m['arc_length_ratio']:.3f}")
         rows.append(f"| {name} | {len(traj)} | {' | '.join(cells)} |")
     return rows

@@ -31,13 +31,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from trajsig.signature.classes.class_model import FEATURES, ClassModel
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from trajsig.reproduce.variant import Variant
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,19 +220,19 @@ class ClassReproduction:
 
 def reproduce_class(model: ClassModel, *, n_points: int | None = None, duration: float | None = None,
                     target_length: float | None = None, samples: int = 0, correlation: float = 0.1,
-                    rng: np.random.Generator | int | None = None, **variant: Any) -> ClassReproduction:
+                    rng: np.random.Generator | int | None = None,
+                    variant: Variant | None = None) -> ClassReproduction:
     """Reproduce a trajectory from a class model: GMR signature → Section-3.1 integrator.
 
-    ``variant`` keywords go to ``reproduce.reproduce.reproduce`` (``start``, ``frame``,
-    ``scale``, ``speed_gain``, ``speed_profile``, ``resample_step``, ``skip_first``,
-    ``skip_last``, ``reverse``, ``integrator``). ``samples`` > 0 also draws that many variants
+    ``variant`` (:class:`reproduce.variant.Variant`, default faithful) is the Section-4 setting
+    passed to :func:`reproduce.reproduce.reproduce`. ``samples`` > 0 also draws that many variants
     from the conditional covariance (:func:`sample_gmr`) and reproduces each the same way.
     """
     from trajsig.reproduce.reproduce import reproduce
 
     pred = predict_class(model, n_points)
     sig = class_signature(model, duration=duration, target_length=target_length, scaled_rows=pred.mean)
-    traj = reproduce(sig, **variant)
+    traj = reproduce(sig, variant)
     s_sigs: list[Signature] = []
     s_trajs: list[Trajectory] = []
     if samples:
@@ -238,6 +241,6 @@ def reproduce_class(model: ClassModel, *, n_points: int | None = None, duration:
             s = class_signature(model, duration=duration, target_length=target_length, scaled_rows=y,
                                 speed_scale=scale)
             s_sigs.append(s)
-            s_trajs.append(reproduce(s, **variant))
+            s_trajs.append(reproduce(s, variant))
     return ClassReproduction(signature=sig, trajectory=traj, prediction=pred,
                              sample_signatures=tuple(s_sigs), sample_trajectories=tuple(s_trajs))

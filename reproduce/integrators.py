@@ -19,6 +19,8 @@ the frame rotation.
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 from numba import njit
 from trajsig.reproduce.frames import (
@@ -32,7 +34,14 @@ from trajsig.reproduce.frames import (
 from trajsig.reproduce.speed import time_derivative
 from trajsig.signature.errors import InputError
 
-INTEGRATORS = ("euler", "darboux", "magnus4")
+
+class Integrator(StrEnum):
+    """The moving-frame integrators: ``euler`` (the paper's Eqs. 7-12), ``darboux`` (exact
+    piecewise helix, 2nd order, the default) and ``magnus4`` (4th-order Magnus)."""
+
+    EULER = "euler"
+    DARBOUX = "darboux"
+    MAGNUS4 = "magnus4"
 
 _GAUSS = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from trajsig.reproduce.reproduce import reproduce_full
+from trajsig.reproduce.variant import Variant
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.matching.alignment import MIN_PAIRS, kabsch
 from trajsig.signature.signature_type import Signature
@@ -144,8 +145,8 @@ def fit_pose_full(sig: Signature, target: np.ndarray | Trajectory | None = None,
     """Like :func:`fit_pose`, with the fit residuals."""
     y = pose_target(sig, target)
     w = _check_weights(weights, len(sig))
-    unit = reproduce_full(sig, start=np.zeros(3), frame=np.eye(3), integrator=integrator,
-                          speed_from=speed_from)
+    unit = reproduce_full(sig, Variant(start=(0.0, 0.0, 0.0), frame=np.eye(3), integrator=integrator,
+                                       speed_from=speed_from))
     p = np.asarray(unit.trajectory.xyz)
     rot, c = rigid_fit(y, p, w)
     u, _, vt = np.linalg.svd(rot)  # exact rotation against rounding
@@ -174,8 +175,8 @@ def fit_pose(sig: Signature, target: np.ndarray | Trajectory | None = None, *,
             giving the noisier ``edge`` samples less weight did not help in our measurements.
 
     Returns:
-        (start (3,), frame (3, 3) columns [T N B]) in L: ``reproduce(sig, start=start,
-        frame=frame)`` is the best rigid placement of the signature's reproduction on ``target``.
+        (start (3,), frame (3, 3) columns [T N B]) in L: ``reproduce(sig, Variant(start=start,
+        frame=frame))`` is the best rigid placement of the signature's reproduction on ``target``.
 
     Raises:
         InputError: bad target or weights, a signature that cannot be reproduced;

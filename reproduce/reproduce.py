@@ -1,7 +1,7 @@
 """Public entry point: a trajectory instance from a signature (Wu & Li 2010, Sections 3.1 and 4).
 
     >>> rep = reproduce(sig)                                  # own pose: gives back the original
-    >>> rep = reproduce(sig, start=[10, 20, 30], frame=np.eye(3), scale=1.7, integrator="darboux")
+    >>> rep = reproduce(sig, Variant(start=(10, 20, 30), frame=np.eye(3), scale=1.7))
 
 Order of operations: the speed profile is resolved on the whole signature (channel, recovery or
 Eq. 8; resting samples get speed 0), the channels are conditioned on the whole signature (NaN τ
@@ -17,13 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from trajsig.reproduce.channels import condition_signature
 from trajsig.reproduce.frames import orthonormality_error
-from trajsig.reproduce.integrators import INTEGRATORS, integrate_darboux, integrate_euler, integrate_magnus4
-from trajsig.reproduce.speed import SPEED_SOURCES, resolve_speed, step_lengths
+from trajsig.reproduce.integrators import Integrator, integrate_darboux, integrate_euler, integrate_magnus4
+from trajsig.reproduce.speed import resolve_speed, step_lengths
+from trajsig.reproduce.variant import Variant
 from trajsig.reproduce.variants import (
-    RESAMPLE_METHODS,
-    check_gain,
-    check_resample_step,
-    check_scale,
     gain_at,
     resample,
     reverse_signature,
@@ -117,12 +114,12 @@ def _mask_flat_torsion(kappa: np.ndarray, tau: np.ndarray, tau_s: np.ndarray,
     return tau, tau_s, flat
 
 
-def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: str,
+def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: Integrator,
                start: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t = np.asarray(sig.t, dtype=np.float64)
     kappa, kappa_s, tau, tau_s = _fill_channels(sig)
     dt = np.diff(t)
-    if integrator == "euler":
+    if integrator is Integrator.EULER:
         frame_steps = speed[:-1] * dt
         tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, frame_steps)
         xyz, frames = integrate_euler(kappa, tau, frame_steps, gain_t[1:] * speed[1:] * dt, start, frame)
@@ -139,7 +136,7 @@ def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator
             g = np.where(h > 0, hg / h, 0.5 * (gain_t[:-1] + gain_t[1:]))
     s = np.concatenate([[0.0], np.cumsum(h)])
     tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, h)
-    if integrator == "darboux":
+    if integrator is Integrator.DARBOUX:
         # NaN derivative samples fall back to endpoint averages inside integrate_darboux.
         xyz, frames = integrate_darboux(kappa, tau, h, start, frame, g, kappa_s=kappa_s,
                                         tau_s=np.where(np.isfinite(np.asarray(sig.tau)), tau_s, np.nan))
@@ -150,107 +147,89 @@ def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator
     return xyz, frames, s
 
 
-def reproduce_full(sig: Signature, *, start: np.ndarray | list[float] | None = None,
-                   frame: np.ndarray | list[float] | None = None, scale: float = 1.0,
-                   speed_gain: float | None = None,
-                   speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
-                   resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
-                   reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
-                   length: float | None = None, resample_method: str = "linear") -> Reproduction:
+def _own_pose(piece: Signature) -> tuple[np.ndarray, np.ndarray]:
+    start = np.zeros(3) if piece.start is None else np.asarray(piece.start, dtype=np.float64)
+    frame = np.eye(3) if piece.frame is None else validate_frame(piece.frame)
+    return start, frame
+
+
+def _reverse_start(piece: Signature, speed: np.ndarray, integrator: Integrator
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Default pose of the reversed traversal: the far end of the forward reproduction."""
+    own_start, own_frame = _own_pose(piece)
+    xyz_f, frames_f, _ = _integrate(piece, speed, np.ones(len(piece)), integrator, own_start, own_frame)
+    end_p, end_f = reversed_pose(xyz_f[-1], frames_f[-1])
+    if integrator is Integrator.EULER:  # Eq. 9 frames are not exactly orthonormal
+        end_f = validate_frame(end_f, tol=np.inf)
+    return end_p, end_f
+
+
+def _resampled(traj: Trajectory, piece: Signature, xyz: np.ndarray, frames: np.ndarray,
+               v: Variant) -> Trajectory:
+    """The arc-length-preserving speed control of the reproduction (Section 4.4)."""
+    kappa = _fill_channels(piece)[0]
+    chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    kb = 0.5 * np.abs(kappa[:-1] + kappa[1:])
+    arc = chord * (1.0 + (kb * chord) ** 2 / 24.0)  # arc length of a circular step from its chord
+    return resample(traj, float(v.resample_step), v.resample_method, frames[:, :, 0], arc,
+                    kappa[:, None] * frames[:, :, 1])
+
+
+def reproduce_full(sig: Signature, variant: Variant | None = None) -> Reproduction:
     """Like :func:`reproduce`, returning the frames, arc lengths and speed used as well."""
-    if integrator not in INTEGRATORS:
-        raise InputError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
-    if speed_from not in SPEED_SOURCES:
-        raise InputError(f"speed source must be one of {', '.join(SPEED_SOURCES)}, got {speed_from!r}")
+    v = variant or Variant()
     if len(sig) < 2:
         raise InputError(f"a signature needs at least 2 samples to reproduce, got {len(sig)}")
-    start_v = validate_start(start)
-    frame_m = validate_frame(frame)
-    delta = check_scale(scale)
-    if speed_gain is not None and speed_profile is not None:
-        raise InputError("give a constant speed gain or a speed profile, not both")
-    if speed_gain is not None:
-        check_gain(speed_gain)
-    if resample_step is not None:
-        check_resample_step(resample_step)
-    if resample_method not in RESAMPLE_METHODS:
-        raise InputError(f"resample method must be one of {', '.join(RESAMPLE_METHODS)}, "
-                         f"got {resample_method!r}")
-    skip_signature(sig, skip_first, skip_last)  # validate K before the speed work
-    speed_all, source = resolve_speed(sig, speed_from, length)
+    first, last = v.skip_first, v.skip_last
+    skip_signature(sig, first, last)  # validate K before the speed work
+    speed_all, source = resolve_speed(sig, v.speed_from, v.length)
     # τ filled, κ_s/τ_s gated on the whole signature, before skip/scale/reverse (channels.py)
     sig = condition_signature(sig, speed_all)
-    piece = skip_signature(sig, skip_first, skip_last)
-    speed = speed_all[int(skip_first): len(sig) - int(skip_last)] * delta
-    piece = scale_signature(piece, delta)
-    own_start = np.zeros(3) if piece.start is None else np.asarray(piece.start)
-    own_frame = np.eye(3) if piece.frame is None else validate_frame(piece.frame)
-    if reverse:
+    piece = scale_signature(skip_signature(sig, first, last), v.scale)
+    speed = speed_all[first: len(sig) - last] * v.scale
+    start_v = validate_start(v.start_array)
+    frame_m = validate_frame(v.frame_array)
+    if v.reverse:
         if start_v is None or frame_m is None:
-            # Default pose of the reversed traversal: the far end of the forward reproduction.
-            g1 = np.ones(len(piece))
-            xyz_f, frames_f, _ = _integrate(piece, speed, g1, integrator, own_start, own_frame)
-            end_p, end_f = reversed_pose(xyz_f[-1], frames_f[-1])
-            if integrator == "euler":  # Eq. 9 frames are not exactly orthonormal
-                end_f = validate_frame(end_f, tol=np.inf)
+            end_p, end_f = _reverse_start(piece, speed, v.integrator)
             start_v = end_p if start_v is None else start_v
             frame_m = end_f if frame_m is None else frame_m
         piece = reverse_signature(piece)
         speed = speed[::-1].copy()
+    own_start, own_frame = _own_pose(piece)
     start_v = own_start if start_v is None else start_v
     frame_m = own_frame if frame_m is None else frame_m
-    gain_t = gain_at(piece.t, speed_gain, speed_profile)
-    xyz, frames, s = _integrate(piece, speed, gain_t, integrator, start_v, frame_m)
-    orth = orthonormality_error(frames)
-    sig_index = np.arange(int(skip_first), len(sig) - int(skip_last), dtype=np.float64)
-    if reverse:
-        sig_index = sig_index[::-1].copy()
-    traj = Trajectory(piece.t, xyz, {"s": s, "frame_orth_err": orth, "sig_index": sig_index})
-    if resample_step is not None:
-        kappa = _fill_channels(piece)[0]
-        chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
-        kb = 0.5 * np.abs(kappa[:-1] + kappa[1:])
-        arc = chord * (1.0 + (kb * chord) ** 2 / 24.0)  # arc length of a circular step from its chord
-        traj = resample(traj, resample_step, resample_method, frames[:, :, 0], arc,
-                        kappa[:, None] * frames[:, :, 1])
-    return Reproduction(traj, frames, s, speed, source, integrator, piece)
+    gain_t = gain_at(piece.t, v.speed_gain, v.profile_arrays)
+    xyz, frames, s = _integrate(piece, speed, gain_t, v.integrator, start_v, frame_m)
+    sig_index = v.expected_order(len(sig)).astype(np.float64)
+    traj = Trajectory(piece.t, xyz, {"s": s, "frame_orth_err": orthonormality_error(frames),
+                                     "sig_index": sig_index})
+    if v.resample_step is not None:
+        traj = _resampled(traj, piece, xyz, frames, v)
+    return Reproduction(traj, frames, s, speed, source, str(v.integrator), piece)
 
 
-def reproduce(sig: Signature, *, start: np.ndarray | list[float] | None = None,
-              frame: np.ndarray | list[float] | None = None, scale: float = 1.0,
-              speed_gain: float | None = None, speed_profile: tuple[np.ndarray, np.ndarray] | None = None,
-              resample_step: float | None = None, skip_first: int = 0, skip_last: int = 0,
-              reverse: bool = False, integrator: str = "darboux", speed_from: str = "auto",
-              length: float | None = None, resample_method: str = "linear") -> Trajectory:
+def reproduce(sig: Signature, variant: Variant | None = None) -> Trajectory:
     """Reproduce a trajectory from a signature (Wu & Li 2010, Section 3.1, with Section 4 variants).
 
-    Args:
-        sig: the signature (M samples). Its ``t`` values become the output times.
-        start: (3,) first point; default the signature's own start (origin if none).
-        frame: initial frame, (3, 3) columns [T N B] or 6 numbers T, N (B = T × N); default the
-            signature's own frame (identity if none). Orthonormality is validated.
-        scale: δ > 0, the curve scaled by δ about its start (Section 4.2).
-        speed_gain: constant Δ > 0 applied to the position update only (Eq. 13; ≡ scale Δ).
-        speed_profile: (t (P,), gain (P,)) Δ(t), linear in between; must cover the signature's t.
-        resample_step: S > 0 samples, arc-length-preserving speed control (S = 0.5 halves the
-            speed, 2M − 1 samples).
-        skip_first, skip_last: samples not reproduced at each end (Section 4.3).
-        reverse: reproduce the reversed traversal; by default it starts at the far end of the
-            forward reproduction, so it is the forward one backwards.
-        integrator: ``darboux`` (default, exact piecewise helix, 2nd order), ``magnus4`` (4th
-            order) or ``euler`` (the paper's Eqs. 7–12).
-        speed_from: ``auto`` (speed channel, else recovery), ``channel``, ``recover`` or ``paper``
-            (Eq. 8 as printed).
-        length: total arc length in L, for signatures without speed information (e.g. a helix).
-        resample_method: ``linear`` (the paper's linear interpolation, default) or ``hermite``
-            (cubic Hermite along the reproduced curve; keeps the curve smooth).
+    Parameters
+    ----------
+    sig : Signature
+        M samples; its ``t`` values (s) become the output times (resampling aside).
+    variant : Variant, optional
+        The Section-4 settings (:class:`reproduce.variant.Variant`); default ``Variant()``, the
+        faithful reproduction from the signature's own pose.
 
-    Returns:
-        A :class:`Trajectory` (positions in the signature's length unit) with columns ``s``,
+    Returns
+    -------
+    Trajectory
+        Positions in the signature's length unit L, with columns ``s`` (arc length, L),
         ``frame_orth_err`` and ``sig_index`` (see :class:`Reproduction`).
+
+    Raises
+    ------
+    InputError
+        Fewer than 2 samples, a skip that leaves fewer than 2, no usable speed, a gain profile
+        that does not cover the signature's times.
     """
-    return reproduce_full(
-        sig, start=start, frame=frame, scale=scale, speed_gain=speed_gain, speed_profile=speed_profile,
-        resample_step=resample_step, skip_first=skip_first, skip_last=skip_last, reverse=reverse,
-        integrator=integrator, speed_from=speed_from, length=length, resample_method=resample_method,
-    ).trajectory
+    return reproduce_full(sig, variant).trajectory

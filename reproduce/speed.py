@@ -7,6 +7,7 @@ Units: t in s, speed v = ds/dt in L/s, step lengths in L.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from numba import njit
@@ -14,7 +15,14 @@ from scipy.linalg import solve_banded
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_type import Signature
 
-SPEED_SOURCES = ("auto", "channel", "recover", "paper")
+
+class SpeedSource(StrEnum):
+    """Where the reproduction's speed comes from (:func:`resolve_speed`)."""
+
+    AUTO = "auto"
+    CHANNEL = "channel"
+    RECOVER = "recover"
+    PAPER = "paper"
 
 
 def fd_weights_derivative(t: np.ndarray, width: int = 5) -> tuple[np.ndarray, np.ndarray]:
@@ -297,8 +305,11 @@ def resolve_speed(sig: Signature, speed_from: str = "auto",
     :func:`recover_speed`; ``channel``: require the channel; ``recover``: always recover;
     ``paper``: Eq. 8 as printed.
     """
-    if speed_from not in SPEED_SOURCES:
-        raise InputError(f"speed source must be one of {', '.join(SPEED_SOURCES)}, got {speed_from!r}")
+    try:
+        speed_from = SpeedSource(speed_from)
+    except ValueError:
+        raise InputError(f"speed source must be one of {', '.join(SpeedSource)}, "
+                         f"got {speed_from!r}") from None
     if speed_from in ("auto", "channel") and sig.speed is not None:
         v = np.asarray(sig.speed, dtype=np.float64)
         if not np.all(np.isfinite(v)):

@@ -12,6 +12,8 @@ of the reproduction, whichever is faithful to the paper:
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 from trajsig.reproduce.integrators import hermite_interp
@@ -221,7 +223,11 @@ def check_resample_step(step: float) -> float:
     return s
 
 
-RESAMPLE_METHODS = ("linear", "hermite")
+class ResampleMethod(StrEnum):
+    """Interpolation of the arc-length-preserving speed control (:func:`resample`)."""
+
+    LINEAR = "linear"
+    HERMITE = "hermite"
 
 
 def resample(traj: Trajectory, step: float, method: str = "linear", tangents: np.ndarray | None = None,
@@ -243,8 +249,11 @@ def resample(traj: Trajectory, step: float, method: str = "linear", tangents: np
     the speed profile stays smooth too.
     """
     s = check_resample_step(step)
-    if method not in RESAMPLE_METHODS:
-        raise InputError(f"resample method must be one of {', '.join(RESAMPLE_METHODS)}, got {method!r}")
+    try:
+        method = ResampleMethod(method)
+    except ValueError:
+        raise InputError(f"resample method must be one of {', '.join(ResampleMethod)}, "
+                         f"got {method!r}") from None
     m = len(traj)
     if m < 2:
         raise InputError("resampling needs at least 2 samples")

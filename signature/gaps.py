@@ -21,13 +21,22 @@ from trajsig.signature.trajectory import Trajectory
 FILLED = "filled"
 
 
-def nan_runs(valid: np.ndarray) -> np.ndarray:
-    """(k, 2) [start, stop) index pairs of the runs of False in ``valid`` (N,) bool."""
-    v = np.concatenate([[True], np.asarray(valid, dtype=bool), [True]])
+def true_runs(mask: np.ndarray) -> np.ndarray:
+    """The runs of True in a boolean mask: the one valid-runs helper of the project.
+
+    Parameters
+    ----------
+    mask : (N,) bool
+        For example ``traj.valid`` (runs of valid samples) or ``~traj.valid`` (gaps).
+
+    Returns
+    -------
+    (k, 2) int64
+        ``[start, stop)`` index pairs in increasing order (empty (0, 2) when there is none).
+    """
+    v = np.concatenate([[False], np.asarray(mask, dtype=bool).reshape(-1), [False]])
     d = np.diff(v.astype(np.int8))
-    starts = np.flatnonzero(d == -1)
-    stops = np.flatnonzero(d == 1)
-    return np.column_stack([starts, stops]).astype(np.int64)
+    return np.column_stack([np.flatnonzero(d == 1), np.flatnonzero(d == -1)]).astype(np.int64)
 
 
 def fill_short_gaps(traj: Trajectory, max_gap: int = 3) -> Trajectory:
@@ -41,7 +50,7 @@ def fill_short_gaps(traj: Trajectory, max_gap: int = 3) -> Trajectory:
     valid = traj.valid
     prev = traj.columns.get(FILLED)
     filled = np.zeros(len(traj)) if prev is None else np.array(prev, dtype=np.float64)
-    runs = nan_runs(valid)
+    runs = true_runs(~valid)
     n = len(traj)
     runs = runs[(runs[:, 0] > 0) & (runs[:, 1] < n) & (runs[:, 1] - runs[:, 0] <= max_gap)]
     if runs.size == 0 or np.count_nonzero(valid) < 2:
@@ -75,13 +84,8 @@ def split_segments(traj: Trajectory, max_gap: int = 3, min_samples: int = 1) -> 
         Segments in time order; each has only valid samples and a ``filled`` column.
     """
     filled = fill_short_gaps(traj, max_gap)
-    valid = filled.valid
-    v = np.concatenate([[False], valid, [False]])
-    d = np.diff(v.astype(np.int8))
-    starts = np.flatnonzero(d == 1)
-    stops = np.flatnonzero(d == -1)
     return [Segment(filled.slice(int(a), int(b)), int(a), int(b))
-            for a, b in zip(starts, stops, strict=True) if b - a >= min_samples]
+            for a, b in true_runs(filled.valid) if b - a >= min_samples]
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,27 +23,24 @@ Wavelet smoother (PyWavelets)
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, fields
+from enum import StrEnum
+from typing import ClassVar
 
 import numpy as np
 import pywt
 from scipy.ndimage import maximum_filter1d
 from trajsig.signature.errors import InputError
-from trajsig.signature.gaps import nan_runs
+from trajsig.signature.gaps import true_runs
 from trajsig.signature.trajectory import Trajectory
 
 DEFAULT_MAX_TURN = np.pi / 4
 
 
-def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
-    runs = nan_runs(~np.asarray(valid, dtype=bool))  # runs of True in valid
-    return [(int(a), int(b)) for a, b in runs]
-
-
 def _per_run(traj: Trajectory, fn: Callable[[np.ndarray], np.ndarray], min_len: int) -> np.ndarray:
     xyz = np.array(traj.xyz)
-    for a, b in _valid_runs(traj.valid):
+    for a, b in true_runs(traj.valid):
         if b - a >= min_len:
             xyz[a:b] = fn(traj.xyz[a:b])
     return xyz
@@ -167,16 +164,108 @@ def wavelet(traj: Trajectory, wavelet: str = "db4", levels: Sequence[int] = (2, 
     return traj.with_xyz(xyz)
 
 
-SMOOTHERS: dict[str, Callable[..., Trajectory]] = {
-    "moving-average": moving_average,
-    "wavelet": wavelet,
+class Smoother(StrEnum):
+    """The smoothers (the closed set of ``--smooth``/``--method`` names)."""
+
+    MOVING_AVERAGE = "moving-average"
+    WAVELET = "wavelet"
+
+
+JsonValue = str | int | float | bool | None | list[int]
+"""A smoother option as stored in JSON (model files, report.json)."""
+
+
+@dataclass(frozen=True)
+class MovingAverage:
+    """One adaptive moving-average step (:func:`moving_average`); ``max_turn`` in rad."""
+
+    span: int = 7
+    adaptive: bool = True
+    max_turn: float = DEFAULT_MAX_TURN
+    method: ClassVar[Smoother] = Smoother.MOVING_AVERAGE
+
+    def apply(self, traj: Trajectory) -> Trajectory:
+        """The smoothed trajectory (same samples; NaN rows stay NaN)."""
+        return moving_average(traj, self.span, adaptive=self.adaptive, max_turn=self.max_turn)
+
+
+@dataclass(frozen=True)
+class Wavelet:
+    """One wavelet-threshold step (:func:`wavelet`); ``threshold`` in L (None: universal)."""
+
+    wavelet: str = "db4"
+    levels: tuple[int, ...] = (2, 3, 4, 5)
+    mode: str = "soft"
+    threshold: float | None = None
+    finest: str = "zero"
+    method: ClassVar[Smoother] = Smoother.WAVELET
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "levels", tuple(int(v) for v in self.levels))
+
+    def apply(self, traj: Trajectory) -> Trajectory:
+        """The smoothed trajectory (same samples; NaN rows stay NaN)."""
+        return wavelet(traj, self.wavelet, self.levels, mode=self.mode, threshold=self.threshold,
+                       finest=self.finest)
+
+
+SmoothStep = MovingAverage | Wavelet
+"""One step of a smoothing chain."""
+
+SMOOTHERS: dict[Smoother, type[MovingAverage] | type[Wavelet]] = {
+    Smoother.MOVING_AVERAGE: MovingAverage,
+    Smoother.WAVELET: Wavelet,
 }
+"""Registry: smoother name → its step type."""
 
 
-def chain(traj: Trajectory, steps: Sequence[tuple[str, dict[str, Any]]]) -> Trajectory:
-    """Apply smoothers in order: ``steps`` = [(name, options), ...], names from SMOOTHERS."""
-    for name, opts in steps:
-        if name not in SMOOTHERS:
-            raise InputError(f"unknown smoother {name!r} (choose from {', '.join(SMOOTHERS)})")
-        traj = SMOOTHERS[name](traj, **opts)
+def smoother(name: str) -> Smoother:
+    """The :class:`Smoother` called ``name``; InputError naming the choices otherwise."""
+    try:
+        return Smoother(name)
+    except ValueError:
+        raise InputError(f"unknown smoother {name!r} (choose from {', '.join(Smoother)})") from None
+
+
+def step_options(step: SmoothStep) -> dict[str, JsonValue]:
+    """The step's options that differ from the smoother's defaults, JSON-ready (levels as a list)."""
+    default = type(step)()
+    out: dict[str, JsonValue] = {}
+    for k, v in asdict(step).items():
+        if v != getattr(default, k):
+            out[k] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def make_step(name: str, options: Mapping[str, object] | None = None) -> SmoothStep:
+    """A smoothing step from its name and options (as stored in JSON); unknown options raise."""
+    cls = SMOOTHERS[smoother(name)]
+    opts = dict(options or {})
+    known = {f.name for f in fields(cls)}
+    bad = sorted(set(opts) - known)
+    if bad:
+        raise InputError(f"smoother {name!r}: unknown option(s) {', '.join(bad)}")
+    try:
+        return cls(**opts)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as e:
+        raise InputError(f"smoother {name!r}: bad options {opts!r} ({e})") from None
+
+
+def chain(traj: Trajectory, steps: Sequence[SmoothStep]) -> Trajectory:
+    """Apply smoothing steps in order (an empty chain returns ``traj``).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        N samples; lost (NaN) samples stay lost.
+    steps : sequence of MovingAverage | Wavelet
+        The chain, first step first.
+
+    Returns
+    -------
+    Trajectory
+        The same N samples and times, smoothed.
+    """
+    for step in steps:
+        traj = step.apply(traj)
     return traj

@@ -17,6 +17,7 @@ from trajsig.signature.classes.classify import (
     dtw_options,
 )
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.options import DescribeOptions
 from trajsig.signature.matching.dtw import dtw
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.trajectory import Trajectory
@@ -29,6 +30,8 @@ SHAPES = {
     "trefoil": lambda n, beta: curves.trefoil(n=n, beta=beta, grid=4001),
     "conical": lambda n, beta: curves.conical_helix(p0=1.0, p1=6.0, n=n, beta=beta, grid=4001),
 }
+
+_options = DescribeOptions.from_json  # the JSON form, as a model file stores it
 
 
 def instance(shape: str, rng: np.random.Generator) -> Trajectory:
@@ -101,10 +104,10 @@ def test_no_templates_is_an_error(synthetic) -> None:
 def test_describe_for_class_shortens_a_long_window() -> None:
     rng = np.random.default_rng(1)
     tr = instance("helix", rng).slice(0, 21)
-    sig = describe_for_class(tr, {"window": 31, "degree": 4})
+    sig = describe_for_class(tr, _options({"window": 31, "degree": 4}))
     assert len(sig) == 21 and max(sig.params["half_widths"]) == 10
     with pytest.raises(InputError, match="unknown describe option"):
-        describe_for_class(tr, {"smoothing": 3})
+        describe_for_class(tr, _options({"smoothing": 3}))
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")
@@ -119,7 +122,7 @@ def test_real_auslan_within_signer() -> None:
     for sess in ("john1", "john2", "john3", "john4", "john5"):
         for f, label, _, _ in iter_auslan(root / sess):
             if label in signs:
-                sig = describe_for_class(read_auslan_sign(f), {"window": 31, "degree": 4})
+                sig = describe_for_class(read_auslan_sign(f), _options({"window": 31, "degree": 4}))
                 (train if sess in ("john2", "john3", "john4") else test).append((label, sig))
     s_tr = [s for _, s in train]
     models = fit_class_models(s_tr, [lab for lab, _ in train], components=(1, 6), n_init=1,
@@ -190,14 +193,15 @@ def test_describe_for_class_smoothing_option() -> None:
 
     rng = np.random.default_rng(2)
     tr = instance("viviani", rng)
-    sig = describe_for_class(tr, {"smooth": [["moving-average", {"span": 5}]], "window": 15, "degree": 4})
+    sig = describe_for_class(tr, _options({"smooth": [["moving-average", {"span": 5}]], "window": 15,
+                                           "degree": 4}))
     ref = describe(moving_average(tr, 5), window=15, degree=4)
     np.testing.assert_array_equal(sig.kappa, ref.kappa)
-    assert not np.array_equal(sig.kappa, describe_for_class(tr, {"window": 15, "degree": 4}).kappa)
+    assert not np.array_equal(sig.kappa, describe_for_class(tr, _options({"window": 15, "degree": 4})).kappa)
     with pytest.raises(InputError, match="smooth"):
-        describe_for_class(tr, {"smooth": 5})
+        describe_for_class(tr, _options({"smooth": 5}))
     with pytest.raises(InputError, match="unknown smoother"):
-        describe_for_class(tr, {"smooth": [["median", {}]]})
+        describe_for_class(tr, _options({"smooth": [["median", {}]]}))
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")
@@ -216,7 +220,7 @@ def test_real_msr_subject_independent_tuned_vs_default() -> None:
             continue
 
     def accuracy(describe_opts: dict, base: ChannelScaling, arc: bool) -> float:
-        sigs = [(lab, sub, describe_for_class(tr, describe_opts)) for lab, sub, tr in data]
+        sigs = [(lab, sub, describe_for_class(tr, _options(describe_opts))) for lab, sub, tr in data]
         train = [(lab, s) for lab, sub, s in sigs if sub in ("s01", "s02", "s03")]
         test = [(lab, s) for lab, sub, s in sigs if sub not in ("s01", "s02", "s03")]
         s_tr = [s for _, s in train]
@@ -249,6 +253,6 @@ def test_smoothing_never_loses_valid_samples() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         raw_smoothed = wavelet(tr)
-        sig = describe_for_class(tr, {"smooth": [["wavelet", {}]], "window": 15, "degree": 4})
+        sig = describe_for_class(tr, _options({"smooth": [["wavelet", {}]], "window": 15, "degree": 4}))
     assert raw_smoothed.n_valid == 40
     assert len(sig) == 40 and np.isfinite(sig.kappa).all()

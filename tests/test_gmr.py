@@ -12,6 +12,7 @@ from trajsig.reproduce.gmr import (
     reproduce_class,
     sample_gmr,
 )
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.classes.class_model import fit_class_model
 from trajsig.signature.errors import InputError
@@ -135,7 +136,7 @@ def test_sampling_moments_and_coherence(helix_model) -> None:
 
 def test_reproduce_class_samples_are_plausible(helix_model) -> None:
     _, m = helix_model
-    rep = reproduce_class(m, samples=3, rng=5, integrator="darboux")
+    rep = reproduce_class(m, samples=3, rng=5, variant=Variant(integrator="darboux"))
     assert len(rep.sample_trajectories) == 3
     for tr in rep.sample_trajectories:
         assert np.all(np.isfinite(tr.xyz))
@@ -146,7 +147,7 @@ def test_reproduce_class_samples_are_plausible(helix_model) -> None:
 def test_variants_pass_through(helix_model) -> None:
     _, m = helix_model
     base = reproduce_class(m).trajectory
-    big = reproduce_class(m, scale=2.0, start=[1.0, 2.0, 3.0]).trajectory
+    big = reproduce_class(m, variant=Variant(scale=2.0, start=[1.0, 2.0, 3.0])).trajectory
     np.testing.assert_allclose(big.xyz[0], [1.0, 2.0, 3.0])
     assert big.arc_length() == pytest.approx(2 * base.arc_length(), rel=1e-9)
 

@@ -24,6 +24,7 @@ from trajsig.reproduce.frames import (
 from trajsig.reproduce.integrators import euler_python, integrate_darboux, integrate_euler, integrate_magnus4
 from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.speed import step_lengths
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 
 CURVES = {
@@ -39,7 +40,7 @@ CURVES = {
 
 
 def _errors(c, integrator):
-    rep = reproduce(c.signature(), integrator=integrator)
+    rep = reproduce(c.signature(), Variant(integrator=integrator))
     return float(np.abs(rep.xyz - c.xyz).max() / c.length), rep
 
 
@@ -190,10 +191,10 @@ def test_rigid_pose_property(k0, k1, t0, seed):
     q = rng.normal(size=4)
     r = quat_to_matrix(q / np.linalg.norm(q))
     start = rng.normal(size=3) * 10
-    base = reproduce(sig, start=np.zeros(3), frame=np.eye(3))
+    base = reproduce(sig, Variant(start=np.zeros(3), frame=np.eye(3)))
     for integ in ("darboux", "magnus4", "euler"):
-        moved = reproduce(sig, start=start, frame=r, integrator=integ)
-        ref = reproduce(sig, start=np.zeros(3), frame=np.eye(3), integrator=integ)
+        moved = reproduce(sig, Variant(start=start, frame=r, integrator=integ))
+        ref = reproduce(sig, Variant(start=np.zeros(3), frame=np.eye(3), integrator=integ))
         assert np.abs(moved.xyz - (ref.xyz @ r.T + start)).max() < 1e-9 * (1 + np.abs(start).max())
     assert np.abs(base.xyz[0]).max() == 0.0
 

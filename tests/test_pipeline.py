@@ -11,8 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from trajsig.reproduce.variant import Variant
 from trajsig.signature.curves import helix
+from trajsig.signature.estimation.options import DescribeOptions
 from trajsig.signature.signature_io import load_signature
+from trajsig.signature.smoothing import MovingAverage
 from trajsig.signature.trajectory import Trajectory
 from trajsig.signature.trajectory_io import load_trajectory
 
@@ -74,6 +77,8 @@ def test_output_dir_must_not_hold_inputs(tmp_path: Path) -> None:
 # --- the post-tracking chain on known curves ---------------------------------------------------
 
 
+NO_SMOOTHING = pl.DEFAULT_DESCRIBE.replace(smooth=())
+
 def _helix_traj(noise: float = 0.0, n: int = 120) -> tuple[Trajectory, np.ndarray]:
     c = helix(a=0.1, b=0.03, turns=1.2, n=n, duration=n / 25.0, beta=0.0)
     xyz = c.xyz + np.array([0.1, 0.0, 1.0])
@@ -83,8 +88,8 @@ def _helix_traj(noise: float = 0.0, n: int = 120) -> tuple[Trajectory, np.ndarra
 
 def test_process_clean_helix_faithful_and_variants() -> None:
     traj, truth = _helix_traj()
-    variants = {"faithful": {}, "scaled": {"scale": 0.5}, "reversed": {"reverse": True}}
-    cfg = pl.PipelineConfig(smoothing="none", variants=variants)
+    variants = {"faithful": Variant(), "scaled": Variant(scale=0.5), "reversed": Variant(reverse=True)}
+    cfg = pl.PipelineConfig(describe=NO_SMOOTHING, variants=variants)
     res = pl.process_trajectory(traj, cfg)
     assert res.smoothed is traj
     f = res.variants["faithful"]
@@ -98,8 +103,8 @@ def test_process_clean_helix_faithful_and_variants() -> None:
     assert s.trajectory.arc_length() == pytest.approx(0.5 * f.trajectory.arc_length(), rel=1e-3)
     assert s.figures["align_scale"] == pytest.approx(2.0, rel=1e-2)  # the original is twice the copy
     assert s.figures["aligned_rms"] < 1e-3
-    slow = pl.process_trajectory(traj, pl.PipelineConfig(smoothing="none",
-                                                         variants={"slow": {"resample_step": 0.5}}))
+    slow = pl.process_trajectory(traj, pl.PipelineConfig(describe=NO_SMOOTHING,
+                                                         variants={"slow": Variant(resample_step=0.5)}))
     sv = slow.variants["slow"]
     assert len(sv.trajectory) == 2 * len(traj) - 1 and sv.figures["correspondence"] == "resampled index"
     assert sv.figures["aligned_rms"] < 1e-3  # linear re-interpolation of an exact reproduction
@@ -118,10 +123,10 @@ def test_gap_policies() -> None:
     xyz[80:86] = np.nan  # 6 lost samples > max_gap 3
     gappy = traj.with_xyz(xyz)
     with pytest.raises(ValueError):
-        pl.describe_stage(gappy, gaps="fill")
-    sig = pl.describe_stage(gappy, gaps="longest")
+        pl.describe_stage(gappy, DescribeOptions(gaps="fill"))
+    sig = pl.describe_stage(gappy, DescribeOptions(gaps="longest"))
     assert len(sig) == 80 and sig.t[0] == traj.t[0] and sig.t[-1] == traj.t[79]
-    cfg = pl.PipelineConfig(smoothing="moving-average", variants={"faithful": {}})
+    cfg = pl.PipelineConfig(describe=pl.DEFAULT_DESCRIBE.replace(smooth=(MovingAverage(span=3),)))
     res = pl.process_trajectory(gappy, cfg)
     assert len(res.variants["faithful"].trajectory) == 80
     assert np.all(np.isnan(res.smoothed.xyz[80:86]))  # lost stays lost through smoothing
@@ -129,17 +134,19 @@ def test_gap_policies() -> None:
 
 def test_failed_extra_variant_is_reported_not_fatal() -> None:
     traj, _ = _helix_traj()
-    cfg = pl.PipelineConfig(smoothing="none", variants={"faithful": {}, "bad": {"skip_first": 500}})
+    cfg = pl.PipelineConfig(describe=NO_SMOOTHING, variants={"faithful": Variant(),
+                                                             "bad": Variant(skip_first=500)})
     res = pl.process_trajectory(traj, cfg)
     assert "bad" in res.failed and "bad" not in res.variants
     with pytest.raises(ValueError, match="variant 'bad'"):
-        pl.process_trajectory(traj, pl.PipelineConfig(smoothing="none",
-                                                      variants={"bad": {"skip_first": 500}}))
+        pl.process_trajectory(traj, pl.PipelineConfig(describe=NO_SMOOTHING,
+                                                      variants={"bad": Variant(skip_first=500)}))
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"smoothing": "median"}, "smoothing"), ({"variants": {}}, "variant"),
-    ({"variants": {"a b": {}}}, "variant name"), ({"gaps": "ignore"}, "gap policy"),
+    ({"variants": {}}, "variant"), ({"variants": {"a": {}}}, "must be a Variant"),
+    ({"variants": {"a b": Variant()}}, "variant name"),
+    ({"describe": DescribeOptions(gaps="all")}, "gap policy"),
     ({"image_scale": 0.0}, "image_scale"), ({"max_frames": 0}, "max_frames"),
 ])
 def test_bad_config(kwargs: dict, match: str) -> None:

@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from trajsig.reproduce.pose import fit_pose, fit_pose_full, pose_target, rigid_fit, with_fitted_pose
 from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation.describe import describe
@@ -129,15 +130,15 @@ def test_variants_from_the_fitted_pose():
     fwd = reproduce(sig)
     shape = aligned_errors(c.xyz, fwd.xyz)[0]
     # reversed: the forward reproduction backwards, so it retraces the original backwards
-    rev = reproduce(sig, reverse=True)
+    rev = reproduce(sig, Variant(reverse=True))
     np.testing.assert_allclose(rev.xyz[0], fwd.xyz[-1], atol=1e-9)
     assert _rms(rev.xyz, c.xyz[::-1]) < 1.5 * shape + 1e-3 * c.length
     # scaled about the start
-    big = reproduce(sig, scale=2.0)
+    big = reproduce(sig, Variant(scale=2.0))
     np.testing.assert_allclose(big.xyz, sig.start + 2.0 * (fwd.xyz - sig.start), atol=1e-9 * c.length)
     # partial: the piece starts at the stored start and matches its part of the curve up to a
     # rigid motion
-    part = reproduce(sig, skip_first=20, skip_last=10)
+    part = reproduce(sig, Variant(skip_first=20, skip_last=10))
     np.testing.assert_allclose(part.xyz[0], sig.start, atol=1e-12)
     assert aligned_errors(c.xyz[20:-10], part.xyz)[0] < 1.5 * shape + 1e-3 * c.length
 
@@ -176,7 +177,7 @@ def test_fit_recovers_a_known_pose_exactly():
     c = curves.brief_curve(n=100)
     exact = c.signature()
     rot, start = _rotation(0.3, -0.7, 2.1), np.array([1.0, -2.0, 3.0])
-    target = reproduce(exact, start=start, frame=rot @ c.frames()[0]).xyz
+    target = reproduce(exact, Variant(start=start, frame=rot @ c.frames()[0])).xyz
     s, f = fit_pose(exact, target)
     np.testing.assert_allclose(f, rot @ c.frames()[0], atol=1e-12)
     np.testing.assert_allclose(s, start, atol=1e-12)

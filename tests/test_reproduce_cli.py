@@ -7,12 +7,13 @@ import argparse
 import numpy as np
 import pytest
 from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import load_trajectory
 
 from trajsig.cli import main
-from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
+from trajsig.commands.reproduce import add_variant_arguments, variant_from_args
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +57,7 @@ def test_all_variant_flags(files, curve, capsys):
     ns = argparse.ArgumentParser()
     add_variant_arguments(ns)
     args = ns.parse_args([str(a) for a in argv[3:]])
-    expect = reproduce(curve.signature().replace(start=None, frame=None), **variant_kwargs(args))
+    expect = reproduce(curve.signature().replace(start=None, frame=None), variant_from_args(args))
     assert len(rep) == 2 * (120 - 21) - 1
     assert np.abs(rep.xyz - expect.xyz).max() < 1e-12
     assert np.allclose(rep.xyz[0], [10, 20, 30])
@@ -68,7 +69,7 @@ def test_integrator_flag(files, curve, capsys, integrator):
     code, _ = _run(capsys, files / "sig.npz", "-o", out, "--integrator", integrator)
     assert code == 0
     rep = load_trajectory(out)
-    assert np.abs(rep.xyz - reproduce(curve.signature(), integrator=integrator).xyz).max() < 1e-12
+    assert np.abs(rep.xyz - reproduce(curve.signature(), Variant(integrator=integrator)).xyz).max() < 1e-12
 
 
 def test_speed_gain_equals_scale_cli(files, capsys):
@@ -150,8 +151,8 @@ def test_negative_values_in_lists(files, curve, capsys):
     assert code == 0, err
     rep = load_trajectory(out)
     assert np.array_equal(rep.xyz[0], [-50.0, 30.0, -160.0])
-    expect = reproduce(curve.signature(), start=[-50, 30, -160], frame=[-0.119, 0.588, 0.8, -0.98, -0.199, 0],
-                       scale=0.58)
+    expect = reproduce(curve.signature(), Variant(start=[-50, 30, -160],
+                                                  frame=[-0.119, 0.588, 0.8, -0.98, -0.199, 0], scale=0.58))
     assert np.abs(rep.xyz - expect.xyz).max() < 1e-12
 
 

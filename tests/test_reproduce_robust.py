@@ -10,6 +10,7 @@ from trajsig.capture.paths import HandPath
 from trajsig.reproduce.channels import fill_torsion, gate_derivative
 from trajsig.reproduce.reproduce import reproduce, reproduce_full
 from trajsig.reproduce.speed import clip_rest_speed, step_lengths
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.signature_io import load_signature
@@ -89,7 +90,7 @@ def test_exact_zero_speed_at_rest_all_integrators():
     v[-4:] = 0.0
     sig = sig.replace(speed=v)
     for integ in ("darboux", "magnus4", "euler"):
-        rep = reproduce(sig, integrator=integ)
+        rep = reproduce(sig, Variant(integrator=integ))
         assert np.all(np.isfinite(rep.xyz))
         assert np.linalg.norm(rep.xyz[-1] - rep.xyz[-4]) < 1e-9 * c.length
 
@@ -103,7 +104,7 @@ def test_issue_reproducer_hand_at_rest_25fps(integrator):
     5.8e-3 darboux, 4.4e-3 magnus4: the turn of κ·h ≈ 0.9 rad per frame at the loops' tips and
     describe's speed error of 4 % bound it; exact κ, τ with describe's speed give 4.6e-3)."""
     t, xyz, obs = _hand("figure8", 1, 80, 25.0)
-    rep = reproduce(describe(Trajectory(t, obs)), integrator=integrator)
+    rep = reproduce(describe(Trajectory(t, obs)), Variant(integrator=integrator))
     assert _kabsch_err(rep.xyz, xyz) < 1e-2 * _arc(xyz)
 
 
@@ -114,7 +115,7 @@ def test_describe_reproduce_rest_and_mid_stop_50fps(shape, strokes):
     t, xyz, obs = _hand(shape, strokes, 160, 50.0)
     sig = describe(Trajectory(t, obs))
     for integ in ("darboux", "magnus4"):
-        rep = reproduce(sig, integrator=integ)
+        rep = reproduce(sig, Variant(integrator=integ))
         assert _kabsch_err(rep.xyz, xyz) < 5e-3 * _arc(xyz), integ
 
 
@@ -122,7 +123,7 @@ def test_mid_stop_derivative_spikes_do_not_wreck_magnus4():
     """Spiral signed in two strokes at 25 fps: κ_s = κ̇/v of ~1e5 next to the stop made magnus4
     miss by 9e-2 × arc length; gated, 7.4e-4 (measured)."""
     t, xyz, obs = _hand("spiral", 2, 80, 25.0)
-    rep = reproduce(describe(Trajectory(t, obs)), integrator="magnus4")
+    rep = reproduce(describe(Trajectory(t, obs)), Variant(integrator="magnus4"))
     assert _kabsch_err(rep.xyz, xyz) < 5e-3 * _arc(xyz)
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from trajsig.reproduce.metrics import reproduction_metrics
 from trajsig.reproduce.reproduce import reproduce
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.signature_io import load_signature, save_signature
@@ -33,7 +34,7 @@ def test_polyfit_round_trip(name, make):
     sig = describe(c.trajectory)
     ref, t = _described_part(c, sig)
     for integ in ("darboux", "magnus4"):
-        rep = reproduce(sig, integrator=integ)
+        rep = reproduce(sig, Variant(integrator=integ))
         assert np.array_equal(rep.t, sig.t)
         np.testing.assert_allclose(rep.t, t, rtol=0, atol=1e-12)
         assert np.abs(rep.xyz - ref).max() <= 5e-3 * c.length, (name, integ)
@@ -71,7 +72,7 @@ def test_metrics_rank_integrators():
     c = curves.brief_curve(n=150)
     sig = describe(c.trajectory)
     m_d = reproduction_metrics(sig, reproduce(sig), c.trajectory)
-    m_e = reproduction_metrics(sig, reproduce(sig, integrator="euler"), c.trajectory)
+    m_e = reproduction_metrics(sig, reproduce(sig, Variant(integrator="euler")), c.trajectory)
     assert m_d["correspondence"] == "signature_index" and m_d["n_pairs"] == len(sig)
     assert m_d["max"] < 1e-3 * c.length
     assert m_e["rms"] > 20 * m_d["rms"]
@@ -85,22 +86,22 @@ def test_metrics_rank_integrators():
 def test_metrics_on_variants():
     c = curves.brief_curve(n=150)
     sig = describe(c.trajectory)
-    half = reproduce(sig, resample_step=0.5)
+    half = reproduce(sig, Variant(resample_step=0.5))
     m = reproduction_metrics(sig, half, c.trajectory)
     assert m["n_pairs"] == len(sig)  # the original samples are every second row
     assert m["max"] < 1e-3 * c.length
     assert abs(m["arc_length_ratio"] - 1) < 1e-4
-    big = reproduce(sig, scale=1.7, start=[10, 20, 30])
+    big = reproduce(sig, Variant(scale=1.7, start=[10, 20, 30]))
     m = reproduction_metrics(sig, big, c.trajectory, align_scale=True)
     assert abs(m["arc_length_ratio"] - 1.7) < 1e-3
     assert m["max"] < 2e-3 * c.length
-    rev = reproduce(sig, reverse=True)
+    rev = reproduce(sig, Variant(reverse=True))
     m_rev = reproduction_metrics(sig, rev, c.trajectory)
     assert m_rev["max"] < 1e-3 * c.length
     base = reproduction_metrics(sig, reproduce(sig), c.trajectory)
     assert m_rev["ubar"] < 3 * base["ubar"]  # compared with the reversed reference
     lin = reproduction_metrics(sig, half, c.trajectory)
-    herm = reproduction_metrics(sig, reproduce(sig, resample_step=0.5, resample_method="hermite"),
+    herm = reproduction_metrics(sig, reproduce(sig, Variant(resample_step=0.5, resample_method="hermite")),
                                 c.trajectory)
     assert herm["ubar"] < 0.2 * lin["ubar"]
 
@@ -136,7 +137,8 @@ def test_real_data_invariance():
     expect = rep.xyz @ q.T + np.array([1.0, -2.0, 0.5])
     assert np.abs(rep_m.xyz - expect).max() < 1e-6
     # Eq. 14 on real data: a gain of 3.2 is a scaling by 3.2
-    assert np.abs(reproduce(sig, speed_gain=3.2).xyz - reproduce(sig, scale=3.2).xyz).max() < 1e-10
+    gained, scaled = reproduce(sig, Variant(speed_gain=3.2)), reproduce(sig, Variant(scale=3.2))
+    assert np.abs(gained.xyz - scaled.xyz).max() < 1e-10
 
 
 @pytest.mark.parametrize("estimator", ["polyfit", "joint"])
@@ -149,7 +151,7 @@ def test_inflections_round_trip_with_signed_curvature(estimator):
     sig = describe(traj, estimator=estimator, sign_continuous=True)
     k0 = sig.lost_start
     for integ in ("darboux", "magnus4"):
-        rep = reproduce(sig, integrator=integ)
+        rep = reproduce(sig, Variant(integrator=integ))
         assert np.abs(rep.xyz - xyz[k0:k0 + len(sig)]).max() < 5e-4 * traj.arc_length()
 
 

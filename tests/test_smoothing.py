@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 from trajsig.signature import curves
 from trajsig.signature.errors import InputError
-from trajsig.signature.smoothing import adaptive_half_widths, chain, moving_average, wavelet
+from trajsig.signature.smoothing import (
+    MovingAverage,
+    Wavelet,
+    adaptive_half_widths,
+    chain,
+    make_step,
+    moving_average,
+    wavelet,
+)
 from trajsig.signature.trajectory import Trajectory
 
 C = curves.helix(n=400)
@@ -46,7 +54,7 @@ def test_wavelet_reduces_rms_error_and_keeps_length() -> None:
 
 
 def test_chain_beats_raw() -> None:
-    out = chain(NOISY, [("moving-average", {"span": 7}), ("wavelet", {})])
+    out = chain(NOISY, [MovingAverage(span=7), Wavelet()])
     assert _rms(out.xyz, C.xyz) < _rms(NOISY.xyz, C.xyz) / 2.0
 
 
@@ -82,7 +90,11 @@ def test_bad_parameters() -> None:
     with pytest.raises(InputError):
         wavelet(NOISY, levels=(0,))
     with pytest.raises(InputError):
-        chain(NOISY, [("gauss", {})])
+        make_step("gauss")
+    with pytest.raises(InputError, match="unknown option"):
+        make_step("wavelet", {"span": 3})
+    with pytest.raises(InputError):
+        chain(NOISY, [Wavelet(wavelet="nonsense")])
 
 
 def test_wavelet_on_quantised_flat_coordinate_stays_finite():

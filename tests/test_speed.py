@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from trajsig.reproduce.reproduce import reproduce, reproduce_full
 from trajsig.reproduce.speed import paper_speed, recover_speed, resolve_speed, step_lengths, time_derivative
+from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
 from trajsig.signature.errors import InputError
 
@@ -38,7 +39,7 @@ def test_paper_eq8_on_linear_kappa():
     c = curves.linear_kappa_curve(n=150)
     v = paper_speed(c.signature().replace(speed=None))
     assert np.median(np.abs(v / c.speed - 1)) < 2e-3
-    rep = reproduce(c.signature().replace(speed=None), speed_from="paper", integrator="euler")
+    rep = reproduce(c.signature().replace(speed=None), Variant(speed_from="paper", integrator="euler"))
     assert np.abs(rep.xyz - c.xyz).max() / c.length < 0.05
 
 
@@ -61,7 +62,7 @@ def test_recovered_speed_accuracy():
 def test_recovered_speed_with_length_matches_length():
     c = curves.conical_helix(n=150)
     sig = c.signature().replace(speed=None)
-    rep = reproduce_full(sig, length=c.length)
+    rep = reproduce_full(sig, Variant(length=c.length))
     assert rep.speed_source == "recovered"
     assert abs(rep.s[-1] / c.length - 1) < 1e-9
     assert np.abs(rep.trajectory.xyz - c.xyz).max() / c.length < 5e-3
@@ -73,13 +74,13 @@ def test_helix_without_speed_is_an_error():
     with pytest.raises(InputError, match="no usable speed information"):
         reproduce(sig)
     with pytest.raises(InputError, match="no speed channel"):
-        reproduce(sig, speed_from="channel")
+        reproduce(sig, Variant(speed_from="channel"))
 
 
 def test_helix_without_speed_but_with_length():
     """Constant speed and a given length: the prior v̄ = L/T is exact and the helix is exact."""
     c = curves.helix(n=120, beta=0.0)
-    rep = reproduce(c.signature().replace(speed=None), length=c.length)
+    rep = reproduce(c.signature().replace(speed=None), Variant(length=c.length))
     assert np.abs(rep.xyz - c.xyz).max() / c.length < 1e-9
 
 
@@ -107,7 +108,7 @@ def test_length_rescales_speed_channel():
 def test_bad_speed_source():
     c = curves.brief_curve(n=50)
     with pytest.raises(InputError, match="speed source"):
-        reproduce(c.signature(), speed_from="magic")
+        reproduce(c.signature(), Variant(speed_from="magic"))
     with pytest.raises(InputError, match="length"):
         recover_speed(c.signature(), length=-1.0)
 

@@ -31,27 +31,30 @@ from trajsig.pipeline import (
     PipelineConfig,
     PipelineResult,
     Processed,
+    RunInputs,
     Tracked,
     describe_stage,
     error_stats,
     run_into,
     staged_output_dir,
 )
+from trajsig.reproduce.variant import Variant
+from trajsig.signature.estimation.options import GapPolicy
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 
 DEFAULT_OUT = "trajsig-demo"
 
 
-def default_variants() -> dict[str, dict[str, Any]]:
+def default_variants() -> dict[str, Variant]:
     """The reproduction variants the demo shows (paper Section 4)."""
     return {
-        "faithful": {},
-        "scaled": {"scale": 0.5},                                       # Section 4.2
-        "reversed": {"reverse": True},                                  # Section 4.3
-        "partial": {"skip_first": 20, "skip_last": 20},                 # Section 4.3
-        "slow": {"resample_step": 0.5},                                 # Section 4.4
-        "moved": {"start": [0.45, -0.05, 1.2], "frame": np.eye(3)},     # Section 4.1
+        "faithful": Variant(),
+        "scaled": Variant(scale=0.5),                                       # Section 4.2
+        "reversed": Variant(reverse=True),                                  # Section 4.3
+        "partial": Variant(skip_first=20, skip_last=20),                    # Section 4.3
+        "slow": Variant(resample_step=0.5),                                 # Section 4.4
+        "moved": Variant(start=(0.45, -0.05, 1.2), frame=np.eye(3)),        # Section 4.1
     }
 
 
@@ -71,7 +74,7 @@ class DemoConfig:
         board_views, board_partial: calibration pairs, of which this many are partly outside one
             camera; board: inner corners (cols, rows); square: square size (m).
         baseline: rig baseline (m).
-        variants: reproduction variants (name → reproduce() keyword arguments).
+        variants: reproduction variants (name → :class:`Variant`).
         image_scale: camera images in the recording are resized by this factor.
         board_supersample: anti-aliasing of the board renders.
         monochrome: render the hand scene in grey levels, like the paper's TM-765 cameras.
@@ -91,7 +94,7 @@ class DemoConfig:
     board: tuple[int, int] = (9, 6)
     square: float = 0.04
     baseline: float = 0.2
-    variants: Mapping[str, Mapping[str, Any]] = field(default_factory=default_variants)
+    variants: Mapping[str, Variant] = field(default_factory=default_variants)
     image_scale: float = 0.5
     board_supersample: int = 3
     monochrome: bool = False
@@ -293,12 +296,11 @@ def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray
     sig = processed.signature
     span = (truth_t >= sig.t[0] - 0.25 / fps) & (truth_t <= sig.t[-1] + 0.25 / fps)
     truth_traj = Trajectory(truth_t[span], truth_xyz[span])
-    sig_true = describe_stage(truth_traj, config.estimator, config.describe_options)
+    sig_true = describe_stage(truth_traj, config.describe.replace(gaps=GapPolicy.FILL))
     out["signature"] = signature_truth_figures(processed.signature, sig_true, fps)
     reps: dict[str, Any] = {}
     for name, v in processed.variants.items():
-        kw = config.variants[name]
-        if kw:  # only the faithful reproduction retraces the truth point by point
+        if config.variants[name] != Variant():  # only the faithful one retraces the truth point by point
             continue
         rep = v.trajectory
         ia, ib = _match_times(rep.t, truth_t, 0.25 / fps)
@@ -359,8 +361,7 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
         (tmp / "truth" / "hand.csv").write_text(truth.csv_text(), encoding="utf-8")
         timings["render_hand"] = time.perf_counter() - t0
 
-        pcfg = PipelineConfig(variants={k: dict(v) for k, v in cfg.variants.items()}, gaps="longest",
-                              image_scale=cfg.image_scale)
+        pcfg = PipelineConfig(variants=dict(cfg.variants), image_scale=cfg.image_scale)
 
         def extra(tracked: Tracked, processed: Processed) -> dict[str, Any]:
             return {
@@ -373,8 +374,9 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
                                               pcfg, cfg.fps),
             }
 
-        res = run_into(tmp, left, right, cal.rig, pcfg, rrd=tmp / "demo.rrd",
-                       inputs={"rig": tmp / "rig.yaml"}, extra_report=extra, progress=progress, say=say)
+        inputs = RunInputs(left, right, cal.rig, files={"rig": tmp / "rig.yaml"})
+        res = run_into(tmp, inputs, pcfg, rrd=tmp / "demo.rrd", extra_report=extra, progress=progress,
+                       say=say)
         truth_xyz, truth_t, hidden = truth.xyz, truth.t, truth.hidden
     files = {k: out_p / p.relative_to(tmp) for k, p in res.files.items()}
     files.update(calibration=out_p / "calibration", rig=out_p / "rig.yaml", left=out_p / "left.avi",

@@ -233,7 +233,8 @@ def frames_for_times(t: np.ndarray, ref_t: np.ndarray, ref_frame: np.ndarray | N
     return np.rint(f).astype(np.int64)
 
 
-def _rate_of(t: np.ndarray) -> float:
+def rate_of(t: np.ndarray) -> float:
+    """Sample rate (Hz) of times ``t`` (s): 1 / median interval; 25 for fewer than 2 samples."""
     d = np.diff(np.asarray(t, dtype=np.float64))
     return float(1.0 / np.median(d)) if d.size else 25.0
 
@@ -460,7 +461,7 @@ class RunLogger:
     def _frames_of(self, traj: Trajectory) -> np.ndarray:
         if "frame" in traj.columns:
             return np.rint(traj.columns["frame"]).astype(np.int64)
-        return np.rint(traj.t * _rate_of(traj.t)).astype(np.int64)
+        return np.rint(traj.t * rate_of(traj.t)).astype(np.int64)
 
     def log_growing_trajectory(self, entity: str, traj: Trajectory, color: Sequence[int],
                                radius: float | None = None, head: bool = False,
@@ -576,7 +577,7 @@ class RunLogger:
         ``frames`` (M,) are the frame numbers of the signature samples (default ``t`` × rate).
         NaN values (undefined, e.g. τ on a straight stretch) are logged as NaN.
         """
-        fr = np.rint(sig.t * _rate_of(sig.t)).astype(np.int64) if frames is None else np.asarray(frames)
+        fr = np.rint(sig.t * rate_of(sig.t)).astype(np.int64) if frames is None else np.asarray(frames)
         if fr.shape[0] != len(sig):
             raise ValueError(f"{fr.shape[0]} frame numbers for {len(sig)} signature samples")
         for ch in SIGNATURE_CHANNELS:

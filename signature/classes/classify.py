@@ -29,7 +29,9 @@ from typing import Any
 
 import numpy as np
 from trajsig.signature.classes.class_model import ClassModelSet, prepare_instance
-from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.describe_path import describe_trajectory
+from trajsig.signature.estimation.options import DescribeOptions, GapPolicy
 from trajsig.signature.matching.dtw_cost import (
     ChannelScaling,
     fit_channel_scaling,
@@ -203,60 +205,19 @@ def classify_likelihood(sig: Signature, models: ClassModelSet) -> Prediction:
     return Prediction(label=label, score=scores[label], method="likelihood", scores=scores)
 
 
-DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise", "smooth")
-
-
-def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = None) -> Signature:
-    """Describe a trajectory for class modelling / recognition (``signature.estimation.describe``).
-
-    ``options`` are :func:`signature.estimation.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
-    ``smooth``: smoothers applied to the trajectory first, ``[[name, {options}], ...]`` as for
-    :func:`signature.smoothing.chain` (JSON-serialisable; default none; a value the smoother
-    returns as NaN at a valid sample keeps its unsmoothed value). A
-    trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
-    gap-free segment. A fixed polyfit ``window`` longer than that segment is shortened to the
-    longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
-    ``InputError``/``TooShortError`` if nothing can be described.
+def describe_for_class(traj: Trajectory, options: DescribeOptions | None = None) -> Signature:
+    """Describe a trajectory for class modelling / recognition: the one describe path
+    (:func:`signature.estimation.describe_path.describe_trajectory`: smooth → longest segment
+    between gaps longer than ``max_gap`` → describe; a fixed polyfit window longer than that
+    segment is shortened). Raises ``InputError``/``TooShortError`` if nothing can be described.
     """
-    from trajsig.signature.estimation.describe import MIN_SAMPLES, describe
-    from trajsig.signature.gaps import split_segments
-    from trajsig.signature.smoothing import chain
-
-    opts = dict(options or {})
-    unknown = set(opts) - set(DESCRIBE_KEYS)
-    if unknown:
-        raise InputError(f"unknown describe option(s): {', '.join(sorted(unknown))}")
-    smooth = opts.pop("smooth", None) or ()
-    try:
-        steps = [(str(name), dict(o)) for name, o in smooth]
-    except (TypeError, ValueError):
-        raise InputError(f"describe option 'smooth' must be a list of [name, options] pairs, "
-                         f"got {smooth!r}") from None
-    if steps:
-        sm = chain(traj, steps)
-        # a smoother may return NaN where it cannot act (the wavelet smoother on a coordinate whose
-        # finest details are all zero, e.g. a constant quantised channel: threshold 0, 0/0); such
-        # values keep their unsmoothed value rather than losing the sample
-        bad = np.isnan(sm.xyz) & ~np.isnan(traj.xyz)
-        traj = sm.with_xyz(np.where(bad, traj.xyz, sm.xyz)) if bad.any() else sm
-    max_gap = int(opts.get("max_gap", 3))
-    segs = split_segments(traj, max_gap, min_samples=MIN_SAMPLES)
-    if not segs:
-        raise TooShortError(f"no segment of the trajectory has {MIN_SAMPLES} valid samples between "
-                            f"gaps longer than max_gap = {max_gap}")
-    seg = max(segs, key=lambda s: s.traj.n_valid).traj
-    w = opts.get("window")
-    if isinstance(w, int) and w > len(seg):
-        n = len(seg) if len(seg) % 2 else len(seg) - 1
-        opts["window"] = max(n, MIN_SAMPLES)
-        if "degree" in opts and int(opts["degree"]) > opts["window"] - 1:
-            opts["degree"] = opts["window"] - 1
-    return describe(seg, **opts)
+    opts = (options or DescribeOptions()).replace(gaps=GapPolicy.LONGEST)
+    return describe_trajectory(traj, opts)[0]
 
 
 def describe_like(traj: Trajectory, models: ClassModelSet) -> Signature:
     """Describe a query trajectory with the estimator and options the models were learnt with."""
-    return describe_for_class(traj, models.describe_options)
+    return describe_for_class(traj, DescribeOptions.from_json(models.describe_options))
 
 
 def classify(sig: Signature, models: ClassModelSet, method: str = "dtw",

@@ -65,7 +65,7 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
+from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 
@@ -96,7 +96,7 @@ def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
     first = int(np.argmax(valid))
     last = len(valid) - int(np.argmax(valid[::-1]))
     inner = filled.slice(first, last)
-    runs = nan_runs(inner.valid)
+    runs = true_runs(~inner.valid)
     if runs.size:
         a, b = (int(v) for v in runs[0])
         raise InputError(

@@ -13,13 +13,11 @@ from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs
 from trajsig.commands.smooth import add_smoothing_options, smoothing_steps
-from trajsig.reproduce.pose import with_fitted_pose
-from trajsig.signature.estimation.describe import ESTIMATORS, describe_segments
+from trajsig.reproduce.describe import describe_posed
+from trajsig.signature.estimation.options import DescribeOptions, Estimator, GapPolicy, Pose
 from trajsig.signature.signature_io import save_signature
-from trajsig.signature.smoothing import chain
 from trajsig.signature.trajectory_io import load_trajectory
 
-POSES = ("fitted", "frenet")
 HELP = "compute the generalized signature [kappa, kappa_s, tau, tau_s] (+ speed) of a trajectory"
 
 
@@ -42,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("input", metavar="traj.csv", help="trajectory (.csv with t,x,y,z or .npz)")
     p.add_argument("-o", "--output", required=True, metavar="sig.csv|sig.npz", help="output signature")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="polyfit",
+    p.add_argument("--estimator", choices=[m.value for m in Estimator],
+                   default=Estimator.POLYFIT.value,
                    help="polyfit: local polynomial fits against time (default); joint: joint-invariant "
                    "stencils (loses 3 samples at each end; for clean data)")
     p.add_argument("--window", type=_odd_window, default=None,
@@ -50,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--degree", type=int, default=None, help="polyfit degree (>= 4; default: chosen)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="position noise standard deviation in length units (default: estimated)")
-    p.add_argument("--pose", choices=POSES, default="fitted",
+    p.add_argument("--pose", choices=[m.value for m in Pose], default=Pose.FITTED.value,
                    help="start pose stored in the NPZ: fitted = the rigid pose whose reproduction best "
                    "retraces the described positions, so 'trajsig reproduce' gives back the original "
                    "(default); frenet = the estimator's Frenet frame at the first sample (exact on clean "
@@ -59,7 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="signed curvature, continuous through inflections")
     p.add_argument("--max-gap", type=int, default=3,
                    help="fill gaps of up to this many lost samples by PCHIP (default 3); longer gaps split")
-    p.add_argument("--segments", choices=("all", "longest"), default="all",
+    p.add_argument("--segments", choices=[GapPolicy.ALL.value, GapPolicy.LONGEST.value],
+                   default=GapPolicy.ALL.value,
                    help="with several segments: write all (numbered files, default) or the longest")
     add_smoothing_options(p, flag="--smooth", required=False)
     add_force(p)
@@ -72,16 +72,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"output {out} must end in .csv or .npz")
     check_outputs([out], [args.input], args.force)
     traj = load_trajectory(args.input)
-    steps = smoothing_steps(args)
-    if steps:
-        traj = chain(traj, steps)
-    kw = {"window": args.window, "degree": args.degree, "sign_continuous": args.sign_continuous,
-          "noise": args.noise}
-    sigs = describe_segments(traj, args.estimator, max_gap=args.max_gap, **kw)
-    if args.pose == "fitted":
-        sigs = [with_fitted_pose(s) for s in sigs]
-    if len(sigs) == 1 or args.segments == "longest":
-        pairs = [(max(sigs, key=len), out)]
+    options = DescribeOptions(estimator=args.estimator, smooth=smoothing_steps(args), window=args.window,
+                              degree=args.degree, noise=args.noise, sign_continuous=args.sign_continuous,
+                              max_gap=args.max_gap, gaps=args.segments, pose=args.pose)
+    sigs = describe_posed(traj, options)
+    if len(sigs) == 1:
+        pairs = [(sigs[0], out)]
     else:
         pairs = [(s, out.with_name(f"{out.stem}.seg{k}{out.suffix}")) for k, s in enumerate(sigs)]
         check_outputs([p for _, p in pairs], [args.input], args.force)

@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
-from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
+from trajsig.commands.reproduce import add_variant_arguments, variant_from_args
 from trajsig.signature.classes.class_model import load_models
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import save_trajectory
@@ -79,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         rep = reproduce_class(model, n_points=args.n_points, duration=args.duration,
                               target_length=args.target_length, samples=args.sample,
-                              correlation=args.correlation, rng=args.seed, **variant_kwargs(args))
+                              correlation=args.correlation, rng=args.seed,
+                              variant=variant_from_args(args))
     except ValueError as e:
         raise CommandError(f"class {args.label!r}: {e}") from None
     if what == "signature":

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from trajsig import __version__
 from trajsig.cli_common import (
@@ -30,8 +29,10 @@ from trajsig.signature.classes.class_model import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from trajsig.signature.estimation.options import DescribeOptions
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.signature_type import Signature
+from trajsig.signature.smoothing import make_step
 from trajsig.signature.trajectory_io import load_trajectory
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
@@ -49,7 +50,7 @@ def components_arg(text: str) -> tuple[int, int]:
     return parts[0], parts[1]
 
 
-def _fraction(text: str) -> float:
+def fraction(text: str) -> float:
     try:
         v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
     except ValueError:
@@ -74,18 +75,17 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
                    "default none)")
 
 
-def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
-    opts: dict[str, Any] = {"estimator": args.estimator, "max_gap": int(args.max_gap)}
-    if args.window is not None:
-        opts["window"] = int(args.window)
-    if args.degree is not None:
-        opts["degree"] = int(args.degree)
-    if getattr(args, "smooth", "none") != "none":
-        opts["smooth"] = [[args.smooth, {}]]
-    return opts
+def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
+    """The describe options of ``--estimator``/``--max-gap``/``--window``/``--degree``/``--smooth``."""
+    smooth = getattr(args, "smooth", "none")
+    try:
+        return DescribeOptions(estimator=args.estimator, max_gap=int(args.max_gap), window=args.window,
+                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),))
+    except ValueError as e:
+        raise CommandError(str(e)) from None
 
 
-def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any], *, strict: bool = False,
+def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions, *, strict: bool = False,
                      what: str = "describe") -> tuple[list[Signature | None], list[tuple[str, str]]]:
     """Load and describe every manifest row. A trajectory that cannot be described (too short,
     degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
@@ -129,7 +129,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="rows per instance (default: median described length)")
     g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
-    d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
+    d.add_argument("--dtw-window", type=fraction, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
     d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
                    help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
@@ -176,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
                            arc_resample=args.arc_resample)
     try:
         models = fit_class_models(
-            s_list, labels, names=names, keep_templates=not args.no_templates, describe_options=opts,
+            s_list, labels, names=names, keep_templates=not args.no_templates,
+            describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,
             metadata={"trajsig_version": __version__, "manifest": str(args.manifest),

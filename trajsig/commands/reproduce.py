@@ -1,6 +1,6 @@
 """``trajsig reproduce``: a trajectory from a signature, with the paper's Section-4 variants.
 
-Also provides :func:`add_variant_arguments` and :func:`variant_kwargs`, shared by the commands
+Also provides :func:`add_variant_arguments` and :func:`variant_from_args`, shared by the commands
 that reproduce trajectories (``run``, ``generate``).
 """
 
@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import re
-from typing import Any
 
 from trajsig.cli_common import (
     CommandError,
@@ -18,17 +17,18 @@ from trajsig.cli_common import (
     non_negative_int,
     positive_float,
 )
-from trajsig.reproduce.integrators import INTEGRATORS
+from trajsig.reproduce.integrators import Integrator
 from trajsig.reproduce.reproduce import reproduce
-from trajsig.reproduce.speed import SPEED_SOURCES
-from trajsig.reproduce.variants import RESAMPLE_METHODS, load_gain_profile
+from trajsig.reproduce.speed import SpeedSource
+from trajsig.reproduce.variant import Variant
+from trajsig.reproduce.variants import ResampleMethod, load_gain_profile
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory_io import save_trajectory
 
 
 def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the reproduction options (pose, scale, speed control, resampling, skip, reverse,
-    integrator, speed source, length) to ``parser``; read them back with :func:`variant_kwargs`.
+    integrator, speed source, length) to ``parser``; read them back with :func:`variant_from_args`.
 
     Also lets ``parser`` take comma lists that start with a minus sign as values
     (``--start -50,30,-160``), which argparse would otherwise read as an unknown option.
@@ -54,7 +54,8 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--resample-step", type=float, default=None, metavar="S",
                    help="arc-length-preserving speed control: re-interpolate with a step of S samples "
                    "(0.5 halves the speed, 2 doubles it)")
-    g.add_argument("--resample-method", choices=RESAMPLE_METHODS, default="linear",
+    g.add_argument("--resample-method", choices=[m.value for m in ResampleMethod],
+                   default=ResampleMethod.LINEAR.value,
                    help="linear: the paper's linear interpolation (default); hermite: C2 quintic Hermite "
                    "along the reproduced curve (keeps it smooth)")
     g.add_argument("--skip-first", type=non_negative_int, default=0, metavar="K",
@@ -63,39 +64,32 @@ def add_variant_arguments(parser: argparse.ArgumentParser) -> None:
                    help="do not reproduce the last K samples (Section 4.3)")
     g.add_argument("--reverse", action="store_true",
                    help="reproduce the reversed traversal (default start: the far end)")
-    g.add_argument("--integrator", choices=INTEGRATORS, default="darboux",
+    g.add_argument("--integrator", choices=[m.value for m in Integrator],
+                   default=Integrator.DARBOUX.value,
                    help="darboux: exact piecewise helix, 2nd order (default); magnus4: 4th order; "
                    "euler: the paper's Eqs. 7-12")
-    g.add_argument("--speed-from", choices=SPEED_SOURCES, default="auto",
+    g.add_argument("--speed-from", choices=[m.value for m in SpeedSource],
+                   default=SpeedSource.AUTO.value,
                    help="speed source: auto (speed channel, else recovered from kappa/tau), channel, "
                    "recover, or paper (Eq. 8 as printed)")
     g.add_argument("--length", type=positive_float, default=None, metavar="L",
                    help="total arc length, for a signature without speed information (e.g. a helix)")
 
 
-def variant_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """Keyword arguments for :func:`reproduce.reproduce.reproduce` from parsed arguments.
+def variant_from_args(args: argparse.Namespace) -> Variant:
+    """The :class:`Variant` of parsed reproduction options (the CLI edge: converted once here).
 
-    Reads the ``--speed-profile`` CSV (raises ``InputError`` naming the file on bad content).
+    Reads the ``--speed-profile`` CSV (raises ``InputError`` naming the file on bad content);
+    invalid settings (a non-orthonormal frame, a non-positive scale) raise ``InputError``.
     """
     profile = None
     if getattr(args, "speed_profile", None):
         profile = load_gain_profile(args.speed_profile)
-    return {
-        "start": args.start,
-        "frame": args.frame,
-        "scale": args.scale,
-        "speed_gain": args.speed_gain,
-        "speed_profile": profile,
-        "resample_step": args.resample_step,
-        "resample_method": getattr(args, "resample_method", "linear"),
-        "skip_first": args.skip_first,
-        "skip_last": args.skip_last,
-        "reverse": bool(args.reverse),
-        "integrator": args.integrator,
-        "speed_from": args.speed_from,
-        "length": args.length,
-    }
+    return Variant(start=args.start, frame=args.frame, scale=args.scale, speed_gain=args.speed_gain,
+                   speed_profile=profile, resample_step=args.resample_step,
+                   resample_method=getattr(args, "resample_method", ResampleMethod.LINEAR),
+                   skip_first=args.skip_first, skip_last=args.skip_last, reverse=bool(args.reverse),
+                   integrator=args.integrator, speed_from=args.speed_from, length=args.length)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -118,13 +112,13 @@ def run(args: argparse.Namespace) -> int:
     inputs = [args.signature] + ([args.speed_profile] if args.speed_profile else [])
     check_outputs([args.output], inputs, args.force)
     sig = load_signature(args.signature)
-    kwargs = variant_kwargs(args)
     try:
-        traj = reproduce(sig, **kwargs)
+        variant = variant_from_args(args)
+        traj = reproduce(sig, variant)
     except ValueError as e:
         raise CommandError(f"{args.signature}: {e}") from None
     save_trajectory(traj, args.output)
     length = float(traj.columns["s"][-1] - traj.columns["s"][0]) if "s" in traj.columns else traj.arc_length()
-    print(f"reproduced {len(traj)} samples ({kwargs.get('integrator', 'darboux')}), arc length "
+    print(f"reproduced {len(traj)} samples ({variant.integrator}), arc length "
           f"{length:.6g} {sig.units} -> {args.output}")
     return 0

@@ -7,9 +7,15 @@ import argparse
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TextIO
 
 from trajsig.cli_common import CommandError, add_force, float_list, positive_float
+from trajsig.signature.estimation.options import DescribeOptions, Estimator, GapPolicy
+from trajsig.signature.smoothing import MovingAverage, Smoother, SmoothStep, Wavelet
+
+if TYPE_CHECKING:
+    from trajsig.capture.stereo_tracking import StereoTrackingConfig
+    from trajsig.pipeline.config import PipelineResult
 
 HELP = "track, smooth, describe, reproduce and compare a stereo recording (with a Rerun recording)"
 
@@ -17,19 +23,21 @@ HELP = "track, smooth, describe, reproduce and compare a stereo recording (with 
 def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the post-tracking stages and of the recording (shared with ``demo``)."""
     g = parser.add_argument_group("processing")
-    g.add_argument("--smooth", dest="smoothing", choices=("wavelet", "moving-average", "none"),
+    g.add_argument("--smooth", dest="smoothing", choices=[*(m.value for m in Smoother), "none"],
                    default="wavelet",
                    help="smoother before describing (default: wavelet, finest level only)")
     g.add_argument("--smooth-span", type=int, default=3, metavar="N",
                    help="moving-average window in samples, odd (default 3)")
     g.add_argument("--wavelet-levels", default="1", metavar="L[,L...]",
                    help="wavelet detail levels to threshold, 1 = finest (default 1)")
-    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+    g.add_argument("--estimator", choices=[m.value for m in Estimator],
+                   default=Estimator.POLYFIT.value,
                    help="signature estimator (default: polyfit)")
     g.add_argument("--max-gap", type=int, default=3, metavar="N",
                    help="runs of up to N lost samples are bridged (PCHIP, flagged 'filled') when "
                    "describing (default 3)")
-    g.add_argument("--gaps", choices=("longest", "fill"), default="longest",
+    g.add_argument("--gaps", choices=[GapPolicy.LONGEST.value, GapPolicy.FILL.value],
+                   default=GapPolicy.LONGEST.value,
                    help="longer gaps: describe the longest segment between them (longest, default) "
                    "or fail (fill)")
     r = parser.add_argument_group("Rerun recording")
@@ -40,7 +48,7 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
                    help="JPEG quality of the images in the recording, 1-100 (default 80)")
 
 
-def tracking_config(args: argparse.Namespace) -> Any:
+def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
     """The stereo tracker's configuration from the tracking options (as ``trajsig track``)."""
     from trajsig.capture.stereo_tracking import StereoTrackingConfig
     from trajsig.capture.tracker import TrackerConfig
@@ -51,12 +59,12 @@ def tracking_config(args: argparse.Namespace) -> Any:
     return StereoTrackingConfig(tracker=tracker, epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
 
 
-def smoothing_options(args: argparse.Namespace) -> dict[str, Any]:
-    """Options of the chosen smoother from ``--smooth-span`` / ``--wavelet-levels``."""
+def smoothing_steps(args: argparse.Namespace) -> tuple[SmoothStep, ...]:
+    """The smoothing chain of ``--smooth`` / ``--smooth-span`` / ``--wavelet-levels``."""
     if args.smoothing == "moving-average":
         if args.smooth_span < 1 or args.smooth_span % 2 == 0:
             raise CommandError(f"--smooth-span must be an odd number >= 1, got {args.smooth_span}")
-        return {"span": args.smooth_span}
+        return (MovingAverage(span=args.smooth_span),)
     if args.smoothing == "wavelet":
         try:
             levels = tuple(int(v) for v in args.wavelet_levels.split(",") if v.strip())
@@ -65,46 +73,18 @@ def smoothing_options(args: argparse.Namespace) -> dict[str, Any]:
                                f"{args.wavelet_levels!r}") from None
         if not levels or min(levels) < 1:
             raise CommandError(f"--wavelet-levels must be integers >= 1, got {args.wavelet_levels!r}")
-        return {"levels": levels}
-    return {}
+        return (Wavelet(levels=levels),)
+    return ()
 
 
-def variant_name(kwargs: dict[str, Any]) -> str:
-    """A short file/entity name describing the non-default reproduction options."""
-    parts = []
-    if kwargs.get("start") is not None or kwargs.get("frame") is not None:
-        parts.append("posed")
-    if kwargs.get("scale", 1.0) != 1.0:
-        parts.append(f"scale{kwargs['scale']:g}")
-    if kwargs.get("speed_gain") is not None:
-        parts.append(f"gain{kwargs['speed_gain']:g}")
-    if kwargs.get("speed_profile") is not None:
-        parts.append("profile")
-    if kwargs.get("resample_step") is not None:
-        parts.append(f"resample{kwargs['resample_step']:g}")
-    if kwargs.get("skip_first") or kwargs.get("skip_last"):
-        parts.append(f"skip{kwargs.get('skip_first', 0)}-{kwargs.get('skip_last', 0)}")
-    if kwargs.get("reverse"):
-        parts.append("reversed")
-    if kwargs.get("integrator", "darboux") != "darboux":
-        parts.append(kwargs["integrator"])
-    if kwargs.get("speed_from", "auto") != "auto":
-        parts.append(f"speed-{kwargs['speed_from']}")
-    if kwargs.get("length") is not None:
-        parts.append(f"length{kwargs['length']:g}")
-    known = {"start", "frame", "scale", "speed_gain", "speed_profile", "resample_step", "skip_first",
-             "skip_last", "reverse", "integrator", "speed_from", "length"}
-    import inspect
+def describe_options(args: argparse.Namespace) -> DescribeOptions:
+    """The pipeline's describe options from the processing arguments (shared with ``demo``)."""
+    from trajsig.pipeline.config import DEFAULT_DESCRIBE
 
-    from trajsig.reproduce.reproduce import reproduce_full
-
-    defaults = {k: p.default for k, p in inspect.signature(reproduce_full).parameters.items()}
-    for k, v in kwargs.items():  # options added to reproduce() later
-        if k not in known and v is not None and k in defaults and v != defaults[k] \
-                and isinstance(v, str | int | float | bool):
-            parts.append(f"{k.replace('_', '-')}-{v}")
-    name = "_".join(parts).replace(".", "p") or "faithful"
-    return "".join(c if c.isalnum() or c in "-_" else "-" for c in name)
+    if args.max_gap < 0:
+        raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
+    return DEFAULT_DESCRIBE.replace(smooth=smoothing_steps(args), estimator=args.estimator,
+                                    max_gap=args.max_gap, gaps=args.gaps)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -152,8 +132,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from trajsig.calibration.rig_io import load_rig
-    from trajsig.commands.reproduce import variant_kwargs
-    from trajsig.pipeline import PipelineConfig, run_pipeline
+    from trajsig.commands.reproduce import variant_from_args
+    from trajsig.pipeline import PipelineConfig, RunInputs, TrackOptions, run_pipeline
+    from trajsig.reproduce.variant import Variant
 
     if (args.roi_left is None) != (args.roi_right is None):
         raise CommandError("give both --roi-left and --roi-right, or neither")
@@ -167,43 +148,41 @@ def run(args: argparse.Namespace) -> int:
         if not (Path(getattr(args, name)).exists() or any(c in getattr(args, name) for c in "*?[")):
             raise CommandError(f"--{name} {getattr(args, name)}: no such file or directory")
     rig = load_rig(args.rig)
-    kwargs = variant_kwargs(args)
-    name = variant_name(kwargs)
-    variants: dict[str, dict[str, Any]] = {name: kwargs}
-    if name != "faithful":
-        variants["faithful"] = {"integrator": kwargs.get("integrator", "darboux")}
-    track_options: dict[str, Any] = {"config": tracking_config(args)}
-    if args.roi_left is not None:
-        track_options.update(roi_left=tuple(args.roi_left), roi_right=tuple(args.roi_right))
-    if args.max_gap < 0:
-        raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
-    config = PipelineConfig(smoothing=args.smoothing, smoothing_options=smoothing_options(args),
-                            estimator=args.estimator, variants=variants,
-                            describe_options={"max_gap": args.max_gap}, gaps=args.gaps,
-                            track_options=track_options, rerun=args.rerun, image_scale=args.image_scale,
+    try:
+        variant = variant_from_args(args)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    variants = {variant.name: variant}
+    if variant.name != "faithful":
+        variants["faithful"] = Variant(integrator=variant.integrator)
+    track = TrackOptions(config=tracking_config(args),
+                         roi_left=None if args.roi_left is None else tuple(args.roi_left),
+                         roi_right=None if args.roi_right is None else tuple(args.roi_right))
+    config = PipelineConfig(describe=describe_options(args), variants=variants, track=track,
+                            rerun=args.rerun, image_scale=args.image_scale,
                             jpeg_quality=args.jpeg_quality, max_frames=args.max_frames)
-    inputs = {"rig": args.rig}
+    files = {"rig": args.rig}
     if getattr(args, "speed_profile", None):
-        inputs["speed_profile"] = args.speed_profile
+        files["speed_profile"] = args.speed_profile
+    inputs = RunInputs(args.left, args.right, rig, sync=args.sync, fps=args.fps, files=files)
 
     def say(msg: str) -> None:
         print(f"trajsig run: {msg}", file=sys.stderr)
 
-    def warn(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
-             line: Any = None) -> None:
+    def warn(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
         print(f"trajsig run: warning: {message}", file=sys.stderr)
 
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = warn
-        res = run_pipeline(args.left, args.right, rig, args.out, config, force=args.force, rrd=args.rrd,
-                           sync=args.sync, fps=args.fps, inputs=inputs, progress=sys.stderr.isatty(),
-                           say=say)
+        res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
+                           progress=sys.stderr.isatty(), say=say)
     print_summary(res)
     return 0
 
 
-def print_summary(res: Any) -> None:
+def print_summary(res: PipelineResult) -> None:
     """A few lines: tracked frames, errors, ū of each variant, where the files are."""
     rep = res.report
     tr = rep["tracking"]

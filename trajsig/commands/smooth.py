@@ -7,21 +7,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
 
 from trajsig.cli_common import CommandError, add_force, check_outputs
-from trajsig.signature.smoothing import SMOOTHERS, chain
+from trajsig.signature.smoothing import MovingAverage, Smoother, SmoothStep, Wavelet, chain
 from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
 HELP = "smooth a trajectory (adaptive moving average and/or wavelet smoother, paper Sec. 6.1)"
 
 
-def _methods(text: str) -> list[str]:
+def _methods(text: str) -> list[Smoother]:
     names = [s.strip() for s in text.split(",") if s.strip()]
-    for n in names:
-        if n not in SMOOTHERS:
-            raise argparse.ArgumentTypeError(f"unknown method {n!r} (choose from {', '.join(SMOOTHERS)})")
-    return names
+    try:
+        return [Smoother(n) for n in names]
+    except ValueError:
+        bad = next(n for n in names if n not in {m.value for m in Smoother})
+        raise argparse.ArgumentTypeError(
+            f"unknown method {bad!r} (choose from {', '.join(Smoother)})") from None
 
 
 def _levels(text: str) -> list[int]:
@@ -63,21 +64,24 @@ def add_smoothing_options(p: argparse.ArgumentParser, flag: str = "--method",
                    help="keep detail levels finer than the thresholded ones (default: remove them)")
 
 
-def smoothing_steps(args: argparse.Namespace) -> list[tuple[str, dict[str, Any]]]:
-    """[(name, options)] for :func:`signature.smoothing.chain` from parsed arguments."""
+def _moving_average(args: argparse.Namespace) -> MovingAverage:
     import math
 
-    steps: list[tuple[str, dict[str, Any]]] = []
-    for group in args.methods or []:
-        for name in group:
-            if name == "moving-average":
-                steps.append((name, {"span": args.span, "adaptive": not args.no_adaptive,
-                                     "max_turn": math.radians(args.max_turn)}))
-            else:
-                steps.append((name, {"wavelet": args.wavelet, "levels": tuple(args.levels),
-                                     "mode": args.threshold_mode, "threshold": args.threshold,
-                                     "finest": "keep" if args.keep_finest else "zero"}))
-    return steps
+    return MovingAverage(span=args.span, adaptive=not args.no_adaptive, max_turn=math.radians(args.max_turn))
+
+
+def _wavelet(args: argparse.Namespace) -> Wavelet:
+    return Wavelet(wavelet=args.wavelet, levels=tuple(args.levels), mode=args.threshold_mode,
+                   threshold=args.threshold, finest="keep" if args.keep_finest else "zero")
+
+
+STEP_FROM_ARGS = {Smoother.MOVING_AVERAGE: _moving_average, Smoother.WAVELET: _wavelet}
+"""Registry: smoother → its step from the parsed options."""
+
+
+def smoothing_steps(args: argparse.Namespace) -> tuple[SmoothStep, ...]:
+    """The smoothing chain (in the order given) from parsed arguments."""
+    return tuple(STEP_FROM_ARGS[name](args) for group in args.methods or [] for name in group)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -97,6 +101,6 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.input}: no valid samples (all positions are empty or NaN)")
     out = chain(traj, smoothing_steps(args))
     save_trajectory(out, args.output)
-    names = " + ".join(n for n, _ in smoothing_steps(args))
+    names = " + ".join(str(s.method) for s in smoothing_steps(args))
     print(f"trajsig smooth: {len(out)} samples smoothed ({names}) -> {args.output}", file=sys.stderr)
     return 0
