@@ -46,7 +46,8 @@ def test_variant_meaning() -> None:
     assert Variant(speed_gain=3.2).geometry_scale == pytest.approx(3.2)
     assert Variant(start=(1, 2, 3), integrator="magnus4").name == "posed_magnus4"
     assert Variant(scale=0.5, skip_first=2, skip_last=3, reverse=True).name == "scale0p5_skip2-3_reversed"
-    assert Variant(resample_step=0.5, resample_method="hermite").name == "resample0p5_resample-method-hermite"
+    hermite = Variant(resample_step=0.5, resample_method="hermite")
+    assert hermite.name == "resample0p5_resample-method-hermite"
     prof = Variant(speed_profile=([0.0, 10.0], [1.0, 2.0]))
     assert prof.parameters() == {"speed_profile": "2 knots"}
     assert Variant.from_json(prof.to_json()) == prof
