@@ -1,4 +1,5 @@
-"""Signature files: CSV (``t,kappa,kappa_s,tau,tau_s[,speed]`` then 0/1 flag columns) and NPZ.
+"""Signature files: CSV (``t,kappa,kappa_s,tau,tau_s[,speed]``, the optional standard-error
+columns ``kappa_se,kappa_s_se,tau_se,tau_s_se,speed_se``, then 0/1 flag columns) and NPZ.
 
 The NPZ holds the same columns as arrays plus metadata (estimator and parameters as JSON, units,
 start point, initial Frenet frame, lost end samples, flags, extras) and is read with
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 from trajsig.signature.atomic import atomic_path, atomic_write_text
 from trajsig.signature.errors import FileFormatError
-from trajsig.signature.signature_type import CHANNELS, Signature
+from trajsig.signature.signature_type import CHANNELS, SE_CHANNELS, Signature
 from trajsig.signature.trajectory_io import read_csv_table
 
 FORMAT_VERSION = 1
@@ -35,6 +36,10 @@ def signature_csv_text(sig: Signature) -> str:
     if sig.speed is not None:
         names.append("speed")
         cols.append(sig.speed)
+    for name in SE_CHANNELS:
+        if getattr(sig, name) is not None:
+            names.append(name)
+            cols.append(getattr(sig, name))
     for k, v in sig.flags.items():
         names.append(_FLAG_PREFIX + k)
         cols.append(v.astype(np.float64))
@@ -59,7 +64,7 @@ def read_signature_csv(path: str | os.PathLike[str]) -> Signature:
     try:
         return Signature(
             t=table["t"], **{c: table[c] for c in CHANNELS}, speed=table.get("speed"),
-            estimator="csv", flags=flags,
+            estimator="csv", flags=flags, **{n: table.get(n) for n in SE_CHANNELS},
         )
     except ValueError as e:
         raise FileFormatError(f"{path}: {e}") from None
@@ -70,6 +75,7 @@ def write_signature_npz(sig: Signature, path: str | os.PathLike[str]) -> None:
     arrays: dict[str, Any] = {"t": sig.t, **{c: getattr(sig, c) for c in CHANNELS}}
     if sig.speed is not None:
         arrays["speed"] = sig.speed
+    arrays.update({n: getattr(sig, n) for n in SE_CHANNELS if getattr(sig, n) is not None})
     if sig.start is not None:
         arrays["start"] = sig.start
     if sig.frame is not None:
@@ -104,7 +110,7 @@ def read_signature_npz(path: str | os.PathLike[str]) -> Signature:
                     f"understands ({FORMAT_VERSION})"
                 )
             kw: dict[str, Any] = {c: z[c] for c in ("t", *CHANNELS)}
-            for opt in ("speed", "start", "frame"):
+            for opt in ("speed", "start", "frame", *SE_CHANNELS):
                 if opt in files:
                     kw[opt] = z[opt]
             kw["estimator"] = str(z["estimator"]) if "estimator" in files else "unknown"

@@ -17,6 +17,8 @@ import numpy as np
 from trajsig.signature.errors import InputError
 
 CHANNELS = ("kappa", "kappa_s", "tau", "tau_s")
+SE_CHANNELS = ("kappa_se", "kappa_s_se", "tau_se", "tau_s_se", "speed_se")
+"""Optional per-sample standard errors of κ, κ_s, τ, τ_s and speed, in each channel's units."""
 
 
 def _ro(a: Any, dtype: type = np.float64) -> np.ndarray:
@@ -44,6 +46,9 @@ class Signature:
         extras: optional further arrays carried in the NPZ (for example the positions of the
             lost end samples in the local frames, for reproducing the full original length).
         units: length unit L.
+        kappa_se, kappa_s_se, tau_se, tau_s_se, speed_se: optional (M,) standard errors of the
+            channels in their own units (1/L, 1/L², 1/L, 1/L², L/s), from the estimator's noise
+            model; NaN where the channel is NaN or nothing can be said; None when unknown.
     """
 
     t: np.ndarray
@@ -61,6 +66,11 @@ class Signature:
     flags: Mapping[str, np.ndarray] = field(default_factory=dict)
     extras: Mapping[str, np.ndarray] = field(default_factory=dict)
     units: str = "m"
+    kappa_se: np.ndarray | None = None
+    kappa_s_se: np.ndarray | None = None
+    tau_se: np.ndarray | None = None
+    tau_s_se: np.ndarray | None = None
+    speed_se: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = _ro(self.t).reshape(-1)
@@ -70,15 +80,17 @@ class Signature:
         if m > 1 and np.any(np.diff(t) <= 0):
             raise InputError("signature times must be strictly increasing")
         object.__setattr__(self, "t", t)
-        for name in (*CHANNELS, "speed"):
+        for name in (*CHANNELS, "speed", *SE_CHANNELS):
             v = getattr(self, name)
             if v is None:
-                if name == "speed":
+                if name == "speed" or name in SE_CHANNELS:
                     continue
                 raise InputError(f"signature channel {name!r} is missing")
             arr = _ro(v).reshape(-1)
             if arr.shape[0] != m:
                 raise InputError(f"signature channel {name!r} has {arr.shape[0]} values for {m} times")
+            if name in SE_CHANNELS and np.any(arr < 0):
+                raise InputError(f"signature standard error {name!r} has negative values")
             object.__setattr__(self, name, arr)
         if self.start is not None:
             s = _ro(self.start).reshape(-1)
@@ -117,6 +129,18 @@ class Signature:
         """(M, 4) array of the channels [κ, κ_s, τ, τ_s] (a new array)."""
         return np.column_stack([self.kappa, self.kappa_s, self.tau, self.tau_s])
 
+    @property
+    def has_se(self) -> bool:
+        """True when the four channels' standard errors are all present."""
+        return all(getattr(self, n) is not None for n in SE_CHANNELS[:4])
+
+    @property
+    def se_values(self) -> np.ndarray | None:
+        """(M, 4) standard errors of [κ, κ_s, τ, τ_s] (a new array), or None if any is unknown."""
+        if not self.has_se:
+            return None
+        return np.column_stack([getattr(self, n) for n in SE_CHANNELS[:4]])
+
     def replace(self, **changes: Any) -> Signature:
         """A copy with some fields replaced (dataclasses.replace that re-validates)."""
         kwargs = {f: getattr(self, f) for f in self.__dataclass_fields__}
@@ -133,4 +157,5 @@ class Signature:
             tau_s=self.tau_s[sl], speed=None if self.speed is None else self.speed[sl],
             start=self.start if keep_pose else None, frame=self.frame if keep_pose else None,
             flags={k: v[sl] for k, v in self.flags.items()},
+            **{n: None if getattr(self, n) is None else getattr(self, n)[sl] for n in SE_CHANNELS},
         )

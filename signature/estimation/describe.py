@@ -65,8 +65,9 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
+from trajsig.signature.estimation.uncertainty import invariant_se
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
-from trajsig.signature.signature_type import Signature
+from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
 
 MIN_SAMPLES = 7
@@ -164,10 +165,12 @@ def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | Non
 
 
 def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.ndarray | None,
-                    inv: Invariants, m2: int, edge: tuple[int, int]) -> Invariants:
+                    inv: Invariants, m2: int, edge: tuple[int, int]
+                    ) -> tuple[Invariants, np.ndarray, np.ndarray]:
     """κ, κ_s, τ, τ_s (and |r′×r″|) of the first and last ``m2`` samples recomputed with the
     r″ of the edge fit ``edge`` = (m_e, p_e) (:attr:`WindowChoice.curvature_edge`); the frames
-    keep the main fit. ``d`` (N, 5, 3) derivatives, ``d3_tau`` (N, 3) the separate r‴ for τ."""
+    keep the main fit. ``d`` (N, 5, 3) derivatives, ``d3_tau`` (N, 3) the separate r‴ for τ.
+    Also returns the recomputed samples (k,) and their edge r″ (k, 3)."""
     n = t.shape[0]
     me, pe = edge
     at = np.unique(np.concatenate([np.arange(min(m2, n)), np.arange(max(n - m2, 0), n)]))
@@ -185,7 +188,13 @@ def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.nd
         a = np.array(getattr(inv, name))
         a[at] = val
         out[name] = a
-    return dataclasses.replace(inv, **out)
+    return dataclasses.replace(inv, **out), at, de[:, 2]
+
+
+def _masked_se(se: np.ndarray, *channels: np.ndarray) -> dict[str, np.ndarray]:
+    """The (N, 5) standard errors as Signature fields, NaN where their channel is NaN."""
+    return {name: np.where(np.isfinite(ch), se[:, k], np.nan)
+            for k, (name, ch) in enumerate(zip(SE_CHANNELS, channels, strict=True))}
 
 
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
@@ -234,9 +243,15 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         inv = dataclasses.replace(inv, tau=tau_sep)
     else:
         tau_mp = (ms_t[3], ps_t[3])
+    se_specs = [specs[1], specs[2], specs[3], specs[4], specs[5] if separate_tau else specs[3]]
+    se_d = np.stack([d[:, 1], d[:, 2], d[:, 3], d[:, 4],
+                     cols[:, MAX_DERIV + 1] if separate_tau else d[:, 3]], axis=1)
     if curv_edge[0]:
-        inv = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None, inv,
-                              ms_t[2], curv_edge)
+        inv, at_e, d2_e = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None,
+                                          inv, ms_t[2], curv_edge)
+        se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
+        se_d[at_e, 1] = d2_e
+    se = invariant_se(t, se_d, se_specs, float(sigma))
     dt = float(np.median(np.diff(t)))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
@@ -255,6 +270,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     tau, tau_s = dg.mask_torsion(inv.tau, inv.tau_s, undefined)
     kappa = np.where(stop, np.nan, kappa)
     kappa_s = np.where(stop, np.nan, kappa_s)
+    ses = _masked_se(se, kappa, kappa_s, tau, tau_s, speed)
     # the frame's tangent is taken where the hand clearly moves: at rest or while it only
     # creeps off, the fitted tangent is dominated by noise and by the window reaching past the stop
     moving = ~stop & (speed >= FRAME_MIN_RELATIVE_SPEED * float(np.nanmedian(speed)))
@@ -274,7 +290,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     }
     return {
         "t": t, "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s, "speed": speed,
-        "start": d[0, 0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params,
+        "start": d[0, 0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params, **ses,
         "flags": {"edge": edge, "tau_undefined": undefined, "stop": stop,
                   "corner": dg.corner_flags(kappa, ds)},
         "extras": {"turning_angle": dg.turning_angles(xyz), "xyz": d[:, 0]}, "keep": np.arange(n),
