@@ -23,6 +23,8 @@ from trajsig import __version__
 COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("calibrate", "calibrate a stereo pair from checkerboard images or videos (writes the "
                   "rig YAML/JSON)"),
+    "rig": ("rig", "build a rig file from given intrinsics, distortion, R and T (plain text, OpenCV YAML, "
+            "JSON)"),
     "track": ("track", "track the hand in a stereo pair of streams (CamShift) and triangulate a 3-D "
               "trajectory"),
     "smooth": ("smooth", "smooth a trajectory (adaptive moving average and/or wavelet smoother, paper "
