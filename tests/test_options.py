@@ -51,7 +51,8 @@ def test_variant_meaning() -> None:
     prof = Variant(speed_profile=([0.0, 10.0], [1.0, 2.0]))
     assert prof.parameters() == {"speed_profile": "2 knots"}
     assert Variant.from_json(prof.to_json()) == prof
-    np.testing.assert_array_equal(Variant(skip_first=2, skip_last=1, reverse=True).expected_order(6), [4, 3, 2])
+    order = Variant(skip_first=2, skip_last=1, reverse=True).expected_order(6)
+    np.testing.assert_array_equal(order, [4, 3, 2])
 
 
 def test_variant_expected_signature_is_what_reproduce_integrates() -> None:

@@ -29,7 +29,7 @@ from trajsig.signature.classes.class_model import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from trajsig.signature.estimation.options import DescribeOptions
+from trajsig.signature.estimation.options import DescribeOptions, Estimator
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.smoothing import make_step
@@ -63,7 +63,7 @@ def fraction(text: str) -> float:
 def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     """Signature-estimator options (``signature.estimation.describe``) stored in the model."""
     g = parser.add_argument_group("description (signature.estimation.describe)")
-    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+    g.add_argument("--estimator", choices=[m.value for m in Estimator], default=Estimator.POLYFIT.value,
                    help="signature estimator (default polyfit)")
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
