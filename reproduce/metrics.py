@@ -11,13 +11,12 @@ from typing import Any
 import numpy as np
 from trajsig.reproduce.variants import reverse_signature
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.options import Estimator
 from trajsig.signature.matching.alignment import align
 from trajsig.signature.matching.compare import compare_signatures, matching_rows, position_pairs
 from trajsig.signature.matching.dtw_cost import arc_length
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
-
-ESTIMATORS = ("polyfit", "joint")
 
 
 def _span_length(traj: Trajectory, t0: float, t1: float) -> float:
@@ -104,7 +103,8 @@ def reproduction_metrics(reference_sig: Signature, reproduction: Trajectory,
     from trajsig.signature.estimation.describe import describe  # lazy: estimator stack
 
     if estimator is None:
-        estimator = reference_sig.estimator if reference_sig.estimator in ESTIMATORS else "polyfit"
+        known = {m.value for m in Estimator}
+        estimator = reference_sig.estimator if reference_sig.estimator in known else Estimator.POLYFIT.value
     if reproduction.n_valid < 7:
         raise InputError(f"reproduction has {reproduction.n_valid} valid samples; metrics need at least 7")
     rep_sig = describe(reproduction, estimator=estimator, **dict(describe_options or {}))
