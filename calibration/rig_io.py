@@ -4,7 +4,7 @@ same keys as JSON, and ROS ``camera_info`` YAML export.
 Keys (CONTRACTS.md): ``M1, D1, M2, D2`` (intrinsics, distortion), ``R, T`` (x_right = R x_left + T),
 ``E, F, R1, R2, P1, P2, Q``, ``image_width, image_height, square_size, rms``. Optional extension
 keys: ``image_width2, image_height2`` (only when the right image size differs from the left).
-Writes are atomic (temporary file beside the target, then ``os.replace``).
+Writes go through the project's one atomic writer, :mod:`trajsig._fileio`.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
+from trajsig._fileio import atomic_write_text
 from trajsig.calibration.rectify import rectification_products
 from trajsig.calibration.rig import Camera, RigError, StereoRig
 
@@ -25,18 +25,8 @@ RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")
 REQUIRED = ("M1", "D1", "M2", "D2", "R", "T", "image_width", "image_height")
 
 
-def write_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write UTF-8 ``text`` to ``path`` via a temporary file beside it and ``os.replace``."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+write_atomic = atomic_write_text
+"""The project's one atomic writer (:mod:`trajsig._fileio`; mode 0644 under the usual umask)."""
 
 
 def rig_to_dict(rig: StereoRig) -> dict[str, np.ndarray | float | int]:

@@ -1,4 +1,10 @@
-"""The import directions of CONTRACTS.md: math packages stay free of OpenCV and Rerun."""
+"""The import directions of CONTRACTS.md: math packages stay free of OpenCV and Rerun.
+
+One exception, by design (issue 17, docs/safety.md): ``trajsig._fileio`` -- the project's one
+atomic writer and output rules -- is a base layer below every stage. Every layer may import it
+(``calibration`` and ``signature`` both write files and may not import each other), and it imports
+nothing of ours, so the exception cannot create a cycle or an upward dependency.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 OURS = {"calibration", "capture", "signature", "reproduce", "trajsig"}
+BASE_MODULES = {"trajsig._fileio"}
+"""Base-layer modules: importable from every layer, importing nothing of ours."""
 ALLOWED = {
     "signature": {"signature"},
     "reproduce": {"reproduce", "signature"},
@@ -26,6 +34,8 @@ FORBIDDEN_THIRD_PARTY = {
 
 def _stage(module: str) -> str:
     """The layer a dotted module name belongs to: ``trajsig.signature.x`` -> ``signature``."""
+    if module in BASE_MODULES:
+        return "_base"
     parts = module.split(".")
     if parts[0] == "trajsig" and len(parts) > 1 and parts[1] in OURS:
         return parts[1]
@@ -53,6 +63,16 @@ def test_import_directions(package: str) -> None:
         bad_3rd = imported & FORBIDDEN_THIRD_PARTY.get(package, set())
         assert not bad_ours, f"{f.relative_to(ROOT)} imports {sorted(bad_ours)}"
         assert not bad_3rd, f"{f.relative_to(ROOT)} imports {sorted(bad_3rd)}"
+
+
+def test_base_modules_import_nothing_of_ours() -> None:
+    for mod in BASE_MODULES:
+        f = ROOT / (mod.replace(".", "/") + ".py")
+        assert f.is_file(), f
+        found = _imports(f) & (OURS | {"_base"})
+        assert not found, f"{f.relative_to(ROOT)} imports {sorted(found)}"
+    assert (ROOT / "trajsig" / "__init__.py").read_text(encoding="utf-8").count("import") == 0, \
+        "trajsig/__init__.py must import nothing (the base layer lives in its package)"
 
 
 def _top_level_imports(path: Path) -> set[str]:

@@ -7,13 +7,18 @@ errors: 2); no traceback unless ``TRAJSIG_DEBUG=1``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+import zipfile
+from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from trajsig import __version__
+from trajsig._fileio import output_policy
 
 # Sub-command modules, in the order --help lists them. Each defines register(subparsers),
 # which adds its parser and sets ``func`` (a callable taking the parsed args, returning int).
@@ -56,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _error_types() -> tuple[type[BaseException], ...]:
-    types: list[type[BaseException]] = [ValueError, OSError]
+    types: list[type[BaseException]] = [ValueError, OSError, ArithmeticError, zipfile.BadZipFile, EOFError]
     try:
         import cv2
 
@@ -66,6 +71,43 @@ def _error_types() -> tuple[type[BaseException], ...]:
     return tuple(types)
 
 
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM so that ``finally`` blocks clean up as on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_cleans_up() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` for the duration (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def printable(text: str) -> str:
+    """``text`` on one line with control characters (terminal escapes) shown as ``\\xNN``."""
+    flat = " ".join(text.split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+
+
+def _message(e: BaseException) -> str:
+    if isinstance(e, MemoryError):
+        return "not enough memory for this input (see docs/safety.md for the size limits)"
+    if isinstance(e, RecursionError):
+        return "input nested too deeply"
+    if isinstance(e, OverflowError | FloatingPointError):
+        return f"numeric overflow: {e}; input values are too large"
+    return printable(str(e)) or type(e).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -73,18 +115,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        # One output rule for every command (trajsig._fileio): without --force, creation is
+        # exclusive; with it, only regular files are replaced.
+        with _sigterm_cleans_up(), output_policy(replace_existing=bool(getattr(args, "force", False))):
+            return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
         return 0
     except KeyboardInterrupt:
         print(f"trajsig {args.command}: interrupted", file=sys.stderr)
         return 130
-    except _error_types() as e:
+    except Terminated:
+        print(f"trajsig {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    except (*_error_types(), MemoryError, RecursionError) as e:
         if os.environ.get("TRAJSIG_DEBUG"):
             raise
-        msg = " ".join(str(e).split()) or type(e).__name__
-        print(f"trajsig {args.command}: error: {msg}", file=sys.stderr)
+        print(f"trajsig {args.command}: error: {_message(e)}", file=sys.stderr)
         return 1
 
 

@@ -7,6 +7,7 @@ import os
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+from trajsig._fileio import check_replaceable
 from trajsig.signature.errors import InputError
 
 
@@ -20,20 +21,50 @@ def add_force(parser: argparse.ArgumentParser) -> None:
                         help="overwrite existing output files")
 
 
-def check_outputs(outputs: Iterable[str | os.PathLike[str]],
-                  inputs: Iterable[str | os.PathLike[str]] = (), force: bool = False) -> None:
-    """Refuse to overwrite an input, or an existing output without ``--force``."""
-    ins = {Path(p).resolve() for p in inputs if p is not None}
+def _identity(p: Path) -> tuple[int, int] | None:
+    """``(st_dev, st_ino)`` of an existing file (symlinks followed), else None."""
+    try:
+        st = os.stat(p)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+def check_outputs(outputs: Iterable[str | os.PathLike[str] | None],
+                  inputs: Iterable[str | os.PathLike[str] | None] = (), force: bool = False) -> None:
+    """Check the complete set of one command's outputs before anything is computed or written.
+
+    Refused, each with a one-line :class:`CommandError` / :class:`~trajsig._fileio.OutputError`:
+    an output that is also an input (same path after resolving ``..`` and symlinks, or the same
+    file through a hard link); two outputs naming the same file (e.g. ``calibrate`` ``-o`` and a
+    derived ``--camera-info`` file); an output that is not a regular file (directory, symlink,
+    device, FIFO: never replaced, even with ``--force``); an existing output without ``--force``;
+    an output written as a folder (``out/``). The writers enforce the same rules again at the
+    final rename (:mod:`trajsig._fileio`), so a file that appears meanwhile is not replaced.
+    """
+    ins: dict[Path, str] = {}
+    in_ids: dict[tuple[int, int], str] = {}
+    for p in inputs:
+        if p is None:
+            continue
+        q = Path(p)
+        ins[q.resolve()] = str(p)
+        ident = _identity(q)
+        if ident is not None and q.is_file():
+            in_ids[ident] = str(p)
+    seen: dict[Path, str] = {}
     for out in outputs:
         if out is None:
             continue
         p = Path(out)
-        if p.resolve() in ins:
-            raise CommandError(f"output {p} is also an input; refusing to overwrite it")
-        if p.exists() and not force:
-            raise CommandError(f"output {p} exists; pass --force to overwrite it")
-        if p.exists() and p.is_dir():
-            raise CommandError(f"output {p} is a directory")
+        r = p.resolve()
+        if r in ins or (_identity(p) is not None and _identity(p) in in_ids):
+            src = ins.get(r) or in_ids[_identity(p)]  # type: ignore[index]
+            raise CommandError(f"output {out} is also an input ({src}); refusing to overwrite it")
+        if r in seen:
+            raise CommandError(f"outputs {seen[r]} and {out} are the same file; give different names")
+        seen[r] = str(out)
+        check_replaceable(out, replace=force)
 
 
 def parse_floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
