@@ -16,9 +16,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from trajsig._fileio import atomic_write_text
 from trajsig.calibration.rectify import rectification_products
 from trajsig.calibration.rig import Camera, RigError, StereoRig
+
+from trajsig._fileio import atomic_write_text
 
 MATRIX_KEYS = ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q")
 RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")
