@@ -19,7 +19,7 @@ import numpy as np
 from trajsig.calibration.rectify import rectification_products
 from trajsig.calibration.rig import Camera, RigError, StereoRig
 
-from trajsig._fileio import atomic_write_text
+from trajsig._fileio import atomic_write_many, atomic_write_text
 
 MATRIX_KEYS = ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q")
 RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")
@@ -124,11 +124,15 @@ def _kind(path: Path) -> str:
     raise RigError(f"{path}: rig file must end in .yaml, .yml or .json")
 
 
+def rig_file_text(rig: StereoRig, path: str | os.PathLike[str]) -> str:
+    """The text :func:`save_rig` writes to ``path`` (format chosen by its extension)."""
+    p = Path(path)
+    return rig_to_yaml_text(rig) if _kind(p) == "yaml" else rig_to_json_text(rig)
+
+
 def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> None:
     """Write ``rig`` to ``path`` (.yaml/.yml: OpenCV FileStorage; .json), atomically."""
-    p = Path(path)
-    text = rig_to_yaml_text(rig) if _kind(p) == "yaml" else rig_to_json_text(rig)
-    write_atomic(p, text)
+    write_atomic(path, rig_file_text(rig, path))
 
 
 def _read_yaml(p: Path) -> dict:
@@ -210,10 +214,16 @@ def camera_info_yaml(camera: Camera, R_rect: np.ndarray | None = None, P_rect: n
             + mat("rectification_matrix", R_rect) + mat("projection_matrix", P_rect))
 
 
-def save_camera_info(rig: StereoRig, left_path: str | os.PathLike[str],
-                     right_path: str | os.PathLike[str]) -> None:
-    """Write both cameras as ROS camera_info YAML (with the rig's rectification), atomically."""
+def camera_info_texts(rig: StereoRig) -> tuple[str, str]:
+    """Both cameras as ROS camera_info YAML text (with the rig's rectification): (left, right)."""
     rect = dict(rig.rectification) if all(k in rig.rectification for k in RECT_KEYS) \
         else rectification_products(rig)
-    write_atomic(left_path, camera_info_yaml(rig.left, rect["R1"], rect["P1"], "left"))
-    write_atomic(right_path, camera_info_yaml(rig.right, rect["R2"], rect["P2"], "right"))
+    return (camera_info_yaml(rig.left, rect["R1"], rect["P1"], "left"),
+            camera_info_yaml(rig.right, rect["R2"], rect["P2"], "right"))
+
+
+def save_camera_info(rig: StereoRig, left_path: str | os.PathLike[str],
+                     right_path: str | os.PathLike[str]) -> None:
+    """Write both cameras as ROS camera_info YAML (with the rig's rectification): both or neither."""
+    left, right = camera_info_texts(rig)
+    atomic_write_many([(left_path, left.encode("utf-8")), (right_path, right.encode("utf-8"))])

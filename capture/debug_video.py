@@ -73,8 +73,10 @@ class DebugVideo:
         fourcc = cv2.VideoWriter_fourcc(*("MJPG" if ext == ".avi" else "mp4v"))
         self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, (w, h))
         if not self._writer.isOpened():
-            self._stack.close()
-            raise CaptureError(f"{self.path}: cannot write a video here (use .mp4 or .avi)")
+            err = CaptureError(f"{self.path}: cannot write a video here (use .mp4 or .avi)")
+            self._writer = None
+            self._stack.__exit__(CaptureError, err, None)  # as a failure: the temporary file goes
+            raise err
         return self
 
     def add(self, fr: StereoFrame, ol: Observation, orr: Observation, status: int) -> None:

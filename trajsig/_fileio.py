@@ -300,3 +300,60 @@ def staged_dir(out: str | os.PathLike[str], replace: bool) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def atomic_write_many(items: list[tuple[str | os.PathLike[str], bytes]]) -> None:
+    """Write several files as one step: every temporary file is written first (a failure there
+    leaves nothing), then each is renamed into place; if a rename fails, files this call created
+    are removed again (an output that was replaced under ``--force`` stays replaced)."""
+    with contextlib.ExitStack() as stack:
+        staged: list[tuple[Path, Path]] = []
+        for path, data in items:
+            target = Path(path)
+            check_replaceable(target)
+            tmp = stack.enter_context(_staged_file(target))
+            try:
+                with open(tmp, "wb") as fh:
+                    fh.write(data)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                os.chmod(tmp, file_mode())
+            except OSError as e:
+                raise _write_error(target, e) from None
+            staged.append((tmp, target))
+        created: list[Path] = []
+        try:
+            for tmp, target in staged:
+                existed = os.path.lexists(target)
+                try:
+                    _commit(tmp, target)
+                except OutputError:
+                    raise
+                except OSError as e:
+                    raise _write_error(target, e) from None
+                if not existed:
+                    created.append(target)
+        except BaseException:
+            for c in created:
+                with contextlib.suppress(OSError):
+                    c.unlink()
+            raise
+
+
+@contextlib.contextmanager
+def _staged_file(target: Path) -> Iterator[Path]:
+    """A temporary file beside ``target``, removed at the end if still there."""
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=PARTIAL + target.suffix,
+                                    dir=target.parent)
+        os.close(fd)
+    except OSError as e:
+        raise _write_error(target, e) from None
+    tmp = Path(name)
+    try:
+        yield tmp
+    finally:
+        with contextlib.suppress(OSError):
+            if os.path.lexists(tmp):
+                tmp.unlink()

@@ -19,6 +19,7 @@ from typing import NoReturn
 
 from trajsig import __version__
 from trajsig._fileio import output_policy
+from trajsig.cli_common import finite_float, printable, strict_int
 
 # Sub-command modules, in the order --help lists them. Each defines register(subparsers),
 # which adds its parser and sets ``func`` (a callable taking the parsed args, returning int).
@@ -57,7 +58,20 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(f"trajsig.commands.{name}").register(sub)
+    for p in sub.choices.values():
+        _strict_numbers(p)
     return parser
+
+
+def _strict_numbers(parser: argparse.ArgumentParser) -> None:
+    """Every plain ``type=float`` / ``type=int`` option gets the strict parsers of
+    :mod:`trajsig.cli_common`: no NaN/inf, no ``1_0`` (Python reads it as 10), magnitude at most
+    1e12 (larger values overflow the math), so a bad value is a usage error naming the option."""
+    for action in parser._actions:
+        if action.type is float:
+            action.type = finite_float
+        elif action.type is int:
+            action.type = strict_int
 
 
 def _error_types() -> tuple[type[BaseException], ...]:
@@ -90,12 +104,6 @@ def _sigterm_cleans_up() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-def printable(text: str) -> str:
-    """``text`` on one line with control characters (terminal escapes) shown as ``\\xNN``."""
-    flat = " ".join(text.split())
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
 
 
 def _message(e: BaseException) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -19,6 +20,26 @@ def add_force(parser: argparse.ArgumentParser) -> None:
     """Add ``--force`` (allow overwriting existing outputs)."""
     parser.add_argument("--force", action="store_true",
                         help="overwrite existing output files")
+
+
+def printable(text: str) -> str:
+    """``text`` on one line with control characters (terminal escapes) shown as ``\\xNN``."""
+    flat = " ".join(text.split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+
+
+def add_allow_outside(parser: argparse.ArgumentParser) -> None:
+    """Add ``--allow-outside-paths`` (manifest rows may name files outside its folder)."""
+    parser.add_argument("--allow-outside-paths", action="store_true",
+                        help="let manifest rows name files outside the manifest's folder (absolute "
+                        "paths, '..'); refused by default, see docs/safety.md")
+
+
+def spreadsheet_safe(cell: str) -> str:
+    """A text cell for a CSV that users open in spreadsheets: a cell that would be read as a
+    formula (starting ``=``, ``+``, ``-``, ``@``, tab or carriage return) gets a leading ``'``
+    (the OWASP "CSV injection" rule; docs/safety.md). Numbers are not passed through this."""
+    return "'" + cell if cell[:1] in ("=", "+", "-", "@", "\t", "\r") else cell
 
 
 def _identity(p: Path) -> tuple[int, int] | None:
@@ -67,12 +88,36 @@ def check_outputs(outputs: Iterable[str | os.PathLike[str] | None],
         check_replaceable(out, replace=force)
 
 
+def check_distinct_sources(left: str | os.PathLike[str], right: str | os.PathLike[str]) -> None:
+    """Refuse the same video, folder or image pattern as both the left and the right camera (it
+    would "track" or "calibrate" a zero-baseline rig)."""
+    same = str(left) == str(right)
+    if not same:
+        a, b = _identity(Path(left)), _identity(Path(right))
+        same = a is not None and a == b
+    if same:
+        raise CommandError(f"--left and --right name the same source ({left}); give the two cameras' "
+                           f"recordings")
+
+
+def strict_float(text: str) -> float:
+    """``float(text)`` without Python's extras a file or option should not have: underscores
+    (``1_0`` would be 10) and surrounding junk; ``ValueError`` otherwise. NaN/inf pass (callers
+    decide)."""
+    s = text.strip()
+    if "_" in s or not s:
+        raise ValueError(f"not a number: {text!r}")
+    return float(s)
+
+
 def parse_floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
-    """Parse ``"a,b,c"`` into floats (exactly ``n`` of them when given); no eval."""
+    """Parse ``"a,b,c"`` into finite floats (exactly ``n`` of them when given); no eval."""
     try:
-        vals = [float(v) for v in text.split(",") if v.strip() != ""]
+        vals = [strict_float(v) for v in text.split(",") if v.strip() != ""]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{name}: expected finite numbers, got {text!r}")
     if n is not None and len(vals) != n:
         raise argparse.ArgumentTypeError(f"{name}: expected {n} comma-separated numbers, got {len(vals)}")
     return vals
@@ -85,14 +130,57 @@ def float_list(n: int | None = None, name: str = "value") -> Callable[[str], lis
     return conv
 
 
+MAX_OPTION_VALUE = 1e12
+"""Largest magnitude a numeric option accepts (larger values overflow the math; docs/safety.md)."""
+
+
 def positive_float(text: str) -> float:
-    """An argparse ``type=`` for a strictly positive float."""
+    """An argparse ``type=`` for a strictly positive, finite float (at most 1e12)."""
     try:
-        v = float(text)
+        v = strict_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not v > 0 or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    if v > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """An argparse ``type=`` for a finite float of magnitude at most 1e12 (no ``1_0``)."""
+    try:
+        v = strict_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if abs(v) > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected magnitude <= {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def strict_int(text: str) -> int:
+    """An argparse ``type=`` for an integer of magnitude at most 1e12 (no ``1_0``)."""
+    try:
+        if "_" in text:
+            raise ValueError(text)
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if abs(v) > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected magnitude <= {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def unit_float(text: str) -> float:
+    """An argparse ``type=`` for a number in [0, 1] (a fraction, a confidence)."""
+    try:
+        v = strict_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0 <= v <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
     return v
 
 
@@ -104,6 +192,8 @@ def first_existing(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
 def _int_at_least(low: int, what: str) -> Callable[[str], int]:
     def conv(text: str) -> int:
         try:
+            if "_" in text:
+                raise ValueError(text)
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}") from None

@@ -98,11 +98,14 @@ def write_manifest(entries: Iterable[ManifestEntry], path: str | os.PathLike[str
 
 
 def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
-                  check_files: bool = True) -> list[ManifestEntry]:
+                  check_files: bool = True, allow_outside: bool = False) -> list[ManifestEntry]:
     """Read a manifest CSV (header with at least ``path``; ``label`` required unless told).
 
     Raises :class:`FileFormatError` naming the file for a missing header or column, an empty
-    manifest, or (``check_files``) rows whose trajectory file does not exist.
+    manifest, or (``check_files``) rows whose trajectory file does not exist. Unless
+    ``allow_outside``, every path must lie inside the manifest's folder once ``..`` and symlinks
+    are resolved (docs/safety.md: a manifest from elsewhere cannot make a command read
+    ``../../etc/shadow``). Errors never quote the files' contents.
     """
     p = Path(path)
     text = read_text_file(p, "manifest file")
@@ -114,7 +117,7 @@ def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
     missing = [c for c in need if c not in header]
     if missing:
         raise FileFormatError(f"{p}: manifest header lacks column(s) {','.join(missing)} "
-                              f"(got {','.join(header)[:80]!r})")
+                              f"(expected a header line path,label,subject)")
     if len(rows) < 2:
         raise FileFormatError(f"{p}: manifest lists no trajectories")
     base = p.resolve().parent
@@ -130,6 +133,14 @@ def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
             raise FileFormatError(f"{p}: line {i + 2}: empty label")
         entries.append(ManifestEntry(path=d.pop("path"), label=label, subject=d.pop("subject", ""),
                                      extra=d, base=base))
+    if not allow_outside:
+        root = os.path.realpath(base)
+        for i, e in enumerate(entries):
+            real = os.path.realpath(e.resolve())
+            if os.path.commonpath([root, real]) != root:
+                raise FileFormatError(
+                    f"{p}: line {i + 2}: path {e.path!r} leaves the manifest's folder; pass "
+                    f"--allow-outside-paths to read files outside it")
     if check_files:
         absent = [e for e in entries if not e.resolve().is_file()]
         if absent:

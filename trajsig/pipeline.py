@@ -18,9 +18,8 @@ import math
 import os
 import platform
 import shutil
-import tempfile
+import sys
 import time
-import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -30,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from trajsig import __version__
+from trajsig._fileio import commit_staging_dir, make_staging_dir, remove_stale_partials
 from trajsig.calibration.rig import StereoRig
-from trajsig.signature.atomic import current_umask
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.signature_type import Signature
@@ -182,19 +181,13 @@ def staged_output_dir(out: str | os.PathLike[str], force: bool = False,
     On error the temporary directory is removed and ``out`` is left as it was.
     """
     out_p = check_output_dir(out, inputs, force)
-    out_p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_p.name}.", suffix=".partial", dir=out_p.parent))
-    os.chmod(tmp, 0o777 & ~current_umask())  # mkdtemp makes it private; the result is an ordinary one
+    for stale in remove_stale_partials(out_p):  # left by a run killed with SIGKILL
+        print(f"trajsig: removed {stale}, the unfinished output of an earlier killed run", file=sys.stderr)
+    tmp = make_staging_dir(out_p)  # .NAME.PID.XXXX.partial, mode 0777 & ~umask
     try:
         yield tmp
         check_output_dir(out_p, inputs, force)  # still safe after the (long) run?
-        if out_p.exists():
-            old = out_p.parent / f".{out_p.name}.{uuid.uuid4().hex[:8]}.old"
-            os.replace(out_p, old)
-            os.replace(tmp, out_p)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out_p)
+        commit_staging_dir(tmp, out_p, replace=force)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

@@ -13,12 +13,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from trajsig._fileio import atomic_write_many
 from trajsig.calibration.board import Board, BoardError
 from trajsig.calibration.calibrate import MODELS, CalibrationOptions, calibrate_images, format_report
 from trajsig.calibration.image_io import VideoSpec, expand_source, iter_grey_frames, source_length
-from trajsig.calibration.rig_io import save_camera_info, save_rig
-from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
-from trajsig.signature.atomic import atomic_write_text
+from trajsig.calibration.rig_io import camera_info_texts, rig_file_text
+from trajsig.cli_common import CommandError, add_force, check_distinct_sources, check_outputs, positive_float
 
 HELP = "calibrate a stereo pair from checkerboard images or videos (writes the rig YAML/JSON)"
 
@@ -110,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
                            f"({args.right})")
     if isinstance(left, VideoSpec) != isinstance(right, VideoSpec):
         raise CommandError(f"--left {args.left} and --right {args.right} must both be videos or both images")
+    check_distinct_sources(args.left, args.right)
     video = isinstance(left, VideoSpec)
     every = args.every or (10 if video else 1)
     outputs: list[Path] = [out]
@@ -136,11 +137,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    save_rig(result.rig, out)
+    # Every output in one step: a failing one (e.g. --camera-info /proc/x) leaves none behind.
+    files = [(out, rig_file_text(result.rig, out))]
     if args.camera_info:
-        save_camera_info(result.rig, outputs[1], outputs[2])
+        files += list(zip(outputs[1:3], camera_info_texts(result.rig), strict=True))
     if args.report:
-        atomic_write_text(args.report, _report_json(result))
+        files.append((Path(args.report), _report_json(result)))
+    atomic_write_many([(p, text.encode("utf-8")) for p, text in files])
     if not args.quiet:
         print(format_report(result))
         print(f"wrote {out}")

@@ -10,7 +10,15 @@ import math
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force, check_outputs, positive_int
+from trajsig.cli_common import (
+    CommandError,
+    add_allow_outside,
+    add_force,
+    check_outputs,
+    positive_int,
+    printable,
+    spreadsheet_safe,
+)
 from trajsig.commands.learn import _fraction, describe_entries
 from trajsig.importers import read_manifest
 from trajsig.signature.atomic import atomic_write_text
@@ -37,6 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="dtw: neighbours voting (default: the model's)")
     p.add_argument("--dtw-window", type=_fraction, default=None, metavar="F",
                    help="dtw: window as a fraction of the query length (default: the model's)")
+    add_allow_outside(p)
     add_force(p)
     p.set_defaults(func=run)
 
@@ -44,7 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_outputs([args.output], [args.model, args.manifest], args.force)
     models = load_models(args.model)
-    entries = read_manifest(args.manifest, require_label=False)
+    entries = read_manifest(args.manifest, require_label=False, allow_outside=args.allow_outside_paths)
+    # The manifest's rows are inputs too: -o must not replace one of the listed trajectories.
+    check_outputs([args.output], [args.model, args.manifest, *(e.resolve() for e in entries)], args.force)
     clf = None
     if args.method == "dtw":
         try:
@@ -53,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             raise CommandError(f"{args.model}: {e}") from None
     sigs, skipped = describe_entries(entries, models.describe_options, what="classify: describe")
     for path, why in skipped[:10]:
-        print(f"trajsig classify: warning: cannot describe {path}: {why}", file=sys.stderr)
+        print(printable(f"trajsig classify: warning: cannot describe {path}: {why}"), file=sys.stderr)
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(["path", "label", "predicted", "score", "method", "neighbour"])
@@ -64,10 +75,12 @@ def run(args: argparse.Namespace) -> int:
             try:
                 pred = classify(sig, models, args.method, dtw_classifier=clf)
             except ValueError as ex:
-                print(f"trajsig classify: warning: {e.path}: {ex}", file=sys.stderr)
+                print(printable(f"trajsig classify: warning: {e.path}: {ex}"), file=sys.stderr)
         score = "" if pred is None or not math.isfinite(pred.score) else repr(float(pred.score))
-        w.writerow([e.path, e.label, "" if pred is None else pred.label, score, args.method,
-                    "" if pred is None or pred.neighbour is None else pred.neighbour])
+        # Text cells are spreadsheet-safe (a label '=cmd|...' must not become a formula).
+        w.writerow([spreadsheet_safe(e.path), spreadsheet_safe(e.label),
+                    "" if pred is None else spreadsheet_safe(pred.label), score, args.method,
+                    "" if pred is None or pred.neighbour is None else spreadsheet_safe(str(pred.neighbour))])
         if e.label:
             n_lab += 1
             n_ok += int(pred is not None and pred.label == e.label)
@@ -80,5 +93,5 @@ def run(args: argparse.Namespace) -> int:
             msg += f" ({len(unknown)} test label(s) not in the model)"
     else:
         msg += "; no labels in the manifest (no 'label' column or all empty): accuracy not computed"
-    print(msg)
+    print(printable(msg))
     return 0

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force
+from trajsig.cli_common import CommandError, add_force, non_negative_int
 
 HELP = "render a synthetic stereo rig and signing hand, calibrate, run the pipeline (writes demo.rrd)"
 
@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR",
                    help=f"output directory, must be new or empty (default ./{DEFAULT_OUT})")
-    p.add_argument("--seed", type=int, default=7, help="random seed of the scene (default 7)")
+    p.add_argument("--seed", type=non_negative_int, default=7, help="random seed of the scene (default 7)")
     p.add_argument("--frames", type=int, default=150, metavar="N",
                    help="frames of the signing recording at 25 fps (default 150)")
     p.add_argument("--views", type=int, default=14, metavar="N",

@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--correlation", type=_correlation, default=0.1, metavar="C",
                    help="correlation length of sampled variants in normalised time (default 0.1; inf = "
                    "one constant offset)")
-    p.add_argument("--seed", type=int, default=None, help="random seed for --sample")
+    p.add_argument("--seed", type=non_negative_int, default=None, help="random seed for --sample")
     add_variant_arguments(p)
     add_force(p)
     p.set_defaults(func=run)

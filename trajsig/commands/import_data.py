@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force, check_outputs
+from trajsig._fileio import staged_dir
+from trajsig.cli_common import CommandError, add_force
 from trajsig.importers import AUSLAN_RATE_HZ, MSR_RATE_HZ, MSR_RIGHT_HAND, import_dataset, planned_outputs
 
 HELP = "import Auslan PowerGlove or MSR Action3D recordings as trajectory CSVs plus a manifest"
@@ -60,8 +62,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--out {out} exists and is not a folder")
     if out.resolve() == src.resolve():
         raise CommandError("--out must differ from the source folder")
-    outputs = planned_outputs(args.kind, src, out, include_calibration=args.include_calibration)
-    check_outputs(outputs, [], args.force)
+    if src.resolve() in out.resolve().parents or out.resolve() in src.resolve().parents:
+        raise CommandError("--out and the source folder must not contain one another")
+    if out.is_dir() and any(out.iterdir()) and not args.force:
+        raise CommandError(f"output folder {out} exists; pass --force to replace it (its whole "
+                           f"contents are replaced)")
+    planned_outputs(args.kind, src, out, include_calibration=args.include_calibration)  # checks SRC
     try:
         from tqdm import tqdm
 
@@ -70,9 +76,12 @@ def run(args: argparse.Namespace) -> int:
                         disable=not sys.stderr.isatty())
     except ImportError:  # pragma: no cover
         progress = None
-    rep = import_dataset(args.kind, src, out, rate_hz=args.rate, median_kernel=args.median,
-                         joint=args.joint, include_calibration=args.include_calibration,
-                         progress=progress)
+    # All or nothing, like run: written into a hidden sibling that becomes --out when complete.
+    with staged_dir(out, replace=args.force) as tmp:
+        rep = import_dataset(args.kind, src, tmp, rate_hz=args.rate, median_kernel=args.median,
+                             joint=args.joint, include_calibration=args.include_calibration,
+                             progress=progress)
+    rep = dataclasses.replace(rep, manifest=out / rep.manifest.name)
     labels = {e.label for e in rep.entries}
     subjects = {e.subject for e in rep.entries}
     print(f"wrote {len(rep.entries)} trajectories ({len(labels)} classes, {len(subjects)} subjects) "

@@ -16,11 +16,14 @@ from typing import Any
 from trajsig import __version__
 from trajsig.cli_common import (
     CommandError,
+    add_allow_outside,
     add_force,
     check_outputs,
     float_list,
+    non_negative_int,
     positive_float,
     positive_int,
+    printable,
 )
 from trajsig.importers import ManifestEntry, read_manifest
 from trajsig.signature.classes.class_model import (
@@ -127,7 +130,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="length: dimensionless, scale-invariant rows (default); none: absolute units")
     g.add_argument("--n-points", type=positive_int, default=None, metavar="N",
                    help="rows per instance (default: median described length)")
-    g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
     d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
@@ -145,6 +148,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_describe_arguments(p)
     p.add_argument("--strict", action="store_true",
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
+    add_allow_outside(p)
     add_force(p)
     p.set_defaults(func=run)
 
@@ -153,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
     if Path(args.output).suffix.lower() != ".npz":
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
-    entries = read_manifest(args.manifest)
+    entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
+    check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
     sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
@@ -161,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.manifest}: no trajectory could be described "
                            f"(first problem: {skipped[0][0]}: {skipped[0][1]})")
     for path, why in skipped[:10]:
-        print(f"trajsig learn: warning: skipped {path}: {why}", file=sys.stderr)
+        print(printable(f"trajsig learn: warning: skipped {path}: {why}"), file=sys.stderr)
     if len(skipped) > 10:
         print(f"trajsig learn: warning: skipped {len(skipped) - 10} more", file=sys.stderr)
     s_list = [s for _, s in keep]

@@ -9,7 +9,15 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from trajsig.cli_common import CommandError, add_force, float_list, positive_float
+from trajsig.cli_common import (
+    CommandError,
+    add_force,
+    check_distinct_sources,
+    check_outputs,
+    float_list,
+    positive_float,
+    unit_float,
+)
 
 HELP = "track, smooth, describe, reproduce and compare a stereo recording (with a Rerun recording)"
 
@@ -138,7 +146,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--max-frames", type=int, default=None, metavar="N", help="process at most N frame pairs")
     t.add_argument("--epipolar-tol", type=positive_float, default=3.0, metavar="PX",
                    help="pairs farther than this from the epipolar constraint are lost (default 3 px)")
-    t.add_argument("--min-confidence", type=float, default=None, metavar="C",
+    t.add_argument("--min-confidence", type=unit_float, default=None, metavar="C",
                    help="per-view tracking confidence below which a frame is lost (default: the tracker's)")
     t.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
                    help="static-background model for segmentation (auto: on for grey streams)")
@@ -166,6 +174,12 @@ def run(args: argparse.Namespace) -> int:
     for name in ("left", "right", "rig"):
         if not (Path(getattr(args, name)).exists() or any(c in getattr(args, name) for c in "*?[")):
             raise CommandError(f"--{name} {getattr(args, name)}: no such file or directory")
+    check_distinct_sources(args.left, args.right)
+    # The recording is an output too: never an input (video, rig, speed profile), never over a
+    # non-regular file (pipeline.run_pipeline also refuses an existing one without --force).
+    if args.rrd is not None:
+        check_outputs([args.rrd], [args.left, args.right, args.rig, getattr(args, "speed_profile", None)],
+                      force=args.force)
     rig = load_rig(args.rig)
     kwargs = variant_kwargs(args)
     name = variant_name(kwargs)

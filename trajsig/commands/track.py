@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from pathlib import Path
 from typing import Any
 
 from trajsig.calibration.rig_io import load_rig
@@ -17,7 +18,15 @@ from trajsig.capture.debug_video import DebugVideo
 from trajsig.capture.sources import SYNC_POLICIES, StereoSource, open_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 from trajsig.capture.tracker import TrackerConfig
-from trajsig.cli_common import add_force, check_outputs, float_list, positive_float
+from trajsig.cli_common import (
+    CommandError,
+    add_force,
+    check_distinct_sources,
+    check_outputs,
+    float_list,
+    positive_float,
+    unit_float,
+)
 from trajsig.signature.trajectory_io import save_trajectory
 
 HELP = "track the hand in a stereo pair of streams (CamShift) and triangulate a 3-D trajectory"
@@ -41,7 +50,7 @@ def register(subparsers: Any) -> None:
                    help="frame rate of image folders (default 25) or override of the videos' rate")
     p.add_argument("--epipolar-tol", type=positive_float, default=3.0, metavar="PX",
                    help="pairs farther than this from the epipolar constraint are lost (default 3 px)")
-    p.add_argument("--min-confidence", type=float, default=TrackerConfig().min_confidence,
+    p.add_argument("--min-confidence", type=unit_float, default=TrackerConfig().min_confidence,
                    help=f"per-view confidence below which a frame is lost (default "
                         f"{TrackerConfig().min_confidence})")
     p.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
@@ -67,9 +76,10 @@ def _warn_to_stderr(bar: Any) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.debug_video is not None and Path(args.debug_video).suffix.lower() not in (".mp4", ".avi"):
+        raise CommandError(f"--debug-video {args.debug_video}: the debug video must end in .mp4 or .avi")
+    check_distinct_sources(args.left, args.right)
     check_outputs([args.output, args.debug_video], inputs=[args.left, args.right, args.rig], force=args.force)
-    if args.debug_video is not None and args.debug_video == args.output:
-        raise ValueError("--debug-video and -o must be different files")
     rig = load_rig(args.rig)
     source = StereoSource(open_source(args.left, args.fps), open_source(args.right, args.fps), sync=args.sync)
     bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
