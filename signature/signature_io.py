@@ -7,54 +7,64 @@ start point, initial Frenet frame, lost end samples, flags, extras) and is read 
 
 from __future__ import annotations
 
-import io
 import json
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from trajsig.signature.atomic import atomic_path, atomic_write_text
+from trajsig.signature.csv_io import numeric_csv_bytes, write_numeric_csv
 from trajsig.signature.errors import FileFormatError
+from trajsig.signature.limits import MAX_ABS_VALUE, max_samples
+from trajsig.signature.npz_io import (
+    NpzSchema,
+    any_plain,
+    int_scalar,
+    load_npz,
+    real_array,
+    real_vector,
+    scalar,
+    text_scalar,
+)
 from trajsig.signature.signature_type import CHANNELS, Signature
-from trajsig.signature.trajectory_io import read_csv_table
+from trajsig.signature.trajectory_io import check_times, check_values, read_csv_table
+
+from trajsig._fileio import atomic_path
 
 FORMAT_VERSION = 1
 _FLAG_PREFIX = "flag_"
 
 
-def _fmt(v: float) -> str:
-    return "" if not np.isfinite(v) else repr(float(v))
-
-
-def signature_csv_text(sig: Signature) -> str:
-    """CSV text: ``t,kappa,kappa_s,tau,tau_s`` [``,speed``] then ``flag_<name>`` columns."""
+def _csv_parts(sig: Signature) -> tuple[list[str], list[np.ndarray], dict[str, np.ndarray]]:
     names = ["t", *CHANNELS]
     cols = [sig.t, *(getattr(sig, c) for c in CHANNELS)]
     if sig.speed is not None:
         names.append("speed")
         cols.append(sig.speed)
-    for k, v in sig.flags.items():
-        names.append(_FLAG_PREFIX + k)
-        cols.append(v.astype(np.float64))
-    out = io.StringIO()
-    out.write(",".join(names) + "\n")
-    for i in range(len(sig)):
-        out.write(",".join(_fmt(c[i]) for c in cols) + "\n")
-    return out.getvalue()
+    return names, cols, {_FLAG_PREFIX + k: v for k, v in sig.flags.items()}
+
+
+def signature_csv_text(sig: Signature) -> str:
+    """CSV text: ``t,kappa,kappa_s,tau,tau_s`` [``,speed``] then ``flag_<name>`` columns."""
+    return numeric_csv_bytes(*_csv_parts(sig)).decode("utf-8")
 
 
 def write_signature_csv(sig: Signature, path: str | os.PathLike[str]) -> None:
     """Write a signature CSV atomically (the pose and metadata need the NPZ)."""
-    atomic_write_text(path, signature_csv_text(sig))
+    write_numeric_csv(path, *_csv_parts(sig))
+
+
+def _check_channels(arrays: dict[str, np.ndarray], source: str, row_offset: int, what: str) -> None:
+    check_times(arrays["t"], source, row_offset=row_offset, what=what)
+    for c in (*CHANNELS, "speed"):
+        if c in arrays:
+            check_values(c, arrays[c], source, row_offset=row_offset, what=what)
 
 
 def read_signature_csv(path: str | os.PathLike[str]) -> Signature:
     """Read a signature CSV (no pose: reproduction then starts at the origin, identity frame)."""
     table = read_csv_table(path, ("t", *CHANNELS))
-    if table["t"].size == 0:
-        raise FileFormatError(f"{path}: no samples")
+    _check_channels(table, str(path), 2, "line")
     flags = {k[len(_FLAG_PREFIX):]: table[k] > 0.5 for k in table if k.startswith(_FLAG_PREFIX)}
     try:
         return Signature(
@@ -86,43 +96,59 @@ def write_signature_npz(sig: Signature, path: str | os.PathLike[str]) -> None:
         np.savez(tmp, **arrays)
 
 
+SIGNATURE_NPZ_SCHEMA = NpzSchema(
+    "signature NPZ",
+    required={"t": real_vector(), **{c: real_vector() for c in CHANNELS}},
+    optional={"speed": real_vector(), "start": real_array(shape=(3,)), "frame": real_array(shape=(3, 3)),
+              "estimator": text_scalar(), "params_json": text_scalar(), "units": text_scalar(),
+              "lost_start": int_scalar(), "lost_end": int_scalar(), "format_version": int_scalar()},
+    prefixes={_FLAG_PREFIX: real_vector(), "extra_": any_plain()},
+)
+"""Every field of a signature NPZ with its type and shape (the one place they are checked)."""
+
+
 def read_signature_npz(path: str | os.PathLike[str]) -> Signature:
     """Read a signature NPZ written by :func:`write_signature_npz` (never unpickles)."""
     p = Path(path)
+    z = load_npz(p, SIGNATURE_NPZ_SCHEMA)
+    version = int(scalar(z, "format_version", 1))  # type: ignore[arg-type]
+    if version > FORMAT_VERSION:
+        raise FileFormatError(
+            f"{p}: signature format version {version} is newer than this trajsig "
+            f"understands ({FORMAT_VERSION})"
+        )
+    n = z["t"].shape[0]
+    for c in (*CHANNELS, "speed", *(k for k in z if k.startswith(_FLAG_PREFIX))):
+        if c in z and z[c].shape[0] != n:
+            raise FileFormatError(f"{p}: field {c!r} has {z[c].shape[0]} values for {n} times")
+    kw: dict[str, Any] = {c: z[c].astype(np.float64) for c in ("t", *CHANNELS)}
+    for opt in ("speed", "start", "frame"):
+        if opt in z:
+            kw[opt] = z[opt].astype(np.float64)
+    _check_channels(kw, str(p), 0, "sample")
+    for opt in ("start", "frame"):
+        if opt in kw and not (np.all(np.isfinite(kw[opt])) and np.all(np.abs(kw[opt]) <= MAX_ABS_VALUE)):
+            raise FileFormatError(f"{p}: field {opt!r} must be finite and within ±{MAX_ABS_VALUE:g}")
+    kw["estimator"] = str(scalar(z, "estimator", "unknown"))
+    params_text = str(scalar(z, "params_json", "{}"))
     try:
-        with np.load(p, allow_pickle=False) as z:
-            files = set(z.files)
-            need = {"t", *CHANNELS}
-            if not need <= files:
-                raise FileFormatError(
-                    f"{p}: not a signature NPZ (missing {','.join(sorted(need - files))})"
-                )
-            version = int(z["format_version"]) if "format_version" in files else 1
-            if version > FORMAT_VERSION:
-                raise FileFormatError(
-                    f"{p}: signature format version {version} is newer than this trajsig "
-                    f"understands ({FORMAT_VERSION})"
-                )
-            kw: dict[str, Any] = {c: z[c] for c in ("t", *CHANNELS)}
-            for opt in ("speed", "start", "frame"):
-                if opt in files:
-                    kw[opt] = z[opt]
-            kw["estimator"] = str(z["estimator"]) if "estimator" in files else "unknown"
-            kw["params"] = json.loads(str(z["params_json"])) if "params_json" in files else {}
-            kw["units"] = str(z["units"]) if "units" in files else "m"
-            kw["lost_start"] = int(z["lost_start"]) if "lost_start" in files else 0
-            kw["lost_end"] = int(z["lost_end"]) if "lost_end" in files else 0
-            kw["flags"] = {k[len(_FLAG_PREFIX):]: z[k] for k in files if k.startswith(_FLAG_PREFIX)}
-            kw["extras"] = {k[6:]: z[k] for k in files if k.startswith("extra_")}
-    except FileFormatError:
-        raise
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as e:
-        raise FileFormatError(f"{p}: not a readable signature NPZ ({e})") from None
+        params = json.loads(params_text)
+    except (json.JSONDecodeError, RecursionError):
+        raise FileFormatError(f"{p}: field 'params_json' is not valid JSON") from None
+    if not isinstance(params, dict):
+        raise FileFormatError(f"{p}: field 'params_json' must be a JSON object, got {type(params).__name__}")
+    kw["params"] = params
+    kw["units"] = str(scalar(z, "units", "m"))
+    for k in ("lost_start", "lost_end"):
+        v = int(scalar(z, k, 0))  # type: ignore[arg-type]
+        if not 0 <= v <= max_samples():
+            raise FileFormatError(f"{p}: field {k!r} must be a sample count, got {v}")
+        kw[k] = v
+    kw["flags"] = {k[len(_FLAG_PREFIX):]: z[k] for k in z if k.startswith(_FLAG_PREFIX)}
+    kw["extras"] = {k[6:]: z[k] for k in z if k.startswith("extra_")}
     try:
         return Signature(**kw)
-    except ValueError as e:
+    except (ValueError, TypeError) as e:
         raise FileFormatError(f"{p}: {e}") from None
 
 
