@@ -1,4 +1,5 @@
-"""Signature files: CSV (``t,kappa,kappa_s,tau,tau_s[,speed]`` then 0/1 flag columns) and NPZ.
+"""Signature files: CSV (``t,kappa,kappa_s,tau,tau_s[,speed]``, the optional standard-error
+columns ``kappa_se,kappa_s_se,tau_se,tau_s_se,speed_se``, then 0/1 flag columns) and NPZ.
 
 The NPZ holds the same columns as arrays plus metadata (estimator and parameters as JSON, units,
 start point, initial Frenet frame, lost end samples, flags, extras) and is read with
@@ -26,7 +27,7 @@ from trajsig.signature.npz_io import (
     scalar,
     text_scalar,
 )
-from trajsig.signature.signature_type import CHANNELS, Signature
+from trajsig.signature.signature_type import CHANNELS, SE_CHANNELS, Signature
 from trajsig.signature.trajectory_io import check_times, check_values, read_csv_table
 
 from trajsig._fileio import atomic_path
@@ -41,6 +42,10 @@ def _csv_parts(sig: Signature) -> tuple[list[str], list[np.ndarray], dict[str, n
     if sig.speed is not None:
         names.append("speed")
         cols.append(sig.speed)
+    for name in SE_CHANNELS:
+        if getattr(sig, name) is not None:
+            names.append(name)
+            cols.append(getattr(sig, name))
     return names, cols, {_FLAG_PREFIX + k: v for k, v in sig.flags.items()}
 
 
@@ -56,8 +61,8 @@ def write_signature_csv(sig: Signature, path: str | os.PathLike[str]) -> None:
 
 def _check_channels(arrays: dict[str, np.ndarray], source: str, row_offset: int, what: str) -> None:
     check_times(arrays["t"], source, row_offset=row_offset, what=what)
-    for c in (*CHANNELS, "speed"):
-        if c in arrays:
+    for c in (*CHANNELS, "speed"):  # standard errors (*_se) may legitimately be infinite
+        if c in arrays and arrays[c] is not None:
             check_values(c, arrays[c], source, row_offset=row_offset, what=what)
 
 
@@ -69,7 +74,7 @@ def read_signature_csv(path: str | os.PathLike[str]) -> Signature:
     try:
         return Signature(
             t=table["t"], **{c: table[c] for c in CHANNELS}, speed=table.get("speed"),
-            estimator="csv", flags=flags,
+            estimator="csv", flags=flags, **{n: table.get(n) for n in SE_CHANNELS},
         )
     except ValueError as e:
         raise FileFormatError(f"{path}: {e}") from None
@@ -80,6 +85,7 @@ def write_signature_npz(sig: Signature, path: str | os.PathLike[str]) -> None:
     arrays: dict[str, Any] = {"t": sig.t, **{c: getattr(sig, c) for c in CHANNELS}}
     if sig.speed is not None:
         arrays["speed"] = sig.speed
+    arrays.update({n: getattr(sig, n) for n in SE_CHANNELS if getattr(sig, n) is not None})
     if sig.start is not None:
         arrays["start"] = sig.start
     if sig.frame is not None:
@@ -101,7 +107,8 @@ SIGNATURE_NPZ_SCHEMA = NpzSchema(
     required={"t": real_vector(), **{c: real_vector() for c in CHANNELS}},
     optional={"speed": real_vector(), "start": real_array(shape=(3,)), "frame": real_array(shape=(3, 3)),
               "estimator": text_scalar(), "params_json": text_scalar(), "units": text_scalar(),
-              "lost_start": int_scalar(), "lost_end": int_scalar(), "format_version": int_scalar()},
+              "lost_start": int_scalar(), "lost_end": int_scalar(), "format_version": int_scalar(),
+              **{n: real_vector() for n in SE_CHANNELS}},
     prefixes={_FLAG_PREFIX: real_vector(), "extra_": any_plain()},
 )
 """Every field of a signature NPZ with its type and shape (the one place they are checked)."""
@@ -118,11 +125,11 @@ def read_signature_npz(path: str | os.PathLike[str]) -> Signature:
             f"understands ({FORMAT_VERSION})"
         )
     n = z["t"].shape[0]
-    for c in (*CHANNELS, "speed", *(k for k in z if k.startswith(_FLAG_PREFIX))):
+    for c in (*CHANNELS, "speed", *SE_CHANNELS, *(k for k in z if k.startswith(_FLAG_PREFIX))):
         if c in z and z[c].shape[0] != n:
             raise FileFormatError(f"{p}: field {c!r} has {z[c].shape[0]} values for {n} times")
     kw: dict[str, Any] = {c: z[c].astype(np.float64) for c in ("t", *CHANNELS)}
-    for opt in ("speed", "start", "frame"):
+    for opt in ("speed", "start", "frame", *SE_CHANNELS):
         if opt in z:
             kw[opt] = z[opt].astype(np.float64)
     _check_channels(kw, str(p), 0, "sample")
