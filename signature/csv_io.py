@@ -44,7 +44,7 @@ def _header(path: Path, raw: bytes) -> tuple[list[str], list[str]]:
 
 
 def read_numeric_csv(path: str | os.PathLike[str], required: Sequence[str],
-                     what: str = "CSV file") -> dict[str, np.ndarray]:
+                     what: str = "file") -> dict[str, np.ndarray]:
     """Read a numeric CSV with a header into ``{column: (N,) float64}`` (C-contiguous).
 
     Raises :class:`FileFormatError` for a missing or non-regular file (a FIFO or ``/dev/zero``
