@@ -19,7 +19,7 @@ import numpy as np
 from trajsig.calibration.rectify import rectification_products
 from trajsig.calibration.rig import Camera, RigError, StereoRig
 
-from trajsig._fileio import atomic_write_many, atomic_write_text
+from trajsig._fileio import atomic_write_many, atomic_write_text, not_regular_reason
 
 MATRIX_KEYS = ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q")
 RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")
@@ -48,35 +48,69 @@ def rig_to_dict(rig: StereoRig) -> dict[str, np.ndarray | float | int]:
     return d
 
 
+MATRIX_SIZES = {"M1": (3, 3), "M2": (3, 3), "R": (3, 3), "T": (3,), "E": (3, 3), "F": (3, 3),
+                "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4), "Q": (4, 4)}
+"""Shapes of the fixed-size matrix keys (D1, D2: 4, 5, 8, 12 or 14 coefficients)."""
+INT_KEYS = ("image_width", "image_height", "image_width2", "image_height2")
+FLOAT_KEYS = ("square_size", "rms")
+MAX_IMAGE_SIDE = 1 << 16
+
+
+def _matrix(d: dict, k: str, source: str) -> np.ndarray:
+    try:
+        a = np.asarray(d[k], dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise RigError(f"{source}: {k} is not a numeric matrix") from None
+    if not np.all(np.isfinite(a)):
+        raise RigError(f"{source}: {k} has NaN or infinite values")
+    want = MATRIX_SIZES.get(k)
+    if want is not None:
+        if a.size != math.prod(want):
+            shape = "x".join(map(str, want))
+            raise RigError(f"{source}: {k} must be {shape} ({math.prod(want)} numbers), got {a.size}")
+        a = a.reshape(want)
+    return a
+
+
+def _whole(d: dict, k: str, source: str) -> int:
+    v = d[k]
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise RigError(f"{source}: {k} must be a number of pixels, got {type(v).__name__}")
+    if not (math.isfinite(v) and float(v).is_integer() and 1 <= v <= MAX_IMAGE_SIDE):
+        raise RigError(f"{source}: {k} must be a whole number of pixels in 1..{MAX_IMAGE_SIDE}, got {v!r}")
+    return int(v)
+
+
+def _real(d: dict, k: str, source: str, default: float) -> float:
+    v = d.get(k)
+    if v is None:
+        return default
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise RigError(f"{source}: {k} must be a number, got {type(v).__name__}")
+    if k == "square_size" and not (math.isfinite(v) and v > 0):
+        raise RigError(f"{source}: square_size must be a positive finite number, got {v!r}")
+    return float(v)
+
+
 def rig_from_dict(d: dict, source: str) -> StereoRig:
-    """Build a rig from rig-file keys; raises :class:`RigError` naming ``source``."""
+    """Build a rig from rig-file keys; raises :class:`RigError` naming ``source`` and the key.
+
+    The one schema check of rig files (YAML and JSON): matrices finite and of their shapes,
+    intrinsic matrices invertible, image sizes whole positive numbers (768.9 is refused, not
+    truncated), scalars real numbers."""
     missing = [k for k in REQUIRED if k not in d or d[k] is None]
     if missing:
         raise RigError(f"{source}: rig file lacks key(s) {', '.join(missing)}")
-    try:
-        arr = {k: np.asarray(d[k], dtype=np.float64) for k in MATRIX_KEYS if d.get(k) is not None}
-        w, h = int(d["image_width"]), int(d["image_height"])
-        w2 = int(d.get("image_width2", w) or w)
-        h2 = int(d.get("image_height2", h) or h)
-        sq = d.get("square_size")
-        rms = d.get("rms")
-        sq = 1.0 if sq is None else float(sq)
-        rms = math.nan if rms is None else float(rms)
-    except (TypeError, ValueError) as e:
-        raise RigError(f"{source}: malformed rig value ({e})") from None
-    for k, shape in (("M1", (3, 3)), ("M2", (3, 3)), ("R", (3, 3))):
-        if arr[k].size != 9:
-            raise RigError(f"{source}: {k} must be 3x3, got {arr[k].shape}")
-        arr[k] = arr[k].reshape(shape)
-    if arr["T"].size != 3:
-        raise RigError(f"{source}: T must have 3 elements, got {arr['T'].size}")
-    rect = {}
-    for k in RECT_KEYS:
-        if k in arr:
-            want = {"R1": 9, "R2": 9, "P1": 12, "P2": 12, "Q": 16}[k]
-            if arr[k].size != want:
-                raise RigError(f"{source}: {k} has {arr[k].size} elements, expected {want}")
-            rect[k] = arr[k].reshape({9: (3, 3), 12: (3, 4), 16: (4, 4)}[want])
+    arr = {k: _matrix(d, k, source) for k in MATRIX_KEYS if d.get(k) is not None}
+    w, h = _whole(d, "image_width", source), _whole(d, "image_height", source)
+    w2 = _whole(d, "image_width2", source) if d.get("image_width2") is not None else w
+    h2 = _whole(d, "image_height2", source) if d.get("image_height2") is not None else h
+    sq = _real(d, "square_size", source, 1.0)
+    rms = _real(d, "rms", source, math.nan)
+    for k in ("M1", "M2"):
+        if np.linalg.cond(arr[k]) > 1e12:
+            raise RigError(f"{source}: {k} is singular (not an intrinsic matrix)")
+    rect = {k: arr[k] for k in RECT_KEYS if k in arr}
     try:
         left = Camera(arr["M1"], arr["D1"].reshape(-1), (w, h))
         right = Camera(arr["M2"], arr["D2"].reshape(-1), (w2, h2))
@@ -84,6 +118,8 @@ def rig_from_dict(d: dict, source: str) -> StereoRig:
                          rectification=rect if len(rect) == len(RECT_KEYS) else {})
     except RigError as e:
         raise RigError(f"{source}: {e}") from None
+    except np.linalg.LinAlgError as e:
+        raise RigError(f"{source}: a rig matrix is singular ({e})") from None
 
 
 def rig_to_yaml_text(rig: StereoRig) -> str:
@@ -136,10 +172,7 @@ def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> None:
 
 
 def _read_yaml(p: Path) -> dict:
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise RigError(f"{p}: not a text rig file") from None
+    text = _read_rig_text(p)
     if not text.lstrip().startswith("%YAML"):
         # OpenCV needs its header; accept plain YAML that otherwise follows its syntax.
         text = "%YAML:1.0\n---\n" + text
@@ -169,18 +202,44 @@ def _read_yaml(p: Path) -> dict:
         fs.release()
 
 
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+MAX_RIG_BYTES = 1 << 20
+"""A rig file is a few kB; larger files are refused unread."""
+
+
+def _read_rig_text(p: Path) -> str:
+    why = not_regular_reason(p)
+    if why is not None:
+        raise RigError(f"{p}: rig file not found" if why.startswith("no such")
+                       else f"{p}: {why}, not a rig file")
+    if p.stat().st_size > MAX_RIG_BYTES:
+        raise RigError(f"{p}: {p.stat().st_size} bytes is too large for a rig file")
+    try:
+        return p.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise RigError(f"{p}: not a text rig file") from None
+    except OSError as e:
+        raise RigError(f"{p}: cannot read: {e.strerror}") from None
+
+
 def load_rig(path: str | os.PathLike[str]) -> StereoRig:
     """Read a rig file written by :func:`save_rig` (or by OpenCV's ``stereo_calib`` with both
     intrinsics and extrinsics keys in one file). Raises :class:`RigError` with a one-line message."""
     p = Path(path)
     kind = _kind(p)
-    if not p.is_file():
-        raise RigError(f"{p}: rig file not found")
     if kind == "json":
+        text = _read_rig_text(p)
         try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise RigError(f"{p}: not valid JSON ({e.__class__.__name__})") from None
+            d = json.loads(text, parse_constant=_no_constant)
+        except json.JSONDecodeError as e:
+            raise RigError(f"{p}: not valid JSON (line {e.lineno})") from None
+        except ValueError as e:  # Infinity, NaN
+            raise RigError(f"{p}: not valid JSON ({e})") from None
+        except RecursionError:
+            raise RigError(f"{p}: JSON nested too deeply for a rig file") from None
         if not isinstance(d, dict):
             raise RigError(f"{p}: rig JSON must be an object")
     else:

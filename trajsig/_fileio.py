@@ -357,3 +357,20 @@ def _staged_file(target: Path) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             if os.path.lexists(tmp):
                 tmp.unlink()
+
+
+def not_regular_reason(path: str | os.PathLike[str]) -> str | None:
+    """None if ``path`` is an existing regular file (symlinks followed); otherwise why it cannot be
+    read as one ("no such file", "is a FIFO (named pipe)", "is a folder", ...). Readers refuse a
+    FIFO (it would block forever) and devices (``/dev/zero`` never ends) before opening them."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return "no such file"
+    except NotADirectoryError:
+        return "no such file (a parent is not a folder)"
+    except OSError as e:
+        return f"cannot read it ({e.strerror})"
+    if stat.S_ISREG(st.st_mode):
+        return None
+    return "is a folder" if stat.S_ISDIR(st.st_mode) else f"is {kind_of(st.st_mode)}"
