@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 from trajsig.signature.atomic import atomic_path
+from trajsig.signature.classes.model_check import check_model_npz
 from trajsig.signature.errors import FileFormatError, InputError, TooShortError
 from trajsig.signature.signature_type import CHANNELS, Signature
 
@@ -612,6 +613,10 @@ def load_models(path: str | os.PathLike[str]) -> ClassModelSet:
     of another format version.
     """
     p = Path(path)
+    if not p.exists():
+        raise FileFormatError(f"{p}: no such model file")
+    # every field's type and shape (model_check.py), before any use
+    check_model_npz(p, MODEL_FORMAT, MODEL_FORMAT_VERSION)
     try:
         with np.load(p, allow_pickle=False) as z:
             files = set(z.files)
@@ -652,8 +657,9 @@ def load_models(path: str | os.PathLike[str]) -> ClassModelSet:
         raise
     except FileNotFoundError:
         raise FileFormatError(f"{p}: no such model file") from None
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as e:
-        raise FileFormatError(f"{p}: not a readable class-model file ({e})") from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError, zipfile.BadZipFile,
+            EOFError) as e:
+        raise FileFormatError(f"{p}: not a readable class-model file ({type(e).__name__})") from None
     return ClassModelSet(models=models, scaling=scaling, templates=tuple(templates),
                          describe_options=meta.get("describe_options", {}),
                          dtw_options=meta.get("dtw_options", {}), metadata=meta.get("metadata", {}))
