@@ -88,9 +88,26 @@ def check_outputs(outputs: Iterable[str | os.PathLike[str] | None],
         check_replaceable(out, replace=force)
 
 
+def check_source(path: str | os.PathLike[str], option: str) -> None:
+    """A camera source (video file, image folder or glob) must exist and be a file or folder: a
+    FIFO or device would block or never end."""
+    text = os.fspath(path)
+    if any(c in text for c in "*?["):
+        return
+    p = Path(text)
+    if not p.exists():
+        raise CommandError(f"{option} {text}: no such video file or image folder")
+    if not (p.is_file() or p.is_dir()):
+        from trajsig._fileio import not_regular_reason
+
+        raise CommandError(f"{option} {text}: {not_regular_reason(p)}, not a video file or image folder")
+
+
 def check_distinct_sources(left: str | os.PathLike[str], right: str | os.PathLike[str]) -> None:
     """Refuse the same video, folder or image pattern as both the left and the right camera (it
     would "track" or "calibrate" a zero-baseline rig)."""
+    check_source(left, "--left")
+    check_source(right, "--right")
     same = str(left) == str(right)
     if not same:
         a, b = _identity(Path(left)), _identity(Path(right))

@@ -11,6 +11,7 @@ from pathlib import Path
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
 from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
 from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.limits import check_samples
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import save_trajectory
 
@@ -69,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"-o {out}: expected a .npz or .csv file")
     if args.n_points is not None and args.n_points < 2:
         raise CommandError(f"--n-points must be at least 2, got {args.n_points}")
+    if args.n_points is not None:  # refuse before allocating
+        check_samples(args.n_points, f"--n-points {args.n_points}")
     extra = sample_paths(out, args.sample)
     inputs = [args.model] + ([args.speed_profile] if args.speed_profile else [])
     check_outputs([out, *extra], inputs, args.force)

@@ -33,6 +33,7 @@ from trajsig.signature.classes.class_model import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from trajsig.signature.limits import check_samples
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory_io import load_trajectory
@@ -158,6 +159,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
     entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
+    if args.n_points is not None:  # rows of every instance, refused before allocating
+        check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
     sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")

@@ -22,6 +22,7 @@ from trajsig.reproduce.integrators import INTEGRATORS
 from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.speed import SPEED_SOURCES
 from trajsig.reproduce.variants import RESAMPLE_METHODS, load_gain_profile
+from trajsig.signature.limits import check_samples
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory_io import save_trajectory
 
@@ -118,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
     inputs = [args.signature] + ([args.speed_profile] if args.speed_profile else [])
     check_outputs([args.output], inputs, args.force)
     sig = load_signature(args.signature)
+    if args.resample_step is not None and args.resample_step > 0:  # refuse before allocating
+        check_samples(len(sig) / args.resample_step, f"--resample-step {args.resample_step:g}")
     kwargs = variant_kwargs(args)
     try:
         traj = reproduce(sig, **kwargs)

@@ -97,9 +97,19 @@ def _check_rrd(path: Path) -> None:
 
 
 def print_summary(path: Path) -> None:
+    import warnings
+
     from trajsig.rerun_log import blueprint_count, summarize_rrd
 
-    summary = summarize_rrd(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            summary = summarize_rrd(path)
+        except RuntimeError:
+            raise CommandError(f"{path}: not a readable Rerun recording (corrupt or truncated)") from None
+    if any("truncated" in str(w.message) for w in caught):
+        print(f"trajsig view: warning: {path} has no footer; it may be truncated (listing what is readable)",
+              file=sys.stderr)
     print(f"{path}: {len(summary)} entities, {blueprint_count(path)} blueprint(s)")
     width = max((len(k) for k in summary), default=10)
     print(f"{'entity':<{width}}  {'rows':>6}  {'static':>6}  archetypes")
