@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     traj = load_trajectory(args.input)
     if traj.n_valid == 0:
         raise CommandError(f"{args.input}: no valid samples (all positions are empty or NaN)")
-    if any(n == "moving-average" for n, _ in smoothing_steps(args)) and args.span > len(traj):
+    if any(isinstance(s, MovingAverage) for s in smoothing_steps(args)) and args.span > len(traj):
         raise CommandError(f"--span {args.span} exceeds the trajectory's {len(traj)} samples")
     out = chain(traj, smoothing_steps(args))
     save_trajectory(out, args.output)
