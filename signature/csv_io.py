@@ -31,6 +31,7 @@ from trajsig._fileio import atomic_write_bytes
 HEADER_MAX_BYTES = 64 * 1024
 """The header line must fit in this many bytes."""
 _BLOCK = 1 << 24  # pyarrow block: the longest line it accepts (16 MiB)
+_PARALLEL_ROWS = 100_000  # rows per formatting thread, at least
 
 
 def _header(path: Path, raw: bytes) -> tuple[list[str], list[str]]:
@@ -144,12 +145,27 @@ def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
         arrays.append(pa.array(a, mask=~np.isfinite(a)))
     arrays += [pa.array(np.asarray(v).astype(np.int8)) for v in flags.values()]
     table = pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))])
-    buf = io.BytesIO()
-    buf.write((",".join(header) + "\n").encode("utf-8"))
-    if table.num_rows:
-        pacsv.write_csv(table, buf, write_options=pacsv.WriteOptions(include_header=False,
-                                                                      quoting_style="none"))
-    return buf.getvalue()
+    head = (",".join(header) + "\n").encode("utf-8")
+    if table.num_rows == 0:
+        return head
+    # Formatting floats is the cost (~0.4 µs per cell); pyarrow releases the GIL, so slices are
+    # formatted on all cores and joined in order.
+    n_jobs = min(os.cpu_count() or 1, max(1, table.num_rows // _PARALLEL_ROWS))
+    step = -(-table.num_rows // n_jobs)
+    parts = [table.slice(i, step) for i in range(0, table.num_rows, step)]
+
+    def fmt(part: pa.Table) -> bytes:
+        buf = io.BytesIO()
+        pacsv.write_csv(part, buf, write_options=pacsv.WriteOptions(include_header=False,
+                                                                     quoting_style="none"))
+        return buf.getvalue()
+
+    if len(parts) == 1:
+        return head + fmt(parts[0])
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(parts)) as ex:
+        return head + b"".join(ex.map(fmt, parts))
 
 
 def write_numeric_csv(path: str | os.PathLike[str], names: Sequence[str], columns: Sequence[np.ndarray],
