@@ -9,7 +9,7 @@ import pytest
 
 from trajsig.cli import COMMAND_MODULES, main
 
-COMMANDS = ("calibrate", "track", "smooth", "describe", "reproduce", "compare", "run", "demo", "view",
+COMMANDS = ("calibrate", "rig", "track", "smooth", "describe", "reproduce", "compare", "run", "demo", "view",
             "import", "learn", "generate", "classify")
 
 

@@ -53,7 +53,7 @@ def test_integer_columns_written_as_integers(tmp_path: Path) -> None:
     hdr = rows[0]
     assert [r[hdr.index("frame")] for r in rows[1:]] == ["118", "119", "120", "121"]
     assert [r[hdr.index("status")] for r in rows[1:]] == ["3", "0", "0", "1"]
-    assert rows[1][hdr.index("reproj_err_px")] == "1.0"  # other columns keep float formatting
+    assert [r[hdr.index("reproj_err_px")] for r in rows[1:]] == ["1", "0.5", "0.25", "2"]
     p = tmp_path / "t.csv"
     p.write_text(text)
     np.testing.assert_array_equal(load_trajectory(p).columns["frame"], traj.columns["frame"])
