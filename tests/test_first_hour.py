@@ -20,17 +20,22 @@ from trajsig.commands import view
 
 
 def test_text_file_named_avi_is_not_a_video(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    fake = tmp_path / "left.avi"
-    fake.write_text("t,x,y,z\n" + "0.1,0.2,0.3,0.4\n" * 5000)  # big enough for FFmpeg's raw-video guess
-    rc = main(["track", "--left", str(fake), "--right", str(fake), "--rig", str(tmp_path / "rig.yaml"),
-               "-o", str(tmp_path / "traj.csv")])
+    from trajsig.calibration.image_io import SourceError, probe_video
+    from trajsig.calibration.rig import Camera, StereoRig
+    from trajsig.calibration.rig_io import save_rig
+
+    cam = Camera(np.array([[1000.0, 0, 383.5], [0, 1000.0, 287.5], [0, 0, 1]]), np.zeros(5), (768, 576))
+    save_rig(StereoRig(cam, cam, np.eye(3), [-0.2, 0.0, 0.0]), tmp_path / "rig.yaml")
+    text = "t,x,y,z\n" + "0.1,0.2,0.3,0.4\n" * 5000  # big enough for FFmpeg's raw-video guess
+    for name in ("left.avi", "right.avi"):
+        (tmp_path / name).write_text(text)
+    rc = main(["track", "--left", str(tmp_path / "left.avi"), "--right", str(tmp_path / "right.avi"),
+               "--rig", str(tmp_path / "rig.yaml"), "-o", str(tmp_path / "traj.csv")])
     err = capsys.readouterr().err
     assert rc == 1 and err.count("\n") == 1
-    assert "is not a video (it is a text file)" in err or "rig.yaml" in err
-    from trajsig.calibration.image_io import SourceError, probe_video
-
+    assert "left.avi: is not a video (it is a text file)" in err
     with pytest.raises(SourceError, match="is not a video"):
-        probe_video(fake)
+        probe_video(tmp_path / "right.avi")
     assert not (tmp_path / "traj.csv").exists()
 
 
