@@ -109,5 +109,5 @@ def test_eye_sees_both_cameras_and_the_path() -> None:
     for p in [*cams, *xyz[::10]]:
         d = np.asarray(p) - pos
         ang = np.degrees(np.arccos(np.dot(d, fwd) / np.linalg.norm(d)))
-        assert ang < 30.0  # inside a 60° field of view
+        assert ang <= rl.HALF_FOV_DEG + 1e-6  # inside the field of view
     assert pos[2] < 0 and pos[1] < 0  # behind the cameras, above them (y down)

@@ -202,11 +202,13 @@ def test_variant_labels_apart(recording: dict) -> None:
     """Each variant's name sits at its own sample: (i + 0.5)/n along its path."""
     xyz = recording["xyz"]
     for i, (name, pts) in enumerate((("faithful", xyz), ("mirror", xyz * [-1, 1, 1]))):
+        c = pts.mean(axis=0)
         ent = f"world/reproduction/{name}/label"
         _, lab = rl.read_component(recording["path"], ent, "Points3D:labels")
         _, pos = rl.read_component(recording["path"], ent, "Points3D:positions")
         assert lab[0] == [name]
-        np.testing.assert_allclose(pos[0][0], pts[int((i + 0.5) / 2 * N)], atol=1e-6)
+        want = c + rl.LABEL_PUSH * (pts[int((i + 0.5) / 2 * N)] - c)
+        np.testing.assert_allclose(pos[0][0], want, atol=1e-6)
     _, strip_labels = rl.read_component(recording["path"], "world/reproduction/faithful",
                                         "LineStrips3D:labels")
     assert strip_labels == []  # no label on the strip itself (it was drawn on top of the others)

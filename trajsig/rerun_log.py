@@ -341,7 +341,8 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
                          collapse_panels=False)
 
 
-HALF_FOV_DEG = 30.0
+HALF_FOV_DEG = 36.0
+LABEL_PUSH = 1.6
 
 
 def eye_for(traj: Trajectory,
@@ -559,8 +560,9 @@ class RunLogger:
 
     def log_reproductions(self, reproductions: Mapping[str, Trajectory]) -> None:
         """Each reproduction variant as its own colour-coded static entity, and its name as a label
-        at ``<entity>/label``: variant i of n at the sample (i + 0.5)/n along its path, so that
-        variants retracing the same path (faithful, slow, reversed) have their names apart."""
+        at ``<entity>/label``: variant i of n beside the sample (i + 0.5)/n along its path, pushed
+        out from the path's centre by :data:`LABEL_PUSH`, so that variants retracing the same path
+        (faithful, slow, reversed) have their names apart and off the curves."""
         n = max(len(reproductions), 1)
         for i, (name, rep) in enumerate(reproductions.items()):
             ent = f"world/reproduction/{name}"
@@ -569,7 +571,9 @@ class RunLogger:
             ok = np.flatnonzero(np.all(np.isfinite(xyz), axis=1))
             if ok.size:
                 k = ok[min(int((i + 0.5) / n * ok.size), ok.size - 1)]
-                self.rec.log(ent + "/label", rr.Points3D([xyz[k]], colors=[variant_color(i)],
+                centre = xyz[ok].mean(axis=0)
+                anchor = centre + LABEL_PUSH * (xyz[k] - centre)  # outside the path, not on it
+                self.rec.log(ent + "/label", rr.Points3D([anchor], colors=[variant_color(i)],
                                                          radii=[max(_arrow_length(xyz, 0.006), 1e-4)],
                                                          labels=[name], show_labels=True), static=True)
 
