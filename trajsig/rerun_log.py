@@ -341,7 +341,7 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
                          collapse_panels=False)
 
 
-HALF_FOV_DEG = 36.0
+HALF_FOV_DEG = 32.0
 LABEL_PUSH = 1.6
 
 
