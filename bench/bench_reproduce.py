@@ -19,17 +19,34 @@ from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.speed import step_lengths
 from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
+from trajsig.signature.signature_type import Signature
 
 OUT = Path(__file__).resolve().parent / "results" / "reproduce.md"
 
 
-def _best(fn, repeats: int) -> float:
+def _best(fn, repeats: int, clock=time.perf_counter) -> float:
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
+
+
+def end_to_end(n: int, repeats: int) -> tuple[float, float, float]:
+    """reproduce() of an n-sample signature with a speed channel (speed resolution, channel
+    conditioning, integration, orthonormality column): best wall time and best process CPU time
+    (s; CPU time is what the call costs when other jobs share the cores), and the max position
+    error against a reference integration of the same channels with the integrator alone."""
+    k, ks, t, ts, _ = _channels(n - 1)
+    tt = np.arange(n) * 0.01
+    sig = Signature(t=tt, kappa=k, kappa_s=ks, tau=t, tau_s=ts, speed=np.ones(n))
+    reproduce(sig.slice(0, 50))  # compile
+    wall = _best(lambda: reproduce(sig), repeats)
+    cpu = _best(lambda: reproduce(sig), repeats, time.process_time)
+    ref, _ = integrate_darboux(k, t, step_lengths(tt, np.ones(n)), np.zeros(3), np.eye(3), kappa_s=ks,
+                               tau_s=ts)
+    return wall, cpu, float(np.abs(reproduce(sig).xyz - ref).max())
 
 
 def _channels(n: int):
@@ -109,6 +126,8 @@ def main() -> None:
     rows = throughput(n, 2 if args.quick else 3, 20_000 if args.quick else 100_000)
     acc = accuracy()
     orth_d, orth_e = orthonormality(100_000)
+    e2e_n = 100_000
+    e2e_wall, e2e_cpu, e2e_err = end_to_end(e2e_n, 5 if args.quick else 10)
     py_rate = next(r for r in rows if "plain Python" in r[0])
     py_rate = py_rate[1] / py_rate[2]
     lines = [
@@ -132,6 +151,20 @@ def main() -> None:
     lines += [
         "",
         "Target: `darboux` ≥ 1 million steps per second.",
+        "",
+        "## `reproduce()` end to end",
+        "",
+        f"A {e2e_n:,}-sample signature with speed channel (κ = 1 + 0.3 sin s, τ = 0.5 + 0.2 cos 0.7s): "
+        "speed resolution, channel conditioning (τ fill, κ_s/τ_s gates), order-4 step lengths, "
+        "darboux integration, the orthonormality column.",
+        "",
+        "| clock | time (s) | steps/s |",
+        "|---|---|---|",
+        f"| wall (best of runs) | {e2e_wall:.4f} | {e2e_n / e2e_wall:,.0f} |",
+        f"| process CPU (best of runs) | {e2e_cpu:.4f} | {e2e_n / e2e_cpu:,.0f} |",
+        "",
+        f"Max position difference from the integrator alone on the same channels: {e2e_err:.1e} "
+        "(the gates keep every exact derivative sample). Target: ≥ 1 million steps per second.",
         "",
         "## Accuracy (max position error / arc length, exact signatures with speed channel, "
         "blended minimum-jerk timing β; β = 1 is pure minimum jerk, zero speed at both ends)",

@@ -21,7 +21,8 @@ Units: arc length s in L, κ, τ in 1/L, κ_s, τ_s in 1/L².
 from __future__ import annotations
 
 import numpy as np
-from trajsig.reproduce.speed import time_derivative
+from numba import njit
+from trajsig.reproduce.speed import fd_derivative
 from trajsig.signature.signature_type import Signature
 
 DERIVATIVE_TOL = 3.0
@@ -70,21 +71,55 @@ def gate_derivative(c: np.ndarray, cs: np.ndarray, s: np.ndarray,
     c = np.asarray(c, dtype=np.float64)
     cs = np.asarray(cs, dtype=np.float64).copy()
     s = np.asarray(s, dtype=np.float64)
-    idx = np.flatnonzero(np.isfinite(c))
+    finite = np.isfinite(c)
+    if finite.all():  # the usual case: no gathering
+        if c.size >= 3:
+            cs[_implausible(c, cs, s, tol, -1.0 if fd_tol is None else float(fd_tol))] = np.nan
+        return cs
+    idx = np.flatnonzero(finite)
     if idx.size < 3:
         return cs
-    cw = c[idx]
-    half = min(2, (idx.size - 1) // 2)
-    pad = np.pad(cw, half, mode="edge")
-    win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-    rng = win.max(axis=1) - win.min(axis=1)
-    hl = np.abs(np.gradient(s[idx]))
-    bad = np.isfinite(cs[idx]) & (hl * np.abs(cs[idx]) > tol * rng + 1e-9 * np.abs(cw))
-    if fd_tol is not None and idx.size >= 5 and np.all(np.diff(s[idx]) > 0):
-        d = time_derivative(s[idx], cw, width=5)
-        bad |= np.isfinite(cs[idx]) & (hl * np.abs(cs[idx] - d) > fd_tol * rng + 1e-9 * np.abs(cw))
+    bad = _implausible(c[idx], cs[idx], s[idx], tol, -1.0 if fd_tol is None else float(fd_tol))
     cs[idx[bad]] = np.nan
     return cs
+
+
+@njit(cache=True)
+def _implausible(c: np.ndarray, cs: np.ndarray, s: np.ndarray, tol: float,
+                 fd_tol: float) -> np.ndarray:  # pragma: no cover - compiled
+    """(n,) bool, the gate of :func:`gate_derivative` on finite c (n ≥ 3); ``fd_tol`` < 0: none.
+
+    Range of c over the 5 samples around each (fewer at the ends, 3 when n < 5), local step
+    h = |gradient of s| (central, one-sided at the ends, as ``np.gradient``).
+    """
+    n = c.shape[0]
+    half = min(2, (n - 1) // 2)
+    use_fd = fd_tol >= 0.0 and n >= 5
+    if use_fd:
+        for i in range(n - 1):
+            if not s[i + 1] > s[i]:
+                use_fd = False
+                break
+    d = fd_derivative(s, c, 5) if use_fd else np.empty(0)
+    bad = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if not np.isfinite(cs[i]):
+            continue
+        lo, hi = c[max(i - half, 0)], c[max(i - half, 0)]
+        for j in range(max(i - half, 0), min(i + half, n - 1) + 1):
+            lo = min(lo, c[j])
+            hi = max(hi, c[j])
+        rng = hi - lo
+        if i == 0:
+            hl = abs(s[1] - s[0])
+        elif i == n - 1:
+            hl = abs(s[n - 1] - s[n - 2])
+        else:
+            hl = abs(0.5 * (s[i + 1] - s[i - 1]))
+        floor = 1e-9 * abs(c[i])
+        if hl * abs(cs[i]) > tol * rng + floor or (use_fd and hl * abs(cs[i] - d[i]) > fd_tol * rng + floor):
+            bad[i] = True
+    return bad
 
 
 def condition_signature(sig: Signature, speed: np.ndarray) -> Signature:

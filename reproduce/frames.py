@@ -205,8 +205,25 @@ def accumulate_frames(frame0: np.ndarray, q_steps: np.ndarray, method: str = "lo
     return quat_to_matrix(quat_scan(qs))
 
 
+@njit(cache=True)
+def _orthonormality_error(f: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    n = f.shape[0]
+    out = np.empty(n)
+    for k in range(n):
+        worst = 0.0
+        for i in range(3):
+            for j in range(i, 3):
+                g = f[k, 0, i] * f[k, 0, j] + f[k, 1, i] * f[k, 1, j] + f[k, 2, i] * f[k, 2, j]
+                if i == j:
+                    g -= 1.0
+                if np.isnan(g) or np.isnan(worst):
+                    worst = np.nan
+                elif abs(g) > worst:
+                    worst = abs(g)
+        out[k] = worst
+    return out
+
+
 def orthonormality_error(frames: np.ndarray) -> np.ndarray:
-    """max |FᵀF − I| per frame: (n, 3, 3) -> (n,)."""
-    f = np.asarray(frames, dtype=np.float64)
-    g = np.einsum("nji,njk->nik", f, f) - np.eye(3)
-    return np.abs(g).reshape(f.shape[0], -1).max(axis=1)
+    """max |FᵀF − I| per frame: (n, 3, 3) -> (n,) (compiled; FᵀF is symmetric)."""
+    return _orthonormality_error(np.ascontiguousarray(frames, dtype=np.float64))

@@ -108,14 +108,15 @@ def _darboux_loop(kappa, kappa_s, tau, tau_s, h, gain, q0, start, m):  # pragma:
         hp = hs / m
         theta = hp * np.sqrt(k * k + t * t)
         t2 = theta * theta
+        sh, bw = np.sin(0.5 * theta), np.cos(0.5 * theta)  # one sin/cos pair: sin θ = 2 sh bw
         if theta < _SMALL:  # series of (x − sin x)/x³, (1 − cos x)/x², sin(x/2)/x
             f = 1.0 / 6 - t2 / 120 + t2 * t2 / 5040
             g = 0.5 - t2 / 24 + t2 * t2 / 720
             so = 0.5 - t2 / 48 + t2 * t2 / 3840
         else:
-            f = (theta - np.sin(theta)) / (theta * t2)
-            g = (1 - np.cos(theta)) / t2
-            so = np.sin(0.5 * theta) / theta
+            f = (theta - 2.0 * sh * bw) / (theta * t2)
+            g = 2.0 * sh * sh / t2  # 1 − cos θ = 2 sin²(θ/2), without cancellation
+            so = sh / theta
         h2 = hp * hp
         d0 = hp - k * k * h2 * hp * f     # exact helix chord in the body frame
         d1 = k * h2 * g
@@ -124,7 +125,7 @@ def _darboux_loop(kappa, kappa_s, tau, tau_s, h, gain, q0, start, m):  # pragma:
         for a in range(3):
             r[a] += gs * (rm[a, 0] * d0 + rm[a, 1] * d1 + rm[a, 2] * d2)
         # q ← q ⊗ (cos θ/2, sin(θ/2) (τ, 0, κ)/|w|): the body rotation exp(h K̄)
-        bw, bx, bz = np.cos(0.5 * theta), t * hp * so, k * hp * so
+        bx, bz = t * hp * so, k * hp * so
         w, x, y, z = (w * bw - x * bx - z * bz, w * bx + x * bw + y * bz,
                       y * bw + z * bx - x * bz, w * bz - y * bx + z * bw)
         nrm = 1.0 / np.sqrt(w * w + x * x + y * y + z * z)

@@ -68,15 +68,17 @@ def _fill_channels(sig: Signature) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     :func:`reproduce.channels.condition_signature` (none) is 0; NaN κ_s, τ_s are left for the
     caller (see :func:`_fill_derivatives`).
     """
-    idx = np.arange(len(sig))
-    k = np.array(sig.kappa, dtype=np.float64)
+    k = np.asarray(sig.kappa, dtype=np.float64)
     ok = np.isfinite(k)
-    if not ok.any():
-        raise InputError("the signature has no finite curvature values")
     if not ok.all():
+        if not ok.any():
+            raise InputError("the signature has no finite curvature values")
+        idx = np.arange(len(sig))
         k = np.interp(idx, idx[ok], k[ok])
-    tau = np.nan_to_num(np.array(sig.tau, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
-    return k, np.array(sig.kappa_s, dtype=np.float64), tau, np.array(sig.tau_s, dtype=np.float64)
+    tau = np.asarray(sig.tau, dtype=np.float64)
+    if not np.isfinite(tau).all():
+        tau = np.nan_to_num(tau, nan=0.0, posinf=0.0, neginf=0.0)
+    return k, np.asarray(sig.kappa_s, dtype=np.float64), tau, np.asarray(sig.tau_s, dtype=np.float64)
 
 
 def _fill_derivatives(c: np.ndarray, cs: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -73,10 +73,84 @@ def _lagrange_weights(t: np.ndarray, idx: np.ndarray) -> np.ndarray:  # pragma: 
     return w
 
 
+UNIFORM_TOL = 1e-12
+"""Sample intervals equal to this relative tolerance (plus the rounding of t itself) count as
+uniform (:func:`fd_derivative`)."""
+EPS = float(np.finfo(np.float64).eps)
+
+
+@njit(cache=True)
+def fd_derivative(t: np.ndarray, y: np.ndarray, width: int) -> np.ndarray:  # pragma: no cover - compiled
+    """dy/dt (M,) with :func:`fd_weights_derivative`'s stencils (t (M,) strictly increasing,
+    float64 contiguous, 1 ≤ width ≤ M), compiled and without storing the weights.
+
+    The evaluation point is the stencil's node k (offset x_k = 0), where the Lagrange derivative
+    weights reduce to w_j = Π_{l≠j,k}(−x_l) / Π_{l≠j}(x_j − x_l) (j ≠ k) and
+    w_k = −Σ_{l≠k} 1/x_l: O(width²) per sample (offsets scaled to [−1, 1] for conditioning).
+    """
+    m = t.shape[0]
+    half = width // 2
+    out = np.empty(m)
+    x = np.empty(width)
+    uniform = width == 5 and m >= 5
+    if uniform:  # spacing equal to rounding: the central 5-point weights (1, −8, 0, 8, −1)/12h
+        h0 = t[1] - t[0]
+        for i in range(m - 1):
+            if abs(t[i + 1] - t[i] - h0) > UNIFORM_TOL * abs(h0) + 8.0 * EPS * abs(t[i + 1]):
+                uniform = False
+                break
+    for i in range(m):
+        first = min(max(i - half, 0), m - width)
+        if uniform and first == i - 2:
+            h = 0.25 * (t[i + 2] - t[i - 2])
+            out[i] = (y[i - 2] - 8.0 * y[i - 1] + 8.0 * y[i + 1] - y[i + 2]) / (12.0 * h)
+            continue
+        k = i - first
+        sc = 0.0
+        for j in range(width):
+            x[j] = t[first + j] - t[i]
+            sc = max(sc, abs(x[j]))
+        if sc == 0.0:
+            sc = 1.0
+        p = 1.0
+        wk = 0.0
+        for j in range(width):
+            x[j] /= sc
+            if j != k:
+                p *= -x[j]
+                wk -= 1.0 / x[j]
+        acc = wk * y[i]
+        for j in range(width):
+            if j == k:
+                continue
+            den = 1.0
+            for ll in range(width):
+                if ll != j:
+                    den *= x[j] - x[ll]
+            acc += (p / -x[j]) / den * y[first + j]
+        out[i] = acc / sc
+    return out
+
+
 def time_derivative(t: np.ndarray, y: np.ndarray, width: int = 5) -> np.ndarray:
-    """dy/dt on non-uniform samples with a ``width``-point stencil (order width − 1): (M,)."""
-    idx, w = fd_weights_derivative(t, width)
-    return np.einsum("ij,ij->i", w, np.asarray(y, dtype=np.float64)[idx])
+    """dy/dt on non-uniform samples with a ``width``-point stencil (order width − 1).
+
+    Parameters
+    ----------
+    t : (M,) float
+        Strictly increasing sample positions (s, or L for derivatives along arc length).
+    y : (M,) float
+        Values.
+    width : int
+        Stencil size (capped at M); the result is exact for polynomials of degree width − 1.
+
+    Returns
+    -------
+    (M,) float
+        dy/dt at every sample (:func:`fd_derivative`; the weights of :func:`fd_weights_derivative`).
+    """
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    return fd_derivative(t, np.ascontiguousarray(y, dtype=np.float64), min(int(width), t.shape[0]))
 
 
 def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray:
@@ -95,19 +169,42 @@ def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray
     """
     if order not in (2, 4):
         raise InputError(f"step-length order must be 2 or 4, got {order}")
-    t = np.asarray(t, dtype=np.float64)
-    v = np.asarray(speed, dtype=np.float64)
-    dt = np.diff(t)
-    h = 0.5 * dt * (v[:-1] + v[1:])
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    v = np.ascontiguousarray(speed, dtype=np.float64)
     if order == 4 and t.shape[0] >= 3:
-        dv = time_derivative(t, v, width=min(5, t.shape[0]))
-        v0 = np.maximum(v[:-1], 0.0)
-        v1 = np.maximum(v[1:], 0.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d0 = np.where(dt > 0, np.maximum(dv[:-1], -3.0 * v0 / dt), 0.0)
-            d1 = np.where(dt > 0, np.minimum(dv[1:], 3.0 * v1 / dt), 0.0)
-        h = h + dt * dt * (d0 - d1) / 12.0
-        h = np.where((v0 == 0.0) & (v1 == 0.0), 0.0, h)  # at rest at both ends (clip_rest_speed)
+        return _hermite_steps(t, v, time_derivative(t, v, width=min(5, t.shape[0])))
+    dt = np.diff(t)
+    return 0.5 * dt * (v[:-1] + v[1:])
+
+
+@njit(cache=True)
+def _max_nan(a: float, b: float) -> float:  # pragma: no cover - compiled
+    """np.maximum: NaN if either is NaN."""
+    return a if (a > b or np.isnan(a)) else b
+
+
+@njit(cache=True)
+def _min_nan(a: float, b: float) -> float:  # pragma: no cover - compiled
+    """np.minimum: NaN if either is NaN."""
+    return a if (a < b or np.isnan(a)) else b
+
+
+@njit(cache=True)
+def _hermite_steps(t: np.ndarray, v: np.ndarray, dv: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """The limited cubic-Hermite step lengths of :func:`step_lengths` (order 4), one pass."""
+    m = t.shape[0]
+    h = np.empty(m - 1)
+    for k in range(m - 1):
+        dt = t[k + 1] - t[k]
+        a, b = v[k], v[k + 1]
+        v0 = 0.0 if a < 0.0 else a
+        v1 = 0.0 if b < 0.0 else b
+        if dt > 0:
+            d0 = _max_nan(dv[k], -3.0 * v0 / dt)
+            d1 = _min_nan(dv[k + 1], 3.0 * v1 / dt)
+        else:
+            d0 = d1 = 0.0
+        h[k] = 0.0 if (v0 == 0.0 and v1 == 0.0) else 0.5 * dt * (a + b) + dt * dt * (d0 - d1) / 12.0
     return h
 
 
