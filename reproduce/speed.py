@@ -252,9 +252,89 @@ def _mad(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
 
 
+Channel = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""One channel's (ċ (M,) with 0 where undefined, c_s (M,) likewise, defined mask (M,))."""
+
+NO_SPEED_INFO = ("the signature carries no usable speed information (no speed channel, and "
+                 "κ_s, τ_s ≈ 0 as on a helix); give the trajectory length (--length) or a "
+                 "signature with a speed channel")
+
+
+def _speed_channels(sig: Signature, t: np.ndarray) -> list[Channel]:
+    """(ċ, c_s, defined) of κ and τ, for the channels with at least 5 defined samples."""
+    m = t.shape[0]
+    width = min(5, m)
+    chans = []
+    for c, cs in ((sig.kappa, sig.kappa_s), (sig.tau, sig.tau_s)):
+        c = np.asarray(c, dtype=np.float64)
+        cs = np.asarray(cs, dtype=np.float64)
+        ok = np.isfinite(c) & np.isfinite(cs)
+        if ok.sum() < width:
+            continue
+        cdot = np.full(m, np.nan)
+        cdot[ok] = time_derivative(t[ok], c[ok], width)
+        chans.append((np.where(ok, cdot, 0.0), np.where(ok, cs, 0.0), ok))
+    return chans
+
+
+def _prior_speed(chans: list[Channel], signif: list[np.ndarray], m: int) -> float:
+    """v̄: the |c_s|-weighted median of the positive ratios ċ/c_s (InputError if too few)."""
+    ratios, wts = [], []
+    for (cdot, cs, ok), sg in zip(chans, signif, strict=True):
+        use = ok & sg
+        ratios.append(cdot[use] / cs[use])
+        wts.append(np.abs(cs[use]))
+    r = np.concatenate(ratios) if ratios else np.empty(0)
+    w = np.concatenate(wts) if wts else np.empty(0)
+    good = np.isfinite(r) & (r > 0)
+    if good.sum() < max(3, m // 10):
+        raise InputError(NO_SPEED_INFO)
+    order = np.argsort(r[good])
+    cw = np.cumsum(w[good][order])
+    return float(r[good][order][np.searchsorted(cw, 0.5 * cw[-1])])
+
+
+def _channel_weights(chans: list[Channel], signif: list[np.ndarray], v: np.ndarray, vbar: float
+                     ) -> list[float]:
+    """IRLS weights w_c = 1/MAD(ċ − v c_s)² (floored against an all-exact channel)."""
+    weights = []
+    for (cdot, cs, ok), sg in zip(chans, signif, strict=True):
+        sig_c = _mad((cdot - v * cs)[ok & sg])
+        floor = 1e-9 * (np.nanmedian(np.abs(cdot[ok])) + vbar * np.nanmedian(np.abs(cs[ok]))) + 1e-300
+        weights.append(1.0 / max(sig_c, floor) ** 2)
+    return weights
+
+
+def _normal_equations(chans: list[Channel], signif: list[np.ndarray], weights: list[float], m: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal a = Σ w c_s² and right-hand side b = Σ w ċ c_s of the data term."""
+    a = np.zeros(m)
+    b = np.zeros(m)
+    for (cdot, cs, ok), sg, wj in zip(chans, signif, weights, strict=True):
+        use = ok & sg
+        a += np.where(use, wj * cs * cs, 0.0)
+        b += np.where(use, wj * cdot * cs, 0.0)
+    return a, b
+
+
+def _solve_speed(a: np.ndarray, b: np.ndarray, vbar: float, ridge: float, smooth: float) -> np.ndarray:
+    """v from (a + λ + μ D) v = b + λ v̄ (tridiagonal SPD), clipped at v̄/1000."""
+    m = a.shape[0]
+    ref = float(np.median(a[a > 0])) if np.any(a > 0) else 1.0
+    lam, mu = ridge * ref, smooth * ref
+    diag = a + lam
+    diag[:-1] += mu
+    diag[1:] += mu
+    ab = np.zeros((3, m))
+    ab[0, 1:] = -mu
+    ab[1] = diag
+    ab[2, :-1] = -mu
+    return np.maximum(solve_banded((1, 1), ab, b + lam * vbar), vbar * 1e-3)
+
+
 def recover_speed(sig: Signature, length: float | None = None, *, smooth: float = 0.3,
                   ridge: float = 1e-6, max_rel_se: float = 1.0, passes: int = 3) -> SpeedEstimate:
-    """Recover ds/dt from the signature alone (SIGNATURE_MATH.md §4).
+    """Recover ds/dt from the signature alone (SIGNATURE_MATH.md §4, docs/reproduction.md).
 
     Solves min Σ w_κ(κ̇_k − v_k κ_s,k)² + w_τ(τ̇_k − v_k τ_s,k)² + λ(v_k − v̄)² + μ Σ(v_{k+1} − v_k)²
     (a tridiagonal SPD system) with IRLS weights w_c = 1/MAD(ċ − v c_s)², dropping the data term
@@ -273,62 +353,20 @@ def recover_speed(sig: Signature, length: float | None = None, *, smooth: float 
         raise InputError(f"speed recovery needs at least 3 signature samples, got {m}")
     if length is not None and not (np.isfinite(length) and length > 0):
         raise InputError(f"length must be a positive number, got {length}")
-    duration = t[-1] - t[0]
-    width = min(5, m)
-    chans = []
-    for c, cs in ((sig.kappa, sig.kappa_s), (sig.tau, sig.tau_s)):
-        c = np.asarray(c, dtype=np.float64)
-        cs = np.asarray(cs, dtype=np.float64)
-        ok = np.isfinite(c) & np.isfinite(cs)
-        if ok.sum() < width:
-            continue
-        cdot = np.full(m, np.nan)
-        cdot[ok] = time_derivative(t[ok], c[ok], width)
-        chans.append((np.where(ok, cdot, 0.0), np.where(ok, cs, 0.0), ok))
+    chans = _speed_channels(sig, t)
     # Dimensionless significance of c_s: |c_s| against κ² + τ² (both 1/L²).
     scale2 = np.nanmedian(np.asarray(sig.kappa) ** 2 + np.nan_to_num(np.asarray(sig.tau)) ** 2)
     scale2 = scale2 if np.isfinite(scale2) and scale2 > 0 else 1.0
     signif = [np.abs(cs) > 1e-7 * scale2 for _, cs, _ in chans]
-    # Prior speed v̄.
-    if length is not None:
-        vbar = float(length) / duration
-    else:
-        ratios, wts = [], []
-        for (cdot, cs, ok), sg in zip(chans, signif, strict=True):
-            use = ok & sg
-            ratios.append(cdot[use] / cs[use])
-            wts.append(np.abs(cs[use]))
-        r = np.concatenate(ratios) if ratios else np.empty(0)
-        w = np.concatenate(wts) if wts else np.empty(0)
-        good = np.isfinite(r) & (r > 0)
-        if good.sum() < max(3, m // 10):
-            raise InputError(
-                "the signature carries no usable speed information (no speed channel, and "
-                "κ_s, τ_s ≈ 0 as on a helix); give the trajectory length (--length) or a "
-                "signature with a speed channel"
-            )
-        order = np.argsort(r[good])
-        cw = np.cumsum(w[good][order])
-        vbar = float(r[good][order][np.searchsorted(cw, 0.5 * cw[-1])])
-    # IRLS.
+    vbar = float(length) / (t[-1] - t[0]) if length is not None else _prior_speed(chans, signif, m)
     v = np.full(m, vbar)
     weights = [1.0] * len(chans)
     informative = np.zeros(m, dtype=bool)
     for _ in range(max(1, passes)):
-        for j, (cdot, cs, ok) in enumerate(chans):
-            res = (cdot - v * cs)[ok & signif[j]]
-            sig_c = _mad(res)
-            floor = 1e-9 * (np.nanmedian(np.abs(cdot[ok])) + vbar * np.nanmedian(np.abs(cs[ok]))) + 1e-300
-            weights[j] = 1.0 / max(sig_c, floor) ** 2
-        a = np.zeros(m)
-        b = np.zeros(m)
-        for j, (cdot, cs, ok) in enumerate(chans):
-            use = ok & signif[j]
-            a += np.where(use, weights[j] * cs * cs, 0.0)
-            b += np.where(use, weights[j] * cdot * cs, 0.0)
+        weights = _channel_weights(chans, signif, v, vbar)
+        a, b = _normal_equations(chans, signif, weights, m)
         with np.errstate(divide="ignore"):
-            rel_se = 1.0 / (vbar * np.sqrt(a))
-        informative = rel_se <= max_rel_se
+            informative = 1.0 / (vbar * np.sqrt(a)) <= max_rel_se
         if not informative.any():
             if length is None:
                 raise InputError(
@@ -338,23 +376,9 @@ def recover_speed(sig: Signature, length: float | None = None, *, smooth: float 
                 )
             v = np.full(m, vbar)
             break
-        a = np.where(informative, a, 0.0)
-        b = np.where(informative, b, 0.0)
-        ref = float(np.median(a[informative]))
-        lam = ridge * ref
-        mu = smooth * ref
-        diag = a + lam
-        diag[:-1] += mu
-        diag[1:] += mu
-        ab = np.zeros((3, m))
-        ab[0, 1:] = -mu
-        ab[1] = diag
-        ab[2, :-1] = -mu
-        v = solve_banded((1, 1), ab, b + lam * vbar)
-        v = np.maximum(v, vbar * 1e-3)
+        v = _solve_speed(np.where(informative, a, 0.0), np.where(informative, b, 0.0), vbar, ridge, smooth)
     if length is not None:
-        total = float(np.sum(step_lengths(t, v, order=4)))
-        v = v * (float(length) / total)
+        v = v * (float(length) / float(np.sum(step_lengths(t, v, order=4))))
     return SpeedEstimate(v, informative, (float(weights[0]) if weights else 0.0,
                                           float(weights[1]) if len(weights) > 1 else 0.0), vbar)
 
