@@ -1,5 +1,5 @@
 """Rotations for moving-frame integration: Darboux steps, quaternions, their cumulative product,
-and the exact helix chord (SIGNATURE_MATH.md §5).
+and the exact helix chord (docs/reproduction.md §2).
 
 Conventions: a Frenet frame is a (3, 3) matrix with columns [T N B]. It obeys F' = F K(s) with
 K = hat(w), w = (τ, 0, κ) the Darboux vector in body coordinates. A step with constant κ, τ over

@@ -1,5 +1,5 @@
 """Speed for reproduction: the signature's speed channel, arc-length steps at a matching order,
-the paper's Eq. 8, and regularised IRLS recovery from κ̇/κ_s and τ̇/τ_s (SIGNATURE_MATH.md §4).
+the paper's Eq. 8, and regularised IRLS recovery from κ̇/κ_s and τ̇/τ_s (docs/reproduction.md §3).
 
 Units: t in s, speed v = ds/dt in L/s, step lengths in L.
 """
@@ -334,7 +334,7 @@ def _solve_speed(a: np.ndarray, b: np.ndarray, vbar: float, ridge: float, smooth
 
 def recover_speed(sig: Signature, length: float | None = None, *, smooth: float = 0.3,
                   ridge: float = 1e-6, max_rel_se: float = 1.0, passes: int = 3) -> SpeedEstimate:
-    """Recover ds/dt from the signature alone (SIGNATURE_MATH.md §4, docs/reproduction.md).
+    """Recover ds/dt from the signature alone (docs/reproduction.md §3).
 
     Solves min Σ w_κ(κ̇_k − v_k κ_s,k)² + w_τ(τ̇_k − v_k τ_s,k)² + λ(v_k − v̄)² + μ Σ(v_{k+1} − v_k)²
     (a tridiagonal SPD system) with IRLS weights w_c = 1/MAD(ċ − v c_s)², dropping the data term

@@ -94,7 +94,7 @@ def check_scale(scale: float) -> float:
 
 
 def scale_signature(sig: Signature, delta: float) -> Signature:
-    """The signature of the curve scaled by δ (Section 4.2; SIGNATURE_MATH §7).
+    """The signature of the curve scaled by δ (Section 4.2; docs/reproduction.md §4).
 
     κ, τ → κ/δ, τ/δ; κ_s, τ_s → κ_s/δ², τ_s/δ²; speed → δ·speed; the start point is kept (the
     reproduction is scaled about its start).

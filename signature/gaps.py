@@ -1,4 +1,4 @@
-"""Gap policy (SIGNATURE_MATH.md §3): fill short NaN gaps, split at long ones, merge stops.
+"""Gap policy: fill short NaN gaps, split at long ones, merge stops; the one valid-runs helper.
 
 - Runs of up to ``max_gap`` lost samples strictly inside the trajectory are filled by PCHIP in
   time (shape-preserving, no overshoot) from all valid samples, and marked in a ``filled``

@@ -1,4 +1,4 @@
-"""``trajsig reproduce``: the CONTRACTS.md command line, its outputs and its one-line errors."""
+"""``trajsig reproduce``: the command line of docs/cli.md, its outputs and its one-line errors."""
 
 from __future__ import annotations
 
@@ -157,7 +157,7 @@ def test_negative_values_in_lists(files, curve, capsys):
 
 
 def test_describe_then_reproduce_cli(tmp_path, capsys):
-    """describe → reproduce on the command line gives back the original (CONTRACTS.md)."""
+    """describe → reproduce on the command line gives back the original (docs/cli.md)."""
     from trajsig.signature.trajectory_io import save_trajectory
 
     c = curves.viviani(n=120)
