@@ -142,9 +142,9 @@ def raw_features(tr, *, size: bool = False, arc: bool = False) -> np.ndarray:
 
 def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bool = False):
     """Accuracies (and timings) of the methods on one split."""
-    from trajsig.signature.classes.class_model import fit_class_models
+    from trajsig.signature.classes import fit_class_models
     from trajsig.signature.classes.classify import DTWClassifier, classify_likelihood, dtw_options
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
     from trajsig.signature.matching.dtw_search import build_templates, knn
 
     tr = [i for i in train_idx if sigs[i] is not None]
@@ -154,7 +154,7 @@ def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bo
     t0 = time.perf_counter()
     cfg = SIG_DTW[kind]
     opts = dtw_options(s_tr, window=cfg["window"], arc_resample=cfg["arc_resample"],
-                       base=ChannelScaling(length="arc", bound=cfg["bound"], weights=cfg["weights"]))
+                       base=FeatureScaling(length="arc", bound=cfg["bound"], weights=cfg["weights"]))
     models = fit_class_models(s_tr, l_tr, names=[entries[i].path for i in tr], dtw_options=opts,
                               components=(1, 6), align=align)
     res["fit_s"] = time.perf_counter() - t0
@@ -196,9 +196,9 @@ def class_reproduction(models, entries, sigs, train_idx, opts, max_classes: int 
     from trajsig.reproduce.gmr import reproduce_class
     from trajsig.signature.classes.classify import describe_for_class
     from trajsig.signature.matching.compare import compare_signatures
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
 
-    sc = ChannelScaling.from_dict(models.dtw_options["scaling"])   # the recognition features
+    sc = FeatureScaling.from_dict(models.dtw_options["scaling"])   # the recognition features
 
     def ubar(a, b) -> float:
         return compare_signatures(a, b, scaling=sc, return_path=False).ubar

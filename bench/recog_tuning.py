@@ -60,15 +60,15 @@ def nn_accuracy(tr_feats, tr_labels, te_feats, te_labels, window, weights=None):
 
 def sig_cv(entries, sigs, folds, weights, bound, arc, window):
     from trajsig.signature.classes.classify import DTWClassifier, dtw_options
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
 
     accs = []
     for tr, te in folds:
         tr = [i for i in tr if sigs[i] is not None]
         opts = dtw_options([sigs[i] for i in tr], window=window, arc_resample=arc,
-                           base=ChannelScaling(length="arc", bound=bound, weights=weights))
+                           base=FeatureScaling(length="arc", bound=bound, weights=weights))
         clf = DTWClassifier.from_signatures([sigs[i] for i in tr], [entries[i].label for i in tr],
-                                            scaling=ChannelScaling.from_dict(opts["scaling"]), window=window,
+                                            scaling=FeatureScaling.from_dict(opts["scaling"]), window=window,
                                             arc_resample=arc)
         ok = sum(sigs[i] is not None and clf.classify(sigs[i]).label == entries[i].label for i in te)
         accs.append(ok / len(te))

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajsig.signature.classes.class_model import (
+from trajsig.signature.classes import (
     FEATURES,
     MODEL_FORMAT_VERSION,
-    ChannelScaling,
+    AsinhScaling,
     ClassModelSet,
     fit_class_model,
     fit_class_models,
@@ -56,7 +56,7 @@ def bump_class(rng: np.random.Generator, n_inst: int = 8, centre: float = 0.5, s
 def test_scaling_roundtrip_and_median() -> None:
     rng = np.random.default_rng(1)
     x = rng.standard_cauchy((500, 5))
-    sc = ChannelScaling.fit(x)
+    sc = AsinhScaling.fit(x)
     np.testing.assert_allclose(sc.x0, np.median(np.abs(x), axis=0))
     np.testing.assert_allclose(sc.inverse(sc.forward(x)), x, rtol=1e-12, atol=1e-12)
     # log-Jacobian equals the log-determinant of the numerical derivative of the map
@@ -66,7 +66,7 @@ def test_scaling_roundtrip_and_median() -> None:
            for c in range(5)]
     assert sc.log_jacobian(row)[0] == pytest.approx(np.sum(np.log(jac)), rel=1e-6)
     with pytest.raises(InputError):
-        ChannelScaling(np.array([1.0, 0.0, 1.0, 1.0, 1.0]))
+        AsinhScaling(np.array([1.0, 0.0, 1.0, 1.0, 1.0]))
 
 
 def test_prepare_instance_units_and_imputation() -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from trajsig.signature import curves
-from trajsig.signature.classes.class_model import fit_class_models
+from trajsig.signature.classes import fit_class_models
 from trajsig.signature.classes.classify import (
     DTWClassifier,
     classify,
@@ -18,7 +18,7 @@ from trajsig.signature.classes.classify import (
 )
 from trajsig.signature.errors import InputError
 from trajsig.signature.matching.dtw import dtw
-from trajsig.signature.matching.dtw_cost import ChannelScaling
+from trajsig.signature.matching.dtw_cost import FeatureScaling
 from trajsig.signature.trajectory import Trajectory
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
@@ -52,7 +52,7 @@ def synthetic():
     s_tr = [s for _, s in train]
     models = fit_class_models(s_tr, [lab for lab, _ in train], names=[f"t{i}" for i in range(len(train))],
                               components=(1, 4), n_init=1,
-                              dtw_options=dtw_options(s_tr, base=ChannelScaling(length="arc", bound=1.0)))
+                              dtw_options=dtw_options(s_tr, base=FeatureScaling(length="arc", bound=1.0)))
     return models, train, test
 
 
@@ -123,7 +123,7 @@ def test_real_auslan_within_signer() -> None:
                 (train if sess in ("john2", "john3", "john4") else test).append((label, sig))
     s_tr = [s for _, s in train]
     models = fit_class_models(s_tr, [lab for lab, _ in train], components=(1, 6), n_init=1,
-                              dtw_options=dtw_options(s_tr, base=ChannelScaling(length="arc", bound=1.0)))
+                              dtw_options=dtw_options(s_tr, base=FeatureScaling(length="arc", bound=1.0)))
     clf = DTWClassifier.from_models(models)
     acc_dtw = np.mean([clf.classify(s).label == lab for lab, s in test])
     acc_lik = np.mean([classify_likelihood(s, models).label == lab for lab, s in test])
@@ -142,7 +142,7 @@ def test_arc_resample_removes_timing_under_a_narrow_band() -> None:
     arc-length-resampled ones nearly coincide (0.028), below even the full-window time-sampled
     ū (0.095)."""
     sa, sb = describe_for_class(_conical(0.0)), describe_for_class(_conical(0.9))
-    sc = ChannelScaling(length="arc", weights=(1.0, 0.0, 1.0, 0.0))
+    sc = FeatureScaling(length="arc", weights=(1.0, 0.0, 1.0, 0.0))
 
     def score(arc: bool, window: float) -> float:
         clf = DTWClassifier.from_signatures([sa], ["c"], scaling=sc, window=window, arc_resample=arc)
@@ -157,10 +157,10 @@ def test_channel_weights_select_channels(synthetic) -> None:
     """Weights (1, 0, 0, 0) match on κ alone: the search equals brute-force DTW on column 0."""
     _, train, test = synthetic
     sigs = [s for _, s in train]
-    opts = dtw_options(sigs, window=1.0, base=ChannelScaling(length="arc", bound=1.0, weights=(1, 0, 0, 0)))
+    opts = dtw_options(sigs, window=1.0, base=FeatureScaling(length="arc", bound=1.0, weights=(1, 0, 0, 0)))
     assert opts["scaling"]["weights"] == [1.0, 0.0, 0.0, 0.0] and opts["arc_resample"] is False
     clf = DTWClassifier.from_signatures(sigs, [lab for lab, _ in train],
-                                        scaling=ChannelScaling.from_dict(opts["scaling"]), window=1.0)
+                                        scaling=FeatureScaling.from_dict(opts["scaling"]), window=1.0)
     for _, sig in test[::4]:
         q = clf.features(sig)
         brute = [dtw(q[:, :1], clf.templates.template(k)[:, :1], return_path=False).ubar
@@ -169,11 +169,11 @@ def test_channel_weights_select_channels(synthetic) -> None:
 
 
 def test_arc_resample_option_survives_the_model_file(synthetic, tmp_path) -> None:
-    from trajsig.signature.classes.class_model import load_models, save_models
+    from trajsig.signature.classes import load_models, save_models
 
     _, train, test = synthetic
     sigs = [s for _, s in train]
-    opts = dtw_options(sigs, arc_resample=True, base=ChannelScaling(length="arc", bound=1.0))
+    opts = dtw_options(sigs, arc_resample=True, base=FeatureScaling(length="arc", bound=1.0))
     m = fit_class_models(sigs, [lab for lab, _ in train], components=(1, 1), n_init=1, dtw_options=opts)
     save_models(m, tmp_path / "m.npz")
     back = DTWClassifier.from_models(load_models(tmp_path / "m.npz"))
@@ -215,20 +215,20 @@ def test_real_msr_subject_independent_tuned_vs_default() -> None:
         except EmptyRecordingError:
             continue
 
-    def accuracy(describe_opts: dict, base: ChannelScaling, arc: bool) -> float:
+    def accuracy(describe_opts: dict, base: FeatureScaling, arc: bool) -> float:
         sigs = [(lab, sub, describe_for_class(tr, describe_opts)) for lab, sub, tr in data]
         train = [(lab, s) for lab, sub, s in sigs if sub in ("s01", "s02", "s03")]
         test = [(lab, s) for lab, sub, s in sigs if sub not in ("s01", "s02", "s03")]
         s_tr = [s for _, s in train]
         opts = dtw_options(s_tr, base=base, arc_resample=arc)
         clf = DTWClassifier.from_signatures(s_tr, [lab for lab, _ in train],
-                                            scaling=ChannelScaling.from_dict(opts["scaling"]),
+                                            scaling=FeatureScaling.from_dict(opts["scaling"]),
                                             arc_resample=arc)
         return float(np.mean([clf.classify(s).label == lab for lab, s in test]))
 
-    old = accuracy({"window": 11, "degree": 4}, ChannelScaling(length="arc", bound=1.0), False)
+    old = accuracy({"window": 11, "degree": 4}, FeatureScaling(length="arc", bound=1.0), False)
     new = accuracy({"window": 15, "degree": 4, "smooth": [["wavelet", {}]]},
-                   ChannelScaling(length="arc", bound=2.0, weights=(1, 0, 0, 0)), True)
+                   FeatureScaling(length="arc", bound=2.0, weights=(1, 0, 0, 0)), True)
     print(f"MSR signature DTW 1-NN: default {old:.3f}, tuned {new:.3f}")
     assert old == pytest.approx(0.163, abs=0.02)
     assert new > old + 0.05

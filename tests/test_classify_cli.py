@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from trajsig.signature.classes.class_model import MODEL_FORMAT_VERSION, load_models
+from trajsig.signature.classes import MODEL_FORMAT_VERSION, load_models
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory_io import load_trajectory
 

@@ -11,7 +11,7 @@ from trajsig.signature.errors import InputError
 from trajsig.signature.matching.compare import compare_signatures
 from trajsig.signature.matching.dtw_cost import (
     DEFAULT_SCALING,
-    ChannelScaling,
+    FeatureScaling,
     arc_length,
     fit_channel_scaling,
     resample_arc_length,
@@ -38,7 +38,7 @@ def test_helix_features_closed_form():
     np.testing.assert_allclose(f[:, 0], a / (a * a + b * b) * ell, rtol=1e-4)
     np.testing.assert_allclose(f[:, 2], b / (a * a + b * b) * ell, rtol=1e-4)
     np.testing.assert_allclose(f[:, [1, 3]], 0.0, atol=1e-4)
-    raw = signature_features(c.signature(), ChannelScaling(length="none", derivative="linear"))
+    raw = signature_features(c.signature(), FeatureScaling(length="none", derivative="linear"))
     np.testing.assert_allclose(raw, c.signature().values)
 
 
@@ -47,11 +47,11 @@ def test_helix_features_closed_form():
 def test_arc_normalised_features_are_scale_invariant(d):
     sig = curves.conical_helix(n=80, beta=0.5).signature()
     for deriv in ("signed_sqrt", "linear"):
-        sc = ChannelScaling(derivative=deriv)
+        sc = FeatureScaling(derivative=deriv)
         np.testing.assert_allclose(signature_features(scaled(sig, d), sc), signature_features(sig, sc),
                                    rtol=1e-9, atol=1e-12)
     # ... but not with a fixed length: then absolute size matters
-    fixed = ChannelScaling(length=1.0)
+    fixed = FeatureScaling(length=1.0)
     if abs(d - 1) > 0.01:
         assert not np.allclose(signature_features(scaled(sig, d), fixed), signature_features(sig, fixed))
 
@@ -61,7 +61,7 @@ def test_similar_shapes_of_different_size_match():
     other = curves.viviani(n=100, beta=0.8).signature()
     assert compare_signatures(sig, scaled(other, 4.0)).ubar == pytest.approx(
         compare_signatures(sig, other).ubar, rel=1e-9)
-    no_norm = ChannelScaling(length="none")
+    no_norm = FeatureScaling(length="none")
     assert compare_signatures(sig, scaled(other, 4.0), scaling=no_norm).ubar > \
         5 * compare_signatures(sig, other, scaling=no_norm).ubar
 
@@ -74,7 +74,7 @@ def test_nan_tau_survives_and_speedless_signature():
     f = signature_features(s2)  # auto → no length normalisation without speed
     assert np.isnan(f[10:20, 2]).all() and np.isfinite(f[:, 0]).all()
     with pytest.raises(InputError, match="speed"):
-        signature_features(s2, ChannelScaling(length="arc"))
+        signature_features(s2, FeatureScaling(length="arc"))
     np.testing.assert_allclose(signature_features(s2, length=2.0)[:, 0], 2.0 * sig.kappa)
     # a pair where one lacks speed is compared without normalisation for both
     res = compare_signatures(sig, s2)
@@ -89,9 +89,9 @@ def test_fit_channel_scaling_is_robust_and_round_trips():
     for c in range(4):
         v = pooled[:, c][np.isfinite(pooled[:, c])]
         assert 1.4826 * np.median(np.abs(v - np.median(v))) == pytest.approx(1.0, rel=1e-9)
-    assert ChannelScaling.from_dict(sc.to_dict()) == sc
+    assert FeatureScaling.from_dict(sc.to_dict()) == sc
     with pytest.raises(InputError, match="unknown"):
-        ChannelScaling.from_dict({"lenght": "arc"})
+        FeatureScaling.from_dict({"lenght": "arc"})
 
 
 def test_bound_caps_spikes():
@@ -108,7 +108,7 @@ def test_bound_caps_spikes():
                                 {"scale": (1, 0, 1, 1)}, {"weights": (0, 0, 0, 0)}, {"bound": 0.0}])
 def test_bad_scaling(kw):
     with pytest.raises(InputError):
-        ChannelScaling(**kw)
+        FeatureScaling(**kw)
 
 
 def test_arc_length_resampling_removes_timing():

@@ -13,7 +13,7 @@ from trajsig.reproduce.gmr import (
     sample_gmr,
 )
 from trajsig.signature import curves
-from trajsig.signature.classes.class_model import fit_class_model
+from trajsig.signature.classes import fit_class_model
 from trajsig.signature.errors import InputError
 
 

@@ -23,9 +23,9 @@ How an instance's signature becomes GMM rows (:func:`prepare_instance`, :meth:`C
    over the scaled signature channels, time excluded) to a reference instance — the medoid, the
    instance with the smallest summed DTW distance to the others — and replaced by the mean of its
    samples matched to each reference sample, on the reference's time grid.
-7. **Channel scaling** (:class:`ChannelScaling`): each of the five channels is mapped by
+7. **Channel scaling** (:class:`AsinhScaling`): each of the five channels is mapped by
    y = asinh(x / x₀) with x₀ the median |x| over all training rows (imputed τ rows excluded;
-   floored at 1 % of the curvature scale in matching units, see :meth:`ChannelScaling.fit`).
+   floored at 1 % of the curvature scale in matching units, see :meth:`AsinhScaling.fit`).
    asinh is linear near 0 and logarithmic in the tails, which tames the spikes of κ at stops and
    corners and of the derivative channels, so the rows are closer to Gaussian. Time stays in
    [0, 1]. All class models of a :class:`ClassModelSet` share one scaling, so their likelihoods
@@ -46,93 +46,22 @@ JSON strings — no pickles; :data:`MODEL_FORMAT_VERSION` is checked on reading.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
-from types import MappingProxyType
-from typing import Any
 
 import numpy as np
-from trajsig.signature.atomic import atomic_path
-from trajsig.signature.errors import FileFormatError, InputError, TooShortError
-from trajsig.signature.signature_type import CHANNELS, Signature
+from trajsig.signature.classes.asinh_scaling import SIG_CHANNELS, AsinhScaling, read_only
+from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.signature_type import Signature
 
-SIG_CHANNELS = (*CHANNELS, "speed")
-"""The five modelled signature channels, in row order after ``time``."""
 FEATURES = ("time", *SIG_CHANNELS)
 """Column names of the GMM rows."""
 NORMALISATIONS = ("length", "none")
 MODEL_FORMAT = "trajsig-class-models"
 MODEL_FORMAT_VERSION = 1
 DEFAULT_COMPONENTS = (1, 6)
-SCALE_FLOOR = 0.01
 
-
-def _ro(a: Any) -> np.ndarray:
-    arr = np.array(a, dtype=np.float64, copy=True)
-    arr.setflags(write=False)
-    return arr
-
-
-# --------------------------------------------------------------------------------------------
-# channel scaling
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class ChannelScaling:
-    """y = asinh(x / x0) per signature channel (κ, κ_s, τ, τ_s, speed); x0 (5,) > 0."""
-
-    x0: np.ndarray
-
-    def __post_init__(self) -> None:
-        x0 = _ro(self.x0).reshape(-1)
-        if x0.shape != (len(SIG_CHANNELS),) or not np.all(np.isfinite(x0)) or np.any(x0 <= 0):
-            raise InputError(f"channel scaling needs {len(SIG_CHANNELS)} finite positive scales")
-        object.__setattr__(self, "x0", x0)
-
-    def forward(self, x: np.ndarray) -> np.ndarray:
-        """(M, 5) channel values → (M, 5) scaled values."""
-        return np.arcsinh(np.asarray(x, dtype=np.float64) / self.x0)
-
-    def inverse(self, y: np.ndarray) -> np.ndarray:
-        """(..., 5) scaled values → channel values."""
-        return np.sinh(np.asarray(y, dtype=np.float64)) * self.x0
-
-    def log_jacobian(self, x: np.ndarray) -> np.ndarray:
-        """(M,) log |det dy/dx| of the map at each row (to compare densities across scalings)."""
-        x = np.asarray(x, dtype=np.float64)
-        return -np.sum(np.log(self.x0) + 0.5 * np.log1p((x / self.x0) ** 2), axis=-1)
-
-    @classmethod
-    def fit(cls, values: np.ndarray, imputed: np.ndarray | None = None,
-            floor: float = SCALE_FLOOR) -> ChannelScaling:
-        """Scales from training rows (M, 5): x0 = median |x| per channel over finite rows
-        (rows flagged ``imputed`` (M,) excluded for τ and τ_s), floored at ``floor`` times the
-        dimensionally matching power of the curvature scale (τ: x0_κ; κ_s, τ_s: x0_κ²) so a
-        channel that is zero up to rounding (κ_s on a circle) is not blown up to O(1) noise; a
-        channel without any scale gets x0 = 1."""
-        v = np.abs(np.asarray(values, dtype=np.float64))
-        x0 = np.zeros(len(SIG_CHANNELS))
-        for c in range(len(SIG_CHANNELS)):
-            col = v[:, c]
-            if imputed is not None and SIG_CHANNELS[c] in ("tau", "tau_s"):
-                col = col[~imputed]
-            col = col[np.isfinite(col)]
-            x0[c] = float(np.median(col)) if col.size else 0.0
-        k0 = x0[0] if x0[0] > 0 else 1.0
-        x0[0] = k0
-        x0[1] = max(x0[1], floor * k0**2)
-        x0[2] = max(x0[2], floor * k0)
-        x0[3] = max(x0[3], floor * k0**2)
-        if not x0[4] > 0:
-            x0[4] = 1.0
-        return cls(x0)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": "asinh", "x0": [float(v) for v in self.x0]}
 
 
 # --------------------------------------------------------------------------------------------
@@ -281,7 +210,7 @@ class ClassModel:
     weights: np.ndarray
     means: np.ndarray
     covariances: np.ndarray
-    scaling: ChannelScaling
+    scaling: AsinhScaling
     normalise: str
     n_points: int
     aligned: bool
@@ -299,7 +228,7 @@ class ClassModel:
     train_log_likelihood: float = float("nan")
 
     def __post_init__(self) -> None:
-        w, mu, cov = _ro(self.weights).reshape(-1), _ro(self.means), _ro(self.covariances)
+        w, mu, cov = read_only(self.weights).reshape(-1), read_only(self.means), read_only(self.covariances)
         k, d = w.shape[0], len(FEATURES)
         if mu.shape != (k, d) or cov.shape != (k, d, d):
             raise InputError(f"class model {self.label!r}: mixture arrays have inconsistent shapes "
@@ -312,20 +241,20 @@ class ClassModel:
             raise InputError(f"class model {self.label!r}: a covariance is not positive definite") from None
         if self.normalise not in NORMALISATIONS:
             raise InputError(f"class model {self.label!r}: unknown normalisation {self.normalise!r}")
-        ref = _ro(self.reference)
+        ref = read_only(self.reference)
         if ref.size == 0:
-            ref = _ro(np.zeros((0, len(SIG_CHANNELS))))
+            ref = read_only(np.zeros((0, len(SIG_CHANNELS))))
         if self.aligned and ref.shape != (self.n_points, len(SIG_CHANNELS)):
             raise InputError(f"class model {self.label!r}: aligned model needs a reference "
                              f"of shape ({self.n_points}, {len(SIG_CHANNELS)})")
         for name, arr in (("weights", w), ("means", mu), ("covariances", cov), ("reference", ref)):
             object.__setattr__(self, name, arr)
         for name in ("k_values", "bic"):
-            object.__setattr__(self, name, _ro(getattr(self, name)).reshape(-1))
+            object.__setattr__(self, name, read_only(getattr(self, name)).reshape(-1))
         if self.start is not None:
-            object.__setattr__(self, "start", _ro(self.start).reshape(3))
+            object.__setattr__(self, "start", read_only(self.start).reshape(3))
         if self.frame is not None:
-            object.__setattr__(self, "frame", _ro(self.frame).reshape(3, 3))
+            object.__setattr__(self, "frame", read_only(self.frame).reshape(3, 3))
         object.__setattr__(self, "n_points", int(self.n_points))
         object.__setattr__(self, "n_instances", int(self.n_instances))
 
@@ -359,7 +288,7 @@ def _component_range(components: tuple[int, int] | int) -> tuple[int, int]:
     return k_min, k_max
 
 
-def _prepare_instances(signatures: Sequence[Signature], normalise: str, n_points: int | None,
+def prepare_instances(signatures: Sequence[Signature], normalise: str, n_points: int | None,
                        who: Sequence[str]) -> tuple[list, int]:
     """Every instance resampled for fitting (``prepare_instance``); ``n_points`` defaults to the
     median number of described samples (at least 10). Errors name the instance (``who``)."""
@@ -374,16 +303,16 @@ def _prepare_instances(signatures: Sequence[Signature], normalise: str, n_points
     return insts, n_points
 
 
-def _fit_scaling(insts: Sequence) -> ChannelScaling:
+def fit_scaling(insts: Sequence) -> AsinhScaling:
     """The channel scaling fitted over the prepared instances' rows."""
-    return ChannelScaling.fit(np.vstack([x.values for x in insts]),
+    return AsinhScaling.fit(np.vstack([x.values for x in insts]),
                               np.concatenate([x.imputed for x in insts]))
 
 
 def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
                     components: tuple[int, int] | int = DEFAULT_COMPONENTS,
                     normalise: str = "length", align: bool = False, n_points: int | None = None,
-                    scaling: ChannelScaling | None = None, reg_covar: float = 1e-3, n_init: int = 2,
+                    scaling: AsinhScaling | None = None, reg_covar: float = 1e-3, n_init: int = 2,
                     random_state: int = 0) -> ClassModel:
     """Fit the GMM cluster signature of one class from its instances' signatures.
 
@@ -408,10 +337,10 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
     if n_inst < k_min:
         raise InputError(f"class {label!r} has {n_inst} instance(s), fewer than the {k_min} "
                          f"mixture component(s) asked for")
-    insts, n_points = _prepare_instances(signatures, normalise, n_points,
+    insts, n_points = prepare_instances(signatures, normalise, n_points,
                                          [f"class {label!r}, instance {i}" for i in range(n_inst)])
     if scaling is None:
-        scaling = _fit_scaling(insts)
+        scaling = fit_scaling(insts)
     scaled = [scaling.forward(x.values) for x in insts]
     ref_idx = 0
     reference = np.zeros((0, len(SIG_CHANNELS)))
@@ -452,208 +381,3 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
         train_log_likelihood=float(np.mean(gmm_log_density(best.weights_, best.means_,
                                                            best.covariances_, x))),
     )
-
-
-# --------------------------------------------------------------------------------------------
-# sets of class models (+ DTW templates)
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class Template:
-    """A labelled training signature kept for DTW nearest-neighbour classification."""
-
-    label: str
-    name: str
-    signature: Signature
-
-
-@dataclass(frozen=True, eq=False)
-class ClassModelSet:
-    """Per-label class models sharing one channel scaling, plus DTW templates.
-
-    Attributes:
-        models: label → :class:`ClassModel` (in training order).
-        scaling: the shared channel scaling.
-        templates: the training signatures with their labels (for DTW 1-NN).
-        describe_options: how trajectories were described (estimator and options, JSON), so a
-            query trajectory is described the same way.
-        dtw_options: DTW matching options for the templates (JSON; read by ``signature.classes.classify``).
-        metadata: free JSON (trajsig version, manifest, ...).
-    """
-
-    models: Mapping[str, ClassModel]
-    scaling: ChannelScaling
-    templates: tuple[Template, ...] = ()
-    describe_options: Mapping[str, Any] = field(default_factory=dict)
-    dtw_options: Mapping[str, Any] = field(default_factory=dict)
-    metadata: Mapping[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not self.models:
-            raise InputError("a class-model set needs at least one class")
-        object.__setattr__(self, "models", MappingProxyType(dict(self.models)))
-        object.__setattr__(self, "templates", tuple(self.templates))
-        for name in ("describe_options", "dtw_options", "metadata"):
-            d = dict(getattr(self, name))
-            json.dumps(d)
-            object.__setattr__(self, name, MappingProxyType(d))
-
-    @property
-    def labels(self) -> tuple[str, ...]:
-        return tuple(self.models)
-
-    def model(self, label: str) -> ClassModel:
-        """The model of ``label``; :class:`InputError` naming the known labels otherwise."""
-        try:
-            return self.models[label]
-        except KeyError:
-            known = ", ".join(list(self.models)[:10]) + (" ..." if len(self.models) > 10 else "")
-            raise InputError(f"unknown label {label!r} (the model has {len(self.models)} classes: "
-                             f"{known})") from None
-
-
-def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
-                     names: Sequence[str] | None = None, keep_templates: bool = True,
-                     describe_options: Mapping[str, Any] | None = None,
-                     dtw_options: Mapping[str, Any] | None = None,
-                     metadata: Mapping[str, Any] | None = None, **fit_options: Any) -> ClassModelSet:
-    """Fit one :class:`ClassModel` per label with a shared channel scaling.
-
-    ``fit_options`` go to :func:`fit_class_model` (``components``, ``normalise``, ``align``,
-    ``n_points``, ...); ``n_points`` defaults to the median described length over all instances.
-    """
-    if len(signatures) != len(labels):
-        raise InputError(f"{len(signatures)} signatures but {len(labels)} labels")
-    if names is not None and len(names) != len(signatures):
-        raise InputError(f"{len(signatures)} signatures but {len(names)} names")
-    if not signatures:
-        raise InputError("no training signatures")
-    normalise = fit_options.get("normalise", "length")
-    n_points = fit_options.pop("n_points", None)
-    insts, n_points = _prepare_instances(
-        signatures, normalise, n_points,
-        list(names) if names is not None else [f"instance {i}" for i in range(len(signatures))])
-    scaling = _fit_scaling(insts)
-    order: dict[str, list[int]] = {}
-    for i, lab in enumerate(labels):
-        order.setdefault(str(lab), []).append(i)
-    models = {lab: fit_class_model([signatures[i] for i in idx], lab, scaling=scaling,
-                                   n_points=n_points, **fit_options)
-              for lab, idx in order.items()}
-    templates: tuple[Template, ...] = ()
-    if keep_templates:
-        templates = tuple(Template(str(lab), names[i] if names is not None else str(i), signatures[i])
-                          for i, lab in enumerate(labels))
-    return ClassModelSet(models=models, scaling=scaling, templates=templates,
-                         describe_options=describe_options or {}, dtw_options=dtw_options or {},
-                         metadata=metadata or {})
-
-
-# --------------------------------------------------------------------------------------------
-# NPZ files (no pickles)
-# --------------------------------------------------------------------------------------------
-_MODEL_SCALARS = ("normalise", "n_points", "aligned", "n_instances", "duration_mean", "duration_std",
-                  "length_mean", "length_std", "imputed_fraction", "train_log_likelihood")
-
-
-def _json_float(v: float) -> float | None:
-    return None if not np.isfinite(v) else float(v)
-
-
-def save_models(models: ClassModelSet, path: str | os.PathLike[str]) -> None:
-    """Write a :class:`ClassModelSet` to an NPZ atomically (plain arrays and JSON strings)."""
-    arrays: dict[str, np.ndarray] = {
-        "format": np.array(MODEL_FORMAT), "format_version": np.array(MODEL_FORMAT_VERSION),
-        "labels": np.array(list(models.models), dtype=str),
-        "scaling_x0": models.scaling.x0,
-        "meta_json": np.array(json.dumps({
-            "describe_options": dict(models.describe_options), "dtw_options": dict(models.dtw_options),
-            "metadata": dict(models.metadata), "scaling": models.scaling.to_dict(),
-        }, sort_keys=True)),
-    }
-    for i, m in enumerate(models.models.values()):
-        p = f"m{i}_"
-        arrays[p + "weights"] = m.weights
-        arrays[p + "means"] = m.means
-        arrays[p + "covariances"] = m.covariances
-        arrays[p + "reference"] = m.reference
-        arrays[p + "k_values"] = m.k_values
-        arrays[p + "bic"] = m.bic
-        if m.start is not None:
-            arrays[p + "start"] = m.start
-        if m.frame is not None:
-            arrays[p + "frame"] = m.frame
-        if not np.allclose(m.scaling.x0, models.scaling.x0, rtol=0, atol=0):
-            arrays[p + "scaling_x0"] = m.scaling.x0
-        scal = {k: getattr(m, k) for k in _MODEL_SCALARS}
-        scal = {k: (_json_float(v) if isinstance(v, float) else v) for k, v in scal.items()}
-        arrays[p + "json"] = np.array(json.dumps({"label": m.label, **scal}, sort_keys=True))
-    if models.templates:
-        sigs = [tp.signature for tp in models.templates]
-        lens = np.array([len(s) for s in sigs], dtype=np.int64)
-        arrays["tmpl_labels"] = np.array([tp.label for tp in models.templates], dtype=str)
-        arrays["tmpl_names"] = np.array([tp.name for tp in models.templates], dtype=str)
-        arrays["tmpl_offsets"] = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
-        arrays["tmpl_t"] = np.concatenate([s.t for s in sigs])
-        cols = []
-        for s in sigs:
-            speed = s.speed if s.speed is not None else np.full(len(s), np.nan)
-            cols.append(np.column_stack([s.kappa, s.kappa_s, s.tau, s.tau_s, speed]))
-        arrays["tmpl_values"] = np.vstack(cols)
-        arrays["tmpl_has_speed"] = np.array([s.speed is not None for s in sigs])
-        arrays["tmpl_estimator"] = np.array([s.estimator for s in sigs], dtype=str)
-    with atomic_path(path) as tmp:
-        np.savez_compressed(tmp, **arrays)
-
-
-def load_models(path: str | os.PathLike[str]) -> ClassModelSet:
-    """Read a class-model NPZ written by :func:`save_models` (never unpickles).
-
-    Raises :class:`FileFormatError` naming the file if it is missing, not a class-model file, or
-    of another format version.
-    """
-    p = Path(path)
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            files = set(z.files)
-            if "format" not in files or str(z["format"]) != MODEL_FORMAT:
-                raise FileFormatError(f"{p}: not a trajsig class-model file (no '{MODEL_FORMAT}' marker)")
-            version = int(z["format_version"]) if "format_version" in files else -1
-            if version != MODEL_FORMAT_VERSION:
-                raise FileFormatError(
-                    f"{p}: class-model format version {version}; this trajsig reads version "
-                    f"{MODEL_FORMAT_VERSION} (re-run 'trajsig learn' with this version)")
-            meta = json.loads(str(z["meta_json"]))
-            scaling = ChannelScaling(z["scaling_x0"])
-            models: dict[str, ClassModel] = {}
-            for i, lab in enumerate(z["labels"]):
-                pre = f"m{i}_"
-                sc = json.loads(str(z[pre + "json"]))
-                label = sc.pop("label", str(lab))
-                sc = {k: (float("nan") if v is None else v) for k, v in sc.items()}
-                models[label] = ClassModel(
-                    label=label, weights=z[pre + "weights"], means=z[pre + "means"],
-                    covariances=z[pre + "covariances"],
-                    scaling=ChannelScaling(z[pre + "scaling_x0"]) if pre + "scaling_x0" in files else scaling,
-                    reference=z[pre + "reference"], k_values=z[pre + "k_values"], bic=z[pre + "bic"],
-                    start=z[pre + "start"] if pre + "start" in files else None,
-                    frame=z[pre + "frame"] if pre + "frame" in files else None, **sc)
-            templates: list[Template] = []
-            if "tmpl_offsets" in files:
-                off = z["tmpl_offsets"]
-                tt, vals = z["tmpl_t"], z["tmpl_values"]
-                has_speed, est = z["tmpl_has_speed"], z["tmpl_estimator"]
-                for k, (lab, name) in enumerate(zip(z["tmpl_labels"], z["tmpl_names"], strict=True)):
-                    sl = slice(int(off[k]), int(off[k + 1]))
-                    v = vals[sl]
-                    sig = Signature(t=tt[sl], kappa=v[:, 0], kappa_s=v[:, 1], tau=v[:, 2], tau_s=v[:, 3],
-                                    speed=v[:, 4] if has_speed[k] else None, estimator=str(est[k]))
-                    templates.append(Template(str(lab), str(name), sig))
-    except FileFormatError:
-        raise
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such model file") from None
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError) as e:
-        raise FileFormatError(f"{p}: not a readable class-model file ({e})") from None
-    return ClassModelSet(models=models, scaling=scaling, templates=tuple(templates),
-                         describe_options=meta.get("describe_options", {}),
-                         dtw_options=meta.get("dtw_options", {}), metadata=meta.get("metadata", {}))

@@ -28,10 +28,11 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from trajsig.signature.classes.class_model import ClassModelSet, prepare_instance
+from trajsig.signature.classes.class_model import prepare_instance
+from trajsig.signature.classes.model_set import ClassModelSet
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.matching.dtw_cost import (
-    ChannelScaling,
+    FeatureScaling,
     fit_channel_scaling,
     resample_arc_length,
     signature_features,
@@ -69,7 +70,7 @@ class Prediction:
 
 
 def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WINDOW, k: int = 1,
-                base: ChannelScaling | None = None, arc_resample: bool = False) -> dict[str, Any]:
+                base: FeatureScaling | None = None, arc_resample: bool = False) -> dict[str, Any]:
     """DTW matching options for a template set: the channel scaling fitted over ``signatures``
     (``fit_channel_scaling``, arc-length normalised; ``base`` sets derivative treatment, bound
     and channel weights), the window fraction, k and ``arc_resample`` (JSON). With
@@ -79,7 +80,7 @@ def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WIND
     if k < 1:
         raise InputError(f"k must be at least 1, got {k}")
     sigs = [_resampled(s) for s in signatures] if arc_resample else list(signatures)
-    sc = fit_channel_scaling(sigs, base=base or ChannelScaling(length="arc"))
+    sc = fit_channel_scaling(sigs, base=base or FeatureScaling(length="arc"))
     return {"scaling": sc.to_dict(), "window": float(window), "k": int(k), "step": "symmetric2",
             "arc_resample": bool(arc_resample)}
 
@@ -104,7 +105,7 @@ class DTWClassifier:
 
     templates: TemplateSet
     names: tuple[str, ...]
-    scaling: ChannelScaling
+    scaling: FeatureScaling
     window: float = DEFAULT_WINDOW
     k: int = 1
     step: str = "symmetric2"
@@ -118,8 +119,8 @@ class DTWClassifier:
             raise InputError("the model holds no DTW templates (learn with templates kept)")
         opts = dict(models.dtw_options)
         sigs = [t.signature for t in models.templates]
-        sc = (ChannelScaling.from_dict(opts["scaling"]) if "scaling" in opts
-              else fit_channel_scaling(sigs, base=ChannelScaling(length="arc")))
+        sc = (FeatureScaling.from_dict(opts["scaling"]) if "scaling" in opts
+              else fit_channel_scaling(sigs, base=FeatureScaling(length="arc")))
         win = float(opts.get("window", DEFAULT_WINDOW)) if window is None else window
         return cls.from_signatures(sigs, [t.label for t in models.templates],
                                    [t.name for t in models.templates], scaling=sc, window=win,
@@ -129,7 +130,7 @@ class DTWClassifier:
 
     @classmethod
     def from_signatures(cls, signatures: Sequence[Signature], labels: Sequence[str],
-                        names: Sequence[str] | None = None, *, scaling: ChannelScaling | None = None,
+                        names: Sequence[str] | None = None, *, scaling: FeatureScaling | None = None,
                         window: float = DEFAULT_WINDOW, k: int = 1, step: str = "symmetric2",
                         arc_resample: bool = False) -> DTWClassifier:
         """Templates from labelled signatures (scaling fitted over them unless given; with
@@ -140,7 +141,7 @@ class DTWClassifier:
             raise InputError(f"DTW window must be a fraction in (0, 1], got {window}")
         if arc_resample:
             signatures = [_resampled(s) for s in signatures]
-        sc = scaling or fit_channel_scaling(signatures, base=ChannelScaling(length="arc"))
+        sc = scaling or fit_channel_scaling(signatures, base=FeatureScaling(length="arc"))
         feats = []
         for i, s in enumerate(signatures):
             f = _rows(signature_features(s, sc))

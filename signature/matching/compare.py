@@ -36,7 +36,7 @@ from trajsig.signature.matching.alignment import align
 from trajsig.signature.matching.dtw import dtw
 from trajsig.signature.matching.dtw_cost import (
     DEFAULT_SCALING,
-    ChannelScaling,
+    FeatureScaling,
     resample_arc_length,
     resolve_length,
     signature_features,
@@ -128,7 +128,7 @@ def resolve_window(window: int | float | None, p_n: int, q_n: int) -> int | None
     return w
 
 
-def _joint_scaling(a: Signature, b: Signature, scaling: ChannelScaling) -> ChannelScaling:
+def _joint_scaling(a: Signature, b: Signature, scaling: FeatureScaling) -> FeatureScaling:
     """Resolve ``length="auto"`` for the pair: arc length only when *both* have speed."""
     if scaling.length == "auto":
         both = a.speed is not None and b.speed is not None
@@ -136,7 +136,7 @@ def _joint_scaling(a: Signature, b: Signature, scaling: ChannelScaling) -> Chann
     return scaling
 
 
-def compare_signatures(a: Signature, b: Signature, *, scaling: ChannelScaling | None = None,
+def compare_signatures(a: Signature, b: Signature, *, scaling: FeatureScaling | None = None,
                        step: str = "symmetric2", window: int | float | None = None,
                        open_begin: bool = False, open_end: bool = False, metric: str = "l2",
                        return_path: bool = True, arc_resample: bool = False) -> ComparisonResult:
@@ -256,7 +256,7 @@ def position_pairs(a: Trajectory, b: Trajectory, correspondence: str,
 
 def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "polyfit",
                          describe_options: Mapping[str, Any] | None = None,
-                         scaling: ChannelScaling | None = None, step: str = "symmetric2",
+                         scaling: FeatureScaling | None = None, step: str = "symmetric2",
                          window: int | float | None = None, metric: str = "l2",
                          correspondence: str = "auto", align_scale: bool = False,
                          open_begin: bool = False, open_end: bool = False, arc_resample: bool = False,

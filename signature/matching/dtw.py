@@ -5,9 +5,9 @@ The local cost between sample i of ``a`` (P, C) and sample j of ``b`` (Q, C) is
     d(i, j) = ( Σ_c w_c |a_ic − b_jc|^p · W / W_ij )^(1/p)
 
 over the channels c where *both* values are finite, with W = Σ_c w_c and W_ij the sum of the
-weights of the channels used (NaN channels are dropped and the weights renormalised; SIGNATURE_MATH
-§8). ``metric="l2"`` is p = 2, ``"l1"`` is p = 1, ``"sqeuclidean"`` is the squared L2 cost
-(no root; the cost that dtaidistance accumulates). A pair of samples with no channel finite in
+weights of the channels used (NaN channels are dropped and the weights renormalised;
+docs/matching.md). ``metric="l2"`` is p = 2, ``"l1"`` is p = 1, ``"sqeuclidean"`` is the squared
+L2 cost (no root; the cost that dtaidistance accumulates). A pair of samples with no channel finite in
 both has infinite cost (the path avoids it).
 
 Step patterns (D = accumulated cost, u = D at the end of the path):
@@ -39,17 +39,14 @@ Kernels are compiled with numba (``cache=True``); ties prefer the diagonal, then
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from trajsig.signature.errors import InputError
+from trajsig.signature.matching.dtw_kernels import backtrack, band_nb, dtw_kernel
 
 STEPS = ("symmetric1", "symmetric2")
 METRICS = ("l2", "l1", "sqeuclidean")
-
-_DIR_DIAG, _DIR_UP, _DIR_LEFT, _DIR_START = 0, 1, 2, 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,262 +93,6 @@ class DTWResult:
 
 
 # --------------------------------------------------------------------------------------------
-# numba kernels
-# --------------------------------------------------------------------------------------------
-
-@nb.njit(cache=True, fastmath=False, inline="always")
-def _row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cover - compiled
-    """out[j] = d(i, j) for j in j0..j1 (see module docstring); metric 0 = l2, 1 = l1, 2 = sq."""
-    c_n = a.shape[1]
-    if not has_nan:
-        if metric == 1 and c_n == 4:
-            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
-            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            for j in range(j0, j1 + 1):
-                out[j] = (w0 * abs(a0 - b[j, 0]) + w1 * abs(a1 - b[j, 1]) + w2 * abs(a2 - b[j, 2])
-                          + w3 * abs(a3 - b[j, 3]))
-        elif metric == 1:
-            for j in range(j0, j1 + 1):
-                acc = 0.0
-                for c in range(c_n):
-                    acc += w[c] * abs(a[i, c] - b[j, c])
-                out[j] = acc
-        elif c_n == 4:  # the signature case, unrolled so that the loop over j vectorises
-            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
-            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            for j in range(j0, j1 + 1):
-                d0 = a0 - b[j, 0]
-                d1 = a1 - b[j, 1]
-                d2 = a2 - b[j, 2]
-                d3 = a3 - b[j, 3]
-                out[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2 + w3 * d3 * d3
-        else:
-            for j in range(j0, j1 + 1):
-                acc = 0.0
-                for c in range(c_n):
-                    diff = a[i, c] - b[j, c]
-                    acc += w[c] * diff * diff
-                out[j] = acc
-        if metric == 0:
-            for j in range(j0, j1 + 1):
-                out[j] = math.sqrt(out[j])
-        return
-    for j in range(j0, j1 + 1):
-        acc = 0.0
-        wu = 0.0
-        for c in range(c_n):
-            x = a[i, c]
-            y = b[j, c]
-            if math.isnan(x) or math.isnan(y):
-                continue
-            wu += w[c]
-            diff = x - y
-            if metric == 1:
-                acc += w[c] * abs(diff)
-            else:
-                acc += w[c] * diff * diff
-        if wu <= 0.0:
-            out[j] = np.inf
-            continue
-        acc *= wsum / wu
-        out[j] = math.sqrt(acc) if metric == 0 else acc
-
-
-@nb.njit(cache=True, fastmath=False)
-def _dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
-                store, dirs, offs, track, tail):  # pragma: no cover - compiled
-    """Accumulated-cost recursion over the band rows ``lo[i]..hi[i]``.
-
-    Returns (u, j_end, j_start, path_length); u = inf when abandoned (the smallest cell of row
-    i plus ``tail[i + 1]`` ≥ ``cutoff``, where ``tail`` (P+1,) holds lower bounds of the cost
-    still to come after each row — or has length 1 to mean zeros) or when no finite path
-    exists. When ``store``, ``dirs[offs[i] + j - lo[i]]`` receives the step into (i, j).
-    When ``track``, start column and path length are tracked per cell (needed for open ends,
-    and for the path length without a stored path).
-    """
-    p_n = a.shape[0]
-    q_n = b.shape[0]
-    has_nan = False
-    for i in range(p_n):
-        for c in range(a.shape[1]):
-            if math.isnan(a[i, c]):
-                has_nan = True
-    for j in range(q_n):
-        for c in range(b.shape[1]):
-            if math.isnan(b[j, c]):
-                has_nan = True
-    wsum = 0.0
-    for c in range(w.shape[0]):
-        wsum += w[c]
-    wd = 2.0 if sym2 else 1.0
-    inf = np.inf
-    prev = np.full(q_n, inf)
-    cur = np.full(q_n, inf)
-    dbuf = np.empty(q_n)
-    n_tr = q_n if track else 1
-    prev_st = np.zeros(n_tr, np.int64)
-    cur_st = np.zeros(n_tr, np.int64)
-    prev_ln = np.zeros(n_tr, np.int64)
-    cur_ln = np.zeros(n_tr, np.int64)
-
-    # row 0
-    rmin = inf
-    _row_costs(a, b, 0, lo[0], hi[0], w, wsum, metric, has_nan, dbuf)
-    for j in range(lo[0], hi[0] + 1):
-        d = dbuf[j]
-        if open_begin or j == 0:
-            v = wd * d
-            if track:
-                cur_st[j] = j
-                cur_ln[j] = 1
-            if store:
-                dirs[offs[0] + j - lo[0]] = 3
-        else:
-            v = cur[j - 1] + d
-            if track:
-                cur_st[j] = cur_st[j - 1]
-                cur_ln[j] = cur_ln[j - 1] + 1
-            if store:
-                dirs[offs[0] + j - lo[0]] = 2
-        cur[j] = v
-        if v < rmin:
-            rmin = v
-    use_tail = tail.shape[0] > p_n
-    if rmin == inf or rmin + (tail[1] if use_tail else 0.0) >= cutoff:
-        return inf, -1, -1, 0
-
-    for i in range(1, p_n):
-        # swap rows; clear the stale cells (row i-2) of the new current row
-        tmp = prev
-        prev = cur
-        cur = tmp
-        if track:
-            tmp_i = prev_st
-            prev_st = cur_st
-            cur_st = tmp_i
-            tmp_i = prev_ln
-            prev_ln = cur_ln
-            cur_ln = tmp_i
-        if i >= 2:
-            for j in range(lo[i - 2], hi[i - 2] + 1):
-                cur[j] = inf
-        lo_i = lo[i]
-        hi_i = hi[i]
-        _row_costs(a, b, i, lo_i, hi_i, w, wsum, metric, has_nan, dbuf)
-        if not store and not track:
-            # lean recursion: values only
-            d = dbuf[lo_i]
-            up = prev[lo_i]
-            best = up + d
-            if lo_i > 0:
-                v = prev[lo_i - 1] + wd * d
-                if v < best:
-                    best = v
-            cur[lo_i] = best
-            left = best
-            diag = up
-            rmin = best
-            for j in range(lo_i + 1, hi_i + 1):
-                d = dbuf[j]
-                up = prev[j]
-                best = diag + wd * d
-                v = up + d
-                if v < best:
-                    best = v
-                v = left + d
-                if v < best:
-                    best = v
-                cur[j] = best
-                left = best
-                diag = up
-                if best < rmin:
-                    rmin = best
-        else:
-            rmin = inf
-            for j in range(lo_i, hi_i + 1):
-                d = dbuf[j]
-                best = inf
-                k = 3
-                if j > 0:
-                    v = prev[j - 1] + wd * d
-                    if v < best:
-                        best = v
-                        k = 0
-                v = prev[j] + d
-                if v < best:
-                    best = v
-                    k = 1
-                if j > lo_i:
-                    v = cur[j - 1] + d
-                    if v < best:
-                        best = v
-                        k = 2
-                cur[j] = best
-                if best < rmin:
-                    rmin = best
-                if store:
-                    dirs[offs[i] + j - lo_i] = k
-                if track:
-                    if k == 0:
-                        cur_st[j] = prev_st[j - 1]
-                        cur_ln[j] = prev_ln[j - 1] + 1
-                    elif k == 1:
-                        cur_st[j] = prev_st[j]
-                        cur_ln[j] = prev_ln[j] + 1
-                    elif k == 2:
-                        cur_st[j] = cur_st[j - 1]
-                        cur_ln[j] = cur_ln[j - 1] + 1
-        if rmin == inf or rmin + (tail[i + 1] if use_tail else 0.0) >= cutoff:
-            return inf, -1, -1, 0
-
-    if not open_end:
-        j_end = q_n - 1
-        u = cur[j_end]
-    else:
-        j_end = -1
-        u = inf
-        best_ratio = inf
-        for j in range(lo[p_n - 1], hi[p_n - 1] + 1):
-            if cur[j] == inf:
-                continue
-            st = cur_st[j] if track else 0
-            ratio = cur[j] / (p_n + j - st + 1)
-            if ratio < best_ratio:
-                best_ratio = ratio
-                j_end = j
-                u = cur[j]
-    if u == inf or u >= cutoff:
-        return inf, -1, -1, 0
-    if track:
-        return u, j_end, cur_st[j_end], cur_ln[j_end]
-    return u, j_end, 0, 0
-
-
-@nb.njit(cache=True)
-def _backtrack(dirs, offs, lo, p_n, j_end):  # pragma: no cover - compiled
-    """Path (L, 2) from the start cell to (p_n − 1, j_end) using the stored step codes."""
-    out = np.empty((p_n + j_end + 2, 2), np.int64)
-    n = 0
-    i = p_n - 1
-    j = j_end
-    while True:
-        out[n, 0] = i
-        out[n, 1] = j
-        n += 1
-        k = dirs[offs[i] + j - lo[i]]
-        if k == 3:
-            break
-        if k == 0:
-            i -= 1
-            j -= 1
-        elif k == 1:
-            i -= 1
-        else:
-            j -= 1
-    return out[:n][::-1].copy()
-
-
-# --------------------------------------------------------------------------------------------
 # Python API
 # --------------------------------------------------------------------------------------------
 
@@ -375,31 +116,6 @@ def as_sequence(x: np.ndarray, name: str) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-@nb.njit(cache=True)
-def band_nb(p_n, q_n, r, lo, hi):  # pragma: no cover - compiled
-    """Fill lo, hi (P,) with the Sakoe–Chiba band of half-width r ≥ 0 (r < 0: full matrix)."""
-    if r < 0 or p_n == 1:
-        for i in range(p_n):
-            lo[i] = 0
-            hi[i] = q_n - 1
-        return
-    eps = 1e-9
-    slope = (q_n - 1) / (p_n - 1)
-    for i in range(p_n):
-        c = i * slope
-        near = np.rint(c)
-        x = min(max(math.ceil(c - r - eps), 0.0), q_n - 1.0)
-        y = min(max(math.floor(c + r + eps), 0.0), q_n - 1.0)
-        lo[i] = np.int64(min(x, near))
-        hi[i] = np.int64(max(y, near))
-    lo[0] = 0
-    hi[p_n - 1] = q_n - 1
-    # connectivity: row i must reach column lo[i+1] − 1 (diagonal into row i+1's first cell)
-    for i in range(p_n - 1):
-        if hi[i] < lo[i + 1] - 1:
-            hi[i] = lo[i + 1] - 1
-
-
 def band(p_n: int, q_n: int, window: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Per-row column limits (lo, hi), each (P,) int64, of the Sakoe–Chiba band.
 
@@ -415,7 +131,14 @@ def band(p_n: int, q_n: int, window: int | None) -> tuple[np.ndarray, np.ndarray
     return lo, hi
 
 
-def _codes(step: str, metric: str) -> tuple[bool, int]:
+def step_metric_codes(step: str, metric: str) -> tuple[bool, int]:
+    """(symmetric2?, metric code) of validated ``step`` and ``metric`` names (kernel arguments).
+
+    Raises
+    ------
+    InputError
+        An unknown step pattern or metric.
+    """
     if step not in STEPS:
         raise InputError(f"step must be one of {', '.join(STEPS)}, got {step!r}")
     if metric not in METRICS:
@@ -423,7 +146,14 @@ def _codes(step: str, metric: str) -> tuple[bool, int]:
     return step == "symmetric2", METRICS.index(metric)
 
 
-def _weights(weights: np.ndarray | None, c_n: int) -> np.ndarray:
+def channel_weights(weights: np.ndarray | None, c_n: int) -> np.ndarray:
+    """(C,) validated float64 channel weights (``None``: all 1).
+
+    Raises
+    ------
+    InputError
+        Wrong count, negative, non-finite or all-zero weights.
+    """
     if weights is None:
         return np.ones(c_n)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
@@ -439,11 +169,11 @@ def _prepare(a, b, step, metric, window, open_begin, open_end, weights):
     b = as_sequence(b, "b")
     if a.shape[1] != b.shape[1]:
         raise InputError(f"a has {a.shape[1]} channels but b has {b.shape[1]}")
-    sym2, mcode = _codes(step, metric)
+    sym2, mcode = step_metric_codes(step, metric)
     if window is not None and (open_begin or open_end):
         raise InputError("a window cannot be combined with open_begin/open_end (subsequence mode)")
     lo, hi = band(a.shape[0], b.shape[0], window)
-    return a, b, sym2, mcode, lo, hi, _weights(weights, a.shape[1])
+    return a, b, sym2, mcode, lo, hi, channel_weights(weights, a.shape[1])
 
 
 _DUMMY_I8 = np.zeros(1, np.int8)
@@ -462,7 +192,7 @@ def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", wind
     """
     a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     track = bool(open_begin and open_end)
-    u, _, _, _ = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end),
+    u, _, _, _ = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end),
                              float(cutoff), False, _DUMMY_I8, _DUMMY_I64, track, _NO_TAIL)
     return float(u)
 
@@ -493,18 +223,18 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
         np.cumsum(widths[:-1], out=offs[1:])
         dirs = np.empty(int(widths.sum()), np.int8)
         track = bool(open_begin and open_end)
-        u, j_end, j_start, length = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
+        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
                                                 bool(open_end), np.inf, True, dirs, offs, track,
                                                 _NO_TAIL)
     else:
-        u, j_end, j_start, length = _dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
+        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
                                                 bool(open_end), np.inf, False, _DUMMY_I8, _DUMMY_I64,
                                                 True, _NO_TAIL)
     if not np.isfinite(u):
         raise InputError("no finite-cost DTW alignment (samples share no finite channel)")
     path = None
     if return_path:
-        path = _backtrack(dirs, offs, lo, p_n, int(j_end))
+        path = backtrack(dirs, offs, lo, p_n, int(j_end))
         length = path.shape[0]
         j_start = int(path[0, 1])
     span = (int(j_end) - int(j_start) + 1) if (open_begin or open_end) else q_n

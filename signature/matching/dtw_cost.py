@@ -3,7 +3,7 @@
 Raw channels have different units — [κ] = [τ] = 1/L, [κ_s] = [τ_s] = 1/L² — so a plain
 Euclidean cost is dominated by whichever is numerically largest and changes with the size of the
 motion. :func:`signature_features` maps a :class:`~signature.signature_type.Signature` to an
-(M, 4) array in four steps, each set by a :class:`ChannelScaling`:
+(M, 4) array in four steps, each set by a :class:`FeatureScaling`:
 
 1. **Derivative channels** (``derivative``): ``"signed_sqrt"`` (default) replaces κ_s, τ_s by
    sign(x)·√|x|, which has units 1/L like κ and τ and damps the spikes of the derivative
@@ -41,7 +41,7 @@ LENGTH_MODES = ("auto", "arc", "none")
 
 
 @dataclass(frozen=True)
-class ChannelScaling:
+class FeatureScaling:
     """How a signature becomes DTW features (see the module docstring).
 
     Attributes:
@@ -94,7 +94,7 @@ class ChannelScaling:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ChannelScaling:
+    def from_dict(cls, d: Mapping[str, Any]) -> FeatureScaling:
         """Inverse of :meth:`to_dict` (unknown keys are an error)."""
         known = {"length", "derivative", "scale", "bound", "weights"}
         extra = set(d) - known
@@ -106,12 +106,12 @@ class ChannelScaling:
                 kw[k] = tuple(kw[k])
         return cls(**kw)
 
-    def with_(self, **changes: Any) -> ChannelScaling:
+    def with_(self, **changes: Any) -> FeatureScaling:
         """A copy with some fields replaced."""
         return replace(self, **changes)
 
 
-DEFAULT_SCALING = ChannelScaling()
+DEFAULT_SCALING = FeatureScaling()
 
 
 def arc_length(sig: Signature) -> float:
@@ -132,7 +132,7 @@ def arc_length(sig: Signature) -> float:
     return ell
 
 
-def resolve_length(sig: Signature, scaling: ChannelScaling, length: float | None = None) -> float | None:
+def resolve_length(sig: Signature, scaling: FeatureScaling, length: float | None = None) -> float | None:
     """The ℓ used for ``sig`` under ``scaling`` (None = no length normalisation)."""
     if length is not None:
         v = float(length)
@@ -153,7 +153,7 @@ def _signed_sqrt(x: np.ndarray) -> np.ndarray:
     return np.sign(x) * np.sqrt(np.abs(x))
 
 
-def raw_features(sig: Signature, scaling: ChannelScaling | None = None,
+def raw_features(sig: Signature, scaling: FeatureScaling | None = None,
                  length: float | None = None) -> np.ndarray:
     """Steps 1–2 only (derivative treatment and length normalisation): (M, 4) float64."""
     sc = DEFAULT_SCALING if scaling is None else scaling
@@ -169,7 +169,7 @@ def raw_features(sig: Signature, scaling: ChannelScaling | None = None,
     return x
 
 
-def signature_features(sig: Signature, scaling: ChannelScaling | None = None, *,
+def signature_features(sig: Signature, scaling: FeatureScaling | None = None, *,
                        length: float | None = None) -> np.ndarray:
     """DTW features [κ, κ_s, τ, τ_s] of ``sig`` (M, 4) float64, NaN kept (module docstring).
 
@@ -233,8 +233,8 @@ def resample_arc_length(sig: Signature, n: int | None = None) -> Signature:
                      lost_end=sig.lost_end, units=sig.units)
 
 
-def fit_channel_scaling(signatures: Sequence[Signature], base: ChannelScaling | None = None,
-                        bound: float | None = None) -> ChannelScaling:
+def fit_channel_scaling(signatures: Sequence[Signature], base: FeatureScaling | None = None,
+                        bound: float | None = None) -> FeatureScaling:
     """Fit per-channel robust scales over a training set of signatures.
 
     Each channel's scale is 1.4826 · MAD of the pooled finite feature values (steps 1–2 of
@@ -261,6 +261,6 @@ def fit_channel_scaling(signatures: Sequence[Signature], base: ChannelScaling | 
 
 
 __all__ = [
-    "CHANNELS", "DEFAULT_SCALING", "ChannelScaling", "arc_length", "fit_channel_scaling",
+    "CHANNELS", "DEFAULT_SCALING", "FeatureScaling", "arc_length", "fit_channel_scaling",
     "raw_features", "resample_arc_length", "resolve_length", "signature_features",
 ]

@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 from trajsig.signature.errors import InputError
-from trajsig.signature.matching.dtw import _codes, _dtw_kernel, _row_costs, _weights, as_sequence, band_nb
+from trajsig.signature.matching.dtw import as_sequence, channel_weights, step_metric_codes
+from trajsig.signature.matching.dtw_kernels import band_nb, dtw_kernel, row_costs
 
 RANKS = ("ubar", "u")
 
@@ -198,11 +199,11 @@ def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - c
     for k in range(n_t):
         t = data[offsets[k]:offsets[k + 1]]
         q_n = t.shape[0]
-        _row_costs(q, t, 0, 0, 0, w, wsum, metric, has_nan, buf)
+        row_costs(q, t, 0, 0, 0, w, wsum, metric, has_nan, buf)
         v = wd * buf[0]
         if p_n > 1 or q_n > 1:
             t_last = data[offsets[k + 1] - 1:offsets[k + 1]]
-            _row_costs(q, t_last, p_n - 1, 0, 0, w, wsum, metric, has_nan, buf)
+            row_costs(q, t_last, p_n - 1, 0, 0, w, wsum, metric, has_nan, buf)
             v += buf[0]
         out[k] = v
     return out
@@ -305,7 +306,7 @@ def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_uba
                     tail[i] = tail[i + 1] + row_lb[i]
         elif use_tail:
             tail[:] = 0.0
-        u, _, _, _ = _dtw_kernel(q, t, w, metric, sym2, lo, hi, False, False, cutoff, False,
+        u, _, _, _ = dtw_kernel(q, t, w, metric, sym2, lo, hi, False, False, cutoff, False,
                                  dummy8, dummy64, False, tail)
         if u == np.inf:
             abandoned += 1
@@ -336,9 +337,9 @@ def lower_bounds(query: np.ndarray, templates: TemplateSet, *, step: str = "symm
     """(K,) lower bounds of u (not ū) of ``query`` against each template: the larger of the
     envelope and endpoint bounds (module docstring)."""
     q = as_sequence(query, "query")
-    sym2, mcode = _codes(step, metric)
+    sym2, mcode = step_metric_codes(step, metric)
     _check(q, templates, window)
-    w = _weights(weights, q.shape[1])
+    w = channel_weights(weights, q.shape[1])
     return _bounds_for(q, templates, w, mcode, sym2, -1.0 if window is None else float(window),
                        "envelope")[0]
 
@@ -368,7 +369,7 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
             cost — no window or a wide one — else endpoints).
     """
     q = as_sequence(query, "query")
-    sym2, mcode = _codes(step, metric)
+    sym2, mcode = step_metric_codes(step, metric)
     _check(q, templates, window)
     if rank_by not in RANKS:
         raise InputError(f"rank_by must be one of {', '.join(RANKS)}, got {rank_by!r}")
@@ -376,7 +377,7 @@ def knn(query: np.ndarray, templates: TemplateSet, k: int = 1, *, step: str = "s
     if not 1 <= int(k) <= n_t:
         raise InputError(f"k must be between 1 and the number of templates ({n_t}), got {k!r}")
     k = int(k)
-    w = _weights(weights, q.shape[1])
+    w = channel_weights(weights, q.shape[1])
     r = -1.0 if window is None else float(window)
     if bounds not in BOUNDS:
         raise InputError(f"bounds must be one of {', '.join(BOUNDS)}, got {bounds!r}")

@@ -11,10 +11,10 @@ import sys
 from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs, positive_int
-from trajsig.commands.learn import _fraction, describe_entries
+from trajsig.commands.learn import describe_entries, fraction_arg
 from trajsig.importers import read_manifest
 from trajsig.signature.atomic import atomic_write_text
-from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.classes import load_models
 from trajsig.signature.classes.classify import METHODS, DTWClassifier, classify
 
 HELP = "classify trajectories by signature DTW nearest neighbour or class-model likelihood"
@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS, default="dtw", help="dtw (default) or likelihood")
     p.add_argument("--k", type=positive_int, default=None,
                    help="dtw: neighbours voting (default: the model's)")
-    p.add_argument("--dtw-window", type=_fraction, default=None, metavar="F",
+    p.add_argument("--dtw-window", type=fraction_arg, default=None, metavar="F",
                    help="dtw: window as a fraction of the query length (default: the model's)")
     add_force(p)
     p.set_defaults(func=run)

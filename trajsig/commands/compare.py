@@ -182,7 +182,7 @@ def _text(res, extras: dict[str, float | None]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from trajsig.signature.matching.compare import compare_signatures, compare_trajectories
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
 
     if args.path_out is not None:
         check_outputs([args.path_out], [args.a, args.b], args.force)
@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
     kind_a, kind_b = file_kind(args.a), file_kind(args.b)
     if kind_a != kind_b:
         raise InputError(f"{args.a} is a {kind_a} but {args.b} is a {kind_b}; give two of the same kind")
-    scaling = ChannelScaling(length=args.length, derivative=args.derivative, bound=args.bound)
+    scaling = FeatureScaling(length=args.length, derivative=args.derivative, bound=args.bound)
     need_path = args.path_out is not None
     extras: dict[str, float | None] = {}
     if kind_a == "signature":

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
 from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
-from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.classes import load_models
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import save_trajectory
 

@@ -23,14 +23,14 @@ from trajsig.cli_common import (
     positive_int,
 )
 from trajsig.importers import ManifestEntry, read_manifest
-from trajsig.signature.classes.class_model import (
+from trajsig.signature.classes import (
     DEFAULT_COMPONENTS,
     NORMALISATIONS,
     fit_class_models,
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from trajsig.signature.matching.dtw_cost import ChannelScaling
+from trajsig.signature.matching.dtw_cost import FeatureScaling
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory_io import load_trajectory
 
@@ -49,7 +49,8 @@ def components_arg(text: str) -> tuple[int, int]:
     return parts[0], parts[1]
 
 
-def _fraction(text: str) -> float:
+def fraction_arg(text: str) -> float:
+    """argparse type: a fraction in (0, 1], also written as a percentage (``10%``)."""
     try:
         v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
     except ValueError:
@@ -129,7 +130,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="rows per instance (default: median described length)")
     g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
-    d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
+    d.add_argument("--dtw-window", type=fraction_arg, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
     d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
                    help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
@@ -167,11 +168,11 @@ def run(args: argparse.Namespace) -> int:
     s_list = [s for _, s in keep]
     labels = [e.label for e, _ in keep]
     names = [e.path for e, _ in keep]
-    base = ChannelScaling(length="arc", bound=args.dtw_bound)
+    base = FeatureScaling(length="arc", bound=args.dtw_bound)
     if args.dtw_weights is not None:
         if min(args.dtw_weights) < 0 or sum(args.dtw_weights) <= 0:
             raise CommandError("--dtw-weights must be non-negative and not all 0")
-        base = ChannelScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
+        base = FeatureScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
     dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k, base=base,
                            arc_resample=args.arc_resample)
     try:

@@ -1,0 +1,109 @@
+"""Sets of class models sharing one channel scaling, plus the DTW templates of recognition
+(Wu & Li 2010, Sections 3.2 and 5)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from trajsig.signature.classes.asinh_scaling import AsinhScaling
+from trajsig.signature.classes.class_model import ClassModel, fit_class_model, fit_scaling, prepare_instances
+from trajsig.signature.errors import InputError
+from trajsig.signature.signature_type import Signature
+
+
+# --------------------------------------------------------------------------------------------
+# sets of class models (+ DTW templates)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Template:
+    """A labelled training signature kept for DTW nearest-neighbour classification."""
+
+    label: str
+    name: str
+    signature: Signature
+
+
+@dataclass(frozen=True, eq=False)
+class ClassModelSet:
+    """Per-label class models sharing one channel scaling, plus DTW templates.
+
+    Attributes:
+        models: label → :class:`ClassModel` (in training order).
+        scaling: the shared channel scaling.
+        templates: the training signatures with their labels (for DTW 1-NN).
+        describe_options: how trajectories were described (estimator and options, JSON), so a
+            query trajectory is described the same way.
+        dtw_options: DTW matching options for the templates (JSON; read by ``signature.classes.classify``).
+        metadata: free JSON (trajsig version, manifest, ...).
+    """
+
+    models: Mapping[str, ClassModel]
+    scaling: AsinhScaling
+    templates: tuple[Template, ...] = ()
+    describe_options: Mapping[str, Any] = field(default_factory=dict)
+    dtw_options: Mapping[str, Any] = field(default_factory=dict)
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.models:
+            raise InputError("a class-model set needs at least one class")
+        object.__setattr__(self, "models", MappingProxyType(dict(self.models)))
+        object.__setattr__(self, "templates", tuple(self.templates))
+        for name in ("describe_options", "dtw_options", "metadata"):
+            d = dict(getattr(self, name))
+            json.dumps(d)
+            object.__setattr__(self, name, MappingProxyType(d))
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(self.models)
+
+    def model(self, label: str) -> ClassModel:
+        """The model of ``label``; :class:`InputError` naming the known labels otherwise."""
+        try:
+            return self.models[label]
+        except KeyError:
+            known = ", ".join(list(self.models)[:10]) + (" ..." if len(self.models) > 10 else "")
+            raise InputError(f"unknown label {label!r} (the model has {len(self.models)} classes: "
+                             f"{known})") from None
+
+
+def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
+                     names: Sequence[str] | None = None, keep_templates: bool = True,
+                     describe_options: Mapping[str, Any] | None = None,
+                     dtw_options: Mapping[str, Any] | None = None,
+                     metadata: Mapping[str, Any] | None = None, **fit_options: Any) -> ClassModelSet:
+    """Fit one :class:`ClassModel` per label with a shared channel scaling.
+
+    ``fit_options`` go to :func:`fit_class_model` (``components``, ``normalise``, ``align``,
+    ``n_points``, ...); ``n_points`` defaults to the median described length over all instances.
+    """
+    if len(signatures) != len(labels):
+        raise InputError(f"{len(signatures)} signatures but {len(labels)} labels")
+    if names is not None and len(names) != len(signatures):
+        raise InputError(f"{len(signatures)} signatures but {len(names)} names")
+    if not signatures:
+        raise InputError("no training signatures")
+    normalise = fit_options.get("normalise", "length")
+    n_points = fit_options.pop("n_points", None)
+    insts, n_points = prepare_instances(
+        signatures, normalise, n_points,
+        list(names) if names is not None else [f"instance {i}" for i in range(len(signatures))])
+    scaling = fit_scaling(insts)
+    order: dict[str, list[int]] = {}
+    for i, lab in enumerate(labels):
+        order.setdefault(str(lab), []).append(i)
+    models = {lab: fit_class_model([signatures[i] for i in idx], lab, scaling=scaling,
+                                   n_points=n_points, **fit_options)
+              for lab, idx in order.items()}
+    templates: tuple[Template, ...] = ()
+    if keep_templates:
+        templates = tuple(Template(str(lab), names[i] if names is not None else str(i), signatures[i])
+                          for i, lab in enumerate(labels))
+    return ClassModelSet(models=models, scaling=scaling, templates=templates,
+                         describe_options=describe_options or {}, dtw_options=dtw_options or {},
+                         metadata=metadata or {})
