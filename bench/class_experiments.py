@@ -10,7 +10,7 @@ Methods: signature DTW 1-NN (``signature.classes.classify.DTWClassifier``), clas
 (``signature.classes.classify.classify_likelihood``), and two raw-position DTW 1-NN baselines (centred
 x, y, z with a 10 % window; and the raw variant chosen by cross-validation). The description and
 DTW settings per dataset (``DESCRIBE``, ``SIG_DTW``, ``RAW``) were chosen on the training
-subjects only by ``bench/recog_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
+subjects only by ``bench/signature_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ DATA = ROOT.parent / "shared" / "data" / "trajectories"
 OUT = ROOT / "bench" / "results" / "class_experiments.md"
 
 # Settings per dataset, chosen by cross-validation on the training subjects only
-# (bench/recog_tuning.py → bench/results/recog_tuning.md). SIG_DTW: signature DTW 1-NN channel
+# (bench/signature_tuning.py → bench/results/signature_tuning.md). SIG_DTW: signature DTW 1-NN channel
 # weights [κ, κ_s, τ, τ_s], arctan bound, arc-length resampling, Sakoe–Chiba window (fraction).
 # RAW: the raw-position baseline's CV-chosen variant (size-normalised, arc resampling, window).
 DESCRIBE = {
@@ -51,7 +51,7 @@ DTW_WINDOW = 0.1          # the plain centred raw baseline (as before tuning)
 # The previous run of this script (all four channels, bound 1, no resampling, window 10 %; polyfit
 # window 31 (Auslan) / 11 (MSR), no smoothing), kept as the "before" record.
 DISCUSSION = (
-    'What the tuning found (`bench/results/recog_tuning.md`): the largest single gain is '
+    'What the tuning found (`bench/results/signature_tuning.md`): the largest single gain is '
     'resampling the signatures to uniform arc length before DTW (CV on the training subjects: MSR'
     ' 14 % → 25–34 %, Auslan 6 % → 12–13 %), with a narrow band; without it the band forces the '
     'curvature profiles of instances performed at different speeds out of register. On MSR, κ '
@@ -286,8 +286,8 @@ def main(argv: list[str] | None = None) -> int:
               "a bag of 3D points*, CVPR Workshops 2010; right hand = joint 12, 15 fps, (0,0,0) frames "
               f"lost. {meta.get('msr', '')}.", "",
               "## Settings (chosen by cross-validation on the training subjects only)", "",
-              "All settings below were chosen by `bench/recog_tuning.py` (results in "
-              "`bench/results/recog_tuning.md`): MSR by leave-one-subject-out over s01–s03 (the test "
+              "All settings below were chosen by `bench/signature_tuning.py` (results in "
+              "`bench/results/signature_tuning.md`): MSR by leave-one-subject-out over s01–s03 (the test "
               "subjects s04–s06 never enter); Auslan on 20 classes by andrew → john and john → andrew, "
               "the training signers of the 'test adam' rotation — clean for that rotation, but the "
               "test signers of the other two rotations took part in the selection (a mild bias there).",

@@ -1,17 +1,17 @@
-"""Cross-validated choice of the recognition settings (issue 7) on *training* subjects only.
-Writes ``bench/results/recog_tuning.md``; ``bench/class_experiments.py`` then uses the chosen
-settings on the held-out subjects.
+"""Cross-validated choice of the default recognition settings (issue 14) on *training* subjects
+only. Writes ``bench/results/recog_tuning.md``.
 
-- MSR Action3D: leave-one-subject-out over the training subjects s01–s03 (3 folds).
-- Auslan (``--classes`` classes, default 20, seed 0): the training signers of the rotation
-  "test adam" — train andrew / test john and train john / test andrew (2 folds). The other two
-  rotations' test signers take part in this selection, so only the "test adam" rotation is
-  free of selection bias (said in the results).
+Folds (``bench/recog_common.py``): MSR Action3D leave-one-subject-out over s01–s03 (the test
+subjects s04–s06 never enter); Auslan (``--classes`` signs, default 20) leave-one-signer-out over
+andrew and john (the test signer adam never enters).
 
-Grid: smoothing before describe (none / wavelet db4) × polyfit window × DTW channel weights
-(all four; κ only; κ + ¼ τ) × arctan bound × arc-length resampling × Sakoe–Chiba window; and
-for the raw-position baseline: centred, centred + size-normalised (RMS radius 1), each with or
-without arc-length resampling, × window. Run: ``python bench/recog_tuning.py``.
+Objective: a default must hold for new people *and* a moved camera, so each setting is scored by
+min(CV accuracy as recorded, CV accuracy with every validation recording turned about the vertical
+by a random angle), averaged over the two datasets. For ``yaw``/``rotation`` invariance both are
+equal by construction (checked by the tests), so only the recorded one is computed. The best
+setting per invariance is reported; the overall best is the default of ``trajsig learn``
+(``DEFAULT_SPEC`` in ``signature/classes/motion_classifier.py``). The signature DTW grid of issue 7
+is in ``bench/signature_tuning.py``. Run: ``python bench/recog_tuning.py [--classes 20]``.
 """
 
 from __future__ import annotations
@@ -25,54 +25,42 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from class_experiments import DATA, ROOT, load, raw_features
+from recog_common import DATA, ROOT, cv_folds, evaluate, load
 
 OUT = ROOT / "bench" / "results" / "recog_tuning.md"
-SMOOTH = {"none": None, "wavelet": [["wavelet", {}]]}
-WEIGHTS = {"all": (1.0, 1.0, 1.0, 1.0), "kappa": (1.0, 0.0, 0.0, 0.0), "kappa+tau/4": (1.0, 0.0, 0.25, 0.0)}
-WINDOWS = {"msr": (11, 15), "auslan": (21, 31)}
-BOUNDS = (1.0, 2.0)
-DTW_WINDOWS = (0.1, 0.2)
+GRID = {
+    "features": ("position", "position+invariant"),
+    "smooth": (0.0, 1.0),
+    "vertical_weight": (1.0, 2.0),
+    "window": (0.1,),
+}
 
 
-def folds_for(kind, entries):
-    if kind == "msr":
-        subs = ("s01", "s02", "s03")
-        return [([i for i, e in enumerate(entries) if e.subject in subs and e.subject != s],
-                 [i for i, e in enumerate(entries) if e.subject == s]) for s in subs]
-    pairs = (("andrew", "john"), ("john", "andrew"))
-    return [([i for i, e in enumerate(entries) if e.subject == a],
-             [i for i, e in enumerate(entries) if e.subject == b]) for a, b in pairs]
+def settings(invariance: str):
+    for f, sm, vw, win in itertools.product(*GRID.values()):
+        if invariance != "yaw" and vw != 1.0:
+            continue
+        yield {"features": f, "invariance": invariance, "n_points": 32, "smooth": sm,
+               "vertical_weight": vw}, win
 
 
-def nn_accuracy(tr_feats, tr_labels, te_feats, te_labels, window, weights=None):
-    from trajsig.signature.matching.dtw_search import build_templates, knn
+def cv_score(data, spec, window, invariance):
+    from trajsig.signature.matching.motion_features import FeatureSpec
 
-    ts = build_templates(tr_feats, tr_labels)
-    ok = 0
-    for q, lab in zip(te_feats, te_labels, strict=True):
-        if q is None:
-            continue                       # undescribable query: an error
-        r = knn(q, ts, 1, window=max(1, round(window * q.shape[0])), weights=weights)
-        ok += r.labels[0] == lab
-    return ok / len(te_labels)
-
-
-def sig_cv(entries, sigs, folds, weights, bound, arc, window):
-    from trajsig.signature.classes.classify import DTWClassifier, dtw_options
-    from trajsig.signature.matching.dtw_cost import FeatureScaling
-
-    accs = []
-    for tr, te in folds:
-        tr = [i for i in tr if sigs[i] is not None]
-        opts = dtw_options([sigs[i] for i in tr], window=window, arc_resample=arc,
-                           base=FeatureScaling(length="arc", bound=bound, weights=weights))
-        clf = DTWClassifier.from_signatures([sigs[i] for i in tr], [entries[i].label for i in tr],
-                                            scaling=FeatureScaling.from_dict(opts["scaling"]), window=window,
-                                            arc_resample=arc)
-        ok = sum(sigs[i] is not None and clf.classify(sigs[i]).label == entries[i].label for i in te)
-        accs.append(ok / len(te))
-    return accs
+    per = {}
+    for kind, (entries, recs) in data.items():
+        labels = [e.label for e in entries]
+        modes = ("recorded", "yaw") if invariance == "none" else ("recorded",)
+        accs = {m: [] for m in modes}
+        for tr, te in cv_folds(kind, entries):
+            r = evaluate(recs, labels, tr, te, spec=FeatureSpec(**spec), window=window, modes=modes)
+            for m in modes:
+                accs[m].append(r[m][0])
+        rec = float(np.mean(accs["recorded"]))
+        yaw = float(np.mean(accs["yaw"])) if "yaw" in accs else rec
+        per[kind] = (rec, yaw, accs["recorded"])
+    score = float(np.mean([min(v[0], v[1]) for v in per.values()]))
+    return score, per
 
 
 def main(argv=None) -> int:
@@ -83,55 +71,36 @@ def main(argv=None) -> int:
     if not DATA.is_dir():
         print(f"no data at {DATA}", file=sys.stderr)
         return 1
-    from class_experiments import describe_all
-
     t_all = time.perf_counter()
-    lines = ["# Recognition settings chosen by cross-validation on training subjects", "",
-             f"Generated by `bench/recog_tuning.py --classes {args.classes}`. Accuracy = DTW 1-NN, "
-             "mean over the inner folds (MSR: leave one of s01–s03 out; Auslan, "
-             f"{args.classes} classes: andrew → john and john → andrew). Test subjects are never used.", ""]
-    for kind in ("msr", "auslan"):
-        entries, trajs, _ = load(kind, args.classes if kind == "auslan" else None)
-        folds = folds_for(kind, entries)
-        rows = []
-        for (sname, smooth), win in itertools.product(SMOOTH.items(), WINDOWS[kind]):
-            opts = {"estimator": "polyfit", "window": win, "degree": 4, "max_gap": 3}
-            if smooth:
-                opts["smooth"] = smooth
-            sigs, _ = describe_all(trajs, opts)
-            for (wname, w), bound, arc, dw in itertools.product(WEIGHTS.items(), BOUNDS, (False, True),
-                                                               DTW_WINDOWS):
-                accs = sig_cv(entries, sigs, folds, w, bound, arc, dw)
-                rows.append((float(np.mean(accs)), sname, win, wname, bound, arc, dw, accs))
-            print(kind, sname, win, max(r[0] for r in rows), flush=True)
-        rows.sort(key=lambda r: -r[0])
-        raw_rows = []
-        for size, arc, dw in itertools.product((False, True), (False, True), DTW_WINDOWS):
-            accs = []
-            for tr, te in folds:
-                f = {i: raw_features(trajs[i], size=size, arc=arc) for i in tr + te}
-                accs.append(nn_accuracy([f[i] for i in tr], [entries[i].label for i in tr],
-                                        [f[i] for i in te], [entries[i].label for i in te], dw))
-            raw_rows.append((float(np.mean(accs)), size, arc, dw, accs))
-        raw_rows.sort(key=lambda r: -r[0])
-        lines += [f"## {kind}", "", f"{len(entries)} recordings, {len(folds)} inner folds.", "",
-                  "### Signature DTW 1-NN (top 12 of " + str(len(rows)) + ", then the old default)", "",
-                  "| CV accuracy | smoothing | polyfit window | channels | bound | arc resample | DTW window "
-                  "| per fold |", "|---|---|---|---|---|---|---|---|"]
-        old = [r for r in rows if r[1] == "none" and r[3] == "all" and r[4] == 1.0 and not r[5]
-               and r[6] == 0.1 and r[2] == WINDOWS[kind][0 if kind == "msr" else 1]]
-        for r in rows[:12] + old:
-            lines.append(f"| {100 * r[0]:.1f} % | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]} | "
-                         + ", ".join(f"{100 * a:.1f}" for a in r[7]) + " |")
-        lines += ["", "### Raw-position DTW 1-NN", "",
-                  "| CV accuracy | size-normalised | arc resample | DTW window | per fold |",
-                  "|---|---|---|---|---|"]
-        for r in raw_rows:
-            lines.append(f"| {100 * r[0]:.1f} % | {r[1]} | {r[2]} | {r[3]} | "
-                         + ", ".join(f"{100 * a:.1f}" for a in r[4]) + " |")
-        lines.append("")
-        print(kind, "best sig", rows[0][:7], "best raw", raw_rows[0][:4], flush=True)
-    lines.append(f"Total run time {time.perf_counter() - t_all:.0f} s on a shared 2-core machine.")
+    data = {"msr": load("msr"), "auslan": load("auslan", args.classes)}
+    rows = []
+    for inv in ("yaw", "none", "rotation"):
+        for spec, win in settings(inv):
+            score, per = cv_score(data, spec, win, inv)
+            rows.append((score, inv, spec, win, per))
+            print(f"{score:.3f}", inv, spec, win, {k: v[:2] for k, v in per.items()}, flush=True)
+    lines = ["# Recognition defaults chosen by cross-validation on training subjects", "",
+             f"Generated by `bench/recog_tuning.py --classes {args.classes}`. DTW 1-NN, leave one "
+             "training subject out: MSR s01–s03 (3 folds), Auslan andrew/john on "
+             f"{args.classes} signs (2 folds). Test subjects (MSR s04–s06, Auslan adam) never "
+             "enter. Score = mean over the two datasets of min(as recorded, validation recordings "
+             "turned about the vertical); for yaw/rotation invariance the two are equal by "
+             "construction. All settings: 32 arc-length samples, symmetric2, ranked by ū.", "",
+             "| score | invariance | features | smooth σ | z weight | window | MSR rec / yaw "
+             "| Auslan rec / yaw |",
+             "|---|---|---|---|---|---|---|---|"]
+    rows.sort(key=lambda r: -r[0])
+    for score, inv, spec, win, per in rows:
+        m, a = per["msr"], per["auslan"]
+        lines.append(f"| {100 * score:.1f} % | {inv} | {spec['features']} | {spec['smooth']} | "
+                     f"{spec['vertical_weight']} | {win} | {100 * m[0]:.1f} / {100 * m[1]:.1f} "
+                     f"| {100 * a[0]:.1f} / {100 * a[1]:.1f} |")
+    lines += ["", "## Selection", ""]
+    for inv in ("yaw", "none", "rotation"):
+        best = next(r for r in rows if r[1] == inv)
+        lines.append(f"- best `{inv}`: {best[2]}, window {best[3]} (score {100 * best[0]:.1f} %)")
+    lines += ["", f"Default (overall best): `{rows[0][1]}`, {rows[0][2]}, window {rows[0][3]}.", "",
+              f"Total run time {time.perf_counter() - t_all:.0f} s on a shared 2-core machine."]
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("wrote", args.out)
     return 0

@@ -207,7 +207,7 @@ def test_describe_for_class_smoothing_option() -> None:
 @pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")
 def test_real_msr_subject_independent_tuned_vs_default() -> None:
     """MSR Action3D right hand, train s01–s03 / test s04–s06 (153 queries, 20 classes, chance
-    5 %). The settings chosen by cross-validation on s01–s03 (bench/recog_tuning.py: wavelet
+    5 %). The settings chosen by cross-validation on s01–s03 (bench/signature_tuning.py: wavelet
     smoothing, window 15, κ only, bound 2, arc resampling) beat the old default (all channels,
     bound 1, no resampling, window 11) on the unseen subjects: measured 16.3 % → 23.5 %."""
     from trajsig.importers import EmptyRecordingError, iter_msr, read_msr_skeleton

@@ -151,7 +151,7 @@ def test_bad_input_one_line_errors(workdir, capsys, tmp_path) -> None:
 
 
 def test_learn_with_tuned_dtw_options(workdir, capsys, tmp_path) -> None:
-    """The cross-validated MSR settings (bench/results/recog_tuning.md) reach the CLI: arc-length
+    """The cross-validated MSR settings (bench/results/signature_tuning.md) reach the CLI: arc-length
     resampling, curvature-only DTW, wavelet smoothing, window 15."""
     _, train, test, _ = workdir
     model = tmp_path / "tuned.npz"

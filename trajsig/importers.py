@@ -20,7 +20,9 @@ Two datasets (see ``../shared/data/README.md`` for origin, terms and citations):
 
 Each importer writes one trajectory CSV per recording and a manifest CSV with the columns
 ``path,label,subject`` (paths relative to the manifest's folder) followed by optional columns
-(``session``, ``repetition``, ``source``, ``frames``).
+(``session``, ``repetition``, ``source``, ``frames``, ``up``). ``up`` is the sensor's up
+direction in the trajectory's coordinates as ``"X Y Z"`` (both datasets: ``0 1 0``, +y up), read
+by ``learn``/``classify`` for recognition invariant to turns about the vertical.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ MSR_ACTIONS = {
     16: "jogging", 17: "tennis swing", 18: "tennis serve", 19: "golf swing", 20: "pick up and throw",
 }
 MANIFEST_COLUMNS = ("path", "label", "subject")
+SENSOR_UP = {"auslan": "0 1 0", "msr": "0 1 0"}
+"""Up direction of each dataset's sensor frame (manifest column ``up``)."""
 _MSR_NAME = re.compile(r"^a(\d+)_s(\d+)_e(\d+)_skeleton3D\.txt$")
 
 
@@ -333,11 +337,12 @@ def import_dataset(kind: str, src: str | os.PathLike[str], out_dir: str | os.Pat
             continue
         save_trajectory(traj, out / rel)
         entries.append(ManifestEntry(path=rel, label=label, subject=subject,
-                                     extra={**extra, "source": str(f), "frames": str(len(traj))},
+                                     extra={**extra, "source": str(f), "frames": str(len(traj)),
+                                            "up": SENSOR_UP[kind]},
                                      base=out.resolve()))
     if not entries:
         raise InputError(f"{src}: no usable recordings ({len(skipped)} skipped)")
-    extra_cols = ("session" if kind == "auslan" else "repetition", "source", "frames")
+    extra_cols = ("session" if kind == "auslan" else "repetition", "source", "frames", "up")
     manifest = out / "manifest.csv"
     write_manifest(entries, manifest, extra_cols)
     return ImportReport(manifest=manifest, entries=tuple(entries), skipped=tuple(skipped))

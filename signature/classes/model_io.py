@@ -12,7 +12,7 @@ import numpy as np
 from trajsig.signature.atomic import atomic_path
 from trajsig.signature.classes.asinh_scaling import AsinhScaling
 from trajsig.signature.classes.class_model import MODEL_FORMAT, MODEL_FORMAT_VERSION, ClassModel
-from trajsig.signature.classes.model_set import ClassModelSet, Template
+from trajsig.signature.classes.model_set import ClassModelSet, MotionTemplate, Template
 from trajsig.signature.errors import FileFormatError
 from trajsig.signature.signature_type import Signature
 
@@ -36,6 +36,7 @@ def save_models(models: ClassModelSet, path: str | os.PathLike[str]) -> None:
         "meta_json": np.array(json.dumps({
             "describe_options": dict(models.describe_options), "dtw_options": dict(models.dtw_options),
             "metadata": dict(models.metadata), "scaling": models.scaling.to_dict(),
+            "recognition": dict(models.recognition),
         }, sort_keys=True)),
     }
     for i, m in enumerate(models.models.values()):
@@ -69,6 +70,13 @@ def save_models(models: ClassModelSet, path: str | os.PathLike[str]) -> None:
         arrays["tmpl_values"] = np.vstack(cols)
         arrays["tmpl_has_speed"] = np.array([s.speed is not None for s in sigs])
         arrays["tmpl_estimator"] = np.array([s.estimator for s in sigs], dtype=str)
+    if models.motion_templates:
+        mt = models.motion_templates
+        lens = np.array([tp.features.shape[0] for tp in mt], dtype=np.int64)
+        arrays["mtmpl_labels"] = np.array([tp.label for tp in mt], dtype=str)
+        arrays["mtmpl_names"] = np.array([tp.name for tp in mt], dtype=str)
+        arrays["mtmpl_offsets"] = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+        arrays["mtmpl_values"] = np.vstack([tp.features for tp in mt])
     with atomic_path(path) as tmp:
         np.savez_compressed(tmp, **arrays)
 
@@ -116,6 +124,12 @@ def load_models(path: str | os.PathLike[str]) -> ClassModelSet:
                     sig = Signature(t=tt[sl], kappa=v[:, 0], kappa_s=v[:, 1], tau=v[:, 2], tau_s=v[:, 3],
                                     speed=v[:, 4] if has_speed[k] else None, estimator=str(est[k]))
                     templates.append(Template(str(lab), str(name), sig))
+            motion: list[MotionTemplate] = []
+            if "mtmpl_offsets" in files:
+                off, vals = z["mtmpl_offsets"], z["mtmpl_values"]
+                for k, (lab, name) in enumerate(zip(z["mtmpl_labels"], z["mtmpl_names"], strict=True)):
+                    motion.append(MotionTemplate(str(lab), str(name),
+                                                 np.array(vals[int(off[k]):int(off[k + 1])])))
     except FileFormatError:
         raise
     except FileNotFoundError:
@@ -124,4 +138,5 @@ def load_models(path: str | os.PathLike[str]) -> ClassModelSet:
         raise FileFormatError(f"{p}: not a readable class-model file ({e})") from None
     return ClassModelSet(models=models, scaling=scaling, templates=tuple(templates),
                          describe_options=meta.get("describe_options", {}),
-                         dtw_options=meta.get("dtw_options", {}), metadata=meta.get("metadata", {}))
+                         dtw_options=meta.get("dtw_options", {}), metadata=meta.get("metadata", {}),
+                         motion_templates=tuple(motion), recognition=meta.get("recognition", {}))

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 from trajsig.signature.classes.asinh_scaling import AsinhScaling
 from trajsig.signature.classes.class_model import ClassModel, fit_class_model, fit_scaling, prepare_instances
 from trajsig.signature.errors import InputError
@@ -28,6 +29,16 @@ class Template:
 
 
 @dataclass(frozen=True, eq=False)
+class MotionTemplate:
+    """A labelled training recording kept as unstandardised motion features (M, C) for
+    position-based recognition (:mod:`~trajsig.signature.classes.motion_classifier`)."""
+
+    label: str
+    name: str
+    features: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class ClassModelSet:
     """Per-label class models sharing one channel scaling, plus DTW templates.
 
@@ -39,6 +50,10 @@ class ClassModelSet:
             query trajectory is described the same way.
         dtw_options: DTW matching options for the templates (JSON; read by ``signature.classes.classify``).
         metadata: free JSON (trajsig version, manifest, ...).
+        motion_templates: training recordings as motion features (position-based recognition).
+        recognition: how ``classify --method dtw`` recognises (JSON): ``{"features": "signature"}``
+            for signature DTW, else the :class:`MotionClassifier` options (feature spec with its
+            invariance, spreads, window) and ``up``, the learn-time default up direction.
     """
 
     models: Mapping[str, ClassModel]
@@ -47,13 +62,16 @@ class ClassModelSet:
     describe_options: Mapping[str, Any] = field(default_factory=dict)
     dtw_options: Mapping[str, Any] = field(default_factory=dict)
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    motion_templates: tuple[MotionTemplate, ...] = ()
+    recognition: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.models:
             raise InputError("a class-model set needs at least one class")
         object.__setattr__(self, "models", MappingProxyType(dict(self.models)))
         object.__setattr__(self, "templates", tuple(self.templates))
-        for name in ("describe_options", "dtw_options", "metadata"):
+        object.__setattr__(self, "motion_templates", tuple(self.motion_templates))
+        for name in ("describe_options", "dtw_options", "metadata", "recognition"):
             d = dict(getattr(self, name))
             json.dumps(d)
             object.__setattr__(self, name, MappingProxyType(d))
@@ -76,7 +94,9 @@ def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
                      names: Sequence[str] | None = None, keep_templates: bool = True,
                      describe_options: Mapping[str, Any] | None = None,
                      dtw_options: Mapping[str, Any] | None = None,
-                     metadata: Mapping[str, Any] | None = None, **fit_options: Any) -> ClassModelSet:
+                     metadata: Mapping[str, Any] | None = None,
+                     motion_templates: Sequence[MotionTemplate] = (),
+                     recognition: Mapping[str, Any] | None = None, **fit_options: Any) -> ClassModelSet:
     """Fit one :class:`ClassModel` per label with a shared channel scaling.
 
     ``fit_options`` go to :func:`fit_class_model` (``components``, ``normalise``, ``align``,
@@ -106,4 +126,5 @@ def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
                           for i, lab in enumerate(labels))
     return ClassModelSet(models=models, scaling=scaling, templates=templates,
                          describe_options=describe_options or {}, dtw_options=dtw_options or {},
+                         motion_templates=tuple(motion_templates), recognition=recognition or {},
                          metadata=metadata or {})

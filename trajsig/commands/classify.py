@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--manifest", required=True, help="CSV with a path column (label optional)")
     p.add_argument("-o", "--output", required=True, help="predictions CSV")
     p.add_argument("--method", choices=METHODS, default="dtw", help="dtw (default) or likelihood")
+    p.add_argument("--up", default=None, metavar="X,Y,Z",
+                   help="up direction of recordings whose manifest row has no 'up' value (default: "
+                   "the model's, else +y)")
     p.add_argument("--k", type=positive_int, default=None,
                    help="dtw: neighbours voting (default: the model's)")
     p.add_argument("--dtw-window", type=fraction, default=None, metavar="F",
@@ -42,10 +45,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    check_outputs([args.output], [args.model, args.manifest], args.force)
-    models = load_models(args.model)
-    entries = read_manifest(args.manifest, require_label=False)
+def motion_predictions(models, entries, args: argparse.Namespace) -> list:
+    """Predictions of position-based recognition (no description needed), one per entry."""
+    from trajsig.commands.learn import load_recordings, parse_up_text
+    from trajsig.signature.classes.motion_classifier import MotionClassifier
+
+    opts = dict(models.recognition)
+    mt = models.motion_templates
+    try:
+        clf = MotionClassifier.from_options(
+            {**opts, "window": args.dtw_window or opts.get("window")},
+            [t.features for t in mt], [t.label for t in mt], [t.name for t in mt])
+    except ValueError as e:
+        raise CommandError(f"{args.model}: {e}") from None
+    up = args.up or (",".join(map(str, opts["up"])) if opts.get("up") else None)
+    if up is not None:
+        parse_up_text(up)
+    preds = []
+    for e, rec in zip(entries, load_recordings(entries, up), strict=True):
+        try:
+            preds.append(clf.classify(rec))
+        except ValueError as ex:
+            print(f"trajsig classify: warning: {e.path}: {ex}", file=sys.stderr)
+            preds.append(None)
+    return preds
+
+
+def signature_predictions(models, entries, args: argparse.Namespace) -> list:
+    """Predictions by signature DTW or class likelihood (each query described like the training data)."""
     clf = None
     if args.method == "dtw":
         try:
@@ -59,10 +86,7 @@ def run(args: argparse.Namespace) -> int:
     sigs, skipped = describe_entries(entries, options, what="classify: describe")
     for path, why in skipped[:10]:
         print(f"trajsig classify: warning: cannot describe {path}: {why}", file=sys.stderr)
-    out = io.StringIO()
-    w = csv.writer(out, lineterminator="\n")
-    w.writerow(["path", "label", "predicted", "score", "method", "neighbour"])
-    n_lab = n_ok = 0
+    preds = []
     for e, sig in zip(entries, sigs, strict=True):
         pred = None
         if sig is not None:
@@ -70,6 +94,22 @@ def run(args: argparse.Namespace) -> int:
                 pred = classify(sig, models, args.method, dtw_classifier=clf)
             except ValueError as ex:
                 print(f"trajsig classify: warning: {e.path}: {ex}", file=sys.stderr)
+        preds.append(pred)
+    return preds
+
+
+def run(args: argparse.Namespace) -> int:
+    check_outputs([args.output], [args.model, args.manifest], args.force)
+    models = load_models(args.model)
+    entries = read_manifest(args.manifest, require_label=False)
+    motion = (args.method == "dtw" and models.motion_templates
+              and models.recognition.get("features", "signature") != "signature")
+    preds = (motion_predictions if motion else signature_predictions)(models, entries, args)
+    out = io.StringIO()
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(["path", "label", "predicted", "score", "method", "neighbour"])
+    n_lab = n_ok = 0
+    for e, pred in zip(entries, preds, strict=True):
         score = "" if pred is None or not math.isfinite(pred.score) else repr(float(pred.score))
         w.writerow([e.path, e.label, "" if pred is None else pred.label, score, args.method,
                     "" if pred is None or pred.neighbour is None else pred.neighbour])

@@ -8,6 +8,7 @@ with ``trajsig classify``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -76,6 +77,86 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
                    "default none)")
 
 
+def add_recognition_arguments(parser: argparse.ArgumentParser) -> None:
+    """Recognition features and invariance of ``classify --method dtw`` (stored in the model)."""
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC
+    from trajsig.signature.matching.motion_features import FEATURE_SETS, INVARIANCES
+
+    g = parser.add_argument_group("recognition (classify --method dtw; docs/matching.md)")
+    g.add_argument("--features", choices=FEATURE_SETS, default=None,
+                   help=f"what DTW matches: positions (rotation-aligned per pair under yaw/rotation), "
+                   f"positions + invariant channels, invariant channels only, or the paper's signature "
+                   f"(default {DEFAULT_SPEC.features}, chosen by bench/recog_tuning.py)")
+    g.add_argument("--invariance", choices=INVARIANCES, default=None,
+                   help=f"rotations recognition ignores: none, yaw (about the vertical; needs the up "
+                   f"direction) or rotation (all); translation is always removed (default "
+                   f"{DEFAULT_SPEC.invariance})")
+    g.add_argument("--up", default=None, metavar="X,Y,Z",
+                   help="up direction of recordings whose manifest row has no 'up' column value "
+                   "(default +y: MSR Action3D, Auslan PowerGlove; OpenCV camera frames: 0,-1,0)")
+
+
+def recognition_spec(args: argparse.Namespace):
+    """The :class:`FeatureSpec` of ``--features``/``--invariance`` (tuned defaults per invariance),
+    or None for ``--features signature``."""
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC, TUNED_SPECS
+
+    if args.features == "signature":
+        return None
+    inv = args.invariance or DEFAULT_SPEC.invariance
+    spec = TUNED_SPECS[inv]
+    try:
+        return spec if args.features is None else dataclasses.replace(spec, features=args.features)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+
+
+def load_recordings(entries: Sequence[ManifestEntry], up: str | None):
+    """One :class:`Recording` per manifest row (the row's ``up`` column, else ``up``, else +y)."""
+    from trajsig.signature.classes.motion_classifier import Recording
+    from trajsig.signature.matching.motion_features import parse_up
+
+    recs = []
+    for e in entries:
+        traj = load_trajectory(e.resolve())
+        try:
+            u = parse_up(e.extra.get("up") or up)
+        except ValueError as ex:
+            raise CommandError(f"{e.path}: {ex}") from None
+        recs.append(Recording(traj.t, traj.xyz, tuple(float(x) for x in u)))
+    return recs
+
+
+def motion_templates(entries: Sequence[ManifestEntry], spec, window: float, up: str | None):
+    """(MotionTemplate tuple, recognition options) of the manifest rows; rows whose recording has
+    fewer than 2 valid samples are left out with a warning."""
+    from trajsig.signature.classes.model_set import MotionTemplate
+    from trajsig.signature.classes.motion_classifier import MotionClassifier, recording_features
+
+    feats, keep = [], []
+    for e, rec in zip(entries, load_recordings(entries, up), strict=True):
+        try:
+            feats.append(recording_features(rec, spec))
+            keep.append(e)
+        except ValueError as ex:
+            print(f"trajsig learn: warning: no recognition template for {e.path}: {ex}", file=sys.stderr)
+    if not keep:
+        raise CommandError("no recording has 2 valid samples for a recognition template")
+    clf = MotionClassifier.from_features(feats, [e.label for e in keep], spec=spec, window=window)
+    tmpl = tuple(MotionTemplate(e.label, e.path, f) for e, f in zip(keep, feats, strict=True))
+    return tmpl, {**clf.options(), "up": None if up is None else list(map(float, parse_up_text(up)))}
+
+
+def parse_up_text(up: str) -> tuple[float, float, float]:
+    """``--up`` text as a unit vector (one-line error otherwise)."""
+    from trajsig.signature.matching.motion_features import parse_up
+
+    try:
+        return tuple(float(x) for x in parse_up(up))  # type: ignore[return-value]
+    except ValueError as e:
+        raise CommandError(f"--up: {e}") from None
+
+
 def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
     """The describe options of ``--estimator``/``--max-gap``/``--window``/``--degree``/``--smooth``."""
     smooth = getattr(args, "smooth", "none")
@@ -114,7 +195,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Gaussian mixture over [time, kappa, kappa_s, tau, tau_s, speed] rows (time-normalised, "
         "length-normalised, asinh-scaled; optionally DTW-aligned to the class medoid) is fitted "
         "with the number of components chosen by BIC. The model file (NPZ, no pickles) also holds "
-        "the training signatures as templates for 'trajsig classify --method dtw'.",
+        "the training recordings as templates for 'trajsig classify --method dtw': by default "
+        "positions matched by DTW with a rotation about the vertical fitted per pair (see "
+        "--features, --invariance).",
     )
     p.add_argument("--manifest", required=True, help="CSV with columns path,label[,subject,...]")
     p.add_argument("-o", "--output", required=True, help="model file (.npz)")
@@ -137,12 +220,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "(default 1, in robust-scale units)")
     d.add_argument("--arc-resample", action="store_true",
                    help="resample signatures uniformly in arc length before DTW (removes timing "
-                   "differences; bench/results/recog_tuning.md)")
+                   "differences; bench/results/signature_tuning.md)")
     d.add_argument("--dtw-weights", type=float_list(4, "--dtw-weights"), default=None,
                    metavar="WK,WKS,WT,WTS", help="channel weights of kappa, kappa_s, tau, tau_s in the DTW "
                    "cost (default 1,1,1,1; 1,0,0,0 matches on curvature alone)")
     d.add_argument("--k", type=positive_int, default=1, help="neighbours for the DTW vote (default 1)")
     d.add_argument("--no-templates", action="store_true", help="do not store DTW templates")
+    add_recognition_arguments(p)
     add_describe_arguments(p)
     p.add_argument("--strict", action="store_true",
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
@@ -175,9 +259,16 @@ def run(args: argparse.Namespace) -> int:
         base = FeatureScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
     dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k, base=base,
                            arc_resample=args.arc_resample)
+    spec = recognition_spec(args)
+    if args.up is not None:
+        parse_up_text(args.up)
+    mtmpl, recog = (), {"features": "signature"}
+    if spec is not None and not args.no_templates:
+        mtmpl, recog = motion_templates(entries, spec, args.dtw_window, args.up)
     try:
         models = fit_class_models(
             s_list, labels, names=names, keep_templates=not args.no_templates,
+            motion_templates=mtmpl, recognition=recog,
             describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,

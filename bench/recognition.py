@@ -1,0 +1,181 @@
+"""Recognition on people the training never saw, as recorded and with the camera moved (issue 14).
+Writes ``bench/results/recognition.md`` and confusion-matrix PNGs ``bench/results/recognition_*.png``.
+
+Splits (``bench/recog_common.py``): MSR Action3D right hand, s01–s03 → s04–s06; Auslan PowerGlove,
+95 signs, andrew + john → adam (every ``--auslan-every``-th test recording, for time). Each test
+set is classified as recorded, with every recording turned about the vertical (+y) by a random
+angle, and by a random 3-D rotation (seed 0). Methods: DTW 1-NN with every feature set and
+invariance of ``MotionClassifier`` at its cross-validated settings (``TUNED_SPECS``), the raw-
+position baseline (centred positions, no resampling, 10 % band: the issue's "raw-position DTW"),
+and the paper's signature (MSR only: describing ~600 recordings per test set is minutes).
+Nothing here is tuned. Run: ``python bench/recognition.py [--auslan-every 8]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from recog_common import DATA, ROOT, evaluate, load, rotate, test_split
+
+OUT = ROOT / "bench" / "results" / "recognition.md"
+MODES = ("recorded", "yaw", "rotation")
+
+
+def raw_eval(recs, labels, train, test, seed=0):
+    """The raw-position baseline: centred valid positions, DTW 1-NN, 10 % band."""
+    from trajsig.signature.matching.dtw_search import build_templates, knn
+
+    def centred(r):
+        x = r.xyz[np.all(np.isfinite(r.xyz), axis=1)]
+        return x - x.mean(axis=0)
+
+    ts = build_templates([centred(recs[i]) for i in train], [labels[i] for i in train])
+    out = {}
+    for mode in MODES:
+        rng = np.random.default_rng(seed)
+        t0 = time.perf_counter()
+        ok = []
+        for i in test:
+            q = centred(rotate(recs[i], mode, rng))
+            ok.append(knn(q, ts, 1, window=max(1, round(0.1 * len(q)))).labels[0] == labels[i])
+        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
+    return out
+
+
+def signature_eval(recs, labels, train, test, seed=0):
+    """The paper's signature (default describe options, CV-free), DTW 1-NN (``DTWClassifier``)."""
+    from trajsig.signature.classes.classify import DTWClassifier, describe_for_class
+    from trajsig.signature.trajectory import Trajectory
+
+    def sig(r):
+        try:
+            return describe_for_class(Trajectory(r.t, r.xyz))
+        except ValueError:
+            return None
+
+    tr = [(sig(recs[i]), labels[i]) for i in train]
+    tr = [(s, lab) for s, lab in tr if s is not None]
+    clf = DTWClassifier.from_signatures([s for s, _ in tr], [lab for _, lab in tr], arc_resample=True)
+    out = {}
+    for mode in MODES:
+        rng = np.random.default_rng(seed)
+        t0 = time.perf_counter()
+        ok = []
+        for i in test:
+            s = sig(rotate(recs[i], mode, rng))
+            ok.append(s is not None and clf.classify(s).label == labels[i])
+        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
+    return out
+
+
+def confusion_png(labels, test, pred, names, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    idx = {c: k for k, c in enumerate(names)}
+    m = np.zeros((len(names), len(names)))
+    for i, p in zip(test, pred, strict=True):
+        m[idx[labels[i]], idx[p]] += 1
+    m /= np.maximum(m.sum(axis=1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(8, 7) if len(names) <= 25 else (14, 13))
+    im = ax.imshow(m, cmap="viridis", vmin=0, vmax=1)
+    fs = 7 if len(names) <= 25 else 4
+    ax.set_xticks(range(len(names)), names, rotation=90, fontsize=fs)
+    ax.set_yticks(range(len(names)), names, fontsize=fs)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(title, fontsize=9)
+    fig.colorbar(im, ax=ax, fraction=0.046, label="fraction of the true class")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC, TUNED_SPECS
+
+    from trajsig.importers import MSR_ACTIONS
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--auslan-every", type=int, default=8)
+    ap.add_argument("--out", default=str(OUT))
+    args = ap.parse_args(argv)
+    if not DATA.is_dir():
+        print(f"no data at {DATA}", file=sys.stderr)
+        return 1
+    t_all = time.perf_counter()
+    out = Path(args.out)
+    lines = ["# Recognition on unseen people, as recorded and with the camera moved", "",
+             f"`python bench/recognition.py --auslan-every {args.auslan_every}` — "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
+             f"{platform.python_version()}, shared 2-core machine (times per query are wall time under "
+             "load). DTW 1-NN, symmetric2, 10 % band, ranked by ū (Eq. 15). Test sets: as recorded; every "
+             "recording turned about the vertical by a random angle (yaw); by a random 3-D rotation. "
+             "Settings per invariance from `bench/recog_tuning.py` (training subjects only); "
+             f"default of `trajsig learn`: features `{DEFAULT_SPEC.features}`, invariance "
+             f"`{DEFAULT_SPEC.invariance}`.", ""]
+    for kind in ("msr", "auslan"):
+        entries, recs = load(kind)
+        labels = [e.label for e in entries]
+        train, test = test_split(kind, entries)
+        if kind == "auslan":
+            test = test[::args.auslan_every]
+        title = ("MSR Action3D right hand, s01–s03 → s04–s06" if kind == "msr" else
+                 f"Auslan PowerGlove, 95 signs, andrew + john → adam (every {args.auslan_every}th)")
+        lines += [f"## {title}", "", f"{len(train)} templates, {len(test)} test recordings.", "",
+                  "| method | features | invariance | as recorded | yaw-rotated | 3-D rotated | ms/query |",
+                  "|---|---|---|---:|---:|---:|---:|"]
+        res = {"raw": raw_eval(recs, labels, train, test)}
+        rows = [("raw-position DTW (baseline)", "centred xyz", "none", res["raw"])]
+        default_pred = None
+        for inv, base in TUNED_SPECS.items():
+            for feat in ("position", "position+invariant", "invariant"):
+                spec = dataclasses.replace(base, features=feat)
+                r = evaluate(recs, labels, train, test, spec=spec, modes=MODES, predictions=True)
+                tag = " **(default)**" if spec == DEFAULT_SPEC else ""
+                rows.append((f"motion DTW{tag}", feat, inv, r))
+                if spec == DEFAULT_SPEC:
+                    default_pred = r
+                print(kind, feat, inv, {m: round(v[0], 3) for m, v in r.items()}, flush=True)
+        if kind == "msr":
+            rows.append(("paper's signature, arc-resampled", "signature", "(inherent)",
+                         signature_eval(recs, labels, train, test)))
+        for name, feat, inv, r in rows:
+            lines.append(f"| {name} | {feat} | {inv} | " + " | ".join(f"{100 * r[m][0]:.1f} %" for m in MODES)
+                         + f" | {np.mean([r[m][1] for m in MODES]):.1f} |")
+        names = sorted(set(labels))
+        if default_pred is not None:
+            png = out.parent / f"recognition_{kind}_default.png"
+            confusion_png(labels, test, default_pred["recorded"][2], names, png,
+                          f"{title}: default, as recorded")
+            lines += ["", f"Confusion matrix of the default (as recorded): `{png.name}`.", "",
+                      "Per-class accuracy of the default (as recorded / yaw-rotated):", ""]
+            per = []
+            for c in names:
+                ii = [k for k, i in enumerate(test) if labels[i] == c]
+                if not ii:
+                    continue
+                a = np.mean([default_pred["recorded"][2][k] == c for k in ii])
+                b = np.mean([default_pred["yaw"][2][k] == c for k in ii])
+                nm = MSR_ACTIONS.get(int(c[1:]), c) if kind == "msr" else c
+                per.append(f"{nm} {100 * a:.0f}/{100 * b:.0f}")
+            lines += ["; ".join(per), ""]
+        lines.append("")
+    lines.append(f"Total run time {time.perf_counter() - t_all:.0f} s.")
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("wrote", out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
