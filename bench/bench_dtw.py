@@ -61,7 +61,8 @@ def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
 
 def first_call_seconds() -> float:
     """Import + first DTW call in a fresh interpreter (numba cache warm after the first run)."""
-    code = ("import time; t=time.perf_counter(); import numpy as np; from signature.matching.dtw import dtw; "
+    code = ("import time; t=time.perf_counter(); import numpy as np; "
+            "from trajsig.signature.matching.dtw import dtw; "
             "dtw(np.ones((5,4)), np.zeros((6,4))); print(time.perf_counter()-t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     return float(out.stdout.strip())
@@ -103,6 +104,17 @@ def main() -> None:
          lambda: dtw_distance(a, b, step="symmetric1", metric="sqeuclidean", window=100)),
         ("`dtw_distance` symmetric2 l2, window=100 (vs dtaidistance window=100)", ref_w,
          lambda: dtw_distance(a, b, window=100)),
+    ]
+    c, d = walk(rng, 300), walk(rng, 300)
+    cases += [
+        ("`dtw_distance` symmetric2, l2 (default), 300 × 300", lambda: dtw_ndim.distance_fast(c, d),
+         lambda: dtw_distance(c, d)),
+        ("`dtw` with path (default) vs dtaidistance `warping_path(use_c=True)`, 1000 × 1000",
+         lambda: dtw_ndim.warping_path(a, b, use_c=True), lambda: dtw(a, b)),
+        ("`dtw` with path (default) vs dtaidistance `warping_path(use_c=True)`, 300 × 300",
+         lambda: dtw_ndim.warping_path(c, d, use_c=True), lambda: dtw(c, d)),
+        ("`dtw` with path vs our own `dtw_distance` (path overhead), 1000 × 1000",
+         lambda: dtw_distance(a, b), lambda: dtw(a, b)),
     ]
     rows = [(name, *paired(r, f, pairs)) for name, r, f in cases]
 
@@ -148,18 +160,23 @@ def main() -> None:
     ]
     for name, tr, tf, ratio in rows:
         out.append(f"| {name} | {tr * 1e3:.2f} | {tf * 1e3:.2f} | {ratio:.2f} |")
-    r_same, r_def = rows[0][3], rows[2][3]
+    r_def = rows[2][3]
     out += [
         "",
         f"Same quantity: dtaidistance {ref_val:.10f}, ours {ours_val:.10f} "
         f"(relative difference {abs(ours_val - ref_val) / ref_val:.1e}). dtaidistance is "
         "`dtw_ndim.distance_fast` (C; sqrt of the summed squared L2 along a symmetric1 path).",
-        f"Target (distance-only ≤ 2× dtaidistance): same quantity {r_same:.2f}×, default "
-        f"symmetric2/l2 {r_def:.2f}× — {'met' if max(r_same, r_def) <= 2 else 'NOT met'}.",
+        f"Ratio = our time / dtaidistance's (< 1: ours faster). Issue 16 targets: default distance "
+        f"no slower than dtaidistance on 1000² ({r_def:.2f}: {'met' if r_def <= 1 else 'NOT met'}) and "
+        f"300² ({rows[9][3]:.2f}: {'met' if rows[9][3] <= 1 else 'NOT met'}); distance + path no slower "
+        f"than dtaidistance's C warping_path ({rows[10][3]:.2f}, {rows[11][3]:.2f}: "
+        f"{'met' if max(rows[10][3], rows[11][3]) <= 1 else 'NOT met'}) and ≤ 1.5× our distance-only "
+        f"time ({rows[12][3]:.2f}: {'met' if rows[12][3] <= 1.5 else 'NOT met'}).",
         "The window rows compare with dtaidistance's own window=100 (its band is |i − j| < 100 on "
         "equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
         "",
-        f"Import + first call in a fresh interpreter (wall time; numba on-disk cache warm): {first:.2f} s.",
+        f"Import + first call in a fresh interpreter (wall time; numba on-disk cache warm): {first:.2f} s "
+        f"(target ≤ 1 s: {'met' if first <= 1 else 'NOT met'}).",
         "",
         "## 1-NN search over 1000 templates (symmetric2, l2, rank by ū)",
         "",
@@ -173,8 +190,11 @@ def main() -> None:
         out.append(f"| {label} | {window} | {lb} | {med * 1e3:.1f} | {mx * 1e3:.1f} | {st[0]:.0f} | "
                    f"{st[1]:.0f} | {st[2]:.0f} |")
     worst = max(r[4] for r in search_rows if r[2] == "auto")
-    out += ["", f"Target (1000 templates < 1 s per query) with the default `bounds=\"auto\"`: worst query "
-            f"{worst * 1e3:.0f} ms — {'met' if worst < 1 else 'NOT met'}. `none` is the plain DTW scan with "
+    med10 = max(r[3] for r in search_rows if r[2] == "auto" and r[1] == "10%" and r[0].startswith("40"))
+    out += ["", f"Target (issue 16: 1-NN over 1000 templates ≤ 20 ms per query; Auslan/MSR-like lengths, "
+            f"10 % band, `bounds=\"auto\"`): median {med10 * 1e3:.1f} ms — "
+            f"{'met' if med10 <= 0.02 else 'NOT met'}. "
+            f"Worst query of any `auto` row {worst * 1e3:.0f} ms. `none` is the plain DTW scan with "
             "early abandoning (templates in stored order), for reference.", ""]
     dest = ROOT / "bench" / "results" / "dtw.md"
     dest.parent.mkdir(parents=True, exist_ok=True)
