@@ -4,7 +4,7 @@ same keys as JSON, and ROS ``camera_info`` YAML export.
 Keys (CONTRACTS.md): ``M1, D1, M2, D2`` (intrinsics, distortion), ``R, T`` (x_right = R x_left + T),
 ``E, F, R1, R2, P1, P2, Q``, ``image_width, image_height, square_size, rms``. Optional extension
 keys: ``image_width2, image_height2`` (only when the right image size differs from the left).
-Writes are atomic (temporary file beside the target, then ``os.replace``).
+Writes go through the project's one atomic writer, :mod:`trajsig._fileio`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import cv2
@@ -20,23 +19,15 @@ import numpy as np
 from trajsig.calibration.rectify import rectification_products
 from trajsig.calibration.rig import Camera, RigError, StereoRig
 
+from trajsig._fileio import atomic_write_many, atomic_write_text, not_regular_reason
+
 MATRIX_KEYS = ("M1", "D1", "M2", "D2", "R", "T", "E", "F", "R1", "R2", "P1", "P2", "Q")
 RECT_KEYS = ("R1", "R2", "P1", "P2", "Q")
 REQUIRED = ("M1", "D1", "M2", "D2", "R", "T", "image_width", "image_height")
 
 
-def write_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write UTF-8 ``text`` to ``path`` via a temporary file beside it and ``os.replace``."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+write_atomic = atomic_write_text
+"""The project's one atomic writer (:mod:`trajsig._fileio`; mode 0644 under the usual umask)."""
 
 
 def rig_to_dict(rig: StereoRig) -> dict[str, np.ndarray | float | int]:
@@ -57,35 +48,69 @@ def rig_to_dict(rig: StereoRig) -> dict[str, np.ndarray | float | int]:
     return d
 
 
+MATRIX_SIZES = {"M1": (3, 3), "M2": (3, 3), "R": (3, 3), "T": (3,), "E": (3, 3), "F": (3, 3),
+                "R1": (3, 3), "R2": (3, 3), "P1": (3, 4), "P2": (3, 4), "Q": (4, 4)}
+"""Shapes of the fixed-size matrix keys (D1, D2: 4, 5, 8, 12 or 14 coefficients)."""
+INT_KEYS = ("image_width", "image_height", "image_width2", "image_height2")
+FLOAT_KEYS = ("square_size", "rms")
+MAX_IMAGE_SIDE = 1 << 16
+
+
+def _matrix(d: dict, k: str, source: str) -> np.ndarray:
+    try:
+        a = np.asarray(d[k], dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise RigError(f"{source}: {k} is not a numeric matrix") from None
+    if not np.all(np.isfinite(a)):
+        raise RigError(f"{source}: {k} has NaN or infinite values")
+    want = MATRIX_SIZES.get(k)
+    if want is not None:
+        if a.size != math.prod(want):
+            shape = "x".join(map(str, want))
+            raise RigError(f"{source}: {k} must be {shape} ({math.prod(want)} numbers), got {a.size}")
+        a = a.reshape(want)
+    return a
+
+
+def _whole(d: dict, k: str, source: str) -> int:
+    v = d[k]
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise RigError(f"{source}: {k} must be a number of pixels, got {type(v).__name__}")
+    if not (math.isfinite(v) and float(v).is_integer() and 1 <= v <= MAX_IMAGE_SIDE):
+        raise RigError(f"{source}: {k} must be a whole number of pixels in 1..{MAX_IMAGE_SIDE}, got {v!r}")
+    return int(v)
+
+
+def _real(d: dict, k: str, source: str, default: float) -> float:
+    v = d.get(k)
+    if v is None:
+        return default
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise RigError(f"{source}: {k} must be a number, got {type(v).__name__}")
+    if k == "square_size" and not (math.isfinite(v) and v > 0):
+        raise RigError(f"{source}: square_size must be a positive finite number, got {v!r}")
+    return float(v)
+
+
 def rig_from_dict(d: dict, source: str) -> StereoRig:
-    """Build a rig from rig-file keys; raises :class:`RigError` naming ``source``."""
+    """Build a rig from rig-file keys; raises :class:`RigError` naming ``source`` and the key.
+
+    The one schema check of rig files (YAML and JSON): matrices finite and of their shapes,
+    intrinsic matrices invertible, image sizes whole positive numbers (768.9 is refused, not
+    truncated), scalars real numbers."""
     missing = [k for k in REQUIRED if k not in d or d[k] is None]
     if missing:
         raise RigError(f"{source}: rig file lacks key(s) {', '.join(missing)}")
-    try:
-        arr = {k: np.asarray(d[k], dtype=np.float64) for k in MATRIX_KEYS if d.get(k) is not None}
-        w, h = int(d["image_width"]), int(d["image_height"])
-        w2 = int(d.get("image_width2", w) or w)
-        h2 = int(d.get("image_height2", h) or h)
-        sq = d.get("square_size")
-        rms = d.get("rms")
-        sq = 1.0 if sq is None else float(sq)
-        rms = math.nan if rms is None else float(rms)
-    except (TypeError, ValueError) as e:
-        raise RigError(f"{source}: malformed rig value ({e})") from None
-    for k, shape in (("M1", (3, 3)), ("M2", (3, 3)), ("R", (3, 3))):
-        if arr[k].size != 9:
-            raise RigError(f"{source}: {k} must be 3x3, got {arr[k].shape}")
-        arr[k] = arr[k].reshape(shape)
-    if arr["T"].size != 3:
-        raise RigError(f"{source}: T must have 3 elements, got {arr['T'].size}")
-    rect = {}
-    for k in RECT_KEYS:
-        if k in arr:
-            want = {"R1": 9, "R2": 9, "P1": 12, "P2": 12, "Q": 16}[k]
-            if arr[k].size != want:
-                raise RigError(f"{source}: {k} has {arr[k].size} elements, expected {want}")
-            rect[k] = arr[k].reshape({9: (3, 3), 12: (3, 4), 16: (4, 4)}[want])
+    arr = {k: _matrix(d, k, source) for k in MATRIX_KEYS if d.get(k) is not None}
+    w, h = _whole(d, "image_width", source), _whole(d, "image_height", source)
+    w2 = _whole(d, "image_width2", source) if d.get("image_width2") is not None else w
+    h2 = _whole(d, "image_height2", source) if d.get("image_height2") is not None else h
+    sq = _real(d, "square_size", source, 1.0)
+    rms = _real(d, "rms", source, math.nan)
+    for k in ("M1", "M2"):
+        if np.linalg.cond(arr[k]) > 1e12:
+            raise RigError(f"{source}: {k} is singular (not an intrinsic matrix)")
+    rect = {k: arr[k] for k in RECT_KEYS if k in arr}
     try:
         left = Camera(arr["M1"], arr["D1"].reshape(-1), (w, h))
         right = Camera(arr["M2"], arr["D2"].reshape(-1), (w2, h2))
@@ -93,6 +118,8 @@ def rig_from_dict(d: dict, source: str) -> StereoRig:
                          rectification=rect if len(rect) == len(RECT_KEYS) else {})
     except RigError as e:
         raise RigError(f"{source}: {e}") from None
+    except np.linalg.LinAlgError as e:
+        raise RigError(f"{source}: a rig matrix is singular ({e})") from None
 
 
 def rig_to_yaml_text(rig: StereoRig) -> str:
@@ -133,18 +160,19 @@ def _kind(path: Path) -> str:
     raise RigError(f"{path}: rig file must end in .yaml, .yml or .json")
 
 
+def rig_file_text(rig: StereoRig, path: str | os.PathLike[str]) -> str:
+    """The text :func:`save_rig` writes to ``path`` (format chosen by its extension)."""
+    p = Path(path)
+    return rig_to_yaml_text(rig) if _kind(p) == "yaml" else rig_to_json_text(rig)
+
+
 def save_rig(rig: StereoRig, path: str | os.PathLike[str]) -> None:
     """Write ``rig`` to ``path`` (.yaml/.yml: OpenCV FileStorage; .json), atomically."""
-    p = Path(path)
-    text = rig_to_yaml_text(rig) if _kind(p) == "yaml" else rig_to_json_text(rig)
-    write_atomic(p, text)
+    write_atomic(path, rig_file_text(rig, path))
 
 
 def _read_yaml(p: Path) -> dict:
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise RigError(f"{p}: not a text rig file") from None
+    text = _read_rig_text(p)
     if not text.lstrip().startswith("%YAML"):
         # OpenCV needs its header; accept plain YAML that otherwise follows its syntax.
         text = "%YAML:1.0\n---\n" + text
@@ -174,18 +202,44 @@ def _read_yaml(p: Path) -> dict:
         fs.release()
 
 
+def _no_constant(name: str) -> None:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+MAX_RIG_BYTES = 1 << 20
+"""A rig file is a few kB; larger files are refused unread."""
+
+
+def _read_rig_text(p: Path) -> str:
+    why = not_regular_reason(p)
+    if why is not None:
+        raise RigError(f"{p}: rig file not found" if why.startswith("no such")
+                       else f"{p}: {why}, not a rig file")
+    if p.stat().st_size > MAX_RIG_BYTES:
+        raise RigError(f"{p}: {p.stat().st_size} bytes is too large for a rig file")
+    try:
+        return p.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise RigError(f"{p}: not a text rig file") from None
+    except OSError as e:
+        raise RigError(f"{p}: cannot read: {e.strerror}") from None
+
+
 def load_rig(path: str | os.PathLike[str]) -> StereoRig:
     """Read a rig file written by :func:`save_rig` (or by OpenCV's ``stereo_calib`` with both
     intrinsics and extrinsics keys in one file). Raises :class:`RigError` with a one-line message."""
     p = Path(path)
     kind = _kind(p)
-    if not p.is_file():
-        raise RigError(f"{p}: rig file not found")
     if kind == "json":
+        text = _read_rig_text(p)
         try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise RigError(f"{p}: not valid JSON ({e.__class__.__name__})") from None
+            d = json.loads(text, parse_constant=_no_constant)
+        except json.JSONDecodeError as e:
+            raise RigError(f"{p}: not valid JSON (line {e.lineno})") from None
+        except ValueError as e:  # Infinity, NaN
+            raise RigError(f"{p}: not valid JSON ({e})") from None
+        except RecursionError:
+            raise RigError(f"{p}: JSON nested too deeply for a rig file") from None
         if not isinstance(d, dict):
             raise RigError(f"{p}: rig JSON must be an object")
     else:
@@ -219,10 +273,16 @@ def camera_info_yaml(camera: Camera, R_rect: np.ndarray | None = None, P_rect: n
             + mat("rectification_matrix", R_rect) + mat("projection_matrix", P_rect))
 
 
-def save_camera_info(rig: StereoRig, left_path: str | os.PathLike[str],
-                     right_path: str | os.PathLike[str]) -> None:
-    """Write both cameras as ROS camera_info YAML (with the rig's rectification), atomically."""
+def camera_info_texts(rig: StereoRig) -> tuple[str, str]:
+    """Both cameras as ROS camera_info YAML text (with the rig's rectification): (left, right)."""
     rect = dict(rig.rectification) if all(k in rig.rectification for k in RECT_KEYS) \
         else rectification_products(rig)
-    write_atomic(left_path, camera_info_yaml(rig.left, rect["R1"], rect["P1"], "left"))
-    write_atomic(right_path, camera_info_yaml(rig.right, rect["R2"], rect["P2"], "right"))
+    return (camera_info_yaml(rig.left, rect["R1"], rect["P1"], "left"),
+            camera_info_yaml(rig.right, rect["R2"], rect["P2"], "right"))
+
+
+def save_camera_info(rig: StereoRig, left_path: str | os.PathLike[str],
+                     right_path: str | os.PathLike[str]) -> None:
+    """Write both cameras as ROS camera_info YAML (with the rig's rectification): both or neither."""
+    left, right = camera_info_texts(rig)
+    atomic_write_many([(left_path, left.encode("utf-8")), (right_path, right.encode("utf-8"))])

@@ -7,13 +7,18 @@ errors: 2); no traceback unless ``TRAJSIG_DEBUG=1``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+import zipfile
+from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from trajsig import __version__
+from trajsig._fileio import output_policy
 
 # Command name -> (module in trajsig.commands, one-line help), in the order --help lists them.
 # Each module defines register(subparsers), which adds its parser and sets ``func`` (a callable
@@ -81,11 +86,27 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
             importlib.import_module(f"trajsig.commands.{module}").register(sub)
         else:
             sub.add_parser(name, help=help_text, add_help=False)
+    for p in sub.choices.values():
+        if p.get_default("func") is not None:
+            _strict_numbers(p)
     return parser
 
 
+def _strict_numbers(parser: argparse.ArgumentParser) -> None:
+    """Every plain ``type=float`` / ``type=int`` option gets the strict parsers of
+    :mod:`trajsig.cli_common`: no NaN/inf, no ``1_0`` (Python reads it as 10), magnitude at most
+    1e12 (larger values overflow the math), so a bad value is a usage error naming the option."""
+    from trajsig.cli_common import finite_float, strict_int
+
+    for action in parser._actions:
+        if action.type is float:
+            action.type = finite_float
+        elif action.type is int:
+            action.type = strict_int
+
+
 def _error_types() -> tuple[type[BaseException], ...]:
-    types: list[type[BaseException]] = [ValueError, OSError]
+    types: list[type[BaseException]] = [ValueError, OSError, ArithmeticError, zipfile.BadZipFile, EOFError]
     try:
         import cv2
 
@@ -93,6 +114,39 @@ def _error_types() -> tuple[type[BaseException], ...]:
     except ImportError:  # pragma: no cover - cv2 is a hard dependency
         pass
     return tuple(types)
+
+
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM so that ``finally`` blocks clean up as on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_cleans_up() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` for the duration (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _message(e: BaseException) -> str:
+    if isinstance(e, MemoryError):
+        return "not enough memory for this input (see docs/safety.md for the size limits)"
+    if isinstance(e, RecursionError):
+        return "input nested too deeply"
+    if isinstance(e, OverflowError | FloatingPointError):
+        return f"numeric overflow: {e}; input values are too large"
+    from trajsig.cli_common import printable
+
+    return printable(str(e)) or type(e).__name__
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -103,18 +157,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        # One output rule for every command (trajsig._fileio): without --force, creation is
+        # exclusive; with it, only regular files are replaced.
+        with _sigterm_cleans_up(), output_policy(replace_existing=bool(getattr(args, "force", False))):
+            return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
         return 0
     except KeyboardInterrupt:
         print(f"trajsig {args.command}: interrupted", file=sys.stderr)
         return 130
-    except _error_types() as e:
+    except Terminated:
+        print(f"trajsig {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    except (*_error_types(), MemoryError, RecursionError) as e:
         if os.environ.get("TRAJSIG_DEBUG"):
             raise
-        msg = " ".join(str(e).split()) or type(e).__name__
-        print(f"trajsig {args.command}: error: {msg}", file=sys.stderr)
+        print(f"trajsig {args.command}: error: {_message(e)}", file=sys.stderr)
         return 1
 
 
