@@ -31,6 +31,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "learn",
     "generate",
     "classify",
+    "batch",
 )
 
 
