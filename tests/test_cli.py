@@ -10,7 +10,7 @@ import pytest
 from trajsig.cli import COMMAND_MODULES, main
 
 COMMANDS = ("calibrate", "track", "smooth", "describe", "reproduce", "compare", "run", "demo", "view",
-            "import", "learn", "generate", "classify")
+            "import", "learn", "generate", "classify", "batch")
 
 
 def test_every_contract_command_is_registered():
