@@ -56,6 +56,7 @@ from trajsig.signature.estimation import degenerate as dg
 from trajsig.signature.estimation.joint import LOST as JOINT_LOST
 from trajsig.signature.estimation.joint import joint_signature
 from trajsig.signature.estimation.noise import choose_windows, extent, noise_sigma
+from trajsig.signature.estimation.options import Estimator
 from trajsig.signature.estimation.polyfit import (
     MAX_DERIV,
     Invariants,
@@ -66,12 +67,11 @@ from trajsig.signature.estimation.polyfit import (
     uniform_weights,
 )
 from trajsig.signature.estimation.uncertainty import invariant_se
-from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, nan_runs, split_segments
+from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
 
 MIN_SAMPLES = 7
-ESTIMATORS = ("polyfit", "joint")
 KAPPA_FLOOR_FACTOR = 3.0
 """τ is undefined where κ < this × the curvature noise level."""
 STOP_FACTOR = 3.0
@@ -97,7 +97,7 @@ def _prepare(traj: Trajectory, max_gap: int) -> tuple[Trajectory, int, int]:
     first = int(np.argmax(valid))
     last = len(valid) - int(np.argmax(valid[::-1]))
     inner = filled.slice(first, last)
-    runs = nan_runs(inner.valid)
+    runs = true_runs(~inner.valid)
     if runs.size:
         a, b = (int(v) for v in runs[0])
         raise InputError(
@@ -380,8 +380,10 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         InputError: all NaN, a gap longer than ``max_gap``, bad parameters.
         TooShortError: fewer than 7 valid samples.
     """
-    if estimator not in ESTIMATORS:
-        raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(ESTIMATORS)})")
+    try:
+        estimator = Estimator(estimator).value  # a plain str in the signature
+    except ValueError:
+        raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(Estimator)})") from None
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise InputError(f"noise must be a non-negative number, got {noise}")
     inner, trim0, trim1 = _prepare(traj, max_gap)
