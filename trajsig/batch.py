@@ -238,9 +238,10 @@ def run_options(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
 
 
 def check_run_options(opts: Mapping[str, Any]) -> None:
-    """The checks ``trajsig run`` makes on its options, once, before any task is sent."""
+    """The checks ``trajsig run`` makes on its options, once, before any task is sent: its range
+    checks and its option builders (tracking, smoothing, describing, the reproduction variant)."""
+    from trajsig.commands import reproduce as reproduce_cmd
     from trajsig.commands import run as run_cmd
-    from trajsig.commands.reproduce import variant_kwargs
 
     ns = argparse.Namespace(**opts)
     if (getattr(ns, "roi_left", None) is None) != (getattr(ns, "roi_right", None) is None):
@@ -251,11 +252,17 @@ def check_run_options(opts: Mapping[str, Any]) -> None:
         raise InputError(f"--image-scale must be in (0, 1], got {ns.image_scale:g}")
     if getattr(ns, "max_frames", None) is not None and ns.max_frames < 1:
         raise InputError(f"--max-frames must be positive, got {ns.max_frames}")
-    if int(getattr(ns, "max_gap", 0)) < 0:
-        raise InputError(f"--max-gap must be non-negative, got {ns.max_gap}")
-    run_cmd.smoothing_options(ns)
-    run_cmd.tracking_config(ns)
-    variant_kwargs(ns)
+    builders = [getattr(run_cmd, n, None) for n in ("tracking_config", "smoothing_steps", "describe_options")]
+    builders.append(getattr(reproduce_cmd, "variant_from_args", None))
+    for build in builders:
+        if build is None:
+            continue
+        try:
+            build(ns)
+        except InputError:
+            raise
+        except ValueError as e:
+            raise InputError(one_line(e)) from None
 
 
 def settings_digest(opts: Mapping[str, Any]) -> str:
@@ -558,7 +565,8 @@ def plan_row(out: Path, rec: Recording, stamp: Mapping[str, Any], digest: str, f
 WARM_MODULES = ("trajsig.commands.run", "trajsig.commands.reproduce", "trajsig.pipeline",
                 "trajsig.calibration.rig_io", "trajsig.capture.stereo_tracking",
                 "trajsig.signature.smoothing", "trajsig.signature.estimation.describe",
-                "trajsig.reproduce.reproduce", "trajsig.reproduce.pose", "trajsig.rerun_log")
+                "trajsig.reproduce.reproduce", "trajsig.reproduce.variant", "trajsig.reproduce.pose",
+                "trajsig.rerun_log")
 
 
 def warm_up() -> None:
