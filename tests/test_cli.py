@@ -9,8 +9,8 @@ import pytest
 
 from trajsig.cli import COMMAND_MODULES, main
 
-COMMANDS = ("calibrate", "track", "smooth", "describe", "reproduce", "compare", "run", "demo", "view",
-            "import", "learn", "generate", "classify", "rig", "batch")
+COMMANDS = ("calibrate", "rig", "track", "smooth", "describe", "reproduce", "compare", "run", "demo", "view",
+            "import", "learn", "generate", "classify", "batch")
 
 
 def test_every_contract_command_is_registered():
