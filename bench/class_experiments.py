@@ -10,7 +10,7 @@ Methods: signature DTW 1-NN (``signature.classes.classify.DTWClassifier``), clas
 (``signature.classes.classify.classify_likelihood``), and two raw-position DTW 1-NN baselines (centred
 x, y, z with a 10 % window; and the raw variant chosen by cross-validation). The description and
 DTW settings per dataset (``DESCRIBE``, ``SIG_DTW``, ``RAW``) were chosen on the training
-subjects only by ``bench/recog_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
+subjects only by ``bench/signature_tuning.py``. Run: ``python bench/class_experiments.py [--classes N]``.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ DATA = ROOT.parent / "shared" / "data" / "trajectories"
 OUT = ROOT / "bench" / "results" / "class_experiments.md"
 
 # Settings per dataset, chosen by cross-validation on the training subjects only
-# (bench/recog_tuning.py → bench/results/recog_tuning.md). SIG_DTW: signature DTW 1-NN channel
+# (bench/signature_tuning.py → bench/results/signature_tuning.md). SIG_DTW: signature DTW 1-NN channel
 # weights [κ, κ_s, τ, τ_s], arctan bound, arc-length resampling, Sakoe–Chiba window (fraction).
 # RAW: the raw-position baseline's CV-chosen variant (size-normalised, arc resampling, window).
 DESCRIBE = {
@@ -51,7 +51,7 @@ DTW_WINDOW = 0.1          # the plain centred raw baseline (as before tuning)
 # The previous run of this script (all four channels, bound 1, no resampling, window 10 %; polyfit
 # window 31 (Auslan) / 11 (MSR), no smoothing), kept as the "before" record.
 DISCUSSION = (
-    'What the tuning found (`bench/results/recog_tuning.md`): the largest single gain is '
+    'What the tuning found (`bench/results/signature_tuning.md`): the largest single gain is '
     'resampling the signatures to uniform arc length before DTW (CV on the training subjects: MSR'
     ' 14 % → 25–34 %, Auslan 6 % → 12–13 %), with a narrow band; without it the band forces the '
     'curvature profiles of instances performed at different speeds out of register. On MSR, κ '
@@ -143,9 +143,9 @@ def raw_features(tr, *, size: bool = False, arc: bool = False) -> np.ndarray:
 
 def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bool = False):
     """Accuracies (and timings) of the methods on one split."""
-    from trajsig.signature.classes.class_model import fit_class_models
+    from trajsig.signature.classes import fit_class_models
     from trajsig.signature.classes.classify import DTWClassifier, classify_likelihood, dtw_options
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
     from trajsig.signature.matching.dtw_search import build_templates, knn
 
     tr = [i for i in train_idx if sigs[i] is not None]
@@ -155,7 +155,7 @@ def evaluate_split(kind, entries, trajs, sigs, train_idx, test_idx, *, align: bo
     t0 = time.perf_counter()
     cfg = SIG_DTW[kind]
     opts = dtw_options(s_tr, window=cfg["window"], arc_resample=cfg["arc_resample"],
-                       base=ChannelScaling(length="arc", bound=cfg["bound"], weights=cfg["weights"]))
+                       base=FeatureScaling(length="arc", bound=cfg["bound"], weights=cfg["weights"]))
     models = fit_class_models(s_tr, l_tr, names=[entries[i].path for i in tr], dtw_options=opts,
                               components=(1, 6), align=align)
     res["fit_s"] = time.perf_counter() - t0
@@ -198,9 +198,9 @@ def class_reproduction(models, entries, sigs, train_idx, opts, max_classes: int 
     from trajsig.signature.classes.classify import describe_for_class
     from trajsig.signature.estimation.options import DescribeOptions
     from trajsig.signature.matching.compare import compare_signatures
-    from trajsig.signature.matching.dtw_cost import ChannelScaling
+    from trajsig.signature.matching.dtw_cost import FeatureScaling
 
-    sc = ChannelScaling.from_dict(models.dtw_options["scaling"])   # the recognition features
+    sc = FeatureScaling.from_dict(models.dtw_options["scaling"])   # the recognition features
 
     def ubar(a, b) -> float:
         return compare_signatures(a, b, scaling=sc, return_path=False).ubar
@@ -286,8 +286,8 @@ def main(argv: list[str] | None = None) -> int:
               "a bag of 3D points*, CVPR Workshops 2010; right hand = joint 12, 15 fps, (0,0,0) frames "
               f"lost. {meta.get('msr', '')}.", "",
               "## Settings (chosen by cross-validation on the training subjects only)", "",
-              "All settings below were chosen by `bench/recog_tuning.py` (results in "
-              "`bench/results/recog_tuning.md`): MSR by leave-one-subject-out over s01–s03 (the test "
+              "All settings below were chosen by `bench/signature_tuning.py` (results in "
+              "`bench/results/signature_tuning.md`): MSR by leave-one-subject-out over s01–s03 (the test "
               "subjects s04–s06 never enter); Auslan on 20 classes by andrew → john and john → andrew, "
               "the training signers of the 'test adam' rotation — clean for that rotation, but the "
               "test signers of the other two rotations took part in the selection (a mild bias there).",

@@ -52,6 +52,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "sampled variants)"),
     "classify": ("classify", "classify trajectories by signature DTW nearest neighbour or class-model "
                  "likelihood"),
+    "batch": ("batch", "run the whole chain on every recording of a manifest, in parallel on Dask (one "
+              "machine or a cluster)"),
 }
 COMMAND_MODULES: tuple[str, ...] = tuple(module for module, _ in COMMANDS.values())
 
