@@ -77,28 +77,34 @@ def signature_eval(recs, labels, train, test, seed=0):
 
 
 def confusion_png(labels, test, pred, names, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Row-normalised confusion matrix as a PNG (Pillow): true class down, predicted across."""
+    from PIL import Image, ImageDraw
 
     idx = {c: k for k, c in enumerate(names)}
     m = np.zeros((len(names), len(names)))
     for i, p in zip(test, pred, strict=True):
         m[idx[labels[i]], idx[p]] += 1
     m /= np.maximum(m.sum(axis=1, keepdims=True), 1)
-    fig, ax = plt.subplots(figsize=(8, 7) if len(names) <= 25 else (14, 13))
-    im = ax.imshow(m, cmap="viridis", vmin=0, vmax=1)
-    fs = 7 if len(names) <= 25 else 4
-    ax.set_xticks(range(len(names)), names, rotation=90, fontsize=fs)
-    ax.set_yticks(range(len(names)), names, fontsize=fs)
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true")
-    ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, fraction=0.046, label="fraction of the true class")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    cell = 24 if len(names) <= 25 else 9
+    left, top = 170, 40
+    size = cell * len(names)
+    img = Image.new("RGB", (left + size + 20, top + size + 170), "white")
+    d = ImageDraw.Draw(img)
+    d.text((10, 10), title + "  (row-normalised; dark = 0, yellow = 1)", fill="black")
+    for r in range(len(names)):
+        for c in range(len(names)):
+            v = m[r, c]
+            col = (int(255 * v), int(40 + 200 * v), int(90 * (1 - v)))
+            x0, y0 = left + c * cell, top + r * cell
+            d.rectangle([x0, y0, x0 + cell - 1, y0 + cell - 1], fill=col)
+        if cell >= 20 or r % 5 == 0:
+            d.text((5, top + r * cell + max(0, cell // 2 - 6)), names[r][:26], fill="black")
+    for c in range(0, len(names), 1 if cell >= 20 else 5):
+        lab = Image.new("RGB", (160, 12), "white")
+        ImageDraw.Draw(lab).text((0, 0), names[c][:26], fill="black")
+        img.paste(lab.rotate(90, expand=True), (left + c * cell + max(0, cell // 2 - 6), top + size + 5))
+    d.text((left, top + size + 160 - 8), "predicted ->", fill="black")
+    img.save(path)
 
 
 def main(argv=None) -> int:
@@ -154,9 +160,14 @@ def main(argv=None) -> int:
             lines.append(f"| {name} | {feat} | {inv} | " + " | ".join(f"{100 * r[m][0]:.1f} %" for m in MODES)
                          + f" | {np.mean([r[m][1] for m in MODES]):.1f} |")
         names = sorted(set(labels))
+        names_shown = names
+        if kind == "msr":
+            names_shown = [f"{c} {MSR_ACTIONS.get(int(c[1:]), '')}" for c in names]
         if default_pred is not None:
             png = out.parent / f"recognition_{kind}_default.png"
-            confusion_png(labels, test, default_pred["recorded"][2], names, png,
+            shown = dict(zip(names, names_shown, strict=True))
+            confusion_png([shown[x] for x in labels], test, [shown[x] for x in default_pred["recorded"][2]],
+                          names_shown, png,
                           f"{title}: default, as recorded")
             lines += ["", f"Confusion matrix of the default (as recorded): `{png.name}`.", "",
                       "Per-class accuracy of the default (as recorded / yaw-rotated):", ""]

@@ -28,9 +28,9 @@ from trajsig.signature.matching.motion_features import FeatureSpec, fit_standard
 from trajsig.signature.matching.rotation_dtw import AlignedTemplates, aligned_nearest, build_aligned_templates
 
 TUNED_SPECS = {
-    "yaw": FeatureSpec(features="position", invariance="yaw", n_points=32),
-    "none": FeatureSpec(features="position", invariance="none", n_points=32),
-    "rotation": FeatureSpec(features="position", invariance="rotation", n_points=32),
+    "yaw": FeatureSpec(features="position", invariance="yaw", n_points=32, smooth=1.0),
+    "none": FeatureSpec(features="position+invariant", invariance="none", n_points=32),
+    "rotation": FeatureSpec(features="position+invariant", invariance="rotation", n_points=32),
 }
 """Best settings per invariance, chosen by leave-one-subject-out cross-validation over training
 subjects only (``bench/recog_tuning.py`` → ``bench/results/recog_tuning.md``)."""
