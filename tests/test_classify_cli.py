@@ -157,7 +157,7 @@ def test_learn_with_tuned_dtw_options(workdir, capsys, tmp_path) -> None:
     model = tmp_path / "tuned.npz"
     assert main(["learn", "--manifest", str(train), "-o", str(model), "--window", "15", "--degree", "4",
                  "--smooth", "wavelet", "--arc-resample", "--dtw-weights", "1,0,0,0", "--dtw-bound", "2",
-                 "--components", "1-4"]) == 0
+                 "--components", "1-4", "--features", "signature"]) == 0
     ms = load_models(model)
     assert dict(ms.describe_options)["smooth"] == [["wavelet", {}]]
     opts = dict(ms.dtw_options)
