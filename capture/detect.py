@@ -23,7 +23,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from trajsig.capture.blob_centre import fill_holes
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.palm import border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
 
 
@@ -140,13 +142,18 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
     colour = not looks_grey(last)
     stack = np.stack(good[:: max(1, len(good) // 5)][:5])
     bg = np.median(stack, axis=0).astype(np.float32)
-    H, W = last.shape[:2]
 
-    def gain(img: np.ndarray) -> float:
-        a = _as_float(img[::8, ::8]).reshape(-1)
-        b = bg[::8, ::8].reshape(-1)
-        ok = b > 10
-        return float(np.median(a[ok] / b[ok])) if np.any(ok) else 1.0
+    def gain(img: np.ndarray) -> np.ndarray:
+        """Global gain per channel against the background (exposure and white-balance drift)."""
+        nch = 1 if img.ndim == 2 else img.shape[2]
+        a = _as_float(img[::8, ::8]).reshape(-1, nch)
+        b = bg[::8, ::8].reshape(-1, nch)
+        out = np.ones(nch, np.float32)
+        for ch in range(nch):
+            ok = b[:, ch] > 10
+            if np.any(ok):
+                out[ch] = np.median(a[ok, ch] / b[ok, ch])
+        return out if img.ndim == 3 else out[0]
 
     fl = _as_float(last) / gain(last)
     fp = _as_float(prev) / gain(prev)
@@ -159,29 +166,67 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
     k3 = np.ones((3, 3), np.uint8)
     fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, k3)
     fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, k3, iterations=2)
-    n, labels, stats, cents = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
     skin = skin_mask(last, c) if colour else None
-    out: list[Candidate] = []
-    max_area = c.max_area_frac * H * W
-    for i in range(1, n):
-        x, y, w, h, a = (int(v) for v in stats[i])
-        if a < c.min_area_px or a > max_area:
-            continue
-        pad = max(2, int(0.3 * max(w, h)))
-        x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + w + pad, W), min(y + h + pad, H)
-        mot = float(motion[y0:y1, x0:x1].mean())
-        if mot < c.min_motion:
-            continue
-        comp = labels[y:y + h, x:x + w] == i
-        sk = float(np.count_nonzero(skin[y:y + h, x:x + w][comp]) / a) if skin is not None else 1.0
-        compact = float(a / (np.pi / 4 * w * h))
-        score = mot * sk * min(compact, 1.0) * np.sqrt(a)
-        if colour and sk < 0.3:
-            continue
-        out.append(Candidate((x, y, w, h), cents[i].astype(np.float64), float(a),
-                             comp.astype(np.uint8) * 255, score, mot, sk, compact))
+    found = (_component_candidate(labels, stats[i], i, motion, skin, c) for i in range(1, n))
+    out = [cd for cd in found if cd is not None]
     out.sort(key=lambda cd: -cd.score)
     return out[: c.max_candidates]
+
+
+def _component_candidate(labels: np.ndarray, stat: np.ndarray, i: int, motion: np.ndarray,
+                         skin: np.ndarray | None, c: DetectConfig) -> Candidate | None:
+    """The scored :class:`Candidate` of foreground component ``i`` (its palm part when a forearm
+    runs to the border or it is too large for a hand), or None when implausible."""
+    H, W = labels.shape
+    max_area = c.max_area_frac * H * W
+    x, y, w, h, a = (int(v) for v in stat)
+    if a < c.min_area_px:
+        return None
+    comp = labels[y:y + h, x:x + w] == i
+    part = _palm_part(comp, (x, y), (W, H))
+    if part is None:
+        return None
+    roundness = min(np.pi * part[2] ** 2 / a, 1.0)
+    centre = None
+    if a > max_area or border_entry(comp, (x, y), (W, H)) is not None:
+        # A hand with its forearm running to the border: the candidate is the palm part.
+        (x, y, w, h), comp, r, centre = part
+        a = int(comp.sum())
+        if a < c.min_area_px or a > max_area:
+            return None
+        roundness = min(np.pi * r ** 2 / a, 1.0)
+    pad = max(2, int(0.3 * max(w, h)))
+    x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + w + pad, W), min(y + h + pad, H)
+    mot = float(motion[y0:y1, x0:x1].mean())
+    if mot < c.min_motion:
+        return None
+    sk = float(np.count_nonzero(skin[y:y + h, x:x + w][comp]) / a) if skin is not None else 1.0
+    if skin is not None and sk < 0.3:
+        return None
+    compact = float(a / (np.pi / 4 * w * h))
+    # Roundness (inscribed disk / area) prefers the palm to pieces of the forearm.
+    score = mot * sk * min(compact, 1.0) * roundness * np.sqrt(a)
+    if centre is None:
+        ys, xs = np.nonzero(comp)
+        centre = np.array([x + xs.mean(), y + ys.mean()])
+    return Candidate((x, y, w, h), centre, float(a),
+                     comp.astype(np.uint8) * 255, score, mot, sk, compact)
+
+
+def _palm_part(comp: np.ndarray, origin: tuple[int, int], size: tuple[int, int]
+               ) -> tuple[tuple[int, int, int, int], np.ndarray, float, np.ndarray] | None:
+    """Box (x, y, w, h), mask, palm radius (px) and (2,) palm centre (image px) of the palm part
+    of a blob (forearm cut away), or None."""
+    m = fill_holes(cv2.copyMakeBorder(comp.astype(np.uint8), 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0))
+    m = m[1:-1, 1:-1]
+    palm = palm_of_mask(m, border_entry(m, origin, size))
+    if palm is None or palm.area < 4:
+        return None
+    ys, xs = np.nonzero(palm.hand)
+    x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+    box = (int(origin[0] + x0), int(origin[1] + y0), int(x1 - x0), int(y1 - y0))
+    return box, palm.hand[y0:y1, x0:x1] > 0, palm.radius, palm.centre + origin
 
 
 def clean_background(frames: Sequence[np.ndarray | None], cand: Candidate) -> np.ndarray:

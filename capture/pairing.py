@@ -14,8 +14,10 @@ from trajsig.calibration.projection import undistort_pixels
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors
 from trajsig.capture.detect import Candidate, DetectConfig, skin_mask
+from trajsig.capture.gating import blob_radius_px, epipolar_gate_px
 from trajsig.capture.sources import StereoFrame
 from trajsig.capture.tracker import Observation, ViewTracker
+from trajsig.capture.view_search import candidates_agree
 
 
 def epipolar_error_px(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray) -> float:
@@ -38,7 +40,7 @@ def epipolar_error_px(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray)
     return float(epipolar_errors(rig, ul, ur)[0])
 
 
-def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], tol_px: float
+def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], tol_px: float | None
                 ) -> tuple[Candidate, Candidate] | None:
     """The left/right detection pair with the best score among epipolar-consistent pairs.
 
@@ -47,9 +49,10 @@ def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], t
     rig : StereoRig
     left, right : list of Candidate
         Scored detections of each view.
-    tol_px : float
-        Epipolar tolerance (undistorted px); blob centroids at detection are rough (motion
-        blur, partial masks), so pairs up to 4 x ``tol_px`` are accepted.
+    tol_px : float or None
+        Epipolar tolerance (undistorted px); None = from the rig and the blob sizes
+        (:func:`capture.gating.epipolar_gate_px`). Blob centroids at detection are rough (motion
+        blur, partial masks), so pairs up to 4 x the tolerance are accepted.
 
     Returns
     -------
@@ -59,7 +62,9 @@ def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], t
     for a in left:
         for b in right:
             e = epipolar_error_px(rig, a.centre, b.centre)
-            if e <= 4 * tol_px:
+            tol = tol_px if tol_px is not None else epipolar_gate_px(
+                rig, (blob_radius_px(np.nan, a.area), blob_radius_px(np.nan, b.area)))
+            if e <= 4 * tol:
                 s = a.score * b.score / (1.0 + e)
                 if s > best_s:
                     best, best_s = (a, b), s
@@ -115,23 +120,15 @@ def update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFram
 
 def detections_agree(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate] | None
                      ) -> bool:
-    """Two successive detections agree: the same compact moving blob in both views.
+    """Two successive stereo detections agree in both views (:func:`candidates_agree`).
 
-    In both views the blob has a similar area and has moved, but by less than a few blob sizes.
     A hand still merged with its "ghost" in the median background (where it rested at the start)
     grows from one detection to the next and is not compact; the tracker waits until three
     detections agree.
     """
     if prev is None or cur is None:
         return False
-    for a, b in zip(prev, cur, strict=True):
-        size = np.sqrt(b.area)
-        d = float(np.hypot(*(b.centre - a.centre)))
-        if not (0.8 <= b.area / a.area <= 1.25 and 0.2 * size <= d <= 3.0 * size):
-            return False
-        if min(a.compactness, b.compactness) < 0.7:
-            return False
-    return True
+    return all(candidates_agree(a, b) for a, b in zip(prev, cur, strict=True))
 
 
 def hand_pixels(img: np.ndarray, cand: Candidate, dcfg: DetectConfig) -> np.ndarray:

@@ -27,6 +27,7 @@ from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors, triangulate
 from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.gating import blob_radius_px, epipolar_gate_px
 from trajsig.capture.pairing import (
     choose_pair,
     detections_agree,
@@ -38,6 +39,7 @@ from trajsig.capture.records import FrameRecord, RecordTable
 from trajsig.capture.sources import StereoFrame, StereoSource
 from trajsig.capture.status import TrackStatus
 from trajsig.capture.tracker import Observation, TrackerConfig, ViewTracker, check_roi
+from trajsig.capture.view_search import ViewSearch
 from trajsig.signature.trajectory import Trajectory
 
 __all__ = ["StereoTrackingConfig", "StereoTrackingSession", "TrackingResult", "choose_pair",
@@ -53,7 +55,8 @@ class StereoTrackingConfig:
     Attributes:
         tracker: per-view tracker parameters; detect: automatic-initialisation parameters.
         epipolar_tol_px: a pair whose centres are farther than this from each other's epipolar
-            lines (mean of the two distances, undistorted px) is lost in that frame.
+            lines (mean of the two distances, undistorted px) is lost in that frame; None (default)
+            = from the rig's RMS and the palm size (:func:`capture.gating.epipolar_gate_px`).
         init_frames: most frames buffered while looking for the hand automatically.
         init_min_frames: first frame count at which detection is tried.
         refine: refine each triangulated point by minimising the reprojection error.
@@ -61,13 +64,13 @@ class StereoTrackingConfig:
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     detect: DetectConfig = field(default_factory=DetectConfig)
-    epipolar_tol_px: float = 3.0
+    epipolar_tol_px: float | None = None
     init_frames: int = 40
     init_min_frames: int = 6
     refine: bool = True
 
     def __post_init__(self) -> None:
-        if not self.epipolar_tol_px > 0:
+        if self.epipolar_tol_px is not None and not self.epipolar_tol_px > 0:
             raise CaptureError("epipolar tolerance must be positive")
         if not 3 <= self.init_min_frames <= self.init_frames:
             raise CaptureError("need 3 <= init_min_frames <= init_frames")
@@ -126,6 +129,8 @@ class StereoTrackingSession:
         self.init_rois: tuple[Roi, Roi] = ((0, 0, 0, 0), (0, 0, 0, 0))
         self._checked = [False, False]
         self._n_epi_fail = 0
+        self._tol = epipolar_gate_px(rig, ())
+        self._search: list[ViewSearch] | None = None
 
     # --- steps ----------------------------------------------------------------------------------
     def check_sizes(self, fr: StereoFrame) -> None:
@@ -147,13 +152,23 @@ class StereoTrackingSession:
             self.check_sizes(fr)
             yield fr
 
+    def tolerance(self, ol: Observation, orr: Observation) -> float:
+        """Epipolar tolerance (undistorted px) for a pair: the user's, else from the rig's RMS and
+        the palm radii (:func:`capture.gating.epipolar_gate_px`); remembered for the next frame."""
+        if self.cfg.epipolar_tol_px is not None:
+            return self.cfg.epipolar_tol_px
+        radii = [blob_radius_px(o.radius, o.area) for o in (ol, orr) if not o.lost]
+        if radii:
+            self._tol = epipolar_gate_px(self.rig, radii)
+        return self._tol
+
     def status_of(self, fr: StereoFrame, ol: Observation, orr: Observation) -> TrackStatus:
         """The pair's :class:`TrackStatus` (the only place it is computed)."""
         if fr.left is None or fr.right is None:
             return TrackStatus.UNREADABLE
         st = TrackStatus.of_views(ol.lost, orr.lost)
-        if st == TrackStatus.TRACKED and epipolar_error_px(self.rig, ol.centre, orr.centre) > \
-                self.cfg.epipolar_tol_px:
+        tol = self.tolerance(ol, orr)
+        if st == TrackStatus.TRACKED and epipolar_error_px(self.rig, ol.centre, orr.centre) > tol:
             return TrackStatus.EPIPOLAR
         return st
 
@@ -178,8 +193,10 @@ class StereoTrackingSession:
         """Track one pair (restart both views at ``windows`` when given) and record it."""
         if windows is not None and fr.left is not None and fr.right is not None:
             ol, orr = self.left.restart(fr.left, windows[0]), self.right.restart(fr.right, windows[1])
+        elif self._search is not None:
+            ol, orr = self.search_step(fr)
         else:
-            ol, orr = update_pair(self.rig, self.left, self.right, fr, self.cfg.epipolar_tol_px)
+            ol, orr = update_pair(self.rig, self.left, self.right, fr, self._tol)
         status = self.status_of(fr, ol, orr)
         self._n_epi_fail = self._n_epi_fail + 1 if status == TrackStatus.EPIPOLAR else 0
         if self._n_epi_fail >= 2:
@@ -207,18 +224,18 @@ class StereoTrackingSession:
         raise CaptureError("no readable stereo pair in the streams")
 
     def detect(self, frames: Iterator[StereoFrame]
-               ) -> tuple[list[StereoFrame], tuple[Candidate, Candidate], int]:
+               ) -> tuple[list[StereoFrame], tuple[Candidate, Candidate] | None, int]:
         """Buffer up to ``init_frames`` pairs until a moving hand is found in both views.
 
         Returns
         -------
-        (buffer, (left candidate, right candidate), index in the buffer of the detection)
+        (buffer, (left candidate, right candidate) or None, index in the buffer of the detection)
         """
         cfg = self.cfg
         buf: list[StereoFrame] = []
         small: list[tuple[np.ndarray | None, np.ndarray | None]] = []
-        prev = prev2 = None
-        prev_i = -1
+        prev = prev2 = last = None
+        last_i = -1
         for fr in frames:
             buf.append(fr)
             small.append((downscaled(fr.left, cfg.detect), downscaled(fr.right, cfg.detect)))
@@ -232,23 +249,27 @@ class StereoTrackingSession:
                 if pair is not None and (n >= cfg.init_frames or confirmed):
                     return buf, pair, n - 1
                 if pair is not None:
-                    prev2, prev, prev_i = prev, pair, n - 1
+                    prev2, prev = prev, pair
+                    last, last_i = pair, n - 1
                 else:
                     prev2 = prev = None
             if n >= cfg.init_frames:
                 break
         if not buf:
             raise CaptureError("the streams contain no frames")
-        if prev is None:
-            raise CaptureError(f"could not find a moving hand in the first {len(buf)} frames of both views; "
-                               "give --roi-left and --roi-right")
-        # buffer full or stream ended: the last detection, even if not yet confirmed
-        return buf, prev, prev_i
+        # buffer full or stream ended: the last detection, even if not yet confirmed (None: none)
+        return buf, last, last_i
 
     def initialise_automatic(self, frames: Iterator[StereoFrame]) -> None:
-        """Find the hand, learn its model, run back to the first frame and track the buffer."""
-        buf, (a, b), k = self.detect(frames)
-        det, dcfg = buf[k], self.cfg.detect
+        """Find the hand, learn its model, run back to the first frame and track the buffer.
+
+        When no stereo pair of detections is found in the buffer (the hand enters one view late,
+        or not at all yet), each view searches on its own (:meth:`search_step`)."""
+        buf, pair, k = self.detect(frames)
+        if pair is None:
+            self.start_view_search(buf)
+            return
+        (a, b), det, dcfg = pair, buf[k], self.cfg.detect
         self.init_frame, self.init_rois = det.index, (a.roi, b.roi)
         self.left.initialise(det.left, a.roi, hand_pixels(det.left, a, dcfg),
                              background=clean_background([bf.left for bf in buf[:k + 1]], a))
@@ -269,6 +290,47 @@ class StereoTrackingSession:
         for bf in buf[start + 1:]:
             self.step(bf)
 
+    def start_view_search(self, buf: list[StereoFrame]) -> None:
+        """Search each view independently from here on, seeded with the buffered frames; the
+        buffered pairs are recorded as they are tracked."""
+        sizes = (self.rig.left.image_size, self.rig.right.image_size)
+        self._search = [ViewSearch(self.cfg.detect, sizes[v], self.cfg.init_frames) for v in (0, 1)]
+        for fr in buf:
+            self.step(fr)
+
+    def _accept_near(self, v: int, other: Observation) -> Callable[[Candidate], bool] | None:
+        if other.lost:
+            return None
+        gate = 4.0 * self._tol
+        if v == 0:
+            return lambda c: epipolar_error_px(self.rig, c.centre, other.centre) <= gate
+        return lambda c: epipolar_error_px(self.rig, other.centre, c.centre) <= gate
+
+    def search_step(self, fr: StereoFrame) -> tuple[Observation, Observation]:
+        """One pair while at least one view has not found the hand yet: tracked views update,
+        the others push the frame into their :class:`ViewSearch` and start tracking once a
+        detection is confirmed (near the epipolar line of the other view's hand if it has one)."""
+        trackers, imgs = (self.left, self.right), (fr.left, fr.right)
+        obs = [trk.update(img) if trk.initialised else _NO_OBS
+               for trk, img in zip(trackers, imgs, strict=True)]
+        for v in (0, 1):
+            if trackers[v].initialised or imgs[v] is None:
+                continue
+            srch = self._search[v]
+            srch.push(imgs[v])
+            cand = srch.detect(self._accept_near(v, obs[1 - v]))
+            if cand is not None:
+                if not trackers[1 - v].initialised:
+                    self.init_frame = fr.index
+                hand = hand_pixels(imgs[v], cand, self.cfg.detect)
+                obs[v] = trackers[v].initialise(imgs[v], cand.roi, hand, background=srch.background(cand))
+                rois = list(self.init_rois)
+                rois[v] = cand.roi
+                self.init_rois = (rois[0], rois[1])
+        if self.left.initialised and self.right.initialised:
+            self._search = None
+        return obs[0], obs[1]
+
     def run(self, roi_left: tuple[float, ...] | None = None, roi_right: tuple[float, ...] | None = None
             ) -> TrackingResult:
         """Initialise (from ROIs or automatically), track every remaining pair, return the result."""
@@ -281,6 +343,9 @@ class StereoTrackingSession:
             self.initialise_automatic(frames)
         for fr in frames:
             self.step(fr)
+        if not (self.left.initialised or self.right.initialised):
+            raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of either "
+                               "view; give --roi-left and --roi-right")
         return self.result()
 
     def result(self) -> TrackingResult:

@@ -24,110 +24,19 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from trajsig.capture.blob_centre import edge_ellipse, hull_blob, moments_centre
+from trajsig.capture.blob_centre import edge_ellipse, fill_holes, hull_blob, moments_centre
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.palm import Palm, border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
+from trajsig.capture.tracker_types import Observation, TrackerConfig, check_roi, clip_rect
 
+__all__ = ["Observation", "TrackerConfig", "ViewTracker", "check_roi"]
 
-@dataclass(frozen=True)
-class TrackerConfig:
-    """Tracker parameters.
-
-    Attributes:
-        hue_bins, sat_bins: hue–saturation histogram size (colour); grey_bins: intensity bins (mono).
-        s_min, v_min, v_max: saturation/value mask (0..255) for colour frames.
-        bp_threshold: back-projection threshold (0..255) for segmentation (128 = p(hand) > 1/2).
-        bp_blur: Gaussian sigma (px) applied to the back-projection before segmentation; evens
-            out colour noise and the blocky chroma of JPEG/MPEG-compressed video (0 = off).
-        search_margin: search region = window grown by this many window sizes on each side.
-        lost_growth: window sizes added to the margin per lost frame.
-        redetect_after: after this many lost frames the whole frame is searched.
-        area_min_ratio, area_max_ratio: plausible component area relative to the reference.
-        min_confidence: frames with lower confidence are lost.
-        min_area_px: smallest component accepted as a hand (px²).
-        camshift_iters: CamShift iterations (criteria count, eps 0.1 px).
-        background: use a static-camera background model (difference to a per-pixel background
-            learnt where the hand is not) for segmentation where that background is known;
-            None = automatic (on for monochrome frames, where an intensity histogram alone cannot
-            separate the hand from a grey background of the same brightness).
-        bg_threshold: grey-level difference (0..255, after flicker compensation) that counts as
-            foreground; bg_rate: background update rate per frame (0..1].
-    """
-
-    hue_bins: int = 30
-    sat_bins: int = 32
-    grey_bins: int = 64
-    s_min: int = 30
-    v_min: int = 25
-    v_max: int = 255
-    bp_threshold: int = 128
-    bp_blur: float = 1.0
-    search_margin: float = 1.0
-    lost_growth: float = 0.75
-    redetect_after: int = 8
-    area_min_ratio: float = 0.6
-    area_max_ratio: float = 1.6
-    min_confidence: float = 0.35
-    min_area_px: int = 40
-    camshift_iters: int = 10
-    background: bool | None = None
-    bg_threshold: float = 8.0
-    bg_rate: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not 0 < self.bp_threshold < 255:
-            raise CaptureError("bp_threshold must be in 1..254")
-        if not 0 < self.area_min_ratio < 1 < self.area_max_ratio:
-            raise CaptureError("need 0 < area_min_ratio < 1 < area_max_ratio")
-
-
-@dataclass(frozen=True)
-class Observation:
-    """The tracker's result for one frame of one view.
-
-    Attributes:
-        centre: (2,) sub-pixel hand centre (px), NaN when lost.
-        camshift_centre: (2,) CamShift rotated-box centre (px), NaN when lost.
-        window: (x, y, w, h) CamShift window (px) or None.
-        box: CamShift rotated box ((cx, cy), (w, h), angle_deg) or None.
-        confidence: 0..1; area: segmented hand area (px²); lost: no usable measurement.
-        search: (x, y, w, h) search region used.
-        radius: palm radius (px; the maximum of the blob's distance transform), NaN if unknown.
-    """
-
-    centre: np.ndarray
-    camshift_centre: np.ndarray
-    window: tuple[int, int, int, int] | None
-    box: tuple[tuple[float, float], tuple[float, float], float] | None
-    confidence: float
-    area: float
-    lost: bool
-    search: tuple[int, int, int, int]
-    radius: float = float("nan")
-
-
-def _clip_rect(x0: float, y0: float, x1: float, y1: float, w: int, h: int) -> tuple[int, int, int, int]:
-    a, b = max(int(np.floor(x0)), 0), max(int(np.floor(y0)), 0)
-    c, d = min(int(np.ceil(x1)), w), min(int(np.ceil(y1)), h)
-    return a, b, max(c - a, 0), max(d - b, 0)
-
-
-def check_roi(roi: tuple[float, float, float, float], image_size: tuple[int, int], name: str = "ROI"
-              ) -> tuple[int, int, int, int]:
-    """Validate an (x, y, w, h) ROI against (width, height); raises :class:`CaptureError`."""
-    if len(roi) != 4:
-        raise CaptureError(f"{name} must be x,y,w,h")
-    x, y, w, h = (round(v) for v in roi)
-    W, H = image_size
-    if w < 4 or h < 4:
-        raise CaptureError(f"{name} {x},{y},{w},{h} is smaller than 4x4 pixels")
-    if x < 0 or y < 0 or x + w > W or y + h > H:
-        raise CaptureError(f"{name} {x},{y},{w},{h} lies outside the {W}x{H} frame")
-    return x, y, w, h
+#: Plausible hand-part area of a blob with a forearm, relative to the running reference.
+ARM_AREA_BAND = (0.4, 2.0)
 
 
 class ViewTracker:
@@ -146,6 +55,8 @@ class ViewTracker:
         self._kernel = np.ones((3, 3), np.uint8)
         self._bg: np.ndarray | None = None          # (H, W) float32 background grey levels
         self._known: np.ndarray | None = None       # (H, W) bool: background observed there
+        self._use_bg = False
+        self._palms: dict[int, tuple[Palm, np.ndarray, bool] | None] = {}
 
     # --- features -------------------------------------------------------------------------
     def _features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -209,16 +120,13 @@ class ViewTracker:
             raise CaptureError(f"ROI {x},{y},{w},{h} holds no usable hand pixels (too dark or grey)")
         # Smooth both histograms a little (noise, small appearance changes), then Bayes ratio.
         k = (3, 3) if not self.mono else (5, 1)
+        self._k = k
         hf = cv2.GaussianBlur(hf.reshape(hf.shape[0], -1) if not self.mono else hf.reshape(1, -1), k, 0)
         hb = cv2.GaussianBlur(hb.reshape(hb.shape[0], -1) if not self.mono else hb.reshape(1, -1), k, 0)
-        pf = hf / hf.sum()
-        pb = hb / max(hb.sum(), 1.0)
-        # Bayes ratio with a background prior weight of 2: a colour must be at least twice as
-        # typical of the hand as of the scene to count as hand.
-        ratio = pf / (pf + 2.0 * pb + 1e-12)
-        ratio[pf < 0.02 * pf.max()] = 0.0
-        lut = (255.0 * ratio).astype(np.float32)
-        self._lut = lut.reshape(-1, 1) if self.mono else lut
+        self._pf, self._pb = hf / hf.sum(), hb / max(hb.sum(), 1.0)
+        self._set_lut()
+        bg_opt = self.config.background
+        self._use_bg = self._needs_background(feat, valid, fg, bg) if bg_opt is None else bg_opt
         self._reset_state(img, (x, y, w, h))
         if self._bg is not None and background is not None:
             if background.shape != (H, W):
@@ -227,18 +135,60 @@ class ViewTracker:
             self._known[:] = True
         return self._observe(img, init=True)
 
+    def _set_lut(self) -> None:
+        """Look-up table p(hand | colour) from the hand and scene histograms."""
+        pf, pb = self._pf, self._pb
+        # Bayes ratio with a background prior weight of 2: a colour must be at least twice as
+        # typical of the hand as of the scene to count as hand.
+        ratio = pf / (pf + 2.0 * pb + 1e-12)
+        ratio[pf < 0.02 * pf.max()] = 0.0
+        lut = (255.0 * ratio).astype(np.float32)
+        self._lut = lut.reshape(-1, 1) if self.mono else lut
+
+    def _adapt_colour(self, crop: np.ndarray, hand: np.ndarray, box: tuple[int, int, int, int]) -> None:
+        """Blend the hand's colour histogram slowly (rate ``colour_rate``) towards the hand pixels
+        just found (white balance, exposure and shading drift)."""
+        rate = self.config.colour_rate
+        if rate <= 0 or self.mono or self._use_bg:
+            return
+        x0, y0, x1, y1 = box
+        feat, valid = self._features(crop[y0:y1, x0:x1])
+        m = (hand > 0).astype(np.uint8) * 255
+        if valid is not None:
+            m &= valid
+        h = self._hist(feat, m)
+        if h.sum() < 20:
+            return
+        h = cv2.GaussianBlur(h.reshape(h.shape[0], -1), self._k, 0)
+        self._pf = (1 - rate) * self._pf + rate * h / h.sum()
+        self._set_lut()
+
+    def _needs_background(self, feat: np.ndarray, valid: np.ndarray | None, fg: np.ndarray, bg: np.ndarray
+                          ) -> bool:
+        """Automatic background-model switch: always for monochrome frames; for colour frames
+        when the learnt colour model does not separate the hand from the scene (a skin-toned desk
+        or wall: the scene's mean p(hand) exceeds a quarter of the hand's)."""
+        if self.mono:
+            return True
+        bp = self._backproject(feat, valid)
+        p_hand = float(bp[fg > 0].mean()) if np.any(fg) else 0.0
+        p_scene = float(bp[bg > 0].mean()) if np.any(bg) else 0.0
+        return p_scene > 0.25 * p_hand
+
+    def _touches_border(self, search: tuple[int, int, int, int], blob: np.ndarray) -> bool:
+        return border_entry(blob, (0, 0), (search[2], search[3])) is not None
+
     def _init_area_ok(self, a: float) -> bool:
         _, _, w, h = self._window
         return a <= 2.0 * w * h
 
     def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False
                      ) -> None:
-        c = self.config
         H, W = img.shape[:2]
         x, y, w, h = window
         pad = max(w, h) // 4 + 2
         self._window = (x, y, w, h)
-        use_bg = self.mono if c.background is None else c.background
+        use_bg = self._use_bg
         if keep_bg and self._bg is not None:
             pass
         elif use_bg:
@@ -248,7 +198,8 @@ class ViewTracker:
             self._known[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = False
         else:
             self._bg = self._known = None
-        self._areas.clear()
+        if not keep_bg:
+            self._areas.clear()             # a restart keeps the hand's reference area
         self._history.clear()
         self._n_lost = 0
         self._frame_no = 0
@@ -343,7 +294,7 @@ class ViewTracker:
         margin = s * (0.5 + c.search_margin + c.lost_growth * self._n_lost)
         if self._n_lost > c.redetect_after:
             margin = float(max(W, H))
-        return _clip_rect(cx - margin, cy - margin, cx + margin, cy + margin, W, H)
+        return clip_rect(cx - margin, cy - margin, cx + margin, cy + margin, W, H)
 
     def _lost(self, search: tuple[int, int, int, int], conf: float = 0.0, area: float = 0.0) -> Observation:
         self._n_lost += 1
@@ -387,18 +338,21 @@ class ViewTracker:
             seg = (bp >= thr).astype(np.uint8)
             seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
             n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
-            cands = self._candidates(n, stats, cents, (sx, sy), ref, pred, init)
+            cands = self._candidates(n, labels, stats, cents, (sx, sy), ref, pred, init)
             too_big = np.isfinite(ref) and np.any(stats[1:, cv2.CC_STAT_AREA] > c.area_max_ratio * ref)
             if cands or not too_big:
                 break
         return search, crop, bp, g, gain, dimg, labels, stats, cents, cands
 
-    def _candidates(self, n: int, stats: np.ndarray, cents: np.ndarray, origin: tuple[int, int], ref: float,
-                    pred: np.ndarray, init: bool) -> list[tuple[int, np.ndarray, float]]:
-        """Components of plausible area near the prediction: (label, centroid px, distance), nearest
-        first."""
+    def _candidates(self, n: int, labels: np.ndarray, stats: np.ndarray, cents: np.ndarray,
+                    origin: tuple[int, int], ref: float, pred: np.ndarray, init: bool
+                    ) -> list[tuple[int, np.ndarray, float]]:
+        """Components of plausible area near the prediction: (label, centre px, distance), nearest
+        first. A component too large for the hand (a forearm attached) is judged by its palm
+        (:mod:`capture.palm`): its centre and hand-part area."""
         c = self.config
         cands = []
+        self._palms = {}
         # With the background model a shaded hand may come in pieces (joined by a convex hull
         # later): accept smaller pieces here; the hull's area is checked by the confidence.
         lo = c.area_min_ratio if self._bg is None else 0.2
@@ -406,11 +360,20 @@ class ViewTracker:
             a = float(stats[i, cv2.CC_STAT_AREA])
             if a < c.min_area_px:
                 continue
-            if np.isfinite(ref) and not (lo * ref <= a <= c.area_max_ratio * ref):
+            cent = cents[i] + origin
+            too_big = (a > c.area_max_ratio * ref) if np.isfinite(ref) else not self._init_area_ok(a)
+            lo_i, hi_i = lo, c.area_max_ratio
+            if too_big:
+                palm = self._component_palm(labels, stats, i, origin)
+                if palm is None or not palm[2]:
+                    continue
+                # The hand part's area follows the palm radius squared: a wider band.
+                a, cent = palm[0].area, palm[0].centre + palm[1] + origin
+                lo_i, hi_i = ARM_AREA_BAND
+            if np.isfinite(ref) and not (lo_i * ref <= a <= hi_i * ref):
                 continue
             if not np.isfinite(ref) and not self._init_area_ok(a):
                 continue
-            cent = cents[i] + origin
             dist = float(np.hypot(cent[0] - pred[0], cent[1] - pred[1]))
             # Gate the jump: the hand cannot be far from the prediction (wider after losses).
             if not init and np.isfinite(ref) and dist > (3.0 + 3.0 * self._n_lost) * np.sqrt(ref):
@@ -419,13 +382,40 @@ class ViewTracker:
         cands.sort(key=lambda cd: cd[2])
         return cands
 
+    def _component_palm(self, labels: np.ndarray, stats: np.ndarray, i: int, origin: tuple[int, int]
+                        ) -> tuple[Palm, np.ndarray, bool] | None:
+        """Palm of component ``i`` of the search crop (cached per measurement), the (2,) offset
+        of its mask in the crop, and whether the blob carries an arm (then the palm is the hand)."""
+        if i in self._palms:
+            return self._palms[i]
+        bx, by, bw, bh = (int(v) for v in stats[i, :4])
+        comp = (labels[by:by + bh, bx:bx + bw] == i).astype(np.uint8)
+        comp = fill_holes(cv2.copyMakeBorder(cv2.morphologyEx(comp, cv2.MORPH_CLOSE, self._kernel),
+                                             1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0))[1:-1, 1:-1]
+        # Where the arm enters: the image border, or the search region's edge (the forearm runs
+        # on out of the region searched).
+        sh, sw = labels.shape
+        entry = border_entry(comp, (bx, by), (sw, sh))
+        palm = palm_of_mask(comp, entry)
+        if palm is None:
+            self._palms[i] = None
+            return None
+        # The palm stands for the hand when the blob runs on to the image border or is too large
+        # for the hand alone (a forearm); a blob that is just a hand keeps the centroid estimators.
+        ref, area = self.reference_area, float(comp.sum())
+        too_big = (area > self.config.area_max_ratio * ref) if np.isfinite(ref) \
+            else not self._init_area_ok(area)
+        arm = palm.cut and (entry is not None or too_big)
+        self._palms[i] = (palm, np.array([bx, by], dtype=np.float64), arm)
+        return self._palms[i]
+
     def _observe(self, img: np.ndarray, init: bool = False,
                  accept: Callable[[np.ndarray], bool] | None = None) -> Observation:
         c = self.config
         m = self._measure(img, init)
         if m is None:
             return self._lost(self._search_rect())
-        search, _crop, bp, g, gain, dimg, labels, stats, cents, cands = m
+        search, crop, bp, g, gain, dimg, labels, stats, cents, cands = m
         sx, sy, sw, sh = search
         ref = self.reference_area
         if accept is not None:
@@ -439,8 +429,28 @@ class ViewTracker:
         crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, c.camshift_iters, 0.1)
         bpm = bp.copy()
         bpm[labels != best] = bpm[labels != best] // 4     # de-emphasise other components
-        box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
-        if dimg is not None:
+        palm = self._component_palm(labels, stats, best, (sx, sy))
+        blob = (labels == best).astype(np.uint8)
+        radius = float("nan") if palm is None else palm[0].radius
+        arm = palm is not None and palm[2]
+        if arm:
+            # A forearm or fingers attached: the hand is the palm part of the blob.
+            pm, (ox, oy) = palm[0], (int(palm[1][0]), int(palm[1][1]))
+            hy, hx = np.nonzero(pm.hand)
+            x0, y0, x1, y1 = ox + hx.min(), oy + hy.min(), ox + hx.max() + 1, oy + hy.max() + 1
+            filled = pm.hand[y0 - oy:y1 - oy, x0 - ox:x1 - ox]
+            bpm = np.zeros_like(bp)
+            bpm[y0:y1, x0:x1] = bp[y0:y1, x0:x1] * filled
+            box, win = cv2.CamShift(bpm, (x0, y0, x1 - x0, y1 - y0), crit)
+            (cx, cy), area = pm.centre + palm[1] + (sx, sy), pm.area
+            bps = bp[y0:y1, x0:x1].astype(np.float64) / 255.0
+            if dimg is not None:
+                bps = np.maximum(bps, filled.astype(np.float64))
+        else:
+            box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
+        if arm:
+            pass
+        elif dimg is not None:
             hull = hull_blob(labels, stats, cents, best, ref)
             if hull is None:
                 return self._lost(search)
@@ -457,24 +467,29 @@ class ViewTracker:
             cx, cy = cx + sx, cy + sy
         # Confidence: back-projection mass in the component, area sanity, aspect sanity.
         mass = float(bps[filled > 0].mean()) if np.any(filled) else 0.0
-        area_q = 1.0 if not np.isfinite(ref) else float(np.exp(-abs(np.log(area / ref)) / 0.4))
+        scale = 0.8 if arm else 0.4
+        area_q = 1.0 if not np.isfinite(ref) else float(np.exp(-abs(np.log(area / ref)) / scale))
         (bw_, bh_) = box[1]
         aspect = min(bw_, bh_) / max(bw_, bh_, 1e-6)
         aspect_q = float(np.clip(aspect / 0.3, 0.0, 1.0))
         conf = mass * area_q * aspect_q
-        if np.isfinite(ref) and not (c.area_min_ratio * ref <= area <= c.area_max_ratio * ref):
+        band = ARM_AREA_BAND if arm else (c.area_min_ratio, c.area_max_ratio)
+        if np.isfinite(ref) and not (band[0] * ref <= area <= band[1] * ref):
             conf = min(conf, 0.5 * c.min_confidence)
         if conf < c.min_confidence:
             return self._lost(search, conf, area)
         self._n_lost = 0
         if self._bg is not None:
-            hand = np.zeros((sh, sw), np.uint8)
-            hand[y0:y1, x0:x1] = filled
+            # Keep the hand out of the background, and the forearm when it runs to the border.
+            hand = blob.copy() if arm and palm[0].cut and self._touches_border(search, blob) \
+                else np.zeros_like(blob)
+            hand[y0:y1, x0:x1] |= filled
             hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
             upd = hand == 0
             bgc = self._bg[sy:sy + sh, sx:sx + sw]
             bgc[upd] += c.bg_rate * (g[upd] / gain - bgc[upd])
             self._known[sy:sy + sh, sx:sx + sw] |= upd
+        self._adapt_colour(crop, filled, (x0, y0, x1, y1))
         self._areas.append(area)
         centre = np.array([cx, cy])
         self._history.append((self._frame_no, centre))
@@ -482,4 +497,4 @@ class ViewTracker:
         self._window = (int(wx + sx), int(wy + sy), max(int(ww), 4), max(int(wh), 4))
         gbox = ((float(box[0][0] + sx), float(box[0][1] + sy)), (float(box[1][0]), float(box[1][1])),
                 float(box[2]))
-        return Observation(centre, np.array(gbox[0]), self._window, gbox, conf, area, False, search)
+        return Observation(centre, np.array(gbox[0]), self._window, gbox, conf, area, False, search, radius)

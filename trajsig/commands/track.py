@@ -1,8 +1,9 @@
 """``trajsig track --left SRC --right SRC --rig RIG -o traj.csv [--roi-left X,Y,W,H --roi-right X,Y,W,H]``
 
-CamShift hand tracking in both views of a calibrated stereo pair, epipolar check and
-triangulation into a 3-D trajectory CSV (``t,x,y,z`` + ``frame``, per-view centres, confidences,
-``reproj_err_px``, ``epipolar_err_px``, ``status``; lost frames keep their row, empty x,y,z).
+Hand tracking (palm centre; CamShift, colour + background models) in both views of a calibrated
+stereo pair, epipolar check and triangulation into a 3-D trajectory CSV (``t,x,y,z`` + ``frame``,
+per-view centres, confidences, ``reproj_err_px``, ``epipolar_err_px``, ``status``; lost frames keep
+their row, empty x,y,z). How it works, the status codes and the gating: docs/capture.md.
 """
 
 from __future__ import annotations
@@ -39,8 +40,9 @@ def register(subparsers: Any) -> None:
                         "(stop at the shorter), timestamps (nearest right frame in time)")
     p.add_argument("--fps", type=positive_float, default=None,
                    help="frame rate of image folders (default 25) or override of the videos' rate")
-    p.add_argument("--epipolar-tol", type=positive_float, default=3.0, metavar="PX",
-                   help="pairs farther than this from the epipolar constraint are lost (default 3 px)")
+    p.add_argument("--epipolar-tol", type=positive_float, default=None, metavar="PX",
+                   help="pairs farther than this from the epipolar constraint are lost (default: from "
+                        "the rig's RMS and the palm size, 3 sigma + 0.2 r; see docs/capture.md)")
     p.add_argument("--min-confidence", type=float, default=TrackerConfig().min_confidence,
                    help=f"per-view confidence below which a frame is lost (default "
                         f"{TrackerConfig().min_confidence})")

@@ -1,0 +1,131 @@
+"""The palm of a skin/foreground blob that may carry a forearm and fingers.
+
+On real footage the hand's blob runs on into the forearm (skin too) up to the image border, and
+fingers stick out of it. The palm is the widest part of the hand: its centre is where the blob's
+distance transform (DT, distance to the nearest non-blob pixel) peaks, at the end of the blob away
+from where the arm enters the frame. For a sub-pixel, shape-symmetric estimate the centre is the
+DT-weighted centroid of the *inner set* {DT >= k r} around that peak (r = the peak's DT): for a
+centrally symmetric palm outline (an ellipse) the inner set is centrally symmetric about the same
+centre, and a forearm or finger narrower than k r does not reach into it.
+
+The hand part is the blob inside the disk of radius ``reach`` x r about the palm centre (the
+forearm cut away at the wrist); its area is the hand's area for gating and confidence.
+
+Pure functions on (h, w) uint8 0/1 masks; coordinates in mask pixels (origin at the centre of the
+top-left pixel).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Palm:
+    """The palm found in a blob mask.
+
+    Attributes:
+        centre: (2,) palm centre (x, y) in mask pixels (sub-pixel).
+        radius: palm radius (px): the distance-transform value at the palm peak.
+        hand: (h, w) uint8 0/1: the blob inside the hand disk (forearm cut away).
+        area: hand-part area (px²).
+        cut: True when part of the blob lies outside the hand disk (a forearm or fingers).
+    """
+
+    centre: np.ndarray
+    radius: float
+    hand: np.ndarray
+    area: float
+    cut: bool
+
+
+def border_entry(mask: np.ndarray, origin: tuple[int, int], image_size: tuple[int, int]) -> np.ndarray | None:
+    """(2,) mean position (mask px) of the blob's pixels on the image border, or None.
+
+    Parameters
+    ----------
+    mask : ndarray, shape (h, w)
+        Blob mask of a crop whose top-left pixel is image pixel ``origin`` = (x, y).
+    image_size : (width, height)
+        Full image size (px).
+    """
+    h, w = mask.shape
+    ox, oy = origin
+    W, H = image_size
+    pts = []
+    if ox == 0:
+        pts += [(0, y) for y in np.flatnonzero(mask[:, 0])]
+    if oy == 0:
+        pts += [(x, 0) for x in np.flatnonzero(mask[0, :])]
+    if ox + w == W:
+        pts += [(w - 1, y) for y in np.flatnonzero(mask[:, -1])]
+    if oy + h == H:
+        pts += [(x, h - 1) for x in np.flatnonzero(mask[-1, :])]
+    if not pts:
+        return None
+    return np.asarray(pts, dtype=np.float64).mean(axis=0)
+
+
+def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0.8, reach: float = 1.6,
+                 peak_fraction: float = 0.6) -> Palm | None:
+    """The palm of a blob.
+
+    Parameters
+    ----------
+    mask : ndarray, shape (h, w)
+        Blob mask (nonzero = blob); one connected blob is expected.
+    entry : ndarray, shape (2,), optional
+        Where the arm enters (e.g. :func:`border_entry`); the palm peak is then the highest DT
+        peak (of at least ``peak_fraction`` x the global maximum) in the far half of the peaks
+        from it.
+    k : float
+        Inner-set level (fraction of the peak's DT) for the sub-pixel centre.
+    reach : float
+        Hand disk radius in palm radii.
+
+    Returns
+    -------
+    Palm or None
+        None for an empty mask.
+    """
+    m = (np.asarray(mask) > 0).astype(np.uint8)
+    if not m.any():
+        return None
+    mp = cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    dt = cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    peak = _palm_peak(dt, entry, peak_fraction)
+    r = float(dt[peak[1], peak[0]])
+    thr = k * r
+    inner = (dt >= thr).astype(np.uint8)
+    _, lab = cv2.connectedComponents(inner, connectivity=8)
+    sel = lab == lab[peak[1], peak[0]]
+    ys, xs = np.nonzero(sel)
+    wgt = dt[ys, xs] - thr + 1e-3
+    c = np.array([(wgt * xs).sum() / wgt.sum(), (wgt * ys).sum() / wgt.sum()])
+    yy, xx = np.mgrid[0:m.shape[0], 0:m.shape[1]]
+    disk = (xx - c[0]) ** 2 + (yy - c[1]) ** 2 <= (reach * r) ** 2
+    hand = (m.astype(bool) & disk).astype(np.uint8)
+    n_blob, n_hand = int(m.sum()), int(hand.sum())
+    return Palm(centre=c, radius=r, hand=hand, area=float(n_hand), cut=n_hand < n_blob)
+
+
+def _palm_peak(dt: np.ndarray, entry: np.ndarray | None, peak_fraction: float) -> tuple[int, int]:
+    """(x, y) of the palm's DT peak: the global maximum, or with an arm entry the highest local
+    maximum (>= ``peak_fraction`` x the global one) away from the entry."""
+    y, x = np.unravel_index(int(np.argmax(dt)), dt.shape)
+    if entry is None:
+        return int(x), int(y)
+    dmax = float(dt[y, x])
+    local = (dt == cv2.dilate(dt, np.ones((5, 5), np.uint8))) & (dt >= peak_fraction * dmax)
+    ys, xs = np.nonzero(local)
+    if xs.size == 0:
+        return int(x), int(y)
+    # The hand's end: peaks in the far half (from the entry) of the peaks' range; of those, the
+    # widest (the palm rather than closed fingers beyond it).
+    d = np.hypot(xs - entry[0], ys - entry[1])
+    far = d >= 0.5 * d.max()
+    i = int(np.flatnonzero(far)[np.argmax(dt[ys[far], xs[far]])])
+    return int(xs[i]), int(ys[i])

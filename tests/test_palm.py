@@ -1,0 +1,70 @@
+"""Palm centre of a blob with a forearm and fingers (capture.palm) against analytic shapes."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from trajsig.capture.palm import border_entry, palm_of_mask
+
+S = 16  # cv2 drawing shift: sub-pixel positions
+
+
+def _hand(cx: float, cy: float, a: float, b: float, angle: float, arm: float, fingers: float,
+          size: tuple[int, int] = (240, 200)) -> np.ndarray:
+    """Ellipse palm at (cx, cy) with a forearm bar to the image border and three fingers."""
+    w, h = size
+    m = np.zeros((h, w), np.uint8)
+    th = np.deg2rad(angle)
+    u = np.array([np.cos(th), np.sin(th)])                    # palm axis, fingers along +u
+    c = np.array([cx, cy])
+    if arm > 0:
+        far = c - u * 1000.0
+        cv2.line(m, tuple(np.round(c * S).astype(int)), tuple(np.round(far * S).astype(int)), 1,
+                 int(2 * arm), cv2.LINE_8, 4)
+    for off in (-0.5, 0.0, 0.5):
+        if fingers > 0:
+            p0 = c + u * 0.8 * a + np.array([-u[1], u[0]]) * off * b
+            p1 = p0 + u * fingers
+            cv2.line(m, tuple(np.round(p0 * S).astype(int)), tuple(np.round(p1 * S).astype(int)), 1,
+                     max(int(0.3 * b), 2), cv2.LINE_8, 4)
+    cv2.ellipse(m, (round(cx * S), round(cy * S)), (round(a * S), round(b * S)), angle, 0, 360, 1, -1,
+                cv2.LINE_8, 4)
+    return m
+
+
+@settings(max_examples=40, deadline=None)
+@given(cx=st.floats(90, 150), cy=st.floats(80, 120), a=st.floats(24, 34), angle=st.floats(0, 360),
+       fingers=st.floats(0, 30))
+def test_palm_centre_is_the_ellipse_centre_despite_arm_and_fingers(cx, cy, a, angle, fingers) -> None:
+    b = 0.85 * a
+    m = _hand(cx, cy, a, b, angle, arm=0.6 * b, fingers=fingers)
+    palm = palm_of_mask(m, border_entry(m, (0, 0), (m.shape[1], m.shape[0])))
+    assert palm is not None and palm.cut
+    assert np.hypot(*(palm.centre - [cx, cy])) < 0.5
+    assert palm.radius == pytest.approx(b, abs=1.5)
+    # the hand part: the palm and fingers, not the forearm (which alone is > 3000 px² here)
+    assert 0.95 * np.pi * a * b <= palm.area <= 1.3 * np.pi * a * b + 3 * max(0.3 * b, 2) * fingers
+
+
+def test_arm_wider_near_the_border_does_not_win() -> None:
+    """The forearm grows towards the camera: its DT peak at the border exceeds the palm's; the
+    palm is the peak away from where the arm enters the frame."""
+    m = _hand(150, 100, 26, 22, 0.0, arm=0.0, fingers=20)
+    pts = np.array([[150, 88], [0, 70], [0, 130], [150, 112]], np.float64)
+    cv2.fillConvexPoly(m, np.round(pts * S).astype(np.int32), 1, cv2.LINE_8, 4)
+    entry = border_entry(m, (0, 0), (m.shape[1], m.shape[0]))
+    assert entry is not None and entry[0] == 0
+    palm = palm_of_mask(m, entry)
+    assert np.hypot(*(palm.centre - [150, 100])) < 3.0
+    assert palm_of_mask(m).centre[0] < 60          # without the entry: the wide arm end
+
+
+def test_plain_ellipse_is_not_cut_and_gives_its_centre() -> None:
+    m = _hand(100.3, 90.7, 20, 17, 30.0, arm=0, fingers=0)
+    palm = palm_of_mask(m)
+    assert not palm.cut and palm.area == m.sum()
+    assert np.hypot(*(palm.centre - [100.3, 90.7])) < 0.3
+    assert palm_of_mask(np.zeros((5, 5), np.uint8)) is None
