@@ -9,8 +9,9 @@ import math
 from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
-from trajsig.commands.reproduce import add_variant_arguments, variant_kwargs
+from trajsig.commands.reproduce import add_variant_arguments, variant_from_args
 from trajsig.signature.classes.class_model import load_models
+from trajsig.signature.limits import check_samples
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import save_trajectory
 
@@ -48,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--correlation", type=_correlation, default=0.1, metavar="C",
                    help="correlation length of sampled variants in normalised time (default 0.1; inf = "
                    "one constant offset)")
-    p.add_argument("--seed", type=int, default=None, help="random seed for --sample")
+    p.add_argument("--seed", type=non_negative_int, default=None, help="random seed for --sample")
     add_variant_arguments(p)
     add_force(p)
     p.set_defaults(func=run)
@@ -69,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"-o {out}: expected a .npz or .csv file")
     if args.n_points is not None and args.n_points < 2:
         raise CommandError(f"--n-points must be at least 2, got {args.n_points}")
+    if args.n_points is not None:  # refuse before allocating
+        check_samples(args.n_points, f"--n-points {args.n_points}")
     extra = sample_paths(out, args.sample)
     inputs = [args.model] + ([args.speed_profile] if args.speed_profile else [])
     check_outputs([out, *extra], inputs, args.force)
@@ -79,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         rep = reproduce_class(model, n_points=args.n_points, duration=args.duration,
                               target_length=args.target_length, samples=args.sample,
-                              correlation=args.correlation, rng=args.seed, **variant_kwargs(args))
+                              correlation=args.correlation, rng=args.seed,
+                              variant=variant_from_args(args))
     except ValueError as e:
         raise CommandError(f"class {args.label!r}: {e}") from None
     if what == "signature":

@@ -9,18 +9,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from trajsig import __version__
 from trajsig.cli_common import (
     CommandError,
+    add_allow_outside,
     add_force,
     check_outputs,
     float_list,
+    non_negative_int,
     positive_float,
     positive_int,
+    printable,
 )
 from trajsig.importers import ManifestEntry, read_manifest
 from trajsig.signature.classes.class_model import (
@@ -30,8 +32,11 @@ from trajsig.signature.classes.class_model import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from trajsig.signature.estimation.options import DescribeOptions, Estimator
+from trajsig.signature.limits import check_samples
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.signature_type import Signature
+from trajsig.signature.smoothing import make_step
 from trajsig.signature.trajectory_io import load_trajectory
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
@@ -49,7 +54,7 @@ def components_arg(text: str) -> tuple[int, int]:
     return parts[0], parts[1]
 
 
-def _fraction(text: str) -> float:
+def fraction(text: str) -> float:
     try:
         v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
     except ValueError:
@@ -62,7 +67,7 @@ def _fraction(text: str) -> float:
 def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     """Signature-estimator options (``signature.estimation.describe``) stored in the model."""
     g = parser.add_argument_group("description (signature.estimation.describe)")
-    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+    g.add_argument("--estimator", choices=[m.value for m in Estimator], default=Estimator.POLYFIT.value,
                    help="signature estimator (default polyfit)")
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
@@ -74,18 +79,17 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
                    "default none)")
 
 
-def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
-    opts: dict[str, Any] = {"estimator": args.estimator, "max_gap": int(args.max_gap)}
-    if args.window is not None:
-        opts["window"] = int(args.window)
-    if args.degree is not None:
-        opts["degree"] = int(args.degree)
-    if getattr(args, "smooth", "none") != "none":
-        opts["smooth"] = [[args.smooth, {}]]
-    return opts
+def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
+    """The describe options of ``--estimator``/``--max-gap``/``--window``/``--degree``/``--smooth``."""
+    smooth = getattr(args, "smooth", "none")
+    try:
+        return DescribeOptions(estimator=args.estimator, max_gap=int(args.max_gap), window=args.window,
+                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),))
+    except ValueError as e:
+        raise CommandError(str(e)) from None
 
 
-def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any], *, strict: bool = False,
+def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions, *, strict: bool = False,
                      what: str = "describe") -> tuple[list[Signature | None], list[tuple[str, str]]]:
     """Load and describe every manifest row. A trajectory that cannot be described (too short,
     degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
@@ -127,9 +131,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="length: dimensionless, scale-invariant rows (default); none: absolute units")
     g.add_argument("--n-points", type=positive_int, default=None, metavar="N",
                    help="rows per instance (default: median described length)")
-    g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
-    d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
+    d.add_argument("--dtw-window", type=fraction, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
     d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
                    help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
@@ -145,6 +149,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_describe_arguments(p)
     p.add_argument("--strict", action="store_true",
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
+    add_allow_outside(p)
     add_force(p)
     p.set_defaults(func=run)
 
@@ -153,7 +158,10 @@ def run(args: argparse.Namespace) -> int:
     if Path(args.output).suffix.lower() != ".npz":
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
-    entries = read_manifest(args.manifest)
+    entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
+    if args.n_points is not None:  # rows of every instance, refused before allocating
+        check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
+    check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
     sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
@@ -161,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.manifest}: no trajectory could be described "
                            f"(first problem: {skipped[0][0]}: {skipped[0][1]})")
     for path, why in skipped[:10]:
-        print(f"trajsig learn: warning: skipped {path}: {why}", file=sys.stderr)
+        print(printable(f"trajsig learn: warning: skipped {path}: {why}"), file=sys.stderr)
     if len(skipped) > 10:
         print(f"trajsig learn: warning: skipped {len(skipped) - 10} more", file=sys.stderr)
     s_list = [s for _, s in keep]
@@ -176,7 +184,8 @@ def run(args: argparse.Namespace) -> int:
                            arc_resample=args.arc_resample)
     try:
         models = fit_class_models(
-            s_list, labels, names=names, keep_templates=not args.no_templates, describe_options=opts,
+            s_list, labels, names=names, keep_templates=not args.no_templates,
+            describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,
             metadata={"trajsig_version": __version__, "manifest": str(args.manifest),
