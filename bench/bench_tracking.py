@@ -8,6 +8,10 @@ compressed) frames, and the peak resident memory for a short and a 3x longer str
 memory must not grow with the length). Writes ``bench/results/tracking.md``.
 
 Usage: ``python bench/bench_tracking.py [--frames 150] [--repeats 3]``. Target: >= 100 pairs/s.
+``--scenes arm`` instead runs the forearm scenes (:mod:`capture.arm_scene`: forearm to the border,
+opening fingers, skin-toned room, white-balance drift, toed-in wide-baseline rigs, late entry, an
+occluder) written as MJPG AVI and MPEG-4 (mp4v) MP4, and writes ``bench/results/tracking_arm.md``
+(accuracy against the 3-D palm centre, coverage, hidden frames, tracking time vs decoding time).
 """
 
 from __future__ import annotations
@@ -71,9 +75,9 @@ def peak_rss_mb(left: Path, right: Path, rig_seed: int) -> float:
     """Peak RSS (MB, VmHWM of /proc; ru_maxrss would include the parent's peak across exec) of a
     fresh process tracking the two videos."""
     code = (
-        "from calibration.synthetic import make_tm765_rig;"
-        "from capture.sources import StereoSource, open_source;"
-        "from capture.stereo_tracking import track_stereo;"
+        "from trajsig.calibration.synthetic import make_tm765_rig;"
+        "from trajsig.capture.sources import StereoSource, open_source;"
+        "from trajsig.capture.stereo_tracking import track_stereo;"
         f"r=track_stereo(StereoSource(open_source({str(left)!r}),open_source({str(right)!r})),"
         f"make_tm765_rig(seed={rig_seed}));"
         "hwm=[l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1];"
@@ -86,7 +90,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scenes", choices=("hand", "arm"), default="hand")
     args = ap.parse_args()
+    if args.scenes == "arm":
+        from bench_tracking_arm import run_arm_scenes
+
+        return run_arm_scenes(args.frames if args.frames != 150 else 60)
     rows, mem_rows = [], []
     for name, mono in (("colour", False), ("monochrome", True)):
         rig = make_tm765_rig(seed=0)

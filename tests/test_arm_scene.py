@@ -90,7 +90,7 @@ def test_stereo_palm_accuracy_and_hidden_frames() -> None:
 
 @pytest.mark.xfail(strict=True, reason="coverage target not met yet: backward pass, re-acquisition after "
                    "occlusion and a skin-coloured object touching the forearm lose the forearm scene "
-                   "(bench/results/tracking.md)")
+                   "(bench/results/tracking_arm.md)")
 def test_stereo_coverage_target() -> None:
     sc = _scene(distractors=1)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig).run().trajectory

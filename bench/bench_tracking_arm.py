@@ -1,0 +1,115 @@
+"""Forearm scenes for ``bench/bench_tracking.py --scenes arm`` (see its docstring)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
+from trajsig.capture.hand_scene import SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.capture.sources import StereoSource, open_source
+from trajsig.capture.stereo_tracking import track_stereo
+from trajsig.signature.atomic import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: name, rig angle (deg), monochrome, skin-toned room, late entry (s), codec
+SCENES = (
+    ("colour, 74 deg, skin room, late entry", 74.0, False, True, 0.5, "MJPG"),
+    ("colour, 74 deg, skin room, late entry", 74.0, False, True, 0.5, "mp4v"),
+    ("colour, 80 deg, cluttered room", 80.0, False, False, 0.0, "MJPG"),
+    ("grey, 74 deg, skin room", 74.0, True, True, 0.0, "MJPG"),
+)
+
+
+def _scene(angle: float, mono: bool, room: bool, late: float, n: int) -> ArmScene:
+    rig = make_converging_rig(angle)
+    cfg = SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.22, duration=n / 30),
+                      n_frames=n, fps=30, hand_axes=(0.045, 0.05, 0.018), deform=0.03,
+                      light_dir=(-0.3, -0.5, -0.8), n_distractors=1, monochrome=mono, supersample=2,
+                      occlusion=(int(0.7 * n), 4), seed=5)
+    return ArmScene(rig, cfg, ArmConfig(rig_angle_deg=angle, late_entry=late, skin_room=room))
+
+
+def _write(frames: list, folder: Path, codec: str, mono: bool) -> tuple[Path, Path]:
+    ext = "avi" if codec == "MJPG" else "mp4"
+    paths = (folder / f"left.{ext}", folder / f"right.{ext}")
+    h, w = frames[0][0].shape[:2]
+    wrs = [cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*codec), 30.0, (w, h), not mono) for p in paths]
+    for wr in wrs:
+        wr.set(cv2.VIDEOWRITER_PROP_QUALITY, 90)
+    for left, right in frames:
+        wrs[0].write(left)
+        wrs[1].write(right)
+    for wr in wrs:
+        wr.release()
+    return paths
+
+
+def _measure(sc: ArmScene, left: Path, right: Path) -> dict[str, float]:
+    t0 = time.perf_counter()
+    n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
+    t_dec = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig)
+    t_trk = time.perf_counter() - t0
+    tj = res.trajectory
+    ok = np.all(np.isfinite(tj.xyz), axis=1)
+    vis = sc.visible.all(axis=1)
+    err = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
+    good = ok & vis
+    back = np.nan
+    hidden = np.flatnonzero(sc.truth.hidden)
+    if hidden.size and hidden[-1] + 1 < n:
+        after = np.flatnonzero(ok[hidden[-1] + 1:])
+        back = float(after[0] + 1) if after.size else np.inf
+    return {"pairs": n, "visible": int(vis.sum()), "tracked": float(ok[vis].mean()) if vis.any() else np.nan,
+            "rms_mm": 1000 * float(np.sqrt(np.mean(err[good] ** 2))) if good.any() else np.nan,
+            "hidden_nan": bool(not ok[sc.truth.hidden].any()), "back": back, "ratio": t_trk / t_dec,
+            "init": res.init_frame}
+
+
+def run_arm_scenes(n: int) -> int:
+    rows = []
+    cache: dict[tuple, tuple[ArmScene, list]] = {}
+    for name, angle, mono, room, late, codec in SCENES:
+        key = (angle, mono, room, late)
+        if key not in cache:
+            sc = _scene(angle, mono, room, late, n)
+            cache[key] = (sc, [sc.render(k) for k in range(n)])
+        sc, frames = cache[key]
+        with tempfile.TemporaryDirectory() as tmp:
+            left, right = _write(frames, Path(tmp), codec, mono)
+            m = _measure(sc, left, right)
+        rows.append((name, codec, m))
+        print(name, codec, m, flush=True)
+    lines = [
+        "# Tracking on the forearm scenes (`bench/bench_tracking.py --scenes arm`)", "",
+        f"Machine: {platform.machine()}, Python {platform.python_version()}, OpenCV {cv2.__version__}; "
+        f"{os.cpu_count()} cores shared with other jobs (load average {os.getloadavg()[0]:.1f} at the end).",
+        f"Scenes (`capture/arm_scene.py`): 720x720, f ~ 650 px, both cameras 1 m from the work point, {n} "
+        "frames at 30 fps; palm 9 x 10 cm with a forearm running out of the image and four fingers "
+        "opening and closing; lighting flicker, white-balance and exposure drift, noise; one "
+        "skin-coloured distractor; an occluding card for 4 frames at 70 % of the sequence. Truth: the "
+        "3-D palm centre. Automatic initialisation (no ROI). Videos written by OpenCV's bundled FFmpeg: "
+        "MJPG (AVI) and MPEG-4 Part 2 (`mp4v`, MP4); it cannot write H.264 here (its only H.264 "
+        "encoder is `h264_v4l2m2m`, which fails to open), so H.264 input is not exercised.", "",
+        "| scene | codec | pairs | visible in both | tracked of visible | 3-D RMS, tracked (mm) | "
+        "hidden NaN | frames to come back after the card | tracking time / decoding time | "
+        "hand found at frame |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, codec, m in rows:
+        lines.append(f"| {name} | {codec} | {m['pairs']} | {m['visible']} | {100 * m['tracked']:.0f} % | "
+                     f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['back']:.0f} | "
+                     f"{m['ratio']:.1f} | {m['init']} |")
+    lines += ["", "Targets (issue 12): <= 3 mm colour, <= 5 mm grey, >= 98 % of visible frames tracked, "
+              "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.", ""]
+    atomic_write_text(ROOT / "bench" / "results" / "tracking_arm.md", "\n".join(lines))
+    return 0
