@@ -14,7 +14,7 @@ from trajsig.reproduce.gmr import (
 )
 from trajsig.reproduce.variant import Variant
 from trajsig.signature import curves
-from trajsig.signature.classes.class_model import fit_class_model
+from trajsig.signature.classes import fit_class_model
 from trajsig.signature.errors import InputError
 
 
