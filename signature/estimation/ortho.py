@@ -1,0 +1,97 @@
+"""Discrete orthonormal polynomials on uniform windows: every local-fit degree at once.
+
+On the 2m+1 uniformly spaced samples of a window (u = k/m, k = −m..m) let q_0..q_L be the
+orthonormal polynomials (QR of the Legendre Vandermonde matrix). The least-squares fit of degree
+p is Σ_{l≤p} a_l q_l with a_l = Σ_k q_l(u_k) x_k, so one projection of the data onto q_0..q_L
+gives the fits of *all* degrees ≤ L, and the difference between the degree-p and degree-(p+2)
+fits is just −(a_{p+1} q_{p+1} + a_{p+2} q_{p+2}). :func:`signature.estimation.noise.choose_windows`
+uses this to measure the bias of ~200 candidate (m, p) fits with one projection per half-width
+instead of two filters per candidate. Uniform spacing only; all tables are in units of the
+window half-width (divide the j-th derivative by (m·Δt)^j).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numba as nb
+import numpy as np
+from numpy.polynomial import legendre as L
+
+MAX_DERIV = 4
+MAX_DEGREE = 10
+"""Highest polynomial degree of the bases (candidate degree 8 + the reference's 2)."""
+
+
+@dataclass(frozen=True, eq=False)
+class WindowBasis:
+    """Orthonormal polynomial basis of one uniform window of half-width m.
+
+    Attributes:
+        q: (2m+1, L+1) the basis evaluated at the window's samples (columns orthonormal).
+        rows: (2m+1, J+1, L+1) d^j q_l / du^j at each sample offset (row m: the centre).
+        degree: L = min(MAX_DEGREE, 2m), the highest degree the window supports.
+    """
+
+    q: np.ndarray
+    rows: np.ndarray
+    degree: int
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(J+1, L+1) derivatives of the basis at the window centre (exact zeros where the
+        parity of j and l differ)."""
+        return self.rows[(self.rows.shape[0] - 1) // 2]
+
+
+@lru_cache(maxsize=256)
+def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
+    """The :class:`WindowBasis` of half-width ``m`` (degree min(max_degree, 2m)), cached."""
+    deg = min(max_degree, 2 * m)
+    u = np.arange(-m, m + 1, dtype=np.float64) / m
+    q, r = np.linalg.qr(L.legvander(u, deg))
+    rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
+    vander = L.legvander(u, deg)  # (w, L+1)
+    der = np.zeros((MAX_DERIV + 1, deg + 1, deg + 1))  # d^j P_i in Legendre coefficients
+    eye = np.eye(deg + 1)
+    for j in range(MAX_DERIV + 1):
+        for i in range(j, deg + 1):
+            c = L.legder(eye[i], j)
+            der[j, :c.size, i] = c
+    rows = np.einsum("wk,jki,il->wjl", vander, der, rinv)  # (w, J+1, L+1)
+    parity = (np.arange(MAX_DERIV + 1)[:, None] + np.arange(deg + 1)[None, :]) % 2 == 1
+    rows[m][parity] = 0.0  # the centre derivative of an odd/even q_l of the other parity
+    for a in (q, rows):
+        a.setflags(write=False)
+    return WindowBasis(q, rows, deg)
+
+
+def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
+    """(2m+1, c·d) samples of ``x`` (n, d) at offsets −m..m (rows) around each centre (columns,
+    centre-major): :func:`project` of any half-width ≤ m takes a contiguous block of rows."""
+    idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (2m+1, c)
+    return x[idx].reshape(2 * m + 1, -1)
+
+
+def project(win: np.ndarray, m: int, basis: WindowBasis) -> np.ndarray:
+    """(L+1, c·d) coefficients a_l of the half-width-m windows, from ``win`` = :func:`windows`
+    of a half-width M ≥ m."""
+    big = (win.shape[0] - 1) // 2
+    return basis.q.T @ win[big - m:big + m + 1]
+
+
+@nb.njit(cache=True, nogil=True)
+def first_best(values: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """(J,) index per column of ``values`` (K, J) of the first candidate that no later one
+    beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier candidate);
+    −1 where no value is finite."""
+    k, nj = values.shape
+    out = np.full(nj, -1, dtype=np.int64)
+    for j in range(nj):
+        best = np.inf
+        for i in range(k):
+            if values[i, j] < best * (1 - 1e-9):
+                best = values[i, j]
+                out[j] = i
+    return out
