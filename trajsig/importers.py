@@ -20,7 +20,9 @@ Two datasets (see ``../shared/data/README.md`` for origin, terms and citations):
 
 Each importer writes one trajectory CSV per recording and a manifest CSV with the columns
 ``path,label,subject`` (paths relative to the manifest's folder) followed by optional columns
-(``session``, ``repetition``, ``source``, ``frames``).
+(``session``, ``repetition``, ``source``, ``frames``, ``up``). ``up`` is the sensor's up
+direction in the trajectory's coordinates as ``"X Y Z"`` (both datasets: ``0 1 0``, +y up), read
+by ``learn``/``classify`` for recognition invariant to turns about the vertical.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ MSR_ACTIONS = {
     16: "jogging", 17: "tennis swing", 18: "tennis serve", 19: "golf swing", 20: "pick up and throw",
 }
 MANIFEST_COLUMNS = ("path", "label", "subject")
+SENSOR_UP = {"auslan": "0 1 0", "msr": "0 1 0"}
+"""Up direction of each dataset's sensor frame (manifest column ``up``)."""
 _MSR_NAME = re.compile(r"^a(\d+)_s(\d+)_e(\d+)_skeleton3D\.txt$")
 
 
@@ -98,11 +102,14 @@ def write_manifest(entries: Iterable[ManifestEntry], path: str | os.PathLike[str
 
 
 def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
-                  check_files: bool = True) -> list[ManifestEntry]:
+                  check_files: bool = True, allow_outside: bool = False) -> list[ManifestEntry]:
     """Read a manifest CSV (header with at least ``path``; ``label`` required unless told).
 
     Raises :class:`FileFormatError` naming the file for a missing header or column, an empty
-    manifest, or (``check_files``) rows whose trajectory file does not exist.
+    manifest, or (``check_files``) rows whose trajectory file does not exist. Unless
+    ``allow_outside``, every path must lie inside the manifest's folder once ``..`` and symlinks
+    are resolved (docs/safety.md: a manifest from elsewhere cannot make a command read
+    ``../../etc/shadow``). Errors never quote the files' contents.
     """
     p = Path(path)
     text = read_text_file(p, "manifest file")
@@ -114,7 +121,7 @@ def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
     missing = [c for c in need if c not in header]
     if missing:
         raise FileFormatError(f"{p}: manifest header lacks column(s) {','.join(missing)} "
-                              f"(got {','.join(header)[:80]!r})")
+                              f"(expected a header line path,label,subject)")
     if len(rows) < 2:
         raise FileFormatError(f"{p}: manifest lists no trajectories")
     base = p.resolve().parent
@@ -130,6 +137,14 @@ def read_manifest(path: str | os.PathLike[str], *, require_label: bool = True,
             raise FileFormatError(f"{p}: line {i + 2}: empty label")
         entries.append(ManifestEntry(path=d.pop("path"), label=label, subject=d.pop("subject", ""),
                                      extra=d, base=base))
+    if not allow_outside:
+        root = os.path.realpath(base)
+        for i, e in enumerate(entries):
+            real = os.path.realpath(e.resolve())
+            if os.path.commonpath([root, real]) != root:
+                raise FileFormatError(
+                    f"{p}: line {i + 2}: path {e.path!r} leaves the manifest's folder; pass "
+                    f"--allow-outside-paths to read files outside it")
     if check_files:
         absent = [e for e in entries if not e.resolve().is_file()]
         if absent:
@@ -333,11 +348,12 @@ def import_dataset(kind: str, src: str | os.PathLike[str], out_dir: str | os.Pat
             continue
         save_trajectory(traj, out / rel)
         entries.append(ManifestEntry(path=rel, label=label, subject=subject,
-                                     extra={**extra, "source": str(f), "frames": str(len(traj))},
+                                     extra={**extra, "source": str(f), "frames": str(len(traj)),
+                                            "up": SENSOR_UP[kind]},
                                      base=out.resolve()))
     if not entries:
         raise InputError(f"{src}: no usable recordings ({len(skipped)} skipped)")
-    extra_cols = ("session" if kind == "auslan" else "repetition", "source", "frames")
+    extra_cols = ("session" if kind == "auslan" else "repetition", "source", "frames", "up")
     manifest = out / "manifest.csv"
     write_manifest(entries, manifest, extra_cols)
     return ImportReport(manifest=manifest, entries=tuple(entries), skipped=tuple(skipped))

@@ -28,10 +28,13 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from trajsig.signature.classes.class_model import ClassModelSet, prepare_instance
-from trajsig.signature.errors import InputError, TooShortError
+from trajsig.signature.classes.class_model import prepare_instance
+from trajsig.signature.classes.model_set import ClassModelSet
+from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.describe_path import describe_trajectory
+from trajsig.signature.estimation.options import DescribeOptions, GapPolicy
 from trajsig.signature.matching.dtw_cost import (
-    ChannelScaling,
+    FeatureScaling,
     fit_channel_scaling,
     resample_arc_length,
     signature_features,
@@ -69,7 +72,7 @@ class Prediction:
 
 
 def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WINDOW, k: int = 1,
-                base: ChannelScaling | None = None, arc_resample: bool = False) -> dict[str, Any]:
+                base: FeatureScaling | None = None, arc_resample: bool = False) -> dict[str, Any]:
     """DTW matching options for a template set: the channel scaling fitted over ``signatures``
     (``fit_channel_scaling``, arc-length normalised; ``base`` sets derivative treatment, bound
     and channel weights), the window fraction, k and ``arc_resample`` (JSON). With
@@ -79,7 +82,7 @@ def dtw_options(signatures: Sequence[Signature], *, window: float = DEFAULT_WIND
     if k < 1:
         raise InputError(f"k must be at least 1, got {k}")
     sigs = [_resampled(s) for s in signatures] if arc_resample else list(signatures)
-    sc = fit_channel_scaling(sigs, base=base or ChannelScaling(length="arc"))
+    sc = fit_channel_scaling(sigs, base=base or FeatureScaling(length="arc"))
     return {"scaling": sc.to_dict(), "window": float(window), "k": int(k), "step": "symmetric2",
             "arc_resample": bool(arc_resample)}
 
@@ -104,7 +107,7 @@ class DTWClassifier:
 
     templates: TemplateSet
     names: tuple[str, ...]
-    scaling: ChannelScaling
+    scaling: FeatureScaling
     window: float = DEFAULT_WINDOW
     k: int = 1
     step: str = "symmetric2"
@@ -118,8 +121,8 @@ class DTWClassifier:
             raise InputError("the model holds no DTW templates (learn with templates kept)")
         opts = dict(models.dtw_options)
         sigs = [t.signature for t in models.templates]
-        sc = (ChannelScaling.from_dict(opts["scaling"]) if "scaling" in opts
-              else fit_channel_scaling(sigs, base=ChannelScaling(length="arc")))
+        sc = (FeatureScaling.from_dict(opts["scaling"]) if "scaling" in opts
+              else fit_channel_scaling(sigs, base=FeatureScaling(length="arc")))
         win = float(opts.get("window", DEFAULT_WINDOW)) if window is None else window
         return cls.from_signatures(sigs, [t.label for t in models.templates],
                                    [t.name for t in models.templates], scaling=sc, window=win,
@@ -129,7 +132,7 @@ class DTWClassifier:
 
     @classmethod
     def from_signatures(cls, signatures: Sequence[Signature], labels: Sequence[str],
-                        names: Sequence[str] | None = None, *, scaling: ChannelScaling | None = None,
+                        names: Sequence[str] | None = None, *, scaling: FeatureScaling | None = None,
                         window: float = DEFAULT_WINDOW, k: int = 1, step: str = "symmetric2",
                         arc_resample: bool = False) -> DTWClassifier:
         """Templates from labelled signatures (scaling fitted over them unless given; with
@@ -140,7 +143,7 @@ class DTWClassifier:
             raise InputError(f"DTW window must be a fraction in (0, 1], got {window}")
         if arc_resample:
             signatures = [_resampled(s) for s in signatures]
-        sc = scaling or fit_channel_scaling(signatures, base=ChannelScaling(length="arc"))
+        sc = scaling or fit_channel_scaling(signatures, base=FeatureScaling(length="arc"))
         feats = []
         for i, s in enumerate(signatures):
             f = _rows(signature_features(s, sc))
@@ -203,60 +206,19 @@ def classify_likelihood(sig: Signature, models: ClassModelSet) -> Prediction:
     return Prediction(label=label, score=scores[label], method="likelihood", scores=scores)
 
 
-DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise", "smooth")
-
-
-def describe_for_class(traj: Trajectory, options: Mapping[str, Any] | None = None) -> Signature:
-    """Describe a trajectory for class modelling / recognition (``signature.estimation.describe``).
-
-    ``options`` are :func:`signature.estimation.describe.describe` keywords (:data:`DESCRIBE_KEYS`), plus
-    ``smooth``: smoothers applied to the trajectory first, ``[[name, {options}], ...]`` as for
-    :func:`signature.smoothing.chain` (JSON-serialisable; default none; a value the smoother
-    returns as NaN at a valid sample keeps its unsmoothed value). A
-    trajectory with lost-sample gaps longer than ``max_gap`` is described by its longest
-    gap-free segment. A fixed polyfit ``window`` longer than that segment is shortened to the
-    longest odd window that fits (at least 7 samples, the estimators' minimum). Raises
-    ``InputError``/``TooShortError`` if nothing can be described.
+def describe_for_class(traj: Trajectory, options: DescribeOptions | None = None) -> Signature:
+    """Describe a trajectory for class modelling / recognition: the one describe path
+    (:func:`signature.estimation.describe_path.describe_trajectory`: smooth → longest segment
+    between gaps longer than ``max_gap`` → describe; a fixed polyfit window longer than that
+    segment is shortened). Raises ``InputError``/``TooShortError`` if nothing can be described.
     """
-    from trajsig.signature.estimation.describe import MIN_SAMPLES, describe
-    from trajsig.signature.gaps import split_segments
-    from trajsig.signature.smoothing import chain
-
-    opts = dict(options or {})
-    unknown = set(opts) - set(DESCRIBE_KEYS)
-    if unknown:
-        raise InputError(f"unknown describe option(s): {', '.join(sorted(unknown))}")
-    smooth = opts.pop("smooth", None) or ()
-    try:
-        steps = [(str(name), dict(o)) for name, o in smooth]
-    except (TypeError, ValueError):
-        raise InputError(f"describe option 'smooth' must be a list of [name, options] pairs, "
-                         f"got {smooth!r}") from None
-    if steps:
-        sm = chain(traj, steps)
-        # a smoother may return NaN where it cannot act (the wavelet smoother on a coordinate whose
-        # finest details are all zero, e.g. a constant quantised channel: threshold 0, 0/0); such
-        # values keep their unsmoothed value rather than losing the sample
-        bad = np.isnan(sm.xyz) & ~np.isnan(traj.xyz)
-        traj = sm.with_xyz(np.where(bad, traj.xyz, sm.xyz)) if bad.any() else sm
-    max_gap = int(opts.get("max_gap", 3))
-    segs = split_segments(traj, max_gap, min_samples=MIN_SAMPLES)
-    if not segs:
-        raise TooShortError(f"no segment of the trajectory has {MIN_SAMPLES} valid samples between "
-                            f"gaps longer than max_gap = {max_gap}")
-    seg = max(segs, key=lambda s: s.traj.n_valid).traj
-    w = opts.get("window")
-    if isinstance(w, int) and w > len(seg):
-        n = len(seg) if len(seg) % 2 else len(seg) - 1
-        opts["window"] = max(n, MIN_SAMPLES)
-        if "degree" in opts and int(opts["degree"]) > opts["window"] - 1:
-            opts["degree"] = opts["window"] - 1
-    return describe(seg, **opts)
+    opts = (options or DescribeOptions()).replace(gaps=GapPolicy.LONGEST)
+    return describe_trajectory(traj, opts)[0]
 
 
 def describe_like(traj: Trajectory, models: ClassModelSet) -> Signature:
     """Describe a query trajectory with the estimator and options the models were learnt with."""
-    return describe_for_class(traj, models.describe_options)
+    return describe_for_class(traj, DescribeOptions.from_json(models.describe_options))
 
 
 def classify(sig: Signature, models: ClassModelSet, method: str = "dtw",

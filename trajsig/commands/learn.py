@@ -8,30 +8,36 @@ with ``trajsig classify``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from trajsig import __version__
 from trajsig.cli_common import (
     CommandError,
+    add_allow_outside,
     add_force,
     check_outputs,
     float_list,
+    non_negative_int,
     positive_float,
     positive_int,
+    printable,
 )
 from trajsig.importers import ManifestEntry, read_manifest
-from trajsig.signature.classes.class_model import (
+from trajsig.signature.classes import (
     DEFAULT_COMPONENTS,
     NORMALISATIONS,
     fit_class_models,
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from trajsig.signature.matching.dtw_cost import ChannelScaling
+from trajsig.signature.estimation.options import DescribeOptions, Estimator
+from trajsig.signature.limits import check_samples
+from trajsig.signature.matching.dtw_cost import FeatureScaling
 from trajsig.signature.signature_type import Signature
+from trajsig.signature.smoothing import make_step
 from trajsig.signature.trajectory_io import load_trajectory
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
@@ -49,7 +55,8 @@ def components_arg(text: str) -> tuple[int, int]:
     return parts[0], parts[1]
 
 
-def _fraction(text: str) -> float:
+def fraction(text: str) -> float:
+    """argparse type: a fraction in (0, 1], also written as a percentage (``10%``)."""
     try:
         v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
     except ValueError:
@@ -62,7 +69,7 @@ def _fraction(text: str) -> float:
 def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     """Signature-estimator options (``signature.estimation.describe``) stored in the model."""
     g = parser.add_argument_group("description (signature.estimation.describe)")
-    g.add_argument("--estimator", choices=("polyfit", "joint"), default="polyfit",
+    g.add_argument("--estimator", choices=[m.value for m in Estimator], default=Estimator.POLYFIT.value,
                    help="signature estimator (default polyfit)")
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
@@ -74,18 +81,97 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
                    "default none)")
 
 
-def describe_options_from(args: argparse.Namespace) -> dict[str, Any]:
-    opts: dict[str, Any] = {"estimator": args.estimator, "max_gap": int(args.max_gap)}
-    if args.window is not None:
-        opts["window"] = int(args.window)
-    if args.degree is not None:
-        opts["degree"] = int(args.degree)
-    if getattr(args, "smooth", "none") != "none":
-        opts["smooth"] = [[args.smooth, {}]]
-    return opts
+def add_recognition_arguments(parser: argparse.ArgumentParser) -> None:
+    """Recognition features and invariance of ``classify --method dtw`` (stored in the model)."""
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC
+    from trajsig.signature.matching.motion_features import FEATURE_SETS, INVARIANCES
+
+    g = parser.add_argument_group("recognition (classify --method dtw; docs/matching.md)")
+    g.add_argument("--features", choices=FEATURE_SETS, default=None,
+                   help=f"what DTW matches: positions (rotation-aligned per pair under yaw/rotation), "
+                   f"positions + invariant channels, invariant channels only, or the paper's signature "
+                   f"(default {DEFAULT_SPEC.features}, chosen by bench/recog_tuning.py)")
+    g.add_argument("--invariance", choices=INVARIANCES, default=None,
+                   help=f"rotations recognition ignores: none, yaw (about the vertical; needs the up "
+                   f"direction) or rotation (all); translation is always removed (default "
+                   f"{DEFAULT_SPEC.invariance})")
+    g.add_argument("--up", default=None, metavar="X,Y,Z",
+                   help="up direction of recordings whose manifest row has no 'up' column value "
+                   "(default +y: MSR Action3D, Auslan PowerGlove; OpenCV camera frames: 0,-1,0)")
 
 
-def describe_entries(entries: Sequence[ManifestEntry], options: Mapping[str, Any], *, strict: bool = False,
+def recognition_spec(args: argparse.Namespace):
+    """The :class:`FeatureSpec` of ``--features``/``--invariance`` (tuned defaults per invariance),
+    or None for ``--features signature``."""
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC, TUNED_SPECS
+
+    if args.features == "signature":
+        return None
+    inv = args.invariance or DEFAULT_SPEC.invariance
+    spec = TUNED_SPECS[inv]
+    try:
+        return spec if args.features is None else dataclasses.replace(spec, features=args.features)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+
+
+def load_recordings(entries: Sequence[ManifestEntry], up: str | None):
+    """One :class:`Recording` per manifest row (the row's ``up`` column, else ``up``, else +y)."""
+    from trajsig.signature.classes.motion_classifier import Recording
+    from trajsig.signature.matching.motion_features import parse_up
+
+    recs = []
+    for e in entries:
+        traj = load_trajectory(e.resolve())
+        try:
+            u = parse_up(e.extra.get("up") or up)
+        except ValueError as ex:
+            raise CommandError(f"{e.path}: {ex}") from None
+        recs.append(Recording(traj.t, traj.xyz, tuple(float(x) for x in u)))
+    return recs
+
+
+def motion_templates(entries: Sequence[ManifestEntry], spec, window: float, up: str | None):
+    """(MotionTemplate tuple, recognition options) of the manifest rows; rows whose recording has
+    fewer than 2 valid samples are left out with a warning."""
+    from trajsig.signature.classes.model_set import MotionTemplate
+    from trajsig.signature.classes.motion_classifier import MotionClassifier, recording_features
+
+    feats, keep = [], []
+    for e, rec in zip(entries, load_recordings(entries, up), strict=True):
+        try:
+            feats.append(recording_features(rec, spec))
+            keep.append(e)
+        except ValueError as ex:
+            print(f"trajsig learn: warning: no recognition template for {e.path}: {ex}", file=sys.stderr)
+    if not keep:
+        raise CommandError("no recording has 2 valid samples for a recognition template")
+    clf = MotionClassifier.from_features(feats, [e.label for e in keep], spec=spec, window=window)
+    tmpl = tuple(MotionTemplate(e.label, e.path, f) for e, f in zip(keep, feats, strict=True))
+    return tmpl, {**clf.options(), "up": None if up is None else list(map(float, parse_up_text(up)))}
+
+
+def parse_up_text(up: str) -> tuple[float, float, float]:
+    """``--up`` text as a unit vector (one-line error otherwise)."""
+    from trajsig.signature.matching.motion_features import parse_up
+
+    try:
+        return tuple(float(x) for x in parse_up(up))  # type: ignore[return-value]
+    except ValueError as e:
+        raise CommandError(f"--up: {e}") from None
+
+
+def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
+    """The describe options of ``--estimator``/``--max-gap``/``--window``/``--degree``/``--smooth``."""
+    smooth = getattr(args, "smooth", "none")
+    try:
+        return DescribeOptions(estimator=args.estimator, max_gap=int(args.max_gap), window=args.window,
+                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),))
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+
+
+def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions, *, strict: bool = False,
                      what: str = "describe") -> tuple[list[Signature | None], list[tuple[str, str]]]:
     """Load and describe every manifest row. A trajectory that cannot be described (too short,
     degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
@@ -113,7 +199,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Gaussian mixture over [time, kappa, kappa_s, tau, tau_s, speed] rows (time-normalised, "
         "length-normalised, asinh-scaled; optionally DTW-aligned to the class medoid) is fitted "
         "with the number of components chosen by BIC. The model file (NPZ, no pickles) also holds "
-        "the training signatures as templates for 'trajsig classify --method dtw'.",
+        "the training recordings as templates for 'trajsig classify --method dtw': by default "
+        "positions matched by DTW with a rotation about the vertical fitted per pair (see "
+        "--features, --invariance).",
     )
     p.add_argument("--manifest", required=True, help="CSV with columns path,label[,subject,...]")
     p.add_argument("-o", "--output", required=True, help="model file (.npz)")
@@ -127,24 +215,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="length: dimensionless, scale-invariant rows (default); none: absolute units")
     g.add_argument("--n-points", type=positive_int, default=None, metavar="N",
                    help="rows per instance (default: median described length)")
-    g.add_argument("--seed", type=int, default=0, help="random seed of the GMM fit (default 0)")
+    g.add_argument("--seed", type=non_negative_int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
-    d.add_argument("--dtw-window", type=_fraction, default=DEFAULT_WINDOW, metavar="F",
+    d.add_argument("--dtw-window", type=fraction, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
     d.add_argument("--dtw-bound", type=positive_float, default=1.0, metavar="X0",
                    help="cap the scaled DTW features with X0*arctan(x/X0) against curvature spikes "
                    "(default 1, in robust-scale units)")
     d.add_argument("--arc-resample", action="store_true",
                    help="resample signatures uniformly in arc length before DTW (removes timing "
-                   "differences; bench/results/recog_tuning.md)")
+                   "differences; bench/results/signature_tuning.md)")
     d.add_argument("--dtw-weights", type=float_list(4, "--dtw-weights"), default=None,
                    metavar="WK,WKS,WT,WTS", help="channel weights of kappa, kappa_s, tau, tau_s in the DTW "
                    "cost (default 1,1,1,1; 1,0,0,0 matches on curvature alone)")
     d.add_argument("--k", type=positive_int, default=1, help="neighbours for the DTW vote (default 1)")
     d.add_argument("--no-templates", action="store_true", help="do not store DTW templates")
+    add_recognition_arguments(p)
     add_describe_arguments(p)
     p.add_argument("--strict", action="store_true",
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
+    add_allow_outside(p)
     add_force(p)
     p.set_defaults(func=run)
 
@@ -153,7 +243,10 @@ def run(args: argparse.Namespace) -> int:
     if Path(args.output).suffix.lower() != ".npz":
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
-    entries = read_manifest(args.manifest)
+    entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
+    if args.n_points is not None:  # rows of every instance, refused before allocating
+        check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
+    check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
     sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
@@ -161,22 +254,30 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"{args.manifest}: no trajectory could be described "
                            f"(first problem: {skipped[0][0]}: {skipped[0][1]})")
     for path, why in skipped[:10]:
-        print(f"trajsig learn: warning: skipped {path}: {why}", file=sys.stderr)
+        print(printable(f"trajsig learn: warning: skipped {path}: {why}"), file=sys.stderr)
     if len(skipped) > 10:
         print(f"trajsig learn: warning: skipped {len(skipped) - 10} more", file=sys.stderr)
     s_list = [s for _, s in keep]
     labels = [e.label for e, _ in keep]
     names = [e.path for e, _ in keep]
-    base = ChannelScaling(length="arc", bound=args.dtw_bound)
+    base = FeatureScaling(length="arc", bound=args.dtw_bound)
     if args.dtw_weights is not None:
         if min(args.dtw_weights) < 0 or sum(args.dtw_weights) <= 0:
             raise CommandError("--dtw-weights must be non-negative and not all 0")
-        base = ChannelScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
+        base = FeatureScaling(length="arc", bound=args.dtw_bound, weights=tuple(args.dtw_weights))
     dtw_opts = dtw_options(s_list, window=args.dtw_window, k=args.k, base=base,
                            arc_resample=args.arc_resample)
+    spec = recognition_spec(args)
+    if args.up is not None:
+        parse_up_text(args.up)
+    mtmpl, recog = (), {"features": "signature"}
+    if spec is not None and not args.no_templates:
+        mtmpl, recog = motion_templates(entries, spec, args.dtw_window, args.up)
     try:
         models = fit_class_models(
-            s_list, labels, names=names, keep_templates=not args.no_templates, describe_options=opts,
+            s_list, labels, names=names, keep_templates=not args.no_templates,
+            motion_templates=mtmpl, recognition=recog,
+            describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,
             metadata={"trajsig_version": __version__, "manifest": str(args.manifest),
