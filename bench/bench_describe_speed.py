@@ -1,0 +1,144 @@
+"""Benchmark: the fixed cost of ``describe()`` and its scaling in N (issue 16).
+
+Measures, on a noisy helix (noise 5e-4 × extent, 100 Hz), the default ``describe()`` (automatic
+window choice):
+  - a 200-sample curve, warm (median of repeated calls, CPU and wall), against the anchor
+    invariants-py 0.3.9 (its arc-length OCP, when it is installed in this venv; otherwise the
+    figure measured for issue 16 is quoted);
+  - N = 100 … 10⁶: time per sample (linear in N: per-sample cost within 2× over the range;
+    one call each from 10⁵ up, the kernels already compiled);
+  - peak traced memory per sample (tracemalloc) at 10⁵ samples;
+  - non-uniform timestamps (±20 % jitter), window 9, 2·10⁵ samples (the bench_polyfit case);
+and checks the values: κ, τ against the analytic helix (median relative error) at every N.
+Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+import tracemalloc
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.trajectory import Trajectory
+
+KAPPA_TOL = 1.5e-2
+"""Median |κ error| / max κ accepted at every N (issue 2's accuracy target)."""
+TAU_TOL = 3e-2
+INVARIANTS_PY_FIGURE = "4.4–5.4 s (issue 16, same machine, shared)"
+
+
+def _helix(n: int, seed: int = 1, jitter: float = 0.0) -> tuple[Trajectory, curves.CurveTruth]:
+    """A helix of ``n`` samples spread over a fixed length (denser with n), noise 5e-4 × extent."""
+    c = curves.helix(n=n)
+    rng = np.random.default_rng(seed)
+    x = c.xyz + rng.normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
+    t = c.t
+    if jitter:
+        dt = float(np.median(np.diff(t)))
+        t = t + rng.uniform(-jitter, jitter, n) * dt
+    return Trajectory(t, x), c
+
+
+def _errors(sig, c: curves.CurveTruth) -> tuple[float, float]:
+    scale = float(np.abs(c.kappa).max())
+    ek = float(np.nanmedian(np.abs(sig.kappa - c.kappa))) / scale
+    et = float(np.nanmedian(np.abs(sig.tau - c.tau))) / max(float(np.abs(c.tau).max()), scale)
+    return ek, et
+
+
+def _time_calls(fn, budget: float, min_calls: int = 3) -> tuple[float, float, int, object]:
+    """(median wall s, median CPU s, calls, last result) over repeated calls for about
+    ``budget`` seconds."""
+    walls, cpus = [], []
+    start = time.perf_counter()
+    while len(walls) < min_calls or time.perf_counter() - start < budget:
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), len(walls), res
+
+
+def _invariants_py_anchor(traj: Trajectory) -> str:
+    """Wall time of invariants-py's arc-length OCP on the same curve, if it is installed."""
+    try:
+        from invariants_py.calculate_invariants.opti_calculate_vector_invariants_position import (
+            OCP_calc_pos,
+        )
+    except ImportError:
+        return f"not installed here; figure from the issue: {INVARIANTS_PY_FIGURE}"
+    t0 = time.perf_counter()
+    ocp = OCP_calc_pos(window_len=len(traj), bool_unsigned_invariants=False, rms_error_traj=1e-3)
+    ocp.calculate_invariants(traj.xyz, float(np.median(np.diff(traj.t))))
+    return f"{time.perf_counter() - t0:.2f} s (this run)"
+
+
+def main() -> None:
+    rows, out = [], []
+    traj, c = _helix(200)
+    describe(traj)  # warm-up: JIT kernels and caches
+    wall, cpu, k, sig = _time_calls(lambda: describe(traj), budget=5.0)
+    ek, et = _errors(sig, c)
+    anchor = _invariants_py_anchor(traj)
+    out.append(f"- 200 samples, warm: **{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU** "
+               f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, {TAU_TOL}: "
+               f"{'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
+    out.append(f"- anchor invariants-py 0.3.9 on the same curve: {anchor}.")
+    per = {}
+    for n in (100, 1000, 10_000, 100_000, 1_000_000):
+        tr, cn = _helix(n)
+        budget = 3.0 if n <= 10_000 else 0.0
+        wall, cpu, k, sig = _time_calls(lambda tr=tr: describe(tr), budget=budget,
+                                        min_calls=3 if n <= 10_000 else 1)
+        ek, et = _errors(sig, cn)
+        per[n] = cpu / n
+        rows.append((n, wall, cpu, cpu / n * 1e6, n / cpu / 1e6, ek, et, k))
+    tr, _ = _helix(100_000)
+    tracemalloc.start()
+    describe(tr)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    trn, cnn = _helix(200_000, jitter=0.2)
+    wall_nu, cpu_nu, _, sig_nu = _time_calls(lambda: describe(trn, window=9, degree=6), budget=0.0,
+                                             min_calls=1)
+    ek_nu, et_nu = _errors(sig_nu, cnn)
+    ratio = max(per.values()) / min(per.values())
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    lines = [
+        "# describe() speed: fixed cost per call and scaling (issue 16)", "",
+        f"`python bench/bench_describe_speed.py` on {platform.machine()}, Python "
+        f"{platform.python_version()}, numpy {np.__version__}, one BLAS thread. Noisy helix "
+        "(noise 5e-4 × extent, 100 Hz), default describe (automatic window choice). Machine "
+        f"load average while measuring: {load:.1f} on {os.cpu_count()} cores (shared; absolute "
+        "times are inflated accordingly, CPU times less so).", "",
+        *out, "",
+        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | calls |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | {k} |"
+          for n, w, cp, us, ms, a, b, k in rows], "",
+        f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: **{ratio:.1f}×** (target ≤ 2×). "
+        f"10⁶ samples: {rows[-1][1]:.2f} s wall (target ≤ 1.5 s).", "",
+        f"Peak traced memory at N = 100000: {peak / 1e6:.1f} MB = **{peak / 1e5:.0f} bytes/sample** "
+        "(target ≤ 400).", "",
+        f"Non-uniform timestamps (±20 % jitter), window 9, degree 6, N = 200000: {wall_nu:.3f} s wall, "
+        f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1; κ err {ek_nu:.2e}, "
+        f"τ err {et_nu:.2e}).", "",
+    ]
+    path = Path(__file__).parent / "results" / "describe_speed.md"
+    path.write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
