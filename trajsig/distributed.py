@@ -188,18 +188,21 @@ def chunked(items: Sequence[Any], n_chunks: int) -> list[list[Any]]:
 
 
 def map_ordered(fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-                options: ClusterOptions | None = None, chunks_per_worker: int = 4,
+                options: ClusterOptions | None = None, client: Any = None, chunks_per_worker: int = 4,
                 **kwargs: Any) -> list[Any]:
     """``[fn(item, *args, **kwargs) for item in items]`` on a Dask cluster, in input order.
 
-    The items go in ``chunks_per_worker`` chunks per worker (one task each). ``options=None``
-    runs in this process without Dask (the fastest for short work: see bench/results/batch.md).
-    An exception in ``fn`` is raised here as :class:`RuntimeError` with its message.
+    The items go in ``chunks_per_worker`` chunks per worker (one task each), on ``client`` or
+    on a cluster made from ``options`` for this call. Neither: in this process without Dask
+    (the fastest for short work on few cores: see bench/results/batch.md). An exception in
+    ``fn`` is raised here as :class:`RuntimeError` with its message.
     """
-    if options is None:
+    if client is None and options is None:
         return [fn(item, *args, **kwargs) for item in items]
-    with dask_client(options) as client:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})) or options.n_local_workers)
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            client = stack.enter_context(dask_client(options))
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         parts = chunked(items, n_workers * chunks_per_worker)
         out: list[list[Any] | None] = [None] * len(parts)
         for i, res in stream_tasks(client, _apply_chunk, parts, fn, args, kwargs, key_prefix="trajsig-map"):
