@@ -33,6 +33,11 @@ MODEL_SCHEMA = NpzSchema(
               "scaling_x0": real_array(ndim=1), "labels": Field("U", 1, what="a 1-D array of text")},
     prefixes={"m": any_plain(), "tmpl_": any_plain()},
 )
+_MOTION = {
+    "mtmpl_offsets": Field("iu", 1, what="a 1-D array of integers"), "mtmpl_values": real_array(ndim=2),
+    "mtmpl_labels": Field("U", 1, what="a 1-D array of text"),
+    "mtmpl_names": Field("U", 1, what="a 1-D array of text"),
+}
 _MODEL = re.compile(r"^m(\d+)_(.+)$")
 _PER_MODEL = {
     "json": text_scalar(), "weights": real_array(ndim=1), "means": real_array(ndim=2),
@@ -89,6 +94,8 @@ def check_model_npz(path: str | os.PathLike[str], marker: str, version: int) -> 
                 fld.check(src, key, arr.dtype, arr.shape)
         elif key in _TEMPLATES:
             _TEMPLATES[key].check(src, key, arr.dtype, arr.shape)
+        elif key in _MOTION:
+            _MOTION[key].check(src, key, arr.dtype, arr.shape)
     for i in range(n_labels):
         have = per.get(i, {})
         missing = [f"m{i}_{k}" for k in _REQUIRED_PER_MODEL if k not in have]
@@ -118,3 +125,21 @@ def check_model_npz(path: str | os.PathLike[str], marker: str, version: int) -> 
         for k in ("tmpl_names", "tmpl_has_speed", "tmpl_estimator"):
             if z[k].shape[0] != n_t:
                 raise FileFormatError(f"{src}: field {k!r} has {z[k].shape[0]} entries for {n_t} templates")
+    _check_motion_templates(src, z)
+
+
+def _check_motion_templates(src: str, z: dict[str, np.ndarray]) -> None:
+    """The recognition templates (``mtmpl_*``): complete, offsets matching the packed values,
+    finite values, one label and name per template."""
+    if "mtmpl_offsets" not in z:
+        return
+    missing = [k for k in _MOTION if k not in z]
+    if missing:
+        raise FileFormatError(f"{src}: incomplete recognition templates (missing {','.join(missing)})")
+    off = z["mtmpl_offsets"].astype(np.int64)
+    n_t = z["mtmpl_labels"].shape[0]
+    if (off.shape[0] != n_t + 1 or off[0] != 0 or off[-1] != z["mtmpl_values"].shape[0]
+            or np.any(np.diff(off) < 2) or z["mtmpl_names"].shape[0] != n_t):
+        raise FileFormatError(f"{src}: recognition template offsets do not match the template arrays")
+    if not np.all(np.isfinite(z["mtmpl_values"])):
+        raise FileFormatError(f"{src}: field 'mtmpl_values' has NaN or infinite values")
