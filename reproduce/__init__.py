@@ -2,4 +2,32 @@
 integrators, speed recovery, invariant variants, GMR class reproduction and metrics.
 
 Pure numerics on top of ``signature``: numpy and scipy. Never imports OpenCV or Rerun.
+
+    >>> from trajsig.reproduce import Variant, reproduce
+    >>> rep = reproduce(sig, Variant(scale=0.5, reverse=True))
+
+The account of the method, with the paper's equation numbers, is ``docs/reproduction.md``.
 """
+
+from trajsig.reproduce.describe import describe_posed
+from trajsig.reproduce.integrators import Integrator
+from trajsig.reproduce.pose import fit_pose, with_fitted_pose
+from trajsig.reproduce.reproduce import Reproduction, reproduce, reproduce_full
+from trajsig.reproduce.speed import SpeedSource, recover_speed, resolve_speed
+from trajsig.reproduce.variant import Variant
+from trajsig.reproduce.variants import ResampleMethod
+
+__all__ = [
+    "Integrator",
+    "Reproduction",
+    "ResampleMethod",
+    "SpeedSource",
+    "Variant",
+    "describe_posed",
+    "fit_pose",
+    "recover_speed",
+    "reproduce",
+    "reproduce_full",
+    "resolve_speed",
+    "with_fitted_pose",
+]

@@ -116,37 +116,65 @@ def _mask_flat_torsion(kappa: np.ndarray, tau: np.ndarray, tau_s: np.ndarray,
     return tau, tau_s, flat
 
 
-def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: Integrator,
-               start: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+Channels = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+Integrated = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Positions (M, 3), frames (M, 3, 3) and cumulative step length s (M,)."""
+
+
+def _euler(sig: Signature, ch: Channels, speed: np.ndarray, gain_t: np.ndarray, start: np.ndarray,
+           frame: np.ndarray) -> Integrated:
+    """Eqs. 7, 9, 12: frame steps v(t₁)Δt, position steps Δ(t₂)v(t₂)Δt."""
+    kappa, _, tau, tau_s = ch
+    dt = np.diff(np.asarray(sig.t, dtype=np.float64))
+    frame_steps = speed[:-1] * dt
+    tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, frame_steps)
+    xyz, frames = integrate_euler(kappa, tau, frame_steps, gain_t[1:] * speed[1:] * dt, start, frame)
+    return xyz, frames, np.concatenate([[0.0], np.cumsum(frame_steps)])
+
+
+def _steps_and_gains(sig: Signature, speed: np.ndarray, gain_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Order-4 step lengths h (M − 1,) and the per-step gains g = ∫Δv dt / ∫v dt."""
     t = np.asarray(sig.t, dtype=np.float64)
-    kappa, kappa_s, tau, tau_s = _fill_channels(sig)
-    dt = np.diff(t)
-    if integrator is Integrator.EULER:
-        frame_steps = speed[:-1] * dt
-        tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, frame_steps)
-        xyz, frames = integrate_euler(kappa, tau, frame_steps, gain_t[1:] * speed[1:] * dt, start, frame)
-        s = np.concatenate([[0.0], np.cumsum(frame_steps)])
-        return xyz, frames, s
     h = step_lengths(t, speed, order=4)
     if np.any(h < 0):
         raise InputError("the speed profile gives negative step lengths")
     if np.all(gain_t == gain_t[0]):
-        g = np.full(h.shape, gain_t[0])
-    else:
-        hg = step_lengths(t, gain_t * speed, order=4)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            g = np.where(h > 0, hg / h, 0.5 * (gain_t[:-1] + gain_t[1:]))
+        return h, np.full(h.shape, gain_t[0])
+    hg = step_lengths(t, gain_t * speed, order=4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return h, np.where(h > 0, hg / h, 0.5 * (gain_t[:-1] + gain_t[1:]))
+
+
+def _darboux(sig: Signature, ch: Channels, speed: np.ndarray, gain_t: np.ndarray, start: np.ndarray,
+             frame: np.ndarray) -> Integrated:
+    """Piecewise helices; NaN derivative samples fall back to linear channels inside."""
+    kappa, kappa_s, tau, tau_s = ch
+    h, g = _steps_and_gains(sig, speed, gain_t)
+    tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, h)
+    xyz, frames = integrate_darboux(kappa, tau, h, start, frame, g, kappa_s=kappa_s,
+                                    tau_s=np.where(np.isfinite(np.asarray(sig.tau)), tau_s, np.nan))
+    return xyz, frames, np.concatenate([[0.0], np.cumsum(h)])
+
+
+def _magnus4(sig: Signature, ch: Channels, speed: np.ndarray, gain_t: np.ndarray, start: np.ndarray,
+             frame: np.ndarray) -> Integrated:
+    """Fourth-order Magnus; NaN derivative samples from differences of κ, τ over s."""
+    kappa, kappa_s, tau, tau_s = ch
+    h, g = _steps_and_gains(sig, speed, gain_t)
     s = np.concatenate([[0.0], np.cumsum(h)])
     tau, tau_s, _ = _mask_flat_torsion(kappa, tau, tau_s, h)
-    if integrator is Integrator.DARBOUX:
-        # NaN derivative samples fall back to endpoint averages inside integrate_darboux.
-        xyz, frames = integrate_darboux(kappa, tau, h, start, frame, g, kappa_s=kappa_s,
-                                        tau_s=np.where(np.isfinite(np.asarray(sig.tau)), tau_s, np.nan))
-    else:
-        kappa_s = _fill_derivatives(kappa, kappa_s, s)
-        tau_s = _fill_derivatives(tau, tau_s, s)
-        xyz, frames = integrate_magnus4(kappa, kappa_s, tau, tau_s, h, start, frame, g)
+    xyz, frames = integrate_magnus4(kappa, _fill_derivatives(kappa, kappa_s, s), tau,
+                                    _fill_derivatives(tau, tau_s, s), h, start, frame, g)
     return xyz, frames, s
+
+
+INTEGRATE = {Integrator.EULER: _euler, Integrator.DARBOUX: _darboux, Integrator.MAGNUS4: _magnus4}
+"""Registry: integrator → its step of :func:`reproduce_full`."""
+
+
+def _integrate(sig: Signature, speed: np.ndarray, gain_t: np.ndarray, integrator: Integrator,
+               start: np.ndarray, frame: np.ndarray) -> Integrated:
+    return INTEGRATE[integrator](sig, _fill_channels(sig), speed, gain_t, start, frame)
 
 
 def _own_pose(piece: Signature) -> tuple[np.ndarray, np.ndarray]:

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -38,10 +38,16 @@ from trajsig.pipeline import (
     run_into,
     staged_output_dir,
 )
+from trajsig.pipeline.json_types import JsonDict
 from trajsig.reproduce.variant import Variant
 from trajsig.signature.estimation.options import GapPolicy
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from trajsig.calibration.board import Board
+    from trajsig.calibration.calibrate import CalibrationResult
+    from trajsig.capture.hand_scene import HandScene
 
 DEFAULT_OUT = "trajsig-demo"
 
@@ -100,11 +106,11 @@ class DemoConfig:
     monochrome: bool = False
 
     @classmethod
-    def quick(cls, **changes: Any) -> DemoConfig:
+    def quick(cls, **changes: object) -> DemoConfig:
         """A smaller demo through the same code path (tests): fewer frames and views."""
         base = cls(n_frames=80, duration=4.0, lead_in=-0.5, occlusion=(62, 6), board_views=8,
                    board_partial=1, board_supersample=2)
-        return replace(base, **changes)
+        return replace(base, **changes)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +137,7 @@ def make_rig(cfg: DemoConfig) -> StereoRig:
     return make_tm765_rig(seed=cfg.seed, baseline=cfg.baseline, square_size=cfg.square)
 
 
-def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path, Path, Any]:
+def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path, Path, Board]:
     """Render the checkerboard views and write them as ``out/left|right/NN.png`` (+ truth.json)."""
     from trajsig.calibration.board import Board
     from trajsig.calibration.synthetic import render_board_views, write_board_views
@@ -143,7 +149,7 @@ def render_calibration(rig: StereoRig, cfg: DemoConfig, out: Path) -> tuple[Path
     return left, right, board
 
 
-def calibrate_folders(left: Path, right: Path, board: Any) -> Any:
+def calibrate_folders(left: Path, right: Path, board: Board) -> CalibrationResult:
     """Calibrate the rig from the two image folders (what ``trajsig calibrate`` does)."""
     from trajsig.calibration.calibrate import calibrate_images
     from trajsig.calibration.image_io import expand_source, read_grey
@@ -155,11 +161,11 @@ def calibrate_folders(left: Path, right: Path, board: Any) -> Any:
     return calibrate_images(items(left), items(right), board)
 
 
-def calibration_figures(result: Any, truth: StereoRig) -> dict[str, Any]:
+def calibration_figures(result: CalibrationResult, truth: StereoRig) -> JsonDict:
     """Calibrated rig against the true one: focal lengths (%), principal points (px), baseline
     (%), relative rotation (deg), RMS (px), views used / rejected (with reasons)."""
     rig = result.rig
-    out: dict[str, Any] = {"rms_stereo_px": result.rms_stereo, "epipolar_mean_px": result.epipolar_mean_px,
+    out: JsonDict = {"rms_stereo_px": result.rms_stereo, "epipolar_mean_px": result.epipolar_mean_px,
                            "views_total": len(result.views), "views_used": result.n_used,
                            "rejected": {v.left: v.reason for v in result.views if not v.used}}
     for name, cal, tru in (("left", rig.left, truth.left), ("right", rig.right, truth.right)):
@@ -172,7 +178,7 @@ def calibration_figures(result: Any, truth: StereoRig) -> dict[str, Any]:
     return out
 
 
-def hand_scene(rig: StereoRig, cfg: DemoConfig) -> Any:
+def hand_scene(rig: StereoRig, cfg: DemoConfig) -> HandScene:
     """The synthetic signing-hand scene rendered through the true rig."""
     from trajsig.capture.hand_scene import HandScene, SceneConfig
     from trajsig.capture.paths import HandPath
@@ -193,7 +199,7 @@ def _open_writer(path: Path, fps: float, size: tuple[int, int]) -> cv2.VideoWrit
     return wr
 
 
-def write_videos(scene: Any, out: Path, fps: float, progress: Callable[[int], None] | None = None
+def write_videos(scene: HandScene, out: Path, fps: float, progress: Callable[[int], None] | None = None
                  ) -> tuple[Path, Path]:
     """Render the scene frame by frame into ``out/left.avi`` and ``out/right.avi`` (MJPG), one
     frame in memory at a time."""
@@ -240,7 +246,7 @@ def _match_times(t_a: np.ndarray, t_b: np.ndarray, tol: float) -> tuple[np.ndarr
     return np.flatnonzero(ok), k[ok]
 
 
-def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> dict[str, Any]:
+def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> JsonDict:
     """Measured signature against the truth's (the noise-free path described by the same
     estimator over the same span), sample by sample at equal times — over the interior samples
     (not flagged ``edge``/``stop``) and over all (``_all``) — and by DTW (``ubar_vs_truth``).
@@ -248,7 +254,7 @@ def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> 
     from trajsig.signature.matching.compare import compare_signatures
 
     ia, ib = _match_times(sig.t, sig_true.t, 0.25 / fps)
-    out: dict[str, Any] = {"samples_matched": int(ia.size)}
+    out: JsonDict = {"samples_matched": int(ia.size)}
     inner = np.ones(ia.size, dtype=bool)
     for flag in ("edge", "stop"):
         if flag in sig.flags:
@@ -273,7 +279,7 @@ def signature_truth_figures(sig: Signature, sig_true: Signature, fps: float) -> 
 
 
 def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray, tracked: Tracked,
-                  processed: Processed, config: PipelineConfig, fps: float) -> dict[str, Any]:
+                  processed: Processed, config: PipelineConfig, fps: float) -> JsonDict:
     """Every stage against the scene's ground truth (lengths in metres)."""
     traj = tracked.trajectory
     n = truth_xyz.shape[0]
@@ -281,7 +287,7 @@ def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray
     err = np.linalg.norm(traj.xyz - truth_xyz[rows], axis=1)
     visible = ~hidden[rows]
     valid = traj.valid
-    out: dict[str, Any] = {
+    out: JsonDict = {
         "tracking_3d_err_m": error_stats(err[valid]),
         "visible_frames": int(np.count_nonzero(visible)),
         "visible_tracked_fraction": float(np.count_nonzero(valid & visible)
@@ -298,7 +304,7 @@ def truth_figures(truth_t: np.ndarray, truth_xyz: np.ndarray, hidden: np.ndarray
     truth_traj = Trajectory(truth_t[span], truth_xyz[span])
     sig_true = describe_stage(truth_traj, config.describe.replace(gaps=GapPolicy.FILL))
     out["signature"] = signature_truth_figures(processed.signature, sig_true, fps)
-    reps: dict[str, Any] = {}
+    reps: JsonDict = {}
     for name, v in processed.variants.items():
         if config.variants[name] != Variant():  # only the faithful one retraces the truth point by point
             continue
@@ -363,7 +369,7 @@ def run_demo(out: str | os.PathLike[str] = DEFAULT_OUT, config: DemoConfig | Non
 
         pcfg = PipelineConfig(variants=dict(cfg.variants), image_scale=cfg.image_scale)
 
-        def extra(tracked: Tracked, processed: Processed) -> dict[str, Any]:
+        def extra(tracked: Tracked, processed: Processed) -> JsonDict:
             return {
                 "demo": {"seed": cfg.seed, "frames": cfg.n_frames, "shape": cfg.shape,
                          "monochrome": cfg.monochrome,

@@ -42,6 +42,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from trajsig.calibration.rig import Camera, StereoRig
+from trajsig.signature.gaps import true_runs
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 
@@ -114,11 +115,8 @@ class ViewTrack:
 
 def valid_runs(xyz: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs ``[start, stop)`` of consecutive finite rows of ``xyz`` (N, 3)."""
-    ok = np.all(np.isfinite(np.asarray(xyz, dtype=np.float64)), axis=1).astype(np.int8)
-    d = np.diff(np.concatenate([[0], ok, [0]]))
-    starts = np.flatnonzero(d == 1)
-    stops = np.flatnonzero(d == -1)
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+    ok = np.all(np.isfinite(np.asarray(xyz, dtype=np.float64)), axis=1)
+    return [(int(a), int(b)) for a, b in true_runs(ok)]
 
 
 def split_strips(xyz: np.ndarray, min_points: int = 2) -> list[np.ndarray]:
