@@ -8,6 +8,7 @@ on reading (a row with ``valid=0`` is lost whatever its coordinates) and written
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -154,11 +155,34 @@ def read_trajectory_npz(path: str | os.PathLike[str]) -> Trajectory:
         raise FileFormatError(f"{path}: {e}") from None
 
 
+def _is_binary(path: Path, n: int = 4096) -> bool:
+    """True if the first ``n`` bytes of an existing file hold a NUL byte or are not UTF-8 text."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(n)
+    except OSError:
+        return False
+    if b"\0" in head:
+        return True
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return e.start < len(head) - 4  # not just a character cut at the end of the block
+    return False
+
+
 def load_trajectory(path: str | os.PathLike[str]) -> Trajectory:
-    """Read a trajectory from ``.csv`` or ``.npz`` (chosen by extension)."""
-    if Path(path).suffix.lower() == ".npz":
-        return read_trajectory_npz(path)
-    return read_trajectory_csv(path)
+    """Read a trajectory from ``.csv`` or ``.npz`` (chosen by extension); a binary file that is
+    not an NPZ (a video, an image) is reported as not a trajectory CSV/NPZ."""
+    p = Path(path)
+    if p.suffix.lower() == ".npz":
+        return read_trajectory_npz(p)
+    if p.is_file() and _is_binary(p):
+        if zipfile.is_zipfile(p):
+            return read_trajectory_npz(p)
+        raise FileFormatError(f"{p}: not a trajectory CSV/NPZ (binary content"
+                              f"{'' if p.suffix.lower() == '.csv' else ', e.g. a video or an image'})")
+    return read_trajectory_csv(p)
 
 
 def save_trajectory(traj: Trajectory, path: str | os.PathLike[str]) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from trajsig._fileio import staged_dir
 from trajsig.cli_common import CommandError, add_force
 from trajsig.importers import AUSLAN_RATE_HZ, MSR_RATE_HZ, MSR_RIGHT_HAND, import_dataset, planned_outputs
+from trajsig.progress import track
 
 HELP = "import Auslan PowerGlove or MSR Action3D recordings as trajectory CSVs plus a manifest"
 
@@ -68,14 +69,9 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"output folder {out} exists; pass --force to replace it (its whole "
                            f"contents are replaced)")
     planned_outputs(args.kind, src, out, include_calibration=args.include_calibration)  # checks SRC
-    try:
-        from tqdm import tqdm
+    def progress(items):  # type: ignore[no-untyped-def]
+        return track(items, f"importing {args.kind}", "files")
 
-        def progress(items):  # type: ignore[no-untyped-def]
-            return tqdm(items, desc=f"import {args.kind}", unit="file", file=sys.stderr,
-                        disable=not sys.stderr.isatty())
-    except ImportError:  # pragma: no cover
-        progress = None
     # All or nothing, like run: written into a hidden sibling that becomes --out when complete.
     with staged_dir(out, replace=args.force) as tmp:
         rep = import_dataset(args.kind, src, tmp, rate_hz=args.rate, median_kernel=args.median,

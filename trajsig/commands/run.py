@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("always")
         warnings.showwarning = warn
         res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
-                           progress=sys.stderr.isatty(), say=say)
+                           progress=True, say=say)
     print_summary(res)
     return 0
 

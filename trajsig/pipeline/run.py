@@ -63,16 +63,11 @@ def _open_logger(rrd_path: Path, inputs: RunInputs, config: PipelineConfig) -> R
 
 @contextlib.contextmanager
 def _progress_bar(total: int | None, show: bool) -> Iterator[Callable[[int], None] | None]:
-    if not show:
-        yield None
-        return
-    from tqdm import tqdm
+    """The command's progress over the tracked pairs (:class:`trajsig.progress.Progress`)."""
+    from trajsig.progress import Progress
 
-    bar = tqdm(total=total, unit="pair", desc="tracking", leave=False, dynamic_ncols=True)
-    try:
+    with Progress(total, "tracking", "pairs", enabled=show) as bar:
         yield bar.update
-    finally:
-        bar.close()
 
 
 def _track(source: StereoSource | LimitedSource, inputs: RunInputs, config: PipelineConfig,
