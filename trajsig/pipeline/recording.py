@@ -44,4 +44,6 @@ def log_results(logger: RunLogger, traj: Trajectory, processed: Processed, confi
             logger.log_dtw(name, sig_xyz, rep_xyz, v.dtw_path, max_lines=config.dtw_lines,
                            color=rl.variant_color(i))
     logger.log_error_series(traj)
-    logger.send_blueprint(rl.blueprint_for(sig, traj, list(processed.variants)))
+    logger.send_blueprint(rl.blueprint_for(sig, traj, list(processed.variants),
+                                           cameras=getattr(logger, "camera_centres", ()),
+                                           fps=round(rate, 3)))
