@@ -109,7 +109,7 @@ def test_split_edge_rule_improves_noisy_edge_torsion(name: str, monkeypatch: pyt
         for rule in errs:
             monkeypatch.setattr(desc_mod, "choose_windows",
                                 lambda t, x, s=None, r=rule, **kw: choose_windows(t, x, s, edge_rule=r, **kw))
-            sig = describe(tr)
+            sig = describe(tr, max_rel_se=np.inf)  # every τ: both rules on the same samples
             e = sig.flags["edge"]
             errs[rule].append(np.abs(sig.tau - c.tau)[e] / scale)
             if rule == "amplification":

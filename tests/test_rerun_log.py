@@ -67,7 +67,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> dict:
         n_frenet = log.log_frenet(Trajectory(c.t, xyz, {"frame": frames}), max_frames=20)
         path_idx = np.column_stack([np.arange(N), np.arange(N)])
         n_lines = log.log_dtw("faithful", xyz, xyz, path_idx, max_lines=30)
-        log.log_signature(sig, "tracked", frames=frames)
+        log.log_signature(sig.replace(kappa_se=np.full(len(sig), 0.05)), "tracked", frames=frames)
         log.log_signature(sig.replace(kappa=sig.kappa * 1.01), "faithful", frames=frames,
                           color=rl.variant_color(0))
         log.log_error_series(traj)
@@ -107,6 +107,7 @@ def test_entities_component_types_and_rows(recording: dict) -> None:
         "signature/kappa/tracked": ({"Scalars", "SeriesLines"}, N),
         "signature/tau_s/faithful": ({"Scalars", "SeriesLines"}, N),
         "signature/speed/tracked": ({"Scalars", "SeriesLines"}, N),
+        "signature/kappa/tracked_band": ({"Scalars", "SeriesLines"}, N),
         "errors/reproj_err_px": ({"Scalars", "SeriesLines"}, N),
         "report": ({"TextDocument"}, 0),
     }
@@ -172,6 +173,9 @@ def test_images_are_scaled_jpegs_with_windows(recording: dict) -> None:
 
 
 def test_signature_series_values(recording: dict) -> None:
+    _, band = rl.read_component(recording["path"], "signature/kappa/tracked_band", "Scalars:scalars")
+    np.testing.assert_allclose(np.array(band, dtype=float) - recording["sig"].kappa[:, None],
+                               np.tile([0.1, -0.1], (len(band), 1)), atol=1e-12)
     t, vals = rl.read_component(recording["path"], "signature/kappa/tracked", "Scalars:scalars")
     assert list(t) == list(recording["frames"])
     np.testing.assert_allclose(np.concatenate(vals), recording["sig"].kappa)

@@ -23,6 +23,9 @@ entity                            content
 ``report``                        ``TextDocument`` (markdown summary of report.json)
 ================================  =================================================================
 
+A signature channel with standard errors also gets ``signature/<channel>/<name>_band``
+(``Scalars``, two series: value ± 2 se).
+
 Timelines: ``frame`` (sequence, source frame index) and ``time`` (duration, seconds).
 """
 
@@ -575,7 +578,8 @@ class RunLogger:
         """κ, κ_s, τ, τ_s (and speed when known) as time series ``signature/<channel>/<name>``.
 
         ``frames`` (M,) are the frame numbers of the signature samples (default ``t`` × rate).
-        NaN values (undefined, e.g. τ on a straight stretch) are logged as NaN.
+        NaN values (undefined, e.g. τ on a straight stretch) are logged as NaN. A channel with
+        standard errors also gets its ±2 se band, ``signature/<channel>/<name>_band`` (two series).
         """
         fr = np.rint(sig.t * rate_of(sig.t)).astype(np.int64) if frames is None else np.asarray(frames)
         if fr.shape[0] != len(sig):
@@ -588,6 +592,14 @@ class RunLogger:
             self.rec.log(ent, rr.SeriesLines(colors=[color], names=[f"{ch} {name}"], widths=[1.5]),
                          static=True)
             self._columns(ent, fr, sig.t, rr.Scalars.columns(scalars=np.asarray(v, dtype=np.float64)))
+            se = getattr(sig, ch + "_se", None)
+            if se is not None:  # the ±2 se band: two thin lines in a lighter shade
+                light = [int(c + (255 - c) * 0.6) for c in color[:3]]
+                self.rec.log(ent + "_band", rr.SeriesLines(
+                    colors=[light, light], names=[f"{ch} {name} + 2 se", f"{ch} {name} − 2 se"],
+                    widths=[0.75, 0.75]), static=True)
+                band = np.column_stack([v + 2.0 * se, v - 2.0 * se]).astype(np.float64)
+                self._columns(ent + "_band", fr, sig.t, rr.Scalars.columns(scalars=band))
 
     def log_error_series(self, traj: Trajectory, columns: Iterable[str] = ERROR_COLUMNS) -> list[str]:
         """Per-sample tracking errors (trajectory columns) as time series ``errors/<column>``."""

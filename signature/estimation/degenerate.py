@@ -21,6 +21,23 @@ def tau_undefined(kappa: np.ndarray, kappa_floor: np.ndarray | float) -> np.ndar
         return ~(np.abs(k) > np.asarray(kappa_floor))
 
 
+def tau_uncertain(kappa: np.ndarray, tau: np.ndarray, tau_se: np.ndarray, max_rel_se: float,
+                  kappa_zero: float = 0.0) -> np.ndarray:
+    """(N,) bool: torsion undefined or too uncertain to report.
+
+    Undefined where κ ≤ ``kappa_zero`` (1/L; the osculating plane does not exist) or τ, its
+    standard error ``tau_se`` are not finite; too uncertain where tau_se > max_rel_se·√(κ² + τ²),
+    i.e. where the error bar is wider than the curve's total curvature times ``max_rel_se``
+    (there the first-order standard error itself is no longer trustworthy: τ ∝ 1/|r′×r″|).
+    """
+    k = np.abs(np.asarray(kappa, dtype=np.float64))
+    tv = np.asarray(tau, dtype=np.float64)
+    se = np.asarray(tau_se, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        ok = (k > kappa_zero) & np.isfinite(tv) & (se <= max_rel_se * np.hypot(k, tv))
+    return ~ok
+
+
 def mask_torsion(tau: np.ndarray, tau_s: np.ndarray, undefined: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """τ and τ_s with NaN where ``undefined`` (never 0: 0 would mean planar).
 

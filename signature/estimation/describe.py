@@ -34,8 +34,13 @@ flipped), so a reproduction from it has the right shape in the wrong orientation
 describe → reproduce use :func:`reproduce.pose.with_fitted_pose`, which fits the pose whose
 reproduction best retraces ``extras['xyz']`` (the ``trajsig describe`` and pipeline default).
 
-Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ is not above the
-curvature noise alone produces; ``stop`` samples (speed below the noise-level speed) have all
+Standard errors: every signature carries ``kappa_se`` … ``speed_se`` (delta method on the fits'
+linear weights plus a local bias estimate for κ and τ, :mod:`signature.estimation.uncertainty`;
+joint: :func:`signature.estimation.joint.joint_se`); docs/estimation.md.
+
+Degenerate cases (§3): τ and τ_s are NaN (flag ``tau_undefined``) where κ = 0 (to 1e-9/extent)
+or where τ's standard error exceeds ``max_rel_se`` × √(κ² + τ²) (the curvature-noise floor now
+only picks the start frame and where a signed κ may flip); ``stop`` samples (speed below the noise-level speed) have all
 four channels NaN (their arc length is ≈ 0, so a reproduction can step over them); ``corner``
 flags a turn of more than 0.5 rad per sample. ``sign_continuous=True`` gives a signed κ through
 inflections. If the Frenet frame is undefined at the first sample (κ ≈ 0 there), ``frame`` uses
@@ -54,9 +59,9 @@ import numpy as np
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation import degenerate as dg
 from trajsig.signature.estimation.joint import LOST as JOINT_LOST
-from trajsig.signature.estimation.joint import joint_signature
+from trajsig.signature.estimation.joint import joint_se, joint_signature
 from trajsig.signature.estimation.noise import choose_windows, extent, noise_sigma
-from trajsig.signature.estimation.options import Estimator
+from trajsig.signature.estimation.options import MAX_REL_SE, Estimator
 from trajsig.signature.estimation.polyfit import (
     MAX_DERIV,
     Invariants,
@@ -66,7 +71,7 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.uncertainty import invariant_se
+from trajsig.signature.estimation.uncertainty import invariant_se, projected_bias2
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
@@ -78,6 +83,12 @@ STOP_FACTOR = 3.0
 """A stop is a speed below this × the speed noise level ..."""
 STOP_RELATIVE = 1e-3
 """... or below this × the median speed."""
+STANDARD_ERRORS = True
+"""False skips the polyfit standard errors (then NaN, and every τ is dropped): only for measuring
+their cost (bench/bench_uncertainty.py)."""
+BIAS_FACTOR = 1.0
+"""The local squared-bias estimates of κ and τ
+(:func:`~signature.estimation.uncertainty.projected_bias2`) enter their variances times this."""
 FRAME_MIN_RELATIVE_SPEED = 0.1
 """The stored Frenet frame is that of the first sample moving at least this × the median speed."""
 
@@ -197,8 +208,19 @@ def _masked_se(se: np.ndarray, *channels: np.ndarray) -> dict[str, np.ndarray]:
             for k, (name, ch) in enumerate(zip(SE_CHANNELS, channels, strict=True))}
 
 
+def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: np.ndarray, se_specs: list, inv: Invariants,
+                sigma: float) -> np.ndarray:
+    """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ."""
+    se = invariant_se(t, se_d, se_specs, sigma)
+    bk = projected_bias2(t, xyz, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
+    bt = projected_bias2(t, xyz, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma)
+    se[:, 0] = np.sqrt(se[:, 0] ** 2 + BIAS_FACTOR * np.nan_to_num(bk))
+    se[:, 2] = np.sqrt(se[:, 2] ** 2 + BIAS_FACTOR * np.nan_to_num(bt))
+    return se
+
+
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
-                      sigma: float | None) -> dict[str, Any]:
+                      sigma: float | None, max_rel_se: float) -> dict[str, Any]:
     t, xyz = traj.t, traj.xyz
     n = len(traj)
     w, p = _window_arg(window, degree, n)
@@ -244,14 +266,17 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     else:
         tau_mp = (ms_t[3], ps_t[3])
     se_specs = [specs[1], specs[2], specs[3], specs[4], specs[5] if separate_tau else specs[3]]
-    se_d = np.stack([d[:, 1], d[:, 2], d[:, 3], d[:, 4],
-                     cols[:, MAX_DERIV + 1] if separate_tau else d[:, 3]], axis=1)
+    se_d = np.stack([d[:, 1], d[:, 2], d[:, 3], d[:, 4], cols[:, MAX_DERIV + 1] if separate_tau
+                     else d[:, 3]], axis=1) if STANDARD_ERRORS else np.empty((n, 5, 3))
     if curv_edge[0]:
         inv, at_e, d2_e = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None,
                                           inv, ms_t[2], curv_edge)
         se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
         se_d[at_e, 1] = d2_e
-    se = invariant_se(t, se_d, se_specs, float(sigma))
+    if not STANDARD_ERRORS:
+        se = np.full((n, 5), np.nan)
+    else:
+        se = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma))
     dt = float(np.median(np.diff(t)))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
@@ -262,11 +287,12 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     with np.errstate(divide="ignore", invalid="ignore"):
         kappa_floor = KAPPA_FLOOR_FACTOR * np.sqrt(2.0) * sigma * gains[2] / speed**2
     kappa_floor = np.maximum(np.nan_to_num(kappa_floor, nan=np.inf), 1e-9 / max(ext, 1e-300))
-    undefined = dg.tau_undefined(inv.kappa, kappa_floor) | stop
+    weak = dg.tau_undefined(inv.kappa, kappa_floor) | stop  # frame and sign choice only
+    undefined = dg.tau_uncertain(inv.kappa, inv.tau, se[:, 2], max_rel_se, 1e-9 / max(ext, 1e-300)) | stop
     kappa, kappa_s = inv.kappa, inv.kappa_s
     sign = np.ones(n)
     if sign_cont:
-        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, inv.frames[:, :, 2], ~undefined)
+        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, inv.frames[:, :, 2], ~weak)
     tau, tau_s = dg.mask_torsion(inv.tau, inv.tau_s, undefined)
     kappa = np.where(stop, np.nan, kappa)
     kappa_s = np.where(stop, np.nan, kappa_s)
@@ -274,7 +300,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     # the frame's tangent is taken where the hand clearly moves: at rest or while it only
     # creeps off, the fitted tangent is dominated by noise and by the window reaching past the stop
     moving = ~stop & (speed >= FRAME_MIN_RELATIVE_SPEED * float(np.nanmedian(speed)))
-    frame = _first_frame(inv.frames, ~undefined & moving, sign, moving=moving)
+    frame = _first_frame(inv.frames, ~weak & moving, sign, moving=moving)
     ds = dg.sample_spacing(t, speed)
     mbig = max(ms_t)
     edge = np.zeros(n, dtype=bool)
@@ -285,6 +311,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         "degree": int(ps_t[2]), "tau_half_width": int(tau_mp[0]), "tau_degree": int(tau_mp[1]),
         "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
+        "max_rel_se": float(max_rel_se),
         "edge_half_widths": [int(a) for a, _ in edge_mp], "edge_degrees": [int(b) for _, b in edge_mp],
         "curvature_edge": [int(curv_edge[0]), int(curv_edge[1])],
     }
@@ -297,7 +324,8 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     }
 
 
-def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> dict[str, Any]:
+def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None,
+                    max_rel_se: float) -> dict[str, Any]:
     xyz = traj.xyz
     if sigma is None:
         sigma = noise_sigma(xyz, t=traj.t)
@@ -320,20 +348,22 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
     hbar = np.concatenate([[hn[0]], 0.5 * (hn[:-1] + hn[1:]), [hn[-1]]])[keep]
     # curvature noise of the Menger stencil ≈ σ/h² (§3)
     kappa_floor = np.maximum(KAPPA_FLOOR_FACTOR * sigma / hbar**2, 1e-9 / max(ext, 1e-300))
-    undefined = dg.tau_undefined(r.kappa, kappa_floor)
+    weak = dg.tau_undefined(r.kappa, kappa_floor)  # frame and sign choice only
+    se = joint_se(mt.t, mt.xyz, float(sigma))
+    undefined = dg.tau_uncertain(r.kappa, r.tau, se[:, 2], max_rel_se, 1e-9 / max(ext, 1e-300))
     kappa, kappa_s = r.kappa, r.kappa_s
     sign = np.ones(keep.size)
     if sign_cont:
-        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, r.binormal, ~undefined)
+        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, r.binormal, ~weak)
     tau, tau_s = dg.mask_torsion(r.tau, r.tau_s, undefined)
     t0 = r.frame[:, 0]
-    if np.all(np.isfinite(r.frame)) and not undefined[0]:
+    if np.all(np.isfinite(r.frame)) and not weak[0]:
         frame = _first_frame((r.frame * np.array([1.0, sign[0], sign[0]]))[None], np.array([True]))
     else:  # circle frame undefined at the start: normal from the first defined binormal
         cand = np.zeros((keep.size, 3, 3))
         cand[:, :, 0] = t0
         cand[:, :, 1] = np.nan_to_num(np.cross(r.binormal, t0))
-        ok = ~undefined & np.all(np.isfinite(r.binormal), axis=1)
+        ok = ~weak & np.all(np.isfinite(r.binormal), axis=1)
         ok[0] = False
         frame = _first_frame(cand, ok)
     first_src = merged.first
@@ -341,7 +371,7 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
     lost_start = int(first_src[keep[0]])
     lost_end = int(n_src - first_src[keep[-1] + 1])
     params = {"noise_sigma": float(sigma), "merge_eps": float(eps), "merged_samples": int(n_src - len(mt)),
-              "kappa_floor_factor": KAPPA_FLOOR_FACTOR}
+              "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "max_rel_se": float(max_rel_se)}
     extras = {"turning_angle": dg.turning_angles(mt.xyz)[keep], "ds": r.ds,
               "source_index": first_src[keep].astype(np.int64), "dwell": merged.dwell[keep],
               "xyz": mt.xyz[keep]}
@@ -349,7 +379,7 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
     return {
         "t": mt.t[keep], "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s,
         "speed": r.speed, "start": mt.xyz[keep[0]], "frame": frame, "lost_start": lost_start,
-        "lost_end": lost_end, "params": params,
+        "lost_end": lost_end, "params": params, **_masked_se(se, kappa, kappa_s, tau, tau_s, r.speed),
         "flags": {"tau_undefined": undefined, "corner": dg.corner_flags(kappa, ds_samp),
                   "stop": merged.dwell[keep] > 0},
         "extras": extras, "keep": first_src[keep],
@@ -358,7 +388,8 @@ def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None) -> d
 
 def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequence[int] | None = None,
              degree: int | Sequence[int] | None = None, sign_continuous: bool = False,
-             max_gap: int = 3, noise: float | None = None, units: str = "m") -> Signature:
+             max_gap: int = 3, noise: float | None = None, units: str = "m",
+             max_rel_se: float = MAX_REL_SE) -> Signature:
     """Signature of a trajectory without long gaps.
 
     ``start``/``frame`` are the Frenet pose at the first sample (module docstring);
@@ -375,6 +406,9 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         sign_continuous: signed κ continuous through inflections (§3).
         max_gap: longest run of lost samples filled instead of raising.
         noise: position-noise σ_p (L) if known; estimated otherwise.
+        max_rel_se: τ and τ_s are NaN (flag ``tau_undefined``) where the standard error of τ
+            exceeds this × √(κ² + τ²) (:func:`signature.estimation.degenerate.tau_uncertain`);
+            ``inf`` keeps every τ that is defined at all.
 
     Raises:
         InputError: all NaN, a gap longer than ``max_gap``, bad parameters.
@@ -384,15 +418,17 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         estimator = Estimator(estimator).value  # a plain str in the signature
     except ValueError:
         raise InputError(f"unknown estimator {estimator!r} (choose from {', '.join(Estimator)})") from None
+    if not (max_rel_se > 0):
+        raise InputError(f"max_rel_se must be a positive number, got {max_rel_se}")
     if noise is not None and not (np.isfinite(noise) and noise >= 0):
         raise InputError(f"noise must be a non-negative number, got {noise}")
     inner, trim0, trim1 = _prepare(traj, max_gap)
     if estimator == "polyfit":
-        out = _describe_polyfit(inner, window, degree, sign_continuous, noise)
+        out = _describe_polyfit(inner, window, degree, sign_continuous, noise, max_rel_se)
     else:
         if window is not None or degree is not None:
             raise InputError("window and degree apply to the polyfit estimator only")
-        out = _describe_joint(inner, sign_continuous, noise)
+        out = _describe_joint(inner, sign_continuous, noise, max_rel_se)
     keep = out.pop("keep")
     filled = inner.columns.get(FILLED)
     flags = dict(out.pop("flags"))

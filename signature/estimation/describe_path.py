@@ -46,7 +46,8 @@ def _describe_segment(seg: Segment, k: int, n_segments: int, n_source: int,
                       options: DescribeOptions) -> Signature:
     opts = _fit_window(options, len(seg.traj))
     sig = describe(seg.traj, opts.estimator, window=opts.window, degree=opts.degree,
-                   sign_continuous=opts.sign_continuous, max_gap=opts.max_gap, noise=opts.noise)
+                   sign_continuous=opts.sign_continuous, max_gap=opts.max_gap, noise=opts.noise,
+                   max_rel_se=opts.max_rel_se)
     params = dict(sig.params)
     params.update({"source_start": seg.start, "source_stop": seg.stop, "segment": k,
                    "n_segments": n_segments, "n_source": n_source})
@@ -81,7 +82,8 @@ def describe_trajectory(traj: Trajectory, options: DescribeOptions | None = None
     sm = smooth_trajectory(traj, opts)
     if opts.gaps is GapPolicy.FILL:
         sig = describe(sm, opts.estimator, window=opts.window, degree=opts.degree,
-                       sign_continuous=opts.sign_continuous, max_gap=opts.max_gap, noise=opts.noise)
+                       sign_continuous=opts.sign_continuous, max_gap=opts.max_gap, noise=opts.noise,
+                       max_rel_se=opts.max_rel_se)
         return [sig]
     if len(sm) == 0 or sm.n_valid == 0:
         raise InputError("trajectory has no valid samples (all positions are NaN)")

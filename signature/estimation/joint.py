@@ -118,3 +118,57 @@ def circle_frame(pa: np.ndarray, pb: np.ndarray, pc: np.ndarray) -> np.ndarray:
         bvec = bvec / nb if nb > 0 else np.full(3, np.nan)
     nvec = np.cross(bvec, tang)
     return np.column_stack([tang, nvec, bvec])
+
+
+def _window_channels(w: np.ndarray, dt2: np.ndarray) -> np.ndarray:
+    """(M, 5) [κ, κ_s, τ, τ_s, speed] at the centre of 7-sample windows w (M, 7, 3), exactly as
+    :func:`joint_signature` computes them at sample 3 of the window; dt2 (M,) = t₄ − t₂ (s)."""
+    chord = _dist(w[:, :-1], w[:, 1:])  # (M, 6)
+
+    def menger(k: int) -> np.ndarray:
+        cr = np.cross(w[:, k] - w[:, k - 1], w[:, k + 1] - w[:, k - 1])
+        sides = chord[:, k - 1] * chord[:, k] * _dist(w[:, k - 1], w[:, k + 1])
+        return 2.0 * np.linalg.norm(cr, axis=1) / sides
+
+    def tors(k: int) -> np.ndarray:
+        fwd = _tau1(w[:, k - 1], w[:, k], w[:, k + 1], w[:, k + 2])
+        bwd = _tau1(w[:, k + 1], w[:, k], w[:, k - 1], w[:, k - 2])
+        return 0.5 * (fwd + bwd)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k2, k3, k4 = menger(2), menger(3), menger(4)
+        ks = 3.0 * (k4 - k2) / (2 * chord[:, 2] + 2 * chord[:, 3] + chord[:, 4] + chord[:, 1])
+        ts = (tors(4) - tors(2)) / (chord[:, 2] + chord[:, 3])
+        ds2 = chord[:, 2] * (1.0 + (0.5 * (k2 + k3) * chord[:, 2]) ** 2 / 24.0)
+        ds3 = chord[:, 3] * (1.0 + (0.5 * (k3 + k4) * chord[:, 3]) ** 2 / 24.0)
+        return np.column_stack([k3, ks, tors(3), ts, (ds2 + ds3) / dt2])
+
+
+def joint_se(t: np.ndarray, xyz: np.ndarray, sigma: float) -> np.ndarray:
+    """(N − 6, 5) standard errors of [κ, κ_s, τ, τ_s, speed] at samples 3..N−4 (delta method).
+
+    Each channel at sample i is a function of the 7 samples i−3..i+3; its gradient with respect
+    to those 21 coordinates (central differences, step 1e-6 × the median chord) times white
+    isotropic position noise σ (per coordinate, L) gives var = σ²|∇f|². Like the stencils
+    themselves (noise gain ∝ h^−k), the linearisation fails where the noise is not small against
+    the sample spacing and, for τ, where the neighbours are nearly collinear.
+    """
+    p = np.asarray(xyz, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    n = p.shape[0]
+    if n < 2 * LOST + 1:
+        raise TooShortError(f"the joint estimator needs at least {2 * LOST + 1} samples, got {n}")
+    p = p - p[n // 2]
+    idx = np.arange(LOST, n - LOST)[:, None] + np.arange(-LOST, LOST + 1)[None, :]
+    w = p[idx]  # (M, 7, 3)
+    dt2 = t[idx[:, 4]] - t[idx[:, 2]]
+    h = 1e-6 * float(np.median(_dist(p[:-1], p[1:])))
+    var = np.zeros((w.shape[0], 5))
+    for k in range(2 * LOST + 1):
+        for c in range(3):
+            wp, wm = w.copy(), w.copy()
+            wp[:, k, c] += h
+            wm[:, k, c] -= h
+            g = (_window_channels(wp, dt2) - _window_channels(wm, dt2)) / (2 * h)
+            var += g**2
+    return float(sigma) * np.sqrt(var)

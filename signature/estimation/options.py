@@ -60,7 +60,9 @@ def member(kind: type[E], value: str, what: str) -> E:
 
 
 DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise", "smooth",
-                 "gaps", "pose")
+                 "gaps", "pose", "max_rel_se")
+MAX_REL_SE = 0.5
+"""Default ``max_rel_se``: τ is kept while its standard error is at most this × √(κ² + τ²)."""
 """Keys of the JSON form (:meth:`DescribeOptions.to_json`)."""
 
 
@@ -81,6 +83,8 @@ class DescribeOptions:
         gaps: what to describe when longer gaps split the trajectory (:class:`GapPolicy`).
         pose: the start pose stored (:class:`Pose`); ``fitted`` needs the reproduction stage,
             so it is applied by :func:`reproduce.describe.describe_posed`.
+        max_rel_se: polyfit τ, τ_s are NaN where the standard error of τ exceeds this ×
+            √(κ² + τ²) (``inf``: keep every defined τ).
     """
 
     estimator: Estimator = Estimator.POLYFIT
@@ -92,6 +96,7 @@ class DescribeOptions:
     max_gap: int = 3
     gaps: GapPolicy = GapPolicy.LONGEST
     pose: Pose = Pose.FRENET
+    max_rel_se: float = MAX_REL_SE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "estimator", member(Estimator, self.estimator, "estimator"))
@@ -109,6 +114,9 @@ class DescribeOptions:
                 object.__setattr__(self, name, int(v))
         if self.noise is not None and not (np.isfinite(self.noise) and self.noise >= 0):
             raise InputError(f"noise must be a non-negative number, got {self.noise}")
+        if isinstance(self.max_rel_se, bool) or not (float(self.max_rel_se) > 0):
+            raise InputError(f"max_rel_se must be a positive number (or inf), got {self.max_rel_se!r}")
+        object.__setattr__(self, "max_rel_se", float(self.max_rel_se))
 
     def to_json(self) -> dict[str, JsonValue | list[list[str | dict[str, JsonValue]]]]:
         """The JSON form: ``estimator`` and ``max_gap`` always, the other keys when not default;
@@ -116,7 +124,7 @@ class DescribeOptions:
         out: dict[str, JsonValue | list[list[str | dict[str, JsonValue]]]] = {
             "estimator": str(self.estimator), "max_gap": self.max_gap}
         default = DescribeOptions()
-        for key in ("window", "degree", "noise", "sign_continuous"):
+        for key in ("window", "degree", "noise", "sign_continuous", "max_rel_se"):
             if getattr(self, key) != getattr(default, key):
                 out[key] = getattr(self, key)
         if self.smooth:

@@ -24,10 +24,12 @@ from collections.abc import Sequence
 
 import numba as nb
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 from trajsig.signature.estimation.polyfit import MAX_DERIV, Spec, is_uniform, uniform_weights
 
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+"""Reordering allowed in the compiled kernel; NaN and inf keep their IEEE meaning."""
 _BLOCK = 8192
 """Samples per block of the non-uniform weights (memory ∝ block × columns × window)."""
 
@@ -133,8 +135,8 @@ def _cross(a, b):  # pragma: no cover - compiled
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def _var(gr, d1, d2, d3, d4, d3t, c, e, g_cn2, g_v2, g_q, g_det3, g_det3t, g_det4,
+@nb.njit(cache=True, error_model="numpy", nogil=True, fastmath=_FASTMATH)
+def _var(gram, g, d1, d2, d3, d4, d3t, c, e, g_cn2, g_v2, g_q, g_det3, g_det3t, g_det4,
          g_dot12):  # pragma: no cover - compiled
     """∇f·Gram·∇f for f(cn2, v2, q, det3, det3t, det4, dot12), gradients w.r.t. [r′ r″ r‴ r⁗ r‴_τ]."""
     gc = (2.0 * g_cn2 * c[0] + g_q * e[0] + g_det3 * d3[0] + g_det3t * d3t[0] + g_det4 * d4[0],
@@ -152,17 +154,17 @@ def _var(gr, d1, d2, d3, d4, d3t, c, e, g_cn2, g_v2, g_q, g_det3, g_det3t, g_det
     g2 = (b2[0] + g_det3 * c[0], b2[1] + g_det3 * c[1], b2[2] + g_det3 * c[2])
     # g3 = g_det4·c, g4 = g_det3t·c
     cc = _dot(c, c)
-    s = (gr[0, 0] * _dot(g0, g0) + gr[1, 1] * _dot(g1, g1) + gr[2, 2] * _dot(g2, g2)
-         + gr[3, 3] * g_det4 * g_det4 * cc + gr[4, 4] * g_det3t * g_det3t * cc)
+    s = (gram[g, 0, 0] * _dot(g0, g0) + gram[g, 1, 1] * _dot(g1, g1) + gram[g, 2, 2] * _dot(g2, g2)
+         + gram[g, 3, 3] * g_det4 * g_det4 * cc + gram[g, 4, 4] * g_det3t * g_det3t * cc)
     c0, c1, c2 = _dot(g0, c), _dot(g1, c), _dot(g2, c)
-    s += 2.0 * (gr[0, 1] * _dot(g0, g1) + gr[0, 2] * _dot(g0, g2) + gr[1, 2] * _dot(g1, g2))
-    s += 2.0 * g_det4 * (gr[0, 3] * c0 + gr[1, 3] * c1 + gr[2, 3] * c2)
-    s += 2.0 * g_det3t * (gr[0, 4] * c0 + gr[1, 4] * c1 + gr[2, 4] * c2)
-    s += 2.0 * gr[3, 4] * g_det4 * g_det3t * cc
+    s += 2.0 * (gram[g, 0, 1] * _dot(g0, g1) + gram[g, 0, 2] * _dot(g0, g2) + gram[g, 1, 2] * _dot(g1, g2))
+    s += 2.0 * g_det4 * (gram[g, 0, 3] * c0 + gram[g, 1, 3] * c1 + gram[g, 2, 3] * c2)
+    s += 2.0 * g_det3t * (gram[g, 0, 4] * c0 + gram[g, 1, 4] * c1 + gram[g, 2, 4] * c2)
+    s += 2.0 * gram[g, 3, 4] * g_det4 * g_det3t * cc
     return s
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, fastmath=_FASTMATH)
 def _se_kernel(d: np.ndarray, gram: np.ndarray, gidx: np.ndarray, sigma: float,
                out: np.ndarray) -> None:  # pragma: no cover - compiled
     """out[i] = σ·sqrt(∇f Gram ∇f) for f = κ, κ_s, τ, τ_s, speed; d (N, 5, 3) = [r′ r″ r‴ r⁗ r‴_τ]."""
@@ -172,7 +174,7 @@ def _se_kernel(d: np.ndarray, gram: np.ndarray, gidx: np.ndarray, sigma: float,
         d3 = (d[i, 2, 0], d[i, 2, 1], d[i, 2, 2])
         d4 = (d[i, 3, 0], d[i, 3, 1], d[i, 3, 2])
         d3t = (d[i, 4, 0], d[i, 4, 1], d[i, 4, 2])
-        gr = gram[gidx[i]]
+        g = gidx[i]
         c = _cross(d1, d2)
         e = _cross(d1, d3)
         cn2 = _dot(c, c)
@@ -186,15 +188,15 @@ def _se_kernel(d: np.ndarray, gram: np.ndarray, gidx: np.ndarray, sigma: float,
         dot12 = _dot(d1, d2)
         kap = cn / (v2 * v)
         taus = det4 / (cn2 * v) - 2.0 * det3 * q / (cn2 * cn2 * v)
-        vk = _var(gr, d1, d2, d3, d4, d3t, c, e, 0.5 * kap / cn2, -1.5 * kap / v2,
+        vk = _var(gram, g, d1, d2, d3, d4, d3t, c, e, 0.5 * kap / cn2, -1.5 * kap / v2,
                   0.0, 0.0, 0.0, 0.0, 0.0)
-        vks = _var(gr, d1, d2, d3, d4, d3t, c, e,
+        vks = _var(gram, g, d1, d2, d3, d4, d3t, c, e,
                    -0.5 * q / (cn2 * cn * v2 * v2) - 1.5 * dot12 / (cn * v2 * v2 * v2),
                    -2.0 * q / (cn * v2 * v2 * v2) + 9.0 * dot12 * cn / (v2 * v2 * v2 * v2),
                    1.0 / (cn * v2 * v2), 0.0, 0.0, 0.0, -3.0 * cn / (v2 * v2 * v2))
-        vt = _var(gr, d1, d2, d3, d4, d3t, c, e, -det3t / (cn2 * cn2), 0.0, 0.0, 0.0, 1.0 / cn2,
+        vt = _var(gram, g, d1, d2, d3, d4, d3t, c, e, -det3t / (cn2 * cn2), 0.0, 0.0, 0.0, 1.0 / cn2,
                   0.0, 0.0)
-        vts = _var(gr, d1, d2, d3, d4, d3t, c, e,
+        vts = _var(gram, g, d1, d2, d3, d4, d3t, c, e,
                    -det4 / (cn2 * cn2 * v) + 4.0 * det3 * q / (cn2 * cn2 * cn2 * v),
                    -0.5 * taus / v2, -2.0 * det3 / (cn2 * cn2 * v), -2.0 * q / (cn2 * cn2 * v),
                    0.0, 1.0 / (cn2 * v), 0.0)
@@ -202,7 +204,7 @@ def _se_kernel(d: np.ndarray, gram: np.ndarray, gidx: np.ndarray, sigma: float,
         out[i, 1] = sigma * np.sqrt(vks)
         out[i, 2] = sigma * np.sqrt(vt)
         out[i, 3] = sigma * np.sqrt(vts)
-        out[i, 4] = sigma * np.sqrt(gr[0, 0])  # ∇|r′| = T, |T| = 1
+        out[i, 4] = sigma * np.sqrt(gram[g, 0, 0])  # ∇|r′| = T, |T| = 1
 
 
 def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma: float) -> np.ndarray:
@@ -236,3 +238,79 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
         gram = np.einsum("bkl,bql->bkq", w, w)
         _se_kernel(d[s:e], gram, np.arange(e - s), float(sigma), out[s:e])
     return out
+
+
+def reference_spec(spec: Spec) -> Spec:
+    """The bias reference of a fit (m, p, j): degree p + 2 over max(m, ⌈(p+3)/2⌉) samples each side
+    (the reference :func:`signature.estimation.noise.choose_windows` measures bias against)."""
+    m, p, j = (int(v) for v in spec[:3])
+    return (max(m, (p + 3) // 2), p + 2, j)
+
+
+def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
+                    sigma: float) -> np.ndarray:
+    """(N,) local squared bias of an invariant that depends on a derivative through
+    axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
+
+    The fit ``spec`` is compared with the reference fit of two degrees higher
+    (:func:`reference_spec`), whose bias is of higher order: the squared projected difference,
+    averaged over the fit's window and less its known noise part σ²‖w − w_ref‖²/scale², estimates
+    the local squared bias (clipped at 0). The bias varies on the scale of the window, so the
+    difference is evaluated at every ⌈m/3⌉-th sample (and at every edge sample) and the
+    average interpolated.
+
+    Args:
+        t: (N,) times, s; xyz: (N, 3) positions, L.
+        axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
+            invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
+    """
+    n = t.shape[0]
+    m = int(spec[0])
+    ref = reference_spec(spec)
+    big = max(span([spec]), ref[0])
+    step = max(1, -(-m // 3))
+    if n > 2 * big:
+        at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
+    else:
+        at = np.arange(n)
+    x = np.asarray(xyz, dtype=np.float64) - xyz[0]
+    inner = (at >= big) & (at < n - big)
+    if is_uniform(t) and inner.any():  # one set of weights for every interior sample
+        start, w = column_weights(t, [spec, ref], at[~inner])
+        _, w_in = column_weights(t, [spec, ref], at[inner][:1])
+        wd_in = w_in[0, 0] - w_in[0, 1]
+        diff = np.empty((at.size, 3))
+        wd2 = np.empty(at.size)
+        b_in = int(np.count_nonzero(inner))
+        for c in range(3):  # strided windows (no copy) times the constant weights
+            xc = np.ascontiguousarray(x[:, c])
+            win = as_strided(xc[at[inner][0] - big:], (b_in, wd_in.size),
+                             (step * xc.itemsize, xc.itemsize), writeable=False)
+            diff[inner, c] = win @ wd_in
+        wd2[inner] = wd_in @ wd_in
+        wd = w[:, 0] - w[:, 1]
+        diff[~inner] = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
+        wd2[~inner] = np.einsum("bl,bl->b", wd, wd)
+    else:
+        start, w = column_weights(t, [spec, ref], at)
+        wd = w[:, 0] - w[:, 1]  # (b, L)
+        diff = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
+        wd2 = np.einsum("bl,bl->b", wd, wd)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = np.einsum("ij,ij->i", axis[at], diff) / scale[at]
+        noise = sigma**2 * wd2 / scale[at] ** 2
+    ok = np.isfinite(e) & np.isfinite(noise)
+    # moving average over the samples within m of each evaluated sample
+    c1 = np.concatenate([[0.0], np.cumsum(np.where(ok, e**2 - noise, 0.0))])
+    c0 = np.concatenate([[0], np.cumsum(ok)])
+    lo = np.searchsorted(at, at - m, side="left")
+    hi = np.searchsorted(at, at + m, side="right")
+    cnt = c0[hi] - c0[lo]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b2 = np.where(cnt > 0, (c1[hi] - c1[lo]) / cnt, np.nan)
+    b2 = np.maximum(b2, 0.0)
+    good = np.isfinite(b2)
+    if not good.any():
+        return np.full(n, np.nan)
+    out = np.interp(np.arange(n), at[good], b2[good])
+    return np.where(np.isfinite(scale), out, np.nan)

@@ -11,10 +11,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force, check_outputs
+from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
 from trajsig.commands.smooth import add_smoothing_options, smoothing_steps
 from trajsig.reproduce.describe import describe_posed
-from trajsig.signature.estimation.options import DescribeOptions, Estimator, GapPolicy, Pose
+from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy, Pose
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import load_trajectory
 
@@ -49,6 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--degree", type=int, default=None, help="polyfit degree (>= 4; default: chosen)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="position noise standard deviation in length units (default: estimated)")
+    p.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+                   help="polyfit: report tau (and tau_s) only where its standard error is at most "
+                   "R x sqrt(kappa^2 + tau^2) "
+                   "(default 0.5; inf keeps every defined tau)")
     p.add_argument("--pose", choices=[m.value for m in Pose], default=Pose.FITTED.value,
                    help="start pose stored in the NPZ: fitted = the rigid pose whose reproduction best "
                    "retraces the described positions, so 'trajsig reproduce' gives back the original "
@@ -74,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     traj = load_trajectory(args.input)
     options = DescribeOptions(estimator=args.estimator, smooth=smoothing_steps(args), window=args.window,
                               degree=args.degree, noise=args.noise, sign_continuous=args.sign_continuous,
-                              max_gap=args.max_gap, gaps=args.segments, pose=args.pose)
+                              max_gap=args.max_gap, gaps=args.segments, pose=args.pose,
+                              max_rel_se=args.max_rel_se)
     sigs = describe_posed(traj, options)
     if len(sigs) == 1:
         pairs = [(sigs[0], out)]

@@ -29,7 +29,7 @@ from trajsig.signature.classes.class_model import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from trajsig.signature.estimation.options import DescribeOptions, Estimator
+from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator
 from trajsig.signature.matching.dtw_cost import ChannelScaling
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.smoothing import make_step
@@ -68,6 +68,10 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
     g.add_argument("--degree", type=int, default=None, metavar="P", help="polyfit degree (>= 4)")
+    g.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+                   help="polyfit: report tau (and tau_s) only where its standard error is at most "
+                   "R x sqrt(kappa^2 + tau^2) "
+                   "(default 0.5; inf keeps every defined tau)")
     g.add_argument("--max-gap", type=int, default=3, metavar="G",
                    help="fill gaps of up to G lost samples; longer gaps: the longest segment is used")
     g.add_argument("--smooth", choices=("none", "wavelet", "moving-average"), default="none",
@@ -80,7 +84,8 @@ def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
     smooth = getattr(args, "smooth", "none")
     try:
         return DescribeOptions(estimator=args.estimator, max_gap=int(args.max_gap), window=args.window,
-                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),))
+                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),),
+                               max_rel_se=getattr(args, "max_rel_se", MAX_REL_SE))
     except ValueError as e:
         raise CommandError(str(e)) from None
 

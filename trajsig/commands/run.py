@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from trajsig.cli_common import CommandError, add_force, float_list, positive_float
-from trajsig.signature.estimation.options import DescribeOptions, Estimator, GapPolicy
+from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy
 from trajsig.signature.smoothing import MovingAverage, Smoother, SmoothStep, Wavelet
 
 if TYPE_CHECKING:
@@ -33,6 +33,10 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--estimator", choices=[m.value for m in Estimator],
                    default=Estimator.POLYFIT.value,
                    help="signature estimator (default: polyfit)")
+    g.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+                   help="polyfit: report tau (and tau_s) only where its standard error is at most "
+                   "R x sqrt(kappa^2 + tau^2) "
+                   "(default 0.5; inf keeps every defined tau)")
     g.add_argument("--max-gap", type=int, default=3, metavar="N",
                    help="runs of up to N lost samples are bridged (PCHIP, flagged 'filled') when "
                    "describing (default 3)")
@@ -84,7 +88,8 @@ def describe_options(args: argparse.Namespace) -> DescribeOptions:
     if args.max_gap < 0:
         raise CommandError(f"--max-gap must be non-negative, got {args.max_gap}")
     return DEFAULT_DESCRIBE.replace(smooth=smoothing_steps(args), estimator=args.estimator,
-                                    max_gap=args.max_gap, gaps=args.gaps)
+                                    max_gap=args.max_gap, gaps=args.gaps,
+                                    max_rel_se=getattr(args, "max_rel_se", MAX_REL_SE))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -53,4 +53,22 @@ def signature_figures(sig: Signature, smoothed: Trajectory) -> JsonDict:
         v = np.asarray(getattr(sig, ch))
         d[f"{ch}_median"] = float(np.nanmedian(v)) if np.any(np.isfinite(v)) else None
         d[f"{ch}_defined_fraction"] = float(np.mean(np.isfinite(v)))
+    d["median_relative_se"] = median_relative_se(sig)
     return d
+
+
+def median_relative_se(sig: Signature) -> JsonDict | None:
+    """Per channel (κ, κ_s, τ, τ_s, speed) the median over samples of se / |value| (samples where
+    both are finite and the value is non-zero; None if there are none), or None without
+    standard errors."""
+    if sig.kappa_se is None:
+        return None
+    out: JsonDict = {}
+    for ch in ("kappa", "kappa_s", "tau", "tau_s", "speed"):
+        v, se = getattr(sig, ch), getattr(sig, ch + "_se")
+        if v is None or se is None:
+            out[ch] = None
+            continue
+        ok = np.isfinite(v) & np.isfinite(se) & (v != 0)
+        out[ch] = float(np.median(se[ok] / np.abs(v[ok]))) if ok.any() else None
+    return out
