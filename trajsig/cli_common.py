@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+from trajsig._fileio import check_replaceable
 from trajsig.signature.errors import InputError
 
 
@@ -20,28 +22,119 @@ def add_force(parser: argparse.ArgumentParser) -> None:
                         help="overwrite existing output files")
 
 
-def check_outputs(outputs: Iterable[str | os.PathLike[str]],
-                  inputs: Iterable[str | os.PathLike[str]] = (), force: bool = False) -> None:
-    """Refuse to overwrite an input, or an existing output without ``--force``."""
-    ins = {Path(p).resolve() for p in inputs if p is not None}
+def printable(text: str) -> str:
+    """``text`` on one line with control characters (terminal escapes) shown as ``\\xNN``."""
+    flat = " ".join(text.split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+
+
+def add_allow_outside(parser: argparse.ArgumentParser) -> None:
+    """Add ``--allow-outside-paths`` (manifest rows may name files outside its folder)."""
+    parser.add_argument("--allow-outside-paths", action="store_true",
+                        help="let manifest rows name files outside the manifest's folder (absolute "
+                        "paths, '..'); refused by default, see docs/safety.md")
+
+
+def spreadsheet_safe(cell: str) -> str:
+    """A text cell for a CSV that users open in spreadsheets: a cell that would be read as a
+    formula (starting ``=``, ``+``, ``-``, ``@``, tab or carriage return) gets a leading ``'``
+    (the OWASP "CSV injection" rule; docs/safety.md). Numbers are not passed through this."""
+    return "'" + cell if cell[:1] in ("=", "+", "-", "@", "\t", "\r") else cell
+
+
+def _identity(p: Path) -> tuple[int, int] | None:
+    """``(st_dev, st_ino)`` of an existing file (symlinks followed), else None."""
+    try:
+        st = os.stat(p)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+def check_outputs(outputs: Iterable[str | os.PathLike[str] | None],
+                  inputs: Iterable[str | os.PathLike[str] | None] = (), force: bool = False) -> None:
+    """Check the complete set of one command's outputs before anything is computed or written.
+
+    Refused, each with a one-line :class:`CommandError` / :class:`~trajsig._fileio.OutputError`:
+    an output that is also an input (same path after resolving ``..`` and symlinks, or the same
+    file through a hard link); two outputs naming the same file (e.g. ``calibrate`` ``-o`` and a
+    derived ``--camera-info`` file); an output that is not a regular file (directory, symlink,
+    device, FIFO: never replaced, even with ``--force``); an existing output without ``--force``;
+    an output written as a folder (``out/``). The writers enforce the same rules again at the
+    final rename (:mod:`trajsig._fileio`), so a file that appears meanwhile is not replaced.
+    """
+    ins: dict[Path, str] = {}
+    in_ids: dict[tuple[int, int], str] = {}
+    for p in inputs:
+        if p is None:
+            continue
+        q = Path(p)
+        ins[q.resolve()] = str(p)
+        ident = _identity(q)
+        if ident is not None and q.is_file():
+            in_ids[ident] = str(p)
+    seen: dict[Path, str] = {}
     for out in outputs:
         if out is None:
             continue
         p = Path(out)
-        if p.resolve() in ins:
-            raise CommandError(f"output {p} is also an input; refusing to overwrite it")
-        if p.exists() and not force:
-            raise CommandError(f"output {p} exists; pass --force to overwrite it")
-        if p.exists() and p.is_dir():
-            raise CommandError(f"output {p} is a directory")
+        r = p.resolve()
+        if r in ins or (_identity(p) is not None and _identity(p) in in_ids):
+            src = ins.get(r) or in_ids[_identity(p)]  # type: ignore[index]
+            raise CommandError(f"output {out} is also an input ({src}); refusing to overwrite it")
+        if r in seen:
+            raise CommandError(f"outputs {seen[r]} and {out} are the same file; give different names")
+        seen[r] = str(out)
+        check_replaceable(out, replace=force)
+
+
+def check_source(path: str | os.PathLike[str], option: str) -> None:
+    """A camera source (video file, image folder or glob) must exist and be a file or folder: a
+    FIFO or device would block or never end."""
+    text = os.fspath(path)
+    if any(c in text for c in "*?["):
+        return
+    p = Path(text)
+    if not p.exists():
+        raise CommandError(f"{option} {text}: no such video file or image folder")
+    if not (p.is_file() or p.is_dir()):
+        from trajsig._fileio import not_regular_reason
+
+        raise CommandError(f"{option} {text}: {not_regular_reason(p)}, not a video file or image folder")
+
+
+def check_distinct_sources(left: str | os.PathLike[str], right: str | os.PathLike[str]) -> None:
+    """Refuse the same video, folder or image pattern as both the left and the right camera (it
+    would "track" or "calibrate" a zero-baseline rig)."""
+    check_source(left, "--left")
+    check_source(right, "--right")
+    same = str(left) == str(right)
+    if not same:
+        a, b = _identity(Path(left)), _identity(Path(right))
+        same = a is not None and a == b
+    if same:
+        raise CommandError(f"--left and --right name the same source ({left}); give the two cameras' "
+                           f"recordings")
+
+
+def strict_float(text: str) -> float:
+    """``float(text)`` without Python's extras a file or option should not have: underscores
+    (``1_0`` would be 10) and surrounding junk; ``ValueError`` otherwise. NaN/inf pass (callers
+    decide)."""
+    s = text.strip()
+    if "_" in s or not s:
+        raise ValueError(f"not a number: {text!r}")
+    return float(s)
 
 
 def parse_floats(text: str, n: int | None = None, name: str = "value") -> list[float]:
-    """Parse ``"a,b,c"`` into floats (exactly ``n`` of them when given); no eval."""
+    """Parse ``"a,b,c"`` into finite floats (exactly ``n`` of them when given); no eval."""
     try:
-        vals = [float(v) for v in text.split(",") if v.strip() != ""]
+        vals = [strict_float(v) for v in text.split(",") if v.strip() != ""]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{name}: expected finite numbers, got {text!r}")
     if n is not None and len(vals) != n:
         raise argparse.ArgumentTypeError(f"{name}: expected {n} comma-separated numbers, got {len(vals)}")
     return vals
@@ -54,14 +147,57 @@ def float_list(n: int | None = None, name: str = "value") -> Callable[[str], lis
     return conv
 
 
+MAX_OPTION_VALUE = 1e12
+"""Largest magnitude a numeric option accepts (larger values overflow the math; docs/safety.md)."""
+
+
 def positive_float(text: str) -> float:
-    """An argparse ``type=`` for a strictly positive float."""
+    """An argparse ``type=`` for a strictly positive, finite float (at most 1e12)."""
     try:
-        v = float(text)
+        v = strict_float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not v > 0 or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    if v > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """An argparse ``type=`` for a finite float of magnitude at most 1e12 (no ``1_0``)."""
+    try:
+        v = strict_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    if abs(v) > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected magnitude <= {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def strict_int(text: str) -> int:
+    """An argparse ``type=`` for an integer of magnitude at most 1e12 (no ``1_0``)."""
+    try:
+        if "_" in text:
+            raise ValueError(text)
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if abs(v) > MAX_OPTION_VALUE:
+        raise argparse.ArgumentTypeError(f"expected magnitude <= {MAX_OPTION_VALUE:g}, got {text!r}")
+    return v
+
+
+def unit_float(text: str) -> float:
+    """An argparse ``type=`` for a number in [0, 1] (a fraction, a confidence)."""
+    try:
+        v = strict_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0 <= v <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
     return v
 
 
@@ -73,6 +209,8 @@ def first_existing(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
 def _int_at_least(low: int, what: str) -> Callable[[str], int]:
     def conv(text: str) -> int:
         try:
+            if "_" in text:
+                raise ValueError(text)
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}") from None
