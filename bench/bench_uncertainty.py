@@ -92,10 +92,12 @@ def monte_carlo(c: curves.CurveTruth, noise: float, draws: int) -> dict[str, flo
     kw = {"noise": sigma, "window": [2 * m + 1 for m in s0.params["half_widths"]],
           "degree": s0.params["degrees"]}
     vals, ses = [], []
+    describe_mod.BIAS_FACTOR = 0.0  # the delta method alone (the bias term is not noise)
     for _ in range(draws):
         s = describe(Trajectory(c.t, c.xyz + rng.normal(0, sigma, c.xyz.shape)), **kw)
         vals.append([getattr(s, ch) for ch in CHANNELS])
         ses.append([getattr(s, ch + "_se") for ch in CHANNELS])
+    describe_mod.BIAS_FACTOR = 1.0
     vals, ses = np.array(vals), np.array(ses)
     n = len(c.t)
     out = {}
@@ -168,7 +170,7 @@ def main() -> None:
             lines.append(f"| {name} | {n} | {r['share2']:.3f} | {r['se_over_err']:.2f} | {r['finite']:.3f} |")
     lines.append("")
     lines += ["## Monte Carlo check of the delta method", "",
-              "Window fixed from one draw, σ known, 200 draws; per interior sample the median se "
+              "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample the median se "
               "over the draws divided by the standard deviation of the estimates; the table gives "
               "the median over samples and the 90th percentile of |log ratio|.", "",
               "| family | N | noise | κ | τ | κ_s | τ_s | 90 % |log ratio| κ, τ |",

@@ -164,6 +164,13 @@ def positive_float(text: str) -> float:
     return v
 
 
+def positive_or_inf(text: str) -> float:
+    """An argparse ``type=`` for a strictly positive float or ``inf`` (no limit)."""
+    if text.strip().lower() in ("inf", "infinity"):
+        return math.inf
+    return positive_float(text)
+
+
 def finite_float(text: str) -> float:
     """An argparse ``type=`` for a finite float of magnitude at most 1e12 (no ``1_0``)."""
     try:

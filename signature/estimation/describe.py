@@ -44,9 +44,9 @@ only picks the start frame and where a signed κ may flip); ``stop`` samples (sp
 noise-level speed) have all four channels NaN (their arc length is ≈ 0, so a reproduction
 can step over them); ``corner`` flags a turn of more than 0.5 rad per sample.
 ``sign_continuous=True`` gives a signed κ through inflections. If the Frenet frame is undefined
-at the first sample (κ ≈ 0 there), ``frame`` uses the tangent there and the normal of the first sample where it is defined, made orthogonal to
-that tangent; on an entirely straight trajectory N is the world axis least aligned with T,
-made orthogonal to it.
+at the first sample (κ ≈ 0 there), ``frame`` uses the tangent there and the normal of the first
+sample where it is defined, made orthogonal to that tangent; on an entirely straight trajectory
+N is the world axis least aligned with T, made orthogonal to it.
 """
 
 from __future__ import annotations

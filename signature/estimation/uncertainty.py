@@ -301,8 +301,9 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
         noise = sigma**2 * wd2 / scale[at] ** 2
     ok = np.isfinite(e) & np.isfinite(noise)
     # moving average over the samples within m of each evaluated sample
-    c1 = np.concatenate([[0.0], np.cumsum(np.where(ok, e**2 - noise, 0.0))])
-    c0 = np.concatenate([[0], np.cumsum(ok)])
+    wt = np.where(inner, float(step), 1.0) * ok  # each evaluated sample stands for its spacing
+    c1 = np.concatenate([[0.0], np.cumsum(np.where(ok, e**2 - noise, 0.0) * wt)])
+    c0 = np.concatenate([[0.0], np.cumsum(wt)])
     lo = np.searchsorted(at, at - m, side="left")
     hi = np.searchsorted(at, at + m, side="right")
     cnt = c0[hi] - c0[lo]

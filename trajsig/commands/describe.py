@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force, check_outputs, positive_float
+from trajsig.cli_common import CommandError, add_force, check_outputs, positive_or_inf
 from trajsig.commands.smooth import add_smoothing_options, smoothing_steps
 from trajsig.reproduce.describe import describe_posed
 from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy, Pose
@@ -49,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--degree", type=int, default=None, help="polyfit degree (>= 4; default: chosen)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="position noise standard deviation in length units (default: estimated)")
-    p.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+    p.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
                    "(default 0.5; inf keeps every defined tau)")

@@ -23,6 +23,7 @@ from trajsig.cli_common import (
     non_negative_int,
     positive_float,
     positive_int,
+    positive_or_inf,
     printable,
 )
 from trajsig.importers import ManifestEntry, read_manifest
@@ -74,7 +75,7 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
     g.add_argument("--degree", type=int, default=None, metavar="P", help="polyfit degree (>= 4)")
-    g.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+    g.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
                    "(default 0.5; inf keeps every defined tau)")

@@ -16,6 +16,7 @@ from trajsig.cli_common import (
     check_outputs,
     float_list,
     positive_float,
+    positive_or_inf,
     unit_float,
 )
 from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy
@@ -41,7 +42,7 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--estimator", choices=[m.value for m in Estimator],
                    default=Estimator.POLYFIT.value,
                    help="signature estimator (default: polyfit)")
-    g.add_argument("--max-rel-se", type=positive_float, default=MAX_REL_SE, metavar="R",
+    g.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
                    "(default 0.5; inf keeps every defined tau)")
