@@ -170,7 +170,8 @@ def main() -> None:
             lines.append(f"| {name} | {n} | {r['share2']:.3f} | {r['se_over_err']:.2f} | {r['finite']:.3f} |")
     lines.append("")
     lines += ["## Monte Carlo check of the delta method", "",
-              "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample the median se "
+              "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample "
+              "the median se "
               "over the draws divided by the standard deviation of the estimates; the table gives "
               "the median over samples and the 90th percentile of |log ratio|.", "",
               "| family | N | noise | κ | τ | κ_s | τ_s | 90 % |log ratio| κ, τ |",
