@@ -158,6 +158,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
+    from trajsig.progress import set_command
+
+    set_command(f"trajsig {args.command}")
     try:
         # One output rule for every command (trajsig._fileio): without --force, creation is
         # exclusive; with it, only regular files are replaced.

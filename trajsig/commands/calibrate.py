@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from trajsig.calibration.calibrate import MODELS, CalibrationOptions, calibrate_
 from trajsig.calibration.image_io import VideoSpec, expand_source, iter_grey_frames, source_length
 from trajsig.calibration.rig_io import camera_info_texts, rig_file_text
 from trajsig.cli_common import CommandError, add_force, check_distinct_sources, check_outputs, positive_float
+from trajsig.progress import Progress
 
 HELP = "calibrate a stereo pair from checkerboard images or videos (writes the rig YAML/JSON)"
 
@@ -126,17 +126,9 @@ def run(args: argparse.Namespace) -> int:
                               max_sharpness_px=args.max_edge_width, min_views=args.min_views,
                               fast_check=video, use_sb=not video)  # video: many frames, keep it quick
     total = source_length(left, 1)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, unit="pair", desc="detecting board", file=sys.stderr, leave=False)
-    try:
+    with Progress(total, "detecting the board", "pairs", enabled=not args.quiet) as bar:
         result = calibrate_images(iter_grey_frames(left, 1), iter_grey_frames(right, 1), board, opts,
-                                  every=every if video else 1, progress=bar.update if bar else None)
-    finally:
-        if bar is not None:
-            bar.close()
+                                  every=every if video else 1, progress=bar.update)
     # Every output in one step: a failing one (e.g. --camera-info /proc/x) leaves none behind.
     files = [(out, rig_file_text(result.rig, out))]
     if args.camera_info:

@@ -21,6 +21,7 @@ from trajsig.cli_common import (
 )
 from trajsig.commands.learn import describe_entries, fraction
 from trajsig.importers import read_manifest
+from trajsig.progress import track
 from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.classes import load_models
 from trajsig.signature.classes.classify import METHODS, DTWClassifier, classify
@@ -71,7 +72,8 @@ def motion_predictions(models, entries, args: argparse.Namespace) -> list:
     if up is not None:
         parse_up_text(up)
     preds = []
-    for e, rec in zip(entries, load_recordings(entries, up), strict=True):
+    for e, rec in track(zip(entries, load_recordings(entries, up), strict=True), "matching (motion)",
+                        "trajectories", total=len(entries)):
         try:
             preds.append(clf.classify(rec))
         except ValueError as ex:
@@ -92,11 +94,12 @@ def signature_predictions(models, entries, args: argparse.Namespace) -> list:
         options = DescribeOptions.from_json(models.describe_options)
     except ValueError as e:
         raise CommandError(f"{args.model}: {e}") from None
-    sigs, skipped = describe_entries(entries, options, what="classify: describe")
+    sigs, skipped = describe_entries(entries, options, what="describing")
     for path, why in skipped[:10]:
         print(printable(f"trajsig classify: warning: cannot describe {path}: {why}"), file=sys.stderr)
     preds = []
-    for e, sig in zip(entries, sigs, strict=True):
+    for e, sig in track(zip(entries, sigs, strict=True), f"matching ({args.method})", "trajectories",
+                        total=len(entries)):
         pred = None
         if sig is not None:
             try:
