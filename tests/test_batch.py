@@ -222,7 +222,7 @@ def test_changed_input_or_settings_redo_only_affected_rows(two_workers: dict, re
     shutil.copytree(two_workers["out"], out)
     recs = [r for r in tb.read_manifest(recordings["manifest"]) if r.name != "nofile"]
     # a stale (pending) claim and a staging folder left by a killed run: redone and cleaned
-    tb.atomic_write_text(out / ".batch" / "rec3.json", '{"state": "pending"}\n')
+    tb._write_own(out / ".batch" / "rec3.json", '{"state": "pending"}\n')
     (out / ".rec3.abcd1234.partial").mkdir()
     os.utime(Path(recs[1].left), ns=(time.time_ns(), time.time_ns()))  # rec1's left video "changed"
     try:

@@ -49,7 +49,7 @@ from trajsig.distributed import (
     single_threaded,
     stream_tasks,
 )
-from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.atomic import atomic_write_text, output_policy
 from trajsig.signature.errors import InputError
 from trajsig.signature.trajectory_io import read_text_file
 
@@ -303,6 +303,13 @@ def input_stamp(rec: Recording, opts: Mapping[str, Any]) -> dict[str, list[list[
     return out
 
 
+def _write_own(path: Path, text: str) -> None:
+    """Write one of batch's own files (batch.csv, batch.json, .batch/*) atomically, replacing
+    the earlier version: they are batch's bookkeeping, not user files."""
+    with output_policy(True):
+        atomic_write_text(path, text)
+
+
 def _state_path(out: Path, name: str, ext: str = ".json") -> Path:
     return out / STATE_DIR / f"{name}{ext}"
 
@@ -383,12 +390,12 @@ def process_recording(rec: Recording, opts: Mapping[str, Any], out: str, stamp: 
             row.update(status="ok", error="", **report_row(folder))
             state = {"state": "done", "digest": digest, "inputs": stamp,
                      "seconds": time.perf_counter() - t0}
-            atomic_write_text(_state_path(out_p, rec.name), json.dumps(state, indent=1) + "\n")
+            _write_own(_state_path(out_p, rec.name), json.dumps(state, indent=1) + "\n")
         except Exception as e:  # any failure of this recording is its row's error
             row.update(status="error", error=one_line(e))
             print(f"trajsig batch: error: {row['error']}", file=log)
         with contextlib.suppress(OSError):
-            atomic_write_text(_state_path(out_p, rec.name, ".log"), log.getvalue())
+            _write_own(_state_path(out_p, rec.name, ".log"), log.getvalue())
     row["seconds"] = time.perf_counter() - t0
     row["worker_rss_mb"] = psutil.Process().memory_info().rss / 2**20
     row["worker_pid"] = os.getpid()
@@ -540,13 +547,13 @@ def run_batch(recordings: Sequence[Recording] | str | os.PathLike[str], out: str
     totals = {"recordings": len(recs), "ok": statuses.count("ok"), "error": statuses.count("error"),
               "skipped": statuses.count("skipped"), "wall_seconds": time.perf_counter() - t_start,
               "task_seconds": sum(r.get("seconds") or 0.0 for r in ordered if r["status"] == "ok")}
-    atomic_write_text(out_p / "batch.csv", csv_text(ordered, cols))
+    _write_own(out_p / "batch.csv", csv_text(ordered, cols))
     doc = {"schema": SCHEMA, "versions": versions(), "totals": totals,
            "cluster": {"scheduler": cl.scheduler, "workers": None if cl.scheduler else cl.n_local_workers},
            "settings": {"run_options": {k: _json_value(v) for k, v in sorted(opts.items())},
                         "digest": digest},
            "columns": cols, "rows": [{k: _json_value(v) for k, v in r.items()} for r in ordered]}
-    atomic_write_text(out_p / "batch.json", json.dumps(doc, indent=1, allow_nan=False,
+    _write_own(out_p / "batch.json", json.dumps(doc, indent=1, allow_nan=False,
                                                        default=str) + "\n")
     return BatchSummary(ordered, totals, out_p / "batch.csv", out_p / "batch.json")
 
@@ -614,7 +621,7 @@ def _process(recs: Sequence[Recording], out_p: Path, opts: Mapping[str, Any], di
                 finish({"name": rec.name, "status": "error", "seconds": 0.0, "error": decision}, rec)
                 continue
             # claim the row: its folder is batch's to replace from now on
-            atomic_write_text(_state_path(out_p, rec.name), json.dumps({"state": "pending"}) + "\n")
+            _write_own(_state_path(out_p, rec.name), json.dumps({"state": "pending"}) + "\n")
             todo.append((rec, stamp))
         if todo:
             if client is None:
