@@ -411,3 +411,15 @@ def _umask() -> int:
     m = os.umask(0o022)
     os.umask(m)
     return m
+
+
+def test_rerun_writer_failure_is_one_line():
+    """``run`` on a full disk: the Rerun SDK raises RuntimeError("File-writer thread shut down
+    prematurely") on flush; the command reports it as a one-line error; other errors pass."""
+    from trajsig.cli_common import CommandError, recording_errors_as_input_errors
+
+    with pytest.raises(CommandError, match="cannot write the Rerun recording"), \
+            recording_errors_as_input_errors():
+        raise RuntimeError("File-writer thread shut down prematurely")
+    with pytest.raises(RuntimeError, match="unrelated"), recording_errors_as_input_errors():
+        raise RuntimeError("unrelated")

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 from trajsig._fileio import check_replaceable
@@ -26,6 +27,20 @@ def printable(text: str) -> str:
     """``text`` on one line with control characters (terminal escapes) shown as ``\\xNN``."""
     flat = " ".join(text.split())
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+
+
+@contextlib.contextmanager
+def recording_errors_as_input_errors() -> Iterator[None]:
+    """Turn the Rerun SDK's writer failure (a ``RuntimeError`` such as "File-writer thread shut
+    down prematurely" on a full disk) into a one-line :class:`CommandError`."""
+    try:
+        yield
+    except RuntimeError as e:
+        text = str(e)
+        if "writ" not in text.lower() and "sink" not in text.lower():
+            raise
+        raise CommandError(f"cannot write the Rerun recording (disk full or not writable?): "
+                           f"{printable(text)}") from None
 
 
 def add_allow_outside(parser: argparse.ArgumentParser) -> None:

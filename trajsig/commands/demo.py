@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, add_force, non_negative_int
+from trajsig.cli_common import CommandError, add_force, non_negative_int, recording_errors_as_input_errors
 
 HELP = "render a synthetic stereo rig and signing hand, calibrate, run the pipeline (writes demo.rrd)"
 
@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"trajsig demo: {msg}", file=sys.stderr, flush=True)
 
-    res = run_demo(args.out, cfg, force=args.force, say=say, progress=sys.stderr.isatty())
+    with recording_errors_as_input_errors():
+        res = run_demo(args.out, cfg, force=args.force, say=say, progress=sys.stderr.isatty())
     print_demo_summary(res, Path(args.out))
     return 0
 

@@ -16,6 +16,7 @@ from trajsig.cli_common import (
     check_outputs,
     float_list,
     positive_float,
+    recording_errors_as_input_errors,
     unit_float,
 )
 from trajsig.signature.estimation.options import DescribeOptions, Estimator, GapPolicy
@@ -190,8 +191,9 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = warn
-        res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
-                           progress=sys.stderr.isatty(), say=say)
+        with recording_errors_as_input_errors():
+            res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
+                               progress=sys.stderr.isatty(), say=say)
     print_summary(res)
     return 0
 
