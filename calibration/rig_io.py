@@ -66,8 +66,9 @@ def _matrix(d: dict, k: str, source: str) -> np.ndarray:
     want = MATRIX_SIZES.get(k)
     if want is not None:
         if a.size != math.prod(want):
-            shape = "x".join(map(str, want))
-            raise RigError(f"{source}: {k} must be {shape} ({math.prod(want)} numbers), got {a.size}")
+            shape = (f"{want[0]}x{want[1]} ({math.prod(want)} numbers)" if len(want) == 2
+                     else f"{want[0]} numbers")
+            raise RigError(f"{source}: {k} must be {shape}, got {a.size} numbers")
         a = a.reshape(want)
     return a
 

@@ -107,4 +107,8 @@ def assert_refused(capsys, root: Path, argv: list[str], expect: str | None = Non
     assert not changed, f"{argv}: changed {changed}"
     if expect is not None:
         assert expect in last, last
+    log = os.environ.get("TRAJSIG_HOSTILE_LOG")  # optional: one line per case, for counting/review
+    if log:
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(f"{code}\t{last}\n")
     return last
