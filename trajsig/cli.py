@@ -122,21 +122,36 @@ class Terminated(BaseException):
     """Raised in the main thread on SIGTERM so that ``finally`` blocks clean up as on Ctrl-C."""
 
 
+_HANDLER_PID: list[int] = []
+OWN_SIGNALS = frozenset({"batch"})
+"""Commands that manage worker processes (dask), their signals and their own resumable output
+folder themselves: no SIGTERM handler, and their state files may be rewritten (batch's own
+checks protect user files; trajsig/batch.py)."""
+
+
 def _on_sigterm(signum: int, frame: object) -> None:
+    if _HANDLER_PID and os.getpid() != _HANDLER_PID[-1]:  # a forked child: the default action
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
     raise Terminated()
 
 
 @contextlib.contextmanager
-def _sigterm_cleans_up() -> Iterator[None]:
-    """Turn SIGTERM into :class:`Terminated` for the duration (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
+def _sigterm_cleans_up(command: str | None = None) -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` for the duration (main thread only, and only where
+    nothing else handles SIGTERM)."""
+    if (threading.current_thread() is not threading.main_thread() or command in OWN_SIGNALS
+            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
         yield
         return
+    _HANDLER_PID.append(os.getpid())
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        _HANDLER_PID.pop()
 
 
 def _message(e: BaseException) -> str:
@@ -161,7 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # One output rule for every command (trajsig._fileio): without --force, creation is
         # exclusive; with it, only regular files are replaced.
-        with _sigterm_cleans_up(), output_policy(replace_existing=bool(getattr(args, "force", False))):
+        replace = bool(getattr(args, "force", False)) or args.command in OWN_SIGNALS
+        with _sigterm_cleans_up(args.command), output_policy(replace_existing=replace):
             return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
