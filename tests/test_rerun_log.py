@@ -67,7 +67,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> dict:
         n_frenet = log.log_frenet(Trajectory(c.t, xyz, {"frame": frames}), max_frames=20)
         path_idx = np.column_stack([np.arange(N), np.arange(N)])
         n_lines = log.log_dtw("faithful", xyz, xyz, path_idx, max_lines=30)
-        log.log_signature(sig, "tracked", frames=frames)
+        log.log_signature(sig.replace(kappa_se=np.full(len(sig), 0.05)), "tracked", frames=frames)
         log.log_signature(sig.replace(kappa=sig.kappa * 1.01), "faithful", frames=frames,
                           color=rl.variant_color(0))
         log.log_error_series(traj)
@@ -101,12 +101,14 @@ def test_entities_component_types_and_rows(recording: dict) -> None:
         "world/trajectory/smoothed": ({"LineStrips3D"}, N),
         "world/reproduction/faithful": ({"LineStrips3D"}, 0),
         "world/reproduction/mirror": ({"LineStrips3D"}, 0),
+        "world/reproduction/faithful/label": ({"Points3D"}, 0),
         "world/frenet/T": ({"Arrows3D"}, 0),
         "world/frenet/head/B": ({"Arrows3D"}, N),
         "world/dtw/faithful/warping": ({"LineStrips3D"}, 0),
         "signature/kappa/tracked": ({"Scalars", "SeriesLines"}, N),
         "signature/tau_s/faithful": ({"Scalars", "SeriesLines"}, N),
         "signature/speed/tracked": ({"Scalars", "SeriesLines"}, N),
+        "signature/kappa/tracked_band": ({"Scalars", "SeriesLines"}, N),
         "errors/reproj_err_px": ({"Scalars", "SeriesLines"}, N),
         "report": ({"TextDocument"}, 0),
     }
@@ -172,6 +174,9 @@ def test_images_are_scaled_jpegs_with_windows(recording: dict) -> None:
 
 
 def test_signature_series_values(recording: dict) -> None:
+    _, band = rl.read_component(recording["path"], "signature/kappa/tracked_band", "Scalars:scalars")
+    np.testing.assert_allclose(np.array(band, dtype=float) - recording["sig"].kappa[:, None],
+                               np.tile([0.1, -0.1], (len(band), 1)), atol=1e-12)
     t, vals = rl.read_component(recording["path"], "signature/kappa/tracked", "Scalars:scalars")
     assert list(t) == list(recording["frames"])
     np.testing.assert_allclose(np.concatenate(vals), recording["sig"].kappa)
@@ -195,6 +200,27 @@ def test_frenet_and_dtw_counts(recording: dict) -> None:
     d = segs[:, 1] - segs[:, 0]
     np.testing.assert_allclose(d, np.tile(d[0], (30, 1)), atol=1e-6)
     assert d[0][0] > 0 and abs(d[0][1]) < 1e-9 and abs(d[0][2]) < 1e-9
+
+
+def test_variant_labels_apart(recording: dict) -> None:
+    """Each variant's name sits at its own sample: (i + 0.5)/n along its path."""
+    xyz = recording["xyz"]
+    for i, (name, pts) in enumerate((("faithful", xyz), ("mirror", xyz * [-1, 1, 1]))):
+        c = pts.mean(axis=0)
+        ent = f"world/reproduction/{name}/label"
+        _, lab = rl.read_component(recording["path"], ent, "Points3D:labels")
+        _, pos = rl.read_component(recording["path"], ent, "Points3D:positions")
+        assert lab[0] == [name]
+        want = c + rl.LABEL_PUSH * (pts[int((i + 0.5) / 2 * N)] - c)
+        np.testing.assert_allclose(pos[0][0], want, atol=1e-6)
+    _, strip_labels = rl.read_component(recording["path"], "world/reproduction/faithful",
+                                        "LineStrips3D:labels")
+    assert strip_labels == []  # no label on the strip itself (it was drawn on top of the others)
+
+
+def test_last_frame(recording: dict) -> None:
+    assert rl.last_frame(recording["path"], "world/cam_left/image") == int(recording["frames"][-1])
+    assert rl.last_frame(recording["path"], "report") is None
 
 
 def test_report_document(recording: dict) -> None:

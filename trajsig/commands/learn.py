@@ -23,6 +23,7 @@ from trajsig.cli_common import (
     non_negative_int,
     positive_float,
     positive_int,
+    positive_or_inf,
     printable,
 )
 from trajsig.importers import ManifestEntry, read_manifest
@@ -33,7 +34,7 @@ from trajsig.signature.classes import (
     save_models,
 )
 from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
-from trajsig.signature.estimation.options import DescribeOptions, Estimator
+from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator
 from trajsig.signature.limits import check_samples
 from trajsig.signature.matching.dtw_cost import FeatureScaling
 from trajsig.signature.signature_type import Signature
@@ -74,6 +75,10 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--window", type=int, default=None, metavar="W",
                    help="polyfit window in samples (odd; default chosen from the noise level)")
     g.add_argument("--degree", type=int, default=None, metavar="P", help="polyfit degree (>= 4)")
+    g.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
+                   help="polyfit: report tau (and tau_s) only where its standard error is at most "
+                   "R x sqrt(kappa^2 + tau^2) "
+                   "(default 0.5; inf keeps every defined tau)")
     g.add_argument("--max-gap", type=int, default=3, metavar="G",
                    help="fill gaps of up to G lost samples; longer gaps: the longest segment is used")
     g.add_argument("--smooth", choices=("none", "wavelet", "moving-average"), default="none",
@@ -166,7 +171,8 @@ def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
     smooth = getattr(args, "smooth", "none")
     try:
         return DescribeOptions(estimator=args.estimator, max_gap=int(args.max_gap), window=args.window,
-                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),))
+                               degree=args.degree, smooth=() if smooth == "none" else (make_step(smooth),),
+                               max_rel_se=getattr(args, "max_rel_se", MAX_REL_SE))
     except ValueError as e:
         raise CommandError(str(e)) from None
 
@@ -176,11 +182,11 @@ def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions,
     """Load and describe every manifest row. A trajectory that cannot be described (too short,
     degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
     ``strict``, raises a one-line error naming the file. A missing/malformed file always raises."""
-    from tqdm import tqdm
+    from trajsig.progress import track
 
     sigs: list[Signature | None] = []
     skipped: list[tuple[str, str]] = []
-    for e in tqdm(entries, desc=what, unit="traj", file=sys.stderr, disable=not sys.stderr.isatty()):
+    for e in track(entries, what, "trajectories"):
         traj = load_trajectory(e.resolve())
         try:
             sigs.append(describe_for_class(traj, options))
@@ -248,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
         check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
-    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="learn: describe")
+    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="describing")
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
     if not keep:
         raise CommandError(f"{args.manifest}: no trajectory could be described "
