@@ -17,6 +17,7 @@ from trajsig.cli_common import (
     float_list,
     positive_float,
     positive_or_inf,
+    recording_errors_as_input_errors,
     unit_float,
 )
 from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy
@@ -196,8 +197,9 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = warn
-        res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
-                           progress=True, say=say)
+        with recording_errors_as_input_errors():
+            res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
+                               progress=True, say=say)
     print_summary(res)
     return 0
 
