@@ -1,6 +1,6 @@
 """Camera and stereo-rig models.
 
-Conventions (CONTRACTS.md): world frame = left camera frame (x right, y down, z forward);
+Conventions (docs/formats.md): world frame = left camera frame (x right, y down, z forward);
 ``x_right = R @ x_left + T``; lengths in the board's square-size unit (metres by default);
 pixel coordinates with the origin at the centre of the top-left pixel (OpenCV).
 """

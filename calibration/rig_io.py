@@ -1,7 +1,7 @@
 """Rig files: OpenCV FileStorage YAML with the key names of OpenCV's ``stereo_calib`` sample, the
 same keys as JSON, and ROS ``camera_info`` YAML export.
 
-Keys (CONTRACTS.md): ``M1, D1, M2, D2`` (intrinsics, distortion), ``R, T`` (x_right = R x_left + T),
+Keys (docs/formats.md): ``M1, D1, M2, D2`` (intrinsics, distortion), ``R, T`` (x_right = R x_left + T),
 ``E, F, R1, R2, P1, P2, Q``, ``image_width, image_height, square_size, rms``. Optional extension
 keys: ``image_width2, image_height2`` (only when the right image size differs from the left).
 Writes go through the project's one atomic writer, :mod:`trajsig._fileio`.

@@ -7,7 +7,7 @@ per 5-column sample, versus ~200 for Python floats). ``numpy.loadtxt`` cannot re
 (lost samples) without a per-cell Python converter, and formatting with ``numpy.char.mod`` runs
 in Python per cell; pandas is not installed. bench/bench_io.py measures it (bench/results/io.md).
 
-Reading rules (CONTRACTS.md): the header comes first (a UTF-8 byte-order mark is accepted);
+Reading rules (docs/formats.md): the header comes first (a UTF-8 byte-order mark is accepted);
 every column is numeric; an empty cell or ``nan`` is NaN; Python-only spellings such as ``1_0``
 (which ``float()`` reads as 10), ``0x10`` or complex numbers are refused. Errors are one line,
 name the file and (where pyarrow reports it) the line, and never quote the file's content.

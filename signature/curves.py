@@ -1,4 +1,4 @@
-"""Analytic test curves with exact signatures (SIGNATURE_MATH.md §6), for tests and benchmarks.
+"""Analytic test curves with exact signatures (docs/estimation.md, Test curves), for tests and benchmarks.
 
 Every curve comes as a :class:`CurveTruth`: samples at times ``t`` with positions, arc length,
 the exact κ, κ_s, τ, τ_s, speed ds/dt and Frenet frame. Timing is the blended minimum-jerk law
@@ -191,7 +191,7 @@ def frenet_serret_curve(kappa: ProfileFn, tau: ProfileFn, length: float, n: int 
 
 
 def brief_curve(length: float = 12.0, **kw) -> CurveTruth:
-    """The brief's test curve κ = 1 + 0.3 sin s, τ = 0.5 + 0.2 cos 0.7s (SIGNATURE_MATH §1, §5)."""
+    """The brief's test curve κ = 1 + 0.3 sin s, τ = 0.5 + 0.2 cos 0.7s (docs/estimation.md, joint; docs/reproduction.md §2)."""
     return frenet_serret_curve(
         lambda s: (1 + 0.3 * np.sin(s), 0.3 * np.cos(s)),
         lambda s: (0.5 + 0.2 * np.cos(0.7 * s), -0.14 * np.sin(0.7 * s)),

@@ -1,6 +1,6 @@
 """Trajectory files: CSV (``t,x,y,z`` then optional columns) and NPZ (no pickles).
 
-CSV contract (shared/design/CONTRACTS.md): header first, one row per sample, lost samples keep
+CSV contract (docs/formats.md): header first, one row per sample, lost samples keep
 their row with empty ``x,y,z`` (read as NaN). An optional ``valid`` column of 0/1 is honoured
 on reading (a row with ``valid=0`` is lost whatever its coordinates) and written on output.
 """

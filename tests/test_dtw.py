@@ -236,7 +236,7 @@ def test_bad_input(kwargs, msg):
 
 
 def test_time_warped_copy_small_different_shape_large():
-    """SIGNATURE_MATH §8 check: same shape with other timing and sampling ≪ a different shape."""
+    """docs/matching.md §1–2 check: same shape with other timing and sampling ≪ a different shape."""
     ref = curves.conical_helix(n=150, beta=0.0).signature()
     warped = curves.conical_helix(n=110, beta=0.9).signature()
     other = curves.viviani(n=150, beta=0.0).signature()

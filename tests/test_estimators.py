@@ -1,4 +1,4 @@
-"""Signature estimators against curves with exact signatures (SIGNATURE_MATH.md §1, §2, §6)."""
+"""Signature estimators against curves with exact signatures (docs/estimation.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The import directions of CONTRACTS.md: math packages stay free of OpenCV and Rerun.
+"""The import directions of docs/architecture.md: math packages stay free of OpenCV and Rerun.
 
 One exception, by design (issue 17, docs/safety.md): ``trajsig._fileio`` -- the project's one
 atomic writer and output rules -- is a base layer below every stage. Every layer may import it
@@ -112,3 +112,17 @@ def test_only_trajsig_is_installed(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                          env={"PATH": "/usr/bin:/bin", "PYTHONNOUSERSITE": "1"}, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_every_package_folder_is_installed() -> None:
+    """Each folder with an ``__init__.py`` under a stage is a package that pyproject installs."""
+    import tomllib
+
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
+    mapping = {folder: name for name, folder in setuptools["package-dir"].items()}
+    found = set()
+    for folder, name in mapping.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder)
+            found.add(".".join([name, *rel.parts]))
+    assert found == set(setuptools["packages"]), sorted(found ^ set(setuptools["packages"]))

@@ -1,4 +1,4 @@
-"""Invariance of the signature (SIGNATURE_MATH.md §7), property-tested with hypothesis."""
+"""Invariance of the signature (docs/estimation.md, Invariance), property-tested with hypothesis."""
 
 from __future__ import annotations
 

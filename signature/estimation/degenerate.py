@@ -1,4 +1,4 @@
-"""Degenerate cases of the signature (SIGNATURE_MATH.md §3): straight stretches, inflections,
+"""Degenerate cases of the signature (docs/estimation.md, Degeneracies): straight stretches, inflections,
 sharp corners and stops. Pure functions on per-sample arrays.
 """
 

@@ -16,7 +16,7 @@ Estimators:
   derivatives (``params['curvature_edge']``, ``edge_half_widths``), their frame the main fit's.
   ``start`` is the
   fitted position at the first sample, ``speed`` = |r'| of the fit.
-- ``joint``: the joint-invariant stencils of SIGNATURE_MATH.md §1 on the raw samples, after
+- ``joint``: the joint-invariant stencils of docs/estimation.md, joint on the raw samples, after
   merging stationary/duplicate samples (closer than min(max(3σ_p, 1e-9·extent), 0.1 × median
   chord)); 3 (merged)
   samples are lost at each end; ``extras['ds']`` holds the curvature-corrected arc length

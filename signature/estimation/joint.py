@@ -1,4 +1,4 @@
-"""Joint-invariant (Boutin-style) signature stencils (SIGNATURE_MATH.md §1).
+"""Joint-invariant (Boutin-style) signature stencils (docs/estimation.md, joint).
 
 Built only from distances and oriented volumes of nearby samples, so exactly rigid-invariant:
 Menger curvature (3 points), κ_s (5 points), centred torsion (5 points, mean of the forward and

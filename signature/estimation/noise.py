@@ -1,6 +1,6 @@
 """Position-noise level, sample spacing, and the polyfit window chosen from them.
 
-σ_p is estimated robustly from finite differences (SIGNATURE_MATH.md §3): for white noise of
+σ_p is estimated robustly from finite differences (docs/estimation.md, Degeneracies): for white noise of
 standard deviation σ per coordinate the k-th difference has standard deviation σ·√C(2k, k)
 (√6 for k = 2); the median of the squared length of the 3-vector of unit-gain differences,
 divided by the median of χ²₃ (2.366), estimates σ² rotation-invariantly. On a smooth, densely

@@ -2,7 +2,7 @@
 
 Each coordinate is fitted by least squares with a polynomial of degree ``p`` over the 2m+1
 samples around sample i, against the real timestamps (u = (t_j − t_i)/h, h the window's
-half-width in seconds), in a Legendre basis for conditioning (SIGNATURE_MATH.md §2). The first
+half-width in seconds), in a Legendre basis for conditioning (docs/estimation.md, polyfit). The first
 and last m samples use the nearest full window (shifted, same degree) evaluated off-centre; they
 are extrapolation-prone and the caller flags them ``edge``.
 
@@ -323,7 +323,7 @@ class Invariants:
 def _invariants_kernel(d: np.ndarray, kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray,
                        tau_s: np.ndarray, speed: np.ndarray, frames: np.ndarray,
                        cnorm: np.ndarray) -> None:  # pragma: no cover - compiled
-    """The §2 formulas sample by sample (SIGNATURE_MATH.md §2; the vectorised reference is
+    """The §2 formulas sample by sample (docs/estimation.md, polyfit; the vectorised reference is
     ``signature.curves``)."""
     for i in range(d.shape[0]):
         x1, y1, z1 = d[i, 1, 0], d[i, 1, 1], d[i, 1, 2]
@@ -363,7 +363,7 @@ def _invariants_kernel(d: np.ndarray, kappa: np.ndarray, kappa_s: np.ndarray, ta
 
 
 def invariants(derivs: np.ndarray) -> Invariants:
-    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (SIGNATURE_MATH §2).
+    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (docs/estimation.md, polyfit).
 
     Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
     One compiled pass over the samples (numba).

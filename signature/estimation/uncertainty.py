@@ -5,7 +5,7 @@ positions: column k at sample i is Σ_l W[i, k, l] x_l (the same weights for x, 
 white, isotropic position noise of standard deviation σ per coordinate the derivative errors
 are Gaussian with covariance cov(δd_a, δd_b) = σ² ⟨W_a, W_b⟩ I₃ (:func:`column_weights` gives W,
 the Gram matrix ⟨W_a, W_b⟩ includes the correlation of different orders and windows). Each
-invariant f(r′, r″, r‴, r⁗) (SIGNATURE_MATH.md §2; κ = |r′×r″|/|r′|³ etc.) is linearised at the
+invariant f(r′, r″, r‴, r⁗) (docs/estimation.md, polyfit; κ = |r′×r″|/|r′|³ etc.) is linearised at the
 estimate: var f ≈ σ² Σ_ab ⟨W_a, W_b⟩ (∇_a f · ∇_b f), with the gradients ∇_a f (3-vectors)
 written out analytically in one compiled pass (:func:`_se_kernel`).
 

@@ -1,4 +1,4 @@
-"""DTW features of a signature: the four channels made comparable (SIGNATURE_MATH §8).
+"""DTW features of a signature: the four channels made comparable (docs/matching.md §1–2).
 
 Raw channels have different units — [κ] = [τ] = 1/L, [κ_s] = [τ_s] = 1/L² — so a plain
 Euclidean cost is dominated by whichever is numerically largest and changes with the size of the
@@ -197,7 +197,7 @@ def resample_arc_length(sig: Signature, n: int | None = None) -> Signature:
     merged. Channels, speed and t are interpolated linearly in s; a value next to a NaN stays
     NaN. Start and frame are kept (s = 0 is unchanged); flags and extras are dropped. Uniform
     arc-length sampling removes the timing from the sample index, so DTW paths between shapes
-    that differ only in timing stay near the diagonal (SIGNATURE_MATH §8).
+    that differ only in timing stay near the diagonal (docs/matching.md §1–2).
     """
     if sig.speed is None:
         raise InputError("arc-length resampling needs the signature's speed channel")
