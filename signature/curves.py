@@ -191,7 +191,7 @@ def frenet_serret_curve(kappa: ProfileFn, tau: ProfileFn, length: float, n: int 
 
 
 def brief_curve(length: float = 12.0, **kw) -> CurveTruth:
-    """The brief's test curve κ = 1 + 0.3 sin s, τ = 0.5 + 0.2 cos 0.7s (docs/estimation.md, joint; docs/reproduction.md §2)."""
+    """Test curve κ = 1 + 0.3 sin s, τ = 0.5 + 0.2 cos 0.7s (docs/estimation.md, Test curves)."""
     return frenet_serret_curve(
         lambda s: (1 + 0.3 * np.sin(s), 0.3 * np.cos(s)),
         lambda s: (0.5 + 0.2 * np.cos(0.7 * s), -0.14 * np.sin(0.7 * s)),

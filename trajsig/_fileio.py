@@ -1,7 +1,7 @@
 """The one atomic writer and the output rules every command follows (docs/safety.md).
 
 A base-layer module: it imports nothing of ours, so every layer (``calibration``, ``signature``,
-``capture``, ``reproduce``, ``trajsig``) may use it (tests/test_layering.py allows exactly this
+``capture``, ``reproduce``, ``trajsig``) may use it (tests/project/test_layering.py allows exactly this
 module). It lives under ``trajsig/`` because ``trajsig`` is the one installed import name; the
 package ``__init__`` imports nothing, so using it pulls in no upper layer.
 

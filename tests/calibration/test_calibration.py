@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from repo_paths import SHARED_DATA
 from trajsig.calibration.board import Board, Detection, align_ordering, detect_board, grid_orderings
 from trajsig.calibration.calibrate import (
     CalibrationError,
@@ -21,7 +20,7 @@ from trajsig.calibration.image_io import expand_source, iter_grey_frames
 from trajsig.calibration.synthetic import make_tm765_rig, render_board_views
 from trajsig.calibration.triangulate import triangulate
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 REAL = DATA / "stereo" / "opencv_9x6"
 BOARD = Board(9, 6, 0.04)
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.signature import curves
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory import Trajectory
@@ -13,7 +14,7 @@ from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
 from trajsig.cli import main
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 
 
 @pytest.fixture()

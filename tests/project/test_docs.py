@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import argparse
 import re
-from pathlib import Path
 
 import pytest
+from repo_paths import REPO_ROOT
 
 from trajsig.cli import COMMANDS, build_parser
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO_ROOT
 CLI_DOC = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
 DOCUMENTED = re.findall(r"^### `trajsig (\w+)`", CLI_DOC, flags=re.M)
 

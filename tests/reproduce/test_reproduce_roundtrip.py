@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.reproduce.metrics import reproduction_metrics
 from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.variant import Variant
@@ -14,7 +15,7 @@ from trajsig.signature.estimation.describe import describe
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.trajectory import Trajectory
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 
 
 def _described_part(c, sig):

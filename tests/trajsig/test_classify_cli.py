@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.signature.classes import MODEL_FORMAT_VERSION, load_models
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory_io import load_trajectory
 
 from trajsig.cli import main
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
+DATA = SHARED_DATA / "trajectories"
 MSR = DATA / "msr_action3d_real3d"
 pytestmark = pytest.mark.skipif(not MSR.is_dir(), reason="../shared/data not present")
 CLASSES = ("a01", "a07", "a09", "a14")   # high arm wave, draw x, draw circle, forward kick

@@ -4,12 +4,11 @@ both estimators and for the pose-dependent variants; the fit itself against exac
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from repo_paths import SHARED_DATA
 from trajsig.reproduce.pose import fit_pose, fit_pose_full, pose_target, rigid_fit, with_fitted_pose
 from trajsig.reproduce.reproduce import reproduce
 from trajsig.reproduce.variant import Variant
@@ -21,7 +20,7 @@ from trajsig.signature.matching.alignment import aligned_errors, kabsch
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.trajectory import Trajectory
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 
 
 def _rms(a: np.ndarray, b: np.ndarray) -> float:

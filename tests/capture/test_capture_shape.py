@@ -4,16 +4,16 @@ one status enum, package faces that re-export their public names."""
 from __future__ import annotations
 
 import ast
-from pathlib import Path
 
 import numpy as np
 import pytest
 import trajsig.calibration as calibration
 import trajsig.capture as capture
+from repo_paths import REPO_ROOT
 from trajsig.capture.records import RECORD_FIELDS, FrameRecord, RecordTable
 from trajsig.capture.status import TrackStatus
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO_ROOT
 
 
 @pytest.mark.parametrize("pkg", ["capture", "calibration"])

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.signature import curves
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory import Trajectory
@@ -14,7 +15,7 @@ from trajsig.signature.trajectory_io import save_trajectory
 
 from trajsig.cli import main
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 MSR = DATA / "trajectories" / "msr_action3d_real3d"
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from repo_paths import REPO_ROOT, SHARED_DATA
 from scipy.spatial.transform import Rotation
 from trajsig.signature.classes.motion_classifier import MotionClassifier, Recording
 from trajsig.signature.errors import InputError
@@ -30,8 +31,8 @@ from trajsig.signature.matching.rotation_dtw import (
     build_aligned_templates,
 )
 
-_ROOT = Path(__file__).resolve().parents[1]
-_DATA = [p for p in (_ROOT.parent / "shared" / "data", _ROOT.parents[1] / "shared" / "data") if p.is_dir()]
+_ROOT = REPO_ROOT
+_DATA = [p for p in (SHARED_DATA, _ROOT.parents[1] / "shared" / "data") if p.is_dir()]
 MSR = (_DATA[0] if _DATA else _ROOT) / "trajectories" / "msr_action3d_real3d"
 UP = (0.0, 1.0, 0.0)
 

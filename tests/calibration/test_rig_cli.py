@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.calibration.projection import project_stereo
 from trajsig.calibration.rig_build import parse_named_matrices, parse_numbers
 from trajsig.calibration.rig_io import load_rig
@@ -14,7 +15,7 @@ from trajsig.calibration.synthetic import make_tm765_rig
 
 from trajsig.cli import main
 
-BYU = Path(__file__).resolve().parents[2] / "shared" / "data" / "stereo_video" / "byu_baseball" / "params"
+BYU = SHARED_DATA / "stereo_video" / "byu_baseball" / "params"
 if not BYU.is_dir():
     BYU = Path("/work/shared/data/stereo_video/byu_baseball/params")
 

@@ -12,8 +12,9 @@ import ast
 from pathlib import Path
 
 import pytest
+from repo_paths import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO_ROOT
 OURS = {"calibration", "capture", "signature", "reproduce", "trajsig"}
 BASE_MODULES = {"trajsig._fileio"}
 """Base-layer modules: importable from every layer, importing nothing of ours."""

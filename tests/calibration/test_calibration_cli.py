@@ -9,13 +9,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.calibration.board import Board
 from trajsig.calibration.rig_io import load_rig
 from trajsig.calibration.synthetic import make_tm765_rig, render_board_views
 
 from trajsig.cli import main
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 REAL = DATA / "stereo" / "opencv_9x6"
 needs_real = pytest.mark.skipif(not REAL.is_dir(), reason="shared data folder absent")
 

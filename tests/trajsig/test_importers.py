@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from trajsig.signature.errors import FileFormatError, InputError
 from trajsig.signature.trajectory_io import load_trajectory
 
@@ -20,7 +21,7 @@ from trajsig.importers import (
     write_manifest,
 )
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
+DATA = SHARED_DATA / "trajectories"
 AUSLAN = DATA / "auslan_powerglove"
 MSR = DATA / "msr_action3d_real3d"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from repo_paths import SHARED_DATA
 from trajsig.signature.errors import InputError
 from trajsig.signature.matching.dtw import dtw_distance
 from trajsig.signature.matching.dtw_search import build_templates, knn, lower_bounds, nearest
@@ -84,7 +83,7 @@ def test_errors():
     assert not templates.data.flags.writeable
 
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+DATA = SHARED_DATA
 MSR = DATA / "trajectories" / "msr_action3d_real3d"
 
 

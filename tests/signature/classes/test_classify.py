@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from repo_paths import SHARED_DATA
 from scipy.spatial.transform import Rotation
 from trajsig.signature import curves
 from trajsig.signature.classes import fit_class_models
@@ -22,7 +21,7 @@ from trajsig.signature.matching.dtw import dtw
 from trajsig.signature.matching.dtw_cost import FeatureScaling
 from trajsig.signature.trajectory import Trajectory
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "trajectories"
+DATA = SHARED_DATA / "trajectories"
 
 SHAPES = {
     "helix": lambda n, beta: curves.helix(a=1.0, b=0.4, turns=1.2, n=n, beta=beta, grid=4001),
