@@ -126,7 +126,7 @@ _HANDLER_PID: list[int] = []
 OWN_SIGNALS = frozenset({"batch"})
 """Commands that manage worker processes (dask), their signals and their own resumable output
 folder themselves: no SIGTERM handler, and their state files may be rewritten (batch's own
-checks protect user files; trajsig/batch.py)."""
+checks protect user files; trajsig/batch/)."""
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
