@@ -219,13 +219,25 @@ def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: np.ndarray, se_specs: list
     return se
 
 
-def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
-                      sigma: float | None, max_rel_se: float) -> dict[str, Any]:
-    t, xyz = traj.t, traj.xyz
-    n = len(traj)
-    w, p = _window_arg(window, degree, n)
-    if sigma is None:
-        sigma = noise_sigma(xyz, t=t)
+def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,
+                     p: tuple[int, ...] | None, sigma: float,
+                     ) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int] | None,
+                                list[tuple[int, int]], tuple[int, int]]:
+    """The local-fit windows of :func:`_describe_polyfit`: given, or chosen by least MSE.
+
+    Parameters
+    ----------
+    t : (N,) sample times (s). xyz : (N, 3) positions (L).
+    w, p : window lengths (samples) and degrees per derivative order 0..4 (:func:`_window_arg`), or None.
+    sigma : position-noise level σ_p (L).
+
+    Returns
+    -------
+    half_widths, degrees : per derivative order 0..4 (samples, polynomial degree).
+    tau_mp : (half-width, degree) of τ's own third-derivative fit, or None (same as order 3).
+    edge_mp : (half-width, degree) of the edge fits per order.
+    curvature_edge : (half-width, degree) of the curvature edge fit; (0, 0) when not used.
+    """
     tau_mp: tuple[int, int] | None = None
     edge_mp: list[tuple[int, int]] | None = None
     curv_edge = (0, 0)
@@ -249,6 +261,17 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                 raise InputError(f"window of {x} samples is too short for degree {pp}")
     if edge_mp is None:
         edge_mp = list(zip(ms_t, ps_t, strict=True))
+    return ms_t, ps_t, tau_mp, edge_mp, curv_edge
+
+
+def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
+                      sigma: float | None, max_rel_se: float) -> dict[str, Any]:
+    t, xyz = traj.t, traj.xyz
+    n = len(traj)
+    w, p = _window_arg(window, degree, n)
+    if sigma is None:
+        sigma = noise_sigma(xyz, t=t)
+    ms_t, ps_t, tau_mp, edge_mp, curv_edge = _polyfit_windows(t, xyz, w, p, sigma)
     specs: list[tuple[int, ...]] = [(m, pp, j, *edge_mp[j])
                                    for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))]
     separate_tau = tau_mp is not None and tau_mp != (ms_t[3], ps_t[3])

@@ -1,0 +1,127 @@
+"""Position-noise level σ_p from finite differences, the point cloud's extent, and sample spacing.
+
+σ_p is estimated robustly from finite differences (docs/estimation.md, Degeneracies): for white noise of
+standard deviation σ per coordinate the k-th difference has standard deviation σ·√C(2k, k)
+(√6 for k = 2); the median of the squared length of the 3-vector of unit-gain differences,
+divided by the median of χ²₃ (2.366), estimates σ² rotation-invariantly. On a smooth, densely
+sampled curve second differences also carry the curve's own curvature (κ·h²), which would read
+as noise; higher differences suppress it by further factors of (κh)². :func:`noise_sigma`
+therefore computes the estimates for k = 2..10 and takes the lowest order within 5 % of their
+minimum (the minimum itself is biased low), unless an order is given.
+"""
+
+from __future__ import annotations
+
+import warnings
+from math import comb
+
+import numpy as np
+from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.polyfit import is_uniform
+
+MAD_TO_SIGMA = 1.0 / 0.6745
+
+
+def extent(xyz: np.ndarray) -> float:
+    """Diagonal of the bounding box of the finite samples (L)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN input
+        lo, hi = np.nanmin(xyz, axis=0), np.nanmax(xyz, axis=0)
+    return float(np.linalg.norm(hi - lo)) if np.all(np.isfinite(lo)) else 0.0
+
+
+PLATEAU_TOL = 1.05
+""":func:`noise_sigma` takes the lowest difference order whose estimate is within this factor of
+the smallest over the orders."""
+MAX_NOISE_WINDOWS = 10_000
+"""Noise estimates use at most this many (evenly spread) difference stencils."""
+
+
+CHI2_3_MEDIAN = 2.3659738843753377
+"""Median of the χ² distribution with 3 degrees of freedom (scipy.stats.chi2(3).median())."""
+
+
+def _mad_sigma(e: np.ndarray) -> float:
+    """Per-coordinate σ from unit-gain noise combinations e (n, 3), rotation-invariant.
+
+    For isotropic white noise of per-coordinate standard deviation σ, |e|²/σ² follows χ²₃, so
+    σ̂ = √(median |e|² / 2.366). Only the lengths |e| enter, so σ̂ does not change when the
+    trajectory is rotated (a per-axis MAD does). The stencils annihilate constants, so no
+    centring is needed.
+    """
+    if e.shape[0] < 3:
+        return float("nan")
+    r2 = np.einsum("ij,ij->i", e, e)
+    return float(np.sqrt(np.median(r2) / CHI2_3_MEDIAN))
+
+
+def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.ndarray:
+    """(n−k, 3) k-th divided differences of consecutive samples, scaled to unit noise gain.
+
+    With uniform times this is the k-th difference / √C(2k, k); with non-uniform times the
+    divided-difference weights annihilate every polynomial of degree < k in the real time.
+    """
+    n = xyz.shape[0]
+    if n <= k:
+        return np.empty((0, 3))
+    if n - k > MAX_NOISE_WINDOWS:
+        starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
+    else:
+        starts = np.arange(n - k)
+    idx = starts[:, None] + np.arange(k + 1)[None, :]
+    xw = xyz[idx]  # (s, k+1, 3)
+    if t is None:
+        c = np.array([(-1.0) ** (k - j) * comb(k, j) for j in range(k + 1)])
+        return np.einsum("j,sjd->sd", c, xw) / np.sqrt(comb(2 * k, k))
+    tw = t[idx]
+    u = (tw - tw[:, :1]) / np.maximum(tw[:, -1:] - tw[:, :1], 1e-300)
+    dif = u[:, :, None] - u[:, None, :]
+    dif[:, np.arange(k + 1), np.arange(k + 1)] = 1.0
+    c = 1.0 / np.prod(dif, axis=2)  # (s, k+1) divided-difference weights
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    return np.einsum("sj,sjd->sd", c, xw)
+
+
+def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:
+    """Robust per-coordinate position-noise standard deviation σ_p (L).
+
+    Args:
+        xyz: (N, 3) positions; stencils touching a NaN row are skipped.
+        order: difference order k (2: second differences, the rotation-invariant form of
+            MAD(second differences)/(0.6745·√6)); None takes the
+            lowest k in 2..10 whose estimate is within 5 % of the smallest, so that the curve's
+            own shape is not read as noise.
+        t: (N,) sample times; when given and not uniform, divided differences in time are
+            used (jittered timing would otherwise read as noise).
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    if t is not None:
+        t = np.asarray(t, dtype=np.float64)
+        if t.shape[0] != xyz.shape[0]:
+            raise InputError(f"noise_sigma: {t.shape[0]} times for {xyz.shape[0]} positions")
+        if is_uniform(t):
+            t = None
+    orders = range(2, 11) if order is None else (int(order),)
+    est: list[float] = []
+    for k in orders:
+        if k < 1:
+            raise InputError(f"noise difference order must be >= 1, got {k}")
+        e = _difference_stencils(t, xyz, k)
+        e = e[np.all(np.isfinite(e), axis=1)]
+        s_k = _mad_sigma(e)
+        if np.isfinite(s_k):
+            est.append(s_k)
+    if not est:
+        raise InputError(f"too few valid samples to estimate the noise level (need {max(orders) + 3})")
+    floor = min(est)
+    # the lowest order on the noise plateau: the minimum itself is biased low (a minimum of
+    # noisy estimates, -4 % at N = 150), the low orders are biased high by the curve's shape
+    return next(s_k for s_k in est if s_k <= PLATEAU_TOL * floor)
+
+
+def median_spacing(t: np.ndarray, xyz: np.ndarray) -> tuple[float, float]:
+    """(median Δt in s, median chord length between consecutive valid samples in L)."""
+    dt = float(np.median(np.diff(t)))
+    ch = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    ch = ch[np.isfinite(ch)]
+    return dt, float(np.median(ch)) if ch.size else float("nan")

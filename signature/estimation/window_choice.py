@@ -1,0 +1,434 @@
+"""The polyfit window rule (:func:`choose_windows`): per derivative order, the window of least MSE.
+
+Per derivative order the local-fit window and degree of least estimated mean squared error: the
+noise part is exact (σ² times the fit's noise gain), the squared bias is measured on the data
+against a fit of two degrees higher.
+
+Speed (uniform timestamps): the degree-p and degree-(p+2) fits of one window differ by the
+window's orthonormal-polynomial terms p+1 and p+2 (:mod:`signature.estimation.ortho`), so one
+projection of the data per half-width measures the bias of every candidate degree, and the
+edge rule's fits of all degrees come from the same projections; the data-independent filter
+norms are cached per candidate set. Non-uniform timestamps fit every candidate window against
+the real times (:func:`polyfit.fit_at`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.noise_level import noise_sigma
+from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
+from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
+
+LONG_INPUT = 5000
+"""Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
+
+
+@dataclass(frozen=True)
+class WindowChoice:
+    """Half-widths m_j and degrees p_j for derivatives j = 0..4, and the noise level used."""
+
+    half_widths: tuple[int, ...]
+    degrees: tuple[int, ...]
+    sigma: float
+    tau_half_width: int = 0
+    """Window of the separate r''' estimate used for τ (0: use ``half_widths[3]``)."""
+    tau_degree: int = 0
+    edge_half_widths: tuple[int, ...] = ()
+    """(m, p) per order for the first and last samples, where the fit is an extrapolation."""
+    edge_degrees: tuple[int, ...] = ()
+    curvature_edge: tuple[int, int] = (0, 0)
+    """(m, p) of the r'' fit used for κ and τ (not the frame) at the edge samples; (0, 0): use
+    ``edge_half_widths[2]``/``edge_degrees[2]``."""
+
+
+@lru_cache(maxsize=2048)
+def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
+    """(J+1, k, L) weights (per unit half-width, divide by (me·Δt)^j) of derivative j at the first
+    k samples as fit_columns computes them with edge fit (me, pe): rows of the shifted window
+    for i < me, the centred me-window beyond; L = max(2me+1, k+me)."""
+    w = uniform_weights(me, pe, MAX_DERIV).transpose(1, 0, 2)  # (J+1, offsets, taps)
+    out = np.zeros((MAX_DERIV + 1, k, max(2 * me + 1, k + me)))
+    r = min(k, me)
+    out[:, :r, :2 * me + 1] = w[:, :r]
+    for i in range(r, k):
+        out[:, i, i - me:i + me + 1] = w[:, me]
+    out.setflags(write=False)
+    return out
+
+
+EDGE_REF_EXTRA = 2
+"""The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
+each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
+DEGREE_OFFSET = 4
+"""Degree index 0 of the edge-fit tables is degree 4 (= MAX_DERIV)."""
+
+
+def _reference(m: int, p: int) -> int:
+    """Half-width of the degree-(p+2) reference fit of the interior bias estimate of (m, p)."""
+    return max(m, (p + 3) // 2)
+
+
+@lru_cache(maxsize=64)
+def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray]:
+    """Data-independent parts of the interior MSE of every candidate, per sample spacing (multiply
+    order j by Δt^(−2j)): ``nw`` ‖w‖², ``nd`` ‖w − w_ref‖², ``amp2`` the end-point amplification
+    ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,)."""
+    k = len(cands)
+    nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
+    scale = np.arange(MAX_DERIV + 1)[:, None]
+    for i, (m, p) in enumerate(cands):
+        mr = _reference(m, p)
+        full = uniform_weights(m, p, MAX_DERIV)
+        w = full[m] / float(m) ** scale
+        wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
+        wpad[:, mr - m:mr + m + 1] = w
+        wr = uniform_weights(mr, p + 2, MAX_DERIV)[mr] / float(mr) ** scale
+        nw[i] = np.sum(w**2, axis=1)
+        nd[i] = np.sum((wpad - wr) ** 2, axis=1)
+        amp2[i] = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
+    ms = np.array([m for m, _ in cands])
+    ps = np.array([p for _, p in cands])
+    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps,
+           "mr": np.array([_reference(m, p) for m, p in cands])}
+    for v in out.values():
+        v.setflags(write=False)
+    return out
+
+
+def _centred_fit(win: np.ndarray, m: int, p: int, dt: float) -> np.ndarray:
+    """(c, J+1, 3) centred degree-p fits over 2m+1 samples at the centres of ``win``
+    (:func:`ortho.windows`, half-width ≥ m; uniform Δt)."""
+    w = uniform_weights(m, p, MAX_DERIV)[m] / (m * dt) ** np.arange(MAX_DERIV + 1)[:, None]
+    big = (win.shape[0] - 1) // 2
+    return (w @ win[big - m:big + m + 1]).reshape(MAX_DERIV + 1, -1, 3).transpose(1, 0, 2)
+
+
+def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
+                 bn: np.ndarray | None, win: np.ndarray, coefs: dict) -> np.ndarray:
+    """(K, J+1) mean over the centres of |D(m,p) − D(m_ref,p+2)|² per candidate and order, the
+    order-3 difference projected on the binormal ``bn`` (c, 3) when given (uniform Δt).
+
+    With m_ref = m the difference is the two orthonormal-basis terms l = p+1, p+2, so its mean
+    square is g·S·g with S the mean Gram matrix of the coefficients over the centres (one
+    projection per half-width serves every degree); the few candidates with m_ref > m are
+    computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
+    projections by half-width (and the direct differences)."""
+    ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
+    nm = int(mrs.max()) + 1
+    gram = np.zeros((nm, MAX_DEGREE + 1, MAX_DEGREE + 1))
+    cen = np.zeros((nm, MAX_DERIV + 1, MAX_DEGREE + 1))
+    c = centres.size
+    for m in np.unique(ms[ms == mrs]):
+        basis = window_basis(int(m))
+        if m not in coefs:
+            coefs[m] = project(win, int(m), basis).reshape(-1, c, 3)  # (L+1, c, 3)
+        a = coefs[m]
+        if bn is not None:
+            a = np.einsum("lcd,cd->lc", a, bn)
+        a2 = a.reshape(basis.degree + 1, -1)
+        gram[m, :basis.degree + 1, :basis.degree + 1] = a2 @ a2.T / c
+        cen[m, :, :basis.degree + 1] = basis.centre
+    ls = ps[:, None] + np.array([1, 2])[None, :]  # (K, 2)
+    g = cen[ms[:, None, None], np.arange(MAX_DERIV + 1)[None, :, None], ls[:, None, :]]  # (K, J+1, 2)
+    s = gram[ms[:, None, None], ls[:, :, None], ls[:, None, :]]  # (K, 2, 2)
+    sq = np.einsum("kjl,klq,kjq->kj", g, s, g)
+    sq /= (ms[:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
+    for i in np.flatnonzero(ms != mrs):  # reference on a wider window: directly
+        m, p, mr = int(ms[i]), int(ps[i]), int(mrs[i])
+        if ("diff", i) not in coefs:
+            coefs[("diff", i)] = _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
+        diff = coefs[("diff", i)]
+        if bn is not None:
+            diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
+        sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
+    return sq
+
+
+def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
+                         tables: dict[str, np.ndarray], bn: np.ndarray | None,
+                         fits: dict[tuple[int, int], np.ndarray]) -> np.ndarray:
+    """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times
+    (cached in ``fits`` by (m, p))."""
+
+    def fit(m: int, p: int) -> np.ndarray:
+        if (m, p) not in fits:
+            fits[(m, p)] = fit_at(t, x, centres, centres, m, p)
+        return fits[(m, p)]
+
+    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
+    for i, (m, p, mr) in enumerate(zip(tables["m"], tables["p"], tables["mr"], strict=True)):
+        diff = fit(int(m), int(p)) - fit(int(mr), int(p) + 2)
+        if bn is not None:
+            diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
+        sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
+    return sq
+
+
+def _interior_mse(sq: np.ndarray, tables: dict[str, np.ndarray], dt: float,
+                  s2: float) -> np.ndarray:
+    """(K, J+1) estimated MSE: bias² = mean square difference − its noise part (≥ 0) plus the
+    noise part s2·‖w‖² (s2 = (number of error axes)·σ²)."""
+    per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))[None, :]
+    bias2 = sq - s2 * tables["nd"] * per_dt
+    return np.maximum(bias2, 0.0) + s2 * tables["nw"] * per_dt
+
+
+@lru_cache(maxsize=512)
+def _edge_rows(m: int, kmax: int) -> np.ndarray:
+    """(kmax, (J+1)·7, L+1) per sample i < kmax: derivative j of basis polynomial l (zero for
+    l > p) for degrees p = 4..10 of the half-width-m edge rule, per sample spacing (÷ m^j); the
+    shifted first window's rows for i < m, the centre row beyond."""
+    basis = window_basis(m)
+    deg = basis.degree
+    rows = np.empty((kmax, MAX_DERIV + 1, deg + 1))
+    r = min(m, kmax)
+    rows[:r] = basis.rows[:r]
+    rows[r:] = basis.centre
+    rows /= float(m) ** np.arange(MAX_DERIV + 1)[None, :, None]
+    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
+    mask = np.arange(deg + 1)[None, :] <= np.arange(DEGREE_OFFSET, MAX_DEGREE + 1)[:, None]  # (7, L+1)
+    out = rows[:, :, None, :] * mask[None, None, :, :]
+    out[:, :, np.arange(DEGREE_OFFSET, MAX_DEGREE + 1) > deg, :] = np.nan  # degree above the window's
+    out = out.reshape(kmax, (MAX_DERIV + 1) * ndeg, deg + 1)
+    out.setflags(write=False)
+    return out
+
+
+def _edge_fits(ends: np.ndarray, m: int, kmax: int) -> np.ndarray:
+    """(kmax, J+1, 7, d) derivatives (per sample spacing) at the first ``kmax`` samples of
+    ``ends`` (n, d) as the edge rule of half-width m gives them for degrees 4..10 (NaN above the
+    window's degree): the polynomial of the first window for samples < m, centred m-windows
+    beyond."""
+    basis = window_basis(m)
+    nc = max(1, kmax - m)  # windows centred at m .. kmax-1: rows 0 .. nc+2m of ends
+    d = ends.shape[1]
+    win = np.lib.stride_tricks.as_strided(ends, (nc, d, 2 * m + 1), (ends.strides[0], ends.strides[1],
+                                          ends.strides[0]), writeable=False)
+    a = win @ basis.q  # (nc, d, L+1)
+    src = np.maximum(np.arange(kmax) - m, 0)  # the window each sample's value comes from
+    out = _edge_rows(m, kmax) @ a[src].transpose(0, 2, 1)  # (kmax, (J+1)·7, d)
+    return out.reshape(kmax, MAX_DERIV + 1, MAX_DEGREE - DEGREE_OFFSET + 1, d)
+
+
+@lru_cache(maxsize=64)
+def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.ndarray]:
+    """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
+    times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
+    (``nw``), (K, J+1, kmax); their values at the end sample (``end_nd``, ``end_nw``, (K, J+1));
+    the candidates' m_e, p_e and reference half-width m_r."""
+    k = len(cands)
+    nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
+    scale = np.arange(MAX_DERIV + 1)[:, None, None]
+    mrs = []
+    for i, (me, pe) in enumerate(cands):
+        mr = max(me + EDGE_REF_EXTRA, pe + 2)
+        mrs.append(mr)
+        length = max(2 * mr + 1, kmax + mr)
+        we = np.zeros((MAX_DERIV + 1, kmax, length))
+        wr = np.zeros_like(we)
+        a, b = _edge_weights(me, pe, kmax), _edge_weights(mr, pe + 2, kmax)
+        we[:, :, :a.shape[2]] = a / float(me) ** scale
+        wr[:, :, :b.shape[2]] = b / float(mr) ** scale
+        nd[i] = np.cumsum(np.sum((we - wr) ** 2, axis=2), axis=1)
+        nw[i] = np.cumsum(np.sum(we**2, axis=2), axis=1)
+    out = {"nd": nd, "nw": nw, "end_nd": nd[:, :, 0].copy(), "end_nw": nw[:, :, 0].copy(),
+           "m": np.array([m for m, _ in cands]), "p": np.array([p for _, p in cands]),
+           "mr": np.array(mrs, dtype=np.int64)}
+    for v in out.values():
+        v.setflags(write=False)
+    return out
+
+
+def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
+                 cands: list[tuple[int, int]], noise_bound: bool = False,
+                 cap_to_interior: bool = False) -> tuple[tuple, ...]:
+    """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
+    bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
+    3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
+    third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
+    part, on average and at the end sample itself (where the bias estimate is trusted)."""
+    n = x.shape[0]
+    kmax = max(ms)
+    ok_len = [max(2 * max(me + EDGE_REF_EXTRA, pe + 2) + 1, kmax + max(me + EDGE_REF_EXTRA, pe + 2)) <= n
+              for me, pe in cands]
+    use = tuple(c for c, ok in zip(cands, ok_len, strict=True) if ok)
+    if not use:
+        return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
+    tab = _edge_tables(use, kmax)
+    ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
+    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
+    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
+    slot[used] = np.arange(used.size)
+    fits = np.stack([_edge_fits(ends, int(m), kmax) for m in used])  # (M, kmax, J+1, degrees, 6)
+    diff = (fits[slot[tab["m"]], :, :, tab["p"] - DEGREE_OFFSET]
+            - fits[slot[tab["mr"]], :, :, tab["p"] + 2 - DEGREE_OFFSET])  # (K, kmax, J+1, 6)
+    per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
+    sq = np.sum(diff**2, axis=3).transpose(0, 2, 1) * per_dt[None, :, None]  # (K, J+1, kmax)
+    per_dt = per_dt[None, :]
+    kk = np.array(ms, dtype=np.float64)
+    rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
+    s2 = 3 * sigma**2
+    sq_k = np.cumsum(sq, axis=2)[rows] / (2 * kk)
+    bias2 = np.maximum(sq_k - s2 * tab["nd"][rows] / kk * per_dt, 0.0)
+    nw_k = tab["nw"][rows] / kk * per_dt
+    mse = bias2 + s2 * nw_k
+    end_b2 = np.maximum(sq[:, :, 0] / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
+    within = (bias2 <= s2 * nw_k) & (end_b2 <= s2 * tab["end_nw"] * per_dt)
+    if cap_to_interior:
+        mse = np.where(tab["m"][:, None] > kk[None, :], np.inf, mse)
+    idx = first_best(mse)
+    me_j = tuple(int(tab["m"][i]) if i >= 0 else m for i, m in zip(idx, ms, strict=True))
+    pe_j = tuple(int(tab["p"][i]) if i >= 0 else 4 for i in idx)
+    if noise_bound:
+        return me_j, pe_j, tuple(bool(within[i, j]) if i >= 0 else False for j, i in enumerate(idx))
+    return me_j, pe_j
+
+
+def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
+                   degrees: tuple[int, ...] = (4, 5, 6, 7, 8), max_half_width: int | None = None,
+                   max_centres: int = 500, project: bool = True,
+                   edge_rule: str = "split") -> WindowChoice:
+    """Pick (m_j, p_j) per derivative order j minimising an estimate of its mean squared error.
+
+    For each candidate (m, p) the squared bias of the j-th derivative is estimated from the
+    data as mean |D(m,p) − D(m', p+2)|² − 3σ²‖w − w'‖² (the reference fit of degree p + 2 has
+    a bias of higher order, and the noise part of the difference is known exactly); the noise
+    part of the error is 3σ²‖w‖². With ``project`` a second pass chooses a separate window for
+    the r''' that τ uses, measuring its error only along the binormal B of the first pass's
+    fits (τ = B·r'''/(κ|r'|³) sees nothing else; noise part σ²‖w‖²): ``tau_half_width``,
+    ``tau_degree``. The first and last m_j samples are extrapolations of their window's
+    polynomial (high degrees amplify noise 20-60× at the end point). ``edge_half_widths``/
+    ``edge_degrees`` minimise a²·MSE with the end-point amplification a = ‖w_end‖/‖w_centre‖
+    of that (m, p) (``edge_rule='amplification'``, the default), or, with
+    ``edge_rule='measured'`` and uniform timestamps, the MSE measured on the edge samples
+    themselves (:func:`_edge_choice`; under noise better on 6 of 8 test curves, but
+    it averages over the edge samples and can give a worse end-point frame on clean, coarse
+    data: 3.9e-2 vs 2.9e-4 on a 100-sample trefoil, from its r'' fit). ``edge_rule='split'``
+    (the default; uniform timestamps, else as 'amplification') takes orders 0–2 from the
+    amplification rule and orders 3–4 from the measured one, and returns the measured order-2
+    choice as ``curvature_edge`` for the κ/τ of the edge samples only (the frame keeps the
+    amplification fit): edge-sample τ errors under noise drop 2–5× on most curves (bench
+    numbers in the report of that change). Fits are evaluated at up to
+    ``max_centres`` interior samples (uniform-spacing weights of the median Δt when the
+    timestamps are uniform, per-window fits otherwise).
+
+    Args:
+        t: (N,) times, s; xyz: (N, 3) finite positions, L.
+        sigma: position-noise σ_p (L); estimated with :func:`noise_sigma` when None.
+        degrees: candidate polynomial degrees (each ≥ 4).
+        edge_rule: ``split``, ``amplification`` or ``measured`` (see above).
+        max_half_width: cap on m (default min(40, (N−1)//4)); candidates are every m up to the cap;
+            above :data:`LONG_INPUT` samples every m ≤ 12, then a 10 % geometric grid and the cap.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    xyz = np.asarray(xyz, dtype=np.float64)
+    n = t.shape[0]
+    if n < 7:
+        raise InputError(f"need at least 7 samples to choose a polyfit window, got {n}")
+    if not np.all(np.isfinite(xyz)):
+        raise InputError("window choice needs finite positions (fill or split gaps first)")
+    if edge_rule not in ("split", "amplification", "measured"):
+        raise InputError(f"edge_rule must be 'split', 'amplification' or 'measured', got {edge_rule!r}")
+    if sigma is None:
+        sigma = noise_sigma(xyz, t=t)
+    if any(p < MAX_DERIV for p in degrees):
+        raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
+    sigma = float(sigma)
+    dt = float(np.median(np.diff(t)))
+    cands = _candidates(n, tuple(degrees), max_half_width)
+    centres = _centres(n, cands, max_centres)
+    x = xyz - xyz[0]
+    uniform = is_uniform(t)
+    tables = _interior_tables(cands)
+    fit_cache: dict[tuple[int, int], np.ndarray] = {}
+    coefs: dict[int, np.ndarray] = {}
+    big = max(int(tables["mr"].max()), *(m for m, _ in cands))
+    win = windows(x, centres, big) if uniform else None
+
+    def interior_sq(bn: np.ndarray | None) -> np.ndarray:
+        if uniform:
+            return _interior_sq(x, centres, tables, dt, bn, win, coefs)
+        return _interior_sq_general(t, x, centres, tables, bn, fit_cache)
+
+    mse = _interior_mse(interior_sq(None), tables, dt, 3.0 * sigma**2)
+    ms, ps = _pick(first_best(mse), cands)
+    edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse), cands)
+    curv_edge = (0, 0)
+    if uniform and edge_rule == "measured":
+        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, list(cands))
+    elif uniform and edge_rule == "split":
+        edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps)
+    tau_mp = (ms[3], ps[3])
+    if project:
+        bn = _binormals(t, x, centres, dt, win, (ms[1], ps[1]), (ms[2], ps[2]))
+        if bn is not None:
+            mse3 = _interior_mse(interior_sq(bn), tables, dt, sigma**2)[:, 3:4]
+            m3, p3 = _pick(first_best(mse3), cands)
+            tau_mp = (m3[0], p3[0])
+    return WindowChoice(ms, ps, sigma, tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
+
+
+def _candidates(n: int, degrees: tuple[int, ...],
+                max_half_width: int | None) -> tuple[tuple[int, int], ...]:
+    """The candidate (m, p) of :func:`choose_windows`, in the order ties are broken."""
+    mmax = min(40, max(3, (n - 1) // 4)) if max_half_width is None else int(max_half_width)
+    mmax = max(1, min(mmax, (n - 1) // 2))
+    ms_grid = list(range(1, mmax + 1)) if n <= LONG_INPUT else sorted(
+        {m for m in range(1, mmax + 1) if m <= 12 or m == mmax}
+        | {round(12 * 1.1 ** k) for k in range(1, 40) if 12 * 1.1 ** k <= mmax})
+    cands = [(m, p) for p in degrees for m in ms_grid if 2 * m >= p]
+    cands = [(m, p) for m, p in cands if 2 * _reference(m, p) + 1 <= n]
+    if not cands:
+        raise InputError(f"no polyfit window of degree {min(degrees)} fits {n} samples")
+    return tuple(cands)
+
+
+def _centres(n: int, cands: tuple[tuple[int, int], ...], max_centres: int) -> np.ndarray:
+    """Up to ``max_centres`` evenly spread samples where every candidate's reference window fits."""
+    mref_max = max(_reference(m, p) for m, p in cands)
+    lo, hi = mref_max, n - 1 - mref_max
+    if hi < lo:  # short trajectory: centres where the candidate windows fit
+        lo, hi = (n - 1) // 2, (n - 1) // 2
+    return np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(np.int64))
+
+
+def _pick(idx: np.ndarray, cands: tuple[tuple[int, int], ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(m per order, p per order) of the chosen candidate indices ((0, 0) where none was)."""
+    chosen = [cands[i] if i >= 0 else (0, 0) for i in idx]
+    return tuple(c[0] for c in chosen), tuple(c[1] for c in chosen)
+
+
+def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
+                 cands: tuple[tuple[int, int], ...], edge_ms: tuple[int, ...],
+                 edge_ps: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
+    """The 'split' edge rule: orders 0–2 from the amplification rule, 3–4 from the measured one
+    where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``."""
+    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, list(cands), noise_bound=True,
+                                        cap_to_interior=True)
+    new_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
+    new_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
+    curv_edge = (0, 0)
+    if ok[2] and (meas_ms[2], meas_ps[2]) != (new_ms[2], new_ps[2]):
+        curv_edge = (meas_ms[2], meas_ps[2])
+    return new_ms, new_ps, curv_edge
+
+
+def _binormals(t: np.ndarray, x: np.ndarray, centres: np.ndarray, dt: float,
+               win: np.ndarray | None, mp1: tuple[int, int], mp2: tuple[int, int]) -> np.ndarray | None:
+    """(c, 3) unit binormals r′×r″ of the chosen first- and second-derivative fits at the centres
+    (from ``win`` = :func:`ortho.windows` with uniform Δt, else per-window fits); None if
+    undefined at any centre."""
+    if win is not None:
+        d1 = _centred_fit(win, *mp1, dt)[:, 1]
+        d2 = _centred_fit(win, *mp2, dt)[:, 2]
+    else:
+        d1 = fit_at(t, x, centres, centres, *mp1)[:, 1]
+        d2 = fit_at(t, x, centres, centres, *mp2)[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bn = np.cross(d1, d2)
+        bn /= np.linalg.norm(bn, axis=1, keepdims=True)
+    return bn if np.all(np.isfinite(bn)) else None
