@@ -68,7 +68,8 @@ DISCUSSION = (
     'signer Auslan row shows the signatures do carry class information when the signer is the '
     "same. Caveats: (1) 'before' was measured with the estimator code of the previous commit, "
     'which colleagues have since changed: the old settings with the current code give 16.3 % '
-    'signature DTW on MSR (`tests/signature/classes/test_classify.py`) and 23.5 % likelihood (measured once for '
+    'signature DTW on MSR (`tests/signature/classes/test_classify.py`) and 23.5 % likelihood '
+    '(measured once for '
     'this note, not used for selection), so the MSR likelihood drop (28.8 % → 22.9 %) comes from '
     'that change, not from the tuning; (2) the description was tuned for signature DTW across '
     'subjects, not for the GMMs nor within a signer: the within-signer Auslan row dropped '

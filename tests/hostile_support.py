@@ -1,4 +1,4 @@
-"""Shared pieces of the hostile-input catalogue (tests/trajsig/test_hostile_*.py): a work folder of valid
+"""Shared pieces of the hostile-input catalogue (tests/cli/test_hostile_*.py): a work folder of valid
 inputs, a byte-exact snapshot of a folder, and a runner that calls ``trajsig.cli.main`` in-process
 and checks the rules of issue 17 (non-zero exit, one-line ``trajsig CMD: error:``, no traceback,
 nothing new left behind, every pre-existing file byte-identical)."""

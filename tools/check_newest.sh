@@ -4,8 +4,8 @@
 # release the index serves), installs the project into it, runs the fast tests and prints which
 # versions differ from constraints.txt and whether the tests passed. Exit status: the tests'.
 #
-#   tools/check_newest.sh                      # the fast tests (all but tests/trajsig/test_demo.py, test_pipeline.py)
-#   tools/check_newest.sh tests/trajsig/test_rerun_log.py -x    # arguments go to pytest instead
+#   tools/check_newest.sh                      # the fast tests (all but tests/cli/test_demo.py, test_pipeline.py)
+#   tools/check_newest.sh tests/cli/test_rerun_log.py -x    # arguments go to pytest instead
 #
 # A failure here means the next release series breaks the project: fix the code (or keep the
 # bound), then widen the bound in pyproject.toml and run tools/update_constraints.sh.
@@ -44,8 +44,8 @@ if not diff:
 PY
 
 # The fast tests: everything but the two end-to-end files (demo and pipeline, ~2 min on 2 cores);
-# the Rerun API is exercised by tests/trajsig/test_rerun_log.py.
-FAST=(-q -n 2 -m "not slow" -p no:cacheprovider --ignore=tests/trajsig/test_demo.py --ignore=tests/trajsig/test_pipeline.py)
+# the Rerun API is exercised by tests/cli/test_rerun_log.py.
+FAST=(-q -n 2 -m "not slow" -p no:cacheprovider --ignore=tests/cli/test_demo.py --ignore=tests/cli/test_pipeline.py)
 if [ "$#" -gt 0 ]; then ARGS=("$@"); else ARGS=("${FAST[@]}"); fi
 cd "$ROOT"
 "$TMP/venv/bin/python" -m pytest "${ARGS[@]}" > "$TMP/pytest.log" 2>&1

@@ -24,7 +24,7 @@ from trajsig._fileio import output_policy
 # Each module defines register(subparsers), which adds its parser and sets ``func`` (a callable
 # taking the parsed args, returning int). The table lets ``trajsig --help``/``--version`` and
 # every command import only the module they run (importing all of them pulls in scipy, numba, cv2:
-# seconds). tests/trajsig/test_cli_lazy.py checks this table against the modules' own parsers.
+# seconds). tests/cli/test_cli_lazy.py checks this table against the modules' own parsers.
 COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("calibrate", "calibrate a stereo pair from checkerboard images or videos (writes the "
                   "rig YAML/JSON)"),

@@ -13,7 +13,7 @@ Typical use::
         for index, result in stream_tasks(client, my_function, items, extra_arg):
             ...  # results arrive in completion order; index is the item's position
 
-Rules the tasks must follow (all checked by ``tests/trajsig/test_batch*.py`` for ``trajsig batch``):
+Rules the tasks must follow (all checked by ``tests/cli/test_batch*.py`` for ``trajsig batch``):
 
 * a task is a top-level function of picklable arguments (cloudpickle sends it by reference);
 * it must be idempotent: Dask re-runs a task whose worker died (``distributed.scheduler.
