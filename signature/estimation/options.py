@@ -9,6 +9,7 @@ are the ``describe_options`` entry of a model NPZ). The path itself is
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
@@ -61,8 +62,12 @@ def member(kind: type[E], value: str, what: str) -> E:
 
 DESCRIBE_KEYS = ("estimator", "window", "degree", "sign_continuous", "max_gap", "noise", "smooth",
                  "gaps", "pose", "max_rel_se")
-MAX_REL_SE = 0.5
-"""Default ``max_rel_se``: τ is kept while its standard error is at most this × √(κ² + τ²)."""
+MAX_REL_SE = math.inf
+"""Default ``max_rel_se``: no uncertainty cut, τ is NaN only where it is undefined (κ = 0, stops).
+
+A finite value R makes τ NaN where its standard error exceeds R × √(κ² + τ²). Measured on the
+demo (118 samples): R = 0.5 left τ defined on 45 % of the samples and the faithful reproduction
+39.6 mm RMS off the track; R = ∞ keeps τ everywhere it is defined and gives 4.4 mm."""
 """Keys of the JSON form (:meth:`DescribeOptions.to_json`)."""
 
 

@@ -112,9 +112,6 @@ def test_signature_against_truth(demo: dict) -> None:
     assert np.median(rel) < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'follows the tracking regression: the longest tracked stretch is shorter '
-    '(faithful 3.1e-2 vs 8e-3)'))
 def test_reproductions_against_requests(demo: dict) -> None:
     """Each variant against what it asks for: shape after the best rigid/similarity motion."""
     out = demo["out"]
@@ -138,9 +135,6 @@ def test_reproductions_against_requests(demo: dict) -> None:
     np.testing.assert_allclose(moved.xyz[0], [0.45, -0.05, 1.2], atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'follows the tracking regression: the longest tracked stretch is shorter (3.1e-2 '
-    'vs 8e-3)'))
 def test_faithful_reproduction_retraces_truth(demo: dict) -> None:
     """describe -> reproduce from the described (fitted) pose retraces the path without any
     alignment: the raw error is the shape error (measured 4.8 mm raw vs smooth.csv, 4.7 mm vs the
