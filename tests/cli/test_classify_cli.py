@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from repo_paths import SHARED_DATA
+from scipy.spatial.transform import Rotation
 from trajsig.signature.classes import MODEL_FORMAT_VERSION, load_models
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory_io import load_trajectory
@@ -114,6 +115,29 @@ def test_generate_trajectory_signature_and_samples(workdir) -> None:
     big = d / "circle_big.csv"
     assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(big), "--scale", "2"]) == 0
     assert load_trajectory(big).arc_length() == pytest.approx(2 * tr.arc_length(), rel=1e-6)
+
+
+def test_generate_pose_follows_the_models_invariance(workdir) -> None:
+    """The default model (invariance yaw, up +y): output starts at the origin heading +x
+    horizontally, at the reference recording's height angle; --pose recorded starts at the
+    reference recording's own start and frame."""
+    d, _, _, model = workdir
+    m = load_models(model).model("a09")
+    assert load_models(model).recognition["features"]["invariance"] == "yaw"
+    canon, rec = d / "pose_canon.csv", d / "pose_rec.csv"
+    assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(canon)]) == 0
+    assert main(["generate", "--model", str(model), "--label", "a09", "-o", str(rec),
+                 "--pose", "recorded"]) == 0
+    a, b = load_trajectory(canon).xyz, load_trajectory(rec).xyz
+    np.testing.assert_allclose(a[0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(b[0], m.start, atol=1e-9)
+    # the same curve, turned about +y (T's horizontal part to +x, tilt kept) and moved to the origin
+    t, up = m.frame[:, 0], np.array([0.0, 1.0, 0.0])
+    th = np.arctan2(-t[2], t[0])                        # heading of T about +y (x towards -z)
+    r = Rotation.from_rotvec(-th * up).as_matrix()
+    rt = r @ t
+    assert rt[0] > 0 and rt[2] == pytest.approx(0.0, abs=1e-12) and rt[1] == pytest.approx(t[1])
+    np.testing.assert_allclose(a, (b - b[0]) @ r.T, atol=1e-6 * np.ptp(a))
 
 
 def test_bad_input_one_line_errors(workdir, capsys, tmp_path) -> None:

@@ -1,16 +1,19 @@
 """``trajsig generate --model model.npz --label LABEL -o sig.npz|traj.csv``: a signature or a
 trajectory reproduced from a class model by Gaussian mixture regression (Wu & Li 2010, §3.2),
-with the Section-4 reproduction variants and optional sampled variants."""
+with the Section-4 reproduction variants and optional sampled variants. The output's pose follows
+the model's recognition invariance (``--pose``; ``signature.classes.canonical_pose``)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
 from trajsig.cli_common import CommandError, add_force, check_outputs, non_negative_int, positive_float
 from trajsig.commands.reproduce import add_variant_arguments, variant_from_args
 from trajsig.signature.classes import load_models
+from trajsig.signature.classes.canonical_pose import POSES, generation_pose
 from trajsig.signature.limits import check_samples
 from trajsig.signature.signature_io import save_signature
 from trajsig.signature.trajectory_io import save_trajectory
@@ -50,6 +53,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="correlation length of sampled variants in normalised time (default 0.1; inf = "
                    "one constant offset)")
     p.add_argument("--seed", type=non_negative_int, default=None, help="random seed for --sample")
+    p.add_argument("--pose", choices=POSES, default="auto",
+                   help="where the output starts: recorded = the reference training recording's start "
+                   "and frame; canonical = the origin, with the frame turned to a canonical heading about "
+                   "the up direction (yaw models) or the identity frame (rotation models, and none); auto "
+                   "(default) = canonical for models learnt with --invariance yaw/rotation, else recorded. "
+                   "--start/--frame override either")
     add_variant_arguments(p)
     add_force(p)
     p.set_defaults(func=run)
@@ -77,6 +86,11 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([out, *extra], inputs, args.force)
     models = load_models(args.model)
     model = models.model(args.label)
+    try:
+        start, frame = generation_pose(model.start, model.frame, models.recognition, args.pose)
+    except ValueError as e:
+        raise CommandError(f"{args.model}: {e}") from None
+    model = dataclasses.replace(model, start=start, frame=frame)
     from trajsig.reproduce.gmr import reproduce_class
 
     try:

@@ -78,7 +78,7 @@ def add_describe_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
-                   "(default 0.5; inf keeps every defined tau)")
+                   "(default inf: every defined tau is kept)")
     g.add_argument("--max-gap", type=int, default=3, metavar="G",
                    help="fill gaps of up to G lost samples; longer gaps: the longest segment is used")
     g.add_argument("--smooth", choices=("none", "wavelet", "moving-average"), default="none",
