@@ -204,15 +204,16 @@ def test_describe_for_class_smoothing_option() -> None:
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data not present")
-@pytest.mark.xfail(strict=True, reason=(
-    'the old-default figure moved from 16.3 % to 20.9 % when the tau uncertainty rule'
-    ' replaced the derivative gate (issue 13); the pinned figure needs re-measuring '
-    'with the tuned one'))
 def test_real_msr_subject_independent_tuned_vs_default() -> None:
     """MSR Action3D right hand, train s01–s03 / test s04–s06 (153 queries, 20 classes, chance
     5 %). The settings chosen by cross-validation on s01–s03 (bench/signature_tuning.py: wavelet
     smoothing, window 15, κ only, bound 2, arc resampling) beat the old default (all channels,
-    bound 1, no resampling, window 11) on the unseen subjects: measured 16.3 % → 23.5 %."""
+    bound 1, no resampling, window 11) on the unseen subjects: measured 19.0 % → 23.5 %.
+
+    The old default uses τ, so it follows the τ rule: 16.3 % under the fixed τ gate, 20.9 % with
+    ``max_rel_se`` 0.5 (τ NaN on 68 % of the training samples), 19.0 % with today's default
+    ``inf`` (τ NaN on 7 %, where undefined). The tuned setting matches on κ alone: 23.5 % under
+    the gate and today (the margin shrank from 7.2 to 4.6 points because the old default gained)."""
     from trajsig.importers import EmptyRecordingError, iter_msr, read_msr_skeleton
 
     data = []
@@ -237,8 +238,9 @@ def test_real_msr_subject_independent_tuned_vs_default() -> None:
     new = accuracy({"window": 15, "degree": 4, "smooth": [["wavelet", {}]]},
                    FeatureScaling(length="arc", bound=2.0, weights=(1, 0, 0, 0)), True)
     print(f"MSR signature DTW 1-NN: default {old:.3f}, tuned {new:.3f}")
-    assert old == pytest.approx(0.163, abs=0.02)
-    assert new > old + 0.05
+    assert old == pytest.approx(0.190, abs=0.02)
+    assert new == pytest.approx(0.235, abs=0.02)
+    assert new > old + 0.03
 
 
 def test_smoothing_never_loses_valid_samples() -> None:
