@@ -15,7 +15,6 @@ subjects only by ``bench/signature_tuning.py``. Run: ``python bench/class_experi
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import platform
 import sys
@@ -228,15 +227,15 @@ def fmt(x: float, pct: bool = False) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from recog_common import bench_parser, data_missing
+
+    ap = bench_parser(__doc__, OUT)
     ap.add_argument("--classes", type=int, default=None,
                     help="subsample Auslan to N classes (default all 95)")
     ap.add_argument("--align", choices=("none", "msr", "all"), default="msr",
                     help="datasets on which DTW-aligned class models are also evaluated (default msr)")
-    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    if not DATA.is_dir():
-        print(f"no data at {DATA}", file=sys.stderr)
+    if data_missing(DATA):
         return 1
     t_all = time.perf_counter()
     lines: list[str] = []

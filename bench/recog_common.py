@@ -1,10 +1,14 @@
 """Shared helpers of the recognition benchmarks: the real datasets, subject-independent splits,
-test-set rotations and DTW 1-NN evaluation of motion features (``bench/recog_tuning.py``,
-``bench/recognition.py``)."""
+test-set rotations, DTW 1-NN evaluation of motion features, and the command-line start every
+tuning script shares (``bench/recog_tuning.py``, ``bench/recognition.py``,
+``bench/signature_tuning.py``, ``bench/class_experiments.py``)."""
 
 from __future__ import annotations
 
+import argparse
+import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +21,35 @@ DATA = next((p for p in _CANDIDATES if p.is_dir()), _CANDIDATES[0])
 UP = np.array([0.0, 1.0, 0.0])   # MSR Action3D and Auslan PowerGlove: +y is up
 MSR_TRAIN = ("s01", "s02", "s03")
 AUSLAN_TEST = "adam"
+
+
+def bench_parser(doc: str, out: Path) -> argparse.ArgumentParser:
+    """The parser every recognition benchmark starts from: its description is the first line of
+    the script's docstring ``doc``; ``--out`` (default ``out``) names the results file."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--out", default=str(out))
+    return ap
+
+
+def data_missing(data: Path = DATA) -> bool:
+    """True (after saying so on stderr) when the shared trajectory data ``data`` is not here."""
+    if data.is_dir():
+        return False
+    print(f"no data at {data}", file=sys.stderr)
+    return True
+
+
+def per_mode(predict: Callable[[int, str, np.random.Generator], bool], test: Sequence[int],
+             modes: Sequence[str], seed: int = 0) -> dict[str, tuple[float, float]]:
+    """Accuracy and ms per query of ``predict(i, mode, rng) -> correct?`` over the test indices,
+    for each test-set rotation mode (a fresh ``rng`` seeded ``seed`` per mode)."""
+    out = {}
+    for mode in modes:
+        rng = np.random.default_rng(seed)
+        t0 = time.perf_counter()
+        ok = [predict(i, mode, rng) for i in test]
+        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
+    return out
 
 
 @dataclass(frozen=True)

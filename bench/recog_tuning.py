@@ -16,7 +16,6 @@ is in ``bench/signature_tuning.py``. Run: ``python bench/recog_tuning.py [--clas
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from recog_common import DATA, ROOT, cv_folds, evaluate, load
+from recog_common import ROOT, bench_parser, cv_folds, data_missing, evaluate, load
 
 OUT = ROOT / "bench" / "results" / "recog_tuning.md"
 BASE = {"features": "position", "n_points": 32, "smooth": 0.0, "vertical_weight": 1.0}
@@ -90,12 +89,10 @@ def write(args, rows, t_all) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = bench_parser(__doc__, OUT)
     ap.add_argument("--classes", type=int, default=20)
-    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    if not DATA.is_dir():
-        print(f"no data at {DATA}", file=sys.stderr)
+    if data_missing():
         return 1
     t_all = time.perf_counter()
     data = {"msr": load("msr"), "auslan": load("auslan", args.classes)}

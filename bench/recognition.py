@@ -13,7 +13,6 @@ Nothing here is tuned. Run: ``python bench/recognition.py [--auslan-every 8]``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import platform
 import sys
@@ -23,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from recog_common import DATA, ROOT, evaluate, load, rotate, test_split
+from recog_common import ROOT, bench_parser, data_missing, evaluate, load, per_mode, rotate, test_split
 
 OUT = ROOT / "bench" / "results" / "recognition.md"
 MODES = ("recorded", "yaw", "rotation")
@@ -38,16 +37,12 @@ def raw_eval(recs, labels, train, test, seed=0):
         return x - x.mean(axis=0)
 
     ts = build_templates([centred(recs[i]) for i in train], [labels[i] for i in train])
-    out = {}
-    for mode in MODES:
-        rng = np.random.default_rng(seed)
-        t0 = time.perf_counter()
-        ok = []
-        for i in test:
-            q = centred(rotate(recs[i], mode, rng))
-            ok.append(knn(q, ts, 1, window=max(1, round(0.1 * len(q)))).labels[0] == labels[i])
-        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
-    return out
+
+    def correct(i, mode, rng):
+        q = centred(rotate(recs[i], mode, rng))
+        return knn(q, ts, 1, window=max(1, round(0.1 * len(q)))).labels[0] == labels[i]
+
+    return per_mode(correct, test, MODES, seed)
 
 
 def signature_eval(recs, labels, train, test, seed=0):
@@ -64,16 +59,12 @@ def signature_eval(recs, labels, train, test, seed=0):
     tr = [(sig(recs[i]), labels[i]) for i in train]
     tr = [(s, lab) for s, lab in tr if s is not None]
     clf = DTWClassifier.from_signatures([s for s, _ in tr], [lab for _, lab in tr], arc_resample=True)
-    out = {}
-    for mode in MODES:
-        rng = np.random.default_rng(seed)
-        t0 = time.perf_counter()
-        ok = []
-        for i in test:
-            s = sig(rotate(recs[i], mode, rng))
-            ok.append(s is not None and clf.classify(s).label == labels[i])
-        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
-    return out
+
+    def correct(i, mode, rng):
+        s = sig(rotate(recs[i], mode, rng))
+        return s is not None and clf.classify(s).label == labels[i]
+
+    return per_mode(correct, test, MODES, seed)
 
 
 def confusion_png(labels, test, pred, names, path: Path, title: str) -> None:
@@ -112,12 +103,10 @@ def main(argv=None) -> int:
 
     from trajsig.importers import MSR_ACTIONS
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = bench_parser(__doc__, OUT)
     ap.add_argument("--auslan-every", type=int, default=8)
-    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    if not DATA.is_dir():
-        print(f"no data at {DATA}", file=sys.stderr)
+    if data_missing():
         return 1
     t_all = time.perf_counter()
     out = Path(args.out)

@@ -16,7 +16,6 @@ without arc-length resampling, × window. Run: ``python bench/signature_tuning.p
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 import time
@@ -26,6 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from class_experiments import DATA, ROOT, load, raw_features
+from recog_common import bench_parser, data_missing
 
 OUT = ROOT / "bench" / "results" / "signature_tuning.md"
 SMOOTH = {"none": None, "wavelet": [["wavelet", {}]]}
@@ -76,12 +76,10 @@ def sig_cv(entries, sigs, folds, weights, bound, arc, window):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = bench_parser(__doc__, OUT)
     ap.add_argument("--classes", type=int, default=20)
-    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    if not DATA.is_dir():
-        print(f"no data at {DATA}", file=sys.stderr)
+    if data_missing(DATA):
         return 1
     from class_experiments import describe_all
 
