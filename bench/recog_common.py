@@ -40,15 +40,18 @@ def data_missing(data: Path = DATA) -> bool:
 
 
 def per_mode(predict: Callable[[int, str, np.random.Generator], bool], test: Sequence[int],
-             modes: Sequence[str], seed: int = 0) -> dict[str, tuple[float, float]]:
-    """Accuracy and ms per query of ``predict(i, mode, rng) -> correct?`` over the test indices,
-    for each test-set rotation mode (a fresh ``rng`` seeded ``seed`` per mode)."""
+             modes: Sequence[str], seed: int = 0) -> dict[str, tuple[float, float, float]]:
+    """Accuracy, wall ms and CPU ms (process_time) per query of ``predict(i, mode, rng) ->
+    correct?`` over the test indices, for each test-set rotation mode (a fresh ``rng`` seeded
+    ``seed`` per mode), after one untimed warm-up query (numba compilation, caches)."""
+    predict(test[0], "recorded", np.random.default_rng(seed))
     out = {}
     for mode in modes:
         rng = np.random.default_rng(seed)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ok = [predict(i, mode, rng) for i in test]
-        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test))
+        out[mode] = (float(np.mean(ok)), 1e3 * (time.perf_counter() - t0) / len(test),
+                     1e3 * (time.process_time() - c0) / len(test))
     return out
 
 
@@ -128,17 +131,20 @@ def rotate(rec, mode: str, rng: np.random.Generator):
 def evaluate(recs, labels, train, test, *, spec=None, window=0.1, modes=("recorded",), seed=0,
              predictions: bool = False):
     """Accuracy per test-set rotation mode of motion-feature DTW 1-NN (or the paper's signature
-    when ``spec`` is the string ``"signature"``); also ms per query, and the predictions."""
+    when ``spec`` is the string ``"signature"``): (accuracy, wall ms, CPU ms per query) per
+    mode, plus the predicted labels (in test order) with ``predictions``."""
     from trajsig.signature.classes.motion_classifier import MotionClassifier
 
     clf = MotionClassifier.fit([recs[i] for i in train], [labels[i] for i in train], spec=spec,
                                window=window)
-    out = {}
-    for mode in modes:
-        rng = np.random.default_rng(seed)
-        t0 = time.perf_counter()
-        pred = [clf.classify(rotate(recs[i], mode, rng)).label for i in test]
-        ms = 1e3 * (time.perf_counter() - t0) / len(test)
-        acc = float(np.mean([p == labels[i] for p, i in zip(pred, test, strict=True)]))
-        out[mode] = (acc, ms, pred) if predictions else (acc, ms)
-    return out
+    pred: dict[str, list[str]] = {m: [] for m in modes}
+
+    def correct(i, mode, rng):
+        label = clf.classify(rotate(recs[i], mode, rng)).label
+        pred.setdefault(mode, []).append(label)
+        return label == labels[i]
+
+    res = per_mode(correct, test, modes, seed)
+    for m in modes:   # drop the warm-up query's prediction
+        pred[m] = pred[m][-len(test):]
+    return {m: (*res[m], pred[m]) if predictions else res[m] for m in modes}

@@ -2,13 +2,15 @@
 Writes ``bench/results/recognition.md`` and confusion-matrix PNGs ``bench/results/recognition_*.png``.
 
 Splits (``bench/recog_common.py``): MSR Action3D right hand, s01–s03 → s04–s06; Auslan PowerGlove,
-95 signs, andrew + john → adam (every ``--auslan-every``-th test recording, for time). Each test
+95 signs, andrew + john → adam (all of adam's recordings; ``--auslan-every`` k for a quick look). Each test
 set is classified as recorded, with every recording turned about the vertical (+y) by a random
 angle, and by a random 3-D rotation (seed 0). Methods: DTW 1-NN with every feature set and
 invariance of ``MotionClassifier`` at its cross-validated settings (``TUNED_SPECS``), the raw-
 position baseline (centred positions, no resampling, 10 % band: the issue's "raw-position DTW"),
-and the paper's signature (MSR only: describing ~600 recordings per test set is minutes).
-Nothing here is tuned. Run: ``python bench/recognition.py [--auslan-every 8]``.
+and the paper's signature (MSR only: describing ~3200 Auslan recordings is many minutes). On Auslan
+``--auslan-methods core`` (the default) runs the raw baseline, the default and the tuned
+``rotation`` setting; ``all`` every combination. Nothing here is tuned.
+Run: ``python bench/recognition.py [--datasets msr auslan] [--auslan-methods all]``.
 """
 
 from __future__ import annotations
@@ -98,81 +100,131 @@ def confusion_png(labels, test, pred, names, path: Path, title: str) -> None:
     img.save(path)
 
 
-def main(argv=None) -> int:
+TITLES = {"msr": "MSR Action3D right hand, s01–s03 → s04–s06",
+          "auslan": "Auslan PowerGlove, 95 signs, andrew + john → adam"}
+CORE = {"yaw": ("position",), "rotation": ("position+invariant",), "none": ()}
+"""Auslan methods with ``--auslan-methods core``: the default and the tuned ``rotation`` setting
+(plus the raw baseline); ``all`` runs every feature set × invariance as for MSR."""
+
+
+def dataset_section(kind: str, every: int, methods: str, out: Path) -> list[str]:
+    """The results section of one dataset (table, confusion PNG of the default, per-class)."""
     from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC, TUNED_SPECS
 
     from trajsig.importers import MSR_ACTIONS
 
+    entries, recs = load(kind)
+    labels = [e.label for e in entries]
+    train, test = test_split(kind, entries)
+    test = test[::every]
+    title = TITLES[kind] + (f" (every {every}th test recording)" if every > 1 else "")
+    lines = [f"## {title}", "",
+             f"{len(train)} templates, {len(test)} test recordings"
+             + (" (all of the test subject(s))." if every == 1 else "."), "",
+             "| method | features | invariance | as recorded | yaw-rotated | 3-D rotated "
+             "| ms/query wall | ms/query CPU |",
+             "|---|---|---|---:|---:|---:|---:|---:|"]
+    rows = [("raw-position DTW (baseline)", "centred xyz", "none", raw_eval(recs, labels, train, test))]
+    print(kind, "raw", {m: round(v[0], 3) for m, v in rows[0][3].items()}, flush=True)
+    default_pred = None
+    for inv, base in TUNED_SPECS.items():
+        feats = (("position", "position+invariant", "invariant") if kind == "msr" or methods == "all"
+                 else CORE[inv])
+        for feat in feats:
+            spec = dataclasses.replace(base, features=feat)
+            r = evaluate(recs, labels, train, test, spec=spec, modes=MODES, predictions=True)
+            tag = " **(default)**" if spec == DEFAULT_SPEC else ""
+            rows.append((f"motion DTW{tag}", feat, inv, r))
+            if spec == DEFAULT_SPEC:
+                default_pred = r
+            print(kind, feat, inv, {m: round(v[0], 3) for m, v in r.items()}, flush=True)
+    if kind == "msr":
+        rows.append(("paper's signature, arc-resampled", "signature", "(inherent)",
+                     signature_eval(recs, labels, train, test)))
+    for name, feat, inv, r in rows:
+        wall, cpu = (np.mean([r[m][j] for m in MODES]) for j in (1, 2))
+        lines.append(f"| {name} | {feat} | {inv} | " + " | ".join(f"{100 * r[m][0]:.1f} %" for m in MODES)
+                     + f" | {wall:.1f} | {cpu:.1f} |")
+    names = sorted(set(labels))
+    names_shown = names
+    if kind == "msr":
+        names_shown = [f"{c} {MSR_ACTIONS.get(int(c[1:]), '')}" for c in names]
+    if default_pred is not None:
+        png = out.parent / f"recognition_{kind}_default.png"
+        shown = dict(zip(names, names_shown, strict=True))
+        confusion_png([shown[x] for x in labels], test, [shown[x] for x in default_pred["recorded"][3]],
+                      names_shown, png, f"{title}: default, as recorded")
+        lines += ["", f"Confusion matrix of the default (as recorded): `{png.name}`.", "",
+                  "Per-class accuracy of the default, % (as recorded / yaw-rotated / 3-D rotated; "
+                  "test recordings per class in brackets):", ""]
+        per = []
+        for c in names:
+            ii = [k for k, i in enumerate(test) if labels[i] == c]
+            if not ii:
+                continue
+            a, b, d = (100 * np.mean([default_pred[m][3][k] == c for k in ii]) for m in MODES)
+            nm = MSR_ACTIONS.get(int(c[1:]), c) if kind == "msr" else c
+            per.append(f"{nm} {a:.0f}/{b:.0f}/{d:.0f} ({len(ii)})")
+        lines += ["; ".join(per), ""]
+    return [*lines, ""]
+
+
+def merge_sections(path: Path, header: list[str], sections: dict[str, list[str]], footer: str) -> str:
+    """The results file: ``header``, then per dataset the new section, or the one already in
+    ``path`` for a dataset not run this time; then ``footer``."""
+    old: dict[str, list[str]] = {}
+    if path.is_file():
+        cur = None
+        for line in path.read_text(encoding="utf-8").splitlines():
+            if line.startswith("## "):
+                cur = next((k for k, t in TITLES.items() if line[3:].startswith(t.split(",")[0])), None)
+                if cur:
+                    old[cur] = []
+            elif line.startswith("Total run time") or line.startswith("Run times"):
+                cur = None
+            if cur:
+                old[cur].append(line)
+    body: list[str] = []
+    for kind in TITLES:
+        sec = sections.get(kind) or old.get(kind)
+        if sec:
+            body += sec
+    return "\n".join(header + body + [footer]) + "\n"
+
+
+def main(argv=None) -> int:
+    from trajsig.signature.classes.motion_classifier import DEFAULT_SPEC
+
     ap = bench_parser(__doc__, OUT)
-    ap.add_argument("--auslan-every", type=int, default=8)
+    ap.add_argument("--datasets", nargs="+", choices=tuple(TITLES), default=list(TITLES))
+    ap.add_argument("--auslan-every", type=int, default=1)
+    ap.add_argument("--auslan-methods", choices=("core", "all"), default="core")
     args = ap.parse_args(argv)
     if data_missing():
         return 1
-    t_all = time.perf_counter()
     out = Path(args.out)
-    lines = ["# Recognition on unseen people, as recorded and with the camera moved", "",
-             f"`python bench/recognition.py --auslan-every {args.auslan_every}` — "
-             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
-             f"{platform.python_version()}, shared 2-core machine (times per query are wall time under "
-             "load). DTW 1-NN, symmetric2, 10 % band, ranked by ū (Eq. 15). Test sets: as recorded; every "
-             "recording turned about the vertical by a random angle (yaw); by a random 3-D rotation. "
-             "Settings per invariance from `bench/recog_tuning.py` (training subjects only); "
-             f"default of `trajsig learn`: features `{DEFAULT_SPEC.features}`, invariance "
-             f"`{DEFAULT_SPEC.invariance}`.", ""]
-    for kind in ("msr", "auslan"):
-        entries, recs = load(kind)
-        labels = [e.label for e in entries]
-        train, test = test_split(kind, entries)
-        if kind == "auslan":
-            test = test[::args.auslan_every]
-        title = ("MSR Action3D right hand, s01–s03 → s04–s06" if kind == "msr" else
-                 f"Auslan PowerGlove, 95 signs, andrew + john → adam (every {args.auslan_every}th)")
-        lines += [f"## {title}", "", f"{len(train)} templates, {len(test)} test recordings.", "",
-                  "| method | features | invariance | as recorded | yaw-rotated | 3-D rotated | ms/query |",
-                  "|---|---|---|---:|---:|---:|---:|"]
-        res = {"raw": raw_eval(recs, labels, train, test)}
-        rows = [("raw-position DTW (baseline)", "centred xyz", "none", res["raw"])]
-        default_pred = None
-        for inv, base in TUNED_SPECS.items():
-            for feat in ("position", "position+invariant", "invariant"):
-                spec = dataclasses.replace(base, features=feat)
-                r = evaluate(recs, labels, train, test, spec=spec, modes=MODES, predictions=True)
-                tag = " **(default)**" if spec == DEFAULT_SPEC else ""
-                rows.append((f"motion DTW{tag}", feat, inv, r))
-                if spec == DEFAULT_SPEC:
-                    default_pred = r
-                print(kind, feat, inv, {m: round(v[0], 3) for m, v in r.items()}, flush=True)
-        if kind == "msr":
-            rows.append(("paper's signature, arc-resampled", "signature", "(inherent)",
-                         signature_eval(recs, labels, train, test)))
-        for name, feat, inv, r in rows:
-            lines.append(f"| {name} | {feat} | {inv} | " + " | ".join(f"{100 * r[m][0]:.1f} %" for m in MODES)
-                         + f" | {np.mean([r[m][1] for m in MODES]):.1f} |")
-        names = sorted(set(labels))
-        names_shown = names
-        if kind == "msr":
-            names_shown = [f"{c} {MSR_ACTIONS.get(int(c[1:]), '')}" for c in names]
-        if default_pred is not None:
-            png = out.parent / f"recognition_{kind}_default.png"
-            shown = dict(zip(names, names_shown, strict=True))
-            confusion_png([shown[x] for x in labels], test, [shown[x] for x in default_pred["recorded"][2]],
-                          names_shown, png,
-                          f"{title}: default, as recorded")
-            lines += ["", f"Confusion matrix of the default (as recorded): `{png.name}`.", "",
-                      "Per-class accuracy of the default (as recorded / yaw-rotated):", ""]
-            per = []
-            for c in names:
-                ii = [k for k, i in enumerate(test) if labels[i] == c]
-                if not ii:
-                    continue
-                a = np.mean([default_pred["recorded"][2][k] == c for k in ii])
-                b = np.mean([default_pred["yaw"][2][k] == c for k in ii])
-                nm = MSR_ACTIONS.get(int(c[1:]), c) if kind == "msr" else c
-                per.append(f"{nm} {100 * a:.0f}/{100 * b:.0f}")
-            lines += ["; ".join(per), ""]
-        lines.append("")
-    lines.append(f"Total run time {time.perf_counter() - t_all:.0f} s.")
-    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    header = ["# Recognition on unseen people, as recorded and with the camera moved", "",
+              "`python bench/recognition.py` (sections of a dataset are replaced only when that "
+              "dataset is run: `--datasets msr auslan`); x86_64, Python "
+              f"{platform.python_version()}, shared 2-core machine: per-query times are wall and CPU "
+              "(process_time) after a warm-up query, under load. DTW 1-NN, symmetric2, 10 % band, "
+              "ranked by ū (Eq. 15). Test sets: as recorded; every recording turned about the vertical "
+              "by a random angle (yaw); by a random 3-D rotation (seed 0). Settings per invariance from "
+              "`bench/recog_tuning.py` (training subjects only); default of `trajsig learn`: features "
+              f"`{DEFAULT_SPEC.features}`, invariance `{DEFAULT_SPEC.invariance}`. Data: MSR Action3D "
+              "(Li, Zhang, Liu, CVPR-W 2010) and UCI Auslan PowerGlove (Kadous 1995/1999, UCI KDD "
+              "archive), from `../shared/data/trajectories`. The shared Auslan copy holds the signers "
+              "adam, andrew and john only, so the unseen-signer test is andrew + john → adam (adam never "
+              "enters the tuning).", ""]
+    sections, times = {}, []
+    for kind in args.datasets:
+        t0, c0 = time.perf_counter(), time.process_time()
+        sections[kind] = dataset_section(kind, args.auslan_every if kind == "auslan" else 1,
+                                         args.auslan_methods, out)
+        times.append(f"{kind} {time.perf_counter() - t0:.0f} s wall / {time.process_time() - c0:.0f} s CPU "
+                     f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
+        out.write_text(merge_sections(out, header, sections, "Run times: " + "; ".join(times) + "."),
+                       encoding="utf-8")
     print("wrote", out)
     return 0
 
