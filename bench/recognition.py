@@ -83,7 +83,8 @@ def confusion_png(labels, test, pred, names, path: Path, title: str) -> None:
     size = cell * len(names)
     img = Image.new("RGB", (left + size + 20, top + size + 170), "white")
     d = ImageDraw.Draw(img)
-    d.text((10, 10), title + "  (row-normalised; dark = 0, yellow = 1)", fill="black")
+    ascii_title = title.replace("–", "-").replace("→", "->")   # the default bitmap font has no such glyphs
+    d.text((10, 10), ascii_title + "  (row-normalised; dark = 0, yellow = 1)", fill="black")
     for r in range(len(names)):
         for c in range(len(names)):
             v = m[r, c]
