@@ -1,6 +1,7 @@
-"""Benchmark: trajectory and signature CSV reading and writing (vectorised, pyarrow), against the
-previous per-cell Python implementation (csv module + float()), and the reader's peak memory per
-sample measured in a fresh process. Writes bench/results/io.md.
+"""Benchmark: trajectory and signature CSV reading (vectorised, pyarrow) and writing (orjson + one
+compiled pass, signature/csv_format.py), against the previous per-cell Python implementation (csv
+module + float()) and the pyarrow writer (the fallback without orjson), and the reader's peak
+memory per sample measured in a fresh process. Writes bench/results/io.md.
 
     python bench/bench_io.py [--rows N] [--memory-rows M]
 
@@ -129,10 +130,23 @@ def main() -> None:
             r = _best(lambda path=path, load=load: load(path), 3)
             lines.append(f"| {name} | {a.rows} | {w:.3f} | {r:.3f} | {1e6 * w / a.rows:.2f} | "
                          f"{1e6 * r / a.rows:.2f} | {path.stat().st_size / 1e6:.1f} |")
+        from trajsig.signature.csv_io import _arrow_rows
+        from trajsig.signature.trajectory_io import _csv_parts
+
+        _, cols, flags = _csv_parts(traj)
+        w_arrow = _best(lambda: _arrow_rows(cols, flags), 3)
         walls = ", ".join(f"{w:.2f}" for w in WALL)
         lines += ["", f"Wall times of those calls under the shared load (s, in order): {walls}."]
+        lines += ["", f"The pyarrow writer (the previous one, now the fallback without orjson) on the same "
+                  f"{a.rows} trajectory rows: {w_arrow:.3f} s CPU."]
+        import orjson
+
+        lines += [f"orjson {orjson.__version__}, pyarrow {__import__('pyarrow').__version__}."]
         back = load_trajectory(pt)
         exact = bool(np.array_equal(back.xyz, traj.xyz, equal_nan=True) and np.array_equal(back.t, traj.t))
+        bs = load_signature(ps)
+        exact &= all(np.array_equal(getattr(bs, c), getattr(sig, c), equal_nan=True)
+                     for c in ("t", "kappa", "kappa_s", "tau", "tau_s", "speed"))
         small = _trajectory(a.old_rows)
         text = _old_write(small)
         w_old = _best(lambda: _old_write(small), 1)
@@ -140,7 +154,7 @@ def main() -> None:
         ps_small = dd / "small.csv"
         w_new = _best(lambda: save_trajectory(small, ps_small), 3)
         r_new = _best(lambda: load_trajectory(ps_small), 3)
-        lines += [f"Round trip exact (every float64 bit, NaN = lost): {exact}.", "",
+        lines += [f"Round trip exact (trajectory and signature, every float64 bit, NaN = lost): {exact}.", "",
                   f"Previous per-cell implementation on {a.old_rows} trajectory rows: write {w_old:.3f} s, "
                   f"read {r_old:.3f} s; vectorised on the same rows: write {w_new:.4f} s, read {r_new:.4f} s "
                   f"(×{w_old / w_new:.0f} and ×{r_old / r_new:.0f}).", ""]

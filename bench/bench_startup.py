@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from trajsig.signature import curves
+from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.signature_io import load_signature
 from trajsig.signature.trajectory import Trajectory
@@ -35,15 +37,23 @@ PACKAGES = ("calibration", "capture", "signature", "reproduce", "trajsig")
 TRAJSIG = str(Path(sys.executable).with_name("trajsig"))
 
 
-def _wall(cmd: list[str], cwd: Path) -> float:
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _run(cmd: list[str], cwd: Path) -> tuple[float, float]:
+    """(wall s, CPU s of the child: user + system, all its threads)."""
+    t0, c0 = time.perf_counter(), _children_cpu()
     subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, _children_cpu() - c0
 
 
-def _median_wall(cmd: list[str], cwd: Path, runs: int) -> tuple[float, float]:
-    times = [_wall(cmd, cwd) for _ in range(runs)]
-    return statistics.median(times), min(times)
+def _median(cmd: list[str], cwd: Path, runs: int) -> tuple[float, float, float]:
+    """(median wall, best wall, median CPU) over ``runs`` fresh processes."""
+    got = [_run(cmd, cwd) for _ in range(runs)]
+    walls = [w for w, _ in got]
+    return statistics.median(walls), min(walls), statistics.median(c for _, c in got)
 
 
 def _clear_caches() -> int:
@@ -69,18 +79,20 @@ def main() -> None:
     traj = _demo_trajectory(work / "traj.csv")
     describe_cmd = [TRAJSIG, "describe", "traj.csv", "-o", "sig.npz", "--force"]
     rows = []
-    base = _median_wall([sys.executable, "-c", "pass"], work, 5)
+    runs = 7
+    base = _median([sys.executable, "-c", "pass"], work, runs)
     rows.append(("`python -c pass` (anchor: interpreter start-up)", *base, "—"))
     for flag in ("--version", "--help"):
-        rows.append((f"`trajsig {flag}`", *_median_wall([TRAJSIG, flag], work, 5), "≤ 0.5 s"))
+        rows.append((f"`trajsig {flag}`", *_median([TRAJSIG, flag], work, runs), "≤ 0.5 s"))
     colds = []
-    for _ in range(2):
+    for _ in range(3):
         n_dirs = _clear_caches()
-        colds.append(_wall(describe_cmd, work))
+        colds.append(_run(describe_cmd, work))
     rows.append((f"`trajsig describe` cold ({n_dirs} __pycache__ folders removed before each run)",
-                 statistics.median(colds), min(colds), "≤ 3 s"))
-    _wall(describe_cmd, work)
-    rows.append(("`trajsig describe` warm", *_median_wall(describe_cmd, work, 5), "≤ 1 s"))
+                 statistics.median(w for w, _ in colds), min(w for w, _ in colds),
+                 statistics.median(c for _, c in colds), "≤ 3 s"))
+    _run(describe_cmd, work)
+    rows.append(("`trajsig describe` warm", *_median(describe_cmd, work, runs), "≤ 1 s"))
     sig = load_signature(work / "sig.npz")
     ref = describe(traj)
     same = np.allclose(sig.kappa, ref.kappa, rtol=1e-9, atol=0.0, equal_nan=True)
@@ -88,10 +100,13 @@ def main() -> None:
     lines = [
         "# Command-line start-up (issue 16)", "",
         f"`python bench/bench_startup.py` on {platform.machine()}, Python {platform.python_version()}; "
-        f"each a fresh process, wall time. Machine load average while measuring: {load:.1f} on "
-        f"{os.cpu_count()} cores (shared: compare against the interpreter anchor of the same run).",
-        "", "| command | median (s) | best (s) | target |", "| --- | ---: | ---: | --- |",
-        *[f"| {name} | {med:.3f} | {best:.3f} | {target} |" for name, med, best, target in rows], "",
+        f"each a fresh process; wall time (median and best) and the child's CPU time (user + system, "
+        f"median). Machine load average at the end: {load:.1f} on {os.cpu_count()} cores (shared: "
+        f"compare against the interpreter anchor of the same run; CPU time is less affected).",
+        "", "| command | median wall (s) | best wall (s) | median CPU (s) | target (wall) |",
+        "| --- | ---: | ---: | ---: | --- |",
+        *[f"| {name} | {med:.3f} | {best:.3f} | {cpu:.3f} | {target} |"
+          for name, med, best, cpu, target in rows], "",
         f"Values: the written signature's κ {'equals' if same else 'DIFFERS FROM'} the in-process "
         f"describe() of the same trajectory ({len(sig)} samples).", "",
         "Cold = the project's bytecode and numba cache removed; the shared site-packages (numpy, "
@@ -99,7 +114,7 @@ def main() -> None:
     ]
     shutil.rmtree(work, ignore_errors=True)
     path = ROOT / "bench" / "results" / "startup.md"
-    path.write_text("\n".join(lines))
+    atomic_write_text(path, "\n".join(lines))
     print("\n".join(lines))
 
 

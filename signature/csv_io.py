@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from trajsig.signature.csv_format import float_rows_csv
 from trajsig.signature.errors import FileFormatError
 from trajsig.signature.limits import check_samples, max_bytes, regular_file
 
@@ -133,21 +134,36 @@ def _arrow_message(p: Path, msg: str, names: Sequence[str]) -> str:
 def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
                       flags: Mapping[str, np.ndarray] | None = None) -> bytes:
     """The CSV bytes of float columns (shortest round-trip text, empty cell for NaN/±inf) and
-    0/1 ``flags`` columns appended after them; header line ``names + flags``."""
+    0/1 ``flags`` columns appended after them; header line ``names + flags``. Formatted by
+    :func:`trajsig.signature.csv_format.float_rows_csv` (orjson), else by pyarrow."""
+    flags = dict(flags or {})
+    header = [*names, *flags]
+    head = (",".join(header) + "\n").encode("utf-8")
+    n_rows = len(columns[0]) if columns else len(next(iter(flags.values()), ()))
+    if n_rows == 0:
+        return head
+    cells = np.empty((n_rows, len(header)))
+    for k, c in enumerate(columns):
+        cells[:, k] = np.asarray(c, dtype=np.float64)
+    for k, v in enumerate(flags.values()):
+        cells[:, len(columns) + k] = np.asarray(v).astype(np.int8)
+    body = float_rows_csv(cells)
+    if body is not None:
+        return head + body
+    return head + _arrow_rows(columns, flags)
+
+
+def _arrow_rows(columns: Sequence[np.ndarray], flags: Mapping[str, np.ndarray]) -> bytes:
+    """:func:`numeric_csv_bytes`' rows formatted by pyarrow (when orjson is not installed)."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    flags = dict(flags or {})
-    header = [*names, *flags]
     arrays = []
     for c in columns:
         a = np.asarray(c, dtype=np.float64)
         arrays.append(pa.array(a, mask=~np.isfinite(a)))
     arrays += [pa.array(np.asarray(v).astype(np.int8)) for v in flags.values()]
     table = pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))])
-    head = (",".join(header) + "\n").encode("utf-8")
-    if table.num_rows == 0:
-        return head
     # Formatting floats is the cost (~0.4 µs per cell); pyarrow releases the GIL, so slices are
     # formatted on all cores and joined in order.
     n_jobs = min(os.cpu_count() or 1, max(1, table.num_rows // _PARALLEL_ROWS))
@@ -161,11 +177,11 @@ def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
         return buf.getvalue()
 
     if len(parts) == 1:
-        return head + fmt(parts[0])
+        return fmt(parts[0])
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(len(parts)) as ex:
-        return head + b"".join(ex.map(fmt, parts))
+        return b"".join(ex.map(fmt, parts))
 
 
 def write_numeric_csv(path: str | os.PathLike[str], names: Sequence[str], columns: Sequence[np.ndarray],

@@ -1,0 +1,83 @@
+"""Fast CSV formatting of float64 tables: shortest round-trip text via orjson, then one compiled pass.
+
+Formatting the floats is the whole cost of writing a trajectory or signature CSV. pyarrow's
+writer takes about 0.3 µs of CPU per cell; orjson (Rust, the Ryu shortest round-trip algorithm)
+formats a C-contiguous (N, K) float64 array as JSON at about 0.1 µs per cell, and one compiled
+byte pass (:func:`_json_rows_to_csv`, numba, about 1 ns per byte) turns ``[[a,b],[c,d]]`` into
+CSV rows. The text of each cell is the shortest decimal that reads back as the same float64
+(``repr``-exact), written like pyarrow wrote it where that matters to a reader: integral values
+without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as an empty cell. Small and
+large magnitudes use exponent notation (``1e-6``, ``1e+16``).
+
+:func:`float_rows_csv` returns None when orjson is not installed; the caller then formats with
+pyarrow (same cells, slower).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+_OPEN, _CLOSE, _COMMA, _NEWLINE, _N, _DOT, _ZERO = 91, 93, 44, 10, 110, 46, 48
+
+
+_CHUNK_ROWS = 1 << 17
+"""Rows per orjson call: the compiled pass of one chunk runs (without the GIL) while orjson
+formats the next."""
+
+
+@nb.njit(cache=True, nogil=True)
+def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """CSV body bytes (uint8) of orjson's ``[[a,b,...],[...],...]`` (uint8): one row per line,
+    ``null`` → empty cell, a trailing ``.0`` dropped. Every byte is copied, then the few
+    separators are rewritten (the branch is rarely taken)."""
+    out = np.empty(src.size, dtype=np.uint8)
+    pos = 0
+    tok = 0  # start of the current cell in out
+    n = src.size - 1  # before the outer ']'
+    i = 1  # past the outer '['
+    while i < n:
+        c = src[i]
+        out[pos] = c
+        pos += 1
+        if c <= _COMMA or c >= _OPEN:  # ',' '[' ']' (and '+', 'e', 'n', 'u', 'l')
+            if c in (_COMMA, _CLOSE):
+                pos -= 1
+                if out[tok] == _N:  # null: NaN or ±inf
+                    pos = tok
+                elif pos - tok >= 3 and out[pos - 2] == _DOT and out[pos - 1] == _ZERO:
+                    pos -= 2
+                if c == _CLOSE:
+                    out[pos] = _NEWLINE
+                    i += 1  # the ',' between rows (or the outer ']', which ends the loop)
+                else:
+                    out[pos] = _COMMA
+                pos += 1
+                tok = pos
+            elif c == _OPEN:
+                pos -= 1
+                tok = pos
+        i += 1
+    return out[:pos]
+
+
+def float_rows_csv(table: np.ndarray) -> bytes | None:
+    """The CSV rows (no header) of ``table`` (N, K) float64, N ≥ 1: shortest round-trip cells,
+    empty for NaN/±inf, integral values without ``.0``; None when orjson is not installed."""
+    try:
+        import orjson
+    except ImportError:
+        return None
+    a = np.ascontiguousarray(table, dtype=np.float64)
+    opt = orjson.OPT_SERIALIZE_NUMPY
+
+    def dump(k: int) -> np.ndarray:
+        return np.frombuffer(orjson.dumps(a[k:k + _CHUNK_ROWS], option=opt), dtype=np.uint8)
+
+    if a.shape[0] <= _CHUNK_ROWS:
+        return _json_rows_to_csv(dump(0)).tobytes()
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex:
+        parts = [ex.submit(_json_rows_to_csv, dump(k)) for k in range(0, a.shape[0], _CHUNK_ROWS)]
+        return b"".join(f.result() for f in parts)
