@@ -11,7 +11,6 @@ from enum import StrEnum
 
 import numpy as np
 from numba import njit
-from scipy.linalg import solve_banded
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_type import Signature
 
@@ -329,6 +328,8 @@ def _solve_speed(a: np.ndarray, b: np.ndarray, vbar: float, ridge: float, smooth
     ab[0, 1:] = -mu
     ab[1] = diag
     ab[2, :-1] = -mu
+    from scipy.linalg import solve_banded  # here: ~0.2 s to import (start-up)
+
     return np.maximum(solve_banded((1, 1), ab, b + lam * vbar), vbar * 1e-3)
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 from enum import StrEnum
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from trajsig.reproduce.integrators import hermite_interp
 from trajsig.signature.errors import InputError
 from trajsig.signature.signature_type import Signature
@@ -274,6 +273,8 @@ def resample(traj: Trajectory, step: float, method: str = "linear", tangents: np
         # Position along each step from a smooth (cubic) arc length s(u) over the sample index,
         # so the sample spacing varies smoothly instead of in per-step stairs.
         s_cum = np.concatenate([[0.0], np.cumsum(ln)])
+        from scipy.interpolate import CubicSpline  # here: ~0.3 s to import (start-up)
+
         s_u = CubicSpline(idx, s_cum)(u) if m >= 4 else np.interp(u, idx, s_cum)
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = np.where(ln[k] > 0, (s_u - s_cum[k]) / ln[k], u - k)

@@ -10,14 +10,19 @@ without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as an empty
 large magnitudes use exponent notation (``1e-6``, ``1e+16``).
 
 :func:`float_rows_csv` returns None when orjson is not installed; the caller then formats with
-pyarrow (same cells, slower).
+pyarrow (same cells, slower). Tables of fewer than :data:`MIN_ROWS` rows go to pyarrow too: for
+them importing numba and loading its compiled pass (~1 s of CPU the first time in a process)
+costs more than it saves.
 """
 
 from __future__ import annotations
 
-import numba as nb
+from functools import cache
+
 import numpy as np
 
+MIN_ROWS = 20_000
+"""Fewer rows than this are formatted by pyarrow (:func:`float_rows_csv` returns None)."""
 _OPEN, _CLOSE, _COMMA, _NEWLINE, _N, _DOT, _ZERO = 91, 93, 44, 10, 110, 46, 48
 
 
@@ -26,8 +31,7 @@ _CHUNK_ROWS = 1 << 17
 formats the next."""
 
 
-@nb.njit(cache=True, nogil=True)
-def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+def _json_rows_to_csv_py(src: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """CSV body bytes (uint8) of orjson's ``[[a,b,...],[...],...]`` (uint8): one row per line,
     ``null`` → empty cell, a trailing ``.0`` dropped. Every byte is copied, then the few
     separators are rewritten (the branch is rarely taken)."""
@@ -61,9 +65,25 @@ def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:  # pragma: no cover - comp
     return out[:pos]
 
 
+@cache
+def _kernel():
+    """The compiled :func:`_json_rows_to_csv_py` (numba imported on first use: start-up)."""
+    import numba as nb
+
+    return nb.njit(cache=True, nogil=True)(_json_rows_to_csv_py)
+
+
+def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:
+    """:func:`_json_rows_to_csv_py`, compiled."""
+    return _kernel()(src)
+
+
 def float_rows_csv(table: np.ndarray) -> bytes | None:
     """The CSV rows (no header) of ``table`` (N, K) float64, N ≥ 1: shortest round-trip cells,
-    empty for NaN/±inf, integral values without ``.0``; None when orjson is not installed."""
+    empty for NaN/±inf, integral values without ``.0``; None when orjson is not installed or
+    the table has fewer than :data:`MIN_ROWS` rows."""
+    if table.shape[0] < MIN_ROWS:
+        return None
     try:
         import orjson
     except ImportError:

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 from trajsig.signature.errors import InputError
 from trajsig.signature.trajectory import Trajectory
 
@@ -56,6 +55,8 @@ def fill_short_gaps(traj: Trajectory, max_gap: int = 3) -> Trajectory:
     if runs.size == 0 or np.count_nonzero(valid) < 2:
         return traj.with_columns(**{FILLED: filled})
     idx = np.concatenate([np.arange(a, b) for a, b in runs])
+    from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate costs ~0.3 s to import
+
     interp = PchipInterpolator(traj.t[valid], traj.xyz[valid], axis=0, extrapolate=False)
     xyz = np.array(traj.xyz)
     xyz[idx] = interp(traj.t[idx])

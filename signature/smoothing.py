@@ -26,14 +26,15 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-import pywt
-from scipy.ndimage import maximum_filter1d
 from trajsig.signature.errors import InputError
 from trajsig.signature.gaps import true_runs
 from trajsig.signature.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    import pywt
 
 DEFAULT_MAX_TURN = np.pi / 4
 
@@ -65,6 +66,8 @@ def adaptive_half_widths(xyz: np.ndarray, span: int, max_turn: float = DEFAULT_M
     m = (span - 1) // 2
     i = np.arange(n)
     kmax = np.minimum(np.minimum(i, n - 1 - i), m)
+    from scipy.ndimage import maximum_filter1d  # imported where used: start-up (docs/performance.md)
+
     k_i = np.zeros(n, dtype=np.int64)
     for k in range(1, m + 1):
         worst = maximum_filter1d(_turn(xyz, k), size=2 * k + 1, mode="nearest")
@@ -108,6 +111,8 @@ def moving_average(traj: Trajectory, span: int = 7, *, adaptive: bool = True,
 
 def _wavelet_run(x: np.ndarray, wav: pywt.Wavelet, levels: tuple[int, ...], finest: str,
                  mode: str, threshold: float | None) -> np.ndarray:
+    import pywt
+
     n = x.shape[0]
     maxlev = pywt.dwt_max_level(n, wav.dec_len)
     use = tuple(lv for lv in levels if lv <= maxlev)
@@ -147,6 +152,8 @@ def wavelet(traj: Trajectory, wavelet: str = "db4", levels: Sequence[int] = (2, 
         finest: what to do with detail levels finer than min(levels): ``zero`` (remove) or
             ``keep``.
     """
+    import pywt  # imported where used: start-up (docs/performance.md)
+
     try:
         wav = pywt.Wavelet(wavelet)
     except ValueError:

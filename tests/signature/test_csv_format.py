@@ -5,13 +5,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from trajsig.signature import csv_format, csv_io
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
+
+
+@pytest.fixture(autouse=True)
+def _all_rows_through_orjson(monkeypatch):
+    """Small tables normally go to pyarrow (csv_format.MIN_ROWS); here orjson formats them too."""
+    monkeypatch.setattr(csv_format, "MIN_ROWS", 0)
 
 
 def _cells(body: bytes) -> list[list[str]]:
@@ -25,7 +31,7 @@ def test_known_cells() -> None:
                       "0.3333333333333333"]]
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=1, max_size=60),
        st.integers(1, 4))
 def test_round_trip_every_bit(values: list[float], k: int) -> None:
@@ -94,3 +100,15 @@ def test_files_same_with_and_without_orjson(tmp_path, monkeypatch, orjson_presen
 def test_empty_table_header_only() -> None:
     empty = np.empty(0)
     assert csv_io.numeric_csv_bytes(["t", "x"], [empty, empty], {"valid": empty}) == b"t,x,valid\n"
+
+
+def test_small_tables_skip_numba() -> None:
+    """Below MIN_ROWS no numba import (start-up of commands that write small files)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from trajsig.signature import csv_io; "
+            "b = csv_io.numeric_csv_bytes(['a'], [np.arange(100) / 3]); "
+            "print('numba' in sys.modules, b.count(b'\\n'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "101"]
