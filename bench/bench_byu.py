@@ -45,6 +45,76 @@ def _run(argv: list[str]) -> tuple[int, str]:
     return rc, err.getvalue().strip()
 
 
+#: Frames (0-based pair index) where the whole ball is inside both images, labelled by looking at
+#: the frames (SOURCE.txt gives 11-38 for practice_pitch by file number, i.e. pairs 6-33, and 21-28
+#: for Ball8; the ball is also in both views, small and faint, from pair 0 of practice_pitch, and in
+#: pair 29 of Ball8, in front of the person's shirt in the left view). practice_pitch pairs 34-35:
+#: the ball is cut by the left image's border.
+IN_BOTH = {"practice_pitch": set(range(0, 34)), "ball": set(range(21, 30))}
+SEQUENCES = (("practice_pitch", "1{}*.jpg", 60.0), ("ball", "Ball8{}*.bmp", 30.0))
+
+
+def parabola_residual(t: np.ndarray, xyz: np.ndarray) -> float:
+    """RMS (rig units) of the residual of a quadratic in time fitted to each axis (ballistics)."""
+    res = [xyz[:, i] - np.polyval(np.polyfit(t, xyz[:, i], 2), t) for i in range(3)]
+    return float(np.sqrt(np.mean(np.square(res))))
+
+
+def ball_section(rig_path: Path, rig: object, tmp: Path) -> list[str]:
+    """The ball-tracking tables (``trajsig track --target ball`` on both pitches)."""
+    from trajsig.capture.size_depth import size_depth, size_depth_summary
+
+    lines = ["## Ball tracking (`trajsig track --target ball`) with the repository's calibration", "",
+             "Command: `trajsig track --target ball --ball-diameter 2.9 --left SEQ/…L… --right SEQ/…R… "
+             "--rig given.yaml --fps FPS -o traj.csv` (Ball8 at 30 fps, see SOURCE.txt).", "",
+             "| sequence | pairs | ball wholly in both views | tracked | of those in both views | "
+             "tracked elsewhere | median abs(Z_tri - Z_size) / Z_size | 90th pct | left / right median | "
+             "median signed | diameter that would agree (in) | parabola residual RMS (in) | "
+             "track CPU / wall (s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    along: list[str] = []
+    for name, pat, fps in SEQUENCES:
+        folder = DATA / name
+        out = tmp / f"{name}.csv"
+        c0, w0 = time.process_time(), time.perf_counter()
+        rc, msg = _run(["track", "--target", "ball", "--ball-diameter", str(BALL_IN), "--left",
+                        str(folder / pat.format("L")), "--right", str(folder / pat.format("R")), "--rig",
+                        str(rig_path), "-o", str(out), "--fps", str(fps), "--no-progress"])
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        vis = IN_BOTH[name]
+        if rc:
+            lines.append(f"| {name} | - | {len(vis)} | failed: {msg.splitlines()[-1]} |" + " - |" * 9)
+            continue
+        tj = load_trajectory(out)
+        ok = np.all(np.isfinite(tj.xyz), axis=1)
+        tracked = set(np.flatnonzero(ok).tolist())
+        sd = size_depth(tj, rig, BALL_IN)  # type: ignore[arg-type]
+        s = size_depth_summary(sd)
+        smooth = parabola_residual(tj.t[ok], tj.xyz[ok]) if ok.sum() >= 4 else float("nan")
+        lines.append(
+            f"| {name} | {len(tj)} | {len(vis)} | {len(tracked)} | {len(tracked & vis)} | "
+            f"{len(tracked - vis)} | {s['median_abs_rel']:.1%} | {s['p90_abs_rel']:.1%} | "
+            f"{s['median_abs_rel_left']:.1%} / {s['median_abs_rel_right']:.1%} | {s['median_rel']:+.1%} | "
+            f"{s['median_implied_diameter']:.2f} | {smooth:.2f} | {cpu:.1f} / {wall:.1f} |")
+        missed = sorted(vis - tracked)
+        along += [f"### {name}: along the track (in; missed pairs in both views: {missed or 'none'})", "",
+                  "| pair | Z_tri left | Z_size left | Z_tri right | Z_size right | d left / right (px) | "
+                  "epipolar (px) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        dl, dr = tj.columns["diameter_left"], tj.columns["diameter_right"]
+        epi = tj.columns["epipolar_err_px"]
+        for k in np.flatnonzero(ok):
+            along.append(f"| {k} | {sd.z_left[k]:.1f} | {sd.z_size_left[k]:.1f} | {sd.z_right[k]:.1f} | "
+                         f"{sd.z_size_right[k]:.1f} | {dl[k]:.1f} / {dr[k]:.1f} | {epi[k]:.2f} |")
+        along.append("")
+    lines += ["", "Target (issue 12): the ball tracked on every frame where it is in both views, depths "
+              "agreeing within 5 % (median). Z_size = f D / d per camera (D = 2.9 in, d = the minor axis "
+              "of the ellipse fitted to the ball's outline at half its local contrast, undistorted px); "
+              "Z_tri = depth of the triangulated point in that camera's frame. The parabola residual is "
+              "the RMS over x, y, z of a quadratic in time fitted per axis (a thrown ball follows "
+              "ballistics; the ball is about 2.9 in across).", ""]
+    return lines + along
+
+
 def main() -> int:
     lines = ["# BYU baseball stereo rig (`bench/bench_byu.py`)", "",
              f"Machine: {platform.machine()}, Python {platform.python_version()}, OpenCV {cv2.__version__}.",
@@ -75,30 +145,7 @@ def main() -> int:
                   f"{given.left.fx:.1f} / {given.right.fx:.1f} |",
                   f"| pairs used | {rep['n_used']} of {rep['n_views']} | 32 |", "",
                   f"Rotation between the two R: {ang:.3f} deg; calibration wall time {dt:.0f} s.", ""]
-        lines += ["## Ball tracking with the repository's calibration", "",
-                  "| sequence | pairs | ball in view (SOURCE.txt) | tracked pairs | "
-                  "median abs(Z_tri - Z_size) / Z_size |",
-                  "| --- | --- | --- | --- | --- |"]
-        for seq, pat, fps, vis in (("practice_pitch", "1{}*.jpg", "60", "11-38"),
-                                   ("ball (Ball8)", "Ball8{}*.bmp", "30", "21-28")):
-            folder = DATA / ("practice_pitch" if seq == "practice_pitch" else "ball")
-            out = t / f"{folder.name}.csv"
-            rc, msg = _run(["track", "--left", str(folder / pat.format("L")), "--right",
-                            str(folder / pat.format("R")), "--rig", str(t / "given.yaml"), "-o", str(out),
-                            "--fps", fps, "--no-progress"])
-            if rc:
-                lines.append(f"| {seq} | - | {vis} | failed: {msg.splitlines()[-1]} | - |")
-                continue
-            tj = load_trajectory(out)
-            ok = np.all(np.isfinite(tj.xyz), axis=1)
-            rel = "-"
-            if ok.any():
-                d = 2 * np.sqrt(np.asarray(tj.columns["area_left"])[ok] / np.pi)
-                z_size = given.left.fx * BALL_IN / d
-                rel = f"{np.median(np.abs(tj.xyz[ok, 2] - z_size) / z_size):.1%}"
-            lines.append(f"| {seq} | {len(tj)} | {vis} | {int(ok.sum())} | {rel} |")
-        lines += ["", "Target (issue 12): the ball tracked on every frame where it is in both views, depths "
-                  "agreeing within 5 % (median).", ""]
+        lines += ball_section(t / "given.yaml", given, t)
     atomic_write_text(ROOT / "bench" / "results" / "byu_baseball.md", "\n".join(lines))
     print("\n".join(lines))
     return 0

@@ -28,10 +28,12 @@ def epipolar_curve(rig: StereoRig, uv: np.ndarray, from_left: bool, depths: np.n
                    ) -> np.ndarray:
     """(M, 2) distorted pixels in the *other* view of the ray through pixel ``uv``.
 
-    The ray is sampled at ``depths`` (length units along the source camera's z, default
-    0.2..6 in 60 steps); points outside the other image come back NaN-free but may lie off-image.
+    The ray is sampled at ``depths`` (length units along the source camera's z, default 2..60
+    baselines in 60 steps, i.e. 0.2..6 m for a 0.1 m rig, in any length unit); points outside the
+    other image come back NaN-free but may lie off-image (farther than 10^5 px are dropped).
     """
-    d = np.geomspace(0.2, 6.0, 60) if depths is None else np.asarray(depths, dtype=np.float64)
+    d = (np.geomspace(2.0, 60.0, 60) * rig.baseline if depths is None
+         else np.asarray(depths, dtype=np.float64))
     src = rig.left if from_left else rig.right
     xy = undistort_normalized(src, np.asarray(uv, dtype=np.float64).reshape(1, 2))[0]
     ray = np.array([xy[0], xy[1], 1.0])
@@ -41,7 +43,7 @@ def epipolar_curve(rig: StereoRig, uv: np.ndarray, from_left: bool, depths: np.n
     else:
         world = (pts - rig.T) @ rig.R            # R^T (x_r - T), row-wise
         out = project(rig.left, world)
-    return out[np.all(np.isfinite(out), axis=1)]
+    return out[np.all(np.isfinite(out) & (np.abs(out) < 1e5), axis=1)]
 
 
 def _bgr(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:

@@ -4,6 +4,11 @@ Hand tracking (palm centre; CamShift, colour + background models) in both views 
 stereo pair, epipolar check and triangulation into a 3-D trajectory CSV (``t,x,y,z`` + ``frame``,
 per-view centres, confidences, ``reproj_err_px``, ``epipolar_err_px``, ``status``; lost frames keep
 their row, empty x,y,z). How it works, the status codes and the gating: docs/capture.md.
+
+``--target ball``: a thrown ball instead of the hand (static cameras: background + motion, round
+blobs, stereo and 3-D continuity; :mod:`capture.ball`); traj.csv gets ``diameter_left`` and
+``diameter_right`` (px), and with ``--ball-diameter D`` the depth from the ball's apparent size is
+compared with the triangulated depth.
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from trajsig.calibration.rig_io import load_rig
+from trajsig.capture.ball import BallConfig, track_ball
 from trajsig.capture.debug_video import DebugVideo
+from trajsig.capture.size_depth import size_depth, size_depth_summary
 from trajsig.capture.sources import SYNC_POLICIES, StereoSource, open_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 from trajsig.capture.tracker import TrackerConfig
@@ -35,12 +42,20 @@ HELP = "track the hand in a stereo pair of streams (CamShift) and triangulate a 
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("track", help=HELP, description=HELP + ". SRC is a video file, an image "
-                              "folder (sorted by name) or a glob.")
+    p = subparsers.add_parser("track", help=HELP, description=HELP + " (or, with --target ball, a thrown "
+                              "ball). SRC is a video file, an image folder (sorted by name) or a glob.")
     p.add_argument("--left", required=True, metavar="SRC", help="left camera stream")
     p.add_argument("--right", required=True, metavar="SRC", help="right camera stream")
     p.add_argument("--rig", required=True, metavar="RIG", help="calibrated rig (.yaml or .json)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="trajectory .csv (or .npz)")
+    p.add_argument("--target", choices=("hand", "ball"), default="hand",
+                   help="what to follow: hand (palm centre, default) or ball (a small fast round blob "
+                        "against the static background of each camera; its apparent diameter in px "
+                        "goes into traj.csv)")
+    p.add_argument("--ball-diameter", type=positive_float, default=None, metavar="D",
+                   help="--target ball: the ball's true diameter in the rig's length unit (a baseball "
+                        "is 2.9 in); prints the agreement of the depth from its apparent size with "
+                        "the triangulated depth")
     p.add_argument("--roi-left", type=float_list(4, "--roi-left"), metavar="X,Y,W,H",
                    help="initial hand box in the left view (default: found automatically)")
     p.add_argument("--roi-right", type=float_list(4, "--roi-right"), metavar="X,Y,W,H",
@@ -84,6 +99,10 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--debug-video {args.debug_video}: the debug video must end in .mp4 or .avi")
     check_distinct_sources(args.left, args.right)
     check_outputs([args.output, args.debug_video], inputs=[args.left, args.right, args.rig], force=args.force)
+    if args.target == "ball" and (args.roi_left is not None or args.roi_right is not None):
+        raise CommandError("--roi-left/--roi-right are for --target hand; the ball is found automatically")
+    if args.ball_diameter is not None and args.target != "ball":
+        raise CommandError("--ball-diameter needs --target ball")
     rig = load_rig(args.rig)
     source = StereoSource(open_source(args.left, args.fps), open_source(args.right, args.fps), sync=args.sync)
     bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
@@ -95,16 +114,30 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("always")
         warnings.showwarning = _warn_to_stderr(bar)
         try:
+            if args.target == "ball":
+                bcfg = BallConfig(epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
+
+                def tracker(on_frame: Any = None) -> Any:
+                    return track_ball(source, rig, bcfg, progress=progress, on_frame=on_frame)
+            else:
+                def tracker(on_frame: Any = None) -> Any:
+                    return track_stereo(source, rig, cfg, args.roi_left, args.roi_right, progress=progress,
+                                        on_frame=on_frame)
             if args.debug_video is not None:
                 with DebugVideo(args.debug_video, rig, fps=source.fps) as dv:
-                    res = track_stereo(source, rig, cfg, args.roi_left, args.roi_right, progress=progress,
-                                       on_frame=dv.add)
+                    res = tracker(dv.add)
             else:
-                res = track_stereo(source, rig, cfg, args.roi_left, args.roi_right, progress=progress)
+                res = tracker()
         finally:
             bar.close()
     save_trajectory(res.trajectory, args.output)
     tj = res.trajectory
-    print(f"tracked {tj.n_valid} of {len(tj)} frames (hand found at frame {res.init_frame}; "
+    print(f"tracked {tj.n_valid} of {len(tj)} frames ({args.target} found at frame {res.init_frame}; "
           f"{res.n_unreadable} unreadable) -> {args.output}", file=sys.stderr)
+    if args.ball_diameter is not None and tj.n_valid:
+        s = size_depth_summary(size_depth(tj, rig, args.ball_diameter))
+        print(f"depth from the ball's size ({args.ball_diameter:g} across) vs triangulated: median "
+              f"|dZ|/Z {s['median_abs_rel']:.1%}, 90th pct {s['p90_abs_rel']:.1%} over {s['n']} frames "
+              f"(median signed {s['median_rel']:+.1%}; the size that would agree: "
+              f"{s['median_implied_diameter']:.3g})", file=sys.stderr)
     return 0

@@ -1,0 +1,135 @@
+"""Ball tracking (``--target ball``) on the real BYU baseball-catcher rig (``../shared/data``).
+
+Ground truth without a truth file: the pairs where the whole ball is inside both images were
+labelled by looking at the frames (practice_pitch: pairs 0-33, the ball cut by the left border in
+34-35; Ball8: pairs 21-29), and a baseball's size gives an independent depth, Z = f D / d.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from repo_paths import SHARED_DATA
+from trajsig.calibration.rig_io import load_rig
+from trajsig.capture.ball import track_ball
+from trajsig.capture.size_depth import size_depth, size_depth_summary
+from trajsig.capture.sources import StereoSource, open_source
+from trajsig.signature.trajectory_io import load_trajectory
+
+from trajsig.cli import main as cli
+
+BYU = SHARED_DATA / "stereo_video" / "byu_baseball"
+if not BYU.is_dir():
+    from pathlib import Path
+
+    BYU = Path("/work/shared/data/stereo_video/byu_baseball")
+pytestmark = pytest.mark.skipif(not BYU.is_dir(), reason="../shared/data not present")
+
+SEQ = {"ball": ("Ball8{}*.bmp", 30.0, set(range(21, 30))),
+       "practice_pitch": ("1{}*.jpg", 60.0, set(range(0, 34)))}
+
+
+@pytest.fixture(scope="module")
+def rig_path(tmp_path_factory: pytest.TempPathFactory):
+    par = BYU / "params"
+    out = tmp_path_factory.mktemp("byu") / "given.yaml"
+    assert cli(["rig", "--left-camera", str(par / "l_camera.yml"), "--right-camera",
+                str(par / "r_camera.yml"), "--params", str(par / "cal_params.yml"), "--size", "640x480",
+                "-o", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def tracks(rig_path):
+    rig = load_rig(rig_path)
+    out = {}
+    for name, (pat, fps, _) in SEQ.items():
+        src = StereoSource(open_source(str(BYU / name / pat.format("L")), fps),
+                           open_source(str(BYU / name / pat.format("R")), fps))
+        out[name] = track_ball(src, rig).trajectory
+    return rig, out
+
+
+def _tracked(tj) -> set[int]:
+    return set(np.flatnonzero(np.all(np.isfinite(tj.xyz), axis=1)).tolist())
+
+
+def test_ball8_tracked_frames(tracks) -> None:
+    # measured: pairs 21-28 tracked, nothing else (pair 29: the ball in front of the person's
+    # patterned shirt in the left view is not found)
+    _, tj = tracks
+    assert _tracked(tj["ball"]) == set(range(21, 29))
+
+
+def test_practice_pitch_tracked_frames(tracks) -> None:
+    # measured: pairs 1-33; pair 0 (the ball 5 px across, 7 grey levels against a threshold of 8)
+    # is missed; 34-35 (ball cut by the image border) are not tracked
+    _, tj = tracks
+    assert _tracked(tj["practice_pitch"]) == set(range(1, 34))
+
+
+@pytest.mark.xfail(strict=True, reason="Ball8 pair 29 (ball over the person's shirt, left view) and "
+                   "practice_pitch pair 0 (ball 5 px, 7 grey levels) are missed: 8 of 9 and 33 of 34")
+@pytest.mark.parametrize("name", sorted(SEQ))
+def test_every_frame_in_both_views_tracked(tracks, name: str) -> None:
+    _, tj = tracks
+    assert SEQ[name][2] <= _tracked(tj[name])
+
+
+@pytest.mark.parametrize("name", sorted(SEQ))
+def test_track_is_smooth_and_epipolar(tracks, name: str) -> None:
+    # a thrown ball follows a parabola in time: measured RMS residual 0.79 in (practice), 1.44 in (Ball8)
+    _, tj = tracks
+    tjn = tj[name]
+    ok = np.all(np.isfinite(tjn.xyz), axis=1)
+    t, xyz = tjn.t[ok], tjn.xyz[ok]
+    res = np.stack([xyz[:, i] - np.polyval(np.polyfit(t, xyz[:, i], 2), t) for i in range(3)])
+    assert np.sqrt(np.mean(res ** 2)) < 2.0                      # inches; the ball is 2.9 in across
+    assert np.all(np.diff(xyz[:, 2]) < 0)                       # it flies towards the rig all along
+    assert np.nanmax(tjn.columns["epipolar_err_px"][ok]) < 10.0
+
+
+@pytest.mark.parametrize("name", sorted(SEQ))
+def test_size_depth_agreement_measured(tracks, name: str) -> None:
+    # measured: median |Z_tri - Z_size| / Z_size 16.9 % (practice) and 14.1 % (Ball8), always with
+    # the size-based depth larger: the ball images as if it were 2.37 / 2.48 in across, not 2.9
+    rig, tj = tracks
+    s = size_depth_summary(size_depth(tj[name], rig, 2.9))
+    assert s["median_abs_rel"] < 0.20
+    assert -0.20 < s["median_rel"] < -0.10
+    assert 2.3 < s["median_implied_diameter"] < 2.6
+    # both cameras see the same ball size (per view medians within 6 points of each other)
+    assert abs(s["median_abs_rel_left"] - s["median_abs_rel_right"]) < 0.06
+
+
+@pytest.mark.xfail(strict=True, reason="size-based depth is 14-17 % larger than the triangulated one "
+                   "(median), on both pitches: the ball measures 2.37-2.48 in with this rig, not 2.9")
+@pytest.mark.parametrize("name", sorted(SEQ))
+def test_size_depth_agreement_target(tracks, name: str) -> None:
+    rig, tj = tracks
+    assert size_depth_summary(size_depth(tj[name], rig, 2.9))["median_abs_rel"] <= 0.05
+
+
+def test_cli_ball_target_writes_diameters(rig_path, tmp_path, capsys) -> None:
+    out = tmp_path / "traj.csv"
+    rc = cli(["track", "--target", "ball", "--ball-diameter", "2.9", "--left",
+              str(BYU / "ball" / "Ball8L*.bmp"), "--right", str(BYU / "ball" / "Ball8R*.bmp"), "--rig",
+              str(rig_path), "--fps", "30", "-o",
+              str(out), "--no-progress"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "tracked 8 of 32 frames" in err and "depth from the ball's size" in err
+    tj = load_trajectory(out)
+    dl, dr = tj.columns["diameter_left"], tj.columns["diameter_right"]
+    ok = tj.valid
+    assert np.all(np.isfinite(dl[ok]) & np.isfinite(dr[ok])) and np.all(np.isnan(dl[~ok]))
+    assert 10 < np.nanmin(dl) < np.nanmax(dl) < 40                # px; it grows as it approaches
+
+
+def test_cli_ball_target_refuses_rois(rig_path, tmp_path, capsys) -> None:
+    out = tmp_path / "traj.csv"
+    rc = cli(["track", "--target", "ball", "--left", str(BYU / "ball" / "Ball8L*.bmp"), "--right",
+              str(BYU / "ball" / "Ball8R*.bmp"), "--rig", str(rig_path), "-o", str(out),
+              "--roi-left", "1,1,5,5", "--roi-right", "1,1,5,5"])
+    assert rc != 0 and not out.exists()
+    assert "trajsig track: error:" in capsys.readouterr().err
