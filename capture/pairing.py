@@ -7,6 +7,7 @@ All distances are in undistorted pixels; a tolerance ``tol_px`` comes from
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 
 import numpy as np
@@ -78,13 +79,22 @@ def _near_line(rig: StereoRig, other: np.ndarray, other_is_left: bool, gate: flo
     return lambda c: epipolar_error_px(rig, c, other) <= gate
 
 
+def _reject(c: np.ndarray) -> bool:
+    return False
+
+
 def update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFrame, tol: float
                 ) -> tuple[Observation, Observation]:
     """Update both trackers; a view that is re-acquiring is constrained by the other view.
 
-    A lost view only accepts blobs within 2 x ``tol`` of the epipolar line of the other view's
-    centre; when both are lost, the pair of candidate blobs that satisfies the epipolar
-    constraint and lies nearest to both predictions is taken.
+    A lost view only accepts a blob within ``tol`` of the epipolar line of the other view's centre
+    (the same gate as :meth:`StereoTrackingSession.status_of`: a looser one only re-acquires pairs
+    that are then rejected, with the lost view's tracker moved onto them); when the other view is
+    lost too in this frame, nothing is accepted. When both are lost, the pair of candidate blobs
+    within ``tol`` of the epipolar constraint and nearest to both predictions is taken, and only
+    as a pair: if one view's tracker then rejects its blob (confidence, area), the other's
+    tentative update is undone, so a static skin-coloured distractor that happens to lie near the
+    epipolar line cannot pull one tracker away from where the hand was.
 
     Returns
     -------
@@ -94,28 +104,34 @@ def update_pair(rig: StereoRig, tl: ViewTracker, tr: ViewTracker, fr: StereoFram
     if fr.left is None or fr.right is None:
         return tl.update(fr.left), tr.update(fr.right)
     lost_l, lost_r = tl.n_lost > 0, tr.n_lost > 0
-    gate = 2.0 * tol
     if not lost_l and not lost_r:
         return tl.update(fr.left), tr.update(fr.right)
     if lost_l and not lost_r:
         orr = tr.update(fr.right)
-        ol = tl.update(fr.left, accept=None if orr.lost else _near_line(rig, orr.centre, False, gate))
+        ol = tl.update(fr.left, accept=_reject if orr.lost else _near_line(rig, orr.centre, False, tol))
         return ol, orr
     if lost_r and not lost_l:
         ol = tl.update(fr.left)
-        orr = tr.update(fr.right, accept=None if ol.lost else _near_line(rig, ol.centre, True, gate))
+        orr = tr.update(fr.right, accept=_reject if ol.lost else _near_line(rig, ol.centre, True, tol))
         return ol, orr
     pl, pr = tl.propose(fr.left), tr.propose(fr.right)
     best, best_d = None, np.inf
     for cl, dl in pl[:6]:
         for cr, dr in pr[:6]:
-            if dl + dr < best_d and epipolar_error_px(rig, cl, cr) <= gate:
+            if dl + dr < best_d and epipolar_error_px(rig, cl, cr) <= tol:
                 best, best_d = (cl, cr), dl + dr
     if best is None:
-        return tl.update(fr.left, accept=lambda c: False), tr.update(fr.right, accept=lambda c: False)
+        return tl.update(fr.left, accept=_reject), tr.update(fr.right, accept=_reject)
     cl, cr = best
-    return (tl.update(fr.left, accept=lambda c: bool(np.hypot(*(c - cl)) < 0.5)),
-            tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5)))
+    undo = copy.deepcopy(tl), copy.deepcopy(tr)
+    ol = tl.update(fr.left, accept=lambda c: bool(np.hypot(*(c - cl)) < 0.5))
+    orr = tr.update(fr.right, accept=lambda c: bool(np.hypot(*(c - cr)) < 0.5))
+    if ol.lost != orr.lost:
+        # Only one view took its blob: undo it, both stay lost (the frame counts as lost in both).
+        for trk, snap in zip((tl, tr), undo, strict=True):
+            trk.__dict__.update(snap.__dict__)
+        return tl.update(fr.left, accept=_reject), tr.update(fr.right, accept=_reject)
+    return ol, orr
 
 
 def detections_agree(prev: tuple[Candidate, Candidate] | None, cur: tuple[Candidate, Candidate] | None

@@ -448,9 +448,7 @@ class ViewTracker:
                 bps = np.maximum(bps, filled.astype(np.float64))
         else:
             box, win = cv2.CamShift(bpm, (int(bx), int(by), int(bw), int(bh)), crit)
-        if arm:
-            pass
-        elif dimg is not None:
+        if not arm and dimg is not None:
             hull = hull_blob(labels, stats, cents, best, ref)
             if hull is None:
                 return self._lost(search)
@@ -460,7 +458,7 @@ class ViewTracker:
                 cx, cy = ell[0] + x0, ell[1] + y0
             cx, cy = cx + sx, cy + sy
             bps = bp[y0:y1, x0:x1].astype(np.float64) / 255.0
-        else:
+        elif not arm:
             cx, cy, area, (x0, y0, x1, y1), filled, bps = moments_centre(bp, labels, stats, best)
             if area <= 0:
                 return self._lost(search)

@@ -70,10 +70,6 @@ def test_calibration_against_true_rig(demo: dict) -> None:
     assert rep["baseline_err_pct"] == pytest.approx(100 * abs(cal.baseline / true.baseline - 1), rel=1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known regression (issue 12 work): the palm tracker's derived epipolar gate loses"
-    ' 9 of 74 visible frames of the quick demo (65 tracked; --epipolar-tol 3 tracks '
-    'all 74)'))
 def test_tracking_against_truth(demo: dict) -> None:
     traj = load_trajectory(demo["out"] / "traj.csv")
     truth = demo["truth"]
