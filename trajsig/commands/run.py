@@ -131,8 +131,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--roi-right", type=float_list(4, "--roi-right"), default=None, metavar="X,Y,W,H",
                    help="initial hand box in the right view")
     t.add_argument("--max-frames", type=int, default=None, metavar="N", help="process at most N frame pairs")
-    t.add_argument("--epipolar-tol", type=positive_float, default=3.0, metavar="PX",
-                   help="pairs farther than this from the epipolar constraint are lost (default 3 px)")
+    t.add_argument("--epipolar-tol", type=positive_float, default=None, metavar="PX",
+                   help="pairs farther than this from the epipolar constraint are lost (default: from "
+                        "the rig's RMS and the palm size, 3 sigma + 0.2 r, as in trajsig track)")
     t.add_argument("--min-confidence", type=unit_float, default=None, metavar="C",
                    help="per-view tracking confidence below which a frame is lost (default: the tracker's)")
     t.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
