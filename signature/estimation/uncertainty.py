@@ -12,8 +12,8 @@ written out analytically in one compiled pass (:func:`_se_kernel`).
 The linearisation fails where the invariant is strongly nonlinear on the scale of the noise:
 τ = (r′×r″)·r‴/|r′×r″|² when |r′×r″| is not well above its own noise (κ → 0, stops), where the
 error distribution of τ has heavy tails; the describe rule ``max_rel_se`` marks τ undefined
-there. The standard errors also ignore the fit's bias (the window choice balances it against
-the noise; bench/results/uncertainty.md measures the resulting calibration).
+there. The fit's bias is not in the delta method; :func:`projected_bias2` estimates its square
+for κ and τ (bench/results/uncertainty.md measures the resulting calibration).
 
 Units: the standard errors are in the channel's units (κ, τ: 1/L; κ_s, τ_s: 1/L²; speed L/s).
 """
@@ -241,10 +241,19 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
 
 
 def reference_spec(spec: Spec) -> Spec:
-    """The bias reference of a fit (m, p, j): degree p + 2 over max(m, ⌈(p+3)/2⌉) samples each side
-    (the reference :func:`signature.estimation.noise.choose_windows` measures bias against)."""
+    """The bias reference of a fit (m, p, j[, m_e, p_e]): degree p + 2 over max(m, ⌈(p+3)/2⌉)
+    samples each side (the reference :func:`signature.estimation.noise.choose_windows` measures
+    bias against), and at the edge samples degree p_e + 2 on the edge fit's own window."""
     m, p, j = (int(v) for v in spec[:3])
-    return (max(m, (p + 3) // 2), p + 2, j)
+    me, pe = _edge_of(spec)
+    return (max(m, (p + 3) // 2), p + 2, j, max(me, (pe + 3) // 2), pe + 2)
+
+
+EDGE_BIAS_RADIUS = 2
+BIAS_RADIUS = 1.0
+"""In the interior the squared bias difference is averaged over ± this × m samples."""
+"""At the edge samples the squared bias difference is averaged over this many samples each side
+(of the same end only)."""
 
 
 def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
@@ -252,22 +261,35 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     """(N,) local squared bias of an invariant that depends on a derivative through
     axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
 
-    The fit ``spec`` is compared with the reference fit of two degrees higher
-    (:func:`reference_spec`), whose bias is of higher order: the squared projected difference,
-    averaged over the fit's window and less its known noise part σ²‖w − w_ref‖²/scale², estimates
-    the local squared bias (clipped at 0). The bias varies on the scale of the window, so the
-    difference is evaluated at every ⌈m/3⌉-th sample (and at every edge sample) and the
-    average interpolated.
+    The fit ``spec`` is compared with the reference fit of two degrees higher on the same window
+    (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale. The
+    bias is smooth on the scale of the window while the noise of neighbouring differences is
+    high-frequency (the difference filters are the window's orthonormal polynomials of degree
+    p+1, p+2), so the *signed* e is averaged over the samples within ± :data:`BIAS_RADIUS` × m
+    (evaluated at every ⌈m/3⌉-th sample and interpolated) and its square ē² is returned; in
+    expectation ē² = b̄² + var ē, an estimate of the squared bias that errs on the wide side by
+    the (reduced) noise of the average, which is not subtracted. The first and last m samples
+    (edge fits: shifted windows, a different and much larger bias) are averaged only among
+    themselves, over ± :data:`EDGE_BIAS_RADIUS` samples, so that their bias does not leak into
+    the interior's error bars.
+
+    Measured (bench/results/uncertainty.md; on the development curves — helix, conical helix,
+    Viviani, trefoil, brief, linear-κ, pure minimum-jerk timing, 99 and 180 samples, noise 5e-4
+    and 2e-3 × extent): the previous estimate, the mean of e² − σ²‖w − w_ref‖²/scale² over the
+    window including the edge samples, gave error bars up to 10³ × the actual error within m
+    samples of a slow start, and median se / median error above 3 on most τ rows.
 
     Args:
         t: (N,) times, s; xyz: (N, 3) positions, L.
         axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
             invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
+        sigma: position-noise σ per coordinate, L (unused by the estimate itself; kept for the
+            callers' symmetry with :func:`invariant_se`).
     """
     n = t.shape[0]
     m = int(spec[0])
     ref = reference_spec(spec)
-    big = max(span([spec]), ref[0])
+    big = span([spec, ref])
     step = max(1, -(-m // 3))
     if n > 2 * big:
         at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
@@ -275,41 +297,41 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
         at = np.arange(n)
     x = np.asarray(xyz, dtype=np.float64) - xyz[0]
     inner = (at >= big) & (at < n - big)
-    if is_uniform(t) and inner.any():  # one set of weights for every interior sample
-        start, w = column_weights(t, [spec, ref], at[~inner])
+    diff = np.empty((at.size, 3))
+    if is_uniform(t) and inner.any():  # one filter for every inner sample (strided windows, no copy)
         _, w_in = column_weights(t, [spec, ref], at[inner][:1])
         wd_in = w_in[0, 0] - w_in[0, 1]
-        diff = np.empty((at.size, 3))
-        wd2 = np.empty(at.size)
         b_in = int(np.count_nonzero(inner))
-        for c in range(3):  # strided windows (no copy) times the constant weights
+        for c in range(3):
             xc = np.ascontiguousarray(x[:, c])
             win = as_strided(xc[at[inner][0] - big:], (b_in, wd_in.size),
                              (step * xc.itemsize, xc.itemsize), writeable=False)
             diff[inner, c] = win @ wd_in
-        wd2[inner] = wd_in @ wd_in
-        wd = w[:, 0] - w[:, 1]
-        diff[~inner] = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
-        wd2[~inner] = np.einsum("bl,bl->b", wd, wd)
+        rest = ~inner
     else:
-        start, w = column_weights(t, [spec, ref], at)
-        wd = w[:, 0] - w[:, 1]  # (b, L)
-        diff = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
-        wd2 = np.einsum("bl,bl->b", wd, wd)
+        rest = np.ones(at.size, dtype=bool)
+    start, w = column_weights(t, [spec, ref], at[rest])
+    wd = w[:, 0] - w[:, 1]  # (b, L)
+    diff[rest] = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
     with np.errstate(divide="ignore", invalid="ignore"):
         e = np.einsum("ij,ij->i", axis[at], diff) / scale[at]
-        noise = sigma**2 * wd2 / scale[at] ** 2
-    ok = np.isfinite(e) & np.isfinite(noise)
-    # moving average over the samples within m of each evaluated sample
-    wt = np.where(inner, float(step), 1.0) * ok  # each evaluated sample stands for its spacing
-    c1 = np.concatenate([[0.0], np.cumsum(np.where(ok, e**2 - noise, 0.0) * wt)])
-    c0 = np.concatenate([[0.0], np.cumsum(wt)])
-    lo = np.searchsorted(at, at - m, side="left")
-    hi = np.searchsorted(at, at + m, side="right")
-    cnt = c0[hi] - c0[lo]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        b2 = np.where(cnt > 0, (c1[hi] - c1[lo]) / cnt, np.nan)
-    b2 = np.maximum(b2, 0.0)
+    ok = np.isfinite(e)
+    edge = (at < m) | (at >= n - m)
+    group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
+    ev = np.where(ok, e, 0.0)
+    b2 = np.full(at.size, np.nan)
+    for g, radius in ((0, EDGE_BIAS_RADIUS), (1, BIAS_RADIUS * m), (2, EDGE_BIAS_RADIUS)):
+        sel = np.flatnonzero(group == g)  # contiguous: at is sorted
+        if sel.size == 0:
+            continue
+        ag = at[sel]
+        c_e = np.concatenate([[0.0], np.cumsum(ev[sel])])
+        c_n = np.concatenate([[0.0], np.cumsum(ok[sel].astype(np.float64))])
+        lo = np.searchsorted(ag, ag - radius, side="left")
+        hi = np.searchsorted(ag, ag + radius, side="right")
+        cnt = c_n[hi] - c_n[lo]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b2[sel] = np.where(cnt > 0, ((c_e[hi] - c_e[lo]) / cnt) ** 2, np.nan)
     good = np.isfinite(b2)
     if not good.any():
         return np.full(n, np.nan)

@@ -133,12 +133,13 @@ def _held_out(n: int) -> curves.CurveTruth:
         14.0, n=n, duration=3.0, beta=1.0)
 
 
-@pytest.mark.parametrize(("noise", "tau_low"), [(5e-4, 0.85), (2e-3, 0.80)])
+@pytest.mark.parametrize(("noise", "tau_low"), [(5e-4, 0.85), (2e-3, 0.85)])
 def test_standard_errors_are_honest_on_a_held_out_curve(noise: float, tau_low: float) -> None:
     """|estimate − truth| ≤ 2 se on 85–99 % of the interior samples for κ and τ, and the bands are
     not uselessly wide (median se ≤ 3 × median error); describe's defaults, σ estimated.
-    At noise 2e-3 the τ share is 0.84 here (target 0.85 NOT met; 0.84–0.94 over the bench's
-    families): the bound is a regression guard at 0.80."""
+    Measured here (4 draws): κ 0.961 / 1.65 and τ 0.941 / 2.47 at 5e-4, κ 0.944 / 1.42 and τ
+    0.862 / 1.53 at 2e-3 (share / median se ÷ median error). With the previous bias term
+    (window mean of e² including the edge samples) τ at 2e-3 was 0.84."""
     c = _held_out(99)
     sigma = noise * extent(c.xyz)
     inner = slice(5, 94)
