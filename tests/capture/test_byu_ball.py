@@ -7,6 +7,8 @@ labelled by looking at the frames (practice_pitch: pairs 0-33, the ball cut by t
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from repo_paths import SHARED_DATA
@@ -133,3 +135,16 @@ def test_cli_ball_target_refuses_rois(rig_path, tmp_path, capsys) -> None:
               "--roi-left", "1,1,5,5", "--roi-right", "1,1,5,5"])
     assert rc != 0 and not out.exists()
     assert "trajsig track: error:" in capsys.readouterr().err
+
+
+def test_run_ball_target_reports_the_size_depth_check(rig_path, tmp_path) -> None:
+    out = tmp_path / "run"
+    rc = cli(["run", "--target", "ball", "--ball-diameter", "2.9", "--left",
+              str(BYU / "practice_pitch" / "1L*.jpg"), "--right", str(BYU / "practice_pitch" / "1R*.jpg"),
+              "--rig", str(rig_path), "--fps", "60", "--out", str(out), "--no-rerun"])
+    assert rc == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["tracking"]["frames_tracked"] == 33
+    sd = rep["tracking"]["size_depth"]
+    assert sd["n"] == 33 and 0.10 < sd["median_abs_rel"] < 0.20       # measured 16.9 %
+    assert rep["settings"]["track_options"]["target"] == "ball"

@@ -24,6 +24,7 @@ from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Es
 from trajsig.signature.smoothing import MovingAverage, Smoother, SmoothStep, Wavelet
 
 if TYPE_CHECKING:
+    from trajsig.capture.ball import BallConfig
     from trajsig.capture.stereo_tracking import StereoTrackingConfig
     from trajsig.pipeline.config import PipelineResult
 
@@ -60,6 +61,18 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
                    help="resize factor of the camera images in the recording, (0, 1] (default 0.5)")
     r.add_argument("--jpeg-quality", type=int, default=80, metavar="Q",
                    help="JPEG quality of the images in the recording, 1-100 (default 80)")
+
+
+def ball_config(args: argparse.Namespace) -> BallConfig | None:
+    """The ball tracker's configuration (``--target ball``) from the tracking options, else None.
+    The hand's fixed default ``--epipolar-tol 3`` does not apply: the ball's gate comes from the
+    rig and the ball's size unless a tolerance other than the default is given."""
+    if getattr(args, "target", "hand") != "ball":
+        return None
+    from trajsig.capture.ball import BallConfig
+
+    tol = None if args.epipolar_tol == 3.0 else args.epipolar_tol
+    return BallConfig(epipolar_tol_px=tol, refine=not args.no_refine)
 
 
 def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
@@ -126,6 +139,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="pairing of streams with different lengths or rates (default: strict = refuse)")
     t.add_argument("--fps", type=positive_float, default=None,
                    help="frame rate of image folders (default 25) or override of the videos' rate")
+    t.add_argument("--target", choices=("hand", "ball"), default="hand",
+                   help="what to follow: hand (default) or ball (a thrown ball against static cameras; "
+                        "see trajsig track --target ball; its epipolar gate comes from the rig and the "
+                        "ball's size unless --epipolar-tol is given other than 3)")
+    t.add_argument("--ball-diameter", type=positive_float, default=None, metavar="D",
+                   help="--target ball: the ball's true diameter (rig length unit); report.json then has "
+                        "tracking.size_depth, the depth from its apparent size against the triangulated one")
     t.add_argument("--roi-left", type=float_list(4, "--roi-left"), default=None, metavar="X,Y,W,H",
                    help="initial hand box in the left view (default: found automatically)")
     t.add_argument("--roi-right", type=float_list(4, "--roi-right"), default=None, metavar="X,Y,W,H",
@@ -153,6 +173,10 @@ def run(args: argparse.Namespace) -> int:
 
     if (args.roi_left is None) != (args.roi_right is None):
         raise CommandError("give both --roi-left and --roi-right, or neither")
+    if args.target == "ball" and args.roi_left is not None:
+        raise CommandError("--roi-left/--roi-right are for --target hand; the ball is found automatically")
+    if args.ball_diameter is not None and args.target != "ball":
+        raise CommandError("--ball-diameter needs --target ball")
     if not 1 <= args.jpeg_quality <= 100:
         raise CommandError(f"--jpeg-quality must be in 1..100, got {args.jpeg_quality}")
     if args.image_scale > 1:
@@ -178,7 +202,8 @@ def run(args: argparse.Namespace) -> int:
         variants["faithful"] = Variant(integrator=variant.integrator)
     track = TrackOptions(config=tracking_config(args),
                          roi_left=None if args.roi_left is None else tuple(args.roi_left),
-                         roi_right=None if args.roi_right is None else tuple(args.roi_right))
+                         roi_right=None if args.roi_right is None else tuple(args.roi_right),
+                         target=args.target, ball=ball_config(args), ball_diameter=args.ball_diameter)
     config = PipelineConfig(describe=describe_options(args), variants=variants, track=track,
                             rerun=args.rerun, image_scale=args.image_scale,
                             jpeg_quality=args.jpeg_quality, max_frames=args.max_frames)

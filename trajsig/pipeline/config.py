@@ -18,6 +18,7 @@ from trajsig.signature.smoothing import Wavelet
 from trajsig.signature.trajectory import Trajectory
 
 if TYPE_CHECKING:
+    from trajsig.capture.ball import BallConfig
     from trajsig.capture.stereo_tracking import StereoTrackingConfig
     from trajsig.pipeline.json_types import JsonDict
 
@@ -36,15 +37,28 @@ class TrackOptions:
         config: tracker parameters (None: the tracker's defaults).
         roi_left, roi_right: initial hand boxes (x, y, w, h) in px, both or neither (None: found
             automatically).
+        target: ``"hand"`` (:func:`capture.stereo_tracking.track_stereo`) or ``"ball"``
+            (:func:`capture.ball.track_ball`, with ``ball`` its parameters, None = defaults).
+        ball_diameter: the ball's true diameter (rig length unit): report.json then compares the
+            depth from its apparent size with the triangulated one (``tracking.size_depth``).
     """
 
     config: StereoTrackingConfig | None = None
     roi_left: tuple[float, float, float, float] | None = None
     roi_right: tuple[float, float, float, float] | None = None
+    target: str = "hand"
+    ball: BallConfig | None = None
+    ball_diameter: float | None = None
 
     def __post_init__(self) -> None:
         if (self.roi_left is None) != (self.roi_right is None):
             raise InputError("give both initial hand boxes (left and right), or neither")
+        if self.target not in ("hand", "ball"):
+            raise InputError(f"tracking target must be hand or ball, got {self.target!r}")
+        if self.target == "ball" and self.roi_left is not None:
+            raise InputError("initial hand boxes are for the hand target; the ball is found automatically")
+        if self.ball_diameter is not None and not (self.target == "ball" and self.ball_diameter > 0):
+            raise InputError("a ball diameter needs the ball target and must be positive")
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,10 @@ def track_settings(track: TrackOptions) -> JsonDict:
     if track.roi_left is not None and track.roi_right is not None:
         out["roi_left"] = _jsonable(tuple(track.roi_left))
         out["roi_right"] = _jsonable(tuple(track.roi_right))
+    if track.target != "hand":
+        out["target"] = track.target
+    if track.ball_diameter is not None:
+        out["ball_diameter"] = track.ball_diameter
     return out
 
 
@@ -126,6 +130,11 @@ def build_report(record: RunRecord, config: PipelineConfig) -> JsonDict:
     report = base_report(record.inputs, config)
     report["rig"] = rig_figures(record.rig)
     report["tracking"] = tracking_section(record.tracked)
+    if config.track.ball_diameter is not None and record.tracked.trajectory.n_valid:
+        from trajsig.capture.size_depth import size_depth, size_depth_summary
+
+        sd = size_depth(record.tracked.trajectory, record.rig, config.track.ball_diameter)
+        report["tracking"]["size_depth"] = size_depth_summary(sd)  # type: ignore[index]
     report["signature"] = signature_figures(record.processed.signature, record.processed.smoothed)
     report["reproduction"] = reproduction_section(record.processed, config)
     report.update(record.extra)

@@ -52,7 +52,8 @@ def open_stereo(left: str | os.PathLike[str], right: str | os.PathLike[str], syn
 
 def track_stage(source: StereoSource | LimitedSource, rig: StereoRig, options: TrackOptions | None = None,
                 logger: RunLogger | None = None, progress: Callable[[int], None] | None = None) -> Tracked:
-    """Track the hand in both views and triangulate (:func:`capture.stereo_tracking.track_stereo`).
+    """Track the hand in both views and triangulate (:func:`capture.stereo_tracking.track_stereo`;
+    a thrown ball with ``options.target == "ball"``, :func:`capture.ball.track_ball`).
 
     With a ``logger`` every frame pair is logged as it is tracked (images + window + centre).
     """
@@ -65,7 +66,12 @@ def track_stage(source: StereoSource | LimitedSource, rig: StereoRig, options: T
             logger.log_frame(int(fr.index), float(fr.t), {"left": fr.left, "right": fr.right},
                              overlays={"left": (ol.centre, ol.window), "right": (orr.centre, orr.window)})
     t0 = time.perf_counter()
-    res = track_stereo(source, rig, config=opts.config, roi_left=opts.roi_left,  # type: ignore[arg-type]
-                       roi_right=opts.roi_right, progress=progress, on_frame=on_frame)
+    if opts.target == "ball":
+        from trajsig.capture.ball import track_ball
+
+        res = track_ball(source, rig, opts.ball, progress=progress, on_frame=on_frame)  # type: ignore[arg-type]
+    else:
+        res = track_stereo(source, rig, config=opts.config, roi_left=opts.roi_left,  # type: ignore[arg-type]
+                           roi_right=opts.roi_right, progress=progress, on_frame=on_frame)
     return Tracked(res.trajectory, res.n_frames, res.n_unreadable, res.init_frame, res.init_rois,
                    time.perf_counter() - t0)
