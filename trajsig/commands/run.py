@@ -64,15 +64,13 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def ball_config(args: argparse.Namespace) -> BallConfig | None:
-    """The ball tracker's configuration (``--target ball``) from the tracking options, else None.
-    The hand's fixed default ``--epipolar-tol 3`` does not apply: the ball's gate comes from the
-    rig and the ball's size unless a tolerance other than the default is given."""
+    """The ball tracker's configuration (``--target ball``) from the tracking options, else None
+    (without ``--epipolar-tol`` the ball's gate comes from the rig and the ball's size)."""
     if getattr(args, "target", "hand") != "ball":
         return None
     from trajsig.capture.ball import BallConfig
 
-    tol = None if args.epipolar_tol == 3.0 else args.epipolar_tol
-    return BallConfig(epipolar_tol_px=tol, refine=not args.no_refine)
+    return BallConfig(epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
 
 
 def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
@@ -141,8 +139,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="frame rate of image folders (default 25) or override of the videos' rate")
     t.add_argument("--target", choices=("hand", "ball"), default="hand",
                    help="what to follow: hand (default) or ball (a thrown ball against static cameras; "
-                        "see trajsig track --target ball; its epipolar gate comes from the rig and the "
-                        "ball's size unless --epipolar-tol is given other than 3)")
+                        "see trajsig track --target ball)")
     t.add_argument("--ball-diameter", type=positive_float, default=None, metavar="D",
                    help="--target ball: the ball's true diameter (rig length unit); report.json then has "
                         "tracking.size_depth, the depth from its apparent size against the triangulated one")
