@@ -1,5 +1,6 @@
 """Trajectory reproduction from a signature (Wu & Li 2010, Sections 3-4): Frenet-frame
-integrators, speed recovery, invariant variants, GMR class reproduction and metrics.
+integrators, speed recovery, invariant variants, GMR class reproduction and the one
+reproduction assessor (:func:`assess_reproduction`).
 
 Pure numerics on top of ``signature``: numpy and scipy. Never imports OpenCV or Rerun.
 
@@ -9,6 +10,7 @@ Pure numerics on top of ``signature``: numpy and scipy. Never imports OpenCV or 
 The account of the method, with the paper's equation numbers, is ``docs/reproduction.md``.
 """
 
+from trajsig.reproduce.assess import Assessment, assess_reproduction
 from trajsig.reproduce.describe import describe_posed
 from trajsig.reproduce.integrators import Integrator
 from trajsig.reproduce.pose import fit_pose, with_fitted_pose
@@ -18,11 +20,13 @@ from trajsig.reproduce.variant import Variant
 from trajsig.reproduce.variants import ResampleMethod
 
 __all__ = [
+    "Assessment",
     "Integrator",
     "Reproduction",
     "ResampleMethod",
     "SpeedSource",
     "Variant",
+    "assess_reproduction",
     "describe_posed",
     "fit_pose",
     "recover_speed",

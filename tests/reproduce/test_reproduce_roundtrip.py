@@ -74,7 +74,7 @@ def test_metrics_rank_integrators():
     sig = describe(c.trajectory)
     m_d = reproduction_metrics(sig, reproduce(sig), c.trajectory)
     m_e = reproduction_metrics(sig, reproduce(sig, Variant(integrator="euler")), c.trajectory)
-    assert m_d["correspondence"] == "signature_index" and m_d["n_pairs"] == len(sig)
+    assert m_d["correspondence"] == "index" and m_d["n_pairs"] == len(sig)
     assert m_d["max"] < 1e-3 * c.length
     assert m_e["rms"] > 20 * m_d["rms"]
     assert m_e["ubar"] > 5 * m_d["ubar"]

@@ -141,9 +141,9 @@ def _path_csv(res) -> str:
 
 def reproduction_extras(a, b, res) -> dict[str, float | None]:
     """``arc_length_ratio`` (B over A) and, when B has the column, ``frame_orth_err`` for two
-    trajectories (:mod:`reproduce.metrics`). With index/time pairing, A is measured over the time
+    trajectories (:mod:`reproduce.assess`). With index/time pairing, A is measured over the time
     span of its rows paired with B (a reproduction may cover only the described stretch)."""
-    from trajsig.reproduce.metrics import arc_length_ratio, frame_orth_error
+    from trajsig.reproduce.assess import arc_length_ratio, frame_orth_error
 
     span = None
     if res.correspondence in ("index", "time") and res.pairs is not None and len(res.pairs):
