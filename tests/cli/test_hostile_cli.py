@@ -322,6 +322,34 @@ def test_view_bad_recordings(ws, capsys):
     assert_refused(capsys, ws, ["view", text, "--summary"], "not a Rerun recording")
 
 
+def test_view_web_port_in_use_is_refused_before_announcing(ws, capsys):
+    """A port something listens on: one line naming the port, and no 'serving ... at' line first."""
+    import socket
+
+    rrd = _write(ws, "web.rrd", b"RRF2" + b"\x00" * 40)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        last = assert_refused(capsys, ws, ["view", rrd, "--web", "--web-port", port],
+                              f"port {port} on 127.0.0.1 is in use")
+    assert "serving" not in last
+    assert_refused(capsys, ws, ["view", rrd, "--web", "--web-port", "70000"], "TCP port 0..65535")
+
+
+def test_view_web_port_zero_announces_the_real_port(ws, capsys, monkeypatch):
+    """--web-port 0: a free port is chosen up front; the announcement and the viewer get that port."""
+    from trajsig.commands import view
+
+    rrd = _write(ws, "web0.rrd", b"RRF2" + b"\x00" * 40)
+    seen: list[list[str]] = []
+    monkeypatch.setattr(view, "run_viewer", lambda cmd: seen.append(cmd) or 0)
+    code, _out, err = run_cli(capsys, ["view", rrd, "--web", "--web-port", "0"])
+    assert code == 0 and len(seen) == 1
+    port = int(seen[0][seen[0].index("--web-viewer-port") + 1])
+    assert 0 < port < 65536 and f"http://127.0.0.1:{port} " in err and ":0 " not in err
+
+
 def test_import_refuses_non_empty_out(ws, capsys):
     src = ws / "bad" / "msr_src"
     src.mkdir(parents=True, exist_ok=True)

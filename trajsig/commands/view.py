@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import shutil
 import signal
@@ -46,7 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mode.add_argument("--screenshot", metavar="OUT.png", help=SCREENSHOT_HELP)
     p.add_argument("--window-size", default="1600x1000", metavar="WxH", type=window_size,
                    help="size of the --screenshot image in pixels (default 1600x1000)")
-    p.add_argument("--web-port", type=int, default=9090, help="web viewer port for --web (default 9090)")
+    p.add_argument("--web-port", type=web_port, default=9090, metavar="PORT",
+                   help="web viewer port on 127.0.0.1 for --web (default 9090; 0: a free one, announced)")
     p.add_argument("--timeout", type=float, default=180.0, metavar="S",
                    help="--screenshot: give up after S seconds (default 180; software rendering is slow)")
     p.add_argument("--force", action="store_true", help="overwrite an existing --screenshot file")
@@ -63,6 +65,33 @@ def window_size(text: str) -> tuple[int, int]:
     if not sep or size is None or not all(200 <= v <= 8192 for v in size):
         raise argparse.ArgumentTypeError(f"expected WxH in pixels, each 200..8192, got {text!r}")
     return size
+
+
+def web_port(text: str) -> int:
+    """An argparse ``type=`` for a TCP port: 0 (a free one) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535 (0: a free one), got {text!r}")
+    return port
+
+
+def claim_web_port(port: int, host: str = "127.0.0.1") -> int:
+    """The port the web viewer will serve on: ``port`` checked free on ``host`` (bound and
+    released), or, for 0, a free one chosen now. Raises :class:`CommandError` naming the port
+    when something already listens there, before anything is announced or started."""
+    if port == 0:
+        return free_port()
+    with socket.socket() as s:
+        try:
+            s.bind((host, port))
+        except OSError as e:
+            why = "in use" if e.errno == errno.EADDRINUSE else (e.strerror or str(e)).lower()
+            raise CommandError(f"port {port} on {host} is {why}; choose another with --web-port "
+                               "(0 picks a free one)") from None
+    return port
 
 
 def rerun_command() -> list[str]:
@@ -303,9 +332,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     cmd = rerun_command()
     if args.web:
-        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(args.web_port),
+        port = claim_web_port(args.web_port)
+        cmd += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(port),
                 "--port", "auto", str(path)]
-        print(f"trajsig view: serving the web viewer for {path} at http://127.0.0.1:{args.web_port} "
+        print(f"trajsig view: serving the web viewer for {path} at http://127.0.0.1:{port} "
               "(Ctrl-C stops)", file=sys.stderr)
         return run_viewer(cmd)
     if args.screenshot:
