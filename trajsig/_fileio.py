@@ -7,9 +7,12 @@ package ``__init__`` imports nothing, so using it pulls in no upper layer.
 
 Rules
 -----
-* Output is written to a hidden temporary file beside the target (``.NAME.XXXXXXXX.partial``
+* Output is written to a hidden temporary file beside the target (``.NAME.PID.XXXXXXXX.partial``
   plus the target's suffix) and renamed onto it only when complete: a crash or an error leaves
-  the target as it was, and nothing new behind.
+  the target as it was, and nothing new behind. A process killed outright (SIGKILL, power cut)
+  cannot clean up; the next write to the same target removes such a leftover when it is
+  provably stale (:func:`stale_partial_files`: our own name pattern, a regular file, its writer's
+  PID no longer running, and older than the process that finds it).
 * Only a regular file, or nothing, may be replaced. A symbolic link, a directory, a device node,
   a FIFO or a socket at the target is refused whatever ``--force`` says (``-o /dev/stdout`` never
   replaces ``/dev/stdout``).
@@ -26,15 +29,21 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import errno
+import glob
 import os
 import shutil
 import stat
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 PARTIAL = ".partial"
 """Suffix of every temporary output (files: before the target's own suffix; folders: last)."""
+
+_STARTED = time.time()
+"""When this process loaded the module (s since the epoch): temporary files newer than this are
+never treated as stale, whatever their PID says (a writer in another PID namespace)."""
 
 _REPLACE_EXISTING: contextvars.ContextVar[bool] = contextvars.ContextVar("trajsig_replace_existing",
                                                                         default=True)
@@ -143,6 +152,20 @@ def _commit(tmp: Path, target: Path) -> None:
     tmp.unlink()
 
 
+def _make_partial_file(target: Path, suffix: str) -> Path:
+    """Create the empty temporary ``.NAME.PID.XXXXXXXX.partial<suffix>`` beside ``target``
+    (mode 0600 until committed), after removing stale ones of earlier killed writers."""
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_partial_files(target)
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=PARTIAL + suffix,
+                                    dir=target.parent)
+        os.close(fd)
+    except OSError as e:
+        raise _write_error(target, e) from None
+    return Path(name)
+
+
 def _write_error(target: Path, e: OSError) -> OutputWriteError:
     why = e.strerror or str(e)
     return OutputWriteError(f"cannot write {target}: {why}")
@@ -158,15 +181,7 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
     """
     target = Path(path)
     check_replaceable(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.",
-                                    suffix=PARTIAL + (target.suffix if suffix is None else suffix),
-                                    dir=target.parent)
-        os.close(fd)
-    except OSError as e:
-        raise _write_error(target, e) from None
-    tmp = Path(name)
+    tmp = _make_partial_file(target, target.suffix if suffix is None else suffix)
     try:
         try:
             yield tmp
@@ -220,21 +235,65 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def stale_partials(out: str | os.PathLike[str]) -> list[Path]:
-    """Staging folders ``.NAME.PID.XXXX.partial`` of ``out`` left by a process that no longer
-    runs (killed with SIGKILL, or a power cut)."""
+def _writer_pid(candidate: Path, out: Path) -> int | None:
+    """The writer PID in ``candidate`` = ``.OUT.PID.XXXX.partial[suffix]`` (our own pattern for
+    the output ``out``), or None when the name does not follow it exactly."""
+    rest = candidate.name[len(out.name) + 2:]
+    pid, _, rest = rest.partition(".")
+    rand, _, rest = rest.partition(".")
+    if not (candidate.name.startswith(f".{out.name}.") and pid.isdigit() and rand
+            and ("." + rest).startswith(PARTIAL)):
+        return None
+    return int(pid)
+
+
+def _stale(out: str | os.PathLike[str], want_dir: bool) -> list[Path]:
     p = Path(out)
     found = []
     try:
-        siblings = list(p.parent.glob(f".{p.name}.*{PARTIAL}"))
+        siblings = list(p.parent.glob(f".{glob.escape(p.name)}.*{PARTIAL}*"))
     except OSError:
         return []
     for s in siblings:
-        parts = s.name[len(p.name) + 2:].split(".")
-        if len(parts) >= 3 and parts[0].isdigit() and s.is_dir() and not s.is_symlink() \
-                and not _pid_alive(int(parts[0])):
+        pid = _writer_pid(s, p)
+        if pid is None or pid == os.getpid() or _pid_alive(pid):
+            continue
+        try:
+            st = os.lstat(s)
+        except OSError:
+            continue
+        if want_dir:
+            ours = stat.S_ISDIR(st.st_mode) and s.name.endswith(PARTIAL)
+        else:
+            ours = stat.S_ISREG(st.st_mode) and st.st_mtime < _STARTED
+        if ours:
             found.append(s)
-    return found
+    return sorted(found)
+
+
+def stale_partials(out: str | os.PathLike[str]) -> list[Path]:
+    """Staging folders ``.NAME.PID.XXXX.partial`` of ``out`` left by a process that no longer
+    runs (killed with SIGKILL, or a power cut)."""
+    return _stale(out, want_dir=True)
+
+
+def stale_partial_files(out: str | os.PathLike[str]) -> list[Path]:
+    """Temporary files ``.NAME.PID.XXXXXXXX.partial[suffix]`` of the output file ``out`` left by
+    a killed writer: only names of exactly this pattern, only regular files (never a symlink,
+    folder or device), only when that PID no longer runs and the file is older than this
+    process. A user's own file cannot match by accident unless it imitates the pattern."""
+    return _stale(out, want_dir=False)
+
+
+def remove_stale_partial_files(out: str | os.PathLike[str]) -> list[Path]:
+    """Remove (and return) :func:`stale_partial_files` of ``out``; one that cannot be removed
+    is left (and not returned)."""
+    gone = []
+    for s in stale_partial_files(out):
+        with contextlib.suppress(OSError):
+            s.unlink()
+            gone.append(s)
+    return gone
 
 
 def remove_stale_partials(out: str | os.PathLike[str]) -> list[Path]:
@@ -343,14 +402,7 @@ def atomic_write_many(items: list[tuple[str | os.PathLike[str], bytes]]) -> None
 @contextlib.contextmanager
 def _staged_file(target: Path) -> Iterator[Path]:
     """A temporary file beside ``target``, removed at the end if still there."""
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=PARTIAL + target.suffix,
-                                    dir=target.parent)
-        os.close(fd)
-    except OSError as e:
-        raise _write_error(target, e) from None
-    tmp = Path(name)
+    tmp = _make_partial_file(target, target.suffix)
     try:
         yield tmp
     finally:

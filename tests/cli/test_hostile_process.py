@@ -25,6 +25,7 @@ from trajsig._fileio import (
     atomic_write_text,
     output_policy,
     staged_dir,
+    stale_partial_files,
     stale_partials,
 )
 
@@ -94,6 +95,109 @@ def test_live_staging_folder_is_not_stale(tmp_path):
     out = tmp_path / "out"
     with staged_dir(out, replace=False) as tmp:
         assert tmp.exists() and stale_partials(out) == []  # ours: this process is alive
+
+
+KILLED_WRITE = """
+import sys, time
+import trajsig._fileio as fio
+from trajsig.cli import main
+
+def hang(tmp, target):  # the output is complete in its temporary file: wait there to be killed
+    print("READY", flush=True)
+    time.sleep(60)
+
+fio._commit = hang
+sys.exit(main(["smooth", sys.argv[1], "-o", sys.argv[2], "--method", "moving-average"]))
+"""
+
+
+def test_sigkilled_single_file_write_leftover_is_removed_by_the_next_write(tmp_path):
+    """A writer SIGKILLed before its rename leaves ``.NAME.PID.XXXX.partial.csv``; the next write
+    to that output (a new process) removes it, and nothing else: not a look-alike without a PID,
+    not one whose PID runs, not a symlink, not another output's."""
+    from hostile_support import helix
+    from trajsig.signature.trajectory_io import save_trajectory
+
+    src, out = tmp_path / "traj.csv", tmp_path / "out.csv"
+    save_trajectory(helix(), src)
+    p = _python(KILLED_WRITE, str(src), str(out))
+    assert p.stdout.readline().strip() == "READY"
+    p.kill()
+    p.communicate(timeout=60)
+    left = [x for x in tmp_path.iterdir() if x.name.endswith(".partial.csv")]
+    assert len(left) == 1 and left[0].name.startswith(f".out.csv.{p.pid}.") and left[0].stat().st_size > 0
+    assert not out.exists()
+    decoys = {".out.csv.backup.partial.csv": "user", ".out.csv.1.keep.partial.csv": "pid 1 runs",
+              f".other.csv.{p.pid}.abc.partial.csv": "another output"}
+    for name, text in decoys.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / f".out.csv.{p.pid}.link.partial.csv").symlink_to(src)
+    again = _python("import sys; from trajsig.cli import main; sys.exit(main(['smooth', sys.argv[1], "
+                    "'-o', sys.argv[2], '--method', 'moving-average']))", str(src), str(out))
+    _, err = again.communicate(timeout=120)
+    assert again.returncode == 0, err
+    assert not left[0].exists() and out.is_file()
+    for name, text in decoys.items():
+        assert (tmp_path / name).read_text() == text
+    assert (tmp_path / f".out.csv.{p.pid}.link.partial.csv").is_symlink()
+    assert stale_partial_files(out) == []
+
+
+def test_live_partial_file_is_not_stale(tmp_path):
+    out = tmp_path / "x.csv"
+    with atomic_path(out) as tmp:
+        tmp.write_text("x")
+        assert tmp.name.startswith(f".x.csv.{os.getpid()}.") and stale_partial_files(out) == []
+
+
+SLOW_RUN = """
+import sys, time
+import trajsig.pipeline.run as prun
+from trajsig.cli import main
+
+real = prun.process_trajectory
+
+def after_tracking(traj, config, **kw):  # tracking done, the recording open: wait to be signalled
+    print("READY", flush=True)
+    time.sleep(60)
+    return real(traj, config, **kw)
+
+prun.process_trajectory = after_tracking
+sys.exit(main(["run", *sys.argv[1:]]))
+"""
+
+
+def test_sigterm_during_run_leaves_nothing_and_keeps_every_file(tmp_path):
+    """``trajsig run`` on a real (small, rendered) stereo recording, SIGTERMed after tracking while
+    its Rerun recording is open: exit 143, 'terminated', no output folder, no staging folder, no
+    temporary recording beside the replaced ``--rrd``, every pre-existing file byte-identical."""
+    from hostile_support import snapshot
+    from trajsig.calibration.rig_io import save_rig
+    from trajsig.calibration.synthetic import make_tm765_rig
+    from trajsig.capture.hand_scene import HandScene, SceneConfig
+    from trajsig.capture.paths import HandPath
+
+    from trajsig.demo import write_videos
+
+    rig = make_tm765_rig(seed=3)
+    save_rig(rig, tmp_path / "rig.yaml")
+    sc = HandScene(rig, SceneConfig(path=HandPath(shape="loop", duration=0.8, n_strokes=1), n_frames=20,
+                                    seed=3))
+    left, right = write_videos(sc, tmp_path, 25.0)
+    (tmp_path / "old.rrd").write_bytes(b"an older recording, to be replaced only by a complete one")
+    before = snapshot(tmp_path)
+    p = _python(SLOW_RUN, "--left", str(left), "--right", str(right), "--rig", str(tmp_path / "rig.yaml"),
+                "--out", str(tmp_path / "out"), "--rrd", str(tmp_path / "old.rrd"), "--force")
+    line = p.stdout.readline().strip()
+    assert line == "READY", p.communicate(timeout=60)[1]
+    assert any(x.name.endswith(".partial") for x in tmp_path.iterdir())      # the staging folder
+    assert any(".partial" in x.name and x.name.startswith(".old.rrd.") for x in tmp_path.iterdir())
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert err.strip().splitlines()[-1] == "trajsig run: terminated"
+    assert "Traceback" not in err
+    assert snapshot(tmp_path) == before
 
 
 MEMORY_CASES = """

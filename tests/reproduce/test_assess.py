@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from trajsig.pipeline.assess import compare_stage
 from trajsig.reproduce import Variant, assess_reproduction, reproduce
 from trajsig.reproduce.metrics import reproduction_metrics
 from trajsig.signature import curves
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.describe import describe
+
+from trajsig.pipeline.assess import compare_stage
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def helix():
 def test_pipeline_and_metrics_report_the_same_measurement(helix, variant):
     c, sig = helix
     rep = reproduce(sig, variant)
-    figs, rep_sig, path = compare_stage(c.trajectory, sig, rep, variant)
+    figs, _rep_sig, path = compare_stage(c.trajectory, sig, rep, variant)
     m = reproduction_metrics(sig, rep, c.trajectory, variant=variant, align_scale=variant.scales_geometry)
     assert figs["ubar"] == m["ubar"] and figs["u"] == m["u"] and figs["path_length"] == m["path_length"]
     assert figs["aligned_rms"] == m["rms"] and figs["aligned_max"] == m["max"]
