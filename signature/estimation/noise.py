@@ -1,27 +1,12 @@
-"""Position-noise level, sample spacing, and the polyfit window chosen from them.
+"""Position-noise level, sample spacing, and the polyfit window chosen from them: one import
+place for both halves, whose own docstrings give the method.
 
-σ_p is estimated robustly from finite differences (docs/estimation.md, Degeneracies): for white noise of
-standard deviation σ per coordinate the k-th difference has standard deviation σ·√C(2k, k)
-(√6 for k = 2); the median of the squared length of the 3-vector of unit-gain differences,
-divided by the median of χ²₃ (2.366), estimates σ² rotation-invariantly. On a smooth, densely
-sampled curve second differences also carry the curve's own curvature (κ·h²), which would read
-as noise; higher differences suppress it by further factors of (κh)². :func:`noise_sigma`
-therefore computes the estimates for k = 2..10 and takes the lowest order within 5 % of their
-minimum (the minimum itself is biased low), unless an order is given.
+- :mod:`.noise_level`: σ_p robustly from finite differences of orders 2..10
+  (:func:`noise_sigma`), the point cloud's extent and the median sample spacing.
+- :mod:`.window_choice`: per derivative order, the local-fit window and degree of least
+  estimated mean squared error (:func:`choose_windows`).
 
-The window rule (:func:`choose_windows`) picks, per derivative order, the local-fit window and
-degree of least estimated mean squared error: the noise part is exact (σ² times the fit's noise
-gain), the squared bias is measured on the data against a fit of two degrees higher.
-
-Speed (uniform timestamps): the degree-p and degree-(p+2) fits of one window differ by the
-window's orthonormal-polynomial terms p+1 and p+2 (:mod:`signature.estimation.ortho`), so one
-projection of the data per half-width measures the bias of every candidate degree, and the
-edge rule's fits of all degrees come from the same projections; the data-independent filter
-norms are cached per candidate set. Non-uniform timestamps fit every candidate window against
-the real times (:func:`polyfit.fit_at`).
-
-The noise estimate lives in :mod:`.noise_level`, the window rule in :mod:`.window_choice`; every
-name is re-exported here.
+Every name is re-exported here.
 """
 
 from trajsig.signature.estimation.noise_level import (
