@@ -20,7 +20,7 @@ from trajsig.signature.signature_io import read_signature_npz
 from trajsig.signature.trajectory_io import read_trajectory_csv, trajectory_csv_text
 
 SETTINGS = settings(max_examples=60, deadline=None,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture])
+                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 cells = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
