@@ -34,9 +34,17 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, TextIO, TypeVar
 
 from trajsig.signature.errors import InputError
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+T = TypeVar("T")
+"""An item handed to a task."""
+R = TypeVar("R")
+"""What a task returns."""
 
 #: Environment of the local worker processes (set before they start; ``dask worker`` processes
 #: get the same from Dask's ``distributed.nanny.pre-spawn-environ`` defaults).
@@ -86,7 +94,7 @@ def _quiet_dask_logs() -> None:
 
 
 @contextlib.contextmanager
-def dask_client(options: ClusterOptions | None = None) -> Iterator[Any]:
+def dask_client(options: ClusterOptions | None = None) -> Iterator[Client]:
     """A ``distributed.Client``: connected to ``options.scheduler``, or to a new
     ``LocalCluster`` of ``options.n_local_workers`` processes with one thread each (closed on
     exit, also after Ctrl-C)."""
@@ -128,7 +136,7 @@ def _scheduler_has_bokeh() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
-def dashboard_link(client: Any) -> str | None:
+def dashboard_link(client: Client) -> str | None:
     """The dashboard address of the client's scheduler, or None when it serves no dashboard
     (the scheduler always runs an HTTP server; the dashboard itself needs ``bokeh`` there)."""
     try:
@@ -152,8 +160,8 @@ def one_line(exc: BaseException) -> str:
     return msg or type(exc).__name__
 
 
-def stream_tasks(client: Any, fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-                 key_prefix: str = "trajsig", **kwargs: Any) -> Iterator[tuple[int, Any]]:
+def stream_tasks(client: Client, fn: Callable[..., R], items: Sequence[T], *args: object,
+                 key_prefix: str = "trajsig", **kwargs: object) -> Iterator[tuple[int, R | TaskFailure]]:
     """Submit ``fn(item, *args, **kwargs)`` for every item; yield ``(index, result)`` as each
     finishes (completion order). A task that raised, or whose worker died more often than Dask
     allows, yields a :class:`TaskFailure`. Leaving the loop early cancels the rest."""
@@ -179,7 +187,7 @@ def stream_tasks(client: Any, fn: Callable[..., Any], items: Sequence[Any], *arg
         client.cancel([f for f in futures if not f.done()])
 
 
-def chunked(items: Sequence[Any], n_chunks: int) -> list[list[Any]]:
+def chunked(items: Sequence[T], n_chunks: int) -> list[list[T]]:
     """``items`` in at most ``n_chunks`` contiguous, nearly equal chunks (order kept); for
     tasks much shorter than Dask's per-task overhead (~ms), submit chunks instead of items."""
     n = max(1, min(int(n_chunks), len(items)))
@@ -187,9 +195,9 @@ def chunked(items: Sequence[Any], n_chunks: int) -> list[list[Any]]:
     return [list(items[a:b]) for a, b in itertools.pairwise(bounds) if b > a]
 
 
-def map_ordered(fn: Callable[..., Any], items: Sequence[Any], *args: Any,
-                options: ClusterOptions | None = None, client: Any = None, chunks_per_worker: int = 4,
-                **kwargs: Any) -> list[Any]:
+def map_ordered(fn: Callable[..., R], items: Sequence[T], *args: object,
+                options: ClusterOptions | None = None, client: Client | None = None,
+                chunks_per_worker: int = 4, **kwargs: object) -> list[R]:
     """``[fn(item, *args, **kwargs) for item in items]`` on a Dask cluster, in input order.
 
     The items go in ``chunks_per_worker`` chunks per worker (one task each), on ``client`` or
@@ -204,7 +212,7 @@ def map_ordered(fn: Callable[..., Any], items: Sequence[Any], *args: Any,
             client = stack.enter_context(dask_client(options))
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         parts = chunked(items, n_workers * chunks_per_worker)
-        out: list[list[Any] | None] = [None] * len(parts)
+        out: list[list[R] | None] = [None] * len(parts)
         for i, res in stream_tasks(client, _apply_chunk, parts, fn, args, kwargs, key_prefix="trajsig-map"):
             if isinstance(res, TaskFailure):
                 raise RuntimeError(res.message)
@@ -212,8 +220,8 @@ def map_ordered(fn: Callable[..., Any], items: Sequence[Any], *args: Any,
     return [r for part in out for r in (part or [])]
 
 
-def _apply_chunk(part: Sequence[Any], fn: Callable[..., Any], args: tuple[Any, ...],
-                 kwargs: dict[str, Any]) -> list[Any]:
+def _apply_chunk(part: Sequence[T], fn: Callable[..., R], args: tuple[object, ...],
+                 kwargs: dict[str, object]) -> list[R]:
     with single_threaded():
         return [fn(item, *args, **kwargs) for item in part]
 

@@ -15,12 +15,15 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Iterator
-from typing import IO, Any, TypeVar
+from typing import IO, TYPE_CHECKING, TypeVar
 
 T = TypeVar("T")
 
 DEFAULT_INTERVAL_S = 10.0
 _command = "trajsig"
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 
 def set_command(name: str) -> None:
@@ -60,7 +63,7 @@ class Progress:
         self.n = 0
         self._t0 = time.monotonic()
         self._last = self._t0
-        self._bar: Any = None
+        self._bar: tqdm | None = None
         if enabled and (is_terminal(self.stream) if bar is None else bar):
             from tqdm import tqdm
 
@@ -107,7 +110,7 @@ class Progress:
 
 
 def track(items: Iterable[T], desc: str, unit: str = "item", *, total: int | None = None,
-          prog: str | None = None, enabled: bool = True, **kw: Any) -> Iterator[T]:
+          prog: str | None = None, enabled: bool = True, **kw: object) -> Iterator[T]:
     """Iterate ``items`` while showing :class:`Progress` (total from ``len(items)`` if known)."""
     if total is None:
         try:

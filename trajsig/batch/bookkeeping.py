@@ -7,13 +7,13 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 from trajsig.batch.manifest import (
     FIGURE_COLUMNS,
     STATE_DIR,
     Recording,
 )
+from trajsig.pipeline.json_types import Json, JsonDict
 from trajsig.signature.atomic import atomic_write_text, output_policy
 from trajsig.signature.errors import InputError
 
@@ -35,13 +35,13 @@ def _files_of(src: str, what: str) -> list[Path]:
     raise InputError(f"--{what} {src}: no such file or directory")
 
 
-def input_stamp(rec: Recording, opts: Mapping[str, Any]) -> dict[str, list[list[Any]]]:
+def input_stamp(rec: Recording, opts: Mapping[str, Json]) -> dict[str, list[list[Json]]]:
     """Size and modification time (ns) of every input file of ``rec`` (the streams' files, the
     rig, a speed profile); raises :class:`InputError` for a missing input."""
     srcs = {"left": rec.left, "right": rec.right, "rig": rec.rig}
     if opts.get("speed_profile"):
         srcs["speed-profile"] = str(opts["speed_profile"])
-    out: dict[str, list[list[Any]]] = {}
+    out: dict[str, list[list[Json]]] = {}
     for what, src in srcs.items():
         files = _files_of(src, what)
         out[what] = [[str(f.resolve()), (st := f.stat()).st_size, st.st_mtime_ns] for f in files]
@@ -59,7 +59,7 @@ def _state_path(out: Path, name: str, ext: str = ".json") -> Path:
     return out / STATE_DIR / f"{name}{ext}"
 
 
-def read_state(out: Path, name: str) -> dict[str, Any] | None:
+def read_state(out: Path, name: str) -> JsonDict | None:
     """The bookkeeping of row ``name`` (None when absent or unreadable)."""
     try:
         d = json.loads(_state_path(out, name).read_text(encoding="utf-8"))
@@ -78,14 +78,14 @@ def outputs_complete(folder: Path) -> bool:
     return bool(names) and all((folder / n).exists() for n in names.values() if not os.path.isabs(n))
 
 
-def is_done(out: Path, rec: Recording, stamp: Mapping[str, Any], digest: str) -> bool:
+def is_done(out: Path, rec: Recording, stamp: Mapping[str, Json], digest: str) -> bool:
     """Row ``rec`` finished earlier with these very inputs and settings, and its folder is complete."""
     st = read_state(out, rec.name)
     return (st is not None and st.get("state") == "done" and st.get("digest") == digest
             and st.get("inputs") == json.loads(json.dumps(stamp)) and outputs_complete(out / rec.name))
 
 
-def _dig(d: Any, path: Sequence[str]) -> Any:
+def _dig(d: Json, path: Sequence[str]) -> Json:
     for k in path:
         if not isinstance(d, Mapping):
             return None
@@ -93,10 +93,10 @@ def _dig(d: Any, path: Sequence[str]) -> Any:
     return d
 
 
-def report_row(folder: Path) -> dict[str, Any]:
+def report_row(folder: Path) -> JsonDict:
     """frames, tracked and the :data:`FIGURE_COLUMNS` from ``folder/report.json``."""
     rep = json.loads((folder / "report.json").read_text(encoding="utf-8"))
-    row: dict[str, Any] = {"frames": _dig(rep, ("tracking", "frames_total")),
+    row: JsonDict = {"frames": _dig(rep, ("tracking", "frames_total")),
                            "tracked": _dig(rep, ("tracking", "frames_tracked"))}
     for col, path in FIGURE_COLUMNS.items():
         row[col] = _dig(rep, path)

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from trajsig import __version__
 from trajsig.batch.bookkeeping import (
@@ -48,6 +48,7 @@ from trajsig.distributed import (
     one_line,
     stream_tasks,
 )
+from trajsig.pipeline.json_types import Json, JsonDict
 from trajsig.signature.errors import InputError
 
 # The driver
@@ -57,8 +58,8 @@ from trajsig.signature.errors import InputError
 class BatchSummary:
     """What a batch did: the rows (manifest order, the columns of batch.csv), totals, files."""
 
-    rows: tuple[dict[str, Any], ...]
-    totals: Mapping[str, Any]
+    rows: tuple[JsonDict, ...]
+    totals: JsonDict
     csv_path: Path
     json_path: Path
 
@@ -66,6 +67,9 @@ class BatchSummary:
     def ok(self) -> bool:
         """Every row ``ok`` or ``skipped``."""
         return all(r["status"] != "error" for r in self.rows)
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 
 def columns(recordings: Sequence[Recording]) -> list[str]:
@@ -76,7 +80,7 @@ def columns(recordings: Sequence[Recording]) -> list[str]:
     return [*ROW_COLUMNS, *carried, *FIGURE_COLUMNS, "ubar"]
 
 
-def _cell(v: Any) -> str:
+def _cell(v: Json) -> str:
     if v is None:
         return ""
     if isinstance(v, float):
@@ -95,7 +99,7 @@ class _RowWriter:
         self._f: TextIO = path.open("a", encoding="utf-8", newline="")
         self._w = csv.writer(self._f, lineterminator="\n")
 
-    def write(self, row: Mapping[str, Any]) -> None:
+    def write(self, row: Mapping[str, Json]) -> None:
         self._w.writerow([_cell(row.get(c)) for c in self.cols])
         self._f.flush()
         os.fsync(self._f.fileno())
@@ -104,7 +108,7 @@ class _RowWriter:
         self._f.close()
 
 
-def csv_text(rows: Iterable[Mapping[str, Any]], cols: Sequence[str]) -> str:
+def csv_text(rows: Iterable[Mapping[str, Json]], cols: Sequence[str]) -> str:
     """batch.csv's text for ``rows``."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -145,7 +149,7 @@ def versions() -> dict[str, str]:
 
 
 def run_batch(recordings: Sequence[Recording] | str | os.PathLike[str], out: str | os.PathLike[str], *,
-              options: Mapping[str, Any] | None = None, cluster: ClusterOptions | None = None,
+              options: Mapping[str, Json] | None = None, cluster: ClusterOptions | None = None,
               force: bool = False, progress: Progress | None = None,
               say: Callable[[str], None] | None = None) -> BatchSummary:
     """Process ``recordings`` (or the manifest at that path) into ``out``; the summary.
@@ -188,7 +192,7 @@ def run_batch(recordings: Sequence[Recording] | str | os.PathLike[str], out: str
     return BatchSummary(ordered, totals, out_p / "batch.csv", out_p / "batch.json")
 
 
-def plan_row(out: Path, rec: Recording, stamp: Mapping[str, Any], digest: str, force: bool) -> str:
+def plan_row(out: Path, rec: Recording, stamp: Mapping[str, Json], digest: str, force: bool) -> str:
     """``skip`` (finished with these inputs and settings), ``run``, or the error message for a
     folder ``OUT/<name>`` that batch did not write (replaced only with ``force``)."""
     if not force and is_done(out, rec, stamp, digest):
@@ -216,19 +220,20 @@ def warm_up() -> None:
             importlib.import_module(name)
 
 
-def _process(recs: Sequence[Recording], out_p: Path, opts: Mapping[str, Any], digest: str, force: bool,
-             cl: ClusterOptions, client: Any, stack: contextlib.ExitStack, progress: Progress | None,
-             say: Callable[[str], None]) -> dict[str, dict[str, Any]]:
+def _process(recs: Sequence[Recording], out_p: Path, opts: Mapping[str, Json], digest: str, force: bool,
+             cl: ClusterOptions, client: Client | None, stack: contextlib.ExitStack,
+             progress: Progress | None,
+             say: Callable[[str], None]) -> dict[str, JsonDict]:
     """Decide each row (error / skipped / to do), run the ones to do, stream the rows out."""
     (out_p / STATE_DIR).mkdir(parents=True, exist_ok=True)
     clean_stale(out_p, (r.name for r in recs))
     cols = columns(recs)
-    rows: dict[str, dict[str, Any]] = {}
-    todo: list[tuple[Recording, dict[str, Any]]] = []
+    rows: dict[str, JsonDict] = {}
+    todo: list[tuple[Recording, JsonDict]] = []
     prog = progress or Progress(len(recs), "trajsig batch: ", bar=False, stream=io.StringIO())
     writer = _RowWriter(out_p / "batch.csv", cols)
 
-    def finish(row: dict[str, Any], rec: Recording) -> None:
+    def finish(row: JsonDict, rec: Recording) -> None:
         row = {**rec.extra, **row}
         rows[rec.name] = row
         writer.write(row)
@@ -274,12 +279,12 @@ def _process(recs: Sequence[Recording], out_p: Path, opts: Mapping[str, Any], di
     return rows
 
 
-def _task(item: tuple[Recording, Mapping[str, Any]], opts: Mapping[str, Any], out: str,
-          digest: str) -> dict[str, Any]:
+def _task(item: tuple[Recording, Mapping[str, Json]], opts: Mapping[str, Json], out: str,
+          digest: str) -> JsonDict:
     return process_recording(item[0], opts, out, item[1], digest)
 
 
-def _json_value(v: Any) -> Any:
+def _json_value(v: object) -> Json:
     if isinstance(v, str | int | bool) or v is None:
         return v
     if isinstance(v, float):

@@ -9,7 +9,6 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from trajsig.signature.errors import InputError
 from trajsig.signature.trajectory_io import read_text_file
@@ -87,7 +86,7 @@ def _resolve(value: str, base: Path) -> str:
 
 
 def recording(name: str, left: str | os.PathLike[str], right: str | os.PathLike[str],
-              rig: str | os.PathLike[str], **extra: Any) -> Recording:
+              rig: str | os.PathLike[str], **extra: object) -> Recording:
     """A :class:`Recording` with absolute paths (relative ones are taken from the current folder)."""
     return Recording(name, str(Path(left).absolute()), str(Path(right).absolute()), str(Path(rig).absolute()),
                      {k: str(v) for k, v in extra.items()})

@@ -7,7 +7,6 @@ import hashlib
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 from trajsig import __version__
 from trajsig.batch.manifest import (
@@ -16,6 +15,7 @@ from trajsig.batch.manifest import (
 from trajsig.distributed import (
     one_line,
 )
+from trajsig.pipeline.json_types import Json, JsonDict
 from trajsig.signature.errors import InputError
 
 # --------------------------------------------------------------------------------------------
@@ -29,7 +29,7 @@ class _OneParser:
     def __init__(self) -> None:
         self.parser: argparse.ArgumentParser | None = None
 
-    def add_parser(self, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+    def add_parser(self, name: str, **kwargs: object) -> argparse.ArgumentParser:
         self.parser = argparse.ArgumentParser(prog=f"trajsig {name}", add_help=False)
         return self.parser
 
@@ -49,7 +49,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     ``--rig``, ``--out``, ``--rrd``, ``--force``), in run's groups."""
     src = run_parser()
     groups = {id(a): g for g in src._action_groups for a in g._group_actions}
-    made: dict[int, Any] = {}
+    made: dict[int, argparse.ArgumentParser] = {}
     for action in src._actions:
         if action.dest in PER_ROW_DESTS:
             continue
@@ -62,13 +62,13 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
         made[id(g)]._add_action(action)
 
 
-def run_option_defaults() -> dict[str, Any]:
+def run_option_defaults() -> JsonDict:
     """``trajsig run``'s option defaults by destination name (``rerun``, ``estimator``...)."""
     return {a.dest: a.default for a in run_parser()._actions
             if a.dest not in PER_ROW_DESTS and a.dest != argparse.SUPPRESS}
 
 
-def run_options(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def run_options(overrides: Mapping[str, Json] | None = None) -> JsonDict:
     """The run options: defaults with ``overrides``; unknown names raise :class:`InputError`.
     Paths among them (``speed_profile``) become absolute (the workers may have another cwd)."""
     opts = run_option_defaults()
@@ -82,7 +82,7 @@ def run_options(overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     return opts
 
 
-def check_run_options(opts: Mapping[str, Any]) -> None:
+def check_run_options(opts: Mapping[str, Json]) -> None:
     """The checks ``trajsig run`` makes on its options, once, before any task is sent: its range
     checks and its option builders (tracking, smoothing, describing, the reproduction variant)."""
     from trajsig.commands import reproduce as reproduce_cmd
@@ -110,7 +110,7 @@ def check_run_options(opts: Mapping[str, Any]) -> None:
             raise InputError(one_line(e)) from None
 
 
-def settings_digest(opts: Mapping[str, Any]) -> str:
+def settings_digest(opts: Mapping[str, Json]) -> str:
     """SHA-256 of the run options and the trajsig version (a change redoes every row)."""
     blob = json.dumps({"trajsig": __version__, "options": {k: repr(v) for k, v in sorted(opts.items())}},
                       sort_keys=True)

@@ -12,7 +12,7 @@ import time
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TextIO
 
 from trajsig.batch.bookkeeping import (
     _state_path,
@@ -27,13 +27,14 @@ from trajsig.distributed import (
     one_line,
     single_threaded,
 )
+from trajsig.pipeline.json_types import Json, JsonDict
 
 # --------------------------------------------------------------------------------------------
 # The task: one recording (runs on a worker)
 # --------------------------------------------------------------------------------------------
 
-def process_recording(rec: Recording, opts: Mapping[str, Any], out: str, stamp: Mapping[str, Any],
-                      digest: str) -> dict[str, Any]:
+def process_recording(rec: Recording, opts: Mapping[str, Json], out: str, stamp: Mapping[str, Json],
+                      digest: str) -> JsonDict:
     """Run ``trajsig run`` on ``rec`` into ``out/<name>``; the row (never raises for a bad
     recording: its message goes into ``error``).
 
@@ -46,7 +47,7 @@ def process_recording(rec: Recording, opts: Mapping[str, Any], out: str, stamp: 
     t0 = time.perf_counter()
     out_p = Path(out)
     folder = out_p / rec.name
-    row: dict[str, Any] = {"name": rec.name}
+    row: JsonDict = {"name": rec.name}
     if is_done(out_p, rec, stamp, digest):  # a retried task whose first run had finished
         row.update(status="ok", error="", **report_row(folder))
     else:
@@ -69,15 +70,15 @@ def process_recording(rec: Recording, opts: Mapping[str, Any], out: str, stamp: 
     return row
 
 
-def _run_one(rec: Recording, opts: Mapping[str, Any], folder: Path) -> None:
+def _run_one(rec: Recording, opts: Mapping[str, Json], folder: Path) -> None:
     """``trajsig run`` itself (its checks, its pipeline, its atomic output folder)."""
     from trajsig.commands import run as run_cmd
 
     ns = argparse.Namespace(**opts, left=rec.left, right=rec.right, rig=rec.rig, out=str(folder),
                             rrd=None, force=True, command="run")
 
-    def warn(message: Any, category: Any, filename: str, lineno: int, file: Any = None,
-             line: Any = None) -> None:
+    def warn(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
         print(f"trajsig run: warning: {message}", file=sys.stderr)
 
     with warnings.catch_warnings():

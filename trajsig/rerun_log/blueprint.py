@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 import rerun.blueprint as rrb
@@ -47,7 +46,7 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
         contents=["+ /world/**", *[f"- /{p}" for p in images], "- /world/dtw/**"],
         eye_controls=eye_ctl,
     )
-    tabs3d: list[Any] = [view3d]
+    tabs3d: list[rrb.View] = [view3d]
     if primary is not None:
         tabs3d.append(rrb.Spatial3DView(origin="world", name=f"DTW warping ({primary})",
                                         contents=[f"+ /world/dtw/{primary}/**"], eye_controls=eye_ctl))
@@ -71,7 +70,8 @@ def default_blueprint(variants: Sequence[str] = (), channels: Sequence[str] = SI
         cams = [rrb.Spatial2DView(origin=camera_entity(v), name=f"{v} camera",
                                   contents=["$origin/**", "+ /world/trajectory/tracked"])
                 for v in VIEWS]
-        left: Any = rrb.Vertical(rrb.Horizontal(*cams), rrb.Tabs(*tabs3d, active_tab=0), row_shares=[2, 3])
+        left: rrb.Container = rrb.Vertical(rrb.Horizontal(*cams), rrb.Tabs(*tabs3d, active_tab=0),
+                                           row_shares=[2, 3])
     else:
         left = rrb.Tabs(*tabs3d, active_tab=0)
     root = rrb.Horizontal(left, right, column_shares=[11, 9])

@@ -7,13 +7,13 @@ import os
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
 from trajsig.calibration.rig import StereoRig
+from trajsig.pipeline.json_types import Json
 from trajsig.rerun_log.blueprint import LABEL_PUSH
 from trajsig.rerun_log.entities import (
     APP_ID,
@@ -95,7 +95,8 @@ class RunLogger:
         self.rec.set_time("frame", sequence=int(frame))
         self.rec.set_time("time", duration=float(t))
 
-    def _columns(self, entity: str, frames: np.ndarray, t: np.ndarray, columns: Any) -> None:
+    def _columns(self, entity: str, frames: np.ndarray, t: np.ndarray,
+                 columns: Iterable[rr.ComponentColumn]) -> None:
         self.rec.send_columns(
             entity,
             indexes=[rr.TimeColumn("frame", sequence=np.asarray(frames, dtype=np.int64)),
@@ -338,13 +339,13 @@ class RunLogger:
         """Replace the recording's default (and active) blueprint, e.g. with data-dependent ranges."""
         self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
 
-    def log_report(self, report: Mapping[str, Any]) -> None:
+    def log_report(self, report: Mapping[str, Json]) -> None:
         """The run's figures as a markdown document at ``report``."""
         self.rec.log("report", rr.TextDocument(report_markdown(report), media_type=rr.MediaType.MARKDOWN),
                      static=True)
 
 
-def report_markdown(report: Mapping[str, Any], depth: int = 0) -> str:
+def report_markdown(report: Mapping[str, Json], depth: int = 0) -> str:
     """A nested mapping as a markdown bullet list (numbers with 4-5 significant digits)."""
     lines = []
     pad = "  " * depth

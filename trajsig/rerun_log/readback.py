@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rerun.chunk import Chunk
 
 # --------------------------------------------------------------------------------------------
 # Reading a recording back (tests, `trajsig view --summary`)
@@ -26,7 +29,19 @@ class EntitySummary:
     timelines: frozenset[str]
 
 
-def _data_fields(chunk: Any) -> list[Any]:
+@dataclass
+class _Tally:
+    """What :func:`summarize_rrd` collects per entity while it streams the chunks."""
+
+    components: set[str] = field(default_factory=set)
+    component_types: set[str] = field(default_factory=set)
+    archetypes: set[str] = field(default_factory=set)
+    rows: int = 0
+    static_rows: int = 0
+    timelines: set[str] = field(default_factory=set)
+
+
+def _data_fields(chunk: Chunk) -> list[tuple[str, dict[str, str]]]:
     schema = chunk.to_record_batch().schema
     out = []
     for f in schema:
@@ -43,27 +58,27 @@ def summarize_rrd(path: str | os.PathLike[str]) -> dict[str, EntitySummary]:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such recording")
-    acc: dict[str, dict[str, Any]] = {}
+    acc: dict[str, _Tally] = {}
     for chunk in RrdReader(p).stream():
-        key = chunk.entity_path.lstrip("/")
-        e = acc.setdefault(key, {"c": set(), "ct": set(), "a": set(), "rows": 0, "static": 0, "tl": set()})
+        e = acc.setdefault(chunk.entity_path.lstrip("/"), _Tally())
         for name, md in _data_fields(chunk):
-            e["c"].add(md.get("rerun:component", name))
+            e.components.add(md.get("rerun:component", name))
             if "rerun:component_type" in md:
-                e["ct"].add(md["rerun:component_type"])
+                e.component_types.add(md["rerun:component_type"])
             if "rerun:archetype" in md:
-                e["a"].add(md["rerun:archetype"].rsplit(".", 1)[-1])
-        e["tl"].update(chunk.timeline_names)
+                e.archetypes.add(md["rerun:archetype"].rsplit(".", 1)[-1])
+        e.timelines.update(chunk.timeline_names)
         if chunk.is_static:
-            e["static"] += chunk.num_rows
+            e.static_rows += chunk.num_rows
         else:
-            e["rows"] += chunk.num_rows
-    return {k: EntitySummary(k, frozenset(v["c"]), frozenset(v["ct"]), frozenset(v["a"]), v["rows"],
-                             v["static"], frozenset(v["tl"])) for k, v in sorted(acc.items())}
+            e.rows += chunk.num_rows
+    return {k: EntitySummary(k, frozenset(v.components), frozenset(v.component_types),
+                             frozenset(v.archetypes), v.rows, v.static_rows, frozenset(v.timelines))
+            for k, v in sorted(acc.items())}
 
 
 def read_component(path: str | os.PathLike[str], entity: str, component: str,
-                   timeline: str = "frame") -> tuple[np.ndarray, list[Any]]:
+                   timeline: str = "frame") -> tuple[np.ndarray, list[object]]:
     """Rows of one component of ``entity``: (times on ``timeline`` (R,) int64, values as Python lists).
 
     Static rows get time -1. Rows are sorted by time.
@@ -72,7 +87,7 @@ def read_component(path: str | os.PathLike[str], entity: str, component: str,
 
     want = "/" + entity.lstrip("/")
     times: list[int] = []
-    values: list[Any] = []
+    values: list[object] = []
     for chunk in RrdReader(Path(path)).stream():
         if chunk.entity_path != want:
             continue
