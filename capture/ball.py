@@ -74,7 +74,7 @@ class BallConfig:
     blob: BlobConfig = field(default_factory=BlobConfig)
     epipolar_tol_px: float | None = None
     shape_fraction: float = 0.5
-    max_size_ratio: float = 2.0
+    max_size_ratio: float = 2.5
     gate_diameters: float = 1.5
     gate_speed: float = 0.5
     max_jump_fraction: float = 0.15

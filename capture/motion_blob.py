@@ -180,7 +180,8 @@ class BlobDetector:
 
         ``cv2.HoughCircles`` on the difference image in a box of ``diameter + 2 tol diameter``
         about ``centre`` finds circles of 0.7..1.3 x the expected radius; the one nearest the
-        prediction (within ``tol`` diameters) is refined like any blob.
+        prediction (within ``tol`` diameters) is refined like any blob, or kept as it is when the
+        refinement finds no outline (the stereo and track gates still apply to it).
 
         Parameters
         ----------
@@ -221,10 +222,13 @@ class BlobDetector:
         ux, uy, ur = float(c[k, 0] + x0), float(c[k, 1] + y0), float(c[k, 2])
         if ux - ur <= 0 or uy - ur <= 0 or ux + ur >= w - 1 or uy + ur >= h - 1:
             return None
-        seed = Blob(centre=np.array([ux, uy]), diameter=2 * ur, length=2 * ur, area=np.pi * ur * ur,
-                    circularity=1.0, contrast=0.0, score=0.5)
-        out = self._polar_refine(diff, seed, thr)
-        return None if out is seed else out
+        und = cv2.undistortPoints(np.array([[[ux - ur, uy], [ux + ur, uy]]]), self.camera.K, self.camera.dist,
+                                  P=self.camera.K).reshape(2, 2)
+        seed = Blob(centre=np.array([ux, uy]), diameter=float(np.linalg.norm(und[1] - und[0])),
+                    length=2 * ur, area=np.pi * ur * ur, circularity=1.0, contrast=0.0, score=0.5)
+        # the half-contrast outline when the rays allow it (not where the ball lies over a textured
+        # moving person), else the Hough circle itself
+        return self._polar_refine(diff, seed, thr)
 
     def update_background(self, grey: np.ndarray, mask: np.ndarray) -> None:
         """Blend the frame into the background outside the (dilated) foreground."""
@@ -301,13 +305,15 @@ class BlobDetector:
         """Sub-pixel outline at half the *local* contrast along rays from the centre.
 
         ``cv2.warpPolar`` resamples the difference image about the centre (one row per direction);
-        along each ray the edge is where the profile falls below half way between the blob's
-        plateau on that ray (its 90th percentile inside the first outline) and the background
-        beyond it (rays with less contrast than half the detection threshold are
-        skipped), so a ball that is half on a bright and half on a dark background gets its
-        whole outline. Rays without enough contrast, or whose edge is an outlier (a touching
-        person), are dropped; the ellipse is fitted to the remaining edge points (undistorted).
-        The outline of ``blob`` is kept when fewer than half the rays give an edge.
+        along each ray the edge is where the profile falls below half way between the blob's rim
+        plateau on that ray (the highest value within max(3 px, 0.35 r) inside the point where
+        the ray leaves the foreground, i.e. inside the blurred edge) and the background beyond
+        it (rays with less contrast than half the detection threshold are skipped), so a ball that
+        is half on a bright and half on a dark background gets its whole outline, and a shaded
+        ball is measured at its rim, not at half its highlight. Rays without enough contrast, or
+        whose edge is an outlier (a touching person), are dropped; the ellipse is fitted to the
+        remaining edge points (undistorted). The outline of ``blob`` is kept when fewer than half
+        the rays give an edge.
         """
         n_theta = 64
         r0 = max(0.5 * blob.length, 2.0)
@@ -317,14 +323,23 @@ class BlobDetector:
         polar = cv2.warpPolar(diff, (n_r, n_theta), centre, rmax, cv2.INTER_LINEAR + cv2.WARP_POLAR_LINEAR)
         rr = np.arange(n_r) * (rmax / n_r)
         inner = rr <= r0
-        plateau = np.percentile(polar[:, inner], 90, axis=1)
         outer = polar[:, rr >= 1.5 * r0]
         bg = np.median(outer, axis=1) if outer.shape[1] else np.zeros(n_theta)
-        half = 0.5 * (plateau + bg)
-        ok = plateau - bg > 0.5 * thr
-        # first sample beyond the plateau's location where the profile drops below half
+        cols = np.arange(n_r)[None, :]
+        # where each ray leaves the foreground (first sample below the detection threshold beyond
+        # its brightest point near the centre) ...
         start = np.argmax(polar[:, inner], axis=1)
-        below = (polar < half[:, None]) & (np.arange(n_r)[None, :] > start[:, None])
+        exits = (polar < thr) & (cols > start[:, None])
+        e1 = np.argmax(exits, axis=1)
+        ok = exits[np.arange(n_theta), e1] & (e1 > 0)
+        # ... the plateau just inside that exit (the contrast of the ball's rim on this ray, which
+        # may be low on one side and high on the other) and the half-way level to the background
+        w = max(2, round(max(3.0, 0.35 * r0) * n_r / rmax))
+        band = (cols >= (e1 - w)[:, None]) & (cols < e1[:, None]) & (cols > start[:, None] - 1)
+        plateau = np.where(band, polar, -np.inf).max(axis=1)
+        half = 0.5 * (plateau + bg)
+        ok &= plateau - bg > 0.5 * thr
+        below = (polar < half[:, None]) & (cols >= (e1 - w)[:, None]) & (cols > start[:, None])
         first = np.argmax(below, axis=1)
         ok &= below[np.arange(n_theta), first] & (first > 0)
         if np.count_nonzero(ok) < n_theta // 2:
