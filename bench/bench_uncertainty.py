@@ -157,18 +157,9 @@ def main() -> None:
                             ok &= r["finite"] >= 0.90
                         verdict.append(ok)
                 print(name, n, noise, {k: round(v["share2"], 3) for k, v in cal.items()}, flush=True)
-    lines += ["", f"κ and τ rows meeting every target: {sum(verdict)} of {len(verdict)}.", "",
-              "### τ with the rule off (`max_rel_se = inf`), noise 5e-4", "",
-              "Every τ that is defined at all is kept; the samples the default rule drops are "
-              "those next to the stops at both ends, where the error bar is several times the "
-              "curve's whole curvature.", "",
-              "| family | N | τ 2-se share | median se / median err | τ finite |",
-              "| --- | ---: | ---: | ---: | ---: |"]
-    for name in FAMILIES:
-        for n in (99, 180):
-            r = calibration(family_curve(name, n), 5e-4, max(2, seeds // 2), max_rel_se=np.inf)["tau"]
-            lines.append(f"| {name} | {n} | {r['share2']:.3f} | {r['se_over_err']:.2f} | {r['finite']:.3f} |")
-    lines.append("")
+    lines += ["", f"κ and τ rows meeting every target: {sum(verdict)} of {len(verdict)} "
+              f"(κ {sum(verdict[0::2])} of {len(verdict) // 2}, τ {sum(verdict[1::2])} of "
+              f"{len(verdict) // 2}).", ""]
     lines += ["## Monte Carlo check of the delta method", "",
               "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample "
               "the median se "

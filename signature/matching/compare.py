@@ -37,6 +37,9 @@ from trajsig.signature.matching.dtw import dtw
 from trajsig.signature.matching.dtw_cost import (
     DEFAULT_SCALING,
     FeatureScaling,
+    feature_se,
+    inverse_variance_weights,
+    mask_uncertain,
     resample_arc_length,
     resolve_length,
     signature_features,
@@ -139,7 +142,8 @@ def _joint_scaling(a: Signature, b: Signature, scaling: FeatureScaling) -> Featu
 def compare_signatures(a: Signature, b: Signature, *, scaling: FeatureScaling | None = None,
                        step: str = "symmetric2", window: int | float | None = None,
                        open_begin: bool = False, open_end: bool = False, metric: str = "l2",
-                       return_path: bool = True, arc_resample: bool = False) -> ComparisonResult:
+                       return_path: bool = True, arc_resample: bool = False,
+                       se_weights: bool = False, se_mask: float | None = None) -> ComparisonResult:
     """DTW between two signatures' features (``a`` is the query in open-end modes).
 
     The default scaling (``DEFAULT_SCALING``) normalises by each signature's arc length when
@@ -149,6 +153,13 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: FeatureScaling | 
     max(P, Q) if a float in (0, 1). ``arc_resample`` first resamples each signature uniformly in
     arc length (same sample count; :func:`signature.matching.dtw_cost.resample_arc_length`) — the path and
     ``n_a``/``n_b`` then refer to the resampled samples, ``path_times`` to interpolated times.
+    ``se_mask``: values whose feature standard error exceeds ``se_mask`` × the channel's spread
+    are left out (:func:`signature.matching.dtw_cost.mask_uncertain`; where κ is, the sample),
+    off by default (None). ``se_weights``: weight the channels of this comparison by inverse variance
+    (:func:`signature.matching.dtw_cost.inverse_variance_weights` of both signatures' feature
+    standard errors, times ``scaling.weights``); off by default (bench/results/se_weighting.md:
+    it did not help matching on the noisy test curves). Both need the signatures' ``*_se`` and
+    are ignored with ``arc_resample`` (the resampled signature carries none).
     """
     if arc_resample:
         a, b = resample_arc_length(a), resample_arc_length(b)
@@ -159,6 +170,9 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: FeatureScaling | 
         len_a = len_b  # subsequence: a is part of b, so both are normalised by b's length
     fa = signature_features(a, sc, length=len_a)
     fb = signature_features(b, sc, length=len_b)
+    if se_mask is not None and not arc_resample:
+        fa = mask_uncertain(fa, feature_se(a, sc, length=len_a), se_mask)
+        fb = mask_uncertain(fb, feature_se(b, sc, length=len_b), se_mask)
     ia = np.flatnonzero(~np.isnan(fa).all(axis=1))
     ib = np.flatnonzero(~np.isnan(fb).all(axis=1))
     if ia.size == 0:
@@ -166,8 +180,13 @@ def compare_signatures(a: Signature, b: Signature, *, scaling: FeatureScaling | 
     if ib.size == 0:
         raise InputError("signature b has no sample with a finite channel")
     win = resolve_window(window, ia.size, ib.size)
+    weights = np.asarray(sc.weights)
+    if se_weights and not arc_resample:
+        sa, sb = feature_se(a, sc, length=len_a), feature_se(b, sc, length=len_b)
+        if sa is not None and sb is not None:
+            weights = inverse_variance_weights(sa[ia], sb[ib], sc.weights)
     res = dtw(fa[ia], fb[ib], step=step, window=win, open_begin=open_begin, open_end=open_end,
-              return_path=return_path, metric=metric, weights=np.asarray(sc.weights))
+              return_path=return_path, metric=metric, weights=weights)
     path = None
     path_times = None
     if res.path is not None:
@@ -260,7 +279,7 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
                          window: int | float | None = None, metric: str = "l2",
                          correspondence: str = "auto", align_scale: bool = False,
                          open_begin: bool = False, open_end: bool = False, arc_resample: bool = False,
-                         return_path: bool = True,
+                         return_path: bool = True, se_mask: float | None = None,
                          names: tuple[str, str] = ("a", "b")) -> ComparisonResult:
     """Describe both trajectories, DTW their signatures, and measure positions after alignment.
 
@@ -301,7 +320,7 @@ def compare_trajectories(a: Trajectory, b: Trajectory, *, estimator: str = "poly
     need_path = return_path or correspondence in ("auto", "dtw")
     sig = compare_signatures(sa, sb, scaling=scaling, step=step, window=window, metric=metric,
                              open_begin=open_begin, open_end=open_end, return_path=need_path,
-                             arc_resample=arc_resample)
+                             arc_resample=arc_resample, se_mask=se_mask)
     if correspondence == "auto" and (open_begin or open_end):
         correspondence = "dtw"
     pairs, mode = position_pairs(a, b, correspondence, sig.path_times)

@@ -28,6 +28,7 @@ and renormalises the weights (:mod:`signature.matching.dtw`). ``weights`` are th
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
@@ -190,6 +191,74 @@ def signature_features(sig: Signature, scaling: FeatureScaling | None = None, *,
     return x
 
 
+def feature_se(sig: Signature, scaling: FeatureScaling | None = None, *,
+               length: float | None = None) -> np.ndarray | None:
+    """Standard errors of :func:`signature_features` (M, 4), propagated from the signature's
+    ``kappa_se`` … ``tau_s_se`` through the same steps (first order; through the signed square
+    root as se / (2√|x| + √se), which stays finite at x = 0 where the transform is not
+    differentiable); None when the signature carries no standard errors. Feature units."""
+    se_raw = [sig.kappa_se, sig.kappa_s_se, sig.tau_se, sig.tau_s_se]
+    if any(v is None for v in se_raw):
+        return None
+    sc = DEFAULT_SCALING if scaling is None else scaling
+    se = np.column_stack([np.asarray(v, dtype=np.float64) for v in se_raw])
+    x = sig.values.astype(np.float64)
+    powers = np.array([1.0, 2.0, 1.0, 2.0])
+    if sc.derivative == "signed_sqrt":
+        for c in (1, 3):
+            se[:, c] = se[:, c] / (2.0 * np.sqrt(np.abs(x[:, c])) + np.sqrt(se[:, c]))
+        powers = np.ones(4)
+    ell = resolve_length(sig, sc, length)
+    if ell is not None:
+        se *= ell ** powers
+    se /= np.asarray(sc.scale)
+    if sc.bound is not None:
+        f = signature_features(sig, sc.with_(bound=None), length=length)
+        se = se / (1.0 + (f / sc.bound) ** 2)
+    return se
+
+
+def inverse_variance_weights(se_a: np.ndarray, se_b: np.ndarray, base: Sequence[float]) -> np.ndarray:
+    """(4,) channel weights base_c / (median se_a,c² + median se_b,c²) for one comparison,
+    rescaled to the same sum as ``base`` (so distances stay on the scale of the unweighted ones).
+    Channels without a finite se keep their base weight (relative to the mean of the others)."""
+    base = np.asarray(base, dtype=np.float64)
+    with warnings.catch_warnings():  # a channel without any finite se: NaN, handled below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        v = np.nanmedian(se_a**2, axis=0) + np.nanmedian(se_b**2, axis=0)
+    ok = np.isfinite(v) & (v > 0)
+    if not ok.any():
+        return base.copy()
+    inv = np.where(ok, 1.0 / np.where(ok, v, 1.0), np.mean(1.0 / v[ok]))
+    w = base * inv
+    return w * (base.sum() / w.sum()) if w.sum() > 0 else base.copy()
+
+
+def mask_uncertain(features: np.ndarray, se: np.ndarray | None, ratio: float) -> np.ndarray:
+    """``features`` (M, 4) with NaN where a value's standard error ``se`` (M, 4, feature units)
+    exceeds ``ratio`` × that channel's robust spread in the same signature (1.4826 · MAD of its
+    finite values): such a value says nothing about the shape (next to a stop κ can be off by
+    10² × its true value). The DTW kernel leaves NaN channels out of the sample pair's cost
+    (renormalising the weights); where κ is masked the whole sample is (every sample left then
+    has κ, so any two share a channel), and :func:`~signature.matching.compare.compare_signatures`
+    drops all-NaN samples. ``se`` None: unchanged."""
+    if se is None:
+        return features
+    out = np.array(features, dtype=np.float64)
+    bad = np.zeros(out.shape, dtype=bool)
+    for c in range(out.shape[1]):
+        v = out[:, c]
+        fin = v[np.isfinite(v)]
+        if fin.size == 0:
+            continue
+        spread = 1.4826 * float(np.median(np.abs(fin - np.median(fin))))
+        if spread > 0:
+            bad[:, c] = se[:, c] > ratio * spread
+    out[bad] = np.nan
+    out[bad[:, 0] | np.isnan(out[:, 0])] = np.nan
+    return out
+
+
 def resample_arc_length(sig: Signature, n: int | None = None) -> Signature:
     """``sig`` at ``n`` samples (default: as many as it has) uniformly spaced in arc length.
 
@@ -261,6 +330,7 @@ def fit_channel_scaling(signatures: Sequence[Signature], base: FeatureScaling | 
 
 
 __all__ = [
-    "CHANNELS", "DEFAULT_SCALING", "FeatureScaling", "arc_length", "fit_channel_scaling",
-    "raw_features", "resample_arc_length", "resolve_length", "signature_features",
+    "CHANNELS", "DEFAULT_SCALING", "FeatureScaling", "arc_length", "feature_se", "fit_channel_scaling",
+    "inverse_variance_weights", "mask_uncertain", "raw_features", "resample_arc_length",
+    "resolve_length", "signature_features",
 ]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trajsig.cli_common import add_force, check_outputs
+from trajsig.cli_common import add_force, check_outputs, positive_float
 from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.errors import FileFormatError, InputError
 from trajsig.signature.signature_type import CHANNELS
@@ -87,6 +87,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "recordings")
     p.add_argument("--align-scale", action="store_true",
                    help="fit a similarity (with uniform scale) instead of a rigid motion")
+    p.add_argument("--se-mask", type=positive_float, default=None, metavar="R",
+                   help="leave out values whose standard error exceeds R x the channel's spread "
+                        "(where kappa is, the whole sample): next to stops kappa can be 100x off "
+                        "(default: off; needs *_se columns)")
     p.add_argument("--path-out", metavar="FILE.csv", default=None,
                    help="write the warping path (i,j,t_a,t_b) as CSV")
     add_force(p)
@@ -204,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
         res = compare_signatures(sa, sb, scaling=scaling, step=args.step, window=args.window,
                                  open_begin=args.open_begin, open_end=args.open_end,
                                  metric=args.metric, return_path=need_path,
-                                 arc_resample=args.arc_resample)
+                                 arc_resample=args.arc_resample, se_mask=args.se_mask)
     else:
         from trajsig.signature.errors import TooShortError
         from trajsig.signature.matching.compare import MIN_VALID_SAMPLES
@@ -222,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
                                    correspondence=args.correspondence, align_scale=args.align_scale,
                                    open_begin=args.open_begin, open_end=args.open_end,
                                    arc_resample=args.arc_resample, return_path=need_path,
-                                   names=(args.a, args.b))
+                                   se_mask=args.se_mask, names=(args.a, args.b))
         extras = reproduction_extras(ta, tb, res)
     if args.path_out is not None:
         atomic_write_text(args.path_out, _path_csv(res))
