@@ -6,13 +6,15 @@ Measures, on a long smooth curve with noise:
   - ``describe (auto window)``: the default, including noise estimation and window choice;
   - the non-uniform-timestamp path (batched normal equations);
 and the peak traced memory per sample (tracemalloc), at two sizes to show it is linear in N.
-Writes bench/results/polyfit.md. Run: python bench/bench_polyfit.py
+Writes bench/results/polyfit.md. Run: python bench/bench_polyfit.py (``--accuracy-only``: only the
+accuracy table, which does not need an idle machine).
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -78,10 +80,13 @@ def accuracy(seeds: int = 20) -> list[tuple]:
             sig = describe(Trajectory(c.t, x))
             med = [float(np.nanmedian(np.abs(getattr(sig, ch) - getattr(c, ch)))) for ch in
                    ("kappa", "tau", "kappa_s", "tau_s")]
-            errs.append([med[0] / scale, med[1] / scale, med[2] / scale**2, med[3] / scale**2])
+            e_tau = np.abs(sig.tau - c.tau) / scale
+            edge = sig.flags["edge"]
+            errs.append([med[0] / scale, med[1] / scale, med[2] / scale**2, med[3] / scale**2,
+                         float(np.nanmedian(e_tau[~edge])), float(np.nanmedian(e_tau[edge]))])
             ratio.append(noise_sigma(x, t=c.t) / sigma)
         e = np.median(errs, axis=0)
-        rows.append((name, *e, float(np.median(ratio))))
+        rows.append((name, *e[:4], float(np.median(ratio)), *e[4:]))
         print(f"{name:24s} κ {e[0]:.2e} τ {e[1]:.2e} κ_s {e[2]:.2e} τ_s {e[3]:.2e} "
               f"σ̂/σ {np.median(ratio):.3f}", flush=True)
     return rows
@@ -117,6 +122,39 @@ def peak_mem(fn) -> int:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return peak
+
+
+def _accuracy_lines(acc: list[tuple]) -> list[str]:
+    """The "Accuracy under noise" section of results/polyfit.md."""
+    return [
+        "## Accuracy under noise",
+        "",
+        "Gaussian position noise 5e-4 × extent, n = 150, blended minimum-jerk timing, default "
+        "`describe`; median over 20 seeds of the median |error| relative to max(|κ|, |τ|) "
+        "(κ_s, τ_s: relative to its square). Targets (issue 2): κ ≤ 1.5e-2, τ ≤ 3e-2. Every τ "
+        "that is defined is counted (``max_rel_se = inf``, the default). τ interior / edge: the "
+        "same median over the samples not flagged / flagged ``edge`` (the first and last "
+        "max(m_j) samples).",
+        "",
+        "| curve | κ | τ | κ_s | τ_s | σ̂/σ (median) | κ, τ targets | τ interior | τ edge |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
+        *[f"| {r[0]} | {r[1]:.2e} | {r[2]:.2e} | {r[3]:.2e} | {r[4]:.2e} | {r[5]:.3f} | "
+          f"{'met' if r[1] <= 1.5e-2 else 'MISSED'}, {'met' if r[2] <= 3e-2 else 'MISSED'} | "
+          f"{r[6]:.2e} | {r[7]:.2e} |" for r in acc],
+        "",
+    ]
+
+
+def accuracy_only() -> None:
+    """Re-measure only the accuracy table and replace that section of results/polyfit.md (the
+    throughput table needs an idle machine)."""
+    out = Path(__file__).resolve().parent / "results" / "polyfit.md"
+    text = out.read_text(encoding="utf-8")
+    head = text.split("## Accuracy under noise", 1)[0]
+    acc = accuracy()
+    lines = _accuracy_lines(acc)
+    out.write_text(head + "\n".join(lines), encoding="utf-8")
+    print(f"wrote {out}")
 
 
 def main() -> None:
@@ -175,17 +213,7 @@ def main() -> None:
         "| ---: | ---: | ---: |",
         *[f"| {s} | {p / 1e6:.1f} | {p / s:.0f} |" for s, p in mem],
         "",
-        "## Accuracy under noise",
-        "",
-        "Gaussian position noise 5e-4 × extent, n = 150, blended minimum-jerk timing, default "
-        "`describe`; median over 20 seeds of the median |error| relative to max(|κ|, |τ|) "
-        "(κ_s, τ_s: relative to its square). Targets (issue 2): κ ≤ 1.5e-2, τ ≤ 3e-2.",
-        "",
-        "| curve | κ | τ | κ_s | τ_s | σ̂/σ (median) | κ, τ targets |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
-        *[f"| {r[0]} | {r[1]:.2e} | {r[2]:.2e} | {r[3]:.2e} | {r[4]:.2e} | {r[5]:.3f} | "
-          f"{'met' if r[1] <= 1.5e-2 else 'MISSED'}, {'met' if r[2] <= 3e-2 else 'MISSED'} |" for r in acc],
-        "",
+        *_accuracy_lines(acc),
     ]
     out = Path(__file__).resolve().parent / "results" / "polyfit.md"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -194,4 +222,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if "--accuracy-only" in sys.argv[1:]:
+        accuracy_only()
+    else:
+        main()
