@@ -64,6 +64,8 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
     n = xyz.shape[0]
     if n <= k:
         return np.empty((0, 3))
+    if t is None and n - k <= MAX_NOISE_WINDOWS:  # every stencil: repeated differences
+        return np.diff(xyz, n=k, axis=0) / np.sqrt(comb(2 * k, k))
     if n - k > MAX_NOISE_WINDOWS:
         starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
     else:

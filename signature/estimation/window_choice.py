@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.edge_kernel import edge_sq, edge_tables
 from trajsig.signature.estimation.noise_level import noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
@@ -243,6 +244,29 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     return out
 
 
+def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
+    """(K, J+1, kmax) squared differences of each candidate's edge fit and its reference at the
+    first ``kmax`` samples of ``ends`` (per sample spacing; :func:`edge_kernel.edge_sq`)."""
+    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
+    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
+    slot[used] = np.arange(used.size)
+    qs, rows, degs = edge_tables(tuple(int(m) for m in used), kmax)
+    return edge_sq(np.ascontiguousarray(ends), used.astype(np.int64), degs, qs, rows,
+                   slot[tab["m"]], tab["p"].astype(np.int64), slot[tab["mr"]], kmax)
+
+
+def edge_sq_reference(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
+    """:func:`edge_sq_table` with numpy matrix products (:func:`_edge_fits`): the reference the
+    compiled kernel is tested against."""
+    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
+    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
+    slot[used] = np.arange(used.size)
+    fits = np.stack([_edge_fits(ends, int(m), kmax) for m in used])  # (M, kmax, J+1, degrees, 6)
+    diff = (fits[slot[tab["m"]], :, :, tab["p"] - DEGREE_OFFSET]
+            - fits[slot[tab["mr"]], :, :, tab["p"] + 2 - DEGREE_OFFSET])  # (K, kmax, J+1, 6)
+    return np.sum(diff**2, axis=3).transpose(0, 2, 1)
+
+
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  cands: list[tuple[int, int]], noise_bound: bool = False,
                  cap_to_interior: bool = False) -> tuple[tuple, ...]:
@@ -260,14 +284,8 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
-    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
-    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
-    slot[used] = np.arange(used.size)
-    fits = np.stack([_edge_fits(ends, int(m), kmax) for m in used])  # (M, kmax, J+1, degrees, 6)
-    diff = (fits[slot[tab["m"]], :, :, tab["p"] - DEGREE_OFFSET]
-            - fits[slot[tab["mr"]], :, :, tab["p"] + 2 - DEGREE_OFFSET])  # (K, kmax, J+1, 6)
     per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
-    sq = np.sum(diff**2, axis=3).transpose(0, 2, 1) * per_dt[None, :, None]  # (K, J+1, kmax)
+    sq = edge_sq_table(ends, tab, kmax) * per_dt[None, :, None]  # (K, J+1, kmax)
     per_dt = per_dt[None, :]
     kk = np.array(ms, dtype=np.float64)
     rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
