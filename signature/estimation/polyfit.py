@@ -24,6 +24,7 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.local_fit_kernel import fit_at_kernel
 
 MAX_DERIV = 4
 UNIFORM_RTOL = 1e-6
@@ -274,7 +275,18 @@ def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.
 def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
            jmax: int = MAX_DERIV) -> np.ndarray:
     """Derivatives 0..jmax (b, jmax+1, 3) at samples ``at`` from the degree-p LS fits over the
-    windows of 2m+1 samples centred at ``centres`` (both (b,) int), against the real times."""
+    windows of 2m+1 samples centred at ``centres`` (both (b,) int), against the real times
+    (compiled, :func:`signature.estimation.local_fit_kernel.fit_at_kernel`; the numpy
+    :func:`fit_at_reference` gives the same to rounding)."""
+    return fit_at_kernel(np.ascontiguousarray(t, dtype=np.float64),
+                         np.ascontiguousarray(x, dtype=np.float64),
+                         np.ascontiguousarray(centres, dtype=np.int64),
+                         np.ascontiguousarray(at, dtype=np.int64), int(m), int(p), int(jmax))
+
+
+def fit_at_reference(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int,
+                     p: int, jmax: int = MAX_DERIV) -> np.ndarray:
+    """:func:`fit_at` with batched numpy normal equations (the tests' reference)."""
     w = 2 * m + 1
     rows = centres - m
     tw = sliding_window_view(t, w)[rows]  # (b, w)
@@ -288,11 +300,12 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
     phi[..., 1] = u
     for ell in range(1, p):
         phi[..., ell + 1] = ((2 * ell + 1) * u * phi[..., ell] - ell * phi[..., ell - 1]) / (ell + 1)
-    gram = np.einsum("bkl,bkq->blq", phi, phi)
-    rhs = np.einsum("bkl,bck->blc", phi, xw)
+    phit = phi.transpose(0, 2, 1)
+    gram = phit @ phi  # batched matmuls (einsum has no BLAS path for these)
+    rhs = phit @ xw.transpose(0, 2, 1)
     coef = np.linalg.solve(gram, rhs)  # (b, p+1, 3) Legendre coefficients
     d = _basis_derivs_batch(u0, p, jmax)  # (b, J+1, p+1)
-    der = np.einsum("bjl,blc->bjc", d, coef)
+    der = d @ coef
     der /= h[:, None, None] ** np.arange(jmax + 1)[None, :, None]
     return der
 

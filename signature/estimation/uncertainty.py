@@ -26,6 +26,7 @@ import numba as nb
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
+from trajsig.signature.estimation.local_fit_kernel import fit_weights_kernel
 from trajsig.signature.estimation.polyfit import MAX_DERIV, Spec, is_uniform, uniform_weights
 
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -48,7 +49,17 @@ def fit_weights_at(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
                    j: int) -> np.ndarray:
     """(b, 2m+1) weights of the j-th derivative at samples ``at`` of the degree-p LS fits over the
     windows of 2m+1 samples centred at ``centres`` (the linear map of
-    :func:`signature.estimation.polyfit.fit_at`), in 1/s^j."""
+    :func:`signature.estimation.polyfit.fit_at`), in 1/s^j. Compiled
+    (:func:`signature.estimation.local_fit_kernel.fit_weights_kernel`); the numpy
+    :func:`fit_weights_at_reference` gives the same to rounding."""
+    return fit_weights_kernel(np.ascontiguousarray(t, dtype=np.float64),
+                              np.ascontiguousarray(centres, dtype=np.int64),
+                              np.ascontiguousarray(at, dtype=np.int64), int(m), int(p), int(j))
+
+
+def fit_weights_at_reference(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
+                             j: int) -> np.ndarray:
+    """:func:`fit_weights_at` with batched numpy normal equations (the tests' reference)."""
     w = 2 * m + 1
     tw = sliding_window_view(t, w)[centres - m]
     tc = t[centres]
@@ -56,11 +67,13 @@ def fit_weights_at(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
     u = (tw - tc[:, None]) / h[:, None]
     u0 = (t[at] - tc) / h
     phi = L.legvander(u, p)  # (b, w, p+1)
-    gram = np.einsum("bkl,bkq->blq", phi, phi)
-    sol = np.linalg.solve(gram, phi.transpose(0, 2, 1))  # (b, p+1, w)
+    phit = phi.transpose(0, 2, 1)
+    gram = phit @ phi  # batched matmul (einsum here has no BLAS path)
     dj = np.stack([L.legval(u0, L.legder(np.eye(p + 1)[ell], j)) if ell >= j else np.zeros_like(u0)
                    for ell in range(p + 1)], axis=1)  # (b, p+1)
-    return np.einsum("bl,blw->bw", dj, sol) / h[:, None] ** j
+    # weights dⱼᵀ G⁻¹ Φᵀ = (G⁻¹ dⱼ)ᵀ Φᵀ (G symmetric): one right-hand side per sample, not 2m+1
+    y = np.linalg.solve(gram, dj[:, :, None])[:, :, 0]  # (b, p+1)
+    return (phi @ y[:, :, None])[:, :, 0] / h[:, None] ** j
 
 
 def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
