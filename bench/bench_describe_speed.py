@@ -9,6 +9,8 @@ window choice):
     one call each from 10⁵ up, the kernels already compiled);
   - peak traced memory per sample (tracemalloc) at 10⁵ samples;
   - non-uniform timestamps (±20 % jitter), window 9, 2·10⁵ samples (the bench_polyfit case);
+  - the cost of the standard errors (issue 13: at most +20 %): the same calls with
+    ``describe.STANDARD_ERRORS = False``, at 200 and 10⁵ samples;
 and checks the values: κ, τ against the analytic helix (median relative error) at every N.
 Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
 """
@@ -28,6 +30,8 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np
 from trajsig.signature import curves
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.estimation import describe as describe_module
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.trajectory import Trajectory
@@ -113,6 +117,17 @@ def main() -> None:
     wall_nu, cpu_nu, _, sig_nu = _time_calls(lambda: describe(trn, window=9, degree=6), budget=0.0,
                                              min_calls=1)
     ek_nu, et_nu = _errors(sig_nu, cnn)
+    se_rows = []
+    for n, budget in ((200, 5.0), (100_000, 0.0)):
+        tr, _ = _helix(n)
+        with_se = _time_calls(lambda tr=tr: describe(tr), budget=budget)[1]
+        describe_module.STANDARD_ERRORS = False
+        try:
+            without = _time_calls(lambda tr=tr: describe(tr), budget=budget)[1]
+        finally:
+            describe_module.STANDARD_ERRORS = True
+        se_rows.append(f"| {n} | {with_se * 1e3:.2f} | {without * 1e3:.2f} | "
+                       f"{100 * (with_se / without - 1):+.0f} % |")
     ratio = max(per.values()) / min(per.values())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
@@ -134,9 +149,12 @@ def main() -> None:
         f"Non-uniform timestamps (±20 % jitter), window 9, degree 6, N = 200000: {wall_nu:.3f} s wall, "
         f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1; κ err {ek_nu:.2e}, "
         f"τ err {et_nu:.2e}).", "",
+        "Standard errors (issue 13: they may add at most 20 % to describe time), median CPU:", "",
+        "| N | with SE (ms CPU) | without (ms CPU) | added |", "| ---: | ---: | ---: | ---: |",
+        *se_rows, "",
     ]
     path = Path(__file__).parent / "results" / "describe_speed.md"
-    path.write_text("\n".join(lines))
+    atomic_write_text(path, "\n".join(lines))
     print("\n".join(lines))
 
 
