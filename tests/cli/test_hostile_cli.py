@@ -451,3 +451,72 @@ def test_rerun_writer_failure_is_one_line():
         raise RuntimeError("File-writer thread shut down prematurely")
     with pytest.raises(RuntimeError, match="unrelated"), recording_errors_as_input_errors():
         raise RuntimeError("unrelated")
+
+
+# --- commands added since the catalogue was written: rig, batch, learn --features/--invariance ---
+
+RIG_ARGS = ["--M1=800,0,320,0,800,240,0,0,1", "--D1=0,0,0,0,0", "--M2=800,0,320,0,800,240,0,0,1",
+            "--D2=0,0,0,0,0", "--R=0,0,0", "--T=-0.1,0,0", "--size", "640x480"]
+
+
+@pytest.mark.parametrize(("extra", "expect"), [
+    (["-o", "{ws}/rig.json"], "exists; pass --force"),
+    (["-o", "{ws}/rig.json", "--force", "--params", "{ws}/rig.json"], "is also an input"),
+    (["-o", "{ws}/new.yaml", "--force", "--left-camera", "{ws}/new.yaml"], None),
+    (["-o", "{ws}/r.txt"], "must end in .yaml, .yml or .json"),
+    (["-o", "{ws}/L/"], "names a folder"),
+    (["-o", "/dev/null", "--force"], "not a regular file"),
+    (["-o", "{ws}/r.yaml", "--T=1e309,0,0"], "NaN or infinite"),
+    (["-o", "{ws}/r.yaml", "--size", "640x480.5"], "expected WIDTHxHEIGHT"),
+    (["-o", "{ws}/r.yaml", "--size", "0x0"], "must be positive"),
+    (["-o", "{ws}/r.yaml", "--square", "nan"], "positive finite number"),
+    (["-o", "{ws}/r.yaml", "--R=0,0,0,1"], "Rodrigues vector"),
+    (["-o", "{ws}/r.yaml", "--params", "{ws}/left.avi"], None),
+    (["-o", "{ws}/r.yaml", "--left-camera", "{ws}/rig.json", "--right-camera", "{ws}/rig.json"],
+     "no camera matrix"),
+])
+def test_rig_hostile(ws, capsys, extra, expect):
+    argv = ["rig", *RIG_ARGS, *[a.format(ws=ws) for a in extra]]
+    assert_refused(capsys, ws, argv, expect)
+
+
+@pytest.mark.xfail(strict=True, reason="calibration/rig_build.py reports a FIFO given as --params as "
+                   "'file not found' (it exists; 'is a FIFO (named pipe)' is what "
+                   "_fileio.not_regular_reason says)")
+def test_rig_params_fifo_is_named_as_a_fifo(ws, capsys, tmp_path):
+    fifo = tmp_path / "p.fifo"
+    os.mkfifo(fifo)
+    assert_refused(capsys, ws, ["rig", *RIG_ARGS, "-o", ws / "r.yaml", "--params", fifo], "FIFO")
+
+
+@pytest.mark.xfail(strict=True, reason="calibration/rig_build.py refuses a UTF-8 BOM in a plain-text "
+                   "--params file (\"unexpected text '\\ufeffR=' among the numbers\") where every other "
+                   "reader accepts it")
+def test_rig_params_text_with_bom_is_accepted(ws, capsys, tmp_path):
+    p = tmp_path / "r.txt"
+    p.write_text("\ufeffR = [1 0 0; 0 1 0; 0 0 1]\n", encoding="utf-8")
+    code, _out, err = run_cli(capsys, ["rig", *RIG_ARGS, "-o", tmp_path / "ok.yaml", "--params", p])
+    assert code == 0, err
+
+
+def test_batch_hostile(ws, capsys):
+    m = _write(ws, "b.csv", "name,left,right,rig\nx,left.avi,right.avi,rig.json\n")
+    assert_refused(capsys, ws, ["batch", m, "--out", m], "is not a directory")
+    assert_refused(capsys, ws, ["batch", m, "--out", ws / "data"], "not empty and holds no earlier batch")
+    assert_refused(capsys, ws, ["batch", m, "--out", ws / "bo", "--workers", "0"], "positive integer")
+    for name in ("../up", "a/b", ".", "batch.json"):
+        bad = _write(ws, "bad_batch.csv", f"name,left,right,rig\n{name},left.avi,right.avi,rig.json\n")
+        assert_refused(capsys, ws, ["batch", bad, "--out", ws / "bo"], "not a safe folder name")
+
+
+@pytest.mark.parametrize(("extra", "expect"), [
+    (["--features", "bogus"], "invalid choice"),
+    (["--invariance", "bogus"], "invalid choice"),
+    (["--up", "0,0,0"], "not all 0"),
+    (["--up", "nan,1,0"], "three finite numbers"),
+    (["--up", "1,0"], "three finite numbers"),
+    (["--n-points", "100000000"], "exceed the limit"),
+])
+def test_learn_feature_options_hostile(ws, capsys, extra, expect):
+    assert_refused(capsys, ws, ["learn", "--manifest", ws / "data" / "manifest.csv", "-o", ws / "m.npz",
+                                *extra], expect)
