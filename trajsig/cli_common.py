@@ -6,8 +6,11 @@ import argparse
 import contextlib
 import math
 import os
+import sys
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TextIO
 
 from trajsig._fileio import check_replaceable
 from trajsig.signature.errors import InputError
@@ -246,3 +249,18 @@ non_negative_int = _int_at_least(0, "non-negative")
 """An argparse ``type=`` for an integer ≥ 0."""
 positive_int = _int_at_least(1, "positive")
 """An argparse ``type=`` for an integer ≥ 1."""
+
+
+@contextlib.contextmanager
+def warnings_as_lines(command: str) -> Iterator[None]:
+    """While the block runs, every warning is printed once per occurrence as the one line
+    ``trajsig COMMAND: warning: MESSAGE`` on stderr (no file name, no source line)."""
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
+        print(f"trajsig {command}: warning: {message}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield

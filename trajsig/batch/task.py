@@ -7,12 +7,9 @@ import contextlib
 import io
 import json
 import os
-import sys
 import time
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TextIO
 
 from trajsig.batch.bookkeeping import (
     _state_path,
@@ -72,18 +69,13 @@ def process_recording(rec: Recording, opts: Mapping[str, Json], out: str, stamp:
 
 def _run_one(rec: Recording, opts: Mapping[str, Json], folder: Path) -> None:
     """``trajsig run`` itself (its checks, its pipeline, its atomic output folder)."""
+    from trajsig.cli_common import warnings_as_lines
     from trajsig.commands import run as run_cmd
 
     ns = argparse.Namespace(**opts, left=rec.left, right=rec.right, rig=rec.rig, out=str(folder),
                             rrd=None, force=True, command="run")
 
-    def warn(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-             file: TextIO | None = None, line: str | None = None) -> None:
-        print(f"trajsig run: warning: {message}", file=sys.stderr)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        warnings.showwarning = warn
+    with warnings_as_lines("run"):
         run_cmd.run(ns)
 
 

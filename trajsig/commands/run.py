@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING
 
 from trajsig.cli_common import (
     CommandError,
@@ -19,6 +18,7 @@ from trajsig.cli_common import (
     positive_or_inf,
     recording_errors_as_input_errors,
     unit_float,
+    warnings_as_lines,
 )
 from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator, GapPolicy
 from trajsig.signature.smoothing import MovingAverage, Smoother, SmoothStep, Wavelet
@@ -213,16 +213,9 @@ def run(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"trajsig run: {msg}", file=sys.stderr)
 
-    def warn(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-             file: TextIO | None = None, line: str | None = None) -> None:
-        print(f"trajsig run: warning: {message}", file=sys.stderr)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        warnings.showwarning = warn
-        with recording_errors_as_input_errors():
-            res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
-                               progress=True, say=say)
+    with warnings_as_lines("run"), recording_errors_as_input_errors():
+        res = run_pipeline(inputs, args.out, config, force=args.force, rrd=args.rrd,
+                           progress=True, say=say)
     print_summary(res)
     return 0
 

@@ -16,7 +16,7 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
-from trajsig.cli_common import CommandError, check_outputs
+from trajsig.cli_common import CommandError, check_outputs, strict_int
 
 HELP = "open a .rrd recording in the Rerun viewer"
 
@@ -70,8 +70,8 @@ def window_size(text: str) -> tuple[int, int]:
 def web_port(text: str) -> int:
     """An argparse ``type=`` for a TCP port: 0 (a free one) to 65535."""
     try:
-        port = int(text)
-    except ValueError:
+        port = strict_int(text)
+    except argparse.ArgumentTypeError:
         port = -1
     if not 0 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"expected a TCP port 0..65535 (0: a free one), got {text!r}")
