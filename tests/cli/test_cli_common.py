@@ -14,5 +14,6 @@ def test_warnings_become_one_line_each_and_the_filter_is_restored(capsys):
         warnings.warn("first\u00a0thing", UserWarning, stacklevel=1)   # "always": shown again
         warnings.warn("second", RuntimeWarning, stacklevel=1)
     err = capsys.readouterr().err
-    assert err.splitlines() == ["trajsig run: warning: first\u00a0thing"] * 2 + ["trajsig run: warning: second"]
+    first = "trajsig run: warning: first\u00a0thing"
+    assert err.splitlines() == [first, first, "trajsig run: warning: second"]
     assert warnings.filters == before
