@@ -3,7 +3,10 @@ windows and boxes, sub-pixel centres and the epipolar curve of each centre in th
 
 The file is written to a temporary name and renamed when closed without error (atomic).
 Colours (BGR): search region grey, CamShift box yellow, centre green (tracked) or red (the pair
-was rejected), epipolar curve of the other view's centre cyan.
+was rejected), epipolar curve of the other view's centre cyan. Each view carries a line saying
+why it is where it is (:func:`view_note`): not found yet (still searching, no tracker), lost with no
+blob in the search region, rejected (confidence below threshold, with the area), or tracked
+(confidence, hand-part area, palm radius); the header gives the pair's epipolar error.
 """
 
 from __future__ import annotations
@@ -15,8 +18,9 @@ from types import TracebackType
 
 import cv2
 import numpy as np
-from trajsig.calibration.projection import project, to_right, undistort_normalized
+from trajsig.calibration.projection import project, to_right, undistort_normalized, undistort_pixels
 from trajsig.calibration.rig import StereoRig
+from trajsig.calibration.triangulate import epipolar_errors
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.sources import StereoFrame
 from trajsig.capture.status import TrackStatus
@@ -53,6 +57,27 @@ def _bgr(img: np.ndarray | None, size: tuple[int, int]) -> np.ndarray:
                     (0, 0, 255), 2)
         return out
     return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+
+
+def view_note(o: Observation) -> str:
+    """One-line account of a view's observation for the debug video.
+
+    ``"not found yet"`` (no tracker: the view is still searching for the hand), ``"lost: no blob
+    in search box"``, ``"rejected: conf C, area A px2"`` (a blob was measured but failed the
+    confidence or area test), or ``"conf C  area A px2  r R px"`` when measured.
+    """
+    if o.lost and o.search == (0, 0, 0, 0):
+        return "not found yet (searching)"
+    if o.lost:
+        return f"rejected: conf {o.confidence:.2f}, area {o.area:.0f} px2" if o.area > 0 \
+            else "lost: no blob in search box"
+    r = f"  r {o.radius:.1f} px" if np.isfinite(o.radius) else ""
+    return f"conf {o.confidence:.2f}  area {o.area:.0f} px2{r}"
+
+
+def _label(img: np.ndarray, text: str, y: int) -> None:
+    for col, th in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+        cv2.putText(img, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.55, col, th, cv2.LINE_AA)
 
 
 class DebugVideo:
@@ -104,14 +129,23 @@ class DebugVideo:
                 if len(curve) >= 2:
                     cv2.polylines(other, [np.round(curve * 16).astype(np.int32)], False, (255, 255, 0), 1,
                                   cv2.LINE_AA, shift=4)
+        for img, o, name in zip(views, (ol, orr), ("L", "R"), strict=True):
+            _label(img, f"{name}: {view_note(o)}", img.shape[0] - 12)
         h = max(sl[1], sr[1])
         canvas = np.zeros((h, sl[0] + sr[0], 3), np.uint8)
         canvas[:sl[1], :sl[0]] = views[0]
         canvas[:sr[1], sl[0]:] = views[1]
         text = f"frame {fr.index}  t={fr.t:.3f}s  {TrackStatus(status).short}"
+        if not (ol.lost or orr.lost):
+            text += f"  epipolar {self._epipolar_px(ol.centre, orr.centre):.2f} px"
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
         self._writer.write(canvas)
+
+    def _epipolar_px(self, uv_left: np.ndarray, uv_right: np.ndarray) -> float:
+        ul = undistort_pixels(self.rig.left, uv_left.reshape(1, 2))
+        ur = undistort_pixels(self.rig.right, uv_right.reshape(1, 2))
+        return float(epipolar_errors(self.rig, ul, ur)[0])
 
     def __exit__(self, et: type[BaseException] | None, e: BaseException | None,
                  tb: TracebackType | None) -> None:
