@@ -100,6 +100,25 @@ def downscaled(frame: np.ndarray | None, config: DetectConfig | None = None) -> 
     return cv2.resize(frame, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA)
 
 
+def _med3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+
+
+def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
+    """Per-pixel median of same-shaped frames as float32 (equal to ``np.median(axis=0)``).
+
+    Three or five frames use a min/max selection network (about 50x faster than ``np.median``
+    along the frame axis, which partitions a strided axis); other counts fall back to it.
+    """
+    if len(frames) == 3:
+        return _med3(*frames).astype(np.float32)
+    if len(frames) == 5:
+        a, b, c, d, e = frames
+        return _med3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)),
+                     np.minimum(np.maximum(a, b), np.maximum(c, d))).astype(np.float32)
+    return np.median(np.stack(frames), axis=0).astype(np.float32)
+
+
 def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig | None = None,
                       full_size: tuple[int, int] | None = None) -> list[Candidate]:
     """Scored moving-hand candidates in the last frame of ``frames`` (one view, oldest first).
@@ -140,8 +159,7 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
         return out
     last, prev = good[-1], good[-2]
     colour = not looks_grey(last)
-    stack = np.stack(good[:: max(1, len(good) // 5)][:5])
-    bg = np.median(stack, axis=0).astype(np.float32)
+    bg = median_of_frames(good[:: max(1, len(good) // 5)][:5])
 
     def gain(img: np.ndarray) -> np.ndarray:
         """Global gain per channel against the background (exposure and white-balance drift)."""

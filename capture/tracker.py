@@ -57,6 +57,7 @@ class ViewTracker:
         self._known: np.ndarray | None = None       # (H, W) bool: background observed there
         self._use_bg = False
         self._palms: dict[int, tuple[Palm, np.ndarray, bool] | None] = {}
+        self._proposed: tuple[np.ndarray, int, tuple] | None = None  # propose()'s measurement
 
     # --- features -------------------------------------------------------------------------
     def _features(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -190,7 +191,7 @@ class ViewTracker:
         self._window = (x, y, w, h)
         use_bg = self._use_bg
         if keep_bg and self._bg is not None:
-            pass
+            pass                            # a restart keeps the background model
         elif use_bg:
             g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             self._bg = g.astype(np.float32)
@@ -225,10 +226,6 @@ class ViewTracker:
     @property
     def reference_area(self) -> float:
         return float(np.median(self._areas)) if self._areas else float("nan")
-
-    def reset_motion(self) -> None:
-        """Forget the motion history (after a time reversal, e.g. a backward pass)."""
-        self._history.clear()
 
     # --- tracking -------------------------------------------------------------------------
     def predict(self) -> np.ndarray | None:
@@ -274,6 +271,8 @@ class ViewTracker:
             m = self._measure(img, False)
         finally:
             self._frame_no -= 1
+        # update() of the same frame in the same state reuses it (no second segmentation)
+        self._proposed = (img, self._frame_no + 1, m)
         if m is None:
             return []
         return [(cent, d) for _, cent, d in m[-1]]
@@ -318,7 +317,8 @@ class ViewTracker:
             bgc = self._bg[sy:sy + sh, sx:sx + sw]
             kn = self._known[sy:sy + sh, sx:sx + sw]
             if np.count_nonzero(kn) > 50:
-                r = g[kn][::3] / np.maximum(bgc[kn][::3], 8.0)
+                ks = kn[::3, ::3]       # every 3rd row and column: 1/9 of the work
+                r = g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)
                 gain = float(np.median(r))
             d = np.abs(g - gain * bgc)
             soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
@@ -412,7 +412,9 @@ class ViewTracker:
     def _observe(self, img: np.ndarray, init: bool = False,
                  accept: Callable[[np.ndarray], bool] | None = None) -> Observation:
         c = self.config
-        m = self._measure(img, init)
+        pr, self._proposed = self._proposed, None
+        m = pr[2] if pr is not None and not init and pr[0] is img and pr[1] == self._frame_no \
+            else self._measure(img, init)
         if m is None:
             return self._lost(self._search_rect())
         search, crop, bp, g, gain, dimg, labels, stats, cents, cands = m
