@@ -7,7 +7,8 @@ check, triangulation). Also reports decode-only throughput, the accuracy on the 
 compressed) frames, and the peak resident memory for a short and a 3x longer stream (streaming:
 memory must not grow with the length). Writes ``bench/results/tracking.md``.
 
-Usage: ``python bench/bench_tracking.py [--frames 150] [--repeats 3]``. Target: >= 100 pairs/s.
+Usage: ``python bench/bench_tracking.py [--frames 150] [--repeats 3]``. Targets: >= 100 pairs/s, and
+tracking time <= 4 x decoding time (both measured in the same run, wall clock and CPU).
 ``--scenes arm`` instead runs the forearm scenes (:mod:`capture.arm_scene`: forearm to the border,
 opening fingers, skin-toned room, white-balance drift, toed-in wide-baseline rigs, late entry, an
 occluder) written as MJPG AVI and MPEG-4 (mp4v) MP4, and writes ``bench/results/tracking_arm.md``
@@ -57,18 +58,21 @@ def write_videos(scene: HandScene, folder: Path, loops: int = 1) -> tuple[Path, 
     return paths
 
 
-def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[float, float, float, object]:
-    """(tracking pairs/s wall-clock, decode-only pairs/s, tracking pairs per CPU-second, result)."""
-    best, best_dec, best_cpu, res = np.inf, np.inf, np.inf, None
+def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[dict[str, float], object]:
+    """Best-of-``repeats`` per-pair times (s) of decoding both videos and of tracking them, wall
+    clock and CPU (this process), measured back to back in the same run; and the last result."""
+    best = {"dec_wall": np.inf, "dec_cpu": np.inf, "trk_wall": np.inf, "trk_cpu": np.inf}
+    res = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
-        best_dec = min(best_dec, (time.perf_counter() - t0) / n)
+        best["dec_wall"] = min(best["dec_wall"], (time.perf_counter() - t0) / n)
+        best["dec_cpu"] = min(best["dec_cpu"], (time.process_time() - c0) / n)
         t0, c0 = time.perf_counter(), time.process_time()
         res = track_stereo(StereoSource(open_source(left), open_source(right)), rig)
-        best = min(best, (time.perf_counter() - t0) / res.n_frames)
-        best_cpu = min(best_cpu, (time.process_time() - c0) / res.n_frames)
-    return 1.0 / best, 1.0 / best_dec, 1.0 / best_cpu, res
+        best["trk_wall"] = min(best["trk_wall"], (time.perf_counter() - t0) / res.n_frames)
+        best["trk_cpu"] = min(best["trk_cpu"], (time.process_time() - c0) / res.n_frames)
+    return best, res
 
 
 def peak_rss_mb(left: Path, right: Path, rig_seed: int) -> float:
@@ -103,19 +107,20 @@ def main() -> int:
                                         n_frames=args.frames, monochrome=mono, seed=7))
         with tempfile.TemporaryDirectory() as tmp:
             left, right = write_videos(sc, Path(tmp))
-            pps, dps, cps, res = time_tracking(left, right, rig, args.repeats)
+            tm, res = time_tracking(left, right, rig, args.repeats)
             tj = res.trajectory
             e = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
             rms = 1000 * float(np.sqrt(np.nanmean(e[tj.valid] ** 2)))
-            rows.append((name, args.frames, pps, dps, cps, 100 * tj.n_valid / len(tj), rms))
+            rows.append((name, args.frames, tm, 100 * tj.n_valid / len(tj), rms))
             m1 = peak_rss_mb(left, right, 0)
         with tempfile.TemporaryDirectory() as tmp:
             left3, right3 = write_videos(sc, Path(tmp), loops=3)
             m3 = peak_rss_mb(left3, right3, 0)
         mem_rows.append((name, args.frames, m1, 3 * args.frames, m3))
-        print(f"{name}: {pps:.0f} pairs/s tracking (decode only {dps:.0f} pairs/s), "
-              f"{cps:.0f} pairs per CPU-s, {rows[-1][5]:.1f}% tracked, RMS {rms:.2f} mm; "
-              f"peak RSS {m1:.0f} MB / {m3:.0f} MB")
+        print(f"{name}: tracking {1 / tm['trk_wall']:.0f} pairs/s wall, {1 / tm['trk_cpu']:.0f} per CPU-s; "
+              f"decoding {1 / tm['dec_wall']:.0f} pairs/s wall, {1 / tm['dec_cpu']:.0f} per CPU-s; "
+              f"ratio {tm['trk_wall'] / tm['dec_wall']:.1f} wall, {tm['trk_cpu'] / tm['dec_cpu']:.1f} CPU; "
+              f"{rows[-1][3]:.1f}% tracked, RMS {rms:.2f} mm; peak RSS {m1:.0f} MB / {m3:.0f} MB")
     lines = [
         "# Tracking throughput (`bench/bench_tracking.py`)",
         "",
@@ -128,14 +133,19 @@ def main() -> int:
         "files (quality 95). Timing includes FFmpeg decoding of both streams, automatic "
         "initialisation, CamShift in both views, epipolar check and triangulation.",
         "",
-        "| scene | pairs | tracking, wall clock (pairs/s) | decoding only (pairs/s) | "
-        "tracking per CPU-second "
-        "(pairs) | tracked | 3-D RMS on decoded frames (mm) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| scene | pairs | tracking, wall (pairs/s) | tracking, per CPU-s | decoding, wall (pairs/s) | "
+        "decoding, per CPU-s | tracking / decoding time, wall | tracking / decoding, CPU | tracked | "
+        "3-D RMS on decoded frames (mm) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, n, pps, dps, cps, trk, rms in rows:
-        lines.append(f"| {name} | {n} | {pps:.0f} | {dps:.0f} | {cps:.0f} | {trk:.1f} % | {rms:.2f} |")
-    lines += ["", "Target: >= 100 pairs/s (4x the 25 fps source rate). Decoding runs in one prefetch thread "
+    for name, n, tm, trk, rms in rows:
+        lines.append(f"| {name} | {n} | {1 / tm['trk_wall']:.0f} | {1 / tm['trk_cpu']:.0f} | "
+                     f"{1 / tm['dec_wall']:.0f} | {1 / tm['dec_cpu']:.0f} | "
+                     f"{tm['trk_wall'] / tm['dec_wall']:.1f} | {tm['trk_cpu'] / tm['dec_cpu']:.1f} | "
+                     f"{trk:.1f} % | {rms:.2f} |")
+    lines += ["", "Targets: >= 100 pairs/s (4x the 25 fps source rate); tracking time <= 4 x the time to "
+              "decode both videos (issue 12; decoding is measured in the same run, just before). "
+              "Decoding runs in one prefetch thread "
               "per stream (OpenCV releases the GIL), so wall-clock throughput can exceed the "
               "per-CPU-second figure on an idle multi-core machine; on a loaded shared machine it "
               "falls below it.", "",

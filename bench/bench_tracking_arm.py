@@ -53,12 +53,12 @@ def _write(frames: list, folder: Path, codec: str, mono: bool) -> tuple[Path, Pa
 
 
 def _measure(sc: ArmScene, left: Path, right: Path) -> dict[str, float]:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
-    t_dec = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t_dec, c_dec = time.perf_counter() - t0, time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
     res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig)
-    t_trk = time.perf_counter() - t0
+    t_trk, c_trk = time.perf_counter() - t0, time.process_time() - c0
     tj = res.trajectory
     ok = np.all(np.isfinite(tj.xyz), axis=1)
     vis = sc.visible.all(axis=1)
@@ -72,6 +72,7 @@ def _measure(sc: ArmScene, left: Path, right: Path) -> dict[str, float]:
     return {"pairs": n, "visible": int(vis.sum()), "tracked": float(ok[vis].mean()) if vis.any() else np.nan,
             "rms_mm": 1000 * float(np.sqrt(np.mean(err[good] ** 2))) if good.any() else np.nan,
             "hidden_nan": bool(not ok[sc.truth.hidden].any()), "back": back, "ratio": t_trk / t_dec,
+            "ratio_cpu": c_trk / c_dec,
             "init": res.init_frame}
 
 
@@ -98,17 +99,19 @@ def run_arm_scenes(n: int) -> int:
         "opening and closing; lighting flicker, white-balance and exposure drift, noise; one "
         "skin-coloured distractor; an occluding card for 4 frames at 70 % of the sequence. Truth: the "
         "3-D palm centre. Automatic initialisation (no ROI). Videos written by OpenCV's bundled FFmpeg: "
-        "MJPG (AVI) and MPEG-4 Part 2 (`mp4v`, MP4); it cannot write H.264 here (its only H.264 "
-        "encoder is `h264_v4l2m2m`, which fails to open), so H.264 input is not exercised.", "",
+        "MJPG (AVI) and MPEG-4 Part 2 (`mp4v`, MP4); it cannot write H.264 here (no usable H.264 "
+        "encoder: avc1/H264/X264 fail to open in .mp4/.mkv/.avi, see docs/capture.md), so H.264 "
+        "input is not exercised. Decoding both videos and tracking them are timed back to back in "
+        "the same run (wall clock and this process's CPU time).", "",
         "| scene | codec | pairs | visible in both | tracked of visible | 3-D RMS, tracked (mm) | "
-        "hidden NaN | frames to come back after the card | tracking time / decoding time | "
-        "hand found at frame |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "hidden NaN | frames to come back after the card | tracking time / decoding time, wall | "
+        "same, CPU | hand found at frame |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, codec, m in rows:
         lines.append(f"| {name} | {codec} | {m['pairs']} | {m['visible']} | {100 * m['tracked']:.0f} % | "
                      f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['back']:.0f} | "
-                     f"{m['ratio']:.1f} | {m['init']} |")
+                     f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['init']} |")
     lines += ["", "Targets (issue 12): <= 3 mm colour, <= 5 mm grey, >= 98 % of visible frames tracked, "
               "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.", ""]
     atomic_write_text(ROOT / "bench" / "results" / "tracking_arm.md", "\n".join(lines))
