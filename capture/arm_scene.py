@@ -141,15 +141,6 @@ class ArmScene(HandScene):
         ph = 2 * np.pi * t
         return self._face @ _rot(2, 0.2 * np.sin(0.5 * ph)) @ _rot(0, 0.15 * np.sin(0.3 * ph))
 
-    def _ellipsoid(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        cfg = self.config
-        c = self._centre(np.array([t]))[0]
-        ax = np.asarray(cfg.hand_axes, dtype=np.float64)
-        ph = 2 * np.pi * t
-        ax = ax * (1.0 + cfg.deform * np.sin([0.7 * ph, 0.9 * ph + 1.0, 1.1 * ph + 2.0]))
-        R = self._hand_rotation(t)
-        return c, R @ np.diag(1.0 / ax ** 2) @ R.T
-
     def _limbs(self, t: float) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
         """Forearm axis points (M, 3), their radii (M,), finger (base, tip) pairs; world frame."""
         a, c = self.arm, self._centre(np.array([t]))[0]

@@ -210,8 +210,13 @@ class HandScene:
         ax = np.asarray(cfg.hand_axes, dtype=np.float64)
         ph = 2 * np.pi * t
         ax = ax * (1.0 + cfg.deform * np.sin([0.7 * ph, 0.9 * ph + 1.0, 1.1 * ph + 2.0]))
-        R = _rot(2, 0.35 * np.sin(0.5 * ph)) @ _rot(0, 0.25 + 0.2 * np.sin(0.3 * ph)) @ _rot(1, 0.3)
+        R = self._hand_rotation(t)
         return c, R @ np.diag(1.0 / ax ** 2) @ R.T
+
+    def _hand_rotation(self, t: float) -> np.ndarray:
+        """(3, 3) orientation of the hand ellipsoid at time t (world frame; a slow wobble)."""
+        ph = 2 * np.pi * t
+        return _rot(2, 0.35 * np.sin(0.5 * ph)) @ _rot(0, 0.25 + 0.2 * np.sin(0.3 * ph)) @ _rot(1, 0.3)
 
     # --- backgrounds ----------------------------------------------------------------------
     def _background(self, view: int, rng: np.random.Generator, uv: np.ndarray) -> np.ndarray:
