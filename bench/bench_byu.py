@@ -108,7 +108,8 @@ def ball_section(rig_path: Path, rig: object, tmp: Path) -> list[str]:
         along.append("")
     lines += ["", "Target (issue 12): the ball tracked on every frame where it is in both views, depths "
               "agreeing within 5 % (median). Z_size = f D / d per camera (D = 2.9 in, d = the minor axis "
-              "of the ellipse fitted to the ball's outline at half its local contrast, undistorted px); "
+              "of the ellipse, or the diameter of the circle, fitted to the ball's outline at half its rim "
+              "contrast on the strong side, undistorted px; docs/capture.md); "
               "Z_tri = depth of the triangulated point in that camera's frame. The parabola residual is "
               "the RMS over x, y, z of a quadratic in time fitted per axis (a thrown ball follows "
               "ballistics; the ball is about 2.9 in across).", ""]

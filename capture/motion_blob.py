@@ -353,13 +353,25 @@ class BlobDetector:
         keep = np.abs(radius - med) <= max(0.25 * med, 1.0)
         if np.count_nonzero(keep) < n_theta // 2:
             return blob
+        # a lit sphere's shaded limb fades into the background, so half its contrast lies inside the
+        # silhouette there: use the rays whose rim contrast is at least 0.6 x the strong side's
+        con = (plateau - bg)[ok]
+        keep &= con >= 0.6 * np.percentile(con[keep], 90)
+        if np.count_nonzero(keep) < 6:
+            return blob
         ang = 2.0 * np.pi * i[keep] / n_theta
         rk = radius[keep]
         pts = np.column_stack([centre[0] + rk * np.cos(ang), centre[1] + rk * np.sin(ang)])
-        und = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.camera.K, self.camera.dist, P=self.camera.K)
-        _, (ea, eb), _ = cv2.fitEllipse(und.astype(np.float32))
-        (cx, cy), _, _ = cv2.fitEllipse(pts.astype(np.float32))
-        minor, major = min(ea, eb), max(ea, eb)
+        und = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.camera.K, self.camera.dist,
+                                  P=self.camera.K).reshape(-1, 2)
+        if np.count_nonzero(keep) >= 0.85 * n_theta:
+            _, (ea, eb), _ = cv2.fitEllipse(und.astype(np.float32))
+            (cx, cy), _, _ = cv2.fitEllipse(pts.astype(np.float32))
+            minor, major = min(ea, eb), max(ea, eb)
+        else:                                     # an arc: a circle (algebraic least squares)
+            (cx, cy), _ = _fit_circle(pts)
+            _, r_und = _fit_circle(und)
+            minor = major = ea = eb = 2.0 * r_und
         if not minor > 0 or major / minor > self.cfg.max_aspect:
             return blob
         return Blob(centre=np.array([cx, cy]), diameter=float(minor), length=float(major),
@@ -389,3 +401,12 @@ class BlobDetector:
         return Blob(centre=np.array([cx + offset[0], cy + offset[1]]), diameter=float(minor),
                     length=float(major), area=area, circularity=float(min(circ, 1.0)), contrast=contrast,
                     score=float(min(circ, 1.0) * min(fill, 1.0)))
+
+
+def _fit_circle(pts: np.ndarray) -> tuple[tuple[float, float], float]:
+    """Least-squares circle through (N, 2) points (Kasa's algebraic fit): (centre, radius)."""
+    x, y = pts[:, 0], pts[:, 1]
+    a = np.column_stack([x, y, np.ones_like(x)])
+    (c0, c1, c2), *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
+    cx, cy = 0.5 * c0, 0.5 * c1
+    return (float(cx), float(cy)), float(np.sqrt(max(c2 + cx * cx + cy * cy, 0.0)))

@@ -72,6 +72,39 @@ def test_static_and_elongated_blobs_are_rejected() -> None:
     assert len(found) == 1 and np.hypot(*(found[0].centre - (250, 60))) < 0.5
 
 
+def _sphere(rng: np.random.Generator, centre: tuple[float, float], diameter: float,
+            light: tuple[float, float, float]) -> np.ndarray:
+    """A Lambertian sphere on a flat background whose shadow side and limb fade into the background
+    (ambient = background = 30 grey levels, +40 where lit), 8x supersampled, blurred, noisy."""
+    s = 8
+    y, x = np.mgrid[0:SIZE[1] * s, 0:SIZE[0] * s]
+    dx = ((x + 0.5) / s - 0.5 - centre[0]) / (diameter / 2)
+    dy = ((y + 0.5) / s - 0.5 - centre[1]) / (diameter / 2)
+    rho2 = dx * dx + dy * dy
+    lv = np.asarray(light, dtype=np.float64) / np.linalg.norm(light)
+    shade = np.clip(dx * lv[0] + dy * lv[1] + np.sqrt(np.clip(1 - rho2, 0, 1)) * lv[2], 0, None)
+    big = np.where(rho2 < 1, 30.0 + 40.0 * shade, 30.0)
+    img = cv2.GaussianBlur(cv2.resize(big, SIZE, interpolation=cv2.INTER_AREA), (0, 0), 0.8)
+    return np.clip(np.round(img + rng.normal(0, 1.5, img.shape)), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("light", [(0, 0, 1), (1, 0, 1), (1, -1, 1)])
+@pytest.mark.parametrize("d", [10.0, 20.0, 50.0])
+def test_shaded_sphere_is_measured_at_most_a_few_px_small(d: float, light: tuple) -> None:
+    # A lit sphere's limb fades to the background, so no threshold sees its silhouette: measured
+    # -2 .. -5 px for 10-20 px spheres and front-lit ones, up to -8.5 px for a side-lit 50 px one
+    # (the BYU ball is 2-3.5 px short, docs/capture.md); without the strong-side rays a side-lit
+    # 50 px sphere came out 14-18 px small.
+    rng = np.random.default_rng(3)
+    bg = np.full((SIZE[1], SIZE[0]), 30.0)
+    frames = [np.clip(np.round(bg + rng.normal(0, 1.5, bg.shape)), 0, 255).astype(np.uint8) for _ in range(5)]
+    det = BlobDetector(CAM, median_background(frames), BlobConfig(bg_frames=5))
+    det.detect(frames[-1])
+    blobs = det.detect(_sphere(rng, (150.3, 110.6), d, light))
+    assert blobs
+    assert -max(5.5, 0.2 * d) < blobs[0].diameter - d < 0.0
+
+
 def test_size_depth_of_an_exact_ball_is_zero() -> None:
     rig = make_tm765_rig()
     t = np.arange(6) / 30.0
