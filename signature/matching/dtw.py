@@ -108,6 +108,8 @@ def as_sequence(x: np.ndarray, name: str) -> np.ndarray:
         raise InputError(f"{name}: expected a (N, C) array, got shape {arr.shape}")
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise InputError(f"{name}: empty sequence (shape {arr.shape})")
+    if np.isfinite(arr).all():  # the common case: one pass, nothing else to check
+        return np.ascontiguousarray(arr)
     if np.isinf(arr).any():
         raise InputError(f"{name}: contains infinite values")
     empty = np.isnan(arr).all(axis=1)
@@ -207,7 +209,8 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
         step: ``"symmetric2"`` (default) or ``"symmetric1"``.
         window: Sakoe–Chiba half-width in samples of ``b`` around the rescaled diagonal, or None.
         open_begin, open_end: subsequence mode (``a`` the partial query, ``b`` the reference).
-        return_path: also backtrack the warping path (memory: one byte per band cell).
+        return_path: also return the warping path. Memory: one byte per band cell (also
+            without the path, which gives the path length), except with both ends open.
         metric: ``"l2"`` (default), ``"l1"`` or ``"sqeuclidean"``.
         weights: (C,) non-negative channel weights (default all 1).
 
@@ -217,12 +220,16 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
     """
     a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     p_n, q_n = a.shape[0], b.shape[0]
-    if return_path:
+    # The path (and from it the path length and start) comes from step codes stored by the
+    # value kernel, one byte per band cell; only with both ends open does the kernel track the
+    # start and length per cell instead, because the end is chosen by the matched span.
+    track = bool(open_begin and open_end)
+    store = return_path or not track
+    if store:
         widths = hi - lo + 1
         offs = np.zeros(p_n, np.int64)
         np.cumsum(widths[:-1], out=offs[1:])
         dirs = np.empty(int(widths.sum()), np.int8)
-        track = bool(open_begin and open_end)
         u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
                                                 bool(open_end), np.inf, True, dirs, offs, track,
                                                 _NO_TAIL)
@@ -233,10 +240,12 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
     if not np.isfinite(u):
         raise InputError("no finite-cost DTW alignment (samples share no finite channel)")
     path = None
-    if return_path:
+    if store:
         path = backtrack(dirs, offs, lo, p_n, int(j_end))
         length = path.shape[0]
         j_start = int(path[0, 1])
+        if not return_path:
+            path = None
     span = (int(j_end) - int(j_start) + 1) if (open_begin or open_end) else q_n
     denom = p_n + span
     normalized = u / denom if sym2 else u / length

@@ -25,13 +25,16 @@ import numpy as np
 
 
 @nb.njit(cache=True, fastmath=False, inline="always")
-def row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cover - compiled
+def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cover - compiled
     """Local costs of row ``i``: ``out[j] = d(i, j)`` for j in j0..j1.
 
     Parameters
     ----------
-    a, b : ndarray, shape (P, C) and (Q, C)
-        The sequences (float64, C-contiguous).
+    a : ndarray, shape (P, C)
+        The first sequence (float64, C-contiguous).
+    bt : ndarray, shape (C, Q)
+        The second sequence *transposed* (channel-major, C-contiguous: :func:`transposed`), so
+        that the loop over j reads each channel with unit stride and vectorises.
     i, j0, j1 : int
         Row of ``a`` and the inclusive column range of ``b``.
     w : ndarray, shape (C,)
@@ -45,66 +48,97 @@ def row_costs(a, b, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cov
         Receives the costs (units of the sequences, squared for metric 2).
     """
     c_n = a.shape[1]
+    # Views from j0 and loops from 0: the indices are then provably non-negative, numba drops its
+    # negative-index wraparound and LLVM vectorises the loops (about 6x faster than indexing
+    # from j0 = lo[i], an unknown sign).
+    n = j1 - j0 + 1
+    o = out[j0:j1 + 1]
     if not has_nan:
         if metric == 1 and c_n == 4:
             a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
             w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            for j in range(j0, j1 + 1):
-                out[j] = (w0 * abs(a0 - b[j, 0]) + w1 * abs(a1 - b[j, 1]) + w2 * abs(a2 - b[j, 2])
-                          + w3 * abs(a3 - b[j, 3]))
+            b0, b1, b2, b3 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1], bt[3, j0:j1 + 1]
+            for j in range(n):
+                o[j] = (w0 * abs(a0 - b0[j]) + w1 * abs(a1 - b1[j]) + w2 * abs(a2 - b2[j])
+                        + w3 * abs(a3 - b3[j]))
         elif metric == 1:
-            for j in range(j0, j1 + 1):
-                acc = 0.0
-                for c in range(c_n):
-                    acc += w[c] * abs(a[i, c] - b[j, c])
-                out[j] = acc
-        elif c_n == 4:  # the signature case, unrolled so that the loop over j vectorises
+            for j in range(n):
+                o[j] = 0.0
+            for c in range(c_n):
+                ac = a[i, c]
+                wc = w[c]
+                bc = bt[c, j0:j1 + 1]
+                for j in range(n):
+                    o[j] += wc * abs(ac - bc[j])
+        elif c_n == 4:  # the signature case, unrolled: one unit-stride pass over j
             a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
             w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            for j in range(j0, j1 + 1):
-                d0 = a0 - b[j, 0]
-                d1 = a1 - b[j, 1]
-                d2 = a2 - b[j, 2]
-                d3 = a3 - b[j, 3]
-                out[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2 + w3 * d3 * d3
+            b0, b1, b2, b3 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1], bt[3, j0:j1 + 1]
+            for j in range(n):
+                d0 = a0 - b0[j]
+                d1 = a1 - b1[j]
+                d2 = a2 - b2[j]
+                d3 = a3 - b3[j]
+                o[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2 + w3 * d3 * d3
         elif c_n == 3:  # positions
             a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
             w0, w1, w2 = w[0], w[1], w[2]
-            for j in range(j0, j1 + 1):
-                d0 = a0 - b[j, 0]
-                d1 = a1 - b[j, 1]
-                d2 = a2 - b[j, 2]
-                out[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2
-        else:
-            for j in range(j0, j1 + 1):
-                acc = 0.0
-                for c in range(c_n):
-                    diff = a[i, c] - b[j, c]
-                    acc += w[c] * diff * diff
-                out[j] = acc
+            b0, b1, b2 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1]
+            for j in range(n):
+                d0 = a0 - b0[j]
+                d1 = a1 - b1[j]
+                d2 = a2 - b2[j]
+                o[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2
+        else:  # channel by channel: the same sum, in the same order, as the unrolled cases
+            for j in range(n):
+                o[j] = 0.0
+            for c in range(c_n):
+                ac = a[i, c]
+                wc = w[c]
+                bc = bt[c, j0:j1 + 1]
+                for j in range(n):
+                    diff = ac - bc[j]
+                    o[j] += wc * diff * diff
         if metric == 0:
-            for j in range(j0, j1 + 1):
-                out[j] = math.sqrt(out[j])
+            for j in range(n):
+                o[j] = math.sqrt(o[j])
         return
     for j in range(j0, j1 + 1):
-        acc = 0.0
-        wu = 0.0
-        for c in range(c_n):
-            x = a[i, c]
-            y = b[j, c]
-            if math.isnan(x) or math.isnan(y):
-                continue
-            wu += w[c]
-            diff = x - y
-            if metric == 1:
-                acc += w[c] * abs(diff)
-            else:
-                acc += w[c] * diff * diff
-        if wu <= 0.0:
-            out[j] = np.inf
+        out[j] = cell_cost(a, i, bt, j, w, wsum, metric)
+
+
+@nb.njit(cache=True, fastmath=False, inline="always")
+def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
+    """d(i, j) of one cell with NaN channels dropped and the weights renormalised (``inf`` when
+    the samples share no finite channel); ``bt`` is the second sequence transposed (C, Q)."""
+    acc = 0.0
+    wu = 0.0
+    for c in range(a.shape[1]):
+        x = a[i, c]
+        y = bt[c, j]
+        if math.isnan(x) or math.isnan(y):
             continue
-        acc *= wsum / wu
-        out[j] = math.sqrt(acc) if metric == 0 else acc
+        wu += w[c]
+        diff = x - y
+        if metric == 1:
+            acc += w[c] * abs(diff)
+        else:
+            acc += w[c] * diff * diff
+    if wu <= 0.0:
+        return np.inf
+    acc *= wsum / wu
+    return math.sqrt(acc) if metric == 0 else acc
+
+
+@nb.njit(cache=True, inline="always")
+def transposed(b):  # pragma: no cover - compiled
+    """(C, Q) C-contiguous copy of ``b`` (Q, C): channel-major, for :func:`row_costs`."""
+    q_n, c_n = b.shape
+    bt = np.empty((c_n, q_n))
+    for j in range(q_n):
+        for c in range(c_n):
+            bt[c, j] = b[j, c]
+    return bt
 
 
 @nb.njit(cache=True, inline="always")
@@ -143,7 +177,11 @@ def _first_row(cur, dbuf, lo0, hi0, wd, open_begin, store, dirs, track, cur_st, 
 
 @nb.njit(cache=True, inline="always")
 def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
-    """One row of the recursion, values only (branch-free minima); returns the row minimum."""
+    """One row of the recursion, values only (branch-free minima); returns the row minimum.
+
+    Cells lo_i+1..hi_i are read through views indexed from 0 (no negative-index wraparound;
+    see :func:`row_costs`).
+    """
     d = dbuf[lo_i]
     best = prev[lo_i] + d
     if lo_i > 0:
@@ -151,27 +189,59 @@ def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
     cur[lo_i] = best
     left = best
     rmin = best
-    j = lo_i + 1
+    n = hi_i - lo_i
+    pm = prev[lo_i:hi_i]  # D(i−1, j−1) for j = lo_i+1 .. hi_i
+    pc = prev[lo_i + 1:hi_i + 1]  # D(i−1, j)
+    dv = dbuf[lo_i + 1:hi_i + 1]
+    cv = cur[lo_i + 1:hi_i + 1]
+    k = 0
     # two cells per step: the second one's horizontal candidate left + (d1 + d2) does not wait
     # for the first cell, which halves the latency of the sequential chain through ``left``
-    while j < hi_i:
-        d1 = dbuf[j]
-        d2 = dbuf[j + 1]
-        c1 = min(prev[j - 1] + wd * d1, prev[j] + d1)
-        c2 = min(prev[j] + wd * d2, prev[j + 1] + d2)
+    while k + 1 < n:
+        d1 = dv[k]
+        d2 = dv[k + 1]
+        c1 = min(pm[k] + wd * d1, pc[k] + d1)
+        c2 = min(pm[k + 1] + wd * d2, pc[k + 1] + d2)
         b1 = min(c1, left + d1)
         b2 = min(min(c2, c1 + d2), left + (d1 + d2))
-        cur[j] = b1
-        cur[j + 1] = b2
+        cv[k] = b1
+        cv[k + 1] = b2
         left = b2
         rmin = min(rmin, min(b1, b2))
-        j += 2
-    if j == hi_i:
-        d = dbuf[j]
-        best = min(min(prev[j - 1] + wd * d, prev[j] + d), left + d)
-        cur[j] = best
+        k += 2
+    if k < n:
+        d = dv[k]
+        best = min(min(pm[k] + wd * d, pc[k] + d), left + d)
+        cv[k] = best
         rmin = min(rmin, best)
     return rmin
+
+
+@nb.njit(cache=True, inline="always")
+def _dirs_row(prev, cur, dbuf, lo_i, hi_i, wd, dirs, off):  # pragma: no cover - compiled
+    """Step codes of a row already computed by :func:`_lean_row`, written to ``dirs[off + j − lo_i]``.
+
+    The candidates are recomputed from the finished rows (no sequential dependency, so the loop
+    vectorises) and the code is the first strict minimum in the order diagonal, vertical,
+    horizontal (3 when every candidate is infinite), as in :func:`_full_row`.
+    """
+    inf = np.inf
+    d = dbuf[lo_i]
+    diag = prev[lo_i - 1] + wd * d if lo_i > 0 else inf
+    vert = prev[lo_i] + d
+    dirs[off] = 1 if vert < diag else (0 if diag < inf else 3)
+    n = hi_i - lo_i
+    pm = prev[lo_i:hi_i]
+    pc = prev[lo_i + 1:hi_i + 1]
+    cm = cur[lo_i:hi_i]
+    dv = dbuf[lo_i + 1:hi_i + 1]
+    dd = dirs[off + 1:off + 1 + n]
+    for k in range(n):
+        d = dv[k]
+        diag = pm[k] + wd * d
+        vert = pc[k] + d
+        horiz = cm[k] + d
+        dd[k] = 2 if horiz < min(diag, vert) else (1 if vert < diag else (0 if diag < inf else 3))
 
 
 @nb.njit(cache=True, inline="always")
@@ -272,6 +342,7 @@ def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
     p_n = a.shape[0]
     q_n = b.shape[0]
     has_nan = _any_nan(a) or _any_nan(b)
+    bt = transposed(b)
     wsum = 0.0
     for c in range(w.shape[0]):
         wsum += w[c]
@@ -287,7 +358,7 @@ def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
     cur_ln = np.zeros(n_tr, np.int64)
     use_tail = tail.shape[0] > p_n
 
-    row_costs(a, b, 0, lo[0], hi[0], w, wsum, metric, has_nan, dbuf)
+    row_costs(a, bt, 0, lo[0], hi[0], w, wsum, metric, has_nan, dbuf)
     rmin = _first_row(cur, dbuf, lo[0], hi[0], wd, open_begin, store, dirs, track, cur_st, cur_ln)
     if rmin == inf or rmin + (tail[1] if use_tail else 0.0) >= cutoff:
         return inf, -1, -1, 0
@@ -299,9 +370,11 @@ def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
         if i >= 2:  # clear the stale cells (row i−2) of the new current row
             for j in range(lo[i - 2], hi[i - 2] + 1):
                 cur[j] = inf
-        row_costs(a, b, i, lo[i], hi[i], w, wsum, metric, has_nan, dbuf)
-        if not store and not track:
+        row_costs(a, bt, i, lo[i], hi[i], w, wsum, metric, has_nan, dbuf)
+        if not track:
             rmin = _lean_row(prev, cur, dbuf, lo[i], hi[i], wd)
+            if store:
+                _dirs_row(prev, cur, dbuf, lo[i], hi[i], wd, dirs, offs[i])
         else:
             rmin = _full_row(prev, cur, dbuf, lo[i], hi[i], wd, store, dirs, offs[i] if store else 0,
                              track, prev_st, cur_st, prev_ln, cur_ln)

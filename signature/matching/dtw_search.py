@@ -31,7 +31,7 @@ import numba as nb
 import numpy as np
 from trajsig.signature.errors import InputError
 from trajsig.signature.matching.dtw import as_sequence, channel_weights, step_metric_codes
-from trajsig.signature.matching.dtw_kernels import band_nb, dtw_kernel, row_costs
+from trajsig.signature.matching.dtw_kernels import band_nb, cell_cost, dtw_kernel
 
 RANKS = ("ubar", "u")
 
@@ -192,19 +192,14 @@ def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - c
     wsum = 0.0
     for c in range(w.shape[0]):
         wsum += w[c]
-    has_nan = True  # the NaN-aware cost is exact for finite inputs too
     wd = 2.0 if sym2 else 1.0
-    buf = np.empty(1)
     out = np.empty(n_t)
     for k in range(n_t):
-        t = data[offsets[k]:offsets[k + 1]]
-        q_n = t.shape[0]
-        row_costs(q, t, 0, 0, 0, w, wsum, metric, has_nan, buf)
-        v = wd * buf[0]
+        tt = data[offsets[k]:offsets[k + 1]].T  # (C, Q) view: cell_cost reads tt[c, j]
+        q_n = tt.shape[1]
+        v = wd * cell_cost(q, 0, tt, 0, w, wsum, metric)
         if p_n > 1 or q_n > 1:
-            t_last = data[offsets[k + 1] - 1:offsets[k + 1]]
-            row_costs(q, t_last, p_n - 1, 0, 0, w, wsum, metric, has_nan, buf)
-            v += buf[0]
+            v += cell_cost(q, p_n - 1, tt, q_n - 1, w, wsum, metric)
         out[k] = v
     return out
 
