@@ -306,7 +306,7 @@ def _end_cell(cur, cur_st, lo_last, hi_last, p_n, q_n, open_end, track):  # prag
     return u, j_end
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(cache=True, fastmath=False, nogil=True)
 def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
                store, dirs, offs, track, tail):  # pragma: no cover - compiled
     """Accumulated-cost recursion over the band rows ``lo[i]..hi[i]``.
@@ -388,7 +388,7 @@ def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
     return u, j_end, 0, 0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def backtrack(dirs, offs, lo, p_n, j_end):  # pragma: no cover - compiled
     """Warping path (L, 2) int64 of (i, j) from the start cell to (p_n − 1, j_end), read from the
     step codes stored by :func:`dtw_kernel`."""

@@ -50,6 +50,9 @@ class TemplateSet:
     offsets: np.ndarray
     labels: tuple[str, ...] | None = None
     _buf: np.ndarray | None = field(default=None, repr=False)  # writeable owner of ``data``
+    _envelopes: dict = field(default_factory=dict, repr=False, compare=False)
+    """Template envelopes per (query length, window) (:func:`template_envelopes`), at most
+    :data:`ENVELOPE_CACHE` entries."""
 
     @property
     def buffer(self) -> np.ndarray:
@@ -184,7 +187,7 @@ def _transpose_band(lo, hi, q_n, ilo, ihi):  # pragma: no cover - compiled
         ihi[j] = b
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - compiled
     """LB_Kim-style bound: w₀ d(0, 0) + d(P−1, Q−1), both cells being on every path."""
     n_t = offsets.shape[0] - 1
@@ -204,9 +207,154 @@ def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - c
     return out
 
 
+@nb.njit(cache=True, nogil=True)
+def _envelope(t, lo, hi, env_lo, env_hi, nan_pref, dq_min, dq_max):  # pragma: no cover - compiled
+    """``env_lo[i, c]``, ``env_hi[i, c]``: min and max of ``t[lo[i]..hi[i], c]`` for i < len(lo)
+    (monotone deques, O(len(t) + len(lo)) per channel), or (−inf, +inf) where that window holds
+    a NaN — a box that costs nothing, as the NaN-renormalised DTW cost requires.
+
+    ``nan_pref`` (≥ len(t)+1), ``dq_min``, ``dq_max`` (≥ len(t)) are scratch.
+    """
+    p_n = lo.shape[0]
+    q_n, c_n = t.shape
+    nan_pref[0] = 0
+    for c in range(c_n):
+        for j in range(q_n):
+            nan_pref[j + 1] = nan_pref[j] + (1 if math.isnan(t[j, c]) else 0)
+        h0 = 0
+        t0 = 0
+        h1 = 0
+        t1 = 0
+        nxt = 0
+        for i in range(p_n):
+            while nxt <= hi[i]:
+                v = t[nxt, c]
+                if not math.isnan(v):
+                    while t0 > h0 and t[dq_min[t0 - 1], c] >= v:
+                        t0 -= 1
+                    dq_min[t0] = nxt
+                    t0 += 1
+                    while t1 > h1 and t[dq_max[t1 - 1], c] <= v:
+                        t1 -= 1
+                    dq_max[t1] = nxt
+                    t1 += 1
+                nxt += 1
+            while h0 < t0 and dq_min[h0] < lo[i]:
+                h0 += 1
+            while h1 < t1 and dq_max[h1] < lo[i]:
+                h1 += 1
+            if nan_pref[hi[i] + 1] - nan_pref[lo[i]] > 0 or h0 >= t0:
+                env_lo[i, c] = -np.inf
+                env_hi[i, c] = np.inf
+            else:
+                env_lo[i, c] = t[dq_min[h0], c]
+                env_hi[i, c] = t[dq_max[h1], c]
+
+
+@nb.njit(cache=True, nogil=True)
+def _box_cost(x, env_lo, env_hi, w, metric):  # pragma: no cover - compiled
+    """Σ_i of the cost from x_i to the box [env_lo[i], env_hi[i]] (channels where x_i is NaN or
+    the box is unbounded cost 0), with the arithmetic of :func:`_env_bound`."""
+    p_n, c_n = x.shape
+    total = 0.0
+    for i in range(p_n):
+        acc = 0.0
+        for c in range(c_n):
+            v = x[i, c]
+            d = 0.0
+            if v < env_lo[i, c]:
+                d = env_lo[i, c] - v
+            elif v > env_hi[i, c]:
+                d = v - env_hi[i, c]
+            acc += w[c] * (d if metric == 1 else d * d)
+        total += math.sqrt(acc) if metric == 0 else acc
+    return total
+
+
+@nb.njit(cache=True, nogil=True)
+def template_envelopes(data, offsets, p_n, r):  # pragma: no cover - compiled
+    """Envelopes of every template over the Sakoe–Chiba band rows of a query of ``p_n`` samples:
+    (lo, hi), each (K·p_n, C), rows k·p_n … (k+1)·p_n − 1 for template k (:func:`_envelope`)."""
+    n_t = offsets.shape[0] - 1
+    c_n = data.shape[1]
+    m = 1
+    for k in range(n_t):
+        m = max(m, offsets[k + 1] - offsets[k])
+    env_lo = np.empty((n_t * p_n, c_n))
+    env_hi = np.empty((n_t * p_n, c_n))
+    lo = np.empty(p_n, np.int64)
+    hi = np.empty(p_n, np.int64)
+    nan_pref = np.empty(m + 1, np.int64)
+    dq_min = np.empty(m, np.int64)
+    dq_max = np.empty(m, np.int64)
+    for k in range(n_t):
+        t = data[offsets[k]:offsets[k + 1]]
+        band_nb(p_n, t.shape[0], r, lo, hi)
+        _envelope(t, lo, hi, env_lo[k * p_n:(k + 1) * p_n], env_hi[k * p_n:(k + 1) * p_n], nan_pref,
+                  dq_min, dq_max)
+    return env_lo, env_hi
+
+
+@nb.njit(cache=True, nogil=True)
+def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma: no cover - compiled
+    """Envelope bound of u against every template (the value of :func:`_lower_bounds`) from the
+    templates' precomputed envelopes ``t_lo``, ``t_hi`` (:func:`template_envelopes`); the
+    query's envelope is computed once per distinct template length."""
+    n_t = offsets.shape[0] - 1
+    p_n, c_n = q.shape
+    lens = offsets[1:] - offsets[:-1]
+    m = p_n
+    for k in range(n_t):
+        m = max(m, lens[k])
+    out = np.empty(n_t)
+    lo = np.empty(p_n, np.int64)
+    hi = np.empty(p_n, np.int64)
+    ilo = np.empty(m, np.int64)
+    ihi = np.empty(m, np.int64)
+    q_lo = np.empty((m, c_n))
+    q_hi = np.empty((m, c_n))
+    nan_pref = np.empty(m + 1, np.int64)
+    dq_min = np.empty(m, np.int64)
+    dq_max = np.empty(m, np.int64)
+    by_len = np.argsort(lens, kind="mergesort")
+    last = -1
+    for mm in range(n_t):
+        k = by_len[mm]
+        q_n = lens[k]
+        if q_n != last:
+            band_nb(p_n, q_n, r, lo, hi)
+            _transpose_band(lo, hi, q_n, ilo, ihi)
+            _envelope(q, ilo[:q_n], ihi[:q_n], q_lo, q_hi, nan_pref, dq_min, dq_max)
+            last = q_n
+        t = data[offsets[k]:offsets[k + 1]]
+        lb_rows = _box_cost(q, t_lo[k * p_n:(k + 1) * p_n], t_hi[k * p_n:(k + 1) * p_n], w, metric)
+        lb_cols = _box_cost(t, q_lo, q_hi, w, metric)
+        out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
+    return out
+
+
+def cached_envelopes(templates: TemplateSet, p_n: int, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """The templates' envelopes for queries of ``p_n`` samples and band half-width ``r`` (< 0: no
+    band), computed once and kept on ``templates`` (the :data:`ENVELOPE_CACHE` most recent)."""
+    key = (int(p_n), float(r))
+    cache = templates._envelopes
+    env = cache.get(key)
+    if env is None:
+        env = template_envelopes(templates.buffer, templates.offsets, int(p_n), float(r))
+        while len(cache) >= ENVELOPE_CACHE:
+            cache.pop(next(iter(cache)), None)
+        cache[key] = env
+    return env
+
+
+ENVELOPE_CACHE = 4
+"""Query lengths whose template envelopes a :class:`TemplateSet` keeps (each K·P·C·16 bytes)."""
+
+
 @nb.njit(cache=True)
 def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - compiled
-    """Envelope (LB_Keogh-style, both directions) bound of u against every template."""
+    """Envelope (LB_Keogh-style, both directions) bound of u against every template, computed
+    per template and query (the reference for :func:`_cached_bounds`, which the search uses)."""
     n_t = offsets.shape[0] - 1
     p_n, c_n = q.shape
     out = np.empty(n_t)
@@ -251,11 +399,12 @@ def _bounds_for(q: np.ndarray, templates: TemplateSet, w: np.ndarray, mcode: int
         cells = lens * p_n if r < 0 else np.minimum(lens, 2 * r + 1) * p_n
         if np.median(cells / ((p_n + lens) * q.shape[1])) <= ENVELOPE_WORTH:
             return ends, False
-    env = _lower_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r)
+    t_lo, t_hi = cached_envelopes(templates, p_n, r)
+    env = _cached_bounds(q, templates.buffer, templates.offsets, w, mcode, sym2, r, t_lo, t_hi)
     return np.maximum(env, ends), True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_ubar, use_tail,
                 out_idx, out_dist, out_u):  # pragma: no cover - compiled
     """Visit templates in ``order``; keep the k best (sorted) in out_*; return counters.

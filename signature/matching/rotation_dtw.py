@@ -106,7 +106,7 @@ def aligned_u(q, b, w, metric, sym2, lo, hi, yaw, max_iter):  # pragma: no cover
     return best, it
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _search_kernel(q, qb, data, bdata, offsets, order, lbs, w, metric, sym2, r, yaw, max_iter,
                    by_ubar, out):  # pragma: no cover - compiled
     """1-NN over templates visited in ``order`` (increasing bound ``lbs``); out = (index, ū or u,

@@ -21,6 +21,7 @@ from trajsig.cli_common import (
 )
 from trajsig.commands.learn import describe_entries, fraction
 from trajsig.importers import read_manifest
+from trajsig.parallel import parallel_map
 from trajsig.progress import track
 from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.classes import load_models
@@ -72,14 +73,14 @@ def motion_predictions(models, entries, args: argparse.Namespace) -> list:
     if up is not None:
         parse_up_text(up)
     preds = []
-    for e, rec in track(zip(entries, load_recordings(entries, up), strict=True), "matching (motion)",
-                        "trajectories", total=len(entries)):
-        try:
-            preds.append(clf.classify(rec))
-        except ValueError as ex:
-            print(printable(f"trajsig classify: warning: {e.path}: {ex}"), file=sys.stderr)
-            preds.append(None)
+    recs = load_recordings(entries, up)
+    for e, (pred, err) in track(zip(entries, parallel_map(clf.classify, recs), strict=True),
+                                "matching (motion)", "trajectories", total=len(entries)):
+        if err is not None:
+            print(printable(f"trajsig classify: warning: {e.path}: {err}"), file=sys.stderr)
+        preds.append(pred)
     return preds
+
 
 
 def signature_predictions(models, entries, args: argparse.Namespace) -> list:
@@ -98,14 +99,14 @@ def signature_predictions(models, entries, args: argparse.Namespace) -> list:
     for path, why in skipped[:10]:
         print(printable(f"trajsig classify: warning: cannot describe {path}: {why}"), file=sys.stderr)
     preds = []
-    for e, sig in track(zip(entries, sigs, strict=True), f"matching ({args.method})", "trajectories",
-                        total=len(entries)):
-        pred = None
-        if sig is not None:
-            try:
-                pred = classify(sig, models, args.method, dtw_classifier=clf)
-            except ValueError as ex:
-                print(printable(f"trajsig classify: warning: {e.path}: {ex}"), file=sys.stderr)
+
+    def one(sig):
+        return None if sig is None else classify(sig, models, args.method, dtw_classifier=clf)
+
+    for e, (pred, err) in track(zip(entries, parallel_map(one, sigs), strict=True),
+                                f"matching ({args.method})", "trajectories", total=len(entries)):
+        if err is not None:
+            print(printable(f"trajsig classify: warning: {e.path}: {err}"), file=sys.stderr)
         preds.append(pred)
     return preds
 

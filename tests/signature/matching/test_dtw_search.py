@@ -110,3 +110,26 @@ def test_real_kinect_hands_search_matches_brute_force():
         np.testing.assert_allclose(res.distances, np.sort(ub)[:3], rtol=1e-12)
         hits += res.labels[0] == labels[i]
     assert hits / len(seqs) > 2 / 6
+
+
+@pytest.mark.parametrize("nan_p", [0.0, 0.25])
+def test_cached_envelope_bounds_equal_the_per_template_bounds(nan_p):
+    """The envelopes kept on a TemplateSet give bit-identical bounds to the per-template
+    computation (so the search order, and with it every result, is unchanged)."""
+    from trajsig.signature.matching.dtw_search import _bounds_for, _endpoint_bounds, _lower_bounds
+
+    for seed in range(4):
+        seqs, rng = _set(seed, 30, c_n=1 + seed % 4, nan_p=nan_p if seed % 4 else 0.0, lens=(2, 25))
+        templates = build_templates(seqs)
+        for q in (seqs[3][::2] + 0.1, seqs[5], np.cumsum(rng.normal(size=(17, seqs[0].shape[1])), 0)):
+            for r in (-1.0, 0.0, 2.0, 5.0):
+                for sym2 in (True, False):
+                    for metric in (0, 1, 2):
+                        w = rng.uniform(0.2, 2.0, size=q.shape[1])
+                        want = np.maximum(
+                            _lower_bounds(q, templates.buffer, templates.offsets, w, metric, sym2, r),
+                            _endpoint_bounds(q, templates.buffer, templates.offsets, w, metric, sym2))
+                        got, used = _bounds_for(q, templates, w, metric, sym2, r, "envelope")
+                        assert used
+                        np.testing.assert_array_equal(got, want)
+        assert 0 < len(templates._envelopes) <= 4  # kept per query length, bounded
