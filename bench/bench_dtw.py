@@ -59,12 +59,34 @@ def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
     return min(tr), min(tf), float(np.median(ratios))
 
 
-def first_call_seconds() -> float:
-    """Import + first DTW call in a fresh interpreter (numba cache warm after the first run)."""
-    code = ("import time; t=time.perf_counter(); import numpy as np; "
-            "from trajsig.signature.matching.dtw import dtw; "
-            "dtw(np.ones((5,4)), np.zeros((6,4))); print(time.perf_counter()-t)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+def first_call(cache_dir: str) -> tuple[float, float, float]:
+    """(import wall s, first-call wall s, process CPU s) of import + first DTW call in a fresh
+    interpreter whose numba cache is ``cache_dir`` (``NUMBA_CACHE_DIR``)."""
+    import os
+
+    code = ("import time; t0=time.perf_counter(); import numpy as np; "
+            "from trajsig.signature.matching.dtw import dtw; t1=time.perf_counter(); "
+            "dtw(np.ones((5,4)), np.zeros((6,4))); t2=time.perf_counter(); "
+            "print(t1-t0, t2-t1, time.process_time())")
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         check=True, env=env)
+    a, b, c = (float(x) for x in out.stdout.split())
+    return a, b, c
+
+
+def numba_floor() -> float:
+    """Wall s of the first call of a trivial cached numba function in a fresh interpreter (cache
+    warm): numba's own one-off start-up (typing and target registries), paid by any kernel."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(d) / "triv.py"
+        src.write_text("import numba\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1\n")
+        code = (f"import sys, time; sys.path.insert(0, {d!r}); import triv; t=time.perf_counter(); "
+                "triv.f(1.0); print(time.perf_counter()-t)")
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip())
 
 
@@ -139,7 +161,12 @@ def main() -> None:
                 search_rows.append((label, window or "none", bounds,
                                     float(np.median(times)), float(np.max(times)), stats / len(queries)))
 
-    first = first_call_seconds()
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        cold = first_call(cache)
+        warm = first_call(cache)
+    floor = numba_floor()
     out = [
         "# DTW benchmark",
         "",
@@ -175,8 +202,18 @@ def main() -> None:
         "The window rows compare with dtaidistance's own window=100 (its band is |i − j| < 100 on "
         "equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
         "",
-        f"Import + first call in a fresh interpreter (wall time; numba on-disk cache warm): {first:.2f} s "
-        f"(target ≤ 1 s: {'met' if first <= 1 else 'NOT met'}).",
+        "Import and first `dtw` call in a fresh interpreter (wall s; CPU s of the whole process):",
+        "",
+        "| numba cache | import (s) | first call (s) | process CPU (s) |",
+        "| --- | ---: | ---: | ---: |",
+        f"| empty (compiles) | {cold[0]:.2f} | {cold[1]:.2f} | {cold[2]:.2f} |",
+        f"| warm (loads) | {warm[0]:.2f} | {warm[1]:.2f} | {warm[2]:.2f} |",
+        "",
+        f"First call of a trivial cached numba function in a fresh interpreter: {floor:.2f} s — numba's "
+        "own one-off start-up (it loads its typing and target registries, importing scipy.linalg for "
+        "BLAS), paid by any numba kernel. Target (issue 16: first-call compile ≤ 1 s): "
+        f"{'met' if warm[1] <= 1 else 'NOT met'} with a warm cache ({warm[1]:.2f} s), "
+        f"{'met' if cold[1] <= 1 else 'NOT met'} with an empty one ({cold[1]:.2f} s).",
         "",
         "## 1-NN search over 1000 templates (symmetric2, l2, rank by ū)",
         "",
