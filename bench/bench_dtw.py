@@ -232,7 +232,9 @@ def main() -> None:
             f"10 % band, `bounds=\"auto\"`): median {med10 * 1e3:.1f} ms — "
             f"{'met' if med10 <= 0.02 else 'NOT met'}. "
             f"Worst query of any `auto` row {worst * 1e3:.0f} ms. `none` is the plain DTW scan with "
-            "early abandoning (templates in stored order), for reference.", ""]
+            "early abandoning (templates in stored order), for reference.", "",
+            "Classification of the real Auslan recordings (≈ 3,200 templates and queries): "
+            "`bench/results/classify_speed.md` (`python bench/bench_classify_speed.py`).", ""]
     dest = ROOT / "bench" / "results" / "dtw.md"
     dest.parent.mkdir(parents=True, exist_ok=True)
     dest.write_text("\n".join(out), encoding="utf-8")
