@@ -8,7 +8,8 @@ Wall time of, each as a fresh process:
     cold (the project's __pycache__ folders, with their .pyc, .nbi and .nbc files, removed first);
 and checks the output: the signature file is written and its κ matches the in-process
 ``describe()`` of the same trajectory.
-Writes bench/results/startup.md. Run: python bench/bench_startup.py
+Writes bench/results/startup.md. Run: python bench/bench_startup.py [--skip-cold] (--skip-cold:
+leave the caches alone, e.g. while tests run from the same checkout).
 """
 
 from __future__ import annotations
@@ -84,13 +85,14 @@ def main() -> None:
     rows.append(("`python -c pass` (anchor: interpreter start-up)", *base, "—"))
     for flag in ("--version", "--help"):
         rows.append((f"`trajsig {flag}`", *_median([TRAJSIG, flag], work, runs), "≤ 0.5 s"))
-    colds = []
-    for _ in range(3):
-        n_dirs = _clear_caches()
-        colds.append(_run(describe_cmd, work))
-    rows.append((f"`trajsig describe` cold ({n_dirs} __pycache__ folders removed before each run)",
-                 statistics.median(w for w, _ in colds), min(w for w, _ in colds),
-                 statistics.median(c for _, c in colds), "≤ 3 s"))
+    if "--skip-cold" not in sys.argv[1:]:  # the cold runs delete this checkout's caches
+        colds = []
+        for _ in range(3):
+            n_dirs = _clear_caches()
+            colds.append(_run(describe_cmd, work))
+        rows.append((f"`trajsig describe` cold ({n_dirs} __pycache__ folders removed before each run)",
+                     statistics.median(w for w, _ in colds), min(w for w, _ in colds),
+                     statistics.median(c for _, c in colds), "≤ 3 s"))
     _run(describe_cmd, work)
     rows.append(("`trajsig describe` warm", *_median(describe_cmd, work, runs), "≤ 1 s"))
     sig = load_signature(work / "sig.npz")
