@@ -52,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
-                   "(default 0.5; inf keeps every defined tau)")
+                   "(default inf: every defined tau is kept; a finite R leaves uncertain tau NaN)")
     p.add_argument("--pose", choices=[m.value for m in Pose], default=Pose.FITTED.value,
                    help="start pose stored in the NPZ: fitted = the rigid pose whose reproduction best "
                    "retraces the described positions, so 'trajsig reproduce' gives back the original "

@@ -47,7 +47,7 @@ def add_processing_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-rel-se", type=positive_or_inf, default=MAX_REL_SE, metavar="R",
                    help="polyfit: report tau (and tau_s) only where its standard error is at most "
                    "R x sqrt(kappa^2 + tau^2) "
-                   "(default 0.5; inf keeps every defined tau)")
+                   "(default inf: every defined tau is kept; a finite R leaves uncertain tau NaN)")
     g.add_argument("--max-gap", type=int, default=3, metavar="N",
                    help="runs of up to N lost samples are bridged (PCHIP, flagged 'filled') when "
                    "describing (default 3)")
