@@ -26,6 +26,8 @@ import cv2
 import numpy as np
 from trajsig.calibration.rig import Camera, RigError, StereoRig
 
+from trajsig._fileio import not_regular_reason
+
 #: Accepted key spellings per role (first found wins), case-sensitive as tools write them.
 KEY_ALIASES: dict[str, tuple[str, ...]] = {
     "K": ("M", "K", "cameraMatrix", "camera_matrix", "intrinsics", "intrinsic_matrix", "mtx"),
@@ -67,7 +69,7 @@ def parse_named_matrices(text: str, what: str = "text") -> dict[str, np.ndarray]
 
 
 def _read_yaml(path: Path) -> dict[str, object]:
-    text = path.read_text(encoding="utf-8")
+    text = path.read_text(encoding="utf-8-sig")
     if not text.lstrip().startswith("%YAML"):
         text = "%YAML:1.0\n---\n" + text
     try:
@@ -104,10 +106,11 @@ def read_numbers_file(path: str | Path) -> dict[str, object]:
     A plain-text file with unnamed numbers is returned as ``{"": array}``.
     """
     p = Path(path)
-    if not p.is_file():
-        raise RigError(f"{p}: file not found")
+    why = not_regular_reason(p)
+    if why is not None:
+        raise RigError(f"{p}: {why}")
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # a UTF-8 BOM (some editors write one) is dropped
     except UnicodeDecodeError:
         raise RigError(f"{p}: not a text file") from None
     suf = p.suffix.lower()

@@ -480,18 +480,12 @@ def test_rig_hostile(ws, capsys, extra, expect):
     assert_refused(capsys, ws, argv, expect)
 
 
-@pytest.mark.xfail(strict=True, reason="calibration/rig_build.py reports a FIFO given as --params as "
-                   "'file not found' (it exists; 'is a FIFO (named pipe)' is what "
-                   "_fileio.not_regular_reason says)")
 def test_rig_params_fifo_is_named_as_a_fifo(ws, capsys, tmp_path):
     fifo = tmp_path / "p.fifo"
     os.mkfifo(fifo)
     assert_refused(capsys, ws, ["rig", *RIG_ARGS, "-o", ws / "r.yaml", "--params", fifo], "FIFO")
 
 
-@pytest.mark.xfail(strict=True, reason="calibration/rig_build.py refuses a UTF-8 BOM in a plain-text "
-                   "--params file (\"unexpected text '\\ufeffR=' among the numbers\") where every other "
-                   "reader accepts it")
 def test_rig_params_text_with_bom_is_accepted(ws, capsys, tmp_path):
     p = tmp_path / "r.txt"
     p.write_text("\ufeffR = [1 0 0; 0 1 0; 0 0 1]\n", encoding="utf-8")
