@@ -63,10 +63,10 @@ def parse_up(text: str | Sequence[float] | None) -> np.ndarray:
             v = np.array([float(x) for x in parts], dtype=np.float64)
         except (TypeError, ValueError):
             raise InputError(f"up direction must be three numbers, got {text!r}") from None
-    n = float(np.linalg.norm(v)) if v.shape == (3,) and np.all(np.isfinite(v)) else 0.0
-    if not n > 0:
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v != 0):
         raise InputError(f"up direction must be three finite numbers, not all 0, got {text!r}")
-    return v / n
+    v = v / np.max(np.abs(v))  # scaled first: |v| of (1e308, 1e308, 0) would overflow
+    return v / float(np.linalg.norm(v))
 
 
 def gravity_frame(up: np.ndarray) -> np.ndarray:

@@ -510,7 +510,14 @@ def test_batch_hostile(ws, capsys):
     (["--up", "nan,1,0"], "three finite numbers"),
     (["--up", "1,0"], "three finite numbers"),
     (["--n-points", "100000000"], "exceed the limit"),
+    (["--n-points", "1"], "--n-points must be at least 2"),
 ])
 def test_learn_feature_options_hostile(ws, capsys, extra, expect):
     assert_refused(capsys, ws, ["learn", "--manifest", ws / "data" / "manifest.csv", "-o", ws / "m.npz",
                                 *extra], expect)
+
+
+def test_up_direction_of_huge_numbers_is_their_direction():
+    from trajsig.signature.matching.motion_features import parse_up
+    np.testing.assert_allclose(parse_up("1e308,1e308,0"), [2 ** -0.5, 2 ** -0.5, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(parse_up("0,-5e-320,0"), [0.0, -1.0, 0.0])

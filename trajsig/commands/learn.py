@@ -250,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
     entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
+    if args.n_points is not None and args.n_points < 2:
+        raise CommandError(f"--n-points must be at least 2 (rows per instance), got {args.n_points}")
     if args.n_points is not None:  # rows of every instance, refused before allocating
         check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
