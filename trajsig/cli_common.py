@@ -251,6 +251,11 @@ positive_int = _int_at_least(1, "positive")
 """An argparse ``type=`` for an integer ≥ 1."""
 
 
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse ``type=`` for an integer ≥ ``low``."""
+    return _int_at_least(low, f"≥ {low}")
+
+
 @contextlib.contextmanager
 def warnings_as_lines(command: str) -> Iterator[None]:
     """While the block runs, every warning is printed once per occurrence as the one line

@@ -510,7 +510,7 @@ def test_batch_hostile(ws, capsys):
     (["--up", "nan,1,0"], "three finite numbers"),
     (["--up", "1,0"], "three finite numbers"),
     (["--n-points", "100000000"], "exceed the limit"),
-    (["--n-points", "1"], "--n-points must be at least 2"),
+    (["--n-points", "1"], "--n-points: expected a ≥ 2 integer"),
 ])
 def test_learn_feature_options_hostile(ws, capsys, extra, expect):
     assert_refused(capsys, ws, ["learn", "--manifest", ws / "data" / "manifest.csv", "-o", ws / "m.npz",

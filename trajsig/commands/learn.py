@@ -20,6 +20,7 @@ from trajsig.cli_common import (
     add_force,
     check_outputs,
     float_list,
+    int_at_least,
     non_negative_int,
     positive_float,
     positive_int,
@@ -219,7 +220,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="DTW-align each class's instances to its medoid first")
     g.add_argument("--normalise", choices=NORMALISATIONS, default="length",
                    help="length: dimensionless, scale-invariant rows (default); none: absolute units")
-    g.add_argument("--n-points", type=positive_int, default=None, metavar="N",
+    g.add_argument("--n-points", type=int_at_least(2), default=None, metavar="N",
                    help="rows per instance (default: median described length)")
     g.add_argument("--seed", type=non_negative_int, default=0, help="random seed of the GMM fit (default 0)")
     d = p.add_argument_group("DTW templates")
@@ -250,8 +251,6 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"-o {args.output}: the model file must end in .npz")
     check_outputs([args.output], [args.manifest], args.force)
     entries = read_manifest(args.manifest, allow_outside=args.allow_outside_paths)
-    if args.n_points is not None and args.n_points < 2:
-        raise CommandError(f"--n-points must be at least 2 (rows per instance), got {args.n_points}")
     if args.n_points is not None:  # rows of every instance, refused before allocating
         check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
