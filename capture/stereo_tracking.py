@@ -18,6 +18,7 @@ frame; lost frames keep their row with NaN coordinates. Columns: ``frame``, ``u_
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -27,6 +28,7 @@ from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors, triangulate
 from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.fg_session import ForegroundStereo
 from trajsig.capture.gating import blob_radius_px, epipolar_gate_px
 from trajsig.capture.pairing import (
     choose_pair,
@@ -46,6 +48,8 @@ __all__ = ["StereoTrackingConfig", "StereoTrackingSession", "TrackingResult", "c
            "epipolar_error_px", "track_stereo"]
 
 Roi = tuple[int, int, int, int]
+#: Segmentation choices of :class:`StereoTrackingConfig`.
+SEGMENTATIONS = ("colour", "foreground")
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,10 @@ class StereoTrackingConfig:
         init_frames: most frames buffered while looking for the hand automatically.
         init_min_frames: first frame count at which detection is tried.
         refine: refine each triangulated point by minimising the reprojection error.
+        segmentation: ``"colour"`` (default: CamShift on the learnt colour histogram,
+            :mod:`capture.tracker`) or ``"foreground"`` (experimental: background model first, the
+            palm of the moving blob, :mod:`capture.fg_session`; docs/capture.md gives its measured
+            figures). Given ROIs always use the colour tracker.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -68,8 +76,11 @@ class StereoTrackingConfig:
     init_frames: int = 40
     init_min_frames: int = 6
     refine: bool = True
+    segmentation: str = "colour"
 
     def __post_init__(self) -> None:
+        if self.segmentation not in SEGMENTATIONS:
+            raise CaptureError(f"segmentation must be one of {', '.join(SEGMENTATIONS)}")
         if self.epipolar_tol_px is not None and not self.epipolar_tol_px > 0:
             raise CaptureError("epipolar tolerance must be positive")
         if not 3 <= self.init_min_frames <= self.init_frames:
@@ -339,6 +350,8 @@ class StereoTrackingSession:
         frames = self.frames()
         if roi_left is not None:
             self.initialise_from_rois(frames, roi_left, roi_right)
+        elif self.cfg.segmentation == "foreground":
+            return self.run_foreground(list(itertools.islice(frames, self.cfg.init_frames)), frames)
         else:
             self.initialise_automatic(frames)
         for fr in frames:
@@ -346,6 +359,17 @@ class StereoTrackingSession:
         if not (self.left.initialised or self.right.initialised):
             raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of either "
                                "view; give --roi-left and --roi-right")
+        return self.result()
+
+    def run_foreground(self, buf: list[StereoFrame], frames: Iterator[StereoFrame]) -> TrackingResult:
+        """Track ``buf`` and the rest of ``frames`` with the foreground palm trackers
+        (:mod:`capture.fg_session`)."""
+        if not buf:
+            raise CaptureError("the streams contain no frames")
+        ForegroundStereo(self, buf).run(itertools.chain(buf, frames))
+        if not any(st == TrackStatus.TRACKED for st in self.records.column("status")):
+            raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of both "
+                               "views; give --roi-left and --roi-right")
         return self.result()
 
     def result(self) -> TrackingResult:

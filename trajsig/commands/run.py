@@ -73,6 +73,15 @@ def ball_config(args: argparse.Namespace) -> BallConfig | None:
     return BallConfig(epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
 
 
+def add_segmentation_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--segmentation`` (hand tracking: colour-first CamShift, or the experimental
+    foreground-first palm tracker), shared with ``trajsig track``."""
+    parser.add_argument("--segmentation", choices=("colour", "foreground"), default="colour",
+                        help="hand segmentation: colour (CamShift on the learnt colour histogram, "
+                             "default) or foreground (experimental: static-camera background model, "
+                             "palm of the moving hand-with-forearm blob; see docs/capture.md)")
+
+
 def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
     """The stereo tracker's configuration from the tracking options (as ``trajsig track``)."""
     from trajsig.capture.stereo_tracking import StereoTrackingConfig
@@ -81,7 +90,8 @@ def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
     bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
     tracker = TrackerConfig(background=bg) if args.min_confidence is None else \
         TrackerConfig(min_confidence=args.min_confidence, background=bg)
-    return StereoTrackingConfig(tracker=tracker, epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
+    return StereoTrackingConfig(tracker=tracker, epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine,
+                                segmentation=getattr(args, "segmentation", "colour"))
 
 
 def smoothing_steps(args: argparse.Namespace) -> tuple[SmoothStep, ...]:
@@ -153,6 +163,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "the rig's RMS and the palm size, 3 sigma + 0.2 r, as in trajsig track)")
     t.add_argument("--min-confidence", type=unit_float, default=None, metavar="C",
                    help="per-view tracking confidence below which a frame is lost (default: the tracker's)")
+    add_segmentation_argument(t)
     t.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
                    help="static-background model for segmentation (auto: on for grey streams)")
     t.add_argument("--no-refine", action="store_true",

@@ -24,7 +24,7 @@ from trajsig.capture.ball import BallConfig, track_ball
 from trajsig.capture.debug_video import DebugVideo
 from trajsig.capture.size_depth import size_depth, size_depth_summary
 from trajsig.capture.sources import SYNC_POLICIES, StereoSource, open_source
-from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+from trajsig.capture.stereo_tracking import track_stereo
 from trajsig.capture.tracker import TrackerConfig
 from trajsig.cli_common import (
     CommandError,
@@ -35,6 +35,7 @@ from trajsig.cli_common import (
     positive_float,
     unit_float,
 )
+from trajsig.commands.run import add_segmentation_argument, tracking_config
 from trajsig.progress import Progress
 from trajsig.signature.trajectory_io import save_trajectory
 
@@ -71,6 +72,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--min-confidence", type=unit_float, default=TrackerConfig().min_confidence,
                    help=f"per-view confidence below which a frame is lost (default "
                         f"{TrackerConfig().min_confidence})")
+    add_segmentation_argument(p)
     p.add_argument("--monochrome-background", choices=("auto", "on", "off"), default="auto",
                    help="static-background model for segmentation (auto: on for grey streams)")
     p.add_argument("--no-refine", action="store_true",
@@ -105,9 +107,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError("--ball-diameter needs --target ball")
     rig = load_rig(args.rig)
     source = StereoSource(open_source(args.left, args.fps), open_source(args.right, args.fps), sync=args.sync)
-    bg = {"auto": None, "on": True, "off": False}[args.monochrome_background]
-    cfg = StereoTrackingConfig(tracker=TrackerConfig(min_confidence=args.min_confidence, background=bg),
-                               epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
+    cfg = tracking_config(args)
     bar = Progress(source.n_frames, "tracking", "pairs", enabled=not args.no_progress)
     progress = bar.update
     with warnings.catch_warnings():

@@ -1,0 +1,114 @@
+"""Stereo tracking with the foreground-first palm trackers (a hand with its forearm).
+
+Used by :class:`capture.stereo_tracking.StereoTrackingSession` when the colour detector cannot
+confirm a compact moving skin blob in both views (a forearm, a skin-toned scene, a late entry) or
+when asked for. The pairs it buffered are used to learn each view's background (a median of
+frames spread over them: a hand present at the start but moving is absent from it); then every
+pair, buffered ones first, is tracked:
+
+- each view's :class:`capture.fg_tracker.ForegroundViewTracker` lists palm candidates (near the
+  prediction while tracking, from the whole half-resolution frame while lost);
+- the pair is the one within the epipolar tolerance (:func:`capture.gating.epipolar_gate_px`:
+  the rig's accuracy and the palm size) that is nearest the two predictions; a view that has just
+  found the hand again is therefore bound to the other view's epipolar line at once (back in one
+  frame), and both views re-acquire jointly when both are lost;
+- without a consistent pair a tracking view keeps its nearest candidate for one frame (the pair
+  is recorded with status ``EPIPOLAR``, not triangulated), then both views are lost.
+
+Views are independent until the pair is found: the hand may enter one view late.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from trajsig.capture.errors import CaptureError
+from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
+from trajsig.capture.gating import epipolar_gate_px
+from trajsig.capture.hand_region import PalmCandidate
+from trajsig.capture.pairing import epipolar_error_px
+from trajsig.capture.sources import StereoFrame
+
+if TYPE_CHECKING:
+    from trajsig.capture.stereo_tracking import StereoTrackingSession
+
+#: Largest ratio between the two views' palm radii of one pair (similar distances to the hand).
+RADIUS_RATIO_MAX = 2.0
+
+
+class ForegroundStereo:
+    """Pairs the two views' foreground palm trackers frame by frame and records into ``session``.
+
+    Parameters
+    ----------
+    session : StereoTrackingSession
+        Gives the rig, the tolerance, the status and the record table.
+    buffer : list of StereoFrame
+        The first pairs, to learn the backgrounds from.
+    config : ForegroundTrackerConfig, optional
+    """
+
+    def __init__(self, session: StereoTrackingSession, buffer: list[StereoFrame],
+                 config: ForegroundTrackerConfig | None = None) -> None:
+        self.session = session
+        lefts = [f.left for f in buffer if f.left is not None]
+        rights = [f.right for f in buffer if f.right is not None]
+        if not lefts or not rights:
+            raise CaptureError("no readable frame in the first pairs of one of the streams")
+        self.views = (ForegroundViewTracker(lefts, config), ForegroundViewTracker(rights, config))
+        self._n_epi_fail = 0
+        self._found = False
+
+    def run(self, frames: Iterable[StereoFrame]) -> None:
+        """Track and record every pair of ``frames``."""
+        for fr in frames:
+            self.step(fr)
+
+    def step(self, fr: StereoFrame) -> None:
+        """Track one pair and record it."""
+        s = self.session
+        cl, cr = self.views[0].observe(fr.left), self.views[1].observe(fr.right)
+        a, b = self.choose(cl, cr)
+        ol, orr = self.views[0].commit(a), self.views[1].commit(b)
+        if a is not None and b is not None and not self._found:
+            self._found = True
+            s.init_frame, s.init_rois = fr.index, (a.box, b.box)
+        s.record(fr, ol, orr, s.status_of(fr, ol, orr))
+
+    def _tol(self, a: PalmCandidate, b: PalmCandidate) -> float:
+        user = self.session.cfg.epipolar_tol_px
+        return user if user is not None else epipolar_gate_px(self.session.rig, (a.radius, b.radius))
+
+    def choose(self, cl: list[PalmCandidate], cr: list[PalmCandidate]
+               ) -> tuple[PalmCandidate | None, PalmCandidate | None]:
+        """The pair of this frame: epipolar-consistent and nearest the predictions (see the module
+        docstring); (None, None) or one view's candidate alone otherwise."""
+        rig = self.session.rig
+        preds = [v.predict() if v.tracking else None for v in self.views]
+        refs = [v.reference_radius for v in self.views]
+        best, best_cost = None, np.inf
+        for a in cl[:4]:
+            for b in cr[:4]:
+                if not 1 / RADIUS_RATIO_MAX <= a.radius / b.radius <= RADIUS_RATIO_MAX:
+                    continue
+                tol = self._tol(a, b)
+                e = epipolar_error_px(rig, a.centre, b.centre)
+                if e > tol:
+                    continue
+                cost = e / tol
+                for cd, p, r in ((a, preds[0], refs[0]), (b, preds[1], refs[1])):
+                    if p is not None and np.isfinite(r):
+                        cost += float(np.hypot(*(cd.centre - p))) / r
+                if cost < best_cost:
+                    best, best_cost = (a, b), cost
+        if best is not None:
+            self._n_epi_fail = 0
+            return best
+        self._n_epi_fail += 1
+        if self._n_epi_fail >= 2:
+            return None, None
+        keep = [cands[0] if cands and v.tracking else None
+                for v, cands in zip(self.views, (cl, cr), strict=True)]
+        return keep[0], keep[1]

@@ -1,0 +1,347 @@
+"""Foreground-first hand tracker of one view: background model -> moving blob -> palm centre.
+
+For static cameras (the usual webcam set-up) the hand with its forearm is the moving foreground.
+Per frame:
+
+1. the half-resolution :class:`capture.foreground.BackgroundModel` gives the foreground of the
+   whole frame (cheap) and learns the background everywhere except under the tracked hand and
+   forearm;
+2. while tracking, the foreground is recomputed at full resolution in a window around the
+   predicted palm (constant velocity) against a full-resolution background, and the palm of each
+   blob there is a candidate (:func:`capture.hand_region.palm_candidates`); while lost, the
+   candidates are the palms of the half-resolution blobs of the whole frame, each refined the same
+   way at full resolution (no full-resolution whole-frame scan);
+3. colour, where the frames have it, refines: a hue-saturation model of the hand (learnt from the
+   palm pixels found, adapted slowly; no fixed hue range) scores each candidate, so a moving object
+   of another colour (a card held in front of the hand) is not taken for it. Grey frames rely on the
+   foreground and the palm's size alone;
+4. the caller (:mod:`capture.fg_session`, with the stereo constraint) picks a candidate and
+   :meth:`ForegroundViewTracker.commit` s it (or none: the view is lost);
+5. ``cv2.CamShift`` on the hand-part likelihood (foreground x colour) gives the tracked window and
+   its rotated box (the debug video draws them); the point is the palm centre.
+
+Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right, y down.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
+from trajsig.capture.hand_region import PalmCandidate, palm_candidates
+from trajsig.capture.sources import looks_grey
+from trajsig.capture.tracker_types import Observation, clip_rect
+
+_K3 = np.ones((3, 3), np.uint8)
+_K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
+
+
+@dataclass(frozen=True)
+class ForegroundTrackerConfig:
+    """Foreground tracker parameters.
+
+    Attributes:
+        background: the background model's parameters.
+        window_radii: half-size of the full-resolution window around a half-resolution palm, in
+            palm radii.
+        radius_band: plausible palm radius relative to the running reference (min, max).
+        gate_radii: largest jump from the prediction, in palm radii (grows by as much per lost frame).
+        min_motion: a candidate found while lost must have this fraction of its hand box changed
+            within the last 3 frames (a "ghost" of the background or a still object has none).
+        skin_min: a candidate whose colour score is below this fraction of the hand's own is not it.
+        colour_rate: rate at which the hand's colour model follows the palm pixels found.
+        hue_bins, sat_bins: colour histogram size; s_min, v_min: pixels darker or greyer are not
+            coloured (not scored).
+    """
+
+    background: ForegroundConfig = field(default_factory=ForegroundConfig)
+    window_radii: float = 4.0
+    radius_band: tuple[float, float] = (0.65, 1.5)
+    gate_radii: float = 3.0
+    min_motion: float = 0.15
+    skin_min: float = 0.35
+    colour_rate: float = 0.1
+    hue_bins: int = 30
+    sat_bins: int = 32
+    s_min: int = 30
+    v_min: int = 25
+
+
+class ForegroundViewTracker:
+    """Foreground-first palm tracker of one static view (see the module docstring).
+
+    Parameters
+    ----------
+    frames : sequence of ndarray
+        The view's first frames (full resolution, some may be None), to learn the background from.
+    config : ForegroundTrackerConfig, optional
+    """
+
+    def __init__(self, frames: Sequence[np.ndarray | None], config: ForegroundTrackerConfig | None = None
+                 ) -> None:
+        self.config = c = config or ForegroundTrackerConfig()
+        good = [f for f in frames if f is not None]
+        self.size = (good[0].shape[1], good[0].shape[0])
+        self.mono = looks_grey(good[0])
+        good = [self._as_view(f) for f in good]
+        self.scale = c.background.scale
+        self.small = BackgroundModel([self._small(f) for f in good], c.background)
+        self.full = BackgroundModel(good, c.background)
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=3)
+        self._radii: deque[float] = deque(maxlen=15)
+        self._frame_no = -1
+        self.n_lost = 1
+        self._exclude: np.ndarray | None = None     # (h, w) bool half-resolution hand+forearm
+        self._band = 0
+        self._hist: np.ndarray | None = None        # hand colour histogram (normalised)
+        self._scene_hist: np.ndarray | None = None
+        self._skin_ref = float("nan")
+        self._window: tuple[int, int, int, int] | None = None
+        self._entry: np.ndarray | None = None       # where the forearm last entered (px)
+        self._cur: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # frame, gain, small fg
+
+    # --- helpers ----------------------------------------------------------------------------------
+    def _as_view(self, img: np.ndarray) -> np.ndarray:
+        if self.mono and img.ndim == 3:
+            return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        return img
+
+    def _small(self, img: np.ndarray) -> np.ndarray:
+        return cv2.resize(img, None, fx=self.scale, fy=self.scale, interpolation=cv2.INTER_AREA)
+
+    @property
+    def reference_radius(self) -> float:
+        """Running median palm radius (px), NaN before the first commit."""
+        return float(np.median(self._radii)) if self._radii else float("nan")
+
+    @property
+    def tracking(self) -> bool:
+        return self.n_lost == 0
+
+    @property
+    def foreground_mask(self) -> np.ndarray | None:
+        """(h, w) uint8 0/1 half-resolution foreground of the current frame (debug video)."""
+        return None if self._cur is None else self._cur[2]
+
+    def predict(self) -> np.ndarray | None:
+        """(2,) predicted palm centre for the current frame (constant velocity), or None."""
+        if not self._history:
+            return None
+        k1, p1 = self._history[-1]
+        if len(self._history) >= 2:
+            k0, p0 = self._history[-2]
+            return p1 + (p1 - p0) / (k1 - k0) * min(self._frame_no - k1, 5)
+        return p1
+
+    # --- per frame --------------------------------------------------------------------------------
+    def observe(self, img: np.ndarray | None) -> list[PalmCandidate]:
+        """Candidates of the next frame (``None``: unreadable, none), best guess first."""
+        self._frame_no += 1
+        self._cur = None
+        if img is None:
+            return []
+        img = self._as_view(img)
+        fg, gain = self.small.foreground(self._small(img), self._exclude)
+        self._cur = (img, gain, fg)
+        self._learn_band(img, gain, fg)
+        pred, ref = self.predict(), self.reference_radius
+        # joined across the small gaps noise and a similar background leave, so that a forearm
+        # is one blob from the border to the hand (its palm at the far end)
+        joined = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, _K5, iterations=2)
+        found = palm_candidates(joined, (0, 0), self.scale, min_area=12)
+        near = pred is not None and np.isfinite(ref) and self.n_lost <= 2
+        if near:
+            found.sort(key=lambda sc: float(np.hypot(*(sc.centre - pred))))
+            found = found[:2]
+        cands = []
+        for sc in found[:4]:
+            # the blob at full resolution around its half-resolution palm, with the forearm's
+            # entry found on the whole frame
+            x, y = sc.centre
+            half = self.config.window_radii * max(sc.radius, ref if np.isfinite(ref) else 0.0) + 16
+            # a forearm cut off by a background of its own colour keeps the entry it had
+            entry = sc.entry if sc.entry is not None or not near else self._entry
+            got = self._refined(clip_rect(x - half, y - half, x + half, y + half, *self.size), entry)
+            if got:
+                cd = min(got, key=lambda cd: float(np.hypot(*(cd.centre - sc.centre))))
+                # two half-resolution pieces of one blob give the same palm once
+                if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
+                    cands.append(cd)
+        return self._ranked(cands, pred, ref)
+
+    def _refined(self, rect: tuple[int, int, int, int], entry: np.ndarray | None) -> list[PalmCandidate]:
+        """Palm candidates of the full-resolution foreground inside ``rect`` = (x, y, w, h)."""
+        x, y, w, h = rect
+        if w < 8 or h < 8 or self._cur is None:
+            return []
+        img, gain, small_fg = self._cur
+        crop = self.full.corrected(img[y:y + h, x:x + w], gain)
+        d = self.full.difference(crop, rect)
+        # Hysteresis: half the threshold where the half-resolution model (less noisy) sees
+        # foreground, so shading that nearly matches the desk does not cut the palm in two.
+        k = self.scale
+        sx0, sy0 = int(x * k), int(y * k)
+        sx1, sy1 = min(int(np.ceil((x + w) * k)) + 1, small_fg.shape[1]), min(int(np.ceil((y + h) * k)) + 1,
+                                                                              small_fg.shape[0])
+        near = cv2.dilate(small_fg[sy0:sy1, sx0:sx1], _K3)
+        near = cv2.resize(near, (round((sx1 - sx0) / k), round((sy1 - sy0) / k)),
+                          interpolation=cv2.INTER_NEAREST)
+        ox, oy = x - round(sx0 / k), y - round(sy0 / k)
+        near = near[oy:oy + h, ox:ox + w]
+        thr = self.small.threshold
+        fg = (d > thr).astype(np.uint8)
+        fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
+        fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
+        return palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry)
+
+    def _ranked(self, cands: list[PalmCandidate], pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
+        """Plausible candidates (palm size, colour, jump from the prediction), nearest first."""
+        c = self.config
+        out = []
+        searching = pred is None or not np.isfinite(ref) or self.n_lost > 2
+        for cd in cands:
+            if searching and self.motion(cd) < c.min_motion:
+                continue
+            if np.isfinite(ref) and not (c.radius_band[0] * ref <= cd.radius <= c.radius_band[1] * ref):
+                continue
+            if self._hist is not None and self.colour_score(cd) < c.skin_min * self._skin_ref:
+                continue
+            if pred is not None and np.isfinite(ref) and self.n_lost <= 2 and \
+                    np.hypot(*(cd.centre - pred)) > c.gate_radii * ref * (1 + self.n_lost):
+                continue
+            out.append(cd)
+        if pred is not None:
+            out.sort(key=lambda cd: float(np.hypot(*(cd.centre - pred))))
+        return out
+
+    def motion(self, cd: PalmCandidate) -> float:
+        """Fraction of the candidate's hand box (half resolution) that changed recently."""
+        x, y, w, h = (int(v * self.scale) for v in cd.box)
+        return self.small.recently_changed((x, y, max(w, 1), max(h, 1)))
+
+    # --- colour -----------------------------------------------------------------------------------
+    def _hsv_hist(self, hsv: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        c = self.config
+        valid = cv2.inRange(hsv, (0, c.s_min, c.v_min), (180, 255, 255)) & (mask * 255)
+        h = cv2.calcHist([hsv], [0, 1], valid, [c.hue_bins, c.sat_bins], [0, 180, 0, 256])
+        h = cv2.GaussianBlur(h, (3, 3), 0)
+        return h / max(float(h.sum()), 1.0)
+
+    def _hand_hsv(self, cd: PalmCandidate) -> tuple[np.ndarray, np.ndarray] | None:
+        """(HSV crop, hand mask) of a full-resolution candidate, None for grey frames."""
+        if self.mono or self._cur is None:
+            return None
+        x, y = cd.blob_origin
+        h, w = cd.hand.shape
+        return cv2.cvtColor(self._cur[0][y:y + h, x:x + w], cv2.COLOR_BGR2HSV), cd.hand
+
+    def colour_score(self, cd: PalmCandidate) -> float:
+        """Mean p(hand | colour) of the candidate's palm pixels (1 without a colour model)."""
+        hm = self._hand_hsv(cd)
+        if self._hist is None or hm is None:
+            return 1.0
+        hsv, hand = hm
+        lut = self._hist / (self._hist + self._scene_hist + 1e-9)
+        bp = cv2.calcBackProject([hsv], [0, 1], (255 * lut).astype(np.float32), [0, 180, 0, 256], 1)
+        return float(bp[hand > 0].mean()) / 255.0 if np.any(hand) else 0.0
+
+    def _learn_colour(self, cd: PalmCandidate) -> None:
+        hm = self._hand_hsv(cd)
+        if hm is None:
+            return
+        hsv, hand = hm
+        h = self._hsv_hist(hsv, hand)
+        scene = self._hsv_hist(hsv, 1 - cd.blob)
+        if self._hist is None:
+            self._hist, self._scene_hist = h, scene
+        else:
+            r = self.config.colour_rate
+            self._hist = (1 - r) * self._hist + r * h
+            self._scene_hist = (1 - r) * self._scene_hist + r * scene
+        s = self.colour_score(cd)
+        self._skin_ref = s if not np.isfinite(self._skin_ref) else 0.9 * self._skin_ref + 0.1 * s
+
+    # --- state --------------------------------------------------------------------------------------
+    def commit(self, cd: PalmCandidate | None) -> Observation:
+        """Take ``cd`` as this frame's hand (None: lost) and return the :class:`Observation`."""
+        nan = np.full(2, np.nan)
+        if cd is None:
+            self.n_lost += 1
+            if self.n_lost > 3:
+                self._history.clear()
+                self._exclude = None
+            return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size))
+        self.n_lost = 0
+        self._history.append((self._frame_no, cd.centre.copy()))
+        self._radii.append(cd.radius)
+        if cd.entry is not None:
+            self._entry = cd.entry
+        self._learn_colour(cd)
+        self._keep_out(cd)
+        box, win = self._camshift(cd)
+        self._window = win
+        return Observation(cd.centre.copy(), np.array(box[0]), win, box, 1.0, cd.area, False, win,
+                           cd.radius)
+
+    def _keep_out(self, cd: PalmCandidate) -> None:
+        """Keep the hand and forearm (a full-resolution candidate's blob) out of both background
+        models; learn the rest of its window at full resolution."""
+        x, y = cd.blob_origin
+        h, w = cd.blob.shape
+        k = self.scale
+        sh, sw = self.small.shape
+        sx, sy = int(x * k), int(y * k)
+        small = cv2.resize(cd.blob, (max(min(round(w * k), sw - sx), 1), max(min(round(h * k), sh - sy), 1)),
+                           interpolation=cv2.INTER_NEAREST)
+        ex = np.zeros((sh, sw), np.uint8)
+        ex[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
+        if self._cur is not None:
+            # the whole moving blob the hand belongs to (the forearm beyond the window too)
+            _, lab = cv2.connectedComponents(self._cur[2], connectivity=8)
+            ids = np.unique(lab[(ex > 0) & (lab > 0)])
+            ex |= np.isin(lab, ids).astype(np.uint8)
+        # a margin of half a palm radius: the hand's edge is not learnt either
+        margin = max(int(0.5 * cd.radius), 4)
+        self._exclude = cv2.dilate(ex, _K3, iterations=max(margin // 2, 2)).astype(bool)
+        if self._cur is not None:
+            img, gain, _ = self._cur
+            crop = self.full.corrected(img[y:y + h, x:x + w], gain)
+            self.full.update_rect(crop, (x, y, w, h), cv2.dilate(cd.blob, _K3, iterations=margin) == 0)
+
+    def _learn_band(self, img: np.ndarray, gain: np.ndarray, fg_small: np.ndarray) -> None:
+        """Learn one horizontal band of the full-resolution background per frame where the
+        half-resolution model sees background (round robin over 8 bands)."""
+        W, H = self.size
+        y0, y1 = self._band * H // 8, (self._band + 1) * H // 8
+        self._band = (self._band + 1) % 8
+        ys0, ys1 = int(y0 * self.scale), min(int(np.ceil(y1 * self.scale)) + 1, fg_small.shape[0])
+        busy = fg_small[ys0:ys1] if self._exclude is None else fg_small[ys0:ys1] | self._exclude[ys0:ys1]
+        busy = cv2.dilate(busy.astype(np.uint8), _K3, iterations=2)
+        up = cv2.resize(busy, (W, round((ys1 - ys0) / self.scale)), interpolation=cv2.INTER_NEAREST)
+        off = y0 - round(ys0 / self.scale)
+        learn = np.zeros((y1 - y0, W), bool)
+        part = up[off:off + y1 - y0]
+        learn[:part.shape[0]] = part == 0
+        self.full.update_rect(self.full.corrected(img[y0:y1], gain), (0, y0, W, y1 - y0), learn)
+
+    def _camshift(self, cd: PalmCandidate) -> tuple[tuple[tuple[float, float], tuple[float, float], float],
+                                                     tuple[int, int, int, int]]:
+        """CamShift on the hand-part likelihood from the hand box: the rotated box and window."""
+        x, y = cd.blob_origin
+        like = cd.hand.astype(np.float32)
+        hm = self._hand_hsv(cd)
+        if hm is not None and self._hist is not None:
+            lut = self._hist / (self._hist + self._scene_hist + 1e-9)
+            like *= cv2.calcBackProject([hm[0]], [0, 1], lut.astype(np.float32), [0, 180, 0, 256], 1)
+        bp = np.clip(255 * like, 0, 255).astype(np.uint8)
+        bx, by, bw, bh = cd.box
+        start = (max(bx - x, 0), max(by - y, 0), max(bw, 1), max(bh, 1))
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.1)
+        box, win = cv2.CamShift(bp, start, crit)
+        gbox = ((float(box[0][0] + x), float(box[0][1] + y)), (float(box[1][0]), float(box[1][1])),
+                float(box[2]))
+        return gbox, (int(win[0] + x), int(win[1] + y), max(int(win[2]), 4), max(int(win[3]), 4))

@@ -1,0 +1,180 @@
+"""Static-camera background model of one view: the moving foreground (hand and forearm).
+
+The background B (float32, the frame's shape: grey or BGR) starts as the per-pixel median of a
+few frames spread over the first second or so (a hand that moves more than its own size is absent
+from it). Per frame ``F``:
+
+1. global gain per channel ``g_c = median(F_c / B_c)`` over a sparse pixel grid (auto exposure,
+   white-balance drift, flicker); the hand covers far less than half of the frame;
+2. difference ``D = max_c |F_c / g_c - B_c|`` (grey levels); foreground where ``D`` exceeds
+   ``k`` times the robust noise level (1.4826 x the median of ``D``, floored at ``min_threshold``);
+3. update ``B += rate (F / g - B)`` where the pixel is background, and also where it has stayed
+   unchanged (frame to frame) for ``absorb_after`` frames although it differs from B: a "ghost"
+   (where the hand rested when B was learnt) or an object put down is absorbed, a moving hand is
+   not; the rest of the foreground is learnt slowly (``slow_rate``: flicker on saturated colours,
+   slow changes). Pixels the caller marks as hand (the tracked hand and forearm) are never updated.
+
+All arrays are at the resolution the model is fed (callers keep a downscaled model for the
+whole-frame search and update a full-resolution one only around the hand, :meth:`update_rect`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from trajsig.capture.detect import median_of_frames
+
+
+@dataclass(frozen=True)
+class ForegroundConfig:
+    """Background-model parameters.
+
+    Attributes:
+        k_sigma: foreground threshold in robust noise levels; min_threshold: its floor (grey levels).
+        rate: background update rate per frame (0..1]; slow_rate: the same inside the foreground
+            (not under the hand); absorb_after: frames a differing pixel must
+            stay unchanged before it is absorbed (a ghost); still_threshold: frame-to-frame change
+            (grey levels) that counts as unchanged, at least (else 3 robust
+            frame-to-frame noise levels).
+        scale: resolution of the whole-frame search model relative to the frames.
+    """
+
+    k_sigma: float = 5.0
+    min_threshold: float = 10.0
+    rate: float = 0.2
+    slow_rate: float = 0.03
+    absorb_after: int = 8
+    still_threshold: float = 4.0
+    scale: float = 0.5
+
+
+class BackgroundModel:
+    """Per-pixel background of one static view (see the module docstring).
+
+    Parameters
+    ----------
+    frames : sequence of ndarray
+        A few (H, W) grey or (H, W, 3) BGR uint8 frames of the view (oldest first), e.g. 5 spread
+        over the first second.
+    config : ForegroundConfig, optional
+    """
+
+    def __init__(self, frames: Sequence[np.ndarray], config: ForegroundConfig | None = None) -> None:
+        good = [np.asarray(f) for f in frames if f is not None]
+        if not good:
+            raise ValueError("the background model needs at least one frame")
+        self.config = config or ForegroundConfig()
+        pick = good[:: max(1, len(good) // 5)][:5] if len(good) >= 5 else good[-1:]
+        self.bg = median_of_frames(pick) if len(pick) in (3, 5) else pick[-1].astype(np.float32)
+        self._prev: np.ndarray | None = None
+        self._still = np.zeros(self.bg.shape[:2], np.uint8)   # frames each pixel has been unchanged
+        self._n_seen = 0
+        self.threshold = self.config.min_threshold
+        self._bg_u8 = cv2.convertScaleAbs(self.bg)
+        self.still_level = self.config.still_threshold
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) of the model."""
+        return self.bg.shape[:2]
+
+    def recently_changed(self, rect: tuple[int, int, int, int], frames: int = 3) -> float:
+        """Fraction of the pixels in ``rect`` = (x, y, w, h) that changed within the last
+        ``frames`` frames (0 for a ghost or a still object)."""
+        if self._n_seen < 2:
+            return 0.0                      # no frame-to-frame change seen yet
+        x, y, w, h = rect
+        st = self._still[y:y + h, x:x + w]
+        return float(np.count_nonzero(st < frames)) / max(st.size, 1)
+
+    def gain(self, frame: np.ndarray) -> np.ndarray:
+        """(C,) per-channel gain of ``frame`` against the background (sparse-grid median ratio)."""
+        f = frame[::6, ::6].astype(np.float32).reshape(-1, 1 if frame.ndim == 2 else frame.shape[2])
+        b = self.bg[::6, ::6].reshape(f.shape)
+        ok = b > 12
+        out = np.ones(f.shape[1], np.float32)
+        for c in range(f.shape[1]):
+            if np.count_nonzero(ok[:, c]) > 20:
+                out[c] = np.median(f[ok[:, c], c] / b[ok[:, c], c])
+        return out
+
+    def corrected(self, frame: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        """``frame`` divided by ``gain`` per channel (uint8, through a look-up table)."""
+        ramp = np.arange(256, dtype=np.float32)[:, None] / np.maximum(gain[None, :], 1e-3)
+        lut = np.clip(ramp + 0.5, 0, 255).astype(np.uint8)
+        return cv2.LUT(frame, lut.reshape(256, 1, -1) if frame.ndim == 3 else lut[:, 0])
+
+    def difference(self, corrected: np.ndarray, rect: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """(h, w) uint8 ``max_c |F / g - B|`` of a :meth:`corrected` frame (or of its crop at
+        ``rect`` = (x, y, w, h) when ``corrected`` is that crop)."""
+        x, y, w, h = rect if rect is not None else (0, 0, self.bg.shape[1], self.bg.shape[0])
+        # Clipped at 245: a saturated channel (flicker, exposure drift) says nothing.
+        top = (245.0,) * 4                  # a per-channel scalar (a bare 245 would clip B only)
+        return channel_max(cv2.absdiff(cv2.min(corrected, top), cv2.min(self._bg_u8[y:y + h, x:x + w], top)))
+
+    def foreground(self, frame: np.ndarray, hand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Foreground of a whole frame, then the background update.
+
+        Parameters
+        ----------
+        frame : ndarray, shape of the model
+        hand : ndarray of bool, shape (H, W), optional
+            Pixels not to learn (the tracked hand and forearm).
+
+        Returns
+        -------
+        (mask, gain)
+            (H, W) uint8 0/1 foreground (opened and closed), and the (C,) gain.
+        """
+        c = self.config
+        g = self.gain(frame)
+        f = self.corrected(frame, g)
+        d = self.difference(f)
+        noise = 1.4826 * float(np.median(d[::4, ::4]))
+        self.threshold = max(c.min_threshold, c.k_sigma * noise)
+        fg = (d > self.threshold).astype(np.uint8)
+        k3 = np.ones((3, 3), np.uint8)
+        fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, k3), cv2.MORPH_CLOSE, k3)
+        if self._prev is not None:
+            moved = channel_max(cv2.absdiff(f, self._prev))
+            # unchanged: within 3 robust frame-to-frame noise levels (sensor and compression noise)
+            self.still_level = max(c.still_threshold, 3 * 1.4826 * float(np.median(moved[::4, ::4])))
+            still = moved < self.still_level
+            self._still = np.where(still, np.minimum(self._still, 254) + 1, 0).astype(np.uint8)
+        self._prev = f
+        self._n_seen += 1
+        fast = (fg == 0) | (self._still >= c.absorb_after)
+        slow = ~fast
+        if hand is not None:
+            fast &= ~hand
+            slow &= ~hand
+        self._blend(f, fast, (0, 0))
+        self._blend(f, slow, (0, 0), c.slow_rate)
+        return fg, g
+
+    def update_rect(self, corrected: np.ndarray, rect: tuple[int, int, int, int], learn: np.ndarray) -> None:
+        """Update the background inside ``rect`` = (x, y, w, h) from the :meth:`corrected` crop
+        where ``learn`` ((h, w) bool) holds."""
+        self._blend(corrected, learn, rect[:2])
+
+    def _blend(self, f: np.ndarray, learn: np.ndarray, origin: tuple[int, int], rate: float | None = None
+               ) -> None:
+        x, y = origin
+        h, w = learn.shape
+        b = self.bg[y:y + h, x:x + w]
+        cv2.accumulateWeighted(f, b, self.config.rate if rate is None else rate, mask=learn.astype(np.uint8))
+        self._bg_u8[y:y + h, x:x + w] = cv2.convertScaleAbs(b)
+
+
+def channel_max(img: np.ndarray) -> np.ndarray:
+    """(H, W) maximum over the channels of an (H, W, C) image (the image itself if 2-D)."""
+    if img.ndim == 2:
+        return img
+    ch = cv2.split(img)
+    out = ch[0]
+    for c in ch[1:]:
+        out = cv2.max(out, c)
+    return out

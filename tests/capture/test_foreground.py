@@ -1,0 +1,145 @@
+"""The static-camera background model (capture.foreground) and the palm of a foreground blob
+(capture.hand_region), against scenes with known truth: a textured static background, a moving
+disk, exposure / white-balance drift, a "ghost" and a forearm running to the border."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, channel_max
+from trajsig.capture.hand_region import palm_candidates
+
+H, W = 120, 160
+
+
+def _background(seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    base = 110 + 40 * np.sin(xx / 9.0)[..., None] * np.array([1.0, 0.8, 0.6], np.float32)
+    return np.clip(base + 20 * np.cos(yy / 13.0)[..., None] + rng.normal(0, 1, (H, W, 3)), 0, 255)
+
+
+def _frame(bg: np.ndarray, centre: tuple[float, float] | None, gain: tuple[float, float, float],
+           rng: np.random.Generator) -> np.ndarray:
+    img = bg.copy()
+    if centre is not None:
+        cv2.circle(img, (int(centre[0]), int(centre[1])), 12, (60, 90, 200), -1)
+    img = img * np.asarray(gain, np.float32) + rng.normal(0, 2.0, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _disk(centre: tuple[float, float]) -> np.ndarray:
+    m = np.zeros((H, W), np.uint8)
+    cv2.circle(m, (int(centre[0]), int(centre[1])), 12, 1, -1)
+    return m
+
+
+def test_moving_disk_under_white_balance_drift_is_the_foreground() -> None:
+    rng = np.random.default_rng(1)
+    bg = _background()
+    path = [(30 + 5 * k, 40 + 2 * k) for k in range(20)]
+    frames = [_frame(bg, p, (1.0, 1.0, 1.0), rng) for p in path]
+    model = BackgroundModel(frames)                   # the disk moves: absent from the median
+    # 12 % exposure drift, with the channels drifting apart (white balance)
+    for k, p in enumerate(path):
+        g = (1 + 0.006 * k, 1 + 0.004 * k, 1 - 0.003 * k)
+        fg, gain = model.foreground(_frame(bg, p, g, rng))
+        truth = _disk(p)
+        inter = np.count_nonzero(fg & truth)
+        assert inter / np.count_nonzero(fg | truth) > 0.85, k
+        assert np.count_nonzero(fg & ~truth.astype(bool)) < 0.002 * H * W, k
+        np.testing.assert_allclose(gain, g, atol=0.01)
+
+
+def test_ghost_of_the_start_is_absorbed() -> None:
+    """A disk resting through all the frames the model starts from is in its background; once the
+    disk leaves, its ghost is foreground until it has been unchanged for absorb_after frames and
+    then learnt at ``rate``: a difference of at most ~150 grey levels falls below the 10-level
+    threshold after ceil(ln(10/150) / ln(1 - rate)) = 13 more frames (rate 0.2)."""
+    rng = np.random.default_rng(2)
+    bg = _background()
+    cfg = ForegroundConfig()
+    model = BackgroundModel([_frame(bg, (50, 60), (1, 1, 1), rng) for _ in range(5)], cfg)
+    ghost = _disk((50, 60)).astype(bool)
+    area = []
+    n_decay = int(np.ceil(np.log(cfg.min_threshold / 150) / np.log(1 - cfg.rate)))
+    for _ in range(cfg.absorb_after + n_decay + 4):
+        fg, _ = model.foreground(_frame(bg, (120, 60), (1, 1, 1), rng))
+        area.append(np.count_nonzero(fg.astype(bool) & ghost) / ghost.sum())
+    assert area[0] > 0.9                              # the ghost is seen at first ...
+    assert area[-1] < 0.05                            # ... and absorbed afterwards
+    assert np.count_nonzero(np.asarray(area) > 0.5) <= cfg.absorb_after + n_decay
+
+
+def test_hand_pixels_are_not_learnt() -> None:
+    """A disk that stops moving stays foreground while the caller marks it as hand."""
+    rng = np.random.default_rng(3)
+    bg = _background()
+    model = BackgroundModel([_frame(bg, None, (1, 1, 1), rng) for _ in range(5)])
+    hand = cv2.dilate(_disk((80, 60)), np.ones((5, 5), np.uint8)).astype(bool)
+    for _ in range(30):
+        fg, _ = model.foreground(_frame(bg, (80, 60), (1, 1, 1), rng), hand)
+    assert np.count_nonzero(fg & _disk((80, 60))) / _disk((80, 60)).sum() > 0.9
+
+
+def test_saturated_flicker_is_not_foreground() -> None:
+    rng = np.random.default_rng(4)
+    bg = _background()
+    bg[20:60, 20:80] = (250, 250, 40)                 # a bright patch near saturation
+    model = BackgroundModel([_frame(bg, None, (1, 1, 1), rng) for _ in range(5)])
+    fg, _ = model.foreground(_frame(bg, None, (1.1, 1.1, 1.1), rng))
+    assert np.count_nonzero(fg[20:60, 20:80]) < 0.01 * 40 * 60
+
+
+def test_channel_max() -> None:
+    img = np.random.default_rng(5).integers(0, 255, (7, 9, 3)).astype(np.uint8)
+    np.testing.assert_array_equal(channel_max(img), img.max(axis=2))
+    np.testing.assert_array_equal(channel_max(img[..., 0]), img[..., 0])
+
+
+def _arm_mask(c: tuple[float, float], r: float, angle: float, size: tuple[int, int] = (200, 160)
+              ) -> np.ndarray:
+    """A palm disk of radius r at c and a forearm 0.6 r half-wide running to the image border."""
+    w, h = size
+    m = np.zeros((h, w), np.uint8)
+    cv2.circle(m, (round(c[0] * 16), round(c[1] * 16)), round(r * 16), 1, -1, cv2.LINE_8, 4)
+    d = np.array([np.sin(angle), np.cos(angle)])
+    far = np.asarray(c) + 400 * d
+    cv2.line(m, (round(c[0]), round(c[1])), (round(far[0]), round(far[1])), 1, max(round(1.2 * r), 1))
+    return m
+
+
+@settings(max_examples=20, deadline=None)
+@given(cx=st.floats(60, 140), cy=st.floats(40, 80), r=st.floats(9, 18), angle=st.floats(-0.8, 0.8))
+def test_palm_of_a_forearm_blob_is_the_disk_centre(cx: float, cy: float, r: float, angle: float) -> None:
+    """Invariance: wherever the palm is and whichever way the forearm runs off the image, the
+    candidate is the palm disk (within 1 px and 10 % of its radius), flagged as carrying an arm."""
+    m = _arm_mask((cx, cy), r, angle)
+    cands = palm_candidates(m, (0, 0))
+    assert len(cands) == 1
+    c = cands[0]
+    assert c.arm and c.entry is not None
+    assert np.hypot(c.centre[0] - cx, c.centre[1] - cy) < 1.0
+    assert c.radius == pytest.approx(r, rel=0.1)
+
+
+def test_palm_at_half_resolution_is_reported_in_full_resolution_pixels() -> None:
+    m = _arm_mask((100.0, 60.0), 14.0, 0.3)
+    small = cv2.resize(m, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_NEAREST)
+    c = palm_candidates(small, (0, 0), scale=0.5)[0]
+    assert np.hypot(*(c.centre - (100.0, 60.0))) < 1.5
+    assert c.radius == pytest.approx(14.0, rel=0.15)
+
+
+def test_given_entry_overrides_the_crop_edges() -> None:
+    """A crop cuts the blob on several sides; with the forearm's entry from the whole frame the
+    palm is still the disk, not the middle of the cut forearm."""
+    m = _arm_mask((100.0, 50.0), 14.0, 0.0)
+    x, y = 70, 20
+    crop = m[y:y + 90, x:x + 60]                      # the forearm leaves the crop at the bottom
+    entry = np.array([100.0, 159.0])                  # where it meets the image border
+    c = palm_candidates(crop, (x, y), entry=entry)[0]
+    assert np.hypot(*(c.centre - (100.0, 50.0))) < 1.0
