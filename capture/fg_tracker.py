@@ -71,6 +71,22 @@ class ForegroundTrackerConfig:
     v_min: int = 25
 
 
+def is_blob_end(cd: PalmCandidate, rect: tuple[int, int, int, int], entry: np.ndarray) -> bool:
+    """Whether the palm of ``cd`` is the end of its blob away from the forearm's ``entry`` (px):
+    the blob does not run on out of the window ``rect`` = (x, y, w, h) beyond the palm (else it is a
+    piece of the forearm, which pairs between the views as well as the palm does)."""
+    x, y, w, h = rect
+    bx, by = cd.blob_origin
+    m = cd.blob
+    ys, xs = np.nonzero(m)
+    on_edge = (xs + bx == x) | (xs + bx == x + w - 1) | (ys + by == y) | (ys + by == y + h - 1)
+    if not on_edge.any():
+        return True
+    reach = float(np.hypot(*(cd.centre - entry))) + cd.radius
+    d = np.hypot(xs[on_edge] + bx - entry[0], ys[on_edge] + by - entry[1])
+    return bool(np.all(d <= reach))
+
+
 class ForegroundViewTracker:
     """Foreground-first palm tracker of one static view (see the module docstring).
 
@@ -157,6 +173,9 @@ class ForegroundViewTracker:
         if near:
             found.sort(key=lambda sc: float(np.hypot(*(sc.centre - pred))))
             found = found[:2]
+        else:
+            # searching: only blobs that move (not a background change that stays), widest first
+            found = [sc for sc in found if self.motion(sc) >= self.config.min_motion]
         cands = []
         for sc in found[:4]:
             # the blob at full resolution around its half-resolution palm, with the forearm's
@@ -196,7 +215,8 @@ class ForegroundViewTracker:
         fg = (d > thr).astype(np.uint8)
         fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
-        return palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry)
+        cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry)
+        return [cd for cd in cands if entry is None or is_blob_end(cd, rect, entry)]
 
     def _ranked(self, cands: list[PalmCandidate], pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
         """Plausible candidates (palm size, colour, jump from the prediction), nearest first."""
@@ -272,8 +292,12 @@ class ForegroundViewTracker:
         if cd is None:
             self.n_lost += 1
             if self.n_lost > 3:
+                # lost for long: forget the track and what was learnt from it (it may have been
+                # something else); the stereo constraint re-acquires the hand afresh
                 self._history.clear()
-                self._exclude = None
+                self._radii.clear()
+                self._exclude = self._hist = self._scene_hist = None
+                self._skin_ref = float("nan")
             return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size))
         self.n_lost = 0
         self._history.append((self._frame_no, cd.centre.copy()))

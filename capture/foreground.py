@@ -68,7 +68,11 @@ class BackgroundModel:
             raise ValueError("the background model needs at least one frame")
         self.config = config or ForegroundConfig()
         pick = good[:: max(1, len(good) // 5)][:5] if len(good) >= 5 else good[-1:]
-        self.bg = median_of_frames(pick) if len(pick) in (3, 5) else pick[-1].astype(np.float32)
+        # Each frame brought to the gain of the last one first (exposure and white balance drift
+        # between them), then the per-pixel median.
+        self.bg = pick[-1].astype(np.float32)
+        if len(pick) in (3, 5):
+            self.bg = median_of_frames([self.corrected(f, self.gain(f)) for f in pick]).astype(np.float32)
         self._prev: np.ndarray | None = None
         self._still = np.zeros(self.bg.shape[:2], np.uint8)   # frames each pixel has been unchanged
         self._n_seen = 0
@@ -102,9 +106,11 @@ class BackgroundModel:
         return out
 
     def corrected(self, frame: np.ndarray, gain: np.ndarray) -> np.ndarray:
-        """``frame`` divided by ``gain`` per channel (uint8, through a look-up table)."""
+        """``frame`` divided by ``gain`` per channel (uint8, through a look-up table); a saturated
+        value (>= 250) stays 255, so that :meth:`difference` ignores it."""
         ramp = np.arange(256, dtype=np.float32)[:, None] / np.maximum(gain[None, :], 1e-3)
         lut = np.clip(ramp + 0.5, 0, 255).astype(np.uint8)
+        lut[250:] = 255
         return cv2.LUT(frame, lut.reshape(256, 1, -1) if frame.ndim == 3 else lut[:, 0])
 
     def difference(self, corrected: np.ndarray, rect: tuple[int, int, int, int] | None = None) -> np.ndarray:
@@ -112,8 +118,12 @@ class BackgroundModel:
         ``rect`` = (x, y, w, h) when ``corrected`` is that crop)."""
         x, y, w, h = rect if rect is not None else (0, 0, self.bg.shape[1], self.bg.shape[0])
         # Clipped at 245: a saturated channel (flicker, exposure drift) says nothing.
-        top = (245.0,) * 4                  # a per-channel scalar (a bare 245 would clip B only)
-        return channel_max(cv2.absdiff(cv2.min(corrected, top), cv2.min(self._bg_u8[y:y + h, x:x + w], top)))
+        bg = self._bg_u8[y:y + h, x:x + w]
+        d = cv2.absdiff(corrected, bg)
+        # A channel saturated in the frame or in the background says nothing (its true value is
+        # unknown: flicker, exposure drift on bright colours).
+        d[np.maximum(corrected, bg) >= 250] = 0
+        return channel_max(d)
 
     def foreground(self, frame: np.ndarray, hand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Foreground of a whole frame, then the background update.

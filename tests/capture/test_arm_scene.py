@@ -14,7 +14,7 @@ from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
 from trajsig.capture.sources import scene_stereo_source
-from trajsig.capture.stereo_tracking import StereoTrackingSession
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, StereoTrackingSession
 from trajsig.capture.tracker import ViewTracker
 
 
@@ -96,3 +96,18 @@ def test_stereo_coverage_target() -> None:
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig).run().trajectory
     vis = sc.visible.all(axis=1)
     assert np.all(np.isfinite(tj.xyz), axis=1)[vis].mean() >= 0.98
+
+
+def test_foreground_segmentation_on_the_skin_toned_forearm_scene() -> None:
+    """The skin-toned room (wall and desk of skin hue), forearm to the border: the colour tracker
+    tracks none of it (tests/capture/test_arm_scene.py, bench/results/tracking_arm.md); the
+    foreground tracker measured 12 of 22 visible frames (55 %), median 3.2 mm against the 3-D palm
+    centre. Bounds with a margin; the 98 % target is not met (docs/capture.md)."""
+    sc = _scene(room=True)
+    tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig,
+                               StereoTrackingConfig(segmentation="foreground")).run().trajectory
+    ok = np.all(np.isfinite(tj.xyz), axis=1)
+    assert not ok[sc.truth.hidden].any()                  # hidden frames NaN
+    assert ok[sc.visible.all(axis=1)].mean() >= 0.45
+    err = np.linalg.norm(tj.xyz[ok] - sc.truth.xyz[ok], axis=1)
+    assert np.median(err) < 0.004

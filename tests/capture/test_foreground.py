@@ -143,3 +143,17 @@ def test_given_entry_overrides_the_crop_edges() -> None:
     entry = np.array([100.0, 159.0])                  # where it meets the image border
     c = palm_candidates(crop, (x, y), entry=entry)[0]
     assert np.hypot(*(c.centre - (100.0, 50.0))) < 1.0
+
+
+def test_a_piece_of_forearm_is_not_the_blob_end() -> None:
+    from trajsig.capture.fg_tracker import is_blob_end
+
+    m = _arm_mask((100.0, 40.0), 12.0, 0.0)              # forearm runs down to the border (y = 159)
+    entry = np.array([100.0, 159.0])
+    hand = (70, 10, 60, 60)                               # the palm with the forearm leaving at the bottom
+    arm = (70, 70, 60, 50)                                # a piece of forearm, cut at top and bottom
+    for rect, is_end in ((hand, True), (arm, False)):
+        x, y, w, h = rect
+        cd = palm_candidates(m[y:y + h, x:x + w], (x, y), entry=entry)[0]
+        assert is_blob_end(cd, rect, entry) is is_end
+
