@@ -14,7 +14,7 @@ from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
 from trajsig.capture.sources import StereoSource, open_source
-from trajsig.capture.stereo_tracking import track_stereo
+from trajsig.capture.stereo_tracking import SEGMENTATIONS, StereoTrackingConfig, track_stereo
 from trajsig.signature.atomic import atomic_write_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,12 +52,13 @@ def _write(frames: list, folder: Path, codec: str, mono: bool) -> tuple[Path, Pa
     return paths
 
 
-def _measure(sc: ArmScene, left: Path, right: Path) -> dict[str, float]:
+def _measure(sc: ArmScene, left: Path, right: Path, segmentation: str) -> dict[str, float]:
     t0, c0 = time.perf_counter(), time.process_time()
     n = sum(1 for _ in StereoSource(open_source(left), open_source(right)))
     t_dec, c_dec = time.perf_counter() - t0, time.process_time() - c0
     t0, c0 = time.perf_counter(), time.process_time()
-    res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig)
+    res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig,
+                       StereoTrackingConfig(segmentation=segmentation))
     t_trk, c_trk = time.perf_counter() - t0, time.process_time() - c0
     tj = res.trajectory
     ok = np.all(np.isfinite(tj.xyz), axis=1)
@@ -87,9 +88,10 @@ def run_arm_scenes(n: int) -> int:
         sc, frames = cache[key]
         with tempfile.TemporaryDirectory() as tmp:
             left, right = _write(frames, Path(tmp), codec, mono)
-            m = _measure(sc, left, right)
-        rows.append((name, codec, m))
-        print(name, codec, m, flush=True)
+            for seg in SEGMENTATIONS:
+                m = _measure(sc, left, right, seg)
+                rows.append((name, codec, seg, m))
+                print(name, codec, seg, m, flush=True)
     lines = [
         "# Tracking on the forearm scenes (`bench/bench_tracking.py --scenes arm`)", "",
         f"Machine: {platform.machine()}, Python {platform.python_version()}, OpenCV {cv2.__version__}; "
@@ -103,16 +105,21 @@ def run_arm_scenes(n: int) -> int:
         "encoder: avc1/H264/X264 fail to open in .mp4/.mkv/.avi, see docs/capture.md), so H.264 "
         "input is not exercised. Decoding both videos and tracking them are timed back to back in "
         "the same run (wall clock and this process's CPU time).", "",
-        "| scene | codec | pairs | visible in both | tracked of visible | 3-D RMS, tracked (mm) | "
-        "hidden NaN | frames to come back after the card | tracking time / decoding time, wall | "
+        "| scene | codec | segmentation | pairs | visible in both | tracked of visible | "
+        "3-D RMS, tracked (mm) | hidden NaN | frames to come back after the card | "
+        "tracking time / decoding time, wall | "
         "same, CPU | hand found at frame |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, codec, m in rows:
-        lines.append(f"| {name} | {codec} | {m['pairs']} | {m['visible']} | {100 * m['tracked']:.0f} % | "
+    for name, codec, seg, m in rows:
+        lines.append(f"| {name} | {codec} | {seg} | {m['pairs']} | {m['visible']} | "
+                     f"{100 * m['tracked']:.0f} % | "
                      f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['back']:.0f} | "
                      f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['init']} |")
     lines += ["", "Targets (issue 12): <= 3 mm colour, <= 5 mm grey, >= 98 % of visible frames tracked, "
-              "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.", ""]
+              "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.",
+              "Segmentation `colour` is the default CamShift tracker (`capture/tracker.py`); `foreground` "
+              "the experimental foreground-first palm tracker (`capture/fg_session.py`, "
+              "`trajsig track --segmentation foreground`).", ""]
     atomic_write_text(ROOT / "bench" / "results" / "tracking_arm.md", "\n".join(lines))
     return 0

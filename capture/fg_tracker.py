@@ -34,7 +34,7 @@ import numpy as np
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import Observation, clip_rect
+from trajsig.capture.tracker_types import Observation, clip_rect, predict_constant_velocity
 
 _K3 = np.ones((3, 3), np.uint8)
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
@@ -145,13 +145,7 @@ class ForegroundViewTracker:
 
     def predict(self) -> np.ndarray | None:
         """(2,) predicted palm centre for the current frame (constant velocity), or None."""
-        if not self._history:
-            return None
-        k1, p1 = self._history[-1]
-        if len(self._history) >= 2:
-            k0, p0 = self._history[-2]
-            return p1 + (p1 - p0) / (k1 - k0) * min(self._frame_no - k1, 5)
-        return p1
+        return predict_constant_velocity(self._history, self._frame_no, 5)
 
     # --- per frame --------------------------------------------------------------------------------
     def observe(self, img: np.ndarray | None) -> list[PalmCandidate]:

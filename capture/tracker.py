@@ -31,7 +31,13 @@ from trajsig.capture.blob_centre import edge_ellipse, fill_holes, hull_blob, mom
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.palm import Palm, border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import Observation, TrackerConfig, check_roi, clip_rect
+from trajsig.capture.tracker_types import (
+    Observation,
+    TrackerConfig,
+    check_roi,
+    clip_rect,
+    predict_constant_velocity,
+)
 
 __all__ = ["Observation", "TrackerConfig", "ViewTracker", "check_roi"]
 
@@ -230,15 +236,7 @@ class ViewTracker:
     # --- tracking -------------------------------------------------------------------------
     def predict(self) -> np.ndarray | None:
         """(2,) predicted centre for the current frame (constant velocity), or None."""
-        if not self._history:
-            return None
-        k1, p1 = self._history[-1]
-        if len(self._history) >= 2:
-            k0, p0 = self._history[-2]
-            if k1 > k0:
-                ahead = min(self._frame_no - k1, 8)     # do not extrapolate a loss for long
-                return p1 + (p1 - p0) / (k1 - k0) * ahead
-        return p1
+        return predict_constant_velocity(self._history, self._frame_no, 8)
 
     def update(self, img: np.ndarray | None, accept: Callable[[np.ndarray], bool] | None = None
                ) -> Observation:

@@ -5,6 +5,7 @@ Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,6 +90,21 @@ class Observation:
     lost: bool
     search: tuple[int, int, int, int]
     radius: float = float("nan")
+
+
+def predict_constant_velocity(history: Sequence[tuple[int, np.ndarray]], frame_no: int, max_ahead: int
+                              ) -> np.ndarray | None:
+    """(2,) position at ``frame_no`` extrapolated from the last two ``(frame, (2,) position)``
+    entries of ``history`` (at most ``max_ahead`` frames ahead: a loss is not extrapolated for
+    long); the last position with one entry; None with none."""
+    if not history:
+        return None
+    k1, p1 = history[-1]
+    if len(history) >= 2:
+        k0, p0 = history[-2]
+        if k1 > k0:
+            return p1 + (p1 - p0) / (k1 - k0) * min(frame_no - k1, max_ahead)
+    return p1
 
 
 def clip_rect(x0: float, y0: float, x1: float, y1: float, w: int, h: int) -> tuple[int, int, int, int]:
