@@ -4,7 +4,6 @@ sharp corners and stops. Pure functions on per-sample arrays.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 CORNER_ANGLE = 0.5
@@ -45,21 +44,13 @@ def mask_torsion(tau: np.ndarray, tau_s: np.ndarray, undefined: np.ndarray) -> t
     """
     tau_out = np.array(tau, dtype=np.float64)
     tau_s_out = np.array(tau_s, dtype=np.float64)
-    _mask_kernel(tau_out, tau_s_out, np.ascontiguousarray(undefined, dtype=np.bool_))
+    bad = np.asarray(undefined, dtype=bool)
+    near = bad.copy()
+    near[1:] |= bad[:-1]
+    near[:-1] |= bad[1:]
+    tau_out[bad] = np.nan
+    tau_s_out[near] = np.nan
     return tau_out, tau_s_out
-
-
-@nb.njit(cache=True, nogil=True)
-def _mask_kernel(tau: np.ndarray, tau_s: np.ndarray, undefined: np.ndarray) -> None:  # pragma: no cover
-    n = tau.size
-    for i in range(n):
-        if undefined[i]:
-            tau[i] = np.nan
-            tau_s[i] = np.nan
-            if i > 0:
-                tau_s[i - 1] = np.nan
-            if i + 1 < n:
-                tau_s[i + 1] = np.nan
 
 
 def sign_continuous(kappa: np.ndarray, kappa_s: np.ndarray, binormal: np.ndarray,
@@ -95,29 +86,19 @@ def sign_continuous(kappa: np.ndarray, kappa_s: np.ndarray, binormal: np.ndarray
 def turning_angles(xyz: np.ndarray) -> np.ndarray:
     """(N,) discrete turning angle (rad) between consecutive chords; NaN at the two ends and
     where a chord has zero length."""
-    x = np.ascontiguousarray(xyz, dtype=np.float64)
-    out = np.empty(x.shape[0])
-    if x.shape[0]:
-        _turning_kernel(x, out)
+    x = np.asarray(xyz, dtype=np.float64)
+    out = np.full(x.shape[0], np.nan)
+    if x.shape[0] < 3:
+        return out
+    a, b = x[1:-1] - x[:-2], x[2:] - x[1:-1]
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    dot = a0 * b0 + a1 * b1 + a2 * b2
+    cx, cy, cz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    ang = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
+    zero = ~np.any(a != 0, axis=1) | ~np.any(b != 0, axis=1)
+    out[1:-1] = np.where(zero, np.nan, ang)
     return out
-
-
-@nb.njit(cache=True, nogil=True)
-def _turning_kernel(x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    n = x.shape[0]
-    out[0] = np.nan
-    out[n - 1] = np.nan
-    for i in range(1, n - 1):
-        a0, a1, a2 = x[i, 0] - x[i - 1, 0], x[i, 1] - x[i - 1, 1], x[i, 2] - x[i - 1, 2]
-        b0, b1, b2 = x[i + 1, 0] - x[i, 0], x[i + 1, 1] - x[i, 1], x[i + 1, 2] - x[i, 2]
-        if (a0 == 0 and a1 == 0 and a2 == 0) or (b0 == 0 and b1 == 0 and b2 == 0):
-            out[i] = np.nan
-            continue
-        dot = a0 * b0 + a1 * b1 + a2 * b2
-        cx = a1 * b2 - a2 * b1
-        cy = a2 * b0 - a0 * b2
-        cz = a0 * b1 - a1 * b0
-        out[i] = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
 
 
 def corner_flags(kappa: np.ndarray, ds: np.ndarray, angle: float = CORNER_ANGLE) -> np.ndarray:

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba as nb
 import numpy as np
 from numpy.polynomial import legendre as L
 
@@ -81,17 +80,19 @@ def project(win: np.ndarray, m: int, basis: WindowBasis) -> np.ndarray:
     return basis.q.T @ win[big - m:big + m + 1]
 
 
-@nb.njit(cache=True, nogil=True)
-def first_best(values: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """(J,) index per column of ``values`` (K, J) of the first candidate that no later one
-    beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier candidate);
-    −1 where no value is finite."""
-    k, nj = values.shape
-    out = np.full(nj, -1, dtype=np.int64)
-    for j in range(nj):
+def first_best(values: np.ndarray) -> np.ndarray:
+    """(J,) index per column of ``values`` (K, J), each ≥ 0 or NaN, of the first candidate that
+    no later one beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier
+    candidate); −1 where no value is finite. A candidate that wins beats every earlier value, so
+    only the running minima of each column are scanned."""
+    vals = np.asarray(values, dtype=np.float64)
+    out = np.full(vals.shape[1], -1, dtype=np.int64)
+    for j in range(vals.shape[1]):
+        col = vals[:, j]
+        cand = np.flatnonzero(col <= np.minimum.accumulate(np.where(np.isnan(col), np.inf, col)))
         best = np.inf
-        for i in range(k):
-            if values[i, j] < best * (1 - 1e-9):
-                best = values[i, j]
+        for i, v in zip(cand.tolist(), col[cand].tolist(), strict=True):
+            if v < best * (1 - 1e-9):
+                best = v
                 out[j] = i
     return out

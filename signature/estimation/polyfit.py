@@ -19,12 +19,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba as nb
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 from trajsig.signature.errors import InputError
-from trajsig.signature.estimation.local_fit_kernel import fit_at_kernel
+from trajsig.signature.estimation import local_fit
 
 MAX_DERIV = 4
 UNIFORM_RTOL = 1e-6
@@ -73,24 +72,15 @@ def uniform_weights(half_width: int, degree: int, max_deriv: int = MAX_DERIV) ->
     return w
 
 
-@nb.njit(cache=True, nogil=True)
-def _max_spacing_deviation(t: np.ndarray) -> float:  # pragma: no cover - compiled
-    mean = (t[-1] - t[0]) / (t.size - 1)
-    worst = 0.0
-    for i in range(t.size - 1):
-        dev = abs((t[i + 1] - t[i]) - mean)
-        if dev > worst or dev != dev:
-            worst = dev
-    return worst / mean
-
-
 def is_uniform(t: np.ndarray, rtol: float = UNIFORM_RTOL) -> bool:
-    """True when every sample spacing equals the mean spacing to relative tolerance ``rtol``."""
-    t = np.ascontiguousarray(t, dtype=np.float64)
+    """True when every sample spacing equals the mean spacing to relative tolerance ``rtol``
+    (a NaN spacing is not uniform)."""
+    t = np.asarray(t, dtype=np.float64)
     if t.size < 3:
         return True
-    dev = _max_spacing_deviation(t)
-    return bool(dev <= rtol)
+    mean = (t[-1] - t[0]) / (t.size - 1)
+    dev = np.abs(np.diff(t) - mean)
+    return bool(not np.isnan(dev).any() and dev.max() / mean <= rtol)
 
 
 def _as_per_deriv(value: int | Sequence[int], jmax: int, name: str) -> tuple[int, ...]:
@@ -183,6 +173,78 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.nda
     return out
 
 
+def span(specs: Sequence[Spec]) -> int:
+    """R: every column's window for sample i lies in the 2R+1 samples starting at
+    clip(i − R, 0, N − 2R − 1)."""
+    return max(max(int(s[0]), _edge_of(s)[0]) for s in specs)
+
+
+def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`uncertainty.column_weights` of uniform times on an ``n``-sample trajectory, unscaled: the rows
+    of :func:`uniform_weights` of each column's main fit (m, p) and of its edge fit
+    (m_e, p_e), (b, K, 2R+1) each (zero where the other one applies); divide them by
+    (m·Δt)^j and (m_e·Δt)^j and add."""
+    big = span(specs)
+    width = 2 * big + 1
+    start = np.clip(at - big, 0, n - width)
+    main, edge = np.zeros((at.size, len(specs), width)), np.zeros((at.size, len(specs), width))
+    rows = np.arange(at.size)
+    lo, hi = at, n - 1 - at
+    near = np.minimum(lo, hi)
+    for k, spec in enumerate(specs):
+        m, p, j = spec[:3]
+        me, pe = _edge_of(spec)
+        wk = uniform_weights(m, p, MAX_DERIV)[:, j, :]
+        we = uniform_weights(me, pe, MAX_DERIV)[:, j, :]
+        wle = 2 * me + 1
+        a_lo = lo < min(m, me)
+        a_hi = ~a_lo & (hi < min(m, me))
+        cen_e = ~a_lo & ~a_hi & (near < m)
+        cen = ~a_lo & ~a_hi & ~cen_e
+        for mask, s0, wrows, dest in (
+            (a_lo, np.zeros_like(at), we[np.minimum(lo, wle - 1)], edge),
+            (a_hi, np.full_like(at, n - wle), we[np.clip(wle - 1 - hi, 0, wle - 1)], edge),
+            (cen_e, at - me, np.broadcast_to(we[me], (at.size, wle)), edge),
+            (cen, at - m, np.broadcast_to(wk[m], (at.size, 2 * m + 1)), main),
+        ):
+            if not mask.any():
+                continue
+            off = (s0 - start)[mask]
+            cols = off[:, None] + np.arange(wrows.shape[1])[None, :]
+            dest[rows[mask][:, None], k, cols] = wrows[mask]
+    return main, edge
+
+
+@lru_cache(maxsize=256)
+def uniform_table(specs: tuple[Spec, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The unscaled weights of :func:`uniform_rows` that serve every uniform trajectory of more
+    than 2R+1 samples (R = :func:`span`): 2R+1 rows, for the first R samples, one interior
+    sample and the last R (relative to each row's window start, :func:`uncertainty.column_weights`).
+    Cached; read-only."""
+    big = span(specs)
+    n0 = 2 * big + 2
+    out = uniform_rows(specs, n0, np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)]))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def uniform_column_weights(specs: tuple[Spec, ...], n: int, dt: float, at: np.ndarray) -> np.ndarray:
+    """(b, K, 2R+1) weights (1/s^j) of the columns ``specs`` at samples ``at`` of an n-sample
+    trajectory with uniform spacing ``dt`` (s), each relative to its window start
+    clip(at − R, 0, n − 2R − 1) (:func:`uncertainty.column_weights`). Rows come from the cached
+    :func:`uniform_table` (every interior sample has the same row) when n > 2R+1."""
+    big = span(specs)
+    if n > 2 * big + 1:
+        row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
+        main, edge = (a[row] for a in uniform_table(specs))
+    else:
+        main, edge = uniform_rows(specs, n, at)
+    s_main = np.array([(s[0] * dt) ** s[2] for s in specs])[None, :, None]
+    s_edge = np.array([(_edge_of(s)[0] * dt) ** s[2] for s in specs])[None, :, None]
+    return main / s_main + edge / s_edge
+
+
 _FIT_BLOCK = 65536
 """Output samples per block of the uniform path."""
 _TOEPLITZ_OUT = 32
@@ -228,37 +290,21 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
     big = max(s[0] for s in specs)
     wbig = 2 * big + 1
     taps = np.zeros((wbig, len(specs)))
-    per_k = []
     for k, spec in enumerate(specs):
         m, p, j = spec[:3]
-        wk = uniform_weights(m, p, MAX_DERIV)[:, j, :] / (m * dt) ** j  # (2m+1 offsets, 2m+1 taps)
-        per_k.append(wk)
-        taps[big - m:big + m + 1, k] = wk[m]
+        taps[big - m:big + m + 1, k] = uniform_weights(m, p, MAX_DERIV)[m, j, :] / (m * dt) ** j
     xt = np.ascontiguousarray(x.T)
     for s in range(big, n - big, _FIT_BLOCK):  # blocks keep the temporaries small and reused
         e = min(s + _FIT_BLOCK, n - big)
         for c in range(3):
             out[s:e, :, c] = correlate_columns(xt[c, s - big:e + big], taps)
-    # the first and last `big` samples, column by column; samples closer to an end than the
-    # column's own m use its edge fit (m_e, p_e): shifted window within m_e of the end,
-    # centred m_e-window beyond
-    for k, (spec, wk) in enumerate(zip(specs, per_k, strict=True)):
-        m, _, j = spec[:3]
-        me, pe = _edge_of(spec)
-        we = uniform_weights(me, pe, MAX_DERIV)[:, j, :] / (me * dt) ** j
-        wle = 2 * me + 1
-        for i in range(big):
-            r = n - 1 - i
-            if i < min(m, me):
-                out[i, k] = we[i] @ x[:wle]
-                out[r, k] = we[wle - 1 - i] @ x[n - wle:]
-            elif i < m:
-                out[i, k] = we[me] @ x[i - me:i + me + 1]
-                out[r, k] = we[me] @ x[r - me:r + me + 1]
-            else:
-                out[i, k] = wk[m] @ x[i - m:i + m + 1]
-                out[r, k] = wk[m] @ x[r - m:r + m + 1]
-
+    # the first and last `big` samples: samples closer to an end than a column's own m use its
+    # edge fit (m_e, p_e): shifted window within m_e of the end, centred m_e-window beyond
+    cols = tuple(tuple(int(v) for v in s) for s in specs)
+    width = 2 * span(cols) + 1
+    head, tail = np.arange(big), np.arange(n - big, n)
+    out[:big] = np.einsum("bkl,lc->bkc", uniform_column_weights(cols, n, dt, head), x[:width])
+    out[n - big:] = np.einsum("bkl,lc->bkc", uniform_column_weights(cols, n, dt, tail), x[n - width:])
 
 
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:
@@ -276,9 +322,9 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
            jmax: int = MAX_DERIV) -> np.ndarray:
     """Derivatives 0..jmax (b, jmax+1, 3) at samples ``at`` from the degree-p LS fits over the
     windows of 2m+1 samples centred at ``centres`` (both (b,) int), against the real times
-    (compiled, :func:`signature.estimation.local_fit_kernel.fit_at_kernel`; the numpy
+    (batched over the samples, :func:`signature.estimation.local_fit.fit_at`; the
     :func:`fit_at_reference` gives the same to rounding)."""
-    return fit_at_kernel(np.ascontiguousarray(t, dtype=np.float64),
+    return local_fit.fit_at(np.ascontiguousarray(t, dtype=np.float64),
                          np.ascontiguousarray(x, dtype=np.float64),
                          np.ascontiguousarray(centres, dtype=np.int64),
                          np.ascontiguousarray(at, dtype=np.int64), int(m), int(p), int(jmax))
@@ -332,63 +378,42 @@ class Invariants:
     """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def _invariants_kernel(d: np.ndarray, kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray,
-                       tau_s: np.ndarray, speed: np.ndarray, frames: np.ndarray,
-                       cnorm: np.ndarray) -> None:  # pragma: no cover - compiled
-    """The §2 formulas sample by sample (docs/estimation.md, polyfit; the vectorised reference is
-    ``signature.curves``)."""
-    for i in range(d.shape[0]):
-        x1, y1, z1 = d[i, 1, 0], d[i, 1, 1], d[i, 1, 2]
-        x2, y2, z2 = d[i, 2, 0], d[i, 2, 1], d[i, 2, 2]
-        x3, y3, z3 = d[i, 3, 0], d[i, 3, 1], d[i, 3, 2]
-        x4, y4, z4 = d[i, 4, 0], d[i, 4, 1], d[i, 4, 2]
-        cx = y1 * z2 - z1 * y2
-        cy = z1 * x2 - x1 * z2
-        cz = x1 * y2 - y1 * x2
+def invariants(derivs: np.ndarray) -> Invariants:
+    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (docs/estimation.md, polyfit).
+
+    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
+    The §2 formulas on the coordinate arrays (the independent reference is ``signature.curves``).
+    """
+    derivs = np.asarray(derivs, dtype=np.float64)
+    if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:
+        raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
+    x1, y1, z1 = (derivs[:, 1, c] for c in range(3))
+    x2, y2, z2 = (derivs[:, 2, c] for c in range(3))
+    x3, y3, z3 = (derivs[:, 3, c] for c in range(3))
+    x4, y4, z4 = (derivs[:, 4, c] for c in range(3))
+    frames = np.empty((derivs.shape[0], 3, 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
         cn2 = cx * cx + cy * cy + cz * cz
         cn = np.sqrt(cn2)
         v2 = x1 * x1 + y1 * y1 + z1 * z1
         v = np.sqrt(v2)
         v3 = v2 * v
-        ex = y1 * z3 - z1 * y3
-        ey = z1 * x3 - x1 * z3
-        ez = x1 * y3 - y1 * x3
-        q = cx * ex + cy * ey + cz * ez
+        q = cx * (y1 * z3 - z1 * y3) + cy * (z1 * x3 - x1 * z3) + cz * (x1 * y3 - y1 * x3)
         det3 = cx * x3 + cy * y3 + cz * z3
         det4 = cx * x4 + cy * y4 + cz * z4
         dot12 = x1 * x2 + y1 * y2 + z1 * z2
-        kappa[i] = cn / v3
-        tau[i] = det3 / cn2
-        dk = q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)
-        dtau = det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)
-        kappa_s[i] = dk / v
-        tau_s[i] = dtau / v
-        speed[i] = v
-        cnorm[i] = cn
+        kappa_s = (q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)) / v
+        tau_s = (det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)) / v
         tx, ty, tz = x1 / v, y1 / v, z1 / v
         bx, by, bz = cx / cn, cy / cn, cz / cn
-        frames[i, 0, 0], frames[i, 1, 0], frames[i, 2, 0] = tx, ty, tz
-        frames[i, 0, 2], frames[i, 1, 2], frames[i, 2, 2] = bx, by, bz
-        frames[i, 0, 1] = by * tz - bz * ty
-        frames[i, 1, 1] = bz * tx - bx * tz
-        frames[i, 2, 1] = bx * ty - by * tx
-
-
-def invariants(derivs: np.ndarray) -> Invariants:
-    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (docs/estimation.md, polyfit).
-
-    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
-    One compiled pass over the samples (numba).
-    """
-    derivs = np.asarray(derivs, dtype=np.float64)
-    if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:
-        raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
-    n = derivs.shape[0]
-    out = [np.empty(n) for _ in range(6)]
-    frames = np.empty((n, 3, 3))
-    _invariants_kernel(derivs, out[0], out[1], out[2], out[3], out[4], frames, out[5])
-    return Invariants(out[0], out[1], out[2], out[3], out[4], frames, out[5])
+        out = Invariants(cn / v3, kappa_s, det3 / cn2, tau_s, v, frames, cn)
+    frames[:, 0, 0], frames[:, 1, 0], frames[:, 2, 0] = tx, ty, tz
+    frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2] = bx, by, bz
+    frames[:, 0, 1] = by * tz - bz * ty
+    frames[:, 1, 1] = bz * tx - bx * tz
+    frames[:, 2, 1] = bx * ty - by * tx
+    return out
 
 
 def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
-from trajsig.signature.estimation.edge_kernel import edge_sq, edge_tables
 from trajsig.signature.estimation.noise_level import noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
@@ -199,20 +199,25 @@ def _edge_rows(m: int, kmax: int) -> np.ndarray:
     return out
 
 
-def _edge_fits(ends: np.ndarray, m: int, kmax: int) -> np.ndarray:
-    """(kmax, J+1, 7, d) derivatives (per sample spacing) at the first ``kmax`` samples of
-    ``ends`` (n, d) as the edge rule of half-width m gives them for degrees 4..10 (NaN above the
-    window's degree): the polynomial of the first window for samples < m, centred m-windows
-    beyond."""
-    basis = window_basis(m)
-    nc = max(1, kmax - m)  # windows centred at m .. kmax-1: rows 0 .. nc+2m of ends
-    d = ends.shape[1]
-    win = np.lib.stride_tricks.as_strided(ends, (nc, d, 2 * m + 1), (ends.strides[0], ends.strides[1],
-                                          ends.strides[0]), writeable=False)
-    a = win @ basis.q  # (nc, d, L+1)
-    src = np.maximum(np.arange(kmax) - m, 0)  # the window each sample's value comes from
-    out = _edge_rows(m, kmax) @ a[src].transpose(0, 2, 1)  # (kmax, (J+1)·7, d)
-    return out.reshape(kmax, MAX_DERIV + 1, MAX_DEGREE - DEGREE_OFFSET + 1, d)
+@lru_cache(maxsize=16)
+def _edge_bases(used: tuple[int, ...], kmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Data-independent tables of :func:`edge_sq_table` for the half-widths ``used`` (M,):
+    ``qs`` (2·max(m)+1, M·(L+1)) each window's orthonormal basis (zero-padded), ``rows``
+    (M·kmax, (J+1)·7, L+1) :func:`_edge_rows` of each, and ``first`` (M, kmax) the window
+    (its first sample) each of the first ``kmax`` samples takes its fit from."""
+    width = 2 * max(used) + 1
+    qs = np.zeros((len(used), width, MAX_DEGREE + 1))
+    rows = np.zeros((len(used), kmax, (MAX_DERIV + 1) * (MAX_DEGREE - DEGREE_OFFSET + 1), MAX_DEGREE + 1))
+    for s, m in enumerate(used):
+        basis = window_basis(m)
+        qs[s, :2 * m + 1, :basis.degree + 1] = basis.q
+        rows[s, :, :, :basis.degree + 1] = _edge_rows(m, kmax)
+    first = np.maximum(np.arange(kmax)[None, :] - np.array(used)[:, None], 0)
+    qs = np.ascontiguousarray(qs.transpose(1, 0, 2).reshape(width, -1))
+    rows = rows.reshape(len(used) * kmax, *rows.shape[2:])
+    for a in (qs, rows, first):
+        a.setflags(write=False)
+    return qs, rows, first
 
 
 @lru_cache(maxsize=64)
@@ -245,26 +250,37 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
 
 
 def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
-    """(K, J+1, kmax) squared differences of each candidate's edge fit and its reference at the
-    first ``kmax`` samples of ``ends`` (per sample spacing; :func:`edge_kernel.edge_sq`)."""
+    """(K, J+1, kmax) squared differences (summed over the d columns of ``ends``) of each
+    candidate's edge fit and its reference at the first ``kmax`` samples of ``ends`` (n, d),
+    per sample spacing; NaN where a degree exceeds its window's.
+
+    Every half-width's first ``kmax`` windows are projected onto its orthonormal basis in one
+    matrix product (bases zero-padded to the widest window); each sample's fits of every degree
+    4..10 and order are one small product of its :func:`_edge_rows` with the coefficients of the
+    window it takes its fit from (the first window for samples < m, the centred one beyond)."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
     slot[used] = np.arange(used.size)
-    qs, rows, degs = edge_tables(tuple(int(m) for m in used), kmax)
-    return edge_sq(np.ascontiguousarray(ends), used.astype(np.int64), degs, qs, rows,
-                   slot[tab["m"]], tab["p"].astype(np.int64), slot[tab["mr"]], kmax)
-
-
-def edge_sq_reference(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
-    """:func:`edge_sq_table` with numpy matrix products (:func:`_edge_fits`): the reference the
-    compiled kernel is tested against."""
-    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
-    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
-    slot[used] = np.arange(used.size)
-    fits = np.stack([_edge_fits(ends, int(m), kmax) for m in used])  # (M, kmax, J+1, degrees, 6)
-    diff = (fits[slot[tab["m"]], :, :, tab["p"] - DEGREE_OFFSET]
-            - fits[slot[tab["mr"]], :, :, tab["p"] + 2 - DEGREE_OFFSET])  # (K, kmax, J+1, 6)
-    return np.sum(diff**2, axis=3).transpose(0, 2, 1)
+    qs, rows, first = _edge_bases(tuple(int(m) for m in used), kmax)
+    n_m = first.shape[0]
+    width = qs.shape[0]
+    nl = MAX_DEGREE + 1
+    n, d = ends.shape
+    need = kmax + width - 1
+    src = np.zeros((need, d))
+    src[:min(n, need)] = ends[:need]  # rows past the end only meet zero basis entries
+    win = sliding_window_view(src, width, axis=0)[:kmax].reshape(kmax * d, width)
+    a = (win @ qs).reshape(kmax, d, n_m, nl).transpose(2, 0, 3, 1)  # (M, windows, L+1, d)
+    a = np.ascontiguousarray(a[np.arange(n_m)[:, None], first]).reshape(n_m * kmax, nl, d)
+    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
+    fits = (rows @ a).reshape(n_m, kmax, MAX_DERIV + 1, ndeg, d)
+    p = tab["p"] - DEGREE_OFFSET
+    ok = tab["p"] + 2 <= MAX_DEGREE
+    diff = (fits[slot[tab["m"]], :, :, p]
+            - fits[slot[tab["mr"]], :, :, np.minimum(p + 2, ndeg - 1)])  # (K, kmax, J+1, d)
+    sq = np.einsum("kijd,kijd->kji", diff, diff)
+    sq[~ok] = np.nan
+    return sq
 
 
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],

@@ -274,8 +274,8 @@ def test_uniform_fit_matches_per_window_least_squares() -> None:
         np.testing.assert_allclose(fast[far, k], slow[far, k], rtol=0, atol=1e-8 * scale)
 
 
-def test_invariants_kernel_matches_numpy_formulas() -> None:
-    """The compiled kernel against the independent vectorised §2 formulas of ``signature.curves``
+def test_invariants_match_reference_formulas() -> None:
+    """polyfit.invariants (coordinate arrays) against the independent §2 formulas of ``signature.curves``
     (np.cross / einsum), including the degenerate samples."""
     from trajsig.signature.curves import _invariants as reference
 

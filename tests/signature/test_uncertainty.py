@@ -43,7 +43,7 @@ def test_gradients_match_finite_differences() -> None:
     """The analytic gradients: σ·|∇f| for a unit Gram on one column equals the finite-difference
     gradient norm of the invariant formulas (signature.curves._invariants)."""
     from trajsig.signature.curves import _invariants
-    from trajsig.signature.estimation.uncertainty import _se_kernel
+    from trajsig.signature.estimation.delta_method import delta_se
 
     c = curves.trefoil(n=60, beta=0.5)
     d = np.ascontiguousarray(_derivs(c))
@@ -53,8 +53,7 @@ def test_gradients_match_finite_differences() -> None:
         gram[0, col, col] = 1.0
         if col == 2:  # r‴ enters κ_s, τ_s through column 2 and τ through column 4
             gram[0, 4, 4] = gram[0, 2, 4] = gram[0, 4, 2] = 1.0
-        out = np.empty((d.shape[0], 5))
-        _se_kernel(d, gram, np.zeros(d.shape[0], dtype=np.int64), 1.0, out)
+        out = delta_se(d, gram, 1.0)
         for i in rows:
             g = np.zeros((4, 3))
             for ax in range(3):

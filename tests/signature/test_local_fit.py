@@ -1,5 +1,5 @@
-"""The compiled non-uniform local fits (signature/estimation/local_fit_kernel.py) against the
-batched numpy references, and against exact polynomials."""
+"""The non-uniform local fits (signature/estimation/local_fit.py: batched Cholesky) against the
+np.linalg.solve references, and against exact polynomials."""
 
 from __future__ import annotations
 

@@ -1,0 +1,110 @@
+"""First-order (delta-method) standard errors of the Frenet invariants, vectorised over samples.
+
+The derivative estimates [r′, r″, r‴, r⁗, r‴_τ] of a sample have error covariance σ²·G ⊗ I₃
+(G the 5×5 Gram matrix of their linear weights, :func:`signature.estimation.uncertainty.column_weights`).
+Each invariant is written as f(cn2, v2, q, det3, det3t, det4, dot12) of the scalars
+c = r′×r″, cn2 = |c|², v2 = |r′|², e = r′×r‴, q = c·e, det3 = c·r‴, det3t = c·r‴_τ,
+det4 = c·r⁗, dot12 = r′·r″; its gradient with respect to each derivative column follows by the
+chain rule (:func:`_quadratic_form`), and var f ≈ σ² ∇fᵀ G ∇f. Vectors are (3, B) arrays so every
+step is one elementwise numpy operation over the B samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_BLOCK = 16384
+"""Samples per block (the temporaries of one block stay in cache)."""
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _quadratic_form(gram: np.ndarray, d: tuple[np.ndarray, ...], c: np.ndarray, e: np.ndarray,
+                    grads: dict[str, np.ndarray | float]) -> np.ndarray:
+    """∇fᵀ G ∇f (B,) for f with the partial derivatives ``grads`` (keys cn2, v2, q, det3,
+    det3t, det4, dot12; missing keys are 0) with respect to the scalars of the module docstring.
+
+    ``gram`` (B or 1, 5, 5); ``d`` = (r′, r″, r‴, r⁗, r‴_τ), each (3, B); c = r′×r″, e = r′×r‴."""
+    d1, d2, d3, d4, d3t = d
+    g = grads.get
+    gc = 2.0 * g("cn2", 0.0) * c  # ∂f/∂c
+    for key, vec in (("q", e), ("det3", d3), ("det3t", d3t), ("det4", d4)):
+        if key in grads:
+            gc = gc + grads[key] * vec
+    g0 = _cross(d2, gc)  # ∂f/∂r′ (c = r′×r″, e = r′×r‴)
+    g1 = _cross(gc, d1)  # ∂f/∂r″
+    g2 = g("det3", 0.0) * c  # ∂f/∂r‴; ∂f/∂r⁗ = g_det4·c, ∂f/∂r‴_τ = g_det3t·c
+    if "v2" in grads:
+        g0 = g0 + 2.0 * grads["v2"] * d1
+    if "dot12" in grads:
+        g0 = g0 + grads["dot12"] * d2
+        g1 = g1 + grads["dot12"] * d1
+    if "q" in grads:
+        ge = grads["q"] * c  # ∂f/∂e
+        g0 = g0 + _cross(d3, ge)
+        g2 = g2 + _cross(ge, d1)
+    g_det3t, g_det4 = g("det3t", 0.0), g("det4", 0.0)
+    cc = _dot(c, c)
+    c0, c1, c2 = _dot(g0, c), _dot(g1, c), _dot(g2, c)
+    gg = gram.transpose(1, 2, 0)  # (5, 5, B or 1)
+    s = gg[0, 0] * _dot(g0, g0) + gg[1, 1] * _dot(g1, g1) + gg[2, 2] * _dot(g2, g2)
+    s = s + 2.0 * (gg[0, 1] * _dot(g0, g1) + gg[0, 2] * _dot(g0, g2) + gg[1, 2] * _dot(g1, g2))
+    if "det4" in grads:
+        s = s + g_det4 * (g_det4 * gg[3, 3] * cc + 2.0 * (gg[0, 3] * c0 + gg[1, 3] * c1 + gg[2, 3] * c2))
+    if "det3t" in grads:
+        s = s + g_det3t * (g_det3t * gg[4, 4] * cc + 2.0 * (gg[0, 4] * c0 + gg[1, 4] * c1 + gg[2, 4] * c2))
+    if "det4" in grads and "det3t" in grads:
+        s = s + 2.0 * gg[3, 4] * g_det4 * g_det3t * cc
+    return s
+
+
+def _se_block(d: np.ndarray, gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
+    """out (B, 5) = σ·√(∇fᵀ G ∇f) for f = κ, κ_s, τ, τ_s, speed; d (B, 5, 3)."""
+    dv = tuple(np.ascontiguousarray(d[:, k].T) for k in range(5))  # (3, B) each
+    d1, d2, d3, d4, d3t = dv
+    c = _cross(d1, d2)
+    e = _cross(d1, d3)
+    cn2 = _dot(c, c)
+    cn = np.sqrt(cn2)
+    v2 = _dot(d1, d1)
+    v = np.sqrt(v2)
+    q, det3, det3t, det4, dot12 = _dot(c, e), _dot(c, d3), _dot(c, d3t), _dot(c, d4), _dot(d1, d2)
+    kap = cn / (v2 * v)
+    v4 = v2 * v2
+    taus = det4 / (cn2 * v) - 2.0 * det3 * q / (cn2 * cn2 * v)
+    grads = (
+        {"cn2": 0.5 * kap / cn2, "v2": -1.5 * kap / v2},
+        {"cn2": -0.5 * q / (cn2 * cn * v4) - 1.5 * dot12 / (cn * v4 * v2),
+         "v2": -2.0 * q / (cn * v4 * v2) + 9.0 * dot12 * cn / (v4 * v4), "q": 1.0 / (cn * v4),
+         "dot12": -3.0 * cn / (v4 * v2)},
+        {"cn2": -det3t / (cn2 * cn2), "det3t": 1.0 / cn2},
+        {"cn2": -det4 / (cn2 * cn2 * v) + 4.0 * det3 * q / (cn2 * cn2 * cn2 * v), "v2": -0.5 * taus / v2,
+         "q": -2.0 * det3 / (cn2 * cn2 * v), "det3": -2.0 * q / (cn2 * cn2 * v), "det4": 1.0 / (cn2 * v)},
+    )
+    for k, g in enumerate(grads):
+        out[:, k] = sigma * np.sqrt(_quadratic_form(gram, dv, c, e, g))
+    out[:, 4] = sigma * np.sqrt(gram[:, 0, 0])  # ∇|r′| = T, |T| = 1
+
+
+def delta_se(d: np.ndarray, gram: np.ndarray, sigma: float) -> np.ndarray:
+    """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed.
+
+    Args:
+        d: (N, 5, 3) derivative estimates [r′, r″, r‴, r⁗, r‴_τ] (L/s^j).
+        gram: (N, 5, 5) or (1, 5, 5) (one matrix for every sample) Gram matrices of their weights
+            (1/s^(j_a + j_b)).
+        sigma: position-noise σ per coordinate, L.
+    """
+    n = d.shape[0]
+    out = np.empty((n, 5))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for s in range(0, n, _BLOCK):
+            e = min(n, s + _BLOCK)
+            _se_block(d[s:e], gram if gram.shape[0] == 1 else gram[s:e], float(sigma), out[s:e])
+    return out
