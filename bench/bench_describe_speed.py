@@ -1,12 +1,15 @@
 """Benchmark: the fixed cost of ``describe()`` and its scaling in N (issue 16).
 
-Measures, on a noisy helix (noise 5e-4 × extent, 100 Hz), the default ``describe()`` (automatic
-window choice):
-  - a 200-sample curve, warm (median of repeated calls, CPU and wall), against the anchor
-    invariants-py 0.3.9 (its arc-length OCP, when it is installed in this venv; otherwise the
-    figure measured for issue 16 is quoted);
+Measures, on a noisy helix, the default ``describe()`` (automatic window choice):
+  - a 200-sample curve (1.5 turns in 6 s, noise 5e-4 × extent), warm (median of repeated
+    calls, CPU and wall), against the anchor invariants-py 0.3.9 (its arc-length OCP, when it
+    is installed in this venv; otherwise the figure measured for issue 16 is quoted);
+  - the same call cold: a fresh interpreter with the project's bytecode removed and an empty
+    NUMBA_CACHE_DIR, import + first call, then a second call;
   - N = 100 … 10⁶: time per sample (linear in N: per-sample cost within 2× over the range;
-    one call each from 10⁵ up, the kernels already compiled);
+    one call each from 10⁵ up). The helix grows with N at a fixed sample spacing and noise
+    level (1.5 turns and 6 s per 200 samples, σ = 5e-4 × the extent of the 200-sample helix),
+    so every N has the same local signal-to-noise ratio and the same expected accuracy;
   - peak traced memory per sample (tracemalloc) at 10⁵ samples;
   - non-uniform timestamps (±20 % jitter), window 9, 2·10⁵ samples (the bench_polyfit case);
   - the cost of the standard errors (issue 13: at most +20 %): the same calls with
@@ -20,6 +23,9 @@ from __future__ import annotations
 import os
 import platform
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -52,6 +58,72 @@ def _helix(n: int, seed: int = 1, jitter: float = 0.0) -> tuple[Trajectory, curv
         dt = float(np.median(np.diff(t)))
         t = t + rng.uniform(-jitter, jitter, n) * dt
     return Trajectory(t, x), c
+
+
+SEGMENT = 200
+"""Samples per 1.5 turns (6 s) of the scaled helix; its extent sets the noise level."""
+
+
+def _scaled_helix(n: int, seed: int = 1, jitter: float = 0.0) -> tuple[Trajectory, curves.CurveTruth]:
+    """A helix of ``n`` samples at the spacing and noise of the 200-sample one: 1.5 turns and
+    6 s per 200 samples, uniform speed, σ = 5e-4 × the extent of one 200-sample piece; with
+    ``jitter`` the timestamps move by up to ± that × Δt and the positions are the helix's at
+    those times (its κ, τ are constant, so the truth does not move)."""
+    k = n / SEGMENT
+    turns, duration = 1.5 * k, 6.0 * k
+    c = curves.helix(n=n, turns=turns, duration=duration, beta=0.0)
+    sigma = 5e-4 * extent(curves.helix(n=SEGMENT, beta=0.0).xyz)
+    rng = np.random.default_rng(seed)
+    t, xyz = c.t, c.xyz
+    if jitter:
+        t = t + rng.uniform(-jitter, jitter, n) * float(np.median(np.diff(t)))
+        ph = 2 * np.pi * turns * t / duration  # uniform speed: the parameter is linear in time
+        xyz = np.column_stack([2.0 * np.cos(ph), 2.0 * np.sin(ph), 0.5 * ph])
+    return Trajectory(t, xyz + rng.normal(0.0, sigma, xyz.shape)), c
+
+
+COLD_SCRIPT = """
+import time
+t0 = time.perf_counter()
+c0 = time.process_time()
+import numpy as np
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.trajectory import Trajectory
+c = curves.helix(n=200)
+x = c.xyz + np.random.default_rng(1).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
+tr = Trajectory(c.t, x)
+t1 = time.perf_counter()
+describe(tr)
+t2 = time.perf_counter()
+c2 = time.process_time()
+describe(tr)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t2 - t0, c2 - c0, t3 - t2)
+"""
+
+
+PROJECT_PACKAGES = ("calibration", "capture", "reproduce", "signature", "trajsig")
+"""The repository's source folders whose bytecode a cold run removes."""
+
+
+def _cold_runs(reps: int = 3) -> list[list[float]]:
+    """[imports s, first describe s, both (wall), both (CPU), second describe s] per fresh
+    interpreter: the project's bytecode (*.pyc below its source folders) removed, an empty
+    NUMBA_CACHE_DIR; installed packages keep theirs, as after an install."""
+    root = Path(__file__).resolve().parents[1]
+    runs = []
+    for _ in range(reps):
+        for pkg in PROJECT_PACKAGES:
+            for pyc in (root / pkg).rglob("__pycache__/*.pyc"):
+                pyc.unlink(missing_ok=True)
+        with tempfile.TemporaryDirectory() as nbc:
+            env = dict(os.environ, NUMBA_CACHE_DIR=nbc)
+            out = subprocess.run([sys.executable, "-c", COLD_SCRIPT], env=env, check=True,
+                                 capture_output=True, text=True).stdout
+        runs.append([float(v) for v in out.split()])
+    return runs
 
 
 def _errors(sig, c: curves.CurveTruth) -> tuple[float, float]:
@@ -99,27 +171,35 @@ def main() -> None:
                f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, {TAU_TOL}: "
                f"{'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
     out.append(f"- anchor invariants-py 0.3.9 on the same curve: {anchor}.")
+    cold = _cold_runs()
+    med = [statistics.median(r[k] for r in cold) for k in range(5)]
+    out.append(f"- cold (fresh interpreter, the project's bytecode removed, empty numba cache; "
+               f"median of {len(cold)}): "
+               f"imports {med[0]:.2f} s, first describe() {med[1] * 1e3:.0f} ms, together "
+               f"**{med[2]:.2f} s wall** ({med[3]:.2f} s CPU); the second call {med[4] * 1e3:.1f} ms.")
     per = {}
     for n in (100, 1000, 10_000, 100_000, 1_000_000):
-        tr, cn = _helix(n)
+        tr, cn = _scaled_helix(n)
         budget = 3.0 if n <= 10_000 else 0.0
         wall, cpu, k, sig = _time_calls(lambda tr=tr: describe(tr), budget=budget,
                                         min_calls=3 if n <= 10_000 else 1)
         ek, et = _errors(sig, cn)
         per[n] = cpu / n
         rows.append((n, wall, cpu, cpu / n * 1e6, n / cpu / 1e6, ek, et, k))
-    tr, _ = _helix(100_000)
+    tr, _ = _scaled_helix(100_000)
     tracemalloc.start()
     describe(tr)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    trn, cnn = _helix(200_000, jitter=0.2)
+    trn, cnn = _scaled_helix(200_000, jitter=0.2)
     wall_nu, cpu_nu, _, sig_nu = _time_calls(lambda: describe(trn, window=9, degree=6), budget=0.0,
                                              min_calls=1)
     ek_nu, et_nu = _errors(sig_nu, cnn)
+    tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
+    ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
     se_rows = []
     for n, budget in ((200, 5.0), (100_000, 0.0)):
-        tr, _ = _helix(n)
+        tr, _ = _helix(n) if n == 200 else _scaled_helix(n)
         with_se = _time_calls(lambda tr=tr: describe(tr), budget=budget)[1]
         describe_module.STANDARD_ERRORS = False
         try:
@@ -133,22 +213,26 @@ def main() -> None:
     lines = [
         "# describe() speed: fixed cost per call and scaling (issue 16)", "",
         f"`python bench/bench_describe_speed.py` on {platform.machine()}, Python "
-        f"{platform.python_version()}, numpy {np.__version__}, one BLAS thread. Noisy helix "
-        "(noise 5e-4 × extent, 100 Hz), default describe (automatic window choice). Machine "
+        f"{platform.python_version()}, numpy {np.__version__}, one BLAS thread. Noisy helix, "
+        "default describe (automatic window choice); the N series uses a helix that grows with N "
+        "at a fixed spacing and noise level (module docstring). Machine "
         f"load average while measuring: {load:.1f} on {os.cpu_count()} cores (shared; absolute "
         "times are inflated accordingly, CPU times less so).", "",
         *out, "",
-        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | calls |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | {k} |"
+        "Scaled helix (1.5 turns, 6 s per 200 samples; σ = 5e-4 × the extent of 200 samples):", "",
+        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | values | calls |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | "
+          f"{'ok' if a <= KAPPA_TOL and b <= TAU_TOL else 'MISSED'} | {k} |"
           for n, w, cp, us, ms, a, b, k in rows], "",
         f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: **{ratio:.1f}×** (target ≤ 2×). "
         f"10⁶ samples: {rows[-1][1]:.2f} s wall (target ≤ 1.5 s).", "",
         f"Peak traced memory at N = 100000: {peak / 1e6:.1f} MB = **{peak / 1e5:.0f} bytes/sample** "
         "(target ≤ 400).", "",
         f"Non-uniform timestamps (±20 % jitter), window 9, degree 6, N = 200000: {wall_nu:.3f} s wall, "
-        f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1; κ err {ek_nu:.2e}, "
-        f"τ err {et_nu:.2e}).", "",
+        f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1); κ err {ek_nu:.2e}, "
+        f"τ err {et_nu:.2e}, against {ek_u:.2e}, {et_u:.2e} with the same window on uniform times "
+        "(a 9-sample window is far too short for this noise level: the errors are the window's).", "",
         "Standard errors (issue 13: they may add at most 20 % to describe time), median CPU:", "",
         "| N | with SE (ms CPU) | without (ms CPU) | added |", "| ---: | ---: | ---: | ---: |",
         *se_rows, "",

@@ -5,68 +5,87 @@ The derivative estimates [r′, r″, r‴, r⁗, r‴_τ] of a sample have erro
 Each invariant is written as f(cn2, v2, q, det3, det3t, det4, dot12) of the scalars
 c = r′×r″, cn2 = |c|², v2 = |r′|², e = r′×r‴, q = c·e, det3 = c·r‴, det3t = c·r‴_τ,
 det4 = c·r⁗, dot12 = r′·r″; its gradient with respect to each derivative column follows by the
-chain rule (:func:`_quadratic_form`), and var f ≈ σ² ∇fᵀ G ∇f. Vectors are (3, B) arrays so every
-step is one elementwise numpy operation over the B samples.
+chain rule (:func:`_quadratic_form`), and var f ≈ σ² ∇fᵀ G ∇f. Vectors are triples of (B,)
+arrays (their x, y, z components), so every step is one elementwise numpy operation over the B
+samples.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-_BLOCK = 16384
+_BLOCK = 32768
 """Samples per block (the temporaries of one block stay in cache)."""
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+Vec = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""A 3-vector per sample: its x, y, z components, (B,) each."""
+
+
+def _dot(a: Vec, b: Vec) -> np.ndarray:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _cross(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _quadratic_form(gram: np.ndarray, d: tuple[np.ndarray, ...], c: np.ndarray, e: np.ndarray,
+def _axpy(y: Vec | None, a: np.ndarray | float, x: Vec) -> Vec:
+    """y + a·x (a scalar or (B,)); x·a when y is None."""
+    if y is None:
+        return (a * x[0], a * x[1], a * x[2])
+    return (y[0] + a * x[0], y[1] + a * x[1], y[2] + a * x[2])
+
+
+def _add(a: Vec, b: Vec) -> Vec:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _quadratic_form(gram: np.ndarray, d: tuple[Vec, ...], c: Vec, e: Vec,
                     grads: dict[str, np.ndarray | float]) -> np.ndarray:
     """∇fᵀ G ∇f (B,) for f with the partial derivatives ``grads`` (keys cn2, v2, q, det3,
     det3t, det4, dot12; missing keys are 0) with respect to the scalars of the module docstring.
 
-    ``gram`` (B or 1, 5, 5); ``d`` = (r′, r″, r‴, r⁗, r‴_τ), each (3, B); c = r′×r″, e = r′×r‴."""
+    ``gram`` (B or 1, 5, 5); ``d`` = (r′, r″, r‴, r⁗, r‴_τ); c = r′×r″, e = r′×r‴ (:data:`Vec`)."""
     d1, d2, d3, d4, d3t = d
-    g = grads.get
-    gc = 2.0 * g("cn2", 0.0) * c  # ∂f/∂c
+    gc = _axpy(None, 2.0 * grads["cn2"], c)  # ∂f/∂c
     for key, vec in (("q", e), ("det3", d3), ("det3t", d3t), ("det4", d4)):
         if key in grads:
-            gc = gc + grads[key] * vec
+            gc = _axpy(gc, grads[key], vec)
     g0 = _cross(d2, gc)  # ∂f/∂r′ (c = r′×r″, e = r′×r‴)
     g1 = _cross(gc, d1)  # ∂f/∂r″
-    g2 = g("det3", 0.0) * c  # ∂f/∂r‴; ∂f/∂r⁗ = g_det4·c, ∂f/∂r‴_τ = g_det3t·c
+    # ∂f/∂r‴ (None: zero); ∂f/∂r⁗ = g_det4·c, ∂f/∂r‴_τ = g_det3t·c
+    g2 = _axpy(None, grads["det3"], c) if "det3" in grads else None
     if "v2" in grads:
-        g0 = g0 + 2.0 * grads["v2"] * d1
+        g0 = _axpy(g0, 2.0 * grads["v2"], d1)
     if "dot12" in grads:
-        g0 = g0 + grads["dot12"] * d2
-        g1 = g1 + grads["dot12"] * d1
+        g0 = _axpy(g0, grads["dot12"], d2)
+        g1 = _axpy(g1, grads["dot12"], d1)
     if "q" in grads:
-        ge = grads["q"] * c  # ∂f/∂e
-        g0 = g0 + _cross(d3, ge)
-        g2 = g2 + _cross(ge, d1)
-    g_det3t, g_det4 = g("det3t", 0.0), g("det4", 0.0)
-    cc = _dot(c, c)
-    c0, c1, c2 = _dot(g0, c), _dot(g1, c), _dot(g2, c)
-    gg = gram.transpose(1, 2, 0)  # (5, 5, B or 1)
-    s = gg[0, 0] * _dot(g0, g0) + gg[1, 1] * _dot(g1, g1) + gg[2, 2] * _dot(g2, g2)
-    s = s + 2.0 * (gg[0, 1] * _dot(g0, g1) + gg[0, 2] * _dot(g0, g2) + gg[1, 2] * _dot(g1, g2))
-    if "det4" in grads:
-        s = s + g_det4 * (g_det4 * gg[3, 3] * cc + 2.0 * (gg[0, 3] * c0 + gg[1, 3] * c1 + gg[2, 3] * c2))
-    if "det3t" in grads:
-        s = s + g_det3t * (g_det3t * gg[4, 4] * cc + 2.0 * (gg[0, 4] * c0 + gg[1, 4] * c1 + gg[2, 4] * c2))
-    if "det4" in grads and "det3t" in grads:
-        s = s + 2.0 * gg[3, 4] * g_det4 * g_det3t * cc
+        ge = _axpy(None, grads["q"], c)  # ∂f/∂e
+        g0 = _add(g0, _cross(d3, ge))
+        cr = _cross(ge, d1)
+        g2 = cr if g2 is None else _add(g2, cr)
+    gg = gram[0] if gram.shape[0] == 1 else gram.transpose(1, 2, 0)  # (5, 5[, B])
+    s = gg[0, 0] * _dot(g0, g0) + gg[1, 1] * _dot(g1, g1) + 2.0 * gg[0, 1] * _dot(g0, g1)
+    if g2 is not None:
+        s = s + gg[2, 2] * _dot(g2, g2) + 2.0 * (gg[0, 2] * _dot(g0, g2) + gg[1, 2] * _dot(g1, g2))
+    if "det4" in grads or "det3t" in grads:
+        cc = _dot(c, c)
+        cg = [_dot(g0, c), _dot(g1, c), _dot(g2, c) if g2 is not None else 0.0]
+        for key, col in (("det4", 3), ("det3t", 4)):
+            if key in grads:
+                a = grads[key]
+                s = s + a * (a * gg[col, col] * cc + 2.0 * (gg[0, col] * cg[0] + gg[1, col] * cg[1]
+                                                           + gg[2, col] * cg[2]))
+        if "det4" in grads and "det3t" in grads:
+            s = s + 2.0 * gg[3, 4] * grads["det4"] * grads["det3t"] * cc
     return s
 
 
 def _se_block(d: np.ndarray, gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
     """out (B, 5) = σ·√(∇fᵀ G ∇f) for f = κ, κ_s, τ, τ_s, speed; d (B, 5, 3)."""
-    dv = tuple(np.ascontiguousarray(d[:, k].T) for k in range(5))  # (3, B) each
+    dv = tuple(tuple(np.ascontiguousarray(d[:, k, i]) for i in range(3)) for k in range(5))
     d1, d2, d3, d4, d3t = dv
     c = _cross(d1, d2)
     e = _cross(d1, d3)

@@ -89,14 +89,17 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
 
 
 def fit_weights(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
-                j: int) -> np.ndarray:
-    """(b, 2m+1) weights (1/s^j) of the j-th derivative at ``at`` of the degree-p fits over the
-    windows centred at ``centres``: dⱼᵀ G⁻¹ Φᵀ = (G⁻¹ dⱼ)ᵀ Φᵀ (NaN where G is singular)."""
+                js: tuple[int, ...]) -> np.ndarray:
+    """(b, len(js), 2m+1) weights (1/s^j) of the derivatives ``js`` at ``at`` of the degree-p
+    fits over the windows centred at ``centres``: dⱼᵀ G⁻¹ Φᵀ = (G⁻¹ dⱼ)ᵀ Φᵀ, one factorisation
+    of G per window for all orders (NaN where G is singular)."""
     b = centres.size
-    out = np.empty((b, 2 * m + 1))
+    js_a = np.asarray(js, dtype=np.int64)
+    out = np.empty((b, js_a.size, 2 * m + 1))
     for s in range(0, b, _BLOCK):
         cb, ab = centres[s:s + _BLOCK], at[s:s + _BLOCK]
-        phi, gram, der, h = _windows(t, cb, ab, m, p, j)
-        y = _cholesky_solve(gram, der[j][:, None, :])[:, 0]  # (k, B)
-        out[s:s + _BLOCK] = (np.einsum("lwb,lb->bw", phi, y) / h[:, None] ** j)
+        phi, gram, der, h = _windows(t, cb, ab, m, p, int(js_a.max()))
+        y = _cholesky_solve(gram, der[js_a].transpose(1, 0, 2))  # (k, len(js), B)
+        res = np.einsum("lwb,ljb->bjw", phi, y)
+        out[s:s + _BLOCK] = res / h[:, None, None] ** js_a[None, :, None]
     return out

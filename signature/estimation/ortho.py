@@ -44,6 +44,20 @@ class WindowBasis:
         return self.rows[(self.rows.shape[0] - 1) // 2]
 
 
+@lru_cache(maxsize=64)
+def legendre_derivatives(degree: int, max_deriv: int) -> np.ndarray:
+    """(max_deriv+1, degree+1, degree+1): column l of slice j holds the Legendre coefficients of
+    d^j P_l / du^j. Cached; read-only."""
+    out = np.zeros((max_deriv + 1, degree + 1, degree + 1))
+    eye = np.eye(degree + 1)
+    for j in range(max_deriv + 1):
+        for ell in range(j, degree + 1):
+            c = L.legder(eye[ell], j)
+            out[j, :c.size, ell] = c
+    out.setflags(write=False)
+    return out
+
+
 @lru_cache(maxsize=256)
 def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     """The :class:`WindowBasis` of half-width ``m`` (degree min(max_degree, 2m)), cached."""
@@ -52,12 +66,7 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     q, r = np.linalg.qr(L.legvander(u, deg))
     rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     vander = L.legvander(u, deg)  # (w, L+1)
-    der = np.zeros((MAX_DERIV + 1, deg + 1, deg + 1))  # d^j P_i in Legendre coefficients
-    eye = np.eye(deg + 1)
-    for j in range(MAX_DERIV + 1):
-        for i in range(j, deg + 1):
-            c = L.legder(eye[i], j)
-            der[j, :c.size, i] = c
+    der = legendre_derivatives(deg, MAX_DERIV)  # d^j P_i in Legendre coefficients
     rows = np.einsum("wk,jki,il->wjl", vander, der, rinv)  # (w, J+1, L+1)
     parity = (np.arange(MAX_DERIV + 1)[:, None] + np.arange(deg + 1)[None, :]) % 2 == 1
     rows[m][parity] = 0.0  # the centre derivative of an odd/even q_l of the other parity

@@ -24,6 +24,7 @@ from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation import local_fit
+from trajsig.signature.estimation.ortho import legendre_derivatives
 
 MAX_DERIV = 4
 UNIFORM_RTOL = 1e-6
@@ -33,25 +34,11 @@ _UNIFORM_BLOCK = 512
 """Rows per matrix product in the uniform path (the strided rows copied by BLAS stay in cache)."""
 
 
-@lru_cache(maxsize=64)
-def _legder_matrices(degree: int, max_deriv: int) -> np.ndarray:
-    """(max_deriv+1, degree+1, degree+1): column l of slice j holds the Legendre coefficients of
-    d^j P_l / du^j."""
-    out = np.zeros((max_deriv + 1, degree + 1, degree + 1))
-    eye = np.eye(degree + 1)
-    for j in range(max_deriv + 1):
-        for ell in range(j, degree + 1):
-            c = L.legder(eye[ell], j)
-            out[j, :c.size, ell] = c
-    out.setflags(write=False)
-    return out
-
-
 def _basis_derivs(u0: np.ndarray, degree: int, max_deriv: int) -> np.ndarray:
     """(len(u0), max_deriv+1, degree+1): d^j/du^j of the Legendre polynomials P_l at u0."""
     u0 = np.atleast_1d(np.asarray(u0, dtype=np.float64))
     vander = L.legvander(u0, degree)  # (n, p+1)
-    return np.einsum("nk,jkl->njl", vander, _legder_matrices(degree, max_deriv))
+    return np.einsum("nk,jkl->njl", vander, legendre_derivatives(degree, max_deriv))
 
 
 @lru_cache(maxsize=4096)
@@ -378,42 +365,60 @@ class Invariants:
     """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
 
 
-def invariants(derivs: np.ndarray) -> Invariants:
-    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (docs/estimation.md, polyfit).
+_INV_BLOCK = 32768
+"""Samples per block of :func:`invariants` (its temporaries stay in cache)."""
 
-    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
-    The §2 formulas on the coordinate arrays (the independent reference is ``signature.curves``).
-    """
-    derivs = np.asarray(derivs, dtype=np.float64)
-    if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:
-        raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
-    x1, y1, z1 = (derivs[:, 1, c] for c in range(3))
-    x2, y2, z2 = (derivs[:, 2, c] for c in range(3))
-    x3, y3, z3 = (derivs[:, 3, c] for c in range(3))
-    x4, y4, z4 = (derivs[:, 4, c] for c in range(3))
-    frames = np.empty((derivs.shape[0], 3, 3))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
-        cn2 = cx * cx + cy * cy + cz * cz
-        cn = np.sqrt(cn2)
-        v2 = x1 * x1 + y1 * y1 + z1 * z1
-        v = np.sqrt(v2)
-        v3 = v2 * v
-        q = cx * (y1 * z3 - z1 * y3) + cy * (z1 * x3 - x1 * z3) + cz * (x1 * y3 - y1 * x3)
-        det3 = cx * x3 + cy * y3 + cz * z3
-        det4 = cx * x4 + cy * y4 + cz * z4
-        dot12 = x1 * x2 + y1 * y2 + z1 * z2
-        kappa_s = (q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)) / v
-        tau_s = (det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)) / v
-        tx, ty, tz = x1 / v, y1 / v, z1 / v
-        bx, by, bz = cx / cn, cy / cn, cz / cn
-        out = Invariants(cn / v3, kappa_s, det3 / cn2, tau_s, v, frames, cn)
+
+def _invariants_block(d: np.ndarray, out: list[np.ndarray], frames: np.ndarray) -> None:
+    """The §2 formulas on the coordinate arrays of d (B, 5, 3) into ``out`` (κ, κ_s, τ, τ_s,
+    speed, |r′×r″|, each (B,)) and ``frames`` (B, 3, 3)."""
+    x1, y1, z1 = (d[:, 1, c] for c in range(3))
+    x2, y2, z2 = (d[:, 2, c] for c in range(3))
+    x3, y3, z3 = (d[:, 3, c] for c in range(3))
+    x4, y4, z4 = (d[:, 4, c] for c in range(3))
+    cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    cn2 = cx * cx + cy * cy + cz * cz
+    cn = np.sqrt(cn2)
+    v2 = x1 * x1 + y1 * y1 + z1 * z1
+    v = np.sqrt(v2)
+    v3 = v2 * v
+    q = cx * (y1 * z3 - z1 * y3) + cy * (z1 * x3 - x1 * z3) + cz * (x1 * y3 - y1 * x3)
+    det3 = cx * x3 + cy * y3 + cz * z3
+    det4 = cx * x4 + cy * y4 + cz * z4
+    dot12 = x1 * x2 + y1 * y2 + z1 * z2
+    out[0][:] = cn / v3
+    out[1][:] = (q / (cn * v3) - 3.0 * cn * dot12 / (v3 * v2)) / v
+    out[2][:] = det3 / cn2
+    out[3][:] = (det4 / cn2 - 2.0 * det3 * q / (cn2 * cn2)) / v
+    out[4][:] = v
+    out[5][:] = cn
+    tx, ty, tz = x1 / v, y1 / v, z1 / v
+    bx, by, bz = cx / cn, cy / cn, cz / cn
     frames[:, 0, 0], frames[:, 1, 0], frames[:, 2, 0] = tx, ty, tz
     frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2] = bx, by, bz
     frames[:, 0, 1] = by * tz - bz * ty
     frames[:, 1, 1] = bz * tx - bx * tz
     frames[:, 2, 1] = bx * ty - by * tx
-    return out
+
+
+def invariants(derivs: np.ndarray) -> Invariants:
+    """κ, κ_s, τ, τ_s, speed and frames from derivatives 0..4, (N, 5, 3) (docs/estimation.md, polyfit).
+
+    Where |r' × r''| = 0 the frame's N, B and τ, τ_s are NaN; where |r'| = 0 everything is NaN.
+    The §2 formulas on the coordinate arrays, in blocks of samples (the independent reference is
+    ``signature.curves``).
+    """
+    derivs = np.asarray(derivs, dtype=np.float64)
+    if derivs.ndim != 3 or derivs.shape[1] < MAX_DERIV + 1 or derivs.shape[2] != 3:
+        raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
+    n = derivs.shape[0]
+    out = [np.empty(n) for _ in range(6)]
+    frames = np.empty((n, 3, 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for s in range(0, n, _INV_BLOCK):
+            e = min(n, s + _INV_BLOCK)
+            _invariants_block(derivs[s:e], [a[s:e] for a in out], frames[s:e])
+    return Invariants(out[0], out[1], out[2], out[3], out[4], frames, out[5])
 
 
 def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:

@@ -47,8 +47,8 @@ def fit_weights_at(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
     (:func:`signature.estimation.local_fit.fit_weights`); the
     :func:`fit_weights_at_reference` gives the same to rounding."""
     return fit_weights(np.ascontiguousarray(t, dtype=np.float64),
-                              np.ascontiguousarray(centres, dtype=np.int64),
-                              np.ascontiguousarray(at, dtype=np.int64), int(m), int(p), int(j))
+                       np.ascontiguousarray(centres, dtype=np.int64),
+                       np.ascontiguousarray(at, dtype=np.int64), int(m), int(p), (int(j),))[:, 0]
 
 
 def fit_weights_at_reference(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
@@ -96,9 +96,11 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
     out = np.zeros((at.size, len(specs), width))
     rows = np.arange(at.size)
     lo, hi = at, n - 1 - at
+    groups: dict[tuple[int, int, int, int], list[int]] = {}  # one factorisation per fit pair
     for k, spec in enumerate(specs):
-        m, p, j = spec[:3]
-        me, pe = _edge_of(spec)
+        groups.setdefault((spec[0], spec[1], *_edge_of(spec)), []).append(k)
+    for (m, p, me, pe), ks in groups.items():
+        js = tuple(specs[k][2] for k in ks)
         edge = (lo < m) | (hi < m)
         for mask, mm, pp in ((~edge, m, p), (edge, me, pe)) if (me, pe) != (m, p) else \
                 ((np.ones(at.size, bool), m, p),):
@@ -106,11 +108,18 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
                 continue
             sel = at[mask]
             centres = np.clip(sel, mm, n - 1 - mm)
-            wrows = fit_weights_at(t, centres, sel, mm, pp, j)
+            wrows = fit_weights(t, centres, sel, mm, pp, js)  # (b, len(js), 2mm+1)
             off = centres - mm - start[mask]
             cols = off[:, None] + np.arange(2 * mm + 1)[None, :]
-            out[rows[mask][:, None], k, cols] = wrows
+            for i, k in enumerate(ks):
+                out[rows[mask][:, None], k, cols] = wrows[:, i]
     return start, out
+
+
+SHARED_GRAM_MIN = 4096
+"""Above this many samples :func:`invariant_se` passes the interior with its one shared Gram
+matrix (scalar coefficients) and the edge samples separately; below, one pass over all samples
+with a Gram matrix per sample costs less than three passes."""
 
 
 def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma: float) -> np.ndarray:
@@ -132,6 +141,10 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
         # interior samples share one Gram matrix; only the 2R edge samples differ
         _, w = column_weights(t, specs, np.concatenate([np.arange(big), [big], np.arange(n - big, n)]))
         gram = np.einsum("bkl,bql->bkq", w, w)
+        if n <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
+            row = np.minimum(np.arange(n), big)
+            row[n - big:] = np.arange(big + 1, 2 * big + 1)
+            return delta_se(d, gram[row], sigma)
         out[big:n - big] = delta_se(d[big:n - big], gram[big:big + 1], sigma)
         out[:big] = delta_se(d[:big], gram[:big], sigma)
         out[n - big:] = delta_se(d[n - big:], gram[big + 1:], sigma)
