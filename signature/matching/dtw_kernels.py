@@ -24,7 +24,7 @@ import numba as nb
 import numpy as np
 
 
-@nb.njit(cache=True, fastmath=False, inline="always")
+@nb.njit(cache=True, fastmath=False)
 def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cover - compiled
     """Local costs of row ``i``: ``out[j] = d(i, j)`` for j in j0..j1.
 
@@ -54,14 +54,7 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
     n = j1 - j0 + 1
     o = out[j0:j1 + 1]
     if not has_nan:
-        if metric == 1 and c_n == 4:
-            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
-            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            b0, b1, b2, b3 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1], bt[3, j0:j1 + 1]
-            for j in range(n):
-                o[j] = (w0 * abs(a0 - b0[j]) + w1 * abs(a1 - b1[j]) + w2 * abs(a2 - b2[j])
-                        + w3 * abs(a3 - b3[j]))
-        elif metric == 1:
+        if metric == 1:
             for j in range(n):
                 o[j] = 0.0
             for c in range(c_n):
@@ -70,26 +63,7 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
                 bc = bt[c, j0:j1 + 1]
                 for j in range(n):
                     o[j] += wc * abs(ac - bc[j])
-        elif c_n == 4:  # the signature case, unrolled: one unit-stride pass over j
-            a0, a1, a2, a3 = a[i, 0], a[i, 1], a[i, 2], a[i, 3]
-            w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-            b0, b1, b2, b3 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1], bt[3, j0:j1 + 1]
-            for j in range(n):
-                d0 = a0 - b0[j]
-                d1 = a1 - b1[j]
-                d2 = a2 - b2[j]
-                d3 = a3 - b3[j]
-                o[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2 + w3 * d3 * d3
-        elif c_n == 3:  # positions
-            a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
-            w0, w1, w2 = w[0], w[1], w[2]
-            b0, b1, b2 = bt[0, j0:j1 + 1], bt[1, j0:j1 + 1], bt[2, j0:j1 + 1]
-            for j in range(n):
-                d0 = a0 - b0[j]
-                d1 = a1 - b1[j]
-                d2 = a2 - b2[j]
-                o[j] = w0 * d0 * d0 + w1 * d1 * d1 + w2 * d2 * d2
-        else:  # channel by channel: the same sum, in the same order, as the unrolled cases
+        else:  # channel by channel
             for j in range(n):
                 o[j] = 0.0
             for c in range(c_n):
@@ -107,7 +81,7 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
         out[j] = cell_cost(a, i, bt, j, w, wsum, metric)
 
 
-@nb.njit(cache=True, fastmath=False, inline="always")
+@nb.njit(cache=True, fastmath=False)
 def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
     """d(i, j) of one cell with NaN channels dropped and the weights renormalised (``inf`` when
     the samples share no finite channel); ``bt`` is the second sequence transposed (C, Q)."""
@@ -130,7 +104,7 @@ def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
     return math.sqrt(acc) if metric == 0 else acc
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def transposed(b):  # pragma: no cover - compiled
     """(C, Q) C-contiguous copy of ``b`` (Q, C): channel-major, for :func:`row_costs`."""
     q_n, c_n = b.shape
@@ -141,7 +115,7 @@ def transposed(b):  # pragma: no cover - compiled
     return bt
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _any_nan(x):  # pragma: no cover - compiled
     for i in range(x.shape[0]):
         for c in range(x.shape[1]):
@@ -150,7 +124,7 @@ def _any_nan(x):  # pragma: no cover - compiled
     return False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _first_row(cur, dbuf, lo0, hi0, wd, open_begin, store, dirs, track, cur_st, cur_ln):  # pragma: no cover
     """Row 0: D(0, j) = w₀ d(0, j) at a start cell, else D(0, j−1) + d(0, j); returns its minimum."""
     rmin = np.inf
@@ -175,7 +149,7 @@ def _first_row(cur, dbuf, lo0, hi0, wd, open_begin, store, dirs, track, cur_st, 
     return rmin
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
     """One row of the recursion, values only (branch-free minima); returns the row minimum.
 
@@ -217,7 +191,7 @@ def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
     return rmin
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _dirs_row(prev, cur, dbuf, lo_i, hi_i, wd, dirs, off):  # pragma: no cover - compiled
     """Step codes of a row already computed by :func:`_lean_row`, written to ``dirs[off + j − lo_i]``.
 
@@ -244,7 +218,7 @@ def _dirs_row(prev, cur, dbuf, lo_i, hi_i, wd, dirs, off):  # pragma: no cover -
         dd[k] = 2 if horiz < min(diag, vert) else (1 if vert < diag else (0 if diag < inf else 3))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _full_row(prev, cur, dbuf, lo_i, hi_i, wd, store, dirs, off, track, prev_st, cur_st,
               prev_ln, cur_ln):  # pragma: no cover - compiled
     """One row recording the step into each cell (``dirs[off + j − lo_i]``) and/or the start
@@ -285,7 +259,7 @@ def _full_row(prev, cur, dbuf, lo_i, hi_i, wd, store, dirs, off, track, prev_st,
     return rmin
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _end_cell(cur, cur_st, lo_last, hi_last, p_n, q_n, open_end, track):  # pragma: no cover
     """(u, j_end): the last cell, or with ``open_end`` the one of the last row with the smallest
     u / (P + Q')."""
