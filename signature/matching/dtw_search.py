@@ -113,63 +113,18 @@ class SearchResult:
     n_full: int
 
 
-@nb.njit(cache=True)
-def _env_bound(q, t, lo, hi, w, metric, out_rows, nan_pref, dq_min, dq_max, row_lb):  # pragma: no cover
-    """Σ_i over rows of q of the cost from q_i to the envelope of t over columns lo[i]..hi[i].
+@nb.njit(cache=True, nogil=True)
+def _env_bound(q, t, lo, hi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max, row_lb):  # pragma: no cover
+    """Σ_i over rows of q of the cost from q_i to the envelope of t over columns lo[i]..hi[i]
+    (:func:`_envelope`, then :func:`_box_cost`).
 
-    ``out_rows`` (≥P, C), ``nan_pref`` (≥Q+1), ``dq_min``, ``dq_max`` (≥Q) are scratch;
+    ``env_lo``, ``env_hi`` (≥P, C), ``nan_pref`` (≥Q+1), ``dq_min``, ``dq_max`` (≥Q) are scratch;
     ``row_lb`` (≥P) receives the bound of each row. Channels with a NaN in the window (or in
-    q_i) are skipped.
+    q_i) cost nothing.
     """
-    p_n, c_n = q.shape
-    q_n = t.shape[0]
-    nan_pref[0] = 0
-    for c in range(c_n):
-        for j in range(q_n):
-            nan_pref[j + 1] = nan_pref[j] + (1 if math.isnan(t[j, c]) else 0)
-        h0 = 0
-        t0 = 0
-        h1 = 0
-        t1 = 0
-        nxt = 0
-        for i in range(p_n):
-            while nxt <= hi[i]:
-                v = t[nxt, c]
-                if not math.isnan(v):
-                    while t0 > h0 and t[dq_min[t0 - 1], c] >= v:
-                        t0 -= 1
-                    dq_min[t0] = nxt
-                    t0 += 1
-                    while t1 > h1 and t[dq_max[t1 - 1], c] <= v:
-                        t1 -= 1
-                    dq_max[t1] = nxt
-                    t1 += 1
-                nxt += 1
-            while h0 < t0 and dq_min[h0] < lo[i]:
-                h0 += 1
-            while h1 < t1 and dq_max[h1] < lo[i]:
-                h1 += 1
-            x = q[i, c]
-            if math.isnan(x) or nan_pref[hi[i] + 1] - nan_pref[lo[i]] > 0 or h0 >= t0:
-                out_rows[i, c] = 0.0
-                continue
-            e_lo = t[dq_min[h0], c]
-            e_hi = t[dq_max[h1], c]
-            d = 0.0
-            if x < e_lo:
-                d = e_lo - x
-            elif x > e_hi:
-                d = x - e_hi
-            out_rows[i, c] = w[c] * (d if metric == 1 else d * d)
-    total = 0.0
-    for i in range(p_n):
-        acc = 0.0
-        for c in range(c_n):
-            acc += out_rows[i, c]
-        v = math.sqrt(acc) if metric == 0 else acc
-        row_lb[i] = v
-        total += v
-    return total
+    p_n = q.shape[0]
+    _envelope(t, lo[:p_n], hi[:p_n], env_lo, env_hi, nan_pref, dq_min, dq_max)
+    return _box_cost(q, env_lo, env_hi, w, metric, row_lb)
 
 
 @nb.njit(cache=True)
@@ -252,9 +207,9 @@ def _envelope(t, lo, hi, env_lo, env_hi, nan_pref, dq_min, dq_max):  # pragma: n
 
 
 @nb.njit(cache=True, nogil=True)
-def _box_cost(x, env_lo, env_hi, w, metric):  # pragma: no cover - compiled
+def _box_cost(x, env_lo, env_hi, w, metric, row_cost):  # pragma: no cover - compiled
     """Σ_i of the cost from x_i to the box [env_lo[i], env_hi[i]] (channels where x_i is NaN or
-    the box is unbounded cost 0), with the arithmetic of :func:`_env_bound`."""
+    the box is unbounded cost 0); ``row_cost`` (≥P) receives each row's term."""
     p_n, c_n = x.shape
     total = 0.0
     for i in range(p_n):
@@ -267,7 +222,9 @@ def _box_cost(x, env_lo, env_hi, w, metric):  # pragma: no cover - compiled
             elif v > env_hi[i, c]:
                 d = v - env_hi[i, c]
             acc += w[c] * (d if metric == 1 else d * d)
-        total += math.sqrt(acc) if metric == 0 else acc
+        v = math.sqrt(acc) if metric == 0 else acc
+        row_cost[i] = v
+        total += v
     return total
 
 
@@ -316,6 +273,7 @@ def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma:
     nan_pref = np.empty(m + 1, np.int64)
     dq_min = np.empty(m, np.int64)
     dq_max = np.empty(m, np.int64)
+    row_cost = np.empty(m)
     by_len = np.argsort(lens, kind="mergesort")
     last = -1
     for mm in range(n_t):
@@ -327,8 +285,9 @@ def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma:
             _envelope(q, ilo[:q_n], ihi[:q_n], q_lo, q_hi, nan_pref, dq_min, dq_max)
             last = q_n
         t = data[offsets[k]:offsets[k + 1]]
-        lb_rows = _box_cost(q, t_lo[k * p_n:(k + 1) * p_n], t_hi[k * p_n:(k + 1) * p_n], w, metric)
-        lb_cols = _box_cost(t, q_lo, q_hi, w, metric)
+        lb_rows = _box_cost(q, t_lo[k * p_n:(k + 1) * p_n], t_hi[k * p_n:(k + 1) * p_n], w, metric,
+                           row_cost)
+        lb_cols = _box_cost(t, q_lo, q_hi, w, metric, row_cost)
         out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
     return out
 
@@ -365,7 +324,8 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
     hi = np.empty(p_n, np.int64)
     ilo = np.empty(m, np.int64)
     ihi = np.empty(m, np.int64)
-    rows = np.empty((m, c_n))
+    env_lo = np.empty((m, c_n))
+    env_hi = np.empty((m, c_n))
     nan_pref = np.empty(m + 1, np.int64)
     dq_min = np.empty(m, np.int64)
     dq_max = np.empty(m, np.int64)
@@ -374,9 +334,10 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
         t = data[offsets[k]:offsets[k + 1]]
         q_n = t.shape[0]
         band_nb(p_n, q_n, r, lo, hi)
-        lb_rows = _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
+        lb_rows = _env_bound(q, t, lo, hi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max, row_lb)
         _transpose_band(lo, hi, q_n, ilo, ihi)
-        lb_cols = _env_bound(t, q, ilo, ihi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
+        lb_cols = _env_bound(t, q, ilo, ihi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max,
+                             row_lb)
         out[k] = lb_rows + lb_cols if sym2 else max(lb_rows, lb_cols)
     return out
 
@@ -418,7 +379,8 @@ def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_uba
     m = p_n
     for kk in range(offsets.shape[0] - 1):
         m = max(m, offsets[kk + 1] - offsets[kk])
-    rows = np.empty((p_n, c_n))
+    env_lo = np.empty((p_n, c_n))
+    env_hi = np.empty((p_n, c_n))
     nan_pref = np.empty(m + 1, np.int64)
     dq_min = np.empty(m, np.int64)
     dq_max = np.empty(m, np.int64)
@@ -444,7 +406,7 @@ def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_uba
         if cutoff < np.inf:
             cutoff = cutoff * (1.0 + 1e-9) + 1e-300
             if use_tail:
-                _env_bound(q, t, lo, hi, w, metric, rows, nan_pref, dq_min, dq_max, row_lb)
+                _env_bound(q, t, lo, hi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max, row_lb)
                 tail[p_n] = 0.0
                 for i in range(p_n - 1, -1, -1):
                     tail[i] = tail[i + 1] + row_lb[i]
