@@ -10,9 +10,10 @@ without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as an empty
 large magnitudes use exponent notation (``1e-6``, ``1e+16``).
 
 :func:`float_rows_csv` returns None when orjson is not installed; the caller then formats with
-pyarrow (same cells, slower). Tables of fewer than :data:`MIN_ROWS` rows go to pyarrow too: for
-them importing numba and loading its compiled pass (~1 s of CPU the first time in a process)
-costs more than it saves.
+pyarrow (same cells, slower). Tables of fewer than :data:`MIN_ROWS` rows are turned into CSV by
+four ``bytes.replace`` calls instead (:func:`_json_rows_to_csv_small`, the same bytes): for them
+importing numba and loading its compiled pass (~1 s of CPU the first time in a process) costs
+more than it saves, and neither numba nor pyarrow is imported.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from functools import cache
 import numpy as np
 
 MIN_ROWS = 20_000
-"""Fewer rows than this are formatted by pyarrow (:func:`float_rows_csv` returns None)."""
+"""Fewer rows than this skip the compiled pass (:func:`_json_rows_to_csv_small`)."""
 _OPEN, _CLOSE, _COMMA, _NEWLINE, _N, _DOT, _ZERO = 91, 93, 44, 10, 110, 46, 48
 
 
@@ -65,6 +66,14 @@ def _json_rows_to_csv_py(src: np.ndarray) -> np.ndarray:  # pragma: no cover - c
     return out[:pos]
 
 
+def _json_rows_to_csv_small(src: bytes) -> bytes:
+    """:func:`_json_rows_to_csv_py` by ``bytes.replace`` (the same bytes; about 3x the CPU per
+    byte of the compiled pass, nothing to import): every cell ends with ``,`` or ``]``, so
+    ``.0`` before one of them is an integral value's ``.0``, and ``],[`` only separates rows."""
+    body = src[1:-1].replace(b".0,", b",").replace(b".0]", b"]").replace(b"null", b"")
+    return body.replace(b"],[", b"\n")[1:-1] + b"\n"
+
+
 @cache
 def _kernel():
     """The compiled :func:`_json_rows_to_csv_py` (numba imported on first use: start-up)."""
@@ -78,26 +87,27 @@ def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:
     return _kernel()(src)
 
 
-def float_rows_csv(table: np.ndarray) -> bytes | None:
-    """The CSV rows (no header) of ``table`` (N, K) float64, N ≥ 1: shortest round-trip cells,
-    empty for NaN/±inf, integral values without ``.0``; None when orjson is not installed or
-    the table has fewer than :data:`MIN_ROWS` rows."""
-    if table.shape[0] < MIN_ROWS:
-        return None
+def float_rows_csv(table: np.ndarray, prefix: bytes = b"") -> bytes | None:
+    """``prefix`` (a header line) followed by the CSV rows of ``table`` (N, K) float64, N ≥ 1:
+    shortest round-trip cells, empty for NaN/±inf, integral values without ``.0``; None when
+    orjson is not installed. The text is joined once (no copy of the whole body to prepend the
+    header)."""
     try:
         import orjson
     except ImportError:
         return None
     a = np.ascontiguousarray(table, dtype=np.float64)
     opt = orjson.OPT_SERIALIZE_NUMPY
+    if a.shape[0] < MIN_ROWS:
+        return prefix + _json_rows_to_csv_small(orjson.dumps(a, option=opt))
 
     def dump(k: int) -> np.ndarray:
         return np.frombuffer(orjson.dumps(a[k:k + _CHUNK_ROWS], option=opt), dtype=np.uint8)
 
     if a.shape[0] <= _CHUNK_ROWS:
-        return _json_rows_to_csv(dump(0)).tobytes()
+        return b"".join((prefix, _json_rows_to_csv(dump(0))))
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(1) as ex:
         parts = [ex.submit(_json_rows_to_csv, dump(k)) for k in range(0, a.shape[0], _CHUNK_ROWS)]
-        return b"".join(f.result() for f in parts)
+        return b"".join([prefix, *(f.result() for f in parts)])

@@ -147,9 +147,9 @@ def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
         cells[:, k] = np.asarray(c, dtype=np.float64)
     for k, v in enumerate(flags.values()):
         cells[:, len(columns) + k] = np.asarray(v).astype(np.int8)
-    body = float_rows_csv(cells)
-    if body is not None:
-        return head + body
+    text = float_rows_csv(cells, head)
+    if text is not None:
+        return text
     return head + _arrow_rows(columns, flags)
 
 

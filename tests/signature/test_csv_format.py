@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import orjson
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -14,10 +15,11 @@ from trajsig.signature.trajectory import Trajectory
 from trajsig.signature.trajectory_io import load_trajectory, save_trajectory
 
 
-@pytest.fixture(autouse=True)
-def _all_rows_through_orjson(monkeypatch):
-    """Small tables normally go to pyarrow (csv_format.MIN_ROWS); here orjson formats them too."""
-    monkeypatch.setattr(csv_format, "MIN_ROWS", 0)
+@pytest.fixture(autouse=True, params=["compiled", "replace"])
+def _json_to_csv_pass(request, monkeypatch):
+    """Every test runs through both passes from orjson's JSON to CSV: the compiled one (tables
+    of csv_format.MIN_ROWS rows or more) and the bytes.replace one (smaller tables)."""
+    monkeypatch.setattr(csv_format, "MIN_ROWS", 0 if request.param == "compiled" else 10**9)
 
 
 def _cells(body: bytes) -> list[list[str]]:
@@ -45,6 +47,20 @@ def test_round_trip_every_bit(values: list[float], k: int) -> None:
     assert back.shape == a.shape
     assert np.array_equal(back[fin].view(np.uint64), a[fin].view(np.uint64))  # -0.0 too
     assert np.isnan(back[~fin]).all()
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64)
+                | st.integers(-3, 3).map(float), min_size=1, max_size=40), st.integers(1, 4))
+def test_replace_pass_gives_the_compiled_bytes(values: list[float], k: int) -> None:
+    """The small-table pass (bytes.replace) writes byte for byte what the compiled pass writes,
+    integral values, -0.0, NaN and ±inf included."""
+    n = len(values) // k
+    if n == 0:
+        return
+    src = orjson.dumps(np.array(values[:n * k]).reshape(n, k), option=orjson.OPT_SERIALIZE_NUMPY)
+    compiled = csv_format._json_rows_to_csv(np.frombuffer(src, dtype=np.uint8)).tobytes()
+    assert csv_format._json_rows_to_csv_small(src) == compiled
 
 
 def test_random_bits_large_chunked() -> None:
@@ -81,8 +97,8 @@ def test_files_same_with_and_without_orjson(tmp_path, monkeypatch, orjson_presen
                     flags={"edge": rng.random(n) < 0.5})
     fast = csv_io.numeric_csv_bytes(["a", "b"], [xyz[:, 0], xyz[:, 1]], {"f": traj.valid})
     if not orjson_present:
-        monkeypatch.setattr(csv_format, "float_rows_csv", lambda table: None)
-        monkeypatch.setattr(csv_io, "float_rows_csv", lambda table: None)
+        monkeypatch.setattr(csv_format, "float_rows_csv", lambda table, prefix=b"": None)
+        monkeypatch.setattr(csv_io, "float_rows_csv", lambda table, prefix=b"": None)
     slow = csv_io.numeric_csv_bytes(["a", "b"], [xyz[:, 0], xyz[:, 1]], {"f": traj.valid})
     num = [[float(c) if c else np.nan for c in row] for row in _cells(slow)[1:]]
     assert np.array_equal(np.array(num), np.array([[float(c) if c else np.nan for c in row]
@@ -103,12 +119,13 @@ def test_empty_table_header_only() -> None:
 
 
 def test_small_tables_skip_numba() -> None:
-    """Below MIN_ROWS no numba import (start-up of commands that write small files)."""
+    """Below MIN_ROWS neither numba nor pyarrow is imported (start-up of commands that write
+    small files)."""
     import subprocess
     import sys
 
     code = ("import sys, numpy as np; from trajsig.signature import csv_io; "
             "b = csv_io.numeric_csv_bytes(['a'], [np.arange(100) / 3]); "
-            "print('numba' in sys.modules, b.count(b'\\n'))")
+            "print('numba' in sys.modules, 'pyarrow' in sys.modules, b.count(b'\\n'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["False", "101"]
+    assert out.split() == ["False", "False", "101"]
