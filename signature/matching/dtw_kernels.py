@@ -54,22 +54,16 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
     n = j1 - j0 + 1
     o = out[j0:j1 + 1]
     if not has_nan:
-        if metric == 1:
-            for j in range(n):
-                o[j] = 0.0
-            for c in range(c_n):
-                ac = a[i, c]
-                wc = w[c]
-                bc = bt[c, j0:j1 + 1]
+        for j in range(n):
+            o[j] = 0.0
+        for c in range(c_n):  # channel by channel, unit stride over j (vectorises)
+            ac = a[i, c]
+            wc = w[c]
+            bc = bt[c, j0:j1 + 1]
+            if metric == 1:
                 for j in range(n):
                     o[j] += wc * abs(ac - bc[j])
-        else:  # channel by channel
-            for j in range(n):
-                o[j] = 0.0
-            for c in range(c_n):
-                ac = a[i, c]
-                wc = w[c]
-                bc = bt[c, j0:j1 + 1]
+            else:
                 for j in range(n):
                     diff = ac - bc[j]
                     o[j] += wc * diff * diff

@@ -252,6 +252,15 @@ def template_envelopes(data, offsets, p_n, r):  # pragma: no cover - compiled
     return env_lo, env_hi
 
 
+@nb.njit(cache=True)
+def _bound_scratch(m, c_n):  # pragma: no cover - compiled
+    """Scratch of the envelope bounds for sequences of up to ``m`` samples and ``c_n`` channels:
+    (row range ilo, ihi (m,) int64; envelope lo, hi (m, C); NaN prefix counts (m+1,) and the two
+    deques (m,) int64; per-row costs (m,))."""
+    return (np.empty(m, np.int64), np.empty(m, np.int64), np.empty((m, c_n)), np.empty((m, c_n)),
+            np.empty(m + 1, np.int64), np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m))
+
+
 @nb.njit(cache=True, nogil=True)
 def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma: no cover - compiled
     """Envelope bound of u against every template (the value of :func:`_lower_bounds`) from the
@@ -266,14 +275,7 @@ def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma:
     out = np.empty(n_t)
     lo = np.empty(p_n, np.int64)
     hi = np.empty(p_n, np.int64)
-    ilo = np.empty(m, np.int64)
-    ihi = np.empty(m, np.int64)
-    q_lo = np.empty((m, c_n))
-    q_hi = np.empty((m, c_n))
-    nan_pref = np.empty(m + 1, np.int64)
-    dq_min = np.empty(m, np.int64)
-    dq_max = np.empty(m, np.int64)
-    row_cost = np.empty(m)
+    ilo, ihi, q_lo, q_hi, nan_pref, dq_min, dq_max, row_cost = _bound_scratch(m, c_n)
     by_len = np.argsort(lens, kind="mergesort")
     last = -1
     for mm in range(n_t):
@@ -322,14 +324,7 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
         m = max(m, offsets[k + 1] - offsets[k])
     lo = np.empty(p_n, np.int64)
     hi = np.empty(p_n, np.int64)
-    ilo = np.empty(m, np.int64)
-    ihi = np.empty(m, np.int64)
-    env_lo = np.empty((m, c_n))
-    env_hi = np.empty((m, c_n))
-    nan_pref = np.empty(m + 1, np.int64)
-    dq_min = np.empty(m, np.int64)
-    dq_max = np.empty(m, np.int64)
-    row_lb = np.empty(m)
+    ilo, ihi, env_lo, env_hi, nan_pref, dq_min, dq_max, row_lb = _bound_scratch(m, c_n)
     for k in range(n_t):
         t = data[offsets[k]:offsets[k + 1]]
         q_n = t.shape[0]
