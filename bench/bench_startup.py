@@ -6,6 +6,7 @@ Wall time of, each as a fresh process:
   - ``trajsig describe traj.csv -o sig.npz`` of a demo-sized trajectory (150 samples, 25 Hz,
     1 mm noise: what ``trajsig demo`` tracks), warm (numba cache and .pyc files present) and
     cold (the project's __pycache__ folders, with their .pyc, .nbi and .nbc files, removed first);
+    and warm with ``--pose frenet`` (no pose fit: the share of the default fitted pose);
 and checks the output: the signature file is written and its κ matches the in-process
 ``describe()`` of the same trajectory.
 Writes bench/results/startup.md. Run: python bench/bench_startup.py [--skip-cold] (--skip-cold:
@@ -95,6 +96,9 @@ def main() -> None:
                      statistics.median(c for _, c in colds), "≤ 3 s"))
     _run(describe_cmd, work)
     rows.append(("`trajsig describe` warm", *_median(describe_cmd, work, runs), "≤ 1 s"))
+    # what the default fitted pose costs: it reproduces the signature (reproduce/ and its kernels)
+    rows.append(("`trajsig describe --pose frenet` warm (no pose fit, for comparison)",
+                 *_median([*describe_cmd, "--pose", "frenet"], work, runs), "—"))
     sig = load_signature(work / "sig.npz")
     ref = describe(traj)
     same = np.allclose(sig.kappa, ref.kappa, rtol=1e-9, atol=0.0, equal_nan=True)
