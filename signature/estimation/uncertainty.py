@@ -263,10 +263,10 @@ def reference_spec(spec: Spec) -> Spec:
 
 
 EDGE_BIAS_RADIUS = 2
-BIAS_RADIUS = 1.0
-"""In the interior the squared bias difference is averaged over ± this × m samples."""
 """At the edge samples the squared bias difference is averaged over this many samples each side
 (of the same end only)."""
+BIAS_RADIUS = 0.5
+"""In the interior the squared bias difference is averaged over ± this × m samples."""
 
 
 def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
@@ -275,29 +275,28 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
 
     The fit ``spec`` is compared with the reference fit of two degrees higher on the same window
-    (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale. The
-    bias is smooth on the scale of the window while the noise of neighbouring differences is
-    high-frequency (the difference filters are the window's orthonormal polynomials of degree
-    p+1, p+2), so the *signed* e is averaged over the samples within ± :data:`BIAS_RADIUS` × m
-    (evaluated at every ⌈m/3⌉-th sample and interpolated) and its square ē² is returned; in
-    expectation ē² = b̄² + var ē, an estimate of the squared bias that errs on the wide side by
-    the (reduced) noise of the average, which is not subtracted. The first and last m samples
-    (edge fits: shifted windows, a different and much larger bias) are averaged only among
-    themselves, over ± :data:`EDGE_BIAS_RADIUS` samples, so that their bias does not leak into
-    the interior's error bars.
+    (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale, whose
+    noise variance v = σ²‖w − w_ref‖²/scale² is known exactly. The unbiased per-sample estimate
+    e² − v of the squared bias is averaged over the samples within ± :data:`BIAS_RADIUS` × m
+    (evaluated at every ⌈m/3⌉-th sample and interpolated) and clipped at 0. The first and last
+    m samples (edge fits: shifted windows, a different and much larger bias) are averaged only
+    among themselves, over ± :data:`EDGE_BIAS_RADIUS` samples, so that their bias does not leak
+    into the interior's error bars.
 
-    Measured (bench/results/uncertainty.md; on the development curves — helix, conical helix,
-    Viviani, trefoil, brief, linear-κ, pure minimum-jerk timing, 99 and 180 samples, noise 5e-4
-    and 2e-3 × extent): the previous estimate, the mean of e² − σ²‖w − w_ref‖²/scale² over the
-    window including the edge samples, gave error bars up to 10³ × the actual error within m
-    samples of a slow start, and median se / median error above 3 on most τ rows.
+    Why squared, and why only ± m/2 (per-sample Monte Carlo diagnosis on the held-out min-jerk
+    families, bench/results/uncertainty.md): the fit's bias of τ oscillates in sign along the
+    curve with a period of about one window, so the previous estimate — the square of the
+    *signed* e averaged over ± m — cancelled it (3× too small where the bias is largest,
+    too-narrow bars there) while its unsubtracted noise part made the bars 5–50× the actual
+    bias where the curve is nearly unbiased (median se / median error up to 3.4 for τ at
+    N = 180). A wider average of e² is dominated by the large values near slow starts
+    (± 1.5 m: 10 of 16 τ rows above the ratio 3).
 
     Args:
         t: (N,) times, s; xyz: (N, 3) positions, L.
         axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
             invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
-        sigma: position-noise σ per coordinate, L (unused by the estimate itself; kept for the
-            callers' symmetry with :func:`invariant_se`).
+        sigma: position-noise σ per coordinate, L.
     """
     n = t.shape[0]
     m = int(spec[0])
@@ -320,14 +319,18 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
             win = as_strided(xc[at[inner][0] - big:], (b_in, wd_in.size),
                              (step * xc.itemsize, xc.itemsize), writeable=False)
             diff[inner, c] = win @ wd_in
+        gain2 = np.full(at.size, float(wd_in @ wd_in))
         rest = ~inner
     else:
         rest = np.ones(at.size, dtype=bool)
+        gain2 = np.empty(at.size)
     start, w = column_weights(t, [spec, ref], at[rest])
     wd = w[:, 0] - w[:, 1]  # (b, L)
+    gain2[rest] = np.sum(wd**2, axis=1)
     diff[rest] = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         e = np.einsum("ij,ij->i", axis[at], diff) / scale[at]
+        e = e**2 - sigma**2 * gain2 / scale[at] ** 2  # unbiased for the squared bias
     ok = np.isfinite(e)
     edge = (at < m) | (at >= n - m)
     group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
@@ -344,7 +347,7 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
         hi = np.searchsorted(ag, ag + radius, side="right")
         cnt = c_n[hi] - c_n[lo]
         with np.errstate(divide="ignore", invalid="ignore"):
-            b2[sel] = np.where(cnt > 0, ((c_e[hi] - c_e[lo]) / cnt) ** 2, np.nan)
+            b2[sel] = np.where(cnt > 0, np.maximum((c_e[hi] - c_e[lo]) / cnt, 0.0), np.nan)
     good = np.isfinite(b2)
     if not good.any():
         return np.full(n, np.nan)
