@@ -278,7 +278,7 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale, whose
     noise variance v = σ²‖w − w_ref‖²/scale² is known exactly. The unbiased per-sample estimate
     e² − v of the squared bias is averaged over the samples within ± :data:`BIAS_RADIUS` × m
-    (evaluated at every ⌈m/3⌉-th sample and interpolated) and clipped at 0. The first and last
+    (evaluated at every ⌈m/6⌉-th sample and interpolated) and clipped at 0. The first and last
     m samples (edge fits: shifted windows, a different and much larger bias) are averaged only
     among themselves, over ± :data:`EDGE_BIAS_RADIUS` samples, so that their bias does not leak
     into the interior's error bars.
@@ -302,7 +302,7 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     m = int(spec[0])
     ref = reference_spec(spec)
     big = span([spec, ref])
-    step = max(1, -(-m // 3))
+    step = max(1, -(-m // 6))
     if n > 2 * big:
         at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
     else:

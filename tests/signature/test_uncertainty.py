@@ -133,29 +133,70 @@ def _held_out(n: int) -> curves.CurveTruth:
         14.0, n=n, duration=3.0, beta=1.0)
 
 
-@pytest.mark.parametrize(("noise", "tau_low"), [(5e-4, 0.85), (2e-3, 0.85)])
-def test_standard_errors_are_honest_on_a_held_out_curve(noise: float, tau_low: float) -> None:
-    """|estimate − truth| ≤ 2 se on 85–99 % of the interior samples for κ and τ, and the bands are
-    not uselessly wide (median se ≤ 3 × median error); describe's defaults, σ estimated.
-    Measured here (4 draws): κ 0.961 / 1.65 and τ 0.941 / 2.47 at 5e-4, κ 0.944 / 1.42 and τ
-    0.862 / 1.53 at 2e-3 (share / median se ÷ median error). With the previous bias term
-    (window mean of e² including the edge samples) τ at 2e-3 was 0.84."""
-    c = _held_out(99)
+def _honesty(c: curves.CurveTruth, noise: float, draws: int = 4) -> dict[str, tuple[float, float]]:
+    """Per channel (κ, τ): the 2-se share and median se / median |error| over the interior (all
+    but 5 samples at each end), pooled over ``draws`` noise draws; describe's defaults."""
     sigma = noise * extent(c.xyz)
-    inner = slice(5, 94)
+    n = len(c.t)
+    inner = slice(5, n - 5)
+    out = {}
     for ch in ("kappa", "tau"):
         err, se = [], []
-        for seed in range(4):
+        for seed in range(draws):
             rng = np.random.default_rng(50 + seed)
             s = describe(Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape)))
             err.append(np.abs(getattr(s, ch) - getattr(c, ch))[inner])
             se.append(getattr(s, ch + "_se")[inner])
         err, se = np.concatenate(err), np.concatenate(se)
         ok = np.isfinite(err)
-        share = np.mean(err[ok] <= 2 * se[ok])
-        assert (tau_low if ch == "tau" else 0.85) <= share <= 0.99, (ch, share)
-        assert np.median(se[ok]) <= 3 * np.median(err[ok]), ch
-        assert np.median(se[ok]) >= 0.7 * np.median(err[ok]), ch  # not overconfident either
+        out[ch] = (float(np.mean(err[ok] <= 2 * se[ok])), float(np.median(se[ok]) / np.median(err[ok])))
+    return out
+
+
+def _assert_honest(res: dict[str, tuple[float, float]]) -> None:
+    for ch, (share, ratio) in res.items():
+        assert 0.85 <= share <= 0.99, (ch, share)
+        assert 0.7 <= ratio <= 3.0, (ch, ratio)  # not uselessly wide, not overconfident either
+
+
+@pytest.mark.parametrize("noise", [5e-4, 2e-3])
+def test_standard_errors_are_honest_on_a_held_out_curve(noise: float) -> None:
+    """|estimate − truth| ≤ 2 se on 85–99 % of the interior samples for κ and τ, and the bands are
+    not uselessly wide (median se ≤ 3 × median error); describe's defaults, σ estimated.
+    Measured here (4 draws, share / median se ÷ median error): κ 0.958 / 1.32, τ 0.888 / 1.67 at
+    5e-4; κ 0.944 / 1.42, τ 0.896 / 0.97 at 2e-3 (previous bias term: τ 0.941 / 2.47 and
+    0.862 / 1.53)."""
+    _assert_honest(_honesty(_held_out(99), noise))
+
+
+def _profile(f, df):
+    return lambda s: (f(s), df(s))
+
+
+OTHER_FAMILIES = {
+    # (κ(s), τ(s), length, n, timing β, noise): families and speed profiles not used elsewhere
+    "coil_180": (_profile(lambda s: 1.5 - 0.08 * s, lambda s: np.full_like(s, -0.08)),
+                 _profile(lambda s: 0.9 + 0.3 * np.sin(0.6 * s), lambda s: 0.18 * np.cos(0.6 * s)),
+                 12.0, 180, 1.0, 5e-4),
+    "sway_250": (_profile(lambda s: 0.5 + 0.3 * np.cos(0.9 * s), lambda s: -0.27 * np.sin(0.9 * s)),
+                 _profile(lambda s: 0.6 * np.sin(0.3 * s), lambda s: 0.18 * np.cos(0.3 * s)),
+                 13.0, 250, 1.0, 2e-3),
+    "loop_120": (_profile(lambda s: 0.8 + 0.6 * np.sin(0.3 * s) ** 2, lambda s: 0.18 * np.sin(0.6 * s)),
+                 _profile(lambda s: -0.4 + 0.5 * np.cos(0.35 * s), lambda s: -0.175 * np.sin(0.35 * s)),
+                 12.0, 120, 0.6, 2e-3),
+}
+
+
+@pytest.mark.parametrize("name", list(OTHER_FAMILIES))
+def test_standard_errors_are_honest_on_other_families(name: str) -> None:
+    """The same check on curves built for it (different κ(s), τ(s), speed profiles, N 120–250),
+    so the se model is not tuned to one family. Measured here (4 draws, τ share / ratio):
+    coil_180 0.946 / 1.85, sway_250 0.950 / 1.68, loop_120 0.936 / 1.72 (the previous bias term,
+    the square of the signed mean over ± m: 0.966 / 4.12 — fails —, 0.953 / 2.19,
+    0.977 / 2.35)."""
+    kap, tau, length, n, beta, noise = OTHER_FAMILIES[name]
+    c = curves.frenet_serret_curve(kap, tau, length, n=n, duration=3.0, beta=beta)
+    _assert_honest(_honesty(c, noise))
 
 
 def test_max_rel_se_rule() -> None:
