@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba as nb
 import numpy as np
 from numpy.polynomial import legendre as L
 
@@ -45,6 +44,20 @@ class WindowBasis:
         return self.rows[(self.rows.shape[0] - 1) // 2]
 
 
+@lru_cache(maxsize=64)
+def legendre_derivatives(degree: int, max_deriv: int) -> np.ndarray:
+    """(max_deriv+1, degree+1, degree+1): column l of slice j holds the Legendre coefficients of
+    d^j P_l / du^j. Cached; read-only."""
+    out = np.zeros((max_deriv + 1, degree + 1, degree + 1))
+    eye = np.eye(degree + 1)
+    for j in range(max_deriv + 1):
+        for ell in range(j, degree + 1):
+            c = L.legder(eye[ell], j)
+            out[j, :c.size, ell] = c
+    out.setflags(write=False)
+    return out
+
+
 @lru_cache(maxsize=256)
 def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     """The :class:`WindowBasis` of half-width ``m`` (degree min(max_degree, 2m)), cached."""
@@ -53,12 +66,7 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     q, r = np.linalg.qr(L.legvander(u, deg))
     rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     vander = L.legvander(u, deg)  # (w, L+1)
-    der = np.zeros((MAX_DERIV + 1, deg + 1, deg + 1))  # d^j P_i in Legendre coefficients
-    eye = np.eye(deg + 1)
-    for j in range(MAX_DERIV + 1):
-        for i in range(j, deg + 1):
-            c = L.legder(eye[i], j)
-            der[j, :c.size, i] = c
+    der = legendre_derivatives(deg, MAX_DERIV)  # d^j P_i in Legendre coefficients
     rows = np.einsum("wk,jki,il->wjl", vander, der, rinv)  # (w, J+1, L+1)
     parity = (np.arange(MAX_DERIV + 1)[:, None] + np.arange(deg + 1)[None, :]) % 2 == 1
     rows[m][parity] = 0.0  # the centre derivative of an odd/even q_l of the other parity
@@ -81,17 +89,19 @@ def project(win: np.ndarray, m: int, basis: WindowBasis) -> np.ndarray:
     return basis.q.T @ win[big - m:big + m + 1]
 
 
-@nb.njit(cache=True, nogil=True)
-def first_best(values: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """(J,) index per column of ``values`` (K, J) of the first candidate that no later one
-    beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier candidate);
-    −1 where no value is finite."""
-    k, nj = values.shape
-    out = np.full(nj, -1, dtype=np.int64)
-    for j in range(nj):
+def first_best(values: np.ndarray) -> np.ndarray:
+    """(J,) index per column of ``values`` (K, J), each ≥ 0 or NaN, of the first candidate that
+    no later one beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier
+    candidate); −1 where no value is finite. A candidate that wins beats every earlier value, so
+    only the running minima of each column are scanned."""
+    vals = np.asarray(values, dtype=np.float64)
+    out = np.full(vals.shape[1], -1, dtype=np.int64)
+    for j in range(vals.shape[1]):
+        col = vals[:, j]
+        cand = np.flatnonzero(col <= np.minimum.accumulate(np.where(np.isnan(col), np.inf, col)))
         best = np.inf
-        for i in range(k):
-            if values[i, j] < best * (1 - 1e-9):
-                best = values[i, j]
+        for i, v in zip(cand.tolist(), col[cand].tolist(), strict=True):
+            if v < best * (1 - 1e-9):
+                best = v
                 out[j] = i
     return out
