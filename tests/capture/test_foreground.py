@@ -102,13 +102,15 @@ def test_channel_max() -> None:
 
 def _arm_mask(c: tuple[float, float], r: float, angle: float, size: tuple[int, int] = (200, 160)
               ) -> np.ndarray:
-    """A palm disk of radius r at c and a forearm 0.6 r half-wide running to the image border."""
+    """A palm disk of radius r at c and a forearm about r/2 half-wide (distance-transform value)
+    running to the image border (a forearm nearly as wide as the palm, >= 0.8 r, joins the palm's
+    inner set: capture/palm.py)."""
     w, h = size
     m = np.zeros((h, w), np.uint8)
     cv2.circle(m, (round(c[0] * 16), round(c[1] * 16)), round(r * 16), 1, -1, cv2.LINE_8, 4)
     d = np.array([np.sin(angle), np.cos(angle)])
     far = np.asarray(c) + 400 * d
-    cv2.line(m, (round(c[0]), round(c[1])), (round(far[0]), round(far[1])), 1, max(round(1.2 * r), 1))
+    cv2.line(m, (round(c[0]), round(c[1])), (round(far[0]), round(far[1])), 1, max(round(0.9 * r), 1))
     return m
 
 
@@ -157,3 +159,24 @@ def test_a_piece_of_forearm_is_not_the_blob_end() -> None:
         cd = palm_candidates(m[y:y + h, x:x + w], (x, y), entry=entry)[0]
         assert is_blob_end(cd, rect, entry) is is_end
 
+
+
+@pytest.mark.parametrize("command", ["track", "run"])
+@pytest.mark.parametrize("value", ["colour", "foreground"])
+def test_segmentation_option_reaches_the_tracker(command: str, value: str) -> None:
+    from trajsig.cli import build_parser
+    from trajsig.commands.run import tracking_config
+
+    argv = [command, "--left", "l.avi", "--right", "r.avi", "--rig", "rig.yaml", "--segmentation", value]
+    argv += ["-o", "t.csv"] if command == "track" else ["--out", "o"]
+    assert tracking_config(build_parser(argv).parse_args(argv)).segmentation == value
+
+
+def test_segmentation_option_rejects_other_values(capsys: pytest.CaptureFixture[str]) -> None:
+    from trajsig.cli import main
+
+    with pytest.raises(SystemExit) as ex:
+        main(["track", "--left", "l.avi", "--right", "r.avi", "--rig", "rig.yaml", "-o", "t.csv",
+              "--segmentation", "skin"])
+    assert ex.value.code != 0
+    assert "--segmentation" in capsys.readouterr().err
