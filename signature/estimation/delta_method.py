@@ -12,10 +12,12 @@ samples.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-_BLOCK = 32768
-"""Samples per block (the temporaries of one block stay in cache)."""
+_BLOCK = 8192
+"""Samples per block (the temporaries of one block stay in cache; about 80 of them live)."""
 
 
 Vec = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -83,9 +85,9 @@ def _quadratic_form(gram: np.ndarray, d: tuple[Vec, ...], c: Vec, e: Vec,
     return s
 
 
-def _se_block(d: np.ndarray, gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
-    """out (B, 5) = σ·√(∇fᵀ G ∇f) for f = κ, κ_s, τ, τ_s, speed; d (B, 5, 3)."""
-    dv = tuple(tuple(np.ascontiguousarray(d[:, k, i]) for i in range(3)) for k in range(5))
+def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
+    """out (B, 5) = σ·√(∇fᵀ G ∇f) for f = κ, κ_s, τ, τ_s, speed; d five (B, 3) columns."""
+    dv = tuple(tuple(np.ascontiguousarray(col[:, i]) for i in range(3)) for col in d)
     d1, d2, d3, d4, d3t = dv
     c = _cross(d1, d2)
     e = _cross(d1, d3)
@@ -111,19 +113,24 @@ def _se_block(d: np.ndarray, gram: np.ndarray, sigma: float, out: np.ndarray) ->
     out[:, 4] = sigma * np.sqrt(gram[:, 0, 0])  # ∇|r′| = T, |T| = 1
 
 
-def delta_se(d: np.ndarray, gram: np.ndarray, sigma: float) -> np.ndarray:
+def delta_se(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: float,
+             out: np.ndarray | None = None) -> np.ndarray:
     """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed.
 
     Args:
-        d: (N, 5, 3) derivative estimates [r′, r″, r‴, r⁗, r‴_τ] (L/s^j).
+        d: the derivative estimates [r′, r″, r‴, r⁗, r‴_τ] (L/s^j): (N, 5, 3), or five (N, 3)
+            arrays (views are fine: no stacked copy is made).
         gram: (N, 5, 5) or (1, 5, 5) (one matrix for every sample) Gram matrices of their weights
             (1/s^(j_a + j_b)).
         sigma: position-noise σ per coordinate, L.
+        out: (N, 5) to write into (returned).
     """
-    n = d.shape[0]
-    out = np.empty((n, 5))
+    cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else list(d)
+    n = cols[0].shape[0]
+    out = np.empty((n, 5)) if out is None else out
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s in range(0, n, _BLOCK):
             e = min(n, s + _BLOCK)
-            _se_block(d[s:e], gram if gram.shape[0] == 1 else gram[s:e], float(sigma), out[s:e])
+            _se_block([c[s:e] for c in cols], gram if gram.shape[0] == 1 else gram[s:e], float(sigma),
+                      out[s:e])
     return out

@@ -208,9 +208,10 @@ def _masked_se(se: np.ndarray, *channels: np.ndarray) -> dict[str, np.ndarray]:
             for k, (name, ch) in enumerate(zip(SE_CHANNELS, channels, strict=True))}
 
 
-def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: np.ndarray, se_specs: list, inv: Invariants,
+def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs: list, inv: Invariants,
                 sigma: float) -> np.ndarray:
-    """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ."""
+    """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
+    the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`."""
     se = invariant_se(t, se_d, se_specs, sigma)
     bk = projected_bias2(t, xyz, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
     bt = projected_bias2(t, xyz, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma)
@@ -282,24 +283,28 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     inv = invariants(d)
     if separate_tau:
         # τ from its own third-derivative estimate (window chosen along B): τ = (c·r''')/|c|²
-        d3 = cols[:, MAX_DERIV + 1]
         with np.errstate(divide="ignore", invalid="ignore"):
-            tau_sep = np.einsum("ij,ij->i", inv.frames[:, :, 2], d3) / inv.binormal_norm
+            tau_sep = np.einsum("ij,ij->i", inv.frames[:, :, 2], cols[:, MAX_DERIV + 1]) / inv.binormal_norm
         inv = dataclasses.replace(inv, tau=tau_sep)
     else:
         tau_mp = (ms_t[3], ps_t[3])
     se_specs = [specs[1], specs[2], specs[3], specs[4], specs[5] if separate_tau else specs[3]]
-    se_d = np.stack([d[:, 1], d[:, 2], d[:, 3], d[:, 4], cols[:, MAX_DERIV + 1] if separate_tau
-                     else d[:, 3]], axis=1) if STANDARD_ERRORS else np.empty((n, 5, 3))
+    # the five columns of the standard errors: views of the fits (r″ copied where the curvature
+    # edge fit replaces it)
+    se_d = [d[:, 1], d[:, 2], d[:, 3], d[:, 4], cols[:, MAX_DERIV + 1] if separate_tau else d[:, 3]]
     if curv_edge[0]:
         inv, at_e, d2_e = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None,
                                           inv, ms_t[2], curv_edge)
         se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
-        se_d[at_e, 1] = d2_e
+        se_d[1] = np.array(d[:, 2])
+        se_d[1][at_e] = d2_e
     if not STANDARD_ERRORS:
         se = np.full((n, 5), np.nan)
     else:
         se = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma))
+    del se_d
+    fitted = np.array(d[:, 0])  # the fitted positions; the other fit columns are no longer needed
+    del cols, d
     dt = float(np.median(np.diff(t)))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
@@ -340,10 +345,10 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     }
     return {
         "t": t, "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s, "speed": speed,
-        "start": d[0, 0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params, **ses,
+        "start": fitted[0], "frame": frame, "lost_start": 0, "lost_end": 0, "params": params, **ses,
         "flags": {"edge": edge, "tau_undefined": undefined, "stop": stop,
                   "corner": dg.corner_flags(kappa, ds)},
-        "extras": {"turning_angle": dg.turning_angles(xyz), "xyz": d[:, 0]}, "keep": np.arange(n),
+        "extras": {"turning_angle": dg.turning_angles(xyz), "xyz": fitted}, "keep": np.arange(n),
     }
 
 

@@ -128,13 +128,13 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
     Args:
         t: (N,) times, s.
         derivs: (N, 5, 3) the derivative estimates the invariants were computed from, columns
-            [r′, r″, r‴, r⁗, r‴ used for τ] (L/s^j).
+            [r′, r″, r‴, r⁗, r‴ used for τ] (L/s^j), or those five (N, 3) arrays.
         specs: the five :data:`~signature.estimation.polyfit.Spec` that produced those columns.
         sigma: position-noise σ per coordinate, L.
     """
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
-    d = np.ascontiguousarray(derivs, dtype=np.float64)
+    d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
     out = np.empty((n, 5))
     big = span(specs)
     if is_uniform(t) and n > 2 * big + 1:
@@ -144,16 +144,16 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
         if n <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
             row = np.minimum(np.arange(n), big)
             row[n - big:] = np.arange(big + 1, 2 * big + 1)
-            return delta_se(d, gram[row], sigma)
-        out[big:n - big] = delta_se(d[big:n - big], gram[big:big + 1], sigma)
-        out[:big] = delta_se(d[:big], gram[:big], sigma)
-        out[n - big:] = delta_se(d[n - big:], gram[big + 1:], sigma)
+            return delta_se(d, gram[row], sigma, out)
+        parts = ((big, n - big, gram[big:big + 1]), (0, big, gram[:big]), (n - big, n, gram[big + 1:]))
+        for a, b, g in parts:
+            delta_se([c[a:b] for c in d], g, sigma, out[a:b])
         return out
     for s in range(0, n, _BLOCK):
         e = min(n, s + _BLOCK)
         _, w = column_weights(t, specs, np.arange(s, e))
         gram = np.einsum("bkl,bql->bkq", w, w)
-        out[s:e] = delta_se(d[s:e], gram, sigma)
+        delta_se([c[s:e] for c in d], gram, sigma, out[s:e])
     return out
 
 
