@@ -87,21 +87,26 @@ import time
 t0 = time.perf_counter()
 c0 = time.process_time()
 import numpy as np
-from trajsig.signature import curves
 from trajsig.signature.estimation.describe import describe
-from trajsig.signature.estimation.noise import extent
 from trajsig.signature.trajectory import Trajectory
-c = curves.helix(n=200)
-x = c.xyz + np.random.default_rng(1).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
-tr = Trajectory(c.t, x)
 t1 = time.perf_counter()
-describe(tr)
-t2 = time.perf_counter()
+c1 = time.process_time()
+rng = np.random.default_rng(1)
+p = np.linspace(0.0, 3 * np.pi, 200)
+xyz = np.column_stack([2 * np.cos(p), 2 * np.sin(p), 0.5 * p])
+tr = Trajectory(np.linspace(0.0, 6.0, 200), xyz + rng.normal(0.0, 5e-4 * 6.0, xyz.shape))
 c2 = time.process_time()
+t2 = time.perf_counter()
 describe(tr)
 t3 = time.perf_counter()
-print(t1 - t0, t2 - t1, t2 - t0, c2 - c0, t3 - t2)
+c3 = time.process_time()
+describe(tr)
+t4 = time.perf_counter()
+print(t1 - t0, t3 - t2, (t1 - t0) + (t3 - t2), (c1 - c0) + (c3 - c2), t4 - t3)
 """
+"""A fresh interpreter: import describe (numpy and the project only), then describe a
+200-sample noisy helix (built with numpy, not signature.curves, whose scipy import is not
+describe's) twice."""
 
 
 PROJECT_PACKAGES = ("calibration", "capture", "reproduce", "signature", "trajsig")
@@ -109,7 +114,7 @@ PROJECT_PACKAGES = ("calibration", "capture", "reproduce", "signature", "trajsig
 
 
 def _cold_runs(reps: int = 3) -> list[list[float]]:
-    """[imports s, first describe s, both (wall), both (CPU), second describe s] per fresh
+    """[import of describe s, first describe s, both (wall), both (CPU), second describe s] per fresh
     interpreter: the project's bytecode (*.pyc below its source folders) removed, an empty
     NUMBA_CACHE_DIR; installed packages keep theirs, as after an install."""
     root = Path(__file__).resolve().parents[1]
@@ -175,7 +180,7 @@ def main() -> None:
     med = [statistics.median(r[k] for r in cold) for k in range(5)]
     out.append(f"- cold (fresh interpreter, the project's bytecode removed, empty numba cache; "
                f"median of {len(cold)}): "
-               f"imports {med[0]:.2f} s, first describe() {med[1] * 1e3:.0f} ms, together "
+               f"importing describe {med[0]:.2f} s, first describe() {med[1] * 1e3:.0f} ms, together "
                f"**{med[2]:.2f} s wall** ({med[3]:.2f} s CPU); the second call {med[4] * 1e3:.1f} ms.")
     per = {}
     for n in (100, 1000, 10_000, 100_000, 1_000_000):
