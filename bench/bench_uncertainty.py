@@ -54,9 +54,28 @@ FAMILIES = {
 }
 
 
-def family_curve(name: str, n: int) -> curves.CurveTruth:
-    kap, tau, length = FAMILIES[name]
-    return curves.frenet_serret_curve(kap, tau, length, n=n, duration=3.0, beta=1.0)
+OTHER_FAMILIES = {
+    "ramp": (_prof(lambda s: 0.3 + 0.1 * s, lambda s: np.full_like(s, 0.1)),
+             _prof(lambda s: 0.8 - 0.12 * s, lambda s: np.full_like(s, -0.12)), 12.0),
+    "pulse": (_prof(lambda s: 1 + 0.5 * np.cos(1.1 * s), lambda s: -0.55 * np.sin(1.1 * s)),
+              _prof(lambda s: 0.2 + 0.3 * np.sin(0.8 * s), lambda s: 0.24 * np.cos(0.8 * s)), 14.0),
+    "decay": (_prof(lambda s: 0.3 + 2 * np.exp(-s / 4), lambda s: -0.5 * np.exp(-s / 4)),
+              _prof(lambda s: 0.6 * np.exp(-s / 6), lambda s: -0.1 * np.exp(-s / 6)), 12.0),
+    "sharp": (_prof(lambda s: 0.6 + 1.5 * np.exp(-(((s - 4) / 0.8) ** 2)),
+                    lambda s: -4.6875 * (s - 4) * np.exp(-(((s - 4) / 0.8) ** 2))),
+              _prof(lambda s: np.full_like(s, 0.4), lambda s: np.zeros_like(s)), 9.0),
+}
+"""Families built after the calibration fix to check it is not tuned to :data:`FAMILIES`:
+other κ(s), τ(s), lengths, and per case its own N and timing β (:data:`OTHER_CASES`)."""
+OTHER_CASES = ((60, 1.0), (120, 0.6), (250, 1.0), (400, 0.8))
+DIP = (_prof(lambda s: 0.02 + 0.9 * np.sin(0.3 * s) ** 2, lambda s: 0.27 * np.sin(0.6 * s)),
+       _prof(lambda s: 0.3 + 0.2 * np.cos(0.4 * s), lambda s: -0.08 * np.sin(0.4 * s)), 11.0)
+"""A curve whose κ dips to 0.02 (nearly straight): where the delta method for τ breaks."""
+
+
+def family_curve(name: str, n: int, beta: float = 1.0) -> curves.CurveTruth:
+    kap, tau, length = {**FAMILIES, **OTHER_FAMILIES, "dip": DIP}[name]
+    return curves.frenet_serret_curve(kap, tau, length, n=n, duration=3.0, beta=beta)
 
 
 def calibration(c: curves.CurveTruth, noise: float, seeds: int, **kw) -> dict[str, dict[str, float]]:
@@ -107,7 +126,17 @@ def monte_carlo(c: curves.CurveTruth, noise: float, draws: int) -> dict[str, flo
         ratio = np.median(ses[:, k, TRIM:n - TRIM][:, ok], axis=0) / np.std(v[:, ok], axis=0)
         out[ch] = float(np.median(ratio)) if ok.any() else float("nan")
         out[ch + "_p90"] = float(np.quantile(np.abs(np.log(ratio)), 0.9)) if ok.any() else float("nan")
+        if ch == "tau":  # by how well the osculating plane is determined: κ's relative se
+            rel = (np.median(ses[:, 0, TRIM:n - TRIM], axis=0) / np.abs(c.kappa[TRIM:n - TRIM]))[ok]
+            out["tau_by_rel_kappa_se"] = [
+                (float(np.median(ratio[(rel >= lo) & (rel < hi)])) if np.any((rel >= lo) & (rel < hi))
+                 else float("nan"), int(np.count_nonzero((rel >= lo) & (rel < hi))))
+                for lo, hi in REL_BINS]
     return out
+
+
+REL_BINS = ((0.0, 0.05), (0.05, 0.2), (0.2, 0.5), (0.5, np.inf))
+"""Bins of κ's relative standard error for the Monte Carlo breakdown of τ."""
 
 
 def cost(n: int = 200_000, repeats: int = 3) -> tuple[float, float]:
@@ -130,6 +159,35 @@ def cost(n: int = 200_000, repeats: int = 3) -> tuple[float, float]:
     return res[0], res[1]
 
 
+def _calibration_rows(lines: list[str], cases: list[tuple[str, int, float]], seeds: int,
+                      channels: tuple[str, ...]) -> list[bool]:
+    """Append one table row per case × noise × channel; return per κ/τ row whether it meets
+    every target."""
+    verdict = []
+    for name, n, beta in cases:
+        c = family_curve(name, n, beta)
+        for noise in NOISES:
+            cal = calibration(c, noise, seeds)
+            for ch in channels:
+                r = cal[ch]
+                size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
+                lines.append(f"| {name} | {size} | {noise:g} | {ch} | {r['share2']:.3f} | "
+                             f"{r['se_over_err']:.2f} | {r['finite']:.3f} |")
+                if ch in ("kappa", "tau"):
+                    ok = 0.85 <= r["share2"] <= 0.99 and r["se_over_err"] <= 3
+                    if ch == "tau" and noise == 5e-4:
+                        ok &= r["finite"] >= 0.90
+                    verdict.append(ok)
+            print(name, n, beta, noise, {k: round(v["share2"], 3) for k, v in cal.items()}, flush=True)
+    return verdict
+
+
+def _verdict_line(verdict: list[bool]) -> str:
+    return (f"κ and τ rows meeting every target: {sum(verdict)} of {len(verdict)} "
+            f"(κ {sum(verdict[0::2])} of {len(verdict) // 2}, τ {sum(verdict[1::2])} of "
+            f"{len(verdict) // 2}).")
+
+
 def main() -> None:
     seeds = int(os.environ.get("SEEDS", "8"))
     lines = ["# per-sample standard errors: calibration, Monte Carlo, cost", "",
@@ -141,25 +199,20 @@ def main() -> None:
              "median se ≤ 3 × median |error|, interior τ finite ≥ 0.90 at noise 5e-4.", "",
              "| family | N | noise × extent | channel | 2-se share | median se / median err | finite |",
              "| --- | ---: | ---: | --- | ---: | ---: | ---: |"]
-    verdict = []
-    for name in FAMILIES:
-        for n in (99, 180):
-            c = family_curve(name, n)
-            for noise in NOISES:
-                cal = calibration(c, noise, seeds)
-                for ch in CHANNELS:
-                    r = cal[ch]
-                    lines.append(f"| {name} | {n} | {noise:g} | {ch} | {r['share2']:.3f} | "
-                                 f"{r['se_over_err']:.2f} | {r['finite']:.3f} |")
-                    if ch in ("kappa", "tau"):
-                        ok = 0.85 <= r["share2"] <= 0.99 and r["se_over_err"] <= 3
-                        if ch == "tau" and noise == 5e-4:
-                            ok &= r["finite"] >= 0.90
-                        verdict.append(ok)
-                print(name, n, noise, {k: round(v["share2"], 3) for k, v in cal.items()}, flush=True)
-    lines += ["", f"κ and τ rows meeting every target: {sum(verdict)} of {len(verdict)} "
-              f"(κ {sum(verdict[0::2])} of {len(verdict) // 2}, τ {sum(verdict[1::2])} of "
-              f"{len(verdict) // 2}).", ""]
+    verdict = _calibration_rows(lines, [(name, n, 1.0) for name in FAMILIES for n in (99, 180)],
+                                seeds, CHANNELS)
+    lines += ["", _verdict_line(verdict), "",
+              "## Other families (built to check the model is not tuned to the four above)", "",
+              "ramp κ = 0.3 + 0.1s, τ = 0.8 − 0.12s; pulse κ = 1 + 0.5 cos 1.1s, τ = 0.2 + 0.3 sin "
+              "0.8s; decay κ = 0.3 + 2e^(−s/4), τ = 0.6e^(−s/6); sharp κ = 0.6 + 1.5e^(−((s−4)/0.8)²), "
+              "τ = 0.4; each at (N, timing β) = " + ", ".join(f"({n}, {b:g})" for n, b in OTHER_CASES)
+              + f" (β < 1: the hand does not stop at the ends); {max(2, seeds * 3 // 4)} draws "
+              "per row; κ and τ only.", "",
+              "| family | N, β | noise × extent | channel | 2-se share | median se / median err "
+              "| finite |", "| --- | ---: | ---: | --- | ---: | ---: | ---: |"]
+    verdict = _calibration_rows(lines, [(name, n, b) for name in OTHER_FAMILIES for n, b in OTHER_CASES],
+                                max(2, seeds * 3 // 4), ("kappa", "tau"))
+    lines += ["", _verdict_line(verdict), ""]
     lines += ["## Monte Carlo check of the delta method", "",
               "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample "
               "the median se "
@@ -167,12 +220,23 @@ def main() -> None:
               "the median over samples and the 90th percentile of |log ratio|.", "",
               "| family | N | noise | κ | τ | κ_s | τ_s | 90 % |log ratio| κ, τ |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
-    for name in ("wave", "twist"):
+    bins = []
+    for name in ("wave", "twist", "dip"):
         for noise in NOISES:
             mc = monte_carlo(family_curve(name, 180), noise, 200)
             lines.append(f"| {name} | 180 | {noise:g} | {mc['kappa']:.3f} | {mc['tau']:.3f} | "
                          f"{mc['kappa_s']:.3f} | {mc['tau_s']:.3f} | "
                          f"{mc['kappa_p90']:.2f}, {mc['tau_p90']:.2f} |")
+            bins.append((name, noise, mc["tau_by_rel_kappa_se"]))
+    lines += ["", "Where it breaks: the τ ratio (median se / std over the draws) by κ's relative "
+              "standard error se(κ)/κ (how well the osculating plane is determined; dip: κ falls "
+              "to 0.02); median ratio (number of interior samples).", "",
+              "| family | noise | " + " | ".join(
+                  f"se(κ)/κ {lo:g}–{hi:g}" if np.isfinite(hi) else f"se(κ)/κ ≥ {lo:g}"
+                  for lo, hi in REL_BINS) + " |", "| --- | ---: |" + " ---: |" * len(REL_BINS)]
+    for name, noise, by in bins:
+        lines.append(f"| {name} | {noise:g} | " + " | ".join(
+            f"{r:.2f} ({k})" if k else "–" for r, k in by) + " |")
     with_se, without = cost()
     lines += ["", "## Cost", "",
               f"Default `describe` of a 200 000-sample noisy curve, CPU s (best of 3): with standard "
