@@ -109,13 +109,20 @@ def real_msr() -> dict[str, tuple[float, int]] | None:
     return out
 
 
+def results_header(title: str, script: str, doc: str) -> list[str]:
+    """The first lines of a results file: title, command, machine and load, the docstring's
+    second paragraph."""
+    return [f"# {title}", "",
+            f"`python bench/{script}` on {platform.machine()}, Python {sys.version.split()[0]}, "
+            f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
+            "cores (shared machine).", "",
+            doc.split("\n\n")[1].replace("\n", " "), ""]
+
+
 def main() -> None:
     c0, w0 = time.process_time(), time.perf_counter()
-    lines = ["# inverse-variance channel weighting in signature matching", "",
-             f"`python bench/bench_se_weighting.py` on {platform.machine()}, Python "
-             f"{sys.version.split()[0]}, numpy {np.__version__}; load average "
-             f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (shared machine).", "",
-             __doc__.split("\n\n")[1].replace("\n", " "), "",
+    lines = [*results_header("inverse-variance channel weighting in signature matching",
+                             "bench_se_weighting.py", __doc__),
              "| noise × extent | weighting | 1-NN accuracy | median margin |",
              "| ---: | --- | ---: | ---: |"]
     for noise in (5e-4, 2e-3):

@@ -39,6 +39,15 @@ A model's likelihood of a new signature (:meth:`ClassModel.log_likelihood`) is t
 log-density per row of its prepared rows (aligned to the model's reference first when the model
 was fitted with ``align=True``).
 
+**Standard errors** (``se_weighting=True``, an option; off by default): each row carries the
+variances of its five channels, from the signature's ``*_se`` channels through the same steps
+(scaled by the length normalisation, resampled, DTW-averaged when aligned, and through the asinh
+derivative: var y = var x / (x² + x₀²)). The mixture is then refitted by extreme deconvolution
+from the ordinary fit, and rows are scored by Σ_k π_k N(y; μ_k, Σ_k + S_row)
+(:mod:`signature.classes.deconvolution`): an uncertain row (τ where the hand starts and stops)
+neither pulls the class model nor decides a classification. Signatures without standard errors
+have zero row variances (the ordinary model).
+
 Files: :func:`save_models` / :func:`load_models` write one NPZ holding a :class:`ClassModelSet`
 (per-label GMMs, the shared scaling, the DTW templates, the describe options) as plain arrays and
 JSON strings — no pickles; :data:`MODEL_FORMAT_VERSION` is checked on reading.
@@ -52,8 +61,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from trajsig.signature.classes.asinh_scaling import SIG_CHANNELS, AsinhScaling, read_only
+from trajsig.signature.classes.deconvolution import deconvolve, noisy_log_density
 from trajsig.signature.errors import InputError, TooShortError
-from trajsig.signature.signature_type import Signature
+from trajsig.signature.signature_type import SE_CHANNELS, Signature
 
 FEATURES = ("time", *SIG_CHANNELS)
 """Column names of the GMM rows."""
@@ -75,6 +85,8 @@ class Instance:
         time: (n,) normalised time τ ∈ [0, 1].
         values: (n, 5) κ, κ_s, τ, τ_s, ds/dτ (length-normalised or not, see the module doc).
         imputed: (n,) bool, τ and τ_s imputed as 0 at this row (before resampling: nearest).
+        variances: (n, 5) error variances of ``values`` (from the signature's standard errors;
+            0 where unknown or imputed), in the squared units of ``values``.
         duration: T in s; length: ℓ in L (arc length of the described samples).
         start, frame: pose of the first described sample (or None).
     """
@@ -82,6 +94,7 @@ class Instance:
     time: np.ndarray
     values: np.ndarray
     imputed: np.ndarray
+    variances: np.ndarray
     duration: float
     length: float
     start: np.ndarray | None
@@ -116,24 +129,40 @@ def prepare_instance(sig: Signature, *, normalise: str = "length", n_points: int
     imputed = ~(np.isfinite(tau) & np.isfinite(tau_s))
     values = np.column_stack([sig.kappa[keep], sig.kappa_s[keep], np.where(imputed, 0.0, tau),
                               np.where(imputed, 0.0, tau_s), speed * duration])
+    variances = _row_variances(sig, keep, imputed) * np.array([1.0, 1.0, 1.0, 1.0, duration**2])
     if normalise == "length":
-        values *= np.array([length, length**2, length, length**2, 1.0 / length])
+        factors = np.array([length, length**2, length, length**2, 1.0 / length])
+        values *= factors
+        variances *= factors**2
     time = (tk - t[0]) / duration
     if n_points is not None:
         if n_points < 2:
             raise InputError(f"n_points must be at least 2, got {n_points}")
         grid = np.linspace(0.0, 1.0, n_points)
-        values = np.column_stack([np.interp(grid, time, values[:, c]) for c in range(values.shape[1])])
+        values, variances = (np.column_stack([np.interp(grid, time, a[:, c]) for c in range(a.shape[1])])
+                             for a in (values, variances))
         idx = np.clip(np.searchsorted(time, grid), 0, time.size - 1)
         imputed = imputed[idx]
         time = grid
-    return Instance(time=time, values=values, imputed=imputed, duration=duration, length=length,
-                    start=sig.start, frame=sig.frame)
+    return Instance(time=time, values=values, imputed=imputed, variances=variances,
+                    duration=duration, length=length, start=sig.start, frame=sig.frame)
 
 
-def align_rows(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
+def _row_variances(sig: Signature, keep: np.ndarray, imputed: np.ndarray) -> np.ndarray:
+    """(n, 5) squared standard errors of κ, κ_s, τ, τ_s, speed at the kept samples; 0 where a
+    standard error is unknown (older files, NaN) and for imputed τ, τ_s."""
+    se = [getattr(sig, name) for name in SE_CHANNELS]
+    out = np.column_stack([np.zeros(int(keep.sum())) if s is None else np.asarray(s, np.float64)[keep]
+                           for s in se]) ** 2
+    out[imputed, 2:4] = 0.0
+    return np.where(np.isfinite(out), out, 0.0)
+
+
+def align_rows(values: np.ndarray, reference: np.ndarray,
+               variances: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """DTW-align scaled rows ``values`` (n, C) to ``reference`` (m, C): returns (m, C), the mean
-    of the rows matched to each reference sample (symmetric2, full window)."""
+    of the rows matched to each reference sample (symmetric2, full window). With ``variances``
+    (n, C) of the rows, also their variances after averaging, mean variance / count, (m, C)."""
     from trajsig.signature.matching.dtw import dtw
 
     res = dtw(reference, values, step="symmetric2", return_path=True)
@@ -141,10 +170,14 @@ def align_rows(values: np.ndarray, reference: np.ndarray) -> np.ndarray:
     assert path is not None
     m, c = reference.shape
     counts = np.bincount(path[:, 0], minlength=m).astype(np.float64)
-    out = np.empty((m, c))
-    for k in range(c):
-        out[:, k] = np.bincount(path[:, 0], weights=values[path[:, 1], k], minlength=m) / counts
-    return out
+
+    def path_mean(a: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.bincount(path[:, 0], weights=a[path[:, 1], k], minlength=m)
+                                for k in range(c)]) / counts[:, None]
+
+    if variances is None:
+        return path_mean(values)
+    return path_mean(values), path_mean(variances) / counts[:, None]
 
 
 def medoid(sequences: Sequence[np.ndarray]) -> int:
@@ -204,6 +237,7 @@ class ClassModel:
         k_values, bic: the component counts tried and their BIC (the chosen K has the minimum).
         imputed_fraction: fraction of training rows with τ, τ_s imputed as 0.
         train_log_likelihood: mean log-density per training row.
+        se_weighting: fitted and scored with the rows' standard errors (module doc).
     """
 
     label: str
@@ -226,6 +260,7 @@ class ClassModel:
     bic: np.ndarray = field(default_factory=lambda: np.zeros(0))
     imputed_fraction: float = 0.0
     train_log_likelihood: float = float("nan")
+    se_weighting: bool = False
 
     def __post_init__(self) -> None:
         w, mu, cov = read_only(self.weights).reshape(-1), read_only(self.means), read_only(self.covariances)
@@ -257,6 +292,7 @@ class ClassModel:
             object.__setattr__(self, "frame", read_only(self.frame).reshape(3, 3))
         object.__setattr__(self, "n_points", int(self.n_points))
         object.__setattr__(self, "n_instances", int(self.n_instances))
+        object.__setattr__(self, "se_weighting", bool(self.se_weighting))
 
     @property
     def n_components(self) -> int:
@@ -264,19 +300,37 @@ class ClassModel:
 
     def features(self, sig: Signature) -> np.ndarray:
         """(n_points, 6) scaled rows of ``sig`` as this model sees them (aligned if the model is)."""
-        inst = prepare_instance(sig, normalise=self.normalise, n_points=self.n_points)
-        y = self.scaling.forward(inst.values)
-        if self.aligned:
-            y = align_rows(y, self.reference)
-        return np.column_stack([np.linspace(0.0, 1.0, y.shape[0]), y])
+        return self.rows(sig)[0]
 
-    def log_density(self, rows: np.ndarray) -> np.ndarray:
-        """(N,) log-density of scaled rows (N, 6)."""
+    def rows(self, sig: Signature) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`features` of ``sig`` and their error variances (n_points, 6) (time: 0)."""
+        inst = prepare_instance(sig, normalise=self.normalise, n_points=self.n_points)
+        y, s2 = scaled_rows(inst, self.scaling)
+        if self.aligned:
+            y, s2 = align_rows(y, self.reference, s2)
+        return _with_time(y), _with_time(s2, 0.0)
+
+    def log_density(self, rows: np.ndarray, variances: np.ndarray | None = None) -> np.ndarray:
+        """(N,) log-density of scaled rows (N, 6); with ``se_weighting`` and the rows'
+        ``variances`` (N, 6), of the rows measured with those errors."""
+        if self.se_weighting and variances is not None:
+            return noisy_log_density(self.weights, self.means, self.covariances, rows, variances)
         return gmm_log_density(self.weights, self.means, self.covariances, rows)
 
     def log_likelihood(self, sig: Signature) -> float:
         """Mean log-density per row of ``sig``'s prepared rows (higher = more typical)."""
-        return float(np.mean(self.log_density(self.features(sig))))
+        return float(np.mean(self.log_density(*self.rows(sig))))
+
+
+def scaled_rows(inst: Instance, scaling: AsinhScaling) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 5) asinh-scaled channel rows of an instance and their error variances, var x / (x² + x₀²)."""
+    return scaling.forward(inst.values), inst.variances / (inst.values**2 + scaling.x0**2)
+
+
+def _with_time(y: np.ndarray, time: float | None = None) -> np.ndarray:
+    """Rows (n, 5) with the normalised-time column in front (uniform grid, or the constant ``time``)."""
+    col = np.linspace(0.0, 1.0, y.shape[0]) if time is None else np.full(y.shape[0], time)
+    return np.column_stack([col, y])
 
 
 def _component_range(components: tuple[int, int] | int) -> tuple[int, int]:
@@ -313,7 +367,7 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
                     components: tuple[int, int] | int = DEFAULT_COMPONENTS,
                     normalise: str = "length", align: bool = False, n_points: int | None = None,
                     scaling: AsinhScaling | None = None, reg_covar: float = 1e-3, n_init: int = 2,
-                    random_state: int = 0) -> ClassModel:
+                    random_state: int = 0, se_weighting: bool = False) -> ClassModel:
     """Fit the GMM cluster signature of one class from its instances' signatures.
 
     Args:
@@ -325,6 +379,9 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
         n_points: resampling grid (default: the median number of described samples, at least 10).
         scaling: a shared channel scaling (default: fitted on these instances).
         reg_covar, n_init, random_state: passed to ``sklearn.mixture.GaussianMixture``.
+        se_weighting: refit the chosen mixture by extreme deconvolution with the rows' standard
+            errors and score with them (module doc); the number of components is chosen by BIC
+            on the ordinary fits.
 
     Raises:
         InputError: fewer instances than the minimum number of components, bad options.
@@ -341,17 +398,18 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
                                          [f"class {label!r}, instance {i}" for i in range(n_inst)])
     if scaling is None:
         scaling = fit_scaling(insts)
-    scaled = [scaling.forward(x.values) for x in insts]
+    scaled, s2 = zip(*(scaled_rows(x, scaling) for x in insts), strict=True)
     ref_idx = 0
     reference = np.zeros((0, len(SIG_CHANNELS)))
     if align and n_inst > 1:
         ref_idx = medoid(scaled)
         reference = scaled[ref_idx]
-        scaled = [align_rows(y, reference) for y in scaled]
+        scaled, s2 = zip(*(align_rows(y, reference, v) for y, v in zip(scaled, s2, strict=True)),
+                         strict=True)
     elif align:
         reference = scaled[0]
-    grid = np.linspace(0.0, 1.0, n_points)
-    x = np.vstack([np.column_stack([grid, y]) for y in scaled])
+    x = np.vstack([_with_time(y) for y in scaled])
+    x_s2 = np.vstack([_with_time(v, 0.0) for v in s2])
     k_hi = min(k_max, n_inst)
     best, bics, ks = None, [], []
     for k in range(k_min, k_hi + 1):
@@ -367,17 +425,22 @@ def fit_class_model(signatures: Sequence[Signature], label: str = "class", *,
         if best is None or b < min(bics[:-1]):
             best = gm
     assert best is not None
+    weights, means, covs = best.weights_, best.means_, best.covariances_
+    if se_weighting:
+        weights, means, covs = deconvolve(weights, means, covs, x, x_s2, reg_covar)
+        train_ll = float(np.mean(noisy_log_density(weights, means, covs, x, x_s2)))
+    else:
+        train_ll = float(np.mean(gmm_log_density(weights, means, covs, x)))
     durations = np.array([i.duration for i in insts])
     lengths = np.array([i.length for i in insts])
     ref = insts[ref_idx]
     return ClassModel(
-        label=str(label), weights=best.weights_, means=best.means_, covariances=best.covariances_,
+        label=str(label), weights=weights, means=means, covariances=covs,
         scaling=scaling, normalise=normalise, n_points=n_points, aligned=bool(align),
         reference=reference, n_instances=n_inst, duration_mean=float(durations.mean()),
         duration_std=float(durations.std()), length_mean=float(lengths.mean()),
         length_std=float(lengths.std()), start=ref.start, frame=ref.frame,
         k_values=np.array(ks, dtype=np.float64), bic=np.array(bics),
         imputed_fraction=float(np.mean(np.concatenate([i.imputed for i in insts]))),
-        train_log_likelihood=float(np.mean(gmm_log_density(best.weights_, best.means_,
-                                                           best.covariances_, x))),
+        train_log_likelihood=train_ll, se_weighting=bool(se_weighting),
     )

@@ -28,7 +28,6 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from trajsig.signature.classes.class_model import prepare_instance
 from trajsig.signature.classes.model_set import ClassModelSet
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.describe_path import describe_trajectory
@@ -184,18 +183,16 @@ class DTWClassifier:
 def class_log_likelihoods(sig: Signature, models: ClassModelSet) -> dict[str, float]:
     """Mean log-density per row of ``sig`` under every class model of the set."""
     out: dict[str, float] = {}
-    cache: dict[tuple[int, str, int], np.ndarray] = {}
+    cache: dict[tuple[int, str, int], tuple[np.ndarray, np.ndarray]] = {}
     for label, m in models.models.items():
         key = (m.n_points, m.normalise, id(m.scaling))
         if m.aligned:
-            rows = m.features(sig)
+            rows = m.rows(sig)
         else:
             if key not in cache:
-                inst = prepare_instance(sig, normalise=m.normalise, n_points=m.n_points)
-                y = m.scaling.forward(inst.values)
-                cache[key] = np.column_stack([np.linspace(0.0, 1.0, y.shape[0]), y])
+                cache[key] = m.rows(sig)
             rows = cache[key]
-        out[label] = float(np.mean(m.log_density(rows)))
+        out[label] = float(np.mean(m.log_density(*rows)))
     return out
 
 

@@ -21,7 +21,8 @@ from trajsig.signature.signature_type import Signature
 # NPZ files (no pickles)
 # --------------------------------------------------------------------------------------------
 _MODEL_SCALARS = ("normalise", "n_points", "aligned", "n_instances", "duration_mean", "duration_std",
-                  "length_mean", "length_std", "imputed_fraction", "train_log_likelihood")
+                  "length_mean", "length_std", "imputed_fraction", "train_log_likelihood",
+                  "se_weighting")
 
 
 def _json_float(v: float) -> float | None:
