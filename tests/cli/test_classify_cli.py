@@ -199,3 +199,20 @@ def test_learn_with_tuned_dtw_options(workdir, capsys, tmp_path) -> None:
     assert main(["learn", "--manifest", str(train), "-o", str(tmp_path / "x.npz"),
                  "--dtw-weights", "0,0,0,0"]) == 1
     assert "dtw-weights" in one_line_error(capsys, "learn")
+
+
+def test_learn_se_weighting(workdir, capsys) -> None:
+    """learn --se-weighting stores the flag; classify --method likelihood on the same four MSR
+    classes then scores with the standard errors, held to the ordinary model's bound (0.45)."""
+    d, train, test, _ = workdir
+    model = d / "model_se.npz"
+    assert main(["learn", "--manifest", str(train), "-o", str(model), "--window", "11", "--degree", "4",
+                 "--components", "1-4", "--se-weighting", "--no-templates"]) == 0
+    assert all(m.se_weighting for m in load_models(model).models.values())
+    out = d / "pred_se.csv"
+    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
+                 "--method", "likelihood"]) == 0
+    rows = list(csv.DictReader(out.open()))
+    acc = np.mean([r["label"] == r["predicted"] for r in rows])
+    print(f"se-weighted likelihood: accuracy {acc:.3f} on {len(rows)}")
+    assert acc >= 0.45

@@ -223,6 +223,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--n-points", type=int_at_least(2), default=None, metavar="N",
                    help="rows per instance (default: median described length)")
     g.add_argument("--seed", type=non_negative_int, default=0, help="random seed of the GMM fit (default 0)")
+    g.add_argument("--se-weighting", action="store_true",
+                   help="fit and score the class models with the signatures' standard errors "
+                        "(extreme deconvolution; uncertain rows count less; docs/matching.md)")
     d = p.add_argument_group("DTW templates")
     d.add_argument("--dtw-window", type=fraction, default=DEFAULT_WINDOW, metavar="F",
                    help="Sakoe-Chiba half-width as a fraction of the query length (default 0.1)")
@@ -287,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
             describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,
+            se_weighting=args.se_weighting,
             metadata={"trajsig_version": __version__, "manifest": str(args.manifest),
                       "n_trajectories": len(keep), "n_skipped": len(skipped)})
     except ValueError as e:
