@@ -7,6 +7,13 @@ was rejected), epipolar curve of the other view's centre cyan. Each view carries
 why it is where it is (:func:`view_note`): not found yet (still searching, no tracker), lost with no
 blob in the search region, rejected (confidence below threshold, with the area), or tracked
 (confidence, hand-part area, palm radius); the header gives the pair's epipolar error.
+
+Views of the foreground tracker (``--segmentation foreground``: the observation carries a
+:class:`capture.tracker_types.ForegroundView`) also show the whole-frame foreground outline
+(magenta), the chosen blob of hand and forearm (orange), the point where the forearm enters (blue
+dot), the palm circle of the palm radius (green/red), the palms its tests rejected (thin red
+circles), and for a lost view the tracker's reason
+(e.g. ``lost: rejected 1 size`` or ``lost: 2 candidate(s), no epipolar/size match ...``).
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from trajsig.capture.errors import CaptureError
 from trajsig.capture.sources import StereoFrame
 from trajsig.capture.status import TrackStatus
 from trajsig.capture.tracker import Observation
+from trajsig.capture.tracker_types import ForegroundView
 from trajsig.signature.atomic import atomic_path
 
 
@@ -66,6 +74,8 @@ def view_note(o: Observation) -> str:
     in search box"``, ``"rejected: conf C, area A px2"`` (a blob was measured but failed the
     confidence or area test), or ``"conf C  area A px2  r R px"`` when measured.
     """
+    if o.lost and o.seen is not None:
+        return f"lost: {o.seen.reason}"
     if o.lost and o.search == (0, 0, 0, 0):
         return "not found yet (searching)"
     if o.lost:
@@ -73,6 +83,33 @@ def view_note(o: Observation) -> str:
             else "lost: no blob in search box"
     r = f"  r {o.radius:.1f} px" if np.isfinite(o.radius) else ""
     return f"conf {o.confidence:.2f}  area {o.area:.0f} px2{r}"
+
+
+#: BGR colours of the foreground overlay.
+FG_OUTLINE, BLOB_OUTLINE, ENTRY_DOT, REJECTED = (255, 0, 255), (0, 165, 255), (255, 0, 0), (0, 0, 255)
+
+
+def draw_foreground(img: np.ndarray, seen: ForegroundView, centre: np.ndarray, radius: float,
+                    colour: tuple[int, int, int]) -> None:
+    """Draw what a foreground tracker saw onto the full-resolution BGR view ``img`` (in place):
+    the foreground outline, the chosen blob's outline, the forearm's entry point and the palm
+    circle (``centre`` (2,) px, ``radius`` px; skipped when not finite)."""
+    h, w = img.shape[:2]
+    if seen.foreground is not None:
+        fg = cv2.resize(seen.foreground, (w, h), interpolation=cv2.INTER_NEAREST)
+        cs, _ = cv2.findContours(fg, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(img, cs, -1, FG_OUTLINE, 1, cv2.LINE_AA)
+    if seen.blob is not None:
+        cs, _ = cv2.findContours(seen.blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE,
+                                 offset=seen.blob_origin)
+        cv2.drawContours(img, cs, -1, BLOB_OUTLINE, 2, cv2.LINE_AA)
+    for x, y, r in seen.rejected:
+        cv2.circle(img, (round(x * 16), round(y * 16)), round(r * 16), REJECTED, 1, cv2.LINE_AA, shift=4)
+    if seen.entry is not None and np.all(np.isfinite(seen.entry)):
+        cv2.circle(img, (round(seen.entry[0]), round(seen.entry[1])), 6, ENTRY_DOT, -1, cv2.LINE_AA)
+    if np.all(np.isfinite(centre)) and np.isfinite(radius):
+        cv2.circle(img, (round(centre[0] * 16), round(centre[1] * 16)), round(radius * 16), colour, 2,
+                   cv2.LINE_AA, shift=4)
 
 
 def _label(img: np.ndarray, text: str, y: int) -> None:
@@ -113,15 +150,17 @@ class DebugVideo:
         views = [_bgr(fr.left, sl), _bgr(fr.right, sr)]
         ok = status == TrackStatus.TRACKED
         for v, (img, o) in enumerate(zip(views, (ol, orr), strict=True)):
+            col = (0, 255, 0) if ok else (0, 0, 255)
+            if o.seen is not None:
+                draw_foreground(img, o.seen, o.centre, o.radius, col)
             x, y, w, h = o.search
-            if w > 0 and h > 0:
+            if w > 0 and h > 0 and o.seen is None:
                 cv2.rectangle(img, (x, y), (x + w - 1, y + h - 1), (128, 128, 128), 1)
             if o.box is not None:
                 pts = cv2.boxPoints(o.box).astype(np.int32)
                 cv2.polylines(img, [pts], True, (0, 255, 255), 1, cv2.LINE_AA)
             if np.all(np.isfinite(o.centre)):
                 c = (round(o.centre[0] * 16), round(o.centre[1] * 16))
-                col = (0, 255, 0) if ok else (0, 0, 255)
                 cv2.drawMarker(img, (c[0] // 16, c[1] // 16), col, cv2.MARKER_CROSS, 12, 1)
                 cv2.circle(img, c, 3 * 16, col, 1, cv2.LINE_AA, shift=4)
                 other = views[1 - v]

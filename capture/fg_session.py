@@ -71,11 +71,22 @@ class ForegroundStereo:
         s = self.session
         cl, cr = self.views[0].observe(fr.left), self.views[1].observe(fr.right)
         a, b = self.choose(cl, cr)
-        ol, orr = self.views[0].commit(a), self.views[1].commit(b)
+        ol = self.views[0].commit(a, self._loss_reason(a, cl, cr))
+        orr = self.views[1].commit(b, self._loss_reason(b, cr, cl))
         if a is not None and b is not None and not self._found:
             self._found = True
             s.init_frame, s.init_rois = fr.index, (a.box, b.box)
         s.record(fr, ol, orr, s.status_of(fr, ol, orr))
+
+    @staticmethod
+    def _loss_reason(chosen: PalmCandidate | None, own: list[PalmCandidate], other: list[PalmCandidate]
+                     ) -> str:
+        """Why a view with candidates has none chosen ("" otherwise: the view's own tests failed)."""
+        if chosen is not None or not own:
+            return ""
+        if not other:
+            return f"{len(own)} candidate(s), none in the other view"
+        return f"{len(own)} candidate(s), no epipolar/size match in the other view"
 
     def _tol(self, a: PalmCandidate, b: PalmCandidate) -> float:
         user = self.session.cfg.epipolar_tol_px

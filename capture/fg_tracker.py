@@ -25,7 +25,7 @@ Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right,
 
 from __future__ import annotations
 
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -34,7 +34,7 @@ import numpy as np
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import Observation, clip_rect, predict_constant_velocity
+from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
 
 _K3 = np.ones((3, 3), np.uint8)
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
@@ -119,6 +119,8 @@ class ForegroundViewTracker:
         self._window: tuple[int, int, int, int] | None = None
         self._entry: np.ndarray | None = None       # where the forearm last entered (px)
         self._cur: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # frame, gain, small fg
+        self._rejected: Counter[str] = Counter()    # this frame's candidates dropped, by test
+        self._rejected_palms: list[tuple[float, float, float]] = []  # their (x, y, r) px
 
     # --- helpers ----------------------------------------------------------------------------------
     def _as_view(self, img: np.ndarray) -> np.ndarray:
@@ -152,6 +154,8 @@ class ForegroundViewTracker:
         """Candidates of the next frame (``None``: unreadable, none), best guess first."""
         self._frame_no += 1
         self._cur = None
+        self._rejected = Counter()
+        self._rejected_palms: list[tuple[float, float, float]] = []
         if img is None:
             return []
         img = self._as_view(img)
@@ -169,7 +173,9 @@ class ForegroundViewTracker:
             found = found[:2]
         else:
             # searching: only blobs that move (not a background change that stays), widest first
-            found = [sc for sc in found if self.motion(sc) >= self.config.min_motion]
+            moving = [sc for sc in found if self.motion(sc) >= self.config.min_motion]
+            self._rejected["still"] += len(found) - len(moving)
+            found = moving
         cands = []
         for sc in found[:4]:
             # the blob at full resolution around its half-resolution palm, with the forearm's
@@ -219,15 +225,18 @@ class ForegroundViewTracker:
         searching = pred is None or not np.isfinite(ref) or self.n_lost > 2
         for cd in cands:
             if searching and self.motion(cd) < c.min_motion:
-                continue
-            if np.isfinite(ref) and not (c.radius_band[0] * ref <= cd.radius <= c.radius_band[1] * ref):
-                continue
-            if self._hist is not None and self.colour_score(cd) < c.skin_min * self._skin_ref:
-                continue
-            if pred is not None and np.isfinite(ref) and self.n_lost <= 2 and \
+                self._rejected["still"] += 1
+            elif np.isfinite(ref) and not (c.radius_band[0] * ref <= cd.radius <= c.radius_band[1] * ref):
+                self._rejected["size"] += 1
+            elif self._hist is not None and self.colour_score(cd) < c.skin_min * self._skin_ref:
+                self._rejected["colour"] += 1
+            elif pred is not None and np.isfinite(ref) and self.n_lost <= 2 and \
                     np.hypot(*(cd.centre - pred)) > c.gate_radii * ref * (1 + self.n_lost):
+                self._rejected["jump"] += 1
+            else:
+                out.append(cd)
                 continue
-            out.append(cd)
+            self._rejected_palms.append((float(cd.centre[0]), float(cd.centre[1]), float(cd.radius)))
         if pred is not None:
             out.sort(key=lambda cd: float(np.hypot(*(cd.centre - pred))))
         return out
@@ -279,11 +288,33 @@ class ForegroundViewTracker:
         s = self.colour_score(cd)
         self._skin_ref = s if not np.isfinite(self._skin_ref) else 0.9 * self._skin_ref + 0.1 * s
 
+    def rejection_note(self) -> str:
+        """Why this frame's blobs were not candidates, e.g. ``"no moving blob"`` or
+        ``"rejected 2 size, 1 still"`` (size: palm radius out of the band about the running
+        reference; colour: unlike the hand's colour model; jump: too far from the prediction;
+        still: not moving while searching)."""
+        if self._cur is None:
+            return "unreadable frame"
+        if not self._rejected:
+            return "no moving blob"
+        ref = self.reference_radius
+        note = "rejected " + ", ".join(f"{n} {why}" for why, n in self._rejected.most_common())
+        return note + (f" (ref r {ref:.1f} px)" if np.isfinite(ref) else "")
+
+    def _seen(self, cd: PalmCandidate | None, reason: str) -> ForegroundView:
+        fg = None if self._cur is None else self._cur[2]
+        if cd is None:
+            return ForegroundView(fg, self.scale, reason=reason, rejected=tuple(self._rejected_palms))
+        return ForegroundView(fg, self.scale, cd.blob, cd.blob_origin, cd.entry,
+                              rejected=tuple(self._rejected_palms))
+
     # --- state --------------------------------------------------------------------------------------
-    def commit(self, cd: PalmCandidate | None) -> Observation:
-        """Take ``cd`` as this frame's hand (None: lost) and return the :class:`Observation`."""
+    def commit(self, cd: PalmCandidate | None, reason: str = "") -> Observation:
+        """Take ``cd`` as this frame's hand (None: lost, for ``reason``; default: the tracker's own
+        :meth:`rejection_note`) and return the :class:`Observation`."""
         nan = np.full(2, np.nan)
         if cd is None:
+            seen = self._seen(None, reason or self.rejection_note())
             self.n_lost += 1
             if self.n_lost > 3:
                 # lost for long: forget the track and what was learnt from it (it may have been
@@ -292,7 +323,7 @@ class ForegroundViewTracker:
                 self._radii.clear()
                 self._exclude = self._hist = self._scene_hist = None
                 self._skin_ref = float("nan")
-            return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size))
+            return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size), seen=seen)
         self.n_lost = 0
         self._history.append((self._frame_no, cd.centre.copy()))
         self._radii.append(cd.radius)
@@ -303,7 +334,7 @@ class ForegroundViewTracker:
         box, win = self._camshift(cd)
         self._window = win
         return Observation(cd.centre.copy(), np.array(box[0]), win, box, 1.0, cd.area, False, win,
-                           cd.radius)
+                           cd.radius, self._seen(cd, ""))
 
     def _keep_out(self, cd: PalmCandidate) -> None:
         """Keep the hand and forearm (a full-resolution candidate's blob) out of both background

@@ -79,6 +79,7 @@ class Observation:
         confidence: 0..1; area: segmented hand area (px²); lost: no usable measurement.
         search: (x, y, w, h) search region used.
         radius: palm radius (px; the maximum of the blob's distance transform), NaN if unknown.
+        seen: what a foreground tracker saw (:class:`ForegroundView`, debug video), or None.
     """
 
     centre: np.ndarray
@@ -90,6 +91,31 @@ class Observation:
     lost: bool
     search: tuple[int, int, int, int]
     radius: float = float("nan")
+    seen: ForegroundView | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ForegroundView:
+    """What a foreground tracker saw in one view of one frame (drawn by the debug video).
+
+    Attributes:
+        foreground: (h, w) uint8 0/1 whole-frame foreground at ``scale`` x full resolution, or None
+            (unreadable frame).
+        scale: foreground resolution / full resolution.
+        blob: (h, w) uint8 0/1 full-resolution mask of the chosen blob (hand and forearm) whose
+            top-left pixel is ``blob_origin`` = (x, y), or None (no blob chosen).
+        entry: (2,) full-resolution point where the forearm enters (px), or None.
+        reason: why the view has no hand this frame ("" when it has one).
+        rejected: (x, y, r) px palm circles of the candidates the view's own tests dropped.
+    """
+
+    foreground: np.ndarray | None
+    scale: float
+    blob: np.ndarray | None = None
+    blob_origin: tuple[int, int] = (0, 0)
+    entry: np.ndarray | None = None
+    reason: str = ""
+    rejected: tuple[tuple[float, float, float], ...] = ()
 
 
 def predict_constant_velocity(history: Sequence[tuple[int, np.ndarray]], frame_no: int, max_ahead: int

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 from trajsig.capture.arm_scene import make_converging_rig
 from trajsig.capture.debug_video import DebugVideo, view_note
 from trajsig.capture.sources import StereoFrame
@@ -42,3 +43,58 @@ def test_debug_frame_shows_notes_and_the_pair(tmp_path: Path) -> None:
     assert (frame[215:235, 5:200] > 200).all(axis=2).sum() > 20
     assert (frame[215:235, 325:520] > 200).all(axis=2).sum() > 20
     assert abs(int(frame[80, 130].mean()) - 90) > 15 and abs(int(frame[80, 450].mean()) - 90) < 15
+
+
+def test_foreground_debug_video_draws_the_palm_and_the_reasons(tmp_path: Path) -> None:
+    """Foreground segmentation on a short skin-room forearm scene: one debug frame per pair, the
+    palm circle (radius = palm radius) drawn around the truth palm where tracked, the chosen blob
+    outlined, and every lost view carries the tracker's reason."""
+    from trajsig.capture.arm_scene import ArmConfig, ArmScene
+    from trajsig.capture.hand_scene import SceneConfig
+    from trajsig.capture.paths import HandPath
+    from trajsig.capture.sources import scene_stereo_source
+    from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+
+    rig = make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1)
+    n = 24
+    sc = ArmScene(rig, SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.2,
+                                                 duration=2.0), n_frames=n, fps=30,
+                                   hand_axes=(0.045, 0.05, 0.018), deform=0.03, light_dir=(-0.3, -0.5, -0.8),
+                                   supersample=2, seed=3), ArmConfig(rig_angle_deg=74.0, skin_room=True))
+    out = tmp_path / "fg.avi"
+    notes: list[tuple[int, Observation, Observation]] = []
+
+    with DebugVideo(out, rig, fps=10) as dv:
+        def on_frame(fr: StereoFrame, ol: Observation, orr: Observation, status: int) -> None:
+            notes.append((fr.index, ol, orr))
+            dv.add(fr, ol, orr, status)
+        tj = track_stereo(scene_stereo_source(sc), rig, StereoTrackingConfig(segmentation="foreground"),
+                          on_frame=on_frame).trajectory
+    cap = cv2.VideoCapture(str(out))
+    frames = []
+    while (got := cap.read())[0]:
+        frames.append(got[1])
+    assert len(frames) == n
+    ok = np.flatnonzero(np.all(np.isfinite(tj.xyz), axis=1))
+    assert ok.size >= 3 and ok.size < n                      # some tracked, some lost
+    for _, ol, orr in notes:
+        for o in (ol, orr):
+            assert o.seen is not None and o.seen.foreground is not None
+            assert (o.seen.reason != "") == o.lost
+            assert view_note(o).startswith("lost: ") == o.lost
+    k = int(ok[len(ok) // 2])
+    _, ol, _ = notes[k]
+    r = ol.radius
+    assert r == pytest.approx(sc.truth.radius_px[k, 0], rel=0.35)
+    # green pixels on the palm circle about the truth palm (left view), none at its centre
+    u, v = sc.truth.uv_left[k]
+    ang = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    ring = np.round(np.c_[u + r * np.cos(ang), v + r * np.sin(ang)]).astype(int)
+    img = frames[k].astype(int)
+    green = (img[..., 1] > 180) & (img[..., 0] < 120) & (img[..., 2] < 120)
+    near = [green[y - 2:y + 3, x - 2:x + 3].any() for x, y in ring]
+    assert np.mean(near) > 0.8
+    assert not green[round(v) - 3:round(v) + 4, round(u) - 3:round(u) + 4].all()
+    # the chosen blob's outline (orange) is drawn in the left view
+    orange = (np.abs(img[..., 0] - 0) < 60) & (np.abs(img[..., 1] - 165) < 50) & (img[..., 2] > 200)
+    assert orange[:, :480].sum() > 50
