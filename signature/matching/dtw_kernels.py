@@ -75,7 +75,7 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
         out[j] = cell_cost(a, i, bt, j, w, wsum, metric)
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(cache=True, fastmath=False, inline="always")  # per cell: a call would cost 2x
 def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
     """d(i, j) of one cell with NaN channels dropped and the weights renormalised (``inf`` when
     the samples share no finite channel); ``bt`` is the second sequence transposed (C, Q)."""
