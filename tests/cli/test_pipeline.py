@@ -259,6 +259,8 @@ def test_run_report_figures(run_out: dict, scene: dict) -> None:
     assert rep["reproduction"]["scale0p5"]["align_scale"] == pytest.approx(2.0, rel=0.02)
     assert set(rep["timings_s"]) >= {"track", "smooth", "describe", "reproduce", "compare", "total"}
     assert rep["outputs"]["recording"] == "run.rrd"
+    # the rig file names no unit: lengths are reported in "rig units", never labelled mm/m
+    assert rep["signature"]["units"] == "rig units"
     rel = rep["signature"]["median_relative_se"]  # per channel, from the signature's standard errors
     assert set(rel) == {"kappa", "kappa_s", "tau", "tau_s", "speed"}
     assert 0 < rel["speed"] < rel["kappa"] < 1

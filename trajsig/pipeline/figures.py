@@ -44,10 +44,16 @@ def rig_figures(rig: StereoRig) -> JsonDict:
             "f_left_px": [rig.left.fx, rig.left.fy], "f_right_px": [rig.right.fx, rig.right.fy]}
 
 
-def signature_figures(sig: Signature, smoothed: Trajectory) -> JsonDict:
-    """Sample counts and channel ranges of the signature."""
+#: Length unit reported for a tracked trajectory: the rig file names no unit (lengths are in the
+#: calibration board's square units, e.g. metres or inches), so none is invented.
+RIG_UNITS = "rig units"
+
+
+def signature_figures(sig: Signature, smoothed: Trajectory, units: str | None = None) -> JsonDict:
+    """Sample counts and channel ranges of the signature; ``units`` overrides the signature's own
+    length unit (a tracked trajectory is in :data:`RIG_UNITS`)."""
     d: JsonDict = {"estimator": sig.estimator, "params": dict(sig.params), "samples": len(sig),
-                   "lost_start": sig.lost_start, "lost_end": sig.lost_end, "units": sig.units,
+                   "lost_start": sig.lost_start, "lost_end": sig.lost_end, "units": units or sig.units,
                    "arc_length": smoothed.arc_length(), "has_speed": sig.speed is not None}
     for ch in ("kappa", "tau"):
         v = np.asarray(getattr(sig, ch))
