@@ -21,8 +21,8 @@ Units: arc length s in L, κ, τ in 1/L, κ_s, τ_s in 1/L².
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from trajsig.reproduce.speed import fd_derivative
+from trajsig.signature.lazy_jit import lazy_jit
 from trajsig.signature.signature_type import Signature
 
 DERIVATIVE_TOL = 3.0
@@ -84,9 +84,9 @@ def gate_derivative(c: np.ndarray, cs: np.ndarray, s: np.ndarray,
     return cs
 
 
-@njit(cache=True)
+@lazy_jit(min_size=10_000, cache=True)
 def _implausible(c: np.ndarray, cs: np.ndarray, s: np.ndarray, tol: float,
-                 fd_tol: float) -> np.ndarray:  # pragma: no cover - compiled
+                 fd_tol: float) -> np.ndarray:
     """(n,) bool, the gate of :func:`gate_derivative` on finite c (n ≥ 3); ``fd_tol`` < 0: none.
 
     Range of c over the 5 samples around each (fewer at the ends, 3 when n < 5), local step

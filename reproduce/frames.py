@@ -11,7 +11,7 @@ q_a ⊗ q_b represents R(q_a) R(q_b).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from trajsig.signature.lazy_jit import lazy_jit
 
 _SMALL = 1e-2
 
@@ -158,8 +158,8 @@ def helix_chord(kappa: np.ndarray, tau: np.ndarray, h: np.ndarray) -> np.ndarray
     return np.stack([h - kappa * kappa * h2 * h * f, kappa * h2 * g, kappa * tau * h2 * h * f], axis=-1)
 
 
-@njit(cache=True)
-def _cumulative_frames(q0: np.ndarray, q: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+@lazy_jit(min_size=30_000, size=lambda q0, q: q.shape[0], cache=True)
+def _cumulative_frames(q0: np.ndarray, q: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n + 1, 3, 3))
     w, x, y, z = q0[0], q0[1], q0[2], q0[3]
@@ -188,7 +188,7 @@ def accumulate_frames(frame0: np.ndarray, q_steps: np.ndarray, method: str = "lo
     """Frames F_0 … F_n from F_0 (3, 3) and n body-step quaternions (n, 4): (n + 1, 3, 3).
 
     F_{k+1} = F_k R(q_k), accumulated as unit quaternions (renormalised every step), so every
-    frame is an exact rotation of F_0 (orthonormal to rounding). ``method``: ``loop`` (compiled
+    frame is an exact rotation of F_0 (orthonormal to rounding). ``method``: ``loop`` (lazily compiled
     sequential product, the fastest) or ``scan`` (log-depth Hillis–Steele scan in numpy).
     """
     f0 = np.asarray(frame0, dtype=np.float64)
@@ -205,8 +205,8 @@ def accumulate_frames(frame0: np.ndarray, q_steps: np.ndarray, method: str = "lo
     return quat_to_matrix(quat_scan(qs))
 
 
-@njit(cache=True)
-def _orthonormality_error(f: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+@lazy_jit(min_size=10_000, cache=True)
+def _orthonormality_error(f: np.ndarray) -> np.ndarray:
     n = f.shape[0]
     out = np.empty(n)
     for k in range(n):
@@ -225,5 +225,5 @@ def _orthonormality_error(f: np.ndarray) -> np.ndarray:  # pragma: no cover - co
 
 
 def orthonormality_error(frames: np.ndarray) -> np.ndarray:
-    """max |FᵀF − I| per frame: (n, 3, 3) -> (n,) (compiled; FᵀF is symmetric)."""
+    """max |FᵀF − I| per frame: (n, 3, 3) -> (n,) (lazily compiled; FᵀF is symmetric)."""
     return _orthonormality_error(np.ascontiguousarray(frames, dtype=np.float64))

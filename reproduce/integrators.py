@@ -22,7 +22,6 @@ from __future__ import annotations
 from enum import StrEnum
 
 import numpy as np
-from numba import njit
 from trajsig.reproduce.frames import (
     _SMALL,
     accumulate_frames,
@@ -33,6 +32,7 @@ from trajsig.reproduce.frames import (
 )
 from trajsig.reproduce.speed import time_derivative
 from trajsig.signature.errors import InputError
+from trajsig.signature.lazy_jit import lazy_jit
 
 
 class Integrator(StrEnum):
@@ -60,8 +60,8 @@ constant falls as 1/substeps² (measured 4.0× smaller with 2 pieces on the curv
 step per sample."""
 
 
-@njit(cache=True)
-def _piece_value(c, y0, y1, d0, d1, h):  # pragma: no cover - compiled
+@lazy_jit(cache=True)
+def _piece_value(c, y0, y1, d0, d1, h):
     """Channel value at fraction c of a step of length h: cubic Hermite of (y, d = dy/ds) when
     both slopes are finite, else linear."""
     if np.isfinite(d0) and np.isfinite(d1):
@@ -72,8 +72,8 @@ def _piece_value(c, y0, y1, d0, d1, h):  # pragma: no cover - compiled
     return y0 + c * (y1 - y0)
 
 
-@njit(cache=True)
-def _darboux_loop(kappa, kappa_s, tau, tau_s, h, gain, q0, start, m):  # pragma: no cover - compiled
+@lazy_jit(min_size=5_000, cache=True)
+def _darboux_loop(kappa, kappa_s, tau, tau_s, h, gain, q0, start, m):
     """Sequential piecewise-helix integration, m pieces per sample step (see integrate_darboux).
     Returns positions (M, 3) and frames (M, 3, 3) at the samples."""
     n = h.shape[0]
@@ -244,8 +244,8 @@ def integrate_magnus4(kappa: np.ndarray, kappa_s: np.ndarray, tau: np.ndarray, t
     return xyz, frames
 
 
-@njit(cache=True)
-def _euler_loop(kappa, tau, a, b, start, frame):  # pragma: no cover - compiled
+@lazy_jit(min_size=15_000, cache=True)
+def _euler_loop(kappa, tau, a, b, start, frame):
     m = kappa.shape[0]
     xyz = np.empty((m, 3))
     frames = np.empty((m, 3, 3))
@@ -263,9 +263,9 @@ def _euler_loop(kappa, tau, a, b, start, frame):  # pragma: no cover - compiled
         t2 = tv + vk * nv                      # Eq. 7
         n2 = nv - vk * tv + vt * bv
         b2 = bv - vt * nv
-        nt = np.sqrt(t2[0] ** 2 + t2[1] ** 2 + t2[2] ** 2)
-        nn = np.sqrt(n2[0] ** 2 + n2[1] ** 2 + n2[2] ** 2)
-        nb = np.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
+        nt = np.sqrt(t2[0] * t2[0] + t2[1] * t2[1] + t2[2] * t2[2])
+        nn = np.sqrt(n2[0] * n2[0] + n2[1] * n2[1] + n2[2] * n2[2])
+        nb = np.sqrt(b2[0] * b2[0] + b2[1] * b2[1] + b2[2] * b2[2])
         tv = t2 / nt                           # Eq. 9
         nv = n2 / nn
         bv = b2 / nb

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from numba import njit
 from trajsig.signature.errors import InputError
+from trajsig.signature.lazy_jit import lazy_jit
 from trajsig.signature.signature_type import Signature
 
 
@@ -40,8 +40,8 @@ def fd_weights_derivative(t: np.ndarray, width: int = 5) -> tuple[np.ndarray, np
     return idx, _lagrange_weights(t, idx)
 
 
-@njit(cache=True)
-def _lagrange_weights(t: np.ndarray, idx: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+@lazy_jit(min_size=7_000, cache=True)
+def _lagrange_weights(t: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Derivative at t_i of the Lagrange basis on the stencil idx[i]: w_j = Σ_{m≠j} 1/(x_j − x_m)
     Π_{l≠j,m} (x_0 − x_l)/(x_j − x_l), offsets x = t − t_i scaled to [−1, 1] for conditioning."""
     m, width = idx.shape
@@ -78,10 +78,11 @@ uniform (:func:`fd_derivative`)."""
 EPS = float(np.finfo(np.float64).eps)
 
 
-@njit(cache=True)
-def fd_derivative(t: np.ndarray, y: np.ndarray, width: int) -> np.ndarray:  # pragma: no cover - compiled
+@lazy_jit(min_size=15_000, cache=True)
+def fd_derivative(t: np.ndarray, y: np.ndarray, width: int) -> np.ndarray:
     """dy/dt (M,) with :func:`fd_weights_derivative`'s stencils (t (M,) strictly increasing,
-    float64 contiguous, 1 ≤ width ≤ M), compiled and without storing the weights.
+    float64 contiguous, 1 ≤ width ≤ M), without storing the weights (compiled from 15 000
+    samples on, :mod:`trajsig.signature.lazy_jit`).
 
     The evaluation point is the stencil's node k (offset x_k = 0), where the Lagrange derivative
     weights reduce to w_j = Π_{l≠j,k}(−x_l) / Π_{l≠j}(x_j − x_l) (j ≠ k) and
@@ -176,20 +177,20 @@ def step_lengths(t: np.ndarray, speed: np.ndarray, order: int = 4) -> np.ndarray
     return 0.5 * dt * (v[:-1] + v[1:])
 
 
-@njit(cache=True)
-def _max_nan(a: float, b: float) -> float:  # pragma: no cover - compiled
+@lazy_jit(cache=True)
+def _max_nan(a: float, b: float) -> float:
     """np.maximum: NaN if either is NaN."""
     return a if (a > b or np.isnan(a)) else b
 
 
-@njit(cache=True)
-def _min_nan(a: float, b: float) -> float:  # pragma: no cover - compiled
+@lazy_jit(cache=True)
+def _min_nan(a: float, b: float) -> float:
     """np.minimum: NaN if either is NaN."""
     return a if (a < b or np.isnan(a)) else b
 
 
-@njit(cache=True)
-def _hermite_steps(t: np.ndarray, v: np.ndarray, dv: np.ndarray) -> np.ndarray:  # pragma: no cover
+@lazy_jit(min_size=60_000, cache=True)
+def _hermite_steps(t: np.ndarray, v: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """The limited cubic-Hermite step lengths of :func:`step_lengths` (order 4), one pass."""
     m = t.shape[0]
     h = np.empty(m - 1)

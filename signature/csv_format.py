@@ -18,9 +18,8 @@ more than it saves, and neither numba nor pyarrow is imported.
 
 from __future__ import annotations
 
-from functools import cache
-
 import numpy as np
+from trajsig.signature.lazy_jit import lazy_jit
 
 MIN_ROWS = 20_000
 """Fewer rows than this skip the compiled pass (:func:`_json_rows_to_csv_small`)."""
@@ -32,7 +31,8 @@ _CHUNK_ROWS = 1 << 17
 formats the next."""
 
 
-def _json_rows_to_csv_py(src: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+@lazy_jit(min_size=0, cache=True, nogil=True)  # numba imported on the first call (start-up)
+def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:
     """CSV body bytes (uint8) of orjson's ``[[a,b,...],[...],...]`` (uint8): one row per line,
     ``null`` → empty cell, a trailing ``.0`` dropped. Every byte is copied, then the few
     separators are rewritten (the branch is rarely taken)."""
@@ -67,24 +67,11 @@ def _json_rows_to_csv_py(src: np.ndarray) -> np.ndarray:  # pragma: no cover - c
 
 
 def _json_rows_to_csv_small(src: bytes) -> bytes:
-    """:func:`_json_rows_to_csv_py` by ``bytes.replace`` (the same bytes; about 3x the CPU per
+    """:func:`_json_rows_to_csv` by ``bytes.replace`` (the same bytes; about 3x the CPU per
     byte of the compiled pass, nothing to import): every cell ends with ``,`` or ``]``, so
     ``.0`` before one of them is an integral value's ``.0``, and ``],[`` only separates rows."""
     body = src[1:-1].replace(b".0,", b",").replace(b".0]", b"]").replace(b"null", b"")
     return body.replace(b"],[", b"\n")[1:-1] + b"\n"
-
-
-@cache
-def _kernel():
-    """The compiled :func:`_json_rows_to_csv_py` (numba imported on first use: start-up)."""
-    import numba as nb
-
-    return nb.njit(cache=True, nogil=True)(_json_rows_to_csv_py)
-
-
-def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:
-    """:func:`_json_rows_to_csv_py`, compiled."""
-    return _kernel()(src)
 
 
 def float_rows_csv(table: np.ndarray, prefix: bytes = b"") -> bytes | None:

@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+from trajsig.signature.lazy_jit import lazy_jit
 
 
-@nb.njit(cache=True, fastmath=False)
+@lazy_jit(min_size=0, cache=True, fastmath=False)
 def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no cover - compiled
     """Local costs of row ``i``: ``out[j] = d(i, j)`` for j in j0..j1.
 
@@ -75,7 +75,7 @@ def row_costs(a, bt, i, j0, j1, w, wsum, metric, has_nan, out):  # pragma: no co
         out[j] = cell_cost(a, i, bt, j, w, wsum, metric)
 
 
-@nb.njit(cache=True, fastmath=False, inline="always")  # per cell: a call would cost 2x
+@lazy_jit(min_size=0, cache=True, fastmath=False, inline="always")  # per cell: a call would cost 2x
 def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
     """d(i, j) of one cell with NaN channels dropped and the weights renormalised (``inf`` when
     the samples share no finite channel); ``bt`` is the second sequence transposed (C, Q)."""
@@ -98,7 +98,7 @@ def cell_cost(a, i, bt, j, w, wsum, metric):  # pragma: no cover - compiled
     return math.sqrt(acc) if metric == 0 else acc
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def transposed(b):  # pragma: no cover - compiled
     """(C, Q) C-contiguous copy of ``b`` (Q, C): channel-major, for :func:`row_costs`."""
     q_n, c_n = b.shape
@@ -109,7 +109,7 @@ def transposed(b):  # pragma: no cover - compiled
     return bt
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _any_nan(x):  # pragma: no cover - compiled
     for i in range(x.shape[0]):
         for c in range(x.shape[1]):
@@ -118,7 +118,7 @@ def _any_nan(x):  # pragma: no cover - compiled
     return False
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _first_row(cur, dbuf, lo0, hi0, wd, open_begin, store, dirs, track, cur_st, cur_ln):  # pragma: no cover
     """Row 0: D(0, j) = w₀ d(0, j) at a start cell, else D(0, j−1) + d(0, j); returns its minimum."""
     rmin = np.inf
@@ -143,7 +143,7 @@ def _first_row(cur, dbuf, lo0, hi0, wd, open_begin, store, dirs, track, cur_st, 
     return rmin
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
     """One row of the recursion, values only (branch-free minima); returns the row minimum.
 
@@ -185,7 +185,7 @@ def _lean_row(prev, cur, dbuf, lo_i, hi_i, wd):  # pragma: no cover - compiled
     return rmin
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _dirs_row(prev, cur, dbuf, lo_i, hi_i, wd, dirs, off):  # pragma: no cover - compiled
     """Step codes of a row already computed by :func:`_lean_row`, written to ``dirs[off + j − lo_i]``.
 
@@ -212,7 +212,7 @@ def _dirs_row(prev, cur, dbuf, lo_i, hi_i, wd, dirs, off):  # pragma: no cover -
         dd[k] = 2 if horiz < min(diag, vert) else (1 if vert < diag else (0 if diag < inf else 3))
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _full_row(prev, cur, dbuf, lo_i, hi_i, wd, store, dirs, off, track, prev_st, cur_st,
               prev_ln, cur_ln):  # pragma: no cover - compiled
     """One row recording the step into each cell (``dirs[off + j − lo_i]``) and/or the start
@@ -253,7 +253,7 @@ def _full_row(prev, cur, dbuf, lo_i, hi_i, wd, store, dirs, off, track, prev_st,
     return rmin
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _end_cell(cur, cur_st, lo_last, hi_last, p_n, q_n, open_end, track):  # pragma: no cover
     """(u, j_end): the last cell, or with ``open_end`` the one of the last row with the smallest
     u / (P + Q')."""
@@ -274,7 +274,7 @@ def _end_cell(cur, cur_st, lo_last, hi_last, p_n, q_n, open_end, track):  # prag
     return u, j_end
 
 
-@nb.njit(cache=True, fastmath=False, nogil=True)
+@lazy_jit(min_size=0, cache=True, fastmath=False, nogil=True)
 def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
                store, dirs, offs, track, tail):  # pragma: no cover - compiled
     """Accumulated-cost recursion over the band rows ``lo[i]..hi[i]``.
@@ -356,7 +356,7 @@ def dtw_kernel(a, b, w, metric, sym2, lo, hi, open_begin, open_end, cutoff,
     return u, j_end, 0, 0
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def backtrack(dirs, offs, lo, p_n, j_end):  # pragma: no cover - compiled
     """Warping path (L, 2) int64 of (i, j) from the start cell to (p_n − 1, j_end), read from the
     step codes stored by :func:`dtw_kernel`."""
@@ -381,7 +381,7 @@ def backtrack(dirs, offs, lo, p_n, j_end):  # pragma: no cover - compiled
     return out[:n][::-1].copy()
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def band_nb(p_n, q_n, r, lo, hi):  # pragma: no cover - compiled
     """Fill ``lo``, ``hi`` (P,) with the Sakoe–Chiba band of half-width ``r`` ≥ 0 samples of the
     second sequence around j = i (Q−1)/(P−1) (``r`` < 0: the full matrix), widened so that

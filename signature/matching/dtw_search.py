@@ -27,9 +27,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
 from trajsig.signature.errors import InputError
+from trajsig.signature.lazy_jit import lazy_jit
 from trajsig.signature.matching.dtw import as_sequence, channel_weights, step_metric_codes
 from trajsig.signature.matching.dtw_kernels import band_nb, cell_cost, dtw_kernel
 
@@ -113,7 +113,7 @@ class SearchResult:
     n_full: int
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _env_bound(q, t, lo, hi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max, row_lb):  # pragma: no cover
     """Σ_i over rows of q of the cost from q_i to the envelope of t over columns lo[i]..hi[i]
     (:func:`_envelope`, then :func:`_box_cost`).
@@ -127,7 +127,7 @@ def _env_bound(q, t, lo, hi, w, metric, env_lo, env_hi, nan_pref, dq_min, dq_max
     return _box_cost(q, env_lo, env_hi, w, metric, row_lb)
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _transpose_band(lo, hi, q_n, ilo, ihi):  # pragma: no cover - compiled
     """Row range [ilo[j], ihi[j]] of each column j of a monotone band."""
     p_n = lo.shape[0]
@@ -142,7 +142,7 @@ def _transpose_band(lo, hi, q_n, ilo, ihi):  # pragma: no cover - compiled
         ihi[j] = b
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - compiled
     """LB_Kim-style bound: w₀ d(0, 0) + d(P−1, Q−1), both cells being on every path."""
     n_t = offsets.shape[0] - 1
@@ -162,7 +162,7 @@ def _endpoint_bounds(q, data, offsets, w, metric, sym2):  # pragma: no cover - c
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _envelope(t, lo, hi, env_lo, env_hi, nan_pref, dq_min, dq_max):  # pragma: no cover - compiled
     """``env_lo[i, c]``, ``env_hi[i, c]``: min and max of ``t[lo[i]..hi[i], c]`` for i < len(lo)
     (monotone deques, O(len(t) + len(lo)) per channel), or (−inf, +inf) where that window holds
@@ -206,7 +206,7 @@ def _envelope(t, lo, hi, env_lo, env_hi, nan_pref, dq_min, dq_max):  # pragma: n
                 env_hi[i, c] = t[dq_max[h1], c]
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _box_cost(x, env_lo, env_hi, w, metric, row_cost):  # pragma: no cover - compiled
     """Σ_i of the cost from x_i to the box [env_lo[i], env_hi[i]] (channels where x_i is NaN or
     the box is unbounded cost 0); ``row_cost`` (≥P) receives each row's term."""
@@ -228,7 +228,7 @@ def _box_cost(x, env_lo, env_hi, w, metric, row_cost):  # pragma: no cover - com
     return total
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def template_envelopes(data, offsets, p_n, r):  # pragma: no cover - compiled
     """Envelopes of every template over the Sakoe–Chiba band rows of a query of ``p_n`` samples:
     (lo, hi), each (K·p_n, C), rows k·p_n … (k+1)·p_n − 1 for template k (:func:`_envelope`)."""
@@ -252,7 +252,7 @@ def template_envelopes(data, offsets, p_n, r):  # pragma: no cover - compiled
     return env_lo, env_hi
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _bound_scratch(m, c_n):  # pragma: no cover - compiled
     """Scratch of the envelope bounds for sequences of up to ``m`` samples and ``c_n`` channels:
     (row range ilo, ihi (m,) int64; envelope lo, hi (m, C); NaN prefix counts (m+1,) and the two
@@ -261,7 +261,7 @@ def _bound_scratch(m, c_n):  # pragma: no cover - compiled
             np.empty(m + 1, np.int64), np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m))
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _cached_bounds(q, data, offsets, w, metric, sym2, r, t_lo, t_hi):  # pragma: no cover - compiled
     """Envelope bound of u against every template (the value of :func:`_lower_bounds`) from the
     templates' precomputed envelopes ``t_lo``, ``t_hi`` (:func:`template_envelopes`); the
@@ -312,7 +312,7 @@ ENVELOPE_CACHE = 4
 """Query lengths whose template envelopes a :class:`TemplateSet` keeps (each K·P·C·16 bytes)."""
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - compiled
     """Envelope (LB_Keogh-style, both directions) bound of u against every template, computed
     per template and query (the reference for :func:`_cached_bounds`, which the search uses)."""
@@ -360,7 +360,7 @@ def _bounds_for(q: np.ndarray, templates: TemplateSet, w: np.ndarray, mcode: int
     return np.maximum(env, ends), True
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _knn_kernel(q, data, offsets, order, lbs, w, metric, sym2, r, k_best, by_ubar, use_tail,
                 out_idx, out_dist, out_u):  # pragma: no cover - compiled
     """Visit templates in ``order``; keep the k best (sorted) in out_*; return counters.

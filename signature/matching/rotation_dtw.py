@@ -25,9 +25,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 from trajsig.signature.errors import InputError
+from trajsig.signature.lazy_jit import lazy_jit
 from trajsig.signature.matching.dtw import as_sequence
 from trajsig.signature.matching.dtw_kernels import backtrack, band_nb, dtw_kernel
 from trajsig.signature.matching.dtw_search import TemplateSet, build_templates, lower_bounds
@@ -36,7 +36,7 @@ ALIGNMENTS = ("yaw", "rotation")
 MAX_ITER = 8
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def fit_rotation(q, b, pairs, n_pairs, yaw):  # pragma: no cover - compiled
     """(3, 3) rotation R minimising Σ |q_i − R b_j|² over the (i, j) rows of ``pairs``
     (first three channels): about +z only when ``yaw`` (closed form), else Kabsch (proper)."""
@@ -65,7 +65,7 @@ def fit_rotation(q, b, pairs, n_pairs, yaw):  # pragma: no cover - compiled
     return r
 
 
-@nb.njit(cache=True, inline="always")
+@lazy_jit(min_size=0, cache=True, inline="always")
 def _rotate_into(b, r, out):  # pragma: no cover - compiled
     for j in range(b.shape[0]):
         x, y, z = b[j, 0], b[j, 1], b[j, 2]
@@ -74,7 +74,7 @@ def _rotate_into(b, r, out):  # pragma: no cover - compiled
         out[j, 2] = r[2, 0] * x + r[2, 1] * y + r[2, 2] * z
 
 
-@nb.njit(cache=True)
+@lazy_jit(min_size=0, cache=True)
 def aligned_u(q, b, w, metric, sym2, lo, hi, yaw, max_iter):  # pragma: no cover - compiled
     """(u_R, iterations) of the rotation-aligned DTW (module docstring) over the band lo, hi."""
     p_n = q.shape[0]
@@ -106,7 +106,7 @@ def aligned_u(q, b, w, metric, sym2, lo, hi, yaw, max_iter):  # pragma: no cover
     return best, it
 
 
-@nb.njit(cache=True, nogil=True)
+@lazy_jit(min_size=0, cache=True, nogil=True)
 def _search_kernel(q, qb, data, bdata, offsets, order, lbs, w, metric, sym2, r, yaw, max_iter,
                    by_ubar, out):  # pragma: no cover - compiled
     """1-NN over templates visited in ``order`` (increasing bound ``lbs``); out = (index, ū or u,
