@@ -116,6 +116,15 @@ def test_kernel_matches_reference(case):
     u, ubar, norm, length, j0, j1 = ref_dtw(a, b, step, window, ob, oe, metric, w)
     res = dtw(a, b, step=step, window=window, open_begin=ob, open_end=oe, metric=metric, weights=w)
     assert res.u == pytest.approx(u, rel=1e-12, abs=1e-12)
+    if (res.path_length, res.b_start, res.b_end) != (length, j0, j1):
+        # Several optimal paths: with one channel, |a0-b0| + |a1-b0| = |a0-b1| + |a1-b1| = a1 - a0
+        # whenever b0, b1 lie between a0 and a1, so open-begin starts tie and rounding picks one.
+        # The kernel's own (optimal: same u, and its path costs u below) path then fixes the
+        # normalisations, which must be consistent with it.
+        length, j0, j1 = res.path_length, res.b_start, res.b_end
+        span = j1 - j0 + 1 if (ob or oe) else len(b)
+        ubar = 2 * u / (len(a) + span)
+        norm = u / (len(a) + span) if step == "symmetric2" else u / length
     assert res.ubar == pytest.approx(ubar, rel=1e-12, abs=1e-12)
     assert res.normalized == pytest.approx(norm, rel=1e-12, abs=1e-12)
     assert (res.path_length, res.b_start, res.b_end) == (length, j0, j1)
@@ -130,6 +139,18 @@ def test_kernel_matches_reference(case):
     assert nop.path is None
     assert dtw_distance(a, b, step=step, window=window, open_begin=ob, open_end=oe, metric=metric,
                         weights=w) == pytest.approx(u, rel=1e-12, abs=1e-12)
+
+
+def test_tied_open_begin_starts_give_a_consistent_optimal_path():
+    """Two optimal open-begin paths of cost 3 (exact in floats): (0,0),(1,0),(2,1) from b[0]
+    and (0,1),(1,1),(2,1) from b[1]; either may be returned, with ubar = 2u / (p + span) of the
+    one returned."""
+    a, b = np.array([[0.0], [3.0], [1.0]]), np.array([[2.0], [1.0]])
+    res = dtw(a, b, step="symmetric1", open_begin=True)
+    assert res.u == 3.0
+    paths = {0: [[0, 0], [1, 0], [2, 1]], 1: [[0, 1], [1, 1], [2, 1]]}
+    assert res.path.tolist() == paths[res.b_start]
+    assert res.ubar == pytest.approx(2 * 3.0 / (3 + (res.b_end - res.b_start + 1)), rel=1e-15)
 
 
 @settings(max_examples=40, deadline=None)
