@@ -54,6 +54,9 @@ class ForegroundTrackerConfig:
             within the last 3 frames (a "ghost" of the background or a still object has none).
         skin_min: a candidate whose colour score is below this fraction of the hand's own is not it.
         colour_rate: rate at which the hand's colour model follows the palm pixels found.
+        forget_after: lost frames after which the palm-size reference and the colour model are
+            forgotten too (the track itself is dropped after 3); until then a candidate found
+            again must have the hand's size and colour, so an occluder is not taken for it.
         hue_bins, sat_bins: colour histogram size; s_min, v_min: pixels darker or greyer are not
             coloured (not scored).
     """
@@ -65,6 +68,7 @@ class ForegroundTrackerConfig:
     min_motion: float = 0.15
     skin_min: float = 0.35
     colour_rate: float = 0.1
+    forget_after: int = 8
     hue_bins: int = 30
     sat_bins: int = 32
     s_min: int = 30
@@ -317,11 +321,15 @@ class ForegroundViewTracker:
             seen = self._seen(None, reason or self.rejection_note())
             self.n_lost += 1
             if self.n_lost > 3:
-                # lost for long: forget the track and what was learnt from it (it may have been
-                # something else); the stereo constraint re-acquires the hand afresh
+                # lost for a while: forget the track (the stereo constraint re-acquires the hand
+                # afresh) but keep the hand's size and colour, so that what is found again is
+                # the hand, not the occluder that hid it
                 self._history.clear()
+                self._exclude = None
+            if self.n_lost > self.config.forget_after:
+                # lost for long: what was learnt may have been something else
                 self._radii.clear()
-                self._exclude = self._hist = self._scene_hist = None
+                self._hist = self._scene_hist = None
                 self._skin_ref = float("nan")
             return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size), seen=seen)
         self.n_lost = 0
