@@ -49,7 +49,7 @@ __all__ = ["StereoTrackingConfig", "StereoTrackingSession", "TrackingResult", "c
 
 Roi = tuple[int, int, int, int]
 #: Segmentation choices of :class:`StereoTrackingConfig`.
-SEGMENTATIONS = ("colour", "foreground")
+SEGMENTATIONS = ("auto", "colour", "foreground")
 
 
 @dataclass(frozen=True)
@@ -64,10 +64,11 @@ class StereoTrackingConfig:
         init_frames: most frames buffered while looking for the hand automatically.
         init_min_frames: first frame count at which detection is tried.
         refine: refine each triangulated point by minimising the reprojection error.
-        segmentation: ``"colour"`` (default: CamShift on the learnt colour histogram,
-            :mod:`capture.tracker`) or ``"foreground"`` (experimental: background model first, the
-            palm of the moving blob, :mod:`capture.fg_session`; docs/capture.md gives its measured
-            figures). Given ROIs always use the colour tracker.
+        segmentation: ``"auto"`` (default: both trackers tried on the first pairs, the one that
+            tracks more of them used, :mod:`capture.segmentation_choice`), ``"colour"`` (CamShift
+            on the learnt colour histogram, :mod:`capture.tracker`) or ``"foreground"`` (background
+            model first, the palm of the moving blob, :mod:`capture.fg_session`; docs/capture.md
+            gives the measured figures). Given ROIs always use the colour tracker.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -76,7 +77,7 @@ class StereoTrackingConfig:
     init_frames: int = 40
     init_min_frames: int = 6
     refine: bool = True
-    segmentation: str = "colour"
+    segmentation: str = "auto"
 
     def __post_init__(self) -> None:
         if self.segmentation not in SEGMENTATIONS:
@@ -96,6 +97,8 @@ class TrackingResult:
         init_frame: frame index at which the hand was found (0 with given ROIs).
         init_rois: ((x, y, w, h) left, (x, y, w, h) right) at ``init_frame``.
         n_frames: frames processed; n_unreadable: frames with an unreadable image.
+        segmentation: the tracker used (``"colour"`` or ``"foreground"``).
+        segmentation_reason: why (``--segmentation auto``: the trial figures; "" when asked for).
     """
 
     trajectory: Trajectory
@@ -103,6 +106,8 @@ class TrackingResult:
     init_rois: tuple[Roi, Roi]
     n_frames: int
     n_unreadable: int
+    segmentation: str = "colour"
+    segmentation_reason: str = ""
 
 
 FrameCallback = Callable[[StereoFrame, Observation, Observation, int], None]
@@ -142,6 +147,7 @@ class StereoTrackingSession:
         self._n_epi_fail = 0
         self._tol = epipolar_gate_px(rig, ())
         self._search: list[ViewSearch] | None = None
+        self._foreground = False
 
     # --- steps ----------------------------------------------------------------------------------
     def check_sizes(self, fr: StereoFrame) -> None:
@@ -347,6 +353,10 @@ class StereoTrackingSession:
         """Initialise (from ROIs or automatically), track every remaining pair, return the result."""
         if (roi_left is None) != (roi_right is None):
             raise CaptureError("give both --roi-left and --roi-right, or neither")
+        if roi_left is None and self.cfg.segmentation == "auto":
+            from trajsig.capture.segmentation_choice import track_auto
+
+            return track_auto(self.source, self.rig, self.cfg, self.progress, self.on_frame)
         frames = self.frames()
         if roi_left is not None:
             self.initialise_from_rois(frames, roi_left, roi_right)
@@ -366,6 +376,7 @@ class StereoTrackingSession:
         (:mod:`capture.fg_session`)."""
         if not buf:
             raise CaptureError("the streams contain no frames")
+        self._foreground = True
         ForegroundStereo(self, buf).run(itertools.chain(buf, frames))
         if not any(st == TrackStatus.TRACKED for st in self.records.column("status")):
             raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of both "
@@ -378,7 +389,8 @@ class StereoTrackingSession:
         rl, rr = self.init_rois
         return TrackingResult(trajectory=traj, init_frame=int(self.init_frame),
                               init_rois=(tuple(int(v) for v in rl), tuple(int(v) for v in rr)),
-                              n_frames=len(self.records), n_unreadable=int(self.n_unreadable))
+                              n_frames=len(self.records), n_unreadable=int(self.n_unreadable),
+                              segmentation="foreground" if self._foreground else "colour")
 
 
 def records_to_trajectory(rec: RecordTable, rig: StereoRig, refine: bool = True) -> Trajectory:

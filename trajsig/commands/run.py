@@ -76,10 +76,12 @@ def ball_config(args: argparse.Namespace) -> BallConfig | None:
 def add_segmentation_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """``--segmentation`` (hand tracking: colour-first CamShift, or the experimental
     foreground-first palm tracker), shared with ``trajsig track``."""
-    parser.add_argument("--segmentation", choices=("colour", "foreground"), default="colour",
-                        help="hand segmentation: colour (CamShift on the learnt colour histogram, "
-                             "default) or foreground (experimental: static-camera background model, "
-                             "palm of the moving hand-with-forearm blob; see docs/capture.md)")
+    parser.add_argument("--segmentation", choices=("auto", "colour", "foreground"), default="auto",
+                        help="hand segmentation: auto (default: both trackers tried on the first 90 "
+                             "pairs, the one tracking more of them used; the choice is reported), "
+                             "colour (CamShift on the learnt colour histogram) or foreground "
+                             "(static-camera background model, palm of the moving hand-with-forearm "
+                             "blob; see docs/capture.md)")
 
 
 def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
@@ -91,7 +93,7 @@ def tracking_config(args: argparse.Namespace) -> StereoTrackingConfig:
     tracker = TrackerConfig(background=bg) if args.min_confidence is None else \
         TrackerConfig(min_confidence=args.min_confidence, background=bg)
     return StereoTrackingConfig(tracker=tracker, epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine,
-                                segmentation=getattr(args, "segmentation", "colour"))
+                                segmentation=getattr(args, "segmentation", "auto"))
 
 
 def smoothing_steps(args: argparse.Namespace) -> tuple[SmoothStep, ...]:

@@ -132,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     save_trajectory(res.trajectory, args.output)
     tj = res.trajectory
+    if getattr(res, "segmentation_reason", ""):
+        print(f"segmentation {res.segmentation_reason}", file=sys.stderr)
     print(f"tracked {tj.n_valid} of {len(tj)} frames ({args.target} found at frame {res.init_frame}; "
           f"{res.n_unreadable} unreadable) -> {args.output}", file=sys.stderr)
     if args.ball_diameter is not None and tj.n_valid:

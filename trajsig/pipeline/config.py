@@ -150,6 +150,8 @@ class Tracked:
     init_frame: int
     init_rois: tuple[tuple[int, int, int, int], tuple[int, int, int, int]]
     seconds: float
+    segmentation: str = ""
+    segmentation_reason: str = ""
 
 
 @dataclass(frozen=True, eq=False)

@@ -114,6 +114,8 @@ def tracking_section(tracked: Tracked) -> JsonDict:
     return {**tracking_figures(tracked.trajectory, tracked.n_frames), "init_frame": tracked.init_frame,
             "init_rois": {"left": list(tracked.init_rois[0]), "right": list(tracked.init_rois[1])},
             "frames_unreadable": tracked.n_unreadable,
+            **({"segmentation": tracked.segmentation, "segmentation_reason": tracked.segmentation_reason}
+               if tracked.segmentation else {}),
             "pairs_per_second": tracked.n_frames / max(tracked.seconds, 1e-9)}
 
 

@@ -74,4 +74,5 @@ def track_stage(source: StereoSource | LimitedSource, rig: StereoRig, options: T
         res = track_stereo(source, rig, config=opts.config, roi_left=opts.roi_left,  # type: ignore[arg-type]
                            roi_right=opts.roi_right, progress=progress, on_frame=on_frame)
     return Tracked(res.trajectory, res.n_frames, res.n_unreadable, res.init_frame, res.init_rois,
-                   time.perf_counter() - t0)
+                   time.perf_counter() - t0, getattr(res, "segmentation", ""),
+                   getattr(res, "segmentation_reason", ""))

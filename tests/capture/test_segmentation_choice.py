@@ -1,0 +1,61 @@
+"""``--segmentation auto`` (capture.segmentation_choice): it picks the tracker that works.
+
+Ground truth: the synthetic scenes' 3-D palm centre. On the skin-toned forearm room the colour
+tracker tracks nothing and the foreground one most visible frames (bench/results/tracking_arm.md);
+on the old-style ball-of-skin scene the colour tracker tracks every visible frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from capture_scenes import scene
+from test_arm_scene import _scene as arm_scene
+from trajsig.capture.segmentation_choice import PrefixSource, choose_segmentation
+from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+from trajsig.cli import build_parser
+from trajsig.commands.run import tracking_config
+
+
+def _tracked_share(xyz: np.ndarray, visible: np.ndarray) -> float:
+    return float(np.all(np.isfinite(xyz), axis=1)[visible].mean())
+
+
+def test_auto_picks_foreground_on_the_skin_toned_forearm_scene() -> None:
+    sc = arm_scene(room=True)
+    vis = sc.visible.all(axis=1)
+    auto = track_stereo(scene_stereo_source(sc), sc.rig)
+    fg = track_stereo(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(segmentation="foreground"))
+    assert auto.segmentation == "foreground"
+    assert "auto: foreground (more tracked pairs" in auto.segmentation_reason
+    share = _tracked_share(auto.trajectory.xyz, vis)
+    assert share >= _tracked_share(fg.trajectory.xyz, vis) and share >= 0.45
+    ok = np.all(np.isfinite(auto.trajectory.xyz), axis=1)
+    assert not ok[sc.truth.hidden].any()
+    assert np.median(np.linalg.norm(auto.trajectory.xyz[ok] - sc.truth.xyz[ok], axis=1)) < 0.004
+
+
+def test_auto_picks_colour_on_an_old_style_scene() -> None:
+    sc = scene("short")
+    res = track_stereo(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(segmentation="auto"))
+    assert res.segmentation == "colour"
+    vis = ~sc.truth.hidden
+    assert _tracked_share(res.trajectory.xyz, vis) >= 0.98
+    ok = np.all(np.isfinite(res.trajectory.xyz), axis=1)
+    rms = np.sqrt(np.mean(np.sum((res.trajectory.xyz[ok] - sc.truth.xyz[ok]) ** 2, axis=1)))
+    assert rms < 0.003
+
+
+def test_trial_prefix_grows_while_neither_tracker_tracks() -> None:
+    """Three pairs are too few for either tracker to confirm a hand: the prefix doubles until one
+    tracks (colour needs at least 6 pairs to detect)."""
+    sc = scene("short")
+    choice, _, _ = choose_segmentation(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(), prefix=3)
+    assert min(t.pairs for t in choice.trials) >= 6
+    assert max(t.tracked for t in choice.trials) > 0
+    assert len(list(PrefixSource(scene_stereo_source(sc), 4))) == 4
+
+
+def test_cli_default_is_auto() -> None:
+    argv = ["track", "--left", "l.avi", "--right", "r.avi", "--rig", "rig.yaml", "-o", "t.csv"]
+    assert tracking_config(build_parser(argv).parse_args(argv)).segmentation == "auto"
