@@ -13,6 +13,7 @@ import numpy as np
 from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
+from trajsig.capture.segmentation_choice import PREFIX_PAIRS
 from trajsig.capture.sources import StereoSource, open_source
 from trajsig.capture.stereo_tracking import SEGMENTATIONS, StereoTrackingConfig, track_stereo
 from trajsig.signature.atomic import atomic_write_text
@@ -74,7 +75,7 @@ def _measure(sc: ArmScene, left: Path, right: Path, segmentation: str) -> dict[s
             "rms_mm": 1000 * float(np.sqrt(np.mean(err[good] ** 2))) if good.any() else np.nan,
             "hidden_nan": bool(not ok[sc.truth.hidden].any()), "back": back, "ratio": t_trk / t_dec,
             "ratio_cpu": c_trk / c_dec,
-            "init": res.init_frame}
+            "init": res.init_frame, "used": res.segmentation, "t_trk": t_trk, "c_trk": c_trk}
 
 
 def run_arm_scenes(n: int) -> int:
@@ -105,14 +106,15 @@ def run_arm_scenes(n: int) -> int:
         "encoder: avc1/H264/X264 fail to open in .mp4/.mkv/.avi, see docs/capture.md), so H.264 "
         "input is not exercised. Decoding both videos and tracking them are timed back to back in "
         "the same run (wall clock and this process's CPU time).", "",
-        "| scene | codec | segmentation | pairs | visible in both | tracked of visible | "
+        "| scene | codec | segmentation (used) | pairs | visible in both | tracked of visible | "
         "3-D RMS, tracked (mm) | hidden NaN | frames to come back after the card | "
         "tracking time / decoding time, wall | "
         "same, CPU | hand found at frame |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, codec, seg, m in rows:
-        lines.append(f"| {name} | {codec} | {seg} | {m['pairs']} | {m['visible']} | "
+        used = f" ({m['used']})" if seg == "auto" else ""
+        lines.append(f"| {name} | {codec} | {seg}{used} | {m['pairs']} | {m['visible']} | "
                      f"{100 * m['tracked']:.0f} % | "
                      f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['back']:.0f} | "
                      f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['init']} |")
@@ -120,6 +122,8 @@ def run_arm_scenes(n: int) -> int:
               "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.",
               "Segmentation `colour` is the default CamShift tracker (`capture/tracker.py`); `foreground` "
               "the experimental foreground-first palm tracker (`capture/fg_session.py`, "
-              "`trajsig track --segmentation foreground`).", ""]
+              "`trajsig track --segmentation foreground`); `auto` (the default) tries both on the first "
+              f"{PREFIX_PAIRS} pairs and uses the one that tracks more (`capture/segmentation_choice.py`); "
+              "its extra cost is its tracking time over the chosen tracker's in the same scene.", ""]
     atomic_write_text(ROOT / "bench" / "results" / "tracking_arm.md", "\n".join(lines))
     return 0

@@ -127,6 +127,8 @@ class DebugVideo:
         self._stack = contextlib.ExitStack()
         self._writer: cv2.VideoWriter | None = None
         self._tmp: Path | None = None
+        #: Shown after each frame's title (e.g. the tracker ``--segmentation auto`` chose).
+        self.note = ""
 
     def __enter__(self) -> DebugVideo:
         self._tmp = self._stack.enter_context(atomic_path(self.path))
@@ -177,6 +179,8 @@ class DebugVideo:
         text = f"frame {fr.index}  t={fr.t:.3f}s  {TrackStatus(status).short}"
         if not (ol.lost or orr.lost):
             text += f"  epipolar {self._epipolar_px(ol.centre, orr.centre):.2f} px"
+        if self.note:
+            text += f"  [{self.note}]"
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(canvas, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
         self._writer.write(canvas)

@@ -138,15 +138,16 @@ def choose_segmentation(source: StereoSource, rig: StereoRig, config: StereoTrac
 def track_auto(source: StereoSource, rig: StereoRig, config: StereoTrackingConfig,
                progress: Callable[[int], None] | None = None,
                on_frame: Callable[..., None] | None = None,
-               on_choice: Callable[[SegmentationChoice], None] | None = None) -> TrackingResult:
+               on_choice: Callable[[str], None] | None = None) -> TrackingResult:
     """Choose the tracker (:func:`choose_segmentation`), then track the whole recording with it.
 
-    ``on_choice`` is told the choice before the full run (a message for the user)."""
+    ``on_choice`` is told the choice in words (:attr:`SegmentationChoice.reason`) before the full
+    run (a message for the user, the debug video's title)."""
     from trajsig.capture.stereo_tracking import StereoTrackingSession
 
     choice, prefix_res, whole = choose_segmentation(source, rig, config)
     if on_choice is not None:
-        on_choice(choice)
+        on_choice(choice.reason)
     if whole and prefix_res is not None and on_frame is None:
         res = prefix_res
         if progress is not None:

@@ -130,14 +130,17 @@ class StereoTrackingSession:
         Called with 1 after each processed pair.
     on_frame : callable, optional
         Called per processed pair with ``(frame, left obs, right obs, status)`` (debug video).
+    on_choice : callable, optional
+        With ``segmentation="auto"``: called with the choice in words before the full run.
     """
 
     def __init__(self, source: StereoSource, rig: StereoRig, config: StereoTrackingConfig | None = None,
                  progress: Callable[[int], None] | None = None,
-                 on_frame: FrameCallback | None = None) -> None:
+                 on_frame: FrameCallback | None = None,
+                 on_choice: Callable[[str], None] | None = None) -> None:
         self.source, self.rig = source, rig
         self.cfg = config or StereoTrackingConfig()
-        self.progress, self.on_frame = progress, on_frame
+        self.progress, self.on_frame, self.on_choice = progress, on_frame, on_choice
         self.left, self.right = ViewTracker(self.cfg.tracker), ViewTracker(self.cfg.tracker)
         self.records = RecordTable()
         self.n_unreadable = 0
@@ -356,7 +359,7 @@ class StereoTrackingSession:
         if roi_left is None and self.cfg.segmentation == "auto":
             from trajsig.capture.segmentation_choice import track_auto
 
-            return track_auto(self.source, self.rig, self.cfg, self.progress, self.on_frame)
+            return track_auto(self.source, self.rig, self.cfg, self.progress, self.on_frame, self.on_choice)
         frames = self.frames()
         if roi_left is not None:
             self.initialise_from_rois(frames, roi_left, roi_right)
@@ -424,7 +427,8 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
                  roi_left: tuple[float, float, float, float] | None = None,
                  roi_right: tuple[float, float, float, float] | None = None,
                  progress: Callable[[int], None] | None = None,
-                 on_frame: FrameCallback | None = None) -> TrackingResult:
+                 on_frame: FrameCallback | None = None,
+                 on_choice: Callable[[str], None] | None = None) -> TrackingResult:
     """Track the hand in both views of ``source`` and triangulate it.
 
     Parameters
@@ -441,6 +445,8 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
         Called with 1 after each processed pair.
     on_frame : callable, optional
         Called per processed pair with the observations and status (debug video).
+    on_choice : callable, optional
+        With ``segmentation="auto"``: called with the chosen tracker and why, in words.
 
     Returns
     -------
@@ -451,4 +457,4 @@ def track_stereo(source: StereoSource, rig: StereoRig, config: StereoTrackingCon
     CaptureError
         Frame sizes differing from the rig, bad ROIs, no hand found, no readable pair.
     """
-    return StereoTrackingSession(source, rig, config, progress, on_frame).run(roi_left, roi_right)
+    return StereoTrackingSession(source, rig, config, progress, on_frame, on_choice).run(roi_left, roi_right)

@@ -7,12 +7,16 @@ on the old-style ball-of-skin scene the colour tracker tracks every visible fram
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from capture_scenes import scene
 from test_arm_scene import _scene as arm_scene
 from trajsig.capture.segmentation_choice import PrefixSource, choose_segmentation
 from trajsig.capture.sources import scene_stereo_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+
 from trajsig.cli import build_parser
 from trajsig.commands.run import tracking_config
 
@@ -59,3 +63,23 @@ def test_trial_prefix_grows_while_neither_tracker_tracks() -> None:
 def test_cli_default_is_auto() -> None:
     argv = ["track", "--left", "l.avi", "--right", "r.avi", "--rig", "rig.yaml", "-o", "t.csv"]
     assert tracking_config(build_parser(argv).parse_args(argv)).segmentation == "auto"
+
+
+def test_track_says_which_tracker_auto_chose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``trajsig track`` (default options, no ROI) on two videos of the old-style scene: one line on
+    stderr names the chosen tracker and the trial figures; the track itself is colour's."""
+    from trajsig.calibration.rig_io import save_rig
+
+    from trajsig.cli import main
+    from trajsig.demo import write_videos
+
+    sc = scene("short")
+    save_rig(sc.rig, tmp_path / "rig.yaml")
+    left, right = write_videos(sc, tmp_path, 25.0)
+    rc = main(["track", "--left", str(left), "--right", str(right), "--rig", str(tmp_path / "rig.yaml"),
+               "-o", str(tmp_path / "t.csv"), "--no-progress"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    line = next(ln for ln in err.splitlines() if ln.startswith("segmentation auto: "))
+    assert line.startswith("segmentation auto: colour (more tracked pairs: colour tracked ")
+    assert " of 30 first pairs" in line

@@ -246,6 +246,7 @@ def test_run_report_figures(run_out: dict, scene: dict) -> None:
     tr = rep["tracking"]
     assert tr["frames_total"] == N_FRAMES and tr["frames_tracked"] == traj.n_valid
     assert tr["frames_lost"] == N_FRAMES - traj.n_valid and tr["lost_runs"] >= 1
+    assert tr["segmentation"] == "colour" and tr["segmentation_reason"].startswith("auto: colour (")
     med = float(np.nanmedian(np.where(traj.valid, traj.columns["reproj_err_px"], np.nan)))
     assert tr["reproj_err_px"]["median"] == pytest.approx(med)
     assert tr["epipolar_err_px"]["median"] < 1.0

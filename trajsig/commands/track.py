@@ -117,23 +117,25 @@ def run(args: argparse.Namespace) -> int:
             if args.target == "ball":
                 bcfg = BallConfig(epipolar_tol_px=args.epipolar_tol, refine=not args.no_refine)
 
-                def tracker(on_frame: Any = None) -> Any:
+                def tracker(on_frame: Any = None, dv: DebugVideo | None = None) -> Any:
                     return track_ball(source, rig, bcfg, progress=progress, on_frame=on_frame)
             else:
-                def tracker(on_frame: Any = None) -> Any:
+                def tracker(on_frame: Any = None, dv: DebugVideo | None = None) -> Any:
+                    def on_choice(reason: str) -> None:
+                        bar.write(f"segmentation {reason}")
+                        if dv is not None:
+                            dv.note = reason.split(" (")[0]
                     return track_stereo(source, rig, cfg, args.roi_left, args.roi_right, progress=progress,
-                                        on_frame=on_frame)
+                                        on_frame=on_frame, on_choice=on_choice)
             if args.debug_video is not None:
                 with DebugVideo(args.debug_video, rig, fps=source.fps) as dv:
-                    res = tracker(dv.add)
+                    res = tracker(dv.add, dv)
             else:
                 res = tracker()
         finally:
             bar.close()
     save_trajectory(res.trajectory, args.output)
     tj = res.trajectory
-    if getattr(res, "segmentation_reason", ""):
-        print(f"segmentation {res.segmentation_reason}", file=sys.stderr)
     print(f"tracked {tj.n_valid} of {len(tj)} frames ({args.target} found at frame {res.init_frame}; "
           f"{res.n_unreadable} unreadable) -> {args.output}", file=sys.stderr)
     if args.ball_diameter is not None and tj.n_valid:
