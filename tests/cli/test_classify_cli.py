@@ -41,6 +41,14 @@ def subset(manifest: Path, out: Path, subjects: tuple[str, ...]) -> Path:
     return out
 
 
+def classify_accuracy(model: Path, test: Path, out: Path, method: str) -> tuple[float, list[dict]]:
+    """Run ``classify`` of ``test`` with ``model`` into ``out``: (accuracy, prediction rows)."""
+    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
+                 "--method", method]) == 0
+    rows = list(csv.DictReader(out.open()))
+    return float(np.mean([r["label"] == r["predicted"] for r in rows])), rows
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
     d = tmp_path_factory.mktemp("cls_cli")
@@ -80,14 +88,11 @@ def test_classify_writes_predictions_and_accuracy(workdir, capsys, method) -> No
     d, _, test, model = workdir
     out = d / f"pred_{method}.csv"
     capsys.readouterr()
-    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
-                 "--method", method]) == 0
+    acc, rows = classify_accuracy(model, test, out, method)
     msg = capsys.readouterr().out
-    rows = list(csv.DictReader(out.open()))
     assert list(rows[0])[:4] == ["path", "label", "predicted", "score"]
     n_test = len(list(csv.DictReader(test.open())))
     assert len(rows) == n_test
-    acc = np.mean([r["label"] == r["predicted"] for r in rows])
     assert f"accuracy {sum(r['label'] == r['predicted'] for r in rows)}/{n_test}" in msg
     print(f"{method}: accuracy {acc:.3f} on {n_test}")
     # four classes, chance 0.25. Measured 0.31 (dtw) / 0.56 (likelihood) with the default
@@ -189,10 +194,7 @@ def test_learn_with_tuned_dtw_options(workdir, capsys, tmp_path) -> None:
     assert opts["arc_resample"] is True
     assert list(opts["scaling"]["weights"]) == [1.0, 0.0, 0.0, 0.0] and opts["scaling"]["bound"] == 2.0
     out = tmp_path / "pred.csv"
-    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
-                 "--method", "dtw"]) == 0
-    rows = list(csv.DictReader(out.open()))
-    acc = np.mean([r["label"] == r["predicted"] for r in rows])
+    acc, rows = classify_accuracy(model, test, out, "dtw")
     print(f"tuned dtw: accuracy {acc:.3f} on {len(rows)}")
     assert acc > 0.3   # measured 0.34 on these 32 (defaults 0.31; chance 0.25)
     capsys.readouterr()
@@ -210,9 +212,6 @@ def test_learn_se_weighting(workdir, capsys) -> None:
                  "--components", "1-4", "--se-weighting", "--no-templates"]) == 0
     assert all(m.se_weighting for m in load_models(model).models.values())
     out = d / "pred_se.csv"
-    assert main(["classify", "--model", str(model), "--manifest", str(test), "-o", str(out),
-                 "--method", "likelihood"]) == 0
-    rows = list(csv.DictReader(out.open()))
-    acc = np.mean([r["label"] == r["predicted"] for r in rows])
+    acc, rows = classify_accuracy(model, test, out, "likelihood")
     print(f"se-weighted likelihood: accuracy {acc:.3f} on {len(rows)}")
     assert acc >= 0.45
