@@ -8,7 +8,7 @@ import math
 import os
 import sys
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TextIO
 
@@ -224,11 +224,6 @@ def unit_float(text: str) -> float:
     if not 0 <= v <= 1:
         raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
     return v
-
-
-def first_existing(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
-    """Paths among ``paths`` that exist (for messages)."""
-    return [Path(p) for p in paths if Path(p).exists()]
 
 
 def _int_at_least(low: int, what: str) -> Callable[[str], int]:

@@ -419,12 +419,3 @@ def invariants(derivs: np.ndarray) -> Invariants:
             e = min(n, s + _INV_BLOCK)
             _invariants_block(derivs[s:e], [a[s:e] for a in out], frames[s:e])
     return Invariants(out[0], out[1], out[2], out[3], out[4], frames, out[5])
-
-
-def noise_gains(t: np.ndarray, half_width: int, degree: int, max_deriv: int = MAX_DERIV) -> np.ndarray:
-    """(max_deriv+1,) interior noise gains g_j: std of the j-th derivative = σ·g_j for white
-    position noise σ (uniform-spacing approximation with the median spacing)."""
-    dt = float(np.median(np.diff(t)))
-    w = uniform_weights(half_width, degree, max_deriv)[half_width]
-    h = half_width * dt
-    return np.linalg.norm(w, axis=1) / h ** np.arange(max_deriv + 1)
