@@ -21,6 +21,7 @@ Units: the standard errors are in the channel's units (κ, τ: 1/L; κ_s, τ_s: 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
@@ -122,6 +123,28 @@ matrix (scalar coefficients) and the edge samples separately; below, one pass ov
 with a Gram matrix per sample costs less than three passes."""
 
 
+@lru_cache(maxsize=256)
+def _unit_gram(specs: tuple[Spec, ...]) -> np.ndarray:
+    """(2R+1, K, K) Gram matrices ⟨W_a, W_b⟩ of the column weights at Δt = 1 s for every uniform
+    trajectory of more than 2R+1 samples (R = :func:`span`): the rows of the first R samples, one
+    interior sample and the last R (the order of :func:`~signature.estimation.polyfit.uniform_table`).
+    Entry (a, b) scales as Δt^−(j_a + j_b). Cached; read-only."""
+    big = span(specs)
+    n0 = 2 * big + 2
+    rows = np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)])
+    w = uniform_column_weights(specs, n0, 1.0, rows)
+    gram = np.einsum("bkl,bql->bkq", w, w)
+    gram.setflags(write=False)
+    return gram
+
+
+def _uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
+    """:func:`_unit_gram` for the sample spacing ``dt`` (s), (2R+1, K, K) in 1/s^(j_a + j_b)."""
+    specs = tuple(tuple(int(v) for v in s) for s in specs)
+    j = np.array([s[2] for s in specs], dtype=np.float64)
+    return _unit_gram(specs) * dt ** -(j[:, None] + j[None, :])
+
+
 def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma: float) -> np.ndarray:
     """Standard errors of κ, κ_s, τ, τ_s and speed at every sample, (N, 5).
 
@@ -137,10 +160,9 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma
     d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
     out = np.empty((n, 5))
     big = span(specs)
-    if is_uniform(t) and n > 2 * big + 1:
+    if n > 2 * big + 1 and is_uniform(t):
         # interior samples share one Gram matrix; only the 2R edge samples differ
-        _, w = column_weights(t, specs, np.concatenate([np.arange(big), [big], np.arange(n - big, n)]))
-        gram = np.einsum("bkl,bql->bkq", w, w)
+        gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
         if n <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
             row = np.minimum(np.arange(n), big)
             row[n - big:] = np.arange(big + 1, 2 * big + 1)
@@ -204,37 +226,94 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     """
     n = t.shape[0]
     m = int(spec[0])
-    ref = reference_spec(spec)
-    big = span([spec, ref])
+    big = span([spec, reference_spec(spec)])
     step = max(1, -(-m // 6))
     if n > 2 * big:
         at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
     else:
         at = np.arange(n)
-    x = np.asarray(xyz, dtype=np.float64) - xyz[0]
-    inner = (at >= big) & (at < n - big)
-    diff = np.empty((at.size, 3))
-    if is_uniform(t) and inner.any():  # one filter for every inner sample (strided windows, no copy)
-        _, w_in = column_weights(t, [spec, ref], at[inner][:1])
-        wd_in = w_in[0, 0] - w_in[0, 1]
-        b_in = int(np.count_nonzero(inner))
-        for c in range(3):
-            xc = np.ascontiguousarray(x[:, c])
-            win = as_strided(xc[at[inner][0] - big:], (b_in, wd_in.size),
-                             (step * xc.itemsize, xc.itemsize), writeable=False)
-            diff[inner, c] = win @ wd_in
-        gain2 = np.full(at.size, float(wd_in @ wd_in))
-        rest = ~inner
-    else:
-        rest = np.ones(at.size, dtype=bool)
-        gain2 = np.empty(at.size)
-    start, w = column_weights(t, [spec, ref], at[rest])
-    wd = w[:, 0] - w[:, 1]  # (b, L)
-    gain2[rest] = np.sum(wd**2, axis=1)
-    diff[rest] = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
+    diff, gain2 = _bias_differences(t, xyz, spec, at, step)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        e = np.einsum("ij,ij->i", axis[at], diff) / scale[at]
-        e = e**2 - sigma**2 * gain2 / scale[at] ** 2  # unbiased for the squared bias
+        sc = scale[at]
+        e = np.einsum("ij,ij->i", axis[at], diff) / sc
+        e = e**2 - sigma**2 * gain2 / sc**2  # unbiased for the squared bias
+    b2 = _local_means(at, e, m, n)
+    good = np.isfinite(b2)
+    if not good.any():
+        return np.full(n, np.nan)
+    out = np.interp(np.arange(n), at[good], b2[good])
+    return np.where(np.isfinite(scale), out, np.nan)
+
+
+@lru_cache(maxsize=256)
+def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
+    """The weights w − w_ref of a fit minus its reference (:func:`reference_spec`) at Δt = 1 s for
+    every uniform trajectory of more than 2R+1 samples, (2R+1, 2R+1) rows in the order of
+    :func:`_unit_gram` (relative to each row's window start), and their squared norms (2R+1,).
+    They scale as Δt^−j and Δt^−2j. Cached; read-only."""
+    specs = (spec, reference_spec(spec))
+    big = span(specs)
+    n0 = 2 * big + 2
+    w = uniform_column_weights(specs, n0, 1.0, np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)]))
+    wd = w[:, 0] - w[:, 1]
+    gain2 = np.einsum("bl,bl->b", wd, wd)
+    for a in (wd, gain2):
+        a.setflags(write=False)
+    return wd, gain2
+
+
+def _bias_differences(t: np.ndarray, xyz: np.ndarray, spec: Spec, at: np.ndarray,
+                      step: int) -> tuple[np.ndarray, np.ndarray]:
+    """D − D_ref (b, 3) at the samples ``at`` (the first R, every ``step``-th sample of the
+    interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights."""
+    n = t.shape[0]
+    spec = tuple(int(v) for v in spec)
+    big = span([spec, reference_spec(spec)])
+    width = 2 * big + 1
+    if n > width and is_uniform(t):  # cached filters; one filter for every inner sample
+        dt = (t[-1] - t[0]) / (n - 1)
+        unit_wd, unit_g2 = _unit_bias_filters(spec)
+        wd = unit_wd * dt ** -spec[2]
+        b_in = at.size - 2 * big
+        xc = np.zeros((3, max(n, (b_in - 1) * step + width + _FILTER_OUT * step)))
+        np.subtract(xyz.T, xyz[0][:, None], out=xc[:, :n])  # local origin against rounding
+        diff = np.empty((at.size, 3))
+        diff[:big] = wd[:big] @ xc[:, :width].T
+        diff[at.size - big:] = wd[big + 1:] @ xc[:, n - width:n].T
+        diff[big:at.size - big] = _strided_filter(xc, wd[big], step, b_in)
+        gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
+        return diff, gain2 * dt ** (-2 * spec[2])
+    x = np.asarray(xyz, dtype=np.float64) - xyz[0]
+    start, w = column_weights(t, [spec, reference_spec(spec)], at)
+    wd = w[:, 0] - w[:, 1]  # (b, L)
+    diff = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
+    return diff, np.sum(wd**2, axis=1)
+
+
+_FILTER_OUT = 16
+"""Outputs per row of the blocked Toeplitz product of :func:`_strided_filter`."""
+
+
+def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, count: int) -> np.ndarray:
+    """(count, C): Σ_l w[l]·x[c, k·step + l] for k < count, as one dense matrix product: rows of
+    x starting every :data:`_FILTER_OUT` × step samples (a strided view) times the matrix of the
+    taps shifted by 0, step, 2·step, ... ``x`` (C, ≥ (count − 1)·step + L + _FILTER_OUT·step) with
+    C components, ``w`` (L,) taps."""
+    b = _FILTER_OUT
+    nb = -(-count // b)
+    row = (b - 1) * step + w.size
+    taps = np.zeros((row, b))
+    for r in range(b):
+        taps[r * step:r * step + w.size, r] = w
+    rows = as_strided(x, (x.shape[0], nb, row), (x.strides[0], b * step * x.itemsize, x.itemsize),
+                      writeable=False)
+    return (rows @ taps).reshape(x.shape[0], nb * b)[:, :count].T
+
+
+def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
+    """Mean of the finite ``e`` within ± :data:`BIAS_RADIUS` × m samples in the interior and
+    ± :data:`EDGE_BIAS_RADIUS` among the first (last) m samples, clipped at 0 (b,); NaN where no
+    finite value is in reach. ``at`` (b,) sorted sample indices of ``e``."""
     ok = np.isfinite(e)
     edge = (at < m) | (at >= n - m)
     group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
@@ -252,8 +331,4 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
         cnt = c_n[hi] - c_n[lo]
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[sel] = np.where(cnt > 0, np.maximum((c_e[hi] - c_e[lo]) / cnt, 0.0), np.nan)
-    good = np.isfinite(b2)
-    if not good.any():
-        return np.full(n, np.nan)
-    out = np.interp(np.arange(n), at[good], b2[good])
-    return np.where(np.isfinite(scale), out, np.nan)
+    return b2

@@ -272,3 +272,24 @@ def test_report_median_relative_se() -> None:
         ok = np.isfinite(v) & np.isfinite(se)
         assert rel[ch] == pytest.approx(np.median(se[ok] / np.abs(v[ok])))
     assert median_relative_se(sig.replace(kappa_se=None)) is None
+
+
+@pytest.mark.parametrize(("n", "spec", "step"), [(400, (12, 6, 3, 7, 4), 2), (1500, (20, 7, 2, 9, 5), 4)])
+def test_uniform_bias_differences_match_the_weights(n: int, spec: tuple, step: int) -> None:
+    """The uniform path of the bias term (cached filters, one blocked matrix product for the
+    interior) gives the same fit-minus-reference differences and noise gains as the explicit
+    weights of :func:`column_weights` at every evaluated sample."""
+    from trajsig.signature.estimation.polyfit import span
+    from trajsig.signature.estimation.uncertainty import _bias_differences, reference_spec
+
+    rng = np.random.default_rng(2)
+    t = 0.5 + np.arange(n) * 0.02
+    x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
+    big = span([spec, reference_spec(spec)])
+    at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
+    diff, gain2 = _bias_differences(t, x, spec, at, step)
+    start, w = column_weights(t, [spec, reference_spec(spec)], at)
+    wd = w[:, 0] - w[:, 1]
+    want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
+    np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
+    np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
