@@ -9,11 +9,13 @@ C = |r′×r″| = v·w) and r‴, r⁗, r‴_τ have components (x, y, z). The 
 
     κ = w/v²,  κ_s = y₃/v³ − 3aw/v⁴,  τ = z_τ/C,  τ_s = z₄/(Cv) − 2y₃z₃/C²,
 
-and their gradients with respect to each derivative column, written out below, are short
-vectors with fixed zeros (∂κ/∂r‴ = 0, ∂τ/∂r′ has no … ), so each variance is a small quadratic
-form in a handful of per-sample scalars: about 250 elementwise numpy operations per block of
-samples in all (projections onto the frame included). The tests check the gradients against
-finite differences of the invariant formulas and the variances against Monte Carlo.
+and their gradients with respect to each derivative column, written out in :func:`_se_block`,
+are short vectors with fixed zeros (∂κ/∂r‴ = 0; ∂κ/∂r′ has no B component; ∂τ_s/∂r⁗ = B/(Cv)),
+so each variance is a small quadratic form in a handful of per-sample scalars, expanded by hand
+(shared terms computed once): about 220 elementwise numpy operations per block of samples in
+all, the projections onto the frame included (the previous chain rule in world coordinates
+took about 500). The tests check the gradients against finite differences of the invariant
+formulas and the variances against Monte Carlo.
 """
 
 from __future__ import annotations
@@ -25,34 +27,20 @@ import numpy as np
 _BLOCK = 4096
 """Samples per block (the ~60 temporaries of one block stay in cache)."""
 
-Comp = np.ndarray | None
-"""One component of a gradient over the samples of a block, (B,); None where it is 0."""
-
-
-def _quadratic(gram: Sequence[Sequence[np.ndarray | float]], g: Sequence[Comp]) -> np.ndarray:
-    """Σ_ab G_ab g_a g_b over the columns a, b whose component g is not None (B,)."""
-    idx = [a for a, x in enumerate(g) if x is not None]
-    s = None
-    for i, a in enumerate(idx):
-        ga = g[a]
-        inner = gram[a][a] * ga
-        for b in idx[i + 1:]:
-            inner = inner + 2.0 * gram[a][b] * g[b]
-        term = inner * ga
-        s = term if s is None else s + term
-    return s
-
-
 def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
     """out (B, 5) = σ·√var of κ, κ_s, τ, τ_s, speed; ``d`` five (B, 3) derivative columns;
-    ``gram`` (1 or B, 5, 5)."""
+    ``gram`` (1 or B, 5, 5). The gradients in the Frenet frame (module docstring), each scaled
+    by a power of v or C so that its components are short products; G_ab is ``gram[:, a, b]``."""
     (p1, p2, p3), (q1, q2, q3), *rest = (np.ascontiguousarray(c.T) for c in d)
     gg = gram[0] if gram.shape[0] == 1 else gram.transpose(1, 2, 0)  # (5, 5[, B])
-    g = [[gg[a, b] for b in range(5)] for a in range(5)]
+    g00, g01, g02, g03, g04 = gg[0]
+    g11, g12, g13, g14 = gg[1, 1:]
+    g22, g23, g33, g44 = gg[2, 2], gg[2, 3], gg[3, 3], gg[4, 4]
     v2 = p1 * p1 + p2 * p2 + p3 * p3
     v = np.sqrt(v2)
     c1, c2, c3 = p2 * q3 - p3 * q2, p3 * q1 - p1 * q3, p1 * q2 - p2 * q1  # r′ × r″
-    cc = np.sqrt(c1 * c1 + c2 * c2 + c3 * c3)  # C
+    cn2 = c1 * c1 + c2 * c2 + c3 * c3
+    cc = np.sqrt(cn2)  # C
     iv, ic = 1.0 / v, 1.0 / cc
     a = (p1 * q1 + p2 * q2 + p3 * q3) * iv
     w = cc * iv
@@ -62,40 +50,48 @@ def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.n
     (x3, y3, z3), (x4, y4, z4), (xt, yt, zt) = (
         (t1 * r[0] + t2 * r[1] + t3 * r[2], n1 * r[0] + n2 * r[1] + n3 * r[2],
          b1 * r[0] + b2 * r[1] + b3 * r[2]) for r in rest)
+    a2, w2, av = a * a, w * w, a * v
+    qav = g00 * a2 - 2.0 * g01 * av + g11 * v2  # the form of (a, −v) on columns r′, r″
     iv2 = iv * iv
-    iv3, iv4 = iv2 * iv, iv2 * iv2
+    iv4 = iv2 * iv2
+    # κ = w/v²; v³∇: r′ (−2w, −a, 0), r″ (0, v, 0)
+    var = [(4.0 * g00 * w2 + qav) * (iv4 * iv2)]
+    # κ_s = y₃/v³ − 3aw/v⁴; v⁴∇: r′ (12aw/v − 3y₃, 3(a² − w²)/v − x₃, −az₃v/C),
+    # r″ (−3w, −3a, z₃v²/C), r‴ (0, v, 0)
+    al = 12.0 * a * w * iv - 3.0 * y3
+    ga = 3.0 * (a2 - w2) * iv - x3
+    zv = z3 * v * ic
+    var.append((g00 * al * al - 6.0 * g01 * al * w + 9.0 * g11 * w2
+                + ga * (g00 * ga - 6.0 * g01 * a + 2.0 * g02 * v) + 9.0 * g11 * a2 + g22 * v2
+                - 6.0 * g12 * av + zv * zv * qav) * (iv4 * iv4))
+    # τ = z_τ/C; C²∇: r′ (−w z_τ, a z_τ, u), r″ (0, −v z_τ, −s), r‴_τ (0, 0, C), u = a y_τ − w x_τ,
+    # s = v y_τ
+    u = a * yt - w * xt
+    sy = v * yt
     ic2 = ic * ic
-    # κ = w/v²: ∇_r′ = (−2κ/v, −a/v³, 0), ∇_r″ = (0, 1/v², 0)
-    kap = w * iv2
-    var = [_quadratic(g, (-2.0 * kap * iv, None)) + _quadratic(g, (-a * iv3, iv2))]
-    # κ_s = y₃/v³ − 3aw/v⁴: ∇_r′ = (12aC/v⁶ − 3y₃/v⁴, 3a²/v⁵ − 3C²/v⁷ − x₃/v⁴, −a z₃/(Cv³)),
-    # ∇_r″ = (−3C/v⁵, −3a/v⁴, z₃/(Cv²)), ∇_r‴ = (0, 1/v³, 0)
-    a3 = 3.0 * a * iv
-    z3c = z3 * ic * iv2
-    var.append(_quadratic(g, ((4.0 * a3 * w - 3.0 * y3) * iv4, -3.0 * w * iv4))
-               + _quadratic(g, ((a3 * a - 3.0 * w * w * iv - x3) * iv4, -a3 * iv3, iv3))
-               + _quadratic(g, (-a * iv * z3c, z3c)))
-    # τ = z_τ/C: ∇_r′ = (−w z_τ, a z_τ, a y_τ − w x_τ)/C², ∇_r″ = (0, −v z_τ, −v y_τ)/C²,
-    # ∇_r‴_τ = (0, 0, 1/C)
-    zc = zt * ic2
-    var.append(_quadratic(g, (-w * zc, None))
-               + _quadratic(g, (a * zc, -v * zc))
-               + _quadratic(g, ((a * yt - w * xt) * ic2, -v * yt * ic2, None, None, ic)))
-    # τ_s = z₄/(Cv) − 2y₃z₃/C² with h = ∇_c-part (h_x, h_y, h_z):
-    # h_x = x₄/(C²v) − 2x₃y₃/C³, h_y = y₄/(C²v) + 2(z₃² − y₃²)/C³, h_z = 4y₃z₃/C³ − z₄/(C²v);
-    # ∇_r′ = (w h_z − τ_s/v − 2y₃z₃/(C²v), −a h_z + 2x₃z₃/(C²v), a h_y − w h_x),
-    # ∇_r″ = (0, v h_z, −v h_y), ∇_r‴ = (0, −2z₃/C², −2y₃/C²), ∇_r⁗ = (0, 0, 1/(Cv))
-    icv = ic * iv
-    ic2v = ic * icv
-    ic3 = ic2 * ic
-    yz = y3 * z3
-    taus = z4 * icv - 2.0 * yz * ic2
-    hx = x4 * ic2v - 2.0 * x3 * y3 * ic3
-    hy = y4 * ic2v + 2.0 * (z3 * z3 - y3 * y3) * ic3
-    hz = 4.0 * yz * ic3 - z4 * ic2v
-    var.append(_quadratic(g, (w * hz - taus * iv - 2.0 * yz * ic2v, None))
-               + _quadratic(g, (2.0 * x3 * z3 * ic2v - a * hz, v * hz, -2.0 * z3 * ic2))
-               + _quadratic(g, (a * hy - w * hx, -v * hy, -2.0 * y3 * ic2, icv)))
+    var.append((zt * zt * (g00 * w2 + qav) + u * (g00 * u - 2.0 * g01 * sy) + g11 * sy * sy
+                + 2.0 * cc * (g04 * u - g14 * sy) + g44 * cn2) * (ic2 * ic2))
+    # τ_s = z₄/(Cv) − 2y₃z₃/C²; C³v∇: r′ (w(4vy₃z₃ − 2Cz₄), 2Cx₃z₃ − aH_z, aH_y − wH_x),
+    # r″ (0, vH_z, −vH_y), r‴ (0, −2Cvz₃, −2Cvy₃), r⁗ (0, 0, C²) with H_x = Cx₄ − 2vx₃y₃,
+    # H_y = Cy₄ + 2v(z₃² − y₃²), H_z = 4vy₃z₃ − Cz₄
+    v2y = 2.0 * v * y3
+    hx = cc * x4 - v2y * x3
+    hy = cc * y4 + 2.0 * v * z3 * z3 - v2y * y3
+    cz4 = cc * z4
+    hz = 2.0 * v2y * z3 - cz4
+    tt = w * (hz - cz4)
+    m0 = 2.0 * cc * x3 * z3 - a * hz
+    m1 = v * hz
+    m2 = -2.0 * cc * v * z3
+    k0 = a * hy - w * hx
+    k1 = -v * hy
+    k2 = -cc * v2y
+    var.append((g00 * tt * tt
+                + m0 * (g00 * m0 + 2.0 * (g01 * m1 + g02 * m2)) + m1 * (g11 * m1 + 2.0 * g12 * m2)
+                + g22 * m2 * m2
+                + k0 * (g00 * k0 + 2.0 * (g01 * k1 + g02 * k2 + g03 * cn2))
+                + k1 * (g11 * k1 + 2.0 * (g12 * k2 + g13 * cn2)) + k2 * (g22 * k2 + 2.0 * g23 * cn2)
+                + g33 * cn2 * cn2) * (ic2 * ic2 * ic2 * iv2))
     for k, vk in enumerate(var):
         np.sqrt(vk, out=vk)
         np.multiply(vk, sigma, out=out[:, k])
