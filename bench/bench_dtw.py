@@ -21,6 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from trajsig.signature.matching import dtw_engine  # noqa: E402
 from trajsig.signature.matching.dtw import dtw, dtw_distance  # noqa: E402
 from trajsig.signature.matching.dtw_search import build_templates, knn  # noqa: E402
 
@@ -59,20 +60,46 @@ def paired(ref, fn, pairs: int) -> tuple[float, float, float]:
     return min(tr), min(tf), float(np.median(ratios))
 
 
-def first_call(cache_dir: str) -> tuple[float, float, float]:
-    """(import wall s, first-call wall s, process CPU s) of import + first DTW call in a fresh
-    interpreter whose numba cache is ``cache_dir`` (``NUMBA_CACHE_DIR``)."""
+def first_call(cache_dir: str, n: int, mode: str) -> tuple[float, float, float, bool]:
+    """(import wall s, first-call wall s, process CPU s, numba imported?) of import + a first
+    ``dtw`` of two n × 4 random walks in a fresh interpreter whose numba cache is ``cache_dir``
+    (``NUMBA_CACHE_DIR``) and whose engine mode is ``mode`` (``TRAJSIG_DTW_KERNEL``)."""
     import os
 
-    code = ("import time; t0=time.perf_counter(); import numpy as np; "
+    code = ("import sys, time; t0=time.perf_counter(); import numpy as np; "
             "from trajsig.signature.matching.dtw import dtw; t1=time.perf_counter(); "
-            "dtw(np.ones((5,4)), np.zeros((6,4))); t2=time.perf_counter(); "
-            "print(t1-t0, t2-t1, time.process_time())")
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+            f"r=np.random.default_rng(0); a=r.normal(size=({n},4)).cumsum(0); "
+            f"b=r.normal(size=({n},4)).cumsum(0); t2=time.perf_counter(); dtw(a, b); "
+            "t3=time.perf_counter(); print(t1-t0, t3-t2, time.process_time(), 'numba' in sys.modules)")
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir, "TRAJSIG_DTW_KERNEL": mode}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          check=True, env=env)
-    a, b, c = (float(x) for x in out.stdout.split())
-    return a, b, c
+    a, b, c, d = out.stdout.split()
+    return float(a), float(b), float(c), d == "True"
+
+
+def first_call_lines() -> list[str]:
+    """The results' first-call table: the default engine from an empty cache at three sizes,
+    then the compiled kernel forced, compiling into an empty cache and loading from it."""
+    import tempfile
+
+    lines = ["| engine | numba cache | sequences | import (s) | first call (s) | process CPU (s) | "
+             "numba imported |", "| --- | --- | --- | ---: | ---: | ---: | --- |"]
+    runs = []
+    for n in (5, 300, 1000):
+        with tempfile.TemporaryDirectory() as cache:
+            runs.append(("auto (default)", "empty", n, first_call(cache, n, "auto")))
+    with tempfile.TemporaryDirectory() as cache:
+        runs.append(("compiled", "empty (compiles)", 300, first_call(cache, 300, "compiled")))
+        runs.append(("compiled", "warm (loads)", 300, first_call(cache, 300, "compiled")))
+    for engine, cache, n, (t_imp, t_first, cpu, nb) in runs:
+        lines.append(f"| {engine} | {cache} | {n} × {n} × 4 | {t_imp:.2f} | {t_first:.3f} | "
+                     f"{cpu:.2f} | {'yes' if nb else 'no'} |")
+    worst = max(r[3][1] for r in runs if r[0].startswith("auto"))
+    lines += ["", f"Target (issue 16: first call ≤ 1 s, from an empty cache): the default engine's "
+              f"slowest first call above {worst:.3f} s — {'met' if worst <= 1 else 'NOT met'} "
+              "(the import of numpy and the package is listed apart)."]
+    return lines
 
 
 def numba_floor() -> float:
@@ -96,6 +123,7 @@ def main() -> None:
     args = ap.parse_args()
     reps = 3 if args.quick else 7
     rng = np.random.default_rng(0)
+    dtw_engine.set_mode("compiled")  # the timed rows: the compiled kernel (wavefront rows below)
     from dtaidistance import __version__ as dtai_version
     from dtaidistance import dtw_ndim
 
@@ -138,6 +166,22 @@ def main() -> None:
         ("`dtw` with path vs our own `dtw_distance` (path overhead), 1000 × 1000",
          lambda: dtw_distance(a, b), lambda: dtw(a, b)),
     ]
+
+    def wavefront(f):
+        def run():
+            with dtw_engine.using("numpy"):
+                return f()
+        return run
+
+    cases += [
+        ("NumPy wavefront (first calls): `dtw_distance` default, 300 × 300",
+         lambda: dtw_ndim.distance_fast(c, d), wavefront(lambda: dtw_distance(c, d))),
+        ("NumPy wavefront: `dtw` with path vs `warping_path(use_c=True)`, 300 × 300",
+         lambda: dtw_ndim.warping_path(c, d, use_c=True), wavefront(lambda: dtw(c, d))),
+        ("NumPy wavefront: `dtw_distance` default, 1000 × 1000", ref, wavefront(lambda: dtw_distance(a, b))),
+        ("NumPy wavefront: `dtw` with path vs `warping_path(use_c=True)`, 1000 × 1000",
+         lambda: dtw_ndim.warping_path(a, b, use_c=True), wavefront(lambda: dtw(a, b))),
+    ]
     rows = [(name, *paired(r, f, pairs)) for name, r, f in cases]
 
     # k-NN search
@@ -161,11 +205,7 @@ def main() -> None:
                 search_rows.append((label, window or "none", bounds,
                                     float(np.median(times)), float(np.max(times)), stats / len(queries)))
 
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as cache:
-        cold = first_call(cache)
-        warm = first_call(cache)
+    first_lines = first_call_lines()
     floor = numba_floor()
     out = [
         "# DTW benchmark",
@@ -202,18 +242,15 @@ def main() -> None:
         "The window rows compare with dtaidistance's own window=100 (its band is |i − j| < 100 on "
         "equal lengths; ours is |j − i(Q−1)/(P−1)| ≤ 100, one cell wider).",
         "",
-        "Import and first `dtw` call in a fresh interpreter (wall s; CPU s of the whole process):",
+        "Import and first `dtw` call in a fresh interpreter (wall s; CPU s of the whole process). "
+        "The default engine (`signature/matching/dtw_engine.py`) runs the NumPy wavefront until the "
+        "compiled kernel pays for itself; the bench's timed rows force the compiled kernel.",
         "",
-        "| numba cache | import (s) | first call (s) | process CPU (s) |",
-        "| --- | ---: | ---: | ---: |",
-        f"| empty (compiles) | {cold[0]:.2f} | {cold[1]:.2f} | {cold[2]:.2f} |",
-        f"| warm (loads) | {warm[0]:.2f} | {warm[1]:.2f} | {warm[2]:.2f} |",
+        *first_lines,
         "",
         f"First call of a trivial cached numba function in a fresh interpreter: {floor:.2f} s — numba's "
         "own one-off start-up (it loads its typing and target registries, importing scipy.linalg for "
-        "BLAS), paid by any numba kernel. Target (issue 16: first-call compile ≤ 1 s): "
-        f"{'met' if warm[1] <= 1 else 'NOT met'} with a warm cache ({warm[1]:.2f} s), "
-        f"{'met' if cold[1] <= 1 else 'NOT met'} with an empty one ({cold[1]:.2f} s).",
+        "BLAS), paid by any numba kernel.",
         "",
         "## 1-NN search over 1000 templates (symmetric2, l2, rank by ū)",
         "",

@@ -17,7 +17,10 @@ already compiled.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
+import os
+import sys
 import threading
 import types
 from collections.abc import Callable
@@ -66,6 +69,37 @@ class LazyKernel:
     def is_compiled(self) -> bool:
         """True once numba has compiled (or loaded from its cache) this kernel in this process."""
         return self._dispatcher is not None
+
+    def cache_index_exists(self) -> bool:
+        """Whether numba's on-disk cache probably holds this kernel, checked without importing numba.
+
+        Looks for the kernel's index file (``<module>.<name>-<line>.py<XY>.nbi``) where numba's
+        locators put it: ``NUMBA_CACHE_DIR``, the ``__pycache__`` folder beside the source, the
+        user-wide cache (``$XDG_CACHE_HOME`` or ``~/.cache``, then ``numba``), and requires it to
+        be no older than the source. numba itself also checks the source's content hash and its
+        own version, so a True here can still mean a compile (as if there were no check).
+        """
+        src = os.path.abspath(self.py_func.__code__.co_filename)
+        try:
+            src_mtime = os.stat(src).st_mtime
+        except OSError:
+            return False
+        name = (f"{os.path.splitext(os.path.basename(src))[0]}.{self.py_func.__qualname__}-"
+                f"{self.py_func.__code__.co_firstlineno}.py{sys.version_info[0]}{sys.version_info[1]}"
+                f"{getattr(sys, 'abiflags', '')}.nbi")
+        folder = os.path.dirname(src)
+        sub = f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
+        user = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        places = [os.path.join(folder, "__pycache__"), os.path.join(user, "numba", sub)]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            places = [os.path.join(os.environ["NUMBA_CACHE_DIR"], sub)]
+        for place in places:
+            try:
+                if os.stat(os.path.join(place, name)).st_mtime >= src_mtime:
+                    return True
+            except OSError:
+                continue
+        return False
 
     def __call__(self, *args: Any) -> Any:
         if self._dispatcher is not None:

@@ -33,17 +33,22 @@ is the matched span of ``b``, Q' = b_end − b_start + 1 (for symmetric2 the pat
 to P+Q'). The start is chosen by the recursion (smallest accumulated u), which with symmetric2
 slightly favours short spans.
 
-Kernels are compiled with numba (``cache=True``); ties prefer the diagonal, then the vertical
-(i−1) step, then the horizontal one.
+Two implementations of the same recursion give the same bits: a NumPy anti-diagonal wavefront
+(:mod:`~trajsig.signature.matching.dtw_wavefront`, nothing to compile) and numba kernels
+(:mod:`~trajsig.signature.matching.dtw_kernels`, ``cache=True``);
+:mod:`~trajsig.signature.matching.dtw_engine` picks one per call. Ties prefer the diagonal, then
+the vertical (i−1) step, then the horizontal one.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 from trajsig.signature.errors import InputError
-from trajsig.signature.matching.dtw_kernels import backtrack, band_nb, dtw_kernel
+from trajsig.signature.matching import dtw_engine, dtw_wavefront
+from trajsig.signature.matching.dtw_kernels import backtrack, dtw_kernel
 
 STEPS = ("symmetric1", "symmetric2")
 METRICS = ("l2", "l1", "sqeuclidean")
@@ -127,10 +132,7 @@ def band(p_n: int, q_n: int, window: int | None) -> tuple[np.ndarray, np.ndarray
     """
     if window is not None and (int(window) != window or window < 0):
         raise InputError(f"window must be a non-negative integer number of samples, got {window!r}")
-    lo = np.empty(p_n, np.int64)
-    hi = np.empty(p_n, np.int64)
-    band_nb(p_n, q_n, -1.0 if window is None else float(window), lo, hi)
-    return lo, hi
+    return dtw_wavefront.band_limits(p_n, q_n, -1.0 if window is None else float(window))
 
 
 def step_metric_codes(step: str, metric: str) -> tuple[bool, int]:
@@ -181,6 +183,41 @@ def _prepare(a, b, step, metric, window, open_begin, open_end, weights):
 _DUMMY_I8 = np.zeros(1, np.int8)
 _DUMMY_I64 = np.zeros(1, np.int64)
 _NO_TAIL = np.zeros(1)
+_KERNELS = (dtw_kernel, backtrack)
+
+
+def _recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track):
+    """(u, j_end, j_start, path_length, path or None) from the wavefront or the compiled kernel
+    (:mod:`~trajsig.signature.matching.dtw_engine`); the path only when ``store``."""
+    p_n = a.shape[0]
+    widths = hi - lo + 1
+    cells = int(widths.sum())
+    q_n = b.shape[0]
+    if dtw_engine.use_compiled(_KERNELS, dtw_engine.predicted_seconds(cells, p_n + q_n),
+                               (p_n + q_n) * p_n):
+        return _compiled_recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff,
+                                   store, track, widths, cells)
+    t0 = time.perf_counter()
+    u, j_end, j_start, length, path = dtw_wavefront.recursion(
+        a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track)
+    dtw_engine.charge(time.perf_counter() - t0)
+    return u, j_end, j_start, length, path
+
+
+def _compiled_recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track,
+                        widths, cells):
+    """:func:`_recursion` on the compiled kernels (step codes at ``offs[i] + j − lo[i]``)."""
+    if not store:
+        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin, open_end,
+                                               cutoff, False, _DUMMY_I8, _DUMMY_I64, track, _NO_TAIL)
+        return u, j_end, j_start, length, None
+    offs = np.zeros(a.shape[0], np.int64)
+    np.cumsum(widths[:-1], out=offs[1:])
+    dirs = np.empty(cells, np.int8)
+    u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin, open_end,
+                                           cutoff, True, dirs, offs, track, _NO_TAIL)
+    path = backtrack(dirs, offs, lo, a.shape[0], int(j_end)) if u < np.inf else None
+    return u, j_end, j_start, length, path
 
 
 def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int | None = None,
@@ -194,8 +231,8 @@ def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", wind
     """
     a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     track = bool(open_begin and open_end)
-    u, _, _, _ = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end),
-                             float(cutoff), False, _DUMMY_I8, _DUMMY_I64, track, _NO_TAIL)
+    u = _recursion(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end), float(cutoff),
+                   False, track)[0]
     return float(u)
 
 
@@ -225,23 +262,11 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
     # start and length per cell instead, because the end is chosen by the matched span.
     track = bool(open_begin and open_end)
     store = return_path or not track
-    if store:
-        widths = hi - lo + 1
-        offs = np.zeros(p_n, np.int64)
-        np.cumsum(widths[:-1], out=offs[1:])
-        dirs = np.empty(int(widths.sum()), np.int8)
-        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
-                                                bool(open_end), np.inf, True, dirs, offs, track,
-                                                _NO_TAIL)
-    else:
-        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
-                                                bool(open_end), np.inf, False, _DUMMY_I8, _DUMMY_I64,
-                                                True, _NO_TAIL)
+    u, j_end, j_start, length, path = _recursion(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
+                                                 bool(open_end), np.inf, store, track)
     if not np.isfinite(u):
         raise InputError("no finite-cost DTW alignment (samples share no finite channel)")
-    path = None
     if store:
-        path = backtrack(dirs, offs, lo, p_n, int(j_end))
         length = path.shape[0]
         j_start = int(path[0, 1])
         if not return_path:

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from trajsig.signature import curves
 from trajsig.signature.errors import InputError
+from trajsig.signature.matching import dtw_engine
 from trajsig.signature.matching.compare import compare_signatures
 from trajsig.signature.matching.dtw import band, dtw, dtw_distance
 
@@ -109,9 +110,16 @@ def dtw_case(draw):
     return a, b, step, metric, window, ob, oe, w
 
 
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
 @settings(max_examples=120, deadline=None)
-@given(dtw_case())
-def test_kernel_matches_reference(case):
+@given(case=dtw_case())
+def test_kernel_matches_reference(engine, case):
+    """Both implementations (:mod:`~trajsig.signature.matching.dtw_engine`) against the reference."""
+    with dtw_engine.using(engine):
+        _check_against_reference(case)
+
+
+def _check_against_reference(case):
     a, b, step, metric, window, ob, oe, w = case
     u, ubar, norm, length, j0, j1 = ref_dtw(a, b, step, window, ob, oe, metric, w)
     res = dtw(a, b, step=step, window=window, open_begin=ob, open_end=oe, metric=metric, weights=w)
