@@ -1,13 +1,13 @@
 """``--segmentation auto``: pick the hand tracker that works on this recording.
 
 Both trackers of :class:`capture.stereo_tracking.StereoTrackingSession` (colour-first CamShift and
-the foreground-first palm tracker, :mod:`capture.fg_session`) are run on a prefix of the streams
-(the first :data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream
-goes on). The one with more ``TRACKED`` pairs wins (a tie: the lower median epipolar error of its
-tracked pairs; still tied, colour); then the whole recording is tracked with the winner from the
-first frame (sources are re-read: video files and image folders re-open on each iteration). When
-the prefix already covered the whole stream and nothing watches the frames, the winner's prefix
-run is the result.
+the foreground-first palm tracker, :mod:`capture.fg_session`) run side by side, each in its own
+thread, over one reading of the streams (:mod:`capture.frame_feed`), on a prefix: the first
+:data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream goes on. The
+one with more ``TRACKED`` pairs wins (a tie: the lower median epipolar error of its tracked pairs;
+still tied, colour). The loser is stopped and the winner's session simply goes on with the rest of
+the stream: no pair is tracked twice and the streams are read once. The pairs a debug video or Rerun
+log should have seen during the trial are handed to it after the choice (the trial keeps them).
 
 The choice and its reason are in :attr:`capture.stereo_tracking.TrackingResult.segmentation`.
 """
@@ -15,15 +15,15 @@ The choice and its reason are in :attr:`capture.stereo_tracking.TrackingResult.s
 from __future__ import annotations
 
 import dataclasses
-import itertools
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from trajsig.calibration.rig import StereoRig
 from trajsig.capture.errors import CaptureError
-from trajsig.capture.sources import StereoFrame, StereoSource
+from trajsig.capture.frame_feed import FedRun, FedSource, FeedStopped, FrameFeed
+from trajsig.capture.sources import StereoSource
 from trajsig.capture.status import TrackStatus
 
 if TYPE_CHECKING:
@@ -55,47 +55,6 @@ class SegmentationChoice:
     reason: str
 
 
-class PrefixSource:
-    """The first ``n`` pairs of a :class:`StereoSource` (re-iterable as the source is)."""
-
-    def __init__(self, source: StereoSource, n: int) -> None:
-        self.source, self.n = source, n
-        self.left, self.right = source.left, source.right
-        self.fps = source.fps
-        self.n_frames = n if source.n_frames is None else min(n, source.n_frames)
-
-    def __iter__(self) -> Iterator[StereoFrame]:
-        it = iter(self.source)
-        try:
-            yield from itertools.islice(it, self.n)
-        finally:
-            close = getattr(it, "close", None)
-            if close is not None:
-                close()
-
-
-def _trial(source: PrefixSource, rig: StereoRig, config: StereoTrackingConfig, segmentation: str
-           ) -> tuple[TrialFigures, TrackingResult | None]:
-    """Run one tracker on the prefix; a run that found no hand counts 0 tracked pairs. Errors
-    before the first pair was recorded (sizes, no frames) propagate."""
-    from trajsig.capture.stereo_tracking import StereoTrackingSession, records_to_trajectory
-
-    session = StereoTrackingSession(source, rig, dataclasses.replace(config, segmentation=segmentation))
-    res = None
-    try:
-        res = session.run()
-    except CaptureError:
-        if not len(session.records):
-            raise
-    status = session.records.column("status")
-    n_ok = int(np.sum(status == TrackStatus.TRACKED))
-    epi = np.nan
-    if n_ok:
-        tj = res.trajectory if res is not None else records_to_trajectory(session.records, rig, refine=False)
-        epi = float(np.nanmedian(np.asarray(tj.columns["epipolar_err_px"])[status == TrackStatus.TRACKED]))
-    return TrialFigures(segmentation, len(session.records), n_ok, epi), res
-
-
 def _rank(f: TrialFigures) -> tuple[float, float, int]:
     return (-f.tracked, f.median_epipolar_px if np.isfinite(f.median_epipolar_px) else np.inf,
             CANDIDATES.index(f.segmentation))
@@ -110,49 +69,137 @@ def _reason(best: TrialFigures, other: TrialFigures) -> str:
             f"{other.segmentation} {other.tracked}, {other.median_epipolar_px:.2f} px)")
 
 
-def choose_segmentation(source: StereoSource, rig: StereoRig, config: StereoTrackingConfig,
-                        prefix: int = PREFIX_PAIRS
-                        ) -> tuple[SegmentationChoice, TrackingResult | None, bool]:
-    """Try both trackers on the first ``prefix`` pairs (doubling while neither tracks anything).
+class _Trial:
+    """One tracker's session fed pair by pair in its own thread; what it reports to ``on_frame``
+    kept until it is known whether it won (only when something watches the frames)."""
+
+    def __init__(self, source: StereoSource, rig: StereoRig, config: StereoTrackingConfig,
+                 segmentation: str, watched: bool) -> None:
+        from trajsig.capture.stereo_tracking import StereoTrackingSession
+
+        self.segmentation, self.rig = segmentation, rig
+        self.seen: list[tuple[Any, ...]] = []
+        feed = FrameFeed()
+        keep = (lambda *a: self.seen.append(a)) if watched else None
+        self.session = StereoTrackingSession(FedSource(source, feed),
+                                             rig, dataclasses.replace(config, segmentation=segmentation),
+                                             on_frame=keep)
+        self.run = FedRun(self.session.run, feed)
+
+    def failed_early(self) -> bool:
+        """The session ended with an error before recording a pair (sizes, no frames)."""
+        return self.run.feed.done and self.run.error is not None and not len(self.session.records)
+
+    def figures(self) -> TrialFigures:
+        """Figures of the pairs recorded so far (call while the session waits or after it ended)."""
+        from trajsig.capture.stereo_tracking import records_to_trajectory
+
+        rec = self.session.records
+        status = rec.column("status")
+        n_ok = int(np.sum(status == TrackStatus.TRACKED))
+        epi = np.nan
+        if n_ok:
+            tj = records_to_trajectory(rec, self.rig, refine=False)
+            epi = float(np.nanmedian(tj.columns["epipolar_err_px"][status == TrackStatus.TRACKED]))
+        return TrialFigures(self.segmentation, len(rec), n_ok, epi)
+
+    def hand_over(self, progress: Callable[[int], None] | None, on_frame: Callable[..., None] | None) -> None:
+        """The winner goes on as the real run: report the pairs so far, then every pair."""
+        if progress is not None:
+            progress(len(self.session.records))
+        if on_frame is not None:
+            for args in self.seen:
+                on_frame(*args)
+        self.seen = []
+        self.session.progress, self.session.on_frame = progress, on_frame
+
+
+def _quit(trials: list[_Trial]) -> None:
+    """Stop every session still running (the reader failed or the trial is over)."""
+    for t in trials:
+        if not t.run.feed.done:
+            t.run.feed.stop()
+        t.run.join()
+
+
+def choose_and_track(source: StereoSource, rig: StereoRig, config: StereoTrackingConfig,
+                     progress: Callable[[int], None] | None = None,
+                     on_frame: Callable[..., None] | None = None,
+                     on_choice: Callable[[str], None] | None = None, prefix: int = PREFIX_PAIRS
+                     ) -> tuple[SegmentationChoice, TrackingResult]:
+    """Run both trackers on the first ``prefix`` pairs (doubling while neither tracks anything),
+    choose, stop the loser and let the winner track the rest (see the module docstring).
+
+    ``on_choice`` is told the choice in words (:attr:`SegmentationChoice.reason`) before the winner
+    reports any pair to ``on_frame`` (a message for the user, the debug video's title).
 
     Returns
     -------
-    (choice, the winner's prefix result or None, whether the prefix covered the whole stream)
+    (choice, the winner's result)
+
+    Raises
+    ------
+    CaptureError
+        A trial that fails before its first pair (frame sizes, no frames), or the winner's own
+        error (no hand found in the whole recording).
     """
     if prefix < 1:
         raise CaptureError("the segmentation trial needs at least one pair")
-    n = prefix
-    while True:
-        pre = PrefixSource(source, n)
-        runs = [_trial(pre, rig, config, s) for s in CANDIDATES]
-        whole = all(f.pairs < n for f, _ in runs)
-        if whole or any(f.tracked for f, _ in runs):
-            break
-        n *= 2
-    ranked = sorted(runs, key=lambda r: _rank(r[0]))
-    (best, best_res), (other, _) = ranked
-    trials = tuple(f for f, _ in runs)
-    return SegmentationChoice(best.segmentation, trials, _reason(best, other)), best_res, whole
+    trials = [_Trial(source, rig, config, s, on_frame is not None) for s in CANDIDATES]
+    it = iter(source)
+    try:
+        ended, n, target = False, 0, prefix
+        while True:
+            fr = next(it, None)
+            if fr is None:
+                ended = True
+                break
+            for t in trials:
+                t.run.feed.give(fr)
+            n += 1
+            early = next((t for t in trials if t.failed_early()), None)
+            if early is not None:
+                raise early.run.error
+            if n == target:
+                for t in trials:
+                    t.run.feed.wait_idle()
+                if any(t.figures().tracked for t in trials):
+                    break
+                target *= 2
+        if ended:
+            for t in trials:
+                t.run.feed.end()
+                t.run.join()
+        figures = [t.figures() for t in trials]
+        ranked = sorted(zip(figures, trials, strict=True), key=lambda ft: _rank(ft[0]))
+        (best, winner), (other, loser) = ranked
+        _quit([loser])
+        choice = SegmentationChoice(best.segmentation, tuple(figures), _reason(best, other))
+        if on_choice is not None:
+            on_choice(choice.reason)
+        winner.hand_over(progress, on_frame)
+        if not ended:
+            for fr in it:
+                if winner.run.feed.done:
+                    break
+                winner.run.feed.give(fr)
+            winner.run.feed.end()
+        winner.run.join()
+    finally:
+        close = getattr(it, "close", None)
+        if close is not None:
+            close()
+        _quit(trials)
+    err = winner.run.error
+    if err is not None and not isinstance(err, FeedStopped):
+        raise err
+    return choice, winner.run.value
 
 
 def track_auto(source: StereoSource, rig: StereoRig, config: StereoTrackingConfig,
                progress: Callable[[int], None] | None = None,
                on_frame: Callable[..., None] | None = None,
                on_choice: Callable[[str], None] | None = None) -> TrackingResult:
-    """Choose the tracker (:func:`choose_segmentation`), then track the whole recording with it.
-
-    ``on_choice`` is told the choice in words (:attr:`SegmentationChoice.reason`) before the full
-    run (a message for the user, the debug video's title)."""
-    from trajsig.capture.stereo_tracking import StereoTrackingSession
-
-    choice, prefix_res, whole = choose_segmentation(source, rig, config)
-    if on_choice is not None:
-        on_choice(choice.reason)
-    if whole and prefix_res is not None and on_frame is None:
-        res = prefix_res
-        if progress is not None:
-            progress(res.n_frames)
-    else:
-        cfg = dataclasses.replace(config, segmentation=choice.chosen)
-        res = StereoTrackingSession(source, rig, cfg, progress, on_frame).run()
+    """Track the whole recording with the tracker :func:`choose_and_track` chooses."""
+    choice, res = choose_and_track(source, rig, config, progress, on_frame, on_choice)
     return dataclasses.replace(res, segmentation=choice.chosen, segmentation_reason=choice.reason)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from capture_scenes import scene
 from test_arm_scene import _scene as arm_scene
-from trajsig.capture.segmentation_choice import PrefixSource, choose_segmentation
+from trajsig.capture.segmentation_choice import choose_and_track
 from trajsig.capture.sources import scene_stereo_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 
@@ -52,12 +52,32 @@ def test_auto_picks_colour_on_an_old_style_scene() -> None:
 
 def test_trial_prefix_grows_while_neither_tracker_tracks() -> None:
     """Three pairs are too few for either tracker to confirm a hand: the prefix doubles until one
-    tracks (colour needs at least 6 pairs to detect)."""
+    tracks (colour needs at least 6 pairs to detect). The winner then goes on: the result covers
+    every pair once, the same track as the chosen tracker run on its own."""
     sc = scene("short")
-    choice, _, _ = choose_segmentation(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(), prefix=3)
-    assert min(t.pairs for t in choice.trials) >= 6
+    choice, res = choose_and_track(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(), prefix=3)
+    assert max(t.pairs for t in choice.trials) >= 6
     assert max(t.tracked for t in choice.trials) > 0
-    assert len(list(PrefixSource(scene_stereo_source(sc), 4))) == 4
+    assert res.n_frames == sc.config.n_frames
+    alone = track_stereo(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(segmentation=choice.chosen))
+    np.testing.assert_array_equal(res.trajectory.xyz, alone.trajectory.xyz)
+
+
+def test_auto_watchers_see_every_pair_once_in_order() -> None:
+    """A debug video (``on_frame``) sees each pair once, in order, after being told the choice,
+    also for the pairs the winner tracked during the trial."""
+    sc = scene("short")
+    seen: list[int] = []
+    told: list[str] = []
+
+    def on_frame(fr, ol, orr, status) -> None:
+        assert told, "the choice is told before the first pair is shown"
+        seen.append(fr.index)
+
+    choose_and_track(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(), on_frame=on_frame,
+                     on_choice=told.append, prefix=8)
+    assert seen == list(range(sc.config.n_frames))
+    assert len(told) == 1 and told[0].startswith("auto: ")
 
 
 def test_cli_default_is_auto() -> None:
