@@ -170,8 +170,11 @@ class ForegroundViewTracker:
         # joined across the small gaps noise and a similar background leave, so that a forearm
         # is one blob from the border to the hand (its palm at the far end)
         joined = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, _K5, iterations=2)
-        found = palm_candidates(joined, (0, 0), self.scale, min_area=12)
         near = pred is not None and np.isfinite(ref) and self.n_lost <= 2
+        # while tracking, only blobs that can give a palm within the jump gate (through the window)
+        reach = (self.config.gate_radii * (1 + self.n_lost) + self.config.window_radii) * ref + 16
+        found = palm_candidates(joined, (0, 0), self.scale, min_area=12,
+                                near=(pred, reach) if near else None)
         if near:
             found.sort(key=lambda sc: float(np.hypot(*(sc.centre - pred))))
             found = found[:2]

@@ -45,7 +45,8 @@ class PalmCandidate:
 
 
 def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0, min_area: int = 30,
-                    max_candidates: int = 6, entry: np.ndarray | None = None) -> list[PalmCandidate]:
+                    max_candidates: int = 6, entry: np.ndarray | None = None,
+                    near: tuple[np.ndarray, float] | None = None) -> list[PalmCandidate]:
     """Palm candidates of the blobs of a foreground mask, largest palm first.
 
     Parameters
@@ -64,6 +65,9 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
         Where the forearm enters (full-resolution image px), e.g. found on a whole-frame mask;
         given, it is used for every blob instead of the region's edges (a crop cuts the blob on
         several sides).
+    near : (point, distance), optional
+        Only blobs whose bounding box comes within ``distance`` of ``point`` (both full-resolution
+        px) are looked at (while tracking: a palm beyond the jump gate is of no use).
 
     Returns
     -------
@@ -79,6 +83,8 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
         bx, by, bw, bh, a = (int(v) for v in stats[i])
         if a < min_area:
             break
+        if near is not None and _box_distance((bx + ox, by + oy, bw, bh), near[0], scale) > near[1]:
+            continue
         comp = (labels[by:by + bh, bx:bx + bw] == i).astype(np.uint8)
         comp = fill_holes(cv2.copyMakeBorder(comp, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0))[1:-1, 1:-1]
         # The forearm enters where the blob meets the region's edge (the image border or the
@@ -101,3 +107,11 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
                                  blob_origin=(ox + bx, oy + by), entry=entry_img))
     out.sort(key=lambda c: -c.radius)
     return out[:max_candidates]
+
+
+def _box_distance(box: tuple[int, int, int, int], point: np.ndarray, scale: float) -> float:
+    """Distance (full-resolution px) from ``point`` to a mask-resolution box (x, y, w, h)."""
+    x, y, w, h = (v / scale for v in box)
+    dx = max(x - point[0], 0.0, point[0] - (x + w))
+    dy = max(y - point[1], 0.0, point[1] - (y + h))
+    return float(np.hypot(dx, dy))

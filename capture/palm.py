@@ -105,11 +105,22 @@ def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0
     ys, xs = np.nonzero(sel)
     wgt = dt[ys, xs] - thr + 1e-3
     c = np.array([(wgt * xs).sum() / wgt.sum(), (wgt * ys).sum() / wgt.sum()])
-    yy, xx = np.mgrid[0:m.shape[0], 0:m.shape[1]]
-    disk = (xx - c[0]) ** 2 + (yy - c[1]) ** 2 <= (reach * r) ** 2
-    hand = (m.astype(bool) & disk).astype(np.uint8)
-    n_blob, n_hand = int(m.sum()), int(hand.sum())
+    hand = _in_disk(m, c, reach * r)
+    n_blob, n_hand = cv2.countNonZero(m), cv2.countNonZero(hand)
     return Palm(centre=c, radius=r, hand=hand, area=float(n_hand), cut=n_hand < n_blob)
+
+
+def _in_disk(m: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
+    """(h, w) uint8 0/1: the pixels of ``m`` whose centres lie within ``radius`` of ``c`` (px);
+    only the disk's bounding box is computed."""
+    h, w = m.shape
+    x0, x1 = max(int(np.floor(c[0] - radius)), 0), min(int(np.ceil(c[0] + radius)) + 1, w)
+    y0, y1 = max(int(np.floor(c[1] - radius)), 0), min(int(np.ceil(c[1] + radius)) + 1, h)
+    out = np.zeros_like(m)
+    if x0 < x1 and y0 < y1:
+        yy, xx = np.ogrid[y0:y1, x0:x1]
+        out[y0:y1, x0:x1] = m[y0:y1, x0:x1] & ((xx - c[0]) ** 2 + (yy - c[1]) ** 2 <= radius ** 2)
+    return out
 
 
 def _palm_peak(dt: np.ndarray, entry: np.ndarray | None, peak_fraction: float) -> tuple[int, int]:
