@@ -90,13 +90,14 @@ def turning_angles(xyz: np.ndarray) -> np.ndarray:
     out = np.full(x.shape[0], np.nan)
     if x.shape[0] < 3:
         return out
-    a, b = x[1:-1] - x[:-2], x[2:] - x[1:-1]
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    xt = np.ascontiguousarray(x.T)  # coordinate rows: every step below reads contiguous memory
+    chords = xt[:, 1:] - xt[:, :-1]
+    a0, a1, a2 = chords[:, :-1]
+    b0, b1, b2 = chords[:, 1:]
     dot = a0 * b0 + a1 * b1 + a2 * b2
     cx, cy, cz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
     ang = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), dot)
-    zero = ~np.any(a != 0, axis=1) | ~np.any(b != 0, axis=1)
+    zero = ((a0 == 0) & (a1 == 0) & (a2 == 0)) | ((b0 == 0) & (b1 == 0) & (b2 == 0))
     out[1:-1] = np.where(zero, np.nan, ang)
     return out
 

@@ -24,9 +24,12 @@ MAD_TO_SIGMA = 1.0 / 0.6745
 
 def extent(xyz: np.ndarray) -> float:
     """Diagonal of the bounding box of the finite samples (L)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN input
-        lo, hi = np.nanmin(xyz, axis=0), np.nanmax(xyz, axis=0)
+    coords = np.ascontiguousarray(np.asarray(xyz, dtype=np.float64).T)  # reductions along rows
+    lo, hi = coords.min(axis=1), coords.max(axis=1)
+    if np.isnan(lo).any() or np.isnan(hi).any():  # NaN samples: the slower NaN-skipping pass
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN input
+            lo, hi = np.nanmin(coords, axis=1), np.nanmax(coords, axis=1)
     return float(np.linalg.norm(hi - lo)) if np.all(np.isfinite(lo)) else 0.0
 
 
@@ -75,13 +78,16 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
     if t is None:
         c = np.array([(-1.0) ** (k - j) * comb(k, j) for j in range(k + 1)])
         return np.einsum("j,sjd->sd", c, xw) / np.sqrt(comb(2 * k, k))
-    tw = t[idx]
-    u = (tw - tw[:, :1]) / np.maximum(tw[:, -1:] - tw[:, :1], 1e-300)
-    dif = u[:, :, None] - u[:, None, :]
-    dif[:, np.arange(k + 1), np.arange(k + 1)] = 1.0
-    c = 1.0 / np.prod(dif, axis=2)  # (s, k+1) divided-difference weights
-    c /= np.linalg.norm(c, axis=1, keepdims=True)
-    return np.einsum("sj,sjd->sd", c, xw)
+    tw = t[idx.T]  # (k+1, s): one contiguous row per stencil point
+    u = (tw - tw[0]) / np.maximum(tw[-1] - tw[0], 1e-300)
+    c = np.ones_like(u)  # divided-difference weights 1/Π_{l≠j}(u_j − u_l), product in l order
+    for j in range(k + 1):
+        for ell in range(k + 1):
+            if ell != j:
+                c[j] *= u[j] - u[ell]
+    c = 1.0 / c
+    c /= np.sqrt(np.einsum("js,js->s", c, c))
+    return np.einsum("js,sjd->sd", c, xw)
 
 
 def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:

@@ -66,8 +66,9 @@ def is_uniform(t: np.ndarray, rtol: float = UNIFORM_RTOL) -> bool:
     if t.size < 3:
         return True
     mean = (t[-1] - t[0]) / (t.size - 1)
-    dev = np.abs(np.diff(t) - mean)
-    return bool(not np.isnan(dev).any() and dev.max() / mean <= rtol)
+    steps = np.diff(t)
+    dev = max(steps.max() - mean, mean - steps.min())  # NaN if a step is NaN
+    return bool(dev / mean <= rtol)
 
 
 def _as_per_deriv(value: int | Sequence[int], jmax: int, name: str) -> tuple[int, ...]:
@@ -372,10 +373,12 @@ _INV_BLOCK = 32768
 def _invariants_block(d: np.ndarray, out: list[np.ndarray], frames: np.ndarray) -> None:
     """The §2 formulas on the coordinate arrays of d (B, 5, 3) into ``out`` (κ, κ_s, τ, τ_s,
     speed, |r′×r″|, each (B,)) and ``frames`` (B, 3, 3)."""
-    x1, y1, z1 = (d[:, 1, c] for c in range(3))
-    x2, y2, z2 = (d[:, 2, c] for c in range(3))
-    x3, y3, z3 = (d[:, 3, c] for c in range(3))
-    x4, y4, z4 = (d[:, 4, c] for c in range(3))
+    # contiguous copies: d is usually a strided view of the fit columns, and every formula below
+    # reads each coordinate several times
+    x1, y1, z1 = (np.ascontiguousarray(d[:, 1, c]) for c in range(3))
+    x2, y2, z2 = (np.ascontiguousarray(d[:, 2, c]) for c in range(3))
+    x3, y3, z3 = (np.ascontiguousarray(d[:, 3, c]) for c in range(3))
+    x4, y4, z4 = (np.ascontiguousarray(d[:, 4, c]) for c in range(3))
     cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
     cn2 = cx * cx + cy * cy + cz * cz
     cn = np.sqrt(cn2)

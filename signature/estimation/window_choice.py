@@ -9,7 +9,8 @@ window's orthonormal-polynomial terms p+1 and p+2 (:mod:`signature.estimation.or
 projection of the data per half-width measures the bias of every candidate degree, and the
 edge rule's fits of all degrees come from the same projections; the data-independent filter
 norms are cached per candidate set. Non-uniform timestamps fit every candidate window against
-the real times (:func:`polyfit.fit_at`).
+the real times, every degree of a half-width from one recurrence
+(:func:`local_fit.fits_by_degree`).
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from functools import lru_cache
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation.local_fit import fits_by_degree
 from trajsig.signature.estimation.noise_level import noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
-from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_at, is_uniform, uniform_weights
+from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
 
 LONG_INPUT = 5000
 """Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
@@ -151,18 +153,18 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
 
 def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
                          tables: dict[str, np.ndarray], bn: np.ndarray | None,
-                         fits: dict[tuple[int, int], np.ndarray]) -> np.ndarray:
-    """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times
-    (cached in ``fits`` by (m, p))."""
-
-    def fit(m: int, p: int) -> np.ndarray:
-        if (m, p) not in fits:
-            fits[(m, p)] = fit_at(t, x, centres, centres, m, p)
-        return fits[(m, p)]
-
-    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
-    for i, (m, p, mr) in enumerate(zip(tables["m"], tables["p"], tables["mr"], strict=True)):
-        diff = fit(int(m), int(p)) - fit(int(mr), int(p) + 2)
+                         fits: dict[int, np.ndarray]) -> np.ndarray:
+    """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times,
+    every degree of a half-width from one recurrence (:func:`local_fit.fits_by_degree`, cached
+    in ``fits`` by half-width)."""
+    ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
+    for m in np.unique(np.concatenate([ms, mrs])):
+        if int(m) not in fits:
+            deg = int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
+            fits[int(m)] = fits_by_degree(t, x, centres, int(m), deg, MAX_DERIV)
+    sq = np.empty((ms.size, MAX_DERIV + 1))
+    for i, (m, p, mr) in enumerate(zip(ms, ps, mrs, strict=True)):
+        diff = fits[int(m)][int(p)] - fits[int(mr)][int(p) + 2]
         if bn is not None:
             diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
         sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
@@ -378,7 +380,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     x = xyz - xyz[0]
     uniform = is_uniform(t)
     tables = _interior_tables(cands)
-    fit_cache: dict[tuple[int, int], np.ndarray] = {}
+    fit_cache: dict[int, np.ndarray] = {}
     coefs: dict[int, np.ndarray] = {}
     big = max(int(tables["mr"].max()), *(m for m, _ in cands))
     win = windows(x, centres, big) if uniform else None
@@ -398,7 +400,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps)
     tau_mp = (ms[3], ps[3])
     if project:
-        bn = _binormals(t, x, centres, dt, win, (ms[1], ps[1]), (ms[2], ps[2]))
+        bn = _binormals(t, x, centres, dt, win, (ms[1], ps[1]), (ms[2], ps[2]), fit_cache)
         if bn is not None:
             mse3 = _interior_mse(interior_sq(bn), tables, dt, sigma**2)[:, 3:4]
             m3, p3 = _pick(first_best(mse3), cands)
@@ -452,16 +454,17 @@ def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
 
 
 def _binormals(t: np.ndarray, x: np.ndarray, centres: np.ndarray, dt: float,
-               win: np.ndarray | None, mp1: tuple[int, int], mp2: tuple[int, int]) -> np.ndarray | None:
+               win: np.ndarray | None, mp1: tuple[int, int], mp2: tuple[int, int],
+               fits: dict[int, np.ndarray]) -> np.ndarray | None:
     """(c, 3) unit binormals r′×r″ of the chosen first- and second-derivative fits at the centres
-    (from ``win`` = :func:`ortho.windows` with uniform Δt, else per-window fits); None if
-    undefined at any centre."""
+    (from ``win`` = :func:`ortho.windows` with uniform Δt, else the per-window fits ``fits`` of
+    :func:`_interior_sq_general`); None if undefined at any centre."""
     if win is not None:
         d1 = _centred_fit(win, *mp1, dt)[:, 1]
         d2 = _centred_fit(win, *mp2, dt)[:, 2]
     else:
-        d1 = fit_at(t, x, centres, centres, *mp1)[:, 1]
-        d2 = fit_at(t, x, centres, centres, *mp2)[:, 2]
+        d1 = fits[mp1[0]][mp1[1]][:, 1]
+        d2 = fits[mp2[0]][mp2[1]][:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         bn = np.cross(d1, d2)
         bn /= np.linalg.norm(bn, axis=1, keepdims=True)
