@@ -71,7 +71,7 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.uncertainty import invariant_se, projected_bias2
+from trajsig.signature.estimation.uncertainty import invariant_se, local_positions, projected_bias2
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
@@ -213,10 +213,15 @@ def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs
     """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
     the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`."""
     se = invariant_se(t, se_d, se_specs, sigma)
-    bk = projected_bias2(t, xyz, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
-    bt = projected_bias2(t, xyz, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma)
-    se[:, 0] = np.sqrt(se[:, 0] ** 2 + BIAS_FACTOR * np.nan_to_num(bk))
-    se[:, 2] = np.sqrt(se[:, 2] ** 2 + BIAS_FACTOR * np.nan_to_num(bt))
+    x = local_positions(xyz)
+    bk = projected_bias2(t, x, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
+    bt = projected_bias2(t, x, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma)
+    for k, b2 in ((0, bk), (2, bt)):  # se² + bias² (a NaN bias counts as 0; it is never negative)
+        var = np.fmax(b2, 0.0)
+        var *= BIAS_FACTOR
+        col = se[:, k]
+        var += col * col
+        se[:, k] = np.sqrt(var, out=var)
     return se
 
 

@@ -195,7 +195,14 @@ BIAS_RADIUS = 0.5
 """In the interior the squared bias difference is averaged over ± this × m samples."""
 
 
-def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
+def local_positions(xyz: np.ndarray) -> np.ndarray:
+    """(3, N) contiguous coordinate rows of the positions (N, 3) relative to the first one (the
+    local origin of the fits, against rounding): the input of :func:`projected_bias2`."""
+    xyz = np.asarray(xyz, dtype=np.float64)
+    return np.subtract(xyz.T, xyz[0][:, None], order="C")
+
+
+def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
                     sigma: float) -> np.ndarray:
     """(N,) local squared bias of an invariant that depends on a derivative through
     axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
@@ -219,7 +226,8 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     (± 1.5 m: 10 of 16 τ rows above the ratio 3).
 
     Args:
-        t: (N,) times, s; xyz: (N, 3) positions, L.
+        t: (N,) times, s; local: (3, N) positions relative to the first, L
+            (:func:`local_positions`).
         axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
             invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
         sigma: position-noise σ per coordinate, L.
@@ -232,7 +240,7 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
         at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
     else:
         at = np.arange(n)
-    diff, gain2 = _bias_differences(t, xyz, spec, at, step)
+    diff, gain2 = _bias_differences(t, local, spec, at, step)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         sc = scale[at]
         e = np.einsum("ij,ij->i", axis[at], diff) / sc
@@ -241,8 +249,31 @@ def projected_bias2(t: np.ndarray, xyz: np.ndarray, axis: np.ndarray, scale: np.
     good = np.isfinite(b2)
     if not good.any():
         return np.full(n, np.nan)
-    out = np.interp(np.arange(n), at[good], b2[good])
+    if good.all() and n > 2 * big:
+        out = _interpolate_grid(b2, n, big, step)
+    else:
+        out = np.interp(np.arange(n), at[good], b2[good])
     return np.where(np.isfinite(scale), out, np.nan)
+
+
+def _interpolate_grid(vals: np.ndarray, n: int, big: int, step: int) -> np.ndarray:
+    """(n,) ``np.interp(np.arange(n), at, vals)`` (the same operations, so the same bits) for
+    the evaluation samples ``at`` of :func:`projected_bias2`: the first ``big`` samples, every
+    ``step``-th from ``big`` on, the last ``big``; by one broadcast product per interval length
+    instead of a search per sample."""
+    out = np.empty(n)
+    k = vals.size - 2 * big  # grid samples big, big + step, ...
+    grid = vals[big:big + k]
+    out[:big], out[n - big:] = vals[:big], vals[big + k:]
+    inner = (k - 1) * step
+    slope = (grid[1:] - grid[:-1]) / float(step)
+    out[big:big + inner] = (slope[:, None] * np.arange(step, dtype=np.float64)[None, :]
+                            + grid[:-1, None]).ravel()
+    last = big + inner  # the last grid sample; then up to the first of the last ``big``
+    gap = n - big - last
+    slope_end = (vals[big + k] - grid[-1]) / float(gap)
+    out[last:n - big] = slope_end * np.arange(gap, dtype=np.float64) + grid[-1]
+    return out
 
 
 @lru_cache(maxsize=256)
@@ -262,10 +293,11 @@ def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     return wd, gain2
 
 
-def _bias_differences(t: np.ndarray, xyz: np.ndarray, spec: Spec, at: np.ndarray,
+def _bias_differences(t: np.ndarray, x: np.ndarray, spec: Spec, at: np.ndarray,
                       step: int) -> tuple[np.ndarray, np.ndarray]:
     """D − D_ref (b, 3) at the samples ``at`` (the first R, every ``step``-th sample of the
-    interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights."""
+    interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights;
+    ``x`` (3, N) :func:`local_positions`."""
     n = t.shape[0]
     spec = tuple(int(v) for v in spec)
     big = span([spec, reference_spec(spec)])
@@ -275,18 +307,15 @@ def _bias_differences(t: np.ndarray, xyz: np.ndarray, spec: Spec, at: np.ndarray
         unit_wd, unit_g2 = _unit_bias_filters(spec)
         wd = unit_wd * dt ** -spec[2]
         b_in = at.size - 2 * big
-        xc = np.zeros((3, max(n, (b_in - 1) * step + width + _FILTER_OUT * step)))
-        np.subtract(xyz.T, xyz[0][:, None], out=xc[:, :n])  # local origin against rounding
         diff = np.empty((at.size, 3))
-        diff[:big] = wd[:big] @ xc[:, :width].T
-        diff[at.size - big:] = wd[big + 1:] @ xc[:, n - width:n].T
-        diff[big:at.size - big] = _strided_filter(xc, wd[big], step, b_in)
+        diff[:big] = wd[:big] @ x[:, :width].T
+        diff[at.size - big:] = wd[big + 1:] @ x[:, n - width:].T
+        diff[big:at.size - big] = _strided_filter(x, wd[big], step, b_in)
         gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
         return diff, gain2 * dt ** (-2 * spec[2])
-    x = np.asarray(xyz, dtype=np.float64) - xyz[0]
     start, w = column_weights(t, [spec, reference_spec(spec)], at)
     wd = w[:, 0] - w[:, 1]  # (b, L)
-    diff = np.einsum("bl,blc->bc", wd, x[start[:, None] + np.arange(wd.shape[1])[None, :]])
+    diff = np.einsum("bl,blc->bc", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
     return diff, np.sum(wd**2, axis=1)
 
 
@@ -295,19 +324,29 @@ _FILTER_OUT = 16
 
 
 def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, count: int) -> np.ndarray:
-    """(count, C): Σ_l w[l]·x[c, k·step + l] for k < count, as one dense matrix product: rows of
-    x starting every :data:`_FILTER_OUT` × step samples (a strided view) times the matrix of the
-    taps shifted by 0, step, 2·step, ... ``x`` (C, ≥ (count − 1)·step + L + _FILTER_OUT·step) with
-    C components, ``w`` (L,) taps."""
+    """(count, C): Σ_l w[l]·x[c, k·step + l] for k < count, as dense matrix products: rows of x
+    starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times the matrix
+    of the taps shifted by 0, step, 2·step, ...; the last rows, which would reach past the end
+    of x, from a zero-padded copy of its tail. ``x`` (C, ≥ (count − 1)·step + L), C contiguous
+    coordinate rows; ``w`` (L,) taps."""
     b = _FILTER_OUT
+    hop = b * step
     nb = -(-count // b)
     row = (b - 1) * step + w.size
     taps = np.zeros((row, b))
     for r in range(b):
         taps[r * step:r * step + w.size, r] = w
-    rows = as_strided(x, (x.shape[0], nb, row), (x.strides[0], b * step * x.itemsize, x.itemsize),
-                      writeable=False)
-    return (rows @ taps).reshape(x.shape[0], nb * b)[:, :count].T
+    full = min(nb, max(0, (x.shape[1] - row) // hop + 1))  # rows inside x
+    tail = np.zeros((x.shape[0], (nb - full - 1) * hop + row if nb > full else 0))
+    if nb > full:  # the rest of x is shorter than one row
+        tail[:, :x.shape[1] - full * hop] = x[:, full * hop:]
+    out = np.empty((x.shape[0], nb * b))
+    for src, first, cnt in ((x, 0, full), (tail, full, nb - full)):
+        if cnt:
+            rows = as_strided(src, (src.shape[0], cnt, row), (src.strides[0], hop * src.itemsize,
+                                                               src.itemsize), writeable=False)
+            out[:, first * b:(first + cnt) * b] = (rows @ taps).reshape(src.shape[0], cnt * b)
+    return out[:, :count].T
 
 
 def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:

@@ -287,9 +287,20 @@ def test_uniform_bias_differences_match_the_weights(n: int, spec: tuple, step: i
     x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
     big = span([spec, reference_spec(spec)])
     at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
-    diff, gain2 = _bias_differences(t, x, spec, at, step)
+    from trajsig.signature.estimation.uncertainty import local_positions
+    diff, gain2 = _bias_differences(t, local_positions(x), spec, at, step)
     start, w = column_weights(t, [spec, reference_spec(spec)], at)
     wd = w[:, 0] - w[:, 1]
     want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
     np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
     np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
+
+
+@pytest.mark.parametrize(("n", "big", "step"), [(50, 7, 3), (400, 20, 7), (41, 20, 4), (100, 12, 1)])
+def test_grid_interpolation_is_np_interp(n: int, big: int, step: int) -> None:
+    """The bias term's interpolation from its evaluation samples gives np.interp's bits."""
+    from trajsig.signature.estimation.uncertainty import _interpolate_grid
+
+    at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
+    vals = np.random.default_rng(n).uniform(0.0, 1e-3, at.size)
+    np.testing.assert_array_equal(_interpolate_grid(vals, n, big, step), np.interp(np.arange(n), at, vals))
