@@ -13,7 +13,9 @@ Measures, on a noisy helix, the default ``describe()`` (automatic window choice)
   - peak traced memory per sample (tracemalloc) at 10⁵ samples;
   - non-uniform timestamps (±20 % jitter), window 9, 2·10⁵ samples (the bench_polyfit case);
   - the cost of the standard errors (issue 13: at most +20 %): the same calls with
-    ``describe.STANDARD_ERRORS = False``, at 200 and 10⁵ samples;
+    ``describe.STANDARD_ERRORS = False``, alternating with and without (median CPU of each), on
+    the scaled helix at N = 200, 2000, 2·10⁴, 10⁵, 10⁶ (default automatic window), and on
+    jittered timestamps (the automatic window at 2000; window 9 at 2·10⁴);
 and checks the values: κ, τ against the analytic helix (median relative error) at every N.
 Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
 """
@@ -165,6 +167,40 @@ def _invariants_py_anchor(traj: Trajectory) -> str:
     return f"{time.perf_counter() - t0:.2f} s (this run)"
 
 
+SE_CASES = (
+    # (label, N, jitter, describe keywords, rounds): uniform times with the automatic window at
+    # every N, then non-uniform times
+    ("uniform", 200, 0.0, {}, 40), ("uniform", 2000, 0.0, {}, 15), ("uniform", 20_000, 0.0, {}, 7),
+    ("uniform", 100_000, 0.0, {}, 5), ("uniform", 1_000_000, 0.0, {}, 3),
+    ("±20 % jitter", 2000, 0.2, {}, 3),
+    ("±20 % jitter, window 9", 20_000, 0.2, {"window": 9, "degree": 6}, 3),
+)
+"""The standard-error cost cases of :func:`_se_cost_rows`."""
+
+
+def _se_cost_rows() -> list[str]:
+    """Table rows: median CPU of describe() with and without the standard errors, the calls
+    alternating (so that a change of machine load hits both alike), and the share added."""
+    rows = []
+    for label, n, jitter, kw, rounds in SE_CASES:
+        tr, _ = _scaled_helix(n, jitter=jitter)
+        describe(tr, **kw)  # warm-up: cached window tables and weights
+        cpu: dict[bool, list[float]] = {True: [], False: []}
+        try:
+            for _ in range(rounds):
+                for se in (True, False):
+                    describe_module.STANDARD_ERRORS = se
+                    c0 = time.process_time()
+                    describe(tr, **kw)
+                    cpu[se].append(time.process_time() - c0)
+        finally:
+            describe_module.STANDARD_ERRORS = True
+        with_se, without = statistics.median(cpu[True]), statistics.median(cpu[False])
+        rows.append(f"| {label} | {n} | {with_se * 1e3:.2f} | {without * 1e3:.2f} | "
+                    f"{100 * (with_se / without - 1):+.0f} % | {rounds} |")
+    return rows
+
+
 def main() -> None:
     rows, out = [], []
     traj, c = _helix(200)
@@ -202,17 +238,7 @@ def main() -> None:
     ek_nu, et_nu = _errors(sig_nu, cnn)
     tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
     ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
-    se_rows = []
-    for n, budget in ((200, 5.0), (100_000, 0.0)):
-        tr, _ = _helix(n) if n == 200 else _scaled_helix(n)
-        with_se = _time_calls(lambda tr=tr: describe(tr), budget=budget)[1]
-        describe_module.STANDARD_ERRORS = False
-        try:
-            without = _time_calls(lambda tr=tr: describe(tr), budget=budget)[1]
-        finally:
-            describe_module.STANDARD_ERRORS = True
-        se_rows.append(f"| {n} | {with_se * 1e3:.2f} | {without * 1e3:.2f} | "
-                       f"{100 * (with_se / without - 1):+.0f} % |")
+    se_rows = _se_cost_rows()
     ratio = max(per.values()) / min(per.values())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
@@ -238,8 +264,11 @@ def main() -> None:
         f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1); κ err {ek_nu:.2e}, "
         f"τ err {et_nu:.2e}, against {ek_u:.2e}, {et_u:.2e} with the same window on uniform times "
         "(a 9-sample window is far too short for this noise level: the errors are the window's).", "",
-        "Standard errors (issue 13: they may add at most 20 % to describe time), median CPU:", "",
-        "| N | with SE (ms CPU) | without (ms CPU) | added |", "| ---: | ---: | ---: | ---: |",
+        "Standard errors (issue 13: they may add at most 20 % to describe time): median CPU of "
+        "describe() with and without them (``STANDARD_ERRORS``), the calls alternating; scaled "
+        f"helix, default window unless stated. Load average at the end: {os.getloadavg()[0]:.1f}.", "",
+        "| times | N | with SE (ms CPU) | without (ms CPU) | added | calls each |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
         *se_rows, "",
     ]
     path = Path(__file__).parent / "results" / "describe_speed.md"
