@@ -68,25 +68,34 @@ ACCURACY_CURVES = {
 
 def accuracy(seeds: int = 20) -> list[tuple]:
     """Median (over seeds) of the per-curve median |error| / max(|κ|, |τ|) (κ_s, τ_s: / max²),
-    noise 5e-4 × extent, n = 150, default describe; and the median σ̂/σ."""
+    noise 5e-4 × extent, n = 150, default describe; the median σ̂/σ; the τ and κ medians over
+    the interior / ``edge`` samples; and the share of τ samples with |error| ≤ 2 ``tau_se``
+    (pooled over the seeds) in the interior / at the edge samples."""
     rows = []
     for name, make in ACCURACY_CURVES.items():
         c = make(n=150)
         sigma = 5e-4 * extent(c.xyz)
         scale = max(np.abs(c.kappa).max(), np.abs(c.tau).max())
-        errs, ratio = [], []
+        errs, ratio, within = [], [], {False: [], True: []}
         for seed in range(seeds):
             x = c.xyz + np.random.default_rng(1000 + seed).normal(0.0, sigma, c.xyz.shape)
             sig = describe(Trajectory(c.t, x))
             med = [float(np.nanmedian(np.abs(getattr(sig, ch) - getattr(c, ch)))) for ch in
                    ("kappa", "tau", "kappa_s", "tau_s")]
             e_tau = np.abs(sig.tau - c.tau) / scale
+            e_kappa = np.abs(sig.kappa - c.kappa) / scale
             edge = sig.flags["edge"]
             errs.append([med[0] / scale, med[1] / scale, med[2] / scale**2, med[3] / scale**2,
-                         float(np.nanmedian(e_tau[~edge])), float(np.nanmedian(e_tau[edge]))])
+                         float(np.nanmedian(e_tau[~edge])), float(np.nanmedian(e_tau[edge])),
+                         float(np.nanmedian(e_kappa[edge]))])
             ratio.append(noise_sigma(x, t=c.t) / sigma)
+            ok = np.isfinite(e_tau) & np.isfinite(sig.tau_se)
+            for side in within:
+                sel = ok & (edge == side)
+                within[side].append(e_tau[sel] * scale <= 2.0 * sig.tau_se[sel])
         e = np.median(errs, axis=0)
-        rows.append((name, *e[:4], float(np.median(ratio)), *e[4:]))
+        share = [float(np.mean(np.concatenate(within[side]))) for side in (False, True)]
+        rows.append((name, *e[:4], float(np.median(ratio)), *e[4:], *share))
         print(f"{name:24s} κ {e[0]:.2e} τ {e[1]:.2e} κ_s {e[2]:.2e} τ_s {e[3]:.2e} "
               f"σ̂/σ {np.median(ratio):.3f}", flush=True)
     return rows
@@ -134,13 +143,16 @@ def _accuracy_lines(acc: list[tuple]) -> list[str]:
         "(κ_s, τ_s: relative to its square). Targets (issue 2): κ ≤ 1.5e-2, τ ≤ 3e-2. Every τ "
         "that is defined is counted (``max_rel_se = inf``, the default). τ interior / edge: the "
         "same median over the samples not flagged / flagged ``edge`` (the first and last "
-        "max(m_j) samples).",
+        "max(m_j) samples); κ edge likewise. τ 2-se share: the fraction of τ samples (pooled "
+        "over the seeds) with |error| ≤ 2 ``tau_se``, interior / edge (issue 13's calibration "
+        "target is 0.85–0.99).",
         "",
-        "| curve | κ | τ | κ_s | τ_s | σ̂/σ (median) | κ, τ targets | τ interior | τ edge |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
+        "| curve | κ | τ | κ_s | τ_s | σ̂/σ (median) | κ, τ targets | τ interior | τ edge | κ edge "
+        "| τ 2-se share interior / edge |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |",
         *[f"| {r[0]} | {r[1]:.2e} | {r[2]:.2e} | {r[3]:.2e} | {r[4]:.2e} | {r[5]:.3f} | "
           f"{'met' if r[1] <= 1.5e-2 else 'MISSED'}, {'met' if r[2] <= 3e-2 else 'MISSED'} | "
-          f"{r[6]:.2e} | {r[7]:.2e} |" for r in acc],
+          f"{r[6]:.2e} | {r[7]:.2e} | {r[8]:.2e} | {r[9]:.3f} / {r[10]:.3f} |" for r in acc],
         "",
     ]
 
