@@ -121,6 +121,31 @@ def test_split_edge_rule_improves_noisy_edge_torsion(name: str, monkeypatch: pyt
     assert med["split"] <= 0.8 * med["amplification"]
 
 
+def test_edge_torsion_standard_errors_cover_the_edge_errors() -> None:
+    """Issue 13 at the edges: where τ is worst (the samples flagged ``edge``: shifted windows and
+    slow starts, errors up to 8 × max|τ|) its standard error says so. Pooled over four curves ×
+    3 draws (noise 5e-4 × extent, n = 150): 2-se share measured 0.853, median se / median error
+    per draw 1.62 (0.97 on these draws and share 0.811 with the bias term switched off,
+    ``describe.BIAS_FACTOR = 0``). Over 20 seeds (bench/results/polyfit.md) the edge share is
+    0.85–0.93 on these curves but 0.73 on Viviani and 0.81 on brief."""
+    hits, ratios = [], []
+    for name in ("helix", "conical_helix", "linear_kappa", "made_up"):
+        c = CURVES[name](n=150)
+        rng = np.random.default_rng(7)
+        sigma = 5e-4 * extent(c.xyz)
+        for _ in range(3):
+            sig = describe(Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape)))
+            e = sig.flags["edge"]
+            err, se = np.abs(sig.tau - c.tau)[e], sig.tau_se[e]
+            ok = np.isfinite(err)
+            assert ok.mean() >= 0.9  # τ kept at the edges, with its error bar
+            hits.append(err[ok] <= 2 * se[ok])
+            ratios.append(np.median(se[ok]) / np.median(err[ok]))
+    share = float(np.mean(np.concatenate(hits)))
+    assert 0.82 <= share <= 0.99
+    assert np.median(ratios) <= 3.0
+
+
 def test_polyfit_nonuniform_timestamps() -> None:
     """A helix sampled at jittered times (±30 % of Δt): the batched non-uniform path."""
     a, b, w = 2.0, 0.5, 1.3
