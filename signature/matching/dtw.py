@@ -42,6 +42,8 @@ the vertical (i−1) step, then the horizontal one.
 
 from __future__ import annotations
 
+import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -113,7 +115,7 @@ def as_sequence(x: np.ndarray, name: str) -> np.ndarray:
         raise InputError(f"{name}: expected a (N, C) array, got shape {arr.shape}")
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise InputError(f"{name}: empty sequence (shape {arr.shape})")
-    if np.isfinite(arr).all():  # the common case: one pass, nothing else to check
+    if math.isfinite(arr.sum()):  # the common case: one reduction (NaN or ±inf make it non-finite)
         return np.ascontiguousarray(arr)
     if np.isinf(arr).any():
         raise InputError(f"{name}: contains infinite values")
@@ -130,9 +132,26 @@ def band(p_n: int, q_n: int, window: int | None) -> tuple[np.ndarray, np.ndarray
     is the full matrix. A row narrower than one sample keeps its nearest cell, and rows are
     widened where needed so that consecutive rows connect.
     """
+    lo, hi, _, _ = _band_layout(p_n, q_n, _checked_window(window))
+    return lo.copy(), hi.copy()
+
+
+def _checked_window(window: int | None) -> int | None:
+    """``window`` as an int (None: no band), or InputError."""
     if window is not None and (int(window) != window or window < 0):
         raise InputError(f"window must be a non-negative integer number of samples, got {window!r}")
-    return dtw_wavefront.band_limits(p_n, q_n, -1.0 if window is None else float(window))
+    return None if window is None else int(window)
+
+
+@functools.lru_cache(maxsize=256)
+def _band_layout(p_n: int, q_n: int, window: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(lo, hi, offs, cells) of the band, kept per (P, Q, window) (internal: never modified):
+    row limits, each row's offset in a one-byte-per-cell array of step codes, and the cell count."""
+    lo, hi = dtw_wavefront.band_limits(p_n, q_n, -1.0 if window is None else float(window))
+    widths = hi - lo + 1
+    offs = np.zeros(p_n, np.int64)
+    np.cumsum(widths[:-1], out=offs[1:])
+    return lo, hi, offs, int(widths.sum())
 
 
 def step_metric_codes(step: str, metric: str) -> tuple[bool, int]:
@@ -159,13 +178,19 @@ def channel_weights(weights: np.ndarray | None, c_n: int) -> np.ndarray:
         Wrong count, negative, non-finite or all-zero weights.
     """
     if weights is None:
-        return np.ones(c_n)
+        return _unit_weights(c_n)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape[0] != c_n:
         raise InputError(f"weights: expected {c_n} values, got {w.shape[0]}")
     if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
         raise InputError("weights must be finite, non-negative and not all zero")
     return np.ascontiguousarray(w)
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_weights(c_n: int) -> np.ndarray:
+    """(C,) ones, kept per C (internal: never modified)."""
+    return np.ones(c_n)
 
 
 def _prepare(a, b, step, metric, window, open_begin, open_end, weights):
@@ -176,8 +201,8 @@ def _prepare(a, b, step, metric, window, open_begin, open_end, weights):
     sym2, mcode = step_metric_codes(step, metric)
     if window is not None and (open_begin or open_end):
         raise InputError("a window cannot be combined with open_begin/open_end (subsequence mode)")
-    lo, hi = band(a.shape[0], b.shape[0], window)
-    return a, b, sym2, mcode, lo, hi, channel_weights(weights, a.shape[1])
+    layout = _band_layout(a.shape[0], b.shape[0], _checked_window(window))
+    return a, b, sym2, mcode, layout, channel_weights(weights, a.shape[1])
 
 
 _DUMMY_I8 = np.zeros(1, np.int8)
@@ -186,37 +211,27 @@ _NO_TAIL = np.zeros(1)
 _KERNELS = (dtw_kernel, backtrack)
 
 
-def _recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track):
+def _recursion(a, b, w, mcode, sym2, layout, open_begin, open_end, cutoff, store, track):
     """(u, j_end, j_start, path_length, path or None) from the wavefront or the compiled kernel
     (:mod:`~trajsig.signature.matching.dtw_engine`); the path only when ``store``."""
-    p_n = a.shape[0]
-    widths = hi - lo + 1
-    cells = int(widths.sum())
-    q_n = b.shape[0]
+    p_n, q_n = a.shape[0], b.shape[0]
+    lo, hi, offs, cells = layout
     if dtw_engine.use_compiled(_KERNELS, dtw_engine.predicted_seconds(cells, p_n + q_n),
                                (p_n + q_n) * p_n):
-        return _compiled_recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff,
-                                   store, track, widths, cells)
+        if not store:
+            u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin,
+                                                   open_end, cutoff, False, _DUMMY_I8, _DUMMY_I64,
+                                                   track, _NO_TAIL)
+            return u, j_end, j_start, length, None
+        dirs = np.empty(cells, np.int8)
+        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin, open_end,
+                                               cutoff, True, dirs, offs, track, _NO_TAIL)
+        path = backtrack(dirs, offs, lo, p_n, j_end) if u < np.inf else None
+        return u, j_end, j_start, length, path
     t0 = time.perf_counter()
     u, j_end, j_start, length, path = dtw_wavefront.recursion(
         a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track)
     dtw_engine.charge(time.perf_counter() - t0)
-    return u, j_end, j_start, length, path
-
-
-def _compiled_recursion(a, b, w, mcode, sym2, lo, hi, open_begin, open_end, cutoff, store, track,
-                        widths, cells):
-    """:func:`_recursion` on the compiled kernels (step codes at ``offs[i] + j − lo[i]``)."""
-    if not store:
-        u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin, open_end,
-                                               cutoff, False, _DUMMY_I8, _DUMMY_I64, track, _NO_TAIL)
-        return u, j_end, j_start, length, None
-    offs = np.zeros(a.shape[0], np.int64)
-    np.cumsum(widths[:-1], out=offs[1:])
-    dirs = np.empty(cells, np.int8)
-    u, j_end, j_start, length = dtw_kernel(a, b, w, mcode, sym2, lo, hi, open_begin, open_end,
-                                           cutoff, True, dirs, offs, track, _NO_TAIL)
-    path = backtrack(dirs, offs, lo, a.shape[0], int(j_end)) if u < np.inf else None
     return u, j_end, j_start, length, path
 
 
@@ -229,9 +244,9 @@ def dtw_distance(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", wind
     cannot stay below it (used by nearest-neighbour search). Also ``inf`` (no error) when no
     finite-cost alignment exists.
     """
-    a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
+    a, b, sym2, mcode, layout, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     track = bool(open_begin and open_end)
-    u = _recursion(a, b, w, mcode, sym2, lo, hi, bool(open_begin), bool(open_end), float(cutoff),
+    u = _recursion(a, b, w, mcode, sym2, layout, bool(open_begin), bool(open_end), float(cutoff),
                    False, track)[0]
     return float(u)
 
@@ -255,16 +270,16 @@ def dtw(a: np.ndarray, b: np.ndarray, *, step: str = "symmetric2", window: int |
         InputError: bad shapes, infinite values, a sample with no finite channel, bad options,
             or no finite-cost alignment.
     """
-    a, b, sym2, mcode, lo, hi, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
+    a, b, sym2, mcode, layout, w = _prepare(a, b, step, metric, window, open_begin, open_end, weights)
     p_n, q_n = a.shape[0], b.shape[0]
     # The path (and from it the path length and start) comes from step codes stored by the
     # value kernel, one byte per band cell; only with both ends open does the kernel track the
     # start and length per cell instead, because the end is chosen by the matched span.
     track = bool(open_begin and open_end)
     store = return_path or not track
-    u, j_end, j_start, length, path = _recursion(a, b, w, mcode, sym2, lo, hi, bool(open_begin),
+    u, j_end, j_start, length, path = _recursion(a, b, w, mcode, sym2, layout, bool(open_begin),
                                                  bool(open_end), np.inf, store, track)
-    if not np.isfinite(u):
+    if not math.isfinite(u):
         raise InputError("no finite-cost DTW alignment (samples share no finite channel)")
     if store:
         length = path.shape[0]
