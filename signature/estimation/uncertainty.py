@@ -267,8 +267,9 @@ def _interpolate_grid(vals: np.ndarray, n: int, big: int, step: int) -> np.ndarr
     out[:big], out[n - big:] = vals[:big], vals[big + k:]
     inner = (k - 1) * step
     slope = (grid[1:] - grid[:-1]) / float(step)
-    out[big:big + inner] = (slope[:, None] * np.arange(step, dtype=np.float64)[None, :]
-                            + grid[:-1, None]).ravel()
+    dest = out[big:big + inner].reshape(k - 1, step)  # a view: written in place
+    np.multiply(slope[:, None], np.arange(step, dtype=np.float64)[None, :], out=dest)
+    dest += grid[:-1, None]
     last = big + inner  # the last grid sample; then up to the first of the last ``big``
     gap = n - big - last
     slope_end = (vals[big + k] - grid[-1]) / float(gap)
