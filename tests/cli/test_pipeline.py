@@ -262,6 +262,9 @@ def test_run_report_figures(run_out: dict, scene: dict) -> None:
     assert rep["outputs"]["recording"] == "run.rrd"
     # the rig file names no unit: lengths are reported in "rig units", never labelled mm/m
     assert rep["signature"]["units"] == "rig units"
+    from trajsig.signature.signature_io import load_signature
+
+    assert load_signature(run_out["out"] / rep["outputs"]["signature"]).units == "rig units"
     rel = rep["signature"]["median_relative_se"]  # per channel, from the signature's standard errors
     assert set(rel) == {"kappa", "kappa_s", "tau", "tau_s", "speed"}
     assert 0 < rel["speed"] < rel["kappa"] < 1

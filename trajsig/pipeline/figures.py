@@ -49,11 +49,11 @@ def rig_figures(rig: StereoRig) -> JsonDict:
 RIG_UNITS = "rig units"
 
 
-def signature_figures(sig: Signature, smoothed: Trajectory, units: str | None = None) -> JsonDict:
-    """Sample counts and channel ranges of the signature; ``units`` overrides the signature's own
-    length unit (a tracked trajectory is in :data:`RIG_UNITS`)."""
+def signature_figures(sig: Signature, smoothed: Trajectory) -> JsonDict:
+    """Sample counts, length unit and channel ranges of the signature (a tracked trajectory's
+    signature is in :data:`RIG_UNITS`, given by the pipeline)."""
     d: JsonDict = {"estimator": sig.estimator, "params": dict(sig.params), "samples": len(sig),
-                   "lost_start": sig.lost_start, "lost_end": sig.lost_end, "units": units or sig.units,
+                   "lost_start": sig.lost_start, "lost_end": sig.lost_end, "units": sig.units,
                    "arc_length": smoothed.arc_length(), "has_speed": sig.speed is not None}
     for ch in ("kappa", "tau"):
         v = np.asarray(getattr(sig, ch))

@@ -13,7 +13,7 @@ from pathlib import Path
 from trajsig import __version__
 from trajsig.calibration.rig import StereoRig
 from trajsig.pipeline.config import PipelineConfig, Processed, Tracked, TrackOptions
-from trajsig.pipeline.figures import RIG_UNITS, rig_figures, signature_figures, tracking_figures
+from trajsig.pipeline.figures import rig_figures, signature_figures, tracking_figures
 from trajsig.pipeline.json_types import Json, JsonDict
 from trajsig.signature.smoothing import step_options
 
@@ -137,8 +137,7 @@ def build_report(record: RunRecord, config: PipelineConfig) -> JsonDict:
 
         sd = size_depth(record.tracked.trajectory, record.rig, config.track.ball_diameter)
         report["tracking"]["size_depth"] = size_depth_summary(sd)  # type: ignore[index]
-    report["signature"] = signature_figures(record.processed.signature, record.processed.smoothed,
-                                            units=RIG_UNITS)
+    report["signature"] = signature_figures(record.processed.signature, record.processed.smoothed)
     report["reproduction"] = reproduction_section(record.processed, config)
     report.update(record.extra)
     report["timings_s"] = dict(record.timings)

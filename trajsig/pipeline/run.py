@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from trajsig.calibration.rig import StereoRig
 from trajsig.pipeline.config import PipelineConfig, PipelineResult, Processed, Tracked
+from trajsig.pipeline.figures import RIG_UNITS
 from trajsig.pipeline.json_types import JsonDict
 from trajsig.pipeline.outputs import json_safe, staged_output_dir, write_outputs, write_report
 from trajsig.pipeline.recording import log_results
@@ -103,7 +104,7 @@ def run_into(out: Path, inputs: RunInputs, config: PipelineConfig, *, rrd: Path 
     try:
         tracked = _track(source, inputs, config, logger, progress, say)
         traj = tracked.trajectory
-        processed = process_trajectory(traj, config, progress=say)
+        processed = process_trajectory(traj, config, progress=say, units=RIG_UNITS)
         files = write_outputs(out, traj, processed, config)
         timings = {"track": tracked.seconds, **processed.timings}
         extra = extra_report(tracked, processed) if extra_report is not None else {}

@@ -3,6 +3,7 @@ frozen inputs; :func:`process_trajectory` chains them."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Mapping
 
@@ -100,14 +101,17 @@ def compare_variants(smoothed: Trajectory, sig: Signature, reps: Mapping[str, Re
 
 
 def process_trajectory(traj: Trajectory, config: PipelineConfig,
-                       progress: Callable[[str], None] | None = None) -> Processed:
-    """smooth → describe → reproduce → compare on an already tracked trajectory."""
+                       progress: Callable[[str], None] | None = None, units: str | None = None) -> Processed:
+    """smooth → describe → reproduce → compare on an already tracked trajectory; ``units`` is the
+    trajectory's length unit, carried by the signature (None: the signature's default)."""
     timer = _Timer(progress or (lambda _msg: None))
     smoothing = " + ".join(str(s.method) for s in config.describe.smooth) or "none"
     timer.start("smooth", f"smoothing ({smoothing})")
     smoothed = smooth_stage(traj, config.describe)
     timer.start("describe", f"describing ({config.describe.estimator})")
     sig = describe_stage(smoothed, config.describe)
+    if units is not None:
+        sig = dataclasses.replace(sig, units=units)
     timer.start("reproduce", f"reproducing {len(config.variants)} variant(s)")
     reps = reproduce_stage(sig, config.variants)
     timer.start("compare", "comparing")
