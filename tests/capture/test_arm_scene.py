@@ -101,8 +101,8 @@ def test_stereo_coverage_target() -> None:
 def test_foreground_segmentation_on_the_skin_toned_forearm_scene() -> None:
     """The skin-toned room (wall and desk of skin hue), forearm to the border: the colour tracker
     tracks none of it (tests/capture/test_arm_scene.py, bench/results/tracking_arm.md); the
-    foreground tracker measured 12 of 22 visible frames (55 %), median 3.2 mm against the 3-D palm
-    centre. Bounds with a margin; the 98 % target is not met (docs/capture.md)."""
+    foreground tracker measured 15 of 33 visible frames (45 %), median 2.8 mm against the 3-D palm
+    centre (17 Dec 2026). Bounds with a margin; the 98 % target is not met (docs/capture.md)."""
     sc = _scene(room=True)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig,
                                StereoTrackingConfig(segmentation="foreground")).run().trajectory
