@@ -5,9 +5,11 @@ the foreground-first palm tracker, :mod:`capture.fg_session`) run side by side, 
 thread, over one reading of the streams (:mod:`capture.frame_feed`), on a prefix: the first
 :data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream goes on. The
 one with more ``TRACKED`` pairs wins (a tie: the lower median epipolar error of its tracked pairs;
-still tied, colour). The loser is stopped and the winner's session simply goes on with the rest of
-the stream: no pair is tracked twice and the streams are read once. The pairs a debug video or Rerun
-log should have seen during the trial are handed to it after the choice (the trial keeps them).
+still tied, colour); the trial ends early once one of them has tracked more pairs than the other
+could reach by the end of the prefix (:func:`settled`: the same choice, sooner). The loser is
+stopped and the winner's session simply goes on with the rest of the stream: no pair is tracked
+twice and the streams are read once. The pairs a debug video or Rerun log should have seen during
+the trial are handed to it after the choice (the trial keeps them).
 
 The choice and its reason are in :attr:`capture.stereo_tracking.TrackingResult.segmentation`.
 """
@@ -33,6 +35,8 @@ if TYPE_CHECKING:
 PREFIX_PAIRS = 90
 #: The trackers tried, in tie-break order after the epipolar error.
 CANDIDATES = ("colour", "foreground")
+#: Pairs between two looks at the trials' counts (whether one has already won, :func:`settled`).
+CHECK_EVERY = 10
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,14 @@ class SegmentationChoice:
 def _rank(f: TrialFigures) -> tuple[float, float, int]:
     return (-f.tracked, f.median_epipolar_px if np.isfinite(f.median_epipolar_px) else np.inf,
             CANDIDATES.index(f.segmentation))
+
+
+def settled(tracked: tuple[int, int], recorded: tuple[int, int], target: int) -> bool:
+    """Whether one trial has already won the prefix of ``target`` pairs: it has tracked more pairs
+    than the other could reach even if that one tracked every pair it has not recorded yet (the
+    choice at ``target`` would be the same, so the trial can stop here)."""
+    (ta, tb), (ra, rb) = tracked, recorded
+    return ta > tb + target - rb or tb > ta + target - ra
 
 
 def _reason(best: TrialFigures, other: TrialFigures) -> str:
@@ -89,6 +101,10 @@ class _Trial:
     def failed_early(self) -> bool:
         """The session ended with an error before recording a pair (sizes, no frames)."""
         return self.run.feed.done and self.run.error is not None and not len(self.session.records)
+
+    def tracked(self) -> int:
+        """``TRACKED`` pairs recorded so far."""
+        return int(np.sum(self.session.records.column("status") == TrackStatus.TRACKED))
 
     def figures(self) -> TrialFigures:
         """Figures of the pairs recorded so far (call while the session waits or after it ended)."""
@@ -160,12 +176,17 @@ def choose_and_track(source: StereoSource, rig: StereoRig, config: StereoTrackin
             early = next((t for t in trials if t.failed_early()), None)
             if early is not None:
                 raise early.run.error
-            if n == target:
+            if n == target or n % CHECK_EVERY == 0:
                 for t in trials:
                     t.run.feed.wait_idle()
-                if any(t.figures().tracked for t in trials):
+                counts = [t.tracked() for t in trials]
+                if settled((counts[0], counts[1]), (len(trials[0].session.records),
+                                                   len(trials[1].session.records)), target):
                     break
-                target *= 2
+                if n == target:
+                    if any(counts):
+                        break
+                    target *= 2
         if ended:
             for t in trials:
                 t.run.feed.end()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from capture_scenes import scene
 from test_arm_scene import _scene as arm_scene
-from trajsig.capture.segmentation_choice import choose_and_track
+from trajsig.capture.segmentation_choice import choose_and_track, settled
 from trajsig.capture.sources import scene_stereo_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 
@@ -61,6 +61,18 @@ def test_trial_prefix_grows_while_neither_tracker_tracks() -> None:
     assert res.n_frames == sc.config.n_frames
     alone = track_stereo(scene_stereo_source(sc), sc.rig, StereoTrackingConfig(segmentation=choice.chosen))
     np.testing.assert_array_equal(res.trajectory.xyz, alone.trajectory.xyz)
+
+
+@pytest.mark.parametrize(("tracked", "recorded", "target", "expected"), [
+    # (colour, foreground) tracked and recorded pairs so far, prefix
+    ((41, 0), (53, 50), 90, True),     # foreground could reach 40 < 41 with the 40 pairs left
+    ((41, 0), (53, 40), 90, False),    # 50 left: it still could pass
+    ((0, 30), (40, 45), 90, False),    # foreground 30, colour could reach 50
+    ((0, 51), (40, 60), 90, True),     # colour could reach 50 < 51
+    ((5, 5), (90, 90), 90, False),     # a tie is decided by the epipolar error, not here
+])
+def test_trial_settled_only_when_the_other_cannot_catch_up(tracked, recorded, target, expected) -> None:
+    assert settled(tracked, recorded, target) is expected
 
 
 def test_auto_watchers_see_every_pair_once_in_order() -> None:
