@@ -60,7 +60,7 @@ from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation import degenerate as dg
 from trajsig.signature.estimation.joint import LOST as JOINT_LOST
 from trajsig.signature.estimation.joint import joint_se, joint_signature
-from trajsig.signature.estimation.noise import choose_windows, extent, noise_sigma
+from trajsig.signature.estimation.noise import choose_windows, extent, finite_median, noise_sigma
 from trajsig.signature.estimation.options import MAX_REL_SE, Estimator
 from trajsig.signature.estimation.polyfit import (
     MAX_DERIV,
@@ -305,7 +305,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     del se_d
     fitted = np.array(d[:, 0])  # the fitted positions; the other fit columns are no longer needed
     del cols, d
-    dt = float(np.median(np.diff(t)))
+    dt = finite_median(np.diff(t))
     gains = np.array([np.linalg.norm(uniform_weights(m, pp, MAX_DERIV)[m][j]) / (m * dt) ** j
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
     speed = inv.speed

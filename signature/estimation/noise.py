@@ -17,6 +17,7 @@ from trajsig.signature.estimation.noise_level import (
     _difference_stencils,
     _mad_sigma,
     extent,
+    finite_median,
     median_spacing,
     noise_sigma,
 )
@@ -71,6 +72,7 @@ __all__ = [
     "_split_edges",
     "choose_windows",
     "extent",
+    "finite_median",
     "median_spacing",
     "noise_sigma",
 ]

@@ -40,6 +40,21 @@ MAX_NOISE_WINDOWS = 10_000
 """Noise estimates use at most this many (evenly spread) difference stencils."""
 
 
+def finite_median(a: np.ndarray) -> float:
+    """np.median of a 1-D array of finite values, by one partition (the same value: the middle
+    element, or the mean (a + b) / 2 of the two middle ones; without np.median's checks and
+    copies, which dominate for the short arrays of a gesture). NaN for an empty array."""
+    a = np.asarray(a, dtype=np.float64).ravel()
+    n = a.size
+    if n == 0:
+        return float("nan")
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    part = np.partition(a, (k - 1, k))
+    return float((part[k - 1] + part[k]) / 2.0)
+
+
 CHI2_3_MEDIAN = 2.3659738843753377
 """Median of the χ² distribution with 3 degrees of freedom (scipy.stats.chi2(3).median())."""
 
@@ -55,7 +70,7 @@ def _mad_sigma(e: np.ndarray) -> float:
     if e.shape[0] < 3:
         return float("nan")
     r2 = np.einsum("ij,ij->i", e, e)
-    return float(np.sqrt(np.median(r2) / CHI2_3_MEDIAN))
+    return float(np.sqrt(finite_median(r2) / CHI2_3_MEDIAN))
 
 
 def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.ndarray:
@@ -129,7 +144,7 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
 
 def median_spacing(t: np.ndarray, xyz: np.ndarray) -> tuple[float, float]:
     """(median Δt in s, median chord length between consecutive valid samples in L)."""
-    dt = float(np.median(np.diff(t)))
+    dt = finite_median(np.diff(t))
     ch = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
     ch = ch[np.isfinite(ch)]
-    return dt, float(np.median(ch)) if ch.size else float("nan")
+    return dt, finite_median(ch)

@@ -77,16 +77,9 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
 
 def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
     """(2m+1, c·d) samples of ``x`` (n, d) at offsets −m..m (rows) around each centre (columns,
-    centre-major): :func:`project` of any half-width ≤ m takes a contiguous block of rows."""
+    centre-major): the projection of any half-width ≤ m takes a contiguous block of rows."""
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (2m+1, c)
     return x[idx].reshape(2 * m + 1, -1)
-
-
-def project(win: np.ndarray, m: int, basis: WindowBasis) -> np.ndarray:
-    """(L+1, c·d) coefficients a_l of the half-width-m windows, from ``win`` = :func:`windows`
-    of a half-width M ≥ m."""
-    big = (win.shape[0] - 1) // 2
-    return basis.q.T @ win[big - m:big + m + 1]
 
 
 def first_best(values: np.ndarray) -> np.ndarray:

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.local_fit import fits_by_degree
-from trajsig.signature.estimation.noise_level import noise_sigma
-from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
+from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
+from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
 
 LONG_INPUT = 5000
@@ -79,7 +79,10 @@ def _reference(m: int, p: int) -> int:
 def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray]:
     """Data-independent parts of the interior MSE of every candidate, per sample spacing (multiply
     order j by Δt^(−2j)): ``nw`` ‖w‖², ``nd`` ‖w − w_ref‖², ``amp2`` the end-point amplification
-    ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,)."""
+    ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,); ``same``
+    (K,) where m_ref = m, ``terms`` the orthonormal-basis terms (m, l) their bias differences use
+    and ``term_col`` the column of each such candidate's (m, p + 1) among them
+    (:func:`_interior_sq`)."""
     k = len(cands)
     nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
     scale = np.arange(MAX_DERIV + 1)[:, None]
@@ -95,10 +98,20 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
         amp2[i] = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
     ms = np.array([m for m, _ in cands])
     ps = np.array([p for _, p in cands])
-    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps,
-           "mr": np.array([_reference(m, p) for m, p in cands])}
+    mrs = np.array([_reference(m, p) for m, p in cands])
+    same = ms == mrs
+    # the orthonormal coefficients l = p+1, p+2 of every candidate with m_ref = m, each (m, l)
+    # once, in order, so that (m, p + 2) is the column after (m, p + 1)
+    terms = tuple(sorted({(int(m), int(p) + k) for m, p in zip(ms[same], ps[same], strict=True)
+                          for k in (1, 2)}))
+    index = {term: k for k, term in enumerate(terms)}
+    term_col = np.array([index[(int(m), int(p) + 1)] for m, p in zip(ms[same], ps[same], strict=True)],
+                        dtype=np.int64)
+    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "same": same,
+           "term_col": term_col}
     for v in out.values():
         v.setflags(write=False)
+    out["terms"] = terms
     return out
 
 
@@ -110,44 +123,64 @@ def _centred_fit(win: np.ndarray, m: int, p: int, dt: float) -> np.ndarray:
     return (w @ win[big - m:big + m + 1]).reshape(MAX_DERIV + 1, -1, 3).transpose(1, 0, 2)
 
 
+@lru_cache(maxsize=64)
+def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> tuple[np.ndarray, np.ndarray]:
+    """The orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for one
+    projection of every window at once: ``qs`` (2·big+1, S) each q_l of half-width m in the rows
+    of its window, centred in the widest (zero elsewhere), and ``centre`` (J+1, S) its
+    derivatives at the window centre (divide order j by (m·Δt)^j). Cached; read-only."""
+    qs = np.zeros((2 * big + 1, len(terms)))
+    centre = np.zeros((MAX_DERIV + 1, len(terms)))
+    for col, (m, ell) in enumerate(terms):
+        basis = window_basis(m)
+        qs[big - m:big + m + 1, col] = basis.q[:, ell]
+        centre[:, col] = basis.centre[:, ell]
+    for v in (qs, centre):
+        v.setflags(write=False)
+    return qs, centre
+
+
 def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
                  bn: np.ndarray | None, win: np.ndarray, coefs: dict) -> np.ndarray:
     """(K, J+1) mean over the centres of |D(m,p) − D(m_ref,p+2)|² per candidate and order, the
     order-3 difference projected on the binormal ``bn`` (c, 3) when given (uniform Δt).
 
     With m_ref = m the difference is the two orthonormal-basis terms l = p+1, p+2, so its mean
-    square is g·S·g with S the mean Gram matrix of the coefficients over the centres (one
-    projection per half-width serves every degree); the few candidates with m_ref > m are
-    computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
-    projections by half-width (and the direct differences)."""
+    square is g·S·g with S the 2×2 mean Gram matrix of those two coefficients over the centres:
+    one matrix product projects the windows onto every half-width's basis at once
+    (:func:`_stacked_bases`), and each candidate reads its two coefficients' mean squares and
+    mean product; the few candidates with m_ref > m are computed directly. ``win``:
+    :func:`ortho.windows` of the centres; ``coefs`` caches the projections (and the direct
+    differences) for the second pass."""
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
-    nm = int(mrs.max()) + 1
-    gram = np.zeros((nm, MAX_DEGREE + 1, MAX_DEGREE + 1))
-    cen = np.zeros((nm, MAX_DERIV + 1, MAX_DEGREE + 1))
     c = centres.size
-    for m in np.unique(ms[ms == mrs]):
-        basis = window_basis(int(m))
-        if m not in coefs:
-            coefs[m] = project(win, int(m), basis).reshape(-1, c, 3)  # (L+1, c, 3)
-        a = coefs[m]
+    big = (win.shape[0] - 1) // 2
+    same = tables["same"]
+    qs, centre = _stacked_bases(tables["terms"], big)
+    if "all" not in coefs:
+        coefs["all"] = (qs.T @ win).reshape(qs.shape[1], c, 3)  # (S, c, 3)
+    a = coefs["all"]
+    if bn is not None:
+        a = a[:, :, 0] * bn[:, 0] + a[:, :, 1] * bn[:, 1] + a[:, :, 2] * bn[:, 2]
+    a = a.reshape(a.shape[0], -1)
+    mean_sq = np.einsum("sc,sc->s", a, a) / c
+    mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)
+    sq = np.empty((ms.size, MAX_DERIV + 1))
+    col = tables["term_col"]
+    g1, g2 = centre[:, col].T, centre[:, col + 1].T  # (K', J+1)
+    sq[same] = (g1 * g1 * mean_sq[col][:, None] + 2.0 * g1 * g2 * mean_cross[col][:, None]
+                + g2 * g2 * mean_sq[col + 1][:, None])
+    sq[same] /= (ms[same][:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
+    direct = np.flatnonzero(~same)  # reference on a wider window: directly
+    if direct.size:
+        if "direct" not in coefs:
+            coefs["direct"] = np.stack([  # (D, c, J+1, 3)
+                _centred_fit(win, int(ms[i]), int(ps[i]), dt)
+                - _centred_fit(win, int(mrs[i]), int(ps[i]) + 2, dt) for i in direct])
+        diff = coefs["direct"]
         if bn is not None:
-            a = np.einsum("lcd,cd->lc", a, bn)
-        a2 = a.reshape(basis.degree + 1, -1)
-        gram[m, :basis.degree + 1, :basis.degree + 1] = a2 @ a2.T / c
-        cen[m, :, :basis.degree + 1] = basis.centre
-    ls = ps[:, None] + np.array([1, 2])[None, :]  # (K, 2)
-    g = cen[ms[:, None, None], np.arange(MAX_DERIV + 1)[None, :, None], ls[:, None, :]]  # (K, J+1, 2)
-    s = gram[ms[:, None, None], ls[:, :, None], ls[:, None, :]]  # (K, 2, 2)
-    sq = np.einsum("kjl,klq,kjq->kj", g, s, g)
-    sq /= (ms[:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
-    for i in np.flatnonzero(ms != mrs):  # reference on a wider window: directly
-        m, p, mr = int(ms[i]), int(ps[i]), int(mrs[i])
-        if ("diff", i) not in coefs:
-            coefs[("diff", i)] = _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
-        diff = coefs[("diff", i)]
-        if bn is not None:
-            diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
-        sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
+            diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
+        sq[direct] = np.mean(np.sum(diff**2, axis=3), axis=1)
     return sq
 
 
@@ -374,7 +407,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if any(p < MAX_DERIV for p in degrees):
         raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
     sigma = float(sigma)
-    dt = float(np.median(np.diff(t)))
+    dt = finite_median(np.diff(t))
     cands = _candidates(n, tuple(degrees), max_half_width)
     centres = _centres(n, cands, max_centres)
     x = xyz - xyz[0]
@@ -408,6 +441,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     return WindowChoice(ms, ps, sigma, tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
 
 
+@lru_cache(maxsize=256)
 def _candidates(n: int, degrees: tuple[int, ...],
                 max_half_width: int | None) -> tuple[tuple[int, int], ...]:
     """The candidate (m, p) of :func:`choose_windows`, in the order ties are broken."""
@@ -423,13 +457,17 @@ def _candidates(n: int, degrees: tuple[int, ...],
     return tuple(cands)
 
 
+@lru_cache(maxsize=256)
 def _centres(n: int, cands: tuple[tuple[int, int], ...], max_centres: int) -> np.ndarray:
-    """Up to ``max_centres`` evenly spread samples where every candidate's reference window fits."""
+    """Up to ``max_centres`` evenly spread samples where every candidate's reference window fits
+    (cached; read-only)."""
     mref_max = max(_reference(m, p) for m, p in cands)
     lo, hi = mref_max, n - 1 - mref_max
     if hi < lo:  # short trajectory: centres where the candidate windows fit
         lo, hi = (n - 1) // 2, (n - 1) // 2
-    return np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(np.int64))
+    out = np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(np.int64))
+    out.setflags(write=False)
+    return out
 
 
 def _pick(idx: np.ndarray, cands: tuple[tuple[int, int], ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
