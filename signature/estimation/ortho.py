@@ -63,11 +63,11 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     """The :class:`WindowBasis` of half-width ``m`` (degree min(max_degree, 2m)), cached."""
     deg = min(max_degree, 2 * m)
     u = np.arange(-m, m + 1, dtype=np.float64) / m
-    q, r = np.linalg.qr(L.legvander(u, deg))
-    rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     vander = L.legvander(u, deg)  # (w, L+1)
+    q, r = np.linalg.qr(vander)
+    rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     der = legendre_derivatives(deg, MAX_DERIV)  # d^j P_i in Legendre coefficients
-    rows = np.einsum("wk,jki,il->wjl", vander, der, rinv)  # (w, J+1, L+1)
+    rows = np.ascontiguousarray(((vander @ der) @ rinv).transpose(1, 0, 2))  # (w, J+1, L+1)
     parity = (np.arange(MAX_DERIV + 1)[:, None] + np.arange(deg + 1)[None, :]) % 2 == 1
     rows[m][parity] = 0.0  # the centre derivative of an odd/even q_l of the other parity
     for a in (q, rows):

@@ -85,17 +85,23 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     (:func:`_interior_sq`)."""
     k = len(cands)
     nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
-    scale = np.arange(MAX_DERIV + 1)[:, None]
     for i, (m, p) in enumerate(cands):
+        # the degree-p filter of derivative j at offset e is Σ_{l≤p} d^j q_l(u_e) q_l (the
+        # window's orthonormal basis, ortho.window_basis), so its squared norm is Σ_{l≤p} (d^j q_l(u_e))²
+        basis = window_basis(m)
         mr = _reference(m, p)
-        full = uniform_weights(m, p, MAX_DERIV)
-        w = full[m] / float(m) ** scale
-        wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
-        wpad[:, mr - m:mr + m + 1] = w
-        wr = uniform_weights(mr, p + 2, MAX_DERIV)[mr] / float(mr) ** scale
-        nw[i] = np.sum(w**2, axis=1)
-        nd[i] = np.sum((wpad - wr) ** 2, axis=1)
-        amp2[i] = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
+        per_m = float(m) ** (-2.0 * np.arange(MAX_DERIV + 1))
+        centre2 = basis.centre[:, :p + 1] ** 2
+        nw[i] = np.sum(centre2, axis=1) * per_m
+        amp2[i] = np.sum(basis.rows[0, :, :p + 1] ** 2, axis=1) / np.sum(centre2, axis=1)
+        if mr == m:  # the difference from degree p + 2 on the same window: terms p+1, p+2
+            nd[i] = np.sum(basis.centre[:, p + 1:p + 3] ** 2, axis=1) * per_m
+        else:  # the reference on a wider window (a few small m): the two filters themselves
+            scale = float(m) ** np.arange(MAX_DERIV + 1)[:, None]
+            wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
+            wpad[:, mr - m:mr + m + 1] = uniform_weights(m, p, MAX_DERIV)[m] / scale
+            wr = uniform_weights(mr, p + 2, MAX_DERIV)[mr] / float(mr) ** np.arange(MAX_DERIV + 1)[:, None]
+            nd[i] = np.sum((wpad - wr) ** 2, axis=1)
     ms = np.array([m for m, _ in cands])
     ps = np.array([p for _, p in cands])
     mrs = np.array([_reference(m, p) for m, p in cands])

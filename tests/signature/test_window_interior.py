@@ -73,3 +73,24 @@ def test_fits_by_degree_rows_are_the_fits_of_each_degree() -> None:
 def test_finite_median_is_numpys(values: list[float]) -> None:
     a = np.array(values)
     assert finite_median(a) == np.median(a)
+
+
+def test_interior_tables_are_the_filters_norms() -> None:
+    """nw, nd, amp2 from the orthonormal bases equal the norms of the least-squares filters."""
+    from trajsig.signature.estimation.polyfit import uniform_weights
+
+    cands = W._candidates(120, (4, 5, 6, 7, 8), None)
+    tab = W._interior_tables(cands)
+    scale = np.arange(5)[:, None]
+    for i in (0, 3, 17, 60, len(cands) - 1):
+        m, p = cands[i]
+        mr = W._reference(m, p)
+        full = uniform_weights(m, p)
+        w = full[m] / float(m) ** scale
+        wpad = np.zeros((5, 2 * mr + 1))
+        wpad[:, mr - m:mr + m + 1] = w
+        wr = uniform_weights(mr, p + 2)[mr] / float(mr) ** scale
+        np.testing.assert_allclose(tab["nw"][i], np.sum(w**2, axis=1), rtol=1e-12)
+        np.testing.assert_allclose(tab["nd"][i], np.sum((wpad - wr) ** 2, axis=1), rtol=1e-10)
+        amp2 = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
+        np.testing.assert_allclose(tab["amp2"][i], amp2, rtol=1e-12)
