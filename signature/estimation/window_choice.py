@@ -48,21 +48,6 @@ class WindowChoice:
     ``edge_half_widths[2]``/``edge_degrees[2]``."""
 
 
-@lru_cache(maxsize=2048)
-def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
-    """(J+1, k, L) weights (per unit half-width, divide by (me·Δt)^j) of derivative j at the first
-    k samples as fit_columns computes them with edge fit (me, pe): rows of the shifted window
-    for i < me, the centred me-window beyond; L = max(2me+1, k+me)."""
-    w = uniform_weights(me, pe, MAX_DERIV).transpose(1, 0, 2)  # (J+1, offsets, taps)
-    out = np.zeros((MAX_DERIV + 1, k, max(2 * me + 1, k + me)))
-    r = min(k, me)
-    out[:, :r, :2 * me + 1] = w[:, :r]
-    for i in range(r, k):
-        out[:, i, i - me:i + me + 1] = w[:, me]
-    out.setflags(write=False)
-    return out
-
-
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
 each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
@@ -222,27 +207,42 @@ def _edge_bases(used: tuple[int, ...], kmax: int) -> tuple[np.ndarray, np.ndarra
     return qs, rows, first
 
 
+def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """(J+1, kmax) ‖w_e‖² and ‖w_e − w_r‖² (per sample spacing: order j times Δt^(−2j)) at the
+    first ``kmax`` samples, w_e the edge fit (me, pe) and w_r its reference (mr, pe + 2): the
+    shifted first window's rows for i < m, the centred window beyond, as fit_columns computes them.
+
+    In the orthonormal bases of the two windows (:func:`ortho.window_basis`) w = r·Qᵀ with r the
+    derivative row of the basis at the sample, so ‖w‖² = ‖r‖² and ⟨w_e, w_r⟩ = r_e·(Q_eᵀ Q_r)·r_r,
+    the Gram matrix taken at the offset of the edge window's first sample in the reference's
+    (0 up to i = me, then i − me, at most mr − me)."""
+    be, br = window_basis(me), window_basis(mr)
+    i = np.arange(kmax)
+    per_m = np.arange(MAX_DERIV + 1)[None, :, None]
+    re = be.rows[np.minimum(i, me), :, :pe + 1] / float(me) ** per_m  # (kmax, J+1, pe+1)
+    rr = br.rows[np.minimum(i, mr), :, :pe + 3] / float(mr) ** per_m
+    off = np.maximum(i - me, 0) - np.maximum(i - mr, 0)
+    offs, slot = np.unique(off, return_inverse=True)
+    qe = be.q[:, :pe + 1].T
+    gram = np.stack([qe @ br.q[o:o + 2 * me + 1, :pe + 3] for o in offs.tolist()])
+    cross = np.sum((re @ gram[slot]) * rr, axis=2)  # (kmax, J+1)
+    nw = np.sum(re**2, axis=2)
+    nd = np.maximum(nw + np.sum(rr**2, axis=2) - 2.0 * cross, 0.0)
+    return nw.T, nd.T
+
+
 @lru_cache(maxsize=64)
 def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.ndarray]:
     """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
-    (``nw``), (K, J+1, kmax); their values at the end sample (``end_nd``, ``end_nw``, (K, J+1));
-    the candidates' m_e, p_e and reference half-width m_r."""
+    (``nw``), (K, J+1, kmax) (:func:`_edge_norms`); their values at the end sample (``end_nd``,
+    ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
     k = len(cands)
     nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
-    scale = np.arange(MAX_DERIV + 1)[:, None, None]
-    mrs = []
-    for i, (me, pe) in enumerate(cands):
-        mr = max(me + EDGE_REF_EXTRA, pe + 2)
-        mrs.append(mr)
-        length = max(2 * mr + 1, kmax + mr)
-        we = np.zeros((MAX_DERIV + 1, kmax, length))
-        wr = np.zeros_like(we)
-        a, b = _edge_weights(me, pe, kmax), _edge_weights(mr, pe + 2, kmax)
-        we[:, :, :a.shape[2]] = a / float(me) ** scale
-        wr[:, :, :b.shape[2]] = b / float(mr) ** scale
-        nd[i] = np.cumsum(np.sum((we - wr) ** 2, axis=2), axis=1)
-        nw[i] = np.cumsum(np.sum(we**2, axis=2), axis=1)
+    mrs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    for c, ((me, pe), mr) in enumerate(zip(cands, mrs, strict=True)):
+        w2, d2 = _edge_norms(me, pe, mr, kmax)
+        nw[c], nd[c] = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
     out = {"nd": nd, "nw": nw, "end_nd": nd[:, :, 0].copy(), "end_nw": nw[:, :, 0].copy(),
            "m": np.array([m for m, _ in cands]), "p": np.array([p for _, p in cands]),
            "mr": np.array(mrs, dtype=np.int64)}

@@ -1,6 +1,7 @@
-"""The measured edge rule's data table (window_choice.edge_sq_table: orthonormal projections of all
-windows in one product) against brute-force filters (the pseudo-inverse weights of
-polyfit.uniform_weights, window by window), and the window choice it feeds."""
+"""The measured edge rule's tables (window_choice.edge_sq_table: orthonormal projections of all
+windows in one product; window_choice._edge_tables: the filters' norms from the orthonormal
+bases) against brute-force filters (the pseudo-inverse weights of polyfit.uniform_weights,
+window by window), and the window choice they feed."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation import window_choice as W
 from trajsig.signature.estimation.noise import extent
+from trajsig.signature.estimation.polyfit import uniform_weights
 
 
 def _setup(n: int, seed: int):
@@ -22,18 +24,50 @@ def _setup(n: int, seed: int):
     return np.concatenate([x, x[::-1]], axis=1), W._edge_tables(use, kmax), kmax
 
 
+def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
+    """(5, k, L) weights (per unit half-width) of derivatives 0..4 at the first k samples with edge
+    fit (me, pe): rows of the shifted first window for i < me, the centred me-window beyond."""
+    w = uniform_weights(me, pe).transpose(1, 0, 2)  # (J+1, offsets, taps)
+    out = np.zeros((5, k, max(2 * me + 1, k + me)))
+    r = min(k, me)
+    out[:, :r, :2 * me + 1] = w[:, :r]
+    for i in range(r, k):
+        out[:, i, i - me:i + me + 1] = w[:, me]
+    return out
+
+
+def _filters(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edge fit's and its reference's filters (5, kmax, L) on a common length, ÷ m^j."""
+    scale = np.arange(5)[:, None, None]
+    we, wr = _edge_weights(me, pe, kmax), _edge_weights(mr, pe + 2, kmax)
+    length = max(we.shape[2], wr.shape[2])
+    a, b = np.zeros((5, kmax, length)), np.zeros((5, kmax, length))
+    a[:, :, :we.shape[2]] = we / float(me) ** scale
+    b[:, :, :wr.shape[2]] = wr / float(mr) ** scale
+    return a, b
+
+
 def _brute_force(ends: np.ndarray, tab: dict, kmax: int) -> np.ndarray:
     """Each candidate's edge fit and reference as explicit filters over the first samples."""
-    scale = np.arange(5)[:, None, None]
     out = np.empty((tab["m"].size, 5, kmax))
     for c, (me, pe, mr) in enumerate(zip(tab["m"], tab["p"], tab["mr"], strict=True)):
-        we, wr = W._edge_weights(int(me), int(pe), kmax), W._edge_weights(int(mr), int(pe) + 2, kmax)
-        length = max(we.shape[2], wr.shape[2])
-        dw = np.zeros((5, kmax, length))
-        dw[:, :, :we.shape[2]] += we / float(me) ** scale
-        dw[:, :, :wr.shape[2]] -= wr / float(mr) ** scale
-        out[c] = np.sum((dw @ ends[:length]) ** 2, axis=2)
+        a, b = _filters(int(me), int(pe), int(mr), kmax)
+        out[c] = np.sum(((a - b) @ ends[:a.shape[2]]) ** 2, axis=2)
     return out
+
+
+@pytest.mark.parametrize("n", [30, 150])
+def test_edge_norms_match_brute_force_filters(n: int) -> None:
+    """The cumulative ‖w_e‖², ‖w_e − w_ref‖² of _edge_tables (orthonormal bases) against the
+    explicit filters: to rounding (measured ≤ 1.4e-12 relative per entry at n = 150)."""
+    _, tab, kmax = _setup(n, 0)
+    for c, (me, pe, mr) in enumerate(zip(tab["m"], tab["p"], tab["mr"], strict=True)):
+        a, b = _filters(int(me), int(pe), int(mr), kmax)
+        nw = np.cumsum(np.sum(a**2, axis=2), axis=1)
+        nd = np.cumsum(np.sum((a - b) ** 2, axis=2), axis=1)
+        np.testing.assert_allclose(tab["nw"][c], nw, rtol=1e-10)
+        np.testing.assert_allclose(tab["nd"][c], nd, rtol=1e-10)
+        np.testing.assert_allclose(tab["end_nd"][c], nd[:, 0], rtol=1e-10)
 
 
 @pytest.mark.parametrize(("n", "seed"), [(30, 0), (61, 1), (200, 2)])
