@@ -63,11 +63,11 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     """The :class:`WindowBasis` of half-width ``m`` (degree min(max_degree, 2m)), cached."""
     deg = min(max_degree, 2 * m)
     u = np.arange(-m, m + 1, dtype=np.float64) / m
-    q, r = np.linalg.qr(L.legvander(u, deg))
-    rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     vander = L.legvander(u, deg)  # (w, L+1)
+    q, r = np.linalg.qr(vander)
+    rinv = np.linalg.solve(r, np.eye(deg + 1))  # Legendre coefficients of each q_l (columns)
     der = legendre_derivatives(deg, MAX_DERIV)  # d^j P_i in Legendre coefficients
-    rows = np.einsum("wk,jki,il->wjl", vander, der, rinv)  # (w, J+1, L+1)
+    rows = np.ascontiguousarray(((vander @ der) @ rinv).transpose(1, 0, 2))  # (w, J+1, L+1)
     parity = (np.arange(MAX_DERIV + 1)[:, None] + np.arange(deg + 1)[None, :]) % 2 == 1
     rows[m][parity] = 0.0  # the centre derivative of an odd/even q_l of the other parity
     for a in (q, rows):
@@ -77,16 +77,9 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
 
 def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
     """(2m+1, c·d) samples of ``x`` (n, d) at offsets −m..m (rows) around each centre (columns,
-    centre-major): :func:`project` of any half-width ≤ m takes a contiguous block of rows."""
+    centre-major): the projection of any half-width ≤ m takes a contiguous block of rows."""
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (2m+1, c)
     return x[idx].reshape(2 * m + 1, -1)
-
-
-def project(win: np.ndarray, m: int, basis: WindowBasis) -> np.ndarray:
-    """(L+1, c·d) coefficients a_l of the half-width-m windows, from ``win`` = :func:`windows`
-    of a half-width M ≥ m."""
-    big = (win.shape[0] - 1) // 2
-    return basis.q.T @ win[big - m:big + m + 1]
 
 
 def first_best(values: np.ndarray) -> np.ndarray:
