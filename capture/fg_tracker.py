@@ -361,9 +361,10 @@ class ForegroundViewTracker:
         ex[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
         if self._cur is not None:
             # the whole moving blob the hand belongs to (the forearm beyond the window too)
-            _, lab = cv2.connectedComponents(self._cur[2], connectivity=8)
-            ids = np.unique(lab[(ex > 0) & (lab > 0)])
-            ex |= np.isin(lab, ids).astype(np.uint8)
+            n, lab = cv2.connectedComponents(self._cur[2], connectivity=8)
+            touched = np.zeros(n, np.uint8)
+            touched[lab[(ex > 0) & (lab > 0)]] = 1
+            ex |= touched[lab]
         # a margin of half a palm radius: the hand's edge is not learnt either
         margin = max(int(0.5 * cd.radius), 4)
         self._exclude = cv2.dilate(ex, _K3, iterations=max(margin // 2, 2)).astype(bool)

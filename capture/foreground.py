@@ -161,7 +161,7 @@ class BackgroundModel:
         if hand is not None:
             fast &= ~hand
             slow &= ~hand
-        self._blend(f, fast, (0, 0))
+        self._blend(f, fast, (0, 0), refresh=False)
         self._blend(f, slow, (0, 0), c.slow_rate)
         return fg, g
 
@@ -170,13 +170,16 @@ class BackgroundModel:
         where ``learn`` ((h, w) bool) holds."""
         self._blend(corrected, learn, rect[:2])
 
-    def _blend(self, f: np.ndarray, learn: np.ndarray, origin: tuple[int, int], rate: float | None = None
-               ) -> None:
+    def _blend(self, f: np.ndarray, learn: np.ndarray, origin: tuple[int, int], rate: float | None = None,
+               refresh: bool = True) -> None:
+        """Blend ``f`` into the background at ``origin`` where ``learn``; ``refresh=False`` leaves
+        the uint8 copy to the next blend of the same region (one conversion for two blends)."""
         x, y = origin
         h, w = learn.shape
         b = self.bg[y:y + h, x:x + w]
         cv2.accumulateWeighted(f, b, self.config.rate if rate is None else rate, mask=learn.astype(np.uint8))
-        self._bg_u8[y:y + h, x:x + w] = cv2.convertScaleAbs(b)
+        if refresh:
+            self._bg_u8[y:y + h, x:x + w] = cv2.convertScaleAbs(b)
 
 
 def channel_max(img: np.ndarray) -> np.ndarray:
