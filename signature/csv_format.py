@@ -9,7 +9,7 @@ CSV rows. The text of each cell is the shortest decimal that reads back as the s
 without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as an empty cell. Small and
 large magnitudes use exponent notation (``1e-6``, ``1e+16``).
 
-:func:`float_rows_csv` returns None when orjson is not installed; the caller then formats with
+:func:`float_rows_csv_parts` returns None when orjson is not installed; the caller then formats with
 pyarrow (same cells, slower). Tables of fewer than :data:`MIN_ROWS` rows are turned into CSV by
 four ``bytes.replace`` calls instead (:func:`_json_rows_to_csv_small`, the same bytes): for them
 importing numba and loading its compiled pass (~1 s of CPU the first time in a process) costs
@@ -74,11 +74,12 @@ def _json_rows_to_csv_small(src: bytes) -> bytes:
     return body.replace(b"],[", b"\n")[1:-1] + b"\n"
 
 
-def float_rows_csv(table: np.ndarray, prefix: bytes = b"") -> bytes | None:
-    """``prefix`` (a header line) followed by the CSV rows of ``table`` (N, K) float64, N ≥ 1:
+def float_rows_csv_parts(table: np.ndarray, prefix: bytes = b"") -> list[bytes | memoryview] | None:
+    """``prefix`` (a header line) followed by the CSV rows of ``table`` (N, K) float64, N ≥ 1,
+    as consecutive byte buffers (the prefix, then one per chunk of :data:`_CHUNK_ROWS` rows):
     shortest round-trip cells, empty for NaN/±inf, integral values without ``.0``; None when
-    orjson is not installed. The text is joined once (no copy of the whole body to prepend the
-    header)."""
+    orjson is not installed. The writer writes the buffers in order rather than joining them
+    (a copy of the whole body: about a tenth of the CPU of writing a large file)."""
     try:
         import orjson
     except ImportError:
@@ -86,15 +87,15 @@ def float_rows_csv(table: np.ndarray, prefix: bytes = b"") -> bytes | None:
     a = np.ascontiguousarray(table, dtype=np.float64)
     opt = orjson.OPT_SERIALIZE_NUMPY
     if a.shape[0] < MIN_ROWS:
-        return prefix + _json_rows_to_csv_small(orjson.dumps(a, option=opt))
+        return [prefix + _json_rows_to_csv_small(orjson.dumps(a, option=opt))]
 
     def dump(k: int) -> np.ndarray:
         return np.frombuffer(orjson.dumps(a[k:k + _CHUNK_ROWS], option=opt), dtype=np.uint8)
 
     if a.shape[0] <= _CHUNK_ROWS:
-        return b"".join((prefix, _json_rows_to_csv(dump(0))))
+        return [prefix, memoryview(_json_rows_to_csv(dump(0)))]
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(1) as ex:
         parts = [ex.submit(_json_rows_to_csv, dump(k)) for k in range(0, a.shape[0], _CHUNK_ROWS)]
-        return b"".join([prefix, *(f.result() for f in parts)])
+        return [prefix, *(memoryview(f.result()) for f in parts)]

@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from trajsig.signature.csv_format import float_rows_csv
+from trajsig.signature.csv_format import float_rows_csv_parts
 from trajsig.signature.errors import FileFormatError
 from trajsig.signature.limits import check_samples, max_bytes, regular_file
 
@@ -135,22 +135,28 @@ def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
                       flags: Mapping[str, np.ndarray] | None = None) -> bytes:
     """The CSV bytes of float columns (shortest round-trip text, empty cell for NaN/±inf) and
     0/1 ``flags`` columns appended after them; header line ``names + flags``. Formatted by
-    :func:`trajsig.signature.csv_format.float_rows_csv` (orjson), else by pyarrow."""
+    :func:`trajsig.signature.csv_format.float_rows_csv_parts` (orjson), else by pyarrow."""
+    return b"".join(numeric_csv_parts(names, columns, flags))
+
+
+def numeric_csv_parts(names: Sequence[str], columns: Sequence[np.ndarray],
+                      flags: Mapping[str, np.ndarray] | None = None) -> list[bytes | memoryview]:
+    """:func:`numeric_csv_bytes` as consecutive byte buffers (header, then chunks of rows)."""
     flags = dict(flags or {})
     header = [*names, *flags]
     head = (",".join(header) + "\n").encode("utf-8")
     n_rows = len(columns[0]) if columns else len(next(iter(flags.values()), ()))
     if n_rows == 0:
-        return head
+        return [head]
     cells = np.empty((n_rows, len(header)))
     for k, c in enumerate(columns):
         cells[:, k] = np.asarray(c, dtype=np.float64)
     for k, v in enumerate(flags.values()):
         cells[:, len(columns) + k] = np.asarray(v).astype(np.int8)
-    text = float_rows_csv(cells, head)
-    if text is not None:
-        return text
-    return head + _arrow_rows(columns, flags)
+    parts = float_rows_csv_parts(cells, head)
+    if parts is not None:
+        return parts
+    return [head, _arrow_rows(columns, flags)]
 
 
 def _arrow_rows(columns: Sequence[np.ndarray], flags: Mapping[str, np.ndarray]) -> bytes:
@@ -187,4 +193,4 @@ def _arrow_rows(columns: Sequence[np.ndarray], flags: Mapping[str, np.ndarray]) 
 def write_numeric_csv(path: str | os.PathLike[str], names: Sequence[str], columns: Sequence[np.ndarray],
                       flags: Mapping[str, np.ndarray] | None = None) -> None:
     """Write :func:`numeric_csv_bytes` to ``path`` with the project's atomic writer."""
-    atomic_write_bytes(path, numeric_csv_bytes(names, columns, flags))
+    atomic_write_bytes(path, numeric_csv_parts(names, columns, flags))

@@ -35,7 +35,7 @@ import shutil
 import stat
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 PARTIAL = ".partial"
@@ -203,13 +203,16 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
                 tmp.unlink()
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (rules above); flushed to disk before the rename."""
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Sequence[bytes | memoryview]) -> None:
+    """Write ``data`` (bytes, or a sequence of byte buffers written in order, which saves
+    joining a large file in memory) to ``path`` atomically (rules above); flushed to disk
+    before the rename."""
     target = Path(path)
     with atomic_path(target) as tmp:
         try:
             with open(tmp, "wb") as fh:
-                fh.write(data)
+                for part in ((data,) if isinstance(data, bytes | bytearray | memoryview) else data):
+                    fh.write(part)
                 fh.flush()
                 os.fsync(fh.fileno())
         except OSError as e:

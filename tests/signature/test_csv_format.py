@@ -22,13 +22,17 @@ def _json_to_csv_pass(request, monkeypatch):
     monkeypatch.setattr(csv_format, "MIN_ROWS", 0 if request.param == "compiled" else 10**9)
 
 
+def _joined(a: np.ndarray) -> bytes:
+    return b"".join(csv_format.float_rows_csv_parts(a))
+
+
 def _cells(body: bytes) -> list[list[str]]:
     return [line.split(",") for line in body.decode("ascii").splitlines()]
 
 
 def test_known_cells() -> None:
     a = np.array([[0.0, -0.0, 1.0, 0.1, 1e-6, 1e16, np.nan, np.inf, -np.inf, 100.0, 5e-324, 1 / 3]])
-    cells = _cells(csv_format.float_rows_csv(a))
+    cells = _cells(_joined(a))
     assert cells == [["0", "-0", "1", "0.1", "1e-6", "1e+16", "", "", "", "100", "5e-324",
                       "0.3333333333333333"]]
 
@@ -41,7 +45,7 @@ def test_round_trip_every_bit(values: list[float], k: int) -> None:
     if n == 0:
         return
     a = np.array(values[:n * k]).reshape(n, k)
-    cells = _cells(csv_format.float_rows_csv(a))
+    cells = _cells(_joined(a))
     back = np.array([[float(c) if c else np.nan for c in row] for row in cells])
     fin = np.isfinite(a)
     assert back.shape == a.shape
@@ -70,7 +74,7 @@ def test_random_bits_large_chunked() -> None:
     bits = rng.integers(0, 2**63, (n, 2), dtype=np.uint64) | (rng.integers(0, 2, (n, 2), dtype=np.uint64)
                                                             << np.uint64(63))
     a = bits.view(np.float64)
-    body = csv_format.float_rows_csv(a)
+    body = _joined(a)
     lines = body.split(b"\n")
     assert len(lines) == n + 1 and lines[-1] == b""
     sample = rng.choice(n, 2000, replace=False)
@@ -97,8 +101,8 @@ def test_files_same_with_and_without_orjson(tmp_path, monkeypatch, orjson_presen
                     flags={"edge": rng.random(n) < 0.5})
     fast = csv_io.numeric_csv_bytes(["a", "b"], [xyz[:, 0], xyz[:, 1]], {"f": traj.valid})
     if not orjson_present:
-        monkeypatch.setattr(csv_format, "float_rows_csv", lambda table, prefix=b"": None)
-        monkeypatch.setattr(csv_io, "float_rows_csv", lambda table, prefix=b"": None)
+        monkeypatch.setattr(csv_format, "float_rows_csv_parts", lambda table, prefix=b"": None)
+        monkeypatch.setattr(csv_io, "float_rows_csv_parts", lambda table, prefix=b"": None)
     slow = csv_io.numeric_csv_bytes(["a", "b"], [xyz[:, 0], xyz[:, 1]], {"f": traj.valid})
     num = [[float(c) if c else np.nan for c in row] for row in _cells(slow)[1:]]
     assert np.array_equal(np.array(num), np.array([[float(c) if c else np.nan for c in row]
