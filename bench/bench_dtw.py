@@ -10,6 +10,7 @@ machine is shared, and CPU time is far less disturbed by other jobs than wall ti
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import subprocess
 import sys
@@ -64,8 +65,6 @@ def first_call(cache_dir: str, n: int, mode: str) -> tuple[float, float, float, 
     """(import wall s, first-call wall s, process CPU s, numba imported?) of import + a first
     ``dtw`` of two n × 4 random walks in a fresh interpreter whose numba cache is ``cache_dir``
     (``NUMBA_CACHE_DIR``) and whose engine mode is ``mode`` (``TRAJSIG_DTW_KERNEL``)."""
-    import os
-
     code = ("import sys, time; t0=time.perf_counter(); import numpy as np; "
             "from trajsig.signature.matching.dtw import dtw; t1=time.perf_counter(); "
             f"r=np.random.default_rng(0); a=r.normal(size=({n},4)).cumsum(0); "
@@ -124,6 +123,7 @@ def main() -> None:
     reps = 3 if args.quick else 7
     rng = np.random.default_rng(0)
     dtw_engine.set_mode("compiled")  # the timed rows: the compiled kernel (wavefront rows below)
+    load_start = os.getloadavg()[0]
     from dtaidistance import __version__ as dtai_version
     from dtaidistance import dtw_ndim
 
@@ -213,7 +213,8 @@ def main() -> None:
         f"`python bench/bench_dtw.py{' --quick' if args.quick else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, dtaidistance {dtai_version}. Times are CPU time of this process "
+        f"numpy {np.__version__}, dtaidistance {dtai_version}, load average {load_start:.1f} at the "
+        f"start and {os.getloadavg()[0]:.1f} at the end (2 cores). Times are CPU time of this process "
         "(`time.process_time`): the 2-core machine was shared with other jobs, which disturbs wall "
         f"time far more. Search times are the best of {max(1, reps // 3)} runs per query.",
         "",
