@@ -18,8 +18,10 @@ along a path and a row whose minimum reaches the cutoff implies u does).
 
 Storage: every array is *skewed*, ``X[t + 2, i]`` holding cell (i, j = t − i), so an
 anti-diagonal is a contiguous row and its neighbours are slices of the two rows before it; the
-two leading rows and the cells with j outside 0..Q−1 are padding (``inf``). Memory: about
-four float64 arrays of (P + Q + 1) × P (8 MB each at 1000 × 1000).
+two leading rows and the cells with j outside 0..Q−1 are padding (``inf``). Memory: up to
+seven float64 arrays of (P + Q + 1) × P (16 MB each at 1000 × 1000; the engine sends larger
+calls to the compiled kernel). The step codes are not stored: the backtrack works out each
+visited cell's code from the finished values.
 """
 
 from __future__ import annotations
