@@ -22,8 +22,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.local_fit import fits_by_degree
-from trajsig.signature.estimation.noise_level import noise_sigma
-from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, project, window_basis, windows
+from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
+from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
 
 LONG_INPUT = 5000
@@ -48,21 +48,6 @@ class WindowChoice:
     ``edge_half_widths[2]``/``edge_degrees[2]``."""
 
 
-@lru_cache(maxsize=2048)
-def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
-    """(J+1, k, L) weights (per unit half-width, divide by (me·Δt)^j) of derivative j at the first
-    k samples as fit_columns computes them with edge fit (me, pe): rows of the shifted window
-    for i < me, the centred me-window beyond; L = max(2me+1, k+me)."""
-    w = uniform_weights(me, pe, MAX_DERIV).transpose(1, 0, 2)  # (J+1, offsets, taps)
-    out = np.zeros((MAX_DERIV + 1, k, max(2 * me + 1, k + me)))
-    r = min(k, me)
-    out[:, :r, :2 * me + 1] = w[:, :r]
-    for i in range(r, k):
-        out[:, i, i - me:i + me + 1] = w[:, me]
-    out.setflags(write=False)
-    return out
-
-
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
 each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
@@ -79,26 +64,45 @@ def _reference(m: int, p: int) -> int:
 def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray]:
     """Data-independent parts of the interior MSE of every candidate, per sample spacing (multiply
     order j by Δt^(−2j)): ``nw`` ‖w‖², ``nd`` ‖w − w_ref‖², ``amp2`` the end-point amplification
-    ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,)."""
+    ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,); ``same``
+    (K,) where m_ref = m, ``terms`` the orthonormal-basis terms (m, l) their bias differences use
+    and ``term_col`` the column of each such candidate's (m, p + 1) among them
+    (:func:`_interior_sq`)."""
     k = len(cands)
     nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
-    scale = np.arange(MAX_DERIV + 1)[:, None]
     for i, (m, p) in enumerate(cands):
+        # the degree-p filter of derivative j at offset e is Σ_{l≤p} d^j q_l(u_e) q_l (the
+        # window's orthonormal basis, ortho.window_basis), so its squared norm is Σ_{l≤p} (d^j q_l(u_e))²
+        basis = window_basis(m)
         mr = _reference(m, p)
-        full = uniform_weights(m, p, MAX_DERIV)
-        w = full[m] / float(m) ** scale
-        wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
-        wpad[:, mr - m:mr + m + 1] = w
-        wr = uniform_weights(mr, p + 2, MAX_DERIV)[mr] / float(mr) ** scale
-        nw[i] = np.sum(w**2, axis=1)
-        nd[i] = np.sum((wpad - wr) ** 2, axis=1)
-        amp2[i] = np.sum(full[0] ** 2, axis=1) / np.sum(full[m] ** 2, axis=1)
+        per_m = float(m) ** (-2.0 * np.arange(MAX_DERIV + 1))
+        centre2 = basis.centre[:, :p + 1] ** 2
+        nw[i] = np.sum(centre2, axis=1) * per_m
+        amp2[i] = np.sum(basis.rows[0, :, :p + 1] ** 2, axis=1) / np.sum(centre2, axis=1)
+        if mr == m:  # the difference from degree p + 2 on the same window: terms p+1, p+2
+            nd[i] = np.sum(basis.centre[:, p + 1:p + 3] ** 2, axis=1) * per_m
+        else:  # the reference on a wider window (a few small m): the two filters themselves
+            scale = float(m) ** np.arange(MAX_DERIV + 1)[:, None]
+            wpad = np.zeros((MAX_DERIV + 1, 2 * mr + 1))
+            wpad[:, mr - m:mr + m + 1] = uniform_weights(m, p, MAX_DERIV)[m] / scale
+            wr = uniform_weights(mr, p + 2, MAX_DERIV)[mr] / float(mr) ** np.arange(MAX_DERIV + 1)[:, None]
+            nd[i] = np.sum((wpad - wr) ** 2, axis=1)
     ms = np.array([m for m, _ in cands])
     ps = np.array([p for _, p in cands])
-    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps,
-           "mr": np.array([_reference(m, p) for m, p in cands])}
+    mrs = np.array([_reference(m, p) for m, p in cands])
+    same = ms == mrs
+    # the orthonormal coefficients l = p+1, p+2 of every candidate with m_ref = m, each (m, l)
+    # once, in order, so that (m, p + 2) is the column after (m, p + 1)
+    terms = tuple(sorted({(int(m), int(p) + k) for m, p in zip(ms[same], ps[same], strict=True)
+                          for k in (1, 2)}))
+    index = {term: k for k, term in enumerate(terms)}
+    term_col = np.array([index[(int(m), int(p) + 1)] for m, p in zip(ms[same], ps[same], strict=True)],
+                        dtype=np.int64)
+    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "same": same,
+           "term_col": term_col}
     for v in out.values():
         v.setflags(write=False)
+    out["terms"] = terms
     return out
 
 
@@ -110,44 +114,64 @@ def _centred_fit(win: np.ndarray, m: int, p: int, dt: float) -> np.ndarray:
     return (w @ win[big - m:big + m + 1]).reshape(MAX_DERIV + 1, -1, 3).transpose(1, 0, 2)
 
 
+@lru_cache(maxsize=64)
+def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> tuple[np.ndarray, np.ndarray]:
+    """The orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for one
+    projection of every window at once: ``qs`` (2·big+1, S) each q_l of half-width m in the rows
+    of its window, centred in the widest (zero elsewhere), and ``centre`` (J+1, S) its
+    derivatives at the window centre (divide order j by (m·Δt)^j). Cached; read-only."""
+    qs = np.zeros((2 * big + 1, len(terms)))
+    centre = np.zeros((MAX_DERIV + 1, len(terms)))
+    for col, (m, ell) in enumerate(terms):
+        basis = window_basis(m)
+        qs[big - m:big + m + 1, col] = basis.q[:, ell]
+        centre[:, col] = basis.centre[:, ell]
+    for v in (qs, centre):
+        v.setflags(write=False)
+    return qs, centre
+
+
 def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
                  bn: np.ndarray | None, win: np.ndarray, coefs: dict) -> np.ndarray:
     """(K, J+1) mean over the centres of |D(m,p) − D(m_ref,p+2)|² per candidate and order, the
     order-3 difference projected on the binormal ``bn`` (c, 3) when given (uniform Δt).
 
     With m_ref = m the difference is the two orthonormal-basis terms l = p+1, p+2, so its mean
-    square is g·S·g with S the mean Gram matrix of the coefficients over the centres (one
-    projection per half-width serves every degree); the few candidates with m_ref > m are
-    computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
-    projections by half-width (and the direct differences)."""
+    square is g·S·g with S the 2×2 mean Gram matrix of those two coefficients over the centres:
+    one matrix product projects the windows onto every half-width's basis at once
+    (:func:`_stacked_bases`), and each candidate reads its two coefficients' mean squares and
+    mean product; the few candidates with m_ref > m are computed directly. ``win``:
+    :func:`ortho.windows` of the centres; ``coefs`` caches the projections (and the direct
+    differences) for the second pass."""
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
-    nm = int(mrs.max()) + 1
-    gram = np.zeros((nm, MAX_DEGREE + 1, MAX_DEGREE + 1))
-    cen = np.zeros((nm, MAX_DERIV + 1, MAX_DEGREE + 1))
     c = centres.size
-    for m in np.unique(ms[ms == mrs]):
-        basis = window_basis(int(m))
-        if m not in coefs:
-            coefs[m] = project(win, int(m), basis).reshape(-1, c, 3)  # (L+1, c, 3)
-        a = coefs[m]
+    big = (win.shape[0] - 1) // 2
+    same = tables["same"]
+    qs, centre = _stacked_bases(tables["terms"], big)
+    if "all" not in coefs:
+        coefs["all"] = (qs.T @ win).reshape(qs.shape[1], c, 3)  # (S, c, 3)
+    a = coefs["all"]
+    if bn is not None:
+        a = a[:, :, 0] * bn[:, 0] + a[:, :, 1] * bn[:, 1] + a[:, :, 2] * bn[:, 2]
+    a = a.reshape(a.shape[0], -1)
+    mean_sq = np.einsum("sc,sc->s", a, a) / c
+    mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)
+    sq = np.empty((ms.size, MAX_DERIV + 1))
+    col = tables["term_col"]
+    g1, g2 = centre[:, col].T, centre[:, col + 1].T  # (K', J+1)
+    sq[same] = (g1 * g1 * mean_sq[col][:, None] + 2.0 * g1 * g2 * mean_cross[col][:, None]
+                + g2 * g2 * mean_sq[col + 1][:, None])
+    sq[same] /= (ms[same][:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
+    direct = np.flatnonzero(~same)  # reference on a wider window: directly
+    if direct.size:
+        if "direct" not in coefs:
+            coefs["direct"] = np.stack([  # (D, c, J+1, 3)
+                _centred_fit(win, int(ms[i]), int(ps[i]), dt)
+                - _centred_fit(win, int(mrs[i]), int(ps[i]) + 2, dt) for i in direct])
+        diff = coefs["direct"]
         if bn is not None:
-            a = np.einsum("lcd,cd->lc", a, bn)
-        a2 = a.reshape(basis.degree + 1, -1)
-        gram[m, :basis.degree + 1, :basis.degree + 1] = a2 @ a2.T / c
-        cen[m, :, :basis.degree + 1] = basis.centre
-    ls = ps[:, None] + np.array([1, 2])[None, :]  # (K, 2)
-    g = cen[ms[:, None, None], np.arange(MAX_DERIV + 1)[None, :, None], ls[:, None, :]]  # (K, J+1, 2)
-    s = gram[ms[:, None, None], ls[:, :, None], ls[:, None, :]]  # (K, 2, 2)
-    sq = np.einsum("kjl,klq,kjq->kj", g, s, g)
-    sq /= (ms[:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
-    for i in np.flatnonzero(ms != mrs):  # reference on a wider window: directly
-        m, p, mr = int(ms[i]), int(ps[i]), int(mrs[i])
-        if ("diff", i) not in coefs:
-            coefs[("diff", i)] = _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
-        diff = coefs[("diff", i)]
-        if bn is not None:
-            diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
-        sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
+            diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
+        sq[direct] = np.mean(np.sum(diff**2, axis=3), axis=1)
     return sq
 
 
@@ -222,27 +246,42 @@ def _edge_bases(used: tuple[int, ...], kmax: int) -> tuple[np.ndarray, np.ndarra
     return qs, rows, first
 
 
+def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """(J+1, kmax) ‖w_e‖² and ‖w_e − w_r‖² (per sample spacing: order j times Δt^(−2j)) at the
+    first ``kmax`` samples, w_e the edge fit (me, pe) and w_r its reference (mr, pe + 2): the
+    shifted first window's rows for i < m, the centred window beyond, as fit_columns computes them.
+
+    In the orthonormal bases of the two windows (:func:`ortho.window_basis`) w = r·Qᵀ with r the
+    derivative row of the basis at the sample, so ‖w‖² = ‖r‖² and ⟨w_e, w_r⟩ = r_e·(Q_eᵀ Q_r)·r_r,
+    the Gram matrix taken at the offset of the edge window's first sample in the reference's
+    (0 up to i = me, then i − me, at most mr − me)."""
+    be, br = window_basis(me), window_basis(mr)
+    i = np.arange(kmax)
+    per_m = np.arange(MAX_DERIV + 1)[None, :, None]
+    re = be.rows[np.minimum(i, me), :, :pe + 1] / float(me) ** per_m  # (kmax, J+1, pe+1)
+    rr = br.rows[np.minimum(i, mr), :, :pe + 3] / float(mr) ** per_m
+    off = np.maximum(i - me, 0) - np.maximum(i - mr, 0)
+    offs, slot = np.unique(off, return_inverse=True)
+    qe = be.q[:, :pe + 1].T
+    gram = np.stack([qe @ br.q[o:o + 2 * me + 1, :pe + 3] for o in offs.tolist()])
+    cross = np.sum((re @ gram[slot]) * rr, axis=2)  # (kmax, J+1)
+    nw = np.sum(re**2, axis=2)
+    nd = np.maximum(nw + np.sum(rr**2, axis=2) - 2.0 * cross, 0.0)
+    return nw.T, nd.T
+
+
 @lru_cache(maxsize=64)
 def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.ndarray]:
     """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
-    (``nw``), (K, J+1, kmax); their values at the end sample (``end_nd``, ``end_nw``, (K, J+1));
-    the candidates' m_e, p_e and reference half-width m_r."""
+    (``nw``), (K, J+1, kmax) (:func:`_edge_norms`); their values at the end sample (``end_nd``,
+    ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
     k = len(cands)
     nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
-    scale = np.arange(MAX_DERIV + 1)[:, None, None]
-    mrs = []
-    for i, (me, pe) in enumerate(cands):
-        mr = max(me + EDGE_REF_EXTRA, pe + 2)
-        mrs.append(mr)
-        length = max(2 * mr + 1, kmax + mr)
-        we = np.zeros((MAX_DERIV + 1, kmax, length))
-        wr = np.zeros_like(we)
-        a, b = _edge_weights(me, pe, kmax), _edge_weights(mr, pe + 2, kmax)
-        we[:, :, :a.shape[2]] = a / float(me) ** scale
-        wr[:, :, :b.shape[2]] = b / float(mr) ** scale
-        nd[i] = np.cumsum(np.sum((we - wr) ** 2, axis=2), axis=1)
-        nw[i] = np.cumsum(np.sum(we**2, axis=2), axis=1)
+    mrs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    for c, ((me, pe), mr) in enumerate(zip(cands, mrs, strict=True)):
+        w2, d2 = _edge_norms(me, pe, mr, kmax)
+        nw[c], nd[c] = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
     out = {"nd": nd, "nw": nw, "end_nd": nd[:, :, 0].copy(), "end_nw": nw[:, :, 0].copy(),
            "m": np.array([m for m, _ in cands]), "p": np.array([p for _, p in cands]),
            "mr": np.array(mrs, dtype=np.int64)}
@@ -374,7 +413,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if any(p < MAX_DERIV for p in degrees):
         raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
     sigma = float(sigma)
-    dt = float(np.median(np.diff(t)))
+    dt = finite_median(np.diff(t))
     cands = _candidates(n, tuple(degrees), max_half_width)
     centres = _centres(n, cands, max_centres)
     x = xyz - xyz[0]
@@ -408,6 +447,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     return WindowChoice(ms, ps, sigma, tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
 
 
+@lru_cache(maxsize=256)
 def _candidates(n: int, degrees: tuple[int, ...],
                 max_half_width: int | None) -> tuple[tuple[int, int], ...]:
     """The candidate (m, p) of :func:`choose_windows`, in the order ties are broken."""
@@ -423,13 +463,17 @@ def _candidates(n: int, degrees: tuple[int, ...],
     return tuple(cands)
 
 
+@lru_cache(maxsize=256)
 def _centres(n: int, cands: tuple[tuple[int, int], ...], max_centres: int) -> np.ndarray:
-    """Up to ``max_centres`` evenly spread samples where every candidate's reference window fits."""
+    """Up to ``max_centres`` evenly spread samples where every candidate's reference window fits
+    (cached; read-only)."""
     mref_max = max(_reference(m, p) for m, p in cands)
     lo, hi = mref_max, n - 1 - mref_max
     if hi < lo:  # short trajectory: centres where the candidate windows fit
         lo, hi = (n - 1) // 2, (n - 1) // 2
-    return np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(np.int64))
+    out = np.unique(np.linspace(lo, hi, min(max_centres, hi - lo + 1)).round().astype(np.int64))
+    out.setflags(write=False)
+    return out
 
 
 def _pick(idx: np.ndarray, cands: tuple[tuple[int, int], ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
