@@ -71,7 +71,12 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.uncertainty import invariant_se, local_positions, projected_bias2
+from trajsig.signature.estimation.uncertainty import (
+    TAU_BIAS_MARGIN,
+    invariant_se,
+    local_positions,
+    projected_bias2,
+)
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
@@ -215,7 +220,8 @@ def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs
     se = invariant_se(t, se_d, se_specs, sigma)
     x = local_positions(xyz)
     bk = projected_bias2(t, x, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
-    bt = projected_bias2(t, x, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma)
+    bt = projected_bias2(t, x, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma,
+                         TAU_BIAS_MARGIN)
     for k, b2 in ((0, bk), (2, bt)):  # se² + bias² (a NaN bias counts as 0; it is never negative)
         var = np.fmax(b2, 0.0)
         var *= BIAS_FACTOR

@@ -188,6 +188,16 @@ def reference_spec(spec: Spec) -> Spec:
     return (max(m, (p + 3) // 2), p + 2, j, max(me, (pe + 3) // 2), pe + 2)
 
 
+TAU_BIAS_MARGIN = 0.35
+"""The ``margin`` of τ's :func:`projected_bias2`. One noise draw's squared-bias estimate
+mean(e²) − v scatters by about √(2/K)·v (K effective independent terms in the local mean): over
+noise draws its coefficient of variation is 1.4–1.7 on bench_polyfit's accuracy curves, and the
+τ 2-se share there falls from 0.87–0.98 with the draw-averaged bias term to 0.77–0.84 with one
+draw's. So τ keeps this × v of the noise part, a margin of about one such scatter. Measured
+(bench/results/uncertainty.md, polyfit.md): 0.5 widens the long, nearly unbiased held-out curves
+past the targets (median se / median error 3.1–3.3, share 0.992 at N = 400); κ gets no margin
+(its shares are 0.95–0.99 without; with 0.5, 4 of 32 other-family κ rows exceed 0.99)."""
+
 EDGE_BIAS_RADIUS = 2
 """At the edge samples the squared bias difference is averaged over this many samples each side
 (of the same end only)."""
@@ -203,7 +213,7 @@ def local_positions(xyz: np.ndarray) -> np.ndarray:
 
 
 def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
-                    sigma: float) -> np.ndarray:
+                    sigma: float, margin: float = 0.0) -> np.ndarray:
     """(N,) local squared bias of an invariant that depends on a derivative through
     axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
 
@@ -231,6 +241,8 @@ def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: n
         axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
             invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
         sigma: position-noise σ per coordinate, L.
+        margin: the fraction of v left in the estimate, (1 − margin)·v subtracted
+            (:data:`TAU_BIAS_MARGIN`); 0 gives the unbiased estimate.
     """
     n = t.shape[0]
     m = int(spec[0])
@@ -244,7 +256,7 @@ def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: n
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         sc = scale[at]
         e = np.einsum("ij,ij->i", axis[at], diff) / sc
-        e = e**2 - sigma**2 * gain2 / sc**2  # unbiased for the squared bias
+        e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
     b2 = _local_means(at, e, m, n)
     good = np.isfinite(b2)
     if not good.any():
