@@ -193,7 +193,7 @@ TAU_BIAS_MARGIN = 0.35
 mean(e²) − v scatters by about √(2/K)·v (K effective independent terms in the local mean): over
 noise draws its coefficient of variation is 1.4–1.7 on bench_polyfit's accuracy curves, and the
 τ 2-se share there falls from 0.87–0.98 with the draw-averaged bias term to 0.77–0.84 with one
-draw's. So τ keeps this × v of the noise part, a margin of about one such scatter. Measured
+draw's. So τ keeps this × v of the noise part, a margin of about one such scatter (K ≈ 16). Measured
 (bench/results/uncertainty.md, polyfit.md): 0.5 widens the long, nearly unbiased held-out curves
 past the targets (median se / median error 3.1–3.3, share 0.992 at N = 400); κ gets no margin
 (its shares are 0.95–0.99 without; with 0.5, 4 of 32 other-family κ rows exceed 0.99)."""

@@ -162,9 +162,9 @@ def _assert_honest(res: dict[str, tuple[float, float]]) -> None:
 def test_standard_errors_are_honest_on_a_held_out_curve(noise: float) -> None:
     """|estimate − truth| ≤ 2 se on 85–99 % of the interior samples for κ and τ, and the bands are
     not uselessly wide (median se ≤ 3 × median error); describe's defaults, σ estimated.
-    Measured here (4 draws, share / median se ÷ median error): κ 0.958 / 1.32, τ 0.888 / 1.67 at
-    5e-4; κ 0.944 / 1.42, τ 0.896 / 0.97 at 2e-3 (previous bias term: τ 0.941 / 2.47 and
-    0.862 / 1.53)."""
+    Measured here (4 draws, share / median se ÷ median error): κ 0.958 / 1.32, τ 0.938 / 2.13 at
+    5e-4; κ 0.944 / 1.42, τ 0.935 / 1.09 at 2e-3 (without τ's margin ``TAU_BIAS_MARGIN``: τ
+    0.888 / 1.67 and 0.896 / 0.97; the bias term before: τ 0.941 / 2.47 and 0.862 / 1.53)."""
     _assert_honest(_honesty(_held_out(99), noise))
 
 
@@ -190,7 +190,8 @@ OTHER_FAMILIES = {
 def test_standard_errors_are_honest_on_other_families(name: str) -> None:
     """The same check on curves built for it (different κ(s), τ(s), speed profiles, N 120–250),
     so the se model is not tuned to one family. Measured here (4 draws, τ share / ratio):
-    coil_180 0.946 / 1.85, sway_250 0.950 / 1.68, loop_120 0.936 / 1.72 (the previous bias term,
+    coil_180 0.962 / 2.40, sway_250 0.976 / 1.98, loop_120 0.970 / 1.95 (without τ's margin:
+    0.946 / 1.85, 0.950 / 1.68, 0.936 / 1.72; the bias term before,
     the square of the signed mean over ± m: 0.966 / 4.12 — fails —, 0.953 / 2.19,
     0.977 / 2.35)."""
     kap, tau, length, n, beta, noise = OTHER_FAMILIES[name]
@@ -304,3 +305,25 @@ def test_grid_interpolation_is_np_interp(n: int, big: int, step: int) -> None:
     at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
     vals = np.random.default_rng(n).uniform(0.0, 1e-3, at.size)
     np.testing.assert_array_equal(_interpolate_grid(vals, n, big, step), np.interp(np.arange(n), at, vals))
+
+
+def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
+    """Interior τ (not flagged ``edge``) on the made-up test curve of bench_polyfit's accuracy
+    table (n = 150, noise 5e-4 × extent, 12 draws): within 2 se on 85–99 % of the samples, bands
+    not uselessly wide. Measured: share 0.871 with the τ margin (``TAU_BIAS_MARGIN`` = 0.35),
+    0.809 without it (the unbiased but scattered squared-bias estimate; fails)."""
+    c = curves.frenet_serret_curve(
+        lambda s: (0.9 + 0.4 * np.cos(0.6 * s), -0.24 * np.sin(0.6 * s)),
+        lambda s: (-0.3 + 0.25 * np.sin(0.9 * s), 0.225 * np.cos(0.9 * s)), length=11.0, n=150, beta=0.6)
+    sigma = 5e-4 * extent(c.xyz)
+    err, se = [], []
+    for seed in range(12):
+        x = c.xyz + np.random.default_rng(50 + seed).normal(0.0, sigma, c.xyz.shape)
+        s = describe(Trajectory(c.t, x))
+        inner = ~s.flags["edge"] & np.isfinite(s.tau)
+        err.append(np.abs(s.tau - c.tau)[inner])
+        se.append(s.tau_se[inner])
+    err, se = np.concatenate(err), np.concatenate(se)
+    share = float(np.mean(err <= 2 * se))
+    assert 0.85 <= share <= 0.99, share
+    assert np.median(se) <= 3 * np.median(err)
