@@ -338,9 +338,13 @@ def _lower_bounds(q, data, offsets, w, metric, sym2, r):  # pragma: no cover - c
 
 
 BOUNDS = ("auto", "envelope", "endpoints", "none")
-ENVELOPE_WORTH = 8.0
+ENVELOPE_WORTH = 1.0
 """``bounds="auto"`` uses the envelope bound when a template's DTW band has more than this many
-cells per (P+Q)·C bound operations; otherwise the O(1) endpoint bound only orders the search."""
+cells per (P+Q)·C bound operations; otherwise the O(1) endpoint bound only orders the search.
+With the envelopes cached per template set the bound costs little more than its (P+Q)·C
+operations, and it spares most DTW runs: 1-NN over 1000 random-walk templates with a 10 % band,
+median CPU per query (interleaved runs, same neighbours): 40–90 samples 13.9 → 7.4 ms, 150–300
+samples 66 → 22 ms going from 8 to 1 (the band there has 1.6–3 cells per bound operation)."""
 
 
 def _bounds_for(q: np.ndarray, templates: TemplateSet, w: np.ndarray, mcode: int, sym2: bool,

@@ -63,6 +63,19 @@ def test_pruning_does_work_on_clustered_templates():
     assert brute.indices[0] == 123 and brute.distances[0] == pytest.approx(res.distances[0])
 
 
+def test_default_bounds_use_the_envelope_on_a_ten_percent_band():
+    """bounds="auto" takes the envelope bound once a band has more than ENVELOPE_WORTH cells per
+    bound operation (here (2·8+1)·~80 cells per ~160·4: about 2), so the default search skips most
+    DTW runs as the explicit envelope does."""
+    seqs, rng = _set(1, 400, c_n=4, lens=(60, 100))
+    templates = build_templates(seqs)
+    q = seqs[123] + rng.normal(scale=0.02, size=seqs[123].shape)
+    auto = knn(q, templates, 1, window=8)
+    env = knn(q, templates, 1, window=8, bounds="envelope")
+    assert auto.indices[0] == env.indices[0] == 123 and auto.distances[0] == env.distances[0]
+    assert auto.n_lb_pruned == env.n_lb_pruned > 300
+
+
 def test_errors():
     seqs, _ = _set(0, 5)
     templates = build_templates(seqs)
