@@ -144,11 +144,6 @@ class ForegroundViewTracker:
     def tracking(self) -> bool:
         return self.n_lost == 0
 
-    @property
-    def foreground_mask(self) -> np.ndarray | None:
-        """(h, w) uint8 0/1 half-resolution foreground of the current frame (debug video)."""
-        return None if self._cur is None else self._cur[2]
-
     def predict(self) -> np.ndarray | None:
         """(2,) predicted palm centre for the current frame (constant velocity), or None."""
         return predict_constant_velocity(self._history, self._frame_no, 5)
