@@ -297,10 +297,11 @@ class ForegroundViewTracker:
         still: not moving while searching)."""
         if self._cur is None:
             return "unreadable frame"
-        if not self._rejected:
+        counts = +self._rejected  # tests that dropped nothing this frame are not reasons
+        if not counts:
             return "no moving blob"
         ref = self.reference_radius
-        note = "rejected " + ", ".join(f"{n} {why}" for why, n in self._rejected.most_common())
+        note = "rejected " + ", ".join(f"{n} {why}" for why, n in counts.most_common())
         return note + (f" (ref r {ref:.1f} px)" if np.isfinite(ref) else "")
 
     def _seen(self, cd: PalmCandidate | None, reason: str) -> ForegroundView:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from trajsig.capture.fg_tracker import ForegroundViewTracker
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, channel_max
 from trajsig.capture.hand_region import palm_candidates
 
@@ -180,3 +181,13 @@ def test_segmentation_option_rejects_other_values(capsys: pytest.CaptureFixture[
               "--segmentation", "skin"])
     assert ex.value.code != 0
     assert "--segmentation" in capsys.readouterr().err
+
+
+def test_a_frame_with_nothing_moving_says_so() -> None:
+    """A searching tracker shown its own static background has no candidate and no rejection:
+    its note is "no moving blob", never a count of zero rejections ("rejected 0 still")."""
+    rng = np.random.default_rng(3)
+    scene = rng.integers(60, 200, size=(120, 160, 3), dtype=np.uint8)
+    tracker = ForegroundViewTracker([scene.copy() for _ in range(5)])
+    assert tracker.observe(scene.copy()) == []
+    assert tracker.rejection_note() == "no moving blob"
