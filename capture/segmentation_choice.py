@@ -102,22 +102,25 @@ class _Trial:
         """The session ended with an error before recording a pair (sizes, no frames)."""
         return self.run.feed.done and self.run.error is not None and not len(self.session.records)
 
+    def _tracked_mask(self) -> np.ndarray:
+        """(pairs,) bool: which recorded pairs are ``TRACKED``."""
+        return self.session.records.column("status") == TrackStatus.TRACKED
+
     def tracked(self) -> int:
         """``TRACKED`` pairs recorded so far."""
-        return int(np.sum(self.session.records.column("status") == TrackStatus.TRACKED))
+        return int(np.sum(self._tracked_mask()))
 
     def figures(self) -> TrialFigures:
         """Figures of the pairs recorded so far (call while the session waits or after it ended)."""
         from trajsig.capture.stereo_tracking import records_to_trajectory
 
         rec = self.session.records
-        status = rec.column("status")
-        n_ok = int(np.sum(status == TrackStatus.TRACKED))
+        ok = self._tracked_mask()
         epi = np.nan
-        if n_ok:
+        if ok.any():
             tj = records_to_trajectory(rec, self.rig, refine=False)
-            epi = float(np.nanmedian(tj.columns["epipolar_err_px"][status == TrackStatus.TRACKED]))
-        return TrialFigures(self.segmentation, len(rec), n_ok, epi)
+            epi = float(np.nanmedian(tj.columns["epipolar_err_px"][ok]))
+        return TrialFigures(self.segmentation, len(rec), int(ok.sum()), epi)
 
     def hand_over(self, progress: Callable[[int], None] | None, on_frame: Callable[..., None] | None) -> None:
         """The winner goes on as the real run: report the pairs so far, then every pair."""
