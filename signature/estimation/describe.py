@@ -73,9 +73,7 @@ from trajsig.signature.estimation.polyfit import (
 )
 from trajsig.signature.estimation.uncertainty import (
     TAU_BIAS_MARGIN,
-    invariant_se,
-    local_positions,
-    projected_bias2,
+    standard_errors,
 )
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
@@ -217,18 +215,9 @@ def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs
                 sigma: float) -> np.ndarray:
     """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
     the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`."""
-    se = invariant_se(t, se_d, se_specs, sigma)
-    x = local_positions(xyz)
-    bk = projected_bias2(t, x, inv.frames[:, :, 1], inv.speed**2, se_specs[1], sigma)
-    bt = projected_bias2(t, x, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], sigma,
-                         TAU_BIAS_MARGIN)
-    for k, b2 in ((0, bk), (2, bt)):  # se² + bias² (a NaN bias counts as 0; it is never negative)
-        var = np.fmax(b2, 0.0)
-        var *= BIAS_FACTOR
-        col = se[:, k]
-        var += col * col
-        se[:, k] = np.sqrt(var, out=var)
-    return se
+    bias = [(0, inv.frames[:, :, 1], inv.speed**2, se_specs[1], 0.0),
+            (2, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], TAU_BIAS_MARGIN)]
+    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR)
 
 
 def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,
@@ -310,7 +299,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         se_d[1] = np.array(d[:, 2])
         se_d[1][at_e] = d2_e
     if not STANDARD_ERRORS:
-        se = np.full((n, 5), np.nan)
+        se = np.full((5, n), np.nan).T  # the layout of standard_errors
     else:
         se = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma))
     del se_d

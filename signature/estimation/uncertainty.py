@@ -35,6 +35,13 @@ from trajsig.signature.estimation.polyfit import (
     span,
     uniform_column_weights,
 )
+from trajsig.signature.estimation.se_grid import (
+    fast_change,
+    grid_samples,
+    grid_step,
+    interpolate_grid,
+    take_grid,
+)
 
 _BLOCK = 8192
 """Samples per block of the non-uniform weights (memory ∝ block × columns × window)."""
@@ -118,9 +125,9 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
 
 
 SHARED_GRAM_MIN = 4096
-"""Above this many samples :func:`invariant_se` passes the interior with its one shared Gram
-matrix (scalar coefficients) and the edge samples separately; below, one pass over all samples
-with a Gram matrix per sample costs less than three passes."""
+"""Above this many evaluated samples :func:`invariant_se` passes the interior with its one
+shared Gram matrix (scalar coefficients) and the edge samples separately; below, one pass over
+all of them with a Gram matrix per sample costs less than three passes."""
 
 
 @lru_cache(maxsize=256)
@@ -145,37 +152,56 @@ def _uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
     return _unit_gram(specs) * dt ** -(j[:, None] + j[None, :])
 
 
-def invariant_se(t: np.ndarray, derivs: np.ndarray, specs: Sequence[Spec], sigma: float) -> np.ndarray:
-    """Standard errors of κ, κ_s, τ, τ_s and speed at every sample, (N, 5).
+def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
+                 sigma: float, step: int = 1, close: bool = False) -> np.ndarray:
+    """Delta-method standard errors of κ, κ_s, τ, τ_s and speed, (b, 5), at the samples
+    :func:`~signature.estimation.se_grid.grid_samples` (N, R, ``step``, ``close``)
+    (R = :func:`span`; step 1: every sample, b = N).
 
     Args:
-        t: (N,) times, s.
+        t: (N,) times, s (``step`` > 1 only for uniform times).
         derivs: (N, 5, 3) the derivative estimates the invariants were computed from, columns
             [r′, r″, r‴, r⁗, r‴ used for τ] (L/s^j), or those five (N, 3) arrays.
         specs: the five :data:`~signature.estimation.polyfit.Spec` that produced those columns.
         sigma: position-noise σ per coordinate, L.
+        step, close: the grid (:func:`~signature.estimation.se_grid.grid_samples`).
     """
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
-    out = np.empty((n, 5))
     big = span(specs)
-    if n > 2 * big + 1 and is_uniform(t):
-        # interior samples share one Gram matrix; only the 2R edge samples differ
-        gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
-        if n <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
-            row = np.minimum(np.arange(n), big)
-            row[n - big:] = np.arange(big + 1, 2 * big + 1)
-            return delta_se(d, gram[row], sigma, out)
-        parts = ((big, n - big, gram[big:big + 1]), (0, big, gram[:big]), (n - big, n, gram[big + 1:]))
-        for a, b, g in parts:
-            delta_se([c[a:b] for c in d], g, sigma, out[a:b])
-        return out
-    for s in range(0, n, _BLOCK):
-        e = min(n, s + _BLOCK)
-        _, w = column_weights(t, specs, np.arange(s, e))
-        gram = np.einsum("bkl,bql->bkq", w, w)
-        delta_se([c[s:e] for c in d], gram, sigma, out[s:e])
+    gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
+    at = grid_samples(n, big, step, close)
+    if gram is None or at.size <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
+        return invariant_se_at(t, d, specs, sigma, at, gram)
+    # the regular interior grid shares one Gram matrix; the edge samples (and the closing
+    # interior sample) are passed with their own rows
+    out = np.empty((at.size, 5))
+    end = n - big - int(close)
+    k = at.size - big - (n - end)
+    parts = ((slice(0, big), slice(0, big), gram[:big]),
+             (slice(big, end, step), slice(big, big + k), gram[big:big + 1]),
+             (slice(end, n), slice(big + k, at.size), gram[big + 1 - int(close):]))
+    for src, dst, g in parts:
+        delta_se([c[src] for c in d], g, sigma, out[dst])
+    return out
+
+
+def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
+                    at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
+    """(b, 5) delta-method standard errors at the samples ``at`` (b,) (:func:`invariant_se`);
+    ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`_uniform_gram` rows for
+    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
+    n = t.shape[0]
+    out = np.empty((at.size, 5))
+    if gram is not None:
+        big = span(specs)
+        row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
+        return delta_se([c[at] for c in d], gram[row], sigma, out)
+    for s in range(0, at.size, _BLOCK):
+        sel = at[s:s + _BLOCK]
+        _, w = column_weights(t, specs, sel)
+        delta_se([c[sel] for c in d], np.einsum("bkl,bql->bkq", w, w), sigma, out[s:s + _BLOCK])
     return out
 
 
@@ -213,15 +239,18 @@ def local_positions(xyz: np.ndarray) -> np.ndarray:
 
 
 def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
-                    sigma: float, margin: float = 0.0) -> np.ndarray:
-    """(N,) local squared bias of an invariant that depends on a derivative through
-    axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
+                    sigma: float, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(at, b2): the local squared bias b2 (b,) at the samples ``at`` (b,) of an invariant that
+    depends on a derivative through axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order:
+    N·r″/|r′|²), to add to its variance.
 
     The fit ``spec`` is compared with the reference fit of two degrees higher on the same window
     (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale, whose
     noise variance v = σ²‖w − w_ref‖²/scale² is known exactly. The unbiased per-sample estimate
     e² − v of the squared bias is averaged over the samples within ± :data:`BIAS_RADIUS` × m
-    (evaluated at every ⌈m/6⌉-th sample and interpolated) and clipped at 0. The first and last
+    and clipped at 0; evaluated at ``at`` = :func:`~signature.estimation.se_grid.grid_samples`
+    (N, R, ⌈m/6⌉) (R the span of the fit and its reference), NaN where no finite estimate is in
+    reach (the caller interpolates in between). The first and last
     m samples (edge fits: shifted windows, a different and much larger bias) are averaged only
     among themselves, over ± :data:`EDGE_BIAS_RADIUS` samples, so that their bias does not leak
     into the interior's error bars.
@@ -246,47 +275,15 @@ def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: n
     """
     n = t.shape[0]
     m = int(spec[0])
+    step = grid_step(m)
     big = span([spec, reference_spec(spec)])
-    step = max(1, -(-m // 6))
-    if n > 2 * big:
-        at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
-    else:
-        at = np.arange(n)
+    at = grid_samples(n, big, step)
     diff, gain2 = _bias_differences(t, local, spec, at, step)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        sc = scale[at]
-        e = np.einsum("ij,ij->i", axis[at], diff) / sc
+        sc = take_grid(scale, big, step)
+        e = np.einsum("ij,ij->i", take_grid(axis, big, step), diff) / sc
         e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
-    b2 = _local_means(at, e, m, n)
-    good = np.isfinite(b2)
-    if not good.any():
-        return np.full(n, np.nan)
-    if good.all() and n > 2 * big:
-        out = _interpolate_grid(b2, n, big, step)
-    else:
-        out = np.interp(np.arange(n), at[good], b2[good])
-    return np.where(np.isfinite(scale), out, np.nan)
-
-
-def _interpolate_grid(vals: np.ndarray, n: int, big: int, step: int) -> np.ndarray:
-    """(n,) ``np.interp(np.arange(n), at, vals)`` (the same operations, so the same bits) for
-    the evaluation samples ``at`` of :func:`projected_bias2`: the first ``big`` samples, every
-    ``step``-th from ``big`` on, the last ``big``; by one broadcast product per interval length
-    instead of a search per sample."""
-    out = np.empty(n)
-    k = vals.size - 2 * big  # grid samples big, big + step, ...
-    grid = vals[big:big + k]
-    out[:big], out[n - big:] = vals[:big], vals[big + k:]
-    inner = (k - 1) * step
-    slope = (grid[1:] - grid[:-1]) / float(step)
-    dest = out[big:big + inner].reshape(k - 1, step)  # a view: written in place
-    np.multiply(slope[:, None], np.arange(step, dtype=np.float64)[None, :], out=dest)
-    dest += grid[:-1, None]
-    last = big + inner  # the last grid sample; then up to the first of the last ``big``
-    gap = n - big - last
-    slope_end = (vals[big + k] - grid[-1]) / float(gap)
-    out[last:n - big] = slope_end * np.arange(gap, dtype=np.float64) + grid[-1]
-    return out
+    return at, _local_means(at, e, m, n)
 
 
 @lru_cache(maxsize=256)
@@ -371,7 +368,9 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
     ev = np.where(ok, e, 0.0)
     b2 = np.full(at.size, np.nan)
-    for g, radius in ((0, EDGE_BIAS_RADIUS), (1, BIAS_RADIUS * m), (2, EDGE_BIAS_RADIUS)):
+    # integer radii: the samples are integers, so ± floor(r) selects the same ones as ± r (and
+    # the search needs no cast of ``at`` to float)
+    for g, radius in ((0, EDGE_BIAS_RADIUS), (1, int(BIAS_RADIUS * m)), (2, EDGE_BIAS_RADIUS)):
         sel = np.flatnonzero(group == g)  # contiguous: at is sorted
         if sel.size == 0:
             continue
@@ -384,3 +383,79 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[sel] = np.where(cnt > 0, np.maximum((c_e[hi] - c_e[lo]) / cnt, 0.0), np.nan)
     return b2
+
+
+BiasTerm = tuple[int, np.ndarray, np.ndarray, Spec, float]
+"""A squared-bias term of :func:`standard_errors`: (channel k of the (·, 5) standard errors,
+axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bias2`."""
+
+
+def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray], specs: Sequence[Spec],
+                    bias: Sequence[BiasTerm], sigma: float, bias_factor: float = 1.0,
+                    step: int | None = None) -> np.ndarray:
+    """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed: the delta method
+    (:func:`invariant_se`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
+    variances of their channels (a NaN bias counts as 0). Uniform times: the delta method on
+    the grid of :mod:`signature.estimation.se_grid` (closed: its last interior sample too) and
+    every sample of its fast-changing intervals, the variances interpolated linearly in between;
+    a bias term on the same grid is added there, one on another grid is interpolated from its
+    own (the values of evaluating every sample, up to the interpolation of the delta method).
+
+    Args:
+        t: (N,) times, s; xyz: (N, 3) positions, L.
+        derivs: the five (N, 3) derivative columns of :func:`invariant_se`; specs: their specs.
+        bias: the bias terms (:data:`BiasTerm`).
+        sigma: position-noise σ per coordinate, L.
+        bias_factor: the weight of the squared-bias terms.
+        step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
+            half-width of ``specs``; 1 evaluates every sample (the reference).
+
+    Returns:
+        (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
+        contiguous).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    n = t.shape[0]
+    big = span(specs)
+    if step is None:
+        step = grid_step(min(int(s[0]) for s in specs))
+    step = step if n > 2 * big + 1 and is_uniform(t) else 1
+    at = grid_samples(n, big, step, close=True)
+    step = step if at.size < n else 1
+    var = np.square(invariant_se(t, derivs, specs, sigma, step, close=True).T, order="C")  # (5, b)
+    extra = fast_change(at, var) if step > 1 else at[:0]  # the bias terms are linear in between
+    local = local_positions(xyz)
+    grids = [(k, *projected_bias2(t, local, axis, scale, spec, sigma, margin), scale, spec)
+             for k, axis, scale, spec, margin in bias]
+    apart = []  # the bias terms on another grid: interpolated from their own to every sample
+    for k, at_b, b2, scale, spec in grids:
+        if step == 1 or (grid_step(int(spec[0])) == step and span([spec, reference_spec(spec)]) == big):
+            var[k] += bias_factor * _bias_at(at, at_b, b2, take_grid(scale, big, step, close=True))
+        else:
+            apart.append((k, bias_factor * _bias_at(np.arange(n), at_b, b2, scale)))
+    if step == 1:
+        return np.sqrt(var, out=var).T
+    out = interpolate_grid(var, n, big, step, close=True)
+    for k, b2_all in apart:
+        out[k] += b2_all
+    if extra.size:  # every sample of those intervals evaluated: exact there
+        gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
+        ve = np.square(invariant_se_at(t, derivs, specs, sigma, extra, gram).T, order="C")
+        for k, at_b, b2, scale, _ in grids:
+            ve[k] += bias_factor * _bias_at(extra, at_b, b2, scale[extra])
+        out[:, extra] = ve
+    return np.sqrt(out, out=out).T
+
+
+def _bias_at(at: np.ndarray, at_b: np.ndarray, b2: np.ndarray, scale_at: np.ndarray) -> np.ndarray:
+    """(b,) the squared bias b2, given at the samples ``at_b`` (:func:`projected_bias2`), at the
+    samples ``at`` (sorted): linear interpolation between its finite values, 0 where the
+    term's scale there, ``scale_at`` (b,), is not finite or no value is finite."""
+    good = np.isfinite(b2)
+    if not good.any():
+        return np.zeros(at.size)
+    if at_b.size == at.size and good.all() and np.array_equal(at_b, at):
+        vals = b2
+    else:
+        vals = np.interp(at, at_b[good], b2[good])
+    return np.where(np.isfinite(scale_at), vals, 0.0)

@@ -297,14 +297,19 @@ def test_uniform_bias_differences_match_the_weights(n: int, spec: tuple, step: i
     np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
 
 
-@pytest.mark.parametrize(("n", "big", "step"), [(50, 7, 3), (400, 20, 7), (41, 20, 4), (100, 12, 1)])
-def test_grid_interpolation_is_np_interp(n: int, big: int, step: int) -> None:
-    """The bias term's interpolation from its evaluation samples gives np.interp's bits."""
-    from trajsig.signature.estimation.uncertainty import _interpolate_grid
+@pytest.mark.parametrize(("n", "big", "step"), [(50, 7, 3), (400, 20, 7), (47, 20, 4), (100, 12, 2)])
+@pytest.mark.parametrize("close", [False, True])
+def test_grid_interpolation_is_np_interp(n: int, big: int, step: int, close: bool) -> None:
+    """The interpolation from the grid samples (open: the bias terms' grid; closed: the delta
+    method's, with the last interior sample) gives np.interp's bits, row by row."""
+    from trajsig.signature.estimation.se_grid import grid_samples, interpolate_grid
 
-    at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
-    vals = np.random.default_rng(n).uniform(0.0, 1e-3, at.size)
-    np.testing.assert_array_equal(_interpolate_grid(vals, n, big, step), np.interp(np.arange(n), at, vals))
+    at = grid_samples(n, big, step, close)
+    assert at.size < n and (n - big - 1 in at) == (close or (n - 2 * big - 1) % step == 0)
+    vals = np.random.default_rng(n).uniform(0.0, 1e-3, (3, at.size))
+    want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
+    np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close), want)
+    np.testing.assert_array_equal(interpolate_grid(vals[1], n, big, step, close), want[1])
 
 
 def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:

@@ -1,0 +1,87 @@
+"""The evaluation grid of the polyfit standard errors: where they are computed, and the
+interpolation in between.
+
+The standard errors change along the curve only on the scale of a fit window (2m+1 samples):
+they are functions of the windowed derivative estimates and of the local bias averages over
+± m/2 samples. So, for uniform times, the delta method and the bias terms are evaluated at the
+first and last R samples (R the largest window half-width: the edge fits, which change from
+sample to sample), at every :func:`grid_step`-th sample in between, and at every sample of an
+interval where a variance changes fast or is not finite (stops, κ → 0 for τ; :func:`fast_change`);
+the standard errors are interpolated linearly in between. Non-uniform times: every sample
+(step 1). bench/results/describe_speed.md measures the cost, docs/estimation.md the change of
+the values against evaluating every sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SE_STEP_DIVISOR = 6
+"""The grid step is ⌈m/this⌉ samples (m the smallest half-width of the fits concerned)."""
+SE_REFINE_RATIO = 1.25
+"""Between two neighbouring grid samples whose variances of some channel differ by more than
+this factor (or are not both finite), every sample is evaluated."""
+
+
+def grid_step(m: int) -> int:
+    """The grid step (samples) for fits of half-width ≥ ``m``: max(1, ⌈m/:data:`SE_STEP_DIVISOR`⌉)."""
+    return max(1, -(-int(m) // SE_STEP_DIVISOR))
+
+
+def grid_samples(n: int, big: int, step: int, close: bool = False) -> np.ndarray:
+    """(b,) sorted sample indices: the first ``big``, every ``step``-th from ``big`` on below
+    n − big (with ``close``: below n − big − 1, and then n − big − 1, the last sample before
+    the last ``big``), the last ``big``; all n samples when step is 1 or n ≤ 2·big + 1."""
+    if step <= 1 or n <= 2 * big + 1:
+        return np.arange(n)
+    end = n - big - 1 if close else n - big
+    return np.concatenate([np.arange(big), np.arange(big, end, step), np.arange(end, n)])
+
+
+def take_grid(a: np.ndarray, big: int, step: int, close: bool = False) -> np.ndarray:
+    """The rows of ``a`` (N, ...) at :func:`grid_samples` (N, big, step, close): the regular part
+    by a strided slice (a fancy-index gather is several times slower on large arrays)."""
+    n = a.shape[0]
+    if step <= 1 or n <= 2 * big + 1:
+        return a
+    end = n - big - 1 if close else n - big
+    return np.concatenate([a[:big], a[big:end:step], a[end:]])
+
+
+def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool = False) -> np.ndarray:
+    """``np.interp(np.arange(n), at, v)`` (the same operations, so the same bits) for every row
+    v of ``vals`` (K, b) or for ``vals`` (b,), at the samples ``at`` = :func:`grid_samples`
+    (n, big, step, close) with step > 1 and n > 2·big + 1: one broadcast product per interval
+    length instead of a search per sample. Returns (K, n) (C-contiguous rows) or (n,)."""
+    v = np.atleast_2d(vals)
+    out = np.empty((v.shape[0], n))
+    end = n - big - 1 if close else n - big  # the first sample after the regular grid
+    k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
+    inner = (k - 1) * step
+    last = big + inner  # the last regular grid sample; then up to ``end``
+    ramp = np.arange(step, dtype=np.float64)
+    ramp_end = np.arange(end - last, dtype=np.float64)
+    for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
+        grid = row[big:big + k]
+        o[:big], o[end:] = row[:big], row[big + k:]
+        slope = (grid[1:] - grid[:-1]) / float(step)
+        frac = np.multiply.outer(ramp, slope)  # (step, k − 1): long inner loops
+        frac += grid[:-1]
+        o[big:last].reshape(k - 1, step)[...] = frac.T
+        tail = o[last:end]
+        np.multiply((row[big + k] - grid[-1]) / float(end - last), ramp_end, out=tail)
+        tail += grid[-1]
+    return out if vals.ndim == 2 else out[0]
+
+
+def fast_change(at: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """The samples strictly between neighbours of ``at`` ((b,), sorted) whose variances ``var``
+    (K, b) of some channel differ by more than :data:`SE_REFINE_RATIO` or are not both finite."""
+    lo, hi = var[:, :-1], var[:, 1:]
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.isfinite(lo) & np.isfinite(hi) & (hi <= SE_REFINE_RATIO * lo)
+                & (lo <= SE_REFINE_RATIO * hi))
+    first = np.flatnonzero(bad.any(axis=0) & (np.diff(at) > 1))
+    if first.size == 0:
+        return first
+    return np.concatenate([np.arange(at[i] + 1, at[i + 1]) for i in first])
