@@ -12,6 +12,9 @@ Measures, on a noisy helix, the default ``describe()`` (automatic window choice)
     so every N has the same local signal-to-noise ratio and the same expected accuracy;
   - peak traced memory per sample (tracemalloc) at 10⁵ samples;
   - non-uniform timestamps (±20 % jitter), window 9, 2·10⁵ samples (the bench_polyfit case);
+    and describe() on jittered times at 2·10³, 2·10⁴, 2·10⁵ samples (window 9) and 2·10³ (automatic
+    window) with the numpy local fits against the compiled per-window kernels
+    (``local_fit_kernels.ENABLED``), the calls alternating;
   - the cost of the standard errors (issue 13: at most +20 %): the same calls with
     ``describe.STANDARD_ERRORS = False``, alternating with and without (median CPU of each), on
     the scaled helix at N = 200, 2000, 2·10⁴, 10⁵, 10⁶ (default automatic window), and on
@@ -40,6 +43,7 @@ import numpy as np
 from trajsig.signature import curves
 from trajsig.signature.atomic import atomic_write_text
 from trajsig.signature.estimation import describe as describe_module
+from trajsig.signature.estimation import local_fit_kernels
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.trajectory import Trajectory
@@ -201,6 +205,45 @@ def _se_cost_rows() -> list[str]:
     return rows
 
 
+NONUNIFORM_CASES = (
+    # (N, describe keywords, rounds)
+    (2000, {"window": 9, "degree": 6}, 5), (20_000, {"window": 9, "degree": 6}, 3),
+    (200_000, {"window": 9, "degree": 6}, 1), (2000, {}, 3),
+)
+"""The numpy-against-compiled cases of :func:`_nonuniform_rows` (±20 % jitter)."""
+
+
+def _nonuniform_rows() -> list[str]:
+    """Table rows: median CPU of describe() on jittered times with the numpy local fits and with
+    the compiled kernels (both warm; the calls alternating), and the values' largest difference
+    relative to each channel's scale."""
+    rows = []
+    local_fit_kernels.fits_kernel.compiled()  # numba's import and cached load: not in the timings
+    local_fit_kernels.weights_kernel.compiled()
+    for n, kw, rounds in NONUNIFORM_CASES:
+        tr, c = _scaled_helix(n, jitter=0.2)
+        cpu: dict[bool, list[float]] = {True: [], False: []}
+        sigs = {}
+        try:
+            for _ in range(rounds):
+                for jit in (False, True):
+                    local_fit_kernels.ENABLED = jit
+                    c0 = time.process_time()
+                    sigs[jit] = describe(tr, **kw)
+                    cpu[jit].append(time.process_time() - c0)
+        finally:
+            local_fit_kernels.ENABLED = True
+        diff = max(float(np.nanmax(np.abs(getattr(sigs[True], f) - getattr(sigs[False], f))))
+                   / float(np.nanmax(np.abs(getattr(sigs[False], f))))
+                   for f in ("kappa", "tau", "kappa_s", "tau_s", "kappa_se", "tau_se"))
+        a, b = statistics.median(cpu[False]), statistics.median(cpu[True])
+        ek, et = _errors(sigs[True], c)
+        label = "window 9" if kw else "automatic window"
+        rows.append(f"| {n} | {label} | {a:.3f} | {b:.3f} | {n / a / 1e6:.3f} | {n / b / 1e6:.3f} | "
+                    f"{a / b:.1f}× | {diff:.1e} | {ek:.2e}, {et:.2e} | {rounds} |")
+    return rows
+
+
 def main() -> None:
     rows, out = [], []
     traj, c = _helix(200)
@@ -238,6 +281,7 @@ def main() -> None:
     ek_nu, et_nu = _errors(sig_nu, cnn)
     tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
     ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
+    nu_rows = _nonuniform_rows()
     se_rows = _se_cost_rows()
     ratio = max(per.values()) / min(per.values())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -264,6 +308,14 @@ def main() -> None:
         f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1); κ err {ek_nu:.2e}, "
         f"τ err {et_nu:.2e}, against {ek_u:.2e}, {et_u:.2e} with the same window on uniform times "
         "(a 9-sample window is far too short for this noise level: the errors are the window's).", "",
+        "Non-uniform timestamps (±20 % jitter), numpy local fits against the compiled per-window "
+        "kernels (`local_fit_kernels`; numba loaded beforehand), median CPU of describe() (with "
+        "standard errors), the calls alternating; 'diff': the largest difference of κ, τ, κ_s, τ_s, "
+        "κ_se, τ_se between the two relative to the channel's largest value:", "",
+        "| N | window | numpy (s CPU) | compiled (s CPU) | numpy M/s | compiled M/s | speed-up | diff "
+        "| κ, τ err | calls each |",
+        "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        *nu_rows, "",
         "Standard errors (issue 13: they may add at most 20 % to describe time): median CPU of "
         "describe() with and without them (``STANDARD_ERRORS``), the calls alternating; scaled "
         f"helix, default window unless stated. Load average at the end: {os.getloadavg()[0]:.1f}.", "",
@@ -277,4 +329,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["--nonuniform"]:  # only the non-uniform and standard-error rows, printed
+        print("\n".join(_nonuniform_rows() + _se_cost_rows()))
+    else:
+        main()

@@ -51,6 +51,7 @@ N is the world axis least aligned with T, made orthogonal to it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Sequence
 from typing import Any
@@ -77,6 +78,7 @@ from trajsig.signature.estimation.uncertainty import (
     local_positions,
     projected_bias2,
 )
+from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
 from trajsig.signature.trajectory import Trajectory
@@ -463,7 +465,9 @@ def describe(traj: Trajectory, estimator: str = "polyfit", *, window: int | Sequ
         raise InputError(f"noise must be a non-negative number, got {noise}")
     inner, trim0, trim1 = _prepare(traj, max_gap)
     if estimator == "polyfit":
-        out = _describe_polyfit(inner, window, degree, sign_continuous, noise, max_rel_se)
+        # non-uniform times: each fit's weights once, shared by the estimates and the standard errors
+        with shared_weights(inner.t) if not is_uniform(inner.t) else contextlib.nullcontext():
+            out = _describe_polyfit(inner, window, degree, sign_continuous, noise, max_rel_se)
     else:
         if window is not None or degree is not None:
             raise InputError("window and degree apply to the polyfit estimator only")

@@ -16,37 +16,48 @@ tests' reference; results agree to rounding (tests/signature/test_local_fit.py).
 from __future__ import annotations
 
 import numpy as np
+from trajsig.signature.estimation import local_fit_kernels as kernels
+from trajsig.signature.estimation.weight_store import ORDERS, FitEntry, WeightStore, active_store
 
 _BLOCK = 2048
 """Samples per block: the (p+1, 2m+1, block) basis of a block stays in the 2 MB L2 cache for
 the usual windows (memory ∝ block × window × degree)."""
 
 
-def _orthonormal(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
-                 jmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The windows' discrete orthonormal polynomials: q (p+1, 2m+1, B) at the windows' samples,
-    their derivatives qd (jmax+1, p+1, B) at ``at`` (d/du, divide order j by h^j), and h (B,) (s).
+def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
+    """Whether a call runs the compiled kernels (:mod:`.local_fit_kernels`): from
+    :data:`~.local_fit_kernels.MIN_WORK` on, and always once they are compiled in this process."""
+    return kernels.ENABLED and (kernels.fits_kernel.is_compiled or kernels.weights_kernel.is_compiled
+                                or kernels.work(centres, m, p) >= kernels.MIN_WORK)
 
-    Stieltjes procedure on u = (t − t_c)/h, vectorised over the windows (samples last): the
-    three-term recurrence q_{l+1} = ((u − b_l) q_l − a_l q_{l−1})/a_{l+1} with b_l = Σ u q_l²
-    and a_{l+1} the norm, O(p·w) per window, and the same recurrence differentiated for the
-    rows at u₀. The degree-p fit is Σ_l (q_l·x) q_l, so its derivative weights are
-    Σ_l q_l qd_{j,l} (no normal equations); the first p'+1 rows are those of degree p' ≤ p.
-    NaN where a window has fewer than p+1 distinct times."""
+
+def compile_for(work: int) -> None:
+    """Compile the kernels (:mod:`.local_fit_kernels`) when a task of many calls has ``work``
+    ≥ :data:`~.local_fit_kernels.MIN_WORK` in all (windows × window length × (degree + 1)):
+    its calls then run compiled even where each alone is below the threshold."""
+    if kernels.ENABLED and work >= kernels.MIN_WORK:
+        kernels.fits_kernel.compiled()
+        kernels.weights_kernel.compiled()
+
+
+def _window_times(t: np.ndarray, centres: np.ndarray, at: np.ndarray,
+                  m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """u (2m+1, B) = (t − t_c)/h at the windows' samples, u₀ (B,) at ``at``, h (B,) (s): the
+    larger distance from the centre's time to its window's ends."""
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (w, B)
     tc = t[centres]
     h = np.maximum(t[centres + m] - tc, tc - t[centres - m])
-    u = (t[idx] - tc) / h
-    u0 = (t[at] - tc) / h
-    w, b = u.shape
-    q = np.empty((p + 1, w, b))
-    qd = np.zeros((jmax + 1, p + 1, b))
-    q[0] = 1.0 / np.sqrt(w)
-    qd[0, 0] = 1.0 / np.sqrt(w)
-    orders = np.arange(1, jmax + 1)[:, None]
-    a_prev = np.zeros(b)
-    bad = np.zeros(b, dtype=bool)
-    for ell in range(p):
+    return (t[idx] - tc) / h, (t[at] - tc) / h, h
+
+
+def _recur(u: np.ndarray, u0: np.ndarray, q: np.ndarray, qd: np.ndarray, a_prev: np.ndarray,
+           bad: np.ndarray, first: int) -> np.ndarray:
+    """Fill q[l+1] (w, B) and qd[:, l+1] (J+1, B) for l = first..len(q)−2 in place from
+    q[first], q[first−1] (and their rows), a_prev (B,) the norm of q[first] before
+    normalisation (unused when first = 0); marks in ``bad`` the windows whose next polynomial
+    vanishes. Returns the last norm."""
+    orders = np.arange(1, qd.shape[0])[:, None]
+    for ell in range(first, q.shape[0] - 1):
         uq = u * q[ell]
         b_l = np.einsum("wb,wb->b", uq, q[ell])
         v = q[ell + 1]
@@ -63,6 +74,32 @@ def _orthonormal(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: 
         v /= a
         dv /= a
         a_prev = a
+    return a_prev
+
+
+def _orthonormal(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
+                 jmax: int, tail: bool = False) -> tuple[np.ndarray, ...]:
+    """The windows' discrete orthonormal polynomials: q (p+1, 2m+1, B) at the windows' samples,
+    their derivatives qd (jmax+1, p+1, B) at ``at`` (d/du, divide order j by h^j), and h (B,) (s);
+    with ``tail`` also the last norm a (B,) and the flags of singular windows (B,), from which
+    :func:`_extend` continues the recurrence.
+
+    Stieltjes procedure on u = (t − t_c)/h, vectorised over the windows (samples last): the
+    three-term recurrence q_{l+1} = ((u − b_l) q_l − a_l q_{l−1})/a_{l+1} with b_l = Σ u q_l²
+    and a_{l+1} the norm, O(p·w) per window, and the same recurrence differentiated for the
+    rows at u₀. The degree-p fit is Σ_l (q_l·x) q_l, so its derivative weights are
+    Σ_l q_l qd_{j,l} (no normal equations); the first p'+1 rows are those of degree p' ≤ p.
+    NaN where a window has fewer than p+1 distinct times."""
+    u, u0, h = _window_times(t, centres, at, m)
+    w, b = u.shape
+    q = np.empty((p + 1, w, b))
+    qd = np.zeros((jmax + 1, p + 1, b))
+    q[0] = 1.0 / np.sqrt(w)
+    qd[0, 0] = 1.0 / np.sqrt(w)
+    bad = np.zeros(b, dtype=bool)
+    a = _recur(u, u0, q, qd, np.zeros(b), bad, 0)
+    if tail:
+        return q, qd, h, a, bad
     if bad.any():
         q[:, :, bad] = np.nan
         qd[:, :, bad] = np.nan
@@ -82,8 +119,19 @@ def _coefficients(x: np.ndarray, centres: np.ndarray, q: np.ndarray, m: int) -> 
 def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
            jmax: int) -> np.ndarray:
     """(b, jmax+1, 3) derivatives (L/s^j) at samples ``at`` of the degree-p fits over the
-    windows of 2m+1 samples centred at ``centres`` (NaN where a window's basis is singular)."""
+    windows of 2m+1 samples centred at ``centres`` (NaN where a window's basis is singular).
+    Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` the fits
+    are w·(x − x_c) + x_c with the shared weights (the same values to rounding)."""
+    store = active_store()
+    if store is not None and store.serves(t, centres, at, m):
+        w = _stored(store, at, m, p, tuple(range(jmax + 1)))
+        if w is not None:
+            return _apply(w, x, centres, m)
     b = centres.size
+    if _compiled(centres, m, p):
+        out = np.empty((1, b, jmax + 1, 3))
+        kernels.fits_kernel.compiled()(t, x, centres, at, m, p, jmax, p, out)
+        return out[0]
     out = np.empty((b, jmax + 1, 3))
     scale = np.arange(jmax + 1)[:, None, None]
     for s in range(0, b, _BLOCK):
@@ -95,6 +143,22 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
     return out
 
 
+def _apply(w: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
+    """(b, J, 3) fits w·(x − x_c) + x_c (order 0 only) of the weights w (b, J, 2m+1) of the
+    windows centred at ``centres``, in blocks."""
+    b = centres.size
+    out = np.empty((b, w.shape[1], 3))
+    offsets = np.arange(-m, m + 1)[None, :]
+    for s in range(0, b, _BLOCK):
+        cb = centres[s:s + _BLOCK]
+        xc = x[cb]
+        xw = x[cb[:, None] + offsets] - xc[:, None, :]  # (B, 2m+1, 3)
+        res = np.matmul(w[s:s + _BLOCK], xw)
+        res[:, 0] += xc
+        out[s:s + _BLOCK] = res
+    return out
+
+
 def fits_by_degree(t: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int, p: int,
                    jmax: int) -> np.ndarray:
     """(p+1, b, jmax+1, 3): row p' holds the derivatives (L/s^j) at the ``centres`` of the
@@ -103,6 +167,9 @@ def fits_by_degree(t: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int, p:
     serves every degree, like :mod:`signature.estimation.ortho` for uniform times)."""
     b = centres.size
     out = np.empty((p + 1, b, jmax + 1, 3))
+    if _compiled(centres, m, p):
+        kernels.fits_kernel.compiled()(t, x, centres, centres, m, p, jmax, 0, out)
+        return out
     scale = np.arange(jmax + 1)[None, :, None, None]
     for s in range(0, b, _BLOCK):
         cb = centres[s:s + _BLOCK]
@@ -117,13 +184,93 @@ def fit_weights(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: i
                 js: tuple[int, ...]) -> np.ndarray:
     """(b, len(js), 2m+1) weights (1/s^j) of the derivatives ``js`` at ``at`` of the degree-p
     fits over the windows centred at ``centres``: Σ_l qd_{j,l} q_l with the windows'
-    orthonormal polynomials (:func:`_orthonormal`; NaN where a window's basis is singular)."""
+    orthonormal polynomials (:func:`_orthonormal`; NaN where a window's basis is singular).
+    Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` they are
+    computed once per sample and fit and read back on later calls."""
+    store = active_store()
+    if store is not None and store.serves(t, centres, at, m):
+        w = _stored(store, at, m, p, js)
+        if w is not None:
+            return w
+    return _weights(t, centres, at, m, p, js)
+
+
+def _weights(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
+             js: tuple[int, ...]) -> np.ndarray:
+    """:func:`fit_weights` computed (no store)."""
     b = centres.size
     js_a = np.asarray(js, dtype=np.int64)
     out = np.empty((b, js_a.size, 2 * m + 1))
+    if _compiled(centres, m, p):
+        kernels.weights_kernel.compiled()(t, centres, at, m, p, js_a, out)
+        return out
     for s in range(0, b, _BLOCK):
         cb, ab = centres[s:s + _BLOCK], at[s:s + _BLOCK]
         q, qd, h = _orthonormal(t, cb, ab, m, p, int(js_a.max()))
         rows = qd[js_a] / h[None, None, :] ** js_a[:, None, None]  # (len(js), p+1, B)
         out[s:s + _BLOCK] = np.einsum("lwb,jlb->jwb", q, rows).transpose(2, 0, 1)
     return out
+
+
+def _rows_of(at: np.ndarray) -> slice | np.ndarray:
+    """An index for the samples ``at``: a slice when they are consecutive (views and block copies
+    instead of gathers), else ``at``."""
+    if at.size and at[-1] - at[0] + 1 == at.size and bool(np.all(np.diff(at) == 1)):
+        return slice(int(at[0]), int(at[-1]) + 1)
+    return at
+
+
+def _stored(store: WeightStore, at: np.ndarray, m: int, p: int, js: tuple[int, ...]) -> np.ndarray | None:
+    """(b, len(js), 2m+1) weights of the fit (m, p) at ``at`` from the scope's store, computing
+    the samples it lacks (every order; continuing a lower degree's recurrence where its tail is
+    stored); None when the fit is over the store's budget."""
+    entry = store.entry(m, p)
+    if entry is None:
+        return None
+    missing = at[~entry.have[at]]  # a repeated sample is computed twice, to the same values
+    if missing.size:
+        t = store.t
+        centres = np.clip(missing, m, t.shape[0] - 1 - m)
+        source = store.tail_source(m, p, missing)
+        if _compiled(centres, m, p) and source is None:
+            entry.rows[missing] = _weights(t, centres, missing, m, p, tuple(range(ORDERS)))
+        else:
+            for s in range(0, missing.size, _BLOCK):
+                sl = missing[s:s + _BLOCK]
+                _weights_block(t, centres[s:s + _BLOCK], sl, m, p, entry, source)
+        entry.have[missing] = True
+    rows = entry.rows[_rows_of(at)]
+    return rows if js == tuple(range(ORDERS)) else rows[:, list(js)]
+
+
+def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
+                   entry: FitEntry, source: tuple[int, FitEntry] | None) -> None:
+    """Every order's weights of the fit (m, p) at ``at`` into ``entry``, with its tail: by the
+    whole recurrence, or from the tail of the lower-degree fit ``source`` = (p₀, entry) on the
+    same windows (weights of degree p₀ plus the terms p₀+1..p)."""
+    scale = np.arange(ORDERS)[:, None, None]
+    ix = _rows_of(at)
+    if source is None:
+        q, qd, h, a, bad = _orthonormal(t, centres, at, m, p, ORDERS - 1, tail=True)
+        new = slice(0, None)
+    else:
+        p0, src = source
+        u, u0, h = _window_times(t, centres, at, m)
+        q = np.empty((p - p0 + 2, 2 * m + 1, at.size))
+        q[:2] = src.tail_q[:, :, ix]
+        qd = np.zeros((ORDERS, p - p0 + 2, at.size))
+        qd[:, :2] = src.tail_qd[:, :, ix]
+        bad = src.tail_bad[ix].copy()
+        a = _recur(u, u0, q, qd, src.tail_a[ix], bad, 1)
+        new = slice(2, None)
+    rows = np.einsum("lwb,jlb->bjw", q[new], qd[:, new] / h[None, None, :] ** scale)  # no out=: 10× slower
+    if source is not None:
+        rows += source[1].rows[ix]
+    if bad.any():
+        rows[bad] = np.nan
+    entry.rows[ix] = rows
+    entry.tail_q[:, :, ix] = q[-2:]
+    entry.tail_qd[:, :, ix] = qd[:, -2:]
+    entry.tail_a[ix] = a
+    entry.tail_bad[ix] = bad
+    entry.has_tail[ix] = True

@@ -7,8 +7,8 @@ and last m samples use the nearest full window (shifted, same degree) evaluated 
 are extrapolation-prone and the caller flags them ``edge``.
 
 Uniform (to rounding) timestamps use constant weights and a blocked Toeplitz matrix product
-(:func:`correlate_columns`); non-uniform
-ones solve the small normal equations of every window in bulk. Memory is linear in N.
+(:func:`correlate_columns`); non-uniform ones fit every window by its orthonormal polynomials
+(:mod:`signature.estimation.local_fit`). Memory is linear in N.
 
 Units: t in s, positions in L; the j-th derivative in L/s^j; κ, τ in 1/L; κ_s, τ_s in 1/L².
 """
@@ -296,7 +296,7 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
 
 
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:
-    """Non-uniform timestamps: per-window normal equations in a Legendre basis, in blocks."""
+    """Non-uniform timestamps: per-window fits (:func:`fit_at`), in blocks."""
     n = t.shape[0]
     out = np.empty((n, jmax + 1, 3))
     centres = np.clip(np.arange(n), m, n - 1 - m)  # window centre index per sample

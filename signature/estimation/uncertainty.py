@@ -111,9 +111,10 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
             centres = np.clip(sel, mm, n - 1 - mm)
             wrows = fit_weights(t, centres, sel, mm, pp, js)  # (b, len(js), 2mm+1)
             off = centres - mm - start[mask]
-            cols = off[:, None] + np.arange(2 * mm + 1)[None, :]
-            for i, k in enumerate(ks):
-                out[rows[mask][:, None], k, cols] = wrows[:, i]
+            dest = rows[mask]
+            for o in np.unique(off).tolist():  # a few offsets (0 in the interior): slices
+                same = off == o
+                out[dest[same][:, None], np.asarray(ks)[None, :], o:o + 2 * mm + 1] = wrows[same]
     return start, out
 
 

@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
-from trajsig.signature.estimation.local_fit import fits_by_degree
+from trajsig.signature.estimation.local_fit import compile_for, fits_by_degree
 from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
@@ -180,12 +180,14 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
                          fits: dict[int, np.ndarray]) -> np.ndarray:
     """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times,
     every degree of a half-width from one recurrence (:func:`local_fit.fits_by_degree`, cached
-    in ``fits`` by half-width)."""
+    in ``fits`` by half-width; compiled when the fits of all half-widths together reach
+    :data:`~signature.estimation.local_fit_kernels.MIN_WORK`, :func:`local_fit.compile_for`)."""
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
-    for m in np.unique(np.concatenate([ms, mrs])):
-        if int(m) not in fits:
-            deg = int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
-            fits[int(m)] = fits_by_degree(t, x, centres, int(m), deg, MAX_DERIV)
+    degs = {int(m): int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
+            for m in np.unique(np.concatenate([ms, mrs])) if int(m) not in fits}
+    compile_for(sum(centres.size * (2 * m + 1) * (deg + 1) for m, deg in degs.items()))
+    for m, deg in degs.items():
+        fits[m] = fits_by_degree(t, x, centres, m, deg, MAX_DERIV)
     sq = np.empty((ms.size, MAX_DERIV + 1))
     for i, (m, p, mr) in enumerate(zip(ms, ps, mrs, strict=True)):
         diff = fits[int(m)][int(p)] - fits[int(mr)][int(p) + 2]

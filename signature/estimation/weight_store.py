@@ -1,0 +1,109 @@
+"""Non-uniform local-fit weights computed once per scope and shared by every consumer.
+
+With non-uniform timestamps every window has its own fit weights (one recurrence per window,
+:mod:`signature.estimation.local_fit`). One ``describe()`` needs the same weights several
+times: the derivative estimates (w·x), the standard errors' Gram matrices and the bias
+estimates' fit and reference filters (:mod:`signature.estimation.uncertainty`). Inside
+``with shared_weights(t):`` the weights of a fit (m, p) at sample i — its window centred at
+clip(i, m, N − 1 − m), every derivative order 0..:data:`ORDERS` − 1 — are computed the first time
+any consumer asks for them and read back afterwards; outside a scope nothing is stored.
+
+The bias estimates' reference fit (degree p + 2 on the same window) continues the stored fit's
+recurrence from its last two polynomials (:class:`FitEntry`) instead of starting over.
+
+The store is keyed by the times array itself (``is``, not its content): a call with other
+times, or with centres that are not the standard ones, computes its weights as without a
+scope. Memory: about (ORDERS + 2)·(2m+1) float64 per sample and fit, allocated on first use; a
+fit that would take the store past :data:`BUDGET_BYTES` is not stored (its weights are then
+computed per call). This module only holds the weights; :mod:`.local_fit` computes them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+import numpy as np
+
+ORDERS = 5
+"""Derivative orders 0..4 stored per fit (every order a consumer may ask for)."""
+BUDGET_BYTES = 256 * 2**20
+"""Largest total size of the stored weights of one scope (bytes)."""
+
+class FitEntry:
+    """The stored weights of one fit (m, p) at the N samples, and where the numpy path computed
+    them its recurrence's last state (the *tail*: q_{p−1}, q_p at the window's samples, their
+    derivative rows, the last norm and the singular-window flags), from which a fit of a higher
+    degree on the same windows continues instead of starting over."""
+
+    def __init__(self, n: int, m: int) -> None:
+        w = 2 * m + 1
+        self.rows = np.empty((n, ORDERS, w))
+        self.have = np.zeros(n, dtype=bool)
+        self.tail_q = np.empty((2, w, n))  # samples last, as the recurrence lays them out
+        self.tail_qd = np.empty((ORDERS, 2, n))
+        self.tail_a = np.empty(n)
+        self.tail_bad = np.zeros(n, dtype=bool)
+        self.has_tail = np.zeros(n, dtype=bool)
+
+    @staticmethod
+    def nbytes(n: int, m: int) -> int:
+        """Bytes of an entry of N samples and half-width m."""
+        w = 2 * m + 1
+        return n * 8 * (ORDERS * w + 2 * w + 2 * ORDERS + 1) + 3 * n
+
+
+class WeightStore:
+    """The weights of the fits against one times array ``t`` (N,), filled on demand."""
+
+    def __init__(self, t: np.ndarray) -> None:
+        self.t = t
+        self._entries: dict[tuple[int, int], FitEntry] = {}
+        self._bytes = 0
+
+    def serves(self, t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int) -> bool:
+        """True when ``t`` is this store's times array and every window is the standard one
+        (centred at clip(at, m, N − 1 − m))."""
+        n = self.t.shape[0]
+        return t is self.t and bool(np.array_equal(centres, np.clip(at, m, n - 1 - m)))
+
+    def entry(self, m: int, p: int) -> FitEntry | None:
+        """The entry of the fit (m, p), created empty on first use; None over the budget."""
+        key = (m, p)
+        if key not in self._entries:
+            n = self.t.shape[0]
+            size = FitEntry.nbytes(n, m)
+            if self._bytes + size > BUDGET_BYTES:
+                return None
+            self._entries[key] = FitEntry(n, m)
+            self._bytes += size
+        return self._entries[key]
+
+    def tail_source(self, m: int, p: int, samples: np.ndarray) -> tuple[int, FitEntry] | None:
+        """(p₀, entry) of the highest degree p₀ < p on half-width m whose tails cover every one
+        of ``samples``, or None."""
+        best = None
+        for (mm, pp), e in self._entries.items():
+            if mm == m and pp < p and (best is None or pp > best[0]) and e.has_tail[samples].all():
+                best = (pp, e)
+        return best
+
+
+_STORE: ContextVar[WeightStore | None] = ContextVar("trajsig_weight_store", default=None)
+
+
+@contextmanager
+def shared_weights(t: np.ndarray) -> Iterator[WeightStore]:
+    """Within the block, the local-fit weights against the times ``t`` (the same array object
+    the fits receive, float64 and contiguous) are computed once and shared."""
+    token = _STORE.set(WeightStore(t))
+    try:
+        yield _STORE.get()
+    finally:
+        _STORE.reset(token)
+
+
+def active_store() -> WeightStore | None:
+    """The store of the innermost :func:`shared_weights` scope, or None."""
+    return _STORE.get()
