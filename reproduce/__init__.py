@@ -10,14 +10,34 @@ Pure numerics on top of ``signature``: numpy and scipy. Never imports OpenCV or 
 The account of the method, with the paper's equation numbers, is ``docs/reproduction.md``.
 """
 
-from trajsig.reproduce.assess import Assessment, assess_reproduction
-from trajsig.reproduce.describe import describe_posed
-from trajsig.reproduce.integrators import Integrator
-from trajsig.reproduce.pose import fit_pose, with_fitted_pose
 from trajsig.reproduce.reproduce import Reproduction, reproduce, reproduce_full
-from trajsig.reproduce.speed import SpeedSource, recover_speed, resolve_speed
-from trajsig.reproduce.variant import Variant
-from trajsig.reproduce.variants import ResampleMethod
+
+_LAZY = {
+    "Assessment": "trajsig.reproduce.assess",
+    "assess_reproduction": "trajsig.reproduce.assess",
+    "describe_posed": "trajsig.reproduce.describe",
+    "Integrator": "trajsig.reproduce.integrators",
+    "fit_pose": "trajsig.reproduce.pose",
+    "with_fitted_pose": "trajsig.reproduce.pose",
+    "SpeedSource": "trajsig.reproduce.speed",
+    "recover_speed": "trajsig.reproduce.speed",
+    "resolve_speed": "trajsig.reproduce.speed",
+    "Variant": "trajsig.reproduce.variant",
+    "ResampleMethod": "trajsig.reproduce.variants",
+}
+"""The other public names, each imported from its module on first use (PEP 562), so that
+``import trajsig.reproduce.describe`` (the describe command) loads neither the assessor nor its
+DTW comparison. ``reproduce`` stays eager: the function shares its module's name, and an
+imported submodule would shadow a lazy name."""
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Assessment",
