@@ -11,6 +11,10 @@ Reading rules (docs/formats.md): the header comes first (a UTF-8 byte-order mark
 every column is numeric; an empty cell or ``nan`` is NaN; Python-only spellings such as ``1_0``
 (which ``float()`` reads as 10), ``0x10`` or complex numbers are refused. Errors are one line,
 name the file and (where pyarrow reports it) the line, and never quote the file's content.
+
+A file of at most :data:`trajsig.signature.csv_plain.MAX_BYTES` in the plain form this project
+writes is parsed without importing pyarrow (:mod:`trajsig.signature.csv_plain`: same bits);
+any other file, and every error, goes through pyarrow.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ import csv
 import io
 import os
 import re
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from trajsig.signature import csv_plain
 from trajsig.signature.csv_format import float_rows_csv_parts
 from trajsig.signature.errors import FileFormatError
 from trajsig.signature.limits import check_samples, max_bytes, regular_file
@@ -53,19 +59,18 @@ def read_numeric_csv(path: str | os.PathLike[str], required: Sequence[str],
     is refused before reading), a file over the byte limit, a missing header or required
     column, duplicate names, ragged rows, non-numeric cells, or more than the sample limit.
     """
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
     p = regular_file(path, what)
     size = p.stat().st_size
     if size > max_bytes():
         raise FileFormatError(f"{p}: {size} bytes exceed the input limit of {max_bytes()} (set "
                               f"TRAJSIG_MAX_BYTES to raise it; see docs/safety.md)")
+    small = size <= csv_plain.MAX_BYTES and "pyarrow.csv" not in sys.modules
     try:
         with open(p, "rb") as fh:
-            head = fh.read(HEADER_MAX_BYTES + 1)
+            data = fh.read(size + 1 if small else HEADER_MAX_BYTES + 1)
     except OSError as e:
         raise FileFormatError(f"{p}: cannot read: {e.strerror}") from None
+    head = data[:HEADER_MAX_BYTES + 1]
     first = head.lstrip(b"\r\n\xef\xbb\xbf")
     if len(head) > HEADER_MAX_BYTES and b"\n" not in first[:HEADER_MAX_BYTES]:
         raise FileFormatError(f"{p}: the header line is longer than {HEADER_MAX_BYTES} bytes")
@@ -81,6 +86,19 @@ def read_numeric_csv(path: str | os.PathLike[str], required: Sequence[str],
                               f"(expected a header line starting {','.join(required)})")
     if len(set(names)) != len(names) or len(set(raw_names)) != len(raw_names):
         raise FileFormatError(f"{p}: duplicate column names in header")
+    cells = csv_plain.parse_plain_table(data, raw_names) if small and len(data) == size else None
+    if cells is None:
+        return _read_with_arrow(p, raw_names, names, what)
+    check_samples(len(cells), str(p))
+    return {name: np.ascontiguousarray(cells[:, k]) for k, name in enumerate(names)}
+
+
+def _read_with_arrow(p: Path, raw_names: Sequence[str], names: Sequence[str],
+                     what: str) -> dict[str, np.ndarray]:
+    """:func:`read_numeric_csv`'s table by pyarrow's parser (any file; its errors as one line)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
     try:
         table = pacsv.read_csv(
             p,
