@@ -58,6 +58,20 @@ COMMANDS: dict[str, tuple[str, str]] = {
 COMMAND_MODULES: tuple[str, ...] = tuple(module for module, _ in COMMANDS.values())
 
 
+BLAS_THREADS_ENV: dict[str, str] = {"OPENBLAS_NUM_THREADS": "1"}
+"""Set (unless the user set them) before a command imports numpy: one BLAS thread. The arrays
+of a command are small matrices or many thin products, where OpenBLAS's second thread spins
+rather than helps; measured on the 2-core machine (docs/performance.md, Start-up): a repeat
+``describe()`` of the demo trajectory 2.2x less CPU, ``describe()`` of 10⁶ samples 1.5x less CPU
+and less wall. ``trajsig classify`` runs its own threads, and the Dask workers of ``trajsig
+batch`` get the same setting (:data:`trajsig.distributed.WORKER_ENV`)."""
+
+
+def _one_blas_thread() -> None:
+    for name, value in BLAS_THREADS_ENV.items():
+        os.environ.setdefault(name, value)
+
+
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line: ``PROG: error: MSG (see PROG --help)``."""
 
@@ -168,6 +182,7 @@ def _message(e: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    _one_blas_thread()
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
