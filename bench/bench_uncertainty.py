@@ -135,6 +135,49 @@ def monte_carlo(c: curves.CurveTruth, noise: float, draws: int) -> dict[str, flo
     return out
 
 
+ACCURACY_TARGETS = {0.0: (1e-3, 1e-3, 1e-2, 1e-2), 5e-4: (1.5e-2, 3e-2, None, None)}
+"""Issue 13's accuracy figures that must still hold, per noise level × extent: κ, τ (relative to
+K) and κ_s, τ_s (relative to K²); None: no target."""
+
+
+def accuracy(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, float]:
+    """Per channel: the median over noise draws of the median interior |error|, relative to
+    K = max|κ|, |τ| of the truth (κ_s, τ_s: to K²); one draw when ``noise`` is 0."""
+    sigma = noise * extent(c.xyz)
+    n = len(c.t)
+    inner = slice(TRIM, n - TRIM)
+    k = max(float(np.max(np.abs(c.kappa))), float(np.max(np.abs(c.tau))))
+    scale = {"kappa": k, "tau": k, "kappa_s": k * k, "tau_s": k * k}
+    meds: dict[str, list[float]] = {ch: [] for ch in CHANNELS}
+    for seed in range(seeds if noise > 0 else 1):
+        rng = np.random.default_rng(1000 + seed)
+        sig = describe(Trajectory(c.t, c.xyz + rng.normal(0.0, sigma, c.xyz.shape)))
+        for ch in CHANNELS:
+            err = np.abs(getattr(sig, ch)[inner] - getattr(c, ch)[inner]) / scale[ch]
+            meds[ch].append(float(np.nanmedian(err)))
+    return {ch: float(np.median(v)) for ch, v in meds.items()}
+
+
+def _accuracy_rows(seeds: int) -> tuple[list[str], int, int]:
+    """Table rows of :func:`accuracy` on the held-out families at N = 99, 180 and noise 0, 5e-4,
+    2e-3; and how many of the targeted figures (:data:`ACCURACY_TARGETS`) hold, of how many."""
+    rows, met, total = [], 0, 0
+    for name in FAMILIES:
+        for n in (99, 180):
+            c = family_curve(name, n)
+            for noise in (0.0, *NOISES):
+                acc = accuracy(c, noise, seeds)
+                targets = ACCURACY_TARGETS.get(noise, (None,) * 4)
+                cells = []
+                for ch, tgt in zip(CHANNELS, targets, strict=True):
+                    ok = tgt is None or acc[ch] <= tgt
+                    met += int(tgt is not None and ok)
+                    total += int(tgt is not None)
+                    cells.append(f"{acc[ch]:.2e}" + ("" if ok else " (over)"))
+                rows.append(f"| {name} | {n} | {noise:g} | " + " | ".join(cells) + " |")
+    return rows, met, total
+
+
 REL_BINS = ((0.0, 0.05), (0.05, 0.2), (0.2, 0.5), (0.5, np.inf))
 """Bins of κ's relative standard error for the Monte Carlo breakdown of τ."""
 
@@ -213,6 +256,16 @@ def main() -> None:
     verdict = _calibration_rows(lines, [(name, n, b) for name in OTHER_FAMILIES for n, b in OTHER_CASES],
                                 max(2, seeds * 3 // 4), ("kappa", "tau"))
     lines += ["", _verdict_line(verdict), ""]
+    acc_rows, met, total = _accuracy_rows(seeds)
+    lines += ["## Accuracy on the same held-out families (the estimates themselves)", "",
+              "Median over the noise draws of the median interior |error| (5 samples trimmed at "
+              "each end), relative to K = max |κ|, |τ| of the truth (κ_s, τ_s: to K²); default "
+              f"`describe`; one draw noise-free, {seeds} draws otherwise. Targets (issue 13: the "
+              "earlier figures must still hold): noise-free κ, τ ≤ 1e-3 and κ_s, τ_s ≤ 1e-2; "
+              "noise 5e-4 × extent κ ≤ 1.5e-2, τ ≤ 3e-2; (over) marks a figure above its target.", "",
+              "| family | N | noise × extent | κ | τ | κ_s | τ_s |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+              *acc_rows, "", f"Targeted figures that hold: {met} of {total}.", ""]
     lines += ["## Monte Carlo check of the delta method", "",
               "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample "
               "the median se "
