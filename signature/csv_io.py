@@ -38,6 +38,8 @@ from trajsig._fileio import atomic_write_bytes
 HEADER_MAX_BYTES = 64 * 1024
 """The header line must fit in this many bytes."""
 _BLOCK = 1 << 24  # pyarrow block: the longest line it accepts (16 MiB)
+_THREADED_BYTES = 2 * _BLOCK
+"""Larger files are parsed by pyarrow on all cores (blocks of :data:`_BLOCK` side by side)."""
 _PARALLEL_ROWS = 100_000  # rows per formatting thread, at least
 
 
@@ -95,19 +97,17 @@ def read_numeric_csv(path: str | os.PathLike[str], required: Sequence[str],
 
 def _read_with_arrow(p: Path, raw_names: Sequence[str], names: Sequence[str],
                      what: str) -> dict[str, np.ndarray]:
-    """:func:`read_numeric_csv`'s table by pyarrow's parser (any file; its errors as one line)."""
+    """:func:`read_numeric_csv`'s table by pyarrow's parser (any file; its errors as one line).
+
+    A file of more than :data:`_THREADED_BYTES` is parsed on all cores; pyarrow's messages then
+    lack the row number, so a file it refuses is parsed again on one thread for the message."""
     import pyarrow as pa
-    import pyarrow.csv as pacsv
 
     try:
-        table = pacsv.read_csv(
-            p,
-            read_options=pacsv.ReadOptions(block_size=_BLOCK, use_threads=False),  # row numbers in errors
-            parse_options=pacsv.ParseOptions(newlines_in_values=False, ignore_empty_lines=True),
-            convert_options=pacsv.ConvertOptions(
-                column_types={n: pa.float64() for n in raw_names}, null_values=[""],
-                strings_can_be_null=False, quoted_strings_can_be_null=False),
-        )
+        try:
+            table = _arrow_table(p, raw_names, threads=p.stat().st_size > _THREADED_BYTES)
+        except pa.ArrowInvalid:
+            table = _arrow_table(p, raw_names, threads=False)
     except pa.ArrowInvalid as e:
         raise FileFormatError(_arrow_message(p, str(e), names)) from None
     except pa.ArrowMemoryError:
@@ -121,6 +121,21 @@ def _read_with_arrow(p: Path, raw_names: Sequence[str], names: Sequence[str],
         arr = col.to_numpy() if col.null_count == 0 else col.fill_null(np.nan).to_numpy()
         out[name] = np.ascontiguousarray(arr, dtype=np.float64)
     return out
+
+
+def _arrow_table(p: Path, raw_names: Sequence[str], threads: bool):  # -> pyarrow.Table
+    """The file as a pyarrow table of float64 columns (empty cell = null)."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    return pacsv.read_csv(
+        p,
+        read_options=pacsv.ReadOptions(block_size=_BLOCK, use_threads=threads),
+        parse_options=pacsv.ParseOptions(newlines_in_values=False, ignore_empty_lines=True),
+        convert_options=pacsv.ConvertOptions(
+            column_types={n: pa.float64() for n in raw_names}, null_values=[""],
+            strings_can_be_null=False, quoted_strings_can_be_null=False),
+    )
 
 
 _ROW = re.compile(r"Row #(\d+)")

@@ -81,7 +81,7 @@ def check_times(t: np.ndarray, source: str, row_offset: int = 2, what: str = "ro
 def check_values(name: str, a: np.ndarray, source: str, row_offset: int = 2,
                  what: str = "row") -> None:
     """Refuse ±inf and magnitudes beyond ±1e15 in a value column (NaN = missing is fine)."""
-    bad = np.isinf(a) | (np.abs(np.nan_to_num(a)) > MAX_ABS_VALUE)
+    bad = np.abs(a) > MAX_ABS_VALUE  # ±inf too; NaN compares False
     if bad.any():
         k = _first_bad(bad.reshape(len(a), -1).any(axis=1)) if a.ndim > 1 else _first_bad(bad)
         raise FileFormatError(f"{source}: {what} {k + row_offset}: {name} is infinite or beyond "

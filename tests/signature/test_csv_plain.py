@@ -130,3 +130,22 @@ def test_small_trajectory_read_imports_no_pyarrow(tmp_path) -> None:
             "print(len(tr.t), int(tr.valid.sum()), 'pyarrow' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["200", "0", "False"]
+
+
+@pytest.mark.parametrize("body, message", [
+    (b"0,1,2\n1,abc,3\n", "line 3: column 'x' has a cell that is not a number"),
+    (b"0,1,2\n1,2\n", "line 3: 2 fields, header has 3"),
+])
+def test_threaded_parse_keeps_the_line_in_errors(tmp_path, monkeypatch, body, message) -> None:
+    """A large file is parsed on all cores, where pyarrow's messages have no row number: the
+    reader parses a refused file again on one thread, so the error names the line."""
+    path = tmp_path / "bad.csv"
+    path.write_bytes(b"t,x,y\n" + body)
+    monkeypatch.setattr(csv_io.csv_plain, "MAX_BYTES", -1)
+    monkeypatch.setattr(csv_io, "_THREADED_BYTES", 0)
+    with pytest.raises(FileFormatError, match=message):
+        csv_io.read_numeric_csv(path, NAMES)
+    good = tmp_path / "good.csv"
+    good.write_bytes(b"t,x,y\n0,1.5,\n0.04,-2e-3,7\n")
+    got = csv_io.read_numeric_csv(good, NAMES)
+    assert got["x"].tolist() == [1.5, -2e-3] and np.isnan(got["y"][0])
