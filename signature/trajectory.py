@@ -54,9 +54,12 @@ class Trajectory:
                 f"trajectory times must be strictly increasing (t[{k}]={t[k]:g}, "
                 f"t[{k + 1}]={t[k + 1]:g})"
             )
-        # A sample is either fully present or fully lost.
-        bad = ~np.all(np.isfinite(xyz), axis=1)
-        if np.any(bad & np.any(np.isfinite(xyz), axis=1)):
+        # A sample is either fully present or fully lost. (Column by column: a reduction along
+        # the 3-wide axis costs ~40x more per element than the elementwise ops.)
+        fin = np.isfinite(xyz)
+        if not fin.all() and np.any((fin[:, 0] | fin[:, 1] | fin[:, 2])
+                                    & ~(fin[:, 0] & fin[:, 1] & fin[:, 2])):
+            bad = ~(fin[:, 0] & fin[:, 1] & fin[:, 2])
             xyz = xyz.copy()
             xyz[bad] = np.nan
             xyz.setflags(write=False)

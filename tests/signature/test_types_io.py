@@ -118,3 +118,18 @@ def test_atomic_write_leaves_nothing_on_error(tmp_path):
         tmp.write_text("partial")
         raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_sample_with_any_coordinate_lost_is_lost_whole(seed: int) -> None:
+    """Trajectory makes a row with any NaN/±inf coordinate all NaN and leaves the others."""
+    rng = np.random.default_rng(seed)
+    xyz = rng.normal(size=(200, 3))
+    cells = rng.random((200, 3))
+    xyz[cells < 0.05 * seed] = np.nan
+    xyz[cells > 1 - 0.02 * seed] = np.inf
+    tr = Trajectory(np.arange(200.0), xyz)
+    lost = ~np.isfinite(xyz).all(axis=1)
+    assert np.isnan(tr.xyz[lost]).all()
+    assert np.array_equal(tr.xyz[~lost], xyz[~lost])
+    assert np.array_equal(tr.valid, ~lost)
