@@ -4,7 +4,7 @@ The estimators store as a signature's pose (``start``, ``frame`` [T N B]) the po
 frame at the first sample. Under noise that frame comes from the end of a fit window and can be
 far off (N, B flipped by ~170° on the demo), so a reproduction from it is the right shape in the
 wrong orientation. :func:`fit_pose` instead reproduces the signature from the identity pose with
-the real integrator (:func:`reproduce.reproduce.reproduce_full`), giving points p_k, and finds the
+the real integrator (:func:`reproduce.reproduce.reproduce_positions`), giving points p_k, and finds the
 proper rigid motion (R, c) minimising Σ_k w_k ‖y_k − (R p_k + c)‖² over all samples (Kabsch,
 :func:`signature.matching.alignment.kabsch`), where y_k are the described positions. Since a reproduction
 from start x₀ and frame F is x₀ + F p_k (the integrators are rigid-motion equivariant), the pose
@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from trajsig.reproduce.reproduce import reproduce_full
+from trajsig.reproduce.reproduce import reproduce_positions
 from trajsig.reproduce.variant import Variant
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.matching.alignment import MIN_PAIRS, kabsch
@@ -145,9 +145,8 @@ def fit_pose_full(sig: Signature, target: np.ndarray | Trajectory | None = None,
     """Like :func:`fit_pose`, with the fit residuals."""
     y = pose_target(sig, target)
     w = _check_weights(weights, len(sig))
-    unit = reproduce_full(sig, Variant(start=(0.0, 0.0, 0.0), frame=np.eye(3), integrator=integrator,
-                                       speed_from=speed_from))
-    p = np.asarray(unit.trajectory.xyz)
+    p = reproduce_positions(sig, Variant(start=(0.0, 0.0, 0.0), frame=np.eye(3), integrator=integrator,
+                                         speed_from=speed_from))
     rot, c = rigid_fit(y, p, w)
     u, _, vt = np.linalg.svd(rot)  # exact rotation against rounding
     rot = u @ vt

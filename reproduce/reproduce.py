@@ -13,6 +13,7 @@ speed gain Δ(t) in the position update only, and finally re-interpolated with `
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from trajsig.reproduce.channels import condition_signature
@@ -205,9 +206,20 @@ def _resampled(traj: Trajectory, piece: Signature, xyz: np.ndarray, frames: np.n
                     kappa[:, None] * frames[:, :, 1])
 
 
-def reproduce_full(sig: Signature, variant: Variant | None = None) -> Reproduction:
-    """Like :func:`reproduce`, returning the frames, arc lengths and speed used as well."""
-    v = variant or Variant()
+class _Integrated(NamedTuple):
+    """What :func:`_integrate_variant` gives: the piece integrated, its positions (M, 3), frames
+    (M, 3, 3), arc length s (M,) and speed (M,), and where the speed came from."""
+
+    piece: Signature
+    xyz: np.ndarray
+    frames: np.ndarray
+    s: np.ndarray
+    speed: np.ndarray
+    speed_source: str
+
+
+def _integrate_variant(sig: Signature, v: Variant) -> _Integrated:
+    """Speed, channel conditioning, skip/scale/reversal and pose of ``v``, then the integration."""
     if len(sig) < 2:
         raise InputError(f"a signature needs at least 2 samples to reproduce, got {len(sig)}")
     first, last = v.skip_first, v.skip_last
@@ -231,6 +243,19 @@ def reproduce_full(sig: Signature, variant: Variant | None = None) -> Reproducti
     frame_m = own_frame if frame_m is None else frame_m
     gain_t = gain_at(piece.t, v.speed_gain, v.profile_arrays)
     xyz, frames, s = _integrate(piece, speed, gain_t, v.integrator, start_v, frame_m)
+    return _Integrated(piece, xyz, frames, s, speed, source)
+
+
+def reproduce_positions(sig: Signature, variant: Variant | None = None) -> np.ndarray:
+    """The (M, 3) positions of :func:`reproduce` before any resampling, without building the
+    output trajectory or its frame check (for the pose fit, :mod:`reproduce.pose`)."""
+    return _integrate_variant(sig, variant or Variant()).xyz
+
+
+def reproduce_full(sig: Signature, variant: Variant | None = None) -> Reproduction:
+    """Like :func:`reproduce`, returning the frames, arc lengths and speed used as well."""
+    v = variant or Variant()
+    piece, xyz, frames, s, speed, source = _integrate_variant(sig, v)
     sig_index = v.expected_order(len(sig)).astype(np.float64)
     traj = Trajectory(piece.t, xyz, {"s": s, "frame_orth_err": orthonormality_error(frames),
                                      "sig_index": sig_index})
