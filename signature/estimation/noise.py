@@ -22,7 +22,6 @@ from trajsig.signature.estimation.noise_level import (
     noise_sigma,
 )
 from trajsig.signature.estimation.window_choice import (
-    DEGREE_OFFSET,
     EDGE_REF_EXTRA,
     LONG_INPUT,
     WindowChoice,
@@ -32,7 +31,6 @@ from trajsig.signature.estimation.window_choice import (
     _centres,
     _edge_choice,
     _edge_norms,
-    _edge_rows,
     _edge_tables,
     _interior_mse,
     _interior_sq,
@@ -46,7 +44,6 @@ from trajsig.signature.estimation.window_choice import (
 
 __all__ = [
     "CHI2_3_MEDIAN",
-    "DEGREE_OFFSET",
     "EDGE_REF_EXTRA",
     "LONG_INPUT",
     "MAD_TO_SIGMA",
@@ -60,7 +57,6 @@ __all__ = [
     "_difference_stencils",
     "_edge_choice",
     "_edge_norms",
-    "_edge_rows",
     "_edge_tables",
     "_interior_mse",
     "_interior_sq",

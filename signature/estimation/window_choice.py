@@ -51,8 +51,6 @@ class WindowChoice:
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
 each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
-DEGREE_OFFSET = 4
-"""Degree index 0 of the edge-fit tables is degree 4 (= MAX_DERIV)."""
 
 
 def _reference(m: int, p: int) -> int:
@@ -204,46 +202,46 @@ def _interior_mse(sq: np.ndarray, tables: dict[str, np.ndarray], dt: float,
     return np.maximum(bias2, 0.0) + s2 * tables["nw"] * per_dt
 
 
-@lru_cache(maxsize=512)
-def _edge_rows(m: int, kmax: int) -> np.ndarray:
-    """(kmax, (J+1)·7, L+1) per sample i < kmax: derivative j of basis polynomial l (zero for
-    l > p) for degrees p = 4..10 of the half-width-m edge rule, per sample spacing (÷ m^j); the
-    shifted first window's rows for i < m, the centre row beyond."""
-    basis = window_basis(m)
-    deg = basis.degree
-    rows = np.empty((kmax, MAX_DERIV + 1, deg + 1))
-    r = min(m, kmax)
-    rows[:r] = basis.rows[:r]
-    rows[r:] = basis.centre
-    rows /= float(m) ** np.arange(MAX_DERIV + 1)[None, :, None]
-    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
-    mask = np.arange(deg + 1)[None, :] <= np.arange(DEGREE_OFFSET, MAX_DEGREE + 1)[:, None]  # (7, L+1)
-    out = rows[:, :, None, :] * mask[None, None, :, :]
-    out[:, :, np.arange(DEGREE_OFFSET, MAX_DEGREE + 1) > deg, :] = np.nan  # degree above the window's
-    out = out.reshape(kmax, (MAX_DERIV + 1) * ndeg, deg + 1)
-    out.setflags(write=False)
+NDEG = MAX_DEGREE - MAX_DERIV + 1
+"""Degrees 4..10 of the edge-fit tables (index 0 is degree 4 = MAX_DERIV)."""
+
+
+def _degree_rows(rows: np.ndarray, deg: int) -> np.ndarray:
+    """(..., 7, J', L+1) the basis-derivative rows (..., J', deg+1) for each degree p = 4..10: zero
+    for l > p, NaN for a degree above the window's ``deg``."""
+    degrees = np.arange(MAX_DERIV, MAX_DEGREE + 1)
+    out = np.zeros((*rows.shape[:-2], NDEG, rows.shape[-2], MAX_DEGREE + 1))
+    mask = np.arange(deg + 1)[None, :] <= degrees[:, None]  # (7, deg+1)
+    out[..., :deg + 1] = rows[..., None, :, :] * mask[:, None, :]
+    out[..., degrees > deg, :, :] = np.nan
     return out
 
 
 @lru_cache(maxsize=16)
-def _edge_bases(used: tuple[int, ...], kmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Data-independent tables of :func:`edge_sq_table` for the half-widths ``used`` (M,):
-    ``qs`` (2·max(m)+1, M·(L+1)) each window's orthonormal basis (zero-padded), ``rows``
-    (M·kmax, (J+1)·7, L+1) :func:`_edge_rows` of each, and ``first`` (M, kmax) the window
-    (its first sample) each of the first ``kmax`` samples takes its fit from."""
-    width = 2 * max(used) + 1
-    qs = np.zeros((len(used), width, MAX_DEGREE + 1))
-    rows = np.zeros((len(used), kmax, (MAX_DERIV + 1) * (MAX_DEGREE - DEGREE_OFFSET + 1), MAX_DEGREE + 1))
-    for s, m in enumerate(used):
+def _edge_bases(used: tuple[int, ...], kmax: int, orders: tuple[int, ...]
+                ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Data-independent tables of :func:`edge_sq_table` per half-width m of ``used``, derivative
+    orders ``orders`` (J'), degrees p = 4..10 (:func:`_degree_rows`), per sample spacing (order j
+    ÷ m^j): ``qt`` (L+1, 2m+1) the window's orthonormal basis polynomials as rows (L = its
+    degree); ``centre`` (7·J', 2m+1) the centred fits' filters (derivatives of the basis at the
+    window centre times qt: the fit at samples i ≥ m, from the window centred there); ``shifted``
+    (7·J'·r, L+1) the basis derivatives at the samples i < r = min(m, kmax) (degree, order,
+    sample), from the first window. Cached; read-only."""
+    js = np.array(orders)
+    out = []
+    for m in used:
         basis = window_basis(m)
-        qs[s, :2 * m + 1, :basis.degree + 1] = basis.q
-        rows[s, :, :, :basis.degree + 1] = _edge_rows(m, kmax)
-    first = np.maximum(np.arange(kmax)[None, :] - np.array(used)[:, None], 0)
-    qs = np.ascontiguousarray(qs.transpose(1, 0, 2).reshape(width, -1))
-    rows = rows.reshape(len(used) * kmax, *rows.shape[2:])
-    for a in (qs, rows, first):
-        a.setflags(write=False)
-    return qs, rows, first
+        deg = basis.degree
+        per_m = float(m) ** js[:, None]
+        qt = np.ascontiguousarray(basis.q.T)
+        centre = _degree_rows(basis.centre[js] / per_m, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1] @ qt
+        r = min(m, kmax)
+        rows = (basis.rows[:r, js] / per_m).transpose(1, 0, 2).reshape(-1, deg + 1)  # (J'·r, L+1)
+        shifted = _degree_rows(rows, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1]
+        for a in (qt, centre, shifted):
+            a.setflags(write=False)
+        out.append((qt, centre, np.ascontiguousarray(shifted)))
+    return out
 
 
 def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
@@ -290,59 +288,75 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     return out
 
 
-def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
-    """(K, J+1, kmax) squared differences (summed over the d columns of ``ends``) of each
-    candidate's edge fit and its reference at the first ``kmax`` samples of ``ends`` (n, d),
-    per sample spacing; NaN where a degree exceeds its window's.
+def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
+                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
+    """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
+    candidate's edge fit and its reference, derivative orders ``orders`` (J'), at the first
+    ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
+    window's.
 
-    Every half-width's first ``kmax`` windows are projected onto its orthonormal basis in one
-    matrix product (bases zero-padded to the widest window); each sample's fits of every degree
-    4..10 and order are one small product of its :func:`_edge_rows` with the coefficients of the
-    window it takes its fit from (the first window for samples < m, the centred one beyond)."""
+    Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
+    4..10 from the window centred there, one filter product over the windows (offset-major, so
+    each m reads a block of rows); the samples i < m from the first window's orthonormal
+    coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
+    references read."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
     slot[used] = np.arange(used.size)
-    qs, rows, first = _edge_bases(tuple(int(m) for m in used), kmax)
-    n_m = first.shape[0]
-    width = qs.shape[0]
-    nl = MAX_DEGREE + 1
     n, d = ends.shape
-    need = kmax + width - 1
-    src = np.zeros((need, d))
-    src[:min(n, need)] = ends[:need]  # rows past the end only meet zero basis entries
-    win = sliding_window_view(src, width, axis=0)[:kmax].reshape(kmax * d, width)
-    a = (win @ qs).reshape(kmax, d, n_m, nl).transpose(2, 0, 3, 1)  # (M, windows, L+1, d)
-    a = np.ascontiguousarray(a[np.arange(n_m)[:, None], first]).reshape(n_m * kmax, nl, d)
-    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
-    fits = (rows @ a).reshape(n_m, kmax, MAX_DERIV + 1, ndeg, d)
-    p = tab["p"] - DEGREE_OFFSET
+    nj = len(orders)
+    bases = _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders))
+    width = 2 * int(used[-1]) + 1
+    src = np.zeros((kmax + width - 1, d))
+    src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
+    win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
+    win = win.reshape(width, kmax * d)  # (offset, window·column)
+    fits = np.empty((used.size, NDEG, nj, kmax, d))  # fit of degree 4..10 at sample i
+    for s, (m, (qt, centre, shifted)) in enumerate(zip(used.tolist(), bases, strict=True)):
+        r = min(m, kmax)
+        block = win[:2 * m + 1]
+        fits[s, :, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
+        if r < kmax:
+            fits[s, :, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
+    fits = fits.reshape(used.size * NDEG, -1)
+    p = tab["p"] - MAX_DERIV
     ok = tab["p"] + 2 <= MAX_DEGREE
-    diff = (fits[slot[tab["m"]], :, :, p]
-            - fits[slot[tab["mr"]], :, :, np.minimum(p + 2, ndeg - 1)])  # (K, kmax, J+1, d)
-    sq = np.einsum("kijd,kijd->kji", diff, diff)
+    diff = fits[slot[tab["m"]] * NDEG + p]
+    diff -= fits[slot[tab["mr"]] * NDEG + np.minimum(p + 2, NDEG - 1)]
+    diff *= diff
+    sq = (diff.reshape(-1, d) @ np.ones(d)).reshape(p.size, nj, kmax)
     sq[~ok] = np.nan
     return sq
 
 
+@lru_cache(maxsize=256)
+def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> tuple[tuple[int, int], ...]:
+    """The candidates of the measured edge rule whose reference window fits in ``n`` samples
+    beside the first ``kmax`` ones (cached)."""
+    return tuple((me, pe) for me, pe in cands
+                 if max(2 * max(me + EDGE_REF_EXTRA, pe + 2) + 1, kmax + max(me + EDGE_REF_EXTRA, pe + 2)) <= n)
+
+
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
-                 cands: list[tuple[int, int]], noise_bound: bool = False,
-                 cap_to_interior: bool = False) -> tuple[tuple, ...]:
+                 cands: tuple[tuple[int, int], ...], noise_bound: bool = False,
+                 cap_to_interior: bool = False,
+                 orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> tuple[tuple, ...]:
     """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
     bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
     3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
     third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
-    part, on average and at the end sample itself (where the bias estimate is trusted)."""
+    part, on average and at the end sample itself (where the bias estimate is trusted). Only
+    the derivative ``orders`` are measured; the others get (m_j, 4) (and False)."""
     n = x.shape[0]
     kmax = max(ms)
-    ok_len = [max(2 * max(me + EDGE_REF_EXTRA, pe + 2) + 1, kmax + max(me + EDGE_REF_EXTRA, pe + 2)) <= n
-              for me, pe in cands]
-    use = tuple(c for c, ok in zip(cands, ok_len, strict=True) if ok)
+    use = _edge_candidates(tuple(cands), kmax, n)
     if not use:
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
     per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
-    sq = edge_sq_table(ends, tab, kmax) * per_dt[None, :, None]  # (K, J+1, kmax)
+    sq = np.full((len(use), MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
+    sq[:, list(orders)] = edge_sq_table(ends, tab, kmax, orders) * per_dt[list(orders), None]
     per_dt = per_dt[None, :]
     kk = np.array(ms, dtype=np.float64)
     rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
@@ -434,7 +448,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse), cands)
     curv_edge = (0, 0)
     if uniform and edge_rule == "measured":
-        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, list(cands))
+        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, cands)
     elif uniform and edge_rule == "split":
         edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps)
     tau_mp = (ms[3], ps[3])
@@ -487,8 +501,8 @@ def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  edge_ps: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
     """The 'split' edge rule: orders 0–2 from the amplification rule, 3–4 from the measured one
     where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``."""
-    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, list(cands), noise_bound=True,
-                                        cap_to_interior=True)
+    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, cands, noise_bound=True,
+                                        cap_to_interior=True, orders=(2, 3, 4))
     new_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
     new_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
     curv_edge = (0, 0)
