@@ -64,8 +64,10 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     order j by Δt^(−2j)): ``nw`` ‖w‖², ``nd`` ‖w − w_ref‖², ``amp2`` the end-point amplification
     ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,); ``same``
     (K,) where m_ref = m, ``terms`` the orthonormal-basis terms (m, l) their bias differences use
-    and ``term_col`` the column of each such candidate's (m, p + 1) among them
-    (:func:`_interior_sq`)."""
+    and ``term_col`` the column of each such candidate's (m, p + 1) among them, ``g11``, ``g12``,
+    ``g22`` (K', J+1) the weights of its two coefficients' mean squares and mean product
+    (g₁², 2g₁g₂, g₂² of the terms' centre derivatives, ÷ m^(2j)) and ``same_at`` its index;
+    ``direct`` the (m, p, m_ref) of the others, ``direct_at`` their index (:func:`_interior_sq`)."""
     k = len(cands)
     nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
     for i, (m, p) in enumerate(cands):
@@ -96,11 +98,18 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     index = {term: k for k, term in enumerate(terms)}
     term_col = np.array([index[(int(m), int(p) + 1)] for m, p in zip(ms[same], ps[same], strict=True)],
                         dtype=np.int64)
+    # g·S·g of _interior_sq: the centre derivatives of terms p+1, p+2 (per unit half-width)
+    g1, g2 = (np.stack([window_basis(int(m)).centre[:, int(p) + k] for m, p in zip(ms[same], ps[same],
+                                                                                  strict=True)])
+              for k in (1, 2))
     out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "same": same,
-           "term_col": term_col}
+           "term_col": term_col, "g11": g1 * g1, "g12": 2.0 * g1 * g2, "g22": g2 * g2,
+           "m_same": ms[same][:, None], "same_at": np.flatnonzero(same), "direct_at": np.flatnonzero(~same)}
     for v in out.values():
         v.setflags(write=False)
     out["terms"] = terms
+    out["direct"] = tuple((int(m), int(p), int(mr)) for m, p, mr in zip(ms[~same], ps[~same], mrs[~same],
+                                                                       strict=True))
     return out
 
 
@@ -113,20 +122,15 @@ def _centred_fit(win: np.ndarray, m: int, p: int, dt: float) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> tuple[np.ndarray, np.ndarray]:
-    """The orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for one
-    projection of every window at once: ``qs`` (2·big+1, S) each q_l of half-width m in the rows
-    of its window, centred in the widest (zero elsewhere), and ``centre`` (J+1, S) its
-    derivatives at the window centre (divide order j by (m·Δt)^j). Cached; read-only."""
+def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> np.ndarray:
+    """(2·big+1, S) the orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for
+    one projection of every window at once: each q_l of half-width m in the rows of its window,
+    centred in the widest (zero elsewhere). Cached; read-only."""
     qs = np.zeros((2 * big + 1, len(terms)))
-    centre = np.zeros((MAX_DERIV + 1, len(terms)))
     for col, (m, ell) in enumerate(terms):
-        basis = window_basis(m)
-        qs[big - m:big + m + 1, col] = basis.q[:, ell]
-        centre[:, col] = basis.centre[:, ell]
-    for v in (qs, centre):
-        v.setflags(write=False)
-    return qs, centre
+        qs[big - m:big + m + 1, col] = window_basis(m).q[:, ell]
+    qs.setflags(write=False)
+    return qs
 
 
 def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
@@ -138,14 +142,12 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     square is g·S·g with S the 2×2 mean Gram matrix of those two coefficients over the centres:
     one matrix product projects the windows onto every half-width's basis at once
     (:func:`_stacked_bases`), and each candidate reads its two coefficients' mean squares and
-    mean product; the few candidates with m_ref > m are computed directly. ``win``:
-    :func:`ortho.windows` of the centres; ``coefs`` caches the projections (and the direct
-    differences) for the second pass."""
-    ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
+    mean product (their weights cached in ``tables``); the few candidates with m_ref > m are
+    computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
+    projections (and the direct differences) for the second pass."""
     c = centres.size
     big = (win.shape[0] - 1) // 2
-    same = tables["same"]
-    qs, centre = _stacked_bases(tables["terms"], big)
+    qs = _stacked_bases(tables["terms"], big)
     if "all" not in coefs:
         coefs["all"] = (qs.T @ win).reshape(qs.shape[1], c, 3)  # (S, c, 3)
     a = coefs["all"]
@@ -154,18 +156,17 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     a = a.reshape(a.shape[0], -1)
     mean_sq = np.einsum("sc,sc->s", a, a) / c
     mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)
-    sq = np.empty((ms.size, MAX_DERIV + 1))
+    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
     col = tables["term_col"]
-    g1, g2 = centre[:, col].T, centre[:, col + 1].T  # (K', J+1)
-    sq[same] = (g1 * g1 * mean_sq[col][:, None] + 2.0 * g1 * g2 * mean_cross[col][:, None]
-                + g2 * g2 * mean_sq[col + 1][:, None])
-    sq[same] /= (ms[same][:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
-    direct = np.flatnonzero(~same)  # reference on a wider window: directly
-    if direct.size:
+    sq[tables["same_at"]] = (tables["g11"] * mean_sq[col][:, None] + tables["g12"] * mean_cross[col][:, None]
+                             + tables["g22"] * mean_sq[col + 1][:, None]) / (tables["m_same"] * dt) ** (
+                                 2 * np.arange(MAX_DERIV + 1))
+    direct = tables["direct_at"]
+    if direct.size:  # reference on a wider window: directly
         if "direct" not in coefs:
             coefs["direct"] = np.stack([  # (D, c, J+1, 3)
-                _centred_fit(win, int(ms[i]), int(ps[i]), dt)
-                - _centred_fit(win, int(mrs[i]), int(ps[i]) + 2, dt) for i in direct])
+                _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
+                for m, p, mr in tables["direct"]])
         diff = coefs["direct"]
         if bn is not None:
             diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
@@ -333,8 +334,8 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
 def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> tuple[tuple[int, int], ...]:
     """The candidates of the measured edge rule whose reference window fits in ``n`` samples
     beside the first ``kmax`` ones (cached)."""
-    return tuple((me, pe) for me, pe in cands
-                 if max(2 * max(me + EDGE_REF_EXTRA, pe + 2) + 1, kmax + max(me + EDGE_REF_EXTRA, pe + 2)) <= n)
+    refs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    return tuple(c for c, mr in zip(cands, refs, strict=True) if max(2 * mr + 1, kmax + mr) <= n)
 
 
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
