@@ -21,7 +21,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
-from trajsig.signature.estimation.local_fit import fits_by_degree
+from trajsig.signature.estimation.local_fit import compile_for, fits_by_degree
 from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
@@ -51,8 +51,6 @@ class WindowChoice:
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
 each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
-DEGREE_OFFSET = 4
-"""Degree index 0 of the edge-fit tables is degree 4 (= MAX_DERIV)."""
 
 
 def _reference(m: int, p: int) -> int:
@@ -66,8 +64,10 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     order j by Δt^(−2j)): ``nw`` ‖w‖², ``nd`` ‖w − w_ref‖², ``amp2`` the end-point amplification
     ‖w_end‖²/‖w_centre‖² (all (K, J+1)), and the candidates' m, p, reference m (K,); ``same``
     (K,) where m_ref = m, ``terms`` the orthonormal-basis terms (m, l) their bias differences use
-    and ``term_col`` the column of each such candidate's (m, p + 1) among them
-    (:func:`_interior_sq`)."""
+    and ``term_col`` the column of each such candidate's (m, p + 1) among them, ``g11``, ``g12``,
+    ``g22`` (K', J+1) the weights of its two coefficients' mean squares and mean product
+    (g₁², 2g₁g₂, g₂² of the terms' centre derivatives, ÷ m^(2j)) and ``same_at`` its index;
+    ``direct`` the (m, p, m_ref) of the others, ``direct_at`` their index (:func:`_interior_sq`)."""
     k = len(cands)
     nw, nd, amp2 = (np.empty((k, MAX_DERIV + 1)) for _ in range(3))
     for i, (m, p) in enumerate(cands):
@@ -98,11 +98,18 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     index = {term: k for k, term in enumerate(terms)}
     term_col = np.array([index[(int(m), int(p) + 1)] for m, p in zip(ms[same], ps[same], strict=True)],
                         dtype=np.int64)
+    # g·S·g of _interior_sq: the centre derivatives of terms p+1, p+2 (per unit half-width)
+    g1, g2 = (np.stack([window_basis(int(m)).centre[:, int(p) + k] for m, p in zip(ms[same], ps[same],
+                                                                                  strict=True)])
+              for k in (1, 2))
     out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "same": same,
-           "term_col": term_col}
+           "term_col": term_col, "g11": g1 * g1, "g12": 2.0 * g1 * g2, "g22": g2 * g2,
+           "m_same": ms[same][:, None], "same_at": np.flatnonzero(same), "direct_at": np.flatnonzero(~same)}
     for v in out.values():
         v.setflags(write=False)
     out["terms"] = terms
+    out["direct"] = tuple((int(m), int(p), int(mr)) for m, p, mr in zip(ms[~same], ps[~same], mrs[~same],
+                                                                       strict=True))
     return out
 
 
@@ -115,20 +122,15 @@ def _centred_fit(win: np.ndarray, m: int, p: int, dt: float) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> tuple[np.ndarray, np.ndarray]:
-    """The orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for one
-    projection of every window at once: ``qs`` (2·big+1, S) each q_l of half-width m in the rows
-    of its window, centred in the widest (zero elsewhere), and ``centre`` (J+1, S) its
-    derivatives at the window centre (divide order j by (m·Δt)^j). Cached; read-only."""
+def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> np.ndarray:
+    """(2·big+1, S) the orthonormal basis polynomials ``terms`` = ((m, l), ...) side by side, for
+    one projection of every window at once: each q_l of half-width m in the rows of its window,
+    centred in the widest (zero elsewhere). Cached; read-only."""
     qs = np.zeros((2 * big + 1, len(terms)))
-    centre = np.zeros((MAX_DERIV + 1, len(terms)))
     for col, (m, ell) in enumerate(terms):
-        basis = window_basis(m)
-        qs[big - m:big + m + 1, col] = basis.q[:, ell]
-        centre[:, col] = basis.centre[:, ell]
-    for v in (qs, centre):
-        v.setflags(write=False)
-    return qs, centre
+        qs[big - m:big + m + 1, col] = window_basis(m).q[:, ell]
+    qs.setflags(write=False)
+    return qs
 
 
 def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
@@ -140,14 +142,12 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     square is g·S·g with S the 2×2 mean Gram matrix of those two coefficients over the centres:
     one matrix product projects the windows onto every half-width's basis at once
     (:func:`_stacked_bases`), and each candidate reads its two coefficients' mean squares and
-    mean product; the few candidates with m_ref > m are computed directly. ``win``:
-    :func:`ortho.windows` of the centres; ``coefs`` caches the projections (and the direct
-    differences) for the second pass."""
-    ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
+    mean product (their weights cached in ``tables``); the few candidates with m_ref > m are
+    computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
+    projections (and the direct differences) for the second pass."""
     c = centres.size
     big = (win.shape[0] - 1) // 2
-    same = tables["same"]
-    qs, centre = _stacked_bases(tables["terms"], big)
+    qs = _stacked_bases(tables["terms"], big)
     if "all" not in coefs:
         coefs["all"] = (qs.T @ win).reshape(qs.shape[1], c, 3)  # (S, c, 3)
     a = coefs["all"]
@@ -156,18 +156,17 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     a = a.reshape(a.shape[0], -1)
     mean_sq = np.einsum("sc,sc->s", a, a) / c
     mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)
-    sq = np.empty((ms.size, MAX_DERIV + 1))
+    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
     col = tables["term_col"]
-    g1, g2 = centre[:, col].T, centre[:, col + 1].T  # (K', J+1)
-    sq[same] = (g1 * g1 * mean_sq[col][:, None] + 2.0 * g1 * g2 * mean_cross[col][:, None]
-                + g2 * g2 * mean_sq[col + 1][:, None])
-    sq[same] /= (ms[same][:, None] * dt) ** (2 * np.arange(MAX_DERIV + 1))[None, :]
-    direct = np.flatnonzero(~same)  # reference on a wider window: directly
-    if direct.size:
+    sq[tables["same_at"]] = (tables["g11"] * mean_sq[col][:, None] + tables["g12"] * mean_cross[col][:, None]
+                             + tables["g22"] * mean_sq[col + 1][:, None]) / (tables["m_same"] * dt) ** (
+                                 2 * np.arange(MAX_DERIV + 1))
+    direct = tables["direct_at"]
+    if direct.size:  # reference on a wider window: directly
         if "direct" not in coefs:
             coefs["direct"] = np.stack([  # (D, c, J+1, 3)
-                _centred_fit(win, int(ms[i]), int(ps[i]), dt)
-                - _centred_fit(win, int(mrs[i]), int(ps[i]) + 2, dt) for i in direct])
+                _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
+                for m, p, mr in tables["direct"]])
         diff = coefs["direct"]
         if bn is not None:
             diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
@@ -180,12 +179,14 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
                          fits: dict[int, np.ndarray]) -> np.ndarray:
     """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times,
     every degree of a half-width from one recurrence (:func:`local_fit.fits_by_degree`, cached
-    in ``fits`` by half-width)."""
+    in ``fits`` by half-width; compiled when the fits of all half-widths together reach
+    :data:`~signature.estimation.local_fit_kernels.MIN_WORK`, :func:`local_fit.compile_for`)."""
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
-    for m in np.unique(np.concatenate([ms, mrs])):
-        if int(m) not in fits:
-            deg = int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
-            fits[int(m)] = fits_by_degree(t, x, centres, int(m), deg, MAX_DERIV)
+    degs = {int(m): int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
+            for m in np.unique(np.concatenate([ms, mrs])) if int(m) not in fits}
+    compile_for(sum(centres.size * (2 * m + 1) * (deg + 1) for m, deg in degs.items()))
+    for m, deg in degs.items():
+        fits[m] = fits_by_degree(t, x, centres, m, deg, MAX_DERIV)
     sq = np.empty((ms.size, MAX_DERIV + 1))
     for i, (m, p, mr) in enumerate(zip(ms, ps, mrs, strict=True)):
         diff = fits[int(m)][int(p)] - fits[int(mr)][int(p) + 2]
@@ -204,46 +205,46 @@ def _interior_mse(sq: np.ndarray, tables: dict[str, np.ndarray], dt: float,
     return np.maximum(bias2, 0.0) + s2 * tables["nw"] * per_dt
 
 
-@lru_cache(maxsize=512)
-def _edge_rows(m: int, kmax: int) -> np.ndarray:
-    """(kmax, (J+1)·7, L+1) per sample i < kmax: derivative j of basis polynomial l (zero for
-    l > p) for degrees p = 4..10 of the half-width-m edge rule, per sample spacing (÷ m^j); the
-    shifted first window's rows for i < m, the centre row beyond."""
-    basis = window_basis(m)
-    deg = basis.degree
-    rows = np.empty((kmax, MAX_DERIV + 1, deg + 1))
-    r = min(m, kmax)
-    rows[:r] = basis.rows[:r]
-    rows[r:] = basis.centre
-    rows /= float(m) ** np.arange(MAX_DERIV + 1)[None, :, None]
-    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
-    mask = np.arange(deg + 1)[None, :] <= np.arange(DEGREE_OFFSET, MAX_DEGREE + 1)[:, None]  # (7, L+1)
-    out = rows[:, :, None, :] * mask[None, None, :, :]
-    out[:, :, np.arange(DEGREE_OFFSET, MAX_DEGREE + 1) > deg, :] = np.nan  # degree above the window's
-    out = out.reshape(kmax, (MAX_DERIV + 1) * ndeg, deg + 1)
-    out.setflags(write=False)
+NDEG = MAX_DEGREE - MAX_DERIV + 1
+"""Degrees 4..10 of the edge-fit tables (index 0 is degree 4 = MAX_DERIV)."""
+
+
+def _degree_rows(rows: np.ndarray, deg: int) -> np.ndarray:
+    """(..., 7, J', L+1) the basis-derivative rows (..., J', deg+1) for each degree p = 4..10: zero
+    for l > p, NaN for a degree above the window's ``deg``."""
+    degrees = np.arange(MAX_DERIV, MAX_DEGREE + 1)
+    out = np.zeros((*rows.shape[:-2], NDEG, rows.shape[-2], MAX_DEGREE + 1))
+    mask = np.arange(deg + 1)[None, :] <= degrees[:, None]  # (7, deg+1)
+    out[..., :deg + 1] = rows[..., None, :, :] * mask[:, None, :]
+    out[..., degrees > deg, :, :] = np.nan
     return out
 
 
 @lru_cache(maxsize=16)
-def _edge_bases(used: tuple[int, ...], kmax: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Data-independent tables of :func:`edge_sq_table` for the half-widths ``used`` (M,):
-    ``qs`` (2·max(m)+1, M·(L+1)) each window's orthonormal basis (zero-padded), ``rows``
-    (M·kmax, (J+1)·7, L+1) :func:`_edge_rows` of each, and ``first`` (M, kmax) the window
-    (its first sample) each of the first ``kmax`` samples takes its fit from."""
-    width = 2 * max(used) + 1
-    qs = np.zeros((len(used), width, MAX_DEGREE + 1))
-    rows = np.zeros((len(used), kmax, (MAX_DERIV + 1) * (MAX_DEGREE - DEGREE_OFFSET + 1), MAX_DEGREE + 1))
-    for s, m in enumerate(used):
+def _edge_bases(used: tuple[int, ...], kmax: int, orders: tuple[int, ...]
+                ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Data-independent tables of :func:`edge_sq_table` per half-width m of ``used``, derivative
+    orders ``orders`` (J'), degrees p = 4..10 (:func:`_degree_rows`), per sample spacing (order j
+    ÷ m^j): ``qt`` (L+1, 2m+1) the window's orthonormal basis polynomials as rows (L = its
+    degree); ``centre`` (7·J', 2m+1) the centred fits' filters (derivatives of the basis at the
+    window centre times qt: the fit at samples i ≥ m, from the window centred there); ``shifted``
+    (7·J'·r, L+1) the basis derivatives at the samples i < r = min(m, kmax) (degree, order,
+    sample), from the first window. Cached; read-only."""
+    js = np.array(orders)
+    out = []
+    for m in used:
         basis = window_basis(m)
-        qs[s, :2 * m + 1, :basis.degree + 1] = basis.q
-        rows[s, :, :, :basis.degree + 1] = _edge_rows(m, kmax)
-    first = np.maximum(np.arange(kmax)[None, :] - np.array(used)[:, None], 0)
-    qs = np.ascontiguousarray(qs.transpose(1, 0, 2).reshape(width, -1))
-    rows = rows.reshape(len(used) * kmax, *rows.shape[2:])
-    for a in (qs, rows, first):
-        a.setflags(write=False)
-    return qs, rows, first
+        deg = basis.degree
+        per_m = float(m) ** js[:, None]
+        qt = np.ascontiguousarray(basis.q.T)
+        centre = _degree_rows(basis.centre[js] / per_m, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1] @ qt
+        r = min(m, kmax)
+        rows = (basis.rows[:r, js] / per_m).transpose(1, 0, 2).reshape(-1, deg + 1)  # (J'·r, L+1)
+        shifted = _degree_rows(rows, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1]
+        for a in (qt, centre, shifted):
+            a.setflags(write=False)
+        out.append((qt, centre, np.ascontiguousarray(shifted)))
+    return out
 
 
 def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
@@ -290,59 +291,75 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     return out
 
 
-def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int) -> np.ndarray:
-    """(K, J+1, kmax) squared differences (summed over the d columns of ``ends``) of each
-    candidate's edge fit and its reference at the first ``kmax`` samples of ``ends`` (n, d),
-    per sample spacing; NaN where a degree exceeds its window's.
+def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
+                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
+    """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
+    candidate's edge fit and its reference, derivative orders ``orders`` (J'), at the first
+    ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
+    window's.
 
-    Every half-width's first ``kmax`` windows are projected onto its orthonormal basis in one
-    matrix product (bases zero-padded to the widest window); each sample's fits of every degree
-    4..10 and order are one small product of its :func:`_edge_rows` with the coefficients of the
-    window it takes its fit from (the first window for samples < m, the centred one beyond)."""
+    Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
+    4..10 from the window centred there, one filter product over the windows (offset-major, so
+    each m reads a block of rows); the samples i < m from the first window's orthonormal
+    coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
+    references read."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
     slot[used] = np.arange(used.size)
-    qs, rows, first = _edge_bases(tuple(int(m) for m in used), kmax)
-    n_m = first.shape[0]
-    width = qs.shape[0]
-    nl = MAX_DEGREE + 1
     n, d = ends.shape
-    need = kmax + width - 1
-    src = np.zeros((need, d))
-    src[:min(n, need)] = ends[:need]  # rows past the end only meet zero basis entries
-    win = sliding_window_view(src, width, axis=0)[:kmax].reshape(kmax * d, width)
-    a = (win @ qs).reshape(kmax, d, n_m, nl).transpose(2, 0, 3, 1)  # (M, windows, L+1, d)
-    a = np.ascontiguousarray(a[np.arange(n_m)[:, None], first]).reshape(n_m * kmax, nl, d)
-    ndeg = MAX_DEGREE - DEGREE_OFFSET + 1
-    fits = (rows @ a).reshape(n_m, kmax, MAX_DERIV + 1, ndeg, d)
-    p = tab["p"] - DEGREE_OFFSET
+    nj = len(orders)
+    bases = _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders))
+    width = 2 * int(used[-1]) + 1
+    src = np.zeros((kmax + width - 1, d))
+    src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
+    win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
+    win = win.reshape(width, kmax * d)  # (offset, window·column)
+    fits = np.empty((used.size, NDEG, nj, kmax, d))  # fit of degree 4..10 at sample i
+    for s, (m, (qt, centre, shifted)) in enumerate(zip(used.tolist(), bases, strict=True)):
+        r = min(m, kmax)
+        block = win[:2 * m + 1]
+        fits[s, :, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
+        if r < kmax:
+            fits[s, :, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
+    fits = fits.reshape(used.size * NDEG, -1)
+    p = tab["p"] - MAX_DERIV
     ok = tab["p"] + 2 <= MAX_DEGREE
-    diff = (fits[slot[tab["m"]], :, :, p]
-            - fits[slot[tab["mr"]], :, :, np.minimum(p + 2, ndeg - 1)])  # (K, kmax, J+1, d)
-    sq = np.einsum("kijd,kijd->kji", diff, diff)
+    diff = fits[slot[tab["m"]] * NDEG + p]
+    diff -= fits[slot[tab["mr"]] * NDEG + np.minimum(p + 2, NDEG - 1)]
+    diff *= diff
+    sq = (diff.reshape(-1, d) @ np.ones(d)).reshape(p.size, nj, kmax)
     sq[~ok] = np.nan
     return sq
 
 
+@lru_cache(maxsize=256)
+def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> tuple[tuple[int, int], ...]:
+    """The candidates of the measured edge rule whose reference window fits in ``n`` samples
+    beside the first ``kmax`` ones (cached)."""
+    refs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    return tuple(c for c, mr in zip(cands, refs, strict=True) if max(2 * mr + 1, kmax + mr) <= n)
+
+
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
-                 cands: list[tuple[int, int]], noise_bound: bool = False,
-                 cap_to_interior: bool = False) -> tuple[tuple, ...]:
+                 cands: tuple[tuple[int, int], ...], noise_bound: bool = False,
+                 cap_to_interior: bool = False,
+                 orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> tuple[tuple, ...]:
     """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
     bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
     3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
     third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
-    part, on average and at the end sample itself (where the bias estimate is trusted)."""
+    part, on average and at the end sample itself (where the bias estimate is trusted). Only
+    the derivative ``orders`` are measured; the others get (m_j, 4) (and False)."""
     n = x.shape[0]
     kmax = max(ms)
-    ok_len = [max(2 * max(me + EDGE_REF_EXTRA, pe + 2) + 1, kmax + max(me + EDGE_REF_EXTRA, pe + 2)) <= n
-              for me, pe in cands]
-    use = tuple(c for c, ok in zip(cands, ok_len, strict=True) if ok)
+    use = _edge_candidates(tuple(cands), kmax, n)
     if not use:
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
     per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
-    sq = edge_sq_table(ends, tab, kmax) * per_dt[None, :, None]  # (K, J+1, kmax)
+    sq = np.full((len(use), MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
+    sq[:, list(orders)] = edge_sq_table(ends, tab, kmax, orders) * per_dt[list(orders), None]
     per_dt = per_dt[None, :]
     kk = np.array(ms, dtype=np.float64)
     rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
@@ -434,7 +451,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse), cands)
     curv_edge = (0, 0)
     if uniform and edge_rule == "measured":
-        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, list(cands))
+        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, cands)
     elif uniform and edge_rule == "split":
         edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps)
     tau_mp = (ms[3], ps[3])
@@ -487,8 +504,8 @@ def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  edge_ps: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
     """The 'split' edge rule: orders 0–2 from the amplification rule, 3–4 from the measured one
     where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``."""
-    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, list(cands), noise_bound=True,
-                                        cap_to_interior=True)
+    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, cands, noise_bound=True,
+                                        cap_to_interior=True, orders=(2, 3, 4))
     new_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
     new_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
     curv_edge = (0, 0)
