@@ -24,8 +24,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-_BLOCK = 4096
-"""Samples per block (the ~60 temporaries of one block stay in cache)."""
+_BLOCK = 8192
+"""Samples per block: each of the ~220 numpy operations costs a fixed ~1 µs besides its
+elements, so fewer, longer blocks are cheaper (at 10⁶ samples, grid step 7, interleaved CPU:
+512: 174 ms, 2048: 102 ms, 4096: 84 ms, 8192: 72 ms); the ~60 temporaries of a block take
+~4 MB."""
 
 def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
     """out (B, 5) = σ·√var of κ, κ_s, τ, τ_s, speed; ``d`` five (B, 3) derivative columns;

@@ -64,6 +64,9 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
         grid = row[big:big + k]
         o[:big], o[end:] = row[:big], row[big + k:]
+        if row[big + k] == grid[0] and np.all(grid == grid[0]):  # constant (speed): slope 0
+            o[big:end] = grid[0]
+            continue
         slope = (grid[1:] - grid[:-1]) / float(step)
         frac = np.multiply.outer(ramp, slope)  # (step, k − 1): long inner loops
         frac += grid[:-1]

@@ -239,11 +239,12 @@ def local_positions(xyz: np.ndarray) -> np.ndarray:
     return np.subtract(xyz.T, xyz[0][:, None], order="C")
 
 
-def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: np.ndarray, spec: Spec,
-                    sigma: float, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(at, b2): the local squared bias b2 (b,) at the samples ``at`` (b,) of an invariant that
-    depends on a derivative through axis·r⁽ʲ⁾/scale (τ: B·r‴/|r′×r″|; κ, to first order:
-    N·r″/|r′|²), to add to its variance.
+def projected_bias2(t: np.ndarray, local: np.ndarray,
+                    terms: Sequence[tuple[np.ndarray, np.ndarray, Spec, float]],
+                    sigma: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per term (axis, scale, spec, margin), (at, b2): the local squared bias b2 (b,) at the
+    samples ``at`` (b,) of an invariant that depends on a derivative through axis·r⁽ʲ⁾/scale
+    (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
 
     The fit ``spec`` is compared with the reference fit of two degrees higher on the same window
     (:func:`reference_spec`), whose bias is of higher order: e = axis·(D − D_ref)/scale, whose
@@ -268,23 +269,29 @@ def projected_bias2(t: np.ndarray, local: np.ndarray, axis: np.ndarray, scale: n
     Args:
         t: (N,) times, s; local: (3, N) positions relative to the first, L
             (:func:`local_positions`).
-        axis: (N, 3) unit vectors; scale: (N,) in the units that turn axis·r⁽ʲ⁾ into the
-            invariant's; spec: the derivative fit's (m, p, j[, m_e, p_e]).
+        terms: per invariant, axis (N, 3) unit vectors; scale (N,) in the units that turn
+            axis·r⁽ʲ⁾ into the invariant's; spec the derivative fit's (m, p, j[, m_e, p_e]);
+            margin the fraction of v left in the estimate, (1 − margin)·v subtracted
+            (:data:`TAU_BIAS_MARGIN`; 0 gives the unbiased estimate). Terms on the same grid
+            share one filter pass over the positions.
         sigma: position-noise σ per coordinate, L.
-        margin: the fraction of v left in the estimate, (1 − margin)·v subtracted
-            (:data:`TAU_BIAS_MARGIN`); 0 gives the unbiased estimate.
     """
     n = t.shape[0]
-    m = int(spec[0])
-    step = grid_step(m)
-    big = span([spec, reference_spec(spec)])
-    at = grid_samples(n, big, step)
-    diff, gain2 = _bias_differences(t, local, spec, at, step)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        sc = take_grid(scale, big, step)
-        e = np.einsum("ij,ij->i", take_grid(axis, big, step), diff) / sc
-        e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
-    return at, _local_means(at, e, m, n)
+    groups: dict[tuple[int, int], list[int]] = {}  # terms on one grid (span, step)
+    for i, (_, _, spec, _) in enumerate(terms):
+        groups.setdefault((span([spec, reference_spec(spec)]), grid_step(int(spec[0]))), []).append(i)
+    out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0, np.int64), np.empty(0))] * len(terms)
+    for (big, step), idx in groups.items():
+        at = grid_samples(n, big, step)
+        diffs = _bias_differences(t, local, [terms[i][2] for i in idx], at, step)
+        for i, (diff, gain2) in zip(idx, diffs, strict=True):
+            axis, scale, spec, margin = terms[i]
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                sc = take_grid(scale, big, step)
+                e = np.einsum("ij,ij->i", take_grid(axis, big, step), diff) / sc
+                e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
+            out[i] = (at, _local_means(at, e, int(spec[0]), n))
+    return out
 
 
 @lru_cache(maxsize=256)
@@ -304,30 +311,37 @@ def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     return wd, gain2
 
 
-def _bias_differences(t: np.ndarray, x: np.ndarray, spec: Spec, at: np.ndarray,
-                      step: int) -> tuple[np.ndarray, np.ndarray]:
-    """D − D_ref (b, 3) at the samples ``at`` (the first R, every ``step``-th sample of the
-    interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights;
-    ``x`` (3, N) :func:`local_positions`."""
+def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: np.ndarray,
+                      step: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per spec, D − D_ref (b, 3) at the samples ``at`` (the first R, every ``step``-th sample of
+    the interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights;
+    ``x`` (3, N) :func:`local_positions`; every spec with the same R = span(spec, reference)."""
     n = t.shape[0]
-    spec = tuple(int(v) for v in spec)
-    big = span([spec, reference_spec(spec)])
+    specs = [tuple(int(v) for v in spec) for spec in specs]
+    big = span([specs[0], reference_spec(specs[0])])
     width = 2 * big + 1
     if n > width and is_uniform(t):  # cached filters; one filter for every inner sample
         dt = (t[-1] - t[0]) / (n - 1)
-        unit_wd, unit_g2 = _unit_bias_filters(spec)
-        wd = unit_wd * dt ** -spec[2]
+        filters = [_unit_bias_filters(spec) for spec in specs]
+        wds = [unit_wd * dt ** -spec[2] for spec, (unit_wd, _) in zip(specs, filters, strict=True)]
         b_in = at.size - 2 * big
-        diff = np.empty((at.size, 3))
-        diff[:big] = wd[:big] @ x[:, :width].T
-        diff[at.size - big:] = wd[big + 1:] @ x[:, n - width:].T
-        diff[big:at.size - big] = _strided_filter(x, wd[big], step, b_in)
-        gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
-        return diff, gain2 * dt ** (-2 * spec[2])
-    start, w = column_weights(t, [spec, reference_spec(spec)], at)
-    wd = w[:, 0] - w[:, 1]  # (b, L)
-    diff = np.einsum("bl,blc->bc", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
-    return diff, np.sum(wd**2, axis=1)
+        inner = _strided_filter(x, np.stack([wd[big] for wd in wds]), step, b_in)  # (F, b_in, 3)
+        out = []
+        for f, (spec, wd, (_, unit_g2)) in enumerate(zip(specs, wds, filters, strict=True)):
+            diff = np.empty((at.size, 3))
+            diff[:big] = wd[:big] @ x[:, :width].T
+            diff[at.size - big:] = wd[big + 1:] @ x[:, n - width:].T
+            diff[big:at.size - big] = inner[f]
+            gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
+            out.append((diff, gain2 * dt ** (-2 * spec[2])))
+        return out
+    out = []
+    for spec in specs:
+        start, w = column_weights(t, [spec, reference_spec(spec)], at)
+        wd = w[:, 0] - w[:, 1]  # (b, L)
+        diff = np.einsum("bl,blc->bc", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
+        out.append((diff, np.sum(wd**2, axis=1)))
+    return out
 
 
 _FILTER_OUT = 16
@@ -335,29 +349,31 @@ _FILTER_OUT = 16
 
 
 def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, count: int) -> np.ndarray:
-    """(count, C): Σ_l w[l]·x[c, k·step + l] for k < count, as dense matrix products: rows of x
-    starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times the matrix
-    of the taps shifted by 0, step, 2·step, ...; the last rows, which would reach past the end
-    of x, from a zero-padded copy of its tail. ``x`` (C, ≥ (count − 1)·step + L), C contiguous
-    coordinate rows; ``w`` (L,) taps."""
+    """(F, count, C): Σ_l w[f, l]·x[c, k·step + l] for k < count, as dense matrix products: rows
+    of x starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times the
+    matrix of the F filters' taps shifted by 0, step, 2·step, ... (one pass over x for all F);
+    the last rows, which would reach past the end of x, from a zero-padded copy of its tail.
+    ``x`` (C, ≥ (count − 1)·step + L), C contiguous coordinate rows; ``w`` (F, L) taps."""
     b = _FILTER_OUT
+    nf, nw = w.shape
     hop = b * step
     nb = -(-count // b)
-    row = (b - 1) * step + w.size
-    taps = np.zeros((row, b))
+    row = (b - 1) * step + nw
+    taps = np.zeros((row, nf, b))
     for r in range(b):
-        taps[r * step:r * step + w.size, r] = w
+        taps[r * step:r * step + nw, :, r] = w.T
+    taps = taps.reshape(row, nf * b)
     full = min(nb, max(0, (x.shape[1] - row) // hop + 1))  # rows inside x
     tail = np.zeros((x.shape[0], (nb - full - 1) * hop + row if nb > full else 0))
     if nb > full:  # the rest of x is shorter than one row
         tail[:, :x.shape[1] - full * hop] = x[:, full * hop:]
-    out = np.empty((x.shape[0], nb * b))
+    out = np.empty((x.shape[0], nb, nf, b))
     for src, first, cnt in ((x, 0, full), (tail, full, nb - full)):
         if cnt:
             rows = as_strided(src, (src.shape[0], cnt, row), (src.strides[0], hop * src.itemsize,
                                                                src.itemsize), writeable=False)
-            out[:, first * b:(first + cnt) * b] = (rows @ taps).reshape(src.shape[0], cnt * b)
-    return out[:, :count].T
+            out[:, first:first + cnt] = (rows @ taps).reshape(src.shape[0], cnt, nf, b)
+    return out.transpose(2, 1, 3, 0).reshape(nf, nb * b, x.shape[0])[:, :count]
 
 
 def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
@@ -426,8 +442,8 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
     var = np.square(invariant_se(t, derivs, specs, sigma, step, close=True).T, order="C")  # (5, b)
     extra = fast_change(at, var) if step > 1 else at[:0]  # the bias terms are linear in between
     local = local_positions(xyz)
-    grids = [(k, *projected_bias2(t, local, axis, scale, spec, sigma, margin), scale, spec)
-             for k, axis, scale, spec, margin in bias]
+    grids = [(k, at_b, b2, scale, spec) for (k, _, scale, spec, _), (at_b, b2)
+             in zip(bias, projected_bias2(t, local, [term[1:] for term in bias], sigma), strict=True)]
     apart = []  # the bias terms on another grid: interpolated from their own to every sample
     for k, at_b, b2, scale, spec in grids:
         if step == 1 or (grid_step(int(spec[0])) == step and span([spec, reference_spec(spec)]) == big):

@@ -275,26 +275,28 @@ def test_report_median_relative_se() -> None:
     assert median_relative_se(sig.replace(kappa_se=None)) is None
 
 
-@pytest.mark.parametrize(("n", "spec", "step"), [(400, (12, 6, 3, 7, 4), 2), (1500, (20, 7, 2, 9, 5), 4)])
-def test_uniform_bias_differences_match_the_weights(n: int, spec: tuple, step: int) -> None:
+@pytest.mark.parametrize(("n", "specs", "step"), [(400, [(12, 6, 3, 7, 4)], 2), (1500, [(20, 7, 2, 9, 5)], 4),
+                                                 (700, [(12, 6, 3, 7, 4), (12, 5, 2, 7, 4)], 3)])
+def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: int) -> None:
     """The uniform path of the bias term (cached filters, one blocked matrix product for the
-    interior) gives the same fit-minus-reference differences and noise gains as the explicit
-    weights of :func:`column_weights` at every evaluated sample."""
+    interior, shared by the fits of one grid) gives the same fit-minus-reference differences and
+    noise gains as the explicit weights of :func:`column_weights` at every evaluated sample."""
     from trajsig.signature.estimation.polyfit import span
-    from trajsig.signature.estimation.uncertainty import _bias_differences, reference_spec
+    from trajsig.signature.estimation.uncertainty import _bias_differences, local_positions, reference_spec
 
     rng = np.random.default_rng(2)
     t = 0.5 + np.arange(n) * 0.02
     x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
-    big = span([spec, reference_spec(spec)])
+    big = span([specs[0], reference_spec(specs[0])])
     at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
-    from trajsig.signature.estimation.uncertainty import local_positions
-    diff, gain2 = _bias_differences(t, local_positions(x), spec, at, step)
-    start, w = column_weights(t, [spec, reference_spec(spec)], at)
-    wd = w[:, 0] - w[:, 1]
-    want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
-    np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
-    np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
+    got = _bias_differences(t, local_positions(x), specs, at, step)
+    assert len(got) == len(specs)
+    for spec, (diff, gain2) in zip(specs, got, strict=True):
+        start, w = column_weights(t, [spec, reference_spec(spec)], at)
+        wd = w[:, 0] - w[:, 1]
+        want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
+        np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
+        np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
 
 
 @pytest.mark.parametrize(("n", "big", "step"), [(50, 7, 3), (400, 20, 7), (47, 20, 4), (100, 12, 2)])
@@ -307,6 +309,7 @@ def test_grid_interpolation_is_np_interp(n: int, big: int, step: int, close: boo
     at = grid_samples(n, big, step, close)
     assert at.size < n and (n - big - 1 in at) == (close or (n - 2 * big - 1) % step == 0)
     vals = np.random.default_rng(n).uniform(0.0, 1e-3, (3, at.size))
+    vals[2, big:] = 0.5  # constant after the head (the speed's interior): the filled path
     want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
     np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close), want)
     np.testing.assert_array_equal(interpolate_grid(vals[1], n, big, step, close), want[1])
