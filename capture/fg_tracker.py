@@ -218,7 +218,12 @@ class ForegroundViewTracker:
         fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
         cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry)
-        return [cd for cd in cands if entry is None or is_blob_end(cd, rect, entry)]
+        ends = [cd for cd in cands if entry is None or is_blob_end(cd, rect, entry)]
+        if not cands:
+            self._rejected["faint"] += 1
+        elif not ends:
+            self._rejected["not the blob's end"] += 1
+        return ends
 
     def _ranked(self, cands: list[PalmCandidate], pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
         """Plausible candidates (palm size, colour, jump from the prediction), nearest first."""
@@ -344,30 +349,54 @@ class ForegroundViewTracker:
                            cd.radius, self._seen(cd, ""))
 
     def _keep_out(self, cd: PalmCandidate) -> None:
-        """Keep the hand and forearm (a full-resolution candidate's blob) out of both background
-        models; learn the rest of its window at full resolution."""
+        """Keep the hand (a full-resolution candidate's hand part) out of both background models,
+        and the rest of its moving blob (the forearm, also beyond the window) while it moves: a part
+        of the blob that has stayed unchanged (a ghost of where the hand rested while the
+        background was learnt, joined to the hand) is absorbed as background would be. Learn the
+        rest of the window at full resolution."""
         x, y = cd.blob_origin
         h, w = cd.blob.shape
-        k = self.scale
-        sh, sw = self.small.shape
-        sx, sy = int(x * k), int(y * k)
-        small = cv2.resize(cd.blob, (max(min(round(w * k), sw - sx), 1), max(min(round(h * k), sh - sy), 1)),
-                           interpolation=cv2.INTER_NEAREST)
-        ex = np.zeros((sh, sw), np.uint8)
-        ex[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
+        margin = max(int(0.5 * cd.radius), 4)     # the hand's edge is not learnt either
+        hand = self._small_mask(cd.hand, (x, y))
+        blob = self._small_mask(cd.blob, (x, y))
         if self._cur is not None:
             # the whole moving blob the hand belongs to (the forearm beyond the window too)
             n, lab = cv2.connectedComponents(self._cur[2], connectivity=8)
             touched = np.zeros(n, np.uint8)
-            touched[lab[(ex > 0) & (lab > 0)]] = 1
-            ex |= touched[lab]
-        # a margin of half a palm radius: the hand's edge is not learnt either
-        margin = max(int(0.5 * cd.radius), 4)
-        self._exclude = cv2.dilate(ex, _K3, iterations=max(margin // 2, 2)).astype(bool)
+            touched[lab[(blob > 0) & (lab > 0)]] = 1
+            blob |= touched[lab]
+        grow = max(margin // 2, 2)
+        moving = blob & ~self.small.settled()
+        self._exclude = cv2.dilate(hand | moving, _K3, iterations=grow).astype(bool)
         if self._cur is not None:
             img, gain, _ = self._cur
             crop = self.full.corrected(img[y:y + h, x:x + w], gain)
-            self.full.update_rect(crop, (x, y, w, h), cv2.dilate(cd.blob, _K3, iterations=margin) == 0)
+            keep = cv2.dilate(cd.hand | (cd.blob & ~self._full_mask(self.small.settled(), (x, y, w, h))),
+                              _K3, iterations=margin)
+            self.full.update_rect(crop, (x, y, w, h), keep == 0)
+
+    def _small_mask(self, m: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
+        """(H, W) uint8 0/1 half-resolution whole-frame mask of a full-resolution crop mask ``m``
+        whose top-left pixel is ``origin``."""
+        x, y = origin
+        h, w = m.shape
+        k = self.scale
+        sh, sw = self.small.shape
+        sx, sy = int(x * k), int(y * k)
+        small = cv2.resize(m, (max(min(round(w * k), sw - sx), 1), max(min(round(h * k), sh - sy), 1)),
+                           interpolation=cv2.INTER_NEAREST)
+        out = np.zeros((sh, sw), np.uint8)
+        out[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
+        return out
+
+    def _full_mask(self, small: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
+        """(h, w) uint8 0/1 full-resolution crop at ``rect`` = (x, y, w, h) of a half-resolution
+        whole-frame bool mask (nearest pixel)."""
+        x, y, w, h = rect
+        k = self.scale
+        xs = np.minimum((np.arange(x, x + w) * k).astype(np.intp), small.shape[1] - 1)
+        ys = np.minimum((np.arange(y, y + h) * k).astype(np.intp), small.shape[0] - 1)
+        return small[np.ix_(ys, xs)].astype(np.uint8)
 
     def _learn_band(self, img: np.ndarray, gain: np.ndarray, fg_small: np.ndarray) -> None:
         """Learn one horizontal band of the full-resolution background per frame where the

@@ -8,11 +8,12 @@ from it). Per frame ``F``:
    white-balance drift, flicker); the hand covers far less than half of the frame;
 2. difference ``D = max_c |F_c / g_c - B_c|`` (grey levels); foreground where ``D`` exceeds
    ``k`` times the robust noise level (1.4826 x the median of ``D``, floored at ``min_threshold``);
-3. update ``B += rate (F / g - B)`` where the pixel is background, and also where it has stayed
-   unchanged (frame to frame) for ``absorb_after`` frames although it differs from B: a "ghost"
-   (where the hand rested when B was learnt) or an object put down is absorbed, a moving hand is
-   not; the rest of the foreground is learnt slowly (``slow_rate``: flicker on saturated colours,
-   slow changes). Pixels the caller marks as hand (the tracked hand and forearm) are never updated.
+3. update ``B += rate (F / g - B)`` where the pixel is background; ``B = F / g`` at once where it
+   has stayed unchanged (frame to frame) for ``absorb_after`` frames although it differs from B: a
+   "ghost" (where the hand rested when B was learnt) or an object put down is background now, a
+   moving hand is not; the rest of the foreground is learnt slowly (``slow_rate``: flicker on
+   saturated colours, slow changes). Pixels the caller marks as hand are never updated (the
+   foreground tracker marks the tracked hand, and the rest of its blob only where it moves).
 
 All arrays are at the resolution the model is fed (callers keep a downscaled model for the
 whole-frame search and update a full-resolution one only around the hand, :meth:`update_rect`).
@@ -94,6 +95,11 @@ class BackgroundModel:
         st = self._still[y:y + h, x:x + w]
         return float(np.count_nonzero(st < frames)) / max(st.size, 1)
 
+    def settled(self) -> np.ndarray:
+        """(H, W) uint8 0/1: pixels unchanged for ``absorb_after`` frames (absorbed even where they
+        differ from the background: a ghost or an object put down)."""
+        return (self._still >= self.config.absorb_after).astype(np.uint8)
+
     def gain(self, frame: np.ndarray) -> np.ndarray:
         """(C,) per-channel gain of ``frame`` against the background (sparse-grid median ratio)."""
         f = frame[::6, ::6].astype(np.float32).reshape(-1, 1 if frame.ndim == 2 else frame.shape[2])
@@ -156,12 +162,16 @@ class BackgroundModel:
             self._still = np.where(still, np.minimum(self._still, 254) + 1, 0).astype(np.uint8)
         self._prev = f
         self._n_seen += 1
-        fast = (fg == 0) | (self._still >= c.absorb_after)
-        slow = ~fast
+        fast = fg == 0
+        settled = self._still >= c.absorb_after
+        slow = ~(fast | settled)
+        settled &= ~fast
         if hand is not None:
             fast &= ~hand
             slow &= ~hand
+            settled &= ~hand
         self._blend(f, fast, (0, 0), refresh=False)
+        self._blend(f, settled, (0, 0), 1.0, refresh=False)   # a ghost is background now
         self._blend(f, slow, (0, 0), c.slow_rate)
         return fg, g
 

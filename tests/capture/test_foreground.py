@@ -57,22 +57,20 @@ def test_moving_disk_under_white_balance_drift_is_the_foreground() -> None:
 
 def test_ghost_of_the_start_is_absorbed() -> None:
     """A disk resting through all the frames the model starts from is in its background; once the
-    disk leaves, its ghost is foreground until it has been unchanged for absorb_after frames and
-    then learnt at ``rate``: a difference of at most ~150 grey levels falls below the 10-level
-    threshold after ceil(ln(10/150) / ln(1 - rate)) = 13 more frames (rate 0.2)."""
+    disk leaves, its ghost is foreground until it has been unchanged for absorb_after frames, and
+    then it is background at once (copied, not blended in at ``rate``)."""
     rng = np.random.default_rng(2)
     bg = _background()
     cfg = ForegroundConfig()
     model = BackgroundModel([_frame(bg, (50, 60), (1, 1, 1), rng) for _ in range(5)], cfg)
     ghost = _disk((50, 60)).astype(bool)
     area = []
-    n_decay = int(np.ceil(np.log(cfg.min_threshold / 150) / np.log(1 - cfg.rate)))
-    for _ in range(cfg.absorb_after + n_decay + 4):
+    for _ in range(cfg.absorb_after + 6):
         fg, _ = model.foreground(_frame(bg, (120, 60), (1, 1, 1), rng))
         area.append(np.count_nonzero(fg.astype(bool) & ghost) / ghost.sum())
     assert area[0] > 0.9                              # the ghost is seen at first ...
-    assert area[-1] < 0.05                            # ... and absorbed afterwards
-    assert np.count_nonzero(np.asarray(area) > 0.5) <= cfg.absorb_after + n_decay
+    assert max(area[cfg.absorb_after + 1:]) < 0.05    # ... and gone the frame after it settled
+    assert np.count_nonzero(np.asarray(area) > 0.5) <= cfg.absorb_after + 1
 
 
 def test_hand_pixels_are_not_learnt() -> None:
@@ -191,3 +189,19 @@ def test_a_frame_with_nothing_moving_says_so() -> None:
     tracker = ForegroundViewTracker([scene.copy() for _ in range(5)])
     assert tracker.observe(scene.copy()) == []
     assert tracker.rejection_note() == "no moving blob"
+
+
+def test_a_band_across_the_frame_is_not_a_hand_end() -> None:
+    """A moving band from border to border has no end away from where it enters: the note names
+    the test that dropped it ("not the blob's end"), not "no moving blob"."""
+    rng = np.random.default_rng(3)
+    scene = cv2.GaussianBlur(rng.integers(60, 200, size=(120, 160, 3), dtype=np.uint8), (5, 5), 0)
+    tracker = ForegroundViewTracker([scene.copy() for _ in range(5)])
+    notes = []
+    for k in range(3):
+        img = scene.copy()
+        cv2.rectangle(img, (0, 40 + 4 * k), (159, 60 + 4 * k), (40, 90, 220), -1)
+        assert tracker.observe(img) == []
+        notes.append(tracker.rejection_note())
+        tracker.commit(None)
+    assert notes == ["rejected 1 still", "rejected 1 not the blob's end", "rejected 1 not the blob's end"]
