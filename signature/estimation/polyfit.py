@@ -120,7 +120,8 @@ def _edge_of(spec: Spec) -> tuple[int, int]:
 
 def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
     """Several local-fit derivative estimates in one pass; column k follows ``specs[k]``
-    (:data:`Spec`); returns (N, K, 3) (a transposed view of an (N, 3, K) array)."""
+    (:data:`Spec`); returns (N, K, 3), a transposed view of a (K, 3, N) array (each coordinate
+    of each column contiguous in time, as :func:`invariants` and the standard errors read them)."""
     t = np.asarray(t, dtype=np.float64)
     xyz = np.asarray(xyz, dtype=np.float64)
     n = t.shape[0]
@@ -136,7 +137,7 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.nda
         raise InputError("polyfit needs finite positions (fill or split gaps first)")
     origin = xyz[0].copy()
     x = xyz - origin  # local origin against rounding
-    out = np.empty((n, 3, len(specs))).transpose(0, 2, 1)  # (N, K, 3) view; rows of K contiguous
+    out = np.empty((len(specs), 3, n)).transpose(2, 0, 1)  # (N, K, 3) view; each coordinate contiguous
     if is_uniform(t):
         _fit_uniform(t, x, specs, out)
     else:
@@ -239,35 +240,46 @@ _TOEPLITZ_OUT = 32
 """Outputs per row of the blocked Toeplitz product in :func:`correlate_columns`."""
 
 
-def correlate_columns(x: np.ndarray, taps: np.ndarray) -> np.ndarray:
+def correlate_columns(x: np.ndarray, taps: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """y[i, k] = Σ_j x[i + j] taps[j, k] for i = 0..n−w, as dense matrix products.
 
     x (n,) is cut into rows of B + w − 1 samples starting every B samples (a strided view);
-    each row times the (B + w − 1, B·K) matrix of shifted taps gives B consecutive outputs of
+    each row times the (B + w − 1, K·B) matrix of shifted taps gives B consecutive outputs of
     all K filters. Cost ≈ n·K·(B + w) multiply-adds in BLAS-3, memory O(n·K) (no (n, w)
-    window copy). Returns (n − w + 1, K).
+    window copy). The outputs go, block by block while in cache, into ``out`` (K, n − w + 1)
+    (any strides along K; contiguous along the samples), allocated when None. Returns
+    (n − w + 1, K), the transposed view of ``out``.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     n = x.size
     w, k = taps.shape
     nout = n - w + 1
+    if out is None:
+        out = np.empty((k, max(nout, 0)))
     if nout <= 0:
-        return np.empty((0, k))
+        return out.T
     b = _TOEPLITZ_OUT
     nb = -(-nout // b)
     xp = np.zeros(nb * b + w - 1)
     xp[:n] = x
     row = b + w - 1
     rows = as_strided(xp, (nb, row), (b * xp.itemsize, xp.itemsize), writeable=False)
-    shifted = np.zeros((row, b, k))
+    shifted = np.zeros((row, k, b))
     for r in range(b):
-        shifted[r:r + w, r, :] = taps
-    shifted = shifted.reshape(row, b * k)
-    out = np.empty((nb * b, k))
-    o2 = out.reshape(nb, b * k)
+        shifted[r:r + w, :, r] = taps
+    shifted = shifted.reshape(row, k * b)
+    tmp = np.empty((min(nb, _UNIFORM_BLOCK), k * b))
     for s in range(0, nb, _UNIFORM_BLOCK):
-        np.matmul(rows[s:s + _UNIFORM_BLOCK], shifted, out=o2[s:s + _UNIFORM_BLOCK])
-    return out[:nout]
+        e = min(s + _UNIFORM_BLOCK, nb)
+        blk = np.matmul(rows[s:e], shifted, out=tmp[:e - s]).reshape(e - s, k, b).transpose(1, 0, 2)
+        lo, hi = s * b, min(e * b, nout)
+        full = (hi - lo) // b
+        dest = out[:, lo:lo + full * b]
+        dest.shape = (k, full, b)  # a view (raises rather than copy)
+        dest[...] = blk[:, :full]
+        if lo + full * b < hi:
+            out[:, lo + full * b:hi] = blk[:, full, :hi - lo - full * b]
+    return out.T
 
 
 def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
@@ -282,10 +294,11 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
         m, p, j = spec[:3]
         taps[big - m:big + m + 1, k] = uniform_weights(m, p, MAX_DERIV)[m, j, :] / (m * dt) ** j
     xt = np.ascontiguousarray(x.T)
+    coords = out.transpose(1, 2, 0)  # (K, 3, N)
     for s in range(big, n - big, _FIT_BLOCK):  # blocks keep the temporaries small and reused
         e = min(s + _FIT_BLOCK, n - big)
         for c in range(3):
-            out[s:e, :, c] = correlate_columns(xt[c, s - big:e + big], taps)
+            correlate_columns(xt[c, s - big:e + big], taps, out=coords[:, c, s:e])
     # the first and last `big` samples: samples closer to an end than a column's own m use its
     # edge fit (m_e, p_e): shifted window within m_e of the end, centred m_e-window beyond
     cols = tuple(tuple(int(v) for v in s) for s in specs)
