@@ -367,7 +367,8 @@ def _basis_derivs_batch(u0: np.ndarray, p: int, jmax: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Invariants:
-    """Frenet invariants per sample, all (N,) except ``frames`` (N, 3, 3) columns [T N B]."""
+    """Frenet invariants per sample, all (N,) except ``frames`` (N, 3, 3) columns [T N B] (a
+    transposed view of a (3, 3, N) array: each coordinate of each column contiguous)."""
 
     kappa: np.ndarray
     kappa_s: np.ndarray
@@ -379,13 +380,14 @@ class Invariants:
     """|r' × r''| (L²/s³): zero where the osculating plane is undefined."""
 
 
-_INV_BLOCK = 32768
-"""Samples per block of :func:`invariants` (its temporaries stay in cache)."""
+_INV_BLOCK = 4096
+"""Samples per block of :func:`invariants` (its ~30 temporaries stay in the 2 MB L2 cache: 0.28 ->
+0.23 s CPU at 10⁶ samples against 32768)."""
 
 
 def _invariants_block(d: np.ndarray, out: list[np.ndarray], frames: np.ndarray) -> None:
     """The §2 formulas on the coordinate arrays of d (B, 5, 3) into ``out`` (κ, κ_s, τ, τ_s,
-    speed, |r′×r″|, each (B,)) and ``frames`` (B, 3, 3)."""
+    speed, |r′×r″|, each (B,)) and ``frames`` (3, 3, B) (coordinate, column [T N B], sample)."""
     # contiguous copies: d is usually a strided view of the fit columns, and every formula below
     # reads each coordinate several times
     x1, y1, z1 = (np.ascontiguousarray(d[:, 1, c]) for c in range(3))
@@ -410,11 +412,11 @@ def _invariants_block(d: np.ndarray, out: list[np.ndarray], frames: np.ndarray) 
     out[5][:] = cn
     tx, ty, tz = x1 / v, y1 / v, z1 / v
     bx, by, bz = cx / cn, cy / cn, cz / cn
-    frames[:, 0, 0], frames[:, 1, 0], frames[:, 2, 0] = tx, ty, tz
-    frames[:, 0, 2], frames[:, 1, 2], frames[:, 2, 2] = bx, by, bz
-    frames[:, 0, 1] = by * tz - bz * ty
-    frames[:, 1, 1] = bz * tx - bx * tz
-    frames[:, 2, 1] = bx * ty - by * tx
+    frames[0, 0], frames[1, 0], frames[2, 0] = tx, ty, tz
+    frames[0, 2], frames[1, 2], frames[2, 2] = bx, by, bz
+    np.subtract(by * tz, bz * ty, out=frames[0, 1])
+    np.subtract(bz * tx, bx * tz, out=frames[1, 1])
+    np.subtract(bx * ty, by * tx, out=frames[2, 1])
 
 
 def invariants(derivs: np.ndarray) -> Invariants:
@@ -429,9 +431,9 @@ def invariants(derivs: np.ndarray) -> Invariants:
         raise InputError(f"invariants need derivatives of shape (N, {MAX_DERIV + 1}, 3), got {derivs.shape}")
     n = derivs.shape[0]
     out = [np.empty(n) for _ in range(6)]
-    frames = np.empty((n, 3, 3))
+    frames = np.empty((3, 3, n))  # each coordinate of each column contiguous
     with np.errstate(divide="ignore", invalid="ignore"):
         for s in range(0, n, _INV_BLOCK):
             e = min(n, s + _INV_BLOCK)
-            _invariants_block(derivs[s:e], [a[s:e] for a in out], frames[s:e])
-    return Invariants(out[0], out[1], out[2], out[3], out[4], frames, out[5])
+            _invariants_block(derivs[s:e], [a[s:e] for a in out], frames[:, :, s:e])
+    return Invariants(out[0], out[1], out[2], out[3], out[4], frames.transpose(2, 0, 1), out[5])
