@@ -48,12 +48,14 @@ class WindowBasis:
 def legendre_derivatives(degree: int, max_deriv: int) -> np.ndarray:
     """(max_deriv+1, degree+1, degree+1): column l of slice j holds the Legendre coefficients of
     d^j P_l / du^j. Cached; read-only."""
-    out = np.zeros((max_deriv + 1, degree + 1, degree + 1))
-    eye = np.eye(degree + 1)
-    for j in range(max_deriv + 1):
-        for ell in range(j, degree + 1):
-            c = L.legder(eye[ell], j)
-            out[j, :c.size, ell] = c
+    # P_l' = Σ (2k + 1) P_k over k = l − 1, l − 3, ...: one integer matrix, the orders its powers
+    # (exact: every entry is a small integer)
+    k, ell = np.arange(degree + 1)[:, None], np.arange(degree + 1)[None, :]
+    der = np.where((k < ell) & ((ell - k) % 2 == 1), 2.0 * k + 1.0, 0.0)
+    out = np.empty((max_deriv + 1, degree + 1, degree + 1))
+    out[0] = np.eye(degree + 1)
+    for j in range(1, max_deriv + 1):
+        out[j] = der @ out[j - 1]
     out.setflags(write=False)
     return out
 

@@ -259,11 +259,10 @@ def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.nd
     per_m = np.arange(MAX_DERIV + 1)[None, :, None]
     re = be.rows[np.minimum(i, me), :, :pe + 1] / float(me) ** per_m  # (kmax, J+1, pe+1)
     rr = br.rows[np.minimum(i, mr), :, :pe + 3] / float(mr) ** per_m
-    off = np.maximum(i - me, 0) - np.maximum(i - mr, 0)
-    offs, slot = np.unique(off, return_inverse=True)
+    off = np.maximum(i - me, 0) - np.maximum(i - mr, 0)  # every value 0..max(off) occurs
     qe = be.q[:, :pe + 1].T
-    gram = np.stack([qe @ br.q[o:o + 2 * me + 1, :pe + 3] for o in offs.tolist()])
-    cross = np.sum((re @ gram[slot]) * rr, axis=2)  # (kmax, J+1)
+    gram = np.stack([qe @ br.q[o:o + 2 * me + 1, :pe + 3] for o in range(int(off.max()) + 1)])
+    cross = np.sum((re @ gram[off]) * rr, axis=2)  # (kmax, J+1)
     nw = np.sum(re**2, axis=2)
     nd = np.maximum(nw + np.sum(rr**2, axis=2) - 2.0 * cross, 0.0)
     return nw.T, nd.T
