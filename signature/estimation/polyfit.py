@@ -265,8 +265,8 @@ def correlate_columns(x: np.ndarray, taps: np.ndarray, out: np.ndarray | None = 
     row = b + w - 1
     rows = as_strided(xp, (nb, row), (b * xp.itemsize, xp.itemsize), writeable=False)
     shifted = np.zeros((row, k, b))
-    for r in range(b):
-        shifted[r:r + w, :, r] = taps
+    band = np.arange(w)[:, None] + np.arange(b)[None, :]  # (w, b): output r reads x[r + j]
+    shifted[band, :, np.arange(b)[None, :]] = taps[:, None, :]
     shifted = shifted.reshape(row, k * b)
     tmp = np.empty((min(nb, _UNIFORM_BLOCK), k * b))
     for s in range(0, nb, _UNIFORM_BLOCK):
