@@ -21,6 +21,7 @@ Measures, on a noisy helix, the default ``describe()`` (automatic window choice)
     jittered timestamps (the automatic window at 2000; window 9 at 2·10⁴);
 and checks the values: κ, τ against the analytic helix (median relative error) at every N.
 Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
+(``--se-only``: only the standard-error table, replaced in the existing file).
 """
 
 from __future__ import annotations
@@ -184,13 +185,26 @@ SE_CASES = (
 
 def _se_cost_rows() -> list[str]:
     """Table rows: median CPU of describe() with and without the standard errors, the calls
-    alternating (so that a change of machine load hits both alike), and the share added."""
+    alternating (so that a change of machine load hits both alike), the share added, and the
+    CPU of the standard-error call itself (``uncertainty.standard_errors``) within the calls with."""
     rows = []
+    own: list[float] = []
+    inner = describe_module.standard_errors
+
+    def timed(*args: object, **kw: object) -> np.ndarray:
+        c0 = time.process_time()
+        try:
+            return inner(*args, **kw)
+        finally:
+            own.append(time.process_time() - c0)
+
     for label, n, jitter, kw, rounds in SE_CASES:
         tr, _ = _scaled_helix(n, jitter=jitter)
         describe(tr, **kw)  # warm-up: cached window tables and weights
         cpu: dict[bool, list[float]] = {True: [], False: []}
+        own.clear()
         try:
+            describe_module.standard_errors = timed
             for _ in range(rounds):
                 for se in (True, False):
                     describe_module.STANDARD_ERRORS = se
@@ -199,10 +213,44 @@ def _se_cost_rows() -> list[str]:
                     cpu[se].append(time.process_time() - c0)
         finally:
             describe_module.STANDARD_ERRORS = True
+            describe_module.standard_errors = inner
         with_se, without = statistics.median(cpu[True]), statistics.median(cpu[False])
+        se_own = statistics.median(own)
         rows.append(f"| {label} | {n} | {with_se * 1e3:.2f} | {without * 1e3:.2f} | "
-                    f"{100 * (with_se / without - 1):+.0f} % | {rounds} |")
+                    f"{100 * (with_se / without - 1):+.0f} % | {se_own * 1e3:.2f} | "
+                    f"{100 * se_own / without:.0f} % | {rounds} |")
     return rows
+
+
+SE_TABLE_HEAD = "Standard errors (issue 13: they may add at most 20 % to describe time)"
+
+
+def _se_table(rows: list[str], load_before: float) -> list[str]:
+    """The standard-error section of the results file."""
+    return [
+        f"{SE_TABLE_HEAD}: median CPU of describe() with and without them (``STANDARD_ERRORS``), "
+        "the calls alternating, and the CPU of the standard-error call itself "
+        "(``uncertainty.standard_errors``) within the calls with them, relative to describe() "
+        "without; scaled helix, default window unless stated. Load average before / after: "
+        f"{load_before:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores.", "",
+        "| times | N | with SE (ms CPU) | without (ms CPU) | added | SE call (ms CPU) | SE call / without "
+        "| calls each |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        *rows, "",
+    ]
+
+
+def se_only() -> None:
+    """``--se-only``: re-measure only the standard-error table and replace it in the results
+    file (the rest of the file, from its last full run, is kept)."""
+    path = Path(__file__).parent / "results" / "describe_speed.md"
+    load = os.getloadavg()[0]
+    table = _se_table(_se_cost_rows(), load)
+    lines = path.read_text().split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith(SE_TABLE_HEAD))
+    end = next(i for i in range(start + 2, len(lines)) if not lines[i].startswith("|"))
+    atomic_write_text(path, "\n".join(lines[:start] + table[:-1] + lines[end:]))
+    print("\n".join(table))
 
 
 NONUNIFORM_CASES = (
@@ -282,6 +330,7 @@ def main() -> None:
     tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
     ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
     nu_rows = _nonuniform_rows()
+    load_se = os.getloadavg()[0]
     se_rows = _se_cost_rows()
     ratio = max(per.values()) / min(per.values())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -316,12 +365,7 @@ def main() -> None:
         "| κ, τ err | calls each |",
         "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
         *nu_rows, "",
-        "Standard errors (issue 13: they may add at most 20 % to describe time): median CPU of "
-        "describe() with and without them (``STANDARD_ERRORS``), the calls alternating; scaled "
-        f"helix, default window unless stated. Load average at the end: {os.getloadavg()[0]:.1f}.", "",
-        "| times | N | with SE (ms CPU) | without (ms CPU) | added | calls each |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
-        *se_rows, "",
+        *_se_table(se_rows, load_se),
     ]
     path = Path(__file__).parent / "results" / "describe_speed.md"
     atomic_write_text(path, "\n".join(lines))
@@ -331,5 +375,7 @@ def main() -> None:
 if __name__ == "__main__":
     if sys.argv[1:] == ["--nonuniform"]:  # only the non-uniform and standard-error rows, printed
         print("\n".join(_nonuniform_rows() + _se_cost_rows()))
+    elif sys.argv[1:] == ["--se-only"]:
+        se_only()
     else:
         main()

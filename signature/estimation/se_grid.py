@@ -61,6 +61,7 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     last = big + inner  # the last regular grid sample; then up to ``end``
     ramp = np.arange(step, dtype=np.float64)
     ramp_end = np.arange(end - last, dtype=np.float64)
+    frac = np.empty((step, k - 1))  # one buffer for every row
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
         grid = row[big:big + k]
         o[:big], o[end:] = row[:big], row[big + k:]
@@ -68,7 +69,7 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
             o[big:end] = grid[0]
             continue
         slope = (grid[1:] - grid[:-1]) / float(step)
-        frac = np.multiply.outer(ramp, slope)  # (step, k − 1): long inner loops
+        np.multiply.outer(ramp, slope, out=frac)  # (step, k − 1): long inner loops
         frac += grid[:-1]
         o[big:last].reshape(k - 1, step)[...] = frac.T
         tail = o[last:end]

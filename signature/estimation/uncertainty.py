@@ -394,8 +394,7 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
         ag = at[sel]
         c_e = np.concatenate([[0.0], np.cumsum(ev[sel])])
         c_n = np.concatenate([[0.0], np.cumsum(ok[sel].astype(np.float64))])
-        lo = np.searchsorted(ag, ag - radius, side="left")
-        hi = np.searchsorted(ag, ag + radius, side="right")
+        lo, hi = _reach(ag, radius, n)
         cnt = c_n[hi] - c_n[lo]
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[sel] = np.where(cnt > 0, np.maximum((c_e[hi] - c_e[lo]) / cnt, 0.0), np.nan)
@@ -476,3 +475,20 @@ def _bias_at(at: np.ndarray, at_b: np.ndarray, b2: np.ndarray, scale_at: np.ndar
     else:
         vals = np.interp(at, at_b[good], b2[good])
     return np.where(np.isfinite(scale_at), vals, 0.0)
+
+
+_REACH_SEARCH_MAX = 4096
+"""Up to this many samples :func:`_reach` searches; above, a count over all N is cheaper."""
+
+
+def _reach(ag: np.ndarray, radius: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """For sorted sample indices ``ag`` (b,) in [0, n): lo, hi (b,) such that ag[lo:hi] are the
+    samples within ± ``radius`` of each (``searchsorted`` left of ag − r, right of ag + r).
+    Many samples: by a running count of the samples below each index (one pass over n instead
+    of 2·b binary searches into b)."""
+    if ag.size <= _REACH_SEARCH_MAX:
+        return np.searchsorted(ag, ag - radius, side="left"), np.searchsorted(ag, ag + radius, side="right")
+    below = np.zeros(n + 1, dtype=np.int64)  # below[j] = number of samples < j
+    below[ag + 1] = 1
+    np.cumsum(below, out=below)
+    return below[np.maximum(ag - radius, 0)], below[np.minimum(ag + radius + 1, n)]

@@ -335,3 +335,17 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
     share = float(np.mean(err <= 2 * se))
     assert 0.85 <= share <= 0.99, share
     assert np.median(se) <= 3 * np.median(err)
+
+
+@pytest.mark.parametrize("radius", [0, 2, 20])
+def test_reach_is_the_two_searches(radius: int) -> None:
+    """The bias averages' reach (a running count above 4096 samples) selects exactly the samples
+    of the two binary searches it replaces, short and long, at the ends and inside."""
+    from trajsig.signature.estimation.uncertainty import _reach
+
+    rng = np.random.default_rng(radius)
+    for n, b in ((3000, 500), (100_000, 20_000)):
+        ag = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
+        lo, hi = _reach(ag, radius, n)
+        np.testing.assert_array_equal(lo, np.searchsorted(ag, ag - radius, side="left"))
+        np.testing.assert_array_equal(hi, np.searchsorted(ag, ag + radius, side="right"))
