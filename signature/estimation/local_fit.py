@@ -47,7 +47,8 @@ def _window_times(t: np.ndarray, centres: np.ndarray, at: np.ndarray,
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (w, B)
     tc = t[centres]
     h = np.maximum(t[centres + m] - tc, tc - t[centres - m])
-    return (t[idx] - tc) / h, (t[at] - tc) / h, h
+    with np.errstate(divide="ignore", invalid="ignore"):  # h = 0: a singular window, NaN
+        return (t[idx] - tc) / h, (t[at] - tc) / h, h
 
 
 def _recur(u: np.ndarray, u0: np.ndarray, q: np.ndarray, qd: np.ndarray, a_prev: np.ndarray,
@@ -148,6 +149,9 @@ def _apply(w: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int) -> np.ndar
     windows centred at ``centres``, in blocks."""
     b = centres.size
     out = np.empty((b, w.shape[1], 3))
+    if _compiled(centres, m, 0):
+        kernels.apply_kernel.compiled()(x, centres, m, w, out)
+        return out
     offsets = np.arange(-m, m + 1)[None, :]
     for s in range(0, b, _BLOCK):
         cb = centres[s:s + _BLOCK]

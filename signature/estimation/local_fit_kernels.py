@@ -93,21 +93,36 @@ def weights_kernel(t, centres, at, m, p, js, out):  # pragma: no cover - compile
     u = np.empty(w)
     q = np.empty((p + 1, w))
     qd = np.empty((jmax + 1, p + 1))
+    r = np.empty(p + 1)
     for i in range(centres.size):
         h = _basis(t, centres[i], at[i], m, p, jmax, u, q, qd)
+        if math.isnan(h):  # a singular window
+            out[i] = math.nan
+            continue
         for jj in range(js.size):
             j = js[jj]
-            for k in range(w):
-                out[i, jj, k] = 0.0
-            if math.isnan(h):
-                for k in range(w):
-                    out[i, jj, k] = math.nan
-                continue
             scale = h ** j
             for ell in range(p + 1):
-                r = qd[j, ell] / scale
-                for k in range(w):
-                    out[i, jj, k] += q[ell, k] * r
+                r[ell] = qd[j, ell] / scale
+            for k in range(w):
+                acc = 0.0
+                for ell in range(p + 1):
+                    acc += q[ell, k] * r[ell]
+                out[i, jj, k] = acc
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def apply_kernel(x, centres, m, weights, out):  # pragma: no cover - compiled
+    """out (b, J, 3) = Σ_k weights[i, j, k] (x[c−m+k] − x_c) (+ x_c for j = 0) per window
+    (:func:`local_fit.fit_at` from stored weights)."""
+    for i in range(centres.size):
+        c = centres[i]
+        for j in range(weights.shape[1]):
+            for d in range(3):
+                acc = 0.0
+                for k in range(2 * m + 1):
+                    acc += weights[i, j, k] * (x[c - m + k, d] - x[c, d])
+                out[i, j, d] = acc + x[c, d] if j == 0 else acc
 
 
 @lazy_jit(cache=True, error_model="numpy")

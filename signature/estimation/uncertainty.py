@@ -111,10 +111,16 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
             centres = np.clip(sel, mm, n - 1 - mm)
             wrows = fit_weights(t, centres, sel, mm, pp, js)  # (b, len(js), 2mm+1)
             off = centres - mm - start[mask]
+            if len(groups) == 1 and mask.all() and width == 2 * mm + 1 and not off.any():
+                return start, wrows  # one fit for every column (ks = 0..K−1), one window: W itself
             dest = rows[mask]
             for o in np.unique(off).tolist():  # a few offsets (0 in the interior): slices
                 same = off == o
-                out[dest[same][:, None], np.asarray(ks)[None, :], o:o + 2 * mm + 1] = wrows[same]
+                cols = slice(o, o + 2 * mm + 1)
+                if same.all() and mask.all():
+                    out[:, ks, cols] = wrows
+                else:
+                    out[dest[same][:, None], np.asarray(ks)[None, :], cols] = wrows[same]
     return start, out
 
 

@@ -59,21 +59,25 @@ def test_compiled_kernels_match_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     t, x = _jittered(n, 2)
     at = np.arange(n)
     centres = np.clip(at, m, n - 1 - m)
-    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", np.inf)
-    if local_fit_kernels.fits_kernel.is_compiled:
-        pytest.skip("kernels already compiled in this process: the numpy path no longer runs")
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", False)  # the numpy path
     numpy_fit = local_fit.fit_at(t, x, centres, at, m, p, 4)
     numpy_w = local_fit.fit_weights(t, centres, at, m, p, (1, 3))
     numpy_deg = local_fit.fits_by_degree(t, x, centres, m, p, 4)
+    with shared_weights(t):
+        numpy_shared = local_fit.fit_at(t, x, centres, at, m, p, 4)  # stored weights, numpy w·x
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", True)
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
     fit = local_fit.fit_at(t, x, centres, at, m, p, 4)
     w = local_fit.fit_weights(t, centres, at, m, p, (1, 3))
     deg = local_fit.fits_by_degree(t, x, centres, m, p, 4)
+    with shared_weights(t):
+        shared = local_fit.fit_at(t, x, centres, at, m, p, 4)  # compiled weights and w·x
     assert local_fit_kernels.fits_kernel.is_compiled
     ref = fit_at_reference(t, x, centres, at, m, p)
     scale = np.abs(ref).max(axis=(0, 2), keepdims=True)
     assert np.max(np.abs(fit - ref) / scale) < 1e-10
     assert np.max(np.abs(fit - numpy_fit) / scale) < 1e-12
+    assert np.max(np.abs(shared - numpy_shared) / scale) < 1e-12
     assert np.max(np.abs(w - numpy_w)) <= 1e-12 * np.abs(numpy_w).max()
     dscale = np.abs(numpy_deg).max(axis=(0, 1, 3), keepdims=True)
     assert np.max(np.abs(deg - numpy_deg) / dscale) < 1e-12
@@ -85,7 +89,11 @@ def test_singular_windows_are_nan_in_both_paths(monkeypatch: pytest.MonkeyPatch)
     t[10:20] = t[10]  # ten equal times: the window around sample 15 has h = 0
     x = np.random.default_rng(0).normal(size=(40, 3))
     centres = np.array([15])
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", False)
     got = local_fit.fit_at(t, x, centres, centres, 4, 6, 2)
     assert np.isnan(got).all()
+    assert np.isnan(local_fit.fit_weights(t, centres, centres, 4, 6, (0, 2))).all()
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", True)
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
     assert np.isnan(local_fit.fit_at(t, x, centres, centres, 4, 6, 2)).all()
+    assert np.isnan(local_fit.fit_weights(t, centres, centres, 4, 6, (0, 2))).all()
