@@ -290,13 +290,18 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
     for (big, step), idx in groups.items():
         at = grid_samples(n, big, step)
         diffs = _bias_differences(t, local, [terms[i][2] for i in idx], at, step)
+        by_m: dict[int, list[tuple[int, np.ndarray]]] = {}  # one set of averaging reaches per m
         for i, (diff, gain2) in zip(idx, diffs, strict=True):
             axis, scale, spec, margin = terms[i]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 sc = take_grid(scale, big, step)
                 e = np.einsum("ij,ij->i", take_grid(axis, big, step), diff) / sc
                 e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
-            out[i] = (at, _local_means(at, e, int(spec[0]), n))
+            by_m.setdefault(int(spec[0]), []).append((i, e))
+        for m, rows in by_m.items():
+            b2 = _local_means(at, np.stack([e for _, e in rows]), m, n)
+            for (i, _), b2_i in zip(rows, b2, strict=True):
+                out[i] = (at, b2_i)
     return out
 
 
@@ -384,26 +389,27 @@ def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, count: int) -> np.n
 
 def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     """Mean of the finite ``e`` within ± :data:`BIAS_RADIUS` × m samples in the interior and
-    ± :data:`EDGE_BIAS_RADIUS` among the first (last) m samples, clipped at 0 (b,); NaN where no
-    finite value is in reach. ``at`` (b,) sorted sample indices of ``e``."""
+    ± :data:`EDGE_BIAS_RADIUS` among the first (last) m samples, clipped at 0, per row of ``e``
+    (F, b); NaN where no finite value is in reach. ``at`` (b,) sorted sample indices of ``e``."""
     ok = np.isfinite(e)
     edge = (at < m) | (at >= n - m)
     group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
     ev = np.where(ok, e, 0.0)
-    b2 = np.full(at.size, np.nan)
+    b2 = np.full(e.shape, np.nan)
     # integer radii: the samples are integers, so ± floor(r) selects the same ones as ± r (and
     # the search needs no cast of ``at`` to float)
     for g, radius in ((0, EDGE_BIAS_RADIUS), (1, int(BIAS_RADIUS * m)), (2, EDGE_BIAS_RADIUS)):
         sel = np.flatnonzero(group == g)  # contiguous: at is sorted
         if sel.size == 0:
             continue
-        ag = at[sel]
-        c_e = np.concatenate([[0.0], np.cumsum(ev[sel])])
-        c_n = np.concatenate([[0.0], np.cumsum(ok[sel].astype(np.float64))])
-        lo, hi = _reach(ag, radius, n)
-        cnt = c_n[hi] - c_n[lo]
+        lo, hi = _reach(at[sel], radius, n)
+        a, z = sel[0], sel[-1] + 1
+        zero = np.zeros((e.shape[0], 1))
+        c_e = np.concatenate([zero, np.cumsum(ev[:, a:z], axis=1)], axis=1)
+        c_n = np.concatenate([zero, np.cumsum(ok[:, a:z], axis=1, dtype=np.float64)], axis=1)
+        cnt = c_n[:, hi] - c_n[:, lo]
         with np.errstate(divide="ignore", invalid="ignore"):
-            b2[sel] = np.where(cnt > 0, np.maximum((c_e[hi] - c_e[lo]) / cnt, 0.0), np.nan)
+            b2[:, a:z] = np.where(cnt > 0, np.maximum((c_e[:, hi] - c_e[:, lo]) / cnt, 0.0), np.nan)
     return b2
 
 
