@@ -1,4 +1,4 @@
-"""Are the per-sample standard errors honest? Calibration on held-out curves, Monte Carlo, cost.
+"""Are the per-sample standard errors honest? Calibration on held-out curves, Monte Carlo.
 
 Held-out curve families (not used to develop the estimators): exact Frenet–Serret ODE curves
 (scipy DOP853 from chosen κ(s), τ(s), ``signature.curves.frenet_serret_curve``) traversed with a
@@ -9,7 +9,8 @@ estimate is within 2 se of the truth (among finite estimates; target 0.85–0.99
 median se / median |error| (target ≤ 3), and the share of interior samples with a finite value.
 
 Run: ``python bench/bench_uncertainty.py`` (writes bench/results/uncertainty.md; ~3 min;
-``SEEDS`` noise draws per row, default 8).
+``SEEDS`` noise draws per row, default 8). The cost of the standard errors is measured by
+bench/bench_describe_speed.py (``--se-only``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from __future__ import annotations
 import os
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -182,26 +182,6 @@ REL_BINS = ((0.0, 0.05), (0.05, 0.2), (0.2, 0.5), (0.5, np.inf))
 """Bins of κ's relative standard error for the Monte Carlo breakdown of τ."""
 
 
-def cost(n: int = 200_000, repeats: int = 3) -> tuple[float, float]:
-    """CPU seconds of default describe with and without the standard errors (best of repeats)."""
-    t = np.arange(n) / 100.0
-    xyz = np.column_stack([np.cos(0.7 * t), np.sin(0.5 * t), 0.1 * np.sin(0.3 * t)])
-    xyz += np.random.default_rng(0).normal(0, 1e-4, xyz.shape)
-    tr = Trajectory(t, xyz)
-    describe(tr)
-    res = []
-    for flag in (True, False):
-        describe_mod.STANDARD_ERRORS = flag
-        best = float("inf")
-        for _ in range(repeats):
-            c0 = time.process_time()
-            describe(tr)
-            best = min(best, time.process_time() - c0)
-        res.append(best)
-    describe_mod.STANDARD_ERRORS = True
-    return res[0], res[1]
-
-
 def _calibration_rows(lines: list[str], cases: list[tuple[str, int, float]], seeds: int,
                       channels: tuple[str, ...]) -> list[bool]:
     """Append one table row per case × noise × channel; return per κ/τ row whether it meets
@@ -290,11 +270,10 @@ def main() -> None:
     for name, noise, by in bins:
         lines.append(f"| {name} | {noise:g} | " + " | ".join(
             f"{r:.2f} ({k})" if k else "–" for r, k in by) + " |")
-    with_se, without = cost()
     lines += ["", "## Cost", "",
-              f"Default `describe` of a 200 000-sample noisy curve, CPU s (best of 3): with standard "
-              f"errors {with_se:.3f}, without {without:.3f}: +{100 * (with_se / without - 1):.0f} % "
-              "(target ≤ 20 %).", ""]
+              "The cost of the standard errors is measured in bench/results/describe_speed.md "
+              "(`python bench/bench_describe_speed.py --se-only`: with and without them, the calls "
+              "alternating, N = 200 … 10⁶, uniform and jittered times).", ""]
     out = Path(__file__).with_name("results") / "uncertainty.md"
     out.write_text("\n".join(lines))
     print("\n".join(lines))
