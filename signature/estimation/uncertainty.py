@@ -413,6 +413,12 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     return b2
 
 
+GRID_MIN = 1500
+"""From this many samples on :func:`standard_errors` uses the grid; below, evaluating every
+sample costs less than the grid's fixed overhead (a timing loop, scaled helix, load ~10, grid /
+every sample: 100 samples 3.2 / 2.3 ms, 1000: 3.3 / 3.1 ms, 2000: 3.7 / 4.9 ms, 2·10⁴: 10.6 /
+15.3 ms) and the values are exactly those of every sample."""
+
 BiasTerm = tuple[int, np.ndarray, np.ndarray, Spec, float]
 """A squared-bias term of :func:`standard_errors`: (channel k of the (·, 5) standard errors,
 axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bias2`."""
@@ -436,7 +442,8 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
         sigma: position-noise σ per coordinate, L.
         bias_factor: the weight of the squared-bias terms.
         step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
-            half-width of ``specs``; 1 evaluates every sample (the reference).
+            half-width of ``specs`` from :data:`GRID_MIN` samples on, 1 below; 1 evaluates every
+            sample (the reference).
 
     Returns:
         (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
@@ -446,7 +453,7 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
     n = t.shape[0]
     big = span(specs)
     if step is None:
-        step = grid_step(min(int(s[0]) for s in specs))
+        step = grid_step(min(int(s[0]) for s in specs)) if n >= GRID_MIN else 1
     step = step if n > 2 * big + 1 and is_uniform(t) else 1
     at = grid_samples(n, big, step, close=True)
     step = step if at.size < n else 1
