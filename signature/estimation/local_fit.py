@@ -195,7 +195,8 @@ def fit_weights(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: i
     if store is not None and store.serves(t, centres, at, m):
         w = _stored(store, at, m, p, js)
         if w is not None:
-            return w
+            # callers own what they get: never a view of the store's rows
+            return w.copy() if np.may_share_memory(w, store.entry(m, p).rows) else w
     return _weights(t, centres, at, m, p, js)
 
 
