@@ -17,7 +17,6 @@ already compiled.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
 import os
 import sys
@@ -87,6 +86,8 @@ class LazyKernel:
         name = (f"{os.path.splitext(os.path.basename(src))[0]}.{self.py_func.__qualname__}-"
                 f"{self.py_func.__code__.co_firstlineno}.py{sys.version_info[0]}{sys.version_info[1]}"
                 f"{getattr(sys, 'abiflags', '')}.nbi")
+        import hashlib  # here: OpenSSL's load is ~10 ms of every start-up otherwise
+
         folder = os.path.dirname(src)
         sub = f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
         user = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")

@@ -1,5 +1,6 @@
 """Start-up (issue 16): `trajsig describe` loads no scipy.interpolate, scipy.ndimage or pywt
-(together ~1 s of CPU to import) unless a gap is filled or a smoother runs."""
+(together ~1 s of CPU to import) unless a gap is filled or a smoother runs, nor the reproduction
+assessor, pyarrow (small CSVs are read without it) or OpenSSL's hashlib."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import sys
 
 import numpy as np
 
-HEAVY = ("scipy.interpolate", "scipy.ndimage", "pywt")
+HEAVY = ("scipy.interpolate", "scipy.ndimage", "pywt", "trajsig.reproduce.assess", "pyarrow", "hashlib")
 
 
 def test_describe_command_imports_stay_light() -> None:
