@@ -78,6 +78,18 @@ def run_case(name, recs, labels, train, test, workers, n_check, rng):
                 cpu=cpu, acc=acc, checked=checked)
 
 
+CLI_HEADING = "## `trajsig classify` end to end (CLI)"
+"""The results file's hand-written section (CLI runs with /usr/bin/time): kept on every re-run."""
+
+
+def _cli_section(dest: Path) -> list[str]:
+    """The lines of ``dest`` from :data:`CLI_HEADING` on (none if absent)."""
+    if not dest.exists():
+        return []
+    text = dest.read_text(encoding="utf-8")
+    return text[text.index(CLI_HEADING):].splitlines() if CLI_HEADING in text else []
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=None, help="threads (default: one per core)")
@@ -115,6 +127,7 @@ def main() -> None:
     out += ["", f"Load average at the end: {load_avg} (2 cores shared with other jobs; CPU time is "
             "the steadier figure). Template building (features + packing) is outside the timing.", ""]
     dest = ROOT / "bench" / "results" / "classify_speed.md"
+    out += _cli_section(dest)
     dest.write_text("\n".join(out), encoding="utf-8")
     print("\n".join(out))
 
