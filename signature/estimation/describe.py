@@ -167,12 +167,18 @@ def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | Non
         raise InputError("the trajectory never moves: its tangent direction is undefined everywhere")
     k0 = int(first[0])
     T = frames[k0][:, 0]
+    # a sample's normal can be undefined where its κ is not: an edge κ comes from its own fit
+    # (_curvature_edge), and quantised data can make r′ × r″ exactly 0 in the main fit
+    defined = defined & np.all(np.isfinite(frames[:, :, 1]), axis=1)
     if defined[k0]:
         f = frames[k0] * np.array([1.0, s[k0], s[k0]])
     else:
         idx = np.flatnonzero(defined[k0:]) + k0
-        nv = frames[idx[0]][:, 1] * s[idx[0]] if idx.size else np.eye(3)[int(np.argmin(np.abs(T)))]
+        axis = np.eye(3)[int(np.argmin(np.abs(T)))]  # the coordinate axis farthest from T
+        nv = frames[idx[0]][:, 1] * s[idx[0]] if idx.size else axis
         nv = nv - np.dot(nv, T) * T
+        if np.linalg.norm(nv) < 1e-6:  # that normal lies along this tangent
+            nv = axis - np.dot(axis, T) * T
         nv /= np.linalg.norm(nv)
         f = np.column_stack([T, nv, np.cross(T, nv)])
     # re-orthonormalise against rounding (polar factor)
