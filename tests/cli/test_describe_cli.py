@@ -46,6 +46,24 @@ def test_describe_npz_round_trip(traj_csv: Path, tmp_path: Path) -> None:
     assert load_signature(out).lost_start == 3
 
 
+def test_describe_units_are_stored_in_the_npz(traj_csv: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "sig.npz"
+    assert main(["describe", str(traj_csv), "-o", str(out)]) == 0
+    default = load_signature(out)
+    assert default.units == "m"  # the contract's default
+    assert main(["describe", str(traj_csv), "-o", str(out), "--force", "--units", "rig units"]) == 0
+    sig = load_signature(out)
+    assert sig.units == "rig units"
+    np.testing.assert_array_equal(sig.kappa, default.kappa)  # a label: the values stay
+    for bad in ("", "a\nb", "x" * 33):
+        with pytest.raises(SystemExit) as e:
+            main(["describe", str(traj_csv), "-o", str(tmp_path / "bad.npz"), "--units", bad])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert err.startswith("trajsig describe: error: argument --units")
+    assert not (tmp_path / "bad.npz").exists()
+
+
 def test_describe_csv_with_smoothing(traj_csv: Path, tmp_path: Path) -> None:
     out = tmp_path / "sig.csv"
     assert main(["describe", str(traj_csv), "-o", str(out), "--smooth", "wavelet", "--levels", "3-5",

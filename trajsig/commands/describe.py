@@ -8,6 +8,7 @@ given path).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -29,6 +30,18 @@ def _odd_window(text: str) -> int:
     if v < 3 or v % 2 == 0:
         raise argparse.ArgumentTypeError(f"window must be an odd number of samples >= 3, got {v}")
     return v
+
+
+UNITS_MAX_CHARS = 32
+"""Longest accepted ``--units`` name."""
+
+
+def _units(text: str) -> str:
+    name = text.strip()
+    if not name or len(name) > UNITS_MAX_CHARS or not name.isprintable():
+        raise argparse.ArgumentTypeError(
+            f"expected a unit name of 1 to {UNITS_MAX_CHARS} printable characters, got {text!r}")
+    return name
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,6 +71,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "retraces the described positions, so 'trajsig reproduce' gives back the original "
                    "(default); frenet = the estimator's Frenet frame at the first sample (exact on clean "
                    "data, noisy under noise)")
+    p.add_argument("--units", type=_units, default="m", metavar="NAME",
+                   help="length unit of the trajectory, stored in the NPZ (default m; a trajectory "
+                   "tracked with a rig is in the rig's board-square units, e.g. 'rig units' or 'in'; "
+                   "a CSV signature has no place for it)")
     p.add_argument("--sign-continuous", action="store_true",
                    help="signed curvature, continuous through inflections")
     p.add_argument("--max-gap", type=int, default=3,
@@ -80,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
                               degree=args.degree, noise=args.noise, sign_continuous=args.sign_continuous,
                               max_gap=args.max_gap, gaps=args.segments, pose=args.pose,
                               max_rel_se=args.max_rel_se)
-    sigs = describe_posed(traj, options)
+    sigs = [dataclasses.replace(s, units=args.units) for s in describe_posed(traj, options)]
     if len(sigs) == 1:
         pairs = [(sigs[0], out)]
     else:
