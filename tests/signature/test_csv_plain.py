@@ -109,15 +109,23 @@ def test_reader_gives_the_same_columns_and_errors_both_ways(tmp_path, monkeypatc
     good.write_bytes(b"t,x,y\n0,1.5,\n0.04,-2e-3,7\n")
     bad = tmp_path / "bad.csv"
     bad.write_bytes(b"t,x,y\n0,1.5,2\n0.04,abc,7\n")
-    fast = csv_io.read_numeric_csv(good, NAMES)
-    monkeypatch.setattr(csv_io.csv_plain, "MAX_BYTES", -1)
-    slow = csv_io.read_numeric_csv(good, NAMES)
-    assert all(_same_bits(fast[n], slow[n]) and fast[n].flags.c_contiguous for n in NAMES)
+    slow = csv_io.read_numeric_csv(good, NAMES)  # this module imported pyarrow.csv: pyarrow's path
     with pytest.raises(FileFormatError) as e_slow:
         csv_io.read_numeric_csv(bad, NAMES)
-    monkeypatch.undo()
+    parsed = []
+
+    def spy(data, names):
+        parsed.append(parse_plain_table(data, names))
+        return parsed[-1]
+
+    monkeypatch.setattr(csv_io.csv_plain, "parse_plain_table", spy)
+    monkeypatch.delitem(sys.modules, "pyarrow.csv")  # as in a process that has not loaded it
+    fast = csv_io.read_numeric_csv(good, NAMES)
+    assert len(parsed) == 1 and parsed[0] is not None  # the plain path read it
+    assert all(_same_bits(fast[n], slow[n]) and fast[n].flags.c_contiguous for n in NAMES)
     with pytest.raises(FileFormatError) as e_fast:
         csv_io.read_numeric_csv(bad, NAMES)
+    assert len(parsed) == 2 and parsed[1] is None  # refused: pyarrow gives the error
     assert str(e_fast.value) == str(e_slow.value)
     assert "line 3: column 'x' has a cell that is not a number" in str(e_fast.value)
 

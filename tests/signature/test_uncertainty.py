@@ -338,11 +338,13 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
 
 
 @pytest.mark.parametrize("radius", [0, 2, 20])
-def test_reach_is_the_two_searches(radius: int) -> None:
+def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
     """The bias averages' reach (a running count above 4096 samples) selects exactly the samples
     of the two binary searches it replaces, short and long, at the ends and inside."""
+    from trajsig.signature.estimation import uncertainty
     from trajsig.signature.estimation.uncertainty import _reach
 
+    monkeypatch.setattr(uncertainty, "_REACH_SEARCH_MAX", 0)  # the running count at every size
     rng = np.random.default_rng(radius)
     for n, b in ((3000, 500), (100_000, 20_000)):
         ag = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
