@@ -366,12 +366,13 @@ class ForegroundViewTracker:
             touched[lab[(blob > 0) & (lab > 0)]] = 1
             blob |= touched[lab]
         grow = max(margin // 2, 2)
-        moving = blob & ~self.small.settled()
+        settled = self.small.settled()
+        moving = blob & ~settled
         self._exclude = cv2.dilate(hand | moving, _K3, iterations=grow).astype(bool)
         if self._cur is not None:
             img, gain, _ = self._cur
             crop = self.full.corrected(img[y:y + h, x:x + w], gain)
-            keep = cv2.dilate(cd.hand | (cd.blob & ~self._full_mask(self.small.settled(), (x, y, w, h))),
+            keep = cv2.dilate(cd.hand | (cd.blob & ~self._full_mask(settled, (x, y, w, h))),
                               _K3, iterations=margin)
             self.full.update_rect(crop, (x, y, w, h), keep == 0)
 

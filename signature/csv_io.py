@@ -104,9 +104,12 @@ def _read_with_arrow(p: Path, raw_names: Sequence[str], names: Sequence[str],
     import pyarrow as pa
 
     try:
+        threads = p.stat().st_size > _THREADED_BYTES
         try:
-            table = _arrow_table(p, raw_names, threads=p.stat().st_size > _THREADED_BYTES)
+            table = _arrow_table(p, raw_names, threads=threads)
         except pa.ArrowInvalid:
+            if not threads:
+                raise
             table = _arrow_table(p, raw_names, threads=False)
     except pa.ArrowInvalid as e:
         raise FileFormatError(_arrow_message(p, str(e), names)) from None

@@ -57,12 +57,12 @@ class Trajectory:
         # A sample is either fully present or fully lost. (Column by column: a reduction along
         # the 3-wide axis costs ~40x more per element than the elementwise ops.)
         fin = np.isfinite(xyz)
-        if not fin.all() and np.any((fin[:, 0] | fin[:, 1] | fin[:, 2])
-                                    & ~(fin[:, 0] & fin[:, 1] & fin[:, 2])):
-            bad = ~(fin[:, 0] & fin[:, 1] & fin[:, 2])
-            xyz = xyz.copy()
-            xyz[bad] = np.nan
-            xyz.setflags(write=False)
+        if not fin.all():
+            whole = fin[:, 0] & fin[:, 1] & fin[:, 2]
+            if np.any((fin[:, 0] | fin[:, 1] | fin[:, 2]) & ~whole):
+                xyz = xyz.copy()
+                xyz[~whole] = np.nan
+                xyz.setflags(write=False)
         cols: dict[str, np.ndarray] = {}
         for name, values in self.columns.items():
             if name in ("t", "x", "y", "z"):

@@ -28,13 +28,19 @@ def grid_step(m: int) -> int:
     return max(1, -(-int(m) // SE_STEP_DIVISOR))
 
 
+def grid_end(n: int, big: int, close: bool = False) -> int:
+    """The first sample after the regular grid of :func:`grid_samples`: n − big (with ``close``:
+    n − big − 1, the last sample before the last ``big``)."""
+    return n - big - 1 if close else n - big
+
+
 def grid_samples(n: int, big: int, step: int, close: bool = False) -> np.ndarray:
     """(b,) sorted sample indices: the first ``big``, every ``step``-th from ``big`` on below
     n − big (with ``close``: below n − big − 1, and then n − big − 1, the last sample before
     the last ``big``), the last ``big``; all n samples when step is 1 or n ≤ 2·big + 1."""
     if step <= 1 or n <= 2 * big + 1:
         return np.arange(n)
-    end = n - big - 1 if close else n - big
+    end = grid_end(n, big, close)
     return np.concatenate([np.arange(big), np.arange(big, end, step), np.arange(end, n)])
 
 
@@ -44,7 +50,7 @@ def take_grid(a: np.ndarray, big: int, step: int, close: bool = False) -> np.nda
     n = a.shape[0]
     if step <= 1 or n <= 2 * big + 1:
         return a
-    end = n - big - 1 if close else n - big
+    end = grid_end(n, big, close)
     return np.concatenate([a[:big], a[big:end:step], a[end:]])
 
 
@@ -55,7 +61,7 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     length instead of a search per sample. Returns (K, n) (C-contiguous rows) or (n,)."""
     v = np.atleast_2d(vals)
     out = np.empty((v.shape[0], n))
-    end = n - big - 1 if close else n - big  # the first sample after the regular grid
+    end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
     inner = (k - 1) * step
     last = big + inner  # the last regular grid sample; then up to ``end``

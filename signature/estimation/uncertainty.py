@@ -37,6 +37,7 @@ from trajsig.signature.estimation.polyfit import (
 )
 from trajsig.signature.estimation.se_grid import (
     fast_change,
+    grid_end,
     grid_samples,
     grid_step,
     interpolate_grid,
@@ -184,7 +185,7 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
     # the regular interior grid shares one Gram matrix; the edge samples (and the closing
     # interior sample) are passed with their own rows
     out = np.empty((at.size, 5))
-    end = n - big - int(close)
+    end = grid_end(n, big, close)
     k = at.size - big - (n - end)
     parts = ((slice(0, big), slice(0, big), gram[:big]),
              (slice(big, end, step), slice(big, big + k), gram[big:big + 1]),

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.local_fit import compile_for, fits_by_degree
+from trajsig.signature.estimation.local_fit_kernels import work as fit_work
 from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform, uniform_weights
@@ -56,6 +57,11 @@ each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
 def _reference(m: int, p: int) -> int:
     """Half-width of the degree-(p+2) reference fit of the interior bias estimate of (m, p)."""
     return max(m, (p + 3) // 2)
+
+
+def _edge_reference(me: int, pe: int) -> int:
+    """Half-width of the degree-(p_e+2) reference fit of the measured edge rule's (m_e, p_e)."""
+    return max(me + EDGE_REF_EXTRA, pe + 2)
 
 
 @lru_cache(maxsize=64)
@@ -102,7 +108,7 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     g1, g2 = (np.stack([window_basis(int(m)).centre[:, int(p) + k] for m, p in zip(ms[same], ps[same],
                                                                                   strict=True)])
               for k in (1, 2))
-    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "same": same,
+    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs,
            "term_col": term_col, "g11": g1 * g1, "g12": 2.0 * g1 * g2, "g22": g2 * g2,
            "m_same": ms[same][:, None], "same_at": np.flatnonzero(same), "direct_at": np.flatnonzero(~same)}
     for v in out.values():
@@ -184,7 +190,7 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
     degs = {int(m): int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
             for m in np.unique(np.concatenate([ms, mrs])) if int(m) not in fits}
-    compile_for(sum(centres.size * (2 * m + 1) * (deg + 1) for m, deg in degs.items()))
+    compile_for(sum(fit_work(centres, m, deg) for m, deg in degs.items()))
     for m, deg in degs.items():
         fits[m] = fits_by_degree(t, x, centres, m, deg, MAX_DERIV)
     sq = np.empty((ms.size, MAX_DERIV + 1))
@@ -278,7 +284,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
     k = len(cands)
     nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
-    mrs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    mrs = [_edge_reference(me, pe) for me, pe in cands]
     for c, ((me, pe), mr) in enumerate(zip(cands, mrs, strict=True)):
         w2, d2 = _edge_norms(me, pe, mr, kmax)
         nw[c], nd[c] = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
@@ -335,7 +341,7 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
 def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> tuple[tuple[int, int], ...]:
     """The candidates of the measured edge rule whose reference window fits in ``n`` samples
     beside the first ``kmax`` ones (cached)."""
-    refs = [max(me + EDGE_REF_EXTRA, pe + 2) for me, pe in cands]
+    refs = [_edge_reference(me, pe) for me, pe in cands]
     return tuple(c for c, mr in zip(cands, refs, strict=True) if max(2 * mr + 1, kmax + mr) <= n)
 
 
