@@ -59,8 +59,13 @@ from typing import Any
 import numpy as np
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation import degenerate as dg
-from trajsig.signature.estimation.joint import LOST as JOINT_LOST
-from trajsig.signature.estimation.joint import joint_se, joint_signature
+from trajsig.signature.estimation.describe_common import (
+    KAPPA_FLOOR_FACTOR,
+    MIN_SAMPLES,
+    _first_frame,
+    _masked_se,
+)
+from trajsig.signature.estimation.describe_joint import _describe_joint
 from trajsig.signature.estimation.noise import choose_windows, extent, finite_median, noise_sigma
 from trajsig.signature.estimation.options import MAX_REL_SE, Estimator
 from trajsig.signature.estimation.polyfit import (
@@ -77,13 +82,10 @@ from trajsig.signature.estimation.uncertainty import (
     standard_errors,
 )
 from trajsig.signature.estimation.weight_store import shared_weights
-from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
-from trajsig.signature.signature_type import SE_CHANNELS, Signature
+from trajsig.signature.gaps import FILLED, fill_short_gaps, split_segments, true_runs
+from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory import Trajectory
 
-MIN_SAMPLES = 7
-KAPPA_FLOOR_FACTOR = 3.0
-"""τ is undefined where κ < this × the curvature noise level."""
 STOP_FACTOR = 3.0
 """A stop is a speed below this × the speed noise level ..."""
 STOP_RELATIVE = 1e-3
@@ -152,40 +154,6 @@ def _window_arg(window: int | Sequence[int] | None, degree: int | Sequence[int] 
     return w, p
 
 
-def _first_frame(frames: np.ndarray, defined: np.ndarray, sign: np.ndarray | None = None,
-                 moving: np.ndarray | None = None) -> np.ndarray:
-    """[T N B] at sample 0 (module docstring for the κ ≈ 0 rule); ``sign`` (N,) of a signed κ
-    flips N and B of each sample's frame. ``moving`` (N,) marks samples that are not at rest: a
-    trajectory that starts at a stop takes its tangent from the first moving sample (at rest the
-    tangent is undefined, or only noise)."""
-    s = np.ones(frames.shape[0]) if sign is None else sign
-    ok_t = np.all(np.isfinite(frames[:, :, 0]), axis=1)
-    if moving is not None:
-        ok_t &= moving
-    first = np.flatnonzero(ok_t)
-    if first.size == 0:
-        raise InputError("the trajectory never moves: its tangent direction is undefined everywhere")
-    k0 = int(first[0])
-    T = frames[k0][:, 0]
-    # a sample's normal can be undefined where its κ is not: an edge κ comes from its own fit
-    # (_curvature_edge), and quantised data can make r′ × r″ exactly 0 in the main fit
-    defined = defined & np.all(np.isfinite(frames[:, :, 1]), axis=1)
-    if defined[k0]:
-        f = frames[k0] * np.array([1.0, s[k0], s[k0]])
-    else:
-        idx = np.flatnonzero(defined[k0:]) + k0
-        axis = np.eye(3)[int(np.argmin(np.abs(T)))]  # the coordinate axis farthest from T
-        nv = frames[idx[0]][:, 1] * s[idx[0]] if idx.size else axis
-        nv = nv - np.dot(nv, T) * T
-        if np.linalg.norm(nv) < 1e-6:  # that normal lies along this tangent
-            nv = axis - np.dot(axis, T) * T
-        nv /= np.linalg.norm(nv)
-        f = np.column_stack([T, nv, np.cross(T, nv)])
-    # re-orthonormalise against rounding (polar factor)
-    u, _, vt = np.linalg.svd(f)
-    return u @ vt
-
-
 def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.ndarray | None,
                     inv: Invariants, m2: int, edge: tuple[int, int]
                     ) -> tuple[Invariants, np.ndarray, np.ndarray]:
@@ -211,12 +179,6 @@ def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.nd
         a[at] = val
         out[name] = a
     return dataclasses.replace(inv, **out), at, de[:, 2]
-
-
-def _masked_se(se: np.ndarray, *channels: np.ndarray) -> dict[str, np.ndarray]:
-    """The (N, 5) standard errors as Signature fields, NaN where their channel is NaN."""
-    return {name: np.where(np.isfinite(ch), se[:, k], np.nan)
-            for k, (name, ch) in enumerate(zip(SE_CHANNELS, channels, strict=True))}
 
 
 def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs: list, inv: Invariants,
@@ -357,68 +319,6 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         "flags": {"edge": edge, "tau_undefined": undefined, "stop": stop,
                   "corner": dg.corner_flags(kappa, ds)},
         "extras": {"turning_angle": dg.turning_angles(xyz), "xyz": fitted}, "keep": np.arange(n),
-    }
-
-
-def _describe_joint(traj: Trajectory, sign_cont: bool, sigma: float | None,
-                    max_rel_se: float) -> dict[str, Any]:
-    xyz = traj.xyz
-    if sigma is None:
-        sigma = noise_sigma(xyz, t=traj.t)
-    ext = extent(xyz)
-    chord = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
-    # merge only samples much closer than the typical spacing (σ may be overestimated on short,
-    # coarse trajectories, where the curve itself reads as noise)
-    eps = min(max(3.0 * sigma, 1e-9 * ext), 0.1 * float(np.median(chord)))
-    merged = merge_stationary(traj, eps)
-    mt = merged.traj
-    if len(mt) < MIN_SAMPLES:
-        raise TooShortError(
-            f"trajectory has {len(mt)} distinct samples after merging stationary ones "
-            f"(closer than {eps:.3g}); the joint estimator needs at least {MIN_SAMPLES}"
-        )
-    r = joint_signature(mt.t, mt.xyz)
-    keep = np.arange(JOINT_LOST, len(mt) - JOINT_LOST)
-    h = np.diff(mt.xyz, axis=0)
-    hn = np.linalg.norm(h, axis=1)
-    hbar = np.concatenate([[hn[0]], 0.5 * (hn[:-1] + hn[1:]), [hn[-1]]])[keep]
-    # curvature noise of the Menger stencil ≈ σ/h² (§3)
-    kappa_floor = np.maximum(KAPPA_FLOOR_FACTOR * sigma / hbar**2, 1e-9 / max(ext, 1e-300))
-    weak = dg.tau_undefined(r.kappa, kappa_floor)  # frame and sign choice only
-    se = joint_se(mt.t, mt.xyz, float(sigma))
-    undefined = dg.tau_uncertain(r.kappa, r.tau, se[:, 2], max_rel_se, 1e-9 / max(ext, 1e-300))
-    kappa, kappa_s = r.kappa, r.kappa_s
-    sign = np.ones(keep.size)
-    if sign_cont:
-        kappa, kappa_s, sign = dg.sign_continuous(kappa, kappa_s, r.binormal, ~weak)
-    tau, tau_s = dg.mask_torsion(r.tau, r.tau_s, undefined)
-    t0 = r.frame[:, 0]
-    if np.all(np.isfinite(r.frame)) and not weak[0]:
-        frame = _first_frame((r.frame * np.array([1.0, sign[0], sign[0]]))[None], np.array([True]))
-    else:  # circle frame undefined at the start: normal from the first defined binormal
-        cand = np.zeros((keep.size, 3, 3))
-        cand[:, :, 0] = t0
-        cand[:, :, 1] = np.nan_to_num(np.cross(r.binormal, t0))
-        ok = ~weak & np.all(np.isfinite(r.binormal), axis=1)
-        ok[0] = False
-        frame = _first_frame(cand, ok)
-    first_src = merged.first
-    n_src = len(traj)
-    lost_start = int(first_src[keep[0]])
-    lost_end = int(n_src - first_src[keep[-1] + 1])
-    params = {"noise_sigma": float(sigma), "merge_eps": float(eps), "merged_samples": int(n_src - len(mt)),
-              "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "max_rel_se": float(max_rel_se)}
-    extras = {"turning_angle": dg.turning_angles(mt.xyz)[keep], "ds": r.ds,
-              "source_index": first_src[keep].astype(np.int64), "dwell": merged.dwell[keep],
-              "xyz": mt.xyz[keep]}
-    ds_samp = dg.sample_spacing(mt.t[keep], r.speed)
-    return {
-        "t": mt.t[keep], "kappa": kappa, "kappa_s": kappa_s, "tau": tau, "tau_s": tau_s,
-        "speed": r.speed, "start": mt.xyz[keep[0]], "frame": frame, "lost_start": lost_start,
-        "lost_end": lost_end, "params": params, **_masked_se(se, kappa, kappa_s, tau, tau_s, r.speed),
-        "flags": {"tau_undefined": undefined, "corner": dg.corner_flags(kappa, ds_samp),
-                  "stop": merged.dwell[keep] > 0},
-        "extras": extras, "keep": first_src[keep],
     }
 
 

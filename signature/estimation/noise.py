@@ -4,7 +4,8 @@ place for both halves, whose own docstrings give the method.
 - :mod:`.noise_level`: σ_p robustly from finite differences of orders 2..10
   (:func:`noise_sigma`), the point cloud's extent and the median sample spacing.
 - :mod:`.window_choice`: per derivative order, the local-fit window and degree of least
-  estimated mean squared error (:func:`choose_windows`).
+  estimated mean squared error (:func:`choose_windows`; its interior measurement
+  :mod:`.window_interior`, its measured edge rule :mod:`.window_edge`).
 
 Every name is re-exported here.
 """
@@ -22,24 +23,28 @@ from trajsig.signature.estimation.noise_level import (
     noise_sigma,
 )
 from trajsig.signature.estimation.window_choice import (
-    EDGE_REF_EXTRA,
     LONG_INPUT,
     WindowChoice,
     _binormals,
     _candidates,
-    _centred_fit,
     _centres,
+    _pick,
+    choose_windows,
+)
+from trajsig.signature.estimation.window_edge import (
+    EDGE_REF_EXTRA,
     _edge_choice,
     _edge_norms,
     _edge_tables,
+    _split_edges,
+)
+from trajsig.signature.estimation.window_interior import (
+    _centred_fit,
     _interior_mse,
     _interior_sq,
     _interior_sq_general,
     _interior_tables,
-    _pick,
     _reference,
-    _split_edges,
-    choose_windows,
 )
 
 __all__ = [

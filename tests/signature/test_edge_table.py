@@ -1,5 +1,5 @@
-"""The measured edge rule's tables (window_choice.edge_sq_table: orthonormal projections of all
-windows in one product; window_choice._edge_tables: the filters' norms from the orthonormal
+"""The measured edge rule's tables (window_edge.edge_sq_table: orthonormal projections of all
+windows in one product; window_edge._edge_tables: the filters' norms from the orthonormal
 bases) against brute-force filters (the pseudo-inverse weights of polyfit.uniform_weights,
 window by window), and the window choice they feed."""
 
@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import window_edge as WE
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import uniform_weights
 
@@ -21,7 +22,7 @@ def _setup(n: int, seed: int):
     kmax = min(40, max(3, (n - 1) // 4))
     use = tuple(cc for cc in cands
                 if max(2 * max(cc[0] + 2, cc[1] + 2) + 1, kmax + max(cc[0] + 2, cc[1] + 2)) <= n)
-    return np.concatenate([x, x[::-1]], axis=1), W._edge_tables(use, kmax), kmax
+    return np.concatenate([x, x[::-1]], axis=1), WE._edge_tables(use, kmax), kmax
 
 
 def _edge_weights(me: int, pe: int, k: int) -> np.ndarray:
@@ -73,7 +74,7 @@ def test_edge_norms_match_brute_force_filters(n: int) -> None:
 @pytest.mark.parametrize(("n", "seed"), [(30, 0), (61, 1), (200, 2)])
 def test_table_matches_brute_force_filters(n: int, seed: int) -> None:
     ends, tab, kmax = _setup(n, seed)
-    got = W.edge_sq_table(ends, tab, kmax)
+    got = WE.edge_sq_table(ends, tab, kmax)
     ref = _brute_force(ends, tab, kmax)
     assert got.shape == ref.shape == (tab["m"].size, 5, kmax)
     assert np.all(np.isfinite(ref)) and np.all(np.isfinite(got))
@@ -88,7 +89,7 @@ def test_edge_choice_same_as_brute_force(monkeypatch) -> None:
     c = curves.helix(n=200)
     x = c.xyz + np.random.default_rng(4).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
     fast = W.choose_windows(c.t, x)
-    monkeypatch.setattr(W, "edge_sq_table",
+    monkeypatch.setattr(WE, "edge_sq_table",
                         lambda ends, tab, kmax, orders: _brute_force(ends, tab, kmax)[:, list(orders)])
     slow = W.choose_windows(c.t, x)
     assert fast == slow

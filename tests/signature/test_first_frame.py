@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from repo_paths import SHARED_DATA
-from trajsig.signature.estimation.describe import _first_frame, describe
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.describe_common import _first_frame
 
 from trajsig.importers import read_auslan_sign
 

@@ -1,4 +1,4 @@
-"""The interior bias measurement of the window choice (signature/estimation/window_choice.py)
+"""The interior bias measurement of the window choice (signature/estimation/window_interior.py)
 against the per-candidate fits it replaces: the stacked orthonormal projection (uniform times),
 the all-degree Stieltjes fits (any times) and direct filters give the same mean squares."""
 
@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from trajsig.signature import curves
 from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import window_interior as WI
 from trajsig.signature.estimation.local_fit import fit_at, fits_by_degree
 from trajsig.signature.estimation.noise_level import finite_median
 from trajsig.signature.estimation.ortho import windows
@@ -19,7 +20,7 @@ def _setup(n: int = 120, noise: float = 1e-3):
     c = curves.trefoil(n=n)
     x = c.xyz - c.xyz[0] + np.random.default_rng(3).normal(0.0, noise, c.xyz.shape)
     cands = W._candidates(n, (4, 5, 6, 7, 8), None)
-    tables = W._interior_tables(cands)
+    tables = WI._interior_tables(cands)
     centres = W._centres(n, cands, 500)
     big = max(int(tables["mr"].max()), *(m for m, _ in cands))
     return c.t, x, centres, tables, big, float(np.median(np.diff(c.t)))
@@ -29,7 +30,7 @@ def _direct(t, x, centres, tables, dt, win, bn):
     """Mean over the centres of |D(m,p) − D(m_ref,p+2)|², one pair of filters per candidate."""
     out = np.empty((tables["m"].size, 5))
     for i, (m, p, mr) in enumerate(zip(tables["m"], tables["p"], tables["mr"], strict=True)):
-        diff = W._centred_fit(win, int(m), int(p), dt) - W._centred_fit(win, int(mr), int(p) + 2, dt)
+        diff = WI._centred_fit(win, int(m), int(p), dt) - WI._centred_fit(win, int(mr), int(p) + 2, dt)
         if bn is not None:
             diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
         out[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
@@ -46,12 +47,12 @@ def test_interior_sq_matches_direct_filters(project_on_binormal: bool) -> None:
         bn /= np.linalg.norm(bn, axis=1, keepdims=True)
     ref = _direct(t, x, centres, tables, dt, win, bn)
     coefs: dict = {}
-    got = W._interior_sq(x, centres, tables, dt, bn, win, coefs)
+    got = WI._interior_sq(x, centres, tables, dt, bn, win, coefs)
     scale = np.abs(ref).max(axis=0)  # per derivative order
     np.testing.assert_allclose(got / scale, ref / scale, rtol=1e-8, atol=1e-12)
-    again = W._interior_sq(x, centres, tables, dt, bn, win, coefs)  # from the cached projection
+    again = WI._interior_sq(x, centres, tables, dt, bn, win, coefs)  # from the cached projection
     np.testing.assert_array_equal(again, got)
-    general = W._interior_sq_general(t, x, centres, tables, bn, {})  # Stieltjes fits, same times
+    general = WI._interior_sq_general(t, x, centres, tables, bn, {})  # Stieltjes fits, same times
     np.testing.assert_allclose(general / scale, ref / scale, rtol=1e-7, atol=1e-10)
 
 
@@ -80,11 +81,11 @@ def test_interior_tables_are_the_filters_norms() -> None:
     from trajsig.signature.estimation.polyfit import uniform_weights
 
     cands = W._candidates(120, (4, 5, 6, 7, 8), None)
-    tab = W._interior_tables(cands)
+    tab = WI._interior_tables(cands)
     scale = np.arange(5)[:, None]
     for i in (0, 3, 17, 60, len(cands) - 1):
         m, p = cands[i]
-        mr = W._reference(m, p)
+        mr = WI._reference(m, p)
         full = uniform_weights(m, p)
         w = full[m] / float(m) ** scale
         wpad = np.zeros((5, 2 * mr + 1))

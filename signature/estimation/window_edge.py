@@ -1,0 +1,215 @@
+"""The measured edge half of the polyfit window rule (:func:`window_choice.choose_windows`,
+uniform timestamps): the (m_e, p_e) per derivative order of least MSE measured on the first and
+last samples themselves, where a fit is an extrapolation of its window's polynomial.
+
+The edge fits of every degree 4..10 come from one orthonormal projection of the windows per
+half-width (:func:`edge_sq_table`); the data-independent filter norms are cached per candidate
+set (:func:`_edge_tables`).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis
+from trajsig.signature.estimation.polyfit import MAX_DERIV
+
+EDGE_REF_EXTRA = 2
+"""The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
+each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
+
+
+def _edge_reference(me: int, pe: int) -> int:
+    """Half-width of the degree-(p_e+2) reference fit of the measured edge rule's (m_e, p_e)."""
+    return max(me + EDGE_REF_EXTRA, pe + 2)
+
+
+NDEG = MAX_DEGREE - MAX_DERIV + 1
+"""Degrees 4..10 of the edge-fit tables (index 0 is degree 4 = MAX_DERIV)."""
+
+
+def _degree_rows(rows: np.ndarray, deg: int) -> np.ndarray:
+    """(..., 7, J', L+1) the basis-derivative rows (..., J', deg+1) for each degree p = 4..10: zero
+    for l > p, NaN for a degree above the window's ``deg``."""
+    degrees = np.arange(MAX_DERIV, MAX_DEGREE + 1)
+    out = np.zeros((*rows.shape[:-2], NDEG, rows.shape[-2], MAX_DEGREE + 1))
+    mask = np.arange(deg + 1)[None, :] <= degrees[:, None]  # (7, deg+1)
+    out[..., :deg + 1] = rows[..., None, :, :] * mask[:, None, :]
+    out[..., degrees > deg, :, :] = np.nan
+    return out
+
+
+@lru_cache(maxsize=16)
+def _edge_bases(used: tuple[int, ...], kmax: int, orders: tuple[int, ...]
+                ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Data-independent tables of :func:`edge_sq_table` per half-width m of ``used``, derivative
+    orders ``orders`` (J'), degrees p = 4..10 (:func:`_degree_rows`), per sample spacing (order j
+    ÷ m^j): ``qt`` (L+1, 2m+1) the window's orthonormal basis polynomials as rows (L = its
+    degree); ``centre`` (7·J', 2m+1) the centred fits' filters (derivatives of the basis at the
+    window centre times qt: the fit at samples i ≥ m, from the window centred there); ``shifted``
+    (7·J'·r, L+1) the basis derivatives at the samples i < r = min(m, kmax) (degree, order,
+    sample), from the first window. Cached; read-only."""
+    js = np.array(orders)
+    out = []
+    for m in used:
+        basis = window_basis(m)
+        deg = basis.degree
+        per_m = float(m) ** js[:, None]
+        qt = np.ascontiguousarray(basis.q.T)
+        centre = _degree_rows(basis.centre[js] / per_m, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1] @ qt
+        r = min(m, kmax)
+        rows = (basis.rows[:r, js] / per_m).transpose(1, 0, 2).reshape(-1, deg + 1)  # (J'·r, L+1)
+        shifted = _degree_rows(rows, deg).reshape(-1, MAX_DEGREE + 1)[:, :deg + 1]
+        for a in (qt, centre, shifted):
+            a.setflags(write=False)
+        out.append((qt, centre, np.ascontiguousarray(shifted)))
+    return out
+
+
+def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """(J+1, kmax) ‖w_e‖² and ‖w_e − w_r‖² (per sample spacing: order j times Δt^(−2j)) at the
+    first ``kmax`` samples, w_e the edge fit (me, pe) and w_r its reference (mr, pe + 2): the
+    shifted first window's rows for i < m, the centred window beyond, as fit_columns computes them.
+
+    In the orthonormal bases of the two windows (:func:`ortho.window_basis`) w = r·Qᵀ with r the
+    derivative row of the basis at the sample, so ‖w‖² = ‖r‖² and ⟨w_e, w_r⟩ = r_e·(Q_eᵀ Q_r)·r_r,
+    the Gram matrix taken at the offset of the edge window's first sample in the reference's
+    (0 up to i = me, then i − me, at most mr − me)."""
+    be, br = window_basis(me), window_basis(mr)
+    i = np.arange(kmax)
+    per_m = np.arange(MAX_DERIV + 1)[None, :, None]
+    re = be.rows[np.minimum(i, me), :, :pe + 1] / float(me) ** per_m  # (kmax, J+1, pe+1)
+    rr = br.rows[np.minimum(i, mr), :, :pe + 3] / float(mr) ** per_m
+    off = np.maximum(i - me, 0) - np.maximum(i - mr, 0)  # every value 0..max(off) occurs
+    qe = be.q[:, :pe + 1].T
+    gram = np.stack([qe @ br.q[o:o + 2 * me + 1, :pe + 3] for o in range(int(off.max()) + 1)])
+    cross = np.sum((re @ gram[off]) * rr, axis=2)  # (kmax, J+1)
+    nw = np.sum(re**2, axis=2)
+    nd = np.maximum(nw + np.sum(rr**2, axis=2) - 2.0 * cross, 0.0)
+    return nw.T, nd.T
+
+
+@lru_cache(maxsize=64)
+def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.ndarray]:
+    """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
+    times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
+    (``nw``), (K, J+1, kmax) (:func:`_edge_norms`); their values at the end sample (``end_nd``,
+    ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
+    k = len(cands)
+    nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
+    mrs = [_edge_reference(me, pe) for me, pe in cands]
+    for c, ((me, pe), mr) in enumerate(zip(cands, mrs, strict=True)):
+        w2, d2 = _edge_norms(me, pe, mr, kmax)
+        nw[c], nd[c] = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
+    out = {"nd": nd, "nw": nw, "end_nd": nd[:, :, 0].copy(), "end_nw": nw[:, :, 0].copy(),
+           "m": np.array([m for m, _ in cands]), "p": np.array([p for _, p in cands]),
+           "mr": np.array(mrs, dtype=np.int64)}
+    for v in out.values():
+        v.setflags(write=False)
+    return out
+
+
+def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
+                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
+    """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
+    candidate's edge fit and its reference, derivative orders ``orders`` (J'), at the first
+    ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
+    window's.
+
+    Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
+    4..10 from the window centred there, one filter product over the windows (offset-major, so
+    each m reads a block of rows); the samples i < m from the first window's orthonormal
+    coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
+    references read."""
+    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
+    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
+    slot[used] = np.arange(used.size)
+    n, d = ends.shape
+    nj = len(orders)
+    bases = _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders))
+    width = 2 * int(used[-1]) + 1
+    src = np.zeros((kmax + width - 1, d))
+    src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
+    win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
+    win = win.reshape(width, kmax * d)  # (offset, window·column)
+    fits = np.empty((used.size, NDEG, nj, kmax, d))  # fit of degree 4..10 at sample i
+    for s, (m, (qt, centre, shifted)) in enumerate(zip(used.tolist(), bases, strict=True)):
+        r = min(m, kmax)
+        block = win[:2 * m + 1]
+        fits[s, :, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
+        if r < kmax:
+            fits[s, :, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
+    fits = fits.reshape(used.size * NDEG, -1)
+    p = tab["p"] - MAX_DERIV
+    ok = tab["p"] + 2 <= MAX_DEGREE
+    diff = fits[slot[tab["m"]] * NDEG + p]
+    diff -= fits[slot[tab["mr"]] * NDEG + np.minimum(p + 2, NDEG - 1)]
+    diff *= diff
+    sq = (diff.reshape(-1, d) @ np.ones(d)).reshape(p.size, nj, kmax)
+    sq[~ok] = np.nan
+    return sq
+
+
+@lru_cache(maxsize=256)
+def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> tuple[tuple[int, int], ...]:
+    """The candidates of the measured edge rule whose reference window fits in ``n`` samples
+    beside the first ``kmax`` ones (cached)."""
+    refs = [_edge_reference(me, pe) for me, pe in cands]
+    return tuple(c for c, mr in zip(cands, refs, strict=True) if max(2 * mr + 1, kmax + mr) <= n)
+
+
+def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
+                 cands: tuple[tuple[int, int], ...], noise_bound: bool = False,
+                 cap_to_interior: bool = False,
+                 orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> tuple[tuple, ...]:
+    """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
+    bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
+    3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
+    third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
+    part, on average and at the end sample itself (where the bias estimate is trusted). Only
+    the derivative ``orders`` are measured; the others get (m_j, 4) (and False)."""
+    n = x.shape[0]
+    kmax = max(ms)
+    use = _edge_candidates(tuple(cands), kmax, n)
+    if not use:
+        return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
+    tab = _edge_tables(use, kmax)
+    ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
+    per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
+    sq = np.full((len(use), MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
+    sq[:, list(orders)] = edge_sq_table(ends, tab, kmax, orders) * per_dt[list(orders), None]
+    per_dt = per_dt[None, :]
+    kk = np.array(ms, dtype=np.float64)
+    rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
+    s2 = 3 * sigma**2
+    sq_k = np.cumsum(sq, axis=2)[rows] / (2 * kk)
+    bias2 = np.maximum(sq_k - s2 * tab["nd"][rows] / kk * per_dt, 0.0)
+    nw_k = tab["nw"][rows] / kk * per_dt
+    mse = bias2 + s2 * nw_k
+    end_b2 = np.maximum(sq[:, :, 0] / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
+    within = (bias2 <= s2 * nw_k) & (end_b2 <= s2 * tab["end_nw"] * per_dt)
+    if cap_to_interior:
+        mse = np.where(tab["m"][:, None] > kk[None, :], np.inf, mse)
+    idx = first_best(mse)
+    me_j = tuple(int(tab["m"][i]) if i >= 0 else m for i, m in zip(idx, ms, strict=True))
+    pe_j = tuple(int(tab["p"][i]) if i >= 0 else 4 for i in idx)
+    if noise_bound:
+        return me_j, pe_j, tuple(bool(within[i, j]) if i >= 0 else False for j, i in enumerate(idx))
+    return me_j, pe_j
+
+
+def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
+                 cands: tuple[tuple[int, int], ...], edge_ms: tuple[int, ...],
+                 edge_ps: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
+    """The 'split' edge rule: orders 0–2 from the amplification rule, 3–4 from the measured one
+    where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``."""
+    meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, cands, noise_bound=True,
+                                        cap_to_interior=True, orders=(2, 3, 4))
+    new_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
+    new_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
+    curv_edge = (0, 0)
+    if ok[2] and (meas_ms[2], meas_ps[2]) != (new_ms[2], new_ps[2]):
+        curv_edge = (meas_ms[2], meas_ps[2])
+    return new_ms, new_ps, curv_edge
