@@ -168,12 +168,13 @@ def span(specs: Sequence[Spec]) -> int:
     return max(max(int(s[0]), _edge_of(s)[0]) for s in specs)
 
 
-def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray,
+                 big: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`uncertainty.column_weights` of uniform times on an ``n``-sample trajectory, unscaled: the rows
     of :func:`uniform_weights` of each column's main fit (m, p) and of its edge fit
     (m_e, p_e), (b, K, 2R+1) each (zero where the other one applies); divide them by
-    (m·Δt)^j and (m_e·Δt)^j and add."""
-    big = span(specs)
+    (m·Δt)^j and (m_e·Δt)^j and add. ``big``: R, at least :func:`span` of ``specs`` (default)."""
+    big = span(specs) if big is None else big
     width = 2 * big + 1
     start = np.clip(at - big, 0, n - width)
     main, edge = np.zeros((at.size, len(specs), width)), np.zeros((at.size, len(specs), width))
@@ -204,15 +205,28 @@ def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray) -> tuple[np.nd
     return main, edge
 
 
+@lru_cache(maxsize=4096)
+def _uniform_column_table(spec: Spec, big: int) -> tuple[np.ndarray, np.ndarray]:
+    """(2R+1, 2R+1) main and edge rows of :func:`uniform_table` of one column ``spec`` in a table
+    of span R = ``big``: the columns of a table do not depend on each other, and a column recurs in
+    many tables (the chosen windows differ per trajectory). Cached; read-only."""
+    n0 = 2 * big + 2
+    main, edge = uniform_rows((spec,), n0, np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)]), big)
+    out = main[:, 0], edge[:, 0]
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 @lru_cache(maxsize=256)
 def uniform_table(specs: tuple[Spec, ...]) -> tuple[np.ndarray, np.ndarray]:
     """The unscaled weights of :func:`uniform_rows` that serve every uniform trajectory of more
     than 2R+1 samples (R = :func:`span`): 2R+1 rows, for the first R samples, one interior
-    sample and the last R (relative to each row's window start, :func:`uncertainty.column_weights`).
-    Cached; read-only."""
+    sample and the last R (relative to each row's window start, :func:`uncertainty.column_weights`),
+    column by column (:func:`_uniform_column_table`). Cached; read-only."""
     big = span(specs)
-    n0 = 2 * big + 2
-    out = uniform_rows(specs, n0, np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)]))
+    cols = [_uniform_column_table(tuple(int(v) for v in spec), big) for spec in specs]
+    out = np.stack([c[0] for c in cols], axis=1), np.stack([c[1] for c in cols], axis=1)
     for a in out:
         a.setflags(write=False)
     return out

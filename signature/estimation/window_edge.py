@@ -91,21 +91,36 @@ def _edge_norms(me: int, pe: int, mr: int, kmax: int) -> tuple[np.ndarray, np.nd
     return nw.T, nd.T
 
 
+EDGE_TABLE_SAMPLES = 40
+"""The edge norms are built for at least this many first samples (the automatic cap on m of
+``window_choice._candidates``) and sliced: every ``kmax`` up to it reads one cached table per
+candidate, whatever the candidate set (which changes with the trajectory's length)."""
+
+
+@lru_cache(maxsize=4096)
+def _edge_cumulative(me: int, pe: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(J+1, k) cumulative sums over the first samples of ‖w_e‖² and ‖w_e − w_r‖²
+    (:func:`_edge_norms`) of the edge fit (me, pe) and its reference; cached, read-only."""
+    w2, d2 = _edge_norms(me, pe, _edge_reference(me, pe), k)
+    out = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 @lru_cache(maxsize=64)
 def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.ndarray]:
     """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
-    (``nw``), (K, J+1, kmax) (:func:`_edge_norms`); their values at the end sample (``end_nd``,
-    ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
-    k = len(cands)
-    nd, nw = np.empty((k, MAX_DERIV + 1, kmax)), np.empty((k, MAX_DERIV + 1, kmax))
-    mrs = [_edge_reference(me, pe) for me, pe in cands]
-    for c, ((me, pe), mr) in enumerate(zip(cands, mrs, strict=True)):
-        w2, d2 = _edge_norms(me, pe, mr, kmax)
-        nw[c], nd[c] = np.cumsum(w2, axis=1), np.cumsum(d2, axis=1)
+    (``nw``), (K, J+1, kmax) (:func:`_edge_cumulative`); their values at the end sample
+    (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
+    k = max(kmax, EDGE_TABLE_SAMPLES)
+    rows = [_edge_cumulative(me, pe, k) for me, pe in cands]
+    nw = np.stack([w for w, _ in rows])[:, :, :kmax]
+    nd = np.stack([d for _, d in rows])[:, :, :kmax]
     out = {"nd": nd, "nw": nw, "end_nd": nd[:, :, 0].copy(), "end_nw": nw[:, :, 0].copy(),
            "m": np.array([m for m, _ in cands]), "p": np.array([p for _, p in cands]),
-           "mr": np.array(mrs, dtype=np.int64)}
+           "mr": np.array([_edge_reference(me, pe) for me, pe in cands], dtype=np.int64)}
     for v in out.values():
         v.setflags(write=False)
     return out
