@@ -1,7 +1,8 @@
 """The measured edge rule's tables (window_edge.edge_sq_table: orthonormal projections of all
 windows in one product; window_edge._edge_tables: the filters' norms from the orthonormal
 bases) against brute-force filters (the pseudo-inverse weights of polyfit.uniform_weights,
-window by window), and the window choice they feed."""
+window by window), on the numpy path and the compiled kernel (window_edge_kernel), and the
+window choice they feed."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation import window_choice as W
 from trajsig.signature.estimation import window_edge as WE
+from trajsig.signature.estimation import window_edge_kernel as WK
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import uniform_weights
 
@@ -71,8 +73,16 @@ def test_edge_norms_match_brute_force_filters(n: int) -> None:
         np.testing.assert_allclose(tab["end_nd"][c], nd[:, 0], rtol=1e-10)
 
 
+@pytest.fixture(params=["numpy", "compiled"])
+def edge_mode(request):
+    """Run the test on the numpy table and on the compiled kernel (window_edge_kernel)."""
+    WK.set_mode(request.param)
+    yield request.param
+    WK.set_mode("auto")
+
+
 @pytest.mark.parametrize(("n", "seed"), [(30, 0), (61, 1), (200, 2)])
-def test_table_matches_brute_force_filters(n: int, seed: int) -> None:
+def test_table_matches_brute_force_filters(n: int, seed: int, edge_mode: str) -> None:
     ends, tab, kmax = _setup(n, seed)
     got = WE.edge_sq_table(ends, tab, kmax)
     ref = _brute_force(ends, tab, kmax)
@@ -94,3 +104,15 @@ def test_edge_choice_same_as_brute_force(monkeypatch) -> None:
     slow = W.choose_windows(c.t, x)
     assert fast == slow
     assert fast.edge_half_widths != fast.half_widths  # the edge rule did choose something else
+
+
+@pytest.mark.parametrize("kmax", [3, 17, 40])
+def test_sliced_cumulative_norms_are_the_direct_ones(kmax: int) -> None:
+    """_edge_tables slices one cached table per candidate (built for max(kmax, 40) samples): the
+    same numbers as the norms built for kmax samples."""
+    use = ((2, 4), (5, 6), (12, 8), (30, 5))
+    tab = WE._edge_tables(use, kmax)
+    for c, (me, pe) in enumerate(use):
+        w2, d2 = WE._edge_norms(me, pe, WE._edge_reference(me, pe), kmax)
+        np.testing.assert_allclose(tab["nw"][c], np.cumsum(w2, axis=1), rtol=1e-13, atol=0)
+        np.testing.assert_allclose(tab["nd"][c], np.cumsum(d2, axis=1), rtol=1e-13, atol=1e-300)
