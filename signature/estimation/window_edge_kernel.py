@@ -57,6 +57,8 @@ def use_compiled() -> bool:
     if mode != "auto":
         return mode == "compiled"
     with _lock:
+        if _state["spent"] < LOAD_S:  # below either price: no stat calls (nor hashlib's import)
+            return False
         if _state["price"] is None:  # a few stat calls, once per process
             _state["price"] = LOAD_S if edge_sq_kernel.cache_index_exists() else COMPILE_S
         return _state["spent"] >= _state["price"]

@@ -57,11 +57,11 @@ def test_ski_rental_switches_after_the_price(monkeypatch) -> None:
     """auto: numpy until the charged CPU reaches the price, then compiled; forced modes win."""
     monkeypatch.setitem(WK._state, "mode", "auto")
     monkeypatch.setitem(WK._state, "spent", 0.0)
-    monkeypatch.setitem(WK._state, "price", 0.05)
+    monkeypatch.setitem(WK._state, "price", WK.COMPILE_S)
     assert not WK.use_compiled()
-    WK.charge(0.03)
+    WK.charge(WK.COMPILE_S - 0.1)
     assert not WK.use_compiled()
-    WK.charge(0.03)
+    WK.charge(0.2)
     assert WK.use_compiled()
     WK.set_mode("numpy")
     assert not WK.use_compiled()
@@ -80,8 +80,13 @@ def test_numpy_table_charges_its_time(monkeypatch) -> None:
 
 
 def test_price_from_the_disk_cache(monkeypatch) -> None:
+    """The price is looked up (stat calls) only once the account reaches the smaller one."""
     monkeypatch.setitem(WK._state, "mode", "auto")
     monkeypatch.setitem(WK._state, "price", None)
+    monkeypatch.setitem(WK._state, "spent", 0.5 * WK.LOAD_S)
+    WK.use_compiled()
+    assert WK._state["price"] is None
+    monkeypatch.setitem(WK._state, "spent", WK.LOAD_S)
     monkeypatch.setattr(WK.edge_sq_kernel, "cache_index_exists", lambda: False)
     WK.use_compiled()
     assert WK._state["price"] == WK.COMPILE_S
