@@ -21,13 +21,15 @@ Measures, on a noisy helix, the default ``describe()`` (automatic window choice)
     jittered timestamps (the automatic window at 2000; window 9 at 2·10⁴);
 and checks the values: κ, τ against the analytic helix (median relative error) at every N.
 Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
-(``--se-only``: only the standard-error table, replaced in the existing file).
+(``--se-only``: only the standard-error table, replaced in the existing file; ``--uniform``: only
+the uniform section, from the 200-sample rows to the memory line, replaced likewise).
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -292,16 +294,24 @@ def _nonuniform_rows() -> list[str]:
     return rows
 
 
-def main() -> None:
+UNIFORM_FIRST = "- 200 samples, warm"
+"""The first line of the uniform section (:func:`_uniform_section`) in the results file."""
+UNIFORM_LAST = "Peak traced memory"
+"""... and its last line."""
+
+
+def _uniform_section() -> list[str]:
+    """The results' uniform-timestamps section: 200 samples warm and cold, the N series 100 … 10⁶
+    and its per-sample ratio, memory."""
     rows, out = [], []
     traj, c = _helix(200)
     describe(traj)  # warm-up: JIT kernels and caches
     wall, cpu, k, sig = _time_calls(lambda: describe(traj), budget=5.0)
     ek, et = _errors(sig, c)
     anchor = _invariants_py_anchor(traj)
-    out.append(f"- 200 samples, warm: **{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU** "
-               f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, {TAU_TOL}: "
-               f"{'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
+    out.append(f"{UNIFORM_FIRST}: **{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU** "
+               f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, "
+               f"{TAU_TOL}: {'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
     out.append(f"- anchor invariants-py 0.3.9 on the same curve: {anchor}.")
     cold = _cold_runs()
     med = [statistics.median(r[k] for r in cold) for k in range(5)]
@@ -323,6 +333,39 @@ def main() -> None:
     describe(tr)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
+    ratio = max(per.values()) / min(per.values())
+    return [
+        *out, "",
+        "Scaled helix (1.5 turns, 6 s per 200 samples; σ = 5e-4 × the extent of 200 samples):", "",
+        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | values | calls |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | "
+          f"{'ok' if a <= KAPPA_TOL and b <= TAU_TOL else 'MISSED'} | {k} |"
+          for n, w, cp, us, ms, a, b, k in rows], "",
+        f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: **{ratio:.1f}×** (target ≤ 2×). "
+        f"10⁶ samples: {rows[-1][1]:.2f} s wall, {rows[-1][2]:.2f} s CPU (target ≤ 1.5 s).", "",
+        f"{UNIFORM_LAST} at N = 100000: {peak / 1e6:.1f} MB = **{peak / 1e5:.0f} bytes/sample** "
+        "(target ≤ 400).",
+    ]
+
+
+def uniform_only() -> None:
+    """``--uniform``: re-measure only the uniform section and replace it in the results file."""
+    path = Path(__file__).parent / "results" / "describe_speed.md"
+    load = os.getloadavg()[0]
+    section = _uniform_section()
+    lines = path.read_text().split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith(UNIFORM_FIRST))
+    end = next(i for i, line in enumerate(lines) if line.startswith(UNIFORM_LAST))
+    lines[2] = re.sub(r"Machine load average while measuring: [0-9.]+",
+                      f"Machine load average while measuring: {load:.1f} (uniform section, at its "
+                      f"start; {os.getloadavg()[0]:.1f} at its end)", lines[2])
+    atomic_write_text(path, "\n".join(lines[:start] + section + lines[end + 1:]))
+    print("\n".join(section))
+
+
+def main() -> None:
+    uniform = _uniform_section()
     trn, cnn = _scaled_helix(200_000, jitter=0.2)
     wall_nu, cpu_nu, _, sig_nu = _time_calls(lambda: describe(trn, window=9, degree=6), budget=0.0,
                                              min_calls=1)
@@ -332,7 +375,6 @@ def main() -> None:
     nu_rows = _nonuniform_rows()
     load_se = os.getloadavg()[0]
     se_rows = _se_cost_rows()
-    ratio = max(per.values()) / min(per.values())
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
         "# describe() speed: fixed cost per call and scaling (issue 16)", "",
@@ -342,17 +384,7 @@ def main() -> None:
         "at a fixed spacing and noise level (module docstring). Machine "
         f"load average while measuring: {load:.1f} on {os.cpu_count()} cores (shared; absolute "
         "times are inflated accordingly, CPU times less so).", "",
-        *out, "",
-        "Scaled helix (1.5 turns, 6 s per 200 samples; σ = 5e-4 × the extent of 200 samples):", "",
-        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | values | calls |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
-        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | "
-          f"{'ok' if a <= KAPPA_TOL and b <= TAU_TOL else 'MISSED'} | {k} |"
-          for n, w, cp, us, ms, a, b, k in rows], "",
-        f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: **{ratio:.1f}×** (target ≤ 2×). "
-        f"10⁶ samples: {rows[-1][1]:.2f} s wall (target ≤ 1.5 s).", "",
-        f"Peak traced memory at N = 100000: {peak / 1e6:.1f} MB = **{peak / 1e5:.0f} bytes/sample** "
-        "(target ≤ 400).", "",
+        *uniform, "",
         f"Non-uniform timestamps (±20 % jitter), window 9, degree 6, N = 200000: {wall_nu:.3f} s wall, "
         f"{cpu_nu:.3f} s CPU = **{2e5 / cpu_nu / 1e6:.2f} M samples/s** (target ≥ 1); κ err {ek_nu:.2e}, "
         f"τ err {et_nu:.2e}, against {ek_u:.2e}, {et_u:.2e} with the same window on uniform times "
@@ -377,5 +409,7 @@ if __name__ == "__main__":
         print("\n".join(_nonuniform_rows() + _se_cost_rows()))
     elif sys.argv[1:] == ["--se-only"]:
         se_only()
+    elif sys.argv[1:] == ["--uniform"]:
+        uniform_only()
     else:
         main()

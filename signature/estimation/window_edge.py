@@ -9,12 +9,10 @@ set (:func:`_edge_tables`).
 
 from __future__ import annotations
 
-import time
 from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from trajsig.signature.estimation import window_edge_kernel as kernel
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV
 
@@ -133,33 +131,14 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
     candidate's edge fit and its reference, derivative orders ``orders`` (J'), at the first
     ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
-    window's: the compiled kernel once the process has spent its price on this numpy path
-    (:func:`window_edge_kernel.use_compiled`), else :func:`_edge_sq_numpy` (same values to
-    rounding)."""
-    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
-    if kernel.use_compiled():
-        slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
-        slot[used] = np.arange(used.size)
-        q, centre, rows, deg = kernel.kernel_tables(tuple(int(m) for m in used), kmax, tuple(orders))
-        return kernel.edge_sq_kernel.compiled()(
-            np.ascontiguousarray(ends, dtype=np.float64), kmax, used.astype(np.int64), q, centre, rows, deg,
-            slot[tab["m"]], slot[tab["mr"]], tab["p"].astype(np.int64), tab["p"] + 2 <= MAX_DEGREE)
-    t0 = time.process_time()
-    out = _edge_sq_numpy(ends, tab, kmax, orders, used)
-    kernel.charge(time.process_time() - t0)
-    return out
-
-
-def _edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int, orders: tuple[int, ...],
-                   used: np.ndarray) -> np.ndarray:
-    """:func:`edge_sq_table` with numpy products; ``used`` the sorted half-widths of the
-    candidates and their references.
+    window's.
 
     Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
     4..10 from the window centred there, one filter product over the windows (offset-major, so
     each m reads a block of rows); the samples i < m from the first window's orthonormal
     coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
     references read."""
+    used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
     slot[used] = np.arange(used.size)
     n, d = ends.shape

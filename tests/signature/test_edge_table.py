@@ -1,8 +1,7 @@
 """The measured edge rule's tables (window_edge.edge_sq_table: orthonormal projections of all
 windows in one product; window_edge._edge_tables: the filters' norms from the orthonormal
 bases) against brute-force filters (the pseudo-inverse weights of polyfit.uniform_weights,
-window by window), on the numpy path and the compiled kernel (window_edge_kernel), and the
-window choice they feed."""
+window by window), and the window choice they feed."""
 
 from __future__ import annotations
 
@@ -11,7 +10,6 @@ import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation import window_choice as W
 from trajsig.signature.estimation import window_edge as WE
-from trajsig.signature.estimation import window_edge_kernel as WK
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import uniform_weights
 
@@ -73,16 +71,8 @@ def test_edge_norms_match_brute_force_filters(n: int) -> None:
         np.testing.assert_allclose(tab["end_nd"][c], nd[:, 0], rtol=1e-10)
 
 
-@pytest.fixture(params=["numpy", "compiled"])
-def edge_mode(request):
-    """Run the test on the numpy table and on the compiled kernel (window_edge_kernel)."""
-    WK.set_mode(request.param)
-    yield request.param
-    WK.set_mode("auto")
-
-
 @pytest.mark.parametrize(("n", "seed"), [(30, 0), (61, 1), (200, 2)])
-def test_table_matches_brute_force_filters(n: int, seed: int, edge_mode: str) -> None:
+def test_table_matches_brute_force_filters(n: int, seed: int) -> None:
     ends, tab, kmax = _setup(n, seed)
     got = WE.edge_sq_table(ends, tab, kmax)
     ref = _brute_force(ends, tab, kmax)
