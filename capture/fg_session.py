@@ -71,8 +71,9 @@ class ForegroundStereo:
         s = self.session
         cl, cr = self.views[0].observe(fr.left), self.views[1].observe(fr.right)
         a, b = self.choose(cl, cr)
-        ol = self.views[0].commit(a, self._loss_reason(a, cl, cr))
-        orr = self.views[1].commit(b, self._loss_reason(b, cr, cl))
+        paired = self._n_epi_fail == 0 and a is not None and b is not None
+        ol = self.views[0].commit(a, self._loss_reason(a, cl, cr), paired)
+        orr = self.views[1].commit(b, self._loss_reason(b, cr, cl), paired)
         if a is not None and b is not None and not self._found:
             self._found = True
             s.init_frame, s.init_rois = fr.index, (a.box, b.box)

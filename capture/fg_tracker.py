@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
+from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
 from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
 
@@ -125,6 +126,7 @@ class ForegroundViewTracker:
         self._cur: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # frame, gain, small fg
         self._rejected: Counter[str] = Counter()    # this frame's candidates dropped, by test
         self._rejected_palms: list[tuple[float, float, float]] = []  # their (x, y, r) px
+        self.template = PalmTemplate()
 
     # --- helpers ----------------------------------------------------------------------------------
     def _as_view(self, img: np.ndarray) -> np.ndarray:
@@ -192,7 +194,28 @@ class ForegroundViewTracker:
                 # two half-resolution pieces of one blob give the same palm once
                 if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
                     cands.append(cd)
+        if near:
+            # the palm's appearance, where its outline in the foreground may have gone
+            tm = self._template_candidate(img, pred, ref)
+            if tm is not None:
+                cands.append(tm)
         return self._ranked(cands, pred, ref)
+
+    def _template_candidate(self, img: np.ndarray, pred: np.ndarray, ref: float) -> PalmCandidate | None:
+        """The palm where its template (:mod:`capture.palm_template`) matches within one reference
+        radius of the prediction ``pred`` (px), as a candidate whose hand is the palm disk."""
+        m = self.template.match(img, pred, max(ref, 8.0), self._frame_no)
+        if m is None:
+            return None
+        r = m.radius
+        W, H = self.size
+        x0, y0 = max(int(m.centre[0] - r), 0), max(int(m.centre[1] - r), 0)
+        x1, y1 = min(int(np.ceil(m.centre[0] + r)) + 1, W), min(int(np.ceil(m.centre[1] + r)) + 1, H)
+        yy, xx = np.ogrid[y0:y1, x0:x1]
+        disk = ((xx - m.centre[0]) ** 2 + (yy - m.centre[1]) ** 2 <= r * r).astype(np.uint8)
+        return PalmCandidate(centre=m.centre, radius=r, area=float(np.count_nonzero(disk)), arm=False,
+                             box=(x0, y0, x1 - x0, y1 - y0), blob=disk, hand=disk, blob_origin=(x0, y0),
+                             entry=self._entry, from_template=True)
 
     def _refined(self, rect: tuple[int, int, int, int], entry: np.ndarray | None) -> list[PalmCandidate]:
         """Palm candidates of the full-resolution foreground inside ``rect`` = (x, y, w, h)."""
@@ -262,12 +285,15 @@ class ForegroundViewTracker:
         return h / max(float(h.sum()), 1.0)
 
     def _hand_hsv(self, cd: PalmCandidate) -> tuple[np.ndarray, np.ndarray] | None:
-        """(HSV crop, hand mask) of a full-resolution candidate, None for grey frames."""
+        """(HSV crop, hand mask) of a full-resolution candidate, None for grey frames. The crop is
+        divided by the frame's per-channel gain against the background first, so the hand's hue
+        does not drift with the white balance and exposure."""
         if self.mono or self._cur is None:
             return None
         x, y = cd.blob_origin
         h, w = cd.hand.shape
-        return cv2.cvtColor(self._cur[0][y:y + h, x:x + w], cv2.COLOR_BGR2HSV), cd.hand
+        img, gain, _ = self._cur
+        return cv2.cvtColor(self.full.corrected(img[y:y + h, x:x + w], gain), cv2.COLOR_BGR2HSV), cd.hand
 
     def colour_score(self, cd: PalmCandidate) -> float:
         """Mean p(hand | colour) of the candidate's palm pixels (1 without a colour model)."""
@@ -280,18 +306,20 @@ class ForegroundViewTracker:
         return float(bp[hand > 0].mean()) / 255.0 if np.any(hand) else 0.0
 
     def _learn_colour(self, cd: PalmCandidate) -> None:
+        """Follow the hand's colour (and, for a palm of the foreground, the scene's around it: a
+        template match's box is the palm disk's, too small to say what the scene is)."""
         hm = self._hand_hsv(cd)
-        if hm is None:
+        if hm is None or (cd.from_template and self._hist is None):
             return
         hsv, hand = hm
         h = self._hsv_hist(hsv, hand)
-        scene = self._hsv_hist(hsv, 1 - cd.blob)
         if self._hist is None:
-            self._hist, self._scene_hist = h, scene
+            self._hist, self._scene_hist = h, self._hsv_hist(hsv, 1 - cd.blob)
         else:
             r = self.config.colour_rate
             self._hist = (1 - r) * self._hist + r * h
-            self._scene_hist = (1 - r) * self._scene_hist + r * scene
+            if not cd.from_template:
+                self._scene_hist = (1 - r) * self._scene_hist + r * self._hsv_hist(hsv, 1 - cd.blob)
         s = self.colour_score(cd)
         self._skin_ref = s if not np.isfinite(self._skin_ref) else 0.9 * self._skin_ref + 0.1 * s
 
@@ -317,9 +345,11 @@ class ForegroundViewTracker:
                               rejected=tuple(self._rejected_palms))
 
     # --- state --------------------------------------------------------------------------------------
-    def commit(self, cd: PalmCandidate | None, reason: str = "") -> Observation:
+    def commit(self, cd: PalmCandidate | None, reason: str = "", paired: bool = False) -> Observation:
         """Take ``cd`` as this frame's hand (None: lost, for ``reason``; default: the tracker's own
-        :meth:`rejection_note`) and return the :class:`Observation`."""
+        :meth:`rejection_note`) and return the :class:`Observation`. ``paired``: the other view's
+        hand was found too and the two agree (the stereo test); only such a palm of the foreground
+        is learnt as the palm's template and size (a template match never is)."""
         nan = np.full(2, np.nan)
         if cd is None:
             seen = self._seen(None, reason or self.rejection_note())
@@ -338,10 +368,13 @@ class ForegroundViewTracker:
             return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size), seen=seen)
         self.n_lost = 0
         self._history.append((self._frame_no, cd.centre.copy()))
-        self._radii.append(cd.radius)
-        if cd.entry is not None:
-            self._entry = cd.entry
         self._learn_colour(cd)
+        if not cd.from_template:
+            self._radii.append(cd.radius)
+            if cd.entry is not None:
+                self._entry = cd.entry
+            if paired and self._cur is not None:
+                self.template.learn(self._cur[0], cd.centre, cd.radius, self._frame_no)
         self._keep_out(cd)
         box, win = self._camshift(cd)
         self._window = win

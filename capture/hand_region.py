@@ -31,6 +31,9 @@ class PalmCandidate:
             pixels, at ``blob_origin`` = (x, y) of that region.
         hand: (h, w) uint8 0/1 mask of the hand part, same frame as ``blob``.
         entry: (2,) full-resolution image point where the forearm enters, or None.
+        from_template: the centre is where the palm's appearance matched
+            (:mod:`capture.palm_template`), not a palm of the foreground; ``blob`` and ``hand`` are
+            then the disk of the palm radius.
     """
 
     centre: np.ndarray
@@ -42,6 +45,7 @@ class PalmCandidate:
     hand: np.ndarray
     blob_origin: tuple[int, int]
     entry: np.ndarray | None
+    from_template: bool = False
 
 
 def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0, min_area: int = 30,

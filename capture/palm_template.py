@@ -1,0 +1,104 @@
+"""The palm found again by its appearance where the foreground loses its outline.
+
+Where the palm's shading matches the background (a skin-toned desk, grey footage) the foreground
+mask of the palm is a crescent or falls apart, and a palm centre taken from that outline moves
+off the palm. The palm's own image does not depend on the segmentation: a patch about the palm
+centre of the last frame the hand was found well (found in both views and paired) is searched for
+near the predicted centre with normalised cross-correlation (``cv2.matchTemplate``,
+``TM_CCOEFF_NORMED``: insensitive to the exposure's gain and offset), at sub-pixel precision
+(parabola through the correlation peak and its neighbours). The template is never learnt from a
+centre that the template itself gave, so it cannot drift with its own errors; it is only used
+for a few frames after it was learnt (:attr:`PalmTemplate.max_age`).
+
+Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right, y down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TemplateMatch:
+    """Where the palm template matched.
+
+    Attributes:
+        centre: (2,) palm centre (px, sub-pixel).
+        score: the normalised correlation at the peak (-1..1).
+        radius: the palm radius the template was learnt with (px).
+    """
+
+    centre: np.ndarray
+    score: float
+    radius: float
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img
+
+
+def _parabola_offset(lo: float, mid: float, hi: float) -> float:
+    """Sub-pixel offset (-0.5..0.5 px) of the vertex of the parabola through three samples."""
+    den = lo - 2.0 * mid + hi
+    return 0.0 if den >= 0 else float(np.clip(0.5 * (lo - hi) / den, -0.5, 0.5))
+
+
+class PalmTemplate:
+    """Appearance of the palm in one view (see the module docstring).
+
+    Parameters
+    ----------
+    half_radii : float
+        Half-size of the template in palm radii (the palm and its outline against the scene).
+    max_age : int
+        Frames after learning during which the template may be used.
+    min_score : float
+        Smallest normalised correlation accepted.
+    """
+
+    def __init__(self, half_radii: float = 1.3, max_age: int = 15, min_score: float = 0.8) -> None:
+        self.half_radii = half_radii
+        self.max_age = max_age
+        self.min_score = min_score
+        self._patch: np.ndarray | None = None
+        self._offset = np.zeros(2)          # palm centre - patch centre pixel (px)
+        self._radius = float("nan")
+        self._learnt_at = -(10 ** 9)
+
+    def learn(self, img: np.ndarray, centre: np.ndarray, radius: float, frame_no: int) -> None:
+        """Take the patch about ``centre`` (px) of ``img`` (grey or BGR, the whole frame) as the
+        palm's appearance at frame ``frame_no``; a patch cut by the image border is not learnt."""
+        half = max(int(np.ceil(self.half_radii * radius)), 4)
+        cx, cy = (round(float(v)) for v in centre)
+        h, w = img.shape[:2]
+        if cx - half < 0 or cy - half < 0 or cx + half >= w or cy + half >= h:
+            return
+        self._patch = _grey(img[cy - half:cy + half + 1, cx - half:cx + half + 1]).copy()
+        self._offset = np.asarray(centre, float) - (cx, cy)
+        self._radius = float(radius)
+        self._learnt_at = frame_no
+
+    def match(self, img: np.ndarray, pred: np.ndarray, reach: float, frame_no: int) -> TemplateMatch | None:
+        """The palm near ``pred`` (px) within ``reach`` (px) in ``img`` at frame ``frame_no``, or
+        None (no template, too old, the search runs off the image, or a weak match)."""
+        if self._patch is None or not 0 < frame_no - self._learnt_at <= self.max_age:
+            return None
+        half = self._patch.shape[0] // 2
+        r = int(np.ceil(reach))
+        cx, cy = (round(float(v)) for v in pred)
+        h, w = img.shape[:2]
+        x0, y0 = cx - r - half, cy - r - half
+        x1, y1 = cx + r + half + 1, cy + r + half + 1
+        if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+            return None
+        score = cv2.matchTemplate(_grey(img[y0:y1, x0:x1]), self._patch, cv2.TM_CCOEFF_NORMED)
+        _, best, _, (px, py) = cv2.minMaxLoc(score)
+        if best < self.min_score or not (0 < px < score.shape[1] - 1 and 0 < py < score.shape[0] - 1):
+            return None
+        dx = _parabola_offset(score[py, px - 1], score[py, px], score[py, px + 1])
+        dy = _parabola_offset(score[py - 1, px], score[py, px], score[py + 1, px])
+        centre = np.array([x0 + half + px + dx, y0 + half + py + dy]) + self._offset
+        return TemplateMatch(centre=centre, score=float(best), radius=self._radius)

@@ -1,0 +1,66 @@
+"""The palm found again by its appearance (capture.palm_template): known sub-pixel shifts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from trajsig.capture.palm_template import PalmTemplate
+
+
+def _palm_image(centre: tuple[float, float], radius: float = 20.0, gain: float = 1.0, offset: float = 0.0,
+                size: int = 160) -> np.ndarray:
+    """(size, size) uint8: a shaded disk (a palm lit from one side) on a smooth background, drawn
+    analytically with 4x4 supersampling so that the centre is known to a small fraction of a pixel."""
+    s = 4
+    yy, xx = np.mgrid[0:size * s, 0:size * s]
+    x = (xx + 0.5) / s - 0.5
+    y = (yy + 0.5) / s - 0.5
+    dx, dy = x - centre[0], y - centre[1]
+    inside = dx ** 2 + dy ** 2 <= radius ** 2
+    bg = 90 + 0.1 * x + 0.05 * y
+    palm = 150 + 40 * dx / radius - 25 * dy / radius
+    img = np.where(inside, palm, bg).reshape(size, s, size, s).mean(axis=(1, 3))
+    return np.clip(gain * img + offset, 0, 255).astype(np.uint8)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.floats(-6.0, 6.0), st.floats(-6.0, 6.0))
+def test_match_finds_the_shifted_palm_to_a_fraction_of_a_pixel(dx: float, dy: float) -> None:
+    t = PalmTemplate()
+    t.learn(_palm_image((80.3, 78.6)), np.array([80.3, 78.6]), 20.0, frame_no=0)
+    truth = np.array([80.3 + dx, 78.6 + dy])
+    m = t.match(_palm_image(tuple(truth)), np.array([80.0, 80.0]), 10.0, frame_no=1)
+    assert m is not None and m.score > 0.95 and m.radius == 20.0
+    assert np.hypot(*(m.centre - truth)) < 0.25
+
+
+def test_match_ignores_exposure_gain_and_offset() -> None:
+    t = PalmTemplate()
+    t.learn(_palm_image((70.0, 90.0)), np.array([70.0, 90.0]), 20.0, frame_no=3)
+    m = t.match(_palm_image((73.0, 88.0), gain=1.3, offset=-20), np.array([71.0, 89.0]), 8.0, frame_no=4)
+    assert m is not None and np.hypot(*(m.centre - (73.0, 88.0))) < 0.25
+
+
+def test_match_refuses_old_template_weak_match_and_the_border() -> None:
+    t = PalmTemplate(max_age=5, min_score=0.8)
+    img = _palm_image((80.0, 80.0))
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=1) is None       # nothing learnt
+    t.learn(img, np.array([80.0, 80.0]), 20.0, frame_no=10)
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=15) is not None
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=16) is None      # too old
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=10) is None      # same frame
+    flat = np.full_like(img, 90)
+    flat[::3] = 120                                                              # stripes, no palm
+    assert t.match(flat, np.array([80.0, 80.0]), 8.0, frame_no=11) is None
+    assert t.match(img, np.array([12.0, 80.0]), 8.0, frame_no=11) is None       # search off the image
+
+
+def test_learn_skips_a_patch_cut_by_the_border() -> None:
+    t = PalmTemplate()
+    t.learn(_palm_image((15.0, 80.0)), np.array([15.0, 80.0]), 20.0, frame_no=0)
+    assert t.match(_palm_image((15.0, 80.0)), np.array([40.0, 80.0]), 8.0, frame_no=1) is None
+    t.learn(_palm_image((60.0, 80.0)), np.array([60.0, 80.0]), 20.0, frame_no=0)
+    m = t.match(_palm_image((62.0, 80.0)), np.array([60.0, 80.0]), 8.0, frame_no=1)
+    assert m is not None and m.centre[0] == pytest.approx(62.0, abs=0.25)
