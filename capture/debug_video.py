@@ -12,7 +12,8 @@ Views of the foreground tracker (``--segmentation foreground``: the observation 
 :class:`capture.tracker_types.ForegroundView`) also show the whole-frame foreground outline
 (magenta), the chosen blob of hand and forearm (orange), the point where the forearm enters (blue
 dot), the palm circle of the palm radius (green/red), the palms its tests rejected (thin red
-circles), and for a lost view the tracker's reason
+circles), a white square about a palm found by its template instead of the foreground (the
+note then ends in ``template``), and for a lost view the tracker's reason
 (e.g. ``lost: rejected 1 size`` or ``lost: 2 candidate(s), no epipolar/size match ...``).
 """
 
@@ -82,11 +83,13 @@ def view_note(o: Observation) -> str:
         return f"rejected: conf {o.confidence:.2f}, area {o.area:.0f} px2" if o.area > 0 \
             else "lost: no blob in search box"
     r = f"  r {o.radius:.1f} px" if np.isfinite(o.radius) else ""
-    return f"conf {o.confidence:.2f}  area {o.area:.0f} px2{r}"
+    t = "  template" if o.seen is not None and o.seen.template else ""
+    return f"conf {o.confidence:.2f}  area {o.area:.0f} px2{r}{t}"
 
 
 #: BGR colours of the foreground overlay.
 FG_OUTLINE, BLOB_OUTLINE, ENTRY_DOT, REJECTED = (255, 0, 255), (0, 165, 255), (255, 0, 0), (0, 0, 255)
+TEMPLATE_BOX = (255, 255, 255)
 
 
 def draw_foreground(img: np.ndarray, seen: ForegroundView, centre: np.ndarray, radius: float,
@@ -107,6 +110,10 @@ def draw_foreground(img: np.ndarray, seen: ForegroundView, centre: np.ndarray, r
         cv2.circle(img, (round(x * 16), round(y * 16)), round(r * 16), REJECTED, 1, cv2.LINE_AA, shift=4)
     if seen.entry is not None and np.all(np.isfinite(seen.entry)):
         cv2.circle(img, (round(seen.entry[0]), round(seen.entry[1])), 6, ENTRY_DOT, -1, cv2.LINE_AA)
+    if seen.template and np.all(np.isfinite(centre)) and np.isfinite(radius):
+        a = 1.3 * radius
+        x, y = round(centre[0]), round(centre[1])
+        cv2.rectangle(img, (round(x - a), round(y - a)), (round(x + a), round(y + a)), TEMPLATE_BOX, 2)
     if np.all(np.isfinite(centre)) and np.isfinite(radius):
         cv2.circle(img, (round(centre[0] * 16), round(centre[1] * 16)), round(radius * 16), colour, 2,
                    cv2.LINE_AA, shift=4)

@@ -123,6 +123,7 @@ class ForegroundViewTracker:
         self._skin_ref = float("nan")
         self._window: tuple[int, int, int, int] | None = None
         self._entry: np.ndarray | None = None       # where the forearm last entered (px)
+        self._last_seen: np.ndarray | None = None   # the last palm committed (px)
         self._cur: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # frame, gain, small fg
         self._rejected: Counter[str] = Counter()    # this frame's candidates dropped, by test
         self._rejected_palms: list[tuple[float, float, float]] = []  # their (x, y, r) px
@@ -194,17 +195,23 @@ class ForegroundViewTracker:
                 # two half-resolution pieces of one blob give the same palm once
                 if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
                     cands.append(cd)
+        # the palm's appearance, where its outline in the foreground may have gone: within one
+        # palm radius of the prediction while tracking, one more per lost frame (up to 6) about
+        # the last palm after a loss
+        tm = None
         if near:
-            # the palm's appearance, where its outline in the foreground may have gone
-            tm = self._template_candidate(img, pred, ref)
-            if tm is not None:
-                cands.append(tm)
+            tm = self._template_candidate(img, pred, max(ref, 8.0))
+        elif np.isfinite(ref) and self._last_seen is not None:
+            tm = self._template_candidate(img, pred if pred is not None else self._last_seen,
+                                          min(1 + self.n_lost, 6) * ref)
+        if tm is not None:
+            cands.append(tm)
         return self._ranked(cands, pred, ref)
 
-    def _template_candidate(self, img: np.ndarray, pred: np.ndarray, ref: float) -> PalmCandidate | None:
-        """The palm where its template (:mod:`capture.palm_template`) matches within one reference
-        radius of the prediction ``pred`` (px), as a candidate whose hand is the palm disk."""
-        m = self.template.match(img, pred, max(ref, 8.0), self._frame_no)
+    def _template_candidate(self, img: np.ndarray, at: np.ndarray, reach: float) -> PalmCandidate | None:
+        """The palm where its template (:mod:`capture.palm_template`) matches within ``reach`` (px)
+        of ``at`` (px), as a candidate whose hand is the palm disk."""
+        m = self.template.match(img, at, reach, self._frame_no)
         if m is None:
             return None
         r = m.radius
@@ -341,6 +348,9 @@ class ForegroundViewTracker:
         fg = None if self._cur is None else self._cur[2]
         if cd is None:
             return ForegroundView(fg, self.scale, reason=reason, rejected=tuple(self._rejected_palms))
+        if cd.from_template:
+            return ForegroundView(fg, self.scale, None, cd.blob_origin, cd.entry,
+                                  rejected=tuple(self._rejected_palms), template=True)
         return ForegroundView(fg, self.scale, cd.blob, cd.blob_origin, cd.entry,
                               rejected=tuple(self._rejected_palms))
 
@@ -368,6 +378,7 @@ class ForegroundViewTracker:
             return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size), seen=seen)
         self.n_lost = 0
         self._history.append((self._frame_no, cd.centre.copy()))
+        self._last_seen = cd.centre.copy()
         self._learn_colour(cd)
         if not cd.from_template:
             self._radii.append(cd.radius)

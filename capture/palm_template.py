@@ -83,22 +83,51 @@ class PalmTemplate:
 
     def match(self, img: np.ndarray, pred: np.ndarray, reach: float, frame_no: int) -> TemplateMatch | None:
         """The palm near ``pred`` (px) within ``reach`` (px) in ``img`` at frame ``frame_no``, or
-        None (no template, too old, the search runs off the image, or a weak match)."""
+        None (no template, too old, or a weak match). The search window is clipped to the image. A
+        search wider than the template (after a loss) is made at half resolution first, then
+        refined at full resolution within 2 px."""
         if self._patch is None or not 0 < frame_no - self._learnt_at <= self.max_age:
             return None
+        grey = _grey(img)
         half = self._patch.shape[0] // 2
-        r = int(np.ceil(reach))
-        cx, cy = (round(float(v)) for v in pred)
-        h, w = img.shape[:2]
-        x0, y0 = cx - r - half, cy - r - half
-        x1, y1 = cx + r + half + 1, cy + r + half + 1
-        if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
+        at = np.asarray(pred, float)
+        if reach > 2 * half:
+            small = cv2.resize(self._patch, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+            got = _peak(grey, small, at, reach, 0.5)
+            if got is None:
+                return None
+            at, reach = got[0], 2.0
+        got = _peak(grey, self._patch, at, reach, 1.0)
+        if got is None or got[1] < self.min_score:
             return None
-        score = cv2.matchTemplate(_grey(img[y0:y1, x0:x1]), self._patch, cv2.TM_CCOEFF_NORMED)
-        _, best, _, (px, py) = cv2.minMaxLoc(score)
-        if best < self.min_score or not (0 < px < score.shape[1] - 1 and 0 < py < score.shape[0] - 1):
-            return None
-        dx = _parabola_offset(score[py, px - 1], score[py, px], score[py, px + 1])
-        dy = _parabola_offset(score[py - 1, px], score[py, px], score[py + 1, px])
-        centre = np.array([x0 + half + px + dx, y0 + half + py + dy]) + self._offset
-        return TemplateMatch(centre=centre, score=float(best), radius=self._radius)
+        return TemplateMatch(centre=got[0] + self._offset, score=got[1], radius=self._radius)
+
+
+def _peak(grey: np.ndarray, patch: np.ndarray, at: np.ndarray, reach: float, scale: float
+          ) -> tuple[np.ndarray, float] | None:
+    """(full-resolution centre of the patch's best match (px, sub-pixel), its score) within
+    ``reach`` (full-resolution px) of ``at`` in the whole-frame ``grey`` image, matched at
+    ``scale`` (0.5: the image window and ``patch`` both at half resolution); None when the window
+    clipped to the image is smaller than the patch or the peak lies on its edge."""
+    half = patch.shape[0] // 2
+    h, w = grey.shape
+    k = 1.0 / scale
+    cx, cy = round(float(at[0])), round(float(at[1]))
+    r = int(np.ceil(reach)) + round(k * half)
+    x0, y0 = max(cx - r, 0), max(cy - r, 0)
+    x1, y1 = min(cx + r + 1, w), min(cy + r + 1, h)
+    win = grey[y0:y1, x0:x1]
+    if scale != 1.0:
+        win = cv2.resize(win, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    if win.shape[0] < patch.shape[0] + 2 or win.shape[1] < patch.shape[1] + 2:
+        return None
+    score = cv2.matchTemplate(win, patch, cv2.TM_CCOEFF_NORMED)
+    _, best, _, (px, py) = cv2.minMaxLoc(score)
+    if not (0 < px < score.shape[1] - 1 and 0 < py < score.shape[0] - 1):
+        return None
+    dx = _parabola_offset(score[py, px - 1], score[py, px], score[py, px + 1])
+    dy = _parabola_offset(score[py - 1, px], score[py, px], score[py + 1, px])
+    # patch pixel (half, half) at window pixel (px + half, py + half); window pixel j covers
+    # full-resolution pixels [j k, (j + 1) k), centre (j + 0.5) k - 0.5
+    centre = np.array([x0 + (px + dx + half + 0.5) * k - 0.5, y0 + (py + dy + half + 0.5) * k - 0.5])
+    return centre, float(best)

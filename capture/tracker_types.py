@@ -107,6 +107,8 @@ class ForegroundView:
         entry: (2,) full-resolution point where the forearm enters (px), or None.
         reason: why the view has no hand this frame ("" when it has one).
         rejected: (x, y, r) px palm circles of the candidates the view's own tests dropped.
+        template: the hand is where the palm's template matched (:mod:`capture.palm_template`),
+            not a palm of the foreground (``blob`` is then None).
     """
 
     foreground: np.ndarray | None
@@ -116,6 +118,7 @@ class ForegroundView:
     entry: np.ndarray | None = None
     reason: str = ""
     rejected: tuple[tuple[float, float, float], ...] = ()
+    template: bool = False
 
 
 def predict_constant_velocity(history: Sequence[tuple[int, np.ndarray]], frame_no: int, max_ahead: int

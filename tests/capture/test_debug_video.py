@@ -82,7 +82,9 @@ def test_foreground_debug_video_draws_the_palm_and_the_reasons(tmp_path: Path) -
             assert o.seen is not None and o.seen.foreground is not None
             assert (o.seen.reason != "") == o.lost
             assert view_note(o).startswith("lost: ") == o.lost
-    k = int(ok[len(ok) // 2])
+    # a palm of the foreground (not one found by its template) in the left view
+    seg = [k for k in ok if not notes[k][1].seen.template]
+    k = int(seg[len(seg) // 2])
     _, ol, _ = notes[k]
     r = ol.radius
     assert r == pytest.approx(sc.truth.radius_px[k, 0], rel=0.35)
@@ -98,3 +100,13 @@ def test_foreground_debug_video_draws_the_palm_and_the_reasons(tmp_path: Path) -
     # the chosen blob's outline (orange) is drawn in the left view
     orange = (np.abs(img[..., 0] - 0) < 60) & (np.abs(img[..., 1] - 165) < 50) & (img[..., 2] > 200)
     assert orange[:, :480].sum() > 50
+    # a palm found by its template: the note says so and a white square is drawn about it
+    tm = [(i, v) for i in ok for v in (0, 1) if notes[i][1 + v].seen.template]
+    assert tm, "no palm found by its template in this scene"
+    i, v = tm[0]
+    assert view_note(notes[i][1 + v]).endswith("template")
+    cx, cy = notes[i][1 + v].centre
+    a = round(1.3 * notes[i][1 + v].radius)
+    img = frames[i].astype(int)[:, 480 * v:480 * (v + 1)]
+    white = (img > 200).all(axis=2)
+    assert white[round(cy) - a - 2:round(cy) - a + 3, round(cx) - a // 2:round(cx) + a // 2].sum() > a // 2

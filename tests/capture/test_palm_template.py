@@ -54,7 +54,16 @@ def test_match_refuses_old_template_weak_match_and_the_border() -> None:
     flat = np.full_like(img, 90)
     flat[::3] = 120                                                              # stripes, no palm
     assert t.match(flat, np.array([80.0, 80.0]), 8.0, frame_no=11) is None
-    assert t.match(img, np.array([12.0, 80.0]), 8.0, frame_no=11) is None       # search off the image
+    assert t.match(img, np.array([20.0, 80.0]), 8.0, frame_no=11) is None       # the palm beyond reach
+
+
+def test_wide_search_coarse_to_fine() -> None:
+    """A search wider than the template (after a loss) goes through half resolution first and
+    still ends at sub-pixel precision."""
+    t = PalmTemplate()
+    t.learn(_palm_image((50.0, 50.0), radius=15.0), np.array([50.0, 50.0]), 15.0, frame_no=0)
+    m = t.match(_palm_image((101.4, 96.7), radius=15.0), np.array([60.0, 60.0]), 70.0, frame_no=2)
+    assert m is not None and np.hypot(*(m.centre - (101.4, 96.7))) < 0.25
 
 
 def test_learn_skips_a_patch_cut_by_the_border() -> None:
