@@ -121,6 +121,16 @@ class ForegroundStereo:
         self._n_epi_fail += 1
         if self._n_epi_fail >= 2:
             return None, None
-        keep = [cands[0] if cands and v.tracking else None
-                for v, cands in zip(self.views, (cl, cr), strict=True)]
+        # No consistent pair: at least one view is wrong. The view still locked (its best
+        # candidate the nearer to its own prediction, within one palm radius of it) keeps its
+        # candidate for this frame; the other is lost, so its wrong palm does not become the
+        # prediction it is searched from next (re-acquired on the locked view's epipolar line).
+        keep: list[PalmCandidate | None] = [None, None]
+        off = [np.inf, np.inf]
+        for i, (v, cands, p, r) in enumerate(zip(self.views, (cl, cr), preds, refs, strict=True)):
+            if cands and v.tracking and p is not None and np.isfinite(r):
+                off[i] = float(np.hypot(*(cands[0].centre - p))) / r
+        i = int(np.argmin(off))
+        if off[i] <= 1.0:
+            keep[i] = (cl, cr)[i][0]
         return keep[0], keep[1]
