@@ -15,9 +15,15 @@ curvature edge refit is left out, so "noisy, refit" is the reference for the spl
 - *bias share*: per interior sample, bias² / (bias² + variance) of the delivered τ over the
   draws; its median over the samples whose RMS error ranks 40–60 % (those that set the median);
 - *slow / fast*: the median |error| over the interior samples slower / faster than the median
-  speed.
+  speed;
+- *per-sample r‴*: a candidate rule, not in ``describe``: τ's r‴ window chosen per sample among
+  (m₀, p₀), (1.4 m₀, p₀), (2 m₀, p₀) ((m₀, p₀) the chosen one; the longer ones only where their
+  reference window is centred) by the local MSE along B: σ̂²‖w‖² plus the squared bias, the
+  mean of (B·(fit − reference of degree p + 2))² − σ̂²‖w − w_ref‖² over ± m/2 samples;
+- *σ̂ × 1.2 in the rule*: κ and τ of ``describe`` when the window rule is given 1.2 σ̂ (every
+  window longer; the κ column shows what that costs κ).
 
-Run: ``python bench/bench_tau_error.py`` (writes bench/results/tau_error.md; about 1–2 min;
+Run: ``python bench/bench_tau_error.py`` (writes bench/results/tau_error.md; about 2–3 min;
 ``SEEDS`` draws per row, default 6).
 """
 
@@ -38,11 +44,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_uncertainty import FAMILIES, OTHER_CASES, OTHER_FAMILIES, TRIM, family_curve
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
-from trajsig.signature.estimation.polyfit import fit_columns
+from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_columns, uniform_weights
 from trajsig.signature.trajectory import Trajectory
 
 NOISE = 5e-4
 SWEEP = tuple((m, p) for p in range(4, 9) for m in range(3, 36) if 2 * m >= p + 2)
+LADDER = (1.0, 1.4, 2.0)
+"""Half-widths of the per-sample candidate rule, relative to the chosen τ window."""
 
 
 def tau_from(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray) -> np.ndarray:
@@ -59,6 +67,41 @@ def _spec(params: dict, j: int, tau: bool = False) -> tuple[int, int, int, int, 
     return (int(m), int(p), j, int(params["edge_half_widths"][j]), int(params["edge_degrees"][j]))
 
 
+def local_mean(v: np.ndarray, r: int) -> np.ndarray:
+    """(N,) mean of v (N,) over the samples i − r .. i + r that exist."""
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    i = np.arange(v.size)
+    lo, hi = np.clip(i - r, 0, v.size), np.clip(i + r + 1, 0, v.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def per_sample_tau(t: np.ndarray, xyz: np.ndarray, d1: np.ndarray, d2: np.ndarray, d3: np.ndarray,
+                   m0: int, p0: int, sigma: float) -> np.ndarray:
+    """(N,) τ with its r‴ window chosen per sample by the local MSE along B (module docstring);
+    uniform times; ``d1``, ``d2``, ``d3`` (N, 3) the chosen fits, σ (L)."""
+    n, dt = t.size, float(t[1] - t[0])
+    c = np.cross(d1, d2)
+    cn = np.linalg.norm(c, axis=1)
+    bn = c / cn[:, None]
+    best = np.einsum("ij,ij->i", bn, d3)
+    best_mse = np.full(n, np.inf)
+    for m in sorted({min(round(m0 * f), (n - 1) // 2 - 1) for f in LADDER}):
+        mr = max(m, (p0 + 3) // 2)
+        fit = fit_columns(t, xyz, [(m, p0, 3), (mr, p0 + 2, 3)])
+        w = uniform_weights(m, p0, MAX_DERIV)[m][3] / (m * dt) ** 3
+        wr = uniform_weights(mr, p0 + 2, MAX_DERIV)[mr][3] / (mr * dt) ** 3
+        wr[mr - m:mr + m + 1] -= w
+        e = np.einsum("ij,ij->i", bn, fit[:, 0] - fit[:, 1])
+        mse = np.maximum(local_mean(e**2 - sigma**2 * np.sum(wr**2), max(1, m // 2)), 0.0)
+        mse += sigma**2 * np.sum(w**2)
+        ok = (np.arange(n) >= mr) & (np.arange(n) < n - mr) if m != m0 else np.ones(n, dtype=bool)
+        take = ok & (mse < best_mse)
+        best = np.where(take, np.einsum("ij,ij->i", bn, fit[:, 0]), best)
+        best_mse = np.where(take, mse, best_mse)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return best / cn
+
+
 def _med(err: np.ndarray) -> float:
     """Median over draws of the median over samples of |err| (draws, samples)."""
     return float(np.median(np.nanmedian(np.abs(err), axis=1)))
@@ -71,7 +114,8 @@ def decompose(name: str, n: int, beta: float, seeds: int) -> dict[str, float]:
     k = max(float(np.max(np.abs(c.kappa))), float(np.max(np.abs(c.tau))))
     inner = slice(TRIM, n - TRIM)
     truth = c.tau[inner]
-    rows: dict[str, list[np.ndarray]] = {key: [] for key in ("describe", "refit", "clean", "r3", "r12")}
+    keys = ("describe", "refit", "clean", "r3", "r12", "per_sample", "inflated", "kappa", "kappa_inflated")
+    rows: dict[str, list[np.ndarray]] = {key: [] for key in keys}
     sweep = np.empty((len(SWEEP), seeds, n - 2 * TRIM))
     for s in range(seeds):
         xyz = c.xyz + np.random.default_rng(1000 + s).normal(0.0, sigma, c.xyz.shape)
@@ -82,6 +126,13 @@ def decompose(name: str, n: int, beta: float, seeds: int) -> dict[str, float]:
         for key, (a, b, d) in (("refit", (noisy, noisy, noisy)), ("clean", (clean, clean, clean)),
                                ("r3", (clean, clean, noisy)), ("r12", (noisy, noisy, clean))):
             rows[key].append(tau_from(a[:, 0], b[:, 1], d[:, 2])[inner] - truth)
+        rows["per_sample"].append(per_sample_tau(c.t, xyz, noisy[:, 0], noisy[:, 1], noisy[:, 2],
+                                                 *_spec(sig.params, 3, tau=True)[:2],
+                                                 sig.params["noise_sigma"])[inner] - truth)
+        wide = describe(Trajectory(c.t, xyz), noise=1.2 * sig.params["noise_sigma"])
+        rows["inflated"].append(wide.tau[inner] - truth)
+        rows["kappa"].append(sig.kappa[inner] - c.kappa[inner])
+        rows["kappa_inflated"].append(wide.kappa[inner] - c.kappa[inner])
         for w, (m, p) in enumerate(SWEEP):
             if 2 * m + 1 > n:
                 sweep[w, s] = np.nan
@@ -114,18 +165,21 @@ def main() -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     load0 = os.getloadavg()[0]
     lines = ["# Where the noisy τ error comes from", "",
-             __doc__.split("\n\n")[1].replace("\n", " "), "",
+             __doc__.split("\n\n")[1].replace("\n", " "), "", __doc__.split("\n\n")[2], "",
              f"`python bench/bench_tau_error.py` on {platform.machine()}, Python "
              f"{sys.version.split()[0]}, numpy {np.__version__}, one thread; {seeds} draws per row.", "",
              "| family | N, β | describe | noisy, refit | clean | r‴ noise | r′, r″ noise | best fixed r‴ "
-             "(m, p) | chosen r‴ (m, p) | bias share at the median | slow | fast |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+             "(m, p) | chosen r‴ (m, p) | bias share at the median | slow | fast | per-sample r‴ | "
+             "κ: describe, σ̂ × 1.2 | τ: σ̂ × 1.2 |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+             "| ---: | ---: |"]
     for name, n, beta in cases:
         r = decompose(name, n, beta, seeds)
         size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
         lines.append(f"| {name} | {size} | {r['describe']:.2e} | {r['refit']:.2e} | {r['clean']:.1e} | "
                      f"{r['r3']:.2e} | {r['r12']:.2e} | {r['best']:.2e} {r['best_mp']} | {r['chosen']} | "
-                     f"{r['bias_share']:.2f} | {r['slow']:.2e} | {r['fast']:.2e} |")
+                     f"{r['bias_share']:.2f} | {r['slow']:.2e} | {r['fast']:.2e} | {r['per_sample']:.2e} | "
+                     f"{r['kappa']:.2e}, {r['kappa_inflated']:.2e} | {r['inflated']:.2e} |")
         print(lines[-1], flush=True)
     lines += ["", f"Wall {time.perf_counter() - t0:.0f} s, CPU {time.process_time() - c0:.0f} s; load "
               f"average {load0:.1f} → {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (shared "
