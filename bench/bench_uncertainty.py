@@ -158,23 +158,23 @@ def accuracy(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, float]
     return {ch: float(np.median(v)) for ch, v in meds.items()}
 
 
-def _accuracy_rows(seeds: int) -> tuple[list[str], int, int]:
-    """Table rows of :func:`accuracy` on the held-out families at N = 99, 180 and noise 0, 5e-4,
+def _accuracy_rows(seeds: int, cases: list[tuple[str, int, float]]) -> tuple[list[str], int, int]:
+    """Table rows of :func:`accuracy` for the (family, N, timing β) ``cases`` at noise 0, 5e-4,
     2e-3; and how many of the targeted figures (:data:`ACCURACY_TARGETS`) hold, of how many."""
     rows, met, total = [], 0, 0
-    for name in FAMILIES:
-        for n in (99, 180):
-            c = family_curve(name, n)
-            for noise in (0.0, *NOISES):
-                acc = accuracy(c, noise, seeds)
-                targets = ACCURACY_TARGETS.get(noise, (None,) * 4)
-                cells = []
-                for ch, tgt in zip(CHANNELS, targets, strict=True):
-                    ok = tgt is None or acc[ch] <= tgt
-                    met += int(tgt is not None and ok)
-                    total += int(tgt is not None)
-                    cells.append(f"{acc[ch]:.2e}" + ("" if ok else " (over)"))
-                rows.append(f"| {name} | {n} | {noise:g} | " + " | ".join(cells) + " |")
+    for name, n, beta in cases:
+        c = family_curve(name, n, beta)
+        size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
+        for noise in (0.0, *NOISES):
+            acc = accuracy(c, noise, seeds)
+            targets = ACCURACY_TARGETS.get(noise, (None,) * 4)
+            cells = []
+            for ch, tgt in zip(CHANNELS, targets, strict=True):
+                ok = tgt is None or acc[ch] <= tgt
+                met += int(tgt is not None and ok)
+                total += int(tgt is not None)
+                cells.append(f"{acc[ch]:.2e}" + ("" if ok else " (over)"))
+            rows.append(f"| {name} | {size} | {noise:g} | " + " | ".join(cells) + " |")
     return rows, met, total
 
 
@@ -236,14 +236,24 @@ def main() -> None:
     verdict = _calibration_rows(lines, [(name, n, b) for name in OTHER_FAMILIES for n, b in OTHER_CASES],
                                 max(2, seeds * 3 // 4), ("kappa", "tau"))
     lines += ["", _verdict_line(verdict), ""]
-    acc_rows, met, total = _accuracy_rows(seeds)
+    acc_rows, met, total = _accuracy_rows(seeds, [(name, n, 1.0) for name in FAMILIES for n in (99, 180)])
     lines += ["## Accuracy on the same held-out families (the estimates themselves)", "",
               "Median over the noise draws of the median interior |error| (5 samples trimmed at "
               "each end), relative to K = max |κ|, |τ| of the truth (κ_s, τ_s: to K²); default "
               f"`describe`; one draw noise-free, {seeds} draws otherwise. Targets (issue 13: the "
               "earlier figures must still hold): noise-free κ, τ ≤ 1e-3 and κ_s, τ_s ≤ 1e-2; "
-              "noise 5e-4 × extent κ ≤ 1.5e-2, τ ≤ 3e-2; (over) marks a figure above its target.", "",
+              "noise 5e-4 × extent κ ≤ 1.5e-2, τ ≤ 3e-2; (over) marks a figure above its target. "
+              "Where the τ misses come from: bench/results/tau_error.md.", "",
               "| family | N | noise × extent | κ | τ | κ_s | τ_s |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+              *acc_rows, "", f"Targeted figures that hold: {met} of {total}.", ""]
+    other_seeds = max(2, seeds * 3 // 4)
+    acc_rows, met, total = _accuracy_rows(other_seeds, [(name, n, b) for name in OTHER_FAMILIES
+                                                        for n, b in OTHER_CASES])
+    lines += ["## Accuracy on the other families", "",
+              f"The same figures and targets on the families and (N, β) cases above; {other_seeds} "
+              "draws per noisy row.", "",
+              "| family | N, β | noise × extent | κ | τ | κ_s | τ_s |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
               *acc_rows, "", f"Targeted figures that hold: {met} of {total}.", ""]
     lines += ["## Monte Carlo check of the delta method", "",
