@@ -18,6 +18,8 @@ more than it saves, and neither numba nor pyarrow is imported.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+
 import numpy as np
 from trajsig.signature.lazy_jit import lazy_jit
 
@@ -74,12 +76,16 @@ def _json_rows_to_csv_small(src: bytes) -> bytes:
     return body.replace(b"],[", b"\n")[1:-1] + b"\n"
 
 
-def float_rows_csv_parts(table: np.ndarray, prefix: bytes = b"") -> list[bytes | memoryview] | None:
+def float_rows_csv_parts(table: np.ndarray, prefix: bytes = b"") -> Iterator[bytes | memoryview] | None:
     """``prefix`` (a header line) followed by the CSV rows of ``table`` (N, K) float64, N ≥ 1,
     as consecutive byte buffers (the prefix, then one per chunk of :data:`_CHUNK_ROWS` rows):
     shortest round-trip cells, empty for NaN/±inf, integral values without ``.0``; None when
-    orjson is not installed. The writer writes the buffers in order rather than joining them
-    (a copy of the whole body: about a tenth of the CPU of writing a large file)."""
+    orjson is not installed.
+
+    The buffers are made as they are consumed: while the caller writes one chunk (a writer
+    thread: :func:`trajsig._fileio.atomic_write_bytes`), orjson formats the next and the
+    compiled pass turns the one before into CSV on another thread, and at most three chunks
+    are held in memory rather than the whole body."""
     try:
         import orjson
     except ImportError:
@@ -87,15 +93,23 @@ def float_rows_csv_parts(table: np.ndarray, prefix: bytes = b"") -> list[bytes |
     a = np.ascontiguousarray(table, dtype=np.float64)
     opt = orjson.OPT_SERIALIZE_NUMPY
     if a.shape[0] < MIN_ROWS:
-        return [prefix + _json_rows_to_csv_small(orjson.dumps(a, option=opt))]
+        return iter([prefix + _json_rows_to_csv_small(orjson.dumps(a, option=opt))])
+    return _chunk_parts(a, prefix, lambda k: np.frombuffer(orjson.dumps(a[k:k + _CHUNK_ROWS], option=opt),
+                                                            dtype=np.uint8))
 
-    def dump(k: int) -> np.ndarray:
-        return np.frombuffer(orjson.dumps(a[k:k + _CHUNK_ROWS], option=opt), dtype=np.uint8)
 
-    if a.shape[0] <= _CHUNK_ROWS:
-        return [prefix, memoryview(_json_rows_to_csv(dump(0)))]
+def _chunk_parts(a: np.ndarray, prefix: bytes,
+                 dump: Callable[[int], np.ndarray]) -> Iterator[bytes | memoryview]:
+    """:func:`float_rows_csv_parts` of a table of :data:`MIN_ROWS` rows or more: orjson's JSON
+    of the chunk starting at row k is ``dump(k)`` (made on the calling thread: orjson holds
+    the GIL), its compiled pass runs on a worker thread (numba releases the GIL)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    yield prefix
     with ThreadPoolExecutor(1) as ex:
-        parts = [ex.submit(_json_rows_to_csv, dump(k)) for k in range(0, a.shape[0], _CHUNK_ROWS)]
-        return [prefix, *(memoryview(f.result()) for f in parts)]
+        pending = ex.submit(_json_rows_to_csv, dump(0))
+        for k in range(_CHUNK_ROWS, a.shape[0], _CHUNK_ROWS):
+            src = dump(k)
+            yield memoryview(pending.result())
+            pending = ex.submit(_json_rows_to_csv, src)
+        yield memoryview(pending.result())

@@ -24,7 +24,7 @@ import io
 import os
 import re
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -176,8 +176,9 @@ def numeric_csv_bytes(names: Sequence[str], columns: Sequence[np.ndarray],
 
 
 def numeric_csv_parts(names: Sequence[str], columns: Sequence[np.ndarray],
-                      flags: Mapping[str, np.ndarray] | None = None) -> list[bytes | memoryview]:
-    """:func:`numeric_csv_bytes` as consecutive byte buffers (header, then chunks of rows)."""
+                      flags: Mapping[str, np.ndarray] | None = None) -> Iterable[bytes | memoryview]:
+    """:func:`numeric_csv_bytes` as consecutive byte buffers (header, then chunks of rows),
+    made as they are consumed (see :func:`trajsig.signature.csv_format.float_rows_csv_parts`)."""
     flags = dict(flags or {})
     header = [*names, *flags]
     head = (",".join(header) + "\n").encode("utf-8")

@@ -35,8 +35,9 @@ import shutil
 import stat
 import tempfile
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 PARTIAL = ".partial"
 """Suffix of every temporary output (files: before the target's own suffix; folders: last)."""
@@ -203,20 +204,39 @@ def atomic_path(path: str | os.PathLike[str], suffix: str | None = None) -> Iter
                 tmp.unlink()
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Sequence[bytes | memoryview]) -> None:
-    """Write ``data`` (bytes, or a sequence of byte buffers written in order, which saves
-    joining a large file in memory) to ``path`` atomically (rules above); flushed to disk
-    before the rename."""
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[bytes | memoryview]) -> None:
+    """Write ``data`` to ``path`` atomically (rules above); flushed to disk before the rename.
+
+    ``data`` is bytes, or an iterable of byte buffers written in order (which saves joining a
+    large file in memory). An iterable's buffers are written on a writer thread while the
+    next one is made (a file write releases the GIL), one write in flight at a time; an error
+    while making one leaves no file behind."""
     target = Path(path)
     with atomic_path(target) as tmp:
         try:
             with open(tmp, "wb") as fh:
-                for part in ((data,) if isinstance(data, bytes | bytearray | memoryview) else data):
-                    fh.write(part)
+                if isinstance(data, bytes | bytearray | memoryview):
+                    fh.write(data)
+                else:
+                    _write_in_order(fh, data)
                 fh.flush()
                 os.fsync(fh.fileno())
         except OSError as e:
             raise _write_error(target, e) from None
+
+
+def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
+    """Write ``parts`` to ``fh`` in order on one writer thread, each while the next is made."""
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex:
+        pending: Future[int] | None = None
+        for part in parts:
+            if pending is not None:
+                pending.result()
+            pending = ex.submit(fh.write, part)
+        if pending is not None:
+            pending.result()
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
