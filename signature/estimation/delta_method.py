@@ -1,7 +1,7 @@
 """First-order (delta-method) standard errors of the Frenet invariants, vectorised over samples.
 
 The derivative estimates [r′, r″, r‴, r⁗, r‴_τ] of a sample have error covariance σ²·G ⊗ I₃
-(G the 5×5 Gram matrix of their linear weights, :func:`signature.estimation.uncertainty.column_weights`),
+(G the 5×5 Gram matrix of their linear weights, :func:`signature.estimation.linear_weights.column_weights`),
 and var f ≈ σ² Σ_ab G_ab ∇_a f·∇_b f for each invariant f. Both the variance and the invariants
 are unchanged by a rotation, so everything is computed in the sample's own Frenet frame
 [T N B] of r′, r″: there r′ = (v, 0, 0), r″ = (a, w, 0) (v = |r′|, a = T·r″, w = |r′×r″|/v,

@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation import degenerate as dg
+from trajsig.signature.estimation.bias_term import TAU_BIAS_MARGIN
 from trajsig.signature.estimation.joint import LOST as JOINT_LOST
 from trajsig.signature.estimation.joint import joint_se, joint_signature
 from trajsig.signature.estimation.noise import choose_windows, extent, finite_median, noise_sigma
@@ -72,10 +73,7 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.uncertainty import (
-    TAU_BIAS_MARGIN,
-    standard_errors,
-)
+from trajsig.signature.estimation.uncertainty import standard_errors
 from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.gaps import FILLED, fill_short_gaps, merge_stationary, split_segments, true_runs
 from trajsig.signature.signature_type import SE_CHANNELS, Signature
@@ -93,7 +91,7 @@ STANDARD_ERRORS = True
 their cost (bench/bench_uncertainty.py)."""
 BIAS_FACTOR = 1.0
 """The local squared-bias estimates of κ and τ
-(:func:`~signature.estimation.uncertainty.projected_bias2`) enter their variances times this."""
+(:func:`~signature.estimation.bias_term.projected_bias2`) enter their variances times this."""
 FRAME_MIN_RELATIVE_SPEED = 0.1
 """The stored Frenet frame is that of the first sample moving at least this × the median speed."""
 

@@ -9,7 +9,7 @@ degree p is then Σ_l (q_l·x) q_l, and its j-th derivative at u₀ = (t_i − t
 
 Every step is one numpy operation over a block of samples: arrays are laid out (p+1, …, B) with
 the samples last, looping only over the p+1 basis indices. The batched ``np.linalg.solve``
-versions (``polyfit.fit_at_reference``, ``uncertainty.fit_weights_at_reference``) are the
+versions (``polyfit.fit_at_reference``, ``linear_weights.fit_weights_at_reference``) are the
 tests' reference; results agree to rounding (tests/signature/test_local_fit.py).
 """
 

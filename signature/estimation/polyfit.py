@@ -169,7 +169,7 @@ def span(specs: Sequence[Spec]) -> int:
 
 
 def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`uncertainty.column_weights` of uniform times on an ``n``-sample trajectory, unscaled: the rows
+    """:func:`linear_weights.column_weights` of uniform times on an ``n``-sample trajectory, unscaled: rows
     of :func:`uniform_weights` of each column's main fit (m, p) and of its edge fit
     (m_e, p_e), (b, K, 2R+1) each (zero where the other one applies); divide them by
     (m·Δt)^j and (m_e·Δt)^j and add."""
@@ -208,7 +208,7 @@ def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray) -> tuple[np.nd
 def uniform_table(specs: tuple[Spec, ...]) -> tuple[np.ndarray, np.ndarray]:
     """The unscaled weights of :func:`uniform_rows` that serve every uniform trajectory of more
     than 2R+1 samples (R = :func:`span`): 2R+1 rows, for the first R samples, one interior
-    sample and the last R (relative to each row's window start, :func:`uncertainty.column_weights`).
+    sample and the last R (relative to each row's window start, :func:`linear_weights.column_weights`).
     Cached; read-only."""
     big = span(specs)
     n0 = 2 * big + 2
@@ -221,7 +221,7 @@ def uniform_table(specs: tuple[Spec, ...]) -> tuple[np.ndarray, np.ndarray]:
 def uniform_column_weights(specs: tuple[Spec, ...], n: int, dt: float, at: np.ndarray) -> np.ndarray:
     """(b, K, 2R+1) weights (1/s^j) of the columns ``specs`` at samples ``at`` of an n-sample
     trajectory with uniform spacing ``dt`` (s), each relative to its window start
-    clip(at − R, 0, n − 2R − 1) (:func:`uncertainty.column_weights`). Rows come from the cached
+    clip(at − R, 0, n − 2R − 1) (:func:`linear_weights.column_weights`). Rows come from the cached
     :func:`uniform_table` (every interior sample has the same row) when n > 2R+1."""
     big = span(specs)
     if n > 2 * big + 1:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from trajsig.signature.estimation.linear_weights import fit_weights_at, fit_weights_at_reference
 from trajsig.signature.estimation.polyfit import fit_at, fit_at_reference
-from trajsig.signature.estimation.uncertainty import fit_weights_at, fit_weights_at_reference
 
 
 def _times(n: int, seed: int) -> np.ndarray:

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.linear_weights import column_weights
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import fit_columns
-from trajsig.signature.estimation.uncertainty import column_weights, invariant_se
+from trajsig.signature.estimation.uncertainty import invariant_se
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.signature_type import SE_CHANNELS
 from trajsig.signature.trajectory import Trajectory
@@ -281,8 +282,8 @@ def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: i
     """The uniform path of the bias term (cached filters, one blocked matrix product for the
     interior, shared by the fits of one grid) gives the same fit-minus-reference differences and
     noise gains as the explicit weights of :func:`column_weights` at every evaluated sample."""
+    from trajsig.signature.estimation.bias_term import _bias_differences, local_positions, reference_spec
     from trajsig.signature.estimation.polyfit import span
-    from trajsig.signature.estimation.uncertainty import _bias_differences, local_positions, reference_spec
 
     rng = np.random.default_rng(2)
     t = 0.5 + np.arange(n) * 0.02
@@ -341,10 +342,10 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
 def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
     """The bias averages' reach (a running count above 4096 samples) selects exactly the samples
     of the two binary searches it replaces, short and long, at the ends and inside."""
-    from trajsig.signature.estimation import uncertainty
-    from trajsig.signature.estimation.uncertainty import _reach
+    from trajsig.signature.estimation import bias_term
+    from trajsig.signature.estimation.bias_term import _reach
 
-    monkeypatch.setattr(uncertainty, "_REACH_SEARCH_MAX", 0)  # the running count at every size
+    monkeypatch.setattr(bias_term, "_REACH_SEARCH_MAX", 0)  # the running count at every size
     rng = np.random.default_rng(radius)
     for n, b in ((3000, 500), (100_000, 20_000)):
         ag = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from trajsig.signature.estimation import local_fit, local_fit_kernels
+from trajsig.signature.estimation.linear_weights import column_weights, fit_weights_at_reference
 from trajsig.signature.estimation.polyfit import fit_at_reference, fit_columns
-from trajsig.signature.estimation.uncertainty import column_weights, fit_weights_at_reference
 from trajsig.signature.estimation.weight_store import shared_weights
 
 
