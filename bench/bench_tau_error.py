@@ -20,6 +20,9 @@ curvature edge refit is left out, so "noisy, refit" is the reference for the spl
   (m₀, p₀), (1.4 m₀, p₀), (2 m₀, p₀) ((m₀, p₀) the chosen one; the longer ones only where their
   reference window is centred) by the local MSE along B: σ̂²‖w‖² plus the squared bias, the
   mean of (B·(fit − reference of degree p + 2))² − σ̂²‖w − w_ref‖² over ± m/2 samples;
+- *B from 1.2 m₂*: τ = (B_L·r‴_τ)/|r′×r″| with the binormal B_L of r′ × r″_L, r″_L the chosen
+  r″ fit on a 1.2× wider window (the plane's tilt from a smoother r″, κ's r″ unchanged; not in
+  ``describe``);
 - *σ̂ × 1.2 in the rule*: κ and τ of ``describe`` when the window rule is given 1.2 σ̂ (every
   window longer; the κ column shows what that costs κ).
 
@@ -114,7 +117,8 @@ def decompose(name: str, n: int, beta: float, seeds: int) -> dict[str, float]:
     k = max(float(np.max(np.abs(c.kappa))), float(np.max(np.abs(c.tau))))
     inner = slice(TRIM, n - TRIM)
     truth = c.tau[inner]
-    keys = ("describe", "refit", "clean", "r3", "r12", "per_sample", "inflated", "kappa", "kappa_inflated")
+    keys = ("describe", "refit", "clean", "r3", "r12", "per_sample", "wide_plane", "inflated", "kappa",
+            "kappa_inflated")
     rows: dict[str, list[np.ndarray]] = {key: [] for key in keys}
     sweep = np.empty((len(SWEEP), seeds, n - 2 * TRIM))
     for s in range(seeds):
@@ -129,6 +133,13 @@ def decompose(name: str, n: int, beta: float, seeds: int) -> dict[str, float]:
         rows["per_sample"].append(per_sample_tau(c.t, xyz, noisy[:, 0], noisy[:, 1], noisy[:, 2],
                                                  *_spec(sig.params, 3, tau=True)[:2],
                                                  sig.params["noise_sigma"])[inner] - truth)
+        m2, p2, _, me2, pe2 = _spec(sig.params, 2)
+        d2 = fit_columns(c.t, xyz, [(min(round(1.2 * m2), (n - 1) // 2 - 1), p2, 2, me2, pe2)])[:, 0]
+        plane = np.cross(noisy[:, 0], d2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau_w = np.einsum("ij,ij->i", plane, noisy[:, 2]) / np.linalg.norm(plane, axis=1)
+            tau_w /= np.linalg.norm(np.cross(noisy[:, 0], noisy[:, 1]), axis=1)
+        rows["wide_plane"].append(tau_w[inner] - truth)
         wide = describe(Trajectory(c.t, xyz), noise=1.2 * sig.params["noise_sigma"])
         rows["inflated"].append(wide.tau[inner] - truth)
         rows["kappa"].append(sig.kappa[inner] - c.kappa[inner])
@@ -170,15 +181,16 @@ def main() -> None:
              f"{sys.version.split()[0]}, numpy {np.__version__}, one thread; {seeds} draws per row.", "",
              "| family | N, β | describe | noisy, refit | clean | r‴ noise | r′, r″ noise | best fixed r‴ "
              "(m, p) | chosen r‴ (m, p) | bias share at the median | slow | fast | per-sample r‴ | "
-             "κ: describe, σ̂ × 1.2 | τ: σ̂ × 1.2 |",
+             "B from 1.2 m₂ | κ: describe, σ̂ × 1.2 | τ: σ̂ × 1.2 |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-             "| ---: | ---: |"]
+             "| ---: | ---: | ---: |"]
     for name, n, beta in cases:
         r = decompose(name, n, beta, seeds)
         size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
         lines.append(f"| {name} | {size} | {r['describe']:.2e} | {r['refit']:.2e} | {r['clean']:.1e} | "
                      f"{r['r3']:.2e} | {r['r12']:.2e} | {r['best']:.2e} {r['best_mp']} | {r['chosen']} | "
                      f"{r['bias_share']:.2f} | {r['slow']:.2e} | {r['fast']:.2e} | {r['per_sample']:.2e} | "
+                     f"{r['wide_plane']:.2e} | "
                      f"{r['kappa']:.2e}, {r['kappa_inflated']:.2e} | {r['inflated']:.2e} |")
         print(lines[-1], flush=True)
     lines += ["", f"Wall {time.perf_counter() - t0:.0f} s, CPU {time.process_time() - c0:.0f} s; load "
