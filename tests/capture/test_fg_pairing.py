@@ -22,7 +22,8 @@ def _stereo(preds: tuple[np.ndarray, np.ndarray]) -> ForegroundStereo:
     st = ForegroundStereo.__new__(ForegroundStereo)
     st.session = SimpleNamespace(rig=make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1),
                                  cfg=SimpleNamespace(epipolar_tol_px=None))
-    st.views = tuple(SimpleNamespace(tracking=True, predict=lambda p=p: p, reference_radius=20.0) for p in preds)
+    st.views = tuple(SimpleNamespace(tracking=True, predict=lambda p=p: p, reference_radius=20.0)
+                     for p in preds)
     st._n_epi_fail = 0
     return st
 
@@ -31,15 +32,16 @@ def test_the_view_nearer_its_prediction_keeps_its_palm() -> None:
     st = _stereo((np.zeros(2), np.zeros(2)))
     rig = st.session.rig
     uv_l, uv_r = (uv[0] for uv in project_stereo(rig, np.array([[0.0, 0.0, 1.0]])))
-    st.views[0].predict = lambda: uv_l + (1.0, 2.0)
+    st.views[0].predict = lambda: uv_l + np.array([1.0, 2.0])
     st.views[1].predict = lambda: uv_r
-    good_l, wrong_r = _cand(uv_l), _cand(uv_r + (0.0, 45.0))      # the right palm jumped onto the fingers
+    # the right palm jumped onto the fingers
+    good_l, wrong_r = _cand(uv_l), _cand(uv_r + np.array([0.0, 45.0]))
     assert st.choose([good_l], [wrong_r]) == (good_l, None)
     # the left palm now the wrong one: the right keeps its palm instead
     st._n_epi_fail = 0
-    wrong_l, good_r = _cand(uv_l + (0.0, 40.0)), _cand(uv_r + (2.0, 0.0))
+    wrong_l, good_r = _cand(uv_l + np.array([0.0, 40.0])), _cand(uv_r + np.array([2.0, 0.0]))
     assert st.choose([wrong_l], [good_r]) == (None, good_r)
     # both far from their predictions: neither is kept; a consistent pair is taken as it is
     st._n_epi_fail = 0
-    assert st.choose([wrong_l], [_cand(uv_r - (0.0, 45.0))]) == (None, None)
+    assert st.choose([wrong_l], [_cand(uv_r - np.array([0.0, 45.0]))]) == (None, None)
     assert st.choose([good_l], [good_r]) == (good_l, good_r)
