@@ -3,8 +3,9 @@
 
 from __future__ import annotations
 
+import functools
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
@@ -90,17 +91,31 @@ class ClassModelSet:
                              f"{known})") from None
 
 
+JobMap = Callable[[Callable[[Any], ClassModel], list[Any]], list[ClassModel]]
+"""``map_fn(fn, jobs)`` of :func:`fit_class_models`: ``[fn(job) for job in jobs]``, in order."""
+
+
+def _fit_job(job: tuple[Sequence[Signature], str], **options: Any) -> ClassModel:
+    """:func:`fit_class_model` of one (signatures, label) job (a top-level function: picklable)."""
+    return fit_class_model(job[0], job[1], **options)
+
+
 def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
                      names: Sequence[str] | None = None, keep_templates: bool = True,
                      describe_options: Mapping[str, Any] | None = None,
                      dtw_options: Mapping[str, Any] | None = None,
                      metadata: Mapping[str, Any] | None = None,
                      motion_templates: Sequence[MotionTemplate] = (),
-                     recognition: Mapping[str, Any] | None = None, **fit_options: Any) -> ClassModelSet:
+                     recognition: Mapping[str, Any] | None = None,
+                     map_fn: JobMap | None = None,
+                     **fit_options: Any) -> ClassModelSet:
     """Fit one :class:`ClassModel` per label with a shared channel scaling.
 
     ``fit_options`` go to :func:`fit_class_model` (``components``, ``normalise``, ``align``,
     ``n_points``, ...); ``n_points`` defaults to the median described length over all instances.
+    ``map_fn(fn, jobs)`` returns ``[fn(job) for job in jobs]`` in order, e.g. on a cluster
+    (``fn`` is picklable); default: in this process. Each class's fit is seeded on its own,
+    so the models do not depend on where they were fitted.
     """
     if len(signatures) != len(labels):
         raise InputError(f"{len(signatures)} signatures but {len(labels)} labels")
@@ -117,9 +132,10 @@ def fit_class_models(signatures: Sequence[Signature], labels: Sequence[str], *,
     order: dict[str, list[int]] = {}
     for i, lab in enumerate(labels):
         order.setdefault(str(lab), []).append(i)
-    models = {lab: fit_class_model([signatures[i] for i in idx], lab, scaling=scaling,
-                                   n_points=n_points, **fit_options)
-              for lab, idx in order.items()}
+    fit = functools.partial(_fit_job, scaling=scaling, n_points=n_points, **fit_options)
+    jobs = [([signatures[i] for i in idx], lab) for lab, idx in order.items()]
+    fitted = map_fn(fit, jobs) if map_fn is not None else [fit(job) for job in jobs]
+    models = {lab: m for (_, lab), m in zip(jobs, fitted, strict=True)}
     templates: tuple[Template, ...] = ()
     if keep_templates:
         templates = tuple(Template(str(lab), names[i] if names is not None else str(i), signatures[i])

@@ -215,3 +215,41 @@ def test_learn_se_weighting(workdir, capsys) -> None:
     acc, rows = classify_accuracy(model, test, out, "likelihood")
     print(f"se-weighted likelihood: accuracy {acc:.3f} on {len(rows)}")
     assert acc >= 0.45
+
+
+def test_learn_on_dask_workers_same_model(workdir, capsys, tmp_path) -> None:
+    """learn --workers 2 (describing and fitting as Dask tasks) writes the serial model's arrays
+    exactly; a trajectory too short to describe is skipped with the same warning, a missing file
+    stops it with the same one-line error and no output."""
+    d, train, _, model = workdir
+    rows = list(csv.DictReader(train.open()))
+    short = tmp_path / "short.csv"
+    traj = load_trajectory(train.parent / rows[0]["path"])
+    short.write_text("t,x,y,z\n" + "".join(f"{t},{x},{y},{z}\n" for t, (x, y, z) in
+                                           zip(traj.t[:3], traj.xyz[:3], strict=True)))
+    man = tmp_path / "train.csv"
+    with man.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows([{**r, "path": str((train.parent / r["path"]).resolve())} for r in rows]
+                    + [{**rows[0], "path": str(short)}])
+    flags = ["--window", "11", "--degree", "4", "--components", "1-4", "--allow-outside-paths"]
+    warnings = {}
+    for name, extra in (("serial", []), ("dask", ["--workers", "2"])):
+        capsys.readouterr()
+        assert main(["learn", "--manifest", str(man), "-o", str(tmp_path / f"{name}.npz"), *flags, *extra]) == 0
+        warnings[name] = [ln for ln in capsys.readouterr().err.splitlines() if "warning: skipped" in ln]
+    assert warnings["dask"] == warnings["serial"] and len(warnings["serial"]) == 1
+    with np.load(tmp_path / "serial.npz", allow_pickle=False) as a, \
+            np.load(tmp_path / "dask.npz", allow_pickle=False) as b:
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), k
+    with np.load(model, allow_pickle=False) as m, np.load(tmp_path / "dask.npz", allow_pickle=False) as b:
+        assert len(b.files) == len(m.files)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(man.read_text().replace(str(short), str(tmp_path / "missing_file.csv")))
+    for extra in ([], ["--workers", "2"]):
+        assert main(["learn", "--manifest", str(bad), "-o", str(tmp_path / "m.npz"), *flags, *extra]) == 1
+        assert "missing file" in one_line_error(capsys, "learn")
+        assert not (tmp_path / "m.npz").exists()

@@ -19,7 +19,8 @@ from trajsig.cli_common import (
     printable,
     spreadsheet_safe,
 )
-from trajsig.commands.learn import describe_entries, fraction
+from trajsig.commands.learn import fraction
+from trajsig.describe_manifest import describe_entries
 from trajsig.importers import read_manifest
 from trajsig.parallel import parallel_map
 from trajsig.progress import track

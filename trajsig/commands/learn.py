@@ -1,17 +1,19 @@
 """``trajsig learn --manifest train.csv -o model.npz``: one GMM class model per label (Wu & Li
 2010, Sections 2.3 and 3.2) plus the training signatures as DTW templates.
 
-Also provides :func:`describe_entries` (manifest rows → signatures, with the skip policy), shared
-with ``trajsig classify``.
+With ``--workers N`` or ``--scheduler ADDRESS`` the trajectories are described and the class
+models fitted as Dask tasks (:mod:`trajsig.describe_manifest`); the model file is the same.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from trajsig import __version__
 from trajsig.cli_common import (
@@ -27,6 +29,7 @@ from trajsig.cli_common import (
     positive_or_inf,
     printable,
 )
+from trajsig.describe_manifest import add_cluster_arguments, cluster_from_args, describe_entries
 from trajsig.importers import ManifestEntry, read_manifest
 from trajsig.signature.classes import (
     DEFAULT_COMPONENTS,
@@ -34,13 +37,15 @@ from trajsig.signature.classes import (
     fit_class_models,
     save_models,
 )
-from trajsig.signature.classes.classify import DEFAULT_WINDOW, describe_for_class, dtw_options
+from trajsig.signature.classes.classify import DEFAULT_WINDOW, dtw_options
 from trajsig.signature.estimation.options import MAX_REL_SE, DescribeOptions, Estimator
 from trajsig.signature.limits import check_samples
 from trajsig.signature.matching.dtw_cost import FeatureScaling
-from trajsig.signature.signature_type import Signature
 from trajsig.signature.smoothing import make_step
 from trajsig.signature.trajectory_io import load_trajectory
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 HELP = "learn GMM class models (+ DTW templates) from a manifest of labelled trajectories"
 
@@ -178,25 +183,17 @@ def describe_options_from(args: argparse.Namespace) -> DescribeOptions:
         raise CommandError(str(e)) from None
 
 
-def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions, *, strict: bool = False,
-                     what: str = "describe") -> tuple[list[Signature | None], list[tuple[str, str]]]:
-    """Load and describe every manifest row. A trajectory that cannot be described (too short,
-    degenerate) is None in the result and listed in the skipped (path, reason) pairs, or, with
-    ``strict``, raises a one-line error naming the file. A missing/malformed file always raises."""
-    from trajsig.progress import track
+def _map_on(client: Client):
+    """``map_fn`` for :func:`fit_class_models`: one Dask task per class, results in order."""
+    from trajsig.distributed import map_ordered
 
-    sigs: list[Signature | None] = []
-    skipped: list[tuple[str, str]] = []
-    for e in track(entries, what, "trajectories"):
-        traj = load_trajectory(e.resolve())
+    def map_fn(fn, jobs):
         try:
-            sigs.append(describe_for_class(traj, options))
-        except ValueError as ex:
-            if strict:
-                raise CommandError(f"{e.resolve()}: {ex}") from None
-            sigs.append(None)
-            skipped.append((e.path, " ".join(str(ex).split()) or type(ex).__name__))
-    return sigs, skipped
+            return map_ordered(fn, jobs, client=client, chunks_per_worker=len(jobs))
+        except RuntimeError as e:
+            raise CommandError(f"fitting the class models: {e}") from None
+
+    return map_fn
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -246,6 +243,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
     add_allow_outside(p)
     add_force(p)
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -258,7 +256,20 @@ def run(args: argparse.Namespace) -> int:
         check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
-    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="describing")
+    cluster = cluster_from_args(args)
+    with contextlib.ExitStack() as stack:
+        client = None
+        if cluster is not None:
+            from trajsig.distributed import dask_client
+
+            client = stack.enter_context(dask_client(cluster))
+        return _learn(args, entries, opts, client)
+
+
+def _learn(args: argparse.Namespace, entries: Sequence[ManifestEntry], opts: DescribeOptions,
+           client: Client | None) -> int:
+    """Describe, fit and save (on ``client``'s cluster, or in this process for None)."""
+    sigs, skipped = describe_entries(entries, opts, strict=args.strict, what="describing", client=client)
     keep = [(e, s) for e, s in zip(entries, sigs, strict=True) if s is not None]
     if not keep:
         raise CommandError(f"{args.manifest}: no trajectory could be described "
@@ -290,7 +301,7 @@ def run(args: argparse.Namespace) -> int:
             describe_options=opts.to_json(),
             dtw_options=dtw_opts, components=args.components, normalise=args.normalise,
             align=args.align, n_points=args.n_points, random_state=args.seed,
-            se_weighting=args.se_weighting,
+            se_weighting=args.se_weighting, map_fn=None if client is None else _map_on(client),
             metadata={"trajsig_version": __version__, "manifest": str(args.manifest),
                       "n_trajectories": len(keep), "n_skipped": len(skipped)})
     except ValueError as e:
