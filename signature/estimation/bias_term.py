@@ -116,9 +116,9 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
 @lru_cache(maxsize=256)
 def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     """The weights w − w_ref of a fit minus its reference (:func:`reference_spec`) at Δt = 1 s for
-    every uniform trajectory of more than 2R+1 samples, (2R+1, 2R+1) rows in the order of
-    :func:`_unit_gram` (relative to each row's window start), and their squared norms (2R+1,).
-    They scale as Δt^−j and Δt^−2j. Cached; read-only."""
+    every uniform trajectory of more than 2R+1 samples, (2R+1, 2R+1) rows (the first R samples,
+    one interior sample, the last R; relative to each row's window start), and their squared
+    norms (2R+1,). They scale as Δt^−j and Δt^−2j. Cached; read-only."""
     specs = (spec, reference_spec(spec))
     big = span(specs)
     n0 = 2 * big + 2

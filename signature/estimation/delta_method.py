@@ -32,10 +32,11 @@ elements, so fewer, longer blocks are cheaper (at 10⁶ samples, grid step 7, in
 
 def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
     """out (B, 5) = σ·√var of κ, κ_s, τ, τ_s, speed; ``d`` five (B, 3) derivative columns;
-    ``gram`` (1 or B, 5, 5). The gradients in the Frenet frame (module docstring), each scaled
-    by a power of v or C so that its components are short products; G_ab is ``gram[:, a, b]``."""
+    ``gram`` (5, 5) or (5, 5, B). The gradients in the Frenet frame (module docstring), each
+    scaled by a power of v or C so that its components are short products; G_ab is
+    ``gram[a, b]`` (a scalar or a contiguous row of the B samples)."""
     (p1, p2, p3), (q1, q2, q3), *rest = (np.ascontiguousarray(c.T) for c in d)
-    gg = gram[0] if gram.shape[0] == 1 else gram.transpose(1, 2, 0)  # (5, 5[, B])
+    gg = gram
     g00, g01, g02, g03, g04 = gg[0]
     g11, g12, g13, g14 = gg[1, 1:]
     g22, g23, g33, g44 = gg[2, 2], gg[2, 3], gg[3, 3], gg[4, 4]
@@ -98,7 +99,7 @@ def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.n
     for k, vk in enumerate(var):
         np.sqrt(vk, out=vk)
         np.multiply(vk, sigma, out=out[:, k])
-    out[:, 4] = sigma * np.sqrt(gram[:, 0, 0])  # ∇|r′| = T, |T| = 1
+    out[:, 4] = sigma * np.sqrt(gram[0, 0])  # ∇|r′| = T, |T| = 1
 
 
 def delta_se(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: float,
@@ -108,8 +109,8 @@ def delta_se(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: floa
     Args:
         d: the derivative estimates [r′, r″, r‴, r⁗, r‴_τ] (L/s^j): (N, 5, 3), or five (N, 3)
             arrays (views are fine: no stacked copy is made).
-        gram: (N, 5, 5) or (1, 5, 5) (one matrix for every sample) Gram matrices of their weights
-            (1/s^(j_a + j_b)).
+        gram: (5, 5) (one matrix for every sample) or (5, 5, N) (per sample, the samples last:
+            each entry's row contiguous) Gram matrices of their weights (1/s^(j_a + j_b)).
         sigma: position-noise σ per coordinate, L.
         out: (N, 5) to write into (returned).
     """
@@ -119,6 +120,6 @@ def delta_se(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: floa
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s in range(0, n, _BLOCK):
             e = min(n, s + _BLOCK)
-            _se_block([c[s:e] for c in cols], gram if gram.shape[0] == 1 else gram[s:e], float(sigma),
+            _se_block([c[s:e] for c in cols], gram if gram.ndim == 2 else gram[:, :, s:e], float(sigma),
                       out[s:e])
     return out

@@ -50,24 +50,45 @@ all of them with a Gram matrix per sample costs less than three passes."""
 
 @lru_cache(maxsize=256)
 def _unit_gram(specs: tuple[Spec, ...]) -> np.ndarray:
-    """(2R+1, K, K) Gram matrices ⟨W_a, W_b⟩ of the column weights at Δt = 1 s for every uniform
-    trajectory of more than 2R+1 samples (R = :func:`span`): the rows of the first R samples, one
-    interior sample and the last R (the order of :func:`~signature.estimation.polyfit.uniform_table`).
-    Entry (a, b) scales as Δt^−(j_a + j_b). Cached; read-only."""
+    """(K, K, 2R+1) Gram matrices ⟨W_a, W_b⟩ of the column weights at Δt = 1 s for every uniform
+    trajectory of more than 2R+1 samples (R = :func:`span`), the samples last: those of the first
+    R samples, one interior sample and the last R (the order of
+    :func:`~signature.estimation.polyfit.uniform_table`). Entry (a, b) scales as Δt^−(j_a + j_b).
+    Cached; read-only."""
     big = span(specs)
     n0 = 2 * big + 2
     rows = np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)])
     w = uniform_column_weights(specs, n0, 1.0, rows)
-    gram = np.einsum("bkl,bql->bkq", w, w)
+    gram = np.ascontiguousarray(np.einsum("bkl,bql->kqb", w, w))
     gram.setflags(write=False)
     return gram
 
 
 def _uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
-    """:func:`_unit_gram` for the sample spacing ``dt`` (s), (2R+1, K, K) in 1/s^(j_a + j_b)."""
+    """:func:`_unit_gram` for the sample spacing ``dt`` (s), (K, K, 2R+1) in 1/s^(j_a + j_b)."""
     specs = tuple(tuple(int(v) for v in s) for s in specs)
     j = np.array([s[2] for s in specs], dtype=np.float64)
-    return _unit_gram(specs) * dt ** -(j[:, None] + j[None, :])
+    return _unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
+
+
+def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
+    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
+    the columns ``specs``: one dot product per pair of distinct columns over the transposed
+    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
+    keys = [tuple(int(v) for v in s) for s in specs]
+    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
+    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
+    gram = np.empty((len(keys), len(keys), w.shape[0]))
+    done: dict[tuple[int, int], np.ndarray] = {}
+    for a in range(len(keys)):
+        for b in range(a, len(keys)):
+            key = (min(first[a], first[b]), max(first[a], first[b]))
+            if key not in done:
+                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
+            else:
+                gram[a, b] = done[key]
+            gram[b, a] = gram[a, b]
+    return gram
 
 
 def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
@@ -97,9 +118,9 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
     out = np.empty((at.size, 5))
     end = grid_end(n, big, close)
     k = at.size - big - (n - end)
-    parts = ((slice(0, big), slice(0, big), gram[:big]),
-             (slice(big, end, step), slice(big, big + k), gram[big:big + 1]),
-             (slice(end, n), slice(big + k, at.size), gram[big + 1 - int(close):]))
+    parts = ((slice(0, big), slice(0, big), gram[:, :, :big]),
+             (slice(big, end, step), slice(big, big + k), gram[:, :, big]),
+             (slice(end, n), slice(big + k, at.size), gram[:, :, big + 1 - int(close):]))
     for src, dst, g in parts:
         delta_se([c[src] for c in d], g, sigma, out[dst])
     return out
@@ -115,11 +136,13 @@ def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec
     if gram is not None:
         big = span(specs)
         row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_se([c[at] for c in d], gram[row], sigma, out)
+        return delta_se([c[at] for c in d], gram[:, :, row], sigma, out)
+    every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
         _, w = column_weights(t, specs, sel)
-        delta_se([c[sel] for c in d], np.einsum("bkl,bql->bkq", w, w), sigma, out[s:s + _BLOCK])
+        cols = [c[s:s + _BLOCK] for c in d] if every else [c[sel] for c in d]
+        delta_se(cols, weights_gram(w, specs), sigma, out[s:s + _BLOCK])
     return out
 
 

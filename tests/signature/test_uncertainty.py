@@ -50,10 +50,10 @@ def test_gradients_match_finite_differences() -> None:
     d = np.ascontiguousarray(_derivs(c))
     rows = np.arange(8, 52, 7)
     for col in range(4):
-        gram = np.zeros((1, 5, 5))
-        gram[0, col, col] = 1.0
+        gram = np.zeros((5, 5))
+        gram[col, col] = 1.0
         if col == 2:  # r‴ enters κ_s, τ_s through column 2 and τ through column 4
-            gram[0, 4, 4] = gram[0, 2, 4] = gram[0, 4, 2] = 1.0
+            gram[4, 4] = gram[2, 4] = gram[4, 2] = 1.0
         out = delta_se(d, gram, 1.0)
         for i in rows:
             g = np.zeros((4, 3))
@@ -352,3 +352,17 @@ def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
         lo, hi = _reach(ag, radius, n)
         np.testing.assert_array_equal(lo, np.searchsorted(ag, ag - radius, side="left"))
         np.testing.assert_array_equal(hi, np.searchsorted(ag, ag + radius, side="right"))
+
+
+def test_weights_gram_is_the_pairwise_products() -> None:
+    """The non-uniform Gram matrices (samples last, a repeated column computed once) equal
+    ⟨W_a, W_b⟩ of every pair of columns, the repeated one included."""
+    from trajsig.signature.estimation.uncertainty import weights_gram
+
+    rng = np.random.default_rng(4)
+    specs = [(4, 6, 1), (4, 6, 2), (4, 6, 3), (4, 6, 4), (4, 6, 3)]
+    w = rng.standard_normal((37, 5, 9))
+    w[:, 4] = w[:, 2]  # the same spec gives the same weights
+    got = weights_gram(w, specs)
+    np.testing.assert_allclose(got, np.einsum("bkl,bql->kqb", w, w), rtol=1e-13, atol=1e-13)
+    assert got.shape == (5, 5, 37)
