@@ -103,7 +103,8 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
             axis, scale, spec, margin = terms[i]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 sc = take_grid(scale, big, step)
-                e = np.einsum("ij,ij->i", take_grid(axis, big, step), diff) / sc
+                ax = [take_grid(axis[:, c], big, step) for c in range(3)]
+                e = (ax[0] * diff[0] + ax[1] * diff[1] + ax[2] * diff[2]) / sc
                 e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
             by_m.setdefault(int(spec[0]), []).append((i, e))
         for m, rows in by_m.items():
@@ -132,9 +133,10 @@ def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
 
 def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: np.ndarray,
                       step: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per spec, D − D_ref (b, 3) at the samples ``at`` (the first R, every ``step``-th sample of
-    the interior, the last R; or all) and the squared norms ‖w − w_ref‖² (b,) of its weights;
-    ``x`` (3, N) :func:`local_positions`; every spec with the same R = span(spec, reference)."""
+    """Per spec, D − D_ref (3, b) coordinate-major at the samples ``at`` (the first R, every
+    ``step``-th sample of the interior, the last R; or all) and the squared norms ‖w − w_ref‖²
+    (b,) of its weights; ``x`` (3, N) :func:`local_positions`; every spec with the same
+    R = span(spec, reference)."""
     n = t.shape[0]
     specs = [tuple(int(v) for v in spec) for spec in specs]
     big = span([specs[0], reference_spec(specs[0])])
@@ -144,13 +146,14 @@ def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: n
         filters = [_unit_bias_filters(spec) for spec in specs]
         wds = [unit_wd * dt ** -spec[2] for spec, (unit_wd, _) in zip(specs, filters, strict=True)]
         b_in = at.size - 2 * big
-        inner = _strided_filter(x, np.stack([wd[big] for wd in wds]), step, b_in)  # (F, b_in, 3)
         out = []
-        for f, (spec, wd, (_, unit_g2)) in enumerate(zip(specs, wds, filters, strict=True)):
-            diff = np.empty((at.size, 3))
-            diff[:big] = wd[:big] @ x[:, :width].T
-            diff[at.size - big:] = wd[big + 1:] @ x[:, n - width:].T
-            diff[big:at.size - big] = inner[f]
+        inner = np.empty((len(specs), 3, b_in))  # contiguous: the filter's writes are ~1.5x faster
+        _strided_filter(x, np.stack([wd[big] for wd in wds]), step, inner)
+        diffs = np.empty((len(specs), 3, at.size))
+        diffs[:, :, big:at.size - big] = inner
+        for diff, spec, wd, (_, unit_g2) in zip(diffs, specs, wds, filters, strict=True):
+            diff[:, :big] = x[:, :width] @ wd[:big].T
+            diff[:, at.size - big:] = x[:, n - width:] @ wd[big + 1:].T
             gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
             out.append((diff, gain2 * dt ** (-2 * spec[2])))
         return out
@@ -158,7 +161,7 @@ def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: n
     for spec in specs:
         start, w = column_weights(t, [spec, reference_spec(spec)], at)
         wd = w[:, 0] - w[:, 1]  # (b, L)
-        diff = np.einsum("bl,blc->bc", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
+        diff = np.einsum("bl,blc->cb", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
         out.append((diff, np.sum(wd**2, axis=1)))
     return out
 
@@ -167,54 +170,77 @@ _FILTER_OUT = 16
 """Outputs per row of the blocked Toeplitz product of :func:`_strided_filter`."""
 
 
-def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, count: int) -> np.ndarray:
-    """(F, count, C): Σ_l w[f, l]·x[c, k·step + l] for k < count, as dense matrix products: rows
-    of x starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times the
-    matrix of the F filters' taps shifted by 0, step, 2·step, ... (one pass over x for all F);
-    the last rows, which would reach past the end of x, from a zero-padded copy of its tail.
-    ``x`` (C, ≥ (count − 1)·step + L), C contiguous coordinate rows; ``w`` (F, L) taps."""
+def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, out: np.ndarray) -> None:
+    """out (F, C, count) = Σ_l w[f, l]·x[c, k·step + l] for k < count, as dense matrix products:
+    rows of x starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times
+    the matrix of every filter's taps shifted by 0, step, 2·step, ... (one product for all F),
+    copied into ``out`` by runs of :data:`_FILTER_OUT` contiguous outputs (coordinate-major: no
+    4-D transposed copy); the last rows, which would reach past the end of x, from a
+    zero-padded copy of its tail. ``x`` (C, ≥ (count − 1)·step + L), C contiguous coordinate
+    rows; ``w`` (F, L) taps."""
     b = _FILTER_OUT
     nf, nw = w.shape
+    count = out.shape[2]
     hop = b * step
     nb = -(-count // b)
     row = (b - 1) * step + nw
     taps = np.zeros((row, nf, b))
     for r in range(b):
         taps[r * step:r * step + nw, :, r] = w.T
-    taps = taps.reshape(row, nf * b)
+    taps = taps.reshape(row, nf * b)  # every filter in one product: one pass over x
     full = min(nb, max(0, (x.shape[1] - row) // hop + 1))  # rows inside x
+    if full * b > count:  # the last full row would write past ``count``: from the tail instead
+        full -= 1
     tail = np.zeros((x.shape[0], (nb - full - 1) * hop + row if nb > full else 0))
     if nb > full:  # the rest of x is shorter than one row
-        tail[:, :x.shape[1] - full * hop] = x[:, full * hop:]
-    out = np.empty((x.shape[0], nb, nf, b))
+        rest = min(x.shape[1] - full * hop, tail.shape[1])
+        tail[:, :rest] = x[:, full * hop:full * hop + rest]
+    c = x.shape[0]
     for src, first, cnt in ((x, 0, full), (tail, full, nb - full)):
-        if cnt:
-            rows = as_strided(src, (src.shape[0], cnt, row), (src.strides[0], hop * src.itemsize,
-                                                               src.itemsize), writeable=False)
-            out[:, first:first + cnt] = (rows @ taps).reshape(src.shape[0], cnt, nf, b)
-    return out.transpose(2, 1, 3, 0).reshape(nf, nb * b, x.shape[0])[:, :count]
+        if not cnt:
+            continue
+        rows = as_strided(src, (c, cnt, row), (src.strides[0], hop * src.itemsize, src.itemsize),
+                          writeable=False)
+        res = (rows @ taps).reshape(c, cnt, nf, b)
+        k0, k1 = first * b, min(count, (first + cnt) * b)
+        for f in range(nf):  # runs of b contiguous outputs; those past ``count`` dropped
+            if k1 - k0 == cnt * b:
+                out[f, :, k0:k1].reshape(c, cnt, b)[...] = res[:, :, f]
+            else:
+                out[f, :, k0:k1] = res[:, :, f].reshape(c, cnt * b)[:, :k1 - k0]
 
 
 def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     """Mean of the finite ``e`` within ± :data:`BIAS_RADIUS` × m samples in the interior and
     ± :data:`EDGE_BIAS_RADIUS` among the first (last) m samples, clipped at 0, per row of ``e``
-    (F, b); NaN where no finite value is in reach. ``at`` (b,) sorted sample indices of ``e``."""
-    ok = np.isfinite(e)
-    edge = (at < m) | (at >= n - m)
-    group = np.where(~edge, 1, np.where(at < n // 2, 0, 2))
-    ev = np.where(ok, e, 0.0)
-    b2 = np.full(e.shape, np.nan)
+    (F, b); NaN where no finite value is in reach. ``at`` (b,) sorted sample indices of ``e``:
+    the three groups (first m, interior, last m; split at N/2 when 2m > N) are contiguous runs.
+    When every value is finite (the usual case) the counts are the reaches' lengths and no
+    masks are made (the same operations on the values, so the same bits)."""
+    if 2 * m <= n:
+        cut0, cut1 = (int(c) for c in np.searchsorted(at, [m, n - m]))
+    else:
+        cut0 = cut1 = int(np.searchsorted(at, n // 2))
+    finite = bool(np.isfinite(e).all())
+    ok = None if finite else np.isfinite(e)
+    ev = e if ok is None else np.where(ok, e, 0.0)
+    b2 = np.empty(e.shape)
     # integer radii: the samples are integers, so ± floor(r) selects the same ones as ± r (and
     # the search needs no cast of ``at`` to float)
-    for g, radius in ((0, EDGE_BIAS_RADIUS), (1, int(BIAS_RADIUS * m)), (2, EDGE_BIAS_RADIUS)):
-        sel = np.flatnonzero(group == g)  # contiguous: at is sorted
-        if sel.size == 0:
+    for a, z, radius in ((0, cut0, EDGE_BIAS_RADIUS), (cut0, cut1, int(BIAS_RADIUS * m)),
+                         (cut1, at.size, EDGE_BIAS_RADIUS)):
+        if z == a:
             continue
-        lo, hi = _reach(at[sel], radius, n)
-        a, z = sel[0], sel[-1] + 1
-        zero = np.zeros((e.shape[0], 1))
-        c_e = np.concatenate([zero, np.cumsum(ev[:, a:z], axis=1)], axis=1)
-        c_n = np.concatenate([zero, np.cumsum(ok[:, a:z], axis=1, dtype=np.float64)], axis=1)
+        lo, hi = _reach(at[a:z], radius, n)
+        c_e = np.empty((e.shape[0], z - a + 1))
+        c_e[:, 0] = 0.0
+        np.cumsum(ev[:, a:z], axis=1, out=c_e[:, 1:])
+        if ok is None:  # every sample reaches itself: counts ≥ 1
+            np.maximum((c_e[:, hi] - c_e[:, lo]) / (hi - lo).astype(np.float64), 0.0, out=b2[:, a:z])
+            continue
+        c_n = np.empty_like(c_e)
+        c_n[:, 0] = 0.0
+        np.cumsum(ok[:, a:z], axis=1, dtype=np.float64, out=c_n[:, 1:])
         cnt = c_n[:, hi] - c_n[:, lo]
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[:, a:z] = np.where(cnt > 0, np.maximum((c_e[:, hi] - c_e[:, lo]) / cnt, 0.0), np.nan)

@@ -296,7 +296,7 @@ def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: i
         start, w = column_weights(t, [spec, reference_spec(spec)], at)
         wd = w[:, 0] - w[:, 1]
         want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
-        np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
+        np.testing.assert_allclose(diff, want.T, rtol=0, atol=1e-10 * np.abs(want).max())
         np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
 
 
