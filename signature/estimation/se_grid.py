@@ -54,33 +54,50 @@ def take_grid(a: np.ndarray, big: int, step: int, close: bool = False) -> np.nda
     return np.concatenate([a[:big], a[big:end:step], a[end:]])
 
 
-def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool = False) -> np.ndarray:
+_CHUNK = 8192
+"""Grid intervals per chunk of :func:`interpolate_grid` (its buffers, step × chunk, stay in the
+L2 cache between the product, the sum, the transposed copy and the square root)."""
+
+
+def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool = False,
+                     root: bool = False) -> np.ndarray:
     """``np.interp(np.arange(n), at, v)`` (the same operations, so the same bits) for every row
     v of ``vals`` (K, b) or for ``vals`` (b,), at the samples ``at`` = :func:`grid_samples`
     (n, big, step, close) with step > 1 and n > 2·big + 1: one broadcast product per interval
-    length instead of a search per sample. Returns (K, n) (C-contiguous rows) or (n,)."""
+    length instead of a search per sample, by chunks of :data:`_CHUNK` intervals. With ``root``
+    the square root of those values (each chunk while it is in cache; the same bits as
+    ``np.sqrt`` afterwards). Returns (K, n) (C-contiguous rows) or (n,)."""
     v = np.atleast_2d(vals)
     out = np.empty((v.shape[0], n))
     end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
-    inner = (k - 1) * step
-    last = big + inner  # the last regular grid sample; then up to ``end``
+    last = big + (k - 1) * step  # the last regular grid sample; then up to ``end``
     ramp = np.arange(step, dtype=np.float64)
     ramp_end = np.arange(end - last, dtype=np.float64)
-    frac = np.empty((step, k - 1))  # one buffer for every row
+    frac = np.empty((step, min(k - 1, _CHUNK)))  # one buffer for every row and chunk
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
         grid = row[big:big + k]
         o[:big], o[end:] = row[:big], row[big + k:]
         if row[big + k] == grid[0] and np.all(grid == grid[0]):  # constant (speed): slope 0
             o[big:end] = grid[0]
-            continue
-        slope = (grid[1:] - grid[:-1]) / float(step)
-        np.multiply.outer(ramp, slope, out=frac)  # (step, k − 1): long inner loops
-        frac += grid[:-1]
-        o[big:last].reshape(k - 1, step)[...] = frac.T
-        tail = o[last:end]
-        np.multiply((row[big + k] - grid[-1]) / float(end - last), ramp_end, out=tail)
-        tail += grid[-1]
+            done = [o]  # the rows' square roots still to take
+        else:
+            for c0 in range(0, k - 1, _CHUNK):
+                c1 = min(k - 1, c0 + _CHUNK)
+                f = frac[:, :c1 - c0]
+                np.multiply.outer(ramp, (grid[c0 + 1:c1 + 1] - grid[c0:c1]) / float(step), out=f)
+                f += grid[c0:c1]  # (step, chunk): long inner loops
+                seg = o[big + c0 * step:big + c1 * step]
+                seg.reshape(c1 - c0, step)[...] = f.T
+                if root:
+                    np.sqrt(seg, out=seg)
+            tail = o[last:end]
+            np.multiply((row[big + k] - grid[-1]) / float(end - last), ramp_end, out=tail)
+            tail += grid[-1]
+            done = [o[:big], o[last:]]
+        if root:
+            for part in done:
+                np.sqrt(part, out=part)
     return out if vals.ndim == 2 else out[0]
 
 

@@ -203,13 +203,16 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
             apart.append((k, bias_factor * bias_at(np.arange(n), at_b, b2, scale)))
     if step == 1:
         return np.sqrt(var, out=var).T
-    out = interpolate_grid(var, n, big, step, close=True)
-    for k, b2_all in apart:
-        out[k] += b2_all
+    # the square roots taken while interpolating, unless a bias term must be added first
+    out = interpolate_grid(var, n, big, step, close=True, root=not apart)
+    if apart:
+        for k, b2_all in apart:
+            out[k] += b2_all
+        np.sqrt(out, out=out)
     if extra.size:  # every sample of those intervals evaluated: exact there
         gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
         ve = np.square(invariant_se_at(t, derivs, specs, sigma, extra, gram).T, order="C")
         for k, at_b, b2, scale, _ in grids:
             ve[k] += bias_factor * bias_at(extra, at_b, b2, scale[extra])
-        out[:, extra] = ve
-    return np.sqrt(out, out=out).T
+        out[:, extra] = np.sqrt(ve, out=ve)
+    return out.T

@@ -314,6 +314,23 @@ def test_grid_interpolation_is_np_interp(n: int, big: int, step: int, close: boo
     want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
     np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close), want)
     np.testing.assert_array_equal(interpolate_grid(vals[1], n, big, step, close), want[1])
+    np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close, root=True), np.sqrt(want))
+
+
+@pytest.mark.parametrize("chunk", [1, 5, 13])
+def test_grid_interpolation_by_chunks_is_np_interp(chunk: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks of the regular grid smaller than the grid (the 10⁶-sample case): still np.interp's
+    bits, and with ``root`` exactly their square roots."""
+    from trajsig.signature.estimation import se_grid
+
+    monkeypatch.setattr(se_grid, "_CHUNK", chunk)
+    n, big, step = 400, 20, 7
+    at = se_grid.grid_samples(n, big, step, True)
+    vals = np.random.default_rng(chunk).uniform(0.0, 1e-3, (2, at.size))
+    want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
+    np.testing.assert_array_equal(se_grid.interpolate_grid(vals, n, big, step, True), want)
+    rooted = se_grid.interpolate_grid(vals, n, big, step, True, root=True)
+    np.testing.assert_array_equal(rooted, np.sqrt(want))
 
 
 def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
