@@ -221,7 +221,7 @@ def test_learn_on_dask_workers_same_model(workdir, capsys, tmp_path) -> None:
     """learn --workers 2 (describing and fitting as Dask tasks) writes the serial model's arrays
     exactly; a trajectory too short to describe is skipped with the same warning, a missing file
     stops it with the same one-line error and no output."""
-    d, train, _, model = workdir
+    _, train, _, model = workdir
     rows = list(csv.DictReader(train.open()))
     short = tmp_path / "short.csv"
     traj = load_trajectory(train.parent / rows[0]["path"])
@@ -237,7 +237,8 @@ def test_learn_on_dask_workers_same_model(workdir, capsys, tmp_path) -> None:
     warnings = {}
     for name, extra in (("serial", []), ("dask", ["--workers", "2"])):
         capsys.readouterr()
-        assert main(["learn", "--manifest", str(man), "-o", str(tmp_path / f"{name}.npz"), *flags, *extra]) == 0
+        out = tmp_path / f"{name}.npz"
+        assert main(["learn", "--manifest", str(man), "-o", str(out), *flags, *extra]) == 0
         warnings[name] = [ln for ln in capsys.readouterr().err.splitlines() if "warning: skipped" in ln]
     assert warnings["dask"] == warnings["serial"] and len(warnings["serial"]) == 1
     with np.load(tmp_path / "serial.npz", allow_pickle=False) as a, \
