@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from trajsig.signature import curves
 from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.linear_weights import column_weights
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import fit_columns
-from trajsig.signature.estimation.uncertainty import column_weights, invariant_se
+from trajsig.signature.estimation.uncertainty import invariant_se
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.signature_type import SE_CHANNELS
 from trajsig.signature.trajectory import Trajectory
@@ -49,10 +50,10 @@ def test_gradients_match_finite_differences() -> None:
     d = np.ascontiguousarray(_derivs(c))
     rows = np.arange(8, 52, 7)
     for col in range(4):
-        gram = np.zeros((1, 5, 5))
-        gram[0, col, col] = 1.0
+        gram = np.zeros((5, 5))
+        gram[col, col] = 1.0
         if col == 2:  # r‴ enters κ_s, τ_s through column 2 and τ through column 4
-            gram[0, 4, 4] = gram[0, 2, 4] = gram[0, 4, 2] = 1.0
+            gram[4, 4] = gram[2, 4] = gram[4, 2] = 1.0
         out = delta_se(d, gram, 1.0)
         for i in rows:
             g = np.zeros((4, 3))
@@ -281,8 +282,8 @@ def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: i
     """The uniform path of the bias term (cached filters, one blocked matrix product for the
     interior, shared by the fits of one grid) gives the same fit-minus-reference differences and
     noise gains as the explicit weights of :func:`column_weights` at every evaluated sample."""
+    from trajsig.signature.estimation.bias_term import _bias_differences, local_positions, reference_spec
     from trajsig.signature.estimation.polyfit import span
-    from trajsig.signature.estimation.uncertainty import _bias_differences, local_positions, reference_spec
 
     rng = np.random.default_rng(2)
     t = 0.5 + np.arange(n) * 0.02
@@ -295,7 +296,7 @@ def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: i
         start, w = column_weights(t, [spec, reference_spec(spec)], at)
         wd = w[:, 0] - w[:, 1]
         want = np.einsum("bl,blc->bc", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
-        np.testing.assert_allclose(diff, want, rtol=0, atol=1e-10 * np.abs(want).max())
+        np.testing.assert_allclose(diff, want.T, rtol=0, atol=1e-10 * np.abs(want).max())
         np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-12)
 
 
@@ -313,6 +314,23 @@ def test_grid_interpolation_is_np_interp(n: int, big: int, step: int, close: boo
     want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
     np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close), want)
     np.testing.assert_array_equal(interpolate_grid(vals[1], n, big, step, close), want[1])
+    np.testing.assert_array_equal(interpolate_grid(vals, n, big, step, close, root=True), np.sqrt(want))
+
+
+@pytest.mark.parametrize("chunk", [1, 5, 13])
+def test_grid_interpolation_by_chunks_is_np_interp(chunk: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks of the regular grid smaller than the grid (the 10⁶-sample case): still np.interp's
+    bits, and with ``root`` exactly their square roots."""
+    from trajsig.signature.estimation import se_grid
+
+    monkeypatch.setattr(se_grid, "_CHUNK", chunk)
+    n, big, step = 400, 20, 7
+    at = se_grid.grid_samples(n, big, step, True)
+    vals = np.random.default_rng(chunk).uniform(0.0, 1e-3, (2, at.size))
+    want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
+    np.testing.assert_array_equal(se_grid.interpolate_grid(vals, n, big, step, True), want)
+    rooted = se_grid.interpolate_grid(vals, n, big, step, True, root=True)
+    np.testing.assert_array_equal(rooted, np.sqrt(want))
 
 
 def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
@@ -341,13 +359,27 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
 def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
     """The bias averages' reach (a running count above 4096 samples) selects exactly the samples
     of the two binary searches it replaces, short and long, at the ends and inside."""
-    from trajsig.signature.estimation import uncertainty
-    from trajsig.signature.estimation.uncertainty import _reach
+    from trajsig.signature.estimation import bias_term
+    from trajsig.signature.estimation.bias_term import _reach
 
-    monkeypatch.setattr(uncertainty, "_REACH_SEARCH_MAX", 0)  # the running count at every size
+    monkeypatch.setattr(bias_term, "_REACH_SEARCH_MAX", 0)  # the running count at every size
     rng = np.random.default_rng(radius)
     for n, b in ((3000, 500), (100_000, 20_000)):
         ag = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
         lo, hi = _reach(ag, radius, n)
         np.testing.assert_array_equal(lo, np.searchsorted(ag, ag - radius, side="left"))
         np.testing.assert_array_equal(hi, np.searchsorted(ag, ag + radius, side="right"))
+
+
+def test_weights_gram_is_the_pairwise_products() -> None:
+    """The non-uniform Gram matrices (samples last, a repeated column computed once) equal
+    ⟨W_a, W_b⟩ of every pair of columns, the repeated one included."""
+    from trajsig.signature.estimation.uncertainty import weights_gram
+
+    rng = np.random.default_rng(4)
+    specs = [(4, 6, 1), (4, 6, 2), (4, 6, 3), (4, 6, 4), (4, 6, 3)]
+    w = rng.standard_normal((37, 5, 9))
+    w[:, 4] = w[:, 2]  # the same spec gives the same weights
+    got = weights_gram(w, specs)
+    np.testing.assert_allclose(got, np.einsum("bkl,bql->kqb", w, w), rtol=1e-13, atol=1e-13)
+    assert got.shape == (5, 5, 37)
