@@ -237,8 +237,12 @@ def _stored(store: WeightStore, at: np.ndarray, m: int, p: int, js: tuple[int, .
         t = store.t
         centres = np.clip(missing, m, t.shape[0] - 1 - m)
         source = store.tail_source(m, p, missing)
-        if _compiled(centres, m, p) and source is None:
-            entry.rows[missing] = _weights(t, centres, missing, m, p, tuple(range(ORDERS)))
+        if _compiled(centres, m, p):  # straight into the store's arrays
+            p0, src = source if source is not None else (-1, entry)
+            kernels.rows_kernel.compiled()(t, centres, missing, m, p, entry.rows, entry.tail_q,
+                                           entry.tail_qd, entry.tail_a, entry.tail_bad, p0, src.rows,
+                                           src.tail_q, src.tail_qd, src.tail_a, src.tail_bad)
+            entry.has_tail[missing] = True
         else:
             for s in range(0, missing.size, _BLOCK):
                 sl = missing[s:s + _BLOCK]
@@ -262,9 +266,9 @@ def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
         p0, src = source
         u, u0, h = _window_times(t, centres, at, m)
         q = np.empty((p - p0 + 2, 2 * m + 1, at.size))
-        q[:2] = src.tail_q[:, :, ix]
+        q[:2] = src.tail_q[ix].transpose(1, 2, 0)
         qd = np.zeros((ORDERS, p - p0 + 2, at.size))
-        qd[:, :2] = src.tail_qd[:, :, ix]
+        qd[:, :2] = src.tail_qd[ix].transpose(1, 2, 0)
         bad = src.tail_bad[ix].copy()
         a = _recur(u, u0, q, qd, src.tail_a[ix], bad, 1)
         new = slice(2, None)
@@ -274,8 +278,69 @@ def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
     if bad.any():
         rows[bad] = np.nan
     entry.rows[ix] = rows
-    entry.tail_q[:, :, ix] = q[-2:]
-    entry.tail_qd[:, :, ix] = qd[:, -2:]
+    entry.tail_q[ix] = q[-2:].transpose(2, 0, 1)
+    entry.tail_qd[ix] = qd[:, -2:].transpose(2, 0, 1)
     entry.tail_a[ix] = a
     entry.tail_bad[ix] = bad
     entry.has_tail[ix] = True
+
+
+def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p: int, extra: int,
+                        js: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """What the degree-(p + extra) fits add to the degree-p fits on the same windows (2m+1
+    samples centred at clip(at, m, N − 1 − m)) at the samples ``at`` (b,), for the derivative
+    orders ``js``: diff (len(js), b, 3) = D_ref − D = Σ_{l=p+1}^{p+extra} (q_l·(x − x_c))
+    q_l^{(j)}(u₀)/h^j (L/s^j) and gain2 (len(js), b) = ‖w_ref − w‖² = Σ_l (q_l^{(j)}(u₀)/h^j)²
+    (1/s^2j; the bases are orthonormal, so no weights are built). ``x`` (N, 3) positions (any
+    layout). Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t``
+    the recurrence continues from the stored tail of the fit (m, p) (``extra`` steps instead of
+    p + extra); NaN where a window's basis is singular."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    at = np.ascontiguousarray(at, dtype=np.int64)
+    n = t.shape[0]
+    centres = np.clip(at, m, n - 1 - m)
+    js_a = np.asarray(js, dtype=np.int64)
+    store = active_store()
+    entry = store.existing(m, p) if store is not None and store.serves(t, centres, at, m) else None
+    diff = np.empty((js_a.size, at.size, 3))
+    gain2 = np.empty((js_a.size, at.size))
+    if _compiled(centres, m, p + extra):
+        if entry is None:
+            entry = FitEntry(0, m)  # no tails
+            has_tail = np.zeros(n, dtype=bool)
+        else:
+            has_tail = entry.has_tail
+        kernels.increment_kernel.compiled()(t, x, centres, at, m, p, extra, js_a, entry.tail_q,
+                                            entry.tail_qd, entry.tail_a, entry.tail_bad, has_tail,
+                                            diff, gain2)
+        return diff, gain2
+    for s in range(0, at.size, _BLOCK):
+        sl = slice(s, s + _BLOCK)
+        _increment_block(t, x, centres[sl], at[sl], m, p, extra, js_a, entry, diff[:, sl], gain2[:, sl])
+    return diff, gain2
+
+
+def _increment_block(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int,
+                     p: int, extra: int, js: np.ndarray, entry: FitEntry | None, diff: np.ndarray,
+                     gain2: np.ndarray) -> None:
+    """:func:`reference_increment` of one block into ``diff``, ``gain2`` (numpy): from the
+    entry's tails when it has them at every sample of the block, else by the whole recurrence."""
+    if entry is not None and entry.has_tail[at].all():
+        u, u0, h = _window_times(t, centres, at, m)
+        q = np.empty((extra + 2, 2 * m + 1, at.size))
+        q[:2] = entry.tail_q[at].transpose(1, 2, 0)
+        qd = np.zeros((ORDERS, extra + 2, at.size))
+        qd[:, :2] = entry.tail_qd[at].transpose(1, 2, 0)
+        bad = entry.tail_bad[at].copy()
+        _recur(u, u0, q, qd, entry.tail_a[at], bad, 1)
+        new = slice(2, None)
+    else:
+        q, qd, h, _, bad = _orthonormal(t, centres, at, m, p + extra, ORDERS - 1, tail=True)
+        new = slice(p + 1, None)
+    rows = qd[js][:, new] / h[None, None, :] ** js[:, None, None]  # (len(js), extra, B)
+    coef = _coefficients(x, centres, q[new], m)  # (extra, 3, B)
+    diff[...] = np.einsum("jlb,ldb->jbd", rows, coef)
+    gain2[...] = np.einsum("jlb,jlb->jb", rows, rows)
+    if bad.any():
+        diff[:, bad] = np.nan
+        gain2[:, bad] = np.nan

@@ -35,25 +35,25 @@ def work(centres: np.ndarray, m: int, p: int) -> int:
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def _basis(t, c, a, m, p, jmax, u, q, qd):  # pragma: no cover - compiled
-    """Fill q (p+1, 2m+1) and qd (jmax+1, p+1) of the window centred at sample c, evaluated at
-    sample a; returns h (s), or NaN if the window has fewer than p+1 distinct times."""
-    w = 2 * m + 1
+def _window(t, c, a, m, u):  # pragma: no cover - compiled
+    """u (2m+1,) = (t − t_c)/h over the window centred at sample c; returns h (s) and
+    u₀ = (t_a − t_c)/h."""
     tc = t[c]
     h = max(t[c + m] - tc, tc - t[c - m])
-    for k in range(w):
+    for k in range(2 * m + 1):
         u[k] = (t[c - m + k] - tc) / h
-    u0 = (t[a] - tc) / h  # divisions throughout, as the numpy path (closer to its bits)
-    q0 = 1.0 / math.sqrt(w)
-    for k in range(w):
-        q[0, k] = q0
-    for j in range(jmax + 1):
-        for ell in range(p + 1):
-            qd[j, ell] = 0.0
-    qd[0, 0] = q0
-    a_prev = 0.0
+    return h, (t[a] - tc) / h  # divisions throughout, as the numpy path (closer to its bits)
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _recurrence(u, u0, q, qd, a_prev, first, last):  # pragma: no cover - compiled
+    """q[l+1] (2m+1,) and qd[:, l+1] for l = first..last−1 in place from q[first] (and, when
+    first > 0, q[first−1] and a_prev the norm of q[first] before normalisation); returns the last
+    norm and whether a polynomial vanished (fewer distinct times than the degree needs)."""
+    w = u.size
+    jmax = qd.shape[0] - 1
     bad = False
-    for ell in range(p):
+    for ell in range(first, last):
         b_l = 0.0
         for k in range(w):
             b_l += u[k] * q[ell, k] * q[ell, k]
@@ -80,7 +80,80 @@ def _basis(t, c, a, m, p, jmax, u, q, qd):  # pragma: no cover - compiled
         for j in range(jmax + 1):
             qd[j, ell + 1] /= an
         a_prev = an
+    return a_prev, bad
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _start(w, q, qd):  # pragma: no cover - compiled
+    """q_0 = 1/√w at the window's samples and its derivative rows (qd zeroed)."""
+    q0 = 1.0 / math.sqrt(w)
+    for k in range(w):
+        q[0, k] = q0
+    for j in range(qd.shape[0]):
+        for ell in range(qd.shape[1]):
+            qd[j, ell] = 0.0
+    qd[0, 0] = q0
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _basis(t, c, a, m, p, jmax, u, q, qd):  # pragma: no cover - compiled
+    """Fill q (p+1, 2m+1) and qd (jmax+1, p+1) of the window centred at sample c, evaluated at
+    sample a; returns h (s), or NaN if the window has fewer than p+1 distinct times."""
+    h, u0 = _window(t, c, a, m, u)
+    _start(2 * m + 1, q, qd)
+    _, bad = _recurrence(u, u0, q, qd, 0.0, 0, p)
     return math.nan if bad else h
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
+                p0, src_rows, src_tq, src_tqd, src_ta, src_tbad):  # pragma: no cover - compiled
+    """Every order's weights of the degree-p fit of sample s = at[i] (window centred at
+    centres[i]) into rows[s] (N, J, 2m+1) (1/s^j), and the recurrence's tail — q_{p−1}, q_p into
+    tq[s] (N, 2, 2m+1), their derivative rows into tqd[s] (N, J, 2), the last norm ta[s], the
+    singular flag tbad[s] — the store's arrays (:class:`~.weight_store.FitEntry`) written in
+    place. p0 < 0: the whole recurrence; p0 ≥ 0: continued from the tail of the degree-p0 fit on
+    the same windows (the src_* arrays), its rows plus the terms p0+1..p."""
+    w = 2 * m + 1
+    nj = rows.shape[1]
+    u = np.empty(w)
+    q = np.empty((p + 1, w))
+    qd = np.empty((nj, p + 1))
+    r = np.empty(p + 1)
+    for i in range(centres.size):
+        s = at[i]
+        h, u0 = _window(t, centres[i], s, m, u)
+        if p0 < 0:
+            _start(w, q, qd)
+            a_prev, bad = _recurrence(u, u0, q, qd, 0.0, 0, p)
+            first = 0
+        else:
+            for ll in range(2):
+                for k in range(w):
+                    q[p0 - 1 + ll, k] = src_tq[s, ll, k]
+                for j in range(nj):
+                    qd[j, p0 - 1 + ll] = src_tqd[s, j, ll]
+            a_prev, bad = _recurrence(u, u0, q, qd, src_ta[s], p0, p)
+            bad = bad or src_tbad[s]
+            first = p0 + 1
+        for j in range(nj):
+            scale = h ** j
+            for ell in range(first, p + 1):
+                r[ell] = qd[j, ell] / scale
+            for k in range(w):
+                acc = 0.0
+                for ell in range(first, p + 1):
+                    acc += q[ell, k] * r[ell]
+                if p0 >= 0:
+                    acc += src_rows[s, j, k]
+                rows[s, j, k] = math.nan if bad else acc
+        for ll in range(2):
+            for k in range(w):
+                tq[s, ll, k] = q[p - 1 + ll, k]
+            for j in range(nj):
+                tqd[s, j, ll] = qd[j, p - 1 + ll]
+        ta[s] = a_prev
+        tbad[s] = bad
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -162,3 +235,57 @@ def fits_kernel(t, x, centres, at, m, p, jmax, first, out):  # pragma: no cover 
                     acc += qd[j, ell] * coef[ell, d] / scale
                     if ell >= first:
                         out[ell - first, i, j, d] = acc
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def increment_kernel(t, x, centres, at, m, p, extra, js, tq, tqd, ta, tbad, has_tail,
+                     diff, gain2):  # pragma: no cover - compiled
+    """diff (len(js), b, 3) = Σ_{l=p+1}^{p+extra} (q_l·(x − x_c)) q_l^{(j)}(u₀)/h^j and gain2
+    (len(js), b) = Σ_l (q_l^{(j)}(u₀)/h^j)² over the window centred at centres[i], evaluated at
+    sample s = at[i] (:func:`local_fit.reference_increment`); the recurrence continues from the
+    degree-p tail of sample s (tq, tqd, ta, tbad: :class:`~.weight_store.FitEntry`) where
+    has_tail[s], else runs whole."""
+    w = 2 * m + 1
+    top = p + extra
+    u = np.empty(w)
+    q = np.empty((top + 1, w))
+    qd = np.empty((tqd.shape[1], top + 1))
+    coef = np.empty((top + 1, 3))
+    for i in range(centres.size):
+        c = centres[i]
+        s = at[i]
+        h, u0 = _window(t, c, s, m, u)
+        if has_tail[s]:
+            for ll in range(2):
+                for k in range(w):
+                    q[p - 1 + ll, k] = tq[s, ll, k]
+                for j in range(qd.shape[0]):
+                    qd[j, p - 1 + ll] = tqd[s, j, ll]
+            _, bad = _recurrence(u, u0, q, qd, ta[s], p, top)
+            bad = bad or tbad[s]
+        else:
+            _start(w, q, qd)
+            _, bad = _recurrence(u, u0, q, qd, 0.0, 0, top)
+        for ell in range(p + 1, top + 1):
+            for d in range(3):
+                acc = 0.0
+                for k in range(w):
+                    acc += q[ell, k] * (x[c - m + k, d] - x[c, d])
+                coef[ell, d] = acc
+        for jj in range(js.size):
+            j = js[jj]
+            scale = h ** j
+            g = 0.0
+            d0 = d1 = d2 = 0.0
+            for ell in range(p + 1, top + 1):
+                r = qd[j, ell] / scale
+                g += r * r
+                d0 += r * coef[ell, 0]
+                d1 += r * coef[ell, 1]
+                d2 += r * coef[ell, 2]
+            if bad:
+                g = d0 = d1 = d2 = math.nan
+            gain2[jj, i] = g
+            diff[jj, i, 0] = d0
+            diff[jj, i, 1] = d1
+            diff[jj, i, 2] = d2

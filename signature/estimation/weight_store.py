@@ -41,8 +41,8 @@ class FitEntry:
         w = 2 * m + 1
         self.rows = np.empty((n, ORDERS, w))
         self.have = np.zeros(n, dtype=bool)
-        self.tail_q = np.empty((2, w, n))  # samples last, as the recurrence lays them out
-        self.tail_qd = np.empty((ORDERS, 2, n))
+        self.tail_q = np.empty((n, 2, w))  # per sample, as the compiled kernel reads them
+        self.tail_qd = np.empty((n, ORDERS, 2))
         self.tail_a = np.empty(n)
         self.tail_bad = np.zeros(n, dtype=bool)
         self.has_tail = np.zeros(n, dtype=bool)
@@ -79,6 +79,10 @@ class WeightStore:
             self._entries[key] = FitEntry(n, m)
             self._bytes += size
         return self._entries[key]
+
+    def existing(self, m: int, p: int) -> FitEntry | None:
+        """The entry of the fit (m, p) if one was created, else None (nothing allocated)."""
+        return self._entries.get((m, p))
 
     def tail_source(self, m: int, p: int, samples: np.ndarray) -> tuple[int, FitEntry] | None:
         """(p₀, entry) of the highest degree p₀ < p on half-width m whose tails cover every one

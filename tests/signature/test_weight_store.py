@@ -19,10 +19,15 @@ def _jittered(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return t, x
 
 
+@pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize(("m", "p"), [(4, 6), (7, 5)])
-def test_stored_weights_and_their_extension_match_the_reference(m: int, p: int) -> None:
+def test_stored_weights_and_their_extension_match_the_reference(m: int, p: int, compiled: bool,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """The fit (m, p) computed in a scope, then (m, p + 2) continuing its recurrence from the
-    stored tail, then (m, p + 2) read back: each equals the normal-equation weights."""
+    stored tail, then (m, p + 2) read back: each equals the normal-equation weights, with the
+    numpy path and with the compiled kernel (which writes into the store and keeps tails too)."""
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", compiled)
+    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
     n = 300
     t, _ = _jittered(n, m)
     at = np.arange(n)
@@ -33,7 +38,9 @@ def test_stored_weights_and_their_extension_match_the_reference(m: int, p: int) 
             for i, j in enumerate((0, 2, 4)):
                 ref = fit_weights_at_reference(t, centres, at, m, deg, j)
                 assert np.max(np.abs(got[:, i] - ref)) <= 1e-10 * np.abs(ref).max()
-        assert store.entry(m, p + 2).has_tail.all()  # the extension left its own tail
+        assert store.entry(m, p).has_tail.all() and store.entry(m, p + 2).has_tail.all()
+    if compiled:
+        assert local_fit_kernels.rows_kernel.is_compiled
 
 
 def test_shared_fits_equal_the_unshared_ones() -> None:
@@ -97,3 +104,32 @@ def test_singular_windows_are_nan_in_both_paths(monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
     assert np.isnan(local_fit.fit_at(t, x, centres, centres, 4, 6, 2)).all()
     assert np.isnan(local_fit.fit_weights(t, centres, centres, 4, 6, (0, 2))).all()
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+@pytest.mark.parametrize("scoped", [False, True])
+def test_reference_increment_is_the_difference_of_the_two_fits(compiled: bool, scoped: bool,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """reference_increment gives D_ref − D and ‖w_ref − w‖² of the degree p and p + 2 fits on the
+    same windows (normal-equation references), from a scope's stored tails or from scratch, with
+    the numpy path and the compiled kernel; edge samples (off-centre windows) included."""
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", compiled)
+    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
+    n, m, p = 200, 5, 6
+    t, x = _jittered(n, 3)
+    at = np.concatenate([np.arange(0, n, 3), [n - 1]])
+    centres = np.clip(at, m, n - 1 - m)
+    d_ref = fit_at_reference(t, x, centres, at, m, p + 2) - fit_at_reference(t, x, centres, at, m, p)
+    if scoped:
+        with shared_weights(t) as store:
+            local_fit.fit_at(t, x, np.clip(np.arange(n), m, n - 1 - m), np.arange(n), m, p, 4)
+            assert store.existing(m, p).has_tail.all()
+            diff, gain2 = local_fit.reference_increment(t, x.T.copy().T, at, m, p, 2, (2, 3))
+    else:
+        diff, gain2 = local_fit.reference_increment(t, x, at, m, p, 2, (2, 3))
+    for i, j in enumerate((2, 3)):
+        scale = np.abs(d_ref[:, j]).max()
+        assert np.max(np.abs(diff[i] - d_ref[:, j])) <= 1e-9 * scale
+        wd = fit_weights_at_reference(t, centres, at, m, p + 2, j) - fit_weights_at_reference(t, centres, at, m, p, j)
+        g_ref = np.sum(wd**2, axis=1)
+        assert np.max(np.abs(gain2[i] - g_ref)) <= 1e-9 * g_ref.max()
