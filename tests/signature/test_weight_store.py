@@ -130,6 +130,7 @@ def test_reference_increment_is_the_difference_of_the_two_fits(compiled: bool, s
     for i, j in enumerate((2, 3)):
         scale = np.abs(d_ref[:, j]).max()
         assert np.max(np.abs(diff[i] - d_ref[:, j])) <= 1e-9 * scale
-        wd = fit_weights_at_reference(t, centres, at, m, p + 2, j) - fit_weights_at_reference(t, centres, at, m, p, j)
+        wd = (fit_weights_at_reference(t, centres, at, m, p + 2, j)
+              - fit_weights_at_reference(t, centres, at, m, p, j))
         g_ref = np.sum(wd**2, axis=1)
         assert np.max(np.abs(gain2[i] - g_ref)) <= 1e-9 * g_ref.max()
