@@ -57,13 +57,14 @@ def _recurrence(u, u0, q, qd, a_prev, first, last):  # pragma: no cover - compil
         b_l = 0.0
         for k in range(w):
             b_l += u[k] * q[ell, k] * q[ell, k]
+        for k in range(w):  # the same operations as the numpy path, in its order
+            q[ell + 1, k] = u[k] * q[ell, k] - b_l * q[ell, k]
+        if ell:
+            for k in range(w):
+                q[ell + 1, k] -= a_prev * q[ell - 1, k]
         norm2 = 0.0
         for k in range(w):
-            v = u[k] * q[ell, k] - b_l * q[ell, k]
-            if ell:
-                v -= a_prev * q[ell - 1, k]
-            q[ell + 1, k] = v
-            norm2 += v * v
+            norm2 += q[ell + 1, k] * q[ell + 1, k]
         for j in range(jmax, -1, -1):
             dv = (u0 - b_l) * qd[j, ell]
             if j:
@@ -106,6 +107,19 @@ def _basis(t, c, a, m, p, jmax, u, q, qd):  # pragma: no cover - compiled
 
 
 @lazy_jit(cache=True, error_model="numpy")
+def _combine(q, qd, h, j, first, last, acc):  # pragma: no cover - compiled
+    """acc (2m+1,) = Σ_{l=first}^{last} q_l qd_{j,l} / h^j: the weights of derivative j (the
+    degree-``last`` fit's when first = 0). Basis index outer, samples inner (contiguous rows of
+    q); each sample's sum runs over l in increasing order, as before."""
+    scale = h ** j
+    acc[:] = 0.0
+    for ell in range(first, last + 1):
+        r = qd[j, ell] / scale
+        for k in range(acc.size):
+            acc[k] += q[ell, k] * r
+
+
+@lazy_jit(cache=True, error_model="numpy")
 def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
                 p0, src_rows, src_tq, src_tqd, src_ta, src_tbad):  # pragma: no cover - compiled
     """Every order's weights of the degree-p fit of sample s = at[i] (window centred at
@@ -119,7 +133,7 @@ def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
     u = np.empty(w)
     q = np.empty((p + 1, w))
     qd = np.empty((nj, p + 1))
-    r = np.empty(p + 1)
+    acc = np.empty(w)
     for i in range(centres.size):
         s = at[i]
         h, u0 = _window(t, centres[i], s, m, u)
@@ -137,16 +151,14 @@ def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
             bad = bad or src_tbad[s]
             first = p0 + 1
         for j in range(nj):
-            scale = h ** j
-            for ell in range(first, p + 1):
-                r[ell] = qd[j, ell] / scale
+            _combine(q, qd, h, j, first, p, acc)
+            if p0 >= 0:
+                for k in range(w):
+                    acc[k] += src_rows[s, j, k]
+            if bad:
+                acc[:] = math.nan
             for k in range(w):
-                acc = 0.0
-                for ell in range(first, p + 1):
-                    acc += q[ell, k] * r[ell]
-                if p0 >= 0:
-                    acc += src_rows[s, j, k]
-                rows[s, j, k] = math.nan if bad else acc
+                rows[s, j, k] = acc[k]
         for ll in range(2):
             for k in range(w):
                 tq[s, ll, k] = q[p - 1 + ll, k]
@@ -166,48 +178,47 @@ def weights_kernel(t, centres, at, m, p, js, out):  # pragma: no cover - compile
     u = np.empty(w)
     q = np.empty((p + 1, w))
     qd = np.empty((jmax + 1, p + 1))
-    r = np.empty(p + 1)
+    acc = np.empty(w)
     for i in range(centres.size):
         h = _basis(t, centres[i], at[i], m, p, jmax, u, q, qd)
         if math.isnan(h):  # a singular window
             out[i] = math.nan
             continue
         for jj in range(js.size):
-            j = js[jj]
-            scale = h ** j
-            for ell in range(p + 1):
-                r[ell] = qd[j, ell] / scale
+            _combine(q, qd, h, js[jj], 0, p, acc)
             for k in range(w):
-                acc = 0.0
-                for ell in range(p + 1):
-                    acc += q[ell, k] * r[ell]
-                out[i, jj, k] = acc
+                out[i, jj, k] = acc[k]
 
 
 @lazy_jit(cache=True, error_model="numpy")
 def apply_kernel(x, centres, m, weights, out):  # pragma: no cover - compiled
     """out (b, J, 3) = Σ_k weights[i, j, k] (x[c−m+k] − x_c) (+ x_c for j = 0) per window
     (:func:`local_fit.fit_at` from stored weights)."""
+    nj = weights.shape[1]
     for i in range(centres.size):
         c = centres[i]
-        for j in range(weights.shape[1]):
+        out[i] = 0.0
+        for k in range(2 * m + 1):  # samples outer: 3J independent sums (each still in k order)
             for d in range(3):
-                acc = 0.0
-                for k in range(2 * m + 1):
-                    acc += weights[i, j, k] * (x[c - m + k, d] - x[c, d])
-                out[i, j, d] = acc + x[c, d] if j == 0 else acc
+                dx = x[c - m + k, d] - x[c, d]
+                for j in range(nj):
+                    out[i, j, d] += weights[i, j, k] * dx
+        for d in range(3):
+            out[i, 0, d] += x[c, d]
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def _coefficients(x, c, m, p, q, coef):  # pragma: no cover - compiled
-    """coef (p+1, 3) = q_l · (x − x_c) over the window centred at sample c."""
-    w = 2 * m + 1
-    for ell in range(p + 1):
+def _coefficients(x, c, m, first, last, q, coef):  # pragma: no cover - compiled
+    """coef[l] (3,) = q_l · (x − x_c) over the window centred at sample c, l = first..last
+    (samples outer: independent sums, each in sample order)."""
+    for ell in range(first, last + 1):
         for d in range(3):
-            s = 0.0
-            for k in range(w):
-                s += q[ell, k] * (x[c - m + k, d] - x[c, d])
-            coef[ell, d] = s
+            coef[ell, d] = 0.0
+    for k in range(2 * m + 1):
+        for d in range(3):
+            dx = x[c - m + k, d] - x[c, d]
+            for ell in range(first, last + 1):
+                coef[ell, d] += q[ell, k] * dx
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -226,7 +237,7 @@ def fits_kernel(t, x, centres, at, m, p, jmax, first, out):  # pragma: no cover 
         if math.isnan(h):
             out[:, i] = math.nan
             continue
-        _coefficients(x, c, m, p, q, coef)
+        _coefficients(x, c, m, 0, p, q, coef)
         for j in range(jmax + 1):
             scale = h ** j
             for d in range(3):
@@ -266,12 +277,7 @@ def increment_kernel(t, x, centres, at, m, p, extra, js, tq, tqd, ta, tbad, has_
         else:
             _start(w, q, qd)
             _, bad = _recurrence(u, u0, q, qd, 0.0, 0, top)
-        for ell in range(p + 1, top + 1):
-            for d in range(3):
-                acc = 0.0
-                for k in range(w):
-                    acc += q[ell, k] * (x[c - m + k, d] - x[c, d])
-                coef[ell, d] = acc
+        _coefficients(x, c, m, p + 1, top, q, coef)
         for jj in range(js.size):
             j = js[jj]
             scale = h ** j
