@@ -28,7 +28,7 @@ from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
 from trajsig.capture.gating import epipolar_gate_px
 from trajsig.capture.hand_region import PalmCandidate
-from trajsig.capture.pairing import epipolar_error_px
+from trajsig.capture.pairing import epipolar_error_matrix
 from trajsig.capture.sources import StereoFrame
 
 if TYPE_CHECKING:
@@ -101,12 +101,15 @@ class ForegroundStereo:
         preds = [v.predict() if v.tracking else None for v in self.views]
         refs = [v.reference_radius for v in self.views]
         best, best_cost = None, np.inf
-        for a in cl[:4]:
-            for b in cr[:4]:
+        cl, cr = cl[:4], cr[:4]
+        errs = epipolar_error_matrix(rig, np.array([a.centre for a in cl]).reshape(-1, 2),
+                                     np.array([b.centre for b in cr]).reshape(-1, 2))
+        for i, a in enumerate(cl):
+            for j, b in enumerate(cr):
                 if not 1 / RADIUS_RATIO_MAX <= a.radius / b.radius <= RADIUS_RATIO_MAX:
                     continue
                 tol = self._tol(a, b)
-                e = epipolar_error_px(rig, a.centre, b.centre)
+                e = float(errs[i, j])
                 if e > tol:
                     continue
                 cost = e / tol

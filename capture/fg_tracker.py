@@ -189,7 +189,11 @@ class ForegroundViewTracker:
             half = self.config.window_radii * max(sc.radius, ref if np.isfinite(ref) else 0.0) + 16
             # a forearm cut off by a background of its own colour keeps the entry it had
             entry = sc.entry if sc.entry is not None or not near else self._entry
-            got = self._refined(clip_rect(x - half, y - half, x + half, y + half, *self.size), entry)
+            # only blobs that can hold a palm within 1.5 palm radii of the half-resolution one
+            # (the nearest is taken): the window's other blobs are not looked at
+            near_palm = (sc.centre, 1.5 * max(sc.radius, ref if np.isfinite(ref) else 0.0))
+            rect = clip_rect(x - half, y - half, x + half, y + half, *self.size)
+            got = self._refined(rect, entry, near_palm)
             if got:
                 cd = min(got, key=lambda cd: float(np.hypot(*(cd.centre - sc.centre))))
                 # two half-resolution pieces of one blob give the same palm once
@@ -224,8 +228,10 @@ class ForegroundViewTracker:
                              box=(x0, y0, x1 - x0, y1 - y0), blob=disk, hand=disk, blob_origin=(x0, y0),
                              entry=self._entry, from_template=True)
 
-    def _refined(self, rect: tuple[int, int, int, int], entry: np.ndarray | None) -> list[PalmCandidate]:
-        """Palm candidates of the full-resolution foreground inside ``rect`` = (x, y, w, h)."""
+    def _refined(self, rect: tuple[int, int, int, int], entry: np.ndarray | None,
+                 near_palm: tuple[np.ndarray, float] | None = None) -> list[PalmCandidate]:
+        """Palm candidates of the full-resolution foreground inside ``rect`` = (x, y, w, h) (of the
+        blobs whose box comes within ``near_palm`` = (point, distance) px, when given)."""
         x, y, w, h = rect
         if w < 8 or h < 8 or self._cur is None:
             return []
@@ -247,7 +253,8 @@ class ForegroundViewTracker:
         fg = (d > thr).astype(np.uint8)
         fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
-        cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry)
+        cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry,
+                                near=near_palm)
         ends = [cd for cd in cands if entry is None or is_blob_end(cd, rect, entry)]
         if not cands:
             self._rejected["faint"] += 1

@@ -41,6 +41,17 @@ def epipolar_error_px(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray)
     return float(epipolar_errors(rig, ul, ur)[0])
 
 
+def epipolar_error_matrix(rig: StereoRig, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
+    """(n, m) :func:`epipolar_error_px` of every pair of ``uv_left`` (n, 2) and ``uv_right``
+    (m, 2) distorted pixel points (each point undistorted once)."""
+    ul = undistort_pixels(rig.left, np.asarray(uv_left, dtype=np.float64).reshape(-1, 2))
+    ur = undistort_pixels(rig.right, np.asarray(uv_right, dtype=np.float64).reshape(-1, 2))
+    n, m = len(ul), len(ur)
+    if n == 0 or m == 0:
+        return np.zeros((n, m))
+    return epipolar_errors(rig, np.repeat(ul, m, axis=0), np.tile(ur, (n, 1))).reshape(n, m)
+
+
 def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], tol_px: float | None
                 ) -> tuple[Candidate, Candidate] | None:
     """The left/right detection pair with the best score among epipolar-consistent pairs.

@@ -45,3 +45,15 @@ def test_the_view_nearer_its_prediction_keeps_its_palm() -> None:
     st._n_epi_fail = 0
     assert st.choose([wrong_l], [_cand(uv_r - np.array([0.0, 45.0]))]) == (None, None)
     assert st.choose([good_l], [good_r]) == (good_l, good_r)
+
+
+def test_epipolar_error_matrix_is_the_pairwise_error() -> None:
+    from trajsig.capture.pairing import epipolar_error_matrix, epipolar_error_px
+    rig = make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1)
+    rng = np.random.default_rng(0)
+    left, right = rng.uniform(50, 430, (3, 2)), rng.uniform(50, 430, (4, 2))
+    m = epipolar_error_matrix(rig, left, right)
+    assert m.shape == (3, 4)
+    want = [[epipolar_error_px(rig, a, b) for b in right] for a in left]
+    np.testing.assert_allclose(m, want, rtol=1e-12)
+    assert epipolar_error_matrix(rig, left, np.zeros((0, 2))).shape == (3, 0)
