@@ -69,7 +69,7 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
     start = np.clip(at - big, 0, n - width)
     if is_uniform(t):
         return start, uniform_column_weights(specs, n, (t[-1] - t[0]) / (n - 1), at)
-    out = np.zeros((at.size, len(specs), width))
+    out = None  # allocated only when the columns are assembled (not when one fit's rows are W)
     rows = np.arange(at.size)
     lo, hi = at, n - 1 - at
     groups: dict[tuple[int, int, int, int], list[int]] = {}  # one factorisation per fit pair
@@ -89,6 +89,8 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
             if len(groups) == 1 and mask.all() and width == 2 * mm + 1 and not off.any():
                 return start, wrows  # one fit for every column (ks = 0..K−1), one window: W itself
             dest = rows[mask]
+            if out is None:
+                out = np.zeros((at.size, len(specs), width))
             for o in np.unique(off).tolist():  # a few offsets (0 in the interior): slices
                 same = off == o
                 cols = slice(o, o + 2 * mm + 1)
@@ -96,4 +98,4 @@ def column_weights(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> tupl
                     out[:, ks, cols] = wrows
                 else:
                     out[dest[same][:, None], np.asarray(ks)[None, :], cols] = wrows[same]
-    return start, out
+    return start, np.zeros((at.size, len(specs), width)) if out is None else out
