@@ -176,9 +176,10 @@ SE_CASES = (
     # (label, N, jitter, describe keywords, rounds): uniform times with the automatic window at
     # every N, then non-uniform times
     ("uniform", 200, 0.0, {}, 40), ("uniform", 2000, 0.0, {}, 15), ("uniform", 20_000, 0.0, {}, 7),
-    ("uniform", 100_000, 0.0, {}, 5), ("uniform", 1_000_000, 0.0, {}, 3),
-    ("±20 % jitter", 2000, 0.2, {}, 3),
-    ("±20 % jitter, window 9", 20_000, 0.2, {"window": 9, "degree": 6}, 3),
+    ("uniform", 100_000, 0.0, {}, 5), ("uniform", 1_000_000, 0.0, {}, 5),
+    ("±20 % jitter", 2000, 0.2, {}, 5),
+    ("±20 % jitter, window 9", 20_000, 0.2, {"window": 9, "degree": 6}, 7),
+    ("±20 % jitter, window 15", 20_000, 0.2, {"window": 15, "degree": 6}, 7),
 )
 """The standard-error cost cases of :func:`_se_cost_rows`."""
 

@@ -16,6 +16,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 from trajsig.signature.estimation.linear_weights import column_weights
+from trajsig.signature.estimation.local_fit import reference_increment
 from trajsig.signature.estimation.polyfit import Spec, _edge_of, is_uniform, span, uniform_column_weights
 from trajsig.signature.estimation.se_grid import grid_samples, grid_step, take_grid
 
@@ -157,13 +158,50 @@ def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: n
             gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
             out.append((diff, gain2 * dt ** (-2 * spec[2])))
         return out
-    out = []
-    for spec in specs:
-        start, w = column_weights(t, [spec, reference_spec(spec)], at)
-        wd = w[:, 0] - w[:, 1]  # (b, L)
-        diff = np.einsum("bl,blc->cb", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
-        out.append((diff, np.sum(wd**2, axis=1)))
+    out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0), np.empty(0))] * len(specs)
+    fits: dict[tuple[int, ...], list[int]] = {}  # the specs of one fit share one increment
+    for i, spec in enumerate(specs):
+        fits.setdefault((spec[0], spec[1], *_edge_of(spec)), []).append(i)
+    for idx in fits.values():
+        for i, res in zip(idx, _nonuniform_differences(t, x, [specs[i] for i in idx], at), strict=True):
+            out[i] = res
     return out
+
+
+def _nonuniform_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
+                            at: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`_bias_differences` for non-uniform times of specs of one fit (the same m, p and
+    edge fit; their orders j differ): per spec D − D_ref (3, b) and ‖w − w_ref‖² (b,). Where
+    the reference keeps the fit's windows (its half-width, main and edge), fit and reference
+    share their orthonormal bases up to degree p, so the difference is the reference's two
+    extra terms (:func:`~signature.estimation.local_fit.reference_increment`, continuing the
+    stored recurrence, every order in one pass; no weight rows); otherwise from both fits'
+    weights."""
+    m, p = int(specs[0][0]), int(specs[0][1])
+    me, pe = _edge_of(specs[0])
+    ref = reference_spec(specs[0])
+    n = t.shape[0]
+    if ref[0] != m or ref[3] != me:  # a wider reference window: the weights themselves
+        out = []
+        for spec in specs:
+            start, w = column_weights(t, [spec, reference_spec(spec)], at)
+            wd = w[:, 0] - w[:, 1]  # (b, L)
+            diff = np.einsum("bl,blc->cb", wd, x.T[start[:, None] + np.arange(wd.shape[1])[None, :]])
+            out.append((diff, np.sum(wd**2, axis=1)))
+        return out
+    js = tuple(int(spec[2]) for spec in specs)
+    diff = np.empty((len(js), 3, at.size))
+    gain2 = np.empty((len(js), at.size))
+    edge = (at < m) | (at > n - 1 - m)
+    parts = (((~edge, m, p, ref[1]), (edge, me, pe, ref[4])) if (me, pe) != (m, p)
+             else ((slice(None), m, p, ref[1]),))
+    for sel, mm, pp, p_ref in parts:
+        samples = at[sel]
+        if samples.size:
+            inc, g2 = reference_increment(t, x.T, samples, mm, pp, p_ref - pp, js)
+            diff[:, :, sel] = -inc.transpose(0, 2, 1)  # D − D_ref = −(D_ref − D)
+            gain2[:, sel] = g2
+    return list(zip(diff, gain2, strict=True))
 
 
 _FILTER_OUT = 16

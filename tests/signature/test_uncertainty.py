@@ -383,3 +383,26 @@ def test_weights_gram_is_the_pairwise_products() -> None:
     got = weights_gram(w, specs)
     np.testing.assert_allclose(got, np.einsum("bkl,bql->kqb", w, w), rtol=1e-13, atol=1e-13)
     assert got.shape == (5, 5, 37)
+
+
+@pytest.mark.parametrize("specs", [[(4, 6, 2), (4, 6, 3)], [(7, 6, 2, 4, 4), (7, 6, 3, 4, 4)],
+                                   [(2, 3, 2), (6, 5, 3, 2, 3)]])
+def test_nonuniform_bias_differences_match_the_weights(specs: list) -> None:
+    """Jittered times: the fit-minus-reference differences from the reference's extra
+    orthonormal terms (one increment for the specs of one fit; main and edge windows; a
+    reference on a wider window, (2, 3) → (3, 5), by the weights) equal those of the explicit
+    weights of :func:`column_weights` of the fit and its reference, and so do the noise gains."""
+    from trajsig.signature.estimation.bias_term import _bias_differences, local_positions, reference_spec
+
+    rng = np.random.default_rng(5)
+    n = 300
+    t = np.cumsum(rng.uniform(0.8, 1.2, n)) * 0.02
+    x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
+    at = np.arange(n)
+    got = _bias_differences(t, local_positions(x), specs, at, 1)
+    for spec, (diff, gain2) in zip(specs, got, strict=True):
+        start, w = column_weights(t, [spec, reference_spec(spec)], at)
+        wd = w[:, 0] - w[:, 1]
+        want = np.einsum("bl,blc->cb", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
+        np.testing.assert_allclose(diff, want, rtol=0, atol=1e-9 * np.abs(want).max())
+        np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-9)
