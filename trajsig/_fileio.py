@@ -226,17 +226,23 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[byte
 
 
 def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
-    """Write ``parts`` to ``fh`` in order on one writer thread, each while the next is made."""
+    """Write ``parts`` to ``fh`` in order on one writer thread, each while the next is made.
+    A generator of parts is closed when a write fails (its own threads stop at once)."""
     from concurrent.futures import Future, ThreadPoolExecutor
 
-    with ThreadPoolExecutor(1) as ex:
-        pending: Future[int] | None = None
-        for part in parts:
+    try:
+        with ThreadPoolExecutor(1) as ex:
+            pending: Future[int] | None = None
+            for part in parts:
+                if pending is not None:
+                    pending.result()
+                pending = ex.submit(fh.write, part)
             if pending is not None:
                 pending.result()
-            pending = ex.submit(fh.write, part)
-        if pending is not None:
-            pending.result()
+    finally:
+        close = getattr(parts, "close", None)
+        if close is not None:
+            close()
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

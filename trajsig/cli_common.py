@@ -264,3 +264,33 @@ def warnings_as_lines(command: str) -> Iterator[None]:
         warnings.simplefilter("always")
         warnings.showwarning = show
         yield
+
+
+def add_cluster_arguments(parser: argparse.ArgumentParser, *, title: str, workers_help: str,
+                          shared: str) -> None:
+    """``--workers`` / ``--scheduler`` / ``--dashboard`` (Dask; read by :func:`cluster_options`).
+    ``shared``: what the remote cluster's workers must see at the same paths."""
+    d = parser.add_argument_group(title)
+    where = d.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, default=None, metavar="N", help=workers_help)
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="use the running cluster of this `dask scheduler` (tcp://HOST:PORT); its "
+                       f"`dask worker`s must see {shared} at the same paths")
+    d.add_argument("--dashboard", default=None, metavar="ADDRESS",
+                   help="serve the local cluster's dashboard there, e.g. :8787 (needs bokeh; default off)")
+
+
+def cluster_options(args: argparse.Namespace, *, local_by_default: bool):
+    """The ``trajsig.distributed.ClusterOptions`` of :func:`add_cluster_arguments`' options; None
+    (run in this process) when neither ``--workers`` nor ``--scheduler`` is given, unless
+    ``local_by_default`` (then a local cluster on every core)."""
+    if args.workers is None and args.scheduler is None and not local_by_default:
+        if args.dashboard is not None:
+            raise CommandError("--dashboard needs --workers (it serves a local cluster's dashboard)")
+        return None
+    from trajsig.distributed import ClusterOptions
+
+    try:
+        return ClusterOptions(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+    except ValueError as e:
+        raise CommandError(str(e)) from None

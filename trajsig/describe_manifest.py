@@ -9,13 +9,13 @@ computed (one BLAS thread per worker; the estimator is deterministic).
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from trajsig.cli_common import CommandError
 from trajsig.importers import ManifestEntry
 from trajsig.signature.classes.classify import describe_for_class
+from trajsig.signature.errors import InputError
 from trajsig.signature.estimation.options import DescribeOptions
 from trajsig.signature.signature_type import Signature
 from trajsig.signature.trajectory_io import load_trajectory
@@ -23,19 +23,22 @@ from trajsig.signature.trajectory_io import load_trajectory
 if TYPE_CHECKING:
     from distributed import Client
 
-    from trajsig.distributed import ClusterOptions
-
-Described = tuple[Signature | None, str]
-"""(signature, "") or (None, why it could not be described)."""
+Described = tuple[Signature | None, str, bool]
+"""(signature, "", False); (None, why it could not be described, False); or (None, the file's
+one-line error, True) for a missing or malformed file."""
 
 
 def describe_entry(entry: ManifestEntry, options: DescribeOptions) -> Described:
-    """Load and describe one manifest row; a file error raises (``FileFormatError``)."""
-    traj = load_trajectory(entry.resolve())
+    """Load and describe one manifest row; problems are returned, not raised, so that every
+    path reports the first one in manifest order."""
     try:
-        return describe_for_class(traj, options), ""
+        traj = load_trajectory(entry.resolve())
+    except (InputError, OSError) as ex:
+        return None, str(ex) or type(ex).__name__, True
+    try:
+        return describe_for_class(traj, options), "", False
     except ValueError as ex:
-        return None, " ".join(str(ex).split()) or type(ex).__name__
+        return None, " ".join(str(ex).split()) or type(ex).__name__, False
 
 
 def _describe_chunk(entries: Sequence[ManifestEntry], options: DescribeOptions) -> list[Described]:
@@ -50,26 +53,28 @@ def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions,
                      ) -> tuple[list[Signature | None], list[tuple[str, str]]]:
     """Every manifest row described: (signatures with None for the skipped rows, the skipped
     (path, reason) pairs in manifest order). ``client``: run as Dask tasks (chunks of rows,
-    progress per chunk); None: in this process. With ``strict`` the first row (in manifest
-    order) that cannot be described raises a one-line error naming its file."""
+    progress per chunk); None: in this process (stopping at the first problem). Either way the
+    first problem in manifest order decides: a missing or malformed file, or with ``strict`` a
+    row that cannot be described, raises a one-line error naming the file."""
     from trajsig.progress import Progress
 
     results: list[Described | None] = [None] * len(entries)
     with Progress(len(entries), what, "trajectories") as prog:
         if client is None:
             for i, e in enumerate(entries):
-                results[i] = describe_entry(e, options)
-                if strict and results[i][0] is None:
-                    break
+                results[i] = res = describe_entry(e, options)
                 prog.update(1)
+                if res[2] or (strict and res[0] is None):
+                    break
         else:
             _describe_on(client, entries, options, results, prog)
     sigs: list[Signature | None] = []
     skipped: list[tuple[str, str]] = []
     for e, res in zip(entries, results, strict=True):
-        if res is None:  # after a strict stop
-            break
-        sig, why = res
+        assert res is not None  # the serial loop stops only at a problem, raised below
+        sig, why, fatal = res
+        if fatal:
+            raise CommandError(why)
         if sig is None:
             if strict:
                 raise CommandError(f"{e.resolve()}: {why}")
@@ -80,7 +85,8 @@ def describe_entries(entries: Sequence[ManifestEntry], options: DescribeOptions,
 
 def _describe_on(client: Client, entries: Sequence[ManifestEntry], options: DescribeOptions,
                  results: list[Described | None], prog) -> None:
-    """Fill ``results`` from Dask tasks of contiguous chunks (4 per worker, at most 64 rows)."""
+    """Fill ``results`` from Dask tasks of contiguous chunks (4 per worker, at most 64 rows);
+    a task that failed as a whole (its worker died) raises."""
     from trajsig.distributed import TaskFailure, chunked, stream_tasks
 
     n_workers = max(1, len(client.scheduler_info().get("workers", {})))
@@ -88,35 +94,8 @@ def _describe_on(client: Client, entries: Sequence[ManifestEntry], options: Desc
     chunks = [[entries[i] for i in part] for part in parts]
     for k, res in stream_tasks(client, _describe_chunk, chunks, options, key_prefix="trajsig-describe"):
         if isinstance(res, TaskFailure):
-            raise CommandError(res.message)
+            raise CommandError(f"describing {len(chunks[k])} trajectories from {chunks[k][0].path}: "
+                               f"{res.message}")
         for i, r in zip(parts[k], res, strict=True):
             results[i] = r
         prog.update(len(res))
-
-
-def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--workers`` / ``--scheduler`` / ``--dashboard`` for commands that run in this process
-    unless asked (``trajsig learn``)."""
-    from trajsig.cli_common import positive_int
-
-    d = parser.add_argument_group("Dask (default: everything in this process)")
-    where = d.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                       help="describe and fit on N local worker processes, one thread each")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="use the running cluster of this `dask scheduler` (tcp://HOST:PORT); its "
-                       "`dask worker`s must see the manifest's files at the same paths")
-    d.add_argument("--dashboard", default=None, metavar="ADDRESS",
-                   help="serve the local cluster's dashboard there, e.g. :8787 (needs bokeh; default off)")
-
-
-def cluster_from_args(args: argparse.Namespace) -> ClusterOptions | None:
-    """The cluster asked for by :func:`add_cluster_arguments`' options, None for this process."""
-    if args.workers is None and args.scheduler is None:
-        return None
-    from trajsig.distributed import ClusterOptions
-
-    try:
-        return ClusterOptions(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
-    except ValueError as e:
-        raise CommandError(str(e)) from None

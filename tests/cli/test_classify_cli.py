@@ -221,7 +221,7 @@ def test_learn_on_dask_workers_same_model(workdir, capsys, tmp_path) -> None:
     """learn --workers 2 (describing and fitting as Dask tasks) writes the serial model's arrays
     exactly; a trajectory too short to describe is skipped with the same warning, a missing file
     stops it with the same one-line error and no output."""
-    _, train, _, model = workdir
+    _, train, _, _ = workdir
     rows = list(csv.DictReader(train.open()))
     short = tmp_path / "short.csv"
     traj = load_trajectory(train.parent / rows[0]["path"])
@@ -246,11 +246,22 @@ def test_learn_on_dask_workers_same_model(workdir, capsys, tmp_path) -> None:
         assert sorted(a.files) == sorted(b.files)
         for k in a.files:
             assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), k
-    with np.load(model, allow_pickle=False) as m, np.load(tmp_path / "dask.npz", allow_pickle=False) as b:
-        assert len(b.files) == len(m.files)
+    # the first problem in manifest order decides, wherever the rows were described: a malformed
+    # file at the end; with --strict the too-short row before it
+    broken = tmp_path / "broken.csv"
+    broken.write_text("t,x,y,z\n0,1,2,3\n1,2,abc,4\n")
     bad = tmp_path / "bad.csv"
-    bad.write_text(man.read_text().replace(str(short), str(tmp_path / "missing_file.csv")))
-    for extra in ([], ["--workers", "2"]):
+    with bad.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows([*csv.DictReader(man.open()), {**rows[0], "path": str(broken)}])
+    errors = {}
+    for extra in ([], ["--workers", "2"], ["--strict"], ["--strict", "--workers", "2"]):
         assert main(["learn", "--manifest", str(bad), "-o", str(tmp_path / "m.npz"), *flags, *extra]) == 1
-        assert "missing file" in one_line_error(capsys, "learn")
+        errors[" ".join(extra)] = one_line_error(capsys, "learn")
         assert not (tmp_path / "m.npz").exists()
+    assert errors[""] == errors["--workers 2"] and "broken.csv" in errors[""]
+    assert errors["--strict"] == errors["--strict --workers 2"] and "short.csv" in errors["--strict"]
+    assert main(["learn", "--manifest", str(man), "-o", str(tmp_path / "m.npz"), *flags,
+                 "--dashboard", ":8787"]) == 1
+    assert "--dashboard needs --workers" in one_line_error(capsys, "learn")

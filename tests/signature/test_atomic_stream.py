@@ -66,3 +66,42 @@ def test_streamed_csv_is_the_joined_bytes(tmp_path: Path, monkeypatch) -> None:
     body = numeric_csv_bytes(["a", "b", "c"], cols, flags)
     assert (tmp_path / "s.csv").read_bytes() == body
     assert body.count(b"\n") == 1001
+
+
+def test_failed_write_closes_the_generator(tmp_path: Path, monkeypatch) -> None:
+    """A write error (here: disk full) stops the generator making the parts at once."""
+    import builtins
+
+    closed = []
+
+    def made() -> Iterator[bytes]:
+        try:
+            while True:
+                yield b"x" * 100_000
+        finally:
+            closed.append(True)
+
+    real_open = builtins.open
+
+    class Full:
+        def __init__(self, fh) -> None:
+            self.fh = fh
+
+        def write(self, _: bytes) -> int:
+            raise OSError(28, "No space left on device")
+
+        def __getattr__(self, name):
+            return getattr(self.fh, name)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc) -> None:
+            self.fh.close()
+
+    monkeypatch.setattr(builtins, "open", lambda *a, **k: Full(real_open(*a, **k)))
+    with pytest.raises(OSError, match="No space left"):
+        atomic_write_bytes(tmp_path / "full.bin", made())
+    monkeypatch.undo()
+    assert closed == [True]
+    assert not list(tmp_path.iterdir())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from trajsig.cli_common import positive_int
+from trajsig.cli_common import add_cluster_arguments, cluster_options
 
 HELP = "run the whole chain on every recording of a manifest, in parallel on Dask (one machine or a cluster)"
 
@@ -28,15 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("manifest", metavar="MANIFEST", help="CSV: name,left,right,rig[,carried columns...]")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output directory: new, empty, or an earlier batch's (resumed)")
-    d = p.add_argument_group("Dask")
-    where = d.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=positive_int, default=None, metavar="N",
-                       help="local worker processes, one thread each (default: the number of cores)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="use the running cluster of this `dask scheduler` (tcp://HOST:PORT); its "
-                       "`dask worker`s must see the inputs and DIR at the same paths")
-    d.add_argument("--dashboard", default=None, metavar="ADDRESS",
-                   help="serve the local cluster's dashboard there, e.g. :8787 (needs bokeh; default off)")
+    add_cluster_arguments(
+        p, title="Dask", shared="the inputs and DIR",
+        workers_help="local worker processes, one thread each (default: the number of cores)")
     p.add_argument("--force", action="store_true",
                    help="redo every recording, and write into a non-empty DIR that holds no earlier batch")
     add_run_options(p)
@@ -45,11 +39,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from trajsig.batch import read_manifest, run_batch, run_option_defaults
-    from trajsig.distributed import ClusterOptions, Progress
+    from trajsig.distributed import Progress
 
     recordings = read_manifest(args.manifest)
     options = {k: getattr(args, k) for k in run_option_defaults() if hasattr(args, k)}
-    cluster = ClusterOptions(workers=args.workers, scheduler=args.scheduler, dashboard=args.dashboard)
+    cluster = cluster_options(args, local_by_default=True)
 
     def say(msg: str) -> None:
         prog.say(msg)

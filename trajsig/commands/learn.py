@@ -19,8 +19,10 @@ from trajsig import __version__
 from trajsig.cli_common import (
     CommandError,
     add_allow_outside,
+    add_cluster_arguments,
     add_force,
     check_outputs,
+    cluster_options,
     float_list,
     int_at_least,
     non_negative_int,
@@ -29,7 +31,7 @@ from trajsig.cli_common import (
     positive_or_inf,
     printable,
 )
-from trajsig.describe_manifest import add_cluster_arguments, cluster_from_args, describe_entries
+from trajsig.describe_manifest import describe_entries
 from trajsig.importers import ManifestEntry, read_manifest
 from trajsig.signature.classes import (
     DEFAULT_COMPONENTS,
@@ -243,7 +245,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="fail on a trajectory that cannot be described (default: skip it with a warning)")
     add_allow_outside(p)
     add_force(p)
-    add_cluster_arguments(p)
+    add_cluster_arguments(
+        p, title="Dask (default: everything in this process)", shared="the manifest's files",
+        workers_help="describe and fit on N local worker processes, one thread each")
     p.set_defaults(func=run)
 
 
@@ -256,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
         check_samples(args.n_points * len(entries), f"--n-points {args.n_points} x {len(entries)} files")
     check_outputs([args.output], [args.manifest, *(e.resolve() for e in entries)], args.force)
     opts = describe_options_from(args)
-    cluster = cluster_from_args(args)
+    cluster = cluster_options(args, local_by_default=False)
     with contextlib.ExitStack() as stack:
         client = None
         if cluster is not None:
