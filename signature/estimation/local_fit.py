@@ -125,6 +125,11 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
     are w·(x − x_c) + x_c with the shared weights (the same values to rounding)."""
     store = active_store()
     if store is not None and store.serves(t, centres, at, m):
+        entry = store.entry(m, p)
+        if entry is not None and _compiled(centres, m, p) and not entry.have[at].any():
+            fits = np.empty((at.size, ORDERS, 3))  # every sample new: weights and fits in one pass
+            _fill(store, entry, at, m, p, x, fits)
+            return fits[:, :jmax + 1]
         w = _stored(store, at, m, p, tuple(range(jmax + 1)))
         if w is not None:
             return _apply(w, x, centres, m)
@@ -234,22 +239,33 @@ def _stored(store: WeightStore, at: np.ndarray, m: int, p: int, js: tuple[int, .
         return None
     missing = at[~entry.have[at]]  # a repeated sample is computed twice, to the same values
     if missing.size:
-        t = store.t
-        centres = np.clip(missing, m, t.shape[0] - 1 - m)
-        source = store.tail_source(m, p, missing)
-        if _compiled(centres, m, p):  # straight into the store's arrays
-            p0, src = source if source is not None else (-1, entry)
-            kernels.rows_kernel.compiled()(t, centres, missing, m, p, entry.rows, entry.tail_q,
-                                           entry.tail_qd, entry.tail_a, entry.tail_bad, p0, src.rows,
-                                           src.tail_q, src.tail_qd, src.tail_a, src.tail_bad)
-            entry.has_tail[missing] = True
-        else:
-            for s in range(0, missing.size, _BLOCK):
-                sl = missing[s:s + _BLOCK]
-                _weights_block(t, centres[s:s + _BLOCK], sl, m, p, entry, source)
-        entry.have[missing] = True
+        _fill(store, entry, missing, m, p)
     rows = entry.rows[_rows_of(at)]
     return rows if js == tuple(range(ORDERS)) else rows[:, list(js)]
+
+
+def _fill(store: WeightStore, entry: FitEntry, missing: np.ndarray, m: int, p: int,
+          x: np.ndarray | None = None, fits: np.ndarray | None = None) -> None:
+    """Compute every order's weights of the fit (m, p) at the samples ``missing`` into
+    ``entry`` (the store's entry of that fit), with the recurrence's tails, continuing a lower
+    degree's recurrence where its tail is stored. With ``fits`` (b, ORDERS, 3) (compiled path
+    only) also the fits of the positions ``x`` from those weights, in the same pass."""
+    t = store.t
+    centres = np.clip(missing, m, t.shape[0] - 1 - m)
+    source = store.tail_source(m, p, missing)
+    if _compiled(centres, m, p):  # straight into the store's arrays
+        p0, src = source if source is not None else (-1, entry)
+        kernels.rows_kernel.compiled()(t, centres, missing, m, p, entry.rows, entry.tail_q,
+                                       entry.tail_qd, entry.tail_a, entry.tail_bad, p0, src.rows,
+                                       src.tail_q, src.tail_qd, src.tail_a, src.tail_bad,
+                                       np.empty((0, 3)) if x is None else x,
+                                       np.empty((0, ORDERS, 3)) if fits is None else fits)
+        entry.has_tail[missing] = True
+    else:
+        for s in range(0, missing.size, _BLOCK):
+            sl = missing[s:s + _BLOCK]
+            _weights_block(t, centres[s:s + _BLOCK], sl, m, p, entry, source)
+    entry.have[missing] = True
 
 
 def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,

@@ -120,14 +120,16 @@ def _combine(q, qd, h, j, first, last, acc):  # pragma: no cover - compiled
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
-                p0, src_rows, src_tq, src_tqd, src_ta, src_tbad):  # pragma: no cover - compiled
+def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad, p0, src_rows, src_tq, src_tqd,
+                src_ta, src_tbad, x, fits):  # pragma: no cover - compiled
     """Every order's weights of the degree-p fit of sample s = at[i] (window centred at
     centres[i]) into rows[s] (N, J, 2m+1) (1/s^j), and the recurrence's tail — q_{p−1}, q_p into
     tq[s] (N, 2, 2m+1), their derivative rows into tqd[s] (N, J, 2), the last norm ta[s], the
     singular flag tbad[s] — the store's arrays (:class:`~.weight_store.FitEntry`) written in
     place. p0 < 0: the whole recurrence; p0 ≥ 0: continued from the tail of the degree-p0 fit on
-    the same windows (the src_* arrays), its rows plus the terms p0+1..p."""
+    the same windows (the src_* arrays), its rows plus the terms p0+1..p. With fits (b, J, 3)
+    (not empty) also the fits w·(x − x_c) (+ x_c for order 0) of positions x (N, 3) from those
+    weights while they are in cache (:func:`_apply_one`: the same sums as :func:`apply_kernel`)."""
     w = 2 * m + 1
     nj = rows.shape[1]
     u = np.empty(w)
@@ -166,6 +168,8 @@ def rows_kernel(t, centres, at, m, p, rows, tq, tqd, ta, tbad,
                 tqd[s, j, ll] = qd[j, p - 1 + ll]
         ta[s] = a_prev
         tbad[s] = bad
+        if fits.shape[0]:
+            _apply_one(x, centres[i], m, rows[s], fits[i])
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -191,20 +195,25 @@ def weights_kernel(t, centres, at, m, p, js, out):  # pragma: no cover - compile
 
 
 @lazy_jit(cache=True, error_model="numpy")
+def _apply_one(x, c, m, weights, out):  # pragma: no cover - compiled
+    """out (J, 3) = Σ_k weights[j, k] (x[c−m+k] − x_c) (+ x_c for j = 0): one window's fits from
+    its weights (J, 2m+1); samples outer, so the 3J sums are independent (each in k order)."""
+    out[:] = 0.0
+    for k in range(2 * m + 1):
+        for d in range(3):
+            dx = x[c - m + k, d] - x[c, d]
+            for j in range(weights.shape[0]):
+                out[j, d] += weights[j, k] * dx
+    for d in range(3):
+        out[0, d] += x[c, d]
+
+
+@lazy_jit(cache=True, error_model="numpy")
 def apply_kernel(x, centres, m, weights, out):  # pragma: no cover - compiled
     """out (b, J, 3) = Σ_k weights[i, j, k] (x[c−m+k] − x_c) (+ x_c for j = 0) per window
     (:func:`local_fit.fit_at` from stored weights)."""
-    nj = weights.shape[1]
     for i in range(centres.size):
-        c = centres[i]
-        out[i] = 0.0
-        for k in range(2 * m + 1):  # samples outer: 3J independent sums (each still in k order)
-            for d in range(3):
-                dx = x[c - m + k, d] - x[c, d]
-                for j in range(nj):
-                    out[i, j, d] += weights[i, j, k] * dx
-        for d in range(3):
-            out[i, 0, d] += x[c, d]
+        _apply_one(x, centres[i], m, weights[i], out[i])
 
 
 @lazy_jit(cache=True, error_model="numpy")

@@ -134,3 +134,26 @@ def test_reference_increment_is_the_difference_of_the_two_fits(compiled: bool, s
               - fit_weights_at_reference(t, centres, at, m, p, j))
         g_ref = np.sum(wd**2, axis=1)
         assert np.max(np.abs(gain2[i] - g_ref)) <= 1e-9 * g_ref.max()
+
+
+def test_compiled_fits_in_a_scope_come_with_their_weights(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A compiled fit of samples not yet stored computes the weights and the fits in one pass
+    (no read-back through local_fit._apply): the same fits as from the stored weights, and the
+    weights stored for the next consumer."""
+    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
+    n, m, p = 120, 4, 6
+    t, x = _jittered(n, 4)
+    at = np.arange(n)
+    centres = np.clip(at, m, n - 1 - m)
+    with shared_weights(t) as store:
+        local_fit.fit_weights(t, centres, at, m, p, (0,))  # the weights alone
+        read_back = local_fit.fit_at(t, x, centres, at, m, p, 4)  # w·x from the store
+    def no_read_back(*args: object) -> None:
+        raise AssertionError("fits read back from the store")
+    monkeypatch.setattr(local_fit, "_apply", no_read_back)
+    with shared_weights(t) as store:
+        fused = local_fit.fit_at(t, x, centres, at, m, p, 4)
+        assert store.existing(m, p).have.all()
+        w = local_fit.fit_weights(t, centres, at, m, p, (0, 2))
+    assert np.array_equal(fused, read_back)
+    assert np.max(np.abs(w - local_fit._weights(t, centres, at, m, p, (0, 2)))) == 0.0
