@@ -21,7 +21,9 @@ Measures, on a noisy helix, the default ``describe()`` (automatic window choice)
     jittered timestamps (the automatic window at 2000; window 9 at 2·10⁴);
 and checks the values: κ, τ against the analytic helix (median relative error) at every N.
 Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.py
-(``--se-only``: only the standard-error table, replaced in the existing file).
+(``--se-only``: only the standard-error table, replaced in the existing file;
+``--nonuniform-target``: only the table of describe() on jittered times at 2·10⁴ and 2·10⁵
+samples, window 9 and automatic, with and without the standard errors).
 """
 
 from __future__ import annotations
@@ -240,17 +242,22 @@ def _se_table(rows: list[str], load_before: float) -> list[str]:
     ]
 
 
-def se_only() -> None:
-    """``--se-only``: re-measure only the standard-error table and replace it in the results
-    file (the rest of the file, from its last full run, is kept)."""
+def _replace_section(head: str, table: list[str]) -> None:
+    """Replace the section starting with the line ``head`` (its text and table, up to the line
+    after the table) in the results file by ``table``; the rest of the file is kept."""
     path = Path(__file__).parent / "results" / "describe_speed.md"
-    load = os.getloadavg()[0]
-    table = _se_table(_se_cost_rows(), load)
     lines = path.read_text().split("\n")
-    start = next(i for i, line in enumerate(lines) if line.startswith(SE_TABLE_HEAD))
+    start = next(i for i, line in enumerate(lines) if line.startswith(head))
     end = next(i for i in range(start + 2, len(lines)) if not lines[i].startswith("|"))
     atomic_write_text(path, "\n".join(lines[:start] + table[:-1] + lines[end:]))
     print("\n".join(table))
+
+
+def se_only() -> None:
+    """``--se-only``: re-measure only the standard-error table and replace it in the results
+    file (the rest of the file, from its last full run, is kept)."""
+    load = os.getloadavg()[0]
+    _replace_section(SE_TABLE_HEAD, _se_table(_se_cost_rows(), load))
 
 
 NONUNIFORM_CASES = (
@@ -292,6 +299,62 @@ def _nonuniform_rows() -> list[str]:
     return rows
 
 
+NONUNIFORM_TARGET_CASES = (
+    # (N, describe keywords, rounds)
+    (20_000, {"window": 9, "degree": 6}, 3), (20_000, {}, 2),
+    (200_000, {"window": 9, "degree": 6}, 1), (200_000, {}, 1),
+)
+"""The cases of :func:`_nonuniform_target_rows` (issue 16: ≥ 1 M samples/s on jittered times)."""
+NONUNIFORM_TARGET_HEAD = "Non-uniform timestamps, the issue-16 target (≥ 1 M samples/s)"
+
+
+def _nonuniform_target_rows() -> list[str]:
+    """Table rows: median CPU and wall of describe() on the ±20 % jittered scaled helix with and
+    without the standard errors (the calls alternating, after one warm call), M samples/s."""
+    rows = []
+    for n, kw, rounds in NONUNIFORM_TARGET_CASES:
+        tr, c = _scaled_helix(n, jitter=0.2)
+        describe(tr, **kw)  # warm: compiled kernels loaded, tables cached
+        cpu: dict[bool, list[float]] = {True: [], False: []}
+        wall: dict[bool, list[float]] = {True: [], False: []}
+        try:
+            for _ in range(rounds):
+                for se in (True, False):
+                    describe_module.STANDARD_ERRORS = se
+                    w0, c0 = time.perf_counter(), time.process_time()
+                    sigs = describe(tr, **kw)
+                    cpu[se].append(time.process_time() - c0)
+                    wall[se].append(time.perf_counter() - w0)
+                    if se:  # without them τ is masked as uncertain everywhere
+                        sig = sigs
+        finally:
+            describe_module.STANDARD_ERRORS = True
+        ek, et = _errors(sig, c)
+        label = "window 9" if kw else "automatic window"
+        cells = []
+        for se in (True, False):
+            a, b = statistics.median(cpu[se]), statistics.median(wall[se])
+            cells.append(f"{a:.3f} | {b:.3f} | **{n / a / 1e6:.3f}**")
+        rows.append(f"| {n} | {label} | {' | '.join(cells)} | {ek:.2e}, {et:.2e} | {rounds} |")
+    return rows
+
+
+def _nonuniform_target_table(rows: list[str], load_before: float) -> list[str]:
+    """The section of :func:`_nonuniform_target_rows` in the results file."""
+    return [
+        f"{NONUNIFORM_TARGET_HEAD}: describe() on the scaled helix with ±20 % jittered times, "
+        "window 9 (degree 6) and the automatic window, with and without the standard errors "
+        "(``STANDARD_ERRORS``; the calls alternating, medians), M samples/s from the CPU time; "
+        "κ, τ errors of the calls with them. "
+        f"Load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores.", "",
+        "| N | window | with SE (s CPU) | (s wall) | M/s | without SE (s CPU) | (s wall) | M/s "
+        "| κ, τ err | calls each |",
+        "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        *rows, "",
+    ]
+
+
 def main() -> None:
     rows, out = [], []
     traj, c = _helix(200)
@@ -330,6 +393,8 @@ def main() -> None:
     tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
     ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
     nu_rows = _nonuniform_rows()
+    load_nt = os.getloadavg()[0]
+    nt_rows = _nonuniform_target_rows()
     load_se = os.getloadavg()[0]
     se_rows = _se_cost_rows()
     ratio = max(per.values()) / min(per.values())
@@ -366,6 +431,7 @@ def main() -> None:
         "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
         *nu_rows, "",
         *_se_table(se_rows, load_se),
+        *_nonuniform_target_table(nt_rows, load_nt),
     ]
     path = Path(__file__).parent / "results" / "describe_speed.md"
     atomic_write_text(path, "\n".join(lines))
@@ -377,5 +443,14 @@ if __name__ == "__main__":
         print("\n".join(_nonuniform_rows() + _se_cost_rows()))
     elif sys.argv[1:] == ["--se-only"]:
         se_only()
+    elif sys.argv[1:] == ["--nonuniform-target"]:  # only that table, appended or replaced in the file
+        load = os.getloadavg()[0]
+        table = _nonuniform_target_table(_nonuniform_target_rows(), load)
+        results = Path(__file__).parent / "results" / "describe_speed.md"
+        if NONUNIFORM_TARGET_HEAD in results.read_text():
+            _replace_section(NONUNIFORM_TARGET_HEAD, table)
+        else:
+            atomic_write_text(results, results.read_text().rstrip("\n") + "\n\n" + "\n".join(table))
+            print("\n".join(table))
     else:
         main()
