@@ -30,6 +30,7 @@ from trajsig.calibration.projection import project, to_right, undistort_normaliz
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.palm_template import HALF_RADII
 from trajsig.capture.sources import StereoFrame
 from trajsig.capture.status import TrackStatus
 from trajsig.capture.tracker import Observation
@@ -111,7 +112,7 @@ def draw_foreground(img: np.ndarray, seen: ForegroundView, centre: np.ndarray, r
     if seen.entry is not None and np.all(np.isfinite(seen.entry)):
         cv2.circle(img, (round(seen.entry[0]), round(seen.entry[1])), 6, ENTRY_DOT, -1, cv2.LINE_AA)
     if seen.template and np.all(np.isfinite(centre)) and np.isfinite(radius):
-        a = 1.3 * radius
+        a = HALF_RADII * radius  # the default template's half side
         x, y = round(centre[0]), round(centre[1])
         cv2.rectangle(img, (round(x - a), round(y - a)), (round(x + a), round(y + a)), TEMPLATE_BOX, 2)
     if np.all(np.isfinite(centre)) and np.isfinite(radius):

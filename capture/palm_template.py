@@ -46,6 +46,10 @@ def _parabola_offset(lo: float, mid: float, hi: float) -> float:
     return 0.0 if den >= 0 else float(np.clip(0.5 * (lo - hi) / den, -0.5, 0.5))
 
 
+HALF_RADII = 1.3
+"""Half the side of the default template patch, in palm radii (the debug video draws it)."""
+
+
 class PalmTemplate:
     """Appearance of the palm in one view (see the module docstring).
 
@@ -59,7 +63,7 @@ class PalmTemplate:
         Smallest normalised correlation accepted.
     """
 
-    def __init__(self, half_radii: float = 1.3, max_age: int = 15, min_score: float = 0.8) -> None:
+    def __init__(self, half_radii: float = HALF_RADII, max_age: int = 15, min_score: float = 0.8) -> None:
         self.half_radii = half_radii
         self.max_age = max_age
         self.min_score = min_score
