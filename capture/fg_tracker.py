@@ -200,9 +200,9 @@ class ForegroundViewTracker:
                 if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
                     cands.append(cd)
         # the palm's appearance, where its outline in the foreground may have gone: within one
-        # palm radius of the prediction while the track is near (up to 2 lost frames); after
-        # that within (1 + lost frames) palm radii (up to 6) of the prediction, or of the last
-        # palm when there is no prediction
+        # palm radius (at least 8 px) of the prediction while the track is near (up to 2 lost
+        # frames); otherwise within (1 + lost frames) palm radii (up to 6) of the prediction, or
+        # of the last palm when there is no prediction
         tm = None
         if near:
             tm = self._template_candidate(img, pred, max(ref, 8.0))

@@ -127,6 +127,8 @@ def fit_at(t: np.ndarray, x: np.ndarray, centres: np.ndarray, at: np.ndarray, m:
     if store is not None and store.serves(t, centres, at, m):
         entry = store.entry(m, p)
         if entry is not None and _compiled(centres, m, p) and not entry.have[at].any():
+            if jmax >= ORDERS:
+                raise ValueError(f"derivative order {jmax} above the stored orders ({ORDERS - 1})")
             fits = np.empty((at.size, ORDERS, 3))  # every sample new: weights and fits in one pass
             _fill(store, entry, at, m, p, x, fits)
             return fits[:, :jmax + 1]
@@ -253,7 +255,10 @@ def _fill(store: WeightStore, entry: FitEntry, missing: np.ndarray, m: int, p: i
     t = store.t
     centres = np.clip(missing, m, t.shape[0] - 1 - m)
     source = store.tail_source(m, p, missing)
-    if _compiled(centres, m, p):  # straight into the store's arrays
+    compiled = _compiled(centres, m, p)
+    if fits is not None and not compiled:  # the caller decided on the compiled path
+        raise RuntimeError("local_fit._fill: fused fits need the compiled kernels")
+    if compiled:  # straight into the store's arrays
         p0, src = source if source is not None else (-1, entry)
         kernels.rows_kernel.compiled()(t, centres, missing, m, p, entry.rows, entry.tail_q,
                                        entry.tail_qd, entry.tail_a, entry.tail_bad, p0, src.rows,

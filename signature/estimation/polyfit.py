@@ -205,11 +205,12 @@ def uniform_rows(specs: tuple[Spec, ...], n: int, at: np.ndarray,
     return main, edge
 
 
-@lru_cache(maxsize=4096)
+@lru_cache(maxsize=1024)
 def _uniform_column_table(spec: Spec, big: int) -> tuple[np.ndarray, np.ndarray]:
     """(2R+1, 2R+1) main and edge rows of :func:`uniform_table` of one column ``spec`` in a table
     of span R = ``big``: the columns of a table do not depend on each other, and a column recurs in
-    many tables (the chosen windows differ per trajectory). Cached; read-only."""
+    many tables (the chosen windows differ per trajectory). Cached (at most 1024 columns: up to
+    ~115 kB each at the automatic cap; 400 helices of 30-400 samples keep ~1000); read-only."""
     n0 = 2 * big + 2
     main, edge = uniform_rows((spec,), n0, np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)]), big)
     out = main[:, 0], edge[:, 0]
@@ -218,7 +219,7 @@ def _uniform_column_table(spec: Spec, big: int) -> tuple[np.ndarray, np.ndarray]
     return out
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=64)
 def uniform_table(specs: tuple[Spec, ...]) -> tuple[np.ndarray, np.ndarray]:
     """The unscaled weights of :func:`uniform_rows` that serve every uniform trajectory of more
     than 2R+1 samples (R = :func:`span`): 2R+1 rows, for the first R samples, one interior

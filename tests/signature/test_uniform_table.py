@@ -25,9 +25,20 @@ def test_table_is_the_rows_of_the_set() -> None:
     np.testing.assert_allclose(edge[0, 1, :9], P.uniform_weights(4, 4, P.MAX_DERIV)[0, 2], rtol=0, atol=1e-15)
 
 
-def test_a_column_recurs_across_tables() -> None:
-    """The same column in two sets of the same span reads the same cached block."""
+def test_a_column_recurs_across_tables(monkeypatch) -> None:
+    """The same column in two sets of the same span is built once: three one-column builds for
+    the two two-column sets (a per-set build would make two two-column ones)."""
+    P._uniform_column_table.cache_clear()
+    P.uniform_table.cache_clear()
+    built: list[int] = []
+    real = P.uniform_rows
+
+    def spy(specs, *args, **kwargs):
+        built.append(len(specs))
+        return real(specs, *args, **kwargs)
+
+    monkeypatch.setattr(P, "uniform_rows", spy)
     a = P.uniform_table(((5, 6, 2), (4, 4, 0)))
     b = P.uniform_table(((5, 6, 2), (5, 5, 1)))
+    assert built == [1, 1, 1]
     np.testing.assert_array_equal(a[0][:, 0], b[0][:, 0])
-    assert P._uniform_column_table((5, 6, 2), 5)[0] is P._uniform_column_table((5, 6, 2), 5)[0]

@@ -123,8 +123,13 @@ def test_reference_increment_is_the_difference_of_the_two_fits(compiled: bool, s
     if scoped:
         with shared_weights(t) as store:
             local_fit.fit_at(t, x, np.clip(np.arange(n), m, n - 1 - m), np.arange(n), m, p, 4)
-            assert store.existing(m, p).has_tail.all()
+            entry = store.existing(m, p)
+            assert entry.has_tail.all()
             diff, gain2 = local_fit.reference_increment(t, x.T.copy().T, at, m, p, 2, (2, 3))
+            for tail in (entry.tail_q, entry.tail_qd, entry.tail_a):  # the tails are what it reads
+                tail *= 1.5
+            bent, _ = local_fit.reference_increment(t, x.T.copy().T, at, m, p, 2, (2, 3))
+            assert not np.allclose(bent, diff)
     else:
         diff, gain2 = local_fit.reference_increment(t, x, at, m, p, 2, (2, 3))
     for i, j in enumerate((2, 3)):
