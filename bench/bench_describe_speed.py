@@ -230,19 +230,23 @@ def _se_cost_rows() -> list[str]:
 SE_TABLE_HEAD = "Standard errors (issue 13: they may add at most 20 % to describe time)"
 
 
+def _section(intro: str, load_before: float, columns: str, align: str, rows: list[str]) -> list[str]:
+    """A table section of the results file: ``intro`` and the load before / now, then the table
+    with header ``columns`` and alignment row ``align``."""
+    return [f"{intro}Load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} on "
+            f"{os.cpu_count()} cores.", "", columns, align, *rows, ""]
+
+
 def _se_table(rows: list[str], load_before: float) -> list[str]:
     """The standard-error section of the results file."""
-    return [
+    return _section(
         f"{SE_TABLE_HEAD}: median CPU of describe() with and without them (``STANDARD_ERRORS``), "
         "the calls alternating, and the CPU of the standard-error call itself "
         "(``uncertainty.standard_errors``) within the calls with them, relative to describe() "
-        "without; scaled helix, default window unless stated. Load average before / after: "
-        f"{load_before:.1f} / {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores.", "",
+        "without; scaled helix, default window unless stated. ", load_before,
         "| times | N | with SE (ms CPU) | without (ms CPU) | added | SE call (ms CPU) | SE call / without "
         "| calls each |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-        *rows, "",
-    ]
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |", rows)
 
 
 def _replace_section(head: str, table: list[str]) -> None:
@@ -344,18 +348,14 @@ def _nonuniform_target_rows() -> list[str]:
 
 def _nonuniform_target_table(rows: list[str], load_before: float) -> list[str]:
     """The section of :func:`_nonuniform_target_rows` in the results file."""
-    return [
+    return _section(
         f"{NONUNIFORM_TARGET_HEAD}: describe() on the scaled helix with ±20 % jittered times, "
         "window 9 (degree 6) and the automatic window, with and without the standard errors "
         "(``STANDARD_ERRORS``; the calls alternating, medians), M samples/s from the CPU time; "
-        "κ, τ errors of the calls with them. "
-        f"Load average before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} on "
-        f"{os.cpu_count()} cores.", "",
+        "κ, τ errors of the calls with them. ", load_before,
         "| N | window | with SE (s CPU) | (s wall) | M/s | without SE (s CPU) | (s wall) | M/s "
         "| κ, τ err | calls each |",
-        "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
-        *rows, "",
-    ]
+        "| ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |", rows)
 
 
 UNIFORM_FIRST = "- 200 samples, warm"
