@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 from trajsig.signature.estimation import local_fit_kernels as kernels
+from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.weight_store import ORDERS, FitEntry, WeightStore, active_store
 
 _BLOCK = 2048
@@ -27,8 +28,14 @@ the usual windows (memory ∝ block × window × degree)."""
 def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
     """Whether a call runs the compiled kernels (:mod:`.local_fit_kernels`): from
     :data:`~.local_fit_kernels.MIN_WORK` on, and always once they are compiled in this process."""
+    return _compiled_size(centres.size, m, p)
+
+
+def _compiled_size(b: int, m: int, p: int) -> bool:
+    """:func:`_compiled` of a call over b windows."""
     return kernels.ENABLED and (kernels.fits_kernel.is_compiled or kernels.weights_kernel.is_compiled
-                                or kernels.work(centres, m, p) >= kernels.MIN_WORK)
+                                or lanes.lane_fits_kernel.is_compiled
+                                or b * (2 * m + 1) * (p + 1) >= kernels.MIN_WORK)
 
 
 def compile_for(work: int) -> None:
@@ -167,6 +174,60 @@ def _apply(w: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int) -> np.ndar
         res = np.matmul(w[s:s + _BLOCK], xw)
         res[:, 0] += xc
         out[s:s + _BLOCK] = res
+    return out
+
+
+def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int, int, int]],
+                  out: np.ndarray) -> bool:
+    """The fits of several columns on half-width m at every sample's standard window (2m+1
+    samples centred at clip(i, m, N − 1 − m)) from one recurrence per window, compiled
+    (:mod:`.local_fit_lanes`): ``columns`` = ((degree, order j, destination k), ...), column k of
+    ``out`` (K, 3, N) gets the order-j derivative (L/s^j) of the degree fit. ``x`` (N, 3)
+    positions. Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t``
+    the windows' basis derivative rows are kept for :func:`derivative_rows`. Returns False, with
+    nothing written, when the call is below the compiled size
+    (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
+    n = t.shape[0]
+    p = max(deg for deg, _, _ in columns)
+    if not _compiled_size(n, m, p):
+        return False
+    store = active_store()
+    rows = store.basis_rows(m, p) if store is not None and store.t is t else None
+    degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
+    lanes.lane_fits_kernel.compiled()(t, x, np.arange(n), m, p, degs, js, dest, out,
+                                      np.empty((0, ORDERS, p + 1)) if rows is None else rows.rows)
+    if rows is not None:
+        rows.have[:] = True
+    return True
+
+
+def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray:
+    """(b, ORDERS, p+1) scaled derivative rows q_l^{(j)}(u₀)/h^j (1/s^j) at the samples ``at``
+    of the orthonormal bases of their standard windows (2m+1 samples centred at
+    clip(at, m, N − 1 − m)): the order-j weights of the degree-p' fit (p' ≤ p) on such a window
+    are Σ_{l ≤ p'} rows[:, j, l] q_l, so two fits of degrees p_a, p_b on the same window have
+    ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[:, j_a, l] rows[:, j_b, l] (the basis is orthonormal).
+    Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` they are
+    read back from :func:`standard_fits`' pass where it kept them (or computed once and kept);
+    NaN where a window has fewer than p + 1 distinct times."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    at = np.ascontiguousarray(at, dtype=np.int64)
+    store = active_store()
+    entry = store.existing_basis_rows(m, p) if store is not None and store.t is t else None
+    if entry is not None and entry.have[at].all():
+        return entry.rows[_rows_of(at), :, :p + 1]
+    n = t.shape[0]
+    out = np.empty((at.size, ORDERS, p + 1))
+    if _compiled_size(at.size, m, p):
+        empty = np.empty(0, dtype=np.int64)
+        lanes.lane_fits_kernel.compiled()(t, np.zeros((n, 3)), at, m, p, empty, empty, empty,
+                                          np.empty((0, 3, n)), out)
+        return out
+    scale = np.arange(ORDERS)[:, None, None]
+    centres = np.clip(at, m, n - 1 - m)
+    for s in range(0, at.size, _BLOCK):
+        _, qd, h = _orthonormal(t, centres[s:s + _BLOCK], at[s:s + _BLOCK], m, p, ORDERS - 1)
+        out[s:s + _BLOCK] = (qd / h ** scale).transpose(2, 0, 1)
     return out
 
 

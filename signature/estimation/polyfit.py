@@ -141,13 +141,7 @@ def fit_columns(t: np.ndarray, xyz: np.ndarray, specs: Sequence[Spec]) -> np.nda
     if is_uniform(t):
         _fit_uniform(t, x, specs, out)
     else:
-        groups: dict[tuple[int, int], list[int]] = {}
-        for k, spec in enumerate(specs):
-            groups.setdefault((int(spec[0]), int(spec[1])), []).append(k)
-        for (m, p), ks in groups.items():
-            js = [specs[k][2] for k in ks]
-            der = _fit_general(t, x, m, p, max(js))
-            out[:, ks, :] = der[:, js, :]
+        _fit_nonuniform(t, x, specs, out)
         for k, spec in enumerate(specs):
             m, j = int(spec[0]), int(spec[2])
             me, pe = _edge_of(spec)
@@ -321,6 +315,27 @@ def _fit_uniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec],
     head, tail = np.arange(big), np.arange(n - big, n)
     out[:big] = np.einsum("bkl,lc->bkc", uniform_column_weights(cols, n, dt, head), x[:width])
     out[n - big:] = np.einsum("bkl,lc->bkc", uniform_column_weights(cols, n, dt, tail), x[n - width:])
+
+
+def _fit_nonuniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], out: np.ndarray) -> None:
+    """The main fits of :func:`fit_columns` on non-uniform times into ``out`` (N, K, 3): per
+    half-width, every column's degree and order from one compiled recurrence per window
+    (:func:`local_fit.standard_fits`) when the call is large enough, else per (m, p) fit by
+    :func:`_fit_general`."""
+    by_m: dict[int, list[int]] = {}
+    for k, spec in enumerate(specs):
+        by_m.setdefault(int(spec[0]), []).append(k)
+    cols = out.transpose(1, 2, 0)  # (K, 3, N): the contiguous array behind ``out``
+    for m, ks in by_m.items():
+        if local_fit.standard_fits(t, x, m, [(int(specs[k][1]), int(specs[k][2]), k) for k in ks], cols):
+            continue
+        groups: dict[int, list[int]] = {}
+        for k in ks:
+            groups.setdefault(int(specs[k][1]), []).append(k)
+        for p, kp in groups.items():
+            js = [specs[k][2] for k in kp]
+            der = _fit_general(t, x, m, p, max(js))
+            out[:, kp, :] = der[:, js, :]
 
 
 def _fit_general(t: np.ndarray, x: np.ndarray, m: int, p: int, jmax: int) -> np.ndarray:

@@ -54,12 +54,23 @@ class FitEntry:
         return n * 8 * (ORDERS * w + 2 * w + 2 * ORDERS + 1) + 3 * n
 
 
+class BasisRows:
+    """The scaled basis derivative rows (:func:`local_fit.derivative_rows`) of the standard windows
+    of one half-width up to degree p at the N samples: rows (N, ORDERS, p+1), have (N,)."""
+
+    def __init__(self, n: int, p: int) -> None:
+        self.p = p
+        self.rows = np.empty((n, ORDERS, p + 1))
+        self.have = np.zeros(n, dtype=bool)
+
+
 class WeightStore:
     """The weights of the fits against one times array ``t`` (N,), filled on demand."""
 
     def __init__(self, t: np.ndarray) -> None:
         self.t = t
         self._entries: dict[tuple[int, int], FitEntry] = {}
+        self._rows: dict[int, BasisRows] = {}
         self._bytes = 0
 
     def serves(self, t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int) -> bool:
@@ -79,6 +90,25 @@ class WeightStore:
             self._entries[key] = FitEntry(n, m)
             self._bytes += size
         return self._entries[key]
+
+    def basis_rows(self, m: int, p: int) -> BasisRows | None:
+        """An empty :class:`BasisRows` of half-width m up to degree p (replacing a lower-degree one
+        of that half-width); None over the budget."""
+        old = self._rows.pop(m, None)
+        if old is not None:
+            self._bytes -= old.rows.nbytes
+        n = self.t.shape[0]
+        size = n * ORDERS * (p + 1) * 8
+        if self._bytes + size > BUDGET_BYTES:
+            return None
+        self._rows[m] = BasisRows(n, p)
+        self._bytes += size
+        return self._rows[m]
+
+    def existing_basis_rows(self, m: int, p: int) -> BasisRows | None:
+        """The :class:`BasisRows` of half-width m if they reach degree p, else None."""
+        rows = self._rows.get(m)
+        return rows if rows is not None and rows.p >= p else None
 
     def existing(self, m: int, p: int) -> FitEntry | None:
         """The entry of the fit (m, p) if one was created, else None (nothing allocated)."""

@@ -1,0 +1,173 @@
+"""Compiled local fits of every sample's standard window with the samples inner (SIMD lanes).
+
+The same Stieltjes recurrence as :func:`local_fit._orthonormal` and
+:mod:`.local_fit_kernels`, but for :data:`LANES` consecutive samples at once: every array is
+laid out (…, window sample, lane) with the lane (sample) index innermost, so each step of the
+recurrence and each sum over the window is an element-wise operation across lanes, which the
+compiler turns into vector instructions without reordering any sample's own sums (each lane
+runs the operations of one window in the order of the scalar kernels). Windows are the
+standard ones: sample i's window of 2m+1 samples is centred at clip(i, m, N − 1 − m).
+
+:func:`lane_fits_kernel` gives the fits of several (degree, order) columns on one half-width from
+one recurrence (the bases are nested: a degree p' ≤ p fit is the first p'+1 terms of the
+degree-p projection), written coordinate-major into the caller's array, and optionally the
+scaled basis derivative rows q_l^{(j)}(u₀)/h^j of every sample (the standard errors' Gram
+matrices on one window are sums of their products; :func:`local_fit.derivative_rows`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from trajsig.signature.lazy_jit import lazy_jit
+
+LANES = 64
+"""Samples per lane block (the (p+1, 2m+1, LANES) basis of a block stays in the L1/L2 cache)."""
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _lane_windows(t, x, at, s, nb, m, u, u0, h, xw, bad):  # pragma: no cover - compiled
+    """For the samples at[s..s+nb−1]: u (2m+1, LANES) = (t − t_c)/h, u₀ (LANES,), h (LANES,) and the
+    positions relative to the centre xw (3, 2m+1, LANES); resets ``bad`` (no degree vanished)."""
+    n = t.size
+    w = 2 * m + 1
+    for b in range(nb):
+        i = at[s + b]
+        c = min(max(i, m), n - 1 - m)
+        tc = t[c]
+        hh = max(t[c + m] - tc, tc - t[c - m])
+        h[b] = hh
+        u0[b] = (t[i] - tc) / hh
+        bad[b] = n + 1
+        for k in range(w):
+            u[k, b] = (t[c - m + k] - tc) / hh
+            for d in range(3):
+                xw[d, k, b] = x[c - m + k, d] - x[c, d]
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad):  # pragma: no cover - compiled
+    """q (p+1, 2m+1, LANES) and qd (J+1, p+1, LANES) of nb lanes by the three-term recurrence
+    from q_0 = 1/√w (the operations of :func:`local_fit_kernels._recurrence` per lane); ``bad``
+    (LANES,) int gets the lowest degree whose polynomial vanished in each lane (fewer distinct
+    times; callers write NaN for the fits of that degree and above)."""
+    w = u.shape[0]
+    jmax = qd.shape[0] - 1
+    q0 = 1.0 / math.sqrt(w)
+    for k in range(w):
+        for b in range(nb):
+            q[0, k, b] = q0
+    for j in range(jmax + 1):
+        for ell in range(p + 1):
+            for b in range(nb):
+                qd[j, ell, b] = 0.0
+    for b in range(nb):
+        qd[0, 0, b] = q0
+    for ell in range(p):
+        for b in range(nb):
+            acc[b] = 0.0
+        for k in range(w):
+            for b in range(nb):
+                acc[b] += u[k, b] * q[ell, k, b] * q[ell, k, b]
+        for k in range(w):
+            for b in range(nb):
+                q[ell + 1, k, b] = u[k, b] * q[ell, k, b] - acc[b] * q[ell, k, b]
+        if ell:
+            for k in range(w):
+                for b in range(nb):
+                    q[ell + 1, k, b] -= a_prev[b] * q[ell - 1, k, b]
+        for j in range(jmax, -1, -1):
+            for b in range(nb):
+                dv = (u0[b] - acc[b]) * qd[j, ell, b]
+                if j:
+                    dv += j * qd[j - 1, ell, b]
+                if ell:
+                    dv -= a_prev[b] * qd[j, ell - 1, b]
+                qd[j, ell + 1, b] = dv
+        for b in range(nb):
+            acc[b] = 0.0
+        for k in range(w):
+            for b in range(nb):
+                acc[b] += q[ell + 1, k, b] * q[ell + 1, k, b]
+        for b in range(nb):
+            an = math.sqrt(acc[b])
+            if not an > 0.0:
+                bad[b] = min(bad[b], ell + 1)
+                an = 1.0
+            a_prev[b] = an
+        for k in range(w):
+            for b in range(nb):
+                q[ell + 1, k, b] /= a_prev[b]
+        for j in range(jmax + 1):
+            for b in range(nb):
+                qd[j, ell + 1, b] /= a_prev[b]
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no cover - compiled
+    """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
+    degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
+    degs[k] ≤ p; x (N, 3) positions; NaN where a window has fewer than degs[k] + 1 distinct
+    times. With ``rows`` (b, J+1, p+1) not empty also the scaled basis derivative rows
+    q_l^{(j)}(u₀)/h^j (1/s^j) of every sample at[i] (NaN on windows singular at degree ≤ p)."""
+    n = t.size
+    w = 2 * m + 1
+    jmax = 0
+    for j in js:
+        jmax = max(jmax, j)
+    if rows.shape[0]:
+        jmax = max(jmax, rows.shape[1] - 1)
+    u = np.empty((w, LANES))
+    u0 = np.empty(LANES)
+    h = np.empty(LANES)
+    xw = np.empty((3, w, LANES))
+    q = np.empty((p + 1, w, LANES))
+    qd = np.empty((jmax + 1, p + 1, LANES))
+    coef = np.empty((p + 1, 3, LANES))
+    acc = np.empty(LANES)
+    a_prev = np.empty(LANES)
+    bad = np.empty(LANES, dtype=np.int64)
+    scale = np.empty(LANES)
+    for s in range(0, at.size, LANES):
+        nb = min(LANES, at.size - s)
+        _lane_windows(t, x, at, s, nb, m, u, u0, h, xw, bad)
+        _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad)
+        if degs.size:
+            _lane_coefficients(q, xw, nb, p, acc, coef)
+        for kk in range(degs.size):
+            j = js[kk]
+            for b in range(nb):
+                scale[b] = h[b] ** j
+            for d in range(3):
+                for b in range(nb):
+                    acc[b] = 0.0
+                for ell in range(degs[kk] + 1):
+                    for b in range(nb):
+                        acc[b] += qd[j, ell, b] * coef[ell, d, b]
+                for b in range(nb):
+                    v = acc[b] / scale[b]
+                    if j == 0:
+                        v += x[min(max(at[s + b], m), n - 1 - m), d]
+                    out[dest[kk], d, s + b] = math.nan if bad[b] <= degs[kk] else v
+        if rows.shape[0]:
+            for b in range(nb):
+                for j in range(rows.shape[1]):
+                    sc = h[b] ** j
+                    for ell in range(p + 1):
+                        rows[s + b, j, ell] = math.nan if bad[b] <= p else qd[j, ell, b] / sc
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _lane_coefficients(q, xw, nb, p, acc, coef):  # pragma: no cover - compiled
+    """coef (p+1, 3, LANES) = q_l · (x − x_c) per lane (each lane's sum in window order)."""
+    w = q.shape[1]
+    for ell in range(p + 1):
+        for d in range(3):
+            for b in range(nb):
+                acc[b] = 0.0
+            for k in range(w):
+                for b in range(nb):
+                    acc[b] += q[ell, k, b] * xw[d, k, b]
+            for b in range(nb):
+                coef[ell, d, b] = acc[b]

@@ -1,0 +1,96 @@
+"""The compiled lane kernel of the non-uniform fits (signature/estimation/local_fit_lanes.py,
+local_fit.standard_fits, local_fit.derivative_rows): fits and Gram matrices against the
+normal-equation references, read back from a describe() scope."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from trajsig.signature.estimation import local_fit, local_fit_kernels, local_fit_lanes
+from trajsig.signature.estimation.linear_weights import fit_weights_at_reference
+from trajsig.signature.estimation.polyfit import fit_at_reference, fit_columns
+from trajsig.signature.estimation.weight_store import shared_weights
+
+
+def _jittered(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01 + rng.uniform(-0.3, 0.3, n) * 0.01
+    x = np.column_stack([np.sin(3 * t), np.cos(2 * t), t**2]) + rng.normal(0, 1e-3, (n, 3))
+    return t, x
+
+
+@pytest.fixture
+def compiled(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", True)
+    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
+
+
+@pytest.mark.usefixtures("compiled")
+@pytest.mark.parametrize("m", [4, 9])
+def test_standard_fits_equal_the_reference_fits(m: int) -> None:
+    """Columns of three degrees and every order on one half-width, from one recurrence per window
+    (more samples than one lane block, edge samples included), equal the normal-equation fits."""
+    n = 150
+    t, x = _jittered(n, m)
+    columns = [(6, 0, 0), (6, 2, 1), (5, 3, 2), (7, 4, 3), (5, 1, 4)]
+    out = np.full((5, 3, n), np.inf)
+    assert local_fit.standard_fits(t, x, m, columns, out)
+    at = np.arange(n)
+    centres = np.clip(at, m, n - 1 - m)
+    for p, j, k in columns:
+        ref = fit_at_reference(t, x, centres, at, m, p, j)[:, j].T
+        assert np.max(np.abs(out[k] - ref)) <= 1e-10 * np.abs(ref).max()
+    assert n > local_fit_lanes.LANES
+
+
+def test_standard_fits_decline_below_the_compiled_size(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without the kernels the call writes nothing and says so (fit_columns then fits by fit_at)."""
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", False)
+    t, x = _jittered(60)
+    out = np.zeros((1, 3, 60))
+    assert not local_fit.standard_fits(t, x, 4, [(6, 1, 0)], out)
+    assert not out.any()
+
+
+@pytest.mark.usefixtures("compiled")
+def test_fit_columns_compiled_equal_numpy_and_nan_where_singular(monkeypatch: pytest.MonkeyPatch) -> None:
+    """fit_columns through the lane kernel equals its numpy path (edge fits included); a window
+    of equal times is NaN in both."""
+    n = 200
+    t, x = _jittered(n, 4)
+    t[95:118] = t[95]  # the windows around sample 106 have h = 0
+    specs = [(6, 6, 1, 4, 5), (6, 6, 2, 4, 5), (6, 5, 3), (6, 7, 4, 4, 5), (5, 6, 0)]
+    lanes = fit_columns(t, x, specs)
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", False)
+    plain = fit_columns(t, x, specs)
+    assert np.array_equal(np.isnan(lanes), np.isnan(plain)) and np.isnan(plain[106]).all()
+    scale = np.nanmax(np.abs(plain), axis=(0, 2), keepdims=True)
+    assert np.nanmax(np.abs(lanes - plain) / scale) < 1e-12
+
+
+@pytest.mark.parametrize("kernels", [False, True])
+def test_gram_from_derivative_rows_equals_the_weights_gram(kernels: bool,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """Σ_{l ≤ min(pa, pb)} R_ja,l R_jb,l of the derivative rows equals ⟨W_a, W_b⟩ of the
+    normal-equation weights of two fits of different degrees on the same windows (edge samples
+    included), computed (numpy or compiled) and read back from fit_columns' pass in a scope."""
+    monkeypatch.setattr(local_fit_kernels, "ENABLED", kernels)
+    monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
+    n, m = 120, 6
+    t, x = _jittered(n, 7)
+    at = np.array([0, 3, 6, 50, 51, 113, 119])
+    centres = np.clip(at, m, n - 1 - m)
+    (pa, ja), (pb, jb) = (6, 2), (5, 3)
+    wa = fit_weights_at_reference(t, centres, at, m, pa, ja)
+    wb = fit_weights_at_reference(t, centres, at, m, pb, jb)
+    ref = np.einsum("bk,bk->b", wa, wb)
+    rows = local_fit.derivative_rows(t, at, m, 6)
+    got = np.einsum("bl,bl->b", rows[:, ja, :pb + 1], rows[:, jb, :pb + 1])
+    assert np.max(np.abs(got - ref)) <= 1e-9 * np.abs(ref).max()
+    with shared_weights(t) as store:
+        fit_columns(t, x, [(m, pa, ja), (m, pb, jb)])
+        stored = store.existing_basis_rows(m, 6)
+        assert (stored is not None) == kernels  # kept by the compiled pass only
+        scoped = local_fit.derivative_rows(t, at, m, 5)
+    assert scoped.shape == (at.size, 5, 6)
+    assert np.max(np.abs(scoped - rows[:, :, :6])) <= 1e-12 * np.abs(rows).max()
