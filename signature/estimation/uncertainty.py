@@ -22,13 +22,12 @@ Units: the standard errors are in the channel's units (κ, τ: 1/L; κ_s, τ_s: 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.estimation.bias_term import bias_at, local_positions, projected_bias2, reference_spec
 from trajsig.signature.estimation.delta_method import delta_se
-from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.polyfit import Spec, is_uniform, span, uniform_column_weights
+from trajsig.signature.estimation.polyfit import Spec, is_uniform, span
+from trajsig.signature.estimation.se_gram import invariant_se_at, uniform_gram
 from trajsig.signature.estimation.se_grid import (
     fast_change,
     grid_end,
@@ -37,58 +36,12 @@ from trajsig.signature.estimation.se_grid import (
     interpolate_grid,
     take_grid,
 )
-
-_BLOCK = 8192
-"""Samples per block of the non-uniform weights (memory ∝ block × columns × window)."""
-
+from trajsig.signature.estimation.tau_fits import TauFits, tau_variance
 
 SHARED_GRAM_MIN = 4096
 """Above this many evaluated samples :func:`invariant_se` passes the interior with its one
 shared Gram matrix (scalar coefficients) and the edge samples separately; below, one pass over
 all of them with a Gram matrix per sample costs less than three passes."""
-
-
-@lru_cache(maxsize=256)
-def _unit_gram(specs: tuple[Spec, ...]) -> np.ndarray:
-    """(K, K, 2R+1) Gram matrices ⟨W_a, W_b⟩ of the column weights at Δt = 1 s for every uniform
-    trajectory of more than 2R+1 samples (R = :func:`span`), the samples last: those of the first
-    R samples, one interior sample and the last R (the order of
-    :func:`~signature.estimation.polyfit.uniform_table`). Entry (a, b) scales as Δt^−(j_a + j_b).
-    Cached; read-only."""
-    big = span(specs)
-    n0 = 2 * big + 2
-    rows = np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)])
-    w = uniform_column_weights(specs, n0, 1.0, rows)
-    gram = np.ascontiguousarray(np.einsum("bkl,bql->kqb", w, w))
-    gram.setflags(write=False)
-    return gram
-
-
-def _uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
-    """:func:`_unit_gram` for the sample spacing ``dt`` (s), (K, K, 2R+1) in 1/s^(j_a + j_b)."""
-    specs = tuple(tuple(int(v) for v in s) for s in specs)
-    j = np.array([s[2] for s in specs], dtype=np.float64)
-    return _unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
-
-
-def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
-    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
-    the columns ``specs``: one dot product per pair of distinct columns over the transposed
-    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
-    keys = [tuple(int(v) for v in s) for s in specs]
-    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
-    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
-    gram = np.empty((len(keys), len(keys), w.shape[0]))
-    done: dict[tuple[int, int], np.ndarray] = {}
-    for a in range(len(keys)):
-        for b in range(a, len(keys)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key not in done:
-                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
-            else:
-                gram[a, b] = done[key]
-            gram[b, a] = gram[a, b]
-    return gram
 
 
 def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
@@ -109,7 +62,7 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
     n = t.shape[0]
     d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
     big = span(specs)
-    gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
+    gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
     at = grid_samples(n, big, step, close)
     if gram is None or at.size <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
         return invariant_se_at(t, d, specs, sigma, at, gram)
@@ -126,26 +79,6 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
     return out
 
 
-def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
-                    at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
-    """(b, 5) delta-method standard errors at the samples ``at`` (b,) (:func:`invariant_se`);
-    ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`_uniform_gram` rows for
-    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
-    n = t.shape[0]
-    out = np.empty((at.size, 5))
-    if gram is not None:
-        big = span(specs)
-        row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_se([c[at] for c in d], gram[:, :, row], sigma, out)
-    every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
-    for s in range(0, at.size, _BLOCK):
-        sel = at[s:s + _BLOCK]
-        _, w = column_weights(t, specs, sel)
-        cols = [c[s:s + _BLOCK] for c in d] if every else [c[sel] for c in d]
-        delta_se(cols, weights_gram(w, specs), sigma, out[s:s + _BLOCK])
-    return out
-
-
 GRID_MIN = 1500
 """From this many samples on :func:`standard_errors` uses the grid; below, evaluating every
 sample costs less than the grid's fixed overhead (a timing loop, scaled helix, load ~10, grid /
@@ -159,7 +92,7 @@ axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bi
 
 def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray], specs: Sequence[Spec],
                     bias: Sequence[BiasTerm], sigma: float, bias_factor: float = 1.0,
-                    step: int | None = None) -> np.ndarray:
+                    step: int | None = None, tau: TauFits | None = None) -> np.ndarray:
     """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed: the delta method
     (:func:`invariant_se`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
     variances of their channels (a NaN bias counts as 0). Uniform times: the delta method on
@@ -177,11 +110,23 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
         step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
             half-width of ``specs`` from :data:`GRID_MIN` samples on, 1 below; 1 evaluates every
             sample (the reference).
+        tau: τ's own fits per sample (:class:`~signature.estimation.tau_fits.TauFits`; derivative
+            column 4 the picked r‴_τ): τ's standard error from
+            :func:`~signature.estimation.tau_fits.tau_variance` at every sample, its bias term
+            the channel-2 term of ``bias`` with each sample's picked spec; None: from ``specs``.
 
     Returns:
         (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
         contiguous).
     """
+    if tau is not None:
+        tau_bias = [term for term in bias if term[0] == 2]
+        out = standard_errors(t, xyz, derivs, specs, [term for term in bias if term[0] != 2], sigma,
+                              bias_factor, step)
+        bias_tau = (tau_bias[0][1], tau_bias[0][2], tau_bias[0][4]) if tau_bias else None
+        out[:, 2] = np.sqrt(tau_variance(np.asarray(t, dtype=np.float64), local_positions(xyz), derivs, specs,
+                                         tau, bias_tau, sigma, bias_factor))
+        return out
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     big = span(specs)
@@ -210,7 +155,7 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
             out[k] += b2_all
         np.sqrt(out, out=out)
     if extra.size:  # every sample of those intervals evaluated: exact there
-        gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
+        gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
         ve = np.square(invariant_se_at(t, derivs, specs, sigma, extra, gram).T, order="C")
         for k, at_b, b2, scale, _ in grids:
             ve[k] += bias_factor * bias_at(extra, at_b, b2, scale[extra])
