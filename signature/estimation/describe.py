@@ -78,7 +78,6 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.tau_fits import TauFits
 from trajsig.signature.estimation.uncertainty import standard_errors
 from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.gaps import FILLED, fill_short_gaps, split_segments, true_runs
@@ -181,14 +180,12 @@ def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.nd
 
 
 def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs: list, inv: Invariants,
-                sigma: float, tau: TauFits | None = None) -> np.ndarray:
+                sigma: float) -> np.ndarray:
     """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
-    the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`;
-    ``tau`` τ's own fits per sample (:func:`~signature.estimation.uncertainty.standard_errors`),
-    with τ's plane B and |r′×r″_τ| in ``inv``."""
+    the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`."""
     bias = [(0, inv.frames[:, :, 1], inv.speed**2, se_specs[1], 0.0),
             (2, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], TAU_BIAS_MARGIN)]
-    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR, tau=tau)
+    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR)
 
 
 def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,

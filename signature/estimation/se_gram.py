@@ -1,7 +1,6 @@
 """The Gram matrices ⟨W_a, W_b⟩ of the fit columns' linear weights, and the delta method at
 chosen samples (:func:`invariant_se_at`): the building blocks of
-:mod:`signature.estimation.uncertainty` (every channel on the grid) and
-:mod:`signature.estimation.tau_fits` (τ with its own fits per sample).
+:mod:`signature.estimation.uncertainty`.
 
 Units: entry (a, b) of a Gram matrix is in 1/s^(j_a + j_b) (j the derivative orders).
 """

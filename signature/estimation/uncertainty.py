@@ -36,7 +36,6 @@ from trajsig.signature.estimation.se_grid import (
     interpolate_grid,
     take_grid,
 )
-from trajsig.signature.estimation.tau_fits import TauFits, tau_variance
 
 SHARED_GRAM_MIN = 4096
 """Above this many evaluated samples :func:`invariant_se` passes the interior with its one
@@ -92,7 +91,7 @@ axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bi
 
 def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray], specs: Sequence[Spec],
                     bias: Sequence[BiasTerm], sigma: float, bias_factor: float = 1.0,
-                    step: int | None = None, tau: TauFits | None = None) -> np.ndarray:
+                    step: int | None = None) -> np.ndarray:
     """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed: the delta method
     (:func:`invariant_se`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
     variances of their channels (a NaN bias counts as 0). Uniform times: the delta method on
@@ -110,23 +109,11 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
         step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
             half-width of ``specs`` from :data:`GRID_MIN` samples on, 1 below; 1 evaluates every
             sample (the reference).
-        tau: τ's own fits per sample (:class:`~signature.estimation.tau_fits.TauFits`; derivative
-            column 4 the picked r‴_τ): τ's standard error from
-            :func:`~signature.estimation.tau_fits.tau_variance` at every sample, its bias term
-            the channel-2 term of ``bias`` with each sample's picked spec; None: from ``specs``.
 
     Returns:
         (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
         contiguous).
     """
-    if tau is not None:
-        tau_bias = [term for term in bias if term[0] == 2]
-        out = standard_errors(t, xyz, derivs, specs, [term for term in bias if term[0] != 2], sigma,
-                              bias_factor, step)
-        bias_tau = (tau_bias[0][1], tau_bias[0][2], tau_bias[0][4]) if tau_bias else None
-        out[:, 2] = np.sqrt(tau_variance(np.asarray(t, dtype=np.float64), local_positions(xyz), derivs, specs,
-                                         tau, bias_tau, sigma, bias_factor))
-        return out
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     big = span(specs)
