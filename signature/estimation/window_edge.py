@@ -113,7 +113,8 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
     (``nw``), (K, J+1, kmax) (:func:`_edge_cumulative`); their values at the end sample
-    (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
+    (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r;
+    ``groups`` the candidates by (m_e, m_r) for :func:`edge_sq_table` (:func:`_edge_groups`)."""
     k = max(kmax, EDGE_TABLE_SAMPLES)
     rows = [_edge_cumulative(me, pe, k) for me, pe in cands]
     nw = np.stack([w for w, _ in rows])[:, :, :kmax]
@@ -123,6 +124,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
            "mr": np.array([_edge_reference(me, pe) for me, pe in cands], dtype=np.int64)}
     for v in out.values():
         v.setflags(write=False)
+    out["groups"] = _edge_groups(out["m"], out["p"], out["mr"])
     return out
 
 
@@ -133,38 +135,68 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
     window's.
 
-    Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
-    4..10 from the window centred there, one filter product over the windows (offset-major, so
-    each m reads a block of rows); the samples i < m from the first window's orthonormal
-    coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
-    references read."""
+    Per half-width m (:func:`_edge_bases`), largest first: the fits of every degree 4..10 at the
+    first ``kmax`` samples (:func:`_edge_fits`, a few kB each); then the candidates with m_e = m
+    read theirs and their references' (m_r > m, already there), group by group (``tab['groups']``,
+    :func:`_edge_groups`), so no table of every half-width's fits is built or gathered from."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
-    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
-    slot[used] = np.arange(used.size)
     n, d = ends.shape
     nj = len(orders)
-    bases = _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders))
+    bases = dict(zip(used.tolist(), _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders)),
+                     strict=True))
     width = 2 * int(used[-1]) + 1
     src = np.zeros((kmax + width - 1, d))
     src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
     win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
     win = win.reshape(width, kmax * d)  # (offset, window·column)
-    fits = np.empty((used.size, NDEG, nj, kmax, d))  # fit of degree 4..10 at sample i
-    for s, (m, (qt, centre, shifted)) in enumerate(zip(used.tolist(), bases, strict=True)):
-        r = min(m, kmax)
-        block = win[:2 * m + 1]
-        fits[s, :, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
-        if r < kmax:
-            fits[s, :, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
-    fits = fits.reshape(used.size * NDEG, -1)
-    p = tab["p"] - MAX_DERIV
-    ok = tab["p"] + 2 <= MAX_DEGREE
-    diff = fits[slot[tab["m"]] * NDEG + p]
-    diff -= fits[slot[tab["mr"]] * NDEG + np.minimum(p + 2, NDEG - 1)]
-    diff *= diff
-    sq = (diff.reshape(-1, d) @ np.ones(d)).reshape(p.size, nj, kmax)
-    sq[~ok] = np.nan
+    sq = np.empty((tab["m"].size, nj, kmax))
+    ones = np.ones(d)
+    fits: dict[int, np.ndarray] = {}
+    for me, mr, at, p_e, p_r in tab["groups"]:
+        for m in (mr, me):
+            if m not in fits:
+                fits[m] = _edge_fits(win, bases[m], m, kmax, d, nj)
+        diff = fits[me][p_e]
+        diff -= fits[mr][p_r]
+        diff *= diff
+        sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
+        # the groups left have m_e <= me, so references m_r <= max(me + 2, 10): drop the rest
+        # (a few kB each: few live at once, so the allocator reuses them instead of fresh pages)
+        for m in [m for m in fits if m > max(me + 2, MAX_DEGREE)]:
+            del fits[m]
+    sq[tab["p"] + 2 > MAX_DEGREE] = np.nan
     return sq
+
+
+def _edge_fits(win: np.ndarray, basis: tuple[np.ndarray, np.ndarray, np.ndarray], m: int, kmax: int,
+               d: int, nj: int) -> np.ndarray:
+    """(7, J', kmax, d) the fits of degrees 4..10 and orders J' of half-width ``m`` at the first
+    ``kmax`` samples (:func:`edge_sq_table`'s ``win``, :func:`_edge_bases`' ``basis``): from the
+    first window's orthonormal coefficients for i < m, from the window centred at i beyond."""
+    qt, centre, shifted = basis
+    r = min(m, kmax)
+    block = win[:2 * m + 1]
+    out = np.empty((NDEG, nj, kmax, d))
+    out[:, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
+    if r < kmax:
+        out[:, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
+    return out
+
+
+def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
+                 ) -> tuple[tuple[int, int, np.ndarray, np.ndarray, np.ndarray], ...]:
+    """The candidates (m_e, p_e) with reference half-width m_r grouped by (m_e, m_r), largest m_e
+    first: (m_e, m_r, candidate indices, degree indices p_e − 4 of the fits, the references'
+    p_e + 2 − 4) per group (:func:`edge_sq_table`)."""
+    out = []
+    for me, mr in sorted({(int(a), int(b)) for a, b in zip(ms, mrs, strict=True)}, reverse=True):
+        at = np.flatnonzero((ms == me) & (mrs == mr))
+        p = ps[at] - MAX_DERIV
+        out.append((me, mr, at, p, np.minimum(p + 2, NDEG - 1)))
+    for _, _, *arrays in out:
+        for a in arrays:
+            a.setflags(write=False)
+    return tuple(out)
 
 
 @lru_cache(maxsize=256)

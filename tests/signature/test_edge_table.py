@@ -5,6 +5,8 @@ window by window), and the window choice they feed."""
 
 from __future__ import annotations
 
+import tracemalloc
+
 import numpy as np
 import pytest
 from trajsig.signature import curves
@@ -106,3 +108,28 @@ def test_sliced_cumulative_norms_are_the_direct_ones(kmax: int) -> None:
         w2, d2 = WE._edge_norms(me, pe, WE._edge_reference(me, pe), kmax)
         np.testing.assert_allclose(tab["nw"][c], np.cumsum(w2, axis=1), rtol=1e-13, atol=0)
         np.testing.assert_allclose(tab["nd"][c], np.cumsum(d2, axis=1), rtol=1e-13, atol=1e-300)
+
+
+def test_groups_cover_every_candidate_once_largest_half_width_first() -> None:
+    _, tab, _ = _setup(200, 0)
+    groups = tab["groups"]
+    seen = np.concatenate([at for _, _, at, _, _ in groups])
+    assert np.array_equal(np.sort(seen), np.arange(tab["m"].size))
+    assert [g[0] for g in groups] == sorted((g[0] for g in groups), reverse=True)
+    for me, mr, at, p_e, p_r in groups:
+        assert np.all(tab["m"][at] == me) and np.all(tab["mr"][at] == mr) and mr > me
+        assert np.array_equal(p_e, tab["p"][at] - 4) and np.array_equal(p_r, p_e + 2)
+
+
+def test_table_keeps_only_a_few_half_widths_fits_alive() -> None:
+    """edge_sq_table holds the fits of a few half-widths at once (each ~70 kB at 200 samples),
+    not a table of all 41 (measured peak 1.15 MB; the one-table version it replaced: 6.6 MB)."""
+    ends, tab, kmax = _setup(200, 2)
+    WE.edge_sq_table(ends, tab, kmax)  # cached bases built outside the trace
+    tracemalloc.start()
+    try:
+        WE.edge_sq_table(ends, tab, kmax)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= 2e6
