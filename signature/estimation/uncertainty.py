@@ -22,13 +22,12 @@ Units: the standard errors are in the channel's units (κ, τ: 1/L; κ_s, τ_s: 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.estimation.bias_term import bias_at, local_positions, projected_bias2, reference_spec
 from trajsig.signature.estimation.delta_method import delta_se
-from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.polyfit import Spec, is_uniform, span, uniform_column_weights
+from trajsig.signature.estimation.polyfit import Spec, is_uniform, span
+from trajsig.signature.estimation.se_gram import invariant_se_at, uniform_gram
 from trajsig.signature.estimation.se_grid import (
     fast_change,
     grid_end,
@@ -38,57 +37,10 @@ from trajsig.signature.estimation.se_grid import (
     take_grid,
 )
 
-_BLOCK = 8192
-"""Samples per block of the non-uniform weights (memory ∝ block × columns × window)."""
-
-
 SHARED_GRAM_MIN = 4096
 """Above this many evaluated samples :func:`invariant_se` passes the interior with its one
 shared Gram matrix (scalar coefficients) and the edge samples separately; below, one pass over
 all of them with a Gram matrix per sample costs less than three passes."""
-
-
-@lru_cache(maxsize=256)
-def _unit_gram(specs: tuple[Spec, ...]) -> np.ndarray:
-    """(K, K, 2R+1) Gram matrices ⟨W_a, W_b⟩ of the column weights at Δt = 1 s for every uniform
-    trajectory of more than 2R+1 samples (R = :func:`span`), the samples last: those of the first
-    R samples, one interior sample and the last R (the order of
-    :func:`~signature.estimation.polyfit.uniform_table`). Entry (a, b) scales as Δt^−(j_a + j_b).
-    Cached; read-only."""
-    big = span(specs)
-    n0 = 2 * big + 2
-    rows = np.concatenate([np.arange(big + 1), np.arange(n0 - big, n0)])
-    w = uniform_column_weights(specs, n0, 1.0, rows)
-    gram = np.ascontiguousarray(np.einsum("bkl,bql->kqb", w, w))
-    gram.setflags(write=False)
-    return gram
-
-
-def _uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
-    """:func:`_unit_gram` for the sample spacing ``dt`` (s), (K, K, 2R+1) in 1/s^(j_a + j_b)."""
-    specs = tuple(tuple(int(v) for v in s) for s in specs)
-    j = np.array([s[2] for s in specs], dtype=np.float64)
-    return _unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
-
-
-def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
-    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
-    the columns ``specs``: one dot product per pair of distinct columns over the transposed
-    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
-    keys = [tuple(int(v) for v in s) for s in specs]
-    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
-    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
-    gram = np.empty((len(keys), len(keys), w.shape[0]))
-    done: dict[tuple[int, int], np.ndarray] = {}
-    for a in range(len(keys)):
-        for b in range(a, len(keys)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key not in done:
-                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
-            else:
-                gram[a, b] = done[key]
-            gram[b, a] = gram[a, b]
-    return gram
 
 
 def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
@@ -109,7 +61,7 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
     n = t.shape[0]
     d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
     big = span(specs)
-    gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
+    gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
     at = grid_samples(n, big, step, close)
     if gram is None or at.size <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
         return invariant_se_at(t, d, specs, sigma, at, gram)
@@ -123,26 +75,6 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
              (slice(end, n), slice(big + k, at.size), gram[:, :, big + 1 - int(close):]))
     for src, dst, g in parts:
         delta_se([c[src] for c in d], g, sigma, out[dst])
-    return out
-
-
-def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
-                    at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
-    """(b, 5) delta-method standard errors at the samples ``at`` (b,) (:func:`invariant_se`);
-    ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`_uniform_gram` rows for
-    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
-    n = t.shape[0]
-    out = np.empty((at.size, 5))
-    if gram is not None:
-        big = span(specs)
-        row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_se([c[at] for c in d], gram[:, :, row], sigma, out)
-    every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
-    for s in range(0, at.size, _BLOCK):
-        sel = at[s:s + _BLOCK]
-        _, w = column_weights(t, specs, sel)
-        cols = [c[s:s + _BLOCK] for c in d] if every else [c[sel] for c in d]
-        delta_se(cols, weights_gram(w, specs), sigma, out[s:s + _BLOCK])
     return out
 
 
@@ -210,7 +142,7 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
             out[k] += b2_all
         np.sqrt(out, out=out)
     if extra.size:  # every sample of those intervals evaluated: exact there
-        gram = _uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
+        gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
         ve = np.square(invariant_se_at(t, derivs, specs, sigma, extra, gram).T, order="C")
         for k, at_b, b2, scale, _ in grids:
             ve[k] += bias_factor * bias_at(extra, at_b, b2, scale[extra])
