@@ -195,18 +195,18 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     rows = store.basis_rows(m, p) if store is not None and store.t is t else None
     degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
     lanes.lane_fits_kernel.compiled()(t, x, np.arange(n), m, p, degs, js, dest, out,
-                                      np.empty((0, ORDERS, p + 1)) if rows is None else rows.rows)
+                                      np.empty((ORDERS, p + 1, 0)) if rows is None else rows.rows)
     if rows is not None:
         rows.have[:] = True
     return True
 
 
 def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray:
-    """(b, ORDERS, p+1) scaled derivative rows q_l^{(j)}(u₀)/h^j (1/s^j) at the samples ``at``
+    """(ORDERS, p+1, b) scaled derivative rows q_l^{(j)}(u₀)/h^j (1/s^j) at the samples ``at``
     of the orthonormal bases of their standard windows (2m+1 samples centred at
     clip(at, m, N − 1 − m)): the order-j weights of the degree-p' fit (p' ≤ p) on such a window
-    are Σ_{l ≤ p'} rows[:, j, l] q_l, so two fits of degrees p_a, p_b on the same window have
-    ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[:, j_a, l] rows[:, j_b, l] (the basis is orthonormal).
+    are Σ_{l ≤ p'} rows[j, l] q_l, so two fits of degrees p_a, p_b on the same window have
+    ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[j_a, l] rows[j_b, l] (the basis is orthonormal).
     Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` they are
     read back from :func:`standard_fits`' pass where it kept them (or computed once and kept);
     NaN where a window has fewer than p + 1 distinct times."""
@@ -215,19 +215,19 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
     store = active_store()
     entry = store.existing_basis_rows(m, p) if store is not None and store.t is t else None
     if entry is not None and entry.have[at].all():
-        return entry.rows[_rows_of(at), :, :p + 1]
+        return entry.rows[:, :p + 1, _rows_of(at)]
     n = t.shape[0]
-    out = np.empty((at.size, ORDERS, p + 1))
+    out = np.empty((ORDERS, p + 1, at.size))
     if _compiled_size(at.size, m, p):
         empty = np.empty(0, dtype=np.int64)
         lanes.lane_fits_kernel.compiled()(t, np.zeros((n, 3)), at, m, p, empty, empty, empty,
-                                          np.empty((0, 3, n)), out)
+                                          np.empty((0, 3, at.size)), out)
         return out
     scale = np.arange(ORDERS)[:, None, None]
     centres = np.clip(at, m, n - 1 - m)
     for s in range(0, at.size, _BLOCK):
         _, qd, h = _orthonormal(t, centres[s:s + _BLOCK], at[s:s + _BLOCK], m, p, ORDERS - 1)
-        out[s:s + _BLOCK] = (qd / h ** scale).transpose(2, 0, 1)
+        out[:, :, s:s + _BLOCK] = qd / h ** scale
     return out
 
 

@@ -109,15 +109,15 @@ def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no c
     """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
     degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
     degs[k] ≤ p; x (N, 3) positions; NaN where a window has fewer than degs[k] + 1 distinct
-    times. With ``rows`` (b, J+1, p+1) not empty also the scaled basis derivative rows
-    q_l^{(j)}(u₀)/h^j (1/s^j) of every sample at[i] (NaN on windows singular at degree ≤ p)."""
+    times. With ``rows`` (J+1, p+1, b) not empty (samples last) also the scaled basis derivative
+    rows q_l^{(j)}(u₀)/h^j (1/s^j) of every sample at[i] (NaN on windows singular at degree ≤ p)."""
     n = t.size
     w = 2 * m + 1
     jmax = 0
     for j in js:
         jmax = max(jmax, j)
-    if rows.shape[0]:
-        jmax = max(jmax, rows.shape[1] - 1)
+    if rows.shape[2]:
+        jmax = max(jmax, rows.shape[0] - 1)
     u = np.empty((w, LANES))
     u0 = np.empty(LANES)
     h = np.empty(LANES)
@@ -150,12 +150,13 @@ def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no c
                     if j == 0:
                         v += x[min(max(at[s + b], m), n - 1 - m), d]
                     out[dest[kk], d, s + b] = math.nan if bad[b] <= degs[kk] else v
-        if rows.shape[0]:
-            for b in range(nb):
-                for j in range(rows.shape[1]):
-                    sc = h[b] ** j
-                    for ell in range(p + 1):
-                        rows[s + b, j, ell] = math.nan if bad[b] <= p else qd[j, ell, b] / sc
+        if rows.shape[2]:
+            for j in range(rows.shape[0]):
+                for b in range(nb):
+                    scale[b] = h[b] ** j
+                for ell in range(p + 1):
+                    for b in range(nb):
+                        rows[j, ell, s + b] = math.nan if bad[b] <= p else qd[j, ell, b] / scale[b]
 
 
 @lazy_jit(cache=True, error_model="numpy")

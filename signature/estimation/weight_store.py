@@ -56,11 +56,12 @@ class FitEntry:
 
 class BasisRows:
     """The scaled basis derivative rows (:func:`local_fit.derivative_rows`) of the standard windows
-    of one half-width up to degree p at the N samples: rows (N, ORDERS, p+1), have (N,)."""
+    of one half-width up to degree p at the N samples: rows (ORDERS, p+1, N) (samples last),
+    have (N,)."""
 
     def __init__(self, n: int, p: int) -> None:
         self.p = p
-        self.rows = np.empty((n, ORDERS, p + 1))
+        self.rows = np.empty((ORDERS, p + 1, n))
         self.have = np.zeros(n, dtype=bool)
 
 

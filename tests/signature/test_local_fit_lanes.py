@@ -85,12 +85,12 @@ def test_gram_from_derivative_rows_equals_the_weights_gram(kernels: bool,
     wb = fit_weights_at_reference(t, centres, at, m, pb, jb)
     ref = np.einsum("bk,bk->b", wa, wb)
     rows = local_fit.derivative_rows(t, at, m, 6)
-    got = np.einsum("bl,bl->b", rows[:, ja, :pb + 1], rows[:, jb, :pb + 1])
+    got = np.einsum("lb,lb->b", rows[ja, :pb + 1], rows[jb, :pb + 1])
     assert np.max(np.abs(got - ref)) <= 1e-9 * np.abs(ref).max()
     with shared_weights(t) as store:
         fit_columns(t, x, [(m, pa, ja), (m, pb, jb)])
         stored = store.existing_basis_rows(m, 6)
         assert (stored is not None) == kernels  # kept by the compiled pass only
         scoped = local_fit.derivative_rows(t, at, m, 5)
-    assert scoped.shape == (at.size, 5, 6)
-    assert np.max(np.abs(scoped - rows[:, :, :6])) <= 1e-12 * np.abs(rows).max()
+    assert scoped.shape == (5, 6, at.size)
+    assert np.max(np.abs(scoped - rows[:, :6])) <= 1e-12 * np.abs(rows).max()

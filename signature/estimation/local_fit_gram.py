@@ -1,0 +1,96 @@
+"""Gram matrices ⟨W_a, W_b⟩ of the non-uniform fit columns, without weight rows where two columns
+share a window.
+
+A column (m, p, j[, m_e, p_e]) of :func:`signature.estimation.polyfit.fit_columns` at sample i
+is the order-j derivative of the degree-p fit over the standard window of half-width m (centred
+at clip(i, m, N − 1 − m)), or of its edge fit (m_e, p_e) at the first and last m samples. Two
+columns whose fits at sample i have the same half-width share that window and its orthonormal
+basis q_0, q_1, … (nested in the degree), so with the scaled derivative rows
+R_{j,l} = q_l^{(j)}(u₀)/h^j (:func:`local_fit.derivative_rows`) their weights are
+W = Σ_{l ≤ p} R_{j,l} q_l and ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} R_{j_a,l} R_{j_b,l}: a sum of
+min(p_a, p_b) + 1 products instead of one over 2m+1 weights that had to be built first. Only
+pairs on different windows take the weights themselves
+(:func:`signature.estimation.linear_weights.column_weights`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from trajsig.signature.estimation.linear_weights import column_weights
+from trajsig.signature.estimation.local_fit import derivative_rows
+from trajsig.signature.estimation.polyfit import Spec, _edge_of
+
+
+def _effective_fits(specs: Sequence[Spec], at: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(K, b) half-widths and degrees of the fit each column uses at the samples ``at``: its main
+    fit, or its edge fit at the first and last m samples."""
+    ms = np.empty((len(specs), at.size), dtype=np.int64)
+    ps = np.empty_like(ms)
+    for k, spec in enumerate(specs):
+        m, p = int(spec[0]), int(spec[1])
+        me, pe = _edge_of(spec)
+        edge = (at < m) | (at > n - 1 - m)
+        ms[k] = np.where(edge, me, m)
+        ps[k] = np.where(edge, pe, p)
+    return ms, ps
+
+
+def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
+    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (1/s^(j_a + j_b)) of the weights of the columns
+    ``specs`` at the samples ``at`` on non-uniform times ``t`` (N,): the same values, to
+    rounding, as the Gram matrices of :func:`~signature.estimation.linear_weights.column_weights`
+    (module docstring; NaN where a window is singular). A column repeated in ``specs`` is
+    computed once."""
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    at = np.ascontiguousarray(at, dtype=np.int64)
+    specs = [tuple(int(v) for v in s) for s in specs]
+    n = t.shape[0]
+    ms, ps = _effective_fits(specs, at, n)
+    gram = np.empty((len(specs), len(specs), at.size))
+    big = max(int(s[0]) for s in specs)
+    inner = (at >= big) & (at <= n - 1 - big)  # every column on its main fit
+    groups = [(np.flatnonzero(inner), [int(s[0]) for s in specs], [int(s[1]) for s in specs])]
+    rest = np.flatnonzero(~inner)
+    if rest.size:  # a few groups of samples at the ends, each column on the same fit within one
+        keys, inverse = np.unique(np.concatenate([ms[:, rest], ps[:, rest]]).T, axis=0, return_inverse=True)
+        groups += [(rest[inverse.ravel() == g], key[:len(specs)], key[len(specs):])
+                   for g, key in enumerate(keys)]
+    for sel, gm, gp in groups:
+        if not sel.size:
+            continue
+        view = sel.size == sel[-1] - sel[0] + 1  # consecutive: write into a view of ``gram``
+        part = slice(int(sel[0]), int(sel[-1]) + 1) if view else sel
+        out = gram[:, :, part] if view else np.empty((len(specs), len(specs), sel.size))
+        _group_gram(t, specs, at[part], np.asarray(gm), np.asarray(gp), out)
+        if not view:
+            gram[:, :, part] = out
+    return gram
+
+
+def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms: np.ndarray,
+                ps: np.ndarray, out: np.ndarray) -> None:
+    """:func:`gram_at` into ``out`` (K, K, b) for samples whose columns all use the fits
+    (ms[k], ps[k]): same-window pairs from the derivative rows, the others from the weights."""
+    js = [spec[2] for spec in specs]
+    first = [specs.index(s) for s in specs]  # the first column of each distinct spec
+    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in np.unique(ms)}
+    cross = [a for a in range(len(specs)) if (ms != ms[a]).any()]
+    wt = None
+    if cross:  # columns with a partner on another window: their weights, samples last
+        _, w = column_weights(t, [specs[k] for k in cross], at)
+        wt = np.ascontiguousarray(w.transpose(1, 2, 0))
+    done: dict[tuple[int, int], np.ndarray] = {}
+    for a in range(len(specs)):
+        for b in range(a, len(specs)):
+            key = (min(first[a], first[b]), max(first[a], first[b]))
+            if key in done:
+                out[a, b] = done[key]
+            elif ms[a] == ms[b]:
+                r = rows[int(ms[a])]
+                top = int(min(ps[a], ps[b])) + 1
+                done[key] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
+            else:
+                done[key] = np.einsum("lb,lb->b", wt[cross.index(a)], wt[cross.index(b)], out=out[a, b])
+            out[b, a] = out[a, b]
