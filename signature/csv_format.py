@@ -25,7 +25,8 @@ from trajsig.signature.lazy_jit import lazy_jit
 
 MIN_ROWS = 20_000
 """Fewer rows than this skip the compiled pass (:func:`_json_rows_to_csv_small`)."""
-_OPEN, _CLOSE, _COMMA, _NEWLINE, _N, _DOT, _ZERO = 91, 93, 44, 10, 110, 46, 48
+_CLOSE, _COMMA, _NEWLINE, _N, _DOT, _ZERO = 93, 44, 10, 110, 46, 48
+_MINUS, _NINE, _E, _PLUS = 45, 57, 101, 43
 
 
 _CHUNK_ROWS = 1 << 17
@@ -35,36 +36,37 @@ formats the next."""
 
 @lazy_jit(min_size=0, cache=True, nogil=True)  # numba imported on the first call (start-up)
 def _json_rows_to_csv(src: np.ndarray) -> np.ndarray:
-    """CSV body bytes (uint8) of orjson's ``[[a,b,...],[...],...]`` (uint8): one row per line,
-    ``null`` → empty cell, a trailing ``.0`` dropped. Every byte is copied, then the few
-    separators are rewritten (the branch is rarely taken)."""
+    """CSV body bytes (uint8) of orjson's ``[[a,b,...],[...],...]`` (uint8) of a 2-D array with
+    at least one row: one row per line, ``null`` → empty cell, a trailing ``.0`` dropped.
+
+    The bytes of each number (``+-.0-9e``) are copied in a tight loop; at each cell's end
+    (``,`` or ``]``) the separator is written, and ``],[`` (the row break) is skipped as one
+    step — the layout orjson gives a 2-D array, so no other byte needs a test."""
     out = np.empty(src.size, dtype=np.uint8)
     pos = 0
     tok = 0  # start of the current cell in out
-    n = src.size - 1  # before the outer ']'
-    i = 1  # past the outer '['
+    n = src.size - 1  # the outer ']'
+    i = 2  # past '[['
     while i < n:
         c = src[i]
-        out[pos] = c
+        while np.uint8(c - _MINUS) <= _NINE - _MINUS or c in (_E, _PLUS):  # "-", ".", digits
+            out[pos] = c
+            pos += 1
+            i += 1
+            c = src[i]
+        if c == _N:  # null: NaN or ±inf, an empty cell
+            i += 4
+            continue
+        if pos - tok >= 3 and out[pos - 2] == _DOT and out[pos - 1] == _ZERO:
+            pos -= 2
+        if c == _CLOSE:
+            out[pos] = _NEWLINE
+            i += 3  # '],[' (or the final ']]', which ends the loop)
+        else:
+            out[pos] = _COMMA
+            i += 1
         pos += 1
-        if c <= _COMMA or c >= _OPEN:  # ',' '[' ']' (and '+', 'e', 'n', 'u', 'l')
-            if c in (_COMMA, _CLOSE):
-                pos -= 1
-                if out[tok] == _N:  # null: NaN or ±inf
-                    pos = tok
-                elif pos - tok >= 3 and out[pos - 2] == _DOT and out[pos - 1] == _ZERO:
-                    pos -= 2
-                if c == _CLOSE:
-                    out[pos] = _NEWLINE
-                    i += 1  # the ',' between rows (or the outer ']', which ends the loop)
-                else:
-                    out[pos] = _COMMA
-                pos += 1
-                tok = pos
-            elif c == _OPEN:
-                pos -= 1
-                tok = pos
-        i += 1
+        tok = pos
     return out[:pos]
 
 

@@ -227,22 +227,35 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | Iterable[byte
 
 def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
     """Write ``parts`` to ``fh`` in order on one writer thread, each while the next is made.
-    A generator of parts is closed when a write fails (its own threads stop at once)."""
+    A generator of parts is closed when a write fails (its own threads stop at once).
+
+    Each part is flushed to disk (``fdatasync``) on the writer thread once written, while the
+    next one is made, so the caller's final ``fsync`` has no data left to flush rather than the
+    whole file (on Linux: 0.2 s of wall time for a 110 MB file)."""
     from concurrent.futures import Future, ThreadPoolExecutor
+
+    def write_synced(part: bytes | memoryview) -> None:
+        fh.write(part)
+        fh.flush()
+        _fdatasync(fh.fileno())
 
     try:
         with ThreadPoolExecutor(1) as ex:
-            pending: Future[int] | None = None
+            pending: Future[None] | None = None
             for part in parts:
                 if pending is not None:
                     pending.result()
-                pending = ex.submit(fh.write, part)
+                pending = ex.submit(write_synced, part)
             if pending is not None:
                 pending.result()
     finally:
         close = getattr(parts, "close", None)
         if close is not None:
             close()
+
+
+_fdatasync = getattr(os, "fdatasync", os.fsync)
+"""``os.fdatasync`` where the platform has it (not on macOS/Windows: ``os.fsync`` there)."""
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

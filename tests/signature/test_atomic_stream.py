@@ -4,6 +4,7 @@ buffers): written in order while the next buffer is made, nothing left behind on
 from __future__ import annotations
 
 import io
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -105,3 +106,17 @@ def test_failed_write_closes_the_generator(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.undo()
     assert closed == [True]
     assert not list(tmp_path.iterdir())
+
+
+def test_each_part_flushed_to_disk_as_written(tmp_path: Path, monkeypatch) -> None:
+    """Every part is fdatasync'ed on the writer thread after its write (so the final fsync has
+    nothing left to flush), with the part's bytes already in the file at that moment."""
+    import trajsig._fileio as fileio
+
+    target = tmp_path / "out.bin"
+    parts = [bytes([97 + i]) * 5000 for i in range(6)]
+    sizes: list[int] = []
+    monkeypatch.setattr(fileio, "_fdatasync", lambda fd: sizes.append(os.fstat(fd).st_size))
+    atomic_write_bytes(target, iter(parts))
+    assert sizes == [5000 * (i + 1) for i in range(6)]
+    assert target.read_bytes() == b"".join(parts)
