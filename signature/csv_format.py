@@ -4,10 +4,10 @@ Formatting the floats is the whole cost of writing a trajectory or signature CSV
 writer takes about 0.3 µs of CPU per cell; orjson (Rust, the Ryu shortest round-trip algorithm)
 formats a C-contiguous (N, K) float64 array as JSON at about 0.1 µs per cell, and one compiled
 byte pass (:func:`_json_rows_to_csv`, numba, 2–3 ns per byte on the 2-core test machine) turns
-``[[a,b],[c,d]]`` into CSV rows. The text of each cell is the shortest decimal that reads back as the same float64
-(``repr``-exact), written like pyarrow wrote it where that matters to a reader: integral values
-without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as an empty cell. Small and
-large magnitudes use exponent notation (``1e-6``, ``1e+16``).
+``[[a,b],[c,d]]`` into CSV rows. The text of each cell is the shortest decimal that reads back
+as the same float64 (``repr``-exact), written like pyarrow wrote it where that matters to a
+reader: integral values without ``.0`` (so 0/1 flag columns read ``0``/``1``), NaN and ±inf as
+an empty cell. Small and large magnitudes use exponent notation (``1e-6``, ``1e+16``).
 
 :func:`float_rows_csv_parts` returns None when orjson is not installed; the caller then formats with
 pyarrow (same cells, slower). Tables of fewer than :data:`MIN_ROWS` rows are turned into CSV by
