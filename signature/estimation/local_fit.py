@@ -28,10 +28,10 @@ the usual windows (memory ∝ block × window × degree)."""
 def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
     """Whether a call runs the compiled kernels (:mod:`.local_fit_kernels`): from
     :data:`~.local_fit_kernels.MIN_WORK` on, and always once they are compiled in this process."""
-    return _compiled_size(centres.size, m, p)
+    return runs_compiled(centres.size, m, p)
 
 
-def _compiled_size(b: int, m: int, p: int) -> bool:
+def runs_compiled(b: int, m: int, p: int) -> bool:
     """:func:`_compiled` of a call over b windows."""
     return kernels.ENABLED and (kernels.fits_kernel.is_compiled or kernels.weights_kernel.is_compiled
                                 or lanes.lane_fits_kernel.is_compiled
@@ -189,7 +189,7 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
     n = t.shape[0]
     p = max(deg for deg, _, _ in columns)
-    if not _compiled_size(n, m, p):
+    if not runs_compiled(n, m, p):
         return False
     store = active_store()
     rows = store.basis_rows(m, p) if store is not None and store.t is t else None
@@ -218,7 +218,7 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
         return entry.rows[:, :p + 1, _rows_of(at)]
     n = t.shape[0]
     out = np.empty((ORDERS, p + 1, at.size))
-    if _compiled_size(at.size, m, p):
+    if runs_compiled(at.size, m, p):
         empty = np.empty(0, dtype=np.int64)
         lanes.lane_fits_kernel.compiled()(t, np.zeros((n, 3)), at, m, p, empty, empty, empty,
                                           np.empty((0, 3, at.size)), out)

@@ -18,8 +18,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit import derivative_rows
+from trajsig.signature.estimation.local_fit import derivative_rows, runs_compiled
 from trajsig.signature.estimation.polyfit import Spec, _edge_of
 
 
@@ -75,22 +76,34 @@ def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms:
     (ms[k], ps[k]): same-window pairs from the derivative rows, the others from the weights."""
     js = [spec[2] for spec in specs]
     first = [specs.index(s) for s in specs]  # the first column of each distinct spec
-    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in np.unique(ms)}
-    cross = [a for a in range(len(specs)) if (ms != ms[a]).any()]
-    wt = None
-    if cross:  # columns with a partner on another window: their weights, samples last
-        _, w = column_weights(t, [specs[k] for k in cross], at)
-        wt = np.ascontiguousarray(w.transpose(1, 2, 0))
+    pairs = sorted({(min(first[a], first[b]), max(first[a], first[b]))
+                    for a in range(len(specs)) for b in range(a, len(specs))})
+    same = [(a, b) for a, b in pairs if ms[a] == ms[b]]
+    cross = [(a, b) for a, b in pairs if ms[a] != ms[b]]
     done: dict[tuple[int, int], np.ndarray] = {}
+    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in {ms[a] for a, _ in same}}
+    for a, b in same:
+        r = rows[int(ms[a])]
+        top = int(min(ps[a], ps[b])) + 1
+        done[(a, b)] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
+    if cross:
+        cols = sorted({k for pair in cross for k in pair})
+        if runs_compiled(at.size, int(ms.max()), int(ps.max())):
+            res = np.empty((len(cross), at.size))
+            lanes.lane_gram_kernel.compiled()(
+                t, at, ms[cols].astype(np.int64), ps[cols].astype(np.int64),
+                np.array([js[k] for k in cols], dtype=np.int64),
+                np.array([cols.index(a) for a, _ in cross], dtype=np.int64),
+                np.array([cols.index(b) for _, b in cross], dtype=np.int64), res)
+            for (a, b), g in zip(cross, res, strict=True):
+                out[a, b] = g
+                done[(a, b)] = out[a, b]
+        else:  # their weights, samples last
+            _, w = column_weights(t, [specs[k] for k in cols], at)
+            wt = np.ascontiguousarray(w.transpose(1, 2, 0))
+            for a, b in cross:
+                done[(a, b)] = np.einsum("lb,lb->b", wt[cols.index(a)], wt[cols.index(b)], out=out[a, b])
     for a in range(len(specs)):
         for b in range(a, len(specs)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key in done:
-                out[a, b] = done[key]
-            elif ms[a] == ms[b]:
-                r = rows[int(ms[a])]
-                top = int(min(ps[a], ps[b])) + 1
-                done[key] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
-            else:
-                done[key] = np.einsum("lb,lb->b", wt[cross.index(a)], wt[cross.index(b)], out=out[a, b])
+            out[a, b] = done[(min(first[a], first[b]), max(first[a], first[b]))]
             out[b, a] = out[a, b]

@@ -27,11 +27,10 @@ LANES = 64
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def _lane_windows(t, x, at, s, nb, m, u, u0, h, xw, bad):  # pragma: no cover - compiled
-    """For the samples at[s..s+nb−1]: u (2m+1, LANES) = (t − t_c)/h, u₀ (LANES,), h (LANES,) and the
-    positions relative to the centre xw (3, 2m+1, LANES); resets ``bad`` (no degree vanished)."""
+def _lane_times(t, at, s, nb, m, u, u0, h, bad):  # pragma: no cover - compiled
+    """For the samples at[s..s+nb−1]: u (2m+1, LANES) = (t − t_c)/h, u₀ (LANES,), h (LANES,);
+    resets ``bad`` (no degree vanished)."""
     n = t.size
-    w = 2 * m + 1
     for b in range(nb):
         i = at[s + b]
         c = min(max(i, m), n - 1 - m)
@@ -40,8 +39,18 @@ def _lane_windows(t, x, at, s, nb, m, u, u0, h, xw, bad):  # pragma: no cover - 
         h[b] = hh
         u0[b] = (t[i] - tc) / hh
         bad[b] = n + 1
-        for k in range(w):
+        for k in range(2 * m + 1):
             u[k, b] = (t[c - m + k] - tc) / hh
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _lane_positions(x, at, s, nb, m, xw):  # pragma: no cover - compiled
+    """xw (3, 2m+1, LANES): the positions of the samples at[s..s+nb−1]'s windows relative to
+    their centres."""
+    n = x.shape[0]
+    for b in range(nb):
+        c = min(max(at[s + b], m), n - 1 - m)
+        for k in range(2 * m + 1):
             for d in range(3):
                 xw[d, k, b] = x[c - m + k, d] - x[c, d]
 
@@ -131,9 +140,10 @@ def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no c
     scale = np.empty(LANES)
     for s in range(0, at.size, LANES):
         nb = min(LANES, at.size - s)
-        _lane_windows(t, x, at, s, nb, m, u, u0, h, xw, bad)
+        _lane_times(t, at, s, nb, m, u, u0, h, bad)
         _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad)
         if degs.size:
+            _lane_positions(x, at, s, nb, m, xw)
             _lane_coefficients(q, xw, nb, p, acc, coef)
         for kk in range(degs.size):
             j = js[kk]
@@ -172,3 +182,84 @@ def _lane_coefficients(q, xw, nb, p, acc, coef):  # pragma: no cover - compiled
                     acc[b] += q[ell, k, b] * xw[d, k, b]
             for b in range(nb):
                 coef[ell, d, b] = acc[b]
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - compiled
+    """out[k, i] = ⟨W_pa[k], W_pb[k]⟩ (1/s^(j_a + j_b)) at sample at[i] for pairs of columns c
+    (the order-cj[c] weights of the degree-cp[c] fit over the standard window of half-width cm[c]
+    of each sample), the windows of different half-widths aligned by sample (nested: the
+    standard windows of the smaller half-width lie inside the larger's). Each half-width's basis
+    once per sample, its columns' weights Σ_l q_l^{(j)}(u₀)/h^j q_l placed in the largest
+    window's frame; NaN where a window is singular at a column's degree."""
+    n = t.size
+    ncol = cm.size
+    mbig = 0
+    for c in range(ncol):
+        mbig = max(mbig, cm[c])
+    wbig = 2 * mbig + 1
+    weights = np.empty((ncol, wbig, LANES))
+    u = np.empty((wbig, LANES))
+    u0 = np.empty(LANES)
+    h = np.empty(LANES)
+    acc = np.empty(LANES)
+    a_prev = np.empty(LANES)
+    bad = np.empty(LANES, dtype=np.int64)
+    offs = np.empty(LANES, dtype=np.int64)
+    for s in range(0, at.size, LANES):
+        nb = min(LANES, at.size - s)
+        weights[:] = 0.0
+        for c0 in range(ncol):
+            m = cm[c0]
+            first = True
+            for c in range(c0):
+                if cm[c] == m:
+                    first = False
+            if not first:  # this half-width's basis was done with an earlier column
+                continue
+            p = 0
+            jmax = 0
+            for c in range(ncol):
+                if cm[c] == m:
+                    p = max(p, cp[c])
+                    jmax = max(jmax, cj[c])
+            w = 2 * m + 1
+            q = np.empty((p + 1, w, LANES))
+            qd = np.empty((jmax + 1, p + 1, LANES))
+            _lane_times(t, at, s, nb, m, u, u0, h, bad)
+            _lane_recurrence(u[:w], u0, q, qd, nb, p, acc, a_prev, bad)
+            for c in range(ncol):
+                if cm[c] != m:
+                    continue
+                j = cj[c]
+                for b in range(nb):
+                    i = at[s + b]
+                    offs[b] = (min(max(i, m), n - 1 - m) - m) - (min(max(i, mbig), n - 1 - mbig) - mbig)
+                    a_prev[b] = h[b] ** j  # the scale (the norms are no longer needed)
+                for ell in range(cp[c] + 1):
+                    for b in range(nb):
+                        acc[b] = qd[j, ell, b] / a_prev[b]
+                    one = True
+                    for b in range(nb):
+                        one = one and offs[b] == offs[0]
+                    if one:  # e.g. the interior: one offset for the block
+                        o = offs[0]
+                        for k in range(w):
+                            for b in range(nb):
+                                weights[c, o + k, b] += q[ell, k, b] * acc[b]
+                    else:
+                        for b in range(nb):
+                            for k in range(w):
+                                weights[c, offs[b] + k, b] += q[ell, k, b] * acc[b]
+                for b in range(nb):
+                    if bad[b] <= cp[c]:
+                        for k in range(w):
+                            weights[c, offs[b] + k, b] = math.nan
+        for k2 in range(pa.size):
+            for b in range(nb):
+                acc[b] = 0.0
+            for k in range(wbig):
+                for b in range(nb):
+                    acc[b] += weights[pa[k2], k, b] * weights[pb[k2], k, b]
+            for b in range(nb):
+                out[k2, s + b] = acc[b]
