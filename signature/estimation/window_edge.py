@@ -114,7 +114,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
     (``nw``), (K, J+1, kmax) (:func:`_edge_cumulative`); their values at the end sample
     (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r;
-    ``groups`` the candidates by (m_e, m_r) for :func:`edge_sq_table` (:func:`_edge_groups`)."""
+    ``blocks`` and ``groups`` the candidates as :func:`edge_sq_table` reads them (:func:`_edge_groups`)."""
     k = max(kmax, EDGE_TABLE_SAMPLES)
     rows = [_edge_cumulative(me, pe, k) for me, pe in cands]
     nw = np.stack([w for w, _ in rows])[:, :, :kmax]
@@ -124,7 +124,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
            "mr": np.array([_edge_reference(me, pe) for me, pe in cands], dtype=np.int64)}
     for v in out.values():
         v.setflags(write=False)
-    out["groups"] = _edge_groups(out["m"], out["p"], out["mr"])
+    out["blocks"], out["groups"] = _edge_groups(out["m"], out["p"], out["mr"])
     return out
 
 
@@ -135,10 +135,13 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
     window's.
 
-    Per half-width m (:func:`_edge_bases`), largest first: the fits of every degree 4..10 at the
-    first ``kmax`` samples (:func:`_edge_fits`, a few kB each); then the candidates with m_e = m
-    read theirs and their references' (m_r > m, already there), group by group (``tab['groups']``,
-    :func:`_edge_groups`), so no table of every half-width's fits is built or gathered from."""
+    Per half-width m (:func:`_edge_bases`): the fits of every degree 4..10 at the first ``kmax``
+    samples (:func:`_edge_fits`, a few kB each), read by the candidates with m_e = m and by
+    those whose reference has m_r = m. Runs of consecutive m_e with m_r = m_e + 2 and the same
+    degrees (most candidates) take their differences in one slice per run of up to
+    :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others group by group, largest m_e
+    first (``tab['groups']``; :func:`_edge_groups`). No table of every half-width's fits is built
+    or gathered from."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     n, d = ends.shape
     nj = len(orders)
@@ -151,6 +154,14 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     win = win.reshape(width, kmax * d)  # (offset, window·column)
     sq = np.empty((tab["m"].size, nj, kmax))
     ones = np.ones(d)
+    for m0, size, p0, p1, at in tab["blocks"]:
+        f = np.empty((size + 2, NDEG, nj, kmax, d))
+        for k in range(size + 2):
+            _edge_fits(win, bases[m0 + k], m0 + k, kmax, d, nj, out=f[k])
+        diff = f[:size, p0 - MAX_DERIV:p1 - MAX_DERIV + 1]
+        diff -= f[2:, p0 - MAX_DERIV + 2:p1 - MAX_DERIV + 3]
+        diff *= diff
+        sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
     fits: dict[int, np.ndarray] = {}
     for me, mr, at, p_e, p_r in tab["groups"]:
         for m in (mr, me):
@@ -169,34 +180,80 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
 
 
 def _edge_fits(win: np.ndarray, basis: tuple[np.ndarray, np.ndarray, np.ndarray], m: int, kmax: int,
-               d: int, nj: int) -> np.ndarray:
+               d: int, nj: int, out: np.ndarray | None = None) -> np.ndarray:
     """(7, J', kmax, d) the fits of degrees 4..10 and orders J' of half-width ``m`` at the first
     ``kmax`` samples (:func:`edge_sq_table`'s ``win``, :func:`_edge_bases`' ``basis``): from the
-    first window's orthonormal coefficients for i < m, from the window centred at i beyond."""
+    first window's orthonormal coefficients for i < m, from the window centred at i beyond;
+    written into ``out`` when given."""
     qt, centre, shifted = basis
     r = min(m, kmax)
     block = win[:2 * m + 1]
-    out = np.empty((NDEG, nj, kmax, d))
+    if out is None:
+        out = np.empty((NDEG, nj, kmax, d))
     out[:, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
     if r < kmax:
         out[:, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
     return out
 
 
+EDGE_BLOCK = 8
+"""Largest run of half-widths whose candidates :func:`edge_sq_table` takes in one slice (the run's
+fits, (EDGE_BLOCK + 2) × 40 kB at 40 samples and 3 orders, stay a few hundred kB)."""
+
+Group = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
+Block = tuple[int, int, int, int, np.ndarray]
+
+
 def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
-                 ) -> tuple[tuple[int, int, np.ndarray, np.ndarray, np.ndarray], ...]:
-    """The candidates (m_e, p_e) with reference half-width m_r grouped by (m_e, m_r), largest m_e
-    first: (m_e, m_r, candidate indices, degree indices p_e − 4 of the fits, the references'
-    p_e + 2 − 4) per group (:func:`edge_sq_table`)."""
-    out = []
-    for me, mr in sorted({(int(a), int(b)) for a, b in zip(ms, mrs, strict=True)}, reverse=True):
-        at = np.flatnonzero((ms == me) & (mrs == mr))
+                 ) -> tuple[tuple[Block, ...], tuple[Group, ...]]:
+    """The candidates (m_e, p_e) of :func:`edge_sq_table`, in two kinds.
+
+    Blocks: runs (descending, at most :data:`EDGE_BLOCK` long, at least 2) of consecutive m_e
+    whose references have m_r = m_e + 2 and whose degrees are the same consecutive p0..p1:
+    (first m_e, run length, p0, p1, candidate indices in (m_e, p_e) order). Groups: every other
+    candidate by (m_e, m_r), largest m_e first: (m_e, m_r, candidate indices, degree indices
+    p_e − 4 of the fits, the references' p_e + 2 − 4)."""
+    used = set(ms.tolist()) | set(mrs.tolist())
+    keys = sorted({(int(a), int(b)) for a, b in zip(ms, mrs, strict=True)}, reverse=True)
+    members = {key: np.flatnonzero((ms == key[0]) & (mrs == key[1])) for key in keys}
+
+    def degrees(key: tuple[int, int]) -> tuple[int, ...] | None:
+        """The consecutive degrees of a (m_e, m_e + 2) group, else None."""
+        p = tuple(sorted(ps[members[key]].tolist()))
+        regular = key[1] == key[0] + 2 and p == tuple(range(p[0], p[-1] + 1)) and p[-1] + 2 <= MAX_DEGREE
+        return p if regular and key[0] + 1 in used else None
+
+    runs: list[list[tuple[int, int]]] = []
+    for key in keys:
+        p = degrees(key)
+        if p is None:
+            continue
+        last = runs[-1] if runs else None
+        if (last and last[-1][0] == key[0] + 1 and degrees(last[-1]) == p
+                and len(last) < EDGE_BLOCK and sum(k[0] == key[0] for k in keys) == 1):
+            last.append(key)
+        elif sum(k[0] == key[0] for k in keys) == 1:
+            runs.append([key])
+    runs = [r for r in runs if len(r) >= 2]
+    in_block = {key for r in runs for key in r}
+    blocks = []
+    for r in runs:
+        p = degrees(r[0])
+        at = np.concatenate([members[key][np.argsort(ps[members[key]], kind="stable")]
+                             for key in reversed(r)])
+        at.setflags(write=False)
+        blocks.append((r[-1][0], len(r), p[0], p[-1], at))
+    groups = []
+    for key in keys:
+        if key in in_block:
+            continue
+        at = members[key]
         p = ps[at] - MAX_DERIV
-        out.append((me, mr, at, p, np.minimum(p + 2, NDEG - 1)))
-    for _, _, *arrays in out:
+        arrays = (at, p, np.minimum(p + 2, NDEG - 1))
         for a in arrays:
             a.setflags(write=False)
-    return tuple(out)
+        groups.append((key[0], key[1], *arrays))
+    return tuple(blocks), tuple(groups)
 
 
 @lru_cache(maxsize=256)

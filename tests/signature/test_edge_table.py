@@ -110,15 +110,39 @@ def test_sliced_cumulative_norms_are_the_direct_ones(kmax: int) -> None:
         np.testing.assert_allclose(tab["nd"][c], np.cumsum(d2, axis=1), rtol=1e-13, atol=1e-300)
 
 
-def test_groups_cover_every_candidate_once_largest_half_width_first() -> None:
+def test_blocks_and_groups_cover_every_candidate_once() -> None:
     _, tab, _ = _setup(200, 0)
-    groups = tab["groups"]
-    seen = np.concatenate([at for _, _, at, _, _ in groups])
+    blocks, groups = tab["blocks"], tab["groups"]
+    assert blocks and groups
+    seen = np.concatenate([b[4] for b in blocks] + [g[2] for g in groups])
     assert np.array_equal(np.sort(seen), np.arange(tab["m"].size))
+    for m0, size, p0, p1, at in blocks:  # (m_e, p_e) in order, references m_e + 2
+        assert 2 <= size <= WE.EDGE_BLOCK
+        want = [(m, p) for m in range(m0, m0 + size) for p in range(p0, p1 + 1)]
+        assert list(zip(tab["m"][at].tolist(), tab["p"][at].tolist(), strict=True)) == want
+        assert np.array_equal(tab["mr"][at], tab["m"][at] + 2)
     assert [g[0] for g in groups] == sorted((g[0] for g in groups), reverse=True)
     for me, mr, at, p_e, p_r in groups:
         assert np.all(tab["m"][at] == me) and np.all(tab["mr"][at] == mr) and mr > me
         assert np.array_equal(p_e, tab["p"][at] - 4) and np.array_equal(p_r, p_e + 2)
+
+
+@pytest.mark.parametrize("degrees", [(6,), (4, 5, 6, 7, 8)])
+def test_table_of_one_degree_and_short_runs_matches_brute_force(degrees) -> None:
+    """Candidate sets of one degree (describe(degree=...)) and of 61 samples (runs of other
+    lengths) read the same table as the brute-force filters."""
+    n = 61
+    c = curves.helix(n=n)
+    x = c.xyz + np.random.default_rng(3).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
+    x = x - x[0]
+    kmax = 14
+    cands = W._candidates(n, degrees, None)
+    use = WE._edge_candidates(cands, kmax, n)
+    tab = WE._edge_tables(use, kmax)
+    ends = np.concatenate([x, x[::-1]], axis=1)
+    got, ref = WE.edge_sq_table(ends, tab, kmax), _brute_force(ends, tab, kmax)
+    scale = np.max(np.abs(ref), axis=(0, 2), keepdims=True)
+    assert np.all(np.abs(got - ref) <= 1e-9 * scale)
 
 
 def test_table_keeps_only_a_few_half_widths_fits_alive() -> None:
