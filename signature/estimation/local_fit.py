@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from trajsig.signature.estimation import local_fit_kernels as kernels
 from trajsig.signature.estimation import local_fit_lanes as lanes
-from trajsig.signature.estimation.weight_store import ORDERS, FitEntry, WeightStore, active_store
+from trajsig.signature.estimation.weight_store import ORDERS, BasisRows, FitEntry, WeightStore, active_store
 
 _BLOCK = 2048
 """Samples per block: the (p+1, 2m+1, block) basis of a block stays in the 2 MB L2 cache for
@@ -177,6 +177,12 @@ def _apply(w: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int) -> np.ndar
     return out
 
 
+KEPT_EXTRA = 2
+"""Degrees the compiled fit pass runs past a half-width's highest column degree inside a scope
+(capped at 2m, the most a window of 2m+1 samples supports), so that the bias reference's extra
+terms (degree p + 2 on the same windows) are read back (:func:`reference_increment`)."""
+
+
 def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int, int, int]],
                   out: np.ndarray) -> bool:
     """The fits of several columns on half-width m at every sample's standard window (2m+1
@@ -184,21 +190,36 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     (:mod:`.local_fit_lanes`): ``columns`` = ((degree, order j, destination k), ...), column k of
     ``out`` (K, 3, N) gets the order-j derivative (L/s^j) of the degree fit. ``x`` (N, 3)
     positions. Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t``
-    the windows' basis derivative rows are kept for :func:`derivative_rows`. Returns False, with
-    nothing written, when the call is below the compiled size
-    (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
+    the pass runs :data:`KEPT_EXTRA` degrees further and keeps the windows' basis derivative rows
+    and projections (:class:`~.weight_store.BasisRows`) for :func:`derivative_rows` and
+    :func:`reference_increment`. Returns False, with nothing written, when the call is below the
+    compiled size (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
     n = t.shape[0]
     p = max(deg for deg, _, _ in columns)
     if not runs_compiled(n, m, p):
         return False
     store = active_store()
-    rows = store.basis_rows(m, p) if store is not None and store.t is t else None
+    kept = None
+    if store is not None and store.t is t:
+        kept = store.basis_rows(m, max(p, min(p + KEPT_EXTRA, 2 * m)), x)
+    top = p if kept is None else kept.p
     degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
-    lanes.lane_fits_kernel.compiled()(t, x, np.arange(n), m, p, degs, js, dest, out,
-                                      np.empty((ORDERS, p + 1, 0)) if rows is None else rows.rows)
-    if rows is not None:
-        rows.have[:] = True
+    none = np.empty((0, 0, 0))
+    lanes.lane_fits_kernel.compiled()(t, x, np.arange(n), m, top, degs, js, dest, out,
+                                      none if kept is None else kept.rows,
+                                      none if kept is None else kept.coefs,
+                                      np.empty(0, dtype=np.int64) if kept is None else kept.bad)
+    if kept is not None:
+        kept.have[:] = True
     return True
+
+
+def _kept(t: np.ndarray, at: np.ndarray, m: int, p: int) -> BasisRows | None:
+    """The scope's :class:`~.weight_store.BasisRows` of half-width m up to degree p covering
+    ``at``, or None."""
+    store = active_store()
+    kept = store.existing_basis_rows(m, p) if store is not None and store.t is t else None
+    return kept if kept is not None and kept.have[at].all() else None
 
 
 def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray:
@@ -208,20 +229,24 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
     are Σ_{l ≤ p'} rows[j, l] q_l, so two fits of degrees p_a, p_b on the same window have
     ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[j_a, l] rows[j_b, l] (the basis is orthonormal).
     Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` they are
-    read back from :func:`standard_fits`' pass where it kept them (or computed once and kept);
-    NaN where a window has fewer than p + 1 distinct times."""
+    read back from :func:`standard_fits`' pass where it kept them; NaN where a window has
+    fewer than p + 1 distinct times."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     at = np.ascontiguousarray(at, dtype=np.int64)
-    store = active_store()
-    entry = store.existing_basis_rows(m, p) if store is not None and store.t is t else None
-    if entry is not None and entry.have[at].all():
-        return entry.rows[:, :p + 1, _rows_of(at)]
+    kept = _kept(t, at, m, p)
+    if kept is not None:
+        ix = _rows_of(at)
+        rows = kept.rows[:, :p + 1, ix]
+        singular = kept.bad[ix] <= p
+        return np.where(singular, np.nan, rows) if singular.any() else rows
     n = t.shape[0]
     out = np.empty((ORDERS, p + 1, at.size))
     if runs_compiled(at.size, m, p):
         empty = np.empty(0, dtype=np.int64)
+        bad = np.empty(at.size, dtype=np.int64)
         lanes.lane_fits_kernel.compiled()(t, np.zeros((n, 3)), at, m, p, empty, empty, empty,
-                                          np.empty((0, 3, at.size)), out)
+                                          np.empty((0, 3, at.size)), out, np.empty((0, 0, 0)), bad)
+        out[:, :, bad <= p] = np.nan
         return out
     scale = np.arange(ORDERS)[:, None, None]
     centres = np.clip(at, m, n - 1 - m)
@@ -382,6 +407,9 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
     n = t.shape[0]
     centres = np.clip(at, m, n - 1 - m)
     js_a = np.asarray(js, dtype=np.int64)
+    kept = _kept(t, at, m, p + extra)
+    if kept is not None and (kept.positions is x or np.array_equal(kept.positions, x)):
+        return _kept_increment(kept, at, p, extra, js_a)
     store = active_store()
     entry = store.existing(m, p) if store is not None and store.serves(t, centres, at, m) else None
     diff = np.empty((js_a.size, at.size, 3))
@@ -399,6 +427,23 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
     for s in range(0, at.size, _BLOCK):
         sl = slice(s, s + _BLOCK)
         _increment_block(t, x, centres[sl], at[sl], m, p, extra, js_a, entry, diff[:, sl], gain2[:, sl])
+    return diff, gain2
+
+
+def _kept_increment(kept: BasisRows, at: np.ndarray, p: int, extra: int,
+                    js: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`reference_increment` from the rows and projections the fit pass kept
+    (:class:`~.weight_store.BasisRows`): Σ_{l=p+1}^{p+extra} of their products, no recurrence."""
+    ix = _rows_of(at)
+    top = slice(p + 1, p + extra + 1)
+    rows = np.stack([kept.rows[j, top][:, ix] for j in js.tolist()])  # (len(js), extra, b)
+    coef = kept.coefs[top][:, :, ix]  # (extra, 3, b)
+    diff = np.einsum("jlb,ldb->jbd", rows, coef)
+    gain2 = np.einsum("jlb,jlb->jb", rows, rows)
+    singular = kept.bad[ix] <= p + extra
+    if singular.any():
+        diff[:, singular] = np.nan
+        gain2[:, singular] = np.nan
     return diff, gain2
 
 

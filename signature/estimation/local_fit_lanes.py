@@ -114,12 +114,14 @@ def _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad):  # pragma: no cover
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no cover - compiled
+def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows, coefs, bads):  # pragma: no cover - compiled
     """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
     degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
     degs[k] ≤ p; x (N, 3) positions; NaN where a window has fewer than degs[k] + 1 distinct
-    times. With ``rows`` (J+1, p+1, b) not empty (samples last) also the scaled basis derivative
-    rows q_l^{(j)}(u₀)/h^j (1/s^j) of every sample at[i] (NaN on windows singular at degree ≤ p)."""
+    times. Optional outputs (samples last; pass an empty last axis to skip): ``rows``
+    (J+1, p+1, b) the scaled basis derivative rows q_l^{(j)}(u₀)/h^j (1/s^j), ``coefs``
+    (p+1, 3, b) the projections q_l·(x − x_c) (L), ``bads`` (b,) the lowest degree whose
+    polynomial vanished (> p: none; rows and coefficients of such windows are not NaN-masked)."""
     n = t.size
     w = 2 * m + 1
     jmax = 0
@@ -142,7 +144,7 @@ def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no c
         nb = min(LANES, at.size - s)
         _lane_times(t, at, s, nb, m, u, u0, h, bad)
         _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad)
-        if degs.size:
+        if degs.size or coefs.shape[2]:
             _lane_positions(x, at, s, nb, m, xw)
             _lane_coefficients(q, xw, nb, p, acc, coef)
         for kk in range(degs.size):
@@ -166,7 +168,15 @@ def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows):  # pragma: no c
                     scale[b] = h[b] ** j
                 for ell in range(p + 1):
                     for b in range(nb):
-                        rows[j, ell, s + b] = math.nan if bad[b] <= p else qd[j, ell, b] / scale[b]
+                        rows[j, ell, s + b] = qd[j, ell, b] / scale[b]
+        if coefs.shape[2]:
+            for ell in range(p + 1):
+                for d in range(3):
+                    for b in range(nb):
+                        coefs[ell, d, s + b] = coef[ell, d, b]
+        if bads.size:
+            for b in range(nb):
+                bads[s + b] = bad[b]
 
 
 @lazy_jit(cache=True, error_model="numpy")

@@ -55,14 +55,25 @@ class FitEntry:
 
 
 class BasisRows:
-    """The scaled basis derivative rows (:func:`local_fit.derivative_rows`) of the standard windows
-    of one half-width up to degree p at the N samples: rows (ORDERS, p+1, N) (samples last),
-    have (N,)."""
+    """What the compiled fit pass (:func:`local_fit.standard_fits`) keeps of the standard windows
+    of one half-width, recurrence up to degree p, at the N samples (samples last): the scaled
+    basis derivative rows q_l^{(j)}(u₀)/h^j (ORDERS, p+1, N) (:func:`local_fit.derivative_rows`),
+    the projections q_l·(x − x_c) of the positions ``positions`` (p+1, 3, N) (the bias reference's
+    extra terms, :func:`local_fit.reference_increment`), the lowest vanished degree per sample
+    ``bad`` (N,) (> p: none) and which samples are filled (``have``)."""
 
-    def __init__(self, n: int, p: int) -> None:
+    def __init__(self, n: int, p: int, positions: np.ndarray) -> None:
         self.p = p
         self.rows = np.empty((ORDERS, p + 1, n))
+        self.coefs = np.empty((p + 1, 3, n))
+        self.bad = np.empty(n, dtype=np.int64)
         self.have = np.zeros(n, dtype=bool)
+        self.positions = positions
+
+    @staticmethod
+    def nbytes(n: int, p: int) -> int:
+        """Bytes of the rows, projections and flags of N samples up to degree p."""
+        return n * 8 * ((ORDERS + 3) * (p + 1) + 1)
 
 
 class WeightStore:
@@ -92,17 +103,17 @@ class WeightStore:
             self._bytes += size
         return self._entries[key]
 
-    def basis_rows(self, m: int, p: int) -> BasisRows | None:
-        """An empty :class:`BasisRows` of half-width m up to degree p (replacing a lower-degree one
-        of that half-width); None over the budget."""
+    def basis_rows(self, m: int, p: int, positions: np.ndarray) -> BasisRows | None:
+        """An empty :class:`BasisRows` of half-width m up to degree p for the positions
+        ``positions`` (N, 3) (replacing the half-width's earlier one); None over the budget."""
         old = self._rows.pop(m, None)
-        if old is not None:
-            self._bytes -= old.rows.nbytes
         n = self.t.shape[0]
-        size = n * ORDERS * (p + 1) * 8
+        if old is not None:
+            self._bytes -= BasisRows.nbytes(n, old.p)
+        size = BasisRows.nbytes(n, p)
         if self._bytes + size > BUDGET_BYTES:
             return None
-        self._rows[m] = BasisRows(n, p)
+        self._rows[m] = BasisRows(n, p, positions)
         self._bytes += size
         return self._rows[m]
 

@@ -94,3 +94,27 @@ def test_gram_from_derivative_rows_equals_the_weights_gram(kernels: bool,
         scoped = local_fit.derivative_rows(t, at, m, 5)
     assert scoped.shape == (5, 6, at.size)
     assert np.max(np.abs(scoped - rows[:, :6])) <= 1e-12 * np.abs(rows).max()
+
+
+@pytest.mark.usefixtures("compiled")
+def test_reference_increment_read_back_from_the_fit_pass(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a scope, after fit_columns' compiled pass, reference_increment of the same positions
+    comes from the kept rows and projections without a recurrence (the kernels are then not
+    called), equal to the increment computed outside the scope; other positions are computed."""
+    n, m, p = 150, 5, 6
+    t, x = _jittered(n, 9)
+    t[60:75] = t[60]  # windows around sample 67 have h = 0: NaN
+    at = np.concatenate([np.arange(0, n, 4), [n - 1]])
+    plain = local_fit.reference_increment(t, x, at, m, p, 2, (1, 2, 3))
+    other = x + np.array([0.0, 1e-3, 0.0]) * np.arange(n)[:, None]
+    plain_other = local_fit.reference_increment(t, other, at, m, p, 2, (1, 2, 3))
+    with shared_weights(t) as store:
+        fit_columns(t, x, [(m, p, 1), (m, p, 2), (m, p, 3)])
+        assert store.existing_basis_rows(m, p + 2) is not None
+        got_other = local_fit.reference_increment(t, other.copy(), at, m, p, 2, (1, 2, 3))
+        monkeypatch.setattr(local_fit_kernels, "increment_kernel", None)  # must not be needed
+        got = local_fit.reference_increment(t, x - x[0], at, m, p, 2, (1, 2, 3))
+    for a, b in ((got, plain), (got_other, plain_other)):
+        for u, v in zip(a, b, strict=True):
+            assert np.array_equal(np.isnan(u), np.isnan(v)) and np.isnan(v).any()
+            assert np.nanmax(np.abs(u - v)) <= 1e-10 * np.nanmax(np.abs(v))
