@@ -114,7 +114,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
     (``nw``), (K, J+1, kmax) (:func:`_edge_cumulative`); their values at the end sample
     (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r;
-    ``blocks`` and ``groups`` the candidates as :func:`edge_sq_table` reads them (:func:`_edge_groups`)."""
+    ``blocks`` and ``rest`` the candidates as :func:`edge_sq_table` reads them (:func:`_edge_groups`)."""
     k = max(kmax, EDGE_TABLE_SAMPLES)
     rows = [_edge_cumulative(me, pe, k) for me, pe in cands]
     nw = np.stack([w for w, _ in rows])[:, :, :kmax]
@@ -124,7 +124,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
            "mr": np.array([_edge_reference(me, pe) for me, pe in cands], dtype=np.int64)}
     for v in out.values():
         v.setflags(write=False)
-    out["blocks"], out["groups"] = _edge_groups(out["m"], out["p"], out["mr"])
+    out["blocks"], out["rest"] = _edge_groups(out["m"], out["p"], out["mr"])
     return out
 
 
@@ -139,9 +139,9 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     samples (:func:`_edge_fits`, a few kB each), read by the candidates with m_e = m and by
     those whose reference has m_r = m. Runs of consecutive m_e with m_r = m_e + 2 and the same
     degrees (most candidates) take their differences in one slice per run of up to
-    :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others group by group, largest m_e
-    first (``tab['groups']``; :func:`_edge_groups`). No table of every half-width's fits is built
-    or gathered from."""
+    :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others (small m_e) read theirs from
+    one (half-width, degree) table of the half-widths they use (``tab['rest']``;
+    :func:`_edge_groups`). No table of every half-width's fits is built or gathered from."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     n, d = ends.shape
     nj = len(orders)
@@ -162,19 +162,16 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
         diff -= f[2:, p0 - MAX_DERIV + 2:p1 - MAX_DERIV + 3]
         diff *= diff
         sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
-    fits: dict[int, np.ndarray] = {}
-    for me, mr, at, p_e, p_r in tab["groups"]:
-        for m in (mr, me):
-            if m not in fits:
-                fits[m] = _edge_fits(win, bases[m], m, kmax, d, nj)
-        diff = fits[me][p_e]
-        diff -= fits[mr][p_r]
+    at, rest_ms, row_e, row_r = tab["rest"]
+    if at.size:  # the other candidates: one (half-width, degree) table of the few m they read
+        fits = np.empty((len(rest_ms), NDEG, nj, kmax, d))
+        for s, m in enumerate(rest_ms):
+            _edge_fits(win, bases[m], m, kmax, d, nj, out=fits[s])
+        fits = fits.reshape(len(rest_ms) * NDEG, -1)
+        diff = fits[row_e]
+        diff -= fits[row_r]
         diff *= diff
         sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
-        # the groups left have m_e <= me, so references m_r <= max(me + 2, 10): drop the rest
-        # (a few kB each: few live at once, so the allocator reuses them instead of fresh pages)
-        for m in [m for m in fits if m > max(me + 2, MAX_DEGREE)]:
-            del fits[m]
     sq[tab["p"] + 2 > MAX_DEGREE] = np.nan
     return sq
 
@@ -200,28 +197,29 @@ EDGE_BLOCK = 8
 """Largest run of half-widths whose candidates :func:`edge_sq_table` takes in one slice (the run's
 fits, (EDGE_BLOCK + 2) × 40 kB at 40 samples and 3 orders, stay a few hundred kB)."""
 
-Group = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
+Rest = tuple[np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]
 Block = tuple[int, int, int, int, np.ndarray]
 
 
 def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
-                 ) -> tuple[tuple[Block, ...], tuple[Group, ...]]:
+                 ) -> tuple[tuple[Block, ...], Rest]:
     """The candidates (m_e, p_e) of :func:`edge_sq_table`, in two kinds.
 
     Blocks: runs (descending, at most :data:`EDGE_BLOCK` long, at least 2) of consecutive m_e
     whose references have m_r = m_e + 2 and whose degrees are the same consecutive p0..p1:
-    (first m_e, run length, p0, p1, candidate indices in (m_e, p_e) order). Groups: every other
-    candidate by (m_e, m_r), largest m_e first: (m_e, m_r, candidate indices, degree indices
-    p_e − 4 of the fits, the references' p_e + 2 − 4)."""
+    (first m_e, run length, p0, p1, candidate indices in (m_e, p_e) order). Rest: every other
+    candidate, (candidate indices, the half-widths they read, in order, and each candidate's row
+    of the fit and of its reference in the (half-width, degree 4..10) table of those)."""
     used = set(ms.tolist()) | set(mrs.tolist())
     keys = sorted({(int(a), int(b)) for a, b in zip(ms, mrs, strict=True)}, reverse=True)
     members = {key: np.flatnonzero((ms == key[0]) & (mrs == key[1])) for key in keys}
+    single = {key for key in keys if sum(k[0] == key[0] for k in keys) == 1}
 
     def degrees(key: tuple[int, int]) -> tuple[int, ...] | None:
         """The consecutive degrees of a (m_e, m_e + 2) group, else None."""
         p = tuple(sorted(ps[members[key]].tolist()))
         regular = key[1] == key[0] + 2 and p == tuple(range(p[0], p[-1] + 1)) and p[-1] + 2 <= MAX_DEGREE
-        return p if regular and key[0] + 1 in used else None
+        return p if regular and key in single and key[0] + 1 in used else None
 
     runs: list[list[tuple[int, int]]] = []
     for key in keys:
@@ -229,13 +227,11 @@ def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
         if p is None:
             continue
         last = runs[-1] if runs else None
-        if (last and last[-1][0] == key[0] + 1 and degrees(last[-1]) == p
-                and len(last) < EDGE_BLOCK and sum(k[0] == key[0] for k in keys) == 1):
+        if last and last[-1][0] == key[0] + 1 and degrees(last[-1]) == p and len(last) < EDGE_BLOCK:
             last.append(key)
-        elif sum(k[0] == key[0] for k in keys) == 1:
+        else:
             runs.append([key])
     runs = [r for r in runs if len(r) >= 2]
-    in_block = {key for r in runs for key in r}
     blocks = []
     for r in runs:
         p = degrees(r[0])
@@ -243,17 +239,17 @@ def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
                              for key in reversed(r)])
         at.setflags(write=False)
         blocks.append((r[-1][0], len(r), p[0], p[-1], at))
-    groups = []
-    for key in keys:
-        if key in in_block:
-            continue
-        at = members[key]
-        p = ps[at] - MAX_DERIV
-        arrays = (at, p, np.minimum(p + 2, NDEG - 1))
-        for a in arrays:
-            a.setflags(write=False)
-        groups.append((key[0], key[1], *arrays))
-    return tuple(blocks), tuple(groups)
+    in_block = {key for r in runs for key in r}
+    rest = [key for key in keys if key not in in_block]
+    at = np.sort(np.concatenate([members[key] for key in rest])) if rest else np.zeros(0, np.int64)
+    rest_ms = tuple(sorted({int(m) for m in np.concatenate([ms[at], mrs[at]])}))
+    slot = {m: s for s, m in enumerate(rest_ms)}
+    p = ps[at] - MAX_DERIV
+    row_e = np.array([slot[int(m)] for m in ms[at]], dtype=np.int64) * NDEG + p
+    row_r = np.array([slot[int(m)] for m in mrs[at]], dtype=np.int64) * NDEG + np.minimum(p + 2, NDEG - 1)
+    for a in (at, row_e, row_r):
+        a.setflags(write=False)
+    return tuple(blocks), (at, rest_ms, row_e, row_r)
 
 
 @lru_cache(maxsize=256)

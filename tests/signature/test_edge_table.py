@@ -110,21 +110,21 @@ def test_sliced_cumulative_norms_are_the_direct_ones(kmax: int) -> None:
         np.testing.assert_allclose(tab["nd"][c], np.cumsum(d2, axis=1), rtol=1e-13, atol=1e-300)
 
 
-def test_blocks_and_groups_cover_every_candidate_once() -> None:
+def test_blocks_and_rest_cover_every_candidate_once() -> None:
     _, tab, _ = _setup(200, 0)
-    blocks, groups = tab["blocks"], tab["groups"]
-    assert blocks and groups
-    seen = np.concatenate([b[4] for b in blocks] + [g[2] for g in groups])
+    blocks, (at, rest_ms, row_e, row_r) = tab["blocks"], tab["rest"]
+    assert blocks and at.size
+    seen = np.concatenate([b[4] for b in blocks] + [at])
     assert np.array_equal(np.sort(seen), np.arange(tab["m"].size))
-    for m0, size, p0, p1, at in blocks:  # (m_e, p_e) in order, references m_e + 2
+    for m0, size, p0, p1, run in blocks:  # (m_e, p_e) in order, references m_e + 2
         assert 2 <= size <= WE.EDGE_BLOCK
         want = [(m, p) for m in range(m0, m0 + size) for p in range(p0, p1 + 1)]
-        assert list(zip(tab["m"][at].tolist(), tab["p"][at].tolist(), strict=True)) == want
-        assert np.array_equal(tab["mr"][at], tab["m"][at] + 2)
-    assert [g[0] for g in groups] == sorted((g[0] for g in groups), reverse=True)
-    for me, mr, at, p_e, p_r in groups:
-        assert np.all(tab["m"][at] == me) and np.all(tab["mr"][at] == mr) and mr > me
-        assert np.array_equal(p_e, tab["p"][at] - 4) and np.array_equal(p_r, p_e + 2)
+        assert list(zip(tab["m"][run].tolist(), tab["p"][run].tolist(), strict=True)) == want
+        assert np.array_equal(tab["mr"][run], tab["m"][run] + 2)
+    # the rest's rows: (slot of the half-width among rest_ms) × 7 + degree − 4
+    ms = np.array(rest_ms)
+    assert np.array_equal(ms[row_e // 7], tab["m"][at]) and np.array_equal(row_e % 7, tab["p"][at] - 4)
+    assert np.array_equal(ms[row_r // 7], tab["mr"][at]) and np.array_equal(row_r % 7, tab["p"][at] - 2)
 
 
 @pytest.mark.parametrize("degrees", [(6,), (4, 5, 6, 7, 8)])
@@ -146,13 +146,14 @@ def test_table_of_one_degree_and_short_runs_matches_brute_force(degrees) -> None
 
 
 def test_table_keeps_only_a_few_half_widths_fits_alive() -> None:
-    """edge_sq_table holds the fits of a few half-widths at once (each ~70 kB at 200 samples),
-    not a table of all 41 (measured peak 1.15 MB; the one-table version it replaced: 6.6 MB)."""
+    """edge_sq_table holds the fits of a run of half-widths (~40 kB each at 200 samples and the
+    orders 2-4 that describe() measures) and of the few small ones at once, not a table of all 41
+    and copies gathered from it (measured peak 1.46 MB; the one-table version it replaced: 4.0 MB)."""
     ends, tab, kmax = _setup(200, 2)
-    WE.edge_sq_table(ends, tab, kmax)  # cached bases built outside the trace
+    WE.edge_sq_table(ends, tab, kmax, (2, 3, 4))  # cached bases built outside the trace
     tracemalloc.start()
     try:
-        WE.edge_sq_table(ends, tab, kmax)
+        WE.edge_sq_table(ends, tab, kmax, (2, 3, 4))
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
