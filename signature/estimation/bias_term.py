@@ -56,7 +56,7 @@ def local_positions(xyz: np.ndarray) -> np.ndarray:
 
 def projected_bias2(t: np.ndarray, local: np.ndarray,
                     terms: Sequence[tuple[np.ndarray, np.ndarray, Spec, float]],
-                    sigma: float) -> list[tuple[np.ndarray, np.ndarray]]:
+                    sigma: float, uniform: bool | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per term (axis, scale, spec, margin), (at, b2): the local squared bias b2 (b,) at the
     samples ``at`` (b,) of an invariant that depends on a derivative through axis·r⁽ʲ⁾/scale
     (τ: B·r‴/|r′×r″|; κ, to first order: N·r″/|r′|²), to add to its variance.
@@ -90,22 +90,25 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
             (:data:`TAU_BIAS_MARGIN`; 0 gives the unbiased estimate). Terms on the same grid
             share one filter pass over the positions.
         sigma: position-noise σ per coordinate, L.
+        uniform: whether ``t`` is uniform (:func:`~signature.estimation.polyfit.is_uniform`), if
+            the caller knows; None: tested here.
     """
     n = t.shape[0]
+    uniform = is_uniform(t) if uniform is None else uniform
     groups: dict[tuple[int, int], list[int]] = {}  # terms on one grid (span, step)
     for i, (_, _, spec, _) in enumerate(terms):
         groups.setdefault((span([spec, reference_spec(spec)]), grid_step(int(spec[0]))), []).append(i)
     out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0, np.int64), np.empty(0))] * len(terms)
     for (big, step), idx in groups.items():
         at = grid_samples(n, big, step)
-        diffs = _bias_differences(t, local, [terms[i][2] for i in idx], at, step)
+        diffs = _bias_differences(t, local, [terms[i][2] for i in idx], at, step, uniform)
         by_m: dict[int, list[tuple[int, np.ndarray]]] = {}  # one set of averaging reaches per m
         for i, (diff, gain2) in zip(idx, diffs, strict=True):
             axis, scale, spec, margin = terms[i]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 sc = take_grid(scale, big, step)
-                ax = [take_grid(axis[:, c], big, step) for c in range(3)]
-                e = (ax[0] * diff[0] + ax[1] * diff[1] + ax[2] * diff[2]) / sc
+                ax = take_grid(axis, big, step)  # (b, 3): each grid row read once
+                e = (ax[:, 0] * diff[0] + ax[:, 1] * diff[1] + ax[:, 2] * diff[2]) / sc
                 e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
             by_m.setdefault(int(spec[0]), []).append((i, e))
         for m, rows in by_m.items():
@@ -133,16 +136,16 @@ def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: np.ndarray,
-                      step: int) -> list[tuple[np.ndarray, np.ndarray]]:
+                      step: int, uniform: bool) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per spec, D − D_ref (3, b) coordinate-major at the samples ``at`` (the first R, every
     ``step``-th sample of the interior, the last R; or all) and the squared norms ‖w − w_ref‖²
     (b,) of its weights; ``x`` (3, N) :func:`local_positions`; every spec with the same
-    R = span(spec, reference)."""
+    R = span(spec, reference); ``uniform`` whether ``t`` is uniform."""
     n = t.shape[0]
     specs = [tuple(int(v) for v in spec) for spec in specs]
     big = span([specs[0], reference_spec(specs[0])])
     width = 2 * big + 1
-    if n > width and is_uniform(t):  # cached filters; one filter for every inner sample
+    if n > width and uniform:  # cached filters; one filter for every inner sample
         dt = (t[-1] - t[0]) / (n - 1)
         filters = [_unit_bias_filters(spec) for spec in specs]
         wds = [unit_wd * dt ** -spec[2] for spec, (unit_wd, _) in zip(specs, filters, strict=True)]
@@ -269,7 +272,7 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
                          (cut1, at.size, EDGE_BIAS_RADIUS)):
         if z == a:
             continue
-        lo, hi = _reach(at[a:z], radius, n)
+        lo, hi = _reach(at[a:z], radius)
         c_e = np.empty((e.shape[0], z - a + 1))
         c_e[:, 0] = 0.0
         np.cumsum(ev[:, a:z], axis=1, out=c_e[:, 1:])
@@ -285,32 +288,52 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     return b2
 
 
-def bias_at(at: np.ndarray, at_b: np.ndarray, b2: np.ndarray, scale_at: np.ndarray) -> np.ndarray:
+def bias_at(at: np.ndarray, at_b: np.ndarray, b2: np.ndarray, finite_at: np.ndarray) -> np.ndarray:
     """(b,) the squared bias b2, given at the samples ``at_b`` (:func:`projected_bias2`), at the
     samples ``at`` (sorted): linear interpolation between its finite values, 0 where the
-    term's scale there, ``scale_at`` (b,), is not finite or no value is finite."""
+    term's scale there is not finite (``finite_at`` (b,) False) or no value is finite. Where
+    ``at`` starts with the samples of ``at_b`` (the same grid up to its last samples) those
+    values are taken as they are (what the interpolation gives at its nodes) and only the rest
+    is interpolated."""
     good = np.isfinite(b2)
     if not good.any():
         return np.zeros(at.size)
-    if at_b.size == at.size and good.all() and np.array_equal(at_b, at):
-        vals = b2
+    if good.all():
+        k = min(at.size, at_b.size)
+        same = at[:k] == at_b[:k]
+        first = k if same.all() else int(np.argmin(same))  # the common prefix
+        vals = np.empty(at.size)
+        vals[:first] = b2[:first]
+        if first < at.size:
+            vals[first:] = np.interp(at[first:], at_b, b2)
     else:
         vals = np.interp(at, at_b[good], b2[good])
-    return np.where(np.isfinite(scale_at), vals, 0.0)
+    return np.where(finite_at, vals, 0.0)
 
 
 _REACH_SEARCH_MAX = 4096
-"""Up to this many samples :func:`_reach` searches; above, a count over all N is cheaper."""
+"""Up to this many samples :func:`_reach` searches; above, it guesses and checks."""
 
 
-def _reach(ag: np.ndarray, radius: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """For sorted sample indices ``ag`` (b,) in [0, n): lo, hi (b,) such that ag[lo:hi] are the
+def _reach(ag: np.ndarray, radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """For sorted distinct sample indices ``ag`` (b,): lo, hi (b,) such that ag[lo:hi] are the
     samples within ± ``radius`` of each (``searchsorted`` left of ag − r, right of ag + r).
-    Many samples: by a running count of the samples below each index (one pass over n instead
-    of 2·b binary searches into b)."""
-    if ag.size <= _REACH_SEARCH_MAX:
+    Many samples (over :data:`_REACH_SEARCH_MAX`): guessed from the spacing at the middle (on a
+    regular grid of step s the reach is ± ⌊r/s⌋ positions), checked at every sample against its
+    neighbours, and searched only where the guess is wrong (near runs of another spacing)."""
+    b = ag.size
+    if b <= max(_REACH_SEARCH_MAX, 1):
         return np.searchsorted(ag, ag - radius, side="left"), np.searchsorted(ag, ag + radius, side="right")
-    below = np.zeros(n + 1, dtype=np.int64)  # below[j] = number of samples < j
-    below[ag + 1] = 1
-    np.cumsum(below, out=below)
-    return below[np.maximum(ag - radius, 0)], below[np.minimum(ag + radius + 1, n)]
+    q = radius // max(1, int(ag[b // 2 + 1] - ag[b // 2]))
+    lo, hi = np.arange(-q, b - q), np.arange(q + 1, b + q + 1)
+    lo[:q], hi[b - q - 1:] = 0, b  # clipped to [0, b] (by slices: np.maximum is ~20× slower here)
+    first, last = ag - radius, ag + radius
+    lo_ok = ag[lo] >= first
+    lo_ok[q + 1:] &= ag[lo[q + 1:] - 1] < first[q + 1:]  # lo > 0 from q + 1 on
+    hi_ok = ag[hi - 1] <= last
+    hi_ok[:b - q - 1] &= ag[hi[:b - q - 1]] > last[:b - q - 1]  # hi < b below b − q − 1
+    for idx, ok, side, bound in ((lo, lo_ok, "left", first), (hi, hi_ok, "right", last)):
+        wrong = np.flatnonzero(~ok)
+        if wrong.size:
+            idx[wrong] = np.searchsorted(ag, bound[wrong], side=side)
+    return lo, hi

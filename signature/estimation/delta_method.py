@@ -9,7 +9,7 @@ C = |r′×r″| = v·w) and r‴, r⁗, r‴_τ have components (x, y, z). The 
 
     κ = w/v²,  κ_s = y₃/v³ − 3aw/v⁴,  τ = z_τ/C,  τ_s = z₄/(Cv) − 2y₃z₃/C²,
 
-and their gradients with respect to each derivative column, written out in :func:`_se_block`,
+and their gradients with respect to each derivative column, written out in :func:`_var_block`,
 are short vectors with fixed zeros (∂κ/∂r‴ = 0; ∂κ/∂r′ has no B component; ∂τ_s/∂r⁗ = B/(Cv)),
 so each variance is a small quadratic form in a handful of per-sample scalars, expanded by hand
 (shared terms computed once): about 220 elementwise numpy operations per block of samples in
@@ -30,12 +30,13 @@ elements, so fewer, longer blocks are cheaper (at 10⁶ samples, grid step 7, in
 512: 174 ms, 2048: 102 ms, 4096: 84 ms, 8192: 72 ms); the ~60 temporaries of a block take
 ~4 MB."""
 
-def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.ndarray) -> None:
-    """out (B, 5) = σ·√var of κ, κ_s, τ, τ_s, speed; ``d`` five (B, 3) derivative columns;
+def _var_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma2: float, out: np.ndarray) -> None:
+    """out (5, B) = σ²·var of κ, κ_s, τ, τ_s, speed; ``d`` five (B, 3) derivative columns;
     ``gram`` (5, 5) or (5, 5, B). The gradients in the Frenet frame (module docstring), each
     scaled by a power of v or C so that its components are short products; G_ab is
     ``gram[a, b]`` (a scalar or a contiguous row of the B samples)."""
-    (p1, p2, p3), (q1, q2, q3), *rest = (np.ascontiguousarray(c.T) for c in d)
+    same_tau = d[4] is d[2]  # τ from κ_s's r‴: one copy, one projection
+    (p1, p2, p3), (q1, q2, q3), *rest = (np.ascontiguousarray(c.T) for c in d[:4 if same_tau else 5])
     gg = gram
     g00, g01, g02, g03, g04 = gg[0]
     g11, g12, g13, g14 = gg[1, 1:]
@@ -51,9 +52,10 @@ def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.n
     t1, t2, t3 = p1 * iv, p2 * iv, p3 * iv
     b1, b2, b3 = c1 * ic, c2 * ic, c3 * ic
     n1, n2, n3 = b2 * t3 - b3 * t2, b3 * t1 - b1 * t3, b1 * t2 - b2 * t1
-    (x3, y3, z3), (x4, y4, z4), (xt, yt, zt) = (
+    (x3, y3, z3), (x4, y4, z4), *tau_r3 = (
         (t1 * r[0] + t2 * r[1] + t3 * r[2], n1 * r[0] + n2 * r[1] + n3 * r[2],
          b1 * r[0] + b2 * r[1] + b3 * r[2]) for r in rest)
+    xt, yt, zt = (x3, y3, z3) if same_tau else tau_r3[0]
     a2, w2, av = a * a, w * w, a * v
     qav = g00 * a2 - 2.0 * g01 * av + g11 * v2  # the form of (a, −v) on columns r′, r″
     iv2 = iv * iv
@@ -97,29 +99,44 @@ def _se_block(d: Sequence[np.ndarray], gram: np.ndarray, sigma: float, out: np.n
                 + k1 * (g11 * k1 + 2.0 * (g12 * k2 + g13 * cn2)) + k2 * (g22 * k2 + 2.0 * g23 * cn2)
                 + g33 * cn2 * cn2) * (ic2 * ic2 * ic2 * iv2))
     for k, vk in enumerate(var):
-        np.sqrt(vk, out=vk)
-        np.multiply(vk, sigma, out=out[:, k])
-    out[:, 4] = sigma * np.sqrt(gram[0, 0])  # ∇|r′| = T, |T| = 1
+        np.multiply(vk, sigma2, out=out[k])
+    out[4] = sigma2 * gram[0, 0]  # ∇|r′| = T, |T| = 1
 
 
-def delta_se(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: float,
-             out: np.ndarray | None = None) -> np.ndarray:
-    """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed.
+def same_views(cols: Sequence[np.ndarray], index: slice | np.ndarray) -> list[np.ndarray]:
+    """``[c[index] for c in cols]``, an array repeated in ``cols`` (the same memory, shape and
+    strides, e.g. two views of r‴ for κ_s and τ) indexed once and repeated as the same object
+    (:func:`delta_var` then projects it once)."""
+    done: dict[tuple, np.ndarray] = {}
+    out = []
+    for c in cols:
+        key = (c.__array_interface__["data"][0], c.shape, c.strides, c.dtype.str)
+        if key not in done:
+            done[key] = c[index]
+        out.append(done[key])
+    return out
+
+
+def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: float,
+              out: np.ndarray | None = None) -> np.ndarray:
+    """(5, N) variances of κ, κ_s, τ, τ_s and speed (C-contiguous rows: each channel's samples
+    contiguous).
 
     Args:
         d: the derivative estimates [r′, r″, r‴, r⁗, r‴_τ] (L/s^j): (N, 5, 3), or five (N, 3)
-            arrays (views are fine: no stacked copy is made).
+            arrays (views are fine: no stacked copy is made; r‴_τ the same object as r‴ when τ
+            uses κ_s's fit: projected once).
         gram: (5, 5) (one matrix for every sample) or (5, 5, N) (per sample, the samples last:
             each entry's row contiguous) Gram matrices of their weights (1/s^(j_a + j_b)).
         sigma: position-noise σ per coordinate, L.
-        out: (N, 5) to write into (returned).
+        out: (5, N) to write into (returned).
     """
-    cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else list(d)
+    cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else same_views(d, slice(None))
     n = cols[0].shape[0]
-    out = np.empty((n, 5)) if out is None else out
+    out = np.empty((5, n)) if out is None else out
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s in range(0, n, _BLOCK):
             e = min(n, s + _BLOCK)
-            _se_block([c[s:e] for c in cols], gram if gram.ndim == 2 else gram[:, :, s:e], float(sigma),
-                      out[s:e])
+            _var_block(same_views(cols, slice(s, e)), gram if gram.ndim == 2 else gram[:, :, s:e],
+                       float(sigma) ** 2, out[:, s:e])
     return out

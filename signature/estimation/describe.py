@@ -180,12 +180,14 @@ def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.nd
 
 
 def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs: list, inv: Invariants,
-                sigma: float) -> np.ndarray:
+                sigma: float, return_bias: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
-    the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_se`."""
+    the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_var`;
+    with ``return_bias`` also their squared-bias parts (N, 5)
+    (:func:`~signature.estimation.uncertainty.standard_errors`)."""
     bias = [(0, inv.frames[:, :, 1], inv.speed**2, se_specs[1], 0.0),
             (2, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], TAU_BIAS_MARGIN)]
-    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR)
+    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR, return_bias=return_bias)
 
 
 def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,

@@ -1,5 +1,5 @@
 """The Gram matrices ⟨W_a, W_b⟩ of the fit columns' linear weights, and the delta method at
-chosen samples (:func:`invariant_se_at`): the building blocks of
+chosen samples (:func:`invariant_var_at`): the building blocks of
 :mod:`signature.estimation.uncertainty`.
 
 Units: entry (a, b) of a Gram matrix is in 1/s^(j_a + j_b) (j the derivative orders).
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
-from trajsig.signature.estimation.delta_method import delta_se
+from trajsig.signature.estimation.delta_method import delta_var, same_views
 from trajsig.signature.estimation.linear_weights import column_weights
 from trajsig.signature.estimation.polyfit import Spec, span, uniform_column_weights
 
@@ -64,22 +64,22 @@ def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
 
 
 
-def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
-                    at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
-    """(b, 5) delta-method standard errors at the samples ``at`` (b,)
-    (:func:`~signature.estimation.uncertainty.invariant_se`);
+def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
+                     at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
+    """(5, b) delta-method variances at the samples ``at`` (b,)
+    (:func:`~signature.estimation.uncertainty.invariant_var`);
     ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`uniform_gram` rows for
     uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
     n = t.shape[0]
-    out = np.empty((at.size, 5))
+    out = np.empty((5, at.size))
     if gram is not None:
         big = span(specs)
         row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_se([c[at] for c in d], gram[:, :, row], sigma, out)
+        return delta_var(same_views(d, at), gram[:, :, row], sigma, out)
     every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
         _, w = column_weights(t, specs, sel)
-        cols = [c[s:s + _BLOCK] for c in d] if every else [c[sel] for c in d]
-        delta_se(cols, weights_gram(w, specs), sigma, out[s:s + _BLOCK])
+        cols = same_views(d, slice(s, s + _BLOCK) if every else sel)
+        delta_var(cols, weights_gram(w, specs), sigma, out[:, s:s + _BLOCK])
     return out

@@ -79,8 +79,8 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
         grid = row[big:big + k]
         o[:big], o[end:] = row[:big], row[big + k:]
         if row[big + k] == grid[0] and np.all(grid == grid[0]):  # constant (speed): slope 0
-            o[big:end] = grid[0]
-            done = [o]  # the rows' square roots still to take
+            o[big:end] = np.sqrt(grid[0]) if root else grid[0]
+            done = [o[:big], o[end:]]  # the rows' square roots still to take
         else:
             for c0 in range(0, k - 1, _CHUNK):
                 c1 = min(k - 1, c0 + _CHUNK)

@@ -25,9 +25,9 @@ from collections.abc import Sequence
 
 import numpy as np
 from trajsig.signature.estimation.bias_term import bias_at, local_positions, projected_bias2, reference_spec
-from trajsig.signature.estimation.delta_method import delta_se
+from trajsig.signature.estimation.delta_method import delta_var, same_views
 from trajsig.signature.estimation.polyfit import Spec, is_uniform, span
-from trajsig.signature.estimation.se_gram import invariant_se_at, uniform_gram
+from trajsig.signature.estimation.se_gram import invariant_var_at, uniform_gram
 from trajsig.signature.estimation.se_grid import (
     fast_change,
     grid_end,
@@ -38,14 +38,15 @@ from trajsig.signature.estimation.se_grid import (
 )
 
 SHARED_GRAM_MIN = 4096
-"""Above this many evaluated samples :func:`invariant_se` passes the interior with its one
+"""Above this many evaluated samples :func:`invariant_var` passes the interior with its one
 shared Gram matrix (scalar coefficients) and the edge samples separately; below, one pass over
 all of them with a Gram matrix per sample costs less than three passes."""
 
 
-def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
-                 sigma: float, step: int = 1, close: bool = False) -> np.ndarray:
-    """Delta-method standard errors of κ, κ_s, τ, τ_s and speed, (b, 5), at the samples
+def invariant_var(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs: Sequence[Spec],
+                  sigma: float, step: int = 1, close: bool = False,
+                  uniform: bool | None = None) -> np.ndarray:
+    """Delta-method variances of κ, κ_s, τ, τ_s and speed, (5, b) (C-contiguous rows), at the samples
     :func:`~signature.estimation.se_grid.grid_samples` (N, R, ``step``, ``close``)
     (R = :func:`span`; step 1: every sample, b = N).
 
@@ -56,25 +57,28 @@ def invariant_se(t: np.ndarray, derivs: np.ndarray | Sequence[np.ndarray], specs
         specs: the five :data:`~signature.estimation.polyfit.Spec` that produced those columns.
         sigma: position-noise σ per coordinate, L.
         step, close: the grid (:func:`~signature.estimation.se_grid.grid_samples`).
+        uniform: whether ``t`` is uniform (:func:`~signature.estimation.polyfit.is_uniform`), if
+            the caller knows; None: tested here.
     """
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     d = [derivs[:, k] for k in range(5)] if isinstance(derivs, np.ndarray) else list(derivs)
     big = span(specs)
-    gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and is_uniform(t) else None
+    uniform = is_uniform(t) if uniform is None else uniform
+    gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1)) if n > 2 * big + 1 and uniform else None
     at = grid_samples(n, big, step, close)
     if gram is None or at.size <= SHARED_GRAM_MIN:  # short: one pass with a Gram matrix per sample
-        return invariant_se_at(t, d, specs, sigma, at, gram)
+        return invariant_var_at(t, d, specs, sigma, at, gram)
     # the regular interior grid shares one Gram matrix; the edge samples (and the closing
     # interior sample) are passed with their own rows
-    out = np.empty((at.size, 5))
+    out = np.empty((5, at.size))
     end = grid_end(n, big, close)
     k = at.size - big - (n - end)
     parts = ((slice(0, big), slice(0, big), gram[:, :, :big]),
              (slice(big, end, step), slice(big, big + k), gram[:, :, big]),
              (slice(end, n), slice(big + k, at.size), gram[:, :, big + 1 - int(close):]))
     for src, dst, g in parts:
-        delta_se([c[src] for c in d], g, sigma, out[dst])
+        delta_var(same_views(d, src), g, sigma, out[:, dst])
     return out
 
 
@@ -91,9 +95,10 @@ axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bi
 
 def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray], specs: Sequence[Spec],
                     bias: Sequence[BiasTerm], sigma: float, bias_factor: float = 1.0,
-                    step: int | None = None) -> np.ndarray:
+                    step: int | None = None,
+                    return_bias: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed: the delta method
-    (:func:`invariant_se`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
+    (:func:`invariant_var`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
     variances of their channels (a NaN bias counts as 0). Uniform times: the delta method on
     the grid of :mod:`signature.estimation.se_grid` (closed: its last interior sample too) and
     every sample of its fast-changing intervals, the variances interpolated linearly in between;
@@ -102,49 +107,68 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
 
     Args:
         t: (N,) times, s; xyz: (N, 3) positions, L.
-        derivs: the five (N, 3) derivative columns of :func:`invariant_se`; specs: their specs.
+        derivs: the five (N, 3) derivative columns of :func:`invariant_var`; specs: their specs.
         bias: the bias terms (:data:`BiasTerm`).
         sigma: position-noise σ per coordinate, L.
         bias_factor: the weight of the squared-bias terms.
         step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
             half-width of ``specs`` from :data:`GRID_MIN` samples on, 1 below; 1 evaluates every
             sample (the reference).
+        return_bias: also return the squared-bias part of each variance.
 
     Returns:
-        (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
-        contiguous).
+        se (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
+        contiguous); with ``return_bias`` also b2 (N, 5) in the same layout: the squared-bias
+        terms × ``bias_factor`` in se² at each sample (interpolated like the variances; 0 in a
+        channel without one), so that se² − b2 is the delta-method part.
     """
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
     big = span(specs)
     if step is None:
         step = grid_step(min(int(s[0]) for s in specs)) if n >= GRID_MIN else 1
-    step = step if n > 2 * big + 1 and is_uniform(t) else 1
+    uniform = is_uniform(t)
+    step = step if n > 2 * big + 1 and uniform else 1
     at = grid_samples(n, big, step, close=True)
     step = step if at.size < n else 1
-    var = np.square(invariant_se(t, derivs, specs, sigma, step, close=True).T, order="C")  # (5, b)
-    extra = fast_change(at, var) if step > 1 else at[:0]  # the bias terms are linear in between
+    var = invariant_var(t, derivs, specs, sigma, step, close=True, uniform=uniform)  # (5, b)
+    # the bias terms are linear in between; the speed's variance σ²·G₀₀ is one constant on the
+    # regular grid, never a fast change
+    extra = fast_change(at, var[:4]) if step > 1 else at[:0]
     local = local_positions(xyz)
-    grids = [(k, at_b, b2, scale, spec) for (k, _, scale, spec, _), (at_b, b2)
-             in zip(bias, projected_bias2(t, local, [term[1:] for term in bias], sigma), strict=True)]
+    b2s = projected_bias2(t, local, [term[1:] for term in bias], sigma, uniform)
+    grids = [(k, at_b, b2, scale, spec) for (k, _, scale, spec, _), (at_b, b2) in zip(bias, b2s, strict=True)]
     apart = []  # the bias terms on another grid: interpolated from their own to every sample
+    b2_grid = np.zeros(var.shape) if return_bias else None  # the bias part of ``var``
     for k, at_b, b2, scale, spec in grids:
         if step == 1 or (grid_step(int(spec[0])) == step and span([spec, reference_spec(spec)]) == big):
-            var[k] += bias_factor * bias_at(at, at_b, b2, take_grid(scale, big, step, close=True))
+            # the scale's finite flags gathered (1 byte a sample), not the scale itself
+            add = bias_factor * bias_at(at, at_b, b2, take_grid(np.isfinite(scale), big, step, close=True))
+            var[k] += add
+            if b2_grid is not None:
+                b2_grid[k] += add
         else:
-            apart.append((k, bias_factor * bias_at(np.arange(n), at_b, b2, scale)))
+            apart.append((k, bias_factor * bias_at(np.arange(n), at_b, b2, np.isfinite(scale))))
     if step == 1:
-        return np.sqrt(var, out=var).T
+        se = np.sqrt(var, out=var).T
+        return (se, b2_grid.T) if b2_grid is not None else se
     # the square roots taken while interpolating, unless a bias term must be added first
     out = interpolate_grid(var, n, big, step, close=True, root=not apart)
+    b2_out = interpolate_grid(b2_grid, n, big, step, close=True) if b2_grid is not None else None
     if apart:
         for k, b2_all in apart:
             out[k] += b2_all
+            if b2_out is not None:
+                b2_out[k] += b2_all
         np.sqrt(out, out=out)
     if extra.size:  # every sample of those intervals evaluated: exact there
         gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
-        ve = np.square(invariant_se_at(t, derivs, specs, sigma, extra, gram).T, order="C")
+        ve = invariant_var_at(t, derivs, specs, sigma, extra, gram)
+        be = np.zeros(ve.shape)
         for k, at_b, b2, scale, _ in grids:
-            ve[k] += bias_factor * bias_at(extra, at_b, b2, scale[extra])
+            be[k] += bias_factor * bias_at(extra, at_b, b2, np.isfinite(scale[extra]))
+        ve += be
         out[:, extra] = np.sqrt(ve, out=ve)
-    return out.T
+        if b2_out is not None:
+            b2_out[:, extra] = be
+    return (out.T, b2_out.T) if b2_out is not None else out.T

@@ -11,7 +11,7 @@ from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.linear_weights import column_weights
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import fit_columns
-from trajsig.signature.estimation.uncertainty import invariant_se
+from trajsig.signature.estimation.uncertainty import invariant_var
 from trajsig.signature.signature_io import load_signature, save_signature
 from trajsig.signature.signature_type import SE_CHANNELS
 from trajsig.signature.trajectory import Trajectory
@@ -44,7 +44,7 @@ def test_gradients_match_finite_differences() -> None:
     """The analytic gradients: σ·|∇f| for a unit Gram on one column equals the finite-difference
     gradient norm of the invariant formulas (signature.curves._invariants)."""
     from trajsig.signature.curves import _invariants
-    from trajsig.signature.estimation.delta_method import delta_se
+    from trajsig.signature.estimation.delta_method import delta_var
 
     c = curves.trefoil(n=60, beta=0.5)
     d = np.ascontiguousarray(_derivs(c))
@@ -54,7 +54,7 @@ def test_gradients_match_finite_differences() -> None:
         gram[col, col] = 1.0
         if col == 2:  # r‴ enters κ_s, τ_s through column 2 and τ through column 4
             gram[4, 4] = gram[2, 4] = gram[4, 2] = 1.0
-        out = delta_se(d, gram, 1.0)
+        out = np.sqrt(delta_var(d, gram, 1.0)).T
         for i in rows:
             g = np.zeros((4, 3))
             for ax in range(3):
@@ -94,10 +94,10 @@ def test_uniform_and_general_paths_agree() -> None:
     c = curves.helix(n=80)
     d = np.ascontiguousarray(_derivs(c))
     specs = [(8, 8, j) for j in range(1, 5)] + [(8, 8, 3)]
-    a = invariant_se(c.t, d, specs, 1e-3)
+    a = invariant_var(c.t, d, specs, 1e-3)
     t2 = c.t.copy()
     t2[1:-1] += 1e-7 * np.sin(np.arange(1, len(t2) - 1))  # non-uniform: the per-window path
-    b = invariant_se(t2, d, specs, 1e-3)
+    b = invariant_var(t2, d, specs, 1e-3)
     np.testing.assert_allclose(a, b, rtol=1e-3)
 
 
@@ -290,7 +290,7 @@ def test_uniform_bias_differences_match_the_weights(n: int, specs: list, step: i
     x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
     big = span([specs[0], reference_spec(specs[0])])
     at = np.concatenate([np.arange(big), np.arange(big, n - big, step), np.arange(n - big, n)])
-    got = _bias_differences(t, local_positions(x), specs, at, step)
+    got = _bias_differences(t, local_positions(x), specs, at, step, True)
     assert len(got) == len(specs)
     for spec, (diff, gain2) in zip(specs, got, strict=True):
         start, w = column_weights(t, [spec, reference_spec(spec)], at)
@@ -357,16 +357,22 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
 
 @pytest.mark.parametrize("radius", [0, 2, 20])
 def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
-    """The bias averages' reach (a running count above 4096 samples) selects exactly the samples
-    of the two binary searches it replaces, short and long, at the ends and inside."""
+    """The bias averages' reach (guessed and checked above 4096 samples) selects exactly the samples
+    of the two binary searches it replaces, short and long, at the ends and inside, on the
+    evaluation grids (where the guess holds) and on irregular samples (where it is searched)."""
     from trajsig.signature.estimation import bias_term
     from trajsig.signature.estimation.bias_term import _reach
 
-    monkeypatch.setattr(bias_term, "_REACH_SEARCH_MAX", 0)  # the running count at every size
+    monkeypatch.setattr(bias_term, "_REACH_SEARCH_MAX", 0)  # the guess at every size
     rng = np.random.default_rng(radius)
-    for n, b in ((3000, 500), (100_000, 20_000)):
-        ag = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
-        lo, hi = _reach(ag, radius, n)
+    from trajsig.signature.estimation.se_grid import grid_samples
+
+    grids = [grid_samples(n, big, step, close) for n, big, step, close in
+             ((100_000, 40, 7, False), (100_000, 40, 7, True), (20_000, 12, 3, True), (5000, 3, 2, False))]
+    random = [np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
+              for n, b in ((3000, 500), (100_000, 20_000))]
+    for ag in [*grids, *random, np.array([5])]:  # the evaluation grids (the guess) and others
+        lo, hi = _reach(ag, radius)
         np.testing.assert_array_equal(lo, np.searchsorted(ag, ag - radius, side="left"))
         np.testing.assert_array_equal(hi, np.searchsorted(ag, ag + radius, side="right"))
 
@@ -399,10 +405,42 @@ def test_nonuniform_bias_differences_match_the_weights(specs: list) -> None:
     t = np.cumsum(rng.uniform(0.8, 1.2, n)) * 0.02
     x = np.cumsum(rng.normal(size=(n, 3)), axis=0) + 100.0
     at = np.arange(n)
-    got = _bias_differences(t, local_positions(x), specs, at, 1)
+    got = _bias_differences(t, local_positions(x), specs, at, 1, False)
     for spec, (diff, gain2) in zip(specs, got, strict=True):
         start, w = column_weights(t, [spec, reference_spec(spec)], at)
         wd = w[:, 0] - w[:, 1]
         want = np.einsum("bl,blc->cb", wd, (x - x[0])[start[:, None] + np.arange(wd.shape[1])])
         np.testing.assert_allclose(diff, want, rtol=0, atol=1e-9 * np.abs(want).max())
         np.testing.assert_allclose(gain2, np.sum(wd**2, axis=1), rtol=1e-9)
+
+
+@pytest.mark.parametrize("n, jitter", [(3000, 0.0), (300, 0.2)])
+def test_return_bias_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, jitter: float) -> None:
+    """``standard_errors(..., return_bias=True)`` (describe's own arguments; uniform times on the
+    evaluation grid, jittered at every sample): the same standard errors, and b2 the squared-bias
+    part: 0 in κ_s, τ_s and speed, > 0 somewhere in κ and τ, and se² − b2 the standard errors'
+    square without the bias terms (bias_factor 0) at every evaluated sample."""
+    from trajsig.signature.estimation import describe as describe_mod
+    from trajsig.signature.estimation.se_grid import grid_samples, grid_step
+    from trajsig.signature.estimation.uncertainty import standard_errors
+
+    got = {}
+    monkeypatch.setattr(describe_mod, "standard_errors", lambda *a, **k: got.setdefault("a", (a, k)) and
+                        standard_errors(*a, **k))
+    c = curves.helix(n=n, turns=1.5 * n / 200, duration=6.0 * n / 200, beta=0.0)
+    rng = np.random.default_rng(4)
+    t = c.t + rng.uniform(-jitter, jitter, n) * (c.t[1] - c.t[0])
+    xyz = np.column_stack([np.interp(t, c.t, c.xyz[:, k]) for k in range(3)])
+    describe(Trajectory(t, xyz + rng.normal(0.0, 5e-4 * extent(xyz), xyz.shape)))
+    (t, xyz, derivs, specs, bias, sigma, factor), kw = got["a"]
+    kw = {k: v for k, v in kw.items() if k != "return_bias"}
+    se, b2 = standard_errors(t, xyz, derivs, specs, bias, sigma, factor, return_bias=True, **kw)
+    np.testing.assert_array_equal(se, standard_errors(t, xyz, derivs, specs, bias, sigma, factor, **kw))
+    assert b2.shape == se.shape and not b2[:, [1, 3, 4]].any()
+    assert np.all(b2[:, [0, 2]] >= 0) and np.all(np.nanmax(b2[:, [0, 2]], axis=0) > 0)
+    bare = standard_errors(t, xyz, derivs, specs, bias, sigma, 0.0, **kw)
+    step = grid_step(min(s[0] for s in specs)) if jitter == 0.0 else 1
+    at = grid_samples(n, max(s[0] for s in specs), step, close=True)
+    assert at.size < n if jitter == 0.0 else at.size == n
+    ok = np.isfinite(se[at])
+    np.testing.assert_allclose((se**2 - b2)[at][ok], (bare**2)[at][ok], rtol=1e-9, atol=0)
