@@ -10,7 +10,8 @@ R_{j,l} = q_l^{(j)}(u₀)/h^j (:func:`local_fit.derivative_rows`) their weights 
 W = Σ_{l ≤ p} R_{j,l} q_l and ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} R_{j_a,l} R_{j_b,l}: a sum of
 min(p_a, p_b) + 1 products instead of one over 2m+1 weights that had to be built first. Only
 pairs on different windows take the weights themselves
-(:func:`signature.estimation.linear_weights.column_weights`).
+(:func:`signature.estimation.linear_weights.column_weights`, :func:`weights_gram`; compiled
+above the kernels' size, :func:`~.local_fit_lanes.lane_gram_kernel`).
 """
 
 from __future__ import annotations
@@ -43,14 +44,18 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     ``specs`` at the samples ``at`` on non-uniform times ``t`` (N,): the same values, to
     rounding, as the Gram matrices of :func:`~signature.estimation.linear_weights.column_weights`
     (module docstring; NaN where a window is singular). A column repeated in ``specs`` is
-    computed once."""
+    computed once. Below the compiled kernels' size (:func:`local_fit.runs_compiled`) the
+    weights' own Gram matrices (the numpy fits keep those weights in a describe scope)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     at = np.ascontiguousarray(at, dtype=np.int64)
     specs = [tuple(int(v) for v in s) for s in specs]
     n = t.shape[0]
+    big = max(int(s[0]) for s in specs)
+    if not runs_compiled(at.size, big, max(int(s[1]) for s in specs)):
+        # the numpy fits keep their weights in the describe scope (weight_store): read them back
+        return weights_gram(column_weights(t, specs, at)[1], specs)
     ms, ps = _effective_fits(specs, at, n)
     gram = np.empty((len(specs), len(specs), at.size))
-    big = max(int(s[0]) for s in specs)
     inner = (at >= big) & (at <= n - 1 - big)  # every column on its main fit
     groups = [(np.flatnonzero(inner), [int(s[0]) for s in specs], [int(s[1]) for s in specs])]
     rest = np.flatnonzero(~inner)
@@ -67,6 +72,26 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
         _group_gram(t, specs, at[part], np.asarray(gm), np.asarray(gp), out)
         if not view:
             gram[:, :, part] = out
+    return gram
+
+
+def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
+    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
+    the columns ``specs``: one dot product per pair of distinct columns over the transposed
+    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
+    keys = [tuple(int(v) for v in s) for s in specs]
+    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
+    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
+    gram = np.empty((len(keys), len(keys), w.shape[0]))
+    done: dict[tuple[int, int], np.ndarray] = {}
+    for a in range(len(keys)):
+        for b in range(a, len(keys)):
+            key = (min(first[a], first[b]), max(first[a], first[b]))
+            if key not in done:
+                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
+            else:
+                gram[a, b] = done[key]
+            gram[b, a] = gram[a, b]
     return gram
 
 
@@ -98,11 +123,12 @@ def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms:
             for (a, b), g in zip(cross, res, strict=True):
                 out[a, b] = g
                 done[(a, b)] = out[a, b]
-        else:  # their weights, samples last
-            _, w = column_weights(t, [specs[k] for k in cols], at)
-            wt = np.ascontiguousarray(w.transpose(1, 2, 0))
+        else:  # from their weights
+            sub = [specs[k] for k in cols]
+            g = weights_gram(column_weights(t, sub, at)[1], sub)
             for a, b in cross:
-                done[(a, b)] = np.einsum("lb,lb->b", wt[cols.index(a)], wt[cols.index(b)], out=out[a, b])
+                out[a, b] = g[cols.index(a), cols.index(b)]
+                done[(a, b)] = out[a, b]
     for a in range(len(specs)):
         for b in range(a, len(specs)):
             out[a, b] = done[(min(first[a], first[b]), max(first[a], first[b]))]

@@ -12,7 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.estimation.delta_method import delta_var, same_views
-from trajsig.signature.estimation.linear_weights import column_weights
+from trajsig.signature.estimation.local_fit_gram import gram_at
 from trajsig.signature.estimation.polyfit import Spec, span, uniform_column_weights
 
 _BLOCK = 8192
@@ -42,34 +42,13 @@ def uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
     return unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
 
 
-def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
-    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
-    the columns ``specs``: one dot product per pair of distinct columns over the transposed
-    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
-    keys = [tuple(int(v) for v in s) for s in specs]
-    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
-    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
-    gram = np.empty((len(keys), len(keys), w.shape[0]))
-    done: dict[tuple[int, int], np.ndarray] = {}
-    for a in range(len(keys)):
-        for b in range(a, len(keys)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key not in done:
-                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
-            else:
-                gram[a, b] = done[key]
-            gram[b, a] = gram[a, b]
-    return gram
-
-
-
-
 def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
                      at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
     """(5, b) delta-method variances at the samples ``at`` (b,)
     (:func:`~signature.estimation.uncertainty.invariant_var`);
     ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`uniform_gram` rows for
-    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
+    uniform times, None otherwise (then the weights' Gram matrices,
+    :func:`~signature.estimation.local_fit_gram.gram_at`, by blocks)."""
     n = t.shape[0]
     out = np.empty((5, at.size))
     if gram is not None:
@@ -79,7 +58,6 @@ def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spe
     every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
-        _, w = column_weights(t, specs, sel)
         cols = same_views(d, slice(s, s + _BLOCK) if every else sel)
-        delta_var(cols, weights_gram(w, specs), sigma, out[:, s:s + _BLOCK])
+        delta_var(cols, gram_at(t, specs, sel), sigma, out[:, s:s + _BLOCK])
     return out

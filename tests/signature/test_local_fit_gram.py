@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 from trajsig.signature.estimation import local_fit_kernels
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit_gram import gram_at
+from trajsig.signature.estimation.local_fit_gram import gram_at, weights_gram
 from trajsig.signature.estimation.polyfit import fit_columns
-from trajsig.signature.estimation.se_gram import weights_gram
 from trajsig.signature.estimation.weight_store import shared_weights
 
 SPECS = {

@@ -380,7 +380,7 @@ def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
 def test_weights_gram_is_the_pairwise_products() -> None:
     """The non-uniform Gram matrices (samples last, a repeated column computed once) equal
     ⟨W_a, W_b⟩ of every pair of columns, the repeated one included."""
-    from trajsig.signature.estimation.se_gram import weights_gram
+    from trajsig.signature.estimation.local_fit_gram import weights_gram
 
     rng = np.random.default_rng(4)
     specs = [(4, 6, 1), (4, 6, 2), (4, 6, 3), (4, 6, 4), (4, 6, 3)]
