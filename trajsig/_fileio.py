@@ -229,15 +229,17 @@ def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
     """Write ``parts`` to ``fh`` in order on one writer thread, each while the next is made.
     A generator of parts is closed when a write fails (its own threads stop at once).
 
-    Each part is flushed to disk (``fdatasync``) on the writer thread once written, while the
-    next one is made, so the caller's final ``fsync`` has no data left to flush rather than the
-    whole file (on Linux: 0.2 s of wall time for a 110 MB file)."""
+    A part of :data:`SYNC_PART_BYTES` or more is flushed to disk (``fdatasync``) on the writer
+    thread once written, while the next part is made, so the caller's final ``fsync`` has at
+    most the small parts left to flush rather than the whole file (on this project's test
+    machine: 0.2 s of wall time for a 110 MB file)."""
     from concurrent.futures import Future, ThreadPoolExecutor
 
-    def write_synced(part: bytes | memoryview) -> None:
+    def write(part: bytes | memoryview) -> None:
         fh.write(part)
-        fh.flush()
-        _fdatasync(fh.fileno())
+        if len(part) >= SYNC_PART_BYTES:
+            fh.flush()
+            _fdatasync(fh.fileno())
 
     try:
         with ThreadPoolExecutor(1) as ex:
@@ -245,7 +247,7 @@ def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
             for part in parts:
                 if pending is not None:
                     pending.result()
-                pending = ex.submit(write_synced, part)
+                pending = ex.submit(write, part)
             if pending is not None:
                 pending.result()
     finally:
@@ -254,6 +256,10 @@ def _write_in_order(fh: BinaryIO, parts: Iterable[bytes | memoryview]) -> None:
             close()
 
 
+SYNC_PART_BYTES = 1 << 20
+"""Streamed parts of this many bytes or more are synced as they are written
+(:func:`_write_in_order`); smaller ones (a header line, a small file's one part) are left to the
+final ``fsync``."""
 _fdatasync = getattr(os, "fdatasync", os.fsync)
 """``os.fdatasync`` where the platform has it (not on macOS/Windows: ``os.fsync`` there)."""
 

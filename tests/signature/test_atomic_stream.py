@@ -108,15 +108,17 @@ def test_failed_write_closes_the_generator(tmp_path: Path, monkeypatch) -> None:
     assert not list(tmp_path.iterdir())
 
 
-def test_each_part_flushed_to_disk_as_written(tmp_path: Path, monkeypatch) -> None:
-    """Every part is fdatasync'ed on the writer thread after its write (so the final fsync has
-    nothing left to flush), with the part's bytes already in the file at that moment."""
+def test_large_parts_flushed_to_disk_as_written(tmp_path: Path, monkeypatch) -> None:
+    """Every part of SYNC_PART_BYTES or more is fdatasync'ed on the writer thread after its
+    write (so the final fsync has little left to flush), with its bytes already in the file at
+    that moment; smaller parts (a header line) are not synced on their own."""
     import trajsig._fileio as fileio
 
     target = tmp_path / "out.bin"
-    parts = [bytes([97 + i]) * 5000 for i in range(6)]
+    monkeypatch.setattr(fileio, "SYNC_PART_BYTES", 5000)
+    parts = [b"header\n"] + [bytes([97 + i]) * 5000 for i in range(5)] + [b"tail"]
     sizes: list[int] = []
     monkeypatch.setattr(fileio, "_fdatasync", lambda fd: sizes.append(os.fstat(fd).st_size))
     atomic_write_bytes(target, iter(parts))
-    assert sizes == [5000 * (i + 1) for i in range(6)]
+    assert sizes == [7 + 5000 * (i + 1) for i in range(5)]
     assert target.read_bytes() == b"".join(parts)
