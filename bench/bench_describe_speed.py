@@ -421,7 +421,8 @@ def uniform_only() -> None:
     lines = path.read_text().split("\n")
     start = next(i for i, line in enumerate(lines) if line.startswith(UNIFORM_FIRST))
     end = next(i for i, line in enumerate(lines) if line.startswith(UNIFORM_LAST))
-    lines[2] = re.sub(r"Machine load average while measuring: [0-9.]+",
+    lines[2] = re.sub(r"Machine load average while measuring: [0-9.]+"
+                      r"( \(uniform section, at its start; [0-9.]+ at its end\))*",
                       f"Machine load average while measuring: {load:.1f} (uniform section, at its "
                       f"start; {os.getloadavg()[0]:.1f} at its end)", lines[2])
     atomic_write_text(path, "\n".join(lines[:start] + section + lines[end + 1:]))

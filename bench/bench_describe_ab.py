@@ -1,0 +1,103 @@
+"""Benchmark: describe() per-call CPU of this checkout against another one, interleaved (issue 16).
+
+The fixed cost of a short describe() is a few ms, and on this shared 2-core machine the load
+moves it by more than a change is worth, so a before/after figure is only meaningful when both
+sides run under the same load: this bench alternates fresh processes of this checkout and of
+``--against DIR`` (a checkout with its own venv, ``DIR/.venv/bin/python``, e.g. from
+``git archive REV | tar -x -C DIR`` and the README's venv lines), each process timing
+describe() on the noisy scaled helix of bench_describe_speed.py at 30, 100, 200 and 1000
+samples (median CPU of 60 calls, 20 at 1000, after 5 warm-up calls, and the minor page faults
+per call). Writes bench/results/describe_ab.md. Run:
+python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from trajsig.signature.atomic import atomic_write_text
+
+SIZES = (30, 100, 200, 1000)
+CHILD = """
+import os, resource, statistics, sys, time, json
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
+from trajsig.signature import curves
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.trajectory import Trajectory
+out = {}
+for n in json.loads(sys.argv[1]):
+    k = n / 200  # bench_describe_speed._scaled_helix
+    c = curves.helix(n=n, turns=1.5 * k, duration=6.0 * k, beta=0.0)
+    sigma = 5e-4 * extent(curves.helix(n=200, beta=0.0).xyz)
+    tr = Trajectory(c.t, c.xyz + np.random.default_rng(1).normal(0.0, sigma, c.xyz.shape))
+    for _ in range(5):
+        describe(tr)
+    calls = 60 if n < 1000 else 20
+    f0, cpus = resource.getrusage(resource.RUSAGE_SELF).ru_minflt, []
+    for _ in range(calls):
+        c0 = time.process_time()
+        describe(tr)
+        cpus.append(time.process_time() - c0)
+    faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / calls
+    out[n] = [statistics.median(cpus) * 1e3, faults]
+print(json.dumps(out))
+"""
+
+
+def _run(python: str) -> dict[int, list[float]]:
+    """{N: [median ms CPU, faults per call]} of one fresh process of ``python``."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    out = subprocess.run([python, "-c", CHILD, json.dumps(SIZES)], check=True, capture_output=True,
+                         text=True, env=env)
+    return {int(k): v for k, v in json.loads(out.stdout).items()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--against", required=True, type=Path, help="the other checkout (with .venv)")
+    ap.add_argument("--label", default=None, help="name of the other checkout in the table")
+    ap.add_argument("--rounds", type=int, default=4, help="process pairs (alternating)")
+    args = ap.parse_args()
+    other = str(args.against / ".venv" / "bin" / "python")
+    sides = {"this checkout": sys.executable, args.label or str(args.against): other}
+    runs: dict[str, list[dict[int, list[float]]]] = {k: [] for k in sides}
+    load0 = os.getloadavg()[0]
+    for r in range(args.rounds):
+        for name in (list(sides) if r % 2 else list(sides)[::-1]):
+            runs[name].append(_run(sides[name]))
+    load1 = os.getloadavg()[0]
+    mine, theirs = list(sides)
+    rows = []
+    for n in SIZES:
+        a = [r[n][0] for r in runs[mine]]
+        b = [r[n][0] for r in runs[theirs]]
+        fa = statistics.median(r[n][1] for r in runs[mine])
+        fb = statistics.median(r[n][1] for r in runs[theirs])
+        rows.append(f"| {n} | {statistics.median(b):.2f} ({min(b):.2f}–{max(b):.2f}) | "
+                    f"{statistics.median(a):.2f} ({min(a):.2f}–{max(a):.2f}) | "
+                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} |")
+    lines = [
+        "# describe() per-call CPU, this checkout against another, processes alternating (issue 16)", "",
+        f"`python bench/bench_describe_ab.py --against {args.against} --label {theirs} --rounds "
+        f"{args.rounds}`: {args.rounds} fresh processes each, alternating; per process the median "
+        "CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 samples); below the "
+        "median (range) over the processes. Machine load average at start / end: "
+        f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
+        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call |",
+        "| ---: | ---: | ---: | ---: | ---: |",
+        *rows,
+    ]
+    atomic_write_text(Path(__file__).parent / "results" / "describe_ab.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
