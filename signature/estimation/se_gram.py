@@ -13,6 +13,8 @@ from functools import lru_cache
 import numpy as np
 from trajsig.signature.estimation.delta_method import delta_var, same_views
 from trajsig.signature.estimation.linear_weights import column_weights
+from trajsig.signature.estimation.local_fit import runs_compiled
+from trajsig.signature.estimation.local_fit_gram import gram_at
 from trajsig.signature.estimation.polyfit import Spec, span, uniform_column_weights
 
 _BLOCK = 8192
@@ -44,8 +46,9 @@ def uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
 
 def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
     """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
-    the columns ``specs``: one dot product per pair of distinct columns over the transposed
-    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
+    the columns ``specs``: one dot product per pair of distinct
+    columns over the transposed weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ,
+    is computed once)."""
     keys = [tuple(int(v) for v in s) for s in specs]
     first = [keys.index(k) for k in keys]  # the first column of each distinct spec
     wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
@@ -69,7 +72,9 @@ def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spe
     """(5, b) delta-method variances at the samples ``at`` (b,)
     (:func:`~signature.estimation.uncertainty.invariant_var`);
     ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`uniform_gram` rows for
-    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
+    uniform times, None otherwise (then by blocks: with the compiled local fits
+    :func:`~signature.estimation.local_fit_gram.gram_at`, from the windows' basis derivative
+    rows; otherwise :func:`weights_gram` of the fits' weights)."""
     n = t.shape[0]
     out = np.empty((5, at.size))
     if gram is not None:
@@ -77,9 +82,13 @@ def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spe
         row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
         return delta_var(same_views(d, at), gram[:, :, row], sigma, out)
     every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
+    # compiled local fits: the Gram matrices from the basis rows; numpy ones: from the weights
+    # (read back from the describe scope's store; the basis rows would need the recurrence
+    # again: 2·10⁴ jittered samples, window 9: 64 against 19 ms)
+    rows = runs_compiled(at.size, max(int(s[0]) for s in specs), max(int(s[1]) for s in specs))
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
-        _, w = column_weights(t, specs, sel)
         cols = same_views(d, slice(s, s + _BLOCK) if every else sel)
-        delta_var(cols, weights_gram(w, specs), sigma, out[:, s:s + _BLOCK])
+        gram = gram_at(t, specs, sel) if rows else weights_gram(column_weights(t, specs, sel)[1], specs)
+        delta_var(cols, gram, sigma, out[:, s:s + _BLOCK])
     return out

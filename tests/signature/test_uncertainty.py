@@ -444,3 +444,25 @@ def test_return_bias_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, j
     assert at.size < n if jitter == 0.0 else at.size == n
     ok = np.isfinite(se[at])
     np.testing.assert_allclose((se**2 - b2)[at][ok], (bare**2)[at][ok], rtol=1e-9, atol=0)
+
+
+def test_nonuniform_gram_from_basis_rows_or_weights(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Jittered times: the delta method's variances with the Gram matrices from the windows'
+    basis rows (the compiled local fits' branch, local_fit_gram.gram_at) equal those from the
+    fits' weights (the numpy branch), automatic-window-like specs on two half-widths."""
+    from trajsig.signature.estimation import se_gram
+
+    rng = np.random.default_rng(8)
+    n = 400
+    t = np.cumsum(rng.uniform(0.8, 1.2, n)) * 0.02
+    x = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+    specs = [(9, 5, 1, 6, 4), (11, 6, 2, 7, 5), (9, 5, 3, 6, 4), (11, 6, 4, 7, 5), (9, 5, 3, 6, 4)]
+    cols = fit_columns(t, x, specs)
+    d = [cols[:, k] for k in range(5)]
+    at = np.arange(n)
+    got = {}
+    for rows in (False, True):
+        monkeypatch.setattr(se_gram, "runs_compiled", lambda *a, rows=rows: rows)
+        got[rows] = se_gram.invariant_var_at(t, d, specs, 1e-3, at, None)
+    assert np.isfinite(got[False]).all()
+    np.testing.assert_allclose(got[True], got[False], rtol=1e-9)
