@@ -277,7 +277,7 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
         c_e[:, 0] = 0.0
         np.cumsum(ev[:, a:z], axis=1, out=c_e[:, 1:])
         if ok is None:  # every sample reaches itself: counts ≥ 1
-            np.maximum((c_e[:, hi] - c_e[:, lo]) / (hi - lo).astype(np.float64), 0.0, out=b2[:, a:z])
+            _window_means(c_e, lo, hi, b2[:, a:z])
             continue
         c_n = np.empty_like(c_e)
         c_n[:, 0] = 0.0
@@ -286,6 +286,24 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[:, a:z] = np.where(cnt > 0, np.maximum((c_e[:, hi] - c_e[:, lo]) / cnt, 0.0), np.nan)
     return b2
+
+
+def _window_means(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:
+    """out (F, b) = max((c[:, hi] − c[:, lo])/(hi − lo), 0) for the running sums c (F, b + 1)
+    and reaches lo, hi (b,) (:func:`_reach`). Where the reach is ± q positions at every sample
+    between the first and last q (a regular grid) those sums are slices of c, not gathers (the
+    same operations on the same values)."""
+    b = lo.size
+    q = int(hi[b // 2] - lo[b // 2] - 1) // 2
+    i0, i1 = q, b - q - 1
+    if i1 - i0 > 2 * q + 2 and np.array_equal(lo[i0:i1], np.arange(0, i1 - i0)) and \
+            np.array_equal(hi[i0:i1], np.arange(2 * q + 1, i1 - i0 + 2 * q + 1)):
+        np.maximum((c[:, 2 * q + 1:i1 + q + 1] - c[:, :i1 - q]) / float(2 * q + 1), 0.0, out=out[:, i0:i1])
+        ends = np.r_[0:i0, i1:b]
+        lo, hi = lo[ends], hi[ends]
+        out[:, ends] = np.maximum((c[:, hi] - c[:, lo]) / (hi - lo).astype(np.float64), 0.0)
+        return
+    np.maximum((c[:, hi] - c[:, lo]) / (hi - lo).astype(np.float64), 0.0, out=out)
 
 
 def bias_at(at: np.ndarray, at_b: np.ndarray, b2: np.ndarray, finite_at: np.ndarray) -> np.ndarray:

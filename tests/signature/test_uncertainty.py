@@ -466,3 +466,18 @@ def test_nonuniform_gram_from_basis_rows_or_weights(monkeypatch: pytest.MonkeyPa
         got[rows] = se_gram.invariant_var_at(t, d, specs, 1e-3, at, None)
     assert np.isfinite(got[False]).all()
     np.testing.assert_allclose(got[True], got[False], rtol=1e-9)
+
+
+def test_bias_window_means_by_slices_are_the_gathers() -> None:
+    """The bias averages over a regular grid's bulk by slices of the running sums give the same
+    bits as gathering each sample's reach, on the evaluation grid and on irregular samples."""
+    from trajsig.signature.estimation.bias_term import _reach, _window_means
+    from trajsig.signature.estimation.se_grid import grid_samples
+
+    rng = np.random.default_rng(6)
+    for ag in (grid_samples(50_000, 40, 7)[40:-40], np.unique(rng.integers(0, 50_000, 9000))):
+        lo, hi = _reach(ag, 20)
+        c = np.concatenate([np.zeros((2, 1)), np.cumsum(rng.normal(size=(2, ag.size)), axis=1)], axis=1)
+        got = np.empty((2, ag.size))
+        _window_means(c, lo, hi, got)
+        np.testing.assert_array_equal(got, np.maximum((c[:, hi] - c[:, lo]) / (hi - lo), 0.0))
