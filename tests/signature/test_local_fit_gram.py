@@ -11,18 +11,13 @@ from trajsig.signature.estimation.local_fit_gram import gram_at, weights_gram
 from trajsig.signature.estimation.polyfit import fit_columns
 from trajsig.signature.estimation.weight_store import shared_weights
 
+from tests.signature.test_weight_store import _jittered
+
 SPECS = {
     "one window": [(4, 6, 1), (4, 6, 2), (4, 6, 3), (4, 6, 4), (4, 6, 3)],
     "windows and edge fits": [(9, 6, 1, 7, 4), (9, 6, 2, 6, 5), (8, 5, 3, 8, 5), (9, 6, 4, 5, 4),
                               (9, 5, 3, 8, 5)],
 }
-
-
-def _jittered(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.01 + rng.uniform(-0.3, 0.3, n) * 0.01
-    x = np.column_stack([np.sin(3 * t), np.cos(2 * t), t**2]) + rng.normal(0, 1e-3, (n, 3))
-    return t, x
 
 
 @pytest.mark.parametrize("kernels", [False, True])

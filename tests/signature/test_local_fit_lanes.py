@@ -11,12 +11,7 @@ from trajsig.signature.estimation.linear_weights import fit_weights_at_reference
 from trajsig.signature.estimation.polyfit import fit_at_reference, fit_columns
 from trajsig.signature.estimation.weight_store import shared_weights
 
-
-def _jittered(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.01 + rng.uniform(-0.3, 0.3, n) * 0.01
-    x = np.column_stack([np.sin(3 * t), np.cos(2 * t), t**2]) + rng.normal(0, 1e-3, (n, 3))
-    return t, x
+from tests.signature.test_weight_store import _jittered
 
 
 @pytest.fixture
