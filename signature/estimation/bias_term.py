@@ -343,6 +343,8 @@ def _reach(ag: np.ndarray, radius: int) -> tuple[np.ndarray, np.ndarray]:
     if b <= max(_REACH_SEARCH_MAX, 1):
         return np.searchsorted(ag, ag - radius, side="left"), np.searchsorted(ag, ag + radius, side="right")
     q = radius // max(1, int(ag[b // 2 + 1] - ag[b // 2]))
+    if 2 * q + 2 > b:  # a reach of about every sample: the guess's clipped slices would not fit
+        return np.searchsorted(ag, ag - radius, side="left"), np.searchsorted(ag, ag + radius, side="right")
     lo, hi = np.arange(-q, b - q), np.arange(q + 1, b + q + 1)
     lo[:q], hi[b - q - 1:] = 0, b  # clipped to [0, b] (by slices: np.maximum is ~20× slower here)
     first, last = ag - radius, ag + radius

@@ -355,7 +355,7 @@ def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
     assert np.median(se) <= 3 * np.median(err)
 
 
-@pytest.mark.parametrize("radius", [0, 2, 20])
+@pytest.mark.parametrize("radius", [0, 2, 20, 6000])
 def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
     """The bias averages' reach (guessed and checked above 4096 samples) selects exactly the samples
     of the two binary searches it replaces, short and long, at the ends and inside, on the
@@ -371,7 +371,8 @@ def test_reach_is_the_two_searches(radius: int, monkeypatch) -> None:
              ((100_000, 40, 7, False), (100_000, 40, 7, True), (20_000, 12, 3, True), (5000, 3, 2, False))]
     random = [np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, b)]))
               for n, b in ((3000, 500), (100_000, 20_000))]
-    for ag in [*grids, *random, np.array([5])]:  # the evaluation grids (the guess) and others
+    wide = [np.arange(5000), np.arange(0, 10_000, 2)]  # a reach of more than every sample
+    for ag in [*grids, *random, np.array([5]), *wide]:  # the evaluation grids (the guess) and others
         lo, hi = _reach(ag, radius)
         np.testing.assert_array_equal(lo, np.searchsorted(ag, ag - radius, side="left"))
         np.testing.assert_array_equal(hi, np.searchsorted(ag, ag + radius, side="right"))
