@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
+from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
@@ -54,12 +55,10 @@ class ForegroundTrackerConfig:
         min_motion: a candidate found while lost must have this fraction of its hand box changed
             within the last 3 frames (a "ghost" of the background or a still object has none).
         skin_min: a candidate whose colour score is below this fraction of the hand's own is not it.
-        colour_rate: rate at which the hand's colour model follows the palm pixels found.
+        colour: the hand's colour model (:mod:`capture.hand_colour`).
         forget_after: lost frames after which the palm-size reference and the colour model are
             forgotten too (the track itself is dropped after 3); until then a candidate found
             again must have the hand's size and colour, so an occluder is not taken for it.
-        hue_bins, sat_bins: colour histogram size; s_min, v_min: pixels darker or greyer are not
-            coloured (not scored).
     """
 
     background: ForegroundConfig = field(default_factory=ForegroundConfig)
@@ -68,12 +67,8 @@ class ForegroundTrackerConfig:
     gate_radii: float = 3.0
     min_motion: float = 0.15
     skin_min: float = 0.35
-    colour_rate: float = 0.1
+    colour: ColourConfig = field(default_factory=ColourConfig)
     forget_after: int = 8
-    hue_bins: int = 30
-    sat_bins: int = 32
-    s_min: int = 30
-    v_min: int = 25
 
 
 def is_blob_end(cd: PalmCandidate, rect: tuple[int, int, int, int], entry: np.ndarray) -> bool:
@@ -90,6 +85,20 @@ def is_blob_end(cd: PalmCandidate, rect: tuple[int, int, int, int], entry: np.nd
     reach = float(np.hypot(*(cd.centre - entry))) + cd.radius
     d = np.hypot(xs[on_edge] + bx - entry[0], ys[on_edge] + by - entry[1])
     return bool(np.all(d <= reach))
+
+
+def dilated_square(mask: np.ndarray, grow: int) -> np.ndarray:
+    """``cv2.dilate(mask, 3x3, iterations=grow)`` of an (H, W) uint8 mask, computed only in the
+    box of its nonzero pixels widened by ``grow`` px (the same result, for a small hand mask on a
+    whole frame)."""
+    x, y, w, h = cv2.boundingRect(mask)
+    out = np.zeros_like(mask)
+    if w == 0:
+        return out
+    H, W = mask.shape
+    x0, y0, x1, y1 = max(x - grow, 0), max(y - grow, 0), min(x + w + grow, W), min(y + h + grow, H)
+    out[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], _K3, iterations=grow)
+    return out
 
 
 class ForegroundViewTracker:
@@ -118,9 +127,8 @@ class ForegroundViewTracker:
         self.n_lost = 1
         self._exclude: np.ndarray | None = None     # (h, w) bool half-resolution hand+forearm
         self._band = 0
-        self._hist: np.ndarray | None = None        # hand colour histogram (normalised)
-        self._scene_hist: np.ndarray | None = None
-        self._skin_ref = float("nan")
+        self.colour = HandColour(c.colour)
+        self._hsv: dict[int, tuple[PalmCandidate, np.ndarray]] = {}  # this frame's HSV crops
         self._window: tuple[int, int, int, int] | None = None
         self._entry: np.ndarray | None = None       # where the forearm last entered (px)
         self._last_seen: np.ndarray | None = None   # the last palm committed (px)
@@ -156,6 +164,7 @@ class ForegroundViewTracker:
         """Candidates of the next frame (``None``: unreadable, none), best guess first."""
         self._frame_no += 1
         self._cur = None
+        self._hsv = {}
         self._rejected = Counter()
         self._rejected_palms: list[tuple[float, float, float]] = []
         if img is None:
@@ -273,7 +282,7 @@ class ForegroundViewTracker:
                 self._rejected["still"] += 1
             elif np.isfinite(ref) and not (c.radius_band[0] * ref <= cd.radius <= c.radius_band[1] * ref):
                 self._rejected["size"] += 1
-            elif self._hist is not None and self.colour_score(cd) < c.skin_min * self._skin_ref:
+            elif self.colour.known and self.colour_score(cd) < c.skin_min * self.colour.reference:
                 self._rejected["colour"] += 1
             elif pred is not None and np.isfinite(ref) and self.n_lost <= 2 and \
                     np.hypot(*(cd.centre - pred)) > c.gate_radii * ref * (1 + self.n_lost):
@@ -292,51 +301,32 @@ class ForegroundViewTracker:
         return self.small.recently_changed((x, y, max(w, 1), max(h, 1)))
 
     # --- colour -----------------------------------------------------------------------------------
-    def _hsv_hist(self, hsv: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        c = self.config
-        valid = cv2.inRange(hsv, (0, c.s_min, c.v_min), (180, 255, 255)) & (mask * 255)
-        h = cv2.calcHist([hsv], [0, 1], valid, [c.hue_bins, c.sat_bins], [0, 180, 0, 256])
-        h = cv2.GaussianBlur(h, (3, 3), 0)
-        return h / max(float(h.sum()), 1.0)
-
-    def _hand_hsv(self, cd: PalmCandidate) -> tuple[np.ndarray, np.ndarray] | None:
-        """(HSV crop, hand mask) of a full-resolution candidate, None for grey frames. The crop is
-        divided by the frame's per-channel gain against the background first, so the hand's hue
-        does not drift with the white balance and exposure."""
+    def _hand_hsv(self, cd: PalmCandidate) -> np.ndarray | None:
+        """HSV crop of a full-resolution candidate's blob box (computed once per frame), None for
+        grey frames. The crop is divided by the frame's per-channel gain against the background
+        first, so the hand's hue does not drift with the white balance and exposure."""
         if self.mono or self._cur is None:
             return None
-        x, y = cd.blob_origin
-        h, w = cd.hand.shape
-        img, gain, _ = self._cur
-        return cv2.cvtColor(self.full.corrected(img[y:y + h, x:x + w], gain), cv2.COLOR_BGR2HSV), cd.hand
+        if id(cd) not in self._hsv:
+            x, y = cd.blob_origin
+            h, w = cd.hand.shape
+            img, gain, _ = self._cur
+            # the candidate is kept with its crop, so that its id is not reused this frame
+            self._hsv[id(cd)] = (cd, cv2.cvtColor(self.full.corrected(img[y:y + h, x:x + w], gain),
+                                                  cv2.COLOR_BGR2HSV))
+        return self._hsv[id(cd)][1]
 
     def colour_score(self, cd: PalmCandidate) -> float:
         """Mean p(hand | colour) of the candidate's palm pixels (1 without a colour model)."""
-        hm = self._hand_hsv(cd)
-        if self._hist is None or hm is None:
-            return 1.0
-        hsv, hand = hm
-        lut = self._hist / (self._hist + self._scene_hist + 1e-9)
-        bp = cv2.calcBackProject([hsv], [0, 1], (255 * lut).astype(np.float32), [0, 180, 0, 256], 1)
-        return float(bp[hand > 0].mean()) / 255.0 if np.any(hand) else 0.0
+        hsv = self._hand_hsv(cd)
+        return 1.0 if hsv is None else self.colour.score(hsv, cd.hand)
 
     def _learn_colour(self, cd: PalmCandidate) -> None:
         """Follow the hand's colour (and, for a palm of the foreground, the scene's around it: a
         template match's box is the palm disk's, too small to say what the scene is)."""
-        hm = self._hand_hsv(cd)
-        if hm is None or (cd.from_template and self._hist is None):
-            return
-        hsv, hand = hm
-        h = self._hsv_hist(hsv, hand)
-        if self._hist is None:
-            self._hist, self._scene_hist = h, self._hsv_hist(hsv, 1 - cd.blob)
-        else:
-            r = self.config.colour_rate
-            self._hist = (1 - r) * self._hist + r * h
-            if not cd.from_template:
-                self._scene_hist = (1 - r) * self._scene_hist + r * self._hsv_hist(hsv, 1 - cd.blob)
-        s = self.colour_score(cd)
-        self._skin_ref = s if not np.isfinite(self._skin_ref) else 0.9 * self._skin_ref + 0.1 * s
+        hsv = self._hand_hsv(cd)
+        if hsv is not None:
+            self.colour.learn(hsv, cd.hand, cd.blob, scene_too=not cd.from_template)
 
     def rejection_note(self) -> str:
         """Why this frame's blobs were not candidates, e.g. ``"no moving blob"`` or
@@ -381,8 +371,7 @@ class ForegroundViewTracker:
             if self.n_lost > self.config.forget_after:
                 # lost for long: what was learnt may have been something else
                 self._radii.clear()
-                self._hist = self._scene_hist = None
-                self._skin_ref = float("nan")
+                self.colour.forget()
             return Observation(nan, nan.copy(), None, None, 0.0, 0.0, True, (0, 0, *self.size), seen=seen)
         self.n_lost = 0
         self._history.append((self._frame_no, cd.centre.copy()))
@@ -420,7 +409,7 @@ class ForegroundViewTracker:
         grow = max(margin // 2, 2)
         settled = self.small.settled()
         moving = blob & ~settled
-        self._exclude = cv2.dilate(hand | moving, _K3, iterations=grow).astype(bool)
+        self._exclude = dilated_square(hand | moving, grow).astype(bool)
         if self._cur is not None:
             img, gain, _ = self._cur
             crop = self.full.corrected(img[y:y + h, x:x + w], gain)
@@ -471,12 +460,10 @@ class ForegroundViewTracker:
                                                      tuple[int, int, int, int]]:
         """CamShift on the hand-part likelihood from the hand box: the rotated box and window."""
         x, y = cd.blob_origin
-        like = cd.hand.astype(np.float32)
-        hm = self._hand_hsv(cd)
-        if hm is not None and self._hist is not None:
-            lut = self._hist / (self._hist + self._scene_hist + 1e-9)
-            like *= cv2.calcBackProject([hm[0]], [0, 1], lut.astype(np.float32), [0, 180, 0, 256], 1)
-        bp = np.clip(255 * like, 0, 255).astype(np.uint8)
+        bp = 255 * cd.hand
+        hsv = self._hand_hsv(cd)
+        if hsv is not None and self.colour.known:
+            bp[self.colour.likelihood(hsv) < 127.5] = 0     # where the scene's colour is likelier
         bx, by, bw, bh = cd.box
         start = (max(bx - x, 0), max(by - y, 0), max(bw, 1), max(bh, 1))
         crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.1)
