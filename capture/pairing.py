@@ -15,7 +15,7 @@ from trajsig.calibration.projection import undistort_pixels
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors
 from trajsig.capture.detect import Candidate, DetectConfig, skin_mask
-from trajsig.capture.gating import blob_radius_px, epipolar_gate_px
+from trajsig.capture.gating import COLOUR_CENTRE_FRACTION, blob_radius_px, epipolar_gate_px
 from trajsig.capture.sources import StereoFrame
 from trajsig.capture.tracker import Observation, ViewTracker
 from trajsig.capture.view_search import candidates_agree
@@ -75,7 +75,7 @@ def choose_pair(rig: StereoRig, left: list[Candidate], right: list[Candidate], t
         for b in right:
             e = epipolar_error_px(rig, a.centre, b.centre)
             tol = tol_px if tol_px is not None else epipolar_gate_px(
-                rig, (blob_radius_px(np.nan, a.area), blob_radius_px(np.nan, b.area)))
+                rig, (blob_radius_px(np.nan, a.area), blob_radius_px(np.nan, b.area)), COLOUR_CENTRE_FRACTION)
             if e <= 4 * tol:
                 s = a.score * b.score / (1.0 + e)
                 if s > best_s:

@@ -29,7 +29,7 @@ from trajsig.calibration.triangulate import epipolar_errors, triangulate
 from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_session import ForegroundStereo
-from trajsig.capture.gating import blob_radius_px, epipolar_gate_px
+from trajsig.capture.gating import CENTRE_FRACTION, COLOUR_CENTRE_FRACTION, blob_radius_px, epipolar_gate_px
 from trajsig.capture.pairing import (
     choose_pair,
     detections_agree,
@@ -148,9 +148,9 @@ class StereoTrackingSession:
         self.init_rois: tuple[Roi, Roi] = ((0, 0, 0, 0), (0, 0, 0, 0))
         self._checked = [False, False]
         self._n_epi_fail = 0
-        self._tol = epipolar_gate_px(rig, ())
         self._search: list[ViewSearch] | None = None
         self._foreground = False
+        self._tol = epipolar_gate_px(rig, (), self.centre_fraction)
 
     # --- steps ----------------------------------------------------------------------------------
     def check_sizes(self, fr: StereoFrame) -> None:
@@ -172,6 +172,11 @@ class StereoTrackingSession:
             self.check_sizes(fr)
             yield fr
 
+    @property
+    def centre_fraction(self) -> float:
+        """The tracker's palm-centre error per axis in palm radii (:mod:`capture.gating`)."""
+        return CENTRE_FRACTION if self._foreground else COLOUR_CENTRE_FRACTION
+
     def tolerance(self, ol: Observation, orr: Observation) -> float:
         """Epipolar tolerance (undistorted px) for a pair: the user's, else from the rig's RMS and
         the palm radii (:func:`capture.gating.epipolar_gate_px`); remembered for the next frame."""
@@ -179,7 +184,7 @@ class StereoTrackingSession:
             return self.cfg.epipolar_tol_px
         radii = [blob_radius_px(o.radius, o.area) for o in (ol, orr) if not o.lost]
         if radii:
-            self._tol = epipolar_gate_px(self.rig, radii)
+            self._tol = epipolar_gate_px(self.rig, radii, self.centre_fraction)
         return self._tol
 
     def status_of(self, fr: StereoFrame, ol: Observation, orr: Observation) -> TrackStatus:
@@ -192,14 +197,19 @@ class StereoTrackingSession:
             return TrackStatus.EPIPOLAR
         return st
 
+    @staticmethod
+    def frame_record(fr: StereoFrame, ol: Observation, orr: Observation, status: TrackStatus) -> FrameRecord:
+        """The :class:`FrameRecord` of one pair's observations."""
+        return FrameRecord(
+            t=fr.t, frame=fr.index, u_left=ol.centre[0], v_left=ol.centre[1], u_right=orr.centre[0],
+            v_right=orr.centre[1], conf_left=ol.confidence, conf_right=orr.confidence, area_left=ol.area,
+            area_right=orr.area, radius_left=ol.radius, radius_right=orr.radius, status=status)
+
     def record(self, fr: StereoFrame, ol: Observation, orr: Observation, status: TrackStatus) -> None:
         """Store one pair's result and notify the callbacks."""
         if status == TrackStatus.UNREADABLE:
             self.n_unreadable += 1
-        self.records.add(FrameRecord(
-            t=fr.t, frame=fr.index, u_left=ol.centre[0], v_left=ol.centre[1], u_right=orr.centre[0],
-            v_right=orr.centre[1], conf_left=ol.confidence, conf_right=orr.confidence, area_left=ol.area,
-            area_right=orr.area, radius_left=ol.radius, radius_right=orr.radius, status=status))
+        self.records.add(self.frame_record(fr, ol, orr, status))
         if self.on_frame is not None:
             self.on_frame(fr, ol, orr, int(status))
         if self.progress is not None:

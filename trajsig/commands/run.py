@@ -162,7 +162,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--max-frames", type=int, default=None, metavar="N", help="process at most N frame pairs")
     t.add_argument("--epipolar-tol", type=positive_float, default=None, metavar="PX",
                    help="pairs farther than this from the epipolar constraint are lost (default: from "
-                        "the rig's RMS and the palm size, 3 sigma + 0.2 r, as in trajsig track)")
+                        "the rig's RMS and the palm size in each view, 4 sigma, as in trajsig track)")
     t.add_argument("--min-confidence", type=unit_float, default=None, metavar="C",
                    help="per-view tracking confidence below which a frame is lost (default: the tracker's)")
     add_segmentation_argument(t)

@@ -68,7 +68,7 @@ def register(subparsers: Any) -> None:
                    help="frame rate of image folders (default 25) or override of the videos' rate")
     p.add_argument("--epipolar-tol", type=positive_float, default=None, metavar="PX",
                    help="pairs farther than this from the epipolar constraint are lost (default: from "
-                        "the rig's RMS and the palm size, 3 sigma + 0.2 r; see docs/capture.md)")
+                        "the rig's RMS and the palm size in each view, 4 sigma; see docs/capture.md)")
     p.add_argument("--min-confidence", type=unit_float, default=TrackerConfig().min_confidence,
                    help=f"per-view confidence below which a frame is lost (default "
                         f"{TrackerConfig().min_confidence})")
