@@ -25,6 +25,7 @@ Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right,
 
 from __future__ import annotations
 
+import copy
 from collections import Counter, deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -154,6 +155,19 @@ class ForegroundViewTracker:
     @property
     def tracking(self) -> bool:
         return self.n_lost == 0
+
+    def reversed_in_time(self) -> ForegroundViewTracker:
+        """A copy of this tracker for a pass run backwards in time, from the frame before the
+        last two (F - 2, F the current frame): its palm there is predicted from the palms of
+        frames F and F - 1, velocity reversed. The copy's frame numbers f are this tracker's
+        ``2 F - 1 - f``; the backgrounds, palm size, colour model and template are this tracker's
+        (the copy goes on learning on its own)."""
+        twin = copy.deepcopy(self)
+        pivot = 2 * self._frame_no - 1
+        last_two = [(pivot - f, c) for f, c in reversed(self._history) if f >= self._frame_no - 1]
+        twin._history = deque(last_two, maxlen=self._history.maxlen)
+        twin.template.mirror_time(pivot)
+        return twin
 
     def predict(self) -> np.ndarray | None:
         """(2,) predicted palm centre for the current frame (constant velocity), or None."""

@@ -85,6 +85,10 @@ class PalmTemplate:
         self._radius = float(radius)
         self._learnt_at = frame_no
 
+    def mirror_time(self, pivot: int) -> None:
+        """Renumber for a pass that runs backwards in time: frame ``f`` becomes ``pivot - f``."""
+        self._learnt_at = pivot - self._learnt_at
+
     def match(self, img: np.ndarray, pred: np.ndarray, reach: float, frame_no: int) -> TemplateMatch | None:
         """The palm near ``pred`` (px) within ``reach`` (px) in ``img`` at frame ``frame_no``, or
         None (no template, too old, or a weak match). The search window is clipped to the image. A

@@ -47,7 +47,8 @@ RECORD_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(FrameRecord))
 
 
 class RecordTable:
-    """Append-only table of :class:`FrameRecord` rows, read back as named columns."""
+    """Table of :class:`FrameRecord` rows (appended in frame order; a row may be replaced, e.g.
+    by a backward pass), read back as named columns."""
 
     def __init__(self) -> None:
         self._cols: dict[str, list[float]] = {k: [] for k in RECORD_FIELDS}
@@ -59,6 +60,13 @@ class RecordTable:
         """Append one row."""
         for k in RECORD_FIELDS:
             self._cols[k].append(float(getattr(rec, k)))
+
+    def replace(self, row: int, rec: FrameRecord) -> None:
+        """Replace row ``row`` (0-based, must exist) by ``rec``."""
+        if not 0 <= row < len(self):
+            raise IndexError(f"no row {row} in a table of {len(self)}")
+        for k in RECORD_FIELDS:
+            self._cols[k][row] = float(getattr(rec, k))
 
     def column(self, name: str) -> np.ndarray:
         """(N,) float64 copy of column ``name`` (one of :data:`RECORD_FIELDS`)."""

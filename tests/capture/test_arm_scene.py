@@ -102,13 +102,15 @@ def test_foreground_segmentation_on_the_skin_toned_forearm_scene() -> None:
     """The skin-toned room (wall and desk of skin hue), forearm to the border: the colour tracker
     tracks none of it (tests/capture/test_arm_scene.py, bench/results/tracking_arm.md); the
     foreground tracker measured 15 of 33 visible frames (45 %) before the palm template and the
-    locked-view rule, 26 of 33 (79 %) with them (18 Dec 2026). Bounds with a margin; the 98 %
-    target is not met (docs/capture.md)."""
+    locked-view rule, 26 of 33 (79 %) with them, 27 of 33 with the backward pass, which tracks
+    frame 0 (always lost before: nothing has moved yet when the search starts) (18 Dec 2026).
+    Bounds with a margin; the 98 % target is not met (docs/capture.md)."""
     sc = _scene(room=True)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig,
                                StereoTrackingConfig(segmentation="foreground")).run().trajectory
     ok = np.all(np.isfinite(tj.xyz), axis=1)
     assert not ok[sc.truth.hidden].any()                  # hidden frames NaN
     assert ok[sc.visible.all(axis=1)].mean() >= 0.7
+    assert sc.visible[0].all() and ok[0]                  # before the first lock: the backward pass
     err = np.linalg.norm(tj.xyz[ok] - sc.truth.xyz[ok], axis=1)
     assert np.median(err) < 0.004
