@@ -113,7 +113,8 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
     """Data-independent parts of the measured edge MSE per candidate (per sample spacing: order j
     times Δt^(−2j)): cumulative over the first k samples of ‖w_e − w_ref‖² (``nd``) and ‖w_e‖²
     (``nw``), (K, J+1, kmax) (:func:`_edge_cumulative`); their values at the end sample
-    (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r."""
+    (``end_nd``, ``end_nw``, (K, J+1)); the candidates' m_e, p_e and reference half-width m_r;
+    ``blocks`` and ``groups`` the candidates as :func:`edge_sq_table` reads them (:func:`_edge_groups`)."""
     k = max(kmax, EDGE_TABLE_SAMPLES)
     rows = [_edge_cumulative(me, pe, k) for me, pe in cands]
     nw = np.stack([w for w, _ in rows])[:, :, :kmax]
@@ -123,6 +124,7 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
            "mr": np.array([_edge_reference(me, pe) for me, pe in cands], dtype=np.int64)}
     for v in out.values():
         v.setflags(write=False)
+    out["blocks"], out["groups"] = _edge_groups(out["m"], out["p"], out["mr"])
     return out
 
 
@@ -133,38 +135,125 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     ``kmax`` samples of ``ends`` (n, d), per sample spacing; NaN where a degree exceeds its
     window's.
 
-    Per half-width m (:func:`_edge_bases`): the samples i ≥ m take their fits of every degree
-    4..10 from the window centred there, one filter product over the windows (offset-major, so
-    each m reads a block of rows); the samples i < m from the first window's orthonormal
-    coefficients. Both land in one (half-width, degree) table whose rows the candidates and their
-    references read."""
+    Per half-width m (:func:`_edge_bases`): the fits of every degree 4..10 at the first ``kmax``
+    samples (:func:`_edge_fits`, a few kB each), read by the candidates with m_e = m and by
+    those whose reference has m_r = m. Runs of consecutive m_e with m_r = m_e + 2 and the same
+    degrees (most candidates) take their differences in one slice per run of up to
+    :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others group by group, largest m_e
+    first (``tab['groups']``; :func:`_edge_groups`). No table of every half-width's fits is built
+    or gathered from."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
-    slot = np.zeros(int(used.max()) + 1, dtype=np.int64)
-    slot[used] = np.arange(used.size)
     n, d = ends.shape
     nj = len(orders)
-    bases = _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders))
+    bases = dict(zip(used.tolist(), _edge_bases(tuple(int(m) for m in used), kmax, tuple(orders)),
+                     strict=True))
     width = 2 * int(used[-1]) + 1
     src = np.zeros((kmax + width - 1, d))
     src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
     win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
     win = win.reshape(width, kmax * d)  # (offset, window·column)
-    fits = np.empty((used.size, NDEG, nj, kmax, d))  # fit of degree 4..10 at sample i
-    for s, (m, (qt, centre, shifted)) in enumerate(zip(used.tolist(), bases, strict=True)):
-        r = min(m, kmax)
-        block = win[:2 * m + 1]
-        fits[s, :, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
-        if r < kmax:
-            fits[s, :, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
-    fits = fits.reshape(used.size * NDEG, -1)
-    p = tab["p"] - MAX_DERIV
-    ok = tab["p"] + 2 <= MAX_DEGREE
-    diff = fits[slot[tab["m"]] * NDEG + p]
-    diff -= fits[slot[tab["mr"]] * NDEG + np.minimum(p + 2, NDEG - 1)]
-    diff *= diff
-    sq = (diff.reshape(-1, d) @ np.ones(d)).reshape(p.size, nj, kmax)
-    sq[~ok] = np.nan
+    sq = np.empty((tab["m"].size, nj, kmax))
+    ones = np.ones(d)
+    for m0, size, p0, p1, at in tab["blocks"]:
+        f = np.empty((size + 2, NDEG, nj, kmax, d))
+        for k in range(size + 2):
+            _edge_fits(win, bases[m0 + k], m0 + k, kmax, d, nj, out=f[k])
+        diff = f[:size, p0 - MAX_DERIV:p1 - MAX_DERIV + 1]
+        diff -= f[2:, p0 - MAX_DERIV + 2:p1 - MAX_DERIV + 3]
+        diff *= diff
+        sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
+    fits: dict[int, np.ndarray] = {}
+    for me, mr, at, p_e, p_r in tab["groups"]:
+        for m in (mr, me):
+            if m not in fits:
+                fits[m] = _edge_fits(win, bases[m], m, kmax, d, nj)
+        diff = fits[me][p_e]
+        diff -= fits[mr][p_r]
+        diff *= diff
+        sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
+        # the groups left have m_e <= me, so references m_r <= max(me + 2, 10): drop the rest
+        # (a few kB each: few live at once, so the allocator reuses them instead of fresh pages)
+        for m in [m for m in fits if m > max(me + 2, MAX_DEGREE)]:
+            del fits[m]
+    sq[tab["p"] + 2 > MAX_DEGREE] = np.nan
     return sq
+
+
+def _edge_fits(win: np.ndarray, basis: tuple[np.ndarray, np.ndarray, np.ndarray], m: int, kmax: int,
+               d: int, nj: int, out: np.ndarray | None = None) -> np.ndarray:
+    """(7, J', kmax, d) the fits of degrees 4..10 and orders J' of half-width ``m`` at the first
+    ``kmax`` samples (:func:`edge_sq_table`'s ``win``, :func:`_edge_bases`' ``basis``): from the
+    first window's orthonormal coefficients for i < m, from the window centred at i beyond;
+    written into ``out`` when given."""
+    qt, centre, shifted = basis
+    r = min(m, kmax)
+    block = win[:2 * m + 1]
+    if out is None:
+        out = np.empty((NDEG, nj, kmax, d))
+    out[:, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
+    if r < kmax:
+        out[:, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
+    return out
+
+
+EDGE_BLOCK = 8
+"""Largest run of half-widths whose candidates :func:`edge_sq_table` takes in one slice (the run's
+fits, (EDGE_BLOCK + 2) × 40 kB at 40 samples and 3 orders, stay a few hundred kB)."""
+
+Group = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
+Block = tuple[int, int, int, int, np.ndarray]
+
+
+def _edge_groups(ms: np.ndarray, ps: np.ndarray, mrs: np.ndarray
+                 ) -> tuple[tuple[Block, ...], tuple[Group, ...]]:
+    """The candidates (m_e, p_e) of :func:`edge_sq_table`, in two kinds.
+
+    Blocks: runs (descending, at most :data:`EDGE_BLOCK` long, at least 2) of consecutive m_e
+    whose references have m_r = m_e + 2 and whose degrees are the same consecutive p0..p1:
+    (first m_e, run length, p0, p1, candidate indices in (m_e, p_e) order). Groups: every other
+    candidate by (m_e, m_r), largest m_e first: (m_e, m_r, candidate indices, degree indices
+    p_e − 4 of the fits, the references' p_e + 2 − 4)."""
+    used = set(ms.tolist()) | set(mrs.tolist())
+    keys = sorted({(int(a), int(b)) for a, b in zip(ms, mrs, strict=True)}, reverse=True)
+    members = {key: np.flatnonzero((ms == key[0]) & (mrs == key[1])) for key in keys}
+
+    def degrees(key: tuple[int, int]) -> tuple[int, ...] | None:
+        """The consecutive degrees of a (m_e, m_e + 2) group, else None."""
+        p = tuple(sorted(ps[members[key]].tolist()))
+        regular = key[1] == key[0] + 2 and p == tuple(range(p[0], p[-1] + 1)) and p[-1] + 2 <= MAX_DEGREE
+        return p if regular and key[0] + 1 in used else None
+
+    runs: list[list[tuple[int, int]]] = []
+    for key in keys:
+        p = degrees(key)
+        if p is None:
+            continue
+        last = runs[-1] if runs else None
+        if (last and last[-1][0] == key[0] + 1 and degrees(last[-1]) == p
+                and len(last) < EDGE_BLOCK and sum(k[0] == key[0] for k in keys) == 1):
+            last.append(key)
+        elif sum(k[0] == key[0] for k in keys) == 1:
+            runs.append([key])
+    runs = [r for r in runs if len(r) >= 2]
+    in_block = {key for r in runs for key in r}
+    blocks = []
+    for r in runs:
+        p = degrees(r[0])
+        at = np.concatenate([members[key][np.argsort(ps[members[key]], kind="stable")]
+                             for key in reversed(r)])
+        at.setflags(write=False)
+        blocks.append((r[-1][0], len(r), p[0], p[-1], at))
+    groups = []
+    for key in keys:
+        if key in in_block:
+            continue
+        at = members[key]
+        p = ps[at] - MAX_DERIV
+        arrays = (at, p, np.minimum(p + 2, NDEG - 1))
+        for a in arrays:
+            a.setflags(write=False)
+        groups.append((key[0], key[1], *arrays))
+    return tuple(blocks), tuple(groups)
 
 
 @lru_cache(maxsize=256)
