@@ -3,13 +3,14 @@
 Both trackers of :class:`capture.stereo_tracking.StereoTrackingSession` (colour-first CamShift and
 the foreground-first palm tracker, :mod:`capture.fg_session`) run side by side, each in its own
 thread, over one reading of the streams (:mod:`capture.frame_feed`), on a prefix: the first
-:data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream goes on. The
-one with more ``TRACKED`` pairs wins (a tie: the lower median epipolar error of its tracked pairs;
-still tied, colour); the trial ends early once one of them has tracked more pairs than the other
-could reach by the end of the prefix (:func:`settled`: the same choice, sooner). The loser is
-stopped and the winner's session simply goes on with the rest of the stream: no pair is tracked
-twice and the streams are read once. The pairs a debug video or Rerun log should have seen during
-the trial are handed to it after the choice (the trial keeps them).
+:data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream goes on.
+The one with more ``TRACKED`` pairs wins, a tie goes to colour (its centres are the more precise:
+:data:`capture.gating.COLOUR_CENTRE_FRACTION`; a lower epipolar error only says that the two views
+agree, not that they are right); the trial ends early once one of them has tracked more pairs than
+the other could reach by the end of the prefix (:func:`settled`: the same choice, sooner). The
+loser is stopped and the winner's session simply goes on with the rest of the stream: no pair is
+tracked twice and the streams are read once. The pairs a debug video or Rerun log should have seen
+during the trial are handed to it after the choice (the trial keeps them).
 
 The choice and its reason are in :attr:`capture.stereo_tracking.TrackingResult.segmentation`.
 """
@@ -33,7 +34,7 @@ if TYPE_CHECKING:
 
 #: Pairs of the first trial (doubled while neither tracker tracked anything).
 PREFIX_PAIRS = 90
-#: The trackers tried, in tie-break order after the epipolar error.
+#: The trackers tried, in tie-break order.
 CANDIDATES = ("colour", "foreground")
 #: Pairs between two looks at the trials' counts (whether one has already won, :func:`settled`).
 CHECK_EVERY = 10
@@ -59,9 +60,8 @@ class SegmentationChoice:
     reason: str
 
 
-def _rank(f: TrialFigures) -> tuple[float, float, int]:
-    return (-f.tracked, f.median_epipolar_px if np.isfinite(f.median_epipolar_px) else np.inf,
-            CANDIDATES.index(f.segmentation))
+def _rank(f: TrialFigures) -> tuple[int, int]:
+    return (-f.tracked, CANDIDATES.index(f.segmentation))
 
 
 def settled(tracked: tuple[int, int], recorded: tuple[int, int], target: int) -> bool:
@@ -73,9 +73,7 @@ def settled(tracked: tuple[int, int], recorded: tuple[int, int], target: int) ->
 
 
 def _reason(best: TrialFigures, other: TrialFigures) -> str:
-    why = ("more tracked pairs" if best.tracked != other.tracked else
-           "same tracked pairs, lower median epipolar error"
-           if best.median_epipolar_px != other.median_epipolar_px else "tie, colour preferred")
+    why = "more tracked pairs" if best.tracked != other.tracked else "same tracked pairs, colour preferred"
     return (f"auto: {best.segmentation} ({why}: {best.segmentation} tracked {best.tracked} of "
             f"{best.pairs} first pairs, median epipolar {best.median_epipolar_px:.2f} px; "
             f"{other.segmentation} {other.tracked}, {other.median_epipolar_px:.2f} px)")

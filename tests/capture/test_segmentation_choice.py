@@ -113,5 +113,7 @@ def test_track_says_which_tracker_auto_chose(tmp_path: Path, capsys: pytest.Capt
     assert rc == 0
     err = capsys.readouterr().err
     line = next(ln for ln in err.splitlines() if ln.startswith("segmentation auto: "))
-    assert line.startswith("segmentation auto: colour (more tracked pairs: colour tracked ")
+    # both track all 30 pairs (the foreground tracker's frame 0 by its backward pass): a tie,
+    # which goes to colour
+    assert line.startswith("segmentation auto: colour (same tracked pairs, colour preferred: colour tracked ")
     assert " of 30 first pairs" in line
