@@ -10,7 +10,8 @@ R_{j,l} = q_l^{(j)}(u₀)/h^j (:func:`local_fit.derivative_rows`) their weights 
 W = Σ_{l ≤ p} R_{j,l} q_l and ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} R_{j_a,l} R_{j_b,l}: a sum of
 min(p_a, p_b) + 1 products instead of one over 2m+1 weights that had to be built first. Only
 pairs on different windows take the weights themselves
-(:func:`signature.estimation.linear_weights.column_weights`).
+(:func:`signature.estimation.linear_weights.column_weights`, :func:`weights_gram`; compiled
+above the kernels' size, :func:`~.local_fit_lanes.lane_gram_kernel`).
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit import derivative_rows
+from trajsig.signature.estimation.local_fit import derivative_rows, runs_compiled
 from trajsig.signature.estimation.polyfit import Spec, _edge_of
 
 
@@ -42,14 +44,18 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     ``specs`` at the samples ``at`` on non-uniform times ``t`` (N,): the same values, to
     rounding, as the Gram matrices of :func:`~signature.estimation.linear_weights.column_weights`
     (module docstring; NaN where a window is singular). A column repeated in ``specs`` is
-    computed once."""
+    computed once. Below the compiled kernels' size (:func:`local_fit.runs_compiled`) the
+    weights' own Gram matrices (the numpy fits keep those weights in a describe scope)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     at = np.ascontiguousarray(at, dtype=np.int64)
     specs = [tuple(int(v) for v in s) for s in specs]
     n = t.shape[0]
+    big = max(int(s[0]) for s in specs)
+    if not runs_compiled(at.size, big, max(int(s[1]) for s in specs)):
+        # the numpy fits keep their weights in the describe scope (weight_store): read them back
+        return weights_gram(column_weights(t, specs, at)[1], specs)
     ms, ps = _effective_fits(specs, at, n)
     gram = np.empty((len(specs), len(specs), at.size))
-    big = max(int(s[0]) for s in specs)
     inner = (at >= big) & (at <= n - 1 - big)  # every column on its main fit
     groups = [(np.flatnonzero(inner), [int(s[0]) for s in specs], [int(s[1]) for s in specs])]
     rest = np.flatnonzero(~inner)
@@ -69,28 +75,61 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     return gram
 
 
+def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
+    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
+    the columns ``specs``: one dot product per pair of distinct columns over the transposed
+    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
+    keys = [tuple(int(v) for v in s) for s in specs]
+    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
+    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
+    gram = np.empty((len(keys), len(keys), w.shape[0]))
+    done: dict[tuple[int, int], np.ndarray] = {}
+    for a in range(len(keys)):
+        for b in range(a, len(keys)):
+            key = (min(first[a], first[b]), max(first[a], first[b]))
+            if key not in done:
+                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
+            else:
+                gram[a, b] = done[key]
+            gram[b, a] = gram[a, b]
+    return gram
+
+
 def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms: np.ndarray,
                 ps: np.ndarray, out: np.ndarray) -> None:
     """:func:`gram_at` into ``out`` (K, K, b) for samples whose columns all use the fits
     (ms[k], ps[k]): same-window pairs from the derivative rows, the others from the weights."""
     js = [spec[2] for spec in specs]
     first = [specs.index(s) for s in specs]  # the first column of each distinct spec
-    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in np.unique(ms)}
-    cross = [a for a in range(len(specs)) if (ms != ms[a]).any()]
-    wt = None
-    if cross:  # columns with a partner on another window: their weights, samples last
-        _, w = column_weights(t, [specs[k] for k in cross], at)
-        wt = np.ascontiguousarray(w.transpose(1, 2, 0))
+    pairs = sorted({(min(first[a], first[b]), max(first[a], first[b]))
+                    for a in range(len(specs)) for b in range(a, len(specs))})
+    same = [(a, b) for a, b in pairs if ms[a] == ms[b]]
+    cross = [(a, b) for a, b in pairs if ms[a] != ms[b]]
     done: dict[tuple[int, int], np.ndarray] = {}
+    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in {ms[a] for a, _ in same}}
+    for a, b in same:
+        r = rows[int(ms[a])]
+        top = int(min(ps[a], ps[b])) + 1
+        done[(a, b)] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
+    if cross:
+        cols = sorted({k for pair in cross for k in pair})
+        if runs_compiled(at.size, int(ms.max()), int(ps.max())):
+            res = np.empty((len(cross), at.size))
+            lanes.lane_gram_kernel.compiled()(
+                t, at, ms[cols].astype(np.int64), ps[cols].astype(np.int64),
+                np.array([js[k] for k in cols], dtype=np.int64),
+                np.array([cols.index(a) for a, _ in cross], dtype=np.int64),
+                np.array([cols.index(b) for _, b in cross], dtype=np.int64), res)
+            for (a, b), g in zip(cross, res, strict=True):
+                out[a, b] = g
+                done[(a, b)] = out[a, b]
+        else:  # from their weights
+            sub = [specs[k] for k in cols]
+            g = weights_gram(column_weights(t, sub, at)[1], sub)
+            for a, b in cross:
+                out[a, b] = g[cols.index(a), cols.index(b)]
+                done[(a, b)] = out[a, b]
     for a in range(len(specs)):
         for b in range(a, len(specs)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key in done:
-                out[a, b] = done[key]
-            elif ms[a] == ms[b]:
-                r = rows[int(ms[a])]
-                top = int(min(ps[a], ps[b])) + 1
-                done[key] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
-            else:
-                done[key] = np.einsum("lb,lb->b", wt[cross.index(a)], wt[cross.index(b)], out=out[a, b])
+            out[a, b] = done[(min(first[a], first[b]), max(first[a], first[b]))]
             out[b, a] = out[a, b]

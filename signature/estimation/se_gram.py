@@ -1,5 +1,5 @@
 """The Gram matrices ⟨W_a, W_b⟩ of the fit columns' linear weights, and the delta method at
-chosen samples (:func:`invariant_se_at`): the building blocks of
+chosen samples (:func:`invariant_var_at`): the building blocks of
 :mod:`signature.estimation.uncertainty`.
 
 Units: entry (a, b) of a Gram matrix is in 1/s^(j_a + j_b) (j the derivative orders).
@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
-from trajsig.signature.estimation.delta_method import delta_se
-from trajsig.signature.estimation.linear_weights import column_weights
+from trajsig.signature.estimation.delta_method import delta_var, same_views
+from trajsig.signature.estimation.local_fit_gram import gram_at
 from trajsig.signature.estimation.polyfit import Spec, span, uniform_column_weights
 
 _BLOCK = 8192
@@ -42,44 +42,22 @@ def uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
     return unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
 
 
-def weights_gram(w: np.ndarray, specs: Sequence[Spec]) -> np.ndarray:
-    """(K, K, b) Gram matrices ⟨W_a, W_b⟩ (the samples last) of the weights ``w`` (b, K, L) of
-    the columns ``specs``: one dot product per pair of distinct columns over the transposed
-    weights (a column repeated in ``specs``, e.g. r‴ for κ_s and τ, is computed once)."""
-    keys = [tuple(int(v) for v in s) for s in specs]
-    first = [keys.index(k) for k in keys]  # the first column of each distinct spec
-    wt = np.ascontiguousarray(w.transpose(1, 2, 0))  # (K, L, b): every product on contiguous rows
-    gram = np.empty((len(keys), len(keys), w.shape[0]))
-    done: dict[tuple[int, int], np.ndarray] = {}
-    for a in range(len(keys)):
-        for b in range(a, len(keys)):
-            key = (min(first[a], first[b]), max(first[a], first[b]))
-            if key not in done:
-                done[key] = np.einsum("lb,lb->b", wt[key[0]], wt[key[1]], out=gram[a, b])
-            else:
-                gram[a, b] = done[key]
-            gram[b, a] = gram[a, b]
-    return gram
-
-
-
-
-def invariant_se_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
-                    at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
-    """(b, 5) delta-method standard errors at the samples ``at`` (b,)
-    (:func:`~signature.estimation.uncertainty.invariant_se`);
+def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spec], sigma: float,
+                     at: np.ndarray, gram: np.ndarray | None) -> np.ndarray:
+    """(5, b) delta-method variances at the samples ``at`` (b,)
+    (:func:`~signature.estimation.uncertainty.invariant_var`);
     ``d`` the five (N, 3) derivative columns; ``gram`` the :func:`uniform_gram` rows for
-    uniform times, None otherwise (then the weights' own Gram matrices, by blocks)."""
+    uniform times, None otherwise (then the weights' Gram matrices,
+    :func:`~signature.estimation.local_fit_gram.gram_at`, by blocks)."""
     n = t.shape[0]
-    out = np.empty((at.size, 5))
+    out = np.empty((5, at.size))
     if gram is not None:
         big = span(specs)
         row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_se([c[at] for c in d], gram[:, :, row], sigma, out)
+        return delta_var(same_views(d, at), gram[:, :, row], sigma, out)
     every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
-        _, w = column_weights(t, specs, sel)
-        cols = [c[s:s + _BLOCK] for c in d] if every else [c[sel] for c in d]
-        delta_se(cols, weights_gram(w, specs), sigma, out[s:s + _BLOCK])
+        cols = same_views(d, slice(s, s + _BLOCK) if every else sel)
+        delta_var(cols, gram_at(t, specs, sel), sigma, out[:, s:s + _BLOCK])
     return out
