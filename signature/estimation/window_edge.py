@@ -136,7 +136,7 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     window's.
 
     Per half-width m (:func:`_edge_bases`): the fits of every degree 4..10 at the first ``kmax``
-    samples (:func:`_edge_fits`, a few kB each), read by the candidates with m_e = m and by
+    samples (:func:`_edge_fits`, ~40 kB each at 200 samples), read by the candidates with m_e = m and by
     those whose reference has m_r = m. Runs of consecutive m_e with m_r = m_e + 2 and the same
     degrees (most candidates) take their differences in one slice per run of up to
     :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others (small m_e) read theirs from
@@ -177,20 +177,17 @@ def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
 
 
 def _edge_fits(win: np.ndarray, basis: tuple[np.ndarray, np.ndarray, np.ndarray], m: int, kmax: int,
-               d: int, nj: int, out: np.ndarray | None = None) -> np.ndarray:
-    """(7, J', kmax, d) the fits of degrees 4..10 and orders J' of half-width ``m`` at the first
-    ``kmax`` samples (:func:`edge_sq_table`'s ``win``, :func:`_edge_bases`' ``basis``): from the
-    first window's orthonormal coefficients for i < m, from the window centred at i beyond;
-    written into ``out`` when given."""
+               d: int, nj: int, out: np.ndarray) -> None:
+    """Write into ``out`` (7, J', kmax, d) the fits of degrees 4..10 and orders J' of half-width
+    ``m`` at the first ``kmax`` samples (:func:`edge_sq_table`'s ``win``, :func:`_edge_bases`'
+    ``basis``): from the first window's orthonormal coefficients for i < m, from the window
+    centred at i beyond."""
     qt, centre, shifted = basis
     r = min(m, kmax)
     block = win[:2 * m + 1]
-    if out is None:
-        out = np.empty((NDEG, nj, kmax, d))
     out[:, :, :r] = (shifted @ (qt @ block[:, :d])).reshape(NDEG, nj, r, d)
     if r < kmax:
         out[:, :, r:] = (centre @ block[:, :(kmax - r) * d]).reshape(NDEG, nj, kmax - r, d)
-    return out
 
 
 EDGE_BLOCK = 8
