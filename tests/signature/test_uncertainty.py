@@ -444,3 +444,18 @@ def test_return_bias_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, j
     assert at.size < n if jitter == 0.0 else at.size == n
     ok = np.isfinite(se[at])
     np.testing.assert_allclose((se**2 - b2)[at][ok], (bare**2)[at][ok], rtol=1e-9, atol=0)
+
+
+def test_bias_window_means_by_slices_are_the_gathers() -> None:
+    """The bias averages over a regular grid's bulk by slices of the running sums give the same
+    bits as gathering each sample's reach, on the evaluation grid and on irregular samples."""
+    from trajsig.signature.estimation.bias_term import _reach, _window_means
+    from trajsig.signature.estimation.se_grid import grid_samples
+
+    rng = np.random.default_rng(6)
+    for ag in (grid_samples(50_000, 40, 7)[40:-40], np.unique(rng.integers(0, 50_000, 9000))):
+        lo, hi = _reach(ag, 20)
+        c = np.concatenate([np.zeros((2, 1)), np.cumsum(rng.normal(size=(2, ag.size)), axis=1)], axis=1)
+        got = np.empty((2, ag.size))
+        _window_means(c, lo, hi, got)
+        np.testing.assert_array_equal(got, np.maximum((c[:, hi] - c[:, lo]) / (hi - lo), 0.0))
