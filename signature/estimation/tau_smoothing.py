@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy.ndimage import correlate1d
 from trajsig.signature.estimation.polyfit import MAX_DERIV, Spec, uniform_weights
 
 SMOOTH_FRACTION = 0.35
@@ -57,11 +58,8 @@ def weight_autocorrelation(taps: np.ndarray, max_lag: int) -> np.ndarray:
 
 
 def _local_sums(a: np.ndarray, kernel: np.ndarray) -> np.ndarray:
-    """(N,) Σ_x kernel[x + h]·a[i + x] over x = −h..h (zero beyond the ends), ``kernel``
-    (2h+1,). numpy's full convolution, sliced: scipy.ndimage (``correlate1d``, the same sums to
-    rounding) would cost `trajsig describe` its import and a second BLAS library at start-up."""
-    h = (kernel.size - 1) // 2
-    return np.convolve(a, kernel[::-1])[h:h + a.size]
+    """(N,) Σ_x kernel[x + h]·a[i + x] over x = −h..h (zero beyond the ends)."""
+    return correlate1d(a, kernel, mode="constant", cval=0.0)
 
 
 def _first_row(s: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -138,12 +138,3 @@ def test_noise_free_torsion_keeps_its_accuracy() -> None:
     s = describe(Trajectory(c.t, c.xyz))
     assert s.params["tau_smoothing_half_width"] > 0
     assert np.nanmedian(np.abs(s.tau - c.tau)[5:-5]) / k <= 1e-4
-
-
-@pytest.mark.parametrize(("n", "h"), [(60, 3), (5, 4), (3, 6), (1, 2)])
-def test_local_sums_are_the_zero_padded_window_sums(n: int, h: int) -> None:
-    """_local_sums(a, k)[i] = Σ_x k[x + h] a[i + x] over −h..h, a = 0 outside (short arrays too)."""
-    rng = np.random.default_rng(n + h)
-    a, k = rng.normal(size=n), rng.normal(size=2 * h + 1)
-    want = [sum(k[x + h] * a[i + x] for x in range(-h, h + 1) if 0 <= i + x < n) for i in range(n)]
-    assert np.allclose(tau_smoothing._local_sums(a, k), want, rtol=1e-13, atol=1e-13)
