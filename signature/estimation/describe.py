@@ -78,7 +78,6 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
-from trajsig.signature.estimation.tau_smoothing import smoothed_torsion
 from trajsig.signature.estimation.uncertainty import standard_errors
 from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.gaps import FILLED, fill_short_gaps, split_segments, true_runs
@@ -269,20 +268,11 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
         se_d[1] = np.array(d[:, 2])
         se_d[1][at_e] = d2_e
-    smooth_tau = w is None and p is None  # automatic windows: τ smoothed by precision
-    b2 = None
     if not STANDARD_ERRORS:
         se = np.full((5, n), np.nan).T  # the layout of standard_errors
-    elif smooth_tau:
-        se, b2 = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma), return_bias=True)
     else:
         se = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma))
     del se_d
-    tau_smooth = 0
-    if b2 is not None:  # (tau_smoothing): τ's bias part is the square root of its b2
-        tau_sm, se[:, 2], tau_smooth = smoothed_torsion(inv.tau, se[:, 2], np.sqrt(b2[:, 2]), se_specs[4],
-                                                        max(ms_t))
-        inv = dataclasses.replace(inv, tau=tau_sm)
     fitted = np.array(d[:, 0])  # the fitted positions; the other fit columns are no longer needed
     del cols, d
     dt = finite_median(np.diff(t))
@@ -317,7 +307,6 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     params = {
         "half_widths": list(ms_t), "degrees": list(ps_t), "window": 2 * ms_t[2] + 1,
         "degree": int(ps_t[2]), "tau_half_width": int(tau_mp[0]), "tau_degree": int(tau_mp[1]),
-        "tau_smoothing_half_width": int(tau_smooth),
         "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
         "max_rel_se": float(max_rel_se),
