@@ -6,9 +6,10 @@ sides run under the same load: this bench alternates fresh processes of this che
 ``--against DIR`` (a checkout with its own venv, ``DIR/.venv/bin/python``, e.g. from
 ``git archive REV | tar -x -C DIR`` and the README's venv lines), each process timing
 describe() on the noisy scaled helix of bench_describe_speed.py at 30, 100, 200 and 1000
-samples (median CPU of 60 calls, 20 at 1000, after 5 warm-up calls, and the minor page faults
-per call). Writes bench/results/describe_ab.md. Run:
-python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4]
+samples (median CPU of 60 calls, 20 at 1000, 2·10⁶/N from 10⁴ on (at least 3), after 5 warm-up
+calls (1 from 10⁴ on), the minor page faults per call, and tracemalloc's peak per sample of one
+more call). Writes bench/results/describe_ab.md (or ``--out``). Run:
+python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4] [--sizes 200,100000]
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from trajsig.signature.atomic import atomic_write_text
 
 SIZES = (30, 100, 200, 1000)
 CHILD = """
-import os, resource, statistics, sys, time, json
+import os, resource, statistics, sys, time, json, tracemalloc
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 from trajsig.signature import curves
@@ -38,24 +39,29 @@ for n in json.loads(sys.argv[1]):
     c = curves.helix(n=n, turns=1.5 * k, duration=6.0 * k, beta=0.0)
     sigma = 5e-4 * extent(curves.helix(n=200, beta=0.0).xyz)
     tr = Trajectory(c.t, c.xyz + np.random.default_rng(1).normal(0.0, sigma, c.xyz.shape))
-    for _ in range(5):
+    for _ in range(5 if n < 10_000 else 1):
         describe(tr)
-    calls = 60 if n < 1000 else 20
+    calls = 60 if n < 1000 else 20 if n < 10_000 else max(3, 2_000_000 // n)
     f0, cpus = resource.getrusage(resource.RUSAGE_SELF).ru_minflt, []
     for _ in range(calls):
         c0 = time.process_time()
         describe(tr)
         cpus.append(time.process_time() - c0)
     faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / calls
-    out[n] = [statistics.median(cpus) * 1e3, faults]
+    tracemalloc.start()
+    describe(tr)
+    peak = tracemalloc.get_traced_memory()[1] / n
+    tracemalloc.stop()
+    out[n] = [statistics.median(cpus) * 1e3, faults, peak]
 print(json.dumps(out))
 """
 
 
-def _run(python: str) -> dict[int, list[float]]:
-    """{N: [median ms CPU, faults per call]} of one fresh process of ``python``."""
+def _run(python: str, sizes: list[int]) -> dict[int, list[float]]:
+    """{N: [median ms CPU, faults per call, peak traced bytes per sample]} of one fresh process
+    of ``python``."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    out = subprocess.run([python, "-c", CHILD, json.dumps(SIZES)], check=True, capture_output=True,
+    out = subprocess.run([python, "-c", CHILD, json.dumps(sizes)], check=True, capture_output=True,
                          text=True, env=env)
     return {int(k): v for k, v in json.loads(out.stdout).items()}
 
@@ -65,37 +71,45 @@ def main() -> None:
     ap.add_argument("--against", required=True, type=Path, help="the other checkout (with .venv)")
     ap.add_argument("--label", default=None, help="name of the other checkout in the table")
     ap.add_argument("--rounds", type=int, default=4, help="process pairs (alternating)")
+    ap.add_argument("--sizes", default=",".join(map(str, SIZES)), help="comma-separated N")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "describe_ab.md")
     args = ap.parse_args()
+    sizes = [int(v) for v in args.sizes.split(",")]
     other = str(args.against / ".venv" / "bin" / "python")
     sides = {"this checkout": sys.executable, args.label or str(args.against): other}
     runs: dict[str, list[dict[int, list[float]]]] = {k: [] for k in sides}
     load0 = os.getloadavg()[0]
     for r in range(args.rounds):
         for name in (list(sides) if r % 2 else list(sides)[::-1]):
-            runs[name].append(_run(sides[name]))
+            runs[name].append(_run(sides[name], sizes))
     load1 = os.getloadavg()[0]
     mine, theirs = list(sides)
     rows = []
-    for n in SIZES:
+    for n in sizes:
         a = [r[n][0] for r in runs[mine]]
         b = [r[n][0] for r in runs[theirs]]
         fa = statistics.median(r[n][1] for r in runs[mine])
         fb = statistics.median(r[n][1] for r in runs[theirs])
+        pa = statistics.median(r[n][2] for r in runs[mine])
+        pb = statistics.median(r[n][2] for r in runs[theirs])
         rows.append(f"| {n} | {statistics.median(b):.2f} ({min(b):.2f}–{max(b):.2f}) | "
                     f"{statistics.median(a):.2f} ({min(a):.2f}–{max(a):.2f}) | "
-                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} |")
+                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} | "
+                    f"{pb:.0f} → {pa:.0f} |")
     lines = [
         "# describe() per-call CPU, this checkout against another, processes alternating (issue 16)", "",
         f"`python bench/bench_describe_ab.py --against {args.against} --label {theirs} --rounds "
-        f"{args.rounds}`: {args.rounds} fresh processes each, alternating; per process the median "
-        "CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 samples); below the "
+        f"{args.rounds} --sizes {args.sizes}`: {args.rounds} fresh processes each, alternating; per "
+        "process the median CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 "
+        "samples, 2·10⁶/N from 10⁴ on); below the "
         "median (range) over the processes. Machine load average at start / end: "
         f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
-        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call |",
-        "| ---: | ---: | ---: | ---: | ---: |",
+        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call "
+        "| peak traced B/sample |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
     ]
-    atomic_write_text(Path(__file__).parent / "results" / "describe_ab.md", "\n".join(lines) + "\n")
+    atomic_write_text(args.out, "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -5,7 +5,9 @@ noise 5e-4 × extent, default ``describe``: the median interior |τ error| / K (
 5 samples trimmed at each end; median over the draws), split by source with the windows that
 ``describe`` chose, recomputing τ = (r′×r″)·r‴_τ / |r′×r″|² from local fits of the clean and
 the noisy positions (:func:`polyfit.fit_columns`, the chosen interior and edge windows; the
-curvature edge refit is left out, so "noisy, refit" is the reference for the split):
+curvature edge refit and describe's precision-weighted τ smoothing (tau_smoothing) are left out,
+so "noisy, refit" — the τ before the smoothing — is the reference for the split; "describe" is
+the delivered, smoothed τ):
 
 - *clean*: every fit of the clean curve (the fits' bias alone);
 - *r‴ noise*: r′, r″ of the clean curve, τ's r‴ of the noisy one;

@@ -78,6 +78,7 @@ from trajsig.signature.estimation.polyfit import (
     is_uniform,
     uniform_weights,
 )
+from trajsig.signature.estimation.tau_smoothing import smoothed_torsion
 from trajsig.signature.estimation.uncertainty import standard_errors
 from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.gaps import FILLED, fill_short_gaps, split_segments, true_runs
@@ -180,14 +181,15 @@ def _curvature_edge(t: np.ndarray, xyz: np.ndarray, d: np.ndarray, d3_tau: np.nd
 
 
 def _polyfit_se(t: np.ndarray, xyz: np.ndarray, se_d: list[np.ndarray], se_specs: list, inv: Invariants,
-                sigma: float, return_bias: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                sigma: float, tau_bias: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, 5) standard errors: delta method plus the local bias estimates of κ and τ; ``se_d``
     the five (N, 3) derivative columns of :func:`~signature.estimation.uncertainty.invariant_var`;
-    with ``return_bias`` also their squared-bias parts (N, 5)
-    (:func:`~signature.estimation.uncertainty.standard_errors`)."""
+    with ``tau_bias`` also τ's squared-bias part (N,)
+    (:func:`~signature.estimation.uncertainty.standard_errors`, ``bias_channel`` 2)."""
     bias = [(0, inv.frames[:, :, 1], inv.speed**2, se_specs[1], 0.0),
             (2, inv.frames[:, :, 2], inv.binormal_norm, se_specs[4], TAU_BIAS_MARGIN)]
-    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR, return_bias=return_bias)
+    return standard_errors(t, xyz, se_d, se_specs, bias, sigma, BIAS_FACTOR,
+                           bias_channel=2 if tau_bias else None)
 
 
 def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,
@@ -268,11 +270,19 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
         se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
         se_d[1] = np.array(d[:, 2])
         se_d[1][at_e] = d2_e
+    smooth_tau = w is None and p is None  # automatic windows: τ smoothed by precision
+    b2_tau = None
     if not STANDARD_ERRORS:
         se = np.full((5, n), np.nan).T  # the layout of standard_errors
+    elif smooth_tau:
+        se, b2_tau = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma), tau_bias=True)
     else:
         se = _polyfit_se(t, xyz, se_d, se_specs, inv, float(sigma))
     del se_d
+    tau_smooth = 0
+    if b2_tau is not None:  # (tau_smoothing, in place): τ's bias part is the square root of its b2
+        tau_smooth = smoothed_torsion(inv.tau, se[:, 2], np.sqrt(b2_tau, out=b2_tau), se_specs[4], max(ms_t))
+        del b2_tau
     fitted = np.array(d[:, 0])  # the fitted positions; the other fit columns are no longer needed
     del cols, d
     dt = finite_median(np.diff(t))
@@ -307,6 +317,7 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     params = {
         "half_widths": list(ms_t), "degrees": list(ps_t), "window": 2 * ms_t[2] + 1,
         "degree": int(ps_t[2]), "tau_half_width": int(tau_mp[0]), "tau_degree": int(tau_mp[1]),
+        "tau_smoothing_half_width": int(tau_smooth),
         "noise_sigma": float(sigma), "uniform_time": bool(is_uniform(t)),
         "kappa_floor_factor": KAPPA_FLOOR_FACTOR, "stop_speed": float(v_floor),
         "max_rel_se": float(max_rel_se),

@@ -96,7 +96,7 @@ axis (N, 3), scale (N,), fit spec, margin), the arguments of :func:`projected_bi
 def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray], specs: Sequence[Spec],
                     bias: Sequence[BiasTerm], sigma: float, bias_factor: float = 1.0,
                     step: int | None = None,
-                    return_bias: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                    bias_channel: int | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """(N, 5) standard errors of κ, κ_s, τ, τ_s and speed: the delta method
     (:func:`invariant_var`) with the squared-bias terms ``bias`` × ``bias_factor`` added to the
     variances of their channels (a NaN bias counts as 0). Uniform times: the delta method on
@@ -114,13 +114,13 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
         step: the delta method's grid step (samples); None: :func:`grid_step` of the smallest
             half-width of ``specs`` from :data:`GRID_MIN` samples on, 1 below; 1 evaluates every
             sample (the reference).
-        return_bias: also return the squared-bias part of each variance.
+        bias_channel: also return the squared-bias part of this channel's variance (0..4).
 
     Returns:
         se (N, 5), a transposed view of C-contiguous (5, N) rows (each channel's column is
-        contiguous); with ``return_bias`` also b2 (N, 5) in the same layout: the squared-bias
-        terms × ``bias_factor`` in se² at each sample (interpolated like the variances; 0 in a
-        channel without one), so that se² − b2 is the delta-method part.
+        contiguous); with ``bias_channel`` k also b2 (N,): the squared-bias terms ×
+        ``bias_factor`` in se[:, k]² at each sample (interpolated like the variances; 0 for a
+        channel without one), so that se[:, k]² − b2 is the delta-method part.
     """
     t = np.asarray(t, dtype=np.float64)
     n = t.shape[0]
@@ -139,27 +139,27 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
     b2s = projected_bias2(t, local, [term[1:] for term in bias], sigma, uniform)
     grids = [(k, at_b, b2, scale, spec) for (k, _, scale, spec, _), (at_b, b2) in zip(bias, b2s, strict=True)]
     apart = []  # the bias terms on another grid: interpolated from their own to every sample
-    b2_grid = np.zeros(var.shape) if return_bias else None  # the bias part of ``var``
+    b2_grid = None if bias_channel is None else np.zeros(var.shape[1])  # the bias part of ``var``
     for k, at_b, b2, scale, spec in grids:
         if step == 1 or (grid_step(int(spec[0])) == step and span([spec, reference_spec(spec)]) == big):
             # the scale's finite flags gathered (1 byte a sample), not the scale itself
             add = bias_factor * bias_at(at, at_b, b2, take_grid(np.isfinite(scale), big, step, close=True))
             var[k] += add
-            if b2_grid is not None:
-                b2_grid[k] += add
+            if k == bias_channel:
+                b2_grid += add
         else:
             apart.append((k, bias_factor * bias_at(np.arange(n), at_b, b2, np.isfinite(scale))))
     if step == 1:
         se = np.sqrt(var, out=var).T
-        return (se, b2_grid.T) if b2_grid is not None else se
+        return (se, b2_grid) if b2_grid is not None else se
     # the square roots taken while interpolating, unless a bias term must be added first
     out = interpolate_grid(var, n, big, step, close=True, root=not apart)
     b2_out = interpolate_grid(b2_grid, n, big, step, close=True) if b2_grid is not None else None
     if apart:
         for k, b2_all in apart:
             out[k] += b2_all
-            if b2_out is not None:
-                b2_out[k] += b2_all
+            if k == bias_channel:
+                b2_out += b2_all
         np.sqrt(out, out=out)
     if extra.size:  # every sample of those intervals evaluated: exact there
         gram = uniform_gram(specs, (t[-1] - t[0]) / (n - 1))
@@ -170,5 +170,5 @@ def standard_errors(t: np.ndarray, xyz: np.ndarray, derivs: Sequence[np.ndarray]
         ve += be
         out[:, extra] = np.sqrt(ve, out=ve)
         if b2_out is not None:
-            b2_out[:, extra] = be
-    return (out.T, b2_out.T) if b2_out is not None else out.T
+            b2_out[extra] = be[bias_channel]
+    return (out.T, b2_out) if b2_out is not None else out.T

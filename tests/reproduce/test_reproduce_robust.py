@@ -239,12 +239,10 @@ def test_cli_variants_on_measured_signatures(noisy_sigs, name, capsys):
     assert np.abs(gain.xyz - scale.xyz).max() < 1e-9 * length * 3.2
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "max_rel_se = inf keeps the uncertain tau of this 1-mm-noise gapped case: 0.169 against the "
-    "0.2 x arc-length (0.133) bound; a finite --max-rel-se is the option for such data"))
 def test_cli_noisy_gapped_round_trip(noisy_sigs):
     """describe --segments longest on noisy data with lost samples → reproduce: the longest
-    segment comes back at the noise-limited level (aligned; measured 0.17 darboux, 0.15 euler)."""
+    segment comes back at the noise-limited level (aligned; measured 0.19 × arc length with the
+    precision-weighted τ smoothing, 0.25 before it, when this was a strict xfail)."""
     d = noisy_sigs
     sig = load_signature(d / "sig.npz")
     _, xyz, _ = _hand("loop", 2, 90, 25.0)

@@ -29,9 +29,13 @@ def bench():
         sys.path.remove(str(REPO_ROOT / "bench"))
 
 
-def test_refit_reproduces_describe_tau(bench):
-    """τ from fit_columns with the windows describe reports equals describe's τ on every
-    sample outside the first and last max(m_j) (where the curvature edge refit acts)."""
+def test_refit_reproduces_describe_tau(bench, monkeypatch):
+    """τ from fit_columns with the windows describe reports equals describe's τ before its
+    precision-weighted smoothing (tau_smoothing, off here) on every sample outside the first
+    and last max(m_j) (where the curvature edge refit acts)."""
+    from trajsig.signature.estimation import tau_smoothing
+
+    monkeypatch.setattr(tau_smoothing, "smoothing_half_width", lambda m: 0)
     c = bench.family_curve("bump", 99)
     xyz = c.xyz + np.random.default_rng(3).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
     sig = describe(Trajectory(c.t, xyz))

@@ -76,14 +76,16 @@ def test_polyfit_noisy_accuracy(name: str) -> None:
 @pytest.mark.parametrize(("name", "k_max", "t_max"), [
     pytest.param("trefoil", 2.5e-2, 4.5e-2, marks=pytest.mark.xfail(strict=True, reason=(
         "max_rel_se = inf (the default since it restores the demo's reproduction, 39.6 -> 4.4 mm) "
-        "keeps every defined tau: trefoil noisy tau median error 5.8e-2 against this 4.5e-2 guard"))),
-    ("viviani", 1.5e-2, 4e-2), ("brief", 1.5e-2, 3.5e-2)])
+        "keeps every defined tau: trefoil noisy tau median error 5.5e-2 (5.8e-2 before the tau "
+        "smoothing) against this 4.5e-2 guard"))),
+    ("viviani", 1.5e-2, 4e-2), ("brief", 1.5e-2, 3e-2)])
 def test_polyfit_noisy_accuracy_hard_curves(name: str, k_max: float, t_max: float) -> None:
-    """Same noise as above on the curves where the issue's τ target (3e-2) is NOT met yet; κ
-    meets its target (1.5e-2) on viviani and brief, not on the trefoil. Measured medians over
-    20 seeds at n = 150 (edge_rule 'split'): trefoil κ 2.1e-2 / τ 4.2e-2, viviani 7.6e-3 /
-    4.3e-2, brief 1.0e-2 / 3.2e-2 (these 3 seeds: 2.2e-2/3.9e-2, 7.7e-3/3.6e-2, 1.2e-2/3.1e-2):
-    κ held to the target where met, τ a regression guard."""
+    """Same noise as above on the curves where the issue's τ target (3e-2) was not met before the
+    precision-weighted τ smoothing (tau_smoothing); κ meets its target (1.5e-2) on viviani and
+    brief, not on the trefoil. Measured medians over 20 seeds at n = 150: trefoil κ 2.3e-2 / τ
+    4.8e-2, viviani 7.7e-3 / 3.7e-2, brief 1.0e-2 / 2.5e-2 (12 seeds without the smoothing: τ
+    5.7e-2, 4.1e-2, 3.4e-2); these 3 seeds: 2.2e-2/5.5e-2, 7.7e-3/2.7e-2, 1.2e-2/2.3e-2. κ held
+    to the target where met, brief's τ to the target, the others' τ a regression guard."""
     c = CURVES[name](n=150)
     rng = np.random.default_rng(7)
     sigma = 5e-4 * extent(c.xyz)

@@ -416,11 +416,12 @@ def test_nonuniform_bias_differences_match_the_weights(specs: list) -> None:
 
 
 @pytest.mark.parametrize("n, jitter", [(3000, 0.0), (300, 0.2)])
-def test_return_bias_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, jitter: float) -> None:
-    """``standard_errors(..., return_bias=True)`` (describe's own arguments; uniform times on the
+def test_bias_channel_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, jitter: float) -> None:
+    """``standard_errors(..., bias_channel=k)`` (describe's own arguments; uniform times on the
     evaluation grid, jittered at every sample): the same standard errors, and b2 the squared-bias
-    part: 0 in κ_s, τ_s and speed, > 0 somewhere in κ and τ, and se² − b2 the standard errors'
-    square without the bias terms (bias_factor 0) at every evaluated sample."""
+    part of channel k: 0 for κ_s, τ_s and speed, > 0 somewhere for κ and τ, and se[:, k]² − b2
+    the square of the standard errors without the bias terms (bias_factor 0) at every evaluated
+    sample."""
     from trajsig.signature.estimation import describe as describe_mod
     from trajsig.signature.estimation.se_grid import grid_samples, grid_step
     from trajsig.signature.estimation.uncertainty import standard_errors
@@ -434,17 +435,22 @@ def test_return_bias_is_the_bias_part(monkeypatch: pytest.MonkeyPatch, n: int, j
     xyz = np.column_stack([np.interp(t, c.t, c.xyz[:, k]) for k in range(3)])
     describe(Trajectory(t, xyz + rng.normal(0.0, 5e-4 * extent(xyz), xyz.shape)))
     (t, xyz, derivs, specs, bias, sigma, factor), kw = got["a"]
-    kw = {k: v for k, v in kw.items() if k != "return_bias"}
-    se, b2 = standard_errors(t, xyz, derivs, specs, bias, sigma, factor, return_bias=True, **kw)
-    np.testing.assert_array_equal(se, standard_errors(t, xyz, derivs, specs, bias, sigma, factor, **kw))
-    assert b2.shape == se.shape and not b2[:, [1, 3, 4]].any()
-    assert np.all(b2[:, [0, 2]] >= 0) and np.all(np.nanmax(b2[:, [0, 2]], axis=0) > 0)
+    kw = {k: v for k, v in kw.items() if k != "bias_channel"}
+    se = standard_errors(t, xyz, derivs, specs, bias, sigma, factor, **kw)
     bare = standard_errors(t, xyz, derivs, specs, bias, sigma, 0.0, **kw)
     step = grid_step(min(s[0] for s in specs)) if jitter == 0.0 else 1
     at = grid_samples(n, max(s[0] for s in specs), step, close=True)
     assert at.size < n if jitter == 0.0 else at.size == n
-    ok = np.isfinite(se[at])
-    np.testing.assert_allclose((se**2 - b2)[at][ok], (bare**2)[at][ok], rtol=1e-9, atol=0)
+    for k in range(5):
+        se_k, b2 = standard_errors(t, xyz, derivs, specs, bias, sigma, factor, bias_channel=k, **kw)
+        np.testing.assert_array_equal(se_k, se)
+        assert b2.shape == (n,)
+        if k in (1, 3, 4):
+            assert not b2.any()
+            continue
+        assert np.all(b2 >= 0) and np.nanmax(b2) > 0
+        ok = np.isfinite(se[at, k])
+        np.testing.assert_allclose((se[:, k] ** 2 - b2)[at][ok], (bare[:, k] ** 2)[at][ok], rtol=1e-9, atol=0)
 
 
 def test_bias_window_means_by_slices_are_the_gathers() -> None:
