@@ -25,7 +25,7 @@ product of the diagonal moments; otherwise the next lower degree."""
 
 MIN_WORK = 2_000_000
 """Samples × window length (2h+1) of a describe() call from which the compiled kernel runs:
-~60 ms of the numpy path at 10⁵ samples (h = 14, bench/results/tau_smoothing.md), against numba's
+~60 ms of the numpy path at 10⁵ samples (h = 14, docs/performance.md "τ smoothing"), against numba's
 import and cached load of ~0.5–1 s of CPU once per process."""
 
 ENABLED = True
