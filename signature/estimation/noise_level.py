@@ -88,21 +88,43 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
         starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
     else:
         starts = np.arange(n - k)
-    idx = starts[:, None] + np.arange(k + 1)[None, :]
-    xw = xyz[idx]  # (s, k+1, 3)
     if t is None:
+        idx = starts[:, None] + np.arange(k + 1)[None, :]
         c = np.array([(-1.0) ** (k - j) * comb(k, j) for j in range(k + 1)])
-        return np.einsum("j,sjd->sd", c, xw) / np.sqrt(comb(2 * k, k))
-    tw = t[idx.T]  # (k+1, s): one contiguous row per stencil point
+        return np.einsum("j,sjd->sd", c, xyz[idx]) / np.sqrt(comb(2 * k, k))
+    return _divided_differences(t, xyz, starts, k)
+
+
+def _divided_differences(t: np.ndarray, xyz: np.ndarray, starts: np.ndarray, k: int) -> np.ndarray:
+    """(s, 3) unit-gain k-th divided differences in time of the stencils of k+1 consecutive
+    samples starting at ``starts`` (s,): weights 1/Π_{l≠j}(u_j − u_l) on u = (t − t_first)/span
+    (every polynomial of degree < k annihilated), normalised to unit norm.
+
+    Rows of one stencil point at a time (samples contiguous): the products over l for every j at
+    once (the factor of l = j is 1, exact), the sum over the points coordinate-major (1-D gathers). The same
+    IEEE operations in the same order as the gathered (s, k+1, 3) form this replaced: the norm's
+    einsum runs on the point-contiguous (Fortran) layout that form had (its summation order
+    depends on the layout), and the weighted sum adds the points in order (what einsum did there),
+    so σ̂ keeps its bits (tests/signature/test_noise_level.py)."""
+    tw = t[starts[None, :] + np.arange(k + 1)[:, None]]  # (k+1, s)
     u = (tw - tw[0]) / np.maximum(tw[-1] - tw[0], 1e-300)
-    c = np.ones_like(u)  # divided-difference weights 1/Π_{l≠j}(u_j − u_l), product in l order
-    for j in range(k + 1):
-        for ell in range(k + 1):
-            if ell != j:
-                c[j] *= u[j] - u[ell]
-    c = 1.0 / c
-    c /= np.sqrt(np.einsum("js,js->s", c, c))
-    return np.einsum("js,sjd->sd", c, xw)
+    c = np.ones_like(u)
+    d = np.empty_like(u)
+    for ell in range(k + 1):  # c[j] = Π_{l≠j} (u_j − u_l), in l order
+        np.subtract(u, u[ell], out=d)
+        d[ell] = 1.0
+        c *= d
+    np.divide(1.0, c, out=c)
+    cf = np.asfortranarray(c)
+    c /= np.sqrt(np.einsum("js,js->s", cf, cf))
+    out = np.empty((3, starts.size))
+    term = np.empty(starts.size)
+    for d, row in enumerate(np.ascontiguousarray(xyz.T)):  # 1-D gathers into reused buffers
+        np.multiply(c[0], row[starts], out=out[d])
+        for j in range(1, k + 1):
+            np.multiply(c[j], row[starts + j], out=term)
+            out[d] += term
+    return np.ascontiguousarray(out.T)
 
 
 def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:
