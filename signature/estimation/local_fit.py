@@ -26,25 +26,44 @@ the usual windows (memory ∝ block × window × degree)."""
 
 
 def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
-    """Whether a call runs the compiled kernels (:mod:`.local_fit_kernels`): from
-    :data:`~.local_fit_kernels.MIN_WORK` on, and always once they are compiled in this process."""
+    """Whether a call over the windows centred at ``centres`` runs the compiled kernels
+    (:func:`runs_compiled`)."""
     return runs_compiled(centres.size, m, p)
 
 
 def runs_compiled(b: int, m: int, p: int) -> bool:
-    """:func:`_compiled` of a call over b windows."""
-    return kernels.ENABLED and (kernels.fits_kernel.is_compiled or kernels.weights_kernel.is_compiled
-                                or lanes.lane_fits_kernel.is_compiled
-                                or b * (2 * m + 1) * (p + 1) >= kernels.MIN_WORK)
+    """Whether a call over b windows of half-width m and degree p runs the compiled kernels
+    (:mod:`.local_fit_kernels`): from :data:`~.local_fit_kernels.MIN_WORK` on
+    (:func:`~.local_fit_kernels.work`), and every call inside a
+    :func:`~signature.estimation.weight_store.shared_weights` scope that a task has marked
+    (:func:`compile_for`). The choice depends on the call and its scope only, never on what ran
+    before in the process: the compiled and the numpy paths agree to rounding (≤ ~4e-12 of a
+    channel's scale, not bit for bit), so a choice by process history would make the same call's
+    values depend on it."""
+    if not kernels.ENABLED:
+        return False
+    if kernels.work(b, m, p) >= kernels.MIN_WORK:
+        return True
+    store = active_store()
+    return store is not None and store.compiled
 
 
-def compile_for(work: int) -> None:
-    """Compile the kernels (:mod:`.local_fit_kernels`) when a task of many calls has ``work``
-    ≥ :data:`~.local_fit_kernels.MIN_WORK` in all (windows × window length × (degree + 1)):
-    its calls then run compiled even where each alone is below the threshold."""
-    if kernels.ENABLED and work >= kernels.MIN_WORK:
-        kernels.fits_kernel.compiled()
-        kernels.weights_kernel.compiled()
+def compile_for(work: int) -> bool:
+    """Whether a task of many calls with ``work`` in all (windows × window length × (degree + 1),
+    :func:`~.local_fit_kernels.work`) runs compiled: from
+    :data:`~.local_fit_kernels.MIN_WORK` on the kernels are compiled and the active
+    :func:`~signature.estimation.weight_store.shared_weights` scope is marked, so that its later
+    calls (the rest of the describe() call) run compiled even where each alone is below the
+    threshold; the task passes the answer to its own calls (``compiled`` of
+    :func:`fits_by_degree`)."""
+    if not (kernels.ENABLED and work >= kernels.MIN_WORK):
+        return False
+    kernels.fits_kernel.compiled()
+    kernels.weights_kernel.compiled()
+    store = active_store()
+    if store is not None:
+        store.compiled = True
+    return True
 
 
 def _window_times(t: np.ndarray, centres: np.ndarray, at: np.ndarray,
@@ -118,9 +137,19 @@ def _coefficients(x: np.ndarray, centres: np.ndarray, q: np.ndarray, m: int) -> 
     """(p+1, 3, B) projections q_l·(x − x_c) on the windows' orthonormal bases of the positions
     relative to each window's centre sample (the constant is in every fit's span, so only the
     position itself changes, by x_c: far from the origin this keeps the small local variation
-    from cancelling against the offset)."""
-    idx = centres[None, :] + np.arange(-m, m + 1)[:, None]
-    xw = np.stack([xc[idx] - xc[centres] for xc in x.T])  # (3, w, B), contiguous
+    from cancelling against the offset). Consecutive centres (a block of the interior) take
+    their windows by slices instead of a gather: the same differences."""
+    b = centres.size
+    if b and centres[-1] - centres[0] + 1 == b and bool(np.all(np.diff(centres) == 1)):
+        xw = np.empty((3, 2 * m + 1, b))
+        c0 = int(centres[0])
+        for xc, out in zip(x.T, xw, strict=True):
+            row = np.ascontiguousarray(xc[c0 - m:c0 + b + m])
+            for k in range(2 * m + 1):
+                np.subtract(row[k:k + b], row[m:m + b], out=out[k])
+    else:
+        idx = centres[None, :] + np.arange(-m, m + 1)[:, None]
+        xw = np.stack([xc[idx] - xc[centres] for xc in x.T])  # (3, w, B), contiguous
     return np.einsum("lwb,dwb->ldb", q, xw)
 
 
@@ -257,14 +286,16 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
 
 
 def fits_by_degree(t: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int, p: int,
-                   jmax: int) -> np.ndarray:
+                   jmax: int, compiled: bool = False) -> np.ndarray:
     """(p+1, b, jmax+1, 3): row p' holds the derivatives (L/s^j) at the ``centres`` of the
     degree-p' fits over their 2m+1-sample windows, for every p' ≤ p at once (the bases are
     nested, so each degree adds one term of the same projection: one recurrence per window
-    serves every degree, like :mod:`signature.estimation.ortho` for uniform times)."""
+    serves every degree, like :mod:`signature.estimation.ortho` for uniform times). Compiled
+    from the call's own size (:func:`runs_compiled`), or when ``compiled`` (a task's choice,
+    :func:`compile_for`)."""
     b = centres.size
     out = np.empty((p + 1, b, jmax + 1, 3))
-    if _compiled(centres, m, p):
+    if (compiled and kernels.ENABLED) or _compiled(centres, m, p):
         kernels.fits_kernel.compiled()(t, x, centres, centres, m, p, jmax, 0, out)
         return out
     scale = np.arange(jmax + 1)[None, :, None, None]

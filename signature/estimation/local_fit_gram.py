@@ -54,8 +54,11 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     if not runs_compiled(at.size, big, max(int(s[1]) for s in specs)):
         # the numpy fits keep their weights in the describe scope (weight_store): read them back
         return weights_gram(column_weights(t, specs, at)[1], specs)
-    ms, ps = _effective_fits(specs, at, n)
     gram = np.empty((len(specs), len(specs), at.size))
+    if all(_edge_of(s) == (s[0], s[1]) for s in specs):  # no edge fits: one group, every sample
+        _group_gram(t, specs, at, np.array([s[0] for s in specs]), np.array([s[1] for s in specs]), gram)
+        return gram
+    ms, ps = _effective_fits(specs, at, n)
     inner = (at >= big) & (at <= n - 1 - big)  # every column on its main fit
     groups = [(np.flatnonzero(inner), [int(s[0]) for s in specs], [int(s[1]) for s in specs])]
     rest = np.flatnonzero(~inner)

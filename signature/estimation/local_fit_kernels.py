@@ -29,9 +29,11 @@ ENABLED = True
 """False keeps every call on the numpy path (for measuring the two against each other)."""
 
 
-def work(centres: np.ndarray, m: int, p: int) -> int:
-    """The work of a call over ``centres`` with half-width m and degree p (:data:`MIN_WORK`)."""
-    return int(centres.size) * (2 * m + 1) * (p + 1)
+def work(windows: int | np.ndarray, m: int, p: int) -> int:
+    """The work (:data:`MIN_WORK`) of a call over ``windows`` windows (a count, or the array of
+    their centres) with half-width m and degree p: windows × (2m+1) × (p+1)."""
+    b = windows.size if isinstance(windows, np.ndarray) else windows
+    return int(b) * (2 * m + 1) * (p + 1)
 
 
 @lazy_jit(cache=True, error_model="numpy")

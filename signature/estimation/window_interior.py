@@ -152,9 +152,9 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
     degs = {int(m): int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
             for m in np.unique(np.concatenate([ms, mrs])) if int(m) not in fits}
-    compile_for(sum(fit_work(centres, m, deg) for m, deg in degs.items()))
+    compiled = compile_for(sum(fit_work(centres, m, deg) for m, deg in degs.items()))
     for m, deg in degs.items():
-        fits[m] = fits_by_degree(t, x, centres, m, deg, MAX_DERIV)
+        fits[m] = fits_by_degree(t, x, centres, m, deg, MAX_DERIV, compiled)
     sq = np.empty((ms.size, MAX_DERIV + 1))
     for i, (m, p, mr) in enumerate(zip(ms, ps, mrs, strict=True)):
         diff = fits[int(m)][int(p)] - fits[int(mr)][int(p) + 2]
