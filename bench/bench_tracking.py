@@ -12,7 +12,9 @@ tracking time <= 4 x decoding time (both measured in the same run, wall clock an
 ``--scenes arm`` instead runs the forearm scenes (:mod:`capture.arm_scene`: forearm to the border,
 opening fingers, skin-toned room, white-balance drift, toed-in wide-baseline rigs, late entry, an
 occluder) written as MJPG AVI and MPEG-4 (mp4v) MP4, and writes ``bench/results/tracking_arm.md``
-(accuracy against the 3-D palm centre, coverage, hidden frames, tracking time vs decoding time).
+(accuracy against the 3-D palm centre, coverage, hidden frames, tracking time vs decoding time),
+then the long scene (378 pairs, like the user's recording) into ``bench/results/tracking_arm_long.md``;
+``--scenes arm-long`` runs the long scene alone.
 """
 
 from __future__ import annotations
@@ -94,12 +96,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--scenes", choices=("hand", "arm"), default="hand")
+    ap.add_argument("--scenes", choices=("hand", "arm", "arm-long"), default="hand")
     args = ap.parse_args()
     if args.scenes == "arm":
         from bench_tracking_arm import run_arm_scenes
 
         return run_arm_scenes(args.frames if args.frames != 150 else 60)
+    if args.scenes == "arm-long":
+        from bench_tracking_arm import run_long
+
+        return run_long()
     rows, mem_rows = [], []
     for name, mono in (("colour", False), ("monochrome", True)):
         rig = make_tm765_rig(seed=0)

@@ -6,6 +6,7 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -27,6 +28,10 @@ SCENES = (
     ("colour, 80 deg, cluttered room", 80.0, False, False, 0.0, "MJPG"),
     ("grey, 74 deg, skin room", 74.0, True, True, 0.0, "MJPG"),
 )
+#: The long scene (like the user's recording: 378 pairs, hand entering one view after ~12 frames):
+#: name, rig angle, monochrome, skin room, late entry (s), codec, pairs; the segmentations timed.
+LONG_SCENE = ("colour, 74 deg, skin room, late entry, long", 74.0, False, True, 0.4, "MJPG", 378)
+LONG_SEGMENTATIONS = ("auto", "foreground")
 
 
 def _scene(angle: float, mono: bool, room: bool, late: float, n: int) -> ArmScene:
@@ -38,10 +43,12 @@ def _scene(angle: float, mono: bool, room: bool, late: float, n: int) -> ArmScen
     return ArmScene(rig, cfg, ArmConfig(rig_angle_deg=angle, late_entry=late, skin_room=room))
 
 
-def _write(frames: list, folder: Path, codec: str, mono: bool) -> tuple[Path, Path]:
+def _write(frames: Iterable, size: tuple[int, int], folder: Path, codec: str, mono: bool
+           ) -> tuple[Path, Path]:
+    """Both views' ``frames`` ((left, right) pairs of ``size`` = (w, h)) as two video files."""
     ext = "avi" if codec == "MJPG" else "mp4"
     paths = (folder / f"left.{ext}", folder / f"right.{ext}")
-    h, w = frames[0][0].shape[:2]
+    w, h = size
     wrs = [cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*codec), 30.0, (w, h), not mono) for p in paths]
     for wr in wrs:
         wr.set(cv2.VIDEOWRITER_PROP_QUALITY, 90)
@@ -75,7 +82,39 @@ def _measure(sc: ArmScene, left: Path, right: Path, segmentation: str) -> dict[s
             "rms_mm": 1000 * float(np.sqrt(np.mean(err[good] ** 2))) if good.any() else np.nan,
             "hidden_nan": bool(not ok[sc.truth.hidden].any()), "back": back, "ratio": t_trk / t_dec,
             "ratio_cpu": c_trk / c_dec,
-            "init": res.init_frame, "used": res.segmentation, "t_trk": t_trk, "c_trk": c_trk}
+            "init": res.init_frame, "used": res.segmentation, "t_trk": t_trk, "c_trk": c_trk,
+            "t_dec": t_dec, "c_dec": c_dec, "load": os.getloadavg()[0]}
+
+
+def run_long_scene() -> list[tuple[str, str, str, dict[str, float]]]:
+    """The long scene (:data:`LONG_SCENE`), rendered straight into its videos, with each of
+    :data:`LONG_SEGMENTATIONS`: the rows of :func:`long_table`."""
+    name, angle, mono, room, late, codec, n = LONG_SCENE
+    sc = _scene(angle, mono, room, late, n)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        left, right = _write((sc.render(k) for k in range(n)), sc.rig.left.image_size, Path(tmp), codec, mono)
+        for seg in LONG_SEGMENTATIONS:
+            m = _measure(sc, left, right, seg)
+            rows.append((name, codec, seg, m))
+            print(name, codec, seg, m, flush=True)
+    return rows
+
+
+def long_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> list[str]:
+    """Markdown lines of the long scene's rows: coverage, accuracy and the absolute times."""
+    lines = ["| scene | codec | segmentation (used) | pairs | visible in both | tracked of visible | "
+             "3-D RMS, tracked (mm) | hidden NaN | decoding wall / CPU (s) | tracking wall / CPU (s) | "
+             "tracking / decoding, wall | same, CPU | load |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, codec, seg, m in rows:
+        used = f" ({m['used']})" if seg == "auto" else ""
+        lines.append(f"| {name} | {codec} | {seg}{used} | {m['pairs']} | {m['visible']} | "
+                     f"{100 * m['tracked']:.0f} % | {m['rms_mm']:.2f} | "
+                     f"{'yes' if m['hidden_nan'] else 'no'} | {m['t_dec']:.2f} / {m['c_dec']:.2f} | "
+                     f"{m['t_trk']:.1f} / {m['c_trk']:.1f} | "
+                     f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['load']:.1f} |")
+    return lines
 
 
 def run_arm_scenes(n: int) -> int:
@@ -88,7 +127,7 @@ def run_arm_scenes(n: int) -> int:
             cache[key] = (sc, [sc.render(k) for k in range(n)])
         sc, frames = cache[key]
         with tempfile.TemporaryDirectory() as tmp:
-            left, right = _write(frames, Path(tmp), codec, mono)
+            left, right = _write(frames, sc.rig.left.image_size, Path(tmp), codec, mono)
             for seg in SEGMENTATIONS:
                 m = _measure(sc, left, right, seg)
                 rows.append((name, codec, seg, m))
@@ -126,4 +165,26 @@ def run_arm_scenes(n: int) -> int:
               f"{PREFIX_PAIRS} pairs and uses the one that tracks more (`capture/segmentation_choice.py`); "
               "its extra cost is its tracking time over the chosen tracker's in the same scene.", ""]
     atomic_write_text(ROOT / "bench" / "results" / "tracking_arm.md", "\n".join(lines))
+    return run_long()
+
+
+def run_long() -> int:
+    """The long scene alone (``--scenes arm-long``; also after ``--scenes arm``): writes
+    ``bench/results/tracking_arm_long.md``."""
+    name, _, _, _, late, codec, n = LONG_SCENE
+    rows = run_long_scene()
+    lines = ["# Tracking speed on a long forearm scene (`bench/bench_tracking.py --scenes arm-long`)", "",
+             f"Machine: {platform.machine()}, Python {platform.python_version()}, OpenCV {cv2.__version__}; "
+             f"{os.cpu_count()} cores shared with other jobs (load average in the last column, at the end "
+             "of each row).",
+             f"The scene of `--scenes arm` (`{name}`: 720x720, 74 deg toed-in rig, skin-toned room, the "
+             f"hand entering one view after {late} s) over {n} pairs at 30 fps, {codec}, like the user's "
+             "recording (378 pairs, no ROI): the same figure-eight sign drawn over the whole recording, "
+             "so the hand moves 6 x slower than in the 60-pair scenes. `auto` (the default) runs both "
+             f"trackers on the first {PREFIX_PAIRS} pairs at most, then only the one chosen: this is the "
+             "ratio a user of `trajsig track` sees. Decoding both videos and tracking them timed back to "
+             "back in the same run (wall clock and this process's CPU time, all threads).", "",
+             *long_table(rows), "",
+             "Target (issue 12): tracking wall time <= 4 x the time to decode both videos.", ""]
+    atomic_write_text(ROOT / "bench" / "results" / "tracking_arm_long.md", "\n".join(lines))
     return 0

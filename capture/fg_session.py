@@ -23,12 +23,18 @@ pair, buffered ones first, is tracked:
   show the forward pass; ``traj.csv`` has the backward pass's pairs too.
 
 Views are independent until the pair is found: the hand may enter one view late.
+
+The two views' per-frame work (:meth:`~capture.fg_tracker.ForegroundViewTracker.observe`, then
+:meth:`~capture.fg_tracker.ForegroundViewTracker.commit`) runs in two threads by default
+(``parallel_views``; OpenCV releases the GIL): each view's tracker has its own state, so the
+result is the same as one after the other (tested), only the wall time differs.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -59,10 +65,13 @@ class ForegroundStereo:
     buffer : list of StereoFrame
         The first pairs, to learn the backgrounds from.
     config : ForegroundTrackerConfig, optional
+    parallel_views : bool
+        Run the right view's per-frame work in a worker thread while the calling thread does the
+        left view's (the same result; see the module docstring).
     """
 
     def __init__(self, session: StereoTrackingSession, buffer: list[StereoFrame],
-                 config: ForegroundTrackerConfig | None = None) -> None:
+                 config: ForegroundTrackerConfig | None = None, parallel_views: bool = True) -> None:
         self.session = session
         lefts = [f.left for f in buffer if f.left is not None]
         rights = [f.right for f in buffer if f.right is not None]
@@ -74,11 +83,32 @@ class ForegroundStereo:
         self._lost: deque[tuple[int, StereoFrame]] = deque(maxlen=BACK_PAIRS)  # (record row, pair)
         self._locked = 0               # pairs tracked in a row
         self.n_back = 0                # pairs recovered by the backward passes
+        self.parallel_views = parallel_views
+        self._worker: ThreadPoolExecutor | None = None
 
     def run(self, frames: Iterable[StereoFrame]) -> None:
         """Track and record every pair of ``frames``."""
-        for fr in frames:
-            self.step(fr)
+        if self.parallel_views:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fg-right-view")
+        try:
+            for fr in frames:
+                self.step(fr)
+        finally:
+            if self._worker is not None:
+                self._worker.shutdown()
+                self._worker = None
+
+    def _both_views(self, left: Callable[[], object], right: Callable[[], object]) -> tuple:
+        """``(left(), right())``: the right one in the worker thread while the left one runs here
+        (one after the other without a worker)."""
+        if self._worker is None:
+            return left(), right()
+        fut = self._worker.submit(right)
+        try:
+            a = left()
+        finally:
+            b = fut.result()
+        return a, b
 
     def step(self, fr: StereoFrame) -> None:
         """Track one pair and record it (and run the backward pass when the pair is locked)."""
@@ -102,11 +132,12 @@ class ForegroundStereo:
 
     def _pair(self, fr: StereoFrame) -> tuple[tuple, tuple[PalmCandidate | None, PalmCandidate | None]]:
         """Observe, choose and commit one pair: ((left, right) observations, chosen candidates)."""
-        cl, cr = self.views[0].observe(fr.left), self.views[1].observe(fr.right)
+        vl, vr = self.views
+        cl, cr = self._both_views(lambda: vl.observe(fr.left), lambda: vr.observe(fr.right))
         a, b = self.choose(cl, cr)
         paired = self._n_epi_fail == 0 and a is not None and b is not None
-        ol = self.views[0].commit(a, self._loss_reason(a, cl, cr), paired)
-        orr = self.views[1].commit(b, self._loss_reason(b, cr, cl), paired)
+        why_l, why_r = self._loss_reason(a, cl, cr), self._loss_reason(b, cr, cl)
+        ol, orr = self._both_views(lambda: vl.commit(a, why_l, paired), lambda: vr.commit(b, why_r, paired))
         return (ol, orr), (a, b)
 
     def backward(self) -> None:

@@ -69,6 +69,8 @@ class StereoTrackingConfig:
             on the learnt colour histogram, :mod:`capture.tracker`) or ``"foreground"`` (background
             model first, the palm of the moving blob, :mod:`capture.fg_session`; docs/capture.md
             gives the measured figures). Given ROIs always use the colour tracker.
+        parallel_views: the foreground tracker does the two views' per-frame work in two threads
+            (the same trajectory as one after the other, less wall time on a multi-core machine).
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -78,6 +80,7 @@ class StereoTrackingConfig:
     init_min_frames: int = 6
     refine: bool = True
     segmentation: str = "auto"
+    parallel_views: bool = True
 
     def __post_init__(self) -> None:
         if self.segmentation not in SEGMENTATIONS:
@@ -390,7 +393,7 @@ class StereoTrackingSession:
         if not buf:
             raise CaptureError("the streams contain no frames")
         self._foreground = True
-        ForegroundStereo(self, buf).run(itertools.chain(buf, frames))
+        ForegroundStereo(self, buf, parallel_views=self.cfg.parallel_views).run(itertools.chain(buf, frames))
         if not any(st == TrackStatus.TRACKED for st in self.records.column("status")):
             raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of both "
                                "views; give --roi-left and --roi-right")
