@@ -6,9 +6,10 @@ sides run under the same load: this bench alternates fresh processes of this che
 ``--against DIR`` (a checkout with its own venv, ``DIR/.venv/bin/python``, e.g. from
 ``git archive REV | tar -x -C DIR`` and the README's venv lines), each process timing
 describe() on the noisy scaled helix of bench_describe_speed.py at 30, 100, 200 and 1000
-samples (median CPU of 60 calls, 20 at 1000, after 5 warm-up calls, and the minor page faults
-per call). Writes bench/results/describe_ab.md. Run:
-python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4]
+samples (median CPU of 60 calls, 20 at 1000, 3 up to 10⁵ and 2 above, after 5 warm-up calls (1
+above 1000 samples), and the minor page faults per call; from 10⁵ samples also the tracemalloc
+peak of one more call, in bytes per sample). Writes bench/results/describe_ab.md. Run:
+python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4] [--sizes 30 100 200 1000]
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from trajsig.signature.atomic import atomic_write_text
 
 SIZES = (30, 100, 200, 1000)
 CHILD = """
-import os, resource, statistics, sys, time, json
+import os, resource, statistics, sys, time, json, tracemalloc
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 from trajsig.signature import curves
@@ -38,26 +39,39 @@ for n in json.loads(sys.argv[1]):
     c = curves.helix(n=n, turns=1.5 * k, duration=6.0 * k, beta=0.0)
     sigma = 5e-4 * extent(curves.helix(n=200, beta=0.0).xyz)
     tr = Trajectory(c.t, c.xyz + np.random.default_rng(1).normal(0.0, sigma, c.xyz.shape))
-    for _ in range(5):
+    for _ in range(5 if n <= 1000 else 1):
         describe(tr)
-    calls = 60 if n < 1000 else 20
+    calls = 60 if n < 1000 else 20 if n == 1000 else 3 if n <= 100_000 else 2
     f0, cpus = resource.getrusage(resource.RUSAGE_SELF).ru_minflt, []
     for _ in range(calls):
         c0 = time.process_time()
         describe(tr)
         cpus.append(time.process_time() - c0)
     faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / calls
-    out[n] = [statistics.median(cpus) * 1e3, faults]
+    peak = float("nan")
+    if n >= 100_000:
+        tracemalloc.start()
+        describe(tr)
+        peak = tracemalloc.get_traced_memory()[1] / n
+        tracemalloc.stop()
+    out[n] = [statistics.median(cpus) * 1e3, faults, peak]
 print(json.dumps(out))
 """
 
 
-def _run(python: str) -> dict[int, list[float]]:
-    """{N: [median ms CPU, faults per call]} of one fresh process of ``python``."""
+def _run(python: str, sizes: tuple[int, ...]) -> dict[int, list[float]]:
+    """{N: [median ms CPU, faults per call, traced peak bytes per sample (NaN below 10⁵)]} of one
+    fresh process of ``python``."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    out = subprocess.run([python, "-c", CHILD, json.dumps(SIZES)], check=True, capture_output=True,
+    out = subprocess.run([python, "-c", CHILD, json.dumps(sizes)], check=True, capture_output=True,
                          text=True, env=env)
     return {int(k): v for k, v in json.loads(out.stdout).items()}
+
+
+def _peak(runs: list[dict[int, list[float]]], n: int) -> str:
+    """Median traced peak (bytes per sample) of one side's processes at ``n`` samples, or –."""
+    peaks = [r[n][2] for r in runs if r[n][2] == r[n][2]]
+    return f"{statistics.median(peaks):.0f}" if peaks else "–"
 
 
 def main() -> None:
@@ -65,6 +79,7 @@ def main() -> None:
     ap.add_argument("--against", required=True, type=Path, help="the other checkout (with .venv)")
     ap.add_argument("--label", default=None, help="name of the other checkout in the table")
     ap.add_argument("--rounds", type=int, default=4, help="process pairs (alternating)")
+    ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="samples per curve")
     args = ap.parse_args()
     other = str(args.against / ".venv" / "bin" / "python")
     sides = {"this checkout": sys.executable, args.label or str(args.against): other}
@@ -72,27 +87,31 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     for r in range(args.rounds):
         for name in (list(sides) if r % 2 else list(sides)[::-1]):
-            runs[name].append(_run(sides[name]))
+            runs[name].append(_run(sides[name], tuple(args.sizes)))
     load1 = os.getloadavg()[0]
     mine, theirs = list(sides)
     rows = []
-    for n in SIZES:
+    for n in args.sizes:
         a = [r[n][0] for r in runs[mine]]
         b = [r[n][0] for r in runs[theirs]]
         fa = statistics.median(r[n][1] for r in runs[mine])
         fb = statistics.median(r[n][1] for r in runs[theirs])
         rows.append(f"| {n} | {statistics.median(b):.2f} ({min(b):.2f}–{max(b):.2f}) | "
                     f"{statistics.median(a):.2f} ({min(a):.2f}–{max(a):.2f}) | "
-                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} |")
+                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} | "
+                    f"{_peak(runs[theirs], n)} → {_peak(runs[mine], n)} |")
     lines = [
         "# describe() per-call CPU, this checkout against another, processes alternating (issue 16)", "",
         f"`python bench/bench_describe_ab.py --against {args.against} --label {theirs} --rounds "
-        f"{args.rounds}`: {args.rounds} fresh processes each, alternating; per process the median "
-        "CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 samples); below the "
+        f"{args.rounds} --sizes {' '.join(map(str, args.sizes))}`: {args.rounds} fresh processes each, "
+        "alternating; per process the median "
+        "CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 samples, 3 to 10⁵, 2 above); "
+        "below the "
         "median (range) over the processes. Machine load average at start / end: "
         f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
-        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call |",
-        "| ---: | ---: | ---: | ---: | ---: |",
+        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call "
+        "| traced peak, bytes/sample |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
     ]
     atomic_write_text(Path(__file__).parent / "results" / "describe_ab.md", "\n".join(lines) + "\n")

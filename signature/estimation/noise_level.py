@@ -13,6 +13,7 @@ minimum (the minimum itself is biased low), unless an order is given.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator, Sequence
 from math import comb
 
 import numpy as np
@@ -105,6 +106,25 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
     return np.einsum("js,sjd->sd", c, xw)
 
 
+def _stencils_by_order(t: np.ndarray | None, xyz: np.ndarray, orders: Sequence[int]) -> Iterator[np.ndarray]:
+    """:func:`_difference_stencils` of each order in ``orders`` (ascending), in turn.
+
+    With uniform times and every stencil used, the k-th differences are the first differences of
+    the (k−1)-th (what ``np.diff(n=k)`` computes, so the same bits), one pass per order instead of
+    k; otherwise each order is computed on its own."""
+    prev, prev_k = xyz, 0
+    for k in orders:
+        if k < 1:
+            raise InputError(f"noise difference order must be >= 1, got {k}")
+        n = xyz.shape[0]
+        if t is not None or n - k > MAX_NOISE_WINDOWS or n <= k or k < prev_k:
+            yield _difference_stencils(t, xyz, k)
+            continue
+        prev = np.diff(prev, n=k - prev_k, axis=0)
+        prev_k = k
+        yield prev / np.sqrt(comb(2 * k, k))
+
+
 def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:
     """Robust per-coordinate position-noise standard deviation σ_p (L).
 
@@ -126,11 +146,9 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
             t = None
     orders = range(2, 11) if order is None else (int(order),)
     est: list[float] = []
-    for k in orders:
-        if k < 1:
-            raise InputError(f"noise difference order must be >= 1, got {k}")
-        e = _difference_stencils(t, xyz, k)
-        e = e[np.all(np.isfinite(e), axis=1)]
+    for e in _stencils_by_order(t, xyz, orders):
+        if not np.isfinite(e).all():
+            e = e[np.all(np.isfinite(e), axis=1)]
         s_k = _mad_sigma(e)
         if np.isfinite(s_k):
             est.append(s_k)

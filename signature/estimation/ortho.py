@@ -91,12 +91,12 @@ def first_best(values: np.ndarray) -> np.ndarray:
     only the running minima of each column are scanned."""
     vals = np.asarray(values, dtype=np.float64)
     out = np.full(vals.shape[1], -1, dtype=np.int64)
-    for j in range(vals.shape[1]):
-        col = vals[:, j]
-        cand = np.flatnonzero(col <= np.minimum.accumulate(np.where(np.isnan(col), np.inf, col)))
-        best = np.inf
-        for i, v in zip(cand.tolist(), col[cand].tolist(), strict=True):
-            if v < best * (1 - 1e-9):
-                best = v
-                out[j] = i
+    running = np.minimum.accumulate(np.where(np.isnan(vals), np.inf, vals), axis=0)
+    at = (vals <= running).T  # (J, K): the running minima, scanned column by column
+    cols, rows = np.nonzero(at)
+    best = [np.inf] * vals.shape[1]
+    for j, i, v in zip(cols.tolist(), rows.tolist(), vals.T[at].tolist(), strict=True):
+        if v < best[j] * (1 - 1e-9):
+            best[j] = v
+            out[j] = i
     return out
