@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
+from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.palm_template import PalmTemplate
@@ -274,8 +274,9 @@ class ForegroundViewTracker:
         ox, oy = x - round(sx0 / k), y - round(sy0 / k)
         near = near[oy:oy + h, ox:ox + w]
         thr = self.small.threshold
-        fg = (d > thr).astype(np.uint8)
-        fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
+        fg = above(d, thr)
+        nh, nw = near.shape
+        fg[:nh, :nw] |= above(d[:nh, :nw], 0.5 * thr) & near      # near: 0/1
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
         cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry,
                                 near=near_palm)

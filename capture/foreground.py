@@ -105,10 +105,14 @@ class BackgroundModel:
         f = frame[::6, ::6].astype(np.float32).reshape(-1, 1 if frame.ndim == 2 else frame.shape[2])
         b = self.bg[::6, ::6].reshape(f.shape)
         ok = b > 12
+        # every ratio at once (a pixel's ratio does not depend on the others); only those of the
+        # background's bright-enough pixels are used
+        ratio = f / np.where(ok, b, 1.0)
         out = np.ones(f.shape[1], np.float32)
         for c in range(f.shape[1]):
-            if np.count_nonzero(ok[:, c]) > 20:
-                out[c] = np.median(f[ok[:, c], c] / b[ok[:, c], c])
+            use = ok[:, c]
+            if np.count_nonzero(use) > 20:
+                out[c] = np.median(ratio[use, c])
         return out
 
     def corrected(self, frame: np.ndarray, gain: np.ndarray) -> np.ndarray:
@@ -127,9 +131,9 @@ class BackgroundModel:
         bg = self._bg_u8[y:y + h, x:x + w]
         d = cv2.absdiff(corrected, bg)
         # A channel saturated in the frame or in the background says nothing (its true value is
-        # unknown: flicker, exposure drift on bright colours).
-        d[np.maximum(corrected, bg) >= 250] = 0
-        return channel_max(d)
+        # unknown: flicker, exposure drift on bright colours): 255 where both are below 250.
+        unsaturated = cv2.threshold(cv2.max(corrected, bg), 249, 255, cv2.THRESH_BINARY_INV)[1]
+        return channel_max(cv2.bitwise_and(d, unsaturated))
 
     def foreground(self, frame: np.ndarray, hand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Foreground of a whole frame, then the background update.
@@ -151,15 +155,15 @@ class BackgroundModel:
         d = self.difference(f)
         noise = 1.4826 * float(np.median(d[::4, ::4]))
         self.threshold = max(c.min_threshold, c.k_sigma * noise)
-        fg = (d > self.threshold).astype(np.uint8)
+        fg = above(d, self.threshold)
         k3 = np.ones((3, 3), np.uint8)
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, k3), cv2.MORPH_CLOSE, k3)
         if self._prev is not None:
             moved = channel_max(cv2.absdiff(f, self._prev))
             # unchanged: within 3 robust frame-to-frame noise levels (sensor and compression noise)
             self.still_level = max(c.still_threshold, 3 * 1.4826 * float(np.median(moved[::4, ::4])))
-            still = moved < self.still_level
-            self._still = np.where(still, np.minimum(self._still, 254) + 1, 0).astype(np.uint8)
+            # frames unchanged: + 1 (saturating at 255) where unchanged now, else 0
+            self._still = cv2.bitwise_and(cv2.add(self._still, 1), below(moved, self.still_level, 255))
         self._prev = f
         self._n_seen += 1
         fast = fg == 0
@@ -190,6 +194,18 @@ class BackgroundModel:
         cv2.accumulateWeighted(f, b, self.config.rate if rate is None else rate, mask=learn.astype(np.uint8))
         if refresh:
             self._bg_u8[y:y + h, x:x + w] = cv2.convertScaleAbs(b)
+
+
+def above(img: np.ndarray, level: float) -> np.ndarray:
+    """(H, W) uint8 0/1 ``img > level`` of a uint8 image (``cv2.threshold``: for integer pixel
+    values ``> level`` is ``> floor(level)``, which is how OpenCV compares 8-bit images)."""
+    return cv2.threshold(img, level, 1, cv2.THRESH_BINARY)[1]
+
+
+def below(img: np.ndarray, level: float, value: int = 1) -> np.ndarray:
+    """(H, W) uint8 ``value`` where ``img < level``, 0 elsewhere, of a uint8 image (``<=
+    ceil(level) - 1`` for integer pixel values)."""
+    return cv2.threshold(img, float(np.ceil(level)) - 1, value, cv2.THRESH_BINARY_INV)[1]
 
 
 def channel_max(img: np.ndarray) -> np.ndarray:
