@@ -14,39 +14,37 @@ pair, buffered ones first, is tracked:
   frame), and both views re-acquire jointly when both are lost;
 - without a consistent pair a tracking view keeps its nearest candidate for one frame (the pair
   is recorded with status ``EPIPOLAR``, not triangulated), then both views are lost;
-- a backward pass: once the pair is found again in two successive frames after lost ones (the
-  first lock included: frame 0, frames before the hand entered the second view), copies of the
-  two trackers run back in time through the lost frames just before (latest first, at most
-  :data:`BACK_PAIRS`), each predicted from the track's own next palms, and replace their records
-  while the pair is found there; the first pair not found ends the pass (no re-acquisition
-  backwards), so a frame where the hand is hidden stays lost. The debug video and ``on_frame``
-  show the forward pass; ``traj.csv`` has the backward pass's pairs too.
+- a backward pass (:mod:`capture.backfill`, shared with the colour tracker): once the pair is
+  found again in two successive frames after lost ones (the first lock included: frame 0, frames
+  before the hand entered the second view), copies of the two trackers run back in time through
+  the lost frames just before (latest first, at most :data:`capture.backfill.BACK_PAIRS`), each
+  predicted from the track's own next palms, and replace their records while the pair is found
+  there; the first pair not found ends the pass (no re-acquisition backwards), so a frame where
+  the hand is hidden stays lost. The debug video and ``on_frame`` show the forward pass;
+  ``traj.csv`` has the backward pass's pairs too.
 
 Views are independent until the pair is found: the hand may enter one view late.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
+from trajsig.capture.backfill import BackwardPass
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
 from trajsig.capture.gating import epipolar_gate_px
 from trajsig.capture.hand_region import PalmCandidate
 from trajsig.capture.pairing import epipolar_error_matrix
 from trajsig.capture.sources import StereoFrame
-from trajsig.capture.status import TrackStatus
 
 if TYPE_CHECKING:
     from trajsig.capture.stereo_tracking import StereoTrackingSession
 
 #: Largest ratio between the two views' palm radii of one pair (similar distances to the hand).
 RADIUS_RATIO_MAX = 2.0
-#: Most lost pairs kept for the backward pass (the frames are held: ~3 MB per 720x720 colour pair).
-BACK_PAIRS = 30
 
 
 class ForegroundStereo:
@@ -71,9 +69,7 @@ class ForegroundStereo:
         self.views = (ForegroundViewTracker(lefts, config), ForegroundViewTracker(rights, config))
         self._n_epi_fail = 0
         self._found = False
-        self._lost: deque[tuple[int, StereoFrame]] = deque(maxlen=BACK_PAIRS)  # (record row, pair)
-        self._locked = 0               # pairs tracked in a row
-        self.n_back = 0                # pairs recovered by the backward passes
+        self.back = BackwardPass()
 
     def run(self, frames: Iterable[StereoFrame]) -> None:
         """Track and record every pair of ``frames``."""
@@ -90,14 +86,7 @@ class ForegroundStereo:
         status = s.status_of(fr, ol, orr)
         row = len(s.records)
         s.record(fr, ol, orr, status)
-        if status != TrackStatus.TRACKED:
-            if self._locked == 1:
-                self._lost.clear()     # one tracked pair between lost ones: not a lock
-            self._locked = 0
-            self._lost.append((row, fr))
-            return
-        self._locked += 1
-        if self._locked == 2:     # this pair and the one before: the lost ones before those
+        if self.back.lock_reached(row, fr, status):
             self.backward()
 
     def _pair(self, fr: StereoFrame) -> tuple[tuple, tuple[PalmCandidate | None, PalmCandidate | None]]:
@@ -113,24 +102,13 @@ class ForegroundStereo:
         """The backward pass (see the module docstring) through the lost pairs kept, latest first;
         their records are replaced while the pair is found. The trackers themselves are not
         changed (copies run backwards)."""
-        s = self.session
         ahead, n_fail = self.views, self._n_epi_fail
         self.views = (ahead[0].reversed_in_time(), ahead[1].reversed_in_time())
         self._n_epi_fail = 0
         try:
-            while self._lost:
-                row, fr = self._lost.pop()
-                if fr.left is None or fr.right is None:
-                    break
-                (ol, orr), _ = self._pair(fr)
-                status = s.status_of(fr, ol, orr)
-                if status != TrackStatus.TRACKED:
-                    break
-                s.records.replace(row, s.frame_record(fr, ol, orr, status))
-                self.n_back += 1
+            self.back.run(self.session, lambda fr: self._pair(fr)[0])
         finally:
             self.views, self._n_epi_fail = ahead, n_fail
-            self._lost.clear()
 
     @staticmethod
     def _loss_reason(chosen: PalmCandidate | None, own: list[PalmCandidate], other: list[PalmCandidate]

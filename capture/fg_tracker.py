@@ -37,7 +37,13 @@ from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
+from trajsig.capture.tracker_types import (
+    ForegroundView,
+    Observation,
+    clip_rect,
+    mirrored_history,
+    predict_constant_velocity,
+)
 
 _K3 = np.ones((3, 3), np.uint8)
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
@@ -163,10 +169,8 @@ class ForegroundViewTracker:
         ``2 F - 1 - f``; the backgrounds, palm size, colour model and template are this tracker's
         (the copy goes on learning on its own)."""
         twin = copy.deepcopy(self)
-        pivot = 2 * self._frame_no - 1
-        last_two = [(pivot - f, c) for f, c in reversed(self._history) if f >= self._frame_no - 1]
-        twin._history = deque(last_two, maxlen=self._history.maxlen)
-        twin.template.mirror_time(pivot)
+        twin._history = mirrored_history(self._history, self._frame_no)
+        twin.template.mirror_time(2 * self._frame_no - 1)
         return twin
 
     def predict(self) -> np.ndarray | None:

@@ -26,6 +26,7 @@ import numpy as np
 from trajsig.calibration.projection import undistort_pixels
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors, triangulate
+from trajsig.capture.backfill import BackwardPass
 from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_session import ForegroundStereo
@@ -151,6 +152,7 @@ class StereoTrackingSession:
         self._search: list[ViewSearch] | None = None
         self._foreground = False
         self._tol = epipolar_gate_px(rig, (), self.centre_fraction)
+        self.back = BackwardPass()
 
     # --- steps ----------------------------------------------------------------------------------
     def check_sizes(self, fr: StereoFrame) -> None:
@@ -233,8 +235,21 @@ class StereoTrackingSession:
             # One view follows something else: re-acquire both under the stereo constraint.
             self.left.mark_lost()
             self.right.mark_lost()
+        row = len(self.records)
         self.record(fr, ol, orr, status)
+        if self.back.lock_reached(row, fr, status):
+            self.backward()
         return status
+
+    def backward(self) -> None:
+        """The backward pass (:mod:`capture.backfill`) through the lost pairs before a lock, with
+        time-reversed copies of the two view trackers (the trackers themselves are not changed)."""
+        ahead, tol = (self.left, self.right), self._tol
+        self.left, self.right = self.left.reversed_in_time(), self.right.reversed_in_time()
+        try:
+            self.back.run(self, lambda fr: update_pair(self.rig, self.left, self.right, fr, self._tol))
+        finally:
+            (self.left, self.right), self._tol = ahead, tol
 
     def initialise_from_rois(self, frames: Iterator[StereoFrame], roi_left: tuple[float, ...],
                              roi_right: tuple[float, ...]) -> None:

@@ -22,6 +22,7 @@ Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right,
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from collections.abc import Callable
 
@@ -31,11 +32,13 @@ from trajsig.capture.blob_centre import edge_ellipse, fill_holes, hull_blob, mom
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.palm import Palm, border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
+from trajsig.capture.static_background import StaticBackground, grey_f32
 from trajsig.capture.tracker_types import (
     Observation,
     TrackerConfig,
     check_roi,
     clip_rect,
+    mirrored_history,
     predict_constant_velocity,
 )
 
@@ -59,8 +62,7 @@ class ViewTracker:
         self._n_lost = 0
         self._size: tuple[int, int] | None = None
         self._kernel = np.ones((3, 3), np.uint8)
-        self._bg: np.ndarray | None = None          # (H, W) float32 background grey levels
-        self._known: np.ndarray | None = None       # (H, W) bool: background observed there
+        self._bg: StaticBackground | None = None
         self._use_bg = False
         self._palms: dict[int, tuple[Palm, np.ndarray, bool] | None] = {}
         self._proposed: tuple[np.ndarray, int, tuple] | None = None  # propose()'s measurement
@@ -138,8 +140,7 @@ class ViewTracker:
         if self._bg is not None and background is not None:
             if background.shape != (H, W):
                 raise CaptureError("background image size differs from the frame")
-            self._bg = np.asarray(background, dtype=np.float32).copy()
-            self._known[:] = True
+            self._bg = StaticBackground(background, np.ones((H, W), bool))
         return self._observe(img, init=True)
 
     def _set_lut(self) -> None:
@@ -191,20 +192,13 @@ class ViewTracker:
 
     def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False
                      ) -> None:
-        H, W = img.shape[:2]
-        x, y, w, h = window
-        pad = max(w, h) // 4 + 2
-        self._window = (x, y, w, h)
-        use_bg = self._use_bg
+        self._window = window
         if keep_bg and self._bg is not None:
             pass                            # a restart keeps the background model
-        elif use_bg:
-            g = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-            self._bg = g.astype(np.float32)
-            self._known = np.ones((H, W), bool)
-            self._known[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = False
+        elif self._use_bg:
+            self._bg = StaticBackground.from_frame(img, window)
         else:
-            self._bg = self._known = None
+            self._bg = None
         if not keep_bg:
             self._areas.clear()             # a restart keeps the hand's reference area
         self._history.clear()
@@ -232,6 +226,17 @@ class ViewTracker:
     @property
     def reference_area(self) -> float:
         return float(np.median(self._areas)) if self._areas else float("nan")
+
+    def reversed_in_time(self) -> ViewTracker:
+        """A copy of this tracker for a pass run backwards in time (:mod:`capture.backfill`), from
+        the frame before the last two: predicted from this tracker's centres of frames F and F - 1
+        (F the current frame), velocity reversed (:func:`capture.tracker_types.mirrored_history`);
+        the colour model, background, window and reference area are this tracker's (the copy goes
+        on learning on its own)."""
+        self._proposed = None          # a held frame: not copied, and stale for the copy
+        twin = copy.deepcopy(self)
+        twin._history = mirrored_history(self._history, self._frame_no)
+        return twin
 
     # --- tracking -------------------------------------------------------------------------
     def predict(self) -> np.ndarray | None:
@@ -311,14 +316,8 @@ class ViewTracker:
             bp = cv2.GaussianBlur(bp, (0, 0), c.bp_blur)
         gain, g, dimg = 1.0, None, None
         if self._bg is not None:
-            g = (crop if crop.ndim == 2 else cv2.cvtColor(crop, cv2.COLOR_BGR2GRAY)).astype(np.float32)
-            bgc = self._bg[sy:sy + sh, sx:sx + sw]
-            kn = self._known[sy:sy + sh, sx:sx + sw]
-            if np.count_nonzero(kn) > 50:
-                ks = kn[::3, ::3]       # every 3rd row and column: 1/9 of the work
-                r = g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)
-                gain = float(np.median(r))
-            d = np.abs(g - gain * bgc)
+            g = grey_f32(crop)
+            gain, d, kn = self._bg.difference(g, search)
             soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
             bp = np.where(kn, soft_bg, bp).astype(np.uint8)
             dimg = np.where(kn, d, 0.0).astype(np.float32)
@@ -416,7 +415,7 @@ class ViewTracker:
         if m is None:
             return self._lost(self._search_rect())
         search, crop, bp, g, gain, dimg, labels, stats, cents, cands = m
-        sx, sy, sw, sh = search
+        sx, sy = search[:2]
         ref = self.reference_area
         if accept is not None:
             cands = [cd for cd in cands if accept(cd[1])]
@@ -483,10 +482,7 @@ class ViewTracker:
                 else np.zeros_like(blob)
             hand[y0:y1, x0:x1] |= filled
             hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
-            upd = hand == 0
-            bgc = self._bg[sy:sy + sh, sx:sx + sw]
-            bgc[upd] += c.bg_rate * (g[upd] / gain - bgc[upd])
-            self._known[sy:sy + sh, sx:sx + sw] |= upd
+            self._bg.update(g, search, hand == 0, gain, c.bg_rate)
         self._adapt_colour(crop, filled, (x0, y0, x1, y1))
         self._areas.append(area)
         centre = np.array([cx, cy])

@@ -5,6 +5,7 @@ Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right,
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -134,6 +135,17 @@ def predict_constant_velocity(history: Sequence[tuple[int, np.ndarray]], frame_n
         if k1 > k0:
             return p1 + (p1 - p0) / (k1 - k0) * min(frame_no - k1, max_ahead)
     return p1
+
+
+def mirrored_history(history: deque[tuple[int, np.ndarray]], frame_no: int
+                     ) -> deque[tuple[int, np.ndarray]]:
+    """``history`` of a tracker at frame F = ``frame_no`` for a copy run backwards in time from
+    frame F - 2: its entries of frames F and F - 1 (the lock), renumbered f -> 2 F - 1 - f (so
+    F - 2 is the copy's next frame, F + 1) and in their new time order; the copy's constant-velocity
+    prediction (:func:`predict_constant_velocity`) then runs back along the track."""
+    pivot = 2 * frame_no - 1
+    last_two = [(pivot - f, c) for f, c in reversed(history) if f >= frame_no - 1]
+    return deque(last_two, maxlen=history.maxlen)
 
 
 def clip_rect(x0: float, y0: float, x1: float, y1: float, w: int, h: int) -> tuple[int, int, int, int]:

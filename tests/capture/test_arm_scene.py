@@ -77,11 +77,15 @@ def test_view_tracker_follows_the_palm_not_the_arm(view: int) -> None:
 
 
 def test_stereo_palm_accuracy_and_hidden_frames() -> None:
+    """``auto`` picks colour here. Before the colour tracker's backward pass (capture.backfill)
+    frames 0-4 were lost (0-1 a wrong blob in the right view, 2-4 both views): 28 of 33 visible
+    frames; with it 33 of 33 (18 Dec 2026)."""
     sc = _scene()
     res = StereoTrackingSession(scene_stereo_source(sc), sc.rig).run()
     tj = res.trajectory
     ok = np.all(np.isfinite(tj.xyz), axis=1)
     assert not ok[sc.truth.hidden].any()                       # hidden frames NaN
+    assert ok[:5].all() and ok[sc.visible.all(axis=1)].mean() >= 0.98
     err = np.linalg.norm(tj.xyz[ok] - sc.truth.xyz[ok], axis=1)
     assert ok.sum() >= 8
     assert np.sqrt(np.mean(err ** 2)) < 0.003                  # <= 3 mm at 1 m
