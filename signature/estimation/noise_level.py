@@ -13,6 +13,7 @@ minimum (the minimum itself is biased low), unless an order is given.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator, Sequence
 from math import comb
 
 import numpy as np
@@ -88,21 +89,62 @@ def _difference_stencils(t: np.ndarray | None, xyz: np.ndarray, k: int) -> np.nd
         starts = np.linspace(0, n - k - 1, MAX_NOISE_WINDOWS).round().astype(np.int64)
     else:
         starts = np.arange(n - k)
-    idx = starts[:, None] + np.arange(k + 1)[None, :]
-    xw = xyz[idx]  # (s, k+1, 3)
     if t is None:
+        idx = starts[:, None] + np.arange(k + 1)[None, :]
         c = np.array([(-1.0) ** (k - j) * comb(k, j) for j in range(k + 1)])
-        return np.einsum("j,sjd->sd", c, xw) / np.sqrt(comb(2 * k, k))
-    tw = t[idx.T]  # (k+1, s): one contiguous row per stencil point
+        return np.einsum("j,sjd->sd", c, xyz[idx]) / np.sqrt(comb(2 * k, k))
+    return _divided_differences(t, xyz, starts, k)
+
+
+def _divided_differences(t: np.ndarray, xyz: np.ndarray, starts: np.ndarray, k: int) -> np.ndarray:
+    """(s, 3) unit-gain k-th divided differences in time of the stencils of k+1 consecutive
+    samples starting at ``starts`` (s,): weights 1/Π_{l≠j}(u_j − u_l) on u = (t − t_first)/span
+    (every polynomial of degree < k annihilated), normalised to unit norm.
+
+    Rows of one stencil point at a time (samples contiguous): the products over l for every j at
+    once (the factor of l = j is 1, exact), the sum over the points coordinate-major (1-D gathers). The same
+    IEEE operations in the same order as the gathered (s, k+1, 3) form this replaced: the norm's
+    einsum runs on the point-contiguous (Fortran) layout that form had (its summation order
+    depends on the layout), and the weighted sum adds the points in order (what einsum did there),
+    so σ̂ keeps its bits (tests/signature/test_noise_level.py)."""
+    tw = t[starts[None, :] + np.arange(k + 1)[:, None]]  # (k+1, s)
     u = (tw - tw[0]) / np.maximum(tw[-1] - tw[0], 1e-300)
-    c = np.ones_like(u)  # divided-difference weights 1/Π_{l≠j}(u_j − u_l), product in l order
-    for j in range(k + 1):
-        for ell in range(k + 1):
-            if ell != j:
-                c[j] *= u[j] - u[ell]
-    c = 1.0 / c
-    c /= np.sqrt(np.einsum("js,js->s", c, c))
-    return np.einsum("js,sjd->sd", c, xw)
+    c = np.ones_like(u)
+    d = np.empty_like(u)
+    for ell in range(k + 1):  # c[j] = Π_{l≠j} (u_j − u_l), in l order
+        np.subtract(u, u[ell], out=d)
+        d[ell] = 1.0
+        c *= d
+    np.divide(1.0, c, out=c)
+    cf = np.asfortranarray(c)
+    c /= np.sqrt(np.einsum("js,js->s", cf, cf))
+    out = np.empty((3, starts.size))
+    term = np.empty(starts.size)
+    for d, row in enumerate(np.ascontiguousarray(xyz.T)):  # 1-D gathers into reused buffers
+        np.multiply(c[0], row[starts], out=out[d])
+        for j in range(1, k + 1):
+            np.multiply(c[j], row[starts + j], out=term)
+            out[d] += term
+    return np.ascontiguousarray(out.T)
+
+
+def _stencils_by_order(t: np.ndarray | None, xyz: np.ndarray, orders: Sequence[int]) -> Iterator[np.ndarray]:
+    """:func:`_difference_stencils` of each order in ``orders`` (ascending), in turn.
+
+    With uniform times and every stencil used, the k-th differences are the first differences of
+    the (k−1)-th (what ``np.diff(n=k)`` computes, so the same bits), one pass per order instead of
+    k; otherwise each order is computed on its own."""
+    prev, prev_k = xyz, 0
+    for k in orders:
+        if k < 1:
+            raise InputError(f"noise difference order must be >= 1, got {k}")
+        n = xyz.shape[0]
+        if t is not None or n - k > MAX_NOISE_WINDOWS or n <= k or k < prev_k:
+            yield _difference_stencils(t, xyz, k)
+            continue
+        prev = np.diff(prev, n=k - prev_k, axis=0)
+        prev_k = k
+        yield prev / np.sqrt(comb(2 * k, k))
 
 
 def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None = None) -> float:
@@ -126,11 +168,9 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
             t = None
     orders = range(2, 11) if order is None else (int(order),)
     est: list[float] = []
-    for k in orders:
-        if k < 1:
-            raise InputError(f"noise difference order must be >= 1, got {k}")
-        e = _difference_stencils(t, xyz, k)
-        e = e[np.all(np.isfinite(e), axis=1)]
+    for e in _stencils_by_order(t, xyz, orders):
+        if not np.isfinite(e).all():
+            e = e[np.all(np.isfinite(e), axis=1)]
         s_k = _mad_sigma(e)
         if np.isfinite(s_k):
             est.append(s_k)
