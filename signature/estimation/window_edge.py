@@ -9,12 +9,23 @@ set (:func:`_edge_tables`).
 
 from __future__ import annotations
 
+import time
 from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV
+from trajsig.signature.estimation.window_edge_kernel import (
+    NDEG,
+    _fits_of_half_width,
+    edge_sq_compiled,
+    edge_sq_kernel,
+)
+
+EDGE_KERNELS = (edge_sq_kernel, _fits_of_half_width)
+"""The compiled kernels of the measured edge table (:mod:`.short_path` prices their load)."""
 
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
@@ -26,8 +37,6 @@ def _edge_reference(me: int, pe: int) -> int:
     return max(me + EDGE_REF_EXTRA, pe + 2)
 
 
-NDEG = MAX_DEGREE - MAX_DERIV + 1
-"""Degrees 4..10 of the edge-fit tables (index 0 is degree 4 = MAX_DERIV)."""
 
 
 def _degree_rows(rows: np.ndarray, deg: int) -> np.ndarray:
@@ -129,6 +138,20 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
 
 
 def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
+                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
+    """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
+    candidate's edge fit and its reference (:func:`edge_sq_numpy`), by numpy or by the compiled
+    kernel (:func:`window_edge_kernel.edge_sq_compiled`, the same values to rounding) as
+    :func:`short_path.use_compiled` decides (numpy until the kernel pays for its load)."""
+    if short_path.use_compiled(EDGE_KERNELS):
+        return edge_sq_compiled(ends, tab, kmax, tuple(orders))
+    start = time.perf_counter()
+    out = edge_sq_numpy(ends, tab, kmax, orders)
+    short_path.charge(time.perf_counter() - start)
+    return out
+
+
+def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
                   orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
     """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
     candidate's edge fit and its reference, derivative orders ``orders`` (J'), at the first

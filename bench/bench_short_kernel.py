@@ -1,0 +1,175 @@
+"""Benchmark: describe()'s compiled short-curve edge table against numpy, and the rule that picks
+between them (issue 16; signature/estimation/short_path.py, window_edge_kernel.py).
+
+1. In one process, calls alternating: describe() and the measured edge table alone with the
+   numpy table and with the compiled kernel, on the noisy scaled helix of bench_describe_speed.py
+   at 30, 100, 200 and 1000 samples (median CPU; values checked identical).
+2. The kernels' price in fresh processes: numba's import plus the cached load, and the compile
+   from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
+3. The ski-rental rule in a fresh process: ``--calls`` describe() calls of 200 samples under
+   ``auto`` (the call at which it switched, total wall) against ``numpy`` only.
+Writes bench/results/short_kernel.md. Run: python bench/bench_short_kernel.py [--calls 1500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from trajsig.signature import curves
+from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.estimation import short_path
+from trajsig.signature.estimation import window_edge as WE
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.trajectory import Trajectory
+
+SIZES = (30, 100, 200, 1000)
+FIELDS = ("kappa", "kappa_s", "tau", "tau_s", "kappa_se", "kappa_s_se", "tau_se", "tau_s_se")
+
+
+def helix(n: int) -> Trajectory:
+    """bench_describe_speed's noisy scaled helix of ``n`` samples."""
+    k = n / 200
+    c = curves.helix(n=n, turns=1.5 * k, duration=6.0 * k, beta=0.0)
+    sigma = 5e-4 * extent(curves.helix(n=200, beta=0.0).xyz)
+    return Trajectory(c.t, c.xyz + np.random.default_rng(1).normal(0.0, sigma, c.xyz.shape))
+
+
+def _cpu(f, *args) -> float:
+    c0 = time.process_time()
+    f(*args)
+    return time.process_time() - c0
+
+
+def in_process(calls: int) -> list[str]:
+    """Rows of part 1: describe() and the edge table alone, numpy against compiled, alternating."""
+    rows = []
+    table = WE.edge_sq_table
+    spent = [0.0]
+
+    def timed_table(*a, **k):
+        c0 = time.process_time()
+        out = table(*a, **k)
+        spent[0] += time.process_time() - c0
+        return out
+
+    WE.edge_sq_table = timed_table  # _edge_choice reads the module attribute
+    try:
+        for n in SIZES:
+            tr = helix(n)
+            res = {}
+            for mode in ("numpy", "compiled"):
+                with short_path.using(mode):
+                    res[mode] = describe(tr)
+            same = all(np.array_equal(getattr(res["numpy"], f), getattr(res["compiled"], f), equal_nan=True)
+                       for f in FIELDS)
+            t = {"numpy": [], "compiled": []}
+            e = {"numpy": [], "compiled": []}
+            for i in range(calls if n < 1000 else calls // 3):
+                for mode in (("numpy", "compiled") if i % 2 else ("compiled", "numpy")):
+                    with short_path.using(mode):
+                        spent[0] = 0.0
+                        t[mode].append(_cpu(describe, tr))
+                        e[mode].append(spent[0])
+            med = {k: statistics.median(v) * 1e3 for k, v in t.items()}
+            emed = {k: statistics.median(v) * 1e3 for k, v in e.items()}
+            saved = med["numpy"] - med["compiled"]
+            rows.append(f"| {n} | {med['numpy']:.2f} | {med['compiled']:.2f} | {saved:.2f} | "
+                        f"{emed['numpy']:.2f} | {emed['compiled']:.2f} | {'yes' if same else 'NO'} |")
+    finally:
+        WE.edge_sq_table = table
+    return rows
+
+
+PRICE = """
+import time, json
+w0, c0 = time.perf_counter(), time.process_time()
+import numba
+w1 = time.perf_counter()
+import numpy as np
+from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import window_edge as WE
+from trajsig.signature.estimation.window_edge_kernel import edge_sq_compiled
+cands = W._candidates(60, (4, 5, 6, 7, 8), None)
+edge_sq_compiled(np.zeros((60, 6)), WE._edge_tables(WE._edge_candidates(cands, 10, 60), 10), 10, (2, 3, 4))
+print(json.dumps([w1 - w0, time.perf_counter() - w0, time.process_time() - c0]))
+"""
+
+
+def price(env: dict[str, str]) -> list[float]:
+    """[numba import s, import + kernels ready s (wall), CPU s] of a fresh process."""
+    out = subprocess.run([sys.executable, "-c", PRICE], check=True, capture_output=True, text=True, env=env)
+    return json.loads(out.stdout)
+
+
+RULE = """
+import sys, time, json
+sys.path.insert(0, %r)
+from bench_short_kernel import helix
+from trajsig.signature.estimation import short_path
+from trajsig.signature.estimation import window_edge_kernel as K
+from trajsig.signature.estimation.describe import describe
+short_path.set_mode(sys.argv[1])
+tr = helix(200)
+w0, c0, switched = time.perf_counter(), time.process_time(), None
+for i in range(int(sys.argv[2])):
+    describe(tr)
+    if switched is None and K.edge_sq_kernel.is_compiled:
+        switched = i
+print(json.dumps([time.perf_counter() - w0, time.process_time() - c0, switched]))
+"""
+
+
+def rule(mode: str, calls: int) -> list[float]:
+    """[wall s, CPU s, call index at which the kernel was compiled or None] of a fresh process."""
+    code = RULE % str(Path(__file__).parent)
+    out = subprocess.run([sys.executable, "-c", code, mode, str(calls)], check=True, capture_output=True,
+                         text=True, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    return json.loads(out.stdout)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--calls", type=int, default=1500, help="describe() calls of part 3")
+    ap.add_argument("--pairs", type=int, default=60, help="alternating pairs of part 1")
+    args = ap.parse_args()
+    load0 = os.getloadavg()[0]
+    rows = in_process(args.pairs)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    warm = [price(env) for _ in range(3)]
+    with tempfile.TemporaryDirectory() as tmp:
+        cold = price(dict(env, NUMBA_CACHE_DIR=tmp))
+    runs = {mode: rule(mode, args.calls) for mode in ("auto", "numpy")}
+    load1 = os.getloadavg()[0]
+    lines = [
+        "# describe(): compiled short-curve edge table against numpy (issue 16)", "",
+        f"`python bench/bench_short_kernel.py --calls {args.calls} --pairs {args.pairs}`; machine load "
+        f"average at start / end {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
+        "## 1. In one process, calls alternating (median CPU ms per call)", "",
+        "| N | describe() numpy table | describe() compiled table | saved | edge table numpy | "
+        "edge table compiled | values identical |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        *rows, "",
+        "## 2. Price of the compiled kernels (fresh processes, wall s)", "",
+        "| | numba import | import + kernels ready | CPU |", "| --- | ---: | ---: | ---: |",
+        *(f"| warm cache, run {i + 1} | {a:.2f} | {b:.2f} | {c:.2f} |" for i, (a, b, c) in enumerate(warm)),
+        f"| empty cache (compile) | {cold[0]:.2f} | {cold[1]:.2f} | {cold[2]:.2f} |", "",
+        f"## 3. The rule: {args.calls} describe() calls of 200 samples in a fresh process", "",
+        "| mode | wall s | CPU s | compiled at call |", "| --- | ---: | ---: | ---: |",
+        *(f"| {m} | {w:.2f} | {c:.2f} | {'–' if s is None else s} |" for m, (w, c, s) in runs.items()),
+    ]
+    atomic_write_text(Path(__file__).parent / "results" / "short_kernel.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""The compiled measured-edge table (window_edge_kernel) against the numpy one (window_edge.
+edge_sq_numpy), the describe() results they lead to, and the ski-rental rule that picks between
+them (short_path)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from repo_paths import SHARED_DATA
+from trajsig.signature import curves
+from trajsig.signature.estimation import short_path
+from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import window_edge as WE
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.estimation.window_edge_kernel import edge_sq_compiled
+from trajsig.signature.trajectory import Trajectory
+
+AUSLAN = SHARED_DATA / "trajectories" / "auslan_powerglove"
+FIELDS = ("kappa", "kappa_s", "tau", "tau_s", "speed", "frame", "kappa_se", "kappa_s_se", "tau_se",
+          "tau_s_se", "speed_se")
+
+
+def _ends(curve, n: int, noise: float) -> np.ndarray:
+    c = curve(n=n)
+    x = c.xyz + np.random.default_rng(n).normal(0.0, noise * extent(c.xyz), c.xyz.shape)
+    x = x - x[0]
+    return np.concatenate([x, x[::-1]], axis=1)
+
+
+@pytest.mark.parametrize("n", [30, 60, 200])
+@pytest.mark.parametrize("noise", [0.0, 1e-3])
+@pytest.mark.parametrize("orders", [(0, 1, 2, 3, 4), (2, 3, 4)])
+def test_compiled_edge_table_matches_numpy(n: int, noise: float, orders: tuple[int, ...]) -> None:
+    ends = _ends(curves.trefoil, n, noise)
+    kmax = min(40, max(3, (n - 1) // 4))
+    cands = WE._edge_candidates(W._candidates(n, (4, 5, 6, 7, 8), None), kmax, n)
+    tab = WE._edge_tables(cands, kmax)
+    want = WE.edge_sq_numpy(ends, tab, kmax, orders)
+    got = edge_sq_compiled(ends, tab, kmax, orders)
+    assert got.shape == want.shape
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))  # degrees above a window's
+    scale = np.nanmax(want)
+    assert np.nanmax(np.abs(got - want)) <= 1e-12 * scale
+
+
+def _cases():
+    rng = np.random.default_rng(5)
+    for curve in (curves.helix, curves.viviani, curves.trefoil, curves.brief_curve):
+        for n in (30, 100, 200):
+            c = curve(n=n)
+            for noise in (0.0, 1e-3):
+                yield Trajectory(c.t, c.xyz + rng.normal(0.0, noise * extent(c.xyz), c.xyz.shape))
+    if AUSLAN.is_dir():
+        from trajsig.importers import read_auslan_sign
+
+        for sign in ("andrew2/draw4.sign", "adam1/alive0.sign", "john1/cold0.sign"):
+            yield read_auslan_sign(AUSLAN / sign)
+
+
+def test_describe_identical_with_either_edge_table() -> None:
+    """The choices are identical, so every channel and standard error is the same bits."""
+    for tr in _cases():
+        with short_path.using("numpy"):
+            a, wa = describe(tr), W.choose_windows(tr.t, tr.xyz)
+        with short_path.using("compiled"):
+            b, wb = describe(tr), W.choose_windows(tr.t, tr.xyz)
+        assert wa == wb
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+class _Kernel:
+    """A stand-in kernel: not compiled, with or without a cache index."""
+
+    def __init__(self, cached: bool) -> None:
+        self.cached = cached
+        self.is_compiled = False
+
+    def cache_index_exists(self) -> bool:
+        return self.cached
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
+    kernels = (_Kernel(cached),)
+    price = (0.0 if "numba" in sys.modules else short_path.NUMBA_IMPORT_S) + (
+        short_path.KERNEL_LOAD_S if cached else short_path.KERNEL_COMPILE_S)
+    assert short_path.price_seconds(kernels) == pytest.approx(price)
+    short_path.reset()
+    try:
+        with short_path.using("auto"):
+            call = 0.01  # s of numpy per call
+            calls = 0
+            while not short_path.use_compiled(kernels):
+                short_path.charge(call)
+                calls += 1
+            # switches once the savings so far plus the next call's reach the price
+            saved = short_path.SAVED_FRACTION * call
+            assert price / saved - 1 <= calls <= price / saved  # (sums of floats: ± one call)
+        with short_path.using("numpy"):
+            assert not short_path.use_compiled(kernels)
+        kernels[0].is_compiled = True
+        with short_path.using("auto"):
+            assert short_path.use_compiled(kernels)
+    finally:
+        short_path.reset()
+
+
+def test_mode_from_the_environment_and_bad_mode() -> None:
+    code = "from trajsig.signature.estimation import short_path as s; print(s._state['mode'])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, TRAJSIG_SHORT_KERNEL="numpy"))
+    assert out.stdout.strip() == "numpy"
+    with pytest.raises(ValueError, match="mode must be one of"):
+        short_path.set_mode("fast")
