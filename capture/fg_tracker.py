@@ -32,12 +32,18 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from trajsig.capture.foreground import BackgroundModel, ForegroundConfig
+from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
+from trajsig.capture.tracker_types import (
+    ForegroundView,
+    Observation,
+    clip_rect,
+    mirrored_history,
+    predict_constant_velocity,
+)
 
 _K3 = np.ones((3, 3), np.uint8)
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
@@ -163,10 +169,8 @@ class ForegroundViewTracker:
         ``2 F - 1 - f``; the backgrounds, palm size, colour model and template are this tracker's
         (the copy goes on learning on its own)."""
         twin = copy.deepcopy(self)
-        pivot = 2 * self._frame_no - 1
-        last_two = [(pivot - f, c) for f, c in reversed(self._history) if f >= self._frame_no - 1]
-        twin._history = deque(last_two, maxlen=self._history.maxlen)
-        twin.template.mirror_time(pivot)
+        twin._history = mirrored_history(self._history, self._frame_no)
+        twin.template.mirror_time(2 * self._frame_no - 1)
         return twin
 
     def predict(self) -> np.ndarray | None:
@@ -274,8 +278,9 @@ class ForegroundViewTracker:
         ox, oy = x - round(sx0 / k), y - round(sy0 / k)
         near = near[oy:oy + h, ox:ox + w]
         thr = self.small.threshold
-        fg = (d > thr).astype(np.uint8)
-        fg[:near.shape[0], :near.shape[1]] |= ((d[:near.shape[0], :near.shape[1]] > 0.5 * thr) & (near > 0))
+        fg = above(d, thr)
+        nh, nw = near.shape
+        fg[:nh, :nw] |= above(d[:nh, :nw], 0.5 * thr) & near      # near: 0/1
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
         cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry,
                                 near=near_palm)
