@@ -34,17 +34,21 @@ def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
 def runs_compiled(b: int, m: int, p: int) -> bool:
     """Whether a call over b windows of half-width m and degree p runs the compiled kernels
     (:mod:`.local_fit_kernels`): from :data:`~.local_fit_kernels.MIN_WORK` on
-    (:func:`~.local_fit_kernels.work`), and every call inside a
-    :func:`~signature.estimation.weight_store.shared_weights` scope that a task has marked
-    (:func:`compile_for`). The choice depends on the call and its scope only, never on what ran
-    before in the process: the compiled and the numpy paths agree to rounding (≤ ~4e-12 of a
-    channel's scale, not bit for bit), so a choice by process history would make the same call's
-    values depend on it."""
+    (:func:`~.local_fit_kernels.work`), which also marks the active
+    :func:`~signature.estimation.weight_store.shared_weights` scope, and every call inside a
+    marked scope (by such a call or by a task, :func:`compile_for`): once one fit of a describe()
+    call has paid numba's load, the rest of that call runs compiled too (e.g. its standard
+    errors' blocks of 8192 samples after the fits of all N). The choice depends on the call and
+    its describe() call only, never on what ran before in the process: the compiled and the
+    numpy paths agree to rounding (≤ ~4e-12 of a channel's scale, not bit for bit), so a choice by
+    process history would make the same call's values depend on it."""
     if not kernels.ENABLED:
         return False
-    if kernels.work(b, m, p) >= kernels.MIN_WORK:
-        return True
     store = active_store()
+    if kernels.work(b, m, p) >= kernels.MIN_WORK:
+        if store is not None:
+            store.compiled = True
+        return True
     return store is not None and store.compiled
 
 

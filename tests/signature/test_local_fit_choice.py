@@ -16,7 +16,8 @@ from tests.signature.test_weight_store import _jittered
 
 def test_the_choice_is_the_size_of_the_call_or_a_marked_scope(monkeypatch: pytest.MonkeyPatch) -> None:
     """From MIN_WORK = windows × (2m+1) × (p+1) on (one formula, local_fit_kernels.work), or in a
-    scope that compile_for marked; never because a kernel happens to be compiled already."""
+    scope that compile_for or such a call marked; never because a kernel happens to be compiled
+    already."""
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 9 * 7 * 100)
     local_fit_lanes.lane_fits_kernel.compiled()  # compiled in this process: must not matter
     assert not local_fit.runs_compiled(99, 4, 6) and local_fit.runs_compiled(100, 4, 6)
@@ -28,6 +29,8 @@ def test_the_choice_is_the_size_of_the_call_or_a_marked_scope(monkeypatch: pytes
         assert local_fit.compile_for(6300) and store.compiled
         assert local_fit.runs_compiled(1, 1, 1)
     assert not local_fit.runs_compiled(1, 1, 1)
+    with shared_weights(t) as store:  # a call of the compiled size marks its scope
+        assert local_fit.runs_compiled(100, 4, 6) and store.compiled and local_fit.runs_compiled(1, 1, 1)
     monkeypatch.setattr(local_fit_kernels, "ENABLED", False)
     assert not local_fit.runs_compiled(100, 4, 6) and not local_fit.compile_for(10**9)
 
