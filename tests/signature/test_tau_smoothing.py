@@ -37,7 +37,8 @@ def _case(n: int, seed: int, h: int = 5) -> tuple[np.ndarray, ...]:
     return values, se, bias, rho
 
 
-def _dense_reference(values, se, bias, h, rho, edge):  # noqa: ANN001, ANN202
+def _dense_reference(values: np.ndarray, se: np.ndarray, bias: np.ndarray, h: int, rho: np.ndarray,
+                     edge: int) -> tuple[np.ndarray, np.ndarray]:
     """smooth_by_precision's contract sample by sample: the weighted quadratic (linear,
     constant) fit by an explicit solve, its noise variance aᵀRa and the keep rule."""
     n = values.size
