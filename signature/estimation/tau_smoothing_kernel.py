@@ -8,7 +8,7 @@ noise variance fᵀ R f of the smoothed value, f_x = (w n)_{i+x} K(x) (c0 + c1 x
 noise correlation of τ at lags x − y. Two implementations of one contract (:func:`window_fits`):
 numpy (window matrices times the (2h+1, 5) power rows: fastest for short inputs) and a scalar
 loop compiled by numba (:mod:`signature.lazy_jit`: one pass without (block, 2h+1) windows, from
-:data:`MIN_WORK` on, and always once compiled in this process). They agree to rounding
+:data:`MIN_WORK` samples × (2h+1) on, by the call's size only). They agree to rounding
 (tests/signature/test_tau_smoothing.py).
 """
 
@@ -264,6 +264,7 @@ def smooth_compiled(values, se, bias, h, kx, corr, edge, se_min, step, block, ou
 
 
 def use_kernel(samples: int, span: int) -> bool:
-    """Whether tau_smoothing runs :func:`smooth_compiled` for ``samples`` × ``span`` work (from
-    :data:`MIN_WORK` on, and always once compiled in this process)."""
-    return ENABLED and (smooth_compiled.is_compiled or samples * span >= MIN_WORK)
+    """Whether tau_smoothing runs :func:`smooth_compiled` for ``samples`` × ``span`` work: from
+    :data:`MIN_WORK` on, by the call's size only (never by what ran before in the process, so a
+    call gives the same bits in any process)."""
+    return ENABLED and samples * span >= MIN_WORK
