@@ -81,7 +81,10 @@ def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
     """(2m+1, c·d) samples of ``x`` (n, d) at offsets −m..m (rows) around each centre (columns,
     centre-major): the projection of any half-width ≤ m takes a contiguous block of rows."""
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (2m+1, c)
-    return x[idx].reshape(2 * m + 1, -1)
+    out = np.empty((2 * m + 1, centres.size, x.shape[1]))
+    for d in range(x.shape[1]):  # 1-D gathers per column: ~2.5x faster than x[idx] at 200 samples
+        out[:, :, d] = x[:, d][idx]
+    return out.reshape(2 * m + 1, -1)
 
 
 def first_best(values: np.ndarray) -> np.ndarray:

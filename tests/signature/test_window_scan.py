@@ -49,3 +49,14 @@ def test_stencils_by_order_are_each_order_bit_for_bit() -> None:
             for k, e in zip(range(2, 11), got, strict=True):
                 want = NL._difference_stencils(times, xyz, k)
                 assert np.array_equal(e, want, equal_nan=True), (n, times is None, k)
+
+
+def test_windows_are_the_samples_around_each_centre() -> None:
+    from trajsig.signature.estimation.ortho import windows
+
+    x = np.random.default_rng(4).normal(size=(50, 3))
+    centres = np.array([5, 6, 20, 44])
+    win = windows(x, centres, 5)  # (11, 4·3), centre-major columns
+    for k in range(-5, 6):
+        for c, centre in enumerate(centres):
+            assert np.array_equal(win[k + 5, 3 * c:3 * c + 3], x[centre + k])
