@@ -82,16 +82,36 @@ def is_blob_end(cd: PalmCandidate, rect: tuple[int, int, int, int], entry: np.nd
     """Whether the palm of ``cd`` is the end of its blob away from the forearm's ``entry`` (px):
     the blob does not run on out of the window ``rect`` = (x, y, w, h) beyond the palm (else it is a
     piece of the forearm, which pairs between the views as well as the palm does)."""
-    x, y, w, h = rect
-    bx, by = cd.blob_origin
-    m = cd.blob
-    ys, xs = np.nonzero(m)
-    on_edge = (xs + bx == x) | (xs + bx == x + w - 1) | (ys + by == y) | (ys + by == y + h - 1)
-    if not on_edge.any():
+    xs, ys = edge_pixels(cd.blob, cd.blob_origin, rect)
+    if not xs.size:
         return True
     reach = float(np.hypot(*(cd.centre - entry))) + cd.radius
-    d = np.hypot(xs[on_edge] + bx - entry[0], ys[on_edge] + by - entry[1])
+    d = np.hypot(xs - entry[0], ys - entry[1])
     return bool(np.all(d <= reach))
+
+
+def edge_pixels(mask: np.ndarray, origin: tuple[int, int], rect: tuple[int, int, int, int]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(xs, ys) image px of the nonzero pixels of ``mask`` (top-left pixel at image ``origin``)
+    that lie on the outline of ``rect`` = (x, y, w, h) (its first/last column and row; a corner
+    pixel may be listed twice). Only those rows and columns of the mask are read."""
+    x, y, w, h = rect
+    bx, by = origin
+    mh, mw = mask.shape
+    xs, ys = [], []
+    for col in {x - bx, x + w - 1 - bx}:
+        if 0 <= col < mw:
+            rows = np.flatnonzero(mask[:, col])
+            xs.append(np.full(rows.size, col + bx))
+            ys.append(rows + by)
+    for row in {y - by, y + h - 1 - by}:
+        if 0 <= row < mh:
+            cols = np.flatnonzero(mask[row])
+            xs.append(cols + bx)
+            ys.append(np.full(cols.size, row + by))
+    if not xs:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    return np.concatenate(xs), np.concatenate(ys)
 
 
 def dilated_square(mask: np.ndarray, grow: int) -> np.ndarray:

@@ -102,9 +102,8 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
         palm = palm_of_mask(comp, at)
         if palm is None or palm.radius < 1.5:
             continue
-        ys, xs = np.nonzero(palm.hand)
-        box = (int((ox + bx + xs.min()) * k), int((oy + by + ys.min()) * k),
-               int(np.ceil((xs.max() - xs.min() + 1) * k)), int(np.ceil((ys.max() - ys.min() + 1) * k)))
+        hx, hy, hw, hh = cv2.boundingRect(palm.hand)     # the hand part's pixels' box
+        box = (int((ox + bx + hx) * k), int((oy + by + hy) * k), int(np.ceil(hw * k)), int(np.ceil(hh * k)))
         centre = (palm.centre + (ox + bx, oy + by) + 0.5) * k - 0.5
         out.append(PalmCandidate(centre=centre, radius=palm.radius * k, area=palm.area * k * k,
                                  arm=at is not None and palm.cut, box=box, blob=comp, hand=palm.hand,
