@@ -7,7 +7,12 @@ thread, over one reading of the streams (:mod:`capture.frame_feed`), on a prefix
 The one with more ``TRACKED`` pairs wins, a tie goes to colour (its centres are the more precise:
 :data:`capture.gating.COLOUR_CENTRE_FRACTION`; a lower epipolar error only says that the two views
 agree, not that they are right); the trial ends early once one of them has tracked more pairs than
-the other could reach by the end of the prefix (:func:`settled`: the same choice, sooner). The
+the other could reach by the end of the prefix (:func:`settled`: the same choice, sooner), or once
+one of them has recorded :data:`CLEAR_AFTER` pairs without tracking a single one while the other
+has tracked :data:`CLEAR_LEAD` (:func:`clearly_won`: a tracker that has found nothing in a second
+of video is not worth running on beside one that tracks; on a long recording this is most of what
+`auto` costs over the tracker it chooses, the colour tracker searching at ~130-150 ms CPU per
+720x720 pair, bench/results/tracking_arm_long.md). The
 loser is stopped and the winner's session simply goes on with the rest of the stream: no pair is
 tracked twice and the streams are read once. The pairs a debug video or Rerun log should have seen
 during the trial are handed to it after the choice (the trial keeps them).
@@ -38,6 +43,9 @@ PREFIX_PAIRS = 90
 CANDIDATES = ("colour", "foreground")
 #: Pairs between two looks at the trials' counts (whether one has already won, :func:`settled`).
 CHECK_EVERY = 10
+#: :func:`clearly_won`: pairs a trial has recorded without tracking any, and pairs the other has
+#: tracked meanwhile.
+CLEAR_AFTER, CLEAR_LEAD = 30, 20
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,15 @@ def settled(tracked: tuple[int, int], recorded: tuple[int, int], target: int) ->
     choice at ``target`` would be the same, so the trial can stop here)."""
     (ta, tb), (ra, rb) = tracked, recorded
     return ta > tb + target - rb or tb > ta + target - ra
+
+
+def clearly_won(tracked: tuple[int, int], recorded: tuple[int, int]) -> bool:
+    """Whether one trial has recorded at least :data:`CLEAR_AFTER` pairs and tracked none of them
+    while the other has tracked at least :data:`CLEAR_LEAD` (a trial still buffering its first
+    pairs to find the hand has recorded none, so it is never written off before it has looked)."""
+    (ta, tb), (ra, rb) = tracked, recorded
+    return (ta == 0 and ra >= CLEAR_AFTER and tb >= CLEAR_LEAD) or (
+        tb == 0 and rb >= CLEAR_AFTER and ta >= CLEAR_LEAD)
 
 
 def _reason(best: TrialFigures, other: TrialFigures) -> str:
@@ -180,9 +197,9 @@ def choose_and_track(source: StereoSource, rig: StereoRig, config: StereoTrackin
             if n == target or n % CHECK_EVERY == 0:
                 for t in trials:
                     t.run.feed.wait_idle()
-                counts = [t.tracked() for t in trials]
-                if settled((counts[0], counts[1]), (len(trials[0].session.records),
-                                                   len(trials[1].session.records)), target):
+                counts = (trials[0].tracked(), trials[1].tracked())
+                recorded = (len(trials[0].session.records), len(trials[1].session.records))
+                if settled(counts, recorded, target) or clearly_won(counts, recorded):
                     break
                 if n == target:
                     if any(counts):

@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 from capture_scenes import scene
 from test_arm_scene import _scene as arm_scene
-from trajsig.capture.segmentation_choice import choose_and_track, settled
+from trajsig.capture.segmentation_choice import (
+    CLEAR_AFTER,
+    CLEAR_LEAD,
+    choose_and_track,
+    clearly_won,
+    settled,
+)
 from trajsig.capture.sources import scene_stereo_source
 from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
 
@@ -73,6 +79,19 @@ def test_trial_prefix_grows_while_neither_tracker_tracks() -> None:
 ])
 def test_trial_settled_only_when_the_other_cannot_catch_up(tracked, recorded, target, expected) -> None:
     assert settled(tracked, recorded, target) is expected
+
+
+@pytest.mark.parametrize(("tracked", "recorded", "expected"), [
+    # (colour, foreground) tracked and recorded pairs so far
+    ((0, CLEAR_LEAD), (CLEAR_AFTER, CLEAR_AFTER + 10), True),        # colour found nothing in 30 pairs
+    ((CLEAR_LEAD, 0), (CLEAR_AFTER + 5, CLEAR_AFTER), True),         # either way round
+    ((0, CLEAR_LEAD), (CLEAR_AFTER - 1, CLEAR_AFTER + 10), False),   # not looked long enough
+    ((0, CLEAR_LEAD), (0, CLEAR_AFTER + 10), False),                 # still buffering: nothing recorded
+    ((1, CLEAR_LEAD + 20), (CLEAR_AFTER, CLEAR_AFTER), False),       # tracked one: left to settled()
+    ((0, CLEAR_LEAD - 1), (CLEAR_AFTER, CLEAR_AFTER), False),        # the other does not track enough
+])
+def test_a_trial_that_tracks_nothing_beside_one_that_tracks_is_dropped(tracked, recorded, expected) -> None:
+    assert clearly_won(tracked, recorded) is expected
 
 
 def test_auto_watchers_see_every_pair_once_in_order() -> None:
