@@ -260,10 +260,18 @@ def clean_background(frames: Sequence[np.ndarray | None], cand: Candidate) -> np
     a, b = last[::8, ::8].reshape(-1), med[::8, ::8].reshape(-1)
     ok = b > 10
     gain = float(np.median(a[ok] / b[ok])) if np.any(ok) else 1.0
-    x, y, w, h = cand.roi
-    pad = max(4, max(w, h) // 2)
-    H, W = last.shape
     out = last.copy()
-    ys, xs = slice(max(y - pad, 0), min(y + h + pad, H)), slice(max(x - pad, 0), min(x + w + pad, W))
-    out[ys, xs] = med[ys, xs] * gain
+    box = median_box(cand.roi, last.shape)
+    out[box] = med[box] * gain
     return out
+
+
+def median_box(roi: tuple[int, int, int, int], shape: tuple[int, ...]) -> tuple[slice, slice]:
+    """(rows, columns) of the box about a detection's ``roi`` (x, y, w, h) where
+    :func:`clean_background` shows the median of the frames (grown by half the ROI's larger side,
+    at least 4 px, clipped to the (H, W) ``shape``): the background there is not confirmed (the
+    hand may have rested in it for most of the frames)."""
+    x, y, w, h = roi
+    pad = max(4, max(w, h) // 2)
+    H, W = shape[:2]
+    return slice(max(y - pad, 0), min(y + h + pad, H)), slice(max(x - pad, 0), min(x + w + pad, W))

@@ -29,6 +29,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 from trajsig.capture.blob_centre import edge_ellipse, fill_holes, hull_blob, moments_centre
+from trajsig.capture.detect import median_box
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.palm import Palm, border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
@@ -63,7 +64,7 @@ class ViewTracker:
         self._size: tuple[int, int] | None = None
         self._kernel = np.ones((3, 3), np.uint8)
         self._bg: StaticBackground | None = None
-        self._use_bg = False
+        self._use_bg = False                        # the background replaces the colour model
         self._palms: dict[int, tuple[Palm, np.ndarray, bool] | None] = {}
         self._proposed: tuple[np.ndarray, int, tuple] | None = None  # propose()'s measurement
 
@@ -137,10 +138,14 @@ class ViewTracker:
         bg_opt = self.config.background
         self._use_bg = self._needs_background(feat, valid, fg, bg) if bg_opt is None else bg_opt
         self._reset_state(img, (x, y, w, h))
-        if self._bg is not None and background is not None:
+        if background is not None:
             if background.shape != (H, W):
                 raise CaptureError("background image size differs from the frame")
-            self._bg = StaticBackground(background, np.ones((H, W), bool))
+            known = np.ones((H, W), bool)
+            if not self._use_bg:
+                # colour frames: only the split of a merged blob uses it, so it must be sure
+                known[median_box((x, y, w, h), (H, W))] = False
+            self._bg = StaticBackground(background, known)
         return self._observe(img, init=True)
 
     def _set_lut(self) -> None:
@@ -193,12 +198,8 @@ class ViewTracker:
     def _reset_state(self, img: np.ndarray, window: tuple[int, int, int, int], keep_bg: bool = False
                      ) -> None:
         self._window = window
-        if keep_bg and self._bg is not None:
-            pass                            # a restart keeps the background model
-        elif self._use_bg:
+        if not (keep_bg and self._bg is not None):     # a restart keeps the background model
             self._bg = StaticBackground.from_frame(img, window)
-        else:
-            self._bg = None
         if not keep_bg:
             self._areas.clear()             # a restart keeps the hand's reference area
         self._history.clear()
@@ -314,10 +315,10 @@ class ViewTracker:
         bp = self._backproject(feat, valid)
         if c.bp_blur > 0:
             bp = cv2.GaussianBlur(bp, (0, 0), c.bp_blur)
-        gain, g, dimg = 1.0, None, None
-        if self._bg is not None:
-            g = grey_f32(crop)
-            gain, d, kn = self._bg.difference(g, search)
+        g = grey_f32(crop)
+        gain, d, kn = self._bg.difference(g, search)
+        dimg = None
+        if self._use_bg:
             soft_bg = np.clip((d - 0.5 * c.bg_threshold) / c.bg_threshold, 0.0, 1.0) * 255.0
             bp = np.where(kn, soft_bg, bp).astype(np.uint8)
             dimg = np.where(kn, d, 0.0).astype(np.float32)
@@ -328,10 +329,15 @@ class ViewTracker:
             pred = np.array([x + w / 2, y + h / 2])
         # The hand touching a background region of similar colour merges with it at the base
         # threshold; raise the threshold (the hand's own colours have the highest p(hand)) until a
-        # component of plausible size separates, as long as something too large was there.
-        thresholds = [c.bp_threshold] + ([t for t in (160, 192, 224) if t > c.bp_threshold]
-                                         if np.isfinite(ref) and self._bg is None else [])
-        for thr in thresholds:
+        # component of plausible size separates, as long as something too large was there. First
+        # the static object it touches is taken out with the background model (its pixels within
+        # bg_threshold of the background), then the threshold is raised.
+        split = np.isfinite(ref) and not self._use_bg
+        tries = [c.bp_threshold] + ([c.bp_threshold] + [t for t in (160, 192, 224) if t > c.bp_threshold]
+                                    if split else [])
+        for k, thr in enumerate(tries):
+            if k == 1:
+                bp = np.where(kn & (d < c.bg_threshold), 0, bp).astype(np.uint8)
             seg = (bp >= thr).astype(np.uint8)
             seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
             n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
@@ -352,7 +358,7 @@ class ViewTracker:
         self._palms = {}
         # With the background model a shaded hand may come in pieces (joined by a convex hull
         # later): accept smaller pieces here; the hull's area is checked by the confidence.
-        lo = c.area_min_ratio if self._bg is None else 0.2
+        lo = 0.2 if self._use_bg else c.area_min_ratio
         for i in range(1, n):
             a = float(stats[i, cv2.CC_STAT_AREA])
             if a < c.min_area_px:
@@ -476,13 +482,12 @@ class ViewTracker:
         if conf < c.min_confidence:
             return self._lost(search, conf, area)
         self._n_lost = 0
-        if self._bg is not None:
-            # Keep the hand out of the background, and the forearm when it runs to the border.
-            hand = blob.copy() if arm and palm[0].cut and self._touches_border(search, blob) \
-                else np.zeros_like(blob)
-            hand[y0:y1, x0:x1] |= filled
-            hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
-            self._bg.update(g, search, hand == 0, gain, c.bg_rate)
+        # Keep the hand out of the background, and the forearm when it runs to the border.
+        hand = blob.copy() if arm and palm[0].cut and self._touches_border(search, blob) \
+            else np.zeros_like(blob)
+        hand[y0:y1, x0:x1] |= filled
+        hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
+        self._bg.update(g, search, hand == 0, gain, c.bg_rate)
         self._adapt_colour(crop, filled, (x0, y0, x1, y1))
         self._areas.append(area)
         centre = np.array([cx, cy])
