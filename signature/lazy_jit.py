@@ -22,11 +22,53 @@ import os
 import sys
 import threading
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 NEVER = math.inf
 """``min_size`` of a helper that compiles only as the callee of a compiled kernel."""
+
+
+KERNEL_MODES = ("auto", "numpy", "compiled")
+"""How a caller with a numpy and a compiled implementation chooses (``state["mode"]`` of
+:func:`fixed_mode`): by its own rule, or always the one named."""
+
+
+def checked_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`KERNEL_MODES`, else ValueError."""
+    if mode not in KERNEL_MODES:
+        raise ValueError(f"mode must be one of {', '.join(KERNEL_MODES)}, got {mode!r}")
+    return mode
+
+
+@contextmanager
+def fixed_mode(state: dict[str, Any], mode: str) -> Iterator[None]:
+    """Run a block with ``state["mode"] = mode`` (checked), then restore the previous mode."""
+    before = state["mode"]
+    state["mode"] = checked_mode(mode)
+    try:
+        yield
+    finally:
+        state["mode"] = before
+
+
+def rental_choice(state: dict[str, Any], lock: threading.Lock, kernels: tuple[LazyKernel, ...],
+                  price: Callable[[], float], booked: Callable[[], float]) -> bool:
+    """The ski-rental choice of a caller with a numpy and a compiled implementation: the mode
+    named in ``state["mode"]`` unless it is ``auto``; then compiled if ``kernels`` already are,
+    else once ``booked()`` (what numpy has cost or the kernels would have saved, plus the next
+    call's share) reaches the price of getting them (``price()``, computed once and kept in
+    ``state["price"]``)."""
+    mode = state["mode"]
+    if mode != "auto":
+        return mode == "compiled"
+    if all(k.is_compiled for k in kernels):
+        return True
+    with lock:
+        if state["price"] is None:  # a few stat calls, once per process
+            state["price"] = price()
+        return booked() >= state["price"]
 
 
 def first_length(*args: Any) -> int:

@@ -19,12 +19,10 @@ from __future__ import annotations
 import os
 import sys
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 
-from trajsig.signature.lazy_jit import LazyKernel
+from trajsig.signature.lazy_jit import LazyKernel, checked_mode, fixed_mode, rental_choice
 
-MODES = ("auto", "numpy", "compiled")
 NUMBA_IMPORT_S = 1.0
 """Wall s of numba's import in a process that has not imported it (bench/results/short_kernel.md)."""
 KERNEL_LOAD_S = 1.4
@@ -43,21 +41,13 @@ _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, 
 
 def set_mode(mode: str) -> None:
     """Fix the implementation: ``"auto"`` (the rule above), ``"numpy"`` or ``"compiled"``."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    _state["mode"] = mode
+    _state["mode"] = checked_mode(mode)
 
 
-@contextmanager
-def using(mode: str) -> Iterator[None]:
+def using(mode: str) -> AbstractContextManager[None]:
     """``with using("numpy"):`` runs a block under a fixed mode (:func:`set_mode`), then restores
     the previous one."""
-    before = _state["mode"]
-    set_mode(mode)
-    try:
-        yield
-    finally:
-        _state["mode"] = before
+    return fixed_mode(_state, mode)
 
 
 def price_seconds(kernels: tuple[LazyKernel, ...]) -> float:
@@ -71,15 +61,8 @@ def price_seconds(kernels: tuple[LazyKernel, ...]) -> float:
 def use_compiled(kernels: tuple[LazyKernel, ...]) -> bool:
     """Whether the next call should run the compiled ``kernels`` (see the module docstring); the
     next call's saving is predicted as the last numpy call's."""
-    mode = _state["mode"]
-    if mode != "auto":
-        return mode == "compiled"
-    if all(k.is_compiled for k in kernels):
-        return True
-    with _lock:
-        if _state["price"] is None:  # a few stat calls, once per process
-            _state["price"] = price_seconds(kernels)
-        return _state["saved"] + _state["last"] >= _state["price"]
+    return rental_choice(_state, _lock, kernels, lambda: price_seconds(kernels),
+                         lambda: _state["saved"] + _state["last"])
 
 
 def charge(seconds: float) -> None:

@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 
-from trajsig.signature.lazy_jit import LazyKernel
+from trajsig.signature.lazy_jit import KERNEL_MODES, LazyKernel, checked_mode, fixed_mode, rental_choice
 
-MODES = ("auto", "numpy", "compiled")
+MODES = KERNEL_MODES
 LOAD_S = 1.5
 """Wall s to import numba and load the kernels from a warm cache (bench/results/dtw.md)."""
 COMPILE_S = 12.0
@@ -44,21 +43,13 @@ _state = {"mode": os.environ.get("TRAJSIG_DTW_KERNEL", "auto"), "spent": 0.0, "p
 
 def set_mode(mode: str) -> None:
     """Fix the implementation: ``"auto"`` (the rule above), ``"numpy"`` or ``"compiled"``."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    _state["mode"] = mode
+    _state["mode"] = checked_mode(mode)
 
 
-@contextmanager
-def using(mode: str) -> Iterator[None]:
+def using(mode: str) -> AbstractContextManager[None]:
     """``with using("numpy"):`` runs a block under a fixed mode (:func:`set_mode`), then restores
     the previous one."""
-    before = _state["mode"]
-    set_mode(mode)
-    try:
-        yield
-    finally:
-        _state["mode"] = before
+    return fixed_mode(_state, mode)
 
 
 def predicted_seconds(cells: int, diagonals: int) -> float:
@@ -80,18 +71,11 @@ def use_compiled(kernels: tuple[LazyKernel, ...], predicted: float, skewed_cells
         (P + Q) × P, the size of the wavefront's arrays; above :data:`WAVEFRONT_MAX_CELLS` the
         compiled kernel runs whatever the mode.
     """
-    mode = _state["mode"]
     if skewed_cells > WAVEFRONT_MAX_CELLS:
         return True
-    if mode != "auto":
-        return mode == "compiled"
-    if all(k.is_compiled for k in kernels):
-        return True
-    with _lock:
-        if _state["price"] is None:  # a few stat calls, once per process
-            cached = all(k.cache_index_exists() for k in kernels)
-            _state["price"] = LOAD_S if cached else COMPILE_S
-        return _state["spent"] + predicted >= _state["price"]
+    return rental_choice(_state, _lock, kernels,
+                         lambda: LOAD_S if all(k.cache_index_exists() for k in kernels) else COMPILE_S,
+                         lambda: _state["spent"] + predicted)
 
 
 def charge(seconds: float) -> None:

@@ -118,3 +118,16 @@ def test_mode_from_the_environment_and_bad_mode() -> None:
     assert out.stdout.strip() == "numpy"
     with pytest.raises(ValueError, match="mode must be one of"):
         short_path.set_mode("fast")
+
+
+def test_fixed_mode_restores_the_mode_after_an_error() -> None:
+    from trajsig.signature.lazy_jit import fixed_mode
+
+    state = {"mode": "auto"}
+    with pytest.raises(RuntimeError), fixed_mode(state, "compiled"):
+        assert state["mode"] == "compiled"
+        raise RuntimeError
+    assert state["mode"] == "auto"
+    with pytest.raises(ValueError, match="mode must be one of"), fixed_mode(state, "fast"):
+        pass
+    assert state["mode"] == "auto"
