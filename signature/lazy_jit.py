@@ -54,12 +54,14 @@ def fixed_mode(state: dict[str, Any], mode: str) -> Iterator[None]:
 
 
 def rental_choice(state: dict[str, Any], lock: threading.Lock, kernels: tuple[LazyKernel, ...],
-                  price: Callable[[], float], booked: Callable[[], float]) -> bool:
+                  price: Callable[[], float], booked: Callable[[], float],
+                  surcharge: Callable[[], float] = lambda: 0.0) -> bool:
     """The ski-rental choice of a caller with a numpy and a compiled implementation: the mode
     named in ``state["mode"]`` unless it is ``auto``; then compiled if ``kernels`` already are,
     else once ``booked()`` (what numpy has cost or the kernels would have saved, plus the next
-    call's share) reaches the price of getting them (``price()``, computed once and kept in
-    ``state["price"]``)."""
+    call's share, wall s) reaches the price of getting them: ``price()`` (wall s; computed once
+    and kept in ``state["price"]``) plus ``surcharge()`` (wall s, evaluated at every call: a part
+    that can change during the process, e.g. numba's import until something imports it)."""
     mode = state["mode"]
     if mode != "auto":
         return mode == "compiled"
@@ -68,7 +70,7 @@ def rental_choice(state: dict[str, Any], lock: threading.Lock, kernels: tuple[La
     with lock:
         if state["price"] is None:  # a few stat calls, once per process
             state["price"] = price()
-        return booked() >= state["price"]
+        return booked() >= state["price"] + surcharge()
 
 
 def first_length(*args: Any) -> int:

@@ -87,9 +87,14 @@ def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
     return out.reshape(2 * m + 1, -1)
 
 
+TIE_RTOL = 1e-9
+"""A later candidate replaces the best so far in :func:`first_best` only when smaller by more than
+this relative amount."""
+
+
 def first_best(values: np.ndarray) -> np.ndarray:
     """(J,) index per column of ``values`` (K, J), each ≥ 0 or NaN, of the first candidate that
-    no later one beats by more than a relative 1e-9 (a sequential scan: ties keep the earlier
+    no later one beats by more than a relative :data:`TIE_RTOL` (a sequential scan: ties keep the earlier
     candidate); −1 where no value is finite. A candidate that wins beats every earlier value, so
     only the running minima of each column are scanned."""
     vals = np.asarray(values, dtype=np.float64)
@@ -99,7 +104,27 @@ def first_best(values: np.ndarray) -> np.ndarray:
     cols, rows = np.nonzero(at)
     best = [np.inf] * vals.shape[1]
     for j, i, v in zip(cols.tolist(), rows.tolist(), vals.T[at].tolist(), strict=True):
-        if v < best[j] * (1 - 1e-9):
+        if v < best[j] * (1 - TIE_RTOL):
             best[j] = v
             out[j] = i
     return out
+
+
+def near_tie(values: np.ndarray, margin: float = 1e-10) -> bool:
+    """Whether two finite values of a column of ``values`` (K, J) have a ratio within a relative
+    ``margin`` of :func:`first_best`'s threshold 1 − :data:`TIE_RTOL`: where values that agree only
+    to rounding (~1e-12 relative, e.g. one table from numpy and one from a compiled kernel that sums
+    in another order) could make :func:`first_best` choose differently."""
+    v = np.asarray(values, dtype=np.float64)
+    srt = np.sort(np.where(np.isfinite(v) & (v > 0), v, np.inf), axis=0)
+    with np.errstate(invalid="ignore"):
+        ratio = srt[:-1] / srt[1:]  # neighbours in size: the closest distinct pairs
+    if not np.any((ratio >= (1.0 - TIE_RTOL) * (1.0 - margin)) & (ratio < 1.0)):
+        return False  # no two distinct values even that close: none at the threshold either
+    for col in v.T:
+        s = np.sort(col[np.isfinite(col) & (col > 0)])
+        at = s * (1.0 - TIE_RTOL)  # where a smaller value would just tie with s
+        upto = np.searchsorted(s, at * (1 + margin), "right")
+        if np.any(upto > np.searchsorted(s, at * (1 - margin), "left")):
+            return True
+    return False

@@ -23,16 +23,20 @@ from contextlib import AbstractContextManager
 
 from trajsig.signature.lazy_jit import LazyKernel, checked_mode, fixed_mode, rental_choice
 
-NUMBA_IMPORT_S = 1.0
-"""Wall s of numba's import in a process that has not imported it (bench/results/short_kernel.md)."""
-KERNEL_LOAD_S = 1.4
+NUMBA_IMPORT_S = 1.35
+"""Wall s of numba's import in a process that has not imported it (1.22–1.51 s measured,
+bench/results/short_kernel.md)."""
+KERNEL_LOAD_S = 1.6
 """Wall s to load the edge-table kernels from a warm numba cache, numba already imported (its
-first cached load in a process starts numba's code generator; bench/results/short_kernel.md)."""
+first cached load in a process starts numba's code generator; 1.54–1.63 s measured,
+bench/results/short_kernel.md)."""
 KERNEL_COMPILE_S = 9.0
-"""Wall s to compile the edge-table kernels from an empty cache (bench/results/short_kernel.md)."""
+"""Wall s to compile the edge-table kernels from an empty cache (8.7 s measured after numba's
+import, bench/results/short_kernel.md)."""
 SAVED_FRACTION = 0.35
 """Share of a numpy edge-table call's time that the compiled kernel saves (measured in one
-process, calls alternating: 0.3–0.55 at 30–1000 samples; bench/results/short_kernel.md)."""
+process, calls alternating: 0.55, 0.47, 0.29, 0.23 at 30, 100, 200, 1000 samples;
+bench/results/short_kernel.md)."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,
@@ -50,19 +54,36 @@ def using(mode: str) -> AbstractContextManager[None]:
     return fixed_mode(_state, mode)
 
 
+def import_seconds() -> float:
+    """Predicted wall s of numba's import: 0 once something in the process (e.g. the DTW search)
+    has imported it, else :data:`NUMBA_IMPORT_S`. Evaluated at every call."""
+    return 0.0 if "numba" in sys.modules else NUMBA_IMPORT_S
+
+
 def price_seconds(kernels: tuple[LazyKernel, ...]) -> float:
-    """Predicted wall s to get ``kernels`` compiled in this process: numba's import unless it is
-    imported, plus their cached load or (no cache index found) their compilation."""
-    importing = 0.0 if "numba" in sys.modules else NUMBA_IMPORT_S
-    cached = all(k.cache_index_exists() for k in kernels)
-    return importing + (KERNEL_LOAD_S if cached else KERNEL_COMPILE_S)
+    """Predicted wall s to get ``kernels`` ready once numba is imported: their cached load, or
+    their compilation when numba's cache has no index for them (a few stat calls: computed once
+    per process)."""
+    return KERNEL_LOAD_S if all(k.cache_index_exists() for k in kernels) else KERNEL_COMPILE_S
 
 
 def use_compiled(kernels: tuple[LazyKernel, ...]) -> bool:
-    """Whether the next call should run the compiled ``kernels`` (see the module docstring); the
-    next call's saving is predicted as the last numpy call's."""
+    """Whether the next edge-table call runs the compiled ``kernels`` (see the module docstring).
+
+    Parameters
+    ----------
+    kernels : tuple of LazyKernel
+        The compiled kernels the call would run (:data:`window_edge_kernel.EDGE_KERNELS`).
+
+    Returns
+    -------
+    bool
+        True once the savings booked by :func:`charge` plus the next call's (predicted as the
+        last numpy call's) reach :func:`price_seconds` + :func:`import_seconds`, or when the
+        kernels are already compiled in this process (mode ``auto``); the fixed mode otherwise.
+    """
     return rental_choice(_state, _lock, kernels, lambda: price_seconds(kernels),
-                         lambda: _state["saved"] + _state["last"])
+                         lambda: _state["saved"] + _state["last"], import_seconds)
 
 
 def charge(seconds: float) -> None:

@@ -15,17 +15,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.estimation import short_path
-from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, window_basis
+from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, near_tie, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV
-from trajsig.signature.estimation.window_edge_kernel import (
-    NDEG,
-    _fits_of_half_width,
-    edge_sq_compiled,
-    edge_sq_kernel,
-)
-
-EDGE_KERNELS = (edge_sq_kernel, _fits_of_half_width)
-"""The compiled kernels of the measured edge table (:mod:`.short_path` prices their load)."""
+from trajsig.signature.estimation.window_edge_kernel import EDGE_KERNELS, NDEG, edge_sq_compiled
 
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
@@ -35,8 +27,6 @@ each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
 def _edge_reference(me: int, pe: int) -> int:
     """Half-width of the degree-(p_e+2) reference fit of the measured edge rule's (m_e, p_e)."""
     return max(me + EDGE_REF_EXTRA, pe + 2)
-
-
 
 
 def _degree_rows(rows: np.ndarray, deg: int) -> np.ndarray:
@@ -280,6 +270,32 @@ def _edge_candidates(cands: tuple[tuple[int, int], ...], kmax: int, n: int) -> t
     return tuple(c for c, mr in zip(cands, refs, strict=True) if max(2 * mr + 1, kmax + mr) <= n)
 
 
+def _edge_scores(table: np.ndarray, tab: dict[str, np.ndarray], dt: float, sigma: float,
+                 ms: tuple[int, ...], orders: tuple[int, ...], cap_to_interior: bool
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The measured edge rule's (K, J+1) MSE per candidate and derivative order (1/time^{2j},
+    inf where ``cap_to_interior`` excludes a candidate, NaN for unmeasured orders) and whether
+    each fit is within its noise bound, from :func:`edge_sq_table`'s ``table`` (K, J', kmax) of
+    the measured ``orders`` (J')."""
+    kmax = max(ms)
+    per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
+    sq = np.full((table.shape[0], MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
+    sq[:, list(orders)] = table * per_dt[list(orders), None]
+    per_dt = per_dt[None, :]
+    kk = np.array(ms, dtype=np.float64)
+    rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
+    s2 = 3 * sigma**2
+    sq_k = np.cumsum(sq, axis=2)[rows] / (2 * kk)
+    bias2 = np.maximum(sq_k - s2 * tab["nd"][rows] / kk * per_dt, 0.0)
+    nw_k = tab["nw"][rows] / kk * per_dt
+    mse = bias2 + s2 * nw_k
+    end_b2 = np.maximum(sq[:, :, 0] / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
+    within = (bias2 <= s2 * nw_k) & (end_b2 <= s2 * tab["end_nw"] * per_dt)
+    if cap_to_interior:
+        mse = np.where(tab["m"][:, None] > kk[None, :], np.inf, mse)
+    return mse, within
+
+
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  cands: tuple[tuple[int, int], ...], noise_bound: bool = False,
                  cap_to_interior: bool = False,
@@ -297,21 +313,12 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
-    per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
-    sq = np.full((len(use), MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
-    sq[:, list(orders)] = edge_sq_table(ends, tab, kmax, orders) * per_dt[list(orders), None]
-    per_dt = per_dt[None, :]
-    kk = np.array(ms, dtype=np.float64)
-    rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
-    s2 = 3 * sigma**2
-    sq_k = np.cumsum(sq, axis=2)[rows] / (2 * kk)
-    bias2 = np.maximum(sq_k - s2 * tab["nd"][rows] / kk * per_dt, 0.0)
-    nw_k = tab["nw"][rows] / kk * per_dt
-    mse = bias2 + s2 * nw_k
-    end_b2 = np.maximum(sq[:, :, 0] / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
-    within = (bias2 <= s2 * nw_k) & (end_b2 <= s2 * tab["end_nw"] * per_dt)
-    if cap_to_interior:
-        mse = np.where(tab["m"][:, None] > kk[None, :], np.inf, mse)
+    table = edge_sq_table(ends, tab, kmax, orders)
+    mse, within = _edge_scores(table, tab, dt, sigma, ms, orders, cap_to_interior)
+    if near_tie(mse):  # the numpy table decides where the compiled one's rounding could flip a choice
+        exact = edge_sq_numpy(ends, tab, kmax, orders)
+        if not np.array_equal(exact, table, equal_nan=True):
+            mse, within = _edge_scores(exact, tab, dt, sigma, ms, orders, cap_to_interior)
     idx = first_best(mse)
     me_j = tuple(int(tab["m"][i]) if i >= 0 else m for i, m in zip(idx, ms, strict=True))
     pe_j = tuple(int(tab["p"][i]) if i >= 0 else 4 for i in idx)

@@ -137,6 +137,10 @@ def edge_sq_kernel(ends, kmax, used, q, q_at, shifted, s_at, centre, deg, slot_e
                 sq[k, jj, i] = acc
 
 
+EDGE_KERNELS = (edge_sq_kernel, _fits_of_half_width)
+"""The compiled kernels of the measured edge table (:mod:`.short_path` prices their load)."""
+
+
 def edge_sq_compiled(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
                      orders: tuple[int, ...]) -> np.ndarray:
     """:func:`window_edge.edge_sq_table` by :func:`edge_sq_kernel` (compiled on first use): (K,

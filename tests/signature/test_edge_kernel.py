@@ -90,7 +90,7 @@ def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
     kernels = (_Kernel(cached),)
     price = (0.0 if "numba" in sys.modules else short_path.NUMBA_IMPORT_S) + (
         short_path.KERNEL_LOAD_S if cached else short_path.KERNEL_COMPILE_S)
-    assert short_path.price_seconds(kernels) == pytest.approx(price)
+    assert short_path.price_seconds(kernels) + short_path.import_seconds() == pytest.approx(price)
     short_path.reset()
     try:
         with short_path.using("auto"):
@@ -107,6 +107,24 @@ def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
         kernels[0].is_compiled = True
         with short_path.using("auto"):
             assert short_path.use_compiled(kernels)
+    finally:
+        short_path.reset()
+
+
+def test_price_drops_numba_import_once_something_imports_it(monkeypatch) -> None:
+    """The price is re-evaluated for numba's import at every call: after the DTW search (say)
+    imported numba, booked savings short of load + import but above the load switch."""
+    kernels = (_Kernel(True),)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    short_path.reset()
+    try:
+        with short_path.using("auto"):
+            # one call booked: its saving, plus the next call's (the same), = load + half the import
+            short_path.charge((short_path.KERNEL_LOAD_S + 0.5 * short_path.NUMBA_IMPORT_S)
+                              / short_path.SAVED_FRACTION / 2)
+            assert not short_path.use_compiled(kernels)  # booked < load + import
+            monkeypatch.setitem(sys.modules, "numba", object())
+            assert short_path.use_compiled(kernels)  # booked > load alone
     finally:
         short_path.reset()
 
@@ -131,3 +149,31 @@ def test_fixed_mode_restores_the_mode_after_an_error() -> None:
     with pytest.raises(ValueError, match="mode must be one of"), fixed_mode(state, "fast"):
         pass
     assert state["mode"] == "auto"
+
+
+def test_near_tie_finds_ratios_at_the_scan_threshold() -> None:
+    from trajsig.signature.estimation.ortho import TIE_RTOL, near_tie
+    base = np.array([[2.0, 5.0], [3.0, 7.0], [np.nan, np.inf], [0.0, 9.0]])
+    assert not near_tie(base)
+    at = base.copy()
+    at[1, 1] = 5.0 * (1.0 - TIE_RTOL) * (1.0 + 3e-12)  # a later value rounding apart from a flip
+    assert near_tie(at)
+    assert not near_tie(np.array([[1.0], [1.0 - 2 * TIE_RTOL]]))
+
+
+def test_edge_choice_near_a_tie_takes_the_numpy_table(monkeypatch) -> None:
+    """Where a choice is within rounding of first_best's tie threshold, _edge_choice decides from
+    the numpy table, so a compiled table (equal to numpy's only to rounding) cannot change it;
+    checked with a table far from numpy's, which changes the choice when it is not replaced."""
+    n = 120
+    c = curves.trefoil(n=n)
+    x = c.xyz + np.random.default_rng(3).normal(0.0, 1e-3 * extent(c.xyz), c.xyz.shape)
+    ms, cands = (9, 9, 11, 13, 15), W._candidates(n, (4, 5, 6, 7, 8), None)
+    sigma = 1e-3 * extent(c.xyz)
+    want = WE._edge_choice(x, 1.0, sigma, ms, cands)
+    monkeypatch.setattr(WE, "edge_sq_table", lambda ends, tab, kmax, orders: np.zeros(
+        (tab["m"].size, len(orders), kmax)))
+    monkeypatch.setattr(WE, "near_tie", lambda mse: False)
+    assert WE._edge_choice(x, 1.0, sigma, ms, cands) != want  # the fake table alone misleads
+    monkeypatch.setattr(WE, "near_tie", lambda mse: True)
+    assert WE._edge_choice(x, 1.0, sigma, ms, cands) == want
