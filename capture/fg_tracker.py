@@ -32,18 +32,13 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from trajsig.capture import tracker_types
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
 from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.tracker_types import (
-    ForegroundView,
-    Observation,
-    clip_rect,
-    mirrored_history,
-    predict_constant_velocity,
-)
+from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
 
 _K3 = np.ones((3, 3), np.uint8)
 _K5 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))
@@ -189,7 +184,7 @@ class ForegroundViewTracker:
         ``2 F - 1 - f``; the backgrounds, palm size, colour model and template are this tracker's
         (the copy goes on learning on its own)."""
         twin = copy.deepcopy(self)
-        twin._history = mirrored_history(self._history, self._frame_no)
+        twin._history = tracker_types.mirrored_history(self._history, self._frame_no)
         twin.template.mirror_time(2 * self._frame_no - 1)
         return twin
 
