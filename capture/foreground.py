@@ -197,14 +197,37 @@ class BackgroundModel:
 
 
 def above(img: np.ndarray, level: float) -> np.ndarray:
-    """(H, W) uint8 0/1 ``img > level`` of a uint8 image (``cv2.threshold``: for integer pixel
-    values ``> level`` is ``> floor(level)``, which is how OpenCV compares 8-bit images)."""
+    """``img > level`` as uint8 0/1, by ``cv2.threshold`` (bit for bit numpy's ``>``).
+
+    Parameters
+    ----------
+    img : ndarray of uint8, shape (H, W) (or (H, W, C))
+    level : float
+        Grey levels; for integer pixel values ``> level`` is ``> floor(level)``, which is how
+        OpenCV compares 8-bit images.
+
+    Returns
+    -------
+    ndarray of uint8, shape of ``img``: 1 where ``img > level``, else 0.
+    """
     return cv2.threshold(img, level, 1, cv2.THRESH_BINARY)[1]
 
 
 def below(img: np.ndarray, level: float, value: int = 1) -> np.ndarray:
-    """(H, W) uint8 ``value`` where ``img < level``, 0 elsewhere, of a uint8 image (``<=
-    ceil(level) - 1`` for integer pixel values)."""
+    """``img < level`` as uint8 ``value``/0, by ``cv2.threshold`` (bit for bit numpy's ``<``).
+
+    Parameters
+    ----------
+    img : ndarray of uint8, shape (H, W) (or (H, W, C))
+    level : float
+        Grey levels; for integer pixel values ``< level`` is ``<= ceil(level) - 1``.
+    value : int
+        The output where the test holds (1..255).
+
+    Returns
+    -------
+    ndarray of uint8, shape of ``img``: ``value`` where ``img < level``, else 0.
+    """
     return cv2.threshold(img, float(np.ceil(level)) - 1, value, cv2.THRESH_BINARY_INV)[1]
 
 

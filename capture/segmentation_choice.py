@@ -4,15 +4,18 @@ Both trackers of :class:`capture.stereo_tracking.StereoTrackingSession` (colour-
 the foreground-first palm tracker, :mod:`capture.fg_session`) run side by side, each in its own
 thread, over one reading of the streams (:mod:`capture.frame_feed`), on a prefix: the first
 :data:`PREFIX_PAIRS` pairs, doubled while neither tracked a single pair and the stream goes on.
-The one with more ``TRACKED`` pairs wins, a tie goes to colour (its centres are the more precise:
+The one with more ``TRACKED`` pairs when the trial ends wins, a tie goes to colour (its centres
+are the more precise:
 :data:`capture.gating.COLOUR_CENTRE_FRACTION`; a lower epipolar error only says that the two views
 agree, not that they are right); the trial ends early once one of them has tracked more pairs than
 the other could reach by the end of the prefix (:func:`settled`: the same choice, sooner), or once
 one of them has recorded :data:`CLEAR_AFTER` pairs without tracking a single one while the other
-has tracked :data:`CLEAR_LEAD` (:func:`clearly_won`: a tracker that has found nothing in a second
-of video is not worth running on beside one that tracks; on a long recording this is most of what
-`auto` costs over the tracker it chooses, the colour tracker searching at ~130-150 ms CPU per
-720x720 pair, bench/results/tracking_arm_long.md). The
+has tracked :data:`CLEAR_LEAD` (:func:`clearly_won`, a heuristic: a tracker that has found nothing
+in a second of video is not worth running on beside one that tracks. Unlike :func:`settled` it can
+change the winner: a tracker with 0 of 40 pairs could still reach 50 by pair 90 if it found the
+hand late. On a long recording the trial is most of what `auto` costs over the tracker it chooses:
+the colour tracker searching took 11.56 s CPU for 90 720x720 pairs against 8.43 s for the
+foreground tracker, commit 96dc52b). The
 loser is stopped and the winner's session simply goes on with the rest of the stream: no pair is
 tracked twice and the streams are read once. The pairs a debug video or Rerun log should have seen
 during the trial are handed to it after the choice (the trial keeps them).
@@ -81,9 +84,22 @@ def settled(tracked: tuple[int, int], recorded: tuple[int, int], target: int) ->
 
 
 def clearly_won(tracked: tuple[int, int], recorded: tuple[int, int]) -> bool:
-    """Whether one trial has recorded at least :data:`CLEAR_AFTER` pairs and tracked none of them
-    while the other has tracked at least :data:`CLEAR_LEAD` (a trial still buffering its first
-    pairs to find the hand has recorded none, so it is never written off before it has looked)."""
+    """Whether one trial has clearly lost (a heuristic, see the module docstring).
+
+    Parameters
+    ----------
+    tracked : (int, int)
+        ``TRACKED`` pairs of the two trials so far.
+    recorded : (int, int)
+        Pairs each trial has recorded so far (a trial still buffering its first pairs to find the
+        hand has recorded none, so it is never written off before it has looked).
+
+    Returns
+    -------
+    bool
+        One trial has recorded at least :data:`CLEAR_AFTER` pairs and tracked none of them while
+        the other has tracked at least :data:`CLEAR_LEAD`.
+    """
     (ta, tb), (ra, rb) = tracked, recorded
     return (ta == 0 and ra >= CLEAR_AFTER and tb >= CLEAR_LEAD) or (
         tb == 0 and rb >= CLEAR_AFTER and ta >= CLEAR_LEAD)

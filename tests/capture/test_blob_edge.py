@@ -1,4 +1,4 @@
-"""capture.fg_tracker.edge_pixels: a blob's pixels on a window's outline, against the definition
+"""capture.blob_geometry.edge_pixels: a blob's pixels on a window's outline, against the definition
 over all of the blob's pixels; and is_blob_end on a blob that runs out of the window."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from trajsig.capture.fg_tracker import edge_pixels, is_blob_end
+from trajsig.capture.blob_geometry import edge_pixels, is_blob_end
 from trajsig.capture.hand_region import PalmCandidate
 
 

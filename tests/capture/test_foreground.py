@@ -147,7 +147,7 @@ def test_given_entry_overrides_the_crop_edges() -> None:
 
 
 def test_a_piece_of_forearm_is_not_the_blob_end() -> None:
-    from trajsig.capture.fg_tracker import is_blob_end
+    from trajsig.capture.blob_geometry import is_blob_end
 
     m = _arm_mask((100.0, 40.0), 12.0, 0.0)              # forearm runs down to the border (y = 159)
     entry = np.array([100.0, 159.0])

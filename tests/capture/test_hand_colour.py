@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajsig.capture.fg_tracker import dilated_square
+from trajsig.capture.blob_geometry import dilated_square
 from trajsig.capture.hand_colour import HandColour
 
 

@@ -1,0 +1,40 @@
+"""A slow hand (the figure-eight of the forearm scenes drawn over 12.6 s, like the user's 378-frame
+recording, instead of 2 s): the foreground tracker must still follow the palm and must not pair
+a palm with something else in a view the hand has not entered yet.
+
+Measured (session 9, main e2eef65, default ``auto`` = foreground here): 13 of the 51 pairs visible
+in both views tracked, median 3-D error 116 mm (the fingers: the slow palm is part of the
+background learnt from the first pairs, only the moving fingers stand out), and 5 of the first 7
+pairs, where the hand has not entered the right view yet, tracked with 371-746 mm errors. The
+378-pair version at 720x720 is bench/results/tracking_arm_long.md (93 %, RMS 49 mm)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
+from trajsig.capture.hand_scene import SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.stereo_tracking import track_stereo
+
+
+def _slow_scene() -> ArmScene:
+    rig = make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1)
+    cfg = SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.22, duration=12.6),
+                      n_frames=60, fps=30, hand_axes=(0.045, 0.05, 0.018), deform=0.03,
+                      light_dir=(-0.3, -0.5, -0.8), n_distractors=1, supersample=2, occlusion=(42, 4), seed=5)
+    return ArmScene(rig, cfg, ArmConfig(rig_angle_deg=74.0, late_entry=0.4, skin_room=True))
+
+
+@pytest.mark.xfail(strict=True, reason="slow hand: 13/51 tracked, median 116 mm (fingers), 5 pairs tracked "
+                                       "before the hand entered the right view (tests docstring)")
+def test_a_slow_hand_is_tracked_at_the_palm_and_only_where_both_views_see_it() -> None:
+    sc = _slow_scene()
+    tj = track_stereo(scene_stereo_source(sc), sc.rig).trajectory
+    ok = np.all(np.isfinite(tj.xyz), axis=1)
+    vis = sc.visible.all(axis=1)
+    err = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
+    assert not ok[~vis].any(), f"tracked where a view does not see the hand: {np.flatnonzero(ok & ~vis)}"
+    assert ok[vis].mean() >= 0.9
+    assert np.median(err[ok & vis]) <= 0.005
