@@ -202,7 +202,8 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
     standard windows of the smaller half-width lie inside the larger's). Each half-width's basis
     once per sample, its columns' weights Σ_l q_l^{(j)}(u₀)/h^j q_l placed in the largest
     window's frame; NaN where a window is singular at a column's degree. The bases of every
-    half-width live in views of two arrays allocated once per call (not per block)."""
+    half-width live in two buffers allocated once per call (not per block), as contiguous arrays
+    (strided views of one (p+1, 2m+1, LANES) array measured ~1.3× slower: not vectorised)."""
     n = t.size
     ncol = cm.size
     mbig = 0
@@ -214,8 +215,8 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
         jbig = max(jbig, cj[c])
     wbig = 2 * mbig + 1
     weights = np.empty((ncol, wbig, LANES))
-    q_all = np.empty((pbig + 1, wbig, LANES))  # every half-width's basis in views of these
-    qd_all = np.empty((jbig + 1, pbig + 1, LANES))
+    q_buf = np.empty((pbig + 1) * wbig * LANES)  # every half-width's basis in these buffers
+    qd_buf = np.empty((jbig + 1) * (pbig + 1) * LANES)
     u = np.empty((wbig, LANES))
     u0 = np.empty(LANES)
     h = np.empty(LANES)
@@ -241,8 +242,8 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
                     p = max(p, cp[c])
                     jmax = max(jmax, cj[c])
             w = 2 * m + 1
-            q = q_all[:p + 1, :w]
-            qd = qd_all[:jmax + 1, :p + 1]
+            q = q_buf[:(p + 1) * w * LANES].reshape((p + 1, w, LANES))  # contiguous (vectorised)
+            qd = qd_buf[:(jmax + 1) * (p + 1) * LANES].reshape((jmax + 1, p + 1, LANES))
             _lane_times(t, at, s, nb, m, u, u0, h, bad)
             _lane_recurrence(u[:w], u0, q, qd, nb, p, acc, a_prev, bad)
             for c in range(ncol):
