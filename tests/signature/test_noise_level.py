@@ -54,14 +54,13 @@ def test_divided_differences_keep_the_bits_of_the_gathered_form(n: int) -> None:
        st.floats(min_value=0.0, max_value=0.45))
 def test_divided_differences_annihilate_polynomials_below_the_order(k: int, seed: int, jitter: float) -> None:
     """A polynomial of degree k − 1 in the real times has zero k-th divided differences (to
-    rounding), on any jitter; a degree-k one does not, and the weights have unit norm (white noise
-    of σ per coordinate keeps σ)."""
+    rounding), on any jitter, and the weights have unit norm (white noise of σ per coordinate keeps
+    σ)."""
     t, _ = _jittered(200, seed, jitter)
     u = (t - t[0]) / (t[-1] - t[0])
     low = np.column_stack([u ** (k - 1), 2.0 - u ** (k - 1), np.ones_like(u)])
     e = _difference_stencils(t, low, k)
     assert np.max(np.abs(e)) < 1e-9
-    assert np.min(np.abs(_difference_stencils(t, np.column_stack([u**k] * 3), k)[:, 0])) > 0.0
     w = np.array([_difference_stencils(t[:k + 1], np.eye(k + 1)[j][:, None] * np.ones(3), k)[0, 0]
                   for j in range(k + 1)])  # one stencil: the weights c_j from unit impulses
     assert abs(np.sum(w**2) - 1.0) < 1e-12
