@@ -234,8 +234,7 @@ class ViewTracker:
         (F the current frame), velocity reversed (:func:`capture.tracker_types.mirrored_history`);
         the colour model, background, window and reference area are this tracker's (the copy goes
         on learning on its own)."""
-        self._proposed = None          # a held frame: not copied, and stale for the copy
-        twin = copy.deepcopy(self)
+        twin = copy.deepcopy(self, {id(self._proposed): None})  # a held frame: stale for the copy
         twin._history = mirrored_history(self._history, self._frame_no)
         return twin
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from trajsig.signature.estimation import local_fit_kernels as kernels
 from trajsig.signature.estimation import local_fit_lanes as lanes
+from trajsig.signature.estimation.local_fit_kernels import runs_compiled
 from trajsig.signature.estimation.weight_store import ORDERS, BasisRows, FitEntry, WeightStore, active_store
 
 _BLOCK = 2048
@@ -27,47 +28,8 @@ the usual windows (memory ∝ block × window × degree)."""
 
 def _compiled(centres: np.ndarray, m: int, p: int) -> bool:
     """Whether a call over the windows centred at ``centres`` runs the compiled kernels
-    (:func:`runs_compiled`)."""
+    (:func:`~.local_fit_kernels.runs_compiled`)."""
     return runs_compiled(centres.size, m, p)
-
-
-def runs_compiled(b: int, m: int, p: int) -> bool:
-    """Whether a call over b windows of half-width m and degree p runs the compiled kernels
-    (:mod:`.local_fit_kernels`): from :data:`~.local_fit_kernels.MIN_WORK` on
-    (:func:`~.local_fit_kernels.work`), which also marks the active
-    :func:`~signature.estimation.weight_store.shared_weights` scope, and every call inside a
-    marked scope (by such a call or by a task, :func:`compile_for`): once one fit of a describe()
-    call has paid numba's load, the rest of that call runs compiled too (e.g. its standard
-    errors' blocks of 8192 samples after the fits of all N). The choice depends on the call and
-    its describe() call only, never on what ran before in the process: the compiled and the
-    numpy paths agree to rounding (≤ ~4e-12 of a channel's scale, not bit for bit), so a choice by
-    process history would make the same call's values depend on it."""
-    if not kernels.ENABLED:
-        return False
-    store = active_store()
-    if kernels.work(b, m, p) >= kernels.MIN_WORK:
-        if store is not None:
-            store.compiled = True
-        return True
-    return store is not None and store.compiled
-
-
-def compile_for(work: int) -> bool:
-    """Whether a task of many calls with ``work`` in all (windows × window length × (degree + 1),
-    :func:`~.local_fit_kernels.work`) runs compiled: from
-    :data:`~.local_fit_kernels.MIN_WORK` on the kernels are compiled and the active
-    :func:`~signature.estimation.weight_store.shared_weights` scope is marked, so that its later
-    calls (the rest of the describe() call) run compiled even where each alone is below the
-    threshold; the task passes the answer to its own calls (``compiled`` of
-    :func:`fits_by_degree`)."""
-    if not (kernels.ENABLED and work >= kernels.MIN_WORK):
-        return False
-    kernels.fits_kernel.compiled()
-    kernels.weights_kernel.compiled()
-    store = active_store()
-    if store is not None:
-        store.compiled = True
-    return True
 
 
 def _window_times(t: np.ndarray, centres: np.ndarray, at: np.ndarray,
@@ -295,8 +257,8 @@ def fits_by_degree(t: np.ndarray, x: np.ndarray, centres: np.ndarray, m: int, p:
     degree-p' fits over their 2m+1-sample windows, for every p' ≤ p at once (the bases are
     nested, so each degree adds one term of the same projection: one recurrence per window
     serves every degree, like :mod:`signature.estimation.ortho` for uniform times). Compiled
-    from the call's own size (:func:`runs_compiled`), or when ``compiled`` (a task's choice,
-    :func:`compile_for`)."""
+    from the call's own size (:func:`~.local_fit_kernels.runs_compiled`), or when ``compiled``
+    (a task's choice, :func:`~.local_fit_kernels.compile_for`)."""
     b = centres.size
     out = np.empty((p + 1, b, jmax + 1, 3))
     if (compiled and kernels.ENABLED) or _compiled(centres, m, p):

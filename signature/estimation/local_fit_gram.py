@@ -21,7 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit import derivative_rows, runs_compiled
+from trajsig.signature.estimation.local_fit import derivative_rows
+from trajsig.signature.estimation.local_fit_kernels import runs_compiled
 from trajsig.signature.estimation.polyfit import Spec, _edge_of
 
 
@@ -44,7 +45,7 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     ``specs`` at the samples ``at`` on non-uniform times ``t`` (N,): the same values, to
     rounding, as the Gram matrices of :func:`~signature.estimation.linear_weights.column_weights`
     (module docstring; NaN where a window is singular). A column repeated in ``specs`` is
-    computed once. Below the compiled kernels' size (:func:`local_fit.runs_compiled`) the
+    computed once. Below the compiled kernels' size (:func:`local_fit_kernels.runs_compiled`) the
     weights' own Gram matrices (the numpy fits keep those weights in a describe scope)."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     at = np.ascontiguousarray(at, dtype=np.int64)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from trajsig.signature.estimation.weight_store import active_store
 from trajsig.signature.lazy_jit import lazy_jit
 
 MIN_WORK = 10_000_000
@@ -306,3 +307,41 @@ def increment_kernel(t, x, centres, at, m, p, extra, js, tq, tqd, ta, tbad, has_
             diff[jj, i, 0] = d0
             diff[jj, i, 1] = d1
             diff[jj, i, 2] = d2
+
+
+def runs_compiled(b: int, m: int, p: int) -> bool:
+    """Whether a call over b windows of half-width m and degree p runs the compiled kernels
+    (this module): from :data:`MIN_WORK` on (:func:`work`), which also marks the active
+    :func:`~signature.estimation.weight_store.shared_weights` scope, and every call inside a
+    marked scope (by such a call or by a task, :func:`compile_for`): once one fit of a describe()
+    call has paid numba's load, the rest of that call runs compiled too (e.g. its standard
+    errors' blocks of 8192 samples after the fits of all N). The choice depends on the call and
+    its describe() call only, never on what ran before in the process: the compiled and the
+    numpy paths agree to rounding (≤ ~4e-12 of a channel's scale, not bit for bit), so a choice by
+    process history would make the same call's values depend on it."""
+    if not ENABLED:
+        return False
+    store = active_store()
+    if work(b, m, p) >= MIN_WORK:
+        if store is not None:
+            store.compiled = True
+        return True
+    return store is not None and store.compiled
+
+
+def compile_for(work: int) -> bool:
+    """Whether a task of many calls with ``work`` in all (windows × window length × (degree + 1),
+    :func:`work`) runs compiled: from
+    :data:`~.local_fit_MIN_WORK` on the kernels are compiled and the active
+    :func:`~signature.estimation.weight_store.shared_weights` scope is marked, so that its later
+    calls (the rest of the describe() call) run compiled even where each alone is below the
+    threshold; the task passes the answer to its own calls (``compiled`` of
+    :func:`~.local_fit.fits_by_degree`)."""
+    if not (ENABLED and work >= MIN_WORK):
+        return False
+    fits_kernel.compiled()
+    weights_kernel.compiled()
+    store = active_store()
+    if store is not None:
+        store.compiled = True
+    return True

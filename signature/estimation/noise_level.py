@@ -120,11 +120,11 @@ def _divided_differences(t: np.ndarray, xyz: np.ndarray, starts: np.ndarray, k: 
     c /= np.sqrt(np.einsum("js,js->s", cf, cf))
     out = np.empty((3, starts.size))
     term = np.empty(starts.size)
-    for d, row in enumerate(np.ascontiguousarray(xyz.T)):  # 1-D gathers into reused buffers
-        np.multiply(c[0], row[starts], out=out[d])
+    for col, row in enumerate(np.ascontiguousarray(xyz.T)):  # 1-D gathers into reused buffers
+        np.multiply(c[0], row[starts], out=out[col])
         for j in range(1, k + 1):
             np.multiply(c[j], row[starts + j], out=term)
-            out[d] += term
+            out[col] += term
     return np.ascontiguousarray(out.T)
 
 

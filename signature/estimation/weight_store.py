@@ -81,7 +81,7 @@ class WeightStore:
 
     def __init__(self, t: np.ndarray) -> None:
         self.t = t
-        self.compiled = False  # marked by local_fit.compile_for: every fit of the scope compiled
+        self.compiled = False  # marked by local_fit_kernels.compile_for: every fit of the scope compiled
         self._entries: dict[tuple[int, int], FitEntry] = {}
         self._rows: dict[int, BasisRows] = {}
         self._bytes = 0

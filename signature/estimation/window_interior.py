@@ -15,7 +15,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from trajsig.signature.estimation.local_fit import compile_for, fits_by_degree
+from trajsig.signature.estimation.local_fit import fits_by_degree
+from trajsig.signature.estimation.local_fit_kernels import compile_for
 from trajsig.signature.estimation.local_fit_kernels import work as fit_work
 from trajsig.signature.estimation.ortho import window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV, uniform_weights
@@ -148,7 +149,7 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
     """:func:`_interior_sq` for non-uniform timestamps: per-window fits against the real times,
     every degree of a half-width from one recurrence (:func:`local_fit.fits_by_degree`, cached
     in ``fits`` by half-width; compiled when the fits of all half-widths together reach
-    :data:`~signature.estimation.local_fit_kernels.MIN_WORK`, :func:`local_fit.compile_for`)."""
+    :data:`~signature.estimation.local_fit_kernels.MIN_WORK`, :func:`local_fit_kernels.compile_for`)."""
     ms, ps, mrs = tables["m"], tables["p"], tables["mr"]
     degs = {int(m): int(max(ps[ms == m].max(initial=0), (ps[mrs == m] + 2).max(initial=0)))
             for m in np.unique(np.concatenate([ms, mrs])) if int(m) not in fits}

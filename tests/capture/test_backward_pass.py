@@ -86,6 +86,19 @@ def test_the_reversed_colour_tracker_runs_back_along_the_track() -> None:
     assert trk.predict() == pytest.approx([70.0, 60.0], abs=0.5)
 
 
+def test_reversing_leaves_the_forward_colour_tracker_alone() -> None:
+    """reversed_in_time copies the tracker without its held proposal (stale for the copy) and
+    leaves the tracker's own: its update() of the proposed frame reuses that measurement."""
+    trk = ViewTracker()
+    trk.initialise(_disk_frame(40.0), (26, 46, 28, 28))
+    nxt = _disk_frame(50.0)
+    assert trk.propose(nxt)
+    held = trk._proposed
+    twin = trk.reversed_in_time()
+    assert trk._proposed is held and twin._proposed is None
+    assert not trk.update(nxt).lost
+
+
 class _Session:
     """What BackwardPass.run needs of a StereoTrackingSession: a record table, the status of a
     pair of observations and its record."""

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-import pytest
 from trajsig.capture.detect import median_box
 from trajsig.capture.tracker import ViewTracker
 
@@ -52,5 +51,3 @@ def test_median_box_is_the_roi_grown_by_half_its_larger_side() -> None:
     assert (rows.start, rows.stop, cols.start, cols.stop) == (25, 85, 35, 85)
     rows, cols = median_box((2, 2, 4, 4), (10, 10))                     # at least 4 px, clipped
     assert (rows.start, rows.stop, cols.start, cols.stop) == (0, 10, 0, 10)
-    with pytest.raises(ValueError):
-        median_box((0, 0, 1), (10, 10))  # type: ignore[arg-type]

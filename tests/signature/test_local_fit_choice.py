@@ -1,11 +1,11 @@
-"""Which non-uniform local fits run compiled (local_fit.runs_compiled, compile_for): by the call's
+"""Which non-uniform local fits run compiled (local_fit_kernels.runs_compiled, compile_for): by the call's
 size and its describe() scope only, so a call's values never depend on what ran before."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from trajsig.signature.estimation import local_fit, local_fit_kernels, local_fit_lanes
+from trajsig.signature.estimation import local_fit_kernels, local_fit_lanes
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.weight_store import shared_weights
 from trajsig.signature.signature_type import SE_CHANNELS
@@ -20,19 +20,20 @@ def test_the_choice_is_the_size_of_the_call_or_a_marked_scope(monkeypatch: pytes
     already."""
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 9 * 7 * 100)
     local_fit_lanes.lane_fits_kernel.compiled()  # compiled in this process: must not matter
-    assert not local_fit.runs_compiled(99, 4, 6) and local_fit.runs_compiled(100, 4, 6)
+    assert not local_fit_kernels.runs_compiled(99, 4, 6) and local_fit_kernels.runs_compiled(100, 4, 6)
     assert local_fit_kernels.work(np.arange(100), 4, 6) == local_fit_kernels.work(100, 4, 6) == 6300
     t = np.arange(50.0)
     with shared_weights(t) as store:
-        assert not local_fit.compile_for(6299) and not store.compiled
-        assert not local_fit.runs_compiled(1, 1, 1)
-        assert local_fit.compile_for(6300) and store.compiled
-        assert local_fit.runs_compiled(1, 1, 1)
-    assert not local_fit.runs_compiled(1, 1, 1)
+        assert not local_fit_kernels.compile_for(6299) and not store.compiled
+        assert not local_fit_kernels.runs_compiled(1, 1, 1)
+        assert local_fit_kernels.compile_for(6300) and store.compiled
+        assert local_fit_kernels.runs_compiled(1, 1, 1)
+    assert not local_fit_kernels.runs_compiled(1, 1, 1)
     with shared_weights(t) as store:  # a call of the compiled size marks its scope
-        assert local_fit.runs_compiled(100, 4, 6) and store.compiled and local_fit.runs_compiled(1, 1, 1)
+        assert local_fit_kernels.runs_compiled(100, 4, 6) and store.compiled
+        assert local_fit_kernels.runs_compiled(1, 1, 1)
     monkeypatch.setattr(local_fit_kernels, "ENABLED", False)
-    assert not local_fit.runs_compiled(100, 4, 6) and not local_fit.compile_for(10**9)
+    assert not local_fit_kernels.runs_compiled(100, 4, 6) and not local_fit_kernels.compile_for(10**9)
 
 
 def test_a_small_call_gives_the_same_bits_after_the_kernels_were_compiled() -> None:
