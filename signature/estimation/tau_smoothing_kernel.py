@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.lazy_jit import lazy_jit
 
 DET_RTOL = 1e-9
@@ -30,13 +31,6 @@ import and cached load of ~0.5–1 s of CPU once per process."""
 
 ENABLED = True
 """False keeps every call on the numpy path (for measuring the two against each other)."""
-
-
-def windows(a: np.ndarray, span: int) -> np.ndarray:
-    """(len(a) − span + 1, span) read-only view: row i is a[i:i+span] (``a`` C-contiguous float64)."""
-    out = np.ndarray((a.shape[0] - span + 1, span), np.float64, buffer=a, strides=(8, 8))
-    out.flags.writeable = False
-    return out
 
 
 def first_row_of(s0: np.ndarray, s1: np.ndarray, s2: np.ndarray, s3: np.ndarray,
@@ -90,13 +84,13 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
     noise_var : (G,) (or (L,)) written.
     """
     span = kx.shape[1]
-    s = windows(w, span) @ kx.T  # (L, 5)
-    v = windows(wv, span) @ kx[:3].T  # (L, 3)
+    s = sliding_window_view(w, span) @ kx.T  # (L, 5)
+    v = sliding_window_view(wv, span) @ kx[:3].T  # (L, 3)
     c0, c1, c2 = first_row_of(*s.T)
     fits[0], fits[1], fits[2] = c0, c1, c2
     with np.errstate(invalid="ignore"):
         fits[3] = c0 * v[:, 0] + c1 * v[:, 1] + c2 * v[:, 2]
-        wins = windows(wn, span)
+        wins = sliding_window_view(wn, span)
         if at is not None:
             wins, c0, c1, c2 = wins[at], c0[at], c1[at], c2[at]
         x = np.arange(-(span // 2), span // 2 + 1, dtype=np.float64)
