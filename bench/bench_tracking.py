@@ -117,7 +117,9 @@ def main() -> int:
             tj = res.trajectory
             e = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
             rms = 1000 * float(np.sqrt(np.nanmean(e[tj.valid] ** 2)))
-            rows.append((name, args.frames, tm, 100 * tj.n_valid / len(tj), rms))
+            # the palm is in both images on every frame of these scenes except under the card
+            false = int(np.count_nonzero(tj.valid & sc.truth.hidden))
+            rows.append((name, args.frames, tm, 100 * tj.n_valid / len(tj), rms, false))
             m1 = peak_rss_mb(left, right, 0)
         with tempfile.TemporaryDirectory() as tmp:
             left3, right3 = write_videos(sc, Path(tmp), loops=3)
@@ -141,16 +143,17 @@ def main() -> int:
         "",
         "| scene | pairs | tracking, wall (pairs/s) | tracking, per CPU-s | decoding, wall (pairs/s) | "
         "decoding, per CPU-s | tracking / decoding time, wall | tracking / decoding, CPU | tracked | "
-        "3-D RMS on decoded frames (mm) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "3-D RMS on decoded frames (mm) | false points |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, n, tm, trk, rms in rows:
+    for name, n, tm, trk, rms, false in rows:
         lines.append(f"| {name} | {n} | {1 / tm['trk_wall']:.0f} | {1 / tm['trk_cpu']:.0f} | "
                      f"{1 / tm['dec_wall']:.0f} | {1 / tm['dec_cpu']:.0f} | "
                      f"{tm['trk_wall'] / tm['dec_wall']:.1f} | {tm['trk_cpu'] / tm['dec_cpu']:.1f} | "
-                     f"{trk:.1f} % | {rms:.2f} |")
+                     f"{trk:.1f} % | {rms:.2f} | {false} |")
     lines += ["", "Targets: >= 100 pairs/s (4x the 25 fps source rate); tracking time <= 4 x the time to "
-              "decode both videos (issue 12; decoding is measured in the same run, just before). "
+              "decode both videos (issue 12; decoding is measured in the same run, just before); "
+              "no false points (pairs given a 3-D point while the card hides the hand). "
               "Decoding runs in one prefetch thread "
               "per stream (OpenCV releases the GIL), so wall-clock throughput can exceed the "
               "per-CPU-second figure on an idle multi-core machine; on a loaded shared machine it "

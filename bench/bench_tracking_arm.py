@@ -81,9 +81,23 @@ def _measure(sc: ArmScene, left: Path, right: Path, segmentation: str) -> dict[s
     return {"pairs": n, "visible": int(vis.sum()), "tracked": float(ok[vis].mean()) if vis.any() else np.nan,
             "rms_mm": 1000 * float(np.sqrt(np.mean(err[good] ** 2))) if good.any() else np.nan,
             "hidden_nan": bool(not ok[sc.truth.hidden].any()), "back": back, "ratio": t_trk / t_dec,
+            "false": false_points(ok, vis),
             "ratio_cpu": c_trk / c_dec,
             "init": res.init_frame, "used": res.segmentation, "t_trk": t_trk, "c_trk": c_trk,
             "t_dec": t_dec, "c_dec": c_dec, "load": os.getloadavg()[0]}
+
+
+def false_points(tracked: np.ndarray, visible: np.ndarray) -> int:
+    """Tracked pairs (a 3-D point output) where the hand is NOT visible in both views: every such
+    frame (before the hand enters a view, under the occluder, after it leaves), not only the
+    occluder's.
+
+    Parameters
+    ----------
+    tracked, visible : ndarray of bool, shape (N,)
+        A finite 3-D point per pair; the palm inside the image and not hidden in both views.
+    """
+    return int(np.count_nonzero(tracked & ~visible))
 
 
 def run_long_scene() -> list[tuple[str, str, str, dict[str, float]]]:
@@ -104,14 +118,15 @@ def run_long_scene() -> list[tuple[str, str, str, dict[str, float]]]:
 def long_table(rows: list[tuple[str, str, str, dict[str, float]]]) -> list[str]:
     """Markdown lines of the long scene's rows: coverage, accuracy and the absolute times."""
     lines = ["| scene | codec | segmentation (used) | pairs | visible in both | tracked of visible | "
-             "3-D RMS, tracked (mm) | hidden NaN | decoding wall / CPU (s) | tracking wall / CPU (s) | "
-             "tracking / decoding, wall | same, CPU | load |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "3-D RMS, tracked (mm) | hidden NaN | false points | decoding wall / CPU (s) | "
+             "tracking wall / CPU (s) | tracking / decoding, wall | same, CPU | load |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, codec, seg, m in rows:
         used = f" ({m['used']})" if seg == "auto" else ""
         lines.append(f"| {name} | {codec} | {seg}{used} | {m['pairs']} | {m['visible']} | "
                      f"{100 * m['tracked']:.0f} % | {m['rms_mm']:.2f} | "
-                     f"{'yes' if m['hidden_nan'] else 'no'} | {m['t_dec']:.2f} / {m['c_dec']:.2f} | "
+                     f"{'yes' if m['hidden_nan'] else 'no'} | {m['false']} | "
+                     f"{m['t_dec']:.2f} / {m['c_dec']:.2f} | "
                      f"{m['t_trk']:.1f} / {m['c_trk']:.1f} | "
                      f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['load']:.1f} |")
     return lines
@@ -146,19 +161,22 @@ def run_arm_scenes(n: int) -> int:
         "input is not exercised. Decoding both videos and tracking them are timed back to back in "
         "the same run (wall clock and this process's CPU time).", "",
         "| scene | codec | segmentation (used) | pairs | visible in both | tracked of visible | "
-        "3-D RMS, tracked (mm) | hidden NaN | frames to come back after the card | "
+        "3-D RMS, tracked (mm) | hidden NaN | false points | frames to come back after the card | "
         "tracking time / decoding time, wall | "
         "same, CPU | hand found at frame |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, codec, seg, m in rows:
         used = f" ({m['used']})" if seg == "auto" else ""
         lines.append(f"| {name} | {codec} | {seg}{used} | {m['pairs']} | {m['visible']} | "
                      f"{100 * m['tracked']:.0f} % | "
-                     f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['back']:.0f} | "
+                     f"{m['rms_mm']:.2f} | {'yes' if m['hidden_nan'] else 'no'} | {m['false']} | "
+                     f"{m['back']:.0f} | "
                      f"{m['ratio']:.1f} | {m['ratio_cpu']:.1f} | {m['init']} |")
     lines += ["", "Targets (issue 12): <= 3 mm colour, <= 5 mm grey, >= 98 % of visible frames tracked, "
-              "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time.",
+              "hidden frames NaN, back within 2 frames, tracking <= 4 x decoding time; no false points "
+              "(a 3-D point on a pair where the palm is not visible in both views: before it enters a "
+              "view, under the card, outside the image).",
               "Segmentation `colour` is the default CamShift tracker (`capture/tracker.py`); `foreground` "
               "the experimental foreground-first palm tracker (`capture/fg_session.py`, "
               "`trajsig track --segmentation foreground`); `auto` (the default) tries both on the first "
@@ -185,6 +203,8 @@ def run_long() -> int:
              "ratio a user of `trajsig track` sees. Decoding both videos and tracking them timed back to "
              "back in the same run (wall clock and this process's CPU time, all threads).", "",
              *long_table(rows), "",
-             "Target (issue 12): tracking wall time <= 4 x the time to decode both videos.", ""]
+             "Target (issue 12): tracking wall time <= 4 x the time to decode both videos. False points: "
+             "pairs given a 3-D point where the palm is not visible in both views (before the hand "
+             "enters the right view, under the card, outside the image); target 0.", ""]
     atomic_write_text(ROOT / "bench" / "results" / "tracking_arm_long.md", "\n".join(lines))
     return 0
