@@ -1,9 +1,11 @@
-"""Benchmark: describe()'s compiled short-curve edge table against numpy, and the rule that picks
-between them (issue 16; signature/estimation/short_path.py, window_edge_kernel.py).
+"""Benchmark: describe()'s compiled short-curve window choice (the measured edge table and the
+interior measurement) against numpy, and the rule that picks between them (issue 16;
+signature/estimation/short_path.py, window_edge_kernel.py, window_interior_kernel.py).
 
-1. In one process, calls alternating: describe() and the measured edge table alone with the
-   numpy table and with the compiled kernel, on the noisy scaled helix of bench_describe_speed.py
-   at 30, 100, 200 and 1000 samples (median CPU; values checked identical).
+1. In one process, calls alternating: describe() and its window choice alone
+   (``choose_windows``) on numpy and with the compiled kernels, on the noisy scaled helix of
+   bench_describe_speed.py at 30, 100, 200 and 1000 samples (median CPU; values checked
+   identical), and the minor page faults per describe() call.
 2. The kernels' price in fresh processes: numba's import plus the cached load, and the compile
    from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
 3. The ski-rental rule in a fresh process: ``--calls`` describe() calls of 200 samples under
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -26,8 +29,8 @@ from pathlib import Path
 import numpy as np
 from trajsig.signature import curves
 from trajsig.signature.atomic import atomic_write_text
+from trajsig.signature.estimation import describe as D
 from trajsig.signature.estimation import short_path
-from trajsig.signature.estimation import window_edge as WE
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.trajectory import Trajectory
@@ -51,18 +54,18 @@ def _cpu(f, *args) -> float:
 
 
 def in_process(calls: int) -> list[str]:
-    """Rows of part 1: describe() and the edge table alone, numpy against compiled, alternating."""
+    """Rows of part 1: describe() and its window choice alone, numpy against compiled, alternating."""
     rows = []
-    table = WE.edge_sq_table
+    choose = D.choose_windows
     spent = [0.0]
 
-    def timed_table(*a, **k):
+    def timed_choice(*a, **k):
         c0 = time.process_time()
-        out = table(*a, **k)
+        out = choose(*a, **k)
         spent[0] += time.process_time() - c0
         return out
 
-    WE.edge_sq_table = timed_table  # _edge_choice reads the module attribute
+    D.choose_windows = timed_choice  # describe reads the module attribute
     try:
         for n in SIZES:
             tr = helix(n)
@@ -71,22 +74,29 @@ def in_process(calls: int) -> list[str]:
                 with short_path.using(mode):
                     res[mode] = describe(tr)
             same = all(np.array_equal(getattr(res["numpy"], f), getattr(res["compiled"], f), equal_nan=True)
-                       for f in FIELDS)
+                       for f in FIELDS) and res["numpy"].params == res["compiled"].params
             t = {"numpy": [], "compiled": []}
             e = {"numpy": [], "compiled": []}
+            faults = {"numpy": 0, "compiled": 0}
             for i in range(calls if n < 1000 else calls // 3):
                 for mode in (("numpy", "compiled") if i % 2 else ("compiled", "numpy")):
                     with short_path.using(mode):
                         spent[0] = 0.0
+                        f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
                         t[mode].append(_cpu(describe, tr))
+                        faults[mode] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
                         e[mode].append(spent[0])
             med = {k: statistics.median(v) * 1e3 for k, v in t.items()}
             emed = {k: statistics.median(v) * 1e3 for k, v in e.items()}
+            flt = {k: v / len(t[k]) for k, v in faults.items()}
             saved = med["numpy"] - med["compiled"]
             rows.append(f"| {n} | {med['numpy']:.2f} | {med['compiled']:.2f} | {saved:.2f} | "
-                        f"{emed['numpy']:.2f} | {emed['compiled']:.2f} | {'yes' if same else 'NO'} |")
+                        f"{emed['numpy']:.2f} | {emed['compiled']:.2f} | "
+                        f"{1 - emed['compiled'] / emed['numpy']:.2f} | "
+                        f"{flt['numpy']:.0f} → {flt['compiled']:.0f} | "
+                        f"{'yes' if same else 'NO'} |")
     finally:
-        WE.edge_sq_table = table
+        D.choose_windows = choose
     return rows
 
 
@@ -96,11 +106,14 @@ w0, c0 = time.perf_counter(), time.process_time()
 import numba
 w1 = time.perf_counter()
 import numpy as np
+from trajsig.signature import curves
+from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation import window_choice as W
-from trajsig.signature.estimation import window_edge as WE
-from trajsig.signature.estimation.window_edge_kernel import edge_sq_compiled
-cands = W._candidates(60, (4, 5, 6, 7, 8), None)
-edge_sq_compiled(np.zeros((60, 6)), WE._edge_tables(WE._edge_candidates(cands, 10, 60), 10), 10, (2, 3, 4))
+c = curves.helix(n=60)
+x = c.xyz + np.random.default_rng(0).normal(0.0, 1e-3, c.xyz.shape)
+short_path.set_mode("compiled")
+W.choose_windows(c.t, x)  # loads (or compiles) every kernel of the short path
+assert all(k.is_compiled for k in W.SHORT_KERNELS)
 print(json.dumps([w1 - w0, time.perf_counter() - w0, time.process_time() - c0]))
 """
 
@@ -151,13 +164,13 @@ def main() -> None:
     runs = {mode: rule(mode, args.calls) for mode in ("auto", "numpy")}
     load1 = os.getloadavg()[0]
     lines = [
-        "# describe(): compiled short-curve edge table against numpy (issue 16)", "",
+        "# describe(): compiled short-curve window choice against numpy (issue 16)", "",
         f"`python bench/bench_short_kernel.py --calls {args.calls} --pairs {args.pairs}`; machine load "
         f"average at start / end {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
         "## 1. In one process, calls alternating (median CPU ms per call)", "",
-        "| N | describe() numpy table | describe() compiled table | saved | edge table numpy | "
-        "edge table compiled | values identical |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "| N | describe() numpy | describe() compiled | saved | window choice numpy | "
+        "window choice compiled | share saved | minor faults per call | values identical |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         *rows, "",
         "## 2. Price of the compiled kernels (fresh processes, wall s)", "",
         "| | numba import | import + kernels ready | CPU |", "| --- | ---: | ---: | ---: |",

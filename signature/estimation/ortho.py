@@ -128,3 +128,41 @@ def near_tie(values: np.ndarray, margin: float = 1e-10) -> bool:
         if np.any(upto > np.searchsorted(s, at * (1 - margin), "left")):
             return True
     return False
+
+
+def near_tie_within(values: np.ndarray, rel: np.ndarray, margin: float = 1e-10) -> bool:
+    """:func:`near_tie` with a rounding per value: whether two finite positive values a ≥ b of a
+    column of ``values`` (K, J) (NaN: left out) have a ratio b/a within rel_a + rel_b + ``margin``
+    (relative) of :func:`first_best`'s threshold 1 − :data:`TIE_RTOL`, where ``rel`` (K, J)
+    bounds each value's relative rounding (e.g. of a compiled measurement against numpy's):
+    where the two measurements could make :func:`first_best` choose differently. All columns at
+    once: the values' logarithms, each column shifted into a range of its own, sorted once."""
+    v = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(v) & (v > 0)
+    if np.count_nonzero(ok) < 2:
+        return False
+    col = np.broadcast_to(np.arange(v.shape[1]), v.shape)[ok]
+    key = np.log(v[ok]) + _COLUMN_SPAN * col  # |log| < 745 for every positive float64
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    r = np.asarray(rel, dtype=np.float64)[ok][order]
+    with np.errstate(divide="ignore"):
+        r = np.where(r < 0.5, -np.log1p(-np.minimum(r, 0.5)), np.inf)  # as a width in log (≥ rel)
+    target = key + np.log1p(-TIE_RTOL)  # where a smaller value would just tie with each
+    wide = r + r.max() + margin  # every pair's window lies within this one
+    lo = np.searchsorted(key, target - wide, "left")
+    hi = np.searchsorted(key, target + wide, "right")
+    idx = np.arange(key.size)
+    for k in range(int((hi - lo).max(initial=0))):  # the few values in each window, one at a time
+        b = lo + k
+        inside = (b < hi) & (b != idx)
+        if not np.any(inside):
+            continue
+        a, b = idx[inside], b[inside]
+        if np.any(np.abs(key[b] - target[a]) <= r[a] + r[b] + margin):
+            return True
+    return False
+
+
+_COLUMN_SPAN = 4096.0
+"""Offset between the columns' log-value ranges in :func:`near_tie_within`."""

@@ -1,12 +1,15 @@
-"""Whether describe()'s short-curve stages run numpy or their compiled kernels (the measured edge
-table, :mod:`.window_edge_kernel`): a ski-rental rule, as :mod:`~trajsig.signature.matching.dtw_engine`'s.
+"""Whether describe()'s short-curve stages run numpy or their compiled kernels (the window choice's
+measured edge table, :mod:`.window_edge_kernel`, and interior measurement,
+:mod:`.window_interior_kernel`; :data:`window_choice.SHORT_KERNELS`): a ski-rental rule, as
+:mod:`~trajsig.signature.matching.dtw_engine`'s. :func:`window_choice.choose_windows` asks once
+per call (uniform timestamps), so both stages of a call run the same side.
 
 A compiled kernel costs a one-off price per process: numba's import (unless something else
 already imported it) plus loading the kernel from numba's on-disk cache, or compiling it when the
 cache has none. One `trajsig describe` of a short trajectory would never earn that back; `learn`
 and `classify`, which describe thousands of short signs in one process, do. So a process runs
-numpy and adds up what the compiled kernel would have saved (the numpy wall time of each call
-times :data:`SAVED_FRACTION`); once that total plus the next call's saving reaches the price it
+numpy and adds up what the compiled kernels would have saved (the numpy wall time of each window
+choice times :data:`SAVED_FRACTION`); once that total plus the next call's saving reaches the price it
 switches for good (total time at most about twice that of the better choice in hindsight). A
 process where the kernel is already compiled uses it directly.
 
@@ -27,15 +30,15 @@ NUMBA_IMPORT_S = 1.35
 """Wall s of numba's import in a process that has not imported it (1.22–1.51 s measured,
 bench/results/short_kernel.md)."""
 KERNEL_LOAD_S = 1.6
-"""Wall s to load the edge-table kernels from a warm numba cache, numba already imported (its
-first cached load in a process starts numba's code generator; 1.54–1.63 s measured,
+"""Wall s to load the window choice's kernels (:data:`window_choice.SHORT_KERNELS`) from a warm
+numba cache, numba already imported (its first cached load in a process starts numba's code
+generator; 1.47–1.59 s measured, bench/results/short_kernel.md)."""
+KERNEL_COMPILE_S = 15.0
+"""Wall s to compile them from an empty cache (15.1 s measured after numba's import at load ~9,
 bench/results/short_kernel.md)."""
-KERNEL_COMPILE_S = 9.0
-"""Wall s to compile the edge-table kernels from an empty cache (8.7 s measured after numba's
-import, bench/results/short_kernel.md)."""
-SAVED_FRACTION = 0.35
-"""Share of a numpy edge-table call's time that the compiled kernel saves (measured in one
-process, calls alternating: 0.55, 0.47, 0.29, 0.23 at 30, 100, 200, 1000 samples;
+SAVED_FRACTION = 0.15
+"""Share of a numpy window choice's time that the compiled kernels save (measured in one process,
+calls alternating: 0.03, 0.09, 0.11, 0.22, 0.25 at 30, 50, 100, 200, 1000 samples;
 bench/results/short_kernel.md)."""
 
 _lock = threading.Lock()
@@ -68,12 +71,12 @@ def price_seconds(kernels: tuple[LazyKernel, ...]) -> float:
 
 
 def use_compiled(kernels: tuple[LazyKernel, ...]) -> bool:
-    """Whether the next edge-table call runs the compiled ``kernels`` (see the module docstring).
+    """Whether the next window choice runs the compiled ``kernels`` (see the module docstring).
 
     Parameters
     ----------
     kernels : tuple of LazyKernel
-        The compiled kernels the call would run (:data:`window_edge_kernel.EDGE_KERNELS`).
+        The compiled kernels the call would run (:data:`window_choice.SHORT_KERNELS`).
 
     Returns
     -------
@@ -87,7 +90,7 @@ def use_compiled(kernels: tuple[LazyKernel, ...]) -> bool:
 
 
 def charge(seconds: float) -> None:
-    """Book a numpy call of ``seconds`` wall: the compiled kernel would have saved
+    """Book a numpy window choice of ``seconds`` wall: the compiled kernels would have saved
     :data:`SAVED_FRACTION` of it."""
     with _lock:
         _state["last"] = SAVED_FRACTION * seconds

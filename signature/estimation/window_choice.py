@@ -9,15 +9,18 @@ combines the two.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.errors import InputError
+from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
 from trajsig.signature.estimation.ortho import first_best, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform
 from trajsig.signature.estimation.window_edge import _edge_choice, _split_edges
+from trajsig.signature.estimation.window_edge_kernel import EDGE_KERNELS
 from trajsig.signature.estimation.window_interior import (
     _centred_fit,
     _interior_mse,
@@ -25,12 +28,15 @@ from trajsig.signature.estimation.window_interior import (
     _interior_sq_general,
     _interior_tables,
     _reference,
+    rounding_could_flip,
 )
+from trajsig.signature.estimation.window_interior_kernel import INTERIOR_KERNELS
 
 LONG_INPUT = 5000
 """Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
-
-
+SHORT_KERNELS = EDGE_KERNELS + INTERIOR_KERNELS
+"""The compiled kernels of a uniform-time window choice (the measured edge table and the interior
+measurement), chosen together once per call by :func:`short_path.use_compiled`."""
 @dataclass(frozen=True)
 class WindowChoice:
     """Half-widths m_j and degrees p_j for derivatives j = 0..4, and the noise level used."""
@@ -99,37 +105,49 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if any(p < MAX_DERIV for p in degrees):
         raise InputError(f"polyfit degrees must be >= {MAX_DERIV}, got {degrees}")
     sigma = float(sigma)
+    start = time.perf_counter()
     dt = finite_median(np.diff(t))
     cands = _candidates(n, tuple(degrees), max_half_width)
     centres = _centres(n, cands, max_centres)
     x = xyz - xyz[0]
     uniform = is_uniform(t)
+    compiled = uniform and short_path.use_compiled(SHORT_KERNELS)
     tables = _interior_tables(cands)
     fit_cache: dict[int, np.ndarray] = {}
-    coefs: dict[int, np.ndarray] = {}
+    coefs: dict[str, object] = {}
     big = max(int(tables["mr"].max()), *(m for m, _ in cands))
     win = windows(x, centres, big) if uniform else None
+    amplitude = float(np.max(np.abs(x))) if compiled else 0.0
 
-    def interior_sq(bn: np.ndarray | None) -> np.ndarray:
-        if uniform:
-            return _interior_sq(x, centres, tables, dt, bn, win, coefs)
-        return _interior_sq_general(t, x, centres, tables, bn, fit_cache)
+    def interior_mse(bn: np.ndarray | None, s2: float, used: slice) -> np.ndarray:
+        """(K, J') the MSE columns ``used``: from the compiled statistics unless their rounding
+        or a choice near a tie could make a choice differ from numpy's."""
+        if not uniform:
+            sq = _interior_sq_general(t, x, centres, tables, bn, fit_cache)
+            return _interior_mse(sq, tables, dt, s2)[:, used]
+        sq = _interior_sq(x, centres, tables, dt, bn, win, coefs, compiled)
+        out = _interior_mse(sq, tables, dt, s2)[:, used]
+        scores = (out, tables["amp2"] * out) if bn is None else (out,)  # what first_best reads
+        if compiled and rounding_could_flip(sq[:, used], scores, tables, dt, amplitude, used):
+            out = _interior_mse(_interior_sq(x, centres, tables, dt, bn, win, coefs), tables, dt, s2)[:, used]
+        return out
 
-    mse = _interior_mse(interior_sq(None), tables, dt, 3.0 * sigma**2)
+    mse = interior_mse(None, 3.0 * sigma**2, slice(None))
     ms, ps = _pick(first_best(mse), cands)
     edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse), cands)
     curv_edge = (0, 0)
     if uniform and edge_rule == "measured":
-        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, cands)
+        edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, cands, compiled=compiled)
     elif uniform and edge_rule == "split":
-        edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps)
+        edge_ms, edge_ps, curv_edge = _split_edges(x, dt, sigma, ms, cands, edge_ms, edge_ps, compiled)
     tau_mp = (ms[3], ps[3])
     if project:
         bn = _binormals(t, x, centres, dt, win, (ms[1], ps[1]), (ms[2], ps[2]), fit_cache)
         if bn is not None:
-            mse3 = _interior_mse(interior_sq(bn), tables, dt, sigma**2)[:, 3:4]
-            m3, p3 = _pick(first_best(mse3), cands)
+            m3, p3 = _pick(first_best(interior_mse(bn, sigma**2, slice(3, 4))), cands)
             tau_mp = (m3[0], p3[0])
+    if uniform and not compiled:  # what the compiled kernels would have saved of this call
+        short_path.charge(time.perf_counter() - start)
     return WindowChoice(ms, ps, sigma, tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
 
 

@@ -9,15 +9,13 @@ set (:func:`_edge_tables`).
 
 from __future__ import annotations
 
-import time
 from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, near_tie, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV
-from trajsig.signature.estimation.window_edge_kernel import EDGE_KERNELS, NDEG, edge_sq_compiled
+from trajsig.signature.estimation.window_edge_kernel import NDEG, edge_sq_compiled
 
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
@@ -128,17 +126,15 @@ def _edge_tables(cands: tuple[tuple[int, int], ...], kmax: int) -> dict[str, np.
 
 
 def edge_sq_table(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
-                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> np.ndarray:
+                  orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1)),
+                  compiled: bool = False) -> np.ndarray:
     """(K, J', kmax) squared differences (summed over the d columns of ``ends``) of each
-    candidate's edge fit and its reference (:func:`edge_sq_numpy`), by numpy or by the compiled
-    kernel (:func:`window_edge_kernel.edge_sq_compiled`, the same values to rounding) as
-    :func:`short_path.use_compiled` decides (numpy until the kernel pays for its load)."""
-    if short_path.use_compiled(EDGE_KERNELS):
+    candidate's edge fit and its reference (:func:`edge_sq_numpy`), by numpy or, with
+    ``compiled`` (:func:`window_choice.choose_windows` asks :func:`short_path.use_compiled`), by
+    the compiled kernel (:func:`window_edge_kernel.edge_sq_compiled`, the same values to rounding)."""
+    if compiled:
         return edge_sq_compiled(ends, tab, kmax, tuple(orders))
-    start = time.perf_counter()
-    out = edge_sq_numpy(ends, tab, kmax, orders)
-    short_path.charge(time.perf_counter() - start)
-    return out
+    return edge_sq_numpy(ends, tab, kmax, orders)
 
 
 def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
@@ -299,13 +295,15 @@ def _edge_scores(table: np.ndarray, tab: dict[str, np.ndarray], dt: float, sigma
 def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  cands: tuple[tuple[int, int], ...], noise_bound: bool = False,
                  cap_to_interior: bool = False,
-                 orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1))) -> tuple[tuple, ...]:
+                 orders: tuple[int, ...] = tuple(range(MAX_DERIV + 1)),
+                 compiled: bool = False) -> tuple[tuple, ...]:
     """Edge (m_e, p_e) per order by an MSE measured at the first and last m_j samples themselves:
     bias² against the same edge rule with degree + 2 (noise of the difference subtracted), noise
     3σ²‖w_i‖², averaged over the 2·m_j samples. (Uniform timestamps.) With ``noise_bound`` a
     third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
     part, on average and at the end sample itself (where the bias estimate is trusted). Only
-    the derivative ``orders`` are measured; the others get (m_j, 4) (and False)."""
+    the derivative ``orders`` are measured; the others get (m_j, 4) (and False). ``compiled``:
+    the table by the compiled kernel (:func:`edge_sq_table`)."""
     n = x.shape[0]
     kmax = max(ms)
     use = _edge_candidates(tuple(cands), kmax, n)
@@ -313,7 +311,7 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
-    table = edge_sq_table(ends, tab, kmax, orders)
+    table = edge_sq_table(ends, tab, kmax, orders, compiled=compiled)
     mse, within = _edge_scores(table, tab, dt, sigma, ms, orders, cap_to_interior)
     if near_tie(mse):  # the numpy table decides where the compiled one's rounding could flip a choice
         exact = edge_sq_numpy(ends, tab, kmax, orders)
@@ -329,11 +327,13 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
 
 def _split_edges(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
                  cands: tuple[tuple[int, int], ...], edge_ms: tuple[int, ...],
-                 edge_ps: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
+                 edge_ps: tuple[int, ...], compiled: bool = False
+                 ) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, int]]:
     """The 'split' edge rule: orders 0–2 from the amplification rule, 3–4 from the measured one
-    where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``."""
+    where its fit is within its noise bound; the measured order-2 choice as ``curvature_edge``
+    (``compiled``: the measured table by its kernel, :func:`edge_sq_table`)."""
     meas_ms, meas_ps, ok = _edge_choice(x, dt, sigma, ms, cands, noise_bound=True,
-                                        cap_to_interior=True, orders=(2, 3, 4))
+                                        cap_to_interior=True, orders=(2, 3, 4), compiled=compiled)
     new_ms = edge_ms[:3] + tuple(a if o else b for a, b, o in zip(meas_ms, edge_ms, ok, strict=True))[3:]
     new_ps = edge_ps[:3] + tuple(a if o else b for a, b, o in zip(meas_ps, edge_ps, ok, strict=True))[3:]
     curv_edge = (0, 0)

@@ -18,8 +18,20 @@ import numpy as np
 from trajsig.signature.estimation.local_fit import fits_by_degree
 from trajsig.signature.estimation.local_fit_kernels import compile_for
 from trajsig.signature.estimation.local_fit_kernels import work as fit_work
-from trajsig.signature.estimation.ortho import window_basis
+from trajsig.signature.estimation.ortho import near_tie_within, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV, uniform_weights
+from trajsig.signature.estimation.window_interior_kernel import interior_stats_compiled
+
+ROUNDING_FACTOR = 8.0
+"""Rounding of a centre's bias difference D from data of amplitude |x|, in units of
+eps·|x|·(its basis derivatives' weights) (:func:`rounding_could_flip`; the measured differences
+of numpy's and the compiled measurement reach 2.4 of these units: an estimate with a margin of
+3, not a worst-case bound)."""
+
+
+FAR_RTOL = 1e-7
+"""Rounding that :func:`rounding_could_flip` allows on an MSE that no choice can reach (one more than
+1e-6 above the running minimum of the earlier candidates)."""
 
 
 def _reference(m: int, p: int) -> int:
@@ -71,7 +83,17 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     g1, g2 = (np.stack([window_basis(int(m)).centre[:, int(p) + k] for m, p in zip(ms[same], ps[same],
                                                                                   strict=True)])
               for k in (1, 2))
-    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs,
+    # rounding scale of one centre's difference D per unit amplitude and Δt (order j × Δt^−j): a
+    # coefficient or fit of 2m+1 taps of a unit basis sums to ~eps·√(2m+1)·|x| (:func:`rounding_could_flip`)
+    per_m = np.arange(MAX_DERIV + 1)[None, :]
+    rnd = np.empty((k, MAX_DERIV + 1))
+    rnd[same] = (np.abs(g1) + np.abs(g2)) / ms[same][:, None].astype(np.float64) ** per_m
+    for i in np.flatnonzero(~same):
+        m, p, mr = int(ms[i]), int(ps[i]), int(mrs[i])
+        rnd[i] = (np.linalg.norm(uniform_weights(m, p, MAX_DERIV)[m], axis=1) / float(m) ** per_m[0]
+                  + np.linalg.norm(uniform_weights(mr, p + 2, MAX_DERIV)[mr], axis=1) / float(mr) ** per_m[0])
+    rnd *= ROUNDING_FACTOR * np.finfo(np.float64).eps
+    out = {"nw": nw, "nd": nd, "amp2": amp2, "m": ms, "p": ps, "mr": mrs, "rounding": rnd,
            "term_col": term_col, "g11": g1 * g1, "g12": 2.0 * g1 * g2, "g22": g2 * g2,
            "m_same": ms[same][:, None], "same_at": np.flatnonzero(same), "direct_at": np.flatnonzero(~same)}
     for v in out.values():
@@ -103,7 +125,7 @@ def _stacked_bases(terms: tuple[tuple[int, int], ...], big: int) -> np.ndarray:
 
 
 def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarray], dt: float,
-                 bn: np.ndarray | None, win: np.ndarray, coefs: dict) -> np.ndarray:
+                 bn: np.ndarray | None, win: np.ndarray, coefs: dict, compiled: bool = False) -> np.ndarray:
     """(K, J+1) mean over the centres of |D(m,p) − D(m_ref,p+2)|² per candidate and order, the
     order-3 difference projected on the binormal ``bn`` (c, 3) when given (uniform Δt).
 
@@ -113,7 +135,29 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     (:func:`_stacked_bases`), and each candidate reads its two coefficients' mean squares and
     mean product (their weights cached in ``tables``); the few candidates with m_ref > m are
     computed directly. ``win``: :func:`ortho.windows` of the centres; ``coefs`` caches the
-    projections (and the direct differences) for the second pass."""
+    projections (and the direct differences) for the second pass. ``compiled``: the window
+    statistics by :func:`window_interior_kernel.interior_stats_compiled` (the same to rounding;
+    both passes of a choice must use the same)."""
+    c = centres.size
+    if compiled:
+        mean_sq, mean_cross, direct_sq = interior_stats_compiled(win, tables, c, dt, bn, coefs)
+    else:
+        mean_sq, mean_cross, direct_sq = _interior_stats(centres, tables, dt, bn, win, coefs)
+    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
+    col = tables["term_col"]
+    sq[tables["same_at"]] = (tables["g11"] * mean_sq[col][:, None] + tables["g12"] * mean_cross[col][:, None]
+                             + tables["g22"] * mean_sq[col + 1][:, None]) / (tables["m_same"] * dt) ** (
+                                 2 * np.arange(MAX_DERIV + 1))
+    if direct_sq is not None:
+        sq[tables["direct_at"]] = direct_sq
+    return sq
+
+
+def _interior_stats(centres: np.ndarray, tables: dict[str, np.ndarray], dt: float, bn: np.ndarray | None,
+                    win: np.ndarray, coefs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The window statistics of :func:`_interior_sq` by numpy: per stacked basis column (S,) the
+    mean square of its coefficients and the mean product with the next column's, and the direct
+    candidates' (D, J+1) mean squared differences (None without direct candidates)."""
     c = centres.size
     big = (win.shape[0] - 1) // 2
     qs = _stacked_bases(tables["terms"], big)
@@ -125,13 +169,8 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
     a = a.reshape(a.shape[0], -1)
     mean_sq = np.einsum("sc,sc->s", a, a) / c
     mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)
-    sq = np.empty((tables["m"].size, MAX_DERIV + 1))
-    col = tables["term_col"]
-    sq[tables["same_at"]] = (tables["g11"] * mean_sq[col][:, None] + tables["g12"] * mean_cross[col][:, None]
-                             + tables["g22"] * mean_sq[col + 1][:, None]) / (tables["m_same"] * dt) ** (
-                                 2 * np.arange(MAX_DERIV + 1))
-    direct = tables["direct_at"]
-    if direct.size:  # reference on a wider window: directly
+    direct_sq = None
+    if tables["direct_at"].size:  # reference on a wider window: directly
         if "direct" not in coefs:
             coefs["direct"] = np.stack([  # (D, c, J+1, 3)
                 _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
@@ -139,8 +178,8 @@ def _interior_sq(x: np.ndarray, centres: np.ndarray, tables: dict[str, np.ndarra
         diff = coefs["direct"]
         if bn is not None:
             diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
-        sq[direct] = np.mean(np.sum(diff**2, axis=3), axis=1)
-    return sq
+        direct_sq = np.mean(np.sum(diff**2, axis=3), axis=1)
+    return mean_sq, mean_cross, direct_sq
 
 
 def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
@@ -163,6 +202,38 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
             diff = np.einsum("cjd,cd->cj", diff, bn)[:, :, None]
         sq[i] = np.mean(np.sum(diff**2, axis=2), axis=0)
     return sq
+
+
+def rounding_could_flip(sq: np.ndarray, scores: tuple[np.ndarray, ...], tables: dict[str, np.ndarray],
+                        dt: float, amplitude: float, cols: slice) -> bool:
+    """Whether two measurements of the squared differences ``sq`` (K, J') that differ by rounding
+    alone (numpy's and the compiled kernel's, summed in other orders) could make
+    :func:`ortho.first_best` choose differently from any of the MSE-based ``scores`` (each (K, J')
+    and proportional to the MSE per element; J' the orders ``cols``).
+
+    The rounding of one centre's difference is about ``tables['rounding']``·Δt^−j·``amplitude``
+    (the largest |x| of the windows; the measured differences reach 0.3 of it, 2.4 of its 8 eps
+    units, on 326 passes of test curves and Auslan signs), of its square 2·√sq·δ + δ²; relative
+    to the MSE that can be much more where the bias estimate cancels against its noise part (a
+    noisy small window). Only values within 1e-6 of the running minimum of the earlier
+    candidates can be chosen or move the choice: their pairs are checked against the scan's
+    threshold with their own rounding (:func:`ortho.near_tie_within`); every other value must be
+    within :data:`FAR_RTOL` (so that it stays out of reach). True on noise-free data (σ̂ at
+    rounding level), where the MSEs are rounding noise themselves."""
+    per_dt = dt ** -np.arange(MAX_DERIV + 1, dtype=np.float64)[cols]
+    d = tables["rounding"][:, cols] * (per_dt * amplitude)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(np.isfinite(sq), (2.0 * np.sqrt(sq) * d + d * d) / scores[0], 0.0)
+    if not np.all(rel <= FAR_RTOL):
+        return True
+    for v in scores:
+        finite = np.where(np.isnan(v), np.inf, v)
+        before = np.full_like(finite, np.inf)
+        before[1:] = np.minimum.accumulate(finite, axis=0)[:-1]
+        reach = finite <= before * (1.0 + 10.0 * FAR_RTOL)
+        if near_tie_within(np.where(reach, v, np.nan), np.where(reach, rel, 0.0)):
+            return True
+    return False
 
 
 def _interior_mse(sq: np.ndarray, tables: dict[str, np.ndarray], dt: float,

@@ -62,8 +62,9 @@ def _cases():
             yield read_auslan_sign(AUSLAN / sign)
 
 
-def test_describe_identical_with_either_edge_table() -> None:
-    """The choices are identical, so every channel and standard error is the same bits."""
+def test_describe_identical_with_either_short_path() -> None:
+    """Numpy and the compiled window choice (edge table and interior measurement): the choices are
+    identical, so every channel and standard error is the same bits."""
     for tr in _cases():
         with short_path.using("numpy"):
             a, wa = describe(tr), W.choose_windows(tr.t, tr.xyz)
@@ -171,7 +172,7 @@ def test_edge_choice_near_a_tie_takes_the_numpy_table(monkeypatch) -> None:
     ms, cands = (9, 9, 11, 13, 15), W._candidates(n, (4, 5, 6, 7, 8), None)
     sigma = 1e-3 * extent(c.xyz)
     want = WE._edge_choice(x, 1.0, sigma, ms, cands)
-    monkeypatch.setattr(WE, "edge_sq_table", lambda ends, tab, kmax, orders: np.zeros(
+    monkeypatch.setattr(WE, "edge_sq_table", lambda ends, tab, kmax, orders, compiled=False: np.zeros(
         (tab["m"].size, len(orders), kmax)))
     monkeypatch.setattr(WE, "near_tie", lambda mse: False)
     assert WE._edge_choice(x, 1.0, sigma, ms, cands) != want  # the fake table alone misleads

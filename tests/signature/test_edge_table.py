@@ -91,8 +91,8 @@ def test_edge_choice_same_as_brute_force(monkeypatch) -> None:
     c = curves.helix(n=200)
     x = c.xyz + np.random.default_rng(4).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
     fast = W.choose_windows(c.t, x)
-    monkeypatch.setattr(WE, "edge_sq_table",
-                        lambda ends, tab, kmax, orders: _brute_force(ends, tab, kmax)[:, list(orders)])
+    monkeypatch.setattr(WE, "edge_sq_table", lambda ends, tab, kmax, orders, compiled=False:
+                        _brute_force(ends, tab, kmax)[:, list(orders)])
     slow = W.choose_windows(c.t, x)
     assert fast == slow
     assert fast.edge_half_widths != fast.half_widths  # the edge rule did choose something else

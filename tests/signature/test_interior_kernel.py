@@ -1,0 +1,118 @@
+"""The compiled interior measurement of the window choice (window_interior_kernel) against the
+numpy one (window_interior._interior_stats), its rounding estimate (window_interior.
+rounding_could_flip, ortho.near_tie_within), and the numpy fallback of choose_windows near a
+tie or on noise-free data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from repo_paths import SHARED_DATA
+from trajsig.signature import curves
+from trajsig.signature.estimation import short_path
+from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import window_interior as WI
+from trajsig.signature.estimation.noise import extent
+from trajsig.signature.estimation.ortho import windows
+
+AUSLAN = SHARED_DATA / "trajectories" / "auslan_powerglove"
+
+
+def _setup(curve, n: int, noise: float):
+    c = curve(n=n)
+    x = c.xyz + np.random.default_rng(n).normal(0.0, noise * extent(c.xyz), c.xyz.shape)
+    x = x - x[0]
+    cands = W._candidates(n, (4, 5, 6, 7, 8), None)
+    tables = WI._interior_tables(cands)
+    centres = W._centres(n, cands, 500)
+    big = max(int(tables["mr"].max()), *(m for m, _ in cands))
+    return x, centres, tables, windows(x, centres, big), float(c.t[1] - c.t[0])
+
+
+@pytest.mark.parametrize("curve", [curves.helix, curves.trefoil])
+@pytest.mark.parametrize("n", [30, 200])
+@pytest.mark.parametrize("noise", [0.0, 1e-3])
+def test_compiled_interior_matches_numpy_within_its_rounding_estimate(curve, n: int, noise: float) -> None:
+    x, centres, tables, win, dt = _setup(curve, n, noise)
+    bn = np.random.default_rng(0).normal(size=(centres.size, 3))
+    bn /= np.linalg.norm(bn, axis=1, keepdims=True)
+    ca: dict = {}
+    cb: dict = {}
+    amplitude = float(np.max(np.abs(x)))
+    for b in (None, bn):  # the first pass, then the binormal pass from the kept coefficients
+        want = WI._interior_sq(x, centres, tables, dt, b, win, ca)
+        got = WI._interior_sq(x, centres, tables, dt, b, win, cb, compiled=True)
+        assert np.all(np.isfinite(got)) and got.shape == want.shape
+        d = tables["rounding"] * (dt ** -np.arange(5.0) * amplitude)
+        bound = 2.0 * np.sqrt(want) * d + d * d  # rounding_margin's estimate of |got − want|
+        assert np.all(np.abs(got - want) <= 0.5 * bound)
+        assert np.max(np.abs(got - want) / np.max(want, axis=0)) <= 1e-11
+
+
+def test_rounding_could_flip_on_noise_free_data_not_under_noise() -> None:
+    for noise in (0.0, 1e-3):
+        x, centres, tables, win, dt = _setup(curves.trefoil, 200, noise)
+        sigma = 1e-3 * extent(curves.trefoil(n=200).xyz) if noise else 1e-15
+        sq = WI._interior_sq(x, centres, tables, dt, None, win, {})
+        mse = WI._interior_mse(sq, tables, dt, 3.0 * sigma**2)
+        flip = WI.rounding_could_flip(sq, (mse, tables["amp2"] * mse), tables, dt, float(np.max(np.abs(x))),
+                                      slice(None))
+        assert flip == (noise == 0.0)
+
+
+def test_near_tie_within_widens_by_each_pairs_rounding() -> None:
+    from trajsig.signature.estimation.ortho import TIE_RTOL, near_tie_within
+
+    v = np.array([[2.0], [2.0 * (1 - TIE_RTOL) * (1 + 5e-10)], [7.0]])
+    assert not near_tie_within(v, np.zeros_like(v))  # 5e-10 from the threshold: no tie at 1e-10
+    rel = np.array([[3e-10], [3e-10], [0.0]])
+    assert near_tie_within(v, rel)  # 6e-10 of rounding between the two could flip it
+    assert not near_tie_within(v, np.array([[3e-10], [0.0], [0.0]]))  # 4e-10 of rounding: not
+    assert near_tie_within(v, np.array([[0.0], [0.0], [1.0]]))  # 7.0 could be anywhere
+    equal = np.array([[2.0], [2.0 * (1 - 1e-16)]])  # equal in exact arithmetic: no tie ...
+    assert not near_tie_within(equal, np.full_like(equal, 1e-10))
+    assert near_tie_within(equal, np.full_like(equal, 6e-10))  # ... unless rounding reaches TIE_RTOL
+    assert not near_tie_within(np.array([[np.nan], [2.0]]), np.zeros((2, 1)))
+
+
+def test_choice_falls_back_to_numpy_where_rounding_could_flip_it(monkeypatch) -> None:
+    """A wrong compiled measurement changes the choice unless choose_windows falls back to numpy,
+    which it does where rounding_could_flip says so (checked with a measurement far from
+    numpy's: every coefficient zero)."""
+    c = curves.helix(n=200)
+    x = c.xyz + np.random.default_rng(2).normal(0.0, 1e-3 * extent(c.xyz), c.xyz.shape)
+    with short_path.using("numpy"):
+        want = W.choose_windows(c.t, x)
+
+    def zero_stats(win, tables, n, dt, bn, coefs):
+        return (np.zeros(len(tables["terms"])), np.zeros(len(tables["terms"])),
+                np.zeros((len(tables["direct"]), 5)))
+
+    monkeypatch.setattr(WI, "interior_stats_compiled", zero_stats)
+    with short_path.using("compiled"):
+        monkeypatch.setattr(W, "rounding_could_flip", lambda *a: False)
+        assert W.choose_windows(c.t, x) != want  # the fake measurement alone misleads
+        monkeypatch.setattr(W, "rounding_could_flip", lambda *a: True)
+        assert W.choose_windows(c.t, x) == want
+
+
+@pytest.mark.skipif(not AUSLAN.is_dir(), reason="needs ../shared/data")
+def test_compiled_path_taken_on_real_signs(monkeypatch) -> None:
+    """On real (noisy) signs the compiled measurement decides (no fallback) and chooses as numpy."""
+    from trajsig.importers import read_auslan_sign
+
+    flips = []
+    real = W.rounding_could_flip
+
+    def spy(*a):
+        flips.append(real(*a))
+        return flips[-1]
+
+    monkeypatch.setattr(W, "rounding_could_flip", spy)
+    for sign in ("andrew2/draw4.sign", "adam1/alive0.sign", "john1/cold0.sign"):
+        tr = read_auslan_sign(AUSLAN / sign)
+        with short_path.using("numpy"):
+            want = W.choose_windows(tr.t, tr.xyz)
+        with short_path.using("compiled"):
+            assert W.choose_windows(tr.t, tr.xyz) == want
+    assert flips == [False] * 6
