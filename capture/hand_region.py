@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from trajsig.capture.blob_centre import fill_holes
+from trajsig.capture.blob_labels import components_with_stats
 from trajsig.capture.palm import border_entry, palm_of_mask
 
 
@@ -78,7 +79,7 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
     list of PalmCandidate
         Sorted by decreasing palm radius.
     """
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    _, labels, stats, _ = components_with_stats(fg)
     h, w = fg.shape
     ox, oy = origin
     order = np.argsort(-stats[1:, cv2.CC_STAT_AREA])[: 3 * max_candidates] + 1

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from trajsig.capture.blob_labels import components
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +101,7 @@ def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0
     r = float(dt[peak[1], peak[0]])
     thr = k * r
     inner = (dt >= thr).astype(np.uint8)
-    _, lab = cv2.connectedComponents(inner, connectivity=8)
+    _, lab = components(inner)
     sel = lab == lab[peak[1], peak[0]]
     ys, xs = np.nonzero(sel)
     wgt = dt[ys, xs] - thr + 1e-3
@@ -118,8 +119,10 @@ def _in_disk(m: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
     y0, y1 = max(int(np.floor(c[1] - radius)), 0), min(int(np.ceil(c[1] + radius)) + 1, h)
     out = np.zeros_like(m)
     if x0 < x1 and y0 < y1:
-        yy, xx = np.ogrid[y0:y1, x0:x1]
-        out[y0:y1, x0:x1] = m[y0:y1, x0:x1] & ((xx - c[0]) ** 2 + (yy - c[1]) ** 2 <= radius ** 2)
+        # the squared offsets per column and per row, summed by broadcasting (np.ogrid's arrays,
+        # without its indexing machinery)
+        dx2, dy2 = (np.arange(x0, x1) - c[0]) ** 2, (np.arange(y0, y1) - c[1]) ** 2
+        out[y0:y1, x0:x1] = m[y0:y1, x0:x1] & (dx2[None, :] + dy2[:, None] <= radius ** 2)
     return out
 
 

@@ -31,6 +31,7 @@ from trajsig.capture.detect import Candidate, DetectConfig, clean_background, de
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_session import ForegroundStereo
 from trajsig.capture.gating import CENTRE_FRACTION, COLOUR_CENTRE_FRACTION, blob_radius_px, epipolar_gate_px
+from trajsig.capture.opencv_threads import opencv_threads
 from trajsig.capture.pairing import (
     choose_pair,
     detections_agree,
@@ -72,6 +73,8 @@ class StereoTrackingConfig:
             gives the measured figures). Given ROIs always use the colour tracker.
         parallel_views: the foreground tracker does the two views' per-frame work in two threads
             (the same trajectory as one after the other, less wall time on a multi-core machine).
+        opencv_threads: OpenCV's thread pool during the run (:mod:`capture.opencv_threads`; the
+            same trajectory, less CPU); None leaves it as it is.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -82,6 +85,7 @@ class StereoTrackingConfig:
     refine: bool = True
     segmentation: str = "auto"
     parallel_views: bool = True
+    opencv_threads: int | None = 1
 
     def __post_init__(self) -> None:
         if self.segmentation not in SEGMENTATIONS:
@@ -90,6 +94,8 @@ class StereoTrackingConfig:
             raise CaptureError("epipolar tolerance must be positive")
         if not 3 <= self.init_min_frames <= self.init_frames:
             raise CaptureError("need 3 <= init_min_frames <= init_frames")
+        if self.opencv_threads is not None and self.opencv_threads < 1:
+            raise CaptureError("opencv_threads must be at least 1 (or None)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -381,7 +387,12 @@ class StereoTrackingSession:
 
     def run(self, roi_left: tuple[float, ...] | None = None, roi_right: tuple[float, ...] | None = None
             ) -> TrackingResult:
-        """Initialise (from ROIs or automatically), track every remaining pair, return the result."""
+        """Initialise (from ROIs or automatically), track every remaining pair, return the result
+        (with OpenCV's pool at ``config.opencv_threads`` meanwhile)."""
+        with opencv_threads(self.cfg.opencv_threads):
+            return self._run(roi_left, roi_right)
+
+    def _run(self, roi_left: tuple[float, ...] | None, roi_right: tuple[float, ...] | None) -> TrackingResult:
         if (roi_left is None) != (roi_right is None):
             raise CaptureError("give both --roi-left and --roi-right, or neither")
         if roi_left is None and self.cfg.segmentation == "auto":

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import threading
 
+import cv2
 import numpy as np
 import pytest
 from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
@@ -30,19 +31,24 @@ def _scene() -> ArmScene:
 def test_parallel_views_give_the_sequential_trajectory(monkeypatch: pytest.MonkeyPatch) -> None:
     sc = _scene()
     threads: set[str] = set()
+    pools: set[int] = set()
     observe = ForegroundViewTracker.observe
 
     def spy(self: ForegroundViewTracker, img: np.ndarray | None) -> list:
         threads.add(threading.current_thread().name)
+        pools.add(cv2.getNumThreads())
         return observe(self, img)
 
     monkeypatch.setattr(ForegroundViewTracker, "observe", spy)
     runs = {}
+    before = cv2.getNumThreads()
     for par in (False, True):
         threads.clear()
         cfg = StereoTrackingConfig(segmentation="foreground", parallel_views=par)
         runs[par] = track_stereo(scene_stereo_source(sc), sc.rig, cfg).trajectory
         assert any(t.startswith("fg-right-view") for t in threads) == par
+    # OpenCV's own pool is 1 thread during the runs (StereoTrackingConfig.opencv_threads), restored after
+    assert pools == {1} and cv2.getNumThreads() == before
     seq, par = runs[False].columns, runs[True].columns
     tracked = seq["status"] == TrackStatus.TRACKED
     assert 10 <= tracked.sum() < tracked.size     # a real track, with lost frames too

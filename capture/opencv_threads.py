@@ -1,0 +1,49 @@
+"""OpenCV's own thread pool during a tracking run (``StereoTrackingConfig.opencv_threads``).
+
+The trackers already spread their work over threads of their own (the foreground tracker's two
+views, ``--segmentation auto``'s two trials, one decoding thread per stream), and almost every
+OpenCV call they make is on a small image (a half-resolution frame, a window around the hand)
+where OpenCV's pool spends more CPU on handing out and joining its pieces than it saves. A run
+therefore sets the pool to ``n`` threads for its duration (1 by default) and restores the
+previous setting at the end. ``cv2.setNumThreads`` is process-wide: concurrent runs share one
+setting (the first to start sets it, the last to end restores it).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import cv2
+
+_lock = threading.Lock()
+_users = 0
+_saved = 0
+
+
+@contextmanager
+def opencv_threads(n: int | None) -> Iterator[None]:
+    """Run the ``with`` body with OpenCV's pool at ``n`` threads (None: as it is).
+
+    Parameters
+    ----------
+    n : int or None
+        Threads for OpenCV's parallel loops (1 = none besides the calling thread).
+    """
+    global _users, _saved
+    if n is None:
+        yield
+        return
+    with _lock:
+        if _users == 0:
+            _saved = cv2.getNumThreads()
+            cv2.setNumThreads(n)
+        _users += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _users -= 1
+            if _users == 0:
+                cv2.setNumThreads(_saved)
