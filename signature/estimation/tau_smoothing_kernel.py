@@ -15,6 +15,7 @@ loop compiled by numba (:mod:`signature.lazy_jit`: one pass without (block, 2h+1
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -68,6 +69,24 @@ def _first_row_scalar(s0, s1, s2, s3, s4):  # pragma: no cover - compiled
     return 1.0 / s0, 0.0, 0.0
 
 
+_SCRATCH = threading.local()
+
+
+def scratch(rows: int, span: int) -> tuple[np.ndarray, ...]:
+    """This thread's work arrays of :func:`window_fits` for blocks of up to ``rows`` samples and
+    windows of ``span``: sums (rows, 5), value sums (rows, 3), f and f R (rows, span) each
+    (float64; overwritten by every call, kept between calls).
+
+    Fresh (block, 2h+1) temporaries come from the operating system on every describe() call
+    (above malloc's mmap threshold): ~270 page faults, about half of the numpy path's time at
+    2000 samples (docs/performance.md "τ smoothing")."""
+    have = getattr(_SCRATCH, "arrays", None)
+    if have is None or have[0].shape[0] < rows or have[2].shape[1] != span:
+        have = (np.empty((rows, 5)), np.empty((rows, 3)), np.empty((rows, span)), np.empty((rows, span)))
+        _SCRATCH.arrays = have
+    return have
+
+
 def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, corr: np.ndarray,
                 at: np.ndarray | None, fits: np.ndarray, noise_var: np.ndarray) -> None:
     """The fits and the noise variance of a block of L samples by numpy's window matrices
@@ -84,18 +103,28 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
     noise_var : (G,) (or (L,)) written.
     """
     span = kx.shape[1]
-    s = sliding_window_view(w, span) @ kx.T  # (L, 5)
-    v = sliding_window_view(wv, span) @ kx[:3].T  # (L, 3)
+    n = fits.shape[1]
+    g = n if at is None else at.size
+    s_buf, v_buf, f_buf, fr_buf = scratch(max(n, g), span)
+    s = np.matmul(sliding_window_view(w, span), kx.T, out=s_buf[:n])  # (L, 5)
+    v = np.matmul(sliding_window_view(wv, span), kx[:3].T, out=v_buf[:n])  # (L, 3)
     c0, c1, c2 = first_row_of(*s.T)
     fits[0], fits[1], fits[2] = c0, c1, c2
     with np.errstate(invalid="ignore"):
         fits[3] = c0 * v[:, 0] + c1 * v[:, 1] + c2 * v[:, 2]
         wins = sliding_window_view(wn, span)
         if at is not None:
-            wins, c0, c1, c2 = wins[at], c0[at], c1[at], c2[at]
+            wins, c0, c1, c2 = wins[at], c0[at], c1[at], c2[at]  # (np.take with out=: 3× slower)
+        # f = wins K(x) (c0 + x (c1 + x c2)) in the buffers, the operations of the broadcast
+        # expression in its order (so its bits): its fresh (L, 2h+1) temporaries cost ~220 page
+        # faults a call at 2000 samples, about half of this function's time (measured)
         x = np.arange(-(span // 2), span // 2 + 1, dtype=np.float64)
-        f = wins * kx[0] * (c0[:, None] + x * (c1[:, None] + x * c2[:, None]))
-        noise_var[:] = np.einsum("bx,bx->b", f @ corr, f)
+        f = np.multiply.outer(c2, x, out=f_buf[:g])
+        f += c1[:, None]
+        f *= x
+        f += c0[:, None]
+        f *= np.multiply(wins, kx[0], out=fr_buf[:g])
+        noise_var[:] = np.einsum("bx,bx->b", np.matmul(f, corr, out=fr_buf[:g]), f)
 
 
 @lazy_jit(error_model="numpy")
@@ -107,11 +136,14 @@ def _usable_at(values, se, edge, u):  # pragma: no cover - compiled
 
 @lazy_jit(cache=True, error_model="numpy")
 def min_usable_se(values, se, edge):  # pragma: no cover - compiled
-    """The smallest se of the usable samples (inf if none): tau_smoothing._smooth's se_min."""
+    """The smallest se of the usable samples (inf if none): tau_smoothing._smooth's se_min.
+    (:func:`_usable_at` without branches: v − v == 0 is "v finite", s < out (≤ inf) implies
+    s < inf, a NaN compares false; 14× faster than calling it per sample, measured.)"""
     out = math.inf
-    for u in range(values.shape[0]):
-        if _usable_at(values, se, edge, u) and se[u] < out:
-            out = se[u]
+    for u in range(edge, values.shape[0] - edge):
+        s = se[u]
+        v = values[u]
+        out = s if (v - v == 0.0) and s > 0.0 and s < out else out
     return out
 
 
@@ -148,7 +180,9 @@ def _inputs(values, se, bias, edge, se_min, lo, s, e, w, wv, wn, own):  # pragma
 @lazy_jit(error_model="numpy")
 def _fits(w, wv, kx, n, acc, fits):  # pragma: no cover - compiled
     """fits[:, :n] = c0, c1, c2 and the smoothed value of the first n samples (:func:`window_fits`),
-    the sums with the samples innermost (independent: SIMD) in ``acc`` (8, ≥ n)."""
+    the sums with the samples innermost (independent: SIMD) in ``acc`` (8, ≥ n), four taps per
+    pass over the samples (the additions in the order of one tap per pass, so the same bits, with
+    a third of the loads and stores: 1.7× faster, docs/performance.md "τ smoothing")."""
     span = kx.shape[1]
     for k in range(8):
         src = w if k < 5 else wv
@@ -156,10 +190,18 @@ def _fits(w, wv, kx, n, acc, fits):  # pragma: no cover - compiled
         kk = k if k < 5 else k - 5
         for i in range(n):
             row[i] = 0.0
-        for x in range(span):
+        x = 0
+        while x + 4 <= span:
+            c0, c1, c2, c3 = kx[kk, x], kx[kk, x + 1], kx[kk, x + 2], kx[kk, x + 3]
+            for i in range(n):
+                row[i] = (row[i] + c0 * src[i + x] + c1 * src[i + x + 1] + c2 * src[i + x + 2]
+                          + c3 * src[i + x + 3])
+            x += 4
+        while x < span:
             c = kx[kk, x]
             for i in range(n):
                 row[i] += c * src[i + x]
+            x += 1
     for i in range(n):
         c0, c1, c2 = _first_row_scalar(acc[0, i], acc[1, i], acc[2, i], acc[3, i], acc[4, i])
         fits[0, i] = c0
