@@ -1,11 +1,15 @@
 """The static cameras' background of one view, for the colour (CamShift) tracker.
 
-A per-pixel grey-level background (float32) with a mask of where it has been observed; a crop of a
-frame is compared with it after a global gain (the median frame/background ratio over the known
-pixels: flicker, auto exposure), and it follows the scene (rate per frame) wherever the hand is
-not. :class:`capture.tracker.ViewTracker` uses it two ways: on monochrome (or skin-toned) scenes
-the soft difference replaces the colour back-projection; on colour scenes it only splits a hand
-blob merged with a touching static object of the hand's colour (the object is background).
+Per-pixel background levels (float32; grey, or the three colour channels) with a mask of where it
+has been observed; a crop of a frame is compared with it after a global gain per channel (the
+median frame/background ratio over the known pixels: flicker, auto exposure, white balance), and
+it follows the scene (rate per frame) wherever the hand is not. :class:`capture.tracker.ViewTracker`
+uses it two ways: on monochrome (or skin-toned) scenes the soft grey difference replaces the
+colour back-projection; on colour scenes it only splits a hand blob merged with a touching static
+object of the hand's colour (the object is background). The split compares colours, not grey
+levels: a shaded hand runs through every grey level from its lit to its dark side, so a band of it
+has the grey level of an object of its hue (a hand over a pink rectangle lost a band across the
+palm that way), while its colour stays apart from the object's.
 """
 
 from __future__ import annotations
@@ -21,52 +25,71 @@ def grey_f32(img: np.ndarray) -> np.ndarray:
     return (img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)).astype(np.float32)
 
 
+def levels_f32(img: np.ndarray, colour: bool) -> np.ndarray:
+    """float32 levels of a BGR or grey uint8 image: (H, W, 3) colour when ``colour`` and the image
+    has channels, else (H, W) grey."""
+    return img.astype(np.float32) if colour and img.ndim == 3 else grey_f32(img)
+
+
 class StaticBackground:
-    """Background grey levels and where they are known (see the module docstring).
+    """Background levels and where they are known (see the module docstring).
 
     Parameters
     ----------
-    grey : ndarray
-        (H, W) float32 background grey levels (copied).
+    level : ndarray
+        (H, W) float32 background grey levels, or (H, W, 3) colour levels (copied).
     known : ndarray
-        (H, W) bool: where ``grey`` shows the background (copied).
+        (H, W) bool: where ``level`` shows the background (copied).
     """
 
-    def __init__(self, grey: np.ndarray, known: np.ndarray) -> None:
-        self.grey = np.array(grey, dtype=np.float32)
+    def __init__(self, level: np.ndarray, known: np.ndarray) -> None:
+        self.level = np.array(level, dtype=np.float32)
         self.known = np.array(known, dtype=bool)
+        if self.level.shape[:2] != self.known.shape or self.level.ndim not in (2, 3):
+            raise ValueError("background levels and known mask differ in size")
+
+    @property
+    def colour(self) -> bool:
+        """True when the levels are colour channels."""
+        return self.level.ndim == 3
 
     @classmethod
-    def from_frame(cls, img: np.ndarray, hand: Rect) -> StaticBackground:
-        """The frame ``img`` itself, unknown in the ``hand`` box (x, y, w, h) grown by a quarter of
-        its size on each side."""
+    def from_frame(cls, img: np.ndarray, hand: Rect, colour: bool = False) -> StaticBackground:
+        """The frame ``img`` itself (its colours when ``colour``, else its grey levels), unknown in
+        the ``hand`` box (x, y, w, h) grown by a quarter of its size on each side."""
         H, W = img.shape[:2]
         x, y, w, h = hand
         pad = max(w, h) // 4 + 2
         known = np.ones((H, W), bool)
         known[max(y - pad, 0):y + h + pad, max(x - pad, 0):x + w + pad] = False
-        return cls(grey_f32(img), known)
+        return cls(levels_f32(img, colour), known)
 
-    def difference(self, g: np.ndarray, rect: Rect) -> tuple[float, np.ndarray, np.ndarray]:
-        """Compare the (h, w) float32 grey crop ``g`` at ``rect`` = (x, y, w, h) with the background.
+    def difference(self, g: np.ndarray, rect: Rect) -> tuple[float | np.ndarray, np.ndarray, np.ndarray]:
+        """Compare the float32 crop ``g`` at ``rect`` = (x, y, w, h) with the background: (h, w)
+        grey, or (h, w, 3) colour when the background is colour.
 
         Returns
         -------
-        (gain, (h, w) float32 |g - gain * background|, (h, w) bool known)
-            ``gain`` from every third row and column of the known pixels (1 with fewer than 50).
+        (gain, (h, w) float32 difference, (h, w) bool known)
+            ``gain``: a float (grey) or a (3,) array (one per channel), from every third row and
+            column of the known pixels (1 with fewer than 50); the difference is
+            |g - gain * background|, for colour its largest channel.
         """
         x, y, w, h = rect
-        bgc, kn = self.grey[y:y + h, x:x + w], self.known[y:y + h, x:x + w]
-        gain = 1.0
+        bgc, kn = self.level[y:y + h, x:x + w], self.known[y:y + h, x:x + w]
+        gain: float | np.ndarray = np.ones(3, np.float32) if self.colour else 1.0
         if np.count_nonzero(kn) > 50:
             ks = kn[::3, ::3]                  # 1/9 of the work
-            gain = float(np.median(g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)))
-        return gain, np.abs(g - gain * bgc), kn
+            ratio = g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)
+            gain = np.median(ratio, axis=0).astype(np.float32) if self.colour else float(np.median(ratio))
+        d = np.abs(g - gain * bgc)
+        return gain, (d.max(axis=2) if self.colour else d), kn
 
-    def update(self, g: np.ndarray, rect: Rect, where: np.ndarray, gain: float, rate: float) -> None:
-        """Follow the crop ``g`` at ``rect`` (divided by ``gain``) at ``rate`` where the (h, w) bool
-        ``where`` is set (not the hand); those pixels become known."""
+    def update(self, g: np.ndarray, rect: Rect, where: np.ndarray, gain: float | np.ndarray, rate: float
+               ) -> None:
+        """Follow the crop ``g`` at ``rect`` (divided by ``gain``, as :meth:`difference` gave it) at
+        ``rate`` where the (h, w) bool ``where`` is set (not the hand); those pixels become known."""
         x, y, w, h = rect
-        bgc = self.grey[y:y + h, x:x + w]
+        bgc = self.level[y:y + h, x:x + w]
         bgc[where] += rate * (g[where] / gain - bgc[where])
         self.known[y:y + h, x:x + w] |= where

@@ -33,7 +33,7 @@ from trajsig.capture.detect import median_box
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.palm import Palm, border_entry, palm_of_mask
 from trajsig.capture.sources import looks_grey
-from trajsig.capture.static_background import StaticBackground, grey_f32
+from trajsig.capture.static_background import StaticBackground, levels_f32
 from trajsig.capture.tracker_types import (
     Observation,
     TrackerConfig,
@@ -143,9 +143,10 @@ class ViewTracker:
                 raise CaptureError("background image size differs from the frame")
             known = np.ones((H, W), bool)
             if not self._use_bg:
-                # colour frames: only the split of a merged blob uses it, so it must be sure
+                # colour frames: only the split of a merged blob uses it, so it must be sure (the
+                # median box unknown); outside the box the background is this frame, in colour
                 known[median_box((x, y, w, h), (H, W))] = False
-            self._bg = StaticBackground(background, known)
+            self._bg = StaticBackground(background if self._use_bg else levels_f32(img, True), known)
         return self._observe(img, init=True)
 
     def _set_lut(self) -> None:
@@ -199,7 +200,7 @@ class ViewTracker:
                      ) -> None:
         self._window = window
         if not (keep_bg and self._bg is not None):     # a restart keeps the background model
-            self._bg = StaticBackground.from_frame(img, window)
+            self._bg = StaticBackground.from_frame(img, window, colour=not (self.mono or self._use_bg))
         if not keep_bg:
             self._areas.clear()             # a restart keeps the hand's reference area
         self._history.clear()
@@ -314,7 +315,7 @@ class ViewTracker:
         bp = self._backproject(feat, valid)
         if c.bp_blur > 0:
             bp = cv2.GaussianBlur(bp, (0, 0), c.bp_blur)
-        g = grey_f32(crop)
+        g = levels_f32(crop, self._bg.colour)
         gain, d, kn = self._bg.difference(g, search)
         dimg = None
         if self._use_bg:
@@ -402,12 +403,13 @@ class ViewTracker:
         if palm is None:
             self._palms[i] = None
             return None
-        # The palm stands for the hand when the blob runs on to the image border or is too large
-        # for the hand alone (a forearm); a blob that is just a hand keeps the centroid estimators.
-        ref, area = self.reference_area, float(comp.sum())
-        too_big = (area > self.config.area_max_ratio * ref) if np.isfinite(ref) \
-            else not self._init_area_ok(area)
-        arm = palm.cut and (entry is not None or too_big)
+        # The palm stands for the hand when part of the blob lies outside the hand disk: with the
+        # colour model always (spread fingers, the forearm cut off: their centroid was 12 px off
+        # the palm); with the background model (pieces of a shaded hand) only when the blob runs
+        # on to the border or is too large for the hand alone (a forearm).
+        ref, area, c = self.reference_area, float(comp.sum()), self.config
+        too_big = area > c.area_max_ratio * ref if np.isfinite(ref) else not self._init_area_ok(area)
+        arm = palm.cut and (entry is not None or too_big or not self._use_bg)
         self._palms[i] = (palm, np.array([bx, by], dtype=np.float64), arm)
         return self._palms[i]
 

@@ -96,24 +96,25 @@ def test_colour_tracker_beside_skin_coloured_static_objects() -> None:
     """The distractor scene's right view: the palm passes over and beside rectangles of its own
     colour. The colour tracker tracked 21 of 33 visible frames on main before 18 Dec 2026; 25 with
     the static-background split of a merged blob (capture.tracker), 28 with the background under
-    the detection's median box left unknown until seen (frames 29-35 back); frames 0-3 and 6 are
-    still lost or off (the palm over a rectangle of its colour at the start, its own ghost in the
-    median background there)."""
+    the detection's median box left unknown until seen (frames 29-35 back); 33 of 33 (session 10)
+    with the split comparing colours, not grey levels (frames 0-3: the shaded palm runs through
+    the rectangle's grey level, and a grey split cut a band out of it) and the palm rule for a
+    blob of palm and fingers whose forearm the split cut off (frame 6: its centroid was 12 px up
+    the fingers). Median 1.4 mm, largest 4.8 mm (frame 0, the palm over the rectangle)."""
     sc = _scene(distractors=1)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig,
                                StereoTrackingConfig(segmentation="colour")).run().trajectory
     ok = np.all(np.isfinite(tj.xyz), axis=1)
     vis = sc.visible.all(axis=1)
     assert not ok[sc.truth.hidden].any()
-    assert ok[vis].sum() >= 27
+    assert ok[vis].sum() >= 32
     err = np.linalg.norm(tj.xyz[ok] - sc.truth.xyz[ok], axis=1)
-    assert np.median(err) < 0.002 and err.max() < 0.01
+    assert np.median(err) < 0.002 and err.max() < 0.006
 
 
-@pytest.mark.xfail(strict=True, reason="coverage target not met yet: the colour tracker (auto's choice) "
-                   "tracks 28 of 33 visible frames, the palm over a skin-coloured rectangle at the start "
-                   "(test_colour_tracker_beside_skin_coloured_static_objects)")
 def test_stereo_coverage_target() -> None:
+    """The distractor scene with ``auto`` (it picks colour): 33 of 33 visible frames since 18 Dec
+    2026 (28 before; test_colour_tracker_beside_skin_coloured_static_objects)."""
     sc = _scene(distractors=1)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig).run().trajectory
     vis = sc.visible.all(axis=1)
