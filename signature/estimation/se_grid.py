@@ -14,7 +14,10 @@ the values against evaluating every sample.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from trajsig.signature.lazy_jit import lazy_jit
 
 SE_STEP_DIVISOR = 6
 """The grid step is ⌈m/this⌉ samples (m the smallest half-width of the fits concerned)."""
@@ -72,6 +75,10 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
     last = big + (k - 1) * step  # the last regular grid sample; then up to ``end``
+    if ENABLED and (n >= COMPILED_MIN or _interpolate_rows.is_compiled):
+        _interpolate_rows.compiled()(np.ascontiguousarray(v, dtype=np.float64), big, step, end, k, bool(root),
+                                     out)
+        return out if vals.ndim == 2 else out[0]
     ramp = np.arange(step, dtype=np.float64)
     ramp_end = np.arange(end - last, dtype=np.float64)
     frac = np.empty((step, min(k - 1, _CHUNK)))  # one buffer for every row and chunk
@@ -99,6 +106,56 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
             for part in done:
                 np.sqrt(part, out=part)
     return out if vals.ndim == 2 else out[0]
+
+
+COMPILED_MIN = 200_000
+"""Samples from which :func:`interpolate_grid` runs its compiled loop (:func:`_interpolate_rows`),
+and every call once that is compiled in the process: the same operations, so the same bits, in
+one pass over the output instead of four (docs/performance.md "τ smoothing")."""
+ENABLED = True
+"""False keeps every call on the numpy chunks (for measuring the two against each other)."""
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _interpolate_rows(v, big, step, end, k, root, out):  # pragma: no cover - compiled
+    """:func:`interpolate_grid`'s values of every row of ``v`` (K, b) into ``out`` (K, n): the
+    first ``big`` and the samples from ``end`` on copied, the constant row's value, or per
+    interval ramp·slope + left value (slope = difference / step, as np.interp), the tail from
+    the last regular grid sample to ``end`` likewise; with ``root`` their square roots."""
+    n = out.shape[1]
+    last = big + (k - 1) * step
+    for q in range(v.shape[0]):
+        row = v[q]
+        o = out[q]
+        for i in range(big):
+            o[i] = math.sqrt(row[i]) if root else row[i]
+        for i in range(end, n):
+            x = row[big + k + i - end]
+            o[i] = math.sqrt(x) if root else x
+        g0 = row[big]
+        same = row[big + k] == g0
+        c = 0
+        while same and c < k:
+            same = row[big + c] == g0
+            c += 1
+        if same:  # constant (speed): slope 0
+            x = math.sqrt(g0) if root else g0
+            for i in range(big, end):
+                o[i] = x
+            continue
+        fs = float(step)
+        for c in range(k - 1):
+            gc = row[big + c]
+            slope = (row[big + c + 1] - gc) / fs
+            base = big + c * step
+            for r in range(step):
+                x = float(r) * slope + gc
+                o[base + r] = math.sqrt(x) if root else x
+        gl = row[big + k - 1]
+        slope = (row[big + k] - gl) / float(end - last)
+        for r in range(end - last):
+            x = slope * float(r) + gl
+            o[last + r] = math.sqrt(x) if root else x
 
 
 def fast_change(at: np.ndarray, var: np.ndarray) -> np.ndarray:

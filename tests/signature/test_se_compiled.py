@@ -1,0 +1,102 @@
+"""The compiled loops of the standard errors (delta_method._var_loop, se_grid._interpolate_rows)
+against the numpy blocks they replace from their size on: the same operations, so the same bits,
+on curves' derivative columns, degenerate samples and non-finite grid values; and the compiled
+delta method against finite differences of the invariant formulas."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from trajsig.signature import curves
+from trajsig.signature.estimation import delta_method, se_grid
+from trajsig.signature.estimation.polyfit import fit_columns
+
+
+def _columns(seed: int, n: int) -> np.ndarray:
+    """(n, 5, 3) derivative columns of a noisy trefoil with degenerate samples: r″ ∥ r′ (C = 0),
+    r′ = 0 (v = 0), a NaN sample."""
+    c = curves.trefoil(n=n, beta=0.5)
+    xyz = c.xyz + np.random.default_rng(seed).normal(0.0, 1e-3, c.xyz.shape)
+    d = fit_columns(c.t, xyz, [(6, 5, j) for j in range(1, 5)] + [(9, 5, 3)])
+    d[::37, 1] = 2.0 * d[::37, 0]
+    d[5::41, 0] = 0.0
+    d[7] = np.nan
+    return d
+
+
+@pytest.mark.parametrize("per_sample", [False, True])
+@pytest.mark.parametrize("same_tau", [False, True])
+def test_compiled_delta_method_is_the_numpy_blocks(monkeypatch: pytest.MonkeyPatch, per_sample: bool,
+                                                   same_tau: bool) -> None:
+    d = _columns(1, 300)
+    cols = [d[:, k] for k in range(5)]
+    if same_tau:
+        cols[4] = cols[2]  # τ from κ_s's r‴: one object, projected once
+    rng = np.random.default_rng(2)
+    g = rng.normal(size=(5, 5))
+    g = g @ g.T
+    gram = np.einsum("ab,n->abn", g, rng.uniform(0.5, 2.0, d.shape[0])).copy() if per_sample else g
+    monkeypatch.setattr(delta_method, "ENABLED", False)
+    want = delta_method.delta_var(cols, gram, 0.3)
+    monkeypatch.setattr(delta_method, "ENABLED", True)
+    monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
+    got = delta_method.delta_var(cols, gram, 0.3)
+    assert np.isnan(want).any() and np.isfinite(want).sum() > 0.9 * want.size
+    np.testing.assert_array_equal(got, want)
+
+
+def test_compiled_delta_method_matches_finite_differences(monkeypatch: pytest.MonkeyPatch) -> None:
+    """σ·|∇f| for a unit Gram on one column equals the finite-difference gradient norm of the
+    invariant formulas (signature.curves._invariants), through the compiled loop."""
+    from trajsig.signature.curves import _invariants
+
+    monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
+    c = curves.trefoil(n=60, beta=0.5)
+    d = np.ascontiguousarray(fit_columns(c.t, c.xyz, [(8, 8, j) for j in range(1, 5)] + [(8, 8, 3)]))
+    for col in range(4):
+        gram = np.zeros((5, 5))
+        gram[col, col] = 1.0
+        if col == 2:
+            gram[4, 4] = gram[2, 4] = gram[4, 2] = 1.0
+        out = np.sqrt(delta_method.delta_var(d, gram, 1.0)).T
+        for i in range(8, 52, 11):
+            g = np.zeros((4, 3))
+            for ax in range(3):
+                h = 1e-6 * np.linalg.norm(d[i, col])
+                vals = []
+                for sgn in (1.0, -1.0):
+                    dd = d[i, :4].copy()
+                    dd[col, ax] += sgn * h
+                    vals.append(np.array(_invariants(*[dd[k][None] for k in range(4)])[:4]).ravel())
+                g[:, ax] = (vals[0] - vals[1]) / (2 * h)
+            np.testing.assert_allclose(out[i, :4], np.linalg.norm(g, axis=1), rtol=1e-4)
+
+
+@pytest.mark.parametrize(("n", "big", "step", "close"),
+                         [(400, 20, 7, True), (1003, 10, 4, False), (50, 5, 2, True)])
+def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n: int, big: int, step: int,
+                                             close: bool) -> None:
+    """np.interp's bits (and their square roots) from the compiled loop and from the numpy chunks,
+    with a negative value and a constant row among the grid values; with a NaN and an inf (where
+    ramp·slope + left value is not np.interp's: inf·0 at a grid sample) the two the same."""
+    at = se_grid.grid_samples(n, big, step, close)
+    vals = np.random.default_rng(n).uniform(0.0, 1e-3, (5, at.size))
+    vals[4, 9] = -1e-4
+    vals[3] = 0.5  # constant: the filled path
+    want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
+    bad = vals.copy()
+    bad[1, 3], bad[2, 7] = np.nan, np.inf
+    monkeypatch.setattr(se_grid, "COMPILED_MIN", 0)
+    got = {}
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt(want)
+        for enabled in (False, True):  # the numpy chunks, then the compiled loop
+            monkeypatch.setattr(se_grid, "ENABLED", enabled)
+            np.testing.assert_array_equal(se_grid.interpolate_grid(vals, n, big, step, close), want)
+            np.testing.assert_array_equal(se_grid.interpolate_grid(vals[1], n, big, step, close), want[1])
+            rooted = se_grid.interpolate_grid(vals, n, big, step, close, root=True)
+            np.testing.assert_array_equal(rooted, root)
+            got[enabled] = [se_grid.interpolate_grid(bad, n, big, step, close, root=r) for r in (False, True)]
+    for a, b in zip(got[False], got[True], strict=True):
+        assert np.isnan(a).any()
+        np.testing.assert_array_equal(b, a)
