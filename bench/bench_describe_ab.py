@@ -10,6 +10,7 @@ samples (median CPU of 60 calls, 20 at 1000, 3 up to 10⁵ and 2 above, after 5 
 above 1000 samples), and the minor page faults per call; from 10⁵ samples also the tracemalloc
 peak of one more call, in bytes per sample). Writes bench/results/describe_ab.md. Run:
 python bench/bench_describe_ab.py --against DIR [--label REV] [--rounds 4] [--sizes 30 100 200 1000]
+[--modes default compiled] (one side of this checkout per ``TRAJSIG_SHORT_KERNEL`` mode)
 """
 
 from __future__ import annotations
@@ -59,10 +60,13 @@ print(json.dumps(out))
 """
 
 
-def _run(python: str, sizes: tuple[int, ...]) -> dict[int, list[float]]:
+def _run(python: str, sizes: tuple[int, ...], mode: str = "default") -> dict[int, list[float]]:
     """{N: [median ms CPU, faults per call, traced peak bytes per sample (NaN below 10⁵)]} of one
-    fresh process of ``python``."""
+    fresh process of ``python`` (``mode``: its ``TRAJSIG_SHORT_KERNEL``, or ``default``: unset)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    env.pop("TRAJSIG_SHORT_KERNEL", None)
+    if mode != "default":
+        env["TRAJSIG_SHORT_KERNEL"] = mode
     out = subprocess.run([python, "-c", CHILD, json.dumps(sizes)], check=True, capture_output=True,
                          text=True, env=env)
     return {int(k): v for k, v in json.loads(out.stdout).items()}
@@ -80,38 +84,49 @@ def main() -> None:
     ap.add_argument("--label", default=None, help="name of the other checkout in the table")
     ap.add_argument("--rounds", type=int, default=4, help="process pairs (alternating)")
     ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="samples per curve")
+    ap.add_argument("--modes", nargs="+", default=["default"],
+                    choices=("default", "auto", "numpy", "compiled"),
+                    help="TRAJSIG_SHORT_KERNEL of this checkout's processes, one side each (default: unset)")
     args = ap.parse_args()
-    other = str(args.against / ".venv" / "bin" / "python")
-    sides = {"this checkout": sys.executable, args.label or str(args.against): other}
+    theirs = args.label or str(args.against)
+    sides = {theirs: (str(args.against / ".venv" / "bin" / "python"), "default")}
+    for mode in args.modes:
+        sides["this checkout" if args.modes == ["default"] else f"this, {mode}"] = (sys.executable, mode)
     runs: dict[str, list[dict[int, list[float]]]] = {k: [] for k in sides}
     load0 = os.getloadavg()[0]
     for r in range(args.rounds):
         for name in (list(sides) if r % 2 else list(sides)[::-1]):
-            runs[name].append(_run(sides[name], tuple(args.sizes)))
+            runs[name].append(_run(*sides[name][:1], tuple(args.sizes), sides[name][1]))
     load1 = os.getloadavg()[0]
-    mine, theirs = list(sides)
+    mine = [k for k in sides if k != theirs]
+
+    def cell(name: str, n: int) -> str:
+        v = [r[n][0] for r in runs[name]]
+        return f"{statistics.median(v):.2f} ({min(v):.2f}–{max(v):.2f})"
+
+    def faults(name: str, n: int) -> str:
+        return f"{statistics.median(r[n][1] for r in runs[name]):.0f}"
+
     rows = []
     for n in args.sizes:
-        a = [r[n][0] for r in runs[mine]]
-        b = [r[n][0] for r in runs[theirs]]
-        fa = statistics.median(r[n][1] for r in runs[mine])
-        fb = statistics.median(r[n][1] for r in runs[theirs])
-        rows.append(f"| {n} | {statistics.median(b):.2f} ({min(b):.2f}–{max(b):.2f}) | "
-                    f"{statistics.median(a):.2f} ({min(a):.2f}–{max(a):.2f}) | "
-                    f"{statistics.median(b) / statistics.median(a):.2f}× | {fb:.0f} → {fa:.0f} | "
-                    f"{_peak(runs[theirs], n)} → {_peak(runs[mine], n)} |")
+        b = statistics.median(r[n][0] for r in runs[theirs])
+        rows.append(f"| {n} | {cell(theirs, n)} | " + " | ".join(
+            f"{cell(k, n)} | {b / statistics.median(r[n][0] for r in runs[k]):.2f}×" for k in mine)
+            + f" | {faults(theirs, n)} → " + " / ".join(faults(k, n) for k in mine)
+            + f" | {_peak(runs[theirs], n)} → " + " / ".join(_peak(runs[k], n) for k in mine) + " |")
+    modes = "" if args.modes == ["default"] else " --modes " + " ".join(args.modes)
     lines = [
         "# describe() per-call CPU, this checkout against another, processes alternating (issue 16)", "",
         f"`python bench/bench_describe_ab.py --against {args.against} --label {theirs} --rounds "
-        f"{args.rounds} --sizes {' '.join(map(str, args.sizes))}`: {args.rounds} fresh processes each, "
-        "alternating; per process the median "
+        f"{args.rounds} --sizes {' '.join(map(str, args.sizes))}{modes}`: {args.rounds} fresh processes "
+        "per side, alternating; per process the median "
         "CPU of describe() on the noisy scaled helix (60 calls, 20 at 1000 samples, 3 to 10⁵, 2 above); "
-        "below the "
-        "median (range) over the processes. Machine load average at start / end: "
+        "below the median (range) over the processes (this checkout's sides by "
+        "`TRAJSIG_SHORT_KERNEL`, `default` = unset). Machine load average at start / end: "
         f"{load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
-        f"| N | {theirs} (ms CPU) | this checkout (ms CPU) | speed-up | minor page faults per call "
-        "| traced peak, bytes/sample |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: |",
+        f"| N | {theirs} (ms CPU) | " + " | ".join(f"{k} (ms CPU) | speed-up" for k in mine)
+        + " | minor page faults per call | traced peak, bytes/sample |",
+        "| ---: | ---: |" + " ---: | ---: |" * len(mine) + " ---: | ---: |",
         *rows,
     ]
     atomic_write_text(Path(__file__).parent / "results" / "describe_ab.md", "\n".join(lines) + "\n")

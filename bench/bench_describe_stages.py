@@ -4,8 +4,8 @@ alternating (issue 16).
 Each fresh process describes the noisy scaled helix of bench_describe_speed.py (200 samples) 10
 times to warm up, then 100 times under cProfile, and reports the cumulative time per call of
 the named stages (cProfile's own overhead is in both sides alike) and the median CPU of 60
-unprofiled calls. This checkout runs twice per round, with the edge table on numpy and on its
-compiled kernel (``TRAJSIG_SHORT_KERNEL``); the other checkout as it is. Writes
+unprofiled calls. This checkout runs twice per round, with the window choice on numpy and on
+its compiled kernels (``TRAJSIG_SHORT_KERNEL``); the other checkout as it is. Writes
 bench/results/describe_stages.md. Run:
 python bench/bench_describe_stages.py --against DIR [--label REV] [--rounds 3]
 """
@@ -22,9 +22,9 @@ from pathlib import Path
 
 from trajsig.signature.atomic import atomic_write_text
 
-STAGES = ("choose_windows", "_edge_choice", "edge_sq_table", "_interior_sq", "noise_sigma",
-          "first_best", "windows", "_binormals", "fit_columns", "standard_errors", "_curvature_edge",
-          "__post_init__")
+STAGES = ("choose_windows", "_edge_choice", "edge_sq_table", "_interior_sq", "rounding_could_flip",
+          "noise_sigma", "first_best", "windows", "_binormals", "fit_columns", "standard_errors",
+          "_curvature_edge", "__post_init__")
 CHILD = """
 import cProfile, json, os, pstats, statistics, sys, time
 import numpy as np
@@ -72,8 +72,8 @@ def main() -> None:
     base = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     label = args.label or str(args.against)
     sides = {label: (str(args.against / ".venv" / "bin" / "python"), base),
-             "this, numpy table": (sys.executable, dict(base, TRAJSIG_SHORT_KERNEL="numpy")),
-             "this, compiled table": (sys.executable, dict(base, TRAJSIG_SHORT_KERNEL="compiled"))}
+             "this, numpy": (sys.executable, dict(base, TRAJSIG_SHORT_KERNEL="numpy")),
+             "this, compiled": (sys.executable, dict(base, TRAJSIG_SHORT_KERNEL="compiled"))}
     runs: dict[str, list[dict[str, float]]] = {k: [] for k in sides}
     load0 = os.getloadavg()[0]
     for r in range(args.rounds):

@@ -10,6 +10,9 @@ signature/estimation/short_path.py, window_edge_kernel.py, window_interior_kerne
    from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
 3. The ski-rental rule in a fresh process: ``--calls`` describe() calls of 200 samples under
    ``auto`` (the call at which it switched, total wall) against ``numpy`` only.
+4. The same on real data, as ``trajsig learn`` describes it: every Auslan recording of the shared
+   data (UCI "Australian Sign Language signs", Kadous; PowerGlove, 95 signs) described once in
+   one fresh process, ``auto`` against ``numpy``, processes alternating (``--auslan-rounds``).
 Writes bench/results/short_kernel.md. Run: python bench/bench_short_kernel.py [--calls 1500]
 """
 
@@ -150,10 +153,49 @@ def rule(mode: str, calls: int) -> list[float]:
     return json.loads(out.stdout)
 
 
+AUSLAN = """
+import sys, time, json
+from pathlib import Path
+from trajsig.importers import read_auslan_sign
+from trajsig.signature.estimation import short_path
+from trajsig.signature.estimation import window_edge_kernel as K
+from trajsig.signature.estimation.describe import describe
+short_path.set_mode(sys.argv[1])
+trs = []
+for f in sorted(Path(sys.argv[2]).glob("*/*.sign")):
+    try:
+        tr = read_auslan_sign(f)
+    except ValueError:
+        continue
+    if len(tr) >= 7:
+        trs.append(tr)
+w0, c0, switched, done = time.perf_counter(), time.process_time(), None, 0
+for i, tr in enumerate(trs):
+    try:
+        describe(tr)
+        done += 1
+    except ValueError:
+        pass
+    if switched is None and K.edge_sq_kernel.is_compiled:
+        switched = i
+print(json.dumps([time.perf_counter() - w0, time.process_time() - c0, switched, done]))
+"""
+AUSLAN_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "trajectories" / "auslan_powerglove"
+
+
+def auslan(mode: str) -> list[float]:
+    """[wall s, CPU s, recording index at which the kernels were compiled or None, recordings
+    described] of describing every Auslan recording once in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", AUSLAN, mode, str(AUSLAN_DIR)], check=True,
+                         capture_output=True, text=True, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    return json.loads(out.stdout)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--calls", type=int, default=1500, help="describe() calls of part 3")
     ap.add_argument("--pairs", type=int, default=60, help="alternating pairs of part 1")
+    ap.add_argument("--auslan-rounds", type=int, default=2, help="process pairs of part 4 (0: skip)")
     args = ap.parse_args()
     load0 = os.getloadavg()[0]
     rows = in_process(args.pairs)
@@ -162,6 +204,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cold = price(dict(env, NUMBA_CACHE_DIR=tmp))
     runs = {mode: rule(mode, args.calls) for mode in ("auto", "numpy")}
+    signs: dict[str, list[list[float]]] = {"auto": [], "numpy": []}
+    for r in range(args.auslan_rounds if AUSLAN_DIR.is_dir() else 0):
+        for mode in (("auto", "numpy") if r % 2 else ("numpy", "auto")):
+            signs[mode].append(auslan(mode))
     load1 = os.getloadavg()[0]
     lines = [
         "# describe(): compiled short-curve window choice against numpy (issue 16)", "",
@@ -180,6 +226,13 @@ def main() -> None:
         "| mode | wall s | CPU s | compiled at call |", "| --- | ---: | ---: | ---: |",
         *(f"| {m} | {w:.2f} | {c:.2f} | {'–' if s is None else s} |" for m, (w, c, s) in runs.items()),
     ]
+    if signs["auto"]:
+        lines += ["", f"## 4. Every Auslan recording described once in a fresh process ({args.auslan_rounds} "
+                  "process pairs, alternating)", "",
+                  "| mode | recordings | wall s | CPU s | compiled at recording |",
+                  "| --- | ---: | ---: | ---: | ---: |",
+                  *(f"| {m} | {n} | {w:.2f} | {c:.2f} | {'–' if s is None else s} |"
+                    for m, rs in signs.items() for (w, c, s, n) in rs)]
     atomic_write_text(Path(__file__).parent / "results" / "short_kernel.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
