@@ -77,11 +77,13 @@ def window_basis(m: int, max_degree: int = MAX_DEGREE) -> WindowBasis:
     return WindowBasis(q, rows, deg)
 
 
-def windows(x: np.ndarray, centres: np.ndarray, m: int) -> np.ndarray:
+def windows(x: np.ndarray, centres: np.ndarray, m: int, out: np.ndarray | None = None) -> np.ndarray:
     """(2m+1, c·d) samples of ``x`` (n, d) at offsets −m..m (rows) around each centre (columns,
-    centre-major): the projection of any half-width ≤ m takes a contiguous block of rows."""
+    centre-major): the projection of any half-width ≤ m takes a contiguous block of rows.
+    ``out``: a C-contiguous (2m+1, c, d) float64 array to write them into (else a new one)."""
     idx = centres[None, :] + np.arange(-m, m + 1)[:, None]  # (2m+1, c)
-    out = np.empty((2 * m + 1, centres.size, x.shape[1]))
+    if out is None:
+        out = np.empty((2 * m + 1, centres.size, x.shape[1]))
     for d in range(x.shape[1]):  # 1-D gathers per column: ~2.5x faster than x[idx] at 200 samples
         out[:, :, d] = x[:, d][idx]
     return out.reshape(2 * m + 1, -1)

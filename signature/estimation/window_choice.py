@@ -31,6 +31,7 @@ from trajsig.signature.estimation.window_interior import (
     rounding_could_flip,
 )
 from trajsig.signature.estimation.window_interior_kernel import INTERIOR_KERNELS
+from trajsig.signature.estimation.work_arrays import work_array
 
 LONG_INPUT = 5000
 """Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
@@ -116,7 +117,9 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     fit_cache: dict[int, np.ndarray] = {}
     coefs: dict[str, object] = {}
     big = max(int(tables["mr"].max()), *(m for m, _ in cands))
-    win = windows(x, centres, big) if uniform else None
+    # the window samples in a reused work array (no fresh pages per call, work_arrays)
+    win = windows(x, centres, big, work_array("choice_windows", (2 * big + 1, centres.size, 3))
+                  ) if uniform else None
     amplitude = float(np.max(np.abs(x))) if compiled else 0.0
 
     def interior_mse(bn: np.ndarray | None, s2: float, used: slice) -> np.ndarray:

@@ -16,6 +16,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from trajsig.signature.estimation.ortho import MAX_DEGREE, first_best, near_tie, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV
 from trajsig.signature.estimation.window_edge_kernel import NDEG, edge_sq_compiled
+from trajsig.signature.estimation.work_arrays import work_array
 
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
@@ -159,12 +160,13 @@ def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     width = 2 * int(used[-1]) + 1
     src = np.zeros((kmax + width - 1, d))
     src[:min(n, src.shape[0])] = ends[:src.shape[0]]  # rows past the end only meet zero filter taps
-    win = np.ascontiguousarray(sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
+    win = work_array("edge_win", (width, kmax, d))  # reused: no fresh pages per call (work_arrays)
+    np.copyto(win, sliding_window_view(src, width, axis=0)[:kmax].transpose(2, 0, 1))
     win = win.reshape(width, kmax * d)  # (offset, window·column)
     sq = np.empty((tab["m"].size, nj, kmax))
     ones = np.ones(d)
     for m0, size, p0, p1, at in tab["blocks"]:
-        f = np.empty((size + 2, NDEG, nj, kmax, d))
+        f = work_array("edge_block", (size + 2, NDEG, nj, kmax, d))
         for k in range(size + 2):
             _edge_fits(win, bases[m0 + k], m0 + k, kmax, d, nj, out=f[k])
         diff = f[:size, p0 - MAX_DERIV:p1 - MAX_DERIV + 1]
@@ -173,12 +175,12 @@ def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
         sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
     at, rest_ms, row_e, row_r = tab["rest"]
     if at.size:  # the other candidates: one (half-width, degree) table of the few m they read
-        fits = np.empty((len(rest_ms), NDEG, nj, kmax, d))
+        fits = work_array("edge_rest", (len(rest_ms), NDEG, nj, kmax, d))
         for s, m in enumerate(rest_ms):
             _edge_fits(win, bases[m], m, kmax, d, nj, out=fits[s])
         fits = fits.reshape(len(rest_ms) * NDEG, -1)
-        diff = fits[row_e]
-        diff -= fits[row_r]
+        diff = np.take(fits, row_e, axis=0, out=work_array("edge_diff", (row_e.size, fits.shape[1])))
+        diff -= np.take(fits, row_r, axis=0, out=work_array("edge_ref", (row_r.size, fits.shape[1])))
         diff *= diff
         sq[at] = (diff.reshape(-1, d) @ ones).reshape(at.size, nj, kmax)
     sq[tab["p"] + 2 > MAX_DEGREE] = np.nan

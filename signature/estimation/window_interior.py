@@ -21,6 +21,7 @@ from trajsig.signature.estimation.local_fit_kernels import work as fit_work
 from trajsig.signature.estimation.ortho import near_tie_within, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV, uniform_weights
 from trajsig.signature.estimation.window_interior_kernel import interior_stats_compiled
+from trajsig.signature.estimation.work_arrays import work_array
 
 ROUNDING_FACTOR = 8.0
 """Rounding of a centre's bias difference D from data of amplitude |x|, in units of
@@ -161,11 +162,16 @@ def _interior_stats(centres: np.ndarray, tables: dict[str, np.ndarray], dt: floa
     c = centres.size
     big = (win.shape[0] - 1) // 2
     qs = _stacked_bases(tables["terms"], big)
-    if "all" not in coefs:
-        coefs["all"] = (qs.T @ win).reshape(qs.shape[1], c, 3)  # (S, c, 3)
+    if "all" not in coefs:  # (S, c, 3), in a reused work array (no fresh pages per call)
+        out = work_array("interior_all", (qs.shape[1], win.shape[1]))
+        coefs["all"] = np.matmul(qs.T, win, out=out).reshape(qs.shape[1], c, 3)
     a = coefs["all"]
-    if bn is not None:
-        a = a[:, :, 0] * bn[:, 0] + a[:, :, 1] * bn[:, 1] + a[:, :, 2] * bn[:, 2]
+    if bn is not None:  # Σ_d a[..., d]·bn[:, d], summed in the order d = 0, 1, 2
+        t0 = np.multiply(a[:, :, 0], bn[:, 0], out=work_array("interior_b0", a.shape[:2]))
+        t1 = np.multiply(a[:, :, 1], bn[:, 1], out=work_array("interior_b1", a.shape[:2]))
+        t0 += t1
+        t0 += np.multiply(a[:, :, 2], bn[:, 2], out=t1)
+        a = t0
     a = a.reshape(a.shape[0], -1)
     mean_sq = np.einsum("sc,sc->s", a, a) / c
     mean_cross = np.einsum("sc,sc->s", a[:-1], a[1:]) / c  # (column s, column s + 1)

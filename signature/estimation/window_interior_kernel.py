@@ -9,8 +9,8 @@ in one pass: per centre and column it forms the symmetric and antisymmetric sums
 once (a basis polynomial of even degree is even, of odd degree odd, so a coefficient needs only
 the m + 1 taps of one side), projects them onto each column's own taps, and sums the squares and
 products as it goes; the direct candidates' fits are filtered from the same windows. The first
-pass keeps the coefficients (in a per-thread work array reused across calls, so no fresh pages
-per call) for the second pass, which projects them on the binormal.
+pass keeps the coefficients (in per-thread work arrays reused across calls, :mod:`.work_arrays`:
+no fresh pages per call) for the second pass, which projects them on the binormal.
 
 The values agree with the numpy measurement to rounding (other summation orders, the basis's one
 side for both); the window choices they feed are recomputed in numpy near a tie
@@ -20,25 +20,13 @@ side for both); the window choices they feed are recomputed in numpy near a tie
 
 from __future__ import annotations
 
-import threading
 from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.estimation.ortho import window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV, uniform_weights
+from trajsig.signature.estimation.work_arrays import work_array
 from trajsig.signature.lazy_jit import lazy_jit
-
-_work = threading.local()
-
-
-def _buffer(name: str, size: int) -> np.ndarray:
-    """A flat float64 work array of at least ``size`` elements, kept per thread and grown only
-    (a fresh temporary of a few hundred kB per call costs minor page faults on every call)."""
-    buf = getattr(_work, name, None)
-    if buf is None or buf.size < size:
-        buf = np.empty(max(size, 1))
-        setattr(_work, name, buf)
-    return buf[:size]
 
 
 @lru_cache(maxsize=64)
@@ -202,9 +190,9 @@ def interior_stats_compiled(win: np.ndarray, tables: dict, c: int, dt: float, bn
         term_m, q, q_at, parity, filt = kernel_tables(tables["terms"], tables["direct"])
         n = win.shape[1]
         nterm, nd = term_m.size, filt.shape[0]
-        coef = _buffer("coef", nterm * n).reshape(nterm, n)
-        dfit = _buffer("dfit", nd * (MAX_DERIV + 1) * n).reshape(nd, MAX_DERIV + 1, n)
-        sym = _buffer("sym", 2 * (big + 1) * n).reshape(2, big + 1, n)
+        coef = work_array("interior_coef", (nterm, n))
+        dfit = work_array("interior_dfit", (nd, MAX_DERIV + 1, n))
+        sym = work_array("interior_sym", (2, big + 1, n))
         sums = np.empty((2, nterm))
         dsq = np.empty((nd, MAX_DERIV + 1))
         per_dt = dt ** -np.arange(MAX_DERIV + 1, dtype=np.float64)
