@@ -10,6 +10,10 @@ signature/estimation/short_path.py, window_edge_kernel.py, window_interior_kerne
    from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
 3. The ski-rental rule in a fresh process: ``--calls`` describe() calls of 200 samples under
    ``auto`` (the call at which it switched, total wall) against ``numpy`` only.
+5. The rounding estimate behind the compiled interior measurement's fallback
+   (``window_interior.rounding_could_flip``): |numpy − compiled| of every squared difference,
+   both passes, in units of eps·|x|·(the candidate's basis-derivative weights), on test curves
+   and Auslan signs (``--rounding`` only: just this part, printed).
 4. The same on real data, as ``trajsig learn`` describes it: every Auslan recording of the shared
    data (UCI "Australian Sign Language signs", Kadous; PowerGlove, 95 signs) described once in
    one fresh process, ``auto`` against ``numpy``, processes alternating (``--auslan-rounds``).
@@ -36,9 +40,10 @@ from trajsig.signature.estimation import describe as D
 from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
+from trajsig.signature.estimation.window_interior import ROUNDING_FACTOR as WI_FACTOR
 from trajsig.signature.trajectory import Trajectory
 
-SIZES = (30, 100, 200, 1000)
+SIZES = (30, 50, 100, 200, 1000)
 FIELDS = ("kappa", "kappa_s", "tau", "tau_s", "kappa_se", "kappa_s_se", "tau_se", "tau_s_se")
 
 
@@ -191,12 +196,72 @@ def auslan(mode: str) -> list[float]:
     return json.loads(out.stdout)
 
 
+def rounding_rows() -> list[str]:
+    """Rows of part 5: the measured numpy − compiled differences of the interior statistics in
+    the units of ``window_interior.ROUNDING_FACTOR`` (per pass: the largest over its elements)."""
+    from trajsig.signature.estimation import window_choice as W
+    from trajsig.signature.estimation import window_interior as WI
+    from trajsig.signature.estimation.ortho import windows
+
+    def passes(t: np.ndarray, xyz: np.ndarray) -> list[float]:
+        n = len(t)
+        x = xyz - xyz[0]
+        cands = W._candidates(n, (4, 5, 6, 7, 8), None)
+        cen = W._centres(n, cands, 500)
+        tab = WI._interior_tables(cands)
+        big = max(int(tab["mr"].max()), *(m for m, _ in cands))
+        win = windows(x, cen, big)
+        amp, dt = float(np.max(np.abs(x))), float(t[1] - t[0])
+        bn = np.random.default_rng(2).normal(size=(cen.size, 3))
+        bn /= np.linalg.norm(bn, axis=1, keepdims=True)
+        ca: dict = {}
+        cb: dict = {}
+        out = []
+        for b in (None, bn):
+            a = WI._interior_sq(x, cen, tab, dt, b, win, ca)
+            k = WI._interior_sq(x, cen, tab, dt, b, win, cb, compiled=True)
+            d = tab["rounding"] / WI.ROUNDING_FACTOR * (dt ** -np.arange(5.0) * amp)  # one unit
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out.append(float(np.nanmax(np.abs(a - k) / (2.0 * np.sqrt(a) * d + d * d))))
+        return out
+
+    groups: dict[str, list[float]] = {"test curves, noise-free": [], "test curves, noisy (1e-4, 1e-3)": [],
+                                      "Auslan signs": []}
+    for name in ("helix", "trefoil", "viviani", "brief_curve", "conical_helix"):
+        for n in (30, 60, 100, 200, 1000):
+            for noise in (0.0, 1e-4, 1e-3):
+                c = getattr(curves, name)(n=n)
+                x = c.xyz + np.random.default_rng(1).normal(0.0, noise * extent(c.xyz), c.xyz.shape)
+                key = "test curves, noisy (1e-4, 1e-3)" if noise else "test curves, noise-free"
+                groups[key] += passes(c.t, x)
+    if AUSLAN_DIR.is_dir():
+        from trajsig.importers import read_auslan_sign
+
+        for f in sorted(AUSLAN_DIR.glob("*/*.sign"))[::37]:
+            try:
+                tr = read_auslan_sign(f)
+            except ValueError:
+                continue
+            if len(tr) >= 30 and tr.n_valid == len(tr):
+                groups["Auslan signs"] += passes(tr.t, tr.xyz)
+    return [f"| {g} | {len(v)} | {np.median(v):.2f} | {np.percentile(v, 90):.2f} | {max(v):.2f} |"
+            for g, v in groups.items() if v]
+
+
+ROUNDING_HEAD = ["| inputs | passes | median | 90th percentile | largest |",
+                 "| --- | ---: | ---: | ---: | ---: |"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--calls", type=int, default=1500, help="describe() calls of part 3")
     ap.add_argument("--pairs", type=int, default=60, help="alternating pairs of part 1")
     ap.add_argument("--auslan-rounds", type=int, default=2, help="process pairs of part 4 (0: skip)")
+    ap.add_argument("--rounding", action="store_true", help="only part 5, printed (no results file)")
     args = ap.parse_args()
+    if args.rounding:
+        print("\n".join(ROUNDING_HEAD + rounding_rows()))
+        return
     load0 = os.getloadavg()[0]
     rows = in_process(args.pairs)
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
@@ -204,6 +269,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cold = price(dict(env, NUMBA_CACHE_DIR=tmp))
     runs = {mode: rule(mode, args.calls) for mode in ("auto", "numpy")}
+    rounding = rounding_rows()
     signs: dict[str, list[list[float]]] = {"auto": [], "numpy": []}
     for r in range(args.auslan_rounds if AUSLAN_DIR.is_dir() else 0):
         for mode in (("auto", "numpy") if r % 2 else ("numpy", "auto")):
@@ -226,6 +292,10 @@ def main() -> None:
         "| mode | wall s | CPU s | compiled at call |", "| --- | ---: | ---: | ---: |",
         *(f"| {m} | {w:.2f} | {c:.2f} | {'–' if s is None else s} |" for m, (w, c, s) in runs.items()),
     ]
+    lines += ["", "## 5. numpy − compiled interior statistics, in units of eps·|x|·(basis weights)", "",
+              f"`window_interior.ROUNDING_FACTOR` = {WI_FACTOR} of these units is the rounding estimate; the "
+              "largest measured difference per pass (first pass and binormal pass):", "",
+              *ROUNDING_HEAD, *rounding]
     if signs["auto"]:
         lines += ["", f"## 4. Every Auslan recording described once in a fresh process ({args.auslan_rounds} "
                   "process pairs, alternating)", "",

@@ -26,20 +26,22 @@ from contextlib import AbstractContextManager
 
 from trajsig.signature.lazy_jit import LazyKernel, checked_mode, fixed_mode, rental_choice
 
-NUMBA_IMPORT_S = 1.35
-"""Wall s of numba's import in a process that has not imported it (1.22–1.51 s measured,
-bench/results/short_kernel.md)."""
-KERNEL_LOAD_S = 1.6
+NUMBA_IMPORT_S = 1.1
+"""Wall s of numba's import in a process that has not imported it (0.63–1.30 s measured,
+bench/results/short_kernel.md part 2 and its notes)."""
+KERNEL_LOAD_S = 2.0
 """Wall s to load the window choice's kernels (:data:`window_choice.SHORT_KERNELS`) from a warm
 numba cache, numba already imported (its first cached load in a process starts numba's code
-generator; 1.47–1.59 s measured, bench/results/short_kernel.md)."""
-KERNEL_COMPILE_S = 15.0
-"""Wall s to compile them from an empty cache (15.1 s measured after numba's import at load ~9,
-bench/results/short_kernel.md)."""
-SAVED_FRACTION = 0.15
-"""Share of a numpy window choice's time that the compiled kernels save (measured in one process,
-calls alternating: 0.03, 0.09, 0.11, 0.22, 0.25 at 30, 50, 100, 200, 1000 samples;
-bench/results/short_kernel.md)."""
+generator; 1.47–3.12 s measured at load 9–11, median 2.1: bench/results/short_kernel.md part 2
+and its notes)."""
+KERNEL_COMPILE_S = 16.0
+"""Wall s to compile them from an empty cache (15.1 and 17.7 s measured after numba's import,
+bench/results/short_kernel.md part 2 and its notes)."""
+SAVED_FRACTION = 0.2
+"""Share of a numpy window choice's time that the compiled kernels save (in one process, calls
+alternating: the median, 0.20, of the 11 measured shares from 100 samples up in
+bench/results/short_kernel.md part 1 and its notes; they range from 0.04 to 0.82 with the load,
+and at 30 samples from −0.22 to 0.04)."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,

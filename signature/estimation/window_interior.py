@@ -25,9 +25,10 @@ from trajsig.signature.estimation.work_arrays import work_array
 
 ROUNDING_FACTOR = 8.0
 """Rounding of a centre's bias difference D from data of amplitude |x|, in units of
-eps·|x|·(its basis derivatives' weights) (:func:`rounding_could_flip`; the measured differences
-of numpy's and the compiled measurement reach 2.4 of these units: an estimate with a margin of
-3, not a worst-case bound)."""
+eps·|x|·(its basis derivatives' weights) (:func:`rounding_could_flip`). Empirical: the measured
+differences of numpy's and the compiled measurement reach 2.36 of these units (median 0.39–0.52)
+on 326 passes of test curves and Auslan signs (bench/results/short_kernel.md part 5), so 8 is a
+margin of 3.4 over the largest, not a worst-case bound."""
 
 
 FAR_RTOL = 1e-7
@@ -84,8 +85,8 @@ def _interior_tables(cands: tuple[tuple[int, int], ...]) -> dict[str, np.ndarray
     g1, g2 = (np.stack([window_basis(int(m)).centre[:, int(p) + k] for m, p in zip(ms[same], ps[same],
                                                                                   strict=True)])
               for k in (1, 2))
-    # rounding scale of one centre's difference D per unit amplitude and Δt (order j × Δt^−j): a
-    # coefficient or fit of 2m+1 taps of a unit basis sums to ~eps·√(2m+1)·|x| (:func:`rounding_could_flip`)
+    # rounding scale of one centre's difference D per unit amplitude and Δt (order j × Δt^−j):
+    # ROUNDING_FACTOR·eps·|x| times the weights of its basis terms (empirical: rounding_could_flip)
     per_m = np.arange(MAX_DERIV + 1)[None, :]
     rnd = np.empty((k, MAX_DERIV + 1))
     rnd[same] = (np.abs(g1) + np.abs(g2)) / ms[same][:, None].astype(np.float64) ** per_m
@@ -218,8 +219,8 @@ def rounding_could_flip(sq: np.ndarray, scores: tuple[np.ndarray, ...], tables: 
     and proportional to the MSE per element; J' the orders ``cols``).
 
     The rounding of one centre's difference is about ``tables['rounding']``·Δt^−j·``amplitude``
-    (the largest |x| of the windows; the measured differences reach 0.3 of it, 2.4 of its 8 eps
-    units, on 326 passes of test curves and Auslan signs), of its square 2·√sq·δ + δ²; relative
+    (the largest |x| of the windows; the measured differences reach 0.3 of it, 2.36 of its 8 eps
+    units, on 326 passes: bench/results/short_kernel.md part 5), of its square 2·√sq·δ + δ²; relative
     to the MSE that can be much more where the bias estimate cancels against its noise part (a
     noisy small window). Only values within 1e-6 of the running minimum of the earlier
     candidates can be chosen or move the choice: their pairs are checked against the scan's

@@ -13,8 +13,9 @@ pass keeps the coefficients (in per-thread work arrays reused across calls, :mod
 no fresh pages per call) for the second pass, which projects them on the binormal.
 
 The values agree with the numpy measurement to rounding (other summation orders, the basis's one
-side for both); the window choices they feed are recomputed in numpy near a tie
-(:func:`ortho.near_tie`, :func:`window_choice.choose_windows`). Whether a call runs here is
+side for both); :func:`window_choice.choose_windows` measures again in numpy wherever that
+rounding could change a window choice (:func:`window_interior.rounding_could_flip`, which checks
+the reachable pairs with :func:`ortho.near_tie_within`). Whether a call runs here is
 :mod:`.short_path`'s rule.
 """
 
