@@ -29,10 +29,15 @@ def _setup(curve, n: int, noise: float):
     return x, centres, tables, windows(x, centres, big), float(c.t[1] - c.t[0])
 
 
-@pytest.mark.parametrize("curve", [curves.helix, curves.trefoil])
-@pytest.mark.parametrize("n", [30, 200])
-@pytest.mark.parametrize("noise", [0.0, 1e-3])
+CASES = [(curve, n, noise) for curve in (curves.helix, curves.trefoil) for n in (30, 200)
+         for noise in (0.0, 1e-3)]
+CASES += [(curves.helix, 1000, 1e-5), (curves.trefoil, 1000, 1e-3), (curves.viviani, 1000, 0.0)]  # m up to 40
+
+
+@pytest.mark.parametrize(("curve", "n", "noise"), CASES)
 def test_compiled_interior_matches_numpy_within_its_rounding_estimate(curve, n: int, noise: float) -> None:
+    """Within half of window_interior.rounding_could_flip's estimate (8 units of eps·|x|·the basis
+    weights; bench/results/short_kernel.md part 5 measured at most 2.36 units on 326 passes)."""
     x, centres, tables, win, dt = _setup(curve, n, noise)
     bn = np.random.default_rng(0).normal(size=(centres.size, 3))
     bn /= np.linalg.norm(bn, axis=1, keepdims=True)
