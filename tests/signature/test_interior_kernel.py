@@ -51,7 +51,8 @@ def test_compiled_interior_matches_numpy_within_its_rounding_estimate(curve, n: 
         d = tables["rounding"] * (dt ** -np.arange(5.0) * amplitude)
         bound = 2.0 * np.sqrt(want) * d + d * d  # rounding_margin's estimate of |got − want|
         assert np.all(np.abs(got - want) <= 0.5 * bound)
-        assert np.max(np.abs(got - want) / np.max(want, axis=0)) <= 1e-11
+        if noise:  # noise-free, a column's largest value can itself be near rounding (2e-9 of it at 1000)
+            assert np.max(np.abs(got - want) / np.max(want, axis=0)) <= 1e-11
 
 
 def test_rounding_could_flip_on_noise_free_data_not_under_noise() -> None:
