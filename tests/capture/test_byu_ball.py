@@ -99,8 +99,9 @@ def test_size_depth_agreement_measured(tracks, name: str) -> None:
 @pytest.mark.parametrize("name", [
     "ball",                                                      # measured 3.9 %
     pytest.param("practice_pitch", marks=pytest.mark.xfail(
-        strict=True, reason="median 5.9 % (left view 8.4 %: the ball crosses the curtain's edge in "
-        "pairs 12-23 and only part of its outline is seen)"))])
+        strict=True, reason="median 5.9 % (left view 8.4 %); a threshold-free blurred-disk fit puts "
+        "the ball's image 13.7 % below a 2.9 in ball at Z_tri in both views, and the board checks Z_tri "
+        "to 0.2 % (docs/capture.md, bench/results/byu_edge_fit.md)"))])
 def test_size_depth_agreement_target(tracks, name: str) -> None:
     rig, tj = tracks
     assert size_depth_summary(size_depth(tj[name], rig, 2.9))["median_abs_rel"] <= 0.05
