@@ -71,15 +71,15 @@ class StaticBackground:
         Returns
         -------
         (gain, (h, w) float32 difference, (h, w) bool known)
-            ``gain``: a float (grey) or a (3,) array (one per channel), from every third row and
-            column of the known pixels (1 with fewer than 50); the difference is
-            |g - gain * background|, for colour its largest channel.
+            ``gain``: a float (grey) or a (3,) array (one per channel), from the known pixels of
+            every third row and column (1 when fewer than 50 of those are known); the difference
+            is |g - gain * background|, for colour its largest channel.
         """
         x, y, w, h = rect
         bgc, kn = self.level[y:y + h, x:x + w], self.known[y:y + h, x:x + w]
         gain: float | np.ndarray = np.ones(3, np.float32) if self.colour else 1.0
-        if np.count_nonzero(kn) > 50:
-            ks = kn[::3, ::3]                  # 1/9 of the work
+        ks = kn[::3, ::3]                      # 1/9 of the work
+        if np.count_nonzero(ks) > 50:          # the pixels sampled, not all the known ones
             ratio = g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)
             gain = np.median(ratio, axis=0).astype(np.float32) if self.colour else float(np.median(ratio))
         d = np.abs(g - gain * bgc)
@@ -88,7 +88,10 @@ class StaticBackground:
     def update(self, g: np.ndarray, rect: Rect, where: np.ndarray, gain: float | np.ndarray, rate: float
                ) -> None:
         """Follow the crop ``g`` at ``rect`` (divided by ``gain``, as :meth:`difference` gave it) at
-        ``rate`` where the (h, w) bool ``where`` is set (not the hand); those pixels become known."""
+        ``rate`` where the (h, w) bool ``where`` is set (not the hand); those pixels become known.
+        A non-finite ``gain`` changes nothing."""
+        if not np.all(np.isfinite(gain)):
+            return
         x, y, w, h = rect
         bgc = self.level[y:y + h, x:x + w]
         bgc[where] += rate * (g[where] / gain - bgc[where])

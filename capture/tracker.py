@@ -103,7 +103,9 @@ class ViewTracker:
         ``hand_mask`` (same size as the ROI, uint8) optionally selects the hand pixels inside
         the ROI; otherwise the central ellipse of the ROI is used. The background histogram
         is the rest of the frame. ``background`` optionally gives the (H, W) grey background
-        (e.g. from :func:`capture.detect.clean_background`) for the background model.
+        (e.g. from :func:`capture.detect.clean_background`) for the background model; where the
+        colour model segments (:meth:`_colour_background`) it is only size-checked (the model is
+        this frame in colour, as that background is outside the median box, which stays unknown).
         """
         if img is None or img.ndim not in (2, 3):
             raise CaptureError("cannot initialise the tracker on an empty frame")
@@ -129,8 +131,7 @@ class ViewTracker:
         if hf.sum() < 10:
             raise CaptureError(f"ROI {x},{y},{w},{h} holds no usable hand pixels (too dark or grey)")
         # Smooth both histograms a little (noise, small appearance changes), then Bayes ratio.
-        k = (3, 3) if not self.mono else (5, 1)
-        self._k = k
+        self._k = k = (3, 3) if not self.mono else (5, 1)
         hf = cv2.GaussianBlur(hf.reshape(hf.shape[0], -1) if not self.mono else hf.reshape(1, -1), k, 0)
         hb = cv2.GaussianBlur(hb.reshape(hb.shape[0], -1) if not self.mono else hb.reshape(1, -1), k, 0)
         self._pf, self._pb = hf / hf.sum(), hb / max(hb.sum(), 1.0)
@@ -141,12 +142,10 @@ class ViewTracker:
         if background is not None:
             if background.shape != (H, W):
                 raise CaptureError("background image size differs from the frame")
-            known = np.ones((H, W), bool)
-            if not self._use_bg:
-                # colour frames: only the split of a merged blob uses it, so it must be sure (the
-                # median box unknown); outside the box the background is this frame, in colour
+            known, colour = np.ones((H, W), bool), self._colour_background()
+            if colour:         # only the split of a merged blob uses it, so it must be sure
                 known[median_box((x, y, w, h), (H, W))] = False
-            self._bg = StaticBackground(background if self._use_bg else levels_f32(img, True), known)
+            self._bg = StaticBackground(levels_f32(img, True) if colour else background, known)
         return self._observe(img, init=True)
 
     def _set_lut(self) -> None:
@@ -189,8 +188,9 @@ class ViewTracker:
         p_scene = float(bp[bg > 0].mean()) if np.any(bg) else 0.0
         return p_scene > 0.25 * p_hand
 
-    def _touches_border(self, search: tuple[int, int, int, int], blob: np.ndarray) -> bool:
-        return border_entry(blob, (0, 0), (search[2], search[3])) is not None
+    def _colour_background(self) -> bool:
+        """The one rule: a colour static background where the colour model segments."""
+        return not (self.mono or self._use_bg)
 
     def _init_area_ok(self, a: float) -> bool:
         _, _, w, h = self._window
@@ -200,7 +200,7 @@ class ViewTracker:
                      ) -> None:
         self._window = window
         if not (keep_bg and self._bg is not None):     # a restart keeps the background model
-            self._bg = StaticBackground.from_frame(img, window, colour=not (self.mono or self._use_bg))
+            self._bg = StaticBackground.from_frame(img, window, self._colour_background())
         if not keep_bg:
             self._areas.clear()             # a restart keeps the hand's reference area
         self._history.clear()
@@ -484,8 +484,8 @@ class ViewTracker:
             return self._lost(search, conf, area)
         self._n_lost = 0
         # Keep the hand out of the background, and the forearm when it runs to the border.
-        hand = blob.copy() if arm and palm[0].cut and self._touches_border(search, blob) \
-            else np.zeros_like(blob)
+        at_edge = border_entry(blob, (0, 0), (search[2], search[3])) is not None
+        hand = blob.copy() if arm and palm[0].cut and at_edge else np.zeros_like(blob)
         hand[y0:y1, x0:x1] |= filled
         hand = cv2.dilate(hand, np.ones((7, 7), np.uint8), iterations=2)
         self._bg.update(g, search, hand == 0, gain, c.bg_rate)

@@ -118,7 +118,11 @@ def test_stereo_coverage_target() -> None:
     sc = _scene(distractors=1)
     tj = StereoTrackingSession(scene_stereo_source(sc), sc.rig).run().trajectory
     vis = sc.visible.all(axis=1)
-    assert np.all(np.isfinite(tj.xyz), axis=1)[vis].mean() >= 0.98
+    ok = np.all(np.isfinite(tj.xyz), axis=1)
+    assert ok[vis].mean() >= 0.98
+    assert not ok[~vis].any()                                  # hidden frames NaN, no false points
+    err = np.linalg.norm(tj.xyz[ok] - sc.truth.xyz[ok], axis=1)
+    assert np.median(err) < 0.002 and err.max() < 0.006       # measured 1.40 / 4.79 mm
 
 
 def test_foreground_segmentation_on_the_skin_toned_forearm_scene() -> None:

@@ -61,3 +61,20 @@ def test_colour_background_tells_a_shaded_object_of_its_grey_apart_and_cancels_w
     assert d_col[14:26].min() > 12 and d_col[:14].max() < 1e-3
     colour_model.update(frame * wb, (0, 0, 60, 40), np.ones((40, 60), bool), gain, 1.0)
     assert np.allclose(colour_model.level, frame, atol=1e-3)     # learnt without the white balance
+
+
+def test_gain_needs_sampled_known_pixels_and_update_ignores_a_bad_gain() -> None:
+    """Known pixels that all miss the every-third-row-and-column sample (a 30 x 30 crop known on
+    rows 1, 2, 4, 5, ...): the gain is 1, not the NaN median of nothing, and the background stays
+    finite; an update with a non-finite gain changes nothing."""
+    bg = _scene(2)[:30, :30]
+    known = np.ones((30, 30), bool)
+    known[::3, :] = False                                     # every sampled row unknown
+    model = StaticBackground(bg, known)
+    gain, d, _ = model.difference(1.1 * bg, (0, 0, 30, 30))
+    assert gain == 1.0 and np.all(np.isfinite(d))
+    model.update(1.1 * bg, (0, 0, 30, 30), np.ones((30, 30), bool), gain, 0.5)
+    assert np.all(np.isfinite(model.level))
+    before = model.level.copy()
+    model.update(bg, (0, 0, 30, 30), np.ones((30, 30), bool), float("nan"), 0.5)
+    assert np.array_equal(model.level, before)
