@@ -104,11 +104,35 @@ def _med3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
 
 
+def _batcher_pairs(n: int) -> list[tuple[int, int]]:
+    """Compare-exchange pairs (i < j) of Batcher's odd-even merge sort of ``n`` (a power of 2)
+    values: applied in order, each putting the smaller value at i, they sort any input."""
+    pairs = []
+    p = 1
+    while p < n:
+        k = p
+        while k >= 1:
+            for j in range(k % p, n - k, 2 * k):
+                for i in range(min(k, n - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    return pairs
+
+
+#: Batcher's sorting network of 16 values (63 compare-exchanges).
+_SORT16 = _batcher_pairs(16)
+
+
 def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
     """Per-pixel median of same-shaped frames as float32 (equal to ``np.median(axis=0)``).
 
     Three or five frames use a min/max selection network (about 50x faster than ``np.median``
-    along the frame axis, which partitions a strided axis); other counts fall back to it.
+    along the frame axis, which partitions a strided axis); an odd count of 7..15 uint8 frames
+    is padded to 16 with 255 and sorted by Batcher's network (``cv2.min``/``cv2.max``; the padding
+    sorts last, so the middle one of the real frames is element (n - 1) / 2: ~15x faster than
+    ``np.median`` for 15 720x720 colour frames); other counts fall back to ``np.median``.
     """
     if len(frames) == 3:
         return _med3(*frames).astype(np.float32)
@@ -116,6 +140,14 @@ def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
         a, b, c, d, e = frames
         return _med3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)),
                      np.minimum(np.maximum(a, b), np.maximum(c, d))).astype(np.float32)
+    n = len(frames)
+    if n % 2 == 1 and 7 <= n <= 16 and all(f.dtype == np.uint8 for f in frames):
+        v = [np.ascontiguousarray(f) for f in frames] + [np.full_like(frames[0], 255)] * (16 - n)
+        for i, j in _SORT16:
+            lo = cv2.min(v[i], v[j])
+            v[j] = cv2.max(v[i], v[j])
+            v[i] = lo
+        return v[(n - 1) // 2].astype(np.float32)
     return np.median(np.stack(frames), axis=0).astype(np.float32)
 
 

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from trajsig.capture.backfill import BackwardPass
+from trajsig.capture.background_frames import spread_pair
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
 from trajsig.capture.gating import epipolar_gate_px
@@ -66,21 +67,36 @@ class ForegroundStereo:
     parallel_views : bool
         Run the right view's per-frame work in a worker thread while the calling thread does the
         left view's (the same result; see the module docstring).
+    spread_background : bool
+        Learn each view's background from frames spread over the whole recording when the source
+        is a recorded file or scene (:mod:`capture.background_frames`); else (and for a live
+        stream) from ``buffer``.
     """
 
     def __init__(self, session: StereoTrackingSession, buffer: list[StereoFrame],
-                 config: ForegroundTrackerConfig | None = None, parallel_views: bool = True) -> None:
+                 config: ForegroundTrackerConfig | None = None, parallel_views: bool = True,
+                 spread_background: bool = True) -> None:
         self.session = session
         lefts = [f.left for f in buffer if f.left is not None]
         rights = [f.right for f in buffer if f.right is not None]
         if not lefts or not rights:
             raise CaptureError("no readable frame in the first pairs of one of the streams")
-        self.views = (ForegroundViewTracker(lefts, config), ForegroundViewTracker(rights, config))
+        sl, sr = self._spread(session.source, buffer) if spread_background else (None, None)
+        self.views = (ForegroundViewTracker(lefts, config, sl), ForegroundViewTracker(rights, config, sr))
         self._n_epi_fail = 0
         self._found = False
         self.back = BackwardPass()
         self.parallel_views = parallel_views
         self._worker: ThreadPoolExecutor | None = None
+
+    @staticmethod
+    def _spread(source: object, buffer: list[StereoFrame]
+                ) -> tuple[list[np.ndarray] | None, list[np.ndarray] | None]:
+        """Each view's frames to learn the background from, spread over the whole recording
+        (:mod:`capture.background_frames`; the buffered pairs are not read again); a live stream
+        has none (the buffer is used)."""
+        got = spread_pair(source, have=buffer)
+        return got if got is not None else (None, None)
 
     def run(self, frames: Iterable[StereoFrame]) -> None:
         """Track and record every pair of ``frames``."""

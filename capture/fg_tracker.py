@@ -56,12 +56,18 @@ class ForegroundTrackerConfig:
         radius_band: plausible palm radius relative to the running reference (min, max).
         gate_radii: largest jump from the prediction, in palm radii (grows by as much per lost frame).
         min_motion: a candidate found while lost must have this fraction of its hand box changed
-            within the last 3 frames (a "ghost" of the background or a still object has none).
+            within the last ``motion_frames`` frames (a still object put down has none; a slow
+            hand changes along its outline).
         skin_min: a candidate whose colour score is below this fraction of the hand's own is not it.
         colour: the hand's colour model (:mod:`capture.hand_colour`).
         forget_after: lost frames after which the palm-size reference and the colour model are
             forgotten too (the track itself is dropped after 3); until then a candidate found
             again must have the hand's size and colour, so an occluder is not taken for it.
+        keep_out_lost: lost frames during which the hand's last region (hand and moving forearm)
+            is still kept out of the background (3 s at 30 fps).
+        size_memory_band: after that, a candidate's palm radius must lie within this band about
+            the median of every palm radius paired so far (the last 300; never forgotten: the
+            hand's distance changes its size by far less than 2 x, a card in front of it is larger).
     """
 
     background: ForegroundConfig = field(default_factory=ForegroundConfig)
@@ -69,9 +75,12 @@ class ForegroundTrackerConfig:
     radius_band: tuple[float, float] = (0.65, 1.5)
     gate_radii: float = 3.0
     min_motion: float = 0.15
+    motion_frames: int = 15
     skin_min: float = 0.35
     colour: ColourConfig = field(default_factory=ColourConfig)
     forget_after: int = 8
+    size_memory_band: tuple[float, float] = (0.5, 2.0)
+    keep_out_lost: int = 90
 
 
 class ForegroundViewTracker:
@@ -82,20 +91,26 @@ class ForegroundViewTracker:
     frames : sequence of ndarray
         The view's first frames (full resolution, some may be None), to learn the background from.
     config : ForegroundTrackerConfig, optional
+    spread : sequence of ndarray, optional
+        Frames spread over the whole recording (:mod:`capture.background_frames`): the background
+        is learnt from them instead of ``frames``.
     """
 
-    def __init__(self, frames: Sequence[np.ndarray | None], config: ForegroundTrackerConfig | None = None
-                 ) -> None:
+    def __init__(self, frames: Sequence[np.ndarray | None], config: ForegroundTrackerConfig | None = None,
+                 spread: Sequence[np.ndarray] | None = None) -> None:
         self.config = c = config or ForegroundTrackerConfig()
         good = [f for f in frames if f is not None]
         self.size = (good[0].shape[1], good[0].shape[0])
         self.mono = looks_grey(good[0])
-        good = [self._as_view(f) for f in good]
+        good = [self._as_view(f) for f in (spread or good)]
         self.scale = c.background.scale
-        self.small = BackgroundModel([self._small(f) for f in good], c.background)
-        self.full = BackgroundModel(good, c.background)
+        self.small = BackgroundModel([self._small(f) for f in good], c.background, spread=bool(spread))
+        self.full = BackgroundModel(good, c.background, spread=bool(spread))
         self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=3)
         self._radii: deque[float] = deque(maxlen=15)
+        # every palm radius paired so far (the last 300), never forgotten: the hand's size band
+        # after a long loss, so that an occluder or another object is not taken for it
+        self._sizes: deque[float] = deque(maxlen=300)
         self._frame_no = -1
         self.n_lost = 1
         self._exclude: np.ndarray | None = None     # (h, w) bool half-resolution hand+forearm
@@ -265,7 +280,7 @@ class ForegroundViewTracker:
         for cd in cands:
             if searching and self.motion(cd) < c.min_motion:
                 self._rejected["still"] += 1
-            elif np.isfinite(ref) and not (c.radius_band[0] * ref <= cd.radius <= c.radius_band[1] * ref):
+            elif not self._plausible_size(cd.radius, ref):
                 self._rejected["size"] += 1
             elif self.colour.known and self.colour_score(cd) < c.skin_min * self.colour.reference:
                 self._rejected["colour"] += 1
@@ -280,10 +295,22 @@ class ForegroundViewTracker:
             out.sort(key=lambda cd: float(np.hypot(*(cd.centre - pred))))
         return out
 
+    def _plausible_size(self, radius: float, ref: float) -> bool:
+        """A palm radius (px) within ``radius_band`` x the running reference ``ref`` (px), or,
+        with no reference (lost for long), within ``size_memory_band`` x the median of every palm
+        radius paired so far (any radius before the first)."""
+        c = self.config
+        if np.isfinite(ref):
+            return c.radius_band[0] * ref <= radius <= c.radius_band[1] * ref
+        if not self._sizes:
+            return True
+        return c.size_memory_band[0] <= radius / float(np.median(self._sizes)) <= c.size_memory_band[1]
+
     def motion(self, cd: PalmCandidate) -> float:
-        """Fraction of the candidate's hand box (half resolution) that changed recently."""
+        """Fraction of the candidate's hand box (half resolution) that changed within the last
+        ``motion_frames`` frames."""
         x, y, w, h = (int(v * self.scale) for v in cd.box)
-        return self.small.recently_changed((x, y, max(w, 1), max(h, 1)))
+        return self.small.recently_changed((x, y, max(w, 1), max(h, 1)), self.config.motion_frames)
 
     # --- colour -----------------------------------------------------------------------------------
     def _hand_hsv(self, cd: PalmCandidate) -> np.ndarray | None:
@@ -352,6 +379,10 @@ class ForegroundViewTracker:
                 # afresh) but keep the hand's size and colour, so that what is found again is
                 # the hand, not the occluder that hid it
                 self._history.clear()
+            if self.n_lost > self.config.keep_out_lost and self._exclude is not None:
+                # the hand may still be where it was last seen (lost for its outline, not gone):
+                # its region is kept out of the background for keep_out_lost frames, so that a
+                # resting hand is not learnt meanwhile
                 self._exclude = None
             if self.n_lost > self.config.forget_after:
                 # lost for long: what was learnt may have been something else
@@ -364,6 +395,8 @@ class ForegroundViewTracker:
         self._learn_colour(cd)
         if not cd.from_template:
             self._radii.append(cd.radius)
+            if paired:
+                self._sizes.append(cd.radius)
             if cd.entry is not None:
                 self._entry = cd.entry
             if paired and self._cur is not None:

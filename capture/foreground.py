@@ -1,19 +1,27 @@
 """Static-camera background model of one view: the moving foreground (hand and forearm).
 
-The background B (float32, the frame's shape: grey or BGR) starts as the per-pixel median of a
-few frames spread over the first second or so (a hand that moves more than its own size is absent
-from it). Per frame ``F``:
+The background B (float32, the frame's shape: grey or BGR) starts as the per-pixel median of
+frames spread over the whole recording (:mod:`capture.background_frames`; a hand that moves at all
+over it is absent from it) or, for a live stream, of a few frames spread over the first second or
+so. Per frame ``F``:
 
 1. global gain per channel ``g_c = median(F_c / B_c)`` over a sparse pixel grid (auto exposure,
    white-balance drift, flicker); the hand covers far less than half of the frame;
 2. difference ``D = max_c |F_c / g_c - B_c|`` (grey levels); foreground where ``D`` exceeds
    ``k`` times the robust noise level (1.4826 x the median of ``D``, floored at ``min_threshold``);
-3. update ``B += rate (F / g - B)`` where the pixel is background; ``B = F / g`` at once where it
-   has stayed unchanged (frame to frame) for ``absorb_after`` frames although it differs from B: a
-   "ghost" (where the hand rested when B was learnt) or an object put down is background now, a
-   moving hand is not; the rest of the foreground is learnt slowly (``slow_rate``: flicker on
-   saturated colours, slow changes). Pixels the caller marks as hand are never updated (the
-   foreground tracker marks the tracked hand, and the rest of its blob only where it moves).
+3. update ``B += rate (F / g - B)`` where the pixel is background. In the foreground:
+
+   - a **ghost** (the background revealed where the hand rested when B was learnt) is copied into
+     B at once, ``B = F / g``, once it has stayed unchanged for ``ghost_still`` frames: a
+     connected part of the foreground whose outline is an edge of B but not of F (the mean 3x3
+     morphological gradient of the grey images along its inner outline, B's over
+     ``ghost_edge_ratio`` x F's). A hand resting or moving slowly is not a ghost: its outline is
+     an edge of the frame (it stands out against the desk), so it stays foreground however still;
+   - any other part that has stayed unchanged for ``absorb_after`` frames (several seconds: an
+     object put down) is background then, and the rest of the foreground is learnt very slowly
+     (``slow_rate``: flicker on saturated colours, slow lighting changes);
+   - pixels the caller marks as hand are never updated (the foreground tracker marks the tracked
+     hand, and the rest of its blob only where it moves).
 
 All arrays are at the resolution the model is fed (callers keep a downscaled model for the
 whole-frame search and update a full-resolution one only around the hand, :meth:`update_rect`).
@@ -36,20 +44,29 @@ class ForegroundConfig:
     Attributes:
         k_sigma: foreground threshold in robust noise levels; min_threshold: its floor (grey levels).
         rate: background update rate per frame (0..1]; slow_rate: the same inside the foreground
-            (not under the hand); absorb_after: frames a differing pixel must
-            stay unchanged before it is absorbed (a ghost); still_threshold: frame-to-frame change
-            (grey levels) that counts as unchanged, at least (else 3 robust
+            (not under the hand); absorb_after: frames a differing pixel that is not a ghost must
+            stay unchanged before it is absorbed (an object put down); still_threshold:
+            frame-to-frame change (grey levels) that counts as unchanged, at least (else 3 robust
             frame-to-frame noise levels).
+        ghost_edge_ratio: a still foreground part is a ghost when the background's mean edge
+            strength along its outline exceeds the frame's by this factor; ghost_still: frames a
+            ghost pixel must stay unchanged before it is copied into the background.
+        near_rate: update rate of the background pixels within ``near_px`` pixels of the
+            foreground or above half its threshold (perhaps a faint part of the hand).
         scale: resolution of the whole-frame search model relative to the frames.
     """
 
     k_sigma: float = 5.0
     min_threshold: float = 10.0
     rate: float = 0.2
-    slow_rate: float = 0.03
-    absorb_after: int = 8
+    slow_rate: float = 0.002
+    absorb_after: int = 150
     still_threshold: float = 4.0
     scale: float = 0.5
+    ghost_edge_ratio: float = 1.5
+    ghost_still: int = 2
+    near_rate: float = 0.02
+    near_px: int = 2
 
 
 class BackgroundModel:
@@ -58,24 +75,38 @@ class BackgroundModel:
     Parameters
     ----------
     frames : sequence of ndarray
-        A few (H, W) grey or (H, W, 3) BGR uint8 frames of the view (oldest first), e.g. 5 spread
-        over the first second.
+        (H, W) grey or (H, W, 3) BGR uint8 frames of the view (oldest first): frames spread over
+        the whole recording (``spread=True``, all used) or its first frames (5 spread over them
+        used).
     config : ForegroundConfig, optional
+    spread : bool
+        ``frames`` are spread over the whole recording: the median of all of them.
     """
 
-    def __init__(self, frames: Sequence[np.ndarray], config: ForegroundConfig | None = None) -> None:
+    def __init__(self, frames: Sequence[np.ndarray], config: ForegroundConfig | None = None,
+                 spread: bool = False) -> None:
         good = [np.asarray(f) for f in frames if f is not None]
         if not good:
             raise ValueError("the background model needs at least one frame")
         self.config = config or ForegroundConfig()
-        pick = good[:: max(1, len(good) // 5)][:5] if len(good) >= 5 else good[-1:]
-        # Each frame brought to the gain of the last one first (exposure and white balance drift
-        # between them), then the per-pixel median.
-        self.bg = pick[-1].astype(np.float32)
-        if len(pick) in (3, 5):
+        if spread and len(good) >= 3:
+            pick = good
+        else:
+            pick = good[:: max(1, len(good) // 5)][:5] if len(good) >= 5 else good[-1:]
+        # Each frame brought to the gain of a reference one first (exposure and white balance drift
+        # between them), then the per-pixel median. The reference: the last of a few first frames;
+        # of frames spread over a recording, the one of median brightness (a typical exposure: one
+        # darker than the rest would compress every later frame's contrast against it).
+        ref = pick[-1]
+        if spread and len(pick) >= 3:
+            level = [float(np.mean(f[::8, ::8])) for f in pick]
+            ref = pick[int(np.argsort(level)[len(level) // 2])]
+        self.bg = ref.astype(np.float32)
+        if len(pick) >= 3:
             self.bg = median_of_frames([self.corrected(f, self.gain(f)) for f in pick]).astype(np.float32)
         self._prev: np.ndarray | None = None
         self._still = np.zeros(self.bg.shape[:2], np.uint8)   # frames each pixel has been unchanged
+        self._settled = np.zeros(self.bg.shape[:2], np.uint8)
         self._n_seen = 0
         self.threshold = self.config.min_threshold
         self._bg_u8 = cv2.convertScaleAbs(self.bg)
@@ -93,12 +124,14 @@ class BackgroundModel:
             return 0.0                      # no frame-to-frame change seen yet
         x, y, w, h = rect
         st = self._still[y:y + h, x:x + w]
-        return float(np.count_nonzero(st < frames)) / max(st.size, 1)
+        # a pixel unchanged since the first frame seen has not changed (its count is n_seen - 1)
+        return float(np.count_nonzero(st < min(frames, self._n_seen - 1))) / max(st.size, 1)
 
     def settled(self) -> np.ndarray:
-        """(H, W) uint8 0/1: pixels unchanged for ``absorb_after`` frames (absorbed even where they
-        differ from the background: a ghost or an object put down)."""
-        return (self._still >= self.config.absorb_after).astype(np.uint8)
+        """(H, W) uint8 0/1: the foreground pixels the last :meth:`foreground` call absorbed (or
+        would have, where marked as hand): a ghost unchanged for ``ghost_still`` frames, any other
+        part unchanged for ``absorb_after`` frames."""
+        return self._settled
 
     def gain(self, frame: np.ndarray) -> np.ndarray:
         """(C,) per-channel gain of ``frame`` against the background (sparse-grid median ratio)."""
@@ -167,17 +200,47 @@ class BackgroundModel:
         self._prev = f
         self._n_seen += 1
         fast = fg == 0
-        settled = self._still >= c.absorb_after
+        settled = (self._still >= c.absorb_after) | (self._ghosts(f, fg) & (self._still >= c.ghost_still))
         slow = ~(fast | settled)
         settled &= ~fast
+        self._settled = settled.astype(np.uint8)
+        # background, but above half the threshold or next to the foreground: perhaps a faint part
+        # of the hand (a palm shaded like the desk), learnt at near_rate, not at rate
+        unsure = (above(d, 0.5 * self.threshold) | cv2.dilate(fg, k3, iterations=c.near_px)).astype(bool)
+        unsure &= fast
+        fast &= ~unsure
         if hand is not None:
             fast &= ~hand
             slow &= ~hand
             settled &= ~hand
-        self._blend(f, fast, (0, 0), refresh=False)
-        self._blend(f, settled, (0, 0), 1.0, refresh=False)   # a ghost is background now
-        self._blend(f, slow, (0, 0), c.slow_rate)
+            unsure &= ~hand
+        ok = below(channel_max(f), 250)       # 1 where no channel is saturated
+        self._blend(f, unsure, (0, 0), c.near_rate, refresh=False, unsaturated=ok)
+        self._blend(f, fast, (0, 0), refresh=False, unsaturated=ok)
+        self._blend(f, settled, (0, 0), 1.0, refresh=False, unsaturated=ok)   # a ghost is background now
+        self._blend(f, slow, (0, 0), c.slow_rate, unsaturated=ok)
         return fg, g
+
+    def _ghosts(self, f: np.ndarray, fg: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the foreground parts (8-connected) of the :meth:`corrected` frame ``f``
+        whose inner outline is an edge of the background but not of the frame (see the module
+        docstring): the background revealed where something rested when it was learnt."""
+        if not cv2.countNonZero(cv2.bitwise_and(fg, above(self._still, self.config.ghost_still - 1))):
+            return np.zeros(fg.shape, bool)        # no foreground pixel still enough to absorb
+        n, lab = cv2.connectedComponents(fg, connectivity=8)
+        if n <= 1:
+            return np.zeros(fg.shape, bool)
+        edge = cv2.subtract(fg, cv2.erode(fg, _K3)) > 0           # inner outline
+        ids = lab[edge]
+        g_f = cv2.morphologyEx(_grey(f), cv2.MORPH_GRADIENT, _K3)[edge].astype(np.float64)
+        g_b = cv2.morphologyEx(_grey(self._bg_u8), cv2.MORPH_GRADIENT, _K3)[edge].astype(np.float64)
+        s_f = np.bincount(ids, g_f, minlength=n)
+        s_b = np.bincount(ids, g_b, minlength=n)
+        ghost = s_b > self.config.ghost_edge_ratio * s_f
+        ghost[0] = False
+        if not ghost.any():
+            return np.zeros(fg.shape, bool)
+        return ghost[lab]
 
     def update_rect(self, corrected: np.ndarray, rect: tuple[int, int, int, int], learn: np.ndarray) -> None:
         """Update the background inside ``rect`` = (x, y, w, h) from the :meth:`corrected` crop
@@ -185,15 +248,27 @@ class BackgroundModel:
         self._blend(corrected, learn, rect[:2])
 
     def _blend(self, f: np.ndarray, learn: np.ndarray, origin: tuple[int, int], rate: float | None = None,
-               refresh: bool = True) -> None:
+               refresh: bool = True, unsaturated: np.ndarray | None = None) -> None:
         """Blend ``f`` into the background at ``origin`` where ``learn``; ``refresh=False`` leaves
         the uint8 copy to the next blend of the same region (one conversion for two blends)."""
         x, y = origin
         h, w = learn.shape
         b = self.bg[y:y + h, x:x + w]
-        cv2.accumulateWeighted(f, b, self.config.rate if rate is None else rate, mask=learn.astype(np.uint8))
+        # a saturated channel (255 after :meth:`corrected`) is not the background's value: not learnt
+        if unsaturated is None:
+            unsaturated = below(channel_max(f), 250)
+        mask = cv2.bitwise_and(learn.astype(np.uint8), unsaturated)
+        cv2.accumulateWeighted(f, b, self.config.rate if rate is None else rate, mask=mask)
         if refresh:
             self._bg_u8[y:y + h, x:x + w] = cv2.convertScaleAbs(b)
+
+
+_K3 = np.ones((3, 3), np.uint8)
+
+
+def _grey(img: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 grey of a grey or BGR uint8 image."""
+    return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
 
 
 def above(img: np.ndarray, level: float) -> np.ndarray:

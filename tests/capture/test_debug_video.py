@@ -60,7 +60,8 @@ def test_foreground_debug_video_draws_the_palm_and_the_reasons(tmp_path: Path) -
     sc = ArmScene(rig, SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.2,
                                                  duration=2.0), n_frames=n, fps=30,
                                    hand_axes=(0.045, 0.05, 0.018), deform=0.03, light_dir=(-0.3, -0.5, -0.8),
-                                   supersample=2, seed=3), ArmConfig(rig_angle_deg=74.0, skin_room=True))
+                                   supersample=2, occlusion=(12, 3), seed=3),
+                 ArmConfig(rig_angle_deg=74.0, skin_room=True))
     out = tmp_path / "fg.avi"
     notes: list[tuple[int, Observation, Observation]] = []
 
@@ -76,7 +77,8 @@ def test_foreground_debug_video_draws_the_palm_and_the_reasons(tmp_path: Path) -
         frames.append(got[1])
     assert len(frames) == n
     ok = np.flatnonzero(np.all(np.isfinite(tj.xyz), axis=1))
-    assert ok.size >= 3 and ok.size < n                      # some tracked, some lost
+    assert ok.size >= 3 and ok.size < n                      # some tracked, some lost ...
+    assert not np.isin(np.flatnonzero(sc.truth.hidden), ok).any()    # ... the card's frames among them
     for _, ol, orr in notes:
         for o in (ol, orr):
             assert o.seen is not None and o.seen.foreground is not None

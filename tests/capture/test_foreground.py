@@ -57,20 +57,40 @@ def test_moving_disk_under_white_balance_drift_is_the_foreground() -> None:
 
 def test_ghost_of_the_start_is_absorbed() -> None:
     """A disk resting through all the frames the model starts from is in its background; once the
-    disk leaves, its ghost is foreground until it has been unchanged for absorb_after frames, and
-    then it is background at once (copied, not blended in at ``rate``)."""
+    disk leaves, its ghost (an outline that is an edge of the background, not of the frame) is
+    foreground until it has been unchanged for ghost_still frames, and then it is background at
+    once (copied, not blended in at ``rate``)."""
     rng = np.random.default_rng(2)
     bg = _background()
     cfg = ForegroundConfig()
     model = BackgroundModel([_frame(bg, (50, 60), (1, 1, 1), rng) for _ in range(5)], cfg)
     ghost = _disk((50, 60)).astype(bool)
     area = []
-    for _ in range(cfg.absorb_after + 6):
+    for _ in range(cfg.ghost_still + 6):
         fg, _ = model.foreground(_frame(bg, (120, 60), (1, 1, 1), rng))
         area.append(np.count_nonzero(fg.astype(bool) & ghost) / ghost.sum())
     assert area[0] > 0.9                              # the ghost is seen at first ...
-    assert max(area[cfg.absorb_after + 1:]) < 0.05    # ... and gone the frame after it settled
-    assert np.count_nonzero(np.asarray(area) > 0.5) <= cfg.absorb_after + 1
+    assert max(area[cfg.ghost_still + 1:]) < 0.05     # ... and gone the frame after it settled
+    assert np.count_nonzero(np.asarray(area) > 0.5) == cfg.ghost_still + 1
+
+
+def test_a_resting_disk_is_not_a_ghost() -> None:
+    """A disk that comes in and then rests (not marked as hand: e.g. a slow hand not tracked yet)
+    stays foreground for absorb_after frames: its outline is an edge of the frame, so it is not
+    taken for a ghost however still it is; then it is background (an object put down)."""
+    rng = np.random.default_rng(6)
+    bg = _background()
+    cfg = ForegroundConfig(absorb_after=40)
+    model = BackgroundModel([_frame(bg, None, (1, 1, 1), rng) for _ in range(5)], cfg)
+    disk = _disk((80, 60)).astype(bool)
+    area = []
+    for k in range(cfg.absorb_after + 28):
+        fg, _ = model.foreground(_frame(bg, (60 + min(k, 20), 60), (1, 1, 1), rng))
+        area.append(np.count_nonzero(fg.astype(bool) & disk) / disk.sum())
+    # resting at (80, 60) from frame 20 on (its left part from frame 0): foreground until its
+    # pixels have been still for absorb_after frames, then background
+    assert min(area[20:cfg.absorb_after]) > 0.9
+    assert max(area[20 + cfg.absorb_after + 2:]) < 0.05
 
 
 def test_hand_pixels_are_not_learnt() -> None:
@@ -205,3 +225,19 @@ def test_a_band_across_the_frame_is_not_a_hand_end() -> None:
         notes.append(tracker.rejection_note())
         tracker.commit(None)
     assert notes == ["rejected 1 still", "rejected 1 not the blob's end", "rejected 1 not the blob's end"]
+
+
+def test_a_saturated_channel_is_not_learnt() -> None:
+    """A bright wall whose red channel saturates while the white balance drifts up and back: the
+    saturated values (255 after the gain correction) are not learnt into the background, so the
+    wall is not foreground once the drift is over."""
+    rng = np.random.default_rng(7)
+    bg = _background()
+    bg[10:50, 20:120] = (150, 170, 238)             # BGR: a pink-white wall, red near saturation
+    model = BackgroundModel([_frame(bg, None, (1, 1, 1), rng) for _ in range(5)])
+    drift = [1 + 0.012 * k for k in range(15)] + [1.18] * 30 + [1.18 - 0.012 * k for k in range(16)]
+    for g in drift:
+        model.foreground(_frame(bg, None, (1, 1, g), rng))
+    fg, _ = model.foreground(_frame(bg, None, (1, 1, 1), rng))
+    assert np.count_nonzero(fg[10:50, 20:120]) < 0.01 * 40 * 100
+    assert np.all(model.bg[10:50, 20:120, 2] < 250)

@@ -2,16 +2,19 @@
 recording, instead of 2 s): the foreground tracker must still follow the palm and must not pair
 a palm with something else in a view the hand has not entered yet.
 
-Measured (session 9, main e2eef65, default ``auto`` = foreground here): 13 of the 51 pairs visible
-in both views tracked, median 3-D error 116 mm (the fingers: the slow palm is part of the
-background learnt from the first pairs, only the moving fingers stand out), and 5 of the first 7
-pairs, where the hand has not entered the right view yet, tracked with 371-746 mm errors. The
-378-pair version at 720x720 is bench/results/tracking_arm_long.md (93 %, RMS 49 mm)."""
+Session 9 (main e2eef65, default ``auto`` = foreground here): 13 of the 51 pairs visible in both
+views tracked, median 3-D error 116 mm (the fingers: the slow palm was part of the background
+learnt from the first pairs and absorbed by the still-pixel and slow-rate updates, only the
+moving fingers stood out), and 5 of the first 7 pairs, where the hand has not entered the right
+view yet, tracked with 371-746 mm errors (ghosts of the hand in the background). Fixed in session
+10 (capture/foreground.py: the background from frames spread over the whole recording, ghosts
+told from a resting hand by their outline, no learning of saturated values; capture/fg_tracker.py:
+motion over 0.5 s, not 3 frames). The 378-pair version at 720x720 is
+bench/results/tracking_arm_long.md."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
@@ -27,8 +30,6 @@ def _slow_scene() -> ArmScene:
     return ArmScene(rig, cfg, ArmConfig(rig_angle_deg=74.0, late_entry=0.4, skin_room=True))
 
 
-@pytest.mark.xfail(strict=True, reason="slow hand: 13/51 tracked, median 116 mm (fingers), 5 pairs tracked "
-                                       "before the hand entered the right view (tests docstring)")
 def test_a_slow_hand_is_tracked_at_the_palm_and_only_where_both_views_see_it() -> None:
     sc = _slow_scene()
     tj = track_stereo(scene_stereo_source(sc), sc.rig).trajectory

@@ -1,0 +1,182 @@
+"""Frames spread over a whole recording, to learn a static camera's background from.
+
+A background learnt from the first second or so of a recording contains a hand that rests or
+moves slowly there (a real hand pauses, rests on the desk, enters late). The per-pixel median of
+frames spread over the *whole* recording excludes a hand that moves at all over it: a pixel shows
+the hand in less than half of such frames unless the hand covers it for most of the recording.
+
+For recorded files (a video file, an image folder, a synthetic scene) :func:`spread_frames`
+reads ``k`` frames evenly spaced over the recording by random access (a video is opened a second
+time and sought; the tracking pass itself still streams). A live or unknown-length stream has no
+such frames (None): the caller uses the pairs it has buffered. Memory: ``k`` frames per view,
+whatever the recording's length.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+from trajsig.capture.sources import (
+    ImageFolderSource,
+    SceneViewSource,
+    VideoFileSource,
+    _normalise,
+    looks_grey,
+)
+
+#: Frames per view spread over a recording (odd: the median is one of them).
+SPREAD_FRAMES = 15
+
+
+def spread_indices(n_frames: int, k: int = SPREAD_FRAMES) -> np.ndarray:
+    """(m,) sorted distinct frame indices, m = min(k, n_frames), evenly spread over 0..n_frames-1."""
+    if n_frames <= 0:
+        return np.zeros(0, np.intp)
+    return np.unique(np.round(np.linspace(0, n_frames - 1, min(k, n_frames))).astype(np.intp))
+
+
+def spread_frames(source: object, n_frames: int | None, k: int = SPREAD_FRAMES,
+                  have: dict[int, np.ndarray] | None = None) -> list[np.ndarray] | None:
+    """``k`` frames of one view's ``source`` evenly spread over its ``n_frames`` (:func:`spread_indices`).
+
+    Parameters
+    ----------
+    source : FrameSource
+        A :class:`capture.sources.VideoFileSource`, :class:`~capture.sources.ImageFolderSource`
+        or :class:`~capture.sources.SceneViewSource`; any other (live) source gives None.
+    n_frames : int or None
+        Frames of the recording (the stereo source's pair count); None (unknown) gives None.
+    k : int
+        Frames wanted.
+    have : dict, optional
+        Frames already decoded (frame index -> frame, e.g. the pairs buffered at the start): not
+        read again.
+
+    Returns
+    -------
+    list of ndarray or None
+        The readable frames ((H, W) grey or (H, W, 3) BGR uint8, as the source yields them), or
+        None when the source has no random access or fewer than 3 frames could be read.
+    """
+    if not n_frames or n_frames < 3:
+        return None
+    all_idx = spread_indices(int(n_frames), k)
+    have = {int(i): f for i, f in (have or {}).items() if f is not None}
+    idx = np.array([i for i in all_idx if int(i) not in have], np.intp)
+    out: list[np.ndarray] = []
+    if idx.size == 0:
+        pass
+    elif isinstance(source, SceneViewSource):
+        out = [source.scene.render(int(i))[source.view] for i in idx]  # type: ignore[attr-defined]
+    elif isinstance(source, ImageFolderSource):
+        for i in idx:
+            if i < len(source.files):
+                img = cv2.imread(os.fspath(source.files[i]), cv2.IMREAD_UNCHANGED)
+                if img is not None and (img.shape[1], img.shape[0]) == source.size:
+                    out.append(_normalise(img))
+    elif isinstance(source, VideoFileSource):
+        out = _video_frames(str(source.spec.path), idx)
+    else:
+        return None
+    out = [have[int(i)] for i in all_idx if int(i) in have] + out
+    return out if len(out) >= 3 else None
+
+
+def spread_pair(source: object, k: int = SPREAD_FRAMES, have: Sequence[object] = ()
+                ) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
+    """Both views' :func:`spread_frames` of a stereo ``source`` (its ``left``, ``right`` and
+    ``n_frames``), or None when either view has none (a synthetic scene is rendered once per
+    frame for both views). ``have``: pairs already decoded (:class:`capture.sources.StereoFrame`,
+    e.g. the buffered ones), not read again."""
+    hl = {fr.index: fr.left for fr in have}  # type: ignore[attr-defined]
+    hr = {fr.index: fr.right for fr in have}  # type: ignore[attr-defined]
+    left, right = getattr(source, "left", None), getattr(source, "right", None)
+    n = getattr(source, "n_frames", None)
+    if isinstance(left, SceneViewSource) and isinstance(right, SceneViewSource) and left.scene is right.scene:
+        if not n or n < 3:
+            return None
+        idx = spread_indices(int(n), k)
+        pairs = [(hl[i], hr[i]) if hl.get(i) is not None and hr.get(i) is not None
+                 else left.scene.render(int(i)) for i in idx]  # type: ignore[attr-defined]
+        return [p[left.view] for p in pairs], [p[right.view] for p in pairs]
+    # one view after the other: two H.264 decoders at once took up to 2 x the CPU (their own
+    # frame threads), for no wall-clock gain on a loaded machine
+    a = spread_frames(left, n, k, hl)
+    b = spread_frames(right, n, k, hr) if a is not None else None
+    return None if a is None or b is None else (a, b)
+
+
+#: Frames before its target that a seek of OpenCV's FFmpeg reader lands on and decodes forward from
+#: (its ``seek`` steps back by 16 frames first): a nearer target is reached by grabbing.
+SEEK_BACK = 16
+
+
+def _video_frames(path: str, idx: np.ndarray, seek: bool = True) -> list[np.ndarray]:
+    """Frames ``idx`` (sorted) of a video (a frame that fails is skipped); grey when the first one
+    looks grey (as :class:`capture.sources.VideoFileSource` yields them).
+
+    A target is reached by a seek or by grabbing (decoding without conversion) the frames before
+    it, whichever costs less: a seek decodes from a keyframe at least :data:`SEEK_BACK` frames
+    before its target (cheap in an intra-only video such as MJPG, up to a group of pictures in
+    H.264: 250 frames by x264's default). The first target more than :data:`SEEK_BACK` frames on
+    is sought, the next one grabbed (both costs timed, wall clock); then a seek is made only while
+    the last one took less than grabbing the gap would. The cost is so at most about one
+    sequential decode of the video plus one seek. ``seek=False``: grabbing only.
+    """
+    cap = cv2.VideoCapture(path)
+    out: list[np.ndarray] = []
+    grey: bool | None = None
+
+    def keep(frame: np.ndarray | None) -> None:
+        nonlocal grey
+        if frame is None:
+            return
+        frame = _normalise(frame)
+        if grey is None:
+            grey = looks_grey(frame)
+        if grey and frame.ndim == 3:
+            frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        out.append(frame)
+
+    try:
+        if not cap.isOpened():
+            return out
+        pos = 0                                # index of the frame the next grab gives
+        per_frame = seek_cost = None           # wall s of one grab / of one seek and read
+        n_grab, t_grab = 0, 0.0
+        for i in (int(v) for v in idx):
+            gap = i - pos
+            if seek_cost is None:              # no seek timed yet: a far target is sought
+                by_seek = seek and gap > SEEK_BACK
+            elif per_frame is None:            # no grab timed yet: grab, to compare
+                by_seek = False
+            else:
+                by_seek = seek and seek_cost < gap * per_frame
+            if by_seek:
+                t0 = time.perf_counter()
+                if cap.set(cv2.CAP_PROP_POS_FRAMES, float(i)):
+                    ok, frame = cap.read()
+                    if ok:
+                        keep(frame)
+                    pos = i + 1
+                    seek_cost = time.perf_counter() - t0
+                    continue
+                seek = False
+            t0 = time.perf_counter()
+            while pos < i:
+                if not cap.grab():
+                    return out
+                pos += 1
+            ok = cap.grab()
+            pos += 1
+            n_grab, t_grab = n_grab + gap + 1, t_grab + time.perf_counter() - t0
+            per_frame = t_grab / n_grab
+            if ok:
+                keep(cap.retrieve()[1])
+    finally:
+        cap.release()
+    return out

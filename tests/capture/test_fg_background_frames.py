@@ -1,0 +1,84 @@
+"""Frames spread over a whole recording for the background (capture.background_frames): the
+frames a video gives by seeking are the ones it gives when read through, a live source has none,
+and the foreground tracker's size memory rejects a blob far larger than every palm seen."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from trajsig.capture.background_frames import _video_frames, spread_frames, spread_indices, spread_pair
+from trajsig.capture.fg_tracker import ForegroundViewTracker
+from trajsig.capture.sources import StereoSource, open_source
+
+
+def test_spread_indices_cover_the_recording() -> None:
+    assert spread_indices(378).tolist()[:3] == [0, 27, 54] and spread_indices(378)[-1] == 377
+    assert len(spread_indices(378)) == 15
+    assert spread_indices(5).tolist() == [0, 1, 2, 3, 4]
+    assert spread_indices(0).size == 0
+
+
+def _video(path: Path, n: int) -> list[np.ndarray]:
+    """An MJPG video of ``n`` 64x48 frames, each with a bar at a frame-dependent place; the
+    frames as read back sequentially."""
+    wr = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 48), True)
+    for k in range(n):
+        img = np.full((48, 64, 3), 90, np.uint8)
+        img[:, 2 * k:2 * k + 3] = (30, 160, 220)
+        wr.write(img)
+    wr.release()
+    return [f for _, _, f in open_source(path)]
+
+
+def test_video_frames_by_seeking_equal_the_frames_read_through(tmp_path: Path) -> None:
+    n = 29
+    seq = _video(tmp_path / "a.avi", n)
+    src = open_source(tmp_path / "a.avi")
+    got = spread_frames(src, n)
+    assert got is not None and len(got) == 15
+    for i, f in zip(spread_indices(n), got, strict=True):
+        np.testing.assert_array_equal(f, seq[i])
+    # reached by grab() instead of seeks (the choice when a seek costs more than the gap)
+    for f, g in zip(_video_frames(str(tmp_path / "a.avi"), spread_indices(n), seek=False), got, strict=True):
+        np.testing.assert_array_equal(f, g)
+    pair = spread_pair(StereoSource(src, open_source(tmp_path / "a.avi")))
+    assert pair is not None and all(len(v) == 15 for v in pair)
+
+
+def test_a_live_or_unknown_length_source_has_none(tmp_path: Path) -> None:
+    class Live:
+        n_frames = None
+
+    assert spread_frames(Live(), 100) is None
+    _video(tmp_path / "b.avi", 4)
+    assert spread_frames(open_source(tmp_path / "b.avi"), None) is None
+    assert spread_frames(open_source(tmp_path / "b.avi"), 2) is None
+
+
+@pytest.mark.parametrize(("radius", "ok"), [(24.0, True), (13.0, True), (11.0, False), (49.0, False),
+                                            (80.0, False)])
+def test_size_memory_after_a_long_loss(radius: float, ok: bool) -> None:
+    """With no running reference (forgotten after a long loss) a palm must lie within 0.5-2 x the
+    median of the radii paired so far: a card in front of the hand (3 x) is not it."""
+    trk = ForegroundViewTracker([np.zeros((48, 64, 3), np.uint8)] * 3)
+    assert trk._plausible_size(80.0, float("nan"))          # nothing paired yet: any size
+    trk._sizes.extend([23.0, 24.0, 25.0, 24.5, 23.5])
+    assert trk._plausible_size(radius, float("nan")) is ok
+    assert trk._plausible_size(24.0, 24.0) and not trk._plausible_size(40.0, 24.0)
+
+
+def test_a_wrong_frame_count_gives_real_frames_only(tmp_path: Path) -> None:
+    """A container that states too many frames: the targets past the end are not read (no
+    invented or repeated frame); a count too small spreads over the part it names."""
+    seq = _video(tmp_path / "c.avi", 29)
+    src = open_source(tmp_path / "c.avi")
+    got = spread_frames(src, 100)
+    assert got is not None
+    assert len(got) == len([i for i in spread_indices(100) if i < 29])
+    for i, f in zip([i for i in spread_indices(100) if i < 29], got, strict=True):
+        np.testing.assert_array_equal(f, seq[i])
+    short = spread_frames(src, 10)
+    assert short is not None and len(short) == 10
