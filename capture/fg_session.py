@@ -2,9 +2,10 @@
 
 Used by :class:`capture.stereo_tracking.StereoTrackingSession` when the colour detector cannot
 confirm a compact moving skin blob in both views (a forearm, a skin-toned scene, a late entry) or
-when asked for. The pairs it buffered are used to learn each view's background (a median of
-frames spread over them: a hand present at the start but moving is absent from it); then every
-pair, buffered ones first, is tracked:
+when asked for. Each view's background is learnt from frames spread over the whole recording
+(:mod:`capture.background_frames`; a live stream: over the pairs it buffered), a median from which
+a hand that moves at all over the recording is absent; then every pair, buffered ones first, is
+tracked:
 
 - each view's :class:`capture.fg_tracker.ForegroundViewTracker` lists palm candidates (near the
   prediction while tracking, from the whole half-resolution frame while lost);
