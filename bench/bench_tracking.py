@@ -31,6 +31,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from trajsig.calibration.projection import to_right
 from trajsig.calibration.synthetic import make_tm765_rig
 from trajsig.capture.hand_scene import HandScene, SceneConfig
 from trajsig.capture.paths import HandPath
@@ -58,6 +59,21 @@ def write_videos(scene: HandScene, folder: Path, loops: int = 1) -> tuple[Path, 
     for wr in wrs:
         wr.release()
     return paths
+
+
+def palm_visible(scene: HandScene) -> np.ndarray:
+    """(N, 2) bool per frame and view: the palm centre in front of the camera, at least one palm
+    radius inside the image and not hidden by the card (the rule of ``ArmScene.visible``)."""
+    rig = scene.rig
+    uv = (scene.truth.uv_left, scene.truth.uv_right)
+    xyz_cam = (scene.truth.xyz, to_right(rig, scene.truth.xyz))
+    vis = np.zeros((len(scene.truth.xyz), 2), bool)
+    for v, cam in enumerate(scene.cameras):
+        w, h = cam.image_size
+        m = scene.truth.radius_px[:, v]
+        vis[:, v] = ((xyz_cam[v][:, 2] > 0.1) & (uv[v][:, 0] > m) & (uv[v][:, 0] < w - 1 - m)
+                     & (uv[v][:, 1] > m) & (uv[v][:, 1] < h - 1 - m) & ~scene.truth.hidden)
+    return vis
 
 
 def time_tracking(left: Path, right: Path, rig, repeats: int) -> tuple[dict[str, float], object]:
@@ -117,8 +133,8 @@ def main() -> int:
             tj = res.trajectory
             e = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
             rms = 1000 * float(np.sqrt(np.nanmean(e[tj.valid] ** 2)))
-            # the palm is in both images on every frame of these scenes except under the card
-            false = int(np.count_nonzero(tj.valid & sc.truth.hidden))
+            # pairs given a 3-D point where the palm is not visible in both views (any frame)
+            false = int(np.count_nonzero(tj.valid & ~palm_visible(sc).all(axis=1)))
             rows.append((name, args.frames, tm, 100 * tj.n_valid / len(tj), rms, false))
             m1 = peak_rss_mb(left, right, 0)
         with tempfile.TemporaryDirectory() as tmp:
@@ -153,7 +169,8 @@ def main() -> int:
                      f"{trk:.1f} % | {rms:.2f} | {false} |")
     lines += ["", "Targets: >= 100 pairs/s (4x the 25 fps source rate); tracking time <= 4 x the time to "
               "decode both videos (issue 12; decoding is measured in the same run, just before); "
-              "no false points (pairs given a 3-D point while the card hides the hand). "
+              "no false points (pairs given a 3-D point where the palm is not visible in both views: "
+              "under the card, outside an image). "
               "Decoding runs in one prefetch thread "
               "per stream (OpenCV releases the GIL), so wall-clock throughput can exceed the "
               "per-CPU-second figure on an idle multi-core machine; on a loaded shared machine it "
