@@ -78,8 +78,9 @@ def scratch(rows: int, span: int) -> tuple[np.ndarray, ...]:
     (float64; overwritten by every call, kept between calls).
 
     Fresh (block, 2h+1) temporaries come from the operating system on every describe() call
-    (above malloc's mmap threshold): ~270 page faults, about half of the numpy path's time at
-    2000 samples (docs/performance.md "τ smoothing")."""
+    (above malloc's mmap threshold): 180–270 minor page faults a call at 2000 samples, about half
+    of the numpy path's time there (docs/performance.md "τ smoothing", session 10;
+    bench/results/tau_smoothing_ab.md)."""
     have = getattr(_SCRATCH, "arrays", None)
     if have is None or have[0].shape[0] < rows or have[2].shape[1] != span:
         have = (np.empty((rows, 5)), np.empty((rows, 3)), np.empty((rows, span)), np.empty((rows, span)))
@@ -116,8 +117,8 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
         if at is not None:
             wins, c0, c1, c2 = wins[at], c0[at], c1[at], c2[at]  # (np.take with out=: 3× slower)
         # f = wins K(x) (c0 + x (c1 + x c2)) in the buffers, the operations of the broadcast
-        # expression in its order (so its bits): its fresh (L, 2h+1) temporaries cost ~220 page
-        # faults a call at 2000 samples, about half of this function's time (measured)
+        # expression in its order (so its bits): its fresh (L, 2h+1) temporaries cost 180–270 page
+        # faults a call at 2000 samples (docs/performance.md "τ smoothing", session 10)
         x = np.arange(-(span // 2), span // 2 + 1, dtype=np.float64)
         f = np.multiply.outer(c2, x, out=f_buf[:g])
         f += c1[:, None]
@@ -138,7 +139,7 @@ def _usable_at(values, se, edge, u):  # pragma: no cover - compiled
 def min_usable_se(values, se, edge):  # pragma: no cover - compiled
     """The smallest se of the usable samples (inf if none): tau_smoothing._smooth's se_min.
     (:func:`_usable_at` without branches: v − v == 0 is "v finite", s < out (≤ inf) implies
-    s < inf, a NaN compares false; 14× faster than calling it per sample, measured.)"""
+    s < inf, a NaN compares false; 15 → 1.1 ms at 10⁶ samples, docs/performance.md "τ smoothing".)"""
     out = math.inf
     for u in range(edge, values.shape[0] - edge):
         s = se[u]
@@ -182,7 +183,8 @@ def _fits(w, wv, kx, n, acc, fits):  # pragma: no cover - compiled
     """fits[:, :n] = c0, c1, c2 and the smoothed value of the first n samples (:func:`window_fits`),
     the sums with the samples innermost (independent: SIMD) in ``acc`` (8, ≥ n), four taps per
     pass over the samples (the additions in the order of one tap per pass, so the same bits, with
-    a third of the loads and stores: 1.7× faster, docs/performance.md "τ smoothing")."""
+    a third of the loads and stores: 41 → 26 µs per 1024-sample block at h = 14, docs/performance.md
+    "τ smoothing", session 10)."""
     span = kx.shape[1]
     for k in range(8):
         src = w if k < 5 else wv

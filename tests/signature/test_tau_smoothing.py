@@ -240,3 +240,32 @@ def test_noise_free_torsion_keeps_its_accuracy() -> None:
     s = describe(Trajectory(c.t, c.xyz))
     assert s.params["tau_smoothing_half_width"] > 0
     assert np.nanmedian(np.abs(s.tau - c.tau)[5:-5]) / k <= 1e-4
+
+
+STORED = {  # (n, seed, h): digest of the compiled path's outputs, smoothed samples, Σ τ (numpy path)
+    (5000, 5, 7): ("8d536296dd84ac5d", 3943, 8.48142839325736),
+    (700, 3, 5): ("013d3a62938b7ea5", 568, 50.65086966456409),
+}
+"""Outputs of main b428451 (before session 10's speed-ups of the kernel and of the numpy path's
+work arrays), edge 10: the first 16 hex digits of sha256(smoothed bytes + se bytes) of the
+compiled path, the number of samples either path changes, and Σ of the numpy path's smoothed
+values (rounding of numpy's SIMD reductions may depend on the CPU, so that path is held to 1e-13)."""
+
+
+@pytest.mark.parametrize("key", sorted(STORED))
+def test_outputs_are_the_stored_ones(monkeypatch: pytest.MonkeyPatch, key: tuple[int, int, int]) -> None:
+    """The speed work keeps the bits: the compiled path's outputs hash to main b428451's, the numpy
+    path changes the same samples and agrees to 1e-13 (the grid from 4096 samples: n = 5000)."""
+    import hashlib
+
+    n, seed, h = key
+    digest, changed, total = STORED[key]
+    values, se, bias, rho = _case(n, seed, h)
+    for min_work in (10**18, 0):  # numpy, compiled
+        monkeypatch.setattr(tau_smoothing_kernel, "MIN_WORK", min_work)
+        out, out_se = smooth_by_precision(values, se, bias, h, rho, edge=10)
+        assert int(np.sum(out != values)) == changed
+        if min_work == 0:
+            assert hashlib.sha256(out.tobytes() + out_se.tobytes()).hexdigest()[:16] == digest
+        else:
+            assert float(np.nansum(out)) == pytest.approx(total, rel=1e-13, abs=0)
