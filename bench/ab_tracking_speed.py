@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""A/B of the tracking-speed changes on the long forearm scene, in one process, sides alternating.
+
+``old``: OpenCV's thread pool left as it is (``StereoTrackingConfig(opencv_threads=None)``) and
+connected components by OpenCV's default algorithm (``capture.blob_labels``' functions replaced
+by ``cv2.connectedComponents*`` for that side); ``new``: the defaults. Each run decodes both
+videos (timed) and then tracks them (timed), as ``bench/bench_tracking.py --scenes arm-long``
+does; the records of the two sides are compared (statuses and areas must be equal). Prints one
+line per run and a Markdown table of medians (paste into bench/results/tracking_arm_long.md).
+
+Usage: ``python bench/ab_tracking_speed.py [--segmentation foreground] [--repeats 4] [--videos DIR]``
+(``--videos``: a folder with ``left.*``/``right.*`` of the scene, e.g. an H.264 copy made with
+ffmpeg; MJPG AVIs are rendered there when missing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import trajsig.capture.blob_labels as blob_labels
+import trajsig.capture.hand_region as hand_region
+import trajsig.capture.palm as palm
+from trajsig.capture.sources import StereoSource, open_source
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_tracking_arm import LONG_SCENE, _scene, _write
+
+_NEW = (blob_labels.components, blob_labels.components_with_stats)
+_OLD = (lambda m: cv2.connectedComponents(m, connectivity=8),
+        lambda m: cv2.connectedComponentsWithStats(m, connectivity=8))
+
+
+def _side(name: str, segmentation: str) -> StereoTrackingConfig:
+    palm.components, hand_region.components_with_stats = _NEW if name == "new" else _OLD
+    return StereoTrackingConfig(segmentation=segmentation, opencv_threads=1 if name == "new" else None)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--segmentation", default="foreground")
+    ap.add_argument("--repeats", type=int, default=4)
+    ap.add_argument("--videos", type=Path)
+    args = ap.parse_args()
+    _, angle, mono, room, late, codec, n = LONG_SCENE
+    sc = _scene(angle, mono, room, late, n)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = args.videos or Path(tmp)
+        found = [sorted(folder.glob(f"{v}.*")) for v in ("left", "right")]
+        if all(found):
+            left, right = found[0][0], found[1][0]
+        else:
+            folder.mkdir(parents=True, exist_ok=True)
+            frames = (sc.render(k) for k in range(n))
+            left, right = _write(frames, sc.rig.left.image_size, folder, codec, mono)
+        runs: dict[str, list[tuple[float, ...]]] = {"old": [], "new": []}
+        status: dict[str, np.ndarray] = {}
+        for i in range(args.repeats):
+            for side in ("old", "new") if i % 2 == 0 else ("new", "old"):
+                cfg = _side(side, args.segmentation)
+                t0, c0 = time.perf_counter(), time.process_time()
+                sum(1 for _ in StereoSource(open_source(left), open_source(right)))
+                td, cd = time.perf_counter() - t0, time.process_time() - c0
+                t0, c0 = time.perf_counter(), time.process_time()
+                res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig, cfg)
+                tt, ct = time.perf_counter() - t0, time.process_time() - c0
+                cols = res.trajectory.columns
+                st = np.stack([cols["status"], cols["area_left"], cols["area_right"]])
+                if side in status and not np.array_equal(status[side], st):
+                    print(f"warning: two {side} runs differ in status/areas", flush=True)
+                status[side] = st
+                load = os.getloadavg()[0]
+                runs[side].append((td, cd, tt, ct, load))
+                print(f"{side}: decoding {td:.2f} s wall / {cd:.2f} s CPU, tracking {tt:.2f} / {ct:.2f}, "
+                      f"ratio {tt / td:.1f} wall / {ct / cd:.1f} CPU, {int(np.sum(cols['status'] == 0))} "
+                      f"tracked, load {load:.1f}", flush=True)
+    same = np.array_equal(status["old"], status["new"])
+    print(f"\nstatus and areas the same on both sides: {'yes' if same else 'NO'}\n")
+    print("| side | runs | decoding wall / CPU (s) | tracking wall / CPU (s) | tracking / decoding, wall | "
+          "same, CPU | load |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for side, rows in runs.items():
+        a = np.array(rows)
+        td, cd, tt, ct = np.median(a[:, :4], axis=0)
+        print(f"| {side} | {len(a)} | {td:.2f} / {cd:.2f} | {tt:.1f} / {ct:.1f} | "
+              f"{np.median(a[:, 2] / a[:, 0]):.1f} | {np.median(a[:, 3] / a[:, 1]):.1f} | "
+              f"{a[:, 4].min():.1f}-{a[:, 4].max():.1f} |")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
