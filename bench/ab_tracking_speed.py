@@ -8,7 +8,12 @@ videos (timed) and then tracks them (timed), as ``bench/bench_tracking.py --scen
 does; the records of the two sides are compared (statuses and areas must be equal). Prints one
 line per run and a Markdown table of medians (paste into bench/results/tracking_arm_long.md).
 
+``--records`` instead tracks every scene of ``bench/bench_tracking.py`` (the two 150-frame hand
+scenes and the four 60-pair forearm scene videos) with both sides and every segmentation and
+compares the records (statuses and areas equal, largest centre difference).
+
 Usage: ``python bench/ab_tracking_speed.py [--segmentation foreground] [--repeats 4] [--videos DIR]``
+or ``python bench/ab_tracking_speed.py --records``
 (``--videos``: a folder with ``left.*``/``right.*`` of the scene, e.g. an H.264 copy made with
 ffmpeg; MJPG AVIs are rendered there when missing).
 """
@@ -27,11 +32,15 @@ import numpy as np
 import trajsig.capture.blob_labels as blob_labels
 import trajsig.capture.hand_region as hand_region
 import trajsig.capture.palm as palm
+from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.hand_scene import HandScene, SceneConfig
+from trajsig.capture.paths import HandPath
 from trajsig.capture.sources import StereoSource, open_source
-from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+from trajsig.capture.stereo_tracking import SEGMENTATIONS, StereoTrackingConfig, track_stereo
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_tracking_arm import LONG_SCENE, _scene, _write
+from bench_tracking import write_videos
+from bench_tracking_arm import LONG_SCENE, SCENES, _scene, _write
 
 _NEW = (blob_labels.components, blob_labels.components_with_stats)
 _OLD = (lambda m: cv2.connectedComponents(m, connectivity=8),
@@ -43,12 +52,57 @@ def _side(name: str, segmentation: str) -> StereoTrackingConfig:
     return StereoTrackingConfig(segmentation=segmentation, opencv_threads=1 if name == "new" else None)
 
 
+def _compare(label: str, left: Path, right: Path, rig: object) -> bool:
+    """Track one scene's videos with both sides and every segmentation; print the comparison."""
+    ok = True
+    for seg in SEGMENTATIONS:
+        cols = {}
+        for side in ("old", "new"):
+            res = track_stereo(StereoSource(open_source(left), open_source(right)), rig, _side(side, seg))
+            cols[side] = res.trajectory.columns
+        a, b = cols["old"], cols["new"]
+        same = all(np.array_equal(a[k], b[k]) for k in ("status", "area_left", "area_right", "conf_left",
+                                                           "conf_right"))
+        uv = [np.nanmax(np.abs(a[k] - b[k]), initial=0.0) for k in ("u_left", "v_left", "u_right", "v_right")
+              if np.array_equal(np.isnan(a[k]), np.isnan(b[k]))]
+        print(f"| {label} | {seg} | {int(np.sum(a['status'] == 0))} / {int(np.sum(b['status'] == 0))} | "
+              f"{'yes' if same else 'NO'} | {max(uv) if len(uv) == 4 else float('nan'):.1e} |", flush=True)
+        ok &= same
+    return ok
+
+
+def records() -> int:
+    """``--records``: the bench scenes tracked by both sides (see the module docstring)."""
+    print("| scene | segmentation | tracked pairs old / new | statuses, areas, confidences equal | "
+          "largest centre difference (px) |")
+    print("| --- | --- | --- | --- | --- |")
+    ok = True
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, mono in (("hand colour 150", False), ("hand monochrome 150", True)):
+            rig = make_tm765_rig(seed=0)
+            sc = HandScene(rig, SceneConfig(path=HandPath(shape="figure8", duration=150 / 25.0), n_frames=150,
+                                            monochrome=mono, seed=7))
+            folder = Path(tmp) / name.replace(" ", "_")
+            folder.mkdir()
+            ok &= _compare(name, *write_videos(sc, folder), rig)
+        for name, angle, mono, room, late, codec in SCENES:
+            sc = _scene(angle, mono, room, late, 60)
+            folder = Path(tmp) / f"{angle}{mono}{room}{codec}"
+            folder.mkdir()
+            paths = _write((sc.render(k) for k in range(60)), sc.rig.left.image_size, folder, codec, mono)
+            ok &= _compare(f"{name} {codec} 60", *paths, sc.rig)
+    return 0 if ok else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--segmentation", default="foreground")
     ap.add_argument("--repeats", type=int, default=4)
     ap.add_argument("--videos", type=Path)
+    ap.add_argument("--records", action="store_true")
     args = ap.parse_args()
+    if args.records:
+        return records()
     _, angle, mono, room, late, codec, n = LONG_SCENE
     sc = _scene(angle, mono, room, late, n)
     with tempfile.TemporaryDirectory() as tmp:
