@@ -3,8 +3,11 @@
 ``cv2.connectedComponents*`` choose Spaghetti for 8-connectivity by default; BBDT (Grana et al.)
 gives the same labels in the same raster order and the same statistics and centroids (checked
 on 2664 masks: the foreground tracker's whole-frame, window and blob masks of the 378-pair
-forearm scene and random masks), in about 2/3 of the CPU time on one thread
-(bench/results/tracking_arm_long.md).
+forearm scene and random masks; tests/capture/test_blob_labels.py), in about half the CPU time
+on one thread (1.12 -> 0.47-0.52 ms for a 360x360 mask; bench/results/tracking_arm_long.md).
+Used by the palm search (:func:`capture.palm.palm_of_mask`,
+:func:`capture.hand_region.palm_candidates`); ``tracker.py``, ``detect.py`` and
+``fg_tracker.py`` still call OpenCV's default (the same labels, their owners' files).
 """
 
 from __future__ import annotations

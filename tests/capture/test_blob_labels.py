@@ -71,6 +71,13 @@ def test_opencv_threads_sets_and_restores_nested_and_concurrent() -> None:
         with pytest.raises(RuntimeError), opencv_threads(1):
             raise RuntimeError("a failed run restores the setting too")
         assert cv2.getNumThreads() == 2
+        with opencv_threads(1):
+            cv2.setNumThreads(2)            # somebody else changes it meanwhile: left alone
+        assert cv2.getNumThreads() == 2
+        cv2.setNumThreads(1)
+        with opencv_threads(1):
+            cv2.setNumThreads(2)
+        assert cv2.getNumThreads() == 2      # not set back to the 1 saved at the start
     finally:
         cv2.setNumThreads(before)
 
