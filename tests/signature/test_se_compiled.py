@@ -1,7 +1,8 @@
 """The compiled loops of the standard errors (delta_method._var_loop, se_grid._interpolate_rows)
 against the numpy blocks they replace from their size on: the same operations, so the same bits,
-on curves' derivative columns, degenerate samples and non-finite grid values; and the compiled
-delta method against finite differences of the invariant formulas."""
+on curves' derivative columns, degenerate samples and non-finite grid values (the compiled
+delta method against finite differences of the invariant formulas: test_uncertainty's
+test_gradients_match_finite_differences, on both paths)."""
 
 from __future__ import annotations
 
@@ -43,33 +44,6 @@ def test_compiled_delta_method_is_the_numpy_blocks(monkeypatch: pytest.MonkeyPat
     got = delta_method.delta_var(cols, gram, 0.3)
     assert np.isnan(want).any() and np.isfinite(want).sum() > 0.9 * want.size
     np.testing.assert_array_equal(got, want)
-
-
-def test_compiled_delta_method_matches_finite_differences(monkeypatch: pytest.MonkeyPatch) -> None:
-    """σ·|∇f| for a unit Gram on one column equals the finite-difference gradient norm of the
-    invariant formulas (signature.curves._invariants), through the compiled loop."""
-    from trajsig.signature.curves import _invariants
-
-    monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
-    c = curves.trefoil(n=60, beta=0.5)
-    d = np.ascontiguousarray(fit_columns(c.t, c.xyz, [(8, 8, j) for j in range(1, 5)] + [(8, 8, 3)]))
-    for col in range(4):
-        gram = np.zeros((5, 5))
-        gram[col, col] = 1.0
-        if col == 2:
-            gram[4, 4] = gram[2, 4] = gram[4, 2] = 1.0
-        out = np.sqrt(delta_method.delta_var(d, gram, 1.0)).T
-        for i in range(8, 52, 11):
-            g = np.zeros((4, 3))
-            for ax in range(3):
-                h = 1e-6 * np.linalg.norm(d[i, col])
-                vals = []
-                for sgn in (1.0, -1.0):
-                    dd = d[i, :4].copy()
-                    dd[col, ax] += sgn * h
-                    vals.append(np.array(_invariants(*[dd[k][None] for k in range(4)])[:4]).ravel())
-                g[:, ax] = (vals[0] - vals[1]) / (2 * h)
-            np.testing.assert_allclose(out[i, :4], np.linalg.norm(g, axis=1), rtol=1e-4)
 
 
 @pytest.mark.parametrize(("n", "big", "step", "close"),

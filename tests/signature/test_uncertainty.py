@@ -40,11 +40,17 @@ def _derivs(c: curves.CurveTruth) -> np.ndarray:
     return fit_columns(c.t, c.xyz, [(8, 8, j) for j in range(1, 5)] + [(8, 8, 3)])
 
 
-def test_gradients_match_finite_differences() -> None:
+@pytest.mark.parametrize("compiled", [False, True])
+def test_gradients_match_finite_differences(monkeypatch: pytest.MonkeyPatch, compiled: bool) -> None:
     """The analytic gradients: σ·|∇f| for a unit Gram on one column equals the finite-difference
-    gradient norm of the invariant formulas (signature.curves._invariants)."""
+    gradient norm of the invariant formulas (signature.curves._invariants), through the numpy
+    blocks and through the compiled loop (delta_method._var_loop, forced from 0 samples)."""
     from trajsig.signature.curves import _invariants
+    from trajsig.signature.estimation import delta_method
     from trajsig.signature.estimation.delta_method import delta_var
+
+    monkeypatch.setattr(delta_method, "ENABLED", compiled)
+    monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
 
     c = curves.trefoil(n=60, beta=0.5)
     d = np.ascontiguousarray(_derivs(c))
