@@ -83,7 +83,22 @@ def spread_frames(source: object, n_frames: int | None, k: int = SPREAD_FRAMES,
     else:
         return None
     out = [have[int(i)] for i in all_idx if int(i) in have] + out
+    if have:
+        # the layout the tracker sees: a video source decides grey or colour from its frame 0,
+        # this module's reader from the first frame it reads itself (a colour object in frame 0
+        # of a grey-looking scene, or none, would otherwise mix the two)
+        grey = next(iter(have.values())).ndim == 2
+        out = [_as_layout(f, grey) for f in out]
     return out if len(out) >= 3 else None
+
+
+def _as_layout(frame: np.ndarray, grey: bool) -> np.ndarray:
+    """``frame`` as (H, W) grey when ``grey``, else as (H, W, 3) BGR (a grey frame replicated)."""
+    if grey and frame.ndim == 3:
+        return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    if not grey and frame.ndim == 2:
+        return cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+    return frame
 
 
 def spread_pair(source: object, k: int = SPREAD_FRAMES, have: Sequence[object] = ()

@@ -131,8 +131,9 @@ def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
     Three or five frames use a min/max selection network (about 50x faster than ``np.median``
     along the frame axis, which partitions a strided axis); an odd count of 7..15 uint8 frames
     is padded to 16 with 255 and sorted by Batcher's network (``cv2.min``/``cv2.max``; the padding
-    sorts last, so the middle one of the real frames is element (n - 1) / 2: ~15x faster than
-    ``np.median`` for 15 720x720 colour frames); other counts fall back to ``np.median``.
+    sorts last, so the middle one of the real frames is element (n - 1) / 2: ~13x faster than
+    ``np.median`` for 15 720x720 colour frames, 33 against 435 ms CPU in session 10's measurement);
+    other counts fall back to ``np.median``.
     """
     if len(frames) == 3:
         return _med3(*frames).astype(np.float32)

@@ -35,7 +35,8 @@ COMPILED_MIN = 50_000
 """Samples of a :func:`delta_var` call from which its compiled loop runs (:func:`_var_loop`,
 :mod:`signature.lazy_jit`), and every call once it is compiled in the process: the same
 operations on scalars, so the same bits as the numpy blocks (tests/signature/test_se_compiled.py);
-~2.7× less CPU on 60 000 samples (docs/performance.md "τ smoothing"), against numba's import and
+~2.7× less CPU on 60 000 samples (11.5–14.8 → 4.3–5.3 ms in session 10's ad-hoc timing loop at
+load 16–18, not a bench script; docs/performance.md "τ smoothing"), against numba's import and
 cached load once per process."""
 ENABLED = True
 """False keeps every call on the numpy blocks (for measuring the two against each other)."""

@@ -1,6 +1,7 @@
 """Frames spread over a whole recording for the background (capture.background_frames): the
 frames a video gives by seeking are the ones it gives when read through, a live source has none,
-and the foreground tracker's size memory rejects a blob far larger than every palm seen."""
+the spread frames take the layout (grey or colour) of the frames already buffered, and the
+foreground tracker's size memory rejects a blob far larger than every palm seen."""
 
 from __future__ import annotations
 
@@ -82,3 +83,29 @@ def test_a_wrong_frame_count_gives_real_frames_only(tmp_path: Path) -> None:
         np.testing.assert_array_equal(f, seq[i])
     short = spread_frames(src, 10)
     assert short is not None and len(short) == 10
+
+
+def test_spread_frames_take_the_buffered_frames_layout(tmp_path: Path) -> None:
+    """A grey-looking room whose first frames hold a coloured object: the video source decides
+    colour from frame 0, the spread frames read later look grey. They must come back in the
+    buffer's layout (mixed layouts crashed the foreground tracker: review rev10b, finding 1)."""
+    n, path = 40, tmp_path / "g.avi"
+    wr = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 48), True)
+    for k in range(n):
+        img = np.full((48, 64, 3), 90, np.uint8)
+        img[:, k:k + 3] = 200
+        if k < 6:
+            cv2.circle(img, (20, 20), 6, (60, 120, 220), -1)  # skin-coloured, then gone
+        wr.write(img)
+    wr.release()
+    seq = [f for _, _, f in open_source(path)]
+    assert seq[0].ndim == 3  # the source's own decision, from frame 0
+    have = {k: seq[k] for k in range(8)}
+    got = spread_frames(open_source(path), n, have=have)
+    assert got is not None and len(got) == len(spread_indices(n))
+    assert {f.ndim for f in got} == {3}
+    ForegroundViewTracker(list(have.values()), spread=got)  # as fg_session builds it (it raised before)
+    # and the other way: a grey buffer makes colour-looking spread frames grey
+    grey_have = {k: cv2.cvtColor(seq[k], cv2.COLOR_BGR2GRAY) for k in range(8)}
+    got = spread_frames(open_source(path), n, have=grey_have)
+    assert got is not None and {f.ndim for f in got} == {2}
