@@ -15,10 +15,10 @@ loop compiled by numba (:mod:`signature.lazy_jit`: one pass without (block, 2h+1
 from __future__ import annotations
 
 import math
-import threading
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from trajsig.signature.estimation.work_arrays import work_array
 from trajsig.signature.lazy_jit import lazy_jit
 
 DET_RTOL = 1e-9
@@ -69,23 +69,18 @@ def _first_row_scalar(s0, s1, s2, s3, s4):  # pragma: no cover - compiled
     return 1.0 / s0, 0.0, 0.0
 
 
-_SCRATCH = threading.local()
-
-
 def scratch(rows: int, span: int) -> tuple[np.ndarray, ...]:
     """This thread's work arrays of :func:`window_fits` for blocks of up to ``rows`` samples and
     windows of ``span``: sums (rows, 5), value sums (rows, 3), f and f R (rows, span) each
-    (float64; overwritten by every call, kept between calls).
+    (float64, :func:`signature.estimation.work_arrays.work_array`; overwritten by every call,
+    kept between calls).
 
     Fresh (block, 2h+1) temporaries come from the operating system on every describe() call
     (above malloc's mmap threshold): 180–270 minor page faults a call at 2000 samples, about half
     of the numpy path's time there (docs/performance.md "τ smoothing", session 10;
     bench/results/tau_smoothing_ab.md)."""
-    have = getattr(_SCRATCH, "arrays", None)
-    if have is None or have[0].shape[0] < rows or have[2].shape[1] != span:
-        have = (np.empty((rows, 5)), np.empty((rows, 3)), np.empty((rows, span)), np.empty((rows, span)))
-        _SCRATCH.arrays = have
-    return have
+    return (work_array("tau_smoothing.sums", (rows, 5)), work_array("tau_smoothing.value_sums", (rows, 3)),
+            work_array("tau_smoothing.f", (rows, span)), work_array("tau_smoothing.f_corr", (rows, span)))
 
 
 def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, corr: np.ndarray,
