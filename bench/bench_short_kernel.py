@@ -6,8 +6,9 @@ signature/estimation/short_path.py, window_edge_kernel.py, window_interior_kerne
    (``choose_windows``) on numpy and with the compiled kernels, on the noisy scaled helix of
    bench_describe_speed.py at 30, 100, 200 and 1000 samples (median CPU; values checked
    identical), and the minor page faults per describe() call.
-2. The kernels' price in fresh processes: numba's import plus the cached load, and the compile
-   from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
+2. The kernels' price in fresh processes that have imported numpy and trajsig and described once:
+   numba's import, then the cached load (the first compiled window choice minus a numpy one),
+   and the compile from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
 3. The ski-rental rule in a fresh process: ``--calls`` describe() calls of 200 samples under
    ``auto`` (the call at which it switched, total wall) against ``numpy`` only.
 5. The rounding estimate behind the compiled interior measurement's fallback
@@ -110,24 +111,38 @@ def in_process(calls: int) -> list[str]:
 
 PRICE = """
 import time, json
-w0, c0 = time.perf_counter(), time.process_time()
-import numba
-w1 = time.perf_counter()
 import numpy as np
 from trajsig.signature import curves
 from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation.describe import describe
+from trajsig.signature.trajectory import Trajectory
 c = curves.helix(n=60)
 x = c.xyz + np.random.default_rng(0).normal(0.0, 1e-3, c.xyz.shape)
+short_path.set_mode("numpy")
+describe(Trajectory(c.t, x))  # the process as describe() leaves it: numpy and trajsig imported, warm
+numpy_s = []
+for _ in range(3):
+    w0, c0 = time.perf_counter(), time.process_time()
+    W.choose_windows(c.t, x)
+    numpy_s.append((time.perf_counter() - w0, time.process_time() - c0))
+w0, c0 = time.perf_counter(), time.process_time()
+import numba
+w1, c1 = time.perf_counter(), time.process_time()
 short_path.set_mode("compiled")
 W.choose_windows(c.t, x)  # loads (or compiles) every kernel of the short path
+w2, c2 = time.perf_counter(), time.process_time()
 assert all(k.is_compiled for k in W.SHORT_KERNELS)
-print(json.dumps([w1 - w0, time.perf_counter() - w0, time.process_time() - c0]))
+nw, nc = min(numpy_s)
+print(json.dumps([w1 - w0, c1 - c0, w2 - w1 - nw, c2 - c1 - nc]))
 """
 
 
 def price(env: dict[str, str]) -> list[float]:
-    """[numba import s, import + kernels ready s (wall), CPU s] of a fresh process."""
+    """[numba import wall s, its CPU s, the kernels' load (or compile) wall s, its CPU s] of a
+    fresh process that has imported numpy and trajsig and described once already (what a
+    describe() call that switches to the kernels pays: the compiled window choice's time minus a
+    numpy one's)."""
     out = subprocess.run([sys.executable, "-c", PRICE], check=True, capture_output=True, text=True, env=env)
     return json.loads(out.stdout)
 
@@ -265,7 +280,7 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     rows = in_process(args.pairs)
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    warm = [price(env) for _ in range(3)]
+    warm = [price(env) for _ in range(5)]
     with tempfile.TemporaryDirectory() as tmp:
         cold = price(dict(env, NUMBA_CACHE_DIR=tmp))
     runs = {mode: rule(mode, args.calls) for mode in ("auto", "numpy")}
@@ -285,9 +300,14 @@ def main() -> None:
         "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         *rows, "",
         "## 2. Price of the compiled kernels (fresh processes, wall s)", "",
-        "| | numba import | import + kernels ready | CPU |", "| --- | ---: | ---: | ---: |",
-        *(f"| warm cache, run {i + 1} | {a:.2f} | {b:.2f} | {c:.2f} |" for i, (a, b, c) in enumerate(warm)),
-        f"| empty cache (compile) | {cold[0]:.2f} | {cold[1]:.2f} | {cold[2]:.2f} |", "",
+        "Each a fresh process that has already imported numpy and trajsig and described once (as a "
+        "process that switches has): numba's import, then the kernels' load from numba's cache (or "
+        "their compile) = the first compiled window choice minus a numpy one.", "",
+        "| | numba import wall | numba import CPU | kernels load wall | kernels load CPU |",
+        "| --- | ---: | ---: | ---: | ---: |",
+        *(f"| warm cache, run {i + 1} | {a:.3f} | {b:.3f} | {c:.3f} | {d:.3f} |"
+          for i, (a, b, c, d) in enumerate(warm)),
+        f"| empty cache (compile) | {cold[0]:.3f} | {cold[1]:.3f} | {cold[2]:.3f} | {cold[3]:.3f} |", "",
         f"## 3. The rule: {args.calls} describe() calls of 200 samples in a fresh process", "",
         "| mode | wall s | CPU s | compiled at call |", "| --- | ---: | ---: | ---: |",
         *(f"| {m} | {w:.2f} | {c:.2f} | {'–' if s is None else s} |" for m, (w, c, s) in runs.items()),

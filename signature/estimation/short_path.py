@@ -11,7 +11,9 @@ and `classify`, which describe thousands of short signs in one process, do. So a
 numpy and adds up what the compiled kernels would have saved (the numpy wall time of each window
 choice times :data:`SAVED_FRACTION`); once that total plus the next call's saving reaches the price it
 switches for good (total time at most about twice that of the better choice in hindsight). A
-process where the kernel is already compiled uses it directly.
+process where the kernel is already compiled uses it directly. At the measured price (~0.75 s
+wall: import + cached load) and saving (~0.25 of a ~5 ms window choice at 200 samples) a process
+switches after roughly 600 such calls.
 
 ``TRAJSIG_SHORT_KERNEL=numpy`` or ``=compiled`` in the environment (or :func:`set_mode`, or
 :func:`using`) fixes the choice; the default is ``auto``.
@@ -26,22 +28,26 @@ from contextlib import AbstractContextManager
 
 from trajsig.signature.lazy_jit import LazyKernel, checked_mode, fixed_mode, rental_choice
 
-NUMBA_IMPORT_S = 1.1
-"""Wall s of numba's import in a process that has not imported it (0.63–1.30 s measured,
-bench/results/short_kernel.md part 2 and its notes)."""
-KERNEL_LOAD_S = 2.0
+NUMBA_IMPORT_S = 0.3
+"""Wall s of numba's import in a process that has imported numpy and trajsig but not numba
+(0.17–0.29 s wall, 0.17–0.23 s CPU in 5 fresh processes at load 4.9–5.8, session 11:
+bench/results/short_kernel.md part 2; session 10's 0.63–1.30 s were measured before numpy's
+import, so they held it)."""
+KERNEL_LOAD_S = 0.45
 """Wall s to load the window choice's kernels (:data:`window_choice.SHORT_KERNELS`) from a warm
-numba cache, numba already imported (its first cached load in a process starts numba's code
-generator; 1.47–3.12 s measured at load 9–11, median 2.1: bench/results/short_kernel.md part 2
-and its notes)."""
-KERNEL_COMPILE_S = 16.0
-"""Wall s to compile them from an empty cache (15.1 and 17.7 s measured after numba's import,
-bench/results/short_kernel.md part 2 and its notes)."""
-SAVED_FRACTION = 0.2
+numba cache, numba already imported: the first compiled window choice minus a numpy one
+(0.26–0.53 s wall, 0.25–0.38 s CPU, the first cached load in a process starting numba's code
+generator; session 11, bench/results/short_kernel.md part 2; session 10's 1.5–3.1 s held the
+import of numpy and trajsig)."""
+KERNEL_COMPILE_S = 8.0
+"""Wall s to compile them from an empty cache: 4.6 s wall (4.5 s CPU) at load 6 and 13.4 s wall
+(5.0 s CPU) at load 7 in session 11 (bench/results/short_kernel.md part 2; the wall scatters with
+the VM's steal)."""
+SAVED_FRACTION = 0.25
 """Share of a numpy window choice's time that the compiled kernels save (in one process, calls
-alternating: the median, 0.20, of the 11 measured shares from 100 samples up in
-bench/results/short_kernel.md part 1 and its notes; they range from 0.04 to 0.82 with the load,
-and at 30 samples from −0.22 to 0.04)."""
+alternating: 0.21 / 0.25 / 0.23 at 100 / 200 / 1000 samples and 0.02 at 30 in session 11's run,
+bench/results/short_kernel.md part 1; session 10's runs ranged from 0.04 to 0.82 with the
+load)."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,
@@ -51,6 +57,12 @@ _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, 
 def set_mode(mode: str) -> None:
     """Fix the implementation: ``"auto"`` (the rule above), ``"numpy"`` or ``"compiled"``."""
     _state["mode"] = checked_mode(mode)
+
+
+def mode() -> str:
+    """The current mode: ``"auto"``, ``"numpy"`` or ``"compiled"`` (``TRAJSIG_SHORT_KERNEL``,
+    :func:`set_mode`, :func:`using`), for other stages that follow the same switch."""
+    return str(_state["mode"])
 
 
 def using(mode: str) -> AbstractContextManager[None]:

@@ -131,12 +131,19 @@ def test_price_drops_numba_import_once_something_imports_it(monkeypatch) -> None
 
 
 def test_mode_from_the_environment_and_bad_mode() -> None:
-    code = "from trajsig.signature.estimation import short_path as s; print(s._state['mode'])"
+    code = "from trajsig.signature.estimation import short_path as s; print(s._state['mode'], s.mode())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=dict(os.environ, TRAJSIG_SHORT_KERNEL="numpy"))
-    assert out.stdout.strip() == "numpy"
+    assert out.stdout.split() == ["numpy", "numpy"]
     with pytest.raises(ValueError, match="mode must be one of"):
         short_path.set_mode("fast")
+    before = short_path.mode()
+    with short_path.using("compiled"):
+        assert short_path.mode() == "compiled"
+        with short_path.using("numpy"):
+            assert short_path.mode() == "numpy"
+        assert short_path.mode() == "compiled"
+    assert short_path.mode() == before
 
 
 def test_fixed_mode_restores_the_mode_after_an_error() -> None:
