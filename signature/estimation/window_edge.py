@@ -18,6 +18,13 @@ from trajsig.signature.estimation.polyfit import MAX_DERIV
 from trajsig.signature.estimation.window_edge_kernel import NDEG, edge_sq_compiled
 from trajsig.signature.estimation.work_arrays import work_array
 
+NOISE_FREE_RTOL = 1e-8
+"""Below a noise level σ of this × the data's largest |x| (noise-free synthetic data: 1e-16 to
+1.5e-9 on the test curves at 200–3000 samples, against ≥ 1e-6 with any added noise) the compiled
+edge table is not used: there the MSEs are rounding-sized, so the compiled table's rounding can
+move a choice by more than :func:`ortho.near_tie`'s margin sees (noise-free helices of 400 and 1000
+samples chose other edge fits with it)."""
+
 EDGE_REF_EXTRA = 2
 """The measured edge rule's reference fit (degree p_e + 2) spans at least this many more samples
 each side than the candidate, and at least 2(p_e + 2) + 1 in all."""
@@ -305,13 +312,16 @@ def _edge_choice(x: np.ndarray, dt: float, sigma: float, ms: tuple[int, ...],
     third tuple tells per order whether the chosen fit's estimated bias² is at most its noise
     part, on average and at the end sample itself (where the bias estimate is trusted). Only
     the derivative ``orders`` are measured; the others get (m_j, 4) (and False). ``compiled``:
-    the table by the compiled kernel (:func:`edge_sq_table`)."""
+    the table by the compiled kernel (:func:`edge_sq_table`), except on noise-free data
+    (:data:`NOISE_FREE_RTOL`)."""
     n = x.shape[0]
     kmax = max(ms)
     use = _edge_candidates(tuple(cands), kmax, n)
     if not use:
         return (tuple(ms), (4,) * len(ms), (False,) * len(ms)) if noise_bound else (tuple(ms), (4,) * len(ms))
     tab = _edge_tables(use, kmax)
+    if compiled and sigma < NOISE_FREE_RTOL * float(np.max(np.abs(x))):
+        compiled = False  # noise-free data: the choice is rounding-sized, numpy decides
     ends = np.concatenate([x, x[::-1]], axis=1)  # (n, 6); reversal only flips odd-order signs
     table = edge_sq_table(ends, tab, kmax, orders, compiled=compiled)
     mse, within = _edge_scores(table, tab, dt, sigma, ms, orders, cap_to_interior)

@@ -75,6 +75,19 @@ def test_describe_identical_with_either_short_path() -> None:
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
 
 
+def test_noise_free_choice_is_numpys() -> None:
+    """On noise-free data the MSEs are rounding-sized: the compiled edge table moved this helix's
+    edge choice (order 3 degree 7 -> 8 and a curvature edge fit) before numpy decided there
+    (window_edge.NOISE_FREE_RTOL)."""
+    c = curves.helix(n=400, turns=1.5, duration=6.0, beta=0.0)
+    with short_path.using("numpy"):
+        wa = W.choose_windows(c.t, c.xyz)
+    with short_path.using("compiled"):
+        wb = W.choose_windows(c.t, c.xyz)
+    assert wa.sigma < 1e-12 * np.max(np.abs(c.xyz - c.xyz[0]))  # noise-free indeed
+    assert wa == wb
+
+
 class _Kernel:
     """A stand-in kernel: not compiled, with or without a cache index."""
 
