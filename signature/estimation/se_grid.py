@@ -89,23 +89,39 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
             o[big:end] = np.sqrt(grid[0]) if root else grid[0]
             done = [o[:big], o[end:]]  # the rows' square roots still to take
         else:
-            for c0 in range(0, k - 1, _CHUNK):
-                c1 = min(k - 1, c0 + _CHUNK)
-                f = frac[:, :c1 - c0]
-                np.multiply.outer(ramp, (grid[c0 + 1:c1 + 1] - grid[c0:c1]) / float(step), out=f)
-                f += grid[c0:c1]  # (step, chunk): long inner loops
-                seg = o[big + c0 * step:big + c1 * step]
-                seg.reshape(c1 - c0, step)[...] = f.T
-                if root:
-                    np.sqrt(seg, out=seg)
-            tail = o[last:end]
-            np.multiply((row[big + k] - grid[-1]) / float(end - last), ramp_end, out=tail)
-            tail += grid[-1]
+            # intervals with a non-finite end: np.interp's own rule there (below)
+            bad = np.flatnonzero(~(np.isfinite(grid[:-1]) & np.isfinite(grid[1:])))
+            with np.errstate(invalid="ignore", over="ignore"):
+                for c0 in range(0, k - 1, _CHUNK):
+                    c1 = min(k - 1, c0 + _CHUNK)
+                    f = frac[:, :c1 - c0]
+                    np.multiply.outer(ramp, (grid[c0 + 1:c1 + 1] - grid[c0:c1]) / float(step), out=f)
+                    f += grid[c0:c1]  # (step, chunk): long inner loops
+                    seg = o[big + c0 * step:big + c1 * step]
+                    seg.reshape(c1 - c0, step)[...] = f.T
+                    for c in bad[(bad >= c0) & (bad < c1)]:
+                        _exact_interval(o, big + c * step, step, grid[c], grid[c + 1])
+                    if root:
+                        np.sqrt(seg, out=seg)
+                tail = o[last:end]
+                np.multiply((row[big + k] - grid[-1]) / float(end - last), ramp_end, out=tail)
+                tail += grid[-1]
+                if not (np.isfinite(grid[-1]) and np.isfinite(row[big + k])):
+                    _exact_interval(o, last, end - last, grid[-1], row[big + k])
             done = [o[:big], o[last:]]
         if root:
             for part in done:
                 np.sqrt(part, out=part)
     return out if vals.ndim == 2 else out[0]
+
+
+def _exact_interval(o: np.ndarray, base: int, length: int, left: float, right: float) -> None:
+    """o[base:base + length] = np.interp of the samples base.. between the grid samples base
+    (value ``left``) and base + length (``right``), one of them not finite: np.interp's rule
+    (the left value at the grid sample itself, not 0·inf; where ramp·slope + left is NaN, the
+    same from the right; NaN there too and equal ends: the left value), which the broadcast
+    ramp·slope + left does not follow there (a finite neighbour of an inf became NaN)."""
+    o[base:base + length] = np.interp(np.arange(base, base + length), [base, base + length], [left, right])
 
 
 COMPILED_MIN = 200_000
@@ -146,16 +162,35 @@ def _interpolate_rows(v, big, step, end, k, root, out):  # pragma: no cover - co
         fs = float(step)
         for c in range(k - 1):
             gc = row[big + c]
-            slope = (row[big + c + 1] - gc) / fs
+            g1 = row[big + c + 1]
+            slope = (g1 - gc) / fs
             base = big + c * step
             for r in range(step):
-                x = float(r) * slope + gc
+                x = _interp_at(float(r), fs, slope, gc, g1)
                 o[base + r] = math.sqrt(x) if root else x
         gl = row[big + k - 1]
-        slope = (row[big + k] - gl) / float(end - last)
+        g1 = row[big + k]
+        span = float(end - last)
+        slope = (g1 - gl) / span
         for r in range(end - last):
-            x = slope * float(r) + gl
+            x = _interp_at(float(r), span, slope, gl, g1)
             o[last + r] = math.sqrt(x) if root else x
+
+
+@lazy_jit(error_model="numpy")
+def _interp_at(r, length, slope, left, right):  # pragma: no cover - compiled
+    """np.interp's value r samples after a grid sample (``left``), ``length`` before the next
+    (``right``), slope = (right − left)/length: the left value at r = 0, else r·slope + left;
+    where that is NaN (an inf end) r − length from the right, and the left value if that is NaN
+    too and the ends are equal."""
+    if r == 0.0:
+        return left
+    x = r * slope + left
+    if math.isnan(x):
+        x = slope * (r - length) + right
+        if math.isnan(x) and left == right:
+            x = left
+    return x
 
 
 def fast_change(at: np.ndarray, var: np.ndarray) -> np.ndarray:

@@ -51,15 +51,18 @@ def test_compiled_delta_method_is_the_numpy_blocks(monkeypatch: pytest.MonkeyPat
 def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n: int, big: int, step: int,
                                              close: bool) -> None:
     """np.interp's bits (and their square roots) from the compiled loop and from the numpy chunks,
-    with a negative value and a constant row among the grid values; with a NaN and an inf (where
-    ramp·slope + left value is not np.interp's: inf·0 at a grid sample) the two the same."""
+    with a negative value and a constant row among the grid values, and with a NaN and infs
+    among them (np.interp's rule next to them: the finite neighbour of an inf keeps its value,
+    the samples in between are inf; ramp·slope + left value gave NaN there, 0·inf)."""
     at = se_grid.grid_samples(n, big, step, close)
     vals = np.random.default_rng(n).uniform(0.0, 1e-3, (5, at.size))
     vals[4, 9] = -1e-4
     vals[3] = 0.5  # constant: the filled path
     want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
     bad = vals.copy()
-    bad[1, 3], bad[2, 7] = np.nan, np.inf
+    bad[1, 3], bad[2, 7], bad[0, -1] = np.nan, np.inf, np.inf
+    bad[4, big + 2:big + 4] = np.inf
+    want_bad = np.stack([np.interp(np.arange(n), at, v) for v in bad])
     monkeypatch.setattr(se_grid, "COMPILED_MIN", 0)
     got = {}
     with np.errstate(invalid="ignore"):
@@ -71,6 +74,12 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
             rooted = se_grid.interpolate_grid(vals, n, big, step, close, root=True)
             np.testing.assert_array_equal(rooted, root)
             got[enabled] = [se_grid.interpolate_grid(bad, n, big, step, close, root=r) for r in (False, True)]
-    for a, b in zip(got[False], got[True], strict=True):
-        assert np.isnan(a).any()
-        np.testing.assert_array_equal(b, a)
+    assert np.isnan(want_bad).any() and np.isinf(want_bad).any()
+    with np.errstate(invalid="ignore"):
+        root_bad = np.sqrt(want_bad)
+    for side in (False, True):
+        np.testing.assert_array_equal(got[side][0], want_bad)
+        np.testing.assert_array_equal(got[side][1], root_bad)
+    # the finite grid samples next to an inf keep their values (not NaN)
+    k = int(np.flatnonzero(np.isinf(bad[2]))[0])
+    assert np.isfinite(got[False][0][2, at[k - 1]]) and np.isfinite(got[True][0][2, at[k + 1]])
