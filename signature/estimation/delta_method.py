@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from trajsig.signature.estimation import se_kernel_rule
 from trajsig.signature.lazy_jit import lazy_jit
 
 _BLOCK = 8192
@@ -33,11 +34,12 @@ elements, so fewer, longer blocks are cheaper (at 10⁶ samples, grid step 7, in
 
 COMPILED_MIN = 50_000
 """Samples of a :func:`delta_var` call from which its compiled loop runs (:func:`_var_loop`,
-:mod:`signature.lazy_jit`), and every call once it is compiled in the process: the same
-operations on scalars, so the same bits as the numpy blocks (tests/signature/test_se_compiled.py);
-~2.7× less CPU on 60 000 samples (11.5–14.8 → 4.3–5.3 ms in session 10's ad-hoc timing loop at
-load 16–18, not a bench script; docs/performance.md "τ smoothing"), against numba's import and
-cached load once per process."""
+:mod:`signature.lazy_jit`) when numba's cache holds it (5× that without: the rule of
+:mod:`.se_kernel_rule`, which also follows ``TRAJSIG_SHORT_KERNEL``), and every call once it is
+compiled in the process: the same operations on scalars, so the same bits as the numpy blocks
+(tests/signature/test_se_compiled.py); ~2.7× less CPU on 60 000 samples (11.5–14.8 → 4.3–5.3 ms
+in session 10's ad-hoc timing loop at load 16–18, not a bench script; docs/performance.md
+"τ smoothing"), against numba's import and cached load once per process."""
 ENABLED = True
 """False keeps every call on the numpy blocks (for measuring the two against each other)."""
 
@@ -183,7 +185,7 @@ def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: flo
     cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else same_views(d, slice(None))
     n = cols[0].shape[0]
     out = np.empty((5, n)) if out is None else out
-    if n and ENABLED and (n >= COMPILED_MIN or _var_loop.is_compiled):
+    if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN):
         g3 = np.asarray(gram, dtype=np.float64)
         _var_loop.compiled()(*cols, cols[4] is cols[2], g3 if g3.ndim == 3 else g3[:, :, None], g3.ndim == 3,
                              float(sigma) ** 2, out)

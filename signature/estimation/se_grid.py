@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from trajsig.signature.estimation import se_kernel_rule
 from trajsig.signature.lazy_jit import lazy_jit
 
 SE_STEP_DIVISOR = 6
@@ -75,7 +76,7 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
     last = big + (k - 1) * step  # the last regular grid sample; then up to ``end``
-    if ENABLED and (n >= COMPILED_MIN or _interpolate_rows.is_compiled):
+    if ENABLED and se_kernel_rule.use_compiled(_interpolate_rows, n, COMPILED_MIN):
         _interpolate_rows.compiled()(np.ascontiguousarray(v, dtype=np.float64), big, step, end, k, bool(root),
                                      out)
         return out if vals.ndim == 2 else out[0]
@@ -125,9 +126,11 @@ def _exact_interval(o: np.ndarray, base: int, length: int, left: float, right: f
 
 
 COMPILED_MIN = 200_000
-"""Samples from which :func:`interpolate_grid` runs its compiled loop (:func:`_interpolate_rows`),
-and every call once that is compiled in the process: the same operations, so the same bits, in
-one pass over the output instead of four (docs/performance.md "τ smoothing")."""
+"""Samples from which :func:`interpolate_grid` runs its compiled loop (:func:`_interpolate_rows`)
+when numba's cache holds it (5× that without, :mod:`.se_kernel_rule`, which also follows
+``TRAJSIG_SHORT_KERNEL``), and every call once that is compiled in the process: the same
+operations, so the same bits, in one pass over the output instead of four (docs/performance.md
+"τ smoothing")."""
 ENABLED = True
 """False keeps every call on the numpy chunks (for measuring the two against each other)."""
 

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.work_arrays import work_array
 from trajsig.signature.lazy_jit import lazy_jit
 
@@ -298,6 +299,10 @@ def smooth_compiled(values, se, bias, h, kx, corr, edge, se_min, step, block, ou
 
 def use_kernel(samples: int, span: int) -> bool:
     """Whether tau_smoothing runs :func:`smooth_compiled` for ``samples`` × ``span`` work: from
-    :data:`MIN_WORK` on, by the call's size only (never by what ran before in the process, so a
-    call gives the same bits in any process)."""
+    :data:`MIN_WORK` on, by the call's size only (never by what ran before in the process or by
+    numba's cache, so a call gives the same bits in any process), unless
+    ``TRAJSIG_SHORT_KERNEL`` (``short_path.mode()``) fixes numpy or compiled."""
+    mode = short_path.mode()
+    if mode != "auto":
+        return ENABLED and mode == "compiled"
     return ENABLED and samples * span >= MIN_WORK

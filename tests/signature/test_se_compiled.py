@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from trajsig.signature import curves
-from trajsig.signature.estimation import delta_method, se_grid
+from trajsig.signature.estimation import delta_method, se_grid, tau_smoothing_kernel
 from trajsig.signature.estimation.polyfit import fit_columns
 
 
@@ -83,3 +83,69 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
     # the finite grid samples next to an inf keep their values (not NaN)
     k = int(np.flatnonzero(np.isinf(bad[2]))[0])
     assert np.isfinite(got[False][0][2, at[k - 1]]) and np.isfinite(got[True][0][2, at[k + 1]])
+
+
+class _Kernel:
+    """A stand-in compiled loop: whether numba's cache holds it, whether it is compiled; its
+    compiled dispatcher must not be asked for (the numpy path must run)."""
+
+    def __init__(self, cached: bool, compiled: bool = False) -> None:
+        self.cached, self.is_compiled = cached, compiled
+
+    def cache_index_exists(self) -> bool:
+        return self.cached
+
+    def compiled(self):
+        raise AssertionError("the compiled loop was chosen")
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_rule_follows_the_cache_and_the_kernel_mode(cached: bool) -> None:
+    """auto: below the size threshold numpy; from it compiled with a cached kernel, without one
+    only from COLD_FACTOR × it; always once compiled; TRAJSIG_SHORT_KERNEL's fixed modes win."""
+    from trajsig.signature.estimation import se_kernel_rule, short_path
+
+    k = _Kernel(cached)
+    rule = se_kernel_rule.use_compiled
+    with short_path.using("auto"):
+        assert not rule(k, 999, 1000)
+        assert rule(k, 1000, 1000) == cached
+        assert rule(k, 4999, 1000) == cached
+        assert rule(k, 5000, 1000)
+        assert rule(_Kernel(cached, compiled=True), 10, 1000)
+    with short_path.using("numpy"):
+        assert not rule(_Kernel(cached, compiled=True), 10**7, 1000)
+        assert not tau_smoothing_kernel.use_kernel(10**7, 29)  # the τ smoothing's kernel too
+    with short_path.using("compiled"):
+        assert rule(k, 10, 1000)
+        assert tau_smoothing_kernel.use_kernel(10, 29)
+    with short_path.using("auto"):  # the smoothing by size only (the same bits in any process)
+        big = tau_smoothing_kernel.MIN_WORK
+        assert tau_smoothing_kernel.use_kernel(big, 1) and not tau_smoothing_kernel.use_kernel(big - 1, 1)
+
+
+def test_numpy_mode_keeps_the_loops_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With TRAJSIG_SHORT_KERNEL=numpy (short_path.using) a call above the size thresholds runs
+    the numpy blocks and chunks (np.interp's bits); in auto the same call asks for the compiled
+    loop (the stand-in raises)."""
+    from trajsig.signature.estimation import short_path
+
+    d = _columns(3, 120)
+    cols = [d[:, k] for k in range(5)]
+    g = np.eye(5)
+    monkeypatch.setattr(delta_method, "_var_loop", _Kernel(True))
+    monkeypatch.setattr(se_grid, "_interpolate_rows", _Kernel(True))
+    monkeypatch.setattr(delta_method, "COMPILED_MIN", 10)
+    monkeypatch.setattr(se_grid, "COMPILED_MIN", 10)
+    n, big, step = 400, 20, 7
+    at = se_grid.grid_samples(n, big, step, True)
+    vals = np.random.default_rng(0).uniform(0.0, 1.0, (2, at.size))
+    with short_path.using("numpy"):
+        out = delta_method.delta_var(cols, g, 0.1)
+        assert np.isfinite(out[:, 10:]).mean() > 0.9
+        got = se_grid.interpolate_grid(vals, n, big, step, True)
+        np.testing.assert_array_equal(got, np.stack([np.interp(np.arange(n), at, v) for v in vals]))
+    with short_path.using("auto"), pytest.raises(AssertionError, match="compiled loop was chosen"):
+        delta_method.delta_var(cols, g, 0.1)
+    with short_path.using("auto"), pytest.raises(AssertionError, match="compiled loop was chosen"):
+        se_grid.interpolate_grid(vals, n, big, step, True)
