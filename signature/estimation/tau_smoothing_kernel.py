@@ -15,9 +15,10 @@ loop compiled by numba (:mod:`signature.lazy_jit`: one pass without (block, 2h+1
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.work_arrays import work_array
 from trajsig.signature.lazy_jit import lazy_jit
@@ -84,6 +85,53 @@ def scratch(rows: int, span: int) -> tuple[np.ndarray, ...]:
             work_array("tau_smoothing.f", (rows, span)), work_array("tau_smoothing.f_corr", (rows, span)))
 
 
+TOEPLITZ_OUT = 8
+"""Outputs per row of the blocked Toeplitz product of :func:`window_sums` (8: the fastest of 8,
+16, 32 at 2000 and 8192 samples, h = 14)."""
+
+
+TOEPLITZ_MIN = 1024
+"""Outputs from which :func:`window_sums` runs the blocked product (below, the window product:
+describe() at 200 and 2000 samples showed no gain, at 2·10⁴ 1.7 ms less CPU; se21, session 11)."""
+
+
+@lru_cache(maxsize=64)
+def _taps(k_bytes: bytes, f: int, span: int) -> np.ndarray:
+    """(TOEPLITZ_OUT − 1 + span, TOEPLITZ_OUT·f) taps of :func:`window_sums` for the kernel rows
+    (f, span) given by their bytes: column r·f + j holds row j shifted down by r. Cached;
+    read-only."""
+    k = np.frombuffer(k_bytes, dtype=np.float64).reshape(f, span)
+    b = TOEPLITZ_OUT
+    taps = np.zeros((b - 1 + span, b, f))
+    for r in range(b):
+        taps[r:r + span, r, :] = k.T
+    taps = taps.reshape(b - 1 + span, b * f)
+    taps.setflags(write=False)
+    return taps
+
+
+def window_sums(src: np.ndarray, k: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out (L, F) = Σ_x k[f, x]·src[i + x] (the windows of ``src`` (≥ L + span − 1,) times the
+    kernel rows ``k`` (F, span)), as one dense matrix product: rows of ``src`` starting every
+    :data:`TOEPLITZ_OUT` samples (a strided view, no copy) times the taps shifted by 0, 1, ...,
+    :data:`TOEPLITZ_OUT` − 1 (BLAS; the sliding-window product ``sliding_window_view(src, span)
+    @ k.T`` runs numpy's unblocked loop over its overlapping rows: 0.36 → 0.15 ms CPU at 8192
+    samples, 0.11 → 0.05 at 2000, h = 14, se21 session 11, one thread; the same sums to
+    rounding, ~2e-16 of the largest). The last L mod :data:`TOEPLITZ_OUT` outputs by the
+    window product. Returns ``out``."""
+    f, span = k.shape
+    n = out.shape[0]
+    b = TOEPLITZ_OUT
+    rows = n // b if n >= TOEPLITZ_MIN else 0
+    if rows:
+        width = b - 1 + span
+        windows = as_strided(src, (rows, width), (b * src.strides[0], src.strides[0]), writeable=False)
+        np.matmul(windows, _taps(k.tobytes(), f, span), out=out[:rows * b].reshape(rows, b * f))
+    if rows * b < n:
+        np.matmul(sliding_window_view(src[rows * b:n + span - 1], span), k.T, out=out[rows * b:])
+    return out
+
+
 def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, corr: np.ndarray,
                 at: np.ndarray | None, fits: np.ndarray, noise_var: np.ndarray) -> None:
     """The fits and the noise variance of a block of L samples by numpy's window matrices
@@ -103,8 +151,8 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
     n = fits.shape[1]
     g = n if at is None else at.size
     s_buf, v_buf, f_buf, fr_buf = scratch(max(n, g), span)
-    s = np.matmul(sliding_window_view(w, span), kx.T, out=s_buf[:n])  # (L, 5)
-    v = np.matmul(sliding_window_view(wv, span), kx[:3].T, out=v_buf[:n])  # (L, 3)
+    s = window_sums(w, kx, s_buf[:n])  # (L, 5)
+    v = window_sums(wv, kx[:3], v_buf[:n])  # (L, 3)
     c0, c1, c2 = first_row_of(*s.T)
     fits[0], fits[1], fits[2] = c0, c1, c2
     with np.errstate(invalid="ignore"):

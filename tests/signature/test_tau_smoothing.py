@@ -269,3 +269,19 @@ def test_outputs_are_the_stored_ones(monkeypatch: pytest.MonkeyPatch, key: tuple
             assert hashlib.sha256(out.tobytes() + out_se.tobytes()).hexdigest()[:16] == digest
         else:
             assert float(np.nansum(out)) == pytest.approx(total, rel=1e-13, abs=0)
+
+
+@pytest.mark.parametrize("n", [1, 7, 8, 9, 203, 2001, 2003])
+def test_window_sums_are_the_sliding_window_product(n: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The blocked Toeplitz product gives the windows' sums Σ_x k[f, x] src[i + x] (to rounding:
+    another order of the same additions), including the L mod 8 outputs after the last row."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    monkeypatch.setattr(tau_smoothing_kernel, "TOEPLITZ_MIN", 1)  # the blocked product at every n
+    kx, _ = tau_smoothing._kernel_rows(14, np.ones(29))
+    src = np.random.default_rng(n).uniform(-1.0, 1.0, n + 28)
+    want = sliding_window_view(src, 29) @ kx.T
+    got = tau_smoothing_kernel.window_sums(src, kx, np.empty((n, 5)))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())
+    explicit = np.array([[np.dot(kx[f], src[i:i + 29]) for f in range(5)] for i in range(n)])
+    np.testing.assert_allclose(got, explicit, rtol=0, atol=1e-14 * np.abs(want).max())
