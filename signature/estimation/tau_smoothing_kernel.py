@@ -160,15 +160,12 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
         wins = sliding_window_view(wn, span)
         if at is not None:
             wins, c0, c1, c2 = wins[at], c0[at], c1[at], c2[at]  # (np.take with out=: 3× slower)
-        # f = wins K(x) (c0 + x (c1 + x c2)) in the buffers, the operations of the broadcast
-        # expression in its order (so its bits): its fresh (L, 2h+1) temporaries cost 180–270 page
-        # faults a call at 2000 samples (docs/performance.md "τ smoothing", session 10)
-        x = np.arange(-(span // 2), span // 2 + 1, dtype=np.float64)
-        f = np.multiply.outer(c2, x, out=f_buf[:g])
-        f += c1[:, None]
-        f *= x
-        f += c0[:, None]
-        f *= np.multiply(wins, kx[0], out=fr_buf[:g])
+        # f = wins K(x) (c0 + c1 x + c2 x²) = wins · ([c0 c1 c2] @ kx[:3]) in the buffers: one
+        # BLAS product and one multiplication instead of five passes over (L, 2h+1) (the same
+        # values to rounding; fresh (L, 2h+1) temporaries cost 180–270 page faults a call at 2000
+        # samples, docs/performance.md "τ smoothing", session 10)
+        f = np.matmul(np.column_stack((c0, c1, c2)), kx[:3], out=f_buf[:g])
+        f *= wins
         noise_var[:] = np.einsum("bx,bx->b", np.matmul(f, corr, out=fr_buf[:g]), f)
 
 
