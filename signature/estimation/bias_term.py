@@ -299,7 +299,7 @@ def _window_means(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray
     if i1 - i0 > 2 * q + 2 and np.array_equal(lo[i0:i1], np.arange(0, i1 - i0)) and \
             np.array_equal(hi[i0:i1], np.arange(2 * q + 1, i1 - i0 + 2 * q + 1)):
         np.maximum((c[:, 2 * q + 1:i1 + q + 1] - c[:, :i1 - q]) / float(2 * q + 1), 0.0, out=out[:, i0:i1])
-        ends = np.r_[0:i0, i1:b]
+        ends = np.concatenate((np.arange(i0), np.arange(i1, b)))  # np.r_ costs ~4x that here
         lo, hi = lo[ends], hi[ends]
         out[:, ends] = np.maximum((c[:, hi] - c[:, lo]) / (hi - lo).astype(np.float64), 0.0)
         return
