@@ -19,7 +19,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
-from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.work_arrays import work_array
 from trajsig.signature.lazy_jit import lazy_jit
 
@@ -344,10 +343,7 @@ def smooth_compiled(values, se, bias, h, kx, corr, edge, se_min, step, block, ou
 
 def use_kernel(samples: int, span: int) -> bool:
     """Whether tau_smoothing runs :func:`smooth_compiled` for ``samples`` × ``span`` work: from
-    :data:`MIN_WORK` on, by the call's size only (never by what ran before in the process or by
-    numba's cache, so a call gives the same bits in any process), unless
-    ``TRAJSIG_SHORT_KERNEL`` (``short_path.mode()``) fixes numpy or compiled."""
-    mode = short_path.mode()
-    if mode != "auto":
-        return ENABLED and mode == "compiled"
+    :data:`MIN_WORK` on, by the call's size only (never by what ran before in the process, by
+    numba's cache or by ``TRAJSIG_SHORT_KERNEL``, so a call gives the same bits in any process
+    and under either short-kernel mode: the kernel agrees with the numpy path only to rounding)."""
     return ENABLED and samples * span >= MIN_WORK

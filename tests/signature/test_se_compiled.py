@@ -115,13 +115,12 @@ def test_rule_follows_the_cache_and_the_kernel_mode(cached: bool) -> None:
         assert rule(_Kernel(cached, compiled=True), 10, 1000)
     with short_path.using("numpy"):
         assert not rule(_Kernel(cached, compiled=True), 10**7, 1000)
-        assert not tau_smoothing_kernel.use_kernel(10**7, 29)  # the τ smoothing's kernel too
     with short_path.using("compiled"):
         assert rule(k, 10, 1000)
-        assert tau_smoothing_kernel.use_kernel(10, 29)
-    with short_path.using("auto"):  # the smoothing by size only (the same bits in any process)
-        big = tau_smoothing_kernel.MIN_WORK
-        assert tau_smoothing_kernel.use_kernel(big, 1) and not tau_smoothing_kernel.use_kernel(big - 1, 1)
+    big = tau_smoothing_kernel.MIN_WORK  # the τ smoothing by size only, in every mode (its bits)
+    for mode in ("numpy", "compiled", "auto"):
+        with short_path.using(mode):
+            assert tau_smoothing_kernel.use_kernel(big, 1) and not tau_smoothing_kernel.use_kernel(big - 1, 1)
 
 
 def test_numpy_mode_keeps_the_loops_off(monkeypatch: pytest.MonkeyPatch) -> None:
