@@ -100,6 +100,16 @@ def downscaled(frame: np.ndarray | None, config: DetectConfig | None = None) -> 
     return cv2.resize(frame, None, fx=c.scale, fy=c.scale, interpolation=cv2.INTER_AREA)
 
 
+def channel_max(img: np.ndarray) -> np.ndarray:
+    """(H, W) largest channel of an (H, W, C) image: ``img.max(axis=2)`` bit for bit, through
+    ``cv2.max`` on the split channels (a reduction over the short last axis is slow in numpy)."""
+    ch = cv2.split(img)
+    out = ch[0]
+    for c in ch[1:]:
+        out = cv2.max(out, c)
+    return out
+
+
 def _med3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
 
@@ -211,8 +221,7 @@ def detect_candidates(frames: Sequence[np.ndarray | None], config: DetectConfig 
     d = np.abs(fl - bg)
     motion = np.abs(fl - fp)
     if colour:
-        d = d.max(axis=2)
-        motion = motion.max(axis=2)
+        d, motion = channel_max(d), channel_max(motion)
     fg = (d > c.diff_threshold).astype(np.uint8)
     k3 = np.ones((3, 3), np.uint8)
     fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, k3)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from trajsig.capture.detect import channel_max
 
 Rect = tuple[int, int, int, int]
 
@@ -83,7 +84,7 @@ class StaticBackground:
             ratio = g[::3, ::3][ks] / np.maximum(bgc[::3, ::3][ks], 8.0)
             gain = np.median(ratio, axis=0).astype(np.float32) if self.colour else float(np.median(ratio))
         d = np.abs(g - gain * bgc)
-        return gain, (d.max(axis=2) if self.colour else d), kn
+        return gain, (channel_max(d) if self.colour else d), kn
 
     def update(self, g: np.ndarray, rect: Rect, where: np.ndarray, gain: float | np.ndarray, rate: float
                ) -> None:

@@ -29,6 +29,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 from trajsig.capture.blob_centre import edge_ellipse, fill_holes, hull_blob, moments_centre
+from trajsig.capture.blob_labels import components_with_stats
 from trajsig.capture.detect import median_box
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.palm import Palm, border_entry, palm_of_mask
@@ -340,7 +341,7 @@ class ViewTracker:
                 bp = np.where(kn & (d < c.bg_threshold), 0, bp).astype(np.uint8)
             seg = (bp >= thr).astype(np.uint8)
             seg = cv2.morphologyEx(seg, cv2.MORPH_OPEN, self._kernel)
-            n, labels, stats, cents = cv2.connectedComponentsWithStats(seg, connectivity=8)
+            n, labels, stats, cents = components_with_stats(seg)
             cands = self._candidates(n, labels, stats, cents, (sx, sy), ref, pred, init)
             too_big = np.isfinite(ref) and np.any(stats[1:, cv2.CC_STAT_AREA] > c.area_max_ratio * ref)
             if cands or not too_big:
@@ -356,8 +357,7 @@ class ViewTracker:
         c = self.config
         cands = []
         self._palms = {}
-        # With the background model a shaded hand may come in pieces (joined by a convex hull
-        # later): accept smaller pieces here; the hull's area is checked by the confidence.
+        # With the background model a shaded hand may come in pieces: smaller ones pass (hull checked later).
         lo = 0.2 if self._use_bg else c.area_min_ratio
         for i in range(1, n):
             a = float(stats[i, cv2.CC_STAT_AREA])
