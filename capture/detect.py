@@ -131,19 +131,22 @@ def _batcher_pairs(n: int) -> list[tuple[int, int]]:
     return pairs
 
 
-#: Batcher's sorting network of 16 values (63 compare-exchanges).
+#: Batcher's sorting networks of 16 and 32 values (63 and 191 compare-exchanges).
 _SORT16 = _batcher_pairs(16)
+_SORT32 = _batcher_pairs(32)
 
 
 def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
     """Per-pixel median of same-shaped frames as float32 (equal to ``np.median(axis=0)``).
 
     Three or five frames use a min/max selection network (about 50x faster than ``np.median``
-    along the frame axis, which partitions a strided axis); an odd count of 7..15 uint8 frames
-    is padded to 16 with 255 and sorted by Batcher's network (``cv2.min``/``cv2.max``; the padding
-    sorts last, so the middle one of the real frames is element (n - 1) / 2: ~13x faster than
-    ``np.median`` for 15 720x720 colour frames, 33 against 435 ms CPU in session 10's measurement);
-    other counts fall back to ``np.median``.
+    along the frame axis, which partitions a strided axis); 6..32 uint8 frames are padded to 16 or
+    32 with 255 and sorted by Batcher's network (``cv2.min``/``cv2.max``; the padding sorts last,
+    so the middle one of the real frames is element (n - 1) / 2, the middle two (n / 2 - 1, n / 2)
+    for an even count, whose mean, a multiple of 0.5, is exact in float32): ~13x faster than
+    ``np.median`` for 15 720x720 colour frames, 33 against 435 ms CPU in session 10's measurement,
+    ~6x for 20 720x720 grey frames (the colour tracker's detection background); other counts fall
+    back to ``np.median``.
     """
     if len(frames) == 3:
         return _med3(*frames).astype(np.float32)
@@ -152,13 +155,16 @@ def median_of_frames(frames: Sequence[np.ndarray]) -> np.ndarray:
         return _med3(e, np.maximum(np.minimum(a, b), np.minimum(c, d)),
                      np.minimum(np.maximum(a, b), np.maximum(c, d))).astype(np.float32)
     n = len(frames)
-    if n % 2 == 1 and 7 <= n <= 16 and all(f.dtype == np.uint8 for f in frames):
-        v = [np.ascontiguousarray(f) for f in frames] + [np.full_like(frames[0], 255)] * (16 - n)
-        for i, j in _SORT16:
+    if 6 <= n <= 32 and all(f.dtype == np.uint8 for f in frames):
+        size, net = (16, _SORT16) if n <= 16 else (32, _SORT32)
+        v = [np.ascontiguousarray(f) for f in frames] + [np.full_like(frames[0], 255)] * (size - n)
+        for i, j in net:
             lo = cv2.min(v[i], v[j])
             v[j] = cv2.max(v[i], v[j])
             v[i] = lo
-        return v[(n - 1) // 2].astype(np.float32)
+        if n % 2:
+            return v[(n - 1) // 2].astype(np.float32)
+        return (v[n // 2 - 1].astype(np.float32) + v[n // 2]) / np.float32(2)
     return np.median(np.stack(frames), axis=0).astype(np.float32)
 
 
@@ -298,7 +304,7 @@ def clean_background(frames: Sequence[np.ndarray | None], cand: Candidate) -> np
     """
     good = [f if f.ndim == 2 else cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in frames if f is not None]
     last = good[-1].astype(np.float32)
-    med = np.median(np.stack(good[:: max(1, len(good) // 15)]), axis=0).astype(np.float32)
+    med = median_of_frames(good[:: max(1, len(good) // 15)])
     a, b = last[::8, ::8].reshape(-1), med[::8, ::8].reshape(-1)
     ok = b > 10
     gain = float(np.median(a[ok] / b[ok])) if np.any(ok) else 1.0
