@@ -6,8 +6,9 @@ on 2664 masks: the foreground tracker's whole-frame, window and blob masks of th
 forearm scene and random masks; tests/capture/test_blob_labels.py), in about half the CPU time
 on one thread (1.12 -> 0.47-0.52 ms for a 360x360 mask; bench/results/tracking_arm_long.md).
 Used by the palm search (:func:`capture.palm.palm_of_mask`,
-:func:`capture.hand_region.palm_candidates`); ``tracker.py``, ``detect.py`` and
-``fg_tracker.py`` still call OpenCV's default (the same labels, their owners' files).
+:func:`capture.hand_region.palm_candidates`) and the colour tracker's search
+(:mod:`capture.tracker`); ``detect.py`` and ``fg_tracker.py`` still call OpenCV's default (the
+same labels).
 """
 
 from __future__ import annotations
