@@ -3,7 +3,8 @@
 
 ``old``: OpenCV's thread pool left as it is (``StereoTrackingConfig(opencv_threads=None)``) and
 connected components by OpenCV's default algorithm (``capture.blob_labels``' functions replaced
-by ``cv2.connectedComponents*`` for that side); ``new``: the defaults. Each run decodes both
+by ``cv2.connectedComponents*`` for that side, in the palm search and, since session 11, the
+colour tracker's search); ``new``: the defaults. Each run decodes both
 videos (timed) and then tracks them (timed), as ``bench/bench_tracking.py --scenes arm-long``
 does; the records of the two sides are compared (statuses and areas must be equal). Prints one
 line per run and a Markdown table of medians (paste into bench/results/tracking_arm_long.md).
@@ -32,6 +33,7 @@ import numpy as np
 import trajsig.capture.blob_labels as blob_labels
 import trajsig.capture.hand_region as hand_region
 import trajsig.capture.palm as palm
+import trajsig.capture.tracker as colour_tracker
 from trajsig.calibration.synthetic import make_tm765_rig
 from trajsig.capture.hand_scene import HandScene, SceneConfig
 from trajsig.capture.paths import HandPath
@@ -49,6 +51,7 @@ _OLD = (lambda m: cv2.connectedComponents(m, connectivity=8),
 
 def _side(name: str, segmentation: str) -> StereoTrackingConfig:
     palm.components, hand_region.components_with_stats = _NEW if name == "new" else _OLD
+    colour_tracker.components_with_stats = hand_region.components_with_stats
     return StereoTrackingConfig(segmentation=segmentation, opencv_threads=1 if name == "new" else None)
 
 
