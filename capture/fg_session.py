@@ -143,8 +143,22 @@ class ForegroundStereo:
         a, b = self.choose(cl, cr)
         paired = self._n_epi_fail == 0 and a is not None and b is not None
         why_l, why_r = self._loss_reason(a, cl, cr), self._loss_reason(b, cr, cl)
-        ol, orr = self._both_views(lambda: vl.commit(a, why_l, paired), lambda: vr.commit(b, why_r, paired))
+        # a view's template match is confirmed by the other view's hand seen in its foreground
+        conf_l, conf_r = paired and self._anchored(b, cr), paired and self._anchored(a, cl)
+        ol, orr = self._both_views(lambda: vl.commit(a, why_l, paired, conf_l),
+                                   lambda: vr.commit(b, why_r, paired, conf_r))
         return (ol, orr), (a, b)
+
+    @staticmethod
+    def _anchored(chosen: PalmCandidate | None, own: list[PalmCandidate]) -> bool:
+        """The view's chosen palm is a palm of its foreground, or a template match within half a
+        palm radius of one of the view's palms of the foreground this frame."""
+        if chosen is None:
+            return False
+        if not chosen.from_template:
+            return True
+        return any(not c.from_template and float(np.hypot(*(c.centre - chosen.centre))) <= 0.5 * chosen.radius
+                   for c in own)
 
     def backward(self) -> None:
         """The backward pass (see the module docstring) through the lost pairs kept, latest first;

@@ -189,21 +189,26 @@ class ForegroundViewTracker:
             moving = [sc for sc in found if self.motion(sc) >= self.config.min_motion]
             self._rejected["still"] += len(found) - len(moving)
             found = moving
+        seeds = [(sc.centre, sc.radius, sc.entry) for sc in found[:4]]
+        if near and not any(np.hypot(*(sc.centre - pred)) <= ref for sc in found):
+            # no half-resolution palm near the prediction (the blob's widest part lies elsewhere:
+            # a forearm seen only along its outline): the window about the prediction itself
+            seeds.append((pred, ref, None))
         cands = []
-        for sc in found[:4]:
+        for centre, radius, sc_entry in seeds:
             # the blob at full resolution around its half-resolution palm, with the forearm's
             # entry found on the whole frame
-            x, y = sc.centre
-            half = self.config.window_radii * max(sc.radius, ref if np.isfinite(ref) else 0.0) + 16
+            x, y = centre
+            half = self.config.window_radii * max(radius, ref if np.isfinite(ref) else 0.0) + 16
             # a forearm cut off by a background of its own colour keeps the entry it had
-            entry = sc.entry if sc.entry is not None or not near else self._entry
+            entry = sc_entry if sc_entry is not None or not near else self._entry
             # only blobs that can hold a palm within 1.5 palm radii of the half-resolution one
             # (the nearest is taken): the window's other blobs are not looked at
-            near_palm = (sc.centre, 1.5 * max(sc.radius, ref if np.isfinite(ref) else 0.0))
+            near_palm = (centre, 1.5 * max(radius, ref if np.isfinite(ref) else 0.0))
             rect = clip_rect(x - half, y - half, x + half, y + half, *self.size)
             got = self._refined(rect, entry, near_palm)
             if got:
-                cd = min(got, key=lambda cd: float(np.hypot(*(cd.centre - sc.centre))))
+                cd = min(got, key=lambda cd: float(np.hypot(*(cd.centre - centre))))
                 # two half-resolution pieces of one blob give the same palm once
                 if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
                     cands.append(cd)
@@ -365,7 +370,8 @@ class ForegroundViewTracker:
                               rejected=tuple(self._rejected_palms))
 
     # --- state --------------------------------------------------------------------------------------
-    def commit(self, cd: PalmCandidate | None, reason: str = "", paired: bool = False) -> Observation:
+    def commit(self, cd: PalmCandidate | None, reason: str = "", paired: bool = False,
+               confirmed: bool = False) -> Observation:
         """Take ``cd`` as this frame's hand (None: lost, for ``reason``; default: the tracker's own
         :meth:`rejection_note`) and return the :class:`Observation`. ``paired``: the other view's
         hand was found too and the two agree (the stereo test); only such a palm of the foreground
@@ -393,7 +399,10 @@ class ForegroundViewTracker:
         self._history.append((self._frame_no, cd.centre.copy()))
         self._last_seen = cd.centre.copy()
         self._learn_colour(cd)
-        if not cd.from_template:
+        if cd.from_template:
+            if confirmed:
+                self.template.confirm(self._frame_no)
+        else:
             self._radii.append(cd.radius)
             if paired:
                 self._sizes.append(cd.radius)

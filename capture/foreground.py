@@ -186,7 +186,7 @@ class BackgroundModel:
         g = self.gain(frame)
         f = self.corrected(frame, g)
         d = self.difference(f)
-        noise = 1.4826 * float(np.median(d[::4, ::4]))
+        noise = 1.4826 * interpolated_median(d[::4, ::4])
         self.threshold = max(c.min_threshold, c.k_sigma * noise)
         fg = above(d, self.threshold)
         k3 = np.ones((3, 3), np.uint8)
@@ -194,7 +194,7 @@ class BackgroundModel:
         if self._prev is not None:
             moved = channel_max(cv2.absdiff(f, self._prev))
             # unchanged: within 3 robust frame-to-frame noise levels (sensor and compression noise)
-            self.still_level = max(c.still_threshold, 3 * 1.4826 * float(np.median(moved[::4, ::4])))
+            self.still_level = max(c.still_threshold, 3 * 1.4826 * interpolated_median(moved[::4, ::4]))
             # frames unchanged: + 1 (saturating at 255) where unchanged now, else 0
             self._still = cv2.bitwise_and(cv2.add(self._still, 1), below(moved, self.still_level, 255))
         self._prev = f
@@ -304,6 +304,38 @@ def below(img: np.ndarray, level: float, value: int = 1) -> np.ndarray:
     ndarray of uint8, shape of ``img``: ``value`` where ``img < level``, else 0.
     """
     return cv2.threshold(img, float(np.ceil(level)) - 1, value, cv2.THRESH_BINARY_INV)[1]
+
+
+def interpolated_median(img: np.ndarray) -> float:
+    """Median of absolute differences in integer grey levels, interpolated within its level.
+
+    The values of a level ``m`` are taken as the rounded values of ``[m - 0.5, m + 0.5)`` spread
+    evenly (level 0: of ``[0, 0.5)``, an absolute difference is not negative), and the median is
+    where half of all values lie below: ``lo + width (n / 2 - n_below) / n_at``. A difference
+    image's median is a small integer (1 or 2 grey levels for H.264 footage, whose noise lies
+    between); the plain median jumps between them from frame to frame, and a threshold of 5
+    noise levels by 7.4 grey levels with it. On rounded half-normal samples it is within 9 % of
+    the continuous median (``tests/capture/test_foreground.py``).
+
+    Parameters
+    ----------
+    img : ndarray of uint8, any shape
+        Absolute differences (grey levels).
+
+    Returns
+    -------
+    float
+        The interpolated median (grey levels; 0 for an empty image).
+    """
+    n = img.size
+    if n == 0:
+        return 0.0
+    hist = np.bincount(img.ravel(), minlength=256)
+    cum = np.cumsum(hist)
+    m = int(np.searchsorted(cum, 0.5 * n))       # the first level with at least half at or below it
+    below = float(cum[m - 1]) if m > 0 else 0.0
+    lo = max(m - 0.5, 0.0)
+    return lo + (m + 0.5 - lo) * (0.5 * n - below) / float(hist[m])
 
 
 def channel_max(img: np.ndarray) -> np.ndarray:

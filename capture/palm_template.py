@@ -8,7 +8,10 @@ near the predicted centre with normalised cross-correlation (``cv2.matchTemplate
 ``TM_CCOEFF_NORMED``: insensitive to the exposure's gain and offset), at sub-pixel precision
 (parabola through the correlation peak and its neighbours). The template is never learnt from a
 centre that the template itself gave, so it cannot drift with its own errors; it is only used
-for a few frames after it was learnt (:attr:`PalmTemplate.max_age`).
+for a few frames after it was learnt (:attr:`PalmTemplate.max_age`), or after its match was last
+confirmed by the other view (:meth:`PalmTemplate.confirm`: the other view's hand seen in its
+foreground, the pair epipolar-consistent), so that a palm whose outline stays thin in one view is
+followed by its look for as long as the other view vouches for it.
 
 Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right, y down.
 """
@@ -58,7 +61,8 @@ class PalmTemplate:
     half_radii : float
         Half-size of the template in palm radii (the palm and its outline against the scene).
     max_age : int
-        Frames after learning during which the template may be used.
+        Frames after learning, or after the last :meth:`confirm`, during which the template may
+        be used.
     min_score : float
         Smallest normalised correlation accepted.
     """
@@ -71,6 +75,7 @@ class PalmTemplate:
         self._offset = np.zeros(2)          # palm centre - patch centre pixel (px)
         self._radius = float("nan")
         self._learnt_at = -(10 ** 9)
+        self._confirmed_at = -(10 ** 9)
 
     def learn(self, img: np.ndarray, centre: np.ndarray, radius: float, frame_no: int) -> None:
         """Take the patch about ``centre`` (px) of ``img`` (grey or BGR, the whole frame) as the
@@ -84,17 +89,27 @@ class PalmTemplate:
         self._offset = np.asarray(centre, float) - (cx, cy)
         self._radius = float(radius)
         self._learnt_at = frame_no
+        self._confirmed_at = frame_no
+
+    def confirm(self, frame_no: int) -> None:
+        """The template's match at frame ``frame_no`` was confirmed independently (the other view
+        saw the hand in its foreground and the two agree): it may be used for :attr:`max_age`
+        frames from then. The patch itself is not changed, so it cannot drift with its own
+        matches."""
+        self._confirmed_at = max(self._confirmed_at, frame_no)
 
     def mirror_time(self, pivot: int) -> None:
         """Renumber for a pass that runs backwards in time: frame ``f`` becomes ``pivot - f``."""
         self._learnt_at = pivot - self._learnt_at
+        self._confirmed_at = self._learnt_at
 
     def match(self, img: np.ndarray, pred: np.ndarray, reach: float, frame_no: int) -> TemplateMatch | None:
         """The palm near ``pred`` (px) within ``reach`` (px) in ``img`` at frame ``frame_no``, or
         None (no template, too old, or a weak match). The search window is clipped to the image. A
         search wider than the template (after a loss) is made at half resolution first, then
         refined at full resolution within 2 px."""
-        if self._patch is None or not 0 < frame_no - self._learnt_at <= self.max_age:
+        if self._patch is None or frame_no <= self._learnt_at or \
+                frame_no - max(self._learnt_at, self._confirmed_at) > self.max_age:
             return None
         grey = _grey(img)
         half = self._patch.shape[0] // 2

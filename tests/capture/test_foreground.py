@@ -241,3 +241,36 @@ def test_a_saturated_channel_is_not_learnt() -> None:
     fg, _ = model.foreground(_frame(bg, None, (1, 1, 1), rng))
     assert np.count_nonzero(fg[10:50, 20:120]) < 0.01 * 40 * 100
     assert np.all(model.bg[10:50, 20:120, 2] < 250)
+
+
+
+@pytest.mark.parametrize("sigma", [0.7, 1.1, 1.6, 2.3, 3.2])
+def test_interpolated_median_of_rounded_differences_is_the_continuous_one(sigma: float) -> None:
+    """|N(0, sigma)| rounded to grey levels (a difference image): the interpolated median is the
+    continuous one, 0.6745 sigma, within 10 %; the plain median (an integer: 0 at sigma 0.7, 1 at
+    1.1, 2 at 2.3) is 100 %, 35 % and 29 % off, at noise levels that H.264 footage has (session 11:
+    the x264 copies' threshold jumped between 10 and 14.8 grey levels from frame to frame)."""
+    from trajsig.capture.foreground import interpolated_median
+
+    rng = np.random.default_rng(int(10 * sigma))
+    d = np.round(np.abs(rng.normal(0, sigma, 200_000))).astype(np.uint8)
+    assert interpolated_median(d) == pytest.approx(0.6745 * sigma, rel=0.10)
+    assert interpolated_median(np.zeros(0, np.uint8)) == 0.0
+    assert interpolated_median(np.array([1, 1, 2, 2], np.uint8)) == pytest.approx(1.5)
+    assert interpolated_median(np.array([0, 0, 0, 5], np.uint8)) == pytest.approx(1 / 3)
+
+
+@pytest.mark.parametrize("sigma", [2.0, 2.8])
+def test_foreground_threshold_is_five_noise_levels_of_the_frame(sigma: float) -> None:
+    """A static background and frames that differ from it by Gaussian noise of known sigma per
+    channel: the threshold is 5 robust noise levels of max_c |F_c - B_c|, 5 x 1.4826 x its median
+    (1.2638 sigma: (2 Phi(x / sigma) - 1)^3 = 1/2), within 6 % at every frame. With the plain
+    median of the integer differences (2 or 3; 3 or 4) it is 14.8 or 22.2 (22.2 or 29.7) grey
+    levels against 18.7 (26.2): 14-20 % off."""
+    rng = np.random.default_rng(4)
+    bg = _background()
+    model = BackgroundModel([np.clip(bg + 0.5, 0, 255).astype(np.uint8)] * 5, ForegroundConfig(rate=0.0))
+    for _ in range(6):
+        frame = np.clip(bg + rng.normal(0, sigma, bg.shape) + 0.5, 0, 255).astype(np.uint8)
+        model.foreground(frame)
+        assert model.threshold == pytest.approx(5 * 1.4826 * 1.2638 * sigma, rel=0.06)

@@ -73,3 +73,26 @@ def test_learn_skips_a_patch_cut_by_the_border() -> None:
     t.learn(_palm_image((60.0, 80.0)), np.array([60.0, 80.0]), 20.0, frame_no=0)
     m = t.match(_palm_image((62.0, 80.0)), np.array([60.0, 80.0]), 8.0, frame_no=1)
     assert m is not None and m.centre[0] == pytest.approx(62.0, abs=0.25)
+
+
+def test_confirmed_template_lives_max_age_frames_from_its_last_confirmation() -> None:
+    """A match the other view confirmed keeps the template usable for max_age frames from then
+    (the patch is the one learnt: a confirmed match does not replace it); without confirmations
+    it ends max_age frames after learning, and a pass backwards in time starts unconfirmed."""
+    t = PalmTemplate(max_age=5)
+    img = _palm_image((80.0, 80.0))
+    t.learn(img, np.array([80.0, 80.0]), 20.0, frame_no=10)
+    t.confirm(14)
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=19) is not None   # 5 after the confirm
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=20) is None       # 6 after it
+    t.confirm(19)
+    t.confirm(12)                                  # an older one changes nothing
+    moved = t.match(_palm_image((83.0, 79.0)), np.array([81.0, 80.0]), 8.0, frame_no=24)
+    assert moved is not None and np.hypot(*(moved.centre - (83.0, 79.0))) < 0.25
+    assert t.match(img, np.array([80.0, 80.0]), 8.0, frame_no=25) is None
+    back = PalmTemplate(max_age=5)
+    back.learn(img, np.array([80.0, 80.0]), 20.0, frame_no=10)
+    back.confirm(30)
+    back.mirror_time(2 * 30 - 1)                   # frame f -> 59 - f: learnt at 49, confirmations dropped
+    assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=54) is not None
+    assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=55) is None

@@ -14,12 +14,16 @@ bench/results/tracking_arm_long.md."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
-from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.sources import StereoSource, open_source, scene_stereo_source
 from trajsig.capture.stereo_tracking import track_stereo
+from trajsig.signature import Trajectory
 
 
 def _slow_scene() -> ArmScene:
@@ -30,12 +34,44 @@ def _slow_scene() -> ArmScene:
     return ArmScene(rig, cfg, ArmConfig(rig_angle_deg=74.0, late_entry=0.4, skin_room=True))
 
 
-def test_a_slow_hand_is_tracked_at_the_palm_and_only_where_both_views_see_it() -> None:
-    sc = _slow_scene()
-    tj = track_stereo(scene_stereo_source(sc), sc.rig).trajectory
+class _Rendered:
+    """The scene's frames rendered once (both tests track the same frames)."""
+
+    def __init__(self, scene: ArmScene) -> None:
+        self.scene, self.config, self.cameras = scene, scene.config, scene.cameras
+        self.frames = [scene.render(k) for k in range(scene.config.n_frames)]
+
+    def render(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.frames[k]
+
+
+@pytest.fixture(scope="module")
+def slow() -> _Rendered:
+    return _Rendered(_slow_scene())
+
+
+def _check(tj: Trajectory, sc: ArmScene) -> None:
     ok = np.all(np.isfinite(tj.xyz), axis=1)
     vis = sc.visible.all(axis=1)
     err = np.linalg.norm(tj.xyz - sc.truth.xyz, axis=1)
     assert not ok[~vis].any(), f"tracked where a view does not see the hand: {np.flatnonzero(ok & ~vis)}"
     assert ok[vis].mean() >= 0.9
     assert np.median(err[ok & vis]) <= 0.005
+
+
+def test_a_slow_hand_is_tracked_at_the_palm_and_only_where_both_views_see_it(slow: _Rendered) -> None:
+    _check(track_stereo(scene_stereo_source(slow), slow.scene.rig).trajectory, slow.scene)
+
+
+def test_the_slow_hand_on_h264_videos(slow: _Rendered, tmp_path: Path) -> None:
+    """The same frames as two H.264 MP4 files (libx264's defaults, the user's codec: B-frames,
+    smooth low-contrast texture coded as skipped blocks), read back through OpenCV: the same
+    targets. Session 11: 47 of the 51 visible pairs tracked, median 2.1 mm (main before the
+    H.264 changes: the same; the 378-pair 720x720 copies that those changes fixed are in
+    bench/results/tracking_arm_long.md)."""
+    from h264_video import write_h264
+
+    left = write_h264(tmp_path / "left.mp4", [f[0] for f in slow.frames])
+    right = write_h264(tmp_path / "right.mp4", [f[1] for f in slow.frames])
+    src = StereoSource(open_source(left), open_source(right))
+    _check(track_stereo(src, slow.scene.rig).trajectory, slow.scene)

@@ -1,6 +1,8 @@
 """Inter-frame codecs read as videos: what OpenCV's bundled FFmpeg can write here is read back
-frame for frame (count, size, content). H.264 (avc1/H264/X264) cannot be written by this build (no
-usable H.264 encoder); its test runs wherever one can, and is skipped with that reason otherwise."""
+frame for frame (count, size, content). H.264 (avc1/H264/X264, the user's codec) cannot be written
+by OpenCV's wheel (no H.264 encoder): where it cannot, PyAV's libx264 (the ``test`` extra,
+``tests/h264_video.py``) writes the same frames, with the FourCC in an MP4 (avc1, libx264's
+defaults: B-frames, so decoding order differs from display order), MKV and AVI (H264, X264)."""
 
 from __future__ import annotations
 
@@ -52,9 +54,12 @@ def test_writable_codecs_read_back(tmp_path: Path, fourcc: str, ext: str) -> Non
     _check_read_back(p)
 
 
-@pytest.mark.parametrize("fourcc", ["avc1", "H264", "X264"])
-def test_h264_reads_where_it_can_be_written(tmp_path: Path, fourcc: str) -> None:
-    p = tmp_path / "v.mp4"
+@pytest.mark.parametrize("fourcc,ext,crf", [("avc1", "mp4", None), ("H264", "mkv", 30), ("X264", "avi", 18)])
+def test_h264_reads_back(tmp_path: Path, fourcc: str, ext: str, crf: int | None) -> None:
+    p = tmp_path / f"v.{ext}"
     if not _write(p, fourcc):
-        pytest.skip(f"OpenCV {cv2.__version__}'s FFmpeg cannot write H.264 ({fourcc}) on this machine")
+        # OpenCV's wheel has no H.264 encoder: PyAV's libx264 writes the same frames
+        from h264_video import write_h264
+
+        write_h264(p, _frames(), 30.0, crf=crf, codec_tag=None if ext == "mp4" else fourcc)
     _check_read_back(p)
