@@ -158,7 +158,9 @@ def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     degrees (most candidates) take their differences in one slice per run of up to
     :data:`EDGE_BLOCK` half-widths (``tab['blocks']``); the others (small m_e) read theirs from
     one (half-width, degree) table of the half-widths they use (``tab['rest']``;
-    :func:`_edge_groups`). No table of every half-width's fits is built or gathered from."""
+    :func:`_edge_groups`). No table of every half-width's fits is built or gathered from; the
+    fits of a block's two lowest half-widths, which the next block down (or the rest) reads as
+    its references, are copied from it instead of computed again (8 of 49 fits at 200 samples)."""
     used = np.unique(np.concatenate([tab["m"], tab["mr"]]))
     n, d = ends.shape
     nj = len(orders)
@@ -172,10 +174,19 @@ def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     win = win.reshape(width, kmax * d)  # (offset, window·column)
     sq = np.empty((tab["m"].size, nj, kmax))
     ones = np.ones(d)
+    # the two lowest half-widths of a block are the two highest (references) of the next block
+    # down, or of the rest: their fits are kept and copied instead of computed twice
+    carry = work_array("edge_carry", (2, NDEG, nj, kmax, d))
+    carried: tuple[int, ...] = ()
     for m0, size, p0, p1, at in tab["blocks"]:
         f = work_array("edge_block", (size + 2, NDEG, nj, kmax, d))
         for k in range(size + 2):
-            _edge_fits(win, bases[m0 + k], m0 + k, kmax, d, nj, out=f[k])
+            if m0 + k in carried:
+                np.copyto(f[k], carry[carried.index(m0 + k)])
+            else:
+                _edge_fits(win, bases[m0 + k], m0 + k, kmax, d, nj, out=f[k])
+        np.copyto(carry, f[:2])
+        carried = (m0, m0 + 1)
         diff = f[:size, p0 - MAX_DERIV:p1 - MAX_DERIV + 1]
         diff -= f[2:, p0 - MAX_DERIV + 2:p1 - MAX_DERIV + 3]
         diff *= diff
@@ -184,7 +195,10 @@ def edge_sq_numpy(ends: np.ndarray, tab: dict[str, np.ndarray], kmax: int,
     if at.size:  # the other candidates: one (half-width, degree) table of the few m they read
         fits = work_array("edge_rest", (len(rest_ms), NDEG, nj, kmax, d))
         for s, m in enumerate(rest_ms):
-            _edge_fits(win, bases[m], m, kmax, d, nj, out=fits[s])
+            if m in carried:
+                np.copyto(fits[s], carry[carried.index(m)])
+            else:
+                _edge_fits(win, bases[m], m, kmax, d, nj, out=fits[s])
         fits = fits.reshape(len(rest_ms) * NDEG, -1)
         diff = np.take(fits, row_e, axis=0, out=work_array("edge_diff", (row_e.size, fits.shape[1])))
         diff -= np.take(fits, row_r, axis=0, out=work_array("edge_ref", (row_r.size, fits.shape[1])))
