@@ -116,7 +116,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     tables = _interior_tables(cands)
     fit_cache: dict[int, np.ndarray] = {}
     coefs: dict[str, object] = {}
-    big = max(int(tables["mr"].max()), *(m for m, _ in cands))
+    big = _widest(cands)
     # the window samples in a reused work array (no fresh pages per call, work_arrays)
     win = windows(x, centres, big, work_array("choice_windows", (2 * big + 1, centres.size, 3))
                   ) if uniform else None
@@ -168,6 +168,12 @@ def _candidates(n: int, degrees: tuple[int, ...],
     if not cands:
         raise InputError(f"no polyfit window of degree {min(degrees)} fits {n} samples")
     return tuple(cands)
+
+
+@lru_cache(maxsize=256)
+def _widest(cands: tuple[tuple[int, int], ...]) -> int:
+    """The largest half-width of the candidates and of their interior references (cached)."""
+    return max(max(_reference(m, p) for m, p in cands), *(m for m, _ in cands))
 
 
 @lru_cache(maxsize=256)

@@ -296,19 +296,22 @@ def _edge_scores(table: np.ndarray, tab: dict[str, np.ndarray], dt: float, sigma
     inf where ``cap_to_interior`` excludes a candidate, NaN for unmeasured orders) and whether
     each fit is within its noise bound, from :func:`edge_sq_table`'s ``table`` (K, J', kmax) of
     the measured ``orders`` (J')."""
-    kmax = max(ms)
     per_dt = dt ** (-2.0 * np.arange(MAX_DERIV + 1))
-    sq = np.full((table.shape[0], MAX_DERIV + 1, kmax), np.nan)  # (K, J+1, kmax)
-    sq[:, list(orders)] = table * per_dt[list(orders), None]
-    per_dt = per_dt[None, :]
+    o = list(orders)
+    scaled = table * per_dt[o, None]  # (K, J', kmax); the unmeasured orders stay NaN below
     kk = np.array(ms, dtype=np.float64)
+    sq_k = np.full((table.shape[0], MAX_DERIV + 1), np.nan)
+    sq_k[:, o] = np.cumsum(scaled, axis=2)[:, np.arange(len(o)), np.array(ms)[o] - 1]
+    sq_k /= 2 * kk
+    end_sq = np.full((table.shape[0], MAX_DERIV + 1), np.nan)
+    end_sq[:, o] = scaled[:, :, 0]
+    per_dt = per_dt[None, :]
     rows = (slice(None), np.arange(MAX_DERIV + 1), np.array(ms) - 1)
     s2 = 3 * sigma**2
-    sq_k = np.cumsum(sq, axis=2)[rows] / (2 * kk)
     bias2 = np.maximum(sq_k - s2 * tab["nd"][rows] / kk * per_dt, 0.0)
     nw_k = tab["nw"][rows] / kk * per_dt
     mse = bias2 + s2 * nw_k
-    end_b2 = np.maximum(sq[:, :, 0] / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
+    end_b2 = np.maximum(end_sq / 2 - s2 * tab["end_nd"] * per_dt, 0.0)
     within = (bias2 <= s2 * nw_k) & (end_b2 <= s2 * tab["end_nw"] * per_dt)
     if cap_to_interior:
         mse = np.where(tab["m"][:, None] > kk[None, :], np.inf, mse)
