@@ -13,7 +13,8 @@ choice times :data:`SAVED_FRACTION`); once that total plus the next call's savin
 switches for good (total time at most about twice that of the better choice in hindsight). A
 process where the kernel is already compiled uses it directly. At the measured price (~0.75 s
 wall: import + cached load) and saving (~0.25 of a ~5 ms window choice at 200 samples) a process
-switches after roughly 600 such calls.
+switches after roughly 600 such calls. Below :data:`MIN_SAMPLES` samples the kernels save nothing:
+such calls run numpy and book nothing.
 
 ``TRAJSIG_SHORT_KERNEL=numpy`` or ``=compiled`` in the environment (or :func:`set_mode`, or
 :func:`using`) fixes the choice; the default is ``auto``.
@@ -48,6 +49,14 @@ SAVED_FRACTION = 0.25
 alternating: 0.21 / 0.25 / 0.23 at 100 / 200 / 1000 samples and 0.02 at 30 in session 11's run,
 bench/results/short_kernel.md part 1; session 10's runs ranged from 0.04 to 0.82 with the
 load)."""
+
+MIN_SAMPLES = 64
+"""In mode ``auto`` a window choice of fewer samples runs numpy and books no saving, even once
+the kernels are compiled: they save nothing there (shares 0.02 / 0.04 / 0.16 / 0.18 at 30 / 50 /
+70 / 100 samples in session 11, −0.22 to 0.04 at 30 and −0.13 / −0.04 at 50 in session 10's runs:
+bench/results/short_kernel.md part 1). Most real signs are that short (the Auslan recordings:
+median 54 samples, 93 % below 80), so a process describing them never pays numba's price for
+them."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,
@@ -84,30 +93,35 @@ def price_seconds(kernels: tuple[LazyKernel, ...]) -> float:
     return KERNEL_LOAD_S if all(k.cache_index_exists() for k in kernels) else KERNEL_COMPILE_S
 
 
-def use_compiled(kernels: tuple[LazyKernel, ...]) -> bool:
+def use_compiled(kernels: tuple[LazyKernel, ...], samples: int | None = None) -> bool:
     """Whether the next window choice runs the compiled ``kernels`` (see the module docstring).
 
     Parameters
     ----------
     kernels : tuple of LazyKernel
         The compiled kernels the call would run (:data:`window_choice.SHORT_KERNELS`).
+    samples : int, optional
+        The trajectory's length; below :data:`MIN_SAMPLES` mode ``auto`` runs numpy.
 
     Returns
     -------
     bool
         True once the savings booked by :func:`charge` plus the next call's (predicted as the
         last numpy call's) reach :func:`price_seconds` + :func:`import_seconds`, or when the
-        kernels are already compiled in this process (mode ``auto``); the fixed mode otherwise.
+        kernels are already compiled in this process (mode ``auto``, from :data:`MIN_SAMPLES`
+        samples); the fixed mode otherwise.
     """
+    if samples is not None and samples < MIN_SAMPLES and _state["mode"] == "auto":
+        return False
     return rental_choice(_state, _lock, kernels, lambda: price_seconds(kernels),
                          lambda: _state["saved"] + _state["last"], import_seconds)
 
 
-def charge(seconds: float) -> None:
-    """Book a numpy window choice of ``seconds`` wall: the compiled kernels would have saved
-    :data:`SAVED_FRACTION` of it."""
+def charge(seconds: float, samples: int | None = None) -> None:
+    """Book a numpy window choice of ``seconds`` wall (of ``samples`` samples): the compiled
+    kernels would have saved :data:`SAVED_FRACTION` of it, nothing below :data:`MIN_SAMPLES`."""
     with _lock:
-        _state["last"] = SAVED_FRACTION * seconds
+        _state["last"] = 0.0 if samples is not None and samples < MIN_SAMPLES else SAVED_FRACTION * seconds
         _state["saved"] += _state["last"]
 
 

@@ -112,7 +112,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     centres = _centres(n, cands, max_centres)
     x = xyz - xyz[0]
     uniform = is_uniform(t)
-    compiled = uniform and short_path.use_compiled(SHORT_KERNELS)
+    compiled = uniform and short_path.use_compiled(SHORT_KERNELS, n)
     tables = _interior_tables(cands)
     fit_cache: dict[int, np.ndarray] = {}
     coefs: dict[str, object] = {}
@@ -150,7 +150,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
             m3, p3 = _pick(first_best(interior_mse(bn, sigma**2, slice(3, 4))), cands)
             tau_mp = (m3[0], p3[0])
     if uniform and not compiled:  # what the compiled kernels would have saved of this call
-        short_path.charge(time.perf_counter() - start)
+        short_path.charge(time.perf_counter() - start, n)
     return WindowChoice(ms, ps, sigma, tau_mp[0], tau_mp[1], edge_ms, edge_ps, curv_edge)
 
 

@@ -125,6 +125,28 @@ def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
         short_path.reset()
 
 
+def test_short_calls_run_numpy_and_book_nothing() -> None:
+    """Below short_path.MIN_SAMPLES the kernels save nothing: auto runs numpy even when they are
+    compiled, and such a call books no saving; a fixed mode still applies."""
+    n0 = short_path.MIN_SAMPLES
+    short_path.reset()
+    try:
+        with short_path.using("auto"):
+            for _ in range(1000):
+                short_path.charge(1.0, n0 - 1)  # 1000 s of short window choices
+            assert not short_path.use_compiled((_Kernel(True),), n0)
+            short_path.charge(0.01, n0)
+            assert short_path._state["saved"] == pytest.approx(short_path.SAVED_FRACTION * 0.01)
+            done = _Kernel(True)
+            done.is_compiled = True
+            assert not short_path.use_compiled((done,), n0 - 1)
+            assert short_path.use_compiled((done,), n0)
+        with short_path.using("compiled"):
+            assert short_path.use_compiled((_Kernel(True),), 7)
+    finally:
+        short_path.reset()
+
+
 def test_price_drops_numba_import_once_something_imports_it(monkeypatch) -> None:
     """The price is re-evaluated for numba's import at every call: after the DTW search (say)
     imported numba, booked savings short of load + import but above the load switch."""
