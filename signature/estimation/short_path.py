@@ -13,8 +13,9 @@ choice times :data:`SAVED_FRACTION`); once that total plus the next call's savin
 switches for good (total time at most about twice that of the better choice in hindsight). A
 process where the kernel is already compiled uses it directly. At the measured price (~0.75 s
 wall: import + cached load) and saving (~0.25 of a ~5 ms window choice at 200 samples) a process
-switches after roughly 600 such calls. Below :data:`MIN_SAMPLES` samples the kernels save nothing:
-such calls run numpy and book nothing.
+switches after roughly 600 such calls. Shorter calls book the smaller share they would save
+(:data:`SAVED_SHARES`), and below :data:`MIN_SAMPLES` samples, where the kernels save nothing,
+they run numpy even once the kernels are compiled.
 
 ``TRAJSIG_SHORT_KERNEL=numpy`` or ``=compiled`` in the environment (or :func:`set_mode`, or
 :func:`using`) fixes the choice; the default is ``auto``.
@@ -22,6 +23,7 @@ such calls run numpy and book nothing.
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 import threading
@@ -40,23 +42,25 @@ numba cache, numba already imported: the first compiled window choice minus a nu
 (0.26–0.53 s wall, 0.25–0.38 s CPU, the first cached load in a process starting numba's code
 generator; session 11, bench/results/short_kernel.md part 2; session 10's 1.5–3.1 s held the
 import of numpy and trajsig)."""
-KERNEL_COMPILE_S = 8.0
-"""Wall s to compile them from an empty cache: 4.6 s wall (4.5 s CPU) at load 6 and 13.4 s wall
-(5.0 s CPU) at load 7 in session 11 (bench/results/short_kernel.md part 2; the wall scatters with
-the VM's steal)."""
+KERNEL_COMPILE_S = 12.0
+"""Wall s to compile them from an empty cache: 4.6, 13.4 and 13.8 s wall (4.5, 5.0, 4.7 s CPU)
+at load 6–12 in session 11 (bench/results/short_kernel.md part 2; the wall scatters with the
+VM's steal)."""
 SAVED_FRACTION = 0.25
-"""Share of a numpy window choice's time that the compiled kernels save (in one process, calls
-alternating: 0.21 / 0.25 / 0.23 at 100 / 200 / 1000 samples and 0.02 at 30 in session 11's run,
+"""Share of a numpy window choice's time that the compiled kernels save from 200 samples on (in
+one process, calls alternating: 0.25 at 200 and 0.23 at 1000 samples in session 11's run,
 bench/results/short_kernel.md part 1; session 10's runs ranged from 0.04 to 0.82 with the
-load)."""
-
-MIN_SAMPLES = 64
-"""In mode ``auto`` a window choice of fewer samples runs numpy and books no saving, even once
-the kernels are compiled: they save nothing there (shares 0.02 / 0.04 / 0.16 / 0.18 at 30 / 50 /
-70 / 100 samples in session 11, −0.22 to 0.04 at 30 and −0.13 / −0.04 at 50 in session 10's runs:
-bench/results/short_kernel.md part 1). Most real signs are that short (the Auslan recordings:
-median 54 samples, 93 % below 80), so a process describing them never pays numba's price for
-them."""
+load); shorter calls save less (:data:`SAVED_SHARES`)."""
+SAVED_SHARES = ((50, 0.0), (70, 0.16), (100, 0.18), (150, 0.20), (200, SAVED_FRACTION))
+"""(samples, share saved) measured below 200 samples (session 11, one process, calls
+alternating, load 6–14: 0.04 / 0.16 / 0.18 / 0.20 at 50 / 70 / 100 / 150 samples, 0.02 at 30;
+session 10: −0.22 to 0.04 at 30, −0.13 / −0.04 at 50): :func:`charge` books the share
+interpolated linearly in this table (0 up to 50 samples)."""
+MIN_SAMPLES = 50
+"""In mode ``auto`` a window choice of fewer samples runs numpy even once the kernels are
+compiled: they save nothing there (:data:`SAVED_SHARES`). Most real signs are short (the Auslan
+recordings: median 54 samples, 93 % below 80), so a process describing them books little and
+seldom pays numba's price for them."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,
@@ -117,11 +121,23 @@ def use_compiled(kernels: tuple[LazyKernel, ...], samples: int | None = None) ->
                          lambda: _state["saved"] + _state["last"], import_seconds)
 
 
+def saved_share(samples: int | None) -> float:
+    """The share of a numpy window choice of ``samples`` samples that the kernels save:
+    :data:`SAVED_SHARES` interpolated, :data:`SAVED_FRACTION` from 200 samples on (and when the
+    length is not given)."""
+    if samples is None or samples >= SAVED_SHARES[-1][0]:
+        return SAVED_FRACTION
+    for (n0, s0), (n1, s1) in itertools.pairwise(SAVED_SHARES):
+        if samples < n1:
+            return s0 + (s1 - s0) * max(samples - n0, 0) / (n1 - n0)
+    return SAVED_FRACTION
+
+
 def charge(seconds: float, samples: int | None = None) -> None:
     """Book a numpy window choice of ``seconds`` wall (of ``samples`` samples): the compiled
-    kernels would have saved :data:`SAVED_FRACTION` of it, nothing below :data:`MIN_SAMPLES`."""
+    kernels would have saved :func:`saved_share` of it."""
     with _lock:
-        _state["last"] = 0.0 if samples is not None and samples < MIN_SAMPLES else SAVED_FRACTION * seconds
+        _state["last"] = saved_share(samples) * seconds
         _state["saved"] += _state["last"]
 
 

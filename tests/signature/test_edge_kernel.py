@@ -125,18 +125,22 @@ def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
         short_path.reset()
 
 
-def test_short_calls_run_numpy_and_book_nothing() -> None:
-    """Below short_path.MIN_SAMPLES the kernels save nothing: auto runs numpy even when they are
-    compiled, and such a call books no saving; a fixed mode still applies."""
+def test_short_calls_book_their_share_and_the_shortest_run_numpy() -> None:
+    """Shorter window choices book the smaller measured share (short_path.SAVED_SHARES); below
+    short_path.MIN_SAMPLES auto runs numpy even when the kernels are compiled; a fixed mode
+    still applies."""
     n0 = short_path.MIN_SAMPLES
+    assert short_path.saved_share(n0 - 20) == 0.0
+    assert short_path.saved_share(85) == pytest.approx(0.17)  # halfway between 70 and 100
+    assert short_path.saved_share(200) == short_path.saved_share(5000) == short_path.SAVED_FRACTION
     short_path.reset()
     try:
         with short_path.using("auto"):
             for _ in range(1000):
-                short_path.charge(1.0, n0 - 1)  # 1000 s of short window choices
+                short_path.charge(1.0, n0 - 1)  # 1000 s of the shortest window choices
             assert not short_path.use_compiled((_Kernel(True),), n0)
-            short_path.charge(0.01, n0)
-            assert short_path._state["saved"] == pytest.approx(short_path.SAVED_FRACTION * 0.01)
+            short_path.charge(0.01, 100)
+            assert short_path._state["saved"] == pytest.approx(0.18 * 0.01)
             done = _Kernel(True)
             done.is_compiled = True
             assert not short_path.use_compiled((done,), n0 - 1)
