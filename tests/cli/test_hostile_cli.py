@@ -17,12 +17,13 @@ from trajsig.signature.trajectory_io import load_trajectory
 
 @pytest.fixture(scope="module")
 def ws(tmp_path_factory) -> Path:
-    return make_workdir(tmp_path_factory.mktemp("hostile"))
+    d = make_workdir(tmp_path_factory.mktemp("hostile"))
+    (d / "bad").mkdir()  # every test's bad inputs, whichever of them runs first on its worker
+    return d
 
 
 def _write(d: Path, name: str, data: str | bytes) -> Path:
     p = d / "bad" / name
-    p.parent.mkdir(exist_ok=True)
     if isinstance(data, bytes):
         p.write_bytes(data)
     else:
@@ -37,7 +38,6 @@ def _sig_npz(ws: Path, name: str, **changes) -> Path:
     for k in [k for k, v in changes.items() if v is None]:
         del arrays[k]
     p = ws / "bad" / name
-    p.parent.mkdir(exist_ok=True)
     np.savez(p, **arrays)
     return p
 
