@@ -19,7 +19,7 @@ import numpy as np
 from trajsig.signature.estimation import local_fit_kernels as kernels
 from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.local_fit_kernels import runs_compiled
-from trajsig.signature.estimation.weight_store import ORDERS, BasisRows, FitEntry, WeightStore, active_store
+from trajsig.signature.estimation.weight_store import ORDERS, FitEntry, FitMoments, WeightStore, active_store
 
 _BLOCK = 2048
 """Samples per block: the (p+1, 2m+1, block) basis of a block stays in the 2 MB L2 cache for
@@ -185,8 +185,9 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     (:mod:`.local_fit_lanes`): ``columns`` = ((degree, order j, destination k), ...), column k of
     ``out`` (K, 3, N) gets the order-j derivative (L/s^j) of the degree fit. ``x`` (N, 3)
     positions. Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t``
-    the pass runs :data:`KEPT_EXTRA` degrees further and keeps the windows' basis derivative rows
-    and projections (:class:`~.weight_store.BasisRows`) for :func:`derivative_rows` and
+    the pass runs :data:`KEPT_EXTRA` degrees further and keeps, for the columns of order ≥ 1,
+    what the standard errors need of these windows (:class:`~.weight_store.FitMoments`: the
+    Gram matrices of every pair and the bias reference's increments) for :func:`gram_of` and
     :func:`reference_increment`. Returns False, with nothing written, when the call is below the
     compiled size (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
     n = t.shape[0]
@@ -196,25 +197,54 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     store = active_store()
     kept = None
     if store is not None and store.t is t:
-        kept = store.basis_rows(m, max(p, min(p + KEPT_EXTRA, 2 * m)), x)
+        cols = tuple(sorted({(int(deg), int(j)) for deg, j, _ in columns if j >= 1}))
+        if cols:
+            kept = store.fit_moments(m, max(p, min(p + KEPT_EXTRA, 2 * m)), cols, KEPT_EXTRA, x)
     top = p if kept is None else kept.p
     degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
     none = np.empty((0, 0, 0))
-    lanes.lane_fits_kernel.compiled()(t, x, np.arange(n), m, top, degs, js, dest, out,
-                                      none if kept is None else kept.rows,
-                                      none if kept is None else kept.coefs,
-                                      np.empty(0, dtype=np.int64) if kept is None else kept.bad)
-    if kept is not None:
-        kept.have[:] = True
+    empty = np.empty(0, dtype=np.int64)
+    xt = np.ascontiguousarray(x.T)  # coordinate rows: the kernel reads windows across lanes
+    if kept is None:
+        lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
+                                          empty, empty, empty, empty, empty, 0, np.empty((0, 0)),
+                                          none, np.empty((0, 0)))
+        return True
+    mdeg, mj = (np.array(c, dtype=np.int64) for c in zip(*kept.cols, strict=True))
+    pa, pb = (np.array(c, dtype=np.int64) for c in zip(*kept.pairs, strict=True))
+    lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
+                                      kept.bad, mdeg, mj, pa, pb, kept.extra, kept.gram, kept.diff,
+                                      kept.gain2)
+    kept.have[:] = True
     return True
 
 
-def _kept(t: np.ndarray, at: np.ndarray, m: int, p: int) -> BasisRows | None:
-    """The scope's :class:`~.weight_store.BasisRows` of half-width m up to degree p covering
-    ``at``, or None."""
+def _kept(t: np.ndarray, at: np.ndarray, m: int) -> FitMoments | None:
+    """The scope's :class:`~.weight_store.FitMoments` of half-width m covering ``at``, or None."""
     store = active_store()
-    kept = store.existing_basis_rows(m, p) if store is not None and store.t is t else None
+    kept = store.existing_moments(m) if store is not None and store.t is t else None
     return kept if kept is not None and kept.have[at].all() else None
+
+
+def gram_of(t: np.ndarray, at: np.ndarray, m: int, pairs: list[tuple[tuple[int, int], tuple[int, int]]],
+            p_mask: int) -> np.ndarray | None:
+    """(len(pairs), b) ⟨W_a, W_b⟩ (1/s^(j_a + j_b)) at the samples ``at`` of the pairs of
+    columns (a, b), each (degree, order ≥ 1), on the standard windows of half-width m, read back
+    from the scope's :class:`~.weight_store.FitMoments` in one gather (NaN where a window has
+    fewer than ``p_mask`` + 1 distinct times, as :func:`derivative_rows` of degree ``p_mask``);
+    None when the pass did not keep every pair (then from :func:`derivative_rows`)."""
+    kept = _kept(t, at, m) if pairs else None
+    if kept is None:
+        return None
+    idx = [kept.pair(a, b) for a, b in pairs]
+    if any(i is None for i in idx):
+        return None
+    ix = _rows_of(at)
+    g = kept.gram[:, ix][idx] if isinstance(ix, np.ndarray) else kept.gram[idx, ix]
+    singular = kept.bad[ix] <= p_mask
+    if singular.any():
+        g[:, singular] = np.nan
+    return g
 
 
 def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray:
@@ -222,25 +252,20 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
     of the orthonormal bases of their standard windows (2m+1 samples centred at
     clip(at, m, N − 1 − m)): the order-j weights of the degree-p' fit (p' ≤ p) on such a window
     are Σ_{l ≤ p'} rows[j, l] q_l, so two fits of degrees p_a, p_b on the same window have
-    ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[j_a, l] rows[j_b, l] (the basis is orthonormal).
-    Inside a :func:`~signature.estimation.weight_store.shared_weights` scope of ``t`` they are
-    read back from :func:`standard_fits`' pass where it kept them; NaN where a window has
-    fewer than p + 1 distinct times."""
+    ⟨W_a, W_b⟩ = Σ_{l ≤ min(p_a, p_b)} rows[j_a, l] rows[j_b, l] (the basis is orthonormal;
+    :func:`gram_of` reads such sums back where :func:`standard_fits` kept them). NaN where a
+    window has fewer than p + 1 distinct times."""
     t = np.ascontiguousarray(t, dtype=np.float64)
     at = np.ascontiguousarray(at, dtype=np.int64)
-    kept = _kept(t, at, m, p)
-    if kept is not None:
-        ix = _rows_of(at)
-        rows = kept.rows[:, :p + 1, ix]
-        singular = kept.bad[ix] <= p
-        return np.where(singular, np.nan, rows) if singular.any() else rows
     n = t.shape[0]
     out = np.empty((ORDERS, p + 1, at.size))
     if runs_compiled(at.size, m, p):
         empty = np.empty(0, dtype=np.int64)
         bad = np.empty(at.size, dtype=np.int64)
-        lanes.lane_fits_kernel.compiled()(t, np.zeros((n, 3)), at, m, p, empty, empty, empty,
-                                          np.empty((0, 3, at.size)), out, np.empty((0, 0, 0)), bad)
+        none = np.empty((0, 0, 0))
+        lanes.lane_fits_kernel.compiled()(t, np.empty((3, 0)), at, m, p, empty, empty, empty, none,
+                                          out, bad, empty, empty, empty, empty, 0,
+                                          np.empty((0, 0)), none, np.empty((0, 0)))
         out[:, :, bad <= p] = np.nan
         return out
     scale = np.arange(ORDERS)[:, None, None]
@@ -404,9 +429,11 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
     n = t.shape[0]
     centres = np.clip(at, m, n - 1 - m)
     js_a = np.asarray(js, dtype=np.int64)
-    kept = _kept(t, at, m, p + extra)
-    if kept is not None and (kept.positions is x or np.array_equal(kept.positions, x)):
-        return _kept_increment(kept, at, p, extra, js_a)
+    kept = _kept(t, at, m)
+    if (kept is not None and extra == kept.extra and p + extra <= kept.p
+            and all((p, j) in kept.cols for j in js)
+            and (kept.positions is x or np.array_equal(kept.positions, x))):
+        return _kept_increment(kept, at, p, extra, js)
     store = active_store()
     entry = store.existing(m, p) if store is not None and store.serves(t, centres, at, m) else None
     diff = np.empty((js_a.size, at.size, 3))
@@ -427,16 +454,15 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
     return diff, gain2
 
 
-def _kept_increment(kept: BasisRows, at: np.ndarray, p: int, extra: int,
-                    js: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`reference_increment` from the rows and projections the fit pass kept
-    (:class:`~.weight_store.BasisRows`): Σ_{l=p+1}^{p+extra} of their products, no recurrence."""
+def _kept_increment(kept: FitMoments, at: np.ndarray, p: int, extra: int,
+                    js: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`reference_increment` read back from the increments the fit pass kept
+    (:class:`~.weight_store.FitMoments`), no recurrence."""
     ix = _rows_of(at)
-    top = slice(p + 1, p + extra + 1)
-    rows = np.stack([kept.rows[j, top][:, ix] for j in js.tolist()])  # (len(js), extra, b)
-    coef = kept.coefs[top][:, :, ix]  # (extra, 3, b)
-    diff = np.einsum("jlb,ldb->jbd", rows, coef)
-    gain2 = np.einsum("jlb,jlb->jb", rows, rows)
+    cs = [kept.cols.index((p, int(j))) for j in js]
+    # (len(js), b, 3) as a view of coordinate-major rows (the layout the bias terms read)
+    diff = np.stack([kept.diff[c][:, ix] for c in cs]).transpose(0, 2, 1)
+    gain2 = np.stack([kept.gain2[c, ix] for c in cs])
     singular = kept.bad[ix] <= p + extra
     if singular.any():
         diff[:, singular] = np.nan

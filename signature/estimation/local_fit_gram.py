@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit import derivative_rows
+from trajsig.signature.estimation.local_fit import derivative_rows, gram_of
 from trajsig.signature.estimation.local_fit_kernels import runs_compiled
 from trajsig.signature.estimation.polyfit import Spec, _edge_of
 
@@ -110,9 +110,22 @@ def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms:
     same = [(a, b) for a, b in pairs if ms[a] == ms[b]]
     cross = [(a, b) for a, b in pairs if ms[a] != ms[b]]
     done: dict[tuple[int, int], np.ndarray] = {}
-    rows = {int(m): derivative_rows(t, at, int(m), int(ps[ms == m].max())) for m in {ms[a] for a, _ in same}}
+    top_p = {int(m): int(ps[ms == m].max()) for m in {ms[a] for a, _ in same}}
+    for m in top_p:  # pairs whose Gram the fit pass kept (its moments): one gather per half-width
+        on_m = [(a, b) for a, b in same if ms[a] == m and js[a] and js[b]]
+        got = gram_of(t, at, m, [((int(ps[a]), js[a]), (int(ps[b]), js[b])) for a, b in on_m], top_p[m])
+        if got is not None:
+            for (a, b), g in zip(on_m, got, strict=True):
+                out[a, b] = g
+                done[(a, b)] = out[a, b]
+    rows: dict[int, np.ndarray] = {}
     for a, b in same:
-        r = rows[int(ms[a])]
+        if (a, b) in done:
+            continue
+        m = int(ms[a])
+        if m not in rows:
+            rows[m] = derivative_rows(t, at, m, top_p[m])
+        r = rows[m]
         top = int(min(ps[a], ps[b])) + 1
         done[(a, b)] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
     if cross:

@@ -4,15 +4,18 @@ The same Stieltjes recurrence as :func:`local_fit._orthonormal` and
 :mod:`.local_fit_kernels`, but for :data:`LANES` consecutive samples at once: every array is
 laid out (…, window sample, lane) with the lane (sample) index innermost, so each step of the
 recurrence and each sum over the window is an element-wise operation across lanes, which the
-compiler turns into vector instructions without reordering any sample's own sums (each lane
-runs the operations of one window in the order of the scalar kernels). Windows are the
-standard ones: sample i's window of 2m+1 samples is centred at clip(i, m, N − 1 − m).
+compiler turns into vector instructions without reordering any sample's own sums. Windows are
+the standard ones: sample i's window of 2m+1 samples is centred at clip(i, m, N − 1 − m).
 
 :func:`lane_fits_kernel` gives the fits of several (degree, order) columns on one half-width from
 one recurrence (the bases are nested: a degree p' ≤ p fit is the first p'+1 terms of the
 degree-p projection), written coordinate-major into the caller's array, and optionally the
-scaled basis derivative rows q_l^{(j)}(u₀)/h^j of every sample (the standard errors' Gram
-matrices on one window are sums of their products; :func:`local_fit.derivative_rows`).
+scaled basis derivative rows q_l^{(j)}(u₀)/h^j of every sample, or what the standard errors
+need of the windows (the Gram matrices of pairs of columns, sums of products of those rows, and
+the bias reference's increments) without keeping the rows. Its recurrence (:func:`_run_basis`)
+makes fewer passes over the window than the scalar kernels' and multiplies by reciprocals, so
+its values differ from theirs by rounding (docs/performance.md, nonuni21); a block of
+consecutive interior samples reads its windows by slices across the lanes (:func:`_run_setup`).
 """
 
 from __future__ import annotations
@@ -41,18 +44,6 @@ def _lane_times(t, at, s, nb, m, u, u0, h, bad):  # pragma: no cover - compiled
         bad[b] = n + 1
         for k in range(2 * m + 1):
             u[k, b] = (t[c - m + k] - tc) / hh
-
-
-@lazy_jit(cache=True, error_model="numpy")
-def _lane_positions(x, at, s, nb, m, xw):  # pragma: no cover - compiled
-    """xw (3, 2m+1, LANES): the positions of the samples at[s..s+nb−1]'s windows relative to
-    their centres."""
-    n = x.shape[0]
-    for b in range(nb):
-        c = min(max(at[s + b], m), n - 1 - m)
-        for k in range(2 * m + 1):
-            for d in range(3):
-                xw[d, k, b] = x[c - m + k, d] - x[c, d]
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -114,66 +105,231 @@ def _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad):  # pragma: no cover
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def lane_fits_kernel(t, x, at, m, p, degs, js, dest, out, rows, coefs, bads):  # pragma: no cover - compiled
+def _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x):  # pragma: no cover - compiled
+    """:func:`_lane_times` for the samples at[s..s+nb−1] of one lane block with reciprocal
+    half-widths ih (LANES,) instead of h, and (``want_x``) their windows' positions relative to
+    the centres xw (3, 2m+1, LANES) from the coordinate rows xt (3, N), the centres' own
+    positions xc (3, LANES). A block of consecutive interior
+    samples (every window centred on its sample) reads its windows by contiguous slices across
+    the lanes (vectorised); the others lane by lane."""
+    n = t.size
+    w = 2 * m + 1
+    i0 = at[s]
+    run = i0 >= m and at[s + nb - 1] <= n - 1 - m
+    for b in range(nb):
+        run = run and at[s + b] == i0 + b
+    if run:
+        for b in range(nb):
+            tc = t[i0 + b]
+            ih[b] = 1.0 / max(t[i0 + b + m] - tc, tc - t[i0 + b - m])
+            u0[b] = 0.0
+            bad[b] = n + 1
+        for k in range(w):
+            for b in range(nb):
+                u[k, b] = (t[i0 + b - m + k] - t[i0 + b]) * ih[b]
+        if want_x:
+            for d in range(3):
+                for b in range(nb):
+                    xc[d, b] = xt[d, i0 + b]
+                for k in range(w):
+                    for b in range(nb):
+                        xw[d, k, b] = xt[d, i0 + b - m + k] - xt[d, i0 + b]
+        return
+    for b in range(nb):
+        i = at[s + b]
+        c = min(max(i, m), n - 1 - m)
+        tc = t[c]
+        ihh = 1.0 / max(t[c + m] - tc, tc - t[c - m])
+        ih[b] = ihh
+        u0[b] = (t[i] - tc) * ihh
+        bad[b] = n + 1
+        for k in range(w):
+            u[k, b] = (t[c - m + k] - tc) * ihh
+        if want_x:
+            for d in range(3):
+                xc[d, b] = xt[d, c]
+                for k in range(w):
+                    xw[d, k, b] = xt[d, c - m + k] - xt[d, c]
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover - compiled
+    """:func:`_lane_recurrence` with fewer passes over the (2m+1, LANES) rows: the next
+    polynomial and its squared norm in one pass, (u − b_l)·q_l for u·q_l − b_l·q_l, and the
+    normalisation a multiplication by the reciprocal norm (rounding differs from the scalar
+    kernels by a few units in the last place)."""
+    w = u.shape[0]
+    jmax = qd.shape[0] - 1
+    q0 = 1.0 / math.sqrt(w)
+    for k in range(w):
+        for b in range(nb):
+            q[0, k, b] = q0
+    for j in range(jmax + 1):
+        for ell in range(p + 1):
+            for b in range(nb):
+                qd[j, ell, b] = 0.0
+    for b in range(nb):
+        qd[0, 0, b] = q0
+    for ell in range(p):
+        for b in range(nb):
+            acc[b] = 0.0
+            nrm[b] = 0.0
+        for k in range(w):
+            for b in range(nb):
+                acc[b] += u[k, b] * q[ell, k, b] * q[ell, k, b]
+        if ell:
+            for k in range(w):
+                for b in range(nb):
+                    v = (u[k, b] - acc[b]) * q[ell, k, b] - a_prev[b] * q[ell - 1, k, b]
+                    q[ell + 1, k, b] = v
+                    nrm[b] += v * v
+        else:
+            for k in range(w):
+                for b in range(nb):
+                    v = (u[k, b] - acc[b]) * q[0, k, b]
+                    q[1, k, b] = v
+                    nrm[b] += v * v
+        for j in range(min(jmax, ell + 1), -1, -1):  # q_{l+1}^{(j)} = 0 for j > l + 1
+            if j and ell:
+                for b in range(nb):
+                    qd[j, ell + 1, b] = ((u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
+                                         - a_prev[b] * qd[j, ell - 1, b])
+            elif j:
+                for b in range(nb):
+                    qd[j, ell + 1, b] = (u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
+            elif ell:
+                for b in range(nb):
+                    qd[0, ell + 1, b] = (u0[b] - acc[b]) * qd[0, ell, b] - a_prev[b] * qd[0, ell - 1, b]
+            else:
+                for b in range(nb):
+                    qd[0, 1, b] = (u0[b] - acc[b]) * qd[0, 0, b]
+        for b in range(nb):
+            an = math.sqrt(nrm[b])
+            ok = an > 0.0
+            if not ok:
+                bad[b] = min(bad[b], ell + 1)
+            an = an if ok else 1.0
+            a_prev[b] = an
+            nrm[b] = 1.0 / an
+        for k in range(w):
+            for b in range(nb):
+                q[ell + 1, k, b] *= nrm[b]
+        for j in range(min(jmax, ell + 1) + 1):
+            for b in range(nb):
+                qd[j, ell + 1, b] *= nrm[b]
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj, pa, pb, extra,
+                     gram, diff, gain2):  # pragma: no cover - compiled
     """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
     degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
-    degs[k] ≤ p; x (N, 3) positions; NaN where a window has fewer than degs[k] + 1 distinct
-    times. Optional outputs (samples last; pass an empty last axis to skip): ``rows``
-    (J+1, p+1, b) the scaled basis derivative rows q_l^{(j)}(u₀)/h^j (1/s^j), ``coefs``
-    (p+1, 3, b) the projections q_l·(x − x_c) (L), ``bads`` (b,) the lowest degree whose
-    polynomial vanished (> p: none; rows and coefficients of such windows are not NaN-masked)."""
-    n = t.size
+    degs[k] ≤ p; xt (3, N) the positions' coordinate rows; NaN where a window has fewer than
+    degs[k] + 1 distinct times. Optional outputs, samples last (an empty last axis skips one):
+
+    - ``rows`` (J+1, p+1, b): the scaled basis derivative rows R_{j,l} = q_l^{(j)}(u₀)/h^j (1/s^j);
+    - ``bads`` (b,): the lowest degree whose polynomial vanished (> p: none; the moments below
+      are not NaN-masked for it);
+    - the *moments* of the columns c = (mdeg[c], mj[c]) (degree, order) on these windows:
+      ``gram`` (P, b) = ⟨W_a, W_b⟩ = Σ_{l ≤ min(deg_a, deg_b)} R_{j_a,l} R_{j_b,l} for the pairs
+      (pa[k], pb[k]) (the basis is orthonormal: no weights); ``diff`` (C, 3, b) =
+      Σ_{l=deg+1}^{deg+extra} (q_l·(x − x_c)) R_{j,l} (L/s^j) and ``gain2`` (C, b) =
+      Σ_{l=deg+1}^{deg+extra} R_{j,l}² (1/s^2j): what the degree deg + extra fit on the same
+      windows adds (the bias reference, :func:`local_fit.reference_increment`), NaN for a
+      column with deg + extra > p.
+    """
     w = 2 * m + 1
     jmax = 0
     for j in js:
         jmax = max(jmax, j)
+    for j in mj:
+        jmax = max(jmax, j)
     if rows.shape[2]:
         jmax = max(jmax, rows.shape[0] - 1)
+    want_inc = diff.shape[2] > 0
+    want_x = degs.size > 0 or want_inc
     u = np.empty((w, LANES))
     u0 = np.empty(LANES)
-    h = np.empty(LANES)
+    ih = np.empty(LANES)
+    hj = np.empty((jmax + 1, LANES))
     xw = np.empty((3, w, LANES))
+    xc = np.empty((3, LANES))
     q = np.empty((p + 1, w, LANES))
     qd = np.empty((jmax + 1, p + 1, LANES))
     coef = np.empty((p + 1, 3, LANES))
     acc = np.empty(LANES)
+    nrm = np.empty(LANES)
     a_prev = np.empty(LANES)
     bad = np.empty(LANES, dtype=np.int64)
-    scale = np.empty(LANES)
     for s in range(0, at.size, LANES):
         nb = min(LANES, at.size - s)
-        _lane_times(t, at, s, nb, m, u, u0, h, bad)
-        _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad)
-        if degs.size or coefs.shape[2]:
-            _lane_positions(x, at, s, nb, m, xw)
+        _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x)
+        _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad)
+        for b in range(nb):
+            hj[0, b] = 1.0
+        for j in range(1, jmax + 1):
+            for b in range(nb):
+                hj[j, b] = hj[j - 1, b] * ih[b]
+        if want_x:
             _lane_coefficients(q, xw, nb, p, acc, coef)
         for kk in range(degs.size):
             j = js[kk]
-            for b in range(nb):
-                scale[b] = h[b] ** j
+            top = degs[kk]
             for d in range(3):
                 for b in range(nb):
                     acc[b] = 0.0
-                for ell in range(degs[kk] + 1):
+                for ell in range(j, top + 1):  # q_l^{(j)} = 0 for l < j
                     for b in range(nb):
                         acc[b] += qd[j, ell, b] * coef[ell, d, b]
+                if j == 0:
+                    for b in range(nb):
+                        acc[b] += xc[d, b]
+                else:
+                    for b in range(nb):
+                        acc[b] *= hj[j, b]
                 for b in range(nb):
-                    v = acc[b] / scale[b]
-                    if j == 0:
-                        v += x[min(max(at[s + b], m), n - 1 - m), d]
-                    out[dest[kk], d, s + b] = math.nan if bad[b] <= degs[kk] else v
+                    out[dest[kk], d, s + b] = math.nan if bad[b] <= top else acc[b]
         if rows.shape[2]:
             for j in range(rows.shape[0]):
-                for b in range(nb):
-                    scale[b] = h[b] ** j
                 for ell in range(p + 1):
                     for b in range(nb):
-                        rows[j, ell, s + b] = qd[j, ell, b] / scale[b]
-        if coefs.shape[2]:
-            for ell in range(p + 1):
+                        rows[j, ell, s + b] = qd[j, ell, b] * hj[j, b]
+        for k2 in range(pa.size):
+            ja = mj[pa[k2]]
+            jb = mj[pb[k2]]
+            for b in range(nb):
+                acc[b] = 0.0
+            for ell in range(max(ja, jb), min(mdeg[pa[k2]], mdeg[pb[k2]]) + 1):
+                for b in range(nb):
+                    acc[b] += qd[ja, ell, b] * qd[jb, ell, b]
+            for b in range(nb):
+                gram[k2, s + b] = acc[b] * (hj[ja, b] * hj[jb, b])
+        if want_inc:
+            for c in range(mdeg.size):
+                j = mj[c]
+                lo = mdeg[c] + 1
+                hi = mdeg[c] + extra
+                if hi > p:
+                    for b in range(nb):
+                        gain2[c, s + b] = math.nan
+                        for d in range(3):
+                            diff[c, d, s + b] = math.nan
+                    continue
+                for b in range(nb):
+                    acc[b] = 0.0
+                for ell in range(lo, hi + 1):
+                    for b in range(nb):
+                        acc[b] += qd[j, ell, b] * qd[j, ell, b]
+                for b in range(nb):
+                    gain2[c, s + b] = acc[b] * (hj[j, b] * hj[j, b])
                 for d in range(3):
                     for b in range(nb):
-                        coefs[ell, d, s + b] = coef[ell, d, b]
+                        acc[b] = 0.0
+                    for ell in range(lo, hi + 1):
+                        for b in range(nb):
+                            acc[b] += qd[j, ell, b] * coef[ell, d, b]
+                    for b in range(nb):
+                        diff[c, d, s + b] = acc[b] * hj[j, b]
         if bads.size:
             for b in range(nb):
                 bads[s + b] = bad[b]

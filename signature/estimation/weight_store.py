@@ -54,26 +54,41 @@ class FitEntry:
         return n * 8 * (ORDERS * w + 2 * w + 2 * ORDERS + 1) + 3 * n
 
 
-class BasisRows:
+class FitMoments:
     """What the compiled fit pass (:func:`local_fit.standard_fits`) keeps of the standard windows
-    of one half-width, recurrence up to degree p, at the N samples (samples last): the scaled
-    basis derivative rows q_l^{(j)}(u₀)/h^j (ORDERS, p+1, N) (:func:`local_fit.derivative_rows`),
-    the projections q_l·(x − x_c) of the positions ``positions`` (p+1, 3, N) (the bias reference's
-    extra terms, :func:`local_fit.reference_increment`), the lowest vanished degree per sample
-    ``bad`` (N,) (> p: none) and which samples are filled (``have``)."""
+    of one half-width at the N samples (samples last), for the standard errors, instead of the
+    windows' weights or basis rows: for its columns ``cols`` = ((degree, order j ≥ 1), ...) the
+    Gram matrices ⟨W_a, W_b⟩ of every pair a ≤ b (``gram`` (P, N), 1/s^(j_a + j_b); pair k is
+    ``pairs[k]``) and, for the bias reference of ``extra`` degrees more on the same windows, what it
+    adds to each column, ``diff`` (C, 3, N) (L/s^j) and ``gain2`` (C, N) = ‖w_ref − w‖² (1/s^2j)
+    (NaN where degree + extra exceeds the recurrence's degree ``p``); the lowest vanished degree
+    per sample ``bad`` (N,) (> p: none; the moments are not NaN-masked for it), the positions
+    the increments were taken of (``positions``) and which samples are filled (``have``)."""
 
-    def __init__(self, n: int, p: int, positions: np.ndarray) -> None:
+    def __init__(self, n: int, p: int, cols: tuple[tuple[int, int], ...], extra: int,
+                 positions: np.ndarray) -> None:
         self.p = p
-        self.rows = np.empty((ORDERS, p + 1, n))
-        self.coefs = np.empty((p + 1, 3, n))
+        self.cols = cols
+        self.extra = extra
+        self.pairs = tuple((a, b) for a in range(len(cols)) for b in range(a, len(cols)))
+        self.gram = np.empty((len(self.pairs), n))
+        self.diff = np.empty((len(cols), 3, n))
+        self.gain2 = np.empty((len(cols), n))
         self.bad = np.empty(n, dtype=np.int64)
         self.have = np.zeros(n, dtype=bool)
         self.positions = positions
 
     @staticmethod
-    def nbytes(n: int, p: int) -> int:
-        """Bytes of the rows, projections and flags of N samples up to degree p."""
-        return n * 8 * ((ORDERS + 3) * (p + 1) + 1)
+    def nbytes(n: int, ncols: int) -> int:
+        """Bytes of the moments of ``ncols`` columns at N samples."""
+        return n * 8 * (ncols * (ncols + 1) // 2 + 4 * ncols + 1)
+
+    def pair(self, a: tuple[int, int], b: tuple[int, int]) -> int | None:
+        """The row of ``gram`` of the columns a, b = (degree, order), or None if one is not kept."""
+        if a not in self.cols or b not in self.cols:
+            return None
+        ia, ib = sorted((self.cols.index(a), self.cols.index(b)))
+        return self.pairs.index((ia, ib))
 
 
 class WeightStore:
@@ -83,7 +98,7 @@ class WeightStore:
         self.t = t
         self.compiled = False  # marked by local_fit_kernels.compile_for: every fit of the scope compiled
         self._entries: dict[tuple[int, int], FitEntry] = {}
-        self._rows: dict[int, BasisRows] = {}
+        self._moments: dict[int, FitMoments] = {}
         self._bytes = 0
 
     def serves(self, t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int) -> bool:
@@ -104,24 +119,25 @@ class WeightStore:
             self._bytes += size
         return self._entries[key]
 
-    def basis_rows(self, m: int, p: int, positions: np.ndarray) -> BasisRows | None:
-        """An empty :class:`BasisRows` of half-width m up to degree p for the positions
-        ``positions`` (N, 3) (replacing the half-width's earlier one); None over the budget."""
-        old = self._rows.pop(m, None)
+    def fit_moments(self, m: int, p: int, cols: tuple[tuple[int, int], ...], extra: int,
+                    positions: np.ndarray) -> FitMoments | None:
+        """An empty :class:`FitMoments` of half-width m (recurrence to degree p) for the columns
+        ``cols`` and the positions ``positions`` (N, 3) (replacing the half-width's earlier
+        one); None over the budget."""
+        old = self._moments.pop(m, None)
         n = self.t.shape[0]
         if old is not None:
-            self._bytes -= BasisRows.nbytes(n, old.p)
-        size = BasisRows.nbytes(n, p)
+            self._bytes -= FitMoments.nbytes(n, len(old.cols))
+        size = FitMoments.nbytes(n, len(cols))
         if self._bytes + size > BUDGET_BYTES:
             return None
-        self._rows[m] = BasisRows(n, p, positions)
+        self._moments[m] = FitMoments(n, p, cols, extra, positions)
         self._bytes += size
-        return self._rows[m]
+        return self._moments[m]
 
-    def existing_basis_rows(self, m: int, p: int) -> BasisRows | None:
-        """The :class:`BasisRows` of half-width m if they reach degree p, else None."""
-        rows = self._rows.get(m)
-        return rows if rows is not None and rows.p >= p else None
+    def existing_moments(self, m: int) -> FitMoments | None:
+        """The :class:`FitMoments` of half-width m, or None."""
+        return self._moments.get(m)
 
     def existing(self, m: int, p: int) -> FitEntry | None:
         """The entry of the fit (m, p) if one was created, else None (nothing allocated)."""

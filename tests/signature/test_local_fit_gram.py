@@ -1,11 +1,11 @@
-"""Gram matrices of non-uniform fit columns from the basis derivative rows
-(signature/estimation/local_fit_gram.py) against those of the weights themselves."""
+"""Gram matrices of non-uniform fit columns from the basis derivative rows and from the fit
+pass's moments (signature/estimation/local_fit_gram.py) against those of the weights themselves."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from trajsig.signature.estimation import local_fit, local_fit_kernels
+from trajsig.signature.estimation import local_fit, local_fit_gram, local_fit_kernels
 from trajsig.signature.estimation.linear_weights import column_weights
 from trajsig.signature.estimation.local_fit_gram import gram_at, weights_gram
 from trajsig.signature.estimation.polyfit import fit_columns
@@ -37,7 +37,10 @@ def test_gram_equals_the_weights_gram(case: str, kernels: bool, monkeypatch: pyt
         assert np.max(np.abs(gram_at(t, specs, at) - ref) / scale) < 1e-10
         with shared_weights(t):
             fit_columns(t, x, specs)
-            if kernels:  # the scope's case reads the rows the fit pass kept (not a recompute)
+            if kernels:  # the scope's case reads the moments the fit pass kept (not a recompute)
                 for m in {s[0] for s in specs}:
-                    assert local_fit._kept(t, at, m, max(s[1] for s in specs if s[0] == m)) is not None
+                    assert local_fit._kept(t, at, m) is not None
+                if case == "one window":  # every pair kept: no basis rows computed
+                    monkeypatch.setattr(local_fit_gram, "derivative_rows", None)
             assert np.max(np.abs(gram_at(t, specs, at) - ref) / scale) < 1e-10
+            monkeypatch.setattr(local_fit_gram, "derivative_rows", local_fit.derivative_rows)
