@@ -30,86 +30,13 @@ LANES = 64
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def _lane_times(t, at, s, nb, m, u, u0, h, bad):  # pragma: no cover - compiled
-    """For the samples at[s..s+nb−1]: u (2m+1, LANES) = (t − t_c)/h, u₀ (LANES,), h (LANES,);
-    resets ``bad`` (no degree vanished)."""
-    n = t.size
-    for b in range(nb):
-        i = at[s + b]
-        c = min(max(i, m), n - 1 - m)
-        tc = t[c]
-        hh = max(t[c + m] - tc, tc - t[c - m])
-        h[b] = hh
-        u0[b] = (t[i] - tc) / hh
-        bad[b] = n + 1
-        for k in range(2 * m + 1):
-            u[k, b] = (t[c - m + k] - tc) / hh
-
-
-@lazy_jit(cache=True, error_model="numpy")
-def _lane_recurrence(u, u0, q, qd, nb, p, acc, a_prev, bad):  # pragma: no cover - compiled
-    """q (p+1, 2m+1, LANES) and qd (J+1, p+1, LANES) of nb lanes by the three-term recurrence
-    from q_0 = 1/√w (the operations of :func:`local_fit_kernels._recurrence` per lane); ``bad``
-    (LANES,) int gets the lowest degree whose polynomial vanished in each lane (fewer distinct
-    times; callers write NaN for the fits of that degree and above)."""
-    w = u.shape[0]
-    jmax = qd.shape[0] - 1
-    q0 = 1.0 / math.sqrt(w)
-    for k in range(w):
-        for b in range(nb):
-            q[0, k, b] = q0
-    for j in range(jmax + 1):
-        for ell in range(p + 1):
-            for b in range(nb):
-                qd[j, ell, b] = 0.0
-    for b in range(nb):
-        qd[0, 0, b] = q0
-    for ell in range(p):
-        for b in range(nb):
-            acc[b] = 0.0
-        for k in range(w):
-            for b in range(nb):
-                acc[b] += u[k, b] * q[ell, k, b] * q[ell, k, b]
-        for k in range(w):
-            for b in range(nb):
-                q[ell + 1, k, b] = u[k, b] * q[ell, k, b] - acc[b] * q[ell, k, b]
-        if ell:
-            for k in range(w):
-                for b in range(nb):
-                    q[ell + 1, k, b] -= a_prev[b] * q[ell - 1, k, b]
-        for j in range(jmax, -1, -1):
-            for b in range(nb):
-                dv = (u0[b] - acc[b]) * qd[j, ell, b]
-                if j:
-                    dv += j * qd[j - 1, ell, b]
-                if ell:
-                    dv -= a_prev[b] * qd[j, ell - 1, b]
-                qd[j, ell + 1, b] = dv
-        for b in range(nb):
-            acc[b] = 0.0
-        for k in range(w):
-            for b in range(nb):
-                acc[b] += q[ell + 1, k, b] * q[ell + 1, k, b]
-        for b in range(nb):
-            an = math.sqrt(acc[b])
-            if not an > 0.0:
-                bad[b] = min(bad[b], ell + 1)
-                an = 1.0
-            a_prev[b] = an
-        for k in range(w):
-            for b in range(nb):
-                q[ell + 1, k, b] /= a_prev[b]
-        for j in range(jmax + 1):
-            for b in range(nb):
-                qd[j, ell + 1, b] /= a_prev[b]
-
-
-@lazy_jit(cache=True, error_model="numpy")
 def _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x):  # pragma: no cover - compiled
-    """:func:`_lane_times` for the samples at[s..s+nb−1] of one lane block with reciprocal
-    half-widths ih (LANES,) instead of h, and (``want_x``) their windows' positions relative to
-    the centres xw (3, 2m+1, LANES) from the coordinate rows xt (3, N), the centres' own
-    positions xc (3, LANES). A block of consecutive interior
+    """For the samples at[s..s+nb−1] of one lane block: u (2m+1, LANES) = (t − t_c)/h over their
+    standard windows, u₀ (LANES,) = (t_i − t_c)/h, the reciprocal half-widths ih = 1/h (LANES,)
+    (h the larger distance from t_c to the window's ends, s); resets ``bad`` (no degree
+    vanished); with ``want_x`` also the windows' positions relative to their centres xw
+    (3, 2m+1, LANES) from the coordinate rows xt (3, N) and the centres' own positions xc
+    (3, LANES). A block of consecutive interior
     samples (every window centred on its sample) reads its windows by contiguous slices across
     the lanes (vectorised); the others lane by lane."""
     n = t.size
@@ -154,10 +81,13 @@ def _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x):  # pragma: 
 
 @lazy_jit(cache=True, error_model="numpy")
 def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover - compiled
-    """:func:`_lane_recurrence` with fewer passes over the (2m+1, LANES) rows: the next
-    polynomial and its squared norm in one pass, (u − b_l)·q_l for u·q_l − b_l·q_l, and the
-    normalisation a multiplication by the reciprocal norm (rounding differs from the scalar
-    kernels by a few units in the last place)."""
+    """q (p+1, 2m+1, LANES) and qd (J+1, p+1, LANES) of nb lanes by the three-term recurrence
+    from q_0 = 1/√w (the operations of :func:`local_fit_kernels._recurrence` per lane, with fewer
+    passes over the (2m+1, LANES) rows: the next polynomial and its squared norm in one pass,
+    (u − b_l)·q_l for u·q_l − b_l·q_l, the normalisation a multiplication by the reciprocal
+    norm; rounding differs from the scalar kernels' by a few units in the last place); ``bad``
+    (LANES,) int gets the lowest degree whose polynomial vanished in each lane (fewer distinct
+    times; callers write NaN for the fits of that degree and above), ``a_prev`` the last norms."""
     w = u.shape[0]
     jmax = qd.shape[0] - 1
     q0 = 1.0 / math.sqrt(w)
@@ -375,7 +305,11 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
     qd_buf = np.empty((jbig + 1) * (pbig + 1) * LANES)
     u = np.empty((wbig, LANES))
     u0 = np.empty(LANES)
-    h = np.empty(LANES)
+    ih = np.empty(LANES)
+    nrm = np.empty(LANES)
+    no_x = np.empty((3, 0))
+    no_xw = np.empty((3, 0, LANES))
+    no_xc = np.empty((3, LANES))
     acc = np.empty(LANES)
     a_prev = np.empty(LANES)
     bad = np.empty(LANES, dtype=np.int64)
@@ -400,8 +334,8 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
             w = 2 * m + 1
             q = q_buf[:(p + 1) * w * LANES].reshape((p + 1, w, LANES))  # contiguous (vectorised)
             qd = qd_buf[:(jmax + 1) * (p + 1) * LANES].reshape((jmax + 1, p + 1, LANES))
-            _lane_times(t, at, s, nb, m, u, u0, h, bad)
-            _lane_recurrence(u[:w], u0, q, qd, nb, p, acc, a_prev, bad)
+            _run_setup(t, no_x, at, s, nb, m, u, u0, ih, no_xw, no_xc, bad, False)
+            _run_basis(u[:w], u0, q, qd, nb, p, acc, nrm, a_prev, bad)
             for c in range(ncol):
                 if cm[c] != m:
                     continue
@@ -409,10 +343,10 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
                 for b in range(nb):
                     i = at[s + b]
                     offs[b] = (min(max(i, m), n - 1 - m) - m) - (min(max(i, mbig), n - 1 - mbig) - mbig)
-                    a_prev[b] = h[b] ** j  # the scale (the norms are no longer needed)
+                    a_prev[b] = ih[b] ** j  # the scale 1/h^j (the norms are no longer needed)
                 for ell in range(cp[c] + 1):
                     for b in range(nb):
-                        acc[b] = qd[j, ell, b] / a_prev[b]
+                        acc[b] = qd[j, ell, b] * a_prev[b]
                     one = True
                     for b in range(nb):
                         one = one and offs[b] == offs[0]
