@@ -4,10 +4,12 @@ Measures, on a long smooth curve with noise:
   - ``fit+invariants``: local fits of all derivative orders + the §2 formulas (fixed windows);
   - ``describe (fixed window)``: the full public entry point with an explicit window;
   - ``describe (auto window)``: the default, including noise estimation and window choice;
-  - the non-uniform-timestamp path (batched normal equations);
+  - the non-uniform-timestamp path (±20 % jittered times, window 9: each window's orthonormal
+    polynomials, compiled above ``local_fit_kernels.MIN_WORK``);
 and the peak traced memory per sample (tracemalloc), at two sizes to show it is linear in N.
 Writes bench/results/polyfit.md. Run: python bench/bench_polyfit.py (``--accuracy-only``: only the
-accuracy table, which does not need an idle machine).
+accuracy table, which does not need an idle machine; ``--nonuniform-only``: only the non-uniform
+throughput row, replaced in the file with a note of the run).
 """
 
 from __future__ import annotations
@@ -169,6 +171,36 @@ def accuracy_only() -> None:
     print(f"wrote {out}")
 
 
+NONUNIFORM_CASE = "describe, window=9, non-uniform t"
+"""The throughput row of jittered timestamps (issue 16's non-uniform target), re-measured alone by
+``--nonuniform-only``."""
+
+
+def nonuniform_only() -> None:
+    """Re-measure only the non-uniform throughput row (best of 3 after a warm-up, as
+    :func:`main`) and replace it in results/polyfit.md, with a note of the run (date, load, the
+    previous row) under the table; the rest of the file is kept."""
+    out = Path(__file__).resolve().parent / "results" / "polyfit.md"
+    text = out.read_text(encoding="utf-8")
+    tj = curve(200_000, jitter=True)
+    load0 = os.getloadavg()[0]
+    describe(tj, window=9, degree=6)  # warm-up (compiled kernels loaded, caches, page faults)
+    wall, cpu = best_of(lambda: describe(tj, window=9, degree=6))
+    row = f"| {NONUNIFORM_CASE} | {tj.t.size} | {wall:.3f} | {cpu:.3f} | {tj.t.size / cpu / 1e6:.2f} |"
+    lines = text.split("\n")
+    k = next(i for i, line in enumerate(lines) if line.startswith(f"| {NONUNIFORM_CASE} |"))
+    old = lines[k]
+    lines[k] = row
+    end = next(i for i in range(k, len(lines)) if not lines[i].startswith("|"))
+    lines.insert(end, "")
+    lines.insert(end + 1, f"The non-uniform row re-measured alone (`--nonuniform-only`, "
+                          f"{time.strftime('%Y-%m-%d %H:%M', time.gmtime())} UTC, load average "
+                          f"{load0:.1f} / {os.getloadavg()[0]:.1f} before / after); it was: {old}")
+    out.write_text("\n".join(lines), encoding="utf-8")
+    print(row)
+    print(f"wrote {out}")
+
+
 def main() -> None:
     rows = []
     n = 1_000_000
@@ -180,7 +212,7 @@ def main() -> None:
         ("describe, window=9 degree=6", n, lambda: describe(tr, window=9, degree=6)),
         ("describe, window=41 degree=6", n, lambda: describe(tr, window=41, degree=6)),
         ("describe, default (auto window)", n, lambda: describe(tr)),
-        ("describe, window=9, non-uniform t", tj.t.size, lambda: describe(tj, window=9, degree=6)),
+        (NONUNIFORM_CASE, tj.t.size, lambda: describe(tj, window=9, degree=6)),
     ]
     for name, size, fn in cases:
         fn()  # warm-up (caches, page faults)
@@ -236,5 +268,7 @@ def main() -> None:
 if __name__ == "__main__":
     if "--accuracy-only" in sys.argv[1:]:
         accuracy_only()
+    elif "--nonuniform-only" in sys.argv[1:]:
+        nonuniform_only()
     else:
         main()

@@ -176,6 +176,9 @@ KEPT_EXTRA = 2
 """Degrees the compiled fit pass runs past a half-width's highest column degree inside a scope
 (capped at 2m, the most a window of 2m+1 samples supports), so that the bias reference's extra
 terms (degree p + 2 on the same windows) are read back (:func:`reference_increment`)."""
+INCREMENT_ORDERS = (2, 3)
+"""Derivative orders whose bias-reference increments the fit pass keeps (the standard errors'
+bias terms: κ through r″, τ through r‴); another order's are computed when asked for."""
 
 
 def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int, int, int]],
@@ -199,7 +202,8 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     if store is not None and store.t is t:
         cols = tuple(sorted({(int(deg), int(j)) for deg, j, _ in columns if j >= 1}))
         if cols:
-            kept = store.fit_moments(m, max(p, min(p + KEPT_EXTRA, 2 * m)), cols, KEPT_EXTRA, x)
+            kept = store.fit_moments(m, max(p, min(p + KEPT_EXTRA, 2 * m)), cols, KEPT_EXTRA, x,
+                                     INCREMENT_ORDERS)
     top = p if kept is None else kept.p
     degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
     none = np.empty((0, 0, 0))
@@ -207,14 +211,16 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     xt = np.ascontiguousarray(x.T)  # coordinate rows: the kernel reads windows across lanes
     if kept is None:
         lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
-                                          empty, empty, empty, empty, empty, 0, np.empty((0, 0)),
-                                          none, np.empty((0, 0)))
+                                          empty, empty, empty, empty, empty, 0, empty,
+                                          np.empty((0, 0)), none, np.empty((0, 0)))
         return True
     mdeg, mj = (np.array(c, dtype=np.int64) for c in zip(*kept.cols, strict=True))
     pa, pb = (np.array(c, dtype=np.int64) for c in zip(*kept.pairs, strict=True))
+    inc = np.array([kept.cols.index(c) for c in kept.inc], dtype=np.int64)
     lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
-                                      kept.bad, mdeg, mj, pa, pb, kept.extra, kept.gram, kept.diff,
-                                      kept.gain2)
+                                      kept.bad, mdeg, mj, pa, pb, kept.extra, inc, kept.gram,
+                                      kept.diff if inc.size else none,
+                                      kept.gain2 if inc.size else np.empty((0, 0)))
     kept.have[:] = True
     return True
 
@@ -223,7 +229,7 @@ def _kept(t: np.ndarray, at: np.ndarray, m: int) -> FitMoments | None:
     """The scope's :class:`~.weight_store.FitMoments` of half-width m covering ``at``, or None."""
     store = active_store()
     kept = store.existing_moments(m) if store is not None and store.t is t else None
-    return kept if kept is not None and kept.have[at].all() else None
+    return kept if kept is not None and kept.have[_rows_of(at)].all() else None
 
 
 def gram_of(t: np.ndarray, at: np.ndarray, m: int, pairs: list[tuple[tuple[int, int], tuple[int, int]]],
@@ -264,7 +270,7 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
         bad = np.empty(at.size, dtype=np.int64)
         none = np.empty((0, 0, 0))
         lanes.lane_fits_kernel.compiled()(t, np.empty((3, 0)), at, m, p, empty, empty, empty, none,
-                                          out, bad, empty, empty, empty, empty, 0,
+                                          out, bad, empty, empty, empty, empty, 0, empty,
                                           np.empty((0, 0)), none, np.empty((0, 0)))
         out[:, :, bad <= p] = np.nan
         return out
@@ -431,8 +437,8 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
     js_a = np.asarray(js, dtype=np.int64)
     kept = _kept(t, at, m)
     if (kept is not None and extra == kept.extra and p + extra <= kept.p
-            and all((p, j) in kept.cols for j in js)
-            and (kept.positions is x or np.array_equal(kept.positions, x))):
+            and all((p, j) in kept.inc for j in js)
+            and (kept.positions is x or np.array_equal(kept.positions.T, x.T))):  # (3, N) rows
         return _kept_increment(kept, at, p, extra, js)
     store = active_store()
     entry = store.existing(m, p) if store is not None and store.serves(t, centres, at, m) else None
@@ -457,13 +463,20 @@ def reference_increment(t: np.ndarray, x: np.ndarray, at: np.ndarray, m: int, p:
 def _kept_increment(kept: FitMoments, at: np.ndarray, p: int, extra: int,
                     js: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """:func:`reference_increment` read back from the increments the fit pass kept
-    (:class:`~.weight_store.FitMoments`), no recurrence."""
+    (:class:`~.weight_store.FitMoments`), no recurrence: read-only views of them where the
+    samples are consecutive and no window is singular, else copies."""
     ix = _rows_of(at)
-    cs = [kept.cols.index((p, int(j))) for j in js]
+    cs = [kept.inc.index((p, int(j))) for j in js]
+    singular = kept.bad[ix] <= p + extra
+    if isinstance(ix, slice) and cs == list(range(cs[0], cs[0] + len(cs))) and not singular.any():
+        # read-only views of the moments (every window regular, consecutive samples)
+        diff, gain2 = kept.diff[cs[0]:cs[0] + len(cs), :, ix], kept.gain2[cs[0]:cs[0] + len(cs), ix]
+        diff, gain2 = diff.view(), gain2.view()
+        diff.flags.writeable = gain2.flags.writeable = False
+        return diff.transpose(0, 2, 1), gain2
     # (len(js), b, 3) as a view of coordinate-major rows (the layout the bias terms read)
     diff = np.stack([kept.diff[c][:, ix] for c in cs]).transpose(0, 2, 1)
     gain2 = np.stack([kept.gain2[c, ix] for c in cs])
-    singular = kept.bad[ix] <= p + extra
     if singular.any():
         diff[:, singular] = np.nan
         gain2[:, singular] = np.nan

@@ -151,7 +151,7 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover 
 
 @lazy_jit(cache=True, error_model="numpy")
 def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj, pa, pb, extra,
-                     gram, diff, gain2):  # pragma: no cover - compiled
+                     inc, gram, diff, gain2):  # pragma: no cover - compiled
     """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
     degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
     degs[k] ≤ p; xt (3, N) the positions' coordinate rows; NaN where a window has fewer than
@@ -162,10 +162,10 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
       are not NaN-masked for it);
     - the *moments* of the columns c = (mdeg[c], mj[c]) (degree, order) on these windows:
       ``gram`` (P, b) = ⟨W_a, W_b⟩ = Σ_{l ≤ min(deg_a, deg_b)} R_{j_a,l} R_{j_b,l} for the pairs
-      (pa[k], pb[k]) (the basis is orthonormal: no weights); ``diff`` (C, 3, b) =
-      Σ_{l=deg+1}^{deg+extra} (q_l·(x − x_c)) R_{j,l} (L/s^j) and ``gain2`` (C, b) =
-      Σ_{l=deg+1}^{deg+extra} R_{j,l}² (1/s^2j): what the degree deg + extra fit on the same
-      windows adds (the bias reference, :func:`local_fit.reference_increment`), NaN for a
+      (pa[k], pb[k]) (the basis is orthonormal: no weights); for the columns c = inc[i]
+      ``diff`` (I, 3, b) = Σ_{l=deg+1}^{deg+extra} (q_l·(x − x_c)) R_{j,l} (L/s^j) and ``gain2``
+      (I, b) = Σ_{l=deg+1}^{deg+extra} R_{j,l}² (1/s^2j): what the degree deg + extra fit on the
+      same windows adds (the bias reference, :func:`local_fit.reference_increment`), NaN for a
       column with deg + extra > p.
     """
     w = 2 * m + 1
@@ -235,15 +235,16 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
             for b in range(nb):
                 gram[k2, s + b] = acc[b] * (hj[ja, b] * hj[jb, b])
         if want_inc:
-            for c in range(mdeg.size):
+            for ci in range(inc.size):
+                c = inc[ci]
                 j = mj[c]
                 lo = mdeg[c] + 1
                 hi = mdeg[c] + extra
                 if hi > p:
                     for b in range(nb):
-                        gain2[c, s + b] = math.nan
+                        gain2[ci, s + b] = math.nan
                         for d in range(3):
-                            diff[c, d, s + b] = math.nan
+                            diff[ci, d, s + b] = math.nan
                     continue
                 for b in range(nb):
                     acc[b] = 0.0
@@ -251,7 +252,7 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
                     for b in range(nb):
                         acc[b] += qd[j, ell, b] * qd[j, ell, b]
                 for b in range(nb):
-                    gain2[c, s + b] = acc[b] * (hj[j, b] * hj[j, b])
+                    gain2[ci, s + b] = acc[b] * (hj[j, b] * hj[j, b])
                 for d in range(3):
                     for b in range(nb):
                         acc[b] = 0.0
@@ -259,7 +260,7 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
                         for b in range(nb):
                             acc[b] += qd[j, ell, b] * coef[ell, d, b]
                     for b in range(nb):
-                        diff[c, d, s + b] = acc[b] * hj[j, b]
+                        diff[ci, d, s + b] = acc[b] * hj[j, b]
         if bads.size:
             for b in range(nb):
                 bads[s + b] = bad[b]

@@ -60,28 +60,30 @@ class FitMoments:
     windows' weights or basis rows: for its columns ``cols`` = ((degree, order j ≥ 1), ...) the
     Gram matrices ⟨W_a, W_b⟩ of every pair a ≤ b (``gram`` (P, N), 1/s^(j_a + j_b); pair k is
     ``pairs[k]``) and, for the bias reference of ``extra`` degrees more on the same windows, what it
-    adds to each column, ``diff`` (C, 3, N) (L/s^j) and ``gain2`` (C, N) = ‖w_ref − w‖² (1/s^2j)
-    (NaN where degree + extra exceeds the recurrence's degree ``p``); the lowest vanished degree
+    adds to each of the columns ``inc`` (those of ``cols`` the bias terms use), ``diff`` (I, 3, N)
+    (L/s^j) and ``gain2`` (I, N) = ‖w_ref − w‖² (1/s^2j) (NaN where degree + extra exceeds the
+    recurrence's degree ``p``); the lowest vanished degree
     per sample ``bad`` (N,) (> p: none; the moments are not NaN-masked for it), the positions
     the increments were taken of (``positions``) and which samples are filled (``have``)."""
 
     def __init__(self, n: int, p: int, cols: tuple[tuple[int, int], ...], extra: int,
-                 positions: np.ndarray) -> None:
+                 positions: np.ndarray, inc: tuple[tuple[int, int], ...]) -> None:
         self.p = p
         self.cols = cols
         self.extra = extra
+        self.inc = inc
         self.pairs = tuple((a, b) for a in range(len(cols)) for b in range(a, len(cols)))
         self.gram = np.empty((len(self.pairs), n))
-        self.diff = np.empty((len(cols), 3, n))
-        self.gain2 = np.empty((len(cols), n))
+        self.diff = np.empty((len(inc), 3, n))
+        self.gain2 = np.empty((len(inc), n))
         self.bad = np.empty(n, dtype=np.int64)
         self.have = np.zeros(n, dtype=bool)
         self.positions = positions
 
     @staticmethod
-    def nbytes(n: int, ncols: int) -> int:
-        """Bytes of the moments of ``ncols`` columns at N samples."""
-        return n * 8 * (ncols * (ncols + 1) // 2 + 4 * ncols + 1)
+    def nbytes(n: int, ncols: int, ninc: int) -> int:
+        """Bytes of the moments of ``ncols`` columns, ``ninc`` of them with increments, at N samples."""
+        return n * 8 * (ncols * (ncols + 1) // 2 + 4 * ninc + 1)
 
     def pair(self, a: tuple[int, int], b: tuple[int, int]) -> int | None:
         """The row of ``gram`` of the columns a, b = (degree, order), or None if one is not kept."""
@@ -120,18 +122,20 @@ class WeightStore:
         return self._entries[key]
 
     def fit_moments(self, m: int, p: int, cols: tuple[tuple[int, int], ...], extra: int,
-                    positions: np.ndarray) -> FitMoments | None:
+                    positions: np.ndarray, orders: tuple[int, ...]) -> FitMoments | None:
         """An empty :class:`FitMoments` of half-width m (recurrence to degree p) for the columns
-        ``cols`` and the positions ``positions`` (N, 3) (replacing the half-width's earlier
-        one); None over the budget."""
+        ``cols`` ((degree, order), ...), with increments for those of the derivative ``orders``,
+        and the positions ``positions`` (N, 3) (replacing the half-width's earlier one); None
+        over the budget."""
         old = self._moments.pop(m, None)
         n = self.t.shape[0]
         if old is not None:
-            self._bytes -= FitMoments.nbytes(n, len(old.cols))
-        size = FitMoments.nbytes(n, len(cols))
+            self._bytes -= FitMoments.nbytes(n, len(old.cols), len(old.inc))
+        inc = tuple(c for c in cols if c[1] in orders)
+        size = FitMoments.nbytes(n, len(cols), len(inc))
         if self._bytes + size > BUDGET_BYTES:
             return None
-        self._moments[m] = FitMoments(n, p, cols, extra, positions)
+        self._moments[m] = FitMoments(n, p, cols, extra, positions, inc)
         self._bytes += size
         return self._moments[m]
 

@@ -80,16 +80,17 @@ def test_fits_equal_exact_least_squares(m: int, p: int, kernels: bool,
 
 def test_kept_moments_equal_the_normal_equation_weights(monkeypatch: pytest.MonkeyPatch) -> None:
     """In a describe scope the compiled pass's Gram matrices ⟨W_a, W_b⟩ of every pair of its
-    columns (orders 1..4, degrees 6 and 5) and the bias reference's increments (degree p + 2 on
-    the same windows) equal those of the normal-equation weights at every sample."""
+    columns (orders 1..4, degrees 6 and 5) and the bias reference's increments of r″ and r‴
+    (degree p + 2 on the same windows) equal those of the normal-equation weights at every
+    sample."""
     monkeypatch.setattr(local_fit_kernels, "MIN_WORK", 0)
     n, m = 140, 6
     t, x = _jittered_helix(n, 3)
     at = np.arange(n)
     centres = np.clip(at, m, n - 1 - m)
-    cols = [(6, 1), (6, 2), (5, 3), (6, 4)]
+    cols = [(6, 1), (6, 2), (6, 3), (5, 3), (6, 4)]
     w = {c: fit_weights_at_reference(t, centres, at, m, *c) for c in cols}
-    w8 = {j: fit_weights_at_reference(t, centres, at, m, 8, j) for j in (1, 2, 4)}
+    w8 = {j: fit_weights_at_reference(t, centres, at, m, 8, j) for j in (2, 3)}
     xw = (x - x[0])[centres[:, None] + np.arange(-m, m + 1)[None, :]]  # (N, 2m+1, 3)
     with shared_weights(t) as store:
         fit_columns(t, x, [(m, deg, j) for deg, j in cols])
@@ -101,8 +102,9 @@ def test_kept_moments_equal_the_normal_equation_weights(monkeypatch: pytest.Monk
             ref = np.einsum("bk,bk->b", w[a], w[b])
             scale = np.sqrt(np.einsum("bk,bk->b", w[a], w[a]) * np.einsum("bk,bk->b", w[b], w[b]))
             assert np.max(np.abs(g - ref) / scale) < 1e-10, (a, b)
-        diff, gain2 = local_fit.reference_increment(t, x - x[0], at, m, 6, 2, (1, 2, 4))
-    for k, j in enumerate((1, 2, 4)):
+        monkeypatch.setattr(local_fit_kernels, "increment_kernel", None)  # read back, not computed
+        diff, gain2 = local_fit.reference_increment(t, x - x[0], at, m, 6, 2, local_fit.INCREMENT_ORDERS)
+    for k, j in enumerate(local_fit.INCREMENT_ORDERS):
         wd = w8[j] - w[(6, j)]
         ref_g = np.einsum("bk,bk->b", wd, wd)
         ref_d = np.einsum("bk,bkd->bd", wd, xw)

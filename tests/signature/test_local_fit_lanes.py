@@ -117,16 +117,16 @@ def test_reference_increment_read_back_from_the_fit_pass(monkeypatch: pytest.Mon
     t, x = _jittered(n, 9)
     t[60:75] = t[60]  # windows around sample 67 have h = 0: NaN
     at = np.concatenate([np.arange(0, n, 4), [n - 1]])
-    plain = local_fit.reference_increment(t, x, at, m, p, 2, (1, 2, 3))
+    plain = local_fit.reference_increment(t, x, at, m, p, 2, (2, 3))
     other = x + np.array([0.0, 1e-3, 0.0]) * np.arange(n)[:, None]
-    plain_other = local_fit.reference_increment(t, other, at, m, p, 2, (1, 2, 3))
+    plain_other = local_fit.reference_increment(t, other, at, m, p, 2, (2, 3))
     with shared_weights(t) as store:
         fit_columns(t, x, [(m, p, 1), (m, p, 2), (m, p, 3)])
         kept = store.existing_moments(m)
         assert kept is not None and kept.p >= p + 2
-        got_other = local_fit.reference_increment(t, other.copy(), at, m, p, 2, (1, 2, 3))
+        got_other = local_fit.reference_increment(t, other.copy(), at, m, p, 2, (2, 3))
         monkeypatch.setattr(local_fit_kernels, "increment_kernel", None)  # must not be needed
-        got = local_fit.reference_increment(t, x - x[0], at, m, p, 2, (1, 2, 3))
+        got = local_fit.reference_increment(t, x - x[0], at, m, p, 2, (2, 3))
     c = np.clip(at, m, n - 1 - m)
     ok = (c + m < 60) | (c - m > 75)  # windows off the equal times and the gap after them
     for a, b in ((got, plain), (got_other, plain_other)):
