@@ -432,8 +432,9 @@ def uniform_only() -> None:
 def main() -> None:
     uniform = _uniform_section()
     trn, cnn = _scaled_helix(200_000, jitter=0.2)
+    describe(trn, window=9, degree=6)  # warm: numba's import and the kernels' cached load are not timed
     wall_nu, cpu_nu, _, sig_nu = _time_calls(lambda: describe(trn, window=9, degree=6), budget=0.0,
-                                             min_calls=1)
+                                             min_calls=3)
     ek_nu, et_nu = _errors(sig_nu, cnn)
     tru, cnu = _scaled_helix(200_000)  # the same window on uniform times: the errors of the window
     ek_u, et_u = _errors(describe(tru, window=9, degree=6), cnu)
