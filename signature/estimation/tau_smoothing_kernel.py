@@ -120,6 +120,9 @@ def window_sums(src: np.ndarray, k: np.ndarray, out: np.ndarray) -> np.ndarray:
     window product. Returns ``out``."""
     f, span = k.shape
     n = out.shape[0]
+    if src.ndim != 1 or src.shape[0] < n + span - 1:
+        raise ValueError(f"window_sums needs a 1-D input of at least {n + span - 1} samples for {n} "
+                         f"outputs of a {span}-tap window, got shape {src.shape}")
     b = TOEPLITZ_OUT
     rows = n // b if n >= TOEPLITZ_MIN else 0
     if rows:

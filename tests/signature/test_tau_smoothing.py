@@ -285,3 +285,14 @@ def test_window_sums_are_the_sliding_window_product(n: int, monkeypatch: pytest.
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max())
     explicit = np.array([[np.dot(kx[f], src[i:i + 29]) for f in range(5)] for i in range(n)])
     np.testing.assert_allclose(got, explicit, rtol=0, atol=1e-14 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("shape", [(2008,), (2076, 1), (0,)])
+def test_window_sums_refuse_a_short_or_2d_input(shape: tuple[int, ...]) -> None:
+    """An input shorter than outputs + window − 1 (the strided view would read past it: 2048
+    outputs, 29 taps, 2008 samples gave sums of 20, 19, 18 instead of an error) or not 1-D
+    raises instead of returning wrong sums."""
+    kx, _ = tau_smoothing._kernel_rows(14, np.ones(29))
+    with pytest.raises(ValueError, match="window_sums needs a 1-D input of at least 2076 samples"):
+        tau_smoothing_kernel.window_sums(np.ones(shape), kx, np.empty((2048, 5)))
+
