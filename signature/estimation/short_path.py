@@ -33,32 +33,35 @@ from trajsig.signature.lazy_jit import LazyKernel, checked_mode, fixed_mode, ren
 
 NUMBA_IMPORT_S = 0.3
 """Wall s of numba's import in a process that has imported numpy and trajsig but not numba
-(0.17–0.29 s wall, 0.17–0.23 s CPU in 5 fresh processes at load 4.9–5.8, session 11:
-bench/results/short_kernel.md part 2; session 10's 0.63–1.30 s were measured before numpy's
-import, so they held it)."""
+(0.29–0.44 s wall, 0.15–0.17 s CPU in 5 fresh processes, session 11:
+bench/results/short_kernel.md part 2; the value is the table's typical wall, below its slowest
+run; session 10's 0.63–1.30 s were measured before numpy's import, so they held it)."""
 KERNEL_LOAD_S = 0.45
 """Wall s to load the window choice's kernels (:data:`window_choice.SHORT_KERNELS`) from a warm
 numba cache, numba already imported: the first compiled window choice minus a numpy one
-(0.26–0.53 s wall, 0.25–0.38 s CPU, the first cached load in a process starting numba's code
-generator; session 11, bench/results/short_kernel.md part 2; session 10's 1.5–3.1 s held the
-import of numpy and trajsig)."""
+(0.46–0.62 s wall, 0.23–0.26 s CPU in 5 fresh processes, the first cached load in a process
+starting numba's code generator; session 11, bench/results/short_kernel.md part 2; the value is
+at the fast end of the wall range, so the rule waits slightly less than the slowest run would
+justify; session 10's 1.5–3.1 s held the import of numpy and trajsig)."""
 KERNEL_COMPILE_S = 12.0
-"""Wall s to compile them from an empty cache: 4.6, 13.4 and 13.8 s wall (4.5, 5.0, 4.7 s CPU)
-at load 6–12 in session 11 (bench/results/short_kernel.md part 2; the wall scatters with the
-VM's steal)."""
+"""Wall s to compile them from an empty cache: 9.37 s wall (4.58 s CPU) in
+bench/results/short_kernel.md part 2, and 4.6, 13.4 and 13.8 s wall (4.5–5.0 s CPU) at load 6–12
+in the other session-11 runs its notes list (the wall scatters with the VM's steal)."""
 SAVED_FRACTION = 0.25
 """Share of a numpy window choice's time that the compiled kernels save from 200 samples on (in
-one process, calls alternating: 0.25 at 200 and 0.23 at 1000 samples in session 11's run,
-bench/results/short_kernel.md part 1; session 10's runs ranged from 0.04 to 0.82 with the
-load); shorter calls save less (:data:`SAVED_SHARES`)."""
+one process, calls alternating: 0.24 at 200 and 0.21 at 1000 samples in
+bench/results/short_kernel.md part 1, 0.25 / 0.23 in an earlier session-11 run; session 10's runs
+ranged from 0.04 to 0.82 with the load); shorter calls save less (:data:`SAVED_SHARES`)."""
 SAVED_SHARES = ((50, 0.0), (70, 0.16), (100, 0.18), (150, 0.20), (200, SAVED_FRACTION))
-"""(samples, share saved) measured below 200 samples (session 11, one process, calls
-alternating, load 6–14: 0.04 / 0.16 / 0.18 / 0.20 at 50 / 70 / 100 / 150 samples, 0.02 at 30;
-session 10: −0.22 to 0.04 at 30, −0.13 / −0.04 at 50): :func:`charge` books the share
-interpolated linearly in this table (0 up to 50 samples)."""
+"""(samples, share saved) below 200 samples: :func:`charge` books the share interpolated
+linearly in this table. Measured (one process, calls alternating; bench/results/short_kernel.md
+part 1 and its notes): 0.04 / 0.09 / 0.18 at 30 / 50 / 100 samples, 0.16 / 0.20 at 70 / 150 in
+another run; session 10: −0.22 to 0.04 at 30, −0.13 / −0.04 at 50. The 0 up to 50 samples is a
+chosen margin, not a measurement: there the saving is within the scatter of the runs."""
 MIN_SAMPLES = 50
 """In mode ``auto`` a window choice of fewer samples runs numpy even once the kernels are
-compiled: they save nothing there (:data:`SAVED_SHARES`). Most real signs are short (the Auslan
+compiled: they save at most a few per cent there (0.04–0.09 of the window choice at 30–50
+samples, within the runs' scatter; :data:`SAVED_SHARES`). Most real signs are short (the Auslan
 recordings: median 54 samples, 93 % below 80), so a process describing them books little and
 seldom pays numba's price for them."""
 
