@@ -101,8 +101,11 @@ def downscaled(frame: np.ndarray | None, config: DetectConfig | None = None) -> 
 
 
 def channel_max(img: np.ndarray) -> np.ndarray:
-    """(H, W) largest channel of an (H, W, C) image: ``img.max(axis=2)`` bit for bit, through
-    ``cv2.max`` on the split channels (a reduction over the short last axis is slow in numpy)."""
+    """(H, W) largest channel of an (H, W, C) image (the image itself if 2-D): ``img.max(axis=2)``
+    bit for bit, through ``cv2.max`` on the split channels (a reduction over the short last axis is
+    slow in numpy)."""
+    if img.ndim == 2:
+        return img
     ch = cv2.split(img)
     out = ch[0]
     for c in ch[1:]:

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from trajsig.capture.detect import median_of_frames
+from trajsig.capture.detect import channel_max, median_of_frames
 
 
 @dataclass(frozen=True)
@@ -336,14 +336,3 @@ def interpolated_median(img: np.ndarray) -> float:
     below = float(cum[m - 1]) if m > 0 else 0.0
     lo = max(m - 0.5, 0.0)
     return lo + (m + 0.5 - lo) * (0.5 * n - below) / float(hist[m])
-
-
-def channel_max(img: np.ndarray) -> np.ndarray:
-    """(H, W) maximum over the channels of an (H, W, C) image (the image itself if 2-D)."""
-    if img.ndim == 2:
-        return img
-    ch = cv2.split(img)
-    out = ch[0]
-    for c in ch[1:]:
-        out = cv2.max(out, c)
-    return out
