@@ -314,7 +314,7 @@ def interpolated_median(img: np.ndarray) -> float:
     where half of all values lie below: ``lo + width (n / 2 - n_below) / n_at``. A difference
     image's median is a small integer (1 or 2 grey levels for H.264 footage, whose noise lies
     between); the plain median jumps between them from frame to frame, and a threshold of 5
-    noise levels by 7.4 grey levels with it. On rounded half-normal samples it is within 9 % of
+    noise levels by 7.4 grey levels with it. On rounded half-normal samples it is within 10 % of
     the continuous median (``tests/capture/test_foreground.py``).
 
     Parameters

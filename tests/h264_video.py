@@ -1,5 +1,5 @@
-"""Writing H.264 test videos with PyAV's libx264 (the ``test`` extra; OpenCV's wheel has no H.264
-encoder).
+"""Writing H.264 test videos with PyAV's libx264 (the ``test`` extra, required: ``pip install -c
+constraints.txt -e '.[test]'``; OpenCV's wheel has no H.264 encoder).
 
 The user's recordings are H.264, whose inter-frame coding (skipped blocks, smoothed low-contrast
 texture, a different quantiser per frame type) is what the MJPG and mp4v test videos lack. Tests
@@ -14,11 +14,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+import av
 import numpy as np
-import pytest
-
-av = pytest.importorskip("av", reason="PyAV (the test extra: pip install -c constraints.txt -e '.[test]') "
-                                      "writes the H.264 test videos")
 
 
 def write_h264(path: Path, frames: Iterable[np.ndarray], fps: float = 30.0, crf: int | None = None,

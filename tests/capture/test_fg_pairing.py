@@ -57,3 +57,54 @@ def test_epipolar_error_matrix_is_the_pairwise_error() -> None:
     want = [[epipolar_error_px(rig, a, b) for b in right] for a in left]
     np.testing.assert_allclose(m, want, rtol=1e-12)
     assert epipolar_error_matrix(rig, left, np.zeros((0, 2))).shape == (3, 0)
+
+
+def test_a_view_is_anchored_by_its_own_foreground_palm() -> None:
+    """The other view vouches for a template match (fg_session._anchored) only with a palm of its
+    own foreground: its chosen palm, or one within half a palm radius of its own template match;
+    a template match alone, or one far from every foreground palm, does not (two templates do
+    not confirm each other)."""
+    fg = _cand([100.0, 100.0])
+    tm = PalmCandidate(centre=np.array([104.0, 103.0]), radius=20.0, area=1.0, arm=False, box=(0, 0, 3, 3),
+                       blob=fg.blob, hand=fg.hand, blob_origin=(0, 0), entry=None, from_template=True)
+    assert ForegroundStereo._anchored(None, [fg]) is False
+    assert ForegroundStereo._anchored(fg, [fg]) is True
+    assert ForegroundStereo._anchored(tm, [fg, tm]) is True                  # 5 px < 10 px
+    assert ForegroundStereo._anchored(tm, [tm]) is False
+    assert ForegroundStereo._anchored(tm, [_cand([100.0, 120.0]), tm]) is False   # 17 px > 10 px
+
+
+def test_a_confirmed_template_match_keeps_the_template_beyond_its_age() -> None:
+    """ForegroundViewTracker.commit(..., confirmed=True) of a template match renews the template's
+    life (capture.palm_template.PalmTemplate.confirm): a palm drawn on a static background, learnt
+    at frame 0 from a paired palm of the foreground, is still matched 25 frames later (max_age 15)
+    when every match was confirmed, and not when none was."""
+    from trajsig.capture.fg_tracker import ForegroundViewTracker
+
+    rng = np.random.default_rng(2)
+    yy, xx = np.mgrid[0:160, 0:160]
+    bg = (90 + 20 * np.sin(xx / 7.0) + 10 * np.cos(yy / 11.0)).astype(np.float32)
+    palm = (xx - 80) ** 2 + (yy - 80) ** 2 <= 18 ** 2
+    img = np.where(palm, 150 + 30 * (xx - 80) / 18.0, bg)
+
+    def frame() -> np.ndarray:
+        return np.clip(np.repeat((img + rng.normal(0, 1.0, img.shape))[..., None], 3, axis=2), 0, 255
+                       ).astype(np.uint8)
+
+    kept = []
+    for confirmed in (True, False):
+        t = ForegroundViewTracker([np.clip(np.repeat(bg[..., None], 3, axis=2), 0, 255).astype(np.uint8)] * 5)
+        t.observe(frame())
+        disk = palm[62:99, 62:99].astype(np.uint8)
+        t.commit(PalmCandidate(centre=np.array([80.0, 80.0]), radius=18.0, area=float(disk.sum()), arm=False,
+                               box=(62, 62, 37, 37), blob=disk, hand=disk, blob_origin=(62, 62), entry=None),
+                 paired=True)
+        for _ in range(25):
+            t.observe(frame())
+            tm = t._template_candidate(t._cur[0], np.array([80.0, 80.0]), 8.0)
+            if tm is None:
+                break
+            assert np.hypot(*(tm.centre - (80.0, 80.0))) < 0.5
+            t.commit(tm, paired=True, confirmed=confirmed)
+        kept.append(tm is not None)
+    assert kept == [True, False]

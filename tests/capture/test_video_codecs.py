@@ -2,7 +2,8 @@
 frame for frame (count, size, content). H.264 (avc1/H264/X264, the user's codec) cannot be written
 by OpenCV's wheel (no H.264 encoder): where it cannot, PyAV's libx264 (the ``test`` extra,
 ``tests/h264_video.py``) writes the same frames, with the FourCC in an MP4 (avc1, libx264's
-defaults: B-frames, so decoding order differs from display order), MKV and AVI (H264, X264)."""
+defaults: B-frames, so decoding order differs from display order), MKV and AVI (H264, X264);
+PyAV is in the test extra, so these run everywhere the tests are installed as documented."""
 
 from __future__ import annotations
 
