@@ -29,6 +29,7 @@ samples, window 9 and automatic, with and without the standard errors).
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import re
@@ -473,14 +474,28 @@ def main() -> None:
     print("\n".join(lines))
 
 
+def _parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """One optional section flag; no flag runs everything and rewrites the results file."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--nonuniform", action="store_true",
+                   help="print the non-uniform and standard-error rows (no file written)")
+    g.add_argument("--se-only", action="store_true", help="replace the standard-error section")
+    g.add_argument("--uniform", action="store_true", help="replace the uniform-time section")
+    g.add_argument("--nonuniform-target", action="store_true",
+                   help="replace (or append) the issue-16 non-uniform target table")
+    return p.parse_args(argv)
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--nonuniform"]:  # only the non-uniform and standard-error rows, printed
+    args = _parse_args()
+    if args.nonuniform:
         print("\n".join(_nonuniform_rows() + _se_cost_rows()))
-    elif sys.argv[1:] == ["--se-only"]:
+    elif args.se_only:
         se_only()
-    elif sys.argv[1:] == ["--uniform"]:
+    elif args.uniform:
         uniform_only()
-    elif sys.argv[1:] == ["--nonuniform-target"]:  # only that table, appended or replaced in the file
+    elif args.nonuniform_target:
         load = os.getloadavg()[0]
         table = _nonuniform_target_table(_nonuniform_target_rows(), load)
         results = Path(__file__).parent / "results" / "describe_speed.md"
