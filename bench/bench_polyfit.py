@@ -14,6 +14,7 @@ throughput row, replaced in the file with a note of the run).
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import sys
@@ -265,10 +266,20 @@ def main() -> None:
     print(f"wrote {out}")
 
 
+def _parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """One optional section flag; no flag runs everything and rewrites the results file."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--accuracy-only", action="store_true", help="replace the accuracy section only")
+    g.add_argument("--nonuniform-only", action="store_true", help="replace the non-uniform row only")
+    return p.parse_args(argv)
+
+
 if __name__ == "__main__":
-    if "--accuracy-only" in sys.argv[1:]:
+    args = _parse_args()
+    if args.accuracy_only:
         accuracy_only()
-    elif "--nonuniform-only" in sys.argv[1:]:
+    elif args.nonuniform_only:
         nonuniform_only()
     else:
         main()
