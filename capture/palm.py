@@ -95,8 +95,7 @@ def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0
     m = (np.asarray(mask) > 0).astype(np.uint8)
     if not m.any():
         return None
-    mp = cv2.copyMakeBorder(m, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
-    dt = cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    dt = exact_distance_transform(m)
     peak = _palm_peak(dt, entry, peak_fraction)
     r = float(dt[peak[1], peak[0]])
     thr = k * r
@@ -109,6 +108,23 @@ def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0
     hand = _in_disk(m, c, reach * r)
     n_blob, n_hand = cv2.countNonZero(m), cv2.countNonZero(hand)
     return Palm(centre=c, radius=r, hand=hand, area=float(n_hand), cut=n_hand < n_blob)
+
+
+def exact_distance_transform(mask: np.ndarray) -> np.ndarray:
+    """(h, w) float32 Euclidean distance (px) from each pixel of ``mask`` (uint8 0/1) to the
+    nearest 0 pixel, the area outside the mask counting as 0; the same bits on every call.
+
+    OpenCV's exact transform (``DIST_L2``, ``DIST_MASK_PRECISE``) gives sqrt(k) for an integer
+    squared distance k, but its vectorised square root rounds some pixels 1 ulp differently
+    depending on the output buffer's address modulo 64 (OpenCV 5.1), so one mask gave two palm
+    centres ~1e-7 px apart from run to run, and a tracker decision could flip on it (issue 12).
+    The result is therefore rebuilt as ``sqrt(round(d**2))`` (k rounded in float64, the square
+    root in float32: IEEE, correctly rounded): exact for k < 2**24, a distance below 4096 px
+    (OpenCV's error in d**2 is ~2e-5 on the arm scenes' masks).
+    """
+    mp = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    dt = cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    return np.sqrt(np.rint(np.square(dt, dtype=np.float64)).astype(np.float32))
 
 
 def _in_disk(m: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:

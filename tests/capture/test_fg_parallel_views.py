@@ -55,8 +55,9 @@ def test_parallel_views_give_the_sequential_trajectory(monkeypatch: pytest.Monke
     np.testing.assert_array_equal(par["status"], seq["status"])
     for k in ("area_left", "area_right", "conf_left", "conf_right"):
         np.testing.assert_array_equal(par[k], seq[k])
-    # the centres to float rounding: two sequential runs differ by up to ~1e-5 px too (sums whose
-    # SIMD blocking depends on where numpy's arrays happen to be allocated)
+    # the centres bit for bit (issue 12: they differed by up to ~1e-4 px between any two runs, also
+    # sequential ones, while the palm's distance transform came straight from OpenCV, whose last
+    # bits depend on the output buffer's address; capture.palm.exact_distance_transform)
     for k in ("u_left", "v_left", "u_right", "v_right"):
-        np.testing.assert_allclose(par[k], seq[k], rtol=0, atol=1e-4)
-    np.testing.assert_allclose(runs[True].xyz, runs[False].xyz, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(par[k], seq[k])
+    np.testing.assert_array_equal(runs[True].xyz, runs[False].xyz)

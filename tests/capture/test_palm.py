@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajsig.capture.palm import border_entry, palm_of_mask
+from scipy import ndimage
+from trajsig.capture.palm import border_entry, exact_distance_transform, palm_of_mask
 
 S = 16  # cv2 drawing shift: sub-pixel positions
 
@@ -68,3 +69,24 @@ def test_plain_ellipse_is_not_cut_and_gives_its_centre() -> None:
     assert not palm.cut and palm.area == m.sum()
     assert np.hypot(*(palm.centre - [100.3, 90.7])) < 0.3
     assert palm_of_mask(np.zeros((5, 5), np.uint8)) is None
+
+
+def _forearm_mask() -> np.ndarray:
+    """A palm with a forearm to the border, fingers and speckle holes (like a foreground crop)."""
+    m = _hand(70.4, 52.6, 22, 18, 20.0, arm=11, fingers=14, size=(130, 100))
+    holes = np.random.default_rng(4).random(m.shape) < 0.002
+    m[holes] = 0
+    return m
+
+
+def test_distance_transform_is_the_exact_euclidean_one_bit_for_bit() -> None:
+    """Each pixel's distance is sqrt(k) of the integer squared distance k to the nearest 0 pixel
+    (outside the mask counting as 0), correctly rounded to float32: SciPy's exact transform
+    gives k. OpenCV's own output is 1 ulp off in some pixels, differently by buffer address."""
+    m = _forearm_mask()
+    k = np.rint(ndimage.distance_transform_edt(np.pad(m, 1)) ** 2)[1:-1, 1:-1]
+    dt = exact_distance_transform(m)
+    assert dt.dtype == np.float32 and dt.shape == m.shape
+    assert np.array_equal(dt, np.sqrt(k.astype(np.float32)))
+    assert dt.max() > 10
+
