@@ -34,12 +34,6 @@ ROOT = Path(__file__).resolve().parents[1]
 EXACT = palm.exact_distance_transform
 
 
-def opencv_distance_transform(mask: np.ndarray) -> np.ndarray:
-    """The old side: OpenCV's exact transform as it comes (1-ulp differences by buffer address)."""
-    mp = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
-    return cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
-
-
 def records(left: Path, right: Path, rig: object, seg: str, parallel: bool) -> dict[str, np.ndarray]:
     """One run's records: status (N,), centres (N, 4) px, xyz (N, 3) m; ``used`` the tracker."""
     res = track_stereo(StereoSource(open_source(left), open_source(right)), rig,
@@ -90,7 +84,7 @@ def main() -> int:
                     for parallel in (True, False):
                         for side in ("old", "new"):
                             old = side == "old"
-                            palm.exact_distance_transform = opencv_distance_transform if old else EXACT
+                            palm.exact_distance_transform = palm.opencv_distance_transform if old else EXACT
                             try:
                                 runs[side].append(records(left, right, sc.rig, seg, parallel))
                             finally:

@@ -122,9 +122,16 @@ def exact_distance_transform(mask: np.ndarray) -> np.ndarray:
     root in float32: IEEE, correctly rounded): exact for k < 2**24, a distance below 4096 px
     (OpenCV's error in d**2 is ~2e-5 on the arm scenes' masks).
     """
-    mp = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
-    dt = cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    dt = opencv_distance_transform(mask)
     return np.sqrt(np.rint(np.square(dt, dtype=np.float64)).astype(np.float32))
+
+
+def opencv_distance_transform(mask: np.ndarray) -> np.ndarray:
+    """(h, w) float32: OpenCV's exact Euclidean transform of ``mask`` (uint8 0/1) as it comes, the
+    area outside the mask counting as 0; its last bits depend on the output buffer's address
+    (:func:`exact_distance_transform`, which rebuilds it; kept for bench/check_tracking_repeat.py)."""
+    mp = cv2.copyMakeBorder(mask, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    return cv2.distanceTransform(mp, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
 
 
 def _in_disk(m: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
