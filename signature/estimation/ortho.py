@@ -17,6 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import legendre as L
+from trajsig.signature.lazy_jit import lazy_jit
 
 MAX_DERIV = 4
 MAX_DEGREE = 10
@@ -94,13 +95,18 @@ TIE_RTOL = 1e-9
 this relative amount."""
 
 
-def first_best(values: np.ndarray) -> np.ndarray:
+def first_best(values: np.ndarray, compiled: bool = False) -> np.ndarray:
     """(J,) index per column of ``values`` (K, J), each ≥ 0 or NaN, of the first candidate that
     no later one beats by more than a relative :data:`TIE_RTOL` (a sequential scan: ties keep the earlier
     candidate); −1 where no value is finite. A candidate that wins beats every earlier value, so
-    only the running minima of each column are scanned."""
+    only the running minima of each column are scanned. With ``compiled`` (or once
+    :func:`first_best_kernel` is compiled in the process) the same scan runs as one compiled loop
+    (the same comparisons and products, so the same indices)."""
     vals = np.asarray(values, dtype=np.float64)
     out = np.full(vals.shape[1], -1, dtype=np.int64)
+    if compiled or first_best_kernel.is_compiled:
+        first_best_kernel.compiled()(np.ascontiguousarray(vals), 1 - TIE_RTOL, out)
+        return out
     running = np.minimum.accumulate(np.where(np.isnan(vals), np.inf, vals), axis=0)
     at = (vals <= running).T  # (J, K): the running minima, scanned column by column
     cols, rows = np.nonzero(at)
@@ -112,22 +118,41 @@ def first_best(values: np.ndarray) -> np.ndarray:
     return out
 
 
+@lazy_jit(cache=True, error_model="numpy")
+def first_best_kernel(vals, tie_factor, out):  # pragma: no cover - compiled
+    """:func:`first_best` of ``vals`` (K, J) into ``out`` (J,) (−1 where nothing is chosen):
+    per column the running minimum (NaN left out) and, at each value that reaches it, the
+    replacement test ``v < best·tie_factor`` (``tie_factor`` = 1 − :data:`TIE_RTOL`)."""
+    k_n, j_n = vals.shape
+    for j in range(j_n):
+        best = np.inf
+        run = np.inf
+        for i in range(k_n):
+            v = vals[i, j]
+            if v <= run:  # False for NaN, as numpy's v <= running minimum
+                if v < best * tie_factor:
+                    best = v
+                    out[j] = i
+                run = v
+
+
 def near_tie(values: np.ndarray, margin: float = 1e-10) -> bool:
     """Whether two finite values of a column of ``values`` (K, J) have a ratio within a relative
     ``margin`` of :func:`first_best`'s threshold 1 − :data:`TIE_RTOL`: where values that agree only
     to rounding (~1e-12 relative, e.g. one table from numpy and one from a compiled kernel that sums
-    in another order) could make :func:`first_best` choose differently."""
+    in another order) could make :func:`first_best` choose differently. Each column is sorted once
+    (columns as rows, the values left out as +inf at their ends) and searched in its finite part."""
     v = np.asarray(values, dtype=np.float64)
-    srt = np.sort(np.where(np.isfinite(v) & (v > 0), v, np.inf), axis=0)
+    srt = np.sort(np.where(np.isfinite(v) & (v > 0), v, np.inf).T, axis=1)  # (J, K)
     with np.errstate(invalid="ignore"):
-        ratio = srt[:-1] / srt[1:]  # neighbours in size: the closest distinct pairs
+        ratio = srt[:, :-1] / srt[:, 1:]  # neighbours in size: the closest distinct pairs
     if not np.any((ratio >= (1.0 - TIE_RTOL) * (1.0 - margin)) & (ratio < 1.0)):
         return False  # no two distinct values even that close: none at the threshold either
-    for col in v.T:
-        s = np.sort(col[np.isfinite(col) & (col > 0)])
-        at = s * (1.0 - TIE_RTOL)  # where a smaller value would just tie with s
-        upto = np.searchsorted(s, at * (1 + margin), "right")
-        if np.any(upto > np.searchsorted(s, at * (1 - margin), "left")):
+    at = srt * (1.0 - TIE_RTOL)  # where a smaller value would just tie with each
+    hi, lo = at * (1 + margin), at * (1 - margin)
+    for j, c in enumerate(np.count_nonzero(srt < np.inf, axis=1).tolist()):
+        s = srt[j, :c]
+        if np.any(np.searchsorted(s, hi[j, :c], "right") > np.searchsorted(s, lo[j, :c], "left")):
             return True
     return False
 

@@ -131,13 +131,13 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
         sq = _interior_sq(x, centres, tables, dt, bn, win, coefs, compiled)
         out = _interior_mse(sq, tables, dt, s2)[:, used]
         scores = (out, tables["amp2"] * out) if bn is None else (out,)  # what first_best reads
-        if compiled and rounding_could_flip(sq[:, used], scores, tables, dt, amplitude, used):
+        if compiled and rounding_could_flip(sq[:, used], scores, tables, dt, amplitude, used, True):
             out = _interior_mse(_interior_sq(x, centres, tables, dt, bn, win, coefs), tables, dt, s2)[:, used]
         return out
 
     mse = interior_mse(None, 3.0 * sigma**2, slice(None))
-    ms, ps = _pick(first_best(mse), cands)
-    edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse), cands)
+    ms, ps = _pick(first_best(mse, compiled), cands)
+    edge_ms, edge_ps = _pick(first_best(tables["amp2"] * mse, compiled), cands)
     curv_edge = (0, 0)
     if uniform and edge_rule == "measured":
         edge_ms, edge_ps = _edge_choice(x, dt, sigma, ms, cands, compiled=compiled)
@@ -147,7 +147,7 @@ def choose_windows(t: np.ndarray, xyz: np.ndarray, sigma: float | None = None,
     if project:
         bn = _binormals(t, x, centres, dt, win, (ms[1], ps[1]), (ms[2], ps[2]), fit_cache)
         if bn is not None:
-            m3, p3 = _pick(first_best(interior_mse(bn, sigma**2, slice(3, 4))), cands)
+            m3, p3 = _pick(first_best(interior_mse(bn, sigma**2, slice(3, 4)), compiled), cands)
             tau_mp = (m3[0], p3[0])
     if uniform and not compiled:  # what the compiled kernels would have saved of this call
         short_path.charge(time.perf_counter() - start, n)

@@ -18,9 +18,9 @@ import numpy as np
 from trajsig.signature.estimation.local_fit import fits_by_degree
 from trajsig.signature.estimation.local_fit_kernels import compile_for
 from trajsig.signature.estimation.local_fit_kernels import work as fit_work
-from trajsig.signature.estimation.ortho import near_tie_within, window_basis
+from trajsig.signature.estimation.ortho import TIE_RTOL, near_tie_within, window_basis
 from trajsig.signature.estimation.polyfit import MAX_DERIV, uniform_weights
-from trajsig.signature.estimation.window_interior_kernel import interior_stats_compiled
+from trajsig.signature.estimation.window_interior_kernel import interior_stats_compiled, rounding_flip_kernel
 from trajsig.signature.estimation.work_arrays import work_array
 
 ROUNDING_FACTOR = 8.0
@@ -212,7 +212,7 @@ def _interior_sq_general(t: np.ndarray, x: np.ndarray, centres: np.ndarray,
 
 
 def rounding_could_flip(sq: np.ndarray, scores: tuple[np.ndarray, ...], tables: dict[str, np.ndarray],
-                        dt: float, amplitude: float, cols: slice) -> bool:
+                        dt: float, amplitude: float, cols: slice, compiled: bool = False) -> bool:
     """Whether two measurements of the squared differences ``sq`` (K, J') that differ by rounding
     alone (numpy's and the compiled kernel's, summed in other orders) could make
     :func:`ortho.first_best` choose differently from any of the MSE-based ``scores`` (each (K, J')
@@ -226,8 +226,17 @@ def rounding_could_flip(sq: np.ndarray, scores: tuple[np.ndarray, ...], tables: 
     candidates can be chosen or move the choice: their pairs are checked against the scan's
     threshold with their own rounding (:func:`ortho.near_tie_within`); every other value must be
     within :data:`FAR_RTOL` (so that it stays out of reach). True on noise-free data (σ̂ at
-    rounding level), where the MSEs are rounding noise themselves."""
+    rounding level), where the MSEs are rounding noise themselves. ``compiled``: the same check by
+    :func:`window_interior_kernel.rounding_flip_kernel` (one compiled pass; True wherever this
+    one is, :data:`~window_interior_kernel.ROUNDING_SLACK`), for callers that run compiled anyway."""
     per_dt = dt ** -np.arange(MAX_DERIV + 1, dtype=np.float64)[cols]
+    if compiled:
+        c = np.ascontiguousarray
+        s0 = c(scores[0])
+        return bool(rounding_flip_kernel.compiled()(
+            c(sq), tables["rounding"], cols.indices(MAX_DERIV + 1)[0], per_dt * amplitude, s0,
+            c(scores[1]) if len(scores) > 1 else s0, len(scores), FAR_RTOL, 1.0 + 10.0 * FAR_RTOL,
+            float(np.log1p(-TIE_RTOL)), 1e-10))
     d = tables["rounding"][:, cols] * (per_dt * amplitude)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(np.isfinite(sq), (2.0 * np.sqrt(sq) * d + d * d) / scores[0], 0.0)

@@ -176,7 +176,62 @@ def _dot(a, b):  # pragma: no cover - compiled
     return (s0 + s1) + (s2 + s3)
 
 
-INTERIOR_KERNELS = (interior_stats_kernel, interior_stats_bn_kernel, _project, _dot)
+ROUNDING_SLACK = 2e-11
+"""Extra width (in log) that :func:`rounding_flip_kernel` adds to every pair's test: the numpy
+check (:func:`ortho.near_tie_within`) compares logarithms offset by 4096 per column (|key| up to
+~2·10⁴, ulp 3.6e-12), so its differences carry up to ~6e-12 of rounding that the kernel's unshifted
+ones do not; with this slack the kernel says True wherever the numpy check does."""
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def rounding_flip_kernel(sq, rounding, col0, pa, s0, s1, nscores, far, reach_factor, log_tie, margin
+                         ):  # pragma: no cover - compiled
+    """:func:`window_interior.rounding_could_flip` in one compiled pass: ``sq`` (K, J') the squared
+    differences, ``rounding`` (K, J+1) the tables' rounding units (columns ``col0``..), ``pa``
+    (J',) Δt^−j·amplitude, ``s0``, ``s1`` (K, J') the scores (``nscores`` of them used), ``far``
+    :data:`~window_interior.FAR_RTOL`, ``reach_factor`` 1 + 10·far, ``log_tie`` log(1 − TIE_RTOL),
+    ``margin`` the tie margin. The same relative roundings (the same operations), the same
+    reachable values; each pair of one column tested on its own logarithms with
+    :data:`ROUNDING_SLACK` more width than the numpy check (so True wherever it is)."""
+    k_n, j_n = sq.shape
+    rel = np.empty((k_n, j_n))
+    for i in range(k_n):
+        for j in range(j_n):
+            x = sq[i, j]
+            r = 0.0
+            if np.isfinite(x):
+                d = rounding[i, col0 + j] * pa[j]
+                r = (2.0 * np.sqrt(x) * d + d * d) / s0[i, j]
+            if not r <= far:
+                return True
+            rel[i, j] = r
+    at = np.empty(k_n, dtype=np.int64)
+    logs = np.empty(k_n)
+    width = np.empty(k_n)
+    for sc in range(nscores):
+        v = s0 if sc == 0 else s1
+        for j in range(j_n):
+            run = np.inf
+            cnt = 0
+            for i in range(k_n):
+                x = v[i, j]
+                f = np.inf if np.isnan(x) else x
+                if f <= run * reach_factor and np.isfinite(x) and x > 0.0:
+                    at[cnt] = i
+                    logs[cnt] = np.log(x)
+                    r = rel[i, j]
+                    width[cnt] = -np.log1p(-min(r, 0.5)) if r < 0.5 else np.inf
+                    cnt += 1
+                run = min(run, f)
+            for a in range(cnt):
+                target = logs[a] + log_tie
+                for b in range(cnt):
+                    if b != a and abs(logs[b] - target) <= width[a] + width[b] + margin + ROUNDING_SLACK:
+                        return True
+    return False
+
+
+INTERIOR_KERNELS = (interior_stats_kernel, interior_stats_bn_kernel, _project, _dot, rounding_flip_kernel)
 """The compiled kernels of the interior measurement (:mod:`.short_path` prices their load)."""
 
 

@@ -66,6 +66,48 @@ def test_rounding_could_flip_on_noise_free_data_not_under_noise() -> None:
         assert flip == (noise == 0.0)
 
 
+@pytest.mark.parametrize(("curve", "n"), [(curves.helix, 200), (curves.trefoil, 100), (curves.viviani, 1000)])
+def test_compiled_rounding_check_says_true_wherever_numpys_does(curve, n: int) -> None:
+    """window_interior_kernel.rounding_flip_kernel against the numpy rounding_could_flip on real
+    tables: noise-free (both must say True) and noisy, with noise levels around the data's."""
+    seen = set()
+    for noise in (0.0, 1e-4, 1e-3):
+        x, centres, tables, win, dt = _setup(curve, n, noise)
+        sq = WI._interior_sq(x, centres, tables, dt, None, win, {})
+        amplitude = float(np.max(np.abs(x)))
+        for sigma in ((1e-15,) if noise == 0.0 else (0.3, 1.0, 3.0)):
+            s = sigma * noise * extent(curve(n=n).xyz) if noise else sigma
+            mse = WI._interior_mse(sq, tables, dt, 3.0 * s**2)
+            for used in (slice(None), slice(3, 4)):
+                scores = (mse[:, used], tables["amp2"][:, used] * mse[:, used])[:1 if used.start else 2]
+                want = WI.rounding_could_flip(sq[:, used], scores, tables, dt, amplitude, used)
+                got = WI.rounding_could_flip(sq[:, used], scores, tables, dt, amplitude, used, True)
+                assert got == want
+                seen.add(want)
+    assert seen == {True, False}
+
+
+def test_compiled_rounding_check_sees_a_planted_tie() -> None:
+    """Both checks say True for a value planted at first_best's tie threshold of a column's
+    minimum, and False (as without it) when the planted value is 1e-9 further away."""
+    from trajsig.signature.estimation.ortho import TIE_RTOL
+
+    x, centres, tables, win, dt = _setup(curves.helix, 200, 1e-3)
+    sq = WI._interior_sq(x, centres, tables, dt, None, win, {})
+    mse = WI._interior_mse(sq, tables, dt, 3.0 * (1e-3 * extent(curves.helix(n=200).xyz)) ** 2)
+    assert not WI.rounding_could_flip(sq, (mse,), tables, dt, float(np.max(np.abs(x))), slice(None))
+    col = mse[:, 2]
+    i = int(np.argmin(col))  # a later candidate planted at the tie threshold of the column's minimum
+    k = i + 1 if i + 1 < col.size else i - 1
+    for shift, expect in ((0.0, True), (1e-9, False)):
+        planted = mse.copy()
+        tie = (1 - TIE_RTOL) * (1 + shift)
+        planted[k, 2] = col[i] * tie if k > i else col[i] / tie
+        args = (sq, (planted,), tables, dt, float(np.max(np.abs(x))), slice(None))
+        assert WI.rounding_could_flip(*args) == expect
+        assert WI.rounding_could_flip(*args, True) == expect
+
+
 def test_near_tie_within_widens_by_each_pairs_rounding() -> None:
     from trajsig.signature.estimation.ortho import TIE_RTOL, near_tie_within
 

@@ -1,5 +1,5 @@
-"""The window rule's small scans: the tie-breaking candidate scan (ortho.first_best) against a
-plain sequential scan, and the noise level's differences of every order
+"""The window rule's small scans: the tie-breaking candidate scan (ortho.first_best, numpy and
+compiled) against a plain sequential scan, and the noise level's differences of every order
 (noise_level._stencils_by_order) against each order computed on its own, bit for bit."""
 
 from __future__ import annotations
@@ -31,11 +31,13 @@ def test_first_best_is_the_sequential_scan(k: int, j: int, seed: int) -> None:
     vals = rng.choice([0.0, 1.0, 1.0 + 1e-12, 1.0 - 2e-9, 2.0, 0.5, np.inf, np.nan], size=(k, j))
     vals = np.where(rng.random((k, j)) < 0.5, rng.random((k, j)), vals)  # mix exact ties and spread
     np.testing.assert_array_equal(first_best(vals), _sequential_first_best(vals))
+    np.testing.assert_array_equal(first_best(vals, compiled=True), _sequential_first_best(vals))
 
 
 def test_first_best_keeps_the_earlier_of_near_ties() -> None:
     vals = np.array([[3.0, np.nan], [1.0, np.nan], [1.0 - 5e-10, np.nan], [1.0 - 2e-9, np.nan]])
     np.testing.assert_array_equal(first_best(vals), [3, -1])  # 5e-10 is a tie, 2e-9 is not
+    np.testing.assert_array_equal(first_best(vals, compiled=True), [3, -1])
 
 
 def test_stencils_by_order_are_each_order_bit_for_bit() -> None:
