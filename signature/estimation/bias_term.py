@@ -25,9 +25,22 @@ def reference_spec(spec: Spec) -> Spec:
     """The bias reference of a fit (m, p, j[, m_e, p_e]): degree p + 2 over max(m, ⌈(p+3)/2⌉)
     samples each side (the reference :func:`signature.estimation.noise.choose_windows` measures
     bias against), and at the edge samples degree p_e + 2 on the edge fit's own window."""
+    return _reference(tuple(spec))
+
+
+@lru_cache(maxsize=256)
+def _reference(spec: Spec) -> Spec:
+    """:func:`reference_spec` of a spec tuple, cached (a few µs of int conversions a call)."""
     m, p, j = (int(v) for v in spec[:3])
     me, pe = _edge_of(spec)
     return (max(m, (p + 3) // 2), p + 2, j, max(me, (pe + 3) // 2), pe + 2)
+
+
+@lru_cache(maxsize=256)
+def _bias_grid(spec: Spec) -> tuple[int, int]:
+    """(R, step) of a fit's bias term: R the span of the fit and its reference, step
+    :func:`~signature.estimation.se_grid.grid_step` of its half-width; cached."""
+    return span([spec, _reference(spec)]), grid_step(int(spec[0]))
 
 
 TAU_BIAS_MARGIN = 0.35
@@ -97,7 +110,7 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
     uniform = is_uniform(t) if uniform is None else uniform
     groups: dict[tuple[int, int], list[int]] = {}  # terms on one grid (span, step)
     for i, (_, _, spec, _) in enumerate(terms):
-        groups.setdefault((span([spec, reference_spec(spec)]), grid_step(int(spec[0]))), []).append(i)
+        groups.setdefault(_bias_grid(tuple(spec)), []).append(i)
     out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0, np.int64), np.empty(0))] * len(terms)
     for (big, step), idx in groups.items():
         at = grid_samples(n, big, step)
@@ -143,7 +156,7 @@ def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: n
     R = span(spec, reference); ``uniform`` whether ``t`` is uniform."""
     n = t.shape[0]
     specs = [tuple(int(v) for v in spec) for spec in specs]
-    big = span([specs[0], reference_spec(specs[0])])
+    big = _bias_grid(specs[0])[0]
     width = 2 * big + 1
     if n > width and uniform:  # cached filters; one filter for every inner sample
         dt = (t[-1] - t[0]) / (n - 1)
@@ -226,8 +239,8 @@ def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, out: np.ndarray) ->
     nb = -(-count // b)
     row = (b - 1) * step + nw
     taps = np.zeros((row, nf, b))
-    for r in range(b):
-        taps[r * step:r * step + nw, :, r] = w.T
+    shifts = np.arange(b)[:, None]
+    taps[shifts * step + np.arange(nw), :, shifts] = w.T  # output r: the taps from r·step on
     taps = taps.reshape(row, nf * b)  # every filter in one product: one pass over x
     full = min(nb, max(0, (x.shape[1] - row) // hop + 1))  # rows inside x
     if full * b > count:  # the last full row would write past ``count``: from the tail instead
@@ -257,7 +270,9 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     (F, b); NaN where no finite value is in reach. ``at`` (b,) sorted sample indices of ``e``:
     the three groups (first m, interior, last m; split at N/2 when 2m > N) are contiguous runs.
     When every value is finite (the usual case) the counts are the reaches' lengths and no
-    masks are made (the same operations on the values, so the same bits)."""
+    masks are made (the same operations on the values, so the same bits); a group of
+    consecutive samples (the ends, and every group of a step-1 grid) then needs no search
+    (:func:`_run_means`)."""
     if 2 * m <= n:
         cut0, cut1 = (int(c) for c in np.searchsorted(at, [m, n - m]))
     else:
@@ -272,10 +287,13 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
                          (cut1, at.size, EDGE_BIAS_RADIUS)):
         if z == a:
             continue
-        lo, hi = _reach(at[a:z], radius)
         c_e = np.empty((e.shape[0], z - a + 1))
         c_e[:, 0] = 0.0
         np.cumsum(ev[:, a:z], axis=1, out=c_e[:, 1:])
+        if ok is None and at[z - 1] - at[a] == z - a - 1:  # consecutive samples, all finite
+            _run_means(c_e, z - a, radius, b2[:, a:z])
+            continue
+        lo, hi = _reach(at[a:z], radius)
         if ok is None:  # every sample reaches itself: counts ≥ 1
             _window_means(c_e, lo, hi, b2[:, a:z])
             continue
@@ -286,6 +304,23 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             b2[:, a:z] = np.where(cnt > 0, np.maximum((c_e[:, hi] - c_e[:, lo]) / cnt, 0.0), np.nan)
     return b2
+
+
+def _run_means(c: np.ndarray, length: int, radius: int, out: np.ndarray) -> None:
+    """:func:`_window_means` of a run of ``length`` consecutive samples, reach ± ``radius``
+    samples (lo = max(k − radius, 0), hi = min(k + radius + 1, length) at position k, what
+    :func:`_reach` finds there), without the search and the regularity check: the sums of the
+    full reaches as slices of c, the clipped ones at the run's ends gathered (every value
+    max((c[hi] − c[lo])/(hi − lo), 0), so the same bits as :func:`_window_means`)."""
+    mid0, mid1 = radius, length - radius  # positions whose reach is not clipped
+    if mid1 > mid0:
+        full = c[:, 2 * radius + 1:length + 1] - c[:, :length - 2 * radius]
+        np.maximum(full / float(2 * radius + 1), 0.0, out=out[:, mid0:mid1])
+        ends = np.concatenate((np.arange(mid0), np.arange(mid1, length)))
+    else:
+        ends = np.arange(length)
+    lo, hi = np.maximum(ends - radius, 0), np.minimum(ends + radius + 1, length)
+    out[:, ends] = np.maximum((c[:, hi] - c[:, lo]) / (hi - lo).astype(np.float64), 0.0)
 
 
 def _window_means(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:

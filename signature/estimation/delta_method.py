@@ -157,14 +157,22 @@ def _var_loop(d0, d1, d2, d3, d4, same_tau, gram, per_sample, sigma2, out):  # p
 def same_views(cols: Sequence[np.ndarray], index: slice | np.ndarray) -> list[np.ndarray]:
     """``[c[index] for c in cols]``, an array repeated in ``cols`` (the same memory, shape and
     strides, e.g. two views of r‴ for κ_s and τ) indexed once and repeated as the same object
-    (:func:`delta_var` then projects it once)."""
-    done: dict[tuple, np.ndarray] = {}
+    (:func:`delta_var` then projects it once). Two columns are compared by identity, then by
+    shape, strides and overlap, and only overlapping ones by their data address (reading it
+    costs ~3 µs a column, more than the rest of the test)."""
+    done: list[tuple[np.ndarray, np.ndarray]] = []
     out = []
     for c in cols:
-        key = (c.__array_interface__["data"][0], c.shape, c.strides, c.dtype.str)
-        if key not in done:
-            done[key] = c[index]
-        out.append(done[key])
+        for src, res in done:
+            if src is c or (src.shape == c.shape and src.strides == c.strides and src.dtype == c.dtype
+                            and np.may_share_memory(src, c)
+                            and src.__array_interface__["data"][0] == c.__array_interface__["data"][0]):
+                out.append(res)
+                break
+        else:
+            res = c[index]
+            done.append((c, res))
+            out.append(res)
     return out
 
 

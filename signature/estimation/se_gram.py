@@ -51,11 +51,11 @@ def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spe
     :func:`~signature.estimation.local_fit_gram.gram_at`, by blocks)."""
     n = t.shape[0]
     out = np.empty((5, at.size))
+    every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     if gram is not None:
         big = span(specs)
         row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_var(same_views(d, at), gram[:, :, row], sigma, out)
-    every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
+        return delta_var(same_views(d, slice(None) if every else at), gram[:, :, row], sigma, out)
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
         cols = same_views(d, slice(s, s + _BLOCK) if every else sel)

@@ -472,3 +472,39 @@ def test_bias_window_means_by_slices_are_the_gathers() -> None:
         got = np.empty((2, ag.size))
         _window_means(c, lo, hi, got)
         np.testing.assert_array_equal(got, np.maximum((c[:, hi] - c[:, lo]) / (hi - lo), 0.0))
+
+
+@pytest.mark.parametrize("length, radius", [(40, 2), (120, 20), (5, 2), (4, 2), (3, 5), (1, 0), (41, 20)])
+def test_bias_run_means_are_the_local_means(length: int, radius: int) -> None:
+    """A run of consecutive samples: the mean of each sample's reach (± radius, clipped to the run)
+    computed sample by sample, and the same bits as the searched reaches (:func:`_window_means`)."""
+    from trajsig.signature.estimation.bias_term import _reach, _run_means, _window_means
+
+    rng = np.random.default_rng(length + 100 * radius)
+    e = rng.normal(size=(2, length)) ** 2 - 0.3  # some negative means: clipped at 0
+    c = np.concatenate([np.zeros((2, 1)), np.cumsum(e, axis=1)], axis=1)
+    got = np.full((2, length), np.nan)
+    _run_means(c, length, radius, got)
+    want = np.array([[max(e[f, max(k - radius, 0):k + radius + 1].mean(), 0.0) for k in range(length)]
+                     for f in range(2)])
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+    lo, hi = _reach(np.arange(1000, 1000 + length), radius)
+    same = np.empty((2, length))
+    _window_means(c, lo, hi, same)
+    np.testing.assert_array_equal(got, same)
+
+
+def test_same_views_repeats_only_the_same_memory() -> None:
+    """Two views of one column become one indexed array (the same object); columns that only share
+    the buffer, or overlap shifted by a sample, stay separate."""
+    from trajsig.signature.estimation.delta_method import same_views
+
+    base = np.arange(5 * 3 * 40, dtype=np.float64).reshape(5, 3, 40).transpose(2, 0, 1)  # (N, K, 3)
+    flat = np.arange(200, dtype=np.float64)
+    cols = [base[:, 1], base[:, 3], base[:, 2], base[:, 3], flat[:120].reshape(40, 3),
+            flat[1:121].reshape(40, 3)]
+    for index in (slice(None), np.array([0, 3, 7, 39]), slice(2, 30, 3)):
+        out = same_views(cols, index)
+        assert out[3] is out[1] and len({id(o) for o in out}) == 5
+        for c, o in zip(cols, out, strict=True):
+            np.testing.assert_array_equal(o, c[index])
