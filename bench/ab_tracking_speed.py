@@ -1,6 +1,11 @@
 #!/usr/bin/env python3
 """A/B of the tracking-speed changes on the long forearm scene, in one process, sides alternating.
 
+``--change light`` (session 12): ``old`` = the foreground tracker without light frames
+(``LightConfig(light_after=0)``: every frame a whole one, the code before the change bit for bit),
+``new`` = the defaults (:mod:`capture.fg_light`); the records differ (a value change), so each
+side's coverage, RMS and false points against the scene's truth are printed too.
+``--change pool`` (the default, session 10):
 ``old``: OpenCV's thread pool left as it is (``StereoTrackingConfig(opencv_threads=None)``) and
 connected components by OpenCV's default algorithm (``capture.blob_labels``' functions replaced
 by ``cv2.connectedComponents*`` for that side, in the palm search and, since session 11, the
@@ -13,8 +18,8 @@ line per run and a Markdown table of medians (paste into bench/results/tracking_
 scenes and the four 60-pair forearm scene videos) with both sides and every segmentation and
 compares the records (statuses and areas equal, largest centre difference).
 
-Usage: ``python bench/ab_tracking_speed.py [--segmentation foreground] [--repeats 4] [--videos DIR]``
-or ``python bench/ab_tracking_speed.py --records``
+Usage: ``python bench/ab_tracking_speed.py [--change pool|light] [--segmentation foreground] [--repeats 4]
+[--videos DIR]`` or ``python bench/ab_tracking_speed.py [--change ...] --records``
 (``--videos``: a folder with ``left.*``/``right.*`` of the scene, e.g. an H.264 copy made with
 ffmpeg; MJPG AVIs are rendered there when missing).
 """
@@ -35,6 +40,8 @@ import trajsig.capture.hand_region as hand_region
 import trajsig.capture.palm as palm
 import trajsig.capture.tracker as colour_tracker
 from trajsig.calibration.synthetic import make_tm765_rig
+from trajsig.capture.fg_light import LightConfig
+from trajsig.capture.fg_tracker import ForegroundTrackerConfig
 from trajsig.capture.hand_scene import HandScene, SceneConfig
 from trajsig.capture.paths import HandPath
 from trajsig.capture.sources import StereoSource, open_source
@@ -49,10 +56,26 @@ _OLD = (lambda m: cv2.connectedComponents(m, connectivity=8),
         lambda m: cv2.connectedComponentsWithStats(m, connectivity=8))
 
 
+CHANGE = "pool"
+
+
 def _side(name: str, segmentation: str) -> StereoTrackingConfig:
+    if CHANGE == "light":
+        light = LightConfig() if name == "new" else LightConfig(light_after=0)
+        return StereoTrackingConfig(segmentation=segmentation,
+                                    foreground=ForegroundTrackerConfig(light=light))
     palm.components, hand_region.components_with_stats = _NEW if name == "new" else _OLD
     colour_tracker.components_with_stats = hand_region.components_with_stats
     return StereoTrackingConfig(segmentation=segmentation, opencv_threads=1 if name == "new" else None)
+
+
+def _accuracy(sc: object, xyz: np.ndarray) -> str:
+    """Coverage of the visible pairs, 3-D RMS (mm) and false points of one run against the truth."""
+    ok = np.all(np.isfinite(xyz), axis=1)
+    vis = sc.visible.all(axis=1)
+    err = 1000 * np.linalg.norm(xyz - sc.truth.xyz, axis=1)[ok & vis]
+    return (f"{np.sum(ok & vis)}/{np.sum(vis)} visible tracked, RMS {np.sqrt(np.mean(err ** 2)):.2f} mm, "
+            f"{np.sum(ok & ~vis)} false points")
 
 
 def _compare(label: str, left: Path, right: Path, rig: object) -> bool:
@@ -103,7 +126,10 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=4)
     ap.add_argument("--videos", type=Path)
     ap.add_argument("--records", action="store_true")
+    ap.add_argument("--change", choices=("pool", "light"), default="pool")
     args = ap.parse_args()
+    global CHANGE
+    CHANGE = args.change
     if args.records:
         return records()
     _, angle, mono, room, late, codec, n = LONG_SCENE
@@ -137,9 +163,10 @@ def main() -> int:
                 runs[side].append((td, cd, tt, ct, load))
                 print(f"{side}: decoding {td:.2f} s wall / {cd:.2f} s CPU, tracking {tt:.2f} / {ct:.2f}, "
                       f"ratio {tt / td:.1f} wall / {ct / cd:.1f} CPU, {int(np.sum(cols['status'] == 0))} "
-                      f"tracked, load {load:.1f}", flush=True)
+                      f"tracked, {_accuracy(sc, res.trajectory.xyz)}, load {load:.1f}", flush=True)
     same = np.array_equal(status["old"], status["new"])
-    print(f"\nstatus and areas the same on both sides: {'yes' if same else 'NO'}\n")
+    print(f"\nstatus and areas the same on both sides: {'yes' if same else 'NO'}"
+          f"{' (a value change: see the accuracy above)' if CHANGE == 'light' else ''}\n")
     print("| side | runs | decoding wall / CPU (s) | tracking wall / CPU (s) | tracking / decoding, wall | "
           "same, CPU | load |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
@@ -149,7 +176,7 @@ def main() -> int:
         print(f"| {side} | {len(a)} | {td:.2f} / {cd:.2f} | {tt:.1f} / {ct:.1f} | "
               f"{np.median(a[:, 2] / a[:, 0]):.1f} | {np.median(a[:, 3] / a[:, 1]):.1f} | "
               f"{a[:, 4].min():.1f}-{a[:, 4].max():.1f} |")
-    return 0 if same else 1
+    return 0 if same or CHANGE == "light" else 1
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Geometry of a foreground blob in a search window (used by :mod:`capture.fg_tracker`): whether
-its palm is the blob's end away from the forearm, its pixels on the window's outline, and a
-dilation computed only in the box of a small mask. Pure functions; image px, origin at the centre
-of the top-left pixel."""
+its palm is the blob's end away from the forearm, its pixels on the window's outline, a
+dilation computed only in the box of a small mask, and masks carried between the half-resolution
+whole frame and full-resolution crops. Pure functions; image px, origin at the centre of the
+top-left pixel."""
 
 from __future__ import annotations
 
@@ -74,3 +75,26 @@ def dilated_square(mask: np.ndarray, grow: int) -> np.ndarray:
     x0, y0, x1, y1 = max(x - grow, 0), max(y - grow, 0), min(x + w + grow, W), min(y + h + grow, H)
     out[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], _K3, iterations=grow)
     return out
+
+
+def small_mask(m: np.ndarray, origin: tuple[int, int], scale: float, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) = ``shape`` uint8 0/1 whole-frame mask at ``scale`` x full resolution (nearest pixel)
+    of a full-resolution crop mask ``m`` whose top-left pixel is ``origin``."""
+    x, y = origin
+    h, w = m.shape
+    sh, sw = shape
+    sx, sy = int(x * scale), int(y * scale)
+    small = cv2.resize(m, (max(min(round(w * scale), sw - sx), 1), max(min(round(h * scale), sh - sy), 1)),
+                       interpolation=cv2.INTER_NEAREST)
+    out = np.zeros((sh, sw), np.uint8)
+    out[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
+    return out
+
+
+def full_mask(small: np.ndarray, rect: tuple[int, int, int, int], scale: float) -> np.ndarray:
+    """(h, w) uint8 0/1 full-resolution crop at ``rect`` = (x, y, w, h) of a whole-frame bool mask
+    at ``scale`` x full resolution (nearest pixel)."""
+    x, y, w, h = rect
+    xs = np.minimum((np.arange(x, x + w) * scale).astype(np.intp), small.shape[1] - 1)
+    ys = np.minimum((np.arange(y, y + h) * scale).astype(np.intp), small.shape[0] - 1)
+    return small[np.ix_(ys, xs)].astype(np.uint8)

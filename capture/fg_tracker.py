@@ -20,6 +20,8 @@ Per frame:
 5. ``cv2.CamShift`` on the hand-part likelihood (foreground x colour) gives the tracked window and
    its rotated box (the debug video draws them); the point is the palm centre.
 
+While the track is confident, most frames are light ones (:mod:`capture.fg_light`): step 2's
+window alone, step 1 and the whole-frame palm search skipped; any doubt brings the whole frame back.
 Pixel coordinates: origin at the centre of the top-left pixel (OpenCV), x right, y down.
 """
 
@@ -33,7 +35,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from trajsig.capture import tracker_types
-from trajsig.capture.blob_geometry import dilated_square, is_blob_end
+from trajsig.capture.blob_geometry import dilated_square, full_mask, is_blob_end, small_mask
+from trajsig.capture.fg_light import LightConfig, LightFrames
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
@@ -68,6 +71,8 @@ class ForegroundTrackerConfig:
         size_memory_band: after that, a candidate's palm radius must lie within this band about
             the median of every palm radius paired so far (the last 300; never forgotten: the
             hand's distance changes its size by far less than 2 x, a card in front of it is larger).
+        light: when a frame may be a light one, the window about the prediction only
+            (:mod:`capture.fg_light`).
     """
 
     background: ForegroundConfig = field(default_factory=ForegroundConfig)
@@ -81,9 +86,10 @@ class ForegroundTrackerConfig:
     forget_after: int = 8
     size_memory_band: tuple[float, float] = (0.5, 2.0)
     keep_out_lost: int = 90
+    light: LightConfig = field(default_factory=LightConfig)
 
 
-class ForegroundViewTracker:
+class ForegroundViewTracker(LightFrames):
     """Foreground-first palm tracker of one static view (see the module docstring).
 
     Parameters
@@ -152,6 +158,8 @@ class ForegroundViewTracker:
         twin = copy.deepcopy(self)
         twin._history = tracker_types.mirrored_history(self._history, self._frame_no)
         twin.template.mirror_time(2 * self._frame_no - 1)
+        twin._confident = 0                       # a backward pass starts from whole frames
+        twin._last_full = -1
         return twin
 
     def predict(self) -> np.ndarray | None:
@@ -166,13 +174,21 @@ class ForegroundViewTracker:
         self._hsv = {}
         self._rejected = Counter()
         self._rejected_palms: list[tuple[float, float, float]] = []
+        self.light = False
         if img is None:
             return []
         img = self._as_view(img)
-        fg, gain = self.small.foreground(self._small(img), self._exclude)
+        pred, ref = self.predict(), self.reference_radius
+        got = self.observe_light(img, pred, ref) if self.light_allowed(pred) else None
+        return got if got is not None else self._observe_full(img, pred, ref)
+
+    def _observe_full(self, img: np.ndarray, pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
+        """A whole frame's candidates (see the module docstring)."""
+        step = self._frame_no - self._last_full if self._last_full >= 0 else 1
+        self._last_full = self._frame_no
+        fg, gain = self.small.foreground(self._small(img), self._exclude, frames=step)
         self._cur = (img, gain, fg)
         self._learn_band(img, gain, fg)
-        pred, ref = self.predict(), self.reference_radius
         # joined across the small gaps noise and a similar background leave, so that a forearm
         # is one blob from the border to the hand (its palm at the far end)
         joined = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, _K5, iterations=2)
@@ -377,6 +393,7 @@ class ForegroundViewTracker:
         hand was found too and the two agree (the stereo test); only such a palm of the foreground
         is learnt as the palm's template and size (a template match never is)."""
         nan = np.full(2, np.nan)
+        self.count_commit(cd, paired, confirmed)
         if cd is None:
             seen = self._seen(None, reason or self.rejection_note())
             self.n_lost += 1
@@ -425,8 +442,8 @@ class ForegroundViewTracker:
         x, y = cd.blob_origin
         h, w = cd.blob.shape
         margin = max(int(0.5 * cd.radius), 4)     # the hand's edge is not learnt either
-        hand = self._small_mask(cd.hand, (x, y))
-        blob = self._small_mask(cd.blob, (x, y))
+        hand = small_mask(cd.hand, (x, y), self.scale, self.small.shape)
+        blob = small_mask(cd.blob, (x, y), self.scale, self.small.shape)
         if self._cur is not None:
             # the whole moving blob the hand belongs to (the forearm beyond the window too)
             n, lab = cv2.connectedComponents(self._cur[2], connectivity=8)
@@ -436,36 +453,18 @@ class ForegroundViewTracker:
         grow = max(margin // 2, 2)
         settled = self.small.settled()
         moving = blob & ~settled
-        self._exclude = dilated_square(hand | moving, grow).astype(bool)
+        exclude = dilated_square(hand | moving, grow).astype(bool)
+        if self.light and self._exclude is not None:
+            # a light frame saw the window only: the forearm beyond it stays where the last
+            # whole frame saw it (kept out until the next whole frame)
+            exclude |= self._exclude
+        self._exclude = exclude
         if self._cur is not None:
             img, gain, _ = self._cur
             crop = self.full.corrected(img[y:y + h, x:x + w], gain)
-            keep = cv2.dilate(cd.hand | (cd.blob & ~self._full_mask(settled, (x, y, w, h))),
+            keep = cv2.dilate(cd.hand | (cd.blob & ~full_mask(settled, (x, y, w, h), self.scale)),
                               _K3, iterations=margin)
             self.full.update_rect(crop, (x, y, w, h), keep == 0)
-
-    def _small_mask(self, m: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-        """(H, W) uint8 0/1 half-resolution whole-frame mask of a full-resolution crop mask ``m``
-        whose top-left pixel is ``origin``."""
-        x, y = origin
-        h, w = m.shape
-        k = self.scale
-        sh, sw = self.small.shape
-        sx, sy = int(x * k), int(y * k)
-        small = cv2.resize(m, (max(min(round(w * k), sw - sx), 1), max(min(round(h * k), sh - sy), 1)),
-                           interpolation=cv2.INTER_NEAREST)
-        out = np.zeros((sh, sw), np.uint8)
-        out[sy:sy + small.shape[0], sx:sx + small.shape[1]] = small
-        return out
-
-    def _full_mask(self, small: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarray:
-        """(h, w) uint8 0/1 full-resolution crop at ``rect`` = (x, y, w, h) of a half-resolution
-        whole-frame bool mask (nearest pixel)."""
-        x, y, w, h = rect
-        k = self.scale
-        xs = np.minimum((np.arange(x, x + w) * k).astype(np.intp), small.shape[1] - 1)
-        ys = np.minimum((np.arange(y, y + h) * k).astype(np.intp), small.shape[0] - 1)
-        return small[np.ix_(ys, xs)].astype(np.uint8)
 
     def _learn_band(self, img: np.ndarray, gain: np.ndarray, fg_small: np.ndarray) -> None:
         """Learn one horizontal band of the full-resolution background per frame where the

@@ -133,10 +133,19 @@ class BackgroundModel:
         part unchanged for ``absorb_after`` frames."""
         return self._settled
 
-    def gain(self, frame: np.ndarray) -> np.ndarray:
-        """(C,) per-channel gain of ``frame`` against the background (sparse-grid median ratio)."""
-        f = frame[::6, ::6].astype(np.float32).reshape(-1, 1 if frame.ndim == 2 else frame.shape[2])
-        b = self.bg[::6, ::6].reshape(f.shape)
+    def gain(self, frame: np.ndarray, step: int = 1) -> np.ndarray:
+        """(C,) per-channel gain of ``frame`` against the background (sparse-grid median ratio).
+
+        ``frame`` is at the model's resolution, or (``step`` > 1) at ``step`` x it (e.g. the
+        full-resolution frame of a half-resolution model, ``step`` 2): it is then sampled at the
+        same grid points, one pixel of each ``step`` x ``step`` block instead of their mean.
+        """
+        g = 6 * step
+        f = frame[::g, ::g]
+        b = self.bg[::6, ::6][:f.shape[0], :f.shape[1]]
+        f = f[:b.shape[0], :b.shape[1]].astype(np.float32)
+        f = f.reshape(-1, 1 if frame.ndim == 2 else frame.shape[2])
+        b = b.reshape(f.shape)
         ok = b > 12
         # every ratio at once (a pixel's ratio does not depend on the others); only those of the
         # background's bright-enough pixels are used
@@ -168,7 +177,8 @@ class BackgroundModel:
         unsaturated = cv2.threshold(cv2.max(corrected, bg), 249, 255, cv2.THRESH_BINARY_INV)[1]
         return channel_max(cv2.bitwise_and(d, unsaturated))
 
-    def foreground(self, frame: np.ndarray, hand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def foreground(self, frame: np.ndarray, hand: np.ndarray | None = None, frames: int = 1
+                   ) -> tuple[np.ndarray, np.ndarray]:
         """Foreground of a whole frame, then the background update.
 
         Parameters
@@ -176,6 +186,10 @@ class BackgroundModel:
         frame : ndarray, shape of the model
         hand : ndarray of bool, shape (H, W), optional
             Pixels not to learn (the tracked hand and forearm).
+        frames : int
+            Frames since the last call (> 1 when the caller skipped frames, e.g. the foreground
+            tracker while its window tracks confidently): a pixel unchanged since then counts as
+            unchanged for that many frames.
 
         Returns
         -------
@@ -196,9 +210,10 @@ class BackgroundModel:
             # unchanged: within 3 robust frame-to-frame noise levels (sensor and compression noise)
             self.still_level = max(c.still_threshold, 3 * 1.4826 * interpolated_median(moved[::4, ::4]))
             # frames unchanged: + 1 (saturating at 255) where unchanged now, else 0
-            self._still = cv2.bitwise_and(cv2.add(self._still, 1), below(moved, self.still_level, 255))
+            self._still = cv2.bitwise_and(cv2.add(self._still, max(int(frames), 1)),
+                                          below(moved, self.still_level, 255))
         self._prev = f
-        self._n_seen += 1
+        self._n_seen += 1 if self._n_seen == 0 else max(int(frames), 1)
         fast = fg == 0
         settled = (self._still >= c.absorb_after) | (self._ghosts(f, fg) & (self._still >= c.ghost_still))
         slow = ~(fast | settled)
@@ -220,6 +235,30 @@ class BackgroundModel:
         self._blend(f, settled, (0, 0), 1.0, refresh=False, unsaturated=ok)   # a ghost is background now
         self._blend(f, slow, (0, 0), c.slow_rate, unsaturated=ok)
         return fg, g
+
+    def foreground_crop(self, frame: np.ndarray, rect: tuple[int, int, int, int],
+                        gain: np.ndarray) -> np.ndarray:
+        """Foreground of a part of a frame at the threshold of the last :meth:`foreground` call,
+        with no background update (nothing learnt, the frame-to-frame counts not advanced).
+
+        Parameters
+        ----------
+        frame : ndarray
+            The part at ``rect`` = (x, y, w, h) of a frame (the model's resolution).
+        rect : (x, y, w, h)
+            Where it lies in the model (px).
+        gain : ndarray, shape (C,)
+            The frame's gain (:meth:`gain`).
+
+        Returns
+        -------
+        ndarray of uint8, shape (h, w)
+            0/1 foreground, opened and closed as :meth:`foreground` does (within the part: a
+            blob cut by its edge is opened and closed as cut there).
+        """
+        d = self.difference(self.corrected(frame, gain), rect)
+        fg = above(d, self.threshold)
+        return cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K3)
 
     def _ghosts(self, f: np.ndarray, fg: np.ndarray) -> np.ndarray:
         """(H, W) bool: the foreground parts (8-connected) of the :meth:`corrected` frame ``f``

@@ -29,7 +29,7 @@ from trajsig.calibration.triangulate import epipolar_errors, triangulate
 from trajsig.capture.backfill import BackwardPass
 from trajsig.capture.detect import Candidate, DetectConfig, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
-from trajsig.capture.fg_session import ForegroundStereo
+from trajsig.capture.fg_session import ForegroundStereo, ForegroundTrackerConfig
 from trajsig.capture.gating import CENTRE_FRACTION, COLOUR_CENTRE_FRACTION, blob_radius_px, epipolar_gate_px
 from trajsig.capture.opencv_threads import opencv_threads
 from trajsig.capture.pairing import (
@@ -59,7 +59,7 @@ class StereoTrackingConfig:
     """Stereo tracking parameters.
 
     Attributes:
-        tracker: per-view tracker parameters; detect: automatic-initialisation parameters.
+        tracker, detect, foreground: parameters of the colour tracker, detection, foreground tracker.
         epipolar_tol_px: a pair whose centres are farther than this from each other's epipolar
             lines (mean of the two distances, undistorted px) is lost in that frame; None (default)
             = from the rig's RMS and the palm size (:func:`capture.gating.epipolar_gate_px`).
@@ -86,6 +86,7 @@ class StereoTrackingConfig:
     segmentation: str = "auto"
     parallel_views: bool = True
     opencv_threads: int | None = 1
+    foreground: ForegroundTrackerConfig = field(default_factory=ForegroundTrackerConfig)
 
     def __post_init__(self) -> None:
         if self.segmentation not in SEGMENTATIONS:
@@ -414,12 +415,12 @@ class StereoTrackingSession:
         return self.result()
 
     def run_foreground(self, buf: list[StereoFrame], frames: Iterator[StereoFrame]) -> TrackingResult:
-        """Track ``buf`` and the rest of ``frames`` with the foreground palm trackers
-        (:mod:`capture.fg_session`)."""
+        """Track ``buf`` and the rest of ``frames`` with the foreground trackers (capture.fg_session)."""
         if not buf:
             raise CaptureError("the streams contain no frames")
         self._foreground = True
-        ForegroundStereo(self, buf, parallel_views=self.cfg.parallel_views).run(itertools.chain(buf, frames))
+        fs = ForegroundStereo(self, buf, self.cfg.foreground, self.cfg.parallel_views)
+        fs.run(itertools.chain(buf, frames))
         if not any(st == TrackStatus.TRACKED for st in self.records.column("status")):
             raise CaptureError(f"could not find a moving hand in the {len(self.records)} frames of both "
                                "views; give --roi-left and --roi-right")

@@ -1,0 +1,110 @@
+"""Light frames of the foreground tracker (capture.fg_light, issue 12's speed): while the track is
+confident the whole-frame work is skipped; any doubt brings the whole frame back at once, on the
+same frame; a hand that jumps while frames are light is tracked on the frame of the jump."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+import pytest
+from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
+from trajsig.capture.fg_light import LightConfig
+from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
+from trajsig.capture.foreground import BackgroundModel
+from trajsig.capture.hand_scene import SceneConfig
+from trajsig.capture.paths import HandPath
+from trajsig.capture.sources import scene_stereo_source
+from trajsig.capture.status import TrackStatus
+from trajsig.capture.stereo_tracking import StereoTrackingConfig, track_stereo
+
+JUMP_AT, SKIP, N = 24, 3, 40
+
+
+class _Jumped:
+    """An arm scene whose hand jumps between frames ``JUMP_AT - 1`` and ``JUMP_AT``: from there on,
+    frame k shows the scene's frame k + ``SKIP`` (both views; 19 px = 1.2 palm radii in the left
+    view, where the hand moves 1.6 px a frame before)."""
+
+    def __init__(self) -> None:
+        rig = make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1)
+        cfg = SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.2, duration=2.0),
+                          n_frames=N + SKIP, fps=30, hand_axes=(0.045, 0.05, 0.018), deform=0.03,
+                          light_dir=(-0.3, -0.5, -0.8), n_distractors=0, supersample=2, seed=3)
+        self.scene = ArmScene(rig, cfg, ArmConfig(rig_angle_deg=74.0, late_entry=0.0, skin_room=False))
+        self.config = dataclasses.replace(cfg, n_frames=N)
+        self.cameras = self.scene.cameras
+        self.source_frame = np.array([k if k < JUMP_AT else k + SKIP for k in range(N)])
+
+    @functools.cache  # noqa: B019 - one scene per test module
+    def render(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.scene.render(int(self.source_frame[k]))
+
+
+@pytest.fixture(scope="module")
+def jumped() -> _Jumped:
+    return _Jumped()
+
+
+def _track(sc: _Jumped, light: LightConfig, monkeypatch: pytest.MonkeyPatch
+           ) -> tuple[np.ndarray, np.ndarray, dict[int, list[bool]]]:
+    """Status and 3-D error (mm) per pair, and each view's light flags per frame (by tracker)."""
+    flags: dict[int, list[bool]] = {}
+    observe = ForegroundViewTracker.observe
+
+    def spy(self: ForegroundViewTracker, img: np.ndarray | None) -> list:
+        out = observe(self, img)
+        flags.setdefault(id(self), []).append(self.light)
+        return out
+
+    monkeypatch.setattr(ForegroundViewTracker, "observe", spy)
+    cfg = StereoTrackingConfig(segmentation="foreground", parallel_views=False,
+                               foreground=ForegroundTrackerConfig(light=light))
+    res = track_stereo(scene_stereo_source(sc), sc.scene.rig, cfg)
+    err = 1000 * np.linalg.norm(res.trajectory.xyz - sc.scene.truth.xyz[sc.source_frame], axis=1)
+    return res.trajectory.columns["status"], err, flags
+
+
+def test_a_jump_during_light_frames_brings_the_whole_frame_back_on_that_frame(
+        jumped: _Jumped, monkeypatch: pytest.MonkeyPatch) -> None:
+    status, err, flags = _track(jumped, LightConfig(), monkeypatch)
+    views = [f for f in flags.values() if len(f) == N]       # the two forward trackers
+    assert len(views) == 2
+    for f in views:
+        # light frames were in use just before the jump (the whole-frame model and search skipped)
+        assert f[JUMP_AT - 1] and sum(f[:JUMP_AT]) >= 6
+        # the jump (1.2 palm radii off the prediction) is a doubt: the frame is redone as a whole
+        # one, and the count of steady frames starts again (no light frame for light_after frames)
+        assert not any(f[JUMP_AT:JUMP_AT + 4])
+    # tracked on the frame of the jump and the next, at the palm
+    assert status[JUMP_AT] == TrackStatus.TRACKED and status[JUMP_AT + 1] == TrackStatus.TRACKED
+    assert err[JUMP_AT] < 5.0 and err[JUMP_AT + 1] < 5.0
+    tracked = status == TrackStatus.TRACKED
+    assert tracked.sum() >= N - 2 and np.sqrt(np.mean(err[tracked] ** 2)) < 3.0
+
+
+def test_any_doubt_ends_confidence() -> None:
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (64, 64, 3), np.uint8) for _ in range(3)]
+    t = ForegroundViewTracker(frames, ForegroundTrackerConfig())
+    t._confident, t.n_lost = 5, 0
+    assert t.confident and t.light_allowed(np.array([30.0, 30.0]))
+    assert not t.light_allowed(None)                          # no prediction: whole frame
+    t._frame_no, t._last_full = 10, 6                         # full_every 4: the model is due
+    assert not t.light_allowed(np.array([30.0, 30.0]))
+    t.count_commit(None, paired=False, confirmed=False)       # lost
+    assert not t.confident
+
+
+def test_skipped_frames_count_in_the_stillness_and_the_sampled_gain() -> None:
+    rng = np.random.default_rng(1)
+    bg = rng.integers(40, 200, (60, 80, 3), np.uint8)
+    m = BackgroundModel([bg] * 3)
+    m.foreground(bg)
+    m.foreground(bg, frames=4)                                # 4 frames since the last call
+    assert int(m._still.min()) == 4 and m.recently_changed((0, 0, 80, 60), 3) == 0.0
+    # the gain sampled from a 2x frame (one pixel of each 2x2 block) is the gain of the frame
+    full = np.repeat(np.repeat((bg * 0.8).astype(np.uint8), 2, axis=0), 2, axis=1)
+    np.testing.assert_allclose(m.gain(full, step=2), m.gain((bg * 0.8).astype(np.uint8)), atol=1e-6)
+    np.testing.assert_allclose(m.gain(full, step=2), 0.8, atol=0.01)
