@@ -16,6 +16,7 @@ tests' reference; results agree to rounding (tests/signature/test_local_fit.py).
 from __future__ import annotations
 
 import numpy as np
+from trajsig.signature.estimation import local_fit_cross as cross_moments
 from trajsig.signature.estimation import local_fit_kernels as kernels
 from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.local_fit_kernels import runs_compiled
@@ -182,7 +183,8 @@ bias terms: κ through r″, τ through r‴); another order's are computed when
 
 
 def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int, int, int]],
-                  out: np.ndarray) -> bool:
+                  out: np.ndarray, cross: tuple[list[cross_moments.BigKey], list[cross_moments.SmallKey]]
+                  | None = None) -> bool:
     """The fits of several columns on half-width m at every sample's standard window (2m+1
     samples centred at clip(i, m, N − 1 − m)) from one recurrence per window, compiled
     (:mod:`.local_fit_lanes`): ``columns`` = ((degree, order j, destination k), ...), column k of
@@ -191,28 +193,40 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     the pass runs :data:`KEPT_EXTRA` degrees further and keeps, for the columns of order ≥ 1,
     what the standard errors need of these windows (:class:`~.weight_store.FitMoments`: the
     Gram matrices of every pair and the bias reference's increments) for :func:`gram_of` and
-    :func:`reference_increment`. Returns False, with nothing written, when the call is below the
-    compiled size (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by :func:`fit_at`."""
+    :func:`reference_increment`, and what ``cross`` asks for (:func:`.local_fit_cross.requests`
+    for this half-width: the Gram matrices of columns on windows of different half-widths,
+    :func:`.local_fit_cross.cross_gram`). Returns False, with nothing written, when the call is
+    below the compiled size (:data:`~.local_fit_kernels.MIN_WORK`): callers then fit by
+    :func:`fit_at`."""
     n = t.shape[0]
     p = max(deg for deg, _, _ in columns)
     if not runs_compiled(n, m, p):
         return False
     store = active_store()
     kept = None
-    if store is not None and store.t is t:
+    in_scope = store is not None and store.t is t
+    if in_scope:
         cols = tuple(sorted({(int(deg), int(j)) for deg, j, _ in columns if j >= 1}))
         if cols:
             kept = store.fit_moments(m, max(p, min(p + KEPT_EXTRA, 2 * m)), cols, KEPT_EXTRA, x,
                                      INCREMENT_ORDERS)
     top = p if kept is None else kept.p
+    big, small = cross if cross is not None and in_scope else ([], [])
+    if small:  # the smaller side needs the basis one degree past its columns
+        top = max(top, max(deg for _, deg, _ in small) + 1)
     degs, js, dest = (np.array(c, dtype=np.int64) for c in zip(*columns, strict=True))
     none = np.empty((0, 0, 0))
     empty = np.empty(0, dtype=np.int64)
     xt = np.ascontiguousarray(x.T)  # coordinate rows: the kernel reads windows across lanes
+    xl, xs, xgram, xlc, xse, hinv = cross_moments.kernel_arrays(m, big, small, n if big or small else 0)
     if kept is None:
+        bad = np.empty(n if big or small else 0, dtype=np.int64)
         lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
-                                          empty, empty, empty, empty, empty, 0, empty,
-                                          np.empty((0, 0)), none, np.empty((0, 0)))
+                                          bad, empty, empty, empty, empty, 0, empty,
+                                          np.empty((0, 0)), none, np.empty((0, 0)),
+                                          xl, xs, xgram, xlc, xse, hinv)
+        if big or small:
+            cross_moments.keep(t, m, big, small, xgram, xlc, xse, hinv, bad)
         return True
     mdeg, mj = (np.array(c, dtype=np.int64) for c in zip(*kept.cols, strict=True))
     pa, pb = (np.array(c, dtype=np.int64) for c in zip(*kept.pairs, strict=True))
@@ -220,8 +234,11 @@ def standard_fits(t: np.ndarray, x: np.ndarray, m: int, columns: list[tuple[int,
     lanes.lane_fits_kernel.compiled()(t, xt, np.arange(n), m, top, degs, js, dest, out, none,
                                       kept.bad, mdeg, mj, pa, pb, kept.extra, inc, kept.gram,
                                       kept.diff if inc.size else none,
-                                      kept.gain2 if inc.size else np.empty((0, 0)))
+                                      kept.gain2 if inc.size else np.empty((0, 0)),
+                                      xl, xs, xgram, xlc, xse, hinv)
     kept.have[:] = True
+    if big or small:
+        cross_moments.keep(t, m, big, small, xgram, xlc, xse, hinv, kept.bad)
     return True
 
 
@@ -271,7 +288,8 @@ def derivative_rows(t: np.ndarray, at: np.ndarray, m: int, p: int) -> np.ndarray
         none = np.empty((0, 0, 0))
         lanes.lane_fits_kernel.compiled()(t, np.empty((3, 0)), at, m, p, empty, empty, empty, none,
                                           out, bad, empty, empty, empty, empty, 0, empty,
-                                          np.empty((0, 0)), none, np.empty((0, 0)))
+                                          np.empty((0, 0)), none, np.empty((0, 0)),
+                                          *cross_moments.kernel_arrays(m, [], [], 0))
         out[:, :, bad <= p] = np.nan
         return out
     scale = np.arange(ORDERS)[:, None, None]

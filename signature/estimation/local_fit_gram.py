@@ -21,7 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 from trajsig.signature.estimation import local_fit_lanes as lanes
 from trajsig.signature.estimation.linear_weights import column_weights
-from trajsig.signature.estimation.local_fit import derivative_rows, gram_of
+from trajsig.signature.estimation.local_fit import _rows_of, derivative_rows, gram_of
+from trajsig.signature.estimation.local_fit_cross import cross_gram
 from trajsig.signature.estimation.local_fit_kernels import runs_compiled
 from trajsig.signature.estimation.polyfit import Spec, _edge_of
 
@@ -134,6 +135,18 @@ def _group_gram(t: np.ndarray, specs: list[tuple[int, ...]], at: np.ndarray, ms:
         r = rows[m]
         top = int(min(ps[a], ps[b])) + 1
         done[(a, b)] = np.einsum("lb,lb->b", r[js[a], :top], r[js[b], :top], out=out[a, b])
+    if cross:
+        keys = []
+        for a, b in cross:  # (larger window's column, smaller window's column)
+            big, small = (a, b) if ms[a] > ms[b] else (b, a)
+            keys.append((int(ms[big]), int(ps[big]), js[big], int(ms[small]), int(ps[small]), js[small]))
+        compiled = runs_compiled(at.size, int(ms.max()), int(ps.max()))
+        got = cross_gram(t, _rows_of(at), keys) if compiled else None
+        if got is not None:  # from the fit passes' cross-window moments
+            for (a, b), g in zip(cross, got, strict=True):
+                out[a, b] = g
+                done[(a, b)] = out[a, b]
+            cross = []
     if cross:
         cols = sorted({k for pair in cross for k in pair})
         if runs_compiled(at.size, int(ms.max()), int(ps.max())):

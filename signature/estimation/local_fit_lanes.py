@@ -80,15 +80,18 @@ def _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x):  # pragma: 
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover - compiled
+def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc):  # pragma: no cover - compiled
     """q (p+1, 2m+1, LANES) and qd (J+1, p+1, LANES) of nb lanes by the three-term recurrence
     from q_0 = 1/√w (the operations of :func:`local_fit_kernels._recurrence` per lane, with fewer
     passes over the (2m+1, LANES) rows: the next polynomial and its squared norm in one pass,
     (u − b_l)·q_l for u·q_l − b_l·q_l, the normalisation a multiplication by the reciprocal
     norm; rounding differs from the scalar kernels' by a few units in the last place); ``bad``
     (LANES,) int gets the lowest degree whose polynomial vanished in each lane (fewer distinct
-    times; callers write NaN for the fits of that degree and above), ``a_prev`` the last norms."""
+    times; callers write NaN for the fits of that degree and above), ``a_prev`` the last norms,
+    ``lc`` (p+1, LANES) the leading coefficients of q_0..q_p in u (an empty first axis skips
+    them)."""
     w = u.shape[0]
+    want_lc = lc.shape[0] > 0
     jmax = qd.shape[0] - 1
     q0 = 1.0 / math.sqrt(w)
     for k in range(w):
@@ -100,6 +103,9 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover 
                 qd[j, ell, b] = 0.0
     for b in range(nb):
         qd[0, 0, b] = q0
+    if want_lc:
+        for b in range(nb):
+            lc[0, b] = q0
     for ell in range(p):
         for b in range(nb):
             acc[b] = 0.0
@@ -141,6 +147,9 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover 
             an = an if ok else 1.0
             a_prev[b] = an
             nrm[b] = 1.0 / an
+        if want_lc:
+            for b in range(nb):
+                lc[ell + 1, b] = lc[ell, b] * nrm[b]
         for k in range(w):
             for b in range(nb):
                 q[ell + 1, k, b] *= nrm[b]
@@ -151,7 +160,7 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad):  # pragma: no cover 
 
 @lazy_jit(cache=True, error_model="numpy")
 def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj, pa, pb, extra,
-                     inc, gram, diff, gain2):  # pragma: no cover - compiled
+                     inc, gram, diff, gain2, xl, xs, xgram, xlc, xse, hinv):  # pragma: no cover - compiled
     """out[dest[k], :, i] (3,) = the order-js[k] derivative (L/s^j) at sample at[i] of the
     degree-degs[k] fit over its standard window (2m+1 samples centred at clip(at[i], m, N − 1 − m)),
     degs[k] ≤ p; xt (3, N) the positions' coordinate rows; NaN where a window has fewer than
@@ -166,7 +175,15 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
       ``diff`` (I, 3, b) = Σ_{l=deg+1}^{deg+extra} (q_l·(x − x_c)) R_{j,l} (L/s^j) and ``gain2``
       (I, b) = Σ_{l=deg+1}^{deg+extra} R_{j,l}² (1/s^2j): what the degree deg + extra fit on the
       same windows adds (the bias reference, :func:`local_fit.reference_increment`), NaN for a
-      column with deg + extra > p.
+      column with deg + extra > p;
+    - what the Gram matrices of columns on windows of *different* half-widths need
+      (:mod:`.local_fit_cross`): for the rows (j_a, p_a, j_b, p_b) of ``xl`` (X, 4), a column
+      (p_a, j_a) on these windows against a column (p_b, j_b) on the nested windows of a smaller
+      half-width (p_a ≤ p_b + 1), ``xgram`` (X, b) = Σ_{l ≤ min(p_a, p_b + 1)} R_{j_a,l} R_{j_b,l}
+      and ``xlc`` (X, b) = R_{j_a,p_a}·lc(q_{p_a}) if p_a = p_b + 1, else 0 (lc the leading
+      coefficient in u); for the rows (j, deg) of ``xs`` (S, 2), columns of these windows as the
+      smaller side, ``xse`` (S, b) = R_{j,deg+1}/lc(q_{deg+1}) (deg + 1 ≤ p); ``hinv`` (b,) the
+      reciprocal half-widths 1/h (1/s).
     """
     w = 2 * m + 1
     jmax = 0
@@ -176,6 +193,12 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
         jmax = max(jmax, j)
     if rows.shape[2]:
         jmax = max(jmax, rows.shape[0] - 1)
+    for k in range(xl.shape[0]):
+        jmax = max(jmax, max(xl[k, 0], xl[k, 2]))
+    for k in range(xs.shape[0]):
+        jmax = max(jmax, xs[k, 0])
+    want_lc = xl.shape[0] > 0 or xs.shape[0] > 0
+    lc = np.empty((p + 1 if want_lc else 0, LANES))
     want_inc = diff.shape[2] > 0
     want_x = degs.size > 0 or want_inc
     u = np.empty((w, LANES))
@@ -194,7 +217,7 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
     for s in range(0, at.size, LANES):
         nb = min(LANES, at.size - s)
         _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x)
-        _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad)
+        _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc)
         for b in range(nb):
             hj[0, b] = 1.0
         for j in range(1, jmax + 1):
@@ -264,6 +287,28 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
         if bads.size:
             for b in range(nb):
                 bads[s + b] = bad[b]
+        for k2 in range(xl.shape[0]):
+            ja, pa_, jb, pb_ = xl[k2, 0], xl[k2, 1], xl[k2, 2], xl[k2, 3]
+            for b in range(nb):
+                acc[b] = 0.0
+            for ell in range(max(ja, jb), min(pa_, pb_ + 1) + 1):
+                for b in range(nb):
+                    acc[b] += qd[ja, ell, b] * qd[jb, ell, b]
+            for b in range(nb):
+                xgram[k2, s + b] = acc[b] * (hj[ja, b] * hj[jb, b])
+            if pa_ == pb_ + 1:
+                for b in range(nb):
+                    xlc[k2, s + b] = qd[ja, pa_, b] * hj[ja, b] * lc[pa_, b]
+            else:
+                for b in range(nb):
+                    xlc[k2, s + b] = 0.0
+        for k2 in range(xs.shape[0]):
+            j, dg = xs[k2, 0], xs[k2, 1] + 1
+            for b in range(nb):
+                xse[k2, s + b] = qd[j, dg, b] * hj[j, b] / lc[dg, b]
+        if hinv.size:
+            for b in range(nb):
+                hinv[s + b] = ih[b]
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -315,6 +360,7 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
     a_prev = np.empty(LANES)
     bad = np.empty(LANES, dtype=np.int64)
     offs = np.empty(LANES, dtype=np.int64)
+    no_lc = np.empty((0, LANES))
     for s in range(0, at.size, LANES):
         nb = min(LANES, at.size - s)
         weights[:] = 0.0
@@ -336,7 +382,7 @@ def lane_gram_kernel(t, at, cm, cp, cj, pa, pb, out):  # pragma: no cover - comp
             q = q_buf[:(p + 1) * w * LANES].reshape((p + 1, w, LANES))  # contiguous (vectorised)
             qd = qd_buf[:(jmax + 1) * (p + 1) * LANES].reshape((jmax + 1, p + 1, LANES))
             _run_setup(t, no_x, at, s, nb, m, u, u0, ih, no_xw, no_xc, bad, False)
-            _run_basis(u[:w], u0, q, qd, nb, p, acc, nrm, a_prev, bad)
+            _run_basis(u[:w], u0, q, qd, nb, p, acc, nrm, a_prev, bad, no_lc)
             for c in range(ncol):
                 if cm[c] != m:
                     continue

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from numpy.polynomial import legendre as L
 from trajsig.signature.errors import InputError
-from trajsig.signature.estimation import local_fit
+from trajsig.signature.estimation import local_fit, local_fit_cross
 from trajsig.signature.estimation.ortho import legendre_derivatives
 
 MAX_DERIV = 4
@@ -321,13 +321,16 @@ def _fit_nonuniform(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], out: np
     """The main fits of :func:`fit_columns` on non-uniform times into ``out`` (N, K, 3): per
     half-width, every column's degree and order from one compiled recurrence per window
     (:func:`local_fit.standard_fits`) when the call is large enough, else per (m, p) fit by
-    :func:`_fit_general`."""
+    :func:`_fit_general`; in a describe scope the passes also keep what the standard errors'
+    Gram matrices of columns on different half-widths need (:mod:`.local_fit_cross`)."""
     by_m: dict[int, list[int]] = {}
     for k, spec in enumerate(specs):
         by_m.setdefault(int(spec[0]), []).append(k)
     cols = out.transpose(1, 2, 0)  # (K, 3, N): the contiguous array behind ``out``
+    cross = local_fit_cross.requests((int(s[0]), int(s[1]), int(s[2])) for s in specs)
     for m, ks in by_m.items():
-        if local_fit.standard_fits(t, x, m, [(int(specs[k][1]), int(specs[k][2]), k) for k in ks], cols):
+        if local_fit.standard_fits(t, x, m, [(int(specs[k][1]), int(specs[k][2]), k) for k in ks], cols,
+                                   cross.get(m)):
             continue
         groups: dict[int, list[int]] = {}
         for k in ks:
