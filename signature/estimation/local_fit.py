@@ -399,17 +399,35 @@ def _fill(store: WeightStore, entry: FitEntry, missing: np.ndarray, m: int, p: i
                                        np.empty((0, ORDERS, 3)) if fits is None else fits)
         entry.has_tail[missing] = True
     else:
+        kept = _numpy_moments(store, m, p) if source is None else None
         for s in range(0, missing.size, _BLOCK):
             sl = missing[s:s + _BLOCK]
-            _weights_block(t, centres[s:s + _BLOCK], sl, m, p, entry, source)
+            _weights_block(t, centres[s:s + _BLOCK], sl, m, p, entry, source, kept)
+        if kept is not None:
+            kept.have[missing] = True
     entry.have[missing] = True
 
 
+def _numpy_moments(store: WeightStore, m: int, p: int) -> FitMoments | None:
+    """The scope's :class:`~.weight_store.FitMoments` of half-width m that the numpy fit (m, p)
+    fills with the Gram matrices of its orders 1..4 (no increments): the one it made before, or
+    a new one where the half-width has none (a compiled pass's moments are never replaced)."""
+    cols = tuple((p, j) for j in range(1, ORDERS))
+    kept = store.existing_moments(m)
+    if kept is not None:
+        return kept if kept.cols == cols and kept.p == p and not kept.inc and not kept.extra else None
+    return store.fit_moments(m, p, cols, 0, np.empty((0, 3)), ())
+
+
 def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p: int,
-                   entry: FitEntry, source: tuple[int, FitEntry] | None) -> None:
+                   entry: FitEntry, source: tuple[int, FitEntry] | None,
+                   kept: FitMoments | None = None) -> None:
     """Every order's weights of the fit (m, p) at ``at`` into ``entry``, with its tail: by the
     whole recurrence, or from the tail of the lower-degree fit ``source`` = (p₀, entry) on the
-    same windows (weights of degree p₀ plus the terms p₀+1..p)."""
+    same windows (weights of degree p₀ plus the terms p₀+1..p). With ``kept`` (whole recurrence
+    only) also the Gram matrices of the orders 1..4, Σ_l R_{j_a,l} R_{j_b,l} from the scaled
+    derivative rows (:func:`gram_of` reads them; the basis is orthonormal), and the singular
+    windows (``bad`` 0)."""
     scale = np.arange(ORDERS)[:, None, None]
     ix = _rows_of(at)
     if source is None:
@@ -425,7 +443,12 @@ def _weights_block(t: np.ndarray, centres: np.ndarray, at: np.ndarray, m: int, p
         bad = src.tail_bad[ix].copy()
         a = _recur(u, u0, q, qd, src.tail_a[ix], bad, 1)
         new = slice(2, None)
-    rows = np.einsum("lwb,jlb->bjw", q[new], qd[:, new] / h[None, None, :] ** scale)  # no out=: 10× slower
+    scaled = qd[:, new] / h[None, None, :] ** scale  # (ORDERS, p+1, b) R_{j,l}
+    rows = np.einsum("lwb,jlb->bjw", q[new], scaled)  # no out=: 10× slower
+    if kept is not None and source is None:
+        g = np.einsum("alb,clb->acb", scaled[1:], scaled[1:])  # (4, 4, b)
+        kept.gram[:, ix] = g[tuple(np.array(kept.pairs).T)]
+        kept.bad[ix] = np.where(bad, 0, t.shape[0] + 1)
     if source is not None:
         rows += source[1].rows[ix]
     if bad.any():

@@ -53,15 +53,16 @@ def gram_at(t: np.ndarray, specs: Sequence[Spec], at: np.ndarray) -> np.ndarray:
     specs = [tuple(int(v) for v in s) for s in specs]
     n = t.shape[0]
     big = max(int(s[0]) for s in specs)
-    if not runs_compiled(at.size, big, max(int(s[1]) for s in specs)):
-        # the numpy fits keep their weights in the describe scope (weight_store): read them back
-        return weights_gram(column_weights(t, specs, at)[1], specs)
     if len({s[0] for s in specs}) == 1 and all(_edge_of(s) == (s[0], s[1]) and s[2] for s in specs):
         # one window for every column: every entry from the fit pass's moments in one gather
+        # (the compiled pass's, or the numpy fit's of one degree, local_fit._numpy_moments)
         cols = [(s[1], s[2]) for s in specs]
         got = gram_of(t, at, big, [(a, b) for a in cols for b in cols], max(s[1] for s in specs))
         if got is not None:
             return got.reshape(len(specs), len(specs), at.size)
+    if not runs_compiled(at.size, big, max(int(s[1]) for s in specs)):
+        # the numpy fits keep their weights in the describe scope (weight_store): read them back
+        return weights_gram(column_weights(t, specs, at)[1], specs)
     gram = np.empty((len(specs), len(specs), at.size))
     if all(_edge_of(s) == (s[0], s[1]) for s in specs):  # no edge fits: one group, every sample
         _group_gram(t, specs, at, np.array([s[0] for s in specs]), np.array([s[1] for s in specs]), gram)

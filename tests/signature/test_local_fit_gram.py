@@ -46,10 +46,13 @@ def test_gram_equals_the_weights_gram(case: str, kernels: bool, monkeypatch: pyt
             if kernels:  # the scope's case reads the moments the fit pass kept (not a recompute)
                 for m in {s[0] for s in specs}:
                     assert local_fit._kept(t, at, m) is not None
-                if case == "one window":  # every pair kept: no basis rows computed
-                    monkeypatch.setattr(local_fit_gram, "derivative_rows", None)
+            if case == "one window":  # every pair kept, by either path: no rows, no weights
+                assert local_fit._kept(t, at, 4) is not None
+                monkeypatch.setattr(local_fit_gram, "derivative_rows", None)
+                monkeypatch.setattr(local_fit_gram, "column_weights", None)
             assert np.max(np.abs(gram_at(t, specs, at) - ref) / scale) < 1e-10
             monkeypatch.setattr(local_fit_gram, "derivative_rows", local_fit.derivative_rows)
+            monkeypatch.setattr(local_fit_gram, "column_weights", column_weights)
 
 
 CROSS_SPECS = {
