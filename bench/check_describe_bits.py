@@ -10,11 +10,15 @@ Cases: 4 test curves (helix, trefoil, viviani, conical helix; ``signature.curves
 in case order), and every 25th recording of the UCI Auslan PowerGlove data (Kadous; the shared
 data's ``trajectories/auslan_powerglove``, read as ``trajsig import auslan`` reads it) if present.
 A case that raises is recorded by its exception's type and message, so a change of error is a
-change too.
+change too. With ``--jittered`` also :data:`JITTERED` cases on non-uniform times (a noisy helix
+and trefoil with ±20 % / ±45 % jittered timestamps: the automatic window from 300 to 2·10⁵
+samples, fixed windows 9 and 15, per-order windows whose half-widths differ; the larger ones run
+the compiled local fits), after the others and from their own random draws, so the default
+cases and their hashes are unchanged.
 
 Run::
 
-    python bench/check_describe_bits.py hash before.json [--mode numpy|compiled|auto]
+    python bench/check_describe_bits.py hash before.json [--mode numpy|compiled|auto] [--jittered]
     python bench/check_describe_bits.py compare before.json after.json
 
 ``--mode`` fixes the short-curve kernels (``TRAJSIG_SHORT_KERNEL``); the size-chosen compiled
@@ -80,17 +84,48 @@ def cases() -> Iterator[tuple[str, object]]:
                 yield f"auslan/{session}/{f.name}", read_auslan_sign(f)
 
 
-def hash_cases(mode: str | None) -> dict[str, str]:
-    """{case: hash or ``"error: <type>: <message>"``} for :func:`cases` under short-kernel ``mode``."""
+JITTERED = (
+    # (curve, N, jitter × Δt, describe keywords)
+    ("helix", 300, 0.2, {}), ("helix", 2000, 0.2, {}), ("trefoil", 2000, 0.2, {}),
+    ("helix", 20_000, 0.2, {}), ("helix", 200_000, 0.2, {}),
+    ("helix", 2000, 0.2, {"window": 9, "degree": 6}), ("helix", 20_000, 0.2, {"window": 9, "degree": 6}),
+    ("trefoil", 3000, 0.45, {"window": 15, "degree": 6}), ("helix", 200_000, 0.2, {"window": 9, "degree": 6}),
+    ("helix", 100_000, 0.2, {"window": [21, 21, 21, 15, 21], "degree": [6, 6, 6, 5, 6]}),
+    ("trefoil", 100_000, 0.3, {"window": [15, 21, 25, 19, 25], "degree": [6, 6, 7, 6, 7]}),
+)
+"""The ``--jittered`` cases: noise 5e-4 × extent, times moved by up to ± jitter × Δt."""
+
+
+def jittered_cases() -> Iterator[tuple[str, object, dict]]:
+    """(name, Trajectory, describe keywords) of every :data:`JITTERED` case, in a fixed order."""
+    from trajsig.signature import curves
+    from trajsig.signature.estimation.noise import extent
+    from trajsig.signature.trajectory import Trajectory
+
+    rng = np.random.default_rng(16)
+    for cname, n, jitter, kw in JITTERED:
+        c = curves.helix(n=n, turns=1.5 * n / 200, duration=6.0 * n / 200, beta=0.0) if cname == "helix" \
+            else curves.trefoil(n=n)
+        dt = float(np.median(np.diff(c.t)))
+        t = np.sort(c.t + rng.uniform(-jitter, jitter, n) * dt)
+        xyz = np.column_stack([np.interp(t, c.t, c.xyz[:, k]) for k in range(3)])
+        xyz += rng.normal(0.0, 5e-4 * extent(c.xyz), xyz.shape)
+        yield f"jittered/{cname}/{n}/{jitter:g}/{json.dumps(kw, sort_keys=True)}", Trajectory(t, xyz), kw
+
+
+def hash_cases(mode: str | None, jittered: bool = False) -> dict[str, str]:
+    """{case: hash or ``"error: <type>: <message>"``} for :func:`cases` (and with ``jittered``
+    :func:`jittered_cases`) under short-kernel ``mode``."""
     from trajsig.signature.estimation import short_path
     from trajsig.signature.estimation.describe import describe
 
     if mode is not None:
         short_path.set_mode(mode)
     out: dict[str, str] = {}
-    for name, traj in cases():
+    every = [(name, traj, {}) for name, traj in cases()]
+    for name, traj, kw in every + (list(jittered_cases()) if jittered else []):
         try:
-            out[name] = signature_hash(describe(traj))
+            out[name] = signature_hash(describe(traj, **kw))
         except Exception as e:  # an error is an outcome to compare
             out[name] = f"error: {type(e).__name__}: {e}"
     return out
@@ -107,12 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     h = sub.add_parser("hash", help="hash every case into a JSON file")
     h.add_argument("out", type=Path)
     h.add_argument("--mode", choices=("auto", "numpy", "compiled"), default=None)
+    h.add_argument("--jittered", action="store_true", help="also the jittered-time cases (JITTERED)")
     c = sub.add_parser("compare", help="list the cases whose hashes differ")
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
     args = p.parse_args(argv)
     if args.cmd == "hash":
-        out = hash_cases(args.mode)
+        out = hash_cases(args.mode, args.jittered)
         tmp = args.out.with_name(args.out.name + ".tmp")
         tmp.write_text(json.dumps(out, indent=0, sort_keys=True) + "\n", encoding="utf-8")
         tmp.replace(args.out)

@@ -95,7 +95,8 @@ def test_gram_from_derivative_rows_equals_the_weights_gram(kernels: bool,
     with shared_weights(t) as store:
         fit_columns(t, x, [(m, pa, ja), (m, pb, jb)])
         stored = store.existing_moments(m)
-        assert (stored is not None) == kernels  # kept by the compiled pass only
+        assert stored is not None  # the compiled pass's moments, or the numpy fit's of one degree
+        assert bool(stored.inc) == kernels and (kernels or stored.p in (pa, pb))
         kept = local_fit.gram_of(t, at, m, [((pa, ja), (pb, jb)), ((pa, ja), (pa, ja))], 6)
         scoped = local_fit.derivative_rows(t, at, m, 5)
     assert scoped.shape == (5, 6, at.size)
