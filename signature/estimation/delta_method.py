@@ -40,6 +40,12 @@ compiled in the process: the same operations on scalars, so the same bits as the
 (tests/signature/test_se_compiled.py); ~2.7× less CPU on 60 000 samples (11.5–14.8 → 4.3–5.3 ms
 in session 10's ad-hoc timing loop at load 16–18, not a bench script; docs/performance.md
 "τ smoothing"), against numba's import and cached load once per process."""
+UNLOADED_MIN = 4_000_000
+"""Samples of a :func:`delta_var` call from which its compiled loop runs while nothing in the
+process has imported numba (:mod:`.se_kernel_rule`): one call's saving pays for numba's import
+and the kernel's cached load (~0.4 s CPU) only there: numpy blocks 24.2 ms against the loop's
+8.2–9.8 ms on the 142 846 grid samples of a 10⁶-sample helix (secost22, session 12, one
+process, load 16), ~0.1 µs a sample."""
 ENABLED = True
 """False keeps every call on the numpy blocks (for measuring the two against each other)."""
 
@@ -193,7 +199,7 @@ def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: flo
     cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else same_views(d, slice(None))
     n = cols[0].shape[0]
     out = np.empty((5, n)) if out is None else out
-    if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN):
+    if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN, UNLOADED_MIN):
         g3 = np.asarray(gram, dtype=np.float64)
         _var_loop.compiled()(*cols, cols[4] is cols[2], g3 if g3.ndim == 3 else g3[:, :, None], g3.ndim == 3,
                              float(sigma) ** 2, out)

@@ -76,7 +76,7 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
     last = big + (k - 1) * step  # the last regular grid sample; then up to ``end``
-    if ENABLED and se_kernel_rule.use_compiled(_interpolate_rows, n, COMPILED_MIN):
+    if ENABLED and se_kernel_rule.use_compiled(_interpolate_rows, n, COMPILED_MIN, UNLOADED_MIN):
         _interpolate_rows.compiled()(np.ascontiguousarray(v, dtype=np.float64), big, step, end, k, bool(root),
                                      out)
         return out if vals.ndim == 2 else out[0]
@@ -131,6 +131,11 @@ when numba's cache holds it (5× that without, :mod:`.se_kernel_rule`, which als
 ``TRAJSIG_SHORT_KERNEL``), and every call once that is compiled in the process: the same
 operations, so the same bits, in one pass over the output instead of four (docs/performance.md
 "τ smoothing")."""
+UNLOADED_MIN = 64_000_000
+"""Samples from which :func:`interpolate_grid` runs its compiled loop while nothing in the process
+has imported numba (:mod:`.se_kernel_rule`): one call's saving pays for numba's import and the
+kernel's cached load (~0.4 s CPU) only there: numpy chunks 19.7 ms against the loop's 13.4 ms for
+5 rows of 10⁶ samples (secost22, session 12, one process, load 16), ~6 ns a sample."""
 ENABLED = True
 """False keeps every call on the numpy chunks (for measuring the two against each other)."""
 

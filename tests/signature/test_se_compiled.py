@@ -41,7 +41,9 @@ def test_compiled_delta_method_is_the_numpy_blocks(monkeypatch: pytest.MonkeyPat
     want = delta_method.delta_var(cols, gram, 0.3)
     monkeypatch.setattr(delta_method, "ENABLED", True)
     monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
+    monkeypatch.setattr(delta_method, "UNLOADED_MIN", 0)  # also while numba is not imported
     got = delta_method.delta_var(cols, gram, 0.3)
+    assert delta_method._var_loop.is_compiled
     assert np.isnan(want).any() and np.isfinite(want).sum() > 0.9 * want.size
     np.testing.assert_array_equal(got, want)
 
@@ -64,6 +66,7 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
     bad[4, big + 2:big + 4] = np.inf
     want_bad = np.stack([np.interp(np.arange(n), at, v) for v in bad])
     monkeypatch.setattr(se_grid, "COMPILED_MIN", 0)
+    monkeypatch.setattr(se_grid, "UNLOADED_MIN", 0)  # also while numba is not imported
     got = {}
     with np.errstate(invalid="ignore"):
         root = np.sqrt(want)
@@ -74,7 +77,7 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
             rooted = se_grid.interpolate_grid(vals, n, big, step, close, root=True)
             np.testing.assert_array_equal(rooted, root)
             got[enabled] = [se_grid.interpolate_grid(bad, n, big, step, close, root=r) for r in (False, True)]
-    assert np.isnan(want_bad).any() and np.isinf(want_bad).any()
+    assert np.isnan(want_bad).any() and np.isinf(want_bad).any() and se_grid._interpolate_rows.is_compiled
     with np.errstate(invalid="ignore"):
         root_bad = np.sqrt(want_bad)
     for side in (False, True):
@@ -136,6 +139,8 @@ def test_numpy_mode_keeps_the_loops_off(monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setattr(se_grid, "_interpolate_rows", _Kernel(True))
     monkeypatch.setattr(delta_method, "COMPILED_MIN", 10)
     monkeypatch.setattr(se_grid, "COMPILED_MIN", 10)
+    monkeypatch.setattr(delta_method, "UNLOADED_MIN", 10)  # whether or not numba is imported
+    monkeypatch.setattr(se_grid, "UNLOADED_MIN", 10)
     n, big, step = 400, 20, 7
     at = se_grid.grid_samples(n, big, step, True)
     vals = np.random.default_rng(0).uniform(0.0, 1.0, (2, at.size))
@@ -148,3 +153,31 @@ def test_numpy_mode_keeps_the_loops_off(monkeypatch: pytest.MonkeyPatch) -> None
         delta_method.delta_var(cols, g, 0.1)
     with short_path.using("auto"), pytest.raises(AssertionError, match="compiled loop was chosen"):
         se_grid.interpolate_grid(vals, n, big, step, True)
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_rule_waits_for_numba_to_be_imported(monkeypatch: pytest.MonkeyPatch, cached: bool) -> None:
+    """auto, numba not imported yet: compiled only from the loop's ``unloaded_min`` (cold cache:
+    COLD_FACTOR × it), or once the kernel is compiled; once something imported numba, from the
+    size threshold as before. A 60 000-sample delta method (above COMPILED_MIN) then stays on the
+    numpy blocks (the stand-in raises if asked)."""
+    from trajsig.signature.estimation import se_kernel_rule, short_path
+
+    rule = se_kernel_rule.use_compiled
+    k = _Kernel(cached)
+    monkeypatch.setattr(short_path, "import_seconds", lambda: short_path.NUMBA_IMPORT_S)  # not imported
+    with short_path.using("auto"):
+        assert not rule(k, 10**6, 1000, 10**7)
+        assert rule(k, 10**7, 1000, 10**7) == cached
+        assert rule(k, 5 * 10**7, 1000, 10**7)
+        assert rule(_Kernel(cached, compiled=True), 10, 1000, 10**7)
+        assert rule(k, 1000, 1000) == cached  # no unloaded_min: the size threshold alone
+        monkeypatch.setattr(delta_method, "_var_loop", _Kernel(True))
+        d = _columns(3, 60_000)
+        out = delta_method.delta_var([d[:, j] for j in range(5)], np.eye(5), 0.1)
+        assert out.shape == (5, 60_000) and np.isfinite(out[:, 10:]).mean() > 0.9
+    monkeypatch.setattr(short_path, "import_seconds", lambda: 0.0)  # imported by something else
+    with short_path.using("auto"):
+        assert not rule(k, 999, 1000, 10**7)
+        assert rule(k, 1000, 1000, 10**7) == cached
+        assert rule(k, 5000, 1000, 10**7)

@@ -51,6 +51,7 @@ def test_gradients_match_finite_differences(monkeypatch: pytest.MonkeyPatch, com
 
     monkeypatch.setattr(delta_method, "ENABLED", compiled)
     monkeypatch.setattr(delta_method, "COMPILED_MIN", 0)
+    monkeypatch.setattr(delta_method, "UNLOADED_MIN", 0)  # also while numba is not imported
 
     c = curves.trefoil(n=60, beta=0.5)
     d = np.ascontiguousarray(_derivs(c))
