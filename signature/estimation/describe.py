@@ -290,7 +290,11 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                       for j, (m, pp) in enumerate(zip(ms_t, ps_t, strict=True))])
     speed = inv.speed
     ext = extent(xyz)
-    v_floor = max(STOP_FACTOR * sigma * gains[1], STOP_RELATIVE * float(np.median(speed)))
+    # the median speed by one partition when every speed is finite (the same value as np.median's
+    # and np.nanmedian's there, finite_median), else numpy's
+    finite_speed = bool(np.isfinite(speed).all())
+    median_speed = finite_median(speed) if finite_speed else float(np.median(speed))
+    v_floor = max(STOP_FACTOR * sigma * gains[1], STOP_RELATIVE * median_speed)
     stop = dg.stop_flags(speed, v_floor)
     with np.errstate(divide="ignore", invalid="ignore"):
         kappa_floor = KAPPA_FLOOR_FACTOR * np.sqrt(2.0) * sigma * gains[2] / speed**2
@@ -307,7 +311,8 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     ses = _masked_se(se, kappa, kappa_s, tau, tau_s, speed)
     # the frame's tangent is taken where the hand clearly moves: at rest or while it only
     # creeps off, the fitted tangent is dominated by noise and by the window reaching past the stop
-    moving = ~stop & (speed >= FRAME_MIN_RELATIVE_SPEED * float(np.nanmedian(speed)))
+    moving = ~stop & (speed >= FRAME_MIN_RELATIVE_SPEED * (median_speed if finite_speed
+                                                          else float(np.nanmedian(speed))))
     frame = _first_frame(inv.frames, ~weak & moving, sign, moving=moving)
     ds = dg.sample_spacing(t, speed)
     mbig = max(ms_t)

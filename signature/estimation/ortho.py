@@ -141,8 +141,17 @@ def near_tie(values: np.ndarray, margin: float = 1e-10) -> bool:
     ``margin`` of :func:`first_best`'s threshold 1 − :data:`TIE_RTOL`: where values that agree only
     to rounding (~1e-12 relative, e.g. one table from numpy and one from a compiled kernel that sums
     in another order) could make :func:`first_best` choose differently. Each column is sorted once
-    (columns as rows, the values left out as +inf at their ends) and searched in its finite part."""
+    (columns as rows, the values left out as +inf at their ends) and searched in its finite part;
+    once :func:`first_best_kernel` is compiled in the process, by :func:`near_tie_kernel` (the same
+    comparisons of the same products, so the same answer)."""
     v = np.asarray(values, dtype=np.float64)
+    if first_best_kernel.is_compiled:
+        return bool(near_tie_kernel.compiled()(np.ascontiguousarray(v), 1.0 - TIE_RTOL, margin))
+    return _near_tie_numpy(v, margin)
+
+
+def _near_tie_numpy(v: np.ndarray, margin: float) -> bool:
+    """:func:`near_tie` by numpy (``v`` (K, J) float64)."""
     srt = np.sort(np.where(np.isfinite(v) & (v > 0), v, np.inf).T, axis=1)  # (J, K)
     with np.errstate(invalid="ignore"):
         ratio = srt[:, :-1] / srt[:, 1:]  # neighbours in size: the closest distinct pairs
@@ -154,6 +163,64 @@ def near_tie(values: np.ndarray, margin: float = 1e-10) -> bool:
         s = srt[j, :c]
         if np.any(np.searchsorted(s, hi[j, :c], "right") > np.searchsorted(s, lo[j, :c], "left")):
             return True
+    return False
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def near_tie_kernel(v, tie_factor, margin):  # pragma: no cover - compiled
+    """:func:`near_tie` of ``v`` (K, J), ``tie_factor`` = 1 − :data:`TIE_RTOL`: the columns'
+    finite positive values sorted (insertion: a few hundred values), the neighbour ratios tested
+    first (over every column, as numpy's early exit), then each value's tie window searched in
+    its column by bisection (numpy's searchsorted, left and right). Plain loops: numba compiles
+    them in well under a second, where its np.sort and np.searchsorted took ~6 s of CPU."""
+    k_n, j_n = v.shape
+    srt = np.empty((j_n, k_n))
+    cnt = np.zeros(j_n, dtype=np.int64)
+    close = False
+    low = tie_factor * (1.0 - margin)
+    for j in range(j_n):
+        s = srt[j]
+        c = 0
+        for i in range(k_n):
+            x = v[i, j]
+            if np.isfinite(x) and x > 0:
+                k = c
+                while k > 0 and s[k - 1] > x:
+                    s[k] = s[k - 1]
+                    k -= 1
+                s[k] = x
+                c += 1
+        cnt[j] = c
+        for i in range(c - 1):
+            r = s[i] / s[i + 1]
+            if r >= low and r < 1.0:
+                close = True
+    if not close:
+        return False
+    for j in range(j_n):
+        s = srt[j]
+        c = cnt[j]
+        for i in range(c):
+            at = s[i] * tie_factor
+            hi = at * (1 + margin)
+            lo = at * (1 - margin)
+            a, b = 0, c  # first index with s >= lo
+            while a < b:
+                mid = (a + b) // 2
+                if s[mid] < lo:
+                    a = mid + 1
+                else:
+                    b = mid
+            left = a
+            a, b = 0, c  # first index with s > hi
+            while a < b:
+                mid = (a + b) // 2
+                if s[mid] <= hi:
+                    a = mid + 1
+                else:
+                    b = mid
+            if a > left:
+                return True
     return False
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from trajsig.signature.errors import InputError
 from trajsig.signature.estimation import short_path
 from trajsig.signature.estimation.noise_level import finite_median, noise_sigma
-from trajsig.signature.estimation.ortho import first_best, windows
+from trajsig.signature.estimation.ortho import first_best, first_best_kernel, near_tie_kernel, windows
 from trajsig.signature.estimation.polyfit import MAX_DERIV, is_uniform
 from trajsig.signature.estimation.window_edge import _edge_choice, _split_edges
 from trajsig.signature.estimation.window_edge_kernel import EDGE_KERNELS
@@ -35,9 +35,10 @@ from trajsig.signature.estimation.work_arrays import work_array
 
 LONG_INPUT = 5000
 """Above this many samples :func:`choose_windows` tries a geometric grid of half-widths > 12."""
-SHORT_KERNELS = EDGE_KERNELS + INTERIOR_KERNELS
-"""The compiled kernels of a uniform-time window choice (the measured edge table and the interior
-measurement), chosen together once per call by :func:`short_path.use_compiled`."""
+SHORT_KERNELS = EDGE_KERNELS + INTERIOR_KERNELS + (first_best_kernel, near_tie_kernel)
+"""The compiled kernels of a uniform-time window choice (the measured edge table, the interior
+measurement and its rounding check, the candidate scan and the edge table's tie check), chosen
+together once per call by :func:`short_path.use_compiled`."""
 @dataclass(frozen=True)
 class WindowChoice:
     """Half-widths m_j and degrees p_j for derivatives j = 0..4, and the noise level used."""

@@ -179,13 +179,19 @@ def _interior_stats(centres: np.ndarray, tables: dict[str, np.ndarray], dt: floa
     direct_sq = None
     if tables["direct_at"].size:  # reference on a wider window: directly
         if "direct" not in coefs:
-            coefs["direct"] = np.stack([  # (D, c, J+1, 3)
-                _centred_fit(win, m, p, dt) - _centred_fit(win, mr, p + 2, dt)
-                for m, p, mr in tables["direct"]])
+            diff = np.empty((len(tables["direct"]), c, MAX_DERIV + 1, 3))  # (D, c, J+1, 3)
+            for i, (m, p, mr) in enumerate(tables["direct"]):
+                np.subtract(_centred_fit(win, m, p, dt), _centred_fit(win, mr, p + 2, dt), out=diff[i])
+            coefs["direct"] = diff
         diff = coefs["direct"]
-        if bn is not None:
-            diff = np.einsum("icjd,cd->icj", diff, bn)[..., None]
-        direct_sq = np.mean(np.sum(diff**2, axis=3), axis=1)
+        if bn is None:  # Σ_d diff², added in the order d = 0, 1, 2 (what the sum over d does)
+            sq3 = diff * diff
+            s = sq3[..., 0] + sq3[..., 1]
+            s += sq3[..., 2]
+        else:
+            s = np.einsum("icjd,cd->icj", diff, bn)
+            s *= s
+        direct_sq = np.mean(s, axis=1)
     return mean_sq, mean_cross, direct_sq
 
 

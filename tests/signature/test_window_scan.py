@@ -34,6 +34,23 @@ def test_first_best_is_the_sequential_scan(k: int, j: int, seed: int) -> None:
     np.testing.assert_array_equal(first_best(vals, compiled=True), _sequential_first_best(vals))
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 6), st.integers(0, 2**32 - 1))
+def test_near_tie_kernel_is_the_numpy_check(k: int, j: int, seed: int) -> None:
+    """ortho.near_tie_kernel (used once the short kernels are compiled) against the numpy path,
+    on values with planted pairs at, near and off first_best's tie threshold."""
+    from trajsig.signature.estimation.ortho import TIE_RTOL, _near_tie_numpy, near_tie_kernel
+
+    rng = np.random.default_rng(seed)
+    vals = rng.choice([0.0, -1.0, 1.0, 2.0, 0.5, np.inf, np.nan], size=(k, j))
+    vals = np.where(rng.random((k, j)) < 0.6, rng.random((k, j)), vals)
+    for _ in range(int(rng.integers(0, 4))):
+        a, b, c = rng.integers(0, k), rng.integers(0, k), rng.integers(0, j)
+        vals[b, c] = vals[a, c] * (1 - TIE_RTOL) * (1 + rng.choice([0.0, 5e-11, 2e-10, -2e-10, 1e-9]))
+    got = near_tie_kernel.compiled()(np.ascontiguousarray(vals), 1.0 - TIE_RTOL, 1e-10)
+    assert got == _near_tie_numpy(vals, 1e-10)
+
+
 def test_first_best_keeps_the_earlier_of_near_ties() -> None:
     vals = np.array([[3.0, np.nan], [1.0, np.nan], [1.0 - 5e-10, np.nan], [1.0 - 2e-9, np.nan]])
     np.testing.assert_array_equal(first_best(vals), [3, -1])  # 5e-10 is a tie, 2e-9 is not
