@@ -39,6 +39,9 @@ PLATEAU_TOL = 1.05
 the smallest over the orders."""
 MAX_NOISE_WINDOWS = 10_000
 """Noise estimates use at most this many (evenly spread) difference stencils."""
+FINITE_BOUND = 1e300
+"""Positions all finite and below this in magnitude give finite uniform-time stencils of every
+order (:func:`noise_sigma` then skips the per-order finiteness filter)."""
 
 
 def finite_median(a: np.ndarray) -> float:
@@ -167,9 +170,14 @@ def noise_sigma(xyz: np.ndarray, order: int | None = None, t: np.ndarray | None 
         if is_uniform(t):
             t = None
     orders = range(2, 11) if order is None else (int(order),)
+    # uniform times: finite positions below 1e300 have finite differences of every order here
+    # (|k-th| ≤ 2^k·max), so no stencil needs the finiteness filter (one check instead of one per
+    # order); divided differences of repeated times are not finite, so those keep it
+    all_finite = (t is None and bool(np.isfinite(xyz).all())
+                  and float(np.max(np.abs(xyz), initial=0.0)) < FINITE_BOUND)
     est: list[float] = []
     for e in _stencils_by_order(t, xyz, orders):
-        if not np.isfinite(e).all():
+        if not all_finite and not np.isfinite(e).all():
             e = e[np.all(np.isfinite(e), axis=1)]
         s_k = _mad_sigma(e)
         if np.isfinite(s_k):

@@ -12,10 +12,9 @@ numpy and adds up what the compiled kernels would have saved (the numpy wall tim
 choice times :data:`SAVED_FRACTION`); once that total plus the next call's saving reaches the price it
 switches for good (total time at most about twice that of the better choice in hindsight). A
 process where the kernel is already compiled uses it directly. At the measured price (~0.75 s
-wall: import + cached load) and saving (~0.25 of a ~5 ms window choice at 200 samples) a process
-switches after roughly 600 such calls. Shorter calls book the smaller share they would save
-(:data:`SAVED_SHARES`), and below :data:`MIN_SAMPLES` samples, where the kernels save nothing,
-they run numpy even once the kernels are compiled.
+wall: import + cached load) and saving (~0.30 of a ~5 ms window choice at 200 samples) a process
+switches after roughly 500 such calls. Below :data:`MIN_SAMPLES` samples (not measured) calls book
+nothing (:data:`SAVED_SHARES`) and run numpy even once the kernels are compiled.
 
 ``TRAJSIG_SHORT_KERNEL=numpy`` or ``=compiled`` in the environment (or :func:`set_mode`, or
 :func:`using`) fixes the choice; the default is ``auto``.
@@ -47,23 +46,22 @@ KERNEL_COMPILE_S = 12.0
 """Wall s to compile them from an empty cache: 9.37 s wall (4.58 s CPU) in
 bench/results/short_kernel.md part 2, and 4.6, 13.4 and 13.8 s wall (4.5–5.0 s CPU) at load 6–12
 in the other session-11 runs its notes list (the wall scatters with the VM's steal)."""
-SAVED_FRACTION = 0.25
-"""Share of a numpy window choice's time that the compiled kernels save from 200 samples on (in
-one process, calls alternating: 0.24 at 200 and 0.21 at 1000 samples in
-bench/results/short_kernel.md part 1, 0.25 / 0.23 in an earlier session-11 run; session 10's runs
-ranged from 0.04 to 0.82 with the load); shorter calls save less (:data:`SAVED_SHARES`)."""
-SAVED_SHARES = ((50, 0.0), (70, 0.16), (100, 0.18), (150, 0.20), (200, SAVED_FRACTION))
+SAVED_FRACTION = 0.30
+"""Share of a numpy window choice's time that the compiled kernels save (in one process, calls
+alternating, bench/bench_short_kernel.py part 1, session 12 (short22) after the rounding check,
+the candidate scan and the tie check were compiled too: 0.30 / 0.33 at 30 samples, 0.36 / 0.32 at
+50, 0.30 / 0.35 at 100, 0.30 / 0.32 at 200, 0.32 / 0.29 at 1000 in two runs at load 13–14; the
+value is below their median, 0.32; session 11: 0.04–0.24, the rounding check then in numpy)."""
+SAVED_SHARES = ((29, 0.0), (30, SAVED_FRACTION), (200, SAVED_FRACTION))
 """(samples, share saved) below 200 samples: :func:`charge` books the share interpolated
-linearly in this table. Measured (one process, calls alternating; bench/results/short_kernel.md
-part 1 and its notes): 0.04 / 0.09 / 0.18 at 30 / 50 / 100 samples, 0.16 / 0.20 at 70 / 150 in
-another run; session 10: −0.22 to 0.04 at 30, −0.13 / −0.04 at 50. The 0 up to 50 samples is a
-chosen margin, not a measurement: there the saving is within the scatter of the runs."""
-MIN_SAMPLES = 50
+linearly in this table: :data:`SAVED_FRACTION` from :data:`MIN_SAMPLES` on (the measured shares
+do not fall with the length there, see above), nothing below, where auto runs numpy anyway."""
+MIN_SAMPLES = 30
 """In mode ``auto`` a window choice of fewer samples runs numpy even once the kernels are
-compiled: they save at most a few per cent there (0.04–0.09 of the window choice at 30–50
-samples, within the runs' scatter; :data:`SAVED_SHARES`). Most real signs are short (the Auslan
-recordings: median 54 samples, 93 % below 80), so a process describing them books little and
-seldom pays numba's price for them."""
+compiled: the shortest length measured (bench/bench_short_kernel.py part 1: 0.30–0.33 of the
+window choice saved at 30 samples). Until session 11 it was 50, when the kernels saved 0.04–0.09
+at 30–50 samples. Most real signs are short (the Auslan recordings: median 54 samples, 93 %
+below 80)."""
 
 _lock = threading.Lock()
 _state = {"mode": os.environ.get("TRAJSIG_SHORT_KERNEL", "auto"), "saved": 0.0, "last": 0.0,

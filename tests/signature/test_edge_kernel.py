@@ -126,12 +126,12 @@ def test_rule_switches_when_the_savings_reach_the_price(cached: bool) -> None:
 
 
 def test_short_calls_book_their_share_and_the_shortest_run_numpy() -> None:
-    """Shorter window choices book the smaller measured share (short_path.SAVED_SHARES); below
-    short_path.MIN_SAMPLES auto runs numpy even when the kernels are compiled; a fixed mode
-    still applies."""
+    """Window choices book the measured share (short_path.SAVED_SHARES), those shorter than
+    short_path.MIN_SAMPLES nothing; below it auto runs numpy even when the kernels are compiled;
+    a fixed mode still applies."""
     n0 = short_path.MIN_SAMPLES
-    assert short_path.saved_share(n0 - 20) == 0.0
-    assert short_path.saved_share(85) == pytest.approx(0.17)  # halfway between 70 and 100
+    assert short_path.saved_share(n0 - 20) == short_path.saved_share(n0 - 1) == 0.0
+    assert short_path.saved_share(n0) == short_path.saved_share(85) == short_path.SAVED_FRACTION
     assert short_path.saved_share(200) == short_path.saved_share(5000) == short_path.SAVED_FRACTION
     short_path.reset()
     try:
@@ -140,7 +140,7 @@ def test_short_calls_book_their_share_and_the_shortest_run_numpy() -> None:
                 short_path.charge(1.0, n0 - 1)  # 1000 s of the shortest window choices
             assert not short_path.use_compiled((_Kernel(True),), n0)
             short_path.charge(0.01, 100)
-            assert short_path._state["saved"] == pytest.approx(0.18 * 0.01)
+            assert short_path._state["saved"] == pytest.approx(short_path.SAVED_FRACTION * 0.01)
             done = _Kernel(True)
             done.is_compiled = True
             assert not short_path.use_compiled((done,), n0 - 1)
