@@ -53,6 +53,13 @@ if TYPE_CHECKING:
 
 #: Largest ratio between the two views' palm radii of one pair (similar distances to the hand).
 RADIUS_RATIO_MAX = 2.0
+#: A pair with a weak template match (:attr:`capture.hand_region.PalmCandidate.weak`) costs as
+#: much more as one palm radius of distance from the prediction: a palm of the foreground that
+#: pairs within about a radius of it is taken instead, so that it renews the template (a weak
+#: match only carries the old template on, which decays and drifts: the 60-pair skin-room scene
+#: went 2.13 -> 3.87 mm without this), while a pair elsewhere (the fingers of a palm whose outline
+#: is cut, ~2 radii away in both views) does not win over the palm's own look.
+WEAK_COST = 1.0
 
 
 class ForegroundStereo:
@@ -142,6 +149,10 @@ class ForegroundStereo:
         cl, cr = self._both_views(lambda: vl.observe(fr.left), lambda: vr.observe(fr.right))
         a, b = self.choose(cl, cr)
         paired = self._n_epi_fail == 0 and a is not None and b is not None
+        if paired:
+            for v, cd in zip(self.views, (a, b), strict=True):
+                if cd.from_template:
+                    v.template.paired()
         why_l, why_r = self._loss_reason(a, cl, cr), self._loss_reason(b, cr, cl)
         # a view's template match is confirmed by the other view's hand seen in its foreground
         conf_l, conf_r = paired and self._anchored(b, cr), paired and self._anchored(a, cl)
@@ -186,6 +197,33 @@ class ForegroundStereo:
         user = self.session.cfg.epipolar_tol_px
         return user if user is not None else epipolar_gate_px(self.session.rig, (a.radius, b.radius))
 
+    def _best_pair(self, cl: list[PalmCandidate], cr: list[PalmCandidate], errs: np.ndarray,
+                   preds: list[np.ndarray | None], refs: list[float]
+                   ) -> tuple[PalmCandidate, PalmCandidate] | None:
+        """The pair within the epipolar tolerance and radius ratio nearest both predictions
+        (``errs``: (len(cl), len(cr)) epipolar distances, px), at most one of them a weak template
+        match; None when no pair passes."""
+        best, best_cost = None, np.inf
+        for i, a in enumerate(cl):
+            for j, b in enumerate(cr):
+                if a.weak and b.weak:
+                    # two weak matches do not vouch for each other (with the hand gone, both
+                    # patches still match the scene they were cut with at 0.65-0.75)
+                    continue
+                if not 1 / RADIUS_RATIO_MAX <= a.radius / b.radius <= RADIUS_RATIO_MAX:
+                    continue
+                tol = self._tol(a, b)
+                e = float(errs[i, j])
+                if e > tol:
+                    continue
+                cost = e / tol + WEAK_COST * (a.weak or b.weak)
+                for cd, p, r in ((a, preds[0], refs[0]), (b, preds[1], refs[1])):
+                    if p is not None and np.isfinite(r):
+                        cost += float(np.hypot(*(cd.centre - p))) / r
+                if cost < best_cost:
+                    best, best_cost = (a, b), cost
+        return best
+
     def choose(self, cl: list[PalmCandidate], cr: list[PalmCandidate]
                ) -> tuple[PalmCandidate | None, PalmCandidate | None]:
         """The pair of this frame: epipolar-consistent and nearest the predictions (see the module
@@ -193,24 +231,10 @@ class ForegroundStereo:
         rig = self.session.rig
         preds = [v.predict() if v.tracking else None for v in self.views]
         refs = [v.reference_radius for v in self.views]
-        best, best_cost = None, np.inf
         cl, cr = cl[:4], cr[:4]
         errs = epipolar_error_matrix(rig, np.array([a.centre for a in cl]).reshape(-1, 2),
                                      np.array([b.centre for b in cr]).reshape(-1, 2))
-        for i, a in enumerate(cl):
-            for j, b in enumerate(cr):
-                if not 1 / RADIUS_RATIO_MAX <= a.radius / b.radius <= RADIUS_RATIO_MAX:
-                    continue
-                tol = self._tol(a, b)
-                e = float(errs[i, j])
-                if e > tol:
-                    continue
-                cost = e / tol
-                for cd, p, r in ((a, preds[0], refs[0]), (b, preds[1], refs[1])):
-                    if p is not None and np.isfinite(r):
-                        cost += float(np.hypot(*(cd.centre - p))) / r
-                if cost < best_cost:
-                    best, best_cost = (a, b), cost
+        best = self._best_pair(cl, cr, errs, preds, refs)
         if best is not None:
             self._n_epi_fail = 0
             return best

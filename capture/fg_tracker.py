@@ -256,7 +256,7 @@ class ForegroundViewTracker(LightFrames):
         disk = ((xx - m.centre[0]) ** 2 + (yy - m.centre[1]) ** 2 <= r * r).astype(np.uint8)
         return PalmCandidate(centre=m.centre, radius=r, area=float(np.count_nonzero(disk)), arm=False,
                              box=(x0, y0, x1 - x0, y1 - y0), blob=disk, hand=disk, blob_origin=(x0, y0),
-                             entry=self._entry, from_template=True)
+                             entry=self._entry, from_template=True, weak=m.score < self.template.min_score)
 
     def _refined(self, rect: tuple[int, int, int, int], entry: np.ndarray | None,
                  near_palm: tuple[np.ndarray, float] | None = None) -> list[PalmCandidate]:

@@ -35,6 +35,9 @@ class PalmCandidate:
         from_template: the centre is where the palm's appearance matched
             (:mod:`capture.palm_template`), not a palm of the foreground; ``blob`` and ``hand`` are
             then the disk of the palm radius.
+        weak: a template match accepted only because the track by appearance goes on (its score
+            below the template's ``min_score``, at least its ``keep_score``): the stereo choice
+            takes it only when no pair without weak matches passes.
     """
 
     centre: np.ndarray
@@ -47,6 +50,7 @@ class PalmCandidate:
     blob_origin: tuple[int, int]
     entry: np.ndarray | None
     from_template: bool = False
+    weak: bool = False
 
 
 def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0, min_area: int = 30,

@@ -51,6 +51,8 @@ def _parabola_offset(lo: float, mid: float, hi: float) -> float:
 
 HALF_RADII = 1.3
 """Half the side of the default template patch, in palm radii (the debug video draws it)."""
+KEEP_SCORE = 0.6
+"""Default :attr:`PalmTemplate.keep_score`."""
 
 
 class PalmTemplate:
@@ -65,17 +67,27 @@ class PalmTemplate:
         be used.
     min_score : float
         Smallest normalised correlation accepted.
+    keep_score : float
+        Smallest normalised correlation accepted on the frame after the template's match was part
+        of a stereo pair (:meth:`paired`): the palm's look changes slowly as it turns and moves
+        through the light, so a track by appearance goes on while the correlation decays (the
+        x264 copy's right view: 0.98 -> 0.76 over 35 frames, still within 1.5 px of the palm);
+        a new match, or one just after learning, needs ``min_score``.
     """
 
-    def __init__(self, half_radii: float = HALF_RADII, max_age: int = 15, min_score: float = 0.8) -> None:
+    def __init__(self, half_radii: float = HALF_RADII, max_age: int = 15, min_score: float = 0.8,
+                 keep_score: float = KEEP_SCORE) -> None:
         self.half_radii = half_radii
         self.max_age = max_age
         self.min_score = min_score
+        self.keep_score = keep_score
         self._patch: np.ndarray | None = None
         self._offset = np.zeros(2)          # palm centre - patch centre pixel (px)
         self._radius = float("nan")
         self._learnt_at = -(10 ** 9)
         self._confirmed_at = -(10 ** 9)
+        self._matched_at = -(10 ** 9)      # the last frame a match was returned
+        self._paired_at = -(10 ** 9)       # the last frame its match was the view's paired hand
 
     def learn(self, img: np.ndarray, centre: np.ndarray, radius: float, frame_no: int) -> None:
         """Take the patch about ``centre`` (px) of ``img`` (grey or BGR, the whole frame) as the
@@ -98,10 +110,17 @@ class PalmTemplate:
         matches."""
         self._confirmed_at = max(self._confirmed_at, frame_no)
 
+    def paired(self) -> None:
+        """The last match returned is the view's hand of a stereo pair (weak or not): the track by
+        appearance goes on at :attr:`keep_score` on the next frame. Unlike :meth:`confirm`, the
+        template's age is not renewed."""
+        self._paired_at = self._matched_at
+
     def mirror_time(self, pivot: int) -> None:
         """Renumber for a pass that runs backwards in time: frame ``f`` becomes ``pivot - f``."""
         self._learnt_at = pivot - self._learnt_at
         self._confirmed_at = self._learnt_at
+        self._matched_at = self._paired_at = -(10 ** 9)
 
     def match(self, img: np.ndarray, pred: np.ndarray, reach: float, frame_no: int) -> TemplateMatch | None:
         """The palm near ``pred`` (px) within ``reach`` (px) in ``img`` at frame ``frame_no``, or
@@ -121,8 +140,12 @@ class PalmTemplate:
                 return None
             at, reach = got[0], 2.0
         got = _peak(grey, self._patch, at, reach, 1.0)
-        if got is None or got[1] < self.min_score:
+        # hysteresis: a track by appearance (the previous frame's match paired) goes on at
+        # keep_score; a weak match just after learning is an abrupt change, not a slow decay
+        going_on = frame_no - 1 == self._paired_at
+        if got is None or got[1] < (self.keep_score if going_on else self.min_score):
             return None
+        self._matched_at = frame_no
         return TemplateMatch(centre=got[0] + self._offset, score=got[1], radius=self._radius)
 
 
@@ -130,8 +153,9 @@ def _peak(grey: np.ndarray, patch: np.ndarray, at: np.ndarray, reach: float, sca
           ) -> tuple[np.ndarray, float] | None:
     """(full-resolution centre of the patch's best match (px, sub-pixel), its score) within
     ``reach`` (full-resolution px) of ``at`` in the whole-frame ``grey`` image, matched at
-    ``scale`` (0.5: the image window and ``patch`` both at half resolution); None when the window
-    clipped to the image is smaller than the patch or the peak lies on its edge."""
+    ``scale`` (0.5: the image window and ``patch`` both at half resolution): the highest local
+    maximum off the edge of the score map; None when the window clipped to the image is smaller
+    than the patch or the score map has no local maximum off its edge."""
     half = patch.shape[0] // 2
     h, w = grey.shape
     k = 1.0 / scale
@@ -145,9 +169,15 @@ def _peak(grey: np.ndarray, patch: np.ndarray, at: np.ndarray, reach: float, sca
     if win.shape[0] < patch.shape[0] + 2 or win.shape[1] < patch.shape[1] + 2:
         return None
     score = cv2.matchTemplate(win, patch, cv2.TM_CCOEFF_NORMED)
-    _, best, _, (px, py) = cv2.minMaxLoc(score)
-    if not (0 < px < score.shape[1] - 1 and 0 < py < score.shape[0] - 1):
+    # the best local maximum inside the score map: a value on its edge may be a slope that rises
+    # beyond the window (and has no neighbours for the sub-pixel fit), and so may one next to the
+    # edge; a higher value there (in a wide search: another object at the window's border) does
+    # not hide the palm inside
+    peaks = (score >= cv2.dilate(score, np.ones((3, 3), np.uint8)))[1:-1, 1:-1]
+    if not peaks.any():
         return None
+    _, best, _, (px, py) = cv2.minMaxLoc(score[1:-1, 1:-1], peaks.astype(np.uint8))
+    px, py = px + 1, py + 1
     dx = _parabola_offset(score[py, px - 1], score[py, px], score[py, px + 1])
     dy = _parabola_offset(score[py - 1, px], score[py, px], score[py + 1, px])
     # patch pixel (half, half) at window pixel (px + half, py + half); window pixel j covers

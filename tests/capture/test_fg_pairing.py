@@ -108,3 +108,40 @@ def test_a_confirmed_template_match_keeps_the_template_beyond_its_age() -> None:
             t.commit(tm, paired=True, confirmed=confirmed)
         kept.append(tm is not None)
     assert kept == [True, False]
+
+
+def _template(centre: np.ndarray, weak: bool, r: float = 20.0) -> PalmCandidate:
+    disk = np.ones((3, 3), np.uint8)
+    return PalmCandidate(centre=np.asarray(centre, float), radius=r, area=1.0, arm=False, box=(0, 0, 3, 3),
+                         blob=disk, hand=disk, blob_origin=(0, 0), entry=None, from_template=True, weak=weak)
+
+
+def test_weak_template_matches_in_the_stereo_choice() -> None:
+    """A weak template match (kept only by the appearance track's hysteresis) pairs with the other
+    view's palm but never with the other view's weak match; it costs one palm radius more, so a
+    palm of the foreground that pairs 0.3 radii from it is taken (and renews the template), while
+    a consistent pair of the fingers 2 radii from both predictions does not beat the palm's look.
+    Rig and points: 74 deg rig, the palm at 1 m; 20 px palm radii."""
+    st = _stereo((np.zeros(2), np.zeros(2)))
+    rig = st.session.rig
+    (uv_l,), (uv_r,) = project_stereo(rig, np.array([[0.0, 0.0, 1.0]]))
+    st.views[0].predict = lambda: uv_l
+    st.views[1].predict = lambda: uv_r
+    # two weak matches on the palm do not vouch for each other; one strong one does
+    wl, wr = _template(uv_l, weak=True), _template(uv_r, weak=True)
+    assert st.choose([wl], [wr]) != (wl, wr)
+    st._n_epi_fail = 0
+    sl = _template(uv_l, weak=False)
+    assert st.choose([sl], [wr]) == (sl, wr)
+    # a palm of the foreground along the right view's epipolar line, 6 px (0.3 r) from the weak
+    # match, pairs with the left palm: it is taken, though the weak match is nearer the prediction
+    (_,), (uv_r2,) = project_stereo(rig, np.array([[0.0, 0.0, 1.0]]) * 1.015)
+    assert 3.0 < np.hypot(*(uv_r2 - uv_r)) < 8.0
+    fl, fr = _cand(uv_l), _cand(uv_r2)
+    assert st.choose([fl], [wr, fr]) == (fl, fr)
+    assert st.choose([fl], [_template(uv_r, weak=False), fr])[1].from_template   # a strong match stays
+    # the fingers, seen in both foregrounds 2 palm radii above the palm, pair as well; the palm's
+    # look (a strong match left, a weak one right) is kept
+    (gl,), (gr,) = project_stereo(rig, np.array([[0.0, -0.095, 1.0]]))
+    assert 35.0 < np.hypot(*(gl - uv_l)) < 45.0 and 35.0 < np.hypot(*(gr - uv_r)) < 45.0
+    assert st.choose([_cand(gl), sl], [_cand(gr), wr]) == (sl, wr)

@@ -96,3 +96,67 @@ def test_confirmed_template_lives_max_age_frames_from_its_last_confirmation() ->
     back.mirror_time(2 * 30 - 1)                   # frame f -> 59 - f: learnt at 49, confirmations dropped
     assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=54) is not None
     assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=55) is None
+
+
+def test_backward_pass_counts_the_age_from_the_mirrored_learning_frame() -> None:
+    """A template learnt (so confirmed) on the current frame F = 30: the backward copy's frame f
+    is 2 F - 1 - f, the learning frame becomes 29 and the template lives 5 frames from there, not
+    from an unmirrored confirmation at 30 (mirror_time resets it)."""
+    img = _palm_image((80.0, 80.0))
+    back = PalmTemplate(max_age=5)
+    back.learn(img, np.array([80.0, 80.0]), 20.0, frame_no=30)
+    back.mirror_time(2 * 30 - 1)
+    assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=34) is not None
+    assert back.match(img, np.array([80.0, 80.0]), 8.0, frame_no=35) is None
+
+
+def _noisy_palm(centre: tuple[float, float], sigma: float, seed: int) -> np.ndarray:
+    """The shaded palm of :func:`_palm_image` under Gaussian noise of ``sigma`` grey levels: its
+    correlation with the clean template falls (0.97 at 6, 0.76 at 24, 0.68 at 30) while the
+    palm stays where it is drawn."""
+    img = _palm_image(centre).astype(np.float64)
+    img += sigma * np.random.default_rng(seed).standard_normal(img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_a_track_by_appearance_goes_on_at_the_keep_score() -> None:
+    """Hysteresis: a match below min_score (0.8) but at least keep_score (0.6) is accepted on
+    the frame after the template's match was paired; the chain of pairs carries it while the
+    palm's look decays, at sub-pixel accuracy; a new search (the chain broken) needs min_score
+    again."""
+    path = [(80.0 + 0.7 * k, 80.0 - 0.4 * k) for k in range(6)]
+    chained, alone = PalmTemplate(max_age=15), PalmTemplate(max_age=15)
+    for t in (chained, alone):
+        t.learn(_palm_image(path[0]), np.array(path[0]), 20.0, frame_no=0)
+    scores = []
+    for k in range(1, 6):
+        img = _noisy_palm(path[k], 6.0 * k, seed=k)
+        m = chained.match(img, np.array(path[k]), 20.0, frame_no=k)
+        assert m is not None and np.hypot(*(m.centre - path[k])) < 0.5
+        scores.append(m.score)
+        chained.paired()
+        got = alone.match(img, np.array(path[k]), 20.0, frame_no=k)
+        assert (got is not None) == (m.score >= 0.8)
+    assert scores[-1] < 0.7 and scores[0] > 0.95              # the chain ran below min_score
+    # the chain broken (frame 6 not matched: the palm beyond reach), frame 7 needs min_score
+    assert chained.match(_noisy_palm(path[5], 30.0, 5), np.array([20.0, 20.0]), 8.0, frame_no=6) is None
+    assert chained.match(_noisy_palm(path[5], 30.0, 5), np.array(path[5]), 20.0, frame_no=7) is None
+    # nor does a weak match just after learning start one (an abrupt change, not a slow decay)
+    fresh = PalmTemplate()
+    fresh.learn(_palm_image(path[0]), np.array(path[0]), 20.0, frame_no=0)
+    assert fresh.match(_noisy_palm(path[4], 24.0, 4), np.array(path[4]), 20.0, frame_no=1) is None
+
+
+def test_the_palm_inside_a_wide_search_wins_over_a_higher_score_on_its_edge() -> None:
+    """The best correlation of the search lies on the score map's edge (a clean copy of the palm
+    1 px beyond the window's reach: 0.96 there); the noisy palm inside (0.89) is still found: the
+    best local maximum off the edge is taken instead of the search being given up, and the slope
+    next to the edge (0.89 too) is no local maximum."""
+    t = PalmTemplate()
+    t.learn(_palm_image((50.0, 50.0), size=200), np.array([50.0, 50.0]), 20.0, frame_no=0)
+    img = np.pad(_noisy_palm((70.0, 70.0), 16.0, seed=3), ((0, 40), (0, 40)), mode="edge")
+    # reach 40 px about x = 90: patch centres 50..130; the clean palm at 131
+    img[:, 100:] = _palm_image((131.0, 70.0), size=200)[:, 100:]
+    m = t.match(img, np.array([90.0, 70.0]), 40.0, frame_no=1)
+    assert m is not None and np.hypot(*(m.centre - (70.0, 70.0))) < 0.5
+    assert 0.8 < m.score < 0.95
