@@ -138,7 +138,7 @@ class PalmTemplate:
             got = _peak(grey, small, at, reach, 0.5)
             if got is None:
                 return None
-            at, reach = got[0], 2.0
+            at, reach = got[0], 4.0
         got = _peak(grey, self._patch, at, reach, 1.0)
         # hysteresis: a track by appearance (the previous frame's match paired) goes on at
         # keep_score; a weak match just after learning is an abrupt change, not a slow decay
