@@ -128,6 +128,17 @@ def spread_pair(source: object, k: int = SPREAD_FRAMES, have: Sequence[object] =
 #: Frames before its target that a seek of OpenCV's FFmpeg reader lands on and decodes forward from
 #: (its ``seek`` steps back by 16 frames first): a nearer target is reached by grabbing.
 SEEK_BACK = 16
+#: Codecs (FOURCC) whose every frame is a keyframe: only these are sought. Any other (H.264, HEVC,
+#: MPEG-4...) is read through by grabbing: a seek there decodes from the keyframe before it (up to
+#: 250 frames back in x264's default), and grabbing gave the same frames for 7-14 % less CPU on the
+#: long scene's x264 copies (session 12).
+INTRA_ONLY = frozenset({"MJPG", "MJPA", "MJPB", "JPEG", "AVRN", "DMB1"})
+
+
+def _intra_only(cap: cv2.VideoCapture) -> bool:
+    """Whether the opened video's codec codes every frame on its own (:data:`INTRA_ONLY`)."""
+    code = int(cap.get(cv2.CAP_PROP_FOURCC))
+    return "".join(chr((code >> (8 * k)) & 0xFF) for k in range(4)).upper() in INTRA_ONLY
 
 
 def _video_frames(path: str, idx: np.ndarray, seek: bool = True) -> list[np.ndarray]:
@@ -140,7 +151,8 @@ def _video_frames(path: str, idx: np.ndarray, seek: bool = True) -> list[np.ndar
     H.264: 250 frames by x264's default). The first target more than :data:`SEEK_BACK` frames on
     is sought, the next one grabbed (both costs timed, wall clock); then a seek is made only while
     the last one took less than grabbing the gap would. The cost is so at most about one
-    sequential decode of the video plus one seek. ``seek=False``: grabbing only.
+    sequential decode of the video plus one seek. ``seek=False``, or a codec that is not
+    intra-only (:data:`INTRA_ONLY`): grabbing only.
     """
     cap = cv2.VideoCapture(path)
     out: list[np.ndarray] = []
@@ -160,6 +172,7 @@ def _video_frames(path: str, idx: np.ndarray, seek: bool = True) -> list[np.ndar
     try:
         if not cap.isOpened():
             return out
+        seek = seek and _intra_only(cap)
         pos = 0                                # index of the frame the next grab gives
         per_frame = seek_cost = None           # wall s of one grab / of one seek and read
         n_grab, t_grab = 0, 0.0

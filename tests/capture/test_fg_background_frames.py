@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import trajsig.capture.background_frames as bf
 from trajsig.capture.background_frames import _video_frames, spread_frames, spread_indices, spread_pair
 from trajsig.capture.fg_tracker import ForegroundViewTracker
 from trajsig.capture.sources import StereoSource, open_source
@@ -47,6 +48,54 @@ def test_video_frames_by_seeking_equal_the_frames_read_through(tmp_path: Path) -
         np.testing.assert_array_equal(f, g)
     pair = spread_pair(StereoSource(src, open_source(tmp_path / "a.avi")))
     assert pair is not None and all(len(v) == 15 for v in pair)
+
+
+def test_h264_is_read_through_by_grabbing_with_the_same_frames(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                                                ) -> None:
+    """Session 12: a long-GOP codec is not sought (a seek decodes from the keyframe before it): grab() only,
+    and the frames are those read through; MJPG (every frame a keyframe) is still sought."""
+    from h264_video import write_h264
+
+    n = 40
+    frames = []
+    for k in range(n):
+        img = np.full((48, 64, 3), 90, np.uint8)
+        img[:, k:k + 3] = (30, 160, 220)
+        frames.append(img)
+    path = write_h264(tmp_path / "a.mp4", frames)
+    _video(tmp_path / "b.avi", 300)
+    assert not bf._intra_only(cv2.VideoCapture(str(path)))
+    assert bf._intra_only(cv2.VideoCapture(str(tmp_path / "b.avi")))
+    seq = [f for _, _, f in open_source(path)]
+    sets = []
+
+    class Capture:
+        """cv2.VideoCapture whose ``set`` calls are recorded (wrapped, not subclassed)."""
+
+        def __init__(self, path: str) -> None:
+            self._cap = cv2.VideoCapture(path)
+
+        def set(self, prop: int, value: float) -> bool:
+            sets.append(prop)
+            return self._cap.set(prop, value)
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self._cap, name)
+
+    class Cv2:                       # bf's view of cv2 with the recording capture
+        VideoCapture = Capture
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(cv2, name)
+
+    monkeypatch.setattr(bf, "cv2", Cv2())
+    got = bf._video_frames(str(path), spread_indices(n))
+    assert cv2.CAP_PROP_POS_FRAMES not in sets                   # no seek
+    assert len(got) == 15
+    for i, f in zip(spread_indices(n), got, strict=True):
+        np.testing.assert_array_equal(f, seq[i])
+    bf._video_frames(str(tmp_path / "b.avi"), spread_indices(300))
+    assert cv2.CAP_PROP_POS_FRAMES in sets                       # MJPG: sought
 
 
 def test_a_live_or_unknown_length_source_has_none(tmp_path: Path) -> None:
