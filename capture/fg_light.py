@@ -67,6 +67,8 @@ class LightFrames:
 
     _confident: int = 0      # steady commits in a row
     _last_full: int = -1     # frame number of the last whole-frame model update
+    _n_read: int = 0         # frames read so far (unreadable ones not counted)
+    _read_at_full: int = -1  # _n_read at the last whole-frame model update
     light: bool = False      # this frame is a light one
     n_light: int = 0         # light frames so far
 
@@ -78,9 +80,12 @@ class LightFrames:
         return c.light_after > 0 and self._confident >= c.light_after and self.n_lost == 0
 
     def light_allowed(self, pred: np.ndarray | None) -> bool:
-        """This frame may be a light one: confident, a prediction, and the whole-frame model
-        updated fewer than ``full_every`` frames ago."""
-        return (self.confident and pred is not None
+        """This frame may be a light one: confident, a prediction, the whole-frame model updated
+        fewer than ``full_every`` frames ago, and a whole-frame model whose pixels are blocks of
+        an integer number of full-resolution pixels (the light gain samples one pixel of each
+        block; another scale gets whole frames only)."""
+        inv = 1.0 / self.scale
+        return (self.confident and pred is not None and abs(inv - round(inv)) < 1e-9
                 and self._frame_no - self._last_full < self.config.light.full_every)
 
     def steady(self, cd: PalmCandidate, confirmed: bool) -> bool:
@@ -116,10 +121,12 @@ class LightFrames:
         return got
 
     def _light_candidates(self, img: np.ndarray, pred: np.ndarray, ref: float) -> list[PalmCandidate] | None:
+        """The candidates of :meth:`observe_light` (``img`` the frame as the view sees it, ``pred``
+        (2,) the predicted palm centre in px, ``ref`` the reference palm radius in px), or None."""
         t = self
         c = t.config
         k = t.scale
-        gain = t.small.gain(img, step=max(round(1 / k), 1))
+        gain = t.small.gain(img, step=max(round(1 / k), 1))   # 1 / k an integer (light_allowed)
         half = c.window_radii * ref + 16
         rect = clip_rect(pred[0] - half, pred[1] - half, pred[0] + half, pred[1] + half, *t.size)
         if rect[2] < 8 or rect[3] < 8:

@@ -159,7 +159,7 @@ class ForegroundViewTracker(LightFrames):
         twin._history = tracker_types.mirrored_history(self._history, self._frame_no)
         twin.template.mirror_time(2 * self._frame_no - 1)
         twin._confident = 0                       # a backward pass starts from whole frames
-        twin._last_full = -1
+        twin._last_full = twin._read_at_full = -1
         return twin
 
     def predict(self) -> np.ndarray | None:
@@ -177,6 +177,7 @@ class ForegroundViewTracker(LightFrames):
         self.light = False
         if img is None:
             return []
+        self._n_read += 1
         img = self._as_view(img)
         pred, ref = self.predict(), self.reference_radius
         got = self.observe_light(img, pred, ref) if self.light_allowed(pred) else None
@@ -184,8 +185,9 @@ class ForegroundViewTracker(LightFrames):
 
     def _observe_full(self, img: np.ndarray, pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
         """A whole frame's candidates (see the module docstring)."""
-        step = self._frame_no - self._last_full if self._last_full >= 0 else 1
-        self._last_full = self._frame_no
+        # frames read since the last whole frame (an unreadable frame was not seen: not counted)
+        step = self._n_read - self._read_at_full if self._read_at_full >= 0 else 1
+        self._last_full, self._read_at_full = self._frame_no, self._n_read
         fg, gain = self.small.foreground(self._small(img), self._exclude, frames=step)
         self._cur = (img, gain, fg)
         self._learn_band(img, gain, fg)

@@ -95,6 +95,8 @@ def test_any_doubt_ends_confidence() -> None:
     assert not t.light_allowed(np.array([30.0, 30.0]))
     t.count_commit(None, paired=False, confirmed=False)       # lost
     assert not t.confident
+    t._confident, t._frame_no, t._last_full, t.scale = 5, 10, 9, 0.4   # 1 / scale not an integer:
+    assert t.confident and not t.light_allowed(np.array([30.0, 30.0]))  # whole frames only
 
 
 def test_skipped_frames_count_in_the_stillness_and_the_sampled_gain() -> None:
@@ -108,3 +110,20 @@ def test_skipped_frames_count_in_the_stillness_and_the_sampled_gain() -> None:
     full = np.repeat(np.repeat((bg * 0.8).astype(np.uint8), 2, axis=0), 2, axis=1)
     np.testing.assert_allclose(m.gain(full, step=2), m.gain((bg * 0.8).astype(np.uint8)), atol=1e-6)
     np.testing.assert_allclose(m.gain(full, step=2), 0.8, atol=0.01)
+
+
+def test_an_unreadable_frame_is_not_counted_as_a_skipped_one() -> None:
+    """With light frames off, a frame the source could not read (``None``) leaves the whole-frame
+    model as the old tracker left it: its still-pixel counts and frames seen advance by the frames
+    actually read (review rev12 F1: the frame number advanced them by 2 after a ``None``)."""
+    rng = np.random.default_rng(2)
+    bg = rng.integers(40, 200, (64, 64, 3), np.uint8)
+    cfg = ForegroundTrackerConfig(light=LightConfig(light_after=0))
+    with_gap, without = ForegroundViewTracker([bg] * 3, cfg), ForegroundViewTracker([bg] * 3, cfg)
+    for img in (bg, None, bg, bg):
+        with_gap.observe(img)
+    for img in (bg, bg, bg):
+        without.observe(img)
+    assert with_gap.small._n_seen == without.small._n_seen == 3
+    np.testing.assert_array_equal(with_gap.small._still, without.small._still)
+    assert int(with_gap.small._still.min()) == 2
