@@ -13,8 +13,9 @@ A case that raises is recorded by its exception's type and message, so a change 
 change too. With ``--jittered`` also :data:`JITTERED` cases on non-uniform times (a noisy helix
 and trefoil with ±20 % / ±45 % jittered timestamps: the automatic window from 300 to 2·10⁵
 samples, fixed windows 9 and 15, per-order windows whose half-widths differ; the larger ones run
-the compiled local fits), after the others and from their own random draws, so the default
-cases and their hashes are unchanged.
+the compiled local fits), then bench_describe_speed's jittered 2·10⁵-sample scaled helix, whose
+automatic window puts r‴ on another half-width than the other orders, after the others and
+each from their own random draws, so the default cases and their hashes are unchanged.
 
 Run::
 
@@ -111,6 +112,18 @@ def jittered_cases() -> Iterator[tuple[str, object, dict]]:
         xyz = np.column_stack([np.interp(t, c.t, c.xyz[:, k]) for k in range(3)])
         xyz += rng.normal(0.0, 5e-4 * extent(c.xyz), xyz.shape)
         yield f"jittered/{cname}/{n}/{jitter:g}/{json.dumps(kw, sort_keys=True)}", Trajectory(t, xyz), kw
+    # the automatic window on two half-widths (m = 40 for four orders, 38 for r‴: the standard
+    # errors' cross-window Gram matrices, local_fit_cross): bench_describe_speed's scaled helix,
+    # the positions exact at the jittered times, from its own draws (the cases above unchanged)
+    n = 200_000
+    rng = np.random.default_rng(1)
+    k = n / 200
+    c = curves.helix(n=n, turns=1.5 * k, duration=6.0 * k, beta=0.0)
+    sigma = 5e-4 * extent(curves.helix(n=200, beta=0.0).xyz)
+    t = c.t + rng.uniform(-0.2, 0.2, n) * float(np.median(np.diff(c.t)))
+    ph = 2 * np.pi * 1.5 * k * t / (6.0 * k)
+    xyz = np.column_stack([2.0 * np.cos(ph), 2.0 * np.sin(ph), 0.5 * ph])
+    yield "jittered/scaled_helix/200000/0.2/{}", Trajectory(t, xyz + rng.normal(0.0, sigma, xyz.shape)), {}
 
 
 def hash_cases(mode: str | None, jittered: bool = False) -> dict[str, str]:
