@@ -88,6 +88,14 @@ class LightFrames:
         return (self.confident and pred is not None and abs(inv - round(inv)) < 1e-9
                 and self._frame_no - self._last_full < self.config.light.full_every)
 
+    def whole_frame_step(self) -> int:
+        """Frames read since the last whole-frame model update (1 at the first), which this
+        frame's update covers; an unreadable frame was not seen and is not counted. Records
+        this frame as the last whole one."""
+        step = self._n_read - self._read_at_full if self._read_at_full >= 0 else 1
+        self._last_full, self._read_at_full = self._frame_no, self._n_read
+        return step
+
     def steady(self, cd: PalmCandidate, confirmed: bool) -> bool:
         """Whether the palm ``cd`` about to be committed is steady (called before the commit: the
         prediction and the reference radius are this frame's). A template match is only when

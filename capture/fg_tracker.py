@@ -185,9 +185,7 @@ class ForegroundViewTracker(LightFrames):
 
     def _observe_full(self, img: np.ndarray, pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
         """A whole frame's candidates (see the module docstring)."""
-        # frames read since the last whole frame (an unreadable frame was not seen: not counted)
-        step = self._n_read - self._read_at_full if self._read_at_full >= 0 else 1
-        self._last_full, self._read_at_full = self._frame_no, self._n_read
+        step = self.whole_frame_step()
         fg, gain = self.small.foreground(self._small(img), self._exclude, frames=step)
         self._cur = (img, gain, fg)
         self._learn_band(img, gain, fg)
