@@ -13,6 +13,7 @@ from trajsig.capture.arm_scene import ArmConfig, ArmScene, make_converging_rig
 from trajsig.capture.fg_light import LightConfig
 from trajsig.capture.fg_tracker import ForegroundTrackerConfig, ForegroundViewTracker
 from trajsig.capture.foreground import BackgroundModel
+from trajsig.capture.hand_region import PalmCandidate
 from trajsig.capture.hand_scene import SceneConfig
 from trajsig.capture.paths import HandPath
 from trajsig.capture.sources import scene_stereo_source
@@ -127,3 +128,31 @@ def test_an_unreadable_frame_is_not_counted_as_a_skipped_one() -> None:
     assert with_gap.small._n_seen == without.small._n_seen == 3
     np.testing.assert_array_equal(with_gap.small._still, without.small._still)
     assert int(with_gap.small._still.min()) == 2
+
+
+@pytest.mark.parametrize(("doubt", "shift", "radius", "paired", "template", "confirmed"), [
+    ("steady", 4.0, 10.0, True, False, False),               # 0.4 r off, same size: counts
+    ("off the prediction", 6.0, 10.0, True, False, False),   # 0.6 r > steady_radii 0.5
+    ("larger", 0.0, 12.5, True, False, False),               # 1.25 x > steady_size 1.2
+    ("smaller", 0.0, 8.0, True, False, False),               # 1 / 1.25
+    ("unpaired", 0.0, 10.0, False, False, False),            # no stereo pair this frame
+    ("unconfirmed template", 0.0, 10.0, True, True, False),  # the other view did not vouch
+    ("confirmed template", 0.0, 10.0, True, True, True),     # counts
+])
+def test_each_doubt_resets_the_steady_count(doubt: str, shift: float, radius: float, paired: bool,
+                                            template: bool, confirmed: bool) -> None:
+    """A commit counts as steady only when paired, a foreground palm or a confirmed template
+    match, within 0.5 palm radii of the prediction and 1.2 x of the reference radius; anything
+    else sets the count back to 0 (review rev12 F3)."""
+    rng = np.random.default_rng(3)
+    frames = [rng.integers(0, 255, (64, 64, 3), np.uint8) for _ in range(3)]
+    t = ForegroundViewTracker(frames, ForegroundTrackerConfig())
+    t._frame_no, t.n_lost, t._confident = 5, 0, 2
+    t._history.extend([(3, np.array([30.0, 30.0])), (4, np.array([31.0, 30.0]))])  # predicts (32, 30)
+    t._radii.extend([10.0] * 3)
+    disk = np.ones((3, 3), np.uint8)
+    cd = PalmCandidate(centre=np.array([32.0 + shift, 30.0]), radius=radius, area=300.0, arm=True,
+                       box=(20, 20, 24, 24), blob=disk, hand=disk, blob_origin=(0, 0), entry=None,
+                       from_template=template)
+    t.count_commit(cd, paired=paired, confirmed=confirmed)
+    assert t._confident == (3 if doubt in ("steady", "confirmed template") else 0), doubt
