@@ -77,6 +77,17 @@ def dilated_square(mask: np.ndarray, grow: int) -> np.ndarray:
     return out
 
 
+def small_box(rect: tuple[int, int, int, int], scale: float, shape: tuple[int, int]
+              ) -> tuple[int, int, int, int]:
+    """(sx0, sy0, sx1, sy1): the pixels (columns sx0..sx1 - 1, rows sy0..sy1 - 1) of a whole-frame
+    mask of ``shape`` = (H, W) at ``scale`` x full resolution that cover the full-resolution
+    window ``rect`` = (x, y, w, h), with one pixel to spare on the far sides (clipped)."""
+    x, y, w, h = rect
+    sx1 = min(int(np.ceil((x + w) * scale)) + 1, shape[1])
+    sy1 = min(int(np.ceil((y + h) * scale)) + 1, shape[0])
+    return int(x * scale), int(y * scale), sx1, sy1
+
+
 def small_mask(m: np.ndarray, origin: tuple[int, int], scale: float, shape: tuple[int, int]) -> np.ndarray:
     """(H, W) = ``shape`` uint8 0/1 whole-frame mask at ``scale`` x full resolution (nearest pixel)
     of a full-resolution crop mask ``m`` whose top-left pixel is ``origin``."""

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from trajsig.capture.blob_geometry import small_box
 from trajsig.capture.hand_region import PalmCandidate
 from trajsig.capture.tracker_types import clip_rect
 
@@ -159,9 +160,7 @@ class LightFrames:
         model = self.small
         sh, sw = model.shape
         W, H = self.size
-        x, y, w, h = rect
-        sx0, sy0 = int(x * k), int(y * k)
-        sx1, sy1 = min(int(np.ceil((x + w) * k)) + 1, sw), min(int(np.ceil((y + h) * k)) + 1, sh)
+        sx0, sy0, sx1, sy1 = small_box(rect, k, (sh, sw))   # the pixels _refined reads
         crop = img[round(sy0 / k):min(round(sy1 / k), H), round(sx0 / k):min(round(sx1 / k), W)]
         small = cv2.resize(crop, (sx1 - sx0, sy1 - sy0), interpolation=cv2.INTER_AREA)
         fg = np.zeros((sh, sw), np.uint8)

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from trajsig.capture import tracker_types
-from trajsig.capture.blob_geometry import dilated_square, full_mask, is_blob_end, small_mask
+from trajsig.capture.blob_geometry import dilated_square, full_mask, is_blob_end, small_box, small_mask
 from trajsig.capture.fg_light import LightConfig, LightFrames
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
@@ -271,9 +271,7 @@ class ForegroundViewTracker(LightFrames):
         # Hysteresis: half the threshold where the half-resolution model (less noisy) sees
         # foreground, so shading that nearly matches the desk does not cut the palm in two.
         k = self.scale
-        sx0, sy0 = int(x * k), int(y * k)
-        sx1, sy1 = min(int(np.ceil((x + w) * k)) + 1, small_fg.shape[1]), min(int(np.ceil((y + h) * k)) + 1,
-                                                                              small_fg.shape[0])
+        sx0, sy0, sx1, sy1 = small_box(rect, k, small_fg.shape)
         near = cv2.dilate(small_fg[sy0:sy1, sx0:sx1], _K3)
         near = cv2.resize(near, (round((sx1 - sx0) / k), round((sy1 - sy0) / k)),
                           interpolation=cv2.INTER_NEAREST)
