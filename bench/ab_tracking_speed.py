@@ -5,6 +5,13 @@
 (``LightConfig(light_after=0)``: every frame a whole one, the code before the change bit for bit),
 ``new`` = the defaults (:mod:`capture.fg_light`); the records differ (a value change), so each
 side's coverage, RMS and false points against the scene's truth are printed too.
+``--change once`` (session 13): ``old`` = each video decoded twice (the background pre-pass reads
+it through from the file, ``StereoTrackingConfig(keep_decoded_mb=0)``) with FFmpeg's default 2
+decoding threads per H.264 stream; ``new`` = the defaults (decoded once into a
+``capture.frame_store.FrameStore``, 1 decoding thread per stream); the records must be the same
+bit for bit (xyz compared too). The decoding timed for the ratio is then OpenCV's plain reader
+(``cv2.VideoCapture`` with its defaults, both videos one after the other), as an outside check
+would time it, the same for both sides.
 ``--change pool`` (the default, session 10):
 ``old``: OpenCV's thread pool left as it is (``StereoTrackingConfig(opencv_threads=None)``) and
 connected components by OpenCV's default algorithm (``capture.blob_labels``' functions replaced
@@ -38,6 +45,7 @@ import numpy as np
 import trajsig.capture.blob_labels as blob_labels
 import trajsig.capture.hand_region as hand_region
 import trajsig.capture.palm as palm
+import trajsig.capture.sources as sources
 import trajsig.capture.tracker as colour_tracker
 from trajsig.calibration.synthetic import make_tm765_rig
 from trajsig.capture.fg_light import LightConfig
@@ -60,6 +68,9 @@ CHANGE = "pool"
 
 
 def _side(name: str, segmentation: str) -> StereoTrackingConfig:
+    if CHANGE == "once":
+        sources.DECODER_THREADS = 1 if name == "new" else 2
+        return StereoTrackingConfig(segmentation=segmentation, keep_decoded_mb=2048 if name == "new" else 0)
     if CHANGE == "light":
         light = LightConfig() if name == "new" else LightConfig(light_after=0)
         return StereoTrackingConfig(segmentation=segmentation,
@@ -67,6 +78,15 @@ def _side(name: str, segmentation: str) -> StereoTrackingConfig:
     palm.components, hand_region.components_with_stats = _NEW if name == "new" else _OLD
     colour_tracker.components_with_stats = hand_region.components_with_stats
     return StereoTrackingConfig(segmentation=segmentation, opencv_threads=1 if name == "new" else None)
+
+
+def _plain_decode(*paths: Path) -> None:
+    """Every frame of each video decoded by OpenCV's reader with its defaults, one after the other."""
+    for p in paths:
+        cap = cv2.VideoCapture(str(p))
+        while cap.grab():
+            cap.retrieve()
+        cap.release()
 
 
 def _accuracy(sc: object, xyz: np.ndarray) -> str:
@@ -126,7 +146,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=4)
     ap.add_argument("--videos", type=Path)
     ap.add_argument("--records", action="store_true")
-    ap.add_argument("--change", choices=("pool", "light"), default="pool")
+    ap.add_argument("--change", choices=("pool", "light", "once"), default="pool")
     args = ap.parse_args()
     global CHANGE
     CHANGE = args.change
@@ -149,14 +169,18 @@ def main() -> int:
             for side in ("old", "new") if i % 2 == 0 else ("new", "old"):
                 cfg = _side(side, args.segmentation)
                 t0, c0 = time.perf_counter(), time.process_time()
-                sum(1 for _ in StereoSource(open_source(left), open_source(right)))
+                if CHANGE == "once":
+                    _plain_decode(left, right)
+                else:
+                    sum(1 for _ in StereoSource(open_source(left), open_source(right)))
                 td, cd = time.perf_counter() - t0, time.process_time() - c0
                 t0, c0 = time.perf_counter(), time.process_time()
                 res = track_stereo(StereoSource(open_source(left), open_source(right)), sc.rig, cfg)
                 tt, ct = time.perf_counter() - t0, time.process_time() - c0
                 cols = res.trajectory.columns
-                st = np.stack([cols["status"], cols["area_left"], cols["area_right"]])
-                if side in status and not np.array_equal(status[side], st):
+                more = [*res.trajectory.xyz.T, cols["u_left"], cols["u_right"]] if CHANGE == "once" else []
+                st = np.stack([cols["status"], cols["area_left"], cols["area_right"], *more])
+                if side in status and not np.array_equal(status[side], st, equal_nan=True):
                     print(f"warning: two {side} runs differ in status/areas", flush=True)
                 status[side] = st
                 load = os.getloadavg()[0]
@@ -164,8 +188,9 @@ def main() -> int:
                 print(f"{side}: decoding {td:.2f} s wall / {cd:.2f} s CPU, tracking {tt:.2f} / {ct:.2f}, "
                       f"ratio {tt / td:.1f} wall / {ct / cd:.1f} CPU, {int(np.sum(cols['status'] == 0))} "
                       f"tracked, {_accuracy(sc, res.trajectory.xyz)}, load {load:.1f}", flush=True)
-    same = np.array_equal(status["old"], status["new"])
-    print(f"\nstatus and areas the same on both sides: {'yes' if same else 'NO'}"
+    same = np.array_equal(status["old"], status["new"], equal_nan=True)
+    what = "status, areas, xyz and u" if CHANGE == "once" else "status and areas"
+    print(f"\n{what} the same on both sides: {'yes' if same else 'NO'}"
           f"{' (a value change: see the accuracy above)' if CHANGE == 'light' else ''}\n")
     print("| side | runs | decoding wall / CPU (s) | tracking wall / CPU (s) | tracking / decoding, wall | "
           "same, CPU | load |")

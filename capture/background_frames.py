@@ -10,13 +10,21 @@ reads ``k`` frames evenly spaced over the recording by random access (a video is
 time and sought; the tracking pass itself still streams). A live or unknown-length stream has no
 such frames (None): the caller uses the pairs it has buffered. Memory: ``k`` frames per view,
 whatever the recording's length.
+
+That random access decodes each video a second time (an H.264 video is read through). Within
+:func:`decoded_once` (a tracking run that learns such a background) a video source instead
+decodes its stream once, ahead of the tracking, into a :class:`capture.frame_store.FrameStore`,
+and :func:`spread_frames` takes the frames from there; memory then holds up to the whole decoded
+recording (at most the budget), and a recording larger than the budget is streamed and read
+twice as before.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import cv2
 import numpy as np
@@ -26,6 +34,7 @@ from trajsig.capture.sources import (
     VideoFileSource,
     _normalise,
     looks_grey,
+    open_video,
 )
 
 #: Frames per view spread over a recording (odd: the median is one of them).
@@ -79,7 +88,10 @@ def spread_frames(source: object, n_frames: int | None, k: int = SPREAD_FRAMES,
                 if img is not None and (img.shape[1], img.shape[0]) == source.size:
                     out.append(_normalise(img))
     elif isinstance(source, VideoFileSource):
-        out = _video_frames(str(source.spec.path), idx)
+        got = source.store.frames(idx) if source.store is not None else None
+        if got is None:
+            got = _video_frames(str(source.spec.path), idx)
+        out = [f for f in got if f is not None]
     else:
         return None
     out = [have[int(i)] for i in all_idx if int(i) in have] + out
@@ -125,6 +137,38 @@ def spread_pair(source: object, k: int = SPREAD_FRAMES, have: Sequence[object] =
     return None if a is None or b is None else (a, b)
 
 
+#: Bytes of decoded frames kept per view by :func:`decoded_once` (1 GiB: 690 720x720 colour frames,
+#: 23 s at 30 fps; the user's 378-pair recording takes 588 MB per view).
+KEEP_BYTES = 1 << 30
+
+
+@contextmanager
+def decoded_once(source: object, budget: int = KEEP_BYTES) -> Iterator[None]:
+    """Within the block, each :class:`~capture.sources.VideoFileSource` view of the stereo
+    ``source`` whose whole recording fits in ``budget`` bytes (per view) decodes its stream once into a
+    :class:`~capture.frame_store.FrameStore` when it is next iterated, and :func:`spread_frames`
+    takes its frames from there (the same frames: the store holds what the stream yields).
+
+    Views already kept by an enclosing block are left to it; ``budget`` <= 0 keeps nothing.
+    """
+    n = getattr(source, "n_frames", None)
+    mine = []
+    if n and n >= 3 and budget > 0:
+        pinned = frozenset(int(i) for i in spread_indices(int(n)))
+        for v in (getattr(source, "left", None), getattr(source, "right", None)):
+            if isinstance(v, VideoFileSource) and v.keep is None and v.size is not None \
+                    and int(n) * v.size[0] * v.size[1] * 3 <= budget:
+                v.keep, v.store = (int(budget), pinned), None
+                mine.append(v)
+    try:
+        yield
+    finally:
+        for v in mine:
+            if v.store is not None:
+                v.store.close()
+            v.keep = v.store = None
+
+
 #: Frames before its target that a seek of OpenCV's FFmpeg reader lands on and decodes forward from
 #: (its ``seek`` steps back by 16 frames first): a nearer target is reached by grabbing.
 SEEK_BACK = 16
@@ -154,7 +198,7 @@ def _video_frames(path: str, idx: np.ndarray, seek: bool = True) -> list[np.ndar
     sequential decode of the video plus one seek. ``seek=False``, or a codec that is not
     intra-only (:data:`INTRA_ONLY`): grabbing only.
     """
-    cap = cv2.VideoCapture(path)
+    cap = open_video(path)
     out: list[np.ndarray] = []
     grey: bool | None = None
 

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 from trajsig.calibration.image_io import VideoSpec, expand_source, to_uint8
 from trajsig.capture.errors import CaptureError
+from trajsig.capture.frame_store import FrameStore
 
 SYNC_POLICIES = ("strict", "truncate", "timestamps")
 
@@ -132,8 +133,31 @@ def _normalise(img: np.ndarray) -> np.ndarray:
     return img
 
 
+#: FFmpeg's decoding threads per stream (``CAP_PROP_N_THREADS``; OpenCV's default is 2 for H.264,
+#: 1 for MJPG). The two views already decode in threads of their own beside the tracking, and on
+#: the long scene's x264 copies 1 thread took 8-12 % less CPU than 2 for the same frames (the
+#: decoder's output does not depend on its thread count).
+DECODER_THREADS = 1
+
+
+def open_video(path: str) -> cv2.VideoCapture:
+    """``path`` opened by OpenCV's FFmpeg reader with :data:`DECODER_THREADS` decoding threads (any
+    other backend that opens it when FFmpeg cannot)."""
+    cap = cv2.VideoCapture(path, cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, DECODER_THREADS])
+    if not cap.isOpened():
+        cap.release()
+        cap = cv2.VideoCapture(path)
+    return cap
+
+
 class VideoFileSource:
-    """Frames of a video file (any format OpenCV's FFmpeg backend reads), decoded one at a time."""
+    """Frames of a video file (any format OpenCV's FFmpeg backend reads), decoded one at a time.
+
+    ``keep`` (``(budget bytes, pinned frame indices)``, set for the length of a run by
+    :func:`capture.background_frames.decoded_once`): the next iteration decodes the whole stream
+    ahead in a :class:`capture.frame_store.FrameStore` (``store``) instead of at most ``prefetch``
+    frames ahead.
+    """
 
     def __init__(self, spec: VideoSpec, fps: float | None = None, max_bad: int = 25,
                  prefetch: int = 4) -> None:
@@ -144,12 +168,17 @@ class VideoFileSource:
         self.n_frames = spec.n_frames or None
         self.size = spec.size
         self.max_bad = max_bad
+        self.keep: tuple[int, frozenset[int]] | None = None
+        self.store: FrameStore | None = None
 
     def __iter__(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
+        if self.keep is not None:
+            self.store = FrameStore(self._frames(), *self.keep)
+            return self.store.stream()
         return prefetched(self._frames(), self.prefetch)
 
     def _frames(self) -> Iterator[tuple[int, float, np.ndarray | None]]:
-        cap = cv2.VideoCapture(str(self.spec.path))
+        cap = open_video(str(self.spec.path))
         if not cap.isOpened():
             raise CaptureError(f"{self.spec.path}: cannot open as a video")
         try:

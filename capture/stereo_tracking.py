@@ -26,6 +26,7 @@ from trajsig.calibration.projection import undistort_pixels
 from trajsig.calibration.rig import StereoRig
 from trajsig.calibration.triangulate import epipolar_errors, triangulate
 from trajsig.capture.backfill import BackwardPass
+from trajsig.capture.background_frames import decoded_once
 from trajsig.capture.detect import Candidate, clean_background, detect_candidates, downscaled
 from trajsig.capture.errors import CaptureError
 from trajsig.capture.fg_session import ForegroundStereo
@@ -317,8 +318,10 @@ class StereoTrackingSession:
     def run(self, roi_left: tuple[float, ...] | None = None, roi_right: tuple[float, ...] | None = None
             ) -> TrackingResult:
         """Initialise (from ROIs or automatically), track every remaining pair, return the result
-        (with OpenCV's pool at ``config.opencv_threads`` meanwhile)."""
-        with opencv_threads(self.cfg.opencv_threads):
+        (with OpenCV's pool at ``config.opencv_threads`` meanwhile, and the videos decoded once when
+        the foreground tracker may run: ``config.keep_decoded_mb``)."""
+        keep = self.cfg.keep_decoded_mb if roi_left is None and self.cfg.segmentation != "colour" else 0
+        with opencv_threads(self.cfg.opencv_threads), decoded_once(self.source, keep << 19):
             return self._run(roi_left, roi_right)
 
     def _run(self, roi_left: tuple[float, ...] | None, roi_right: tuple[float, ...] | None) -> TrackingResult:

@@ -36,6 +36,11 @@ class StereoTrackingConfig:
             (the same trajectory as one after the other, less wall time on a multi-core machine).
         opencv_threads: OpenCV's thread pool during the run (:mod:`capture.opencv_threads`; the
             same trajectory, less CPU); None leaves it as it is.
+        keep_decoded_mb: without ROIs and unless ``segmentation="colour"``, a video file whose
+            decoded frames fit in half of this (MiB, per view) is decoded once, ahead of the
+            tracking, and its frames kept for the background's frames spread over the recording
+            (:func:`capture.background_frames.decoded_once`; the same trajectory, no second
+            decoding); 0 reads those frames from the file again.
     """
 
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -47,6 +52,7 @@ class StereoTrackingConfig:
     segmentation: str = "auto"
     parallel_views: bool = True
     opencv_threads: int | None = 1
+    keep_decoded_mb: int = 2048
     foreground: ForegroundTrackerConfig = field(default_factory=ForegroundTrackerConfig)
 
     def __post_init__(self) -> None:
@@ -58,6 +64,8 @@ class StereoTrackingConfig:
             raise CaptureError("need 3 <= init_min_frames <= init_frames")
         if self.opencv_threads is not None and self.opencv_threads < 1:
             raise CaptureError("opencv_threads must be at least 1 (or None)")
+        if self.keep_decoded_mb < 0:
+            raise CaptureError("keep_decoded_mb must be at least 0")
 
 
 @dataclass(frozen=True, eq=False)

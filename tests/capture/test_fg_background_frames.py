@@ -82,13 +82,7 @@ def test_h264_is_read_through_by_grabbing_with_the_same_frames(tmp_path: Path, m
         def __getattr__(self, name: str) -> object:
             return getattr(self._cap, name)
 
-    class Cv2:                       # bf's view of cv2 with the recording capture
-        VideoCapture = Capture
-
-        def __getattr__(self, name: str) -> object:
-            return getattr(cv2, name)
-
-    monkeypatch.setattr(bf, "cv2", Cv2())
+    monkeypatch.setattr(bf, "open_video", Capture)   # bf's reader, with the recording capture
     got = bf._video_frames(str(path), spread_indices(n))
     assert cv2.CAP_PROP_POS_FRAMES not in sets                   # no seek
     assert len(got) == 15
