@@ -80,6 +80,60 @@ def _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x):  # pragma: 
 
 
 @lazy_jit(cache=True, error_model="numpy")
+def _start_rows(w, nb, p, qd, lc):  # pragma: no cover - compiled
+    """q_0 = 1/√w: its derivative rows qd[:, 0] (qd (J+1, p+1, LANES) zeroed) and leading
+    coefficient lc[0] (an empty first axis of lc skips them); returns q_0."""
+    q0 = 1.0 / math.sqrt(w)
+    for j in range(qd.shape[0]):
+        for ell in range(p + 1):
+            for b in range(nb):
+                qd[j, ell, b] = 0.0
+    for b in range(nb):
+        qd[0, 0, b] = q0
+    if lc.shape[0] > 0:
+        for b in range(nb):
+            lc[0, b] = q0
+    return q0
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _next_rows(u0, qd, nb, ell, acc, nrm, a_prev, bad, lc):  # pragma: no cover - compiled
+    """One step of the differentiated recurrence at u₀: qd[:, ell+1] from b_l = ``acc``, the
+    previous norm ``a_prev`` and the squared norm ``nrm`` of the new (unnormalised) polynomial;
+    then a_prev = its norm, nrm = its reciprocal (1 where it vanished: ``bad`` gets ell + 1),
+    qd[:, ell+1] and lc[ell+1] normalised."""
+    jmax = qd.shape[0] - 1
+    for j in range(min(jmax, ell + 1), -1, -1):  # q_{l+1}^{(j)} = 0 for j > l + 1
+        if j and ell:
+            for b in range(nb):
+                qd[j, ell + 1, b] = ((u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
+                                     - a_prev[b] * qd[j, ell - 1, b])
+        elif j:
+            for b in range(nb):
+                qd[j, ell + 1, b] = (u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
+        elif ell:
+            for b in range(nb):
+                qd[0, ell + 1, b] = (u0[b] - acc[b]) * qd[0, ell, b] - a_prev[b] * qd[0, ell - 1, b]
+        else:
+            for b in range(nb):
+                qd[0, 1, b] = (u0[b] - acc[b]) * qd[0, 0, b]
+    for b in range(nb):
+        an = math.sqrt(nrm[b])
+        ok = an > 0.0
+        if not ok:
+            bad[b] = min(bad[b], ell + 1)
+        an = an if ok else 1.0
+        a_prev[b] = an
+        nrm[b] = 1.0 / an
+    if lc.shape[0] > 0:
+        for b in range(nb):
+            lc[ell + 1, b] = lc[ell, b] * nrm[b]
+    for j in range(min(jmax, ell + 1) + 1):
+        for b in range(nb):
+            qd[j, ell + 1, b] *= nrm[b]
+
+
+@lazy_jit(cache=True, error_model="numpy")
 def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc):  # pragma: no cover - compiled
     """q (p+1, 2m+1, LANES) and qd (J+1, p+1, LANES) of nb lanes by the three-term recurrence
     from q_0 = 1/√w (the operations of :func:`local_fit_kernels._recurrence` per lane, with fewer
@@ -91,21 +145,10 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc):  # pragma: no co
     ``lc`` (p+1, LANES) the leading coefficients of q_0..q_p in u (an empty first axis skips
     them)."""
     w = u.shape[0]
-    want_lc = lc.shape[0] > 0
-    jmax = qd.shape[0] - 1
-    q0 = 1.0 / math.sqrt(w)
+    q0 = _start_rows(w, nb, p, qd, lc)
     for k in range(w):
         for b in range(nb):
             q[0, k, b] = q0
-    for j in range(jmax + 1):
-        for ell in range(p + 1):
-            for b in range(nb):
-                qd[j, ell, b] = 0.0
-    for b in range(nb):
-        qd[0, 0, b] = q0
-    if want_lc:
-        for b in range(nb):
-            lc[0, b] = q0
     for ell in range(p):
         for b in range(nb):
             acc[b] = 0.0
@@ -125,37 +168,65 @@ def _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc):  # pragma: no co
                     v = (u[k, b] - acc[b]) * q[0, k, b]
                     q[1, k, b] = v
                     nrm[b] += v * v
-        for j in range(min(jmax, ell + 1), -1, -1):  # q_{l+1}^{(j)} = 0 for j > l + 1
-            if j and ell:
-                for b in range(nb):
-                    qd[j, ell + 1, b] = ((u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
-                                         - a_prev[b] * qd[j, ell - 1, b])
-            elif j:
-                for b in range(nb):
-                    qd[j, ell + 1, b] = (u0[b] - acc[b]) * qd[j, ell, b] + j * qd[j - 1, ell, b]
-            elif ell:
-                for b in range(nb):
-                    qd[0, ell + 1, b] = (u0[b] - acc[b]) * qd[0, ell, b] - a_prev[b] * qd[0, ell - 1, b]
-            else:
-                for b in range(nb):
-                    qd[0, 1, b] = (u0[b] - acc[b]) * qd[0, 0, b]
-        for b in range(nb):
-            an = math.sqrt(nrm[b])
-            ok = an > 0.0
-            if not ok:
-                bad[b] = min(bad[b], ell + 1)
-            an = an if ok else 1.0
-            a_prev[b] = an
-            nrm[b] = 1.0 / an
-        if want_lc:
-            for b in range(nb):
-                lc[ell + 1, b] = lc[ell, b] * nrm[b]
+        _next_rows(u0, qd, nb, ell, acc, nrm, a_prev, bad, lc)
         for k in range(w):
             for b in range(nb):
                 q[ell + 1, k, b] *= nrm[b]
-        for j in range(min(jmax, ell + 1) + 1):
+
+
+@lazy_jit(cache=True, error_model="numpy")
+def _run_fit_basis(u, u0, xw, q, qd, nb, p, acc, nrm, a_prev, bad, lc, coef):  # pragma: no cover - compiled
+    """:func:`_run_basis` and the coefficients coef (p+1, 3, LANES) = q_l · (x − x_c) of the
+    window positions xw (3, 2m+1, LANES) in two passes over the window per degree instead of
+    six: the normalisation of q_l, its coefficients and the next b_l = Σ u q_l² in one pass,
+    the next polynomial and its squared norm in the other; q (3, 2m+1, LANES) keeps only the
+    last three polynomials (slot l mod 3). The same operations on every value (and each sum in
+    window order) as :func:`_run_basis` followed by the coefficients' sums: the same bits."""
+    w = u.shape[0]
+    q0 = _start_rows(w, nb, p, qd, lc)
+    for b in range(nb):
+        acc[b] = 0.0
+        for d in range(3):
+            coef[0, d, b] = 0.0
+    for k in range(w):
+        for b in range(nb):
+            q[0, k, b] = q0
+            acc[b] += u[k, b] * q0 * q0
+            coef[0, 0, b] += q0 * xw[0, k, b]
+            coef[0, 1, b] += q0 * xw[1, k, b]
+            coef[0, 2, b] += q0 * xw[2, k, b]
+    for ell in range(p):
+        cur, nxt, prv = ell % 3, (ell + 1) % 3, (ell + 2) % 3
+        for b in range(nb):
+            nrm[b] = 0.0
+        if ell:
+            for k in range(w):
+                for b in range(nb):
+                    v = (u[k, b] - acc[b]) * q[cur, k, b] - a_prev[b] * q[prv, k, b]
+                    q[nxt, k, b] = v
+                    nrm[b] += v * v
+        else:
+            for k in range(w):
+                for b in range(nb):
+                    v = (u[k, b] - acc[b]) * q[0, k, b]
+                    q[1, k, b] = v
+                    nrm[b] += v * v
+        _next_rows(u0, qd, nb, ell, acc, nrm, a_prev, bad, lc)
+        e1 = ell + 1
+        for b in range(nb):
+            acc[b] = 0.0
+            for d in range(3):
+                coef[e1, d, b] = 0.0
+        last = e1 == p  # b_p is not needed
+        for k in range(w):
             for b in range(nb):
-                qd[j, ell + 1, b] *= nrm[b]
+                qv = q[nxt, k, b] * nrm[b]
+                q[nxt, k, b] = qv
+                if not last:
+                    acc[b] += u[k, b] * qv * qv
+                coef[e1, 0, b] += qv * xw[0, k, b]
+                coef[e1, 1, b] += qv * xw[1, k, b]
+                coef[e1, 2, b] += qv * xw[2, k, b]
 
 
 @lazy_jit(cache=True, error_model="numpy")
@@ -207,7 +278,7 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
     hj = np.empty((jmax + 1, LANES))
     xw = np.empty((3, w, LANES))
     xc = np.empty((3, LANES))
-    q = np.empty((p + 1, w, LANES))
+    q = np.empty((3 if want_x else p + 1, w, LANES))  # _run_fit_basis keeps three polynomials
     qd = np.empty((jmax + 1, p + 1, LANES))
     coef = np.empty((p + 1, 3, LANES))
     acc = np.empty(LANES)
@@ -217,14 +288,15 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
     for s in range(0, at.size, LANES):
         nb = min(LANES, at.size - s)
         _run_setup(t, xt, at, s, nb, m, u, u0, ih, xw, xc, bad, want_x)
-        _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc)
+        if want_x:
+            _run_fit_basis(u, u0, xw, q, qd, nb, p, acc, nrm, a_prev, bad, lc, coef)
+        else:
+            _run_basis(u, u0, q, qd, nb, p, acc, nrm, a_prev, bad, lc)
         for b in range(nb):
             hj[0, b] = 1.0
         for j in range(1, jmax + 1):
             for b in range(nb):
                 hj[j, b] = hj[j - 1, b] * ih[b]
-        if want_x:
-            _lane_coefficients(q, xw, nb, p, acc, coef)
         for kk in range(degs.size):
             j = js[kk]
             top = degs[kk]
@@ -309,21 +381,6 @@ def lane_fits_kernel(t, xt, at, m, p, degs, js, dest, out, rows, bads, mdeg, mj,
         if hinv.size:
             for b in range(nb):
                 hinv[s + b] = ih[b]
-
-
-@lazy_jit(cache=True, error_model="numpy")
-def _lane_coefficients(q, xw, nb, p, acc, coef):  # pragma: no cover - compiled
-    """coef (p+1, 3, LANES) = q_l · (x − x_c) per lane (each lane's sum in window order)."""
-    w = q.shape[1]
-    for ell in range(p + 1):
-        for d in range(3):
-            for b in range(nb):
-                acc[b] = 0.0
-            for k in range(w):
-                for b in range(nb):
-                    acc[b] += q[ell, k, b] * xw[d, k, b]
-            for b in range(nb):
-                coef[ell, d, b] = acc[b]
 
 
 @lazy_jit(cache=True, error_model="numpy")
