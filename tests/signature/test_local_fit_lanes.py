@@ -134,3 +134,46 @@ def test_reference_increment_read_back_from_the_fit_pass(monkeypatch: pytest.Mon
         for u, v in zip(a, b, strict=True):
             assert np.array_equal(np.isnan(u), np.isnan(v)) and np.isnan(v).any()
             assert np.max(np.abs(u - v)[:, ok]) <= 1e-10 * np.max(np.abs(v)[:, ok])
+
+
+@pytest.mark.parametrize(("m", "p", "nb", "repeat"), [(4, 8, 64, False), (7, 6, 37, True)])
+def test_fused_basis_pass_gives_the_same_bits_as_the_basis_then_its_sums(m: int, p: int, nb: int,
+                                                                          repeat: bool) -> None:
+    """_run_fit_basis (two passes over the window per degree, three polynomials kept) against
+    _run_basis's full basis and the coefficients q_l · (x − x_c) summed in window order: every
+    derivative row, leading coefficient, vanished degree and coefficient bit for bit, on jittered
+    windows (a partly filled lane block; with ``repeat`` five lanes have one time, u = 0, so
+    q_1 vanishes exactly there)."""
+    rng = np.random.default_rng(m * 100 + p)
+    w, lanes_n = 2 * m + 1, local_fit_lanes.LANES
+    u = np.sort(rng.uniform(-1.0, 1.0, (w, lanes_n)), axis=0)
+    if repeat:
+        u[:, :5] = 0.0
+    u0 = rng.uniform(-1.0, 1.0, lanes_n)
+    xw = rng.normal(0.0, 1.0, (3, w, lanes_n))
+    jmax = 4
+
+    def arrays() -> list[np.ndarray]:
+        return [np.full((jmax + 1, p + 1, lanes_n), np.nan), np.empty(lanes_n), np.empty(lanes_n),
+                np.empty(lanes_n), np.full(lanes_n, 10**6, dtype=np.int64), np.empty((p + 1, lanes_n))]
+
+    qd_a, acc, nrm, a_prev, bad_a, lc_a = arrays()
+    q = np.empty((p + 1, w, lanes_n))
+    local_fit_lanes._run_basis.compiled()(u, u0, q, qd_a, nb, p, acc, nrm, a_prev, bad_a, lc_a)
+    coef_a = np.zeros((p + 1, 3, nb))
+    for ell in range(p + 1):
+        for d in range(3):
+            for b in range(nb):
+                s = 0.0
+                for k in range(w):
+                    s += float(q[ell, k, b]) * float(xw[d, k, b])
+                coef_a[ell, d, b] = s
+    qd_b, acc, nrm, a_prev, bad_b, lc_b = arrays()
+    coef_b = np.empty((p + 1, 3, lanes_n))
+    local_fit_lanes._run_fit_basis.compiled()(u, u0, xw, np.empty((3, w, lanes_n)), qd_b, nb, p, acc,
+                                              nrm, a_prev, bad_b, lc_b, coef_b)
+    assert np.array_equal(qd_a[:, :, :nb], qd_b[:, :, :nb], equal_nan=True)
+    assert np.array_equal(lc_a[:, :nb], lc_b[:, :nb]) and np.array_equal(bad_a[:nb], bad_b[:nb])
+    assert np.array_equal(coef_a, coef_b[:, :, :nb])
+    assert np.array_equal(bad_b[:nb] == 1, np.arange(nb) < (5 if repeat else 0))
+    assert np.all(np.isfinite(qd_b[:, :, :nb]))
