@@ -365,26 +365,36 @@ UNIFORM_LAST = "Peak traced memory"
 """... and its last line."""
 
 
-def _uniform_section() -> list[str]:
-    """The results' uniform-timestamps section: 200 samples warm and cold, the N series 100 … 10⁶
-    and its per-sample ratio, memory."""
-    rows, out = [], []
+STEADY_MAX_CALLS = 20_000
+"""At most this many 200-sample calls to reach the steady state (:func:`_reach_steady_state`)."""
+
+
+def _reach_steady_state(traj: Trajectory) -> int:
+    """Describe ``traj`` in mode ``auto`` from a fresh ski-rental state until the rule has switched
+    to the compiled short kernels (the window choice's and the fits pass's,
+    ``short_pass.ALL_KERNELS``), as a long ``learn``/``classify`` process does; returns the call
+    at which it switched (the kernels load from numba's cache, or compile, in that call)."""
+    from trajsig.signature.estimation import short_pass, short_path
+
+    short_path.reset()
+    for k in range(1, STEADY_MAX_CALLS + 1):
+        describe(traj)
+        if all(kern.is_compiled for kern in short_pass.ALL_KERNELS):
+            return k
+    raise RuntimeError(f"the ski-rental rule did not switch within {STEADY_MAX_CALLS} calls")
+
+
+def _mode_series(label: str) -> tuple[list[str], list[tuple], float, float]:
+    """(the 200-sample line, the N-series rows, the per-sample ratio, bytes/sample at 10⁵) of the
+    current mode."""
     traj, c = _helix(200)
-    describe(traj)  # warm-up: JIT kernels and caches
+    describe(traj)  # warm-up: caches
     wall, cpu, k, sig = _time_calls(lambda: describe(traj), budget=5.0)
     ek, et = _errors(sig, c)
-    anchor = _invariants_py_anchor(traj)
-    out.append(f"{UNIFORM_FIRST}: **{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU** "
-               f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, "
-               f"{TAU_TOL}: {'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
-    out.append(f"- anchor invariants-py 0.3.9 on the same curve: {anchor}.")
-    cold = _cold_runs()
-    med = [statistics.median(r[k] for r in cold) for k in range(5)]
-    out.append(f"- cold (fresh interpreter, the project's bytecode removed, empty numba cache; "
-               f"median of {len(cold)}): "
-               f"importing describe {med[0]:.2f} s, first describe() {med[1] * 1e3:.0f} ms, together "
-               f"**{med[2]:.2f} s wall** ({med[3]:.2f} s CPU); the second call {med[4] * 1e3:.1f} ms.")
-    per = {}
+    line = (f"{UNIFORM_FIRST}, {label}: **{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU** "
+            f"(median of {k} calls); κ error {ek:.2e}, τ error {et:.2e} (≤ {KAPPA_TOL}, "
+            f"{TAU_TOL}: {'met' if ek <= KAPPA_TOL and et <= TAU_TOL else 'MISSED'}). Target ≤ 5 ms.")
+    rows, per = [], {}
     for n in (100, 1000, 10_000, 100_000, 1_000_000):
         tr, cn = _scaled_helix(n)
         budget = 3.0 if n <= 10_000 else 0.0
@@ -392,25 +402,58 @@ def _uniform_section() -> list[str]:
                                         min_calls=3 if n <= 10_000 else 1)
         ek, et = _errors(sig, cn)
         per[n] = cpu / n
-        rows.append((n, wall, cpu, cpu / n * 1e6, n / cpu / 1e6, ek, et, k))
+        rows.append((label, n, wall, cpu, cpu / n * 1e6, n / cpu / 1e6, ek, et, k))
     tr, _ = _scaled_helix(100_000)
     tracemalloc.start()
     describe(tr)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    ratio = max(per.values()) / min(per.values())
+    return [line], rows, max(per.values()) / min(per.values()), peak / 1e5
+
+
+FIRST_CALLS = "first calls (default mode before the ski-rental rule switches: numpy)"
+STEADY = "steady state (learn/classify: the rule switched, compiled short kernels)"
+
+
+def _uniform_section() -> list[str]:
+    """The results' uniform-timestamps section: 200 samples warm and cold, the N series 100 … 10⁶
+    and its per-sample ratio, memory; each in the two states of a process (:data:`FIRST_CALLS`:
+    mode ``numpy``, which ``auto`` runs until the rule switches; :data:`STEADY`: mode ``auto``
+    after :func:`_reach_steady_state`)."""
+    from trajsig.signature.estimation import short_path
+
+    traj, _ = _helix(200)
+    with short_path.using("numpy"):
+        first, rows, ratio0, bps0 = _mode_series(FIRST_CALLS)
+    with short_path.using("auto"):
+        switched = _reach_steady_state(traj)
+        steady, rows1, ratio1, bps1 = _mode_series(STEADY)
+    anchor = _invariants_py_anchor(traj)
+    out = [*first, *steady,
+           f"- the steady state: this process's rule switched at 200-sample call {switched} "
+           "(bench_describe_speed._reach_steady_state; the kernels loaded from numba's cache).",
+           f"- anchor invariants-py 0.3.9 on the same curve: {anchor}."]
+    cold = _cold_runs()
+    med = [statistics.median(r[k] for r in cold) for k in range(5)]
+    out.append(f"- cold (fresh interpreter, the project's bytecode removed, empty numba cache; "
+               f"median of {len(cold)}; first calls): "
+               f"importing describe {med[0]:.2f} s, first describe() {med[1] * 1e3:.0f} ms, together "
+               f"**{med[2]:.2f} s wall** ({med[3]:.2f} s CPU); the second call {med[4] * 1e3:.1f} ms.")
     return [
         *out, "",
         "Scaled helix (1.5 turns, 6 s per 200 samples; σ = 5e-4 × the extent of 200 samples):", "",
-        "| N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | values | calls |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
-        *[f"| {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | "
+        "| state | N | wall (s) | CPU (s) | CPU µs / sample | M samples/s (CPU) | κ err | τ err | values "
+        "| calls |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        *[f"| {lab.split(' (')[0]} | {n} | {w:.4f} | {cp:.4f} | {us:.3f} | {ms:.3f} | {a:.2e} | {b:.2e} | "
           f"{'ok' if a <= KAPPA_TOL and b <= TAU_TOL else 'MISSED'} | {k} |"
-          for n, w, cp, us, ms, a, b, k in rows], "",
-        f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: **{ratio:.1f}×** (target ≤ 2×). "
-        f"10⁶ samples: {rows[-1][1]:.2f} s wall, {rows[-1][2]:.2f} s CPU (target ≤ 1.5 s).", "",
-        f"{UNIFORM_LAST} at N = 100000: {peak / 1e6:.1f} MB = **{peak / 1e5:.0f} bytes/sample** "
-        "(target ≤ 400).",
+          for lab, n, w, cp, us, ms, a, b, k in rows + rows1], "",
+        f"Per-sample CPU cost, largest / smallest over N = 100 … 10⁶: first calls **{ratio0:.1f}×**, "
+        f"steady state **{ratio1:.1f}×** (target ≤ 2×). 10⁶ samples: first calls {rows[-1][2]:.2f} s "
+        f"wall, {rows[-1][3]:.2f} s CPU; steady state {rows1[-1][2]:.2f} s wall, {rows1[-1][3]:.2f} s "
+        "CPU (target ≤ 1.5 s).", "",
+        f"{UNIFORM_LAST} at N = 100000: first calls **{bps0:.0f} bytes/sample**, steady state "
+        f"**{bps1:.0f} bytes/sample** (target ≤ 400).",
     ]
 
 

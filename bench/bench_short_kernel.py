@@ -1,11 +1,13 @@
-"""Benchmark: describe()'s compiled short-curve window choice (the measured edge table and the
-interior measurement) against numpy, and the rule that picks between them (issue 16;
-signature/estimation/short_path.py, window_edge_kernel.py, window_interior_kernel.py).
+"""Benchmark: describe()'s compiled short-curve kernels (the window choice's measured edge table
+and interior measurement; the fits pass, short_pass.py) against numpy, and the rule that picks
+between them (issue 16; signature/estimation/short_path.py, window_edge_kernel.py,
+window_interior_kernel.py, short_kernel.py).
 
-1. In one process, calls alternating: describe() and its window choice alone
-   (``choose_windows``) on numpy and with the compiled kernels, on the noisy scaled helix of
-   bench_describe_speed.py at 30, 100, 200 and 1000 samples (median CPU; values checked
-   identical), and the minor page faults per describe() call.
+1. In one process, calls alternating: describe(), its window choice alone (``choose_windows``)
+   and its fits pass alone (``short_pass.fits_and_invariants``: the fits, invariants and edge
+   refit, served up to ``short_pass.MAX_SAMPLES``) on numpy and with the compiled kernels, on the
+   noisy scaled helix of bench_describe_speed.py at 30, 50, 100, 200 and 1000 samples (median
+   CPU; values checked identical), and the minor page faults per describe() call.
 2. The kernels' price in fresh processes that have imported numpy and trajsig and described once:
    numba's import, then the cached load (the first compiled window choice minus a numpy one),
    and the compile from an empty cache (``NUMBA_CACHE_DIR`` a new temporary folder).
@@ -66,7 +68,8 @@ def in_process(calls: int) -> list[str]:
     """Rows of part 1: describe() and its window choice alone, numpy against compiled, alternating."""
     rows = []
     choose = D.choose_windows
-    spent = [0.0]
+    fits = D.short_pass.fits_and_invariants
+    spent = [0.0, 0.0]
 
     def timed_choice(*a, **k):
         c0 = time.process_time()
@@ -74,7 +77,14 @@ def in_process(calls: int) -> list[str]:
         spent[0] += time.process_time() - c0
         return out
 
+    def timed_fits(*a, **k):
+        c0 = time.process_time()
+        out = fits(*a, **k)
+        spent[1] += time.process_time() - c0
+        return out
+
     D.choose_windows = timed_choice  # describe reads the module attribute
+    D.short_pass.fits_and_invariants = timed_fits
     try:
         for n in SIZES:
             tr = helix(n)
@@ -86,26 +96,32 @@ def in_process(calls: int) -> list[str]:
                        for f in FIELDS) and res["numpy"].params == res["compiled"].params
             t = {"numpy": [], "compiled": []}
             e = {"numpy": [], "compiled": []}
+            p = {"numpy": [], "compiled": []}
             faults = {"numpy": 0, "compiled": 0}
             for i in range(calls if n < 1000 else calls // 3):
                 for mode in (("numpy", "compiled") if i % 2 else ("compiled", "numpy")):
                     with short_path.using(mode):
-                        spent[0] = 0.0
+                        spent[:] = [0.0, 0.0]
                         f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
                         t[mode].append(_cpu(describe, tr))
                         faults[mode] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
                         e[mode].append(spent[0])
+                        p[mode].append(spent[1])
             med = {k: statistics.median(v) * 1e3 for k, v in t.items()}
             emed = {k: statistics.median(v) * 1e3 for k, v in e.items()}
+            pmed = {k: statistics.median(v) * 1e3 for k, v in p.items()}
             flt = {k: v / len(t[k]) for k, v in faults.items()}
             saved = med["numpy"] - med["compiled"]
             rows.append(f"| {n} | {med['numpy']:.2f} | {med['compiled']:.2f} | {saved:.2f} | "
                         f"{emed['numpy']:.2f} | {emed['compiled']:.2f} | "
                         f"{1 - emed['compiled'] / emed['numpy']:.2f} | "
+                        f"{pmed['numpy']:.2f} | {pmed['compiled']:.2f} | "
+                        f"{1 - pmed['compiled'] / pmed['numpy']:.2f} | "
                         f"{flt['numpy']:.0f} → {flt['compiled']:.0f} | "
                         f"{'yes' if same else 'NO'} |")
     finally:
         D.choose_windows = choose
+        D.short_pass.fits_and_invariants = fits
     return rows
 
 
@@ -113,26 +129,26 @@ PRICE = """
 import time, json
 import numpy as np
 from trajsig.signature import curves
-from trajsig.signature.estimation import short_path
-from trajsig.signature.estimation import window_choice as W
+from trajsig.signature.estimation import delta_method, se_grid, short_pass, short_path
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.trajectory import Trajectory
 c = curves.helix(n=60)
-x = c.xyz + np.random.default_rng(0).normal(0.0, 1e-3, c.xyz.shape)
+tr = Trajectory(c.t, c.xyz + np.random.default_rng(0).normal(0.0, 1e-3, c.xyz.shape))
+delta_method.ENABLED = se_grid.ENABLED = False  # their loops follow their own rule in auto
 short_path.set_mode("numpy")
-describe(Trajectory(c.t, x))  # the process as describe() leaves it: numpy and trajsig imported, warm
+describe(tr)  # the process as describe() leaves it: numpy and trajsig imported, warm
 numpy_s = []
 for _ in range(3):
     w0, c0 = time.perf_counter(), time.process_time()
-    W.choose_windows(c.t, x)
+    describe(tr)
     numpy_s.append((time.perf_counter() - w0, time.process_time() - c0))
 w0, c0 = time.perf_counter(), time.process_time()
 import numba
 w1, c1 = time.perf_counter(), time.process_time()
 short_path.set_mode("compiled")
-W.choose_windows(c.t, x)  # loads (or compiles) every kernel of the short path
+describe(tr)  # loads (or compiles) every short kernel: the window choice's and the fits pass's
 w2, c2 = time.perf_counter(), time.process_time()
-assert all(k.is_compiled for k in W.SHORT_KERNELS)
+assert all(k.is_compiled for k in short_pass.ALL_KERNELS)
 nw, nc = min(numpy_s)
 print(json.dumps([w1 - w0, c1 - c0, w2 - w1 - nw, c2 - c1 - nc]))
 """
@@ -141,8 +157,9 @@ print(json.dumps([w1 - w0, c1 - c0, w2 - w1 - nw, c2 - c1 - nc]))
 def price(env: dict[str, str]) -> list[float]:
     """[numba import wall s, its CPU s, the kernels' load (or compile) wall s, its CPU s] of a
     fresh process that has imported numpy and trajsig and described once already (what a
-    describe() call that switches to the kernels pays: the compiled window choice's time minus a
-    numpy one's)."""
+    describe() call that switches to the kernels pays: the first compiled describe()'s time minus
+    a numpy one's; the standard errors' loops off on both sides, as auto leaves them on short
+    calls)."""
     out = subprocess.run([sys.executable, "-c", PRICE], check=True, capture_output=True, text=True, env=env)
     return json.loads(out.stdout)
 
@@ -296,13 +313,15 @@ def main() -> None:
         f"average at start / end {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores (shared).", "",
         "## 1. In one process, calls alternating (median CPU ms per call)", "",
         "| N | describe() numpy | describe() compiled | saved | window choice numpy | "
-        "window choice compiled | share saved | minor faults per call | values identical |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+        "window choice compiled | share saved | fits pass numpy | fits pass compiled | share saved | "
+        "minor faults per call | values identical |",
+        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
         *rows, "",
         "## 2. Price of the compiled kernels (fresh processes, wall s)", "",
         "Each a fresh process that has already imported numpy and trajsig and described once (as a "
         "process that switches has): numba's import, then the kernels' load from numba's cache (or "
-        "their compile) = the first compiled window choice minus a numpy one.", "",
+        "their compile; the window choice's and the fits pass's, short_pass.ALL_KERNELS) = the first "
+        "compiled describe() minus a numpy one.", "",
         "| | numba import wall | numba import CPU | kernels load wall | kernels load CPU |",
         "| --- | ---: | ---: | ---: | ---: |",
         *(f"| warm cache, run {i + 1} | {a:.3f} | {b:.3f} | {c:.3f} | {d:.3f} |"

@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 from trajsig.signature.errors import InputError, TooShortError
 from trajsig.signature.estimation import degenerate as dg
+from trajsig.signature.estimation import short_pass
 from trajsig.signature.estimation.bias_term import TAU_BIAS_MARGIN
 from trajsig.signature.estimation.describe_common import (
     KAPPA_FLOOR_FACTOR,
@@ -237,6 +238,33 @@ def _polyfit_windows(t: np.ndarray, xyz: np.ndarray, w: tuple[int, ...] | None,
     return ms_t, ps_t, tau_mp, edge_mp, curv_edge
 
 
+def _fits_invariants(t: np.ndarray, xyz: np.ndarray, specs: list[tuple[int, ...]], separate_tau: bool,
+                     curv_edge: tuple[int, int], m2: int, automatic: bool
+                     ) -> tuple[np.ndarray, Invariants, np.ndarray | None, np.ndarray | None]:
+    """The fit columns (N, K, 3) of ``specs``, their invariants (τ from column 5 when
+    ``separate_tau``; the first and last ``m2`` samples' κ, τ with the curvature edge fit
+    ``curv_edge`` when it is not (0, 0)), and the refitted samples (k,) with their edge r″ (k, 3)
+    (None without the refit). Short uniform-time trajectories with the ``automatic`` windows:
+    :mod:`.short_pass` (compiled or numpy, the same bits)."""
+    if automatic and is_uniform(t):
+        res = short_pass.fits_and_invariants(t, xyz, specs, separate_tau, curv_edge, m2)
+        if res is not None:
+            return res
+    cols = fit_columns(t, xyz, specs)
+    d = cols[:, :MAX_DERIV + 1]
+    inv = invariants(d)
+    if separate_tau:
+        # τ from its own third-derivative estimate (window chosen along B): τ = (c·r''')/|c|²
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau_sep = np.einsum("ij,ij->i", inv.frames[:, :, 2], cols[:, MAX_DERIV + 1]) / inv.binormal_norm
+        inv = dataclasses.replace(inv, tau=tau_sep)
+    at_e = d2_e = None
+    if curv_edge[0]:
+        inv, at_e, d2_e = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None,
+                                          inv, m2, curv_edge)
+    return cols, inv, at_e, d2_e
+
+
 def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
                       sigma: float | None, max_rel_se: float) -> dict[str, Any]:
     t, xyz = traj.t, traj.xyz
@@ -250,23 +278,16 @@ def _describe_polyfit(traj: Trajectory, window, degree, sign_cont: bool,
     separate_tau = tau_mp is not None and tau_mp != (ms_t[3], ps_t[3])
     if separate_tau:
         specs.append((tau_mp[0], tau_mp[1], 3, *edge_mp[3]))
-    cols = fit_columns(t, xyz, specs)
-    d = cols[:, :MAX_DERIV + 1]
-    inv = invariants(d)
-    if separate_tau:
-        # τ from its own third-derivative estimate (window chosen along B): τ = (c·r''')/|c|²
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tau_sep = np.einsum("ij,ij->i", inv.frames[:, :, 2], cols[:, MAX_DERIV + 1]) / inv.binormal_norm
-        inv = dataclasses.replace(inv, tau=tau_sep)
-    else:
+    if not separate_tau:
         tau_mp = (ms_t[3], ps_t[3])
+    cols, inv, at_e, d2_e = _fits_invariants(t, xyz, specs, separate_tau, curv_edge, ms_t[2],
+                                             w is None and p is None)
+    d = cols[:, :MAX_DERIV + 1]
     se_specs = [specs[1], specs[2], specs[3], specs[4], specs[5] if separate_tau else specs[3]]
     # the five columns of the standard errors: views of the fits (r″ copied where the curvature
     # edge fit replaces it)
     se_d = [d[:, 1], d[:, 2], d[:, 3], d[:, 4], cols[:, MAX_DERIV + 1] if separate_tau else d[:, 3]]
-    if curv_edge[0]:
-        inv, at_e, d2_e = _curvature_edge(t, xyz, d, cols[:, MAX_DERIV + 1] if separate_tau else None,
-                                          inv, ms_t[2], curv_edge)
+    if at_e is not None:
         se_specs[1] = (ms_t[2], ps_t[2], 2, *curv_edge)
         se_d[1] = np.array(d[:, 2])
         se_d[1][at_e] = d2_e

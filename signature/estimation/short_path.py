@@ -1,8 +1,10 @@
 """Whether describe()'s short-curve stages run numpy or their compiled kernels (the window choice's
 measured edge table, :mod:`.window_edge_kernel`, and interior measurement,
-:mod:`.window_interior_kernel`; :data:`window_choice.SHORT_KERNELS`): a ski-rental rule, as
+:mod:`.window_interior_kernel`; :data:`window_choice.SHORT_KERNELS`; and the fits pass,
+:mod:`.short_pass`, :data:`short_pass.ALL_KERNELS`): a ski-rental rule, as
 :mod:`~trajsig.signature.matching.dtw_engine`'s. :func:`window_choice.choose_windows` asks once
-per call (uniform timestamps), so both stages of a call run the same side.
+per call (uniform timestamps), so both stages of a call run the same side; the fits pass asks
+after it (over both stages' kernels) and books its own numpy time (``charge(..., share=)``).
 
 A compiled kernel costs a one-off price per process: numba's import (unless something else
 already imported it) plus loading the kernel from numba's on-disk cache, or compiling it when the
@@ -134,11 +136,15 @@ def saved_share(samples: int | None) -> float:
     return SAVED_FRACTION
 
 
-def charge(seconds: float, samples: int | None = None) -> None:
+def charge(seconds: float, samples: int | None = None, share: float | None = None) -> None:
     """Book a numpy window choice of ``seconds`` wall (of ``samples`` samples): the compiled
-    kernels would have saved :func:`saved_share` of it."""
+    kernels would have saved :func:`saved_share` of it (or ``share``: another stage's measured
+    share, e.g. :data:`short_pass.SAVED_FRACTION`; nothing below :data:`MIN_SAMPLES` samples
+    either way)."""
+    if share is not None and samples is not None and samples < MIN_SAMPLES:
+        share = 0.0
     with _lock:
-        _state["last"] = saved_share(samples) * seconds
+        _state["last"] = (saved_share(samples) if share is None else share) * seconds
         _state["saved"] += _state["last"]
 
 
