@@ -24,7 +24,7 @@ Writes bench/results/describe_speed.md. Run: python bench/bench_describe_speed.p
 (``--se-only``: only the standard-error table, replaced in the existing file; ``--uniform``: only
 the uniform section, from the 200-sample rows to the memory line, replaced likewise;
 ``--nonuniform-target``: only the table of describe() on jittered times at 2·10⁴ and 2·10⁵
-samples, window 9 and automatic, with and without the standard errors).
+samples, window 9 and automatic, and 10⁶ automatic, with and without the standard errors).
 """
 
 from __future__ import annotations
@@ -310,7 +310,7 @@ def _nonuniform_rows() -> list[str]:
 NONUNIFORM_TARGET_CASES = (
     # (N, describe keywords, rounds)
     (20_000, {"window": 9, "degree": 6}, 3), (20_000, {}, 2),
-    (200_000, {"window": 9, "degree": 6}, 1), (200_000, {}, 1),
+    (200_000, {"window": 9, "degree": 6}, 3), (200_000, {}, 3), (1_000_000, {}, 1),
 )
 """The cases of :func:`_nonuniform_target_rows` (issue 16: ≥ 1 M samples/s on jittered times)."""
 NONUNIFORM_TARGET_HEAD = "Non-uniform timestamps, the issue-16 target (≥ 1 M samples/s)"
