@@ -10,7 +10,10 @@ Per frame:
    predicted palm (constant velocity) against a full-resolution background, and the palm of each
    blob there is a candidate (:func:`capture.hand_region.palm_candidates`); while lost, the
    candidates are the palms of the half-resolution blobs of the whole frame, each refined the same
-   way at full resolution (no full-resolution whole-frame scan);
+   way at full resolution (no full-resolution whole-frame scan). A blob whose widest part lies
+   farther than :data:`capture.palm.HAND_REACH_RADII` of its own radii from the blob's far end
+   (a forearm seen wider than the palm) gives the peak within that reach as a second candidate;
+   the tests (:mod:`capture.fg_tests`: size, colour, motion, jump) and the stereo choice pick;
 3. colour, where the frames have it, refines: a hue-saturation model of the hand (learnt from the
    palm pixels found, adapted slowly; no fixed hue range) scores each candidate, so a moving object
    of another colour (a card held in front of the hand) is not taken for it. Grey frames rely on the
@@ -37,9 +40,11 @@ import numpy as np
 from trajsig.capture import tracker_types
 from trajsig.capture.blob_geometry import dilated_square, full_mask, is_blob_end, small_box, small_mask
 from trajsig.capture.fg_light import LightConfig, LightFrames
+from trajsig.capture.fg_tests import CandidateTests
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
+from trajsig.capture.palm import HAND_REACH_RADII
 from trajsig.capture.palm_template import PalmTemplate
 from trajsig.capture.sources import looks_grey
 from trajsig.capture.tracker_types import ForegroundView, Observation, clip_rect, predict_constant_velocity
@@ -71,6 +76,9 @@ class ForegroundTrackerConfig:
         size_memory_band: after that, a candidate's palm radius must lie within this band about
             the median of every palm radius paired so far (the last 300; never forgotten: the
             hand's distance changes its size by far less than 2 x, a card in front of it is larger).
+        second_palm_size: a blob's second palm (the DT peak within reach of its far end when its
+            widest part lies farther: :func:`capture.palm.palms_of_mask`) must have the palm's
+            size within this factor either way (:mod:`capture.fg_tests`).
         light: when a frame may be a light one, the window about the prediction only
             (:mod:`capture.fg_light`).
     """
@@ -86,10 +94,11 @@ class ForegroundTrackerConfig:
     forget_after: int = 8
     size_memory_band: tuple[float, float] = (0.5, 2.0)
     keep_out_lost: int = 90
+    second_palm_size: float = 1.25
     light: LightConfig = field(default_factory=LightConfig)
 
 
-class ForegroundViewTracker(LightFrames):
+class ForegroundViewTracker(CandidateTests, LightFrames):
     """Foreground-first palm tracker of one static view (see the module docstring).
 
     Parameters
@@ -196,7 +205,7 @@ class ForegroundViewTracker(LightFrames):
         # while tracking, only blobs that can give a palm within the jump gate (through the window)
         reach = (self.config.gate_radii * (1 + self.n_lost) + self.config.window_radii) * ref + 16
         found = palm_candidates(joined, (0, 0), self.scale, min_area=12,
-                                near=(pred, reach) if near else None)
+                                near=(pred, reach) if near else None, hand_reach=HAND_REACH_RADII)
         if near:
             found.sort(key=lambda sc: float(np.hypot(*(sc.centre - pred))))
             found = found[:2]
@@ -223,8 +232,11 @@ class ForegroundViewTracker(LightFrames):
             near_palm = (centre, 1.5 * max(radius, ref if np.isfinite(ref) else 0.0))
             rect = clip_rect(x - half, y - half, x + half, y + half, *self.size)
             got = self._refined(rect, entry, near_palm)
-            if got:
-                cd = min(got, key=lambda cd: float(np.hypot(*(cd.centre - centre))))
+            # the nearest of the palm's size (a speck beside the seed is not the palm; one of
+            # another size is then dropped by the size test)
+            sized = [cd for cd in got if self._plausible_size(cd.radius, ref)] or got
+            if sized:
+                cd = min(sized, key=lambda cd: float(np.hypot(*(cd.centre - centre))))
                 # two half-resolution pieces of one blob give the same palm once
                 if all(np.hypot(*(cd.centre - o.centre)) > 0.5 * cd.radius for o in cands):
                     cands.append(cd)
@@ -283,53 +295,13 @@ class ForegroundViewTracker(LightFrames):
         fg[:nh, :nw] |= above(d[:nh, :nw], 0.5 * thr) & near      # near: 0/1
         fg = cv2.morphologyEx(cv2.morphologyEx(fg, cv2.MORPH_OPEN, _K3), cv2.MORPH_CLOSE, _K5, iterations=2)
         cands = palm_candidates(fg, (x, y), 1.0, min_area=40, max_candidates=4, entry=entry,
-                                near=near_palm)
+                                near=near_palm, hand_reach=HAND_REACH_RADII)
         ends = [cd for cd in cands if entry is None or is_blob_end(cd, rect, entry)]
         if not cands:
             self._rejected["faint"] += 1
         elif not ends:
             self._rejected["not the blob's end"] += 1
         return ends
-
-    def _ranked(self, cands: list[PalmCandidate], pred: np.ndarray | None, ref: float) -> list[PalmCandidate]:
-        """Plausible candidates (palm size, colour, jump from the prediction), nearest first."""
-        c = self.config
-        out = []
-        searching = pred is None or not np.isfinite(ref) or self.n_lost > 2
-        for cd in cands:
-            if searching and self.motion(cd) < c.min_motion:
-                self._rejected["still"] += 1
-            elif not self._plausible_size(cd.radius, ref):
-                self._rejected["size"] += 1
-            elif self.colour.known and self.colour_score(cd) < c.skin_min * self.colour.reference:
-                self._rejected["colour"] += 1
-            elif pred is not None and np.isfinite(ref) and self.n_lost <= 2 and \
-                    np.hypot(*(cd.centre - pred)) > c.gate_radii * ref * (1 + self.n_lost):
-                self._rejected["jump"] += 1
-            else:
-                out.append(cd)
-                continue
-            self._rejected_palms.append((float(cd.centre[0]), float(cd.centre[1]), float(cd.radius)))
-        if pred is not None:
-            out.sort(key=lambda cd: float(np.hypot(*(cd.centre - pred))))
-        return out
-
-    def _plausible_size(self, radius: float, ref: float) -> bool:
-        """A palm radius (px) within ``radius_band`` x the running reference ``ref`` (px), or,
-        with no reference (lost for long), within ``size_memory_band`` x the median of every palm
-        radius paired so far (any radius before the first)."""
-        c = self.config
-        if np.isfinite(ref):
-            return c.radius_band[0] * ref <= radius <= c.radius_band[1] * ref
-        if not self._sizes:
-            return True
-        return c.size_memory_band[0] <= radius / float(np.median(self._sizes)) <= c.size_memory_band[1]
-
-    def motion(self, cd: PalmCandidate) -> float:
-        """Fraction of the candidate's hand box (half resolution) that changed within the last
-        ``motion_frames`` frames."""
-        x, y, w, h = (int(v * self.scale) for v in cd.box)
-        return self.small.recently_changed((x, y, max(w, 1), max(h, 1)), self.config.motion_frames)
 
     # --- colour -----------------------------------------------------------------------------------
     def _hand_hsv(self, cd: PalmCandidate) -> np.ndarray | None:
@@ -358,20 +330,6 @@ class ForegroundViewTracker(LightFrames):
         hsv = self._hand_hsv(cd)
         if hsv is not None:
             self.colour.learn(hsv, cd.hand, cd.blob, scene_too=not cd.from_template)
-
-    def rejection_note(self) -> str:
-        """Why this frame's blobs were not candidates, e.g. ``"no moving blob"`` or
-        ``"rejected 2 size, 1 still"`` (size: palm radius out of the band about the running
-        reference; colour: unlike the hand's colour model; jump: too far from the prediction;
-        still: not moving while searching)."""
-        if self._cur is None:
-            return "unreadable frame"
-        counts = +self._rejected  # tests that dropped nothing this frame are not reasons
-        if not counts:
-            return "no moving blob"
-        ref = self.reference_radius
-        note = "rejected " + ", ".join(f"{n} {why}" for why, n in counts.most_common())
-        return note + (f" (ref r {ref:.1f} px)" if np.isfinite(ref) else "")
 
     def _seen(self, cd: PalmCandidate | None, reason: str) -> ForegroundView:
         fg = None if self._cur is None else self._cur[2]

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from trajsig.capture.blob_centre import fill_holes
 from trajsig.capture.blob_labels import components_with_stats
-from trajsig.capture.palm import border_entry, palm_of_mask
+from trajsig.capture.palm import border_entry, palms_of_mask
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,6 +38,8 @@ class PalmCandidate:
         weak: a template match accepted only because the track by appearance goes on (its score
             below the template's ``min_score``, at least its ``keep_score``): the stereo choice
             takes it only when no pair without weak matches passes.
+        second: the blob's second palm (:func:`capture.palm.palms_of_mask`: the peak within reach
+            of the blob's far end, the blob's widest part lying farther from it).
     """
 
     centre: np.ndarray
@@ -51,11 +53,13 @@ class PalmCandidate:
     entry: np.ndarray | None
     from_template: bool = False
     weak: bool = False
+    second: bool = False
 
 
 def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0, min_area: int = 30,
                     max_candidates: int = 6, entry: np.ndarray | None = None,
-                    near: tuple[np.ndarray, float] | None = None) -> list[PalmCandidate]:
+                    near: tuple[np.ndarray, float] | None = None, hand_reach: float | None = None
+                    ) -> list[PalmCandidate]:
     """Palm candidates of the blobs of a foreground mask, largest palm first.
 
     Parameters
@@ -77,6 +81,9 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
     near : (point, distance), optional
         Only blobs whose bounding box comes within ``distance`` of ``point`` (both full-resolution
         px) are looked at (while tracking: a palm beyond the jump gate is of no use).
+    hand_reach : float, optional
+        A blob whose palm lies farther than this many of its radii from the blob's far end gives a
+        second candidate, the palm within that reach (:func:`capture.palm.palms_of_mask`).
 
     Returns
     -------
@@ -104,15 +111,16 @@ def palm_candidates(fg: np.ndarray, origin: tuple[int, int], scale: float = 1.0,
             entry_img = None if at is None else (at + (ox + bx, oy + by) + 0.5) * k - 0.5
         else:
             at, entry_img = (np.asarray(entry) + 0.5) * scale - 0.5 - (ox + bx, oy + by), np.asarray(entry)
-        palm = palm_of_mask(comp, at)
-        if palm is None or palm.radius < 1.5:
-            continue
-        hx, hy, hw, hh = cv2.boundingRect(palm.hand)     # the hand part's pixels' box
-        box = (int((ox + bx + hx) * k), int((oy + by + hy) * k), int(np.ceil(hw * k)), int(np.ceil(hh * k)))
-        centre = (palm.centre + (ox + bx, oy + by) + 0.5) * k - 0.5
-        out.append(PalmCandidate(centre=centre, radius=palm.radius * k, area=palm.area * k * k,
-                                 arm=at is not None and palm.cut, box=box, blob=comp, hand=palm.hand,
-                                 blob_origin=(ox + bx, oy + by), entry=entry_img))
+        for n_palm, palm in enumerate(palms_of_mask(comp, at, hand_reach=hand_reach)):
+            if palm.radius < 1.5:
+                continue
+            hx, hy, hw, hh = cv2.boundingRect(palm.hand)     # the hand part's pixels' box
+            box = (int((ox + bx + hx) * k), int((oy + by + hy) * k), int(np.ceil(hw * k)),
+                   int(np.ceil(hh * k)))
+            centre = (palm.centre + (ox + bx, oy + by) + 0.5) * k - 0.5
+            out.append(PalmCandidate(centre=centre, radius=palm.radius * k, area=palm.area * k * k,
+                                     arm=at is not None and palm.cut, box=box, blob=comp, hand=palm.hand,
+                                     blob_origin=(ox + bx, oy + by), entry=entry_img, second=n_palm > 0))
     out.sort(key=lambda c: -c.radius)
     return out[:max_candidates]
 

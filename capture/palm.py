@@ -92,14 +92,48 @@ def palm_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0
     Palm or None
         None for an empty mask.
     """
+    got = palms_of_mask(mask, entry, k, reach, peak_fraction)
+    return got[0] if got else None
+
+
+def palms_of_mask(mask: np.ndarray, entry: np.ndarray | None = None, k: float = 0.8, reach: float = 1.6,
+                  peak_fraction: float = 0.6, hand_reach: float | None = None) -> list[Palm]:
+    """The palm of a blob (:func:`palm_of_mask`) and, with ``hand_reach`` and an ``entry``, a
+    second palm when the first may be the forearm.
+
+    The first palm's peak is :func:`palm_of_mask`'s. When it lies farther than ``hand_reach`` of
+    its own radii from the blob's far end (its pixel farthest from the entry), a second palm is
+    the same choice made among the DT peaks within that reach of the far end (each of at least
+    :data:`MIN_PALM_FRACTION` x the global maximum): a forearm seen wider than the palm (near the
+    elbow, the palm edge-on) or closed into a wide base lies many of its radii from the
+    fingertips. Both are returned because the far end is not always the hand's (a piece of a
+    skin-toned scene joined to the blob beyond the palm puts it 5 palm radii from the palm): the
+    caller tells them apart by what it knows besides the blob (the palm's size, the other view,
+    the prediction).
+
+    Returns
+    -------
+    list of Palm
+        [] for an empty mask; one or two palms, :func:`palm_of_mask`'s first.
+    """
     m = (np.asarray(mask) > 0).astype(np.uint8)
     if not m.any():
-        return None
+        return []
     dt = exact_distance_transform(m)
-    peak = _palm_peak(dt, entry, peak_fraction)
+    peaks = _palm_peaks(dt, entry, peak_fraction, hand_reach)
+    return [_palm_at(m, dt, peak, k, reach, local=i > 0) for i, peak in enumerate(peaks)]
+
+
+def _palm_at(m: np.ndarray, dt: np.ndarray, peak: tuple[int, int], k: float, reach: float,
+             local: bool = False) -> Palm:
+    """The palm about DT peak ``peak`` = (x, y) of blob ``m`` (distance transform ``dt``). ``local``:
+    the inner set only within the peak's own radius of it (a peak below the blob's widest part:
+    its inner set may run on into the wider part, which would pull the centre there)."""
     r = float(dt[peak[1], peak[0]])
     thr = k * r
     inner = (dt >= thr).astype(np.uint8)
+    if local:
+        inner = _in_disk(inner, np.asarray(peak, np.float64), r)
     _, lab = components(inner)
     sel = lab == lab[peak[1], peak[0]]
     ys, xs = np.nonzero(sel)
@@ -149,20 +183,49 @@ def _in_disk(m: np.ndarray, c: np.ndarray, radius: float) -> np.ndarray:
     return out
 
 
-def _palm_peak(dt: np.ndarray, entry: np.ndarray | None, peak_fraction: float) -> tuple[int, int]:
+#: The palm centre lies within this many palm radii of the hand's far end (the fingertips): half
+#: the palm's length plus the fingers' is ~3 palm radii on a human hand (palm 8.4 x 10.8 cm, middle
+#: finger ~8 cm: (5.4 + 8) / 4.2 = 3.2) and 2.8 on the synthetic scenes' hand (5 + 7.5 cm over a
+#: 4.5 cm radius), with a margin for spread fingers.
+HAND_REACH_RADII = 4.0
+#: A second palm (:func:`palms_of_mask`) is a peak of at least this fraction of the blob's widest
+#: part (a forearm seen from nearby is not 3 x the palm's width; a thin strip beyond the hand, whose
+#: far end would move the hand's end, has no such peak: no second palm then).
+MIN_PALM_FRACTION = 0.3
+
+
+def _palm_peaks(dt: np.ndarray, entry: np.ndarray | None, peak_fraction: float, hand_reach: float | None
+                ) -> list[tuple[int, int]]:
     """(x, y) of the palm's DT peak: the global maximum, or with an arm entry the highest local
-    maximum (>= ``peak_fraction`` x the global one) away from the entry."""
+    maximum (>= ``peak_fraction`` x the global one) away from the entry; with ``hand_reach``,
+    followed by the second peak of :func:`palms_of_mask` when there is one."""
     y, x = np.unravel_index(int(np.argmax(dt)), dt.shape)
     if entry is None:
-        return int(x), int(y)
+        return [(int(x), int(y))]
     dmax = float(dt[y, x])
-    local = (dt == cv2.dilate(dt, np.ones((5, 5), np.uint8))) & (dt >= peak_fraction * dmax)
+    floor = peak_fraction if hand_reach is None else min(peak_fraction, MIN_PALM_FRACTION)
+    local = (dt == cv2.dilate(dt, np.ones((5, 5), np.uint8))) & (dt >= floor * dmax)
     ys, xs = np.nonzero(local)
     if xs.size == 0:
-        return int(x), int(y)
-    # The hand's end: peaks in the far half (from the entry) of the peaks' range; of those, the
-    # widest (the palm rather than closed fingers beyond it).
+        return [(int(x), int(y))]
+    vals = dt[ys, xs]
+    first = _far_widest(xs, ys, vals, vals >= peak_fraction * dmax, entry)
+    if hand_reach is None:
+        return [first]
+    bys, bxs = np.nonzero(dt)
+    i = int(np.argmax((bxs - entry[0]) ** 2 + (bys - entry[1]) ** 2))     # the far end
+    held = np.hypot(xs - bxs[i], ys - bys[i]) <= hand_reach * vals
+    if held[(xs == first[0]) & (ys == first[1])].any() or not held.any():
+        return [first]
+    return [first, _far_widest(xs, ys, vals, held & (vals >= peak_fraction * float(vals[held].max())), entry)]
+
+
+def _far_widest(xs: np.ndarray, ys: np.ndarray, vals: np.ndarray, sel: np.ndarray, entry: np.ndarray
+                ) -> tuple[int, int]:
+    """(x, y) of the widest of the selected DT peaks (``sel``; their DT values ``vals``) in the far
+    half (from ``entry``) of their range: the palm rather than closed fingers beyond it."""
+    xs, ys, vals = xs[sel], ys[sel], vals[sel]
     d = np.hypot(xs - entry[0], ys - entry[1])
     far = d >= 0.5 * d.max()
-    i = int(np.flatnonzero(far)[np.argmax(dt[ys[far], xs[far]])])
+    i = int(np.flatnonzero(far)[np.argmax(vals[far])])
     return int(xs[i]), int(ys[i])

@@ -1,6 +1,8 @@
 """Light frames of the foreground tracker (capture.fg_light, issue 12's speed): while the track is
 confident the whole-frame work is skipped; any doubt brings the whole frame back at once, on the
-same frame; a hand that jumps while frames are light is tracked on the frame of the jump."""
+same frame; a hand that jumps while frames are light is tracked on the frame of the jump, and one
+that jumps farther (its window palm then on the forearm) within 2 frames (issue 12: re-acquisition
+must not give up)."""
 
 from __future__ import annotations
 
@@ -25,18 +27,18 @@ JUMP_AT, SKIP, N = 24, 3, 40
 
 class _Jumped:
     """An arm scene whose hand jumps between frames ``JUMP_AT - 1`` and ``JUMP_AT``: from there on,
-    frame k shows the scene's frame k + ``SKIP`` (both views; 19 px = 1.2 palm radii in the left
-    view, where the hand moves 1.6 px a frame before)."""
+    frame k shows the scene's frame k + ``skip`` (both views; with ``skip`` 3: 19 px = 1.2 palm
+    radii in the left view, where the hand moves 1.6 px a frame before)."""
 
-    def __init__(self) -> None:
+    def __init__(self, skip: int = SKIP) -> None:
         rig = make_converging_rig(74.0, f_px=430.0, size=(480, 480), seed=1)
         cfg = SceneConfig(path=HandPath(shape="figure8", center=(0.0, 0.0, 1.0), extent=0.2, duration=2.0),
-                          n_frames=N + SKIP, fps=30, hand_axes=(0.045, 0.05, 0.018), deform=0.03,
+                          n_frames=N + skip, fps=30, hand_axes=(0.045, 0.05, 0.018), deform=0.03,
                           light_dir=(-0.3, -0.5, -0.8), n_distractors=0, supersample=2, seed=3)
         self.scene = ArmScene(rig, cfg, ArmConfig(rig_angle_deg=74.0, late_entry=0.0, skin_room=False))
         self.config = dataclasses.replace(cfg, n_frames=N)
         self.cameras = self.scene.cameras
-        self.source_frame = np.array([k if k < JUMP_AT else k + SKIP for k in range(N)])
+        self.source_frame = np.array([k if k < JUMP_AT else k + skip for k in range(N)])
 
     @functools.cache  # noqa: B019 - one scene per test module
     def render(self, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,6 +87,25 @@ def test_a_jump_during_light_frames_brings_the_whole_frame_back_on_that_frame(
     assert tracked.sum() >= N - 2 and np.sqrt(np.mean(err[tracked] ** 2)) < 3.0
 
 
+@pytest.mark.parametrize(("skip", "light_after"), [(4, 3), (6, 0)])
+def test_a_longer_jump_is_tracked_again_within_two_frames(skip: int, light_after: int,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """A jump of 4 (light frames on) or 6 frames of motion (light frames off): 28 / 47 px in the
+    left view, 54 / 63 px in the right one, where the forearm in the window about the prediction
+    is seen wider than the palm (the palm edge-on), so the window's widest peak lies ~40 px down
+    the forearm, and so does the whole frame's half-resolution palm while lost. Before the blob's
+    second palm (:func:`capture.palm.palms_of_mask`, the peak within reach of the fingertips) the
+    right view was lost for every frame after the jump ("not the blob's end")."""
+    sc = _Jumped(skip)
+    status, err, _ = _track(sc, LightConfig(light_after=light_after), monkeypatch)
+    assert (status[:JUMP_AT] == TrackStatus.TRACKED).all()
+    # back within 2 frames of the jump and tracked from there on, at the palm
+    assert (status[JUMP_AT + 2:] == TrackStatus.TRACKED).all()
+    assert np.all(err[JUMP_AT + 2:JUMP_AT + 12] < 6.0)
+    tracked = np.flatnonzero(status == TrackStatus.TRACKED)
+    assert np.sqrt(np.mean(err[tracked[tracked < JUMP_AT + 12]] ** 2)) < 3.0
+
+
 def test_any_doubt_ends_confidence() -> None:
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (64, 64, 3), np.uint8) for _ in range(3)]
@@ -111,6 +132,36 @@ def test_skipped_frames_count_in_the_stillness_and_the_sampled_gain() -> None:
     full = np.repeat(np.repeat((bg * 0.8).astype(np.uint8), 2, axis=0), 2, axis=1)
     np.testing.assert_allclose(m.gain(full, step=2), m.gain((bg * 0.8).astype(np.uint8)), atol=1e-6)
     np.testing.assert_allclose(m.gain(full, step=2), 0.8, atol=0.01)
+
+
+def test_skipped_frames_count_beside_a_moving_background_element() -> None:
+    """Review rev12 F7: the stillness counts after skipped frames (a whole-frame update after light
+    ones) with a background element that moves, then rests: where it left and where it arrived
+    count 0 (changed), every other pixel the frames since the last update; once it rests its
+    pixels count from there, and the changed fraction of its box follows."""
+    rng = np.random.default_rng(3)
+    bg = rng.integers(40, 200, (60, 80, 3), np.uint8)
+
+    def square_at(x: int) -> np.ndarray:
+        f = bg.copy()
+        f[20:30, x:x + 10] = (30, 30, 230)
+        return f
+
+    m = BackgroundModel([bg] * 3)
+    m.foreground(square_at(10))
+    m.foreground(square_at(40), frames=4)                     # moved while 3 frames were light
+    st = m._still.astype(int)
+    assert (st[20:30, 10:20] == 0).all() and (st[20:30, 40:50] == 0).all()
+    rest = np.ones(st.shape, bool)
+    rest[20:30, 10:20] = rest[20:30, 40:50] = False
+    assert (st[rest] == 4).all()
+    assert m.recently_changed((40, 20, 10, 10), 3) == 1.0 and m.recently_changed((0, 40, 80, 20), 3) == 0.0
+    m.foreground(square_at(40), frames=4)                     # it rests: 4 more frames, one update
+    st = m._still.astype(int)
+    assert (st[20:30, 40:50] == 4).all() and (st[20:30, 10:20] == 4).all() and (st[rest] == 8).all()
+    assert m.recently_changed((40, 20, 10, 10), 3) == 0.0     # unchanged for 4 frames
+    assert m.recently_changed((40, 20, 10, 10), 6) == 1.0     # ... but changed within 6
+    assert m.recently_changed((0, 40, 80, 20), 6) == 0.0
 
 
 def test_an_unreadable_frame_is_not_counted_as_a_skipped_one() -> None:

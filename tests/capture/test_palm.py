@@ -8,7 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
-from trajsig.capture.palm import border_entry, exact_distance_transform, palm_of_mask
+from trajsig.capture.palm import (
+    HAND_REACH_RADII,
+    border_entry,
+    exact_distance_transform,
+    palm_of_mask,
+    palms_of_mask,
+)
 
 S = 16  # cv2 drawing shift: sub-pixel positions
 
@@ -90,3 +96,52 @@ def test_distance_transform_is_the_exact_euclidean_one_bit_for_bit() -> None:
     assert np.array_equal(dt, np.sqrt(k.astype(np.float32)))
     assert dt.max() > 10
 
+
+
+def test_a_forearm_wider_than_the_palm_gives_the_palm_as_a_second_palm() -> None:
+    """A forearm seen only along its outline on a desk of its colour closes into a blob wider near
+    the border (radius 24 px) than the palm (13 px: below 0.6 x the widest peak, so the far-half
+    rule alone does not see it). With ``hand_reach`` the blob gives a second palm, the peak within
+    HAND_REACH_RADII of its own radius of the blob's far end (the fingertips, ~2 radii beyond the
+    palm centre here); the base, ~10 of its radii from them, stays the first."""
+    m = _hand(100.0, 50.0, 16, 13, 90.0 + 180.0, arm=7, fingers=14, size=(200, 300))
+    cv2.circle(m, (100 * S, 262 * S), 24 * S, 1, -1, cv2.LINE_8, 4)
+    entry = border_entry(m, (0, 0), (m.shape[1], m.shape[0]))
+    assert entry is not None and entry[1] == m.shape[0] - 1
+    assert exact_distance_transform(m).max() > 1 / 0.6 * 13.5      # the base is the widest part by far
+    first, second = palms_of_mask(m, entry, hand_reach=HAND_REACH_RADII)
+    assert first.centre[1] > 200 and first.radius == pytest.approx(24.0, abs=1.0)   # the base
+    assert np.hypot(*(second.centre - [100.0, 50.0])) < 1.0
+    assert second.radius == pytest.approx(13.0, abs=1.0)
+    np.testing.assert_array_equal(palm_of_mask(m, entry).centre, first.centre)   # without: the base only
+    assert len(palms_of_mask(m, entry)) == 1
+
+
+def test_a_palm_within_reach_of_the_far_end_is_the_only_palm() -> None:
+    """A palm whose fingertips lie within HAND_REACH_RADII palm radii (fingers 2 radii long here)
+    gives one palm with ``hand_reach``, bit for bit :func:`palm_of_mask`'s; so does a blob without
+    an entry."""
+    m = _hand(120.0, 90.0, 24, 20, 0.0, arm=12, fingers=40)
+    entry = border_entry(m, (0, 0), (m.shape[1], m.shape[0]))
+    got = palms_of_mask(m, entry, hand_reach=HAND_REACH_RADII)
+    assert len(got) == 1
+    np.testing.assert_array_equal(got[0].centre, palm_of_mask(m, entry).centre)
+    assert np.hypot(*(got[0].centre - [120.0, 90.0])) < 0.5
+    assert len(palms_of_mask(m, None, hand_reach=HAND_REACH_RADII)) == 1
+
+
+def test_a_piece_of_the_scene_beyond_the_palm_keeps_the_palm_first() -> None:
+    """A piece of a skin-toned scene joined to the blob beyond the palm (the 480x480 skin-room
+    scene's flap, ~5 palm radii past the palm centre): the far end is then the flap's, not the
+    fingertips'; the palm stays the first palm, the flap's peak comes second (the tracker tells
+    them apart by size, the other view and the prediction)."""
+    m = _hand(120.0, 110.0, 24, 20, 270.0, arm=12, fingers=20)   # fingers up, forearm down
+    cv2.rectangle(m, (132, 20), (152, 100), 1, -1)               # a 21 px wide flap, 90 px up
+    assert cv2.connectedComponents(m)[0] == 2                    # one blob (and the background)
+    entry = border_entry(m, (0, 0), (m.shape[1], m.shape[0]))
+    assert entry is not None and entry[1] == m.shape[0] - 1
+    got = palms_of_mask(m, entry, hand_reach=HAND_REACH_RADII)
+    assert len(got) == 2
+    assert np.hypot(*(got[0].centre - [120.0, 110.0])) < 1.0
+    assert got[1].centre[1] < 90 and np.hypot(*(got[1].centre - [120.0, 110.0])) > 25   # up the flap
+    assert got[1].radius < 0.8 * got[0].radius
