@@ -114,19 +114,24 @@ def projected_bias2(t: np.ndarray, local: np.ndarray,
     out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0, np.int64), np.empty(0))] * len(terms)
     for (big, step), idx in groups.items():
         at = grid_samples(n, big, step)
-        diffs = _bias_differences(t, local, [terms[i][2] for i in idx], at, step, uniform)
-        by_m: dict[int, list[tuple[int, np.ndarray]]] = {}  # one set of averaging reaches per m
-        for i, (diff, gain2) in zip(idx, diffs, strict=True):
-            axis, scale, spec, margin = terms[i]
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                sc = take_grid(scale, big, step)
-                ax = take_grid(axis, big, step)  # (b, 3): each grid row read once
-                e = (ax[:, 0] * diff[0] + ax[:, 1] * diff[1] + ax[:, 2] * diff[2]) / sc
-                e = e**2 - (1.0 - margin) * sigma**2 * gain2 / sc**2  # margin = 0: unbiased
-            by_m.setdefault(int(spec[0]), []).append((i, e))
+        diffs = dict(zip(idx, _bias_differences(t, local, [terms[i][2] for i in idx], at, step, uniform),
+                         strict=True))
+        by_m: dict[int, list[int]] = {}  # one set of averaging reaches per m
+        for i in idx:
+            by_m.setdefault(int(terms[i][2][0]), []).append(i)
         for m, rows in by_m.items():
-            b2 = _local_means(at, np.stack([e for _, e in rows]), m, n)
-            for (i, _), b2_i in zip(rows, b2, strict=True):
+            es = np.empty((len(rows), at.size))  # each term's e² − (1 − margin)·v, written in place
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                for e_out, i in zip(es, rows, strict=True):
+                    axis, scale, _, margin = terms[i]
+                    diff, gain2 = diffs[i]
+                    sc = take_grid(scale, big, step)
+                    ax = take_grid(axis, big, step)  # (b, 3): each grid row read once
+                    e = (ax[:, 0] * diff[0] + ax[:, 1] * diff[1] + ax[:, 2] * diff[2]) / sc
+                    # margin = 0: the unbiased estimate
+                    np.subtract(e**2, (1.0 - margin) * sigma**2 * gain2 / sc**2, out=e_out)
+            b2 = _local_means(at, es, m, n)
+            for i, b2_i in zip(rows, b2, strict=True):
                 out[i] = (at, b2_i)
     return out
 
@@ -148,6 +153,21 @@ def _unit_bias_filters(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     return wd, gain2
 
 
+@lru_cache(maxsize=64)
+def _scaled_bias_filters(specs: tuple[Spec, ...], dt: float, step: int
+                         ) -> tuple[list[np.ndarray], list[np.ndarray], tuple[np.ndarray, int, int]]:
+    """Per integer spec tuple of one grid (the same R), the filters w − w_ref (2R+1, 2R+1) and
+    their squared norms (2R+1,) of :func:`_unit_bias_filters` at the sample spacing ``dt`` (s),
+    and the taps of :func:`_strided_filter` for every spec's interior filter at ``step``: the
+    same products as scaling them in every call, cached per (specs, Δt, step) (the recordings of
+    one camera share Δt). Not to be written to."""
+    filters = [_unit_bias_filters(spec) for spec in specs]
+    wds = [unit_wd * dt ** -spec[2] for spec, (unit_wd, _) in zip(specs, filters, strict=True)]
+    g2s = [unit_g2 * dt ** (-2 * spec[2]) for spec, (_, unit_g2) in zip(specs, filters, strict=True)]
+    big = (wds[0].shape[0] - 1) // 2
+    return wds, g2s, _filter_taps(np.stack([wd[big] for wd in wds]), step)
+
+
 def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: np.ndarray,
                       step: int, uniform: bool) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per spec, D − D_ref (3, b) coordinate-major at the samples ``at`` (the first R, every
@@ -155,24 +175,21 @@ def _bias_differences(t: np.ndarray, x: np.ndarray, specs: Sequence[Spec], at: n
     (b,) of its weights; ``x`` (3, N) :func:`local_positions`; every spec with the same
     R = span(spec, reference); ``uniform`` whether ``t`` is uniform."""
     n = t.shape[0]
-    specs = [tuple(int(v) for v in spec) for spec in specs]
+    specs = [tuple(map(int, spec)) for spec in specs]
     big = _bias_grid(specs[0])[0]
     width = 2 * big + 1
     if n > width and uniform:  # cached filters; one filter for every inner sample
-        dt = (t[-1] - t[0]) / (n - 1)
-        filters = [_unit_bias_filters(spec) for spec in specs]
-        wds = [unit_wd * dt ** -spec[2] for spec, (unit_wd, _) in zip(specs, filters, strict=True)]
+        wds, g2s, taps = _scaled_bias_filters(tuple(specs), float((t[-1] - t[0]) / (n - 1)), step)
         b_in = at.size - 2 * big
         out = []
         inner = np.empty((len(specs), 3, b_in))  # contiguous: the filter's writes are ~1.5x faster
-        _strided_filter(x, np.stack([wd[big] for wd in wds]), step, inner)
+        _strided_filter(x, None, step, inner, taps)
         diffs = np.empty((len(specs), 3, at.size))
         diffs[:, :, big:at.size - big] = inner
-        for diff, spec, wd, (_, unit_g2) in zip(diffs, specs, wds, filters, strict=True):
+        for diff, wd, g2 in zip(diffs, wds, g2s, strict=True):
             diff[:, :big] = x[:, :width] @ wd[:big].T
             diff[:, at.size - big:] = x[:, n - width:] @ wd[big + 1:].T
-            gain2 = np.concatenate([unit_g2[:big], np.full(b_in, unit_g2[big]), unit_g2[big + 1:]])
-            out.append((diff, gain2 * dt ** (-2 * spec[2])))
+            out.append((diff, np.concatenate([g2[:big], np.full(b_in, g2[big]), g2[big + 1:]])))
         return out
     out: list[tuple[np.ndarray, np.ndarray]] = [(np.empty(0), np.empty(0))] * len(specs)
     fits: dict[tuple[int, ...], list[int]] = {}  # the specs of one fit share one increment
@@ -224,24 +241,33 @@ _FILTER_OUT = 16
 """Outputs per row of the blocked Toeplitz product of :func:`_strided_filter`."""
 
 
-def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, out: np.ndarray) -> None:
+def _filter_taps(w: np.ndarray, step: int) -> tuple[np.ndarray, int, int]:
+    """The matrix of :func:`_strided_filter` for the taps ``w`` (F, L) at ``step``: every
+    filter's taps shifted by 0, step, 2·step, ... ((B − 1)·step + L, F·B), with F and L."""
+    b = _FILTER_OUT
+    nf, nw = w.shape
+    row = (b - 1) * step + nw
+    taps = np.zeros((row, nf, b))
+    shifts = np.arange(b)[:, None]
+    taps[shifts * step + np.arange(nw), :, shifts] = w.T  # output r: the taps from r·step on
+    return taps.reshape(row, nf * b), nf, nw  # every filter in one product: one pass over x
+
+
+def _strided_filter(x: np.ndarray, w: np.ndarray | None, step: int, out: np.ndarray,
+                    taps: tuple[np.ndarray, int, int] | None = None) -> None:
     """out (F, C, count) = Σ_l w[f, l]·x[c, k·step + l] for k < count, as dense matrix products:
     rows of x starting every :data:`_FILTER_OUT` × step samples (a strided view, no copy) times
     the matrix of every filter's taps shifted by 0, step, 2·step, ... (one product for all F),
     copied into ``out`` by runs of :data:`_FILTER_OUT` contiguous outputs (coordinate-major: no
     4-D transposed copy); the last rows, which would reach past the end of x, from a
     zero-padded copy of its tail. ``x`` (C, ≥ (count − 1)·step + L), C contiguous coordinate
-    rows; ``w`` (F, L) taps."""
+    rows; ``w`` (F, L) taps, or ``taps`` their :func:`_filter_taps` at ``step``."""
     b = _FILTER_OUT
-    nf, nw = w.shape
+    taps_m, nf, nw = _filter_taps(w, step) if taps is None else taps
     count = out.shape[2]
     hop = b * step
     nb = -(-count // b)
     row = (b - 1) * step + nw
-    taps = np.zeros((row, nf, b))
-    shifts = np.arange(b)[:, None]
-    taps[shifts * step + np.arange(nw), :, shifts] = w.T  # output r: the taps from r·step on
-    taps = taps.reshape(row, nf * b)  # every filter in one product: one pass over x
     full = min(nb, max(0, (x.shape[1] - row) // hop + 1))  # rows inside x
     if full * b > count:  # the last full row would write past ``count``: from the tail instead
         full -= 1
@@ -255,7 +281,7 @@ def _strided_filter(x: np.ndarray, w: np.ndarray, step: int, out: np.ndarray) ->
             continue
         rows = as_strided(src, (c, cnt, row), (src.strides[0], hop * src.itemsize, src.itemsize),
                           writeable=False)
-        res = (rows @ taps).reshape(c, cnt, nf, b)
+        res = (rows @ taps_m).reshape(c, cnt, nf, b)
         k0, k1 = first * b, min(count, (first + cnt) * b)
         for f in range(nf):  # runs of b contiguous outputs; those past ``count`` dropped
             if k1 - k0 == cnt * b:
@@ -316,11 +342,21 @@ def _run_means(c: np.ndarray, length: int, radius: int, out: np.ndarray) -> None
     if mid1 > mid0:
         full = c[:, 2 * radius + 1:length + 1] - c[:, :length - 2 * radius]
         np.maximum(full / float(2 * radius + 1), 0.0, out=out[:, mid0:mid1])
-        ends = np.concatenate((np.arange(mid0), np.arange(mid1, length)))
-    else:
-        ends = np.arange(length)
+    ends, lo, hi, cnt = _run_reaches(length, radius)
+    out[:, ends] = np.maximum((c[:, hi] - c[:, lo]) / cnt, 0.0)
+
+
+@lru_cache(maxsize=256)
+def _run_reaches(length: int, radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The clipped positions of :func:`_run_means` (the first and last ``radius`` of a run of
+    ``length``, or all), their reaches lo, hi and counts hi − lo (float); cached, read-only."""
+    mid0, mid1 = radius, length - radius
+    ends = np.concatenate((np.arange(mid0), np.arange(mid1, length))) if mid1 > mid0 else np.arange(length)
     lo, hi = np.maximum(ends - radius, 0), np.minimum(ends + radius + 1, length)
-    out[:, ends] = np.maximum((c[:, hi] - c[:, lo]) / (hi - lo).astype(np.float64), 0.0)
+    cnt = (hi - lo).astype(np.float64)
+    for a in (ends, lo, hi, cnt):
+        a.setflags(write=False)
+    return ends, lo, hi, cnt
 
 
 def _window_means(c: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:

@@ -182,8 +182,22 @@ def same_views(cols: Sequence[np.ndarray], index: slice | np.ndarray) -> list[np
     return out
 
 
+def indexed_views(cols: Sequence[np.ndarray], index: slice | np.ndarray) -> list[np.ndarray]:
+    """``[c[index] for c in cols]`` for columns already passed through :func:`same_views`: a
+    repeated column is the same object there, so identity alone finds it (no address reads)."""
+    out: list[np.ndarray] = []
+    for k, c in enumerate(cols):
+        for q in range(k):
+            if cols[q] is c:
+                out.append(out[q])
+                break
+        else:
+            out.append(c[index])
+    return out
+
+
 def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: float,
-              out: np.ndarray | None = None) -> np.ndarray:
+              out: np.ndarray | None = None, deduped: bool = False) -> np.ndarray:
     """(5, N) variances of κ, κ_s, τ, τ_s and speed (C-contiguous rows: each channel's samples
     contiguous).
 
@@ -195,8 +209,13 @@ def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: flo
             each entry's row contiguous) Gram matrices of their weights (1/s^(j_a + j_b)).
         sigma: position-noise σ per coordinate, L.
         out: (5, N) to write into (returned).
+        deduped: ``d`` comes from :func:`same_views` (its repeated columns are one object), so
+            the columns are taken as they are.
     """
-    cols = [d[:, k] for k in range(5)] if isinstance(d, np.ndarray) else same_views(d, slice(None))
+    if isinstance(d, np.ndarray):
+        cols = [d[:, k] for k in range(5)]
+    else:
+        cols = list(d) if deduped else same_views(d, slice(None))
     n = cols[0].shape[0]
     out = np.empty((5, n)) if out is None else out
     if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN, UNLOADED_MIN):
@@ -207,6 +226,6 @@ def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: flo
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for s in range(0, n, _BLOCK):
             e = min(n, s + _BLOCK)
-            _var_block(same_views(cols, slice(s, e)), gram if gram.ndim == 2 else gram[:, :, s:e],
-                       float(sigma) ** 2, out[:, s:e])
+            block = cols if e - s == n else indexed_views(cols, slice(s, e))
+            _var_block(block, gram if gram.ndim == 2 else gram[:, :, s:e], float(sigma) ** 2, out[:, s:e])
     return out

@@ -36,8 +36,16 @@ def unit_gram(specs: tuple[Spec, ...]) -> np.ndarray:
 
 
 def uniform_gram(specs: Sequence[Spec], dt: float) -> np.ndarray:
-    """:func:`unit_gram` for the sample spacing ``dt`` (s), (K, K, 2R+1) in 1/s^(j_a + j_b)."""
-    specs = tuple(tuple(int(v) for v in s) for s in specs)
+    """:func:`unit_gram` for the sample spacing ``dt`` (s), (K, K, 2R+1) in 1/s^(j_a + j_b);
+    cached per (specs, Δt) (the recordings of one camera share Δt). Not to be written to: it
+    stays writable because numba types read-only arrays apart (the compiled delta method's
+    cached signatures take these rows as they were)."""
+    return _scaled_gram(tuple(tuple(map(int, s)) for s in specs), float(dt))
+
+
+@lru_cache(maxsize=64)
+def _scaled_gram(specs: tuple[Spec, ...], dt: float) -> np.ndarray:
+    """:func:`uniform_gram` of integer spec tuples, cached."""
     j = np.array([s[2] for s in specs], dtype=np.float64)
     return unit_gram(specs) * (dt ** -(j[:, None] + j[None, :]))[:, :, None]
 
@@ -54,10 +62,14 @@ def invariant_var_at(t: np.ndarray, d: Sequence[np.ndarray], specs: Sequence[Spe
     every = at.size == n  # all samples (at = 0..N−1): the columns by slices, not gathers
     if gram is not None:
         big = span(specs)
-        row = np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))
-        return delta_var(same_views(d, slice(None) if every else at), gram[:, :, row], sigma, out)
+        if every and n > 2 * big + 1:  # the first R rows, the interior one repeated, the last R
+            mid = np.broadcast_to(gram[:, :, big:big + 1], (*gram.shape[:2], n - 2 * big))
+            per = np.concatenate((gram[:, :, :big], mid, gram[:, :, big + 1:]), axis=2)
+        else:
+            per = gram[:, :, np.where(at < big, at, np.where(at >= n - big, at - (n - big) + big + 1, big))]
+        return delta_var(same_views(d, slice(None) if every else at), per, sigma, out, deduped=True)
     for s in range(0, at.size, _BLOCK):
         sel = at[s:s + _BLOCK]
         cols = same_views(d, slice(s, s + _BLOCK) if every else sel)
-        delta_var(cols, gram_at(t, specs, sel), sigma, out[:, s:s + _BLOCK])
+        delta_var(cols, gram_at(t, specs, sel), sigma, out[:, s:s + _BLOCK], deduped=True)
     return out
