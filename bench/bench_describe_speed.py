@@ -187,6 +187,11 @@ SE_CASES = (
     ("±20 % jitter, window 15", 20_000, 0.2, {"window": 15, "degree": 6}, 7),
 )
 """The standard-error cost cases of :func:`_se_cost_rows`."""
+SE_WARMUP = 4
+"""Calls of each case before the timed ones: the window tables and weights are cached after the
+first, and where numba already runs (from the 10⁵-sample rows on: the τ smoothing kernel) the
+standard errors' compiled loops are rented from the 4th call at 10⁵ samples on
+(:mod:`signature.estimation.se_kernel_rule`), so that the table shows warm calls."""
 
 
 def _se_cost_rows() -> list[str]:
@@ -206,7 +211,8 @@ def _se_cost_rows() -> list[str]:
 
     for label, n, jitter, kw, rounds in SE_CASES:
         tr, _ = _scaled_helix(n, jitter=jitter)
-        describe(tr, **kw)  # warm-up: cached window tables and weights
+        for _ in range(SE_WARMUP):  # warm-up: cached window tables and weights, the loops' rental
+            describe(tr, **kw)
         cpu: dict[bool, list[float]] = {True: [], False: []}
         own.clear()
         try:

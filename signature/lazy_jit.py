@@ -29,6 +29,16 @@ from typing import Any
 NEVER = math.inf
 """``min_size`` of a helper that compiles only as the callee of a compiled kernel."""
 
+_any_compiled = [False]  # set once a LazyKernel got its dispatcher in this process
+
+
+def any_compiled() -> bool:
+    """True once some :class:`LazyKernel` has got its numba dispatcher in this process (its first
+    call, right after, compiles it or loads it from numba's cache): numba's typing and code
+    generator are then set up, so a further cached kernel loads in milliseconds (the first one
+    pays ~0.25 s CPU for that set-up)."""
+    return _any_compiled[0]
+
 
 KERNEL_MODES = ("auto", "numpy", "compiled")
 """How a caller with a numpy and a compiled implementation chooses (``state["mode"]`` of
@@ -167,6 +177,7 @@ class LazyKernel:
                 fn = types.FunctionType(f.__code__, glb, f.__name__, f.__defaults__, f.__closure__)
                 fn.__qualname__, fn.__module__, fn.__doc__ = f.__qualname__, f.__module__, f.__doc__
                 self._dispatcher = numba.njit(**self._options)(fn)
+                _any_compiled[0] = True
         return self._dispatcher
 
 

@@ -46,6 +46,11 @@ process has imported numba (:mod:`.se_kernel_rule`): one call's saving pays for 
 and the kernel's cached load (~0.4 s CPU) only there: numpy blocks 24.2 ms against the loop's
 8.2–9.8 ms on the 142 846 grid samples of a 10⁶-sample helix (secost22, session 12, one
 process, load 16), ~0.1 µs a sample."""
+SAVED_PER_SAMPLE = 1.5e-7
+"""CPU s per sample that :func:`_var_loop` saves against the numpy blocks below
+:data:`COMPILED_MIN` (the rental of :mod:`.se_kernel_rule`): 0.15 µs measured on the grids of
+2·10⁴ and 10⁵-sample helices (4065 samples 1.42 → 0.79 ms, 14 356 samples 3.50 → 1.33 ms;
+session 13, one process, load 8)."""
 ENABLED = True
 """False keeps every call on the numpy blocks (for measuring the two against each other)."""
 
@@ -218,7 +223,8 @@ def delta_var(d: np.ndarray | Sequence[np.ndarray], gram: np.ndarray, sigma: flo
         cols = list(d) if deduped else same_views(d, slice(None))
     n = cols[0].shape[0]
     out = np.empty((5, n)) if out is None else out
-    if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN, UNLOADED_MIN):
+    if n and ENABLED and se_kernel_rule.use_compiled(_var_loop, n, COMPILED_MIN, UNLOADED_MIN,
+                                                         SAVED_PER_SAMPLE):
         g3 = np.asarray(gram, dtype=np.float64)
         _var_loop.compiled()(*cols, cols[4] is cols[2], g3 if g3.ndim == 3 else g3[:, :, None], g3.ndim == 3,
                              float(sigma) ** 2, out)

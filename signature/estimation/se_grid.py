@@ -76,12 +76,16 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     end = grid_end(n, big, close)
     k = -(-(end - big) // step)  # regular grid samples big, big + step, ... < end
     last = big + (k - 1) * step  # the last regular grid sample; then up to ``end``
-    if ENABLED and se_kernel_rule.use_compiled(_interpolate_rows, n, COMPILED_MIN, UNLOADED_MIN):
+    if ENABLED and se_kernel_rule.use_compiled(_interpolate_rows, n, COMPILED_MIN, UNLOADED_MIN,
+                                                  SAVED_PER_SAMPLE):
         _interpolate_rows.compiled()(np.ascontiguousarray(v, dtype=np.float64), big, step, end, k, bool(root),
                                      out)
         return out if vals.ndim == 2 else out[0]
     ramp = np.arange(step, dtype=np.float64)
     ramp_end = np.arange(end - last, dtype=np.float64)
+    if k - 1 <= _BATCH_MAX:
+        _interpolate_batch(v, out, big, step, end, k, root, ramp, ramp_end)
+        return out if vals.ndim == 2 else out[0]
     frac = np.empty((step, min(k - 1, _CHUNK)))  # one buffer for every row and chunk
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
         grid = row[big:big + k]
@@ -116,6 +120,51 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     return out if vals.ndim == 2 else out[0]
 
 
+_BATCH_MAX = 8192
+"""Up to this many grid intervals :func:`interpolate_grid` treats every row in one set of array
+operations (:func:`_interpolate_batch`): at these sizes the per-row loop's ~20 numpy calls a row
+cost more than its longer inner loops save."""
+
+
+def _interpolate_batch(v: np.ndarray, out: np.ndarray, big: int, step: int, end: int, k: int,
+                       root: bool, ramp: np.ndarray, ramp_end: np.ndarray) -> None:
+    """:func:`interpolate_grid`'s numpy values for every row of ``v`` (K, b) at once: the same
+    operations on each value as its per-row loop (ramp·slope + left value per interval, the tail
+    likewise, np.interp's rule on intervals with a non-finite end, a constant row filled), so
+    the same bits. ``out`` (K, n); ``ramp`` (step,), ``ramp_end`` (end − last,) the offsets."""
+    last = big + (k - 1) * step
+    grid = v[:, big:big + k]  # (K, k) the regular grid samples
+    right = v[:, big + k]  # the sample ``end``
+    out[:, :big], out[:, end:] = v[:, :big], v[:, big + k:]
+    const = (right == grid[:, 0]) & np.all(grid == grid[:, :1], axis=1)  # (speed): slope 0
+    rows = np.flatnonzero(~const)
+    for q in np.flatnonzero(const):
+        out[q, big:end] = grid[q, 0]
+    if rows.size:
+        every = rows.size == grid.shape[0]
+        g, r_end = (grid, right) if every else (grid[rows], right[rows])
+        with np.errstate(invalid="ignore", over="ignore"):
+            f = (ramp[None, :, None] * ((g[:, 1:] - g[:, :-1]) / float(step))[:, None, :]
+                 + g[:, None, :-1])  # (R, step, k − 1): long inner loops
+            tail = ((r_end - g[:, -1]) / float(end - last))[:, None] * ramp_end + g[:, -1:]
+        if every:
+            out[:, big:last].reshape(rows.size, k - 1, step)[...] = f.transpose(0, 2, 1)
+            out[:, last:end] = tail
+        else:
+            out[rows, big:last] = f.transpose(0, 2, 1).reshape(rows.size, (k - 1) * step)
+            out[rows, last:end] = tail
+        bad_l = ~(np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
+        bad_t = ~(np.isfinite(g[:, -1]) & np.isfinite(r_end))
+        if bad_l.any() or bad_t.any():  # np.interp's own rule there
+            for i, q in enumerate(rows):
+                for c in np.flatnonzero(bad_l[i]):
+                    _exact_interval(out[q], big + c * step, step, g[i, c], g[i, c + 1])
+                if bad_t[i]:
+                    _exact_interval(out[q], last, end - last, g[i, -1], r_end[i])
+    if root:
+        np.sqrt(out, out=out)
+
+
 def _exact_interval(o: np.ndarray, base: int, length: int, left: float, right: float) -> None:
     """o[base:base + length] = np.interp of the samples base.. between the grid samples base
     (value ``left``) and base + length (``right``), one of them not finite: np.interp's rule
@@ -136,6 +185,10 @@ UNLOADED_MIN = 64_000_000
 has imported numba (:mod:`.se_kernel_rule`): one call's saving pays for numba's import and the
 kernel's cached load (~0.4 s CPU) only there: numpy chunks 19.7 ms against the loop's 13.4 ms for
 5 rows of 10⁶ samples (secost22, session 12, one process, load 16), ~6 ns a sample."""
+SAVED_PER_SAMPLE = 9e-9
+"""CPU s per output sample that :func:`_interpolate_rows` saves against the numpy chunks below
+:data:`COMPILED_MIN` (the rental of :mod:`.se_kernel_rule`), five rows: 9–14 ns measured at
+2·10⁴ and 10⁵ samples (0.48 → 0.19 ms, 1.84 → 0.94 ms; session 13, one process, load 8)."""
 ENABLED = True
 """False keeps every call on the numpy chunks (for measuring the two against each other)."""
 

@@ -88,6 +88,35 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
     assert np.isfinite(got[False][0][2, at[k - 1]]) and np.isfinite(got[True][0][2, at[k + 1]])
 
 
+@pytest.mark.parametrize(("n", "big", "step"), [(400, 20, 7), (3000, 30, 5)])
+def test_batched_interpolation_is_the_row_loop(monkeypatch: pytest.MonkeyPatch, n: int, big: int,
+                                               step: int) -> None:
+    """The numpy interpolation of every row at once (up to _BATCH_MAX intervals) gives the bits
+    of the per-row chunk loop, and both np.interp's, with and without the square roots: rows
+    with a NaN, infs (also at the tail's end), a constant row, a negative value."""
+    at = se_grid.grid_samples(n, big, step, True)
+    vals = np.random.default_rng(n + 1).uniform(0.0, 1e-3, (6, at.size))
+    vals[0, 5], vals[1, 11], vals[1, -big - 1] = np.nan, np.inf, np.inf
+    vals[2] = 0.25  # constant
+    vals[5, 30] = -1e-4
+    want = np.stack([np.interp(np.arange(n), at, v) for v in vals])
+    monkeypatch.setattr(se_grid, "ENABLED", False)
+    got = {}
+    with np.errstate(invalid="ignore"):
+        for batch in (0, se_grid._BATCH_MAX):  # the per-row loop, then the batch
+            monkeypatch.setattr(se_grid, "_BATCH_MAX", batch)
+            got[batch] = [se_grid.interpolate_grid(vals, n, big, step, True, root=r) for r in (False, True)]
+            got[batch].append(se_grid.interpolate_grid(vals[3], n, big, step, True))
+            got[batch].append(se_grid.interpolate_grid(vals[[2, 4]], n, big, step, True, root=True))
+        root = np.sqrt(want)
+    for res in got.values():
+        np.testing.assert_array_equal(res[0], want)
+        np.testing.assert_array_equal(res[1], root)
+        np.testing.assert_array_equal(res[2], want[3])
+        np.testing.assert_array_equal(res[3], root[[2, 4]])
+    assert np.isnan(want).any() and np.isinf(want).any()
+
+
 class _Kernel:
     """A stand-in compiled loop: whether numba's cache holds it, whether it is compiled; its
     compiled dispatcher must not be asked for (the numpy path must run)."""
@@ -181,3 +210,52 @@ def test_rule_waits_for_numba_to_be_imported(monkeypatch: pytest.MonkeyPatch, ca
         assert not rule(k, 999, 1000, 10**7)
         assert rule(k, 1000, 1000, 10**7) == cached
         assert rule(k, 5000, 1000, 10**7)
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_rule_rents_below_the_threshold(monkeypatch: pytest.MonkeyPatch, cached: bool) -> None:
+    """auto, numba imported and some kernel compiled: below the size threshold each call books
+    samples × saved_per_sample, and the loop runs once the account of both loops reaches
+    LOADED_PRICE_S (cold cache: never below the threshold); without a compiled kernel, without
+    numba or without a saving per sample, no rental; the fixed modes win."""
+    from trajsig.signature import lazy_jit
+    from trajsig.signature.estimation import se_kernel_rule, short_path
+
+    rule = se_kernel_rule.use_compiled
+    price = se_kernel_rule.LOADED_PRICE_S
+    monkeypatch.setattr(se_kernel_rule, "_account", [0.0])
+    monkeypatch.setattr(short_path, "import_seconds", lambda: 0.0)
+    monkeypatch.setattr(lazy_jit, "any_compiled", lambda: False)
+    k, other = _Kernel(cached), _Kernel(cached)
+    per = price / 3500.0  # 1000 samples book 2/7 of the price: the 4th call reaches it
+    with short_path.using("auto"):
+        for _ in range(6):  # numba's code generator not set up: nothing booked
+            assert not rule(k, 1000, 10**6, 10**7, per)
+        assert se_kernel_rule._account[0] == 0.0
+        monkeypatch.setattr(lazy_jit, "any_compiled", lambda: True)
+        assert not rule(k, 1000, 10**6, 10**7, 0.0)  # no saving given: no rental
+        got = [rule(k, 1000, 10**6, 10**7, per) for _ in range(3)] + [rule(other, 1000, 10**6, 10**7, per)]
+        assert got == ([False, False, False, True] if cached else [False] * 4)  # one account for both
+        assert rule(k, 10, 10**6, 10**7, per) == cached
+        se_kernel_rule.reset()
+        assert se_kernel_rule._account[0] == 0.0
+        assert not rule(k, 1000, 10**6, 10**7, per)
+        monkeypatch.setattr(short_path, "import_seconds", lambda: short_path.NUMBA_IMPORT_S)  # not imported
+        se_kernel_rule.reset()
+        for _ in range(8):
+            assert not rule(k, 1000, 10**6, 10**7, per)
+    with short_path.using("numpy"):
+        assert not rule(_Kernel(True, compiled=True), 10**8, 1000, 10**7, per)
+
+
+def test_any_compiled_follows_the_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
+    """lazy_jit.any_compiled() is False until some LazyKernel gets its dispatcher, True after."""
+    from trajsig.signature import lazy_jit
+
+    monkeypatch.setattr(lazy_jit, "_any_compiled", [False])
+    kernel = lazy_jit.lazy_jit()(lambda x: x + 1.0)
+    assert not lazy_jit.any_compiled()
+    assert kernel(2.0) == 3.0  # below min_size (a helper): plain Python, nothing compiled
+    assert not lazy_jit.any_compiled() and not kernel.is_compiled
+    assert kernel.compiled()(2.0) == 3.0
+    assert lazy_jit.any_compiled() and kernel.is_compiled
