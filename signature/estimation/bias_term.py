@@ -307,10 +307,23 @@ def _local_means(at: np.ndarray, e: np.ndarray, m: int, n: int) -> np.ndarray:
     ok = None if finite else np.isfinite(e)
     ev = e if ok is None else np.where(ok, e, 0.0)
     b2 = np.empty(e.shape)
+    size = at.size
+    groups = [(0, cut0, EDGE_BIAS_RADIUS), (cut0, cut1, int(BIAS_RADIUS * m)), (cut1, size, EDGE_BIAS_RADIUS)]
+    if (ok is None and 0 < cut0 <= cut1 and cut0 == size - cut1 and at[cut0 - 1] == cut0 - 1
+            and at[size - 1] - at[cut1] == cut0 - 1):
+        # both ends are runs of cut0 consecutive samples: their running sums and means in one
+        # pass over the stacked rows (each row's cumulative sum is sequential: the same bits)
+        f = e.shape[0]
+        c_e = np.empty((2 * f, cut0 + 1))
+        c_e[:, 0] = 0.0
+        np.cumsum(np.concatenate((ev[:, :cut0], ev[:, cut1:])), axis=1, out=c_e[:, 1:])
+        res = np.empty((2 * f, cut0))
+        _run_means(c_e, cut0, EDGE_BIAS_RADIUS, res)
+        b2[:, :cut0], b2[:, cut1:] = res[:f], res[f:]
+        groups = groups[1:2]
     # integer radii: the samples are integers, so ± floor(r) selects the same ones as ± r (and
     # the search needs no cast of ``at`` to float)
-    for a, z, radius in ((0, cut0, EDGE_BIAS_RADIUS), (cut0, cut1, int(BIAS_RADIUS * m)),
-                         (cut1, at.size, EDGE_BIAS_RADIUS)):
+    for a, z, radius in groups:
         if z == a:
             continue
         c_e = np.empty((e.shape[0], z - a + 1))

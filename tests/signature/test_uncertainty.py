@@ -495,6 +495,34 @@ def test_bias_run_means_are_the_local_means(length: int, radius: int) -> None:
     np.testing.assert_array_equal(got, same)
 
 
+@pytest.mark.parametrize("n, big, m, step", [(200, 40, 40, 7), (2000, 40, 28, 5), (60, 40, 38, 7)])
+def test_bias_local_means_of_both_ends_at_once(n: int, big: int, m: int, step: int) -> None:
+    """The first and last m samples of a bias grid, two runs of consecutive samples of one length,
+    averaged in one stacked pass: the bits of each run's own running sums and run means, and
+    the mean of each sample's reach (± EDGE_BIAS_RADIUS within its run; the interior ± m/2)."""
+    from trajsig.signature.estimation import bias_term
+    from trajsig.signature.estimation.bias_term import _local_means, _run_means
+    from trajsig.signature.estimation.se_grid import grid_samples
+
+    at = grid_samples(n, big, step)
+    e = np.random.default_rng(n).normal(size=(2, at.size)) ** 2 - 0.3
+    got = _local_means(at, e, m, n)
+    r = bias_term.EDGE_BIAS_RADIUS
+    cut0, cut1 = (int(c) for c in np.searchsorted(at, [m, n - m])) if 2 * m <= n else (
+        int(np.searchsorted(at, n // 2)),) * 2
+    for a, z in ((0, cut0), (cut1, at.size)):
+        c = np.concatenate([np.zeros((2, 1)), np.cumsum(e[:, a:z], axis=1)], axis=1)
+        own = np.empty((2, z - a))
+        _run_means(c, z - a, r, own)
+        np.testing.assert_array_equal(got[:, a:z], own)
+    for k, s in enumerate(at):
+        reach = r if (k < cut0 or k >= cut1) else int(bias_term.BIAS_RADIUS * m)
+        group = slice(0, cut0) if k < cut0 else (slice(cut1, at.size) if k >= cut1 else slice(cut0, cut1))
+        sel = np.abs(at[group] - s) <= reach
+        np.testing.assert_allclose(got[:, k], np.maximum(e[:, group][:, sel].mean(axis=1), 0.0),
+                                   rtol=1e-12, atol=1e-14)
+
+
 def test_same_views_repeats_only_the_same_memory() -> None:
     """Two views of one column become one indexed array (the same object); columns that only share
     the buffer, or overlap shifted by a sample, stay separate."""
