@@ -83,8 +83,12 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
         return out if vals.ndim == 2 else out[0]
     ramp = np.arange(step, dtype=np.float64)
     ramp_end = np.arange(end - last, dtype=np.float64)
-    if k - 1 <= _BATCH_MAX:
-        _interpolate_batch(v, out, big, step, end, k, root, ramp, ramp_end)
+    if n <= NP_INTERP_MAX:
+        at, x = grid_samples(n, big, step, close), np.arange(n, dtype=np.float64)
+        for row, o in zip(v, out, strict=True):
+            o[:] = np.interp(x, at, row)
+        if root:
+            np.sqrt(out, out=out)
         return out if vals.ndim == 2 else out[0]
     frac = np.empty((step, min(k - 1, _CHUNK)))  # one buffer for every row and chunk
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
@@ -120,49 +124,11 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
     return out if vals.ndim == 2 else out[0]
 
 
-_BATCH_MAX = 8192
-"""Up to this many grid intervals :func:`interpolate_grid` treats every row in one set of array
-operations (:func:`_interpolate_batch`): at these sizes the per-row loop's ~20 numpy calls a row
-cost more than its longer inner loops save."""
-
-
-def _interpolate_batch(v: np.ndarray, out: np.ndarray, big: int, step: int, end: int, k: int,
-                       root: bool, ramp: np.ndarray, ramp_end: np.ndarray) -> None:
-    """:func:`interpolate_grid`'s numpy values for every row of ``v`` (K, b) at once: the same
-    operations on each value as its per-row loop (ramp·slope + left value per interval, the tail
-    likewise, np.interp's rule on intervals with a non-finite end, a constant row filled), so
-    the same bits. ``out`` (K, n); ``ramp`` (step,), ``ramp_end`` (end − last,) the offsets."""
-    last = big + (k - 1) * step
-    grid = v[:, big:big + k]  # (K, k) the regular grid samples
-    right = v[:, big + k]  # the sample ``end``
-    out[:, :big], out[:, end:] = v[:, :big], v[:, big + k:]
-    const = (right == grid[:, 0]) & np.all(grid == grid[:, :1], axis=1)  # (speed): slope 0
-    rows = np.flatnonzero(~const)
-    for q in np.flatnonzero(const):
-        out[q, big:end] = grid[q, 0]
-    if rows.size:
-        every = rows.size == grid.shape[0]
-        g, r_end = (grid, right) if every else (grid[rows], right[rows])
-        with np.errstate(invalid="ignore", over="ignore"):
-            f = (ramp[None, :, None] * ((g[:, 1:] - g[:, :-1]) / float(step))[:, None, :]
-                 + g[:, None, :-1])  # (R, step, k − 1): long inner loops
-            tail = ((r_end - g[:, -1]) / float(end - last))[:, None] * ramp_end + g[:, -1:]
-        if every:
-            out[:, big:last].reshape(rows.size, k - 1, step)[...] = f.transpose(0, 2, 1)
-            out[:, last:end] = tail
-        else:
-            out[rows, big:last] = f.transpose(0, 2, 1).reshape(rows.size, (k - 1) * step)
-            out[rows, last:end] = tail
-        bad_l = ~(np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:]))
-        bad_t = ~(np.isfinite(g[:, -1]) & np.isfinite(r_end))
-        if bad_l.any() or bad_t.any():  # np.interp's own rule there
-            for i, q in enumerate(rows):
-                for c in np.flatnonzero(bad_l[i]):
-                    _exact_interval(out[q], big + c * step, step, g[i, c], g[i, c + 1])
-                if bad_t[i]:
-                    _exact_interval(out[q], last, end - last, g[i, -1], r_end[i])
-    if root:
-        np.sqrt(out, out=out)
+NP_INTERP_MAX = 12_000
+"""Up to this many samples :func:`interpolate_grid`'s numpy path is np.interp itself, row by row:
+below ~15 000 samples its search costs less than the chunk loop's ~20 numpy calls a row (six
+rows: 89 against 264 µs CPU at 1500 samples, 270 / 446 at 5000, 538 / 645 at 10⁴, 855 / 870 at
+1.5·10⁴; session 13, one process, load 16)."""
 
 
 def _exact_interval(o: np.ndarray, base: int, length: int, left: float, right: float) -> None:

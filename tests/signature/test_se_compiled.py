@@ -89,10 +89,10 @@ def test_compiled_interpolation_is_np_interp(monkeypatch: pytest.MonkeyPatch, n:
 
 
 @pytest.mark.parametrize(("n", "big", "step"), [(400, 20, 7), (3000, 30, 5)])
-def test_batched_interpolation_is_the_row_loop(monkeypatch: pytest.MonkeyPatch, n: int, big: int,
+def test_short_interpolation_is_the_chunk_loop(monkeypatch: pytest.MonkeyPatch, n: int, big: int,
                                                step: int) -> None:
-    """The numpy interpolation of every row at once (up to _BATCH_MAX intervals) gives the bits
-    of the per-row chunk loop, and both np.interp's, with and without the square roots: rows
+    """The numpy interpolation up to NP_INTERP_MAX samples (np.interp row by row) gives the bits
+    of the chunk loop above it, and both np.interp's, with and without the square roots: rows
     with a NaN, infs (also at the tail's end), a constant row, a negative value."""
     at = se_grid.grid_samples(n, big, step, True)
     vals = np.random.default_rng(n + 1).uniform(0.0, 1e-3, (6, at.size))
@@ -103,8 +103,8 @@ def test_batched_interpolation_is_the_row_loop(monkeypatch: pytest.MonkeyPatch, 
     monkeypatch.setattr(se_grid, "ENABLED", False)
     got = {}
     with np.errstate(invalid="ignore"):
-        for batch in (0, se_grid._BATCH_MAX):  # the per-row loop, then the batch
-            monkeypatch.setattr(se_grid, "_BATCH_MAX", batch)
+        for batch in (0, se_grid.NP_INTERP_MAX):  # the chunk loop, then np.interp's rows
+            monkeypatch.setattr(se_grid, "NP_INTERP_MAX", batch)
             got[batch] = [se_grid.interpolate_grid(vals, n, big, step, True, root=r) for r in (False, True)]
             got[batch].append(se_grid.interpolate_grid(vals[3], n, big, step, True))
             got[batch].append(se_grid.interpolate_grid(vals[[2, 4]], n, big, step, True, root=True))
