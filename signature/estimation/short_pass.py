@@ -44,8 +44,9 @@ tap by tap (~2m+1 passes over the samples per column), which beyond a few hundre
 more than :func:`polyfit.fit_columns`'s BLAS products; the compiled kernel stays within the same
 range so that both modes give the same bits."""
 SAVED_FRACTION = 0.75
-"""Share of the numpy pass's time that the compiled kernel saves (bench/bench_short_kernel.py
-part 1, session 13)."""
+"""Share of the numpy pass's time that the compiled kernel saves: 0.84 / 0.85 / 0.83 / 0.82 at
+30 / 50 / 100 / 200 samples (bench/bench_short_kernel.py part 1, session 13, load 11; 0.83–0.86
+from 30 to 500 samples in a stage timing at load 7); the value is below them."""
 ALL_KERNELS = SHORT_KERNELS + KERNELS
 """The window choice's kernels and this pass's: one ski-rental rule (:func:`short_path.use_compiled`)."""
 

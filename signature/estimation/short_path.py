@@ -38,16 +38,18 @@ NUMBA_IMPORT_S = 0.3
 bench/results/short_kernel.md part 2; the value is the table's typical wall, below its slowest
 run; session 10's 0.63–1.30 s were measured before numpy's import, so they held it)."""
 KERNEL_LOAD_S = 0.45
-"""Wall s to load the window choice's kernels (:data:`window_choice.SHORT_KERNELS`) from a warm
-numba cache, numba already imported: the first compiled window choice minus a numpy one
-(0.46–0.62 s wall, 0.23–0.26 s CPU in 5 fresh processes, the first cached load in a process
-starting numba's code generator; session 11, bench/results/short_kernel.md part 2; the value is
-at the fast end of the wall range, so the rule waits slightly less than the slowest run would
-justify; session 10's 1.5–3.1 s held the import of numpy and trajsig)."""
-KERNEL_COMPILE_S = 12.0
-"""Wall s to compile them from an empty cache: 9.37 s wall (4.58 s CPU) in
-bench/results/short_kernel.md part 2, and 4.6, 13.4 and 13.8 s wall (4.5–5.0 s CPU) at load 6–12
-in the other session-11 runs its notes list (the wall scatters with the VM's steal)."""
+"""Wall s to load the short kernels from a warm numba cache, numba already imported: the window
+choice's (:data:`window_choice.SHORT_KERNELS`) 0.46–0.62 s wall, 0.23–0.26 s CPU in 5 fresh
+processes (the first cached load in a process starting numba's code generator; session 11,
+bench/results/short_kernel.md part 2); with the fits pass's (session 13, the first compiled
+describe() minus a numpy one) 0.69–0.96 s wall, 0.27–0.30 s CPU at load 11. The value is at the
+fast end of the quiet wall range, so the rule waits slightly less than the slowest run would
+justify; session 10's 1.5–3.1 s held the import of numpy and trajsig."""
+KERNEL_COMPILE_S = 20.0
+"""Wall s to compile them from an empty cache: with the fits pass's kernel (session 13,
+:data:`short_pass.ALL_KERNELS`) 23.1 s wall, 8.6 s CPU at load 11 (bench/results/short_kernel.md
+part 2); the window choice's alone 9.37 s wall (4.58 s CPU), and 4.6, 13.4 and 13.8 s wall
+(4.5–5.0 s CPU) at load 6–12 in session 11 (the wall scatters with the VM's steal)."""
 SAVED_FRACTION = 0.30
 """Share of a numpy window choice's time that the compiled kernels save (in one process, calls
 alternating, bench/bench_short_kernel.py part 1, session 12 (short22) after the rounding check,
