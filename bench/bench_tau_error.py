@@ -29,7 +29,8 @@ the delivered, smoothed τ):
   window longer; the κ column shows what that costs κ).
 
 Run: ``python bench/bench_tau_error.py`` (writes bench/results/tau_error.md; about 2–3 min;
-``SEEDS`` draws per row, default 6).
+``SEEDS`` draws per row, default 6; the delivered τ also over ``ACCURACY_SEEDS`` draws, default
+128, the draws of bench_uncertainty's accuracy table).
 """
 
 from __future__ import annotations
@@ -46,7 +47,16 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bench_uncertainty import FAMILIES, OTHER_CASES, OTHER_FAMILIES, TRIM, family_curve
+from bench_uncertainty import (
+    FAMILIES,
+    OTHER_CASES,
+    OTHER_FAMILIES,
+    TRIM,
+    accuracy_draws,
+    accuracy_seeds,
+    family_curve,
+    median_scatter,
+)
 from trajsig.signature.estimation.describe import describe
 from trajsig.signature.estimation.noise import extent
 from trajsig.signature.estimation.polyfit import MAX_DERIV, fit_columns, uniform_weights
@@ -173,6 +183,7 @@ def decompose(name: str, n: int, beta: float, seeds: int) -> dict[str, float]:
 
 def main() -> None:
     seeds = int(os.environ.get("SEEDS", "6"))
+    acc_seeds = accuracy_seeds()
     cases = [(f, n, 1.0) for f in FAMILIES for n in (99, 180)]
     cases += [(f, n, b) for f in OTHER_FAMILIES for n, b in OTHER_CASES]
     t0, c0 = time.perf_counter(), time.process_time()
@@ -180,16 +191,22 @@ def main() -> None:
     lines = ["# Where the noisy τ error comes from", "",
              __doc__.split("\n\n")[1].replace("\n", " "), "", __doc__.split("\n\n")[2], "",
              f"`python bench/bench_tau_error.py` on {platform.machine()}, Python "
-             f"{sys.version.split()[0]}, numpy {np.__version__}, one thread; {seeds} draws per row.", "",
-             "| family | N, β | describe | noisy, refit | clean | r‴ noise | r′, r″ noise | best fixed r‴ "
+             f"{sys.version.split()[0]}, numpy {np.__version__}, one thread; {seeds} draws per row "
+             f"(seeds 1000, 1001, ...); 'describe, {acc_seeds} draws': the delivered τ's figure over "
+             f"bench_uncertainty's {acc_seeds} accuracy draws (the same draws and numbers as its "
+             "accuracy table) ± the scatter of that median (bootstrap standard deviation).", "",
+             f"| family | N, β | describe, {acc_seeds} draws | describe | noisy, refit | clean | r‴ noise "
+             "| r′, r″ noise | best fixed r‴ "
              "(m, p) | chosen r‴ (m, p) | bias share at the median | slow | fast | per-sample r‴ | "
              "B from 1.2 m₂ | κ: describe, σ̂ × 1.2 | τ: σ̂ × 1.2 |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-             "| ---: | ---: | ---: |"]
+             "| ---: | ---: | ---: | ---: |"]
     for name, n, beta in cases:
         r = decompose(name, n, beta, seeds)
+        many = accuracy_draws(family_curve(name, n, beta), NOISE, acc_seeds)["tau"]
         size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
-        lines.append(f"| {name} | {size} | {r['describe']:.2e} | {r['refit']:.2e} | {r['clean']:.1e} | "
+        lines.append(f"| {name} | {size} | {np.median(many):.2e} ± {median_scatter(many):.1e} | "
+                     f"{r['describe']:.2e} | {r['refit']:.2e} | {r['clean']:.1e} | "
                      f"{r['r3']:.2e} | {r['r12']:.2e} | {r['best']:.2e} {r['best_mp']} | {r['chosen']} | "
                      f"{r['bias_share']:.2f} | {r['slow']:.2e} | {r['fast']:.2e} | {r['per_sample']:.2e} | "
                      f"{r['wide_plane']:.2e} | "

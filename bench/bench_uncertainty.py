@@ -8,8 +8,10 @@ but 5 samples at each end. Per family × noise × channel: the share of interior
 estimate is within 2 se of the truth (among finite estimates; target 0.85–0.99), the ratio
 median se / median |error| (target ≤ 3), and the share of interior samples with a finite value.
 
-Run: ``python bench/bench_uncertainty.py`` (writes bench/results/uncertainty.md; ~3 min;
-``SEEDS`` noise draws per row, default 8). The cost of the standard errors is measured by
+Run: ``python bench/bench_uncertainty.py`` (writes bench/results/uncertainty.md; ~10 min;
+``SEEDS`` noise draws per calibration row, default 32 (8 before session 13: too few, one row's
+median se / median error moved by ±0.3 with the draws); ``ACCURACY_SEEDS`` per accuracy row,
+default 128). The cost of the standard errors is measured by
 bench/bench_describe_speed.py (``--se-only``).
 """
 
@@ -140,9 +142,10 @@ ACCURACY_TARGETS = {0.0: (1e-3, 1e-3, 1e-2, 1e-2), 5e-4: (1.5e-2, 3e-2, None, No
 K) and κ_s, τ_s (relative to K²); None: no target."""
 
 
-def accuracy(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, float]:
-    """Per channel: the median over noise draws of the median interior |error|, relative to
-    K = max|κ|, |τ| of the truth (κ_s, τ_s: to K²); one draw when ``noise`` is 0."""
+def accuracy_draws(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, np.ndarray]:
+    """Per channel: (draws,) the median interior |error| of each noise draw (seeds 1000, 1001,
+    ...), relative to K = max|κ|, |τ| of the truth (κ_s, τ_s: to K²); one draw when ``noise``
+    is 0."""
     sigma = noise * extent(c.xyz)
     n = len(c.t)
     inner = slice(TRIM, n - TRIM)
@@ -155,18 +158,33 @@ def accuracy(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, float]
         for ch in CHANNELS:
             err = np.abs(getattr(sig, ch)[inner] - getattr(c, ch)[inner]) / scale[ch]
             meds[ch].append(float(np.nanmedian(err)))
-    return {ch: float(np.median(v)) for ch, v in meds.items()}
+    return {ch: np.array(v) for ch, v in meds.items()}
+
+
+def median_scatter(per_draw: np.ndarray, resamples: int = 2000) -> float:
+    """The scatter of the median over draws: the standard deviation of the median of
+    ``resamples`` bootstrap resamples of the (draws,) values (a fixed generator: reproducible)."""
+    rng = np.random.default_rng(0)
+    k = per_draw.size
+    return float(np.std(np.median(per_draw[rng.integers(0, k, (resamples, k))], axis=1)))
+
+
+def accuracy(c: curves.CurveTruth, noise: float, seeds: int) -> dict[str, float]:
+    """Per channel: the median over noise draws of :func:`accuracy_draws`."""
+    return {ch: float(np.median(v)) for ch, v in accuracy_draws(c, noise, seeds).items()}
 
 
 def _accuracy_rows(seeds: int, cases: list[tuple[str, int, float]]) -> tuple[list[str], int, int]:
     """Table rows of :func:`accuracy` for the (family, N, timing β) ``cases`` at noise 0, 5e-4,
-    2e-3; and how many of the targeted figures (:data:`ACCURACY_TARGETS`) hold, of how many."""
+    2e-3, with the scatter of the τ median (:func:`median_scatter`); and how many of the targeted
+    figures (:data:`ACCURACY_TARGETS`) hold, of how many."""
     rows, met, total = [], 0, 0
     for name, n, beta in cases:
         c = family_curve(name, n, beta)
         size = f"{n}" if beta == 1.0 else f"{n}, {beta:g}"
         for noise in (0.0, *NOISES):
-            acc = accuracy(c, noise, seeds)
+            draws = accuracy_draws(c, noise, seeds)
+            acc = {ch: float(np.median(v)) for ch, v in draws.items()}
             targets = ACCURACY_TARGETS.get(noise, (None,) * 4)
             cells = []
             for ch, tgt in zip(CHANNELS, targets, strict=True):
@@ -174,12 +192,20 @@ def _accuracy_rows(seeds: int, cases: list[tuple[str, int, float]]) -> tuple[lis
                 met += int(tgt is not None and ok)
                 total += int(tgt is not None)
                 cells.append(f"{acc[ch]:.2e}" + ("" if ok else " (over)"))
-            rows.append(f"| {name} | {size} | {noise:g} | " + " | ".join(cells) + " |")
+            spread = f"{median_scatter(draws['tau']):.1e}" if noise > 0 else "–"
+            rows.append(f"| {name} | {size} | {noise:g} | " + " | ".join(cells) + f" | {spread} |")
+            print(name, n, beta, noise, f"tau {acc['tau']:.3e} +- {spread}", flush=True)
     return rows, met, total
 
 
 REL_BINS = ((0.0, 0.05), (0.05, 0.2), (0.2, 0.5), (0.5, np.inf))
 """Bins of κ's relative standard error for the Monte Carlo breakdown of τ."""
+
+
+def accuracy_seeds() -> int:
+    """Noise draws of the accuracy tables (``ACCURACY_SEEDS``, default 128: the τ median's scatter
+    on bump N = 180 is then about a quarter of its distance to the 3e-2 target)."""
+    return int(os.environ.get("ACCURACY_SEEDS", "128"))
 
 
 def _calibration_rows(lines: list[str], cases: list[tuple[str, int, float]], seeds: int,
@@ -212,7 +238,7 @@ def _verdict_line(verdict: list[bool]) -> str:
 
 
 def main() -> None:
-    seeds = int(os.environ.get("SEEDS", "8"))
+    seeds = int(os.environ.get("SEEDS", "32"))
     lines = ["# per-sample standard errors: calibration, Monte Carlo, cost", "",
              f"`python bench/bench_uncertainty.py` on {platform.machine()}, Python "
              f"{sys.version.split()[0]}, numpy {np.__version__}, one thread; load average "
@@ -236,25 +262,28 @@ def main() -> None:
     verdict = _calibration_rows(lines, [(name, n, b) for name in OTHER_FAMILIES for n, b in OTHER_CASES],
                                 max(2, seeds * 3 // 4), ("kappa", "tau"))
     lines += ["", _verdict_line(verdict), ""]
-    acc_rows, met, total = _accuracy_rows(seeds, [(name, n, 1.0) for name in FAMILIES for n in (99, 180)])
+    acc_seeds = accuracy_seeds()
+    acc_rows, met, total = _accuracy_rows(acc_seeds, [(name, n, 1.0) for name in FAMILIES for n in (99, 180)])
     lines += ["## Accuracy on the same held-out families (the estimates themselves)", "",
               "Median over the noise draws of the median interior |error| (5 samples trimmed at "
               "each end), relative to K = max |κ|, |τ| of the truth (κ_s, τ_s: to K²); default "
-              f"`describe`; one draw noise-free, {seeds} draws otherwise. Targets (issue 13: the "
+              f"`describe`; one draw noise-free, {acc_seeds} draws otherwise (seeds 1000, 1001, ...; "
+              "bench_tau_error's describe column uses the same draws); 'τ scatter': the standard "
+              "deviation of the τ median over bootstrap resamples of the draws. Targets (issue 13: the "
               "earlier figures must still hold): noise-free κ, τ ≤ 1e-3 and κ_s, τ_s ≤ 1e-2; "
               "noise 5e-4 × extent κ ≤ 1.5e-2, τ ≤ 3e-2; (over) marks a figure above its target. "
               "Where the τ misses come from: bench/results/tau_error.md.", "",
-              "| family | N | noise × extent | κ | τ | κ_s | τ_s |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+              "| family | N | noise × extent | κ | τ | κ_s | τ_s | τ scatter |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
               *acc_rows, "", f"Targeted figures that hold: {met} of {total}.", ""]
-    other_seeds = max(2, seeds * 3 // 4)
+    other_seeds = acc_seeds
     acc_rows, met, total = _accuracy_rows(other_seeds, [(name, n, b) for name in OTHER_FAMILIES
                                                         for n, b in OTHER_CASES])
     lines += ["## Accuracy on the other families", "",
               f"The same figures and targets on the families and (N, β) cases above; {other_seeds} "
               "draws per noisy row.", "",
-              "| family | N, β | noise × extent | κ | τ | κ_s | τ_s |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+              "| family | N, β | noise × extent | κ | τ | κ_s | τ_s | τ scatter |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
               *acc_rows, "", f"Targeted figures that hold: {met} of {total}.", ""]
     lines += ["## Monte Carlo check of the delta method", "",
               "Window fixed from one draw, σ known, bias term off, 200 draws; per interior sample "

@@ -17,6 +17,9 @@ samples, so it adds linearly: |Σ a_x b_{i+x}|) and the noise part n = √(se² 
 samples d apart is correlated like that fit's weights, ρ(d) = ⟨w, w shifted by d⟩/‖w‖²
 (:func:`weight_autocorrelation`; Monte Carlo on the held-out curves: ρ falls to ≈ 0 at d ≈ m/6
 and is negative near m/3, like the measured correlation): var = Σ_{x,y} a_x n_{i+x} a_y n_{i+y} ρ(x−y).
+In describe the sample's own bias estimate b is what enters (not the average Σ a b:
+docs/estimation.md), and the smoothing's own squared bias B² (:mod:`.tau_smoothing_bias`) is added:
+se² = var + b² + B².
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from functools import lru_cache
 
 import numpy as np
 from trajsig.signature.estimation.polyfit import MAX_DERIV, Spec, uniform_weights
+from trajsig.signature.estimation.tau_smoothing_bias import FRACTIONS, choose_half_width
 from trajsig.signature.estimation.tau_smoothing_kernel import (
     min_usable_se,
     smooth_compiled,
@@ -33,7 +37,8 @@ from trajsig.signature.estimation.tau_smoothing_kernel import (
 )
 
 SMOOTH_FRACTION = 0.35
-"""Half-width of the smoothing as a fraction of τ's r‴ half-width m_τ: h = round(fraction·m_τ)."""
+"""Default half-width fraction of :func:`smoothing_half_width` (describe chooses among
+``tau_smoothing_bias.FRACTIONS`` by the MSE rule, :func:`smoothed_torsion`)."""
 
 BLOCK = 8192
 """Samples per block (rounded down to a multiple of the grid step): every temporary of
@@ -43,7 +48,7 @@ COMPILED_BLOCK = 1024
 """Samples per block of the compiled path (its (8, block) sums stay in the L2 cache: 2× faster
 than 8192-sample blocks, measured)."""
 
-GRID_MIN = 4096
+GRID_MIN = 1024
 """From this many samples on the noise variance of the smoothed τ is evaluated on a grid of
 every ⌈h/2⌉-th sample and interpolated linearly (below, at every sample)."""
 
@@ -113,8 +118,8 @@ def _block_inputs(values: np.ndarray, se: np.ndarray, bias: np.ndarray, lo: int,
 
 
 def smooth_by_precision(values: np.ndarray, se: np.ndarray, bias: np.ndarray, half_width: int,
-                        rho: np.ndarray, edge: int = 0, *,
-                        in_place: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                        rho: np.ndarray, edge: int = 0, *, in_place: bool = False,
+                        smoothing_bias2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Weighted local quadratic regression of ``values`` over ± ``half_width`` samples, weights
     1/se² × (1 − (x/(h+1))²), and its standard errors (module docstring).
 
@@ -129,6 +134,9 @@ def smooth_by_precision(values: np.ndarray, se: np.ndarray, bias: np.ndarray, ha
         bias that their local estimate only averages among themselves) keep their values and
         give no weight.
     in_place : write the results into ``values`` and ``se`` (float64 arrays) instead of copies.
+    smoothing_bias2 : (N,) the smoothing's own squared bias B² (1/L²,
+        :func:`~signature.estimation.tau_smoothing_bias.smoothing_bias2`), added to the smoothed
+        value's variance (and so to the comparison with the sample's own se); None: 0.
 
     Returns
     -------
@@ -140,12 +148,15 @@ def smooth_by_precision(values: np.ndarray, se: np.ndarray, bias: np.ndarray, ha
     out, out_se = (values, se) if in_place else (values.copy(), se.copy())
     h = int(half_width)
     if h > 0:
-        _smooth(values, se, np.asarray(bias, dtype=np.float64), h, *_kernel_rows(h, rho), edge, out, out_se)
+        extra = (np.zeros(values.shape[0]) if smoothing_bias2 is None
+                 else np.asarray(smoothing_bias2, dtype=np.float64))
+        _smooth(values, se, np.asarray(bias, dtype=np.float64), extra, h, *_kernel_rows(h, rho), edge,
+                out, out_se)
     return out, out_se
 
 
-def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, h: int, kx: np.ndarray,
-            corr: np.ndarray, edge: int, out: np.ndarray, out_se: np.ndarray) -> None:
+def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, extra2: np.ndarray, h: int,
+            kx: np.ndarray, corr: np.ndarray, edge: int, out: np.ndarray, out_se: np.ndarray) -> None:
     """:func:`smooth_by_precision` by blocks into ``out``, ``out_se`` (which may be ``values``,
     ``se``: each block's results are written once the next block has read its inputs)."""
     n = values.shape[0]
@@ -155,7 +166,8 @@ def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, h: int, kx: np
         se_min = min_usable_se.compiled()(values, se, edge)
         if np.isfinite(se_min):
             sub = step * max(1, COMPILED_BLOCK // step)
-            smooth_compiled.compiled()(values, se, bias, h, kx, corr, edge, se_min, step, sub, out, out_se)
+            smooth_compiled.compiled()(values, se, bias, extra2, h, kx, corr, edge, se_min, step, sub, out,
+                                       out_se)
         return
     se_min = min((float(np.min(se[s:s + block], where=_usable(values, se, s, s + block, edge),
                                 initial=np.inf)) for s in range(0, n, block)), default=np.inf)
@@ -183,7 +195,7 @@ def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, h: int, kx: np
         use, b, noise = use[own:own + k], b[own:own + k], noise[own:own + k]
         smoothed = fits[3, :k]
         with np.errstate(invalid="ignore"):
-            smoothed_se = np.sqrt(np.maximum(noise_var[:k], 0.0) + b**2)
+            smoothed_se = np.sqrt(np.maximum(noise_var[:k], 0.0) + b**2 + extra2[s:e])
             # the sample keeps its own value where the smoothed one is not better determined
             # (the regression extrapolating from far, imprecise samples) or differs from it by
             # more than its noise explains (2 × its noise se: the smoothing's own bias where τ
@@ -205,7 +217,9 @@ def _write(out: np.ndarray, out_se: np.ndarray, start: int, ok: np.ndarray, valu
 def smoothed_torsion(tau: np.ndarray, tau_se: np.ndarray, tau_bias: np.ndarray, tau_spec: Spec,
                      edge: int) -> int:
     """describe's τ and its se smoothed in place by :func:`smooth_by_precision` with
-    h = :func:`smoothing_half_width` of τ's r‴ half-width and ρ from that fit's interior weights.
+    h = round(f·m_τ) (f among ``tau_smoothing_bias.FRACTIONS``, chosen by its MSE rule:
+    :func:`~signature.estimation.tau_smoothing_bias.choose_half_width`),
+    ρ from τ's interior r‴ weights, and the smoothing's own squared bias B² of that h in the se.
 
     Parameters
     ----------
@@ -220,8 +234,10 @@ def smoothed_torsion(tau: np.ndarray, tau_se: np.ndarray, tau_bias: np.ndarray, 
     h : the half-width used (samples; 0: τ and its se unchanged).
     """
     m, p = int(tau_spec[0]), int(tau_spec[1])
-    h = smoothing_half_width(m)
-    if h == 0 or tau.shape[0] <= 2 * edge:
+    if tau.shape[0] <= 2 * edge or smoothing_half_width(m, min(FRACTIONS)) == 0:
         return 0
-    _smooth(tau, tau_se, tau_bias, h, *_tau_rows(m, p, h), edge, tau, tau_se)
+    h, b2 = choose_half_width(tau, tau_se, tau_bias, m, lambda hh: _tau_rows(m, p, hh)[1], edge)
+    if h == 0:
+        return 0
+    _smooth(tau, tau_se, tau_bias, b2, h, *_tau_rows(m, p, h), edge, tau, tau_se)
     return h

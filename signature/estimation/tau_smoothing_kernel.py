@@ -192,9 +192,10 @@ def min_usable_se(values, se, edge):  # pragma: no cover - compiled
 
 
 @lazy_jit(error_model="numpy")
-def _inputs(values, se, bias, edge, se_min, lo, s, e, w, wv, wn, own):  # pragma: no cover - compiled
+def _inputs(values, se, bias, extra2, edge, se_min, lo, s, e, w, wv, wn, own):  # pragma: no cover
     """w, wv, wn[j] of sample lo + j (0 outside the data or where not usable), and own[:, u − s]
-    = (usable, bias b, noise se, value, se) of the samples u = s..e−1 (tau_smoothing._block_inputs)."""
+    = (usable, bias b, noise se, value, se, smoothing bias² B²) of the samples u = s..e−1
+    (tau_smoothing._block_inputs)."""
     n = values.shape[0]
     for j in range(w.size):
         u = lo + j
@@ -218,6 +219,7 @@ def _inputs(values, se, bias, edge, se_min, lo, s, e, w, wv, wn, own):  # pragma
                 k = u - s
                 own[0, k] = 1.0 if use else 0.0
                 own[1, k], own[2, k], own[3, k], own[4, k] = bb, noise, v, sv
+                own[5, k] = extra2[u]
         w[j], wv[j], wn[j] = ww, wwv, wwn
 
 
@@ -292,22 +294,22 @@ def _decide(fits, nv, at, g, own, k, ok, res):  # pragma: no cover - compiled
             b = math.inf if math.isnan(b) else b
             q = a if at[j] == i else (b - a) / (at[j + 1] - at[j]) * (i - at[j]) + a
         sm = fits[3, i]
-        sse = math.nan if math.isnan(q) else math.sqrt(max(q, 0.0) + own[1, i] ** 2)
+        sse = math.nan if math.isnan(q) else math.sqrt(max(q, 0.0) + own[1, i] ** 2 + own[5, i])
         ok[i] = (own[0, i] > 0.0 and math.isfinite(sm) and sse < own[4, i]
                  and abs(sm - own[3, i]) <= 2.0 * own[2, i])
         res[0, i], res[1, i] = sm, sse
 
 
 @lazy_jit(cache=True, error_model="numpy")
-def smooth_compiled(values, se, bias, h, kx, corr, edge, se_min, step, block, out,  # pragma: no cover
-                    out_se):
+def smooth_compiled(values, se, bias, extra2, h, kx, corr, edge, se_min, step, block,  # pragma: no cover
+                    out, out_se):
     """tau_smoothing._smooth as one compiled call (the same blocks, rules and results; ``out``,
     ``out_se`` may be ``values``, ``se``: a block's results are written after the next block
     has read its inputs)."""
     n = values.shape[0]
     span = 2 * h + 1
     w, wv, wn = np.empty(block + 1 + 2 * h), np.empty(block + 1 + 2 * h), np.empty(block + 1 + 2 * h)
-    own = np.empty((5, block))
+    own = np.empty((6, block))
     acc, fits = np.empty((8, block + 1)), np.empty((4, block + 1))
     at = np.empty(block + 2, dtype=np.int64)
     f, nv = np.empty((span, block + 2)), np.empty(block + 2)
@@ -320,7 +322,7 @@ def smooth_compiled(values, se, bias, h, kx, corr, edge, se_min, step, block, ou
         m = e_fit - s
         k = e - s
         r = m + 2 * h
-        _inputs(values, se, bias, edge, se_min, s - h, s, e, w[:r], wv[:r], wn[:r], own)
+        _inputs(values, se, bias, extra2, edge, se_min, s - h, s, e, w[:r], wv[:r], wn[:r], own)
         for i in range(pend_k):
             if pend_ok[i]:
                 out[pend_s + i] = pend[0, i]

@@ -35,7 +35,7 @@ def test_refit_reproduces_describe_tau(bench, monkeypatch):
     and last max(m_j) (where the curvature edge refit acts)."""
     from trajsig.signature.estimation import tau_smoothing
 
-    monkeypatch.setattr(tau_smoothing, "smoothing_half_width", lambda m: 0)
+    monkeypatch.setattr(tau_smoothing, "smoothing_half_width", lambda m, fraction=0.35: 0)
     c = bench.family_curve("bump", 99)
     xyz = c.xyz + np.random.default_rng(3).normal(0.0, 5e-4 * extent(c.xyz), c.xyz.shape)
     sig = describe(Trajectory(c.t, xyz))

@@ -172,7 +172,9 @@ def test_standard_errors_are_honest_on_a_held_out_curve(noise: float) -> None:
     not uselessly wide (median se ≤ 3 × median error); describe's defaults, σ estimated.
     Measured here (4 draws, share / median se ÷ median error): κ 0.958 / 1.32, τ 0.938 / 2.13 at
     5e-4; κ 0.944 / 1.42, τ 0.935 / 1.09 at 2e-3 (without τ's margin ``TAU_BIAS_MARGIN``: τ
-    0.888 / 1.67 and 0.896 / 0.97; the bias term before: τ 0.941 / 2.47 and 0.862 / 1.53)."""
+    0.888 / 1.67 and 0.896 / 0.97; the bias term before: τ 0.941 / 2.47 and 0.862 / 1.53).
+    Session 13 (the τ smoothing at h = 0.5 m_τ with its own bias term B²): τ 0.910 / 2.00 at 5e-4, 0.902 /
+    1.14 at 2e-3."""
     _assert_honest(_honesty(_held_out(99), noise))
 
 
@@ -201,7 +203,10 @@ def test_standard_errors_are_honest_on_other_families(name: str) -> None:
     coil_180 0.962 / 2.40, sway_250 0.976 / 1.98, loop_120 0.970 / 1.95 (without τ's margin:
     0.946 / 1.85, 0.950 / 1.68, 0.936 / 1.72; the bias term before,
     the square of the signed mean over ± m: 0.966 / 4.12 — fails —, 0.953 / 2.19,
-    0.977 / 2.35)."""
+    0.977 / 2.35). Session 13 (h = 0.5 m_τ and the smoothing's bias term B²): 0.968 / 2.69, 0.978 /
+    2.27, 0.968 / 2.17
+    (with a rule choosing h among 0.35, 0.5, 0.7, 1.0 × m_τ the coil's ratio reached 3.20: the
+    error falls with a wider smoothing, the se's fit-bias part does not)."""
     kap, tau, length, n, beta, noise = OTHER_FAMILIES[name]
     c = curves.frenet_serret_curve(kap, tau, length, n=n, duration=3.0, beta=beta)
     _assert_honest(_honesty(c, noise))
@@ -343,7 +348,9 @@ def test_grid_interpolation_by_chunks_is_np_interp(chunk: int, monkeypatch: pyte
 def test_tau_se_keeps_a_margin_for_the_scatter_of_the_bias_term() -> None:
     """Interior τ (not flagged ``edge``) on the made-up test curve of bench_polyfit's accuracy
     table (n = 150, noise 5e-4 × extent, 12 draws): within 2 se on 85–99 % of the samples, bands
-    not uselessly wide. Measured: share 0.871 with the τ margin (``TAU_BIAS_MARGIN`` = 0.35),
+    not uselessly wide. Measured (session 13, h = 0.5 m_τ with the smoothing's own bias term B²):
+    share 0.884, median se / median error 1.26 (without B² at h = 0.40 m_τ: 0.849, fails).
+    Before the τ smoothing: share 0.871 with the τ margin (``TAU_BIAS_MARGIN`` = 0.35),
     0.809 without it (the unbiased but scattered squared-bias estimate; fails)."""
     c = curves.frenet_serret_curve(
         lambda s: (0.9 + 0.4 * np.cos(0.6 * s), -0.24 * np.sin(0.6 * s)),
