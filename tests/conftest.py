@@ -7,10 +7,17 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from repo_paths import SHARED_DATA
+
+# No timed tests (DEVELOPING.md): hypothesis's default 200 ms deadline per example fails a
+# correct test on a loaded machine (test_gating hit 324 ms at load ~10), so it is off for every
+# property test; speed targets live in bench/.
+settings.register_profile("trajsig", deadline=None)
+settings.load_profile("trajsig")
 
 
 @pytest.fixture(scope="session")
