@@ -109,7 +109,7 @@ def _reason(best: TrialFigures, other: TrialFigures) -> str:
     why = "more tracked pairs" if best.tracked != other.tracked else "same tracked pairs, colour preferred"
     return (f"auto: {best.segmentation} ({why}: {best.segmentation} tracked {best.tracked} of "
             f"{best.pairs} first pairs, median epipolar {best.median_epipolar_px:.2f} px; "
-            f"{other.segmentation} {other.tracked}, {other.median_epipolar_px:.2f} px)")
+            f"{other.segmentation} {other.tracked} of {other.pairs}, {other.median_epipolar_px:.2f} px)")
 
 
 class _Trial:
