@@ -13,7 +13,7 @@ Per frame:
    way at full resolution (no full-resolution whole-frame scan). A blob whose widest part lies
    farther than :data:`capture.palm.HAND_REACH_RADII` of its own radii from the blob's far end
    (a forearm seen wider than the palm) gives the peak within that reach as a second candidate;
-   the tests (:mod:`capture.fg_tests`: size, colour, motion, jump) and the stereo choice pick;
+   the tests (:mod:`capture.candidate_checks`: size, colour, motion, jump) and the stereo choice pick;
 3. colour, where the frames have it, refines: a hue-saturation model of the hand (learnt from the
    palm pixels found, adapted slowly; no fixed hue range) scores each candidate, so a moving object
    of another colour (a card held in front of the hand) is not taken for it. Grey frames rely on the
@@ -39,8 +39,8 @@ import cv2
 import numpy as np
 from trajsig.capture import tracker_types
 from trajsig.capture.blob_geometry import dilated_square, full_mask, is_blob_end, small_box, small_mask
+from trajsig.capture.candidate_checks import CandidateChecks
 from trajsig.capture.fg_light import LightConfig, LightFrames
-from trajsig.capture.fg_tests import CandidateTests
 from trajsig.capture.foreground import BackgroundModel, ForegroundConfig, above
 from trajsig.capture.hand_colour import ColourConfig, HandColour
 from trajsig.capture.hand_region import PalmCandidate, palm_candidates
@@ -78,7 +78,7 @@ class ForegroundTrackerConfig:
             hand's distance changes its size by far less than 2 x, a card in front of it is larger).
         second_palm_size: a blob's second palm (the DT peak within reach of its far end when its
             widest part lies farther: :func:`capture.palm.palms_of_mask`) must have the palm's
-            size within this factor either way (:mod:`capture.fg_tests`).
+            size within this factor either way (:mod:`capture.candidate_checks`).
         light: when a frame may be a light one, the window about the prediction only
             (:mod:`capture.fg_light`).
     """
@@ -98,7 +98,7 @@ class ForegroundTrackerConfig:
     light: LightConfig = field(default_factory=LightConfig)
 
 
-class ForegroundViewTracker(CandidateTests, LightFrames):
+class ForegroundViewTracker(CandidateChecks, LightFrames):
     """Foreground-first palm tracker of one static view (see the module docstring).
 
     Parameters

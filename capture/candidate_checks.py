@@ -1,4 +1,4 @@
-"""The tests a palm candidate of :class:`capture.fg_tracker.ForegroundViewTracker` must pass (a
+"""The checks a palm candidate of :class:`capture.fg_tracker.ForegroundViewTracker` must pass (a
 mixin: it uses the tracker's reference radius, palm-size memory, colour model, prediction and
 whole-frame background model).
 
@@ -14,7 +14,7 @@ whole-frame background model).
 - **jump**: farther from the prediction than ``gate_radii`` x the reference x (1 + lost frames),
   while the track is near (up to 2 lost frames).
 
-:meth:`CandidateTests.rejection_note` says which tests dropped this frame's candidates.
+:meth:`CandidateChecks.rejection_note` says which tests dropped this frame's candidates.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from trajsig.capture.hand_region import PalmCandidate
 
 
-class CandidateTests:
+class CandidateChecks:
     """The candidate tests of :class:`capture.fg_tracker.ForegroundViewTracker` (see the module
     docstring)."""
 
