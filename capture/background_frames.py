@@ -142,6 +142,17 @@ def spread_pair(source: object, k: int = SPREAD_FRAMES, have: Sequence[object] =
 KEEP_BYTES = 1 << 30
 
 
+def memory_cap() -> int:
+    """A quarter of the memory available now (bytes; psutil's ``virtual_memory().available``),
+    the most :func:`decoded_once` keeps per view; no cap where psutil cannot tell."""
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available) // 4
+    except (ImportError, OSError, AttributeError):
+        return 1 << 62
+
+
 @contextmanager
 def decoded_once(source: object, budget: int = KEEP_BYTES) -> Iterator[None]:
     """Within the block, each :class:`~capture.sources.VideoFileSource` view of the stereo
@@ -150,7 +161,11 @@ def decoded_once(source: object, budget: int = KEEP_BYTES) -> Iterator[None]:
     takes its frames from there (the same frames: the store holds what the stream yields).
 
     Views already kept by an enclosing block are left to it; ``budget`` <= 0 keeps nothing.
+    ``budget`` is capped at a quarter of the memory available now (:func:`memory_cap`), so the two
+    views keep at most half of it: on a small machine, or beside other work (``trajsig batch``
+    workers), a recording that does not fit is read twice instead (the same trajectory).
     """
+    budget = min(int(budget), memory_cap())
     n = getattr(source, "n_frames", None)
     mine = []
     if n and n >= 3 and budget > 0:

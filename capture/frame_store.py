@@ -11,8 +11,9 @@ over, except the ``pinned`` ones), and the background frames are taken from the 
 
 Memory: the decoding runs ahead of the tracking, so the store holds up to the whole recording
 (width x height x 3 bytes per colour frame: 1.55 MB for 720x720, 588 MB per view for 378
-frames). It never holds more than ``budget`` bytes: at the budget the decoding waits for the
-tracking to take frames, and :meth:`FrameStore.frames` answers None for frames it cannot reach
+frames). It never holds more than ``budget`` bytes of frames not yet handed over (plus the
+``pinned`` frames kept after they were): at the budget the decoding waits for the tracking to take
+frames, and :meth:`FrameStore.frames` answers None for frames it cannot reach
 (the caller then reads them from the file, as before).
 """
 
@@ -34,7 +35,9 @@ class FrameStore:
         The view's frames in order (:meth:`capture.sources.VideoFileSource._frames`); its
         exceptions are raised in the consumer at the point where they happened.
     budget : int
-        Bytes of frames held at most (frames handed over and not pinned are not counted).
+        Bytes of frames decoded and not yet handed over, at most (the decoding waits at it).
+        Frames handed over are not counted, pinned ones included: the ``pinned`` frames the
+        store keeps after handing them over come on top (15 frames per view for the background).
     pinned : iterable of int
         Frame indices kept after :meth:`stream` has handed them over, for :meth:`frames`.
     """

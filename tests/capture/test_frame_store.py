@@ -133,3 +133,25 @@ def test_a_recording_larger_than_the_budget_is_read_twice(arm_videos: tuple) -> 
             assert src.left.keep is not None
         assert src.left.keep is not None
     assert src.left.keep is None and src.left.store is None
+
+
+def test_the_budget_is_capped_by_the_memory_available(arm_videos: tuple,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """A recording that fits the configured budget but not a quarter of the available memory
+    (a small machine, other runs beside it) is read twice instead of being kept."""
+    import collections
+
+    import psutil
+
+    _, left, right = arm_videos
+    need = 36 * 480 * 480 * 3                                          # bytes per view
+    mem = collections.namedtuple("mem", "available")
+    monkeypatch.setattr(psutil, "virtual_memory", lambda: mem(4 * need - 4))
+    assert bf.memory_cap() == need - 1
+    src = StereoSource(open_source(left), open_source(right))
+    with bf.decoded_once(src, 1 << 40):
+        assert src.left.keep is None and src.right.keep is None
+    monkeypatch.setattr(psutil, "virtual_memory", lambda: mem(4 * need))
+    with bf.decoded_once(src, 1 << 40):
+        assert src.left.keep is not None and src.right.keep is not None
+        assert src.left.keep[0] == need                                # the cap is the budget
