@@ -67,8 +67,10 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
                      root: bool = False) -> np.ndarray:
     """``np.interp(np.arange(n), at, v)`` (the same operations, so the same bits) for every row
     v of ``vals`` (K, b) or for ``vals`` (b,), at the samples ``at`` = :func:`grid_samples`
-    (n, big, step, close) with step > 1 and n > 2·big + 1: one broadcast product per interval
-    length instead of a search per sample, by chunks of :data:`_CHUNK` intervals. With ``root``
+    (n, big, step, close) with step > 1 and n > 2·big + 1: the compiled loop where
+    :mod:`~signature.estimation.se_kernel_rule` says so; else up to :data:`NP_INTERP_MAX` samples
+    ``np.interp`` itself row by row, and above it one broadcast product per interval length
+    instead of a search per sample, by chunks of :data:`_CHUNK` intervals. With ``root``
     the square root of those values (each chunk while it is in cache; the same bits as
     ``np.sqrt`` afterwards). Returns (K, n) (C-contiguous rows) or (n,)."""
     v = np.atleast_2d(vals)
@@ -81,8 +83,6 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
         _interpolate_rows.compiled()(np.ascontiguousarray(v, dtype=np.float64), big, step, end, k, bool(root),
                                      out)
         return out if vals.ndim == 2 else out[0]
-    ramp = np.arange(step, dtype=np.float64)
-    ramp_end = np.arange(end - last, dtype=np.float64)
     if n <= NP_INTERP_MAX:
         at, x = grid_samples(n, big, step, close), np.arange(n, dtype=np.float64)
         for row, o in zip(v, out, strict=True):
@@ -90,6 +90,8 @@ def interpolate_grid(vals: np.ndarray, n: int, big: int, step: int, close: bool 
         if root:
             np.sqrt(out, out=out)
         return out if vals.ndim == 2 else out[0]
+    ramp = np.arange(step, dtype=np.float64)
+    ramp_end = np.arange(end - last, dtype=np.float64)
     frac = np.empty((step, min(k - 1, _CHUNK)))  # one buffer for every row and chunk
     for row, o in zip(v, out, strict=True):  # per row: a 3-D broadcast has length-step inner loops
         grid = row[big:big + k]
