@@ -37,8 +37,9 @@ from trajsig.signature.estimation.tau_smoothing_kernel import (
 )
 
 SMOOTH_FRACTION = 0.35
-"""Default half-width fraction of :func:`smoothing_half_width` (describe chooses among
-``tau_smoothing_bias.FRACTIONS`` by the MSE rule, :func:`smoothed_torsion`)."""
+"""Default half-width fraction of :func:`smoothing_half_width` (describe uses
+``tau_smoothing_bias.FRACTIONS`` = (0.5,), one candidate, so its MSE rule is skipped:
+:func:`smoothed_torsion`)."""
 
 BLOCK = 8192
 """Samples per block (rounded down to a multiple of the grid step): every temporary of
@@ -217,8 +218,9 @@ def _write(out: np.ndarray, out_se: np.ndarray, start: int, ok: np.ndarray, valu
 def smoothed_torsion(tau: np.ndarray, tau_se: np.ndarray, tau_bias: np.ndarray, tau_spec: Spec,
                      edge: int) -> int:
     """describe's τ and its se smoothed in place by :func:`smooth_by_precision` with
-    h = round(f·m_τ) (f among ``tau_smoothing_bias.FRACTIONS``, chosen by its MSE rule:
-    :func:`~signature.estimation.tau_smoothing_bias.choose_half_width`),
+    h = round(f·m_τ) (f = 0.5, the one candidate of ``tau_smoothing_bias.FRACTIONS``, so the MSE
+    rule of :func:`~signature.estimation.tau_smoothing_bias.choose_half_width` is skipped; with
+    several candidates it would choose among them),
     ρ from τ's interior r‴ weights, and the smoothing's own squared bias B² of that h in the se.
 
     Parameters

@@ -5,7 +5,8 @@ The smoothed τ at sample i is Σ_x a(x) τ̂_{i+x}, the weighted local quadrati
 E[smoothed] − τ_i = Σ_x a(x) (τ_{i+x} − τ_i) = Σ_x a(x) (τ‴ x³/6 + τ⁗ x⁴/24 + …), which the
 moment conditions Σ a = 1, Σ a x = Σ a x² = 0 leave of third order in h for the asymmetric
 precision weights (and of fourth for symmetric ones). It grows like h³…h⁴, so a wider smoothing
-needs it in its standard error, and the half-width is chosen by it.
+needs it in its standard error (describe's h = 0.5 m_τ is fixed: the half-width rule below
+is skipped with one candidate).
 
 Estimate (the same construction as the fits' bias term, :mod:`signature.estimation.bias_term`):
 the difference d = Σ_x (a(x) − a₄(x)) τ̂_{i+x} between the quadratic and a quartic regression
@@ -40,13 +41,17 @@ Cost: one vectorised pass for all the candidates from the windows' own sums (the
 S₀…S₈ and value sums V₀…V₄ of each candidate's kernel by two matrix products of the gathered
 windows of the widest one, each candidate's kernel rows zero-padded to it; the quadratic's and
 the quartic's weights by one batched solve each; R of a narrower window is the central block of
-the widest one's), on a bounded set of evaluation samples: a grid of every h₀-th sample (h₀ the
-narrowest candidate; the ± 2h averages see 5–17 grid values), and where that grid has more than
-:data:`EVAL_SAMPLES` samples, :data:`EVAL_RUNS` contiguous runs of it spread evenly over the
-curve (B² interpolated linearly between them: on very long inputs a coarse profile of the
-smoothing's bias). Everything that depends only on the sizes (the evaluation samples, the window
-indices, the bounds of the averages) is cached (:func:`_layout`). Nothing of length N but the
-final interpolation; no compiled code. Measured: docs/estimation.md ("The smoothing's own bias").
+the widest one's) at the evaluation samples: the whole grid of every h₀-th sample (h₀ the
+narrowest candidate; the last sample included; the ± 2h averages see 5–17 grid values), O(N/h₀)
+of them, B² interpolated linearly in between. The grid is processed in chunks of :data:`CHUNK`
+window elements with one common weight scale, so memory stays bounded and the values do not
+depend on the chunking. (Until session 13's issue 13, above 256 grid samples only 16 runs of 16
+grid samples were evaluated and B² interpolated across the gaps: above ~256·h₀ samples a τ
+feature between the runs was not seen: √B² at a τ bump 0–0.010 against 0.049 on the whole
+grid, tests/signature/test_tau_smoothing_bias.py.) What depends only
+on the sizes (the evaluation samples, the bounds of the averages) is cached (:func:`_layout`).
+Of length N only the final interpolation; no compiled code. Measured: docs/estimation.md ("The
+smoothing's own bias").
 """
 
 from __future__ import annotations
@@ -57,16 +62,15 @@ from functools import lru_cache
 import numpy as np
 
 FRACTIONS = (0.5,)
-"""Candidate half-widths of the smoothing as fractions of τ's r‴ half-width m_τ, chosen among
-by the MSE rule (:func:`choose_half_width`)."""
+"""Candidate half-widths of the smoothing as fractions of τ's r‴ half-width m_τ. With one
+candidate (describe's default) the MSE rule (:func:`choose_half_width`) is skipped and that h
+is used; with several the rule chooses among them (kept for experiments, and exercised by
+tests/signature/test_tau_smoothing_bias.py with several fractions)."""
 
-EVAL_SAMPLES = 256
-"""At most this many evaluation samples (:func:`eval_samples`; 512 in session 12: the rule's
-cost at 2·10⁴ samples and more is proportional to it)."""
-
-EVAL_RUNS = 16
-"""The evaluation samples come in this many contiguous runs of the grid when the grid has more
-than :data:`EVAL_SAMPLES` samples."""
+CHUNK = 1 << 17
+"""Window elements per chunk of the evaluation grid: the windows (G, 2H+1) are gathered and
+solved :data:`CHUNK` // (2H+1) evaluation samples at a time (at least one), so no temporary is
+larger than a few × CHUNK values whatever N (every grid sample is evaluated)."""
 
 AVERAGE = 2.0
 """The squared-bias estimates are averaged over ± AVERAGE·h samples."""
@@ -77,51 +81,77 @@ it nearly interpolates)."""
 
 
 def eval_samples(n: int, step: int) -> np.ndarray:
-    """(G,) sorted int64 evaluation samples of n samples: every ``step``-th (the last sample
-    included), or :data:`EVAL_RUNS` evenly spread runs of :data:`EVAL_SAMPLES` / :data:`EVAL_RUNS`
-    consecutive grid samples each when the grid is longer (the first and last grid sample among
-    them). Read-only (cached, :func:`_layout`)."""
-    return _layout(int(n), max(1, int(step)), (1,), 0)[0]
+    """(G,) sorted int64 evaluation samples of n samples: every ``step``-th, the last sample
+    included (G = ⌈(n − 1)/step⌉ + 1). Read-only (cached, :func:`_layout`)."""
+    return _layout(int(n), max(1, int(step)), (1,))[0]
 
 
 @lru_cache(maxsize=32)
-def _layout(n: int, step: int, hs: tuple[int, ...], edge: int) -> tuple[np.ndarray, ...]:
-    """What depends only on the sizes (cached, read-only): the evaluation samples ``at`` (G,)
-    (:func:`eval_samples`), the clipped sample indices (G, 2H+1) of their windows (H = max(hs))
-    and which of them are inside the data outside the first and last ``edge`` samples, and per
-    candidate h the bounds (K, G) of the evaluation samples within ± :data:`AVERAGE`·h
-    (:func:`bias2_at`)."""
+def _layout(n: int, step: int, hs: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """What depends only on the sizes (cached, read-only, O(N/step)): the evaluation samples
+    ``at`` (G,) (:func:`eval_samples`) and per candidate h the bounds (K, G) of the evaluation
+    samples within ± :data:`AVERAGE`·h (:func:`bias2_at`)."""
     at = np.arange(0, n, step, dtype=np.int64)
     if at[-1] != n - 1:
         at = np.append(at, n - 1)
-    if at.size > EVAL_SAMPLES:
-        run = EVAL_SAMPLES // EVAL_RUNS
-        starts = np.linspace(0, at.size - run, EVAL_RUNS).astype(np.int64)
-        at = at[(starts[:, None] + np.arange(run)[None, :]).ravel()]
-    big = max(hs)
-    idx = at[:, None] + np.arange(-big, big + 1)[None, :]
-    j = idx.clip(edge, max(edge, n - 1 - edge))
-    inside = idx == j  # a clipped index is not usable (outside the data or an edge sample)
     radius = np.array([max(1, round(AVERAGE * h)) for h in hs])[:, None]
     lo = np.searchsorted(at, at[None, :] - radius, side="left")
     hi = np.searchsorted(at, at[None, :] + radius, side="right")
-    out = (at, j, inside, lo, hi)
+    out = (at, lo, hi)
     for z in out:
         z.flags.writeable = False
     return out
 
 
+def window_indices(at: np.ndarray, n: int, big: int, edge: int) -> tuple[np.ndarray, np.ndarray]:
+    """The clipped sample indices (G, 2·big+1) of the windows ± big around the evaluation samples
+    ``at`` (G,) of n samples, and which of them are inside the data outside the first and last
+    ``edge`` samples (a clipped index is not usable)."""
+    idx = at[:, None] + np.arange(-big, big + 1)[None, :]
+    j = idx.clip(edge, max(edge, n - 1 - edge))
+    return j, idx == j
+
+
+@lru_cache(maxsize=16)
+def _whole_grid_windows(n: int, step: int, big: int, edge: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`window_indices` of the whole grid of :func:`eval_samples` (n, step) when it is one
+    chunk (≤ :data:`CHUNK` elements, ≤ 1.2 MB per entry); cached, read-only."""
+    out = window_indices(_layout(n, step, (1,))[0], n, big, edge)
+    for z in out:
+        z.flags.writeable = False
+    return out
+
+
+def _scale(values: np.ndarray, se: np.ndarray, at: np.ndarray, big: int, edge: int) -> float:
+    """s₀ of :func:`_windows` for the whole grid: the smallest usable se in all the windows ± big
+    of the evaluation samples ``at`` (inf if none), the same for every chunk (so the chunks give
+    the values of one pass). Where the windows cover the samples (grid step ≤ 2·big + 1, always
+    in describe) that is the smallest usable se of samples edge … N − 1 − edge, else per chunk."""
+    n = values.shape[0]
+    if at.size < 2 or int(np.diff(at).max()) <= 2 * big + 1:
+        v, s = values[edge:max(edge, n - 1 - edge) + 1], se[edge:max(edge, n - 1 - edge) + 1]
+    else:
+        j, inside = window_indices(at, n, big, edge)
+        j = np.unique(j[inside])
+        v, s = values[j], se[j]
+    with np.errstate(invalid="ignore"):
+        s = s[(v - v == 0.0) & (s > 0) & (s < np.inf)]
+    return float(s.min()) if s.size else np.inf
+
+
 def _windows(values: np.ndarray, se: np.ndarray, bias: np.ndarray, j: np.ndarray,
-             inside: np.ndarray) -> tuple[np.ndarray, ...]:
+             inside: np.ndarray, s0: float | None = None) -> tuple[np.ndarray, ...]:
     """At the evaluation samples (G,): usable (G,), and the windows (G, 2H+1) of the precision
     weights w = (s₀/se)², w·value and w·noise se at the sample indices ``j`` (0 where not
     ``inside`` and where not usable; the rules of ``tau_smoothing._block_inputs``; s₀ the smallest
-    usable se in the windows: the fits do not depend on a common scale of the weights)."""
+    usable se in the windows unless given, :func:`_scale`: the fits do not depend on a common scale
+    of the weights)."""
     v, s, b = values[j], se[j], bias[j]
     with np.errstate(invalid="ignore"):
         use = inside & (v - v == 0.0) & (s > 0) & (s < np.inf)  # v − v == 0: v finite
         s = np.where(use, s, np.inf)
-        s0 = float(s.min()) if s.size else np.inf
+        if s0 is None:
+            s0 = float(s.min()) if s.size else np.inf
         w = (s0 / s) ** 2 if np.isfinite(s0) else np.zeros(s.shape)  # 0 where not usable
         bb = np.where(b >= 0.0, np.minimum(b, s), 0.0)  # a NaN bias counts as 0
         noise = np.sqrt(np.maximum(s * s - bb * bb, 0.0))
@@ -220,6 +250,33 @@ def differences(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, use: np.ndarray, 
     return d, var[1], var[0]
 
 
+def grid_differences(values: np.ndarray, se: np.ndarray, bias: np.ndarray, at: np.ndarray,
+                     hs: list[int], corr: np.ndarray, edge: int,
+                     quadratic_variance: bool = True) -> tuple[np.ndarray, ...]:
+    """:func:`differences` at every evaluation sample of ``at`` (G,), in chunks of
+    :data:`CHUNK` window elements with one common weight scale (:func:`_scale`).
+
+    Returns
+    -------
+    use : (G,) whether the sample is usable.
+    d, v_d, nv : (K, G) as :func:`differences` (1/L, 1/L², 1/L²).
+    """
+    n, big = values.shape[0], max(hs)
+    step = max(1, CHUNK // (2 * big + 1))
+    s0 = None if step >= at.size else _scale(values, se, at, big, edge)  # one chunk: its own
+    use = np.zeros(at.size, dtype=bool)
+    out = np.full((3, len(hs), at.size), np.nan)
+    for a in range(0, at.size, step):
+        part = slice(a, min(a + step, at.size))
+        ji = (_whole_grid_windows(n, int(at[1] - at[0]) if at.size > 1 else 1, big, edge)
+              if step >= at.size else window_indices(at[part], n, big, edge))
+        u, w, wv, wn = _windows(values, se, bias, *ji, s0)
+        use[part] = u
+        if u.any():
+            out[:, :, part] = differences(w, wv, wn, u, hs, corr, quadratic_variance)
+    return use, out[0], out[1], out[2]
+
+
 def bias2_at(d: np.ndarray, vd: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(K, G) B² = max(0, mean over ± :data:`AVERAGE`·h samples of the finite d² − v_d) at the
     evaluation samples for each candidate h (rows of d, v_d (K, G)); the evaluation samples
@@ -258,11 +315,11 @@ def choose_half_width(values: np.ndarray, se: np.ndarray, bias: np.ndarray, tau_
     hs = sorted({round(f * int(tau_half_width)) for f in FRACTIONS} - {0})
     if not hs:
         return 0, None
-    at, j, inside, lo, hi = _layout(n, hs[0], tuple(hs), int(edge))
-    use, w, wv, wn = _windows(values, se, bias, j, inside)
+    at, lo, hi = _layout(n, hs[0], tuple(hs))
+    use, d, vd, nv = grid_differences(values, se, bias, at, hs, corr_of(hs[-1]), int(edge),
+                                      quadratic_variance=len(hs) > 1)
     if not use.any():
         return 0, None
-    d, vd, nv = differences(w, wv, wn, use, hs, corr_of(hs[-1]), quadratic_variance=len(hs) > 1)
     b2 = bias2_at(d, vd, lo, hi)
     if len(hs) == 1:  # one candidate (describe's default): no rule to evaluate
         return hs[0], np.interp(np.arange(n, dtype=np.float64), at.astype(np.float64), b2[0])
@@ -291,9 +348,9 @@ def smoothing_bias2(values: np.ndarray, se: np.ndarray, bias: np.ndarray, h: int
     n = values.shape[0]
     if h == 0:
         return np.zeros(n)
-    at, j, inside, lo, hi = _layout(n, h if step is None else max(1, int(step)), (int(h),), int(edge))
-    use, w, wv, wn = _windows(values, se, bias, j, inside)
+    at, lo, hi = _layout(n, h if step is None else max(1, int(step)), (int(h),))
+    use, d, vd, _ = grid_differences(values, se, bias, at, [int(h)], corr, int(edge),
+                                     quadratic_variance=False)
     if not use.any():
         return np.zeros(n)
-    d, vd, _ = differences(w, wv, wn, use, [h], corr, quadratic_variance=False)
     return np.interp(np.arange(n, dtype=np.float64), at.astype(np.float64), bias2_at(d, vd, lo, hi)[0])

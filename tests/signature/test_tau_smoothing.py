@@ -3,6 +3,8 @@ standard errors against analytic cases and Monte Carlo, and its effect on descri
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -232,16 +234,30 @@ def _median_tau_error(c: curves.CurveTruth, noise: float, seeds: int) -> float:
     return float(np.median(meds))
 
 
-def test_smoothing_brings_noisy_bump_torsion_inside_the_target(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Issue 13's noisy τ figure (≤ 3e-2 × K, median interior error, noise 5e-4 × extent) on the
-    held-out bump family at N = 99 is NOT met over many draws: bench_uncertainty's 128 draws give
-    3.07e-2 ± 0.10e-2 with the smoothing (h = 0.5 m_τ with B²; 3.15e-2 ± 0.07e-2 at h = 0.35 m_τ
-    before) and 4.20e-2 without (8 draws). On these 4 draws the smoothing brings it inside:
-    2.62e-2 (h = 0.35 m_τ: 2.97e-2) against 3.71e-2 without."""
-    c = _bump(99)
-    assert _median_tau_error(c, 5e-4, 4) <= 3e-2
+@functools.lru_cache(maxsize=1)
+def _bump_99_error() -> float:
+    """The median τ error of describe on bump N = 99 at noise 5e-4 over bench_uncertainty's 128
+    draws (seeds 1000 …; ~1 s)."""
+    return _median_tau_error(_bump(99), 5e-4, 128)
+
+
+def test_smoothing_keeps_noisy_bump_torsion_at_its_measured_level(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 13's noisy τ figure (median interior error / K, noise 5e-4 × extent) on the held-out
+    bump family at N = 99 over bench_uncertainty's 128 draws: 3.07e-2 with the smoothing (h =
+    0.5 m_τ with B²; bootstrap scatter of the median 0.10e-2; 3.15e-2 at h = 0.35 m_τ before);
+    the guard fails if it gets worse by more than about that scatter. Without the smoothing
+    3.71e-2 on the first 4 draws (4.20e-2 over 8). (Over the first 4 draws alone the smoothing
+    gives 2.62e-2, 16: 2.91e-2, 64: 3.05e-2: few draws looked inside the 3e-2 target.)"""
+    assert 2.5e-2 <= _bump_99_error() <= 3.15e-2
     monkeypatch.setattr(tau_smoothing, "smoothing_half_width", lambda m, fraction=0.35: 0)
-    assert _median_tau_error(c, 5e-4, 4) > 3.5e-2
+    assert _median_tau_error(_bump(99), 5e-4, 4) > 3.5e-2
+
+
+@pytest.mark.xfail(strict=True, reason="issue 13's τ ≤ 3e-2 × K target on bump N = 99 is not met: "
+                   "3.07e-2 over 128 draws (bench/results/uncertainty.md)")
+def test_noisy_bump_99_torsion_meets_the_target() -> None:
+    """The target itself: median τ error ≤ 3e-2 × K on bump N = 99, noise 5e-4, 128 draws."""
+    assert _bump_99_error() <= 3e-2
 
 
 def test_half_width_rule_brings_bump_180_inside_the_target() -> None:

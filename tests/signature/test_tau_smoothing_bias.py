@@ -56,8 +56,9 @@ def test_differences_match_explicit_solves() -> None:
     values = np.sin(np.arange(n) / 15.0) + se * rng.normal(size=n)
     values[100:104] = np.nan
     se[150] = 0.0
-    at, j, inside, _, _ = tsb._layout(n, 1, (h + 3,), edge)
+    at = tsb._layout(n, 1, (h + 3,))[0]
     np.testing.assert_array_equal(at, np.arange(n))
+    j, inside = tsb.window_indices(at, n, h + 3, edge)
     use, w, wv, wn = tsb._windows(values, se, np.zeros(n), j, inside)
     got = [z[0] for z in tsb.differences(w, wv, wn, use, [h, h + 3], _corr(h + 3))]
     want = _explicit(values, se, h, edge)
@@ -109,7 +110,7 @@ def test_smoothing_bias_against_monte_carlo() -> None:
     assert np.quantile(ratio, 0.1) >= 0.5
     # a straight τ: what is left is the scatter of the clipped estimate, small against the noise
     b2s, _, _ = _draws(0.1 + 1e-3 * i, se, h, 60, 2)
-    use, w, wv, wn = tsb._windows(0.1 + 1e-3 * i, se, np.zeros(n), *tsb._layout(n, 1, (h,), 0)[1:3])
+    use, w, wv, wn = tsb._windows(0.1 + 1e-3 * i, se, np.zeros(n), *tsb.window_indices(np.arange(n), n, h, 0))
     _, _, nv = tsb.differences(w, wv, wn, use, [h], _corr(h))
     nv = nv[0]
     assert np.mean(b2s[:, inner]) <= 0.7 * np.mean(nv[inner])
@@ -137,12 +138,64 @@ def test_the_rule_picks_the_half_width_by_the_estimated_error(monkeypatch: pytes
     assert h == hs[0]
 
 
-def test_evaluation_samples_are_bounded_runs_on_long_inputs() -> None:
-    """Above EVAL_SAMPLES grid samples the rule and B² read EVAL_RUNS contiguous runs of the grid
-    spread over the whole curve (the first and the last grid sample among them); below, the grid."""
+def test_evaluation_samples_are_the_whole_grid() -> None:
+    """B² and the rule read every step-th sample and the last one, however long the input (issue
+    13: above 256 grid samples only 16 runs of it were read)."""
     np.testing.assert_array_equal(tsb.eval_samples(100, 7), np.r_[np.arange(0, 100, 7), 99])
-    at = np.r_[np.arange(0, 200_000, 10), 199_999]
-    ra = tsb.eval_samples(200_000, 10)
-    assert ra.size == tsb.EVAL_SAMPLES and ra[0] == 0 and ra[-1] == 199_999
-    assert np.all(np.isin(ra, at))
-    assert np.count_nonzero(np.diff(np.searchsorted(at, ra)) > 1) == tsb.EVAL_RUNS - 1
+    np.testing.assert_array_equal(tsb.eval_samples(200_000, 10), np.r_[np.arange(0, 200_000, 10), 199_999])
+    np.testing.assert_array_equal(tsb.eval_samples(200_001, 10), np.arange(0, 200_001, 10))
+
+
+def test_bias_between_the_old_runs_is_seen_on_long_inputs() -> None:
+    """Issue 13 F1: 2·10⁴ samples (2001 grid samples at h = 10, over 256 · h), se 0.02, one
+    narrow τ bump placed midway between two of the 16 runs of 16 grid samples that were the only
+    ones evaluated before (B² interpolated across the gaps, √B² at the bump 0–0.010 on these
+    draws). On the whole grid √B² at the bump is 0.049 against the rms 0.044 of the exact bias
+    of the smoothing over ± 2h (its weights applied to the truth), 4 correlated-noise draws."""
+    n, h = 20_000, 10
+    grid = n // h + 1
+    starts = np.linspace(0, grid - 16, 16).astype(np.int64) * h  # the old runs' first samples
+    c = int(starts[7] + 16 * h + starts[8]) // 2  # 10 000: ≥ 500 samples from either run
+    assert c - (starts[7] + 16 * h) > 500 and starts[8] - c > 500
+    i = np.arange(n, dtype=float)
+    se = np.full(n, 0.02)
+    truth = 0.1 + 2.0 * np.exp(-(((i - c) / 8.0) ** 2))
+    x = np.arange(-h, h + 1.0)
+    a2 = _regression_weights(x, 1.0 - (x / (h + 1)) ** 2, 2)
+    near = slice(c - 2 * h, c + 2 * h + 1)
+    rms = float(np.sqrt(np.mean((np.convolve(truth, a2[::-1], mode="same") - truth)[near] ** 2)))
+    assert rms > 2 * 0.02  # the bias is twice the noise se there
+    b2s, _, _ = _draws(truth, se, h, 4, 3)
+    ratio = np.sqrt(b2s[:, c]) / rms
+    assert np.all((ratio > 0.7) & (ratio < 1.5)), ratio
+    far = np.sqrt(b2s[:, 5000:6000])  # no feature there: the clipped estimate's scatter only
+    assert np.all(far.max(axis=1) < 0.5 * rms)
+    # describe's path (m_τ = 20 → h = 10): the same B² on a noise-free copy
+    h_used, b2 = tsb.choose_half_width(truth, se, np.zeros(n), 2 * h, _corr, 0)
+    assert h_used == h
+    np.testing.assert_allclose(b2, tsb.smoothing_bias2(truth, se, np.zeros(n), h, _corr(h), 0), rtol=1e-12)
+    assert 0.7 * rms < np.sqrt(b2[c]) < 1.5 * rms
+
+
+def test_chunks_give_the_values_of_one_pass(monkeypatch: pytest.MonkeyPatch) -> None:
+    """B² with the grid cut into chunks of 37 evaluation samples (the windows of the widest of
+    two candidates, NaN values and a zero se in one chunk, se varying 10×) against one chunk:
+    the same values to 1e-12 (one weight scale for all chunks)."""
+    rng = np.random.default_rng(9)
+    n, h = 3000, 6
+    i = np.arange(n, dtype=float)
+    se = 0.01 * 10 ** np.sin(i / 300.0)
+    values = np.sin(i / 9.0) + se * rng.normal(size=n)
+    values[1000:1010] = np.nan
+    se[2000] = 0.0
+    at, lo, hi = tsb._layout(n, h, (h, h + 3))
+    one = tsb.grid_differences(values, se, np.zeros(n), at, [h, h + 3], _corr(h + 3), 8)
+    monkeypatch.setattr(tsb, "CHUNK", 37 * (2 * (h + 3) + 1))
+    cut = tsb.grid_differences(values, se, np.zeros(n), at, [h, h + 3], _corr(h + 3), 8)
+    np.testing.assert_array_equal(one[0], cut[0])
+    for a, b in zip(one[1:], cut[1:], strict=True):
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+    assert np.isfinite(one[1]).mean() > 0.9
+    b1 = tsb.bias2_at(one[1], one[2], lo, hi)
+    np.testing.assert_allclose(b1, tsb.bias2_at(cut[1], cut[2], lo, hi), rtol=1e-10, atol=1e-16)
