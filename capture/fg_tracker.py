@@ -78,7 +78,9 @@ class ForegroundTrackerConfig:
             hand's distance changes its size by far less than 2 x, a card in front of it is larger).
         second_palm_size: a blob's second palm (the DT peak within reach of its far end when its
             widest part lies farther: :func:`capture.palm.palms_of_mask`) must have the palm's
-            size within this factor either way (:mod:`capture.candidate_checks`).
+            size within this factor either way (:mod:`capture.candidate_checks`): 1.25 = the true
+            palm's upward 99th percentile of radius / reference on the bench scenes (1.20) + 4 %,
+            below a blob widened by the scene (1.29-1.45; docs/capture.md "A blob's second palm").
         light: when a frame may be a light one, the window about the prediction only
             (:mod:`capture.fg_light`).
     """
