@@ -67,10 +67,13 @@ candidate (describe's default) the MSE rule (:func:`choose_half_width`) is skipp
 is used; with several the rule chooses among them (kept for experiments, and exercised by
 tests/signature/test_tau_smoothing_bias.py with several fractions)."""
 
-CHUNK = 1 << 17
+CHUNK = 1 << 15
 """Window elements per chunk of the evaluation grid: the windows (G, 2H+1) are gathered and
 solved :data:`CHUNK` // (2H+1) evaluation samples at a time (at least one), so no temporary is
-larger than a few × CHUNK values whatever N (every grid sample is evaluated)."""
+larger than a few × CHUNK values whatever N (every grid sample is evaluated). A chunk's arrays
+take ~23 bytes per element: at 2¹⁷ they raised describe()'s traced peak at 10⁵ samples from 391
+to 421 bytes/sample (over the 400 of issue 16); at 2¹⁵ it is 392 and the 10⁶ call costs the same
+(0.647 against 0.645 s CPU, session 13, lead)."""
 
 AVERAGE = 2.0
 """The squared-bias estimates are averaged over ± AVERAGE·h samples."""
@@ -115,7 +118,7 @@ def window_indices(at: np.ndarray, n: int, big: int, edge: int) -> tuple[np.ndar
 @lru_cache(maxsize=16)
 def _whole_grid_windows(n: int, step: int, big: int, edge: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`window_indices` of the whole grid of :func:`eval_samples` (n, step) when it is one
-    chunk (≤ :data:`CHUNK` elements, ≤ 1.2 MB per entry); cached, read-only."""
+    chunk (≤ :data:`CHUNK` elements, ≤ 0.3 MB per entry); cached, read-only."""
     out = window_indices(_layout(n, step, (1,))[0], n, big, edge)
     for z in out:
         z.flags.writeable = False
