@@ -29,6 +29,7 @@ from functools import lru_cache
 import numpy as np
 from trajsig.signature.estimation.polyfit import MAX_DERIV, Spec, uniform_weights
 from trajsig.signature.estimation.tau_smoothing_bias import FRACTIONS, choose_half_width
+from trajsig.signature.estimation.tau_smoothing_inputs import block_inputs, usable
 from trajsig.signature.estimation.tau_smoothing_kernel import (
     min_usable_se,
     smooth_compiled,
@@ -87,37 +88,6 @@ def _tau_rows(m: int, p: int, h: int) -> tuple[np.ndarray, np.ndarray]:
     return kx, corr
 
 
-def _usable(values: np.ndarray, se: np.ndarray, lo: int, hi: int, edge: int) -> np.ndarray:
-    """(hi − lo,) samples lo..hi−1 that carry weight: finite value, finite positive se, outside
-    the first and last ``edge`` samples."""
-    s = se[lo:hi]
-    ok = np.isfinite(values[lo:hi]) & (s > 0) & (s < np.inf)
-    n = values.shape[0]
-    ok[:max(0, edge - lo)] = False
-    ok[max(0, n - edge - lo):] = False
-    return ok
-
-
-def _block_inputs(values: np.ndarray, se: np.ndarray, bias: np.ndarray, lo: int, hi: int, edge: int,
-                  se_min: float) -> tuple[np.ndarray, ...]:
-    """The inputs of samples lo..hi−1 (zero outside the data and where not usable): w =
-    (se_min/se)², w·value, w·noise se, and (usable, bias b, noise se √(se² − b²)) of them."""
-    n = values.shape[0]
-    a, b = max(lo, 0), min(hi, n)
-    use = _usable(values, se, a, b, edge)
-    s = se[a:b]
-    bb = np.minimum(bias[a:b], s)
-    bb = np.where(use & (bb >= 0.0), bb, 0.0)  # a NaN bias counts as 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        noise = np.where(use, np.sqrt(np.maximum(s * s - bb * bb, 0.0)), 0.0)
-        w = np.where(use, (se_min / s) ** 2, 0.0)  # relative precisions, in (0, 1]
-    wv = w * np.where(use, values[a:b], 0.0)
-    wn = w * noise
-    if a > lo or b < hi:  # zero padding beyond the data
-        w, wv, wn = (np.concatenate([np.zeros(a - lo), z, np.zeros(hi - b)]) for z in (w, wv, wn))
-    return w, wv, wn, use, bb, noise
-
-
 def smooth_by_precision(values: np.ndarray, se: np.ndarray, bias: np.ndarray, half_width: int,
                         rho: np.ndarray, edge: int = 0, *, in_place: bool = False,
                         smoothing_bias2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +140,7 @@ def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, extra2: np.nda
             smooth_compiled.compiled()(values, se, bias, extra2, h, kx, corr, edge, se_min, step, sub, out,
                                        out_se)
         return
-    se_min = min((float(np.min(se[s:s + block], where=_usable(values, se, s, s + block, edge),
+    se_min = min((float(np.min(se[s:s + block], where=usable(values, se, s, s + block, edge),
                                 initial=np.inf)) for s in range(0, n, block)), default=np.inf)
     if not np.isfinite(se_min):  # no usable sample
         return
@@ -178,7 +148,7 @@ def _smooth(values: np.ndarray, se: np.ndarray, bias: np.ndarray, extra2: np.nda
     for s in range(0, n, block):
         e = min(s + block, n)
         e_fit = min(e + 1, n) if step > 1 else e  # the next block's first grid sample too
-        w, wv, wn, use, b, noise = _block_inputs(values, se, bias, s - h, e_fit + h, edge, se_min)
+        w, wv, wn, use, b, noise = block_inputs(values, se, bias, s - h, e_fit + h, edge, se_min)
         value, value_se = values[s:e].copy(), se[s:e].copy()
         if pending is not None:
             _write(out, out_se, *pending)

@@ -60,6 +60,7 @@ from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
+from trajsig.signature.estimation.tau_smoothing_inputs import block_inputs, usable
 
 FRACTIONS = (0.5,)
 """Candidate half-widths of the smoothing as fractions of τ's r‴ half-width m_τ. With one
@@ -125,42 +126,6 @@ def _whole_grid_windows(n: int, step: int, big: int, edge: int) -> tuple[np.ndar
     return out
 
 
-def _scale(values: np.ndarray, se: np.ndarray, at: np.ndarray, big: int, edge: int) -> float:
-    """s₀ of :func:`_windows` for the whole grid: the smallest usable se in all the windows ± big
-    of the evaluation samples ``at`` (inf if none), the same for every chunk (so the chunks give
-    the values of one pass). Where the windows cover the samples (grid step ≤ 2·big + 1, always
-    in describe) that is the smallest usable se of samples edge … N − 1 − edge, else per chunk."""
-    n = values.shape[0]
-    if at.size < 2 or int(np.diff(at).max()) <= 2 * big + 1:
-        v, s = values[edge:max(edge, n - 1 - edge) + 1], se[edge:max(edge, n - 1 - edge) + 1]
-    else:
-        j, inside = window_indices(at, n, big, edge)
-        j = np.unique(j[inside])
-        v, s = values[j], se[j]
-    with np.errstate(invalid="ignore"):
-        s = s[(v - v == 0.0) & (s > 0) & (s < np.inf)]
-    return float(s.min()) if s.size else np.inf
-
-
-def _windows(values: np.ndarray, se: np.ndarray, bias: np.ndarray, j: np.ndarray,
-             inside: np.ndarray, s0: float | None = None) -> tuple[np.ndarray, ...]:
-    """At the evaluation samples (G,): usable (G,), and the windows (G, 2H+1) of the precision
-    weights w = (s₀/se)², w·value and w·noise se at the sample indices ``j`` (0 where not
-    ``inside`` and where not usable; the rules of ``tau_smoothing._block_inputs``; s₀ the smallest
-    usable se in the windows unless given, :func:`_scale`: the fits do not depend on a common scale
-    of the weights)."""
-    v, s, b = values[j], se[j], bias[j]
-    with np.errstate(invalid="ignore"):
-        use = inside & (v - v == 0.0) & (s > 0) & (s < np.inf)  # v − v == 0: v finite
-        s = np.where(use, s, np.inf)
-        if s0 is None:
-            s0 = float(s.min()) if s.size else np.inf
-        w = (s0 / s) ** 2 if np.isfinite(s0) else np.zeros(s.shape)  # 0 where not usable
-        bb = np.where(b >= 0.0, np.minimum(b, s), 0.0)  # a NaN bias counts as 0
-        noise = np.sqrt(np.maximum(s * s - bb * bb, 0.0))
-        return use[:, j.shape[1] // 2], w, w * np.where(use, v, 0.0), np.where(use, w * noise, 0.0)
-
-
 @lru_cache(maxsize=64)
 def _rows(hs: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """((9K, 2H+1) the candidates' kernel rows K(x) u^j, u = x/(h+1), j = 0..8, zero outside
@@ -216,7 +181,7 @@ def differences(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, use: np.ndarray, 
     Parameters
     ----------
     w, wv, wn : (G, 2H+1) windows of the precision weights, × values, × noise se (H = max(hs);
-        :func:`_windows`).
+        :func:`~signature.estimation.tau_smoothing_inputs.block_inputs` gathered at the windows).
     use : (G,) whether the centre sample is usable.
     corr : (2H+1, 2H+1) the noise correlation at lags x − y (a narrower window's is its central
         block).
@@ -257,7 +222,9 @@ def grid_differences(values: np.ndarray, se: np.ndarray, bias: np.ndarray, at: n
                      hs: list[int], corr: np.ndarray, edge: int,
                      quadratic_variance: bool = True) -> tuple[np.ndarray, ...]:
     """:func:`differences` at every evaluation sample of ``at`` (G,), in chunks of
-    :data:`CHUNK` window elements with one common weight scale (:func:`_scale`).
+    :data:`CHUNK` window elements, from the smoothing's own per-sample inputs
+    (:func:`~signature.estimation.tau_smoothing_inputs.block_inputs`) with one common weight
+    scale.
 
     Returns
     -------
@@ -266,16 +233,30 @@ def grid_differences(values: np.ndarray, se: np.ndarray, bias: np.ndarray, at: n
     """
     n, big = values.shape[0], max(hs)
     step = max(1, CHUNK // (2 * big + 1))
-    s0 = None if step >= at.size else _scale(values, se, at, big, edge)  # one chunk: its own
+    # the smoothing's own per-sample inputs (tau_smoothing_inputs), once for all chunks, with one
+    # weight scale s₀: the smallest usable se the windows see (the fits do not depend on it)
+    seen = usable(values, se, 0, n, edge)
+    if at.size > 1 and int(np.diff(at).max()) > 2 * big + 1:  # windows that leave samples out
+        j, inside = window_indices(at, n, big, edge)
+        covered = np.zeros(n, dtype=bool)
+        covered[j[inside]] = True
+        seen &= covered
+    s0 = float(se[seen].min()) if seen.any() else np.inf
+    if np.isfinite(s0):
+        w_all, wv_all, wn_all, ok = block_inputs(values, se, bias, 0, n, edge, s0)[:4]
+    else:  # no usable sample: no weight anywhere
+        w_all = wv_all = wn_all = np.zeros(n)
+        ok = np.zeros(n, dtype=bool)
     use = np.zeros(at.size, dtype=bool)
     out = np.full((3, len(hs), at.size), np.nan)
     for a in range(0, at.size, step):
         part = slice(a, min(a + step, at.size))
-        ji = (_whole_grid_windows(n, int(at[1] - at[0]) if at.size > 1 else 1, big, edge)
-              if step >= at.size else window_indices(at[part], n, big, edge))
-        u, w, wv, wn = _windows(values, se, bias, *ji, s0)
+        j, inside = (_whole_grid_windows(n, int(at[1] - at[0]) if at.size > 1 else 1, big, edge)
+                     if step >= at.size else window_indices(at[part], n, big, edge))
+        u = ok[at[part]]  # the centre sample (a clipped centre is an edge sample: not usable)
         use[part] = u
         if u.any():
+            w, wv, wn = (np.where(inside, z[j], 0.0) for z in (w_all, wv_all, wn_all))
             out[:, :, part] = differences(w, wv, wn, u, hs, corr, quadratic_variance)
     return use, out[0], out[1], out[2]
 

@@ -173,7 +173,7 @@ def window_fits(w: np.ndarray, wv: np.ndarray, wn: np.ndarray, kx: np.ndarray, c
 
 @lazy_jit(error_model="numpy")
 def _usable_at(values, se, edge, u):  # pragma: no cover - compiled
-    """Whether sample u carries weight (tau_smoothing._usable)."""
+    """Whether sample u carries weight (tau_smoothing_inputs.usable)."""
     v, sv = values[u], se[u]
     return math.isfinite(v) and sv > 0.0 and sv < math.inf and edge <= u < values.shape[0] - edge
 
@@ -195,7 +195,7 @@ def min_usable_se(values, se, edge):  # pragma: no cover - compiled
 def _inputs(values, se, bias, extra2, edge, se_min, lo, s, e, w, wv, wn, own):  # pragma: no cover
     """w, wv, wn[j] of sample lo + j (0 outside the data or where not usable), and own[:, u − s]
     = (usable, bias b, noise se, value, se, smoothing bias² B²) of the samples u = s..e−1
-    (tau_smoothing._block_inputs)."""
+    (tau_smoothing_inputs.block_inputs)."""
     n = values.shape[0]
     for j in range(w.size):
         u = lo + j

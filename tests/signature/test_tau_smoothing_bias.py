@@ -58,9 +58,8 @@ def test_differences_match_explicit_solves() -> None:
     se[150] = 0.0
     at = tsb._layout(n, 1, (h + 3,))[0]
     np.testing.assert_array_equal(at, np.arange(n))
-    j, inside = tsb.window_indices(at, n, h + 3, edge)
-    use, w, wv, wn = tsb._windows(values, se, np.zeros(n), j, inside)
-    got = [z[0] for z in tsb.differences(w, wv, wn, use, [h, h + 3], _corr(h + 3))]
+    _, *got = tsb.grid_differences(values, se, np.zeros(n), at, [h, h + 3], _corr(h + 3), edge)
+    got = [z[0] for z in got]
     want = _explicit(values, se, h, edge)
     for g, r in zip(got, want, strict=True):
         np.testing.assert_array_equal(np.isnan(g), np.isnan(r))
@@ -110,9 +109,7 @@ def test_smoothing_bias_against_monte_carlo() -> None:
     assert np.quantile(ratio, 0.1) >= 0.5
     # a straight τ: what is left is the scatter of the clipped estimate, small against the noise
     b2s, _, _ = _draws(0.1 + 1e-3 * i, se, h, 60, 2)
-    use, w, wv, wn = tsb._windows(0.1 + 1e-3 * i, se, np.zeros(n), *tsb.window_indices(np.arange(n), n, h, 0))
-    _, _, nv = tsb.differences(w, wv, wn, use, [h], _corr(h))
-    nv = nv[0]
+    nv = tsb.grid_differences(0.1 + 1e-3 * i, se, np.zeros(n), np.arange(n), [h], _corr(h), 0)[3][0]
     assert np.mean(b2s[:, inner]) <= 0.7 * np.mean(nv[inner])
 
 
