@@ -43,12 +43,12 @@ def _cand(offset: tuple[float, float], radius: float, second: bool) -> PalmCandi
                          blob=disk, hand=disk, blob_origin=box[:2], entry=None, second=second)
 
 
-def _tracking() -> ForegroundViewTracker:
-    """A tracker on the hand (no lost frame) with the reference radius REF (15 palms of REF)."""
-    trk = ForegroundViewTracker([_desk(s) for s in range(4)])
-    trk._radii.extend([REF] * 15)
+def _tracking(ref: float = REF, config: ForegroundTrackerConfig | None = None) -> ForegroundViewTracker:
+    """A tracker on the hand (no lost frame) with the reference radius ``ref`` (15 palms of it)."""
+    trk = ForegroundViewTracker([_desk(s) for s in range(4)], *([config] if config else []))
+    trk._radii.extend([ref] * 15)
     trk.n_lost = 0
-    assert trk.reference_radius == REF
+    assert trk.reference_radius == ref
     return trk
 
 
@@ -138,9 +138,7 @@ def test_a_second_palm_before_any_paired_size_is_not_gated() -> None:
 
 def test_the_gate_follows_the_configured_factor() -> None:
     """``second_palm_size`` = 1.4: a second palm at 1.3 x the reference is kept, at 1.45 x not."""
-    trk = ForegroundViewTracker([_desk(s) for s in range(4)], ForegroundTrackerConfig(second_palm_size=1.4))
-    trk._radii.extend([REF] * 15)
-    trk.n_lost = 0
+    trk = _tracking(config=ForegroundTrackerConfig(second_palm_size=1.4))
     assert _ranked(trk, [_cand((3.0, 4.0), 1.3 * REF, True)], PRED, REF) != []
     assert _ranked(trk, [_cand((3.0, 4.0), 1.45 * REF, True)], PRED, REF) == []
     assert _ranked(trk, [_cand((3.0, 4.0), REF / 1.45, True)], PRED, REF) == []
@@ -168,9 +166,7 @@ def test_a_blob_widened_beyond_the_palm_gives_no_palm_off_by_its_width() -> None
     of the scene (radius 19 px). The blob's second palm is then the piece: 1.36 x the palm, 28 px
     off it, within the jump gate (3 radii). The gate drops it (the view is lost this frame, rather
     than paired 28 px off); without the gate it heads the ranking."""
-    trk = _tracking()
-    trk._radii.clear()
-    trk._radii.extend([14.0] * 15)
+    trk = _tracking(14.0)
     truth = np.array([120.0, 100.0])
     cands = palm_candidates(_widened_blob(34, 19), (0, 0), 1.0, hand_reach=HAND_REACH_RADII)
     assert [c.second for c in cands] == [False, True]
@@ -186,9 +182,7 @@ def test_a_blob_with_the_palm_as_its_second_palm_keeps_it() -> None:
     """The same blob with a smaller base (radius 24 px) and no piece of the scene: the second palm
     is the palm itself (radius 14 px, within 0.5 px of (120, 100)); the gate keeps it and it heads
     the ranking (the base, 1.7 x, lies outside the first palm's band)."""
-    trk = _tracking()
-    trk._radii.clear()
-    trk._radii.extend([14.0] * 15)
+    trk = _tracking(14.0)
     truth = np.array([120.0, 100.0])
     cands = palm_candidates(_widened_blob(24, 0), (0, 0), 1.0, hand_reach=HAND_REACH_RADII)
     assert [c.second for c in cands] == [False, True]
